@@ -1,0 +1,456 @@
+//! Back-projection of depth images into world points, and projection of world points into images.
+//!
+//! For pixel `(u, v)` with depth `d` the camera-frame point is `((u - cx) / fx d, (v - cy) / fy d, d)`
+//! (see [`PinholeIntrinsics`]) and the world point is `world_from_camera * point_in_camera`.
+
+use image::RgbImage;
+use nalgebra::{Matrix4, Point2, Point3};
+
+use crate::cloud::PointCloud;
+use crate::error::{GeometryError, Result};
+use crate::image::{DepthImage, Mask};
+use crate::intrinsics::PinholeIntrinsics;
+use crate::pose::Pose;
+use crate::voxel::{VoxelGrid, pack_voxel};
+
+/// Depth values accepted by back-projection, metres, inclusive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthRange {
+    /// Nearest accepted depth, metres.
+    pub min_m: f32,
+    /// Farthest accepted depth, metres.
+    pub max_m: f32,
+}
+
+impl Default for DepthRange {
+    /// 0.1 m to 10 m: the working range of structured-light and time-of-flight RGB-D sensors.
+    fn default() -> Self {
+        Self { min_m: 0.1, max_m: 10.0 }
+    }
+}
+
+impl DepthRange {
+    /// Checks `0 <= min <= max` and finiteness.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.min_m.is_finite()
+            && self.max_m.is_finite()
+            && self.min_m >= 0.0
+            && self.min_m <= self.max_m)
+        {
+            return Err(GeometryError::InvalidParameter(format!("bad depth range {self:?}")));
+        }
+        Ok(())
+    }
+}
+
+/// A colour image to sample point colours from, with its own intrinsics when it differs in size from the
+/// depth image (ScanNet). Colour and depth cameras are assumed registered (same extrinsics).
+#[derive(Debug, Clone, Copy)]
+pub struct ColorSource<'a> {
+    /// The colour image.
+    pub image: &'a RgbImage,
+    /// Intrinsics of `image`; `None` means "same size and intrinsics as the depth image".
+    pub intrinsics: Option<&'a PinholeIntrinsics>,
+}
+
+/// Options of [`back_project`] and [`integrate_depth`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BackProjectOptions {
+    /// Accepted depth values.
+    pub depth_range: DepthRange,
+    /// Use every n-th pixel in both directions (1 = all pixels).
+    pub pixel_stride: u32,
+}
+
+impl Default for BackProjectOptions {
+    fn default() -> Self {
+        Self { depth_range: DepthRange::default(), pixel_stride: 1 }
+    }
+}
+
+/// Per-column `(u - cx) / fx` and per-row `(v - cy) / fy`, so a point costs two multiplications.
+struct RayTable {
+    x_over_z: Vec<f32>,
+    y_over_z: Vec<f32>,
+}
+
+impl RayTable {
+    fn new(k: &PinholeIntrinsics) -> Self {
+        Self {
+            x_over_z: (0..k.width).map(|u| ((f64::from(u) - k.cx) / k.fx) as f32).collect(),
+            y_over_z: (0..k.height).map(|v| ((f64::from(v) - k.cy) / k.fy) as f32).collect(),
+        }
+    }
+}
+
+/// A pose as a row-major 3x4 `f32` matrix for the inner loops.
+struct Affine32([f32; 12]);
+
+impl Affine32 {
+    fn new(pose: &Pose) -> Self {
+        let m: Matrix4<f32> = pose.to_homogeneous().cast::<f32>();
+        let mut a = [0.0; 12];
+        for r in 0..3 {
+            for c in 0..4 {
+                a[r * 4 + c] = m[(r, c)];
+            }
+        }
+        Self(a)
+    }
+    #[inline(always)]
+    fn apply(&self, x: f32, y: f32, z: f32) -> [f32; 3] {
+        let m = &self.0;
+        [
+            m[0] * x + m[1] * y + m[2] * z + m[3],
+            m[4] * x + m[5] * y + m[6] * z + m[7],
+            m[8] * x + m[9] * y + m[10] * z + m[11],
+        ]
+    }
+}
+
+fn check_inputs(
+    depth: &DepthImage,
+    intrinsics: &PinholeIntrinsics,
+    color: Option<&ColorSource<'_>>,
+    mask: Option<&Mask>,
+    options: &BackProjectOptions,
+) -> Result<()> {
+    options.depth_range.validate()?;
+    if options.pixel_stride == 0 {
+        return Err(GeometryError::InvalidParameter("pixel stride must be at least 1".into()));
+    }
+    if depth.width() != intrinsics.width || depth.height() != intrinsics.height {
+        return Err(GeometryError::SizeMismatch(format!(
+            "depth image is {}x{} but its intrinsics are for {}x{}",
+            depth.width(),
+            depth.height(),
+            intrinsics.width,
+            intrinsics.height
+        )));
+    }
+    if let Some(m) = mask {
+        if m.width() != depth.width() || m.height() != depth.height() {
+            return Err(GeometryError::SizeMismatch(format!(
+                "mask is {}x{}, depth is {}x{}",
+                m.width(),
+                m.height(),
+                depth.width(),
+                depth.height()
+            )));
+        }
+    }
+    if let Some(c) = color {
+        let (w, h) = c.image.dimensions();
+        match c.intrinsics {
+            None if (w, h) != (depth.width(), depth.height()) => {
+                return Err(GeometryError::SizeMismatch(format!(
+                    "colour image is {w}x{h}, depth is {}x{}; pass the colour intrinsics",
+                    depth.width(),
+                    depth.height()
+                )));
+            }
+            Some(k) if (k.width, k.height) != (w, h) => {
+                return Err(GeometryError::SizeMismatch(format!(
+                    "colour image is {w}x{h} but its intrinsics are for {}x{}",
+                    k.width, k.height
+                )));
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Samples the colour of the depth pixel `(u, v)` whose camera-frame point is `p`.
+#[inline]
+fn sample_color(color: &ColorSource<'_>, u: u32, v: u32, p: [f32; 3]) -> [u8; 3] {
+    match color.intrinsics {
+        None => color.image.get_pixel(u, v).0,
+        Some(k) => {
+            let cu = (k.fx as f32 * p[0] / p[2] + k.cx as f32).round();
+            let cv = (k.fy as f32 * p[1] / p[2] + k.cy as f32).round();
+            let cu = cu.clamp(0.0, (k.width - 1) as f32) as u32;
+            let cv = cv.clamp(0.0, (k.height - 1) as f32) as u32;
+            color.image.get_pixel(cu, cv).0
+        }
+    }
+}
+
+/// Back-projects the valid depth pixels (inside `mask`, if given) into a world-frame cloud.
+///
+/// Colour comes from `color` when given. Pixels whose depth is invalid or outside the range are skipped.
+pub fn back_project(
+    depth: &DepthImage,
+    intrinsics: &PinholeIntrinsics,
+    world_from_camera: &Pose,
+    color: Option<&ColorSource<'_>>,
+    mask: Option<&Mask>,
+    options: &BackProjectOptions,
+) -> Result<PointCloud> {
+    check_inputs(depth, intrinsics, color, mask, options)?;
+    let rays = RayTable::new(intrinsics);
+    let xf = Affine32::new(world_from_camera);
+    let (w, h, step) = (depth.width(), depth.height(), options.pixel_stride as usize);
+    let range = options.depth_range;
+    let d_all = depth.as_slice();
+    let mut cloud = PointCloud::with_capacity((w as usize * h as usize) / (step * step), color.is_some());
+    for v in (0..h).step_by(step) {
+        let row = &d_all[v as usize * w as usize..(v as usize + 1) * w as usize];
+        let yr = rays.y_over_z[v as usize];
+        for u in (0..w).step_by(step) {
+            let d = row[u as usize];
+            if !(d >= range.min_m && d <= range.max_m && d > 0.0) {
+                continue;
+            }
+            if let Some(m) = mask {
+                if !m.get(u, v) {
+                    continue;
+                }
+            }
+            let pc = [rays.x_over_z[u as usize] * d, yr * d, d];
+            let pw = xf.apply(pc[0], pc[1], pc[2]);
+            cloud.points.push(Point3::new(pw[0], pw[1], pw[2]));
+            if let Some(c) = color {
+                cloud.colors.push(sample_color(c, u, v, pc));
+            }
+        }
+    }
+    Ok(cloud)
+}
+
+#[inline(always)]
+fn floor_i32(s: f32) -> i32 {
+    let i = s as i32; // truncation saturates; out-of-range voxels are rejected when packing
+    i - i32::from(s < i as f32)
+}
+
+/// Back-projects a depth image straight into a voxel grid without materialising the full-resolution
+/// cloud: the fused hot path of map building. Returns the number of points added.
+///
+/// Consecutive pixels along a row usually fall in the same voxel, so runs are summed locally and the hash
+/// table is touched once per run.
+pub fn integrate_depth(
+    grid: &mut VoxelGrid,
+    depth: &DepthImage,
+    intrinsics: &PinholeIntrinsics,
+    world_from_camera: &Pose,
+    color: Option<&ColorSource<'_>>,
+    mask: Option<&Mask>,
+    options: &BackProjectOptions,
+) -> Result<usize> {
+    check_inputs(depth, intrinsics, color, mask, options)?;
+    if color.is_none() {
+        grid.set_no_colors();
+    }
+    let rays = RayTable::new(intrinsics);
+    let xf = Affine32::new(world_from_camera);
+    let inv = grid.inv_voxel();
+    let (w, h, step) = (depth.width(), depth.height(), options.pixel_stride as usize);
+    let range = options.depth_range;
+    let d_all = depth.as_slice();
+    let mut added = 0usize;
+    let mut dropped = 0usize;
+    // The current run: key, offset sums, colour sums and count.
+    let mut run_key = u64::MAX;
+    let mut run_off = [0.0f32; 3];
+    let mut run_rgb = [0u32; 3];
+    let mut run_n = 0u32;
+    for v in (0..h).step_by(step) {
+        let row = &d_all[v as usize * w as usize..(v as usize + 1) * w as usize];
+        let yr = rays.y_over_z[v as usize];
+        for u in (0..w).step_by(step) {
+            let d = row[u as usize];
+            if !(d >= range.min_m && d <= range.max_m && d > 0.0) {
+                continue;
+            }
+            if let Some(m) = mask {
+                if !m.get(u, v) {
+                    continue;
+                }
+            }
+            let pc = [rays.x_over_z[u as usize] * d, yr * d, d];
+            let pw = xf.apply(pc[0], pc[1], pc[2]);
+            let s = [pw[0] * inv, pw[1] * inv, pw[2] * inv];
+            let f = [floor_i32(s[0]), floor_i32(s[1]), floor_i32(s[2])];
+            let Some(key) = pack_voxel(i64::from(f[0]), i64::from(f[1]), i64::from(f[2])) else {
+                dropped += 1;
+                continue;
+            };
+            if key != run_key {
+                if run_n > 0 {
+                    grid.add_run(run_key, run_off, run_rgb, run_n);
+                }
+                run_key = key;
+                run_off = [0.0; 3];
+                run_rgb = [0; 3];
+                run_n = 0;
+            }
+            run_off[0] += s[0] - f[0] as f32;
+            run_off[1] += s[1] - f[1] as f32;
+            run_off[2] += s[2] - f[2] as f32;
+            if let Some(c) = color {
+                let rgb = sample_color(c, u, v, pc);
+                run_rgb[0] += u32::from(rgb[0]);
+                run_rgb[1] += u32::from(rgb[1]);
+                run_rgb[2] += u32::from(rgb[2]);
+            }
+            run_n += 1;
+            added += 1;
+        }
+    }
+    if run_n > 0 {
+        grid.add_run(run_key, run_off, run_rgb, run_n);
+    }
+    grid.count_dropped(dropped);
+    Ok(added)
+}
+
+/// Projects world points into an image: pixel positions (pixel-centre coordinates) and depths along the
+/// camera's z axis; `None` for points behind the camera or outside the image.
+pub fn project_points(
+    points_in_world: &[Point3<f32>],
+    intrinsics: &PinholeIntrinsics,
+    world_from_camera: &Pose,
+) -> Vec<Option<(Point2<f64>, f64)>> {
+    let camera_from_world = world_from_camera.inverse();
+    points_in_world
+        .iter()
+        .map(|p| {
+            let pc = camera_from_world.transform_point(&p.cast::<f64>());
+            let px = intrinsics.project(&pc)?;
+            intrinsics.contains(&px).then_some((px, pc.z))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    fn k() -> PinholeIntrinsics {
+        PinholeIntrinsics::new(8, 6, 4.0, 4.0, 3.5, 2.5).unwrap()
+    }
+
+    fn flat_wall(d: f32) -> DepthImage {
+        DepthImage::from_metres(8, 6, vec![d; 48]).unwrap()
+    }
+
+    #[test]
+    fn identity_pose_gives_camera_points() {
+        let cloud = back_project(
+            &flat_wall(2.0),
+            &k(),
+            &Pose::identity(),
+            None,
+            None,
+            &BackProjectOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(cloud.len(), 48);
+        assert!(cloud.points.iter().all(|p| (p.z - 2.0).abs() < 1e-6));
+        // Pixel (0,0): x = (0-3.5)/4*2 = -1.75, y = (0-2.5)/4*2 = -1.25.
+        assert!((cloud.points[0] - Point3::new(-1.75, -1.25, 2.0)).norm() < 1e-6);
+    }
+
+    #[test]
+    fn mask_range_and_stride_filter() {
+        let mut depth = vec![2.0; 48];
+        depth[0] = 20.0;
+        depth[1] = f32::NAN;
+        let depth = DepthImage::from_metres(8, 6, depth).unwrap();
+        let all = back_project(&depth, &k(), &Pose::identity(), None, None, &BackProjectOptions::default())
+            .unwrap();
+        assert_eq!(all.len(), 46);
+        let mask = Mask::from_rect(8, 6, 0, 0, 4, 2);
+        let masked =
+            back_project(&depth, &k(), &Pose::identity(), None, Some(&mask), &BackProjectOptions::default())
+                .unwrap();
+        assert_eq!(masked.len(), 6);
+        let strided = back_project(
+            &depth,
+            &k(),
+            &Pose::identity(),
+            None,
+            None,
+            &BackProjectOptions { pixel_stride: 2, ..Default::default() },
+        )
+        .unwrap();
+        assert_eq!(strided.len(), 11); // 4x3 samples, (0,0) out of range
+        assert!(
+            back_project(
+                &depth,
+                &k(),
+                &Pose::identity(),
+                None,
+                Some(&Mask::new(3, 3)),
+                &BackProjectOptions::default()
+            )
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn projection_inverts_back_projection_under_a_pose() {
+        let pose = Pose::from_parts(
+            Translation3::new(1.0, -2.0, 0.5),
+            UnitQuaternion::from_euler_angles(0.4, -0.3, 2.0),
+        );
+        let cloud =
+            back_project(&flat_wall(3.0), &k(), &pose, None, None, &BackProjectOptions::default()).unwrap();
+        let proj = project_points(&cloud.points, &k(), &pose);
+        for (i, p) in proj.iter().enumerate() {
+            let (px, z) = p.expect("every point is visible");
+            assert!((px.x - (i % 8) as f64).abs() < 1e-4 && (px.y - (i / 8) as f64).abs() < 1e-4);
+            assert!((z - 3.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn fused_integration_matches_two_step() {
+        let mut depth = Vec::new();
+        for i in 0..48 {
+            depth.push(1.0 + (i % 7) as f32 * 0.37);
+        }
+        let depth = DepthImage::from_metres(8, 6, depth).unwrap();
+        let mut rgb = RgbImage::new(8, 6);
+        for (i, px) in rgb.pixels_mut().enumerate() {
+            px.0 = [(i * 5) as u8, 3, 200];
+        }
+        let color = ColorSource { image: &rgb, intrinsics: None };
+        let pose = Pose::from_parts(
+            Translation3::new(0.3, 0.1, -0.2),
+            UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+        );
+        let opts = BackProjectOptions::default();
+        let cloud = back_project(&depth, &k(), &pose, Some(&color), None, &opts).unwrap();
+        let mut a = VoxelGrid::new(0.25).unwrap();
+        a.insert_cloud(&cloud);
+        let mut b = VoxelGrid::new(0.25).unwrap();
+        assert_eq!(integrate_depth(&mut b, &depth, &k(), &pose, Some(&color), None, &opts).unwrap(), 48);
+        let (ca, cb) = (a.to_cloud(), b.to_cloud());
+        assert_eq!(ca.len(), cb.len());
+        for (p, q) in ca.points.iter().zip(&cb.points) {
+            assert!((p - q).norm() < 1e-5);
+        }
+        assert_eq!(ca.colors, cb.colors);
+    }
+
+    #[test]
+    fn colour_with_own_intrinsics() {
+        let depth = flat_wall(1.0);
+        let big = k().scaled_to(16, 12).unwrap();
+        let mut rgb = RgbImage::new(16, 12);
+        rgb.put_pixel(15, 11, image::Rgb([9, 9, 9]));
+        let color = ColorSource { image: &rgb, intrinsics: Some(&big) };
+        let cloud =
+            back_project(&depth, &k(), &Pose::identity(), Some(&color), None, &BackProjectOptions::default())
+                .unwrap();
+        assert_eq!(*cloud.colors.last().unwrap(), [9, 9, 9]);
+        let wrong = ColorSource { image: &rgb, intrinsics: None };
+        assert!(
+            back_project(&depth, &k(), &Pose::identity(), Some(&wrong), None, &BackProjectOptions::default())
+                .is_err()
+        );
+    }
+}

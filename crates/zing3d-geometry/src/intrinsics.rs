@@ -1,0 +1,207 @@
+//! Pinhole camera intrinsics.
+//!
+//! A point `p_camera = (x, y, z)` in OpenCV camera axes (x right, y down, z forward, metres) projects to the
+//! pixel
+//!
+//! ```text
+//! u = fx * x / z + cx
+//! v = fy * y / z + cy
+//! ```
+//!
+//! and a pixel `(u, v)` with depth `d` (the z coordinate, metres) back-projects to
+//! `x = (u - cx) / fx * d`, `y = (v - cy) / fy * d`, `z = d` (Hartley & Zisserman, *Multiple View Geometry*,
+//! 2nd ed., section 6.1). Pixel coordinates follow the OpenCV convention: the centre of the top-left pixel
+//! is `(0, 0)`.
+
+use nalgebra::{Matrix3, Point2, Point3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{GeometryError, Result};
+
+/// Pinhole intrinsics of one image, without lens distortion.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PinholeIntrinsics {
+    /// Image width, in pixels.
+    pub width: u32,
+    /// Image height, in pixels.
+    pub height: u32,
+    /// Horizontal focal length, in pixels.
+    pub fx: f64,
+    /// Vertical focal length, in pixels.
+    pub fy: f64,
+    /// Principal point x, in pixels.
+    pub cx: f64,
+    /// Principal point y, in pixels.
+    pub cy: f64,
+}
+
+impl PinholeIntrinsics {
+    /// Creates intrinsics and checks that they describe a camera.
+    pub fn new(width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Result<Self> {
+        let k = Self { width, height, fx, fy, cx, cy };
+        k.validate()?;
+        Ok(k)
+    }
+
+    /// Intrinsics from a 3x3 calibration matrix `K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]]`.
+    ///
+    /// Skew must be (numerically) zero, since the model has none.
+    pub fn from_k_matrix(k: &Matrix3<f64>, width: u32, height: u32) -> Result<Self> {
+        if k[(0, 1)].abs() > 1e-6 * k[(0, 0)].abs().max(1.0) {
+            return Err(GeometryError::InvalidIntrinsics(format!("skew {} is not supported", k[(0, 1)])));
+        }
+        if (k[(2, 2)] - 1.0).abs() > 1e-9 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(1, 0)] != 0.0 {
+            return Err(GeometryError::InvalidIntrinsics(format!(
+                "not a calibration matrix (last row must be [0 0 1]): {k}"
+            )));
+        }
+        Self::new(width, height, k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)])
+    }
+
+    /// Intrinsics from the image size and the horizontal field of view, with square pixels and the
+    /// principal point at the image centre: `fx = fy = (W / 2) / tan(hfov / 2)`, `cx = W / 2`, `cy = H / 2`.
+    ///
+    /// This is how Habitat-sim and the ZING-3D paper define their cameras.
+    ///
+    /// ```
+    /// use zing3d_geometry::PinholeIntrinsics;
+    /// let k = PinholeIntrinsics::from_hfov(640, 480, 90f64.to_radians()).unwrap();
+    /// assert!((k.fx - 320.0).abs() < 1e-9 && (k.cy - 240.0).abs() < 1e-9);
+    /// ```
+    pub fn from_hfov(width: u32, height: u32, hfov_rad: f64) -> Result<Self> {
+        if !(hfov_rad > 0.0 && hfov_rad < std::f64::consts::PI) {
+            return Err(GeometryError::InvalidIntrinsics(format!(
+                "horizontal field of view {hfov_rad} rad must lie in (0, pi)"
+            )));
+        }
+        let f = (f64::from(width) / 2.0) / (hfov_rad / 2.0).tan();
+        Self::new(width, height, f, f, f64::from(width) / 2.0, f64::from(height) / 2.0)
+    }
+
+    /// Checks finiteness, positive focal lengths and a non-empty image.
+    pub fn validate(&self) -> Result<()> {
+        let finite = [self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite());
+        if !finite || self.fx <= 0.0 || self.fy <= 0.0 || self.width == 0 || self.height == 0 {
+            return Err(GeometryError::InvalidIntrinsics(format!("{self:?}")));
+        }
+        Ok(())
+    }
+
+    /// The 3x3 calibration matrix K.
+    pub fn k_matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
+    }
+
+    /// Horizontal field of view, in radians.
+    pub fn hfov_rad(&self) -> f64 {
+        2.0 * (f64::from(self.width) / (2.0 * self.fx)).atan()
+    }
+
+    /// Intrinsics of the same camera after the image is resized to `width` x `height`.
+    ///
+    /// Uses the pixel-centre convention: a pixel centre `u` maps to `(u + 0.5) * s - 0.5`, so
+    /// `cx' = (cx + 0.5) * sx - 0.5` and `fx' = fx * sx`.
+    pub fn scaled_to(&self, width: u32, height: u32) -> Result<Self> {
+        let sx = f64::from(width) / f64::from(self.width);
+        let sy = f64::from(height) / f64::from(self.height);
+        Self::new(
+            width,
+            height,
+            self.fx * sx,
+            self.fy * sy,
+            (self.cx + 0.5) * sx - 0.5,
+            (self.cy + 0.5) * sy - 0.5,
+        )
+    }
+
+    /// Projects a point in camera coordinates to a pixel; `None` behind or on the camera plane.
+    #[inline]
+    pub fn project(&self, point_in_camera: &Point3<f64>) -> Option<Point2<f64>> {
+        if point_in_camera.z <= 0.0 {
+            return None;
+        }
+        Some(Point2::new(
+            self.fx * point_in_camera.x / point_in_camera.z + self.cx,
+            self.fy * point_in_camera.y / point_in_camera.z + self.cy,
+        ))
+    }
+
+    /// Back-projects pixel `(u, v)` at depth `depth_m` (z, metres) into camera coordinates.
+    #[inline]
+    pub fn unproject(&self, u: f64, v: f64, depth_m: f64) -> Point3<f64> {
+        Point3::new((u - self.cx) / self.fx * depth_m, (v - self.cy) / self.fy * depth_m, depth_m)
+    }
+
+    /// Whether a (continuous) pixel position lies inside the image, using pixel-centre coordinates.
+    #[inline]
+    pub fn contains(&self, pixel: &Point2<f64>) -> bool {
+        pixel.x >= -0.5
+            && pixel.y >= -0.5
+            && pixel.x < f64::from(self.width) - 0.5
+            && pixel.y < f64::from(self.height) - 0.5
+    }
+
+    /// Index of the pixel containing `pixel` (rounded to the nearest centre), if inside the image.
+    #[inline]
+    pub fn pixel_index(&self, pixel: &Point2<f64>) -> Option<(u32, u32)> {
+        if !self.contains(pixel) {
+            return None;
+        }
+        Some((pixel.x.round().max(0.0) as u32, pixel.y.round().max(0.0) as u32))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn kinect() -> PinholeIntrinsics {
+        PinholeIntrinsics::new(640, 480, 585.0, 585.0, 320.0, 240.0).unwrap()
+    }
+
+    #[test]
+    fn k_matrix_round_trip() {
+        let k = kinect();
+        assert_eq!(PinholeIntrinsics::from_k_matrix(&k.k_matrix(), 640, 480).unwrap(), k);
+    }
+
+    #[test]
+    fn rejects_bad_values() {
+        assert!(PinholeIntrinsics::new(640, 480, 0.0, 1.0, 1.0, 1.0).is_err());
+        assert!(PinholeIntrinsics::new(640, 480, f64::NAN, 1.0, 1.0, 1.0).is_err());
+        assert!(PinholeIntrinsics::new(0, 480, 1.0, 1.0, 1.0, 1.0).is_err());
+        assert!(PinholeIntrinsics::from_hfov(640, 480, 0.0).is_err());
+        let skewed = Matrix3::new(500.0, 3.0, 320.0, 0.0, 500.0, 240.0, 0.0, 0.0, 1.0);
+        assert!(PinholeIntrinsics::from_k_matrix(&skewed, 640, 480).is_err());
+    }
+
+    #[test]
+    fn hfov_matches_paper_formula() {
+        let k = PinholeIntrinsics::from_hfov(1200, 680, 1.5).unwrap();
+        assert!((k.fx - 600.0 / 0.75f64.tan()).abs() < 1e-9);
+        assert!((k.hfov_rad() - 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn scaling_halves_focal_and_maps_pixel_centres() {
+        let k = kinect().scaled_to(320, 240).unwrap();
+        assert_eq!(k.fx, 292.5);
+        assert_eq!(k.cx, 159.75);
+        // A ray through original pixel (100.5, 50.5) goes through the resized pixel ((100.5+0.5)/2-0.5, ...).
+        let p = kinect().unproject(100.5, 50.5, 2.0);
+        let q = k.project(&p).unwrap();
+        assert!((q.x - 50.0).abs() < 1e-9 && (q.y - 25.0).abs() < 1e-9);
+    }
+
+    proptest! {
+        #[test]
+        fn project_inverts_unproject(u in -0.5f64..639.0, v in -0.5f64..479.0, d in 0.1f64..20.0) {
+            let k = kinect();
+            let p = k.unproject(u, v, d);
+            let q = k.project(&p).unwrap();
+            prop_assert!((q.x - u).abs() < 1e-9 && (q.y - v).abs() < 1e-9);
+            prop_assert!((p.z - d).abs() < 1e-12);
+        }
+    }
+}

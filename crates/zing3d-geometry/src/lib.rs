@@ -1,0 +1,52 @@
+//! Camera geometry and point-cloud primitives for zing3d.
+//!
+//! # Concepts
+//! - **Frames.** Every pose is `world_from_camera` ([`Pose`]), a rigid transform in metres whose camera
+//!   axes are OpenCV's: x right, y down, z forward. Other conventions (OpenGL/Habitat, the ZING-3D paper's
+//!   X-right/Y-forward/Z-down) are converted once, at the dataset reader, with [`world_from_camera_cv`].
+//! - **Gravity.** Which world axis is up depends on the dataset ([`WorldUp`]); nothing here assumes +Z.
+//! - **Pixels.** [`PinholeIntrinsics`] uses pixel-centre coordinates: the top-left pixel's centre is (0, 0).
+//! - **Depth.** [`DepthImage`] holds z-depth in metres with `0.0` for invalid pixels.
+//!
+//! # Implementation
+//! Back-projection precomputes per-column and per-row ray slopes, so a point costs a few multiply-adds;
+//! [`integrate_depth`] fuses back-projection with voxel downsampling ([`VoxelGrid`], an open-addressing
+//! hash grid) and never materialises the full-resolution cloud. Neighbour queries use a static
+//! [`KdTree`]. Clouds store `f32` points; boxes and poses use `f64`.
+//!
+//! This crate does no file or network IO except encoding PLY to and from caller-provided streams.
+#![deny(missing_docs)]
+
+mod backproject;
+mod boxes;
+mod centroid;
+mod cloud;
+mod error;
+mod image;
+mod intrinsics;
+mod neighbors;
+mod outliers;
+mod ply;
+mod pose;
+mod voxel;
+
+pub use backproject::{
+    BackProjectOptions, ColorSource, DepthRange, back_project, integrate_depth, project_points,
+};
+pub use boxes::{Aabb, GravityBox};
+pub use centroid::{coordinate_median, mean_centroid, robust_centroid};
+pub use cloud::PointCloud;
+pub use error::{GeometryError, Result};
+pub use image::{DepthImage, DepthStats, Mask};
+pub use intrinsics::PinholeIntrinsics;
+pub use neighbors::{KdTree, Neighbor};
+pub use outliers::{euclidean_clusters, largest_cluster_indices, statistical_outlier_indices};
+pub use ply::{read_ply, write_ply};
+pub use pose::{
+    CameraConvention, Pose, ROTATION_ORTHONORMALITY_TOLERANCE, WorldUp, interpolate_pose, pose_from_matrix,
+    pose_from_row_major, pose_from_translation_quaternion, world_from_camera_cv,
+};
+pub use voxel::{VoxelGrid, voxel_downsample};
+
+/// Re-export of the linear-algebra crate used in this API.
+pub use nalgebra;

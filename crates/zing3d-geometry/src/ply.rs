@@ -1,0 +1,309 @@
+//! PLY point clouds: binary little-endian writing; reading of binary (either endianness) and ASCII files.
+//!
+//! Written files have one `vertex` element with `float x, y, z` and, when the cloud has colour,
+//! `uchar red, green, blue`: the layout MeshLab, CloudCompare and Open3D read. The reader takes the vertex
+//! element of any PLY (other properties and elements are skipped), so meshes load as their vertices.
+
+use std::io::{BufRead, Read, Write};
+
+use nalgebra::Point3;
+
+use crate::cloud::PointCloud;
+use crate::error::{GeometryError, Result};
+
+/// Writes a cloud as binary little-endian PLY. `comment` lines go into the header (no newlines allowed).
+pub fn write_ply<W: Write>(mut out: W, cloud: &PointCloud, comments: &[&str]) -> Result<()> {
+    let colors = cloud.has_colors();
+    let mut header = String::from("ply\nformat binary_little_endian 1.0\n");
+    for c in comments {
+        if c.contains('\n') || c.contains('\r') {
+            return Err(GeometryError::Ply("comment contains a newline".into()));
+        }
+        header.push_str(&format!("comment {c}\n"));
+    }
+    header.push_str(&format!(
+        "element vertex {}\nproperty float x\nproperty float y\nproperty float z\n",
+        cloud.len()
+    ));
+    if colors {
+        header.push_str("property uchar red\nproperty uchar green\nproperty uchar blue\n");
+    }
+    header.push_str("end_header\n");
+    out.write_all(header.as_bytes())?;
+    let stride = 12 + if colors { 3 } else { 0 };
+    let mut buf = Vec::with_capacity(stride * cloud.len());
+    for (i, p) in cloud.points.iter().enumerate() {
+        buf.extend_from_slice(&p.x.to_le_bytes());
+        buf.extend_from_slice(&p.y.to_le_bytes());
+        buf.extend_from_slice(&p.z.to_le_bytes());
+        if colors {
+            buf.extend_from_slice(&cloud.colors[i]);
+        }
+    }
+    out.write_all(&buf)?;
+    out.flush()?;
+    Ok(())
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn parse(s: &str) -> Result<Self> {
+        Ok(match s {
+            "char" | "int8" => Self::I8,
+            "uchar" | "uint8" => Self::U8,
+            "short" | "int16" => Self::I16,
+            "ushort" | "uint16" => Self::U16,
+            "int" | "int32" => Self::I32,
+            "uint" | "uint32" => Self::U32,
+            "float" | "float32" => Self::F32,
+            "double" | "float64" => Self::F64,
+            other => return Err(GeometryError::Ply(format!("unknown scalar type {other:?}"))),
+        })
+    }
+    fn size(self) -> usize {
+        match self {
+            Self::I8 | Self::U8 => 1,
+            Self::I16 | Self::U16 => 2,
+            Self::I32 | Self::U32 | Self::F32 => 4,
+            Self::F64 => 8,
+        }
+    }
+    fn read(self, b: &[u8], le: bool) -> f64 {
+        macro_rules! num {
+            ($t:ty, $n:expr) => {{
+                let mut a = [0u8; $n];
+                a.copy_from_slice(&b[..$n]);
+                (if le { <$t>::from_le_bytes(a) } else { <$t>::from_be_bytes(a) }) as f64
+            }};
+        }
+        match self {
+            Self::I8 => f64::from(b[0] as i8),
+            Self::U8 => f64::from(b[0]),
+            Self::I16 => num!(i16, 2),
+            Self::U16 => num!(u16, 2),
+            Self::I32 => num!(i32, 4),
+            Self::U32 => num!(u32, 4),
+            Self::F32 => num!(f32, 4),
+            Self::F64 => num!(f64, 8),
+        }
+    }
+}
+
+#[derive(Debug)]
+enum Property {
+    Scalar { name: String, ty: Scalar },
+    List { count: Scalar, item: Scalar },
+}
+
+#[derive(Debug)]
+struct Element {
+    name: String,
+    count: usize,
+    properties: Vec<Property>,
+}
+
+#[derive(Debug, PartialEq)]
+enum Encoding {
+    Ascii,
+    BinaryLe,
+    BinaryBe,
+}
+
+/// Hard cap on a header's vertex count, to refuse absurd allocations from corrupt files.
+const MAX_PLY_VERTICES: usize = 500_000_000;
+
+/// Reads the vertices (and colours, when present as `red green blue`) of a PLY stream.
+pub fn read_ply<R: BufRead>(mut input: R) -> Result<PointCloud> {
+    let mut line = String::new();
+    let mut next_line = |input: &mut R, line: &mut String| -> Result<()> {
+        line.clear();
+        if input.read_line(line)? == 0 {
+            return Err(GeometryError::Ply("unexpected end of header".into()));
+        }
+        Ok(())
+    };
+    next_line(&mut input, &mut line)?;
+    if line.trim_end() != "ply" {
+        return Err(GeometryError::Ply("missing 'ply' magic".into()));
+    }
+    let mut encoding = None;
+    let mut elements: Vec<Element> = Vec::new();
+    loop {
+        next_line(&mut input, &mut line)?;
+        let t: Vec<&str> = line.split_whitespace().collect();
+        match t.as_slice() {
+            ["format", f, _] => {
+                encoding = Some(match *f {
+                    "ascii" => Encoding::Ascii,
+                    "binary_little_endian" => Encoding::BinaryLe,
+                    "binary_big_endian" => Encoding::BinaryBe,
+                    other => return Err(GeometryError::Ply(format!("unknown format {other:?}"))),
+                })
+            }
+            ["element", name, count] => elements.push(Element {
+                name: (*name).to_string(),
+                count: count
+                    .parse()
+                    .map_err(|_| GeometryError::Ply(format!("bad element count {count:?}")))?,
+                properties: Vec::new(),
+            }),
+            ["property", "list", c, i, _name] => elements
+                .last_mut()
+                .ok_or_else(|| GeometryError::Ply("property before element".into()))?
+                .properties
+                .push(Property::List { count: Scalar::parse(c)?, item: Scalar::parse(i)? }),
+            ["property", ty, name] => elements
+                .last_mut()
+                .ok_or_else(|| GeometryError::Ply("property before element".into()))?
+                .properties
+                .push(Property::Scalar { name: (*name).to_string(), ty: Scalar::parse(ty)? }),
+            ["end_header"] => break,
+            ["comment", ..] | ["obj_info", ..] | [] => {}
+            _ => return Err(GeometryError::Ply(format!("unexpected header line {:?}", line.trim_end()))),
+        }
+    }
+    let encoding = encoding.ok_or_else(|| GeometryError::Ply("missing format line".into()))?;
+    let mut cloud = PointCloud::new();
+    for element in &elements {
+        let is_vertex = element.name == "vertex";
+        if !is_vertex {
+            // Elements after the vertices are not needed.
+            if cloud.len() > 0 || elements.iter().all(|e| e.name != "vertex") {
+                break;
+            }
+        }
+        if is_vertex && element.count > MAX_PLY_VERTICES {
+            return Err(GeometryError::Ply(format!(
+                "{} vertices is beyond the supported maximum",
+                element.count
+            )));
+        }
+        let find = |n: &str| {
+            element.properties.iter().position(|p| matches!(p, Property::Scalar { name, .. } if name == n))
+        };
+        let xyz = [find("x"), find("y"), find("z")];
+        let rgb = [find("red"), find("green"), find("blue")];
+        let has_rgb = is_vertex && rgb.iter().all(Option::is_some);
+        if is_vertex && xyz.iter().any(Option::is_none) {
+            return Err(GeometryError::Ply("vertex element lacks x, y or z".into()));
+        }
+        if is_vertex {
+            cloud.points.reserve(element.count);
+        }
+        let mut values = vec![0.0f64; element.properties.len()];
+        for _ in 0..element.count {
+            match encoding {
+                Encoding::Ascii => {
+                    let mut l = String::new();
+                    if input.read_line(&mut l)? == 0 {
+                        return Err(GeometryError::Ply("truncated ASCII body".into()));
+                    }
+                    let mut tok = l.split_whitespace();
+                    for (slot, p) in values.iter_mut().zip(&element.properties) {
+                        let mut parse = || -> Result<f64> {
+                            tok.next()
+                                .and_then(|s| s.parse::<f64>().ok())
+                                .ok_or_else(|| GeometryError::Ply("bad ASCII value".into()))
+                        };
+                        match p {
+                            Property::Scalar { .. } => *slot = parse()?,
+                            Property::List { .. } => {
+                                let n = parse()? as usize;
+                                for _ in 0..n {
+                                    parse()?;
+                                }
+                            }
+                        }
+                    }
+                }
+                Encoding::BinaryLe | Encoding::BinaryBe => {
+                    let le = encoding == Encoding::BinaryLe;
+                    let mut b = [0u8; 8];
+                    for (slot, p) in values.iter_mut().zip(&element.properties) {
+                        match p {
+                            Property::Scalar { ty, .. } => {
+                                input.read_exact(&mut b[..ty.size()]).map_err(truncated)?;
+                                *slot = ty.read(&b, le);
+                            }
+                            Property::List { count, item } => {
+                                input.read_exact(&mut b[..count.size()]).map_err(truncated)?;
+                                let n = count.read(&b, le) as usize;
+                                let mut skip = vec![0u8; n * item.size()];
+                                input.read_exact(&mut skip).map_err(truncated)?;
+                            }
+                        }
+                    }
+                }
+            }
+            if is_vertex {
+                let g = |i: Option<usize>| i.map_or(0.0, |i| values[i]);
+                cloud.points.push(Point3::new(g(xyz[0]) as f32, g(xyz[1]) as f32, g(xyz[2]) as f32));
+                if has_rgb {
+                    cloud.colors.push([g(rgb[0]) as u8, g(rgb[1]) as u8, g(rgb[2]) as u8]);
+                }
+            }
+        }
+    }
+    Ok(cloud)
+}
+
+fn truncated(e: std::io::Error) -> GeometryError {
+    if e.kind() == std::io::ErrorKind::UnexpectedEof {
+        GeometryError::Ply("truncated binary body".into())
+    } else {
+        GeometryError::Io(e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn binary_round_trip_with_nan_and_colour() {
+        let cloud = PointCloud {
+            points: vec![Point3::new(1.5, -2.0, 3.25), Point3::new(f32::NAN, 0.0, f32::INFINITY)],
+            colors: vec![[255, 0, 7], [1, 2, 3]],
+        };
+        let mut buf = Vec::new();
+        write_ply(&mut buf, &cloud, &["zing3d test"]).unwrap();
+        let back = read_ply(&buf[..]).unwrap();
+        assert_eq!(back.colors, cloud.colors);
+        assert_eq!(back.points[0], cloud.points[0]);
+        assert!(back.points[1].x.is_nan() && back.points[1].z.is_infinite());
+        let no_color = PointCloud::from_points(vec![Point3::new(0.0, 1.0, 2.0)]);
+        let mut buf = Vec::new();
+        write_ply(&mut buf, &no_color, &[]).unwrap();
+        assert_eq!(read_ply(&buf[..]).unwrap(), no_color);
+    }
+
+    #[test]
+    fn ascii_mesh_with_faces_and_extra_properties() {
+        let text = "ply\nformat ascii 1.0\nelement vertex 2\nproperty double x\nproperty double y\nproperty double z\nproperty float nx\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n1 2 3 0.5 10 20 30\n4 5 6 0.5 40 50 60\n3 0 1 1\n";
+        let c = read_ply(text.as_bytes()).unwrap();
+        assert_eq!(c.points, vec![Point3::new(1.0, 2.0, 3.0), Point3::new(4.0, 5.0, 6.0)]);
+        assert_eq!(c.colors, vec![[10, 20, 30], [40, 50, 60]]);
+    }
+
+    #[test]
+    fn corrupt_inputs_are_errors() {
+        assert!(read_ply(&b"nope\n"[..]).is_err());
+        assert!(read_ply(&b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00"[..]).is_err());
+        assert!(
+            read_ply(&b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n"[..])
+                .is_err()
+        );
+        assert!(read_ply(&b"ply\nformat ascii 1.0\nelement vertex 1\n"[..]).is_err());
+    }
+}
