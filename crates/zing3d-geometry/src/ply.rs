@@ -4,7 +4,7 @@
 //! `uchar red, green, blue`: the layout MeshLab, CloudCompare and Open3D read. The reader takes the vertex
 //! element of any PLY (other properties and elements are skipped), so meshes load as their vertices.
 
-use std::io::{BufRead, Read, Write};
+use std::io::{BufRead, Write};
 
 use nalgebra::Point3;
 
@@ -126,7 +126,7 @@ const MAX_PLY_VERTICES: usize = 500_000_000;
 /// Reads the vertices (and colours, when present as `red green blue`) of a PLY stream.
 pub fn read_ply<R: BufRead>(mut input: R) -> Result<PointCloud> {
     let mut line = String::new();
-    let mut next_line = |input: &mut R, line: &mut String| -> Result<()> {
+    let next_line = |input: &mut R, line: &mut String| -> Result<()> {
         line.clear();
         if input.read_line(line)? == 0 {
             return Err(GeometryError::Ply("unexpected end of header".into()));

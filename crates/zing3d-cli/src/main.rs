@@ -1,0 +1,56 @@
+//! `zing3d`: open-vocabulary incremental 3D scene graphs from posed RGB-D frames.
+//!
+//! A thin binary: flags are parsed here and turned into library configuration in `args.rs`; the work is
+//! done by the library crates.
+
+mod args;
+mod fuse;
+mod inspect;
+
+use clap::{Parser, Subcommand};
+
+/// Open-vocabulary incremental 3D scene graphs for robots, from posed RGB-D frames.
+#[derive(Debug, Parser)]
+#[command(name = "zing3d", version, about, propagate_version = true)]
+struct Cli {
+    /// More log output (-v info, -vv debug); RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Describe a dataset: format, frames, resolution, intrinsics, depth and trajectory.
+    Inspect(inspect::InspectArgs),
+    /// Back-project every frame into one voxel-downsampled coloured point cloud (binary PLY).
+    Fuse(fuse::FuseArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    init_logging(cli.verbose);
+    let result = match cli.command {
+        Command::Inspect(a) => inspect::run(&a),
+        Command::Fuse(a) => fuse::run(&a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn init_logging(verbose: u8) {
+    let default = match verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).init();
+}

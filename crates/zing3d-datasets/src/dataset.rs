@@ -1,0 +1,603 @@
+//! The format-independent part of every reader: the frame index, read options, frame loading.
+//!
+//! Each format module only *indexes* its layout into a [`DatasetIndex`] (file names, poses, intrinsics,
+//! depth encoding). Decoding images, checking sizes, applying stride/start/end and lenient skipping
+//! happen here, once, for all formats.
+
+use std::path::{Path, PathBuf};
+
+use image::RgbImage;
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::{DepthImage, PinholeIntrinsics, Pose, WorldUp};
+
+use crate::error::{DatasetError, Result, io_err};
+use crate::npy::{NpyData, read_npy};
+
+/// The dataset layouts zing3d reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DatasetFormat {
+    /// Replica as rendered by NICE-SLAM (`cam_params.json`, `results/`, `traj.txt`).
+    Replica,
+    /// 7-Scenes / 3DMatch / tsdf-fusion per-frame files (`frame-XXXXXX.color.*`, `.depth.png`, `.pose.txt`).
+    SevenScenes,
+    /// Open3D / Redwood / ICL-NUIM (`image|color/`, `depth/`, `trajectory.log`).
+    Open3d,
+    /// TUM RGB-D (`rgb.txt`, `depth.txt`, `groundtruth.txt`).
+    Tum,
+    /// ScanNet export (`color/`, `depth/`, `pose/`, `intrinsic/`).
+    Scannet,
+    /// habitat-sim sensor dumps (`*-color_sensor.npy`, `*-depth_sensor.npy`, `*-state.json`).
+    Habitat,
+    /// zing3d's documented generic manifest (JSON or TOML).
+    Manifest,
+}
+
+impl DatasetFormat {
+    /// Every format, in the order auto-detection tries them.
+    pub const ALL: [DatasetFormat; 7] = [
+        Self::Manifest,
+        Self::Replica,
+        Self::Scannet,
+        Self::Tum,
+        Self::Habitat,
+        Self::SevenScenes,
+        Self::Open3d,
+    ];
+
+    /// The format's short name, as accepted by `--format`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Replica => "replica",
+            Self::SevenScenes => "7scenes",
+            Self::Open3d => "open3d",
+            Self::Tum => "tum",
+            Self::Scannet => "scannet",
+            Self::Habitat => "habitat",
+            Self::Manifest => "manifest",
+        }
+    }
+
+    /// Parses a short name (also accepts a few aliases such as `redwood`, `icl`, `3dmatch`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Some(match name.to_ascii_lowercase().as_str() {
+            "replica" | "nice-slam" => Self::Replica,
+            "7scenes" | "7-scenes" | "seven-scenes" | "3dmatch" | "tsdf-fusion" => Self::SevenScenes,
+            "open3d" | "redwood" | "icl" | "icl-nuim" => Self::Open3d,
+            "tum" | "tum-rgbd" => Self::Tum,
+            "scannet" => Self::Scannet,
+            "habitat" | "habitat-sim" => Self::Habitat,
+            "manifest" => Self::Manifest,
+            _ => return None,
+        })
+    }
+}
+
+impl std::fmt::Display for DatasetFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Which frames to read, and how to treat bad ones. Options apply in the order start/end, stride,
+/// max frames, all in the dataset's own frame numbering.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ReadOptions {
+    /// Read every n-th frame (1 = all).
+    pub stride: usize,
+    /// First frame (position in the dataset's frame list), inclusive.
+    pub start: usize,
+    /// Last frame, exclusive; `None` = to the end.
+    pub end: Option<usize>,
+    /// At most this many frames; `None` = no limit.
+    pub max_frames: Option<usize>,
+    /// Skip bad frames with a warning instead of failing.
+    pub lenient: bool,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        Self { stride: 1, start: 0, end: None, max_frames: None, lenient: false }
+    }
+}
+
+impl ReadOptions {
+    /// Checks the options.
+    pub fn validate(&self) -> Result<()> {
+        if self.stride == 0 {
+            return Err(DatasetError::Options("stride must be at least 1".into()));
+        }
+        if let Some(end) = self.end {
+            if end <= self.start {
+                return Err(DatasetError::Options(format!("end {end} must be after start {}", self.start)));
+            }
+        }
+        if self.max_frames == Some(0) {
+            return Err(DatasetError::Options("max frames must be at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
+/// How a format stores depth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DepthEncoding {
+    /// A 16-bit PNG (or other integer image): `metres = raw / units_per_metre`; 0 and `invalid` are holes.
+    Integer {
+        /// Raw units per metre (1000 for millimetres, 5000 for TUM, 6553.5 for Replica).
+        units_per_metre: f32,
+        /// A second sentinel for "no depth" (65535 in 7-Scenes).
+        invalid: Option<u16>,
+    },
+    /// A `.npy` array: float arrays are metres, integer arrays are divided by `units_per_metre`.
+    Npy {
+        /// Raw units per metre for integer arrays.
+        units_per_metre: f32,
+    },
+}
+
+/// How a format stores colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColorEncoding {
+    /// A JPEG or PNG file (grey and RGBA are converted to RGB).
+    ImageFile,
+    /// A `.npy` array of `uint8`, H x W x 3 or 4.
+    Npy,
+}
+
+/// One frame of the index: where its files are and its pose; nothing decoded yet.
+#[derive(Debug, Clone)]
+pub struct FrameEntry {
+    /// The frame's name: its file stem or number as the dataset writes it (e.g. `00005`).
+    pub name: String,
+    /// Index in the dataset's own numbering (line of the trajectory, number in the file name).
+    pub source_index: usize,
+    /// Timestamp, seconds, where the format has one.
+    pub timestamp_s: Option<f64>,
+    /// Colour file.
+    pub color_path: PathBuf,
+    /// Depth file.
+    pub depth_path: PathBuf,
+    /// Per-pixel instance ids, where the format has them.
+    pub instance_path: Option<PathBuf>,
+    /// The pose, or why it could not be read.
+    pub pose: std::result::Result<Pose, String>,
+}
+
+/// What a format module produces: everything needed to load frames.
+#[derive(Debug, Clone)]
+pub struct DatasetIndex {
+    /// The layout.
+    pub format: DatasetFormat,
+    /// The directory (or manifest file) the dataset was opened from.
+    pub root: PathBuf,
+    /// All frames, in order.
+    pub entries: Vec<FrameEntry>,
+    /// Intrinsics of the depth image.
+    pub intrinsics: PinholeIntrinsics,
+    /// Intrinsics of the colour image when it differs from the depth image (ScanNet).
+    pub color_intrinsics: Option<PinholeIntrinsics>,
+    /// Depth storage.
+    pub depth: DepthEncoding,
+    /// Colour storage.
+    pub color: ColorEncoding,
+    /// The world's up direction, if the format defines it (otherwise estimated from the poses).
+    pub world_up: Option<WorldUp>,
+    /// Frames with unusable poses are dropped with a warning even in strict mode (ScanNet marks lost
+    /// tracking with `-inf` poses).
+    pub skip_bad_poses: bool,
+    /// Warnings raised while indexing.
+    pub warnings: Vec<String>,
+}
+
+/// A fully loaded frame.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Position in this reader's frame list (after the read options).
+    pub index: usize,
+    /// The frame's name in the dataset (file stem or number).
+    pub name: String,
+    /// Index in the dataset's own numbering.
+    pub source_index: usize,
+    /// Timestamp, seconds, where the format has one.
+    pub timestamp_s: Option<f64>,
+    /// Colour image, sRGB.
+    pub color: RgbImage,
+    /// Depth, metres (0 = invalid).
+    pub depth: DepthImage,
+    /// Intrinsics of the depth image.
+    pub intrinsics: PinholeIntrinsics,
+    /// Intrinsics of the colour image if it differs in size from the depth image.
+    pub color_intrinsics: Option<PinholeIntrinsics>,
+    /// Camera-to-world pose, OpenCV camera axes, metres.
+    pub world_from_camera: Pose,
+    /// Per-pixel instance ids (0 = none), where the dataset has them.
+    pub instances: Option<Vec<u32>>,
+    /// The colour file, for messages.
+    pub color_path: PathBuf,
+    /// The depth file, for messages.
+    pub depth_path: PathBuf,
+}
+
+/// An opened dataset: an index of frames, loaded on demand.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    index: DatasetIndex,
+    world_up: WorldUp,
+    lenient: bool,
+}
+
+impl Dataset {
+    /// Applies the read options to an index and checks poses.
+    pub fn from_index(mut index: DatasetIndex, options: &ReadOptions) -> Result<Self> {
+        options.validate()?;
+        let total = index.entries.len();
+        let end = options.end.unwrap_or(total).min(total);
+        let mut selected: Vec<FrameEntry> = index
+            .entries
+            .drain(..)
+            .enumerate()
+            .filter(|(i, _)| *i >= options.start && *i < end && (i - options.start) % options.stride == 0)
+            .map(|(_, e)| e)
+            .collect();
+        let mut kept = Vec::with_capacity(selected.len());
+        for e in selected.drain(..) {
+            if let Err(reason) = &e.pose {
+                let message = format!("frame {} ({}): {reason}", e.source_index, e.depth_path.display());
+                if index.skip_bad_poses || options.lenient {
+                    tracing::warn!("skipping {message}");
+                    index.warnings.push(format!("skipped {message}"));
+                    continue;
+                }
+                return Err(DatasetError::BadFrame {
+                    frame: e.source_index,
+                    path: e.depth_path.clone(),
+                    message: reason.clone(),
+                });
+            }
+            kept.push(e);
+            if options.max_frames.is_some_and(|m| kept.len() >= m) {
+                break;
+            }
+        }
+        if kept.is_empty() {
+            return Err(DatasetError::Empty {
+                path: index.root.clone(),
+                reason: if total == 0 {
+                    "the layout lists no frames".into()
+                } else {
+                    format!("{total} frames before the read options")
+                },
+            });
+        }
+        index.entries = kept;
+        let world_up = match index.world_up {
+            Some(up) => up,
+            None => {
+                let poses: Vec<Pose> = index.entries.iter().filter_map(|e| e.pose.clone().ok()).collect();
+                estimate_world_up(&poses)
+            }
+        };
+        Ok(Self { index, world_up, lenient: options.lenient })
+    }
+
+    /// The layout.
+    pub fn format(&self) -> DatasetFormat {
+        self.index.format
+    }
+    /// Where the dataset was opened from.
+    pub fn root(&self) -> &Path {
+        &self.index.root
+    }
+    /// Number of frames (after the read options).
+    pub fn len(&self) -> usize {
+        self.index.entries.len()
+    }
+    /// Whether there are no frames (never true for an opened dataset).
+    pub fn is_empty(&self) -> bool {
+        self.index.entries.is_empty()
+    }
+    /// Intrinsics of the depth images.
+    pub fn intrinsics(&self) -> &PinholeIntrinsics {
+        &self.index.intrinsics
+    }
+    /// Intrinsics of the colour images when they differ from the depth images.
+    pub fn color_intrinsics(&self) -> Option<&PinholeIntrinsics> {
+        self.index.color_intrinsics.as_ref()
+    }
+    /// The world's up direction (from the format, or estimated from the poses).
+    pub fn world_up(&self) -> WorldUp {
+        self.world_up
+    }
+    /// Warnings raised while opening (skipped frames, guessed settings).
+    pub fn warnings(&self) -> &[String] {
+        &self.index.warnings
+    }
+    /// The index entries (names, files, poses) without decoding any image.
+    pub fn entries(&self) -> &[FrameEntry] {
+        &self.index.entries
+    }
+    /// Every frame's pose, in order.
+    pub fn poses(&self) -> Vec<Pose> {
+        self.index.entries.iter().filter_map(|e| e.pose.clone().ok()).collect()
+    }
+    /// Total camera path length, metres.
+    pub fn path_length_m(&self) -> f64 {
+        self.poses().windows(2).map(|w| (w[1].translation.vector - w[0].translation.vector).norm()).sum()
+    }
+
+    /// Loads and checks frame `i`.
+    pub fn load(&self, i: usize) -> Result<Frame> {
+        let e = self.index.entries.get(i).ok_or_else(|| {
+            DatasetError::Options(format!("frame {i} requested but the dataset has {}", self.len()))
+        })?;
+        let world_from_camera = e.pose.clone().map_err(|message| DatasetError::BadFrame {
+            frame: e.source_index,
+            path: e.depth_path.clone(),
+            message,
+        })?;
+        let k = self.index.intrinsics;
+        let depth = load_depth(&e.depth_path, self.index.depth)?;
+        if (depth.width(), depth.height()) != (k.width, k.height) {
+            return Err(DatasetError::BadFrame {
+                frame: e.source_index,
+                path: e.depth_path.clone(),
+                message: format!(
+                    "depth is {}x{}, the dataset's intrinsics are for {}x{}",
+                    depth.width(),
+                    depth.height(),
+                    k.width,
+                    k.height
+                ),
+            });
+        }
+        let color = load_color(&e.color_path, self.index.color)?;
+        let expected = self.index.color_intrinsics.map_or((k.width, k.height), |c| (c.width, c.height));
+        if color.dimensions() != expected {
+            return Err(DatasetError::BadFrame {
+                frame: e.source_index,
+                path: e.color_path.clone(),
+                message: format!(
+                    "colour is {}x{}, expected {}x{}",
+                    color.width(),
+                    color.height(),
+                    expected.0,
+                    expected.1
+                ),
+            });
+        }
+        let instances = match &e.instance_path {
+            Some(p) => Some(load_instances(p, k.width, k.height, e.source_index)?),
+            None => None,
+        };
+        Ok(Frame {
+            index: i,
+            name: e.name.clone(),
+            source_index: e.source_index,
+            timestamp_s: e.timestamp_s,
+            color,
+            depth,
+            intrinsics: k,
+            color_intrinsics: self.index.color_intrinsics,
+            world_from_camera,
+            instances,
+            color_path: e.color_path.clone(),
+            depth_path: e.depth_path.clone(),
+        })
+    }
+
+    /// Iterates over the frames in order. In lenient mode frames that fail to load are skipped and their
+    /// errors go to `skipped`; otherwise the first error is yielded and iteration goes on.
+    pub fn frames(&self) -> impl Iterator<Item = Result<Frame>> + '_ {
+        let lenient = self.lenient;
+        (0..self.len()).filter_map(move |i| match self.load(i) {
+            Ok(f) => Some(Ok(f)),
+            Err(e) if lenient => {
+                tracing::warn!("skipping frame: {e}");
+                None
+            }
+            Err(e) => Some(Err(e)),
+        })
+    }
+
+    /// Whether the dataset was opened in lenient mode.
+    pub fn is_lenient(&self) -> bool {
+        self.lenient
+    }
+}
+
+/// Decodes a depth file into metres.
+pub fn load_depth(path: &Path, encoding: DepthEncoding) -> Result<DepthImage> {
+    let bad = |message: String| DatasetError::Image { path: path.to_path_buf(), message };
+    match encoding {
+        DepthEncoding::Integer { units_per_metre, invalid } => {
+            let img = image::ImageReader::open(path)
+                .map_err(io_err(path))?
+                .with_guessed_format()
+                .map_err(io_err(path))?
+                .decode()
+                .map_err(|e| bad(e.to_string()))?;
+            let luma = match img {
+                image::DynamicImage::ImageLuma16(l) => l,
+                other => {
+                    return Err(bad(format!(
+                        "depth must be a 16-bit single-channel image, found {:?}",
+                        other.color()
+                    )));
+                }
+            };
+            let (w, h) = luma.dimensions();
+            DepthImage::from_raw_u16(w, h, luma.as_raw(), units_per_metre, invalid)
+                .map_err(|e| bad(e.to_string()))
+        }
+        DepthEncoding::Npy { units_per_metre } => {
+            let a = read_npy(path)?;
+            let (w, h) = a.expect_2d(path)?;
+            let metres = match &a.data {
+                NpyData::F32(v) => v.clone(),
+                NpyData::F64(_) => a.to_f32(),
+                _ => a.to_f32().into_iter().map(|v| v / units_per_metre).collect(),
+            };
+            DepthImage::from_metres(w, h, metres).map_err(|e| bad(e.to_string()))
+        }
+    }
+}
+
+/// Decodes a colour file into 8-bit RGB.
+pub fn load_color(path: &Path, encoding: ColorEncoding) -> Result<RgbImage> {
+    let bad = |message: String| DatasetError::Image { path: path.to_path_buf(), message };
+    match encoding {
+        ColorEncoding::ImageFile => {
+            let img = image::ImageReader::open(path)
+                .map_err(io_err(path))?
+                .with_guessed_format()
+                .map_err(io_err(path))?
+                .decode()
+                .map_err(|e| bad(e.to_string()))?;
+            Ok(match img {
+                image::DynamicImage::ImageRgb8(rgb) => rgb,
+                other => other.to_rgb8(),
+            })
+        }
+        ColorEncoding::Npy => {
+            let a = read_npy(path)?;
+            let NpyData::U8(v) = &a.data else {
+                return Err(bad("colour .npy must be uint8".into()));
+            };
+            let (h, w, c) = match a.shape.as_slice() {
+                [h, w, c] if *c == 3 || *c == 4 => (*h, *w, *c),
+                s => return Err(bad(format!("colour .npy must be H x W x 3 or 4, got {s:?}"))),
+            };
+            let rgb: Vec<u8> = v.chunks_exact(c).flat_map(|p| [p[0], p[1], p[2]]).collect();
+            RgbImage::from_raw(w as u32, h as u32, rgb)
+                .ok_or_else(|| bad("inconsistent colour buffer".into()))
+        }
+    }
+}
+
+fn load_instances(path: &Path, width: u32, height: u32, frame: usize) -> Result<Vec<u32>> {
+    let a = read_npy(path)?;
+    let (w, h) = a.expect_2d(path)?;
+    if (w, h) != (width, height) {
+        return Err(DatasetError::BadFrame {
+            frame,
+            path: path.into(),
+            message: format!("instance image is {w}x{h}, depth is {width}x{height}"),
+        });
+    }
+    match a.data {
+        NpyData::U32(v) => Ok(v),
+        NpyData::I32(v) => Ok(v.into_iter().map(|x| x.max(0) as u32).collect()),
+        NpyData::U16(v) => Ok(v.into_iter().map(u32::from).collect()),
+        NpyData::U8(v) => Ok(v.into_iter().map(u32::from).collect()),
+        _ => Err(DatasetError::Image { path: path.into(), message: "instance ids must be integers".into() }),
+    }
+}
+
+/// Snap an estimated up vector to a world axis when it is within this angle of it.
+const UP_SNAP_ANGLE_DEG: f64 = 20.0;
+
+/// Estimates the world's up direction from camera poses, for formats that do not define it.
+///
+/// Hand-held and robot cameras rarely roll, so each camera's x axis is nearly horizontal and its -y axis
+/// leans towards up. The estimate is the mean of the cameras' -y axes with its component along the mean
+/// x axis removed, snapped to the nearest world axis when within 20 degrees.
+pub fn estimate_world_up(poses: &[Pose]) -> WorldUp {
+    use zing3d_geometry::nalgebra::Vector3;
+    let mut minus_y = Vector3::zeros();
+    let mut x = Vector3::zeros();
+    for p in poses {
+        minus_y -= p.rotation * Vector3::y();
+        x += p.rotation * Vector3::x();
+    }
+    if minus_y.norm() < 1e-9 {
+        return WorldUp::minus_y_up();
+    }
+    let mut up = minus_y.normalize();
+    if x.norm() > 1e-9 {
+        let xn = x.normalize();
+        let projected = up - xn * up.dot(&xn);
+        if projected.norm() > 1e-6 {
+            up = projected.normalize();
+        }
+    }
+    for axis in [Vector3::x(), Vector3::y(), Vector3::z()] {
+        for signed in [axis, -axis] {
+            if up.dot(&signed) > UP_SNAP_ANGLE_DEG.to_radians().cos() {
+                return WorldUp::from_up(signed).unwrap_or_default();
+            }
+        }
+    }
+    WorldUp::from_up(up).unwrap_or_default()
+}
+
+/// Lists the files of a directory whose names satisfy `keep`, sorted by name.
+pub(crate) fn list_files(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(io_err(dir))? {
+        let entry = entry.map_err(io_err(dir))?;
+        let name = entry.file_name();
+        let Some(name) = name.to_str() else { continue };
+        if keep(name) && entry.path().is_file() {
+            out.push(entry.path());
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Reads a whole text file.
+pub(crate) fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(io_err(path))
+}
+
+/// Parses whitespace-separated floats of a line.
+pub(crate) fn parse_floats(path: &Path, line_no: usize, line: &str) -> Result<Vec<f64>> {
+    line.split_whitespace()
+        .map(|t| {
+            t.parse::<f64>()
+                .map_err(|_| crate::error::parse_err(path, Some(line_no), format!("not a number: {t:?}")))
+        })
+        .collect()
+}
+
+/// Reads a 3x3 (or 4x4, upper-left used) matrix of numbers from a text file.
+pub(crate) fn read_k_matrix(path: &Path) -> Result<zing3d_geometry::nalgebra::Matrix3<f64>> {
+    let text = read_text(path)?;
+    let mut values = Vec::new();
+    let mut rows = 0usize;
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let v = parse_floats(path, i + 1, line)?;
+        if v.len() != 3 && v.len() != 4 {
+            return Err(crate::error::parse_err(path, Some(i + 1), "expected 3 or 4 numbers per row"));
+        }
+        values.extend_from_slice(&v[..3]);
+        rows += 1;
+        if rows == 3 {
+            break;
+        }
+    }
+    if rows < 3 {
+        return Err(crate::error::parse_err(path, None, "expected a 3x3 or 4x4 matrix"));
+    }
+    Ok(zing3d_geometry::nalgebra::Matrix3::from_row_slice(&values))
+}
+
+/// Reads a 4x4 pose matrix (row-major, one row per line) from a text file.
+pub(crate) fn read_pose_file(path: &Path) -> std::result::Result<Pose, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let values: Vec<f64> = text
+        .split_whitespace()
+        .map(|t| match t.to_ascii_lowercase().as_str() {
+            "-inf" | "-infinity" => Ok(f64::NEG_INFINITY),
+            "inf" | "infinity" => Ok(f64::INFINITY),
+            "nan" | "-nan" => Ok(f64::NAN),
+            _ => t.parse::<f64>().map_err(|_| format!("not a number: {t:?}")),
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    zing3d_geometry::pose_from_row_major(&values).map_err(|e| e.to_string())
+}

@@ -1,0 +1,198 @@
+//! Open3D / Redwood / ICL-NUIM layout.
+//!
+//! ```text
+//! <root>/image/NNNNN.{jpg,png}  or  <root>/color/NNNNN.{jpg,png}
+//! <root>/depth/NNNNN.png               uint16 millimetres, 0 invalid
+//! <root>/trajectory.log  or  <root>/<any sub-folder>/trajectory.log
+//!     Open3D log: for each frame a line "i j n" (i = frame number) then 4 rows of world_from_camera
+//! <root>/camera*.json or intrinsic*.json  optional Open3D PinholeCameraIntrinsic
+//!     {"width", "height", "intrinsic_matrix": [9 numbers, column-major]}
+//! ```
+//! Without a camera file the PrimeSense default (525, 525, 319.5, 239.5) is used, as Open3D does.
+//! Colour and depth files pair by sorted order. The world's up axis is estimated from the poses.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use zing3d_geometry::nalgebra::Matrix3;
+use zing3d_geometry::{PinholeIntrinsics, Pose, pose_from_row_major};
+
+use crate::dataset::{
+    ColorEncoding, DatasetFormat, DatasetIndex, DepthEncoding, FrameEntry, list_files, parse_floats,
+    read_text,
+};
+use crate::error::{DatasetError, Result, parse_err};
+
+/// Open3D's `PinholeCameraIntrinsicParameters.PrimeSenseDefault`.
+const PRIMESENSE: (f64, f64, f64, f64) = (525.0, 525.0, 319.5, 239.5);
+
+fn is_image(n: &str) -> bool {
+    let l = n.to_ascii_lowercase();
+    l.ends_with(".jpg") || l.ends_with(".jpeg") || l.ends_with(".png")
+}
+
+fn color_dir(root: &Path) -> Option<PathBuf> {
+    ["image", "color", "rgb"].iter().map(|d| root.join(d)).find(|p| p.is_dir())
+}
+
+fn trajectory(root: &Path) -> Option<PathBuf> {
+    let direct = root.join("trajectory.log");
+    if direct.is_file() {
+        return Some(direct);
+    }
+    let mut subs: Vec<PathBuf> = std::fs::read_dir(root)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path().join("trajectory.log")))
+        .filter(|p| p.is_file())
+        .collect();
+    subs.sort();
+    subs.into_iter().next()
+}
+
+pub(crate) fn detect(root: &Path) -> bool {
+    root.join("depth").is_dir() && color_dir(root).is_some() && trajectory(root).is_some()
+}
+
+/// Parses an Open3D trajectory log into frame number -> pose (or the reason it is unusable).
+pub fn parse_trajectory_log(path: &Path) -> Result<Vec<(usize, std::result::Result<Pose, String>)>> {
+    let text = read_text(path)?;
+    let lines: Vec<(usize, &str)> =
+        text.lines().enumerate().map(|(i, l)| (i + 1, l)).filter(|(_, l)| !l.trim().is_empty()).collect();
+    if lines.len() % 5 != 0 {
+        return Err(parse_err(
+            path,
+            None,
+            format!("{} non-empty lines is not a multiple of 5 (header + 4 rows per frame)", lines.len()),
+        ));
+    }
+    let mut out = Vec::with_capacity(lines.len() / 5);
+    for block in lines.chunks(5) {
+        let (hdr_no, hdr) = block[0];
+        let ids = parse_floats(path, hdr_no, hdr)?;
+        if ids.len() != 3 || ids[0] < 0.0 || ids[0].fract() != 0.0 {
+            return Err(parse_err(path, Some(hdr_no), "expected a header line of three integers"));
+        }
+        let mut values = Vec::with_capacity(16);
+        for &(no, row) in &block[1..] {
+            let v = parse_floats(path, no, row)?;
+            if v.len() != 4 {
+                return Err(parse_err(path, Some(no), "expected 4 numbers in a matrix row"));
+            }
+            values.extend(v);
+        }
+        out.push((
+            ids[0] as usize,
+            pose_from_row_major(&values).map_err(|e| format!("{}:{}: {e}", path.display(), hdr_no)),
+        ));
+    }
+    Ok(out)
+}
+
+#[derive(Deserialize)]
+struct CameraJson {
+    width: u32,
+    height: u32,
+    intrinsic_matrix: Vec<f64>,
+}
+
+fn camera_file(root: &Path) -> Option<PathBuf> {
+    let mut c: Vec<PathBuf> = std::fs::read_dir(root)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let n = p.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_ascii_lowercase();
+            n.ends_with(".json") && (n.starts_with("camera") || n.starts_with("intrinsic"))
+        })
+        .collect();
+    c.sort();
+    c.into_iter().next()
+}
+
+pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
+    let color_dir = color_dir(root).ok_or_else(|| DatasetError::Missing {
+        path: root.join("image"),
+        what: "colour images (image/ or color/)".into(),
+    })?;
+    let depth_dir = root.join("depth");
+    let traj_path = trajectory(root).ok_or_else(|| DatasetError::Missing {
+        path: root.join("trajectory.log"),
+        what: "Open3D trajectory".into(),
+    })?;
+    let colors = list_files(&color_dir, is_image)?;
+    let depths = list_files(&depth_dir, |n| n.to_ascii_lowercase().ends_with(".png"))?;
+    if colors.len() != depths.len() {
+        return Err(parse_err(
+            &depth_dir,
+            None,
+            format!(
+                "{} depth images but {} colour images in {}",
+                depths.len(),
+                colors.len(),
+                color_dir.display()
+            ),
+        ));
+    }
+    let poses: HashMap<usize, std::result::Result<Pose, String>> =
+        parse_trajectory_log(&traj_path)?.into_iter().collect();
+    let mut warnings = Vec::new();
+    let intrinsics = match camera_file(root) {
+        Some(p) => {
+            let cam: CameraJson = serde_json::from_str(&read_text(&p)?)
+                .map_err(|e| parse_err(&p, Some(e.line()), e.to_string()))?;
+            if cam.intrinsic_matrix.len() != 9 {
+                return Err(parse_err(&p, None, "intrinsic_matrix must have 9 numbers"));
+            }
+            let k = Matrix3::from_column_slice(&cam.intrinsic_matrix);
+            PinholeIntrinsics::from_k_matrix(&k, cam.width, cam.height)
+                .map_err(|e| parse_err(&p, None, e.to_string()))?
+        }
+        None => {
+            let first = depths.first().ok_or_else(|| DatasetError::Empty {
+                path: depth_dir.clone(),
+                reason: "no depth images".into(),
+            })?;
+            let (w, h) = image::image_dimensions(first)
+                .map_err(|e| DatasetError::Image { path: first.clone(), message: e.to_string() })?;
+            warnings.push(
+                "no camera JSON: using Open3D's PrimeSense default intrinsics 525/525/319.5/239.5"
+                    .to_string(),
+            );
+            let (fx, fy, cx, cy) = PRIMESENSE;
+            PinholeIntrinsics::new(w, h, fx, fy, cx, cy).map_err(|e| parse_err(root, None, e.to_string()))?
+        }
+    };
+    let entries = colors
+        .into_iter()
+        .zip(depths)
+        .enumerate()
+        .map(|(i, (color_path, depth_path))| {
+            let name = depth_path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
+            let pose = poses
+                .get(&i)
+                .cloned()
+                .unwrap_or_else(|| Err(format!("{} has no pose for frame {i}", traj_path.display())));
+            FrameEntry {
+                name,
+                source_index: i,
+                timestamp_s: None,
+                color_path,
+                depth_path,
+                instance_path: None,
+                pose,
+            }
+        })
+        .collect();
+    Ok(DatasetIndex {
+        format: DatasetFormat::Open3d,
+        root: root.to_path_buf(),
+        entries,
+        intrinsics,
+        color_intrinsics: None,
+        depth: DepthEncoding::Integer { units_per_metre: 1000.0, invalid: None },
+        color: ColorEncoding::ImageFile,
+        world_up: None,
+        skip_bad_poses: false,
+        warnings,
+    })
+}
