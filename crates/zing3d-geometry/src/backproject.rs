@@ -323,6 +323,37 @@ pub fn project_points(
         .collect()
 }
 
+/// Depth reprojection residuals between two posed depth images, a check of poses and intrinsics.
+///
+/// Every `pixel_stride`-th valid pixel of `a` is back-projected to the world with `world_from_a`, projected
+/// into `b` with `world_from_b`, and compared with `b`'s depth at the pixel it lands on:
+/// `residual = |z_in_b - depth_b(u, v)|`, metres. Pixels landing outside `b` or on invalid depth are
+/// skipped. With correct poses the median residual is at the level of depth noise (millimetres); a wrong
+/// axis convention makes it decimetres or more.
+pub fn reprojection_residuals(
+    depth_a: &DepthImage,
+    intrinsics_a: &PinholeIntrinsics,
+    world_from_a: &Pose,
+    depth_b: &DepthImage,
+    intrinsics_b: &PinholeIntrinsics,
+    world_from_b: &Pose,
+    pixel_stride: u32,
+) -> Result<Vec<f32>> {
+    let options =
+        BackProjectOptions { depth_range: DepthRange { min_m: 1e-3, max_m: f32::MAX }, pixel_stride };
+    let cloud = back_project(depth_a, intrinsics_a, world_from_a, None, None, &options)?;
+    let projected = project_points(&cloud.points, intrinsics_b, world_from_b);
+    let mut residuals = Vec::with_capacity(projected.len());
+    for (px, z) in projected.into_iter().flatten() {
+        let Some((u, v)) = intrinsics_b.pixel_index(&px) else { continue };
+        match depth_b.get(u, v) {
+            Some(d) if d > 0.0 => residuals.push((z as f32 - d).abs()),
+            _ => {}
+        }
+    }
+    Ok(residuals)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -32,6 +32,7 @@ mod voxel;
 
 pub use backproject::{
     BackProjectOptions, ColorSource, DepthRange, back_project, integrate_depth, project_points,
+    reprojection_residuals,
 };
 pub use boxes::{Aabb, GravityBox};
 pub use centroid::{coordinate_median, mean_centroid, robust_centroid};

@@ -1,0 +1,54 @@
+//! Integration tests over the real sample data in `../shared/data` (one test binary).
+
+mod bad_input;
+mod habitat;
+mod layouts;
+mod reprojection;
+mod samples;
+
+use std::path::PathBuf;
+
+use zing3d_datasets::{Dataset, Frame, ReadOptions};
+use zing3d_geometry::reprojection_residuals;
+
+/// The shared sample data; the tests fail loudly when it is missing.
+pub fn data_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    assert!(
+        dir.join("README.md").is_file(),
+        "the sample data is missing: expected ../shared/data beside the checkout (looked in {})",
+        dir.display()
+    );
+    dir
+}
+
+pub fn open(name: &str) -> Dataset {
+    open_with(name, &ReadOptions::default())
+}
+
+pub fn open_with(name: &str, options: &ReadOptions) -> Dataset {
+    let path = data_dir().join(name);
+    zing3d_datasets::open(&path, options).unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()))
+}
+
+pub fn median(mut v: Vec<f32>) -> f32 {
+    assert!(!v.is_empty(), "no residuals");
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f32::total_cmp).1
+}
+
+/// Median depth reprojection error from frame `a` into frame `b`, metres, and the number of pixels compared.
+pub fn reprojection_median(a: &Frame, b: &Frame) -> (f32, usize) {
+    let r = reprojection_residuals(
+        &a.depth,
+        &a.intrinsics,
+        &a.world_from_camera,
+        &b.depth,
+        &b.intrinsics,
+        &b.world_from_camera,
+        2,
+    )
+    .expect("reprojection");
+    let n = r.len();
+    (median(r), n)
+}
