@@ -11,7 +11,7 @@ use crate::error::{GeometryError, Result};
 use crate::image::{DepthImage, Mask};
 use crate::intrinsics::PinholeIntrinsics;
 use crate::pose::Pose;
-use crate::voxel::{VoxelGrid, pack_voxel};
+use crate::voxel::{VOXEL_AXIS_LIMIT, VoxelGrid, pack_voxel_unchecked};
 
 /// Depth values accepted by back-projection, metres, inclusive.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -218,17 +218,18 @@ pub fn back_project(
     Ok(cloud)
 }
 
-#[inline(always)]
-fn floor_i32(s: f32) -> i32 {
-    let i = s as i32; // truncation saturates; out-of-range voxels are rejected when packing
-    i - i32::from(s < i as f32)
-}
-
 /// Back-projects a depth image straight into a voxel grid without materialising the full-resolution
 /// cloud: the fused hot path of map building. Returns the number of points added.
 ///
-/// Consecutive pixels along a row usually fall in the same voxel, so runs are summed locally and the hash
-/// table is touched once per run.
+/// Each row is processed in passes without data-dependent branches (they would mispredict at every voxel
+/// boundary, every 3 pixels or so):
+/// 1. over contiguous arrays, so it vectorises: the world point already scaled to voxel units,
+///    `s = d (x_u c0 + r_v) + t` with `c0, r_v, t` precomputed from the pose, its voxel index `floor(s)`,
+///    the offset inside the voxel and a validity flag (depth range, mask);
+/// 2. running sums of the valid pixels' offsets, colours and counts along the row, and the list of run
+///    starts: valid pixels whose left neighbour is invalid or in another voxel;
+/// 3. each run (most are several pixels: at 2 m a pixel is 3-4 mm wide) is added to its voxel as the
+///    difference of two running sums, so the voxel grid is touched once per run.
 pub fn integrate_depth(
     grid: &mut VoxelGrid,
     depth: &DepthImage,
@@ -243,66 +244,233 @@ pub fn integrate_depth(
         grid.set_no_colors();
     }
     let rays = RayTable::new(intrinsics);
-    let xf = Affine32::new(world_from_camera);
     let inv = grid.inv_voxel();
-    let (w, h, step) = (depth.width(), depth.height(), options.pixel_stride as usize);
+    // world * inv = d * (R (x, y, 1)) * inv + t * inv = d * (x * c0 + (y * c1 + c2)) + t', all scaled.
+    let m: Matrix4<f32> = world_from_camera.to_homogeneous().cast::<f32>();
+    let col = |c: usize| [m[(0, c)] * inv, m[(1, c)] * inv, m[(2, c)] * inv];
+    let (c0, c1, c2, t) = (col(0), col(1), col(2), col(3));
+    let (w, h, step) = (depth.width() as usize, depth.height() as usize, options.pixel_stride as usize);
     let range = options.depth_range;
     let d_all = depth.as_slice();
+    let columns: Vec<usize> = (0..w).step_by(step).collect();
+    let n = columns.len();
+    let xr: Vec<f32> = columns.iter().map(|&u| rays.x_over_z[u]).collect();
+    let mut row = RowBuffers::new(n);
+    let mut sampled: Vec<f32> = Vec::with_capacity(n);
     let mut added = 0usize;
     let mut dropped = 0usize;
-    // The current run: key, offset sums, colour sums and count.
-    let mut run_key = u64::MAX;
-    let mut run_off = [0.0f32; 3];
-    let mut run_rgb = [0u32; 3];
-    let mut run_n = 0u32;
     for v in (0..h).step_by(step) {
-        let row = &d_all[v as usize * w as usize..(v as usize + 1) * w as usize];
-        let yr = rays.y_over_z[v as usize];
-        for u in (0..w).step_by(step) {
-            let d = row[u as usize];
-            if !(d >= range.min_m && d <= range.max_m && d > 0.0) {
-                continue;
+        let depth_row = &d_all[v * w..(v + 1) * w];
+        let depths: &[f32] = if step == 1 {
+            depth_row
+        } else {
+            sampled.clear();
+            sampled.extend(columns.iter().map(|&u| depth_row[u]));
+            &sampled
+        };
+        let yr = rays.y_over_z[v];
+        let r = [yr * c1[0] + c2[0], yr * c1[1] + c2[1], yr * c1[2] + c2[2]];
+        // Pass 1.
+        dropped += row.compute(&depths[..n], &xr[..n], c0, r, t, range);
+        if let Some(m) = mask {
+            for (i, &u) in columns.iter().enumerate() {
+                row.valid[i] &= u32::from(m.get(u as u32, v as u32));
             }
-            if let Some(m) = mask {
-                if !m.get(u, v) {
-                    continue;
-                }
-            }
-            let pc = [rays.x_over_z[u as usize] * d, yr * d, d];
-            let pw = xf.apply(pc[0], pc[1], pc[2]);
-            let s = [pw[0] * inv, pw[1] * inv, pw[2] * inv];
-            let f = [floor_i32(s[0]), floor_i32(s[1]), floor_i32(s[2])];
-            let Some(key) = pack_voxel(i64::from(f[0]), i64::from(f[1]), i64::from(f[2])) else {
-                dropped += 1;
-                continue;
-            };
-            if key != run_key {
-                if run_n > 0 {
-                    grid.add_run(run_key, run_off, run_rgb, run_n);
-                }
-                run_key = key;
-                run_off = [0.0; 3];
-                run_rgb = [0; 3];
-                run_n = 0;
-            }
-            run_off[0] += s[0] - f[0] as f32;
-            run_off[1] += s[1] - f[1] as f32;
-            run_off[2] += s[2] - f[2] as f32;
-            if let Some(c) = color {
-                let rgb = sample_color(c, u, v, pc);
-                run_rgb[0] += u32::from(rgb[0]);
-                run_rgb[1] += u32::from(rgb[1]);
-                run_rgb[2] += u32::from(rgb[2]);
-            }
-            run_n += 1;
-            added += 1;
         }
-    }
-    if run_n > 0 {
-        grid.add_run(run_key, run_off, run_rgb, run_n);
+        // Colours of the row's (sampled) pixels; zero where invalid.
+        match color {
+            Some(c) if c.intrinsics.is_none() && step == 1 => {
+                let raw = &c.image.as_raw()[3 * v * w..3 * (v + 1) * w];
+                row.gather_rgb(raw.as_chunks::<3>().0);
+            }
+            Some(c) => {
+                for (i, &u) in columns.iter().enumerate() {
+                    let d = depth_row[u];
+                    row.rgb[i] = if row.valid[i] != 0 {
+                        sample_color(c, u as u32, v as u32, [xr[i] * d, yr * d, d])
+                    } else {
+                        [0; 3]
+                    };
+                }
+            }
+            None => {}
+        }
+        // Pass 2.
+        row.running_sums_and_runs(color.is_some());
+        // Pass 3.
+        for k in 0..row.num_runs {
+            let start = row.run_starts[k];
+            let end = row.run_starts[k + 1];
+            let key = pack_voxel_unchecked(row.fx[start], row.fy[start], row.fz[start]);
+            let slot = grid.slot_for(key);
+            added += row.add_run(grid, slot, start, end);
+        }
     }
     grid.count_dropped(dropped);
     Ok(added)
+}
+
+/// Per-row structure-of-arrays scratch for [`integrate_depth`].
+struct RowBuffers {
+    fx: Vec<i32>,
+    fy: Vec<i32>,
+    fz: Vec<i32>,
+    ox: Vec<f32>,
+    oy: Vec<f32>,
+    oz: Vec<f32>,
+    valid: Vec<u32>,
+    rgb: Vec<[u8; 3]>,
+    /// Running sums over the row's valid pixels, `n + 1` entries: offsets, colour channels, count.
+    sum_offset: Vec<[f32; 3]>,
+    sum_rgb: Vec<[u32; 3]>,
+    sum_count: Vec<u32>,
+    /// Pixel indices where runs start, then `n` as a sentinel end.
+    run_starts: Vec<usize>,
+    num_runs: usize,
+}
+
+impl RowBuffers {
+    fn new(n: usize) -> Self {
+        Self {
+            fx: vec![0; n],
+            fy: vec![0; n],
+            fz: vec![0; n],
+            ox: vec![0.0; n],
+            oy: vec![0.0; n],
+            oz: vec![0.0; n],
+            valid: vec![0; n],
+            rgb: vec![[0; 3]; n],
+            sum_offset: vec![[0.0; 3]; n + 1],
+            sum_rgb: vec![[0; 3]; n + 1],
+            sum_count: vec![0; n + 1],
+            run_starts: vec![0; n + 1],
+            num_runs: 0,
+        }
+    }
+
+    /// Pass 1: voxel indices, in-voxel offsets and validity of one row; returns the number of in-range
+    /// depths whose voxel is beyond the representable range.
+    #[inline(always)]
+    fn compute(
+        &mut self,
+        depths: &[f32],
+        xr: &[f32],
+        c0: [f32; 3],
+        r: [f32; 3],
+        t: [f32; 3],
+        range: DepthRange,
+    ) -> usize {
+        let n = depths.len();
+        let (fx, fy, fz) = (&mut self.fx[..n], &mut self.fy[..n], &mut self.fz[..n]);
+        let (ox, oy, oz) = (&mut self.ox[..n], &mut self.oy[..n], &mut self.oz[..n]);
+        let valid = &mut self.valid[..n];
+        let xr = &xr[..n];
+        let mut beyond = 0u32;
+        for i in 0..n {
+            let d = depths[i];
+            let x = xr[i];
+            let sx = d * (x * c0[0] + r[0]) + t[0];
+            let sy = d * (x * c0[1] + r[1]) + t[1];
+            let sz = d * (x * c0[2] + r[2]) + t[2];
+            let (ix, iy, iz) = (floor_in_range(sx), floor_in_range(sy), floor_in_range(sz));
+            fx[i] = ix;
+            fy[i] = iy;
+            fz[i] = iz;
+            let in_range = (d >= range.min_m) & (d <= range.max_m) & (d > 0.0);
+            let packable =
+                (sx.abs() < VOXEL_LIMIT_F32) & (sy.abs() < VOXEL_LIMIT_F32) & (sz.abs() < VOXEL_LIMIT_F32);
+            let ok = in_range & packable;
+            ox[i] = sx - ix as f32;
+            oy[i] = sy - iy as f32;
+            oz[i] = sz - iz as f32;
+            valid[i] = u32::from(ok);
+            beyond += u32::from(in_range & !packable);
+        }
+        beyond as usize
+    }
+
+    /// Copies the row's colours, zeroed where the pixel is invalid.
+    #[inline(always)]
+    fn gather_rgb(&mut self, rgb_row: &[[u8; 3]]) {
+        let n = self.valid.len().min(rgb_row.len());
+        for i in 0..n {
+            let keep = 0u8.wrapping_sub(self.valid[i] as u8); // 0xff or 0
+            let c = rgb_row[i];
+            self.rgb[i] = [c[0] & keep, c[1] & keep, c[2] & keep];
+        }
+    }
+
+    /// Pass 2: running sums of valid offsets, colours and counts, and the run starts. Branch-free.
+    #[inline(always)]
+    fn running_sums_and_runs(&mut self, with_color: bool) {
+        let n = self.valid.len();
+        let (valid, fx, fy, fz) = (&self.valid[..n], &self.fx[..n], &self.fy[..n], &self.fz[..n]);
+        let (ox, oy, oz, rgb) = (&self.ox[..n], &self.oy[..n], &self.oz[..n], &self.rgb[..n]);
+        let (sum_offset, sum_rgb, sum_count) =
+            (&mut self.sum_offset[..n + 1], &mut self.sum_rgb[..n + 1], &mut self.sum_count[..n + 1]);
+        let run_starts = &mut self.run_starts[..n + 1];
+        let (mut so, mut sc, mut sn) = ([0.0f32; 3], [0u32; 3], 0u32);
+        let mut runs = 0usize;
+        let mut prev_valid = 0u32;
+        let mut prev_voxel = [0i32; 3];
+        for i in 0..n {
+            let ok = valid[i];
+            let weight = ok as f32;
+            so[0] += ox[i] * weight;
+            so[1] += oy[i] * weight;
+            so[2] += oz[i] * weight;
+            if with_color {
+                let c = rgb[i];
+                sc[0] += u32::from(c[0]);
+                sc[1] += u32::from(c[1]);
+                sc[2] += u32::from(c[2]);
+            }
+            sn += ok;
+            sum_offset[i + 1] = so;
+            sum_rgb[i + 1] = sc;
+            sum_count[i + 1] = sn;
+            let voxel = [fx[i], fy[i], fz[i]];
+            let same = u32::from(voxel == prev_voxel) & prev_valid;
+            let starts = ok & (1 - same);
+            run_starts[runs] = i;
+            runs += starts as usize;
+            prev_valid = ok;
+            prev_voxel = voxel;
+        }
+        run_starts[runs] = n;
+        self.num_runs = runs;
+    }
+
+    /// Adds the valid pixels in `[start, end)` of the row to `slot`; returns how many there were.
+    #[inline(always)]
+    fn add_run(&self, grid: &mut VoxelGrid, slot: usize, start: usize, end: usize) -> usize {
+        let (a, b) = (self.sum_offset[start], self.sum_offset[end]);
+        let (ca, cb) = (self.sum_rgb[start], self.sum_rgb[end]);
+        let count = self.sum_count[end] - self.sum_count[start];
+        grid.add_to_slot(
+            slot,
+            [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+            [cb[0] - ca[0], cb[1] - ca[1], cb[2] - ca[2]],
+            count,
+        );
+        count as usize
+    }
+}
+
+/// Voxel coordinates representable in a key, as `f32`.
+const VOXEL_LIMIT_F32: f32 = VOXEL_AXIS_LIMIT as f32;
+/// `1.5 * 2^23`: adding it to a float of magnitude below `2^22` rounds it to an integer held in the low
+/// mantissa bits (the classic float-to-int trick, branch-free and vectorisable without SSE4.1).
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// `floor(s)` as `i32` for `|s| < 2^20`; other inputs (including NaN) give some value in range, and callers
+/// reject them separately.
+#[inline(always)]
+fn floor_in_range(s: f32) -> i32 {
+    let c = s.max(-VOXEL_LIMIT_F32).min(VOXEL_LIMIT_F32);
+    let r = c + ROUND_MAGIC;
+    let rounded = (r.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
+    rounded - i32::from(r - ROUND_MAGIC > c)
 }
 
 /// Projects world points into an image: pixel positions (pixel-centre coordinates) and depths along the
@@ -465,6 +633,29 @@ mod tests {
             assert!((p - q).norm() < 1e-5);
         }
         assert_eq!(ca.colors, cb.colors);
+    }
+
+    #[test]
+    fn branch_free_floor_matches_floor() {
+        for s in [
+            -3.5f32,
+            -3.0,
+            -2.9999,
+            -0.5,
+            -0.0,
+            0.0,
+            0.25,
+            0.5,
+            0.9999,
+            1.0,
+            1.5,
+            2.5,
+            1e5 + 0.5,
+            -1e5 - 0.25,
+            1048575.5,
+        ] {
+            assert_eq!(floor_in_range(s), s.floor() as i32, "{s}");
+        }
     }
 
     #[test]

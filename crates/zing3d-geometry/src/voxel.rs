@@ -5,9 +5,11 @@
 //! `[i, i+1) x [j, j+1) x [k, k+1)` voxel units. Output order is the order in which voxels were first hit,
 //! so results are deterministic for a given input order.
 //!
-//! Implementation: an open-addressing hash table keyed by the packed voxel index, holding sums of the
-//! points' offsets from their voxel's corner (in voxel units, so `f32` sums stay exact to ~1e-7 of a voxel
-//! even for thousands of points).
+//! Implementation: voxels are grouped in blocks of 8 x 8 x 8 (the layout of voxblox/nvblox). An
+//! open-addressing hash table maps a block to a dense array of 512 slot numbers, and a slot holds the sums
+//! of its points' offsets from the voxel's corner (in voxel units, so `f32` sums stay exact to ~1e-7 of a
+//! voxel even for thousands of points), their colours and count. Neighbouring voxels share a block, so a
+//! surface sweep touches few cache lines and rarely hashes (the last block is remembered).
 
 use nalgebra::Point3;
 
@@ -19,6 +21,24 @@ const AXIS_BITS: u32 = 21;
 const AXIS_MASK: i64 = (1 << AXIS_BITS) - 1;
 const AXIS_LIMIT: i64 = 1 << (AXIS_BITS - 1);
 const EMPTY: u64 = u64::MAX;
+/// Voxels per block side (log2).
+const BLOCK_BITS: u32 = 3;
+const BLOCK_VOLUME: usize = 1 << (3 * BLOCK_BITS);
+const BLOCK_LOCAL: u64 = (1 << BLOCK_BITS) - 1;
+/// The key bits that select a voxel inside its block (the low bits of each axis field).
+const LOCAL_MASK: u64 = BLOCK_LOCAL | (BLOCK_LOCAL << AXIS_BITS) | (BLOCK_LOCAL << (2 * AXIS_BITS));
+const NO_SLOT: u32 = u32::MAX;
+
+/// Voxel indices must lie in `[-VOXEL_AXIS_LIMIT, VOXEL_AXIS_LIMIT)` on every axis.
+pub(crate) const VOXEL_AXIS_LIMIT: i32 = 1 << (AXIS_BITS - 1);
+
+/// Packs a voxel index known to be in range into one `u64` key.
+#[inline(always)]
+pub(crate) fn pack_voxel_unchecked(i: i32, j: i32, k: i32) -> u64 {
+    ((((i as i64) & AXIS_MASK) as u64) << (2 * AXIS_BITS))
+        | ((((j as i64) & AXIS_MASK) as u64) << AXIS_BITS)
+        | (((k as i64) & AXIS_MASK) as u64)
+}
 
 /// Packs a voxel index into one `u64` key; `None` if outside the representable range.
 #[inline]
@@ -69,8 +89,13 @@ struct Accumulator {
 pub struct VoxelGrid {
     voxel_m: f32,
     inv_voxel: f32,
-    keys: Vec<u64>,
-    slots: Vec<u32>,
+    /// Open-addressing table: block key (voxel key with the in-block bits cleared) -> block number.
+    block_keys: Vec<u64>,
+    block_ids: Vec<u32>,
+    num_blocks: usize,
+    /// `BLOCK_VOLUME` slot numbers per block, `NO_SLOT` where the voxel is empty.
+    block_slots: Vec<u32>,
+    last_block: (u64, usize),
     accumulators: Vec<Accumulator>,
     voxel_keys: Vec<u64>,
     with_colors: bool,
@@ -83,12 +108,15 @@ impl VoxelGrid {
         if !(voxel_m.is_finite() && voxel_m > 0.0) {
             return Err(GeometryError::InvalidParameter(format!("voxel size {voxel_m} m must be positive")));
         }
-        let capacity = 1 << 12;
+        let capacity = 1 << 8;
         Ok(Self {
             voxel_m,
             inv_voxel: 1.0 / voxel_m,
-            keys: vec![EMPTY; capacity],
-            slots: vec![0; capacity],
+            block_keys: vec![EMPTY; capacity],
+            block_ids: vec![0; capacity],
+            num_blocks: 0,
+            block_slots: Vec::new(),
+            last_block: (EMPTY, 0),
             accumulators: Vec::new(),
             voxel_keys: Vec::new(),
             with_colors: true,
@@ -118,7 +146,10 @@ impl VoxelGrid {
 
     /// Removes all points, keeping the allocation.
     pub fn clear(&mut self) {
-        self.keys.fill(EMPTY);
+        self.block_keys.fill(EMPTY);
+        self.num_blocks = 0;
+        self.block_slots.clear();
+        self.last_block = (EMPTY, 0);
         self.accumulators.clear();
         self.voxel_keys.clear();
         self.with_colors = true;
@@ -170,9 +201,20 @@ impl VoxelGrid {
     }
 
     /// Adds a run of `count` points that fall in one voxel, given their summed offsets (voxel units).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn add_run(&mut self, key: u64, offset_sum: [f32; 3], color_sum: [u32; 3], count: u32) {
         let slot = self.slot_for(key);
+        let acc = &mut self.accumulators[slot];
+        for a in 0..3 {
+            acc.offset_sum[a] += offset_sum[a];
+            acc.color_sum[a] += color_sum[a];
+        }
+        acc.count += count;
+    }
+
+    /// Adds a run of points to an existing slot (from [`Self::slot_for`]).
+    #[inline(always)]
+    pub(crate) fn add_to_slot(&mut self, slot: usize, offset_sum: [f32; 3], color_sum: [u32; 3], count: u32) {
         let acc = &mut self.accumulators[slot];
         for a in 0..3 {
             acc.offset_sum[a] += offset_sum[a];
@@ -209,42 +251,69 @@ impl VoxelGrid {
         Ok(())
     }
 
+    /// The slot of voxel `key`, created empty if new.
+    #[inline(always)]
+    pub(crate) fn slot_for(&mut self, key: u64) -> usize {
+        let block_key = key & !LOCAL_MASK;
+        let block =
+            if self.last_block.0 == block_key { self.last_block.1 } else { self.block_for(block_key) };
+        let local = ((key & BLOCK_LOCAL)
+            | (((key >> AXIS_BITS) & BLOCK_LOCAL) << BLOCK_BITS)
+            | (((key >> (2 * AXIS_BITS)) & BLOCK_LOCAL) << (2 * BLOCK_BITS))) as usize;
+        let cell = block * BLOCK_VOLUME + local;
+        let slot = self.block_slots[cell];
+        if slot != NO_SLOT {
+            return slot as usize;
+        }
+        let slot = self.accumulators.len();
+        self.block_slots[cell] = slot as u32;
+        self.accumulators.push(Accumulator::default());
+        self.voxel_keys.push(key);
+        slot
+    }
+
+    /// The block number of `block_key`, allocating the block if new.
     #[inline]
-    fn slot_for(&mut self, key: u64) -> usize {
-        let mask = self.keys.len() - 1;
-        let mut i = (hash_key(key) as usize) & mask;
+    fn block_for(&mut self, block_key: u64) -> usize {
+        let mask = self.block_keys.len() - 1;
+        let mut i = (hash_key(block_key) as usize) & mask;
         loop {
-            let k = self.keys[i];
-            if k == key {
-                return self.slots[i] as usize;
+            let k = self.block_keys[i];
+            if k == block_key {
+                let b = self.block_ids[i] as usize;
+                self.last_block = (block_key, b);
+                return b;
             }
             if k == EMPTY {
-                let slot = self.accumulators.len();
-                self.keys[i] = key;
-                self.slots[i] = slot as u32;
-                self.accumulators.push(Accumulator::default());
-                self.voxel_keys.push(key);
-                if self.accumulators.len() * 2 > self.keys.len() {
+                let b = self.num_blocks;
+                self.block_keys[i] = block_key;
+                self.block_ids[i] = b as u32;
+                self.num_blocks += 1;
+                self.block_slots.resize(self.num_blocks * BLOCK_VOLUME, NO_SLOT);
+                if self.num_blocks * 2 > self.block_keys.len() {
                     self.grow();
                 }
-                return slot;
+                self.last_block = (block_key, b);
+                return b;
             }
             i = (i + 1) & mask;
         }
     }
 
+    #[cold]
+    #[inline(never)]
     fn grow(&mut self) {
-        let capacity = self.keys.len() * 2;
-        self.keys = vec![EMPTY; capacity];
-        self.slots = vec![0; capacity];
+        let capacity = self.block_keys.len() * 2;
+        let old_keys = std::mem::replace(&mut self.block_keys, vec![EMPTY; capacity]);
+        let old_ids = std::mem::replace(&mut self.block_ids, vec![0; capacity]);
         let mask = capacity - 1;
-        for (slot, &key) in self.voxel_keys.iter().enumerate() {
+        for (key, id) in old_keys.into_iter().zip(old_ids).filter(|(k, _)| *k != EMPTY) {
             let mut i = (hash_key(key) as usize) & mask;
-            while self.keys[i] != EMPTY {
+            while self.block_keys[i] != EMPTY {
                 i = (i + 1) & mask;
             }
-            self.keys[i] = key;
-            self.slots[i] = slot as u32;
+            self.block_keys[i] = key;
+            self.block_ids[i] = id;
         }
     }
 
@@ -338,18 +407,19 @@ mod tests {
         fn matches_reference_binning(pts in proptest::collection::vec((-5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0), 1..300), voxel in 0.05f32..1.0) {
             let cloud = PointCloud::from_points(pts.iter().map(|&(x, y, z)| Point3::new(x, y, z)).collect());
             let down = voxel_downsample(&cloud, voxel).unwrap();
-            let mut reference: HashMap<(i64, i64, i64), (f64, f64, f64, usize)> = HashMap::new();
+            // Reference: bins of floor(p / voxel) (as p * (1 / voxel), the grid's arithmetic), in order of
+            // first hit, with f64 means.
+            let inv = 1.0 / voxel;
+            let mut index: HashMap<(i64, i64, i64), usize> = HashMap::new();
+            let mut sums: Vec<(f64, f64, f64, usize)> = Vec::new();
             for p in &cloud.points {
-                let key = ((p.x / voxel).floor() as i64, (p.y / voxel).floor() as i64, (p.z / voxel).floor() as i64);
-                let e = reference.entry(key).or_default();
+                let key = ((p.x * inv).floor() as i64, (p.y * inv).floor() as i64, (p.z * inv).floor() as i64);
+                let slot = *index.entry(key).or_insert_with(|| { sums.push((0.0, 0.0, 0.0, 0)); sums.len() - 1 });
+                let e = &mut sums[slot];
                 e.0 += f64::from(p.x); e.1 += f64::from(p.y); e.2 += f64::from(p.z); e.3 += 1;
             }
-            prop_assert_eq!(down.len(), reference.len());
-            for p in &down.points {
-                let key = ((p.x / voxel).floor() as i64, (p.y / voxel).floor() as i64, (p.z / voxel).floor() as i64);
-                let r = reference.get(&key);
-                prop_assert!(r.is_some());
-                let (sx, sy, sz, n) = *r.unwrap_or(&(0.0, 0.0, 0.0, 1));
+            prop_assert_eq!(down.len(), sums.len());
+            for (p, &(sx, sy, sz, n)) in down.points.iter().zip(&sums) {
                 let n = n as f64;
                 prop_assert!((f64::from(p.x) - sx / n).abs() < 1e-4 && (f64::from(p.y) - sy / n).abs() < 1e-4 && (f64::from(p.z) - sz / n).abs() < 1e-4);
             }
