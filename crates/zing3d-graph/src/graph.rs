@@ -1,0 +1,1026 @@
+//! The scene graph: layers, edges, spatial index and change tracking.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use zing3d_geometry::{Aabb, GravityBox, KdTree, PointCloud, voxel_downsample};
+
+use crate::changes::GraphChanges;
+use crate::config::GraphConfig;
+use crate::error::{GraphError, Result};
+use crate::ids::{ObjectId, RoomId};
+use crate::object::{ObjectGeometry, ObjectNode};
+use crate::relation::{CheckStatus, Relation, normalize_predicate};
+use crate::room::{BuildingNode, RoomNode};
+use crate::spatial::SpatialIndex;
+
+/// Each coarsening step grows the voxel by this factor when a cloud is over its point cap.
+const COARSENING_FACTOR: f32 = 1.25;
+/// Coarsening steps before falling back to evenly strided subsampling.
+const MAX_COARSENING_STEPS: usize = 40;
+
+/// A 3D scene graph: a building, its rooms, their objects, and the edges between them.
+///
+/// See the crate docs for the concepts and invariants.
+#[derive(Debug, Clone)]
+pub struct SceneGraph {
+    config: GraphConfig,
+    building: BuildingNode,
+    objects: BTreeMap<ObjectId, ObjectNode>,
+    rooms: BTreeMap<RoomId, RoomNode>,
+    relations: BTreeMap<(ObjectId, ObjectId), Relation>,
+    /// For each object, the other end of each of its relations (either direction).
+    neighbors: BTreeMap<ObjectId, BTreeSet<ObjectId>>,
+    room_members: BTreeMap<RoomId, BTreeSet<ObjectId>>,
+    room_adjacency: BTreeMap<(RoomId, RoomId), u32>,
+    next_object: u32,
+    next_room: u32,
+    index: SpatialIndex,
+    changes: GraphChanges,
+}
+
+impl Default for SceneGraph {
+    fn default() -> Self {
+        Self::with_valid_config(GraphConfig::default())
+    }
+}
+
+impl SceneGraph {
+    /// An empty graph; fails if the config does not validate.
+    pub fn new(config: GraphConfig) -> Result<Self> {
+        config.validate()?;
+        Ok(Self::with_valid_config(config))
+    }
+
+    fn with_valid_config(config: GraphConfig) -> Self {
+        let index = SpatialIndex::new(config.spatial_cell_m);
+        Self {
+            config,
+            building: BuildingNode::default(),
+            objects: BTreeMap::new(),
+            rooms: BTreeMap::new(),
+            relations: BTreeMap::new(),
+            neighbors: BTreeMap::new(),
+            room_members: BTreeMap::new(),
+            room_adjacency: BTreeMap::new(),
+            next_object: 0,
+            next_room: 0,
+            index,
+            changes: GraphChanges::default(),
+        }
+    }
+
+    /// The graph's configuration.
+    pub fn config(&self) -> &GraphConfig {
+        &self.config
+    }
+
+    // ----- building -----
+
+    /// The building (root) node.
+    pub fn building(&self) -> &BuildingNode {
+        &self.building
+    }
+
+    /// The building node, for editing (recorded as a change).
+    pub fn building_mut(&mut self) -> &mut BuildingNode {
+        self.changes.building_updated = true;
+        &mut self.building
+    }
+
+    // ----- objects -----
+
+    /// Adds an object and returns its new id (ids increase and are never reused).
+    ///
+    /// The cloud is voxel-downsampled at `voxel_size_m` and capped at `max_points_per_object`;
+    /// descriptions and observations are bounded; confidence is clamped to `[0, 1]`. The geometry is
+    /// stored as given (build it with [`ObjectGeometry::from_cloud`] to match the cloud). The object
+    /// starts in no room: see [`SceneGraph::set_object_room`].
+    pub fn insert_object(&mut self, mut node: ObjectNode) -> ObjectId {
+        let id = ObjectId(self.next_object);
+        self.next_object += 1;
+        node.room = None;
+        node.cloud =
+            downsample_cloud(&node.cloud, self.config.voxel_size_m, self.config.max_points_per_object);
+        node.normalize(self.config.max_descriptions, self.config.max_observations);
+        self.index.insert(id, node.geometry.bbox);
+        self.objects.insert(id, node);
+        self.changes.objects.mark_added(id);
+        id
+    }
+
+    /// The object with this id.
+    pub fn object(&self, id: ObjectId) -> Option<&ObjectNode> {
+        self.objects.get(&id)
+    }
+
+    /// The object with this id, for editing its plain-data fields (recorded as an update).
+    pub fn object_mut(&mut self, id: ObjectId) -> Option<&mut ObjectNode> {
+        let node = self.objects.get_mut(&id)?;
+        self.changes.objects.mark_updated(id);
+        Some(node)
+    }
+
+    /// Whether the graph holds this object.
+    pub fn contains_object(&self, id: ObjectId) -> bool {
+        self.objects.contains_key(&id)
+    }
+
+    /// Number of objects.
+    pub fn num_objects(&self) -> usize {
+        self.objects.len()
+    }
+
+    /// Objects in id order.
+    pub fn objects(&self) -> impl Iterator<Item = (ObjectId, &ObjectNode)> {
+        self.objects.iter().map(|(&id, n)| (id, n))
+    }
+
+    /// Object ids in order.
+    pub fn object_ids(&self) -> impl Iterator<Item = ObjectId> + '_ {
+        self.objects.keys().copied()
+    }
+
+    /// Removes an object with its relations and room membership.
+    pub fn remove_object(&mut self, id: ObjectId) -> Option<ObjectNode> {
+        let node = self.objects.remove(&id)?;
+        for other in self.neighbors.remove(&id).unwrap_or_default() {
+            for key in [(id, other), (other, id)] {
+                if self.relations.remove(&key).is_some() {
+                    self.changes.edges.mark_removed(key);
+                }
+            }
+            if let Some(set) = self.neighbors.get_mut(&other) {
+                set.remove(&id);
+            }
+        }
+        if let Some(room) = node.room
+            && let Some(members) = self.room_members.get_mut(&room)
+        {
+            members.remove(&id);
+        }
+        self.index.remove(id);
+        self.changes.objects.mark_removed(id);
+        Some(node)
+    }
+
+    /// Replaces an object's cloud and recomputes its geometry from it (robust centroid, tight box, gravity
+    /// box with the graph's up); the spatial index follows. Distances of the object's relations become
+    /// unknown (NaN) until [`SceneGraph::refresh_relation_distances`].
+    ///
+    /// Fails, changing nothing, if the object is unknown or the cloud has no finite point.
+    pub fn update_object_geometry(&mut self, id: ObjectId, cloud: &PointCloud) -> Result<()> {
+        if !self.objects.contains_key(&id) {
+            return Err(GraphError::UnknownObject(id));
+        }
+        let cloud = downsample_cloud(cloud, self.config.voxel_size_m, self.config.max_points_per_object);
+        let geometry = ObjectGeometry::from_cloud(&cloud, self.config.world_up)
+            .ok_or_else(|| GraphError::InvalidArgument(format!("new cloud of {id} has no finite point")))?;
+        if let Some(node) = self.objects.get_mut(&id) {
+            node.cloud = cloud;
+        }
+        self.set_object_geometry(id, geometry)
+    }
+
+    /// Sets an object's centroid and boxes (its cloud is left as it is); the spatial index follows.
+    /// Distances of the object's relations become unknown (NaN).
+    pub fn set_object_geometry(&mut self, id: ObjectId, geometry: ObjectGeometry) -> Result<()> {
+        let node = self.objects.get_mut(&id).ok_or(GraphError::UnknownObject(id))?;
+        node.geometry = geometry;
+        self.index.insert(id, geometry.bbox);
+        self.changes.objects.mark_updated(id);
+        self.invalidate_relation_distances(id);
+        Ok(())
+    }
+
+    fn invalidate_relation_distances(&mut self, id: ObjectId) {
+        for key in self.relation_keys_of(id) {
+            if let Some(r) = self.relations.get_mut(&key) {
+                r.invalidate_distances();
+                self.changes.edges.mark_updated(key);
+            }
+        }
+    }
+
+    /// Puts an object in a room, or in none.
+    pub fn set_object_room(&mut self, id: ObjectId, room: Option<RoomId>) -> Result<()> {
+        if let Some(r) = room
+            && !self.rooms.contains_key(&r)
+        {
+            return Err(GraphError::UnknownRoom(r));
+        }
+        let node = self.objects.get_mut(&id).ok_or(GraphError::UnknownObject(id))?;
+        let old = std::mem::replace(&mut node.room, room);
+        if old == room {
+            return Ok(());
+        }
+        if let Some(o) = old
+            && let Some(m) = self.room_members.get_mut(&o)
+        {
+            m.remove(&id);
+        }
+        if let Some(r) = room {
+            self.room_members.entry(r).or_default().insert(id);
+        }
+        self.changes.objects.mark_updated(id);
+        Ok(())
+    }
+
+    /// Objects whose axis-aligned boxes overlap or touch `query` grown by `margin_m` on every side,
+    /// sorted by id. Answered from the spatial index (cost grows with the objects nearby, not the graph).
+    /// Objects whose box has a NaN coordinate are never returned.
+    pub fn objects_near(&self, query: &Aabb, margin_m: f64) -> Vec<ObjectId> {
+        self.index.query(query, margin_m)
+    }
+
+    // ----- rooms -----
+
+    /// Adds a room and returns its new id (ids increase and are never reused).
+    pub fn insert_room(&mut self, room: RoomNode) -> RoomId {
+        let id = RoomId(self.next_room);
+        self.next_room += 1;
+        self.rooms.insert(id, room);
+        self.changes.rooms.mark_added(id);
+        id
+    }
+
+    /// The room with this id.
+    pub fn room(&self, id: RoomId) -> Option<&RoomNode> {
+        self.rooms.get(&id)
+    }
+
+    /// The room with this id, for editing (recorded as an update).
+    pub fn room_mut(&mut self, id: RoomId) -> Option<&mut RoomNode> {
+        let room = self.rooms.get_mut(&id)?;
+        self.changes.rooms.mark_updated(id);
+        Some(room)
+    }
+
+    /// Whether the graph holds this room.
+    pub fn contains_room(&self, id: RoomId) -> bool {
+        self.rooms.contains_key(&id)
+    }
+
+    /// Number of rooms.
+    pub fn num_rooms(&self) -> usize {
+        self.rooms.len()
+    }
+
+    /// Rooms in id order.
+    pub fn rooms(&self) -> impl Iterator<Item = (RoomId, &RoomNode)> {
+        self.rooms.iter().map(|(&id, r)| (id, r))
+    }
+
+    /// The objects in a room, in id order (none for an unknown room).
+    pub fn room_objects(&self, id: RoomId) -> impl Iterator<Item = ObjectId> + '_ {
+        self.room_members.get(&id).into_iter().flatten().copied()
+    }
+
+    /// Removes a room: its objects move to no room and its adjacencies go.
+    pub fn remove_room(&mut self, id: RoomId) -> Option<RoomNode> {
+        let room = self.rooms.remove(&id)?;
+        for obj in self.room_members.remove(&id).unwrap_or_default() {
+            if let Some(n) = self.objects.get_mut(&obj) {
+                n.room = None;
+                self.changes.objects.mark_updated(obj);
+            }
+        }
+        let keys: Vec<(RoomId, RoomId)> =
+            self.room_adjacency.keys().filter(|(a, b)| *a == id || *b == id).copied().collect();
+        for k in keys {
+            self.room_adjacency.remove(&k);
+            self.changes.room_edges.mark_removed(k);
+        }
+        self.changes.rooms.mark_removed(id);
+        Some(room)
+    }
+
+    /// Sets a room's extent to the union of its objects' boxes (those with finite coordinates) and
+    /// returns it; `None` (extent unchanged) when no member has a finite box.
+    pub fn fit_room_extent(&mut self, id: RoomId) -> Result<Option<Aabb>> {
+        if !self.rooms.contains_key(&id) {
+            return Err(GraphError::UnknownRoom(id));
+        }
+        let extent = self
+            .room_objects(id)
+            .filter_map(|o| self.objects.get(&o))
+            .map(|n| n.geometry.bbox)
+            .filter(|b| b.min.iter().chain(b.max.iter()).all(|v| v.is_finite()))
+            .reduce(|a, b| a.union(&b));
+        if let Some(e) = extent
+            && let Some(room) = self.room_mut(id)
+        {
+            room.extent = Some(e);
+        }
+        Ok(extent)
+    }
+
+    /// Records that the robot moved directly between two rooms (adds one traversal to their adjacency).
+    pub fn add_room_adjacency(&mut self, a: RoomId, b: RoomId) -> Result<()> {
+        for r in [a, b] {
+            if !self.rooms.contains_key(&r) {
+                return Err(GraphError::UnknownRoom(r));
+            }
+        }
+        if a == b {
+            return Err(GraphError::InvalidArgument(format!("{a} cannot be adjacent to itself")));
+        }
+        let key = (a.min(b), a.max(b));
+        let count = self.room_adjacency.entry(key).or_insert(0);
+        *count = count.saturating_add(1);
+        if *count == 1 {
+            self.changes.room_edges.mark_added(key);
+        } else {
+            self.changes.room_edges.mark_updated(key);
+        }
+        Ok(())
+    }
+
+    /// Traversals between two rooms (in either order), `None` if never adjacent.
+    pub fn room_adjacency(&self, a: RoomId, b: RoomId) -> Option<u32> {
+        self.room_adjacency.get(&(a.min(b), a.max(b))).copied()
+    }
+
+    /// Room adjacencies as `((smaller id, larger id), traversals)`, in key order.
+    pub fn room_adjacencies(&self) -> impl Iterator<Item = ((RoomId, RoomId), u32)> + '_ {
+        self.room_adjacency.iter().map(|(&k, &c)| (k, c))
+    }
+
+    /// Removes an adjacency, returning its traversal count.
+    pub fn remove_room_adjacency(&mut self, a: RoomId, b: RoomId) -> Option<u32> {
+        let key = (a.min(b), a.max(b));
+        let c = self.room_adjacency.remove(&key)?;
+        self.changes.room_edges.mark_removed(key);
+        Some(c)
+    }
+
+    // ----- relations -----
+
+    /// Adds `support` for "`subject` `predicate` `object`" (e.g. cup, "on", table), creating the edge
+    /// and the predicate (unchecked) as needed. The predicate is normalised (see
+    /// [`normalize_predicate`]).
+    pub fn add_relation(
+        &mut self,
+        subject: ObjectId,
+        predicate: &str,
+        object: ObjectId,
+        support: u32,
+    ) -> Result<()> {
+        for id in [subject, object] {
+            if !self.objects.contains_key(&id) {
+                return Err(GraphError::UnknownObject(id));
+            }
+        }
+        if subject == object {
+            return Err(GraphError::InvalidArgument(format!("relation of {subject} with itself")));
+        }
+        let predicate = normalize_predicate(predicate);
+        if predicate.is_empty() {
+            return Err(GraphError::InvalidArgument("empty predicate".into()));
+        }
+        let key = (subject, object);
+        match self.relations.get_mut(&key) {
+            Some(r) => {
+                r.add_support(predicate, support);
+                self.changes.edges.mark_updated(key);
+            }
+            None => {
+                let mut r = Relation::default();
+                r.add_support(predicate, support);
+                self.insert_relation_unchecked(key, r);
+            }
+        }
+        Ok(())
+    }
+
+    /// Inserts a relation known to be new between two existing, distinct objects.
+    pub(crate) fn insert_relation_unchecked(&mut self, key: (ObjectId, ObjectId), r: Relation) {
+        self.relations.insert(key, r);
+        self.neighbors.entry(key.0).or_default().insert(key.1);
+        self.neighbors.entry(key.1).or_default().insert(key.0);
+        self.changes.edges.mark_added(key);
+    }
+
+    /// The relation `subject -> object`.
+    pub fn relation(&self, subject: ObjectId, object: ObjectId) -> Option<&Relation> {
+        self.relations.get(&(subject, object))
+    }
+
+    /// Whether the relation `subject -> object` exists.
+    pub fn contains_relation(&self, subject: ObjectId, object: ObjectId) -> bool {
+        self.relations.contains_key(&(subject, object))
+    }
+
+    /// Relations as `((subject, object), relation)` in key order (contradicted predicates included).
+    pub fn relations(&self) -> impl Iterator<Item = ((ObjectId, ObjectId), &Relation)> {
+        self.relations.iter().map(|(&k, r)| (k, r))
+    }
+
+    /// Number of relations (edges), whatever their predicates' statuses.
+    pub fn num_relations(&self) -> usize {
+        self.relations.len()
+    }
+
+    /// Keys of the relations with `id` at either end, in key order.
+    pub fn relation_keys_of(&self, id: ObjectId) -> Vec<(ObjectId, ObjectId)> {
+        let mut keys = Vec::new();
+        for &other in self.neighbors.get(&id).into_iter().flatten() {
+            for key in [(id, other), (other, id)] {
+                if self.relations.contains_key(&key) {
+                    keys.push(key);
+                }
+            }
+        }
+        keys.sort_unstable();
+        keys
+    }
+
+    /// Removes the relation `subject -> object`.
+    pub fn remove_relation(&mut self, subject: ObjectId, object: ObjectId) -> Option<Relation> {
+        let key = (subject, object);
+        let r = self.relations.remove(&key)?;
+        self.changes.edges.mark_removed(key);
+        if !self.relations.contains_key(&(object, subject)) {
+            for (a, b) in [(subject, object), (object, subject)] {
+                if let Some(set) = self.neighbors.get_mut(&a) {
+                    set.remove(&b);
+                    if set.is_empty() {
+                        self.neighbors.remove(&a);
+                    }
+                }
+            }
+        }
+        Some(r)
+    }
+
+    /// Sets the geometric-check status of one predicate of a relation.
+    pub fn set_predicate_status(
+        &mut self,
+        subject: ObjectId,
+        object: ObjectId,
+        predicate: &str,
+        status: CheckStatus,
+    ) -> Result<()> {
+        let key = (subject, object);
+        let r = self.relations.get_mut(&key).ok_or(GraphError::UnknownRelation(subject, object))?;
+        let p = normalize_predicate(predicate);
+        let s = r.predicates.get_mut(&p).ok_or(GraphError::UnknownPredicate {
+            source_id: subject,
+            target: object,
+            predicate: p,
+        })?;
+        if s.status != status {
+            s.status = status;
+            self.changes.edges.mark_updated(key);
+        }
+        Ok(())
+    }
+
+    /// Sets a relation's centre-to-centre and closest-point distances, metres.
+    pub fn set_relation_distances(
+        &mut self,
+        subject: ObjectId,
+        object: ObjectId,
+        distance_m: f64,
+        closest_distance_m: f64,
+    ) -> Result<()> {
+        let key = (subject, object);
+        let r = self.relations.get_mut(&key).ok_or(GraphError::UnknownRelation(subject, object))?;
+        r.distance_m = distance_m;
+        r.closest_distance_m = closest_distance_m;
+        self.changes.edges.mark_updated(key);
+        Ok(())
+    }
+
+    /// Distances between two objects: (centroid to centroid, closest points), metres.
+    ///
+    /// The closest-point distance is exact over the two clouds (a k-d tree over the larger) when both
+    /// have points; otherwise it is the distance between the gravity boxes when both have one, else
+    /// between the axis-aligned boxes.
+    pub fn object_distances(&self, a: ObjectId, b: ObjectId) -> Result<(f64, f64)> {
+        let na = self.objects.get(&a).ok_or(GraphError::UnknownObject(a))?;
+        let nb = self.objects.get(&b).ok_or(GraphError::UnknownObject(b))?;
+        let center = (na.geometry.centroid - nb.geometry.centroid).norm();
+        let closest = if !na.cloud.is_empty() && !nb.cloud.is_empty() {
+            let (big, small) = if na.cloud.len() >= nb.cloud.len() { (na, nb) } else { (nb, na) };
+            let tree = KdTree::new(&big.cloud.points);
+            let best = small
+                .cloud
+                .points
+                .iter()
+                .filter_map(|p| tree.nearest(p, 1).first().map(|n| n.distance_sq))
+                .fold(f32::INFINITY, f32::min);
+            if best.is_finite() { f64::from(best).sqrt() } else { f64::NAN }
+        } else {
+            match (na.geometry.gravity_box, nb.geometry.gravity_box) {
+                (Some(ga), Some(gb)) => ga.distance_to_box(&gb),
+                _ => na.geometry.bbox.distance_to_box(&nb.geometry.bbox),
+            }
+        };
+        Ok((center, closest))
+    }
+
+    /// Recomputes, with [`SceneGraph::object_distances`], the distances of every relation touching `id`.
+    pub fn refresh_relation_distances(&mut self, id: ObjectId) -> Result<()> {
+        if !self.objects.contains_key(&id) {
+            return Err(GraphError::UnknownObject(id));
+        }
+        for key in self.relation_keys_of(id) {
+            let (d, c) = self.object_distances(key.0, key.1)?;
+            self.set_relation_distances(key.0, key.1, d, c)?;
+        }
+        Ok(())
+    }
+
+    // ----- merging -----
+
+    /// Merges object `absorb` into `keep`, then removes `absorb`.
+    ///
+    /// - label votes add up (the winner is recomputed); descriptions, observations and sources are
+    ///   unioned and bounded as on insert; confidence is the larger; category and room are `keep`'s
+    ///   unless empty/none;
+    /// - the clouds are unioned, re-voxelized and capped; when both objects had points the geometry is
+    ///   recomputed from the union (robust centroid, tight box, gravity box), otherwise the boxes are
+    ///   unioned (centroid at the union's centre, gravity box refitted to both boxes' corners);
+    /// - `absorb`'s relations are re-pointed to `keep`: predicate supports add up (a predicate whose
+    ///   statuses disagree becomes unchecked), relations between the two are dropped; distances of all
+    ///   `keep`'s relations become unknown (NaN) until [`SceneGraph::refresh_relation_distances`].
+    pub fn merge_objects(&mut self, keep: ObjectId, absorb: ObjectId) -> Result<()> {
+        if keep == absorb {
+            return Err(GraphError::InvalidArgument(format!("cannot merge {keep} into itself")));
+        }
+        if !self.objects.contains_key(&keep) {
+            return Err(GraphError::UnknownObject(keep));
+        }
+        let Some(gone) = self.objects.get(&absorb).cloned() else {
+            return Err(GraphError::UnknownObject(absorb));
+        };
+        // Relations first, while both ends exist.
+        for other in self.neighbors.remove(&absorb).unwrap_or_default() {
+            if let Some(set) = self.neighbors.get_mut(&other) {
+                set.remove(&absorb);
+                if set.is_empty() {
+                    self.neighbors.remove(&other);
+                }
+            }
+            for (old, new) in [((absorb, other), (keep, other)), ((other, absorb), (other, keep))] {
+                let Some(rel) = self.relations.remove(&old) else { continue };
+                self.changes.edges.mark_removed(old);
+                if other == keep {
+                    continue; // a relation between the two merged objects would be a self-loop
+                }
+                match self.relations.get_mut(&new) {
+                    Some(mine) => {
+                        mine.absorb(rel);
+                        self.changes.edges.mark_updated(new);
+                    }
+                    None => {
+                        let mut rel = rel;
+                        rel.invalidate_distances();
+                        self.insert_relation_unchecked(new, rel);
+                    }
+                }
+            }
+        }
+        let up = self.config.world_up;
+        let (voxel, cap) = (self.config.voxel_size_m, self.config.max_points_per_object);
+        let (max_desc, max_obs) = (self.config.max_descriptions, self.config.max_observations);
+        let node = self.objects.get_mut(&keep).ok_or(GraphError::UnknownObject(keep))?;
+        let mut votes = node.label_votes().clone();
+        votes.merge(gone.label_votes());
+        node.set_label_votes(votes);
+        if node.category.trim().is_empty() {
+            node.category.clone_from(&gone.category);
+        }
+        node.descriptions.extend(gone.descriptions.iter().cloned());
+        node.observations.extend(gone.observations.iter().cloned());
+        node.sources.extend(gone.sources.iter().copied());
+        node.confidence = node.confidence.max(gone.confidence);
+        let both_had_points = !node.cloud.is_empty() && !gone.cloud.is_empty();
+        let mut cloud = std::mem::take(&mut node.cloud);
+        cloud.extend(&gone.cloud);
+        node.cloud = downsample_cloud(&cloud, voxel, cap);
+        node.geometry = match both_had_points.then(|| ObjectGeometry::from_cloud(&node.cloud, up)).flatten() {
+            Some(g) => g,
+            None => union_geometry(&node.geometry, &gone.geometry, up),
+        };
+        node.normalize(max_desc, max_obs);
+        let (bbox, keep_room) = (node.geometry.bbox, node.room);
+        self.index.insert(keep, bbox);
+        self.changes.objects.mark_updated(keep);
+        self.invalidate_relation_distances(keep);
+        self.remove_object(absorb);
+        if keep_room.is_none() && gone.room.is_some() {
+            self.set_object_room(keep, gone.room)?;
+        }
+        Ok(())
+    }
+
+    // ----- change tracking -----
+
+    /// What changed since the last drain (or since the graph was created or loaded).
+    pub fn pending_changes(&self) -> &GraphChanges {
+        &self.changes
+    }
+
+    /// Returns what changed since the last drain and starts recording afresh.
+    pub fn drain_changes(&mut self) -> GraphChanges {
+        std::mem::take(&mut self.changes)
+    }
+
+    // ----- for the file format -----
+
+    pub(crate) fn next_ids(&self) -> (u32, u32) {
+        (self.next_object, self.next_room)
+    }
+
+    /// Rebuilds a graph from loaded parts; the caller has checked every id reference.
+    pub(crate) fn from_parts(parts: GraphParts) -> Self {
+        let mut g = Self::with_valid_config(parts.config);
+        g.building = parts.building;
+        g.next_object = parts.next_object;
+        g.next_room = parts.next_room;
+        g.rooms = parts.rooms;
+        for (id, node) in parts.objects {
+            if let Some(r) = node.room {
+                g.room_members.entry(r).or_default().insert(id);
+            }
+            g.index.insert(id, node.geometry.bbox);
+            g.objects.insert(id, node);
+        }
+        for (key, r) in parts.relations {
+            g.insert_relation_unchecked(key, r);
+        }
+        g.room_adjacency = parts.room_adjacency;
+        g.changes = GraphChanges::default();
+        g
+    }
+}
+
+/// Everything a file holds, checked for consistency by the reader.
+#[derive(Debug)]
+pub(crate) struct GraphParts {
+    pub config: GraphConfig,
+    pub building: BuildingNode,
+    pub next_object: u32,
+    pub next_room: u32,
+    pub rooms: BTreeMap<RoomId, RoomNode>,
+    pub objects: BTreeMap<ObjectId, ObjectNode>,
+    pub relations: BTreeMap<(ObjectId, ObjectId), Relation>,
+    pub room_adjacency: BTreeMap<(RoomId, RoomId), u32>,
+}
+
+/// A cloud voxel-downsampled at `voxel_m`, coarsened until it has at most `max_points` points.
+/// Non-finite points are dropped.
+pub(crate) fn downsample_cloud(cloud: &PointCloud, voxel_m: f32, max_points: usize) -> PointCloud {
+    if cloud.is_empty() {
+        return PointCloud::new();
+    }
+    let mut voxel = voxel_m;
+    for _ in 0..MAX_COARSENING_STEPS {
+        let Ok(down) = voxel_downsample(cloud, voxel) else { break };
+        if down.len() <= max_points {
+            return down;
+        }
+        voxel *= COARSENING_FACTOR;
+    }
+    // Fallback (degenerate inputs): evenly strided finite points.
+    let finite: Vec<usize> =
+        (0..cloud.len()).filter(|&i| cloud.points[i].iter().all(|v| v.is_finite())).collect();
+    let n = finite.len().min(max_points);
+    let picked: Vec<usize> = (0..n).map(|k| finite[k * finite.len() / n]).collect();
+    cloud.select(&picked)
+}
+
+/// Geometry of two objects at least one of which has no points: union of boxes, centroid at its centre,
+/// gravity box refitted to both boxes' corners.
+fn union_geometry(a: &ObjectGeometry, b: &ObjectGeometry, up: zing3d_geometry::WorldUp) -> ObjectGeometry {
+    let bbox = a.bbox.union(&b.bbox);
+    let corners = |g: &ObjectGeometry| -> Vec<nalgebra::Point3<f32>> {
+        match g.gravity_box {
+            Some(gb) => gb.corners().iter().map(|p| p.cast::<f32>()).collect(),
+            None => aabb_corners(&g.bbox).iter().map(|p| p.cast::<f32>()).collect(),
+        }
+    };
+    let mut pts = corners(a);
+    pts.extend(corners(b));
+    let gravity_box =
+        if a.gravity_box.is_some() || b.gravity_box.is_some() { GravityBox::fit(&pts, up) } else { None };
+    ObjectGeometry { centroid: bbox.center(), bbox, gravity_box }
+}
+
+/// The eight corners of a box: bottom four (z = min) counter-clockwise from min, then the top four.
+pub(crate) fn aabb_corners(b: &Aabb) -> [nalgebra::Point3<f64>; 8] {
+    let (lo, hi) = (b.min, b.max);
+    let p = nalgebra::Point3::new;
+    [
+        p(lo.x, lo.y, lo.z),
+        p(hi.x, lo.y, lo.z),
+        p(hi.x, hi.y, lo.z),
+        p(lo.x, hi.y, lo.z),
+        p(lo.x, lo.y, hi.z),
+        p(hi.x, lo.y, hi.z),
+        p(hi.x, hi.y, hi.z),
+        p(lo.x, hi.y, hi.z),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fixtures::{grid_cloud, observation, tiny_graph};
+    use crate::spatial::boxes_overlap;
+    use nalgebra::Point3;
+    use proptest::prelude::*;
+
+    fn cube_box(c: [f64; 3], half: f64) -> Aabb {
+        Aabb::new(
+            Point3::new(c[0] - half, c[1] - half, c[2] - half),
+            Point3::new(c[0] + half, c[1] + half, c[2] + half),
+        )
+    }
+
+    #[test]
+    fn ids_are_monotonic_and_never_reused() {
+        let mut g = SceneGraph::default();
+        let a = g.insert_object(ObjectNode::new("a", ObjectGeometry::from_aabb(cube_box([0.0; 3], 0.1))));
+        let b = g.insert_object(ObjectNode::new("b", ObjectGeometry::from_aabb(cube_box([0.0; 3], 0.1))));
+        assert_eq!((a, b), (ObjectId(0), ObjectId(1)));
+        assert!(g.remove_object(b).is_some());
+        assert!(g.remove_object(b).is_none());
+        let c = g.insert_object(ObjectNode::new("c", ObjectGeometry::from_aabb(cube_box([0.0; 3], 0.1))));
+        assert_eq!(c, ObjectId(2));
+        assert!(g.contains_object(a) && !g.contains_object(b));
+        assert_eq!(g.num_objects(), 2);
+        assert_eq!(g.object_ids().collect::<Vec<_>>(), [a, c]);
+        assert_eq!(g.object(c).map(|n| n.label()), Some("c"));
+        let r0 = g.insert_room(RoomNode::new("x"));
+        g.remove_room(r0);
+        assert_eq!(g.insert_room(RoomNode::new("y")), RoomId(1));
+        assert!(SceneGraph::new(GraphConfig { spatial_cell_m: 0.0, ..Default::default() }).is_err());
+    }
+
+    #[test]
+    fn insert_bounds_cloud_and_lists() {
+        let config = GraphConfig { max_points_per_object: 50, max_descriptions: 1, ..Default::default() };
+        let mut g = SceneGraph::new(config).expect("valid");
+        let cloud = grid_cloud([0.0; 3], 6, [1, 2, 3]); // 216 points
+        let node = ObjectNode::from_cloud("box", cloud, g.config().world_up)
+            .expect("finite")
+            .with_description("one")
+            .with_description("two")
+            .with_confidence(-3.0);
+        let id = g.insert_object(node);
+        let n = g.object(id).expect("inserted");
+        assert!(n.cloud().len() <= 50 && n.cloud().len() > 10, "{}", n.cloud().len());
+        assert!(n.cloud().has_colors());
+        assert_eq!(n.descriptions, ["one"]);
+        assert_eq!(n.confidence, 0.0);
+        // A 2 cm voxel does not move 5 cm-spaced points much.
+        let mut g = SceneGraph::default();
+        let id = g.insert_object(
+            ObjectNode::from_cloud("box", grid_cloud([0.0; 3], 3, [1, 2, 3]), WorldUp::z_up())
+                .expect("finite"),
+        );
+        assert_eq!(g.object(id).map(|n| n.cloud().len()), Some(27));
+    }
+
+    use zing3d_geometry::WorldUp;
+
+    #[test]
+    fn relations_validate_and_normalise() {
+        let (mut g, t) = tiny_graph();
+        assert!(matches!(g.add_relation(t.cup, "on", t.cup, 1), Err(GraphError::InvalidArgument(_))));
+        assert!(matches!(g.add_relation(t.cup, "  ", t.table, 1), Err(GraphError::InvalidArgument(_))));
+        assert!(matches!(g.add_relation(t.cup, "on", ObjectId(99), 1), Err(GraphError::UnknownObject(_))));
+        g.add_relation(t.cup, " ON ", t.table, 2).expect("valid");
+        let r = g.relation(t.cup, t.table).expect("exists");
+        assert_eq!(r.predicate("on").map(|p| (p.support, p.status)), Some((5, CheckStatus::Consistent)));
+        assert_eq!(r.num_predicates(), 2);
+        let (d, closest) = (r.distance_m, r.closest_distance_m);
+        assert!(g.relation(t.table, t.cup).is_none(), "relations are directed");
+        assert!(matches!(
+            g.set_predicate_status(t.cup, t.table, "under", CheckStatus::Consistent),
+            Err(GraphError::UnknownPredicate { .. })
+        ));
+        assert!(matches!(
+            g.set_relation_distances(t.table, t.cup, 1.0, 0.5),
+            Err(GraphError::UnknownRelation(..))
+        ));
+        // Distances were refreshed by the fixture: the cup sits on the table's top face.
+        assert!(d.is_finite() && d > 0.1, "{d}");
+        assert!((closest - 0.06).abs() < 1e-5, "{closest}"); // 0.27 (cup bottom) - 0.21 (table top)
+        assert_eq!(g.relation_keys_of(t.table), [(t.sofa, t.table), (t.cup, t.table)]);
+        assert!(g.remove_relation(t.sofa, t.table).is_some());
+        assert_eq!(g.relation_keys_of(t.table), [(t.cup, t.table)]);
+        assert_eq!(g.num_relations(), 2);
+    }
+
+    #[test]
+    fn removing_an_object_removes_its_edges_and_membership() {
+        let (mut g, t) = tiny_graph();
+        g.drain_changes();
+        let cup = g.remove_object(t.cup).expect("exists");
+        assert_eq!(cup.label(), "cup");
+        assert_eq!(g.num_relations(), 1);
+        assert!(g.relation(t.sofa, t.table).is_some());
+        assert_eq!(g.room_objects(t.living).collect::<Vec<_>>(), [t.sofa, t.table]);
+        assert!(g.objects_near(cup.bbox(), 0.0).iter().all(|&id| id != t.cup));
+        let ch = g.drain_changes();
+        assert_eq!(ch.objects.removed, BTreeSet::from([t.cup]));
+        assert_eq!(ch.edges.removed, BTreeSet::from([(t.cup, t.table), (t.lamp, t.cup)]));
+        assert!(g.relation_keys_of(t.lamp).is_empty());
+    }
+
+    #[test]
+    fn rooms_membership_adjacency_and_extent() {
+        let (mut g, t) = tiny_graph();
+        assert_eq!(g.room_objects(t.living).collect::<Vec<_>>(), [t.sofa, t.table, t.cup]);
+        assert_eq!(g.room_adjacency(t.bedroom, t.living), Some(2));
+        assert!(matches!(g.add_room_adjacency(t.living, t.living), Err(GraphError::InvalidArgument(_))));
+        assert!(matches!(g.set_object_room(t.cup, Some(RoomId(9))), Err(GraphError::UnknownRoom(_))));
+        g.set_object_room(t.cup, Some(t.bedroom)).expect("valid");
+        assert_eq!(g.room_objects(t.bedroom).collect::<Vec<_>>(), [t.cup, t.lamp]);
+        let extent = g.fit_room_extent(t.living).expect("known").expect("members");
+        assert_eq!(extent, g.object(t.sofa).expect("x").bbox().union(g.object(t.table).expect("x").bbox()));
+        assert_eq!(g.room(t.living).and_then(|r| r.extent), Some(extent));
+        g.drain_changes();
+        g.remove_room(t.bedroom).expect("exists");
+        assert_eq!(g.object(t.lamp).and_then(|n| n.room()), None);
+        assert_eq!(g.room_adjacencies().count(), 0);
+        let ch = g.drain_changes();
+        assert_eq!(ch.objects.updated, BTreeSet::from([t.cup, t.lamp]));
+        assert_eq!(ch.room_edges.removed, BTreeSet::from([(t.living, t.bedroom)]));
+        assert_eq!(ch.rooms.removed, BTreeSet::from([t.bedroom]));
+    }
+
+    #[test]
+    fn merge_votes_unions_and_repoints() {
+        let (mut g, t) = tiny_graph();
+        g.add_relation(t.sofa, "next to", t.cup, 4).expect("valid");
+        g.object_mut(t.cup).expect("x").vote_label("mug", 1);
+        g.object_mut(t.cup).expect("x").observations.push(observation(1, 9));
+        let cup_box = *g.object(t.cup).expect("x").bbox();
+        let (table_pts, cup_pts) =
+            (g.object(t.table).expect("x").cloud().len(), g.object(t.cup).expect("x").cloud().len());
+        g.drain_changes();
+        g.merge_objects(t.table, t.cup).expect("valid merge");
+
+        assert!(!g.contains_object(t.cup));
+        let n = g.object(t.table).expect("kept");
+        assert_eq!(n.label_votes().iter().collect::<Vec<_>>(), [("cup", 1), ("mug", 1), ("table", 1)]);
+        assert_eq!(n.label(), "cup", "three-way tie goes to the smallest label");
+        let sources: Vec<(u32, u32)> = n.sources.iter().map(|s| (*s).into()).collect();
+        assert_eq!(sources, [(0, 2), (1, 0)]);
+        assert_eq!(n.observations.len(), 1);
+        assert_eq!(n.cloud().len(), table_pts + cup_pts, "distinct voxels survive");
+        assert!(n.bbox().max.z > 0.26, "box grew to hold the cup");
+        assert_eq!(n.room(), Some(t.living));
+        // Relations: cup->table dropped (self-loop), lamp->cup now lamp->table, sofa's two merged.
+        assert!(g.relation(t.table, t.table).is_none());
+        let lamp = g.relation(t.lamp, t.table).expect("re-pointed");
+        assert_eq!(lamp.predicate("on").map(|p| p.status), Some(CheckStatus::Contradicted));
+        let sofa = g.relation(t.sofa, t.table).expect("merged");
+        assert_eq!(sofa.predicate("next to").map(|p| p.support), Some(6));
+        assert!(sofa.distance_m.is_nan(), "distances are stale after a merge");
+        assert_eq!(g.num_relations(), 2);
+        assert_eq!(g.relation_keys_of(t.table), [(t.sofa, t.table), (t.lamp, t.table)]);
+        // Index: the cup's box now finds the table only.
+        assert_eq!(g.objects_near(&cup_box, 0.0), [t.table]);
+        assert_eq!(g.room_objects(t.living).collect::<Vec<_>>(), [t.sofa, t.table]);
+        let ch = g.drain_changes();
+        assert_eq!(ch.objects.updated, BTreeSet::from([t.table]));
+        assert_eq!(ch.objects.removed, BTreeSet::from([t.cup]));
+        assert_eq!(ch.edges.removed, BTreeSet::from([(t.cup, t.table), (t.lamp, t.cup), (t.sofa, t.cup)]));
+        assert_eq!(ch.edges.added, BTreeSet::from([(t.lamp, t.table)]));
+        assert_eq!(ch.edges.updated, BTreeSet::from([(t.sofa, t.table)]));
+        g.refresh_relation_distances(t.table).expect("known");
+        assert!(g.relation(t.sofa, t.table).expect("x").closest_distance_m.is_finite());
+
+        assert!(matches!(g.merge_objects(t.table, t.table), Err(GraphError::InvalidArgument(_))));
+        assert!(matches!(g.merge_objects(t.table, t.cup), Err(GraphError::UnknownObject(_))));
+    }
+
+    #[test]
+    fn merge_caps_clouds_and_handles_objects_without_points() {
+        let config = GraphConfig { max_points_per_object: 100, ..Default::default() };
+        let mut g = SceneGraph::new(config).expect("valid");
+        let up = g.config().world_up;
+        let a =
+            g.insert_object(ObjectNode::from_cloud("a", grid_cloud([0.0; 3], 4, [9, 9, 9]), up).expect("f"));
+        let b = g.insert_object(
+            ObjectNode::from_cloud("a", grid_cloud([0.3, 0.0, 0.0], 4, [9, 9, 9]), up).expect("f"),
+        );
+        g.merge_objects(a, b).expect("valid");
+        let n = g.object(a).expect("kept");
+        assert!(n.cloud().len() <= 100);
+        assert_eq!(n.label_votes().count("a"), 2);
+        assert!(n.bbox().max.x > 0.4);
+        // No points on one side: boxes are unioned.
+        let c =
+            g.insert_object(ObjectNode::new("c", ObjectGeometry::from_aabb(cube_box([5.0, 0.0, 0.0], 0.5))));
+        g.merge_objects(c, a).expect("valid");
+        let n = g.object(c).expect("kept");
+        assert!(n.bbox().min.x < 0.1 && n.bbox().max.x > 5.4, "{:?}", n.bbox());
+        assert!(n.gravity_box().is_some(), "refit to both boxes' corners");
+        assert_eq!(g.objects_near(&cube_box([2.5, 0.0, 0.0], 0.01), 0.0), [c]);
+    }
+
+    #[test]
+    fn geometry_updates_move_the_object_in_the_index() {
+        let (mut g, t) = tiny_graph();
+        let far = grid_cloud([20.0, 20.0, 0.0], 3, [1, 1, 1]);
+        g.drain_changes();
+        g.update_object_geometry(t.sofa, &far).expect("valid");
+        assert_eq!(g.objects_near(&cube_box([20.05, 20.05, 0.05], 0.01), 0.0), [t.sofa]);
+        assert!(!g.objects_near(&cube_box([0.1, 0.1, 0.1], 0.01), 0.0).contains(&t.sofa));
+        assert!(g.object(t.sofa).expect("x").centroid().x > 20.0);
+        let ch = g.drain_changes();
+        assert_eq!(ch.objects.updated, BTreeSet::from([t.sofa]));
+        assert_eq!(ch.edges.updated, BTreeSet::from([(t.sofa, t.table)]));
+        let nan = PointCloud::from_points(vec![Point3::new(f32::NAN, 0.0, 0.0)]);
+        assert!(matches!(g.update_object_geometry(t.sofa, &nan), Err(GraphError::InvalidArgument(_))));
+        assert!(g.object(t.sofa).expect("x").centroid().x > 20.0, "failed update changes nothing");
+    }
+
+    #[test]
+    fn change_tracking_reports_net_changes() {
+        let (mut g, t) = tiny_graph();
+        let first = g.drain_changes();
+        assert_eq!(first.objects.added.len(), 4);
+        assert_eq!(first.rooms.added, BTreeSet::from([t.living, t.bedroom]));
+        assert_eq!(first.edges.added.len(), 3);
+        assert_eq!(first.room_edges.added, BTreeSet::from([(t.living, t.bedroom)]));
+        assert!(first.objects.updated.is_empty(), "updates of new objects are folded into added");
+        assert!(first.building_updated);
+        assert!(g.drain_changes().is_empty());
+        let x = g.insert_object(ObjectNode::new("x", ObjectGeometry::from_aabb(cube_box([9.0; 3], 0.1))));
+        g.add_relation(x, "near", t.sofa, 1).expect("valid");
+        g.remove_object(x);
+        g.remove_relation(t.sofa, t.table);
+        g.add_relation(t.sofa, "near", t.table, 1).expect("valid");
+        g.room_mut(t.living).expect("x").room_type = "lounge".into();
+        let ch = g.drain_changes();
+        assert!(ch.objects.is_empty(), "added then removed is no change: {ch:?}");
+        assert_eq!(ch.edges.updated, BTreeSet::from([(t.sofa, t.table)]));
+        assert!(ch.edges.added.is_empty() && ch.edges.removed.is_empty());
+        assert_eq!(ch.rooms.updated, BTreeSet::from([t.living]));
+    }
+
+    #[derive(Debug, Clone)]
+    enum Op {
+        Insert([f64; 3], f64),
+        Remove(usize),
+        Merge(usize, usize),
+        Move(usize, [f64; 3], f64),
+    }
+
+    fn op() -> impl Strategy<Value = Op> {
+        let center = (-10.0f64..10.0, -10.0f64..10.0, -2.0f64..2.0).prop_map(|(x, y, z)| [x, y, z]);
+        prop_oneof![
+            3 => (center.clone(), 0.01f64..2.0).prop_map(|(c, h)| Op::Insert(c, h)),
+            1 => (0usize..64).prop_map(Op::Remove),
+            1 => (0usize..64, 0usize..64).prop_map(|(a, b)| Op::Merge(a, b)),
+            1 => (0usize..64, center, 0.01f64..1.0).prop_map(|(i, c, h)| Op::Move(i, c, h)),
+        ]
+    }
+
+    proptest! {
+        #[test]
+        fn objects_near_matches_brute_force_under_edits(
+            ops in proptest::collection::vec(op(), 1..60),
+            queries in proptest::collection::vec(((-12.0f64..12.0, -12.0f64..12.0, -3.0f64..3.0), 0.0f64..3.0, 0.0f64..1.5), 1..10),
+        ) {
+            let mut g = SceneGraph::default();
+            let pick = |g: &SceneGraph, i: usize| g.object_ids().nth(i % g.num_objects().max(1));
+            for op in ops {
+                match op {
+                    Op::Insert(c, h) => {
+                        g.insert_object(ObjectNode::new("o", ObjectGeometry::from_aabb(cube_box(c, h))));
+                    }
+                    Op::Remove(i) => {
+                        if let Some(id) = pick(&g, i) { g.remove_object(id); }
+                    }
+                    Op::Merge(a, b) => {
+                        if let (Some(a), Some(b)) = (pick(&g, a), pick(&g, b)) && a != b {
+                            g.merge_objects(a, b).expect("valid merge");
+                        }
+                    }
+                    Op::Move(i, c, h) => {
+                        if let Some(id) = pick(&g, i) {
+                            g.set_object_geometry(id, ObjectGeometry::from_aabb(cube_box(c, h))).expect("known");
+                        }
+                    }
+                }
+            }
+            for ((x, y, z), h, margin) in queries {
+                let q = cube_box([x, y, z], h);
+                let expected: Vec<ObjectId> = g
+                    .objects()
+                    .filter(|(_, n)| boxes_overlap(n.bbox(), &q.inflated(margin)))
+                    .map(|(id, _)| id)
+                    .collect();
+                prop_assert_eq!(g.objects_near(&q, margin), expected);
+            }
+        }
+    }
+}

@@ -1,0 +1,364 @@
+//! Object nodes: what one physical object looks like, where it is, and the evidence behind it.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::{Aabb, GravityBox, PointCloud, WorldUp, robust_centroid};
+
+use crate::ids::RoomId;
+
+/// Votes for an object's label: every label seen, with how many times.
+///
+/// The winner is the label with the most votes; ties go to the lexicographically smallest label, so the
+/// result does not depend on the order votes arrived in.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LabelVotes {
+    counts: BTreeMap<String, u32>,
+}
+
+impl LabelVotes {
+    /// No votes.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds `count` votes for `label` (trimmed; empty labels and zero counts are ignored).
+    pub fn add(&mut self, label: &str, count: u32) {
+        let label = label.trim();
+        if label.is_empty() || count == 0 {
+            return;
+        }
+        let c = self.counts.entry(label.to_owned()).or_insert(0);
+        *c = c.saturating_add(count);
+    }
+
+    /// Adds every vote of `other`.
+    pub fn merge(&mut self, other: &LabelVotes) {
+        for (label, &count) in &other.counts {
+            self.add(label, count);
+        }
+    }
+
+    /// Votes for `label` (0 if never seen).
+    pub fn count(&self, label: &str) -> u32 {
+        self.counts.get(label.trim()).copied().unwrap_or(0)
+    }
+
+    /// The winning label, `None` when there are no votes.
+    pub fn winner(&self) -> Option<&str> {
+        let mut best: Option<(&str, u32)> = None;
+        // BTreeMap iterates labels in ascending order; a strictly greater count is needed to replace, so
+        // ties keep the smallest label.
+        for (label, &count) in &self.counts {
+            if best.is_none_or(|(_, c)| count > c) {
+                best = Some((label, count));
+            }
+        }
+        best.map(|(l, _)| l)
+    }
+
+    /// `(label, votes)` in label order.
+    pub fn iter(&self) -> impl Iterator<Item = (&str, u32)> {
+        self.counts.iter().map(|(l, &c)| (l.as_str(), c))
+    }
+
+    /// Number of distinct labels.
+    pub fn len(&self) -> usize {
+        self.counts.len()
+    }
+
+    /// Whether there are no votes.
+    pub fn is_empty(&self) -> bool {
+        self.counts.is_empty()
+    }
+}
+
+/// One chunk-level object that was merged into a graph object: `(chunk index, object id within the
+/// chunk)`. Chunks are numbered from 0. Serialized as a two-element array.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(from = "(u32, u32)", into = "(u32, u32)")]
+pub struct ChunkSource {
+    /// Index of the chunk, from 0.
+    pub chunk: u32,
+    /// The object's id inside that chunk's 2D scene graph.
+    pub chunk_object: u32,
+}
+
+impl From<(u32, u32)> for ChunkSource {
+    fn from((chunk, chunk_object): (u32, u32)) -> Self {
+        Self { chunk, chunk_object }
+    }
+}
+
+impl From<ChunkSource> for (u32, u32) {
+    fn from(s: ChunkSource) -> Self {
+        (s.chunk, s.chunk_object)
+    }
+}
+
+/// One sighting of an object in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    /// Index of the chunk the frame belongs to, from 0.
+    pub chunk: u32,
+    /// Index of the frame in the sequence.
+    pub frame_index: u32,
+    /// The frame's name (file stem or timestamp), as the dataset reader gave it.
+    pub frame_name: String,
+    /// 2D box `[x0, y0, x1, y1]` in pixels (pixel-centre coordinates).
+    pub bbox_px: [f32; 4],
+    /// Pixels in the object's mask (the box area when there was no mask).
+    pub mask_pixels: u32,
+    /// 3D points back-projected from the mask.
+    pub num_points: u32,
+}
+
+impl Observation {
+    fn sort_key(&self) -> (u32, u32, &str) {
+        (self.chunk, self.frame_index, &self.frame_name)
+    }
+}
+
+/// Where an object is: the summary geometry of its cloud.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectGeometry {
+    /// Centroid in world coordinates, metres (a robust one: the geometric median of the cloud).
+    pub centroid: Point3<f64>,
+    /// Axis-aligned bounds in the world, metres.
+    pub bbox: Aabb,
+    /// Gravity-aligned box, when one could be fitted.
+    pub gravity_box: Option<GravityBox>,
+}
+
+impl ObjectGeometry {
+    /// Geometry of a cloud: robust centroid, tight box and gravity box; `None` when it has no finite point.
+    pub fn from_cloud(cloud: &PointCloud, up: WorldUp) -> Option<Self> {
+        Some(Self {
+            centroid: robust_centroid(&cloud.points)?,
+            bbox: Aabb::from_points(&cloud.points)?,
+            gravity_box: GravityBox::fit(&cloud.points, up),
+        })
+    }
+
+    /// Geometry of a box with no points: centred on it, with no gravity box.
+    pub fn from_aabb(bbox: Aabb) -> Self {
+        Self { centroid: bbox.center(), bbox, gravity_box: None }
+    }
+}
+
+/// An object node.
+///
+/// Label, geometry and room are private so the graph can keep its derived state (label winner, spatial
+/// index, room membership) consistent: change them with [`ObjectNode::vote_label`],
+/// [`crate::SceneGraph::update_object_geometry`] and [`crate::SceneGraph::set_object_room`]. The other
+/// fields are plain data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectNode {
+    label: String,
+    label_votes: LabelVotes,
+    /// Coarse category (e.g. "furniture"), empty when unknown.
+    pub category: String,
+    /// Distinct free-text descriptions, first seen first; at most `GraphConfig::max_descriptions` after an
+    /// insert or merge.
+    pub descriptions: Vec<String>,
+    pub(crate) room: Option<RoomId>,
+    pub(crate) geometry: ObjectGeometry,
+    pub(crate) cloud: PointCloud,
+    /// Sightings, sorted by (chunk, frame index, frame name); at most `GraphConfig::max_observations`
+    /// (the latest) after an insert or merge.
+    pub observations: Vec<Observation>,
+    /// The chunk-level objects merged into this one.
+    pub sources: BTreeSet<ChunkSource>,
+    /// Confidence that the object exists as described, in `[0, 1]` (clamped on insert and merge).
+    pub confidence: f64,
+}
+
+impl ObjectNode {
+    /// A node with one vote for `label` and the given geometry, no cloud, confidence 1.
+    pub fn new(label: &str, geometry: ObjectGeometry) -> Self {
+        let mut label_votes = LabelVotes::new();
+        label_votes.add(label, 1);
+        Self {
+            label: label_votes.winner().unwrap_or_default().to_owned(),
+            label_votes,
+            category: String::new(),
+            descriptions: Vec::new(),
+            room: None,
+            geometry,
+            cloud: PointCloud::new(),
+            observations: Vec::new(),
+            sources: BTreeSet::new(),
+            confidence: 1.0,
+        }
+    }
+
+    /// A node whose geometry is computed from `cloud`; `None` when the cloud has no finite point.
+    pub fn from_cloud(label: &str, cloud: PointCloud, up: WorldUp) -> Option<Self> {
+        let geometry = ObjectGeometry::from_cloud(&cloud, up)?;
+        Some(Self::new(label, geometry).with_cloud(cloud))
+    }
+
+    /// Sets the cloud (builder style); the geometry is left as it is.
+    pub fn with_cloud(mut self, cloud: PointCloud) -> Self {
+        self.cloud = cloud;
+        self
+    }
+
+    /// Sets the category (builder style).
+    pub fn with_category(mut self, category: &str) -> Self {
+        category.clone_into(&mut self.category);
+        self
+    }
+
+    /// Adds a description (builder style).
+    pub fn with_description(mut self, description: &str) -> Self {
+        self.descriptions.push(description.to_owned());
+        self
+    }
+
+    /// Adds a source (builder style).
+    pub fn with_source(mut self, chunk: u32, chunk_object: u32) -> Self {
+        self.sources.insert(ChunkSource { chunk, chunk_object });
+        self
+    }
+
+    /// Adds an observation (builder style).
+    pub fn with_observation(mut self, observation: Observation) -> Self {
+        self.observations.push(observation);
+        self
+    }
+
+    /// Sets the confidence (builder style).
+    pub fn with_confidence(mut self, confidence: f64) -> Self {
+        self.confidence = confidence;
+        self
+    }
+
+    /// The current label: the winner of [`ObjectNode::label_votes`] (empty if there are none).
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+
+    /// Every label seen, with its votes.
+    pub fn label_votes(&self) -> &LabelVotes {
+        &self.label_votes
+    }
+
+    /// Adds `count` votes for `label` and updates the winner.
+    pub fn vote_label(&mut self, label: &str, count: u32) {
+        self.label_votes.add(label, count);
+        self.refresh_label();
+    }
+
+    pub(crate) fn set_label_votes(&mut self, votes: LabelVotes) {
+        self.label_votes = votes;
+        self.refresh_label();
+    }
+
+    fn refresh_label(&mut self) {
+        self.label = self.label_votes.winner().unwrap_or_default().to_owned();
+    }
+
+    /// The room the object is in.
+    pub fn room(&self) -> Option<RoomId> {
+        self.room
+    }
+
+    /// Centroid, world metres.
+    pub fn centroid(&self) -> Point3<f64> {
+        self.geometry.centroid
+    }
+
+    /// Axis-aligned box, world metres.
+    pub fn bbox(&self) -> &Aabb {
+        &self.geometry.bbox
+    }
+
+    /// Gravity-aligned box, if one was fitted.
+    pub fn gravity_box(&self) -> Option<&GravityBox> {
+        self.geometry.gravity_box.as_ref()
+    }
+
+    /// Centroid and boxes together.
+    pub fn geometry(&self) -> &ObjectGeometry {
+        &self.geometry
+    }
+
+    /// The object's voxel-downsampled cloud, world metres (empty when none was given or it was not saved).
+    pub fn cloud(&self) -> &PointCloud {
+        &self.cloud
+    }
+
+    /// Applies the bounds of `config`-style caps: distinct descriptions (first `max_descriptions`),
+    /// observations sorted and deduplicated (latest `max_observations`), confidence clamped to `[0, 1]`.
+    pub(crate) fn normalize(&mut self, max_descriptions: usize, max_observations: usize) {
+        let mut seen = BTreeSet::new();
+        self.descriptions.retain(|d| !d.trim().is_empty() && seen.insert(d.trim().to_owned()));
+        self.descriptions.truncate(max_descriptions);
+        self.observations.sort_by(|a, b| {
+            a.sort_key()
+                .cmp(&b.sort_key())
+                .then_with(|| a.bbox_px.map(f32::to_bits).cmp(&b.bbox_px.map(f32::to_bits)))
+        });
+        self.observations.dedup();
+        if self.observations.len() > max_observations {
+            let excess = self.observations.len() - max_observations;
+            self.observations.drain(..excess);
+        }
+        if !self.confidence.is_nan() {
+            self.confidence = self.confidence.clamp(0.0, 1.0);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn label_winner_is_deterministic() {
+        let mut v = LabelVotes::new();
+        assert_eq!(v.winner(), None);
+        v.add("sofa", 2);
+        v.add("couch", 2);
+        assert_eq!(v.winner(), Some("couch"), "ties go to the smallest label");
+        v.add(" sofa ", 1);
+        assert_eq!(v.winner(), Some("sofa"));
+        assert_eq!(v.count("sofa"), 3);
+        v.add("", 5);
+        v.add("chair", 0);
+        assert_eq!(v.len(), 2);
+    }
+
+    #[test]
+    fn normalize_bounds_lists() {
+        let obs = |chunk, frame| Observation {
+            chunk,
+            frame_index: frame,
+            frame_name: format!("f{frame}"),
+            bbox_px: [0.0, 0.0, 1.0, 1.0],
+            mask_pixels: 1,
+            num_points: 1,
+        };
+        let mut n =
+            ObjectNode::new("cup", ObjectGeometry::from_aabb(Aabb::new(Point3::origin(), Point3::origin())))
+                .with_description("red")
+                .with_description("red")
+                .with_description("  ")
+                .with_description("ceramic")
+                .with_description("small")
+                .with_observation(obs(1, 5))
+                .with_observation(obs(0, 2))
+                .with_observation(obs(1, 5))
+                .with_observation(obs(0, 1))
+                .with_confidence(1.5);
+        n.normalize(2, 2);
+        assert_eq!(n.descriptions, ["red", "ceramic"]);
+        assert_eq!(
+            n.observations.iter().map(|o| (o.chunk, o.frame_index)).collect::<Vec<_>>(),
+            [(0, 2), (1, 5)]
+        );
+        assert_eq!(n.confidence, 1.0);
+    }
+}

@@ -1,0 +1,100 @@
+//! The engine's configuration: one struct per stage, each with defaults and a `validate()`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{MappingError, Result};
+use crate::grounding::{DepthLayerConfig, GroundingKind};
+use crate::lift::LiftConfig;
+use crate::relations::RelationCheckConfig;
+
+/// When a lifted chunk object is the same physical object as one already in the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AssociationConfig {
+    /// Candidates are objects whose box lies within this of the new object's box, metres.
+    pub search_margin_m: f64,
+    /// A point "overlaps" the other cloud when its nearest neighbour there is within this many voxels.
+    pub overlap_radius_voxels: f32,
+    /// At most this many points of a cloud are tested for overlap (evenly subsampled).
+    pub overlap_samples: usize,
+    /// Same label (similarity >= `strong_label`) needs this geometric overlap ...
+    pub strong_label: f64,
+    /// ... of at least this.
+    pub strong_label_overlap: f64,
+    /// A related label (similarity >= `weak_label`) needs more overlap ...
+    pub weak_label: f64,
+    /// ... of at least this.
+    pub weak_label_overlap: f64,
+    /// Any label with at least `min_label` similarity merges when this share of points overlap.
+    pub point_overlap_alone: f64,
+    /// The smallest label similarity that can merge at all.
+    pub min_label: f64,
+    /// The periodic duplicate pass raises the overlap thresholds by this.
+    pub dedupe_extra_overlap: f64,
+}
+
+impl Default for AssociationConfig {
+    fn default() -> Self {
+        Self {
+            search_margin_m: 0.25,
+            overlap_radius_voxels: 2.0,
+            overlap_samples: 1500,
+            strong_label: 0.8,
+            strong_label_overlap: 0.3,
+            weak_label: 0.4,
+            weak_label_overlap: 0.55,
+            point_overlap_alone: 0.75,
+            min_label: 0.15,
+            dedupe_extra_overlap: 0.15,
+        }
+    }
+}
+
+/// How rooms are told apart.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RoomConfig {
+    /// A chunk or object joins a room of its type whose extent is within this, metres; farther, a new
+    /// room of that type is created.
+    pub join_distance_m: f64,
+}
+
+impl Default for RoomConfig {
+    fn default() -> Self {
+        Self { join_distance_m: 1.5 }
+    }
+}
+
+/// The whole engine's configuration.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MappingConfig {
+    /// Which grounder turns boxes into pixels.
+    pub grounding: GroundingKind,
+    /// Depth-layer settings of the grounders.
+    pub depth_layer: DepthLayerConfig,
+    /// Back-projection and cleaning of object clouds.
+    pub lift: LiftConfig,
+    /// Matching new objects to the graph.
+    pub association: AssociationConfig,
+    /// Geometric checks of relations.
+    pub relations: RelationCheckConfig,
+    /// Room separation.
+    pub rooms: RoomConfig,
+}
+
+impl MappingConfig {
+    /// Checks every stage's settings.
+    pub fn validate(&self) -> Result<()> {
+        self.depth_layer.validate().map_err(MappingError::Config)?;
+        self.lift.validate().map_err(MappingError::Config)?;
+        let a = &self.association;
+        if !(a.search_margin_m >= 0.0 && a.overlap_radius_voxels > 0.0 && a.overlap_samples > 0) {
+            return Err(MappingError::Config(format!("bad association settings {a:?}")));
+        }
+        if self.rooms.join_distance_m < 0.0 {
+            return Err(MappingError::Config("rooms.join_distance_m must be >= 0".into()));
+        }
+        Ok(())
+    }
+}

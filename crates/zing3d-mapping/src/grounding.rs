@@ -1,0 +1,414 @@
+//! Grounding: from a 2D object view (a box, maybe a mask) to the pixels of the object itself.
+//!
+//! - [`BoxDepthGrounder`] (the default, no model): inside the box, the object's own depth layer. The seed
+//!   depth is the densest depth interval among the pixels of the box's central half; the mask grows from
+//!   seed pixels through 4-neighbours, stopping at depth discontinuities and at depths farther from the
+//!   seed than the object can be deep (its box's metric size); pixels at depth edges (mixed pixels) are
+//!   dropped.
+//! - [`MaskGrounder`]: the VLM's own mask (Gemini 2.5), restricted to the same depth layer and with depth
+//!   edges dropped; falls back to the box when a view has no mask.
+//! - [`InstanceGrounder`]: ground-truth instance ids (Habitat dumps, synthetic scenes): the dominant id in
+//!   the box's central half; falls back to the box when a frame has no instance image.
+//!
+//! A model-based grounder (Grounded-SAM 2, SAM) implements the same [`Grounder`] trait.
+
+use serde::{Deserialize, Serialize};
+use zing3d_datasets::Frame;
+use zing3d_geometry::{DepthImage, Mask};
+use zing3d_vlm::{MASK_THRESHOLD, ObjectView, PixelBox};
+
+/// A view's grounded pixels.
+#[derive(Debug, Clone)]
+pub struct Grounding {
+    /// The object's pixels (valid depth only).
+    pub mask: Mask,
+    /// Number of pixels in the mask.
+    pub pixels: usize,
+    /// The depth layer's seed depth, metres.
+    pub seed_depth_m: f32,
+}
+
+/// Turns a 2D view of an object into its pixels.
+pub trait Grounder: Send + Sync {
+    /// The grounder's name for reports.
+    fn name(&self) -> &'static str;
+    /// The object's pixels in `frame`, or `None` when there are none worth lifting.
+    fn ground(&self, frame: &Frame, view: &ObjectView) -> Option<Grounding>;
+}
+
+/// Which grounder to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum GroundingKind {
+    /// Box plus depth layer, no model.
+    #[default]
+    BoxDepth,
+    /// The VLM's masks, box plus depth where there is none.
+    Mask,
+    /// Dataset instance ids, box plus depth where there are none.
+    Instance,
+}
+
+impl GroundingKind {
+    /// Parses `box-depth`, `mask` or `instance`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "box-depth" | "box" => Some(Self::BoxDepth),
+            "mask" => Some(Self::Mask),
+            "instance" => Some(Self::Instance),
+            _ => None,
+        }
+    }
+}
+
+/// Settings of the box-depth layer search, shared by all grounders.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DepthLayerConfig {
+    /// Fraction of the box (per side) that is *not* central: 0.25 keeps the central half.
+    pub center_margin: f32,
+    /// Width of the densest-interval search at 1 m, metres; grows linearly with depth.
+    pub layer_width_m: f32,
+    /// Largest depth step between neighbouring pixels of one surface: `abs + rel * depth`, metres.
+    pub discontinuity_abs_m: f32,
+    /// Relative part of the discontinuity threshold.
+    pub discontinuity_rel: f32,
+    /// The object's depth extent is at most this times its box's larger metric side.
+    pub depth_extent_factor: f32,
+    /// Views with fewer grounded pixels are ignored.
+    pub min_pixels: usize,
+}
+
+impl Default for DepthLayerConfig {
+    fn default() -> Self {
+        Self {
+            center_margin: 0.25,
+            layer_width_m: 0.06,
+            discontinuity_abs_m: 0.02,
+            discontinuity_rel: 0.02,
+            depth_extent_factor: 1.0,
+            min_pixels: 50,
+        }
+    }
+}
+
+impl DepthLayerConfig {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(0.0..0.5).contains(&self.center_margin) {
+            return Err(format!("center_margin {} must be in [0, 0.5)", self.center_margin));
+        }
+        if !(self.layer_width_m > 0.0 && self.discontinuity_abs_m > 0.0 && self.depth_extent_factor > 0.0) {
+            return Err("depth layer widths must be positive".into());
+        }
+        Ok(())
+    }
+
+    fn discontinuity(&self, d: f32) -> f32 {
+        self.discontinuity_abs_m + self.discontinuity_rel * d
+    }
+}
+
+/// Integer pixel rectangle `[x0, x1) x [y0, y1)` of a box, clipped to the image.
+fn rect(b: &PixelBox, w: u32, h: u32) -> (u32, u32, u32, u32) {
+    let c = |v: f64, max: u32| (v.max(0.0).min(f64::from(max))) as u32;
+    let (x0, x1) = (c(b.x_min.floor(), w), c(b.x_max.ceil(), w));
+    let (y0, y1) = (c(b.y_min.floor(), h), c(b.y_max.ceil(), h));
+    (x0, y0, x1.max(x0), y1.max(y0))
+}
+
+fn central(r: (u32, u32, u32, u32), margin: f32) -> (u32, u32, u32, u32) {
+    let (x0, y0, x1, y1) = r;
+    let mx = ((x1 - x0) as f32 * margin) as u32;
+    let my = ((y1 - y0) as f32 * margin) as u32;
+    (x0 + mx, y0 + my, (x1 - mx).max(x0 + mx + 1).min(x1), (y1 - my).max(y0 + my + 1).min(y1))
+}
+
+/// Median of the densest depth interval: the depth of the surface that fills most of the samples.
+fn dominant_depth(mut depths: Vec<f32>, width_at_1m: f32) -> Option<f32> {
+    if depths.is_empty() {
+        return None;
+    }
+    depths.sort_by(f32::total_cmp);
+    let (mut best_lo, mut best_hi) = (0usize, 0usize);
+    let mut hi = 0usize;
+    for lo in 0..depths.len() {
+        let limit = depths[lo] + width_at_1m * depths[lo].max(0.3);
+        while hi < depths.len() && depths[hi] <= limit {
+            hi += 1;
+        }
+        if hi - lo > best_hi - best_lo {
+            (best_lo, best_hi) = (lo, hi);
+        }
+    }
+    Some(depths[(best_lo + best_hi) / 2])
+}
+
+/// Grows the object's depth layer inside `allowed` pixels (row-major within `r`) from seed pixels.
+fn grow_layer(
+    depth: &DepthImage,
+    r: (u32, u32, u32, u32),
+    allowed: &dyn Fn(u32, u32) -> bool,
+    seed_region: (u32, u32, u32, u32),
+    seed_depth: f32,
+    max_offset_m: f32,
+    cfg: &DepthLayerConfig,
+) -> Mask {
+    let (w, h) = (depth.width(), depth.height());
+    let mut mask = Mask::new(w, h);
+    let (x0, y0, x1, y1) = r;
+    let mut visited = vec![false; ((x1 - x0) * (y1 - y0)) as usize];
+    let idx = |u: u32, v: u32| ((v - y0) * (x1 - x0) + (u - x0)) as usize;
+    let layer_tol = cfg.layer_width_m * seed_depth.max(0.3);
+    let mut stack: Vec<(u32, u32)> = Vec::new();
+    let (sx0, sy0, sx1, sy1) = seed_region;
+    for v in sy0..sy1 {
+        for u in sx0..sx1 {
+            let d = depth.get(u, v).unwrap_or(0.0);
+            if d > 0.0 && (d - seed_depth).abs() <= layer_tol && allowed(u, v) {
+                visited[idx(u, v)] = true;
+                stack.push((u, v));
+            }
+        }
+    }
+    while let Some((u, v)) = stack.pop() {
+        mask.set(u, v, true);
+        let d = depth.get(u, v).unwrap_or(0.0);
+        let step = cfg.discontinuity(d);
+        let neighbours = [(u.wrapping_sub(1), v), (u + 1, v), (u, v.wrapping_sub(1)), (u, v + 1)];
+        for (nu, nv) in neighbours {
+            if nu < x0 || nu >= x1 || nv < y0 || nv >= y1 || visited[idx(nu, nv)] {
+                continue;
+            }
+            let nd = depth.get(nu, nv).unwrap_or(0.0);
+            if nd > 0.0
+                && (nd - d).abs() <= step
+                && (nd - seed_depth).abs() <= max_offset_m
+                && allowed(nu, nv)
+            {
+                visited[idx(nu, nv)] = true;
+                stack.push((nu, nv));
+            }
+        }
+    }
+    // Mixed pixels: drop any pixel with a depth jump to a 4-neighbour.
+    let mut out = Mask::new(w, h);
+    for v in y0..y1 {
+        for u in x0..x1 {
+            if !mask.get(u, v) {
+                continue;
+            }
+            let d = depth.get(u, v).unwrap_or(0.0);
+            let step = cfg.discontinuity(d);
+            let edge = [(u.wrapping_sub(1), v), (u + 1, v), (u, v.wrapping_sub(1)), (u, v + 1)]
+                .iter()
+                .any(|&(a, b)| depth.get(a, b).is_some_and(|nd| nd > 0.0 && (nd - d).abs() > 2.0 * step));
+            if !edge {
+                out.set(u, v, true);
+            }
+        }
+    }
+    let _ = h;
+    out
+}
+
+/// The depth layer of the object inside its box, restricted to `allowed` pixels.
+fn depth_layer(
+    frame: &Frame,
+    view: &ObjectView,
+    cfg: &DepthLayerConfig,
+    allowed: &dyn Fn(u32, u32) -> bool,
+) -> Option<Grounding> {
+    let depth = &frame.depth;
+    let (w, h) = (depth.width(), depth.height());
+    let r = rect(&view.box_px, w, h);
+    if r.2 <= r.0 || r.3 <= r.1 {
+        return None;
+    }
+    let mut seed_region = central(r, cfg.center_margin);
+    let collect = |reg: (u32, u32, u32, u32)| {
+        let mut v = Vec::new();
+        for y in reg.1..reg.3 {
+            for x in reg.0..reg.2 {
+                let d = depth.get(x, y).unwrap_or(0.0);
+                if d > 0.0 && allowed(x, y) {
+                    v.push(d);
+                }
+            }
+        }
+        v
+    };
+    let mut samples = collect(seed_region);
+    if samples.len() < 10 {
+        seed_region = r;
+        samples = collect(r);
+    }
+    let seed = dominant_depth(samples, cfg.layer_width_m)?;
+    // The object is about as deep as its box is wide: bound the layer by the box's metric size.
+    let k = &frame.intrinsics;
+    let size_m = (view.box_px.width_px() / k.fx).max(view.box_px.height_px() / k.fy) as f32 * seed;
+    let max_offset = (cfg.depth_extent_factor * size_m).max(4.0 * cfg.discontinuity(seed));
+    let mask = grow_layer(depth, r, allowed, seed_region, seed, max_offset, cfg);
+    let pixels = mask.count();
+    (pixels >= cfg.min_pixels).then_some(Grounding { mask, pixels, seed_depth_m: seed })
+}
+
+/// Box plus depth layer: the model-free default.
+#[derive(Debug, Clone, Default)]
+pub struct BoxDepthGrounder {
+    /// Depth layer settings.
+    pub config: DepthLayerConfig,
+}
+
+impl Grounder for BoxDepthGrounder {
+    fn name(&self) -> &'static str {
+        "box-depth"
+    }
+    fn ground(&self, frame: &Frame, view: &ObjectView) -> Option<Grounding> {
+        depth_layer(frame, view, &self.config, &|_, _| true)
+    }
+}
+
+/// The VLM's masks where a view has one.
+#[derive(Debug, Clone, Default)]
+pub struct MaskGrounder {
+    /// Depth layer settings.
+    pub config: DepthLayerConfig,
+}
+
+impl Grounder for MaskGrounder {
+    fn name(&self) -> &'static str {
+        "mask"
+    }
+    fn ground(&self, frame: &Frame, view: &ObjectView) -> Option<Grounding> {
+        match &view.mask {
+            Some(m) if m.dimensions() == (frame.depth.width(), frame.depth.height()) => {
+                depth_layer(frame, view, &self.config, &|u, v| m.get_pixel(u, v).0[0] > MASK_THRESHOLD)
+            }
+            _ => depth_layer(frame, view, &self.config, &|_, _| true),
+        }
+    }
+}
+
+/// Ground-truth instance ids where a frame has them.
+#[derive(Debug, Clone, Default)]
+pub struct InstanceGrounder {
+    /// Depth layer settings (used for the fallback and the edge test).
+    pub config: DepthLayerConfig,
+}
+
+impl Grounder for InstanceGrounder {
+    fn name(&self) -> &'static str {
+        "instance"
+    }
+    fn ground(&self, frame: &Frame, view: &ObjectView) -> Option<Grounding> {
+        let Some(ids) = &frame.instances else {
+            return depth_layer(frame, view, &self.config, &|_, _| true);
+        };
+        let (w, h) = (frame.depth.width(), frame.depth.height());
+        let r = rect(&view.box_px, w, h);
+        let c = central(r, self.config.center_margin);
+        let mut counts: std::collections::BTreeMap<u32, usize> = std::collections::BTreeMap::new();
+        for v in c.1..c.3 {
+            for u in c.0..c.2 {
+                let id = ids[(v * w + u) as usize];
+                if id != 0 {
+                    *counts.entry(id).or_default() += 1;
+                }
+            }
+        }
+        let (&best, _) = counts.iter().max_by_key(|(id, n)| (**n, std::cmp::Reverse(**id)))?;
+        depth_layer(frame, view, &self.config, &|u, v| ids[(v * w + u) as usize] == best)
+    }
+}
+
+/// The grounder for a kind, with shared settings.
+pub fn grounder(kind: GroundingKind, config: DepthLayerConfig) -> Box<dyn Grounder> {
+    match kind {
+        GroundingKind::BoxDepth => Box::new(BoxDepthGrounder { config }),
+        GroundingKind::Mask => Box::new(MaskGrounder { config }),
+        GroundingKind::Instance => Box::new(InstanceGrounder { config }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::RgbImage;
+    use zing3d_geometry::{PinholeIntrinsics, Pose};
+
+    /// A 100x80 frame: a wall at 3 m with a box-shaped object at 1.5 m covering x 30..70, y 20..60.
+    fn frame() -> Frame {
+        let (w, h) = (100u32, 80u32);
+        let mut d = vec![3.0f32; (w * h) as usize];
+        for v in 20..60 {
+            for u in 30..70 {
+                d[(v * w + u) as usize] = 1.5 + (u as f32 - 30.0) * 0.002;
+            }
+        }
+        Frame {
+            index: 0,
+            name: "f".into(),
+            source_index: 0,
+            timestamp_s: None,
+            color: RgbImage::new(w, h),
+            depth: DepthImage::from_metres(w, h, d).unwrap(),
+            intrinsics: PinholeIntrinsics::new(w, h, 80.0, 80.0, 49.5, 39.5).unwrap(),
+            color_intrinsics: None,
+            world_from_camera: Pose::identity(),
+            instances: None,
+            color_path: "c".into(),
+            depth_path: "d".into(),
+        }
+    }
+
+    fn view(x0: f64, y0: f64, x1: f64, y1: f64) -> ObjectView {
+        ObjectView {
+            frame: 0,
+            box_2d: [0.0; 4],
+            box_px: PixelBox { x_min: x0, y_min: y0, x_max: x1, y_max: y1 },
+            mask: None,
+        }
+    }
+
+    #[test]
+    fn box_depth_rejects_the_wall_behind_a_loose_box() {
+        let f = frame();
+        // The box is 10 px too large on every side: the wall shows around the object.
+        let g = BoxDepthGrounder::default().ground(&f, &view(20.0, 10.0, 80.0, 70.0)).unwrap();
+        assert!((g.seed_depth_m - 1.54).abs() < 0.05, "{}", g.seed_depth_m);
+        for v in 0..80 {
+            for u in 0..100 {
+                if g.mask.get(u, v) {
+                    assert!((30..70).contains(&u) && (20..60).contains(&v), "wall pixel {u},{v} kept");
+                }
+            }
+        }
+        // Object pixels minus the one-pixel edge band.
+        assert!(g.pixels >= 38 * 38 && g.pixels <= 40 * 40, "{}", g.pixels);
+    }
+
+    #[test]
+    fn instance_grounder_picks_the_dominant_id() {
+        let mut f = frame();
+        let mut ids = vec![0u32; 100 * 80];
+        for v in 20..60 {
+            for u in 30..70 {
+                ids[v * 100 + u] = if u < 35 { 9 } else { 4 };
+            }
+        }
+        f.instances = Some(ids);
+        let g = InstanceGrounder::default().ground(&f, &view(25.0, 15.0, 75.0, 65.0)).unwrap();
+        assert!(!g.mask.get(31, 40) && g.mask.get(50, 40));
+    }
+
+    #[test]
+    fn empty_or_outside_boxes_ground_nothing() {
+        let f = frame();
+        assert!(BoxDepthGrounder::default().ground(&f, &view(200.0, 200.0, 300.0, 300.0)).is_none());
+        assert!(BoxDepthGrounder::default().ground(&f, &view(10.0, 10.0, 10.0, 10.0)).is_none());
+        let mut f2 = frame();
+        f2.depth = DepthImage::from_metres(100, 80, vec![0.0; 8000]).unwrap();
+        assert!(BoxDepthGrounder::default().ground(&f2, &view(20.0, 10.0, 80.0, 70.0)).is_none());
+    }
+}

@@ -1,0 +1,38 @@
+//! The incremental 3D scene-graph engine of zing3d.
+//!
+//! # Concepts
+//! Frames arrive in chunks. For each chunk the VLM layer gives a 2D scene graph
+//! ([`zing3d_vlm::ChunkGraph`]): objects with per-frame boxes (maybe masks) and relations. The
+//! [`Mapper`] grounds every object in pixels ([`Grounder`]), lifts the pixels to a cleaned world-frame
+//! cloud ([`lift`]), decides whether it is an object the graph already holds (3D overlap and label
+//! similarity, [`LabelSimilarity`]), merges or inserts it, hangs it under its room, adds the relations
+//! with metric distances and a geometric check ([`check_predicate`]), and merges duplicates that only
+//! became evident later. The graph itself is [`zing3d_graph::SceneGraph`].
+//!
+//! # Implementation
+//! One module per stage, each with a config struct with defaults ([`MappingConfig`]). The engine is
+//! deterministic: the same chunks in the same order give the same graph, and its state besides the graph
+//! ([`MapperState`]) is small and serializable, so checkpoints resume exactly.
+#![deny(missing_docs)]
+
+mod config;
+mod error;
+mod grounding;
+mod lift;
+mod mapper;
+mod relations;
+mod semantics;
+
+pub use config::{AssociationConfig, MappingConfig, RoomConfig};
+pub use error::{MappingError, Result};
+pub use grounding::{
+    BoxDepthGrounder, DepthLayerConfig, Grounder, Grounding, GroundingKind, InstanceGrounder, MaskGrounder,
+    grounder,
+};
+pub use lift::{LiftConfig, Lifted, LiftedView, lift};
+pub use mapper::{
+    ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, Mapper, MapperState, StageTimings,
+    normalize_room_type,
+};
+pub use relations::{PredicateKind, RelationCheckConfig, check_predicate};
+pub use semantics::{HeadNounSimilarity, LabelSimilarity, LabelWords};

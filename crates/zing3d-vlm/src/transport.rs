@@ -1,0 +1,346 @@
+//! HTTP transport shared by the network backends: timeouts, retries with exponential backoff and
+//! jitter on 429 and 5xx (honouring `Retry-After`), and a requests-per-minute limit.
+//!
+//! Retry schedule: attempt `n` (0-based) that failed transiently waits `Retry-After` when the
+//! server sent one (capped at `max_retry_after_secs`), otherwise
+//! `uniform(0.5, 1.0) * min(backoff_max_ms, backoff_initial_ms * 2^n)`. Timeouts and broken
+//! connections are retried like 5xx. Other 4xx are returned at once.
+
+use std::sync::{Arc, Once};
+use std::time::{Duration, Instant, SystemTime};
+
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+use tokio::sync::Mutex;
+
+use crate::error::{Error, Result, redact};
+
+/// Most characters of an error body kept in [`Error::Http`].
+const ERROR_BODY_CHARS: usize = 500;
+
+/// Transport settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TransportConfig {
+    /// TCP/TLS connect timeout, in seconds.
+    pub connect_timeout_secs: f64,
+    /// Timeout of a whole request (sending, waiting, reading the answer), in seconds.
+    pub request_timeout_secs: f64,
+    /// Retries after a transient failure (0: try once).
+    pub max_retries: u32,
+    /// First backoff, in milliseconds.
+    pub backoff_initial_ms: u64,
+    /// Largest backoff, in milliseconds.
+    pub backoff_max_ms: u64,
+    /// Largest `Retry-After` honoured, in seconds (longer ones are cut to this).
+    pub max_retry_after_secs: f64,
+    /// Requests per minute over all calls of the backend, retries included (0: no limit).
+    pub requests_per_minute: u32,
+}
+
+impl Default for TransportConfig {
+    fn default() -> Self {
+        Self {
+            connect_timeout_secs: 10.0,
+            request_timeout_secs: 180.0,
+            max_retries: 5,
+            backoff_initial_ms: 1000,
+            backoff_max_ms: 60_000,
+            max_retry_after_secs: 120.0,
+            requests_per_minute: 0,
+        }
+    }
+}
+
+impl TransportConfig {
+    /// Checks ranges.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the bad key.
+    pub fn validate(&self) -> Result<()> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::Config(format!("transport.{name} must be > 0, got {v}")))
+            }
+        };
+        positive("connect_timeout_secs", self.connect_timeout_secs)?;
+        positive("request_timeout_secs", self.request_timeout_secs)?;
+        if !(self.max_retry_after_secs.is_finite() && self.max_retry_after_secs >= 0.0) {
+            return Err(Error::Config("transport.max_retry_after_secs must be >= 0".into()));
+        }
+        if self.backoff_initial_ms > self.backoff_max_ms {
+            return Err(Error::Config("transport.backoff_initial_ms must not exceed backoff_max_ms".into()));
+        }
+        Ok(())
+    }
+
+    /// Backoff before retry `attempt` (0-based), jittered, without `Retry-After`.
+    #[must_use]
+    pub fn backoff(&self, attempt: u32) -> Duration {
+        let exp = self.backoff_initial_ms.saturating_mul(1u64 << attempt.min(30)).min(self.backoff_max_ms);
+        let jitter: f64 = rand::rng().random_range(0.5..=1.0);
+        #[allow(clippy::cast_precision_loss)]
+        Duration::from_secs_f64(exp as f64 * jitter / 1000.0)
+    }
+}
+
+/// Spaces request starts at least `60 / rpm` seconds apart.
+#[derive(Debug)]
+struct RateLimiter {
+    interval: Option<Duration>,
+    next_slot: Mutex<Option<tokio::time::Instant>>,
+}
+
+impl RateLimiter {
+    fn new(requests_per_minute: u32) -> Self {
+        Self {
+            interval: (requests_per_minute > 0)
+                .then(|| Duration::from_secs_f64(60.0 / f64::from(requests_per_minute))),
+            next_slot: Mutex::new(None),
+        }
+    }
+
+    async fn acquire(&self) {
+        let Some(interval) = self.interval else {
+            return;
+        };
+        let slot = {
+            let mut next = self.next_slot.lock().await;
+            let now = tokio::time::Instant::now();
+            let slot = next.map_or(now, |n| n.max(now));
+            *next = Some(slot + interval);
+            slot
+        };
+        tokio::time::sleep_until(slot).await;
+    }
+}
+
+/// Installs the ring crypto provider for rustls once per process (harmless if one is installed).
+pub fn install_crypto_provider() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // Err means another provider is already installed, which is fine. ring is chosen over
+        // aws-lc-rs for build time (see shared/CRATES.md); rustls 0.23.48 deprecates it only
+        // for lacking post-quantum key exchange.
+        #[allow(deprecated)]
+        let provider = rustls::crypto::ring::default_provider();
+        let _ = provider.install_default();
+    });
+}
+
+/// A JSON POST answered successfully.
+#[derive(Debug, Clone)]
+pub struct JsonResponse {
+    /// Parsed body.
+    pub body: serde_json::Value,
+    /// HTTP requests made (1 + retries).
+    pub http_requests: u32,
+}
+
+/// An HTTP client with the retry and rate-limit policy of [`TransportConfig`].
+#[derive(Debug, Clone)]
+pub struct HttpTransport {
+    backend: String,
+    client: reqwest::Client,
+    cfg: TransportConfig,
+    limiter: Arc<RateLimiter>,
+    secrets: Vec<String>,
+}
+
+impl HttpTransport {
+    /// Builds the client. `secrets` are redacted from every error message.
+    ///
+    /// # Errors
+    /// [`Error::Config`] when the settings are invalid or the TLS stack cannot start.
+    pub fn new(backend: &str, cfg: TransportConfig, secrets: Vec<String>) -> Result<Self> {
+        cfg.validate()?;
+        install_crypto_provider();
+        let client = reqwest::Client::builder()
+            .connect_timeout(Duration::from_secs_f64(cfg.connect_timeout_secs))
+            .timeout(Duration::from_secs_f64(cfg.request_timeout_secs))
+            .user_agent(concat!("zing3d-vlm/", env!("CARGO_PKG_VERSION")))
+            .build()
+            .map_err(|e| Error::Config(format!("cannot build HTTP client: {e}")))?;
+        Ok(Self {
+            backend: backend.to_owned(),
+            limiter: Arc::new(RateLimiter::new(cfg.requests_per_minute)),
+            client,
+            cfg,
+            secrets: secrets.into_iter().filter(|s| !s.is_empty()).collect(),
+        })
+    }
+
+    fn redact(&self, text: &str) -> String {
+        let secrets: Vec<&str> = self.secrets.iter().map(String::as_str).collect();
+        redact(text, &secrets)
+    }
+
+    /// POSTs `body` (JSON bytes) to `url` with `headers`, retrying transient failures.
+    ///
+    /// # Errors
+    /// [`Error::Http`] (non-success status after retries), [`Error::Timeout`],
+    /// [`Error::Unreachable`], or [`Error::BadResponse`] when a 2xx body is not JSON.
+    pub async fn post_json(
+        &self,
+        url: &str,
+        headers: &[(&str, &str)],
+        body: Vec<u8>,
+    ) -> Result<JsonResponse> {
+        let mut attempt = 0u32;
+        loop {
+            self.limiter.acquire().await;
+            let outcome = self.try_once(url, headers, body.clone()).await;
+            let requests = attempt + 1;
+            let (err, retry_after) = match outcome {
+                Ok(value) => {
+                    return Ok(JsonResponse { body: value, http_requests: requests });
+                }
+                Err((err, retry_after)) => (err, retry_after),
+            };
+            if !err.is_transient() || attempt >= self.cfg.max_retries {
+                return Err(err);
+            }
+            let wait = retry_after.map_or_else(
+                || self.cfg.backoff(attempt),
+                |d| d.min(Duration::from_secs_f64(self.cfg.max_retry_after_secs)),
+            );
+            tracing::warn!(
+                backend = %self.backend,
+                attempt = requests,
+                wait_ms = wait.as_millis(),
+                error = %err,
+                "transient failure; retrying"
+            );
+            tokio::time::sleep(wait).await;
+            attempt += 1;
+        }
+    }
+
+    async fn try_once(
+        &self,
+        url: &str,
+        headers: &[(&str, &str)],
+        body: Vec<u8>,
+    ) -> std::result::Result<serde_json::Value, (Error, Option<Duration>)> {
+        let mut req =
+            self.client.post(url).header(reqwest::header::CONTENT_TYPE, "application/json").body(body);
+        for (k, v) in headers {
+            req = req.header(*k, *v);
+        }
+        let resp = req.send().await.map_err(|e| (self.transport_error(e), None))?;
+        let status = resp.status();
+        let retry_after = resp
+            .headers()
+            .get(reqwest::header::RETRY_AFTER)
+            .and_then(|v| v.to_str().ok())
+            .and_then(parse_retry_after);
+        let text = resp.text().await.map_err(|e| (self.transport_error(e), None))?;
+        if !status.is_success() {
+            let body: String = text.chars().take(ERROR_BODY_CHARS).collect();
+            return Err((
+                Error::Http {
+                    backend: self.backend.clone(),
+                    status: status.as_u16(),
+                    body: self.redact(&body),
+                },
+                retry_after,
+            ));
+        }
+        serde_json::from_str(&text).map_err(|e| {
+            (
+                Error::BadResponse {
+                    backend: self.backend.clone(),
+                    detail: format!("body is not JSON: {e}"),
+                },
+                None,
+            )
+        })
+    }
+
+    fn transport_error(&self, e: reqwest::Error) -> Error {
+        let is_timeout = e.is_timeout();
+        // Without the URL: it may carry query parameters; the chain keeps the cause.
+        let e = e.without_url();
+        let mut detail = e.to_string();
+        let mut source = std::error::Error::source(&e);
+        while let Some(s) = source {
+            detail.push_str(": ");
+            detail.push_str(&s.to_string());
+            source = s.source();
+        }
+        let detail = self.redact(&detail);
+        if is_timeout {
+            Error::Timeout { backend: self.backend.clone(), detail }
+        } else {
+            Error::Unreachable { backend: self.backend.clone(), detail }
+        }
+    }
+}
+
+/// Parses a `Retry-After` value: delay seconds (integer or decimal) or an HTTP date.
+#[must_use]
+pub fn parse_retry_after(value: &str) -> Option<Duration> {
+    let v = value.trim();
+    if let Ok(secs) = v.parse::<f64>() {
+        return (secs.is_finite() && secs >= 0.0).then(|| Duration::from_secs_f64(secs));
+    }
+    let when = httpdate::parse_http_date(v).ok()?;
+    Some(when.duration_since(SystemTime::now()).unwrap_or(Duration::ZERO))
+}
+
+/// Measures the wall time of a future, in milliseconds.
+pub(crate) async fn timed<T>(fut: impl std::future::Future<Output = T>) -> (T, f64) {
+    let start = Instant::now();
+    let out = fut.await;
+    (out, start.elapsed().as_secs_f64() * 1000.0)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn retry_after_forms() {
+        assert_eq!(parse_retry_after("3"), Some(Duration::from_secs(3)));
+        assert_eq!(parse_retry_after(" 0.5 "), Some(Duration::from_millis(500)));
+        assert_eq!(parse_retry_after("-1"), None);
+        assert_eq!(parse_retry_after("soon"), None);
+        let future = SystemTime::now() + Duration::from_secs(30);
+        let d = parse_retry_after(&httpdate::fmt_http_date(future)).unwrap();
+        assert!(d <= Duration::from_secs(30) && d >= Duration::from_secs(28), "{d:?}");
+        assert_eq!(parse_retry_after("Wed, 21 Oct 2015 07:28:00 GMT"), Some(Duration::ZERO));
+    }
+
+    #[test]
+    fn backoff_grows_and_is_capped() {
+        let cfg =
+            TransportConfig { backoff_initial_ms: 100, backoff_max_ms: 1000, ..TransportConfig::default() };
+        for attempt in 0..10 {
+            let d = cfg.backoff(attempt).as_secs_f64() * 1000.0;
+            let cap = (100.0 * 2f64.powi(attempt as i32)).min(1000.0);
+            assert!(d >= cap * 0.5 - 1e-6 && d <= cap + 1e-6, "attempt {attempt}: {d}");
+        }
+    }
+
+    #[test]
+    fn config_validation() {
+        assert!(TransportConfig::default().validate().is_ok());
+        let bad = TransportConfig { request_timeout_secs: 0.0, ..TransportConfig::default() };
+        assert!(bad.validate().is_err());
+    }
+
+    #[tokio::test(flavor = "current_thread", start_paused = true)]
+    async fn rate_limiter_spaces_requests() {
+        let limiter = RateLimiter::new(120); // one every 0.5 s
+        let start = tokio::time::Instant::now();
+        for _ in 0..5 {
+            limiter.acquire().await;
+        }
+        let elapsed = start.elapsed();
+        assert!(elapsed >= Duration::from_millis(2000), "{elapsed:?}");
+        assert!(elapsed < Duration::from_millis(2100), "{elapsed:?}");
+    }
+}
