@@ -30,6 +30,7 @@ const SYNONYMS: &[&[&str]] = &[
     &["pillow", "cushion"],
     &["vase", "urn"],
     &["stool", "ottoman", "pouf"],
+    &["grey", "gray"],
 ];
 
 /// Colour words: two labels naming different colours for the same head noun are less similar.
