@@ -42,7 +42,9 @@ const COLOURS: &[&str] = &[
 const STOPWORDS: &[&str] = &["a", "an", "the", "of", "with", "and", "on", "in", "small", "large", "big"];
 
 fn singular(word: &str) -> String {
-    if word.len() > 4 && word.ends_with("ies") {
+    if word.len() > 5 && word.ends_with("lves") {
+        format!("{}f", &word[..word.len() - 3])
+    } else if word.len() > 4 && word.ends_with("ies") {
         format!("{}y", &word[..word.len() - 3])
     } else if word.len() > 3 && word.ends_with('s') && !word.ends_with("ss") && !word.ends_with("us") {
         word[..word.len() - 1].to_string()
