@@ -60,3 +60,45 @@ impl DatasetArgs {
         dataset.with_context(|| format!("cannot open dataset {}", self.path.display()))
     }
 }
+
+/// The VLM backend options shared by every command that calls a VLM.
+#[derive(Debug, Clone, Args)]
+pub struct VlmArgs {
+    /// Backend: gemini, openai, or replay:<dir> (recorded chunk_NN.json answers).
+    #[arg(long = "vlm")]
+    pub vlm: Option<String>,
+    /// Base URL of the API (proxies, self-hosted servers); also ZING3D_GEMINI_BASE_URL /
+    /// ZING3D_OPENAI_BASE_URL.
+    #[arg(long)]
+    pub base_url: Option<String>,
+    /// Model name.
+    #[arg(long)]
+    pub model: Option<String>,
+    /// Chunk calls in flight.
+    #[arg(long)]
+    pub concurrency: Option<usize>,
+    /// Bypass the on-disk answer cache.
+    #[arg(long)]
+    pub no_cache: bool,
+    /// TOML file with VLM settings (keys may also come from GEMINI_API_KEY / OPENAI_API_KEY).
+    #[arg(long)]
+    pub vlm_config: Option<PathBuf>,
+}
+
+impl VlmArgs {
+    /// The resolved VLM configuration: flags over environment over file over defaults.
+    pub fn resolve(&self) -> Result<zing3d_vlm::ResolvedVlmConfig> {
+        let file = match &self.vlm_config {
+            Some(p) => zing3d_vlm::VlmConfig::load(p)?,
+            None => zing3d_vlm::VlmConfig::default(),
+        };
+        let overrides = zing3d_vlm::VlmOverrides {
+            backend: self.vlm.clone(),
+            base_url: self.base_url.clone(),
+            model: self.model.clone(),
+            concurrency: self.concurrency,
+            no_cache: self.no_cache,
+        };
+        Ok(file.resolve(&overrides)?)
+    }
+}

@@ -4,8 +4,10 @@
 //! done by the library crates.
 
 mod args;
+mod build;
 mod fuse;
 mod inspect;
+mod vlm_check;
 
 use clap::{Parser, Subcommand};
 
@@ -26,6 +28,10 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Back-project every frame into one voxel-downsampled coloured point cloud (binary PLY).
     Fuse(fuse::FuseArgs),
+    /// Build the 3D scene graph of a dataset, chunk by chunk, with a VLM.
+    Build(build::BuildArgs),
+    /// Send one tiny request to the configured VLM and report latency and tokens, or what is wrong.
+    VlmCheck(vlm_check::VlmCheckArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -34,6 +40,8 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Inspect(a) => inspect::run(&a),
         Command::Fuse(a) => fuse::run(&a),
+        Command::Build(a) => build::run(&a),
+        Command::VlmCheck(a) => vlm_check::run(&a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

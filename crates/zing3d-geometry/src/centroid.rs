@@ -53,37 +53,58 @@ pub fn coordinate_median(points: &[Point3<f32>]) -> Option<Point3<f64>> {
 /// assert!((mean_centroid(&pts).unwrap().z - 1.4).abs() < 0.01);
 /// ```
 pub fn robust_centroid(points: &[Point3<f32>]) -> Option<Point3<f64>> {
-    let mut y = coordinate_median(points)?;
-    let finite: Vec<Vector3<f64>> =
-        points.iter().filter(|p| p.iter().all(|v| v.is_finite())).map(|p| p.coords.cast::<f64>()).collect();
+    weighted_robust_centroid(points, &[])
+}
+
+/// Weighted geometric median: minimises `sum_i w_i |x_i - y|`. `weights` must be empty (all 1) or one
+/// non-negative weight per point; points with zero or non-finite weight are ignored. Voxel clouds pass
+/// their points-per-voxel counts, so a surface seen in many pixels counts more than a voxel of bleed.
+pub fn weighted_robust_centroid(points: &[Point3<f32>], weights: &[f32]) -> Option<Point3<f64>> {
+    let weight =
+        |i: usize| if weights.is_empty() { 1.0 } else { f64::from(weights.get(i).copied().unwrap_or(0.0)) };
+    let data: Vec<(Vector3<f64>, f64)> = points
+        .iter()
+        .enumerate()
+        .filter(|(i, p)| p.iter().all(|v| v.is_finite()) && weight(*i).is_finite() && weight(*i) > 0.0)
+        .map(|(i, p)| (p.coords.cast::<f64>(), weight(i)))
+        .collect();
+    if data.is_empty() {
+        return None;
+    }
+    // Start from the weighted mean (the coordinate-wise median for unit weights).
+    let mut y = if weights.is_empty() {
+        coordinate_median(points)?
+    } else {
+        let total: f64 = data.iter().map(|(_, w)| w).sum();
+        Point3::from(data.iter().map(|(x, w)| x * *w).sum::<Vector3<f64>>() / total)
+    };
     for _ in 0..MAX_WEISZFELD_ITERATIONS {
         let mut num = Vector3::zeros();
         let mut den = 0.0;
-        let mut coincident = 0usize;
+        let mut coincident = 0.0;
         let mut pull = Vector3::zeros();
-        for x in &finite {
+        for (x, w) in &data {
             let diff = x - y.coords;
             let d = diff.norm();
             if d < 1e-12 {
-                coincident += 1;
+                coincident += w;
                 continue;
             }
-            num += x / d;
-            den += 1.0 / d;
-            pull += diff / d;
+            num += x * (w / d);
+            den += w / d;
+            pull += diff * (w / d);
         }
         if den == 0.0 {
             break; // every point sits on the estimate
         }
         let t = num / den;
         // Vardi-Zhang step: when the estimate sits on data points, move only if the pull exceeds them.
-        let next = if coincident > 0 {
+        let next = if coincident > 0.0 {
             let r = pull.norm();
-            let eta = coincident as f64;
-            if r <= eta {
+            if r <= coincident {
                 break;
             }
-            let w = (1.0 - eta / r).max(0.0);
+            let w = (1.0 - coincident / r).max(0.0);
             w * t + (1.0 - w) * y.coords
         } else {
             t
@@ -120,6 +141,16 @@ mod tests {
         ];
         let c = robust_centroid(&pts).unwrap();
         assert!((c - Point3::new(1.0, 1.0, 0.0)).norm() < 1e-4);
+    }
+
+    #[test]
+    fn weights_pull_the_median() {
+        let pts = [Point3::new(0.0f32, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0)];
+        let c = weighted_robust_centroid(&pts, &[9.0, 1.0]).unwrap();
+        assert!(c.x < 0.01, "{c:?}");
+        assert!(weighted_robust_centroid(&pts, &[0.0, 0.0]).is_none());
+        let u = weighted_robust_centroid(&pts, &[1.0, 1.0]).unwrap();
+        assert!((0.0..=1.0).contains(&u.x));
     }
 
     proptest! {

@@ -31,8 +31,8 @@ pub use grounding::{
 };
 pub use lift::{LiftConfig, Lifted, LiftedView, lift};
 pub use mapper::{
-    ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, Mapper, MapperState, StageTimings,
-    normalize_room_type,
+    CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, Mapper, MapperState,
+    StageTimings, normalize_room_type,
 };
 pub use relations::{PredicateKind, RelationCheckConfig, check_predicate};
 pub use semantics::{HeadNounSimilarity, LabelSimilarity, LabelWords};

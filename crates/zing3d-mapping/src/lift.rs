@@ -77,6 +77,8 @@ pub struct LiftedView<'a> {
 pub struct Lifted {
     /// World-frame cloud, voxel-downsampled and cleaned.
     pub cloud: PointCloud,
+    /// Pixels that fell in each voxel of `cloud` (its support), aligned with `cloud.points`.
+    pub support: Vec<f32>,
     /// Points each view back-projected (before downsampling), in view order.
     pub view_points: Vec<usize>,
     /// Voxels removed as separate clusters or outliers.
@@ -106,16 +108,19 @@ pub fn lift(views: &[LiftedView<'_>], cfg: &LiftConfig) -> Result<Lifted> {
         view_points.push(n);
     }
     let raw = grid.to_cloud();
+    let counts = grid.counts();
     let before = raw.len();
     if raw.is_empty() {
-        return Ok(Lifted { cloud: raw, view_points, removed: 0 });
+        return Ok(Lifted { cloud: raw, support: Vec::new(), view_points, removed: 0 });
     }
     let keep = largest_cluster_indices(&raw, cfg.cluster_radius_voxels * cfg.voxel_m)?;
     let mut cloud = raw.select(&keep);
+    let mut support: Vec<f32> = keep.iter().map(|&i| counts[i] as f32).collect();
     if cfg.outlier_neighbors > 0 && cloud.len() > cfg.outlier_neighbors * 2 {
         let keep = statistical_outlier_indices(&cloud, cfg.outlier_neighbors, cfg.outlier_std_ratio)?;
         cloud = cloud.select(&keep);
+        support = keep.iter().map(|&i| support[i]).collect();
     }
     let removed = before - cloud.len();
-    Ok(Lifted { cloud, view_points, removed })
+    Ok(Lifted { cloud, support, view_points, removed })
 }

@@ -46,6 +46,36 @@ pub struct MapperState {
     pub chunks_done: BTreeSet<usize>,
     /// The room of the last applied chunk, for room adjacency.
     pub last_room: Option<RoomId>,
+    /// Per object: the support-weighted sum of its chunk centroids, from which its centroid is taken.
+    pub centroid_evidence: BTreeMap<ObjectId, CentroidEvidence>,
+}
+
+/// Evidence for an object's centroid: each chunk that saw it contributes its own robust centroid
+/// (support-weighted geometric median of the chunk's cloud), weighted by the pixels that supported it.
+/// Surfaces seen often and closely count more than a sliver seen once, as in the paper's average of all
+/// masked points, while each chunk's median resists its mask bleed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct CentroidEvidence {
+    /// Total support (pixels), summed over chunks.
+    pub weight: f64,
+    /// Support-weighted sum of chunk centroids, metres.
+    pub weighted_sum: [f64; 3],
+}
+
+impl CentroidEvidence {
+    fn add(&mut self, other: &CentroidEvidence) {
+        self.weight += other.weight;
+        for a in 0..3 {
+            self.weighted_sum[a] += other.weighted_sum[a];
+        }
+    }
+
+    /// The evidence's centroid, if it has any weight.
+    pub fn centroid(&self) -> Option<Point3<f64>> {
+        (self.weight > 0.0).then(|| {
+            Point3::new(self.weighted_sum[0], self.weighted_sum[1], self.weighted_sum[2]) / self.weight
+        })
+    }
 }
 
 impl Default for MapperState {
@@ -55,6 +85,7 @@ impl Default for MapperState {
             version: MAPPER_STATE_VERSION,
             chunks_done: BTreeSet::new(),
             last_room: None,
+            centroid_evidence: BTreeMap::new(),
         }
     }
 }
@@ -255,6 +286,11 @@ impl Mapper {
                 continue;
             }
             let t = Instant::now();
+            let evidence = zing3d_geometry::weighted_robust_centroid(&lifted.cloud.points, &lifted.support)
+                .map(|c| {
+                    let w: f64 = lifted.support.iter().map(|&s| f64::from(s)).sum();
+                    CentroidEvidence { weight: w, weighted_sum: [c.x * w, c.y * w, c.z * w] }
+                });
             let Some(mut node) = ObjectNode::from_cloud(&object.label, lifted.cloud, up) else {
                 report.warnings.push(format!("chunk {ci} object {}: no finite points", object.id));
                 continue;
@@ -289,6 +325,10 @@ impl Mapper {
                     self.graph.insert_object(node)
                 }
             };
+            if let Some(e) = evidence {
+                self.state.centroid_evidence.entry(id).or_default().add(&e);
+            }
+            self.apply_centroid(id)?;
             report.objects_lifted += 1;
             assigned.insert(object.id, id);
             touched.insert(id);
@@ -364,6 +404,20 @@ impl Mapper {
         self.state.last_room = Some(chunk_room);
         self.state.chunks_done.insert(ci);
         Ok(report)
+    }
+
+    /// Sets an object's centroid from its evidence (its boxes stay as fitted to its cloud).
+    fn apply_centroid(&mut self, id: ObjectId) -> Result<()> {
+        let Some(c) = self.state.centroid_evidence.get(&id).and_then(CentroidEvidence::centroid) else {
+            return Ok(());
+        };
+        let Some(o) = self.graph.object(id) else { return Ok(()) };
+        let mut geometry = o.geometry().clone();
+        if (geometry.centroid - c).norm() > 0.0 {
+            geometry.centroid = c;
+            self.graph.set_object_geometry(id, geometry)?;
+        }
+        Ok(())
     }
 
     fn ground_object(
@@ -457,6 +511,10 @@ impl Mapper {
             };
             let (keep, gone) = if other < id { (other, id) } else { (id, other) };
             self.graph.merge_objects(keep, gone)?;
+            if let Some(e) = self.state.centroid_evidence.remove(&gone) {
+                self.state.centroid_evidence.entry(keep).or_default().add(&e);
+            }
+            self.apply_centroid(keep)?;
             merged.push((keep, gone));
             queue.retain(|x| *x != gone);
             queue.push(keep);

@@ -1,0 +1,107 @@
+//! `zing3d build`: a dataset through a VLM into the 3D scene graph, with checkpoints and resume.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use zing3d_datasets::DatasetFormat;
+use zing3d_mapping::{GroundingKind, MappingConfig};
+use zing3d_pipeline::{BuildOptions, Progress};
+
+use crate::args::{DatasetArgs, VlmArgs};
+
+/// Arguments of `zing3d build`.
+#[derive(Debug, Args)]
+pub struct BuildArgs {
+    #[command(flatten)]
+    pub dataset: DatasetArgs,
+    #[command(flatten)]
+    pub vlm: VlmArgs,
+    /// Frames per chunk sent to the VLM.
+    #[arg(long, default_value_t = 10)]
+    pub chunk: usize,
+    /// Output folder (graph.json, run_report.json, checkpoint.json).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue an interrupted run from its checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Grounding of 2D objects in pixels: box-depth (default), mask, instance.
+    #[arg(long, default_value = "box-depth")]
+    pub grounding: String,
+    /// TOML file with engine settings (see docs/mapping.md); flags override it.
+    #[arg(long)]
+    pub mapping_config: Option<PathBuf>,
+    /// Print the effective engine configuration and exit.
+    #[arg(long)]
+    pub print_config: bool,
+}
+
+pub fn run(args: &BuildArgs) -> Result<()> {
+    let mut mapping: MappingConfig = match &args.mapping_config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+            toml::from_str(&text).with_context(|| format!("bad engine settings in {}", p.display()))?
+        }
+        None => MappingConfig::default(),
+    };
+    let Some(grounding) = GroundingKind::from_name(&args.grounding) else {
+        bail!("unknown --grounding {:?}; expected box-depth, mask or instance", args.grounding);
+    };
+    mapping.grounding = grounding;
+    mapping.validate()?;
+    if args.print_config {
+        println!("{}", toml::to_string_pretty(&mapping)?);
+        return Ok(());
+    }
+    let format = match &args.dataset.format {
+        Some(name) => {
+            Some(DatasetFormat::from_name(name).with_context(|| format!("unknown format {name:?}"))?)
+        }
+        None => None,
+    };
+    let options = BuildOptions {
+        dataset: args.dataset.path.clone(),
+        format,
+        read: args.dataset.read_options(),
+        chunk_size: args.chunk,
+        out_dir: args.out.clone(),
+        resume: args.resume,
+        mapping,
+        vlm: args.vlm.resolve()?,
+    };
+    let bar = ProgressBar::hidden();
+    let mut on_progress = |p: Progress| match p {
+        Progress::Start { total, done } => {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{spinner} building [{bar:40}] {pos}/{len} chunks {msg} eta {eta}",
+                )
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+        }
+        Progress::Chunk { objects, failed, .. } => {
+            bar.set_message(format!("{objects} objects{}", if failed { " (a chunk failed)" } else { "" }));
+            bar.inc(1);
+        }
+    };
+    let summary = zing3d_pipeline::build(&options, &mut on_progress)?;
+    bar.finish_and_clear();
+    eprintln!(
+        "built {} objects in {} rooms with {} relations from {} chunks ({} applied, {} failed) in {:.1} s",
+        summary.objects,
+        summary.rooms,
+        summary.relations,
+        summary.chunks,
+        summary.chunks_applied,
+        summary.chunks_failed,
+        summary.wall_time_s
+    );
+    eprintln!("graph: {}\nreport: {}", summary.graph_path.display(), summary.report_path.display());
+    Ok(())
+}

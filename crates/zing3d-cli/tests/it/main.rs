@@ -1,0 +1,144 @@
+//! The `zing3d` binary end to end on the real sample data.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn data_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    assert!(dir.join("README.md").is_file(), "the sample data is missing: expected {}", dir.display());
+    dir
+}
+
+fn zing3d(args: &[&str], envs: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_zing3d"));
+    c.args(args)
+        .env_remove("GEMINI_API_KEY")
+        .env_remove("OPENAI_API_KEY")
+        .env("ZING3D_CACHE_DIR", std::env::temp_dir().join("zing3d-test-cache"));
+    for (k, v) in envs {
+        c.env(k, v);
+    }
+    c.output().expect("run zing3d")
+}
+
+fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "zing3d failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn inspect_json_has_the_documented_fields() {
+    let icl = data_dir().join("icl_livingroom1");
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(&zing3d(&["inspect", icl.to_str().unwrap(), "--json"], &[]))).unwrap();
+    assert_eq!(v["format"], "open3d");
+    assert_eq!(v["frames"], 211);
+    assert_eq!((v["width"].as_u64(), v["height"].as_u64()), (Some(640), Some(480)));
+    assert_eq!(
+        (v["fx"].as_f64(), v["fy"].as_f64(), v["cx"].as_f64(), v["cy"].as_f64()),
+        (Some(525.0), Some(525.0), Some(319.5), Some(239.5))
+    );
+    let text = ok(&zing3d(&["inspect", data_dir().join("replica_office0").to_str().unwrap()], &[]));
+    assert!(text.contains("replica") && text.contains("1200x680"), "{text}");
+    let bad = zing3d(&["inspect", "/nonexistent/dataset"], &[]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("/nonexistent/dataset"));
+}
+
+#[test]
+fn fuse_writes_a_ply_that_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cloud.ply");
+    let replica = data_dir().join("replica_office0");
+    ok(&zing3d(&["fuse", replica.to_str().unwrap(), "--out", out.to_str().unwrap()], &[]));
+    let cloud =
+        zing3d_geometry::read_ply(std::io::BufReader::new(std::fs::File::open(&out).unwrap())).unwrap();
+    assert!(cloud.len() > 10_000 && cloud.has_colors(), "{} points", cloud.len());
+    // The office is a few metres across.
+    let b = zing3d_geometry::Aabb::from_points(&cloud.points).unwrap();
+    assert!(b.extent().max() < 15.0 && b.extent().min() > 0.5, "{:?}", b.extent());
+}
+
+fn build(out: &Path, extra: &[&str], envs: &[(&str, &str)]) -> Output {
+    let icl = data_dir().join("icl_livingroom1");
+    let replay = format!("replay:{}", icl.join("reference_2dsg").display());
+    let mut args = vec![
+        "build",
+        icl.to_str().unwrap(),
+        "--stride",
+        "5",
+        "--vlm",
+        replay.as_str(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    zing3d(&args, envs)
+}
+
+#[test]
+fn a_killed_build_resumes_to_the_same_graph() {
+    let dir = tempfile::tempdir().unwrap();
+    let (full, killed) = (dir.path().join("full"), dir.path().join("killed"));
+    ok(&build(&full, &[], &[]));
+    // Abort (no cleanup, like a kill) after two chunks: the checkpoint holds them, graph.json does not exist.
+    let aborted = build(&killed, &[], &[(zing3d_pipeline::ABORT_AFTER_CHUNKS_ENV, "2")]);
+    assert!(!aborted.status.success());
+    assert!(killed.join("checkpoint.json").is_file() && !killed.join("graph.json").exists());
+    ok(&build(&killed, &["--resume"], &[]));
+    let a = std::fs::read_to_string(full.join("graph.json")).unwrap();
+    let b = std::fs::read_to_string(killed.join("graph.json")).unwrap();
+    assert!(a == b, "the resumed graph differs from the uninterrupted one");
+    let g: serde_json::Value = serde_json::from_str(&a).unwrap();
+    assert_eq!(g["format"], "zing3d-scene-graph");
+    assert_eq!(g["objects"].as_array().unwrap().len(), 5);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(killed.join("run_report.json")).unwrap()).unwrap();
+    assert_eq!(
+        report["chunks"].as_array().unwrap().len(),
+        5,
+        "the report covers the chunks of both invocations"
+    );
+    assert_eq!(report["prompt_version"], "chunk_2dsg.v1");
+}
+
+#[test]
+fn a_failed_chunk_is_recorded_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    // A replay folder where chunk 2's answer is truncated garbage and chunk 3's is missing.
+    let replay = dir.path().join("answers");
+    std::fs::create_dir_all(&replay).unwrap();
+    let src = data_dir().join("icl_livingroom1/reference_2dsg");
+    for i in [0, 1, 4] {
+        let name = format!("chunk_{i:02}.json");
+        std::fs::copy(src.join(&name), replay.join(&name)).unwrap();
+    }
+    std::fs::write(replay.join("chunk_02.json"), "{\"room_type\": \"living room\", \"objects\": [{\"id\": ")
+        .unwrap();
+    let out = dir.path().join("out");
+    let icl = data_dir().join("icl_livingroom1");
+    let vlm = format!("replay:{}", replay.display());
+    ok(&zing3d(
+        &["build", icl.to_str().unwrap(), "--stride", "5", "--vlm", &vlm, "--out", out.to_str().unwrap()],
+        &[],
+    ));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run_report.json")).unwrap()).unwrap();
+    let failed: Vec<u64> =
+        report["failed_chunks"].as_array().unwrap().iter().filter_map(|v| v.as_u64()).collect();
+    assert!(failed.contains(&3), "missing answer recorded: {failed:?}");
+    let g: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("graph.json")).unwrap()).unwrap();
+    assert!(g["objects"].as_array().unwrap().len() >= 4, "chunks 0, 1 and 4 still build the room");
+}
+
+#[test]
+fn vlm_check_diagnoses_a_missing_key() {
+    let out = zing3d(&["vlm-check", "--vlm", "gemini"], &[]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("GEMINI_API_KEY"));
+}

@@ -1,0 +1,3 @@
+//! Integration tests of zing3d-eval (one test binary).
+
+mod real_data;

@@ -1,0 +1,81 @@
+//! Acceptance on real data: `zing3d build ../shared/data/icl_livingroom1 --stride 5
+//! --vlm replay:../shared/data/icl_livingroom1/reference_2dsg` against the reviewer's inventory.
+
+use std::path::PathBuf;
+
+use zing3d_datasets::ReadOptions;
+use zing3d_eval::{
+    Inventory, centroid_box_agreement, evaluate_inventory, load_reference_chunks, relation_check,
+};
+use zing3d_graph::{CheckStatus, SceneGraph};
+use zing3d_mapping::MappingConfig;
+use zing3d_pipeline::{BuildOptions, Progress};
+
+fn data_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    assert!(dir.join("README.md").is_file(), "the sample data is missing: expected {}", dir.display());
+    dir
+}
+
+fn living_room_build(out: &std::path::Path) -> (SceneGraph, zing3d_pipeline::BuildSummary) {
+    let icl = data_dir().join("icl_livingroom1");
+    let overrides = zing3d_vlm::VlmOverrides {
+        backend: Some(format!("replay:{}", icl.join("reference_2dsg").display())),
+        no_cache: true,
+        ..Default::default()
+    };
+    let options = BuildOptions {
+        dataset: icl,
+        format: None,
+        read: ReadOptions { stride: 5, ..Default::default() },
+        chunk_size: 10,
+        out_dir: out.to_path_buf(),
+        resume: false,
+        mapping: MappingConfig::default(),
+        vlm: zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap(),
+    };
+    let mut events = Vec::new();
+    let summary = zing3d_pipeline::build(&options, &mut |p| events.push(p)).unwrap();
+    assert_eq!(events.first(), Some(&Progress::Start { total: 5, done: 0 }));
+    assert_eq!(events.len(), 6);
+    let graph = SceneGraph::from_json_str(&std::fs::read_to_string(&summary.graph_path).unwrap()).unwrap();
+    (graph, summary)
+}
+
+#[test]
+fn living_room_matches_the_inventory_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (graph, summary) = living_room_build(dir.path());
+    assert_eq!((summary.chunks, summary.chunks_applied, summary.chunks_failed), (5, 5, 0));
+    let icl = data_dir().join("icl_livingroom1");
+    let inventory = Inventory::load(&icl.join("reference_2dsg/inventory.json")).unwrap();
+    let report = evaluate_inventory(&graph, &inventory);
+    eprintln!("{report}");
+    assert!(report.is_exact(), "{report}");
+    assert_eq!(report.num_graph_objects, 5);
+    assert_eq!(report.node_precision, 1.0);
+
+    // Each merged centroid, projected into the frames where the reviewer boxed that object, falls inside
+    // the box grown by 10% of the image size in at least 80% of them.
+    let chunks = load_reference_chunks(&icl.join("reference_2dsg")).unwrap();
+    let dataset = zing3d_datasets::open(&icl, &ReadOptions { stride: 5, ..Default::default() }).unwrap();
+    let cameras = zing3d_eval::cameras_from_dataset(&dataset);
+    for a in centroid_box_agreement(&graph, &inventory, &chunks, &cameras, 0.10) {
+        eprintln!("{a}");
+        for t in a.tests.iter().filter(|t| t.outcome != zing3d_eval::BoxTestOutcome::Hit) {
+            eprintln!("  miss {t:?}");
+        }
+        assert!(a.boxes_tested > 0, "{}: no box tested", a.gid);
+        assert!(a.fraction.unwrap_or(0.0) >= 0.8, "{a}");
+    }
+
+    // The vase is on top of the cabinet by the geometric check.
+    assert_eq!(relation_check(&graph, &inventory, "G5", "on top of", "G3"), Some(CheckStatus::Consistent));
+
+    // The run report records stage timings and the prompt version.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary.report_path).unwrap()).unwrap();
+    assert_eq!(report["prompt_version"], "chunk_2dsg.v1");
+    let timings = &report["chunks"][0]["mapping"]["timings"];
+    assert!(timings["grounding_s"].as_f64().unwrap() > 0.0 && timings["lifting_s"].as_f64().unwrap() > 0.0);
+}
