@@ -252,17 +252,26 @@ pub fn integrate_depth(
     let (w, h, step) = (depth.width() as usize, depth.height() as usize, options.pixel_stride as usize);
     let range = options.depth_range;
     let d_all = depth.as_slice();
-    let columns: Vec<usize> = (0..w).step_by(step).collect();
+    // With a mask, only its bounding rectangle is visited (on the pixel-stride grid).
+    let (x0, y0, x1, y1) = match mask {
+        Some(m) => match m.bounding_rect() {
+            Some((a, b, c, d)) => (a as usize, b as usize, c as usize, d as usize),
+            None => return Ok(0),
+        },
+        None => (0, 0, w, h),
+    };
+    let align = |a: usize| a.div_ceil(step) * step;
+    let columns: Vec<usize> = (align(x0)..x1).step_by(step).collect();
     let n = columns.len();
     let xr: Vec<f32> = columns.iter().map(|&u| rays.x_over_z[u]).collect();
     let mut row = RowBuffers::new(n);
     let mut sampled: Vec<f32> = Vec::with_capacity(n);
     let mut added = 0usize;
     let mut dropped = 0usize;
-    for v in (0..h).step_by(step) {
+    for v in (align(y0)..y1).step_by(step) {
         let depth_row = &d_all[v * w..(v + 1) * w];
         let depths: &[f32] = if step == 1 {
-            depth_row
+            &depth_row[x0..x1]
         } else {
             sampled.clear();
             sampled.extend(columns.iter().map(|&u| depth_row[u]));
@@ -280,7 +289,7 @@ pub fn integrate_depth(
         // Colours of the row's (sampled) pixels; zero where invalid.
         match color {
             Some(c) if c.intrinsics.is_none() && step == 1 => {
-                let raw = &c.image.as_raw()[3 * v * w..3 * (v + 1) * w];
+                let raw = &c.image.as_raw()[3 * (v * w + x0)..3 * (v * w + x1)];
                 row.gather_rgb(raw.as_chunks::<3>().0);
             }
             Some(c) => {
@@ -633,6 +642,40 @@ mod tests {
             assert!((p - q).norm() < 1e-5);
         }
         assert_eq!(ca.colors, cb.colors);
+    }
+
+    #[test]
+    fn masked_integration_visits_only_the_mask() {
+        let depth =
+            DepthImage::from_metres(8, 6, (0..48).map(|i| 1.0 + (i % 5) as f32 * 0.3).collect()).unwrap();
+        let pose = Pose::from_parts(
+            Translation3::new(0.1, 0.2, 0.3),
+            UnitQuaternion::from_euler_angles(0.3, 0.1, -0.2),
+        );
+        let mut mask = Mask::new(8, 6);
+        for (u, v) in [(2, 1), (3, 1), (5, 4), (6, 4), (6, 5)] {
+            mask.set(u, v, true);
+        }
+        for stride in [1, 2] {
+            let opts = BackProjectOptions { pixel_stride: stride, ..Default::default() };
+            let cloud = back_project(&depth, &k(), &pose, None, Some(&mask), &opts).unwrap();
+            let mut a = VoxelGrid::new(0.1).unwrap();
+            a.insert_cloud(&cloud);
+            let mut b = VoxelGrid::new(0.1).unwrap();
+            let n = integrate_depth(&mut b, &depth, &k(), &pose, None, Some(&mask), &opts).unwrap();
+            assert_eq!(n, cloud.len(), "stride {stride}");
+            let (ca, cb) = (a.to_cloud(), b.to_cloud());
+            assert_eq!(ca.len(), cb.len());
+            for (p, q) in ca.points.iter().zip(&cb.points) {
+                assert!((p - q).norm() < 1e-5);
+            }
+        }
+        let mut g = VoxelGrid::new(0.1).unwrap();
+        assert_eq!(
+            integrate_depth(&mut g, &depth, &k(), &pose, None, Some(&Mask::new(8, 6)), &Default::default())
+                .unwrap(),
+            0
+        );
     }
 
     #[test]

@@ -151,6 +151,21 @@ impl Mask {
             self.data[v as usize * self.width as usize + u as usize] = value;
         }
     }
+    /// The smallest pixel rectangle `[x0, x1) x [y0, y1)` holding every true pixel; `None` if none.
+    pub fn bounding_rect(&self) -> Option<(u32, u32, u32, u32)> {
+        let w = self.width as usize;
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0usize, 0usize);
+        for (v, row) in self.data.chunks_exact(w.max(1)).enumerate() {
+            let Some(first) = row.iter().position(|&b| b) else { continue };
+            let last = row.iter().rposition(|&b| b).unwrap_or(first);
+            x0 = x0.min(first);
+            x1 = x1.max(last + 1);
+            y0 = y0.min(v);
+            y1 = v + 1;
+        }
+        (x0 != usize::MAX).then_some((x0 as u32, y0 as u32, x1 as u32, y1 as u32))
+    }
+
     /// Number of true pixels.
     pub fn count(&self) -> usize {
         self.data.iter().filter(|&&b| b).count()
@@ -193,5 +208,7 @@ mod tests {
         let m = Mask::from_rect(4, 3, 2, 1, 10, 10);
         assert_eq!(m.count(), 4);
         assert!(m.get(3, 2) && !m.get(1, 1) && !m.get(9, 9));
+        assert_eq!(m.bounding_rect(), Some((2, 1, 4, 3)));
+        assert_eq!(Mask::new(3, 3).bounding_rect(), None);
     }
 }

@@ -56,11 +56,48 @@ impl<'a> KdTree<'a> {
     /// The `k` nearest neighbours of `query`, closest first (fewer if the tree is smaller).
     pub fn nearest(&self, query: &Point3<f32>, k: usize) -> Vec<Neighbor> {
         let mut best: Vec<Neighbor> = Vec::with_capacity(k + 1);
-        if k == 0 || self.nodes.is_empty() {
-            return best;
-        }
-        self.nearest_rec(0, query, k, &mut best);
+        self.nearest_into(query, k, &mut best);
         best
+    }
+
+    /// [`Self::nearest`] into a caller's buffer (cleared first), so loops allocate once.
+    pub fn nearest_into(&self, query: &Point3<f32>, k: usize, best: &mut Vec<Neighbor>) {
+        best.clear();
+        if k == 0 || self.nodes.is_empty() {
+            return;
+        }
+        self.nearest_rec(0, query, k, best);
+    }
+
+    /// The nearest neighbour of `query`, if the tree has points.
+    pub fn nearest_one(&self, query: &Point3<f32>) -> Option<Neighbor> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let mut best = Neighbor { index: usize::MAX, distance_sq: f32::INFINITY };
+        self.nearest_one_rec(0, query, &mut best);
+        (best.index != usize::MAX).then_some(best)
+    }
+
+    fn nearest_one_rec(&self, node: usize, q: &Point3<f32>, best: &mut Neighbor) {
+        match self.nodes[node] {
+            Node::Leaf { start, end } => {
+                for &i in &self.order[start..end] {
+                    let d = (self.points[i] - q).norm_squared();
+                    if d < best.distance_sq {
+                        *best = Neighbor { index: i, distance_sq: d };
+                    }
+                }
+            }
+            Node::Split { axis, value, left, right } => {
+                let diff = q[axis] - value;
+                let (near, far) = if diff < 0.0 { (left, right) } else { (right, left) };
+                self.nearest_one_rec(near, q, best);
+                if diff * diff < best.distance_sq {
+                    self.nearest_one_rec(far, q, best);
+                }
+            }
+        }
     }
 
     fn nearest_rec(&self, node: usize, q: &Point3<f32>, k: usize, best: &mut Vec<Neighbor>) {
@@ -169,6 +206,7 @@ mod tests {
             brute.sort_by(f32::total_cmp);
             let got: Vec<f32> = tree.nearest(&query, k).iter().map(|n| n.distance_sq).collect();
             prop_assert_eq!(&got[..], &brute[..k.min(brute.len())]);
+            prop_assert_eq!(tree.nearest_one(&query).map(|n| n.distance_sq), brute.first().copied());
             let mut within = Vec::new();
             tree.within_radius(&query, r, &mut within);
             prop_assert_eq!(within.len(), brute.iter().filter(|&&d| d <= r * r).count());

@@ -24,14 +24,17 @@ pub fn statistical_outlier_indices(cloud: &PointCloud, k: usize, std_ratio: f32)
     let mean_dist: Vec<f32> = cloud
         .points
         .par_iter()
-        .map(|p| {
-            if !p.iter().all(|v| v.is_finite()) {
-                return f32::INFINITY;
-            }
-            // k + 1 because the point finds itself first.
-            let nn = tree.nearest(p, k + 1);
-            nn.iter().skip(1).map(|n| n.distance_sq.sqrt()).sum::<f32>() / k as f32
-        })
+        .map_init(
+            || Vec::with_capacity(k + 2),
+            |nn, p| {
+                if !p.iter().all(|v| v.is_finite()) {
+                    return f32::INFINITY;
+                }
+                // k + 1 because the point finds itself first.
+                tree.nearest_into(p, k + 1, nn);
+                nn.iter().skip(1).map(|n| n.distance_sq.sqrt()).sum::<f32>() / k as f32
+            },
+        )
         .collect();
     let finite: Vec<f64> = mean_dist.iter().filter(|d| d.is_finite()).map(|&d| f64::from(d)).collect();
     if finite.is_empty() {

@@ -503,12 +503,21 @@ impl SceneGraph {
         let closest = if !na.cloud.is_empty() && !nb.cloud.is_empty() {
             let (big, small) = if na.cloud.len() >= nb.cloud.len() { (na, nb) } else { (nb, na) };
             let tree = KdTree::new(&big.cloud.points);
-            let best = small
-                .cloud
-                .points
-                .iter()
-                .filter_map(|p| tree.nearest(p, 1).first().map(|n| n.distance_sq))
-                .fold(f32::INFINITY, f32::min);
+            // Points farther from the big cloud's box than the best distance so far cannot improve it.
+            let bounds = Aabb::from_points(&big.cloud.points).unwrap_or(big.geometry.bbox);
+            let mut best = f32::INFINITY;
+            for p in &small.cloud.points {
+                let to_box = bounds.distance_to_point(&p.cast::<f64>()) as f32;
+                if to_box * to_box >= best {
+                    continue;
+                }
+                if let Some(n) = tree.nearest_one(p) {
+                    best = best.min(n.distance_sq);
+                }
+                if best == 0.0 {
+                    break;
+                }
+            }
             if best.is_finite() { f64::from(best).sqrt() } else { f64::NAN }
         } else {
             match (na.geometry.gravity_box, nb.geometry.gravity_box) {

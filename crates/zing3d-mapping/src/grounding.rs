@@ -77,6 +77,10 @@ pub struct DepthLayerConfig {
     pub depth_extent_factor: f32,
     /// Views with fewer grounded pixels are ignored.
     pub min_pixels: usize,
+    /// Work on every n-th pixel in both directions (masks hold only those pixels; lifting samples the
+    /// same grid). At 2 the pixel footprint stays well under a 2 cm voxel up to 4 m, and grounding and
+    /// lifting do a quarter of the work.
+    pub pixel_stride: u32,
 }
 
 impl Default for DepthLayerConfig {
@@ -88,6 +92,7 @@ impl Default for DepthLayerConfig {
             discontinuity_rel: 0.02,
             depth_extent_factor: 1.0,
             min_pixels: 50,
+            pixel_stride: 2,
         }
     }
 }
@@ -100,6 +105,9 @@ impl DepthLayerConfig {
         }
         if !(self.layer_width_m > 0.0 && self.discontinuity_abs_m > 0.0 && self.depth_extent_factor > 0.0) {
             return Err("depth layer widths must be positive".into());
+        }
+        if !(1..=8).contains(&self.pixel_stride) {
+            return Err(format!("pixel_stride {} must be in 1..=8", self.pixel_stride));
         }
         Ok(())
     }
@@ -145,26 +153,31 @@ fn dominant_depth(mut depths: Vec<f32>, width_at_1m: f32) -> Option<f32> {
 }
 
 /// Grows the object's depth layer inside `allowed` pixels (row-major within `r`) from seed pixels.
-fn grow_layer(
+fn grow_layer<F: Fn(u32, u32) -> bool>(
     depth: &DepthImage,
     r: (u32, u32, u32, u32),
-    allowed: &dyn Fn(u32, u32) -> bool,
+    allowed: &F,
     seed_region: (u32, u32, u32, u32),
     seed_depth: f32,
     max_offset_m: f32,
     cfg: &DepthLayerConfig,
-) -> Mask {
+) -> (Mask, usize) {
     let (w, h) = (depth.width(), depth.height());
+    let data = depth.as_slice();
+    let at = |u: u32, v: u32| data[(v * w + u) as usize];
     let mut mask = Mask::new(w, h);
     let (x0, y0, x1, y1) = r;
+    let s = cfg.pixel_stride.max(1);
     let mut visited = vec![false; ((x1 - x0) * (y1 - y0)) as usize];
     let idx = |u: u32, v: u32| ((v - y0) * (x1 - x0) + (u - x0)) as usize;
+    let on_grid = |a: u32| a.div_ceil(s) * s;
     let layer_tol = cfg.layer_width_m * seed_depth.max(0.3);
     let mut stack: Vec<(u32, u32)> = Vec::new();
+    let mut kept = 0usize;
     let (sx0, sy0, sx1, sy1) = seed_region;
-    for v in sy0..sy1 {
-        for u in sx0..sx1 {
-            let d = depth.get(u, v).unwrap_or(0.0);
+    for v in (on_grid(sy0)..sy1).step_by(s as usize) {
+        for u in (on_grid(sx0)..sx1).step_by(s as usize) {
+            let d = at(u, v);
             if d > 0.0 && (d - seed_depth).abs() <= layer_tol && allowed(u, v) {
                 visited[idx(u, v)] = true;
                 stack.push((u, v));
@@ -172,15 +185,23 @@ fn grow_layer(
         }
     }
     while let Some((u, v)) = stack.pop() {
-        mask.set(u, v, true);
-        let d = depth.get(u, v).unwrap_or(0.0);
-        let step = cfg.discontinuity(d);
-        let neighbours = [(u.wrapping_sub(1), v), (u + 1, v), (u, v.wrapping_sub(1)), (u, v + 1)];
+        let d = at(u, v);
+        // Neighbours on the stride grid are `s` pixels apart: a surface's depth step grows with them.
+        let step = cfg.discontinuity(d) * s as f32;
+        let neighbours = [(u.wrapping_sub(s), v), (u + s, v), (u, v.wrapping_sub(s)), (u, v + s)];
+        // Mixed pixels at depth edges (a jump to any grid neighbour) are grown through but not kept.
+        let mut edge = false;
         for (nu, nv) in neighbours {
+            if nu >= w || nv >= h {
+                continue;
+            }
+            let nd = at(nu, nv);
+            if nd > 0.0 && (nd - d).abs() > 2.0 * step {
+                edge = true;
+            }
             if nu < x0 || nu >= x1 || nv < y0 || nv >= y1 || visited[idx(nu, nv)] {
                 continue;
             }
-            let nd = depth.get(nu, nv).unwrap_or(0.0);
             if nd > 0.0
                 && (nd - d).abs() <= step
                 && (nd - seed_depth).abs() <= max_offset_m
@@ -190,34 +211,20 @@ fn grow_layer(
                 stack.push((nu, nv));
             }
         }
-    }
-    // Mixed pixels: drop any pixel with a depth jump to a 4-neighbour.
-    let mut out = Mask::new(w, h);
-    for v in y0..y1 {
-        for u in x0..x1 {
-            if !mask.get(u, v) {
-                continue;
-            }
-            let d = depth.get(u, v).unwrap_or(0.0);
-            let step = cfg.discontinuity(d);
-            let edge = [(u.wrapping_sub(1), v), (u + 1, v), (u, v.wrapping_sub(1)), (u, v + 1)]
-                .iter()
-                .any(|&(a, b)| depth.get(a, b).is_some_and(|nd| nd > 0.0 && (nd - d).abs() > 2.0 * step));
-            if !edge {
-                out.set(u, v, true);
-            }
+        if !edge {
+            mask.set(u, v, true);
+            kept += 1;
         }
     }
-    let _ = h;
-    out
+    (mask, kept * (s * s) as usize)
 }
 
 /// The depth layer of the object inside its box, restricted to `allowed` pixels.
-fn depth_layer(
+fn depth_layer<F: Fn(u32, u32) -> bool>(
     frame: &Frame,
     view: &ObjectView,
     cfg: &DepthLayerConfig,
-    allowed: &dyn Fn(u32, u32) -> bool,
+    allowed: &F,
 ) -> Option<Grounding> {
     let depth = &frame.depth;
     let (w, h) = (depth.width(), depth.height());
@@ -248,8 +255,7 @@ fn depth_layer(
     let k = &frame.intrinsics;
     let size_m = (view.box_px.width_px() / k.fx).max(view.box_px.height_px() / k.fy) as f32 * seed;
     let max_offset = (cfg.depth_extent_factor * size_m).max(4.0 * cfg.discontinuity(seed));
-    let mask = grow_layer(depth, r, allowed, seed_region, seed, max_offset, cfg);
-    let pixels = mask.count();
+    let (mask, pixels) = grow_layer(depth, r, allowed, seed_region, seed, max_offset, cfg);
     (pixels >= cfg.min_pixels).then_some(Grounding { mask, pixels, seed_depth_m: seed })
 }
 
@@ -375,7 +381,8 @@ mod tests {
     fn box_depth_rejects_the_wall_behind_a_loose_box() {
         let f = frame();
         // The box is 10 px too large on every side: the wall shows around the object.
-        let g = BoxDepthGrounder::default().ground(&f, &view(20.0, 10.0, 80.0, 70.0)).unwrap();
+        let full = BoxDepthGrounder { config: DepthLayerConfig { pixel_stride: 1, ..Default::default() } };
+        let g = full.ground(&f, &view(20.0, 10.0, 80.0, 70.0)).unwrap();
         assert!((g.seed_depth_m - 1.54).abs() < 0.05, "{}", g.seed_depth_m);
         for v in 0..80 {
             for u in 0..100 {
@@ -386,6 +393,10 @@ mod tests {
         }
         // Object pixels minus the one-pixel edge band.
         assert!(g.pixels >= 38 * 38 && g.pixels <= 40 * 40, "{}", g.pixels);
+        // On the stride-2 grid: only even pixels, the same area within the coarser edge band.
+        let coarse = BoxDepthGrounder::default().ground(&f, &view(20.0, 10.0, 80.0, 70.0)).unwrap();
+        assert!(!coarse.mask.get(41, 41) && coarse.mask.get(40, 40));
+        assert!(coarse.pixels >= 34 * 34 && coarse.pixels <= 40 * 40, "{}", coarse.pixels);
     }
 
     #[test]

@@ -85,12 +85,13 @@ pub struct Lifted {
     pub removed: usize,
 }
 
-/// Lifts the views of one object into a cleaned world-frame cloud.
-pub fn lift(views: &[LiftedView<'_>], cfg: &LiftConfig) -> Result<Lifted> {
+/// Lifts the views of one object into a cleaned world-frame cloud, sampling every `pixel_stride`-th
+/// pixel (the grid the masks were grounded on).
+pub fn lift(views: &[LiftedView<'_>], cfg: &LiftConfig, pixel_stride: u32) -> Result<Lifted> {
     let mut grid = VoxelGrid::new(cfg.voxel_m)?;
     let options = BackProjectOptions {
         depth_range: DepthRange { min_m: cfg.min_depth_m, max_m: cfg.max_depth_m },
-        pixel_stride: 1,
+        pixel_stride,
     };
     let mut view_points = Vec::with_capacity(views.len());
     for v in views {

@@ -273,7 +273,7 @@ impl Mapper {
             let t = Instant::now();
             let views: Vec<LiftedView<'_>> =
                 groundings.iter().map(|(i, g)| LiftedView { frame: &frames[*i], grounding: g }).collect();
-            let lifted = lift(&views, &self.config.lift)?;
+            let lifted = lift(&views, &self.config.lift, self.config.depth_layer.pixel_stride)?;
             report.timings.lifting_s += t.elapsed().as_secs_f64();
             if lifted.cloud.len() < self.config.lift.min_points {
                 report.warnings.push(format!(
@@ -637,7 +637,7 @@ fn overlap(a: &ObjectNode, b: &ObjectNode, cfg: &AssociationConfig, voxel_m: f32
         let (mut hit, mut n) = (0usize, 0usize);
         for p in from.points.iter().step_by(step) {
             n += 1;
-            if tree.nearest(p, 1).first().is_some_and(|nb| nb.distance_sq <= radius * radius) {
+            if tree.nearest_one(p).is_some_and(|nb| nb.distance_sq <= radius * radius) {
                 hit += 1;
             }
         }
