@@ -623,8 +623,12 @@ pub fn normalize_room_type(room_type: &str) -> String {
 /// directions; intersection volume of the boxes over the smaller box's volume).
 fn overlap(a: &ObjectNode, b: &ObjectNode, cfg: &AssociationConfig, voxel_m: f32) -> (f64, f64) {
     let boxes = {
-        let inter = a.bbox().intersection_volume(b.bbox());
-        let small = a.bbox().volume().min(b.bbox().volume());
+        // Each point stands for a voxel: grow the boxes by half a voxel so that a surface seen flat (the
+        // back of a sofa) still has a volume.
+        let half = f64::from(voxel_m) / 2.0;
+        let (ba, bb) = (a.bbox().inflated(half), b.bbox().inflated(half));
+        let inter = ba.intersection_volume(&bb);
+        let small = ba.volume().min(bb.volume());
         if small > 0.0 { (inter / small).clamp(0.0, 1.0) } else { 0.0 }
     };
     let radius = cfg.overlap_radius_voxels * voxel_m;
@@ -645,4 +649,104 @@ fn overlap(a: &ObjectNode, b: &ObjectNode, cfg: &AssociationConfig, voxel_m: f32
     };
     let points = share(a.cloud(), b.cloud()).max(share(b.cloud(), a.cloud()));
     (points, boxes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zing3d_graph::GraphConfig;
+
+    /// A box-shaped surface sample: points on the faces selected by `faces` (x-, x+, y-, y+, z+).
+    fn shell(min: [f32; 3], max: [f32; 3], faces: [bool; 5]) -> PointCloud {
+        let mut pts = Vec::new();
+        let step = 0.02f32;
+        let n = |a: f32, b: f32| ((b - a) / step).round() as i32;
+        for i in 0..=n(min[0], max[0]) {
+            for j in 0..=n(min[1], max[1]) {
+                for k in 0..=n(min[2], max[2]) {
+                    let p = [min[0] + i as f32 * step, min[1] + j as f32 * step, min[2] + k as f32 * step];
+                    let on = [
+                        faces[0] && i == 0,
+                        faces[1] && i == n(min[0], max[0]),
+                        faces[2] && j == 0,
+                        faces[3] && j == n(min[1], max[1]),
+                        faces[4] && k == n(min[2], max[2]),
+                    ];
+                    if on.iter().any(|&b| b) {
+                        pts.push(Point3::new(p[0], p[1], p[2]));
+                    }
+                }
+            }
+        }
+        PointCloud::from_points(pts)
+    }
+
+    fn node(label: &str, cloud: PointCloud, chunk: u32) -> ObjectNode {
+        let mut n = ObjectNode::from_cloud(label, cloud, WorldUp::z_up()).unwrap();
+        n.category = "furniture".into();
+        n.sources.insert(zing3d_graph::ChunkSource { chunk, chunk_object: 1 });
+        n
+    }
+
+    fn mapper_with(existing: ObjectNode) -> Mapper {
+        let mut g = SceneGraph::new(GraphConfig::default()).unwrap();
+        g.insert_object(existing);
+        Mapper::new(g, MappingConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn two_chairs_side_by_side_stay_two() {
+        // Two 0.5 m chairs, 5 cm apart: same label, touching neighbourhoods, no shared volume.
+        let all = [true; 5];
+        let m = mapper_with(node("wooden chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 0));
+        let other = node("wooden chair", shell([0.55, 0.0, 0.0], [1.05, 0.5, 0.9], all), 1);
+        assert_eq!(m.find_match(&other, 1, &m.config.association, 0.0), None);
+        // The same chair seen again (shifted 1 cm by pose noise) is found.
+        let again = node("chair", shell([0.01, 0.0, 0.0], [0.51, 0.5, 0.9], all), 1);
+        assert_eq!(m.find_match(&again, 1, &m.config.association, 0.0), Some(ObjectId(0)));
+    }
+
+    #[test]
+    fn a_sofa_seen_from_two_sides_stays_one() {
+        // Front view: the front face and the seat top; back view: the back face. The surfaces barely
+        // share points, but the back view's box lies inside the front view's.
+        let front =
+            node("grey sofa", shell([0.0, 0.0, 0.0], [2.0, 0.9, 0.8], [false, false, true, false, true]), 0);
+        let back = node(
+            "gray couch",
+            shell([0.0, 0.0, 0.0], [2.0, 0.9, 0.8], [false, false, false, true, false]),
+            1,
+        );
+        let m = mapper_with(front);
+        assert_eq!(m.find_match(&back, 1, &m.config.association, 0.0), Some(ObjectId(0)));
+        // A lamp standing in the sofa's box region is not merged into it.
+        let lamp = node("floor lamp", shell([1.8, 0.7, 0.0], [1.95, 0.85, 0.8], [true; 5]), 1);
+        assert_eq!(m.find_match(&lamp, 1, &m.config.association, 0.0), None);
+    }
+
+    #[test]
+    fn objects_of_one_chunk_are_never_merged() {
+        let all = [true; 5];
+        let m = mapper_with(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3));
+        let same_chunk = node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3);
+        assert_eq!(m.find_match(&same_chunk, 3, &m.config.association, 0.0), None);
+    }
+
+    #[test]
+    fn state_round_trips_through_json() {
+        let mut s = MapperState::default();
+        s.chunks_done.insert(3);
+        s.last_room = Some(RoomId(1));
+        s.centroid_evidence
+            .insert(ObjectId(7), CentroidEvidence { weight: 2.0, weighted_sum: [1.0, 2.0, 3.0] });
+        let back: MapperState = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
+        assert_eq!(s.centroid_evidence[&ObjectId(7)].centroid(), Some(Point3::new(0.5, 1.0, 1.5)));
+        let mut bad = MapperState::default();
+        bad.version = 99;
+        assert!(
+            Mapper::resume(SceneGraph::new(GraphConfig::default()).unwrap(), bad, MappingConfig::default())
+                .is_err()
+        );
+    }
 }
