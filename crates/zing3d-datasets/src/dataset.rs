@@ -407,18 +407,22 @@ impl Dataset {
     }
 }
 
+/// Decodes an image file of any supported format (detected from its bytes).
+fn decode_image(path: &Path) -> Result<image::DynamicImage> {
+    image::ImageReader::open(path)
+        .map_err(io_err(path))?
+        .with_guessed_format()
+        .map_err(io_err(path))?
+        .decode()
+        .map_err(|e| DatasetError::Image { path: path.to_path_buf(), message: e.to_string() })
+}
+
 /// Decodes a depth file into metres.
 pub fn load_depth(path: &Path, encoding: DepthEncoding) -> Result<DepthImage> {
     let bad = |message: String| DatasetError::Image { path: path.to_path_buf(), message };
     match encoding {
         DepthEncoding::Integer { units_per_metre, invalid } => {
-            let img = image::ImageReader::open(path)
-                .map_err(io_err(path))?
-                .with_guessed_format()
-                .map_err(io_err(path))?
-                .decode()
-                .map_err(|e| bad(e.to_string()))?;
-            let luma = match img {
+            let luma = match decode_image(path)? {
                 image::DynamicImage::ImageLuma16(l) => l,
                 other => {
                     return Err(bad(format!(
@@ -448,18 +452,10 @@ pub fn load_depth(path: &Path, encoding: DepthEncoding) -> Result<DepthImage> {
 pub fn load_color(path: &Path, encoding: ColorEncoding) -> Result<RgbImage> {
     let bad = |message: String| DatasetError::Image { path: path.to_path_buf(), message };
     match encoding {
-        ColorEncoding::ImageFile => {
-            let img = image::ImageReader::open(path)
-                .map_err(io_err(path))?
-                .with_guessed_format()
-                .map_err(io_err(path))?
-                .decode()
-                .map_err(|e| bad(e.to_string()))?;
-            Ok(match img {
-                image::DynamicImage::ImageRgb8(rgb) => rgb,
-                other => other.to_rgb8(),
-            })
-        }
+        ColorEncoding::ImageFile => Ok(match decode_image(path)? {
+            image::DynamicImage::ImageRgb8(rgb) => rgb,
+            other => other.to_rgb8(),
+        }),
         ColorEncoding::Npy => {
             let a = read_npy(path)?;
             let NpyData::U8(v) = &a.data else {

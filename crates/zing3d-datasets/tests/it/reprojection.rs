@@ -15,6 +15,7 @@ fn check(name: &str, a: usize, b: usize, limit_m: f32) -> f32 {
     let d = open(name);
     let (fa, fb) = (d.load(by_number(&d, a)).unwrap(), d.load(by_number(&d, b)).unwrap());
     let (median, n) = reprojection_median(&fa, &fb);
+    eprintln!("{name} {a}->{b}: median reprojection error {:.2} mm over {n} pixels", median * 1000.0);
     assert!(n > 5_000, "{name}: only {n} pixels overlap");
     assert!(median < limit_m, "{name} {a}->{b}: median reprojection error {median:.4} m exceeds {limit_m} m");
     // The same frames with the poses misread as OpenGL axes must be far worse.
