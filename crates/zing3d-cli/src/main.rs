@@ -5,6 +5,7 @@
 
 mod args;
 mod build;
+mod export;
 mod fuse;
 mod inspect;
 mod vlm_check;
@@ -30,6 +31,8 @@ enum Command {
     Fuse(fuse::FuseArgs),
     /// Build the 3D scene graph of a dataset, chunk by chunk, with a VLM.
     Build(build::BuildArgs),
+    /// Export a built graph.json to GraphML, node-link JSON, DOT or PLY.
+    Export(export::ExportArgs),
     /// Send one tiny request to the configured VLM and report latency and tokens, or what is wrong.
     VlmCheck(vlm_check::VlmCheckArgs),
 }
@@ -41,6 +44,7 @@ fn main() -> std::process::ExitCode {
         Command::Inspect(a) => inspect::run(&a),
         Command::Fuse(a) => fuse::run(&a),
         Command::Build(a) => build::run(&a),
+        Command::Export(a) => export::run(&a),
         Command::VlmCheck(a) => vlm_check::run(&a),
     };
     match result {

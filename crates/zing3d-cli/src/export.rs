@@ -1,0 +1,57 @@
+//! `zing3d export`: a built `graph.json` to GraphML, node-link JSON, DOT or PLY.
+
+use std::io::BufWriter;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use zing3d_graph::{ExportOptions, PlyColorMode, PlyOptions, SceneGraph};
+
+/// Arguments of `zing3d export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// A `graph.json` written by `zing3d build`.
+    pub graph: PathBuf,
+    /// graphml (networkx, yEd, Gephi), node-link (networkx JSON), dot (Graphviz) or ply (clouds and boxes).
+    #[arg(long)]
+    pub to: String,
+    /// Output file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Keep relations whose geometric check contradicted them.
+    #[arg(long)]
+    pub include_contradicted: bool,
+    /// PLY: colour points with their own colours instead of one colour per object.
+    #[arg(long)]
+    pub original_colors: bool,
+}
+
+pub fn run(args: &ExportArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&args.graph)
+        .with_context(|| format!("cannot read {}", args.graph.display()))?;
+    let graph = SceneGraph::from_json_str(&text)
+        .with_context(|| format!("{} is not a zing3d graph", args.graph.display()))?;
+    let file =
+        std::fs::File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let out = BufWriter::new(file);
+    let options = ExportOptions { include_contradicted: args.include_contradicted };
+    match args.to.as_str() {
+        "graphml" => graph.write_graphml(out, &options)?,
+        "node-link" | "json" => graph.write_node_link_json(out, &options)?,
+        "dot" => graph.write_dot(out, &options)?,
+        "ply" => {
+            let color_mode =
+                if args.original_colors { PlyColorMode::Original } else { PlyColorMode::PerObject };
+            graph.write_ply(out, &PlyOptions { color_mode, ..PlyOptions::default() })?;
+        }
+        other => bail!("unknown --to {other:?}; expected graphml, node-link, dot or ply"),
+    }
+    eprintln!(
+        "{} objects, {} rooms, {} relations written to {}",
+        graph.num_objects(),
+        graph.num_rooms(),
+        graph.num_relations(),
+        args.out.display()
+    );
+    Ok(())
+}
