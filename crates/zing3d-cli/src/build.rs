@@ -52,7 +52,15 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     mapping.grounding = grounding;
     mapping.validate()?;
     if args.print_config {
-        println!("{}", toml::to_string_pretty(&mapping)?);
+        let vlm = args.vlm.resolve()?;
+        println!("# engine (--mapping-config)\n{}", toml::to_string_pretty(&mapping)?);
+        println!(
+            "# VLM (--vlm-config; keys redacted)\n# backend = {:?}, model = {:?}, base URL = {:?}\n{}",
+            vlm.backend,
+            vlm.model,
+            vlm.base_url,
+            vlm.settings.to_toml_string()
+        );
         return Ok(());
     }
     let format = match &args.dataset.format {
