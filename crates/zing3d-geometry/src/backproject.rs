@@ -226,8 +226,8 @@ pub fn back_project(
 /// 1. over contiguous arrays, so it vectorises: the world point already scaled to voxel units,
 ///    `s = d (x_u c0 + r_v) + t` with `c0, r_v, t` precomputed from the pose, its voxel index `floor(s)`,
 ///    the offset inside the voxel and a validity flag (depth range, mask);
-/// 2. running sums of the valid pixels' offsets, colours and counts along the row, and the list of run
-///    starts: valid pixels whose left neighbour is invalid or in another voxel;
+/// 2. the list of run starts (valid pixels whose left neighbour is invalid or in another voxel) with the
+///    running sums of the valid pixels' offsets, colours and counts at each start;
 /// 3. each run (most are several pixels: at 2 m a pixel is 3-4 mm wide) is added to its voxel as the
 ///    difference of two running sums, so the voxel grid is touched once per run.
 pub fn integrate_depth(
@@ -309,10 +309,9 @@ pub fn integrate_depth(
         // Pass 3.
         for k in 0..row.num_runs {
             let start = row.run_starts[k];
-            let end = row.run_starts[k + 1];
             let key = pack_voxel_unchecked(row.fx[start], row.fy[start], row.fz[start]);
             let slot = grid.slot_for(key);
-            added += row.add_run(grid, slot, start, end);
+            added += row.add_run(grid, slot, k);
         }
     }
     grid.count_dropped(dropped);
@@ -329,7 +328,8 @@ struct RowBuffers {
     oz: Vec<f32>,
     valid: Vec<u32>,
     rgb: Vec<[u8; 3]>,
-    /// Running sums over the row's valid pixels, `n + 1` entries: offsets, colour channels, count.
+    /// Per run k: the running sums of valid offsets, colour channels and counts before run k starts;
+    /// entry `num_runs` holds the row's totals.
     sum_offset: Vec<[f32; 3]>,
     sum_rgb: Vec<[u32; 3]>,
     sum_count: Vec<u32>,
@@ -409,7 +409,10 @@ impl RowBuffers {
         }
     }
 
-    /// Pass 2: running sums of valid offsets, colours and counts, and the run starts. Branch-free.
+    /// Pass 2: runs and their sums, branch-free. Each run's start index and the running sums of valid
+    /// offsets, colours and counts *before* it are written at position `runs`; that slot is rewritten at
+    /// every pixel until the next run starts (so it ends up holding the sums at the run's end), keeping
+    /// the scratch small enough for L1.
     #[inline(always)]
     fn running_sums_and_runs(&mut self, with_color: bool) {
         let n = self.valid.len();
@@ -424,6 +427,15 @@ impl RowBuffers {
         let mut prev_voxel = [0i32; 3];
         for i in 0..n {
             let ok = valid[i];
+            let voxel = [fx[i], fy[i], fz[i]];
+            let same = u32::from(voxel == prev_voxel) & prev_valid;
+            let starts = ok & (1 - same);
+            // Sums before pixel i: the start values of a run beginning here.
+            run_starts[runs] = i;
+            sum_offset[runs] = so;
+            sum_rgb[runs] = sc;
+            sum_count[runs] = sn;
+            runs += starts as usize;
             let weight = ok as f32;
             so[0] += ox[i] * weight;
             so[1] += oy[i] * weight;
@@ -435,27 +447,22 @@ impl RowBuffers {
                 sc[2] += u32::from(c[2]);
             }
             sn += ok;
-            sum_offset[i + 1] = so;
-            sum_rgb[i + 1] = sc;
-            sum_count[i + 1] = sn;
-            let voxel = [fx[i], fy[i], fz[i]];
-            let same = u32::from(voxel == prev_voxel) & prev_valid;
-            let starts = ok & (1 - same);
-            run_starts[runs] = i;
-            runs += starts as usize;
             prev_valid = ok;
             prev_voxel = voxel;
         }
         run_starts[runs] = n;
+        sum_offset[runs] = so;
+        sum_rgb[runs] = sc;
+        sum_count[runs] = sn;
         self.num_runs = runs;
     }
 
-    /// Adds the valid pixels in `[start, end)` of the row to `slot`; returns how many there were.
+    /// Adds run `k` of the row to `slot`; returns how many pixels it had.
     #[inline(always)]
-    fn add_run(&self, grid: &mut VoxelGrid, slot: usize, start: usize, end: usize) -> usize {
-        let (a, b) = (self.sum_offset[start], self.sum_offset[end]);
-        let (ca, cb) = (self.sum_rgb[start], self.sum_rgb[end]);
-        let count = self.sum_count[end] - self.sum_count[start];
+    fn add_run(&self, grid: &mut VoxelGrid, slot: usize, k: usize) -> usize {
+        let (a, b) = (self.sum_offset[k], self.sum_offset[k + 1]);
+        let (ca, cb) = (self.sum_rgb[k], self.sum_rgb[k + 1]);
+        let count = self.sum_count[k + 1] - self.sum_count[k];
         grid.add_to_slot(
             slot,
             [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
