@@ -108,10 +108,10 @@ impl ReadOptions {
         if self.stride == 0 {
             return Err(DatasetError::Options("stride must be at least 1".into()));
         }
-        if let Some(end) = self.end {
-            if end <= self.start {
-                return Err(DatasetError::Options(format!("end {end} must be after start {}", self.start)));
-            }
+        if let Some(end) = self.end
+            && end <= self.start
+        {
+            return Err(DatasetError::Options(format!("end {end} must be after start {}", self.start)));
         }
         if self.max_frames == Some(0) {
             return Err(DatasetError::Options("max frames must be at least 1".into()));
@@ -238,7 +238,9 @@ impl Dataset {
             .entries
             .drain(..)
             .enumerate()
-            .filter(|(i, _)| *i >= options.start && *i < end && (i - options.start) % options.stride == 0)
+            .filter(|(i, _)| {
+                *i >= options.start && *i < end && (i - options.start).is_multiple_of(options.stride)
+            })
             .map(|(_, e)| e)
             .collect();
         let mut kept = Vec::with_capacity(selected.len());

@@ -59,7 +59,7 @@ pub fn parse_trajectory_log(path: &Path) -> Result<Vec<(usize, std::result::Resu
     let text = read_text(path)?;
     let lines: Vec<(usize, &str)> =
         text.lines().enumerate().map(|(i, l)| (i + 1, l)).filter(|(_, l)| !l.trim().is_empty()).collect();
-    if lines.len() % 5 != 0 {
+    if !lines.len().is_multiple_of(5) {
         return Err(parse_err(
             path,
             None,

@@ -128,16 +128,16 @@ fn check_inputs(
             intrinsics.height
         )));
     }
-    if let Some(m) = mask {
-        if m.width() != depth.width() || m.height() != depth.height() {
-            return Err(GeometryError::SizeMismatch(format!(
-                "mask is {}x{}, depth is {}x{}",
-                m.width(),
-                m.height(),
-                depth.width(),
-                depth.height()
-            )));
-        }
+    if let Some(m) = mask
+        && (m.width() != depth.width() || m.height() != depth.height())
+    {
+        return Err(GeometryError::SizeMismatch(format!(
+            "mask is {}x{}, depth is {}x{}",
+            m.width(),
+            m.height(),
+            depth.width(),
+            depth.height()
+        )));
     }
     if let Some(c) = color {
         let (w, h) = c.image.dimensions();
@@ -202,10 +202,10 @@ pub fn back_project(
             if !(d >= range.min_m && d <= range.max_m && d > 0.0) {
                 continue;
             }
-            if let Some(m) = mask {
-                if !m.get(u, v) {
-                    continue;
-                }
+            if let Some(m) = mask
+                && !m.get(u, v)
+            {
+                continue;
             }
             let pc = [rays.x_over_z[u as usize] * d, yr * d, d];
             let pw = xf.apply(pc[0], pc[1], pc[2]);
@@ -401,11 +401,9 @@ impl RowBuffers {
     /// Copies the row's colours, zeroed where the pixel is invalid.
     #[inline(always)]
     fn gather_rgb(&mut self, rgb_row: &[[u8; 3]]) {
-        let n = self.valid.len().min(rgb_row.len());
-        for i in 0..n {
-            let keep = 0u8.wrapping_sub(self.valid[i] as u8); // 0xff or 0
-            let c = rgb_row[i];
-            self.rgb[i] = [c[0] & keep, c[1] & keep, c[2] & keep];
+        for ((out, &ok), c) in self.rgb.iter_mut().zip(&self.valid).zip(rgb_row) {
+            let keep = 0u8.wrapping_sub(ok as u8); // 0xff or 0
+            *out = [c[0] & keep, c[1] & keep, c[2] & keep];
         }
     }
 
@@ -482,6 +480,7 @@ const ROUND_MAGIC: f32 = 12_582_912.0;
 /// `floor(s)` as `i32` for `|s| < 2^20`; other inputs (including NaN) give some value in range, and callers
 /// reject them separately.
 #[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min map NaN to a bound; clamp would keep the NaN
 fn floor_in_range(s: f32) -> i32 {
     let c = s.max(-VOXEL_LIMIT_F32).min(VOXEL_LIMIT_F32);
     let r = c + ROUND_MAGIC;

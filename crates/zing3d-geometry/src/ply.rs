@@ -179,7 +179,7 @@ pub fn read_ply<R: BufRead>(mut input: R) -> Result<PointCloud> {
         let is_vertex = element.name == "vertex";
         if !is_vertex {
             // Elements after the vertices are not needed.
-            if cloud.len() > 0 || elements.iter().all(|e| e.name != "vertex") {
+            if !cloud.is_empty() || elements.iter().all(|e| e.name != "vertex") {
                 break;
             }
         }

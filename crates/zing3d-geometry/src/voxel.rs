@@ -43,12 +43,9 @@ pub(crate) fn pack_voxel_unchecked(i: i32, j: i32, k: i32) -> u64 {
 /// Packs a voxel index into one `u64` key; `None` if outside the representable range.
 #[inline]
 pub(crate) fn pack_voxel(i: i64, j: i64, k: i64) -> Option<u64> {
-    if i < -AXIS_LIMIT
-        || i >= AXIS_LIMIT
-        || j < -AXIS_LIMIT
-        || j >= AXIS_LIMIT
-        || k < -AXIS_LIMIT
-        || k >= AXIS_LIMIT
+    if !(-AXIS_LIMIT..AXIS_LIMIT).contains(&i)
+        || !(-AXIS_LIMIT..AXIS_LIMIT).contains(&j)
+        || !(-AXIS_LIMIT..AXIS_LIMIT).contains(&k)
     {
         return None;
     }

@@ -249,10 +249,10 @@ impl Mapper {
             Point3::from(cameras.iter().map(|p| p.coords).sum::<Vector3<f64>>() / cameras.len() as f64);
         let chunk_room = self.resolve_room(&chunk.room_type, &camera_mean);
         self.grow_room(chunk_room, &cameras);
-        if let Some(last) = self.state.last_room {
-            if last != chunk_room {
-                self.graph.add_room_adjacency(last, chunk_room)?;
-            }
+        if let Some(last) = self.state.last_room
+            && last != chunk_room
+        {
+            self.graph.add_room_adjacency(last, chunk_room)?;
         }
         report.timings.rooms_s += t.elapsed().as_secs_f64();
 
@@ -412,7 +412,7 @@ impl Mapper {
             return Ok(());
         };
         let Some(o) = self.graph.object(id) else { return Ok(()) };
-        let mut geometry = o.geometry().clone();
+        let mut geometry = *o.geometry();
         if (geometry.centroid - c).norm() > 0.0 {
             geometry.centroid = c;
             self.graph.set_object_geometry(id, geometry)?;

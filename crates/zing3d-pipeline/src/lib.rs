@@ -109,6 +109,9 @@ struct Checkpoint {
     graph: serde_json::Value,
 }
 
+/// A chunk's decoded frames, decode time (seconds) and load warnings, waiting for its VLM answer.
+type ParkedChunk = (Vec<Frame>, f64, Vec<String>);
+
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = path.with_extension("tmp");
@@ -180,8 +183,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     progress(Progress::Start { total: chunks.len(), done: chunks.len() - todo.len() });
 
     let runner = VlmRunner::from_config(&options.vlm)?;
-    let parked: Arc<Mutex<BTreeMap<usize, (Vec<Frame>, f64, Vec<String>)>>> =
-        Arc::new(Mutex::new(BTreeMap::new()));
+    let parked: Arc<Mutex<BTreeMap<usize, ParkedChunk>>> = Arc::new(Mutex::new(BTreeMap::new()));
     let requests = {
         let parked = Arc::clone(&parked);
         let dataset = &dataset;
