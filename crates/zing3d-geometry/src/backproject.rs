@@ -401,9 +401,12 @@ impl RowBuffers {
     /// Copies the row's colours, zeroed where the pixel is invalid.
     #[inline(always)]
     fn gather_rgb(&mut self, rgb_row: &[[u8; 3]]) {
-        for ((out, &ok), c) in self.rgb.iter_mut().zip(&self.valid).zip(rgb_row) {
-            let keep = 0u8.wrapping_sub(ok as u8); // 0xff or 0
-            *out = [c[0] & keep, c[1] & keep, c[2] & keep];
+        let n = self.valid.len().min(rgb_row.len());
+        #[allow(clippy::needless_range_loop)] // indexing the three slices in step vectorises best
+        for i in 0..n {
+            let keep = 0u8.wrapping_sub(self.valid[i] as u8); // 0xff or 0
+            let c = rgb_row[i];
+            self.rgb[i] = [c[0] & keep, c[1] & keep, c[2] & keep];
         }
     }
 
