@@ -251,6 +251,11 @@ pub fn integrate_depth(
     let (c0, c1, c2, t) = (col(0), col(1), col(2), col(3));
     let (w, h, step) = (depth.width() as usize, depth.height() as usize, options.pixel_stride as usize);
     let range = options.depth_range;
+    // When every accepted depth lands well inside the representable voxel range (the camera is within
+    // ~20 km of the origin), the per-pixel range checks are skipped.
+    let reach = f64::from(range.max_m) * f64::from(inv) * 3f64.sqrt() * 1.01;
+    let in_range_everywhere = range.max_m.is_finite()
+        && t.iter().all(|&c| f64::from(c.abs()) + reach + 2.0 < f64::from(VOXEL_LIMIT_F32));
     let d_all = depth.as_slice();
     // With a mask, only its bounding rectangle is visited (on the pixel-stride grid).
     let (x0, y0, x1, y1) = match mask {
@@ -280,7 +285,11 @@ pub fn integrate_depth(
         let yr = rays.y_over_z[v];
         let r = [yr * c1[0] + c2[0], yr * c1[1] + c2[1], yr * c1[2] + c2[2]];
         // Pass 1.
-        dropped += row.compute(&depths[..n], &xr[..n], c0, r, t, range);
+        dropped += if in_range_everywhere {
+            row.compute::<false>(&depths[..n], &xr[..n], c0, r, t, range)
+        } else {
+            row.compute::<true>(&depths[..n], &xr[..n], c0, r, t, range)
+        };
         if let Some(m) = mask {
             for (i, &u) in columns.iter().enumerate() {
                 row.valid[i] &= u32::from(m.get(u as u32, v as u32));
@@ -360,7 +369,7 @@ impl RowBuffers {
     /// Pass 1: voxel indices, in-voxel offsets and validity of one row; returns the number of in-range
     /// depths whose voxel is beyond the representable range.
     #[inline(always)]
-    fn compute(
+    fn compute<const CHECK_RANGE: bool>(
         &mut self,
         depths: &[f32],
         xr: &[f32],
@@ -381,13 +390,19 @@ impl RowBuffers {
             let sx = d * (x * c0[0] + r[0]) + t[0];
             let sy = d * (x * c0[1] + r[1]) + t[1];
             let sz = d * (x * c0[2] + r[2]) + t[2];
-            let (ix, iy, iz) = (floor_in_range(sx), floor_in_range(sy), floor_in_range(sz));
+            let (ix, iy, iz) = if CHECK_RANGE {
+                (floor_in_range(sx), floor_in_range(sy), floor_in_range(sz))
+            } else {
+                (floor_small(sx), floor_small(sy), floor_small(sz))
+            };
             fx[i] = ix;
             fy[i] = iy;
             fz[i] = iz;
             let in_range = (d >= range.min_m) & (d <= range.max_m) & (d > 0.0);
-            let packable =
-                (sx.abs() < VOXEL_LIMIT_F32) & (sy.abs() < VOXEL_LIMIT_F32) & (sz.abs() < VOXEL_LIMIT_F32);
+            let packable = !CHECK_RANGE
+                || ((sx.abs() < VOXEL_LIMIT_F32)
+                    & (sy.abs() < VOXEL_LIMIT_F32)
+                    & (sz.abs() < VOXEL_LIMIT_F32));
             let ok = in_range & packable;
             ox[i] = sx - ix as f32;
             oy[i] = sy - iy as f32;
@@ -479,6 +494,14 @@ const VOXEL_LIMIT_F32: f32 = VOXEL_AXIS_LIMIT as f32;
 /// `1.5 * 2^23`: adding it to a float of magnitude below `2^22` rounds it to an integer held in the low
 /// mantissa bits (the classic float-to-int trick, branch-free and vectorisable without SSE4.1).
 const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// `floor(s)` as `i32` for `|s| < 2^22`, without clamping: callers guarantee the range.
+#[inline(always)]
+fn floor_small(s: f32) -> i32 {
+    let r = s + ROUND_MAGIC;
+    let rounded = (r.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
+    rounded - i32::from(r - ROUND_MAGIC > s)
+}
 
 /// `floor(s)` as `i32` for `|s| < 2^20`; other inputs (including NaN) give some value in range, and callers
 /// reject them separately.
@@ -685,6 +708,30 @@ mod tests {
                 .unwrap(),
             0
         );
+    }
+
+    #[test]
+    fn voxels_beyond_the_key_range_are_dropped_not_wrapped() {
+        // A camera so far from the origin that part of its view lies beyond +-2^20 voxels (0.25 m voxels:
+        // 262,144 m), which takes the checked path.
+        let depth = DepthImage::from_metres(8, 6, vec![2.0; 48]).unwrap();
+        let pose = Pose::from_parts(Translation3::new(262_143.5, 0.0, 0.0), UnitQuaternion::identity());
+        let mut grid = VoxelGrid::new(0.25).unwrap();
+        let kept = integrate_depth(&mut grid, &depth, &k(), &pose, None, None, &Default::default()).unwrap();
+        assert!(kept > 0 && grid.dropped() > 0, "kept {kept}, dropped {}", grid.dropped());
+        assert_eq!(kept + grid.dropped(), 48);
+        for p in grid.to_cloud().points {
+            assert!(p.x > 262_000.0 && p.x / 0.25 < 1_048_576.0, "{p:?}");
+        }
+        // Near the origin the fast path keeps everything.
+        let mut near = VoxelGrid::new(0.25).unwrap();
+        assert_eq!(
+            integrate_depth(&mut near, &depth, &k(), &Pose::identity(), None, None, &Default::default())
+                .unwrap(),
+            48
+        );
+        assert_eq!(floor_small(-2.5), -3);
+        assert_eq!(floor_small(3.0), 3);
     }
 
     #[test]
