@@ -733,6 +733,25 @@ mod tests {
     }
 
     #[test]
+    fn rooms_of_one_type_are_told_apart_in_space() {
+        let mut m =
+            Mapper::new(SceneGraph::new(GraphConfig::default()).unwrap(), MappingConfig::default()).unwrap();
+        let a = m.resolve_room("Bedroom", &Point3::new(0.0, 0.0, 1.5));
+        m.grow_room(a, &[Point3::new(0.0, 0.0, 1.5), Point3::new(2.0, 1.0, 1.5)]);
+        // Inside the first bedroom's extent, or just beside it: the same room.
+        assert_eq!(m.resolve_room("bedroom", &Point3::new(1.0, 0.5, 1.5)), a);
+        assert_eq!(m.resolve_room("bedroom ", &Point3::new(3.0, 1.0, 1.5)), a);
+        // Ten metres away: a second bedroom; a kitchen is its own room.
+        let b = m.resolve_room("bedroom", &Point3::new(12.0, 0.0, 1.5));
+        assert_ne!(a, b);
+        assert_eq!(m.graph.room(b).unwrap().name(), "bedroom #2");
+        let k = m.resolve_room("kitchen", &Point3::new(1.0, 0.5, 1.5));
+        assert!(k != a && k != b);
+        assert_eq!(normalize_room_type("  Living   Room "), "living room");
+        assert_eq!(normalize_room_type(""), "unknown");
+    }
+
+    #[test]
     fn state_round_trips_through_json() {
         let mut s = MapperState::default();
         s.chunks_done.insert(3);
