@@ -43,18 +43,24 @@ impl DatasetArgs {
         }
     }
 
+    /// The `--format` flag as a layout, if given.
+    pub fn format(&self) -> Result<Option<DatasetFormat>> {
+        match &self.format {
+            None => Ok(None),
+            Some(name) => match DatasetFormat::from_name(name) {
+                Some(f) => Ok(Some(f)),
+                None => bail!(
+                    "unknown format {name:?}; expected one of replica, 7scenes, open3d, tum, scannet, habitat, manifest"
+                ),
+            },
+        }
+    }
+
     /// Opens the dataset.
     pub fn open(&self) -> Result<Dataset> {
         let options = self.read_options();
-        let dataset = match &self.format {
-            Some(name) => {
-                let Some(format) = DatasetFormat::from_name(name) else {
-                    bail!(
-                        "unknown format {name:?}; expected one of replica, 7scenes, open3d, tum, scannet, habitat, manifest"
-                    );
-                };
-                zing3d_datasets::open_as(&self.path, format, &options)
-            }
+        let dataset = match self.format()? {
+            Some(format) => zing3d_datasets::open_as(&self.path, format, &options),
             None => zing3d_datasets::open(&self.path, &options),
         };
         dataset.with_context(|| format!("cannot open dataset {}", self.path.display()))

@@ -5,7 +5,6 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use zing3d_datasets::DatasetFormat;
 use zing3d_mapping::{GroundingKind, MappingConfig};
 use zing3d_pipeline::{BuildOptions, Progress};
 
@@ -63,12 +62,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let format = match &args.dataset.format {
-        Some(name) => {
-            Some(DatasetFormat::from_name(name).with_context(|| format!("unknown format {name:?}"))?)
-        }
-        None => None,
-    };
+    let format = args.dataset.format()?;
     let options = BuildOptions {
         dataset: args.dataset.path.clone(),
         format,

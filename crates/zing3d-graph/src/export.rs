@@ -169,6 +169,20 @@ fn data(out: &mut String, key: &str, value: &str) {
     let _ = write!(out, "<data key=\"{key}\">{}</data>", xml_escape(value));
 }
 
+/// A node's position and size as GraphML data (`n_x` .. `n_size_z`).
+fn position_data(out: &mut String, center: &nalgebra::Point3<f64>, size: &nalgebra::Vector3<f64>) {
+    for (k, v) in [
+        ("x", center.x),
+        ("y", center.y),
+        ("z", center.z),
+        ("size_x", size.x),
+        ("size_y", size.y),
+        ("size_z", size.z),
+    ] {
+        data(out, &format!("n_{k}"), &xml_double(v));
+    }
+}
+
 impl SceneGraph {
     /// The object-object relations an export includes, with their exported predicates, in key order.
     fn exported_relations<'a>(
@@ -219,17 +233,7 @@ impl SceneGraph {
                 data(&mut s, "n_instance", &i.to_string());
             }
             if let Some(e) = &r.extent {
-                let (c, size) = (e.center(), e.extent());
-                for (k, v) in [
-                    ("x", c.x),
-                    ("y", c.y),
-                    ("z", c.z),
-                    ("size_x", size.x),
-                    ("size_y", size.y),
-                    ("size_z", size.z),
-                ] {
-                    data(&mut s, &format!("n_{k}"), &xml_double(v));
-                }
+                position_data(&mut s, &e.center(), &e.extent());
             }
             s.push_str("</node>\n");
         }
@@ -242,17 +246,7 @@ impl SceneGraph {
                 data(&mut s, "n_description", d);
             }
             data(&mut s, "n_confidence", &xml_double(n.confidence));
-            let (c, size) = (n.centroid(), n.bbox().extent());
-            for (k, v) in [
-                ("x", c.x),
-                ("y", c.y),
-                ("z", c.z),
-                ("size_x", size.x),
-                ("size_y", size.y),
-                ("size_z", size.z),
-            ] {
-                data(&mut s, &format!("n_{k}"), &xml_double(v));
-            }
+            position_data(&mut s, &n.centroid(), &n.bbox().extent());
             data(&mut s, "n_num_points", &n.cloud().len().to_string());
             s.push_str("</node>\n");
         }

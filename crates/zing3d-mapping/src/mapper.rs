@@ -313,7 +313,7 @@ impl Mapper {
                     num_points: *n as u32,
                 });
             }
-            let id = match self.find_match(&node, ci, &self.config.association, 0.0) {
+            let id = match self.find_match(&node, &self.config.association, 0.0) {
                 Some(existing) => {
                     let new_id = self.graph.insert_object(node);
                     self.graph.merge_objects(existing, new_id)?;
@@ -444,13 +444,7 @@ impl Mapper {
     }
 
     /// The best existing object that `node` is the same physical object as, if any.
-    fn find_match(
-        &self,
-        node: &ObjectNode,
-        chunk: usize,
-        cfg: &AssociationConfig,
-        extra: f64,
-    ) -> Option<ObjectId> {
+    fn find_match(&self, node: &ObjectNode, cfg: &AssociationConfig, extra: f64) -> Option<ObjectId> {
         let mut best: Option<(f64, ObjectId)> = None;
         for cand in self.graph.objects_near(node.bbox(), cfg.search_margin_m) {
             let Some(other) = self.graph.object(cand) else { continue };
@@ -458,7 +452,6 @@ impl Mapper {
             if other.sources.iter().any(|s| node.sources.iter().any(|n| n.chunk == s.chunk)) {
                 continue;
             }
-            let _ = chunk;
             let sem = self.label_similarity(node, other);
             if sem < cfg.min_label {
                 continue;
@@ -506,7 +499,7 @@ impl Mapper {
         while let Some(id) = queue.pop() {
             let Some(node) = self.graph.object(id) else { continue };
             let cfg = self.config.association;
-            let Some(other) = self.find_match(node, usize::MAX, &cfg, cfg.dedupe_extra_overlap) else {
+            let Some(other) = self.find_match(node, &cfg, cfg.dedupe_extra_overlap) else {
                 continue;
             };
             let (keep, gone) = if other < id { (other, id) } else { (id, other) };
@@ -700,10 +693,10 @@ mod tests {
         let all = [true; 5];
         let m = mapper_with(node("wooden chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 0));
         let other = node("wooden chair", shell([0.55, 0.0, 0.0], [1.05, 0.5, 0.9], all), 1);
-        assert_eq!(m.find_match(&other, 1, &m.config.association, 0.0), None);
+        assert_eq!(m.find_match(&other, &m.config.association, 0.0), None);
         // The same chair seen again (shifted 1 cm by pose noise) is found.
         let again = node("chair", shell([0.01, 0.0, 0.0], [0.51, 0.5, 0.9], all), 1);
-        assert_eq!(m.find_match(&again, 1, &m.config.association, 0.0), Some(ObjectId(0)));
+        assert_eq!(m.find_match(&again, &m.config.association, 0.0), Some(ObjectId(0)));
     }
 
     #[test]
@@ -718,10 +711,10 @@ mod tests {
             1,
         );
         let m = mapper_with(front);
-        assert_eq!(m.find_match(&back, 1, &m.config.association, 0.0), Some(ObjectId(0)));
+        assert_eq!(m.find_match(&back, &m.config.association, 0.0), Some(ObjectId(0)));
         // A lamp standing in the sofa's box region is not merged into it.
         let lamp = node("floor lamp", shell([1.8, 0.7, 0.0], [1.95, 0.85, 0.8], [true; 5]), 1);
-        assert_eq!(m.find_match(&lamp, 1, &m.config.association, 0.0), None);
+        assert_eq!(m.find_match(&lamp, &m.config.association, 0.0), None);
     }
 
     #[test]
@@ -729,7 +722,7 @@ mod tests {
         let all = [true; 5];
         let m = mapper_with(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3));
         let same_chunk = node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3);
-        assert_eq!(m.find_match(&same_chunk, 3, &m.config.association, 0.0), None);
+        assert_eq!(m.find_match(&same_chunk, &m.config.association, 0.0), None);
     }
 
     #[test]

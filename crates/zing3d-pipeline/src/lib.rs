@@ -263,6 +263,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
                 failed += 1;
             }
         }
+        let chunk_failed = record.failed.is_some();
         for w in &warnings {
             tracing::warn!("{w}");
         }
@@ -272,11 +273,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             first_error = Some(e);
             return;
         }
-        progress(Progress::Chunk {
-            index: ci,
-            objects: mapper.graph().num_objects(),
-            failed: outcome.result.is_err(),
-        });
+        progress(Progress::Chunk { index: ci, objects: mapper.graph().num_objects(), failed: chunk_failed });
         if abort_after.is_some_and(|n| applied + failed >= n) {
             std::process::abort();
         }
