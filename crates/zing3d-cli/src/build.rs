@@ -1,12 +1,14 @@
 //! `zing3d build`: a dataset through a VLM into the 3D scene graph, with checkpoints and resume.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use zing3d_mapping::{GroundingKind, MappingConfig};
 use zing3d_pipeline::{BuildOptions, Progress};
+use zing3d_synth::SimProfile;
 
 use crate::args::{DatasetArgs, VlmArgs};
 
@@ -35,6 +37,15 @@ pub struct BuildArgs {
     /// Print the effective engine configuration and exit.
     #[arg(long)]
     pub print_config: bool,
+    /// With `--vlm sim`: noise of the simulated answers (1 = the default profile, 0 = ideal).
+    #[arg(long, default_value_t = 1.0)]
+    pub sim_noise: f64,
+    /// With `--vlm sim`: seed of the simulated answers.
+    #[arg(long, default_value_t = 0)]
+    pub sim_seed: u64,
+    /// Do not write the viewer page (index.html) beside graph.json.
+    #[arg(long)]
+    pub no_viewer: bool,
 }
 
 pub fn run(args: &BuildArgs) -> Result<()> {
@@ -62,17 +73,54 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let format = args.dataset.format()?;
+    let vlm = args.vlm.resolve()?;
+    let sim = match vlm.backend {
+        zing3d_vlm::BackendKind::Sim => Some(Arc::new(
+            zing3d_synth::SimVlm::open(
+                &args.dataset.path,
+                SimProfile::with_noise(args.sim_noise, args.sim_seed),
+            )
+            .context("--vlm sim")?,
+        )),
+        _ => None,
+    };
     let options = BuildOptions {
         dataset: args.dataset.path.clone(),
-        format,
+        format: args.dataset.format()?,
         read: args.dataset.read_options(),
         chunk_size: args.chunk,
         out_dir: args.out.clone(),
         resume: args.resume,
         mapping,
-        vlm: args.vlm.resolve()?,
+        vlm,
+        backend: sim.clone().map(|s| s as Arc<dyn zing3d_vlm::VlmBackend>),
+        write_viewer: !args.no_viewer,
     };
+    let summary = build_with_progress(&options)?;
+    if let Some(sim) = sim {
+        let path = args.out.join(zing3d_synth::SIM_REPORT_FILE);
+        std::fs::write(&path, serde_json::to_string_pretty(&sim.report())?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    eprintln!(
+        "built {} objects in {} rooms with {} relations from {} chunks ({} applied, {} failed) in {:.1} s",
+        summary.objects,
+        summary.rooms,
+        summary.relations,
+        summary.chunks,
+        summary.chunks_applied,
+        summary.chunks_failed,
+        summary.wall_time_s
+    );
+    eprintln!("graph: {}\nreport: {}", summary.graph_path.display(), summary.report_path.display());
+    if let Some(page) = &summary.viewer_path {
+        eprintln!("viewer: {}", page.display());
+    }
+    Ok(())
+}
+
+/// Runs a build with a progress bar on stderr.
+pub fn build_with_progress(options: &BuildOptions) -> Result<zing3d_pipeline::BuildSummary> {
     let bar = ProgressBar::hidden();
     let mut on_progress = |p: Progress| match p {
         Progress::Start { total, done } => {
@@ -92,18 +140,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
             bar.inc(1);
         }
     };
-    let summary = zing3d_pipeline::build(&options, &mut on_progress)?;
+    let summary = zing3d_pipeline::build(options, &mut on_progress)?;
     bar.finish_and_clear();
-    eprintln!(
-        "built {} objects in {} rooms with {} relations from {} chunks ({} applied, {} failed) in {:.1} s",
-        summary.objects,
-        summary.rooms,
-        summary.relations,
-        summary.chunks,
-        summary.chunks_applied,
-        summary.chunks_failed,
-        summary.wall_time_s
-    );
-    eprintln!("graph: {}\nreport: {}", summary.graph_path.display(), summary.report_path.display());
-    Ok(())
+    Ok(summary)
 }

@@ -5,9 +5,13 @@
 
 mod args;
 mod build;
+mod demo;
+mod eval;
 mod export;
 mod fuse;
 mod inspect;
+mod synth;
+mod view;
 mod vlm_check;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +29,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Offline demo: a synthetic scene, built with the simulated VLM, evaluated, with a viewer page.
+    Demo(demo::DemoArgs),
     /// Describe a dataset: format, frames, resolution, intrinsics, depth and trajectory.
     Inspect(inspect::InspectArgs),
     /// Back-project every frame into one voxel-downsampled coloured point cloud (binary PLY).
@@ -33,6 +39,12 @@ enum Command {
     Build(build::BuildArgs),
     /// Export a built graph.json to GraphML, node-link JSON, DOT or PLY.
     Export(export::ExportArgs),
+    /// Score a graph.json against exact truth (--truth) or a reviewer inventory (--inventory).
+    Eval(eval::EvalArgs),
+    /// Write the self-contained viewer page of a graph.json.
+    View(view::ViewArgs),
+    /// Generate a synthetic multi-room scene with exact truth, written as a dataset.
+    Synth(synth::SynthArgs),
     /// Send one tiny request to the configured VLM and report latency and tokens, or what is wrong.
     VlmCheck(vlm_check::VlmCheckArgs),
 }
@@ -46,6 +58,10 @@ fn main() -> std::process::ExitCode {
         Command::Build(a) => build::run(&a),
         Command::Export(a) => export::run(&a),
         Command::VlmCheck(a) => vlm_check::run(&a),
+        Command::Synth(a) => synth::run(&a),
+        Command::Demo(a) => demo::run(&a),
+        Command::Eval(a) => eval::run(&a),
+        Command::View(a) => view::run(&a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -475,6 +475,28 @@ pub fn load_color(path: &Path, encoding: ColorEncoding) -> Result<RgbImage> {
 }
 
 fn load_instances(path: &Path, width: u32, height: u32, frame: usize) -> Result<Vec<u32>> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        let img = decode_image(path)?;
+        if (img.width(), img.height()) != (width, height) {
+            return Err(DatasetError::BadFrame {
+                frame,
+                path: path.into(),
+                message: format!(
+                    "instance image is {}x{}, depth is {width}x{height}",
+                    img.width(),
+                    img.height()
+                ),
+            });
+        }
+        return match img {
+            image::DynamicImage::ImageLuma16(g) => Ok(g.into_raw().into_iter().map(u32::from).collect()),
+            image::DynamicImage::ImageLuma8(g) => Ok(g.into_raw().into_iter().map(u32::from).collect()),
+            _ => Err(DatasetError::Image {
+                path: path.into(),
+                message: "instance PNG must be single-channel (8 or 16 bit)".into(),
+            }),
+        };
+    }
     let a = read_npy(path)?;
     let (w, h) = a.expect_2d(path)?;
     if (w, h) != (width, height) {

@@ -20,6 +20,7 @@
 //! [[frames]]
 //! color = "rgb/000000.png"    # relative to the manifest
 //! depth = "depth/000000.png"  # 16-bit PNG or .npy
+//! instances = "instance/000000.png"  # optional: 16-bit PNG or integer .npy instance ids, 0 = none
 //! timestamp = 0.0             # optional, seconds
 //! world_from_camera = [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]   # 16 numbers, row-major
 //! # or: position = [x, y, z] and orientation_xyzw = [qx, qy, qz, qw]
@@ -98,6 +99,9 @@ pub struct ManifestFrame {
     pub color: PathBuf,
     /// Depth image (16-bit PNG or `.npy`), relative to the manifest.
     pub depth: PathBuf,
+    /// Per-pixel instance ids (16-bit PNG or integer `.npy`, 0 = no object), relative to the manifest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instances: Option<PathBuf>,
     /// Seconds.
     pub timestamp: Option<f64>,
     /// 16 numbers, row-major `world_from_camera`.
@@ -203,7 +207,7 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
             timestamp_s: f.timestamp,
             color_path: base.join(&f.color),
             depth_path: base.join(&f.depth),
-            instance_path: None,
+            instance_path: f.instances.as_ref().map(|p| base.join(p)),
             pose: frame_pose(f, c.pose_convention).map_err(|e| format!("{} frame {i}: {e}", path.display())),
         })
         .collect();

@@ -26,6 +26,9 @@ pub enum EvalError {
     /// The inventory breaks one of its rules (unique non-empty gids, each member in one entry).
     #[error("invalid inventory: {0}")]
     InvalidInventory(String),
+    /// A scene truth file breaks its format (header, references between objects and rooms).
+    #[error("invalid scene truth: {0}")]
+    InvalidTruth(String),
     /// A directory holds no `chunk_NN.json` file.
     #[error("no chunk_NN.json files in {dir}")]
     NoChunks {

@@ -1,4 +1,5 @@
-//! Evaluation of a built zing3d 3D scene graph against reviewer ground truth.
+//! Evaluation of a built zing3d 3D scene graph against ground truth: reviewer annotations of real
+//! sequences, or the exact truth of a synthetic scene.
 //!
 //! # Concepts
 //! - **Ground truth.** A reviewer annotates chunks of frames as an ideal VLM would (`chunk_NN.json`,
@@ -16,12 +17,22 @@
 //! - **Edges** ([`relation_check`]): the graph's check status for a ground-truth relation between two
 //!   gids, the raw material of edge precision; [`reference_edge_checks`] does it for every reviewer
 //!   relation of the chunks.
+//! - **Scene truth.** A synthetic-scene generator knows every object exactly and writes
+//!   [`SceneTruth`] (`truth.json`): instance ids, labels with synonyms, rooms, oriented boxes
+//!   ([`TruthBox`]), surface centroids, viewpoint-free relations. [`evaluate_truth`] matches graph
+//!   nodes to truth objects by 3D overlap (the share of a node's cloud inside a truth box) and a
+//!   compatible label ([`labels_compatible`]: same head noun or name, synonyms included), and returns a
+//!   [`TruthReport`]: node precision, duplicates, wrong merges, recall, room precision, edge precision
+//!   judged against the truth's relations and boxes, centroid errors and box IoU, with a verdict per
+//!   node, truth object and edge. [`truth_table`] prints scenes as the paper's Table I.
 //!
 //! `docs/eval.md` defines every metric precisely.
 //!
 //! # Implementation
-//! All functions are pure over borrowed inputs; only [`Inventory::load`] and [`load_reference_chunks`]
-//! read files. Iteration follows graph object ids and inventory order, so reports are deterministic.
+//! All functions are pure over borrowed inputs; only [`Inventory::load`], [`SceneTruth::load`] and
+//! [`load_reference_chunks`] read files. Iteration follows graph object ids, inventory and truth order,
+//! and ties are broken by id, so reports are deterministic. Truth boxes are the geometry crate's
+//! [`zing3d_geometry::GravityBox`] about the truth's up axis ([`TruthBox::to_gravity_box`]).
 //! Boxes are converted with the VLM crate's [`zing3d_vlm::pixel_box_from_model`] in Gemini's
 //! convention; projection uses [`zing3d_geometry::PinholeIntrinsics::project`] with
 //! `world_from_camera` poses in OpenCV camera axes.
@@ -54,6 +65,8 @@ mod error;
 mod inventory;
 mod relation;
 mod report;
+mod truth;
+mod truth_eval;
 
 #[cfg(test)]
 mod fixtures;
@@ -70,3 +83,12 @@ pub use relation::{
     relation_check,
 };
 pub use report::{GidMatch, InventoryReport, ObjectMatch, ObjectVerdict, evaluate_inventory};
+pub use truth::{
+    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthObject, TruthRelation, TruthRoom,
+};
+pub use truth_eval::{
+    DEFAULT_BOX_MARGIN_M, DEFAULT_CONTACT_MAX_M, DEFAULT_MIN_MATCH_SHARE, DEFAULT_NEAR_MAX_M,
+    DEFAULT_VERTICAL_TOLERANCE_M, DEFAULT_WRONG_MERGE_SHARE, EdgeDetail, EdgeVerdict, LabelRule, NodeDetail,
+    NodeVerdict, TruthDetail, TruthEvalConfig, TruthReport, TruthShare, TruthStatus, evaluate_truth,
+    head_noun, labels_compatible, normalize_label, singular, truth_table,
+};

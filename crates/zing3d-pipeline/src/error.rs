@@ -20,6 +20,9 @@ pub enum PipelineError {
     /// The graph could not be (de)serialized.
     #[error(transparent)]
     Graph(#[from] zing3d_graph::GraphError),
+    /// The viewer page could not be made.
+    #[error(transparent)]
+    Viewer(#[from] zing3d_viewer::ViewerError),
     /// A file could not be read or written.
     #[error("cannot {action} {path}: {source}")]
     Io {

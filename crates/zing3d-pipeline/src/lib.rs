@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_datasets::{DatasetFormat, Frame, ReadOptions};
 use zing3d_graph::{GraphConfig, SaveOptions, SceneGraph};
 use zing3d_mapping::{Mapper, MapperState, MappingConfig};
-use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmRunner};
+use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
 
 pub use error::{PipelineError, Result};
 pub use report::{CHECKPOINT_FORMAT, ChunkRecord, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunReport};
@@ -54,6 +54,11 @@ pub struct BuildOptions {
     pub mapping: MappingConfig,
     /// The VLM backend and its settings.
     pub vlm: ResolvedVlmConfig,
+    /// A backend built by the caller (the simulated VLM of a synthetic dataset), used instead of the
+    /// one `vlm` names; `vlm` still gives the run settings.
+    pub backend: Option<Arc<dyn VlmBackend>>,
+    /// Also write the viewer page `index.html` beside `graph.json`.
+    pub write_viewer: bool,
 }
 
 /// Progress events for a progress bar.
@@ -96,6 +101,8 @@ pub struct BuildSummary {
     pub graph_path: PathBuf,
     /// Where the run report was written.
     pub report_path: PathBuf,
+    /// Where the viewer page was written, if it was.
+    pub viewer_path: Option<PathBuf>,
     /// Wall time, seconds.
     pub wall_time_s: f64,
 }
@@ -182,7 +189,10 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     let todo: Vec<usize> = (0..chunks.len()).filter(|c| !mapper.is_done(*c)).collect();
     progress(Progress::Start { total: chunks.len(), done: chunks.len() - todo.len() });
 
-    let runner = VlmRunner::from_config(&options.vlm)?;
+    let runner = match &options.backend {
+        Some(backend) => VlmRunner::with_backend(Arc::clone(backend), &options.vlm)?,
+        None => VlmRunner::from_config(&options.vlm)?,
+    };
     let parked: Arc<Mutex<BTreeMap<usize, ParkedChunk>>> = Arc::new(Mutex::new(BTreeMap::new()));
     let requests = {
         let parked = Arc::clone(&parked);
@@ -285,6 +295,15 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     let graph_path = options.out_dir.join("graph.json");
     let graph_text = mapper.graph().to_json_string(&SaveOptions { include_clouds: true, pretty: true })?;
     write_atomic(&graph_path, graph_text.as_bytes())?;
+    let viewer_path = if options.write_viewer {
+        let path = options.out_dir.join("index.html");
+        let html =
+            zing3d_viewer::viewer_html_from_graph(mapper.graph(), &zing3d_viewer::ViewerOptions::default())?;
+        write_atomic(&path, html.as_bytes())?;
+        Some(path)
+    } else {
+        None
+    };
     let report = RunReport::new(options, &dataset, &records, vlm_report, started.elapsed().as_secs_f64());
     let report_path = options.out_dir.join("run_report.json");
     let report_text = serde_json::to_string_pretty(&report)
@@ -300,6 +319,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         relations: g.num_relations(),
         graph_path,
         report_path,
+        viewer_path,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
 }

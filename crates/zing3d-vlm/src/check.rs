@@ -107,7 +107,7 @@ pub fn vlm_check(cfg: &ResolvedVlmConfig) -> CheckReport {
         backend: cfg.backend.name().to_owned(),
         model: cfg.model.clone(),
         base_url: match cfg.backend {
-            BackendKind::Replay(_) => String::new(),
+            BackendKind::Replay(_) | BackendKind::Sim => String::new(),
             _ => cfg.base_url.clone(),
         },
         latency_ms: 0.0,

@@ -82,6 +82,9 @@ pub enum BackendKind {
     OpenAi,
     /// Recorded answers `chunk_NN.json` in a directory.
     Replay(PathBuf),
+    /// The simulated VLM over a synthetic dataset (`zing3d-synth`). This crate knows only its name:
+    /// the caller builds the backend from the dataset and hands it to [`crate::VlmRunner::with_backend`].
+    Sim,
 }
 
 impl BackendKind {
@@ -94,10 +97,11 @@ impl BackendKind {
         match name {
             "gemini" => Ok(Self::Gemini),
             "openai" => Ok(Self::OpenAi),
+            "sim" => Ok(Self::Sim),
             _ => match name.strip_prefix("replay:") {
                 Some(dir) if !dir.is_empty() => Ok(Self::Replay(PathBuf::from(dir))),
                 _ => Err(Error::Config(format!(
-                    "unknown backend `{name}`: expected gemini, openai or replay:<dir>"
+                    "unknown backend `{name}`: expected gemini, openai, sim or replay:<dir>"
                 ))),
             },
         }
@@ -110,6 +114,7 @@ impl BackendKind {
             Self::Gemini => "gemini",
             Self::OpenAi => "openai",
             Self::Replay(_) => "replay",
+            Self::Sim => "sim",
         }
     }
 }
@@ -353,7 +358,7 @@ impl VlmConfig {
             BackendKind::Gemini => {
                 (DEFAULT_GEMINI_BASE_URL, GEMINI_BASE_URL_ENV, GEMINI_API_KEY_ENV, DEFAULT_GEMINI_MODEL)
             }
-            BackendKind::OpenAi | BackendKind::Replay(_) => {
+            BackendKind::OpenAi | BackendKind::Replay(_) | BackendKind::Sim => {
                 (DEFAULT_OPENAI_BASE_URL, OPENAI_BASE_URL_ENV, OPENAI_API_KEY_ENV, DEFAULT_OPENAI_MODEL)
             }
         };
@@ -367,6 +372,7 @@ impl VlmConfig {
         let base_url = base_url.trim().trim_end_matches('/').to_owned();
         let model = match &backend {
             BackendKind::Replay(dir) => format!("replay:{}", dir.display()),
+            BackendKind::Sim => "sim".to_owned(),
             _ => overrides
                 .model
                 .clone()
@@ -384,7 +390,7 @@ impl VlmConfig {
         };
         let box_convention = match settings.box_convention {
             BoxConventionSetting::Auto => match backend {
-                BackendKind::Replay(_) => BoxConvention::GeminiYxyx1000,
+                BackendKind::Replay(_) | BackendKind::Sim => BoxConvention::GeminiYxyx1000,
                 _ => match BoxConvention::default_for_model(&model) {
                     BoxConvention::XyxyAbsolute { .. } => BoxConvention::XyxyAbsolute { resize: qwen },
                     other => other,

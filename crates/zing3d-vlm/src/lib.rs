@@ -149,5 +149,12 @@ pub fn build_backend(cfg: &ResolvedVlmConfig) -> Result<Arc<dyn VlmBackend>> {
             transport: s.transport.clone(),
         })?),
         BackendKind::Replay(dir) => Arc::new(ReplayBackend::new(dir, cfg.box_convention)?),
+        BackendKind::Sim => {
+            return Err(Error::Config(
+                "the sim backend answers a synthetic dataset: build it with zing3d-synth's SimVlm and pass it \
+                 to VlmRunner::with_backend (zing3d build --vlm sim does this)"
+                    .into(),
+            ));
+        }
     })
 }

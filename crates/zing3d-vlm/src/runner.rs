@@ -169,7 +169,15 @@ impl VlmRunner {
     /// # Errors
     /// As [`crate::build_backend`], [`AnswerCache::open`] and [`Self::new`].
     pub fn from_config(cfg: &ResolvedVlmConfig) -> Result<Self> {
-        let backend = crate::build_backend(cfg)?;
+        Self::with_backend(crate::build_backend(cfg)?, cfg)
+    }
+
+    /// A runner over a backend the caller built (a simulator, a custom model), with the run settings
+    /// (concurrency, retries, structured output, image encoding, cache) of a resolved configuration.
+    ///
+    /// # Errors
+    /// As [`AnswerCache::open`] and [`Self::new`].
+    pub fn with_backend(backend: Arc<dyn VlmBackend>, cfg: &ResolvedVlmConfig) -> Result<Self> {
         let cache = match &cfg.cache_dir {
             Some(dir) if backend.cacheable() => Some(AnswerCache::open(dir)?),
             _ => None,

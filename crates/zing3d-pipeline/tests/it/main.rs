@@ -33,6 +33,8 @@ fn living_room_build(out: &std::path::Path) -> (SceneGraph, zing3d_pipeline::Bui
         resume: false,
         mapping: MappingConfig::default(),
         vlm: zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap(),
+        backend: None,
+        write_viewer: true,
     };
     let mut events = Vec::new();
     let summary = zing3d_pipeline::build(&options, &mut |p| events.push(p)).unwrap();

@@ -1,0 +1,108 @@
+//! `zing3d demo`: the whole method offline in one command. Generates a synthetic multi-room scene,
+//! builds its 3D scene graph with the simulated VLM, evaluates it against the exact truth and writes
+//! the dataset, the graph, the reports and the viewer page.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use zing3d_mapping::MappingConfig;
+use zing3d_pipeline::BuildOptions;
+use zing3d_synth::{SimProfile, SimVlm, SynthConfig};
+
+/// Arguments of `zing3d demo` (all optional).
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output folder.
+    #[arg(long, default_value = "zing3d-demo")]
+    pub out: PathBuf,
+    /// Scene seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Rooms.
+    #[arg(long, default_value_t = 4)]
+    pub rooms: usize,
+    /// Frames.
+    #[arg(long, default_value_t = 150)]
+    pub frames: usize,
+    /// Noise of the simulated VLM (1 = the default profile).
+    #[arg(long, default_value_t = 1.0)]
+    pub sim_noise: f64,
+    /// Seed of the simulated VLM.
+    #[arg(long, default_value_t = 0)]
+    pub sim_seed: u64,
+    /// Frames per chunk.
+    #[arg(long, default_value_t = 10)]
+    pub chunk: usize,
+}
+
+pub fn run(args: &DemoArgs) -> Result<()> {
+    let started = std::time::Instant::now();
+    let dataset = args.out.join("dataset");
+    let cfg =
+        SynthConfig { seed: args.seed, rooms: args.rooms, frames: args.frames, ..SynthConfig::default() };
+    let s = crate::synth::write(&cfg, &dataset)?;
+    eprintln!(
+        "scene: {} rooms, {} objects ({} seen), {} frames at {}x{} -> {}",
+        s.rooms,
+        s.objects,
+        s.objects_seen,
+        s.frames,
+        cfg.width,
+        cfg.height,
+        dataset.display()
+    );
+    let sim = Arc::new(SimVlm::open(&dataset, SimProfile::with_noise(args.sim_noise, args.sim_seed))?);
+    let vlm = zing3d_vlm::VlmConfig::default().resolve(&zing3d_vlm::VlmOverrides {
+        backend: Some("sim".into()),
+        no_cache: true,
+        ..zing3d_vlm::VlmOverrides::default()
+    })?;
+    let options = BuildOptions {
+        dataset: dataset.clone(),
+        format: None,
+        read: zing3d_datasets::ReadOptions::default(),
+        chunk_size: args.chunk,
+        out_dir: args.out.clone(),
+        resume: false,
+        mapping: MappingConfig::default(),
+        vlm,
+        backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
+        write_viewer: true,
+    };
+    let summary = crate::build::build_with_progress(&options)?;
+    let sim_report = sim.report();
+    let write = |name: &str, text: String| -> Result<PathBuf> {
+        let path = args.out.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(path)
+    };
+    write(zing3d_synth::SIM_REPORT_FILE, serde_json::to_string_pretty(&sim_report)?)?;
+    let graph_text = std::fs::read_to_string(&summary.graph_path)
+        .with_context(|| format!("cannot read {}", summary.graph_path.display()))?;
+    let graph = zing3d_graph::SceneGraph::from_json_str(&graph_text)?;
+    let truth = zing3d_eval::SceneTruth::load(&dataset.join(zing3d_synth::TRUTH_FILE))?;
+    let mut report = zing3d_eval::evaluate_truth(&graph, &truth, &zing3d_eval::TruthEvalConfig::default());
+    report.sim_chunk_precision = Some(sim_report.chunk_precision);
+    let metrics = write("metrics.json", serde_json::to_string_pretty(&report)?)?;
+    println!("{report}");
+    eprintln!(
+        "built {} objects in {} rooms with {} relations from {} chunks ({} failed) in {:.1} s (total {:.1} s)",
+        summary.objects,
+        summary.rooms,
+        summary.relations,
+        summary.chunks,
+        summary.chunks_failed,
+        summary.wall_time_s,
+        started.elapsed().as_secs_f64()
+    );
+    eprintln!("dataset:  {}", dataset.display());
+    eprintln!("graph:    {}", summary.graph_path.display());
+    eprintln!("report:   {}", summary.report_path.display());
+    eprintln!("metrics:  {}", metrics.display());
+    if let Some(page) = &summary.viewer_path {
+        eprintln!("viewer:   {} (open it in a browser)", page.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,104 @@
+//! `zing3d synth`: a synthetic multi-room scene with exact truth, written as a dataset.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use zing3d_synth::{SimProfile, SynthConfig};
+
+/// Arguments of `zing3d synth`.
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// Seed: the same seed gives the same scene, frames and truth.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Rooms (2 to 8).
+    #[arg(long, default_value_t = 4)]
+    pub rooms: usize,
+    /// Frames along the trajectory.
+    #[arg(long, default_value_t = 150)]
+    pub frames: usize,
+    /// Image size, WxH.
+    #[arg(long, default_value = "640x480")]
+    pub size: String,
+    /// Horizontal field of view, degrees.
+    #[arg(long, default_value_t = 70.0)]
+    pub hfov: f64,
+    /// Render depth without sensor noise.
+    #[arg(long)]
+    pub exact_depth: bool,
+    /// Also write the simulated VLM's answers in the reviewer format (chunk_NN.json + inventory.json)
+    /// into this folder, for `--vlm replay:<dir>` and `zing3d eval --inventory`.
+    #[arg(long)]
+    pub answers: Option<PathBuf>,
+    /// Frames per chunk of those answers.
+    #[arg(long, default_value_t = 10)]
+    pub chunk: usize,
+    /// Noise of the simulated answers (1 = the default profile).
+    #[arg(long, default_value_t = 1.0)]
+    pub sim_noise: f64,
+    /// Seed of the simulated answers.
+    #[arg(long, default_value_t = 0)]
+    pub sim_seed: u64,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Parses `WxH`.
+pub fn parse_size(text: &str) -> Result<(u32, u32)> {
+    let Some((w, h)) = text.split_once(['x', 'X']) else {
+        bail!("--size {text:?}: expected WxH, e.g. 640x480")
+    };
+    match (w.trim().parse(), h.trim().parse()) {
+        (Ok(w), Ok(h)) => Ok((w, h)),
+        _ => bail!("--size {text:?}: expected WxH, e.g. 640x480"),
+    }
+}
+
+/// Writes the dataset with a progress bar; returns the summary.
+pub fn write(cfg: &SynthConfig, out: &std::path::Path) -> Result<zing3d_synth::SynthSummary> {
+    let bar = ProgressBar::new(cfg.frames as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} rendering [{bar:40}] {pos}/{len} frames eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let summary = zing3d_synth::write_dataset(cfg, out, &mut |done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    Ok(summary)
+}
+
+pub fn run(args: &SynthArgs) -> Result<()> {
+    let (width, height) = parse_size(&args.size)?;
+    let cfg = SynthConfig {
+        seed: args.seed,
+        rooms: args.rooms,
+        frames: args.frames,
+        width,
+        height,
+        hfov_deg: args.hfov,
+        depth_noise: !args.exact_depth,
+    };
+    let s = write(&cfg, &args.out)?;
+    eprintln!(
+        "wrote {} frames of {} rooms with {} objects ({} seen) to {} in {:.1} s",
+        s.frames,
+        s.rooms,
+        s.objects,
+        s.objects_seen,
+        s.dir.display(),
+        s.render_s
+    );
+    if let Some(dir) = &args.answers {
+        zing3d_synth::write_reference_answers(
+            &args.out,
+            args.chunk,
+            SimProfile::with_noise(args.sim_noise, args.sim_seed),
+            dir,
+        )?;
+        eprintln!("simulated answers: {}", dir.display());
+    }
+    Ok(())
+}

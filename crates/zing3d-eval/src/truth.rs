@@ -1,0 +1,316 @@
+//! Exact ground truth of a scene (`truth.json`, format `zing3d-scene-truth` v1).
+//!
+//! Written by the synthetic-scene generator (`zing3d synth`) and read by the evaluation
+//! ([`crate::evaluate_truth`]). World frame, metres, the up axis in [`SceneTruth::world_up`].
+//!
+//! Object ids are the instance ids of the dataset's instance images (0 = no object: walls, floors,
+//! ceilings, background). Room ids are their own numbering.
+
+use std::path::Path;
+
+use nalgebra::{Point3, Rotation3, Vector3};
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::{Aabb, GravityBox, WorldUp};
+
+use crate::error::{EvalError, Result};
+
+/// Format name of `truth.json`.
+pub const SCENE_TRUTH_FORMAT: &str = "zing3d-scene-truth";
+/// Format version of `truth.json`.
+pub const SCENE_TRUTH_VERSION: u32 = 1;
+
+/// A box turned about the up axis: centre, half extents along its own axes, and yaw.
+///
+/// The box's local x and y axes are the world's horizontal axes turned by `yaw_rad` about up;
+/// its local z is up. For a z-up world that is `R_z(yaw)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthBox {
+    /// Centre, world frame, metres.
+    pub centre: [f64; 3],
+    /// Half extents along the box's local x, y and up axes, metres.
+    pub half_extents: [f64; 3],
+    /// Rotation about the up axis, radians.
+    pub yaw_rad: f64,
+}
+
+impl TruthBox {
+    /// Centre as a point, world frame, metres.
+    #[must_use]
+    pub fn centre_point(&self) -> Point3<f64> {
+        Point3::from(self.centre)
+    }
+
+    /// Volume, cubic metres.
+    #[must_use]
+    pub fn volume_m3(&self) -> f64 {
+        self.half_extents.iter().map(|h| 2.0 * h.max(0.0)).product()
+    }
+
+    /// The same box as the geometry crate's upright box. The yaw is measured in the gravity frame of
+    /// `up` ([`WorldUp::gravity_from_world`]), which is the world frame itself for a z-up world.
+    #[must_use]
+    pub fn to_gravity_box(&self, up: WorldUp) -> GravityBox {
+        GravityBox {
+            center: self.centre_point(),
+            half_extents: Vector3::from(self.half_extents),
+            yaw_rad: self.yaw_rad,
+            up,
+        }
+    }
+
+    /// The eight corners in world coordinates (bottom four, then top four).
+    #[must_use]
+    pub fn corners(&self, up: WorldUp) -> [Point3<f64>; 8] {
+        self.to_gravity_box(up).corners()
+    }
+
+    /// The tightest axis-aligned box around the corners, world frame.
+    #[must_use]
+    pub fn to_aabb(&self, up: WorldUp) -> Aabb {
+        self.to_gravity_box(up).to_aabb()
+    }
+
+    /// A world point in the box's own frame: origin at the centre, axes the box's local x, y and up.
+    /// `gravity_from_world` is [`WorldUp::gravity_from_world`] of the scene (passed in so that loops
+    /// over many points compute it once).
+    #[must_use]
+    pub fn point_in_box(
+        &self,
+        point_in_world: &Point3<f64>,
+        gravity_from_world: &Rotation3<f64>,
+    ) -> Vector3<f64> {
+        let q = gravity_from_world * (point_in_world - self.centre_point());
+        let (s, c) = self.yaw_rad.sin_cos();
+        Vector3::new(c * q.x + s * q.y, -s * q.x + c * q.y, q.z)
+    }
+
+    /// Distance from a point given in the box's frame ([`Self::point_in_box`]) to the box (0 inside),
+    /// metres.
+    #[must_use]
+    pub fn distance_from_local(&self, point_in_box: &Vector3<f64>) -> f64 {
+        Vector3::from_fn(|a, _| (point_in_box[a].abs() - self.half_extents[a]).max(0.0)).norm()
+    }
+
+    /// Distance from a world point to the box (0 inside), metres.
+    #[must_use]
+    pub fn distance_to_point(&self, point_in_world: &Point3<f64>, up: WorldUp) -> f64 {
+        self.distance_from_local(&self.point_in_box(point_in_world, &up.gravity_from_world()))
+    }
+
+    /// Whether a world point lies inside the box grown by `margin_m` along each of its own axes
+    /// (faces included).
+    #[must_use]
+    pub fn contains_point(&self, point_in_world: &Point3<f64>, up: WorldUp, margin_m: f64) -> bool {
+        let local = self.point_in_box(point_in_world, &up.gravity_from_world());
+        (0..3).all(|a| local[a].abs() <= self.half_extents[a] + margin_m)
+    }
+}
+
+/// One physical object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthObject {
+    /// Instance id in the instance images (>= 1).
+    pub id: u32,
+    /// Canonical label (`"dining chair"`).
+    pub label: String,
+    /// Other names a person or a VLM would use for it (`"chair"`, `"wooden chair"`).
+    pub synonyms: Vec<String>,
+    /// One of the VLM categories (furniture, appliance, electronics, ...).
+    pub category: String,
+    /// Colour name (`"red"`), as a description would say it.
+    pub colour: String,
+    /// Room id ([`TruthRoom::id`]).
+    pub room: u32,
+    /// The object's oriented box (tight around all of its parts).
+    pub obb: TruthBox,
+    /// Axis-aligned box, world frame: minimum corner.
+    pub aabb_min: [f64; 3],
+    /// Axis-aligned box, world frame: maximum corner.
+    pub aabb_max: [f64; 3],
+    /// Mean of the object's surface as the sequence sees it (2 cm voxels of every surface point
+    /// rendered in any frame); the box centre when it is never seen.
+    pub centroid: [f64; 3],
+    /// The object it rests on, if any (a mug on a table).
+    pub resting_on: Option<u32>,
+    /// Frames in which at least one pixel shows it.
+    pub frames_visible: u32,
+}
+
+impl TruthObject {
+    /// Whether the sequence ever shows it.
+    #[must_use]
+    pub fn is_seen(&self) -> bool {
+        self.frames_visible > 0
+    }
+
+    /// All names: the label first, then the synonyms.
+    pub fn names(&self) -> impl Iterator<Item = &str> {
+        std::iter::once(self.label.as_str()).chain(self.synonyms.iter().map(String::as_str))
+    }
+
+    /// Whether a graph label names this object: [`crate::labels_compatible`] with any of
+    /// [`Self::names`] (same head noun, or the same name, after normalising).
+    #[must_use]
+    pub fn accepts_label(&self, label: &str) -> bool {
+        self.names().any(|name| crate::labels_compatible(label, name))
+    }
+
+    /// The axis-aligned box (`aabb_min`, `aabb_max`), world frame.
+    #[must_use]
+    pub fn aabb(&self) -> Aabb {
+        Aabb::new(Point3::from(self.aabb_min), Point3::from(self.aabb_max))
+    }
+
+    /// The surface centroid as a point, world frame, metres.
+    #[must_use]
+    pub fn centroid_point(&self) -> Point3<f64> {
+        Point3::from(self.centroid)
+    }
+}
+
+/// One room.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthRoom {
+    /// Room id.
+    pub id: u32,
+    /// Room type (`"kitchen"`, `"living room"`, ...).
+    pub room_type: String,
+    /// Floor extent, world frame: minimum corner (floor height in the up coordinate).
+    pub extent_min: [f64; 3],
+    /// Extent: maximum corner (ceiling height in the up coordinate).
+    pub extent_max: [f64; 3],
+    /// Rooms joined to this one by a door.
+    pub adjacent: Vec<u32>,
+}
+
+/// A relation that holds in the scene's geometry, with a canonical predicate ("on top of",
+/// "next to", ...). Only viewpoint-free predicates are listed.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TruthRelation {
+    /// Subject object id.
+    pub subject: u32,
+    /// Canonical predicate.
+    pub predicate: String,
+    /// Object id.
+    pub object: u32,
+}
+
+/// The whole truth of a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneTruth {
+    /// [`SCENE_TRUTH_FORMAT`].
+    pub format: String,
+    /// [`SCENE_TRUTH_VERSION`].
+    pub version: u32,
+    /// Seed the scene was generated from.
+    pub seed: u64,
+    /// Up axis of the world frame (unit vector).
+    pub world_up: [f64; 3],
+    /// Rooms.
+    pub rooms: Vec<TruthRoom>,
+    /// Objects, in id order.
+    pub objects: Vec<TruthObject>,
+    /// Relations that hold.
+    pub relations: Vec<TruthRelation>,
+}
+
+impl SceneTruth {
+    /// Parses `truth.json` text and checks its format and version.
+    ///
+    /// # Errors
+    /// [`EvalError::Json`] for bad JSON; [`EvalError::InvalidTruth`] for another format or version,
+    /// or an object naming a room that does not exist.
+    pub fn from_json_str(text: &str) -> Result<Self> {
+        let truth: Self = serde_json::from_str(text)
+            .map_err(|source| EvalError::Json { path: "<string>".into(), source })?;
+        truth.validate()?;
+        Ok(truth)
+    }
+
+    /// Loads and checks `truth.json`.
+    ///
+    /// # Errors
+    /// As [`Self::from_json_str`], plus [`EvalError::Io`]; errors name the file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).map_err(|source| EvalError::Io { path: path.into(), source })?;
+        let truth: Self =
+            serde_json::from_str(&text).map_err(|source| EvalError::Json { path: path.into(), source })?;
+        truth.validate().map_err(|e| match e {
+            EvalError::InvalidTruth(m) => EvalError::InvalidTruth(format!("{}: {m}", path.display())),
+            other => other,
+        })?;
+        Ok(truth)
+    }
+
+    /// The JSON text (pretty).
+    ///
+    /// # Errors
+    /// [`EvalError::Json`] (non-finite numbers cannot be written).
+    pub fn to_json_string(&self) -> Result<String> {
+        serde_json::to_string_pretty(self)
+            .map_err(|source| EvalError::Json { path: "<string>".into(), source })
+    }
+
+    /// Checks the header and the references between objects and rooms.
+    ///
+    /// # Errors
+    /// [`EvalError::InvalidTruth`].
+    pub fn validate(&self) -> Result<()> {
+        if self.format != SCENE_TRUTH_FORMAT {
+            return Err(EvalError::InvalidTruth(format!(
+                "format {:?}, expected {SCENE_TRUTH_FORMAT:?}",
+                self.format
+            )));
+        }
+        if self.version != SCENE_TRUTH_VERSION {
+            return Err(EvalError::InvalidTruth(format!(
+                "version {}, this build reads {SCENE_TRUTH_VERSION}",
+                self.version
+            )));
+        }
+        for o in &self.objects {
+            if o.id == 0 {
+                return Err(EvalError::InvalidTruth("object id 0 is reserved for background".into()));
+            }
+            if !self.rooms.iter().any(|r| r.id == o.room) {
+                return Err(EvalError::InvalidTruth(format!(
+                    "object {} names unknown room {}",
+                    o.id, o.room
+                )));
+            }
+        }
+        for r in &self.relations {
+            if self.object(r.subject).is_none() || self.object(r.object).is_none() {
+                return Err(EvalError::InvalidTruth(format!(
+                    "relation {} {:?} {} names an unknown object",
+                    r.subject, r.predicate, r.object
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The object with this id.
+    #[must_use]
+    pub fn object(&self, id: u32) -> Option<&TruthObject> {
+        self.objects.iter().find(|o| o.id == id)
+    }
+
+    /// The room with this id.
+    #[must_use]
+    pub fn room(&self, id: u32) -> Option<&TruthRoom> {
+        self.rooms.iter().find(|r| r.id == id)
+    }
+
+    /// The up axis as a [`WorldUp`]; +Z when `world_up` is zero or not finite.
+    #[must_use]
+    pub fn up(&self) -> WorldUp {
+        WorldUp::from_up(Vector3::from(self.world_up)).unwrap_or_default()
+    }
+
+    /// Objects the sequence shows at least once ([`TruthObject::is_seen`]), in id order.
+    pub fn seen_objects(&self) -> impl Iterator<Item = &TruthObject> {
+        self.objects.iter().filter(|o| o.is_seen())
+    }
+}

@@ -1,0 +1,247 @@
+//! Writing a synthetic scene as a dataset: a `zing3d-manifest` (read by `zing3d-datasets` like any
+//! other layout) with colour, 16-bit depth and 16-bit instance PNGs, plus `truth.json`.
+//!
+//! ```text
+//! <out>/zing3d.toml          manifest: camera, up axis, one entry per frame with its pose
+//! <out>/rgb/000000.png       colour, sRGB
+//! <out>/depth/000000.png     uint16 millimetres, 0 = no depth
+//! <out>/instance/000000.png  uint16 instance ids, 0 = structure or nothing (ids = truth object ids)
+//! <out>/truth.json           zing3d-scene-truth v1
+//! ```
+
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{ExtendedColorType, ImageEncoder};
+use rayon::prelude::*;
+use serde::Serialize;
+use zing3d_datasets::{MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, ManifestCamera, ManifestFrame};
+use zing3d_geometry::{CameraConvention, PinholeIntrinsics, Pose};
+
+use crate::error::{Result, SynthError};
+use crate::layout::{LayoutConfig, generate};
+use crate::render::{RenderConfig, Renderer};
+use crate::scene::Scene;
+use crate::trajectory::trajectory;
+use crate::truth::{Seen, scene_truth};
+
+/// Name of the truth file in a synthetic dataset.
+pub const TRUTH_FILE: &str = "truth.json";
+/// Name of the manifest in a synthetic dataset.
+pub const MANIFEST_FILE: &str = "zing3d.toml";
+/// Frames rendered per parallel batch (bounds memory).
+const BATCH: usize = 16;
+
+/// What to generate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SynthConfig {
+    /// Seed: the same seed gives the same scene, frames and truth.
+    pub seed: u64,
+    /// Rooms, 2 to 8.
+    pub rooms: usize,
+    /// Frames along the trajectory.
+    pub frames: usize,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Horizontal field of view, degrees.
+    pub hfov_deg: f64,
+    /// Add sensor-like depth noise.
+    pub depth_noise: bool,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        Self { seed: 1, rooms: 4, frames: 150, width: 640, height: 480, hfov_deg: 70.0, depth_noise: true }
+    }
+}
+
+impl SynthConfig {
+    /// Checks the ranges.
+    ///
+    /// # Errors
+    /// [`SynthError::Config`].
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(SynthError::Config(m));
+        if !(2..=8).contains(&self.rooms) {
+            return bad(format!("rooms must be 2 to 8, not {}", self.rooms));
+        }
+        if self.frames == 0 || self.frames > 100_000 {
+            return bad(format!("frames must be 1 to 100000, not {}", self.frames));
+        }
+        if !(32..=4096).contains(&self.width) || !(32..=4096).contains(&self.height) {
+            return bad(format!("image size {}x{} out of 32..4096", self.width, self.height));
+        }
+        if !(self.hfov_deg.is_finite() && (20.0..=150.0).contains(&self.hfov_deg)) {
+            return bad(format!("hfov must be 20 to 150 degrees, not {}", self.hfov_deg));
+        }
+        Ok(())
+    }
+
+    /// The camera intrinsics (square pixels, centred principal point).
+    ///
+    /// # Errors
+    /// [`SynthError::Config`] for impossible sizes.
+    pub fn intrinsics(&self) -> Result<PinholeIntrinsics> {
+        PinholeIntrinsics::from_hfov(self.width, self.height, self.hfov_deg.to_radians())
+            .map_err(|e| SynthError::Config(e.to_string()))
+    }
+}
+
+/// What was written.
+#[derive(Debug, Clone, Serialize)]
+pub struct SynthSummary {
+    /// The dataset folder.
+    pub dir: PathBuf,
+    /// Frames written.
+    pub frames: usize,
+    /// Rooms.
+    pub rooms: usize,
+    /// Objects in the scene.
+    pub objects: usize,
+    /// Objects seen in at least one frame.
+    pub objects_seen: usize,
+    /// Seconds spent rendering (all frames, all threads' wall time).
+    pub render_s: f64,
+}
+
+fn png(path: &Path, bytes: &[u8], w: u32, h: u32, kind: ExtendedColorType) -> Result<()> {
+    let file = std::fs::File::create(path).map_err(|e| SynthError::io("create", path, e))?;
+    PngEncoder::new_with_quality(BufWriter::new(file), CompressionType::Fast, FilterType::Sub)
+        .write_image(bytes, w, h, kind)
+        .map_err(|e| SynthError::Image { path: path.into(), message: e.to_string() })
+}
+
+fn u16_bytes(values: impl Iterator<Item = u16>) -> Vec<u8> {
+    values.flat_map(u16::to_ne_bytes).collect()
+}
+
+/// Generates the scene and trajectory of `cfg` (no files).
+#[must_use]
+pub fn scene_and_trajectory(cfg: &SynthConfig) -> (Scene, Vec<Pose>) {
+    let scene = generate(&LayoutConfig { seed: cfg.seed, rooms: cfg.rooms });
+    let poses = trajectory(&scene, cfg.frames, cfg.seed);
+    (scene, poses)
+}
+
+/// Generates, renders and writes a synthetic dataset into `dir` (created if needed).
+/// `progress(done, total)` is called after each batch of frames.
+///
+/// # Errors
+/// [`SynthError::Config`] for bad settings; [`SynthError::Io`] / [`SynthError::Image`] naming the file.
+pub fn write_dataset(
+    cfg: &SynthConfig,
+    dir: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SynthSummary> {
+    cfg.validate()?;
+    let k = cfg.intrinsics()?;
+    let (scene, poses) = scene_and_trajectory(cfg);
+    for sub in ["rgb", "depth", "instance"] {
+        let p = dir.join(sub);
+        std::fs::create_dir_all(&p).map_err(|e| SynthError::io("create", &p, e))?;
+    }
+    let renderer = Renderer::new(
+        &scene,
+        RenderConfig { seed: cfg.seed, depth_noise: cfg.depth_noise, ..RenderConfig::default() },
+    );
+    let started = std::time::Instant::now();
+    let mut seen = Seen::default();
+    let (w, h) = (cfg.width, cfg.height);
+    for start in (0..poses.len()).step_by(BATCH) {
+        let end = (start + BATCH).min(poses.len());
+        let results: Vec<Result<Seen>> = (start..end)
+            .into_par_iter()
+            .map(|f| {
+                let view = renderer.render(&k, &poses[f], f as u64);
+                let name = format!("{f:06}.png");
+                png(&dir.join("rgb").join(&name), view.color.as_raw(), w, h, ExtendedColorType::Rgb8)?;
+                let depth = u16_bytes(
+                    view.depth_m.iter().map(|&d| (f64::from(d) * 1000.0).round().clamp(0.0, 65_534.0) as u16),
+                );
+                png(&dir.join("depth").join(&name), &depth, w, h, ExtendedColorType::L16)?;
+                let inst = u16_bytes(view.instances.iter().map(|&i| i.min(u32::from(u16::MAX)) as u16));
+                png(&dir.join("instance").join(&name), &inst, w, h, ExtendedColorType::L16)?;
+                // The seen surface, from exact depth.
+                let mut s = Seen::default();
+                let mut per: std::collections::HashMap<u32, Vec<[f64; 3]>> = std::collections::HashMap::new();
+                for (px, (&id, &z)) in view.instances.iter().zip(&view.exact_depth_m).enumerate() {
+                    if id == 0 || z <= 0.0 {
+                        continue;
+                    }
+                    let (u, v) = ((px % w as usize) as f64, (px / w as usize) as f64);
+                    let z = f64::from(z);
+                    let p_c = zing3d_geometry::nalgebra::Point3::new(
+                        (u - k.cx) / k.fx * z,
+                        (v - k.cy) / k.fy * z,
+                        z,
+                    );
+                    let p = poses[f] * p_c;
+                    per.entry(id).or_default().push([p.x, p.y, p.z]);
+                }
+                for (id, pts) in per {
+                    s.add_points(id, pts.into_iter());
+                }
+                Ok(s)
+            })
+            .collect();
+        for r in results {
+            seen.merge(r?);
+        }
+        progress(end, poses.len());
+    }
+    let render_s = started.elapsed().as_secs_f64();
+    let manifest = Manifest {
+        format: MANIFEST_FORMAT.into(),
+        version: MANIFEST_VERSION,
+        camera: ManifestCamera {
+            width: w,
+            height: h,
+            fx: Some(k.fx),
+            fy: Some(k.fy),
+            cx: Some(k.cx),
+            cy: Some(k.cy),
+            hfov_deg: None,
+            depth_scale: 1000.0,
+            depth_invalid: None,
+            pose_convention: CameraConvention::OpenCv,
+            up: Some([0.0, 0.0, 1.0]),
+        },
+        frames: poses
+            .iter()
+            .enumerate()
+            .map(|(f, pose)| ManifestFrame {
+                color: format!("rgb/{f:06}.png").into(),
+                depth: format!("depth/{f:06}.png").into(),
+                instances: Some(format!("instance/{f:06}.png").into()),
+                timestamp: Some(f as f64 / 10.0),
+                world_from_camera: Some(pose.to_homogeneous().transpose().as_slice().to_vec()),
+                position: None,
+                orientation_xyzw: None,
+            })
+            .collect(),
+    };
+    let text = toml::to_string(&manifest)
+        .map_err(|e| SynthError::Serialize { what: "manifest", message: e.to_string() })?;
+    let header = format!(
+        "# zing3d synthetic scene: seed {}, {} rooms, {} frames at {}x{}, hfov {} deg. Generated by `zing3d synth`.\n",
+        cfg.seed, cfg.rooms, cfg.frames, w, h, cfg.hfov_deg
+    );
+    write_file(&dir.join(MANIFEST_FILE), format!("{header}{text}").as_bytes())?;
+    let truth = scene_truth(&scene, &seen);
+    write_file(&dir.join(TRUTH_FILE), truth.to_json_string()?.as_bytes())?;
+    Ok(SynthSummary {
+        dir: dir.to_path_buf(),
+        frames: poses.len(),
+        rooms: scene.rooms.len(),
+        objects: scene.objects.len(),
+        objects_seen: truth.objects.iter().filter(|o| o.is_seen()).count(),
+        render_s,
+    })
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    std::fs::write(path, bytes).map_err(|e| SynthError::io("write", path, e))
+}

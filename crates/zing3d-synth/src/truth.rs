@@ -1,0 +1,168 @@
+//! The scene's exact truth (`truth.json`): objects with their boxes and the centroid of their seen
+//! surface, rooms with extents and doors, and the viewpoint-free relations that hold in the geometry.
+
+use std::collections::{HashMap, HashSet};
+
+use zing3d_eval::{
+    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthObject, TruthRelation, TruthRoom,
+};
+
+use crate::scene::Scene;
+
+/// Objects whose boxes are at most this far apart (and neither rests on the other) are "next to" each
+/// other, metres. Inside the engine's consistent range for "next to".
+pub const NEXT_TO_M: f64 = 0.4;
+/// Voxel size of the seen-surface centroid, metres.
+pub const CENTROID_VOXEL_M: f64 = 0.02;
+
+/// What the renderer saw of each object over the sequence.
+#[derive(Debug, Default, Clone)]
+pub struct Seen {
+    /// Instance id -> voxels of its surface seen in any frame.
+    pub voxels: HashMap<u32, HashSet<[i32; 3]>>,
+    /// Instance id -> frames in which it has at least one pixel.
+    pub frames: HashMap<u32, u32>,
+}
+
+impl Seen {
+    /// Adds one frame's surface points of instance `id`.
+    pub fn add_points(&mut self, id: u32, points: impl Iterator<Item = [f64; 3]>) {
+        let set = self.voxels.entry(id).or_default();
+        for p in points {
+            set.insert(p.map(|c| (c / CENTROID_VOXEL_M).floor() as i32));
+        }
+        *self.frames.entry(id).or_default() += 1;
+    }
+
+    /// Merges another accumulator (frames rendered in parallel).
+    pub fn merge(&mut self, other: Seen) {
+        for (id, v) in other.voxels {
+            self.voxels.entry(id).or_default().extend(v);
+        }
+        for (id, n) in other.frames {
+            *self.frames.entry(id).or_default() += n;
+        }
+    }
+}
+
+/// World AABB of an instance's cuboids.
+fn aabb(scene: &Scene, id: u32) -> ([f64; 3], [f64; 3]) {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for c in scene.cuboids.iter().filter(|c| c.instance == id) {
+        for p in c.corners() {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+fn box_gap(a: &([f64; 3], [f64; 3]), b: &([f64; 3], [f64; 3])) -> f64 {
+    (0..3).map(|i| (a.0[i] - b.1[i]).max(b.0[i] - a.1[i]).max(0.0)).map(|d| d * d).sum::<f64>().sqrt()
+}
+
+/// Builds the truth of a scene from what the sequence saw.
+#[must_use]
+pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
+    let boxes: Vec<([f64; 3], [f64; 3])> = scene.objects.iter().map(|o| aabb(scene, o.id)).collect();
+    let objects = scene
+        .objects
+        .iter()
+        .zip(&boxes)
+        .map(|(o, b)| {
+            let centre = [(b.0[0] + b.1[0]) / 2.0, (b.0[1] + b.1[1]) / 2.0, (b.0[2] + b.1[2]) / 2.0];
+            let centroid = match seen.voxels.get(&o.id) {
+                Some(v) if !v.is_empty() => {
+                    let mut s = [0.0; 3];
+                    for k in v {
+                        for a in 0..3 {
+                            s[a] += (f64::from(k[a]) + 0.5) * CENTROID_VOXEL_M;
+                        }
+                    }
+                    s.map(|x| x / v.len() as f64)
+                }
+                _ => centre,
+            };
+            TruthObject {
+                id: o.id,
+                label: o.label.clone(),
+                synonyms: o.synonyms.clone(),
+                category: o.category.into(),
+                colour: o.colour.clone(),
+                room: o.room as u32 + 1,
+                obb: TruthBox {
+                    centre: [o.centre.x, o.centre.y, o.centre.z],
+                    half_extents: [o.half.x, o.half.y, o.half.z],
+                    yaw_rad: o.yaw_rad,
+                },
+                aabb_min: b.0,
+                aabb_max: b.1,
+                centroid,
+                resting_on: o.resting_on,
+                frames_visible: seen.frames.get(&o.id).copied().unwrap_or(0),
+            }
+        })
+        .collect();
+    let mut relations = Vec::new();
+    for (i, o) in scene.objects.iter().enumerate() {
+        if let Some(parent) = o.resting_on {
+            let p = &boxes[parent as usize - 1];
+            // On the top of the parent, or on a board inside it (a shelf).
+            let on_top = (boxes[i].0[2] - p.1[2]).abs() < 0.03;
+            let predicate = if on_top { "on top of" } else { "inside" };
+            relations.push(TruthRelation { subject: o.id, predicate: predicate.into(), object: parent });
+        }
+    }
+    for (i, a) in scene.objects.iter().enumerate() {
+        for (j, b) in scene.objects.iter().enumerate().skip(i + 1) {
+            if a.room != b.room || a.on_wall || b.on_wall {
+                continue;
+            }
+            if a.resting_on == Some(b.id) || b.resting_on == Some(a.id) || a.resting_on != b.resting_on {
+                continue;
+            }
+            if box_gap(&boxes[i], &boxes[j]) <= NEXT_TO_M {
+                relations.push(TruthRelation { subject: a.id, predicate: "next to".into(), object: b.id });
+            }
+        }
+    }
+    let rooms = scene
+        .rooms
+        .iter()
+        .map(|r| {
+            let mut adjacent: Vec<u32> = scene
+                .doors
+                .iter()
+                .filter_map(|d| {
+                    if d.rooms.0 == r.index {
+                        Some(d.rooms.1 as u32 + 1)
+                    } else if d.rooms.1 == r.index {
+                        Some(d.rooms.0 as u32 + 1)
+                    } else {
+                        None
+                    }
+                })
+                .collect();
+            adjacent.sort_unstable();
+            adjacent.dedup();
+            TruthRoom {
+                id: r.index as u32 + 1,
+                room_type: r.room_type.name().into(),
+                extent_min: [r.min[0], r.min[1], 0.0],
+                extent_max: [r.max[0], r.max[1], r.height_m],
+                adjacent,
+            }
+        })
+        .collect();
+    SceneTruth {
+        format: SCENE_TRUTH_FORMAT.into(),
+        version: SCENE_TRUTH_VERSION,
+        seed: scene.seed,
+        world_up: [0.0, 0.0, 1.0],
+        rooms,
+        objects,
+        relations,
+    }
+}

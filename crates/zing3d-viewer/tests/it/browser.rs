@@ -1,0 +1,275 @@
+//! The page in headless Chromium (software WebGL through SwiftShader): it draws a non-blank scene, lists
+//! every object, filters by label, and says so when WebGL is missing.
+//!
+//! Needs Debian's `chromium` (`apt-get install -y --no-install-recommends chromium`; `.ci/run` installs
+//! it). Without it these tests fail, unless `ZING3D_SKIP_BROWSER_TESTS=1` is set. `ZING3D_CHROMIUM`
+//! names another binary; `ZING3D_VIEWER_SHOT_DIR` keeps the screenshots there for a look.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use zing3d_graph::{SaveOptions, SceneGraph};
+use zing3d_viewer::{ViewerOptions, viewer_html};
+
+use crate::fixture::{HOSTILE_LABEL, Up, flat, flat_with};
+
+const SKIP_ENV: &str = "ZING3D_SKIP_BROWSER_TESTS";
+const WINDOW_PX: (u32, u32) = (1200, 800);
+/// Width of the side panel (`#panel` in viewer.css); the 3D canvas is right of it.
+const PANEL_WIDTH_PX: u32 = 330;
+/// The renderer's clear colour (`CLEAR_COLOR` in viewer.js).
+const CLEAR_RGB: [u8; 3] = [0x14, 0x17, 0x1d];
+/// Virtual time the page gets before Chromium captures it, milliseconds.
+const VIRTUAL_TIME_BUDGET_MS: u32 = 8000;
+/// Wall-clock limit for one Chromium run.
+const CHROMIUM_TIMEOUT: Duration = Duration::from_secs(120);
+
+fn find_chromium() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("ZING3D_CHROMIUM") {
+        return Some(PathBuf::from(p));
+    }
+    let fixed = Path::new("/usr/bin/chromium");
+    if fixed.is_file() {
+        return Some(fixed.to_path_buf());
+    }
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path).map(|d| d.join("chromium")).find(|p| p.is_file())
+}
+
+/// The Chromium binary, or `None` (after saying so) when the browser tests are skipped.
+fn chromium_or_skip(test: &str) -> Option<PathBuf> {
+    if let Some(p) = find_chromium() {
+        return Some(p);
+    }
+    if std::env::var(SKIP_ENV).is_ok_and(|v| v == "1") {
+        eprintln!("{test}: SKIPPED: no chromium found and {SKIP_ENV}=1");
+        return None;
+    }
+    panic!(
+        "the viewer's browser tests need headless Chromium, which was not found (looked at $ZING3D_CHROMIUM, \
+         /usr/bin/chromium and `chromium` on PATH). Install Debian's chromium: \
+         `apt-get install -y --no-install-recommends chromium` (CI's .ci/run does this), \
+         or set {SKIP_ENV}=1 to skip these tests."
+    );
+}
+
+/// What Chromium is asked to capture.
+enum Capture<'a> {
+    Screenshot(&'a Path),
+    Dom,
+}
+
+/// Runs headless Chromium on `url`; returns stdout (the DOM for [`Capture::Dom`]).
+fn run_chromium(bin: &Path, work: &Path, url: &str, capture: Capture<'_>, extra: &[&str]) -> String {
+    static RUN: AtomicUsize = AtomicUsize::new(0);
+    let profile = work.join(format!("profile-{}", RUN.fetch_add(1, Ordering::Relaxed)));
+    let mut cmd = Command::new(bin);
+    cmd.args([
+        "--headless=new",
+        "--no-sandbox",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--disable-dev-shm-usage",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-extensions",
+        "--no-first-run",
+        "--no-default-browser-check",
+        "--hide-scrollbars",
+        "--mute-audio",
+    ])
+    .arg(format!("--user-data-dir={}", profile.display()))
+    .arg(format!("--window-size={},{}", WINDOW_PX.0, WINDOW_PX.1))
+    .arg(format!("--virtual-time-budget={VIRTUAL_TIME_BUDGET_MS}"))
+    .args(extra);
+    match capture {
+        Capture::Screenshot(p) => cmd.arg(format!("--screenshot={}", p.display())),
+        Capture::Dom => cmd.arg("--dump-dom"),
+    };
+    let out_path = work.join(format!("{}.stdout", profile.display()));
+    let err_path = work.join(format!("{}.stderr", profile.display()));
+    let stdout = std::fs::File::create(&out_path).expect("stdout file");
+    let stderr = std::fs::File::create(&err_path).expect("stderr file");
+    let mut child = cmd
+        .arg(url)
+        .stdin(Stdio::null())
+        .stdout(stdout)
+        .stderr(stderr)
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot start {}: {e}", bin.display()));
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("waits") {
+            break status;
+        }
+        if start.elapsed() > CHROMIUM_TIMEOUT {
+            child.kill().ok();
+            child.wait().ok();
+            panic!(
+                "chromium did not finish within {CHROMIUM_TIMEOUT:?} on {url}; stderr:\n{}",
+                std::fs::read_to_string(&err_path).unwrap_or_default()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    assert!(status.success(), "chromium failed ({status}) on {url}; stderr:\n{stderr}");
+    std::fs::read_to_string(&out_path).expect("stdout readable")
+}
+
+/// Writes the page for `graph` into `dir` and returns its file:// URL.
+fn write_page(graph: &SceneGraph, dir: &Path, options: &ViewerOptions) -> String {
+    let json = graph.to_json_string(&SaveOptions::default()).expect("serializes");
+    let html = viewer_html(&json, options).expect("page");
+    let path = dir.join("index.html");
+    std::fs::write(&path, html).expect("page written");
+    format!("file://{}", path.display())
+}
+
+/// The text content of the element `<tag id="id">` in dumped HTML.
+fn element_text<'a>(dom: &'a str, tag: &str, id: &str) -> Option<&'a str> {
+    let open = format!("<{tag} id=\"{id}\"");
+    let start = dom.find(&open)?;
+    let rest = &dom[start..];
+    let body = &rest[rest.find('>')? + 1..];
+    Some(&body[..body.find('<')?])
+}
+
+/// The `<body ...>` start tag of dumped HTML.
+fn body_tag(dom: &str) -> &str {
+    let start = dom.find("<body").expect("a body");
+    &dom[start..start + dom[start..].find('>').expect("tag ends")]
+}
+
+/// Copies a screenshot (or the page) to `$ZING3D_VIEWER_SHOT_DIR` when it is set.
+fn keep_screenshot(path: &Path, name: &str) {
+    if let Some(dir) = std::env::var_os("ZING3D_VIEWER_SHOT_DIR") {
+        let dir = PathBuf::from(dir);
+        std::fs::create_dir_all(&dir).expect("shot dir");
+        std::fs::copy(path, dir.join(name)).expect("copies screenshot");
+    }
+}
+
+fn listed_objects(dom: &str) -> usize {
+    element_text(dom, "span", "object-count")
+        .unwrap_or_else(|| panic!("no #object-count in the DOM:\n{}", &dom[..dom.len().min(3000)]))
+        .trim()
+        .parse()
+        .expect("#object-count is a number")
+}
+
+#[test]
+fn page_draws_the_scene_in_headless_chromium() {
+    let Some(bin) = chromium_or_skip("page_draws_the_scene_in_headless_chromium") else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let url = write_page(&flat(), dir.path(), &ViewerOptions::default());
+    keep_screenshot(&dir.path().join("index.html"), "viewer-fixture.html");
+
+    // Overlays (HTML labels, legend, hint) off: whatever is not background is WebGL's drawing.
+    let shot = dir.path().join("canvas.png");
+    run_chromium(&bin, dir.path(), &format!("{url}#overlays=0"), Capture::Screenshot(&shot), &[]);
+    keep_screenshot(&shot, "viewer-canvas.png");
+    let (share, colours) = canvas_coverage(&shot);
+    assert!(share > 0.02, "the canvas looks blank: {share:.4} of its pixels differ from the clear colour");
+    assert!(colours > 40, "the canvas has only {colours} distinct colours");
+    let img = image::open(&shot).expect("a PNG screenshot").to_rgb8();
+    // The panel is drawn too (it is not the clear colour and not empty).
+    let panel: std::collections::BTreeSet<[u8; 3]> = (0..WINDOW_PX.1)
+        .step_by(4)
+        .flat_map(|y| (0..PANEL_WIDTH_PX).step_by(4).map(move |x| (x, y)))
+        .map(|(x, y)| img.get_pixel(x, y).0)
+        .collect();
+    assert!(panel.len() > 10, "the side panel looks empty");
+
+    // With overlays and a selection, for people to look at.
+    if std::env::var_os("ZING3D_VIEWER_SHOT_DIR").is_some() {
+        let full = dir.path().join("full.png");
+        run_chromium(&bin, dir.path(), &format!("{url}#select=0"), Capture::Screenshot(&full), &[]);
+        keep_screenshot(&full, "viewer.png");
+    }
+}
+
+#[test]
+fn dumped_dom_lists_every_object_and_filters_by_label() {
+    let Some(bin) = chromium_or_skip("dumped_dom_lists_every_object_and_filters_by_label") else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let graph = flat();
+    let url = write_page(&graph, dir.path(), &ViewerOptions::default());
+
+    let dom = run_chromium(&bin, dir.path(), &url, Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert!(body.contains("data-ready=\"1\""), "the first frame was never drawn: {body}");
+    assert!(body.contains("data-webgl=\"1\""), "WebGL did not start: {body}");
+    assert!(!body.contains("data-error"), "the page raised: {body}");
+    assert_eq!(listed_objects(&dom), graph.num_objects());
+    // The hostile label is shown as text (escaped by the DOM dump), not parsed as markup.
+    assert!(dom.contains("spice jar &lt;/script&gt;&lt;!-- &amp; \"x\""), "the label is listed as text");
+    assert!(!dom.contains(HOSTILE_LABEL));
+
+    // Filtering: the count is what a label/category substring search gives.
+    let term = "chair";
+    let expected =
+        graph.objects().filter(|(_, n)| n.label().contains(term) || n.category.contains(term)).count();
+    assert_eq!(expected, 2);
+    let dom = run_chromium(&bin, dir.path(), &format!("{url}#search={term}"), Capture::Dom, &[]);
+    assert_eq!(listed_objects(&dom), expected);
+    let dom = run_chromium(&bin, dir.path(), &format!("{url}#search=furniture"), Capture::Dom, &[]);
+    assert_eq!(listed_objects(&dom), 4, "table, 2 chairs, sofa");
+}
+
+#[test]
+fn without_webgl_the_page_says_so_and_still_lists_objects() {
+    let Some(bin) = chromium_or_skip("without_webgl_the_page_says_so_and_still_lists_objects") else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let graph = flat();
+    let url = write_page(&graph, dir.path(), &ViewerOptions::default());
+    let dom = run_chromium(&bin, dir.path(), &url, Capture::Dom, &["--disable-webgl", "--disable-3d-apis"]);
+    let body = body_tag(&dom);
+    assert!(body.contains("data-ready=\"1\"") && body.contains("data-webgl=\"0\""), "{body}");
+    assert!(dom.contains("<div id=\"message\">"), "the message is shown (not hidden)");
+    assert!(dom.contains("WebGL is not available"), "the message says why");
+    assert_eq!(listed_objects(&dom), graph.num_objects());
+}
+
+/// Share of the canvas area (right of the panel, a margin off the edges) that is not the clear colour,
+/// and the number of distinct colours there (5 bits per channel).
+fn canvas_coverage(shot: &Path) -> (f64, usize) {
+    let img = image::open(shot).expect("a PNG screenshot").to_rgb8();
+    assert_eq!(img.dimensions(), WINDOW_PX, "screenshot size");
+    let (mut drawn, mut total) = (0usize, 0usize);
+    let mut colours = std::collections::BTreeSet::new();
+    for y in 10..WINDOW_PX.1 - 10 {
+        for x in PANEL_WIDTH_PX + 10..WINDOW_PX.0 - 10 {
+            let p = img.get_pixel(x, y).0;
+            total += 1;
+            if p.iter().zip(CLEAR_RGB).any(|(&a, b)| a.abs_diff(b) > 24) {
+                drawn += 1;
+            }
+            colours.insert(p.map(|v| v >> 3));
+        }
+    }
+    (drawn as f64 / total as f64, colours.len())
+}
+
+#[test]
+fn y_up_graph_sets_the_camera_up_and_draws() {
+    let Some(bin) = chromium_or_skip("y_up_graph_sets_the_camera_up_and_draws") else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let graph = flat_with(Up::Y);
+    let url = write_page(&graph, dir.path(), &ViewerOptions::default());
+    let dom = run_chromium(&bin, dir.path(), &url, Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert!(body.contains("data-ready=\"1\"") && body.contains("data-webgl=\"1\""), "{body}");
+    assert!(body.contains("data-camera-up=\"0,1,0\""), "camera up from the graph's world_up: {body}");
+    assert_eq!(listed_objects(&dom), graph.num_objects());
+    let shot = dir.path().join("y-up.png");
+    run_chromium(&bin, dir.path(), &format!("{url}#overlays=0"), Capture::Screenshot(&shot), &[]);
+    keep_screenshot(&shot, "viewer-y-up.png");
+    let (share, colours) = canvas_coverage(&shot);
+    assert!(share > 0.02 && colours > 40, "blank canvas: {share:.3} drawn, {colours} colours");
+}

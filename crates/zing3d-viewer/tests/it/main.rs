@@ -1,0 +1,6 @@
+//! Integration tests of zing3d-viewer: pages built from fixture graphs, checked for size and in a real
+//! headless Chromium (`browser.rs`; needs Debian's `chromium`, or `ZING3D_SKIP_BROWSER_TESTS=1`).
+
+mod browser;
+mod fixture;
+mod size;
