@@ -27,7 +27,7 @@ pub struct EvalArgs {
     pub inventory: Option<PathBuf>,
     /// The simulator's report (JSON with a top-level `chunk_precision`); default: `sim_report.json`
     /// beside the graph, when it exists. Only with --truth.
-    #[arg(long, value_name = "FILE", requires = "truth")]
+    #[arg(long, value_name = "FILE", conflicts_with = "inventory")]
     pub sim_report: Option<PathBuf>,
     /// Print one JSON object (pretty) on stdout instead of the table.
     #[arg(long)]
@@ -38,14 +38,12 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let graph = load_graph(&args.graph)?;
     if let Some(truth_path) = &args.truth {
         let truth_path = if truth_path.is_dir() { truth_path.join(TRUTH_FILE) } else { truth_path.clone() };
-        let truth = SceneTruth::load(&truth_path)
-            .with_context(|| format!("cannot use {} as scene truth", truth_path.display()))?;
+        let truth = SceneTruth::load(&truth_path).context("--truth")?;
         let mut report = evaluate_truth(&graph, &truth, &TruthEvalConfig::default());
         report.sim_chunk_precision = sim_chunk_precision(args)?;
         print_report(&report, args.json)
     } else if let Some(inventory_path) = &args.inventory {
-        let inventory = Inventory::load(inventory_path)
-            .with_context(|| format!("cannot use {} as an inventory", inventory_path.display()))?;
+        let inventory = Inventory::load(inventory_path).context("--inventory")?;
         print_report(&evaluate_inventory(&graph, &inventory), args.json)
     } else {
         // clap's required group rules this out; kept as an error rather than a panic.

@@ -18,11 +18,14 @@ use crate::truth::{SceneTruth, TruthObject};
 /// Default [`TruthEvalConfig::box_margin_m`]: a point within 5 cm of a truth box belongs to it
 /// (depth noise and voxelisation put surface points a little outside tight boxes).
 pub const DEFAULT_BOX_MARGIN_M: f64 = 0.05;
-/// Default [`TruthEvalConfig::min_match_share`]: a node can match a truth object when at least half
-/// of its points lie in that object's box.
-pub const DEFAULT_MIN_MATCH_SHARE: f64 = 0.5;
+/// Default [`TruthEvalConfig::min_match_share`]: a node can match a truth object when at least a
+/// fifth of its points lie in that object's box. Grounding by box and depth leaves much background
+/// (floor, wall, the surface an object stands on) in node clouds: on the synthetic demo scenes a
+/// correctly labelled node often has only 25-50% of its points in its object (thin objects such as
+/// floor lamps less).
+pub const DEFAULT_MIN_MATCH_SHARE: f64 = 0.2;
 /// Default [`TruthEvalConfig::wrong_merge_share`]: a node with at least 20% of its points in each of
-/// two truth objects is a wrong merge.
+/// two truth objects that accept one of its label votes is a wrong merge.
 pub const DEFAULT_WRONG_MERGE_SHARE: f64 = 0.2;
 /// Default [`TruthEvalConfig::near_max_m`]: "next to" / "near" hold when the truth boxes are at most
 /// 0.6 m apart (the mapping engine's `near_m`).
@@ -67,8 +70,8 @@ pub struct TruthEvalConfig {
     /// (without a cloud: box intersection over the smaller volume), in `[0, 1]`.
     /// Default [`DEFAULT_MIN_MATCH_SHARE`].
     pub min_match_share: f64,
-    /// A node with at least this share of its points in each of two or more truth objects is a
-    /// wrong merge. Default [`DEFAULT_WRONG_MERGE_SHARE`].
+    /// A node with at least this share of its points in each of two or more truth objects, each
+    /// accepting one of the node's label votes, is a wrong merge. Default [`DEFAULT_WRONG_MERGE_SHARE`].
     pub wrong_merge_share: f64,
     /// Proximity predicates hold when the truth boxes' closest distance is at most this, metres.
     /// Default [`DEFAULT_NEAR_MAX_M`].
@@ -277,7 +280,8 @@ pub enum NodeVerdict {
     Correct,
     /// Label compatible with a truth object it lies in, whose primary match is another node.
     Duplicate,
-    /// Covers two or more truth objects (see `docs/eval.md`), whether or not it is a primary match.
+    /// Covers two or more truth objects named by its label votes (see `docs/eval.md`), whether or not
+    /// it is a primary match.
     WrongMerge,
     /// Lies in a truth object (a match candidate by overlap) but no such object accepts its label.
     Mislabelled,
@@ -721,8 +725,9 @@ fn finite(x: f64) -> Option<f64> {
 ///    box it lies within `box_margin_m` of (nearest first; inner boxes win ties); its share in an object
 ///    is the fraction of its points given to it. A node without a cloud uses box intersection over the
 ///    smaller volume, and its centroid lying in the grown truth box also makes it a candidate.
-/// 2. **Wrong merges.** With a cloud: shares of at least `wrong_merge_share` in two or more objects.
-///    Without: its box holds the centroids of two or more objects that accept its label.
+/// 2. **Wrong merges.** With a cloud: shares of at least `wrong_merge_share` in two or more objects
+///    that accept one of its label votes. Without: its box holds the centroids of two or more such
+///    objects.
 /// 3. **Assignment.** Candidates are pairs with share at least `min_match_share` (or the centroid
 ///    test) whose truth object accepts the node's label ([`LabelRule`], [`TruthObject::accepts_label`]).
 ///    They are taken greedily by covered volume, then share, clean nodes before wrong merges, node id,
@@ -786,14 +791,21 @@ pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalCon
                 box_overlaps(node, &prepared, up, margin)
             };
             overlaps.sort_by(|a, b| b.share.total_cmp(&a.share).then(a.truth.cmp(&b.truth)));
-            // The truth objects the node covers, for the wrong-merge rule.
+            // The truth objects the node covers, for the wrong-merge rule: only objects that one of
+            // its label votes names, so a cloud that bleeds into the table under a mug is not a merge
+            // but the votes a merge brings along ("chair" and "table") make one.
+            let voted = |t: &TruthObject| node_accepts(node, t, LabelRule::AnyVote);
             let merged: Vec<usize> = if from_cloud {
-                overlaps.iter().filter(|o| o.share >= cfg.wrong_merge_share).map(|o| o.truth).collect()
+                overlaps
+                    .iter()
+                    .filter(|o| o.share >= cfg.wrong_merge_share && voted(prepared[o.truth].object))
+                    .map(|o| o.truth)
+                    .collect()
             } else {
                 (0..prepared.len())
                     .filter(|&i| {
                         let t = prepared[i].object;
-                        node.bbox().contains(&t.centroid_point()) && node_accepts(node, t, cfg.label_rule)
+                        node.bbox().contains(&t.centroid_point()) && voted(t)
                     })
                     .collect()
             };
@@ -1564,6 +1576,47 @@ mod tests {
         assert!(r.truth_details.iter().all(|t| t.merged_into == [merged]));
         let text = r.to_string();
         assert!(text.contains("wrong merges (1)") && text.contains("in wrong merge"), "{text}");
+    }
+
+    #[test]
+    fn bleed_into_a_supporting_object_is_not_a_merge_but_carried_votes_make_one() {
+        let truth = kitchen();
+        let (mut g, ids) = exact_graph(&truth);
+        // The mug's cloud also holds as many points of the table top around it (box-and-depth bleed).
+        g.remove_object(ids[1]);
+        let mut cloud = cloud_of_truth(&truth.objects[1]);
+        cloud.extend(&box_cloud([0.0, 0.0, 0.78], [0.2, 0.2, 0.02]));
+        let mug = g.insert_object(node_from("mug", cloud.clone()));
+        let r = eval(&g, &truth);
+        let d = r.node(mug).expect("node");
+        assert!(d.covers.len() == 2 && d.covers.iter().all(|c| c.share >= 0.2), "{d:?}");
+        assert_eq!((d.verdict, d.truth), (NodeVerdict::Correct, Some(2)), "{r}");
+        // The same node after association merged a "table" observation into it: a wrong merge.
+        if let Some(n) = g.object_mut(mug) {
+            n.vote_label("table", 1); // Ties with "mug"; the smaller label, "mug", still wins.
+        }
+        let r = eval(&g, &truth);
+        assert_eq!((verdict(&r, mug), r.wrong_merges), (NodeVerdict::WrongMerge, 1), "{r}");
+        // Still the mug's primary match (the table has its own, larger node).
+        assert_eq!(r.truth(2).and_then(|t| t.primary), Some(mug));
+        assert_eq!(r.truth(1).expect("table").merged_into, [mug]);
+    }
+
+    #[test]
+    fn a_node_with_much_background_still_matches() {
+        let crate_box = object(1, "storage box", &[], [0.0, 0.0, 0.2], [0.1, 0.1, 0.1]);
+        let truth = truth_of(vec![crate_box.clone()], &[]);
+        let mut g = empty_graph();
+        // A third of the points in the box, the rest on the floor beside it (no truth object there).
+        let mut cloud = cloud_of_truth(&crate_box);
+        let floor = box_cloud([0.0, 0.0, -0.1], [1.0, 1.0, 0.02]);
+        cloud.extend(&PointCloud::from_points(floor.points[..2 * cloud.len()].to_vec()));
+        let node = g.insert_object(node_from("box", cloud));
+        let r = eval(&g, &truth);
+        let d = r.node(node).expect("node");
+        assert!((d.overlap.expect("matched") - 1.0 / 3.0).abs() < 0.01, "{d:?}");
+        assert_eq!(d.verdict, NodeVerdict::Correct, "{r}");
+        assert!(d.centroid_error_m.expect("primary") > 0.2, "the background pulls the centroid away");
     }
 
     #[test]

@@ -142,3 +142,52 @@ fn vlm_check_diagnoses_a_missing_key() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("GEMINI_API_KEY"));
 }
+
+#[test]
+fn synth_build_with_sim_eval_and_view_work_end_to_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("scene");
+    let d = data.to_str().unwrap();
+    ok(&zing3d(&["synth", "--seed", "2", "--rooms", "2", "--frames", "30", "--size", "160x120", "--out", d], &[]));
+    assert!(data.join("truth.json").is_file() && data.join("zing3d.toml").is_file());
+    let out = tmp.path().join("out");
+    let o = out.to_str().unwrap();
+    ok(&zing3d(&["build", d, "--vlm", "sim", "--sim-seed", "3", "--out", o], &[]));
+    for f in ["graph.json", "run_report.json", "sim_report.json", "index.html"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run_report.json")).unwrap()).unwrap();
+    assert_eq!(report["vlm"]["backend"], "sim", "{report}");
+    let graph = out.join("graph.json");
+    let g = graph.to_str().unwrap();
+    let m: serde_json::Value = serde_json::from_str(&ok(&zing3d(
+        &["eval", g, "--truth", data.join("truth.json").to_str().unwrap(), "--json"],
+        &[],
+    )))
+    .unwrap();
+    for key in [
+        "node_precision",
+        "recall",
+        "duplicates",
+        "wrong_merges",
+        "object_count_ratio",
+        "room_precision",
+        "edge_precision",
+        "centroid_error_median_m",
+        "centroid_error_p90_m",
+    ] {
+        assert!(m.get(key).is_some(), "metrics lack {key}: {m}");
+    }
+    assert!(m["nodes"].as_u64().unwrap() > 0);
+    assert!(m["recall"].as_f64().unwrap() > 0.5, "{}", m["recall"]);
+    assert!(m["sim_chunk_precision"].as_f64().is_some(), "sim_report.json beside the graph is read");
+    let page = tmp.path().join("page.html");
+    ok(&zing3d(&["view", g, "--out", page.to_str().unwrap()], &[]));
+    assert!(std::fs::read_to_string(&page).unwrap().contains("<canvas") || page.metadata().unwrap().len() > 100_000);
+    // The sim refuses a dataset without truth.
+    let icl = data_dir().join("icl_livingroom1");
+    let bad = zing3d(&["build", icl.to_str().unwrap(), "--vlm", "sim", "--out", tmp.path().join("x").to_str().unwrap()], &[]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("truth.json"));
+}

@@ -1,0 +1,117 @@
+//! Graph quality against exact truth: 5 synthetic scenes (seeds 1-5, 4 rooms, 150 frames at 640x480)
+//! built with the simulated VLM at default noise, then a noise sweep (0x, 1x, 2x, 4x) over the same
+//! scenes. Prints the Table-I style table per scene, the targets and whether they are met.
+//!
+//! `cargo bench -p zing3d-synth --bench quality` (about 2-3 minutes on 2 cores)
+
+use std::sync::Arc;
+
+use zing3d_eval::{TruthEvalConfig, TruthReport, evaluate_truth, truth_table};
+use zing3d_pipeline::BuildOptions;
+use zing3d_synth::{SimProfile, SimVlm, SynthConfig, TRUTH_FILE, write_dataset};
+
+const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
+const NOISES: [f64; 4] = [0.0, 1.0, 2.0, 4.0];
+
+fn build(
+    dataset: &std::path::Path,
+    out: &std::path::Path,
+    noise: f64,
+) -> (TruthReport, zing3d_synth::SimReport, f64) {
+    let sim = Arc::new(SimVlm::open(dataset, SimProfile::with_noise(noise, 0)).expect("sim"));
+    let vlm = zing3d_vlm::VlmConfig::default()
+        .resolve(&zing3d_vlm::VlmOverrides {
+            backend: Some("sim".into()),
+            no_cache: true,
+            ..Default::default()
+        })
+        .expect("config");
+    let options = BuildOptions {
+        dataset: dataset.to_path_buf(),
+        format: None,
+        read: zing3d_datasets::ReadOptions::default(),
+        chunk_size: 10,
+        out_dir: out.to_path_buf(),
+        resume: false,
+        mapping: zing3d_mapping::MappingConfig::default(),
+        vlm,
+        backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
+        write_viewer: false,
+    };
+    let summary = zing3d_pipeline::build(&options, &mut |_| {}).expect("build");
+    let graph = zing3d_graph::SceneGraph::from_json_str(
+        &std::fs::read_to_string(&summary.graph_path).expect("graph"),
+    )
+    .expect("graph json");
+    let truth = zing3d_eval::SceneTruth::load(&dataset.join(TRUTH_FILE)).expect("truth");
+    let mut report = evaluate_truth(&graph, &truth, &TruthEvalConfig::default());
+    let sim_report = sim.report();
+    report.sim_chunk_precision = Some(sim_report.chunk_precision);
+    (report, sim_report, summary.wall_time_s)
+}
+
+fn main() {
+    let root = tempfile::tempdir().expect("tempdir");
+    let mut rows: Vec<(f64, u64, TruthReport, zing3d_synth::SimReport, f64)> = Vec::new();
+    for seed in SEEDS {
+        let dataset = root.path().join(format!("scene{seed}"));
+        let s = write_dataset(&SynthConfig { seed, ..SynthConfig::default() }, &dataset, &mut |_, _| {})
+            .expect("synth");
+        println!(
+            "seed {seed}: {} rooms, {} objects ({} seen), rendered in {:.1} s",
+            s.rooms, s.objects, s.objects_seen, s.render_s
+        );
+        for noise in NOISES {
+            let out = root.path().join(format!("out{seed}-{noise}"));
+            let (report, sim, secs) = build(&dataset, &out, noise);
+            rows.push((noise, seed, report, sim, secs));
+        }
+    }
+    for noise in NOISES {
+        let table: Vec<(String, &TruthReport)> =
+            rows.iter().filter(|r| r.0 == noise).map(|r| (format!("seed {}", r.1), &r.2)).collect();
+        println!("\nnoise {noise}x");
+        println!("{}", truth_table(&table));
+        let sims: Vec<&zing3d_synth::SimReport> =
+            rows.iter().filter(|r| r.0 == noise).map(|r| &r.3).collect();
+        let visible: usize = sims.iter().map(|s| s.visible).sum();
+        let missed: usize = sims.iter().map(|s| s.missed).sum();
+        let halluc: usize = sims.iter().map(|s| s.hallucinated).sum();
+        let secs: Vec<f64> = rows.iter().filter(|r| r.0 == noise).map(|r| r.4).collect();
+        println!(
+            "sim: missed {missed} of {visible} visible chunk objects ({:.1}%), {halluc} hallucinated, {:.1} s per build (median)",
+            100.0 * missed as f64 / visible.max(1) as f64,
+            median(secs)
+        );
+    }
+    let default: Vec<&TruthReport> = rows.iter().filter(|r| r.0 == 1.0).map(|r| &r.2).collect();
+    let mean = |f: &dyn Fn(&TruthReport) -> Option<f64>| {
+        let v: Vec<f64> = default.iter().filter_map(|r| f(r)).collect();
+        if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+    };
+    let dup: Vec<usize> = default.iter().map(|r| r.duplicates).collect();
+    let check = |name: &str, ok: bool, value: String| {
+        println!("  {name:<40} {value:<24} {}", if ok { "met" } else { "NOT met" })
+    };
+    println!("\ntargets over seeds {SEEDS:?} at default noise (means):");
+    let np = mean(&|r| r.node_precision);
+    check("node precision >= 0.97", np >= 0.97, format!("{np:.3}"));
+    check(
+        "duplicates <= 1 per scene, 0 in >= 4 of 5",
+        dup.iter().all(|&d| d <= 1) && dup.iter().filter(|&&d| d == 0).count() >= 4,
+        format!("{dup:?}"),
+    );
+    let ep = mean(&|r| r.edge_precision);
+    check("edge precision >= 0.96", ep >= 0.96, format!("{ep:.3}"));
+    let rp = mean(&|r| r.room_precision);
+    check("room precision >= 0.95", rp >= 0.95, format!("{rp:.3}"));
+    let ce = mean(&|r| r.centroid_error_median_m);
+    check("median centroid error <= 0.05 m", ce <= 0.05, format!("{ce:.3} m"));
+    let cr = mean(&|r| r.object_count_ratio);
+    check("object-count ratio in 0.95..1.05", (0.95..=1.05).contains(&cr), format!("{cr:.2}"));
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
