@@ -179,16 +179,18 @@ impl Builder {
             .collect();
         let types = room_types(&mut self.rng, n);
         let big = |t: RoomType| matches!(t, RoomType::DiningRoom | RoomType::LivingRoom | RoomType::Bedroom);
-        let mut col_w = vec![0.0; cols];
-        let mut row_h = vec![0.0; rows];
-        for c in 0..cols {
-            let needs_big = cells.iter().zip(&types).any(|(&(_, cc), &t)| cc == c && big(t));
-            col_w[c] = if needs_big { self.rng.range(5.0, 5.8) } else { self.rng.range(3.8, 5.0) };
-        }
-        for r in 0..rows {
-            let needs_big = cells.iter().zip(&types).any(|(&(rr, _), &t)| rr == r && big(t));
-            row_h[r] = if needs_big { self.rng.range(4.8, 5.6) } else { self.rng.range(3.8, 4.8) };
-        }
+        let col_w: Vec<f64> = (0..cols)
+            .map(|c| {
+                let needs_big = cells.iter().zip(&types).any(|(&(_, cc), &t)| cc == c && big(t));
+                if needs_big { self.rng.range(5.0, 5.8) } else { self.rng.range(3.8, 5.0) }
+            })
+            .collect();
+        let row_h: Vec<f64> = (0..rows)
+            .map(|r| {
+                let needs_big = cells.iter().zip(&types).any(|(&(rr, _), &t)| rr == r && big(t));
+                if needs_big { self.rng.range(4.8, 5.6) } else { self.rng.range(3.8, 4.8) }
+            })
+            .collect();
         let x0: Vec<f64> = (0..=cols).map(|c| col_w[..c].iter().sum()).collect();
         let y0: Vec<f64> = (0..=rows).map(|r| row_h[..r].iter().sum()).collect();
         let half_t = WALL_THICKNESS_M / 2.0;
@@ -221,7 +223,9 @@ impl Builder {
             pairs.push(*self.rng.pick(&extra));
         }
         // Walls: every grid line segment between two cells or a cell and the outside.
-        let mut segments: Vec<(bool, f64, f64, f64, Option<(usize, usize)>, usize)> = Vec::new();
+        // (runs along y, grid coordinate, from, to, the two rooms it parts, the room that owns it)
+        type WallLine = (bool, f64, f64, f64, Option<(usize, usize)>, usize);
+        let mut segments: Vec<WallLine> = Vec::new();
         for (i, &(r, c)) in cells.iter().enumerate() {
             // West and south walls of each cell, plus east/north when there is no room beyond.
             let west = c.checked_sub(1).and_then(|cc| cell_of((r, cc)));
@@ -667,10 +671,10 @@ impl Builder {
             }
             RoomType::DiningRoom => {
                 self.dining_set(r, 4);
-                if let Some(sb) = self.place_wall(r, Kind::Sideboard, None, None) {
-                    if p(self, 0.6) {
-                        self.place_on(sb, Kind::Vase, None);
-                    }
+                if let Some(sb) = self.place_wall(r, Kind::Sideboard, None, None)
+                    && p(self, 0.6)
+                {
+                    self.place_on(sb, Kind::Vase, None);
                 }
                 if p(self, 0.7) {
                     self.place_on_wall(r, Kind::PictureFrame, 1.4);

@@ -242,6 +242,10 @@ fn colour(name: &str) -> [f32; 3] {
 struct Parts(Vec<Part>);
 
 impl Parts {
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "a box is x, y, two heights, two half widths and a material"
+    )]
     fn b(&mut self, x: f64, y: f64, z0: f64, z1: f64, hx: f64, hy: f64, m: Material) {
         self.0.push(Part {
             centre: Point3::new(x, y, (z0 + z1) / 2.0),
@@ -568,8 +572,10 @@ pub fn build(kind: Kind, rng: &mut Rng, palette: Option<&str>) -> Model {
         }
         Kind::Plant => {
             col = "green".into();
-            let pot =
-                Material::new(colour(*rng.pick(&["white", "brown", "grey", "orange"][..])), Texture::Plain);
+            let pot = Material::new(
+                colour(rng.pick::<&str>(&["white", "brown", "grey", "orange"])),
+                Texture::Plain,
+            );
             let (ph, big) = if rng.chance(0.5) { (0.3, true) } else { (0.12, false) };
             let s: f64 = if big { 1.0 } else { 0.35 };
             p.b(0.0, 0.0, 0.0, ph, 0.15 * s.max(0.5), 0.15 * s.max(0.5), pot);

@@ -148,7 +148,10 @@ fn synth_build_with_sim_eval_and_view_work_end_to_end() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("scene");
     let d = data.to_str().unwrap();
-    ok(&zing3d(&["synth", "--seed", "2", "--rooms", "2", "--frames", "30", "--size", "160x120", "--out", d], &[]));
+    ok(&zing3d(
+        &["synth", "--seed", "2", "--rooms", "2", "--frames", "30", "--size", "160x120", "--out", d],
+        &[],
+    ));
     assert!(data.join("truth.json").is_file() && data.join("zing3d.toml").is_file());
     let out = tmp.path().join("out");
     let o = out.to_str().unwrap();
@@ -184,10 +187,14 @@ fn synth_build_with_sim_eval_and_view_work_end_to_end() {
     assert!(m["sim_chunk_precision"].as_f64().is_some(), "sim_report.json beside the graph is read");
     let page = tmp.path().join("page.html");
     ok(&zing3d(&["view", g, "--out", page.to_str().unwrap()], &[]));
-    assert!(std::fs::read_to_string(&page).unwrap().contains("<canvas") || page.metadata().unwrap().len() > 100_000);
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(html.contains("object-count") && html.contains("three.js"), "not the viewer page");
     // The sim refuses a dataset without truth.
     let icl = data_dir().join("icl_livingroom1");
-    let bad = zing3d(&["build", icl.to_str().unwrap(), "--vlm", "sim", "--out", tmp.path().join("x").to_str().unwrap()], &[]);
+    let bad = zing3d(
+        &["build", icl.to_str().unwrap(), "--vlm", "sim", "--out", tmp.path().join("x").to_str().unwrap()],
+        &[],
+    );
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("truth.json"));
 }
