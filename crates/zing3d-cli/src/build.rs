@@ -20,7 +20,7 @@ pub struct BuildArgs {
     #[command(flatten)]
     pub vlm: VlmArgs,
     /// Frames per chunk sent to the VLM.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = zing3d_pipeline::DEFAULT_CHUNK_SIZE)]
     pub chunk: usize,
     /// Output folder (graph.json, run_report.json, checkpoint.json).
     #[arg(long)]

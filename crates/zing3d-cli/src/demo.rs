@@ -7,7 +7,6 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use zing3d_mapping::MappingConfig;
 use zing3d_pipeline::BuildOptions;
 use zing3d_synth::{SimProfile, SimVlm, SynthConfig};
 
@@ -33,7 +32,7 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 0)]
     pub sim_seed: u64,
     /// Frames per chunk.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = zing3d_pipeline::DEFAULT_CHUNK_SIZE)]
     pub chunk: usize,
 }
 
@@ -60,16 +59,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         ..zing3d_vlm::VlmOverrides::default()
     })?;
     let options = BuildOptions {
-        dataset: dataset.clone(),
-        format: None,
-        read: zing3d_datasets::ReadOptions::default(),
         chunk_size: args.chunk,
-        out_dir: args.out.clone(),
-        resume: false,
-        mapping: MappingConfig::default(),
-        vlm,
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
-        write_viewer: true,
+        ..BuildOptions::new(dataset.clone(), args.out.clone(), vlm)
     };
     let summary = crate::build::build_with_progress(&options)?;
     let sim_report = sim.report();

@@ -474,7 +474,9 @@ pub fn load_color(path: &Path, encoding: ColorEncoding) -> Result<RgbImage> {
     }
 }
 
-fn load_instances(path: &Path, width: u32, height: u32, frame: usize) -> Result<Vec<u32>> {
+/// Decodes an instance-id image (16- or 8-bit PNG, or an integer `.npy`) of `width` x `height`;
+/// `frame` names the frame in errors.
+pub fn load_instances(path: &Path, width: u32, height: u32, frame: usize) -> Result<Vec<u32>> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
         let img = decode_image(path)?;
         if (img.width(), img.height()) != (width, height) {

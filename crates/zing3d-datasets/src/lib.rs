@@ -31,7 +31,7 @@ use std::path::Path;
 
 pub use dataset::{
     ColorEncoding, Dataset, DatasetFormat, DatasetIndex, DepthEncoding, Frame, FrameEntry, ReadOptions,
-    estimate_world_up, load_color, load_depth,
+    estimate_world_up, load_color, load_depth, load_instances,
 };
 pub use error::{DatasetError, Result};
 pub use habitat::{DEFAULT_HFOV_DEG, SENSOR_HEIGHT_M};

@@ -80,8 +80,14 @@ impl Default for PlyOptions {
 
 /// A distinct, deterministic colour for an object: golden-ratio hue steps at fixed saturation and value.
 pub fn object_color(id: ObjectId) -> [u8; 3] {
-    let h = (f64::from(id.0) * 0.618_033_988_749_895).fract() * 6.0;
-    let (s, v) = (0.65, 0.95);
+    golden_ratio_color(u64::from(id.0), 0.65, 0.95)
+}
+
+/// The `index`-th of a sequence of well-separated colours: the hue advances by the golden ratio of a
+/// turn per step, at the given saturation and value (HSV, in `[0, 1]`).
+pub fn golden_ratio_color(index: u64, saturation: f64, value: f64) -> [u8; 3] {
+    let h = (index as f64 * 0.618_033_988_749_895).fract() * 6.0;
+    let (s, v) = (saturation, value);
     let f = h.fract();
     let (p, q, t) = (v * (1.0 - s), v * (1.0 - s * f), v * (1.0 - s * (1.0 - f)));
     let (r, g, b) = match h as u32 {

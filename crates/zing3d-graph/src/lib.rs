@@ -71,7 +71,9 @@ mod fixtures;
 pub use changes::{ChangeSet, GraphChanges};
 pub use config::GraphConfig;
 pub use error::{GraphError, Result};
-pub use export::{ExportOptions, NODE_LINK_FORMAT, PlyColorMode, PlyEncoding, PlyOptions, object_color};
+pub use export::{
+    ExportOptions, NODE_LINK_FORMAT, PlyColorMode, PlyEncoding, PlyOptions, golden_ratio_color, object_color,
+};
 pub use graph::SceneGraph;
 pub use ids::{Layer, NodeId, ObjectId, RoomId};
 pub use json::{FORMAT_NAME, FORMAT_VERSION, SaveOptions};

@@ -61,6 +61,29 @@ pub struct BuildOptions {
     pub write_viewer: bool,
 }
 
+impl BuildOptions {
+    /// Options for building `dataset` into `out_dir` with `vlm`: every frame, chunks of
+    /// [`DEFAULT_CHUNK_SIZE`], the default engine, no resume, the backend `vlm` names, a viewer page.
+    #[must_use]
+    pub fn new(dataset: PathBuf, out_dir: PathBuf, vlm: ResolvedVlmConfig) -> Self {
+        Self {
+            dataset,
+            format: None,
+            read: ReadOptions::default(),
+            chunk_size: DEFAULT_CHUNK_SIZE,
+            out_dir,
+            resume: false,
+            mapping: MappingConfig::default(),
+            vlm,
+            backend: None,
+            write_viewer: true,
+        }
+    }
+}
+
+/// Frames per chunk, as in the paper.
+pub const DEFAULT_CHUNK_SIZE: usize = 10;
+
 /// Progress events for a progress bar.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Progress {

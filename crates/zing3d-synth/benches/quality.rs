@@ -27,16 +27,9 @@ fn build(
         })
         .expect("config");
     let options = BuildOptions {
-        dataset: dataset.to_path_buf(),
-        format: None,
-        read: zing3d_datasets::ReadOptions::default(),
-        chunk_size: 10,
-        out_dir: out.to_path_buf(),
-        resume: false,
-        mapping: zing3d_mapping::MappingConfig::default(),
-        vlm,
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: false,
+        ..BuildOptions::new(dataset.to_path_buf(), out.to_path_buf(), vlm)
     };
     let summary = zing3d_pipeline::build(&options, &mut |_| {}).expect("build");
     let graph = zing3d_graph::SceneGraph::from_json_str(

@@ -217,23 +217,6 @@ pub struct SimVlm {
     stats: Mutex<BTreeMap<usize, ChunkStats>>,
 }
 
-/// Decodes a 16-bit instance PNG.
-fn load_instances(path: &Path) -> Result<(u32, u32, Vec<u16>)> {
-    let img = image::ImageReader::open(path)
-        .map_err(|e| SynthError::io("open", path, e))?
-        .decode()
-        .map_err(|e| SynthError::Image { path: path.into(), message: e.to_string() })?;
-    let (w, h) = (img.width(), img.height());
-    match img {
-        image::DynamicImage::ImageLuma16(g) => Ok((w, h, g.into_raw())),
-        image::DynamicImage::ImageLuma8(g) => Ok((w, h, g.into_raw().into_iter().map(u16::from).collect())),
-        _ => Err(SynthError::Image {
-            path: path.into(),
-            message: "instance image must be single-channel".into(),
-        }),
-    }
-}
-
 impl SimVlm {
     /// The simulator over the synthetic dataset in `dir` (its `truth.json` and instance images).
     ///
@@ -322,8 +305,9 @@ impl SimVlm {
             let pose = entry.pose.clone().map_err(SynthError::NotSynthetic)?;
             poses.push(pose);
             let path = entry.instance_path.as_ref().ok_or_else(|| SynthError::NotSynthetic(name.clone()))?;
-            let (iw, ih, ids) = load_instances(path)?;
-            let mut acc: HashMap<u16, (usize, [u32; 4])> = HashMap::new();
+            let (iw, ih) = (self.intrinsics.width, self.intrinsics.height);
+            let ids = zing3d_datasets::load_instances(path, iw, ih, entry.source_index)?;
+            let mut acc: HashMap<u32, (usize, [u32; 4])> = HashMap::new();
             for (px, &id) in ids.iter().enumerate() {
                 if id == 0 {
                     continue;
@@ -339,7 +323,7 @@ impl SimVlm {
                 }
                 let border = b[0] == 0 || b[1] == 0 || b[2] + 1 >= iw || b[3] + 1 >= ih;
                 let bbox = [f64::from(b[0]), f64::from(b[1]), f64::from(b[2] + 1), f64::from(b[3] + 1)];
-                views.entry(u32::from(id)).or_default().push((fi, ViewStat { pixels: n, bbox, border }));
+                views.entry(id).or_default().push((fi, ViewStat { pixels: n, bbox, border }));
             }
         }
         let mut stats = ChunkStats::default();
@@ -741,12 +725,15 @@ impl SimVlm {
         let mut votes: BTreeMap<u32, usize> = BTreeMap::new();
         for b in &o.boxes {
             let entry = self.frames.get(chunk.get(b.frame)?)?;
-            let (w, h, ids) = load_instances(entry.instance_path.as_ref()?).ok()?;
+            let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+            let ids =
+                zing3d_datasets::load_instances(entry.instance_path.as_ref()?, w, h, entry.source_index)
+                    .ok()?;
             // Box in Gemini convention -> pixel window; count ids inside it.
             let [y0, x0, y1, x1] = b.box_2d;
             let (px0, px1) = ((x0 / 1000.0 * f64::from(w)) as u32, (x1 / 1000.0 * f64::from(w)) as u32);
             let (py0, py1) = ((y0 / 1000.0 * f64::from(h)) as u32, (y1 / 1000.0 * f64::from(h)) as u32);
-            let mut counts: BTreeMap<u16, usize> = BTreeMap::new();
+            let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
             for y in py0..py1.min(h) {
                 for x in px0..px1.min(w) {
                     let id = ids[(y * w + x) as usize];
@@ -759,13 +746,13 @@ impl SimVlm {
             let best = counts
                 .iter()
                 .max_by_key(|&(id, n)| {
-                    let fits = self.truth.object(u32::from(*id)).is_some_and(|t| {
+                    let fits = self.truth.object(*id).is_some_and(|t| {
                         t.names().any(|name| o.label.ends_with(name))
                             || crate::models::confusable_of(&t.label).iter().any(|c| o.label == *c)
                     });
                     (fits, *n)
                 })
-                .map(|(&id, _)| u32::from(id));
+                .map(|(&id, _)| id);
             if let Some(id) = best {
                 *votes.entry(id).or_default() += 1;
             }

@@ -172,19 +172,7 @@ pub(crate) fn room_color(index: usize) -> [u8; 3] {
     if let Some(c) = ROOM_PALETTE.get(index) {
         return *c;
     }
-    let h = ((index as f64) * 0.618_033_988_749_895).fract() * 6.0;
-    let (s, v) = (0.55, 0.9);
-    let f = h.fract();
-    let (p, q, t) = (v * (1.0 - s), v * (1.0 - s * f), v * (1.0 - s * (1.0 - f)));
-    let (r, g, b) = match h as u32 {
-        0 => (v, t, p),
-        1 => (q, v, p),
-        2 => (p, v, t),
-        3 => (p, q, v),
-        4 => (t, p, v),
-        _ => (v, p, q),
-    };
-    [(r * 255.0).round() as u8, (g * 255.0).round() as u8, (b * 255.0).round() as u8]
+    zing3d_graph::golden_ratio_color(index as u64, 0.55, 0.9)
 }
 
 fn round(v: f64) -> Option<f64> {
