@@ -46,6 +46,38 @@ pub struct BuildArgs {
     /// Do not write the viewer page (index.html) beside graph.json.
     #[arg(long)]
     pub no_viewer: bool,
+    /// Record every association decision with the evidence that decided it (run_report.json) and
+    /// write them in words to explain.txt.
+    #[arg(long)]
+    pub explain: bool,
+}
+
+/// The file `--explain` writes beside graph.json.
+pub const EXPLAIN_FILE: &str = "explain.txt";
+
+/// Writes the association decisions of a run report in words.
+pub fn write_explanation(report_path: &std::path::Path, out: &std::path::Path) -> Result<()> {
+    let text = std::fs::read_to_string(report_path)
+        .with_context(|| format!("cannot read {}", report_path.display()))?;
+    let report: zing3d_pipeline::RunReport =
+        serde_json::from_str(&text).with_context(|| format!("bad run report {}", report_path.display()))?;
+    let mut lines = String::new();
+    for c in &report.chunks {
+        let Some(m) = &c.mapping else { continue };
+        if m.associations.is_empty() {
+            continue;
+        }
+        lines += &format!(
+            "== chunk {} ({} .. {})\n",
+            c.chunk_index,
+            c.frames.first().map_or("", |s| s),
+            c.frames.last().map_or("", |s| s)
+        );
+        for r in &m.associations {
+            lines += &r.describe();
+        }
+    }
+    std::fs::write(out, lines).with_context(|| format!("cannot write {}", out.display()))
 }
 
 pub fn run(args: &BuildArgs) -> Result<()> {
@@ -60,6 +92,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         bail!("unknown --grounding {:?}; expected box-depth, mask or instance", args.grounding);
     };
     mapping.grounding = grounding;
+    mapping.explain |= args.explain;
     mapping.validate()?;
     if args.print_config {
         let vlm = args.vlm.resolve()?;
@@ -115,6 +148,11 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     eprintln!("graph: {}\nreport: {}", summary.graph_path.display(), summary.report_path.display());
     if let Some(page) = &summary.viewer_path {
         eprintln!("viewer: {}", page.display());
+    }
+    if args.explain {
+        let path = args.out.join(EXPLAIN_FILE);
+        write_explanation(&summary.report_path, &path)?;
+        eprintln!("explain: {}", path.display());
     }
     Ok(())
 }

@@ -1,7 +1,8 @@
 //! 7-Scenes / 3DMatch / tsdf-fusion per-frame layout.
 //!
 //! ```text
-//! <root>/camera-intrinsics.txt          3x3 K (optional: 7-Scenes' 585/585/320/240 otherwise)
+//! <root>/camera-intrinsics.txt          3x3 K of the depth camera (optional: 7-Scenes' 585/585/320/240)
+//! <root>/color-intrinsics.txt           optional 3x3 K of the colour camera, when it differs
 //! <root>/gravity-direction.txt          optional: gravity in world coordinates (points down)
 //! <root>[/<seq>]/frame-XXXXXX.color.{jpg,png}
 //! <root>[/<seq>]/frame-XXXXXX.depth.png  uint16 millimetres, 0 and 65535 invalid
@@ -9,6 +10,12 @@
 //! ```
 //! Frames directly under the root and in its sub-folders (`frames/`, `seq-01/`, ...) are read in folder
 //! then frame order. The root may also be a sequence folder whose parent holds the intrinsics.
+//!
+//! 7-Scenes' colour and depth images are not registered: its Kinect's colour camera has a focal length
+//! of about 525 px against the depth camera's 585. When the depth intrinsics are 7-Scenes' own and no
+//! `color-intrinsics.txt` says otherwise, the colour camera gets its nominal 525/525/320/240, so that
+//! VLM boxes (drawn on colour) are mapped onto depth pixels and points take the right colour. What is
+//! left is the cameras' 2.5 cm baseline: a few pixels at room depths.
 
 use std::path::{Path, PathBuf};
 
@@ -21,8 +28,10 @@ use crate::dataset::{
 };
 use crate::error::{DatasetError, Result, parse_err};
 
-/// 7-Scenes' Kinect intrinsics, used when no `camera-intrinsics.txt` exists.
+/// 7-Scenes' Kinect depth-camera intrinsics, used when no `camera-intrinsics.txt` exists.
 const DEFAULT_K: (f64, f64, f64, f64) = (585.0, 585.0, 320.0, 240.0);
+/// The nominal intrinsics of 7-Scenes' colour camera (not registered to depth).
+const SEVEN_SCENES_COLOR_K: (f64, f64, f64, f64) = (525.0, 525.0, 320.0, 240.0);
 
 fn is_color(name: &str) -> bool {
     name.starts_with("frame-") && (name.ends_with(".color.jpg") || name.ends_with(".color.png"))
@@ -99,6 +108,27 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
             PinholeIntrinsics::new(w, h, fx, fy, cx, cy).map_err(|e| parse_err(root, None, e.to_string()))?
         }
     };
+    let color_intrinsics = match find_up(root, "color-intrinsics.txt") {
+        Some(p) => Some(
+            PinholeIntrinsics::from_k_matrix(&read_k_matrix(&p)?, w, h)
+                .map_err(|e| parse_err(&p, None, e.to_string()))?,
+        ),
+        None if (intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy) == DEFAULT_K
+            && (w, h) == (640, 480) =>
+        {
+            warnings.push(
+                "7-Scenes depth intrinsics: colour is not registered to depth; using the colour camera's \
+                 nominal 525/525/320/240 (override with color-intrinsics.txt)"
+                    .to_string(),
+            );
+            let (fx, fy, cx, cy) = SEVEN_SCENES_COLOR_K;
+            Some(
+                PinholeIntrinsics::new(w, h, fx, fy, cx, cy)
+                    .map_err(|e| parse_err(root, None, e.to_string()))?,
+            )
+        }
+        None => None,
+    };
     let world_up = match find_up(root, "gravity-direction.txt") {
         Some(p) => {
             let v: Vec<f64> = read_text(&p)?
@@ -122,7 +152,7 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         root: root.to_path_buf(),
         entries,
         intrinsics,
-        color_intrinsics: None,
+        color_intrinsics,
         depth: DepthEncoding::Integer { units_per_metre: 1000.0, invalid: Some(u16::MAX) },
         color: ColorEncoding::ImageFile,
         world_up,

@@ -5,7 +5,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::{MappingError, Result};
 use crate::grounding::{DepthLayerConfig, GroundingKind};
 use crate::lift::LiftConfig;
+use crate::multiview::MultiViewConfig;
 use crate::relations::RelationCheckConfig;
+use crate::structure::StructureConfig;
 
 /// When a lifted chunk object is the same physical object as one already in the graph.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -29,8 +31,34 @@ pub struct AssociationConfig {
     pub point_overlap_alone: f64,
     /// The smallest label similarity that can merge at all.
     pub min_label: f64,
-    /// The periodic duplicate pass raises the overlap thresholds by this.
+    /// The healing pass raises the overlap thresholds by this.
     pub dedupe_extra_overlap: f64,
+    /// Rule 4 (adjacent part, seen so) of [`crate::association`]: on.
+    pub proximity: bool,
+    /// Rule 4: the boxes' gap is at most this share of the smaller object's size.
+    pub relative_gap: f64,
+    /// Rules 4 and 5: the share of the candidate's points that the new views see inside the new
+    /// object's boxes must be at least this (where at least `seen_inside_points` of them are seen).
+    pub seen_inside_min: f64,
+    /// Candidate points that must be seen (inside or outside) for the share to count.
+    pub seen_inside_points: usize,
+    /// Rule 5 (within uncertainty): on.
+    pub uncertainty_tolerance: bool,
+    /// Rule 5: the centroid tolerance is this many combined standard deviations ...
+    pub tolerance_sigmas: f64,
+    /// ... and at most this, metres.
+    pub max_tolerance_m: f64,
+    /// Position uncertainty of one observation at zero depth, metres (pose and box error).
+    pub sigma_base_m: f64,
+    /// ... plus this times depth squared (sensor noise), 1/m.
+    pub sigma_depth_sq: f64,
+    /// Position uncertainty of an object without recorded evidence, metres.
+    pub sigma_default_m: f64,
+    /// Other objects of the kind within this many object sizes (or tolerances) of the candidate make it
+    /// crowded: rules 4 and 5 are off there.
+    pub crowd_radius_factor: f64,
+    /// Re-check nearby pairs after every chunk (healing early splits).
+    pub heal: bool,
 }
 
 impl Default for AssociationConfig {
@@ -46,6 +74,18 @@ impl Default for AssociationConfig {
             point_overlap_alone: 0.75,
             min_label: 0.15,
             dedupe_extra_overlap: 0.15,
+            proximity: true,
+            relative_gap: 0.25,
+            seen_inside_min: 0.6,
+            seen_inside_points: 20,
+            uncertainty_tolerance: true,
+            tolerance_sigmas: 3.0,
+            max_tolerance_m: 0.5,
+            sigma_base_m: 0.02,
+            sigma_depth_sq: 0.006,
+            sigma_default_m: 0.04,
+            crowd_radius_factor: 1.5,
+            heal: true,
         }
     }
 }
@@ -73,6 +113,10 @@ pub struct MappingConfig {
     pub grounding: GroundingKind,
     /// Depth-layer settings of the grounders.
     pub depth_layer: DepthLayerConfig,
+    /// Floor, ceiling and walls.
+    pub structure: StructureConfig,
+    /// Evidence from all of an object's views: carving, layer choice, view weights.
+    pub multiview: MultiViewConfig,
     /// Back-projection and cleaning of object clouds.
     pub lift: LiftConfig,
     /// Matching new objects to the graph.
@@ -81,6 +125,8 @@ pub struct MappingConfig {
     pub relations: RelationCheckConfig,
     /// Room separation.
     pub rooms: RoomConfig,
+    /// Record every association decision with its evidence in the chunk reports.
+    pub explain: bool,
 }
 
 impl MappingConfig {
@@ -88,8 +134,17 @@ impl MappingConfig {
     pub fn validate(&self) -> Result<()> {
         self.depth_layer.validate().map_err(MappingError::Config)?;
         self.lift.validate().map_err(MappingError::Config)?;
+        self.structure.validate().map_err(MappingError::Config)?;
+        self.multiview.validate().map_err(MappingError::Config)?;
         let a = &self.association;
-        if !(a.search_margin_m >= 0.0 && a.overlap_radius_voxels > 0.0 && a.overlap_samples > 0) {
+        if !(a.search_margin_m >= 0.0
+            && a.overlap_radius_voxels > 0.0
+            && a.overlap_samples > 0
+            && a.sigma_base_m > 0.0
+            && a.sigma_depth_sq >= 0.0
+            && a.sigma_default_m > 0.0
+            && a.max_tolerance_m >= 0.0)
+        {
             return Err(MappingError::Config(format!("bad association settings {a:?}")));
         }
         if self.rooms.join_distance_m < 0.0 {

@@ -1,7 +1,9 @@
 //! Grounding: from a 2D object view (a box, maybe a mask) to the pixels of the object itself.
 //!
-//! - [`BoxDepthGrounder`] (the default, no model): inside the box, the object's own depth layer. The seed
-//!   depth is the densest depth interval among the pixels of the box's central half; the mask grows from
+//! - [`BoxDepthGrounder`] (the default, no model): inside the box, the object's own depth layer. Alone,
+//!   the seed depth is the densest depth interval among the pixels of the box's central half; as
+//!   [`Grounder::candidates`] it offers the few densest layers (of the centre, then of the whole box),
+//!   and the mapper picks the one the chunk's other views agree with. The mask grows from
 //!   seed pixels through 4-neighbours, stopping at depth discontinuities and at depths farther from the
 //!   seed than the object can be deep (its box's metric size); pixels at depth edges (mixed pixels) are
 //!   dropped.
@@ -26,6 +28,13 @@ pub struct Grounding {
     pub pixels: usize,
     /// The depth layer's seed depth, metres.
     pub seed_depth_m: f32,
+    /// How much of the box's edge (where it is not the image border) the layer's surface crosses,
+    /// continuing outside the box at the same depth, in `[0, 1]`: near 0 for an object inside its box,
+    /// high for a surface behind or beside it (carpet, wall, the bed beside a nightstand).
+    pub continuation: f32,
+    /// The mask's bounding rectangle over the box's area, in `[0, 1]`: an object spans its box; a
+    /// fragment of it does not.
+    pub coverage: f32,
 }
 
 /// Turns a 2D view of an object into its pixels.
@@ -34,6 +43,11 @@ pub trait Grounder: Send + Sync {
     fn name(&self) -> &'static str;
     /// The object's pixels in `frame`, or `None` when there are none worth lifting.
     fn ground(&self, frame: &Frame, view: &ObjectView) -> Option<Grounding>;
+    /// Candidate groundings of the view, most likely first, for a caller that can choose among them
+    /// with other evidence (the chunk's other views). The default offers [`Grounder::ground`] only.
+    fn candidates(&self, frame: &Frame, view: &ObjectView) -> Vec<Grounding> {
+        self.ground(frame, view).into_iter().collect()
+    }
 }
 
 /// Which grounder to use.
@@ -81,6 +95,12 @@ pub struct DepthLayerConfig {
     /// same grid). At 2 the pixel footprint stays well under a 2 cm voxel up to 4 m, and grounding and
     /// lifting do a quarter of the work.
     pub pixel_stride: u32,
+    /// Candidate depth layers offered per view (the densest intervals of the box's depths): the mapper
+    /// picks one by agreement with the chunk's other views and the scene's structure. 1 keeps only the
+    /// densest, as a single-view grounder must.
+    pub max_layers: usize,
+    /// A further candidate layer holds at least this share of the sampled depths.
+    pub min_layer_share: f32,
 }
 
 impl Default for DepthLayerConfig {
@@ -93,6 +113,8 @@ impl Default for DepthLayerConfig {
             depth_extent_factor: 1.0,
             min_pixels: 50,
             pixel_stride: 2,
+            max_layers: 3,
+            min_layer_share: 0.12,
         }
     }
 }
@@ -105,6 +127,9 @@ impl DepthLayerConfig {
         }
         if !(self.layer_width_m > 0.0 && self.discontinuity_abs_m > 0.0 && self.depth_extent_factor > 0.0) {
             return Err("depth layer widths must be positive".into());
+        }
+        if !(1..=5).contains(&self.max_layers) || !(0.0..1.0).contains(&self.min_layer_share) {
+            return Err("max_layers must be in 1..=5 and min_layer_share in [0, 1)".into());
         }
         if !(1..=8).contains(&self.pixel_stride) {
             return Err(format!("pixel_stride {} must be in 1..=8", self.pixel_stride));
@@ -132,25 +157,93 @@ fn central(r: (u32, u32, u32, u32), margin: f32) -> (u32, u32, u32, u32) {
     (x0 + mx, y0 + my, (x1 - mx).max(x0 + mx + 1).min(x1), (y1 - my).max(y0 + my + 1).min(y1))
 }
 
-/// Median of the densest depth interval: the depth of the surface that fills most of the samples.
-fn dominant_depth(mut depths: Vec<f32>, width_at_1m: f32) -> Option<f32> {
+/// Bins per layer width in the depth histogram of [`dominant_depths`].
+const BINS_PER_LAYER: i64 = 4;
+
+/// The depths of the surfaces that fill most of the samples, densest first: peaks of a histogram over
+/// log-depth (a layer is `width_at_1m` wide at 1 m and proportionally wider beyond), each peak's mass
+/// the samples within three quarters of a layer width around it. A further peak needs `min_share` of all samples and
+/// must lie at least one layer width from the peaks already taken; its depth is the median of its
+/// window's samples.
+fn dominant_depths(mut depths: Vec<f32>, width_at_1m: f32, max_layers: usize, min_share: f32) -> Vec<f32> {
+    depths.retain(|d| d.is_finite() && *d > 0.0);
     if depths.is_empty() {
-        return None;
+        return Vec::new();
     }
     depths.sort_by(f32::total_cmp);
-    let (mut best_lo, mut best_hi) = (0usize, 0usize);
-    let mut hi = 0usize;
-    for lo in 0..depths.len() {
-        let limit = depths[lo] + width_at_1m * depths[lo].max(0.3);
-        while hi < depths.len() && depths[hi] <= limit {
-            hi += 1;
-        }
-        if hi - lo > best_hi - best_lo {
-            (best_lo, best_hi) = (lo, hi);
-        }
+    let delta = f64::from(width_at_1m.max(1e-3)) / BINS_PER_LAYER as f64;
+    let bin_of = |d: f32| (f64::from(d.max(0.3)).ln() / delta).floor() as i64;
+    let (first, last) = (bin_of(depths[0]), bin_of(depths[depths.len() - 1]));
+    let n = (last - first + 1) as usize;
+    let mut counts = vec![0usize; n];
+    for &d in &depths {
+        counts[(bin_of(d) - first) as usize] += 1;
     }
-    Some(depths[(best_lo + best_hi) / 2])
+    // Peaks of the mass within three bins (three quarters of a layer width): narrow enough that a
+    // surface 1.2 layer widths behind another still makes its own peak.
+    let half = 1;
+    let mass = |b: i64| -> usize {
+        (b - half..=b + half).filter(|&x| x >= 0 && x < n as i64).map(|x| counts[x as usize]).sum()
+    };
+    let masses: Vec<usize> = (0..n as i64).map(mass).collect();
+    let mut peaks: Vec<i64> = (0..n as i64)
+        .filter(|&b| {
+            let m = masses[b as usize];
+            m > 0 && (b - half..=b + half).all(|x| x < 0 || x >= n as i64 || masses[x as usize] <= m)
+        })
+        .collect();
+    peaks.sort_by(|a, b| masses[*b as usize].cmp(&masses[*a as usize]).then(a.cmp(b)));
+    let total = depths.len();
+    let mut taken: Vec<i64> = Vec::new();
+    let mut out = Vec::new();
+    for b in peaks {
+        if out.len() >= max_layers {
+            break;
+        }
+        if !taken.is_empty() && (masses[b as usize] as f32) < min_share * total as f32 {
+            break;
+        }
+        if taken.iter().any(|&t| (t - b).abs() < BINS_PER_LAYER) {
+            continue;
+        }
+        taken.push(b);
+        let lo = depths.partition_point(|&d| bin_of(d) < first + b - half);
+        let hi = depths.partition_point(|&d| bin_of(d) <= first + b + half);
+        out.push(depths[((lo + hi) / 2).min(depths.len() - 1)]);
+    }
+    out
 }
+
+/// Whether the sorted depths have a valley between surfaces at `a` and `b`: somewhere in the middle
+/// 60% between them (the sparsest of four windows) the depths are at most as dense as at
+/// the sparser of the two surfaces (within half a layer width of each) times [`VALLEY_DEPTH`].
+fn valley_between(sorted: &[f32], a: f32, b: f32, width_at_1m: f32) -> bool {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    let count = |x: f32, y: f32| {
+        let i = sorted.partition_point(|&d| d < x);
+        let j = sorted.partition_point(|&d| d <= y);
+        j.saturating_sub(i) as f32
+    };
+    let half = |d: f32| 0.5 * width_at_1m * d.max(0.3);
+    let peak = |d: f32| count(d - half(d), d + half(d)) / (2.0 * half(d));
+    let span = hi - lo;
+    if span <= 0.0 {
+        return false;
+    }
+    let q = 0.6 * span / 4.0;
+    let sparsest = (0..4)
+        .map(|k| {
+            let x = lo + 0.2 * span + k as f32 * q;
+            count(x, x + q) / q
+        })
+        .fold(f32::INFINITY, f32::min);
+    sparsest <= VALLEY_DEPTH * peak(lo).min(peak(hi))
+}
+
+/// A valley between two surfaces is at most this dense relative to the sparser surface. A single
+/// surface seen obliquely (a table top running away from the camera) spreads over depth with a density
+/// that changes slowly (well within a factor of 2 over its middle), so half is a gap, not a slope.
+const VALLEY_DEPTH: f32 = 0.5;
 
 /// Grows the object's depth layer inside `allowed` pixels (row-major within `r`) from seed pixels.
 fn grow_layer<F: Fn(u32, u32) -> bool>(
@@ -159,13 +252,14 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
     allowed: &F,
     seed_region: (u32, u32, u32, u32),
     seed_depth: f32,
-    max_offset_m: f32,
+    bounds_m: (f32, f32),
     cfg: &DepthLayerConfig,
-) -> (Mask, usize) {
+) -> (Mask, usize, f32) {
     let (w, h) = (depth.width(), depth.height());
     let data = depth.as_slice();
     let at = |u: u32, v: u32| data[(v * w + u) as usize];
     let mut mask = Mask::new(w, h);
+    let mut crossings = 0usize;
     let (x0, y0, x1, y1) = r;
     let s = cfg.pixel_stride.max(1);
     let mut visited = vec![false; ((x1 - x0) * (y1 - y0)) as usize];
@@ -199,14 +293,14 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
             if nd > 0.0 && (nd - d).abs() > 2.0 * step {
                 edge = true;
             }
-            if nu < x0 || nu >= x1 || nv < y0 || nv >= y1 || visited[idx(nu, nv)] {
+            let outside = nu < x0 || nu >= x1 || nv < y0 || nv >= y1;
+            if outside && nd > 0.0 && (nd - d).abs() <= step {
+                crossings += 1;
+            }
+            if outside || visited[idx(nu, nv)] {
                 continue;
             }
-            if nd > 0.0
-                && (nd - d).abs() <= step
-                && (nd - seed_depth).abs() <= max_offset_m
-                && allowed(nu, nv)
-            {
+            if nd > 0.0 && (nd - d).abs() <= step && nd >= bounds_m.0 && nd <= bounds_m.1 && allowed(nu, nv) {
                 visited[idx(nu, nv)] = true;
                 stack.push((nu, nv));
             }
@@ -216,7 +310,24 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
             kept += 1;
         }
     }
-    (mask, kept * (s * s) as usize)
+    // Grid positions along the box's edges that have an outside (are not the image border).
+    let across = |a: u32, b: u32| u64::from(b.saturating_sub(a).div_ceil(s));
+    let mut perimeter = 0u64;
+    if y0 >= s {
+        perimeter += across(x0, x1);
+    }
+    if y1 + s <= h {
+        perimeter += across(x0, x1);
+    }
+    if x0 >= s {
+        perimeter += across(y0, y1);
+    }
+    if x1 + s <= w {
+        perimeter += across(y0, y1);
+    }
+    let continuation =
+        if perimeter > 0 { (crossings as f64 / perimeter as f64).min(1.0) as f32 } else { 0.0 };
+    (mask, kept * (s * s) as usize, continuation)
 }
 
 /// The depth layer of the object inside its box, restricted to `allowed` pixels.
@@ -226,17 +337,29 @@ fn depth_layer<F: Fn(u32, u32) -> bool>(
     cfg: &DepthLayerConfig,
     allowed: &F,
 ) -> Option<Grounding> {
+    depth_layers(frame, view, cfg, allowed, 1).into_iter().next()
+}
+
+/// Up to `max_layers` candidate depth layers inside the box, densest first: the layers of the box's
+/// central part, then of the whole box (a border-cut or slatted object may not fill the centre).
+fn depth_layers<F: Fn(u32, u32) -> bool>(
+    frame: &Frame,
+    view: &ObjectView,
+    cfg: &DepthLayerConfig,
+    allowed: &F,
+    max_layers: usize,
+) -> Vec<Grounding> {
     let depth = &frame.depth;
     let (w, h) = (depth.width(), depth.height());
     let r = rect(&view.box_px, w, h);
     if r.2 <= r.0 || r.3 <= r.1 {
-        return None;
+        return Vec::new();
     }
     let mut seed_region = central(r, cfg.center_margin);
-    let collect = |reg: (u32, u32, u32, u32)| {
+    let collect_every = |reg: (u32, u32, u32, u32), step: usize| {
         let mut v = Vec::new();
-        for y in reg.1..reg.3 {
-            for x in reg.0..reg.2 {
+        for y in (reg.1..reg.3).step_by(step) {
+            for x in (reg.0..reg.2).step_by(step) {
                 let d = depth.get(x, y).unwrap_or(0.0);
                 if d > 0.0 && allowed(x, y) {
                     v.push(d);
@@ -245,19 +368,81 @@ fn depth_layer<F: Fn(u32, u32) -> bool>(
         }
         v
     };
-    let mut samples = collect(seed_region);
+    let mut samples = collect_every(seed_region, 1);
     if samples.len() < 10 {
         seed_region = r;
-        samples = collect(r);
+        samples = collect_every(r, 1);
     }
-    let seed = dominant_depth(samples, cfg.layer_width_m)?;
-    // The object is about as deep as its box is wide: bound the layer by the box's metric size.
+    let mut seeds: Vec<(f32, (u32, u32, u32, u32))> =
+        dominant_depths(samples, cfg.layer_width_m, max_layers, cfg.min_layer_share)
+            .into_iter()
+            .map(|d| (d, seed_region))
+            .collect();
+    // Every other pixel of the whole box: enough to find its surfaces and the valleys between them.
+    let mut whole = collect_every(r, 2);
+    whole.sort_by(f32::total_cmp);
+    if seeds.len() < max_layers && seed_region != r {
+        for d in dominant_depths(whole.clone(), cfg.layer_width_m, max_layers, cfg.min_layer_share) {
+            let tol = cfg.layer_width_m * d.max(0.3);
+            if seeds.len() < max_layers && seeds.iter().all(|(s, _)| (s - d).abs() > tol) {
+                seeds.push((d, r));
+            }
+        }
+    }
     let k = &frame.intrinsics;
-    let size_m = (view.box_px.width_px() / k.fx).max(view.box_px.height_px() / k.fy) as f32 * seed;
-    let max_offset = (cfg.depth_extent_factor * size_m).max(4.0 * cfg.discontinuity(seed));
-    let (mask, pixels) = grow_layer(depth, r, allowed, seed_region, seed, max_offset, cfg);
-    (pixels >= cfg.min_pixels).then_some(Grounding { mask, pixels, seed_depth_m: seed })
+    let mut out = Vec::new();
+    // Surfaces of the box beyond the candidates (up to 5), for the valley test.
+    let mut all_seeds = seeds.clone();
+    for d in dominant_depths(whole.clone(), cfg.layer_width_m, 5, cfg.min_layer_share) {
+        let tol = cfg.layer_width_m * d.max(0.3);
+        if all_seeds.iter().all(|(s, _)| (s - d).abs() > tol) {
+            all_seeds.push((d, r));
+        }
+    }
+    // The object is about as deep as its box is wide: bound a layer by the box's metric size.
+    let bounds_of = |seed: f32| {
+        let size_m = (view.box_px.width_px() / k.fx).max(view.box_px.height_px() / k.fy) as f32 * seed;
+        let max_offset = (cfg.depth_extent_factor * size_m).max(4.0 * cfg.discontinuity(seed));
+        (seed - max_offset, seed + max_offset)
+    };
+    let grow = |seed: f32, region, bounds| {
+        let (mask, pixels, continuation) = grow_layer(depth, r, allowed, region, seed, bounds, cfg);
+        let coverage = mask.bounding_rect().map_or(0.0, |(a, b, c, d)| {
+            let area = |x0: u32, y0: u32, x1: u32, y1: u32| f64::from(x1 - x0) * f64::from(y1 - y0);
+            (area(a, b, c, d) / area(r.0, r.1, r.2, r.3).max(1.0)).min(1.0) as f32
+        });
+        Grounding { mask, pixels, seed_depth_m: seed, continuation, coverage }
+    };
+    let grown: Vec<Grounding> =
+        all_seeds.iter().map(|&(seed, region)| grow(seed, region, bounds_of(seed))).collect();
+    for (i, &(seed, region)) in seeds.iter().enumerate() {
+        // A background surface in the box (one that runs out of it), across a valley of the depth
+        // histogram, owns the depths beyond the valley's middle: a depth ramp at the edge between the
+        // two (mixed pixels, smoothed sensor edges) must not carry this layer onto it. Parts of one
+        // object (a chair's seat and back) are not cut apart: neither runs out of a loose box.
+        let mut bounds = bounds_of(seed);
+        for (j, &(other, _)) in all_seeds.iter().enumerate() {
+            let background = grown[j].continuation >= BACKGROUND_CONTINUATION;
+            if j != i && background && valley_between(&whole, seed, other, cfg.layer_width_m) {
+                let mid = (seed + other) / 2.0;
+                if other > seed {
+                    bounds.1 = bounds.1.min(mid);
+                } else {
+                    bounds.0 = bounds.0.max(mid);
+                }
+            }
+        }
+        let g = if bounds == bounds_of(seed) { grown[i].clone() } else { grow(seed, region, bounds) };
+        if g.pixels >= cfg.min_pixels {
+            out.push(g);
+        }
+    }
+    out
 }
+
+/// A layer whose surface crosses at least this share of its box's edge runs out of the box: a
+/// background surface, not an object inside a loose box.
+const BACKGROUND_CONTINUATION: f32 = 0.5;
 
 /// Box plus depth layer: the model-free default.
 #[derive(Debug, Clone, Default)]
@@ -272,6 +457,9 @@ impl Grounder for BoxDepthGrounder {
     }
     fn ground(&self, frame: &Frame, view: &ObjectView) -> Option<Grounding> {
         depth_layer(frame, view, &self.config, &|_, _| true)
+    }
+    fn candidates(&self, frame: &Frame, view: &ObjectView) -> Vec<Grounding> {
+        depth_layers(frame, view, &self.config, &|_, _| true, self.config.max_layers)
     }
 }
 

@@ -15,24 +15,30 @@
 //! ([`MapperState`]) is small and serializable, so checkpoints resume exactly.
 #![deny(missing_docs)]
 
+mod association;
 mod config;
 mod error;
 mod grounding;
 mod lift;
 mod mapper;
+mod multiview;
 mod relations;
 mod semantics;
+mod structure;
 
+pub use association::{Evidence, ObjectUncertainty};
 pub use config::{AssociationConfig, MappingConfig, RoomConfig};
 pub use error::{MappingError, Result};
 pub use grounding::{
     BoxDepthGrounder, DepthLayerConfig, Grounder, Grounding, GroundingKind, InstanceGrounder, MaskGrounder,
     grounder,
 };
-pub use lift::{LiftConfig, Lifted, LiftedView, lift};
+pub use lift::{Integrated, LiftConfig, Lifted, LiftedView, clean, integrate, lift};
 pub use mapper::{
-    CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, Mapper, MapperState,
-    StageTimings, normalize_room_type,
+    AssociationRecord, CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, Mapper,
+    MapperState, ObjectPreview, StageTimings, normalize_room_type,
 };
+pub use multiview::{LayerScore, MultiViewConfig, ObjectViews, Votes};
 pub use relations::{PredicateKind, RelationCheckConfig, check_predicate};
-pub use semantics::{HeadNounSimilarity, LabelSimilarity, LabelWords};
+pub use semantics::{HeadNounSimilarity, LabelSimilarity, LabelWords, description_similarity};
+pub use structure::{Structure, StructureConfig, StructureState};

@@ -85,9 +85,27 @@ pub struct Lifted {
     pub removed: usize,
 }
 
+/// The views' masks back-projected into one voxel grid, before cleaning.
+#[derive(Debug, Clone)]
+pub struct Integrated {
+    /// World-frame voxel centroids.
+    pub cloud: PointCloud,
+    /// Pixels that fell in each voxel.
+    pub counts: Vec<u32>,
+    /// Points each view back-projected (before downsampling), in view order.
+    pub view_points: Vec<usize>,
+}
+
 /// Lifts the views of one object into a cleaned world-frame cloud, sampling every `pixel_stride`-th
-/// pixel (the grid the masks were grounded on).
+/// pixel (the grid the masks were grounded on): [`integrate`] then [`clean`].
 pub fn lift(views: &[LiftedView<'_>], cfg: &LiftConfig, pixel_stride: u32) -> Result<Lifted> {
+    let raw = integrate(views, cfg, pixel_stride)?;
+    let support = raw.counts.iter().map(|&c| c as f32).collect();
+    clean(raw.cloud, support, raw.view_points, cfg)
+}
+
+/// Back-projects every view's mask into one voxel grid (voxel-downsampled as it goes).
+pub fn integrate(views: &[LiftedView<'_>], cfg: &LiftConfig, pixel_stride: u32) -> Result<Integrated> {
     let mut grid = VoxelGrid::new(cfg.voxel_m)?;
     let options = BackProjectOptions {
         depth_range: DepthRange { min_m: cfg.min_depth_m, max_m: cfg.max_depth_m },
@@ -108,15 +126,24 @@ pub fn lift(views: &[LiftedView<'_>], cfg: &LiftConfig, pixel_stride: u32) -> Re
         )?;
         view_points.push(n);
     }
-    let raw = grid.to_cloud();
-    let counts = grid.counts();
+    Ok(Integrated { cloud: grid.to_cloud(), counts: grid.counts(), view_points })
+}
+
+/// Cleans a voxel cloud with its support (aligned with its points): keeps the largest Euclidean
+/// cluster, then drops statistical outliers.
+pub fn clean(
+    raw: PointCloud,
+    support: Vec<f32>,
+    view_points: Vec<usize>,
+    cfg: &LiftConfig,
+) -> Result<Lifted> {
     let before = raw.len();
     if raw.is_empty() {
         return Ok(Lifted { cloud: raw, support: Vec::new(), view_points, removed: 0 });
     }
     let keep = largest_cluster_indices(&raw, cfg.cluster_radius_voxels * cfg.voxel_m)?;
     let mut cloud = raw.select(&keep);
-    let mut support: Vec<f32> = keep.iter().map(|&i| counts[i] as f32).collect();
+    let mut support: Vec<f32> = keep.iter().map(|&i| support[i]).collect();
     if cfg.outlier_neighbors > 0 && cloud.len() > cfg.outlier_neighbors * 2 {
         let keep = statistical_outlier_indices(&cloud, cfg.outlier_neighbors, cfg.outlier_std_ratio)?;
         cloud = cloud.select(&keep);

@@ -2,16 +2,20 @@
 //!
 //! ```text
 //! process_chunk(chunk 2D graph, chunk frames):
-//!   room   <- the chunk's room type, told apart from other rooms of that type by where the camera is
+//!   room      <- the chunk's room type, told apart from other rooms of that type by where the camera is
+//!   structure <- floor, ceiling and walls, updated with the chunk's frames
 //!   for each chunk object:
-//!     masks  <- ground every view (box + depth layer | VLM mask | instance ids)
-//!     cloud  <- lift the masks to the world, voxelize, keep the largest cluster, drop outliers
-//!     match  <- the graph object it overlaps in 3D with a compatible label, if any
+//!     ground  <- per view, the candidate depth layer the object's other views agree with
+//!     lift    <- back-project, drop structural points, carve with the other views' boxes, cluster
+//!     match   <- the graph object the evidence says it is (association rules), if any
 //!     merge into the match, or insert as a new object; hang it under its room
-//!   add the chunk's relations between the global objects; compute distances; check geometry
-//!   merge duplicates that became evident; refresh room extents and adjacency
+//!   relate    <- the chunk's relations between the global objects
+//!   heal      <- re-check nearby pairs as their geometry improved; merge the ones now clearly one
+//!   check     <- distances and geometric checks of the touched relations
+//!   rooms     <- refresh room extents
 //! ```
 
+use std::borrow::Cow;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;
 
@@ -22,17 +26,25 @@ use zing3d_geometry::{Aabb, KdTree, PointCloud, Pose, WorldUp};
 use zing3d_graph::{CheckStatus, ObjectId, ObjectNode, Observation, RoomId, RoomNode, SceneGraph};
 use zing3d_vlm::{ChunkGraph, ChunkObject};
 
+use crate::association::{
+    Context, Evidence, ObjectUncertainty, decide, label_similarity, object_size, shown_side_by_side,
+};
 use crate::config::{AssociationConfig, MappingConfig};
 use crate::error::{MappingError, Result};
 use crate::grounding::{Grounder, Grounding, grounder};
-use crate::lift::{LiftedView, lift};
+use crate::lift::{Lifted, LiftedView, clean, integrate};
+use crate::multiview::ObjectViews;
 use crate::relations::{PredicateKind, check_predicate};
 use crate::semantics::{HeadNounSimilarity, LabelSimilarity};
+use crate::structure::{Structure, StructureState};
 
 /// The format name of a saved [`MapperState`].
 pub const MAPPER_STATE_FORMAT: &str = "zing3d-mapper-state";
-/// The version of a saved [`MapperState`].
-pub const MAPPER_STATE_VERSION: u32 = 1;
+/// The version of a saved [`MapperState`] (2: structure model and position uncertainty).
+pub const MAPPER_STATE_VERSION: u32 = 2;
+
+/// At most this many of a candidate's points are projected into the new object's views.
+const SEEN_INSIDE_SAMPLES: usize = 200;
 
 /// What the engine remembers besides the graph (saved with checkpoints, so a resumed run ends with the
 /// same graph as an uninterrupted one).
@@ -48,12 +60,19 @@ pub struct MapperState {
     pub last_room: Option<RoomId>,
     /// Per object: the support-weighted sum of its chunk centroids, from which its centroid is taken.
     pub centroid_evidence: BTreeMap<ObjectId, CentroidEvidence>,
+    /// Per object: how well its position is known.
+    #[serde(default)]
+    pub uncertainty: BTreeMap<ObjectId, ObjectUncertainty>,
+    /// The structural-surface model.
+    #[serde(default)]
+    pub structure: StructureState,
 }
 
 /// Evidence for an object's centroid: each chunk that saw it contributes its own robust centroid
-/// (support-weighted geometric median of the chunk's cloud), weighted by the pixels that supported it.
-/// Surfaces seen often and closely count more than a sliver seen once, as in the paper's average of all
-/// masked points, while each chunk's median resists its mask bleed.
+/// (support-weighted geometric median of the chunk's cloud), weighted by the pixels that supported it
+/// times the quality of the views that saw them (border-cut and far views count less). Surfaces seen
+/// often and closely count more than a sliver seen once, as in the paper's average of all masked
+/// points, while each chunk's median resists its mask bleed.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct CentroidEvidence {
     /// Total support (pixels), summed over chunks.
@@ -86,6 +105,8 @@ impl Default for MapperState {
             chunks_done: BTreeSet::new(),
             last_room: None,
             centroid_evidence: BTreeMap::new(),
+            uncertainty: BTreeMap::new(),
+            structure: StructureState::default(),
         }
     }
 }
@@ -93,15 +114,15 @@ impl Default for MapperState {
 /// Seconds spent in each stage of one chunk.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimings {
-    /// Grounding every view.
+    /// Grounding every view (layer candidates and their choice).
     pub grounding_s: f64,
-    /// Back-projection and cleaning.
+    /// Back-projection, structure removal, carving and cleaning.
     pub lifting_s: f64,
-    /// Association, merging and the duplicate pass.
+    /// Association, merging and healing.
     pub merging_s: f64,
     /// Relations: distances and checks.
     pub relations_s: f64,
-    /// Rooms.
+    /// Rooms and the structure model.
     pub rooms_s: f64,
 }
 
@@ -109,6 +130,70 @@ impl StageTimings {
     /// Sum of the stages, seconds.
     pub fn total_s(&self) -> f64 {
         self.grounding_s + self.lifting_s + self.merging_s + self.relations_s + self.rooms_s
+    }
+}
+
+/// Runs `f`, adding its wall time to `slot`.
+fn timed<T>(slot: &mut f64, f: impl FnOnce() -> T) -> T {
+    let t = Instant::now();
+    let out = f();
+    *slot += t.elapsed().as_secs_f64();
+    out
+}
+
+/// One association decision and its evidence (recorded when [`MappingConfig::explain`] is set).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AssociationRecord {
+    /// `associate` (a chunk object against the graph) or `heal` (two graph objects).
+    pub stage: String,
+    /// The chunk object, when associating.
+    pub chunk_object: Option<u32>,
+    /// The graph object, when healing.
+    pub object: Option<u32>,
+    /// The label of the object being matched.
+    pub label: String,
+    /// The graph object it was merged into, if any.
+    pub merged_into: Option<u32>,
+    /// Every candidate considered, with its evidence and verdict.
+    pub candidates: Vec<Evidence>,
+}
+
+impl AssociationRecord {
+    /// The decision in words: one line for the object, one per candidate with the evidence that
+    /// decided it.
+    pub fn describe(&self) -> String {
+        use std::fmt::Write as _;
+        let who = match (self.chunk_object, self.object) {
+            (Some(c), _) => format!("chunk object {c}"),
+            (None, Some(o)) => format!("graph object #{o}"),
+            (None, None) => "object".into(),
+        };
+        let mut out = match self.merged_into {
+            Some(m) => format!("{} {who} {:?}: merged into #{m}\n", self.stage, self.label),
+            None if self.stage == "heal" => format!("{} {who} {:?}: kept apart\n", self.stage, self.label),
+            None => format!("{} {who} {:?}: new object\n", self.stage, self.label),
+        };
+        for e in &self.candidates {
+            let _ = writeln!(
+                out,
+                "    #{} {:?}: {} {} (label {:.2}, description {:.2}, points {:.2}, boxes {:.2}, gap {:.2} m, \
+                 centroids {:.2} m, tolerance {:.2} m{}{})",
+                e.candidate,
+                e.candidate_label,
+                if e.accepted { "ACCEPTED:" } else { "refused:" },
+                e.verdict,
+                e.label,
+                e.description,
+                e.point_overlap,
+                e.box_overlap,
+                e.gap_m,
+                e.centroid_distance_m,
+                e.tolerance_m,
+                if e.crowded { ", crowded" } else { "" },
+                e.seen_inside.map(|s| format!(", seen inside {s:.2}")).unwrap_or_default()
+            );
+        }
+        out
     }
 }
 
@@ -125,7 +210,7 @@ pub struct ChunkReport {
     pub objects_new: usize,
     /// Chunk objects merged into existing graph objects.
     pub objects_matched: usize,
-    /// Duplicates merged by the periodic pass.
+    /// Duplicates merged by the healing pass.
     pub duplicates_merged: usize,
     /// Relations added (support increments).
     pub relations_added: usize,
@@ -135,6 +220,66 @@ pub struct ChunkReport {
     pub timings: StageTimings,
     /// What was dropped or doubtful, one line each.
     pub warnings: Vec<String>,
+    /// Association decisions with their evidence (only with [`MappingConfig::explain`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub associations: Vec<AssociationRecord>,
+}
+
+/// The working set of one chunk: which graph objects it touched, what its objects became, which
+/// relations it stated.
+#[derive(Debug, Default)]
+struct ChunkWork {
+    touched: BTreeSet<ObjectId>,
+    assigned: BTreeMap<u32, ObjectId>,
+    stated: BTreeSet<(ObjectId, ObjectId, String)>,
+}
+
+impl ChunkWork {
+    /// `gone` was merged into `keep`.
+    fn absorbed(&mut self, keep: ObjectId, gone: ObjectId) {
+        self.touched.remove(&gone);
+        self.touched.insert(keep);
+        for v in self.assigned.values_mut() {
+            if *v == gone {
+                *v = keep;
+            }
+        }
+        self.stated = std::mem::take(&mut self.stated)
+            .into_iter()
+            .filter_map(|(a, b, p)| {
+                let a = if a == gone { keep } else { a };
+                let b = if b == gone { keep } else { b };
+                (a != b).then_some((a, b, p))
+            })
+            .collect();
+    }
+}
+
+/// A chunk object lifted to 3D, ready to associate.
+struct LiftedObject {
+    node: ObjectNode,
+    evidence: Option<CentroidEvidence>,
+    uncertainty: ObjectUncertainty,
+    structural: usize,
+    carved: usize,
+}
+
+/// What grounding and lifting make of one chunk object, without touching the graph: for tests, tools
+/// and people debugging a map.
+#[derive(Debug, Clone)]
+pub struct ObjectPreview {
+    /// Per grounded view: its frame's position in the chunk and the chosen grounding.
+    pub groundings: Vec<(usize, Grounding)>,
+    /// The lifted, cleaned cloud (world frame); `None` when too little was left.
+    pub cloud: Option<PointCloud>,
+    /// The centroid the chunk would contribute.
+    pub centroid: Option<Point3<f64>>,
+    /// Voxels dropped as floor, ceiling or wall.
+    pub structural_voxels: usize,
+    /// Voxels carved by the other views.
+    pub carved_voxels: usize,
+    /// Position uncertainty of this observation, metres.
+    pub sigma_m: f64,
 }
 
 /// The incremental 3D scene-graph engine.
@@ -142,6 +287,7 @@ pub struct Mapper {
     graph: SceneGraph,
     config: MappingConfig,
     state: MapperState,
+    structure: Structure,
     grounder: Box<dyn Grounder>,
     similarity: Box<dyn LabelSimilarity>,
 }
@@ -152,7 +298,8 @@ impl std::fmt::Debug for Mapper {
             .field("objects", &self.graph.num_objects())
             .field("rooms", &self.graph.num_rooms())
             .field("grounder", &self.grounder.name())
-            .field("state", &self.state)
+            .field("floor_m", &self.structure.floor_m())
+            .field("chunks_done", &self.state.chunks_done.len())
             .finish()
     }
 }
@@ -173,7 +320,8 @@ impl Mapper {
             )));
         }
         let grounder = grounder(config.grounding, config.depth_layer);
-        Ok(Self { graph, config, state, grounder, similarity: Box::new(HeadNounSimilarity) })
+        let structure = Structure::new(config.structure, graph.config().world_up, state.structure.clone());
+        Ok(Self { graph, config, state, structure, grounder, similarity: Box::new(HeadNounSimilarity) })
     }
 
     /// Replaces the grounder (e.g. a model-based one).
@@ -201,6 +349,40 @@ impl Mapper {
     /// The engine's own state (for checkpoints).
     pub fn state(&self) -> &MapperState {
         &self.state
+    }
+
+    /// The structural-surface model learned so far.
+    pub fn structure(&self) -> &Structure {
+        &self.structure
+    }
+
+    /// Updates the structural-surface model with frames (process_chunk does this with its frames).
+    pub fn observe_structure(&mut self, frames: &[Frame]) {
+        self.structure.observe(frames);
+        self.state.structure = self.structure.state();
+    }
+
+    /// Grounds and lifts one chunk object as [`Mapper::process_chunk`] would, without changing the
+    /// graph.
+    pub fn preview_object(&self, object: &ChunkObject, frames: &[Frame]) -> Result<ObjectPreview> {
+        let object = &in_depth_pixels(object, frames);
+        let views = ObjectViews::new(object, frames, self.config.multiview);
+        let mut warnings = Vec::new();
+        let groundings = self.ground(object, frames, &views, &mut warnings);
+        let lifted = if groundings.is_empty() {
+            None
+        } else {
+            self.lift(object, 0, frames, &groundings, &views, &mut warnings)?
+        };
+        let sigma_default = self.config.association.sigma_default_m;
+        Ok(ObjectPreview {
+            centroid: lifted.as_ref().and_then(|l| l.evidence.and_then(|e| e.centroid())),
+            structural_voxels: lifted.as_ref().map_or(0, |l| l.structural),
+            carved_voxels: lifted.as_ref().map_or(0, |l| l.carved),
+            sigma_m: lifted.as_ref().map_or(sigma_default, |l| l.uncertainty.sigma_m(sigma_default)),
+            cloud: lifted.map(|l| l.node.cloud().clone()),
+            groundings,
+        })
     }
 
     /// The configuration.
@@ -238,31 +420,16 @@ impl Mapper {
             self.state.chunks_done.insert(ci);
             return Ok(report);
         }
-        let up = self.graph.config().world_up;
-        let viewpoint = frames[frames.len() / 2].world_from_camera;
-
-        // Room of the chunk, from where the camera was.
-        let t = Instant::now();
-        let cameras: Vec<Point3<f64>> =
-            frames.iter().map(|f| Point3::from(f.world_from_camera.translation.vector)).collect();
-        let camera_mean =
-            Point3::from(cameras.iter().map(|p| p.coords).sum::<Vector3<f64>>() / cameras.len() as f64);
-        let chunk_room = self.resolve_room(&chunk.room_type, &camera_mean);
-        self.grow_room(chunk_room, &cameras);
-        if let Some(last) = self.state.last_room
-            && last != chunk_room
-        {
-            self.graph.add_room_adjacency(last, chunk_room)?;
-        }
-        report.timings.rooms_s += t.elapsed().as_secs_f64();
-
-        // Ground, lift, associate each object.
-        let mut touched: BTreeSet<ObjectId> = BTreeSet::new();
-        let mut assigned: BTreeMap<u32, ObjectId> = BTreeMap::new();
+        let mut work = ChunkWork::default();
+        let tm = &mut report.timings;
+        let (chunk_room, camera_mean) = timed(&mut tm.rooms_s, || self.place_chunk(chunk, frames))?;
+        timed(&mut tm.rooms_s, || self.structure.observe(frames));
         for object in &chunk.objects {
-            let t = Instant::now();
-            let groundings = self.ground_object(object, frames, &mut report.warnings, ci);
-            report.timings.grounding_s += t.elapsed().as_secs_f64();
+            let object = &in_depth_pixels(object, frames);
+            let views = ObjectViews::new(object, frames, self.config.multiview);
+            let groundings = timed(&mut report.timings.grounding_s, || {
+                self.ground(object, frames, &views, &mut report.warnings)
+            });
             if groundings.is_empty() {
                 report.warnings.push(format!(
                     "chunk {ci} object {} ({}): no view could be grounded",
@@ -270,140 +437,321 @@ impl Mapper {
                 ));
                 continue;
             }
-            let t = Instant::now();
-            let views: Vec<LiftedView<'_>> =
-                groundings.iter().map(|(i, g)| LiftedView { frame: &frames[*i], grounding: g }).collect();
-            let lifted = lift(&views, &self.config.lift, self.config.depth_layer.pixel_stride)?;
-            report.timings.lifting_s += t.elapsed().as_secs_f64();
-            if lifted.cloud.len() < self.config.lift.min_points {
-                report.warnings.push(format!(
-                    "chunk {ci} object {} ({}): {} points after cleaning, fewer than {}: dropped",
-                    object.id,
-                    object.label,
-                    lifted.cloud.len(),
-                    self.config.lift.min_points
-                ));
-                continue;
-            }
-            let t = Instant::now();
-            let evidence = zing3d_geometry::weighted_robust_centroid(&lifted.cloud.points, &lifted.support)
-                .map(|c| {
-                    let w: f64 = lifted.support.iter().map(|&s| f64::from(s)).sum();
-                    CentroidEvidence { weight: w, weighted_sum: [c.x * w, c.y * w, c.z * w] }
-                });
-            let Some(mut node) = ObjectNode::from_cloud(&object.label, lifted.cloud, up) else {
-                report.warnings.push(format!("chunk {ci} object {}: no finite points", object.id));
-                continue;
-            };
-            node.category = object.category.clone();
-            node.descriptions.push(object.description.clone());
-            node.sources.insert(zing3d_graph::ChunkSource { chunk: ci as u32, chunk_object: object.id });
-            node.confidence = 1.0 - (-(groundings.len() as f64) / 3.0).exp();
-            for ((i, g), n) in groundings.iter().zip(&lifted.view_points) {
-                let view = object.views.iter().find(|v| v.frame == *i);
-                let b = view.map(|v| v.box_px);
-                node.observations.push(Observation {
-                    chunk: ci as u32,
-                    frame_index: frames[*i].index as u32,
-                    frame_name: frames[*i].name.clone(),
-                    bbox_px: b.map_or([0.0; 4], |b| {
-                        [b.x_min as f32, b.y_min as f32, b.x_max as f32, b.y_max as f32]
-                    }),
-                    mask_pixels: g.pixels as u32,
-                    num_points: *n as u32,
-                });
-            }
-            let id = match self.find_match(&node, &self.config.association, 0.0) {
-                Some(existing) => {
-                    let new_id = self.graph.insert_object(node);
-                    self.graph.merge_objects(existing, new_id)?;
-                    report.objects_matched += 1;
-                    existing
-                }
-                None => {
-                    report.objects_new += 1;
-                    self.graph.insert_object(node)
-                }
-            };
-            if let Some(e) = evidence {
-                self.state.centroid_evidence.entry(id).or_default().add(&e);
-            }
-            self.apply_centroid(id)?;
-            report.objects_lifted += 1;
-            assigned.insert(object.id, id);
-            touched.insert(id);
-            report.timings.merging_s += t.elapsed().as_secs_f64();
-
-            let t = Instant::now();
-            let room_type =
-                if object.room_type.trim().is_empty() { &chunk.room_type } else { &object.room_type };
-            let room = if normalize_room_type(room_type) == normalize_room_type(&chunk.room_type) {
-                chunk_room
+            let lifted = timed(&mut report.timings.lifting_s, || {
+                self.lift(object, ci, frames, &groundings, &views, &mut report.warnings)
+            })?;
+            let Some(lifted) = lifted else { continue };
+            let (id, matched, record) =
+                timed(&mut report.timings.merging_s, || self.associate_and_merge(lifted, &views))?;
+            if matched {
+                report.objects_matched += 1;
             } else {
-                let c = self.graph.object(id).map(|o| o.centroid()).unwrap_or(camera_mean);
-                self.resolve_room(room_type, &c)
-            };
-            self.graph.set_object_room(id, Some(room))?;
-            report.timings.rooms_s += t.elapsed().as_secs_f64();
+                report.objects_new += 1;
+            }
+            report.associations.extend(record);
+            report.objects_lifted += 1;
+            work.assigned.insert(object.id, id);
+            work.touched.insert(id);
+            timed(&mut report.timings.rooms_s, || {
+                self.assign_room(object, id, &chunk.room_type, chunk_room, camera_mean)
+            })?;
         }
+        report.relations_added =
+            timed(&mut report.timings.relations_s, || self.relate(chunk, &mut work, &mut report.warnings))?;
+        let healed = timed(&mut report.timings.merging_s, || self.heal(&mut work, &mut report.associations))?;
+        report.duplicates_merged = healed;
+        let viewpoint = frames[frames.len() / 2].world_from_camera;
+        let up = self.graph.config().world_up;
+        timed(&mut report.timings.relations_s, || {
+            self.check_relations(&work.touched, &work.stated, &viewpoint, &up)
+        })?;
+        timed(&mut report.timings.rooms_s, || self.refresh_rooms(&work.touched));
+        report.assignments = work.assigned.iter().map(|(k, v)| (*k, v.0)).collect();
+        self.state.last_room = Some(chunk_room);
+        self.state.chunks_done.insert(ci);
+        self.state.structure = self.structure.state();
+        Ok(report)
+    }
 
-        // Relations between the chunk's global objects.
-        let t = Instant::now();
-        let mut stated: BTreeSet<(ObjectId, ObjectId, String)> = BTreeSet::new();
+    /// The chunk's room (from the room type and where the camera was), grown by the camera positions
+    /// and joined to the previous chunk's room. Returns it and the mean camera position.
+    fn place_chunk(&mut self, chunk: &ChunkGraph, frames: &[Frame]) -> Result<(RoomId, Point3<f64>)> {
+        let cameras: Vec<Point3<f64>> =
+            frames.iter().map(|f| Point3::from(f.world_from_camera.translation.vector)).collect();
+        let camera_mean =
+            Point3::from(cameras.iter().map(|p| p.coords).sum::<Vector3<f64>>() / cameras.len() as f64);
+        let room = self.resolve_room(&chunk.room_type, &camera_mean);
+        self.grow_room(room, &cameras);
+        if let Some(last) = self.state.last_room
+            && last != room
+        {
+            self.graph.add_room_adjacency(last, room)?;
+        }
+        Ok((room, camera_mean))
+    }
+
+    /// Grounds every view of the object in the chunk: of each view's candidate layers, the one the
+    /// object's other views agree with, off structural surfaces (the densest where they are silent).
+    /// Returns (frame position in the chunk, grounding) per grounded view.
+    fn ground(
+        &self,
+        object: &ChunkObject,
+        frames: &[Frame],
+        views: &ObjectViews<'_>,
+        warnings: &mut Vec<String>,
+    ) -> Vec<(usize, Grounding)> {
+        let mv = &self.config.multiview;
+        let mut out = Vec::new();
+        let mut vi = 0usize;
+        for view in &object.views {
+            let Some(frame) = frames.get(view.frame) else {
+                warnings
+                    .push(format!("object {}: view of frame {} outside the chunk", object.id, view.frame));
+                continue;
+            };
+            let mut candidates = self.grounder.candidates(frame, view);
+            let pick = if candidates.len() <= 1 || !mv.layer_agreement {
+                0
+            } else {
+                let up = self.graph.config().world_up;
+                let mut best = (f64::NEG_INFINITY, 0usize);
+                for (rank, c) in candidates.iter().enumerate() {
+                    let score = views.layer_agreement(vi, c, &up);
+                    let n = score.points.len().max(1) as f64;
+                    let structural =
+                        score.points.iter().filter(|p| self.structure.is_structural(p)).count() as f64 / n;
+                    let s = score.votes.balance()
+                        - mv.structural_penalty * structural
+                        - mv.continuation_penalty * f64::from(c.continuation)
+                        + mv.coverage_bonus * f64::from(c.coverage)
+                        + if rank == 0 { mv.density_prior } else { 0.0 };
+                    tracing::debug!(
+                        "object {} ({}) frame {}: layer {rank} at {:.2} m, {} px: balance {:.2}, structural {:.2}, \
+                         continuation {:.2}, coverage {:.2}, score {s:.2}",
+                        object.id,
+                        object.label,
+                        frame.name,
+                        c.seed_depth_m,
+                        c.pixels,
+                        score.votes.balance(),
+                        structural,
+                        c.continuation,
+                        c.coverage
+                    );
+                    if s > best.0 {
+                        best = (s, rank);
+                    }
+                }
+                best.1
+            };
+            vi += 1;
+            if pick < candidates.len() {
+                out.push((view.frame, candidates.swap_remove(pick)));
+            }
+        }
+        out
+    }
+
+    /// Lifts the grounded views: back-projection into one voxel grid, structural points dropped,
+    /// points the other views see outside the boxes carved, the largest cluster kept. `None` (with a
+    /// warning) when too little is left.
+    fn lift(
+        &self,
+        object: &ChunkObject,
+        ci: usize,
+        frames: &[Frame],
+        groundings: &[(usize, Grounding)],
+        views: &ObjectViews<'_>,
+        warnings: &mut Vec<String>,
+    ) -> Result<Option<LiftedObject>> {
+        let cfg = &self.config;
+        let lifted_views: Vec<LiftedView<'_>> =
+            groundings.iter().map(|(i, g)| LiftedView { frame: &frames[*i], grounding: g }).collect();
+        let raw = integrate(&lifted_views, &cfg.lift, cfg.depth_layer.pixel_stride)?;
+        let (keep, _) = self.structure.keep_indices(&raw.cloud.points);
+        let structural = raw.cloud.len() - keep.len();
+        let cloud = raw.cloud.select(&keep);
+        let counts: Vec<u32> = keep.iter().map(|&i| raw.counts[i]).collect();
+        let (keep, quality) = views.carve(&cloud.points);
+        let carved = cloud.len() - keep.len();
+        let support: Vec<f32> = keep.iter().zip(&quality).map(|(&i, &q)| counts[i] as f32 * q).collect();
+        let lifted: Lifted = clean(cloud.select(&keep), support, raw.view_points, &cfg.lift)?;
+        if lifted.cloud.len() < cfg.lift.min_points {
+            warnings.push(format!(
+                "chunk {ci} object {} ({}): {} points after cleaning, fewer than {}: dropped",
+                object.id,
+                object.label,
+                lifted.cloud.len(),
+                cfg.lift.min_points
+            ));
+            return Ok(None);
+        }
+        let evidence =
+            zing3d_geometry::weighted_robust_centroid(&lifted.cloud.points, &lifted.support).map(|c| {
+                let w: f64 = lifted.support.iter().map(|&s| f64::from(s)).sum();
+                CentroidEvidence { weight: w, weighted_sum: [c.x * w, c.y * w, c.z * w] }
+            });
+        let mean_depth = groundings.iter().map(|(_, g)| f64::from(g.seed_depth_m)).sum::<f64>()
+            / groundings.len().max(1) as f64;
+        let uncertainty = ObjectUncertainty::of_observation(
+            &cfg.association,
+            mean_depth,
+            groundings.len(),
+            views.border_cut_share(),
+        );
+        let up = self.graph.config().world_up;
+        let Some(mut node) = ObjectNode::from_cloud(&object.label, lifted.cloud, up) else {
+            warnings.push(format!("chunk {ci} object {}: no finite points", object.id));
+            return Ok(None);
+        };
+        node.category = object.category.clone();
+        node.descriptions.push(object.description.clone());
+        node.sources.insert(zing3d_graph::ChunkSource { chunk: ci as u32, chunk_object: object.id });
+        node.confidence = 1.0 - (-(groundings.len() as f64) / 3.0).exp();
+        for ((i, g), n) in groundings.iter().zip(&lifted.view_points) {
+            let b = object.views.iter().find(|v| v.frame == *i).map(|v| v.box_px);
+            node.observations.push(Observation {
+                chunk: ci as u32,
+                frame_index: frames[*i].index as u32,
+                frame_name: frames[*i].name.clone(),
+                bbox_px: b
+                    .map_or([0.0; 4], |b| [b.x_min as f32, b.y_min as f32, b.x_max as f32, b.y_max as f32]),
+                mask_pixels: g.pixels as u32,
+                num_points: *n as u32,
+            });
+        }
+        Ok(Some(LiftedObject { node, evidence, uncertainty, structural, carved }))
+    }
+
+    /// Finds the graph object the lifted object is, merges it there or inserts it; returns its id,
+    /// whether it was merged, and the decision's record (with [`MappingConfig::explain`]).
+    fn associate_and_merge(
+        &mut self,
+        lifted: LiftedObject,
+        views: &ObjectViews<'_>,
+    ) -> Result<(ObjectId, bool, Option<AssociationRecord>)> {
+        let sigma = lifted.uncertainty.sigma_m(self.config.association.sigma_default_m);
+        let (found, candidates) = self.find_match(&lifted.node, sigma, Some(views), 0.0);
+        let chunk_object = lifted.node.sources.iter().next().map(|s| s.chunk_object);
+        let label = lifted.node.label().to_string();
+        let id = match found {
+            Some(existing) => {
+                let new_id = self.graph.insert_object(lifted.node);
+                self.graph.merge_objects(existing, new_id)?;
+                existing
+            }
+            None => self.graph.insert_object(lifted.node),
+        };
+        let record = self.config.explain.then(|| AssociationRecord {
+            stage: "associate".into(),
+            chunk_object,
+            object: None,
+            label,
+            merged_into: found.map(|f| f.0),
+            candidates,
+        });
+        if let Some(e) = lifted.evidence {
+            self.state.centroid_evidence.entry(id).or_default().add(&e);
+        }
+        self.state.uncertainty.entry(id).or_default().add(&lifted.uncertainty);
+        self.apply_centroid(id)?;
+        Ok((id, found.is_some(), record))
+    }
+
+    /// Hangs the object under its room: the chunk's room, or a room of the object's own type near it.
+    fn assign_room(
+        &mut self,
+        object: &ChunkObject,
+        id: ObjectId,
+        chunk_room_type: &str,
+        chunk_room: RoomId,
+        camera_mean: Point3<f64>,
+    ) -> Result<()> {
+        let room_type = if object.room_type.trim().is_empty() { chunk_room_type } else { &object.room_type };
+        let room = if normalize_room_type(room_type) == normalize_room_type(chunk_room_type) {
+            chunk_room
+        } else {
+            let c = self.graph.object(id).map(|o| o.centroid()).unwrap_or(camera_mean);
+            self.resolve_room(room_type, &c)
+        };
+        self.graph.set_object_room(id, Some(room))?;
+        Ok(())
+    }
+
+    /// Adds the chunk's relations between its global objects; returns how many.
+    fn relate(
+        &mut self,
+        chunk: &ChunkGraph,
+        work: &mut ChunkWork,
+        warnings: &mut Vec<String>,
+    ) -> Result<usize> {
+        let mut added = 0usize;
         for r in &chunk.relations {
-            let (Some(&s), Some(&o)) = (assigned.get(&r.subject), assigned.get(&r.object)) else { continue };
+            let (Some(&s), Some(&o)) = (work.assigned.get(&r.subject), work.assigned.get(&r.object)) else {
+                continue;
+            };
             if s == o {
-                report.warnings.push(format!(
-                    "chunk {ci}: relation {} {} {} joins one merged object: dropped",
-                    r.subject, r.predicate, r.object
+                warnings.push(format!(
+                    "chunk {}: relation {} {} {} joins one merged object: dropped",
+                    chunk.chunk_index, r.subject, r.predicate, r.object
                 ));
                 continue;
             }
             self.graph.add_relation(s, &r.predicate, o, 1)?;
-            stated.insert((s, o, zing3d_graph::normalize_predicate(&r.predicate)));
-            report.relations_added += 1;
+            work.stated.insert((s, o, zing3d_graph::normalize_predicate(&r.predicate)));
+            added += 1;
         }
-        report.timings.relations_s += t.elapsed().as_secs_f64();
+        Ok(added)
+    }
 
-        // Duplicates that only became evident now.
-        let t = Instant::now();
-        let merged = self.dedupe(&touched)?;
-        report.duplicates_merged = merged.len();
-        for (keep, gone) in &merged {
-            touched.remove(gone);
-            touched.insert(*keep);
-            for v in assigned.values_mut() {
-                if v == gone {
-                    *v = *keep;
-                }
+    /// Healing: re-checks the touched objects against their neighbours (their geometry has grown) and
+    /// merges the pairs now clearly one object. Returns how many merges it made.
+    fn heal(&mut self, work: &mut ChunkWork, records: &mut Vec<AssociationRecord>) -> Result<usize> {
+        if !self.config.association.heal {
+            return Ok(0);
+        }
+        let mut merged = 0usize;
+        let mut queue: Vec<ObjectId> = work.touched.iter().copied().collect();
+        while let Some(id) = queue.pop() {
+            let Some(node) = self.graph.object(id) else { continue };
+            let sigma = self.sigma_of(id);
+            let extra = self.config.association.dedupe_extra_overlap;
+            let (found, candidates) = self.find_match(node, sigma, None, extra);
+            if self.config.explain && !candidates.is_empty() {
+                records.push(AssociationRecord {
+                    stage: "heal".into(),
+                    chunk_object: None,
+                    object: Some(id.0),
+                    label: node.label().to_string(),
+                    merged_into: found.map(|f| f.0),
+                    candidates,
+                });
             }
-            stated = stated
-                .into_iter()
-                .filter_map(|(a, b, p)| {
-                    let a = if a == *gone { *keep } else { a };
-                    let b = if b == *gone { *keep } else { b };
-                    (a != b).then_some((a, b, p))
-                })
-                .collect();
+            let Some(other) = found else { continue };
+            let (keep, gone) = if other < id { (other, id) } else { (id, other) };
+            self.graph.merge_objects(keep, gone)?;
+            if let Some(e) = self.state.centroid_evidence.remove(&gone) {
+                self.state.centroid_evidence.entry(keep).or_default().add(&e);
+            }
+            if let Some(u) = self.state.uncertainty.remove(&gone) {
+                self.state.uncertainty.entry(keep).or_default().add(&u);
+            }
+            self.apply_centroid(keep)?;
+            work.absorbed(keep, gone);
+            merged += 1;
+            queue.retain(|x| *x != gone);
+            queue.push(keep);
         }
-        report.timings.merging_s += t.elapsed().as_secs_f64();
+        Ok(merged)
+    }
 
-        let t = Instant::now();
-        self.check_relations(&touched, &stated, &viewpoint, &up)?;
-        report.timings.relations_s += t.elapsed().as_secs_f64();
-
-        let t = Instant::now();
+    /// Refreshes the extents of the rooms of the touched objects.
+    fn refresh_rooms(&mut self, touched: &BTreeSet<ObjectId>) {
         let rooms: BTreeSet<RoomId> =
             touched.iter().filter_map(|id| self.graph.object(*id).and_then(|o| o.room())).collect();
         for room in rooms {
             self.grow_room_with_objects(room);
         }
-        report.timings.rooms_s += t.elapsed().as_secs_f64();
-
-        report.assignments = assigned.iter().map(|(k, v)| (*k, v.0)).collect();
-        self.state.last_room = Some(chunk_room);
-        self.state.chunks_done.insert(ci);
-        Ok(report)
     }
 
     /// Sets an object's centroid from its evidence (its boxes stay as fitted to its cloud).
@@ -420,99 +768,90 @@ impl Mapper {
         Ok(())
     }
 
-    fn ground_object(
+    fn sigma_of(&self, id: ObjectId) -> f64 {
+        let d = self.config.association.sigma_default_m;
+        self.state.uncertainty.get(&id).map_or(d, |u| u.sigma_m(d))
+    }
+
+    /// The best graph object that `node` is the same physical object as, if any, and the evidence on
+    /// every candidate. `views` are the node's chunk views where it is new (not when healing); `extra`
+    /// raises the overlap thresholds.
+    fn find_match(
         &self,
-        object: &ChunkObject,
-        frames: &[Frame],
-        warnings: &mut Vec<String>,
-        ci: usize,
-    ) -> Vec<(usize, Grounding)> {
-        let mut out = Vec::new();
-        for view in &object.views {
-            let Some(frame) = frames.get(view.frame) else {
-                warnings.push(format!(
-                    "chunk {ci} object {}: view of frame {} outside the chunk",
-                    object.id, view.frame
-                ));
-                continue;
-            };
-            if let Some(g) = self.grounder.ground(frame, view) {
-                out.push((view.frame, g));
-            }
-        }
-        out
-    }
-
-    /// The best existing object that `node` is the same physical object as, if any.
-    fn find_match(&self, node: &ObjectNode, cfg: &AssociationConfig, extra: f64) -> Option<ObjectId> {
-        let mut best: Option<(f64, ObjectId)> = None;
-        for cand in self.graph.objects_near(node.bbox(), cfg.search_margin_m) {
-            let Some(other) = self.graph.object(cand) else { continue };
-            // The VLM already told apart the objects of one chunk: never merge two of them.
-            if other.sources.iter().any(|s| node.sources.iter().any(|n| n.chunk == s.chunk)) {
-                continue;
-            }
-            let sem = self.label_similarity(node, other);
-            if sem < cfg.min_label {
-                continue;
-            }
-            let (points, boxes) = overlap(node, other, cfg, self.graph.config().voxel_size_m);
-            let geom = points.max(0.9 * boxes);
-            let accept = (sem >= cfg.strong_label && geom >= cfg.strong_label_overlap + extra)
-                || (sem >= cfg.weak_label && geom >= cfg.weak_label_overlap + extra)
-                || points >= cfg.point_overlap_alone + extra;
-            if accept {
-                let score = geom + sem;
-                if best.is_none_or(|(s, _)| score > s) {
-                    best = Some((score, cand));
-                }
-            }
-        }
-        best.map(|(_, id)| id)
-    }
-
-    fn label_similarity(&self, a: &ObjectNode, b: &ObjectNode) -> f64 {
-        let top = |n: &ObjectNode| {
-            let mut v: Vec<(&str, u32)> = n.label_votes().iter().collect();
-            v.sort_by(|x, y| y.1.cmp(&x.1).then(x.0.cmp(y.0)));
-            v.into_iter().take(3).map(|(l, _)| l.to_string()).collect::<Vec<_>>()
+        node: &ObjectNode,
+        node_sigma_m: f64,
+        views: Option<&ObjectViews<'_>>,
+        extra: f64,
+    ) -> (Option<ObjectId>, Vec<Evidence>) {
+        let cfg = &self.config.association;
+        let voxel_m = self.graph.config().voxel_size_m;
+        let ctx = Context {
+            config: cfg,
+            similarity: self.similarity.as_ref(),
+            voxel_m,
+            extra_overlap: extra,
+            adjacency: views.is_some(),
         };
-        let (la, lb) = (top(a), top(b));
-        let mut best = self.similarity.similarity(a.label(), b.label());
-        for x in &la {
-            for y in &lb {
-                best = best.max(self.similarity.similarity(x, y));
+        let margin = if cfg.uncertainty_tolerance || cfg.proximity {
+            cfg.search_margin_m.max(cfg.max_tolerance_m)
+        } else {
+            cfg.search_margin_m
+        };
+        let mut out = Vec::new();
+        let mut best: Option<(f64, ObjectId)> = None;
+        for cand in self.graph.objects_near(node.bbox(), margin) {
+            let Some(other) = self.graph.object(cand) else { continue };
+            if std::ptr::eq(other, node) {
+                continue;
             }
+            // Cheap vetoes first: the expensive evidence is only gathered for plausible candidates.
+            let shared = shown_side_by_side(node, other);
+            let label = label_similarity(self.similarity.as_ref(), node, other);
+            let near = node.bbox().distance_to_box(other.bbox()) <= cfg.search_margin_m;
+            let overlap = if !shared && label >= cfg.min_label && near {
+                overlap(node, other, cfg, voxel_m)
+            } else {
+                (0.0, 0.0)
+            };
+            let strong = !shared && label >= cfg.strong_label;
+            let seen_inside = match views {
+                Some(v) if strong => seen_inside_share(v, other, cfg.seen_inside_points),
+                _ => None,
+            };
+            let crowded = strong && self.crowded(node, cand, other, node_sigma_m);
+            let e = decide(
+                &ctx,
+                node,
+                node_sigma_m,
+                cand,
+                other,
+                self.sigma_of(cand),
+                overlap,
+                seen_inside,
+                crowded,
+            );
+            if e.accepted && best.is_none_or(|(s, _)| e.score > s) {
+                best = Some((e.score, cand));
+            }
+            out.push(e);
         }
-        let informative = |c: &str| !c.is_empty() && c != "other";
-        if informative(&a.category) && informative(&b.category) && a.category != b.category {
-            best *= 0.7;
-        }
-        best
+        (best.map(|(_, id)| id), out)
     }
 
-    /// Merges pairs among `ids` and their neighbours that are now clearly one object. Returns
-    /// (kept, absorbed) pairs.
-    fn dedupe(&mut self, ids: &BTreeSet<ObjectId>) -> Result<Vec<(ObjectId, ObjectId)>> {
-        let mut merged = Vec::new();
-        let mut queue: Vec<ObjectId> = ids.iter().copied().collect();
-        while let Some(id) = queue.pop() {
-            let Some(node) = self.graph.object(id) else { continue };
-            let cfg = self.config.association;
-            let Some(other) = self.find_match(node, &cfg, cfg.dedupe_extra_overlap) else {
-                continue;
-            };
-            let (keep, gone) = if other < id { (other, id) } else { (id, other) };
-            self.graph.merge_objects(keep, gone)?;
-            if let Some(e) = self.state.centroid_evidence.remove(&gone) {
-                self.state.centroid_evidence.entry(keep).or_default().add(&e);
-            }
-            self.apply_centroid(keep)?;
-            merged.push((keep, gone));
-            queue.retain(|x| *x != gone);
-            queue.push(keep);
-        }
-        Ok(merged)
+    /// Whether other objects of `node`'s kind stand close to the candidate (besides it and `node`).
+    fn crowded(&self, node: &ObjectNode, cand_id: ObjectId, cand: &ObjectNode, node_sigma_m: f64) -> bool {
+        let cfg = &self.config.association;
+        let tol =
+            (cfg.tolerance_sigmas * node_sigma_m.hypot(self.sigma_of(cand_id))).min(cfg.max_tolerance_m);
+        let radius = cfg.crowd_radius_factor * object_size(cand).max(tol);
+        self.graph.objects_near(cand.bbox(), radius).into_iter().any(|id| {
+            id != cand_id
+                && self.graph.object(id).is_some_and(|o| {
+                    !std::ptr::eq(o, node)
+                        && (o.centroid() - cand.centroid()).norm() <= radius + object_size(o) / 2.0
+                        && label_similarity(self.similarity.as_ref(), node, o) >= cfg.strong_label
+                })
+        })
     }
 
     /// Recomputes distances and geometric checks of the relations touching `ids`. Directional
@@ -644,6 +983,52 @@ fn overlap(a: &ObjectNode, b: &ObjectNode, cfg: &AssociationConfig, voxel_m: f32
     (points, boxes)
 }
 
+/// The object with its boxes in depth pixels. VLM boxes are drawn on the colour image, which may have
+/// its own intrinsics (sensors whose colour is not registered to depth, as 7-Scenes'); a box is mapped
+/// through the cameras' shared optical axis. VLM masks of such views are dropped (the box stands in).
+fn in_depth_pixels<'a>(object: &'a ChunkObject, frames: &[Frame]) -> Cow<'a, ChunkObject> {
+    let differs = |i: usize| frames.get(i).is_some_and(|f| f.color_intrinsics.is_some());
+    if !object.views.iter().any(|v| differs(v.frame)) {
+        return Cow::Borrowed(object);
+    }
+    let mut o = object.clone();
+    for v in &mut o.views {
+        let Some(f) = frames.get(v.frame) else { continue };
+        let Some(c) = &f.color_intrinsics else { continue };
+        let d = &f.intrinsics;
+        let (w, h) = (f64::from(f.depth.width()), f64::from(f.depth.height()));
+        let mu = |u: f64| (d.cx + d.fx * (u - c.cx) / c.fx).clamp(0.0, w);
+        let mv = |y: f64| (d.cy + d.fy * (y - c.cy) / c.fy).clamp(0.0, h);
+        let b = v.box_px;
+        v.box_px = zing3d_vlm::PixelBox {
+            x_min: mu(b.x_min),
+            y_min: mv(b.y_min),
+            x_max: mu(b.x_max),
+            y_max: mv(b.y_max),
+        };
+        v.mask = None;
+    }
+    Cow::Owned(o)
+}
+
+/// Where the new object's views see a candidate's points (a sample of them): the share seen inside
+/// the new object's boxes, when at least `min_points` are seen at all.
+fn seen_inside_share(views: &ObjectViews<'_>, cand: &ObjectNode, min_points: usize) -> Option<f64> {
+    let pts = &cand.cloud().points;
+    let step = (pts.len() / SEEN_INSIDE_SAMPLES).max(1);
+    let (mut inside, mut outside) = (0usize, 0usize);
+    for p in pts.iter().step_by(step) {
+        let v = views.vote(&p.cast::<f64>(), None);
+        if v.agree > v.disagree {
+            inside += 1;
+        } else if v.disagree > v.agree {
+            outside += 1;
+        }
+    }
+    let seen = inside + outside;
+    (seen >= min_points.max(1)).then(|| inside as f64 / seen as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -693,10 +1078,10 @@ mod tests {
         let all = [true; 5];
         let m = mapper_with(node("wooden chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 0));
         let other = node("wooden chair", shell([0.55, 0.0, 0.0], [1.05, 0.5, 0.9], all), 1);
-        assert_eq!(m.find_match(&other, &m.config.association, 0.0), None);
+        assert_eq!(m.find_match(&other, 0.04, None, 0.0).0, None);
         // The same chair seen again (shifted 1 cm by pose noise) is found.
         let again = node("chair", shell([0.01, 0.0, 0.0], [0.51, 0.5, 0.9], all), 1);
-        assert_eq!(m.find_match(&again, &m.config.association, 0.0), Some(ObjectId(0)));
+        assert_eq!(m.find_match(&again, 0.04, None, 0.0).0, Some(ObjectId(0)));
     }
 
     #[test]
@@ -711,18 +1096,33 @@ mod tests {
             1,
         );
         let m = mapper_with(front);
-        assert_eq!(m.find_match(&back, &m.config.association, 0.0), Some(ObjectId(0)));
+        assert_eq!(m.find_match(&back, 0.04, None, 0.0).0, Some(ObjectId(0)));
         // A lamp standing in the sofa's box region is not merged into it.
         let lamp = node("floor lamp", shell([1.8, 0.7, 0.0], [1.95, 0.85, 0.8], [true; 5]), 1);
-        assert_eq!(m.find_match(&lamp, &m.config.association, 0.0), None);
+        assert_eq!(m.find_match(&lamp, 0.04, None, 0.0).0, None);
     }
 
     #[test]
-    fn objects_of_one_chunk_are_never_merged() {
+    fn objects_one_frame_showed_side_by_side_are_never_merged() {
         let all = [true; 5];
-        let m = mapper_with(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3));
-        let same_chunk = node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3);
-        assert_eq!(m.find_match(&same_chunk, &m.config.association, 0.0), None);
+        let seen_in = |mut n: ObjectNode, frame: u32| {
+            n.observations.push(Observation {
+                chunk: 3,
+                frame_index: frame,
+                frame_name: format!("{frame}"),
+                bbox_px: [0.0; 4],
+                mask_pixels: 100,
+                num_points: 100,
+            });
+            n
+        };
+        let m = mapper_with(seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 30));
+        let same_frame = seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 30);
+        assert_eq!(m.find_match(&same_frame, 0.04, None, 0.0).0, None);
+        // Two ids of one chunk that never share a frame: the VLM may have failed to associate its
+        // views; the geometry decides.
+        let other_frame = seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 35);
+        assert_eq!(m.find_match(&other_frame, 0.04, None, 0.0).0, Some(ObjectId(0)));
     }
 
     #[test]

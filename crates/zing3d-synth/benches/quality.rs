@@ -2,21 +2,57 @@
 //! built with the simulated VLM at default noise, then a noise sweep (0x, 1x, 2x, 4x) over the same
 //! scenes. Prints the Table-I style table per scene, the targets and whether they are met.
 //!
-//! `cargo bench -p zing3d-synth --bench quality` (about 2-3 minutes on 2 cores)
+//! `cargo bench -p zing3d-synth --bench quality` (about 3 minutes on 2 cores)
+//!
+//! With `-- --ablation` it then builds the same scenes at default and 2x noise with each new piece of
+//! grounding and association switched off in turn (and all of them off), and prints what each buys:
+//! duplicates, wrong merges, node precision, object-count ratio and centroid error (about 12 minutes).
 
 use std::sync::Arc;
 
 use zing3d_eval::{TruthEvalConfig, TruthReport, evaluate_truth, truth_table};
+use zing3d_mapping::MappingConfig;
 use zing3d_pipeline::BuildOptions;
 use zing3d_synth::{SimProfile, SimVlm, SynthConfig, TRUTH_FILE, write_dataset};
 
 const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 const NOISES: [f64; 4] = [0.0, 1.0, 2.0, 4.0];
+const ABLATION_NOISES: [f64; 2] = [1.0, 2.0];
+
+/// The engine with one piece switched off (or all of them).
+fn variants() -> Vec<(&'static str, MappingConfig)> {
+    let full = MappingConfig::default();
+    let with = |f: &dyn Fn(&mut MappingConfig)| {
+        let mut c = full.clone();
+        f(&mut c);
+        c
+    };
+    let none = with(&|c| {
+        c.structure.enabled = false;
+        c.multiview.carving = false;
+        c.multiview.layer_agreement = false;
+        c.multiview.view_weighting = false;
+        c.association.proximity = false;
+        c.association.uncertainty_tolerance = false;
+    });
+    vec![
+        ("full", full.clone()),
+        ("- structure (floor, ceiling, walls)", with(&|c| c.structure.enabled = false)),
+        ("- carving with boxes", with(&|c| c.multiview.carving = false)),
+        ("- layer by agreement", with(&|c| c.multiview.layer_agreement = false)),
+        ("- view weighting", with(&|c| c.multiview.view_weighting = false)),
+        ("- adjacent-part rule", with(&|c| c.association.proximity = false)),
+        ("- uncertainty tolerance", with(&|c| c.association.uncertainty_tolerance = false)),
+        ("- healing pass", with(&|c| c.association.heal = false)),
+        ("none of the above", none),
+    ]
+}
 
 fn build(
     dataset: &std::path::Path,
     out: &std::path::Path,
     noise: f64,
+    mapping: &MappingConfig,
 ) -> (TruthReport, zing3d_synth::SimReport, f64) {
     let sim = Arc::new(SimVlm::open(dataset, SimProfile::with_noise(noise, 0)).expect("sim"));
     let vlm = zing3d_vlm::VlmConfig::default()
@@ -29,6 +65,7 @@ fn build(
     let options = BuildOptions {
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: false,
+        mapping: mapping.clone(),
         ..BuildOptions::new(dataset.to_path_buf(), out.to_path_buf(), vlm)
     };
     let summary = zing3d_pipeline::build(&options, &mut |_| {}).expect("build");
@@ -56,7 +93,7 @@ fn main() {
         );
         for noise in NOISES {
             let out = root.path().join(format!("out{seed}-{noise}"));
-            let (report, sim, secs) = build(&dataset, &out, noise);
+            let (report, sim, secs) = build(&dataset, &out, noise, &MappingConfig::default());
             rows.push((noise, seed, report, sim, secs));
         }
     }
@@ -102,6 +139,49 @@ fn main() {
     check("median centroid error <= 0.05 m", ce <= 0.05, format!("{ce:.3} m"));
     let cr = mean(&|r| r.object_count_ratio);
     check("object-count ratio in 0.95..1.05", (0.95..=1.05).contains(&cr), format!("{cr:.2}"));
+    if std::env::args().any(|a| a == "--ablation") {
+        ablation(root.path());
+    }
+}
+
+/// Each piece off in turn, over the same scenes.
+fn ablation(root: &std::path::Path) {
+    println!("\nablation over seeds {SEEDS:?} (sums of duplicates and wrong merges; means of the rest)");
+    println!(
+        "{:<38} {:>5} {:>5} {:>6} {:>6} {:>7} | {:>5} {:>5} {:>6} {:>6} {:>7}",
+        "engine", "dup", "wrong", "prec", "count", "cent cm", "dup", "wrong", "prec", "count", "cent cm"
+    );
+    println!("{:<38} {:^38} | {:^38}", "", "default noise", "2x noise");
+    for (name, mapping) in variants() {
+        let mut line = format!("{name:<38}");
+        for noise in ABLATION_NOISES {
+            let reports: Vec<TruthReport> = SEEDS
+                .iter()
+                .map(|seed| {
+                    let dataset = root.join(format!("scene{seed}"));
+                    let out = root.join(format!("ablation-{seed}-{noise}"));
+                    let _ = std::fs::remove_dir_all(&out);
+                    build(&dataset, &out, noise, &mapping).0
+                })
+                .collect();
+            let mean = |f: &dyn Fn(&TruthReport) -> Option<f64>| {
+                let v: Vec<f64> = reports.iter().filter_map(f).collect();
+                if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+            };
+            let dup: usize = reports.iter().map(|r| r.duplicates).sum();
+            let wrong: usize = reports.iter().map(|r| r.wrong_merges).sum();
+            line += &format!(
+                " {dup:>5} {wrong:>5} {:>6.3} {:>6.2} {:>7.1}",
+                mean(&|r| r.node_precision),
+                mean(&|r| r.object_count_ratio),
+                100.0 * mean(&|r| r.centroid_error_median_m)
+            );
+            if noise != ABLATION_NOISES[ABLATION_NOISES.len() - 1] {
+                line += " |";
+            }
+        }
+        println!("{line}");
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -30,7 +30,7 @@ fn nan_pose_is_an_error_naming_the_frame_or_skipped_when_lenient() {
     let lenient =
         zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() }).unwrap();
     assert_eq!(lenient.len(), 2);
-    assert!(lenient.warnings()[0].contains("frame 5"), "{:?}", lenient.warnings());
+    assert!(lenient.warnings().iter().any(|w| w.contains("frame 5")), "{:?}", lenient.warnings());
 }
 
 #[test]

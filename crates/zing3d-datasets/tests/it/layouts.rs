@@ -8,7 +8,7 @@ use image::{ImageBuffer, Luma};
 use zing3d_datasets::{DatasetFormat, ReadOptions};
 use zing3d_geometry::Pose;
 
-use crate::{open, reprojection_median};
+use crate::{data_dir, open, reprojection_median};
 
 fn write_depth_png(path: &Path, depth_m: &[f32], w: u32, h: u32, units_per_metre: f32) {
     let raw: Vec<u16> = depth_m.iter().map(|&d| (d * units_per_metre).round().min(65534.0) as u16).collect();
@@ -205,4 +205,28 @@ fn manifest_toml_and_json_with_opengl_poses() {
             .unwrap_err()
             .to_string();
     assert!(err.contains("bad.json") && err.contains("version 7"), "{err}");
+}
+
+#[test]
+fn seven_scenes_colour_is_not_registered_to_depth() {
+    // 7-Scenes' Kinect: depth camera 585 px, colour camera about 525 px.
+    let d = open("7scenes_redkitchen");
+    assert_eq!(d.intrinsics().fx, 585.0);
+    let c = d.color_intrinsics().expect("7-Scenes colour intrinsics");
+    assert_eq!((c.fx, c.fy, c.cx, c.cy), (525.0, 525.0, 320.0, 240.0));
+    assert!(d.warnings().iter().any(|w| w.contains("not registered")), "{:?}", d.warnings());
+    // A sequence with its own colour calibration keeps it.
+    let dir = tempfile::tempdir().unwrap();
+    let src = data_dir().join("7scenes_redkitchen");
+    for ext in ["color.jpg", "depth.png", "pose.txt"] {
+        std::fs::copy(
+            src.join(format!("frames/frame-000000.{ext}")),
+            dir.path().join(format!("frame-000000.{ext}")),
+        )
+        .unwrap();
+    }
+    std::fs::copy(src.join("camera-intrinsics.txt"), dir.path().join("camera-intrinsics.txt")).unwrap();
+    std::fs::write(dir.path().join("color-intrinsics.txt"), "530 0 318\n0 531 241\n0 0 1\n").unwrap();
+    let own = zing3d_datasets::open(dir.path(), &ReadOptions::default()).unwrap();
+    assert_eq!(own.color_intrinsics().map(|c| (c.fx, c.cy)), Some((530.0, 241.0)));
 }

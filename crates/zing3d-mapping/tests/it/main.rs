@@ -9,7 +9,9 @@ use zing3d_graph::{GraphConfig, SceneGraph};
 use zing3d_mapping::{Mapper, MappingConfig};
 use zing3d_vlm::{ChunkFrame, ChunkRequest, VlmBackend};
 
-fn data_dir() -> PathBuf {
+mod redkitchen;
+
+pub(crate) fn data_dir() -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
     assert!(dir.join("README.md").is_file(), "the sample data is missing: expected {}", dir.display());
     dir

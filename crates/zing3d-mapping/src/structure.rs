@@ -1,0 +1,425 @@
+//! Structural surfaces: the floor, the ceiling and walls, learned from every frame with the world's up
+//! axis, so that grounding can tell an object from the surfaces behind and under it.
+//!
+//! Every frame adds a sparse sample of its depth (every `sample_stride`-th pixel) to a column map: the
+//! horizontal plane is cut into square cells, and each cell records which height bins its points fell
+//! into (a bit per bin, confirmed once two points agree). From the map:
+//! - **floor**: the lowest height whose *horizontal* cells (occupied at that height, empty a little above
+//!   and below, so a wall or a chair leg does not count) cover at least `min_plane_area_m2`, and that lies
+//!   below every camera; the **ceiling** likewise from above, above every camera;
+//! - **walls**: cells whose points run continuously from near the floor to near the ceiling (or to
+//!   `wall_min_height_m` above the floor where no ceiling was seen).
+//!
+//! A world point is structural when it lies within `surface_margin_m` of the floor or ceiling, or in a
+//! wall cell. Grounding drops an object's structural points unless they are most of the object (a rug,
+//! a picture on a wall), see [`StructureConfig::keep_object_share`].
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use serde::{Deserialize, Serialize};
+use zing3d_datasets::Frame;
+use zing3d_geometry::WorldUp;
+use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
+
+/// Height bins per cell column.
+const BINS: usize = 256;
+const WORDS: usize = BINS / 64;
+
+/// Settings of the structural-surface model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StructureConfig {
+    /// Learn and remove structural surfaces at all.
+    pub enabled: bool,
+    /// Horizontal cell size, metres. 10 cm keeps a wall's band of cells narrow while a room of 10 x 10 m
+    /// is only 10,000 cells.
+    pub cell_m: f64,
+    /// Height bin, metres. 3 cm resolves a floor from a rug on it while 256 bins span 7.7 m.
+    pub bin_m: f64,
+    /// Every n-th pixel of a frame in both directions is sampled: a coarse sample is enough for surfaces
+    /// metres wide (4,800 points of a 640 x 480 frame at 8).
+    pub sample_stride: u32,
+    /// Depth beyond this is not sampled (noise grows with the square of depth), metres.
+    pub max_depth_m: f32,
+    /// A horizontal surface this large is a floor or a ceiling: larger than tables and counters
+    /// (1-2 m^2), smaller than the floor seen in any room-scale sequence.
+    pub min_plane_area_m2: f64,
+    /// A horizontal cell is empty this far above and below its surface, metres (walls and legs are not).
+    pub plane_clearance_m: f64,
+    /// The floor lies at least this far below the lowest camera, the ceiling this far above the highest:
+    /// a camera is inside the room, and a table top under a hand-held camera is not a floor.
+    pub camera_clearance_m: f64,
+    /// Points this close to the floor or the ceiling are structural, metres (depth noise at 3-4 m).
+    pub surface_margin_m: f64,
+    /// Where no ceiling was seen, a wall runs at least this high above the floor, metres: higher than a
+    /// fridge or a wardrobe.
+    pub wall_min_height_m: f64,
+    /// A wall column starts within this of the floor and ends within this of the ceiling, metres.
+    pub wall_end_slack_m: f64,
+    /// Share of a wall column's height segments that hold points (a wall is continuous; furniture
+    /// stacked in front of one is not).
+    pub wall_fill: f64,
+    /// Height segment of the wall test, metres: coarser than the bins, so that a sparse sample of a
+    /// far wall still fills it.
+    pub wall_segment_m: f64,
+    /// Structural points are kept when removing them would leave less than this share of an object's
+    /// points: the object is itself on a structural surface (a rug, a picture, a wall cabinet).
+    pub keep_object_share: f64,
+}
+
+impl Default for StructureConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            cell_m: 0.1,
+            bin_m: 0.03,
+            sample_stride: 8,
+            max_depth_m: 6.0,
+            min_plane_area_m2: 3.0,
+            plane_clearance_m: 0.09,
+            camera_clearance_m: 0.3,
+            surface_margin_m: 0.04,
+            wall_min_height_m: 2.1,
+            wall_end_slack_m: 0.3,
+            wall_fill: 0.7,
+            wall_segment_m: 0.15,
+            keep_object_share: 0.4,
+        }
+    }
+}
+
+impl StructureConfig {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.cell_m > 0.0 && self.bin_m > 0.0 && self.sample_stride >= 1 && self.min_plane_area_m2 > 0.0)
+        {
+            return Err(format!("bad structure settings {self:?}"));
+        }
+        if !(0.0..=1.0).contains(&self.keep_object_share) || !(0.0..=1.0).contains(&self.wall_fill) {
+            return Err("structure shares must be in [0, 1]".into());
+        }
+        Ok(())
+    }
+}
+
+/// One cell's column: height bins seen once and seen at least twice.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+struct Column {
+    once: [u64; WORDS],
+    twice: [u64; WORDS],
+}
+
+impl Column {
+    fn add(&mut self, bin: usize) {
+        let (w, b) = (bin / 64, 1u64 << (bin % 64));
+        if self.once[w] & b != 0 {
+            self.twice[w] |= b;
+        }
+        self.once[w] |= b;
+    }
+
+    fn has(&self, bin: i64) -> bool {
+        (0..BINS as i64).contains(&bin) && self.twice[bin as usize / 64] & (1u64 << (bin % 64)) != 0
+    }
+
+    fn any(&self, lo: i64, hi: i64) -> bool {
+        (lo..=hi).any(|b| self.has(b))
+    }
+
+    /// Whether any bin in `lo..=hi` was hit at all (sparse samples of a wall hit a bin once).
+    fn any_once(&self, lo: i64, hi: i64) -> bool {
+        (lo.max(0)..=hi.min(BINS as i64 - 1)).any(|b| self.once[b as usize / 64] & (1u64 << (b % 64)) != 0)
+    }
+}
+
+/// What the model knows of the scene's structural surfaces (saved with the mapper's state).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StructureState {
+    /// Height of bin 0 along up, metres (fixed by the first camera).
+    base_height_m: Option<f64>,
+    /// Lowest and highest camera heights seen.
+    camera_range_m: Option<[f64; 2]>,
+    /// Cell columns, keyed by cell coordinates.
+    columns: Vec<((i32, i32), Column)>,
+    /// Floor height, once seen.
+    pub floor_m: Option<f64>,
+    /// Ceiling height, once seen.
+    pub ceiling_m: Option<f64>,
+    /// Wall cells.
+    walls: BTreeSet<(i32, i32)>,
+}
+
+/// The structural-surface model: its settings, the up axis and what it has learned.
+#[derive(Debug, Clone)]
+pub struct Structure {
+    config: StructureConfig,
+    gravity_from_world: Rotation3<f64>,
+    columns: BTreeMap<(i32, i32), Column>,
+    state: StructureState,
+}
+
+impl Structure {
+    /// A model over `up`, continuing from `state`.
+    pub fn new(config: StructureConfig, up: WorldUp, state: StructureState) -> Self {
+        let columns = state.columns.iter().copied().collect();
+        Self { config, gravity_from_world: up.gravity_from_world(), columns, state }
+    }
+
+    /// The state to save (columns included).
+    pub fn state(&self) -> StructureState {
+        let mut s = self.state.clone();
+        s.columns = self.columns.iter().map(|(k, c)| (*k, *c)).collect();
+        s
+    }
+
+    /// Floor height along up, if seen.
+    pub fn floor_m(&self) -> Option<f64> {
+        self.state.floor_m
+    }
+
+    /// Ceiling height along up, if seen.
+    pub fn ceiling_m(&self) -> Option<f64> {
+        self.state.ceiling_m
+    }
+
+    /// Number of wall cells.
+    pub fn wall_cells(&self) -> usize {
+        self.state.walls.len()
+    }
+
+    fn gravity(&self, p: &Point3<f64>) -> Vector3<f64> {
+        self.gravity_from_world * p.coords
+    }
+
+    fn cell(&self, g: &Vector3<f64>) -> (i32, i32) {
+        ((g.x / self.config.cell_m).floor() as i32, (g.y / self.config.cell_m).floor() as i32)
+    }
+
+    fn bin(&self, height: f64) -> Option<i64> {
+        let base = self.state.base_height_m?;
+        Some(((height - base) / self.config.bin_m).floor() as i64)
+    }
+
+    fn height_of_bin(&self, bin: i64) -> f64 {
+        self.state.base_height_m.unwrap_or(0.0) + (bin as f64 + 0.5) * self.config.bin_m
+    }
+
+    /// Adds a sparse sample of the frames' depth, then re-derives floor, ceiling and walls.
+    pub fn observe(&mut self, frames: &[Frame]) {
+        if !self.config.enabled {
+            return;
+        }
+        for f in frames {
+            let cam = self.gravity(&Point3::from(f.world_from_camera.translation.vector)).z;
+            if self.state.base_height_m.is_none() {
+                // Bins span from 3 m below the first camera to 4.7 m above it.
+                self.state.base_height_m = Some(cam - 3.0);
+            }
+            let r = self.state.camera_range_m.get_or_insert([cam, cam]);
+            r[0] = r[0].min(cam);
+            r[1] = r[1].max(cam);
+            let (w, h) = (f.depth.width(), f.depth.height());
+            let s = self.config.sample_stride as usize;
+            let data = f.depth.as_slice();
+            for v in (s / 2..h as usize).step_by(s) {
+                for u in (s / 2..w as usize).step_by(s) {
+                    let d = data[v * w as usize + u];
+                    if !(d > 0.0 && d <= self.config.max_depth_m) {
+                        continue;
+                    }
+                    let pc = f.intrinsics.unproject(u as f64, v as f64, f64::from(d));
+                    let g = self.gravity(&(f.world_from_camera * pc));
+                    let Some(bin) = self.bin(g.z) else { continue };
+                    if (0..BINS as i64).contains(&bin) {
+                        let key = self.cell(&g);
+                        self.columns.entry(key).or_default().add(bin as usize);
+                    }
+                }
+            }
+        }
+        self.derive();
+    }
+
+    fn derive(&mut self) {
+        let c = &self.config;
+        let clear = (c.plane_clearance_m / c.bin_m).round().max(1.0) as i64;
+        let cell_area = c.cell_m * c.cell_m;
+        // Horizontal area at each bin: cells occupied within one bin, empty `clear` bins above and below.
+        let mut area = vec![0usize; BINS];
+        for col in self.columns.values() {
+            for b in 0..BINS as i64 {
+                if col.has(b) && !col.any(b + clear, b + clear + 1) && !col.any(b - clear - 1, b - clear) {
+                    area[b as usize] += 1;
+                }
+            }
+        }
+        let slab = |b: usize| area[b.saturating_sub(1)..(b + 2).min(BINS)].iter().sum::<usize>();
+        let big = |b: usize| slab(b) as f64 * cell_area >= c.min_plane_area_m2;
+        let [lo_cam, hi_cam] = self.state.camera_range_m.unwrap_or([f64::NAN; 2]);
+        let best_near = |b: usize| {
+            // The bin of the slab's densest row, so the height is the surface's, not its edge's.
+            (b.saturating_sub(1)..(b + 2).min(BINS))
+                .max_by_key(|&x| (area[x], std::cmp::Reverse(x)))
+                .unwrap_or(b)
+        };
+        self.state.floor_m = (0..BINS)
+            .find(|&b| big(b) && self.height_of_bin(b as i64) <= lo_cam - c.camera_clearance_m)
+            .map(|b| self.height_of_bin(best_near(b) as i64));
+        self.state.ceiling_m = (0..BINS)
+            .rev()
+            .find(|&b| big(b) && self.height_of_bin(b as i64) >= hi_cam + c.camera_clearance_m)
+            .map(|b| self.height_of_bin(best_near(b) as i64));
+        self.state.walls.clear();
+        let (Some(floor), Some(base)) = (self.state.floor_m, self.state.base_height_m) else { return };
+        let to_bin = |h: f64| ((h - base) / c.bin_m).floor() as i64;
+        let top = match self.state.ceiling_m {
+            Some(ceil) => ceil - c.wall_end_slack_m,
+            None => floor + c.wall_min_height_m,
+        };
+        let (lo, hi) = (to_bin(floor + c.wall_end_slack_m), to_bin(top));
+        if hi <= lo {
+            return;
+        }
+        let start = to_bin(floor + c.surface_margin_m);
+        let seg = ((c.wall_segment_m / c.bin_m).round() as i64).max(1);
+        let segments: Vec<(i64, i64)> =
+            (lo..=hi).step_by(seg as usize).map(|a| (a, (a + seg - 1).min(hi))).collect();
+        for (key, col) in &self.columns {
+            let reaches_floor = col.any_once(start, lo);
+            let reaches_top = col.any_once(hi, hi + (c.wall_end_slack_m / c.bin_m) as i64);
+            let filled = segments.iter().filter(|(a, b)| col.any_once(*a, *b)).count();
+            if reaches_floor && reaches_top && filled as f64 >= c.wall_fill * segments.len() as f64 {
+                self.state.walls.insert(*key);
+            }
+        }
+    }
+
+    /// Whether a world point lies on the floor, the ceiling or a wall.
+    pub fn is_structural(&self, p: &Point3<f64>) -> bool {
+        if !self.config.enabled {
+            return false;
+        }
+        let g = self.gravity(p);
+        let m = self.config.surface_margin_m;
+        self.state.floor_m.is_some_and(|f| g.z <= f + m)
+            || self.state.ceiling_m.is_some_and(|c| g.z >= c - m)
+            || self.state.walls.contains(&self.cell(&g))
+    }
+
+    /// Indices of the points to keep of an object cloud: the non-structural ones, or all of them when
+    /// those would be less than [`StructureConfig::keep_object_share`] of the points. Also returns how
+    /// many were structural.
+    pub fn keep_indices(&self, points: &[Point3<f32>]) -> (Vec<usize>, usize) {
+        let keep: Vec<usize> =
+            (0..points.len()).filter(|&i| !self.is_structural(&points[i].cast::<f64>())).collect();
+        let structural = points.len() - keep.len();
+        if (keep.len() as f64) < self.config.keep_object_share * points.len() as f64 {
+            ((0..points.len()).collect(), structural)
+        } else {
+            (keep, structural)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::RgbImage;
+    use zing3d_geometry::nalgebra::{Translation3, UnitQuaternion};
+    use zing3d_geometry::{DepthImage, PinholeIntrinsics, Pose};
+
+    /// A z-up box room 6 x 6 x 2.6 m seen by a camera at 1.4 m, by ray casting (planar depth).
+    fn room_frame(yaw: f64, pitch: f64) -> Frame {
+        let (w, h) = (160u32, 120u32);
+        let k = PinholeIntrinsics::new(w, h, 100.0, 100.0, 79.5, 59.5).unwrap();
+        // Camera looking along +x (yaw about z), pitched down; OpenCV axes: x right, y down, z forward.
+        let base = Rotation3::from_matrix_unchecked(zing3d_geometry::nalgebra::Matrix3::new(
+            0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
+        ));
+        let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw)
+            * base
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), -pitch);
+        let pose =
+            Pose::from_parts(Translation3::new(0.0, 0.0, 1.4), UnitQuaternion::from_rotation_matrix(&rot));
+        let mut d = vec![0f32; (w * h) as usize];
+        for v in 0..h {
+            for u in 0..w {
+                let ray_c = k.unproject(f64::from(u), f64::from(v), 1.0).coords;
+                let ray = pose.rotation * ray_c;
+                let o = pose.translation.vector;
+                let mut t = f64::INFINITY;
+                for (axis, lo, hi) in [(0usize, -3.0, 3.0), (1, -3.0, 3.0), (2, 0.0, 2.6)] {
+                    for plane in [lo, hi] {
+                        if ray[axis].abs() > 1e-9 {
+                            let s = (plane - o[axis]) / ray[axis];
+                            if s > 0.0 {
+                                t = t.min(s);
+                            }
+                        }
+                    }
+                }
+                // A 0.8 m table top (1 x 1 m) in front of the camera.
+                if ray.z < 0.0 {
+                    let s = (0.8 - o.z) / ray.z;
+                    let p = o + ray * s;
+                    if (1.0..2.0).contains(&p.x) && (-0.5..0.5).contains(&p.y) {
+                        t = t.min(s);
+                    }
+                }
+                d[(v * w + u) as usize] = t as f32;
+            }
+        }
+        Frame {
+            index: 0,
+            name: "f".into(),
+            source_index: 0,
+            timestamp_s: None,
+            color: RgbImage::new(w, h),
+            depth: DepthImage::from_metres(w, h, d).unwrap(),
+            intrinsics: k,
+            color_intrinsics: None,
+            world_from_camera: pose,
+            instances: None,
+            color_path: "c".into(),
+            depth_path: "d".into(),
+        }
+    }
+
+    #[test]
+    fn learns_floor_ceiling_and_walls_of_a_room_but_not_a_table() {
+        let frames: Vec<Frame> = (0..8)
+            .flat_map(|i| {
+                let yaw = f64::from(i) * std::f64::consts::FRAC_PI_4;
+                [room_frame(yaw, 0.5), room_frame(yaw, -0.4)]
+            })
+            .collect();
+        let mut s = Structure::new(
+            StructureConfig { sample_stride: 2, ..Default::default() },
+            WorldUp::z_up(),
+            StructureState::default(),
+        );
+        s.observe(&frames);
+        let floor = s.floor_m().expect("floor");
+        let ceiling = s.ceiling_m().expect("ceiling");
+        assert!(floor.abs() < 0.04, "floor {floor}");
+        assert!((ceiling - 2.6).abs() < 0.04, "ceiling {ceiling}");
+        assert!(s.wall_cells() > 100, "{} wall cells", s.wall_cells());
+        assert!(s.is_structural(&Point3::new(1.0, 1.0, 0.01)));
+        // A wall point (away from the part of the wall that the table hides from the camera).
+        assert!(s.is_structural(&Point3::new(2.97, 2.0, 1.2)));
+        assert!(s.is_structural(&Point3::new(-2.97, -1.0, 0.5)));
+        // The table top and a point in mid-air are not structure.
+        assert!(!s.is_structural(&Point3::new(1.5, 0.0, 0.8)));
+        assert!(!s.is_structural(&Point3::new(0.5, 0.5, 1.2)));
+        // An object lying mostly on the floor (a rug) keeps its points.
+        let rug: Vec<Point3<f32>> = (0..50).map(|i| Point3::new(0.5 + i as f32 * 0.01, 0.0, 0.01)).collect();
+        assert_eq!(s.keep_indices(&rug).0.len(), 50);
+        let mut chair = rug.clone();
+        chair.extend((0..100).map(|i| Point3::new(0.5, 0.0, 0.1 + i as f32 * 0.008)));
+        assert_eq!(s.keep_indices(&chair).0.len(), 100);
+        // The state round-trips.
+        let again = Structure::new(s.config, WorldUp::z_up(), s.state());
+        assert_eq!(again.state(), s.state());
+        assert!(again.is_structural(&Point3::new(1.0, 1.0, 0.01)));
+    }
+}
