@@ -164,3 +164,42 @@ mod tests {
         }
     }
 }
+
+/// Trimmed mean: the mean of the points nearest the geometric median, leaving out the `trim` share
+/// farthest from it (0.1: the farthest tenth). Unlike the median it is not pulled towards the densest
+/// part of an elongated or one-sided surface (a table top seen with its legs, a counter seen at one
+/// end), while what bleed sits in the tail is dropped.
+pub fn trimmed_mean_centroid(points: &[Point3<f32>], trim: f64) -> Option<Point3<f64>> {
+    let median = robust_centroid(points)?;
+    let mut d: Vec<(f64, Vector3<f64>)> = points
+        .iter()
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .map(|p| {
+            let x = p.coords.cast::<f64>();
+            ((x - median.coords).norm(), x)
+        })
+        .collect();
+    d.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let keep = ((d.len() as f64 * (1.0 - trim.clamp(0.0, 0.9))).ceil() as usize).clamp(1, d.len());
+    let sum: Vector3<f64> = d[..keep].iter().map(|(_, x)| *x).sum();
+    Some(Point3::from(sum / keep as f64))
+}
+
+#[cfg(test)]
+mod trimmed_tests {
+    use super::*;
+
+    #[test]
+    fn trimmed_mean_follows_the_shape_and_drops_the_tail() {
+        // A 1 m bar sampled densely at one end: the median sits in the dense end, the mean in the middle.
+        let mut pts: Vec<Point3<f32>> = (0..100).map(|i| Point3::new(i as f32 * 0.01, 0.0, 0.0)).collect();
+        pts.extend((0..100).map(|i| Point3::new(i as f32 * 0.001, 0.0, 0.0)));
+        // And 5 % bleed 3 m away.
+        pts.extend((0..10).map(|_| Point3::new(0.5, 3.0, 0.0)));
+        let t = trimmed_mean_centroid(&pts, 0.1).unwrap();
+        assert!(t.y.abs() < 1e-9, "bleed kept: {t}");
+        let m = robust_centroid(&pts).unwrap();
+        assert!(t.x > m.x, "{t} {m}");
+        assert!(trimmed_mean_centroid(&[], 0.1).is_none());
+    }
+}

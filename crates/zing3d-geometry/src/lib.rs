@@ -35,7 +35,9 @@ pub use backproject::{
     reprojection_residuals,
 };
 pub use boxes::{Aabb, GravityBox};
-pub use centroid::{coordinate_median, mean_centroid, robust_centroid, weighted_robust_centroid};
+pub use centroid::{
+    coordinate_median, mean_centroid, robust_centroid, trimmed_mean_centroid, weighted_robust_centroid,
+};
 pub use cloud::PointCloud;
 pub use error::{GeometryError, Result};
 pub use image::{DepthImage, DepthStats, Mask};

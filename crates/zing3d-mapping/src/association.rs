@@ -177,7 +177,7 @@ pub fn decide(
         ..Default::default()
     };
     let x = ctx.extra_overlap;
-    let shared_chunk = shown_side_by_side(node, cand);
+    let shared_chunk = shown_side_by_side(node, cand, cfg.whole_chunk_veto);
     let geom = e.point_overlap.max(0.9 * e.box_overlap);
     let seen_apart = seen_inside.is_some_and(|s| s < cfg.seen_inside_min);
     let verdict: (bool, String) = if shared_chunk {
@@ -225,12 +225,16 @@ pub fn decide(
     e
 }
 
-/// Whether one frame of one chunk boxed both objects (the VLM told them apart there).
-pub fn shown_side_by_side(a: &ObjectNode, b: &ObjectNode) -> bool {
+/// Whether one frame of one chunk boxed both objects (the VLM told them apart there); with
+/// `whole_chunk`, whether any chunk listed both.
+pub fn shown_side_by_side(a: &ObjectNode, b: &ObjectNode, whole_chunk: bool) -> bool {
     let shared: Vec<u32> =
         a.sources.iter().filter(|s| b.sources.iter().any(|t| t.chunk == s.chunk)).map(|s| s.chunk).collect();
     if shared.is_empty() {
         return false;
+    }
+    if whole_chunk {
+        return true;
     }
     a.observations.iter().any(|x| {
         shared.contains(&x.chunk)

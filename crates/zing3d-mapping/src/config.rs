@@ -59,6 +59,10 @@ pub struct AssociationConfig {
     pub crowd_radius_factor: f64,
     /// Re-check nearby pairs after every chunk (healing early splits).
     pub heal: bool,
+    /// Never merge two objects listed by one chunk, even when no frame boxed both (off: only objects
+    /// one frame showed side by side are kept apart, so a VLM's failure to associate its own views
+    /// can heal).
+    pub whole_chunk_veto: bool,
 }
 
 impl Default for AssociationConfig {
@@ -86,7 +90,38 @@ impl Default for AssociationConfig {
             sigma_default_m: 0.04,
             crowd_radius_factor: 1.5,
             heal: true,
+            whole_chunk_veto: false,
         }
+    }
+}
+
+/// How an object's centroid is taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CentroidMethod {
+    /// The trimmed mean of the object's merged voxel cloud (each surface voxel once, the tenth
+    /// farthest from the median left out): the paper's average of the object's points, robust to
+    /// bleed, and not pulled towards the parts seen most closely.
+    #[default]
+    VoxelTrimmedMean,
+    /// Per chunk the support-weighted geometric median of its cloud, combined across chunks by
+    /// support.
+    ChunkMedians,
+}
+
+/// Centroid settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CentroidConfig {
+    /// Which estimate.
+    pub method: CentroidMethod,
+    /// The share of voxels left out by the trimmed mean.
+    pub trim: f64,
+}
+
+impl Default for CentroidConfig {
+    fn default() -> Self {
+        Self { method: CentroidMethod::default(), trim: 0.1 }
     }
 }
 
@@ -119,6 +154,8 @@ pub struct MappingConfig {
     pub multiview: MultiViewConfig,
     /// Back-projection and cleaning of object clouds.
     pub lift: LiftConfig,
+    /// How centroids are taken.
+    pub centroid: CentroidConfig,
     /// Matching new objects to the graph.
     pub association: AssociationConfig,
     /// Geometric checks of relations.

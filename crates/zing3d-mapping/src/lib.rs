@@ -27,7 +27,7 @@ mod semantics;
 mod structure;
 
 pub use association::{Evidence, ObjectUncertainty};
-pub use config::{AssociationConfig, MappingConfig, RoomConfig};
+pub use config::{AssociationConfig, CentroidConfig, CentroidMethod, MappingConfig, RoomConfig};
 pub use error::{MappingError, Result};
 pub use grounding::{
     BoxDepthGrounder, DepthLayerConfig, Grounder, Grounding, GroundingKind, InstanceGrounder, MaskGrounder,

@@ -29,7 +29,7 @@ use zing3d_vlm::{ChunkGraph, ChunkObject};
 use crate::association::{
     Context, Evidence, ObjectUncertainty, decide, label_similarity, object_size, shown_side_by_side,
 };
-use crate::config::{AssociationConfig, MappingConfig};
+use crate::config::{AssociationConfig, CentroidMethod, MappingConfig};
 use crate::error::{MappingError, Result};
 use crate::grounding::{Grounder, Grounding, grounder};
 use crate::lift::{Lifted, LiftedView, clean, integrate};
@@ -376,7 +376,12 @@ impl Mapper {
         };
         let sigma_default = self.config.association.sigma_default_m;
         Ok(ObjectPreview {
-            centroid: lifted.as_ref().and_then(|l| l.evidence.and_then(|e| e.centroid())),
+            centroid: lifted.as_ref().and_then(|l| match self.config.centroid.method {
+                CentroidMethod::VoxelTrimmedMean => {
+                    zing3d_geometry::trimmed_mean_centroid(&l.node.cloud().points, self.config.centroid.trim)
+                }
+                CentroidMethod::ChunkMedians => l.evidence.and_then(|e| e.centroid()),
+            }),
             structural_voxels: lifted.as_ref().map_or(0, |l| l.structural),
             carved_voxels: lifted.as_ref().map_or(0, |l| l.carved),
             sigma_m: lifted.as_ref().map_or(sigma_default, |l| l.uncertainty.sigma_m(sigma_default)),
@@ -568,7 +573,13 @@ impl Mapper {
         let lifted_views: Vec<LiftedView<'_>> =
             groundings.iter().map(|(i, g)| LiftedView { frame: &frames[*i], grounding: g }).collect();
         let raw = integrate(&lifted_views, &cfg.lift, cfg.depth_layer.pixel_stride)?;
-        let (keep, _) = self.structure.keep_indices(&raw.cloud.points);
+        let (mut keep, _) = self.structure.keep_indices(&raw.cloud.points);
+        let kept: Vec<Point3<f32>> = keep.iter().map(|&i| raw.cloud.points[i]).collect();
+        let support = self.structure.support_surface_indices(&kept);
+        if !support.is_empty() {
+            let drop: BTreeSet<usize> = support.into_iter().collect();
+            keep = keep.into_iter().enumerate().filter(|(k, _)| !drop.contains(k)).map(|(_, i)| i).collect();
+        }
         let structural = raw.cloud.len() - keep.len();
         let cloud = raw.cloud.select(&keep);
         let counts: Vec<u32> = keep.iter().map(|&i| raw.counts[i]).collect();
@@ -754,12 +765,18 @@ impl Mapper {
         }
     }
 
-    /// Sets an object's centroid from its evidence (its boxes stay as fitted to its cloud).
+    /// Sets an object's centroid from its cloud or its evidence (its boxes stay as fitted to its cloud).
     fn apply_centroid(&mut self, id: ObjectId) -> Result<()> {
-        let Some(c) = self.state.centroid_evidence.get(&id).and_then(CentroidEvidence::centroid) else {
-            return Ok(());
-        };
         let Some(o) = self.graph.object(id) else { return Ok(()) };
+        let c = match self.config.centroid.method {
+            CentroidMethod::VoxelTrimmedMean => {
+                zing3d_geometry::trimmed_mean_centroid(&o.cloud().points, self.config.centroid.trim)
+            }
+            CentroidMethod::ChunkMedians => {
+                self.state.centroid_evidence.get(&id).and_then(CentroidEvidence::centroid)
+            }
+        };
+        let Some(c) = c else { return Ok(()) };
         let mut geometry = *o.geometry();
         if (geometry.centroid - c).norm() > 0.0 {
             geometry.centroid = c;
@@ -805,7 +822,7 @@ impl Mapper {
                 continue;
             }
             // Cheap vetoes first: the expensive evidence is only gathered for plausible candidates.
-            let shared = shown_side_by_side(node, other);
+            let shared = shown_side_by_side(node, other, cfg.whole_chunk_veto);
             let label = label_similarity(self.similarity.as_ref(), node, other);
             let near = node.bbox().distance_to_box(other.bbox()) <= cfg.search_margin_m;
             let overlap = if !shared && label >= cfg.min_label && near {

@@ -7,8 +7,9 @@
 //! - **floor**: the lowest height whose *horizontal* cells (occupied at that height, empty a little above
 //!   and below, so a wall or a chair leg does not count) cover at least `min_plane_area_m2`, and that lies
 //!   below every camera; the **ceiling** likewise from above, above every camera;
-//! - **walls**: cells whose points run continuously from near the floor to near the ceiling (or to
-//!   `wall_min_height_m` above the floor where no ceiling was seen).
+//! - **walls**: cells whose points run continuously down from near the ceiling over `wall_min_span_m`
+//!   (the part of a wall behind furniture is never seen), or, where no ceiling was seen, from near the
+//!   floor to `wall_min_height_m` above it.
 //!
 //! A world point is structural when it lies within `surface_margin_m` of the floor or ceiling, or in a
 //! wall cell. Grounding drops an object's structural points unless they are most of the object (a rug,
@@ -56,14 +57,31 @@ pub struct StructureConfig {
     pub wall_min_height_m: f64,
     /// A wall column starts within this of the floor and ends within this of the ceiling, metres.
     pub wall_end_slack_m: f64,
+    /// Where a ceiling was seen, a wall column holds points over at least this height below it (less
+    /// where the room is lower), metres: more than a shelf or a cabinet top shows below a ceiling,
+    /// less than a fridge leaves of the wall above it.
+    pub wall_min_span_m: f64,
     /// Share of a wall column's height segments that hold points (a wall is continuous; furniture
     /// stacked in front of one is not).
     pub wall_fill: f64,
     /// Height segment of the wall test, metres: coarser than the bins, so that a sparse sample of a
     /// far wall still fills it.
     pub wall_segment_m: f64,
+    /// Drop the surface a small object rests on (a table top in a mug's box): see
+    /// [`Structure::support_surface_indices`].
+    pub support_removal: bool,
+    /// A support surface holds at least this share of the object's points in one height slab ...
+    pub support_min_share: f64,
+    /// ... of this thickness, metres (depth noise of a surface at room distances) ...
+    pub support_slab_m: f64,
+    /// ... while at least this share of the points stand above it ...
+    pub support_above_share: f64,
+    /// ... and what stands above spans at most this share of the slab's narrower side (a mug on a
+    /// table; a chair's or sofa's back runs the whole width of its seat and does not rest on it).
+    pub support_footprint_ratio: f64,
     /// Structural points are kept when removing them would leave less than this share of an object's
-    /// points: the object is itself on a structural surface (a rug, a picture, a wall cabinet).
+    /// points: the object is itself on a structural surface (a rug, a picture, a wall cabinet). A table
+    /// seen from above with the floor around and under it in its box keeps well above this share.
     pub keep_object_share: f64,
 }
 
@@ -81,9 +99,15 @@ impl Default for StructureConfig {
             surface_margin_m: 0.04,
             wall_min_height_m: 2.1,
             wall_end_slack_m: 0.3,
+            wall_min_span_m: 0.6,
             wall_fill: 0.7,
             wall_segment_m: 0.15,
-            keep_object_share: 0.4,
+            keep_object_share: 0.15,
+            support_removal: true,
+            support_min_share: 0.25,
+            support_slab_m: 0.03,
+            support_above_share: 0.2,
+            support_footprint_ratio: 0.7,
         }
     }
 }
@@ -272,15 +296,20 @@ impl Structure {
         self.state.walls.clear();
         let (Some(floor), Some(base)) = (self.state.floor_m, self.state.base_height_m) else { return };
         let to_bin = |h: f64| ((h - base) / c.bin_m).floor() as i64;
-        let top = match self.state.ceiling_m {
-            Some(ceil) => ceil - c.wall_end_slack_m,
-            None => floor + c.wall_min_height_m,
+        // With a ceiling, a wall is what runs down from it: the part of a wall that furniture hides (a
+        // fridge, a wardrobe against it) is never seen, so a wall need not reach the floor. Without
+        // one, a wall runs from the floor to above any furniture.
+        let (bottom, top) = match self.state.ceiling_m {
+            Some(ceil) => {
+                ((ceil - c.wall_min_span_m).max(floor + c.wall_end_slack_m), ceil - c.wall_end_slack_m)
+            }
+            None => (floor + c.wall_end_slack_m, floor + c.wall_min_height_m),
         };
-        let (lo, hi) = (to_bin(floor + c.wall_end_slack_m), to_bin(top));
+        let (lo, hi) = (to_bin(bottom), to_bin(top));
         if hi <= lo {
             return;
         }
-        let start = to_bin(floor + c.surface_margin_m);
+        let start = if self.state.ceiling_m.is_some() { lo } else { to_bin(floor + c.surface_margin_m) };
         let seg = ((c.wall_segment_m / c.bin_m).round() as i64).max(1);
         let segments: Vec<(i64, i64)> =
             (lo..=hi).step_by(seg as usize).map(|a| (a, (a + seg - 1).min(hi))).collect();
@@ -304,6 +333,49 @@ impl Structure {
         self.state.floor_m.is_some_and(|f| g.z <= f + m)
             || self.state.ceiling_m.is_some_and(|c| g.z >= c - m)
             || self.state.walls.contains(&self.cell(&g))
+    }
+
+    /// Indices of an object cloud's points that lie on the surface it rests on, to drop: the lowest
+    /// height slab that holds [`StructureConfig::support_min_share`] of the points, when at least
+    /// [`StructureConfig::support_above_share`] stand above it, spanning much less than the slab. A mug's box holds the table top around it; a chair's seat or a sofa's seat is not such a
+    /// slab (what stands above it spans its width).
+    pub fn support_surface_indices(&self, points: &[Point3<f32>]) -> Vec<usize> {
+        let c = &self.config;
+        if !c.enabled || !c.support_removal || points.len() < 20 {
+            return Vec::new();
+        }
+        let g: Vec<Vector3<f64>> = points.iter().map(|p| self.gravity(&p.cast::<f64>())).collect();
+        let zmin = g.iter().map(|v| v.z).fold(f64::INFINITY, f64::min);
+        let zmax = g.iter().map(|v| v.z).fold(f64::NEG_INFINITY, f64::max);
+        let n = points.len() as f64;
+        // Horizontal extent (sides of the bounding rectangle) of a selection of the points.
+        let extent = |sel: &dyn Fn(&Vector3<f64>) -> bool| {
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for v in g.iter().filter(|v| sel(v)) {
+                lo = [lo[0].min(v.x), lo[1].min(v.y)];
+                hi = [hi[0].max(v.x), hi[1].max(v.y)];
+            }
+            [hi[0] - lo[0], hi[1] - lo[1]]
+        };
+        let mut z = zmin;
+        while z < zmax - c.support_slab_m {
+            let (lo, hi) = (z, z + c.support_slab_m);
+            let in_slab = g.iter().filter(|v| v.z >= lo && v.z < hi).count() as f64;
+            if in_slab >= c.support_min_share * n {
+                let above = g.iter().filter(|v| v.z >= hi).count() as f64;
+                if above < c.support_above_share * n {
+                    return Vec::new();
+                }
+                let slab = extent(&|v| v.z >= lo && v.z < hi);
+                let up = extent(&|v| v.z >= hi);
+                if up[0].max(up[1]) > c.support_footprint_ratio * slab[0].min(slab[1]) {
+                    return Vec::new();
+                }
+                return (0..g.len()).filter(|&i| g[i].z < hi).collect();
+            }
+            z += c.support_slab_m / 2.0;
+        }
+        Vec::new()
     }
 
     /// Indices of the points to keep of an object cloud: the non-structural ones, or all of them when
@@ -394,7 +466,7 @@ mod tests {
             })
             .collect();
         let mut s = Structure::new(
-            StructureConfig { sample_stride: 2, ..Default::default() },
+            StructureConfig { sample_stride: 1, ..Default::default() },
             WorldUp::z_up(),
             StructureState::default(),
         );
@@ -417,6 +489,30 @@ mod tests {
         let mut chair = rug.clone();
         chair.extend((0..100).map(|i| Point3::new(0.5, 0.0, 0.1 + i as f32 * 0.008)));
         assert_eq!(s.keep_indices(&chair).0.len(), 100);
+        // A mug on a table top: the top's points around it are the support; a chair's seat is not.
+        let mut mug: Vec<Point3<f32>> = Vec::new();
+        for i in 0..20 {
+            for j in 0..20 {
+                mug.push(Point3::new(1.2 + i as f32 * 0.02, -0.2 + j as f32 * 0.02, 0.8));
+            }
+        }
+        let top = mug.len();
+        for k in 0..8 {
+            for a in 0..24 {
+                let t = a as f32 / 24.0 * std::f32::consts::TAU;
+                mug.push(Point3::new(1.4 + 0.04 * t.cos(), 0.0 + 0.04 * t.sin(), 0.82 + k as f32 * 0.012));
+            }
+        }
+        let drop = s.support_surface_indices(&mug);
+        assert!(drop.len() >= top * 9 / 10 && drop.iter().all(|&i| i < top + 24), "{} of {top}", drop.len());
+        let mut chair: Vec<Point3<f32>> = Vec::new();
+        for i in 0..25 {
+            for j in 0..25 {
+                chair.push(Point3::new(i as f32 * 0.02, j as f32 * 0.02, 0.45));
+                chair.push(Point3::new(i as f32 * 0.02, 0.5, 0.47 + j as f32 * 0.02));
+            }
+        }
+        assert!(s.support_surface_indices(&chair).is_empty());
         // The state round-trips.
         let again = Structure::new(s.config, WorldUp::z_up(), s.state());
         assert_eq!(again.state(), s.state());

@@ -27,6 +27,8 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         f(&mut c);
         c
     };
+    // Everything this benchmark's ablation switches, off at once (vocabulary and the fixed thresholds
+    // stay): the engine before these pieces.
     let none = with(&|c| {
         c.structure.enabled = false;
         c.multiview.carving = false;
@@ -34,16 +36,24 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         c.multiview.view_weighting = false;
         c.association.proximity = false;
         c.association.uncertainty_tolerance = false;
+        c.association.whole_chunk_veto = true;
+        c.centroid.method = zing3d_mapping::CentroidMethod::ChunkMedians;
     });
     vec![
         ("full", full.clone()),
         ("- structure (floor, ceiling, walls)", with(&|c| c.structure.enabled = false)),
+        ("- support-surface removal", with(&|c| c.structure.support_removal = false)),
         ("- carving with boxes", with(&|c| c.multiview.carving = false)),
         ("- layer by agreement", with(&|c| c.multiview.layer_agreement = false)),
         ("- view weighting", with(&|c| c.multiview.view_weighting = false)),
         ("- adjacent-part rule", with(&|c| c.association.proximity = false)),
         ("- uncertainty tolerance", with(&|c| c.association.uncertainty_tolerance = false)),
         ("- healing pass", with(&|c| c.association.heal = false)),
+        ("- one-frame veto (whole chunk)", with(&|c| c.association.whole_chunk_veto = true)),
+        (
+            "- trimmed-mean centroid",
+            with(&|c| c.centroid.method = zing3d_mapping::CentroidMethod::ChunkMedians),
+        ),
         ("none of the above", none),
     ]
 }
