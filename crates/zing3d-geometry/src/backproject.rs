@@ -239,6 +239,23 @@ pub fn integrate_depth(
     mask: Option<&Mask>,
     options: &BackProjectOptions,
 ) -> Result<usize> {
+    integrate_depth_within(grid, depth, intrinsics, world_from_camera, color, mask, None, options)
+}
+
+/// [`integrate_depth`] where the caller knows the mask's bounding rectangle `[x0, x1) x [y0, y1)`
+/// (a grounder that grew the mask does), which spares a scan of the whole mask. A rectangle that does
+/// not hold all of the mask's pixels drops those outside it.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate_depth_within(
+    grid: &mut VoxelGrid,
+    depth: &DepthImage,
+    intrinsics: &PinholeIntrinsics,
+    world_from_camera: &Pose,
+    color: Option<&ColorSource<'_>>,
+    mask: Option<&Mask>,
+    mask_rect: Option<(u32, u32, u32, u32)>,
+    options: &BackProjectOptions,
+) -> Result<usize> {
     check_inputs(depth, intrinsics, color, mask, options)?;
     if color.is_none() {
         grid.set_no_colors();
@@ -259,7 +276,11 @@ pub fn integrate_depth(
     let d_all = depth.as_slice();
     // With a mask, only its bounding rectangle is visited (on the pixel-stride grid).
     let (x0, y0, x1, y1) = match mask {
-        Some(m) => match m.bounding_rect() {
+        Some(m) => match mask_rect
+            .map(|(a, b, c, d)| (a, b, c.min(depth.width()), d.min(depth.height())))
+            .filter(|(a, b, c, d)| a < c && b < d)
+            .or_else(|| m.bounding_rect())
+        {
             Some((a, b, c, d)) => (a as usize, b as usize, c as usize, d as usize),
             None => return Ok(0),
         },

@@ -31,8 +31,8 @@ mod pose;
 mod voxel;
 
 pub use backproject::{
-    BackProjectOptions, ColorSource, DepthRange, back_project, integrate_depth, project_points,
-    reprojection_residuals,
+    BackProjectOptions, ColorSource, DepthRange, back_project, integrate_depth, integrate_depth_within,
+    project_points, reprojection_residuals,
 };
 pub use boxes::{Aabb, GravityBox};
 pub use centroid::{

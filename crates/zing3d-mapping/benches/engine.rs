@@ -95,7 +95,7 @@ fn main() {
 
     // 1. Per-frame engine time.
     let mut per_frame_ms = Vec::new();
-    let mut stage = [0.0f64; 5];
+    let mut stage = [0.0f64; 6];
     for _ in 0..REPETITIONS {
         let mut mapper = new_mapper(up);
         for (g, f) in graphs.iter().zip(&chunks) {
@@ -103,9 +103,14 @@ fn main() {
             let r = mapper.process_chunk(g, f).expect("chunk");
             per_frame_ms.push(1000.0 * t.elapsed().as_secs_f64() / f.len() as f64);
             let s = r.timings;
-            for (acc, v) in
-                stage.iter_mut().zip([s.grounding_s, s.lifting_s, s.merging_s, s.relations_s, s.rooms_s])
-            {
+            for (acc, v) in stage.iter_mut().zip([
+                s.structure_s,
+                s.grounding_s,
+                s.lifting_s,
+                s.merging_s,
+                s.relations_s,
+                s.rooms_s,
+            ]) {
                 *acc += v;
             }
         }
@@ -117,7 +122,7 @@ fn main() {
         median(per_frame_ms.clone()),
         per_frame_ms.iter().copied().fold(0.0, f64::max)
     );
-    let names = ["grounding", "lifting", "merging", "relations", "rooms"];
+    let names = ["structure", "grounding", "lifting", "merging", "relations", "rooms"];
     let shares: Vec<String> =
         names.iter().zip(stage).map(|(n, s)| format!("{n} {:.0}%", 100.0 * s / total)).collect();
     println!("  stage shares: {}", shares.join(", "));

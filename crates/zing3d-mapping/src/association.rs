@@ -8,12 +8,13 @@
 //! 2. **Unrelated labels** (similarity below `min_label`) stay apart.
 //! 3. **Overlap**: the clouds or boxes overlap enough for how similar the labels are (same kind: 0.3;
 //!    related: 0.55; any: 0.75 of the points).
-//! 4. **Adjacent part, seen so**: same kind of object, boxes within `relative_gap` of the smaller
-//!    object's size, and the new object's views, where they see the candidate's points, see them inside
-//!    the new object's boxes (a large object seen from one end, then the other).
+//! 4. **Adjacent part, seen so**: same kind of large object (`adjacent_min_size_m`), boxes within
+//!    `relative_gap` of the smaller object's size, and the new object's views, where they see the
+//!    candidate's points, see them inside the new object's boxes (a large object seen from one end,
+//!    then the other).
 //! 5. **Within uncertainty**: same kind, centroids within a tolerance that grows with both objects'
-//!    position uncertainty (few views, far views, border-cut views; [`ObjectUncertainty`]), unless the
-//!    views see the candidate outside the new object's boxes (small objects far away).
+//!    position uncertainty (few views, far views, border-cut views; [`ObjectUncertainty`]) and stays
+//!    within one object size, unless the views see the candidate outside the new object's boxes.
 //!
 //! Rules 4 and 5 are off where several objects of that kind stand close together (chairs around a
 //! table): there only overlap can merge. Among accepted candidates the highest score wins (overlap plus
@@ -156,7 +157,9 @@ pub fn decide(
     let cfg = ctx.config;
     let size_m = object_size(node).min(object_size(cand)).max(f64::from(ctx.voxel_m));
     let centroid_distance_m = (node.centroid() - cand.centroid()).norm();
-    let tolerance_m = (cfg.tolerance_sigmas * node_sigma_m.hypot(cand_sigma_m)).min(cfg.max_tolerance_m);
+    let tolerance_m = (cfg.tolerance_sigmas * node_sigma_m.hypot(cand_sigma_m))
+        .min(cfg.max_tolerance_m)
+        .min(cfg.tolerance_max_sizes * size_m);
     let mut e = Evidence {
         candidate: cand_id.0,
         candidate_label: cand.label().to_string(),
@@ -196,6 +199,7 @@ pub fn decide(
         (false, "several of this kind close together: overlap needed".into())
     } else if cfg.proximity
         && ctx.adjacency
+        && size_m >= cfg.adjacent_min_size_m
         && e.gap_m <= cfg.relative_gap * size_m
         && seen_inside.is_some_and(|s| s >= cfg.seen_inside_min)
     {

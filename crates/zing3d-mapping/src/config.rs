@@ -42,8 +42,15 @@ pub struct AssociationConfig {
     pub seen_inside_min: f64,
     /// Candidate points that must be seen (inside or outside) for the share to count.
     pub seen_inside_points: usize,
+    /// Rule 4 applies to objects at least this large, metres (largest box side of the smaller one): a
+    /// large object (a table, a counter, a bed) is what a camera sees in parts; small ones it sees
+    /// whole, and two of them hung side by side on one wall must stay two.
+    pub adjacent_min_size_m: f64,
     /// Rule 5 (within uncertainty): on.
     pub uncertainty_tolerance: bool,
+    /// Rule 5: the centroids are also within this many object sizes: two objects that do not overlap
+    /// have centroids about a size apart or more, parts of one object less.
+    pub tolerance_max_sizes: f64,
     /// Rule 5: the centroid tolerance is this many combined standard deviations ...
     pub tolerance_sigmas: f64,
     /// ... and at most this, metres.
@@ -82,7 +89,9 @@ impl Default for AssociationConfig {
             relative_gap: 0.25,
             seen_inside_min: 0.6,
             seen_inside_points: 20,
+            adjacent_min_size_m: 0.6,
             uncertainty_tolerance: true,
+            tolerance_max_sizes: 1.0,
             tolerance_sigmas: 3.0,
             max_tolerance_m: 0.5,
             sigma_base_m: 0.02,
@@ -99,14 +108,15 @@ impl Default for AssociationConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum CentroidMethod {
+    /// Per chunk the support-weighted geometric median of its cloud (support: pixels times the quality
+    /// of the views that saw them), combined across chunks by support. The default: over the quality
+    /// benchmark's scenes its median centroid error is 0.5-0.8 cm lower than the trimmed mean's.
+    #[default]
+    ChunkMedians,
     /// The trimmed mean of the object's merged voxel cloud (each surface voxel once, the tenth
     /// farthest from the median left out): the paper's average of the object's points, robust to
-    /// bleed, and not pulled towards the parts seen most closely.
-    #[default]
+    /// bleed, not pulled towards the parts seen most closely.
     VoxelTrimmedMean,
-    /// Per chunk the support-weighted geometric median of its cloud, combined across chunks by
-    /// support.
-    ChunkMedians,
 }
 
 /// Centroid settings.

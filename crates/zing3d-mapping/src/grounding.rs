@@ -35,6 +35,9 @@ pub struct Grounding {
     /// The mask's bounding rectangle over the box's area, in `[0, 1]`: an object spans its box; a
     /// fragment of it does not.
     pub coverage: f32,
+    /// The mask's bounding rectangle `[x0, x1) x [y0, y1)` when the grounder knows it (saves a scan of
+    /// the whole image).
+    pub mask_rect: Option<(u32, u32, u32, u32)>,
 }
 
 /// Turns a 2D view of an object into its pixels.
@@ -254,8 +257,9 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
     seed_depth: f32,
     bounds_m: (f32, f32),
     cfg: &DepthLayerConfig,
-) -> (Mask, usize, f32) {
+) -> Grown {
     let (w, h) = (depth.width(), depth.height());
+    let mut bounds: Option<(u32, u32, u32, u32)> = None;
     let data = depth.as_slice();
     let at = |u: u32, v: u32| data[(v * w + u) as usize];
     let mut mask = Mask::new(w, h);
@@ -308,6 +312,9 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
         if !edge {
             mask.set(u, v, true);
             kept += 1;
+            bounds = Some(bounds.map_or((u, v, u + 1, v + 1), |(a, b, c, d)| {
+                (a.min(u), b.min(v), c.max(u + 1), d.max(v + 1))
+            }));
         }
     }
     // Grid positions along the box's edges that have an outside (are not the image border).
@@ -327,7 +334,16 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
     }
     let continuation =
         if perimeter > 0 { (crossings as f64 / perimeter as f64).min(1.0) as f32 } else { 0.0 };
-    (mask, kept * (s * s) as usize, continuation)
+    Grown { mask, pixels: kept * (s * s) as usize, continuation, rect: bounds }
+}
+
+/// What [`grow_layer`] grew: the mask, its pixels (grid pixels times the stride's area), its
+/// continuation beyond the box and its bounding rectangle.
+struct Grown {
+    mask: Mask,
+    pixels: usize,
+    continuation: f32,
+    rect: Option<(u32, u32, u32, u32)>,
 }
 
 /// The depth layer of the object inside its box, restricted to `allowed` pixels.
@@ -368,7 +384,13 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
         }
         v
     };
-    let mut samples = collect_every(seed_region, 1);
+    // Depth samples on a grid of about `MAX_SAMPLES` points at most (and at most the pixel stride
+    // apart): enough for the histogram's peaks and valleys, cheap for a box that fills the image.
+    let step_for = |reg: (u32, u32, u32, u32)| {
+        let area = f64::from(reg.2 - reg.0) * f64::from(reg.3 - reg.1);
+        ((area / MAX_SAMPLES).sqrt().ceil() as usize).clamp(1, cfg.pixel_stride.max(1) as usize)
+    };
+    let mut samples = collect_every(seed_region, step_for(seed_region));
     if samples.len() < 10 {
         seed_region = r;
         samples = collect_every(r, 1);
@@ -378,8 +400,7 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
             .into_iter()
             .map(|d| (d, seed_region))
             .collect();
-    // Every other pixel of the whole box: enough to find its surfaces and the valleys between them.
-    let mut whole = collect_every(r, 2);
+    let mut whole = collect_every(r, step_for(r));
     whole.sort_by(f32::total_cmp);
     if seeds.len() < max_layers && seed_region != r {
         for d in dominant_depths(whole.clone(), cfg.layer_width_m, max_layers, cfg.min_layer_share) {
@@ -391,9 +412,9 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
     }
     let k = &frame.intrinsics;
     let mut out = Vec::new();
-    // Surfaces of the box beyond the candidates (up to 5), for the valley test.
+    // Surfaces of the box beyond the candidates (one more), for the valley test.
     let mut all_seeds = seeds.clone();
-    for d in dominant_depths(whole.clone(), cfg.layer_width_m, 5, cfg.min_layer_share) {
+    for d in dominant_depths(whole.clone(), cfg.layer_width_m, max_layers + 1, cfg.min_layer_share) {
         let tol = cfg.layer_width_m * d.max(0.3);
         if all_seeds.iter().all(|(s, _)| (s - d).abs() > tol) {
             all_seeds.push((d, r));
@@ -406,24 +427,29 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
         (seed - max_offset, seed + max_offset)
     };
     let grow = |seed: f32, region, bounds| {
-        let (mask, pixels, continuation) = grow_layer(depth, r, allowed, region, seed, bounds, cfg);
-        let coverage = mask.bounding_rect().map_or(0.0, |(a, b, c, d)| {
+        let Grown { mask, pixels, continuation, rect: mask_rect } =
+            grow_layer(depth, r, allowed, region, seed, bounds, cfg);
+        let coverage = mask_rect.map_or(0.0, |(a, b, c, d)| {
             let area = |x0: u32, y0: u32, x1: u32, y1: u32| f64::from(x1 - x0) * f64::from(y1 - y0);
             (area(a, b, c, d) / area(r.0, r.1, r.2, r.3).max(1.0)).min(1.0) as f32
         });
-        Grounding { mask, pixels, seed_depth_m: seed, continuation, coverage }
+        Grounding { mask, pixels, seed_depth_m: seed, continuation, coverage, mask_rect }
     };
-    let grown: Vec<Grounding> =
-        all_seeds.iter().map(|&(seed, region)| grow(seed, region, bounds_of(seed))).collect();
+    // Layers are grown on demand: a seed's unbounded layer only where its continuation is needed
+    // (it sits across a valley from a candidate), a candidate's once more where it gets bounded.
+    let mut grown: Vec<Option<Grounding>> = vec![None; all_seeds.len()];
     for (i, &(seed, region)) in seeds.iter().enumerate() {
         // A background surface in the box (one that runs out of it), across a valley of the depth
         // histogram, owns the depths beyond the valley's middle: a depth ramp at the edge between the
         // two (mixed pixels, smoothed sensor edges) must not carry this layer onto it. Parts of one
         // object (a chair's seat and back) are not cut apart: neither runs out of a loose box.
         let mut bounds = bounds_of(seed);
-        for (j, &(other, _)) in all_seeds.iter().enumerate() {
-            let background = grown[j].continuation >= BACKGROUND_CONTINUATION;
-            if j != i && background && valley_between(&whole, seed, other, cfg.layer_width_m) {
+        for (j, &(other, other_region)) in all_seeds.iter().enumerate() {
+            if j == i || !valley_between(&whole, seed, other, cfg.layer_width_m) {
+                continue;
+            }
+            let layer = grown[j].get_or_insert_with(|| grow(other, other_region, bounds_of(other)));
+            if layer.continuation >= BACKGROUND_CONTINUATION {
                 let mid = (seed + other) / 2.0;
                 if other > seed {
                     bounds.1 = bounds.1.min(mid);
@@ -432,13 +458,20 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
                 }
             }
         }
-        let g = if bounds == bounds_of(seed) { grown[i].clone() } else { grow(seed, region, bounds) };
+        let g = if bounds == bounds_of(seed) {
+            grown[i].take().unwrap_or_else(|| grow(seed, region, bounds))
+        } else {
+            grow(seed, region, bounds)
+        };
         if g.pixels >= cfg.min_pixels {
             out.push(g);
         }
     }
     out
 }
+
+/// Depth samples taken from a box for its histogram, at most (about).
+const MAX_SAMPLES: f64 = 6000.0;
 
 /// A layer whose surface crosses at least this share of its box's edge runs out of the box: a
 /// background surface, not an object inside a loose box.

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 use zing3d_datasets::Frame;
 use zing3d_geometry::{
-    BackProjectOptions, ColorSource, DepthRange, PointCloud, VoxelGrid, integrate_depth,
+    BackProjectOptions, ColorSource, DepthRange, PointCloud, VoxelGrid, integrate_depth_within,
     largest_cluster_indices, statistical_outlier_indices,
 };
 
@@ -115,13 +115,14 @@ pub fn integrate(views: &[LiftedView<'_>], cfg: &LiftConfig, pixel_stride: u32) 
     for v in views {
         let f = v.frame;
         let color = ColorSource { image: &f.color, intrinsics: f.color_intrinsics.as_ref() };
-        let n = integrate_depth(
+        let n = integrate_depth_within(
             &mut grid,
             &f.depth,
             &f.intrinsics,
             &f.world_from_camera,
             Some(&color),
             Some(&v.grounding.mask),
+            v.grounding.mask_rect,
             &options,
         )?;
         view_points.push(n);

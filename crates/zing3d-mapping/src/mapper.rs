@@ -114,6 +114,9 @@ impl Default for MapperState {
 /// Seconds spent in each stage of one chunk.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimings {
+    /// Updating the floor, ceiling and wall model with the chunk's frames.
+    #[serde(default)]
+    pub structure_s: f64,
     /// Grounding every view (layer candidates and their choice).
     pub grounding_s: f64,
     /// Back-projection, structure removal, carving and cleaning.
@@ -122,14 +125,19 @@ pub struct StageTimings {
     pub merging_s: f64,
     /// Relations: distances and checks.
     pub relations_s: f64,
-    /// Rooms and the structure model.
+    /// Rooms.
     pub rooms_s: f64,
 }
 
 impl StageTimings {
     /// Sum of the stages, seconds.
     pub fn total_s(&self) -> f64 {
-        self.grounding_s + self.lifting_s + self.merging_s + self.relations_s + self.rooms_s
+        self.structure_s
+            + self.grounding_s
+            + self.lifting_s
+            + self.merging_s
+            + self.relations_s
+            + self.rooms_s
     }
 }
 
@@ -428,7 +436,7 @@ impl Mapper {
         let mut work = ChunkWork::default();
         let tm = &mut report.timings;
         let (chunk_room, camera_mean) = timed(&mut tm.rooms_s, || self.place_chunk(chunk, frames))?;
-        timed(&mut tm.rooms_s, || self.structure.observe(frames));
+        timed(&mut tm.structure_s, || self.structure.observe(frames));
         for object in &chunk.objects {
             let object = &in_depth_pixels(object, frames);
             let views = ObjectViews::new(object, frames, self.config.multiview);
@@ -1143,6 +1151,30 @@ mod tests {
     }
 
     #[test]
+    fn uncertainty_heals_a_far_offset_but_not_two_neighbours() {
+        let all = [true; 5];
+        let cfg = AssociationConfig::default();
+        let far = ObjectUncertainty::of_observation(&cfg, 4.0, 2, 0.0);
+        // A vase 4 m away, placed 18 cm apart by two chunks: the clouds do not touch.
+        let mut m = mapper_with(node("vase", shell([0.0, 0.0, 0.0], [0.12, 0.12, 0.25], all), 0));
+        m.state.uncertainty.insert(ObjectId(0), far);
+        let sigma = far.sigma_m(cfg.sigma_default_m);
+        let moved = node("white vase", shell([0.18, 0.0, 0.0], [0.3, 0.12, 0.25], all), 1);
+        let (found, evidence) = m.find_match(&moved, sigma, None, 0.0);
+        assert_eq!(found, Some(ObjectId(0)), "{evidence:?}");
+        assert!(evidence[0].verdict.contains("tolerance"), "{}", evidence[0].verdict);
+        // Switched off, the same pair stays apart.
+        m.config.association.uncertainty_tolerance = false;
+        assert_eq!(m.find_match(&moved, sigma, None, 0.0).0, None);
+        // Two mugs 20 cm apart, however uncertain, are two: their centroids are two sizes apart.
+        let mut m = mapper_with(node("mug", shell([0.0, 0.0, 0.0], [0.08, 0.08, 0.1], all), 0));
+        m.state.uncertainty.insert(ObjectId(0), far);
+        let other = node("mug", shell([0.2, 0.0, 0.0], [0.28, 0.08, 0.1], all), 1);
+        let (found, evidence) = m.find_match(&other, sigma, None, 0.0);
+        assert_eq!(found, None, "{evidence:?}");
+    }
+
+    #[test]
     fn rooms_of_one_type_are_told_apart_in_space() {
         let mut m =
             Mapper::new(SceneGraph::new(GraphConfig::default()).unwrap(), MappingConfig::default()).unwrap();
@@ -1171,8 +1203,7 @@ mod tests {
         let back: MapperState = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
         assert_eq!(back, s);
         assert_eq!(s.centroid_evidence[&ObjectId(7)].centroid(), Some(Point3::new(0.5, 1.0, 1.5)));
-        let mut bad = MapperState::default();
-        bad.version = 99;
+        let bad = MapperState { version: 99, ..Default::default() };
         assert!(
             Mapper::resume(SceneGraph::new(GraphConfig::default()).unwrap(), bad, MappingConfig::default())
                 .is_err()

@@ -289,8 +289,14 @@ pub struct LayerScore {
 
 /// Up to `n` pixels of a grounding's mask, evenly spread, back-projected to the world.
 fn sample_points(frame: &Frame, g: &Grounding, n: usize) -> Vec<Point3<f64>> {
-    let Some((x0, y0, x1, y1)) = g.mask.bounding_rect() else { return Vec::new() };
-    let total = g.mask.count().max(1);
+    let Some((x0, y0, x1, y1)) = g.mask_rect.or_else(|| g.mask.bounding_rect()) else { return Vec::new() };
+    let mut total = 0usize;
+    for v in y0..y1 {
+        for u in x0..x1 {
+            total += usize::from(g.mask.get(u, v));
+        }
+    }
+    let total = total.max(1);
     let step = (total / n.max(1)).max(1);
     let mut out = Vec::with_capacity(n);
     let mut seen = 0usize;
@@ -463,6 +469,7 @@ mod tests {
             seed_depth_m: 1.5,
             continuation: 0.0,
             coverage: 1.0,
+            mask_rect: None,
         };
         let up = WorldUp::minus_y_up();
         let s_on = views.layer_agreement(0, &g(on), &up);

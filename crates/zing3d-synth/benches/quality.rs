@@ -37,7 +37,6 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         c.association.proximity = false;
         c.association.uncertainty_tolerance = false;
         c.association.whole_chunk_veto = true;
-        c.centroid.method = zing3d_mapping::CentroidMethod::ChunkMedians;
     });
     vec![
         ("full", full.clone()),

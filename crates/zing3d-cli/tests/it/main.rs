@@ -155,10 +155,18 @@ fn synth_build_with_sim_eval_and_view_work_end_to_end() {
     assert!(data.join("truth.json").is_file() && data.join("zing3d.toml").is_file());
     let out = tmp.path().join("out");
     let o = out.to_str().unwrap();
-    ok(&zing3d(&["build", d, "--vlm", "sim", "--sim-seed", "3", "--out", o], &[]));
-    for f in ["graph.json", "run_report.json", "sim_report.json", "index.html"] {
+    ok(&zing3d(&["build", d, "--vlm", "sim", "--sim-seed", "3", "--out", o, "--explain"], &[]));
+    for f in ["graph.json", "run_report.json", "sim_report.json", "index.html", "explain.txt"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // Every association decision is explained: each chunk object either became a new object or was
+    // merged, and each candidate carries its verdict and evidence.
+    let explain = std::fs::read_to_string(out.join("explain.txt")).unwrap();
+    assert!(explain.contains("== chunk 0"), "{explain}");
+    assert!(explain.contains(": new object"), "{explain}");
+    let with_candidates =
+        explain.lines().filter(|l| l.contains("ACCEPTED:") || l.contains("refused:")).count();
+    assert!(with_candidates > 0 && explain.contains("label ") && explain.contains("tolerance "), "{explain}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run_report.json")).unwrap()).unwrap();
     assert_eq!(report["vlm"]["backend"], "sim", "{report}");

@@ -29,8 +29,7 @@ fn build_living_room() -> Mapper {
         .unwrap(),
     );
     let runner = zing3d_vlm::VlmRunner::new(backend, zing3d_vlm::RunOptions::default()).unwrap();
-    let mut graph_config = GraphConfig::default();
-    graph_config.world_up = dataset.world_up();
+    let graph_config = GraphConfig { world_up: dataset.world_up(), ..Default::default() };
     let mut mapper = Mapper::new(SceneGraph::new(graph_config).unwrap(), MappingConfig::default()).unwrap();
     let frames: Vec<Frame> = (0..dataset.len()).map(|i| dataset.load(i).unwrap()).collect();
     let chunks: Vec<Vec<Frame>> = frames.chunks(10).map(|c| c.to_vec()).collect();

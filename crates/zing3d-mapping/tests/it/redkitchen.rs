@@ -87,8 +87,7 @@ fn chunk_object(o: &LabelledObject, frames: &[Frame]) -> ChunkObject {
 /// A mapper whose structure model has seen the sequence up to and including `frames` (every 20th
 /// source frame before them, as a run would have seen them all).
 fn mapper_after(d: &Dataset, frames: &[Frame], config: MappingConfig) -> Mapper {
-    let mut graph_config = GraphConfig::default();
-    graph_config.world_up = d.world_up();
+    let graph_config = GraphConfig { world_up: d.world_up(), ..Default::default() };
     let mut m = Mapper::new(SceneGraph::new(graph_config).unwrap(), config).unwrap();
     let first: usize = frames[0].name.trim_start_matches("frame-").parse().unwrap();
     let earlier: Vec<Frame> =
