@@ -50,8 +50,8 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         ("- healing pass", with(&|c| c.association.heal = false)),
         ("- one-frame veto (whole chunk)", with(&|c| c.association.whole_chunk_veto = true)),
         (
-            "- trimmed-mean centroid",
-            with(&|c| c.centroid.method = zing3d_mapping::CentroidMethod::ChunkMedians),
+            "+ trimmed-mean centroid (not default)",
+            with(&|c| c.centroid.method = zing3d_mapping::CentroidMethod::VoxelTrimmedMean),
         ),
         ("none of the above", none),
     ]
