@@ -16,6 +16,12 @@
 //!    position uncertainty (few views, far views, border-cut views; [`ObjectUncertainty`]) and stays
 //!    within one object size, unless the views see the candidate outside the new object's boxes.
 //!
+//! A new object that rule 1 keeps apart from a candidate of its kind, yet whose cloud touches the
+//! candidate's with centroids within half a size (or the smaller one's centroid inside the larger one's
+//! box), lies on the candidate's surface: the frame showed two
+//! objects, so the new one was grounded on the other (an occluded chair whose box holds the back of the
+//! chair in front). It is dropped with a warning rather than kept as a second node on one surface.
+//!
 //! Rules 4 and 5 are off where several objects of that kind stand close together (chairs around a
 //! table): there only overlap can merge. Among accepted candidates the highest score wins (overlap plus
 //! label similarity plus a little description similarity).
@@ -95,6 +101,11 @@ pub struct Evidence {
     pub verdict: String,
     /// Ranking score among accepted candidates.
     pub score: f64,
+    /// One frame showed the two apart, yet they were grounded on one surface (same kind, clouds
+    /// touching, centroids within half a size): the new one is mis-grounded (occluded behind the other,
+    /// its box holding the other's surface).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub same_surface: bool,
 }
 
 /// Everything [`decide`] needs besides the two objects.
@@ -183,7 +194,17 @@ pub fn decide(
     let shared_chunk = shown_side_by_side(node, cand, cfg.whole_chunk_veto);
     let geom = e.point_overlap.max(0.9 * e.box_overlap);
     let seen_apart = seen_inside.is_some_and(|s| s < cfg.seen_inside_min);
-    let verdict: (bool, String) = if shared_chunk {
+    let touching = e.gap_m <= f64::from(ctx.voxel_m) * f64::from(cfg.overlap_radius_voxels);
+    // The smaller one's centroid inside the larger one's box: a sliver of its surface.
+    let (small, large) = if object_size(node) <= object_size(cand) { (node, cand) } else { (cand, node) };
+    let within = large.bbox().inflated(2.0 * f64::from(ctx.voxel_m)).contains(&small.centroid());
+    e.same_surface = shared_chunk
+        && e.label >= cfg.strong_label
+        && touching
+        && (within || centroid_distance_m <= cfg.same_surface_sizes * size_m);
+    let verdict: (bool, String) = if e.same_surface {
+        (false, "one frame showed both, yet they lie on one surface: the new one is mis-grounded".into())
+    } else if shared_chunk {
         (false, "one frame showed both".into())
     } else if e.label < cfg.min_label {
         (false, format!("labels unrelated ({:.2} < {:.2})", e.label, cfg.min_label))

@@ -66,6 +66,12 @@ pub struct AssociationConfig {
     pub crowd_radius_factor: f64,
     /// Re-check nearby pairs after every chunk (healing early splits).
     pub heal: bool,
+    /// A new object kept apart by rule 1 from a touching candidate of its kind whose centroid is within
+    /// this many sizes of its own (or inside the larger one's box) lies on the candidate's surface and
+    /// is dropped as mis-grounded: two distinct objects that touch stand about a size apart.
+    pub same_surface_sizes: f64,
+    /// Drop such mis-grounded objects (off: keep them as nodes of their own).
+    pub drop_same_surface: bool,
     /// Never merge two objects listed by one chunk, even when no frame boxed both (off: only objects
     /// one frame showed side by side are kept apart, so a VLM's failure to associate its own views
     /// can heal).
@@ -100,6 +106,8 @@ impl Default for AssociationConfig {
             crowd_radius_factor: 1.5,
             heal: true,
             whole_chunk_veto: false,
+            same_surface_sizes: 0.5,
+            drop_same_surface: true,
         }
     }
 }

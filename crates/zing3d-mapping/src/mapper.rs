@@ -176,8 +176,10 @@ impl AssociationRecord {
             (None, Some(o)) => format!("graph object #{o}"),
             (None, None) => "object".into(),
         };
+        let dropped = self.merged_into.is_none() && self.candidates.iter().any(|e| e.same_surface);
         let mut out = match self.merged_into {
             Some(m) => format!("{} {who} {:?}: merged into #{m}\n", self.stage, self.label),
+            None if dropped => format!("{} {who} {:?}: dropped (mis-grounded)\n", self.stage, self.label),
             None if self.stage == "heal" => format!("{} {who} {:?}: kept apart\n", self.stage, self.label),
             None => format!("{} {who} {:?}: new object\n", self.stage, self.label),
         };
@@ -454,14 +456,22 @@ impl Mapper {
                 self.lift(object, ci, frames, &groundings, &views, &mut report.warnings)
             })?;
             let Some(lifted) = lifted else { continue };
-            let (id, matched, record) =
+            let (placed, matched, record) =
                 timed(&mut report.timings.merging_s, || self.associate_and_merge(lifted, &views))?;
+            report.associations.extend(record);
+            let Some(id) = placed else {
+                report.warnings.push(format!(
+                    "chunk {ci} object {} ({}): grounded on the surface of an object the same frame showed \
+                     apart (occluded behind it?): dropped",
+                    object.id, object.label
+                ));
+                continue;
+            };
             if matched {
                 report.objects_matched += 1;
             } else {
                 report.objects_new += 1;
             }
-            report.associations.extend(record);
             report.objects_lifted += 1;
             work.assigned.insert(object.id, id);
             work.touched.insert(id);
@@ -642,17 +652,32 @@ impl Mapper {
         Ok(Some(LiftedObject { node, evidence, uncertainty, structural, carved }))
     }
 
-    /// Finds the graph object the lifted object is, merges it there or inserts it; returns its id,
-    /// whether it was merged, and the decision's record (with [`MappingConfig::explain`]).
+    /// Finds the graph object the lifted object is, merges it there or inserts it; returns its id
+    /// (`None` when it was dropped as mis-grounded on another object's surface), whether it was merged,
+    /// and the decision's record (with [`MappingConfig::explain`]).
     fn associate_and_merge(
         &mut self,
         lifted: LiftedObject,
         views: &ObjectViews<'_>,
-    ) -> Result<(ObjectId, bool, Option<AssociationRecord>)> {
+    ) -> Result<(Option<ObjectId>, bool, Option<AssociationRecord>)> {
         let sigma = lifted.uncertainty.sigma_m(self.config.association.sigma_default_m);
         let (found, candidates) = self.find_match(&lifted.node, sigma, Some(views), 0.0);
         let chunk_object = lifted.node.sources.iter().next().map(|s| s.chunk_object);
         let label = lifted.node.label().to_string();
+        let record = |merged_into: Option<u32>, candidates: Vec<Evidence>| AssociationRecord {
+            stage: "associate".into(),
+            chunk_object,
+            object: None,
+            label: label.clone(),
+            merged_into,
+            candidates,
+        };
+        if found.is_none()
+            && self.config.association.drop_same_surface
+            && candidates.iter().any(|e| e.same_surface)
+        {
+            return Ok((None, false, self.config.explain.then(|| record(None, candidates))));
+        }
         let id = match found {
             Some(existing) => {
                 let new_id = self.graph.insert_object(lifted.node);
@@ -661,20 +686,13 @@ impl Mapper {
             }
             None => self.graph.insert_object(lifted.node),
         };
-        let record = self.config.explain.then(|| AssociationRecord {
-            stage: "associate".into(),
-            chunk_object,
-            object: None,
-            label,
-            merged_into: found.map(|f| f.0),
-            candidates,
-        });
+        let record = self.config.explain.then(|| record(found.map(|f| f.0), candidates));
         if let Some(e) = lifted.evidence {
             self.state.centroid_evidence.entry(id).or_default().add(&e);
         }
         self.state.uncertainty.entry(id).or_default().add(&lifted.uncertainty);
         self.apply_centroid(id)?;
-        Ok((id, found.is_some(), record))
+        Ok((Some(id), found.is_some(), record))
     }
 
     /// Hangs the object under its room: the chunk's room, or a room of the object's own type near it.
@@ -1148,6 +1166,16 @@ mod tests {
         // views; the geometry decides.
         let other_frame = seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 35);
         assert_eq!(m.find_match(&other_frame, 0.04, None, 0.0).0, Some(ObjectId(0)));
+        // The same frame's second chair grounded on the first one's back (a sliver touching it): kept
+        // apart, and flagged as lying on its surface, so the chunk drops it.
+        let sliver = seen_in(node("chair", shell([0.0, 0.5, 0.5], [0.5, 0.52, 0.9], all), 3), 30);
+        let (found, evidence) = m.find_match(&sliver, 0.04, None, 0.0);
+        assert_eq!(found, None);
+        assert!(evidence[0].same_surface, "{:?}", evidence[0]);
+        // A second chair standing beside the first in that frame is not.
+        let beside = seen_in(node("chair", shell([0.55, 0.0, 0.0], [1.05, 0.5, 0.9], all), 3), 30);
+        let (found, evidence) = m.find_match(&beside, 0.04, None, 0.0);
+        assert!(found.is_none() && !evidence[0].same_surface, "{:?}", evidence[0]);
     }
 
     #[test]

@@ -37,6 +37,7 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         c.association.proximity = false;
         c.association.uncertainty_tolerance = false;
         c.association.whole_chunk_veto = true;
+        c.association.drop_same_surface = false;
     });
     vec![
         ("full", full.clone()),
@@ -48,6 +49,7 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         ("- adjacent-part rule", with(&|c| c.association.proximity = false)),
         ("- uncertainty tolerance", with(&|c| c.association.uncertainty_tolerance = false)),
         ("- healing pass", with(&|c| c.association.heal = false)),
+        ("- mis-grounded drop", with(&|c| c.association.drop_same_surface = false)),
         ("- one-frame veto (whole chunk)", with(&|c| c.association.whole_chunk_veto = true)),
         (
             "+ trimmed-mean centroid (not default)",
