@@ -536,10 +536,9 @@ impl Mapper {
             let pick = if candidates.len() <= 1 || !mv.layer_agreement {
                 0
             } else {
-                let up = self.graph.config().world_up;
                 let mut best = (f64::NEG_INFINITY, 0usize);
                 for (rank, c) in candidates.iter().enumerate() {
-                    let score = views.layer_agreement(vi, c, &up);
+                    let score = views.layer_agreement(vi, c);
                     let n = score.points.len().max(1) as f64;
                     let structural =
                         score.points.iter().filter(|p| self.structure.is_structural(p)).count() as f64 / n;

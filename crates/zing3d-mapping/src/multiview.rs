@@ -15,8 +15,8 @@
 
 use serde::{Deserialize, Serialize};
 use zing3d_datasets::Frame;
+use zing3d_geometry::Pose;
 use zing3d_geometry::nalgebra::Point3;
-use zing3d_geometry::{Pose, WorldUp};
 use zing3d_vlm::ChunkObject;
 
 use crate::grounding::Grounding;
@@ -134,7 +134,6 @@ impl Votes {
 /// One view of the object, ready for projection.
 #[derive(Debug, Clone)]
 struct View<'a> {
-    /// Position of the view in the object's view list.
     frame: &'a Frame,
     camera_from_world: Pose,
     /// Grown box, pixels.
@@ -151,9 +150,8 @@ pub struct ObjectViews<'a> {
 }
 
 impl<'a> ObjectViews<'a> {
-    /// The object's views whose frames are in `frames` (views outside the chunk are skipped). The
-    /// view weights use each view's seed depth where given (`seed_depths`, aligned with the views), else
-    /// the median depth in the box.
+    /// The object's views whose frames are in `frames` (views outside the chunk are skipped, as the
+    /// grounding skips them). A view's distance weight uses the median depth in its box.
     pub fn new(object: &ChunkObject, frames: &'a [Frame], config: MultiViewConfig) -> Self {
         let mut views = Vec::with_capacity(object.views.len());
         for v in &object.views {
@@ -266,8 +264,7 @@ impl<'a> ObjectViews<'a> {
 
     /// How the other views vote on a candidate layer of view `view` (index among the object's views):
     /// the balance of their votes over a sample of its pixels, back-projected.
-    pub fn layer_agreement(&self, view: usize, grounding: &Grounding, up: &WorldUp) -> LayerScore {
-        let _ = up;
+    pub fn layer_agreement(&self, view: usize, grounding: &Grounding) -> LayerScore {
         let Some(v) = self.views.get(view) else { return LayerScore::default() };
         let points = sample_points(v.frame, grounding, self.config.layer_samples);
         let mut votes = Votes::default();
@@ -342,7 +339,7 @@ fn box_median_depth(frame: &Frame, b: [f64; 4]) -> Option<f64> {
 mod tests {
     use super::*;
     use image::RgbImage;
-    use zing3d_geometry::nalgebra::{Translation3, UnitQuaternion, Vector3};
+    use zing3d_geometry::nalgebra::{Translation3, UnitQuaternion};
     use zing3d_geometry::{DepthImage, Mask, PinholeIntrinsics};
     use zing3d_vlm::{ObjectView, PixelBox};
 
@@ -471,12 +468,10 @@ mod tests {
             coverage: 1.0,
             mask_rect: None,
         };
-        let up = WorldUp::minus_y_up();
-        let s_on = views.layer_agreement(0, &g(on), &up);
-        let s_behind = views.layer_agreement(0, &g(behind), &up);
+        let s_on = views.layer_agreement(0, &g(on));
+        let s_behind = views.layer_agreement(0, &g(behind));
         assert!(s_on.votes.balance() > 0.9, "{:?}", s_on.votes);
         assert!(s_behind.votes.balance() < 0.0, "{:?}", s_behind.votes);
-        let _ = Vector3::<f64>::zeros();
     }
 
     #[test]
