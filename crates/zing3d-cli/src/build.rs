@@ -149,6 +149,9 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     if let Some(page) = &summary.viewer_path {
         eprintln!("viewer: {}", page.display());
     }
+    if let Some(map) = &summary.map_path {
+        eprintln!("map: {} (ROS map_server; `zing3d query` reads it)", map.display());
+    }
     if args.explain {
         let path = args.out.join(EXPLAIN_FILE);
         write_explanation(&summary.report_path, &path)?;

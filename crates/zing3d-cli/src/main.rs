@@ -10,6 +10,7 @@ mod eval;
 mod export;
 mod fuse;
 mod inspect;
+mod query;
 mod synth;
 mod view;
 mod vlm_check;
@@ -45,6 +46,8 @@ enum Command {
     View(view::ViewArgs),
     /// Generate a synthetic multi-room scene with exact truth, written as a dataset.
     Synth(synth::SynthArgs),
+    /// Ask a built graph a navigation query: the goal, a reachable target near it, the pruned set.
+    Query(query::QueryArgs),
     /// Send one tiny request to the configured VLM and report latency and tokens, or what is wrong.
     VlmCheck(vlm_check::VlmCheckArgs),
 }
@@ -62,6 +65,7 @@ fn main() -> std::process::ExitCode {
         Command::Demo(a) => demo::run(&a),
         Command::Eval(a) => eval::run(&a),
         Command::View(a) => view::run(&a),
+        Command::Query(a) => query::run(&a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -41,4 +41,4 @@ pub use mapper::{
 pub use multiview::{LayerScore, MultiViewConfig, ObjectViews, Votes};
 pub use relations::{PredicateKind, RelationCheckConfig, check_predicate};
 pub use semantics::{HeadNounSimilarity, LabelSimilarity, LabelWords, description_similarity};
-pub use structure::{Structure, StructureConfig, StructureState};
+pub use structure::{Structure, StructureConfig, StructureState, Traversability};

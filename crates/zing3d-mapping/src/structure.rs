@@ -173,6 +173,19 @@ pub struct StructureState {
     walls: BTreeSet<(i32, i32)>,
 }
 
+/// Free and occupied cells of the explored floor (see [`Structure::traversability`]).
+#[derive(Debug, Clone)]
+pub struct Traversability {
+    /// Cell size, metres.
+    pub cell_m: f64,
+    /// Floor height along up, metres.
+    pub floor_m: f64,
+    /// The rotation into the frame whose `x`, `y` index the cells (+Z up).
+    pub gravity_from_world: Rotation3<f64>,
+    /// `(i, j)` -> free (`true`) or obstacle (`false`); unknown cells are absent.
+    pub cells: BTreeMap<(i32, i32), bool>,
+}
+
 /// The structural-surface model: its settings, the up axis and what it has learned.
 #[derive(Debug, Clone)]
 pub struct Structure {
@@ -333,6 +346,33 @@ impl Structure {
         self.state.floor_m.is_some_and(|f| g.z <= f + m)
             || self.state.ceiling_m.is_some_and(|c| g.z >= c - m)
             || self.state.walls.contains(&self.cell(&g))
+    }
+
+    /// The traversability of every cell seen: `Some(true)` free floor, `Some(false)` an obstacle, per
+    /// cell of `cell_m` in the gravity frame (`x`, `y` of `gravity_from_world * p`). A cell is an
+    /// obstacle where points stand between `step_m` above the floor and `robot_height_m`; free where the
+    /// floor was seen and nothing stands there; cells never seen are absent. `None` before a floor was
+    /// seen.
+    pub fn traversability(&self, step_m: f64, robot_height_m: f64) -> Option<Traversability> {
+        let (floor, base) = (self.state.floor_m?, self.state.base_height_m?);
+        let c = &self.config;
+        let to_bin = |h: f64| ((h - base) / c.bin_m).floor() as i64;
+        let (f0, f1) = (to_bin(floor - c.surface_margin_m), to_bin(floor + c.surface_margin_m));
+        let (o0, o1) = (to_bin(floor + step_m), to_bin(floor + robot_height_m));
+        let mut cells = BTreeMap::new();
+        for (key, col) in &self.columns {
+            if col.any(o0, o1) {
+                cells.insert(*key, false);
+            } else if col.any(f0, f1) || col.any_once(f0, f1) {
+                cells.insert(*key, true);
+            }
+        }
+        Some(Traversability {
+            cell_m: c.cell_m,
+            floor_m: floor,
+            gravity_from_world: self.gravity_from_world,
+            cells,
+        })
     }
 
     /// Indices of an object cloud's points that lie on the surface it rests on, to drop: the lowest

@@ -126,6 +126,8 @@ pub struct BuildSummary {
     pub report_path: PathBuf,
     /// Where the viewer page was written, if it was.
     pub viewer_path: Option<PathBuf>,
+    /// Where the traversability map (`map.yaml` beside `map.pgm`) was written, once a floor was seen.
+    pub map_path: Option<PathBuf>,
     /// Wall time, seconds.
     pub wall_time_s: f64,
 }
@@ -327,6 +329,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     } else {
         None
     };
+    let map_path = write_map(&mapper, &options.out_dir)?;
     let report = RunReport::new(options, &dataset, &records, vlm_report, started.elapsed().as_secs_f64());
     let report_path = options.out_dir.join("run_report.json");
     let report_text = serde_json::to_string_pretty(&report)
@@ -343,6 +346,32 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         graph_path,
         report_path,
         viewer_path,
+        map_path,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// A step the robot drives over (a threshold, a rug's edge), metres above the floor.
+pub const MAP_STEP_M: f64 = 0.1;
+/// What is at most this high above the floor blocks the robot, metres: a mobile base with a sensor
+/// mast; a table top at 0.75 m blocks it, a lamp's shade at 1.6 m does not.
+pub const MAP_ROBOT_HEIGHT_M: f64 = 1.2;
+
+/// Writes `map.pgm` + `map.yaml` (ROS `map_server`) from the engine's structure model; `None` when no
+/// floor was seen.
+fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<Option<PathBuf>> {
+    let Some(t) = mapper.structure().traversability(MAP_STEP_M, MAP_ROBOT_HEIGHT_M) else {
+        return Ok(None);
+    };
+    let Ok(map) = zing3d_query::OccupancyMap::from_traversability(&t, mapper.graph().config().world_up)
+    else {
+        return Ok(None);
+    };
+    let mut pgm = Vec::new();
+    map.write_pgm(&mut pgm)
+        .map_err(|e| PipelineError::Checkpoint { path: out_dir.join("map.pgm"), message: e.to_string() })?;
+    write_atomic(&out_dir.join("map.pgm"), &pgm)?;
+    let yaml_path = out_dir.join("map.yaml");
+    write_atomic(&yaml_path, map.yaml("map.pgm").as_bytes())?;
+    Ok(Some(yaml_path))
 }

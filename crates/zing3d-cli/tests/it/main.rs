@@ -193,6 +193,23 @@ fn synth_build_with_sim_eval_and_view_work_end_to_end() {
     assert!(m["nodes"].as_u64().unwrap() > 0);
     assert!(m["recall"].as_f64().unwrap() > 0.5, "{}", m["recall"]);
     assert!(m["sim_chunk_precision"].as_f64().is_some(), "sim_report.json beside the graph is read");
+    // A navigation query over the build: the goal by the offline ranker, the map written beside the
+    // graph, the documented keys, and never more than --max kept objects.
+    assert!(out.join("map.yaml").is_file() && out.join("map.pgm").is_file(), "no traversability map");
+    let gj: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&graph).unwrap()).unwrap();
+    let label = gj["objects"][0]["label"].as_str().unwrap().to_string();
+    let q: serde_json::Value = serde_json::from_str(&ok(&zing3d(
+        &["query", g, &format!("go near the {label}"), "--max", "3", "--json"],
+        &[],
+    )))
+    .unwrap();
+    for key in ["goal", "target", "kept", "relations", "path_length_m"] {
+        assert!(q.get(key).is_some(), "query result lacks {key}: {q}");
+    }
+    assert!(q["kept"].as_array().unwrap().len() <= 3, "{q}");
+    assert_eq!(q["ranker"], "offline");
+    let bad = zing3d(&["query", g, "go near the sofa", "--pose", "1,2"], &[]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--pose"), "{bad:?}");
     let page = tmp.path().join("page.html");
     ok(&zing3d(&["view", g, "--out", page.to_str().unwrap()], &[]));
     let html = std::fs::read_to_string(&page).unwrap();

@@ -81,3 +81,38 @@ fn living_room_matches_the_inventory_exactly() {
     let timings = &report["chunks"][0]["mapping"]["timings"];
     assert!(timings["grounding_s"].as_f64().unwrap() > 0.0 && timings["lifting_s"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn living_room_map_takes_the_robot_near_the_tv() {
+    let dir = tempfile::tempdir().unwrap();
+    let (graph, summary) = living_room_build(dir.path());
+    let yaml_path = summary.map_path.expect("a floor was seen: map.yaml written");
+    let yaml = std::fs::read_to_string(&yaml_path).unwrap();
+    assert!(yaml.contains("resolution: 0.1") && yaml.contains("image: map.pgm"), "{yaml}");
+    let map =
+        zing3d_query::OccupancyMap::read(&yaml, std::fs::File::open(dir.path().join("map.pgm")).unwrap())
+            .unwrap();
+    assert!(map.free_share() > 0.2, "free share {}", map.free_share());
+    // From where the camera started, on the floor below it.
+    let icl = data_dir().join("icl_livingroom1");
+    let dataset = zing3d_datasets::open(&icl, &ReadOptions { stride: 5, ..Default::default() }).unwrap();
+    let cam = dataset.poses()[0].translation.vector;
+    let up = dataset.world_up();
+    let pose = zing3d_geometry::nalgebra::Point3::from(
+        cam - up.up().into_inner() * (up.height_of(&cam) - map.floor_m),
+    );
+    let r =
+        zing3d_query::answer(&graph, Some(&map), "go near the TV", Some(&pose), &Default::default()).unwrap();
+    eprintln!("{}", r.summary());
+    assert!(r.goal.label.to_lowercase().contains("tv"), "{:?}", r.goal);
+    let t = r.target.expect("a target near the TV");
+    assert!(t.distance_to_goal_m <= 1.0, "{t:?}");
+    let length = r.path_length_m.expect("a path from the start");
+    let tv = graph.object(zing3d_graph::ObjectId(r.goal.id)).unwrap();
+    let straight = (tv.centroid() - pose).norm();
+    assert!(
+        length.is_finite() && length > 0.0 && length < straight + 6.0,
+        "path {length} m, straight {straight}"
+    );
+    assert!(r.kept.len() <= 8);
+}

@@ -1,0 +1,87 @@
+//! `zing3d query`: a navigation query against a built graph: goal, reachable target, pruned set.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use zing3d_geometry::nalgebra::Point3;
+use zing3d_query::{OccupancyMap, QueryOptions};
+
+/// Arguments of `zing3d query`.
+#[derive(Debug, Args)]
+pub struct QueryArgs {
+    /// The graph.json of a build.
+    pub graph: PathBuf,
+    /// The query, e.g. "go near the sofa", "the mug on the kitchen table", "somewhere to sit".
+    pub query: String,
+    /// The robot's position `x,y,z` in the graph's world frame (a fourth value, the yaw, is accepted
+    /// and ignored: the path does not depend on it).
+    #[arg(long)]
+    pub pose: Option<String>,
+    /// The traversability map (map.yaml, beside its map.pgm); default: map.yaml beside the graph.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// Goal chooser: offline (the ranker, no network; the only one so far).
+    #[arg(long, default_value = "offline")]
+    pub vlm: String,
+    /// At most this many objects besides the goal.
+    #[arg(long, default_value_t = 8)]
+    pub max: usize,
+    /// The robot's radius, metres.
+    #[arg(long, default_value_t = 0.2)]
+    pub robot_radius: f64,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: &QueryArgs) -> Result<()> {
+    if args.vlm != "offline" {
+        bail!("--vlm {:?}: only the offline ranker answers queries so far", args.vlm);
+    }
+    let text = std::fs::read_to_string(&args.graph)
+        .with_context(|| format!("cannot read {}", args.graph.display()))?;
+    let graph = zing3d_graph::SceneGraph::from_json_str(&text)
+        .with_context(|| format!("bad graph {}", args.graph.display()))?;
+    let yaml_path = args.map.clone().unwrap_or_else(|| args.graph.with_file_name("map.yaml"));
+    let map = if yaml_path.is_file() {
+        let yaml = std::fs::read_to_string(&yaml_path)
+            .with_context(|| format!("cannot read {}", yaml_path.display()))?;
+        let image = yaml
+            .lines()
+            .find_map(|l| l.strip_prefix("image:").map(|v| v.trim().to_string()))
+            .context("map.yaml names no image")?;
+        let pgm_path = yaml_path.with_file_name(image);
+        let pgm =
+            std::fs::File::open(&pgm_path).with_context(|| format!("cannot open {}", pgm_path.display()))?;
+        Some(OccupancyMap::read(&yaml, pgm).with_context(|| format!("bad map {}", yaml_path.display()))?)
+    } else {
+        if args.map.is_some() {
+            bail!("no map at {}", yaml_path.display());
+        }
+        None
+    };
+    let pose = match &args.pose {
+        Some(p) => {
+            let v: Vec<f64> = p
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .with_context(|| format!("--pose {p:?}: expected x,y,z[,yaw_deg]"))?;
+            if !(3..=4).contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
+                bail!("--pose {p:?}: expected three or four finite numbers x,y,z[,yaw_deg]");
+            }
+            Some(Point3::new(v[0], v[1], v[2]))
+        }
+        None => None,
+    };
+    let options =
+        QueryOptions { max_kept: args.max, robot_radius_m: args.robot_radius, ..Default::default() };
+    let result = zing3d_query::answer(&graph, map.as_ref(), &args.query, pose.as_ref(), &options)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&result)?);
+    } else {
+        print!("{}", result.summary());
+    }
+    Ok(())
+}

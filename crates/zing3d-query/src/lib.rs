@@ -1,0 +1,521 @@
+//! Task-guided queries over a zing3d scene graph (the paper's Section III-E): the goal a navigation
+//! query means, the few objects relevant to it, and a reachable place to go to.
+//!
+//! # Concepts
+//! - [`rank`]: the offline goal ranker (labels, synonyms, descriptions, colours, rooms, relations,
+//!   functions); the default with no VLM, and the fallback when a VLM call fails.
+//! - [`map`]: the 2D traversability map of the explored space ([`OccupancyMap`], ROS `map_server`
+//!   files) and path distances on it: an object behind a wall is not near.
+//! - [`answer`]: the whole query: goal, navigation target (a free cell with the robot's clearance from
+//!   which the goal is visible, within `target_max_m` of it), path length from the pose, the pruned
+//!   set of at most `max_kept` other objects with the reason each was kept, their relations, and the
+//!   rooms the path passes through.
+//!
+//! # Example
+//! ```no_run
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let graph = zing3d_graph::SceneGraph::from_json_str(&std::fs::read_to_string("out/graph.json")?)?;
+//! let yaml = std::fs::read_to_string("out/map.yaml")?;
+//! let map = zing3d_query::OccupancyMap::read(&yaml, std::fs::File::open("out/map.pgm")?)?;
+//! let pose = zing3d_geometry::nalgebra::Point3::new(1.0, 2.0, 0.0);
+//! let result = zing3d_query::answer(&graph, Some(&map), "go near the sofa", Some(&pose), &Default::default())?;
+//! println!("{}", result.summary());
+//! # Ok(()) }
+//! ```
+#![deny(missing_docs)]
+
+mod error;
+pub mod map;
+pub mod rank;
+
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::nalgebra::Point3;
+use zing3d_graph::{ObjectId, SceneGraph};
+
+pub use error::{QueryError, Result};
+pub use map::{Cell, OccupancyMap};
+
+/// Settings of a query.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct QueryOptions {
+    /// At most this many objects besides the goal are kept (the paper keeps 8).
+    pub max_kept: usize,
+    /// The robot's radius, metres: cells closer than this to an obstacle are not free for it.
+    pub robot_radius_m: f64,
+    /// The navigation target lies at most this far from the goal's box, metres.
+    pub target_max_m: f64,
+    /// Kept objects are within this path distance of the pose, metres (with a pose and a map).
+    pub path_budget_m: f64,
+    /// Objects within this distance of the goal's box count as its neighbours, metres.
+    pub neighbour_m: f64,
+    /// Plan through cells never seen (at twice the cost), as ROS navigation planners do by default.
+    pub allow_unknown: bool,
+    /// The path starts at the free cell nearest the pose, within this, metres (the floor right under
+    /// a camera is rarely in its view).
+    pub start_search_m: f64,
+}
+
+impl Default for QueryOptions {
+    fn default() -> Self {
+        Self {
+            max_kept: 8,
+            robot_radius_m: 0.2,
+            target_max_m: 1.0,
+            path_budget_m: 20.0,
+            neighbour_m: 1.5,
+            start_search_m: 2.0,
+            allow_unknown: true,
+        }
+    }
+}
+
+/// The goal object.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Goal {
+    /// Its id.
+    pub id: u32,
+    /// Its label.
+    pub label: String,
+    /// Its room's name.
+    pub room: Option<String>,
+    /// Its centroid, world frame.
+    pub centroid: [f64; 3],
+    /// Its ranking score and what counted.
+    pub score: f64,
+    /// Why it was chosen.
+    pub why: Vec<String>,
+}
+
+/// Where to go.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Target {
+    /// A free floor point, world frame.
+    pub position: [f64; 3],
+    /// The heading that faces the goal, degrees about up (in the map frame, from +x).
+    pub yaw_deg: f64,
+    /// Horizontal distance from the target to the nearest of the goal's points, metres.
+    pub distance_to_goal_m: f64,
+}
+
+/// An object kept besides the goal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Kept {
+    /// Its id.
+    pub id: u32,
+    /// Its label.
+    pub label: String,
+    /// Why it was kept.
+    pub reason: String,
+    /// Path distance from the pose, metres, where known.
+    pub path_distance_m: Option<f64>,
+}
+
+/// A relation among the kept objects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KeptRelation {
+    /// Subject id.
+    pub subject: u32,
+    /// Predicate.
+    pub predicate: String,
+    /// Object id.
+    pub object: u32,
+}
+
+/// The answer to a query.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QueryResult {
+    /// The query as asked.
+    pub query: String,
+    /// Who chose the goal: `offline` (the ranker) or a VLM.
+    pub ranker: String,
+    /// The goal.
+    pub goal: Goal,
+    /// Where to go, when a map is known and a free cell near the goal is.
+    pub target: Option<Target>,
+    /// Path length from the pose to the target, metres (with a pose and a map).
+    pub path_length_m: Option<f64>,
+    /// The path, world frame, a point per cell (with a pose and a map).
+    pub path: Vec<[f64; 3]>,
+    /// Rooms the path passes through, in order.
+    pub rooms_on_path: Vec<String>,
+    /// Objects kept besides the goal (at most `max_kept`).
+    pub kept: Vec<Kept>,
+    /// Relations among the goal and the kept objects.
+    pub relations: Vec<KeptRelation>,
+    /// Prompt tokens spent choosing the goal (0 offline).
+    pub prompt_tokens: u64,
+    /// What was doubtful.
+    pub warnings: Vec<String>,
+}
+
+impl QueryResult {
+    /// A few lines for people.
+    pub fn summary(&self) -> String {
+        let mut s = format!(
+            "goal: #{} {:?}{} (score {:.2}: {})\n",
+            self.goal.id,
+            self.goal.label,
+            self.goal.room.as_ref().map(|r| format!(" in {r}")).unwrap_or_default(),
+            self.goal.score,
+            self.goal.why.join(", ")
+        );
+        match &self.target {
+            Some(t) => {
+                s += &format!(
+                    "target: ({:.2}, {:.2}, {:.2}) facing {:.0} deg, {:.2} m from the goal",
+                    t.position[0], t.position[1], t.position[2], t.yaw_deg, t.distance_to_goal_m
+                );
+                if let Some(l) = self.path_length_m {
+                    s += &format!(", path {l:.2} m");
+                }
+                if !self.rooms_on_path.is_empty() {
+                    s += &format!(" through {}", self.rooms_on_path.join(" -> "));
+                }
+                s += "\n";
+            }
+            None => s += "target: none (no map, or no free cell near the goal)\n",
+        }
+        s += &format!("kept {} objects:\n", self.kept.len());
+        for k in &self.kept {
+            s += &format!("  #{} {:?}: {}\n", k.id, k.label, k.reason);
+        }
+        for w in &self.warnings {
+            s += &format!("warning: {w}\n");
+        }
+        s
+    }
+}
+
+/// Answers a query with the offline ranker: goal, target, path, pruned set.
+pub fn answer(
+    graph: &SceneGraph,
+    map: Option<&OccupancyMap>,
+    query: &str,
+    pose: Option<&Point3<f64>>,
+    options: &QueryOptions,
+) -> Result<QueryResult> {
+    if options.robot_radius_m < 0.0 || options.target_max_m <= 0.0 {
+        return Err(QueryError::InvalidArgument("robot radius and target distance must be positive".into()));
+    }
+    let room_types: Vec<String> = graph.rooms().map(|(_, r)| r.room_type.clone()).collect();
+    let parsed = rank::parse(query, &room_types);
+    let ranked = rank::rank(graph, &parsed);
+    let mut warnings = Vec::new();
+    let free = map.map(|m| m.inflated(options.robot_radius_m));
+    // The floor under a camera is rarely seen by it: the path starts at the free cell nearest the pose.
+    let mut start_offset_m = 0.0;
+    let start = match (&free, pose) {
+        (Some(m), Some(p)) => {
+            let c = m.nearest_free(m.nearest_cell(p), options.start_search_m).filter(|c| {
+                (gravity(m, &m.centre_of(*c)) - gravity(m, p)).xy().norm() <= options.start_search_m
+            });
+            match c {
+                None => warnings.push(format!(
+                    "no free cell of the map within {:.1} m of the pose: no path",
+                    options.start_search_m
+                )),
+                Some(c) => {
+                    let q = m.centre_of(c);
+                    start_offset_m = (gravity(m, &q) - gravity(m, p)).xy().norm();
+                    if start_offset_m > m.resolution_m {
+                        warnings.push(format!(
+                            "the path starts at the free cell {start_offset_m:.2} m from the pose"
+                        ));
+                    }
+                }
+            }
+            c
+        }
+        _ => None,
+    };
+    let reached = match (&free, start) {
+        (Some(m), Some(s)) => Some(m.distances_through(s, options.allow_unknown)),
+        _ => None,
+    };
+    // Path distance from the pose to an object: to the nearest reached cell within reach of its box.
+    let path_distance = |id: ObjectId| -> Option<f64> {
+        let (m, r) = (free.as_ref()?, reached.as_ref()?);
+        let o = graph.object(id)?;
+        let c = m.cell_of(&o.centroid())?;
+        let reach = (object_radius(o) + options.target_max_m) / m.resolution_m;
+        let k = reach.ceil() as i64;
+        let mut best: Option<f64> = None;
+        for dj in -k..=k {
+            for di in -k..=k {
+                let (x, y) = (c.0 as i64 + di, c.1 as i64 + dj);
+                if x < 0 || y < 0 || ((di * di + dj * dj) as f64) > reach * reach {
+                    continue;
+                }
+                if let Some(&(_, d)) = r.get(&(x as usize, y as usize)) {
+                    best = Some(best.map_or(d, |b: f64| b.min(d)));
+                }
+            }
+        }
+        best
+    };
+    let best = ranked.first().ok_or_else(|| QueryError::NoGoal(query.to_string()))?;
+    let matching: Vec<&rank::Scored> = ranked.iter().filter(|s| s.label >= rank::MATCH).collect();
+    let chosen = if parsed.nearest && reached.is_some() && !matching.is_empty() {
+        matching
+            .iter()
+            .filter_map(|s| path_distance(s.id).map(|d| (d, *s)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map_or(best, |(_, s)| s)
+    } else {
+        best
+    };
+    if chosen.label < rank::MATCH && parsed.function_kinds.is_empty() {
+        warnings.push(format!("no object's label matches {:?} well; the best guess is kept", parsed.object));
+    }
+    if chosen.score <= 0.0 {
+        return Err(QueryError::NoGoal(query.to_string()));
+    }
+    let goal_node = graph.object(chosen.id).ok_or_else(|| QueryError::NoGoal(query.to_string()))?;
+    let room_name =
+        |id: ObjectId| graph.object(id).and_then(|o| o.room()).and_then(|r| graph.room(r)).map(|r| r.name());
+    let c = goal_node.centroid();
+    let goal = Goal {
+        id: chosen.id.0,
+        label: goal_node.label().to_string(),
+        room: room_name(chosen.id),
+        centroid: [c.x, c.y, c.z],
+        score: chosen.score,
+        why: chosen.why.clone(),
+    };
+
+    // Target: a free cell within reach of the goal's box, seeing the goal; the nearest by path with a
+    // pose, the nearest to the goal without.
+    let mut target = None;
+    let mut path = Vec::new();
+    let mut path_length_m = None;
+    let mut rooms_on_path = Vec::new();
+    if let Some(m) = &free {
+        if let Some(gc) = m.cell_of(&c) {
+            let reach = (object_radius(goal_node) + options.target_max_m) / m.resolution_m;
+            let k = reach.ceil() as i64;
+            // Objects whose top is below the goal's bottom do not hide it (a cabinet under a TV).
+            let height = |p: &Point3<f64>| gravity(m, p).z;
+            let (gb, _) = vertical_span(m, goal_node, &height);
+            let low: Vec<&zing3d_graph::ObjectNode> = graph
+                .objects()
+                .filter(|(id, o)| *id != chosen.id && vertical_span(m, o, &height).1 <= gb + 0.05)
+                .map(|(_, o)| o)
+                .collect();
+            let goal_points: Vec<Point3<f64>> = {
+                let pts = &goal_node.cloud().points;
+                let step = (pts.len() / 400).max(1);
+                let v: Vec<Point3<f64>> = pts.iter().step_by(step).map(|p| p.cast::<f64>()).collect();
+                if v.is_empty() { vec![c] } else { v }
+            };
+            let mut best_cell: Option<(f64, (usize, usize), f64, f64)> = None;
+            for dj in -k..=k {
+                for di in -k..=k {
+                    let (x, y) = (gc.0 as i64 + di, gc.1 as i64 + dj);
+                    if x < 0 || y < 0 {
+                        continue;
+                    }
+                    let cell = (x as usize, y as usize);
+                    if m.get(cell) != Cell::Free {
+                        continue;
+                    }
+                    let p = m.centre_of(cell);
+                    let to_goal = distance_to_cloud_2d(m, &p, &goal_points);
+                    let is_goal = |c| distance_to_box_2d(m, &m.centre_of(c), goal_node) <= m.resolution_m;
+                    let is_low = |c| {
+                        let p = m.centre_of(c);
+                        low.iter().any(|o| distance_to_box_2d(m, &p, o) <= m.resolution_m)
+                    };
+                    if to_goal > options.target_max_m || !m.line_of_sight_over(cell, gc, is_goal, is_low) {
+                        continue;
+                    }
+                    // Near the goal matters more than a short path: a metre of path buys half a metre
+                    // of closeness.
+                    let path = match &reached {
+                        Some(r) => match r.get(&cell) {
+                            Some(&(_, d)) => d,
+                            None => continue,
+                        },
+                        None => 0.0,
+                    };
+                    let cost = path + CLOSENESS_WEIGHT * to_goal;
+                    if best_cell.is_none_or(|(bc, _, _, _)| cost < bc) {
+                        best_cell = Some((cost, cell, to_goal, path));
+                    }
+                }
+            }
+            match best_cell {
+                Some((_, cell, to_goal, cost)) => {
+                    let p = m.centre_of(cell);
+                    let g = m.centre_of(gc);
+                    let yaw = {
+                        let (a, b) = (gravity(m, &p), gravity(m, &g));
+                        (b.y - a.y).atan2(b.x - a.x).to_degrees()
+                    };
+                    target =
+                        Some(Target { position: [p.x, p.y, p.z], yaw_deg: yaw, distance_to_goal_m: to_goal });
+                    if let Some(r) = &reached {
+                        path_length_m = Some(cost + start_offset_m);
+                        let cells = OccupancyMap::path_to(r, cell);
+                        path = cells.iter().map(|c| m.centre_of(*c)).map(|p| [p.x, p.y, p.z]).collect();
+                        for p in &path {
+                            let pt = Point3::new(p[0], p[1], p[2]);
+                            if let Some((_, room)) = graph.rooms().find(|(_, r)| {
+                                r.extent.is_some_and(|e| e.inflated(0.05).distance_to_point(&pt) <= 0.3)
+                            }) {
+                                let name = room.name();
+                                if rooms_on_path.last() != Some(&name) {
+                                    rooms_on_path.push(name);
+                                }
+                            }
+                        }
+                    }
+                }
+                None => warnings.push(format!(
+                    "no free cell within {:.1} m of the goal sees it{}",
+                    options.target_max_m,
+                    if reached.is_some() { " and is reachable from the pose" } else { "" }
+                )),
+            }
+        } else {
+            warnings.push("the goal lies outside the map".into());
+        }
+    }
+
+    // The pruned set: related to the goal, named in the query, near the goal; within the path budget.
+    let mut candidates: Vec<(f64, ObjectId, String)> = Vec::new();
+    for (key, rel) in graph.relations() {
+        let other = if key.0 == chosen.id {
+            key.1
+        } else if key.1 == chosen.id {
+            key.0
+        } else {
+            continue;
+        };
+        let preds: Vec<&str> = rel.predicates().map(|(p, _)| p).collect();
+        candidates.push((3.0, other, format!("related to the goal ({})", preds.join(", "))));
+    }
+    if let Some((anchor, rel)) = &parsed.anchor {
+        for s in rank::rank(graph, &rank::ParsedQuery { object: anchor.clone(), ..Default::default() }) {
+            if s.label >= rank::MATCH && s.id != chosen.id {
+                candidates.push((2.5 + s.score, s.id, format!("named in the query ({rel} {anchor})")));
+            }
+        }
+    }
+    for (id, o) in graph.objects() {
+        if id == chosen.id {
+            continue;
+        }
+        let d = o.bbox().distance_to_box(goal_node.bbox());
+        if d <= options.neighbour_m {
+            candidates.push((1.0 + (options.neighbour_m - d), id, format!("{d:.2} m from the goal")));
+        }
+    }
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut kept: Vec<Kept> = Vec::new();
+    for (_, id, reason) in candidates {
+        if kept.len() >= options.max_kept || kept.iter().any(|k| k.id == id.0) {
+            continue;
+        }
+        let d = path_distance(id);
+        if reached.is_some() {
+            match d {
+                Some(d) if d <= options.path_budget_m => {}
+                Some(_) => continue,
+                None => continue,
+            }
+        }
+        let Some(o) = graph.object(id) else { continue };
+        kept.push(Kept { id: id.0, label: o.label().to_string(), reason, path_distance_m: d });
+    }
+    let ids: Vec<u32> = std::iter::once(chosen.id.0).chain(kept.iter().map(|k| k.id)).collect();
+    let mut relations = Vec::new();
+    for ((s, o), rel) in graph.relations() {
+        if ids.contains(&s.0) && ids.contains(&o.0) {
+            for (p, sup) in rel.predicates() {
+                if sup.status != zing3d_graph::CheckStatus::Contradicted {
+                    relations.push(KeptRelation { subject: s.0, predicate: p.to_string(), object: o.0 });
+                }
+            }
+        }
+    }
+    Ok(QueryResult {
+        query: query.to_string(),
+        ranker: "offline".into(),
+        goal,
+        target,
+        path_length_m,
+        path,
+        rooms_on_path,
+        kept,
+        relations,
+        prompt_tokens: 0,
+        warnings,
+    })
+}
+
+/// Weight of the distance to the goal against path length when choosing the target.
+const CLOSENESS_WEIGHT: f64 = 2.0;
+
+/// Horizontal distance from a floor point to the nearest of the goal's points (in the map frame).
+fn distance_to_cloud_2d(m: &OccupancyMap, p: &Point3<f64>, points: &[Point3<f64>]) -> f64 {
+    let q = gravity(m, p);
+    points.iter().map(|x| (gravity(m, x) - q).xy().norm()).fold(f64::INFINITY, f64::min)
+}
+
+/// The lowest and highest height (along up) of an object's box corners.
+fn vertical_span(
+    m: &OccupancyMap,
+    o: &zing3d_graph::ObjectNode,
+    height: &dyn Fn(&Point3<f64>) -> f64,
+) -> (f64, f64) {
+    let _ = m;
+    let b = o.bbox();
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for x in [b.min.x, b.max.x] {
+        for y in [b.min.y, b.max.y] {
+            for z in [b.min.z, b.max.z] {
+                let h = height(&Point3::new(x, y, z));
+                lo = lo.min(h);
+                hi = hi.max(h);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// Half the object's horizontal box diagonal, metres.
+fn object_radius(o: &zing3d_graph::ObjectNode) -> f64 {
+    let e = o.bbox().extent();
+    0.5 * (e.x * e.x + e.y * e.y + e.z * e.z).sqrt()
+}
+
+fn gravity(m: &OccupancyMap, p: &Point3<f64>) -> zing3d_geometry::nalgebra::Vector3<f64> {
+    let up =
+        zing3d_geometry::WorldUp::from_up(zing3d_geometry::nalgebra::Vector3::new(m.up[0], m.up[1], m.up[2]))
+            .unwrap_or_default();
+    up.gravity_from_world() * p.coords
+}
+
+/// Horizontal distance from a floor point to the object's box (in the map frame).
+fn distance_to_box_2d(m: &OccupancyMap, p: &Point3<f64>, o: &zing3d_graph::ObjectNode) -> f64 {
+    let b = o.bbox();
+    let corners = [
+        Point3::new(b.min.x, b.min.y, b.min.z),
+        Point3::new(b.max.x, b.max.y, b.max.z),
+        Point3::new(b.min.x, b.max.y, b.min.z),
+        Point3::new(b.max.x, b.min.y, b.max.z),
+        Point3::new(b.min.x, b.min.y, b.max.z),
+        Point3::new(b.max.x, b.max.y, b.min.z),
+        Point3::new(b.min.x, b.max.y, b.max.z),
+        Point3::new(b.max.x, b.min.y, b.min.z),
+    ];
+    let g: Vec<_> = corners.iter().map(|c| gravity(m, c)).collect();
+    let (x0, x1) = g.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v.x), b.max(v.x)));
+    let (y0, y1) = g.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v.y), b.max(v.y)));
+    let q = gravity(m, p);
+    let dx = (x0 - q.x).max(0.0).max(q.x - x1);
+    let dy = (y0 - q.y).max(0.0).max(q.y - y1);
+    dx.hypot(dy)
+}

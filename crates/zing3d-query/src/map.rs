@@ -1,0 +1,507 @@
+//! The 2D traversability map of the explored space, in the ROS `map_server` convention, and paths on it.
+//!
+//! Cells are square, in the gravity-aligned frame of the dataset (`gravity_from_world`: +Z up; its `x`,
+//! `y` index the map). A cell is free floor, an obstacle at robot height, or unknown (never seen).
+//! [`OccupancyMap::write_pgm`] and [`OccupancyMap::yaml`] give `map.pgm` + `map.yaml` as `map_server`
+//! loads them: 254 free, 0 occupied, 205 unknown; the first image row is the map's top (largest `y`);
+//! `origin` is the pose of the lower-left cell's corner. The up axis is kept in an extra `zing3d_up`
+//! key so the map can be tied back to world coordinates.
+//!
+//! Paths: 8-connected Dijkstra over free cells of the map inflated by the robot's radius
+//! ([`OccupancyMap::distances_from`]); unknown cells are not traversed.
+
+use std::collections::HashMap;
+use std::io::{Read, Write};
+
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::WorldUp;
+use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
+use zing3d_mapping::Traversability;
+
+use crate::error::{QueryError, Result};
+
+/// One cell of the map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Cell {
+    /// Never seen.
+    Unknown,
+    /// Floor with nothing at robot height.
+    Free,
+    /// Something at robot height.
+    Occupied,
+}
+
+/// PGM grey values of the `map_server` convention.
+const PGM_FREE: u8 = 254;
+const PGM_OCCUPIED: u8 = 0;
+const PGM_UNKNOWN: u8 = 205;
+
+/// A dense 2D occupancy map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OccupancyMap {
+    /// Cell size, metres.
+    pub resolution_m: f64,
+    /// Gravity-frame `x`, `y` of the lower-left cell's corner, metres.
+    pub origin: [f64; 2],
+    /// Cells along `x`.
+    pub width: usize,
+    /// Cells along `y`.
+    pub height: usize,
+    /// Row-major from the lower-left cell (`index = j * width + i`).
+    pub cells: Vec<Cell>,
+    /// The world's up axis (the map frame is `gravity_from_world` of it).
+    pub up: [f64; 3],
+    /// Floor height along up, metres.
+    pub floor_m: f64,
+}
+
+/// A cell index `(i, j)`.
+pub type CellIndex = (usize, usize);
+
+impl OccupancyMap {
+    /// The dense map of a traversability model, with a one-cell unknown border.
+    pub fn from_traversability(t: &Traversability, up: WorldUp) -> Result<Self> {
+        let (Some(i0), Some(i1)) = (t.cells.keys().map(|k| k.0).min(), t.cells.keys().map(|k| k.0).max())
+        else {
+            return Err(QueryError::Map {
+                what: "traversability".into(),
+                message: "no cell was seen".into(),
+            });
+        };
+        let j0 = t.cells.keys().map(|k| k.1).min().unwrap_or(0);
+        let j1 = t.cells.keys().map(|k| k.1).max().unwrap_or(0);
+        let (width, height) = ((i1 - i0 + 3) as usize, (j1 - j0 + 3) as usize);
+        if width * height > MAX_CELLS {
+            return Err(QueryError::Map {
+                what: "traversability".into(),
+                message: format!("{width} x {height} cells is more than {MAX_CELLS}"),
+            });
+        }
+        let mut cells = vec![Cell::Unknown; width * height];
+        for (&(i, j), &free) in &t.cells {
+            let (x, y) = ((i - i0 + 1) as usize, (j - j0 + 1) as usize);
+            cells[y * width + x] = if free { Cell::Free } else { Cell::Occupied };
+        }
+        let u = up.up();
+        Ok(Self {
+            resolution_m: t.cell_m,
+            origin: [f64::from(i0 - 1) * t.cell_m, f64::from(j0 - 1) * t.cell_m],
+            width,
+            height,
+            cells,
+            up: [u.x, u.y, u.z],
+            floor_m: t.floor_m,
+        })
+    }
+
+    fn gravity_from_world(&self) -> Rotation3<f64> {
+        WorldUp::from_up(Vector3::new(self.up[0], self.up[1], self.up[2]))
+            .unwrap_or_default()
+            .gravity_from_world()
+    }
+
+    /// The cell holding a world point, if inside the map.
+    pub fn cell_of(&self, point_in_world: &Point3<f64>) -> Option<CellIndex> {
+        let g = self.gravity_from_world() * point_in_world.coords;
+        let i = ((g.x - self.origin[0]) / self.resolution_m).floor();
+        let j = ((g.y - self.origin[1]) / self.resolution_m).floor();
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.width && (j as usize) < self.height)
+            .then_some((i as usize, j as usize))
+    }
+
+    /// The cell nearest a world point: the cell holding it, or the map's border cell nearest it.
+    pub fn nearest_cell(&self, point_in_world: &Point3<f64>) -> CellIndex {
+        let g = self.gravity_from_world() * point_in_world.coords;
+        let clamp = |v: f64, n: usize| (v.floor().max(0.0) as usize).min(n.saturating_sub(1));
+        (
+            clamp((g.x - self.origin[0]) / self.resolution_m, self.width),
+            clamp((g.y - self.origin[1]) / self.resolution_m, self.height),
+        )
+    }
+
+    /// The world point at a cell's centre, on the floor.
+    pub fn centre_of(&self, (i, j): CellIndex) -> Point3<f64> {
+        let g = Vector3::new(
+            self.origin[0] + (i as f64 + 0.5) * self.resolution_m,
+            self.origin[1] + (j as f64 + 0.5) * self.resolution_m,
+            self.floor_m,
+        );
+        Point3::from(self.gravity_from_world().inverse() * g)
+    }
+
+    /// A cell's state (unknown outside the map).
+    pub fn get(&self, (i, j): CellIndex) -> Cell {
+        if i < self.width && j < self.height { self.cells[j * self.width + i] } else { Cell::Unknown }
+    }
+
+    /// Share of the cells seen that are free.
+    pub fn free_share(&self) -> f64 {
+        let seen = self.cells.iter().filter(|c| **c != Cell::Unknown).count();
+        let free = self.cells.iter().filter(|c| **c == Cell::Free).count();
+        if seen == 0 { 0.0 } else { free as f64 / seen as f64 }
+    }
+
+    /// The map with every free cell within `radius_m` of an obstacle made an obstacle: where a robot of
+    /// that radius can stand.
+    pub fn inflated(&self, radius_m: f64) -> Self {
+        let r = (radius_m / self.resolution_m).ceil() as i64;
+        let mut out = self.clone();
+        for j in 0..self.height as i64 {
+            for i in 0..self.width as i64 {
+                if self.cells[j as usize * self.width + i as usize] != Cell::Free {
+                    continue;
+                }
+                let blocked = (-r..=r).any(|dj| {
+                    (-r..=r).any(|di| {
+                        (di * di + dj * dj) as f64 * self.resolution_m * self.resolution_m
+                            <= radius_m * radius_m
+                            && {
+                                let (x, y) = (i + di, j + dj);
+                                x >= 0
+                                    && y >= 0
+                                    && (x as usize) < self.width
+                                    && (y as usize) < self.height
+                                    && self.cells[y as usize * self.width + x as usize] == Cell::Occupied
+                            }
+                    })
+                });
+                if blocked {
+                    out.cells[j as usize * self.width + i as usize] = Cell::Occupied;
+                }
+            }
+        }
+        out
+    }
+
+    /// The free cell nearest `cell` (itself if free), searching up to `max_m` away.
+    pub fn nearest_free(&self, cell: CellIndex, max_m: f64) -> Option<CellIndex> {
+        let r = (max_m / self.resolution_m).ceil() as i64;
+        let mut best: Option<(i64, CellIndex)> = None;
+        for dj in -r..=r {
+            for di in -r..=r {
+                let (x, y) = (cell.0 as i64 + di, cell.1 as i64 + dj);
+                if x < 0 || y < 0 {
+                    continue;
+                }
+                let c = (x as usize, y as usize);
+                let d = di * di + dj * dj;
+                if self.get(c) == Cell::Free && d <= r * r && best.is_none_or(|(bd, _)| d < bd) {
+                    best = Some((d, c));
+                }
+            }
+        }
+        best.map(|(_, c)| c)
+    }
+
+    /// Path distances (metres) from `start` to every free cell reachable through free cells, with each
+    /// cell's predecessor on a shortest path.
+    pub fn distances_from(&self, start: CellIndex) -> HashMap<CellIndex, (CellIndex, f64)> {
+        self.distances_through(start, false)
+    }
+
+    /// [`OccupancyMap::distances_from`], also through unknown cells when `allow_unknown` (at
+    /// [`UNKNOWN_COST`] times the cost, as ROS navigation planners do by default: space never seen is
+    /// not known to be blocked).
+    pub fn distances_through(
+        &self,
+        start: CellIndex,
+        allow_unknown: bool,
+    ) -> HashMap<CellIndex, (CellIndex, f64)> {
+        if self.get(start) != Cell::Free {
+            return HashMap::new();
+        }
+        let passable = |c: CellIndex| match self.get(c) {
+            Cell::Free => Some(1u64),
+            Cell::Unknown if allow_unknown && c.0 < self.width && c.1 < self.height => Some(UNKNOWN_COST),
+            _ => None,
+        };
+        // Integer costs: 10 per straight step, 14 per diagonal (the diagonal's length to 1 %).
+        let successors = |&(i, j): &CellIndex| -> Vec<(CellIndex, u64)> {
+            let mut out = Vec::with_capacity(8);
+            for (di, dj, cost) in [
+                (1, 0, 10),
+                (-1, 0, 10),
+                (0, 1, 10),
+                (0, -1, 10),
+                (1, 1, 14),
+                (1, -1, 14),
+                (-1, 1, 14),
+                (-1, -1, 14),
+            ] {
+                let (x, y) = (i as i64 + di, j as i64 + dj);
+                if x < 0 || y < 0 {
+                    continue;
+                }
+                let c = (x as usize, y as usize);
+                // No corner cutting: a diagonal step needs both straight neighbours passable.
+                let corner_ok = di == 0
+                    || dj == 0
+                    || (passable((x as usize, j)).is_some() && passable((i, y as usize)).is_some());
+                if let Some(factor) = passable(c).filter(|_| corner_ok) {
+                    out.push((c, cost * factor));
+                }
+            }
+            out
+        };
+        let reached = pathfinding::prelude::dijkstra_all(&start, successors);
+        let mut out: HashMap<CellIndex, (CellIndex, f64)> = reached
+            .into_iter()
+            .map(|(c, (parent, cost))| (c, (parent, cost as f64 / 10.0 * self.resolution_m)))
+            .collect();
+        out.insert(start, (start, 0.0));
+        out
+    }
+
+    /// The cells from `start` to `goal` along the predecessors of [`OccupancyMap::distances_from`].
+    pub fn path_to(reached: &HashMap<CellIndex, (CellIndex, f64)>, goal: CellIndex) -> Vec<CellIndex> {
+        let mut path = vec![goal];
+        let mut c = goal;
+        while let Some(&(parent, _)) = reached.get(&c) {
+            if parent == c || path.len() > reached.len() {
+                break;
+            }
+            path.push(parent);
+            c = parent;
+        }
+        path.reverse();
+        path
+    }
+
+    /// Whether the straight line between two cells crosses no obstacle (the end cells excluded): the
+    /// goal is visible from a cell.
+    pub fn line_of_sight(&self, a: CellIndex, b: CellIndex) -> bool {
+        self.line_of_sight_to(a, b, |_| false)
+    }
+
+    /// Like [`OccupancyMap::line_of_sight`], the line ending where it first enters a cell of the goal
+    /// (`is_goal`): the goal's own footprint does not hide it.
+    pub fn line_of_sight_to(&self, a: CellIndex, b: CellIndex, is_goal: impl Fn(CellIndex) -> bool) -> bool {
+        self.line_of_sight_over(a, b, is_goal, |_| false)
+    }
+
+    /// Like [`OccupancyMap::line_of_sight_to`], looking over the occupied cells `is_low` says stand
+    /// lower than the goal (a cabinet under a TV).
+    pub fn line_of_sight_over(
+        &self,
+        a: CellIndex,
+        b: CellIndex,
+        is_goal: impl Fn(CellIndex) -> bool,
+        is_low: impl Fn(CellIndex) -> bool,
+    ) -> bool {
+        let (x0, y0, x1, y1) = (a.0 as i64, a.1 as i64, b.0 as i64, b.1 as i64);
+        let n = (x1 - x0).abs().max((y1 - y0).abs()).max(1);
+        for k in 1..n {
+            let c = ((x0 + (x1 - x0) * k / n) as usize, (y0 + (y1 - y0) * k / n) as usize);
+            if is_goal(c) {
+                return true;
+            }
+            if self.get(c) == Cell::Occupied && !is_low(c) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Writes the binary PGM (P5) image, top row first.
+    pub fn write_pgm<W: Write>(&self, mut w: W) -> Result<()> {
+        write!(w, "P5\n# zing3d traversability map\n{} {}\n255\n", self.width, self.height)?;
+        let mut row = vec![0u8; self.width];
+        for j in (0..self.height).rev() {
+            for (i, v) in row.iter_mut().enumerate() {
+                *v = match self.cells[j * self.width + i] {
+                    Cell::Free => PGM_FREE,
+                    Cell::Occupied => PGM_OCCUPIED,
+                    Cell::Unknown => PGM_UNKNOWN,
+                };
+            }
+            w.write_all(&row)?;
+        }
+        Ok(())
+    }
+
+    /// The `map.yaml` text for an image file name.
+    pub fn yaml(&self, image: &str) -> String {
+        format!(
+            "image: {image}\nmode: trinary\nresolution: {}\norigin: [{}, {}, 0.0]\nnegate: 0\n\
+             occupied_thresh: 0.65\nfree_thresh: 0.196\nzing3d_up: [{}, {}, {}]\nzing3d_floor_m: {}\n",
+            self.resolution_m,
+            self.origin[0],
+            self.origin[1],
+            self.up[0],
+            self.up[1],
+            self.up[2],
+            self.floor_m
+        )
+    }
+
+    /// Reads a map from its YAML text and PGM image (as written by [`OccupancyMap::yaml`] and
+    /// [`OccupancyMap::write_pgm`], or by `map_saver`).
+    pub fn read(yaml: &str, pgm: impl Read) -> Result<Self> {
+        let bad = |what: &str, message: String| QueryError::Map { what: what.into(), message };
+        let field = |key: &str| {
+            yaml.lines().find_map(|l| {
+                l.split_once(':').filter(|(k, _)| k.trim() == key).map(|(_, v)| v.trim().to_string())
+            })
+        };
+        let numbers = |v: &str| -> Vec<f64> {
+            v.trim_matches(|c| c == '[' || c == ']')
+                .split(',')
+                .filter_map(|x| x.trim().parse().ok())
+                .collect()
+        };
+        let resolution_m: f64 = field("resolution")
+            .and_then(|v| v.parse().ok())
+            .filter(|r: &f64| r.is_finite() && *r > 0.0)
+            .ok_or_else(|| bad("yaml", "no positive resolution".into()))?;
+        let origin = field("origin").map(|v| numbers(&v)).unwrap_or_default();
+        if origin.len() < 2 {
+            return Err(bad("yaml", "origin needs [x, y, yaw]".into()));
+        }
+        let up =
+            field("zing3d_up").map(|v| numbers(&v)).filter(|u| u.len() == 3).unwrap_or(vec![0.0, 0.0, 1.0]);
+        let floor_m = field("zing3d_floor_m").and_then(|v| v.parse().ok()).unwrap_or(0.0);
+        let mut bytes = Vec::new();
+        pgm.take(MAX_CELLS as u64 + 1024).read_to_end(&mut bytes)?;
+        let (width, height, data) = parse_pgm(&bytes).map_err(|m| bad("pgm", m))?;
+        let mut cells = vec![Cell::Unknown; width * height];
+        for j in 0..height {
+            for i in 0..width {
+                let v = data[(height - 1 - j) * width + i];
+                cells[j * width + i] = if v >= 250 {
+                    Cell::Free
+                } else if v <= 50 {
+                    Cell::Occupied
+                } else {
+                    Cell::Unknown
+                };
+            }
+        }
+        Ok(Self {
+            resolution_m,
+            origin: [origin[0], origin[1]],
+            width,
+            height,
+            cells,
+            up: [up[0], up[1], up[2]],
+            floor_m,
+        })
+    }
+}
+
+/// Cost factor of a step through an unknown cell.
+pub const UNKNOWN_COST: u64 = 2;
+
+/// The largest map read or built, cells (100 x 100 m at 5 cm).
+const MAX_CELLS: usize = 4_000_000;
+
+/// Width, height and pixels of an 8-bit binary PGM (comments allowed in the header).
+fn parse_pgm(bytes: &[u8]) -> std::result::Result<(usize, usize, &[u8]), String> {
+    let mut pos = 0usize;
+    let mut token = || -> std::result::Result<String, String> {
+        loop {
+            while pos < bytes.len() && bytes[pos].is_ascii_whitespace() {
+                pos += 1;
+            }
+            if pos < bytes.len() && bytes[pos] == b'#' {
+                while pos < bytes.len() && bytes[pos] != b'\n' {
+                    pos += 1;
+                }
+                continue;
+            }
+            break;
+        }
+        let start = pos;
+        while pos < bytes.len() && !bytes[pos].is_ascii_whitespace() && pos - start < 16 {
+            pos += 1;
+        }
+        if start == pos {
+            Err("truncated header".into())
+        } else {
+            Ok(String::from_utf8_lossy(&bytes[start..pos]).into())
+        }
+    };
+    if token()? != "P5" {
+        return Err("not a binary PGM (P5)".into());
+    }
+    let num = |t: String| t.parse::<usize>().map_err(|_| format!("bad number {t:?}"));
+    let (w, h, max) = (num(token()?)?, num(token()?)?, num(token()?)?);
+    if max != 255 || w == 0 || h == 0 || w.saturating_mul(h) > MAX_CELLS {
+        return Err(format!("unsupported {w} x {h} image with maximum {max}"));
+    }
+    let data = bytes.get(pos + 1..).ok_or("no pixels")?;
+    if data.len() < w * h {
+        return Err(format!("{} pixels for {w} x {h}", data.len()));
+    }
+    Ok((w, h, &data[..w * h]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4 x 3 m room (10 cm cells) with a wall across the middle that has a door at the top.
+    fn room() -> OccupancyMap {
+        let (w, h) = (40usize, 30usize);
+        let mut cells = vec![Cell::Free; w * h];
+        for j in 0..h {
+            for i in 0..w {
+                let border = i == 0 || j == 0 || i == w - 1 || j == h - 1;
+                let wall = i == 20 && j < 22;
+                if border || wall {
+                    cells[j * w + i] = Cell::Occupied;
+                }
+            }
+        }
+        OccupancyMap {
+            resolution_m: 0.1,
+            origin: [0.0, 0.0],
+            width: w,
+            height: h,
+            cells,
+            up: [0.0, 0.0, 1.0],
+            floor_m: 0.0,
+        }
+    }
+
+    #[test]
+    fn paths_go_around_walls_and_through_doors() {
+        let m = room();
+        let a = m.cell_of(&Point3::new(1.0, 0.5, 0.0)).unwrap();
+        let b = m.cell_of(&Point3::new(3.0, 0.5, 0.0)).unwrap();
+        let reached = m.distances_from(a);
+        let d = reached[&b].1;
+        // Straight line 2 m; around the wall's end at y = 2.2: twice the diagonal to it, about 4 m.
+        assert!(d > 3.8 && d < 5.0, "path {d}");
+        let path = OccupancyMap::path_to(&reached, b);
+        assert_eq!((path[0], *path.last().unwrap()), (a, b));
+        assert!(path.iter().all(|c| m.get(*c) == Cell::Free));
+        assert!(!m.line_of_sight(a, b));
+        // Unknown space is not known to be blocked: with it allowed, a path may cross it at a cost.
+        let mut unknown = m.clone();
+        for j in 1..29 {
+            unknown.cells[j * m.width + 15] = Cell::Unknown;
+        }
+        assert!(unknown.distances_through(a, true)[&b].1 > d);
+        assert!(!unknown.distances_through(a, false).contains_key(&b));
+        // Inflated by 25 cm, the door (7 cells) still lets the robot through; by 40 cm it does not.
+        assert!(m.inflated(0.25).distances_from(a).contains_key(&b));
+        assert!(!m.inflated(0.4).distances_from(a).contains_key(&b));
+    }
+
+    #[test]
+    fn pgm_and_yaml_round_trip_in_the_map_server_convention() {
+        let m = room();
+        let mut pgm = Vec::new();
+        m.write_pgm(&mut pgm).unwrap();
+        let yaml = m.yaml("map.pgm");
+        assert!(yaml.contains("resolution: 0.1") && yaml.contains("origin: [0, 0, 0.0]"), "{yaml}");
+        let back = OccupancyMap::read(&yaml, &pgm[..]).unwrap();
+        assert_eq!(back, m);
+        // The first image row is the top of the map: the wall's door rows are near the top.
+        let header_len = pgm.len() - m.width * m.height;
+        assert_eq!(pgm[header_len + 20], PGM_OCCUPIED, "top border");
+        assert!(OccupancyMap::read(&yaml, &pgm[..pgm.len() - 5]).is_err());
+        assert!(OccupancyMap::read("resolution: -1\norigin: [0, 0, 0]", &pgm[..]).is_err());
+        assert!(OccupancyMap::read(&yaml, &b"P2\n1 1\n255\n0"[..]).is_err());
+    }
+}
