@@ -36,6 +36,8 @@ struct Tally {
     kept: usize,
     over_max: usize,
     with_pose: usize,
+    truth_reachable: usize,
+    reachable_of_truth: usize,
     reachable: usize,
     within_1m: usize,
     ms: Vec<f64>,
@@ -167,28 +169,73 @@ fn main() {
             tally.ms.push(ms);
             let Ok(r) = result else { continue };
             score(tally, &r, &c, &truth_of, &truth, options.max_kept);
+            // Of the goals the truth says a robot can stand near, how many got a reachable target.
+            if c.pose.is_some()
+                && c.answers.iter().any(|a| truth_reachable(&truth, *a, options.robot_radius_m))
+            {
+                tally.truth_reachable += 1;
+                tally.reachable_of_truth += usize::from(r.target.is_some() && r.path_length_m.is_some());
+            }
         }
     }
     println!(
-        "{:<22} {:>5} {:>7} {:>8} {:>11} {:>11} {:>8} {:>9}",
-        "template", "n", "top-1", "kept", "reachable", "within 1 m", "> max", "ms (med)"
+        "{:<22} {:>5} {:>7} {:>8} {:>11} {:>16} {:>11} {:>8} {:>9}",
+        "template", "n", "top-1", "kept", "reachable", "of truth-reach.", "within 1 m", "> max", "ms (med)"
     );
     for (name, t) in &tallies {
         let share = |k: usize, n: usize| if n == 0 { f64::NAN } else { k as f64 / n as f64 };
         let mut ms = t.ms.clone();
         ms.sort_by(f64::total_cmp);
         println!(
-            "{name:<22} {:>5} {:>7.2} {:>8.1} {:>11.2} {:>11.2} {:>8} {:>9.2}",
+            "{name:<22} {:>5} {:>7.2} {:>8.1} {:>11.2} {:>9.2} of {:>3} {:>11.2} {:>8} {:>9.2}",
             t.n,
             share(t.top1, t.n),
             t.kept as f64 / t.n.max(1) as f64,
             share(t.reachable, t.with_pose),
+            share(t.reachable_of_truth, t.truth_reachable),
+            t.truth_reachable,
             share(t.within_1m, t.reachable),
             t.over_max,
             ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN)
         );
     }
     println!("prompt tokens: 0 (offline ranker); the goal is always among the kept set (it heads it)");
+}
+
+/// Whether the truth has a floor point with the robot's clearance within 1 m of the object: inside a
+/// room, clear of every object box standing between 0.1 m and 1.2 m by the radius, and of the walls.
+fn truth_reachable(truth: &SceneTruth, id: u32, radius_m: f64) -> bool {
+    let Some(o) = truth.objects.iter().find(|o| o.id == id) else { return false };
+    let blocks: Vec<&zing3d_eval::TruthObject> =
+        truth.objects.iter().filter(|t| t.aabb_min[2] < 1.2 && t.aabb_max[2] > 0.1).collect();
+    let step = 0.05;
+    let n = (1.0 / step) as i32;
+    for di in -n..=n {
+        for dj in -n..=n {
+            let x = (o.aabb_min[0] + o.aabb_max[0]) / 2.0
+                + f64::from(di) * step * ((o.aabb_max[0] - o.aabb_min[0]) / 2.0 + 1.0);
+            let y = (o.aabb_min[1] + o.aabb_max[1]) / 2.0
+                + f64::from(dj) * step * ((o.aabb_max[1] - o.aabb_min[1]) / 2.0 + 1.0);
+            let dist = |t: &zing3d_eval::TruthObject| {
+                let dx = (t.aabb_min[0] - x).max(0.0).max(x - t.aabb_max[0]);
+                let dy = (t.aabb_min[1] - y).max(0.0).max(y - t.aabb_max[1]);
+                dx.hypot(dy)
+            };
+            if dist(o) > 1.0 {
+                continue;
+            }
+            let in_room = truth.rooms.iter().any(|r| {
+                x >= r.extent_min[0] + radius_m + 0.1
+                    && x <= r.extent_max[0] - radius_m - 0.1
+                    && y >= r.extent_min[1] + radius_m + 0.1
+                    && y <= r.extent_max[1] - radius_m - 0.1
+            });
+            if in_room && blocks.iter().all(|t| dist(t) > radius_m) {
+                return true;
+            }
+        }
+    }
+    false
 }
 
 fn score(

@@ -321,7 +321,12 @@ pub fn answer(
                     }
                     let p = m.centre_of(cell);
                     let to_goal = distance_to_cloud_2d(m, &p, &goal_points);
-                    let is_goal = |c| distance_to_box_2d(m, &m.centre_of(c), goal_node) <= m.resolution_m;
+                    // The line ends where it reaches the goal or what it rests on (the counter under a
+                    // sink, the shelf board under a box): the last `SUPPORT_MARGIN_M`.
+                    let is_goal = |c| {
+                        distance_to_box_2d(m, &m.centre_of(c), goal_node)
+                            <= SUPPORT_MARGIN_M.max(m.resolution_m)
+                    };
                     let is_low = |c| {
                         let p = m.centre_of(c);
                         low.iter().any(|o| distance_to_box_2d(m, &p, o) <= m.resolution_m)
@@ -453,6 +458,10 @@ pub fn answer(
         warnings,
     })
 }
+
+/// A line of sight to the goal ends this close to its box, metres: what stands there is what the goal
+/// rests on or leans against, seen over from a robot's height.
+const SUPPORT_MARGIN_M: f64 = 0.3;
 
 /// Weight of the distance to the goal against path length when choosing the target.
 const CLOSENESS_WEIGHT: f64 = 2.0;
