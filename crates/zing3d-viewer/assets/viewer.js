@@ -570,6 +570,31 @@ function buildView(THREE, viewport) {
     scene.add(new THREE.Points(g, new THREE.PointsMaterial({ size: 6, sizeAttenuation: false, vertexColors: true })));
   }
 
+  // A query result (zing3d view --query): the path on the floor, the target, the goal and the kept
+  // objects drawn brighter, everything else dimmed.
+  if (model.query) {
+    const q = model.query;
+    const keep = new Set([q.goal?.id, ...(q.kept || []).map((k) => k.id)]);
+    for (const vo of viewObjects.values()) {
+      const on = keep.has(vo.o.id);
+      if (vo.fill) vo.fill.material.opacity = vo.o.id === q.goal?.id ? 0.45 : on ? 0.25 : 0.05;
+      if (vo.edges) vo.edges.material.opacity = on ? 1.0 : 0.25;
+    }
+    const lift = (p) => vec(p).addScaledVector(up, 0.05);
+    if (Array.isArray(q.path) && q.path.length >= 2) {
+      const line = new THREE.Line(new THREE.BufferGeometry().setFromPoints(q.path.map(lift)),
+        new THREE.LineBasicMaterial({ color: 0xffc23d }));
+      scene.add(line);
+    }
+    if (q.target?.position) {
+      const marker = new THREE.Mesh(new THREE.SphereGeometry(0.08, 16, 12), new THREE.MeshBasicMaterial({ color: 0xffc23d }));
+      marker.position.copy(lift(q.target.position));
+      scene.add(marker);
+    }
+    document.body.dataset.query = q.query || '';
+    document.body.dataset.queryGoal = String(q.goal?.id ?? '');
+  }
+
   // Relations: a line between centroids (dashed when contradicted) with an arrowhead toward the object.
   const viewRelations = [];
   const yAxis = new THREE.Vector3(0, 1, 0);

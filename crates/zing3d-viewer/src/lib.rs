@@ -77,17 +77,27 @@ pub struct ViewerOptions {
     /// Most cloud points embedded; larger clouds are subsampled to evenly spaced points (the same ones on
     /// every run). Each point costs about 20 bytes of page. Default [`DEFAULT_MAX_CLOUD_POINTS`].
     pub max_cloud_points: usize,
+    /// A query result to show over the graph (the JSON of `zing3d query --json`: its goal, kept
+    /// objects, target and path are highlighted).
+    pub query: Option<serde_json::Value>,
 }
 
 impl Default for ViewerOptions {
     fn default() -> Self {
-        Self { title: None, include_clouds: true, max_cloud_points: DEFAULT_MAX_CLOUD_POINTS }
+        Self { title: None, include_clouds: true, max_cloud_points: DEFAULT_MAX_CLOUD_POINTS, query: None }
     }
 }
 
 impl ViewerOptions {
     /// Checks the options: `max_cloud_points` at most [`MAX_CLOUD_POINTS_LIMIT`].
     pub fn validate(&self) -> Result<()> {
+        if let Some(q) = &self.query
+            && !q.get("goal").is_some_and(|g| g.get("id").is_some_and(serde_json::Value::is_u64))
+        {
+            return Err(ViewerError::Options(
+                "the query result has no goal id (is it `zing3d query --json`?)".into(),
+            ));
+        }
         if self.max_cloud_points > MAX_CLOUD_POINTS_LIMIT {
             return Err(ViewerError::Options(format!(
                 "max_cloud_points is {}, at most {MAX_CLOUD_POINTS_LIMIT} is allowed",
@@ -126,6 +136,8 @@ pub fn viewer_html_from_graph(graph: &SceneGraph, options: &ViewerOptions) -> Re
             max_cloud_points: options.max_cloud_points,
         },
     );
+    let mut model = model;
+    model.query = options.query.clone();
     let json = serde_json::to_string(&model)?;
     Ok(page::render_page(&options.title_for(graph), &json))
 }
@@ -143,6 +155,23 @@ mod tests {
         let body = &body[body.find('>').expect("tag end") + 1..];
         let end = body.find("</script>").expect("model script closes");
         serde_json::from_str(&body[..end]).expect("embedded model is JSON")
+    }
+
+    #[test]
+    fn a_query_result_is_embedded_for_highlighting() {
+        let g = fixture_graph();
+        let q = serde_json::json!({"query": "go to the jar", "goal": {"id": 1, "label": "jar"},
+            "kept": [{"id": 2, "label": "shelf", "reason": "related"}], "path": [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]});
+        let options = ViewerOptions { query: Some(q.clone()), ..Default::default() };
+        let html = viewer_html_from_graph(&g, &options).expect("page");
+        assert_eq!(embedded_model(&html)["query"], q);
+        assert!(
+            embedded_model(&viewer_html_from_graph(&g, &ViewerOptions::default()).unwrap())
+                .get("query")
+                .is_none()
+        );
+        let bad = ViewerOptions { query: Some(serde_json::json!({"kept": []})), ..Default::default() };
+        assert!(viewer_html_from_graph(&g, &bad).is_err());
     }
 
     #[test]

@@ -60,6 +60,9 @@ pub(crate) struct ViewModel {
     pub objects: Vec<ViewObject>,
     pub relations: Vec<ViewRelation>,
     pub cloud: Option<ViewCloud>,
+    /// A query result to highlight (set by the page builder).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub query: Option<serde_json::Value>,
 }
 
 #[derive(Debug, Serialize)]
@@ -414,6 +417,7 @@ pub(crate) fn build_view_model(graph: &SceneGraph, options: &ModelOptions) -> Vi
         objects,
         relations,
         cloud,
+        query: None,
     }
 }
 

@@ -273,3 +273,26 @@ fn y_up_graph_sets_the_camera_up_and_draws() {
     let (share, colours) = canvas_coverage(&shot);
     assert!(share > 0.02 && colours > 40, "blank canvas: {share:.3} drawn, {colours} colours");
 }
+
+#[test]
+fn a_query_result_is_drawn_over_the_graph() {
+    let Some(bin) = chromium_or_skip("a_query_result_is_drawn_over_the_graph") else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let graph = flat();
+    let (goal, _) = graph.objects().next().expect("an object");
+    let c = graph.object(goal).expect("goal").centroid();
+    let query = serde_json::json!({
+        "query": "go to it",
+        "goal": {"id": goal.0, "label": "x"},
+        "kept": [],
+        "target": {"position": [c.x + 0.5, c.y, 0.0]},
+        "path": [[c.x + 2.0, c.y, 0.0], [c.x + 0.5, c.y, 0.0]],
+    });
+    let options = ViewerOptions { query: Some(query), ..ViewerOptions::default() };
+    let url = write_page(&graph, dir.path(), &options);
+    let dom = run_chromium(&bin, dir.path(), &url, Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert!(body.contains("data-ready=\"1\"") && !body.contains("data-error"), "{body}");
+    assert!(body.contains(&format!("data-query-goal=\"{}\"", goal.0)), "{body}");
+    assert!(body.contains("data-query=\"go to it\""), "{body}");
+}
