@@ -7,6 +7,8 @@ use clap::Args;
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_query::{OccupancyMap, QueryOptions};
 
+use crate::args::VlmArgs;
+
 /// Arguments of `zing3d query`.
 #[derive(Debug, Args)]
 pub struct QueryArgs {
@@ -21,9 +23,10 @@ pub struct QueryArgs {
     /// The traversability map (map.yaml, beside its map.pgm); default: map.yaml beside the graph.
     #[arg(long)]
     pub map: Option<PathBuf>,
-    /// Goal chooser: offline (the ranker, no network; the only one so far).
-    #[arg(long, default_value = "offline")]
-    pub vlm: String,
+    /// Goal chooser: `--vlm offline` (the default: the ranker, no network) or a VLM backend (gemini,
+    /// openai) with its flags; when the VLM call or its answer fails, the ranker answers and says so.
+    #[command(flatten)]
+    pub vlm: VlmArgs,
     /// At most this many objects besides the goal.
     #[arg(long, default_value_t = 8)]
     pub max: usize,
@@ -36,9 +39,6 @@ pub struct QueryArgs {
 }
 
 pub fn run(args: &QueryArgs) -> Result<()> {
-    if args.vlm != "offline" {
-        bail!("--vlm {:?}: only the offline ranker answers queries so far", args.vlm);
-    }
     let text = std::fs::read_to_string(&args.graph)
         .with_context(|| format!("cannot read {}", args.graph.display()))?;
     let graph = zing3d_graph::SceneGraph::from_json_str(&text)
@@ -77,7 +77,23 @@ pub fn run(args: &QueryArgs) -> Result<()> {
     };
     let options =
         QueryOptions { max_kept: args.max, robot_radius_m: args.robot_radius, ..Default::default() };
-    let result = zing3d_query::answer(&graph, map.as_ref(), &args.query, pose.as_ref(), &options)?;
+    let result = match args.vlm.vlm.as_deref() {
+        None | Some("offline") => {
+            zing3d_query::answer(&graph, map.as_ref(), &args.query, pose.as_ref(), &options)?
+        }
+        Some(_) => {
+            let config = args.vlm.resolve()?;
+            let backend = zing3d_vlm::build_backend(&config).context("--vlm")?;
+            zing3d_query::answer_with_vlm(
+                &graph,
+                map.as_ref(),
+                &args.query,
+                pose.as_ref(),
+                &options,
+                backend.as_ref(),
+            )?
+        }
+    };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&result)?);
     } else {

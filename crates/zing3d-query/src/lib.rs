@@ -6,6 +6,8 @@
 //!   functions); the default with no VLM, and the fallback when a VLM call fails.
 //! - [`map`]: the 2D traversability map of the explored space ([`OccupancyMap`], ROS `map_server`
 //!   files) and path distances on it: an object behind a wall is not near.
+//! - [`vlm`]: the goal chosen by a VLM from a compact text of the graph (candidates pre-selected by the
+//!   ranker to keep the prompt small), falling back to the ranker when the call or its answer fails.
 //! - [`answer`]: the whole query: goal, navigation target (a free cell with the robot's clearance from
 //!   which the goal is visible, within `target_max_m` of it), path length from the pose, the pruned
 //!   set of at most `max_kept` other objects with the reason each was kept, their relations, and the
@@ -27,6 +29,7 @@
 mod error;
 pub mod map;
 pub mod rank;
+pub mod vlm;
 
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::nalgebra::Point3;
@@ -34,6 +37,7 @@ use zing3d_graph::{ObjectId, SceneGraph};
 
 pub use error::{QueryError, Result};
 pub use map::{Cell, OccupancyMap};
+pub use vlm::{answer_with_vlm, graph_text};
 
 /// Settings of a query.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -51,6 +55,9 @@ pub struct QueryOptions {
     pub neighbour_m: f64,
     /// Plan through cells never seen (at twice the cost), as ROS navigation planners do by default.
     pub allow_unknown: bool,
+    /// A VLM is shown at most this many objects (the ranker's best and the objects related to them,
+    /// up to twice this): the prompt's token budget.
+    pub max_prompt_objects: usize,
     /// The path starts at the free cell nearest the pose, within this, metres (the floor right under
     /// a camera is rarely in its view).
     pub start_search_m: f64,
@@ -66,6 +73,7 @@ impl Default for QueryOptions {
             neighbour_m: 1.5,
             start_search_m: 2.0,
             allow_unknown: true,
+            max_prompt_objects: 40,
         }
     }
 }
@@ -195,6 +203,24 @@ pub fn answer(
     pose: Option<&Point3<f64>>,
     options: &QueryOptions,
 ) -> Result<QueryResult> {
+    answer_inner(graph, map, query, pose, options, None)
+}
+
+/// A goal and relevant objects chosen elsewhere (by a VLM), with the chooser's name.
+pub(crate) struct Chosen {
+    pub(crate) goal: ObjectId,
+    pub(crate) relevant: Vec<(ObjectId, String)>,
+    pub(crate) ranker: String,
+}
+
+pub(crate) fn answer_inner(
+    graph: &SceneGraph,
+    map: Option<&OccupancyMap>,
+    query: &str,
+    pose: Option<&Point3<f64>>,
+    options: &QueryOptions,
+    forced: Option<Chosen>,
+) -> Result<QueryResult> {
     if options.robot_radius_m < 0.0 || options.target_max_m <= 0.0 {
         return Err(QueryError::InvalidArgument("robot radius and target distance must be positive".into()));
     }
@@ -256,7 +282,15 @@ pub fn answer(
     };
     let best = ranked.first().ok_or_else(|| QueryError::NoGoal(query.to_string()))?;
     let matching: Vec<&rank::Scored> = ranked.iter().filter(|s| s.label >= rank::MATCH).collect();
-    let chosen = if parsed.nearest && reached.is_some() && !matching.is_empty() {
+    let forced_scored = forced.as_ref().map(|f| match ranked.iter().find(|s| s.id == f.goal) {
+        Some(s) => rank::Scored { why: vec![format!("chosen by {}", f.ranker)], ..s.clone() },
+        None => {
+            rank::Scored { id: f.goal, score: 1.0, label: 1.0, why: vec![format!("chosen by {}", f.ranker)] }
+        }
+    });
+    let chosen = if let Some(f) = &forced_scored {
+        f
+    } else if parsed.nearest && reached.is_some() && !matching.is_empty() {
         matching
             .iter()
             .filter_map(|s| path_distance(s.id).map(|d| (d, *s)))
@@ -265,7 +299,7 @@ pub fn answer(
     } else {
         best
     };
-    if chosen.label < rank::MATCH && parsed.function_kinds.is_empty() {
+    if forced.is_none() && chosen.label < rank::MATCH && parsed.function_kinds.is_empty() {
         warnings.push(format!("no object's label matches {:?} well; the best guess is kept", parsed.object));
     }
     if chosen.score <= 0.0 {
@@ -389,6 +423,11 @@ pub fn answer(
 
     // The pruned set: related to the goal, named in the query, near the goal; within the path budget.
     let mut candidates: Vec<(f64, ObjectId, String)> = Vec::new();
+    if let Some(f) = &forced {
+        for (k, (id, reason)) in f.relevant.iter().enumerate() {
+            candidates.push((100.0 - k as f64, *id, format!("{}: {reason}", f.ranker)));
+        }
+    }
     for (key, rel) in graph.relations() {
         let other = if key.0 == chosen.id {
             key.1
@@ -446,7 +485,7 @@ pub fn answer(
     }
     Ok(QueryResult {
         query: query.to_string(),
-        ranker: "offline".into(),
+        ranker: forced.as_ref().map_or_else(|| "offline".to_string(), |f| f.ranker.clone()),
         goal,
         target,
         path_length_m,

@@ -5,10 +5,10 @@ use std::sync::Arc;
 use image::RgbImage;
 use serde::Serialize;
 
-use crate::backend::{ChunkFrame, VlmCall};
+use crate::backend::{ChunkFrame, VlmBackend, VlmCall, VlmReply};
 use crate::config::{BackendKind, ResolvedVlmConfig};
 use crate::encode::{ImageEncodeConfig, encode_frames};
-use crate::error::Error;
+use crate::error::{Error, Result};
 use crate::usage::TokenUsage;
 
 /// Side of the test image sent by the check, in pixels.
@@ -191,4 +191,27 @@ fn diagnose(e: &Error, cfg: &ResolvedVlmConfig) -> Diagnosis {
         }
         other => Diagnosis::Other { detail: other.to_string() },
     }
+}
+
+/// Sends one text-only prompt (no images) and waits for the reply: for calls that are not about a
+/// chunk, such as a task-pruning query. Retries and timeouts are the backend's transport settings.
+/// Returns the reply and its latency in milliseconds.
+///
+/// # Errors
+/// [`Error::Runtime`] when the async runtime cannot start; the backend's error otherwise.
+pub fn call_text(backend: &dyn VlmBackend, prompt: &str) -> Result<(VlmReply, f64)> {
+    let call = VlmCall {
+        chunk_index: 0,
+        frame_names: Vec::new(),
+        prompt: prompt.to_string(),
+        images: Vec::new(),
+        response_schema: None,
+        feedback: None,
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| Error::Runtime(e.to_string()))?;
+    let (reply, ms) = runtime.block_on(crate::transport::timed(backend.call(&call)));
+    Ok((reply?, ms))
 }

@@ -208,6 +208,26 @@ fn synth_build_with_sim_eval_and_view_work_end_to_end() {
     }
     assert!(q["kept"].as_array().unwrap().len() <= 3, "{q}");
     assert_eq!(q["ranker"], "offline");
+    // A VLM that cannot be reached: the offline ranker answers, and says so.
+    let q: serde_json::Value = serde_json::from_str(&ok(&zing3d(
+        &[
+            "query",
+            g,
+            &format!("go near the {label}"),
+            "--vlm",
+            "openai",
+            "--base-url",
+            "http://127.0.0.1:9/v1",
+            "--model",
+            "qwen2.5-vl",
+            "--json",
+        ],
+        &[("OPENAI_API_KEY", "sk-test")],
+    )))
+    .unwrap();
+    assert_eq!(q["ranker"], "offline", "{q}");
+    assert!(q["warnings"].to_string().contains("offline ranker"), "{q}");
+    assert!(!q.to_string().contains("sk-test"), "the key leaked into the result");
     let bad = zing3d(&["query", g, "go near the sofa", "--pose", "1,2"], &[]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--pose"), "{bad:?}");
     let page = tmp.path().join("page.html");

@@ -1,0 +1,170 @@
+//! The goal chosen by a VLM (the paper's task-guided pruning): the graph as compact text, the
+//! `task_prune.v1` prompt, one text call, the answer parsed and checked; the offline ranker when the
+//! call or its answer fails.
+//!
+//! Large graphs are pre-selected first: the objects the offline ranker scores highest (up to
+//! `max_prompt_objects`) and those related to them, so the prompt stays within a token budget. The
+//! prompt's tokens, as the backend counts them, are reported.
+
+use std::collections::BTreeSet;
+use std::fmt::Write as _;
+
+use zing3d_geometry::nalgebra::Point3;
+use zing3d_graph::{ObjectId, SceneGraph};
+use zing3d_vlm::VlmBackend;
+
+use crate::{Chosen, OccupancyMap, QueryOptions, QueryResult, Result, answer_inner, rank};
+
+/// The graph as the prompt's text: one object per line `id | label | room | x, y, z | description`,
+/// then the relations among them as `subject predicate object`.
+pub fn graph_text(graph: &SceneGraph, objects: &[ObjectId]) -> String {
+    let mut s = String::new();
+    let set: BTreeSet<ObjectId> = objects.iter().copied().collect();
+    for id in &set {
+        let Some(o) = graph.object(*id) else { continue };
+        let room = o.room().and_then(|r| graph.room(r)).map(|r| r.name()).unwrap_or_default();
+        let c = o.centroid();
+        let desc = o.descriptions.last().map(String::as_str).unwrap_or("").replace(['\n', '|'], " ");
+        let _ =
+            writeln!(s, "{} | {} | {room} | {:.2}, {:.2}, {:.2} | {desc}", id.0, o.label(), c.x, c.y, c.z);
+    }
+    for ((a, b), rel) in graph.relations() {
+        if set.contains(&a) && set.contains(&b) {
+            for (p, sup) in rel.predicates() {
+                if sup.status != zing3d_graph::CheckStatus::Contradicted {
+                    let _ = writeln!(s, "{} {p} {}", a.0, b.0);
+                }
+            }
+        }
+    }
+    s
+}
+
+/// The objects sent to the VLM: the ranker's best `max` and the objects related to them.
+fn preselect(graph: &SceneGraph, query: &str, max: usize) -> Vec<ObjectId> {
+    if graph.num_objects() <= max {
+        return graph.object_ids().collect();
+    }
+    let rooms: Vec<String> = graph.rooms().map(|(_, r)| r.room_type.clone()).collect();
+    let ranked = rank::rank(graph, &rank::parse(query, &rooms));
+    let mut out: BTreeSet<ObjectId> = ranked.iter().take(max).map(|s| s.id).collect();
+    let top: Vec<ObjectId> = out.iter().copied().collect();
+    for id in top {
+        for (a, b) in graph.relation_keys_of(id) {
+            if out.len() >= 2 * max {
+                break;
+            }
+            out.insert(if a == id { b } else { a });
+        }
+    }
+    out.into_iter().collect()
+}
+
+/// Answers a query with a VLM choosing the goal and its relevant objects; the offline ranker (with a
+/// warning saying why) when the call or its answer fails.
+pub fn answer_with_vlm(
+    graph: &SceneGraph,
+    map: Option<&OccupancyMap>,
+    query: &str,
+    pose: Option<&Point3<f64>>,
+    options: &QueryOptions,
+    backend: &dyn VlmBackend,
+) -> Result<QueryResult> {
+    let objects = preselect(graph, query, options.max_prompt_objects);
+    let text = graph_text(graph, &objects);
+    let pose_text =
+        pose.map_or_else(|| "unknown".to_string(), |p| format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z));
+    let ids: Vec<u64> = objects.iter().map(|id| u64::from(id.0)).collect();
+    let attempt = zing3d_vlm::task_prune_prompt(query, &pose_text, &text).and_then(|prompt| {
+        let (reply, _ms) = zing3d_vlm::call_text(backend, &prompt)?;
+        let (parsed, warnings) = zing3d_vlm::parse_prune_answer(&reply.text, &ids)?;
+        Ok((parsed, warnings, reply.tokens.input_tokens))
+    });
+    match attempt {
+        Ok((parsed, warnings, tokens)) => {
+            let chosen = Chosen {
+                goal: ObjectId(parsed.goal_object as u32),
+                relevant: parsed.relevant.iter().map(|r| (ObjectId(r.id as u32), r.reason.clone())).collect(),
+                ranker: backend.name().to_string(),
+            };
+            let mut r = answer_inner(graph, map, query, pose, options, Some(chosen))?;
+            r.prompt_tokens = tokens;
+            r.warnings.extend(warnings);
+            Ok(r)
+        }
+        Err(e) => {
+            let mut r = answer_inner(graph, map, query, pose, options, None)?;
+            r.warnings
+                .push(format!("the VLM ({}) could not choose: {e}; the offline ranker did", backend.name()));
+            Ok(r)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zing3d_vlm::{BoxConvention, VlmCall, VlmReply};
+
+    /// A backend that answers every call with fixed text and remembers the prompt.
+    #[derive(Debug)]
+    struct Canned(String, std::sync::Mutex<String>);
+
+    impl VlmBackend for Canned {
+        fn name(&self) -> &str {
+            "canned"
+        }
+        fn model(&self) -> &str {
+            "canned-1"
+        }
+        fn box_convention(&self) -> BoxConvention {
+            BoxConvention::GeminiYxyx1000
+        }
+        fn call<'a>(&'a self, call: &'a VlmCall) -> zing3d_vlm::BoxFuture<'a, zing3d_vlm::Result<VlmReply>> {
+            *self.1.lock().unwrap() = call.prompt.clone();
+            let text = self.0.clone();
+            Box::pin(async move {
+                Ok(VlmReply {
+                    text,
+                    tokens: zing3d_vlm::TokenUsage { input_tokens: 321, ..Default::default() },
+                    http_requests: 0,
+                    request_bytes: 0,
+                })
+            })
+        }
+    }
+
+    fn graph() -> SceneGraph {
+        let mut g = SceneGraph::new(zing3d_graph::GraphConfig::default()).unwrap();
+        for (label, x) in [("sofa", 0.0), ("tv", 3.0), ("lamp", 1.0)] {
+            let b = zing3d_geometry::Aabb::new(Point3::new(x, 0.0, 0.0), Point3::new(x + 0.5, 0.5, 0.8));
+            g.insert_object(zing3d_graph::ObjectNode::new(label, zing3d_graph::ObjectGeometry::from_aabb(b)));
+        }
+        g
+    }
+
+    #[test]
+    fn the_vlm_chooses_and_a_bad_answer_falls_back_to_the_ranker() {
+        let g = graph();
+        let vlm = Canned(
+            r#"{"goal_object": 1, "relevant": [{"id": 2, "reason": "lights the way"}]}"#.into(),
+            Default::default(),
+        );
+        let r =
+            answer_with_vlm(&g, None, "somewhere to watch the news", None, &QueryOptions::default(), &vlm)
+                .unwrap();
+        assert_eq!((r.goal.id, r.ranker.as_str(), r.prompt_tokens), (1, "canned", 321));
+        assert_eq!(r.kept[0].id, 2);
+        assert!(r.kept[0].reason.contains("lights the way"), "{:?}", r.kept);
+        let prompt = vlm.1.lock().unwrap().clone();
+        assert!(prompt.contains("1 | tv |") && prompt.contains("somewhere to watch the news"), "{prompt}");
+        // An id the graph does not have, or no JSON: the ranker answers, with a warning.
+        for bad in [r#"{"goal_object": 99}"#, "I think the sofa."] {
+            let vlm = Canned(bad.into(), Default::default());
+            let r =
+                answer_with_vlm(&g, None, "go to the sofa", None, &QueryOptions::default(), &vlm).unwrap();
+            assert_eq!((r.goal.id, r.ranker.as_str()), (0, "offline"));
+            assert!(r.warnings.iter().any(|w| w.contains("offline ranker did")), "{:?}", r.warnings);
+        }
+    }
+}
