@@ -20,7 +20,7 @@ pub struct QueryArgs {
     /// and ignored: the path does not depend on it).
     #[arg(long)]
     pub pose: Option<String>,
-    /// The traversability map (map.yaml, beside its map.pgm); default: map.yaml beside the graph.
+    /// The traversability map (map.yaml, beside its map.pgm); default: the map graph.json names.
     #[arg(long)]
     pub map: Option<PathBuf>,
     /// Goal chooser: `--vlm offline` (the default: the ranker, no network) or a VLM backend (gemini,
@@ -43,7 +43,9 @@ pub fn run(args: &QueryArgs) -> Result<()> {
         .with_context(|| format!("cannot read {}", args.graph.display()))?;
     let graph = zing3d_graph::SceneGraph::from_json_str(&text)
         .with_context(|| format!("bad graph {}", args.graph.display()))?;
-    let yaml_path = args.map.clone().unwrap_or_else(|| args.graph.with_file_name("map.yaml"));
+    // --map, else the map the graph names (relative to it), else map.yaml beside it.
+    let named = graph.building().map.as_ref().map(|m| args.graph.with_file_name(m));
+    let yaml_path = args.map.clone().or(named).unwrap_or_else(|| args.graph.with_file_name("map.yaml"));
     let map = if yaml_path.is_file() {
         let yaml = std::fs::read_to_string(&yaml_path)
             .with_context(|| format!("cannot read {}", yaml_path.display()))?;

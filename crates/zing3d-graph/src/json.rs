@@ -119,6 +119,8 @@ impl Default for FileConfig {
 #[derive(Debug, Serialize, Deserialize)]
 struct FileBuilding {
     name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    map: Option<String>,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -298,7 +300,7 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
             max_observations: c.max_observations,
             spatial_cell_m: c.spatial_cell_m,
         },
-        building: FileBuilding { name: g.building().name.clone() },
+        building: FileBuilding { name: g.building().name.clone(), map: g.building().map.clone() },
         next_object_id,
         next_room_id,
         rooms,
@@ -462,7 +464,7 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         rooms.keys().next_back().map_or(0, |id: &RoomId| id.0.saturating_add(1)).max(f.next_room_id);
     Ok(SceneGraph::from_parts(GraphParts {
         config,
-        building: BuildingNode { name: f.building.name },
+        building: BuildingNode { name: f.building.name, map: f.building.map },
         next_object,
         next_room,
         rooms,

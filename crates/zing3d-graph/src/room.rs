@@ -52,4 +52,7 @@ impl RoomNode {
 pub struct BuildingNode {
     /// A name for the scene (dataset sequence, site name), may be empty.
     pub name: String,
+    /// The building's 2D traversability map (`map.yaml` in the ROS `map_server` convention), as a
+    /// path relative to the graph file, when one was written.
+    pub map: Option<String>,
 }

@@ -317,6 +317,10 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         return Err(e);
     }
     records.sort_by_key(|r| r.chunk_index);
+    let map_path = write_map(&mapper, &options.out_dir)?;
+    if map_path.is_some() {
+        mapper.graph_mut().building_mut().map = Some(MAP_YAML.into());
+    }
     let graph_path = options.out_dir.join("graph.json");
     let graph_text = mapper.graph().to_json_string(&SaveOptions { include_clouds: true, pretty: true })?;
     write_atomic(&graph_path, graph_text.as_bytes())?;
@@ -329,7 +333,6 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     } else {
         None
     };
-    let map_path = write_map(&mapper, &options.out_dir)?;
     let report = RunReport::new(options, &dataset, &records, vlm_report, started.elapsed().as_secs_f64());
     let report_path = options.out_dir.join("run_report.json");
     let report_text = serde_json::to_string_pretty(&report)
@@ -351,6 +354,9 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     })
 }
 
+/// The traversability map's YAML file, beside graph.json (its image is `map.pgm`).
+pub const MAP_YAML: &str = "map.yaml";
+
 /// A step the robot drives over (a threshold, a rug's edge), metres above the floor.
 pub const MAP_STEP_M: f64 = 0.1;
 /// What is at most this high above the floor blocks the robot, metres: a mobile base with a sensor
@@ -371,7 +377,7 @@ fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<Option<PathBuf>> {
     map.write_pgm(&mut pgm)
         .map_err(|e| PipelineError::Checkpoint { path: out_dir.join("map.pgm"), message: e.to_string() })?;
     write_atomic(&out_dir.join("map.pgm"), &pgm)?;
-    let yaml_path = out_dir.join("map.yaml");
+    let yaml_path = out_dir.join(MAP_YAML);
     write_atomic(&yaml_path, map.yaml("map.pgm").as_bytes())?;
     Ok(Some(yaml_path))
 }

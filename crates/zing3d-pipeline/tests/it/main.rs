@@ -87,6 +87,7 @@ fn living_room_map_takes_the_robot_near_the_tv() {
     let dir = tempfile::tempdir().unwrap();
     let (graph, summary) = living_room_build(dir.path());
     let yaml_path = summary.map_path.expect("a floor was seen: map.yaml written");
+    assert_eq!(graph.building().map.as_deref(), Some("map.yaml"), "graph.json names its map");
     let yaml = std::fs::read_to_string(&yaml_path).unwrap();
     assert!(yaml.contains("resolution: 0.1") && yaml.contains("image: map.pgm"), "{yaml}");
     let map =
