@@ -511,13 +511,22 @@ fn distance_to_cloud_2d(m: &OccupancyMap, p: &Point3<f64>, points: &[Point3<f64>
     points.iter().map(|x| (gravity(m, x) - q).xy().norm()).fold(f64::INFINITY, f64::min)
 }
 
-/// The lowest and highest height (along up) of an object's box corners.
+/// The low and high heights (along up) of an object: the 5th and 95th percentiles of its points
+/// (bleed onto a taller neighbour does not raise a table), its box corners without a cloud.
 fn vertical_span(
     m: &OccupancyMap,
     o: &zing3d_graph::ObjectNode,
     height: &dyn Fn(&Point3<f64>) -> f64,
 ) -> (f64, f64) {
     let _ = m;
+    let pts = &o.cloud().points;
+    if pts.len() >= 20 {
+        let step = (pts.len() / 500).max(1);
+        let mut h: Vec<f64> = pts.iter().step_by(step).map(|p| height(&p.cast::<f64>())).collect();
+        h.sort_by(f64::total_cmp);
+        let at = |q: f64| h[((h.len() - 1) as f64 * q).round() as usize];
+        return (at(0.05), at(0.95));
+    }
     let b = o.bbox();
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
