@@ -33,6 +33,16 @@ pub struct QueryArgs {
     /// The robot's radius, metres.
     #[arg(long, default_value_t = 0.2)]
     pub robot_radius: f64,
+    /// With `--vlm sim`: the synthetic dataset whose truth the simulator answers from (default: the
+    /// dataset named by run_report.json beside the graph).
+    #[arg(long)]
+    pub sim_dataset: Option<PathBuf>,
+    /// With `--vlm sim`: noise of the simulated answers (1 = 5 % wrong goals).
+    #[arg(long, default_value_t = 1.0)]
+    pub sim_noise: f64,
+    /// With `--vlm sim`: seed of the simulated answers.
+    #[arg(long, default_value_t = 0)]
+    pub sim_seed: u64,
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
@@ -79,21 +89,45 @@ pub fn run(args: &QueryArgs) -> Result<()> {
     };
     let options =
         QueryOptions { max_kept: args.max, robot_radius_m: args.robot_radius, ..Default::default() };
+    let offline = || zing3d_query::answer(&graph, map.as_ref(), &args.query, pose.as_ref(), &options);
     let result = match args.vlm.vlm.as_deref() {
-        None | Some("offline") => {
-            zing3d_query::answer(&graph, map.as_ref(), &args.query, pose.as_ref(), &options)?
+        None | Some("offline") => offline()?,
+        Some("sim") => {
+            let dataset = match &args.sim_dataset {
+                Some(d) => d.clone(),
+                None => {
+                    let report = args.graph.with_file_name("run_report.json");
+                    let text = std::fs::read_to_string(&report).with_context(|| {
+                        format!("--vlm sim needs --sim-dataset (no {})", report.display())
+                    })?;
+                    let v: serde_json::Value = serde_json::from_str(&text)?;
+                    let named =
+                        PathBuf::from(v["dataset"].as_str().context("run_report.json names no dataset")?);
+                    // The report may name the dataset's manifest file rather than its folder.
+                    if named.is_file() { named.parent().map(PathBuf::from).unwrap_or(named) } else { named }
+                }
+            };
+            let sim = zing3d_synth::SimQueryVlm::open(&dataset, args.sim_noise, args.sim_seed)
+                .context("--vlm sim")?;
+            zing3d_query::answer_with_vlm(&graph, map.as_ref(), &args.query, pose.as_ref(), &options, &sim)?
         }
         Some(_) => {
             let config = args.vlm.resolve()?;
-            let backend = zing3d_vlm::build_backend(&config).context("--vlm")?;
-            zing3d_query::answer_with_vlm(
-                &graph,
-                map.as_ref(),
-                &args.query,
-                pose.as_ref(),
-                &options,
-                backend.as_ref(),
-            )?
+            match zing3d_vlm::build_backend(&config) {
+                Ok(backend) => zing3d_query::answer_with_vlm(
+                    &graph,
+                    map.as_ref(),
+                    &args.query,
+                    pose.as_ref(),
+                    &options,
+                    backend.as_ref(),
+                )?,
+                Err(e) => {
+                    let mut r = offline()?;
+                    r.warnings.push(format!("the VLM could not be used: {e}; the offline ranker chose"));
+                    r
+                }
+            }
         }
     };
     if args.json {

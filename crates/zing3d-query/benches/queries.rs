@@ -12,8 +12,8 @@ use std::time::Instant;
 use zing3d_eval::{SceneTruth, TruthEvalConfig, evaluate_truth};
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_pipeline::BuildOptions;
-use zing3d_query::{OccupancyMap, QueryOptions, QueryResult, answer};
-use zing3d_synth::{SimProfile, SimVlm, SynthConfig, TRUTH_FILE, write_dataset};
+use zing3d_query::{OccupancyMap, QueryOptions, QueryResult, answer, answer_with_vlm};
+use zing3d_synth::{SimProfile, SimQueryVlm, SimVlm, SynthConfig, TRUTH_FILE, write_dataset};
 
 const SEEDS: [u64; 3] = [1, 2, 3];
 
@@ -46,6 +46,8 @@ struct Tally {
 fn main() {
     let root = tempfile::tempdir().expect("tempdir");
     let mut tallies: BTreeMap<&'static str, Tally> = BTreeMap::new();
+    let mut sim_tallies: BTreeMap<&'static str, Tally> = BTreeMap::new();
+    let mut sim_tokens: Vec<u64> = Vec::new();
     let options = QueryOptions::default();
     for seed in SEEDS {
         let dataset = root.path().join(format!("scene{seed}"));
@@ -160,6 +162,24 @@ fn main() {
                 });
             }
         }
+        let sim_query = SimQueryVlm::open(&dataset, 1.0, seed).expect("sim query");
+        for c in &cases {
+            let t = Instant::now();
+            let result = answer_with_vlm(&graph, Some(&map), &c.query, c.pose.as_ref(), &options, &sim_query);
+            let ms = 1000.0 * t.elapsed().as_secs_f64();
+            let tally = sim_tallies.entry(c.template).or_default();
+            tally.n += 1;
+            tally.ms.push(ms);
+            let Ok(r) = result else { continue };
+            sim_tokens.push(r.prompt_tokens);
+            score(tally, &r, c, &truth_of, &truth, options.max_kept);
+            if c.pose.is_some()
+                && c.answers.iter().any(|a| truth_reachable(&truth, *a, options.robot_radius_m))
+            {
+                tally.truth_reachable += 1;
+                tally.reachable_of_truth += usize::from(r.target.is_some() && r.path_length_m.is_some());
+            }
+        }
         for c in cases {
             let t = Instant::now();
             let result = answer(&graph, Some(&map), &c.query, c.pose.as_ref(), &options);
@@ -178,11 +198,24 @@ fn main() {
             }
         }
     }
+    print_table("offline ranker", &tallies);
+    print_table("sim (task_prune.v1 prompt, simulated VLM, 5 % wrong goals)", &sim_tallies);
+    sim_tokens.sort_unstable();
+    println!(
+        "sim prompt tokens (estimated by the simulator, 4 characters a token): median {}, max {}",
+        sim_tokens.get(sim_tokens.len() / 2).copied().unwrap_or(0),
+        sim_tokens.last().copied().unwrap_or(0)
+    );
+    println!("offline ranker: 0 prompt tokens; the goal is always among the kept set (it heads it)");
+}
+
+fn print_table(title: &str, tallies: &BTreeMap<&'static str, Tally>) {
+    println!("\n{title}");
     println!(
         "{:<22} {:>5} {:>7} {:>8} {:>11} {:>16} {:>11} {:>8} {:>9}",
         "template", "n", "top-1", "kept", "reachable", "of truth-reach.", "within 1 m", "> max", "ms (med)"
     );
-    for (name, t) in &tallies {
+    for (name, t) in tallies {
         let share = |k: usize, n: usize| if n == 0 { f64::NAN } else { k as f64 / n as f64 };
         let mut ms = t.ms.clone();
         ms.sort_by(f64::total_cmp);
@@ -199,7 +232,6 @@ fn main() {
             ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN)
         );
     }
-    println!("prompt tokens: 0 (offline ranker); the goal is always among the kept set (it heads it)");
 }
 
 /// Whether the truth has a floor point with the robot's clearance within 1 m of the object: inside a

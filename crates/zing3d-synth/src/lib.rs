@@ -41,6 +41,7 @@ mod render;
 mod rng;
 mod scene;
 mod sim;
+mod sim_query;
 mod trajectory;
 mod truth;
 
@@ -54,5 +55,6 @@ pub use render::{RenderConfig, RenderedView, Renderer};
 pub use rng::Rng;
 pub use scene::{Cuboid, Door, Material, Room, RoomType, Scene, SceneObject, Texture};
 pub use sim::{SIM_REPORT_FILE, SimProfile, SimReport, SimVlm, write_reference_answers};
+pub use sim_query::SimQueryVlm;
 pub use trajectory::{CAMERA_HEIGHT_M, camera_pose, trajectory};
 pub use truth::{CENTROID_VOXEL_M, NEXT_TO_M, Seen, scene_truth};

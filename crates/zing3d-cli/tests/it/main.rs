@@ -208,6 +208,14 @@ fn synth_build_with_sim_eval_and_view_work_end_to_end() {
     }
     assert!(q["kept"].as_array().unwrap().len() <= 3, "{q}");
     assert_eq!(q["ranker"], "offline");
+    // The simulated VLM answers from the scene's truth (the dataset named by the run report).
+    let q: serde_json::Value = serde_json::from_str(&ok(&zing3d(
+        &["query", g, &format!("go near the {label}"), "--vlm", "sim", "--sim-noise", "0", "--json"],
+        &[],
+    )))
+    .unwrap();
+    assert_eq!(q["ranker"], "sim", "{q}");
+    assert!(q["prompt_tokens"].as_u64().unwrap() > 0, "{q}");
     // A VLM that cannot be reached: the offline ranker answers, and says so.
     let q: serde_json::Value = serde_json::from_str(&ok(&zing3d(
         &[
