@@ -302,7 +302,7 @@ pub(crate) fn answer_inner(
     if forced.is_none() && chosen.label < rank::MATCH && parsed.function_kinds.is_empty() {
         warnings.push(format!("no object's label matches {:?} well; the best guess is kept", parsed.object));
     }
-    if chosen.score <= 0.0 {
+    if forced.is_none() && chosen.score <= 0.0 {
         return Err(QueryError::NoGoal(query.to_string()));
     }
     let goal_node = graph.object(chosen.id).ok_or_else(|| QueryError::NoGoal(query.to_string()))?;

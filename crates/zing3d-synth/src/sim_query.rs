@@ -115,6 +115,14 @@ impl SimQueryVlm {
     /// The truth object the query means, if any: names matched before a relation word ("the mug on
     /// the table": the mug), an object resting on something the anchor names preferred.
     fn truth_goal(&self, query: &str, pose: Option<[f64; 3]>) -> Option<&TruthObject> {
+        // "go near the sofa" asks for the sofa: the verb's own "near" is no relation.
+        let mut query = query.trim();
+        for verb in ["go near ", "go next to ", "go to ", "take me to ", "navigate to ", "find ", "go "] {
+            if let Some(rest) = query.strip_prefix(verb) {
+                query = rest;
+                break;
+            }
+        }
         let (head, anchor) = [" on top of ", " next to ", " on ", " near ", " by ", " beside ", " under "]
             .iter()
             .find_map(|r| query.split_once(r))

@@ -215,6 +215,7 @@ fn synth_build_with_sim_eval_and_view_work_end_to_end() {
     )))
     .unwrap();
     assert_eq!(q["ranker"], "sim", "{q}");
+    assert!(q["goal"]["label"].as_str().unwrap().contains(label.split_whitespace().last().unwrap()), "{q}");
     assert!(q["prompt_tokens"].as_u64().unwrap() > 0, "{q}");
     // A VLM that cannot be reached: the offline ranker answers, and says so.
     let q: serde_json::Value = serde_json::from_str(&ok(&zing3d(
