@@ -114,14 +114,18 @@ pub fn run(args: &QueryArgs) -> Result<()> {
         Some(_) => {
             let config = args.vlm.resolve()?;
             match zing3d_vlm::build_backend(&config) {
-                Ok(backend) => zing3d_query::answer_with_vlm(
-                    &graph,
-                    map.as_ref(),
-                    &args.query,
-                    pose.as_ref(),
-                    &options,
-                    backend.as_ref(),
-                )?,
+                Ok(backend) => {
+                    let cache = config.cache_dir.as_ref().and_then(|d| zing3d_vlm::AnswerCache::open(d).ok());
+                    zing3d_query::answer_with_vlm_cached(
+                        &graph,
+                        map.as_ref(),
+                        &args.query,
+                        pose.as_ref(),
+                        &options,
+                        backend.as_ref(),
+                        cache.as_ref(),
+                    )?
+                }
                 Err(e) => {
                     let mut r = offline()?;
                     r.warnings.push(format!("the VLM could not be used: {e}; the offline ranker chose"));

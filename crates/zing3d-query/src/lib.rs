@@ -37,7 +37,7 @@ use zing3d_graph::{ObjectId, SceneGraph};
 
 pub use error::{QueryError, Result};
 pub use map::{Cell, OccupancyMap};
-pub use vlm::{answer_with_vlm, graph_text};
+pub use vlm::{answer_with_vlm, answer_with_vlm_cached, graph_text};
 
 /// Settings of a query.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -70,14 +70,52 @@ pub fn answer_with_vlm(
     options: &QueryOptions,
     backend: &dyn VlmBackend,
 ) -> Result<QueryResult> {
+    answer_with_vlm_cached(graph, map, query, pose, options, backend, None)
+}
+
+/// [`answer_with_vlm`] with the VLM layer's on-disk answer cache: a valid answer to the same prompt
+/// from the same backend and model is reused (its tokens are reported as the original call's).
+pub fn answer_with_vlm_cached(
+    graph: &SceneGraph,
+    map: Option<&OccupancyMap>,
+    query: &str,
+    pose: Option<&Point3<f64>>,
+    options: &QueryOptions,
+    backend: &dyn VlmBackend,
+    cache: Option<&zing3d_vlm::AnswerCache>,
+) -> Result<QueryResult> {
     let objects = preselect(graph, query, options.max_prompt_objects);
     let text = graph_text(graph, &objects);
     let pose_text =
         pose.map_or_else(|| "unknown".to_string(), |p| format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z));
     let ids: Vec<u64> = objects.iter().map(|id| u64::from(id.0)).collect();
+    let version = zing3d_vlm::TASK_PRUNE_PROMPT.version;
     let attempt = zing3d_vlm::task_prune_prompt(query, &pose_text, &text).and_then(|prompt| {
+        let key = cache
+            .filter(|_| backend.cacheable())
+            .map(|_| zing3d_vlm::text_call_key(backend, version, &prompt));
+        if let (Some(c), Some(k)) = (cache, &key)
+            && let Some(hit) = c.get(k)
+            && let Ok((parsed, mut warnings)) = zing3d_vlm::parse_prune_answer(&hit.answer, &ids)
+        {
+            warnings.push("answer from the cache".into());
+            return Ok((parsed, warnings, hit.tokens.input_tokens));
+        }
         let (reply, _ms) = zing3d_vlm::call_text(backend, &prompt)?;
         let (parsed, warnings) = zing3d_vlm::parse_prune_answer(&reply.text, &ids)?;
+        if let (Some(c), Some(k)) = (cache, &key) {
+            let entry = zing3d_vlm::CacheEntry {
+                format: zing3d_vlm::CACHE_FORMAT.into(),
+                version: zing3d_vlm::CACHE_VERSION,
+                backend: backend.name().into(),
+                model: backend.model().into(),
+                prompt_version: version.into(),
+                answer: reply.text.clone(),
+                tokens: reply.tokens,
+            };
+            // A cache that cannot be written costs a call next time, nothing else.
+            let _ = c.put(k, &entry);
+        }
         Ok((parsed, warnings, reply.tokens.input_tokens))
     });
     match attempt {
@@ -141,6 +179,23 @@ mod tests {
             g.insert_object(zing3d_graph::ObjectNode::new(label, zing3d_graph::ObjectGeometry::from_aabb(b)));
         }
         g
+    }
+
+    #[test]
+    fn a_valid_answer_is_cached_and_reused() {
+        let g = graph();
+        let dir = tempfile::tempdir().unwrap();
+        let cache = zing3d_vlm::AnswerCache::open(dir.path()).unwrap();
+        let good = Canned(r#"{"goal_object": 2, "relevant": []}"#.into(), Default::default());
+        let o = QueryOptions::default();
+        let r = answer_with_vlm_cached(&g, None, "the lamp", None, &o, &good, Some(&cache)).unwrap();
+        assert_eq!(r.goal.id, 2);
+        // The same prompt again: the cache answers, even though the backend now talks nonsense.
+        let bad = Canned("nonsense".into(), Default::default());
+        let r = answer_with_vlm_cached(&g, None, "the lamp", None, &o, &bad, Some(&cache)).unwrap();
+        assert_eq!((r.goal.id, r.ranker.as_str(), r.prompt_tokens), (2, "canned", 321));
+        assert!(r.warnings.iter().any(|w| w.contains("cache")), "{:?}", r.warnings);
+        assert!(bad.1.lock().unwrap().is_empty(), "the backend was not called");
     }
 
     #[test]

@@ -200,18 +200,27 @@ fn diagnose(e: &Error, cfg: &ResolvedVlmConfig) -> Diagnosis {
 /// # Errors
 /// [`Error::Runtime`] when the async runtime cannot start; the backend's error otherwise.
 pub fn call_text(backend: &dyn VlmBackend, prompt: &str) -> Result<(VlmReply, f64)> {
-    let call = VlmCall {
-        chunk_index: 0,
-        frame_names: Vec::new(),
-        prompt: prompt.to_string(),
-        images: Vec::new(),
-        response_schema: None,
-        feedback: None,
-    };
+    let call = text_call(prompt);
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
         .map_err(|e| Error::Runtime(e.to_string()))?;
     let (reply, ms) = runtime.block_on(crate::transport::timed(backend.call(&call)));
     Ok((reply?, ms))
+}
+
+fn text_call(prompt: &str) -> VlmCall {
+    VlmCall {
+        chunk_index: 0,
+        frame_names: Vec::new(),
+        prompt: prompt.to_string(),
+        images: Vec::new(),
+        response_schema: None,
+        feedback: None,
+    }
+}
+
+/// The [`crate::AnswerCache`] key of a text-only call, as [`call_text`] makes it.
+pub fn text_call_key(backend: &dyn VlmBackend, prompt_version: &str, prompt: &str) -> String {
+    crate::AnswerCache::key(backend, prompt_version, &text_call(prompt))
 }

@@ -74,7 +74,7 @@ pub use boxes::{
     pixel_box_from_model, qwen_smart_resize, unclipped_pixel_box,
 };
 pub use cache::{AnswerCache, CACHE_FORMAT, CACHE_VERSION, CacheEntry};
-pub use check::{CheckReport, Diagnosis, call_text, vlm_check};
+pub use check::{CheckReport, Diagnosis, call_text, text_call_key, vlm_check};
 pub use config::{
     ApiKey, BackendKind, BoxConventionSetting, CACHE_DIR_ENV, DEFAULT_GEMINI_BASE_URL, DEFAULT_GEMINI_MODEL,
     DEFAULT_OPENAI_BASE_URL, DEFAULT_OPENAI_MODEL, GEMINI_API_KEY_ENV, GEMINI_BASE_URL_ENV,
