@@ -112,8 +112,6 @@ pub struct Evidence {
 pub struct Context<'a> {
     /// Thresholds.
     pub config: &'a AssociationConfig,
-    /// Label similarity.
-    pub similarity: &'a dyn LabelSimilarity,
     /// Voxel size of the graph's clouds, metres.
     pub voxel_m: f32,
     /// Added to the overlap thresholds (the healing pass is stricter).
@@ -150,10 +148,23 @@ pub fn object_size(n: &ObjectNode) -> f64 {
     e.x.max(e.y).max(e.z)
 }
 
-/// Judges one candidate. `seen_inside` is the share of the candidate's points that the new object's
-/// views see inside its boxes (where measured); `crowded` whether other objects of this kind stand
-/// close; `overlap` the (points, boxes) overlap.
-#[allow(clippy::too_many_arguments)]
+/// What the caller measured of a pair before judging it (the cheap vetoes first: the expensive
+/// evidence is only gathered for plausible candidates).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measured {
+    /// [`label_similarity`] of the two.
+    pub label: f64,
+    /// [`shown_side_by_side`] of the two.
+    pub shown_together: bool,
+    /// (point overlap, box overlap).
+    pub overlap: (f64, f64),
+    /// Where the new object's views see the candidate's points: the share inside its boxes.
+    pub seen_inside: Option<f64>,
+    /// Other objects of this kind stand close to the candidate.
+    pub crowded: bool,
+}
+
+/// Judges one candidate on what was measured of the pair.
 pub fn decide(
     ctx: &Context<'_>,
     node: &ObjectNode,
@@ -161,10 +172,9 @@ pub fn decide(
     cand_id: ObjectId,
     cand: &ObjectNode,
     cand_sigma_m: f64,
-    overlap: (f64, f64),
-    seen_inside: Option<f64>,
-    crowded: bool,
+    m: Measured,
 ) -> Evidence {
+    let Measured { label, shown_together: shared_chunk, overlap, seen_inside, crowded } = m;
     let cfg = ctx.config;
     let size_m = object_size(node).min(object_size(cand)).max(f64::from(ctx.voxel_m));
     let centroid_distance_m = (node.centroid() - cand.centroid()).norm();
@@ -174,7 +184,7 @@ pub fn decide(
     let mut e = Evidence {
         candidate: cand_id.0,
         candidate_label: cand.label().to_string(),
-        label: label_similarity(ctx.similarity, node, cand),
+        label,
         description: best_description_similarity(node, cand),
         point_overlap: overlap.0,
         box_overlap: overlap.1,
@@ -191,7 +201,6 @@ pub fn decide(
         ..Default::default()
     };
     let x = ctx.extra_overlap;
-    let shared_chunk = shown_side_by_side(node, cand, cfg.whole_chunk_veto);
     let geom = e.point_overlap.max(0.9 * e.box_overlap);
     let seen_apart = seen_inside.is_some_and(|s| s < cfg.seen_inside_min);
     let touching = e.gap_m <= f64::from(ctx.voxel_m) * f64::from(cfg.overlap_radius_voxels);

@@ -145,6 +145,9 @@ impl DepthLayerConfig {
     }
 }
 
+/// A pixel rectangle `(x0, y0, x1, y1)`, half-open.
+type PixelRect = (u32, u32, u32, u32);
+
 /// Integer pixel rectangle `[x0, x1) x [y0, y1)` of a box, clipped to the image.
 fn rect(b: &PixelBox, w: u32, h: u32) -> (u32, u32, u32, u32) {
     let c = |v: f64, max: u32| (v.max(0.0).min(f64::from(max))) as u32;
@@ -402,21 +405,24 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
             .collect();
     let mut whole = collect_every(r, step_for(r));
     whole.sort_by(f32::total_cmp);
-    if seeds.len() < max_layers && seed_region != r {
-        for d in dominant_depths(whole.clone(), cfg.layer_width_m, max_layers, cfg.min_layer_share) {
-            let tol = cfg.layer_width_m * d.max(0.3);
-            if seeds.len() < max_layers && seeds.iter().all(|(s, _)| (s - d).abs() > tol) {
+    // The whole box's surfaces, once: the first `max_layers` complete the candidates (a border-cut or
+    // slatted object may not fill the centre), one more serves the valley test.
+    let whole_seeds = dominant_depths(whole.clone(), cfg.layer_width_m, max_layers + 1, cfg.min_layer_share);
+    let distinct = |seeds: &[(f32, PixelRect)], d: f32| {
+        seeds.iter().all(|(s, _)| (s - d).abs() > cfg.layer_width_m * d.max(0.3))
+    };
+    if seed_region != r {
+        for &d in whole_seeds.iter().take(max_layers) {
+            if seeds.len() < max_layers && distinct(&seeds, d) {
                 seeds.push((d, r));
             }
         }
     }
     let k = &frame.intrinsics;
     let mut out = Vec::new();
-    // Surfaces of the box beyond the candidates (one more), for the valley test.
     let mut all_seeds = seeds.clone();
-    for d in dominant_depths(whole.clone(), cfg.layer_width_m, max_layers + 1, cfg.min_layer_share) {
-        let tol = cfg.layer_width_m * d.max(0.3);
-        if all_seeds.iter().all(|(s, _)| (s - d).abs() > tol) {
+    for &d in &whole_seeds {
+        if distinct(&all_seeds, d) {
             all_seeds.push((d, r));
         }
     }
@@ -561,7 +567,6 @@ pub fn grounder(kind: GroundingKind, config: DepthLayerConfig) -> Box<dyn Ground
 #[cfg(test)]
 mod tests {
     use super::*;
-    use image::RgbImage;
     use zing3d_geometry::{PinholeIntrinsics, Pose};
 
     /// A 100x80 frame: a wall at 3 m with a box-shaped object at 1.5 m covering x 30..70, y 20..60.
@@ -573,20 +578,8 @@ mod tests {
                 d[(v * w + u) as usize] = 1.5 + (u as f32 - 30.0) * 0.002;
             }
         }
-        Frame {
-            index: 0,
-            name: "f".into(),
-            source_index: 0,
-            timestamp_s: None,
-            color: RgbImage::new(w, h),
-            depth: DepthImage::from_metres(w, h, d).unwrap(),
-            intrinsics: PinholeIntrinsics::new(w, h, 80.0, 80.0, 49.5, 39.5).unwrap(),
-            color_intrinsics: None,
-            world_from_camera: Pose::identity(),
-            instances: None,
-            color_path: "c".into(),
-            depth_path: "d".into(),
-        }
+        let k = PinholeIntrinsics::new(w, h, 80.0, 80.0, 49.5, 39.5).unwrap();
+        crate::test_frame::test_frame(0, d, k, Pose::identity())
     }
 
     fn view(x0: f64, y0: f64, x1: f64, y1: f64) -> ObjectView {

@@ -25,6 +25,8 @@ mod multiview;
 mod relations;
 mod semantics;
 mod structure;
+#[cfg(test)]
+mod test_frame;
 
 pub use association::{Evidence, ObjectUncertainty};
 pub use config::{AssociationConfig, CentroidConfig, CentroidMethod, MappingConfig, RoomConfig};

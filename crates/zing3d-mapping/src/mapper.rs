@@ -27,7 +27,7 @@ use zing3d_graph::{CheckStatus, ObjectId, ObjectNode, Observation, RoomId, RoomN
 use zing3d_vlm::{ChunkGraph, ChunkObject};
 
 use crate::association::{
-    Context, Evidence, ObjectUncertainty, decide, label_similarity, object_size, shown_side_by_side,
+    Context, Evidence, Measured, ObjectUncertainty, decide, label_similarity, object_size, shown_side_by_side,
 };
 use crate::config::{AssociationConfig, CentroidMethod, MappingConfig};
 use crate::error::{MappingError, Result};
@@ -386,12 +386,9 @@ impl Mapper {
         };
         let sigma_default = self.config.association.sigma_default_m;
         Ok(ObjectPreview {
-            centroid: lifted.as_ref().and_then(|l| match self.config.centroid.method {
-                CentroidMethod::VoxelTrimmedMean => {
-                    zing3d_geometry::trimmed_mean_centroid(&l.node.cloud().points, self.config.centroid.trim)
-                }
-                CentroidMethod::ChunkMedians => l.evidence.and_then(|e| e.centroid()),
-            }),
+            centroid: lifted
+                .as_ref()
+                .and_then(|l| self.centroid_estimate(l.node.cloud(), l.evidence.as_ref())),
             structural_voxels: lifted.as_ref().map_or(0, |l| l.structural),
             carved_voxels: lifted.as_ref().map_or(0, |l| l.carved),
             sigma_m: lifted.as_ref().map_or(sigma_default, |l| l.uncertainty.sigma_m(sigma_default)),
@@ -793,21 +790,29 @@ impl Mapper {
     /// Sets an object's centroid from its cloud or its evidence (its boxes stay as fitted to its cloud).
     fn apply_centroid(&mut self, id: ObjectId) -> Result<()> {
         let Some(o) = self.graph.object(id) else { return Ok(()) };
-        let c = match self.config.centroid.method {
-            CentroidMethod::VoxelTrimmedMean => {
-                zing3d_geometry::trimmed_mean_centroid(&o.cloud().points, self.config.centroid.trim)
-            }
-            CentroidMethod::ChunkMedians => {
-                self.state.centroid_evidence.get(&id).and_then(CentroidEvidence::centroid)
-            }
+        let Some(c) = self.centroid_estimate(o.cloud(), self.state.centroid_evidence.get(&id)) else {
+            return Ok(());
         };
-        let Some(c) = c else { return Ok(()) };
         let mut geometry = *o.geometry();
         if (geometry.centroid - c).norm() > 0.0 {
             geometry.centroid = c;
             self.graph.set_object_geometry(id, geometry)?;
         }
         Ok(())
+    }
+
+    /// The centroid by the configured method, from an object's cloud or its centroid evidence.
+    fn centroid_estimate(
+        &self,
+        cloud: &PointCloud,
+        evidence: Option<&CentroidEvidence>,
+    ) -> Option<Point3<f64>> {
+        match self.config.centroid.method {
+            CentroidMethod::VoxelTrimmedMean => {
+                zing3d_geometry::trimmed_mean_centroid(&cloud.points, self.config.centroid.trim)
+            }
+            CentroidMethod::ChunkMedians => evidence.and_then(CentroidEvidence::centroid),
+        }
     }
 
     fn sigma_of(&self, id: ObjectId) -> f64 {
@@ -827,13 +832,7 @@ impl Mapper {
     ) -> (Option<ObjectId>, Vec<Evidence>) {
         let cfg = &self.config.association;
         let voxel_m = self.graph.config().voxel_size_m;
-        let ctx = Context {
-            config: cfg,
-            similarity: self.similarity.as_ref(),
-            voxel_m,
-            extra_overlap: extra,
-            adjacency: views.is_some(),
-        };
+        let ctx = Context { config: cfg, voxel_m, extra_overlap: extra, adjacency: views.is_some() };
         let margin = if cfg.uncertainty_tolerance || cfg.proximity {
             cfg.search_margin_m.max(cfg.max_tolerance_m)
         } else {
@@ -861,17 +860,8 @@ impl Mapper {
                 _ => None,
             };
             let crowded = strong && self.crowded(node, cand, other, node_sigma_m);
-            let e = decide(
-                &ctx,
-                node,
-                node_sigma_m,
-                cand,
-                other,
-                self.sigma_of(cand),
-                overlap,
-                seen_inside,
-                crowded,
-            );
+            let measured = Measured { label, shown_together: shared, overlap, seen_inside, crowded };
+            let e = decide(&ctx, node, node_sigma_m, cand, other, self.sigma_of(cand), measured);
             if e.accepted && best.is_none_or(|(s, _)| e.score > s) {
                 best = Some((e.score, cand));
             }

@@ -338,9 +338,8 @@ fn box_median_depth(frame: &Frame, b: [f64; 4]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use image::RgbImage;
     use zing3d_geometry::nalgebra::{Translation3, UnitQuaternion};
-    use zing3d_geometry::{DepthImage, Mask, PinholeIntrinsics};
+    use zing3d_geometry::{Mask, PinholeIntrinsics};
     use zing3d_vlm::{ObjectView, PixelBox};
 
     /// Two cameras 1 m apart looking along +z at a wall at z = 3 with a 0.4 m cube face at z = 1.5,
@@ -363,20 +362,7 @@ mod tests {
                         }
                     }
                 }
-                Frame {
-                    index: i,
-                    name: format!("f{i}"),
-                    source_index: i,
-                    timestamp_s: None,
-                    color: RgbImage::new(w, h),
-                    depth: DepthImage::from_metres(w, h, d).unwrap(),
-                    intrinsics: k,
-                    color_intrinsics: None,
-                    world_from_camera: pose,
-                    instances: None,
-                    color_path: "c".into(),
-                    depth_path: "d".into(),
-                }
+                crate::test_frame::test_frame(i, d, k, pose)
             })
             .collect()
     }

@@ -436,9 +436,8 @@ impl Structure {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use image::RgbImage;
     use zing3d_geometry::nalgebra::{Translation3, UnitQuaternion};
-    use zing3d_geometry::{DepthImage, PinholeIntrinsics, Pose};
+    use zing3d_geometry::{PinholeIntrinsics, Pose};
 
     /// A z-up box room 6 x 6 x 2.6 m seen by a camera at 1.4 m, by ray casting (planar depth).
     fn room_frame(yaw: f64, pitch: f64) -> Frame {
@@ -481,20 +480,7 @@ mod tests {
                 d[(v * w + u) as usize] = t as f32;
             }
         }
-        Frame {
-            index: 0,
-            name: "f".into(),
-            source_index: 0,
-            timestamp_s: None,
-            color: RgbImage::new(w, h),
-            depth: DepthImage::from_metres(w, h, d).unwrap(),
-            intrinsics: k,
-            color_intrinsics: None,
-            world_from_camera: pose,
-            instances: None,
-            color_path: "c".into(),
-            depth_path: "d".into(),
-        }
+        crate::test_frame::test_frame(0, d, k, pose)
     }
 
     #[test]

@@ -231,19 +231,20 @@ pub(crate) fn answer_inner(
     let free = map.map(|m| m.inflated(options.robot_radius_m));
     // The floor under a camera is rarely seen by it: the path starts at the free cell nearest the pose.
     let mut start_offset_m = 0.0;
-    let start = match (&free, pose) {
-        (Some(m), Some(p)) => {
-            let c = m.nearest_free(m.nearest_cell(p), options.start_search_m).filter(|c| {
-                (gravity(m, &m.centre_of(*c)) - gravity(m, p)).xy().norm() <= options.start_search_m
-            });
+    let plane = free.as_ref().map(Plane::new);
+    let planar = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    let start = match (&free, &plane, pose) {
+        (Some(m), Some(pl), Some(p)) => {
+            let c = m
+                .nearest_free(m.nearest_cell(p), options.start_search_m)
+                .filter(|c| planar(pl.cell_xy(*c), pl.xy(p)) <= options.start_search_m);
             match c {
                 None => warnings.push(format!(
                     "no free cell of the map within {:.1} m of the pose: no path",
                     options.start_search_m
                 )),
                 Some(c) => {
-                    let q = m.centre_of(c);
-                    start_offset_m = (gravity(m, &q) - gravity(m, p)).xy().norm();
+                    start_offset_m = planar(pl.cell_xy(c), pl.xy(p));
                     if start_offset_m > m.resolution_m {
                         warnings.push(format!(
                             "the path starts at the free cell {start_offset_m:.2} m from the pose"
@@ -267,15 +268,11 @@ pub(crate) fn answer_inner(
         let reach = (object_radius(o) + options.target_max_m) / m.resolution_m;
         let k = reach.ceil() as i64;
         let mut best: Option<f64> = None;
-        for dj in -k..=k {
-            for di in -k..=k {
-                let (x, y) = (c.0 as i64 + di, c.1 as i64 + dj);
-                if x < 0 || y < 0 || ((di * di + dj * dj) as f64) > reach * reach {
-                    continue;
-                }
-                if let Some(&(_, d)) = r.get(&(x as usize, y as usize)) {
-                    best = Some(best.map_or(d, |b: f64| b.min(d)));
-                }
+        for (cell, d2) in m.cells_around(c, k) {
+            if (d2 as f64) <= reach * reach
+                && let Some(&(_, d)) = r.get(&cell)
+            {
+                best = Some(best.map_or(d, |b: f64| b.min(d)));
             }
         }
         best
@@ -324,72 +321,62 @@ pub(crate) fn answer_inner(
     let mut path = Vec::new();
     let mut path_length_m = None;
     let mut rooms_on_path = Vec::new();
-    if let Some(m) = &free {
+    if let (Some(m), Some(pl)) = (&free, &plane) {
         if let Some(gc) = m.cell_of(&c) {
             let reach = (object_radius(goal_node) + options.target_max_m) / m.resolution_m;
             let k = reach.ceil() as i64;
             // Objects whose top is below the goal's bottom do not hide it (a cabinet under a TV).
-            let height = |p: &Point3<f64>| gravity(m, p).z;
-            let (gb, _) = vertical_span(m, goal_node, &height);
-            let low: Vec<&zing3d_graph::ObjectNode> = graph
+            let (gb, _) = pl.vertical_span(goal_node);
+            let low: Vec<[f64; 4]> = graph
                 .objects()
-                .filter(|(id, o)| *id != chosen.id && vertical_span(m, o, &height).1 <= gb + 0.05)
-                .map(|(_, o)| o)
+                .filter(|(id, o)| *id != chosen.id && pl.vertical_span(o).1 <= gb + 0.05)
+                .map(|(_, o)| pl.footprint(o))
                 .collect();
-            let goal_points: Vec<Point3<f64>> = {
+            let goal_rect = pl.footprint(goal_node);
+            let goal_points: Vec<[f64; 2]> = {
                 let pts = &goal_node.cloud().points;
                 let step = (pts.len() / 400).max(1);
-                let v: Vec<Point3<f64>> = pts.iter().step_by(step).map(|p| p.cast::<f64>()).collect();
-                if v.is_empty() { vec![c] } else { v }
+                let v: Vec<[f64; 2]> = pts.iter().step_by(step).map(|p| pl.xy(&p.cast::<f64>())).collect();
+                if v.is_empty() { vec![pl.xy(&c)] } else { v }
             };
             let mut best_cell: Option<(f64, (usize, usize), f64, f64)> = None;
-            for dj in -k..=k {
-                for di in -k..=k {
-                    let (x, y) = (gc.0 as i64 + di, gc.1 as i64 + dj);
-                    if x < 0 || y < 0 {
-                        continue;
-                    }
-                    let cell = (x as usize, y as usize);
-                    if m.get(cell) != Cell::Free {
-                        continue;
-                    }
-                    let p = m.centre_of(cell);
-                    let to_goal = distance_to_cloud_2d(m, &p, &goal_points);
-                    // The line ends where it reaches the goal or what it rests on (the counter under a
-                    // sink, the shelf board under a box): the last `SUPPORT_MARGIN_M`.
-                    let is_goal = |c| {
-                        distance_to_box_2d(m, &m.centre_of(c), goal_node)
-                            <= SUPPORT_MARGIN_M.max(m.resolution_m)
-                    };
-                    let is_low = |c| {
-                        let p = m.centre_of(c);
-                        low.iter().any(|o| distance_to_box_2d(m, &p, o) <= m.resolution_m)
-                    };
-                    if to_goal > options.target_max_m || !m.line_of_sight_over(cell, gc, is_goal, is_low) {
-                        continue;
-                    }
-                    // Near the goal matters more than a short path: a metre of path buys half a metre
-                    // of closeness.
-                    let path = match &reached {
-                        Some(r) => match r.get(&cell) {
-                            Some(&(_, d)) => d,
-                            None => continue,
-                        },
-                        None => 0.0,
-                    };
-                    let cost = path + CLOSENESS_WEIGHT * to_goal;
-                    if best_cell.is_none_or(|(bc, _, _, _)| cost < bc) {
-                        best_cell = Some((cost, cell, to_goal, path));
-                    }
+            for (cell, _) in m.cells_around(gc, k) {
+                if m.get(cell) != Cell::Free {
+                    continue;
+                }
+                let q = pl.cell_xy(cell);
+                let to_goal = goal_points.iter().map(|g| planar(*g, q)).fold(f64::INFINITY, f64::min);
+                // The line ends where it reaches the goal or what it rests on (the counter under a
+                // sink, the shelf board under a box): the last `SUPPORT_MARGIN_M`.
+                let is_goal =
+                    |c| distance_to_rect(&goal_rect, pl.cell_xy(c)) <= SUPPORT_MARGIN_M.max(m.resolution_m);
+                let is_low = |c| {
+                    let q = pl.cell_xy(c);
+                    low.iter().any(|r| distance_to_rect(r, q) <= m.resolution_m)
+                };
+                if to_goal > options.target_max_m || !m.line_of_sight_over(cell, gc, is_goal, is_low) {
+                    continue;
+                }
+                // Near the goal matters more than a short path: a metre of path buys half a metre
+                // of closeness.
+                let path = match &reached {
+                    Some(r) => match r.get(&cell) {
+                        Some(&(_, d)) => d,
+                        None => continue,
+                    },
+                    None => 0.0,
+                };
+                let cost = path + CLOSENESS_WEIGHT * to_goal;
+                if best_cell.is_none_or(|(bc, _, _, _)| cost < bc) {
+                    best_cell = Some((cost, cell, to_goal, path));
                 }
             }
             match best_cell {
                 Some((_, cell, to_goal, cost)) => {
                     let p = m.centre_of(cell);
-                    let g = m.centre_of(gc);
                     let yaw = {
-                        let (a, b) = (gravity(m, &p), gravity(m, &g));
-                        (b.y - a.y).atan2(b.x - a.x).to_degrees()
+                        let (a, b) = (pl.cell_xy(cell), pl.cell_xy(gc));
+                        (b[1] - a[1]).atan2(b[0] - a[0]).to_degrees()
                     };
                     target =
                         Some(Target { position: [p.x, p.y, p.z], yaw_deg: yaw, distance_to_goal_m: to_goal });
@@ -505,74 +492,86 @@ const SUPPORT_MARGIN_M: f64 = 0.3;
 /// Weight of the distance to the goal against path length when choosing the target.
 const CLOSENESS_WEIGHT: f64 = 2.0;
 
-/// Horizontal distance from a floor point to the nearest of the goal's points (in the map frame).
-fn distance_to_cloud_2d(m: &OccupancyMap, p: &Point3<f64>, points: &[Point3<f64>]) -> f64 {
-    let q = gravity(m, p);
-    points.iter().map(|x| (gravity(m, x) - q).xy().norm()).fold(f64::INFINITY, f64::min)
+/// The map's horizontal frame, with its rotation computed once per query.
+struct Plane {
+    gravity_from_world: zing3d_geometry::nalgebra::Rotation3<f64>,
+    origin: [f64; 2],
+    resolution_m: f64,
 }
 
-/// The low and high heights (along up) of an object: the 5th and 95th percentiles of its points
-/// (bleed onto a taller neighbour does not raise a table), its box corners without a cloud.
-fn vertical_span(
-    m: &OccupancyMap,
-    o: &zing3d_graph::ObjectNode,
-    height: &dyn Fn(&Point3<f64>) -> f64,
-) -> (f64, f64) {
-    let _ = m;
-    let pts = &o.cloud().points;
-    if pts.len() >= 20 {
-        let step = (pts.len() / 500).max(1);
-        let mut h: Vec<f64> = pts.iter().step_by(step).map(|p| height(&p.cast::<f64>())).collect();
-        h.sort_by(f64::total_cmp);
-        let at = |q: f64| h[((h.len() - 1) as f64 * q).round() as usize];
-        return (at(0.05), at(0.95));
+impl Plane {
+    fn new(m: &OccupancyMap) -> Self {
+        Self { gravity_from_world: m.gravity_from_world(), origin: m.origin, resolution_m: m.resolution_m }
     }
-    let b = o.bbox();
-    let mut lo = f64::INFINITY;
-    let mut hi = f64::NEG_INFINITY;
-    for x in [b.min.x, b.max.x] {
-        for y in [b.min.y, b.max.y] {
-            for z in [b.min.z, b.max.z] {
-                let h = height(&Point3::new(x, y, z));
-                lo = lo.min(h);
-                hi = hi.max(h);
+
+    fn map_frame(&self, p: &Point3<f64>) -> zing3d_geometry::nalgebra::Vector3<f64> {
+        self.gravity_from_world * p.coords
+    }
+
+    fn xy(&self, p: &Point3<f64>) -> [f64; 2] {
+        let g = self.map_frame(p);
+        [g.x, g.y]
+    }
+
+    /// The centre of a cell, map frame.
+    fn cell_xy(&self, (i, j): (usize, usize)) -> [f64; 2] {
+        [
+            self.origin[0] + (i as f64 + 0.5) * self.resolution_m,
+            self.origin[1] + (j as f64 + 0.5) * self.resolution_m,
+        ]
+    }
+
+    /// An object's box seen from above: `[x0, y0, x1, y1]` in the map frame.
+    fn footprint(&self, o: &zing3d_graph::ObjectNode) -> [f64; 4] {
+        let b = o.bbox();
+        let mut r = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        for x in [b.min.x, b.max.x] {
+            for y in [b.min.y, b.max.y] {
+                for z in [b.min.z, b.max.z] {
+                    let [u, v] = self.xy(&Point3::new(x, y, z));
+                    r = [r[0].min(u), r[1].min(v), r[2].max(u), r[3].max(v)];
+                }
             }
         }
+        r
     }
-    (lo, hi)
+
+    /// The low and high heights of an object: the 5th and 95th percentiles of its points (bleed onto a
+    /// taller neighbour does not raise a table), its box corners without a cloud.
+    fn vertical_span(&self, o: &zing3d_graph::ObjectNode) -> (f64, f64) {
+        let pts = &o.cloud().points;
+        if pts.len() >= 20 {
+            let step = (pts.len() / 500).max(1);
+            let mut h: Vec<f64> =
+                pts.iter().step_by(step).map(|p| self.map_frame(&p.cast::<f64>()).z).collect();
+            h.sort_by(f64::total_cmp);
+            let at = |q: f64| h[((h.len() - 1) as f64 * q).round() as usize];
+            return (at(0.05), at(0.95));
+        }
+        let b = o.bbox();
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for x in [b.min.x, b.max.x] {
+            for y in [b.min.y, b.max.y] {
+                for z in [b.min.z, b.max.z] {
+                    let h = self.map_frame(&Point3::new(x, y, z)).z;
+                    lo = lo.min(h);
+                    hi = hi.max(h);
+                }
+            }
+        }
+        (lo, hi)
+    }
 }
 
-/// Half the object's horizontal box diagonal, metres.
+/// Distance from a point to a rectangle `[x0, y0, x1, y1]` (0 inside).
+fn distance_to_rect(r: &[f64; 4], q: [f64; 2]) -> f64 {
+    let dx = (r[0] - q[0]).max(0.0).max(q[0] - r[2]);
+    let dy = (r[1] - q[1]).max(0.0).max(q[1] - r[3]);
+    dx.hypot(dy)
+}
+
+/// Half the object's box diagonal, metres.
 fn object_radius(o: &zing3d_graph::ObjectNode) -> f64 {
     let e = o.bbox().extent();
     0.5 * (e.x * e.x + e.y * e.y + e.z * e.z).sqrt()
-}
-
-fn gravity(m: &OccupancyMap, p: &Point3<f64>) -> zing3d_geometry::nalgebra::Vector3<f64> {
-    let up =
-        zing3d_geometry::WorldUp::from_up(zing3d_geometry::nalgebra::Vector3::new(m.up[0], m.up[1], m.up[2]))
-            .unwrap_or_default();
-    up.gravity_from_world() * p.coords
-}
-
-/// Horizontal distance from a floor point to the object's box (in the map frame).
-fn distance_to_box_2d(m: &OccupancyMap, p: &Point3<f64>, o: &zing3d_graph::ObjectNode) -> f64 {
-    let b = o.bbox();
-    let corners = [
-        Point3::new(b.min.x, b.min.y, b.min.z),
-        Point3::new(b.max.x, b.max.y, b.max.z),
-        Point3::new(b.min.x, b.max.y, b.min.z),
-        Point3::new(b.max.x, b.min.y, b.max.z),
-        Point3::new(b.min.x, b.min.y, b.max.z),
-        Point3::new(b.max.x, b.max.y, b.min.z),
-        Point3::new(b.min.x, b.max.y, b.max.z),
-        Point3::new(b.max.x, b.min.y, b.min.z),
-    ];
-    let g: Vec<_> = corners.iter().map(|c| gravity(m, c)).collect();
-    let (x0, x1) = g.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v.x), b.max(v.x)));
-    let (y0, y1) = g.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v.y), b.max(v.y)));
-    let q = gravity(m, p);
-    let dx = (x0 - q.x).max(0.0).max(q.x - x1);
-    let dy = (y0 - q.y).max(0.0).max(q.y - y1);
-    dx.hypot(dy)
 }

@@ -94,7 +94,8 @@ impl OccupancyMap {
         })
     }
 
-    fn gravity_from_world(&self) -> Rotation3<f64> {
+    /// The rotation into the map's frame (+Z up; its `x`, `y` index the cells).
+    pub fn gravity_from_world(&self) -> Rotation3<f64> {
         WorldUp::from_up(Vector3::new(self.up[0], self.up[1], self.up[2]))
             .unwrap_or_default()
             .gravity_from_world()
@@ -177,20 +178,24 @@ impl OccupancyMap {
     pub fn nearest_free(&self, cell: CellIndex, max_m: f64) -> Option<CellIndex> {
         let r = (max_m / self.resolution_m).ceil() as i64;
         let mut best: Option<(i64, CellIndex)> = None;
-        for dj in -r..=r {
-            for di in -r..=r {
-                let (x, y) = (cell.0 as i64 + di, cell.1 as i64 + dj);
-                if x < 0 || y < 0 {
-                    continue;
-                }
-                let c = (x as usize, y as usize);
-                let d = di * di + dj * dj;
-                if self.get(c) == Cell::Free && d <= r * r && best.is_none_or(|(bd, _)| d < bd) {
-                    best = Some((d, c));
-                }
+        for (c, d) in self.cells_around(cell, r) {
+            if self.get(c) == Cell::Free && d <= r * r && best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, c));
             }
         }
         best.map(|(_, c)| c)
+    }
+
+    /// The map's cells within `k` cells of `centre` along both axes (a square), row by row, each with
+    /// its squared offset in cells.
+    pub fn cells_around(&self, centre: CellIndex, k: i64) -> impl Iterator<Item = (CellIndex, i64)> + '_ {
+        (-k..=k).flat_map(move |dj| {
+            (-k..=k).filter_map(move |di| {
+                let (x, y) = (centre.0 as i64 + di, centre.1 as i64 + dj);
+                (x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height)
+                    .then_some(((x as usize, y as usize), di * di + dj * dj))
+            })
+        })
     }
 
     /// Path distances (metres) from `start` to every free cell reachable through free cells, with each

@@ -225,15 +225,7 @@ impl SimVlm {
     /// truth errors otherwise.
     pub fn open(dir: &Path, profile: SimProfile) -> Result<Self> {
         profile.validate()?;
-        let truth_path = dir.join(crate::TRUTH_FILE);
-        if !truth_path.is_file() {
-            return Err(SynthError::NotSynthetic(format!(
-                "{} has no {} (the sim backend answers only synthetic datasets made by `zing3d synth`)",
-                dir.display(),
-                crate::TRUTH_FILE
-            )));
-        }
-        let truth = SceneTruth::load(&truth_path)?;
+        let truth = load_truth(dir)?;
         let dataset = zing3d_datasets::open(dir, &ReadOptions::default())?;
         let mut frames = HashMap::new();
         for e in dataset.entries() {
@@ -674,6 +666,22 @@ impl VlmBackend for SimVlm {
             .map_err(|e| zing3d_vlm::Error::Config(format!("sim: {e}")));
         Box::pin(std::future::ready(result))
     }
+}
+
+/// The truth of a synthetic dataset folder, for the simulators.
+///
+/// # Errors
+/// [`SynthError::NotSynthetic`] without `truth.json`; its load errors.
+pub(crate) fn load_truth(dir: &Path) -> Result<SceneTruth> {
+    let path = dir.join(crate::TRUTH_FILE);
+    if !path.is_file() {
+        return Err(SynthError::NotSynthetic(format!(
+            "{} has no {} (the sim backend answers only synthetic datasets made by `zing3d synth`)",
+            dir.display(),
+            crate::TRUTH_FILE
+        )));
+    }
+    Ok(SceneTruth::load(&path)?)
 }
 
 /// Writes the simulator's answers for every chunk of a synthetic dataset in the reviewer format

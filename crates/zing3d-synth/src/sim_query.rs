@@ -9,7 +9,7 @@ use std::path::Path;
 use zing3d_eval::{SceneTruth, TruthObject};
 use zing3d_vlm::{BoxConvention, BoxFuture, TokenUsage, VlmBackend, VlmCall, VlmReply};
 
-use crate::error::{Result, SynthError};
+use crate::error::Result;
 use crate::rng::Rng;
 
 /// Probability of a wrong goal at noise 1.
@@ -40,15 +40,7 @@ impl SimQueryVlm {
     /// # Errors
     /// [`SynthError::NotSynthetic`] without `truth.json`; its load errors.
     pub fn open(dir: &Path, noise: f64, seed: u64) -> Result<Self> {
-        let path = dir.join(crate::TRUTH_FILE);
-        if !path.is_file() {
-            return Err(SynthError::NotSynthetic(format!(
-                "{} has no {} (the sim answers only synthetic datasets made by `zing3d synth`)",
-                dir.display(),
-                crate::TRUTH_FILE
-            )));
-        }
-        Ok(Self { truth: SceneTruth::load(&path)?, noise: noise.max(0.0), seed })
+        Ok(Self { truth: crate::sim::load_truth(dir)?, noise: noise.max(0.0), seed })
     }
 
     /// The answer text for a prompt.
