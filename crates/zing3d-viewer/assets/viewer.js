@@ -9,6 +9,8 @@
 const model = JSON.parse(document.getElementById('zing3d-model').textContent);
 const $ = (id) => document.getElementById(id);
 
+// A query's path and target: a colour no relation status uses.
+const QUERY_COLOR = '#ff5fd2';
 const STATUS_COLORS = {
   consistent: '#5cc98a',
   unchecked: '#8fa3bf',
@@ -372,6 +374,10 @@ function renderLegend() {
     item('indeterminate', 'indeterminate'),
     item('contradicted', 'contradicted'),
     h('span', {}, 'Boxes coloured by room'),
+    model.query
+      ? h('span', {}, h('i', { style: `border-top-color:${QUERY_COLOR}` }),
+        `query "${model.query.query || ''}": path and target, goal and kept objects bright`)
+      : null,
   );
 }
 
@@ -583,11 +589,11 @@ function buildView(THREE, viewport) {
     const lift = (p) => vec(p).addScaledVector(up, 0.05);
     if (Array.isArray(q.path) && q.path.length >= 2) {
       const line = new THREE.Line(new THREE.BufferGeometry().setFromPoints(q.path.map(lift)),
-        new THREE.LineBasicMaterial({ color: 0xffc23d }));
+        new THREE.LineBasicMaterial({ color: QUERY_COLOR }));
       scene.add(line);
     }
     if (q.target?.position) {
-      const marker = new THREE.Mesh(new THREE.SphereGeometry(0.08, 16, 12), new THREE.MeshBasicMaterial({ color: 0xffc23d }));
+      const marker = new THREE.Mesh(new THREE.SphereGeometry(0.08, 16, 12), new THREE.MeshBasicMaterial({ color: QUERY_COLOR }));
       marker.position.copy(lift(q.target.position));
       scene.add(marker);
     }
