@@ -130,6 +130,29 @@ pub struct KeptRelation {
     pub object: u32,
 }
 
+/// What the VLM call of a query cost.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VlmUsage {
+    /// Backend name.
+    pub backend: String,
+    /// Model name.
+    pub model: String,
+    /// Prompt version.
+    pub prompt_version: String,
+    /// Tokens (of the original call when the answer came from the cache).
+    pub tokens: zing3d_vlm::TokenUsage,
+    /// Latency, milliseconds (0 from the cache).
+    pub latency_ms: f64,
+    /// HTTP requests made, retries included (0 from the cache and for local backends).
+    pub http_requests: u32,
+    /// Request body size, bytes.
+    pub request_bytes: usize,
+    /// The answer came from the on-disk cache.
+    pub cached: bool,
+    /// Why the call or its answer failed, when it did (the ranker answered then).
+    pub error: Option<String>,
+}
+
 /// The answer to a query.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QueryResult {
@@ -153,6 +176,9 @@ pub struct QueryResult {
     pub relations: Vec<KeptRelation>,
     /// Prompt tokens spent choosing the goal (0 offline).
     pub prompt_tokens: u64,
+    /// The VLM call that chose the goal, for accounting (none offline).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vlm: Option<VlmUsage>,
     /// What was doubtful.
     pub warnings: Vec<String>,
 }
@@ -183,6 +209,19 @@ impl QueryResult {
                 s += "\n";
             }
             None => s += "target: none (no map, or no free cell near the goal)\n",
+        }
+        if let Some(u) = &self.vlm {
+            s += &format!(
+                "vlm: {} {} ({}): {} tokens in, {} out, {:.0} ms{}{}\n",
+                u.backend,
+                u.model,
+                u.prompt_version,
+                u.tokens.input_tokens,
+                u.tokens.output_tokens,
+                u.latency_ms,
+                if u.cached { ", from the cache" } else { "" },
+                u.error.as_ref().map(|e| format!(", failed: {e}")).unwrap_or_default()
+            );
         }
         s += &format!("kept {} objects:\n", self.kept.len());
         for k in &self.kept {
@@ -481,6 +520,7 @@ pub(crate) fn answer_inner(
         kept,
         relations,
         prompt_tokens: 0,
+        vlm: None,
         warnings,
     })
 }

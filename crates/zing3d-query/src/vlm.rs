@@ -13,7 +13,7 @@ use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::{ObjectId, SceneGraph};
 use zing3d_vlm::VlmBackend;
 
-use crate::{Chosen, OccupancyMap, QueryOptions, QueryResult, Result, answer_inner, rank};
+use crate::{Chosen, OccupancyMap, QueryOptions, QueryResult, Result, VlmUsage, answer_inner, rank};
 
 /// The graph as the prompt's text: one object per line `id | label | room | x, y, z | description`,
 /// then the relations among them as `subject predicate object`.
@@ -90,6 +90,17 @@ pub fn answer_with_vlm_cached(
         pose.map_or_else(|| "unknown".to_string(), |p| format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z));
     let ids: Vec<u64> = objects.iter().map(|id| u64::from(id.0)).collect();
     let version = zing3d_vlm::TASK_PRUNE_PROMPT.version;
+    let mut usage = VlmUsage {
+        backend: backend.name().into(),
+        model: backend.model().into(),
+        prompt_version: version.into(),
+        tokens: zing3d_vlm::TokenUsage::default(),
+        latency_ms: 0.0,
+        http_requests: 0,
+        request_bytes: 0,
+        cached: false,
+        error: None,
+    };
     let attempt = zing3d_vlm::task_prune_prompt(query, &pose_text, &text).and_then(|prompt| {
         let key = cache
             .filter(|_| backend.cacheable())
@@ -99,9 +110,14 @@ pub fn answer_with_vlm_cached(
             && let Ok((parsed, mut warnings)) = zing3d_vlm::parse_prune_answer(&hit.answer, &ids)
         {
             warnings.push("answer from the cache".into());
+            (usage.tokens, usage.cached) = (hit.tokens, true);
             return Ok((parsed, warnings, hit.tokens.input_tokens));
         }
-        let (reply, _ms) = zing3d_vlm::call_text(backend, &prompt)?;
+        let (reply, ms) = zing3d_vlm::call_text(backend, &prompt)?;
+        usage.tokens = reply.tokens;
+        usage.latency_ms = ms;
+        usage.http_requests = reply.http_requests;
+        usage.request_bytes = reply.request_bytes;
         let (parsed, warnings) = zing3d_vlm::parse_prune_answer(&reply.text, &ids)?;
         if let (Some(c), Some(k)) = (cache, &key) {
             let entry = zing3d_vlm::CacheEntry {
@@ -127,11 +143,14 @@ pub fn answer_with_vlm_cached(
             };
             let mut r = answer_inner(graph, map, query, pose, options, Some(chosen))?;
             r.prompt_tokens = tokens;
+            r.vlm = Some(usage);
             r.warnings.extend(warnings);
             Ok(r)
         }
         Err(e) => {
             let mut r = answer_inner(graph, map, query, pose, options, None)?;
+            usage.error = Some(e.to_string());
+            r.vlm = Some(usage);
             r.warnings
                 .push(format!("the VLM ({}) could not choose: {e}; the offline ranker did", backend.name()));
             Ok(r)
@@ -194,6 +213,7 @@ mod tests {
         let bad = Canned("nonsense".into(), Default::default());
         let r = answer_with_vlm_cached(&g, None, "the lamp", None, &o, &bad, Some(&cache)).unwrap();
         assert_eq!((r.goal.id, r.ranker.as_str(), r.prompt_tokens), (2, "canned", 321));
+        assert!(r.vlm.as_ref().is_some_and(|u| u.cached && u.model == "canned-1"), "{:?}", r.vlm);
         assert!(r.warnings.iter().any(|w| w.contains("cache")), "{:?}", r.warnings);
         assert!(bad.1.lock().unwrap().is_empty(), "the backend was not called");
     }
@@ -220,6 +240,7 @@ mod tests {
                 answer_with_vlm(&g, None, "go to the sofa", None, &QueryOptions::default(), &vlm).unwrap();
             assert_eq!((r.goal.id, r.ranker.as_str()), (0, "offline"));
             assert!(r.warnings.iter().any(|w| w.contains("offline ranker did")), "{:?}", r.warnings);
+            assert!(r.vlm.as_ref().is_some_and(|u| u.error.is_some()), "the failed call is accounted for");
         }
     }
 }
