@@ -29,6 +29,9 @@ pub struct DatasetArgs {
     /// Skip unreadable frames with a warning instead of stopping.
     #[arg(long)]
     pub lenient: bool,
+    /// Largest image side accepted, pixels; bigger images are refused before they are decoded.
+    #[arg(long, default_value_t = zing3d_datasets::DEFAULT_MAX_IMAGE_DIMENSION)]
+    pub max_image_dimension: u32,
 }
 
 impl DatasetArgs {
@@ -40,6 +43,10 @@ impl DatasetArgs {
             end: self.end,
             max_frames: self.max_frames,
             lenient: self.lenient,
+            limits: zing3d_datasets::ImageLimits {
+                max_dimension: self.max_image_dimension,
+                ..zing3d_datasets::ImageLimits::default()
+            },
         }
     }
 

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_geometry::{DepthImage, PinholeIntrinsics, Pose, WorldUp};
 
 use crate::error::{DatasetError, Result, io_err};
-use crate::npy::{NpyData, read_npy};
+use crate::npy::{NpyData, parse_npy, read_npy};
 
 /// The dataset layouts zing3d reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -94,11 +94,60 @@ pub struct ReadOptions {
     pub max_frames: Option<usize>,
     /// Skip bad frames with a warning instead of failing.
     pub lenient: bool,
+    /// Largest image accepted; bigger ones are rejected before their pixels are allocated.
+    pub limits: ImageLimits,
 }
 
 impl Default for ReadOptions {
     fn default() -> Self {
-        Self { stride: 1, start: 0, end: None, max_frames: None, lenient: false }
+        Self {
+            stride: 1,
+            start: 0,
+            end: None,
+            max_frames: None,
+            lenient: false,
+            limits: ImageLimits::default(),
+        }
+    }
+}
+
+/// Bounds on a decoded image, checked from its header before any pixel is allocated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ImageLimits {
+    /// Largest width or height, pixels.
+    pub max_dimension: u32,
+    /// Most bytes the decoder may allocate for one image.
+    pub max_alloc_bytes: u64,
+}
+
+/// Default of [`ImageLimits::max_dimension`]: well above every RGB-D sensor (ScanNet's colour is
+/// 1296 px wide), small enough that one 16-bit image stays under 128 MiB.
+pub const DEFAULT_MAX_IMAGE_DIMENSION: u32 = 8192;
+
+impl Default for ImageLimits {
+    fn default() -> Self {
+        Self { max_dimension: DEFAULT_MAX_IMAGE_DIMENSION, max_alloc_bytes: 256 << 20 }
+    }
+}
+
+impl ImageLimits {
+    fn check(&self, width: usize, height: usize) -> std::result::Result<(), String> {
+        let max = self.max_dimension as usize;
+        if width > max || height > max {
+            return Err(format!(
+                "image is {width}x{height}, larger than the limit of {max} px a side (--max-image-dimension)"
+            ));
+        }
+        Ok(())
+    }
+
+    fn decoder_limits(&self) -> image::Limits {
+        let mut l = image::Limits::default();
+        l.max_image_width = Some(self.max_dimension);
+        l.max_image_height = Some(self.max_dimension);
+        l.max_alloc = Some(self.max_alloc_bytes);
+        l
     }
 }
 
@@ -115,6 +164,9 @@ impl ReadOptions {
         }
         if self.max_frames == Some(0) {
             return Err(DatasetError::Options("max frames must be at least 1".into()));
+        }
+        if self.limits.max_dimension == 0 {
+            return Err(DatasetError::Options("the image size limit must be at least 1 px".into()));
         }
         Ok(())
     }
@@ -226,6 +278,7 @@ pub struct Dataset {
     index: DatasetIndex,
     world_up: WorldUp,
     lenient: bool,
+    limits: ImageLimits,
 }
 
 impl Dataset {
@@ -281,7 +334,7 @@ impl Dataset {
                 estimate_world_up(&poses)
             }
         };
-        Ok(Self { index, world_up, lenient: options.lenient })
+        Ok(Self { index, world_up, lenient: options.lenient, limits: options.limits })
     }
 
     /// The layout.
@@ -340,7 +393,7 @@ impl Dataset {
             message,
         })?;
         let k = self.index.intrinsics;
-        let depth = load_depth(&e.depth_path, self.index.depth)?;
+        let depth = load_depth_limited(&e.depth_path, self.index.depth, &self.limits)?;
         if (depth.width(), depth.height()) != (k.width, k.height) {
             return Err(DatasetError::BadFrame {
                 frame: e.source_index,
@@ -354,7 +407,16 @@ impl Dataset {
                 ),
             });
         }
-        let color = load_color(&e.color_path, self.index.color)?;
+        let (color, suspicious) = load_color_limited(&e.color_path, self.index.color, &self.limits)?;
+        if let Some(message) = suspicious {
+            // A damaged image decodes to made-up pixels (a truncated JPEG's lower part is grey): the VLM
+            // would describe them, so the frame counts as corrupt (skipped when lenient).
+            return Err(DatasetError::BadFrame {
+                frame: e.source_index,
+                path: e.color_path.clone(),
+                message,
+            });
+        }
         let expected = self.index.color_intrinsics.map_or((k.width, k.height), |c| (c.width, c.height));
         if color.dimensions() != expected {
             return Err(DatasetError::BadFrame {
@@ -370,7 +432,7 @@ impl Dataset {
             });
         }
         let instances = match &e.instance_path {
-            Some(p) => Some(load_instances(p, k.width, k.height, e.source_index)?),
+            Some(p) => Some(load_instances_limited(p, k.width, k.height, e.source_index, &self.limits)?),
             None => None,
         };
         Ok(Frame {
@@ -409,76 +471,148 @@ impl Dataset {
     }
 }
 
-/// Decodes an image file of any supported format (detected from its bytes).
-fn decode_image(path: &Path) -> Result<image::DynamicImage> {
-    image::ImageReader::open(path)
-        .map_err(io_err(path))?
+/// Decodes image bytes of any supported format (detected from the bytes), within `limits`.
+fn decode_image_bytes(
+    bytes: &[u8],
+    limits: &ImageLimits,
+) -> std::result::Result<image::DynamicImage, String> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
-        .map_err(io_err(path))?
-        .decode()
-        .map_err(|e| DatasetError::Image { path: path.to_path_buf(), message: e.to_string() })
+        .map_err(|e| e.to_string())?;
+    reader.limits(limits.decoder_limits());
+    reader.decode().map_err(|e| e.to_string())
 }
 
-/// Decodes a depth file into metres.
-pub fn load_depth(path: &Path, encoding: DepthEncoding) -> Result<DepthImage> {
-    let bad = |message: String| DatasetError::Image { path: path.to_path_buf(), message };
+fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(io_err(path))
+}
+
+/// Decodes depth bytes into metres (16-bit single-channel image, or `.npy`), within `limits`; the error is
+/// a message (the caller adds the file name).
+pub fn decode_depth(
+    bytes: &[u8],
+    encoding: DepthEncoding,
+    limits: &ImageLimits,
+) -> std::result::Result<DepthImage, String> {
     match encoding {
         DepthEncoding::Integer { units_per_metre, invalid } => {
-            let luma = match decode_image(path)? {
+            let luma = match decode_image_bytes(bytes, limits)? {
                 image::DynamicImage::ImageLuma16(l) => l,
                 other => {
-                    return Err(bad(format!(
+                    return Err(format!(
                         "depth must be a 16-bit single-channel image, found {:?}",
                         other.color()
-                    )));
+                    ));
                 }
             };
             let (w, h) = luma.dimensions();
-            DepthImage::from_raw_u16(w, h, luma.as_raw(), units_per_metre, invalid)
-                .map_err(|e| bad(e.to_string()))
+            DepthImage::from_raw_u16(w, h, luma.as_raw(), units_per_metre, invalid).map_err(|e| e.to_string())
         }
         DepthEncoding::Npy { units_per_metre } => {
-            let a = read_npy(path)?;
-            let (w, h) = a.expect_2d(path)?;
+            let a = parse_npy(bytes)?;
+            let (w, h) = a.shape_2d()?;
+            limits.check(w, h)?;
             let metres = match &a.data {
                 NpyData::F32(v) => v.clone(),
                 NpyData::F64(_) => a.to_f32(),
                 _ => a.to_f32().into_iter().map(|v| v / units_per_metre).collect(),
             };
-            DepthImage::from_metres(w, h, metres).map_err(|e| bad(e.to_string()))
+            DepthImage::from_metres(w as u32, h as u32, metres).map_err(|e| e.to_string())
         }
     }
 }
 
-/// Decodes a colour file into 8-bit RGB.
-pub fn load_color(path: &Path, encoding: ColorEncoding) -> Result<RgbImage> {
-    let bad = |message: String| DatasetError::Image { path: path.to_path_buf(), message };
+/// Decodes a depth file into metres, with the default [`ImageLimits`].
+pub fn load_depth(path: &Path, encoding: DepthEncoding) -> Result<DepthImage> {
+    load_depth_limited(path, encoding, &ImageLimits::default())
+}
+
+fn load_depth_limited(path: &Path, encoding: DepthEncoding, limits: &ImageLimits) -> Result<DepthImage> {
+    decode_depth(&read_bytes(path)?, encoding, limits)
+        .map_err(|message| DatasetError::Image { path: path.to_path_buf(), message })
+}
+
+/// JPEG's end-of-image marker.
+const JPEG_EOI: [u8; 2] = [0xFF, 0xD9];
+
+/// Why JPEG bytes look damaged even though they decoded: no end-of-image marker (a truncated file, whose
+/// missing part the decoder fills with grey). Trailing zero or whitespace padding is allowed.
+fn jpeg_damage(bytes: &[u8]) -> Option<String> {
+    if !bytes.starts_with(&[0xFF, 0xD8]) {
+        return None;
+    }
+    let end = bytes.iter().rposition(|&b| b != 0 && !b.is_ascii_whitespace()).map_or(0, |i| i + 1);
+    (!bytes[..end].ends_with(&JPEG_EOI))
+        .then(|| "truncated JPEG: the file ends without an end-of-image marker".to_string())
+}
+
+/// Decodes colour bytes into 8-bit RGB (any supported image format, or a `uint8` `.npy`), within
+/// `limits`. Besides the image it returns why the bytes look damaged though they decoded (a truncated
+/// JPEG), if they do; the error is a message (the caller adds the file name).
+pub fn decode_color(
+    bytes: &[u8],
+    encoding: ColorEncoding,
+    limits: &ImageLimits,
+) -> std::result::Result<(RgbImage, Option<String>), String> {
     match encoding {
-        ColorEncoding::ImageFile => Ok(match decode_image(path)? {
-            image::DynamicImage::ImageRgb8(rgb) => rgb,
-            other => other.to_rgb8(),
-        }),
+        ColorEncoding::ImageFile => {
+            let rgb = match decode_image_bytes(bytes, limits)? {
+                image::DynamicImage::ImageRgb8(rgb) => rgb,
+                other => other.to_rgb8(),
+            };
+            Ok((rgb, jpeg_damage(bytes)))
+        }
         ColorEncoding::Npy => {
-            let a = read_npy(path)?;
+            let a = parse_npy(bytes)?;
             let NpyData::U8(v) = &a.data else {
-                return Err(bad("colour .npy must be uint8".into()));
+                return Err("colour .npy must be uint8".into());
             };
             let (h, w, c) = match a.shape.as_slice() {
                 [h, w, c] if *c == 3 || *c == 4 => (*h, *w, *c),
-                s => return Err(bad(format!("colour .npy must be H x W x 3 or 4, got {s:?}"))),
+                s => return Err(format!("colour .npy must be H x W x 3 or 4, got {s:?}")),
             };
+            limits.check(w, h)?;
             let rgb: Vec<u8> = v.chunks_exact(c).flat_map(|p| [p[0], p[1], p[2]]).collect();
-            RgbImage::from_raw(w as u32, h as u32, rgb)
-                .ok_or_else(|| bad("inconsistent colour buffer".into()))
+            let image = RgbImage::from_raw(w as u32, h as u32, rgb).ok_or("inconsistent colour buffer")?;
+            Ok((image, None))
         }
     }
+}
+
+/// Decodes a colour file into 8-bit RGB, with the default [`ImageLimits`]; a damaged file that still
+/// decodes (a truncated JPEG) is an error.
+pub fn load_color(path: &Path, encoding: ColorEncoding) -> Result<RgbImage> {
+    match load_color_limited(path, encoding, &ImageLimits::default())? {
+        (rgb, None) => Ok(rgb),
+        (_, Some(message)) => Err(DatasetError::Image { path: path.to_path_buf(), message }),
+    }
+}
+
+fn load_color_limited(
+    path: &Path,
+    encoding: ColorEncoding,
+    limits: &ImageLimits,
+) -> Result<(RgbImage, Option<String>)> {
+    decode_color(&read_bytes(path)?, encoding, limits)
+        .map_err(|message| DatasetError::Image { path: path.to_path_buf(), message })
 }
 
 /// Decodes an instance-id image (16- or 8-bit PNG, or an integer `.npy`) of `width` x `height`;
 /// `frame` names the frame in errors.
 pub fn load_instances(path: &Path, width: u32, height: u32, frame: usize) -> Result<Vec<u32>> {
+    load_instances_limited(path, width, height, frame, &ImageLimits::default())
+}
+
+fn load_instances_limited(
+    path: &Path,
+    width: u32,
+    height: u32,
+    frame: usize,
+    limits: &ImageLimits,
+) -> Result<Vec<u32>> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
-        let img = decode_image(path)?;
+        let img = decode_image_bytes(&read_bytes(path)?, limits)
+            .map_err(|message| DatasetError::Image { path: path.to_path_buf(), message })?;
         if (img.width(), img.height()) != (width, height) {
             return Err(DatasetError::BadFrame {
                 frame,

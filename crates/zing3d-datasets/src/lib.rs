@@ -30,17 +30,18 @@ mod tum;
 use std::path::Path;
 
 pub use dataset::{
-    ColorEncoding, Dataset, DatasetFormat, DatasetIndex, DepthEncoding, Frame, FrameEntry, ReadOptions,
-    estimate_world_up, load_color, load_depth, load_instances,
+    ColorEncoding, DEFAULT_MAX_IMAGE_DIMENSION, Dataset, DatasetFormat, DatasetIndex, DepthEncoding, Frame,
+    FrameEntry, ImageLimits, ReadOptions, decode_color, decode_depth, estimate_world_up, load_color,
+    load_depth, load_instances,
 };
 pub use error::{DatasetError, Result};
 pub use habitat::{DEFAULT_HFOV_DEG, SENSOR_HEIGHT_M};
 pub use manifest::{
-    MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, ManifestCamera, ManifestFrame, read_manifest,
+    MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, ManifestCamera, ManifestFrame, parse_manifest, read_manifest,
 };
 pub use npy::{NpyArray, NpyData, parse_npy, read_npy};
-pub use open3d::parse_trajectory_log;
-pub use tum::{MAX_ASSOCIATION_GAP_S, pose_at};
+pub use open3d::{parse_trajectory_log, parse_trajectory_log_text};
+pub use tum::{MAX_ASSOCIATION_GAP_S, parse_tum_groundtruth, pose_at};
 
 /// Detects a folder's layout; `None` if no reader recognises it.
 pub fn detect(path: &Path) -> Option<DatasetFormat> {

@@ -125,11 +125,21 @@ pub(crate) fn detect(root: &Path) -> bool {
 
 /// Parses a manifest file (TOML, or JSON when the name ends in `.json`).
 pub fn read_manifest(path: &Path) -> Result<Manifest> {
-    let text = read_text(path)?;
-    let m: Manifest = if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
-        serde_json::from_str(&text).map_err(|e| parse_err(path, Some(e.line()), e.to_string()))?
+    let json = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    manifest_from(path, &read_text(path)?, json)
+}
+
+/// Parses a manifest's text: JSON when it starts with `{`, TOML otherwise (errors name it `zing3d.toml`).
+pub fn parse_manifest(text: &str) -> Result<Manifest> {
+    let json = text.trim_start().starts_with('{');
+    manifest_from(Path::new(if json { "zing3d.json" } else { "zing3d.toml" }), text, json)
+}
+
+fn manifest_from(path: &Path, text: &str, json: bool) -> Result<Manifest> {
+    let m: Manifest = if json {
+        serde_json::from_str(text).map_err(|e| parse_err(path, Some(e.line()), e.to_string()))?
     } else {
-        toml::from_str(&text).map_err(|e| parse_err(path, None, e.to_string()))?
+        toml::from_str(text).map_err(|e| parse_err(path, None, e.to_string()))?
     };
     if m.format != MANIFEST_FORMAT {
         return Err(parse_err(path, None, format!("format is {:?}, expected {MANIFEST_FORMAT:?}", m.format)));

@@ -146,13 +146,22 @@ impl NpyArray {
     }
 
     pub(crate) fn expect_2d(&self, path: &Path) -> Result<(u32, u32)> {
+        let (w, h) = self.shape_2d().map_err(|message| DatasetError::Parse {
+            path: path.into(),
+            line: None,
+            message,
+        })?;
+        match (u32::try_from(w), u32::try_from(h)) {
+            (Ok(w), Ok(h)) => Ok((w, h)),
+            _ => Err(parse_err(path, None, format!("array of {w}x{h} is too large for an image"))),
+        }
+    }
+
+    /// Width and height of an H x W (or H x W x 1) array.
+    pub(crate) fn shape_2d(&self) -> std::result::Result<(usize, usize), String> {
         match self.shape.as_slice() {
-            [h, w] | [h, w, 1] => Ok((*w as u32, *h as u32)),
-            s => Err(DatasetError::Parse {
-                path: path.into(),
-                line: None,
-                message: format!("expected an H x W array, got shape {s:?}"),
-            }),
+            [h, w] | [h, w, 1] => Ok((*w, *h)),
+            s => Err(format!("expected an H x W array, got shape {s:?}")),
         }
     }
 }

@@ -56,7 +56,15 @@ pub(crate) fn detect(root: &Path) -> bool {
 
 /// Parses an Open3D trajectory log into frame number -> pose (or the reason it is unusable).
 pub fn parse_trajectory_log(path: &Path) -> Result<Vec<(usize, std::result::Result<Pose, String>)>> {
-    let text = read_text(path)?;
+    parse_trajectory(path, &read_text(path)?)
+}
+
+/// Parses the text of an Open3D trajectory log (errors name it `trajectory.log`).
+pub fn parse_trajectory_log_text(text: &str) -> Result<Vec<(usize, std::result::Result<Pose, String>)>> {
+    parse_trajectory(Path::new("trajectory.log"), text)
+}
+
+fn parse_trajectory(path: &Path, text: &str) -> Result<Vec<(usize, std::result::Result<Pose, String>)>> {
     let lines: Vec<(usize, &str)> =
         text.lines().enumerate().map(|(i, l)| (i + 1, l)).filter(|(_, l)| !l.trim().is_empty()).collect();
     if !lines.len().is_multiple_of(5) {
@@ -70,7 +78,7 @@ pub fn parse_trajectory_log(path: &Path) -> Result<Vec<(usize, std::result::Resu
     for block in lines.chunks(5) {
         let (hdr_no, hdr) = block[0];
         let ids = parse_floats(path, hdr_no, hdr)?;
-        if ids.len() != 3 || ids[0] < 0.0 || ids[0].fract() != 0.0 {
+        if ids.len() != 3 || !(0.0..=u32::MAX as f64).contains(&ids[0]) || ids[0].fract() != 0.0 {
             return Err(parse_err(path, Some(hdr_no), "expected a header line of three integers"));
         }
         let mut values = Vec::with_capacity(16);
@@ -87,6 +95,62 @@ pub fn parse_trajectory_log(path: &Path) -> Result<Vec<(usize, std::result::Resu
         ));
     }
     Ok(out)
+}
+
+/// A frame of the layout: colour and depth, or the one of them that is there.
+enum Pair {
+    Both(PathBuf, PathBuf),
+    ColorOnly(PathBuf),
+    DepthOnly(PathBuf),
+}
+
+/// The frame number in a file name: its last run of digits.
+fn frame_number(path: &Path) -> Option<u64> {
+    let stem = path.file_stem()?.to_str()?;
+    let end = stem.rfind(|c: char| c.is_ascii_digit())? + 1;
+    let start = stem[..end].rfind(|c: char| !c.is_ascii_digit()).map_or(0, |i| i + 1);
+    stem[start..end].parse().ok()
+}
+
+/// Pairs colour and depth images: by sorted order when there are as many of each, otherwise by the frame
+/// number in their names, so that a missing file loses only its own frame (which is then unusable: skipped
+/// when reading leniently). Without frame numbers, unequal counts are an error.
+fn pair_frames(
+    colors: Vec<PathBuf>,
+    depths: Vec<PathBuf>,
+    depth_dir: &Path,
+    color_dir: &Path,
+) -> Result<Vec<Pair>> {
+    if colors.len() == depths.len() {
+        return Ok(colors.into_iter().zip(depths).map(|(c, d)| Pair::Both(c, d)).collect());
+    }
+    let numbered = |files: Vec<PathBuf>| -> Option<std::collections::BTreeMap<u64, PathBuf>> {
+        let n = files.len();
+        let map: std::collections::BTreeMap<u64, PathBuf> =
+            files.into_iter().map(|p| frame_number(&p).map(|k| (k, p))).collect::<Option<_>>()?;
+        (map.len() == n).then_some(map)
+    };
+    let (nc, nd) = (colors.len(), depths.len());
+    let (Some(mut by_color), Some(mut by_depth)) = (numbered(colors), numbered(depths)) else {
+        return Err(parse_err(
+            depth_dir,
+            None,
+            format!(
+                "{nd} depth images but {nc} colour images in {}, and their names carry no frame numbers to pair them by",
+                color_dir.display()
+            ),
+        ));
+    };
+    let keys: std::collections::BTreeSet<u64> = by_color.keys().chain(by_depth.keys()).copied().collect();
+    Ok(keys
+        .into_iter()
+        .filter_map(|k| match (by_color.remove(&k), by_depth.remove(&k)) {
+            (Some(c), Some(d)) => Some(Pair::Both(c, d)),
+            (Some(c), None) => Some(Pair::ColorOnly(c)),
+            (None, Some(d)) => Some(Pair::DepthOnly(d)),
+            (None, None) => None,
+        })
+        .collect())
 }
 
 #[derive(Deserialize)]
@@ -121,18 +185,8 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
     })?;
     let colors = list_files(&color_dir, is_image)?;
     let depths = list_files(&depth_dir, |n| n.to_ascii_lowercase().ends_with(".png"))?;
-    if colors.len() != depths.len() {
-        return Err(parse_err(
-            &depth_dir,
-            None,
-            format!(
-                "{} depth images but {} colour images in {}",
-                depths.len(),
-                colors.len(),
-                color_dir.display()
-            ),
-        ));
-    }
+    let first_depth = depths.first().cloned();
+    let pairs = pair_frames(colors, depths, &depth_dir, &color_dir)?;
     let poses: HashMap<usize, std::result::Result<Pose, String>> =
         parse_trajectory_log(&traj_path)?.into_iter().collect();
     let mut warnings = Vec::new();
@@ -148,11 +202,11 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
                 .map_err(|e| parse_err(&p, None, e.to_string()))?
         }
         None => {
-            let first = depths.first().ok_or_else(|| DatasetError::Empty {
+            let first = first_depth.ok_or_else(|| DatasetError::Empty {
                 path: depth_dir.clone(),
                 reason: "no depth images".into(),
             })?;
-            let (w, h) = image::image_dimensions(first)
+            let (w, h) = image::image_dimensions(&first)
                 .map_err(|e| DatasetError::Image { path: first.clone(), message: e.to_string() })?;
             warnings.push(
                 "no camera JSON: using Open3D's PrimeSense default intrinsics 525/525/319.5/239.5"
@@ -162,16 +216,32 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
             PinholeIntrinsics::new(w, h, fx, fy, cx, cy).map_err(|e| parse_err(root, None, e.to_string()))?
         }
     };
-    let entries = colors
+    let entries = pairs
         .into_iter()
-        .zip(depths)
         .enumerate()
-        .map(|(i, (color_path, depth_path))| {
+        .map(|(i, pair)| {
+            let (color_path, depth_path, missing) = match pair {
+                Pair::Both(c, d) => (c, d, None),
+                Pair::ColorOnly(c) => {
+                    let d = depth_dir.join(c.file_name().unwrap_or_default()).with_extension("png");
+                    let why = format!("no depth image for colour image {}", c.display());
+                    (c, d, Some(why))
+                }
+                Pair::DepthOnly(d) => {
+                    let c = color_dir.join(d.file_name().unwrap_or_default());
+                    let why = format!("no colour image for depth image {}", d.display());
+                    (c, d, Some(why))
+                }
+            };
             let name = depth_path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_string();
-            let pose = poses
-                .get(&i)
-                .cloned()
-                .unwrap_or_else(|| Err(format!("{} has no pose for frame {i}", traj_path.display())));
+            let pose = match missing {
+                // An unusable frame: skipped when lenient, an error naming the missing file otherwise.
+                Some(why) => Err(why),
+                None => poses
+                    .get(&i)
+                    .cloned()
+                    .unwrap_or_else(|| Err(format!("{} has no pose for frame {i}", traj_path.display()))),
+            };
             FrameEntry {
                 name,
                 source_index: i,

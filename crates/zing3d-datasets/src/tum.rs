@@ -48,8 +48,18 @@ fn read_list(path: &Path) -> Result<Vec<(f64, String)>> {
 }
 
 fn read_groundtruth(path: &Path) -> Result<Vec<(f64, Pose)>> {
+    groundtruth_from(path, &read_text(path)?)
+}
+
+/// Parses the text of a TUM `groundtruth.txt` (`timestamp tx ty tz qx qy qz qw` per line), sorted by time;
+/// samples with non-finite values are left out. Errors name it `groundtruth.txt`.
+pub fn parse_tum_groundtruth(text: &str) -> Result<Vec<(f64, Pose)>> {
+    groundtruth_from(Path::new("groundtruth.txt"), text)
+}
+
+fn groundtruth_from(path: &Path, text: &str) -> Result<Vec<(f64, Pose)>> {
     let mut out = Vec::new();
-    for (i, line) in read_text(path)?.lines().enumerate() {
+    for (i, line) in text.lines().enumerate() {
         let t = line.trim();
         if t.is_empty() || t.starts_with('#') {
             continue;

@@ -535,23 +535,26 @@ impl Grounder for InstanceGrounder {
         "instance"
     }
     fn ground(&self, frame: &Frame, view: &ObjectView) -> Option<Grounding> {
-        let Some(ids) = &frame.instances else {
+        let (w, h) = (frame.depth.width(), frame.depth.height());
+        let Some(ids) = frame.instances.as_ref().filter(|ids| ids.len() == w as usize * h as usize) else {
+            if frame.instances.is_some() {
+                tracing::warn!(frame = %frame.name, "instance ids do not cover the depth image; grounding on depth");
+            }
             return depth_layer(frame, view, &self.config, &|_, _| true);
         };
-        let (w, h) = (frame.depth.width(), frame.depth.height());
         let r = rect(&view.box_px, w, h);
         let c = central(r, self.config.center_margin);
         let mut counts: std::collections::BTreeMap<u32, usize> = std::collections::BTreeMap::new();
         for v in c.1..c.3 {
             for u in c.0..c.2 {
-                let id = ids[(v * w + u) as usize];
+                let id = ids.get((v * w + u) as usize).copied().unwrap_or(0);
                 if id != 0 {
                     *counts.entry(id).or_default() += 1;
                 }
             }
         }
         let (&best, _) = counts.iter().max_by_key(|(id, n)| (**n, std::cmp::Reverse(**id)))?;
-        depth_layer(frame, view, &self.config, &|u, v| ids[(v * w + u) as usize] == best)
+        depth_layer(frame, view, &self.config, &|u, v| ids.get((v * w + u) as usize) == Some(&best))
     }
 }
 
@@ -625,6 +628,16 @@ mod tests {
         f.instances = Some(ids);
         let g = InstanceGrounder::default().ground(&f, &view(25.0, 15.0, 75.0, 65.0)).unwrap();
         assert!(!g.mask.get(31, 40) && g.mask.get(50, 40));
+    }
+
+    #[test]
+    fn instance_ids_of_the_wrong_length_fall_back_to_depth() {
+        let mut f = frame();
+        f.instances = Some(vec![4u32; 17]);
+        let g = InstanceGrounder::default().ground(&f, &view(20.0, 10.0, 80.0, 70.0)).unwrap();
+        let by_depth = BoxDepthGrounder::default().ground(&f, &view(20.0, 10.0, 80.0, 70.0)).unwrap();
+        assert!(g.pixels > 0 && g.mask.get(50, 40) && !g.mask.get(22, 12));
+        assert!((g.seed_depth_m - by_depth.seed_depth_m).abs() < 0.05);
     }
 
     #[test]

@@ -16,6 +16,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use crate::boxes::{BoxConvention, ModelResize, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS};
 use crate::encode::ImageEncodeConfig;
 use crate::error::{Error, Result};
+use crate::parse::AnswerLimits;
 use crate::transport::TransportConfig;
 
 /// Default Gemini REST base URL.
@@ -178,6 +179,8 @@ pub struct VlmConfig {
     pub image: ImageEncodeConfig,
     /// Transport.
     pub transport: TransportConfig,
+    /// Bounds on an answer.
+    pub limits: AnswerLimits,
 }
 
 impl fmt::Debug for VlmConfig {
@@ -201,6 +204,7 @@ impl fmt::Debug for VlmConfig {
             .field("cache_dir", &self.cache_dir)
             .field("image", &self.image)
             .field("transport", &self.transport)
+            .field("limits", &self.limits)
             .finish()
     }
 }
@@ -226,6 +230,7 @@ impl Default for VlmConfig {
             cache_dir: None,
             image: ImageEncodeConfig::default(),
             transport: TransportConfig::default(),
+            limits: AnswerLimits::default(),
         }
     }
 }
@@ -321,6 +326,7 @@ impl VlmConfig {
             check_url(url)?;
         }
         self.image.validate()?;
+        self.limits.validate()?;
         self.transport.validate()
     }
 

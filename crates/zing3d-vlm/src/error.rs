@@ -31,6 +31,8 @@ pub enum Error {
         status: u16,
         /// Start of the response body, redacted.
         body: String,
+        /// HTTP requests made before giving up (retries included; 0 when none was sent).
+        requests: u32,
     },
     /// The request did not complete in time (connect or read timeout).
     #[error("request to {backend} timed out: {detail}")]
@@ -39,6 +41,8 @@ pub enum Error {
         backend: String,
         /// What timed out, redacted.
         detail: String,
+        /// HTTP requests made before giving up (retries included; 0 when none was sent).
+        requests: u32,
     },
     /// The server could not be reached or the connection broke.
     #[error("cannot reach {backend}: {detail}")]
@@ -47,6 +51,8 @@ pub enum Error {
         backend: String,
         /// Transport error, redacted.
         detail: String,
+        /// HTTP requests made before giving up (retries included; 0 when none was sent).
+        requests: u32,
     },
     /// The HTTP response had an unexpected shape (no candidates, no choices, not JSON).
     #[error("unexpected response from {backend}: {detail}")]
@@ -55,6 +61,8 @@ pub enum Error {
         backend: String,
         /// What was wrong.
         detail: String,
+        /// HTTP requests made before giving up (retries included; 0 when none was sent).
+        requests: u32,
     },
     /// The model's answer could not be read as JSON even after repair.
     #[error("answer is not JSON: {0}")]
@@ -111,6 +119,31 @@ pub enum Error {
 }
 
 impl Error {
+    /// HTTP requests a failed call made (retries included); 0 for errors that sent none.
+    #[must_use]
+    pub fn http_requests(&self) -> u32 {
+        match self {
+            Self::Http { requests, .. }
+            | Self::Timeout { requests, .. }
+            | Self::Unreachable { requests, .. }
+            | Self::BadResponse { requests, .. } => *requests,
+            _ => 0,
+        }
+    }
+
+    /// Sets the request count of a network error (after its retries).
+    #[must_use]
+    pub(crate) fn with_requests(mut self, n: u32) -> Self {
+        if let Self::Http { requests, .. }
+        | Self::Timeout { requests, .. }
+        | Self::Unreachable { requests, .. }
+        | Self::BadResponse { requests, .. } = &mut self
+        {
+            *requests = n;
+        }
+        self
+    }
+
     /// True when retrying the same request later may succeed (429, 5xx, timeouts, broken connections).
     #[must_use]
     pub fn is_transient(&self) -> bool {
@@ -150,7 +183,8 @@ mod tests {
 
     #[test]
     fn transient_classification() {
-        let http = |status| Error::Http { backend: "gemini".into(), status, body: String::new() };
+        let http =
+            |status| Error::Http { backend: "gemini".into(), status, body: String::new(), requests: 1 };
         assert!(http(429).is_transient());
         assert!(http(503).is_transient());
         assert!(!http(400).is_transient());

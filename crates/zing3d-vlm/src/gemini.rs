@@ -108,11 +108,12 @@ impl GeminiBackend {
         let body = serde_json::to_vec(&self.request_body(call)).map_err(|e| Error::BadResponse {
             backend: "gemini".into(),
             detail: format!("cannot serialize request: {e}"),
+            requests: 0,
         })?;
         let request_bytes = body.len();
         let key = self.settings.api_key.expose();
         let resp = self.transport.post_json(&self.url, &[("x-goog-api-key", key)], body).await?;
-        let (text, tokens) = parse_response(&resp.body)?;
+        let (text, tokens) = parse_response(&resp.body).map_err(|e| e.with_requests(resp.http_requests))?;
         Ok(VlmReply { text, tokens, http_requests: resp.http_requests, request_bytes })
     }
 }
@@ -122,7 +123,7 @@ impl GeminiBackend {
 /// # Errors
 /// [`Error::BadResponse`] when there is no candidate text (e.g. the prompt was blocked).
 pub fn parse_response(body: &Value) -> Result<(String, TokenUsage)> {
-    let bad = |detail: String| Error::BadResponse { backend: "gemini".into(), detail };
+    let bad = |detail: String| Error::BadResponse { backend: "gemini".into(), detail, requests: 1 };
     let usage = &body["usageMetadata"];
     let tokens = TokenUsage {
         input_tokens: usage["promptTokenCount"].as_u64().unwrap_or(0),

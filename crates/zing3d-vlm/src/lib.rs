@@ -89,15 +89,15 @@ pub use gemini::{GeminiBackend, GeminiSettings};
 pub use mask::{MASK_THRESHOLD, decode_mask_png, mask_area_px, paste_mask_into_frame};
 pub use openai::{OpenAiBackend, OpenAiSettings};
 pub use parse::{
-    LenientJson, ParseContext, STRUCTURAL_HEAD_NOUNS, STRUCTURAL_LABELS, is_structural_label,
-    parse_chunk_answer, parse_json_lenient,
+    AnswerLimits, LenientJson, ParseContext, STRUCTURAL_HEAD_NOUNS, STRUCTURAL_LABELS, is_structural_label,
+    parse_chunk_answer, parse_json_lenient, parse_json_lenient_within,
 };
 pub use prompt::{
     CHUNK_2DSG_PROMPT, MAX_RELEVANT_OBJECTS, PromptTemplate, RETRY_FEEDBACK_PROMPT, TASK_PRUNE_PROMPT,
     chunk_prompt, retry_feedback_prompt, task_prune_prompt,
 };
 pub use prune::{PruneAnswer, RelevantObject, parse_prune_answer};
-pub use repair::repair_json;
+pub use repair::{DEFAULT_MAX_DEPTH, RepairActions, RepairError, repair_json, repair_json_within};
 pub use replay::ReplayBackend;
 pub use runner::{
     ChunkFailure, ChunkOutcome, FailedChunk, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunOptions, RunReport,

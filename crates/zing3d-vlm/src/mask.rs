@@ -16,17 +16,30 @@ use crate::scene_graph_2d::PixelBox;
 /// Probability (0..255) above which a mask pixel belongs to the object (Gemini's cookbook uses 127).
 pub const MASK_THRESHOLD: u8 = 127;
 
+/// Largest side of a decoded mask, pixels.
+pub const MAX_MASK_SIDE_PX: u32 = 4096;
+
 /// Decodes a base64 PNG mask (with or without a data-URL prefix) into a grey probability map.
 ///
 /// # Errors
-/// [`Error::Image`] when the text is not base64 or not a decodable image.
+/// [`Error::Image`] when the text is not base64 or not a decodable image, or its header claims more
+/// than [`MAX_MASK_SIDE_PX`] a side.
 pub fn decode_mask_png(mask: &str) -> Result<GrayImage> {
     let payload = mask.trim().rsplit_once("base64,").map_or(mask.trim(), |(_, data)| data);
     let bytes = base64::engine::general_purpose::STANDARD
         .decode(payload.trim())
         .map_err(|e| Error::Image { context: "mask".into(), detail: format!("not base64: {e}") })?;
-    let decoded = image::load_from_memory(&bytes)
+    let bad = |e: image::ImageError| Error::Image { context: "mask".into(), detail: e.to_string() };
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
+        .with_guessed_format()
         .map_err(|e| Error::Image { context: "mask".into(), detail: e.to_string() })?;
+    // A mask covers one box of one frame: a header claiming more is refused before it is allocated.
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_MASK_SIDE_PX);
+    limits.max_image_height = Some(MAX_MASK_SIDE_PX);
+    limits.max_alloc = Some(64 << 20);
+    reader.limits(limits);
+    let decoded = reader.decode().map_err(bad)?;
     Ok(decoded.to_luma8())
 }
 

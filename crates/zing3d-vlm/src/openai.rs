@@ -106,12 +106,13 @@ impl OpenAiBackend {
         let body = serde_json::to_vec(&self.request_body(call)).map_err(|e| Error::BadResponse {
             backend: "openai".into(),
             detail: format!("cannot serialize request: {e}"),
+            requests: 0,
         })?;
         let request_bytes = body.len();
         let headers: Vec<(&str, &str)> =
             self.auth_header.as_deref().map(|h| ("authorization", h)).into_iter().collect();
         let resp = self.transport.post_json(&self.url, &headers, body).await?;
-        let (text, tokens) = parse_response(&resp.body)?;
+        let (text, tokens) = parse_response(&resp.body).map_err(|e| e.with_requests(resp.http_requests))?;
         Ok(VlmReply { text, tokens, http_requests: resp.http_requests, request_bytes })
     }
 }
@@ -139,7 +140,7 @@ pub fn parse_response(body: &Value) -> Result<(String, TokenUsage)> {
             let why = message["refusal"]
                 .as_str()
                 .map_or_else(|| "no choices[0].message.content".to_owned(), |r| format!("refusal: {r}"));
-            Err(Error::BadResponse { backend: "openai".into(), detail: why })
+            Err(Error::BadResponse { backend: "openai".into(), detail: why, requests: 1 })
         }
     }
 }

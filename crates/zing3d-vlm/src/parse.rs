@@ -18,12 +18,13 @@
 //! - masks are decoded and pasted into the frame; a bad mask only loses the mask;
 //! - relations naming unknown (or dropped) ids, self-relations and empty predicates are dropped.
 
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::boxes::{BoxConvention, BoxOutcome, ImageSizes, pixel_box_from_model, unclipped_pixel_box};
 use crate::error::{Error, Result};
 use crate::mask::{decode_mask_png, paste_mask_into_frame};
-use crate::repair::repair_json;
+use crate::repair::{DEFAULT_MAX_DEPTH, RepairError, repair_json_within};
 use crate::scene_graph_2d::{ChunkGraph, ChunkObject, Object2d, ObjectView, Relation2d};
 
 /// Head nouns of structural classes that are not objects (compared with the label's last word).
@@ -57,31 +58,145 @@ pub fn is_structural_label(label: &str) -> bool {
     lower.split_whitespace().last().is_some_and(|head| STRUCTURAL_HEAD_NOUNS.contains(&head))
 }
 
+/// Bounds on what one answer may hold: model output is untrusted, and these keep a hostile or runaway
+/// answer from taking the process's memory. Over a bound, an answer is refused (bytes, depth) or
+/// cut with a warning (objects, relations, text).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AnswerLimits {
+    /// Longest answer text, bytes.
+    pub max_answer_bytes: usize,
+    /// Deepest nesting of arrays and objects (serde_json's own limit).
+    pub max_json_depth: usize,
+    /// Most objects kept from one chunk answer (the rest are dropped with a warning).
+    pub max_objects: usize,
+    /// Most relations kept from one chunk answer.
+    pub max_relations: usize,
+    /// Longest label, characters (longer ones are cut).
+    pub max_label_chars: usize,
+    /// Longest description, category or room type, characters (longer ones are cut).
+    pub max_text_chars: usize,
+}
+
+impl Default for AnswerLimits {
+    /// Far above real answers (10 frames of a cluttered room give about 60 objects and 150 relations
+    /// in 30 KB), far below what would strain memory.
+    fn default() -> Self {
+        Self {
+            max_answer_bytes: 4 << 20,
+            max_json_depth: DEFAULT_MAX_DEPTH,
+            max_objects: 300,
+            max_relations: 2000,
+            max_label_chars: 120,
+            max_text_chars: 1000,
+        }
+    }
+}
+
+impl AnswerLimits {
+    /// Checks that every bound is at least 1.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the bad key.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("max_answer_bytes", self.max_answer_bytes),
+            ("max_json_depth", self.max_json_depth),
+            ("max_objects", self.max_objects),
+            ("max_relations", self.max_relations),
+            ("max_label_chars", self.max_label_chars),
+            ("max_text_chars", self.max_text_chars),
+        ] {
+            if v == 0 {
+                return Err(Error::Config(format!("limits.{name} must be at least 1")));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A JSON value read from a model answer, and whether it needed repair.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LenientJson {
     /// The value.
     pub value: Value,
     /// What had to be done to read it (`None` when it parsed as is).
-    pub repair: Option<&'static str>,
+    pub repair: Option<String>,
 }
 
-/// Reads JSON from model output leniently (see the module docs).
+/// Reads JSON from model output leniently (see the module docs), with the default [`AnswerLimits`].
 ///
 /// # Errors
 /// [`Error::AnswerNotJson`] when nothing JSON-like can be recovered.
 pub fn parse_json_lenient(text: &str) -> Result<LenientJson> {
-    if let Ok(value) = serde_json::from_str::<Value>(text) {
-        return Ok(LenientJson { value, repair: None });
+    parse_json_lenient_within(text, &AnswerLimits::default())
+}
+
+/// Reads JSON from model output leniently, within `limits` (answer bytes, nesting depth).
+///
+/// # Errors
+/// [`Error::AnswerNotJson`] when the answer is over a limit or nothing JSON-like can be recovered; the
+/// message says which, and where the strict parse failed.
+pub fn parse_json_lenient_within(text: &str, limits: &AnswerLimits) -> Result<LenientJson> {
+    if text.len() > limits.max_answer_bytes {
+        return Err(Error::AnswerNotJson(format!(
+            "the answer is {} bytes, over the limit of {} (limits.max_answer_bytes)",
+            text.len(),
+            limits.max_answer_bytes
+        )));
     }
+    let strict = match serde_json::from_str::<Value>(text) {
+        Ok(value) if depth_within(&value, limits.max_json_depth) => {
+            return Ok(LenientJson { value, repair: None });
+        }
+        Ok(_) => String::from("too deep"),
+        Err(e) => e.to_string(),
+    };
     let trimmed = strip_to_json(text);
-    if let Ok(value) = serde_json::from_str::<Value>(trimmed) {
-        return Ok(LenientJson { value, repair: Some("removed code fences or prose around the JSON") });
+    if let Ok(value) = serde_json::from_str::<Value>(trimmed)
+        && depth_within(&value, limits.max_json_depth)
+    {
+        return Ok(LenientJson {
+            value,
+            repair: Some("removed code fences or prose around the JSON".into()),
+        });
     }
-    let value = repair_json(text).ok_or_else(|| {
-        Error::AnswerNotJson("no JSON object or array could be recovered from the answer".into())
-    })?;
-    Ok(LenientJson { value, repair: Some("repaired malformed or truncated JSON") })
+    match repair_json_within(text, limits.max_json_depth) {
+        Ok((value, actions)) => Ok(LenientJson { value, repair: Some(actions.describe()) }),
+        Err(e @ RepairError::TooDeep { .. }) => {
+            Err(Error::AnswerNotJson(format!("{e} (limits.max_json_depth)")))
+        }
+        Err(e) => Err(Error::AnswerNotJson(format!("{e}; strict parse: {strict}"))),
+    }
+}
+
+/// True when `value` nests at most `max` arrays and objects deep (serde_json stops at 128 on its own;
+/// a smaller configured limit is checked here).
+fn depth_within(value: &Value, max: usize) -> bool {
+    if max >= DEFAULT_MAX_DEPTH {
+        return true;
+    }
+    let mut stack = vec![(value, 1usize)];
+    while let Some((v, d)) = stack.pop() {
+        let children: Box<dyn Iterator<Item = &Value>> = match v {
+            Value::Array(a) => Box::new(a.iter()),
+            Value::Object(o) => Box::new(o.values()),
+            _ => continue,
+        };
+        if d > max {
+            return false;
+        }
+        stack.extend(children.map(|c| (c, d + 1)));
+    }
+    true
+}
+
+/// `text` cut to at most `max` characters, and whether it was cut.
+fn cut_chars(text: &str, max: usize) -> (String, bool) {
+    match text.char_indices().nth(max) {
+        Some((at, _)) => (text[..at].to_owned(), true),
+        None => (text.to_owned(), false),
+    }
 }
 
 /// Cuts code fences and prose: from the first `{` (or `[` if earlier) to the matching last
@@ -109,6 +224,8 @@ pub struct ParseContext<'a> {
     pub sizes: &'a [ImageSizes],
     /// Box convention of the model that answered.
     pub convention: BoxConvention,
+    /// Bounds on the answer.
+    pub limits: AnswerLimits,
 }
 
 /// Parses and validates a chunk answer into a [`ChunkGraph`] (see the module docs).
@@ -117,7 +234,7 @@ pub struct ParseContext<'a> {
 /// [`Error::AnswerNotJson`] or [`Error::AnswerInvalid`]; their messages are written to be fed back
 /// to the model in the validation retry.
 pub fn parse_chunk_answer(text: &str, ctx: &ParseContext<'_>) -> Result<ChunkGraph> {
-    let LenientJson { mut value, repair } = parse_json_lenient(text)?;
+    let LenientJson { mut value, repair } = parse_json_lenient_within(text, &ctx.limits)?;
     let mut warnings = Vec::new();
     if let Some(what) = repair {
         warnings.push(format!("answer JSON: {what}"));
@@ -147,16 +264,46 @@ pub fn parse_chunk_answer(text: &str, ctx: &ParseContext<'_>) -> Result<ChunkGra
         }
         None => return Err(Error::AnswerInvalid("missing key objects".into())),
     };
+    // Box frame indices point into the answer's own frame list. When it names the frames and they differ
+    // from the request's (a frame was dropped from the chunk since the answer was recorded), boxes are
+    // moved to the request's frame of the same name, and boxes on frames the request lacks are dropped.
+    let mut frame_map: Option<Vec<Option<usize>>> = None;
     if let Some(Value::Array(frames)) = top.get("frames") {
         let given: Vec<&str> = frames.iter().filter_map(Value::as_str).collect();
         if !given.is_empty() && given != ctx.frame_names.iter().map(String::as_str).collect::<Vec<_>>() {
-            warnings.push(format!(
-                "answer lists frames {given:?}, request had {:?}; using the request's",
-                ctx.frame_names
-            ));
+            let map: Vec<Option<usize>> =
+                given.iter().map(|g| ctx.frame_names.iter().position(|n| n == g)).collect();
+            if map.iter().any(Option::is_some) {
+                let missing: Vec<&str> =
+                    given.iter().zip(&map).filter(|(_, m)| m.is_none()).map(|(g, _)| *g).collect();
+                warnings.push(format!(
+                    "answer lists frames {given:?}, request had {:?}; boxes matched by frame name{}",
+                    ctx.frame_names,
+                    if missing.is_empty() {
+                        String::new()
+                    } else {
+                        format!(", boxes on {missing:?} dropped")
+                    }
+                ));
+                frame_map = Some(map);
+            } else {
+                warnings.push(format!(
+                    "answer lists frames {given:?}, none of which the request had ({:?}); boxes read by position",
+                    ctx.frame_names
+                ));
+            }
         }
     }
 
+    let mut raw_objects = raw_objects;
+    if raw_objects.len() > ctx.limits.max_objects {
+        warnings.push(format!(
+            "the answer has {} objects; kept the first {} (limits.max_objects)",
+            raw_objects.len(),
+            ctx.limits.max_objects
+        ));
+        raw_objects.truncate(ctx.limits.max_objects);
+    }
     let total = raw_objects.len();
     let mut malformed = Vec::new();
     let mut objects: Vec<ChunkObject> = Vec::new();
@@ -171,8 +318,11 @@ pub fn parse_chunk_answer(text: &str, ctx: &ParseContext<'_>) -> Result<ChunkGra
             }
         }
         match serde_path_to_error::deserialize::<_, Object2d>(raw) {
-            Ok(obj) => {
+            Ok(mut obj) => {
                 max_id = max_id.max(obj.id);
+                if let Some(map) = &frame_map {
+                    remap_frames(&mut obj, map, &mut warnings);
+                }
                 parsed.push(obj);
             }
             Err(e) => malformed.push(format!("objects[{i}].{}: {}", e.path(), e.inner())),
@@ -196,9 +346,15 @@ pub fn parse_chunk_answer(text: &str, ctx: &ParseContext<'_>) -> Result<ChunkGra
         }
         let mut id = obj.id;
         if kept_ids.contains(&id) {
-            max_id += 1;
-            warnings.push(format!("object id {id} ({}) is a duplicate; renumbered to {max_id}", obj.label));
-            id = max_id;
+            // A fresh id: one above the largest, or (when that overflows) the smallest unused one.
+            let fresh = max_id.checked_add(1).or_else(|| (0..=u32::MAX).find(|i| !kept_ids.contains(i)));
+            let Some(fresh) = fresh else {
+                warnings.push(format!("dropped object {id} ({}): duplicate id and no id left", obj.label));
+                continue;
+            };
+            max_id = max_id.max(fresh);
+            warnings.push(format!("object id {id} ({}) is a duplicate; renumbered to {fresh}", obj.label));
+            id = fresh;
         }
         let views = views_of(&obj, id, ctx, &mut warnings);
         if views.is_empty() {
@@ -206,21 +362,35 @@ pub fn parse_chunk_answer(text: &str, ctx: &ParseContext<'_>) -> Result<ChunkGra
             continue;
         }
         kept_ids.insert(id);
+        let mut cut = Vec::new();
+        let mut text = |name: &'static str, value: &str, max: usize| {
+            let (t, was_cut) = cut_chars(value.trim(), max);
+            if was_cut {
+                cut.push(name);
+            }
+            t
+        };
+        let label = text("label", &obj.label, ctx.limits.max_label_chars);
+        let description = text("description", &obj.description, ctx.limits.max_text_chars);
+        let category = text("category", &obj.category, ctx.limits.max_text_chars);
+        let object_room = text("room_type", &obj.room_type, ctx.limits.max_text_chars);
+        if !cut.is_empty() {
+            warnings.push(format!(
+                "object {id}: {} cut to the length limit (limits.max_label_chars, limits.max_text_chars)",
+                cut.join(", ")
+            ));
+        }
         objects.push(ChunkObject {
             id,
-            label: obj.label.trim().to_owned(),
-            description: obj.description.trim().to_owned(),
-            category: obj.category.trim().to_owned(),
-            room_type: if obj.room_type.trim().is_empty() {
-                room_type.clone()
-            } else {
-                obj.room_type.trim().to_owned()
-            },
+            label,
+            description,
+            category,
+            room_type: if object_room.is_empty() { room_type.clone() } else { object_room },
             views,
         });
     }
 
-    let relations = relations_of(top.remove("relations"), &kept_ids, &mut warnings);
+    let relations = relations_of(top.remove("relations"), &kept_ids, &ctx.limits, &mut warnings);
     Ok(ChunkGraph {
         chunk_index: ctx.chunk_index,
         frames: ctx.frame_names.to_vec(),
@@ -287,12 +457,32 @@ fn views_of(obj: &Object2d, id: u32, ctx: &ParseContext<'_>, warnings: &mut Vec<
     views
 }
 
+/// Moves an object's boxes from the answer's frame indices to the request's (see `frame_map` above).
+fn remap_frames(obj: &mut Object2d, map: &[Option<usize>], warnings: &mut Vec<String>) {
+    let before = obj.boxes.len();
+    obj.boxes.retain_mut(|b| match map.get(b.frame).copied().flatten() {
+        Some(to) => {
+            b.frame = to;
+            true
+        }
+        None => false,
+    });
+    if obj.boxes.len() < before {
+        warnings.push(format!(
+            "object {}: dropped {} box(es) on frames the request does not have",
+            obj.id,
+            before - obj.boxes.len()
+        ));
+    }
+}
+
 fn relations_of(
     raw: Option<Value>,
     ids: &std::collections::BTreeSet<u32>,
+    limits: &AnswerLimits,
     warnings: &mut Vec<String>,
 ) -> Vec<Relation2d> {
-    let items = match raw {
+    let mut items = match raw {
         None | Some(Value::Null) => return Vec::new(),
         Some(Value::Array(items)) => items,
         Some(other) => {
@@ -300,6 +490,14 @@ fn relations_of(
             return Vec::new();
         }
     };
+    if items.len() > limits.max_relations {
+        warnings.push(format!(
+            "the answer has {} relations; kept the first {} (limits.max_relations)",
+            items.len(),
+            limits.max_relations
+        ));
+        items.truncate(limits.max_relations);
+    }
     let mut out: Vec<Relation2d> = Vec::new();
     for (i, mut item) in items.into_iter().enumerate() {
         coerce_numeric_strings(&mut item, &["subject", "object"]);
@@ -314,7 +512,10 @@ fn relations_of(
                 continue;
             }
         };
-        let predicate = rel.predicate.trim().to_owned();
+        let (predicate, predicate_cut) = cut_chars(rel.predicate.trim(), limits.max_label_chars);
+        if predicate_cut {
+            warnings.push(format!("relation {i}: predicate cut to {} characters", limits.max_label_chars));
+        }
         if predicate.is_empty() {
             warnings.push(format!("dropped relation {i}: empty predicate"));
         } else if !ids.contains(&rel.subject) || !ids.contains(&rel.object) {
@@ -381,6 +582,7 @@ mod tests {
                 frame_names: &frames,
                 sizes: &sizes,
                 convention: BoxConvention::GeminiYxyx1000,
+                limits: AnswerLimits::default(),
             },
         )
     }
@@ -427,7 +629,7 @@ mod tests {
         assert_eq!(g.objects.len(), 1, "{:?}", g.warnings);
         assert_eq!(g.objects[0].label, "chair");
         // The cut object is closed without its boxes and dropped by validation.
-        assert!(g.warnings.iter().any(|w| w.contains("repaired")), "{:?}", g.warnings);
+        assert!(g.warnings.iter().any(|w| w.contains("truncated answer closed")), "{:?}", g.warnings);
     }
 
     #[test]
@@ -516,5 +718,115 @@ mod tests {
             let cut = cut.min(GOOD.len());
             let _ = parse(&GOOD[..cut]);
         }
+    }
+
+    fn parse_with(text: &str, frames: &[String], limits: AnswerLimits) -> Result<ChunkGraph> {
+        let sizes = vec![ImageSizes::unscaled(640, 480); frames.len()];
+        parse_chunk_answer(
+            text,
+            &ParseContext {
+                chunk_index: 0,
+                frame_names: frames,
+                sizes: &sizes,
+                convention: BoxConvention::GeminiYxyx1000,
+                limits,
+            },
+        )
+    }
+
+    fn object(id: u64, label: &str, frame: usize) -> String {
+        format!(
+            r#"{{"id":{id},"label":"{label}","description":"d","category":"furniture","room_type":"kitchen",
+               "boxes":[{{"frame":{frame},"box_2d":[100,100,500,500]}}]}}"#
+        )
+    }
+
+    #[test]
+    fn deeply_nested_answer_is_refused_with_the_depth_limit() {
+        let deep = format!(r#"{{"room_type":"kitchen","objects":[],"x":{}"#, "[".repeat(100_000));
+        let err = parse(&deep).unwrap_err().to_string();
+        assert!(err.contains("deeper than 128") && err.contains("max_json_depth"), "{err}");
+        let shallow_limit = AnswerLimits { max_json_depth: 3, ..AnswerLimits::default() };
+        let err = parse_with(r#"{"room_type":"k","objects":[],"x":[[[1]]]}"#, &names(3), shallow_limit)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("deeper than 3"), "{err}");
+    }
+
+    #[test]
+    fn answer_over_the_byte_limit_is_refused() {
+        let limits = AnswerLimits { max_answer_bytes: 100, ..AnswerLimits::default() };
+        let err = parse_with(GOOD, &names(3), limits).unwrap_err().to_string();
+        assert!(err.contains("over the limit of 100") && err.contains("max_answer_bytes"), "{err}");
+    }
+
+    #[test]
+    fn non_finite_numbers_and_lone_surrogates_give_a_clear_message() {
+        // NaN in a box: read as null, so the object fails on the field that held it.
+        let nan = GOOD.replacen("[100,100,500,500]", "[NaN,100,500,500]", 1);
+        let g = parse(&nan).unwrap();
+        assert!(g.warnings.iter().any(|w| w.contains("non-finite")), "{:?}", g.warnings);
+        assert!(g.warnings.iter().any(|w| w.contains("objects[0].boxes[0].box_2d")), "{:?}", g.warnings);
+        assert_eq!(g.objects.len(), 1);
+        let huge = GOOD.replacen("[400,0,900,1000]", "[400,0,900,1e999]", 1);
+        let g = parse(&huge).unwrap();
+        assert!(g.warnings.iter().any(|w| w.contains("non-finite")), "{:?}", g.warnings);
+        let inf = GOOD.replace("\"id\":2", "\"id\":Infinity");
+        let g = parse(&inf).unwrap();
+        assert!(g.warnings.iter().any(|w| w.contains("objects[1].id")), "{:?}", g.warnings);
+        let surrogate = GOOD.replacen("a chair", "a chair \\ud800", 1);
+        let g = parse(&surrogate).unwrap();
+        assert_eq!(g.objects[0].description, "a chair \u{FFFD}");
+        assert!(g.warnings.iter().any(|w| w.contains("surrogate")), "{:?}", g.warnings);
+    }
+
+    #[test]
+    fn boxes_follow_frame_names_when_a_frame_was_dropped() {
+        // Recorded for frames 00000..00002; frame 00001 failed to load, so the request has two frames.
+        let request = vec!["00000".to_string(), "00002".to_string()];
+        let g = parse_with(GOOD, &request, AnswerLimits::default()).unwrap();
+        let chair = g.objects.iter().find(|o| o.label == "chair").unwrap();
+        // The chair's box on answer frame 2 (00002) lands on request frame 1 (00002), not dropped.
+        assert_eq!(chair.views.iter().map(|v| v.frame).collect::<Vec<_>>(), [0, 1]);
+        assert_eq!(chair.views[1].box_2d, [100.0, 200.0, 500.0, 600.0]);
+        // The table was only on 00001: no box left, dropped.
+        assert!(g.objects.iter().all(|o| o.label != "table"));
+        assert!(g.warnings.iter().any(|w| w.contains("matched by frame name")), "{:?}", g.warnings);
+    }
+
+    #[test]
+    fn duplicate_id_at_u32_max_does_not_overflow() {
+        let max = u64::from(u32::MAX);
+        let text = format!(
+            r#"{{"room_type":"kitchen","objects":[{},{}],"relations":[]}}"#,
+            object(max, "chair", 0),
+            object(max, "table", 1)
+        );
+        let g = parse(&text).unwrap();
+        let ids: Vec<u32> = g.objects.iter().map(|o| o.id).collect();
+        assert_eq!(ids, [u32::MAX, 0]);
+        assert!(g.warnings.iter().any(|w| w.contains("renumbered to 0")), "{:?}", g.warnings);
+    }
+
+    #[test]
+    fn objects_relations_and_text_over_the_limits_are_cut() {
+        let objects: Vec<String> = (1..=50).map(|i| object(i, "cup", 0)).collect();
+        let relations: Vec<String> =
+            (2..=50).map(|i| format!(r#"{{"subject":1,"predicate":"next to","object":{i}}}"#)).collect();
+        let text = format!(
+            r#"{{"room_type":"kitchen","objects":[{}],"relations":[{}]}}"#,
+            objects.join(","),
+            relations.join(",")
+        );
+        let limits = AnswerLimits { max_objects: 10, max_relations: 5, ..AnswerLimits::default() };
+        let g = parse_with(&text, &names(3), limits).unwrap();
+        assert_eq!(g.objects.len(), 10);
+        assert_eq!(g.relations.len(), 5);
+        assert!(g.warnings.iter().any(|w| w.contains("max_objects")));
+        assert!(g.warnings.iter().any(|w| w.contains("max_relations")));
+        let long = GOOD.replacen("a chair", &"very ".repeat(1000), 1);
+        let g = parse(&long).unwrap();
+        assert_eq!(g.objects[0].description.chars().count(), AnswerLimits::default().max_text_chars);
+        assert!(g.warnings.iter().any(|w| w.contains("description cut")), "{:?}", g.warnings);
     }
 }

@@ -2,126 +2,321 @@
 //!
 //! Written here rather than taken from `jsonrepair` 0.1, which panicked on some short inputs and,
 //! on one 12-character input (`",ñ}#`\n{¡''/"`), tried to allocate gigabytes: model output is
-//! untrusted, and an allocation failure aborts the process. This repair is one linear scan plus at
-//! most [`MAX_ATTEMPTS`] parses, and handles what models actually do:
+//! untrusted, and an allocation failure aborts the process. This repair is one linear scan over the
+//! bytes, in memory linear in the input (the open brackets at every cut point are one shared tree,
+//! not a copy each), plus at most [`MAX_ATTEMPTS`] parses. It handles what models actually do:
 //! - prose or code fences before the JSON (scanning starts at the first `{`, else the first `[`)
 //!   and after it (scanning stops when the root value closes);
 //! - trailing commas before `}` or `]`;
 //! - raw newlines and tabs inside strings;
+//! - `NaN`, `Infinity` and numbers too large for a double (`1e999`), which JSON has no value for:
+//!   written as `null`, so the field that held one fails validation by name;
+//! - escaped lone UTF-16 surrogates (`"\ud800"`), which no string can hold: written as U+FFFD;
 //! - truncation: the incomplete last element is dropped and open strings, arrays and objects are
 //!   closed (if that does not parse, earlier elements are dropped one by one).
+//!
+//! Nesting deeper than the limit ([`DEFAULT_MAX_DEPTH`], serde_json's own) is refused during the
+//! scan.
 
 use serde_json::Value;
 
 /// Most parse attempts after a truncation.
 pub const MAX_ATTEMPTS: usize = 64;
 
-/// A place where the output can be cut and closed: the output length and the open brackets.
-#[derive(Debug, Clone)]
-struct CutPoint {
-    len: usize,
-    stack: Vec<u8>,
+/// Deepest nesting of arrays and objects accepted: serde_json's recursion limit.
+pub const DEFAULT_MAX_DEPTH: usize = 128;
+
+/// What a repair had to do, besides closing the value.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RepairActions {
+    /// `NaN`, `Infinity` or out-of-range numbers written as `null`.
+    pub non_finite_numbers: usize,
+    /// Lone surrogate escapes written as U+FFFD.
+    pub lone_surrogates: usize,
+    /// The input ended before the root value closed.
+    pub truncated: bool,
+}
+
+impl RepairActions {
+    /// The actions in words, for a warning.
+    #[must_use]
+    pub fn describe(&self) -> String {
+        let mut parts = Vec::new();
+        if self.non_finite_numbers > 0 {
+            parts.push(format!(
+                "{} non-finite number(s) (NaN, Infinity or out of range) read as null",
+                self.non_finite_numbers
+            ));
+        }
+        if self.lone_surrogates > 0 {
+            parts.push(format!("{} lone surrogate escape(s) read as U+FFFD", self.lone_surrogates));
+        }
+        if self.truncated {
+            parts.push("truncated answer closed, incomplete last element dropped".into());
+        }
+        if parts.is_empty() { "malformed JSON repaired".into() } else { parts.join("; ") }
+    }
+}
+
+/// Why nothing could be recovered.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RepairError {
+    /// No `{` or `[` in the text.
+    NoJson,
+    /// Arrays and objects nest deeper than the limit.
+    TooDeep {
+        /// The limit.
+        max_depth: usize,
+    },
+    /// Brackets that do not match, or a value that stays invalid after every repair.
+    Unrecoverable,
+}
+
+impl std::fmt::Display for RepairError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoJson => write!(f, "no JSON object or array in the answer"),
+            Self::TooDeep { max_depth } => {
+                write!(f, "arrays and objects nest deeper than {max_depth} levels")
+            }
+            Self::Unrecoverable => write!(f, "no JSON object or array could be recovered from the answer"),
+        }
+    }
 }
 
 /// Repairs `text`; `None` when no JSON object or array can be recovered.
 #[must_use]
 pub fn repair_json(text: &str) -> Option<Value> {
+    repair_json_within(text, DEFAULT_MAX_DEPTH).ok().map(|(v, _)| v)
+}
+
+/// Repairs `text`, refusing nesting deeper than `max_depth`; the value and what was done.
+///
+/// # Errors
+/// [`RepairError`] saying why nothing could be recovered.
+pub fn repair_json_within(text: &str, max_depth: usize) -> Result<(Value, RepairActions), RepairError> {
     let starts = [text.find('{'), text.find('[')];
-    starts.into_iter().flatten().find_map(|start| repair_from(&text[start..]))
+    let mut last = RepairError::NoJson;
+    for start in starts.into_iter().flatten() {
+        match repair_from(&text[start..], max_depth) {
+            Ok(v) => return Ok(v),
+            Err(e @ RepairError::TooDeep { .. }) => return Err(e),
+            Err(e) => last = e,
+        }
+    }
+    Err(last)
 }
 
-fn closers(stack: &[u8]) -> String {
-    stack.iter().rev().map(|&b| if b == b'{' { '}' } else { ']' }).collect()
+/// The open brackets as a tree shared by every cut point: node `i` is a bracket and its parent.
+#[derive(Debug, Default)]
+struct Brackets {
+    nodes: Vec<(u8, Option<u32>)>,
 }
 
-fn repair_from(text: &str) -> Option<Value> {
-    let mut out = String::with_capacity(text.len() + 16);
-    let mut stack: Vec<u8> = Vec::new();
+impl Brackets {
+    fn push(&mut self, bracket: u8, parent: Option<u32>) -> Option<u32> {
+        let id = u32::try_from(self.nodes.len()).ok()?;
+        self.nodes.push((bracket, parent));
+        Some(id)
+    }
+
+    fn bracket(&self, node: Option<u32>) -> Option<u8> {
+        node.and_then(|n| self.nodes.get(n as usize)).map(|&(b, _)| b)
+    }
+
+    fn parent(&self, node: Option<u32>) -> Option<u32> {
+        node.and_then(|n| self.nodes.get(n as usize)).and_then(|&(_, p)| p)
+    }
+
+    /// The closing brackets of the open ones, innermost first.
+    fn closers(&self, mut node: Option<u32>) -> String {
+        let mut out = String::new();
+        while let Some(b) = self.bracket(node) {
+            out.push(if b == b'{' { '}' } else { ']' });
+            node = self.parent(node);
+        }
+        out
+    }
+}
+
+/// A place where the output can be cut and closed: the output length and the innermost open bracket.
+#[derive(Debug, Clone, Copy)]
+struct CutPoint {
+    len: usize,
+    top: Option<u32>,
+}
+
+fn is_token_byte(b: u8) -> bool {
+    b.is_ascii_alphanumeric() || matches!(b, b'+' | b'-' | b'.')
+}
+
+/// A bare token outside strings: `null` for what JSON cannot represent (NaN, Infinity, a number that
+/// overflows a double), else the token unchanged.
+fn normalise_token(token: &[u8], actions: &mut RepairActions) -> Vec<u8> {
+    let lower = token.to_ascii_lowercase();
+    let word = lower.strip_prefix(b"-").or_else(|| lower.strip_prefix(b"+")).unwrap_or(&lower);
+    let non_finite = matches!(word, b"nan" | b"infinity" | b"inf")
+        || (token.first().is_some_and(|b| b.is_ascii_digit() || *b == b'-')
+            && std::str::from_utf8(token)
+                .ok()
+                .and_then(|t| t.parse::<f64>().ok())
+                .is_some_and(f64::is_infinite));
+    if non_finite {
+        actions.non_finite_numbers += 1;
+        b"null".to_vec()
+    } else {
+        token.to_vec()
+    }
+}
+
+fn hex4(bytes: &[u8], at: usize) -> Option<u16> {
+    let s = std::str::from_utf8(bytes.get(at..at + 4)?).ok()?;
+    u16::from_str_radix(s, 16).ok()
+}
+
+fn repair_from(text: &str, max_depth: usize) -> Result<(Value, RepairActions), RepairError> {
+    let bytes = text.as_bytes();
+    let mut actions = RepairActions::default();
+    let mut out: Vec<u8> = Vec::with_capacity(bytes.len() + 16);
+    let mut brackets = Brackets::default();
+    let mut top: Option<u32> = None;
+    let mut depth = 0usize;
     let mut cuts: Vec<CutPoint> = Vec::new();
+    let mut token: Vec<u8> = Vec::new();
     let mut in_string = false;
-    let mut escaped = false;
     let mut closed = false;
-    for c in text.chars() {
+    let mut i = 0;
+    while i < bytes.len() {
+        let b = bytes[i];
         if in_string {
-            match c {
-                _ if escaped => {
-                    escaped = false;
-                    out.push(c);
+            match b {
+                b'\\' => {
+                    let next = bytes.get(i + 1).copied();
+                    if next == Some(b'u') {
+                        match hex4(bytes, i + 2) {
+                            Some(hi @ 0xD800..=0xDBFF) => {
+                                let lo = (bytes.get(i + 6..i + 8) == Some(b"\\u"))
+                                    .then(|| hex4(bytes, i + 8))
+                                    .flatten();
+                                if lo.is_some_and(|lo| (0xDC00..=0xDFFF).contains(&lo)) {
+                                    out.extend_from_slice(&bytes[i..i + 12]);
+                                    i += 12;
+                                } else {
+                                    let _ = hi;
+                                    actions.lone_surrogates += 1;
+                                    out.extend_from_slice(b"\\uFFFD");
+                                    i += 6;
+                                }
+                                continue;
+                            }
+                            Some(0xDC00..=0xDFFF) => {
+                                actions.lone_surrogates += 1;
+                                out.extend_from_slice(b"\\uFFFD");
+                                i += 6;
+                                continue;
+                            }
+                            _ => {}
+                        }
+                    }
+                    out.push(b);
+                    if let Some(n) = next {
+                        out.push(n);
+                        i += 1;
+                    }
                 }
-                '\\' => {
-                    escaped = true;
-                    out.push(c);
-                }
-                '"' => {
+                b'"' => {
                     in_string = false;
-                    out.push(c);
+                    out.push(b);
                 }
-                '\n' => out.push_str("\\n"),
-                '\r' => out.push_str("\\r"),
-                '\t' => out.push_str("\\t"),
-                c if u32::from(c) < 0x20 => {}
-                c => out.push(c),
+                b'\n' => out.extend_from_slice(b"\\n"),
+                b'\r' => out.extend_from_slice(b"\\r"),
+                b'\t' => out.extend_from_slice(b"\\t"),
+                b if b < 0x20 => {}
+                b => out.push(b),
             }
+            i += 1;
             continue;
         }
-        match c {
-            '"' => {
+        if is_token_byte(b) {
+            token.push(b);
+            i += 1;
+            continue;
+        }
+        if !token.is_empty() {
+            out.extend(normalise_token(&token, &mut actions));
+            token.clear();
+        }
+        match b {
+            b'"' => {
                 in_string = true;
-                out.push(c);
+                out.push(b);
             }
-            '{' | '[' => {
-                stack.push(c as u8);
-                out.push(c);
-                cuts.push(CutPoint { len: out.len(), stack: stack.clone() });
+            b'{' | b'[' => {
+                depth += 1;
+                if depth > max_depth {
+                    return Err(RepairError::TooDeep { max_depth });
+                }
+                top = Some(brackets.push(b, top).ok_or(RepairError::Unrecoverable)?);
+                out.push(b);
+                cuts.push(CutPoint { len: out.len(), top });
             }
-            '}' | ']' => {
-                let open = if c == '}' { b'{' } else { b'[' };
-                if stack.last() != Some(&open) {
-                    return None;
+            b'}' | b']' => {
+                let open = if b == b'}' { b'{' } else { b'[' };
+                if brackets.bracket(top) != Some(open) {
+                    return Err(RepairError::Unrecoverable);
                 }
                 // Drop a trailing comma.
-                let trimmed = out.trim_end().len();
-                out.truncate(trimmed);
-                if out.ends_with(',') {
+                while out.last().is_some_and(u8::is_ascii_whitespace) {
                     out.pop();
                 }
-                stack.pop();
-                out.push(c);
-                if stack.is_empty() {
+                if out.last() == Some(&b',') {
+                    out.pop();
+                }
+                top = brackets.parent(top);
+                depth -= 1;
+                out.push(b);
+                if top.is_none() {
                     closed = true;
                     break;
                 }
             }
-            ',' => {
-                cuts.push(CutPoint { len: out.trim_end().len(), stack: stack.clone() });
-                out.push(c);
+            b',' => {
+                let len = out.len() - out.iter().rev().take_while(|c| c.is_ascii_whitespace()).count();
+                cuts.push(CutPoint { len, top });
+                out.push(b);
             }
-            c => out.push(c),
+            b => out.push(b),
         }
+        i += 1;
     }
+    let as_text = |v: Vec<u8>| String::from_utf8(v).map_err(|_| RepairError::Unrecoverable);
     if closed {
-        return serde_json::from_str(&out).ok();
+        let out = as_text(out)?;
+        return serde_json::from_str(&out).map(|v| (v, actions)).map_err(|_| RepairError::Unrecoverable);
     }
-    // Truncated. First try closing as is when the last token looks complete.
+    // Truncated. A bare token at the very end may be cut short (`3` of `35`): it is dropped with the
+    // incomplete element. First try closing as is when the last token looks complete.
+    actions.truncated = true;
+    let out = as_text(out)?;
     let last = out.trim_end().chars().last();
-    if !in_string && matches!(last, Some('}' | ']' | '"')) {
+    if !in_string && token.is_empty() && matches!(last, Some('}' | ']' | '"')) {
         let mut attempt = out.trim_end().to_owned();
-        attempt.push_str(&closers(&stack));
+        attempt.push_str(&brackets.closers(top));
         if let Ok(v) = serde_json::from_str::<Value>(&attempt) {
-            return Some(v);
+            return Ok((v, actions));
         }
     }
     for cut in cuts.iter().rev().take(MAX_ATTEMPTS) {
-        let mut attempt = out.get(..cut.len)?.trim_end().to_owned();
+        let mut attempt = out.get(..cut.len).ok_or(RepairError::Unrecoverable)?.trim_end().to_owned();
         if attempt.ends_with(',') {
             attempt.pop();
         }
-        attempt.push_str(&closers(&cut.stack));
+        attempt.push_str(&brackets.closers(cut.top));
         if let Ok(v) = serde_json::from_str::<Value>(&attempt) {
-            return Some(v);
+            return Ok((v, actions));
         }
     }
-    None
+    Err(RepairError::Unrecoverable)
 }
 
 #[cfg(test)]
@@ -159,6 +354,48 @@ mod tests {
         assert_eq!(repair_json("{]"), None);
         // The input that made jsonrepair 0.1 allocate gigabytes: here a bounded, empty result.
         assert_eq!(repair_json(",ñ}#`\n{¡''/"), Some(json!({})));
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_in_linear_memory() {
+        // 100,000 open brackets once took the repair to 4.9 GB (a copy of the bracket stack per cut).
+        let deep = "[".repeat(100_000);
+        assert_eq!(
+            repair_json_within(&deep, DEFAULT_MAX_DEPTH),
+            Err(RepairError::TooDeep { max_depth: 128 })
+        );
+        // Under the limit, a deep truncated value still closes.
+        let ok = format!("{}[1], 2", "[".repeat(100));
+        let (v, actions) = repair_json_within(&ok, DEFAULT_MAX_DEPTH).unwrap();
+        assert!(actions.truncated);
+        let mut inner = &v;
+        for _ in 0..99 {
+            inner = &inner[0];
+        }
+        assert_eq!(inner, &json!([[1]]));
+        // Many cut points at a shallow depth: memory stays linear (the cut points share one tree).
+        let wide = format!("[{}", "[1],".repeat(200_000));
+        let (v, _) = repair_json_within(&wide, DEFAULT_MAX_DEPTH).unwrap();
+        assert_eq!(v.as_array().map(Vec::len), Some(200_000));
+    }
+
+    #[test]
+    fn non_finite_numbers_and_lone_surrogates_are_named() {
+        let (v, a) =
+            repair_json_within(r#"{"a": NaN, "b": [Infinity, -Infinity, 1e999, 2.5]}"#, 128).unwrap();
+        assert_eq!(v, json!({"a": null, "b": [null, null, null, 2.5]}));
+        assert_eq!(a.non_finite_numbers, 4);
+        assert!(a.describe().contains("non-finite"));
+        let (v, a) =
+            repair_json_within(r#"{"label": "cup\ud800", "ok": "\ud83d\ude00", "lo": "\udc00x"}"#, 128)
+                .unwrap();
+        assert_eq!(v, json!({"label": "cup\u{FFFD}", "ok": "😀", "lo": "\u{FFFD}x"}));
+        assert_eq!(a.lone_surrogates, 2);
+        assert!(a.describe().contains("surrogate"));
+        // Words inside strings are left alone.
+        let (v, a) = repair_json_within(r#"{"label": "NaN Infinity", "n": 1,}"#, 128).unwrap();
+        assert_eq!(v, json!({"label": "NaN Infinity", "n": 1}));
+        assert_eq!(a, RepairActions::default());
     }
 
     proptest::proptest! {

@@ -25,7 +25,7 @@ use crate::cache::{AnswerCache, CACHE_FORMAT, CACHE_VERSION, CacheEntry};
 use crate::config::ResolvedVlmConfig;
 use crate::encode::{ImageEncodeConfig, encode_frames};
 use crate::error::{Error, Result};
-use crate::parse::{ParseContext, parse_chunk_answer};
+use crate::parse::{AnswerLimits, ParseContext, parse_chunk_answer};
 use crate::prompt::{CHUNK_2DSG_PROMPT, chunk_prompt, retry_feedback_prompt};
 use crate::scene_graph_2d::{ChunkGraph, response_schema};
 use crate::transport::timed;
@@ -61,6 +61,8 @@ pub struct RunOptions {
     pub image: ImageEncodeConfig,
     /// Answer cache; `None` disables it.
     pub cache: Option<AnswerCache>,
+    /// Bounds on an answer (bytes, depth, objects, relations, text lengths).
+    pub limits: AnswerLimits,
 }
 
 impl Default for RunOptions {
@@ -71,6 +73,7 @@ impl Default for RunOptions {
             structured_output: true,
             image: ImageEncodeConfig::default(),
             cache: None,
+            limits: AnswerLimits::default(),
         }
     }
 }
@@ -155,6 +158,7 @@ impl VlmRunner {
         if opts.concurrency == 0 {
             return Err(Error::Config("concurrency must be at least 1".into()));
         }
+        opts.limits.validate()?;
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
             .thread_name("zing3d-vlm")
@@ -190,6 +194,7 @@ impl VlmRunner {
                 structured_output: cfg.settings.structured_output,
                 image: cfg.settings.image.clone(),
                 cache,
+                limits: cfg.settings.limits,
             },
         )
     }
@@ -393,7 +398,13 @@ async fn process_inner(
         response_schema: opts.structured_output.then(|| response_schema(backend.wants_masks())),
         feedback: None,
     };
-    let ctx = ParseContext { chunk_index, frame_names: &frame_names, sizes: &sizes, convention };
+    let ctx = ParseContext {
+        chunk_index,
+        frame_names: &frame_names,
+        sizes: &sizes,
+        convention,
+        limits: opts.limits,
+    };
     let cache = opts.cache.as_ref().filter(|_| backend.cacheable());
     let key = cache.map(|_| AnswerCache::key(backend, CHUNK_2DSG_PROMPT.version, &call));
     if let (Some(cache), Some(key)) = (cache, key.as_deref())
@@ -446,6 +457,7 @@ async fn process_inner(
         let reply = match reply {
             Ok(r) => r,
             Err(e) => {
+                record.http_requests = e.http_requests();
                 calls.push(record);
                 return Err(ChunkFailure {
                     reason: format!("{} call failed: {e}", backend.name()),

@@ -36,7 +36,14 @@ pub struct TransportConfig {
     pub max_retry_after_secs: f64,
     /// Requests per minute over all calls of the backend, retries included (0: no limit).
     pub requests_per_minute: u32,
+    /// Largest response body read, bytes; a longer one is refused (a bad response) without being read
+    /// to the end.
+    pub max_response_bytes: u64,
 }
+
+/// Default of [`TransportConfig::max_response_bytes`]: an answer near the model's output limit
+/// (65,536 tokens, about 260 KB) takes well under 1 MB of response, escaping and metadata included.
+pub const DEFAULT_MAX_RESPONSE_BYTES: u64 = 32 << 20;
 
 impl Default for TransportConfig {
     fn default() -> Self {
@@ -48,6 +55,7 @@ impl Default for TransportConfig {
             backoff_max_ms: 60_000,
             max_retry_after_secs: 120.0,
             requests_per_minute: 0,
+            max_response_bytes: DEFAULT_MAX_RESPONSE_BYTES,
         }
     }
 }
@@ -69,6 +77,9 @@ impl TransportConfig {
         positive("request_timeout_secs", self.request_timeout_secs)?;
         if !(self.max_retry_after_secs.is_finite() && self.max_retry_after_secs >= 0.0) {
             return Err(Error::Config("transport.max_retry_after_secs must be >= 0".into()));
+        }
+        if self.max_response_bytes == 0 {
+            return Err(Error::Config("transport.max_response_bytes must be > 0".into()));
         }
         if self.backoff_initial_ms > self.backoff_max_ms {
             return Err(Error::Config("transport.backoff_initial_ms must not exceed backoff_max_ms".into()));
@@ -200,7 +211,7 @@ impl HttpTransport {
                 Err((err, retry_after)) => (err, retry_after),
             };
             if !err.is_transient() || attempt >= self.cfg.max_retries {
-                return Err(err);
+                return Err(err.with_requests(requests));
             }
             let wait = retry_after.map_or_else(
                 || self.cfg.backoff(attempt),
@@ -236,7 +247,7 @@ impl HttpTransport {
             .get(reqwest::header::RETRY_AFTER)
             .and_then(|v| v.to_str().ok())
             .and_then(parse_retry_after);
-        let text = resp.text().await.map_err(|e| (self.transport_error(e), None))?;
+        let text = self.read_body(resp).await.map_err(|e| (e, None))?;
         if !status.is_success() {
             let body: String = text.chars().take(ERROR_BODY_CHARS).collect();
             return Err((
@@ -244,6 +255,7 @@ impl HttpTransport {
                     backend: self.backend.clone(),
                     status: status.as_u16(),
                     body: self.redact(&body),
+                    requests: 1,
                 },
                 retry_after,
             ));
@@ -253,6 +265,7 @@ impl HttpTransport {
                 Error::BadResponse {
                     backend: self.backend.clone(),
                     detail: format!("body is not JSON: {e}"),
+                    requests: 1,
                 },
                 None,
             )
@@ -272,10 +285,36 @@ impl HttpTransport {
         }
         let detail = self.redact(&detail);
         if is_timeout {
-            Error::Timeout { backend: self.backend.clone(), detail }
+            Error::Timeout { backend: self.backend.clone(), detail, requests: 1 }
         } else {
-            Error::Unreachable { backend: self.backend.clone(), detail }
+            Error::Unreachable { backend: self.backend.clone(), detail, requests: 1 }
         }
+    }
+
+    /// Reads a response body of at most [`TransportConfig::max_response_bytes`], as text (lossy UTF-8).
+    async fn read_body(&self, mut resp: reqwest::Response) -> Result<String> {
+        let cap = self.cfg.max_response_bytes;
+        let too_long = |n: u64| Error::BadResponse {
+            backend: self.backend.clone(),
+            detail: format!(
+                "response body of {n} bytes or more is over the limit of {cap} bytes (transport.max_response_bytes)"
+            ),
+            requests: 1,
+        };
+        if let Some(n) = resp.content_length().filter(|&n| n > cap) {
+            return Err(too_long(n));
+        }
+        let mut body: Vec<u8> = Vec::new();
+        while let Some(piece) = resp.chunk().await.map_err(|e| self.transport_error(e))? {
+            if body.len() as u64 + piece.len() as u64 > cap {
+                return Err(too_long(body.len() as u64 + piece.len() as u64));
+            }
+            body.extend_from_slice(&piece);
+        }
+        Ok(match String::from_utf8(body) {
+            Ok(text) => text,
+            Err(e) => String::from_utf8_lossy(e.as_bytes()).into_owned(),
+        })
     }
 }
 

@@ -109,3 +109,119 @@ fn malformed_trajectory_and_camera_files() {
     let err = zing3d_datasets::open(dir.path(), &ReadOptions::default()).unwrap_err().to_string();
     assert!(err.contains("camera.json") && err.contains("9 numbers"), "{err}");
 }
+
+/// Copies the Redwood sample (Open3D layout) into `dir`.
+fn redwood_copy(dir: &Path) {
+    let src = data_dir().join("redwood_rgbd");
+    for sub in ["color", "depth"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+        for e in std::fs::read_dir(src.join(sub)).unwrap() {
+            let e = e.unwrap();
+            std::fs::copy(e.path(), dir.join(sub).join(e.file_name())).unwrap();
+        }
+    }
+    std::fs::copy(src.join("trajectory.log"), dir.join("trajectory.log")).unwrap();
+}
+
+#[test]
+fn truncated_jpeg_is_a_frame_error_or_skipped_when_lenient() {
+    let dir = tempfile::tempdir().unwrap();
+    small_seven_scenes(dir.path(), &["000000", "000005"]);
+    let color = dir.path().join("frame-000005.color.jpg");
+    let bytes = std::fs::read(&color).unwrap();
+    std::fs::write(&color, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    // The decoder fills the missing part with grey and says nothing: the reader must notice.
+    let d = zing3d_datasets::open(dir.path(), &ReadOptions::default()).unwrap();
+    assert!(d.load(0).is_ok());
+    let err = d.load(1).unwrap_err();
+    assert!(
+        matches!(err, DatasetError::BadFrame { frame: 5, .. }) && err.to_string().contains("truncated JPEG"),
+        "{err}"
+    );
+    let lenient =
+        zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() }).unwrap();
+    let names: Vec<String> = lenient.frames().map(|f| f.unwrap().name).collect();
+    assert_eq!(names, ["frame-000000"]);
+    // The same bytes through the byte-level decoder: the image and the reason it looks damaged.
+    let (rgb, damage) = zing3d_datasets::decode_color(
+        &bytes[..bytes.len() * 2 / 3],
+        zing3d_datasets::ColorEncoding::ImageFile,
+        &zing3d_datasets::ImageLimits::default(),
+    )
+    .unwrap();
+    assert_eq!(rgb.dimensions(), (640, 480));
+    assert!(damage.is_some_and(|m| m.contains("end-of-image")));
+    let (_, intact) = zing3d_datasets::decode_color(
+        &bytes,
+        zing3d_datasets::ColorEncoding::ImageFile,
+        &zing3d_datasets::ImageLimits::default(),
+    )
+    .unwrap();
+    assert_eq!(intact, None);
+}
+
+#[test]
+fn lenient_open3d_skips_a_frame_whose_depth_file_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    redwood_copy(dir.path());
+    let n = std::fs::read_dir(dir.path().join("color")).unwrap().count();
+    std::fs::remove_file(dir.path().join("depth/00002.png")).unwrap();
+    // Strict: opening works (frames pair by number), reading names the missing file.
+    let err = zing3d_datasets::open(dir.path(), &ReadOptions::default()).unwrap_err();
+    assert!(matches!(err, DatasetError::BadFrame { frame: 2, .. }), "{err}");
+    assert!(err.to_string().contains("no depth image for colour image"), "{err}");
+    let lenient =
+        zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() }).unwrap();
+    assert_eq!(lenient.len(), n - 1);
+    let names: Vec<String> = lenient.frames().map(|f| f.unwrap().name).collect();
+    assert!(!names.contains(&"00002".to_string()) && names.contains(&"00003".to_string()), "{names:?}");
+    // Frames after the gap keep their own poses (frame 3 is trajectory entry 3, not 2).
+    let full = zing3d_datasets::open(&data_dir().join("redwood_rgbd"), &ReadOptions::default()).unwrap();
+    let pose3 = full.load(3).unwrap().world_from_camera;
+    let after_gap = lenient.frames().map(|f| f.unwrap()).find(|f| f.name == "00003").unwrap();
+    assert_eq!(after_gap.world_from_camera, pose3);
+}
+
+#[test]
+fn images_over_the_size_limit_are_refused_before_decoding() {
+    let dir = tempfile::tempdir().unwrap();
+    small_seven_scenes(dir.path(), &["000000"]);
+    let limits = zing3d_datasets::ImageLimits { max_dimension: 320, ..Default::default() };
+    let d = zing3d_datasets::open(dir.path(), &ReadOptions { limits, ..Default::default() }).unwrap();
+    let err = d.load(0).unwrap_err().to_string();
+    assert!(err.contains("frame-000000.depth.png") && err.to_lowercase().contains("limit"), "{err}");
+    // A PNG header claiming 100000 x 100000 pixels with no data behind it: a clear error, no allocation.
+    let mut png = Vec::new();
+    image::ImageBuffer::<image::Luma<u16>, _>::from_raw(2, 2, vec![0u16; 4])
+        .unwrap()
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .unwrap();
+    png[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+    png[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+    let crc = crc32(&png[12..29]);
+    png[29..33].copy_from_slice(&crc.to_be_bytes());
+    let err = zing3d_datasets::decode_depth(
+        &png,
+        zing3d_datasets::DepthEncoding::Integer { units_per_metre: 1000.0, invalid: None },
+        &zing3d_datasets::ImageLimits::default(),
+    )
+    .unwrap_err();
+    assert!(err.contains("limit") || err.contains("dimension"), "{err}");
+    let bad = ReadOptions {
+        limits: zing3d_datasets::ImageLimits { max_dimension: 0, ..Default::default() },
+        ..Default::default()
+    };
+    assert!(bad.validate().is_err());
+}
+
+/// CRC-32 (IEEE) of a PNG chunk's type and data.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = 0xFFFF_FFFFu32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+        }
+    }
+    !crc
+}

@@ -91,7 +91,7 @@ fn frame_names_follow_the_files() {
 
 #[test]
 fn read_options_select_frames() {
-    let opts = ReadOptions { stride: 5, start: 10, end: Some(60), max_frames: Some(4), lenient: false };
+    let opts = ReadOptions { stride: 5, start: 10, end: Some(60), max_frames: Some(4), ..Default::default() };
     let d = open_with("icl_livingroom1", &opts);
     let names: Vec<&str> = d.entries().iter().map(|e| e.name.as_str()).collect();
     assert_eq!(names, ["00010", "00015", "00020", "00025"]);

@@ -165,6 +165,7 @@ fn parse(
             frame_names: names,
             sizes: &sizes,
             convention: BoxConvention::GeminiYxyx1000,
+            limits: zing3d_vlm::AnswerLimits::default(),
         },
     )
 }

@@ -5,6 +5,7 @@
 mod backends;
 mod check;
 mod custom;
+mod limits;
 mod replay;
 mod runner;
 mod schema;
@@ -77,6 +78,7 @@ pub fn fast_transport() -> TransportConfig {
         backoff_max_ms: 50,
         max_retry_after_secs: 5.0,
         requests_per_minute: 0,
+        ..TransportConfig::default()
     }
 }
 
