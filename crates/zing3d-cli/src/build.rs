@@ -28,9 +28,14 @@ pub struct BuildArgs {
     /// Continue an interrupted run from its checkpoint.
     #[arg(long)]
     pub resume: bool,
-    /// Grounding of 2D objects in pixels: box-depth (default), mask, instance.
-    #[arg(long, default_value = "box-depth")]
-    pub grounding: String,
+    /// Grounding of 2D objects in pixels: box-depth, mask, instance (default: the engine settings'
+    /// `grounding`, box-depth unless --mapping-config says otherwise).
+    #[arg(long)]
+    pub grounding: Option<String>,
+    /// Exit 0 even when some chunks failed (their VLM call or answer), rather than 3; a run where no
+    /// chunk could be applied still fails.
+    #[arg(long)]
+    pub allow_failed_chunks: bool,
     /// TOML file with engine settings (see docs/mapping.md); flags override it.
     #[arg(long)]
     pub mapping_config: Option<PathBuf>,
@@ -77,7 +82,7 @@ pub fn write_explanation(report_path: &std::path::Path, out: &std::path::Path) -
             lines += &r.describe();
         }
     }
-    std::fs::write(out, lines).with_context(|| format!("cannot write {}", out.display()))
+    zing3d_io::write_atomic(out, lines.as_bytes()).with_context(|| format!("cannot write {}", out.display()))
 }
 
 pub fn run(args: &BuildArgs) -> Result<()> {
@@ -88,10 +93,12 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         }
         None => MappingConfig::default(),
     };
-    let Some(grounding) = GroundingKind::from_name(&args.grounding) else {
-        bail!("unknown --grounding {:?}; expected box-depth, mask or instance", args.grounding);
-    };
-    mapping.grounding = grounding;
+    if let Some(name) = &args.grounding {
+        let Some(grounding) = GroundingKind::from_name(name) else {
+            bail!("unknown --grounding {name:?}; expected box-depth, mask or instance");
+        };
+        mapping.grounding = grounding;
+    }
     mapping.explain |= args.explain;
     mapping.validate()?;
     if args.print_config {
@@ -132,7 +139,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     let summary = build_with_progress(&options)?;
     if let Some(sim) = sim {
         let path = args.out.join(zing3d_synth::SIM_REPORT_FILE);
-        std::fs::write(&path, serde_json::to_string_pretty(&sim.report())?)
+        zing3d_io::write_atomic(&path, serde_json::to_string_pretty(&sim.report())?.as_bytes())
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     eprintln!(
@@ -156,6 +163,44 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         let path = args.out.join(EXPLAIN_FILE);
         write_explanation(&summary.report_path, &path)?;
         eprintln!("explain: {}", path.display());
+    }
+    outcome(&summary, args.allow_failed_chunks)
+}
+
+/// The exit of a finished build: an error when no chunk could be applied, exit code 3 when some failed
+/// (unless they are allowed), success otherwise.
+fn outcome(summary: &zing3d_pipeline::BuildSummary, allow_failed_chunks: bool) -> Result<()> {
+    let reasons = || {
+        let mut text = summary.failures.iter().take(5).map(|f| format!("\n  {f}")).collect::<String>();
+        if summary.failures.len() > 5 {
+            text += &format!("\n  ... and {} more (run_report.json)", summary.failures.len() - 5);
+        }
+        text
+    };
+    if summary.chunks > 0 && summary.chunks_done == 0 {
+        return Err(crate::Exit {
+            code: crate::EXIT_ERROR,
+            message: format!(
+                "error: no chunk could be applied ({} of {} failed); the graph is empty:{}",
+                summary.chunks_failed,
+                summary.chunks,
+                reasons()
+            ),
+        }
+        .into());
+    }
+    if summary.chunks_failed > 0 && !allow_failed_chunks {
+        return Err(crate::Exit {
+            code: crate::EXIT_CHUNKS_FAILED,
+            message: format!(
+                "warning: {} of {} chunks failed; the graph holds the others. `--resume` tries the failed \
+                 ones again; `--allow-failed-chunks` makes this exit 0:{}",
+                summary.chunks_failed,
+                summary.chunks,
+                reasons()
+            ),
+        }
+        .into());
     }
     Ok(())
 }

@@ -67,7 +67,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let sim_report = sim.report();
     let write = |name: &str, text: String| -> Result<PathBuf> {
         let path = args.out.join(name);
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+        zing3d_io::write_atomic(&path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
         Ok(path)
     };
     write(zing3d_synth::SIM_REPORT_FILE, serde_json::to_string_pretty(&sim_report)?)?;

@@ -19,7 +19,15 @@ use clap::{Parser, Subcommand};
 
 /// Open-vocabulary incremental 3D scene graphs for robots, from posed RGB-D frames.
 #[derive(Debug, Parser)]
-#[command(name = "zing3d", version, about, propagate_version = true)]
+#[command(
+    name = "zing3d",
+    version,
+    about,
+    propagate_version = true,
+    after_help = "Exit codes: 0 success; 1 error (bad input or options, or a build that applied no chunk); \
+                  2 usage error; 3 a build finished with some chunks failed (its graph holds the others; \
+                  --allow-failed-chunks makes that 0)."
+)]
 struct Cli {
     /// More log output (-v info, -vv debug); RUST_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
@@ -69,11 +77,47 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::FAILURE
-        }
+        Err(e) => match e.downcast_ref::<Exit>() {
+            Some(exit) => {
+                eprintln!("{exit}");
+                std::process::ExitCode::from(exit.code)
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                std::process::ExitCode::from(EXIT_ERROR)
+            }
+        },
     }
+}
+
+/// Exit code of an error: nothing or not everything was done (no chunk applied, bad input, bad options).
+pub const EXIT_ERROR: u8 = 1;
+/// Exit code of a usage error (clap's own).
+pub const EXIT_USAGE: u8 = 2;
+/// Exit code of a build that finished with some chunks failed; its graph holds the others.
+pub const EXIT_CHUNKS_FAILED: u8 = 3;
+
+/// A command's end with a given exit code and message (the work it did is written).
+#[derive(Debug)]
+pub struct Exit {
+    /// The process exit code.
+    pub code: u8,
+    /// What to tell the user.
+    pub message: String,
+}
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Exit {}
+
+/// Whether stderr takes colour: a terminal, and `NO_COLOR` unset (<https://no-color.org>).
+fn stderr_has_color() -> bool {
+    use std::io::IsTerminal as _;
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
 }
 
 fn init_logging(verbose: u8) {
@@ -84,5 +128,10 @@ fn init_logging(verbose: u8) {
     };
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(stderr_has_color())
+        .with_target(false)
+        .init();
 }

@@ -45,7 +45,8 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     };
     let html = zing3d_viewer::viewer_html(&text, &options)
         .with_context(|| format!("cannot make a page of {}", args.graph.display()))?;
-    std::fs::write(&args.out, html).with_context(|| format!("cannot write {}", args.out.display()))?;
+    zing3d_io::write_atomic(&args.out, html.as_bytes())
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
     eprintln!("viewer: {}", args.out.display());
     Ok(())
 }

@@ -4,7 +4,7 @@
 //! `uchar red, green, blue`: the layout MeshLab, CloudCompare and Open3D read. The reader takes the vertex
 //! element of any PLY (other properties and elements are skipped), so meshes load as their vertices.
 
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
 
 use nalgebra::Point3;
 
@@ -122,9 +122,97 @@ enum Encoding {
 
 /// Hard cap on a header's vertex count, to refuse absurd allocations from corrupt files.
 const MAX_PLY_VERTICES: usize = 500_000_000;
+/// Most points reserved before any arrives: a header's count is not trusted for memory, so a cloud
+/// larger than this grows as its vertices are actually read.
+const MAX_UP_FRONT_POINTS: usize = 1 << 20;
+
+impl Element {
+    /// Fewest bytes one binary row of this element takes (lists count their length field only).
+    fn min_binary_row_bytes(&self) -> usize {
+        self.properties
+            .iter()
+            .map(|p| match p {
+                Property::Scalar { ty, .. } => ty.size(),
+                Property::List { count, .. } => count.size(),
+            })
+            .sum()
+    }
+}
 
 /// Reads the vertices (and colours, when present as `red green blue`) of a PLY stream.
+///
+/// Header counts are checked, not trusted: a vertex count over 500 million, or binary rows adding up to
+/// more bytes than can be addressed, is an error before the body is read; at most 2^20 points are
+/// reserved ahead of the data, the cloud growing as vertices actually arrive, so a body shorter than its
+/// header claims is a "truncated" error (naming the vertex) rather than a huge allocation. Lists are
+/// skipped without allocating from their length fields, and elements of zero-byte rows cost no reads.
 pub fn read_ply<R: BufRead>(mut input: R) -> Result<PointCloud> {
+    let (encoding, elements) = read_header(&mut input)?;
+    let Some(vertex_at) = elements.iter().position(|e| e.name == "vertex") else {
+        return Ok(PointCloud::new());
+    };
+    let mut declared_bytes = 0usize;
+    for element in &elements[..=vertex_at] {
+        if element.name == "vertex" && element.count > MAX_PLY_VERTICES {
+            return Err(GeometryError::Ply(format!(
+                "{} vertices is beyond the supported maximum of {MAX_PLY_VERTICES}",
+                element.count
+            )));
+        }
+        if encoding != Encoding::Ascii {
+            declared_bytes = element
+                .count
+                .checked_mul(element.min_binary_row_bytes())
+                .and_then(|bytes| declared_bytes.checked_add(bytes))
+                .ok_or_else(|| {
+                    GeometryError::Ply(format!(
+                        "the header declares more data than can be addressed (at element {} of {} rows)",
+                        element.name, element.count
+                    ))
+                })?;
+        }
+    }
+    let mut cloud = PointCloud::new();
+    for element in &elements[..=vertex_at] {
+        let is_vertex = element.name == "vertex";
+        if !is_vertex {
+            skip_element(&mut input, &encoding, element)?;
+            continue;
+        }
+        let find = |n: &str| {
+            element.properties.iter().position(|p| matches!(p, Property::Scalar { name, .. } if name == n))
+        };
+        let xyz = [find("x"), find("y"), find("z")];
+        let rgb = [find("red"), find("green"), find("blue")];
+        let has_rgb = rgb.iter().all(Option::is_some);
+        if xyz.iter().any(Option::is_none) {
+            return Err(GeometryError::Ply("vertex element lacks x, y or z".into()));
+        }
+        let up_front = element.count.min(MAX_UP_FRONT_POINTS);
+        cloud.points.reserve(up_front);
+        if has_rgb {
+            cloud.colors.reserve(up_front);
+        }
+        let mut values = vec![0.0f64; element.properties.len()];
+        for row in 0..element.count {
+            read_row(&mut input, &encoding, element, &mut values).map_err(|e| match e {
+                GeometryError::Ply(m) => GeometryError::Ply(format!(
+                    "vertex {row} of the {} the header declares: {m}",
+                    element.count
+                )),
+                other => other,
+            })?;
+            let g = |i: Option<usize>| i.map_or(0.0, |i| values[i]);
+            cloud.points.push(Point3::new(g(xyz[0]) as f32, g(xyz[1]) as f32, g(xyz[2]) as f32));
+            if has_rgb {
+                cloud.colors.push([g(rgb[0]) as u8, g(rgb[1]) as u8, g(rgb[2]) as u8]);
+            }
+        }
+    }
+    Ok(cloud)
+}
+
+fn read_header<R: BufRead>(input: &mut R) -> Result<(Encoding, Vec<Element>)> {
     let mut line = String::new();
     let next_line = |input: &mut R, line: &mut String| -> Result<()> {
         line.clear();
@@ -133,14 +221,14 @@ pub fn read_ply<R: BufRead>(mut input: R) -> Result<PointCloud> {
         }
         Ok(())
     };
-    next_line(&mut input, &mut line)?;
+    next_line(input, &mut line)?;
     if line.trim_end() != "ply" {
         return Err(GeometryError::Ply("missing 'ply' magic".into()));
     }
     let mut encoding = None;
     let mut elements: Vec<Element> = Vec::new();
     loop {
-        next_line(&mut input, &mut line)?;
+        next_line(input, &mut line)?;
         let t: Vec<&str> = line.split_whitespace().collect();
         match t.as_slice() {
             ["format", f, _] => {
@@ -174,88 +262,86 @@ pub fn read_ply<R: BufRead>(mut input: R) -> Result<PointCloud> {
         }
     }
     let encoding = encoding.ok_or_else(|| GeometryError::Ply("missing format line".into()))?;
-    let mut cloud = PointCloud::new();
-    for element in &elements {
-        let is_vertex = element.name == "vertex";
-        if !is_vertex {
-            // Elements after the vertices are not needed.
-            if !cloud.is_empty() || elements.iter().all(|e| e.name != "vertex") {
-                break;
+    Ok((encoding, elements))
+}
+
+/// Reads past every row of an element that is not needed.
+fn skip_element<R: BufRead>(input: &mut R, encoding: &Encoding, element: &Element) -> Result<()> {
+    if element.properties.is_empty() && *encoding != Encoding::Ascii {
+        return Ok(()); // rows of no bytes: nothing to read, however many the header claims
+    }
+    let mut values = vec![0.0f64; element.properties.len()];
+    for _ in 0..element.count {
+        read_row(input, encoding, element, &mut values)?;
+    }
+    Ok(())
+}
+
+/// Reads one row of `element` into `values` (one slot per property; lists are skipped).
+fn read_row<R: BufRead>(
+    input: &mut R,
+    encoding: &Encoding,
+    element: &Element,
+    values: &mut [f64],
+) -> Result<()> {
+    match encoding {
+        Encoding::Ascii => {
+            let mut l = String::new();
+            if input.read_line(&mut l)? == 0 {
+                return Err(GeometryError::Ply("truncated ASCII body".into()));
             }
-        }
-        if is_vertex && element.count > MAX_PLY_VERTICES {
-            return Err(GeometryError::Ply(format!(
-                "{} vertices is beyond the supported maximum",
-                element.count
-            )));
-        }
-        let find = |n: &str| {
-            element.properties.iter().position(|p| matches!(p, Property::Scalar { name, .. } if name == n))
-        };
-        let xyz = [find("x"), find("y"), find("z")];
-        let rgb = [find("red"), find("green"), find("blue")];
-        let has_rgb = is_vertex && rgb.iter().all(Option::is_some);
-        if is_vertex && xyz.iter().any(Option::is_none) {
-            return Err(GeometryError::Ply("vertex element lacks x, y or z".into()));
-        }
-        if is_vertex {
-            cloud.points.reserve(element.count);
-        }
-        let mut values = vec![0.0f64; element.properties.len()];
-        for _ in 0..element.count {
-            match encoding {
-                Encoding::Ascii => {
-                    let mut l = String::new();
-                    if input.read_line(&mut l)? == 0 {
-                        return Err(GeometryError::Ply("truncated ASCII body".into()));
-                    }
-                    let mut tok = l.split_whitespace();
-                    for (slot, p) in values.iter_mut().zip(&element.properties) {
-                        let mut parse = || -> Result<f64> {
-                            tok.next()
-                                .and_then(|s| s.parse::<f64>().ok())
-                                .ok_or_else(|| GeometryError::Ply("bad ASCII value".into()))
-                        };
-                        match p {
-                            Property::Scalar { .. } => *slot = parse()?,
-                            Property::List { .. } => {
-                                let n = parse()? as usize;
-                                for _ in 0..n {
-                                    parse()?;
-                                }
-                            }
-                        }
-                    }
-                }
-                Encoding::BinaryLe | Encoding::BinaryBe => {
-                    let le = encoding == Encoding::BinaryLe;
-                    let mut b = [0u8; 8];
-                    for (slot, p) in values.iter_mut().zip(&element.properties) {
-                        match p {
-                            Property::Scalar { ty, .. } => {
-                                input.read_exact(&mut b[..ty.size()]).map_err(truncated)?;
-                                *slot = ty.read(&b, le);
-                            }
-                            Property::List { count, item } => {
-                                input.read_exact(&mut b[..count.size()]).map_err(truncated)?;
-                                let n = count.read(&b, le) as usize;
-                                let mut skip = vec![0u8; n * item.size()];
-                                input.read_exact(&mut skip).map_err(truncated)?;
-                            }
+            let mut tok = l.split_whitespace();
+            let mut parse = || -> Result<f64> {
+                tok.next()
+                    .and_then(|s| s.parse::<f64>().ok())
+                    .ok_or_else(|| GeometryError::Ply("bad ASCII value".into()))
+            };
+            for (slot, p) in values.iter_mut().zip(&element.properties) {
+                match p {
+                    Property::Scalar { .. } => *slot = parse()?,
+                    Property::List { .. } => {
+                        let n = list_len(parse()?)?;
+                        for _ in 0..n {
+                            parse()?;
                         }
                     }
                 }
             }
-            if is_vertex {
-                let g = |i: Option<usize>| i.map_or(0.0, |i| values[i]);
-                cloud.points.push(Point3::new(g(xyz[0]) as f32, g(xyz[1]) as f32, g(xyz[2]) as f32));
-                if has_rgb {
-                    cloud.colors.push([g(rgb[0]) as u8, g(rgb[1]) as u8, g(rgb[2]) as u8]);
+        }
+        Encoding::BinaryLe | Encoding::BinaryBe => {
+            let le = *encoding == Encoding::BinaryLe;
+            let mut b = [0u8; 8];
+            for (slot, p) in values.iter_mut().zip(&element.properties) {
+                match p {
+                    Property::Scalar { ty, .. } => {
+                        input.read_exact(&mut b[..ty.size()]).map_err(truncated)?;
+                        *slot = ty.read(&b, le);
+                    }
+                    Property::List { count, item } => {
+                        input.read_exact(&mut b[..count.size()]).map_err(truncated)?;
+                        let n = list_len(count.read(&b, le))?;
+                        // At most 4G items of at most 8 bytes: fits u64.
+                        let bytes = n as u64 * item.size() as u64;
+                        let skipped =
+                            std::io::copy(&mut Read::take(&mut *input, bytes), &mut std::io::sink())?;
+                        if skipped < bytes {
+                            return Err(GeometryError::Ply("truncated binary body".into()));
+                        }
+                    }
                 }
             }
         }
     }
-    Ok(cloud)
+    Ok(())
+}
+
+/// A list's length field as a count: a whole number in `0..=u32::MAX`.
+fn list_len(v: f64) -> Result<u64> {
+    if v.fract() == 0.0 && (0.0..=f64::from(u32::MAX)).contains(&v) {
+        Ok(v as u64)
+    } else {
+        Err(GeometryError::Ply(format!("bad list length {v}")))
+    }
 }
 
 fn truncated(e: std::io::Error) -> GeometryError {
@@ -305,5 +391,108 @@ mod tests {
                 .is_err()
         );
         assert!(read_ply(&b"ply\nformat ascii 1.0\nelement vertex 1\n"[..]).is_err());
+    }
+
+    fn binary_header(vertices: &str, extra: &str) -> Vec<u8> {
+        format!(
+            "ply\nformat binary_little_endian 1.0\n{extra}element vertex {vertices}\nproperty float x\n\
+             property float y\nproperty float z\nend_header\n"
+        )
+        .into_bytes()
+    }
+
+    fn message(r: Result<PointCloud>) -> String {
+        match r {
+            Err(GeometryError::Ply(m)) => m,
+            other => panic!("expected a PLY error, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn ply_header_counts_are_checked_not_trusted_for_allocation() {
+        // 400 million vertices declared (4.8 GB of points if reserved from the header), two present.
+        let mut file = binary_header("400000000", "");
+        file.extend_from_slice(&[0u8; 24]);
+        assert_eq!(
+            message(read_ply(&file[..])),
+            "vertex 2 of the 400000000 the header declares: truncated binary body"
+        );
+        // Counts beyond the maximum, or beyond any address space, are refused before reading.
+        let m = message(read_ply(&binary_header("4000000000", "")[..]));
+        assert!(m.contains("4000000000 vertices is beyond the supported maximum"), "{m}");
+        let m = message(read_ply(&binary_header("18446744073709551615", "")[..]));
+        assert!(m.contains("beyond the supported maximum"), "{m}");
+        let faces_first = "element face 18446744073709551615\nproperty list ushort int vertex_indices\n";
+        let m = message(read_ply(&binary_header("1", faces_first)[..]));
+        assert_eq!(
+            m,
+            "the header declares more data than can be addressed (at element face of 18446744073709551615 \
+             rows)"
+        );
+        assert!(
+            read_ply(&b"ply\nformat ascii 1.0\nelement vertex 99999999999999999999\nend_header\n"[..])
+                .is_err()
+        );
+        // Rows of no bytes are not looped over, however many the header claims.
+        let mut file = binary_header("1", "element nothing 18446744073709551615\n");
+        file.extend_from_slice(&[0u8; 12]);
+        assert_eq!(read_ply(&file[..]).expect("reads").points, [Point3::new(0.0, 0.0, 0.0)]);
+        // A list claiming 4G doubles (32 GB) is skipped, not allocated: here it is simply truncated.
+        let mut file = b"ply\nformat binary_little_endian 1.0\nelement vertex 1\nproperty float x\n\
+            property float y\nproperty float z\nproperty list uint double junk\nend_header\n"
+            .to_vec();
+        file.extend_from_slice(&[0u8; 12]);
+        file.extend_from_slice(&u32::MAX.to_le_bytes());
+        file.extend_from_slice(&[0u8; 64]);
+        let m = message(read_ply(&file[..]));
+        assert_eq!(m, "vertex 0 of the 1 the header declares: truncated binary body");
+        // List lengths must be whole and non-negative.
+        for bad in ["-1", "2.5", "nan", "1e30"] {
+            let text = format!(
+                "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n\
+                 property float z\nproperty list int int idx\nend_header\n0 0 0 {bad} 1 2\n"
+            );
+            let m = message(read_ply(text.as_bytes()));
+            assert!(m.contains("bad list length"), "{bad}: {m}");
+        }
+        // A cloud larger than the up-front reservation still reads whole.
+        let n = MAX_UP_FRONT_POINTS + 5;
+        let mut file = binary_header(&n.to_string(), "");
+        for i in 0..n {
+            for v in [i as f32, 0.0, 1.0] {
+                file.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let cloud = read_ply(&file[..]).expect("reads");
+        assert_eq!(cloud.len(), n);
+        assert_eq!(cloud.points[n - 1], Point3::new((n - 1) as f32, 0.0, 1.0));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+        /// Any header count and any body length, mutated bytes included: an error or a cloud, no panic.
+        #[test]
+        fn read_ply_never_panics(
+            count in proptest::prop_oneof![0u64..10, proptest::prelude::any::<u64>()],
+            list in 0u32..3,
+            body in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..200),
+            ascii in proptest::prelude::any::<bool>(),
+            flip in proptest::option::of((0usize..400, proptest::prelude::any::<u8>())),
+        ) {
+            let format = if ascii { "ascii" } else { "binary_big_endian" };
+            let list = ["", "property list uchar int f\n", "property list int double g\n"][list as usize];
+            let mut file = format!(
+                "ply\nformat {format} 1.0\nelement vertex {count}\nproperty double x\nproperty float y\n\
+                 property float z\n{list}property uchar red\nproperty uchar green\nproperty uchar blue\n\
+                 element face {count}\nproperty list uchar int vertex_indices\nend_header\n"
+            )
+            .into_bytes();
+            file.extend_from_slice(&body);
+            if let Some((at, byte)) = flip {
+                let at = at % file.len();
+                file[at] = byte;
+            }
+            let _ = read_ply(&file[..]);
+        }
     }
 }

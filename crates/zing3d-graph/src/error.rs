@@ -27,6 +27,17 @@ pub enum GraphError {
         /// The predicate asked for (normalised).
         predicate: String,
     },
+    /// Every id of a layer has been handed out, so no node can be added to it: ids are never reused, and
+    /// the largest id a graph assigns is `u32::MAX - 1` (the saved `next_object_id` / `next_room_id` must
+    /// stay above every id). Only a loaded file that claims so many ids were used gets here.
+    #[error(
+        "cannot add another {layer}: every {layer} id up to {} has been handed out and ids are never reused",
+        u32::MAX - 1
+    )]
+    IdsExhausted {
+        /// The layer (`"object"` or `"room"`).
+        layer: &'static str,
+    },
     /// An argument that makes no sense (self-relation, empty predicate, merging an object with itself).
     #[error("invalid argument: {0}")]
     InvalidArgument(String),

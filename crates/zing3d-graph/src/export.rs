@@ -132,16 +132,40 @@ fn xml_double(v: f64) -> String {
     }
 }
 
-/// Escapes text for a double-quoted DOT string.
+/// Longest DOT string written, in bytes of its escaped text: Graphviz refuses strings over 16,384
+/// characters, and labels this long are unreadable anyway.
+const MAX_DOT_STRING_BYTES: usize = 4096;
+/// Ends a DOT string cut at [`MAX_DOT_STRING_BYTES`].
+const DOT_ELLIPSIS: &str = "…";
+
+/// The body of a double-quoted DOT string for `s`: quotes and backslashes escaped, newlines as `\n`
+/// (a Graphviz line break), carriage returns dropped, tabs as spaces; the other control characters and
+/// the non-characters U+FFFE and U+FFFF become U+FFFD (Graphviz fails on NUL, and copies the others into
+/// its SVG, which they make invalid XML). Text escaping to more than [`MAX_DOT_STRING_BYTES`] bytes is cut
+/// between characters (never inside an escape) and ends with [`DOT_ELLIPSIS`].
 fn dot_escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
+    let mut out = String::with_capacity(s.len().min(MAX_DOT_STRING_BYTES));
+    // Length of `out` at the last character boundary where the ellipsis still fits.
+    let mut cut = 0;
+    let mut buf = [0u8; 4];
     for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            '\r' => {}
-            c => out.push(c),
+        let piece: &str = match c {
+            '"' => "\\\"",
+            '\\' => "\\\\",
+            '\n' => "\\n",
+            '\r' => "",
+            '\t' => " ",
+            c if c.is_control() || c == '\u{FFFE}' || c == '\u{FFFF}' => "\u{FFFD}",
+            c => c.encode_utf8(&mut buf),
+        };
+        if out.len() + piece.len() > MAX_DOT_STRING_BYTES {
+            out.truncate(cut);
+            out.push_str(DOT_ELLIPSIS);
+            return out;
+        }
+        out.push_str(piece);
+        if out.len() + DOT_ELLIPSIS.len() <= MAX_DOT_STRING_BYTES {
+            cut = out.len();
         }
     }
     out
@@ -379,6 +403,10 @@ impl SceneGraph {
     /// Writes the graph as Graphviz DOT: one cluster per room holding the room and its objects
     /// (membership is shown by the cluster, not by edges), relations labelled with their predicates,
     /// dashed undirected edges for room adjacency, dotted edges from the building to its rooms.
+    ///
+    /// Names, labels and predicates are written as Graphviz reads them: control characters other than
+    /// newlines become U+FFFD, and strings longer than 4096 bytes once escaped are cut and end with `…`
+    /// (Graphviz refuses strings over 16,384 characters).
     pub fn write_dot<W: Write>(&self, mut writer: W, options: &ExportOptions) -> Result<()> {
         let mut s = String::new();
         let _ = writeln!(s, "digraph \"{}\" {{", dot_escape(&self.building().name));
@@ -438,9 +466,18 @@ impl SceneGraph {
     /// Writes the objects' clouds (and optionally their boxes) as PLY: `element vertex` with float
     /// `x y z`, uchar `red green blue` and int `object_id`, then, with boxes, `element edge` with int
     /// `vertex1 vertex2`. Cloud vertices come first (objects in id order), then 8 corners per object.
+    ///
+    /// Fails with [`GraphError::InvalidArgument`], writing nothing, when an object id or a vertex index
+    /// does not fit PLY's `int` (above 2,147,483,647), rather than writing it wrapped.
     pub fn write_ply<W: Write>(&self, writer: W, options: &PlyOptions) -> Result<()> {
+        let ply_int = |v: usize, what: &str| {
+            i32::try_from(v).map_err(|_| {
+                GraphError::InvalidArgument(format!("{what} {v} does not fit the PLY int property"))
+            })
+        };
         let mut vertices: Vec<([f32; 3], [u8; 3], i32)> = Vec::new();
         for (id, n) in self.objects() {
+            let object_id = ply_int(id.0 as usize, "object id")?;
             let own = object_color(id);
             let c = n.cloud();
             for (i, p) in c.points.iter().enumerate() {
@@ -448,7 +485,7 @@ impl SceneGraph {
                     PlyColorMode::Original if c.has_colors() => c.colors[i],
                     _ => own,
                 };
-                vertices.push(([p.x, p.y, p.z], rgb, id.0 as i32));
+                vertices.push(([p.x, p.y, p.z], rgb, object_id));
             }
         }
         let mut edges: Vec<[i32; 2]> = Vec::new();
@@ -461,9 +498,10 @@ impl SceneGraph {
                 if !corners.iter().all(|p| p.iter().all(|v| v.is_finite())) {
                     continue;
                 }
-                let base = vertices.len() as i32;
+                let base = ply_int(vertices.len() + 7, "vertex index")? - 7;
+                let object_id = ply_int(id.0 as usize, "object id")?;
                 for p in corners {
-                    vertices.push(([p.x as f32, p.y as f32, p.z as f32], object_color(id), id.0 as i32));
+                    vertices.push(([p.x as f32, p.y as f32, p.z as f32], object_color(id), object_id));
                 }
                 for i in 0..4 {
                     let j = (i + 1) % 4;
@@ -723,29 +761,190 @@ mod tests {
         assert_eq!(colors.len(), 50);
     }
 
-    /// Cross-check with networkx when python3 has it; skipped (with a note) otherwise.
+    /// Text with what DOT and XML choke on: NUL, BEL, an ANSI escape, tab, CR LF, DEL, NEL (U+0085),
+    /// quotes, a backslash and the non-character U+FFFE.
+    const NASTY: &str = "a\u{0}b\u{7}c\u{1b}[31md\te\r\nf\u{7f}g\u{85}h \"q\" \\ \u{FFFE}";
+
+    /// The tiny graph with [`NASTY`] as building name, room type, lamp label and description, and as a
+    /// predicate of sofa -> table.
+    fn nasty_graph() -> SceneGraph {
+        let (mut g, t) = tiny_graph();
+        g.building_mut().name = NASTY.into();
+        g.room_mut(t.bedroom).expect("room").room_type = NASTY.into();
+        let lamp = g.object_mut(t.lamp).expect("lamp");
+        lamp.vote_label(NASTY, 10);
+        lamp.descriptions.insert(0, NASTY.into());
+        g.add_relation(t.sofa, NASTY, t.table, 1).expect("known objects");
+        g
+    }
+
+    fn dot(g: &SceneGraph) -> String {
+        let mut buf = Vec::new();
+        g.write_dot(&mut buf, &ExportOptions::default()).expect("writes");
+        String::from_utf8(buf).expect("utf-8")
+    }
+
+    /// The bodies of every double-quoted string of a DOT text, escapes kept, as Graphviz's scanner reads
+    /// them; panics on a string left open at the end of a line.
+    fn dot_strings(dot: &str) -> Vec<&str> {
+        let mut out = Vec::new();
+        for line in dot.lines() {
+            let mut rest = line;
+            while let Some(open) = rest.find('"') {
+                let body = &rest[open + 1..];
+                let mut end = None;
+                let mut chars = body.char_indices();
+                while let Some((i, c)) = chars.next() {
+                    match c {
+                        '\\' => {
+                            chars.next();
+                        }
+                        '"' => {
+                            end = Some(i);
+                            break;
+                        }
+                        _ => {}
+                    }
+                }
+                let end = end.unwrap_or_else(|| panic!("string left open on line {line:?}"));
+                out.push(&body[..end]);
+                rest = &body[end + 1..];
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn dot_escapes_control_characters_in_labels() {
+        let g = nasty_graph();
+        let dot = dot(&g);
+        assert!(dot.chars().all(|c| c == '\n' || !c.is_control()), "raw control character in {dot:?}");
+        assert!(!dot.contains('\u{FFFE}'), "non-character written raw");
+        let escaped = "a\u{FFFD}b\u{FFFD}c\u{FFFD}[31md e\\nf\u{FFFD}g\u{FFFD}h \\\"q\\\" \\\\ \u{FFFD}";
+        assert_eq!(dot_escape(NASTY), escaped);
+        assert!(dot.starts_with(&format!("digraph \"{escaped}\" {{\n")), "{dot}");
+        assert!(dot.contains(&format!("\"object:3\" [label=\"{escaped}\"];")), "{dot}");
+        assert!(dot.contains(&format!("label=\"{escaped} #2\";")), "room cluster label: {dot}");
+        // The predicate was normalised (whitespace runs become one space, lower case) before escaping.
+        let predicate = crate::relation::normalize_predicate(NASTY);
+        assert!(dot.contains(&format!("[label=\"{}, next to\"];", dot_escape(&predicate))), "{dot}");
+        // Every statement is on its line: no string runs over a line end.
+        let strings = dot_strings(&dot);
+        assert!(strings.contains(&escaped));
+        for line in dot.lines() {
+            assert!(line.ends_with(';') || line.ends_with('{') || line.trim() == "}", "{line:?}");
+        }
+    }
+
+    #[test]
+    fn dot_truncates_over_long_predicates_on_a_char_boundary() {
+        let (mut g, t) = tiny_graph();
+        // 900 KB of three-byte characters: far over Graphviz's 16,384-character limit on a string.
+        let long = "猫".repeat(300_000);
+        g.add_relation(t.sofa, &long, t.table, 1).expect("known objects");
+        g.object_mut(t.lamp).expect("lamp").vote_label(&"\"".repeat(20_000), 10);
+        let dot = dot(&g);
+        assert!(dot.len() < 20_000, "{} bytes", dot.len());
+        for s in dot_strings(&dot) {
+            assert!(s.len() <= MAX_DOT_STRING_BYTES, "{} bytes", s.len());
+            assert!(s.chars().count() < 16_384);
+        }
+        // Predicates in order ("next to" first), joined, then cut after the last whole character that
+        // leaves room for the ellipsis.
+        let kept = (MAX_DOT_STRING_BYTES - DOT_ELLIPSIS.len() - "next to, ".len()) / "猫".len();
+        let label = format!("next to, {}{DOT_ELLIPSIS}", "猫".repeat(kept));
+        assert!(dot.contains(&format!("\"object:0\" -> \"object:1\" [label=\"{label}\"];")), "{dot}");
+        // A cut never splits an escape: what precedes the ellipsis is whole `\"` pairs.
+        let quotes = dot_escape(&"\"".repeat(20_000));
+        let kept = quotes.strip_suffix(DOT_ELLIPSIS).expect("cut");
+        assert_eq!(kept.len(), (MAX_DOT_STRING_BYTES - DOT_ELLIPSIS.len()) / 2 * 2);
+        assert_eq!(kept, "\\\"".repeat(kept.len() / 2));
+        assert!(dot.contains(&format!("\"object:3\" [label=\"{quotes}\"];")));
+        // Text that fits is not cut, whatever its length up to the limit.
+        let fits = "x".repeat(MAX_DOT_STRING_BYTES);
+        assert_eq!(dot_escape(&fits), fits);
+        let over = dot_escape(&format!("{fits}x"));
+        assert_eq!(over.len(), MAX_DOT_STRING_BYTES);
+        assert!(over.ends_with(DOT_ELLIPSIS));
+    }
+
+    #[test]
+    fn graphml_and_node_link_keep_control_characters_out_of_the_markup() {
+        let g = nasty_graph();
+        let xml = graphml(&g, &ExportOptions::default());
+        // Only characters XML 1.0 allows, and no raw tab or CR (they would be normalised on reading).
+        let xml_char = |c: char| c == '\n' || (c >= ' ' && c != '\u{FFFE}' && c != '\u{FFFF}');
+        assert!(xml.chars().all(xml_char), "a character XML 1.0 forbids");
+        let p = parse_graphml(&xml);
+        let replaced = "a\u{FFFD}b\u{FFFD}c\u{FFFD}[31md\te\r\nf\u{7f}g\u{85}h \"q\" \\ \u{FFFD}";
+        for key in ["n_label", "n_description", "n_room_type"] {
+            assert!(p.data.contains(&(key.into(), replaced.into())), "{key}: {:?}", p.data);
+        }
+        let json = serde_json::to_string(&g.node_link_json(&ExportOptions::default())).expect("x");
+        assert!(json.chars().all(|c| c >= ' '), "JSON escapes the control characters it must");
+        let v: Value = serde_json::from_str(&json).expect("valid JSON");
+        assert_eq!(v["nodes"][0]["label"], NASTY, "node-link JSON keeps the text exactly");
+    }
+
+    #[test]
+    fn ply_export_refuses_object_ids_beyond_int_instead_of_wrapping() {
+        let (g, _) = tiny_graph();
+        let mut v: Value =
+            serde_json::from_str(&g.to_json_string(&Default::default()).expect("x")).expect("x");
+        v["objects"][3]["id"] = 3_000_000_000u32.into();
+        for e in v["edges"].as_array_mut().expect("edges") {
+            for end in ["source", "target"] {
+                if e[end] == 3 {
+                    e[end] = 3_000_000_000u32.into();
+                }
+            }
+        }
+        v["next_object_id"] = 3_000_000_001u32.into();
+        let big = SceneGraph::from_json_str(&v.to_string()).expect("loads");
+        let mut buf = Vec::new();
+        let e = big.write_ply(&mut buf, &PlyOptions::default()).expect_err("id over i32::MAX");
+        assert!(e.to_string().contains("object id 3000000000 does not fit"), "{e}");
+        assert!(buf.is_empty(), "nothing written");
+    }
+
+    /// Cross-check with networkx. Needs python3 with networkx (`python3 -m pip install networkx`) and
+    /// fails, saying so, without them.
     #[test]
     fn networkx_reads_the_exports() {
-        let has_networkx = std::process::Command::new("python3")
-            .args(["-c", "import networkx"])
+        let probe = std::process::Command::new("python3")
+            .args(["-c", "import networkx; print(networkx.__version__)"])
             .output()
-            .is_ok_and(|o| o.status.success());
-        if !has_networkx {
-            println!("note: python3 with networkx not available; skipping the networkx cross-check");
-            return;
-        }
-        let (g, _) = tiny_graph();
+            .unwrap_or_else(|e| {
+                panic!(
+                    "the networkx cross-check needs python3, which could not be run ({e}): install python3 \
+                     and then networkx (`python3 -m pip install networkx`)"
+                )
+            });
+        assert!(
+            probe.status.success(),
+            "the networkx cross-check needs networkx, which python3 could not import: install it with \
+             `python3 -m pip install networkx`\n{}",
+            String::from_utf8_lossy(&probe.stderr)
+        );
+        let (mut g, _) = tiny_graph();
+        g.building_mut().name = NASTY.into();
         let dir = tempfile::tempdir().expect("temp dir");
         let (gml, nl) = (dir.path().join("g.graphml"), dir.path().join("g.json"));
+        let expected = dir.path().join("expected.json");
         let opts = ExportOptions::default();
         g.write_graphml(std::fs::File::create(&gml).expect("create"), &opts).expect("writes");
         g.write_node_link_json(std::fs::File::create(&nl).expect("create"), &opts).expect("writes");
+        let graphml_name = "a\u{FFFD}b\u{FFFD}c\u{FFFD}[31md\te\r\nf\u{7f}g\u{85}h \"q\" \\ \u{FFFD}";
+        let names = json!({"graphml": graphml_name, "node_link": NASTY});
+        std::fs::write(&expected, names.to_string()).expect("writes");
         let script = r#"
 import json, sys, networkx as nx
+names = json.load(open(sys.argv[3]))
 g = nx.read_graphml(sys.argv[1])
 assert g.is_directed()
 assert (g.number_of_nodes(), g.number_of_edges()) == (7, 9), (g.number_of_nodes(), g.number_of_edges())
 assert g.nodes["object:3"]["label"] == 'lamp "A&B" <tall>', g.nodes["object:3"]
+assert g.nodes["building"]["label"] == names["graphml"], repr(g.nodes["building"]["label"])
 assert isinstance(g.nodes["object:0"]["confidence"], float)
 assert g.edges["object:2", "object:1"]["predicates"] == "on"
 assert g.edges["room:0", "room:1"]["traversals"] == 2
@@ -756,12 +955,14 @@ except TypeError:
     h = nx.node_link_graph(data)
 assert (h.number_of_nodes(), h.number_of_edges()) == (7, 9)
 assert h.nodes["object:3"]["label"] == 'lamp "A&B" <tall>'
+assert h.nodes["building"]["label"] == names["node_link"], repr(h.nodes["building"]["label"])
 print("ok")
 "#;
         let out = std::process::Command::new("python3")
             .args(["-c", script])
             .arg(&gml)
             .arg(&nl)
+            .arg(&expected)
             .output()
             .expect("runs python3");
         assert!(out.status.success(), "networkx check failed: {}", String::from_utf8_lossy(&out.stderr));

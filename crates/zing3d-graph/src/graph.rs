@@ -95,9 +95,23 @@ impl SceneGraph {
     /// descriptions and observations are bounded; confidence is clamped to `[0, 1]`. The geometry is
     /// stored as given (build it with [`ObjectGeometry::from_cloud`] to match the cloud). The object
     /// starts in no room: see [`SceneGraph::set_object_room`].
-    pub fn insert_object(&mut self, mut node: ObjectNode) -> ObjectId {
+    ///
+    /// # Panics
+    /// When every object id has been handed out ([`GraphError::IdsExhausted`]), which only a loaded file
+    /// claiming `next_object_id: 4294967295` can lead to; [`SceneGraph::try_insert_object`] returns the
+    /// error instead.
+    pub fn insert_object(&mut self, node: ObjectNode) -> ObjectId {
+        match self.try_insert_object(node) {
+            Ok(id) => id,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// [`SceneGraph::insert_object`], failing with [`GraphError::IdsExhausted`] (the graph unchanged)
+    /// when every object id has been handed out.
+    pub fn try_insert_object(&mut self, mut node: ObjectNode) -> Result<ObjectId> {
         let id = ObjectId(self.next_object);
-        self.next_object += 1;
+        self.next_object = next_id(self.next_object, "object")?;
         node.room = None;
         node.cloud =
             downsample_cloud(&node.cloud, self.config.voxel_size_m, self.config.max_points_per_object);
@@ -105,7 +119,7 @@ impl SceneGraph {
         self.index.insert(id, node.geometry.bbox);
         self.objects.insert(id, node);
         self.changes.objects.mark_added(id);
-        id
+        Ok(id)
     }
 
     /// The object with this id.
@@ -235,12 +249,26 @@ impl SceneGraph {
     // ----- rooms -----
 
     /// Adds a room and returns its new id (ids increase and are never reused).
+    ///
+    /// # Panics
+    /// When every room id has been handed out ([`GraphError::IdsExhausted`]), which only a loaded file
+    /// claiming `next_room_id: 4294967295` can lead to; [`SceneGraph::try_insert_room`] returns the error
+    /// instead.
     pub fn insert_room(&mut self, room: RoomNode) -> RoomId {
+        match self.try_insert_room(room) {
+            Ok(id) => id,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// [`SceneGraph::insert_room`], failing with [`GraphError::IdsExhausted`] (the graph unchanged) when
+    /// every room id has been handed out.
+    pub fn try_insert_room(&mut self, room: RoomNode) -> Result<RoomId> {
         let id = RoomId(self.next_room);
-        self.next_room += 1;
+        self.next_room = next_id(self.next_room, "room")?;
         self.rooms.insert(id, room);
         self.changes.rooms.mark_added(id);
-        id
+        Ok(id)
     }
 
     /// The room with this id.
@@ -642,7 +670,8 @@ impl SceneGraph {
         (self.next_object, self.next_room)
     }
 
-    /// Rebuilds a graph from loaded parts; the caller has checked every id reference.
+    /// Rebuilds a graph from loaded parts; the caller has checked every id reference, and that the next
+    /// ids are above every id.
     pub(crate) fn from_parts(parts: GraphParts) -> Self {
         let mut g = Self::with_valid_config(parts.config);
         g.building = parts.building;
@@ -663,6 +692,12 @@ impl SceneGraph {
         g.changes = GraphChanges::default();
         g
     }
+}
+
+/// The id counter after handing out `current`: `current + 1`, or [`GraphError::IdsExhausted`] when that
+/// does not fit (so `u32::MAX` itself is never handed out: the counter must stay above every id).
+fn next_id(current: u32, layer: &'static str) -> Result<u32> {
+    current.checked_add(1).ok_or(GraphError::IdsExhausted { layer })
 }
 
 /// Everything a file holds, checked for consistency by the reader.

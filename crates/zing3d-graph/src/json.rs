@@ -458,20 +458,39 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
             return Err(invalid(format!("duplicate room edge {} - {}", key.0.0, key.1.0)));
         }
     }
-    let next_object =
-        objects.keys().next_back().map_or(0, |id: &ObjectId| id.0.saturating_add(1)).max(f.next_object_id);
-    let next_room =
-        rooms.keys().next_back().map_or(0, |id: &RoomId| id.0.saturating_add(1)).max(f.next_room_id);
+    check_next_id("object", objects.keys().next_back().map(|id| id.0), f.next_object_id)?;
+    check_next_id("room", rooms.keys().next_back().map(|id| id.0), f.next_room_id)?;
     Ok(SceneGraph::from_parts(GraphParts {
         config,
         building: BuildingNode { name: f.building.name, map: f.building.map },
-        next_object,
-        next_room,
+        next_object: f.next_object_id,
+        next_room: f.next_room_id,
         rooms,
         objects,
         relations,
         room_adjacency,
     }))
+}
+
+/// Checks that a file's `next_<layer>_id` is above its largest `<layer>` id, so that no id is handed out
+/// twice (the graph never assigns `u32::MAX`, so a file holding that id is rejected too). Files written
+/// by [`SceneGraph::save_json`] always pass; a file that fails was edited or corrupted, and is rejected
+/// rather than repaired, since which of the ids or the counter is wrong cannot be told.
+fn check_next_id(layer: &str, largest: Option<u32>, next: u32) -> Result<()> {
+    let Some(largest) = largest else { return Ok(()) };
+    if largest == u32::MAX {
+        return Err(invalid(format!(
+            "{layer} id {largest} is out of range: the largest id a graph assigns is {}",
+            u32::MAX - 1
+        )));
+    }
+    if next <= largest {
+        return Err(invalid(format!(
+            "next_{layer}_id is {next} but the file has {layer} id {largest}: the next id must be above \
+             every {layer} id, or ids would be handed out twice"
+        )));
+    }
+    Ok(())
 }
 
 fn cloud_from_file(id: ObjectId, c: FileCloud) -> Result<PointCloud> {
@@ -683,5 +702,136 @@ mod tests {
             Err(GraphError::InvalidConfig(_))
         ));
         assert!(matches!(SceneGraph::from_json_str("{not json"), Err(GraphError::Json(_))));
+    }
+
+    fn snapshot_value() -> serde_json::Value {
+        serde_json::from_str(&snapshot_graph().to_json_string(&SaveOptions::default()).expect("x"))
+            .expect("x")
+    }
+
+    #[test]
+    fn next_object_id_at_u32_max_gives_ids_exhausted_instead_of_overflowing() {
+        let mut v = snapshot_value();
+        v["next_object_id"] = (u32::MAX - 1).into();
+        v["next_room_id"] = u32::MAX.into();
+        let mut g = SceneGraph::from_json_str(&v.to_string()).expect("ids 0 and 1 are below the counters");
+        let node = || ObjectNode::new("late", small_box());
+        // The last id is handed out; the one after cannot be.
+        assert_eq!(g.try_insert_object(node()).expect("one id left"), ObjectId(u32::MAX - 1));
+        g.drain_changes();
+        let e = g.try_insert_object(node()).expect_err("no id left");
+        assert!(matches!(e, GraphError::IdsExhausted { layer: "object" }), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "cannot add another object: every object id up to 4294967294 has been handed out and ids are \
+             never reused"
+        );
+        assert_eq!(g.num_objects(), 3, "a failed insert changes nothing");
+        assert!(g.pending_changes().is_empty());
+        let e = g.try_insert_room(RoomNode::new("hall")).expect_err("no room id left");
+        assert!(matches!(e, GraphError::IdsExhausted { layer: "room" }), "{e:?}");
+        assert_eq!(g.num_rooms(), 1);
+        // The exhausted counters save and load as they are.
+        let back =
+            SceneGraph::from_json_str(&g.to_json_string(&SaveOptions::default()).expect("x")).expect("loads");
+        assert_eq!(back.next_ids(), (u32::MAX, u32::MAX));
+    }
+
+    fn small_box() -> ObjectGeometry {
+        ObjectGeometry::from_aabb(Aabb::new(Point3::new(0.0, 0.0, 0.0), Point3::new(0.1, 0.1, 0.1)))
+    }
+
+    #[test]
+    #[should_panic(expected = "cannot add another object: every object id up to 4294967294")]
+    fn insert_object_with_exhausted_ids_panics_with_the_reason_in_every_build() {
+        let mut v = snapshot_value();
+        v["next_object_id"] = u32::MAX.into();
+        let mut g = SceneGraph::from_json_str(&v.to_string()).expect("loads");
+        g.insert_object(ObjectNode::new("late", small_box()));
+    }
+
+    #[test]
+    fn load_rejects_next_ids_not_above_every_id() {
+        let with = |f: &dyn Fn(&mut serde_json::Value)| {
+            let mut v = snapshot_value();
+            f(&mut v);
+            SceneGraph::from_json_str(&v.to_string())
+        };
+        let message = |r: Result<SceneGraph>| match r {
+            Err(GraphError::InvalidFile(m)) => m,
+            other => panic!("expected InvalidFile, got {other:?}"),
+        };
+        // Objects 0 and 1: next_object_id 1 would hand out 1 again.
+        assert_eq!(
+            message(with(&|v| v["next_object_id"] = 1.into())),
+            "next_object_id is 1 but the file has object id 1: the next id must be above every object id, \
+             or ids would be handed out twice"
+        );
+        assert!(message(with(&|v| v["next_room_id"] = 0.into())).contains("next_room_id is 0"));
+        // An id the graph never assigns.
+        let e = message(with(&|v| {
+            v["objects"][1]["id"] = u32::MAX.into();
+            v["edges"][0]["target"] = u32::MAX.into();
+            v["next_object_id"] = u32::MAX.into();
+        }));
+        assert_eq!(e, "object id 4294967295 is out of range: the largest id a graph assigns is 4294967294");
+        assert!(message(with(&|v| v["next_object_id"] = 0.into())).contains("object id 1"));
+        // Counters above the ids are fine (removed objects leave gaps), and empty layers take any counter.
+        assert!(with(&|v| v["next_object_id"] = 40.into()).is_ok());
+        assert!(
+            with(&|v| {
+                v["rooms"] = serde_json::json!([]);
+                v["objects"][0]["room_id"] = serde_json::Value::Null;
+                v["next_room_id"] = 0.into();
+            })
+            .is_ok()
+        );
+    }
+
+    #[test]
+    fn load_of_hostile_numbers_does_not_panic() {
+        let mut v = snapshot_value();
+        // Unknown (null = NaN) and extreme coordinates, a subnormal index cell, extreme counts.
+        v["config"]["spatial_cell_m"] = 5e-324.into();
+        v["config"]["max_points_per_object"] = 1.into();
+        v["config"]["max_descriptions"] = 0.into();
+        v["config"]["max_observations"] = 1.into();
+        v["config"]["voxel_size_m"] = 1e-30.into();
+        let huge = serde_json::json!([1e308, 1e308, 1e308]);
+        let nan = serde_json::json!([null, null, null]);
+        v["objects"][0]["centroid"] = nan.clone();
+        v["objects"][0]["bbox"] = serde_json::json!({"min": [-1e308, -1e308, -1e308], "max": huge});
+        v["objects"][0]["confidence"] = serde_json::Value::Null;
+        v["objects"][0]["label_votes"] = serde_json::json!({"cup": u32::MAX, "mug": u32::MAX});
+        v["objects"][0]["gravity_box"] = serde_json::json!({
+            "center": nan, "half_extents": huge, "yaw_rad": null, "up": [0.0, 0.0, 1.0]});
+        v["objects"][0]["cloud"] = serde_json::json!({
+            "num_points": 3, "points": [null, 0.0, 0.0, 3e38, -3e38, 1.0, 0.0, 0.0, 0.0], "colors": []});
+        v["objects"][1]["bbox"] = serde_json::json!({"min": nan, "max": [1.0, 1.0, 1.0]});
+        v["objects"][1]["label_votes"] = serde_json::json!({"cup": u32::MAX});
+        v["edges"][0]["predicate_details"][0]["support"] = u32::MAX.into();
+        v["edges"][0]["distance_m"] = 1e308.into();
+        v["rooms"][0]["extent"] = serde_json::json!({"min": huge, "max": nan});
+        v["rooms"][0]["instance"] = u32::MAX.into();
+        let mut g = SceneGraph::from_json_str(&v.to_string()).expect("loads");
+        let (cup, table) = (ObjectId(0), ObjectId(1));
+        assert!(g.object(cup).is_some_and(|n| n.cloud().len() <= 1), "capped at one point");
+        let everywhere = Aabb::new(Point3::new(-1e300, -1e300, -1e300), Point3::new(1e300, 1e300, 1e300));
+        assert_eq!(g.objects_near(&everywhere, 0.0), [cup], "a NaN box is never near");
+        g.refresh_relation_distances(cup).expect("known");
+        g.add_relation(cup, "on", table, u32::MAX).expect("saturates");
+        assert_eq!(g.relation(cup, table).and_then(|r| r.predicate("on")).map(|p| p.support), Some(u32::MAX));
+        g.fit_room_extent(RoomId(0)).expect("known");
+        let options = crate::ExportOptions { include_contradicted: true };
+        g.write_graphml(&mut Vec::new(), &options).expect("exports");
+        g.write_dot(&mut Vec::new(), &options).expect("exports");
+        g.write_node_link_json(&mut Vec::new(), &options).expect("exports");
+        g.write_ply(&mut Vec::new(), &crate::PlyOptions::default()).expect("exports");
+        g.merge_objects(table, cup).expect("merges");
+        assert_eq!(g.object(table).map(|n| n.label_votes().count("cup")), Some(u32::MAX), "votes saturate");
+        let id = g.try_insert_object(ObjectNode::new("x", small_box())).expect("x");
+        assert_eq!(id, ObjectId(2));
+        let text = g.to_json_string(&SaveOptions::default()).expect("saves");
+        SceneGraph::from_json_str(&text).expect("loads back");
     }
 }

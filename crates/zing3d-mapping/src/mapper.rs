@@ -412,11 +412,6 @@ impl Mapper {
         self.state.chunks_done.contains(&chunk_index)
     }
 
-    /// Records a chunk that could not be applied (its VLM call failed), so a resumed run skips it too.
-    pub fn skip_chunk(&mut self, chunk_index: usize) {
-        self.state.chunks_done.insert(chunk_index);
-    }
-
     /// Applies one chunk: its 2D scene graph and its frames (in the chunk's order).
     pub fn process_chunk(&mut self, chunk: &ChunkGraph, frames: &[Frame]) -> Result<ChunkReport> {
         let ci = chunk.chunk_index;
@@ -500,7 +495,7 @@ impl Mapper {
             frames.iter().map(|f| Point3::from(f.world_from_camera.translation.vector)).collect();
         let camera_mean =
             Point3::from(cameras.iter().map(|p| p.coords).sum::<Vector3<f64>>() / cameras.len() as f64);
-        let room = self.resolve_room(&chunk.room_type, &camera_mean);
+        let room = self.resolve_room(&chunk.room_type, &camera_mean)?;
         self.grow_room(room, &cameras);
         if let Some(last) = self.state.last_room
             && last != room
@@ -676,11 +671,11 @@ impl Mapper {
         }
         let id = match found {
             Some(existing) => {
-                let new_id = self.graph.insert_object(lifted.node);
+                let new_id = self.graph.try_insert_object(lifted.node)?;
                 self.graph.merge_objects(existing, new_id)?;
                 existing
             }
-            None => self.graph.insert_object(lifted.node),
+            None => self.graph.try_insert_object(lifted.node)?,
         };
         let record = self.config.explain.then(|| record(found.map(|f| f.0), candidates));
         if let Some(e) = lifted.evidence {
@@ -705,7 +700,7 @@ impl Mapper {
             chunk_room
         } else {
             let c = self.graph.object(id).map(|o| o.centroid()).unwrap_or(camera_mean);
-            self.resolve_room(room_type, &c)
+            self.resolve_room(room_type, &c)?
         };
         self.graph.set_object_room(id, Some(room))?;
         Ok(())
@@ -931,7 +926,7 @@ impl Mapper {
 
     /// The room of type `room_type` around `position`: an existing one within the join distance, or a new
     /// one.
-    fn resolve_room(&mut self, room_type: &str, position: &Point3<f64>) -> RoomId {
+    fn resolve_room(&mut self, room_type: &str, position: &Point3<f64>) -> Result<RoomId> {
         let t = normalize_room_type(room_type);
         let mut best: Option<(f64, RoomId)> = None;
         let mut same_type = 0u32;
@@ -946,8 +941,8 @@ impl Mapper {
             }
         }
         match best {
-            Some((d, id)) if d <= self.config.rooms.join_distance_m => id,
-            _ => self.graph.insert_room(RoomNode::new(&t).with_instance(same_type + 1)),
+            Some((d, id)) if d <= self.config.rooms.join_distance_m => Ok(id),
+            _ => Ok(self.graph.try_insert_room(RoomNode::new(&t).with_instance(same_type + 1))?),
         }
     }
 
@@ -1195,16 +1190,16 @@ mod tests {
     fn rooms_of_one_type_are_told_apart_in_space() {
         let mut m =
             Mapper::new(SceneGraph::new(GraphConfig::default()).unwrap(), MappingConfig::default()).unwrap();
-        let a = m.resolve_room("Bedroom", &Point3::new(0.0, 0.0, 1.5));
+        let a = m.resolve_room("Bedroom", &Point3::new(0.0, 0.0, 1.5)).unwrap();
         m.grow_room(a, &[Point3::new(0.0, 0.0, 1.5), Point3::new(2.0, 1.0, 1.5)]);
         // Inside the first bedroom's extent, or just beside it: the same room.
-        assert_eq!(m.resolve_room("bedroom", &Point3::new(1.0, 0.5, 1.5)), a);
-        assert_eq!(m.resolve_room("bedroom ", &Point3::new(3.0, 1.0, 1.5)), a);
+        assert_eq!(m.resolve_room("bedroom", &Point3::new(1.0, 0.5, 1.5)).unwrap(), a);
+        assert_eq!(m.resolve_room("bedroom ", &Point3::new(3.0, 1.0, 1.5)).unwrap(), a);
         // Ten metres away: a second bedroom; a kitchen is its own room.
-        let b = m.resolve_room("bedroom", &Point3::new(12.0, 0.0, 1.5));
+        let b = m.resolve_room("bedroom", &Point3::new(12.0, 0.0, 1.5)).unwrap();
         assert_ne!(a, b);
         assert_eq!(m.graph.room(b).unwrap().name(), "bedroom #2");
-        let k = m.resolve_room("kitchen", &Point3::new(1.0, 0.5, 1.5));
+        let k = m.resolve_room("kitchen", &Point3::new(1.0, 0.5, 1.5)).unwrap();
         assert!(k != a && k != b);
         assert_eq!(normalize_room_type("  Living   Room "), "living room");
         assert_eq!(normalize_room_type(""), "unknown");

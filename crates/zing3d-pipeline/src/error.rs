@@ -33,6 +33,29 @@ pub enum PipelineError {
         /// The cause.
         source: std::io::Error,
     },
+    /// A frame that cannot be read, in a strict run: the run stops before its chunk.
+    #[error(
+        "chunk {chunk}: {source}; the chunks before it are applied and saved; fix or remove the frame, or \
+         read with --lenient to leave unreadable frames out, then --resume"
+    )]
+    Frame {
+        /// The chunk the frame belongs to.
+        chunk: usize,
+        /// What is wrong with the frame.
+        source: zing3d_datasets::DatasetError,
+    },
+    /// `--resume` with options other than those of the run that wrote the checkpoint.
+    #[error(
+        "{path} was written by a run with other settings; resuming would mix the two runs: {}. \
+         Resume with the same settings, or start afresh without --resume (or in another --out)",
+        differences.join("; ")
+    )]
+    ResumeMismatch {
+        /// The checkpoint.
+        path: PathBuf,
+        /// What differs, one `key: checkpoint X, now Y` per entry.
+        differences: Vec<String>,
+    },
     /// A checkpoint that cannot be used.
     #[error("checkpoint {path}: {message}")]
     Checkpoint {

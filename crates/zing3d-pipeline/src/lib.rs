@@ -5,10 +5,14 @@
 //! [`BuildOptions::chunk_size`], asks the VLM for each chunk's 2D scene graph (several calls in flight,
 //! results applied in chunk order), applies each to the [`zing3d_mapping::Mapper`], and after every chunk
 //! writes a checkpoint atomically (`checkpoint.json`: the graph and the engine state, written to a
-//! temporary file and renamed). With [`BuildOptions::resume`] a run starts from the checkpoint, skips the
-//! chunks it holds and ends with the same graph as an uninterrupted run. A chunk whose VLM call failed is
-//! recorded and skipped; nothing already built is lost. At the end it writes `graph.json` and
-//! `run_report.json` (per-chunk stage timings, VLM usage, warnings, prompt version).
+//! temporary file, flushed and renamed). The checkpoint records its format version and every option that
+//! shapes the result ([`RunIdentity`]); with [`BuildOptions::resume`] a run starts from it only when those
+//! match (otherwise it refuses, naming what differs), skips the chunks it applied, retries the chunks
+//! whose VLM call failed, and ends with the same graph as an uninterrupted run. A chunk whose VLM call
+//! failed is recorded and skipped; nothing already built is lost. A frame that cannot be read stops the
+//! run (after the chunks before it are applied and written) unless the dataset is read leniently, when
+//! the frame is left out of its chunk with a warning. At the end, and when a run stops early, it writes
+//! `graph.json` and `run_report.json` (per-chunk stage timings, VLM usage, warnings, prompt version).
 //!
 //! # Implementation
 //! The VLM runner pulls chunk requests from an iterator that decodes the chunk's frames and parks them
@@ -20,6 +24,7 @@ mod report;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -30,7 +35,9 @@ use zing3d_mapping::{Mapper, MapperState, MappingConfig};
 use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
 
 pub use error::{PipelineError, Result};
-pub use report::{CHECKPOINT_FORMAT, ChunkRecord, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunReport};
+pub use report::{
+    CHECKPOINT_FORMAT, CHECKPOINT_VERSION, ChunkRecord, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunReport,
+};
 
 /// Debugging hook for tests: abort the process (no cleanup, like a kill) after this many chunks.
 pub const ABORT_AFTER_CHUNKS_ENV: &str = "ZING3D_ABORT_AFTER_CHUNKS";
@@ -114,6 +121,10 @@ pub struct BuildSummary {
     pub chunks_applied: usize,
     /// Chunks whose VLM call failed (this invocation).
     pub chunks_failed: usize,
+    /// Chunks applied in all, this invocation and the checkpoint it resumed.
+    pub chunks_done: usize,
+    /// Why each failed chunk failed (`chunk N: reason`), this invocation.
+    pub failures: Vec<String>,
     /// Objects, rooms and relations in the final graph.
     pub objects: usize,
     /// Rooms in the final graph.
@@ -132,46 +143,197 @@ pub struct BuildSummary {
     pub wall_time_s: f64,
 }
 
-/// The checkpoint file: the graph and the engine state, one atomic write.
+/// Everything that shapes a build's result. A checkpoint records it; a resume must match it exactly, or
+/// the resumed graph would mix two runs (chunks cut differently, frames of another stride, another model).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunIdentity {
+    /// The zing3d version that wrote the checkpoint.
+    pub zing3d_version: String,
+    /// The dataset's layout.
+    pub dataset_format: String,
+    /// Frames read, after the read options.
+    pub frames: usize,
+    /// Name of the first frame read.
+    pub first_frame: String,
+    /// Name of the last frame read.
+    pub last_frame: String,
+    /// Which frames. Lenient reading and the image limits are left out: they only decide whether an
+    /// unreadable frame stops the run, and a run stopped at one may resume leniently.
+    pub frames_selected: FrameSelection,
+    /// Frames per chunk.
+    pub chunk_size: usize,
+    /// The chunk prompt's version.
+    pub prompt_version: String,
+    /// The VLM backend.
+    pub vlm_backend: String,
+    /// Its model.
+    pub vlm_model: String,
+    /// The bounds on an answer.
+    pub answer_limits: zing3d_vlm::AnswerLimits,
+    /// The engine's settings (`explain`, which only records, left out).
+    pub mapping: serde_json::Value,
+}
+
+/// The read options that choose frames.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FrameSelection {
+    /// Every n-th frame.
+    pub stride: usize,
+    /// First frame.
+    pub start: usize,
+    /// Stop before this frame.
+    pub end: Option<usize>,
+    /// At most this many frames.
+    pub max_frames: Option<usize>,
+}
+
+impl RunIdentity {
+    fn new(options: &BuildOptions, dataset: &zing3d_datasets::Dataset, runner: &VlmRunner) -> Result<Self> {
+        let mut mapping = serde_json::to_value(&options.mapping)
+            .map_err(|e| PipelineError::Options(format!("engine settings: {e}")))?;
+        if let Some(m) = mapping.as_object_mut() {
+            m.remove("explain");
+        }
+        let name = |i: Option<usize>| {
+            i.and_then(|i| dataset.entries().get(i)).map_or_else(String::new, |e| e.name.clone())
+        };
+        Ok(Self {
+            zing3d_version: env!("CARGO_PKG_VERSION").into(),
+            dataset_format: dataset.format().to_string(),
+            frames: dataset.len(),
+            first_frame: name(Some(0)),
+            last_frame: name(dataset.len().checked_sub(1)),
+            frames_selected: FrameSelection {
+                stride: options.read.stride,
+                start: options.read.start,
+                end: options.read.end,
+                max_frames: options.read.max_frames,
+            },
+            chunk_size: options.chunk_size,
+            prompt_version: zing3d_vlm::CHUNK_2DSG_PROMPT.version.into(),
+            vlm_backend: runner.backend().name().into(),
+            vlm_model: runner.backend().model().into(),
+            answer_limits: runner.options().limits,
+            mapping,
+        })
+    }
+
+    /// What differs from `other` (the checkpoint's), one `key: checkpoint X, now Y` line per difference.
+    #[must_use]
+    pub fn differences(&self, checkpoint: &Self) -> Vec<String> {
+        let (now, then) = match (serde_json::to_value(self), serde_json::to_value(checkpoint)) {
+            (Ok(a), Ok(b)) => (a, b),
+            _ => return vec!["the run settings cannot be compared".into()],
+        };
+        let mut out = Vec::new();
+        diff_values("", &then, &now, &mut out);
+        out
+    }
+}
+
+fn diff_values(path: &str, then: &serde_json::Value, now: &serde_json::Value, out: &mut Vec<String>) {
+    use serde_json::Value;
+    match (then, now) {
+        (Value::Object(a), Value::Object(b)) => {
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            for k in keys {
+                let sub = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                diff_values(&sub, a.get(k).unwrap_or(&Value::Null), b.get(k).unwrap_or(&Value::Null), out);
+            }
+        }
+        (a, b) if a != b => out.push(format!("{path}: {a} in the checkpoint, {b} now")),
+        _ => {}
+    }
+}
+
+/// The checkpoint file: what shaped the run, the graph and the engine state, one atomic write.
 #[derive(Debug, Serialize, Deserialize)]
-struct Checkpoint {
+struct CheckpointFile {
     format: String,
+    /// Absent in checkpoints written before versions were recorded: version 1.
+    #[serde(default = "first_version")]
+    version: u32,
+    run: Option<RunIdentity>,
     state: MapperState,
     chunks: Vec<ChunkRecord>,
     graph: serde_json::Value,
 }
 
+fn first_version() -> u32 {
+    1
+}
+
+/// A checkpoint read back: what shaped the run, the graph, the engine state and the chunk records.
+#[derive(Debug)]
+pub struct Checkpoint {
+    /// The options of the run that wrote it.
+    pub run: RunIdentity,
+    /// The graph after its last chunk.
+    pub graph: SceneGraph,
+    /// The engine's state.
+    pub state: MapperState,
+    /// One record per chunk handled (applied or failed).
+    pub chunks: Vec<ChunkRecord>,
+}
+
+/// Reads a checkpoint's bytes (`path` names it in errors).
+///
+/// # Errors
+/// [`PipelineError::Checkpoint`] when it is not a checkpoint of this format and version, or its graph
+/// does not load.
+pub fn parse_checkpoint_at(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
+    let bad = |message: String| PipelineError::Checkpoint { path: path.to_path_buf(), message };
+    let c: CheckpointFile = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
+    if c.format != CHECKPOINT_FORMAT {
+        return Err(bad(format!("format {:?}, expected {CHECKPOINT_FORMAT:?}", c.format)));
+    }
+    if c.version != CHECKPOINT_VERSION {
+        return Err(bad(format!(
+            "format version {}, this zing3d reads version {CHECKPOINT_VERSION}: it cannot be resumed; \
+             run without --resume (or in another --out) to start afresh",
+            c.version
+        )));
+    }
+    let run = c.run.ok_or_else(|| bad("no run settings recorded".into()))?;
+    let graph = SceneGraph::from_json_str(&c.graph.to_string())?;
+    Ok(Checkpoint { run, graph, state: c.state, chunks: c.chunks })
+}
+
+/// Reads a checkpoint's bytes, as [`parse_checkpoint_at`] with the name `checkpoint.json`.
+///
+/// # Errors
+/// As [`parse_checkpoint_at`].
+pub fn parse_checkpoint(bytes: &[u8]) -> Result<Checkpoint> {
+    parse_checkpoint_at(bytes, Path::new(CHECKPOINT_FILE))
+}
+
+/// The checkpoint's file name in the output folder.
+pub const CHECKPOINT_FILE: &str = "checkpoint.json";
+
 /// A chunk's decoded frames, decode time (seconds) and load warnings, waiting for its VLM answer.
 type ParkedChunk = (Vec<Frame>, f64, Vec<String>);
 
-/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+/// Writes `bytes` to `path` atomically and durably ([`zing3d_io::write_atomic`]).
+///
+/// # Errors
+/// [`PipelineError::Io`] naming the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| PipelineError::io("write", &tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| PipelineError::io("rename", &tmp, e))?;
-    Ok(())
+    zing3d_io::write_atomic(path, bytes).map_err(|e| PipelineError::io("write", path, e))
 }
 
-fn load_checkpoint(path: &Path) -> Result<(SceneGraph, MapperState, Vec<ChunkRecord>)> {
-    let text = std::fs::read_to_string(path).map_err(|e| PipelineError::io("read", path, e))?;
-    let c: Checkpoint = serde_json::from_str(&text)
-        .map_err(|e| PipelineError::Checkpoint { path: path.to_path_buf(), message: e.to_string() })?;
-    if c.format != CHECKPOINT_FORMAT {
-        return Err(PipelineError::Checkpoint {
-            path: path.to_path_buf(),
-            message: format!("format {:?}, expected {CHECKPOINT_FORMAT:?}", c.format),
-        });
-    }
-    let graph = SceneGraph::from_json_str(&c.graph.to_string())?;
-    Ok((graph, c.state, c.chunks))
+fn load_checkpoint(path: &Path) -> Result<Checkpoint> {
+    let bytes = std::fs::read(path).map_err(|e| PipelineError::io("read", path, e))?;
+    parse_checkpoint_at(&bytes, path)
 }
 
-fn save_checkpoint(path: &Path, mapper: &Mapper, chunks: &[ChunkRecord]) -> Result<()> {
+fn save_checkpoint(path: &Path, run: &RunIdentity, mapper: &Mapper, chunks: &[ChunkRecord]) -> Result<()> {
     let graph_text = mapper.graph().to_json_string(&SaveOptions { include_clouds: true, pretty: false })?;
     let graph: serde_json::Value = serde_json::from_str(&graph_text)
         .map_err(|e| PipelineError::Checkpoint { path: path.to_path_buf(), message: e.to_string() })?;
-    let c = Checkpoint {
+    let c = CheckpointFile {
         format: CHECKPOINT_FORMAT.into(),
+        version: CHECKPOINT_VERSION,
+        run: Some(run.clone()),
         state: mapper.state().clone(),
         chunks: chunks.to_vec(),
         graph,
@@ -182,6 +344,12 @@ fn save_checkpoint(path: &Path, mapper: &Mapper, chunks: &[ChunkRecord]) -> Resu
 }
 
 /// Runs a build. `progress` is called from this thread.
+///
+/// # Errors
+/// Bad options, a dataset that does not open, a checkpoint that does not match the options
+/// ([`PipelineError::ResumeMismatch`]), a frame that cannot be read when reading strictly
+/// ([`PipelineError::Frame`]), an engine error, or a file that cannot be written. Chunks applied before
+/// the error are in the checkpoint and, when the run got that far, in `graph.json`.
 pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Result<BuildSummary> {
     let started = Instant::now();
     if options.chunk_size == 0 {
@@ -193,15 +361,24 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     };
     std::fs::create_dir_all(&options.out_dir)
         .map_err(|e| PipelineError::io("create", &options.out_dir, e))?;
-    let checkpoint_path = options.out_dir.join("checkpoint.json");
+    let runner = match &options.backend {
+        Some(backend) => VlmRunner::with_backend(Arc::clone(backend), &options.vlm)?,
+        None => VlmRunner::from_config(&options.vlm)?,
+    };
+    let run = RunIdentity::new(options, &dataset, &runner)?;
+    let checkpoint_path = options.out_dir.join(CHECKPOINT_FILE);
     let (mut mapper, mut records) = if options.resume && checkpoint_path.is_file() {
-        let (graph, state, records) = load_checkpoint(&checkpoint_path)?;
+        let c = load_checkpoint(&checkpoint_path)?;
+        let differences = run.differences(&c.run);
+        if !differences.is_empty() {
+            return Err(PipelineError::ResumeMismatch { path: checkpoint_path, differences });
+        }
         tracing::info!(
             "resuming from {} ({} chunks done)",
             checkpoint_path.display(),
-            state.chunks_done.len()
+            c.state.chunks_done.len()
         );
-        (Mapper::resume(graph, state, options.mapping.clone())?, records)
+        (Mapper::resume(c.graph, c.state, options.mapping.clone())?, c.chunks)
     } else {
         if options.resume {
             tracing::warn!("--resume: no checkpoint in {}, starting afresh", options.out_dir.display());
@@ -211,26 +388,40 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     };
     let chunks: Vec<Vec<usize>> =
         (0..dataset.len()).collect::<Vec<_>>().chunks(options.chunk_size).map(<[usize]>::to_vec).collect();
+    // Chunks not applied yet, failed ones of an earlier invocation included: they are tried again.
     let todo: Vec<usize> = (0..chunks.len()).filter(|c| !mapper.is_done(*c)).collect();
     progress(Progress::Start { total: chunks.len(), done: chunks.len() - todo.len() });
 
-    let runner = match &options.backend {
-        Some(backend) => VlmRunner::with_backend(Arc::clone(backend), &options.vlm)?,
-        None => VlmRunner::from_config(&options.vlm)?,
-    };
     let parked: Arc<Mutex<BTreeMap<usize, ParkedChunk>>> = Arc::new(Mutex::new(BTreeMap::new()));
+    // Set when the run must stop: no further chunk is decoded or sent to the VLM.
+    let stop = Arc::new(AtomicBool::new(false));
+    let frame_error: Arc<Mutex<Option<PipelineError>>> = Arc::new(Mutex::new(None));
     let requests = {
         let parked = Arc::clone(&parked);
+        let stop = Arc::clone(&stop);
+        let frame_error = Arc::clone(&frame_error);
         let dataset = &dataset;
         let chunks = &chunks;
-        todo.clone().into_iter().map(move |ci| {
+        todo.clone().into_iter().map_while(move |ci| {
+            if stop.load(Ordering::SeqCst) {
+                return None;
+            }
             let t = Instant::now();
             let mut frames = Vec::with_capacity(chunks[ci].len());
             let mut warnings = Vec::new();
             for &i in &chunks[ci] {
                 match dataset.load(i) {
                     Ok(f) => frames.push(f),
-                    Err(e) => warnings.push(format!("chunk {ci}: frame skipped: {e}")),
+                    Err(e) if dataset.is_lenient() => {
+                        warnings.push(format!("chunk {ci}: frame skipped: {e}"))
+                    }
+                    Err(e) => {
+                        stop.store(true, Ordering::SeqCst);
+                        if let Ok(mut slot) = frame_error.lock() {
+                            *slot = Some(PipelineError::Frame { chunk: ci, source: e });
+                        }
+                        return None;
+                    }
                 }
             }
             let request = ChunkRequest {
@@ -243,12 +434,13 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             if let Ok(mut map) = parked.lock() {
                 map.insert(ci, (frames, t.elapsed().as_secs_f64(), warnings));
             }
-            request
+            Some(request)
         })
     };
     let abort_after: Option<usize> = std::env::var(ABORT_AFTER_CHUNKS_ENV).ok().and_then(|v| v.parse().ok());
     let mut first_error: Option<PipelineError> = None;
     let (mut applied, mut failed) = (0usize, 0usize);
+    let mut failures = Vec::new();
     let vlm_report = runner.run(requests, |outcome: &ChunkOutcome| {
         if first_error.is_some() {
             return;
@@ -271,41 +463,53 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             warnings: Vec::new(),
         };
         match &outcome.result {
-            Ok(graph) if graph.frames.len() == frames.len() => match mapper.process_chunk(graph, &frames) {
-                Ok(r) => {
-                    warnings.extend(graph.warnings.iter().cloned());
-                    warnings.extend(r.warnings.iter().cloned());
-                    record.mapping = Some(r);
-                    applied += 1;
+            Ok(graph) if graph.frames.len() == frames.len() && !frames.is_empty() => {
+                match mapper.process_chunk(graph, &frames) {
+                    Ok(r) => {
+                        warnings.extend(graph.warnings.iter().cloned());
+                        warnings.extend(r.warnings.iter().cloned());
+                        record.mapping = Some(r);
+                        applied += 1;
+                    }
+                    Err(e) => {
+                        first_error = Some(e.into());
+                        stop.store(true, Ordering::SeqCst);
+                        // Frames decoded for chunks that will not be applied are freed now.
+                        if let Ok(mut map) = parked.lock() {
+                            map.clear();
+                        }
+                        return;
+                    }
                 }
-                Err(e) => {
-                    first_error = Some(e.into());
-                    return;
-                }
-            },
+            }
             Ok(graph) => {
-                record.failed = Some(format!(
-                    "the answer covers {} frames but {} were loaded",
-                    graph.frames.len(),
-                    frames.len()
-                ));
-                mapper.skip_chunk(ci);
-                failed += 1;
+                record.failed = Some(if frames.is_empty() {
+                    "no frame of the chunk could be read".into()
+                } else {
+                    format!(
+                        "the answer covers {} frames but {} were loaded",
+                        graph.frames.len(),
+                        frames.len()
+                    )
+                });
             }
-            Err(f) => {
-                record.failed = Some(f.reason.clone());
-                mapper.skip_chunk(ci);
-                failed += 1;
-            }
+            Err(f) => record.failed = Some(f.reason.clone()),
+        }
+        if let Some(reason) = &record.failed {
+            // Not marked done: a resumed run tries the chunk again.
+            failed += 1;
+            failures.push(format!("chunk {ci}: {reason}"));
         }
         let chunk_failed = record.failed.is_some();
         for w in &warnings {
             tracing::warn!("{w}");
         }
         record.warnings = warnings;
+        records.retain(|r| r.chunk_index != ci);
         records.push(record);
-        if let Err(e) = save_checkpoint(&checkpoint_path, &mapper, &records) {
+        if let Err(e) = save_checkpoint(&checkpoint_path, &run, &mapper, &records) {
             first_error = Some(e);
+            stop.store(true, Ordering::SeqCst);
             return;
         }
         progress(Progress::Chunk { index: ci, objects: mapper.graph().num_objects(), failed: chunk_failed });
@@ -313,18 +517,57 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             std::process::abort();
         }
     });
+    drop(parked);
     if let Some(e) = first_error {
         return Err(e);
     }
     records.sort_by_key(|r| r.chunk_index);
-    let map_path = write_map(&mapper, &options.out_dir)?;
-    if map_path.is_some() {
+    let outputs = write_outputs(options, &dataset, &mut mapper, &records, vlm_report, started)?;
+    if let Some(e) = frame_error.lock().ok().and_then(|mut slot| slot.take()) {
+        return Err(e);
+    }
+    let g = mapper.graph();
+    Ok(BuildSummary {
+        chunks: chunks.len(),
+        chunks_applied: applied,
+        chunks_failed: failed,
+        chunks_done: mapper.state().chunks_done.len(),
+        failures,
+        objects: g.num_objects(),
+        rooms: g.num_rooms(),
+        relations: g.num_relations(),
+        graph_path: outputs.graph,
+        report_path: outputs.report,
+        viewer_path: outputs.viewer,
+        map_path: outputs.map,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The files a build writes at its end.
+struct Outputs {
+    graph: PathBuf,
+    report: PathBuf,
+    viewer: Option<PathBuf>,
+    map: Option<PathBuf>,
+}
+
+fn write_outputs(
+    options: &BuildOptions,
+    dataset: &zing3d_datasets::Dataset,
+    mapper: &mut Mapper,
+    records: &[ChunkRecord],
+    vlm_report: zing3d_vlm::RunReport,
+    started: Instant,
+) -> Result<Outputs> {
+    let map = write_map(mapper, &options.out_dir)?;
+    if map.is_some() {
         mapper.graph_mut().building_mut().map = Some(MAP_YAML.into());
     }
-    let graph_path = options.out_dir.join("graph.json");
+    let graph = options.out_dir.join("graph.json");
     let graph_text = mapper.graph().to_json_string(&SaveOptions { include_clouds: true, pretty: true })?;
-    write_atomic(&graph_path, graph_text.as_bytes())?;
-    let viewer_path = if options.write_viewer {
+    write_atomic(&graph, graph_text.as_bytes())?;
+    let viewer = if options.write_viewer {
         let path = options.out_dir.join("index.html");
         let html =
             zing3d_viewer::viewer_html_from_graph(mapper.graph(), &zing3d_viewer::ViewerOptions::default())?;
@@ -333,25 +576,12 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     } else {
         None
     };
-    let report = RunReport::new(options, &dataset, &records, vlm_report, started.elapsed().as_secs_f64());
+    let report = RunReport::new(options, dataset, records, vlm_report, started.elapsed().as_secs_f64());
     let report_path = options.out_dir.join("run_report.json");
     let report_text = serde_json::to_string_pretty(&report)
         .map_err(|e| PipelineError::Checkpoint { path: report_path.clone(), message: e.to_string() })?;
     write_atomic(&report_path, report_text.as_bytes())?;
-    let g = mapper.graph();
-    Ok(BuildSummary {
-        chunks: chunks.len(),
-        chunks_applied: applied,
-        chunks_failed: failed,
-        objects: g.num_objects(),
-        rooms: g.num_rooms(),
-        relations: g.num_relations(),
-        graph_path,
-        report_path,
-        viewer_path,
-        map_path,
-        wall_time_s: started.elapsed().as_secs_f64(),
-    })
+    Ok(Outputs { graph, report: report_path, viewer, map })
 }
 
 /// The traversability map's YAML file, beside graph.json (its image is `map.pgm`).

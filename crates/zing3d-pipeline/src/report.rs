@@ -12,6 +12,8 @@ pub const RUN_REPORT_FORMAT: &str = "zing3d-run-report";
 pub const RUN_REPORT_VERSION: u32 = 1;
 /// Format name of `checkpoint.json`.
 pub const CHECKPOINT_FORMAT: &str = "zing3d-checkpoint";
+/// Version of `checkpoint.json`: 2 records the run's settings ([`crate::RunIdentity`]).
+pub const CHECKPOINT_VERSION: u32 = 2;
 
 /// One chunk of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -238,7 +238,7 @@ impl SimVlm {
             truth,
             frames,
             intrinsics: *dataset.intrinsics(),
-            model: format!("sim-noise-{}", profile.noise),
+            model: format!("sim-noise-{}-seed-{}", profile.noise, profile.seed),
             profile,
             stats: Mutex::new(BTreeMap::new()),
         })

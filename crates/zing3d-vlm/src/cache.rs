@@ -9,7 +9,6 @@
 //! partial entry. Only answers that validated are stored; a cached answer is parsed again on
 //! reading, by the same parser.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -125,7 +124,7 @@ impl AnswerCache {
         }
     }
 
-    /// Stores an entry atomically (temporary file + rename).
+    /// Stores an entry atomically and durably ([`zing3d_io::write_atomic`]).
     ///
     /// # Errors
     /// [`Error::Io`] when the entry cannot be written.
@@ -137,18 +136,12 @@ impl AnswerCache {
             path: parent.clone(),
             source,
         })?;
-        let tmp = parent.join(format!(".{key}.{}.{}.tmp", std::process::id(), rand::random::<u64>()));
         let bytes = serde_json::to_vec_pretty(entry)
             .map_err(|e| Error::Document { path: path.clone(), detail: e.to_string() })?;
-        let write = || -> std::io::Result<()> {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(&bytes)?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, &path)
-        };
-        write().map_err(|source| {
-            let _ = std::fs::remove_file(&tmp);
-            Error::Io { action: "write cache entry", path: path.clone(), source }
+        zing3d_io::write_atomic(&path, &bytes).map_err(|source| Error::Io {
+            action: "write cache entry",
+            path: path.clone(),
+            source,
         })
     }
 }

@@ -92,7 +92,7 @@ fn a_killed_build_resumes_to_the_same_graph() {
     ok(&build(&killed, &["--resume"], &[]));
     let a = std::fs::read_to_string(full.join("graph.json")).unwrap();
     let b = std::fs::read_to_string(killed.join("graph.json")).unwrap();
-    assert!(a == b, "the resumed graph differs from the uninterrupted one");
+    assert_same_text(&a, &b, "the resumed graph differs from the uninterrupted one");
     let g: serde_json::Value = serde_json::from_str(&a).unwrap();
     assert_eq!(g["format"], "zing3d-scene-graph");
     assert_eq!(g["objects"].as_array().unwrap().len(), 5);
@@ -122,10 +122,13 @@ fn a_failed_chunk_is_recorded_and_the_run_goes_on() {
     let out = dir.path().join("out");
     let icl = data_dir().join("icl_livingroom1");
     let vlm = format!("replay:{}", replay.display());
-    ok(&zing3d(
-        &["build", icl.to_str().unwrap(), "--stride", "5", "--vlm", &vlm, "--out", out.to_str().unwrap()],
-        &[],
-    ));
+    let args =
+        ["build", icl.to_str().unwrap(), "--stride", "5", "--vlm", &vlm, "--out", out.to_str().unwrap()];
+    // Some chunks failed: the graph of the others is written and the exit code (3) says so.
+    let partial = zing3d(&args, &[]);
+    assert_eq!(partial.status.code(), Some(3), "{partial:?}");
+    let stderr = String::from_utf8_lossy(&partial.stderr);
+    assert!(stderr.contains("2 of 5 chunks failed") && stderr.contains("chunk 3:"), "{stderr}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("run_report.json")).unwrap()).unwrap();
     let failed: Vec<u64> =
@@ -134,6 +137,125 @@ fn a_failed_chunk_is_recorded_and_the_run_goes_on() {
     let g: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("graph.json")).unwrap()).unwrap();
     assert!(g["objects"].as_array().unwrap().len() >= 4, "chunks 0, 1 and 4 still build the room");
+    // Failed chunks are not marked done: a resume tries them again (still failing here), and
+    // --allow-failed-chunks accepts that.
+    let mut resumed = args.to_vec();
+    resumed.extend(["--resume", "--allow-failed-chunks"]);
+    let again = zing3d(&resumed, &[]);
+    assert_eq!(again.status.code(), Some(0), "{again:?}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run_report.json")).unwrap()).unwrap();
+    assert_eq!(report["vlm"]["chunks"], 2, "only the two failed chunks are tried again: {}", report["vlm"]);
+}
+
+#[test]
+fn a_build_where_every_chunk_fails_exits_non_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("no-answers");
+    std::fs::create_dir_all(&empty).unwrap();
+    let icl = data_dir().join("icl_livingroom1");
+    let vlm = format!("replay:{}", empty.display());
+    let out = dir.path().join("out");
+    let r = zing3d(
+        &["build", icl.to_str().unwrap(), "--stride", "5", "--vlm", &vlm, "--out", out.to_str().unwrap()],
+        &[],
+    );
+    assert_eq!(r.status.code(), Some(1), "{r:?}");
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(stderr.contains("no chunk could be applied (5 of 5 failed)"), "{stderr}");
+    // Allowing failed chunks does not make an empty graph a success.
+    let r = zing3d(
+        &[
+            "build",
+            icl.to_str().unwrap(),
+            "--stride",
+            "5",
+            "--vlm",
+            &vlm,
+            "--out",
+            out.to_str().unwrap(),
+            "--allow-failed-chunks",
+        ],
+        &[],
+    );
+    assert_eq!(r.status.code(), Some(1), "{r:?}");
+}
+
+#[test]
+fn resume_with_another_chunk_size_refuses_and_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let killed = dir.path().join("killed");
+    let aborted = build(&killed, &["--chunk", "10"], &[(zing3d_pipeline::ABORT_AFTER_CHUNKS_ENV, "2")]);
+    assert!(!aborted.status.success());
+    for (flags, named) in [
+        (&["--resume", "--chunk", "20"][..], "chunk_size: 10 in the checkpoint, 20 now"),
+        (&["--resume", "--chunk", "5"][..], "chunk_size: 10 in the checkpoint, 5 now"),
+        (
+            &["--resume", "--chunk", "10", "--start", "5"][..],
+            "frames_selected.start: 0 in the checkpoint, 5 now",
+        ),
+    ] {
+        let r = build(&killed, flags, &[]);
+        assert_eq!(r.status.code(), Some(1), "{r:?}");
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert!(stderr.contains(named) && stderr.contains("without --resume"), "{stderr}");
+        assert!(!killed.join("graph.json").exists(), "a refused resume wrote a graph");
+    }
+    ok(&build(&killed, &["--resume", "--chunk", "10"], &[]));
+}
+
+#[test]
+fn stderr_has_no_colour_codes_when_redirected() {
+    let dir = tempfile::tempdir().unwrap();
+    // --resume without a checkpoint logs a warning: it must reach stderr without escape codes.
+    let r = build(&dir.path().join("out"), &["--resume", "--max-frames", "10"], &[]);
+    ok(&r);
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(stderr.contains("WARN") && stderr.contains("starting afresh"), "{stderr}");
+    assert!(!stderr.contains('\u{1b}'), "escape codes in redirected stderr: {stderr:?}");
+}
+
+#[test]
+fn grounding_flag_does_not_override_the_config_file_unless_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("engine.toml");
+    std::fs::write(&config, "grounding = \"mask\"\n").unwrap();
+    let c = config.to_str().unwrap();
+    let out = ok(&build(&dir.path().join("o"), &["--mapping-config", c, "--print-config"], &[]));
+    assert!(out.contains("grounding = \"mask\""), "{out}");
+    let out = ok(&build(
+        &dir.path().join("o"),
+        &["--mapping-config", c, "--grounding", "instance", "--print-config"],
+        &[],
+    ));
+    assert!(out.contains("grounding = \"instance\""), "{out}");
+}
+
+/// Asserts two texts are equal, showing the first lines where they differ.
+fn assert_same_text(a: &str, b: &str, what: &str) {
+    if a == b {
+        return;
+    }
+    let (la, lb): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
+    let first = la.iter().zip(&lb).position(|(x, y)| x != y).unwrap_or(la.len().min(lb.len()));
+    let from = first.saturating_sub(3);
+    let show = |lines: &[&str]| {
+        lines
+            .iter()
+            .enumerate()
+            .skip(from)
+            .take(8)
+            .map(|(i, l)| format!("{:>6} {l}\n", i + 1))
+            .collect::<String>()
+    };
+    panic!(
+        "{what}: first difference at line {} ({} vs {} lines)\n--- expected\n{}--- actual\n{}",
+        first + 1,
+        la.len(),
+        lb.len(),
+        show(&la),
+        show(&lb)
+    );
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! Acceptance on real data: `zing3d build ../shared/data/icl_livingroom1 --stride 5
 //! --vlm replay:../shared/data/icl_livingroom1/reference_2dsg` against the reviewer's inventory.
 
+mod resume;
+
 use std::path::PathBuf;
 
 use zing3d_datasets::ReadOptions;

@@ -21,6 +21,8 @@ const WINDOW_PX: (u32, u32) = (1200, 800);
 const PANEL_WIDTH_PX: u32 = 330;
 /// The renderer's clear colour (`CLEAR_COLOR` in viewer.js).
 const CLEAR_RGB: [u8; 3] = [0x14, 0x17, 0x1d];
+/// The side panel's background (`--panel` in viewer.css): a few levels lighter than the clear colour.
+const PANEL_RGB: [u8; 3] = [0x18, 0x1b, 0x21];
 /// Virtual time the page gets before Chromium captures it, milliseconds.
 const VIRTUAL_TIME_BUDGET_MS: u32 = 8000;
 /// Wall-clock limit for one Chromium run.
@@ -176,13 +178,20 @@ fn page_draws_the_scene_in_headless_chromium() {
     assert!(share > 0.02, "the canvas looks blank: {share:.4} of its pixels differ from the clear colour");
     assert!(colours > 40, "the canvas has only {colours} distinct colours");
     let img = image::open(&shot).expect("a PNG screenshot").to_rgb8();
-    // The panel is drawn too (it is not the clear colour and not empty).
-    let panel: std::collections::BTreeSet<[u8; 3]> = (0..WINDOW_PX.1)
-        .step_by(4)
-        .flat_map(|y| (0..PANEL_WIDTH_PX).step_by(4).map(move |x| (x, y)))
-        .map(|(x, y)| img.get_pixel(x, y).0)
-        .collect();
-    assert!(panel.len() > 10, "the side panel looks empty");
+    // The panel is drawn too: mostly its own background, the CSS `--panel` colour (not the clear colour,
+    // though within canvas_coverage's tolerance of it, so it is compared exactly here), under text and
+    // controls in many other colours.
+    let mut panel: std::collections::BTreeMap<[u8; 3], usize> = std::collections::BTreeMap::new();
+    for y in (0..WINDOW_PX.1).step_by(4) {
+        for x in (0..PANEL_WIDTH_PX).step_by(4) {
+            *panel.entry(img.get_pixel(x, y).0).or_default() += 1;
+        }
+    }
+    let (background, _) = panel.iter().max_by_key(|(_, n)| **n).expect("panel pixels");
+    let near = |a: [u8; 3], b: [u8; 3]| a.iter().zip(b).all(|(&a, b)| a.abs_diff(b) <= 1);
+    assert!(near(*background, PANEL_RGB), "the panel's background is {background:?}, not --panel");
+    assert!(!near(*background, CLEAR_RGB), "the panel is drawn in the clear colour");
+    assert!(panel.len() > 10, "the side panel looks empty: {} colours", panel.len());
 
     // With overlays and a selection, for people to look at.
     if std::env::var_os("ZING3D_VIEWER_SHOT_DIR").is_some() {

@@ -3,6 +3,8 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
+use waits::retry_waits_ms;
+
 use zing3d_vlm::{CallStatus, RunOptions};
 
 use crate::server::{Api, MockReply, MockServer, ServerSpec};
@@ -137,9 +139,11 @@ fn schema_violation_then_valid_answer_succeeds() {
 
 #[test]
 fn retry_after_on_429_is_honoured() {
+    const MARKER: &str = "RESOURCE_EXHAUSTED (retry-after test)";
+    waits::record();
     let server = MockServer::start(ServerSpec::gemini(GEMINI_KEY), |r| {
         if r.seq == 0 {
-            MockReply::status(429, "RESOURCE_EXHAUSTED").with_header("retry-after", "1")
+            MockReply::status(429, MARKER).with_header("retry-after", "1")
         } else {
             MockReply::ok(Api::Gemini, &answer(r.frame_names.len(), "after"))
         }
@@ -149,16 +153,41 @@ fn retry_after_on_429_is_honoured() {
         gemini_runner(&server, RunOptions::default()).run_collect(vec![synthetic_chunk(0, 1, 32, 32)]);
     let elapsed = start.elapsed();
     assert!(outcomes[0].result.is_ok());
+    // The one retry waited the server's Retry-After (1 s), not the 5-10 ms backoff of the test transport;
+    // a sleep never ends early, so the run took at least that long.
+    assert_eq!(retry_waits_ms(MARKER), [1000]);
     assert!(elapsed >= Duration::from_millis(1000), "waited only {elapsed:?}");
-    assert!(elapsed < Duration::from_millis(3000), "waited {elapsed:?}");
+    assert_eq!(report.calls[0].http_requests, 2);
+}
+
+#[test]
+fn retry_after_is_capped_at_max_retry_after_secs() {
+    const MARKER: &str = "RESOURCE_EXHAUSTED (retry-after cap test)";
+    waits::record();
+    let server = MockServer::start(ServerSpec::gemini(GEMINI_KEY), |r| {
+        if r.seq == 0 {
+            MockReply::status(429, MARKER).with_header("retry-after", "3600")
+        } else {
+            MockReply::ok(Api::Gemini, &answer(r.frame_names.len(), "capped"))
+        }
+    });
+    let cfg = resolve("gemini", &server.base_url, None, &[("GEMINI_API_KEY", GEMINI_KEY)], |c| {
+        c.transport.max_retry_after_secs = 0.2;
+    });
+    let (outcomes, report) =
+        runner(&cfg, RunOptions::default()).run_collect(vec![synthetic_chunk(0, 1, 32, 32)]);
+    assert!(outcomes[0].result.is_ok());
+    assert_eq!(retry_waits_ms(MARKER), [200], "an hour's Retry-After is cut to max_retry_after_secs");
     assert_eq!(report.calls[0].http_requests, 2);
 }
 
 #[test]
 fn server_errors_are_retried_with_backoff() {
+    const MARKER: &str = "internal (backoff test)";
+    waits::record();
     let server = MockServer::start(ServerSpec::gemini(GEMINI_KEY), |r| {
         if r.seq < 2 {
-            MockReply::status(500, "internal")
+            MockReply::status(500, MARKER)
         } else {
             MockReply::ok(Api::Gemini, &answer(r.frame_names.len(), "late"))
         }
@@ -168,6 +197,11 @@ fn server_errors_are_retried_with_backoff() {
     assert!(outcomes[0].result.is_ok());
     assert_eq!(report.calls[0].http_requests, 3);
     assert_eq!(report.totals.http_requests, 3);
+    // Exponential backoff with jitter in [0.5, 1]: 10 ms then 20 ms (fast_transport's backoff_initial_ms),
+    // as whole milliseconds.
+    let waits = retry_waits_ms(MARKER);
+    assert_eq!(waits.len(), 2, "{waits:?}");
+    assert!((5..=10).contains(&waits[0]) && (10..=20).contains(&waits[1]), "{waits:?}");
 }
 
 #[test]
@@ -208,12 +242,12 @@ fn timeouts_are_reported() {
         c.transport.request_timeout_secs = 0.3;
         c.transport.max_retries = 1;
     });
-    let start = Instant::now();
     let (outcomes, _) = runner(&cfg, RunOptions::default()).run_collect(vec![synthetic_chunk(0, 1, 32, 32)]);
+    // The server answers validly, but only after 1.5 s: a failure saying "timed out" is the 0.3 s
+    // timeout cutting both attempts short (no wall-clock bound needed).
     let failure = outcomes[0].result.as_ref().unwrap_err();
     assert!(failure.reason.contains("timed out"), "{}", failure.reason);
     assert_eq!(server.num_requests(), 2, "a timeout is retried once");
-    assert!(start.elapsed() < Duration::from_millis(1400), "{:?}", start.elapsed());
 }
 
 #[test]
@@ -406,4 +440,71 @@ fn a_text_call_sends_the_prompt_without_images_to_either_api() {
         resolve("openai", &server.base_url, Some("qwen2.5-vl"), &[("OPENAI_API_KEY", OPENAI_KEY)], |_| {});
     let backend = zing3d_vlm::build_backend(&cfg).unwrap();
     assert!(zing3d_vlm::call_text(backend.as_ref(), prompt).is_err());
+}
+
+/// The retry waits the transport decided on, read from its `"transient failure; retrying"` warnings
+/// (their `wait_ms` field) by a process-wide tracing subscriber: a record of the schedule that does not
+/// depend on how fast the machine runs.
+mod waits {
+    use std::sync::{Mutex, Once};
+
+    use tracing::field::{Field, Visit};
+    use tracing::span::{Attributes, Id, Record};
+    use tracing::{Event, Metadata, Subscriber};
+
+    /// `(error text, wait in ms)` of every retry warning seen, across the tests of this binary.
+    static WAITS: Mutex<Vec<(String, u64)>> = Mutex::new(Vec::new());
+
+    struct RetryWarnings;
+
+    #[derive(Default)]
+    struct Fields {
+        error: String,
+        wait_ms: Option<u64>,
+    }
+
+    impl Visit for Fields {
+        fn record_debug(&mut self, field: &Field, value: &dyn std::fmt::Debug) {
+            match field.name() {
+                "error" => self.error = format!("{value:?}"),
+                "wait_ms" => self.wait_ms = format!("{value:?}").parse().ok(),
+                _ => {}
+            }
+        }
+    }
+
+    impl Subscriber for RetryWarnings {
+        fn enabled(&self, metadata: &Metadata<'_>) -> bool {
+            metadata.is_event() && metadata.fields().field("wait_ms").is_some()
+        }
+        fn new_span(&self, _: &Attributes<'_>) -> Id {
+            Id::from_u64(1)
+        }
+        fn record(&self, _: &Id, _: &Record<'_>) {}
+        fn record_follows_from(&self, _: &Id, _: &Id) {}
+        fn event(&self, event: &Event<'_>) {
+            let mut fields = Fields::default();
+            event.record(&mut fields);
+            if let Some(ms) = fields.wait_ms {
+                WAITS.lock().unwrap().push((fields.error, ms));
+            }
+        }
+        fn enter(&self, _: &Id) {}
+        fn exit(&self, _: &Id) {}
+    }
+
+    /// Installs the recorder (once per process); call it before the run whose waits are wanted.
+    pub fn record() {
+        static INSTALL: Once = Once::new();
+        INSTALL.call_once(|| {
+            tracing::subscriber::set_global_default(RetryWarnings)
+                .expect("no other global tracing subscriber in the vlm tests");
+        });
+    }
+
+    /// The waits, in ms and in order, of the retries whose error text contains `marker` (a string only
+    /// one test's server sends).
+    pub fn retry_waits_ms(marker: &str) -> Vec<u64> {
+        WAITS.lock().unwrap().iter().filter(|(e, _)| e.contains(marker)).map(|&(_, ms)| ms).collect()
+    }
 }

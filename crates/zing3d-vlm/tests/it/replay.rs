@@ -46,13 +46,21 @@ fn reference_files_deserialize_as_the_format() {
 #[test]
 fn replay_loads_all_reference_chunks_and_normalises_boxes() {
     let backend = format!("replay:{}", reference_dir().display());
-    let cfg = VlmConfig::default()
-        .resolve(&VlmOverrides { backend: Some(backend), ..VlmOverrides::default() })
+    // Caching on, with a directory of its own (and no environment, so nothing else is looked up).
+    let cache = tempfile::tempdir().unwrap();
+    let settings =
+        VlmConfig { cache: true, cache_dir: Some(cache.path().to_owned()), ..VlmConfig::default() };
+    let cfg = settings
+        .resolve_with_env(&VlmOverrides { backend: Some(backend), ..VlmOverrides::default() }, &|_| None)
         .unwrap();
-    assert!(cfg.cache_dir.is_some() || cfg.cache_dir.is_none());
+    // The cache directory resolves as for any backend...
+    assert_eq!(cfg.cache_dir.as_deref(), Some(cache.path()));
+    // ...but the runner opens no cache for a replay (its answers are files already).
     let runner = VlmRunner::from_config(&cfg).unwrap();
     assert!(runner.options().cache.is_none(), "replay is never cached");
     let (outcomes, report) = runner.run_collect(reference_chunks());
+    assert_eq!(std::fs::read_dir(cache.path()).unwrap().count(), 0, "nothing was written to the cache");
+    assert_eq!(report.totals.cached_calls, 0);
     assert_eq!(report.chunks, 5);
     assert!(report.failed.is_empty(), "{:?}", report.failed);
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);

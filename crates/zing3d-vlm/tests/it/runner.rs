@@ -17,7 +17,9 @@ fn chunk_of(r: &crate::server::Recorded) -> usize {
 fn k_calls_in_flight_and_results_in_chunk_order() {
     const N: usize = 12;
     const K: usize = 3;
-    // Earlier chunks answer later, so the server finishes them out of order.
+    // Within chunks 1-4, 5-8 and 9-11 earlier chunks answer later (130, 100, 70, then 40 ms), so calls
+    // finish out of order; the runner hands outcomes over in input order all the same (here input order
+    // is chunk order).
     let server = MockServer::start(ServerSpec::gemini(KEY), |r| {
         let c = chunk_of(r);
         MockReply::ok(Api::Gemini, &answer(r.frame_names.len(), &format!("c{c}")))
@@ -35,9 +37,35 @@ fn k_calls_in_flight_and_results_in_chunk_order() {
     assert_eq!(order, (0..N).collect::<Vec<_>>());
     assert_eq!(server.max_in_flight(), K);
     assert_eq!(report.chunks_ok, N);
-    // Finishing order on the server differed from chunk order.
-    let served: Vec<usize> = server.requests().iter().map(chunk_of).collect();
-    assert_eq!(served.len(), N);
+    // Every chunk reached the server exactly once.
+    let mut served: Vec<usize> = server.requests().iter().map(chunk_of).collect();
+    served.sort_unstable();
+    assert_eq!(served, (0..N).collect::<Vec<_>>());
+}
+
+#[test]
+fn results_come_in_input_order_not_chunk_index_order() {
+    // Chunk indices out of order in the input, the first answering last: outcomes follow the input.
+    let input = [5usize, 2, 9, 0];
+    let server = MockServer::start(ServerSpec::gemini(KEY), |r| {
+        let c = chunk_of(r);
+        let delay = match c {
+            5 => 150,
+            2 => 100,
+            9 => 50,
+            _ => 0,
+        };
+        MockReply::ok(Api::Gemini, &answer(r.frame_names.len(), &format!("c{c}")))
+            .delayed(Duration::from_millis(delay))
+    });
+    let cfg = resolve("gemini", &server.base_url, None, &[("GEMINI_API_KEY", KEY)], |_| {});
+    let run = runner(&cfg, RunOptions { concurrency: 4, ..RunOptions::default() });
+    let mut order = Vec::new();
+    run.run(input.iter().map(|&i| synthetic_chunk(i, 1, 16, 16)), |o| {
+        assert_eq!(o.result.as_ref().unwrap().objects[0].label, format!("chair c{}", o.chunk_index));
+        order.push(o.chunk_index);
+    });
+    assert_eq!(order, input);
 }
 
 #[test]
