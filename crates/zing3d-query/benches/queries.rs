@@ -4,6 +4,7 @@
 //! targets within 1 m of the true object, and latency.
 //!
 //! `cargo bench -p zing3d-query --bench queries` (about a minute on 2 cores)
+#![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;

@@ -1,4 +1,5 @@
 //! The `zing3d` binary end to end on the real sample data.
+#![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,4 +1,5 @@
 //! Integration tests over the real sample data in `../shared/data` (one test binary).
+#![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 mod bad_input;
 mod habitat;

@@ -1,4 +1,5 @@
 //! The engine on real frames: the ICL-NUIM living room with the reviewer's reference 2D scene graphs.
+#![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;

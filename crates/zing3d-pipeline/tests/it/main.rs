@@ -1,5 +1,6 @@
 //! Acceptance on real data: `zing3d build ../shared/data/icl_livingroom1 --stride 5
 //! --vlm replay:../shared/data/icl_livingroom1/reference_2dsg` against the reviewer's inventory.
+#![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 mod resume;
 

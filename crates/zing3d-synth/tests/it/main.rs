@@ -1,6 +1,7 @@
 //! Integration tests of the synthetic scenes: the dataset reads like any other layout, depth and poses
 //! agree by reprojection, the truth matches what was rendered, and the simulated VLM's answers go
 //! through the real parser with the documented noise.
+#![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 use std::sync::OnceLock;
 
