@@ -75,7 +75,8 @@ pub fn parse_npy(bytes: &[u8]) -> std::result::Result<NpyArray, String> {
         .collect::<std::result::Result<_, _>>()?;
     let count = shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d)).ok_or("shape overflows")?;
     let body = &bytes[header_end..];
-    let (endian, kind) = descr.split_at(1.min(descr.len()));
+    // The byte-order character is ASCII in any valid file; a non-ASCII first character is refused.
+    let (endian, kind) = descr.split_at(descr.chars().next().map_or(0, char::len_utf8));
     let little = match endian {
         "<" | "|" | "=" => true,
         ">" => false,
@@ -208,5 +209,12 @@ mod tests {
         let mut bad = encode_npy("<f4", &[1], &data);
         bad[8] = 0xff; // header length past the end
         assert!(parse_npy(&bad).is_err());
+    }
+
+    #[test]
+    fn a_dtype_starting_with_a_multibyte_character_is_an_error_not_a_panic() {
+        // Found by the npy fuzz target: the byte-order split landed inside a two-byte character.
+        let err = parse_npy(&encode_npy("\u{642}u1", &[1], &[0])).unwrap_err();
+        assert!(err.contains("unsupported dtype"), "{err}");
     }
 }
