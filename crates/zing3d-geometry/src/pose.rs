@@ -176,7 +176,9 @@ impl WorldUp {
         if !up.iter().all(|v| v.is_finite()) || up.norm() < 1e-9 {
             return Err(GeometryError::InvalidParameter(format!("up vector {up:?} is zero or not finite")));
         }
-        Ok(Self(Unit::new_normalize(up)))
+        // Scaled first: the norm of a vector with a component near f64::MAX overflows to infinity, and
+        // dividing by it would give the zero vector.
+        Ok(Self(Unit::new_normalize(up / up.amax())))
     }
     /// The unit up vector in world coordinates.
     pub fn up(&self) -> Unit<Vector3<f64>> {
@@ -207,6 +209,16 @@ mod tests {
     use super::*;
     use nalgebra::Point3;
     use proptest::prelude::*;
+
+    #[test]
+    fn an_up_vector_with_a_huge_component_normalises_instead_of_vanishing() {
+        // Found by the graph_json fuzz target: the norm of [0, 1e307, 1] overflows, and the vector
+        // divided by it was zero, so a graph loaded but its saved file did not.
+        let up = WorldUp::from_up(Vector3::new(0.0, 1e307, 1.0)).unwrap();
+        assert!((up.up().y - 1.0).abs() < 1e-12 && up.up().iter().all(|v| v.is_finite()));
+        assert!(WorldUp::from_up(Vector3::new(f64::MAX, f64::MAX, 0.0)).is_ok());
+        assert!(WorldUp::from_up(Vector3::zeros()).is_err());
+    }
 
     fn arbitrary_pose(rx: f64, ry: f64, rz: f64, t: [f64; 3]) -> Pose {
         Isometry3::from_parts(
