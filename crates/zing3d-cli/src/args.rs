@@ -96,6 +96,18 @@ pub struct VlmArgs {
     /// TOML file with VLM settings (keys may also come from GEMINI_API_KEY / OPENAI_API_KEY).
     #[arg(long)]
     pub vlm_config: Option<PathBuf>,
+    /// Longest VLM answer accepted, bytes (config `limits.max_answer_bytes`, default 4 MiB).
+    #[arg(long)]
+    pub max_answer_bytes: Option<usize>,
+    /// Most objects kept from one chunk answer (config `limits.max_objects`, default 300).
+    #[arg(long)]
+    pub max_objects_per_chunk: Option<usize>,
+    /// Most relations kept from one chunk answer (config `limits.max_relations`, default 2000).
+    #[arg(long)]
+    pub max_relations_per_chunk: Option<usize>,
+    /// Largest HTTP response body read, bytes (config `transport.max_response_bytes`, default 32 MiB).
+    #[arg(long)]
+    pub max_response_bytes: Option<u64>,
 }
 
 impl VlmArgs {
@@ -112,6 +124,20 @@ impl VlmArgs {
             concurrency: self.concurrency,
             no_cache: self.no_cache,
         };
+        let mut file = file;
+        let limits = &mut file.limits;
+        if let Some(n) = self.max_answer_bytes {
+            limits.max_answer_bytes = n;
+        }
+        if let Some(n) = self.max_objects_per_chunk {
+            limits.max_objects = n;
+        }
+        if let Some(n) = self.max_relations_per_chunk {
+            limits.max_relations = n;
+        }
+        if let Some(n) = self.max_response_bytes {
+            file.transport.max_response_bytes = n;
+        }
         Ok(file.resolve(&overrides)?)
     }
 }

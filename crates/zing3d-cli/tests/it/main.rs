@@ -375,3 +375,24 @@ fn synth_build_with_sim_eval_and_view_work_end_to_end() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("truth.json"));
 }
+
+#[test]
+fn answer_limit_flags_reach_the_parser() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = build(&dir.path().join("tiny"), &["--max-frames", "10", "--max-answer-bytes", "100"], &[]);
+    assert_eq!(r.status.code(), Some(1), "{r:?}");
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(stderr.contains("over the limit of 100 (limits.max_answer_bytes)"), "{stderr}");
+    let out = dir.path().join("one");
+    ok(&build(&out, &["--max-frames", "10", "--max-objects-per-chunk", "1"], &[]));
+    let report = std::fs::read_to_string(out.join("run_report.json")).unwrap();
+    assert!(report.contains("limits.max_objects"), "no warning about the cut objects");
+    let g: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("graph.json")).unwrap()).unwrap();
+    assert_eq!(g["objects"].as_array().unwrap().len(), 1);
+    let bad = build(&dir.path().join("zero"), &["--max-objects-per-chunk", "0"], &[]);
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("limits.max_objects must be at least 1"),
+        "{bad:?}"
+    );
+}
