@@ -91,6 +91,17 @@ macro_rules! limited_alloc {
 /// the target's `init`.
 pub fn init() {
     DEBUG.store(std::env::var_os("ZING3D_FUZZ_DEBUG").is_some(), Ordering::Relaxed);
+    // libfuzzer-sys's hook aborts at every panic, before unwinding. zing3d catches panics of the
+    // third-party image decoders (not panic-free on malformed data) and makes them the file's error,
+    // so a panic inside a registry crate is let unwind: caught by zing3d it is an error, uncaught it
+    // reaches libfuzzer-sys's own catch, which aborts and records the crash as before.
+    let abort_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let in_dependency = info.location().is_some_and(|l| l.file().contains("/.cargo/registry/"));
+        if !in_dependency {
+            abort_hook(info);
+        }
+    }));
     let mut malloc_mb = None;
     let mut rss_mb = None;
     for arg in std::env::args() {

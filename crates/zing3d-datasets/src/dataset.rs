@@ -472,7 +472,19 @@ impl Dataset {
 }
 
 /// Decodes image bytes of any supported format (detected from the bytes), within `limits`.
+///
+/// The decoders are third-party code and not all of them are panic-free on malformed data (zune-jpeg
+/// 0.5.15 unwraps inside its AVX2 IDCT on a crafted JPEG, found by the `color_image` fuzz target): a
+/// panic while decoding is this file's error, not the end of the run.
 fn decode_image_bytes(
+    bytes: &[u8],
+    limits: &ImageLimits,
+) -> std::result::Result<image::DynamicImage, String> {
+    std::panic::catch_unwind(|| decode_image_unguarded(bytes, limits))
+        .unwrap_or_else(|_| Err("the image decoder failed on malformed data (it panicked)".into()))
+}
+
+fn decode_image_unguarded(
     bytes: &[u8],
     limits: &ImageLimits,
 ) -> std::result::Result<image::DynamicImage, String> {

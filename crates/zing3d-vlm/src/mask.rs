@@ -39,7 +39,13 @@ pub fn decode_mask_png(mask: &str) -> Result<GrayImage> {
     limits.max_image_height = Some(MAX_MASK_SIDE_PX);
     limits.max_alloc = Some(64 << 20);
     reader.limits(limits);
-    let decoded = reader.decode().map_err(bad)?;
+    // A decoder that panics on malformed data loses the mask, not the run (see zing3d-datasets).
+    let decoded = std::panic::catch_unwind(move || reader.decode())
+        .map_err(|_| Error::Image {
+            context: "mask".into(),
+            detail: "the decoder panicked on malformed data".into(),
+        })?
+        .map_err(bad)?;
     Ok(decoded.to_luma8())
 }
 

@@ -225,3 +225,21 @@ fn crc32(bytes: &[u8]) -> u32 {
     }
     !crc
 }
+
+#[test]
+fn a_jpeg_that_makes_the_decoder_panic_is_an_error_not_a_crash() {
+    // Found by the color_image fuzz target: zing3d's own bytes, 581 of them, on which zune-jpeg's AVX2
+    // IDCT unwraps a None. On a machine where the decoder takes another path it may decode or fail,
+    // but it must return.
+    let bytes =
+        std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/malformed_idct.jpg"))
+            .unwrap();
+    let out = zing3d_datasets::decode_color(
+        &bytes,
+        zing3d_datasets::ColorEncoding::ImageFile,
+        &zing3d_datasets::ImageLimits::default(),
+    );
+    if let Err(e) = out {
+        assert!(!e.is_empty());
+    }
+}
