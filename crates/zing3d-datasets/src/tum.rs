@@ -39,8 +39,11 @@ fn read_list(path: &Path) -> Result<Vec<(f64, String)>> {
         let (Some(ts), Some(file)) = (parts.next(), parts.next()) else {
             return Err(parse_err(path, Some(i + 1), "expected 'timestamp filename'"));
         };
-        let ts: f64 =
-            ts.parse().map_err(|_| parse_err(path, Some(i + 1), format!("bad timestamp {ts:?}")))?;
+        let ts: f64 = ts
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite())
+            .ok_or_else(|| parse_err(path, Some(i + 1), format!("bad timestamp {ts:?}")))?;
         out.push((ts, file.to_string()));
     }
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -68,7 +71,11 @@ fn groundtruth_from(path: &Path, text: &str) -> Result<Vec<(f64, Pose)>> {
         if v.len() != 8 {
             return Err(parse_err(path, Some(i + 1), format!("expected 8 numbers, found {}", v.len())));
         }
-        // Non-finite samples (tracking lost) are left out: frames there find no pose and are skipped.
+        // Non-finite samples (tracking lost, or a timestamp out of range) are left out: frames there find
+        // no pose and are skipped.
+        if !v[0].is_finite() {
+            continue;
+        }
         if let Ok(p) = pose_from_translation_quaternion([v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]]) {
             out.push((v[0], p));
         }

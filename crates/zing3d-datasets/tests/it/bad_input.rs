@@ -243,3 +243,11 @@ fn a_jpeg_that_makes_the_decoder_panic_is_an_error_not_a_crash() {
         assert!(!e.is_empty());
     }
 }
+
+#[test]
+fn tum_samples_with_a_timestamp_out_of_range_are_left_out() {
+    // Found by the trajectory fuzz target: `1e309` parses to infinity, and such a sample was kept.
+    let text = "# ground truth\n1.0 0 0 0 0 0 0 1\n1e309 1 1 1 0 0 0 1\n2.0 0 0 1 0 0 0 1\n";
+    let samples = zing3d_datasets::parse_tum_groundtruth(text).unwrap();
+    assert_eq!(samples.iter().map(|(t, _)| *t).collect::<Vec<_>>(), [1.0, 2.0]);
+}
