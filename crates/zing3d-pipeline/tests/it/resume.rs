@@ -41,6 +41,18 @@ struct Flaky {
     calls: AtomicUsize,
 }
 
+impl Flaky {
+    /// The reference answers, chunk `fail_chunk` failing until `failing` is cleared.
+    fn failing_chunk(fail_chunk: usize) -> Arc<Self> {
+        Arc::new(Self {
+            inner: ReplayBackend::new(&reference(), BoxConvention::GeminiYxyx1000).unwrap(),
+            fail_chunk,
+            failing: AtomicBool::new(true),
+            calls: AtomicUsize::new(0),
+        })
+    }
+}
+
 impl VlmBackend for Flaky {
     fn name(&self) -> &str {
         "replay"
@@ -128,12 +140,7 @@ fn a_checkpoint_without_a_version_is_refused_with_a_clear_message() {
 fn failed_chunks_are_not_marked_done_and_are_retried_on_resume() {
     let dir = tempfile::tempdir().unwrap();
     let icl = data_dir().join("icl_livingroom1");
-    let flaky = Arc::new(Flaky {
-        inner: ReplayBackend::new(&reference(), BoxConvention::GeminiYxyx1000).unwrap(),
-        fail_chunk: 2,
-        failing: AtomicBool::new(true),
-        calls: AtomicUsize::new(0),
-    });
+    let flaky = Flaky::failing_chunk(2);
     let mut o = options(&icl, dir.path(), 10);
     o.backend = Some(Arc::clone(&flaky) as Arc<dyn VlmBackend>);
     let first = zing3d_pipeline::build(&o, &mut |_| {}).unwrap();
@@ -207,12 +214,7 @@ fn copy_dir(from: &Path, to: &Path) {
 fn after_a_mapping_error_no_further_chunk_is_sent_to_the_vlm() {
     let dir = tempfile::tempdir().unwrap();
     let icl = data_dir().join("icl_livingroom1");
-    let flaky = Arc::new(Flaky {
-        inner: ReplayBackend::new(&reference(), BoxConvention::GeminiYxyx1000).unwrap(),
-        fail_chunk: 0,
-        failing: AtomicBool::new(true),
-        calls: AtomicUsize::new(0),
-    });
+    let flaky = Flaky::failing_chunk(0);
     // Every frame: 22 chunks. The reference answers the first 5 (boxes matched by frame name), chunk 0
     // fails at first, and the 17 without an answer fail: 18 are left for a resume.
     let with_backend = |resume: bool| {
