@@ -150,12 +150,11 @@ fn is_token_byte(b: u8) -> bool {
     b.is_ascii_alphanumeric() || matches!(b, b'+' | b'-' | b'.')
 }
 
-/// A bare token outside strings: `null` for what JSON cannot represent (NaN, Infinity, a number that
-/// overflows a double), else the token unchanged.
-fn normalise_token(token: &[u8], actions: &mut RepairActions) -> Vec<u8> {
-    let lower = token.to_ascii_lowercase();
-    let word = lower.strip_prefix(b"-").or_else(|| lower.strip_prefix(b"+")).unwrap_or(&lower);
-    let non_finite = matches!(word, b"nan" | b"infinity" | b"inf")
+/// Writes a bare token found outside strings: `null` for what JSON cannot represent (NaN, Infinity, a
+/// number that overflows a double), else the token unchanged.
+fn push_token(out: &mut Vec<u8>, token: &[u8], actions: &mut RepairActions) {
+    let word = token.strip_prefix(b"-").or_else(|| token.strip_prefix(b"+")).unwrap_or(token);
+    let non_finite = [&b"nan"[..], b"infinity", b"inf"].iter().any(|w| word.eq_ignore_ascii_case(w))
         || (token.first().is_some_and(|b| b.is_ascii_digit() || *b == b'-')
             && std::str::from_utf8(token)
                 .ok()
@@ -163,9 +162,9 @@ fn normalise_token(token: &[u8], actions: &mut RepairActions) -> Vec<u8> {
                 .is_some_and(f64::is_infinite));
     if non_finite {
         actions.non_finite_numbers += 1;
-        b"null".to_vec()
+        out.extend_from_slice(b"null");
     } else {
-        token.to_vec()
+        out.extend_from_slice(token);
     }
 }
 
@@ -243,7 +242,7 @@ fn repair_from(text: &str, max_depth: usize) -> Result<(Value, RepairActions), R
             continue;
         }
         if !token.is_empty() {
-            out.extend(normalise_token(&token, &mut actions));
+            push_token(&mut out, &token, &mut actions);
             token.clear();
         }
         match b {
