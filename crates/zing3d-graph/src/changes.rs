@@ -68,6 +68,10 @@ pub struct GraphChanges {
     pub room_edges: ChangeSet<(RoomId, RoomId)>,
     /// Whether the building node changed.
     pub building_updated: bool,
+    /// Objects merged into another (absorbed -> kept), among the removed ones: the same physical object
+    /// seen twice. Only objects that existed at the last drain are listed, and chains are followed (an
+    /// object merged into one that was merged again points at the last).
+    pub merged: std::collections::BTreeMap<ObjectId, ObjectId>,
 }
 
 impl GraphChanges {
@@ -78,6 +82,7 @@ impl GraphChanges {
             && self.edges.is_empty()
             && self.room_edges.is_empty()
             && !self.building_updated
+            && self.merged.is_empty()
     }
 }
 

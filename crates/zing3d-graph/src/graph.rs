@@ -645,7 +645,16 @@ impl SceneGraph {
         self.index.insert(keep, bbox);
         self.changes.objects.mark_updated(keep);
         self.invalidate_relation_distances(keep);
+        let existed_at_drain = !self.changes.objects.added.contains(&absorb);
         self.remove_object(absorb);
+        for target in self.changes.merged.values_mut() {
+            if *target == absorb {
+                *target = keep;
+            }
+        }
+        if existed_at_drain {
+            self.changes.merged.insert(absorb, keep);
+        }
         if keep_room.is_none() && gone.room.is_some() {
             self.set_object_room(keep, gone.room)?;
         }
@@ -873,6 +882,25 @@ mod tests {
         assert_eq!(ch.objects.removed, BTreeSet::from([t.cup]));
         assert_eq!(ch.edges.removed, BTreeSet::from([(t.cup, t.table), (t.lamp, t.cup)]));
         assert!(g.relation_keys_of(t.lamp).is_empty());
+    }
+
+    #[test]
+    fn merges_are_tracked_as_removed_objects_with_their_target_and_chains_followed() {
+        let (mut g, t) = tiny_graph();
+        g.drain_changes();
+        g.merge_objects(t.table, t.cup).expect("merge");
+        g.merge_objects(t.sofa, t.table).expect("merge again");
+        let ch = g.drain_changes();
+        assert_eq!(ch.objects.removed, BTreeSet::from([t.table, t.cup]));
+        // The cup went into the table, which went into the sofa: both point at the sofa.
+        assert_eq!(ch.merged, BTreeMap::from([(t.cup, t.sofa), (t.table, t.sofa)]));
+        // An object added since the drain and merged away again is not reported.
+        let fresh = g.insert_object(ObjectNode::new(
+            "cushion",
+            ObjectGeometry::from_aabb(*g.object(t.sofa).expect("x").bbox()),
+        ));
+        g.merge_objects(t.sofa, fresh).expect("merge");
+        assert!(g.drain_changes().merged.is_empty());
     }
 
     #[test]

@@ -1,13 +1,19 @@
-// zing3d viewer: shows the embedded view model (format "zing3d-viewer-model", version 1) with three.js.
+// zing3d viewer: shows a view model (format "zing3d-viewer-model", version 1) with three.js.
 //
 // The side panel (hierarchy, search, details) is plain DOM and works without WebGL. The 3D view is built
 // after three.js is imported from a blob URL: an ES module cannot be loaded from file:// with src=, so the
 // library sits in a type="text/plain" script. State for tests: #object-count holds the number of objects
 // listed, body[data-ready] becomes "1" after the first frame (or once the page knows it cannot draw),
 // body[data-webgl] is "1" or "0". URL hash options: #search=TEXT, #select=OBJECT_ID, #overlays=0.
+//
+// Two modes. Static: the model is embedded in the page. Live (body[data-live="1"], made by
+// live_viewer_html): the page starts from an empty model, loads a session's model from the zing3d server
+// at body[data-live-api], follows its event stream and updates the scene in place, and asks queries
+// (see "Live mode" below; #token=T authenticates).
 
-const model = JSON.parse(document.getElementById('zing3d-model').textContent);
+let model = JSON.parse(document.getElementById('zing3d-model').textContent);
 const $ = (id) => document.getElementById(id);
+const LIVE = document.body.dataset.live === '1';
 
 // A query's path and target: a colour no relation status uses.
 const QUERY_COLOR = '#ff5fd2';
@@ -18,17 +24,27 @@ const STATUS_COLORS = {
   contradicted: '#e06464',
 };
 const CLEAR_COLOR = 0x14171d;
-const objects = model.objects;
-const objectById = new Map(objects.map((o) => [o.id, o]));
-const roomById = new Map(model.rooms.map((r) => [r.id, r]));
-const relationsByObject = new Map();
-model.relations.forEach((r, i) => {
-  r.index = i;
-  for (const id of [r.source, r.target]) {
-    if (!relationsByObject.has(id)) relationsByObject.set(id, []);
-    relationsByObject.get(id).push(r);
-  }
-});
+const DEFAULT_TITLE = 'zing3d scene graph';
+
+// Lookups over the model, rebuilt by indexModel whenever the model is replaced.
+let objects = [];
+let objectById = new Map();
+let roomById = new Map();
+let relationsByObject = new Map();
+function indexModel() {
+  objects = model.objects;
+  objectById = new Map(objects.map((o) => [o.id, o]));
+  roomById = new Map(model.rooms.map((r) => [r.id, r]));
+  relationsByObject = new Map();
+  model.relations.forEach((r, i) => {
+    r.index = i;
+    for (const id of [r.source, r.target]) {
+      if (!relationsByObject.has(id)) relationsByObject.set(id, []);
+      relationsByObject.get(id).push(r);
+    }
+  });
+}
+indexModel();
 
 const state = {
   query: '',
@@ -109,6 +125,7 @@ function renderStats() {
   rel.textContent = String(model.stats.live_relations);
   const hidden = model.stats.relations - model.stats.live_relations;
   if (hidden) rel.parentElement.title = `${hidden} more with only contradicted predicates`;
+  else rel.parentElement.removeAttribute('title');
 }
 
 function groups() {
@@ -374,10 +391,10 @@ function renderLegend() {
     item('indeterminate', 'indeterminate'),
     item('contradicted', 'contradicted'),
     h('span', {}, 'Boxes coloured by room'),
-    model.query
-      ? h('span', {}, h('i', { style: `border-top-color:${QUERY_COLOR}` }),
-        `query "${model.query.query || ''}": path and target, goal and kept objects bright`)
-      : null,
+    ...(model.query
+      ? [h('span', {}, h('i', { style: `border-top-color:${QUERY_COLOR}` }),
+        `query "${model.query.query || ''}": path and target, goal and kept objects bright`)]
+      : []), // (replaceChildren would write a null as the text "null")
   );
 }
 
@@ -388,11 +405,31 @@ function markReady() {
   document.body.dataset.ready = '1';
 }
 
+// The viewport's message: 'error' (WebGL or the app failed; it stays) or 'empty' (no objects yet, or no
+// session yet in live mode; it goes when objects arrive).
+let messageKind = null;
 function showMessage(title, text, { error = true } = {}) {
+  if (!error && messageKind === 'error') return;
   const m = $('message');
   m.replaceChildren(h('b', {}, title), text);
   m.hidden = false;
+  messageKind = error ? 'error' : 'empty';
   if (error) document.body.dataset.webgl = '0';
+}
+
+function hideEmptyMessage() {
+  if (messageKind !== 'empty') return;
+  $('message').hidden = true;
+  messageKind = null;
+}
+
+/** The 'empty' message, shown while the model has no objects. */
+function updateEmptyMessage() {
+  if (objects.length) return hideEmptyMessage();
+  if (!LIVE) showMessage('No objects yet', 'This scene graph has no objects to show.', { error: false });
+  else if (live.session) showMessage('No objects yet', 'The session has no objects yet; they appear here as its chunks are mapped.', { error: false });
+  else if (live.state === 'waiting') showMessage('Waiting for a session', 'The server has no mapping session yet; this page asks again every 2 s.', { error: false });
+  else showMessage('Connecting', `Asking ${live.api}/sessions for the session to show…`, { error: false });
 }
 
 function hasWebGL2() {
@@ -414,7 +451,6 @@ const FACES = [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7,
 const EDGES = [0, 1, 1, 2, 2, 3, 3, 0, 4, 5, 5, 6, 6, 7, 7, 4, 0, 4, 1, 5, 2, 6, 3, 7];
 
 function buildView(THREE, viewport) {
-  const up = new THREE.Vector3(...model.world_up).normalize();
   const vec = (p) => new THREE.Vector3(p[0], p[1], p[2]);
   const mean = (pts) => pts.reduce((a, p) => a.add(vec(p)), new THREE.Vector3()).multiplyScalar(1 / pts.length);
 
@@ -427,87 +463,55 @@ function buildView(THREE, viewport) {
 
   const scene = new THREE.Scene();
   const camera = new THREE.PerspectiveCamera(50, 1, 0.01, 1000);
-  camera.up.copy(up); // before the controls: they read camera.up once
-  document.body.dataset.cameraUp = up.toArray().map((v) => +v.toFixed(3)).join(',');
+  // Everything drawn from the model sits in `content`, rebuilt when the model changes (live mode); the
+  // renderer, the camera and the controls stay, so the camera stays where the user put it.
+  const content = new THREE.Group();
+  scene.add(content);
+  const labelLayer = $('labels');
 
-  // Scene bounds and the floor height, along up.
-  const bounds = new THREE.Box3();
-  let floor = Infinity;
-  const extend = (p) => {
-    if (!p) return;
-    const v = vec(p);
-    bounds.expandByPoint(v);
-    floor = Math.min(floor, v.dot(up));
-  };
-  for (const o of objects) (o.corners || [o.centroid]).forEach(extend);
-  for (const r of model.rooms) (r.corners || []).forEach(extend);
+  // The world's up and the horizontal axes h1, h2 (h1, h2 and up form a right-handed frame). The
+  // controls read camera.up once, so they are made anew when up changes.
+  let up = null;
+  let h1 = null;
+  let h2 = null;
+  let defaultDir = null;
+  let controls = null;
+  let cameraTouched = false; // the user moved the camera: model updates leave it alone
+  function setUp(worldUp) {
+    const next = Array.isArray(worldUp) && worldUp.length === 3 && worldUp.every(Number.isFinite)
+      ? vec(worldUp).normalize() : new THREE.Vector3(0, 0, 1);
+    if (up && up.distanceTo(next) < 1e-9) return false;
+    up = next;
+    camera.up.copy(up); // before the controls: they read camera.up once
+    document.body.dataset.cameraUp = up.toArray().map((v) => +v.toFixed(3)).join(',');
+    const ref = Math.abs(up.x) < 0.9 ? new THREE.Vector3(1, 0, 0) : new THREE.Vector3(0, 1, 0);
+    h1 = ref.clone().addScaledVector(up, -ref.dot(up)).normalize();
+    h2 = new THREE.Vector3().crossVectors(up, h1).normalize();
+    defaultDir = h1.clone().multiplyScalar(-0.55).addScaledVector(h2, -0.85).addScaledVector(up, 0.95).normalize();
+    const target = controls ? controls.target.clone() : null;
+    controls?.dispose();
+    controls = new THREE.OrbitControls(camera, canvas);
+    controls.screenSpacePanning = true;
+    controls.zoomToCursor = true;
+    if (target) controls.target.copy(target);
+    controls.addEventListener('change', requestRender);
+    controls.addEventListener('start', () => { tween = null; cameraTouched = true; hideTooltip(); });
+    return true;
+  }
 
-  // Horizontal axes: h1, h2 and up form a right-handed frame.
-  const ref = Math.abs(up.x) < 0.9 ? new THREE.Vector3(1, 0, 0) : new THREE.Vector3(0, 1, 0);
-  const h1 = ref.clone().addScaledVector(up, -ref.dot(up)).normalize();
-  const h2 = new THREE.Vector3().crossVectors(up, h1).normalize();
-
-  // The fused cloud.
+  // What is drawn from the model (see buildContent).
+  let bounds = new THREE.Box3();
+  let sphere = new THREE.Sphere();
+  let radius = 1;
+  let grid = null;
   let cloud = null;
-  if (model.cloud) {
-    const positions = new Float32Array(bytesFromBase64(model.cloud.positions_f32_b64).buffer);
-    const rgb = bytesFromBase64(model.cloud.colors_u8_b64);
-    const lut = new Float32Array(256);
-    for (let i = 0; i < 256; i++) {
-      const c = i / 255;
-      lut[i] = c <= 0.04045 ? c / 12.92 : Math.pow((c + 0.055) / 1.055, 2.4);
-    }
-    const original = new Float32Array(rgb.length);
-    for (let i = 0; i < rgb.length; i++) original[i] = lut[rgb[i]];
-    const byRoom = new Float32Array(rgb.length);
-    const tmp = new THREE.Color();
-    for (const [id, start, count] of model.cloud.ranges) {
-      tmp.set(objectById.get(id)?.color || model.unassigned_color); // linear working space
-      for (let i = start; i < start + count; i++) byRoom.set([tmp.r, tmp.g, tmp.b], 3 * i);
-    }
-    const geometry = new THREE.BufferGeometry();
-    geometry.setAttribute('position', new THREE.BufferAttribute(positions, 3));
-    geometry.setAttribute('color', new THREE.BufferAttribute(original.slice(), 3));
-    geometry.computeBoundingBox();
-    if (!geometry.boundingBox.isEmpty()) {
-      bounds.union(geometry.boundingBox);
-      const b = geometry.boundingBox;
-      for (const x of [b.min.x, b.max.x]) for (const y of [b.min.y, b.max.y]) for (const z of [b.min.z, b.max.z]) {
-        floor = Math.min(floor, new THREE.Vector3(x, y, z).dot(up));
-      }
-    }
-    const points = new THREE.Points(geometry, new THREE.PointsMaterial({ size: 2.5, sizeAttenuation: false, vertexColors: true }));
-    scene.add(points);
-    cloud = { points, original, byRoom, shownByRoom: false };
-  }
-  if (bounds.isEmpty()) {
-    bounds.set(new THREE.Vector3(-1, -1, -1), new THREE.Vector3(1, 1, 1));
-    floor = -1;
-  }
-  const sphere = bounds.getBoundingSphere(new THREE.Sphere());
-  const radius = Math.max(sphere.radius, 0.5);
-
-  // Grid on the floor, 1 m cells, lines on whole metres.
-  const corners8 = [];
-  for (const x of [bounds.min.x, bounds.max.x]) for (const y of [bounds.min.y, bounds.max.y]) for (const z of [bounds.min.z, bounds.max.z]) {
-    corners8.push(new THREE.Vector3(x, y, z));
-  }
-  const spanAlong = (axis) => {
-    const d = corners8.map((c) => c.dot(axis));
-    return Math.max(...d) - Math.min(...d);
-  };
-  const half = Math.ceil(Math.max(spanAlong(h1), spanAlong(h2)) * 0.7 + 1);
-  const gridSize = Math.min(2 * half, 400);
-  const grid = new THREE.GridHelper(gridSize, gridSize, 0x3b4250, 0x262b34);
-  grid.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), up);
-  grid.position.copy(h1).multiplyScalar(Math.round(sphere.center.dot(h1)))
-    .addScaledVector(h2, Math.round(sphere.center.dot(h2)))
-    .addScaledVector(up, floor - 0.001);
-  grid.material.transparent = true;
-  grid.material.opacity = 0.85;
-  grid.material.depthWrite = false;
-  grid.renderOrder = -2;
-  scene.add(grid);
+  let viewRooms = [];
+  let viewObjects = new Map();
+  let pickables = [];
+  let viewRelations = [];
+  let queryGroup = null;
+  let sizes = new Map();
+  const shownLabels = new Set();
 
   function hexahedron(corners) {
     const g = new THREE.BufferGeometry();
@@ -520,128 +524,242 @@ function buildView(THREE, viewport) {
     g.setAttribute('position', new THREE.Float32BufferAttribute(pairs.flatMap((i) => corners[i]), 3));
     return g;
   }
-
-  // Rooms: a translucent floor with its outline, and a faint wireframe of the extent.
-  const viewRooms = [];
-  for (const r of model.rooms) {
-    if (!r.corners) continue;
-    const lift = up.clone().multiplyScalar(0.003);
-    const floorCorners = r.corners.slice(0, 4).map((p) => vec(p).add(lift).toArray());
-    const floorGeometry = new THREE.BufferGeometry();
-    floorGeometry.setAttribute('position', new THREE.Float32BufferAttribute(floorCorners.flat(), 3));
-    floorGeometry.setIndex([0, 1, 2, 0, 2, 3]);
-    const floorMesh = new THREE.Mesh(floorGeometry, new THREE.MeshBasicMaterial({
-      color: r.color, transparent: true, opacity: 0.1, side: THREE.DoubleSide, depthWrite: false,
-    }));
-    floorMesh.renderOrder = -1;
-    const outline = new THREE.LineSegments(edges(floorCorners, [0, 1, 1, 2, 2, 3, 3, 0]),
-      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.9 }));
-    const walls = new THREE.LineSegments(edges(r.corners, EDGES.slice(16)),
-      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.22 }));
-    const top = new THREE.LineSegments(edges(r.corners, EDGES.slice(8, 16)),
-      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.12 }));
-    const group = new THREE.Group();
-    group.add(floorMesh, outline, walls, top);
-    scene.add(group);
-    viewRooms.push({ r, group, floorMesh, anchor: mean(floorCorners), box: new THREE.Box3().setFromPoints(r.corners.map(vec)) });
+  function dispose(group) {
+    group.traverse((o) => {
+      o.geometry?.dispose();
+      for (const m of [o.material].flat()) m?.dispose();
+    });
+    group.clear();
   }
 
-  // Objects: a translucent box, its edges, and the centroid.
-  const viewObjects = new Map();
-  const pickables = [];
-  for (const o of objects) {
-    const vo = { o, match: true };
-    if (o.corners) {
-      vo.fill = new THREE.Mesh(hexahedron(o.corners), new THREE.MeshBasicMaterial({
-        color: o.color, transparent: true, opacity: 0.14, side: THREE.DoubleSide, depthWrite: false,
+  // The scene from the model: bounds and floor, cloud, grid, rooms, objects, the query, relations and
+  // their labels. Returns whether the world's up changed.
+  function buildContent() {
+    dispose(content);
+    labelLayer.replaceChildren();
+    shownLabels.clear();
+    queryGroup = null;
+    const upChanged = setUp(model.world_up);
+
+    // Scene bounds and the floor height, along up.
+    bounds = new THREE.Box3();
+    let floor = Infinity;
+    const extend = (p) => {
+      if (!p) return;
+      const v = vec(p);
+      bounds.expandByPoint(v);
+      floor = Math.min(floor, v.dot(up));
+    };
+    for (const o of objects) (o.corners || [o.centroid]).forEach(extend);
+    for (const r of model.rooms) (r.corners || []).forEach(extend);
+
+    // The fused cloud.
+    cloud = null;
+    if (model.cloud) {
+      const positions = new Float32Array(bytesFromBase64(model.cloud.positions_f32_b64).buffer);
+      const rgb = bytesFromBase64(model.cloud.colors_u8_b64);
+      const lut = new Float32Array(256);
+      for (let i = 0; i < 256; i++) {
+        const c = i / 255;
+        lut[i] = c <= 0.04045 ? c / 12.92 : Math.pow((c + 0.055) / 1.055, 2.4);
+      }
+      const original = new Float32Array(rgb.length);
+      for (let i = 0; i < rgb.length; i++) original[i] = lut[rgb[i]];
+      const byRoom = new Float32Array(rgb.length);
+      const tmp = new THREE.Color();
+      for (const [id, start, count] of model.cloud.ranges) {
+        tmp.set(objectById.get(id)?.color || model.unassigned_color); // linear working space
+        for (let i = start; i < start + count; i++) byRoom.set([tmp.r, tmp.g, tmp.b], 3 * i);
+      }
+      const geometry = new THREE.BufferGeometry();
+      geometry.setAttribute('position', new THREE.BufferAttribute(positions, 3));
+      geometry.setAttribute('color', new THREE.BufferAttribute(original.slice(), 3));
+      geometry.computeBoundingBox();
+      if (!geometry.boundingBox.isEmpty()) {
+        bounds.union(geometry.boundingBox);
+        const b = geometry.boundingBox;
+        for (const x of [b.min.x, b.max.x]) for (const y of [b.min.y, b.max.y]) for (const z of [b.min.z, b.max.z]) {
+          floor = Math.min(floor, new THREE.Vector3(x, y, z).dot(up));
+        }
+      }
+      const points = new THREE.Points(geometry, new THREE.PointsMaterial({ size: 2.5, sizeAttenuation: false, vertexColors: true }));
+      content.add(points);
+      cloud = { points, original, byRoom, shownByRoom: false };
+    }
+    if (bounds.isEmpty()) {
+      bounds.set(new THREE.Vector3(-1, -1, -1), new THREE.Vector3(1, 1, 1));
+      floor = -1;
+    }
+    sphere = bounds.getBoundingSphere(new THREE.Sphere());
+    radius = Math.max(sphere.radius, 0.5);
+
+    // Grid on the floor, 1 m cells, lines on whole metres.
+    const corners8 = [];
+    for (const x of [bounds.min.x, bounds.max.x]) for (const y of [bounds.min.y, bounds.max.y]) for (const z of [bounds.min.z, bounds.max.z]) {
+      corners8.push(new THREE.Vector3(x, y, z));
+    }
+    const spanAlong = (axis) => {
+      const d = corners8.map((c) => c.dot(axis));
+      return Math.max(...d) - Math.min(...d);
+    };
+    const half = Math.ceil(Math.max(spanAlong(h1), spanAlong(h2)) * 0.7 + 1);
+    const gridSize = Math.min(2 * half, 400);
+    grid = new THREE.GridHelper(gridSize, gridSize, 0x3b4250, 0x262b34);
+    grid.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), up);
+    grid.position.copy(h1).multiplyScalar(Math.round(sphere.center.dot(h1)))
+      .addScaledVector(h2, Math.round(sphere.center.dot(h2)))
+      .addScaledVector(up, floor - 0.001);
+    grid.material.transparent = true;
+    grid.material.opacity = 0.85;
+    grid.material.depthWrite = false;
+    grid.renderOrder = -2;
+    content.add(grid);
+
+    // Rooms: a translucent floor with its outline, and a faint wireframe of the extent.
+    viewRooms = [];
+    for (const r of model.rooms) {
+      if (!r.corners) continue;
+      const lift = up.clone().multiplyScalar(0.003);
+      const floorCorners = r.corners.slice(0, 4).map((p) => vec(p).add(lift).toArray());
+      const floorGeometry = new THREE.BufferGeometry();
+      floorGeometry.setAttribute('position', new THREE.Float32BufferAttribute(floorCorners.flat(), 3));
+      floorGeometry.setIndex([0, 1, 2, 0, 2, 3]);
+      const floorMesh = new THREE.Mesh(floorGeometry, new THREE.MeshBasicMaterial({
+        color: r.color, transparent: true, opacity: 0.1, side: THREE.DoubleSide, depthWrite: false,
       }));
-      vo.fill.userData.objectId = o.id;
-      vo.edges = new THREE.LineSegments(edges(o.corners), new THREE.LineBasicMaterial({ color: o.color, transparent: true, opacity: 0.95 }));
-      scene.add(vo.fill, vo.edges);
-      pickables.push(vo.fill);
-      vo.box = new THREE.Box3().setFromPoints(o.corners.map(vec));
-      vo.volume = o.size ? Math.max(o.size[0] * o.size[1] * o.size[2], 1e-9) : 1;
-      vo.anchor = mean(o.corners.slice(4)).addScaledVector(up, 0.02);
+      floorMesh.renderOrder = -1;
+      const outline = new THREE.LineSegments(edges(floorCorners, [0, 1, 1, 2, 2, 3, 3, 0]),
+        new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.9 }));
+      const walls = new THREE.LineSegments(edges(r.corners, EDGES.slice(16)),
+        new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.22 }));
+      const top = new THREE.LineSegments(edges(r.corners, EDGES.slice(8, 16)),
+        new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.12 }));
+      const group = new THREE.Group();
+      group.add(floorMesh, outline, walls, top);
+      content.add(group);
+      viewRooms.push({ r, group, floorMesh, anchor: mean(floorCorners), box: new THREE.Box3().setFromPoints(r.corners.map(vec)) });
     }
-    vo.center = o.centroid ? vec(o.centroid) : vo.box ? vo.box.getCenter(new THREE.Vector3()) : null;
-    if (!vo.anchor && vo.center) vo.anchor = vo.center.clone();
-    viewObjects.set(o.id, vo);
-  }
-  const centroidList = objects.filter((o) => o.centroid);
-  if (centroidList.length) {
-    const g = new THREE.BufferGeometry();
-    g.setAttribute('position', new THREE.Float32BufferAttribute(centroidList.flatMap((o) => o.centroid), 3));
-    const c = new THREE.Color();
-    g.setAttribute('color', new THREE.Float32BufferAttribute(centroidList.flatMap((o) => c.set(o.color).toArray()), 3));
-    scene.add(new THREE.Points(g, new THREE.PointsMaterial({ size: 6, sizeAttenuation: false, vertexColors: true })));
+
+    // Objects: a translucent box, its edges, and the centroid.
+    viewObjects = new Map();
+    pickables = [];
+    for (const o of objects) {
+      const vo = { o, match: true };
+      if (o.corners) {
+        vo.fill = new THREE.Mesh(hexahedron(o.corners), new THREE.MeshBasicMaterial({
+          color: o.color, transparent: true, opacity: 0.14, side: THREE.DoubleSide, depthWrite: false,
+        }));
+        vo.fill.userData.objectId = o.id;
+        vo.edges = new THREE.LineSegments(edges(o.corners), new THREE.LineBasicMaterial({ color: o.color, transparent: true, opacity: 0.95 }));
+        content.add(vo.fill, vo.edges);
+        pickables.push(vo.fill);
+        vo.box = new THREE.Box3().setFromPoints(o.corners.map(vec));
+        vo.volume = o.size ? Math.max(o.size[0] * o.size[1] * o.size[2], 1e-9) : 1;
+        vo.anchor = mean(o.corners.slice(4)).addScaledVector(up, 0.02);
+      }
+      vo.center = o.centroid ? vec(o.centroid) : vo.box ? vo.box.getCenter(new THREE.Vector3()) : null;
+      if (!vo.anchor && vo.center) vo.anchor = vo.center.clone();
+      viewObjects.set(o.id, vo);
+    }
+    const centroidList = objects.filter((o) => o.centroid);
+    if (centroidList.length) {
+      const g = new THREE.BufferGeometry();
+      g.setAttribute('position', new THREE.Float32BufferAttribute(centroidList.flatMap((o) => o.centroid), 3));
+      const c = new THREE.Color();
+      g.setAttribute('color', new THREE.Float32BufferAttribute(centroidList.flatMap((o) => c.set(o.color).toArray()), 3));
+      content.add(new THREE.Points(g, new THREE.PointsMaterial({ size: 6, sizeAttenuation: false, vertexColors: true })));
+    }
+
+    buildQuery();
+
+    // Relations: a line between centroids (dashed when contradicted) with an arrowhead toward the object.
+    viewRelations = [];
+    const yAxis = new THREE.Vector3(0, 1, 0);
+    for (const r of model.relations) {
+      const a = viewObjects.get(r.source)?.center;
+      const b = viewObjects.get(r.target)?.center;
+      if (!a || !b || a.distanceTo(b) < 1e-6) continue;
+      const color = STATUS_COLORS[r.status] || STATUS_COLORS.unchecked;
+      const geometry = new THREE.BufferGeometry().setFromPoints([a, b]);
+      const dashed = r.status === 'contradicted';
+      const material = dashed
+        ? new THREE.LineDashedMaterial({ color, dashSize: radius * 0.012, gapSize: radius * 0.008, transparent: true, opacity: 0.9 })
+        : new THREE.LineBasicMaterial({ color, transparent: true, opacity: 0.9 });
+      const line = new THREE.Line(geometry, material);
+      if (dashed) line.computeLineDistances();
+      const length = a.distanceTo(b);
+      const coneLength = Math.min(length * 0.2, THREE.MathUtils.clamp(radius * 0.012, 0.03, 0.12));
+      const cone = new THREE.Mesh(new THREE.ConeGeometry(coneLength * 0.32, coneLength, 12),
+        new THREE.MeshBasicMaterial({ color, transparent: true, opacity: 0.95 }));
+      const dir = b.clone().sub(a).normalize();
+      cone.quaternion.setFromUnitVectors(yAxis, dir);
+      cone.position.copy(a).lerp(b, 0.62);
+      const group = new THREE.Group();
+      group.add(line, cone);
+      content.add(group);
+      viewRelations.push({ r, group, line, cone, a, b, mid: a.clone().lerp(b, 0.5) });
+    }
+
+    // Labels: HTML overlays, decluttered each frame (selected first, then rooms, then nearest objects).
+    const labels = [];
+    for (const vo of viewObjects.values()) {
+      if (!vo.anchor) continue;
+      vo.label = h('div', { class: 'label', style: `border-left-color:${vo.o.color}` }, vo.o.label || `object ${vo.o.id}`);
+      labelLayer.append(vo.label);
+      labels.push(vo.label);
+    }
+    for (const vr of viewRooms) {
+      vr.label = h('div', { class: 'label room-label', style: `color:${vr.r.color}` }, vr.r.name);
+      labelLayer.append(vr.label);
+      labels.push(vr.label);
+    }
+    for (const vr of viewRelations) {
+      const live = vr.r.predicates.filter(([, , s]) => s !== 'contradicted').map(([p]) => p);
+      vr.label = h('div', { class: 'label predicate' }, (live.length ? live : vr.r.predicates.map(([p]) => p)).join(', '));
+      labelLayer.append(vr.label);
+      labels.push(vr.label);
+    }
+    sizes = new Map(labels.map((el) => [el, { w: el.offsetWidth, h: el.offsetHeight }]));
+    for (const el of labels) el.style.display = 'none';
+    return upChanged;
   }
 
-  // A query result (zing3d view --query): the path on the floor, the target, the goal and the kept
-  // objects drawn brighter, everything else dimmed.
-  if (model.query) {
-    const q = model.query;
-    const keep = new Set([q.goal?.id, ...(q.kept || []).map((k) => k.id)]);
-    for (const vo of viewObjects.values()) {
-      const on = keep.has(vo.o.id);
-      if (vo.fill) vo.fill.material.opacity = vo.o.id === q.goal?.id ? 0.45 : on ? 0.25 : 0.05;
-      if (vo.edges) vo.edges.material.opacity = on ? 1.0 : 0.25;
+  // A query result (zing3d view --query, or the live page's query box): the path on the floor and the
+  // target; applyStyles draws the goal and the kept objects brighter and dims everything else.
+  function buildQuery() {
+    if (queryGroup) {
+      dispose(queryGroup);
+      content.remove(queryGroup);
     }
+    queryGroup = new THREE.Group();
+    content.add(queryGroup);
+    const q = model.query;
+    if (!q) return;
     const lift = (p) => vec(p).addScaledVector(up, 0.05);
     if (Array.isArray(q.path) && q.path.length >= 2) {
       const line = new THREE.Line(new THREE.BufferGeometry().setFromPoints(q.path.map(lift)),
         new THREE.LineBasicMaterial({ color: QUERY_COLOR }));
-      scene.add(line);
+      queryGroup.add(line);
     }
     if (q.target?.position) {
       const marker = new THREE.Mesh(new THREE.SphereGeometry(0.08, 16, 12), new THREE.MeshBasicMaterial({ color: QUERY_COLOR }));
       marker.position.copy(lift(q.target.position));
-      scene.add(marker);
+      queryGroup.add(marker);
     }
-    document.body.dataset.query = q.query || '';
-    document.body.dataset.queryGoal = String(q.goal?.id ?? '');
-  }
-
-  // Relations: a line between centroids (dashed when contradicted) with an arrowhead toward the object.
-  const viewRelations = [];
-  const yAxis = new THREE.Vector3(0, 1, 0);
-  for (const r of model.relations) {
-    const a = viewObjects.get(r.source)?.center;
-    const b = viewObjects.get(r.target)?.center;
-    if (!a || !b || a.distanceTo(b) < 1e-6) continue;
-    const color = STATUS_COLORS[r.status] || STATUS_COLORS.unchecked;
-    const geometry = new THREE.BufferGeometry().setFromPoints([a, b]);
-    const dashed = r.status === 'contradicted';
-    const material = dashed
-      ? new THREE.LineDashedMaterial({ color, dashSize: radius * 0.012, gapSize: radius * 0.008, transparent: true, opacity: 0.9 })
-      : new THREE.LineBasicMaterial({ color, transparent: true, opacity: 0.9 });
-    const line = new THREE.Line(geometry, material);
-    if (dashed) line.computeLineDistances();
-    const length = a.distanceTo(b);
-    const coneLength = Math.min(length * 0.2, THREE.MathUtils.clamp(radius * 0.012, 0.03, 0.12));
-    const cone = new THREE.Mesh(new THREE.ConeGeometry(coneLength * 0.32, coneLength, 12),
-      new THREE.MeshBasicMaterial({ color, transparent: true, opacity: 0.95 }));
-    const dir = b.clone().sub(a).normalize();
-    cone.quaternion.setFromUnitVectors(yAxis, dir);
-    cone.position.copy(a).lerp(b, 0.62);
-    const group = new THREE.Group();
-    group.add(line, cone);
-    scene.add(group);
-    viewRelations.push({ r, group, line, cone, a, b, mid: a.clone().lerp(b, 0.5) });
   }
 
   // Camera and controls.
-  const controls = new THREE.OrbitControls(camera, canvas);
-  controls.screenSpacePanning = true;
-  controls.zoomToCursor = true;
-  const defaultDir = h1.clone().multiplyScalar(-0.55).addScaledVector(h2, -0.85).addScaledVector(up, 0.95).normalize();
   const fitDistance = (r) => r / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2)) * 1.05;
-  function place(target, position) {
-    controls.target.copy(target);
-    camera.position.copy(position);
-    const d = position.distanceTo(target);
+  function clip() {
+    const d = camera.position.distanceTo(controls.target);
     camera.near = Math.max(d / 2000, 0.002);
     camera.far = Math.max(d * 20, radius * 40);
     camera.updateProjectionMatrix();
+  }
+  function place(target, position) {
+    controls.target.copy(target);
+    camera.position.copy(position);
+    clip();
     controls.update();
   }
   let tween = null;
@@ -667,36 +785,17 @@ function buildView(THREE, viewport) {
       flyTo(bounds, radius, 0.8);
     }
   }
-
-  // Labels: HTML overlays, decluttered each frame (selected first, then rooms, then nearest objects).
-  const labelLayer = $('labels');
-  const labels = [];
-  for (const vo of viewObjects.values()) {
-    if (!vo.anchor) continue;
-    vo.label = h('div', { class: 'label', style: `border-left-color:${vo.o.color}` }, vo.o.label || `object ${vo.o.id}`);
-    labelLayer.append(vo.label);
-    labels.push(vo.label);
+  /** The user asked for the whole scene: frame it, and follow the model's growth again. */
+  function resetByUser() {
+    cameraTouched = false;
+    reset(false);
   }
-  for (const vr of viewRooms) {
-    vr.label = h('div', { class: 'label room-label', style: `color:${vr.r.color}` }, vr.r.name);
-    labelLayer.append(vr.label);
-    labels.push(vr.label);
-  }
-  for (const vr of viewRelations) {
-    const live = vr.r.predicates.filter(([, , s]) => s !== 'contradicted').map(([p]) => p);
-    vr.label = h('div', { class: 'label predicate' }, (live.length ? live : vr.r.predicates.map(([p]) => p)).join(', '));
-    labelLayer.append(vr.label);
-    labels.push(vr.label);
-  }
-  const sizes = new Map(labels.map((el) => [el, { w: el.offsetWidth, h: el.offsetHeight }]));
-  for (const el of labels) el.style.display = 'none';
 
   const screenOf = (v) => {
     const p = v.clone().project(camera);
     if (p.z < -1 || p.z > 1) return null;
     return { x: (p.x + 1) / 2 * canvas.clientWidth, y: (1 - p.y) / 2 * canvas.clientHeight };
   };
-  const shownLabels = new Set();
   function updateLabels() {
     const sel = state.selected;
     const selObject = sel?.kind === 'object' ? sel.id : null;
@@ -765,8 +864,6 @@ function buildView(THREE, viewport) {
       markReady();
     }
   }
-  controls.addEventListener('change', requestRender);
-  controls.addEventListener('start', () => { tween = null; hideTooltip(); });
 
   function resize() {
     const w = Math.max(viewport.clientWidth, 1);
@@ -778,13 +875,16 @@ function buildView(THREE, viewport) {
   }
   new ResizeObserver(resize).observe(viewport);
 
-  // Styles from the filter, the selection, the hover and the layer toggles.
+  // Styles from the filter, the selection, the hover, the query and the layer toggles.
   function applyStyles() {
     const terms = queryTerms();
     const sel = state.selected;
     const hov = state.hovered;
     const selObject = sel?.kind === 'object' ? sel.id : null;
     const selRelation = sel?.kind === 'relation' ? model.relations[sel.id] : null;
+    const q = model.query;
+    const goal = q?.goal?.id;
+    const keep = q ? new Set([goal, ...(q.kept || []).map((k) => k.id)]) : null;
     for (const vo of viewObjects.values()) {
       vo.match = matches(vo.o, terms);
       if (!vo.fill) continue;
@@ -792,8 +892,9 @@ function buildView(THREE, viewport) {
       const isSel = id === selObject || (selRelation && (selRelation.source === id || selRelation.target === id));
       const isHover = hov?.kind === 'object' && hov.id === id;
       vo.fill.visible = vo.edges.visible = state.show.boxes || isSel;
-      vo.fill.material.opacity = !vo.match ? 0.025 : isSel ? 0.42 : isHover ? 0.3 : 0.14;
-      vo.edges.material.opacity = !vo.match ? 0.1 : 0.95;
+      const rest = !keep ? 0.14 : id === goal ? 0.45 : keep.has(id) ? 0.25 : 0.05;
+      vo.fill.material.opacity = !vo.match ? 0.025 : isSel ? 0.42 : isHover ? 0.3 : rest;
+      vo.edges.material.opacity = !vo.match ? 0.1 : !keep ? 0.95 : keep.has(id) ? 1.0 : 0.25;
       vo.edges.material.color.set(isSel ? '#ffffff' : vo.o.color);
     }
     for (const vr of viewRelations) {
@@ -829,7 +930,8 @@ function buildView(THREE, viewport) {
 
   function focusSelection() {
     const sel = state.selected;
-    if (!sel || sel.kind === 'building') return reset(false);
+    if (!sel || sel.kind === 'building') return resetByUser();
+    cameraTouched = true;
     if (sel.kind === 'object') {
       const vo = viewObjects.get(sel.id);
       if (vo?.box) flyTo(vo.box);
@@ -896,12 +998,14 @@ function buildView(THREE, viewport) {
     let content;
     if (target.kind === 'object') {
       const o = objectById.get(target.id);
+      if (!o) return hideTooltip();
       content = [
         h('div', { class: 't-title' }, o.label || `object ${o.id}`),
         h('div', { class: 't-sub' }, [o.category, roomName(o.room)].filter(Boolean).join(' · ')),
       ];
     } else {
       const r = model.relations[target.id];
+      if (!r) return hideTooltip();
       content = [
         h('div', { class: 't-title' }, `${objectName(r.source)} → ${objectName(r.target)}`),
         ...r.predicates.map(([p, support, status]) => h('div', {}, h('b', {}, p), ` ×${support} `, statusTag(status))),
@@ -954,17 +1058,36 @@ function buildView(THREE, viewport) {
     if (target) select(target, { focus: true });
   });
 
+  /** The model changed (live mode): the scene is rebuilt in place; the camera moves only when the user
+   * has not moved it (then it frames the grown scene) or when the world's up changed. */
+  function modelChanged({ wasEmpty = false } = {}) {
+    tween = null;
+    hideTooltip();
+    const upChanged = buildContent();
+    if (upChanged || (!cameraTouched && wasEmpty)) reset(true);
+    else if (!cameraTouched) flyTo(bounds, radius, 0.8);
+    else clip();
+    applyStyles();
+  }
+  /** The query changed: its overlay is redrawn. */
+  function queryChanged() {
+    buildQuery();
+    applyStyles();
+  }
+
+  buildContent();
   reset(true);
   resize();
   applyStyles();
-  return { applyStyles, focusSelection, reset, requestRender };
+  /** Where the camera is and looks at (for tests: model updates must not move it once the user has). */
+  const cameraState = () => ({
+    position: camera.position.toArray(), target: controls.target.toArray(), touched: cameraTouched,
+  });
+  return { applyStyles, focusSelection, reset: resetByUser, requestRender, modelChanged, queryChanged, cameraState };
 }
 
 async function start3d() {
   const viewport = $('viewport');
-  if (!objects.length) {
-    showMessage('No objects yet', 'This scene graph has no objects to show.', { error: false });
-  }
   if (!hasWebGL2()) {
     showMessage('WebGL is not available',
       'This browser could not create a WebGL 2 context, so the 3D view is off. The list and the details ' +
@@ -995,17 +1118,486 @@ async function start3d() {
 }
 
 // ---------------------------------------------------------------------------------------------------
-// Wiring.
+// A new model or query: the panel, the inspector and the scene follow.
 
-function bindToggle(id, key, { disabled = false } = {}) {
-  const input = $(id);
-  if (disabled) {
-    input.checked = false;
-    input.disabled = true;
-    input.parentElement.classList.add('disabled');
-    state.show[key] = false;
+/** `body[data-query]` and `body[data-query-goal]`, set once the query is drawn (for tests). */
+function markQuery() {
+  const q = model.query;
+  if (q) {
+    document.body.dataset.query = q.query || '';
+    document.body.dataset.queryGoal = String(q.goal?.id ?? '');
+  } else {
+    delete document.body.dataset.query;
+    delete document.body.dataset.queryGoal;
+  }
+}
+
+/** The query result shown changed: legend, highlight and overlay follow. */
+function queryChanged() {
+  renderLegend();
+  view?.queryChanged();
+  markQuery();
+}
+
+/** Replaces the model (live mode), in place: the selection stays when what it names is still there, and
+ * the camera stays where the user put it. */
+function setModel(next) {
+  const wasEmpty = !objects.length;
+  const sel = state.selected;
+  const selRelation = sel?.kind === 'relation' ? model.relations[sel.id] : null;
+  model = next;
+  indexModel();
+  if (sel?.kind === 'object' && !objectById.has(sel.id)) state.selected = null;
+  else if (sel?.kind === 'room' && !roomById.has(sel.id)) state.selected = null;
+  else if (sel?.kind === 'relation') {
+    const r = selRelation && model.relations.find((x) => x.source === selRelation.source && x.target === selRelation.target);
+    state.selected = r ? { kind: 'relation', id: r.index } : null;
+  }
+  state.hovered = null;
+  if (document.body.dataset.liveTitle !== 'fixed') {
+    const title = (model.building || '').trim() || DEFAULT_TITLE;
+    $('scene-title').textContent = title;
+    document.title = title;
+  }
+  renderStats();
+  renderLegend();
+  updateToggles();
+  renderTree();
+  renderInspector();
+  updateEmptyMessage();
+  view?.modelChanged({ wasEmpty });
+  markQuery();
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Live mode: one session of the zing3d server (`zing3d serve`), at the API base body[data-live-api].
+//
+//   GET  {api}/sessions                      -> {"sessions": [{id, state, ...}]}, newest last
+//   GET  {api}/sessions/{id}/view-model      -> {"version": V, "model": <view model>}
+//   GET  {api}/sessions/{id}/events?since=V  -> Server-Sent Events `change` (id = version) and `progress`
+//   POST {api}/sessions/{id}/query           <- {"query": text}  -> the QueryResult of `zing3d query --json`
+//
+// `?session=ID` picks the session, else the newest one (polled every 2 s until there is one). `#token=T`
+// is sent as `Authorization: Bearer T`, and as `access_token=T` on the event stream (an EventSource
+// cannot send headers). Errors are `{"error": {"status", "code", "message"}}`.
+//
+// Hash options besides the static page's: #token=T, and #query=TEXT (asked once the session's model is
+// loaded, as if typed into the query box).
+//
+// Markers for tests: body[data-live-session]; body[data-live-version] and #live-version, the model
+// version shown; body[data-live-state] and #live-progress[data-state], the session's state ("waiting"
+// before there is a session, "error" while the server cannot be reached); #live-progress's
+// data-frames-received, -frames-kept, -chunks-applied, -chunks-failed and -chunks-pending;
+// body[data-live-stream] ("connecting", "open", "retrying", "ended"); body[data-query-state] ("pending",
+// "ok", "error") and, once the answer is drawn, body[data-query-goal].
+
+const REFRESH_DEBOUNCE_MS = 300;
+const SESSION_POLL_MS = 2000;
+const RETRY_MIN_MS = 1000;
+const RETRY_MAX_MS = 30000;
+/** A stream open this long counts as healthy: its next drop retries quickly again. */
+const STREAM_HEALTHY_MS = 10000;
+/** Session states after which nothing changes any more: no stream is opened for them, and a dropped one
+ * is not reopened. */
+const TERMINAL_STATES = new Set(['done', 'failed', 'read-only']);
+
+const live = {
+  api: (document.body.dataset.liveApi ?? '/api/v1').replace(/\/+$/, ''),
+  token: null,
+  session: null,
+  version: -1, // the model version shown; -1 before the first
+  state: null, // the session's state, from its summary
+  refreshTimer: null,
+  fetching: false,
+  fetchAgain: false,
+  refreshRetryMs: RETRY_MIN_MS,
+  source: null,
+  streamTimer: null,
+  streamRetryMs: RETRY_MIN_MS,
+  query: null, // the query result shown, kept across model updates
+  queryAsked: 0, // number of the last query sent: answers to older ones are dropped
+  pendingSelect: null, // #select=ID, applied once that object is loaded
+};
+
+class ApiError extends Error {
+  constructor(status, code, message) {
+    super(message);
+    this.status = status;
+    this.code = code;
+  }
+}
+
+const sleep = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
+const sessionPath = () => `/sessions/${encodeURIComponent(live.session)}`;
+
+function describeError(e) {
+  if (!(e instanceof ApiError)) return String(e && e.message ? e.message : e);
+  const head = [e.status || null, e.code || null].filter(Boolean).join(' ');
+  const hint = e.status === 401 && !live.token ? ' (open the page with #token=YOUR_TOKEN)' : '';
+  return `${head ? head + ': ' : ''}${e.message}${hint}`;
+}
+
+/** `fetch` of the API, JSON in and out; throws an ApiError with the server's error when there is one. */
+async function api(path, { method = 'GET', body } = {}) {
+  const headers = { Accept: 'application/json' };
+  if (body !== undefined) headers['Content-Type'] = 'application/json';
+  if (live.token) headers.Authorization = `Bearer ${live.token}`;
+  let res;
+  try {
+    res = await fetch(`${live.api}${path}`, {
+      method, headers, cache: 'no-store', body: body === undefined ? undefined : JSON.stringify(body),
+    });
+  } catch (e) {
+    throw new ApiError(0, 'network', `cannot reach the server (${e && e.message ? e.message : e})`);
+  }
+  const text = await res.text();
+  let json = null;
+  try {
+    json = text ? JSON.parse(text) : null;
+  } catch {
+    json = null;
+  }
+  if (!res.ok) {
+    const err = json && typeof json.error === 'object' ? json.error : null;
+    throw new ApiError(err?.status ?? res.status, err?.code ?? '',
+      err?.message || text.trim().slice(0, 300) || res.statusText || `HTTP ${res.status}`);
+  }
+  if (json === null || typeof json !== 'object') throw new ApiError(res.status, 'bad_response', 'the server did not answer a JSON object');
+  return json;
+}
+
+function setLiveState(s) {
+  document.body.dataset.liveState = s;
+  const badge = $('live-state');
+  badge.textContent = s;
+  badge.dataset.state = s;
+}
+
+function setStream(s) {
+  document.body.dataset.liveStream = s;
+  const dot = $('live-stream');
+  dot.dataset.state = s;
+  dot.title = `event stream: ${s}`;
+}
+
+function showLiveError(e, what) {
+  const box = $('live-error');
+  box.textContent = `${what}: ${describeError(e)}`;
+  box.hidden = false;
+  if (!live.state) setLiveState('error');
+}
+
+function clearLiveError() {
+  $('live-error').hidden = true;
+}
+
+/** The session's summary (`progress` events, the `progress` of `change` events, the session list). */
+function showProgress(p) {
+  if (!p || typeof p !== 'object') return;
+  if (typeof p.state === 'string') live.state = p.state;
+  const state = live.state || 'unknown';
+  const el = $('live-progress');
+  const count = (v) => (Number.isFinite(v) ? String(v) : '—');
+  const fields = {
+    framesReceived: p.frames_received, framesKept: p.frames_kept, chunksApplied: p.chunks_applied,
+    chunksFailed: p.chunks_failed, chunksPending: p.chunks_pending,
+  };
+  el.dataset.state = state;
+  for (const [k, v] of Object.entries(fields)) {
+    if (Number.isFinite(v)) el.dataset[k] = String(v);
+    else delete el.dataset[k];
+  }
+  const graph = [
+    Number.isFinite(p.objects) ? plural(p.objects, 'object') : null,
+    Number.isFinite(p.rooms) ? plural(p.rooms, 'room') : null,
+    Number.isFinite(p.relations) ? plural(p.relations, 'relation') : null,
+  ].filter(Boolean).join(' · ');
+  el.replaceChildren(
+    h('div', {}, h('b', { class: `live-state-text ${state}` }, state), graph ? h('span', { class: 'muted' }, ` · ${graph}`) : null),
+    h('div', {}, `frames ${count(p.frames_received)} received · ${count(p.frames_kept)} kept`),
+    h('div', {}, `chunks ${count(p.chunks_applied)} applied · `,
+      h('span', { class: p.chunks_failed > 0 ? 'bad' : '' }, `${count(p.chunks_failed)} failed`),
+      ` · ${count(p.chunks_pending)} pending`),
+  );
+  setLiveState(state);
+}
+
+/** The session to show: ?session=ID, else the newest on the server (waiting for one). */
+async function pickSession() {
+  const named = new URLSearchParams(location.search).get('session');
+  if (named) return named;
+  let retryMs = SESSION_POLL_MS;
+  for (;;) {
+    try {
+      const body = await api('/sessions');
+      const list = Array.isArray(body.sessions) ? body.sessions.filter((s) => s && s.id != null) : [];
+      clearLiveError();
+      if (list.length) {
+        const newest = list[list.length - 1];
+        showProgress(newest);
+        return String(newest.id);
+      }
+      live.state = 'waiting';
+      setLiveState('waiting');
+      updateEmptyMessage();
+      const el = $('live-progress');
+      el.dataset.state = 'waiting';
+      el.replaceChildren(h('div', {}, 'waiting for a session…'),
+        h('div', { class: 'muted' }, `the list at ${live.api}/sessions is asked every ${SESSION_POLL_MS / 1000} s`));
+      retryMs = SESSION_POLL_MS;
+    } catch (e) {
+      showLiveError(e, 'cannot list the sessions');
+      retryMs = Math.min(retryMs * 2, RETRY_MAX_MS);
+    }
+    await sleep(retryMs);
+  }
+}
+
+/** Refetches the view model soon; calls within the debounce time share one fetch. */
+function scheduleRefresh(ms = REFRESH_DEBOUNCE_MS) {
+  if (live.refreshTimer != null) return;
+  live.refreshTimer = setTimeout(() => {
+    live.refreshTimer = null;
+    refresh();
+  }, ms);
+}
+
+/** Fetches the view model and shows it when it is newer than the one shown; one fetch at a time. */
+async function refresh() {
+  if (!live.session) return;
+  if (live.fetching) {
+    live.fetchAgain = true;
     return;
   }
+  live.fetching = true;
+  try {
+    do {
+      live.fetchAgain = false;
+      const body = await api(`${sessionPath()}/view-model`);
+      const m = body.model;
+      if (!Number.isFinite(body.version) || !m || m.format !== 'zing3d-viewer-model' || !Array.isArray(m.objects)) {
+        throw new ApiError(0, 'bad_response', 'the answer is not {"version", "model"} with a zing3d-viewer-model');
+      }
+      if (body.version > live.version) showLiveModel(body.version, m);
+    } while (live.fetchAgain);
+    live.refreshRetryMs = RETRY_MIN_MS;
+    clearLiveError();
+  } catch (e) {
+    showLiveError(e, 'cannot load the view model');
+    const ms = live.refreshRetryMs;
+    live.refreshRetryMs = Math.min(ms * 2, RETRY_MAX_MS);
+    scheduleRefresh(ms);
+  } finally {
+    live.fetching = false;
+  }
+}
+
+function showLiveModel(version, next) {
+  live.version = version;
+  if (live.query) next.query = live.query;
+  setModel(next);
+  if (live.query) renderQueryResult(live.query);
+  $('live-version').textContent = String(version);
+  document.body.dataset.liveVersion = String(version);
+  if (live.pendingSelect != null && objectById.has(live.pendingSelect)) {
+    select({ kind: 'object', id: live.pendingSelect }, { focus: true });
+    live.pendingSelect = null;
+  }
+}
+
+function eventData(e) {
+  try {
+    return JSON.parse(e.data);
+  } catch {
+    return null;
+  }
+}
+
+/** Follows the session's event stream; reopens it with backoff when it drops. */
+function connectStream() {
+  clearTimeout(live.streamTimer);
+  live.streamTimer = null;
+  const params = new URLSearchParams({ since: String(Math.max(live.version, 0)) });
+  if (live.token) params.set('access_token', live.token);
+  const source = new EventSource(`${live.api}${sessionPath()}/events?${params}`);
+  live.source = source;
+  setStream('connecting');
+  let openedAt = 0;
+  const heard = () => {
+    live.streamRetryMs = RETRY_MIN_MS;
+  };
+  source.addEventListener('open', () => {
+    openedAt = performance.now();
+    setStream('open');
+  });
+  source.addEventListener('change', (e) => {
+    heard();
+    const d = eventData(e);
+    if (d && d.progress) showProgress(d.progress);
+    const v = Number.isFinite(d?.version) ? d.version : Number.parseInt(e.lastEventId, 10);
+    if (!(v <= live.version)) scheduleRefresh(); // a newer version, or one that cannot be read
+  });
+  source.addEventListener('progress', (e) => {
+    heard();
+    const d = eventData(e);
+    if (!d) return;
+    showProgress(d);
+    if (Number.isFinite(d.version) && d.version > live.version) scheduleRefresh();
+  });
+  source.addEventListener('error', (e) => {
+    if (live.source !== source) return;
+    if (e instanceof MessageEvent) { // an `error` event the server sent, not a dropped connection
+      const d = eventData(e);
+      showLiveError(new ApiError(d?.error?.status ?? 0, d?.error?.code ?? '', d?.error?.message || String(e.data)), 'the event stream says');
+      return;
+    }
+    source.close();
+    live.source = null;
+    if (openedAt && performance.now() - openedAt > STREAM_HEALTHY_MS) live.streamRetryMs = RETRY_MIN_MS;
+    scheduleRefresh(0); // catch up with what the stream may have missed
+    if (TERMINAL_STATES.has(live.state)) {
+      setStream('ended');
+      return;
+    }
+    setStream('retrying');
+    const ms = live.streamRetryMs * (0.8 + 0.4 * Math.random());
+    live.streamRetryMs = Math.min(live.streamRetryMs * 2, RETRY_MAX_MS);
+    live.streamTimer = setTimeout(connectStream, ms);
+  });
+}
+
+// The query box.
+
+function setQueryState(s) {
+  document.body.dataset.queryState = s;
+  $('query-result').dataset.state = s;
+}
+
+function renderQueryResult(r) {
+  const g = r.goal || {};
+  const name = (id, label) => (objectById.has(id) ? objectLink(id) : `${label || 'object'} (#${id}, not in the graph shown)`);
+  const t = r.target;
+  const kept = Array.isArray(r.kept) ? r.kept : [];
+  const warnings = Array.isArray(r.warnings) ? r.warnings : [];
+  const why = Array.isArray(g.why) && g.why.length ? `: ${g.why.join(', ')}` : '';
+  const box = $('query-result');
+  box.replaceChildren(
+    h('div', { class: 'q-head' },
+      h('i', { style: `border-top-color:${QUERY_COLOR}` }),
+      h('span', { class: 'q-text' }, `“${r.query ?? ''}”`),
+      h('button', { class: 'q-clear', type: 'button', title: 'Clear the query', onclick: clearQueryByUser }, '×')),
+    h('dl', {},
+      h('dt', {}, 'Goal'), h('dd', {}, name(g.id, g.label), ` #${g.id}`, g.room ? h('span', { class: 'muted' }, ` in ${g.room}`) : null,
+        Number.isFinite(g.score) ? h('div', { class: 'muted' }, `score ${fmt(g.score)}${why}`) : null),
+      h('dt', {}, 'Target'), h('dd', {}, t && Array.isArray(t.position)
+        ? [`(${fmtVec(t.position)}) m`, h('div', { class: 'muted' }, `${fmt(t.distance_to_goal_m, 2, ' m')} from the goal, facing ${fmt(t.yaw_deg, 0)}°`)]
+        : 'none (no map, or no free cell near the goal)'),
+      r.path_length_m != null ? [h('dt', {}, 'Path'), h('dd', {}, fmt(r.path_length_m, 2, ' m'),
+        Array.isArray(r.rooms_on_path) && r.rooms_on_path.length ? h('div', { class: 'muted' }, `through ${r.rooms_on_path.join(' → ')}`) : null)] : null,
+      h('dt', {}, `Kept (${kept.length})`), h('dd', {}, kept.length
+        ? h('ul', {}, kept.map((k) => h('li', {}, name(k.id, k.label), k.reason ? h('span', { class: 'muted' }, ` · ${k.reason}`) : null)))
+        : 'none'),
+    ),
+    ...(warnings.length ? [h('ul', { class: 'q-warnings' }, warnings.map((w) => h('li', {}, String(w))))] : []),
+    h('div', { class: 'muted' }, [
+      `ranker ${r.ranker || '—'}`,
+      r.vlm ? `${r.vlm.backend} ${r.vlm.model}${r.vlm.cached ? ' (cached)' : ''}` : null,
+      r.prompt_tokens ? `${r.prompt_tokens} prompt tokens` : null,
+    ].filter(Boolean).join(' · ')),
+  );
+  box.hidden = false;
+}
+
+function clearQueryByUser() {
+  live.queryAsked++;
+  live.query = null;
+  delete model.query;
+  queryChanged();
+  $('query-result').hidden = true;
+  $('query-result').replaceChildren();
+  delete document.body.dataset.queryState;
+  delete $('query-result').dataset.state;
+}
+
+async function askQuery(text) {
+  const asked = ++live.queryAsked;
+  const box = $('query-result');
+  setQueryState('pending');
+  box.replaceChildren(h('div', { class: 'muted' }, `asking “${text}”…`));
+  box.hidden = false;
+  try {
+    if (!live.session) throw new ApiError(0, 'no_session', 'there is no session to ask yet');
+    const result = await api(`${sessionPath()}/query`, { method: 'POST', body: { query: text } });
+    if (asked !== live.queryAsked) return;
+    if (!Number.isFinite(result?.goal?.id)) throw new ApiError(0, 'bad_response', 'the answer has no goal id (is it a zing3d query result?)');
+    live.query = result;
+    model.query = result;
+    renderQueryResult(result);
+    queryChanged();
+    setQueryState('ok');
+  } catch (e) {
+    if (asked !== live.queryAsked) return;
+    live.query = null;
+    delete model.query;
+    queryChanged();
+    box.replaceChildren(h('div', { class: 'q-error' }, describeError(e)));
+    box.hidden = false;
+    setQueryState('error');
+  }
+}
+
+/** `#token=T` from the URL fragment, taken verbatim (a `+` stays a `+`). */
+function tokenFromHash() {
+  for (const part of location.hash.slice(1).split('&')) {
+    const eq = part.indexOf('=');
+    if (eq > 0 && part.slice(0, eq) === 'token') {
+      try {
+        return decodeURIComponent(part.slice(eq + 1)) || null;
+      } catch {
+        return part.slice(eq + 1) || null;
+      }
+    }
+  }
+  return null;
+}
+
+async function startLive() {
+  live.token = tokenFromHash();
+  setLiveState('connecting');
+  $('query-form').addEventListener('submit', (e) => {
+    e.preventDefault();
+    const text = $('query-input').value.trim();
+    if (text) askQuery(text);
+    else clearQueryByUser();
+  });
+  live.session = await pickSession();
+  document.body.dataset.liveSession = live.session;
+  $('live-session').textContent = live.session;
+  $('live-session').title = live.session;
+  updateEmptyMessage();
+  await refresh();
+  // A session that is over (done, failed, a read-only graph) changes no more: no stream to follow.
+  if (TERMINAL_STATES.has(live.state)) setStream('ended');
+  else connectStream();
+  const asked = new URLSearchParams(location.hash.slice(1)).get('query');
+  if (asked && asked.trim()) {
+    $('query-input').value = asked.trim();
+    askQuery(asked.trim());
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Wiring.
+
+const TOGGLES = [
+  ['show-labels', 'labels'], ['show-boxes', 'boxes'], ['show-relations', 'relations'],
+  ['show-contradicted', 'contradicted'], ['show-rooms', 'rooms'], ['show-cloud', 'cloud'],
+  ['cloud-by-room', 'cloudByRoom'], ['show-grid', 'grid'],
+];
+const DEFAULT_SHOW = { ...state.show };
+
+function bindToggle(id, key) {
+  const input = $(id);
   input.checked = state.show[key];
   input.addEventListener('change', () => {
     state.show[key] = input.checked;
@@ -1013,19 +1605,29 @@ function bindToggle(id, key, { disabled = false } = {}) {
   });
 }
 
+/** A toggle that has nothing to show is off and greyed out; it comes back at its default. */
+function setToggleAvailable(id, key, available) {
+  const input = $(id);
+  if (input.disabled === !available) return;
+  input.disabled = !available;
+  input.parentElement.classList.toggle('disabled', !available);
+  state.show[key] = available ? DEFAULT_SHOW[key] : false;
+  input.checked = state.show[key];
+}
+
+function updateToggles() {
+  setToggleAvailable('show-contradicted', 'contradicted', model.stats.live_relations !== model.stats.relations);
+  setToggleAvailable('show-cloud', 'cloud', !!model.cloud);
+  setToggleAvailable('cloud-by-room', 'cloudByRoom', !!model.cloud);
+}
+
 function main() {
   const params = new URLSearchParams(location.hash.slice(1));
   if (params.get('overlays') === '0') document.body.classList.add('no-overlays');
   renderStats();
   renderLegend();
-  bindToggle('show-labels', 'labels');
-  bindToggle('show-boxes', 'boxes');
-  bindToggle('show-relations', 'relations');
-  bindToggle('show-contradicted', 'contradicted', { disabled: model.stats.live_relations === model.stats.relations });
-  bindToggle('show-rooms', 'rooms');
-  bindToggle('show-cloud', 'cloud', { disabled: !model.cloud });
-  bindToggle('cloud-by-room', 'cloudByRoom', { disabled: !model.cloud });
-  bindToggle('show-grid', 'grid');
+  for (const [id, key] of TOGGLES) bindToggle(id, key);
+  updateToggles();
   const search = $('search');
   search.addEventListener('input', () => setQuery(search.value));
   search.addEventListener('keydown', (e) => {
@@ -1037,7 +1639,7 @@ function main() {
       if (first) select({ kind: 'object', id: first.id }, { focus: true });
     }
   });
-  $('reset-view').addEventListener('click', () => view?.reset(false));
+  $('reset-view').addEventListener('click', () => view?.reset());
   window.addEventListener('keydown', (e) => {
     if (e.target instanceof HTMLInputElement || e.ctrlKey || e.metaKey || e.altKey) return;
     if (e.key === '/') {
@@ -1045,16 +1647,26 @@ function main() {
       search.focus();
     } else if (e.key === 'Escape') select(null);
     else if (e.key === 'f' || e.key === 'F') view?.focusSelection();
-    else if (e.key === 'r' || e.key === 'R') view?.reset(false);
+    else if (e.key === 'r' || e.key === 'R') view?.reset();
   });
   state.query = params.get('search') || '';
   search.value = state.query;
   renderTree();
   const selected = Number.parseInt(params.get('select') ?? '', 10);
-  if (Number.isFinite(selected)) select({ kind: 'object', id: selected });
-  window.zing3dViewer = { model, select, setQuery, state };
+  if (Number.isFinite(selected)) {
+    if (LIVE) live.pendingSelect = selected;
+    else select({ kind: 'object', id: selected });
+  }
+  window.zing3dViewer = {
+    get model() { return model; }, get view() { return view; }, select, setQuery, state, live: LIVE ? live : null,
+  };
+  updateEmptyMessage();
+  if (LIVE) {
+    startLive().catch((e) => showLiveError(e, 'the live mode failed'));
+  }
   return start3d().then(() => {
-    if (Number.isFinite(selected)) view?.focusSelection();
+    markQuery();
+    if (!LIVE && Number.isFinite(selected)) view?.focusSelection();
   });
 }
 

@@ -18,12 +18,19 @@
 //!   `<span id="object-count">` holds the number of objects listed, and `document.body.dataset.ready`
 //!   becomes `"1"` once the first frame is drawn (`data-webgl` says whether WebGL was available; without
 //!   it the page shows a message and the panel still works). `docs/viewer.md` describes the page.
+//! - **Live mode.** [`live_viewer_html`] gives the same page with an empty model, for `zing3d serve`:
+//!   it loads a session's view model from the server ([`view_model_json`] is what the server sends),
+//!   follows the session's event stream and updates the scene in place, and has a query box. The page
+//!   still inlines everything; only its data comes over HTTP. Markers for tests: `data-live-version`
+//!   (the model version shown), `data-live-state`, `#live-progress`, `data-query-goal`
+//!   (`docs/viewer.md`, "Live mode").
 //!
-//! This crate does no IO: callers write the returned string (e.g. to `index.html`).
+//! This crate does no IO: callers write the returned string (e.g. to `index.html`) or serve it.
 //!
 //! # Implementation
 //! `model.rs` builds the view model, `page.rs` fills `assets/viewer.html` with the style sheet, the app
-//! (`assets/viewer.js`, an ES module), three.js and the model. An ES module cannot be loaded from
+//! (`assets/viewer.js`, an ES module), three.js and the model (and, for a live page, the live panel
+//! `assets/viewer-live.html` and `data-live` attributes on `<body>`). An ES module cannot be loaded from
 //! `file://` with `src=`, so three.js sits in a `type="text/plain"` script and the app imports it from a
 //! blob URL.
 //!
@@ -65,6 +72,9 @@ pub const THREE_VERSION: &str = "0.187.0";
 pub const DEFAULT_MAX_CLOUD_POINTS: usize = 200_000;
 /// The largest [`ViewerOptions::max_cloud_points`] accepted (about 64 MB of page).
 pub const MAX_CLOUD_POINTS_LIMIT: usize = 4_000_000;
+
+/// The page title when neither the options nor the graph give one.
+const DEFAULT_TITLE: &str = "zing3d scene graph";
 
 /// How to build the page.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -111,7 +121,7 @@ impl ViewerOptions {
         match &self.title {
             Some(t) if !t.trim().is_empty() => t.trim().to_owned(),
             _ if !graph.building().name.trim().is_empty() => graph.building().name.trim().to_owned(),
-            _ => "zing3d scene graph".to_owned(),
+            _ => DEFAULT_TITLE.to_owned(),
         }
     }
 }
@@ -128,18 +138,86 @@ pub fn viewer_html(graph_json: &str, options: &ViewerOptions) -> Result<String> 
 
 /// The viewer page for a scene graph in memory (what a pipeline holds after a build).
 pub fn viewer_html_from_graph(graph: &SceneGraph, options: &ViewerOptions) -> Result<String> {
+    let json = view_model_json(graph, options)?;
+    Ok(page::render_page(&options.title_for(graph), &json, page::PageMode::Static))
+}
+
+/// The view model of a scene graph as JSON text: exactly the data [`viewer_html_from_graph`] embeds in its
+/// page (format [`VIEW_MODEL_FORMAT`], version [`VIEW_MODEL_VERSION`], the query result included when
+/// [`ViewerOptions::query`] is set), so a server can send it to a [live page](live_viewer_html).
+///
+/// The text is compact JSON as serde writes it; the page embeds it with `<`, `>`, `&`, U+2028 and U+2029
+/// written as `\u` escapes, which decode to the same value.
+pub fn view_model_json(graph: &SceneGraph, options: &ViewerOptions) -> Result<String> {
     options.validate()?;
-    let model = model::build_view_model(
+    let mut model = model::build_view_model(
         graph,
         &model::ModelOptions {
             include_clouds: options.include_clouds,
             max_cloud_points: options.max_cloud_points,
         },
     );
-    let mut model = model;
     model.query = options.query.clone();
-    let json = serde_json::to_string(&model)?;
-    Ok(page::render_page(&options.title_for(graph), &json))
+    Ok(serde_json::to_string(&model)?)
+}
+
+/// How to build the live page ([`live_viewer_html`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LiveViewerOptions {
+    /// The page title; `None` shows the building's name of the session's graph once it is loaded.
+    pub title: Option<String>,
+    /// Base URL of the zing3d HTTP API the page talks to: a path on the page's own server (e.g.
+    /// `/api/v1`) or an absolute URL, without a trailing slash (one is dropped). Default
+    /// [`DEFAULT_API_BASE`].
+    pub api_base: String,
+}
+
+/// Default of [`LiveViewerOptions::api_base`].
+pub const DEFAULT_API_BASE: &str = "/api/v1";
+
+impl Default for LiveViewerOptions {
+    fn default() -> Self {
+        Self { title: None, api_base: DEFAULT_API_BASE.to_owned() }
+    }
+}
+
+impl LiveViewerOptions {
+    /// Checks the options: `api_base` holds no whitespace or control characters.
+    pub fn validate(&self) -> Result<()> {
+        if self.api_base.chars().any(|c| c.is_whitespace() || c.is_control()) {
+            return Err(ViewerError::Options(format!(
+                "api_base {:?} contains whitespace or control characters",
+                self.api_base
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The viewer page in **live mode**: the same app and look as [`viewer_html_from_graph`]'s page, with an
+/// empty model, that loads a session's graph from a zing3d server and follows its changes.
+///
+/// The page picks the session named by `?session=ID` in its URL, else the newest of
+/// `GET {api_base}/sessions` (waiting for one when there is none); loads
+/// `GET {api_base}/sessions/{id}/view-model` (`{"version", "model"}`, the model as [`view_model_json`]
+/// writes it); follows `GET {api_base}/sessions/{id}/events?since=V` (Server-Sent Events `change` and
+/// `progress`), refetching the model on each change and updating the scene in place; and asks
+/// `POST {api_base}/sessions/{id}/query` from its query box. `#token=T` in the URL is sent as
+/// `Authorization: Bearer T` (and as `access_token=T` on the event stream). Everything is inlined as in
+/// the static page: no CDN. `docs/viewer.md` describes the page's markers for tests.
+pub fn live_viewer_html(options: &LiveViewerOptions) -> Result<String> {
+    options.validate()?;
+    let empty = ViewerOptions { include_clouds: false, ..ViewerOptions::default() };
+    let json = view_model_json(&SceneGraph::default(), &empty)?;
+    let title = match &options.title {
+        Some(t) if !t.trim().is_empty() => Some(t.trim()),
+        _ => None,
+    };
+    let mode = page::PageMode::Live {
+        api_base: options.api_base.trim_end_matches('/'),
+        fixed_title: title.is_some(),
+    };
+    Ok(page::render_page(title.unwrap_or(DEFAULT_TITLE), &json, mode))
 }
 
 #[cfg(test)]
@@ -195,6 +273,94 @@ mod tests {
         // The same graph gives the same page.
         assert_eq!(viewer_html(&json, &ViewerOptions::default()).expect("page"), html);
         assert_eq!(viewer_html_from_graph(&g, &ViewerOptions::default()).expect("page"), html);
+    }
+
+    #[test]
+    fn view_model_json_is_what_the_page_embeds() {
+        let g = fixture_graph();
+        let q = serde_json::json!({"query": "the jar", "goal": {"id": 1, "label": "jar"}, "kept": []});
+        for options in [ViewerOptions::default(), ViewerOptions { query: Some(q), ..Default::default() }] {
+            let json = view_model_json(&g, &options).expect("model");
+            let html = viewer_html_from_graph(&g, &options).expect("page");
+            // Byte for byte, once made safe for the script element...
+            let embedded = format!(
+                r#"<script type="application/json" id="zing3d-model">{}</script>"#,
+                page::json_for_script(&json)
+            );
+            assert!(html.contains(&embedded));
+            // ...and the same value (the hostile label needs the escapes, so the texts differ).
+            assert_ne!(json, page::json_for_script(&json));
+            let value: serde_json::Value = serde_json::from_str(&json).expect("JSON");
+            assert_eq!(value, embedded_model(&html));
+            assert_eq!(value["format"], VIEW_MODEL_FORMAT);
+            assert_eq!(value["query"], options.query.clone().unwrap_or(serde_json::Value::Null));
+        }
+        let bad = ViewerOptions { max_cloud_points: MAX_CLOUD_POINTS_LIMIT + 1, ..Default::default() };
+        assert!(matches!(view_model_json(&g, &bad), Err(ViewerError::Options(_))));
+    }
+
+    #[test]
+    fn live_page_has_the_live_markers_and_an_empty_model() {
+        let html = live_viewer_html(&LiveViewerOptions::default()).expect("live page");
+        assert!(html.starts_with("<!doctype html>"));
+        assert!(
+            html.contains(
+                r#"<body data-ready="0" data-webgl="unknown" data-live="1" data-live-api="/api/v1">"#
+            ),
+            "live mode and the API base on <body>"
+        );
+        for id in [
+            "live",
+            "live-version",
+            "live-progress",
+            "live-state",
+            "live-session",
+            "query-form",
+            "query-input",
+        ] {
+            assert_eq!(html.matches(&format!(r#"id="{id}""#)).count(), 1, "one #{id}");
+        }
+        // The same app, look and library as the static page; still three scripts, nothing fetched.
+        assert!(html.contains(page::APP) && html.contains(page::STYLE) && html.contains(page::THREE_JS));
+        assert_eq!(html.matches("</script>").count(), 3, "model, three.js, app");
+        assert!(!html.contains("src=\"http") && !html.contains("href=\"http"), "no CDN");
+        // No graph: an empty model, and the default title until the session's graph is loaded.
+        let model = embedded_model(&html);
+        assert_eq!(model["format"], VIEW_MODEL_FORMAT);
+        for field in ["objects", "rooms", "relations"] {
+            assert_eq!(model[field].as_array().map(Vec::len), Some(0), "{field}");
+        }
+        assert!(model["cloud"].is_null() && model.get("query").is_none());
+        assert!(html.contains("<title>zing3d scene graph</title>") && !html.contains("data-live-title"));
+        // The static page has none of it (in its markup: the app's script names the markers).
+        let static_page = viewer_html_from_graph(&fixture_graph(), &ViewerOptions::default()).expect("page");
+        let markup = &static_page[..static_page.find("<script").expect("scripts")];
+        for marker in ["data-live", r#"id="live"#, r#"id="query-form""#] {
+            assert!(!markup.contains(marker), "{marker} in the static page");
+        }
+    }
+
+    #[test]
+    fn live_options_title_and_api_base() {
+        let o = LiveViewerOptions {
+            title: Some(" Lab <2> ".into()),
+            api_base: "http://robot:8080/api/v1/".into(),
+        };
+        let html = live_viewer_html(&o).expect("live page");
+        assert!(html.contains("<title>Lab &lt;2&gt;</title>"));
+        assert!(
+            html.contains(r#"data-live-api="http://robot:8080/api/v1" data-live-title="fixed">"#),
+            "slash dropped"
+        );
+        let quoted = LiveViewerOptions { api_base: "/a\"b".into(), ..Default::default() };
+        assert!(live_viewer_html(&quoted).expect("page").contains(r#"data-live-api="/a&quot;b""#));
+        for bad in ["/api v1", "/api\n", "\t"] {
+            let o = LiveViewerOptions { api_base: bad.into(), ..Default::default() };
+            assert!(matches!(live_viewer_html(&o), Err(ViewerError::Options(_))), "{bad:?}");
+        }
+        assert_eq!(LiveViewerOptions::default().api_base, DEFAULT_API_BASE);
+        // The same options give the same page.
+        assert_eq!(live_viewer_html(&o).expect("page"), html);
     }
 
     #[test]

@@ -1,6 +1,10 @@
 //! The page: one HTML template with the style sheet, the app script, three.js and the view model
 //! inlined, so it opens from `file://` with no network.
 //!
+//! Two modes share the template: the **static** page (the graph's view model embedded) and the **live**
+//! page ([`PageMode::Live`]: an empty model embedded, `<body data-live="1" data-live-api=...>`, and the
+//! live panel `assets/viewer-live.html` inserted, so the app fetches its model from the server).
+//!
 //! Raw-text `<script>` content ends at the first `</script` and changes parsing state at `<!--`, so the
 //! data is made safe for it ([`json_for_script`]) and the vendored scripts are checked by the tests never
 //! to contain either sequence. Text put into HTML (the title) is escaped with [`escape_html`].
@@ -11,6 +15,8 @@ const TEMPLATE: &str = include_str!("../assets/viewer.html");
 pub(crate) const STYLE: &str = include_str!("../assets/viewer.css");
 /// The page's app, an ES module that imports three.js from a blob URL.
 pub(crate) const APP: &str = include_str!("../assets/viewer.js");
+/// The live panel (session status, progress, the query box), inserted into live pages only.
+const LIVE_PANEL: &str = include_str!("../assets/viewer-live.html");
 /// three.js and its OrbitControls, one minified ES module (see `assets/README.md`).
 pub(crate) const THREE_JS: &str = include_str!("../assets/three-0.187.0.min.js");
 /// three.js's licence, inlined into the page next to the library.
@@ -79,16 +85,53 @@ fn fill(template: &str, value: impl Fn(&str) -> Option<String>) -> String {
     out
 }
 
-/// The whole page for a title and the view model's JSON.
-pub(crate) fn render_page(title: &str, model_json: &str) -> String {
+/// Which page to render.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum PageMode<'a> {
+    /// A self-contained page of one graph.
+    Static,
+    /// A page that loads its model from a zing3d server and follows its changes.
+    Live {
+        /// The API's base URL (e.g. `/api/v1`), without a trailing slash.
+        api_base: &'a str,
+        /// The title was given by the caller, so the page keeps it (else it shows the building's name).
+        fixed_title: bool,
+    },
+}
+
+/// The attributes added to `<body>` (each with a leading space) for a mode.
+fn body_attributes(mode: PageMode<'_>) -> String {
+    match mode {
+        PageMode::Static => String::new(),
+        PageMode::Live { api_base, fixed_title } => format!(
+            " data-live=\"1\" data-live-api=\"{}\"{}",
+            escape_html(api_base),
+            if fixed_title { " data-live-title=\"fixed\"" } else { "" }
+        ),
+    }
+}
+
+/// The whole page for a title, the view model's JSON and a mode.
+pub(crate) fn render_page(title: &str, model_json: &str, mode: PageMode<'_>) -> String {
     let mut page = String::with_capacity(
-        TEMPLATE.len() + STYLE.len() + APP.len() + THREE_JS.len() + model_json.len() + 4096,
+        TEMPLATE.len()
+            + STYLE.len()
+            + APP.len()
+            + THREE_JS.len()
+            + LIVE_PANEL.len()
+            + model_json.len()
+            + 4096,
     );
     page.push_str(&fill(TEMPLATE, |name| match name {
         "title" => Some(escape_html(title)),
         "version" => Some(env!("CARGO_PKG_VERSION").to_owned()),
         "three_version" => Some(crate::THREE_VERSION.to_owned()),
         "style" => Some(STYLE.to_owned()),
+        "body_attrs" => Some(body_attributes(mode)),
+        "live_panel" => Some(match mode {
+            PageMode::Static => String::new(),
+            PageMode::Live { .. } => LIVE_PANEL.to_owned(),
+        }),
         "model" => Some(json_for_script(model_json)),
         "three" => Some(THREE_JS.to_owned()),
         "three_license" => Some(escape_html(THREE_LICENSE)),
@@ -123,8 +166,13 @@ mod tests {
 
     #[test]
     fn vendored_scripts_are_safe_inline() {
-        for (name, text) in [("three", THREE_JS), ("app", APP), ("style", STYLE), ("licence", THREE_LICENSE)]
-        {
+        for (name, text) in [
+            ("three", THREE_JS),
+            ("app", APP),
+            ("style", STYLE),
+            ("licence", THREE_LICENSE),
+            ("live panel", LIVE_PANEL),
+        ] {
             assert!(is_script_safe(text), "{name} contains </script or <!--");
         }
         assert!(THREE_JS.contains("REVISION") && THREE_JS.contains("OrbitControls"));
@@ -134,11 +182,21 @@ mod tests {
 
     #[test]
     fn template_has_every_marker_filled_once() {
-        for marker in ["title", "version", "three_version", "style", "model", "three", "three_license", "app"]
-        {
+        for marker in [
+            "title",
+            "version",
+            "three_version",
+            "style",
+            "body_attrs",
+            "live_panel",
+            "model",
+            "three",
+            "three_license",
+            "app",
+        ] {
             assert!(TEMPLATE.contains(&format!("{{{{{marker}}}}}")), "template lacks {{{{{marker}}}}}");
         }
-        let page = render_page("T <1>", r#"{"x":"{{app}}"}"#);
+        let page = render_page("T <1>", r#"{"x":"{{app}}"}"#, PageMode::Static);
         let in_assets: usize = [APP, THREE_JS, STYLE].iter().map(|a| a.matches("{{").count()).sum();
         assert_eq!(
             page.matches("{{").count(),
@@ -147,6 +205,18 @@ mod tests {
         );
         assert!(page.contains(r#"{"x":"{{app}}"}"#));
         assert!(page.contains("<title>T &lt;1&gt;</title>"));
+        let live = render_page("T", "{}", PageMode::Live { api_base: "/api/\"v1\"", fixed_title: false });
+        let in_live: usize = in_assets + LIVE_PANEL.matches("{{").count();
+        assert_eq!(live.matches("{{").count(), in_live);
+        assert!(live.contains(
+            r#"<body data-ready="0" data-webgl="unknown" data-live="1" data-live-api="/api/&quot;v1&quot;">"#
+        ));
+        // The markup before the scripts (the app itself names the live markers).
+        let markup = |p: &str| p[..p.find("<script").expect("scripts")].to_owned();
+        assert!(!markup(&page).contains("data-live") && !markup(&page).contains(r#"id="live-progress""#));
+        assert!(
+            markup(&live).contains(r#"id="live-progress""#) && markup(&live).contains(r#"id="query-form""#)
+        );
         assert_eq!(
             fill("a {{b}} {{c}} {{", |n| (n == "b").then(|| "B{{c}}".to_owned())),
             "a B{{c}} {{c}} {{"

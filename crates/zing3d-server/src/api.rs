@@ -1,0 +1,793 @@
+//! Routes and handlers. Every answer is JSON (exports and metrics excepted); every error is an
+//! [`ApiError`].
+//!
+//! | route | what |
+//! |---|---|
+//! | `GET /` | the live viewer page |
+//! | `GET /healthz` | liveness: `{"status": "ok"}` (no token needed) |
+//! | `GET /metrics` | Prometheus text |
+//! | `GET /api/v1/sessions` | every session's summary |
+//! | `POST /api/v1/sessions` | a new session ([`SessionRequest`]) |
+//! | `GET /api/v1/sessions/{id}` | a session's summary |
+//! | `POST /api/v1/sessions/{id}/frames` | one frame, multipart ([`crate::frames`]) |
+//! | `POST /api/v1/sessions/{id}/finish` | no more frames: map the last chunk |
+//! | `GET /api/v1/sessions/{id}/graph` | the graph and its version (`?clouds=true` for the points) |
+//! | `GET /api/v1/sessions/{id}/changes?since=V` | the net change since version V |
+//! | `GET /api/v1/sessions/{id}/events` | Server-Sent Events: `change` and `progress` |
+//! | `GET /api/v1/sessions/{id}/view-model` | what the viewer page draws |
+//! | `POST /api/v1/sessions/{id}/query` | a navigation query ([`QueryRequest`]) |
+//! | `GET /api/v1/sessions/{id}/export/{format}` | `json`, `graphml`, `node-link`, `dot`, `ply` |
+//! | `GET /api/v1/sessions/{id}/map` | the traversability map (ROS `map_server` YAML + PGM) |
+
+use std::collections::{HashMap, VecDeque};
+use std::convert::Infallible;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use axum::Router;
+use axum::body::Bytes;
+use axum::extract::{DefaultBodyLimit, Multipart, Path as UrlPath, Query, State};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::response::sse::{Event as SseEvent, KeepAlive, Sse};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::{get, post};
+use base64::Engine as _;
+use futures_util::Stream;
+use serde::Deserialize;
+use serde_json::{Value, json};
+use zing3d_geometry::PinholeIntrinsics;
+use zing3d_geometry::nalgebra::Point3;
+use zing3d_graph::{ExportOptions, PlyOptions, SceneGraph};
+use zing3d_query::{OccupancyMap, QueryOptions};
+
+use crate::error::ApiError;
+use crate::frames::FrameParts;
+use crate::session::{Event, Session, SessionSpec, SessionState, Source};
+use crate::{Service, guard};
+
+/// The router of a service.
+pub fn router(service: Arc<Service>) -> Router {
+    let limits = service.config().limits;
+    let frames = Router::new()
+        .route("/api/v1/sessions/{id}/frames", post(post_frame))
+        .layer(DefaultBodyLimit::max(limits.max_frame_bytes));
+    let api = Router::new()
+        .route("/", get(index))
+        .route("/healthz", get(healthz))
+        .route("/metrics", get(metrics))
+        .route("/api/v1/sessions", get(list_sessions).post(create_session))
+        .route("/api/v1/sessions/{id}", get(get_session))
+        .route("/api/v1/sessions/{id}/finish", post(finish))
+        .route("/api/v1/sessions/{id}/graph", get(get_graph))
+        .route("/api/v1/sessions/{id}/changes", get(get_changes))
+        .route("/api/v1/sessions/{id}/events", get(events))
+        .route("/api/v1/sessions/{id}/view-model", get(view_model))
+        .route("/api/v1/sessions/{id}/query", post(query))
+        .route("/api/v1/sessions/{id}/export/{format}", get(export))
+        .route("/api/v1/sessions/{id}/map", get(map))
+        .layer(DefaultBodyLimit::max(limits.max_json_bytes));
+    api.merge(frames)
+        .fallback(|| async {
+            ApiError::not_found("no such route; the API is under /api/v1 (see docs/serve.md)")
+        })
+        .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::early_limit))
+        .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::auth))
+        .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::rate_limit))
+        .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::cors))
+        .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::json_errors))
+        .with_state(service)
+}
+
+type ApiResult<T> = Result<T, ApiError>;
+
+/// Session ids are short and plain: anything else is not a session.
+fn session_of(service: &Service, id: &str) -> ApiResult<Arc<Session>> {
+    let plain =
+        !id.is_empty() && id.len() <= 64 && id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-');
+    plain
+        .then(|| service.session(id))
+        .flatten()
+        .ok_or_else(|| ApiError::not_found(format!("no session {:?}", clip(id, 64))))
+}
+
+fn clip(s: &str, n: usize) -> String {
+    s.chars().take(n).collect()
+}
+
+fn json_response(status: StatusCode, text: String) -> Response {
+    let mut r = (status, text).into_response();
+    r.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static("application/json"));
+    r
+}
+
+/// Runs blocking work (store, decoding, mapping) off the async threads.
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> ApiResult<T> + Send + 'static) -> ApiResult<T> {
+    tokio::task::spawn_blocking(f).await.map_err(|e| {
+        tracing::error!("a request's work failed: {e}");
+        ApiError::internal("the request's work failed; see the server's log")
+    })?
+}
+
+async fn index() -> ApiResult<Html<String>> {
+    let options =
+        zing3d_viewer::LiveViewerOptions { title: Some("zing3d serve".into()), ..Default::default() };
+    zing3d_viewer::live_viewer_html(&options).map(Html).map_err(|e| ApiError::internal(e.to_string()))
+}
+
+async fn healthz(State(service): State<Arc<Service>>) -> Response {
+    let body =
+        json!({"status": "ok", "version": env!("CARGO_PKG_VERSION"), "sessions": service.sessions().len()});
+    json_response(StatusCode::OK, body.to_string())
+}
+
+async fn metrics(State(service): State<Arc<Service>>) -> Response {
+    let mut r = service.metrics().render().into_response();
+    r.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static("text/plain; version=0.0.4"));
+    r
+}
+
+async fn list_sessions(State(service): State<Arc<Service>>) -> Response {
+    let list: Vec<Value> = service.sessions().iter().map(|s| s.summary()).collect();
+    json_response(StatusCode::OK, json!({ "sessions": list }).to_string())
+}
+
+async fn get_session(
+    State(service): State<Arc<Service>>,
+    UrlPath(id): UrlPath<String>,
+) -> ApiResult<Response> {
+    let s = session_of(&service, &id)?;
+    Ok(json_response(StatusCode::OK, s.summary().to_string()))
+}
+
+/// The camera of a session that is posted frames.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntrinsicsRequest {
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Focal length x, pixels.
+    pub fx: Option<f64>,
+    /// Focal length y, pixels.
+    pub fy: Option<f64>,
+    /// Principal point x, pixels.
+    pub cx: Option<f64>,
+    /// Principal point y, pixels.
+    pub cy: Option<f64>,
+    /// Horizontal field of view, degrees (instead of fx, fy, cx, cy).
+    pub hfov_deg: Option<f64>,
+}
+
+/// The VLM choices a session may make (the backend, its address and its key are the server's).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VlmRequest {
+    /// The model.
+    pub model: Option<String>,
+    /// Calls in flight.
+    pub concurrency: Option<usize>,
+}
+
+/// `POST /api/v1/sessions`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionRequest {
+    /// A name for people.
+    pub name: Option<String>,
+    /// The camera (frames posted by the client).
+    pub intrinsics: Option<IntrinsicsRequest>,
+    /// A dataset folder under the server's `--datasets` root, relative to it.
+    pub dataset: Option<String>,
+    /// Frames per chunk (default 10).
+    pub chunk_size: Option<usize>,
+    /// Every n-th frame (default 1).
+    pub stride: Option<usize>,
+    /// Dataset sessions: the first frame.
+    pub start: Option<usize>,
+    /// Dataset sessions: stop before this frame.
+    pub end: Option<usize>,
+    /// Dataset sessions: at most this many frames.
+    pub max_frames: Option<usize>,
+    /// Units per metre of 16-bit PNG depth (default 1000, millimetres).
+    pub depth_units_per_metre: Option<f32>,
+    /// The world's up axis (default +Z for posted frames, the dataset's own for datasets).
+    pub world_up: Option<[f64; 3]>,
+    /// VLM choices.
+    pub vlm: Option<VlmRequest>,
+    /// Keep the images after their chunk was mapped (default false).
+    pub keep_images: Option<bool>,
+    /// Dataset sessions: frames per second to read at (default: as fast as the VLM takes them).
+    pub rate_hz: Option<f64>,
+}
+
+fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionSpec> {
+    let bad = |m: &str| ApiError::unprocessable(m);
+    let limits = service.config().limits;
+    let chunk_size = r.chunk_size.unwrap_or(zing3d_pipeline::DEFAULT_CHUNK_SIZE);
+    if chunk_size == 0 || chunk_size > limits.max_chunk_size {
+        return Err(bad(&format!("chunk_size must be 1 to {}", limits.max_chunk_size)));
+    }
+    let stride = r.stride.unwrap_or(1);
+    if stride == 0 || stride > 10_000 {
+        return Err(bad("stride must be 1 to 10000"));
+    }
+    let vlm = r.vlm.unwrap_or_default();
+    let concurrency = vlm.concurrency.unwrap_or(service.config().vlm.settings.concurrency);
+    if concurrency == 0 || concurrency > limits.max_concurrency {
+        return Err(bad(&format!("vlm.concurrency must be 1 to {}", limits.max_concurrency)));
+    }
+    if let Some(m) = &vlm.model
+        && (m.is_empty()
+            || m.len() > 200
+            || !m.bytes().all(|b| b.is_ascii_alphanumeric() || b"._:/-@".contains(&b)))
+    {
+        return Err(bad("vlm.model must be 1 to 200 characters of letters, digits and ._:/-@"));
+    }
+    let name = r.name.unwrap_or_default();
+    if name.chars().count() > 128 || name.chars().any(char::is_control) {
+        return Err(bad("name must be at most 128 printable characters"));
+    }
+    if let Some(up) = r.world_up
+        && (up.iter().any(|v| !v.is_finite()) || up.iter().all(|v| *v == 0.0))
+    {
+        return Err(bad("world_up must be three finite numbers, not all zero"));
+    }
+    if let Some(rate) = r.rate_hz
+        && !(rate.is_finite() && rate > 0.0 && rate <= 1000.0)
+    {
+        return Err(bad("rate_hz must be in (0, 1000]"));
+    }
+    let (source, world_up, stride) = match (r.intrinsics, r.dataset) {
+        (Some(_), Some(_)) => {
+            return Err(bad("give either intrinsics (frames you post) or dataset, not both"));
+        }
+        (None, None) => {
+            return Err(bad("give intrinsics (for frames you post) or dataset (a folder under --datasets)"));
+        }
+        (Some(k), None) => {
+            if r.start.is_some() || r.end.is_some() || r.max_frames.is_some() || r.rate_hz.is_some() {
+                return Err(bad("start, end, max_frames and rate_hz are for dataset sessions"));
+            }
+            let max = limits.image.max_dimension;
+            if k.width == 0 || k.height == 0 || k.width > max || k.height > max {
+                return Err(bad(&format!("intrinsics: width and height must be 1 to {max}")));
+            }
+            let intrinsics = match (k.fx, k.fy, k.cx, k.cy, k.hfov_deg) {
+                (Some(fx), Some(fy), Some(cx), Some(cy), None) => {
+                    PinholeIntrinsics::new(k.width, k.height, fx, fy, cx, cy)
+                }
+                (None, None, None, None, Some(h)) => {
+                    PinholeIntrinsics::from_hfov(k.width, k.height, h.to_radians())
+                }
+                _ => return Err(bad("intrinsics: give fx, fy, cx, cy, or hfov_deg")),
+            }
+            .map_err(|e| bad(&format!("intrinsics: {e}")))?;
+            let units = r.depth_units_per_metre.unwrap_or(1000.0);
+            if !(units.is_finite() && units > 0.0) {
+                return Err(bad("depth_units_per_metre must be a positive number"));
+            }
+            (
+                Source::Frames { intrinsics, depth_units_per_metre: units },
+                r.world_up.unwrap_or([0.0, 0.0, 1.0]),
+                stride,
+            )
+        }
+        (None, Some(rel)) => {
+            if r.depth_units_per_metre.is_some() {
+                return Err(bad("depth_units_per_metre is for posted frames; a dataset knows its own"));
+            }
+            let path = dataset_path(service.config().datasets_root.as_deref(), &rel)?;
+            let read = zing3d_datasets::ReadOptions {
+                stride,
+                start: r.start.unwrap_or(0),
+                end: r.end,
+                max_frames: r.max_frames,
+                ..zing3d_datasets::ReadOptions::default()
+            };
+            let dataset =
+                zing3d_datasets::open(&path, &read).map_err(|e| bad(&format!("dataset {rel:?}: {e}")))?;
+            let up = dataset.world_up().up();
+            let source = Source::Dataset {
+                path,
+                stride,
+                start: read.start,
+                end: read.end,
+                max_frames: read.max_frames,
+            };
+            // The dataset applies the stride when it is read.
+            (source, r.world_up.unwrap_or([up.x, up.y, up.z]), 1)
+        }
+    };
+    Ok(SessionSpec {
+        name,
+        source,
+        chunk_size,
+        stride,
+        world_up,
+        vlm_model: vlm.model,
+        concurrency,
+        keep_images: r.keep_images.unwrap_or(false),
+        rate_hz: r.rate_hz,
+    })
+}
+
+/// A dataset path inside the root: relative, no `..`, and still inside after links are resolved.
+fn dataset_path(root: Option<&Path>, rel: &str) -> ApiResult<PathBuf> {
+    let root = root.ok_or_else(|| {
+        ApiError::forbidden("this server maps no datasets from its disk (start it with --datasets DIR)")
+    })?;
+    let p = Path::new(rel);
+    let plain = !rel.is_empty()
+        && rel.len() <= 1024
+        && !rel.contains('\0')
+        && p.components().all(|c| matches!(c, std::path::Component::Normal(_)));
+    if !plain {
+        return Err(ApiError::forbidden(
+            "dataset must be a relative path inside the server's datasets folder, without `..`",
+        ));
+    }
+    let root = root
+        .canonicalize()
+        .map_err(|_| ApiError::unavailable("the server's datasets folder is not readable"))?;
+    let full = root
+        .join(p)
+        .canonicalize()
+        .map_err(|_| ApiError::not_found(format!("no dataset {:?}", clip(rel, 128))))?;
+    if !full.starts_with(&root) {
+        return Err(ApiError::forbidden("dataset must stay inside the server's datasets folder"));
+    }
+    Ok(full)
+}
+
+fn parse_json<T: serde::de::DeserializeOwned>(body: &[u8]) -> ApiResult<T> {
+    serde_json::from_slice(body).map_err(|e| {
+        let status = if e.is_data() { StatusCode::UNPROCESSABLE_ENTITY } else { StatusCode::BAD_REQUEST };
+        ApiError { status, message: format!("bad JSON body: {e}") }
+    })
+}
+
+fn new_session_id() -> String {
+    let r: u64 = rand::random();
+    format!("s{r:016x}")
+}
+
+async fn create_session(
+    State(service): State<Arc<Service>>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> ApiResult<Response> {
+    require_json(&headers)?;
+    let request: SessionRequest = parse_json(&body)?;
+    let svc = Arc::clone(&service);
+    let session = blocking(move || {
+        let Some(store) = &svc.store else {
+            return Err(ApiError::conflict(
+                "this server serves a graph read-only (--graph); it maps no sessions",
+            ));
+        };
+        if svc.sessions().len() >= svc.config().limits.max_sessions {
+            return Err(ApiError::conflict(format!(
+                "the store holds the most sessions allowed ({})",
+                svc.config().limits.max_sessions
+            )));
+        }
+        let spec = spec_from_request(&svc, request)?;
+        let id = new_session_id();
+        let created_at = crate::now_rfc3339();
+        let spec_text = serde_json::to_string(&spec).map_err(|e| ApiError::internal(e.to_string()))?;
+        store.create_session(&zing3d_store::NewSession {
+            id: id.clone(),
+            created_at: created_at.clone(),
+            spec: spec_text,
+        })?;
+        let session = svc
+            .start_session(id, created_at, spec, SessionState::Streaming.name(), false)
+            .map_err(|e| ApiError::unprocessable(format!("the session cannot start: {e}")))?;
+        svc.insert(Arc::clone(&session));
+        Ok(session)
+    })
+    .await?;
+    let mut r = json_response(StatusCode::CREATED, session.summary().to_string());
+    if let Ok(v) = HeaderValue::from_str(&format!("/api/v1/sessions/{}", session.id)) {
+        r.headers_mut().insert(header::LOCATION, v);
+    }
+    Ok(r)
+}
+
+fn require_json(headers: &HeaderMap) -> ApiResult<()> {
+    let ok = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.trim_start().to_ascii_lowercase().starts_with("application/json"));
+    if ok {
+        Ok(())
+    } else {
+        Err(ApiError {
+            status: StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            message: "send JSON with `Content-Type: application/json`".into(),
+        })
+    }
+}
+
+/// Parts of a frame read from the multipart body.
+async fn read_parts(mut multipart: Multipart) -> ApiResult<FrameParts> {
+    let mut parts = FrameParts::default();
+    let mut fields = 0usize;
+    let err = |e: axum::extract::multipart::MultipartError| ApiError {
+        status: e.status(),
+        message: format!("multipart body: {}", e.body_text()),
+    };
+    while let Some(field) = multipart.next_field().await.map_err(err)? {
+        fields += 1;
+        if fields > 16 {
+            return Err(ApiError::bad_request("too many multipart fields"));
+        }
+        let name = field.name().unwrap_or_default().to_owned();
+        let content_type = field.content_type().map(str::to_owned);
+        let file_name = field.file_name().map(str::to_owned);
+        let bytes = field.bytes().await.map_err(err)?.to_vec();
+        let text = |b: Vec<u8>| {
+            String::from_utf8(b)
+                .map_err(|_| ApiError::bad_request(format!("field `{name}` is not UTF-8 text")))
+        };
+        let slot_taken = || ApiError::bad_request(format!("field `{name}` given twice"));
+        match name.as_str() {
+            "color" if parts.color.is_none() => parts.color = Some(bytes),
+            "depth" if parts.depth.is_none() => parts.depth = Some((bytes, content_type, file_name)),
+            "pose" if parts.pose.is_none() => parts.pose = Some(text(bytes)?),
+            "timestamp" if parts.timestamp.is_none() => parts.timestamp = Some(text(bytes)?),
+            "name" if parts.name.is_none() => parts.name = Some(text(bytes)?),
+            "seq" if parts.seq.is_none() => parts.seq = Some(text(bytes)?),
+            "color" | "depth" | "pose" | "timestamp" | "name" | "seq" => return Err(slot_taken()),
+            other => {
+                return Err(ApiError::bad_request(format!(
+                    "unknown field `{}`; a frame has color, depth, pose, timestamp, name, seq",
+                    clip(other, 64)
+                )));
+            }
+        }
+    }
+    Ok(parts)
+}
+
+async fn post_frame(
+    State(service): State<Arc<Service>>,
+    UrlPath(id): UrlPath<String>,
+    multipart: Multipart,
+) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let Source::Frames { intrinsics, depth_units_per_metre } = session.spec.source.clone() else {
+        return Err(ApiError::conflict("this session takes no posted frames"));
+    };
+    let parts = match read_parts(multipart).await {
+        Ok(p) => p,
+        Err(e) => {
+            service.metrics().frames_rejected.fetch_add(1, Ordering::Relaxed);
+            return Err(e);
+        }
+    };
+    let limits = service.config().limits.image;
+    let svc = Arc::clone(&service);
+    let reply = blocking(move || {
+        let frame = crate::frames::validate(parts, &intrinsics, depth_units_per_metre, &limits);
+        let frame = match frame {
+            Ok(f) => f,
+            Err(e) => {
+                svc.metrics().frames_rejected.fetch_add(1, Ordering::Relaxed);
+                return Err(e);
+            }
+        };
+        session.ingest(frame)
+    })
+    .await?;
+    Ok(json_response(StatusCode::OK, reply.to_string()))
+}
+
+async fn finish(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let summary = blocking(move || session.finish()).await?;
+    Ok(json_response(StatusCode::ACCEPTED, summary.to_string()))
+}
+
+fn flag(q: &HashMap<String, String>, key: &str) -> ApiResult<bool> {
+    match q.get(key).map(String::as_str) {
+        None | Some("false" | "0") => Ok(false),
+        Some("true" | "1" | "") => Ok(true),
+        Some(v) => Err(ApiError::bad_request(format!("{key}={:?}: expected true or false", clip(v, 32)))),
+    }
+}
+
+async fn get_graph(
+    State(service): State<Arc<Service>>,
+    UrlPath(id): UrlPath<String>,
+    Query(q): Query<HashMap<String, String>>,
+) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let clouds = flag(&q, "clouds")?;
+    let p = session.published();
+    let graph_json = if clouds {
+        let g = Arc::clone(&p.graph);
+        blocking(move || {
+            g.to_json_string(&zing3d_graph::SaveOptions { include_clouds: true, pretty: false })
+                .map_err(|e| ApiError::internal(e.to_string()))
+        })
+        .await?
+    } else {
+        p.graph_json.clone()
+    };
+    let mut r =
+        json_response(StatusCode::OK, format!("{{\"version\":{},\"graph\":{graph_json}}}", p.version));
+    if let Ok(v) = HeaderValue::from_str(&format!("\"{}\"", p.version)) {
+        r.headers_mut().insert(header::ETAG, v);
+    }
+    Ok(r)
+}
+
+fn since_of(q: &HashMap<String, String>, headers: Option<&HeaderMap>) -> ApiResult<Option<u64>> {
+    let text = q.get("since").cloned().or_else(|| {
+        headers.and_then(|h| h.get("last-event-id")).and_then(|v| v.to_str().ok()).map(str::to_owned)
+    });
+    match text {
+        None => Ok(None),
+        Some(t) => {
+            t.trim().parse::<u64>().map(Some).map_err(|_| {
+                ApiError::bad_request(format!("since={:?} is not a version number", clip(&t, 32)))
+            })
+        }
+    }
+}
+
+async fn get_changes(
+    State(service): State<Arc<Service>>,
+    UrlPath(id): UrlPath<String>,
+    Query(q): Query<HashMap<String, String>>,
+) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let since = since_of(&q, None)?
+        .ok_or_else(|| ApiError::bad_request("give since=V, the version you have (0: none)"))?;
+    let v = blocking(move || session.changes_since(since)).await?;
+    Ok(json_response(StatusCode::OK, v.to_string()))
+}
+
+/// Counts a subscriber while its stream lives.
+struct Subscriber {
+    service: Arc<Service>,
+}
+
+impl Drop for Subscriber {
+    fn drop(&mut self) {
+        self.service.metrics().event_clients.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+struct StreamState {
+    session: Arc<Session>,
+    rx: tokio::sync::broadcast::Receiver<Event>,
+    backlog: VecDeque<SseEvent>,
+    last: u64,
+    _subscriber: Subscriber,
+}
+
+fn change_event(version: u64, payload: &Value) -> SseEvent {
+    SseEvent::default().event("change").id(version.to_string()).data(payload.to_string())
+}
+
+async fn events(
+    State(service): State<Arc<Service>>,
+    UrlPath(id): UrlPath<String>,
+    Query(q): Query<HashMap<String, String>>,
+    headers: HeaderMap,
+) -> ApiResult<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>> {
+    let session = session_of(&service, &id)?;
+    // Subscribe first, then read the log: no version falls between the two.
+    let rx = session.subscribe();
+    let current = session.published().version;
+    let since = since_of(&q, Some(&headers))?.unwrap_or(current).min(current);
+    let s = Arc::clone(&session);
+    let backlog_events = blocking(move || s.change_events(since, current)).await?;
+    let mut backlog: VecDeque<SseEvent> =
+        VecDeque::from([SseEvent::default().event("progress").data(session.summary().to_string())]);
+    let mut last = since;
+    for (v, payload) in &backlog_events {
+        backlog.push_back(change_event(*v, payload));
+        last = *v;
+    }
+    service.metrics().event_clients.fetch_add(1, Ordering::Relaxed);
+    let state =
+        StreamState { session, rx, backlog, last, _subscriber: Subscriber { service: Arc::clone(&service) } };
+    let stream = futures_util::stream::unfold(state, |mut st| async move {
+        loop {
+            if let Some(e) = st.backlog.pop_front() {
+                return Some((Ok(e), st));
+            }
+            match st.rx.recv().await {
+                Ok(Event::Change(v, payload)) if v > st.last => {
+                    st.last = v;
+                    return Some((Ok(change_event(v, &payload)), st));
+                }
+                Ok(Event::Change(..)) => {}
+                Ok(Event::Progress(p)) => {
+                    return Some((Ok(SseEvent::default().event("progress").data(p.to_string())), st));
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {
+                    // Fell behind: catch up from the log, in order.
+                    let current = st.session.published().version;
+                    let s = Arc::clone(&st.session);
+                    let since = st.last;
+                    let caught = tokio::task::spawn_blocking(move || s.change_events(since, current)).await;
+                    if let Ok(Ok(list)) = caught {
+                        for (v, payload) in list {
+                            st.backlog.push_back(change_event(v, &payload));
+                            st.last = v;
+                        }
+                    }
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Closed) => return None,
+            }
+        }
+    });
+    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
+}
+
+async fn view_model(
+    State(service): State<Arc<Service>>,
+    UrlPath(id): UrlPath<String>,
+) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let p = session.published();
+    let g = Arc::clone(&p.graph);
+    let model = blocking(move || {
+        zing3d_viewer::view_model_json(&g, &zing3d_viewer::ViewerOptions::default())
+            .map_err(|e| ApiError::internal(e.to_string()))
+    })
+    .await?;
+    Ok(json_response(StatusCode::OK, format!("{{\"version\":{},\"model\":{model}}}", p.version)))
+}
+
+/// `POST .../query`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QueryRequest {
+    /// The query, e.g. "go near the sofa".
+    pub query: String,
+    /// The robot's position `[x, y, z]` in the world frame.
+    pub pose: Option<[f64; 3]>,
+    /// At most this many objects besides the goal (default 8).
+    pub max: Option<usize>,
+    /// The robot's radius, metres (default 0.2).
+    pub robot_radius_m: Option<f64>,
+}
+
+fn session_map(service: &Service, session: &Session) -> Option<OccupancyMap> {
+    if session.state() == SessionState::ReadOnly {
+        return service.read_only_map.clone();
+    }
+    session
+        .with_mapper(|m| {
+            let t = m
+                .structure()
+                .traversability(zing3d_pipeline::MAP_STEP_M, zing3d_pipeline::MAP_ROBOT_HEIGHT_M)?;
+            OccupancyMap::from_traversability(&t, m.graph().config().world_up).ok()
+        })
+        .flatten()
+}
+
+async fn query(
+    State(service): State<Arc<Service>>,
+    UrlPath(id): UrlPath<String>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    require_json(&headers)?;
+    let q: QueryRequest = parse_json(&body)?;
+    let bad = |m: &str| ApiError::unprocessable(m);
+    if q.query.trim().is_empty() || q.query.chars().count() > 500 {
+        return Err(bad("query must be 1 to 500 characters"));
+    }
+    if q.pose.is_some_and(|p| p.iter().any(|v| !v.is_finite())) {
+        return Err(bad("pose must be three finite numbers [x, y, z]"));
+    }
+    let max = q.max.unwrap_or(8);
+    if max == 0 || max > 50 {
+        return Err(bad("max must be 1 to 50"));
+    }
+    let radius = q.robot_radius_m.unwrap_or(0.2);
+    if !(radius.is_finite() && (0.0..=5.0).contains(&radius)) {
+        return Err(bad("robot_radius_m must be 0 to 5"));
+    }
+    let svc = Arc::clone(&service);
+    let result = blocking(move || {
+        let map = session_map(&svc, &session);
+        let graph = session.published().graph.clone();
+        let pose = q.pose.map(|p| Point3::new(p[0], p[1], p[2]));
+        let options = QueryOptions { max_kept: max, robot_radius_m: radius, ..QueryOptions::default() };
+        let r = zing3d_query::answer(&graph, map.as_ref(), &q.query, pose.as_ref(), &options)
+            .map_err(|e| ApiError::unprocessable(e.to_string()))?;
+        serde_json::to_string(&r).map_err(|e| ApiError::internal(e.to_string()))
+    })
+    .await?;
+    Ok(json_response(StatusCode::OK, result))
+}
+
+async fn export(
+    State(service): State<Arc<Service>>,
+    UrlPath((id, format)): UrlPath<(String, String)>,
+) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let graph = session.published().graph.clone();
+    let (content_type, bytes) = blocking(move || {
+        let mut out = Vec::new();
+        let fail = |e: zing3d_graph::GraphError| ApiError::internal(format!("export failed: {e}"));
+        let ct = match format.as_str() {
+            "json" => {
+                graph
+                    .save_json(&mut out, &zing3d_graph::SaveOptions { include_clouds: true, pretty: true })
+                    .map_err(fail)?;
+                "application/json"
+            }
+            "graphml" => {
+                graph.write_graphml(&mut out, &ExportOptions::default()).map_err(fail)?;
+                "application/graphml+xml"
+            }
+            "node-link" => {
+                graph.write_node_link_json(&mut out, &ExportOptions::default()).map_err(fail)?;
+                "application/json"
+            }
+            "dot" => {
+                graph.write_dot(&mut out, &ExportOptions::default()).map_err(fail)?;
+                "text/vnd.graphviz"
+            }
+            "ply" => {
+                graph.write_ply(&mut out, &PlyOptions::default()).map_err(fail)?;
+                "application/octet-stream"
+            }
+            other => {
+                return Err(ApiError::not_found(format!(
+                    "no export format {:?}; expected json, graphml, node-link, dot or ply",
+                    clip(other, 32)
+                )));
+            }
+        };
+        Ok((ct, out))
+    })
+    .await?;
+    let mut r = (StatusCode::OK, bytes).into_response();
+    r.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
+    Ok(r)
+}
+
+async fn map(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let version = session.published().version;
+    let svc = Arc::clone(&service);
+    let body = blocking(move || {
+        let map = session_map(&svc, &session)
+            .ok_or_else(|| ApiError::not_found("no traversability map yet: no floor seen"))?;
+        let mut pgm = Vec::new();
+        map.write_pgm(&mut pgm).map_err(|e| ApiError::internal(e.to_string()))?;
+        Ok(json!({
+            "version": version,
+            "resolution_m": map.resolution_m,
+            "yaml": map.yaml("map.pgm"),
+            "pgm_base64": base64::engine::general_purpose::STANDARD.encode(pgm),
+        }))
+    })
+    .await?;
+    Ok(json_response(StatusCode::OK, body.to_string()))
+}
+
+/// The map a graph file names (or `map.yaml` beside it), if it reads.
+pub(crate) fn load_map_beside(graph_path: &Path, graph: &SceneGraph) -> Option<OccupancyMap> {
+    let yaml_path = graph
+        .building()
+        .map
+        .as_ref()
+        .map_or_else(|| graph_path.with_file_name("map.yaml"), |m| graph_path.with_file_name(m));
+    let yaml = std::fs::read_to_string(&yaml_path).ok()?;
+    let image = yaml.lines().find_map(|l| l.strip_prefix("image:").map(|v| v.trim().to_string()))?;
+    let pgm = std::fs::File::open(yaml_path.with_file_name(image)).ok()?;
+    OccupancyMap::read(&yaml, pgm).ok()
+}

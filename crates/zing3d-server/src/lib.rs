@@ -1,0 +1,451 @@
+//! `zing3d serve`: a live mapping service. Robots post posed RGB-D frames; planners and people read the
+//! graph as it grows, over HTTP and Server-Sent Events; everything acknowledged is in a SQLite store and
+//! survives a `kill -9`.
+//!
+//! # Concepts
+//! - **Sessions.** A session is one mapping run: frames posted by a client (with the camera given once),
+//!   a dataset on the server's disk (inside `--datasets`), or a graph file served read-only (`--graph`).
+//!   Frames are chunked as `zing3d build` chunks them (stride, chunk size), chunks go to the VLM with
+//!   several calls in flight, and answers are applied in chunk order ([`session`]).
+//! - **Versions and changes.** Every chunk makes one graph version. The store keeps the change log; a
+//!   client asks for the net change since the version it has (`GET .../changes?since=V`) or subscribes
+//!   to the changes as they happen (`GET .../events`).
+//! - **Durability.** A frame is acknowledged after its row is committed (WAL, `synchronous = FULL`); a
+//!   chunk's answer is stored before it is applied; a version commits its changes and the engine
+//!   snapshot in one transaction. A restarted server resumes every unfinished session to the graph an
+//!   uninterrupted one would have built.
+//! - **Safe by default.** Loopback bind; a non-loopback bind needs a token; bearer-token auth on the API
+//!   and metrics; body-size, image-size and per-client rate limits; every field validated, with JSON
+//!   errors and 4xx codes; no CORS unless an origin is named. See `docs/serve.md`.
+//!
+//! # Implementation
+//! [`api`] holds the routes and handlers, [`guard`] the middleware (auth, rate limit, CORS, JSON
+//! errors, metrics), [`frames`] the multipart frame, [`changes`] the change log's composition,
+//! [`stored`] the stored answer, and [`metrics`] the Prometheus counters. Handlers never block the async
+//! threads: store writes, decoding and mapping run on blocking threads, and each session's VLM calls on
+//! its own worker threads.
+#![deny(missing_docs)]
+
+pub mod api;
+mod changes;
+mod error;
+pub mod frames;
+mod guard;
+pub mod metrics;
+pub mod session;
+mod stored;
+
+use std::collections::BTreeMap;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, RwLock};
+
+use zing3d_datasets::ImageLimits;
+use zing3d_mapping::MappingConfig;
+use zing3d_store::Store;
+use zing3d_vlm::{ResolvedVlmConfig, VlmBackend};
+
+pub use error::{ApiError, Result, ServerError};
+pub use session::{Session, SessionSpec, SessionState, Source};
+
+/// The id of the session that serves `--graph`.
+pub const READ_ONLY_SESSION: &str = "graph";
+
+/// What a backend is built for: a session's dataset (the simulated VLM answers from its truth) and
+/// the model the session asked for.
+#[derive(Debug, Clone, Copy)]
+pub struct BackendRequest<'a> {
+    /// The session's dataset on the server's disk, if it reads one.
+    pub dataset: Option<&'a Path>,
+    /// The model the session chose, if it chose one.
+    pub model: Option<&'a str>,
+}
+
+/// Builds a session's VLM backend (the CLI adds the simulated VLM this way).
+pub type BackendFactory =
+    Arc<dyn Fn(&BackendRequest<'_>) -> std::result::Result<Arc<dyn VlmBackend>, String> + Send + Sync>;
+
+/// The service's limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServiceLimits {
+    /// Largest frame request (multipart body), bytes.
+    pub max_frame_bytes: usize,
+    /// Largest JSON request body, bytes.
+    pub max_json_bytes: usize,
+    /// Image sizes accepted.
+    pub image: ImageLimits,
+    /// Requests per second one client (IP address) may make, sustained.
+    pub rate_per_s: f64,
+    /// Requests one client may make in a burst.
+    pub rate_burst: f64,
+    /// Most sessions a store may hold.
+    pub max_sessions: usize,
+    /// Largest chunk a session may ask for.
+    pub max_chunk_size: usize,
+    /// Most VLM calls in flight a session may ask for.
+    pub max_concurrency: usize,
+}
+
+impl Default for ServiceLimits {
+    fn default() -> Self {
+        Self {
+            max_frame_bytes: 64 << 20,
+            max_json_bytes: 1 << 20,
+            image: ImageLimits::default(),
+            rate_per_s: 100.0,
+            rate_burst: 200.0,
+            max_sessions: 256,
+            max_chunk_size: 100,
+            max_concurrency: 16,
+        }
+    }
+}
+
+/// Default port.
+pub const DEFAULT_PORT: u16 = 8080;
+
+/// The service's settings.
+#[derive(Clone)]
+pub struct ServerConfig {
+    /// Address to bind (loopback by default).
+    pub bind: IpAddr,
+    /// Port (0: any free port).
+    pub port: u16,
+    /// Bearer token the API requires; needed for a non-loopback bind.
+    pub token: Option<String>,
+    /// The store's folder.
+    pub store_dir: PathBuf,
+    /// Serve this graph read-only instead of mapping.
+    pub graph: Option<PathBuf>,
+    /// The VLM settings sessions use.
+    pub vlm: ResolvedVlmConfig,
+    /// Builds a session's backend; default: the backend `vlm` names.
+    pub backends: Option<BackendFactory>,
+    /// The engine's settings.
+    pub mapping: MappingConfig,
+    /// Datasets on the server's disk that sessions may map (none: dataset sessions are refused).
+    pub datasets_root: Option<PathBuf>,
+    /// Limits.
+    pub limits: ServiceLimits,
+    /// The one origin allowed to call the API from a browser page of another origin (none: no CORS).
+    pub cors_origin: Option<String>,
+}
+
+impl std::fmt::Debug for ServerConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ServerConfig")
+            .field("bind", &self.bind)
+            .field("port", &self.port)
+            .field("token", &self.token.as_ref().map(|_| "***"))
+            .field("store_dir", &self.store_dir)
+            .field("graph", &self.graph)
+            .field("vlm", &self.vlm)
+            .field("datasets_root", &self.datasets_root)
+            .field("limits", &self.limits)
+            .field("cors_origin", &self.cors_origin)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ServerConfig {
+    /// Settings with defaults: loopback, [`DEFAULT_PORT`], no token, the store in `./zing3d-store`.
+    #[must_use]
+    pub fn new(vlm: ResolvedVlmConfig) -> Self {
+        Self {
+            bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            port: DEFAULT_PORT,
+            token: None,
+            store_dir: PathBuf::from("zing3d-store"),
+            graph: None,
+            vlm,
+            backends: None,
+            mapping: MappingConfig::default(),
+            datasets_root: None,
+            limits: ServiceLimits::default(),
+            cors_origin: None,
+        }
+    }
+
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`ServerError::Config`]: a non-loopback bind without a token, an empty token, zero limits.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(t) = &self.token
+            && (t.len() < 16 || t.chars().any(|c| c.is_whitespace() || c.is_control()))
+        {
+            return Err(ServerError::Config(
+                "the token must be at least 16 characters without spaces (e.g. `openssl rand -hex 32`)"
+                    .into(),
+            ));
+        }
+        if !self.bind.is_loopback() && self.token.is_none() {
+            return Err(ServerError::Config(format!(
+                "binding {} exposes the service beyond this machine: give a token (--token or ZING3D_TOKEN)",
+                self.bind
+            )));
+        }
+        let l = &self.limits;
+        if l.max_frame_bytes == 0 || l.max_json_bytes == 0 || l.max_chunk_size == 0 || l.max_concurrency == 0
+        {
+            return Err(ServerError::Config("body, chunk and concurrency limits must be at least 1".into()));
+        }
+        if !(l.rate_per_s > 0.0 && l.rate_burst >= 1.0) {
+            return Err(ServerError::Config(
+                "the rate limit must be positive with a burst of at least 1".into(),
+            ));
+        }
+        if let Some(o) = &self.cors_origin
+            && !(o.starts_with("http://") || o.starts_with("https://"))
+        {
+            return Err(ServerError::Config(format!("--cors-origin {o:?} must be an http(s) origin")));
+        }
+        Ok(())
+    }
+}
+
+/// The running service's state, shared by the handlers.
+pub struct Service {
+    config: ServerConfig,
+    store: Option<Arc<Store>>,
+    sessions: RwLock<BTreeMap<String, Arc<Session>>>,
+    /// Creation order of the sessions (the list's order).
+    order: RwLock<Vec<String>>,
+    metrics: Arc<metrics::Metrics>,
+    limiter: guard::RateLimiter,
+    /// The map beside a read-only graph.
+    read_only_map: Option<zing3d_query::OccupancyMap>,
+}
+
+impl std::fmt::Debug for Service {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Service").field("config", &self.config).finish_non_exhaustive()
+    }
+}
+
+/// Now, RFC 3339 UTC with milliseconds.
+#[must_use]
+pub fn now_rfc3339() -> String {
+    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    let secs = d.as_secs();
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = if month <= 2 { y + 1 } else { y };
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
+        rem / 3600,
+        (rem % 3600) / 60,
+        rem % 60,
+        d.subsec_millis()
+    )
+}
+
+impl Service {
+    /// Opens the store and restores its sessions (or loads the read-only graph).
+    ///
+    /// # Errors
+    /// Bad settings, a store that does not open, a graph that does not load, a session that cannot be
+    /// restored.
+    pub fn open(config: ServerConfig) -> Result<Arc<Self>> {
+        config.validate()?;
+        let metrics = Arc::new(metrics::Metrics::default());
+        let limiter = guard::RateLimiter::new(config.limits.rate_per_s, config.limits.rate_burst);
+        if let Some(path) = config.graph.clone() {
+            let text = std::fs::read_to_string(&path)
+                .map_err(|e| ServerError::Graph { path: path.clone(), message: e.to_string() })?;
+            let graph = zing3d_graph::SceneGraph::from_json_str(&text)
+                .map_err(|e| ServerError::Graph { path: path.clone(), message: e.to_string() })?;
+            let read_only_map = api::load_map_beside(&path, &graph);
+            let session =
+                Session::read_only(READ_ONLY_SESSION.into(), path.clone(), graph, Arc::clone(&metrics))
+                    .map_err(|message| ServerError::Graph { path, message })?;
+            let service = Self {
+                config,
+                store: None,
+                sessions: RwLock::new(BTreeMap::from([(READ_ONLY_SESSION.to_string(), Arc::new(session))])),
+                order: RwLock::new(vec![READ_ONLY_SESSION.into()]),
+                metrics,
+                limiter,
+                read_only_map,
+            };
+            return Ok(Arc::new(service));
+        }
+        let store = Arc::new(Store::open(&config.store_dir)?);
+        let service = Arc::new(Self {
+            config,
+            store: Some(Arc::clone(&store)),
+            sessions: RwLock::new(BTreeMap::new()),
+            order: RwLock::new(Vec::new()),
+            metrics,
+            limiter,
+            read_only_map: None,
+        });
+        for row in store.sessions()? {
+            let spec: SessionSpec = serde_json::from_str(&row.spec).map_err(|e| ServerError::Session {
+                id: row.id.clone(),
+                message: format!("stored settings: {e}"),
+            })?;
+            if row.state == SessionState::Done.name() {
+                // Finished sessions are served from their last snapshot, without workers.
+                let session = service
+                    .start_session(row.id.clone(), row.created_at, spec, &row.state, row.finished)
+                    .map_err(|message| ServerError::Session { id: row.id.clone(), message })?;
+                service.insert(session);
+                continue;
+            }
+            let session = service
+                .start_session(row.id.clone(), row.created_at, spec, &row.state, row.finished)
+                .map_err(|message| ServerError::Session { id: row.id.clone(), message })?;
+            tracing::info!(session = %row.id, "restored");
+            service.insert(session);
+        }
+        Ok(service)
+    }
+
+    fn insert(&self, session: Arc<Session>) {
+        let id = session.id.clone();
+        self.sessions.write().unwrap_or_else(std::sync::PoisonError::into_inner).insert(id.clone(), session);
+        self.order.write().unwrap_or_else(std::sync::PoisonError::into_inner).push(id);
+    }
+
+    pub(crate) fn start_session(
+        &self,
+        id: String,
+        created_at: String,
+        spec: SessionSpec,
+        state: &str,
+        finished: bool,
+    ) -> std::result::Result<Arc<Session>, String> {
+        let store = self.store.clone().ok_or("this server serves a graph read-only")?;
+        let dataset = match &spec.source {
+            Source::Dataset { path, .. } => Some(path.as_path()),
+            _ => None,
+        };
+        let request = BackendRequest { dataset, model: spec.vlm_model.as_deref() };
+        let backend = match &self.config.backends {
+            Some(f) => f(&request)?,
+            None => default_backend(&self.config.vlm, &request)?,
+        };
+        Session::start(
+            id,
+            created_at,
+            spec,
+            state,
+            finished,
+            session::LiveParts {
+                store,
+                backend,
+                vlm: self.config.vlm.clone(),
+                mapping: self.config.mapping.clone(),
+                metrics: Arc::clone(&self.metrics),
+            },
+        )
+    }
+
+    /// A session by id.
+    pub fn session(&self, id: &str) -> Option<Arc<Session>> {
+        self.sessions.read().unwrap_or_else(std::sync::PoisonError::into_inner).get(id).cloned()
+    }
+
+    /// Every session, in creation order.
+    pub fn sessions(&self) -> Vec<Arc<Session>> {
+        let order = self.order.read().unwrap_or_else(std::sync::PoisonError::into_inner).clone();
+        order.iter().filter_map(|id| self.session(id)).collect()
+    }
+
+    /// The settings.
+    #[must_use]
+    pub fn config(&self) -> &ServerConfig {
+        &self.config
+    }
+
+    /// The counters.
+    #[must_use]
+    pub fn metrics(&self) -> &metrics::Metrics {
+        &self.metrics
+    }
+}
+
+/// The backend the VLM settings name, with the session's model when it chose one.
+///
+/// # Errors
+/// The backend's message (a missing key, a replay folder that does not exist).
+pub fn default_backend(
+    vlm: &ResolvedVlmConfig,
+    request: &BackendRequest<'_>,
+) -> std::result::Result<Arc<dyn VlmBackend>, String> {
+    let mut vlm = vlm.clone();
+    if let Some(m) = request.model {
+        vlm.model = m.to_owned();
+    }
+    zing3d_vlm::build_backend(&vlm).map_err(|e| e.to_string())
+}
+
+/// A service listening on a socket.
+#[derive(Debug)]
+pub struct RunningServer {
+    /// Where it listens.
+    pub addr: SocketAddr,
+    /// The service.
+    pub service: Arc<Service>,
+    shutdown: Option<tokio::sync::oneshot::Sender<()>>,
+    task: tokio::task::JoinHandle<std::io::Result<()>>,
+}
+
+impl RunningServer {
+    /// Stops accepting connections and waits for the server task.
+    pub async fn stop(mut self) {
+        if let Some(tx) = self.shutdown.take() {
+            let _ = tx.send(());
+        }
+        let _ = (&mut self.task).await;
+    }
+}
+
+/// Opens the service and serves it on the current tokio runtime (a multi-threaded one).
+///
+/// # Errors
+/// As [`Service::open`]; [`ServerError::Io`] when the address cannot be bound.
+pub async fn start(config: ServerConfig) -> Result<RunningServer> {
+    let addr = SocketAddr::new(config.bind, config.port);
+    let service = tokio::task::spawn_blocking(move || Service::open(config))
+        .await
+        .map_err(|e| ServerError::Config(format!("opening the service failed: {e}")))??;
+    let listener = tokio::net::TcpListener::bind(addr)
+        .await
+        .map_err(|source| ServerError::Io { addr: addr.to_string(), source })?;
+    let local = listener.local_addr().map_err(|source| ServerError::Io { addr: addr.to_string(), source })?;
+    let app = api::router(Arc::clone(&service));
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    let task = tokio::spawn(async move {
+        axum::serve(listener, app.into_make_service_with_connect_info::<SocketAddr>())
+            .with_graceful_shutdown(async move {
+                let _ = rx.await;
+            })
+            .await
+    });
+    Ok(RunningServer { addr: local, service, shutdown: Some(tx), task })
+}
+
+/// Serves until ctrl-c (the CLI's `zing3d serve`): opens the service, binds, logs the address.
+///
+/// # Errors
+/// As [`start`], or the server failing.
+pub async fn serve(config: ServerConfig) -> Result<()> {
+    let running = start(config).await?;
+    tracing::info!("zing3d serve: http://{}/ (API under /api/v1)", running.addr);
+    eprintln!("zing3d serve: listening on http://{}/ (ctrl-c stops)", running.addr);
+    let _ = tokio::signal::ctrl_c().await;
+    eprintln!("stopping");
+    running.stop().await;
+    Ok(())
+}

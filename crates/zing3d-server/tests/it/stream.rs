@@ -1,0 +1,214 @@
+//! Streaming a real sequence: the same graph as `zing3d build`, every change to subscribers in order,
+//! the reads and exports of a finished session, a dataset mapped on the server's disk.
+
+use std::collections::BTreeSet;
+
+use serde_json::{Value, json};
+use zing3d_graph::SceneGraph;
+
+use crate::client::{Client, read_events};
+use crate::{built_graph, canonical, config, living_room, start};
+
+fn living_room_frames() -> (Vec<zing3d_datasets::Frame>, [f64; 3]) {
+    let read = zing3d_datasets::ReadOptions { stride: 5, ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    ((0..d.len()).map(|i| d.load(i).unwrap()).collect(), [up.x, up.y, up.z])
+}
+
+fn object_ids(g: &SceneGraph) -> BTreeSet<u64> {
+    g.objects().map(|(id, _)| u64::from(id.0)).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn streaming_the_living_room_gives_the_graph_of_build_and_subscribers_see_every_change_in_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let expected_graph = built_graph(&tmp.path().join("build"));
+    let expected = canonical(expected_graph.clone());
+    let server = start(config(&tmp.path().join("store"))).await;
+    let client = Client::new(server.addr, None);
+    let (frames, up) = living_room_frames();
+    assert_eq!(frames.len(), 43);
+    let id = client.frames_session(&frames[0], up, 10, 1).await;
+
+    // A subscriber from version 0, reading until it has seen the last chunk's version (5 chunks).
+    let sub = Client::new(server.addr, None);
+    let url = format!("/api/v1/sessions/{id}/events?since=0");
+    let reader = tokio::spawn(async move {
+        read_events(&sub, &url, 120, |evs| {
+            evs.iter().any(|e| e.event == "change" && e.id.as_deref() == Some("5"))
+        })
+        .await
+    });
+
+    for (i, f) in frames.iter().enumerate() {
+        let (status, v) = client.post_frame(&id, f, Some(i as u64)).await;
+        assert_eq!(status, 200, "frame {i}: {v}");
+        assert_eq!(v["seq"], i as u64);
+        assert_eq!(v["durable"], true);
+        assert_eq!(v["chunk"], (i / 10) as u64);
+    }
+    // A retried frame is acknowledged again and not stored twice.
+    let (status, v) = client.post_frame(&id, &frames[3], Some(3)).await;
+    assert_eq!((status, &v["duplicate"]), (200, &json!(true)), "{v}");
+    let (status, v) = client.post_json(&format!("/api/v1/sessions/{id}/finish"), &json!({})).await;
+    assert_eq!(status, 202, "{v}");
+    let summary = client.wait_state(&id, "done", 120).await;
+    assert_eq!(summary["frames_received"], 43);
+    assert_eq!(summary["chunks_applied"], 5);
+    assert_eq!(summary["chunks_failed"], 0);
+    assert_eq!(summary["version"], 5);
+
+    let (status, v) = client.get(&format!("/api/v1/sessions/{id}/graph?clouds=true")).await;
+    assert_eq!(status, 200);
+    assert_eq!(v["version"], 5);
+    let served = SceneGraph::from_json_str(&v["graph"].to_string()).unwrap();
+    crate::assert_same_text(&expected, &canonical(served.clone()), "streamed graph vs build");
+
+    // Every change, in order, once; replaying them gives the final set of objects.
+    let events = reader.await.unwrap();
+    let changes: Vec<&crate::client::Sse> = events.iter().filter(|e| e.event == "change").collect();
+    let ids: Vec<String> = changes.iter().map(|e| e.id.clone().unwrap()).collect();
+    assert_eq!(ids, ["1", "2", "3", "4", "5"]);
+    assert!(events.iter().any(|e| e.event == "progress"));
+    let mut seen = BTreeSet::new();
+    let mut merged = 0;
+    for e in &changes {
+        let v: Value = serde_json::from_str(&e.data).unwrap();
+        for o in v["objects"]["added"].as_array().unwrap() {
+            assert!(seen.insert(o["id"].as_u64().unwrap()), "object added twice: {o}");
+        }
+        for o in v["objects"]["removed"].as_array().unwrap() {
+            assert!(seen.remove(&o.as_u64().unwrap()), "removed an object never added: {o}");
+        }
+        merged += v["objects"]["merged"].as_array().unwrap().len();
+    }
+    assert_eq!(seen, object_ids(&served));
+    let report_merges: usize = {
+        let report: Value =
+            serde_json::from_str(&std::fs::read_to_string(tmp.path().join("build/run_report.json")).unwrap())
+                .unwrap();
+        report["chunks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["mapping"]["duplicates_merged"].as_u64().unwrap_or(0) as usize)
+            .sum()
+    };
+    assert!(merged <= report_merges, "{merged} merges reported, the engine healed {report_merges}");
+
+    // The net change since 0 is the whole graph; since the last version, nothing.
+    let (_, v) = client.get(&format!("/api/v1/sessions/{id}/changes?since=0")).await;
+    let added: BTreeSet<u64> =
+        v["objects"]["added"].as_array().unwrap().iter().map(|o| o["id"].as_u64().unwrap()).collect();
+    assert_eq!(added, object_ids(&served));
+    assert_eq!(v["objects"]["removed"], json!([]));
+    assert_eq!(v["relations"]["added"].as_array().unwrap().len(), served.num_relations());
+    let (_, v) = client.get(&format!("/api/v1/sessions/{id}/changes?since=5")).await;
+    assert_eq!(v["objects"]["added"], json!([]));
+    let (status, _) = client.get(&format!("/api/v1/sessions/{id}/changes?since=6")).await;
+    assert_eq!(status, 400);
+
+    // Exports, the map of build, a query, the view model.
+    for (format, marker) in [
+        ("json", "zing3d-scene-graph"),
+        ("graphml", "<graphml"),
+        ("node-link", "\"nodes\""),
+        ("dot", "digraph"),
+        ("ply", "ply"),
+    ] {
+        let r = reqwest::get(format!("{}/api/v1/sessions/{id}/export/{format}", client.base)).await.unwrap();
+        assert_eq!(r.status().as_u16(), 200, "{format}");
+        let text = String::from_utf8_lossy(&r.bytes().await.unwrap()).into_owned();
+        assert!(text.contains(marker), "{format} export lacks {marker}");
+    }
+    let (status, _) = client.get(&format!("/api/v1/sessions/{id}/export/xlsx")).await;
+    assert_eq!(status, 404);
+    let build_map = tmp.path().join("build/map.yaml");
+    let (status, v) = client.get(&format!("/api/v1/sessions/{id}/map")).await;
+    if build_map.is_file() {
+        assert_eq!(status, 200, "{v}");
+        assert_eq!(v["yaml"].as_str().unwrap(), std::fs::read_to_string(&build_map).unwrap());
+    } else {
+        assert_eq!(status, 404, "build wrote no map, so the session has none: {v}");
+    }
+    let label = served.objects().next().map(|(_, o)| o.label().to_string()).unwrap();
+    let (status, v) = client
+        .post_json(&format!("/api/v1/sessions/{id}/query"), &json!({"query": format!("go near the {label}")}))
+        .await;
+    assert_eq!(status, 200, "{v}");
+    let goal = v["goal"]["id"].as_u64().unwrap();
+    assert!(object_ids(&served).contains(&goal));
+    let (status, v) = client.get(&format!("/api/v1/sessions/{id}/view-model")).await;
+    assert_eq!(status, 200);
+    assert_eq!(v["version"], 5);
+    assert!(v["model"].is_object());
+
+    // A finished session takes no more frames.
+    let (status, v) = client.post_frame(&id, &frames[0], None).await;
+    assert_eq!(status, 409, "{v}");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_dataset_on_the_servers_disk_maps_to_the_graph_of_build() {
+    let tmp = tempfile::tempdir().unwrap();
+    let expected = canonical(built_graph(&tmp.path().join("build")));
+    let mut c = config(&tmp.path().join("store"));
+    c.datasets_root = Some(crate::data_dir());
+    let server = start(c).await;
+    let client = Client::new(server.addr, None);
+    let (status, v) = client
+        .post_json("/api/v1/sessions", &json!({"dataset": "icl_livingroom1", "stride": 5, "chunk_size": 10}))
+        .await;
+    assert_eq!(status, 201, "{v}");
+    let id = v["id"].as_str().unwrap().to_owned();
+    let summary = client.wait_state(&id, "done", 180).await;
+    assert_eq!(summary["frames_kept"], 43);
+    let (_, v) = client.get(&format!("/api/v1/sessions/{id}/graph?clouds=true")).await;
+    let served = SceneGraph::from_json_str(&v["graph"].to_string()).unwrap();
+    crate::assert_same_text(&expected, &canonical(served), "dataset session vs build");
+    // Paths that leave the root, or are absolute, are refused.
+    for bad in ["../shared/data/icl_livingroom1", "/etc", "icl_livingroom1/../../x", ""] {
+        let (status, v) = client.post_json("/api/v1/sessions", &json!({"dataset": bad})).await;
+        assert!(status == 403 || status == 404, "{bad}: {status} {v}");
+    }
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_stride_keeps_every_nth_frame_and_chunks_follow_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let server = start(config(&tmp.path().join("store"))).await;
+    let client = Client::new(server.addr, None);
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(7), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let f0 = d.load(0).unwrap();
+    let id = client.frames_session(&f0, [up.x, up.y, up.z], 2, 3).await;
+    let mut kept = Vec::new();
+    for i in 0..7 {
+        let (status, v) = client.post_frame(&id, &d.load(i).unwrap(), None).await;
+        assert_eq!(status, 200, "{v}");
+        kept.push((v["kept"].as_bool().unwrap(), v["chunk"].clone()));
+    }
+    assert_eq!(
+        kept,
+        vec![
+            (true, json!(0)),
+            (false, json!(null)),
+            (false, json!(null)),
+            (true, json!(0)),
+            (false, json!(null)),
+            (false, json!(null)),
+            (true, json!(1))
+        ]
+    );
+    let (_, v) = client.get(&format!("/api/v1/sessions/{id}")).await;
+    assert_eq!((v["frames_received"].as_u64(), v["frames_kept"].as_u64()), (Some(7), Some(3)));
+    // An out-of-order seq is refused, naming the expected one.
+    let (status, v) = client.post_frame(&id, &f0, Some(9)).await;
+    assert_eq!(status, 409);
+    assert!(v["error"]["message"].as_str().unwrap().contains("expects 7"), "{v}");
+    server.stop().await;
+}
