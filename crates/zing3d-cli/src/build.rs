@@ -85,22 +85,32 @@ pub fn write_explanation(report_path: &std::path::Path, out: &std::path::Path) -
     zing3d_io::write_atomic(out, lines.as_bytes()).with_context(|| format!("cannot write {}", out.display()))
 }
 
-pub fn run(args: &BuildArgs) -> Result<()> {
-    let mut mapping: MappingConfig = match &args.mapping_config {
+/// The engine settings: the TOML file when given, `--grounding` over it, validated.
+pub fn mapping_config(
+    file: Option<&std::path::Path>,
+    grounding: Option<&str>,
+    explain: bool,
+) -> Result<MappingConfig> {
+    let mut mapping: MappingConfig = match file {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
             toml::from_str(&text).with_context(|| format!("bad engine settings in {}", p.display()))?
         }
         None => MappingConfig::default(),
     };
-    if let Some(name) = &args.grounding {
+    if let Some(name) = grounding {
         let Some(grounding) = GroundingKind::from_name(name) else {
             bail!("unknown --grounding {name:?}; expected box-depth, mask or instance");
         };
         mapping.grounding = grounding;
     }
-    mapping.explain |= args.explain;
+    mapping.explain |= explain;
     mapping.validate()?;
+    Ok(mapping)
+}
+
+pub fn run(args: &BuildArgs) -> Result<()> {
+    let mapping = mapping_config(args.mapping_config.as_deref(), args.grounding.as_deref(), args.explain)?;
     if args.print_config {
         let vlm = args.vlm.resolve()?;
         println!("# engine (--mapping-config)\n{}", toml::to_string_pretty(&mapping)?);

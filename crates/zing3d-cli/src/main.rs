@@ -11,6 +11,7 @@ mod export;
 mod fuse;
 mod inspect;
 mod query;
+mod serve;
 mod synth;
 mod view;
 mod vlm_check;
@@ -56,6 +57,9 @@ enum Command {
     Synth(synth::SynthArgs),
     /// Ask a built graph a navigation query: the goal, a reachable target near it, the pruned set.
     Query(query::QueryArgs),
+    /// Serve live mapping over HTTP: sessions take frames (or read a dataset), the graph grows in a
+    /// durable store, readers follow it (changes, events, the live viewer at /).
+    Serve(serve::ServeArgs),
     /// Send one tiny request to the configured VLM and report latency and tokens, or what is wrong.
     VlmCheck(vlm_check::VlmCheckArgs),
 }
@@ -67,6 +71,7 @@ fn main() -> std::process::ExitCode {
         Command::Inspect(a) => inspect::run(&a),
         Command::Fuse(a) => fuse::run(&a),
         Command::Build(a) => build::run(&a),
+        Command::Serve(a) => serve::run(&a),
         Command::Export(a) => export::run(&a),
         Command::VlmCheck(a) => vlm_check::run(&a),
         Command::Synth(a) => synth::run(&a),
