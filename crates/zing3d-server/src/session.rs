@@ -16,7 +16,7 @@
 //!    graph is published and the change is broadcast to event subscribers.
 //!
 //! # Restart
-//! [`Session::restore`] rebuilds the engine from the latest snapshot, counts the stored frames, and
+//! `Session::start` on a stored session rebuilds the engine from the latest snapshot, counts the stored frames, and
 //! hands every complete chunk not yet applied to the workers again; stored answers are reused, so a
 //! killed server continues to the graph an uninterrupted one would have built.
 
@@ -196,9 +196,16 @@ struct Engine {
     /// Chunks waiting for earlier ones.
     ready: BTreeMap<u64, Ready>,
     version: u64,
-    failures: Vec<String>,
+}
+
+/// What readers of the summary need, apart from the engine so that they never wait for a chunk being
+/// applied.
+#[derive(Debug, Default)]
+struct Progress {
+    next_apply: u64,
     chunks_applied: u64,
     chunks_failed: u64,
+    failures: Vec<String>,
 }
 
 /// What a live session needs besides the published graph.
@@ -209,6 +216,7 @@ struct Live {
     mapping: MappingConfig,
     ingest: Mutex<Ingest>,
     engine: Mutex<Engine>,
+    progress: Mutex<Progress>,
     jobs: Mutex<Option<mpsc::Sender<u64>>>,
 }
 
@@ -369,15 +377,8 @@ impl Session {
                 dataset,
                 mapping: parts.mapping,
                 ingest: Mutex::new(ingest),
-                engine: Mutex::new(Engine {
-                    mapper,
-                    next_apply,
-                    ready: BTreeMap::new(),
-                    version,
-                    failures,
-                    chunks_applied,
-                    chunks_failed,
-                }),
+                engine: Mutex::new(Engine { mapper, next_apply, ready: BTreeMap::new(), version }),
+                progress: Mutex::new(Progress { next_apply, chunks_applied, chunks_failed, failures }),
                 jobs: Mutex::new(Some(tx)),
             }),
             metrics: parts.metrics,
@@ -463,12 +464,12 @@ impl Session {
                 (i.next_seq, i.kept, i.dispatched, i.finished)
             };
             let (applied, failed, next_apply, failures, dataset_frames) = {
-                let e = lock(&live.engine);
+                let p = lock(&live.progress);
                 (
-                    e.chunks_applied,
-                    e.chunks_failed,
-                    e.next_apply,
-                    e.failures.clone(),
+                    p.chunks_applied,
+                    p.chunks_failed,
+                    p.next_apply,
+                    p.failures.clone(),
                     live.dataset.as_ref().map(|d| d.len()),
                 )
             };
@@ -606,7 +607,7 @@ impl Session {
             let i = lock(&live.ingest);
             (i.finished, i.kept.div_ceil(self.spec.chunk_size as u64))
         };
-        let applied_all = lock(&live.engine).next_apply >= total;
+        let applied_all = lock(&live.progress).next_apply >= total;
         if finished
             && applied_all
             && matches!(self.state(), SessionState::Streaming | SessionState::Finishing)
@@ -679,13 +680,16 @@ impl Session {
         for c in &report.calls {
             self.metrics.record_call(c.latency_ms / 1000.0);
         }
-        match serde_json::to_string(&outcome) {
-            Ok(text) => {
+        // Only answers are stored: a failed call is tried again after a restart.
+        let encoded = if outcome.graph.is_some() { Some(serde_json::to_string(&outcome)) } else { None };
+        match encoded {
+            None => {}
+            Some(Ok(text)) => {
                 if let Err(e) = live.store.put_answer(&self.id, ci, &text) {
                     tracing::error!(session = %self.id, chunk = ci, "cannot store the answer: {e}");
                 }
             }
-            Err(e) => tracing::error!(session = %self.id, chunk = ci, "cannot encode the answer: {e}"),
+            Some(Err(e)) => tracing::error!(session = %self.id, chunk = ci, "cannot encode the answer: {e}"),
         }
         Ready { frames, warnings, outcome }
     }
@@ -732,7 +736,7 @@ impl Session {
             self.metrics.queue_depth.fetch_sub(1, Ordering::Relaxed);
             if let Err(e) = self.apply(live, &mut engine, next, r) {
                 tracing::error!(session = %self.id, chunk = next, "the session stopped: {e}");
-                engine.failures.push(format!("chunk {next}: {e}"));
+                lock(&live.progress).failures.push(format!("chunk {next}: {e}"));
                 engine.ready.clear();
                 drop(engine);
                 self.set_state(SessionState::Failed);
@@ -802,16 +806,20 @@ impl Session {
             .map_err(|e| e.to_string())?;
         engine.version = version;
         engine.next_apply = ci + 1;
-        match &record.failed {
-            Some(reason) => {
-                engine.chunks_failed += 1;
-                engine.failures.push(format!("chunk {ci}: {reason}"));
-                self.metrics.chunks_failed.fetch_add(1, Ordering::Relaxed);
-                tracing::warn!(session = %self.id, chunk = ci, "chunk failed: {reason}");
-            }
-            None => {
-                engine.chunks_applied += 1;
-                self.metrics.chunks_applied.fetch_add(1, Ordering::Relaxed);
+        {
+            let mut p = lock(&live.progress);
+            p.next_apply = ci + 1;
+            match &record.failed {
+                Some(reason) => {
+                    p.chunks_failed += 1;
+                    p.failures.push(format!("chunk {ci}: {reason}"));
+                    self.metrics.chunks_failed.fetch_add(1, Ordering::Relaxed);
+                    tracing::warn!(session = %self.id, chunk = ci, "chunk failed: {reason}");
+                }
+                None => {
+                    p.chunks_applied += 1;
+                    self.metrics.chunks_applied.fetch_add(1, Ordering::Relaxed);
+                }
             }
         }
         let published = Arc::new(Published::new(version, engine.mapper.graph().clone())?);
