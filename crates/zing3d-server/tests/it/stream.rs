@@ -212,3 +212,50 @@ async fn the_stride_keeps_every_nth_frame_and_chunks_follow_it() {
     assert!(v["error"]["message"].as_str().unwrap().contains("expects 7"), "{v}");
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_chunk_whose_answer_is_missing_is_recorded_as_failed_and_the_session_goes_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The recorded answers without chunk 1's.
+    let answers = tmp.path().join("answers");
+    std::fs::create_dir_all(&answers).unwrap();
+    for i in [0, 2, 3, 4] {
+        let name = format!("chunk_{i:02}.json");
+        std::fs::copy(living_room().join("reference_2dsg").join(&name), answers.join(&name)).unwrap();
+    }
+    let vlm = zing3d_vlm::VlmConfig::default()
+        .resolve(&zing3d_vlm::VlmOverrides {
+            backend: Some(format!("replay:{}", answers.display())),
+            no_cache: true,
+            ..Default::default()
+        })
+        .unwrap();
+    let mut c = config(&tmp.path().join("store"));
+    c.vlm = vlm;
+    let server = start(c).await;
+    let client = Client::new(server.addr, None);
+    let (frames, up) = living_room_frames();
+    let id = client.frames_session(&frames[0], up, 10, 1).await;
+    for (i, f) in frames.iter().enumerate() {
+        let (status, v) = client.post_frame(&id, f, Some(i as u64)).await;
+        assert_eq!(status, 200, "{v}");
+    }
+    client.post_json(&format!("/api/v1/sessions/{id}/finish"), &json!({})).await;
+    let summary = client.wait_state(&id, "done", 120).await;
+    assert_eq!(
+        (summary["chunks_applied"].as_u64(), summary["chunks_failed"].as_u64()),
+        (Some(4), Some(1)),
+        "{summary}"
+    );
+    assert_eq!(summary["version"], 5, "a failed chunk makes a version with no change");
+    let failure = summary["failures"][0].as_str().unwrap();
+    assert!(failure.starts_with("chunk 1:") && failure.contains("chunk_01.json"), "{failure}");
+    let (_, v) = client.get(&format!("/api/v1/sessions/{id}/changes?since=1")).await;
+    assert_eq!(v["version"], 5);
+    let (_, m) = client.get("/metrics").await;
+    assert!(m.is_null(), "metrics are text, not JSON");
+    let text = reqwest::get(format!("{}/metrics", client.base)).await.unwrap().text().await.unwrap();
+    assert!(text.contains("zing3d_chunks_failed_total 1\n"), "{text}");
+    assert!(text.contains("zing3d_chunks_applied_total 4\n"), "{text}");
+    server.stop().await;
+}
