@@ -658,6 +658,10 @@ pub struct QueryRequest {
     pub max: Option<usize>,
     /// The robot's radius, metres (default 0.2).
     pub robot_radius_m: Option<f64>,
+    /// Let the server's VLM (Gemini or OpenAI-compatible) choose the goal and its relevant objects, as
+    /// `zing3d query --vlm` does; default: the offline ranker. When the call or its answer fails, the
+    /// ranker answers and says so in `warnings`.
+    pub vlm: Option<bool>,
 }
 
 fn session_map(service: &Service, session: &Session) -> Option<OccupancyMap> {
@@ -698,17 +702,49 @@ async fn query(
     if !(radius.is_finite() && (0.0..=5.0).contains(&radius)) {
         return Err(bad("robot_radius_m must be 0 to 5"));
     }
+    let backend = if q.vlm.unwrap_or(false) {
+        let vlm = &service.config().vlm;
+        if !matches!(vlm.backend, zing3d_vlm::BackendKind::Gemini | zing3d_vlm::BackendKind::OpenAi) {
+            return Err(bad(&format!(
+                "this server's VLM ({}) cannot choose goals; leave out `vlm` for the offline ranker",
+                vlm.backend.name()
+            )));
+        }
+        let request = crate::BackendRequest { dataset: None, model: session.spec.vlm_model.as_deref() };
+        Some(
+            crate::default_backend(vlm, &request)
+                .map_err(|e| ApiError::unavailable(format!("the VLM: {e}")))?,
+        )
+    } else {
+        None
+    };
     let svc = Arc::clone(&service);
-    let result = blocking(move || {
-        let map = session_map(&svc, &session);
-        let graph = session.published().graph.clone();
-        let pose = q.pose.map(|p| Point3::new(p[0], p[1], p[2]));
-        let options = QueryOptions { max_kept: max, robot_radius_m: radius, ..QueryOptions::default() };
-        let r = zing3d_query::answer(&graph, map.as_ref(), &q.query, pose.as_ref(), &options)
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    // The VLM call runs its own runtime: on a plain thread, not one of the server's.
+    let spawned = std::thread::Builder::new().name("zing3d-query".into()).spawn(move || {
+        let run = || -> ApiResult<String> {
+            let map = session_map(&svc, &session);
+            let graph = session.published().graph.clone();
+            let pose = q.pose.map(|p| Point3::new(p[0], p[1], p[2]));
+            let options = QueryOptions { max_kept: max, robot_radius_m: radius, ..QueryOptions::default() };
+            let r = match &backend {
+                None => zing3d_query::answer(&graph, map.as_ref(), &q.query, pose.as_ref(), &options),
+                Some(b) => zing3d_query::answer_with_vlm(
+                    &graph,
+                    map.as_ref(),
+                    &q.query,
+                    pose.as_ref(),
+                    &options,
+                    b.as_ref(),
+                ),
+            }
             .map_err(|e| ApiError::unprocessable(e.to_string()))?;
-        serde_json::to_string(&r).map_err(|e| ApiError::internal(e.to_string()))
-    })
-    .await?;
+            serde_json::to_string(&r).map_err(|e| ApiError::internal(e.to_string()))
+        };
+        let _ = tx.send(run());
+    });
+    spawned.map_err(|e| ApiError::unavailable(format!("cannot start the query: {e}")))?;
+    let result = rx.await.map_err(|_| ApiError::internal("the query failed; see the server's log"))??;
     Ok(json_response(StatusCode::OK, result))
 }
 

@@ -235,6 +235,10 @@ async fn a_graph_is_served_read_only_with_its_exports_and_events_accept_the_toke
     let (status, v) =
         client.post_json("/api/v1/sessions/graph/query", &json!({"query": format!("the {label}")})).await;
     assert_eq!(status, 200, "{v}");
+    let (status, v) =
+        client.post_json("/api/v1/sessions/graph/query", &json!({"query": "the sofa", "vlm": true})).await;
+    assert_eq!(status, 422, "{v}");
+    assert!(v["error"]["message"].as_str().unwrap().contains("replay"), "{v}");
     // EventSource cannot send headers: the token may come as access_token.
     let anon = Client::new(server.addr, None);
     let url = format!("/api/v1/sessions/graph/events?access_token={TOKEN}");
