@@ -147,6 +147,13 @@ pub(crate) fn validate(
         return Err(bad(&format!("name must be 1 to {MAX_NAME_CHARS} printable characters")));
     }
     let (w, h) = (intrinsics.width, intrinsics.height);
+    // The header's size is checked before decoding: a few hundred bytes may claim a large image that
+    // takes a second of CPU to decode.
+    if let Some((cw, ch)) = header_dimensions(&color)
+        && (cw, ch) != (w, h)
+    {
+        return Err(bad(&format!("color is {cw}x{ch}, the session's camera is {w}x{h}")));
+    }
     let (rgb, damage) =
         decode_color(&color, ColorEncoding::ImageFile, limits).map_err(|e| bad(&format!("color: {e}")))?;
     if let Some(d) = damage {
@@ -169,6 +176,12 @@ pub(crate) fn validate(
     } else {
         DepthFormat::Png16
     };
+    if depth_format == DepthFormat::Png16
+        && let Some((dw, dh)) = header_dimensions(&depth)
+        && (dw, dh) != (w, h)
+    {
+        return Err(bad(&format!("depth is {dw}x{dh}, the session's camera is {w}x{h}")));
+    }
     let image = decode_depth_bytes(&depth, depth_format, w, h, depth_units_per_metre, limits)
         .map_err(|e| bad(&format!("depth: {e}")))?;
     if (image.width(), image.height()) != (w, h) {
@@ -188,6 +201,11 @@ pub(crate) fn validate(
         depth_format,
         depth,
     })
+}
+
+/// The size an image file's header claims, without decoding it.
+fn header_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
+    image::ImageReader::new(std::io::Cursor::new(bytes)).with_guessed_format().ok()?.into_dimensions().ok()
 }
 
 fn decode_depth_bytes(
@@ -315,6 +333,13 @@ mod tests {
         };
         let frame = decode_row(&row, "s", &k, 1000.0).unwrap();
         assert!((frame.depth.get(2, 2).unwrap() - 1.5).abs() < 1e-6);
+        // A progressive JPEG header claiming 5704x2048 in 163 bytes is refused from its header.
+        let mut p = parts(8, 6);
+        p.color = Some(
+            std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/claims_5704x2048.jpg")).unwrap(),
+        );
+        let e = validate(p, &k, 1000.0, &ImageLimits::default()).unwrap_err();
+        assert!(e.message.contains("5704") || e.message.contains("2048"), "{e}");
         let e = validate(parts(9, 6), &k, 1000.0, &ImageLimits::default()).unwrap_err();
         assert!(e.message.contains("9x6") && e.status.as_u16() == 422, "{e}");
         let mut p = parts(8, 6);
