@@ -1,5 +1,5 @@
 //! Load benchmark of `zing3d serve`. Run: `cargo bench -p zing3d-server --bench load`
-//! (`-- --sessions N` or `ZING3D_BENCH_SESSIONS=N` streams N sessions per scenario; default 3).
+//! (`-- --sessions N` or `ZING3D_BENCH_SESSIONS=N` streams N sessions per scenario; default 5).
 //!
 //! The service runs in this process on 127.0.0.1 (a free port) with the replay VLM over the ICL-NUIM
 //! living room's reference answers and a temporary store. Every client here is 127.0.0.1, so the
@@ -45,7 +45,7 @@ const READERS: usize = 20;
 /// SSE subscribers in scenario 2.
 const SSE_SUBSCRIBERS: usize = 2;
 /// Sessions per scenario unless `--sessions` or [`SESSIONS_ENV`] says otherwise.
-const DEFAULT_SESSIONS: usize = 3;
+const DEFAULT_SESSIONS: usize = 5;
 const SESSIONS_ENV: &str = "ZING3D_BENCH_SESSIONS";
 /// The raised rate limit, requests per second per client and burst.
 const RATE_PER_S: f64 = 1e9;
@@ -354,8 +354,8 @@ fn ingest_row(label: &str, runs: &[SessionRun]) -> f64 {
     let post = sorted(runs, |r| &r.post);
     let secs = |f: fn(&SessionRun) -> Duration| median(runs.iter().map(|r| f(r).as_secs_f64()).collect());
     println!(
-        "{label:<22} {:>6.1} ({lo:>5.1}-{hi:<5.1}) {:>8.1} {:>8.1} {:>9.2} {:>13.2} {:>12.2}",
-        rate,
+        "{label:<22} {:>20} {:>8.1} {:>8.1} {:>8.2} {:>14.2} {:>16.2}",
+        format!("{rate:.1} ({lo:.1}-{hi:.1})"),
         quantile_ms(&post, 0.5),
         quantile_ms(&post, 0.99),
         secs(|r| r.stream),
@@ -418,9 +418,9 @@ fn main() {
          and the clients ({cores} async workers), one process"
     );
     println!(
-        "data: icl_livingroom1, every {STRIDE}th frame: {EXPECTED_FRAMES} frames of {}x{}, {mean_body_mb:.2} MB \
-         each as posted (PNG colour, f32 depth; encoded in {encode_s:.1} s, before timing); chunks of {CHUNK} \
-         ({} chunks); replay VLM",
+        "data: icl_livingroom1, every {STRIDE}th frame: {EXPECTED_FRAMES} frames of {}x{}, \
+         {mean_body_mb:.2} MB each as posted (PNG colour, f32 depth; encoded in {encode_s:.1} s, before \
+         timing); chunks of {CHUNK} ({} chunks); replay VLM",
         inputs.first.intrinsics.width,
         inputs.first.intrinsics.height,
         EXPECTED_FRAMES.div_ceil(CHUNK),
@@ -462,10 +462,16 @@ fn main() {
 
     println!();
     println!(
-        "ingest ({EXPECTED_FRAMES} frames)   frames/s (min-max)  POST p50  POST p99  stream s  finish->done s  \
-         1st POST->done s"
+        "{:<22} {:>20} {:>8} {:>8} {:>8} {:>14} {:>16}",
+        format!("ingest, {EXPECTED_FRAMES} frames"),
+        "frames/s (min-max)",
+        "POST p50",
+        "POST p99",
+        "stream",
+        "finish->done",
+        "1st POST->done"
     );
-    println!("{:<22} {:>19} {:>8} {:>8}", "", "median", "ms", "ms");
+    println!("{:<22} {:>20} {:>8} {:>8} {:>8} {:>14} {:>16}", "", "median", "ms", "ms", "s", "s", "s");
     let rate_alone = ingest_row("alone", &alone);
     let rate_loaded = ingest_row(&format!("{READERS} readers + {SSE_SUBSCRIBERS} SSE"), &loaded);
     println!(
@@ -478,7 +484,8 @@ fn main() {
     let errors: usize = loaded.iter().map(|r| r.read_errors).sum();
     println!();
     println!(
-        "reads, {READERS} readers in a closed loop from session creation to done ({window_s:.1} s in all), errors: {errors}"
+        "reads, {READERS} readers in a closed loop from session creation to done ({window_s:.1} s in all), \
+         errors: {errors}"
     );
     println!(
         "{:<22} {:>8} {:>8} {:>8} {:>8} {:>8}",
