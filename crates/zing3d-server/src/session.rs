@@ -198,6 +198,14 @@ struct Engine {
     version: u64,
 }
 
+/// The change log in memory.
+#[derive(Debug, Default)]
+struct Log {
+    rows: Vec<zing3d_store::ChangeRow>,
+    /// (version, chunk) per version, in order.
+    versions: Vec<(u64, u64)>,
+}
+
 /// What readers of the summary need, apart from the engine so that they never wait for a chunk being
 /// applied.
 #[derive(Debug, Default)]
@@ -217,6 +225,8 @@ struct Live {
     ingest: Mutex<Ingest>,
     engine: Mutex<Engine>,
     progress: Mutex<Progress>,
+    /// The change log and each version's chunk, as in the store: readers never wait for a write.
+    log: RwLock<Log>,
     jobs: Mutex<Option<mpsc::Sender<u64>>>,
 }
 
@@ -334,6 +344,15 @@ impl Session {
                 (Mapper::new(graph, parts.mapping.clone()).map_err(|e| e.to_string())?, 0, 0)
             }
         };
+        let log = Log {
+            rows: store.changes_since(&id, 0).map_err(|e| e.to_string())?,
+            versions: store
+                .versions(&id)
+                .map_err(|e| e.to_string())?
+                .iter()
+                .map(|v| (v.version, v.chunk_index))
+                .collect(),
+        };
         let (chunks_applied, chunks_failed, failures) = {
             let mut applied = 0u64;
             let mut failed = 0u64;
@@ -379,6 +398,7 @@ impl Session {
                 ingest: Mutex::new(ingest),
                 engine: Mutex::new(Engine { mapper, next_apply, ready: BTreeMap::new(), version }),
                 progress: Mutex::new(Progress { next_apply, chunks_applied, chunks_failed, failures }),
+                log: RwLock::new(log),
                 jobs: Mutex::new(Some(tx)),
             }),
             metrics: parts.metrics,
@@ -807,6 +827,14 @@ impl Session {
         engine.version = version;
         engine.next_apply = ci + 1;
         {
+            let mut log = live.log.write().unwrap_or_else(std::sync::PoisonError::into_inner);
+            log.rows.extend(rows.iter().cloned().map(|mut r| {
+                r.version = version;
+                r
+            }));
+            log.versions.push((version, ci));
+        }
+        {
             let mut p = lock(&live.progress);
             p.next_apply = ci + 1;
             match &record.failed {
@@ -842,12 +870,14 @@ impl Session {
                 p.version
             )));
         }
-        let rows = match &self.live {
-            Some(live) => live.store.changes_since(&self.id, since)?,
-            None => Vec::new(),
+        let net = match &self.live {
+            Some(live) => {
+                let log = live.log.read().unwrap_or_else(std::sync::PoisonError::into_inner);
+                NetChange::compose(log.rows.iter().filter(|r| r.version > since && r.version <= p.version))
+            }
+            None => NetChange::default(),
         };
-        let rows: Vec<_> = rows.into_iter().filter(|r| r.version <= p.version).collect();
-        let mut v = net_json(&NetChange::compose(&rows), &p.items);
+        let mut v = net_json(&net, &p.items);
         v["since"] = since.into();
         v["version"] = p.version.into();
         Ok(v)
@@ -858,16 +888,15 @@ impl Session {
     pub fn change_events(&self, since: u64, upto: u64) -> Result<Vec<(u64, Value)>, ApiError> {
         let Some(live) = &self.live else { return Ok(Vec::new()) };
         let p = self.published();
-        let rows = live.store.changes_since(&self.id, since)?;
-        let versions = live.store.versions(&self.id)?;
+        let log = live.log.read().unwrap_or_else(std::sync::PoisonError::into_inner);
         let mut out = Vec::new();
-        for v in versions.iter().filter(|v| v.version > since && v.version <= upto) {
-            let mine: Vec<_> = rows.iter().filter(|r| r.version == v.version).collect();
+        for &(version, chunk) in log.versions.iter().filter(|(v, _)| *v > since && *v <= upto) {
+            let mine = log.rows.iter().filter(|r| r.version == version);
             let mut payload = net_json(&NetChange::compose(mine), &p.items);
-            payload["version"] = v.version.into();
-            payload["chunk"] = v.chunk_index.into();
+            payload["version"] = version.into();
+            payload["chunk"] = chunk.into();
             payload["replayed"] = true.into();
-            out.push((v.version, payload));
+            out.push((version, payload));
         }
         Ok(out)
     }

@@ -90,11 +90,8 @@ async fn a_thousand_hostile_requests_get_only_4xx_and_the_server_stays_up_with_f
             0 => good.post_json("/api/v1/sessions", &json!("{")).await.0,
             1 => good.post_json("/api/v1/sessions", &json!({"intrinsics": k, "chunk_size": "ten"})).await.0,
             2 => good.post_json("/api/v1/sessions", &json!({"intrinsics": k, "colour": 1})).await.0,
-            3 => {
-                let r = good.http.post(format!("{}/api/v1/sessions", good.base)).bearer_auth(TOKEN)
-                    .header("content-type", "application/json").body(huge_json.clone()).send().await;
-                r.map(|r| r.status().as_u16()).unwrap_or_else(|e| panic!("a 2 MiB JSON body: {e}"))
-            }
+            // A 2 MiB JSON body, over the 1 MiB limit: refused from its Content-Length.
+            3 => raw(server.addr, format!("POST /api/v1/sessions HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {TOKEN}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{}", huge_json.len(), &huge_json[..1000]).as_bytes()),
             4 => anon.get("/api/v1/sessions").await.0,
             5 => wrong.get(&format!("/api/v1/sessions/{id}/graph")).await.0,
             6 => good.get("/api/v1/sessions/s0000000000000000/graph").await.0,
