@@ -219,7 +219,10 @@ struct Progress {
 /// What a live session needs besides the published graph.
 struct Live {
     store: Arc<Store>,
-    runner: Arc<VlmRunner>,
+    /// Started on the first chunk that needs the VLM (a restored, finished session never does).
+    runner: std::sync::OnceLock<Result<Arc<VlmRunner>, String>>,
+    backend: Arc<dyn VlmBackend>,
+    vlm: zing3d_vlm::ResolvedVlmConfig,
     dataset: Option<Arc<Dataset>>,
     mapping: MappingConfig,
     ingest: Mutex<Ingest>,
@@ -326,7 +329,7 @@ impl Session {
         };
         let mut vlm = parts.vlm;
         vlm.settings.concurrency = spec.concurrency;
-        let runner = Arc::new(VlmRunner::with_backend(parts.backend, &vlm).map_err(|e| e.to_string())?);
+        vlm.settings.validate().map_err(|e| e.to_string())?;
         let (mapper, next_apply, version) = match store.snapshot(&id).map_err(|e| e.to_string())? {
             Some(s) => {
                 let graph = SceneGraph::from_json_str(&s.graph).map_err(|e| format!("stored graph: {e}"))?;
@@ -392,7 +395,9 @@ impl Session {
             events: broadcast::channel(EVENT_BUFFER).0,
             live: Some(Live {
                 store,
-                runner,
+                runner: std::sync::OnceLock::new(),
+                backend: parts.backend,
+                vlm,
                 dataset,
                 mapping: parts.mapping,
                 ingest: Mutex::new(ingest),
@@ -685,8 +690,22 @@ impl Session {
                 .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
                 .collect(),
         };
+        let runner = match live.runner.get_or_init(|| {
+            VlmRunner::with_backend(Arc::clone(&live.backend), &live.vlm)
+                .map(Arc::new)
+                .map_err(|e| e.to_string())
+        }) {
+            Ok(r) => Arc::clone(r),
+            Err(e) => {
+                return Ready {
+                    frames,
+                    warnings,
+                    outcome: failed_outcome(&format!("the VLM cannot start: {e}")),
+                };
+            }
+        };
         let mut outcome = failed_outcome("the VLM runner gave no outcome");
-        let report = live.runner.run(std::iter::once(request), |o| {
+        let report = runner.run(std::iter::once(request), |o| {
             outcome = match &o.result {
                 Ok(g) => match StoredGraph::from_graph(g) {
                     Ok(sg) => StoredOutcome { graph: Some(sg), failed: None, calls: o.calls.clone() },
