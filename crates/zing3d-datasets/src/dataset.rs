@@ -451,8 +451,8 @@ impl Dataset {
         })
     }
 
-    /// Iterates over the frames in order. In lenient mode frames that fail to load are skipped and their
-    /// errors go to `skipped`; otherwise the first error is yielded and iteration goes on.
+    /// Iterates over the frames in order. In lenient mode frames that fail to load are skipped, each with a
+    /// logged warning; otherwise each error is yielded in its frame's place and iteration goes on.
     pub fn frames(&self) -> impl Iterator<Item = Result<Frame>> + '_ {
         let lenient = self.lenient;
         (0..self.len()).filter_map(move |i| match self.load(i) {

@@ -4,8 +4,9 @@
 //! A gravity-aligned box is an upright rectangular prism: its vertical axis is the world's up direction
 //! (a [`WorldUp`] of the dataset) and it may rotate freely about that axis. Furniture sits upright, so this
 //! is the box that fits it best without the instability of a full 3-D PCA box. It is fitted as the
-//! minimum-area rectangle of the points' horizontal footprint (rotating calipers over the convex hull,
-//! Toussaint 1983) times their vertical extent.
+//! minimum-area rectangle of the points' horizontal footprint times their vertical extent. That rectangle
+//! has a side on an edge of the footprint's convex hull (Freeman and Shapira 1975), so every hull edge is
+//! tried as a side: O(h^2) for a hull of h points, which stays small for object footprints.
 
 use nalgebra::{Point2, Point3, Rotation3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};

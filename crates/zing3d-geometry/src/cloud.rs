@@ -60,7 +60,7 @@ impl PointCloud {
         }
     }
 
-    /// Keeps the points whose index satisfies `keep`, in order.
+    /// The points (and colours) at `indices`, in that order.
     pub fn select(&self, indices: &[usize]) -> PointCloud {
         let points = indices.iter().map(|&i| self.points[i]).collect();
         let colors =
