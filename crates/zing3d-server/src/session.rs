@@ -418,7 +418,12 @@ impl Session {
                 .spawn(move || s.worker(&rx))
                 .map_err(|e| format!("cannot start a worker: {e}"))?;
         }
-        if state != SessionState::Failed {
+        if state == SessionState::Failed {
+            // Nothing more is mapped: the workers end.
+            if let Some(live) = &session.live {
+                lock(&live.jobs).take();
+            }
+        } else {
             session.dispatch_ready();
             session.finish_if_done();
         }
