@@ -245,3 +245,55 @@ async fn a_graph_is_served_read_only_with_its_exports_and_events_accept_the_toke
     assert_eq!(page.status().as_u16(), 200, "the page itself needs no token");
     server.stop().await;
 }
+
+/// An OpenAI-compatible server that answers every chat completion with `content`.
+async fn openai_mock(content: String) -> std::net::SocketAddr {
+    use axum::routing::post;
+    let app = axum::Router::new().route(
+        "/v1/chat/completions",
+        post(move || {
+            let content = content.clone();
+            async move {
+                axum::Json(json!({
+                    "id": "mock", "object": "chat.completion", "model": "mock-vl",
+                    "choices": [{"index": 0, "finish_reason": "stop", "message": {"role": "assistant", "content": content}}],
+                    "usage": {"prompt_tokens": 10, "completion_tokens": 5, "total_tokens": 15}
+                }))
+            }
+        }),
+    );
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(async move { axum::serve(listener, app).await });
+    addr
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_query_with_vlm_true_lets_the_servers_vlm_choose_the_goal() {
+    let tmp = tempfile::tempdir().unwrap();
+    let graph = crate::built_graph(&tmp.path().join("build"));
+    // The VLM picks the last object, whatever the words of the query.
+    let goal = graph.objects().last().map(|(id, _)| u64::from(id.0)).unwrap();
+    let mock = openai_mock(json!({"goal_object": goal, "relevant": []}).to_string()).await;
+    let vlm = zing3d_vlm::VlmConfig::default()
+        .resolve(&zing3d_vlm::VlmOverrides {
+            backend: Some("openai".into()),
+            base_url: Some(format!("http://{mock}/v1")),
+            model: Some("mock-vl".into()),
+            no_cache: true,
+            ..Default::default()
+        })
+        .unwrap();
+    let mut c = config(&tmp.path().join("unused"));
+    c.graph = Some(tmp.path().join("build/graph.json"));
+    c.vlm = vlm;
+    let server = start(c).await;
+    let client = Client::new(server.addr, None);
+    let (status, v) = client
+        .post_json("/api/v1/sessions/graph/query", &json!({"query": "somewhere to rest", "vlm": true}))
+        .await;
+    assert_eq!(status, 200, "{v}");
+    assert_eq!(v["goal"]["id"].as_u64(), Some(goal), "{v}");
+    assert!(v.to_string().contains("openai"), "the result names the VLM that chose: {v}");
+    server.stop().await;
+}
