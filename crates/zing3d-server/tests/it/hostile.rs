@@ -36,6 +36,7 @@ fn raw(addr: std::net::SocketAddr, request: &[u8]) -> u16 {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_thousand_hostile_requests_get_only_4xx_and_the_server_stays_up_with_flat_memory() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     let mut c = config(&tmp.path().join("store"));
     c.token = Some(TOKEN.into());
@@ -140,6 +141,7 @@ async fn a_thousand_hostile_requests_get_only_4xx_and_the_server_stays_up_with_f
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_rate_limit_answers_429_with_retry_after_and_healthz_is_exempt() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     let mut c = config(&tmp.path().join("store"));
     c.limits.rate_per_s = 1.0;
@@ -160,6 +162,7 @@ async fn the_rate_limit_answers_429_with_retry_after_and_healthz_is_exempt() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn binding_beyond_loopback_needs_a_token_and_cors_is_off_unless_an_origin_is_named() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     let mut c = config(&tmp.path().join("store"));
     c.bind = "0.0.0.0".parse().unwrap();
@@ -210,6 +213,7 @@ async fn binding_beyond_loopback_needs_a_token_and_cors_is_off_unless_an_origin_
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_graph_is_served_read_only_with_its_exports_and_events_accept_the_token_in_the_query() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     let graph = crate::built_graph(&tmp.path().join("build"));
     let mut c = config(&tmp.path().join("unused"));
@@ -270,6 +274,7 @@ async fn openai_mock(content: String) -> std::net::SocketAddr {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_query_with_vlm_true_lets_the_servers_vlm_choose_the_goal() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     let graph = crate::built_graph(&tmp.path().join("build"));
     // The VLM picks the last object, whatever the words of the query.

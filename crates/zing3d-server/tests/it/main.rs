@@ -11,6 +11,13 @@ use std::path::{Path, PathBuf};
 use zing3d_graph::{SaveOptions, SceneGraph};
 use zing3d_server::{RunningServer, ServerConfig};
 
+/// Tests in this binary run one at a time: each starts a server with its own threads, and the hostile
+/// test measures the process's memory, which other tests running beside it would change.
+pub async fn serial() -> tokio::sync::MutexGuard<'static, ()> {
+    static LOCK: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+    LOCK.lock().await
+}
+
 pub fn data_dir() -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
     assert!(dir.join("README.md").is_file(), "the sample data is missing: expected {}", dir.display());

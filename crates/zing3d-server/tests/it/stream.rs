@@ -22,6 +22,7 @@ fn object_ids(g: &SceneGraph) -> BTreeSet<u64> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn streaming_the_living_room_gives_the_graph_of_build_and_subscribers_see_every_change_in_order() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     let expected_graph = built_graph(&tmp.path().join("build"));
     let expected = canonical(expected_graph.clone());
@@ -152,6 +153,7 @@ async fn streaming_the_living_room_gives_the_graph_of_build_and_subscribers_see_
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_dataset_on_the_servers_disk_maps_to_the_graph_of_build() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     let expected = canonical(built_graph(&tmp.path().join("build")));
     let mut c = config(&tmp.path().join("store"));
@@ -178,6 +180,7 @@ async fn a_dataset_on_the_servers_disk_maps_to_the_graph_of_build() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_stride_keeps_every_nth_frame_and_chunks_follow_it() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     let server = start(config(&tmp.path().join("store"))).await;
     let client = Client::new(server.addr, None);
@@ -215,6 +218,7 @@ async fn the_stride_keeps_every_nth_frame_and_chunks_follow_it() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_chunk_whose_answer_is_missing_is_recorded_as_failed_and_the_session_goes_on() {
+    let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
     // The recorded answers without chunk 1's.
     let answers = tmp.path().join("answers");
