@@ -294,18 +294,11 @@ impl Service {
                 id: row.id.clone(),
                 message: format!("stored settings: {e}"),
             })?;
-            if row.state == SessionState::Done.name() {
-                // Finished sessions are served from their last snapshot, without workers.
-                let session = service
-                    .start_session(row.id.clone(), row.created_at, spec, &row.state, row.finished)
-                    .map_err(|message| ServerError::Session { id: row.id.clone(), message })?;
-                service.insert(session);
-                continue;
-            }
+            // Finished sessions come back with their last snapshot; unfinished ones go on mapping.
             let session = service
                 .start_session(row.id.clone(), row.created_at, spec, &row.state, row.finished)
                 .map_err(|message| ServerError::Session { id: row.id.clone(), message })?;
-            tracing::info!(session = %row.id, "restored");
+            tracing::info!(session = %row.id, state = %row.state, "restored");
             service.insert(session);
         }
         Ok(service)
