@@ -463,36 +463,23 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             warnings: Vec::new(),
         };
         match &outcome.result {
-            Ok(graph) if graph.frames.len() == frames.len() && !frames.is_empty() => {
-                match mapper.process_chunk(graph, &frames) {
-                    Ok(r) => {
-                        warnings.extend(graph.warnings.iter().cloned());
-                        warnings.extend(r.warnings.iter().cloned());
-                        record.mapping = Some(r);
-                        applied += 1;
-                    }
-                    Err(e) => {
-                        first_error = Some(e.into());
-                        stop.store(true, Ordering::SeqCst);
-                        // Frames decoded for chunks that will not be applied are freed now.
-                        if let Ok(mut map) = parked.lock() {
-                            map.clear();
-                        }
-                        return;
-                    }
+            Ok(graph) => match apply_chunk_answer(&mut mapper, graph, &frames) {
+                Ok(Ok((r, w))) => {
+                    warnings.extend(w);
+                    record.mapping = Some(r);
+                    applied += 1;
                 }
-            }
-            Ok(graph) => {
-                record.failed = Some(if frames.is_empty() {
-                    "no frame of the chunk could be read".into()
-                } else {
-                    format!(
-                        "the answer covers {} frames but {} were loaded",
-                        graph.frames.len(),
-                        frames.len()
-                    )
-                });
-            }
+                Ok(Err(reason)) => record.failed = Some(reason),
+                Err(e) => {
+                    first_error = Some(e);
+                    stop.store(true, Ordering::SeqCst);
+                    // Frames decoded for chunks that will not be applied are freed now.
+                    if let Ok(mut map) = parked.lock() {
+                        map.clear();
+                    }
+                    return;
+                }
+            },
             Err(f) => record.failed = Some(f.reason.clone()),
         }
         if let Some(reason) = &record.failed {
@@ -542,6 +529,34 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         map_path: outputs.map,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Applies a chunk's parsed answer to the engine, as `build` does: the engine's report and the chunk's
+/// warnings (the answer's, then the engine's), or, as `Ok(Err(reason))`, why the answer cannot be
+/// applied (no frame was read, or it covers other frames than were read). `zing3d serve` applies its
+/// chunks through this too.
+///
+/// # Errors
+/// The engine's error; the graph may then hold part of the chunk, and the run must stop.
+pub fn apply_chunk_answer(
+    mapper: &mut Mapper,
+    graph: &zing3d_vlm::ChunkGraph,
+    frames: &[Frame],
+) -> Result<std::result::Result<(zing3d_mapping::ChunkReport, Vec<String>), String>> {
+    if frames.is_empty() {
+        return Ok(Err("no frame of the chunk could be read".into()));
+    }
+    if graph.frames.len() != frames.len() {
+        return Ok(Err(format!(
+            "the answer covers {} frames but {} were loaded",
+            graph.frames.len(),
+            frames.len()
+        )));
+    }
+    let report = mapper.process_chunk(graph, frames)?;
+    let mut warnings = graph.warnings.clone();
+    warnings.extend(report.warnings.iter().cloned());
+    Ok(Ok((report, warnings)))
 }
 
 /// The files a build writes at its end.

@@ -805,22 +805,13 @@ impl Session {
             warnings: Vec::new(),
         };
         if let Some(stored) = &outcome.graph {
-            let graph = stored.to_graph()?;
-            if graph.frames.len() == frames.len() && !frames.is_empty() {
-                let report = engine.mapper.process_chunk(&graph, &frames).map_err(|e| e.to_string())?;
-                warnings.extend(graph.warnings.iter().cloned());
-                warnings.extend(report.warnings.iter().cloned());
-                record.mapping = Some(report);
-            } else {
-                record.failed = Some(if frames.is_empty() {
-                    "no frame of the chunk could be read".into()
-                } else {
-                    format!(
-                        "the answer covers {} frames but {} were loaded",
-                        graph.frames.len(),
-                        frames.len()
-                    )
-                });
+            match zing3d_pipeline::apply_chunk_answer(&mut engine.mapper, &stored.to_graph()?, &frames) {
+                Ok(Ok((report, w))) => {
+                    warnings.extend(w);
+                    record.mapping = Some(report);
+                }
+                Ok(Err(reason)) => record.failed = Some(reason),
+                Err(e) => return Err(e.to_string()),
             }
         }
         record.warnings = warnings;
