@@ -2,18 +2,21 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
+use clap::ValueEnum;
+use clap::builder::PossibleValue;
 use zing3d_datasets::{Dataset, DatasetFormat, ReadOptions};
+use zing3d_mapping::{GroundingKind, MappingConfig};
 
 /// Which dataset to read and which of its frames.
 #[derive(Debug, Clone, Args)]
 pub struct DatasetArgs {
     /// Dataset folder (or manifest file).
     pub path: PathBuf,
-    /// Layout, when auto-detection guesses wrong: replica, 7scenes, open3d, tum, scannet, habitat, manifest.
-    #[arg(long)]
-    pub format: Option<String>,
+    /// Layout, when auto-detection guesses wrong.
+    #[arg(long, value_enum, ignore_case = true)]
+    pub format: Option<FormatArg>,
     /// Read every N-th frame.
     #[arg(long, default_value_t = 1)]
     pub stride: usize,
@@ -51,22 +54,14 @@ impl DatasetArgs {
     }
 
     /// The `--format` flag as a layout, if given.
-    pub fn format(&self) -> Result<Option<DatasetFormat>> {
-        match &self.format {
-            None => Ok(None),
-            Some(name) => match DatasetFormat::from_name(name) {
-                Some(f) => Ok(Some(f)),
-                None => bail!(
-                    "unknown format {name:?}; expected one of replica, 7scenes, open3d, tum, scannet, habitat, manifest"
-                ),
-            },
-        }
+    pub fn format(&self) -> Option<DatasetFormat> {
+        self.format.map(|f| f.0)
     }
 
     /// Opens the dataset.
     pub fn open(&self) -> Result<Dataset> {
         let options = self.read_options();
-        let dataset = match self.format()? {
+        let dataset = match self.format() {
             Some(format) => zing3d_datasets::open_as(&self.path, format, &options),
             None => zing3d_datasets::open(&self.path, &options),
         };
@@ -139,5 +134,88 @@ impl VlmArgs {
             file.transport.max_response_bytes = n;
         }
         Ok(file.resolve(&overrides)?)
+    }
+}
+
+/// `--format`: a dataset layout, named as the readers name it (aliases included, any case).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FormatArg(pub DatasetFormat);
+
+const FORMATS: [FormatArg; DatasetFormat::ALL.len()] = {
+    let all = DatasetFormat::ALL;
+    let mut out = [FormatArg(all[0]); DatasetFormat::ALL.len()];
+    let mut i = 0;
+    while i < all.len() {
+        out[i] = FormatArg(all[i]);
+        i += 1;
+    }
+    out
+};
+
+impl ValueEnum for FormatArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &FORMATS
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.0.name()).aliases(self.0.aliases().iter().copied()))
+    }
+}
+
+/// `--grounding`: how 2D objects are grounded in pixels, named as the engine names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GroundingArg(pub GroundingKind);
+
+const GROUNDINGS: [GroundingArg; GroundingKind::ALL.len()] = {
+    let all = GroundingKind::ALL;
+    let mut out = [GroundingArg(all[0]); GroundingKind::ALL.len()];
+    let mut i = 0;
+    while i < all.len() {
+        out[i] = GroundingArg(all[i]);
+        i += 1;
+    }
+    out
+};
+
+impl ValueEnum for GroundingArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &GROUNDINGS
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(
+            PossibleValue::new(self.0.name())
+                .aliases(self.0.aliases().iter().copied())
+                .help(self.0.summary()),
+        )
+    }
+}
+
+/// The engine's settings: a TOML file and the flags over it (`build` and `serve`).
+#[derive(Debug, Clone, Args)]
+pub struct EngineArgs {
+    /// TOML file with engine settings (see docs/mapping.md; `build --print-config` shows every key);
+    /// flags override it.
+    #[arg(long)]
+    pub mapping_config: Option<PathBuf>,
+    /// Grounding of 2D objects in pixels (default: the settings' `grounding`, box-depth unless
+    /// --mapping-config says otherwise).
+    #[arg(long, value_enum)]
+    pub grounding: Option<GroundingArg>,
+}
+
+impl EngineArgs {
+    /// The engine settings: the file when given, `--grounding` over it, `explain` added, validated.
+    pub fn mapping_config(&self, explain: bool) -> Result<MappingConfig> {
+        let mut mapping = match &self.mapping_config {
+            Some(path) => MappingConfig::load(path)?,
+            None => MappingConfig::default(),
+        };
+        if let Some(g) = self.grounding {
+            mapping.grounding = g.0;
+        }
+        mapping.explain |= explain;
+        mapping.validate()?;
+        Ok(mapping)
     }
 }

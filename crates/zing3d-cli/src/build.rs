@@ -3,14 +3,13 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use zing3d_mapping::{GroundingKind, MappingConfig};
 use zing3d_pipeline::{BuildOptions, Progress};
 use zing3d_synth::SimProfile;
 
-use crate::args::{DatasetArgs, VlmArgs};
+use crate::args::{DatasetArgs, EngineArgs, VlmArgs};
 
 /// Arguments of `zing3d build`.
 #[derive(Debug, Args)]
@@ -28,17 +27,12 @@ pub struct BuildArgs {
     /// Continue an interrupted run from its checkpoint.
     #[arg(long)]
     pub resume: bool,
-    /// Grounding of 2D objects in pixels: box-depth, mask, instance (default: the engine settings'
-    /// `grounding`, box-depth unless --mapping-config says otherwise).
-    #[arg(long)]
-    pub grounding: Option<String>,
     /// Exit 0 even when some chunks failed (their VLM call or answer), rather than 3; a run where no
     /// chunk could be applied still fails.
     #[arg(long)]
     pub allow_failed_chunks: bool,
-    /// TOML file with engine settings (see docs/mapping.md); flags override it.
-    #[arg(long)]
-    pub mapping_config: Option<PathBuf>,
+    #[command(flatten)]
+    pub engine: EngineArgs,
     /// Print the effective engine configuration and exit.
     #[arg(long)]
     pub print_config: bool,
@@ -85,35 +79,11 @@ pub fn write_explanation(report_path: &std::path::Path, out: &std::path::Path) -
     zing3d_io::write_atomic(out, lines.as_bytes()).with_context(|| format!("cannot write {}", out.display()))
 }
 
-/// The engine settings: the TOML file when given, `--grounding` over it, validated.
-pub fn mapping_config(
-    file: Option<&std::path::Path>,
-    grounding: Option<&str>,
-    explain: bool,
-) -> Result<MappingConfig> {
-    let mut mapping: MappingConfig = match file {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            toml::from_str(&text).with_context(|| format!("bad engine settings in {}", p.display()))?
-        }
-        None => MappingConfig::default(),
-    };
-    if let Some(name) = grounding {
-        let Some(grounding) = GroundingKind::from_name(name) else {
-            bail!("unknown --grounding {name:?}; expected box-depth, mask or instance");
-        };
-        mapping.grounding = grounding;
-    }
-    mapping.explain |= explain;
-    mapping.validate()?;
-    Ok(mapping)
-}
-
 pub fn run(args: &BuildArgs) -> Result<()> {
-    let mapping = mapping_config(args.mapping_config.as_deref(), args.grounding.as_deref(), args.explain)?;
+    let mapping = args.engine.mapping_config(args.explain)?;
     if args.print_config {
         let vlm = args.vlm.resolve()?;
-        println!("# engine (--mapping-config)\n{}", toml::to_string_pretty(&mapping)?);
+        println!("# engine (--mapping-config)\n{}", mapping.to_toml_string());
         println!(
             "# VLM (--vlm-config; keys redacted)\n# backend = {:?}, model = {:?}, base URL = {:?}\n{}",
             vlm.backend,
@@ -136,7 +106,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     };
     let options = BuildOptions {
         dataset: args.dataset.path.clone(),
-        format: args.dataset.format()?,
+        format: args.dataset.format(),
         read: args.dataset.read_options(),
         chunk_size: args.chunk,
         out_dir: args.out.clone(),

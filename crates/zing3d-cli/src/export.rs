@@ -3,18 +3,32 @@
 use std::io::BufWriter;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
-use clap::Args;
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
 use zing3d_graph::{ExportOptions, PlyColorMode, PlyOptions, SceneGraph};
+
+/// `--to`: the export formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ExportFormat {
+    /// GraphML, for networkx, yEd and Gephi.
+    Graphml,
+    /// networkx node-link JSON.
+    #[value(alias = "json")]
+    NodeLink,
+    /// Graphviz DOT.
+    Dot,
+    /// PLY: the objects' clouds and boxes.
+    Ply,
+}
 
 /// Arguments of `zing3d export`.
 #[derive(Debug, Args)]
 pub struct ExportArgs {
     /// A `graph.json` written by `zing3d build`.
     pub graph: PathBuf,
-    /// graphml (networkx, yEd, Gephi), node-link (networkx JSON), dot (Graphviz) or ply (clouds and boxes).
-    #[arg(long)]
-    pub to: String,
+    /// The format to write.
+    #[arg(long, value_enum)]
+    pub to: ExportFormat,
     /// Output file.
     #[arg(long)]
     pub out: PathBuf,
@@ -35,16 +49,15 @@ pub fn run(args: &ExportArgs) -> Result<()> {
         std::fs::File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let out = BufWriter::new(file);
     let options = ExportOptions { include_contradicted: args.include_contradicted };
-    match args.to.as_str() {
-        "graphml" => graph.write_graphml(out, &options)?,
-        "node-link" | "json" => graph.write_node_link_json(out, &options)?,
-        "dot" => graph.write_dot(out, &options)?,
-        "ply" => {
+    match args.to {
+        ExportFormat::Graphml => graph.write_graphml(out, &options)?,
+        ExportFormat::NodeLink => graph.write_node_link_json(out, &options)?,
+        ExportFormat::Dot => graph.write_dot(out, &options)?,
+        ExportFormat::Ply => {
             let color_mode =
                 if args.original_colors { PlyColorMode::Original } else { PlyColorMode::PerObject };
             graph.write_ply(out, &PlyOptions { color_mode, ..PlyOptions::default() })?;
         }
-        other => bail!("unknown --to {other:?}; expected graphml, node-link, dot or ply"),
     }
     eprintln!(
         "{} objects, {} rooms, {} relations written to {}",

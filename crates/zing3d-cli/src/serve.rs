@@ -9,7 +9,7 @@ use clap::Args;
 use zing3d_server::{BackendFactory, BackendRequest, ServerConfig};
 use zing3d_synth::SimProfile;
 
-use crate::args::VlmArgs;
+use crate::args::{EngineArgs, VlmArgs};
 
 /// Arguments of `zing3d serve`.
 #[derive(Debug, Args)]
@@ -35,12 +35,8 @@ pub struct ServeArgs {
     pub datasets: Option<PathBuf>,
     #[command(flatten)]
     pub vlm: VlmArgs,
-    /// TOML file with engine settings (see docs/mapping.md).
-    #[arg(long)]
-    pub mapping_config: Option<PathBuf>,
-    /// Grounding of 2D objects in pixels: box-depth, mask, instance (default: the engine settings').
-    #[arg(long)]
-    pub grounding: Option<String>,
+    #[command(flatten)]
+    pub engine: EngineArgs,
     /// Largest frame request, MiB.
     #[arg(long, default_value_t = 64)]
     pub max_frame_mb: usize,
@@ -66,8 +62,7 @@ pub struct ServeArgs {
 
 pub fn run(args: &ServeArgs) -> Result<()> {
     let vlm = args.vlm.resolve()?;
-    let mapping =
-        crate::build::mapping_config(args.mapping_config.as_deref(), args.grounding.as_deref(), false)?;
+    let mapping = args.engine.mapping_config(false)?;
     let backends: Option<BackendFactory> = match vlm.backend {
         zing3d_vlm::BackendKind::Sim => {
             let profile = SimProfile::with_noise(args.sim_noise, args.sim_seed);

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
+/// The frame type is the geometry crate's, so that the engine takes frames without knowing readers.
+pub use zing3d_geometry::Frame;
 use zing3d_geometry::{DepthImage, PinholeIntrinsics, Pose, WorldUp};
 
 use crate::error::{DatasetError, Result, io_err};
@@ -58,18 +60,23 @@ impl DatasetFormat {
         }
     }
 
-    /// Parses a short name (also accepts a few aliases such as `redwood`, `icl`, `3dmatch`).
+    /// Other names accepted for the layout (`redwood`, `icl`, `3dmatch`, ...).
+    pub fn aliases(self) -> &'static [&'static str] {
+        match self {
+            Self::Replica => &["nice-slam"],
+            Self::SevenScenes => &["7-scenes", "seven-scenes", "3dmatch", "tsdf-fusion"],
+            Self::Open3d => &["redwood", "icl", "icl-nuim"],
+            Self::Tum => &["tum-rgbd"],
+            Self::Scannet => &[],
+            Self::Habitat => &["habitat-sim"],
+            Self::Manifest => &[],
+        }
+    }
+
+    /// Parses a short name or an alias, ignoring case.
     pub fn from_name(name: &str) -> Option<Self> {
-        Some(match name.to_ascii_lowercase().as_str() {
-            "replica" | "nice-slam" => Self::Replica,
-            "7scenes" | "7-scenes" | "seven-scenes" | "3dmatch" | "tsdf-fusion" => Self::SevenScenes,
-            "open3d" | "redwood" | "icl" | "icl-nuim" => Self::Open3d,
-            "tum" | "tum-rgbd" => Self::Tum,
-            "scannet" => Self::Scannet,
-            "habitat" | "habitat-sim" => Self::Habitat,
-            "manifest" => Self::Manifest,
-            _ => return None,
-        })
+        let name = name.to_ascii_lowercase();
+        Self::ALL.into_iter().find(|f| f.name() == name || f.aliases().contains(&name.as_str()))
     }
 }
 
@@ -241,35 +248,6 @@ pub struct DatasetIndex {
     pub skip_bad_poses: bool,
     /// Warnings raised while indexing.
     pub warnings: Vec<String>,
-}
-
-/// A fully loaded frame.
-#[derive(Debug, Clone)]
-pub struct Frame {
-    /// Position in this reader's frame list (after the read options).
-    pub index: usize,
-    /// The frame's name in the dataset (file stem or number).
-    pub name: String,
-    /// Index in the dataset's own numbering.
-    pub source_index: usize,
-    /// Timestamp, seconds, where the format has one.
-    pub timestamp_s: Option<f64>,
-    /// Colour image, sRGB.
-    pub color: RgbImage,
-    /// Depth, metres (0 = invalid).
-    pub depth: DepthImage,
-    /// Intrinsics of the depth image.
-    pub intrinsics: PinholeIntrinsics,
-    /// Intrinsics of the colour image if it differs in size from the depth image.
-    pub color_intrinsics: Option<PinholeIntrinsics>,
-    /// Camera-to-world pose, OpenCV camera axes, metres.
-    pub world_from_camera: Pose,
-    /// Per-pixel instance ids (0 = none), where the dataset has them.
-    pub instances: Option<Vec<u32>>,
-    /// The colour file, for messages.
-    pub color_path: PathBuf,
-    /// The depth file, for messages.
-    pub depth_path: PathBuf,
 }
 
 /// An opened dataset: an index of frames, loaded on demand.

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_datasets::Dataset;
 use zing3d_geometry::{PinholeIntrinsics, Pose};
 use zing3d_graph::{ChunkSource, ObjectId, SceneGraph};
-use zing3d_vlm::{BoxConvention, BoxOutcome, ImageSizes, PixelBox, SceneGraph2d, pixel_box_from_model};
+use zing3d_scene2d::{BoxConvention, BoxOutcome, ImageSizes, PixelBox, SceneGraph2d, pixel_box_from_model};
 
 use crate::inventory::Inventory;
 
@@ -227,7 +227,7 @@ pub fn cameras_from_dataset(dataset: &Dataset) -> impl Fn(&str) -> Option<(Pinho
 #[cfg(test)]
 mod tests {
     use nalgebra::{Point3, Translation3, UnitQuaternion, Vector3};
-    use zing3d_vlm::{FrameBox, Object2d};
+    use zing3d_scene2d::{FrameBox, Object2d};
 
     use super::*;
     use crate::fixtures::{graph_at, inventory_of};

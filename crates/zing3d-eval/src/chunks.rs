@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use zing3d_vlm::SceneGraph2d;
+use zing3d_scene2d::SceneGraph2d;
 
 use crate::error::{EvalError, Result};
 

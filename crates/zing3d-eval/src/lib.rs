@@ -3,7 +3,7 @@
 //!
 //! # Concepts
 //! - **Ground truth.** A reviewer annotates chunks of frames as an ideal VLM would (`chunk_NN.json`,
-//!   read with [`load_reference_chunks`] as [`zing3d_vlm::SceneGraph2d`]) and writes an [`Inventory`]
+//!   read with [`load_reference_chunks`] as [`zing3d_scene2d::SceneGraph2d`]) and writes an [`Inventory`]
 //!   (`inventory.json`) saying which chunk objects `(chunk, id)` are one physical object, named by a
 //!   **gid**. The pipeline records on every graph object the chunk objects it was merged from
 //!   ([`zing3d_graph::ObjectNode::sources`]), so graph objects map to gids without any geometry.
@@ -33,7 +33,7 @@
 //! [`load_reference_chunks`] read files. Iteration follows graph object ids, inventory and truth order,
 //! and ties are broken by id, so reports are deterministic. Truth boxes are the geometry crate's
 //! [`zing3d_geometry::GravityBox`] about the truth's up axis ([`TruthBox::to_gravity_box`]).
-//! Boxes are converted with the VLM crate's [`zing3d_vlm::pixel_box_from_model`] in Gemini's
+//! Boxes are converted with the VLM crate's [`zing3d_scene2d::pixel_box_from_model`] in Gemini's
 //! convention; projection uses [`zing3d_geometry::PinholeIntrinsics::project`] with
 //! `world_from_camera` poses in OpenCV camera axes.
 //!
@@ -78,10 +78,7 @@ pub use agreement::{
 pub use chunks::load_reference_chunks;
 pub use error::{EvalError, Result};
 pub use inventory::{Inventory, InventoryObject};
-pub use relation::{
-    CONVERSE_PREDICATES, EdgeCheck, SYMMETRIC_PREDICATES, converse_predicate, reference_edge_checks,
-    relation_check,
-};
+pub use relation::{EdgeCheck, reference_edge_checks, relation_check};
 pub use report::{GidMatch, InventoryReport, ObjectMatch, ObjectVerdict, evaluate_inventory};
 pub use truth::{
     SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthObject, TruthRelation, TruthRoom,

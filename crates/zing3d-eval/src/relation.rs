@@ -3,41 +3,11 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
-use zing3d_graph::{CheckStatus, ObjectId, SceneGraph, normalize_predicate};
-use zing3d_vlm::SceneGraph2d;
+use zing3d_graph::{CheckStatus, ObjectId, SceneGraph};
+use zing3d_scene2d::{SceneGraph2d, converse_predicate, normalize_predicate};
 
 use crate::inventory::Inventory;
 use crate::report::{InventoryReport, evaluate_inventory};
-
-/// Predicates that hold in both directions (`a next to b` iff `b next to a`), normalised.
-pub const SYMMETRIC_PREDICATES: [&str; 7] =
-    ["next to", "near", "beside", "adjacent to", "touching", "used with", "belongs to set with"];
-
-/// Pairs of predicates that are each other's converse (`a left of b` iff `b right of a`), normalised.
-pub const CONVERSE_PREDICATES: [(&str, &str); 5] = [
-    ("left of", "right of"),
-    ("above", "below"),
-    ("on top of", "under"),
-    ("in front of", "behind"),
-    ("inside", "contains"),
-];
-
-/// The predicate that states the same fact with subject and object swapped, if known.
-pub fn converse_predicate(predicate: &str) -> Option<String> {
-    let p = normalize_predicate(predicate);
-    if SYMMETRIC_PREDICATES.contains(&p.as_str()) {
-        return Some(p);
-    }
-    CONVERSE_PREDICATES.iter().find_map(|&(a, b)| {
-        if p == a {
-            Some(b.to_owned())
-        } else if p == b {
-            Some(a.to_owned())
-        } else {
-            None
-        }
-    })
-}
 
 /// The check status the graph holds for "`subject_gid` `predicate` `object_gid`", or `None` when the
 /// graph does not state it.
@@ -191,7 +161,7 @@ mod tests {
     fn reference_relations_lift_to_gids_and_dedupe() {
         let (mut g, inv, ids) = setup();
         g.add_relation(ids[0], "left of", ids[1], 1).expect("objects exist");
-        let rel = |subject, predicate: &str, object| zing3d_vlm::Relation2d {
+        let rel = |subject, predicate: &str, object| zing3d_scene2d::Relation2d {
             subject,
             predicate: predicate.into(),
             object,
@@ -217,14 +187,5 @@ mod tests {
             [("G1", "left of", "G3", Some(CheckStatus::Unchecked)), ("G2", "left of", "G1", None)]
         );
         assert_eq!(checks[0].chunks, [0]);
-    }
-
-    #[test]
-    fn converses_are_involutions() {
-        for p in ["left of", "Below", "next to", "inside"] {
-            let c = converse_predicate(p).expect("known");
-            assert_eq!(converse_predicate(&c), Some(normalize_predicate(p)));
-        }
-        assert_eq!(converse_predicate("part of"), None);
     }
 }

@@ -10,9 +10,9 @@ use std::fmt::{self, Write as _};
 use nalgebra::{Point3, Rotation3};
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::{Aabb, GravityBox, WorldUp};
-use zing3d_graph::{ObjectId, ObjectNode, SceneGraph, normalize_predicate};
+use zing3d_graph::{ObjectId, ObjectNode, SceneGraph};
+use zing3d_scene2d::{PredicateKind, converse_predicate, normalize_predicate};
 
-use crate::relation::converse_predicate;
 use crate::truth::{SceneTruth, TruthObject};
 
 /// Default [`TruthEvalConfig::box_margin_m`]: a point within 5 cm of a truth box belongs to it
@@ -202,7 +202,8 @@ fn node_accepts(node: &ObjectNode, truth: &TruthObject, rule: LabelRule) -> bool
 
 // ----- predicates -----
 
-/// A predicate's meaning, for judging against the truth.
+/// A predicate's meaning, for judging against the truth: the shared [`PredicateKind`]s, with the four
+/// directional kinds as one (the truth has no viewpoint to judge them from).
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
 enum Pred {
     OnTopOf,
@@ -219,23 +220,20 @@ enum Pred {
 
 impl Pred {
     fn of(predicate: &str) -> Self {
-        let p = normalize_predicate(predicate);
-        let p = p.strip_prefix("is ").unwrap_or(&p);
-        match p {
-            "on top of" | "on" | "on top" | "atop" | "upon" | "sitting on" | "resting on" | "placed on"
-            | "standing on" | "lying on" | "supported by" => Self::OnTopOf,
-            "under" | "beneath" | "underneath" | "supports" | "supporting" => Self::Under,
-            "inside" | "in" | "within" | "inside of" | "contained in" => Self::Inside,
-            "contains" | "containing" => Self::Contains,
-            "next to" | "beside" | "near" | "adjacent to" | "by" | "close to" | "alongside" | "near to"
-            | "nearby" => Self::Near,
-            "touching" | "leaning against" | "leaning on" | "attached to" | "against" | "mounted on"
-            | "hanging on" | "in contact with" => Self::Contact,
-            "above" | "over" | "hanging above" | "mounted above" => Self::Above,
-            "below" => Self::Below,
-            "left of" | "to the left of" | "on the left of" | "right of" | "to the right of"
-            | "on the right of" | "in front of" | "behind" | "in back of" => Self::Directional,
-            other => Self::Other(other.to_owned()),
+        match PredicateKind::of(predicate) {
+            PredicateKind::OnTopOf => Self::OnTopOf,
+            PredicateKind::Under => Self::Under,
+            PredicateKind::Inside => Self::Inside,
+            PredicateKind::Contains => Self::Contains,
+            PredicateKind::Near => Self::Near,
+            PredicateKind::Contact => Self::Contact,
+            PredicateKind::Above => Self::Above,
+            PredicateKind::Below => Self::Below,
+            k if k.is_directional() => Self::Directional,
+            _ => {
+                let p = normalize_predicate(predicate);
+                Self::Other(p.strip_prefix("is ").unwrap_or(&p).to_owned())
+            }
         }
     }
 
@@ -255,18 +253,19 @@ impl Pred {
 
     /// The canonical name, as reported.
     fn canonical(&self) -> &str {
-        match self {
-            Self::OnTopOf => "on top of",
-            Self::Under => "under",
-            Self::Inside => "inside",
-            Self::Contains => "contains",
-            Self::Near => "next to",
-            Self::Contact => "touching",
-            Self::Above => "above",
-            Self::Below => "below",
-            Self::Directional => "directional",
-            Self::Other(p) => p,
-        }
+        let kind = match self {
+            Self::OnTopOf => PredicateKind::OnTopOf,
+            Self::Under => PredicateKind::Under,
+            Self::Inside => PredicateKind::Inside,
+            Self::Contains => PredicateKind::Contains,
+            Self::Near => PredicateKind::Near,
+            Self::Contact => PredicateKind::Contact,
+            Self::Above => PredicateKind::Above,
+            Self::Below => PredicateKind::Below,
+            Self::Directional => return "directional",
+            Self::Other(p) => return p,
+        };
+        kind.canonical().unwrap_or_default()
     }
 }
 

@@ -7,6 +7,8 @@
 //! - **Gravity.** Which world axis is up depends on the dataset ([`WorldUp`]); nothing here assumes +Z.
 //! - **Pixels.** [`PinholeIntrinsics`] uses pixel-centre coordinates: the top-left pixel's centre is (0, 0).
 //! - **Depth.** [`DepthImage`] holds z-depth in metres with `0.0` for invalid pixels.
+//! - **A frame** ([`Frame`]) is one posed RGB-D view: colour, depth, intrinsics, `world_from_camera`;
+//!   the dataset readers make them, the engine consumes them.
 //!
 //! # Implementation
 //! Back-projection precomputes per-column and per-row ray slopes, so a point costs a few multiply-adds;
@@ -22,6 +24,7 @@ mod boxes;
 mod centroid;
 mod cloud;
 mod error;
+mod frame;
 mod image;
 mod intrinsics;
 mod neighbors;
@@ -40,6 +43,7 @@ pub use centroid::{
 };
 pub use cloud::PointCloud;
 pub use error::{GeometryError, Result};
+pub use frame::Frame;
 pub use image::{DepthImage, DepthStats, Mask};
 pub use intrinsics::PinholeIntrinsics;
 pub use neighbors::{KdTree, Neighbor};

@@ -3,13 +3,14 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use zing3d_geometry::{Aabb, GravityBox, KdTree, PointCloud, voxel_downsample};
+use zing3d_scene2d::normalize_predicate;
 
 use crate::changes::GraphChanges;
 use crate::config::GraphConfig;
 use crate::error::{GraphError, Result};
 use crate::ids::{ObjectId, RoomId};
 use crate::object::{ObjectGeometry, ObjectNode};
-use crate::relation::{CheckStatus, Relation, normalize_predicate};
+use crate::relation::{CheckStatus, Relation};
 use crate::room::{BuildingNode, RoomNode};
 use crate::spatial::SpatialIndex;
 

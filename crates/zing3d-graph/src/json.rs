@@ -9,13 +9,14 @@ use std::io::{Read, Write};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use zing3d_geometry::{Aabb, GravityBox, PointCloud, WorldUp};
+use zing3d_scene2d::normalize_predicate;
 
 use crate::config::GraphConfig;
 use crate::error::{GraphError, Result};
 use crate::graph::{GraphParts, SceneGraph, downsample_cloud};
 use crate::ids::{ObjectId, RoomId};
 use crate::object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
-use crate::relation::{CheckStatus, PredicateSupport, Relation, normalize_predicate};
+use crate::relation::{CheckStatus, PredicateSupport, Relation};
 use crate::room::{BuildingNode, RoomNode};
 
 /// The `format` field of a scene-graph file.

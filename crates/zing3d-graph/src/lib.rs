@@ -78,6 +78,6 @@ pub use graph::SceneGraph;
 pub use ids::{Layer, NodeId, ObjectId, RoomId};
 pub use json::{FORMAT_NAME, FORMAT_VERSION, SaveOptions};
 pub use object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
-pub use relation::{CheckStatus, PredicateSupport, Relation, normalize_predicate};
+pub use relation::{CheckStatus, PredicateSupport, Relation};
 pub use room::{BuildingNode, RoomNode};
 pub use spatial::{MAX_CELLS_PER_OBJECT, boxes_overlap};

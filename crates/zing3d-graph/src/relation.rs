@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
+use zing3d_scene2d::normalize_predicate;
 
 /// Outcome of checking a predicate against the geometry ("cup on table": is the cup's bottom near the
 /// table's top?).
@@ -119,19 +120,12 @@ impl Relation {
     }
 }
 
-/// A predicate as stored: trimmed, lower-case, inner whitespace collapsed to single spaces
-/// (`"  Next  To "` -> `"next to"`).
-pub fn normalize_predicate(predicate: &str) -> String {
-    predicate.split_whitespace().map(str::to_lowercase).collect::<Vec<_>>().join(" ")
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn predicates_normalise_and_absorb() {
-        assert_eq!(normalize_predicate("  Next \t To "), "next to");
         let mut a = Relation::default();
         a.add_support("on".into(), 2);
         if let Some(s) = a.predicates.get_mut("on") {

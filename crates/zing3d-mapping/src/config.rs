@@ -185,6 +185,38 @@ pub struct MappingConfig {
 }
 
 impl MappingConfig {
+    /// Parses engine settings from TOML (the `--mapping-config` file: any subset of the keys
+    /// `--print-config` shows, the rest at their defaults) and validates them.
+    ///
+    /// # Errors
+    /// [`MappingError::Config`] with the parser's message (key, line) or the value out of range.
+    pub fn from_toml_str(text: &str) -> Result<Self> {
+        let cfg: Self = toml::from_str(text).map_err(|e| MappingError::Config(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Reads [`Self::from_toml_str`] from a file. This and the VLM layer's `VlmConfig::load` are the
+    /// only files the engine's settings come from.
+    ///
+    /// # Errors
+    /// [`MappingError::Io`] when the file cannot be read; [`MappingError::Document`] naming the file
+    /// when its content is not valid settings.
+    pub fn load(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| MappingError::Io { path: path.to_owned(), source })?;
+        Self::from_toml_str(&text).map_err(|e| match e {
+            MappingError::Config(detail) => MappingError::Document { path: path.to_owned(), detail },
+            other => other,
+        })
+    }
+
+    /// The settings as TOML, for `--print-config` (every key, so it can be edited and read back).
+    #[must_use]
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
     /// Checks every stage's settings.
     pub fn validate(&self) -> Result<()> {
         self.depth_layer.validate().map_err(MappingError::Config)?;
@@ -206,5 +238,40 @@ impl MappingConfig {
             return Err(MappingError::Config("rooms.join_distance_m must be >= 0".into()));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_round_trip_through_toml_and_a_partial_file_keeps_the_defaults() {
+        let mut cfg = MappingConfig::default();
+        cfg.grounding = GroundingKind::Mask;
+        cfg.rooms.join_distance_m = 2.5;
+        assert_eq!(MappingConfig::from_toml_str(&cfg.to_toml_string()).unwrap(), cfg);
+        let partial =
+            MappingConfig::from_toml_str("grounding = \"instance\"\n[lift]\nvoxel_m = 0.03\n").unwrap();
+        assert_eq!(partial.grounding, GroundingKind::Instance);
+        assert_eq!(partial.lift.voxel_m, 0.03);
+        assert_eq!(partial.association, AssociationConfig::default());
+    }
+
+    #[test]
+    fn a_bad_settings_file_names_itself_and_what_is_wrong() {
+        let dir = std::env::temp_dir().join(format!("zing3d-mapping-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let bad = dir.join("engine.toml");
+        std::fs::write(&bad, "[rooms]\njoin_distance_m = -1.0\n").unwrap();
+        let e = MappingConfig::load(&bad).unwrap_err().to_string();
+        assert!(e.contains("engine.toml") && e.contains("join_distance_m"), "{e}");
+        std::fs::write(&bad, "grounding = \"laser\"\n").unwrap();
+        let e = MappingConfig::load(&bad).unwrap_err().to_string();
+        assert!(e.contains("engine.toml") && e.contains("laser"), "{e}");
+        let missing = MappingConfig::load(&dir.join("missing.toml")).unwrap_err();
+        assert!(matches!(missing, MappingError::Io { .. }), "{missing}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -13,6 +13,24 @@ pub enum MappingError {
     /// A geometry routine refused its input.
     #[error("geometry: {0}")]
     Geometry(#[from] zing3d_geometry::GeometryError),
+    /// An engine settings file could not be read.
+    #[error("cannot read engine settings {}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An engine settings file is not valid TOML for [`crate::MappingConfig`], or a value is out of
+    /// range.
+    #[error("bad engine settings in {}: {detail}", path.display())]
+    Document {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
     /// A chunk's frames do not match its 2D scene graph.
     #[error("chunk {chunk}: {message}")]
     Chunk {

@@ -15,9 +15,9 @@
 //! A model-based grounder (Grounded-SAM 2, SAM) implements the same [`Grounder`] trait.
 
 use serde::{Deserialize, Serialize};
-use zing3d_datasets::Frame;
+use zing3d_geometry::Frame;
 use zing3d_geometry::{DepthImage, Mask};
-use zing3d_vlm::{MASK_THRESHOLD, ObjectView, PixelBox};
+use zing3d_scene2d::{MASK_THRESHOLD, ObjectView, PixelBox};
 
 /// A view's grounded pixels.
 #[derive(Debug, Clone)]
@@ -67,14 +67,38 @@ pub enum GroundingKind {
 }
 
 impl GroundingKind {
-    /// Parses `box-depth`, `mask` or `instance`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        match name {
-            "box-depth" | "box" => Some(Self::BoxDepth),
-            "mask" => Some(Self::Mask),
-            "instance" => Some(Self::Instance),
-            _ => None,
+    /// Every grounder.
+    pub const ALL: [Self; 3] = [Self::BoxDepth, Self::Mask, Self::Instance];
+
+    /// The name in settings files and on the command line: `box-depth`, `mask`, `instance`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::BoxDepth => "box-depth",
+            Self::Mask => "mask",
+            Self::Instance => "instance",
         }
+    }
+
+    /// Other names accepted (`box` for `box-depth`).
+    pub fn aliases(self) -> &'static [&'static str] {
+        match self {
+            Self::BoxDepth => &["box"],
+            Self::Mask | Self::Instance => &[],
+        }
+    }
+
+    /// What the grounder uses, one line (for `--help`).
+    pub fn summary(self) -> &'static str {
+        match self {
+            Self::BoxDepth => "the VLM's box and the depth layer inside it, no model",
+            Self::Mask => "the VLM's masks, box and depth where there is none",
+            Self::Instance => "the dataset's instance ids, box and depth where there are none",
+        }
+    }
+
+    /// Parses a name or an alias.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name || k.aliases().contains(&name))
     }
 }
 

@@ -38,9 +38,9 @@ pub use grounding::{
 pub use lift::{Integrated, LiftConfig, Lifted, LiftedView, clean, integrate, lift};
 pub use mapper::{
     AssociationRecord, CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, Mapper,
-    MapperState, ObjectPreview, StageTimings, normalize_room_type,
+    MapperState, ObjectPreview, StageTimings,
 };
 pub use multiview::{LayerScore, MultiViewConfig, ObjectViews, Votes};
-pub use relations::{PredicateKind, RelationCheckConfig, check_predicate};
+pub use relations::{RelationCheckConfig, check_predicate};
 pub use semantics::{HeadNounSimilarity, LabelSimilarity, LabelWords, description_similarity};
 pub use structure::{Structure, StructureConfig, StructureState, Traversability};

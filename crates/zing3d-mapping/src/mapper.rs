@@ -20,11 +20,11 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use zing3d_datasets::Frame;
+use zing3d_geometry::Frame;
 use zing3d_geometry::nalgebra::{Point3, Vector3};
 use zing3d_geometry::{Aabb, KdTree, PointCloud, Pose, WorldUp};
 use zing3d_graph::{CheckStatus, ObjectId, ObjectNode, Observation, RoomId, RoomNode, SceneGraph};
-use zing3d_vlm::{ChunkGraph, ChunkObject};
+use zing3d_scene2d::{ChunkGraph, ChunkObject, PredicateKind, normalize_predicate, normalize_room_type};
 
 use crate::association::{
     Context, Evidence, Measured, ObjectUncertainty, decide, label_similarity, object_size, shown_side_by_side,
@@ -34,7 +34,7 @@ use crate::error::{MappingError, Result};
 use crate::grounding::{Grounder, Grounding, grounder};
 use crate::lift::{Lifted, LiftedView, clean, integrate};
 use crate::multiview::ObjectViews;
-use crate::relations::{PredicateKind, check_predicate};
+use crate::relations::check_predicate;
 use crate::semantics::{HeadNounSimilarity, LabelSimilarity};
 use crate::structure::{Structure, StructureState};
 
@@ -726,7 +726,7 @@ impl Mapper {
                 continue;
             }
             self.graph.add_relation(s, &r.predicate, o, 1)?;
-            work.stated.insert((s, o, zing3d_graph::normalize_predicate(&r.predicate)));
+            work.stated.insert((s, o, normalize_predicate(&r.predicate)));
             added += 1;
         }
         Ok(added)
@@ -972,12 +972,6 @@ impl Mapper {
     }
 }
 
-/// Lower-case, single-spaced room type; empty becomes "unknown".
-pub fn normalize_room_type(room_type: &str) -> String {
-    let t = room_type.split_whitespace().collect::<Vec<_>>().join(" ").to_lowercase();
-    if t.is_empty() { "unknown".into() } else { t }
-}
-
 /// Geometric overlap of two objects: (share of points near the other cloud, taking the larger of the two
 /// directions; intersection volume of the boxes over the smaller box's volume).
 fn overlap(a: &ObjectNode, b: &ObjectNode, cfg: &AssociationConfig, voxel_m: f32) -> (f64, f64) {
@@ -1027,7 +1021,7 @@ fn in_depth_pixels<'a>(object: &'a ChunkObject, frames: &[Frame]) -> Cow<'a, Chu
         let mu = |u: f64| (d.cx + d.fx * (u - c.cx) / c.fx).clamp(0.0, w);
         let mv = |y: f64| (d.cy + d.fy * (y - c.cy) / c.fy).clamp(0.0, h);
         let b = v.box_px;
-        v.box_px = zing3d_vlm::PixelBox {
+        v.box_px = zing3d_scene2d::PixelBox {
             x_min: mu(b.x_min),
             y_min: mv(b.y_min),
             x_max: mu(b.x_max),
@@ -1201,8 +1195,6 @@ mod tests {
         assert_eq!(m.graph.room(b).unwrap().name(), "bedroom #2");
         let k = m.resolve_room("kitchen", &Point3::new(1.0, 0.5, 1.5)).unwrap();
         assert!(k != a && k != b);
-        assert_eq!(normalize_room_type("  Living   Room "), "living room");
-        assert_eq!(normalize_room_type(""), "unknown");
     }
 
     #[test]

@@ -14,10 +14,10 @@
 //! views vote on its points, so the object's layer is chosen by agreement, not by density in one view.
 
 use serde::{Deserialize, Serialize};
-use zing3d_datasets::Frame;
+use zing3d_geometry::Frame;
 use zing3d_geometry::Pose;
 use zing3d_geometry::nalgebra::Point3;
-use zing3d_vlm::ChunkObject;
+use zing3d_scene2d::ChunkObject;
 
 use crate::grounding::Grounding;
 
@@ -340,7 +340,7 @@ mod tests {
     use super::*;
     use zing3d_geometry::nalgebra::{Translation3, UnitQuaternion};
     use zing3d_geometry::{Mask, PinholeIntrinsics};
-    use zing3d_vlm::{ObjectView, PixelBox};
+    use zing3d_scene2d::{ObjectView, PixelBox};
 
     /// Two cameras 1 m apart looking along +z at a wall at z = 3 with a 0.4 m cube face at z = 1.5,
     /// centred at x = 0.5 (between the cameras).

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_geometry::nalgebra::{Point2, Point3};
 use zing3d_geometry::{Pose, WorldUp};
 use zing3d_graph::{CheckStatus, ObjectNode};
+use zing3d_scene2d::PredicateKind;
 
 /// Tolerances of the checks, metres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -30,65 +31,6 @@ pub struct RelationCheckConfig {
 impl Default for RelationCheckConfig {
     fn default() -> Self {
         Self { support_gap_m: 0.12, near_m: 0.6, far_m: 1.5, contact_m: 0.15, direction_margin_m: 0.05 }
-    }
-}
-
-/// What a predicate claims, geometrically.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PredicateKind {
-    /// Subject rests on object.
-    OnTopOf,
-    /// Subject is beneath object.
-    Under,
-    /// Subject is higher than object.
-    Above,
-    /// Subject is lower than object.
-    Below,
-    /// Subject is inside object.
-    Inside,
-    /// The two are close.
-    Near,
-    /// The two touch.
-    Contact,
-    /// Subject is left of object, seen from the camera.
-    LeftOf,
-    /// Subject is right of object, seen from the camera.
-    RightOf,
-    /// Subject is nearer the camera than object.
-    InFrontOf,
-    /// Subject is farther from the camera than object.
-    Behind,
-    /// Not geometric ("used with", "part of", ...).
-    Semantic,
-}
-
-impl PredicateKind {
-    /// Classifies a (normalised) predicate.
-    pub fn of(predicate: &str) -> Self {
-        let p = predicate.trim().to_lowercase();
-        let p = p.strip_prefix("is ").unwrap_or(&p).trim();
-        match p {
-            "on top of" | "on" | "sitting on" | "resting on" | "placed on" | "standing on" | "lying on"
-            | "on the" => Self::OnTopOf,
-            "under" | "beneath" | "underneath" => Self::Under,
-            "above" | "over" | "hanging above" | "mounted above" => Self::Above,
-            "below" => Self::Below,
-            "inside" | "in" | "within" | "inside of" | "contained in" => Self::Inside,
-            "next to" | "beside" | "near" | "adjacent to" | "by" | "close to" | "alongside" => Self::Near,
-            "leaning against" | "attached to" | "mounted on" | "hanging on" | "touching" | "against" => {
-                Self::Contact
-            }
-            "left of" | "to the left of" | "on the left of" => Self::LeftOf,
-            "right of" | "to the right of" | "on the right of" => Self::RightOf,
-            "in front of" => Self::InFrontOf,
-            "behind" | "in back of" => Self::Behind,
-            _ => Self::Semantic,
-        }
-    }
-
-    /// Whether the predicate depends on the viewpoint.
-    pub fn is_directional(self) -> bool {
-        matches!(self, Self::LeftOf | Self::RightOf | Self::InFrontOf | Self::Behind)
     }
 }
 
@@ -166,6 +108,10 @@ pub fn check_predicate(
         PredicateKind::Inside => {
             let inside = object.bbox().inflated(0.05).contains(&subject.centroid());
             judge(inside, closest_m.is_finite() && closest_m > 0.3)
+        }
+        PredicateKind::Contains => {
+            let contains = subject.bbox().inflated(0.05).contains(&object.centroid());
+            judge(contains, closest_m.is_finite() && closest_m > 0.3)
         }
         PredicateKind::Near => {
             if !closest_m.is_finite() {

@@ -18,7 +18,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
-use zing3d_datasets::Frame;
+use zing3d_geometry::Frame;
 use zing3d_geometry::WorldUp;
 use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
 

@@ -37,6 +37,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_datasets::{FrameEntry, ReadOptions};
 use zing3d_eval::{SceneTruth, TruthObject};
 use zing3d_geometry::{PinholeIntrinsics, Pose};
+use zing3d_scene2d::PredicateKind;
 use zing3d_vlm::{
     BoxConvention, BoxFuture, FrameBox, Object2d, Relation2d, SceneGraph2d, TokenUsage, VlmBackend, VlmCall,
     VlmReply,
@@ -45,6 +46,7 @@ use zing3d_vlm::{
 use crate::error::{Result, SynthError};
 use crate::rng::Rng;
 use crate::scene::RoomType;
+use crate::truth::stated;
 
 /// Name of the simulator's report beside a built graph.
 pub const SIM_REPORT_FILE: &str = "sim_report.json";
@@ -587,8 +589,8 @@ impl SimVlm {
             if rng.chance(prof.p(prof.wrong_relation)) && objects.len() >= 2 {
                 stats.wrong_relations += 1;
                 // A wrong statement: the converse of support, or two unrelated objects said to touch.
-                if r.predicate == "on top of" {
-                    out.push(Relation2d { subject: o, predicate: "on top of".into(), object: s });
+                if PredicateKind::of(&r.predicate) == PredicateKind::OnTopOf {
+                    out.push(Relation2d { subject: o, predicate: stated(PredicateKind::OnTopOf), object: s });
                 } else {
                     let a = objects[rng.below(objects.len())].id;
                     let b = objects[rng.below(objects.len())].id;
@@ -599,9 +601,17 @@ impl SimVlm {
                         })
                     };
                     if a != b && !related(a, b) {
-                        out.push(Relation2d { subject: a, predicate: "on top of".into(), object: b });
+                        out.push(Relation2d {
+                            subject: a,
+                            predicate: stated(PredicateKind::OnTopOf),
+                            object: b,
+                        });
                     } else {
-                        out.push(Relation2d { subject: o, predicate: "inside".into(), object: s });
+                        out.push(Relation2d {
+                            subject: o,
+                            predicate: stated(PredicateKind::Inside),
+                            object: s,
+                        });
                     }
                 }
             } else {

@@ -6,8 +6,15 @@ use std::collections::{HashMap, HashSet};
 use zing3d_eval::{
     SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthObject, TruthRelation, TruthRoom,
 };
+use zing3d_scene2d::PredicateKind;
 
 use crate::scene::Scene;
+
+/// The text the truth and the simulated answers write for a predicate kind: its canonical form in the
+/// shared vocabulary.
+pub(crate) fn stated(kind: PredicateKind) -> String {
+    kind.canonical().unwrap_or_default().to_owned()
+}
 
 /// Objects whose boxes are at most this far apart (and neither rests on the other) are "next to" each
 /// other, metres. Inside the engine's consistent range for "next to".
@@ -111,8 +118,8 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
             let p = &boxes[parent as usize - 1];
             // On the top of the parent, or on a board inside it (a shelf).
             let on_top = (boxes[i].0[2] - p.1[2]).abs() < 0.03;
-            let predicate = if on_top { "on top of" } else { "inside" };
-            relations.push(TruthRelation { subject: o.id, predicate: predicate.into(), object: parent });
+            let kind = if on_top { PredicateKind::OnTopOf } else { PredicateKind::Inside };
+            relations.push(TruthRelation { subject: o.id, predicate: stated(kind), object: parent });
         }
     }
     for (i, a) in scene.objects.iter().enumerate() {
@@ -124,7 +131,11 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
                 continue;
             }
             if box_gap(&boxes[i], &boxes[j]) <= NEXT_TO_M {
-                relations.push(TruthRelation { subject: a.id, predicate: "next to".into(), object: b.id });
+                relations.push(TruthRelation {
+                    subject: a.id,
+                    predicate: stated(PredicateKind::Near),
+                    object: b.id,
+                });
             }
         }
     }

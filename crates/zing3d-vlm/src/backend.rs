@@ -7,9 +7,9 @@ use std::sync::Arc;
 
 use image::RgbImage;
 
-use crate::boxes::{BoxConvention, ImageSizes};
 use crate::error::Result;
 use crate::usage::TokenUsage;
+use zing3d_scene2d::{BoxConvention, ImageSizes};
 
 /// A boxed, sendable future, the return type of [`VlmBackend::call`].
 pub type BoxFuture<'a, T> = Pin<Box<dyn Future<Output = T> + Send + 'a>>;

@@ -13,11 +13,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use crate::boxes::{BoxConvention, ModelResize, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS};
 use crate::encode::ImageEncodeConfig;
 use crate::error::{Error, Result};
 use crate::parse::AnswerLimits;
 use crate::transport::TransportConfig;
+use zing3d_scene2d::{BoxConvention, ModelResize, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS};
 
 /// Default Gemini REST base URL.
 pub const DEFAULT_GEMINI_BASE_URL: &str = "https://generativelanguage.googleapis.com";

@@ -7,8 +7,8 @@ use image::imageops::{self, FilterType};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{ChunkFrame, EncodedImage};
-use crate::boxes::ImageSizes;
 use crate::error::{Error, Result};
+use zing3d_scene2d::ImageSizes;
 
 /// Gemini's limit on a request with inline data, in bytes.
 pub const GEMINI_INLINE_LIMIT_BYTES: usize = 20 * 1024 * 1024;

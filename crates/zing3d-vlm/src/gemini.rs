@@ -15,11 +15,11 @@ use base64::Engine as _;
 use serde_json::{Value, json};
 
 use crate::backend::{BoxFuture, VlmBackend, VlmCall, VlmReply};
-use crate::boxes::BoxConvention;
 use crate::config::ApiKey;
 use crate::error::{Error, Result};
 use crate::transport::{HttpTransport, TransportConfig};
 use crate::usage::TokenUsage;
+use zing3d_scene2d::BoxConvention;
 
 /// Settings of the Gemini backend.
 #[derive(Debug, Clone)]

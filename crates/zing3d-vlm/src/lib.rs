@@ -45,7 +45,6 @@
 #![deny(missing_docs)]
 
 mod backend;
-mod boxes;
 mod cache;
 mod check;
 mod config;
@@ -60,7 +59,6 @@ mod prune;
 mod repair;
 mod replay;
 mod runner;
-mod scene_graph_2d;
 mod transport;
 mod usage;
 
@@ -68,10 +66,6 @@ use std::sync::Arc;
 
 pub use backend::{
     BoxFuture, ChunkFrame, ChunkRequest, EncodedImage, Feedback, VlmBackend, VlmCall, VlmReply,
-};
-pub use boxes::{
-    BoxConvention, BoxOutcome, ImageSizes, ModelResize, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS,
-    pixel_box_from_model, qwen_smart_resize, unclipped_pixel_box,
 };
 pub use cache::{AnswerCache, CACHE_FORMAT, CACHE_VERSION, CacheEntry};
 pub use check::{CheckReport, Diagnosis, call_text, text_call_key, vlm_check};
@@ -86,11 +80,11 @@ pub use encode::{
 };
 pub use error::{Error, Result, redact};
 pub use gemini::{GeminiBackend, GeminiSettings};
-pub use mask::{MASK_THRESHOLD, decode_mask_png, mask_area_px, paste_mask_into_frame};
+pub use mask::{MAX_MASK_SIDE_PX, decode_mask_png, mask_area_px, paste_mask_into_frame};
 pub use openai::{OpenAiBackend, OpenAiSettings};
 pub use parse::{
-    AnswerLimits, LenientJson, ParseContext, STRUCTURAL_HEAD_NOUNS, STRUCTURAL_LABELS, is_structural_label,
-    parse_chunk_answer, parse_json_lenient, parse_json_lenient_within,
+    AnswerLimits, LenientJson, ParseContext, parse_chunk_answer, parse_json_lenient,
+    parse_json_lenient_within,
 };
 pub use prompt::{
     CHUNK_2DSG_PROMPT, MAX_RELEVANT_OBJECTS, PromptTemplate, RETRY_FEEDBACK_PROMPT, TASK_PRUNE_PROMPT,
@@ -103,14 +97,17 @@ pub use runner::{
     ChunkFailure, ChunkOutcome, FailedChunk, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunOptions, RunReport,
     VlmRunner,
 };
-pub use scene_graph_2d::{
-    CATEGORIES, ChunkGraph, ChunkObject, FrameBox, Object2d, ObjectView, PixelBox, Relation2d,
-    SCENE_GRAPH_2D_FORMAT, SCENE_GRAPH_2D_VERSION, SceneGraph2d, response_schema, scene_graph_2d_schema,
-};
 pub use transport::{
     HttpTransport, JsonResponse, TransportConfig, install_crypto_provider, parse_retry_after,
 };
 pub use usage::{CallRecord, CallStatus, TokenUsage, UsageTotals};
+// The 2D scene graph is this layer's output: its types are re-exported from the crate that owns them.
+pub use zing3d_scene2d::{
+    BoxConvention, BoxOutcome, CATEGORIES, ChunkGraph, ChunkObject, FrameBox, ImageSizes, MASK_THRESHOLD,
+    ModelResize, Object2d, ObjectView, PixelBox, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS,
+    Relation2d, SCENE_GRAPH_2D_FORMAT, SCENE_GRAPH_2D_VERSION, SceneGraph2d, is_structural_label,
+    pixel_box_from_model, qwen_smart_resize, response_schema, scene_graph_2d_schema, unclipped_pixel_box,
+};
 
 /// Builds the backend a resolved configuration names.
 ///

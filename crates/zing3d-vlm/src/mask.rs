@@ -11,10 +11,7 @@ use base64::Engine as _;
 use image::{GrayImage, imageops};
 
 use crate::error::{Error, Result};
-use crate::scene_graph_2d::PixelBox;
-
-/// Probability (0..255) above which a mask pixel belongs to the object (Gemini's cookbook uses 127).
-pub const MASK_THRESHOLD: u8 = 127;
+use zing3d_scene2d::{MASK_THRESHOLD, PixelBox};
 
 /// Largest side of a decoded mask, pixels.
 pub const MAX_MASK_SIDE_PX: u32 = 4096;

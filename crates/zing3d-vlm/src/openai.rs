@@ -16,11 +16,11 @@ use base64::Engine as _;
 use serde_json::{Value, json};
 
 use crate::backend::{BoxFuture, VlmBackend, VlmCall, VlmReply};
-use crate::boxes::BoxConvention;
 use crate::config::ApiKey;
 use crate::error::{Error, Result};
 use crate::transport::{HttpTransport, TransportConfig};
 use crate::usage::TokenUsage;
+use zing3d_scene2d::BoxConvention;
 
 /// Settings of the OpenAI-compatible backend.
 #[derive(Debug, Clone)]

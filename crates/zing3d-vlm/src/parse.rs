@@ -21,42 +21,11 @@
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::boxes::{BoxConvention, BoxOutcome, ImageSizes, pixel_box_from_model, unclipped_pixel_box};
 use crate::error::{Error, Result};
 use crate::mask::{decode_mask_png, paste_mask_into_frame};
 use crate::repair::{DEFAULT_MAX_DEPTH, RepairError, repair_json_within};
-use crate::scene_graph_2d::{ChunkGraph, ChunkObject, Object2d, ObjectView, Relation2d};
-
-/// Head nouns of structural classes that are not objects (compared with the label's last word).
-pub const STRUCTURAL_HEAD_NOUNS: [&str; 12] = [
-    "wall",
-    "walls",
-    "floor",
-    "floors",
-    "flooring",
-    "ceiling",
-    "ceilings",
-    "baseboard",
-    "skirting",
-    "room",
-    "doorway",
-    "opening",
-];
-
-/// Whole labels that are structural even though their head noun is not in
-/// [`STRUCTURAL_HEAD_NOUNS`].
-pub const STRUCTURAL_LABELS: [&str; 5] = ["window", "windows", "skirting board", "door frame", "ground"];
-
-/// True for walls, floors, ceilings and similar structural classes, which the 2D scene graph
-/// excludes (the prompt says so; this catches what the model still returns).
-#[must_use]
-pub fn is_structural_label(label: &str) -> bool {
-    let lower = label.trim().to_ascii_lowercase();
-    if STRUCTURAL_LABELS.contains(&lower.as_str()) {
-        return true;
-    }
-    lower.split_whitespace().last().is_some_and(|head| STRUCTURAL_HEAD_NOUNS.contains(&head))
-}
+use zing3d_scene2d::{BoxConvention, BoxOutcome, ImageSizes, pixel_box_from_model, unclipped_pixel_box};
+use zing3d_scene2d::{ChunkGraph, ChunkObject, Object2d, ObjectView, Relation2d, is_structural_label};
 
 /// Bounds on what one answer may hold: model output is untrusted, and these keep a hostile or runaway
 /// answer from taking the process's memory. Over a bound, an answer is refused (bytes, depth) or
@@ -679,16 +648,6 @@ mod tests {
         }
         // Room type defaults to the chunk's.
         assert_eq!(g.objects[0].room_type, "office");
-    }
-
-    #[test]
-    fn structural_labels() {
-        for l in ["wall", "White Wall", "wooden floor", "ceiling", "window", "skirting board"] {
-            assert!(is_structural_label(l), "{l}");
-        }
-        for l in ["wall clock", "floor lamp", "window blinds", "ceiling fan", "chair"] {
-            assert!(!is_structural_label(l), "{l}");
-        }
     }
 
     #[test]

@@ -6,9 +6,9 @@
 //! `{{name}}`; rendering fails on a placeholder without a value and on a value without a
 //! placeholder, so templates and code cannot drift apart silently.
 
-use crate::boxes::BoxConvention;
 use crate::error::{Error, Result};
-use crate::scene_graph_2d::CATEGORIES;
+use zing3d_scene2d::BoxConvention;
+use zing3d_scene2d::CATEGORIES;
 
 /// A versioned prompt template.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -6,9 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use crate::backend::{BoxFuture, VlmBackend, VlmCall, VlmReply};
-use crate::boxes::BoxConvention;
 use crate::error::{Error, Result};
 use crate::usage::TokenUsage;
+use zing3d_scene2d::BoxConvention;
 
 /// The replay backend.
 #[derive(Debug, Clone)]

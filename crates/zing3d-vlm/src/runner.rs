@@ -20,16 +20,16 @@ use serde::{Deserialize, Serialize};
 use tokio::sync::Semaphore;
 
 use crate::backend::{ChunkRequest, EncodedImage, Feedback, VlmBackend, VlmCall, VlmReply};
-use crate::boxes::ImageSizes;
 use crate::cache::{AnswerCache, CACHE_FORMAT, CACHE_VERSION, CacheEntry};
 use crate::config::ResolvedVlmConfig;
 use crate::encode::{ImageEncodeConfig, encode_frames};
 use crate::error::{Error, Result};
 use crate::parse::{AnswerLimits, ParseContext, parse_chunk_answer};
 use crate::prompt::{CHUNK_2DSG_PROMPT, chunk_prompt, retry_feedback_prompt};
-use crate::scene_graph_2d::{ChunkGraph, response_schema};
 use crate::transport::timed;
 use crate::usage::{CallRecord, CallStatus, UsageTotals};
+use zing3d_scene2d::ImageSizes;
+use zing3d_scene2d::{ChunkGraph, response_schema};
 
 /// Chunks prepared ahead per call slot (encoding overlaps calls in flight).
 const PREFETCH_FACTOR: usize = 2;

@@ -1,17 +1,13 @@
 //! The `zing3d` binary end to end on the real sample data.
 #![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 mod serve;
 mod serve_client;
 
-fn data_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(dir.join("README.md").is_file(), "the sample data is missing: expected {}", dir.display());
-    dir
-}
+use zing3d_testdata::data_dir;
 
 fn zing3d(args: &[&str], envs: &[(&str, &str)]) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_zing3d"));
@@ -233,6 +229,34 @@ fn grounding_flag_does_not_override_the_config_file_unless_given() {
         &[],
     ));
     assert!(out.contains("grounding = \"instance\""), "{out}");
+}
+
+#[test]
+fn flags_with_a_fixed_set_of_values_list_them_and_suggest_on_a_typo() {
+    let icl = data_dir().join("icl_livingroom1");
+    // A typo is a usage error (exit 2) with clap's suggestion; nothing is read or written.
+    let typo = zing3d(&["export", "graph.json", "--to", "graphm", "--out", "x.graphml"], &[]);
+    let stderr = String::from_utf8_lossy(&typo.stderr);
+    assert_eq!(typo.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("graphml") && stderr.contains("similar"), "{stderr}");
+    let typo = zing3d(&["inspect", icl.to_str().unwrap(), "--format", "open3"], &[]);
+    let stderr = String::from_utf8_lossy(&typo.stderr);
+    assert_eq!(typo.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("open3d"), "{stderr}");
+    // The readers' aliases and any case are accepted.
+    let v: serde_json::Value = serde_json::from_str(&ok(&zing3d(
+        &["inspect", icl.to_str().unwrap(), "--format", "ICL-NUIM", "--json"],
+        &[],
+    )))
+    .unwrap();
+    assert_eq!(v["format"], "open3d");
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(&build(&dir.path().join("o"), &["--grounding", "box", "--print-config"], &[]));
+    assert!(out.contains("grounding = \"box-depth\""), "{out}");
+    let help = ok(&zing3d(&["build", "--help"], &[]));
+    for value in ["box-depth", "mask", "instance", "replica", "7scenes", "habitat"] {
+        assert!(help.contains(value), "--help does not list {value}:\n{help}");
+    }
 }
 
 /// Asserts two texts are equal, showing the first lines where they differ.

@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use zing3d_graph::{SaveOptions, SceneGraph};
+use zing3d_testdata::chromium_or_skip;
 
 use super::{assert_same_text, data_dir, ok, zing3d};
 
@@ -28,7 +29,6 @@ const CHROMIUM_TIMEOUT: Duration = Duration::from_secs(120);
 const HTTP_TIMEOUT: Duration = Duration::from_secs(60);
 /// Virtual time the page gets before Chromium dumps its DOM, milliseconds.
 const VIRTUAL_TIME_BUDGET_MS: u32 = 10_000;
-const SKIP_BROWSER_ENV: &str = "ZING3D_SKIP_BROWSER_TESTS";
 /// The stride of the living-room runs (as the other end-to-end tests use).
 const STRIDE: &str = "5";
 
@@ -272,34 +272,6 @@ fn the_python_example_streams_the_living_room_to_the_graph_of_build() {
     );
     assert!(stdout.contains(&counts), "no {counts:?} in the client's output:\n{stdout}");
     assert!(stdout.contains(&format!("/api/v1/sessions/{id}/graph")), "{stdout}");
-}
-
-fn find_chromium() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("ZING3D_CHROMIUM") {
-        return Some(PathBuf::from(p));
-    }
-    let fixed = Path::new("/usr/bin/chromium");
-    if fixed.is_file() {
-        return Some(fixed.to_path_buf());
-    }
-    let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path).map(|d| d.join("chromium")).find(|p| p.is_file())
-}
-
-/// The Chromium binary, or `None` (after saying so) when the browser tests are skipped.
-fn chromium_or_skip(test: &str) -> Option<PathBuf> {
-    if let Some(p) = find_chromium() {
-        return Some(p);
-    }
-    if std::env::var(SKIP_BROWSER_ENV).is_ok_and(|v| v == "1") {
-        eprintln!("{test}: SKIPPED: no chromium found and {SKIP_BROWSER_ENV}=1");
-        return None;
-    }
-    panic!(
-        "this test needs headless Chromium, which was not found (looked at $ZING3D_CHROMIUM, \
-         /usr/bin/chromium and `chromium` on PATH). Install Debian's chromium: \
-         `apt-get install -y --no-install-recommends chromium`, or set {SKIP_BROWSER_ENV}=1 to skip it."
-    );
 }
 
 /// Percent-encodes everything but unreserved characters (for a URL fragment's value).

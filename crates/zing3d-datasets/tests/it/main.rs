@@ -7,21 +7,10 @@ mod layouts;
 mod reprojection;
 mod samples;
 
-use std::path::PathBuf;
-
 use zing3d_datasets::{Dataset, Frame, ReadOptions};
 use zing3d_geometry::reprojection_residuals;
 
-/// The shared sample data; the tests fail loudly when it is missing.
-pub fn data_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(
-        dir.join("README.md").is_file(),
-        "the sample data is missing: expected ../shared/data beside the checkout (looked in {})",
-        dir.display()
-    );
-    dir
-}
+pub use zing3d_testdata::data_dir;
 
 pub fn open(name: &str) -> Dataset {
     open_with(name, &ReadOptions::default())

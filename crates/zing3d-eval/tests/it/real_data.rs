@@ -10,17 +10,9 @@ use zing3d_eval::{
 };
 use zing3d_geometry::Aabb;
 use zing3d_graph::{GraphConfig, ObjectGeometry, ObjectNode, SceneGraph};
-use zing3d_vlm::{BoxConvention, BoxOutcome, ImageSizes, PixelBox, pixel_box_from_model};
+use zing3d_scene2d::{BoxConvention, BoxOutcome, ImageSizes, PixelBox, pixel_box_from_model};
 
-fn data_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(
-        dir.join("icl_livingroom1/reference_2dsg/inventory.json").is_file(),
-        "shared test data missing: expected {}/icl_livingroom1 (see /work/shared/data/README.md)",
-        dir.display()
-    );
-    dir
-}
+use zing3d_testdata::data_dir;
 
 fn reference_dir() -> PathBuf {
     data_dir().join("icl_livingroom1/reference_2dsg")

@@ -10,7 +10,7 @@ use zing3d_datasets::{Dataset, Frame, ReadOptions};
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::{GraphConfig, SceneGraph};
 use zing3d_mapping::{Mapper, MappingConfig};
-use zing3d_vlm::{ChunkObject, ObjectView, PixelBox};
+use zing3d_scene2d::{ChunkObject, ObjectView, PixelBox};
 
 use crate::data_dir;
 

@@ -2,9 +2,8 @@
 //! --vlm replay:../shared/data/icl_livingroom1/reference_2dsg` against the reviewer's inventory.
 #![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
+mod engine;
 mod resume;
-
-use std::path::PathBuf;
 
 use zing3d_datasets::ReadOptions;
 use zing3d_eval::{
@@ -14,11 +13,7 @@ use zing3d_graph::{CheckStatus, SceneGraph};
 use zing3d_mapping::MappingConfig;
 use zing3d_pipeline::{BuildOptions, Progress};
 
-fn data_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(dir.join("README.md").is_file(), "the sample data is missing: expected {}", dir.display());
-    dir
-}
+use zing3d_testdata::data_dir;
 
 fn living_room_build(out: &std::path::Path) -> (SceneGraph, zing3d_pipeline::BuildSummary) {
     let icl = data_dir().join("icl_livingroom1");

@@ -18,11 +18,7 @@ pub async fn serial() -> tokio::sync::MutexGuard<'static, ()> {
     LOCK.lock().await
 }
 
-pub fn data_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(dir.join("README.md").is_file(), "the sample data is missing: expected {}", dir.display());
-    dir
-}
+pub use zing3d_testdata::data_dir;
 
 pub fn living_room() -> PathBuf {
     data_dir().join("icl_livingroom1")

@@ -11,11 +11,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use zing3d_graph::{SaveOptions, SceneGraph};
+use zing3d_testdata::chromium_or_skip;
 use zing3d_viewer::{ViewerOptions, viewer_html};
 
 use crate::fixture::{HOSTILE_LABEL, Up, flat, flat_with};
 
-const SKIP_ENV: &str = "ZING3D_SKIP_BROWSER_TESTS";
 const WINDOW_PX: (u32, u32) = (1200, 800);
 /// Width of the side panel (`#panel` in viewer.css); the 3D canvas is right of it.
 const PANEL_WIDTH_PX: u32 = 330;
@@ -27,35 +27,6 @@ const PANEL_RGB: [u8; 3] = [0x18, 0x1b, 0x21];
 const VIRTUAL_TIME_BUDGET_MS: u32 = 8000;
 /// Wall-clock limit for one Chromium run.
 const CHROMIUM_TIMEOUT: Duration = Duration::from_secs(120);
-
-fn find_chromium() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("ZING3D_CHROMIUM") {
-        return Some(PathBuf::from(p));
-    }
-    let fixed = Path::new("/usr/bin/chromium");
-    if fixed.is_file() {
-        return Some(fixed.to_path_buf());
-    }
-    let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path).map(|d| d.join("chromium")).find(|p| p.is_file())
-}
-
-/// The Chromium binary, or `None` (after saying so) when the browser tests are skipped.
-fn chromium_or_skip(test: &str) -> Option<PathBuf> {
-    if let Some(p) = find_chromium() {
-        return Some(p);
-    }
-    if std::env::var(SKIP_ENV).is_ok_and(|v| v == "1") {
-        eprintln!("{test}: SKIPPED: no chromium found and {SKIP_ENV}=1");
-        return None;
-    }
-    panic!(
-        "the viewer's browser tests need headless Chromium, which was not found (looked at $ZING3D_CHROMIUM, \
-         /usr/bin/chromium and `chromium` on PATH). Install Debian's chromium: \
-         `apt-get install -y --no-install-recommends chromium` (CI's .ci/run does this), \
-         or set {SKIP_ENV}=1 to skip these tests."
-    );
-}
 
 /// What Chromium is asked to capture.
 enum Capture<'a> {

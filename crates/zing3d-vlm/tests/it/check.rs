@@ -3,7 +3,7 @@
 use zing3d_vlm::{Diagnosis, vlm_check};
 
 use crate::server::{Api, MockReply, MockServer, ServerSpec};
-use crate::{resolve, shared_data};
+use crate::{data_dir, resolve};
 
 const KEY: &str = "AIzaCHECK-key-777";
 
@@ -65,7 +65,7 @@ fn check_diagnoses_unreachable() {
 
 #[test]
 fn check_of_replay_reads_chunk_00() {
-    let dir = shared_data().join("icl_livingroom1/reference_2dsg");
+    let dir = data_dir().join("icl_livingroom1/reference_2dsg");
     let cfg = resolve(&format!("replay:{}", dir.display()), "http://unused", None, &[], |_| {});
     let report = vlm_check(&cfg);
     assert!(report.ok(), "{:?}", report.diagnosis);

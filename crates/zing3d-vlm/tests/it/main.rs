@@ -8,10 +8,8 @@ mod custom;
 mod limits;
 mod replay;
 mod runner;
-mod schema;
 mod server;
 
-use std::path::PathBuf;
 use std::sync::Arc;
 
 use zing3d_vlm::{
@@ -19,16 +17,7 @@ use zing3d_vlm::{
     VlmRunner,
 };
 
-/// `../shared/data` of the project; panics when it is missing, so the real-data tests never skip.
-pub fn shared_data() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-    assert!(
-        dir.is_dir(),
-        "shared test data not found at {}: the real-data tests need ../shared/data next to the repository",
-        dir.display()
-    );
-    dir
-}
+pub use zing3d_testdata::data_dir;
 
 /// A chunk of `n` synthetic frames named `cII_fJ`.
 pub fn synthetic_chunk(chunk_index: usize, n: usize, w: u32, h: u32) -> ChunkRequest {

@@ -4,15 +4,15 @@ use std::sync::Arc;
 
 use zing3d_vlm::{ChunkFrame, ChunkRequest, SceneGraph2d, VlmConfig, VlmOverrides, VlmRunner};
 
-use crate::shared_data;
+use crate::data_dir;
 
 fn reference_dir() -> std::path::PathBuf {
-    shared_data().join("icl_livingroom1/reference_2dsg")
+    data_dir().join("icl_livingroom1/reference_2dsg")
 }
 
 /// The chunks of the reference: every 5th frame 00000..00210, in chunks of 10.
 fn reference_chunks() -> Vec<ChunkRequest> {
-    let images = shared_data().join("icl_livingroom1/image");
+    let images = data_dir().join("icl_livingroom1/image");
     let names: Vec<String> = (0..=210).step_by(5).map(|i| format!("{i:05}")).collect();
     names
         .chunks(10)

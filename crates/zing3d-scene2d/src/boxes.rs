@@ -13,7 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::scene_graph_2d::PixelBox;
+use crate::graph::PixelBox;
 
 /// Patch-merge factor of Qwen2-VL / Qwen2.5-VL (14 px patches, 2x2 merge).
 pub const QWEN_FACTOR: u32 = 28;

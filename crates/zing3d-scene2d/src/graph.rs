@@ -129,6 +129,9 @@ impl PixelBox {
     }
 }
 
+/// Probability (0..255) above which a mask pixel belongs to the object (Gemini's cookbook uses 127).
+pub const MASK_THRESHOLD: u8 = 127;
+
 /// One object's view in one frame after parsing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObjectView {
@@ -194,7 +197,7 @@ pub fn scene_graph_2d_schema() -> serde_json::Value {
             "$comment".into(),
             serde_json::Value::String(format!(
                 "{SCENE_GRAPH_2D_FORMAT} v{SCENE_GRAPH_2D_VERSION}; generated from the Rust types \
-                 in crates/zing3d-vlm (tests/it/schema.rs regenerates it)"
+                 in crates/zing3d-scene2d (tests/it/main.rs regenerates it)"
             )),
         );
     }

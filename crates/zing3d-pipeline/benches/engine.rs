@@ -1,11 +1,11 @@
-//! Engine benchmarks. Run: `cargo bench -p zing3d-mapping --bench engine`
+//! Engine benchmarks. Run: `cargo bench -p zing3d-pipeline --bench engine` (the engine is
+//! zing3d-mapping's; the bench lives here because it replays answers through the VLM layer).
 //!
 //! 1. Engine time per frame (grounding + lifting + merging + relations + rooms; frames decoded before,
 //!    VLM answers replayed) over the ICL-NUIM living room, every 5th frame, chunks of 10.
 //! 2. Scale: one real chunk merged into a graph that already holds N synthetic objects (N = 50 and 5,000,
 //!    at the same density), which must cost at most 2x more at 5,000 (the spatial index at work).
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -30,7 +30,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn living_room() -> (Vec<Vec<Frame>>, Vec<ChunkGraph>, WorldUp) {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/icl_livingroom1");
+    let root = zing3d_testdata::dataset("icl_livingroom1");
     let dataset = zing3d_datasets::open(&root, &ReadOptions { stride: STRIDE, ..Default::default() })
         .unwrap_or_else(|e| panic!("cannot open {}: {e}", root.display()));
     let frames: Vec<Frame> = (0..dataset.len()).map(|i| dataset.load(i).expect("frame")).collect();
