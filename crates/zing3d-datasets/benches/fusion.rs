@@ -16,14 +16,58 @@ use zing3d_geometry::{
     BackProjectOptions, ColorSource, DepthRange, VoxelGrid, back_project, integrate_depth, voxel_downsample,
 };
 
-/// The dataset, relative to the repository root.
-const DATASET: &str = "../shared/data/7scenes_redkitchen";
 const VOXEL_M: f32 = 0.02;
 const MAX_DEPTH_M: f32 = 4.0;
 /// Timed repetitions of each variant; the median is reported.
 const REPETITIONS: usize = 7;
-/// Open3D 0.20 on this machine, same frames (figure from the issue): frames per second.
-const OPEN3D_FPS: f64 = 50.0;
+/// Open3D's frames per second on these frames as the issue that set the fusion target quoted it
+/// (Open3D 0.20, a 2-core machine like this one; 2026). Used, and labelled so, only when the baseline
+/// cannot run here (`benches/open3d_fusion.py` needs `python3` with `open3d`).
+const OPEN3D_REFERENCE_FPS: f64 = 50.0;
+
+/// The Open3D baseline: frames per second and how the figure was obtained. Runs
+/// `benches/open3d_fusion.py` with `$ZING3D_PYTHON` (default `python3`) on the same frames; falls back to
+/// [`OPEN3D_REFERENCE_FPS`], saying so.
+fn open3d_baseline(root: &std::path::Path, max_frames: Option<usize>) -> (f64, String) {
+    let python = std::env::var("ZING3D_PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/open3d_fusion.py");
+    let mut cmd = std::process::Command::new(&python);
+    cmd.arg(&script).arg(root).arg(VOXEL_M.to_string()).arg(MAX_DEPTH_M.to_string());
+    if let Some(n) = max_frames {
+        cmd.arg(n.to_string());
+    }
+    let reference = |why: String| {
+        (
+            OPEN3D_REFERENCE_FPS,
+            format!("Open3D: {OPEN3D_REFERENCE_FPS} frames/s, a dated reference (not run: {why})"),
+        )
+    };
+    let out = match cmd.output() {
+        Ok(o) => o,
+        Err(e) => return reference(format!("{python}: {e}")),
+    };
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        return reference(err.lines().last().unwrap_or("failed").trim().to_owned());
+    }
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = match serde_json::from_str(line.trim()) {
+        Ok(v) => v,
+        Err(e) => return reference(format!("unreadable output: {e}")),
+    };
+    match v["fps"].as_f64() {
+        Some(fps) if fps > 0.0 => (
+            fps,
+            format!(
+                "Open3D {} measured now: {fps:.0} frames/s ({} points, {} voxels)",
+                v["open3d"].as_str().unwrap_or("?"),
+                v["points"],
+                v["voxels"]
+            ),
+        ),
+        _ => reference("no fps in its output".into()),
+    }
+}
 
 fn options() -> BackProjectOptions {
     BackProjectOptions { depth_range: DepthRange { min_m: 0.0, max_m: MAX_DEPTH_M }, pixel_stride: 1 }
@@ -75,7 +119,7 @@ fn time<F: FnMut() -> (usize, usize)>(mut f: F) -> (f64, f64, usize, usize) {
 }
 
 fn main() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..").join(DATASET);
+    let root = zing3d_testdata::dataset("7scenes_redkitchen");
     // ZING3D_BENCH_FRAMES=N limits the frames (for instruction counting under callgrind).
     let max_frames = std::env::var("ZING3D_BENCH_FRAMES").ok().and_then(|v| v.parse().ok());
     let dataset = zing3d_datasets::open(&root, &ReadOptions { max_frames, ..Default::default() })
@@ -96,6 +140,8 @@ fn main() {
         decode_s,
         n as f64 / decode_s
     );
+    let (open3d_fps, open3d_label) = open3d_baseline(&root, max_frames);
+    println!("{open3d_label}");
     println!();
     println!(
         "{:<22} {:>9} {:>9} {:>10} {:>11} {:>10} {:>14}",
@@ -107,7 +153,7 @@ fn main() {
         println!(
             "{name:<22} {s:>9.3} {cpu:>9.2} {fps:>10.0} {:>10.1}M {:>9.1}x {per_cpu:>14}",
             pts as f64 / s / 1e6,
-            fps / OPEN3D_FPS
+            fps / open3d_fps
         );
     };
     report(

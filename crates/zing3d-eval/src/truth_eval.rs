@@ -586,15 +586,6 @@ fn floored_volume(b: &Aabb) -> f64 {
     e.iter().map(|s| s.max(MIN_COVER_SIDE_M)).product()
 }
 
-fn aabb_corners(b: &Aabb) -> Vec<Point3<f32>> {
-    (0..8)
-        .map(|i| {
-            let pick = |axis: usize| if i & (1 << axis) == 0 { b.min[axis] } else { b.max[axis] };
-            Point3::new(pick(0), pick(1), pick(2)).cast::<f32>()
-        })
-        .collect()
-}
-
 /// Overlaps of a node with a cloud: every finite point goes to the truth box it is nearest to among
 /// those within the margin (distances under [`TIE_DISTANCE_M`] tie; ties go to the smaller box, then
 /// truth order), so points in nested boxes (a book in a shelf) go to the inner object.
@@ -658,7 +649,8 @@ fn cloud_overlaps(
 /// the centroid test alone.
 fn box_overlaps(node: &ObjectNode, prepared: &[Prepared<'_>], up: WorldUp, margin_m: f64) -> Vec<Overlap> {
     let bbox = *node.bbox();
-    let node_box = node.gravity_box().copied().or_else(|| GravityBox::fit(&aabb_corners(&bbox), up));
+    let node_box =
+        node.gravity_box().copied().or_else(|| GravityBox::fit(&bbox.corners().map(|p| p.cast::<f32>()), up));
     let centroid = node.centroid();
     let grown_node = bbox.inflated(margin_m);
     let mut out = Vec::new();

@@ -28,6 +28,23 @@ impl Aabb {
         Self { min: a.inf(&b), max: a.sup(&b) }
     }
 
+    /// The eight corners: the four with the smallest z counter-clockwise from `min` (seen from +z), then
+    /// the four above them in the same order.
+    pub fn corners(&self) -> [Point3<f64>; 8] {
+        let (lo, hi) = (self.min, self.max);
+        let p = Point3::new;
+        [
+            p(lo.x, lo.y, lo.z),
+            p(hi.x, lo.y, lo.z),
+            p(hi.x, hi.y, lo.z),
+            p(lo.x, hi.y, lo.z),
+            p(lo.x, lo.y, hi.z),
+            p(hi.x, lo.y, hi.z),
+            p(hi.x, hi.y, hi.z),
+            p(lo.x, hi.y, hi.z),
+        ]
+    }
+
     /// The tightest box around the finite points; `None` if there are none.
     pub fn from_points(points: &[Point3<f32>]) -> Option<Self> {
         let mut it = points.iter().filter(|p| p.iter().all(|v| v.is_finite()));

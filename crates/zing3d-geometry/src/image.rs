@@ -99,6 +99,52 @@ pub struct DepthStats {
     pub max_m: f32,
 }
 
+/// A half-open rectangle of whole pixels, `[x0, x1) x [y0, y1)`: column `x0` is the first inside,
+/// column `x1` the first outside.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct PixelRect {
+    /// First column inside.
+    pub x0: u32,
+    /// First row inside.
+    pub y0: u32,
+    /// First column past the right edge.
+    pub x1: u32,
+    /// First row past the bottom edge.
+    pub y1: u32,
+}
+
+impl PixelRect {
+    /// The rectangle `[x0, x1) x [y0, y1)`.
+    pub const fn new(x0: u32, y0: u32, x1: u32, y1: u32) -> Self {
+        Self { x0, y0, x1, y1 }
+    }
+
+    /// Columns inside (0 when empty).
+    pub fn width(&self) -> u32 {
+        self.x1.saturating_sub(self.x0)
+    }
+
+    /// Rows inside (0 when empty).
+    pub fn height(&self) -> u32 {
+        self.y1.saturating_sub(self.y0)
+    }
+
+    /// Pixels inside.
+    pub fn area(&self) -> u64 {
+        u64::from(self.width()) * u64::from(self.height())
+    }
+
+    /// Whether no pixel is inside.
+    pub fn is_empty(&self) -> bool {
+        self.x1 <= self.x0 || self.y1 <= self.y0
+    }
+
+    /// The part inside an image of `width x height`.
+    pub fn clipped_to(&self, width: u32, height: u32) -> Self {
+        Self { x0: self.x0, y0: self.y0, x1: self.x1.min(width), y1: self.y1.min(height) }
+    }
+}
+
 /// A binary pixel mask, row-major.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Mask {
@@ -152,7 +198,7 @@ impl Mask {
         }
     }
     /// The smallest pixel rectangle `[x0, x1) x [y0, y1)` holding every true pixel; `None` if none.
-    pub fn bounding_rect(&self) -> Option<(u32, u32, u32, u32)> {
+    pub fn bounding_rect(&self) -> Option<PixelRect> {
         let w = self.width as usize;
         let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0usize, 0usize);
         for (v, row) in self.data.chunks_exact(w.max(1)).enumerate() {
@@ -163,7 +209,7 @@ impl Mask {
             y0 = y0.min(v);
             y1 = v + 1;
         }
-        (x0 != usize::MAX).then_some((x0 as u32, y0 as u32, x1 as u32, y1 as u32))
+        (x0 != usize::MAX).then_some(PixelRect::new(x0 as u32, y0 as u32, x1 as u32, y1 as u32))
     }
 
     /// Number of true pixels.
@@ -208,7 +254,7 @@ mod tests {
         let m = Mask::from_rect(4, 3, 2, 1, 10, 10);
         assert_eq!(m.count(), 4);
         assert!(m.get(3, 2) && !m.get(1, 1) && !m.get(9, 9));
-        assert_eq!(m.bounding_rect(), Some((2, 1, 4, 3)));
+        assert_eq!(m.bounding_rect(), Some(PixelRect::new(2, 1, 4, 3)));
         assert_eq!(Mask::new(3, 3).bounding_rect(), None);
     }
 }

@@ -26,6 +26,7 @@ mod cloud;
 mod error;
 mod frame;
 mod image;
+mod integrate;
 mod intrinsics;
 mod neighbors;
 mod outliers;
@@ -34,8 +35,7 @@ mod pose;
 mod voxel;
 
 pub use backproject::{
-    BackProjectOptions, ColorSource, DepthRange, back_project, integrate_depth, integrate_depth_within,
-    project_points, reprojection_residuals,
+    BackProjectOptions, ColorSource, DepthRange, back_project, project_points, reprojection_residuals,
 };
 pub use boxes::{Aabb, GravityBox};
 pub use centroid::{
@@ -44,16 +44,17 @@ pub use centroid::{
 pub use cloud::PointCloud;
 pub use error::{GeometryError, Result};
 pub use frame::Frame;
-pub use image::{DepthImage, DepthStats, Mask};
+pub use image::{DepthImage, DepthStats, Mask, PixelRect};
+pub use integrate::{integrate_depth, integrate_depth_within};
 pub use intrinsics::PinholeIntrinsics;
-pub use neighbors::{KdTree, Neighbor};
+pub use neighbors::{KdTree, Neighbor, closest_points_distance};
 pub use outliers::{euclidean_clusters, largest_cluster_indices, statistical_outlier_indices};
-pub use ply::{read_ply, write_ply};
+pub use ply::{PlyContent, PlyEncoding, read_ply, write_ply, write_ply_content};
 pub use pose::{
     CameraConvention, Pose, ROTATION_ORTHONORMALITY_TOLERANCE, WorldUp, interpolate_pose, pose_from_matrix,
     pose_from_row_major, pose_from_translation_quaternion, world_from_camera_cv,
 };
-pub use voxel::{VoxelGrid, voxel_downsample};
+pub use voxel::{VoxelGrid, voxel_downsample, voxel_downsample_capped};
 
 /// Re-export of the linear-algebra crate used in this API.
 pub use nalgebra;

@@ -5,6 +5,9 @@
 
 use nalgebra::Point3;
 
+use crate::boxes::Aabb;
+use crate::cloud::PointCloud;
+
 const LEAF_SIZE: usize = 16;
 
 #[derive(Debug, Clone)]
@@ -188,6 +191,32 @@ fn build(
     let right = build(points, order, start + mid, end, nodes);
     nodes[id] = Node::Split { axis, value, left, right };
     id
+}
+
+/// The distance between the closest pair of points of two clouds, exact: a k-d tree over the larger
+/// cloud, queried with the smaller one's points, skipping points farther from the larger cloud's box
+/// than the best distance so far. `None` when either cloud has no points (or no finite pair).
+pub fn closest_points_distance(a: &PointCloud, b: &PointCloud) -> Option<f64> {
+    if a.is_empty() || b.is_empty() {
+        return None;
+    }
+    let (big, small) = if a.len() >= b.len() { (a, b) } else { (b, a) };
+    let tree = KdTree::new(&big.points);
+    let bounds = Aabb::from_points(&big.points)?;
+    let mut best = f32::INFINITY;
+    for p in &small.points {
+        let to_box = bounds.distance_to_point(&p.cast::<f64>()) as f32;
+        if to_box * to_box >= best {
+            continue;
+        }
+        if let Some(n) = tree.nearest_one(p) {
+            best = best.min(n.distance_sq);
+        }
+        if best == 0.0 {
+            break;
+        }
+    }
+    best.is_finite().then(|| f64::from(best).sqrt())
 }
 
 #[cfg(test)]

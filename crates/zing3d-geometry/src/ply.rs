@@ -1,9 +1,11 @@
-//! PLY point clouds: binary little-endian writing; reading of binary (either endianness) and ASCII files.
+//! PLY: the one writer (binary little-endian or ASCII) and a reader of binary (either endianness) and
+//! ASCII files.
 //!
-//! Written files have one `vertex` element with `float x, y, z` and, when the cloud has colour,
-//! `uchar red, green, blue`: the layout MeshLab, CloudCompare and Open3D read. The reader takes the vertex
-//! element of any PLY (other properties and elements are skipped), so meshes load as their vertices.
-
+//! Clouds are written as one `vertex` element with `float x, y, z` and, when the cloud has colour,
+//! `uchar red, green, blue`: the layout MeshLab, CloudCompare and Open3D read ([`write_ply`]). The
+//! graph's export adds `int` vertex properties and an `edge` element ([`write_ply_content`]). The
+//! reader takes the vertex element of any PLY (other properties and elements are skipped), so meshes
+//! load as their vertices.
 use std::io::{BufRead, Read, Write};
 
 use nalgebra::Point3;
@@ -11,36 +13,130 @@ use nalgebra::Point3;
 use crate::cloud::PointCloud;
 use crate::error::{GeometryError, Result};
 
+/// How a written PLY file encodes its elements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PlyEncoding {
+    /// `format ascii 1.0`: one line per element row.
+    Ascii,
+    /// `format binary_little_endian 1.0`.
+    #[default]
+    BinaryLittleEndian,
+}
+
+/// What [`write_ply_content`] writes: a `vertex` element (`float x y z`, optionally `uchar red green
+/// blue`, then any `int` properties, in that order) and optionally an `edge` element (`int vertex1
+/// vertex2`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PlyContent<'a> {
+    /// Vertex positions.
+    pub points: &'a [Point3<f32>],
+    /// Vertex colours, one per point, when the file has colour properties.
+    pub colors: Option<&'a [[u8; 3]]>,
+    /// More `int` vertex properties: a name and one value per point each.
+    pub int_properties: &'a [(&'a str, &'a [i32])],
+    /// An `edge` element, written when given (even with no rows).
+    pub edges: Option<&'a [[i32; 2]]>,
+}
+
 /// Writes a cloud as binary little-endian PLY. `comment` lines go into the header (no newlines allowed).
-pub fn write_ply<W: Write>(mut out: W, cloud: &PointCloud, comments: &[&str]) -> Result<()> {
-    let colors = cloud.has_colors();
-    let mut header = String::from("ply\nformat binary_little_endian 1.0\n");
+pub fn write_ply<W: Write>(out: W, cloud: &PointCloud, comments: &[&str]) -> Result<()> {
+    let content = PlyContent {
+        points: &cloud.points,
+        colors: cloud.has_colors().then_some(&cloud.colors[..]),
+        ..PlyContent::default()
+    };
+    write_ply_content(out, &content, PlyEncoding::BinaryLittleEndian, comments)
+}
+
+/// Writes vertices (and edges) as PLY, the one PLY writer of zing3d: clouds ([`write_ply`]) and the
+/// graph's export (object ids, box edges) both go through it.
+///
+/// Fails, writing nothing, when a colour or property list does not have one value per point, a
+/// property name is not a single word, or a comment holds a newline.
+pub fn write_ply_content<W: Write>(
+    out: W,
+    content: &PlyContent<'_>,
+    encoding: PlyEncoding,
+    comments: &[&str],
+) -> Result<()> {
+    let n = content.points.len();
+    if content.colors.is_some_and(|c| c.len() != n) {
+        return Err(GeometryError::Ply(format!(
+            "{} colours for {n} points",
+            content.colors.map_or(0, <[_]>::len)
+        )));
+    }
+    for (name, values) in content.int_properties {
+        if values.len() != n {
+            return Err(GeometryError::Ply(format!("{} values of {name} for {n} points", values.len())));
+        }
+        if name.is_empty() || name.chars().any(|c| c.is_whitespace() || c.is_control()) {
+            return Err(GeometryError::Ply(format!("property name {name:?} is not one word")));
+        }
+    }
+    let format = match encoding {
+        PlyEncoding::Ascii => "ascii",
+        PlyEncoding::BinaryLittleEndian => "binary_little_endian",
+    };
+    let mut header = format!("ply\nformat {format} 1.0\n");
     for c in comments {
         if c.contains('\n') || c.contains('\r') {
             return Err(GeometryError::Ply("comment contains a newline".into()));
         }
         header.push_str(&format!("comment {c}\n"));
     }
-    header.push_str(&format!(
-        "element vertex {}\nproperty float x\nproperty float y\nproperty float z\n",
-        cloud.len()
-    ));
-    if colors {
+    header.push_str(&format!("element vertex {n}\nproperty float x\nproperty float y\nproperty float z\n"));
+    if content.colors.is_some() {
         header.push_str("property uchar red\nproperty uchar green\nproperty uchar blue\n");
     }
+    for (name, _) in content.int_properties {
+        header.push_str(&format!("property int {name}\n"));
+    }
+    if let Some(edges) = content.edges {
+        header
+            .push_str(&format!("element edge {}\nproperty int vertex1\nproperty int vertex2\n", edges.len()));
+    }
     header.push_str("end_header\n");
+    let mut out = std::io::BufWriter::new(out);
     out.write_all(header.as_bytes())?;
-    let stride = 12 + if colors { 3 } else { 0 };
-    let mut buf = Vec::with_capacity(stride * cloud.len());
-    for (i, p) in cloud.points.iter().enumerate() {
-        buf.extend_from_slice(&p.x.to_le_bytes());
-        buf.extend_from_slice(&p.y.to_le_bytes());
-        buf.extend_from_slice(&p.z.to_le_bytes());
-        if colors {
-            buf.extend_from_slice(&cloud.colors[i]);
+    let edges = content.edges.unwrap_or_default();
+    match encoding {
+        PlyEncoding::Ascii => {
+            for (i, p) in content.points.iter().enumerate() {
+                write!(out, "{} {} {}", p.x, p.y, p.z)?;
+                if let Some(c) = content.colors {
+                    write!(out, " {} {} {}", c[i][0], c[i][1], c[i][2])?;
+                }
+                for (_, values) in content.int_properties {
+                    write!(out, " {}", values[i])?;
+                }
+                writeln!(out)?;
+            }
+            for [a, b] in edges {
+                writeln!(out, "{a} {b}")?;
+            }
+        }
+        PlyEncoding::BinaryLittleEndian => {
+            let stride = 12 + if content.colors.is_some() { 3 } else { 0 } + 4 * content.int_properties.len();
+            let mut buf = Vec::with_capacity(stride * n + 8 * edges.len());
+            for (i, p) in content.points.iter().enumerate() {
+                buf.extend_from_slice(&p.x.to_le_bytes());
+                buf.extend_from_slice(&p.y.to_le_bytes());
+                buf.extend_from_slice(&p.z.to_le_bytes());
+                if let Some(c) = content.colors {
+                    buf.extend_from_slice(&c[i]);
+                }
+                for (_, values) in content.int_properties {
+                    buf.extend_from_slice(&values[i].to_le_bytes());
+                }
+            }
+            for [a, b] in edges {
+                buf.extend_from_slice(&a.to_le_bytes());
+                buf.extend_from_slice(&b.to_le_bytes());
+            }
+            out.write_all(&buf)?;
         }
     }
-    out.write_all(&buf)?;
     out.flush()?;
     Ok(())
 }

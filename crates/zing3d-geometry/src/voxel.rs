@@ -359,6 +359,33 @@ pub fn voxel_downsample(cloud: &PointCloud, voxel_m: f32) -> Result<PointCloud> 
     Ok(grid.to_cloud())
 }
 
+/// Each coarsening step of [`voxel_downsample_capped`] grows the voxel by this factor.
+const COARSENING_FACTOR: f32 = 1.25;
+/// Steps before [`voxel_downsample_capped`] falls back to striding (1.25^40 is about 7,500x the voxel).
+const MAX_COARSENING_STEPS: usize = 40;
+
+/// A cloud voxel-downsampled at `voxel_m`, coarsened (the voxel grown by 1.25 at a time) until it has at
+/// most `max_points` points: a bounded cloud for an object that keeps being seen. Non-finite points are
+/// dropped; degenerate inputs fall back to evenly strided finite points.
+pub fn voxel_downsample_capped(cloud: &PointCloud, voxel_m: f32, max_points: usize) -> PointCloud {
+    if cloud.is_empty() {
+        return PointCloud::new();
+    }
+    let mut voxel = voxel_m;
+    for _ in 0..MAX_COARSENING_STEPS {
+        let Ok(down) = voxel_downsample(cloud, voxel) else { break };
+        if down.len() <= max_points {
+            return down;
+        }
+        voxel *= COARSENING_FACTOR;
+    }
+    let finite: Vec<usize> =
+        (0..cloud.len()).filter(|&i| cloud.points[i].iter().all(|v| v.is_finite())).collect();
+    let n = finite.len().min(max_points);
+    let picked: Vec<usize> = (0..n).map(|k| finite[k * finite.len() / n]).collect();
+    cloud.select(&picked)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

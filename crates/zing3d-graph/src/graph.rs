@@ -2,7 +2,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use zing3d_geometry::{Aabb, GravityBox, KdTree, PointCloud, voxel_downsample};
+use zing3d_geometry::{Aabb, PointCloud, closest_points_distance, voxel_downsample_capped};
 use zing3d_scene2d::normalize_predicate;
 
 use crate::changes::GraphChanges;
@@ -13,11 +13,6 @@ use crate::object::{ObjectGeometry, ObjectNode};
 use crate::relation::{CheckStatus, Relation};
 use crate::room::{BuildingNode, RoomNode};
 use crate::spatial::SpatialIndex;
-
-/// Each coarsening step grows the voxel by this factor when a cloud is over its point cap.
-const COARSENING_FACTOR: f32 = 1.25;
-/// Coarsening steps before falling back to evenly strided subsampling.
-const MAX_COARSENING_STEPS: usize = 40;
 
 /// A 3D scene graph: a building, its rooms, their objects, and the edges between them.
 ///
@@ -115,7 +110,7 @@ impl SceneGraph {
         self.next_object = next_id(self.next_object, "object")?;
         node.room = None;
         node.cloud =
-            downsample_cloud(&node.cloud, self.config.voxel_size_m, self.config.max_points_per_object);
+            voxel_downsample_capped(&node.cloud, self.config.voxel_size_m, self.config.max_points_per_object);
         node.normalize(self.config.max_descriptions, self.config.max_observations);
         self.index.insert(id, node.geometry.bbox);
         self.objects.insert(id, node);
@@ -187,7 +182,8 @@ impl SceneGraph {
         if !self.objects.contains_key(&id) {
             return Err(GraphError::UnknownObject(id));
         }
-        let cloud = downsample_cloud(cloud, self.config.voxel_size_m, self.config.max_points_per_object);
+        let cloud =
+            voxel_downsample_capped(cloud, self.config.voxel_size_m, self.config.max_points_per_object);
         let geometry = ObjectGeometry::from_cloud(&cloud, self.config.world_up)
             .ok_or_else(|| GraphError::InvalidArgument(format!("new cloud of {id} has no finite point")))?;
         if let Some(node) = self.objects.get_mut(&id) {
@@ -530,24 +526,7 @@ impl SceneGraph {
         let nb = self.objects.get(&b).ok_or(GraphError::UnknownObject(b))?;
         let center = (na.geometry.centroid - nb.geometry.centroid).norm();
         let closest = if !na.cloud.is_empty() && !nb.cloud.is_empty() {
-            let (big, small) = if na.cloud.len() >= nb.cloud.len() { (na, nb) } else { (nb, na) };
-            let tree = KdTree::new(&big.cloud.points);
-            // Points farther from the big cloud's box than the best distance so far cannot improve it.
-            let bounds = Aabb::from_points(&big.cloud.points).unwrap_or(big.geometry.bbox);
-            let mut best = f32::INFINITY;
-            for p in &small.cloud.points {
-                let to_box = bounds.distance_to_point(&p.cast::<f64>()) as f32;
-                if to_box * to_box >= best {
-                    continue;
-                }
-                if let Some(n) = tree.nearest_one(p) {
-                    best = best.min(n.distance_sq);
-                }
-                if best == 0.0 {
-                    break;
-                }
-            }
-            if best.is_finite() { f64::from(best).sqrt() } else { f64::NAN }
+            closest_points_distance(&na.cloud, &nb.cloud).unwrap_or(f64::NAN)
         } else {
             match (na.geometry.gravity_box, nb.geometry.gravity_box) {
                 (Some(ga), Some(gb)) => ga.distance_to_box(&gb),
@@ -573,12 +552,12 @@ impl SceneGraph {
 
     /// Merges object `absorb` into `keep`, then removes `absorb`.
     ///
-    /// - label votes add up (the winner is recomputed); descriptions, observations and sources are
-    ///   unioned and bounded as on insert; confidence is the larger; category and room are `keep`'s
-    ///   unless empty/none;
-    /// - the clouds are unioned, re-voxelized and capped; when both objects had points the geometry is
-    ///   recomputed from the union (robust centroid, tight box, gravity box), otherwise the boxes are
-    ///   unioned (centroid at the union's centre, gravity box refitted to both boxes' corners);
+    /// - the node follows the object's merge policy (`object.rs`): label votes add up (the winner is
+    ///   recomputed); descriptions, observations and sources are unioned and bounded as on insert;
+    ///   confidence is the larger; category is `keep`'s unless empty; the clouds are unioned,
+    ///   re-voxelized and capped, and the geometry is recomputed from the union when both objects had
+    ///   points, else the boxes are unioned ([`ObjectGeometry::union`]);
+    /// - the room is `keep`'s unless it has none;
     /// - `absorb`'s relations are re-pointed to `keep`: predicate supports add up (a predicate whose
     ///   statuses disagree becomes unchecked), relations between the two are dropped; distances of all
     ///   `keep`'s relations become unknown (NaN) until [`SceneGraph::refresh_relation_distances`].
@@ -619,29 +598,8 @@ impl SceneGraph {
                 }
             }
         }
-        let up = self.config.world_up;
-        let (voxel, cap) = (self.config.voxel_size_m, self.config.max_points_per_object);
-        let (max_desc, max_obs) = (self.config.max_descriptions, self.config.max_observations);
         let node = self.objects.get_mut(&keep).ok_or(GraphError::UnknownObject(keep))?;
-        let mut votes = node.label_votes().clone();
-        votes.merge(gone.label_votes());
-        node.set_label_votes(votes);
-        if node.category.trim().is_empty() {
-            node.category.clone_from(&gone.category);
-        }
-        node.descriptions.extend(gone.descriptions.iter().cloned());
-        node.observations.extend(gone.observations.iter().cloned());
-        node.sources.extend(gone.sources.iter().copied());
-        node.confidence = node.confidence.max(gone.confidence);
-        let both_had_points = !node.cloud.is_empty() && !gone.cloud.is_empty();
-        let mut cloud = std::mem::take(&mut node.cloud);
-        cloud.extend(&gone.cloud);
-        node.cloud = downsample_cloud(&cloud, voxel, cap);
-        node.geometry = match both_had_points.then(|| ObjectGeometry::from_cloud(&node.cloud, up)).flatten() {
-            Some(g) => g,
-            None => union_geometry(&node.geometry, &gone.geometry, up),
-        };
-        node.normalize(max_desc, max_obs);
+        node.absorb(&gone, &self.config);
         let (bbox, keep_room) = (node.geometry.bbox, node.room);
         self.index.insert(keep, bbox);
         self.changes.objects.mark_updated(keep);
@@ -721,61 +679,6 @@ pub(crate) struct GraphParts {
     pub objects: BTreeMap<ObjectId, ObjectNode>,
     pub relations: BTreeMap<(ObjectId, ObjectId), Relation>,
     pub room_adjacency: BTreeMap<(RoomId, RoomId), u32>,
-}
-
-/// A cloud voxel-downsampled at `voxel_m`, coarsened until it has at most `max_points` points.
-/// Non-finite points are dropped.
-pub(crate) fn downsample_cloud(cloud: &PointCloud, voxel_m: f32, max_points: usize) -> PointCloud {
-    if cloud.is_empty() {
-        return PointCloud::new();
-    }
-    let mut voxel = voxel_m;
-    for _ in 0..MAX_COARSENING_STEPS {
-        let Ok(down) = voxel_downsample(cloud, voxel) else { break };
-        if down.len() <= max_points {
-            return down;
-        }
-        voxel *= COARSENING_FACTOR;
-    }
-    // Fallback (degenerate inputs): evenly strided finite points.
-    let finite: Vec<usize> =
-        (0..cloud.len()).filter(|&i| cloud.points[i].iter().all(|v| v.is_finite())).collect();
-    let n = finite.len().min(max_points);
-    let picked: Vec<usize> = (0..n).map(|k| finite[k * finite.len() / n]).collect();
-    cloud.select(&picked)
-}
-
-/// Geometry of two objects at least one of which has no points: union of boxes, centroid at its centre,
-/// gravity box refitted to both boxes' corners.
-fn union_geometry(a: &ObjectGeometry, b: &ObjectGeometry, up: zing3d_geometry::WorldUp) -> ObjectGeometry {
-    let bbox = a.bbox.union(&b.bbox);
-    let corners = |g: &ObjectGeometry| -> Vec<nalgebra::Point3<f32>> {
-        match g.gravity_box {
-            Some(gb) => gb.corners().iter().map(|p| p.cast::<f32>()).collect(),
-            None => aabb_corners(&g.bbox).iter().map(|p| p.cast::<f32>()).collect(),
-        }
-    };
-    let mut pts = corners(a);
-    pts.extend(corners(b));
-    let gravity_box =
-        if a.gravity_box.is_some() || b.gravity_box.is_some() { GravityBox::fit(&pts, up) } else { None };
-    ObjectGeometry { centroid: bbox.center(), bbox, gravity_box }
-}
-
-/// The eight corners of a box: bottom four (z = min) counter-clockwise from min, then the top four.
-pub(crate) fn aabb_corners(b: &Aabb) -> [nalgebra::Point3<f64>; 8] {
-    let (lo, hi) = (b.min, b.max);
-    let p = nalgebra::Point3::new;
-    [
-        p(lo.x, lo.y, lo.z),
-        p(hi.x, lo.y, lo.z),
-        p(hi.x, hi.y, lo.z),
-        p(lo.x, hi.y, lo.z),
-        p(lo.x, lo.y, hi.z),
-        p(hi.x, lo.y, hi.z),
-        p(hi.x, hi.y, hi.z),
-        p(lo.x, hi.y, hi.z),
-    ]
 }
 
 #[cfg(test)]

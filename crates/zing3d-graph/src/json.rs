@@ -8,12 +8,12 @@ use std::io::{Read, Write};
 
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
-use zing3d_geometry::{Aabb, GravityBox, PointCloud, WorldUp};
+use zing3d_geometry::{Aabb, GravityBox, PointCloud, WorldUp, voxel_downsample_capped};
 use zing3d_scene2d::normalize_predicate;
 
 use crate::config::GraphConfig;
 use crate::error::{GraphError, Result};
-use crate::graph::{GraphParts, SceneGraph, downsample_cloud};
+use crate::graph::{GraphParts, SceneGraph};
 use crate::ids::{ObjectId, RoomId};
 use crate::object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
 use crate::relation::{CheckStatus, PredicateSupport, Relation};
@@ -400,7 +400,8 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         if let Some(c) = o.cloud {
             node.cloud = cloud_from_file(id, c)?;
             if node.cloud.len() > config.max_points_per_object {
-                node.cloud = downsample_cloud(&node.cloud, config.voxel_size_m, config.max_points_per_object);
+                node.cloud =
+                    voxel_downsample_capped(&node.cloud, config.voxel_size_m, config.max_points_per_object);
             }
         }
         node.normalize(config.max_descriptions, config.max_observations);

@@ -4,8 +4,9 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
-use zing3d_geometry::{Aabb, GravityBox, PointCloud, WorldUp, robust_centroid};
+use zing3d_geometry::{Aabb, GravityBox, PointCloud, WorldUp, robust_centroid, voxel_downsample_capped};
 
+use crate::config::GraphConfig;
 use crate::ids::RoomId;
 
 /// Votes for an object's label: every label seen, with how many times.
@@ -106,7 +107,8 @@ pub struct Observation {
     pub frame_index: u32,
     /// The frame's name (file stem or timestamp), as the dataset reader gave it.
     pub frame_name: String,
-    /// 2D box `[x0, y0, x1, y1]` in pixels (pixel-centre coordinates).
+    /// 2D box `[x0, y0, x1, y1]` in pixels of the colour frame, edge coordinates as `PixelBox`
+    /// (`x0 = 0` is the left edge of the first column, `x1 = width` the right edge of the last).
     pub bbox_px: [f32; 4],
     /// Pixels in the object's mask (the box area when there was no mask).
     pub mask_pixels: u32,
@@ -144,6 +146,26 @@ impl ObjectGeometry {
     /// Geometry of a box with no points: centred on it, with no gravity box.
     pub fn from_aabb(bbox: Aabb) -> Self {
         Self { centroid: bbox.center(), bbox, gravity_box: None }
+    }
+
+    /// Geometry of two objects at least one of which has no points: the union of the boxes, the centroid
+    /// at its centre, a gravity box refitted to both boxes' corners (when either had one).
+    pub fn union(&self, other: &Self, up: WorldUp) -> Self {
+        let bbox = self.bbox.union(&other.bbox);
+        let corners = |g: &Self| -> Vec<Point3<f32>> {
+            match g.gravity_box {
+                Some(gb) => gb.corners().iter().map(|p| p.cast::<f32>()).collect(),
+                None => g.bbox.corners().iter().map(|p| p.cast::<f32>()).collect(),
+            }
+        };
+        let mut pts = corners(self);
+        pts.extend(corners(other));
+        let gravity_box = if self.gravity_box.is_some() || other.gravity_box.is_some() {
+            GravityBox::fit(&pts, up)
+        } else {
+            None
+        };
+        Self { centroid: bbox.center(), bbox, gravity_box }
     }
 }
 
@@ -288,6 +310,37 @@ impl ObjectNode {
     /// The object's voxel-downsampled cloud, world metres (empty when none was given or it was not saved).
     pub fn cloud(&self) -> &PointCloud {
         &self.cloud
+    }
+
+    /// The merge policy: what `self` becomes when `gone`, the same physical object, is folded into it
+    /// (the graph re-points the edges, see [`crate::SceneGraph::merge_objects`]).
+    ///
+    /// Label votes add up (the winner is recomputed); descriptions, observations and sources are
+    /// unioned and bounded as on insert; confidence is the larger; the category is `self`'s unless
+    /// empty. The clouds are unioned, re-voxelized and capped; when both had points the geometry is
+    /// recomputed from the union (robust centroid, tight box, gravity box), otherwise the boxes are
+    /// unioned ([`ObjectGeometry::union`]). The room is left to the graph.
+    pub(crate) fn absorb(&mut self, gone: &ObjectNode, config: &GraphConfig) {
+        let up = config.world_up;
+        let mut votes = self.label_votes().clone();
+        votes.merge(gone.label_votes());
+        self.set_label_votes(votes);
+        if self.category.trim().is_empty() {
+            self.category.clone_from(&gone.category);
+        }
+        self.descriptions.extend(gone.descriptions.iter().cloned());
+        self.observations.extend(gone.observations.iter().cloned());
+        self.sources.extend(gone.sources.iter().copied());
+        self.confidence = self.confidence.max(gone.confidence);
+        let both_had_points = !self.cloud.is_empty() && !gone.cloud.is_empty();
+        let mut cloud = std::mem::take(&mut self.cloud);
+        cloud.extend(&gone.cloud);
+        self.cloud = voxel_downsample_capped(&cloud, config.voxel_size_m, config.max_points_per_object);
+        self.geometry = match both_had_points.then(|| ObjectGeometry::from_cloud(&self.cloud, up)).flatten() {
+            Some(g) => g,
+            None => self.geometry.union(&gone.geometry, up),
+        };
+        self.normalize(config.max_descriptions, config.max_observations);
     }
 
     /// Applies the bounds of `config`-style caps: distinct descriptions (first `max_descriptions`),

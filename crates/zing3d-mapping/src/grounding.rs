@@ -15,8 +15,7 @@
 //! A model-based grounder (Grounded-SAM 2, SAM) implements the same [`Grounder`] trait.
 
 use serde::{Deserialize, Serialize};
-use zing3d_geometry::Frame;
-use zing3d_geometry::{DepthImage, Mask};
+use zing3d_geometry::{DepthImage, Frame, Mask, PixelRect};
 use zing3d_scene2d::{MASK_THRESHOLD, ObjectView, PixelBox};
 
 /// A view's grounded pixels.
@@ -37,7 +36,7 @@ pub struct Grounding {
     pub coverage: f32,
     /// The mask's bounding rectangle `[x0, x1) x [y0, y1)` when the grounder knows it (saves a scan of
     /// the whole image).
-    pub mask_rect: Option<(u32, u32, u32, u32)>,
+    pub mask_rect: Option<PixelRect>,
 }
 
 /// Turns a 2D view of an object into its pixels.
@@ -169,22 +168,20 @@ impl DepthLayerConfig {
     }
 }
 
-/// A pixel rectangle `(x0, y0, x1, y1)`, half-open.
-type PixelRect = (u32, u32, u32, u32);
-
 /// Integer pixel rectangle `[x0, x1) x [y0, y1)` of a box, clipped to the image.
-fn rect(b: &PixelBox, w: u32, h: u32) -> (u32, u32, u32, u32) {
+fn rect(b: &PixelBox, w: u32, h: u32) -> PixelRect {
     let c = |v: f64, max: u32| (v.max(0.0).min(f64::from(max))) as u32;
     let (x0, x1) = (c(b.x_min.floor(), w), c(b.x_max.ceil(), w));
     let (y0, y1) = (c(b.y_min.floor(), h), c(b.y_max.ceil(), h));
-    (x0, y0, x1.max(x0), y1.max(y0))
+    PixelRect::new(x0, y0, x1.max(x0), y1.max(y0))
 }
 
-fn central(r: (u32, u32, u32, u32), margin: f32) -> (u32, u32, u32, u32) {
-    let (x0, y0, x1, y1) = r;
+/// The central part of a rectangle, `margin` of its size in from each side (at least one pixel).
+fn central(r: PixelRect, margin: f32) -> PixelRect {
+    let PixelRect { x0, y0, x1, y1 } = r;
     let mx = ((x1 - x0) as f32 * margin) as u32;
     let my = ((y1 - y0) as f32 * margin) as u32;
-    (x0 + mx, y0 + my, (x1 - mx).max(x0 + mx + 1).min(x1), (y1 - my).max(y0 + my + 1).min(y1))
+    PixelRect::new(x0 + mx, y0 + my, (x1 - mx).max(x0 + mx + 1).min(x1), (y1 - my).max(y0 + my + 1).min(y1))
 }
 
 /// Bins per layer width in the depth histogram of [`dominant_depths`].
@@ -278,20 +275,20 @@ const VALLEY_DEPTH: f32 = 0.5;
 /// Grows the object's depth layer inside `allowed` pixels (row-major within `r`) from seed pixels.
 fn grow_layer<F: Fn(u32, u32) -> bool>(
     depth: &DepthImage,
-    r: (u32, u32, u32, u32),
+    r: PixelRect,
     allowed: &F,
-    seed_region: (u32, u32, u32, u32),
+    seed_region: PixelRect,
     seed_depth: f32,
     bounds_m: (f32, f32),
     cfg: &DepthLayerConfig,
 ) -> Grown {
     let (w, h) = (depth.width(), depth.height());
-    let mut bounds: Option<(u32, u32, u32, u32)> = None;
+    let mut bounds: Option<PixelRect> = None;
     let data = depth.as_slice();
     let at = |u: u32, v: u32| data[(v * w + u) as usize];
     let mut mask = Mask::new(w, h);
     let mut crossings = 0usize;
-    let (x0, y0, x1, y1) = r;
+    let PixelRect { x0, y0, x1, y1 } = r;
     let s = cfg.pixel_stride.max(1);
     let mut visited = vec![false; ((x1 - x0) * (y1 - y0)) as usize];
     let idx = |u: u32, v: u32| ((v - y0) * (x1 - x0) + (u - x0)) as usize;
@@ -299,7 +296,7 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
     let layer_tol = cfg.layer_width_m * seed_depth.max(0.3);
     let mut stack: Vec<(u32, u32)> = Vec::new();
     let mut kept = 0usize;
-    let (sx0, sy0, sx1, sy1) = seed_region;
+    let PixelRect { x0: sx0, y0: sy0, x1: sx1, y1: sy1 } = seed_region;
     for v in (on_grid(sy0)..sy1).step_by(s as usize) {
         for u in (on_grid(sx0)..sx1).step_by(s as usize) {
             let d = at(u, v);
@@ -339,8 +336,8 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
         if !edge {
             mask.set(u, v, true);
             kept += 1;
-            bounds = Some(bounds.map_or((u, v, u + 1, v + 1), |(a, b, c, d)| {
-                (a.min(u), b.min(v), c.max(u + 1), d.max(v + 1))
+            bounds = Some(bounds.map_or(PixelRect::new(u, v, u + 1, v + 1), |b| {
+                PixelRect::new(b.x0.min(u), b.y0.min(v), b.x1.max(u + 1), b.y1.max(v + 1))
             }));
         }
     }
@@ -370,7 +367,7 @@ struct Grown {
     mask: Mask,
     pixels: usize,
     continuation: f32,
-    rect: Option<(u32, u32, u32, u32)>,
+    rect: Option<PixelRect>,
 }
 
 /// The depth layer of the object inside its box, restricted to `allowed` pixels.
@@ -395,14 +392,14 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
     let depth = &frame.depth;
     let (w, h) = (depth.width(), depth.height());
     let r = rect(&view.box_px, w, h);
-    if r.2 <= r.0 || r.3 <= r.1 {
+    if r.is_empty() {
         return Vec::new();
     }
     let mut seed_region = central(r, cfg.center_margin);
-    let collect_every = |reg: (u32, u32, u32, u32), step: usize| {
+    let collect_every = |reg: PixelRect, step: usize| {
         let mut v = Vec::new();
-        for y in (reg.1..reg.3).step_by(step) {
-            for x in (reg.0..reg.2).step_by(step) {
+        for y in (reg.y0..reg.y1).step_by(step) {
+            for x in (reg.x0..reg.x1).step_by(step) {
                 let d = depth.get(x, y).unwrap_or(0.0);
                 if d > 0.0 && allowed(x, y) {
                     v.push(d);
@@ -413,8 +410,8 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
     };
     // Depth samples on a grid of about `MAX_SAMPLES` points at most (and at most the pixel stride
     // apart): enough for the histogram's peaks and valleys, cheap for a box that fills the image.
-    let step_for = |reg: (u32, u32, u32, u32)| {
-        let area = f64::from(reg.2 - reg.0) * f64::from(reg.3 - reg.1);
+    let step_for = |reg: PixelRect| {
+        let area = reg.area() as f64;
         ((area / MAX_SAMPLES).sqrt().ceil() as usize).clamp(1, cfg.pixel_stride.max(1) as usize)
     };
     let mut samples = collect_every(seed_region, step_for(seed_region));
@@ -422,7 +419,7 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
         seed_region = r;
         samples = collect_every(r, 1);
     }
-    let mut seeds: Vec<(f32, (u32, u32, u32, u32))> =
+    let mut seeds: Vec<(f32, PixelRect)> =
         dominant_depths(samples, cfg.layer_width_m, max_layers, cfg.min_layer_share)
             .into_iter()
             .map(|d| (d, seed_region))
@@ -459,10 +456,8 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
     let grow = |seed: f32, region, bounds| {
         let Grown { mask, pixels, continuation, rect: mask_rect } =
             grow_layer(depth, r, allowed, region, seed, bounds, cfg);
-        let coverage = mask_rect.map_or(0.0, |(a, b, c, d)| {
-            let area = |x0: u32, y0: u32, x1: u32, y1: u32| f64::from(x1 - x0) * f64::from(y1 - y0);
-            (area(a, b, c, d) / area(r.0, r.1, r.2, r.3).max(1.0)).min(1.0) as f32
-        });
+        let coverage =
+            mask_rect.map_or(0.0, |m| (m.area() as f64 / (r.area() as f64).max(1.0)).min(1.0) as f32);
         Grounding { mask, pixels, seed_depth_m: seed, continuation, coverage, mask_rect }
     };
     // Layers are grown on demand: a seed's unbounded layer only where its continuation is needed
@@ -569,8 +564,8 @@ impl Grounder for InstanceGrounder {
         let r = rect(&view.box_px, w, h);
         let c = central(r, self.config.center_margin);
         let mut counts: std::collections::BTreeMap<u32, usize> = std::collections::BTreeMap::new();
-        for v in c.1..c.3 {
-            for u in c.0..c.2 {
+        for v in c.y0..c.y1 {
+            for u in c.x0..c.x1 {
                 let id = ids.get((v * w + u) as usize).copied().unwrap_or(0);
                 if id != 0 {
                     *counts.entry(id).or_default() += 1;

@@ -7,9 +7,8 @@
 //! cleaned cloud.
 
 use serde::{Deserialize, Serialize};
-use zing3d_geometry::Frame;
 use zing3d_geometry::{
-    BackProjectOptions, ColorSource, DepthRange, PointCloud, VoxelGrid, integrate_depth_within,
+    BackProjectOptions, ColorSource, DepthRange, Frame, PointCloud, VoxelGrid, integrate_depth_within,
     largest_cluster_indices, statistical_outlier_indices,
 };
 

@@ -20,9 +20,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use zing3d_geometry::Frame;
 use zing3d_geometry::nalgebra::{Point3, Vector3};
-use zing3d_geometry::{Aabb, KdTree, PointCloud, Pose, WorldUp};
+use zing3d_geometry::{Aabb, Frame, KdTree, PointCloud, Pose, WorldUp};
 use zing3d_graph::{CheckStatus, ObjectId, ObjectNode, Observation, RoomId, RoomNode, SceneGraph};
 use zing3d_scene2d::{ChunkGraph, ChunkObject, PredicateKind, normalize_predicate, normalize_room_type};
 

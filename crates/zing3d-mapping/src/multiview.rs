@@ -14,9 +14,8 @@
 //! views vote on its points, so the object's layer is chosen by agreement, not by density in one view.
 
 use serde::{Deserialize, Serialize};
-use zing3d_geometry::Frame;
-use zing3d_geometry::Pose;
 use zing3d_geometry::nalgebra::Point3;
+use zing3d_geometry::{Frame, PixelRect, Pose};
 use zing3d_scene2d::ChunkObject;
 
 use crate::grounding::Grounding;
@@ -286,7 +285,9 @@ pub struct LayerScore {
 
 /// Up to `n` pixels of a grounding's mask, evenly spread, back-projected to the world.
 fn sample_points(frame: &Frame, g: &Grounding, n: usize) -> Vec<Point3<f64>> {
-    let Some((x0, y0, x1, y1)) = g.mask_rect.or_else(|| g.mask.bounding_rect()) else { return Vec::new() };
+    let Some(PixelRect { x0, y0, x1, y1 }) = g.mask_rect.or_else(|| g.mask.bounding_rect()) else {
+        return Vec::new();
+    };
     let mut total = 0usize;
     for v in y0..y1 {
         for u in x0..x1 {

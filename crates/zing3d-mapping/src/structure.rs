@@ -18,9 +18,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
-use zing3d_geometry::Frame;
-use zing3d_geometry::WorldUp;
 use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
+use zing3d_geometry::{Frame, WorldUp};
 
 /// Height bins per cell column.
 const BINS: usize = 256;

@@ -1,8 +1,7 @@
 //! A frame built in memory for unit tests: depth in metres, intrinsics and pose; black colour.
 
 use image::RgbImage;
-use zing3d_geometry::Frame;
-use zing3d_geometry::{DepthImage, PinholeIntrinsics, Pose};
+use zing3d_geometry::{DepthImage, Frame, PinholeIntrinsics, Pose};
 
 /// Frame `index` of `k`'s size with depth `depth_m` (row-major), seen from `world_from_camera`.
 pub(crate) fn test_frame(

@@ -56,7 +56,7 @@ const DONE_TIMEOUT: Duration = Duration::from_secs(120);
 const DONE_POLL: Duration = Duration::from_millis(2);
 
 fn living_room() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/icl_livingroom1");
+    let dir = zing3d_testdata::dataset("icl_livingroom1");
     if !dir.join("reference_2dsg").is_dir() {
         eprintln!(
             "load bench: the sample data is missing: expected the ICL living room with its reference \

@@ -14,7 +14,7 @@ use crate::usage::TokenUsage;
 /// Side of the test image sent by the check, in pixels.
 const CHECK_IMAGE_SIDE_PX: u32 = 32;
 /// Request timeout of the check, in seconds (the configured one if shorter).
-const CHECK_TIMEOUT_SECS: f64 = 60.0;
+const CHECK_TIMEOUT_S: f64 = 60.0;
 
 /// Why a check failed.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -117,8 +117,8 @@ pub fn vlm_check(cfg: &ResolvedVlmConfig) -> CheckReport {
     };
     let mut quick = cfg.clone();
     quick.settings.transport.max_retries = quick.settings.transport.max_retries.min(1);
-    quick.settings.transport.request_timeout_secs =
-        quick.settings.transport.request_timeout_secs.min(CHECK_TIMEOUT_SECS);
+    quick.settings.transport.request_timeout_s =
+        quick.settings.transport.request_timeout_s.min(CHECK_TIMEOUT_S);
     let backend = match crate::build_backend(&quick) {
         Ok(b) => b,
         Err(e) => {

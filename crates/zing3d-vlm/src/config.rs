@@ -454,7 +454,7 @@ mod tests {
         .unwrap();
         assert_eq!(cfg.backend, "openai");
         assert_eq!(cfg.transport.max_retries, 2);
-        assert_eq!(cfg.transport.connect_timeout_secs, TransportConfig::default().connect_timeout_secs);
+        assert_eq!(cfg.transport.connect_timeout_s, TransportConfig::default().connect_timeout_s);
         assert_eq!(cfg.concurrency, 4);
         assert!(VlmConfig::from_toml_str("bogus = 1").is_err());
         assert!(VlmConfig::from_toml_str("backend = \"claude\"").is_err());

@@ -45,8 +45,9 @@ struct Limits {
 
 /// Format name of the run report.
 pub const RUN_REPORT_FORMAT: &str = "zing3d.vlm_run_report";
-/// Format version of the run report.
-pub const RUN_REPORT_VERSION: u32 = 1;
+/// Format version of the run report (2: `wall_time_secs` became `wall_time_s`, as every duration in
+/// zing3d is named; a version 1 report still reads).
+pub const RUN_REPORT_VERSION: u32 = 2;
 
 /// How chunks are run.
 #[derive(Debug, Clone)]
@@ -137,7 +138,8 @@ pub struct RunReport {
     /// Every call.
     pub calls: Vec<CallRecord>,
     /// Wall time of the run, in seconds.
-    pub wall_time_secs: f64,
+    #[serde(alias = "wall_time_secs")]
+    pub wall_time_s: f64,
 }
 
 /// Runs chunk calls against a backend from synchronous code (owns a tokio runtime).
@@ -327,7 +329,7 @@ impl VlmRunner {
             failed,
             warnings,
             calls,
-            wall_time_secs: start.elapsed().as_secs_f64(),
+            wall_time_s: start.elapsed().as_secs_f64(),
         }
     }
 

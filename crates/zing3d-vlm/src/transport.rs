@@ -2,7 +2,7 @@
 //! jitter on 429 and 5xx (honouring `Retry-After`), and a requests-per-minute limit.
 //!
 //! Retry schedule: attempt `n` (0-based) that failed transiently waits `Retry-After` when the
-//! server sent one (capped at `max_retry_after_secs`), otherwise
+//! server sent one (capped at `max_retry_after_s`), otherwise
 //! `uniform(0.5, 1.0) * min(backoff_max_ms, backoff_initial_ms * 2^n)`. Timeouts and broken
 //! connections are retried like 5xx. Other 4xx are returned at once.
 
@@ -23,9 +23,11 @@ const ERROR_BODY_CHARS: usize = 500;
 #[serde(default, deny_unknown_fields)]
 pub struct TransportConfig {
     /// TCP/TLS connect timeout, in seconds.
-    pub connect_timeout_secs: f64,
+    #[serde(alias = "connect_timeout_secs")]
+    pub connect_timeout_s: f64,
     /// Timeout of a whole request (sending, waiting, reading the answer), in seconds.
-    pub request_timeout_secs: f64,
+    #[serde(alias = "request_timeout_secs")]
+    pub request_timeout_s: f64,
     /// Retries after a transient failure (0: try once).
     pub max_retries: u32,
     /// First backoff, in milliseconds.
@@ -33,7 +35,8 @@ pub struct TransportConfig {
     /// Largest backoff, in milliseconds.
     pub backoff_max_ms: u64,
     /// Largest `Retry-After` honoured, in seconds (longer ones are cut to this).
-    pub max_retry_after_secs: f64,
+    #[serde(alias = "max_retry_after_secs")]
+    pub max_retry_after_s: f64,
     /// Requests per minute over all calls of the backend, retries included (0: no limit).
     pub requests_per_minute: u32,
     /// Largest response body read, bytes; a longer one is refused (a bad response) without being read
@@ -48,12 +51,12 @@ pub const DEFAULT_MAX_RESPONSE_BYTES: u64 = 32 << 20;
 impl Default for TransportConfig {
     fn default() -> Self {
         Self {
-            connect_timeout_secs: 10.0,
-            request_timeout_secs: 180.0,
+            connect_timeout_s: 10.0,
+            request_timeout_s: 180.0,
             max_retries: 5,
             backoff_initial_ms: 1000,
             backoff_max_ms: 60_000,
-            max_retry_after_secs: 120.0,
+            max_retry_after_s: 120.0,
             requests_per_minute: 0,
             max_response_bytes: DEFAULT_MAX_RESPONSE_BYTES,
         }
@@ -73,10 +76,10 @@ impl TransportConfig {
                 Err(Error::Config(format!("transport.{name} must be > 0, got {v}")))
             }
         };
-        positive("connect_timeout_secs", self.connect_timeout_secs)?;
-        positive("request_timeout_secs", self.request_timeout_secs)?;
-        if !(self.max_retry_after_secs.is_finite() && self.max_retry_after_secs >= 0.0) {
-            return Err(Error::Config("transport.max_retry_after_secs must be >= 0".into()));
+        positive("connect_timeout_s", self.connect_timeout_s)?;
+        positive("request_timeout_s", self.request_timeout_s)?;
+        if !(self.max_retry_after_s.is_finite() && self.max_retry_after_s >= 0.0) {
+            return Err(Error::Config("transport.max_retry_after_s must be >= 0".into()));
         }
         if self.max_response_bytes == 0 {
             return Err(Error::Config("transport.max_response_bytes must be > 0".into()));
@@ -169,8 +172,8 @@ impl HttpTransport {
         cfg.validate()?;
         install_crypto_provider();
         let client = reqwest::Client::builder()
-            .connect_timeout(Duration::from_secs_f64(cfg.connect_timeout_secs))
-            .timeout(Duration::from_secs_f64(cfg.request_timeout_secs))
+            .connect_timeout(Duration::from_secs_f64(cfg.connect_timeout_s))
+            .timeout(Duration::from_secs_f64(cfg.request_timeout_s))
             .user_agent(concat!("zing3d-vlm/", env!("CARGO_PKG_VERSION")))
             .build()
             .map_err(|e| Error::Config(format!("cannot build HTTP client: {e}")))?;
@@ -215,7 +218,7 @@ impl HttpTransport {
             }
             let wait = retry_after.map_or_else(
                 || self.cfg.backoff(attempt),
-                |d| d.min(Duration::from_secs_f64(self.cfg.max_retry_after_secs)),
+                |d| d.min(Duration::from_secs_f64(self.cfg.max_retry_after_s)),
             );
             tracing::warn!(
                 backend = %self.backend,
@@ -367,7 +370,7 @@ mod tests {
     #[test]
     fn config_validation() {
         assert!(TransportConfig::default().validate().is_ok());
-        let bad = TransportConfig { request_timeout_secs: 0.0, ..TransportConfig::default() };
+        let bad = TransportConfig { request_timeout_s: 0.0, ..TransportConfig::default() };
         assert!(bad.validate().is_err());
     }
 

@@ -161,7 +161,7 @@ fn retry_after_on_429_is_honoured() {
 }
 
 #[test]
-fn retry_after_is_capped_at_max_retry_after_secs() {
+fn retry_after_is_capped_at_max_retry_after_s() {
     const MARKER: &str = "RESOURCE_EXHAUSTED (retry-after cap test)";
     waits::record();
     let server = MockServer::start(ServerSpec::gemini(GEMINI_KEY), |r| {
@@ -172,12 +172,12 @@ fn retry_after_is_capped_at_max_retry_after_secs() {
         }
     });
     let cfg = resolve("gemini", &server.base_url, None, &[("GEMINI_API_KEY", GEMINI_KEY)], |c| {
-        c.transport.max_retry_after_secs = 0.2;
+        c.transport.max_retry_after_s = 0.2;
     });
     let (outcomes, report) =
         runner(&cfg, RunOptions::default()).run_collect(vec![synthetic_chunk(0, 1, 32, 32)]);
     assert!(outcomes[0].result.is_ok());
-    assert_eq!(retry_waits_ms(MARKER), [200], "an hour's Retry-After is cut to max_retry_after_secs");
+    assert_eq!(retry_waits_ms(MARKER), [200], "an hour's Retry-After is cut to max_retry_after_s");
     assert_eq!(report.calls[0].http_requests, 2);
 }
 
@@ -239,7 +239,7 @@ fn timeouts_are_reported() {
         MockReply::ok(Api::Gemini, &answer(r.frame_names.len(), "slow")).delayed(Duration::from_millis(1500))
     });
     let cfg = resolve("gemini", &server.base_url, None, &[("GEMINI_API_KEY", GEMINI_KEY)], |c| {
-        c.transport.request_timeout_secs = 0.3;
+        c.transport.request_timeout_s = 0.3;
         c.transport.max_retries = 1;
     });
     let (outcomes, _) = runner(&cfg, RunOptions::default()).run_collect(vec![synthetic_chunk(0, 1, 32, 32)]);

@@ -60,12 +60,12 @@ pub fn answer(n_frames: usize, tag: &str) -> String {
 /// Transport settings that keep tests fast.
 pub fn fast_transport() -> TransportConfig {
     TransportConfig {
-        connect_timeout_secs: 2.0,
-        request_timeout_secs: 10.0,
+        connect_timeout_s: 2.0,
+        request_timeout_s: 10.0,
         max_retries: 3,
         backoff_initial_ms: 10,
         backoff_max_ms: 50,
-        max_retry_after_secs: 5.0,
+        max_retry_after_s: 5.0,
         requests_per_minute: 0,
         ..TransportConfig::default()
     }

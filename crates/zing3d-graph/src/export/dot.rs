@@ -1,0 +1,114 @@
+//! Graphviz DOT.
+
+use std::fmt::Write as _;
+use std::io::Write;
+
+use super::ExportOptions;
+use crate::error::{GraphError, Result};
+use crate::graph::SceneGraph;
+use crate::ids::{NodeId, ObjectId};
+use crate::object::ObjectNode;
+
+/// Longest DOT string written, in bytes of its escaped text: Graphviz refuses strings over 16,384
+/// characters, and labels this long are unreadable anyway.
+pub(super) const MAX_DOT_STRING_BYTES: usize = 4096;
+/// Ends a DOT string cut at [`MAX_DOT_STRING_BYTES`].
+pub(super) const DOT_ELLIPSIS: &str = "…";
+
+/// The body of a double-quoted DOT string for `s`: quotes and backslashes escaped, newlines as `\n`
+/// (a Graphviz line break), carriage returns dropped, tabs as spaces; the other control characters and
+/// the non-characters U+FFFE and U+FFFF become U+FFFD (Graphviz fails on NUL, and copies the others into
+/// its SVG, which they make invalid XML). Text escaping to more than [`MAX_DOT_STRING_BYTES`] bytes is cut
+/// between characters (never inside an escape) and ends with [`DOT_ELLIPSIS`].
+pub(super) fn dot_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len().min(MAX_DOT_STRING_BYTES));
+    // Length of `out` at the last character boundary where the ellipsis still fits.
+    let mut cut = 0;
+    let mut buf = [0u8; 4];
+    for c in s.chars() {
+        let piece: &str = match c {
+            '"' => "\\\"",
+            '\\' => "\\\\",
+            '\n' => "\\n",
+            '\r' => "",
+            '\t' => " ",
+            c if c.is_control() || c == '\u{FFFE}' || c == '\u{FFFF}' => "\u{FFFD}",
+            c => c.encode_utf8(&mut buf),
+        };
+        if out.len() + piece.len() > MAX_DOT_STRING_BYTES {
+            out.truncate(cut);
+            out.push_str(DOT_ELLIPSIS);
+            return out;
+        }
+        out.push_str(piece);
+        if out.len() + DOT_ELLIPSIS.len() <= MAX_DOT_STRING_BYTES {
+            cut = out.len();
+        }
+    }
+    out
+}
+
+impl SceneGraph {
+    /// Writes the graph as Graphviz DOT: one cluster per room holding the room and its objects
+    /// (membership is shown by the cluster, not by edges), relations labelled with their predicates,
+    /// dashed undirected edges for room adjacency, dotted edges from the building to its rooms.
+    ///
+    /// Names, labels and predicates are written as Graphviz reads them: control characters other than
+    /// newlines become U+FFFD, and strings longer than 4096 bytes once escaped are cut and end with `…`
+    /// (Graphviz refuses strings over 16,384 characters).
+    pub fn write_dot<W: Write>(&self, mut writer: W, options: &ExportOptions) -> Result<()> {
+        let mut s = String::new();
+        let _ = writeln!(s, "digraph \"{}\" {{", dot_escape(&self.building().name));
+        s.push_str("  node [shape=box, style=rounded];\n");
+        let _ = writeln!(
+            s,
+            "  \"building\" [label=\"{}\", shape=house];",
+            dot_escape(if self.building().name.is_empty() { "building" } else { &self.building().name })
+        );
+        let object_line = |id: ObjectId, n: &ObjectNode| {
+            format!("\"{}\" [label=\"{}\"];", NodeId::Object(id), dot_escape(n.label()))
+        };
+        for (id, r) in self.rooms() {
+            let _ = writeln!(s, "  subgraph \"cluster_room_{}\" {{", id.0);
+            let _ = writeln!(s, "    label=\"{}\";", dot_escape(&r.name()));
+            let _ = writeln!(
+                s,
+                "    \"{}\" [label=\"{}\", shape=folder];",
+                NodeId::Room(id),
+                dot_escape(&r.name())
+            );
+            for o in self.room_objects(id) {
+                if let Some(n) = self.object(o) {
+                    let _ = writeln!(s, "    {}", object_line(o, n));
+                }
+            }
+            s.push_str("  }\n");
+        }
+        for (id, n) in self.objects().filter(|(_, n)| n.room().is_none()) {
+            let _ = writeln!(s, "  {}", object_line(id, n));
+        }
+        for (id, _) in self.rooms() {
+            let _ = writeln!(s, "  \"building\" -> \"{}\" [style=dotted];", NodeId::Room(id));
+        }
+        for ((a, b), _, preds) in self.exported_relations(options) {
+            let names: Vec<&str> = preds.iter().map(|(p, _)| *p).collect();
+            let _ = writeln!(
+                s,
+                "  \"{}\" -> \"{}\" [label=\"{}\"];",
+                NodeId::Object(a),
+                NodeId::Object(b),
+                dot_escape(&names.join(", "))
+            );
+        }
+        for ((a, b), count) in self.room_adjacencies() {
+            let _ = writeln!(
+                s,
+                "  \"{}\" -> \"{}\" [dir=none, style=dashed, label=\"{count}\"];",
+                NodeId::Room(a),
+                NodeId::Room(b)
+            );
+        }
+        s.push_str("}\n");
+        writer.write_all(s.as_bytes()).map_err(GraphError::io("writing DOT"))
+    }
+}

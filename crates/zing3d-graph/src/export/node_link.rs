@@ -1,0 +1,97 @@
+//! networkx node-link JSON (`networkx.node_link_graph`).
+
+use std::io::Write;
+
+use serde_json::{Value, json};
+
+use super::{ExportOptions, NODE_LINK_FORMAT};
+use crate::error::{GraphError, Result};
+use crate::graph::SceneGraph;
+use crate::ids::NodeId;
+
+impl SceneGraph {
+    /// The graph in networkx's node-link format (`networkx.node_link_graph(data, edges="links")`):
+    /// `{"directed": true, "multigraph": false, "graph": {...}, "nodes": [...], "links": [...]}`.
+    /// Non-finite numbers are `null`.
+    pub fn node_link_json(&self, options: &ExportOptions) -> Value {
+        let xyz = |p: &nalgebra::Point3<f64>| json!([p.x, p.y, p.z]);
+        let mut nodes = vec![json!({"id": "building", "layer": "building", "label": self.building().name})];
+        for (id, r) in self.rooms() {
+            nodes.push(json!({
+                "id": NodeId::Room(id).to_string(),
+                "layer": "room",
+                "label": r.name(),
+                "room_type": r.room_type,
+                "instance": r.instance,
+                "extent": r.extent.map(|e| json!({"min": xyz(&e.min), "max": xyz(&e.max)})),
+            }));
+        }
+        for (id, n) in self.objects() {
+            nodes.push(json!({
+                "id": NodeId::Object(id).to_string(),
+                "layer": "object",
+                "label": n.label(),
+                "category": n.category,
+                "room": n.room().map(|r| NodeId::Room(r).to_string()),
+                "confidence": n.confidence,
+                "centroid": xyz(&n.centroid()),
+                "bbox": {"min": xyz(&n.bbox().min), "max": xyz(&n.bbox().max)},
+                "descriptions": n.descriptions,
+                "sources": n.sources.iter().map(|s| [s.chunk, s.chunk_object]).collect::<Vec<_>>(),
+                "num_points": n.cloud().len(),
+            }));
+        }
+        let mut links = Vec::new();
+        for (id, _) in self.rooms() {
+            links.push(
+                json!({"source": "building", "target": NodeId::Room(id).to_string(), "kind": "contains"}),
+            );
+        }
+        for (id, n) in self.objects() {
+            if let Some(r) = n.room() {
+                links.push(json!({
+                    "source": NodeId::Room(r).to_string(),
+                    "target": NodeId::Object(id).to_string(),
+                    "kind": "contains",
+                }));
+            }
+        }
+        for ((a, b), r, preds) in self.exported_relations(options) {
+            links.push(json!({
+                "source": NodeId::Object(a).to_string(),
+                "target": NodeId::Object(b).to_string(),
+                "kind": "relation",
+                "predicates": preds.iter().map(|(p, _)| *p).collect::<Vec<_>>(),
+                "predicate_details": preds
+                    .iter()
+                    .map(|(p, s)| json!({"predicate": p, "support": s.support, "status": s.status.as_str()}))
+                    .collect::<Vec<_>>(),
+                "distance_m": r.distance_m,
+                "closest_distance_m": r.closest_distance_m,
+            }));
+        }
+        for ((a, b), count) in self.room_adjacencies() {
+            links.push(json!({
+                "source": NodeId::Room(a).to_string(),
+                "target": NodeId::Room(b).to_string(),
+                "kind": "adjacent",
+                "traversals": count,
+            }));
+        }
+        let up = self.config().world_up.up();
+        json!({
+            "directed": true,
+            "multigraph": false,
+            "graph": {"format": NODE_LINK_FORMAT, "version": 1, "world_up": [up.x, up.y, up.z]},
+            "nodes": nodes,
+            "links": links,
+        })
+    }
+
+    /// Writes [`SceneGraph::node_link_json`] to `writer`.
+    pub fn write_node_link_json<W: Write>(&self, writer: W, options: &ExportOptions) -> Result<()> {
+        let mut writer = std::io::BufWriter::new(writer);
+        serde_json::to_writer(&mut writer, &self.node_link_json(options))?;
+        writer.flush().map_err(GraphError::io("writing node-link JSON"))
+    }
+}

@@ -1,0 +1,403 @@
+//! Tests of the exports: each format parsed back by a reader of its own.
+
+use serde_json::{Value, json};
+
+use super::dot::{DOT_ELLIPSIS, MAX_DOT_STRING_BYTES, dot_escape};
+use super::graphml::{xml_double, xml_escape};
+use super::*;
+use crate::fixtures::tiny_graph;
+use quick_xml::Reader;
+use quick_xml::events::Event;
+
+const LAMP: &str = "lamp \"A&B\" <tall>";
+
+#[derive(Debug, Default)]
+struct ParsedGraphml {
+    nodes: Vec<String>,
+    edges: Vec<(String, String)>,
+    keys: Vec<(String, String)>,
+    /// Text of every `<data>` element, entities resolved.
+    data: Vec<(String, String)>,
+}
+
+fn attr(e: &quick_xml::events::BytesStart<'_>, name: &[u8]) -> Option<String> {
+    e.attributes()
+        .filter_map(|a| a.ok())
+        .find(|a| a.key.as_ref() == name)
+        .map(|a| a.unescape_value().expect("valid attribute").into_owned())
+}
+
+fn parse_graphml(xml: &str) -> ParsedGraphml {
+    let mut reader = Reader::from_str(xml);
+    let mut out = ParsedGraphml::default();
+    let mut current_key: Option<String> = None;
+    let mut text = String::new();
+    loop {
+        match reader.read_event().expect("well-formed XML") {
+            Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"node" => {
+                out.nodes.push(attr(&e, b"id").expect("node id"));
+            }
+            Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"edge" => {
+                out.edges.push((attr(&e, b"source").expect("source"), attr(&e, b"target").expect("target")));
+            }
+            Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"key" => {
+                out.keys.push((attr(&e, b"attr.name").expect("name"), attr(&e, b"attr.type").expect("type")));
+            }
+            Event::Start(e) if e.name().as_ref() == b"data" => {
+                current_key = attr(&e, b"key");
+                text.clear();
+            }
+            Event::Text(t) if current_key.is_some() => text.push_str(&t.decode().expect("utf-8")),
+            Event::GeneralRef(r) if current_key.is_some() => {
+                match r.resolve_char_ref().expect("valid char ref") {
+                    Some(c) => text.push(c),
+                    None => {
+                        let name = r.decode().expect("utf-8");
+                        let entity = format!("&{name};");
+                        text.push_str(&quick_xml::escape::unescape(&entity).expect("predefined"));
+                    }
+                }
+            }
+            Event::End(e) if e.name().as_ref() == b"data" => {
+                if let Some(k) = current_key.take() {
+                    out.data.push((k, std::mem::take(&mut text)));
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    out
+}
+
+fn graphml(g: &SceneGraph, options: &ExportOptions) -> String {
+    let mut buf = Vec::new();
+    g.write_graphml(&mut buf, options).expect("writes");
+    String::from_utf8(buf).expect("utf-8")
+}
+
+#[test]
+fn graphml_parses_with_the_right_counts_and_escaping() {
+    let (g, t) = tiny_graph();
+    let p = parse_graphml(&graphml(&g, &ExportOptions::default()));
+    assert_eq!(p.nodes.len(), 1 + 2 + 4);
+    assert_eq!(p.nodes[..3], ["building", "room:0", "room:1"]);
+    // 2 building->room, 4 room->object, 2 live relations (lamp->cup is only contradicted), 1 adjacency.
+    assert_eq!(p.edges.len(), 2 + 4 + 2 + 1);
+    assert!(!p.edges.contains(&(format!("{}", t.lamp), format!("{}", t.cup))));
+    assert!(p.edges.contains(&("object:2".into(), "object:1".into())));
+    assert!(p.keys.contains(&("confidence".into(), "double".into())));
+    assert!(p.data.contains(&("n_label".into(), LAMP.into())), "{:?}", p.data);
+    assert!(p.data.contains(&("n_description".into(), "it's <b>bright</b> & \"tall\"".into())));
+    let predicates: Vec<&str> =
+        p.data.iter().filter(|(k, _)| k == "e_predicates").map(|(_, v)| v.as_str()).collect();
+    assert_eq!(predicates, ["next to", "on"], "contradicted 'inside' is left out");
+    let all = parse_graphml(&graphml(&g, &ExportOptions { include_contradicted: true }));
+    assert_eq!(all.edges.len(), 10);
+    let predicates: Vec<&str> =
+        all.data.iter().filter(|(k, _)| k == "e_predicates").map(|(_, v)| v.as_str()).collect();
+    assert_eq!(predicates, ["next to", "inside; on", "on"]);
+}
+
+#[test]
+fn xml_escaping_handles_control_characters() {
+    assert_eq!(xml_escape("a\u{1}b\nc<&>\"'"), "a\u{FFFD}b&#10;c&lt;&amp;&gt;&quot;&apos;");
+    assert_eq!(xml_double(f64::NAN), "NaN");
+    assert_eq!(xml_double(f64::NEG_INFINITY), "-INF");
+    assert_eq!(xml_double(0.5), "0.5");
+}
+
+#[test]
+fn node_link_json_parses_and_filters() {
+    let (g, t) = tiny_graph();
+    let mut buf = Vec::new();
+    g.write_node_link_json(&mut buf, &ExportOptions::default()).expect("writes");
+    let v: Value = serde_json::from_slice(&buf).expect("valid JSON");
+    assert_eq!(v["directed"], true);
+    assert_eq!(v["multigraph"], false);
+    assert_eq!(v["graph"]["format"], NODE_LINK_FORMAT);
+    let nodes = v["nodes"].as_array().expect("nodes");
+    let links = v["links"].as_array().expect("links");
+    assert_eq!(nodes.len(), 7);
+    assert_eq!(links.len(), 9);
+    let lamp = nodes.iter().find(|n| n["id"] == format!("{}", t.lamp)).expect("lamp node");
+    assert_eq!(lamp["label"], LAMP);
+    assert_eq!(lamp["room"], "room:1");
+    let on =
+        links.iter().find(|l| l["source"] == "object:2" && l["target"] == "object:1").expect("cup -> table");
+    assert_eq!(on["predicates"], serde_json::json!(["on"]));
+    assert_eq!(on["predicate_details"][0]["status"], "consistent");
+    assert!(on["distance_m"].is_f64());
+    let all = g.node_link_json(&ExportOptions { include_contradicted: true });
+    assert_eq!(all["links"].as_array().map(Vec::len), Some(10));
+}
+
+#[test]
+fn dot_has_clusters_and_escaped_labels() {
+    let (g, _) = tiny_graph();
+    let mut buf = Vec::new();
+    g.write_dot(&mut buf, &ExportOptions::default()).expect("writes");
+    let dot = String::from_utf8(buf).expect("utf-8");
+    assert!(dot.starts_with("digraph \"test flat\" {"));
+    assert_eq!(dot.matches("subgraph \"cluster_room_").count(), 2);
+    assert!(dot.contains(r#""object:3" [label="lamp \"A&B\" <tall>"];"#), "{dot}");
+    assert!(dot.contains(r#""object:2" -> "object:1" [label="on"];"#));
+    assert!(!dot.contains(r#""object:3" -> "object:2""#), "contradicted-only relation left out");
+    assert!(dot.contains(r#""room:0" -> "room:1" [dir=none, style=dashed, label="2"];"#));
+    assert_eq!(dot.matches('{').count(), dot.matches('}').count());
+    assert_eq!(dot_escape("a\\b\"c\nd"), "a\\\\b\\\"c\\nd");
+}
+
+fn ply_header(bytes: &[u8]) -> (String, usize) {
+    let end = bytes.windows(11).position(|w| w == b"end_header\n").expect("header end") + 11;
+    (String::from_utf8(bytes[..end].to_vec()).expect("ascii header"), end)
+}
+
+fn element_count(header: &str, name: &str) -> usize {
+    header
+        .lines()
+        .find_map(|l| l.strip_prefix(&format!("element {name} ")))
+        .map(|n| n.parse().expect("count"))
+        .unwrap_or(0)
+}
+
+#[test]
+fn ply_sizes_match_the_header() {
+    let (g, _) = tiny_graph();
+    let points: usize = g.objects().map(|(_, n)| n.cloud().len()).sum();
+    let mut bin = Vec::new();
+    g.write_ply(&mut bin, &PlyOptions::default()).expect("writes");
+    let (header, len) = ply_header(&bin);
+    assert!(header.starts_with("ply\nformat binary_little_endian 1.0\n"));
+    let (v, e) = (element_count(&header, "vertex"), element_count(&header, "edge"));
+    assert_eq!(v, points + 8 * 4);
+    assert_eq!(e, 12 * 4);
+    assert_eq!(bin.len(), len + v * (12 + 3 + 4) + e * 8);
+    // First vertex: the sofa's first point in the sofa's colour.
+    let x = f32::from_le_bytes(bin[len..len + 4].try_into().expect("4 bytes"));
+    assert!((x - 0.01).abs() < 1e-4, "{x}");
+    assert_eq!(bin[len + 12..len + 15], object_color(ObjectId(0)));
+
+    let mut ascii = Vec::new();
+    let opts =
+        PlyOptions { color_mode: PlyColorMode::Original, include_boxes: false, encoding: PlyEncoding::Ascii };
+    g.write_ply(&mut ascii, &opts).expect("writes");
+    let text = String::from_utf8(ascii).expect("ascii");
+    let (header, len) = ply_header(text.as_bytes());
+    assert!(!header.contains("element edge"));
+    let body: Vec<&str> = text[len..].lines().collect();
+    assert_eq!(body.len(), points);
+    assert!(body[0].ends_with(" 200 30 30 0"), "{}", body[0]);
+}
+
+#[test]
+fn object_colors_are_distinct() {
+    let colors: std::collections::BTreeSet<[u8; 3]> = (0..50).map(|i| object_color(ObjectId(i))).collect();
+    assert_eq!(colors.len(), 50);
+}
+
+/// Text with what DOT and XML choke on: NUL, BEL, an ANSI escape, tab, CR LF, DEL, NEL (U+0085),
+/// quotes, a backslash and the non-character U+FFFE.
+const NASTY: &str = "a\u{0}b\u{7}c\u{1b}[31md\te\r\nf\u{7f}g\u{85}h \"q\" \\ \u{FFFE}";
+
+/// The tiny graph with [`NASTY`] as building name, room type, lamp label and description, and as a
+/// predicate of sofa -> table.
+fn nasty_graph() -> SceneGraph {
+    let (mut g, t) = tiny_graph();
+    g.building_mut().name = NASTY.into();
+    g.room_mut(t.bedroom).expect("room").room_type = NASTY.into();
+    let lamp = g.object_mut(t.lamp).expect("lamp");
+    lamp.vote_label(NASTY, 10);
+    lamp.descriptions.insert(0, NASTY.into());
+    g.add_relation(t.sofa, NASTY, t.table, 1).expect("known objects");
+    g
+}
+
+fn dot(g: &SceneGraph) -> String {
+    let mut buf = Vec::new();
+    g.write_dot(&mut buf, &ExportOptions::default()).expect("writes");
+    String::from_utf8(buf).expect("utf-8")
+}
+
+/// The bodies of every double-quoted string of a DOT text, escapes kept, as Graphviz's scanner reads
+/// them; panics on a string left open at the end of a line.
+fn dot_strings(dot: &str) -> Vec<&str> {
+    let mut out = Vec::new();
+    for line in dot.lines() {
+        let mut rest = line;
+        while let Some(open) = rest.find('"') {
+            let body = &rest[open + 1..];
+            let mut end = None;
+            let mut chars = body.char_indices();
+            while let Some((i, c)) = chars.next() {
+                match c {
+                    '\\' => {
+                        chars.next();
+                    }
+                    '"' => {
+                        end = Some(i);
+                        break;
+                    }
+                    _ => {}
+                }
+            }
+            let end = end.unwrap_or_else(|| panic!("string left open on line {line:?}"));
+            out.push(&body[..end]);
+            rest = &body[end + 1..];
+        }
+    }
+    out
+}
+
+#[test]
+fn dot_escapes_control_characters_in_labels() {
+    let g = nasty_graph();
+    let dot = dot(&g);
+    assert!(dot.chars().all(|c| c == '\n' || !c.is_control()), "raw control character in {dot:?}");
+    assert!(!dot.contains('\u{FFFE}'), "non-character written raw");
+    let escaped = "a\u{FFFD}b\u{FFFD}c\u{FFFD}[31md e\\nf\u{FFFD}g\u{FFFD}h \\\"q\\\" \\\\ \u{FFFD}";
+    assert_eq!(dot_escape(NASTY), escaped);
+    assert!(dot.starts_with(&format!("digraph \"{escaped}\" {{\n")), "{dot}");
+    assert!(dot.contains(&format!("\"object:3\" [label=\"{escaped}\"];")), "{dot}");
+    assert!(dot.contains(&format!("label=\"{escaped} #2\";")), "room cluster label: {dot}");
+    // The predicate was normalised (whitespace runs become one space, lower case) before escaping.
+    let predicate = zing3d_scene2d::normalize_predicate(NASTY);
+    assert!(dot.contains(&format!("[label=\"{}, next to\"];", dot_escape(&predicate))), "{dot}");
+    // Every statement is on its line: no string runs over a line end.
+    let strings = dot_strings(&dot);
+    assert!(strings.contains(&escaped));
+    for line in dot.lines() {
+        assert!(line.ends_with(';') || line.ends_with('{') || line.trim() == "}", "{line:?}");
+    }
+}
+
+#[test]
+fn dot_truncates_over_long_predicates_on_a_char_boundary() {
+    let (mut g, t) = tiny_graph();
+    // 900 KB of three-byte characters: far over Graphviz's 16,384-character limit on a string.
+    let long = "猫".repeat(300_000);
+    g.add_relation(t.sofa, &long, t.table, 1).expect("known objects");
+    g.object_mut(t.lamp).expect("lamp").vote_label(&"\"".repeat(20_000), 10);
+    let dot = dot(&g);
+    assert!(dot.len() < 20_000, "{} bytes", dot.len());
+    for s in dot_strings(&dot) {
+        assert!(s.len() <= MAX_DOT_STRING_BYTES, "{} bytes", s.len());
+        assert!(s.chars().count() < 16_384);
+    }
+    // Predicates in order ("next to" first), joined, then cut after the last whole character that
+    // leaves room for the ellipsis.
+    let kept = (MAX_DOT_STRING_BYTES - DOT_ELLIPSIS.len() - "next to, ".len()) / "猫".len();
+    let label = format!("next to, {}{DOT_ELLIPSIS}", "猫".repeat(kept));
+    assert!(dot.contains(&format!("\"object:0\" -> \"object:1\" [label=\"{label}\"];")), "{dot}");
+    // A cut never splits an escape: what precedes the ellipsis is whole `\"` pairs.
+    let quotes = dot_escape(&"\"".repeat(20_000));
+    let kept = quotes.strip_suffix(DOT_ELLIPSIS).expect("cut");
+    assert_eq!(kept.len(), (MAX_DOT_STRING_BYTES - DOT_ELLIPSIS.len()) / 2 * 2);
+    assert_eq!(kept, "\\\"".repeat(kept.len() / 2));
+    assert!(dot.contains(&format!("\"object:3\" [label=\"{quotes}\"];")));
+    // Text that fits is not cut, whatever its length up to the limit.
+    let fits = "x".repeat(MAX_DOT_STRING_BYTES);
+    assert_eq!(dot_escape(&fits), fits);
+    let over = dot_escape(&format!("{fits}x"));
+    assert_eq!(over.len(), MAX_DOT_STRING_BYTES);
+    assert!(over.ends_with(DOT_ELLIPSIS));
+}
+
+#[test]
+fn graphml_and_node_link_keep_control_characters_out_of_the_markup() {
+    let g = nasty_graph();
+    let xml = graphml(&g, &ExportOptions::default());
+    // Only characters XML 1.0 allows, and no raw tab or CR (they would be normalised on reading).
+    let xml_char = |c: char| c == '\n' || (c >= ' ' && c != '\u{FFFE}' && c != '\u{FFFF}');
+    assert!(xml.chars().all(xml_char), "a character XML 1.0 forbids");
+    let p = parse_graphml(&xml);
+    let replaced = "a\u{FFFD}b\u{FFFD}c\u{FFFD}[31md\te\r\nf\u{7f}g\u{85}h \"q\" \\ \u{FFFD}";
+    for key in ["n_label", "n_description", "n_room_type"] {
+        assert!(p.data.contains(&(key.into(), replaced.into())), "{key}: {:?}", p.data);
+    }
+    let json = serde_json::to_string(&g.node_link_json(&ExportOptions::default())).expect("x");
+    assert!(json.chars().all(|c| c >= ' '), "JSON escapes the control characters it must");
+    let v: Value = serde_json::from_str(&json).expect("valid JSON");
+    assert_eq!(v["nodes"][0]["label"], NASTY, "node-link JSON keeps the text exactly");
+}
+
+#[test]
+fn ply_export_refuses_object_ids_beyond_int_instead_of_wrapping() {
+    let (g, _) = tiny_graph();
+    let mut v: Value = serde_json::from_str(&g.to_json_string(&Default::default()).expect("x")).expect("x");
+    v["objects"][3]["id"] = 3_000_000_000u32.into();
+    for e in v["edges"].as_array_mut().expect("edges") {
+        for end in ["source", "target"] {
+            if e[end] == 3 {
+                e[end] = 3_000_000_000u32.into();
+            }
+        }
+    }
+    v["next_object_id"] = 3_000_000_001u32.into();
+    let big = SceneGraph::from_json_str(&v.to_string()).expect("loads");
+    let mut buf = Vec::new();
+    let e = big.write_ply(&mut buf, &PlyOptions::default()).expect_err("id over i32::MAX");
+    assert!(e.to_string().contains("object id 3000000000 does not fit"), "{e}");
+    assert!(buf.is_empty(), "nothing written");
+}
+
+/// Cross-check with networkx. Needs python3 with networkx (`python3 -m pip install networkx`) and
+/// fails, saying so, without them.
+#[test]
+fn networkx_reads_the_exports() {
+    let probe = std::process::Command::new("python3")
+        .args(["-c", "import networkx; print(networkx.__version__)"])
+        .output()
+        .unwrap_or_else(|e| {
+            panic!(
+                "the networkx cross-check needs python3, which could not be run ({e}): install python3 \
+                 and then networkx (`python3 -m pip install networkx`)"
+            )
+        });
+    assert!(
+        probe.status.success(),
+        "the networkx cross-check needs networkx, which python3 could not import: install it with \
+         `python3 -m pip install networkx`\n{}",
+        String::from_utf8_lossy(&probe.stderr)
+    );
+    let (mut g, _) = tiny_graph();
+    g.building_mut().name = NASTY.into();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (gml, nl) = (dir.path().join("g.graphml"), dir.path().join("g.json"));
+    let expected = dir.path().join("expected.json");
+    let opts = ExportOptions::default();
+    g.write_graphml(std::fs::File::create(&gml).expect("create"), &opts).expect("writes");
+    g.write_node_link_json(std::fs::File::create(&nl).expect("create"), &opts).expect("writes");
+    let graphml_name = "a\u{FFFD}b\u{FFFD}c\u{FFFD}[31md\te\r\nf\u{7f}g\u{85}h \"q\" \\ \u{FFFD}";
+    let names = json!({"graphml": graphml_name, "node_link": NASTY});
+    std::fs::write(&expected, names.to_string()).expect("writes");
+    let script = r#"
+import json, sys, networkx as nx
+names = json.load(open(sys.argv[3]))
+g = nx.read_graphml(sys.argv[1])
+assert g.is_directed()
+assert (g.number_of_nodes(), g.number_of_edges()) == (7, 9), (g.number_of_nodes(), g.number_of_edges())
+assert g.nodes["object:3"]["label"] == 'lamp "A&B" <tall>', g.nodes["object:3"]
+assert g.nodes["building"]["label"] == names["graphml"], repr(g.nodes["building"]["label"])
+assert isinstance(g.nodes["object:0"]["confidence"], float)
+assert g.edges["object:2", "object:1"]["predicates"] == "on"
+assert g.edges["room:0", "room:1"]["traversals"] == 2
+data = json.load(open(sys.argv[2]))
+try:
+    h = nx.node_link_graph(data, edges="links")
+except TypeError:
+    h = nx.node_link_graph(data)
+assert (h.number_of_nodes(), h.number_of_edges()) == (7, 9)
+assert h.nodes["object:3"]["label"] == 'lamp "A&B" <tall>'
+assert h.nodes["building"]["label"] == names["node_link"], repr(h.nodes["building"]["label"])
+print("ok")
+"#;
+    let out = std::process::Command::new("python3")
+        .args(["-c", script])
+        .arg(&gml)
+        .arg(&nl)
+        .arg(&expected)
+        .output()
+        .expect("runs python3");
+    assert!(out.status.success(), "networkx check failed: {}", String::from_utf8_lossy(&out.stderr));
+}
