@@ -1,6 +1,7 @@
 //! Flags shared by the commands, and their translation into library configuration (in one place).
 
 use std::path::PathBuf;
+use std::sync::LazyLock;
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -141,20 +142,10 @@ impl VlmArgs {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FormatArg(pub DatasetFormat);
 
-const FORMATS: [FormatArg; DatasetFormat::ALL.len()] = {
-    let all = DatasetFormat::ALL;
-    let mut out = [FormatArg(all[0]); DatasetFormat::ALL.len()];
-    let mut i = 0;
-    while i < all.len() {
-        out[i] = FormatArg(all[i]);
-        i += 1;
-    }
-    out
-};
-
 impl ValueEnum for FormatArg {
     fn value_variants<'a>() -> &'a [Self] {
-        &FORMATS
+        static ALL: LazyLock<Vec<FormatArg>> = LazyLock::new(|| DatasetFormat::ALL.map(FormatArg).to_vec());
+        &ALL
     }
 
     fn to_possible_value(&self) -> Option<PossibleValue> {
@@ -166,20 +157,11 @@ impl ValueEnum for FormatArg {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GroundingArg(pub GroundingKind);
 
-const GROUNDINGS: [GroundingArg; GroundingKind::ALL.len()] = {
-    let all = GroundingKind::ALL;
-    let mut out = [GroundingArg(all[0]); GroundingKind::ALL.len()];
-    let mut i = 0;
-    while i < all.len() {
-        out[i] = GroundingArg(all[i]);
-        i += 1;
-    }
-    out
-};
-
 impl ValueEnum for GroundingArg {
     fn value_variants<'a>() -> &'a [Self] {
-        &GROUNDINGS
+        static ALL: LazyLock<Vec<GroundingArg>> =
+            LazyLock::new(|| GroundingKind::ALL.map(GroundingArg).to_vec());
+        &ALL
     }
 
     fn to_possible_value(&self) -> Option<PossibleValue> {

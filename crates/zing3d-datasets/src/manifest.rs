@@ -69,9 +69,9 @@ pub struct ManifestCamera {
     pub fx: Option<f64>,
     /// Focal length y, pixels.
     pub fy: Option<f64>,
-    /// Principal point x, pixels (default: width / 2).
+    /// Principal point x, pixels (default: the image centre, `(width - 1) / 2`).
     pub cx: Option<f64>,
-    /// Principal point y, pixels (default: height / 2).
+    /// Principal point y, pixels (default: the image centre, `(height - 1) / 2`).
     pub cy: Option<f64>,
     /// Horizontal field of view, degrees (instead of fx/fy).
     pub hfov_deg: Option<f64>,
@@ -182,14 +182,19 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
     let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let c = &m.camera;
     let intrinsics = match (c.fx, c.fy, c.hfov_deg) {
-        (Some(fx), fy, None) => PinholeIntrinsics::new(
-            c.width,
-            c.height,
-            fx,
-            fy.unwrap_or(fx),
-            c.cx.unwrap_or(f64::from(c.width) / 2.0),
-            c.cy.unwrap_or(f64::from(c.height) / 2.0),
-        ),
+        // A principal point not given is the image centre.
+        (Some(fx), fy, None) => {
+            PinholeIntrinsics::centred(c.width, c.height, fx, fy.unwrap_or(fx)).and_then(|k| {
+                PinholeIntrinsics::new(
+                    k.width,
+                    k.height,
+                    k.fx,
+                    k.fy,
+                    c.cx.unwrap_or(k.cx),
+                    c.cy.unwrap_or(k.cy),
+                )
+            })
+        }
         (None, None, Some(h)) => PinholeIntrinsics::from_hfov(c.width, c.height, h.to_radians()),
         _ => {
             return Err(parse_err(

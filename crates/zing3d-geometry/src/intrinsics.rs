@@ -58,15 +58,27 @@ impl PinholeIntrinsics {
         Self::new(width, height, k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)])
     }
 
+    /// Intrinsics with the principal point at the image centre, `cx = (W - 1) / 2`, `cy = (H - 1) / 2`:
+    /// the middle of the pixel grid in this module's pixel-centre coordinates.
+    pub fn centred(width: u32, height: u32, fx: f64, fy: f64) -> Result<Self> {
+        let centre = |side: u32| (f64::from(side) - 1.0) / 2.0;
+        Self::new(width, height, fx, fy, centre(width), centre(height))
+    }
+
     /// Intrinsics from the image size and the horizontal field of view, with square pixels and the
-    /// principal point at the image centre: `fx = fy = (W / 2) / tan(hfov / 2)`, `cx = W / 2`, `cy = H / 2`.
+    /// principal point at the image centre: `fx = fy = (W / 2) / tan(hfov / 2)`,
+    /// `cx = (W - 1) / 2`, `cy = (H - 1) / 2`.
     ///
-    /// This is how Habitat-sim and the ZING-3D paper define their cameras.
+    /// The field of view spans the whole image, from the left edge of the first column (`u = -0.5` in
+    /// the pixel-centre coordinates of this module) to the right edge of the last (`u = W - 0.5`);
+    /// its middle, the principal point, is `(W - 1) / 2`, as in the calibrations of ICL-NUIM (319.5
+    /// for 640 columns) and Replica (599.5 for 1200). This is how Habitat-sim and the ZING-3D paper
+    /// define their cameras.
     ///
     /// ```
     /// use zing3d_geometry::PinholeIntrinsics;
     /// let k = PinholeIntrinsics::from_hfov(640, 480, 90f64.to_radians()).unwrap();
-    /// assert!((k.fx - 320.0).abs() < 1e-9 && (k.cy - 240.0).abs() < 1e-9);
+    /// assert!((k.fx - 320.0).abs() < 1e-9 && (k.cx - 319.5).abs() < 1e-9 && (k.cy - 239.5).abs() < 1e-9);
     /// ```
     pub fn from_hfov(width: u32, height: u32, hfov_rad: f64) -> Result<Self> {
         if !(hfov_rad > 0.0 && hfov_rad < std::f64::consts::PI) {
@@ -75,7 +87,7 @@ impl PinholeIntrinsics {
             )));
         }
         let f = (f64::from(width) / 2.0) / (hfov_rad / 2.0).tan();
-        Self::new(width, height, f, f, f64::from(width) / 2.0, f64::from(height) / 2.0)
+        Self::centred(width, height, f, f)
     }
 
     /// Checks finiteness, positive focal lengths and a non-empty image.
@@ -181,6 +193,22 @@ mod tests {
         let k = PinholeIntrinsics::from_hfov(1200, 680, 1.5).unwrap();
         assert!((k.fx - 600.0 / 0.75f64.tan()).abs() < 1e-9);
         assert!((k.hfov_rad() - 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_field_of_view_spans_the_image_edges_symmetrically() {
+        let hfov = 70f64.to_radians();
+        for (w, h) in [(640, 480), (641, 481), (1, 1)] {
+            let k = PinholeIntrinsics::from_hfov(w, h, hfov).unwrap();
+            // The left edge of the first column and the right edge of the last are at +-hfov/2.
+            let angle = |u: f64| ((u - k.cx) / k.fx).atan();
+            assert!((angle(-0.5) + hfov / 2.0).abs() < 1e-12, "{w}x{h}");
+            assert!((angle(f64::from(w) - 0.5) - hfov / 2.0).abs() < 1e-12, "{w}x{h}");
+            // The optical axis lands on the middle of the pixel grid.
+            let centre = k.project(&Point3::new(0.0, 0.0, 2.0)).unwrap();
+            assert!((centre.x - (f64::from(w) - 1.0) / 2.0).abs() < 1e-12);
+            assert!((centre.y - (f64::from(h) - 1.0) / 2.0).abs() < 1e-12);
+        }
     }
 
     #[test]

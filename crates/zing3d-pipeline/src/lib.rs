@@ -310,8 +310,15 @@ pub fn parse_checkpoint(bytes: &[u8]) -> Result<Checkpoint> {
 /// The checkpoint's file name in the output folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.json";
 
-/// A chunk's decoded frames, decode time (seconds) and load warnings, waiting for its VLM answer.
-type ParkedChunk = (Vec<Frame>, f64, Vec<String>);
+/// A chunk's decoded frames, waiting for its VLM answer.
+#[derive(Debug, Default)]
+struct ParkedChunk {
+    frames: Vec<Frame>,
+    /// Seconds the frames took to load and decode.
+    load_s: f64,
+    /// What loading them warned about.
+    warnings: Vec<String>,
+}
 
 /// Writes `bytes` to `path` atomically and durably ([`zing3d_io::write_atomic`]).
 ///
@@ -432,7 +439,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
                     .collect(),
             };
             if let Ok(mut map) = parked.lock() {
-                map.insert(ci, (frames, t.elapsed().as_secs_f64(), warnings));
+                map.insert(ci, ParkedChunk { frames, load_s: t.elapsed().as_secs_f64(), warnings });
             }
             Some(request)
         })
@@ -446,11 +453,8 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             return;
         }
         let ci = outcome.chunk_index;
-        let (frames, load_s, mut warnings) = parked
-            .lock()
-            .ok()
-            .and_then(|mut m| m.remove(&ci))
-            .unwrap_or_else(|| (Vec::new(), 0.0, Vec::new()));
+        let ParkedChunk { frames, load_s, mut warnings } =
+            parked.lock().ok().and_then(|mut m| m.remove(&ci)).unwrap_or_default();
         let vlm_s = outcome.calls.iter().map(|c| c.latency_ms).sum::<f64>() / 1000.0;
         let mut record = ChunkRecord {
             chunk_index: ci,

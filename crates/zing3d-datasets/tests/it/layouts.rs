@@ -205,6 +205,24 @@ fn manifest_toml_and_json_with_opengl_poses() {
             .unwrap_err()
             .to_string();
     assert!(err.contains("bad.json") && err.contains("version 7"), "{err}");
+
+    // Without a principal point, or with a field of view, the camera is centred on the pixel grid.
+    for camera in [format!("fx = {}", k.fx), "hfov_deg = 90.0".to_owned()] {
+        let text = format!(
+            "format = \"zing3d-manifest\"\nversion = 1\n[camera]\nwidth = {}\nheight = {}\n{camera}\ndepth_scale = 1000.0\nup = [0.0, 0.0, 1.0]\n\n{toml_frames}",
+            k.width, k.height
+        );
+        std::fs::write(root.join("centred.toml"), text).unwrap();
+        let d = zing3d_datasets::open_as(
+            &root.join("centred.toml"),
+            DatasetFormat::Manifest,
+            &ReadOptions::default(),
+        )
+        .unwrap();
+        let c = d.intrinsics();
+        let centre = ((f64::from(k.width) - 1.0) / 2.0, (f64::from(k.height) - 1.0) / 2.0);
+        assert_eq!((c.cx, c.cy), centre, "{camera}");
+    }
 }
 
 #[test]

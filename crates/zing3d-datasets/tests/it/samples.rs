@@ -53,7 +53,9 @@ const SAMPLES: &[Expect] = &[
         format: DatasetFormat::Habitat,
         frames: 4,
         size: (640, 480),
-        k: (320.0, 320.0, 320.0, 240.0),
+        // 90 degrees across the whole image (a symmetric frustum): the principal point is the middle of
+        // the pixel grid, (W - 1) / 2, in pixel-centre coordinates.
+        k: (320.0, 320.0, 319.5, 239.5),
     },
 ];
 
