@@ -8,7 +8,8 @@ bench's maximum depth, transformed to the world by the frame's pose) and downsam
     python3 open3d_fusion.py <7scenes folder> <voxel m> <max depth m> [max frames]
 
 Prints one JSON line: {"open3d": version, "frames": n, "wall_s": median seconds, "fps": frames/s,
-"points": points before downsampling, "voxels": points after}. Exits 3 when open3d is not installed.
+"points": points before downsampling, "voxels": points after}. Exits 3 when open3d cannot be
+imported: `pip install open3d` (0.20 was measured), which on Debian also needs `libusb-1.0-0`.
 """
 
 import json

@@ -2,12 +2,14 @@
 //!
 //! # Concepts
 //! Frames arrive in chunks. For each chunk the VLM layer gives a 2D scene graph
-//! ([`zing3d_vlm::ChunkGraph`]): objects with per-frame boxes (maybe masks) and relations. The
+//! ([`zing3d_scene2d::ChunkGraph`]): objects with per-frame boxes (maybe masks) and relations. The
 //! [`Mapper`] grounds every object in pixels ([`Grounder`]), lifts the pixels to a cleaned world-frame
 //! cloud ([`lift`]), decides whether it is an object the graph already holds (3D overlap and label
 //! similarity, [`LabelSimilarity`]), merges or inserts it, hangs it under its room, adds the relations
 //! with metric distances and a geometric check ([`check_predicate`]), and merges duplicates that only
-//! became evident later. The graph itself is [`zing3d_graph::SceneGraph`].
+//! became evident later. The graph itself is [`zing3d_graph::SceneGraph`]. The engine takes frames
+//! ([`zing3d_geometry::Frame`]) and 2D scene graphs, so it compiles neither the dataset readers nor
+//! the VLM layer's HTTP stack.
 //!
 //! # Implementation
 //! One module per stage, each with a config struct with defaults ([`MappingConfig`]). The engine is
