@@ -22,7 +22,9 @@ impl SceneGraph {
                 GraphError::InvalidArgument(format!("{what} {v} does not fit the PLY int property"))
             })
         };
-        let mut vertices: Vec<([f32; 3], [u8; 3], i32)> = Vec::new();
+        // The vertex columns, filled once: positions, colours, object ids.
+        let (mut points, mut colors, mut object_ids): (Vec<Point3<f32>>, Vec<[u8; 3]>, Vec<i32>) =
+            (Vec::new(), Vec::new(), Vec::new());
         for (id, n) in self.objects() {
             let object_id = ply_int(id.0 as usize, "object id")?;
             let own = object_color(id);
@@ -32,7 +34,9 @@ impl SceneGraph {
                     PlyColorMode::Original if c.has_colors() => c.colors[i],
                     _ => own,
                 };
-                vertices.push(([p.x, p.y, p.z], rgb, object_id));
+                points.push(*p);
+                colors.push(rgb);
+                object_ids.push(object_id);
             }
         }
         let mut edges: Vec<[i32; 2]> = Vec::new();
@@ -45,10 +49,12 @@ impl SceneGraph {
                 if !corners.iter().all(|p| p.iter().all(|v| v.is_finite())) {
                     continue;
                 }
-                let base = ply_int(vertices.len() + 7, "vertex index")? - 7;
+                let base = ply_int(points.len() + 7, "vertex index")? - 7;
                 let object_id = ply_int(id.0 as usize, "object id")?;
                 for p in corners {
-                    vertices.push(([p.x as f32, p.y as f32, p.z as f32], object_color(id), object_id));
+                    points.push(p.cast::<f32>());
+                    colors.push(object_color(id));
+                    object_ids.push(object_id);
                 }
                 for i in 0..4 {
                     let j = (i + 1) % 4;
@@ -58,10 +64,6 @@ impl SceneGraph {
                 }
             }
         }
-        let points: Vec<Point3<f32>> =
-            vertices.iter().map(|(p, _, _)| Point3::new(p[0], p[1], p[2])).collect();
-        let colors: Vec<[u8; 3]> = vertices.iter().map(|(_, c, _)| *c).collect();
-        let object_ids: Vec<i32> = vertices.iter().map(|(_, _, id)| *id).collect();
         let content = PlyContent {
             points: &points,
             colors: Some(&colors),
