@@ -546,10 +546,7 @@ pub fn decode_color(
 ) -> std::result::Result<(RgbImage, Option<String>), String> {
     match encoding {
         ColorEncoding::ImageFile => {
-            let rgb = match decode_image_bytes(bytes, limits)? {
-                image::DynamicImage::ImageRgb8(rgb) => rgb,
-                other => other.to_rgb8(),
-            };
+            let rgb = into_rgb8(decode_image_bytes(bytes, limits)?);
             Ok((rgb, jpeg_damage(bytes)))
         }
         ColorEncoding::Npy => {
@@ -567,6 +564,22 @@ pub fn decode_color(
             Ok((image, None))
         }
     }
+}
+
+/// 8-bit RGB from any decoded image. The 8-bit grey and alpha layouts are widened or stripped
+/// directly; `image`'s own conversion takes them through `f32` per channel, which was a quarter
+/// of the decode time of a greyscale JPEG. Other layouts go through `image`.
+fn into_rgb8(decoded: image::DynamicImage) -> RgbImage {
+    use image::DynamicImage as D;
+    let (w, h) = (decoded.width(), decoded.height());
+    let rgb: Vec<u8> = match decoded {
+        D::ImageRgb8(rgb) => return rgb,
+        D::ImageLuma8(g) => g.as_raw().iter().flat_map(|&v| [v, v, v]).collect(),
+        D::ImageLumaA8(ga) => ga.as_raw().chunks_exact(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
+        D::ImageRgba8(rgba) => rgba.as_raw().chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+        other => return other.to_rgb8(),
+    };
+    RgbImage::from_raw(w, h, rgb).expect("an image buffer of width x height pixels")
 }
 
 /// Decodes a colour file into 8-bit RGB, with the default [`ImageLimits`]; a damaged file that still
@@ -746,4 +759,36 @@ pub(crate) fn read_pose_file(path: &Path) -> std::result::Result<Pose, String> {
         })
         .collect::<std::result::Result<_, _>>()?;
     zing3d_geometry::pose_from_row_major(&values).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every 8-bit value, each alpha: the direct paths must give what `image`'s conversion gives.
+    #[test]
+    fn the_direct_rgb8_conversions_match_the_image_crate() {
+        let (w, h) = (256u32, 7u32);
+        let value = |x: u32, y: u32| ((x * 7 + y * 131) % 256) as u8;
+        let alpha = |x: u32, y: u32| ((x * 13 + y * 29 + 5) % 256) as u8;
+        let luma = image::GrayImage::from_fn(w, h, |x, y| image::Luma([value(x, y)]));
+        let luma_alpha = image::GrayAlphaImage::from_fn(w, h, |x, y| image::LumaA([x as u8, alpha(x, y)]));
+        let rgba = image::RgbaImage::from_fn(w, h, |x, y| {
+            image::Rgba([x as u8, value(x, y), value(y, x), alpha(x, y)])
+        });
+        let rgb16 = image::ImageBuffer::<image::Rgb<u16>, _>::from_fn(w, h, |x, y| {
+            image::Rgb([(x * 257) as u16, u16::from(value(x, y)) * 256, 65535])
+        });
+        for decoded in [
+            image::DynamicImage::ImageLuma8(luma),
+            image::DynamicImage::ImageLumaA8(luma_alpha),
+            image::DynamicImage::ImageRgba8(rgba),
+            image::DynamicImage::ImageRgb16(rgb16),
+        ] {
+            let expected = decoded.to_rgb8();
+            let got = into_rgb8(decoded.clone());
+            assert_eq!((got.width(), got.height()), (w, h), "{:?}", decoded.color());
+            assert!(got == expected, "{:?}: the direct conversion differs from image's", decoded.color());
+        }
+    }
 }
