@@ -41,6 +41,9 @@ if [ -z "${FUZZ_NO_BUILD:-}" ]; then
 fi
 
 work="${FUZZ_WORK:-$FUZZ_DIR/work}"
+# Absolute: the fuzzer runs from inside it, and a relative FUZZ_WORK would name a folder below itself.
+mkdir -p "$work"
+work="$(cd "$work" && pwd)"
 summary=()
 status=0
 passed=0
