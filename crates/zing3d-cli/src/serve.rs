@@ -70,7 +70,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
                 let dataset = req.dataset.ok_or(
                     "the simulated VLM answers from a synthetic dataset's truth: create the session with a dataset",
                 )?;
-                let sim = zing3d_synth::SimVlm::open(dataset, profile.clone()).map_err(|e| e.to_string())?;
+                let sim = zing3d_synth::SimVlm::open(dataset, profile).map_err(|e| e.to_string())?;
                 Ok(Arc::new(sim) as Arc<dyn zing3d_vlm::VlmBackend>)
             }))
         }

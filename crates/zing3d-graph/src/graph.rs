@@ -319,6 +319,51 @@ impl SceneGraph {
         Some(room)
     }
 
+    /// Merges room `gone` into room `keep`, which are one room: `gone`'s objects move to `keep`, the
+    /// extents are joined, `gone`'s adjacencies to other rooms are added to `keep`'s (their one between
+    /// the two goes) and `gone` is removed. `keep` keeps its type and instance number.
+    pub fn merge_rooms(&mut self, keep: RoomId, gone: RoomId) -> Result<()> {
+        for r in [keep, gone] {
+            if !self.rooms.contains_key(&r) {
+                return Err(GraphError::UnknownRoom(r));
+            }
+        }
+        if keep == gone {
+            return Err(GraphError::InvalidArgument(format!("{keep} cannot be merged into itself")));
+        }
+        let members: Vec<ObjectId> = self.room_objects(gone).collect();
+        for id in members {
+            self.set_object_room(id, Some(keep))?;
+        }
+        let moved: Vec<(RoomId, u32)> = self
+            .room_adjacency
+            .iter()
+            .filter_map(|(&(a, b), &c)| match (a == gone, b == gone) {
+                (true, _) if b != keep => Some((b, c)),
+                (_, true) if a != keep => Some((a, c)),
+                _ => None,
+            })
+            .collect();
+        for (other, count) in moved {
+            let key = (keep.min(other), keep.max(other));
+            let existing = self.room_adjacency.get(&key).copied();
+            self.room_adjacency.insert(key, existing.unwrap_or(0).saturating_add(count));
+            if existing.is_some() {
+                self.changes.room_edges.mark_updated(key);
+            } else {
+                self.changes.room_edges.mark_added(key);
+            }
+        }
+        let extent = self.rooms.get(&gone).and_then(|r| r.extent);
+        if let Some(e) = extent
+            && let Some(room) = self.room_mut(keep)
+        {
+            room.extent = Some(room.extent.map_or(e, |k| k.union(&e)));
+        }
+        self.remove_room(gone);
+        Ok(())
+    }
+
     /// Sets a room's extent to the union of its objects' boxes (those with finite coordinates) and
     /// returns it; `None` (extent unchanged) when no member has a finite box.
     pub fn fit_room_extent(&mut self, id: RoomId) -> Result<Option<Aabb>> {
@@ -805,6 +850,41 @@ mod tests {
         ));
         g.merge_objects(t.sofa, fresh).expect("merge");
         assert!(g.drain_changes().merged.is_empty());
+    }
+
+    #[test]
+    fn merging_rooms_moves_objects_adjacencies_and_extent_to_the_kept_room() {
+        let (mut g, t) = tiny_graph();
+        let a = |x: f64| Aabb::new(Point3::new(x, 0.0, 0.0), Point3::new(x + 1.0, 1.0, 1.0));
+        let hall = g.insert_room(RoomNode::new("hallway").with_extent(a(10.0)));
+        let second = g.insert_room(RoomNode::new("bedroom").with_instance(3).with_extent(a(4.0)));
+        g.room_mut(t.bedroom).expect("exists").extent = Some(a(5.0));
+        g.add_room_adjacency(second, hall).expect("known rooms");
+        g.add_room_adjacency(second, t.living).expect("known rooms");
+        g.add_room_adjacency(second, t.bedroom).expect("known rooms");
+        g.set_object_room(t.cup, Some(second)).expect("known");
+        g.drain_changes();
+
+        g.merge_rooms(t.bedroom, second).expect("both exist");
+        assert!(!g.contains_room(second));
+        assert_eq!(g.room_objects(t.bedroom).collect::<Vec<_>>(), [t.cup, t.lamp]);
+        assert_eq!(g.object(t.cup).and_then(|n| n.room()), Some(t.bedroom));
+        let kept = g.room(t.bedroom).expect("kept");
+        assert_eq!((kept.name().as_str(), kept.extent), ("bedroom #2", Some(a(4.0).union(&a(5.0)))));
+        // living-bedroom had 2 traversals and gains second's 1; second's hallway link moves; theirs goes.
+        assert_eq!(
+            g.room_adjacencies().collect::<Vec<_>>(),
+            [((t.living, t.bedroom), 3), ((t.bedroom, hall), 1)]
+        );
+        let ch = g.drain_changes();
+        assert_eq!(ch.rooms.removed, BTreeSet::from([second]));
+        assert_eq!(ch.rooms.updated, BTreeSet::from([t.bedroom]));
+        assert_eq!(ch.objects.updated, BTreeSet::from([t.cup]));
+        assert_eq!(ch.room_edges.added, BTreeSet::from([(t.bedroom, hall)]));
+        assert_eq!(ch.room_edges.updated, BTreeSet::from([(t.living, t.bedroom)]));
+
+        assert!(matches!(g.merge_rooms(t.bedroom, t.bedroom), Err(GraphError::InvalidArgument(_))));
+        assert!(matches!(g.merge_rooms(t.bedroom, second), Err(GraphError::UnknownRoom(_))));
     }
 
     #[test]

@@ -150,11 +150,14 @@ pub struct RoomConfig {
     /// A chunk or object joins a room of its type whose extent is within this, metres; farther, a new
     /// room of that type is created.
     pub join_distance_m: f64,
+    /// Two rooms of one type are joined when at least this share of the smaller one's footprint lies
+    /// in the other's (they have grown into each other); above 1, rooms are never joined.
+    pub merge_overlap: f64,
 }
 
 impl Default for RoomConfig {
     fn default() -> Self {
-        Self { join_distance_m: 1.5 }
+        Self { join_distance_m: 1.5, merge_overlap: 0.5 }
     }
 }
 
@@ -237,6 +240,9 @@ impl MappingConfig {
         if self.rooms.join_distance_m < 0.0 {
             return Err(MappingError::Config("rooms.join_distance_m must be >= 0".into()));
         }
+        if self.rooms.merge_overlap.is_nan() || self.rooms.merge_overlap <= 0.0 {
+            return Err(MappingError::Config("rooms.merge_overlap must be > 0 (above 1: never join)".into()));
+        }
         Ok(())
     }
 }
@@ -248,8 +254,7 @@ mod tests {
 
     #[test]
     fn settings_round_trip_through_toml_and_a_partial_file_keeps_the_defaults() {
-        let mut cfg = MappingConfig::default();
-        cfg.grounding = GroundingKind::Mask;
+        let mut cfg = MappingConfig { grounding: GroundingKind::Mask, ..Default::default() };
         cfg.rooms.join_distance_m = 2.5;
         assert_eq!(MappingConfig::from_toml_str(&cfg.to_toml_string()).unwrap(), cfg);
         let partial =

@@ -21,7 +21,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::nalgebra::{Point3, Vector3};
-use zing3d_geometry::{Aabb, Frame, KdTree, PointCloud, Pose, WorldUp};
+use zing3d_geometry::{Aabb, Frame, GravityBox, KdTree, PointCloud, Pose, WorldUp};
 use zing3d_graph::{CheckStatus, ObjectId, ObjectNode, Observation, RoomId, RoomNode, SceneGraph};
 use zing3d_scene2d::{ChunkGraph, ChunkObject, PredicateKind, normalize_predicate, normalize_room_type};
 
@@ -221,6 +221,9 @@ pub struct ChunkReport {
     pub objects_matched: usize,
     /// Duplicates merged by the healing pass.
     pub duplicates_merged: usize,
+    /// Rooms of one type joined because they had grown into each other.
+    #[serde(default)]
+    pub rooms_merged: usize,
     /// Relations added (support increments).
     pub relations_added: usize,
     /// Chunk object id -> graph object id.
@@ -479,7 +482,13 @@ impl Mapper {
         timed(&mut report.timings.relations_s, || {
             self.check_relations(&work.touched, &work.stated, &viewpoint, &up)
         })?;
-        timed(&mut report.timings.rooms_s, || self.refresh_rooms(&work.touched));
+        let merges = timed(&mut report.timings.rooms_s, || {
+            self.refresh_rooms(&work.touched);
+            self.join_overlapping_rooms(chunk_room, &work.touched)
+        })?;
+        report.rooms_merged = merges.len();
+        let chunk_room =
+            merges.iter().fold(chunk_room, |room, &(keep, gone)| if room == gone { keep } else { room });
         report.assignments = work.assigned.iter().map(|(k, v)| (*k, v.0)).collect();
         self.state.last_room = Some(chunk_room);
         self.state.chunks_done.insert(ci);
@@ -781,6 +790,68 @@ impl Mapper {
         }
     }
 
+    /// Joins rooms of one type that have grown into each other. A room is founded where a chunk's
+    /// cameras are farther than `rooms.join_distance_m` from the rooms of its type; as the rooms grow
+    /// with later chunks, one can come to lie within another. Two rooms of one type are one when at
+    /// least `rooms.merge_overlap` of the smaller footprint (in the plane across up) lies in the
+    /// other's. Only the chunk's room and the rooms of the objects it touched are checked against the
+    /// others. The older room (lower id) is kept and the type's instance numbers are made consecutive
+    /// again. Returns the merges in order, as (kept, gone).
+    fn join_overlapping_rooms(
+        &mut self,
+        chunk_room: RoomId,
+        touched: &BTreeSet<ObjectId>,
+    ) -> Result<Vec<(RoomId, RoomId)>> {
+        let mut check: BTreeSet<RoomId> =
+            touched.iter().filter_map(|id| self.graph.object(*id).and_then(|o| o.room())).collect();
+        check.insert(chunk_room);
+        let mut merges = Vec::new();
+        while let Some((keep, gone)) = self.overlapping_room_pair(&check) {
+            self.graph.merge_rooms(keep, gone)?;
+            check.remove(&gone);
+            check.insert(keep);
+            merges.push((keep, gone));
+        }
+        let types: BTreeSet<String> = merges
+            .iter()
+            .filter_map(|(keep, _)| self.graph.room(*keep).map(|r| r.room_type.clone()))
+            .collect();
+        for t in types {
+            let ids: Vec<RoomId> =
+                self.graph.rooms().filter(|(_, r)| r.room_type == t).map(|(id, _)| id).collect();
+            for (n, id) in (1u32..).zip(ids) {
+                if self.graph.room(id).is_some_and(|r| r.instance != Some(n))
+                    && let Some(r) = self.graph.room_mut(id)
+                {
+                    r.instance = Some(n);
+                }
+            }
+        }
+        Ok(merges)
+    }
+
+    /// The first pair (lower id, higher id) of rooms of one type, one of them in `check`, whose
+    /// footprints overlap by at least `rooms.merge_overlap` of the smaller one.
+    fn overlapping_room_pair(&self, check: &BTreeSet<RoomId>) -> Option<(RoomId, RoomId)> {
+        let up = self.graph.config().world_up;
+        let min_share = self.config.rooms.merge_overlap;
+        for &r in check {
+            let Some(room) = self.graph.room(r) else { continue };
+            let Some(a) = room.extent.and_then(|e| room_footprint(&e, up)) else { continue };
+            for (q, other) in self.graph.rooms() {
+                if q == r || other.room_type != room.room_type {
+                    continue;
+                }
+                let Some(b) = other.extent.and_then(|e| room_footprint(&e, up)) else { continue };
+                let smaller = footprint_area(&a).min(footprint_area(&b));
+                if smaller > 0.0 && a.footprint_overlap_area(&b) / smaller >= min_share {
+                    return Some((r.min(q), r.max(q)));
+                }
+            }
+        }
+        None
+    }
+
     /// Sets an object's centroid from its cloud or its evidence (its boxes stay as fitted to its cloud).
     fn apply_centroid(&mut self, id: ObjectId) -> Result<()> {
         let Some(o) = self.graph.object(id) else { return Ok(()) };
@@ -969,6 +1040,21 @@ impl Mapper {
             }
         }
     }
+}
+
+/// How far room extents are grown before their footprints are compared, metres: a room known only
+/// from a straight camera path has an extent with no area.
+const ROOM_FOOTPRINT_MARGIN_M: f64 = 0.05;
+
+/// A room extent as an upright box, for its footprint in the plane across up.
+fn room_footprint(extent: &Aabb, up: WorldUp) -> Option<GravityBox> {
+    let corners: Vec<Point3<f32>> =
+        extent.inflated(ROOM_FOOTPRINT_MARGIN_M).corners().iter().map(|c| c.cast::<f32>()).collect();
+    GravityBox::fit(&corners, up)
+}
+
+fn footprint_area(b: &GravityBox) -> f64 {
+    4.0 * b.half_extents.x * b.half_extents.y
 }
 
 /// Geometric overlap of two objects: (share of points near the other cloud, taking the larger of the two
@@ -1177,6 +1263,45 @@ mod tests {
         let other = node("mug", shell([0.2, 0.0, 0.0], [0.28, 0.08, 0.1], all), 1);
         let (found, evidence) = m.find_match(&other, sigma, None, 0.0);
         assert_eq!(found, None, "{evidence:?}");
+    }
+
+    #[test]
+    fn rooms_of_one_type_that_grow_into_each_other_become_one() {
+        let z = 1.5;
+        let build = |cfg: MappingConfig| {
+            let mut m = Mapper::new(SceneGraph::new(GraphConfig::default()).unwrap(), cfg).unwrap();
+            let a = m.resolve_room("bedroom", &Point3::new(0.0, 0.0, z)).unwrap();
+            m.grow_room(a, &[Point3::new(0.0, 0.0, z), Point3::new(2.0, 1.0, z)]);
+            // 4 m from the first: a room of its own, as the cameras saw it then.
+            let c = m.resolve_room("bedroom", &Point3::new(6.0, 0.0, z)).unwrap();
+            m.grow_room(c, &[Point3::new(6.0, 0.0, z), Point3::new(7.0, 1.0, z)]);
+            let b = m.resolve_room("bedroom", &Point3::new(12.0, 0.0, z)).unwrap();
+            // Side by side with the first once it has grown: they share a wall, not a floor.
+            m.grow_room(b, &[Point3::new(8.0, 0.0, z), Point3::new(13.0, 1.0, z)]);
+            let k = m.resolve_room("kitchen", &Point3::new(1.0, 0.5, z)).unwrap();
+            m.grow_room(k, &[Point3::new(0.0, 0.0, z), Point3::new(2.0, 1.0, z)]);
+            // Later chunks grow the first bedroom over the second.
+            m.grow_room(a, &[Point3::new(8.0, 3.0, z)]);
+            (m, [a, c, b, k])
+        };
+        let (mut m, [a, c, b, k]) = build(MappingConfig::default());
+        assert_eq!(m.graph.num_rooms(), 4);
+        assert_eq!(m.join_overlapping_rooms(a, &BTreeSet::new()).unwrap(), [(a, c)]);
+        assert!(!m.graph.contains_room(c) && m.graph.contains_room(b) && m.graph.contains_room(k));
+        let names: Vec<String> = m.graph.rooms().map(|(_, r)| r.name()).collect();
+        assert_eq!(names, ["bedroom #1", "bedroom #2", "kitchen #1"]);
+        assert_eq!(m.graph.room(b).unwrap().name(), "bedroom #2");
+        // Nothing left to join; checking from the other room finds the same.
+        assert!(m.join_overlapping_rooms(b, &BTreeSet::new()).unwrap().is_empty());
+
+        let mut never = MappingConfig::default();
+        never.rooms.merge_overlap = 1.01;
+        let (mut m, [a, ..]) = build(never);
+        assert!(m.join_overlapping_rooms(a, &BTreeSet::new()).unwrap().is_empty());
+        assert_eq!(m.graph.num_rooms(), 4);
+        let mut bad = MappingConfig::default();
+        bad.rooms.merge_overlap = f64::NAN;
+        assert!(bad.validate().is_err());
     }
 
     #[test]
