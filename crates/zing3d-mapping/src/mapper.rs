@@ -224,6 +224,9 @@ pub struct ChunkReport {
     /// Rooms of one type joined because they had grown into each other.
     #[serde(default)]
     pub rooms_merged: usize,
+    /// Rooms dropped because nothing was left in them (see `docs/mapping.md`).
+    #[serde(default)]
+    pub rooms_dropped: usize,
     /// Relations added (support increments).
     pub relations_added: usize,
     /// Chunk object id -> graph object id.
@@ -482,13 +485,12 @@ impl Mapper {
         timed(&mut report.timings.relations_s, || {
             self.check_relations(&work.touched, &work.stated, &viewpoint, &up)
         })?;
-        let merges = timed(&mut report.timings.rooms_s, || {
+        let (chunk_room, merged, dropped) = timed(&mut report.timings.rooms_s, || {
             self.refresh_rooms(&work.touched);
-            self.join_overlapping_rooms(chunk_room, &work.touched)
+            self.tidy_rooms(chunk_room, &work.touched)
         })?;
-        report.rooms_merged = merges.len();
-        let chunk_room =
-            merges.iter().fold(chunk_room, |room, &(keep, gone)| if room == gone { keep } else { room });
+        report.rooms_merged = merged;
+        report.rooms_dropped = dropped;
         report.assignments = work.assigned.iter().map(|(k, v)| (*k, v.0)).collect();
         self.state.last_room = Some(chunk_room);
         self.state.chunks_done.insert(ci);
@@ -812,10 +814,26 @@ impl Mapper {
             check.insert(keep);
             merges.push((keep, gone));
         }
-        let types: BTreeSet<String> = merges
+        Ok(merges)
+    }
+
+    /// The end of a chunk for the rooms: joins the rooms that grew into each other, drops the rooms
+    /// left with nothing, and makes the instance numbers of the types it changed consecutive again.
+    /// Returns the chunk's room (after the joins), and how many rooms were joined and dropped.
+    fn tidy_rooms(
+        &mut self,
+        chunk_room: RoomId,
+        touched: &BTreeSet<ObjectId>,
+    ) -> Result<(RoomId, usize, usize)> {
+        let merges = self.join_overlapping_rooms(chunk_room, touched)?;
+        let chunk_room =
+            merges.iter().fold(chunk_room, |room, &(keep, gone)| if room == gone { keep } else { room });
+        let mut types: BTreeSet<String> = merges
             .iter()
             .filter_map(|(keep, _)| self.graph.room(*keep).map(|r| r.room_type.clone()))
             .collect();
+        let dropped = self.drop_abandoned_rooms(chunk_room);
+        types.extend(dropped.iter().cloned());
         for t in types {
             let ids: Vec<RoomId> =
                 self.graph.rooms().filter(|(_, r)| r.room_type == t).map(|(id, _)| id).collect();
@@ -827,7 +845,25 @@ impl Mapper {
                 }
             }
         }
-        Ok(merges)
+        Ok((chunk_room, merges.len(), dropped.len()))
+    }
+
+    /// Removes the rooms that hold no object and were never a chunk's room (no adjacency: the
+    /// cameras never stood in them), except `chunk_room`. Such a room was founded for one object whose
+    /// chunk named another room type for it than the room it already hung under, and that object has
+    /// since moved on. Returns the types of the rooms removed.
+    fn drop_abandoned_rooms(&mut self, chunk_room: RoomId) -> Vec<String> {
+        let adjacent: BTreeSet<RoomId> =
+            self.graph.room_adjacencies().flat_map(|((a, b), _)| [a, b]).collect();
+        let abandoned: Vec<RoomId> = self
+            .graph
+            .rooms()
+            .map(|(id, _)| id)
+            .filter(|id| {
+                *id != chunk_room && !adjacent.contains(id) && self.graph.room_objects(*id).next().is_none()
+            })
+            .collect();
+        abandoned.into_iter().filter_map(|id| self.graph.remove_room(id).map(|r| r.room_type)).collect()
     }
 
     /// The first pair (lower id, higher id) of rooms of one type, one of them in `check`, whose
@@ -1280,13 +1316,17 @@ mod tests {
             m.grow_room(b, &[Point3::new(8.0, 0.0, z), Point3::new(13.0, 1.0, z)]);
             let k = m.resolve_room("kitchen", &Point3::new(1.0, 0.5, z)).unwrap();
             m.grow_room(k, &[Point3::new(0.0, 0.0, z), Point3::new(2.0, 1.0, z)]);
+            // The cameras went from one to the next: every room was a chunk's room.
+            for (x, y) in [(a, c), (c, b), (b, k)] {
+                m.graph.add_room_adjacency(x, y).unwrap();
+            }
             // Later chunks grow the first bedroom over the second.
             m.grow_room(a, &[Point3::new(8.0, 3.0, z)]);
             (m, [a, c, b, k])
         };
         let (mut m, [a, c, b, k]) = build(MappingConfig::default());
         assert_eq!(m.graph.num_rooms(), 4);
-        assert_eq!(m.join_overlapping_rooms(a, &BTreeSet::new()).unwrap(), [(a, c)]);
+        assert_eq!(m.tidy_rooms(c, &BTreeSet::new()).unwrap(), (a, 1, 0));
         assert!(!m.graph.contains_room(c) && m.graph.contains_room(b) && m.graph.contains_room(k));
         let names: Vec<String> = m.graph.rooms().map(|(_, r)| r.name()).collect();
         assert_eq!(names, ["bedroom #1", "bedroom #2", "kitchen #1"]);
@@ -1302,6 +1342,36 @@ mod tests {
         let mut bad = MappingConfig::default();
         bad.rooms.merge_overlap = f64::NAN;
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn rooms_left_with_nothing_are_dropped_but_rooms_the_cameras_stood_in_stay() {
+        let mut m =
+            Mapper::new(SceneGraph::new(GraphConfig::default()).unwrap(), MappingConfig::default()).unwrap();
+        let p = |x: f64| Point3::new(x, 0.0, 1.5);
+        let hall = m.resolve_room("hallway", &p(0.0)).unwrap();
+        m.grow_room(hall, &[p(0.0), p(1.0)]);
+        let kitchen = m.resolve_room("kitchen", &p(6.0)).unwrap();
+        m.grow_room(kitchen, &[p(6.0), p(7.0)]);
+        m.graph.add_room_adjacency(hall, kitchen).unwrap();
+        // Founded for one object said to be in an office, which has since moved to another room.
+        let office = m.resolve_room("office", &p(20.0)).unwrap();
+        let office2 = m.resolve_room("office", &p(40.0)).unwrap();
+        let lone = m.resolve_room("bedroom", &p(60.0)).unwrap();
+        let up = m.graph.config().world_up;
+        let cloud = PointCloud::from_points(
+            (0..40u8).map(|i| Point3::new(40.0 + f32::from(i) * 0.01, 0.0, 1.0)).collect(),
+        );
+        let chair = m.graph.insert_object(ObjectNode::from_cloud("chair", cloud, up).unwrap());
+        m.graph.set_object_room(chair, Some(office2)).unwrap();
+        assert_eq!(m.graph.room(office2).unwrap().name(), "office #2");
+
+        // The hallway holds nothing but the cameras stood in it; the bedroom is this chunk's room.
+        let (room, merged, dropped) = m.tidy_rooms(lone, &BTreeSet::new()).unwrap();
+        assert_eq!((room, merged, dropped), (lone, 0, 1));
+        assert!(!m.graph.contains_room(office));
+        let names: Vec<String> = m.graph.rooms().map(|(_, r)| r.name()).collect();
+        assert_eq!(names, ["hallway #1", "kitchen #1", "office #1", "bedroom #1"]);
     }
 
     #[test]
