@@ -434,7 +434,7 @@ impl Mapper {
         }
         let mut work = ChunkWork::default();
         let tm = &mut report.timings;
-        let (chunk_room, camera_mean) = timed(&mut tm.rooms_s, || self.place_chunk(chunk, frames))?;
+        let (chunk_room, founded, camera_mean) = timed(&mut tm.rooms_s, || self.place_chunk(chunk, frames))?;
         timed(&mut tm.structure_s, || self.structure.observe(frames));
         for object in &chunk.objects {
             let object = &in_depth_pixels(object, frames);
@@ -487,7 +487,7 @@ impl Mapper {
         })?;
         let (chunk_room, merged, dropped) = timed(&mut report.timings.rooms_s, || {
             self.refresh_rooms(&work.touched);
-            self.tidy_rooms(chunk_room, &work.touched)
+            self.tidy_rooms(chunk_room, founded, &work.touched)
         })?;
         report.rooms_merged = merged;
         report.rooms_dropped = dropped;
@@ -499,20 +499,23 @@ impl Mapper {
     }
 
     /// The chunk's room (from the room type and where the camera was), grown by the camera positions
-    /// and joined to the previous chunk's room. Returns it and the mean camera position.
-    fn place_chunk(&mut self, chunk: &ChunkGraph, frames: &[Frame]) -> Result<(RoomId, Point3<f64>)> {
+    /// and joined to the previous chunk's room. Returns it, whether this chunk founded it, and the mean
+    /// camera position.
+    fn place_chunk(&mut self, chunk: &ChunkGraph, frames: &[Frame]) -> Result<(RoomId, bool, Point3<f64>)> {
         let cameras: Vec<Point3<f64>> =
             frames.iter().map(|f| Point3::from(f.world_from_camera.translation.vector)).collect();
         let camera_mean =
             Point3::from(cameras.iter().map(|p| p.coords).sum::<Vector3<f64>>() / cameras.len() as f64);
+        let rooms_before = self.graph.num_rooms();
         let room = self.resolve_room(&chunk.room_type, &camera_mean)?;
+        let founded = self.graph.num_rooms() > rooms_before;
         self.grow_room(room, &cameras);
         if let Some(last) = self.state.last_room
             && last != room
         {
             self.graph.add_room_adjacency(last, room)?;
         }
-        Ok((room, camera_mean))
+        Ok((room, founded, camera_mean))
     }
 
     /// Grounds every view of the object in the chunk: of each view's candidate layers, the one the
@@ -797,8 +800,7 @@ impl Mapper {
     /// with later chunks, one can come to lie within another. Two rooms of one type are one when at
     /// least `rooms.merge_overlap` of the smaller footprint (in the plane across up) lies in the
     /// other's. Only the chunk's room and the rooms of the objects it touched are checked against the
-    /// others. The older room (lower id) is kept and the type's instance numbers are made consecutive
-    /// again. Returns the merges in order, as (kept, gone).
+    /// others. The older room (lower id) is kept. Returns the merges in order, as (kept, gone).
     fn join_overlapping_rooms(
         &mut self,
         chunk_room: RoomId,
@@ -817,21 +819,38 @@ impl Mapper {
         Ok(merges)
     }
 
-    /// The end of a chunk for the rooms: joins the rooms that grew into each other, drops the rooms
-    /// left with nothing, and makes the instance numbers of the types it changed consecutive again.
-    /// Returns the chunk's room (after the joins), and how many rooms were joined and dropped.
+    /// The end of a chunk for the rooms. A room this chunk `founded` that none of its objects went to
+    /// is dropped, and the chunk counts as still in the previous chunk's room: a room type alone, with
+    /// no object in it, does not found a room (the model named the room the camera looked into, or
+    /// erred). Then it joins the rooms that grew into each other, drops the rooms left with nothing,
+    /// and makes the instance numbers of the types it changed consecutive again. Returns the chunk's
+    /// room (after these), and how many rooms were joined and dropped.
     fn tidy_rooms(
         &mut self,
         chunk_room: RoomId,
+        founded: bool,
         touched: &BTreeSet<ObjectId>,
     ) -> Result<(RoomId, usize, usize)> {
+        let mut types = BTreeSet::new();
+        let mut chunk_room = chunk_room;
+        let mut unfounded = 0usize;
+        if let Some(previous) = self.state.last_room
+            && founded
+            && previous != chunk_room
+            && self.graph.contains_room(previous)
+            && self.graph.room_objects(chunk_room).next().is_none()
+            && let Some(room) = self.graph.remove_room(chunk_room)
+        {
+            types.insert(room.room_type);
+            chunk_room = previous;
+            unfounded = 1;
+        }
         let merges = self.join_overlapping_rooms(chunk_room, touched)?;
         let chunk_room =
             merges.iter().fold(chunk_room, |room, &(keep, gone)| if room == gone { keep } else { room });
-        let mut types: BTreeSet<String> = merges
-            .iter()
-            .filter_map(|(keep, _)| self.graph.room(*keep).map(|r| r.room_type.clone()))
-            .collect();
+        types.extend(
+            merges.iter().filter_map(|(keep, _)| self.graph.room(*keep).map(|r| r.room_type.clone())),
+        );
         let dropped = self.drop_abandoned_rooms(chunk_room);
         types.extend(dropped.iter().cloned());
         for t in types {
@@ -845,7 +864,7 @@ impl Mapper {
                 }
             }
         }
-        Ok((chunk_room, merges.len(), dropped.len()))
+        Ok((chunk_room, merges.len(), unfounded + dropped.len()))
     }
 
     /// Removes the rooms that hold no object and were never a chunk's room (no adjacency: the
@@ -1326,7 +1345,7 @@ mod tests {
         };
         let (mut m, [a, c, b, k]) = build(MappingConfig::default());
         assert_eq!(m.graph.num_rooms(), 4);
-        assert_eq!(m.tidy_rooms(c, &BTreeSet::new()).unwrap(), (a, 1, 0));
+        assert_eq!(m.tidy_rooms(c, false, &BTreeSet::new()).unwrap(), (a, 1, 0));
         assert!(!m.graph.contains_room(c) && m.graph.contains_room(b) && m.graph.contains_room(k));
         let names: Vec<String> = m.graph.rooms().map(|(_, r)| r.name()).collect();
         assert_eq!(names, ["bedroom #1", "bedroom #2", "kitchen #1"]);
@@ -1367,11 +1386,46 @@ mod tests {
         assert_eq!(m.graph.room(office2).unwrap().name(), "office #2");
 
         // The hallway holds nothing but the cameras stood in it; the bedroom is this chunk's room.
-        let (room, merged, dropped) = m.tidy_rooms(lone, &BTreeSet::new()).unwrap();
+        let (room, merged, dropped) = m.tidy_rooms(lone, false, &BTreeSet::new()).unwrap();
         assert_eq!((room, merged, dropped), (lone, 0, 1));
         assert!(!m.graph.contains_room(office));
         let names: Vec<String> = m.graph.rooms().map(|(_, r)| r.name()).collect();
         assert_eq!(names, ["hallway #1", "kitchen #1", "office #1", "bedroom #1"]);
+    }
+
+    #[test]
+    fn a_chunk_room_none_of_its_objects_went_to_is_not_founded() {
+        let mut m =
+            Mapper::new(SceneGraph::new(GraphConfig::default()).unwrap(), MappingConfig::default()).unwrap();
+        let p = |x: f64| Point3::new(x, 0.0, 1.5);
+        let up = m.graph.config().world_up;
+        let cloud =
+            PointCloud::from_points((0..40u8).map(|i| Point3::new(f32::from(i) * 0.01, 0.0, 1.0)).collect());
+        let sofa = m.graph.insert_object(ObjectNode::from_cloud("sofa", cloud, up).unwrap());
+        let living = m.resolve_room("living room", &p(0.0)).unwrap();
+        m.graph.set_object_room(sofa, Some(living)).unwrap();
+        m.state.last_room = Some(living);
+        // The next chunk says "kitchen" 10 m away, and what it saw went elsewhere.
+        let kitchen = m.resolve_room("kitchen", &p(10.0)).unwrap();
+        m.graph.add_room_adjacency(living, kitchen).unwrap();
+        assert_eq!(m.tidy_rooms(kitchen, true, &BTreeSet::new()).unwrap(), (living, 0, 1));
+        assert!(!m.graph.contains_room(kitchen));
+        assert_eq!(m.graph.room_adjacencies().count(), 0);
+        // A room the chunk joined rather than founded stays, and so does the first chunk's room.
+        let kitchen = m.resolve_room("kitchen", &p(10.0)).unwrap();
+        m.graph.add_room_adjacency(living, kitchen).unwrap();
+        assert_eq!(m.tidy_rooms(kitchen, false, &BTreeSet::new()).unwrap(), (kitchen, 0, 0));
+        m.state.last_room = None;
+        let hall = m.resolve_room("hallway", &p(30.0)).unwrap();
+        assert_eq!(m.tidy_rooms(hall, true, &BTreeSet::new()).unwrap(), (hall, 0, 0));
+        // A founded room that an object went to stays.
+        m.state.last_room = Some(hall);
+        let bath = m.resolve_room("bathroom", &p(50.0)).unwrap();
+        m.graph.add_room_adjacency(hall, bath).unwrap();
+        m.graph.set_object_room(sofa, Some(bath)).unwrap();
+        assert_eq!(m.tidy_rooms(bath, true, &BTreeSet::new()).unwrap(), (bath, 0, 0));
+        // The living room, now empty, stays: the cameras stood in it.
+        assert!(m.graph.contains_room(living) && m.graph.contains_room(bath));
     }
 
     #[test]
