@@ -497,6 +497,15 @@ pub struct TruthReport {
     pub rooms_correct: usize,
     /// `rooms_correct / rooms_judged`.
     pub room_precision: Option<f64>,
+    /// Room nodes in the graph.
+    #[serde(default)]
+    pub room_nodes: usize,
+    /// Of those, room nodes that hold no object.
+    #[serde(default)]
+    pub empty_room_nodes: usize,
+    /// Rooms in the truth.
+    #[serde(default)]
+    pub truth_rooms: usize,
     /// Kept predicates (not contradicted) over all graph relations.
     pub edges: usize,
     /// Edges judged (verdict correct or wrong).
@@ -972,6 +981,9 @@ pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalCon
         rooms_judged,
         rooms_correct,
         room_precision: ratio(rooms_correct, rooms_judged),
+        room_nodes: graph.num_rooms(),
+        empty_room_nodes: graph.rooms().filter(|(id, _)| graph.room_objects(*id).next().is_none()).count(),
+        truth_rooms: truth.rooms.len(),
         edges: edge_details.len(),
         edges_judged,
         edges_correct,
@@ -1238,14 +1250,17 @@ impl fmt::Display for TruthReport {
         writeln!(
             f,
             "edges {}: judged {}, correct {}, unjudged {} (directional or unknown), unmatched ends {}; \
-             rooms judged {}, correct {}",
+             rooms judged {}, correct {}; room nodes {} ({} empty) for {} true rooms",
             self.edges,
             self.edges_judged,
             self.edges_correct,
             self.edges_unjudged,
             self.edges_unmatched,
             self.rooms_judged,
-            self.rooms_correct
+            self.rooms_correct,
+            self.room_nodes,
+            self.empty_room_nodes,
+            self.truth_rooms
         )?;
         let node_label = |id: ObjectId| self.node(id).map_or_else(String::new, |d| d.label.clone());
         let duplicated: Vec<&TruthDetail> =
@@ -1775,11 +1790,14 @@ mod tests {
         let (mut g, ids) = exact_graph(&truth);
         let kitchen_room = g.insert_room(RoomNode::new("Kitchen"));
         let bedroom = g.insert_room(RoomNode::new("bedroom"));
+        g.insert_room(RoomNode::new("kitchen").with_instance(2));
         g.set_object_room(ids[0], Some(kitchen_room)).expect("exists");
         g.set_object_room(ids[1], Some(kitchen_room)).expect("exists");
         g.set_object_room(ids[2], Some(bedroom)).expect("exists");
         let r = eval(&g, &truth);
         assert_eq!((r.rooms_judged, r.rooms_correct), (3, 2));
+        assert_eq!((r.room_nodes, r.empty_room_nodes, r.truth_rooms), (3, 1, truth.rooms.len()));
+        assert!(r.to_string().contains("room nodes 3 (1 empty) for"), "{r}");
         assert!((r.room_precision.expect("defined") - 2.0 / 3.0).abs() < 1e-12);
         assert_eq!(r.node(ids[2]).and_then(|d| d.room_correct), Some(false));
         assert_eq!(r.node(ids[3]).and_then(|d| d.room_correct), None);

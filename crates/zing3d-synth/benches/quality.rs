@@ -124,6 +124,16 @@ fn main() {
             100.0 * missed as f64 / visible.max(1) as f64,
             median(secs)
         );
+        let reports: Vec<&TruthReport> = rows.iter().filter(|r| r.0 == noise).map(|r| &r.2).collect();
+        let per_seed = |f: fn(&TruthReport) -> usize| {
+            reports.iter().map(|r| f(r).to_string()).collect::<Vec<_>>().join("/")
+        };
+        println!(
+            "rooms: {} room nodes ({} of them empty) for {} true rooms, per seed",
+            per_seed(|r| r.room_nodes),
+            per_seed(|r| r.empty_room_nodes),
+            per_seed(|r| r.truth_rooms)
+        );
     }
     let default: Vec<&TruthReport> = rows.iter().filter(|r| r.0 == 1.0).map(|r| &r.2).collect();
     let mean = |f: &dyn Fn(&TruthReport) -> Option<f64>| {
