@@ -323,14 +323,7 @@ impl SceneGraph {
     /// extents are joined, `gone`'s adjacencies to other rooms are added to `keep`'s (their one between
     /// the two goes) and `gone` is removed. `keep` keeps its type and instance number.
     pub fn merge_rooms(&mut self, keep: RoomId, gone: RoomId) -> Result<()> {
-        for r in [keep, gone] {
-            if !self.rooms.contains_key(&r) {
-                return Err(GraphError::UnknownRoom(r));
-            }
-        }
-        if keep == gone {
-            return Err(GraphError::InvalidArgument(format!("{keep} cannot be merged into itself")));
-        }
+        self.check_room_pair(keep, gone, "cannot be merged into itself")?;
         let members: Vec<ObjectId> = self.room_objects(gone).collect();
         for id in members {
             self.set_object_room(id, Some(keep))?;
@@ -345,14 +338,7 @@ impl SceneGraph {
             })
             .collect();
         for (other, count) in moved {
-            let key = (keep.min(other), keep.max(other));
-            let existing = self.room_adjacency.get(&key).copied();
-            self.room_adjacency.insert(key, existing.unwrap_or(0).saturating_add(count));
-            if existing.is_some() {
-                self.changes.room_edges.mark_updated(key);
-            } else {
-                self.changes.room_edges.mark_added(key);
-            }
+            self.add_traversals(keep, other, count);
         }
         let extent = self.rooms.get(&gone).and_then(|r| r.extent);
         if let Some(e) = extent
@@ -386,23 +372,35 @@ impl SceneGraph {
 
     /// Records that the robot moved directly between two rooms (adds one traversal to their adjacency).
     pub fn add_room_adjacency(&mut self, a: RoomId, b: RoomId) -> Result<()> {
+        self.check_room_pair(a, b, "cannot be adjacent to itself")?;
+        self.add_traversals(a, b, 1);
+        Ok(())
+    }
+
+    /// Both rooms exist and are two rooms; `to_itself` ends the error for a room given twice.
+    fn check_room_pair(&self, a: RoomId, b: RoomId, to_itself: &str) -> Result<()> {
         for r in [a, b] {
             if !self.rooms.contains_key(&r) {
                 return Err(GraphError::UnknownRoom(r));
             }
         }
         if a == b {
-            return Err(GraphError::InvalidArgument(format!("{a} cannot be adjacent to itself")));
+            return Err(GraphError::InvalidArgument(format!("{a} {to_itself}")));
         }
+        Ok(())
+    }
+
+    /// Adds `count` traversals to the adjacency of two known, distinct rooms, recording the change.
+    fn add_traversals(&mut self, a: RoomId, b: RoomId, count: u32) {
         let key = (a.min(b), a.max(b));
-        let count = self.room_adjacency.entry(key).or_insert(0);
-        *count = count.saturating_add(1);
-        if *count == 1 {
+        let traversals = self.room_adjacency.entry(key).or_insert(0);
+        let new = *traversals == 0;
+        *traversals = traversals.saturating_add(count);
+        if new {
             self.changes.room_edges.mark_added(key);
         } else {
             self.changes.room_edges.mark_updated(key);
         }
-        Ok(())
     }
 
     /// Traversals between two rooms (in either order), `None` if never adjacent.

@@ -890,17 +890,19 @@ impl Mapper {
     fn overlapping_room_pair(&self, check: &BTreeSet<RoomId>) -> Option<(RoomId, RoomId)> {
         let up = self.graph.config().world_up;
         let min_share = self.config.rooms.merge_overlap;
-        for &r in check {
-            let Some(room) = self.graph.room(r) else { continue };
-            let Some(a) = room.extent.and_then(|e| room_footprint(&e, up)) else { continue };
-            for (q, other) in self.graph.rooms() {
-                if q == r || other.room_type != room.room_type {
+        let footprints: Vec<(RoomId, &str, GravityBox)> = self
+            .graph
+            .rooms()
+            .filter_map(|(id, r)| Some((id, r.room_type.as_str(), room_footprint(&r.extent?, up)?)))
+            .collect();
+        for (r, room_type, a) in footprints.iter().filter(|(id, ..)| check.contains(id)) {
+            for (q, other_type, b) in &footprints {
+                if q == r || other_type != room_type {
                     continue;
                 }
-                let Some(b) = other.extent.and_then(|e| room_footprint(&e, up)) else { continue };
-                let smaller = footprint_area(&a).min(footprint_area(&b));
-                if smaller > 0.0 && a.footprint_overlap_area(&b) / smaller >= min_share {
-                    return Some((r.min(q), r.max(q)));
+                let smaller = footprint_area(a).min(footprint_area(b));
+                if smaller > 0.0 && a.footprint_overlap_area(b) / smaller >= min_share {
+                    return Some(((*r).min(*q), (*r).max(*q)));
                 }
             }
         }
