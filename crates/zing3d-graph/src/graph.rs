@@ -3,7 +3,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use zing3d_geometry::{Aabb, PointCloud, closest_points_distance, voxel_downsample_capped};
-use zing3d_scene2d::normalize_predicate;
+use zing3d_vocab::normalize_predicate;
 
 use crate::changes::GraphChanges;
 use crate::config::GraphConfig;

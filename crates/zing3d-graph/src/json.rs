@@ -9,7 +9,7 @@ use std::io::{Read, Write};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use zing3d_geometry::{Aabb, GravityBox, PointCloud, WorldUp, voxel_downsample_capped};
-use zing3d_scene2d::normalize_predicate;
+use zing3d_vocab::normalize_predicate;
 
 use crate::config::GraphConfig;
 use crate::error::{GraphError, Result};

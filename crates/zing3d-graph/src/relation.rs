@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
-use zing3d_scene2d::normalize_predicate;
+use zing3d_vocab::normalize_predicate;
 
 /// Outcome of checking a predicate against the geometry ("cup on table": is the cup's bottom near the
 /// table's top?).

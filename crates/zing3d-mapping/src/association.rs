@@ -26,11 +26,40 @@
 //! table): there only overlap can merge. Among accepted candidates the highest score wins (overlap plus
 //! label similarity plus a little description similarity).
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
-use zing3d_graph::{ObjectId, ObjectNode};
+use zing3d_geometry::{KdTree, PointCloud};
+use zing3d_graph::{ObjectId, ObjectNode, SceneGraph};
 
 use crate::config::AssociationConfig;
-use crate::semantics::{LabelSimilarity, description_similarity};
+use crate::multiview::ObjectViews;
+use zing3d_vocab::{LabelSimilarity, description_similarity};
+
+/// Label similarity is multiplied by this when two objects' informative categories differ ("chair" as
+/// furniture against "chair" as decor): a clash is evidence against, not a veto, since VLMs assign
+/// categories less reliably than labels.
+pub const CATEGORY_CLASH_FACTOR: f64 = 0.7;
+/// Labels compared per object: the top voted ones (a node seen often carries the synonyms each chunk
+/// gave it; beyond the third they are rare misnamings).
+pub const TOP_LABELS: usize = 3;
+/// Descriptions compared per object: the most recent ones (each chunk adds one).
+pub const RECENT_DESCRIPTIONS: usize = 3;
+/// Box overlap counts this much of point overlap: two boxes can intersect where the surfaces do not
+/// (a chair tucked under a table), so the boxes alone are a little weaker evidence than the points.
+pub const BOX_OVERLAP_WEIGHT: f64 = 0.9;
+/// The larger object's box is grown by this many voxels before asking whether the smaller one's
+/// centroid lies inside it (a sliver on its surface sits at the box's faces).
+pub const WITHIN_BOX_MARGIN_VOXELS: f64 = 2.0;
+/// Weight of description similarity in the ranking score: weak evidence, enough to break ties.
+pub const DESCRIPTION_WEIGHT: f64 = 0.1;
+/// The ranking score loses this much per object size of centroid distance ...
+pub const DISTANCE_PENALTY: f64 = 0.1;
+/// ... counted up to this many sizes (beyond that the overlap rules have already spoken).
+pub const DISTANCE_PENALTY_MAX_SIZES: f64 = 3.0;
+/// At most this many of a candidate's points are projected into the new object's views for the
+/// seen-inside share: enough for a share to two decimals, cheap beside the overlap test.
+pub const SEEN_INSIDE_SAMPLES: usize = 200;
 
 /// How uncertain an object's position is, from the views that placed it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -95,17 +124,99 @@ pub struct Evidence {
     pub seen_inside: Option<f64>,
     /// Same room, where both have one.
     pub same_room: Option<bool>,
-    /// Whether this candidate was accepted.
-    pub accepted: bool,
-    /// The rule that decided, in words.
-    pub verdict: String,
+    /// Geometric overlap as the rules read it: the point overlap, or the box overlap a little
+    /// discounted ([`BOX_OVERLAP_WEIGHT`]), whichever is larger.
+    #[serde(default)]
+    pub overlap: f64,
+    /// The rule that decided (the first of the ladder that applies).
+    pub rule: Rule,
     /// Ranking score among accepted candidates.
     pub score: f64,
-    /// One frame showed the two apart, yet they were grounded on one surface (same kind, clouds
-    /// touching, centroids within half a size): the new one is mis-grounded (occluded behind the other,
-    /// its box holding the other's surface).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub same_surface: bool,
+}
+
+impl Evidence {
+    /// Whether this candidate was accepted.
+    pub fn accepted(&self) -> bool {
+        self.rule.accepts()
+    }
+
+    /// The verdict in words, rendered from [`Evidence::rule`] and the evidence.
+    pub fn verdict(&self) -> String {
+        let seen = self.seen_inside.unwrap_or(0.0);
+        match self.rule {
+            Rule::SameSurface => {
+                "one frame showed both, yet they lie on one surface: the new one is mis-grounded".into()
+            }
+            Rule::ShownTogether => "one frame showed both".into(),
+            Rule::LabelsUnrelated => format!("labels unrelated ({:.2})", self.label),
+            Rule::SameKindOverlap => format!("overlap {:.2} with the same kind of label", self.overlap),
+            Rule::RelatedLabelOverlap => format!("overlap {:.2} with a related label", self.overlap),
+            Rule::PointOverlapAlone => format!("point overlap {:.2} alone", self.point_overlap),
+            Rule::RelatedLabelTooLittleOverlap => {
+                format!("related label ({:.2}) without enough overlap ({:.2})", self.label, self.overlap)
+            }
+            Rule::Crowded => "several of this kind close together: overlap needed".into(),
+            Rule::AdjacentPart => {
+                format!("adjacent part ({:.2} m gap), seen inside the boxes ({seen:.2})", self.gap_m)
+            }
+            Rule::WithinTolerance => format!(
+                "centroids {:.2} m apart, within the tolerance {:.2} m",
+                self.centroid_distance_m, self.tolerance_m
+            ),
+            Rule::SeenOutside => format!("seen outside the boxes ({seen:.2})"),
+            Rule::TooFar => format!(
+                "too far: overlap {:.2}, gap {:.2} m, centroids {:.2} m (tolerance {:.2} m)",
+                self.overlap, self.gap_m, self.centroid_distance_m, self.tolerance_m
+            ),
+        }
+    }
+}
+
+/// The rung of the association ladder that decided a pair, in the order [`decide`] tries them (see
+/// the module docs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// Rule 1, and the pair lies on one surface: the new object is mis-grounded (refused; the chunk
+    /// drops it when [`AssociationConfig::drop_same_surface`] is on).
+    SameSurface,
+    /// Rule 1: one frame of one chunk showed both (refused).
+    ShownTogether,
+    /// Rule 2: labels unrelated (refused).
+    LabelsUnrelated,
+    /// Rule 3: enough overlap with the same kind of label (accepted).
+    SameKindOverlap,
+    /// Rule 3: more overlap with a related label (accepted).
+    RelatedLabelOverlap,
+    /// Rule 3: most points overlap, whatever the label (accepted).
+    PointOverlapAlone,
+    /// Rule 3 failed for a label that is only related: rules 4 and 5 need the same kind (refused).
+    RelatedLabelTooLittleOverlap,
+    /// Several objects of the kind stand close together: only overlap can merge (refused).
+    Crowded,
+    /// Rule 4: an adjacent part of a large object, seen inside the new object's boxes (accepted).
+    AdjacentPart,
+    /// Rule 5: centroids within the uncertainty tolerance (accepted).
+    WithinTolerance,
+    /// The new object's views see the candidate outside its boxes (refused).
+    SeenOutside,
+    /// No rule joins them (refused).
+    #[default]
+    TooFar,
+}
+
+impl Rule {
+    /// Whether the rule merges the pair.
+    pub fn accepts(self) -> bool {
+        matches!(
+            self,
+            Rule::SameKindOverlap
+                | Rule::RelatedLabelOverlap
+                | Rule::PointOverlapAlone
+                | Rule::AdjacentPart
+                | Rule::WithinTolerance
+        )
+    }
 }
 
 /// Everything [`decide`] needs besides the two objects.
@@ -120,13 +231,13 @@ pub struct Context<'a> {
     pub adjacency: bool,
 }
 
-/// The label similarity of two objects: the best over their top-3 voted labels, lowered by 0.7 when
-/// their (informative) categories differ.
+/// The label similarity of two objects: the best over their [`TOP_LABELS`] voted labels, lowered by
+/// [`CATEGORY_CLASH_FACTOR`] when their (informative) categories differ.
 pub fn label_similarity(sim: &dyn LabelSimilarity, a: &ObjectNode, b: &ObjectNode) -> f64 {
     let top = |n: &ObjectNode| {
         let mut v: Vec<(&str, u32)> = n.label_votes().iter().collect();
         v.sort_by(|x, y| y.1.cmp(&x.1).then(x.0.cmp(y.0)));
-        v.into_iter().take(3).map(|(l, _)| l.to_string()).collect::<Vec<_>>()
+        v.into_iter().take(TOP_LABELS).map(|(l, _)| l.to_string()).collect::<Vec<_>>()
     };
     let (la, lb) = (top(a), top(b));
     let mut best = sim.similarity(a.label(), b.label());
@@ -137,7 +248,7 @@ pub fn label_similarity(sim: &dyn LabelSimilarity, a: &ObjectNode, b: &ObjectNod
     }
     let informative = |c: &str| !c.is_empty() && c != "other";
     if informative(&a.category) && informative(&b.category) && a.category != b.category {
-        best *= 0.7;
+        best *= CATEGORY_CLASH_FACTOR;
     }
     best
 }
@@ -201,61 +312,50 @@ pub fn decide(
         ..Default::default()
     };
     let x = ctx.extra_overlap;
-    let geom = e.point_overlap.max(0.9 * e.box_overlap);
+    e.overlap = e.point_overlap.max(BOX_OVERLAP_WEIGHT * e.box_overlap);
+    let geom = e.overlap;
     let seen_apart = seen_inside.is_some_and(|s| s < cfg.seen_inside_min);
     let touching = e.gap_m <= f64::from(ctx.voxel_m) * f64::from(cfg.overlap_radius_voxels);
     // The smaller one's centroid inside the larger one's box: a sliver of its surface.
     let (small, large) = if object_size(node) <= object_size(cand) { (node, cand) } else { (cand, node) };
-    let within = large.bbox().inflated(2.0 * f64::from(ctx.voxel_m)).contains(&small.centroid());
-    e.same_surface = shared_chunk
+    let within =
+        large.bbox().inflated(WITHIN_BOX_MARGIN_VOXELS * f64::from(ctx.voxel_m)).contains(&small.centroid());
+    let same_surface = shared_chunk
         && e.label >= cfg.strong_label
         && touching
         && (within || centroid_distance_m <= cfg.same_surface_sizes * size_m);
-    let verdict: (bool, String) = if e.same_surface {
-        (false, "one frame showed both, yet they lie on one surface: the new one is mis-grounded".into())
+    e.rule = if same_surface {
+        Rule::SameSurface
     } else if shared_chunk {
-        (false, "one frame showed both".into())
+        Rule::ShownTogether
     } else if e.label < cfg.min_label {
-        (false, format!("labels unrelated ({:.2} < {:.2})", e.label, cfg.min_label))
+        Rule::LabelsUnrelated
     } else if e.label >= cfg.strong_label && geom >= cfg.strong_label_overlap + x {
-        (true, format!("overlap {geom:.2} with the same kind of label"))
+        Rule::SameKindOverlap
     } else if e.label >= cfg.weak_label && geom >= cfg.weak_label_overlap + x {
-        (true, format!("overlap {geom:.2} with a related label"))
+        Rule::RelatedLabelOverlap
     } else if e.point_overlap >= cfg.point_overlap_alone + x {
-        (true, format!("point overlap {:.2} alone", e.point_overlap))
+        Rule::PointOverlapAlone
     } else if e.label < cfg.strong_label {
-        (false, format!("related label ({:.2}) without enough overlap ({geom:.2})", e.label))
+        Rule::RelatedLabelTooLittleOverlap
     } else if crowded && (cfg.proximity || cfg.uncertainty_tolerance) {
-        (false, "several of this kind close together: overlap needed".into())
+        Rule::Crowded
     } else if cfg.proximity
         && ctx.adjacency
         && size_m >= cfg.adjacent_min_size_m
         && e.gap_m <= cfg.relative_gap * size_m
         && seen_inside.is_some_and(|s| s >= cfg.seen_inside_min)
     {
-        (
-            true,
-            format!(
-                "adjacent part ({:.2} m gap), seen inside the boxes ({:.2})",
-                e.gap_m,
-                seen_inside.unwrap_or(0.0)
-            ),
-        )
+        Rule::AdjacentPart
     } else if cfg.uncertainty_tolerance && centroid_distance_m <= tolerance_m && !seen_apart {
-        (true, format!("centroids {centroid_distance_m:.2} m apart, within the tolerance {tolerance_m:.2} m"))
+        Rule::WithinTolerance
     } else if seen_apart {
-        (false, format!("seen outside the boxes ({:.2})", seen_inside.unwrap_or(0.0)))
+        Rule::SeenOutside
     } else {
-        (
-            false,
-            format!(
-                "too far: overlap {geom:.2}, gap {:.2} m, centroids {centroid_distance_m:.2} m (tolerance {tolerance_m:.2} m)",
-                e.gap_m
-            ),
-        )
+        Rule::TooFar
     };
-    (e.accepted, e.verdict) = verdict;
-    e.score = geom + e.label + 0.1 * e.description - 0.1 * (centroid_distance_m / size_m).min(3.0);
+    e.score = geom + e.label + DESCRIPTION_WEIGHT * e.description
+        - DISTANCE_PENALTY * (centroid_distance_m / size_m).min(DISTANCE_PENALTY_MAX_SIZES);
     e
 }
 
@@ -278,10 +378,314 @@ pub fn shown_side_by_side(a: &ObjectNode, b: &ObjectNode, whole_chunk: bool) -> 
 
 fn best_description_similarity(a: &ObjectNode, b: &ObjectNode) -> f64 {
     let mut best = 0.0f64;
-    for x in a.descriptions.iter().rev().take(3) {
-        for y in b.descriptions.iter().rev().take(3) {
+    for x in a.descriptions.iter().rev().take(RECENT_DESCRIPTIONS) {
+        for y in b.descriptions.iter().rev().take(RECENT_DESCRIPTIONS) {
             best = best.max(description_similarity(x, y));
         }
     }
     best
+}
+
+/// The association step over the graph: finds, for an object, the graph object it is (if any), with
+/// the evidence on every candidate near it.
+pub(crate) struct Associator<'a> {
+    /// The graph searched.
+    pub graph: &'a SceneGraph,
+    /// Thresholds.
+    pub config: &'a AssociationConfig,
+    /// Label similarity.
+    pub similarity: &'a dyn LabelSimilarity,
+    /// Position uncertainty of the graph's objects.
+    pub uncertainty: &'a BTreeMap<ObjectId, ObjectUncertainty>,
+}
+
+impl Associator<'_> {
+    /// Position standard deviation of a graph object, metres.
+    pub(crate) fn sigma_of(&self, id: ObjectId) -> f64 {
+        let d = self.config.sigma_default_m;
+        self.uncertainty.get(&id).map_or(d, |u| u.sigma_m(d))
+    }
+
+    /// The best graph object that `node` is the same physical object as, if any, and the evidence on
+    /// every candidate. `views` are the node's chunk views where it is new (not when healing); `extra`
+    /// raises the overlap thresholds.
+    pub(crate) fn find_match(
+        &self,
+        node: &ObjectNode,
+        node_sigma_m: f64,
+        views: Option<&ObjectViews<'_>>,
+        extra: f64,
+    ) -> (Option<ObjectId>, Vec<Evidence>) {
+        let cfg = self.config;
+        let voxel_m = self.graph.config().voxel_size_m;
+        let ctx = Context { config: cfg, voxel_m, extra_overlap: extra, adjacency: views.is_some() };
+        let margin = if cfg.uncertainty_tolerance || cfg.proximity {
+            cfg.search_margin_m.max(cfg.max_tolerance_m)
+        } else {
+            cfg.search_margin_m
+        };
+        let mut out = Vec::new();
+        let mut best: Option<(f64, ObjectId)> = None;
+        for cand in self.graph.objects_near(node.bbox(), margin) {
+            let Some(other) = self.graph.object(cand) else { continue };
+            if std::ptr::eq(other, node) {
+                continue;
+            }
+            // Cheap vetoes first: the expensive evidence is only gathered for plausible candidates.
+            let shared = shown_side_by_side(node, other, cfg.whole_chunk_veto);
+            let label = label_similarity(self.similarity, node, other);
+            let near = node.bbox().distance_to_box(other.bbox()) <= cfg.search_margin_m;
+            let overlap = if !shared && label >= cfg.min_label && near {
+                overlap(node, other, cfg, voxel_m)
+            } else {
+                (0.0, 0.0)
+            };
+            let strong = !shared && label >= cfg.strong_label;
+            let seen_inside = match views {
+                Some(v) if strong => seen_inside_share(v, other, cfg.seen_inside_points),
+                _ => None,
+            };
+            let crowded = strong && self.crowded(node, cand, other, node_sigma_m);
+            let measured = Measured { label, shown_together: shared, overlap, seen_inside, crowded };
+            let e = decide(&ctx, node, node_sigma_m, cand, other, self.sigma_of(cand), measured);
+            if e.accepted() && best.is_none_or(|(s, _)| e.score > s) {
+                best = Some((e.score, cand));
+            }
+            out.push(e);
+        }
+        (best.map(|(_, id)| id), out)
+    }
+
+    /// Whether other objects of `node`'s kind stand close to the candidate (besides it and `node`).
+    fn crowded(&self, node: &ObjectNode, cand_id: ObjectId, cand: &ObjectNode, node_sigma_m: f64) -> bool {
+        let cfg = self.config;
+        let tol =
+            (cfg.tolerance_sigmas * node_sigma_m.hypot(self.sigma_of(cand_id))).min(cfg.max_tolerance_m);
+        let radius = cfg.crowd_radius_factor * object_size(cand).max(tol);
+        self.graph.objects_near(cand.bbox(), radius).into_iter().any(|id| {
+            id != cand_id
+                && self.graph.object(id).is_some_and(|o| {
+                    !std::ptr::eq(o, node)
+                        && (o.centroid() - cand.centroid()).norm() <= radius + object_size(o) / 2.0
+                        && label_similarity(self.similarity, node, o) >= cfg.strong_label
+                })
+        })
+    }
+}
+
+/// Geometric overlap of two objects: (share of points near the other cloud, taking the larger of the two
+/// directions; intersection volume of the boxes over the smaller box's volume).
+fn overlap(a: &ObjectNode, b: &ObjectNode, cfg: &AssociationConfig, voxel_m: f32) -> (f64, f64) {
+    let boxes = {
+        // Each point stands for a voxel: grow the boxes by half a voxel so that a surface seen flat (the
+        // back of a sofa) still has a volume.
+        let half = f64::from(voxel_m) / 2.0; // half a voxel on each side
+        let (ba, bb) = (a.bbox().inflated(half), b.bbox().inflated(half));
+        let inter = ba.intersection_volume(&bb);
+        let small = ba.volume().min(bb.volume());
+        if small > 0.0 { (inter / small).clamp(0.0, 1.0) } else { 0.0 }
+    };
+    let radius = cfg.overlap_radius_voxels * voxel_m;
+    let share = |from: &PointCloud, to: &PointCloud| -> f64 {
+        if from.is_empty() || to.is_empty() {
+            return 0.0;
+        }
+        let tree = KdTree::new(&to.points);
+        let step = (from.len() / cfg.overlap_samples).max(1);
+        let (mut hit, mut n) = (0usize, 0usize);
+        for p in from.points.iter().step_by(step) {
+            n += 1;
+            if tree.nearest_one(p).is_some_and(|nb| nb.distance_sq <= radius * radius) {
+                hit += 1;
+            }
+        }
+        hit as f64 / n.max(1) as f64
+    };
+    let points = share(a.cloud(), b.cloud()).max(share(b.cloud(), a.cloud()));
+    (points, boxes)
+}
+
+/// Where the new object's views see a candidate's points (a sample of them): the share seen inside
+/// the new object's boxes, when at least `min_points` are seen at all.
+fn seen_inside_share(views: &ObjectViews<'_>, cand: &ObjectNode, min_points: usize) -> Option<f64> {
+    let pts = &cand.cloud().points;
+    let step = (pts.len() / SEEN_INSIDE_SAMPLES).max(1);
+    let (mut inside, mut outside) = (0usize, 0usize);
+    for p in pts.iter().step_by(step) {
+        let v = views.vote(&p.cast::<f64>(), None);
+        if v.agree > v.disagree {
+            inside += 1;
+        } else if v.disagree > v.agree {
+            outside += 1;
+        }
+    }
+    let seen = inside + outside;
+    (seen >= min_points.max(1)).then(|| inside as f64 / seen as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zing3d_geometry::WorldUp;
+    use zing3d_geometry::nalgebra::Point3;
+    use zing3d_graph::{GraphConfig, Observation};
+
+    use zing3d_vocab::HeadNounSimilarity;
+
+    /// A box-shaped surface sample: points on the faces selected by `faces` (x-, x+, y-, y+, z+).
+    fn shell(min: [f32; 3], max: [f32; 3], faces: [bool; 5]) -> PointCloud {
+        let mut pts = Vec::new();
+        let step = 0.02f32;
+        let n = |a: f32, b: f32| ((b - a) / step).round() as i32;
+        for i in 0..=n(min[0], max[0]) {
+            for j in 0..=n(min[1], max[1]) {
+                for k in 0..=n(min[2], max[2]) {
+                    let p = [min[0] + i as f32 * step, min[1] + j as f32 * step, min[2] + k as f32 * step];
+                    let on = [
+                        faces[0] && i == 0,
+                        faces[1] && i == n(min[0], max[0]),
+                        faces[2] && j == 0,
+                        faces[3] && j == n(min[1], max[1]),
+                        faces[4] && k == n(min[2], max[2]),
+                    ];
+                    if on.iter().any(|&b| b) {
+                        pts.push(Point3::new(p[0], p[1], p[2]));
+                    }
+                }
+            }
+        }
+        PointCloud::from_points(pts)
+    }
+
+    fn node(label: &str, cloud: PointCloud, chunk: u32) -> ObjectNode {
+        let mut n = ObjectNode::from_cloud(label, cloud, WorldUp::z_up()).unwrap();
+        n.category = "furniture".into();
+        n.sources.insert(zing3d_graph::ChunkSource { chunk, chunk_object: 1 });
+        n
+    }
+
+    /// A graph of one object and what association reads beside it.
+    struct Fixture {
+        graph: SceneGraph,
+        config: AssociationConfig,
+        uncertainty: BTreeMap<ObjectId, ObjectUncertainty>,
+    }
+
+    impl Fixture {
+        /// The match for `node` (a new object, no views at hand) and the evidence.
+        fn find_match(&self, node: &ObjectNode, sigma_m: f64) -> (Option<ObjectId>, Vec<Evidence>) {
+            let a = Associator {
+                graph: &self.graph,
+                config: &self.config,
+                similarity: &HeadNounSimilarity,
+                uncertainty: &self.uncertainty,
+            };
+            a.find_match(node, sigma_m, None, 0.0)
+        }
+    }
+
+    /// A kind and its general kind ("office chair", "chair") must count as the same kind: the
+    /// vocabulary's hypernym similarity stays at or above the "same kind" threshold.
+    #[test]
+    fn hypernym_similarity_stays_above_the_same_kind_threshold() {
+        let strong = AssociationConfig::default().strong_label;
+        assert!(zing3d_vocab::labels::HYPERNYM >= strong);
+        for &(kind, general) in zing3d_vocab::labels::HYPERNYMS {
+            let s = HeadNounSimilarity.similarity(kind, general);
+            assert!(s >= strong, "{kind} / {general}: {s} < {strong}");
+        }
+    }
+
+    fn mapper_with(existing: ObjectNode) -> Fixture {
+        let mut graph = SceneGraph::new(GraphConfig::default()).unwrap();
+        graph.insert_object(existing);
+        Fixture { graph, config: AssociationConfig::default(), uncertainty: BTreeMap::new() }
+    }
+
+    #[test]
+    fn two_chairs_side_by_side_stay_two() {
+        // Two 0.5 m chairs, 5 cm apart: same label, touching neighbourhoods, no shared volume.
+        let all = [true; 5];
+        let m = mapper_with(node("wooden chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 0));
+        let other = node("wooden chair", shell([0.55, 0.0, 0.0], [1.05, 0.5, 0.9], all), 1);
+        assert_eq!(m.find_match(&other, 0.04).0, None);
+        // The same chair seen again (shifted 1 cm by pose noise) is found.
+        let again = node("chair", shell([0.01, 0.0, 0.0], [0.51, 0.5, 0.9], all), 1);
+        assert_eq!(m.find_match(&again, 0.04).0, Some(ObjectId(0)));
+    }
+
+    #[test]
+    fn a_sofa_seen_from_two_sides_stays_one() {
+        // Front view: the front face and the seat top; back view: the back face. The surfaces barely
+        // share points, but the back view's box lies inside the front view's.
+        let front =
+            node("grey sofa", shell([0.0, 0.0, 0.0], [2.0, 0.9, 0.8], [false, false, true, false, true]), 0);
+        let back = node(
+            "gray couch",
+            shell([0.0, 0.0, 0.0], [2.0, 0.9, 0.8], [false, false, false, true, false]),
+            1,
+        );
+        let m = mapper_with(front);
+        assert_eq!(m.find_match(&back, 0.04).0, Some(ObjectId(0)));
+        // A lamp standing in the sofa's box region is not merged into it.
+        let lamp = node("floor lamp", shell([1.8, 0.7, 0.0], [1.95, 0.85, 0.8], [true; 5]), 1);
+        assert_eq!(m.find_match(&lamp, 0.04).0, None);
+    }
+
+    #[test]
+    fn objects_one_frame_showed_side_by_side_are_never_merged() {
+        let all = [true; 5];
+        let seen_in = |mut n: ObjectNode, frame: u32| {
+            n.observations.push(Observation {
+                chunk: 3,
+                frame_index: frame,
+                frame_name: format!("{frame}"),
+                bbox_px: [0.0; 4],
+                mask_pixels: 100,
+                num_points: 100,
+            });
+            n
+        };
+        let m = mapper_with(seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 30));
+        let same_frame = seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 30);
+        assert_eq!(m.find_match(&same_frame, 0.04).0, None);
+        // Two ids of one chunk that never share a frame: the VLM may have failed to associate its
+        // views; the geometry decides.
+        let other_frame = seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 35);
+        assert_eq!(m.find_match(&other_frame, 0.04).0, Some(ObjectId(0)));
+        // The same frame's second chair grounded on the first one's back (a sliver touching it): kept
+        // apart, and flagged as lying on its surface, so the chunk drops it.
+        let sliver = seen_in(node("chair", shell([0.0, 0.5, 0.5], [0.5, 0.52, 0.9], all), 3), 30);
+        let (found, evidence) = m.find_match(&sliver, 0.04);
+        assert_eq!(found, None);
+        assert_eq!(evidence[0].rule, Rule::SameSurface, "{:?}", evidence[0]);
+        // A second chair standing beside the first in that frame is not.
+        let beside = seen_in(node("chair", shell([0.55, 0.0, 0.0], [1.05, 0.5, 0.9], all), 3), 30);
+        let (found, evidence) = m.find_match(&beside, 0.04);
+        assert!(found.is_none() && evidence[0].rule == Rule::ShownTogether, "{:?}", evidence[0]);
+    }
+
+    #[test]
+    fn uncertainty_heals_a_far_offset_but_not_two_neighbours() {
+        let all = [true; 5];
+        let cfg = AssociationConfig::default();
+        let far = ObjectUncertainty::of_observation(&cfg, 4.0, 2, 0.0);
+        // A vase 4 m away, placed 18 cm apart by two chunks: the clouds do not touch.
+        let mut m = mapper_with(node("vase", shell([0.0, 0.0, 0.0], [0.12, 0.12, 0.25], all), 0));
+        m.uncertainty.insert(ObjectId(0), far);
+        let sigma = far.sigma_m(cfg.sigma_default_m);
+        let moved = node("white vase", shell([0.18, 0.0, 0.0], [0.3, 0.12, 0.25], all), 1);
+        let (found, evidence) = m.find_match(&moved, sigma);
+        assert_eq!(found, Some(ObjectId(0)), "{evidence:?}");
+        assert_eq!(evidence[0].rule, Rule::WithinTolerance, "{}", evidence[0].verdict());
+        // Switched off, the same pair stays apart.
+        m.config.uncertainty_tolerance = false;
+        assert_eq!(m.find_match(&moved, sigma).0, None);
+        // Two mugs 20 cm apart, however uncertain, are two: their centroids are two sizes apart.
+        let mut m = mapper_with(node("mug", shell([0.0, 0.0, 0.0], [0.08, 0.08, 0.1], all), 0));
+        m.uncertainty.insert(ObjectId(0), far);
+        let other = node("mug", shell([0.2, 0.0, 0.0], [0.28, 0.08, 0.1], all), 1);
+        let (found, evidence) = m.find_match(&other, sigma);
+        assert_eq!(found, None, "{evidence:?}");
+    }
 }

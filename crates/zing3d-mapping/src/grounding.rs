@@ -14,9 +14,13 @@
 //!
 //! A model-based grounder (Grounded-SAM 2, SAM) implements the same [`Grounder`] trait.
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::{DepthImage, Frame, Mask, PixelRect};
-use zing3d_scene2d::{MASK_THRESHOLD, ObjectView, PixelBox};
+use zing3d_scene2d::{ChunkObject, MASK_THRESHOLD, ObjectView, PixelBox};
+
+use crate::depth_layers::{NEAREST_LAYER_DEPTH_M, dominant_depths, valley_between};
 
 /// A view's grounded pixels.
 #[derive(Debug, Clone)]
@@ -184,94 +188,6 @@ fn central(r: PixelRect, margin: f32) -> PixelRect {
     PixelRect::new(x0 + mx, y0 + my, (x1 - mx).max(x0 + mx + 1).min(x1), (y1 - my).max(y0 + my + 1).min(y1))
 }
 
-/// Bins per layer width in the depth histogram of [`dominant_depths`].
-const BINS_PER_LAYER: i64 = 4;
-
-/// The depths of the surfaces that fill most of the samples, densest first: peaks of a histogram over
-/// log-depth (a layer is `width_at_1m` wide at 1 m and proportionally wider beyond), each peak's mass
-/// the samples within three quarters of a layer width around it. A further peak needs `min_share` of all samples and
-/// must lie at least one layer width from the peaks already taken; its depth is the median of its
-/// window's samples.
-fn dominant_depths(mut depths: Vec<f32>, width_at_1m: f32, max_layers: usize, min_share: f32) -> Vec<f32> {
-    depths.retain(|d| d.is_finite() && *d > 0.0);
-    if depths.is_empty() {
-        return Vec::new();
-    }
-    depths.sort_by(f32::total_cmp);
-    let delta = f64::from(width_at_1m.max(1e-3)) / BINS_PER_LAYER as f64;
-    let bin_of = |d: f32| (f64::from(d.max(0.3)).ln() / delta).floor() as i64;
-    let (first, last) = (bin_of(depths[0]), bin_of(depths[depths.len() - 1]));
-    let n = (last - first + 1) as usize;
-    let mut counts = vec![0usize; n];
-    for &d in &depths {
-        counts[(bin_of(d) - first) as usize] += 1;
-    }
-    // Peaks of the mass within three bins (three quarters of a layer width): narrow enough that a
-    // surface 1.2 layer widths behind another still makes its own peak.
-    let half = 1;
-    let mass = |b: i64| -> usize {
-        (b - half..=b + half).filter(|&x| x >= 0 && x < n as i64).map(|x| counts[x as usize]).sum()
-    };
-    let masses: Vec<usize> = (0..n as i64).map(mass).collect();
-    let mut peaks: Vec<i64> = (0..n as i64)
-        .filter(|&b| {
-            let m = masses[b as usize];
-            m > 0 && (b - half..=b + half).all(|x| x < 0 || x >= n as i64 || masses[x as usize] <= m)
-        })
-        .collect();
-    peaks.sort_by(|a, b| masses[*b as usize].cmp(&masses[*a as usize]).then(a.cmp(b)));
-    let total = depths.len();
-    let mut taken: Vec<i64> = Vec::new();
-    let mut out = Vec::new();
-    for b in peaks {
-        if out.len() >= max_layers {
-            break;
-        }
-        if !taken.is_empty() && (masses[b as usize] as f32) < min_share * total as f32 {
-            break;
-        }
-        if taken.iter().any(|&t| (t - b).abs() < BINS_PER_LAYER) {
-            continue;
-        }
-        taken.push(b);
-        let lo = depths.partition_point(|&d| bin_of(d) < first + b - half);
-        let hi = depths.partition_point(|&d| bin_of(d) <= first + b + half);
-        out.push(depths[((lo + hi) / 2).min(depths.len() - 1)]);
-    }
-    out
-}
-
-/// Whether the sorted depths have a valley between surfaces at `a` and `b`: somewhere in the middle
-/// 60% between them (the sparsest of four windows) the depths are at most as dense as at
-/// the sparser of the two surfaces (within half a layer width of each) times [`VALLEY_DEPTH`].
-fn valley_between(sorted: &[f32], a: f32, b: f32, width_at_1m: f32) -> bool {
-    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-    let count = |x: f32, y: f32| {
-        let i = sorted.partition_point(|&d| d < x);
-        let j = sorted.partition_point(|&d| d <= y);
-        j.saturating_sub(i) as f32
-    };
-    let half = |d: f32| 0.5 * width_at_1m * d.max(0.3);
-    let peak = |d: f32| count(d - half(d), d + half(d)) / (2.0 * half(d));
-    let span = hi - lo;
-    if span <= 0.0 {
-        return false;
-    }
-    let q = 0.6 * span / 4.0;
-    let sparsest = (0..4)
-        .map(|k| {
-            let x = lo + 0.2 * span + k as f32 * q;
-            count(x, x + q) / q
-        })
-        .fold(f32::INFINITY, f32::min);
-    sparsest <= VALLEY_DEPTH * peak(lo).min(peak(hi))
-}
-
-/// A valley between two surfaces is at most this dense relative to the sparser surface. A single
-/// surface seen obliquely (a table top running away from the camera) spreads over depth with a density
-/// that changes slowly (well within a factor of 2 over its middle), so half is a gap, not a slope.
-const VALLEY_DEPTH: f32 = 0.5;
-
 /// Grows the object's depth layer inside `allowed` pixels (row-major within `r`) from seed pixels.
 fn grow_layer<F: Fn(u32, u32) -> bool>(
     depth: &DepthImage,
@@ -293,7 +209,7 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
     let mut visited = vec![false; ((x1 - x0) * (y1 - y0)) as usize];
     let idx = |u: u32, v: u32| ((v - y0) * (x1 - x0) + (u - x0)) as usize;
     let on_grid = |a: u32| a.div_ceil(s) * s;
-    let layer_tol = cfg.layer_width_m * seed_depth.max(0.3);
+    let layer_tol = cfg.layer_width_m * seed_depth.max(NEAREST_LAYER_DEPTH_M);
     let mut stack: Vec<(u32, u32)> = Vec::new();
     let mut kept = 0usize;
     let PixelRect { x0: sx0, y0: sy0, x1: sx1, y1: sy1 } = seed_region;
@@ -415,7 +331,7 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
         ((area / MAX_SAMPLES).sqrt().ceil() as usize).clamp(1, cfg.pixel_stride.max(1) as usize)
     };
     let mut samples = collect_every(seed_region, step_for(seed_region));
-    if samples.len() < 10 {
+    if samples.len() < MIN_SEED_SAMPLES {
         seed_region = r;
         samples = collect_every(r, 1);
     }
@@ -430,7 +346,7 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
     // slatted object may not fill the centre), one more serves the valley test.
     let whole_seeds = dominant_depths(whole.clone(), cfg.layer_width_m, max_layers + 1, cfg.min_layer_share);
     let distinct = |seeds: &[(f32, PixelRect)], d: f32| {
-        seeds.iter().all(|(s, _)| (s - d).abs() > cfg.layer_width_m * d.max(0.3))
+        seeds.iter().all(|(s, _)| (s - d).abs() > cfg.layer_width_m * d.max(NEAREST_LAYER_DEPTH_M))
     };
     if seed_region != r {
         for &d in whole_seeds.iter().take(max_layers) {
@@ -497,6 +413,10 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
 
 /// Depth samples taken from a box for its histogram, at most (about).
 const MAX_SAMPLES: f64 = 6000.0;
+
+/// Fewer valid depth samples than this in the box's centre make no histogram: the whole box is
+/// sampled instead (a thin or ring-shaped object, a centre lost to depth holes).
+const MIN_SEED_SAMPLES: usize = 10;
 
 /// A layer whose surface crosses at least this share of its box's edge runs out of the box: a
 /// background surface, not an object inside a loose box.
@@ -584,6 +504,34 @@ pub fn grounder(kind: GroundingKind, config: DepthLayerConfig) -> Box<dyn Ground
         GroundingKind::Mask => Box::new(MaskGrounder { config }),
         GroundingKind::Instance => Box::new(InstanceGrounder { config }),
     }
+}
+
+/// The object with its boxes in depth pixels. VLM boxes are drawn on the colour image, which may have
+/// its own intrinsics (sensors whose colour is not registered to depth, as 7-Scenes'); a box is mapped
+/// through the cameras' shared optical axis. VLM masks of such views are dropped (the box stands in).
+pub(crate) fn in_depth_pixels<'a>(object: &'a ChunkObject, frames: &[Frame]) -> Cow<'a, ChunkObject> {
+    let differs = |i: usize| frames.get(i).is_some_and(|f| f.color_intrinsics.is_some());
+    if !object.views.iter().any(|v| differs(v.frame)) {
+        return Cow::Borrowed(object);
+    }
+    let mut o = object.clone();
+    for v in &mut o.views {
+        let Some(f) = frames.get(v.frame) else { continue };
+        let Some(c) = &f.color_intrinsics else { continue };
+        let d = &f.intrinsics;
+        let (w, h) = (f64::from(f.depth.width()), f64::from(f.depth.height()));
+        let mu = |u: f64| (d.cx + d.fx * (u - c.cx) / c.fx).clamp(0.0, w);
+        let mv = |y: f64| (d.cy + d.fy * (y - c.cy) / c.fy).clamp(0.0, h);
+        let b = v.box_px;
+        v.box_px = zing3d_scene2d::PixelBox {
+            x_min: mu(b.x_min),
+            y_min: mv(b.y_min),
+            x_max: mu(b.x_max),
+            y_max: mv(b.y_max),
+        };
+        v.mask = None;
+    }
+    Cow::Owned(o)
 }
 
 #[cfg(test)]

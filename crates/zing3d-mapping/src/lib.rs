@@ -19,18 +19,24 @@
 
 mod association;
 mod config;
+mod depth_layers;
 mod error;
 mod grounding;
 mod lift;
 mod mapper;
 mod multiview;
 mod relations;
-mod semantics;
+mod report;
+mod rooms;
 mod structure;
 #[cfg(test)]
 mod test_frame;
 
-pub use association::{Evidence, ObjectUncertainty};
+pub use association::{
+    BOX_OVERLAP_WEIGHT, CATEGORY_CLASH_FACTOR, DESCRIPTION_WEIGHT, DISTANCE_PENALTY,
+    DISTANCE_PENALTY_MAX_SIZES, Evidence, ObjectUncertainty, RECENT_DESCRIPTIONS, Rule, SEEN_INSIDE_SAMPLES,
+    TOP_LABELS, WITHIN_BOX_MARGIN_VOXELS,
+};
 pub use config::{AssociationConfig, CentroidConfig, CentroidMethod, MappingConfig, RoomConfig};
 pub use error::{MappingError, Result};
 pub use grounding::{
@@ -38,11 +44,11 @@ pub use grounding::{
     grounder,
 };
 pub use lift::{Integrated, LiftConfig, Lifted, LiftedView, clean, integrate, lift};
-pub use mapper::{
-    AssociationRecord, CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, Mapper,
-    MapperState, ObjectPreview, StageTimings,
-};
+pub use mapper::Mapper;
 pub use multiview::{LayerScore, MultiViewConfig, ObjectViews, Votes};
 pub use relations::{RelationCheckConfig, check_predicate};
-pub use semantics::{HeadNounSimilarity, LabelSimilarity, LabelWords, description_similarity};
+pub use report::{
+    AssociationRecord, CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, MapperState,
+    ObjectPreview, Outcome, Stage, StageTimings,
+};
 pub use structure::{Structure, StructureConfig, StructureState, Traversability};

@@ -12,8 +12,20 @@ use zing3d_geometry::{
     largest_cluster_indices, statistical_outlier_indices,
 };
 
+use std::collections::BTreeSet;
+
+use zing3d_geometry::WorldUp;
+use zing3d_geometry::nalgebra::Point3;
+use zing3d_graph::{ObjectNode, Observation};
+use zing3d_scene2d::ChunkObject;
+
+use crate::association::ObjectUncertainty;
+use crate::config::MappingConfig;
 use crate::error::Result;
 use crate::grounding::Grounding;
+use crate::multiview::ObjectViews;
+use crate::report::CentroidEvidence;
+use crate::structure::Structure;
 
 /// Settings of lifting.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -151,4 +163,107 @@ pub fn clean(
     }
     let removed = before - cloud.len();
     Ok(Lifted { cloud, support, view_points, removed })
+}
+/// The lift step of the engine: a grounded chunk object becomes a graph node with its centroid
+/// evidence and position uncertainty.
+pub(crate) struct ObjectLifter<'a> {
+    /// The engine's settings.
+    pub config: &'a MappingConfig,
+    /// The structural-surface model (points on it are dropped).
+    pub structure: &'a Structure,
+    /// The world's up axis.
+    pub up: WorldUp,
+}
+
+/// A chunk object lifted to 3D, ready to associate.
+pub(crate) struct LiftedObject {
+    /// The object as a graph node (not yet inserted).
+    pub node: ObjectNode,
+    /// Its chunk centroid as evidence.
+    pub evidence: Option<CentroidEvidence>,
+    /// How well this observation places it.
+    pub uncertainty: ObjectUncertainty,
+    /// Voxels dropped as floor, ceiling, wall or support surface.
+    pub structural: usize,
+    /// Voxels carved by the other views.
+    pub carved: usize,
+}
+
+impl ObjectLifter<'_> {
+    /// Lifts the grounded views: back-projection into one voxel grid, structural points dropped,
+    /// points the other views see outside the boxes carved, the largest cluster kept. `None` (with a
+    /// warning) when too little is left.
+    pub(crate) fn lift(
+        &self,
+        object: &ChunkObject,
+        ci: usize,
+        frames: &[Frame],
+        groundings: &[(usize, Grounding)],
+        views: &ObjectViews<'_>,
+        warnings: &mut Vec<String>,
+    ) -> Result<Option<LiftedObject>> {
+        let cfg = self.config;
+        let lifted_views: Vec<LiftedView<'_>> =
+            groundings.iter().map(|(i, g)| LiftedView { frame: &frames[*i], grounding: g }).collect();
+        let raw = integrate(&lifted_views, &cfg.lift, cfg.depth_layer.pixel_stride)?;
+        let (mut keep, _) = self.structure.keep_indices(&raw.cloud.points);
+        let kept: Vec<Point3<f32>> = keep.iter().map(|&i| raw.cloud.points[i]).collect();
+        let support = self.structure.support_surface_indices(&kept);
+        if !support.is_empty() {
+            let drop: BTreeSet<usize> = support.into_iter().collect();
+            keep = keep.into_iter().enumerate().filter(|(k, _)| !drop.contains(k)).map(|(_, i)| i).collect();
+        }
+        let structural = raw.cloud.len() - keep.len();
+        let cloud = raw.cloud.select(&keep);
+        let counts: Vec<u32> = keep.iter().map(|&i| raw.counts[i]).collect();
+        let (keep, quality) = views.carve(&cloud.points);
+        let carved = cloud.len() - keep.len();
+        let support: Vec<f32> = keep.iter().zip(&quality).map(|(&i, &q)| counts[i] as f32 * q).collect();
+        let lifted: Lifted = clean(cloud.select(&keep), support, raw.view_points, &cfg.lift)?;
+        if lifted.cloud.len() < cfg.lift.min_points {
+            warnings.push(format!(
+                "chunk {ci} object {} ({}): {} points after cleaning, fewer than {}: dropped",
+                object.id,
+                object.label,
+                lifted.cloud.len(),
+                cfg.lift.min_points
+            ));
+            return Ok(None);
+        }
+        let evidence =
+            zing3d_geometry::weighted_robust_centroid(&lifted.cloud.points, &lifted.support).map(|c| {
+                let w: f64 = lifted.support.iter().map(|&s| f64::from(s)).sum();
+                CentroidEvidence { weight: w, weighted_sum: [c.x * w, c.y * w, c.z * w] }
+            });
+        let mean_depth = groundings.iter().map(|(_, g)| f64::from(g.seed_depth_m)).sum::<f64>()
+            / groundings.len().max(1) as f64;
+        let uncertainty = ObjectUncertainty::of_observation(
+            &cfg.association,
+            mean_depth,
+            groundings.len(),
+            views.border_cut_share(),
+        );
+        let up = self.up;
+        let Some(mut node) = ObjectNode::from_cloud(&object.label, lifted.cloud, up) else {
+            warnings.push(format!("chunk {ci} object {}: no finite points", object.id));
+            return Ok(None);
+        };
+        node.category = object.category.clone();
+        node.descriptions.push(object.description.clone());
+        node.sources.insert(zing3d_graph::ChunkSource { chunk: ci as u32, chunk_object: object.id });
+        node.confidence = 1.0 - (-(groundings.len() as f64) / 3.0).exp();
+        for ((i, g), n) in groundings.iter().zip(&lifted.view_points) {
+            let b = object.views.iter().find(|v| v.frame == *i).map(|v| v.box_px);
+            node.observations.push(Observation {
+                chunk: ci as u32,
+                frame_index: frames[*i].index as u32,
+                frame_name: frames[*i].name.clone(),
+                bbox_px: b
+                    .map_or([0.0; 4], |b| [b.x_min as f32, b.y_min as f32, b.x_max as f32, b.y_max as f32]),
+                mask_pixels: g.pixels as u32,
+                num_points: *n as u32,
+            });
+        }
+        Ok(Some(LiftedObject { node, evidence, uncertainty, structural, carved }))
+    }
 }

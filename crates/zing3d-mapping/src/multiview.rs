@@ -272,6 +272,53 @@ impl<'a> ObjectViews<'a> {
         }
         LayerScore { votes, points }
     }
+    /// The candidate layer of view `view` (index among the object's views) that the object is on: the
+    /// one the other views agree with, off structural surfaces (`is_structural`), that stays inside
+    /// its box and spans it, with the densest (rank 0) preferred where the views are silent:
+    ///
+    /// `score = vote balance - structural_penalty * structural share - continuation_penalty *
+    /// continuation + coverage_bonus * coverage (+ density_prior for rank 0)`.
+    ///
+    /// Without [`MultiViewConfig::layer_agreement`], or with one candidate, the densest. `context`
+    /// names the object and frame in the debug log.
+    pub fn choose_layer(
+        &self,
+        view: usize,
+        candidates: &[Grounding],
+        is_structural: impl Fn(&Point3<f64>) -> bool,
+        context: impl Fn() -> String,
+    ) -> usize {
+        let mv = &self.config;
+        if candidates.len() <= 1 || !mv.layer_agreement {
+            return 0;
+        }
+        let mut best = (f64::NEG_INFINITY, 0usize);
+        for (rank, c) in candidates.iter().enumerate() {
+            let score = self.layer_agreement(view, c);
+            let n = score.points.len().max(1) as f64;
+            let structural = score.points.iter().filter(|p| is_structural(p)).count() as f64 / n;
+            let s = score.votes.balance()
+                - mv.structural_penalty * structural
+                - mv.continuation_penalty * f64::from(c.continuation)
+                + mv.coverage_bonus * f64::from(c.coverage)
+                + if rank == 0 { mv.density_prior } else { 0.0 };
+            tracing::debug!(
+                "{}: layer {rank} at {:.2} m, {} px: balance {:.2}, structural {:.2}, continuation {:.2}, \
+                 coverage {:.2}, score {s:.2}",
+                context(),
+                c.seed_depth_m,
+                c.pixels,
+                score.votes.balance(),
+                structural,
+                c.continuation,
+                c.coverage
+            );
+            if s > best.0 {
+                best = (s, rank);
+            }
+        }
+        best.1
+    }
 }
 
 /// The other views' verdict on a candidate layer, with the sampled world points.

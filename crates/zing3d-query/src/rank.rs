@@ -9,7 +9,7 @@
 //! matching the anchor.
 
 use zing3d_graph::{ObjectId, ObjectNode, SceneGraph};
-use zing3d_mapping::{HeadNounSimilarity, LabelSimilarity, description_similarity};
+use zing3d_vocab::{HeadNounSimilarity, LabelSimilarity, description_similarity};
 
 /// Leading words that only say "go there".
 const VERBS: &[&str] = &[

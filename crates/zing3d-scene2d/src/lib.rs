@@ -24,7 +24,6 @@
 
 mod boxes;
 mod graph;
-pub mod vocab;
 
 pub use boxes::{
     BoxConvention, BoxOutcome, ImageSizes, ModelResize, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS,
@@ -35,6 +34,8 @@ pub use graph::{
     Relation2d, SCENE_GRAPH_2D_FORMAT, SCENE_GRAPH_2D_VERSION, SceneGraph2d, response_schema,
     scene_graph_2d_schema,
 };
-pub use vocab::{
+/// The one vocabulary (structural labels, predicates, room types, labels), from `zing3d-vocab`.
+pub use zing3d_vocab as vocab;
+pub use zing3d_vocab::{
     PredicateKind, converse_predicate, is_structural_label, normalize_predicate, normalize_room_type,
 };

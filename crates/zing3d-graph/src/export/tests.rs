@@ -261,7 +261,7 @@ fn dot_escapes_control_characters_in_labels() {
     assert!(dot.contains(&format!("\"object:3\" [label=\"{escaped}\"];")), "{dot}");
     assert!(dot.contains(&format!("label=\"{escaped} #2\";")), "room cluster label: {dot}");
     // The predicate was normalised (whitespace runs become one space, lower case) before escaping.
-    let predicate = zing3d_scene2d::normalize_predicate(NASTY);
+    let predicate = zing3d_vocab::normalize_predicate(NASTY);
     assert!(dot.contains(&format!("[label=\"{}, next to\"];", dot_escape(&predicate))), "{dot}");
     // Every statement is on its line: no string runs over a line end.
     let strings = dot_strings(&dot);

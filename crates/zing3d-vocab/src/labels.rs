@@ -2,7 +2,7 @@
 //! and their modifiers.
 //!
 //! A label is lower-cased, split into words (spaces, hyphens, punctuation), stripped of articles and
-//! plural endings, and each word is mapped to a canonical synonym (`couch` -> `sofa`, `television` ->
+//! plural endings ([`singular`]: suffix rules, irregular plurals, words that only look plural), and each word is mapped to a canonical synonym (`couch` -> `sofa`, `television` ->
 //! `tv`). The head noun is the last word. Two labels with the same head noun are similar (1.0, less when
 //! their colours disagree). Multi-word concept names at the end of a label count as one head
 //! ("bedside table" is a nightstand), and a small hypernym table relates a kind to its general kind
@@ -93,7 +93,7 @@ const PHRASES: &[(&[&str], &str)] = &[
 
 /// Kinds of a more general kind (hyponym, hypernym), on canonical words: an "office chair" is a
 /// chair, so the two labels are related more strongly than two different kinds of chair.
-const HYPERNYMS: &[(&str, &str)] = &[
+pub const HYPERNYMS: &[(&str, &str)] = &[
     ("armchair", "chair"),
     ("nightstand", "table"),
     ("coffeetable", "table"),
@@ -124,16 +124,87 @@ const COLOURS: &[&str] = &[
 
 const STOPWORDS: &[&str] = &["a", "an", "the", "of", "with", "and", "on", "in", "small", "large", "big"];
 
-fn singular(word: &str) -> String {
-    if word.len() > 5 && word.ends_with("lves") {
-        format!("{}f", &word[..word.len() - 3])
-    } else if word.len() > 4 && word.ends_with("ies") {
-        format!("{}y", &word[..word.len() - 3])
-    } else if word.len() > 3 && word.ends_with('s') && !word.ends_with("ss") && !word.ends_with("us") {
-        word[..word.len() - 1].to_string()
-    } else {
-        word.to_string()
+/// A label as compared: lower case, `_` read as a space, punctuation around words dropped, single
+/// spaces, a leading article ("a", "an", "the") dropped. `"The  Dining_Chair."` -> `"dining chair"`.
+pub fn normalize_label(label: &str) -> String {
+    let lower = label.to_lowercase().replace('_', " ");
+    let words: Vec<&str> = lower
+        .split_whitespace()
+        .map(|w| w.trim_matches(|c: char| !c.is_alphanumeric()))
+        .filter(|w| !w.is_empty())
+        .collect();
+    let skip = usize::from(words.len() > 1 && matches!(words[0], "a" | "an" | "the"));
+    words[skip..].join(" ")
+}
+
+/// Plurals that the suffix rules of [`singular`] get wrong.
+const IRREGULAR_PLURALS: [(&str, &str); 28] = [
+    ("people", "person"),
+    ("children", "child"),
+    ("men", "man"),
+    ("women", "woman"),
+    ("feet", "foot"),
+    ("teeth", "tooth"),
+    ("mice", "mouse"),
+    ("shelves", "shelf"),
+    ("bookshelves", "bookshelf"),
+    ("knives", "knife"),
+    ("leaves", "leaf"),
+    ("halves", "half"),
+    ("loaves", "loaf"),
+    ("wolves", "wolf"),
+    ("scarves", "scarf"),
+    ("calves", "calf"),
+    ("lives", "life"),
+    ("wives", "wife"),
+    ("thieves", "thief"),
+    ("potatoes", "potato"),
+    ("tomatoes", "tomato"),
+    ("heroes", "hero"),
+    ("echoes", "echo"),
+    ("cookies", "cookie"),
+    ("movies", "movie"),
+    ("ties", "tie"),
+    ("pies", "pie"),
+    ("hoodies", "hoodie"),
+];
+
+/// Words ending in "s" that are not plurals (or have no singular).
+const INVARIANT_WORDS: [&str; 12] = [
+    "series", "species", "news", "gas", "lens", "canvas", "chess", "scissors", "jeans", "trousers", "pants",
+    "shorts",
+];
+
+/// The singular of one lower-case English word: irregular plurals from a table, then "-ies" -> "-y",
+/// "-sses"/"-ches"/"-shes"/"-xes"/"-zzes" -> drop "es", other "-s" -> drop "s" (not "-ss", "-us",
+/// "-is"). `chairs` -> `chair`, `shelves` -> `shelf`, `boxes` -> `box`, `glasses` -> `glass`.
+pub fn singular(word: &str) -> String {
+    if let Some(&(_, s)) = IRREGULAR_PLURALS.iter().find(|(p, _)| *p == word) {
+        return s.to_owned();
     }
+    if word.len() <= 2 || INVARIANT_WORDS.contains(&word) {
+        return word.to_owned();
+    }
+    if word.ends_with("ss") || word.ends_with("us") || word.ends_with("is") {
+        return word.to_owned();
+    }
+    if let Some(stem) = word.strip_suffix("ies")
+        && stem.len() >= 2
+    {
+        return format!("{stem}y");
+    }
+    for suffix in ["sses", "ches", "shes", "xes", "zzes"] {
+        if word.ends_with(suffix) {
+            return word[..word.len() - 2].to_owned();
+        }
+    }
+    word.strip_suffix('s').unwrap_or(word).to_owned()
+}
+
+/// The head noun of a label: the last word of [`normalize_label`], singularised with [`singular`].
+/// `"wooden dining chairs"` -> `"chair"`. Empty for an empty label.
+pub fn head_noun(label: &str) -> String {
+    normalize_label(label).rsplit(' ').next().map(singular).unwrap_or_default()
 }
 
 fn canonical(word: &str) -> String {
@@ -209,10 +280,11 @@ pub trait LabelSimilarity: Send + Sync {
 pub struct HeadNounSimilarity;
 
 /// Same head noun: at least this (more when the modifiers agree too).
-const SAME_HEAD: f64 = 0.85;
+pub const SAME_HEAD: f64 = 0.85;
 /// One head is a kind of the other ("office chair", "chair"): at least this, enough for a merge with
-/// some geometric overlap.
-const HYPERNYM: f64 = 0.82;
+/// some geometric overlap. The engine's "same kind" threshold (`AssociationConfig::strong_label`) must
+/// stay at or below it (its tests check that it does).
+pub const HYPERNYM: f64 = 0.82;
 /// Two kinds of one general kind ("armchair", "stool"): related, not the same.
 const SIBLINGS: f64 = 0.45;
 /// Same or related head with clashing colour words ("red chair", "blue chair").
@@ -276,6 +348,48 @@ mod tests {
         assert_eq!(s.similarity("", "chair"), 0.0);
         assert_eq!(LabelWords::new("Two Shelves").head(), Some("shelf"));
         assert_eq!(LabelWords::new("glass").head(), Some("glass"));
+        // Plurals reduce to the word the singular names, so the two compare as one.
+        for (plural, one) in [("boxes", "box"), ("glasses", "glass"), ("knives", "knife"), ("dishes", "dish")]
+        {
+            assert_eq!(s.similarity(plural, one), 1.0, "{plural}");
+        }
+    }
+
+    #[test]
+    fn singular_and_head_nouns() {
+        for (plural, one) in [
+            ("chairs", "chair"),
+            ("shelves", "shelf"),
+            ("bookshelves", "bookshelf"),
+            ("boxes", "box"),
+            ("glasses", "glass"),
+            ("benches", "bench"),
+            ("knives", "knife"),
+            ("mice", "mouse"),
+            ("dishes", "dish"),
+            ("leaves", "leaf"),
+            ("series", "series"),
+            ("batteries", "battery"),
+            ("cookies", "cookie"),
+            ("stoves", "stove"),
+            ("shoes", "shoe"),
+            ("people", "person"),
+            ("glass", "glass"),
+            ("cactus", "cactus"),
+            ("lens", "lens"),
+            ("chair", "chair"),
+            ("tv", "tv"),
+        ] {
+            assert_eq!(singular(plural), one, "{plural}");
+        }
+        assert_eq!(normalize_label("  The  Dining_Chair. "), "dining chair");
+        assert_eq!(head_noun("Wooden dining CHAIRS"), "chair");
+        assert_eq!(head_noun(""), "");
+        // The label words of the engine and the head noun of the evaluation agree.
+        assert_eq!(
+            LabelWords::new("two wooden benches").head(),
+            Some(head_noun("two wooden benches").as_str())
+        );
     }
 
     #[test]

@@ -1,0 +1,285 @@
+//! What the engine reports and remembers: the per-chunk [`ChunkReport`] with its stage timings and
+//! association records (rendered for `--explain`), the [`MapperState`] saved with checkpoints, and
+//! [`ObjectPreview`].
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::PointCloud;
+use zing3d_geometry::nalgebra::Point3;
+use zing3d_graph::{ObjectId, RoomId};
+
+#[cfg(doc)]
+use crate::MappingConfig;
+use crate::association::{Evidence, ObjectUncertainty};
+use crate::grounding::Grounding;
+use crate::structure::StructureState;
+
+/// The format name of a saved [`MapperState`].
+pub const MAPPER_STATE_FORMAT: &str = "zing3d-mapper-state";
+/// The version of a saved [`MapperState`] (2: structure model and position uncertainty).
+pub const MAPPER_STATE_VERSION: u32 = 2;
+
+/// What the engine remembers besides the graph (saved with checkpoints, so a resumed run ends with the
+/// same graph as an uninterrupted one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapperState {
+    /// [`MAPPER_STATE_FORMAT`].
+    pub format: String,
+    /// [`MAPPER_STATE_VERSION`].
+    pub version: u32,
+    /// Chunks already applied.
+    pub chunks_done: BTreeSet<usize>,
+    /// The room of the last applied chunk, for room adjacency.
+    pub last_room: Option<RoomId>,
+    /// Per object: the support-weighted sum of its chunk centroids, from which its centroid is taken.
+    pub centroid_evidence: BTreeMap<ObjectId, CentroidEvidence>,
+    /// Per object: how well its position is known.
+    #[serde(default)]
+    pub uncertainty: BTreeMap<ObjectId, ObjectUncertainty>,
+    /// The structural-surface model.
+    #[serde(default)]
+    pub structure: StructureState,
+}
+
+/// Evidence for an object's centroid: each chunk that saw it contributes its own robust centroid
+/// (support-weighted geometric median of the chunk's cloud), weighted by the pixels that supported it
+/// times the quality of the views that saw them (border-cut and far views count less). Surfaces seen
+/// often and closely count more than a sliver seen once, as in the paper's average of all masked
+/// points, while each chunk's median resists its mask bleed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct CentroidEvidence {
+    /// Total support (pixels), summed over chunks.
+    pub weight: f64,
+    /// Support-weighted sum of chunk centroids, metres.
+    pub weighted_sum: [f64; 3],
+}
+
+impl CentroidEvidence {
+    pub(crate) fn add(&mut self, other: &CentroidEvidence) {
+        self.weight += other.weight;
+        for a in 0..3 {
+            self.weighted_sum[a] += other.weighted_sum[a];
+        }
+    }
+
+    /// The evidence's centroid, if it has any weight.
+    pub fn centroid(&self) -> Option<Point3<f64>> {
+        (self.weight > 0.0).then(|| {
+            Point3::new(self.weighted_sum[0], self.weighted_sum[1], self.weighted_sum[2]) / self.weight
+        })
+    }
+}
+
+impl Default for MapperState {
+    fn default() -> Self {
+        Self {
+            format: MAPPER_STATE_FORMAT.into(),
+            version: MAPPER_STATE_VERSION,
+            chunks_done: BTreeSet::new(),
+            last_room: None,
+            centroid_evidence: BTreeMap::new(),
+            uncertainty: BTreeMap::new(),
+            structure: StructureState::default(),
+        }
+    }
+}
+
+/// Seconds spent in each stage of one chunk.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimings {
+    /// Updating the floor, ceiling and wall model with the chunk's frames.
+    #[serde(default)]
+    pub structure_s: f64,
+    /// Grounding every view (layer candidates and their choice).
+    pub grounding_s: f64,
+    /// Back-projection, structure removal, carving and cleaning.
+    pub lifting_s: f64,
+    /// Association, merging and healing.
+    pub merging_s: f64,
+    /// Relations: distances and checks.
+    pub relations_s: f64,
+    /// Rooms.
+    pub rooms_s: f64,
+}
+
+impl StageTimings {
+    /// Sum of the stages, seconds.
+    pub fn total_s(&self) -> f64 {
+        self.structure_s
+            + self.grounding_s
+            + self.lifting_s
+            + self.merging_s
+            + self.relations_s
+            + self.rooms_s
+    }
+}
+
+/// Runs `f`, adding its wall time to `slot`.
+pub(crate) fn timed<T>(slot: &mut f64, f: impl FnOnce() -> T) -> T {
+    let t = Instant::now();
+    let out = f();
+    *slot += t.elapsed().as_secs_f64();
+    out
+}
+
+/// Which pass made an association decision.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// A chunk object against the graph.
+    #[default]
+    Associate,
+    /// Two graph objects, re-checked after their geometry grew (healing).
+    Heal,
+}
+
+impl Stage {
+    /// The stage's name, as `--explain` writes it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Stage::Associate => "associate",
+            Stage::Heal => "heal",
+        }
+    }
+}
+
+/// What became of the object an association decision was about.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// Merged into a graph object ([`AssociationRecord::merged_into`]).
+    Merged,
+    /// Inserted as a new graph object (no candidate was accepted).
+    #[default]
+    New,
+    /// Dropped: grounded on the surface of an object one frame showed apart from it (only when
+    /// [`crate::AssociationConfig::drop_same_surface`] is on).
+    Dropped,
+    /// Healing only: the graph object stays apart from every candidate.
+    KeptApart,
+}
+
+impl Outcome {
+    /// The outcome in words, as `--explain` writes it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Merged => "merged",
+            Outcome::New => "new object",
+            Outcome::Dropped => "dropped (mis-grounded)",
+            Outcome::KeptApart => "kept apart",
+        }
+    }
+}
+
+/// One association decision and its evidence (recorded when [`MappingConfig::explain`] is set).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AssociationRecord {
+    /// Which pass decided.
+    pub stage: Stage,
+    /// The chunk object, when associating.
+    pub chunk_object: Option<u32>,
+    /// The graph object, when healing.
+    pub object: Option<u32>,
+    /// The label of the object being matched.
+    pub label: String,
+    /// What became of it.
+    pub outcome: Outcome,
+    /// The graph object it was merged into, if any.
+    pub merged_into: Option<u32>,
+    /// Every candidate considered, with its evidence and verdict.
+    pub candidates: Vec<Evidence>,
+}
+
+impl AssociationRecord {
+    /// The decision in words, rendered from [`AssociationRecord::outcome`] and each candidate's
+    /// [`crate::Rule`]: one line for the object, one per candidate with the evidence that decided it.
+    pub fn describe(&self) -> String {
+        use std::fmt::Write as _;
+        let who = match (self.chunk_object, self.object) {
+            (Some(c), _) => format!("chunk object {c}"),
+            (None, Some(o)) => format!("graph object #{o}"),
+            (None, None) => "object".into(),
+        };
+        let mut out = match (self.outcome, self.merged_into) {
+            (Outcome::Merged, Some(m)) => {
+                format!("{} {who} {:?}: merged into #{m}\n", self.stage.as_str(), self.label)
+            }
+            (outcome, _) => format!("{} {who} {:?}: {}\n", self.stage.as_str(), self.label, outcome.as_str()),
+        };
+        for e in &self.candidates {
+            let _ = writeln!(
+                out,
+                "    #{} {:?}: {} {} (label {:.2}, description {:.2}, points {:.2}, boxes {:.2}, gap {:.2} m, \
+                 centroids {:.2} m, tolerance {:.2} m{}{})",
+                e.candidate,
+                e.candidate_label,
+                if e.accepted() { "ACCEPTED:" } else { "refused:" },
+                e.verdict(),
+                e.label,
+                e.description,
+                e.point_overlap,
+                e.box_overlap,
+                e.gap_m,
+                e.centroid_distance_m,
+                e.tolerance_m,
+                if e.crowded { ", crowded" } else { "" },
+                e.seen_inside.map(|s| format!(", seen inside {s:.2}")).unwrap_or_default()
+            );
+        }
+        out
+    }
+}
+
+/// What one chunk did to the graph.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ChunkReport {
+    /// The chunk.
+    pub chunk_index: usize,
+    /// Objects in the 2D graph.
+    pub objects_in: usize,
+    /// Objects lifted to 3D.
+    pub objects_lifted: usize,
+    /// New graph objects.
+    pub objects_new: usize,
+    /// Chunk objects merged into existing graph objects.
+    pub objects_matched: usize,
+    /// Duplicates merged by the healing pass.
+    pub duplicates_merged: usize,
+    /// Rooms of one type joined because they had grown into each other.
+    #[serde(default)]
+    pub rooms_merged: usize,
+    /// Rooms dropped because nothing was left in them (see `docs/mapping.md`).
+    #[serde(default)]
+    pub rooms_dropped: usize,
+    /// Relations added (support increments).
+    pub relations_added: usize,
+    /// Chunk object id -> graph object id.
+    pub assignments: BTreeMap<u32, u32>,
+    /// Per-stage time.
+    pub timings: StageTimings,
+    /// What was dropped or doubtful, one line each.
+    pub warnings: Vec<String>,
+    /// Association decisions with their evidence (only with [`MappingConfig::explain`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub associations: Vec<AssociationRecord>,
+}
+
+/// What grounding and lifting make of one chunk object, without touching the graph: for tests, tools
+/// and people debugging a map.
+#[derive(Debug, Clone)]
+pub struct ObjectPreview {
+    /// Per grounded view: its frame's position in the chunk and the chosen grounding.
+    pub groundings: Vec<(usize, Grounding)>,
+    /// The lifted, cleaned cloud (world frame); `None` when too little was left.
+    pub cloud: Option<PointCloud>,
+    /// The centroid the chunk would contribute.
+    pub centroid: Option<Point3<f64>>,
+    /// Voxels dropped as floor, ceiling or wall.
+    pub structural_voxels: usize,
+    /// Voxels carved by the other views.
+    pub carved_voxels: usize,
+    /// Position uncertainty of this observation, metres.
+    pub sigma_m: f64,
+}
