@@ -32,6 +32,7 @@ mod neighbors;
 mod outliers;
 mod ply;
 mod pose;
+mod traversability;
 mod voxel;
 
 pub use backproject::{
@@ -54,6 +55,7 @@ pub use pose::{
     CameraConvention, Pose, ROTATION_ORTHONORMALITY_TOLERANCE, WorldUp, interpolate_pose, pose_from_matrix,
     pose_from_row_major, pose_from_translation_quaternion, world_from_camera_cv,
 };
+pub use traversability::Traversability;
 pub use voxel::{VoxelGrid, voxel_downsample, voxel_downsample_capped};
 
 /// Re-export of the linear-algebra crate used in this API.

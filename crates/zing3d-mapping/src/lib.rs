@@ -51,4 +51,4 @@ pub use report::{
     AssociationRecord, CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, MapperState,
     ObjectPreview, Outcome, Stage, StageTimings,
 };
-pub use structure::{Structure, StructureConfig, StructureState, Traversability};
+pub use structure::{Structure, StructureConfig, StructureState};

@@ -18,6 +18,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
+use zing3d_geometry::Traversability;
 use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
 use zing3d_geometry::{Frame, WorldUp};
 
@@ -170,19 +171,6 @@ pub struct StructureState {
     pub ceiling_m: Option<f64>,
     /// Wall cells.
     walls: BTreeSet<(i32, i32)>,
-}
-
-/// Free and occupied cells of the explored floor (see [`Structure::traversability`]).
-#[derive(Debug, Clone)]
-pub struct Traversability {
-    /// Cell size, metres.
-    pub cell_m: f64,
-    /// Floor height along up, metres.
-    pub floor_m: f64,
-    /// The rotation into the frame whose `x`, `y` index the cells (+Z up).
-    pub gravity_from_world: Rotation3<f64>,
-    /// `(i, j)` -> free (`true`) or obstacle (`false`); unknown cells are absent.
-    pub cells: BTreeMap<(i32, i32), bool>,
 }
 
 /// The structural-surface model: its settings, the up axis and what it has learned.

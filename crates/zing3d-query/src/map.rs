@@ -14,9 +14,9 @@ use std::collections::HashMap;
 use std::io::{Read, Write};
 
 use serde::{Deserialize, Serialize};
+use zing3d_geometry::Traversability;
 use zing3d_geometry::WorldUp;
 use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
-use zing3d_mapping::Traversability;
 
 use crate::error::{QueryError, Result};
 

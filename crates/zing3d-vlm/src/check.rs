@@ -149,14 +149,14 @@ pub fn vlm_check(cfg: &ResolvedVlmConfig) -> CheckReport {
         response_schema: None,
         feedback: None,
     };
-    let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
-        Ok(rt) => rt,
+    let (reply, latency_ms) = match crate::exec::block_on(crate::transport_config::timed(backend.call(&call)))
+    {
+        Ok(r) => r,
         Err(e) => {
             report.diagnosis = Some(Diagnosis::Other { detail: e.to_string() });
             return report;
         }
     };
-    let (reply, latency_ms) = runtime.block_on(crate::transport::timed(backend.call(&call)));
     report.latency_ms = latency_ms;
     match reply {
         Ok(r) => {
@@ -201,11 +201,7 @@ fn diagnose(e: &Error, cfg: &ResolvedVlmConfig) -> Diagnosis {
 /// [`Error::Runtime`] when the async runtime cannot start; the backend's error otherwise.
 pub fn call_text(backend: &dyn VlmBackend, prompt: &str) -> Result<(VlmReply, f64)> {
     let call = text_call(prompt);
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| Error::Runtime(e.to_string()))?;
-    let (reply, ms) = runtime.block_on(crate::transport::timed(backend.call(&call)));
+    let (reply, ms) = crate::exec::block_on(crate::transport_config::timed(backend.call(&call)))?;
     Ok((reply?, ms))
 }
 

@@ -16,7 +16,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use crate::encode::ImageEncodeConfig;
 use crate::error::{Error, Result};
 use crate::parse::AnswerLimits;
-use crate::transport::TransportConfig;
+use crate::transport_config::TransportConfig;
 use zing3d_scene2d::{BoxConvention, ModelResize, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS};
 
 /// Default Gemini REST base URL.

@@ -133,6 +133,7 @@ impl Error {
 
     /// Sets the request count of a network error (after its retries).
     #[must_use]
+    #[cfg(feature = "http")]
     pub(crate) fn with_requests(mut self, n: u32) -> Self {
         if let Self::Http { requests, .. }
         | Self::Timeout { requests, .. }

@@ -17,7 +17,8 @@ use serde_json::{Value, json};
 use crate::backend::{BoxFuture, VlmBackend, VlmCall, VlmReply};
 use crate::config::ApiKey;
 use crate::error::{Error, Result};
-use crate::transport::{HttpTransport, TransportConfig};
+use crate::transport::HttpTransport;
+use crate::transport_config::TransportConfig;
 use crate::usage::TokenUsage;
 use zing3d_scene2d::BoxConvention;
 

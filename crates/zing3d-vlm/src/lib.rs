@@ -18,6 +18,13 @@
 //!   and goes on, caches valid answers on disk ([`AnswerCache`]) and accounts for every call
 //!   ([`RunReport`]).
 //!
+//! # Features
+//! - `http` (default): the network backends ([`GeminiBackend`], [`OpenAiBackend`]), their
+//!   transport ([`HttpTransport`]) and the async runner ([`VlmRunner`]), with reqwest, rustls and
+//!   tokio. Without it the crate is the VLM contract alone: the [`VlmBackend`] trait, requests and
+//!   replies, prompts, lenient parsing and strict validation, replays and the answer cache, with no
+//!   HTTP stack or async runtime (the simulator and the query layer take it so).
+//!
 //! # Implementation
 //! - [`encode_frames`] JPEG-encodes frames, downscaling to fit the 20 MB inline request limit.
 //! - [`chunk_prompt`] renders the versioned template `prompts/chunk_2dsg.v1.txt`.
@@ -50,16 +57,22 @@ mod check;
 mod config;
 mod encode;
 mod error;
+mod exec;
+#[cfg(feature = "http")]
 mod gemini;
 mod mask;
+#[cfg(feature = "http")]
 mod openai;
 mod parse;
 mod prompt;
 mod prune;
 mod repair;
 mod replay;
+#[cfg(feature = "http")]
 mod runner;
+#[cfg(feature = "http")]
 mod transport;
+mod transport_config;
 mod usage;
 
 use std::sync::Arc;
@@ -79,8 +92,10 @@ pub use encode::{
     encode_frames,
 };
 pub use error::{Error, Result, redact};
+#[cfg(feature = "http")]
 pub use gemini::{GeminiBackend, GeminiSettings};
 pub use mask::{MAX_MASK_SIDE_PX, decode_mask_png, mask_area_px, paste_mask_into_frame};
+#[cfg(feature = "http")]
 pub use openai::{OpenAiBackend, OpenAiSettings};
 pub use parse::{
     AnswerLimits, LenientJson, ParseContext, parse_chunk_answer, parse_json_lenient,
@@ -93,13 +108,14 @@ pub use prompt::{
 pub use prune::{PruneAnswer, RelevantObject, parse_prune_answer};
 pub use repair::{DEFAULT_MAX_DEPTH, RepairActions, RepairError, repair_json, repair_json_within};
 pub use replay::ReplayBackend;
+#[cfg(feature = "http")]
 pub use runner::{
     ChunkFailure, ChunkOutcome, FailedChunk, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunOptions, RunReport,
     VlmRunner,
 };
-pub use transport::{
-    HttpTransport, JsonResponse, TransportConfig, install_crypto_provider, parse_retry_after,
-};
+#[cfg(feature = "http")]
+pub use transport::{HttpTransport, JsonResponse, install_crypto_provider};
+pub use transport_config::{DEFAULT_MAX_RESPONSE_BYTES, TransportConfig, parse_retry_after};
 pub use usage::{CallRecord, CallStatus, TokenUsage, UsageTotals};
 // The 2D scene graph is this layer's output: its types are re-exported from the crate that owns them.
 pub use zing3d_scene2d::{
@@ -115,9 +131,10 @@ pub use zing3d_scene2d::{
 /// [`Error::MissingApiKey`] for Gemini without a key; [`Error::Config`] for a missing replay
 /// directory or bad transport settings.
 pub fn build_backend(cfg: &ResolvedVlmConfig) -> Result<Arc<dyn VlmBackend>> {
-    let s = &cfg.settings;
     Ok(match &cfg.backend {
+        #[cfg(feature = "http")]
         BackendKind::Gemini => {
+            let s = &cfg.settings;
             let api_key = cfg.api_key.clone().ok_or_else(|| Error::MissingApiKey {
                 backend: "gemini".into(),
                 env_var: cfg.api_key_env.into(),
@@ -135,16 +152,24 @@ pub fn build_backend(cfg: &ResolvedVlmConfig) -> Result<Arc<dyn VlmBackend>> {
                 transport: s.transport.clone(),
             })?)
         }
+        #[cfg(feature = "http")]
         BackendKind::OpenAi => Arc::new(OpenAiBackend::new(OpenAiSettings {
             base_url: cfg.base_url.clone(),
             model: cfg.model.clone(),
             api_key: cfg.api_key.clone(),
-            temperature: s.temperature,
-            max_output_tokens: s.max_output_tokens,
+            temperature: cfg.settings.temperature,
+            max_output_tokens: cfg.settings.max_output_tokens,
             box_convention: cfg.box_convention,
-            structured_output: s.structured_output,
-            transport: s.transport.clone(),
+            structured_output: cfg.settings.structured_output,
+            transport: cfg.settings.transport.clone(),
         })?),
+        #[cfg(not(feature = "http"))]
+        BackendKind::Gemini | BackendKind::OpenAi => {
+            return Err(Error::Config(format!(
+                "the {} backend talks HTTP: this build of zing3d-vlm has no `http` feature",
+                cfg.backend.name()
+            )));
+        }
         BackendKind::Replay(dir) => Arc::new(ReplayBackend::new(dir, cfg.box_convention)?),
         BackendKind::Sim => {
             return Err(Error::Config(

@@ -26,7 +26,7 @@ use crate::encode::{ImageEncodeConfig, encode_frames};
 use crate::error::{Error, Result};
 use crate::parse::{AnswerLimits, ParseContext, parse_chunk_answer};
 use crate::prompt::{CHUNK_2DSG_PROMPT, chunk_prompt, retry_feedback_prompt};
-use crate::transport::timed;
+use crate::transport_config::timed;
 use crate::usage::{CallRecord, CallStatus, UsageTotals};
 use zing3d_scene2d::ImageSizes;
 use zing3d_scene2d::{ChunkGraph, response_schema};

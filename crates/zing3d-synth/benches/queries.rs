@@ -3,7 +3,7 @@
 //! often the goal is kept, mean objects kept, the share of goals given a reachable target, the share of
 //! targets within 1 m of the true object, and latency.
 //!
-//! `cargo bench -p zing3d-query --bench queries` (about a minute on 2 cores)
+//! `cargo bench -p zing3d-synth --bench queries` (about a minute on 2 cores)
 #![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 use std::collections::{BTreeMap, BTreeSet};
