@@ -314,3 +314,31 @@ impl SceneTruth {
         self.objects.iter().filter(|o| o.is_seen())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fixtures::{object, truth_of};
+
+    #[test]
+    fn yawed_boxes_and_other_up_axes() {
+        // A 1 m x 0.2 m bench turned 90 degrees: it extends along y.
+        let mut bench = object(1, "bench", &[], [0.0, 0.0, 0.25], [0.5, 0.1, 0.25]);
+        bench.obb.yaw_rad = std::f64::consts::FRAC_PI_2;
+        let up = WorldUp::z_up();
+        assert!(bench.obb.contains_point(&Point3::new(0.0, 0.45, 0.25), up, 0.0));
+        assert!(!bench.obb.contains_point(&Point3::new(0.45, 0.0, 0.25), up, 0.0));
+        assert!(bench.obb.contains_point(&Point3::new(0.13, 0.0, 0.25), up, 0.05));
+        assert!((bench.obb.distance_to_point(&Point3::new(0.3, 0.0, 0.25), up) - 0.2).abs() < 1e-9);
+        assert!((bench.obb.volume_m3() - 0.1).abs() < 1e-12);
+        let b = bench.obb.to_aabb(up);
+        assert!((b.max.y - 0.5).abs() < 1e-9 && (b.max.x - 0.1).abs() < 1e-9);
+        // The same scene in a y-up world: a box whose up half extent runs along world y.
+        let mut truth = truth_of(vec![object(1, "crate", &[], [1.0, 0.3, 2.0], [0.2, 0.1, 0.3])], &[]);
+        truth.world_up = [0.0, 1.0, 0.0];
+        let yup = truth.up();
+        let probe = |p: [f64; 3]| truth.objects[0].obb.contains_point(&Point3::from(p), yup, 0.0);
+        assert!(probe([1.0, 0.55, 2.0]), "0.25 up of the centre is inside (half extent up is 0.3)");
+        assert!(!probe([1.0, 0.3, 2.25]), "0.25 along world z is outside");
+    }
+}

@@ -1,0 +1,626 @@
+//! The report of [`super::evaluate_truth`]: verdicts and details per node, truth object and edge,
+//! the metrics, the text `Display` prints (Table I, counts, failure cases) and [`truth_table`], the
+//! paper's Table I over several scenes.
+
+use std::fmt::{self, Write as _};
+
+use serde::{Deserialize, Serialize};
+use zing3d_graph::ObjectId;
+
+use super::TruthEvalConfig;
+
+/// Most entries of each failure list that `Display` prints.
+const MAX_LISTED: usize = 10;
+
+/// How one graph node fares against the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NodeVerdict {
+    /// The primary match of a truth object, label compatible, not a wrong merge.
+    Correct,
+    /// Label compatible with a truth object it lies in, whose primary match is another node.
+    Duplicate,
+    /// Covers two or more truth objects named by its label votes (see `docs/eval.md`), whether or not
+    /// it is a primary match.
+    WrongMerge,
+    /// Lies in a truth object (a match candidate by overlap) but no such object accepts its label.
+    Mislabelled,
+    /// Lies in no truth object: most of it is background, or an unseen or absent object.
+    Spurious,
+}
+
+impl NodeVerdict {
+    /// As written in reports: `correct`, `duplicate`, `wrong_merge`, `mislabelled`, `spurious`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Correct => "correct",
+            Self::Duplicate => "duplicate",
+            Self::WrongMerge => "wrong_merge",
+            Self::Mislabelled => "mislabelled",
+            Self::Spurious => "spurious",
+        }
+    }
+
+    /// Whether the node is a real object correctly labelled (counts for [`TruthReport::node_precision`]).
+    pub fn is_correct_object(&self) -> bool {
+        matches!(self, Self::Correct | Self::Duplicate)
+    }
+}
+
+/// What became of one truth object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TruthStatus {
+    /// It has a primary match.
+    Matched,
+    /// No primary match; a wrong-merge node covers it.
+    Merged,
+    /// No primary match; a node lies in it but carries an incompatible label.
+    Mislabelled,
+    /// Seen, but no node lies in it.
+    Missed,
+    /// Never seen in the sequence: not counted.
+    Unseen,
+}
+
+impl TruthStatus {
+    /// As written in reports: `matched`, `merged`, `mislabelled`, `missed`, `unseen`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Matched => "matched",
+            Self::Merged => "merged",
+            Self::Mislabelled => "mislabelled",
+            Self::Missed => "missed",
+            Self::Unseen => "unseen",
+        }
+    }
+}
+
+/// A node's overlap with one truth object.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthShare {
+    /// Truth object id.
+    pub truth: u32,
+    /// Share of the node's points attributed to it (without a cloud: box intersection over the smaller
+    /// volume), in `[0, 1]`.
+    pub share: f64,
+}
+
+/// One graph node and its verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NodeDetail {
+    /// The graph node.
+    pub node: ObjectId,
+    /// Its (winning) label.
+    pub label: String,
+    /// The verdict.
+    pub verdict: NodeVerdict,
+    /// The truth object it stands for: its primary match, else the object it duplicates, else the one
+    /// holding most of it.
+    pub truth: Option<u32>,
+    /// That truth object's label.
+    pub truth_label: Option<String>,
+    /// Its share in that truth object ([`TruthShare::share`]).
+    pub overlap: Option<f64>,
+    /// Whether the node is the primary match of `truth`.
+    pub primary: bool,
+    /// Whether any of its label votes (winner or not) names `truth`.
+    pub vote_compatible: bool,
+    /// Whether the node's overlap was measured on its cloud (else on its box).
+    pub from_cloud: bool,
+    /// `|node centroid - truth centroid|`, metres (primary matches only).
+    pub centroid_error_m: Option<f64>,
+    /// IoU of the node's and the truth's axis-aligned boxes (primary matches only).
+    pub box_iou: Option<f64>,
+    /// Room type of the room node it hangs under, if any.
+    pub room_type: Option<String>,
+    /// Whether `room_type` is the truth object's room type (correct and duplicate nodes with a room).
+    pub room_correct: Option<bool>,
+    /// The truth objects it overlaps, largest share first (at most 5).
+    pub covers: Vec<TruthShare>,
+}
+
+/// One truth object and the nodes on it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthDetail {
+    /// Truth object id.
+    pub id: u32,
+    /// Its canonical label.
+    pub label: String,
+    /// What became of it.
+    pub status: TruthStatus,
+    /// Its primary match.
+    pub primary: Option<ObjectId>,
+    /// Duplicate nodes on it.
+    pub duplicates: Vec<ObjectId>,
+    /// Wrong-merge nodes covering it (primary included when it is one).
+    pub merged_into: Vec<ObjectId>,
+    /// Mislabelled nodes lying in it.
+    pub mislabelled: Vec<ObjectId>,
+    /// The primary's share in it.
+    pub overlap: Option<f64>,
+    /// The primary's centroid error, metres.
+    pub centroid_error_m: Option<f64>,
+    /// The primary's box IoU.
+    pub box_iou: Option<f64>,
+    /// Volume of its oriented box, cubic metres.
+    pub volume_m3: f64,
+}
+
+/// How one kept graph edge fares against the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeVerdict {
+    /// The relation holds in the truth.
+    Correct,
+    /// The relation does not hold in the truth.
+    Wrong,
+    /// Viewpoint-dependent (left of, right of, in front of, behind): not judged.
+    Directional,
+    /// A predicate the truth does not model ("used with", ...): not judged.
+    UnknownPredicate,
+    /// An end is not a correct or duplicate node, or both ends stand for one truth object: not judged.
+    Unmatched,
+}
+
+impl EdgeVerdict {
+    /// As written in reports.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Correct => "correct",
+            Self::Wrong => "wrong",
+            Self::Directional => "directional",
+            Self::UnknownPredicate => "unknown_predicate",
+            Self::Unmatched => "unmatched",
+        }
+    }
+}
+
+/// One kept predicate of a graph relation and its verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EdgeDetail {
+    /// Subject node.
+    pub subject: ObjectId,
+    /// The predicate as stored.
+    pub predicate: String,
+    /// Object node.
+    pub object: ObjectId,
+    /// The predicate's canonical meaning ("on top of", "next to", ...).
+    pub canonical: String,
+    /// Truth object of the subject node.
+    pub subject_truth: Option<u32>,
+    /// Truth object of the object node.
+    pub object_truth: Option<u32>,
+    /// The verdict.
+    pub verdict: EdgeVerdict,
+}
+
+/// The result of [`evaluate_truth`](super::evaluate_truth). Every ratio is `None` (JSON `null`) when its denominator is 0;
+/// the JSON holds no NaN. `docs/eval.md` defines each field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthReport {
+    /// Seed of the truth's scene.
+    pub seed: u64,
+    /// Thresholds used.
+    pub config: TruthEvalConfig,
+    /// Graph nodes (objects).
+    pub nodes: usize,
+    /// Truth objects, seen or not.
+    pub truth_objects: usize,
+    /// Truth objects seen at least once.
+    pub truth_objects_seen: usize,
+    /// Seen truth objects with a primary match.
+    pub matched: usize,
+    /// Seen truth objects without a primary match (`truth_objects_seen - matched`).
+    pub missed: usize,
+    /// Nodes with verdict `correct`.
+    pub correct: usize,
+    /// Nodes with verdict `duplicate`.
+    pub duplicates: usize,
+    /// Nodes with verdict `wrong_merge`.
+    pub wrong_merges: usize,
+    /// Nodes with verdict `mislabelled`.
+    pub mislabelled: usize,
+    /// Nodes with verdict `spurious`.
+    pub spurious: usize,
+    /// `(correct + duplicates) / nodes`: the paper's node precision (duplicates are real, correctly
+    /// labelled objects; they are counted in `duplicates` as well).
+    pub node_precision: Option<f64>,
+    /// `correct / nodes`: precision of distinct nodes (duplicates count as wrong).
+    pub distinct_node_precision: Option<f64>,
+    /// `matched / truth_objects_seen`.
+    pub recall: Option<f64>,
+    /// `nodes / truth_objects_seen`.
+    pub object_count_ratio: Option<f64>,
+    /// Correct and duplicate nodes with a room.
+    pub rooms_judged: usize,
+    /// Of those, nodes whose room type is their truth object's.
+    pub rooms_correct: usize,
+    /// `rooms_correct / rooms_judged`.
+    pub room_precision: Option<f64>,
+    /// Room nodes in the graph.
+    #[serde(default)]
+    pub room_nodes: usize,
+    /// Of those, room nodes that hold no object.
+    #[serde(default)]
+    pub empty_room_nodes: usize,
+    /// Rooms in the truth.
+    #[serde(default)]
+    pub truth_rooms: usize,
+    /// Kept predicates (not contradicted) over all graph relations.
+    pub edges: usize,
+    /// Edges judged (verdict correct or wrong).
+    pub edges_judged: usize,
+    /// Edges that hold in the truth.
+    pub edges_correct: usize,
+    /// Edges not judged for their predicate: directional or unknown to the truth.
+    pub edges_unjudged: usize,
+    /// Edges not judged because an end is not matched.
+    pub edges_unmatched: usize,
+    /// `edges_correct / edges_judged`.
+    pub edge_precision: Option<f64>,
+    /// Median centroid error of primary matches, metres.
+    pub centroid_error_median_m: Option<f64>,
+    /// 90th percentile (nearest rank) of the centroid errors, metres.
+    pub centroid_error_p90_m: Option<f64>,
+    /// Median axis-aligned box IoU of primary matches.
+    pub box_iou_median: Option<f64>,
+    /// The simulator's own chunk precision (`sim_report.json`), set by the caller.
+    pub sim_chunk_precision: Option<f64>,
+    /// Per node, in id order.
+    pub node_details: Vec<NodeDetail>,
+    /// Per truth object, in truth order.
+    pub truth_details: Vec<TruthDetail>,
+    /// Per kept edge predicate, in (subject, object, predicate) order.
+    pub edge_details: Vec<EdgeDetail>,
+}
+
+impl TruthReport {
+    /// The detail of one node.
+    pub fn node(&self, id: ObjectId) -> Option<&NodeDetail> {
+        self.node_details.iter().find(|d| d.node == id)
+    }
+
+    /// The detail of one truth object.
+    pub fn truth(&self, id: u32) -> Option<&TruthDetail> {
+        self.truth_details.iter().find(|d| d.id == id)
+    }
+
+    /// No duplicates, wrong merges, mislabelled or spurious nodes, and every seen object matched.
+    pub fn is_exact(&self) -> bool {
+        self.duplicates == 0
+            && self.wrong_merges == 0
+            && self.mislabelled == 0
+            && self.spurious == 0
+            && self.missed == 0
+    }
+}
+
+fn opt3(x: Option<f64>) -> String {
+    x.map_or_else(|| "-".to_owned(), |v| format!("{v:.3}"))
+}
+
+fn opt2(x: Option<f64>) -> String {
+    x.map_or_else(|| "-".to_owned(), |v| format!("{v:.2}"))
+}
+
+fn mean_of(values: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Vec<f64> = values.flatten().filter(|x| x.is_finite()).collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+const TABLE_HEADER: [&str; 12] = [
+    "Scene",
+    "Nodes",
+    "Node prec.",
+    "Duplicates",
+    "Edge prec.",
+    "Recall",
+    "Wrong merges",
+    "Count ratio",
+    "Room prec.",
+    "Cent. err med/p90 (m)",
+    "Box IoU",
+    "Sim chunk prec.",
+];
+
+fn table_row(name: &str, r: &TruthReport) -> Vec<String> {
+    vec![
+        name.to_owned(),
+        r.nodes.to_string(),
+        opt3(r.node_precision),
+        r.duplicates.to_string(),
+        opt3(r.edge_precision),
+        opt3(r.recall),
+        r.wrong_merges.to_string(),
+        opt2(r.object_count_ratio),
+        opt3(r.room_precision),
+        format!("{} / {}", opt3(r.centroid_error_median_m), opt3(r.centroid_error_p90_m)),
+        opt3(r.box_iou_median),
+        opt3(r.sim_chunk_precision),
+    ]
+}
+
+fn mean_row(rows: &[(String, &TruthReport)]) -> Vec<String> {
+    let mean = |f: &dyn Fn(&TruthReport) -> Option<f64>| mean_of(rows.iter().map(|(_, r)| f(r)));
+    let count = |f: &dyn Fn(&TruthReport) -> usize| mean(&|r| Some(f(r) as f64));
+    vec![
+        "mean".to_owned(),
+        opt2(count(&|r| r.nodes)),
+        opt3(mean(&|r| r.node_precision)),
+        opt2(count(&|r| r.duplicates)),
+        opt3(mean(&|r| r.edge_precision)),
+        opt3(mean(&|r| r.recall)),
+        opt2(count(&|r| r.wrong_merges)),
+        opt2(mean(&|r| r.object_count_ratio)),
+        opt3(mean(&|r| r.room_precision)),
+        format!(
+            "{} / {}",
+            opt3(mean(&|r| r.centroid_error_median_m)),
+            opt3(mean(&|r| r.centroid_error_p90_m))
+        ),
+        opt3(mean(&|r| r.box_iou_median)),
+        opt3(mean(&|r| r.sim_chunk_precision)),
+    ]
+}
+
+/// Several scenes as one Markdown table in the layout of the ZING-3D paper's Table I (Scene, Nodes,
+/// Node prec., Duplicates, Edge prec.) with our extra columns (recall, wrong merges, count ratio, room
+/// precision, centroid error median / p90, box IoU, the simulator's chunk precision). With more than
+/// one row a last row holds the means over the scenes where each value is defined. `-` marks an
+/// undefined value.
+pub fn truth_table(rows: &[(String, &TruthReport)]) -> String {
+    let mut cells: Vec<Vec<String>> = vec![TABLE_HEADER.iter().map(|h| (*h).to_owned()).collect()];
+    cells.extend(rows.iter().map(|(name, r)| table_row(name, r)));
+    if rows.len() > 1 {
+        cells.push(mean_row(rows));
+    }
+    let widths: Vec<usize> = (0..TABLE_HEADER.len())
+        .map(|c| cells.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+        .collect();
+    let mut out = String::new();
+    let line = |out: &mut String, row: &[String]| {
+        out.push('|');
+        for (cell, w) in row.iter().zip(&widths) {
+            let _ = write!(out, " {cell:<w$} |");
+        }
+        out.push('\n');
+    };
+    line(&mut out, &cells[0]);
+    let rule: Vec<String> = widths.iter().map(|w| "-".repeat(*w)).collect();
+    line(&mut out, &rule);
+    for row in &cells[1..] {
+        line(&mut out, row);
+    }
+    out
+}
+
+fn ids(list: &[ObjectId]) -> String {
+    list.iter().map(|id| id.0.to_string()).collect::<Vec<_>>().join(", ")
+}
+
+fn listed<T>(
+    f: &mut fmt::Formatter<'_>,
+    title: &str,
+    items: &[T],
+    show: impl Fn(&T) -> String,
+) -> fmt::Result {
+    if items.is_empty() {
+        return Ok(());
+    }
+    writeln!(f, "  {title} ({}):", items.len())?;
+    for item in items.iter().take(MAX_LISTED) {
+        writeln!(f, "    {}", show(item))?;
+    }
+    if items.len() > MAX_LISTED {
+        writeln!(f, "    ... and {} more", items.len() - MAX_LISTED)?;
+    }
+    Ok(())
+}
+
+impl fmt::Display for TruthReport {
+    /// The one-row table of [`truth_table`], the counts, and the failure cases that explain a
+    /// shortfall (duplicated objects, wrong merges, missed objects largest first, mislabelled and
+    /// spurious nodes, wrong edges).
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&truth_table(&[(format!("seed {}", self.seed), self)]))?;
+        writeln!(
+            f,
+            "nodes {}: correct {}, duplicates {}, wrong merges {}, mislabelled {}, spurious {}; \
+             distinct node precision {}",
+            self.nodes,
+            self.correct,
+            self.duplicates,
+            self.wrong_merges,
+            self.mislabelled,
+            self.spurious,
+            opt3(self.distinct_node_precision)
+        )?;
+        writeln!(
+            f,
+            "truth objects {} (seen {}): matched {}, missed {}",
+            self.truth_objects, self.truth_objects_seen, self.matched, self.missed
+        )?;
+        writeln!(
+            f,
+            "edges {}: judged {}, correct {}, unjudged {} (directional or unknown), unmatched ends {}; \
+             rooms judged {}, correct {}; room nodes {} ({} empty) for {} true rooms",
+            self.edges,
+            self.edges_judged,
+            self.edges_correct,
+            self.edges_unjudged,
+            self.edges_unmatched,
+            self.rooms_judged,
+            self.rooms_correct,
+            self.room_nodes,
+            self.empty_room_nodes,
+            self.truth_rooms
+        )?;
+        let node_label = |id: ObjectId| self.node(id).map_or_else(String::new, |d| d.label.clone());
+        let duplicated: Vec<&TruthDetail> =
+            self.truth_details.iter().filter(|t| !t.duplicates.is_empty()).collect();
+        let merges: Vec<&NodeDetail> =
+            self.node_details.iter().filter(|d| d.verdict == NodeVerdict::WrongMerge).collect();
+        let mut missed: Vec<&TruthDetail> = self
+            .truth_details
+            .iter()
+            .filter(|t| !matches!(t.status, TruthStatus::Matched | TruthStatus::Unseen))
+            .collect();
+        missed.sort_by(|a, b| b.volume_m3.total_cmp(&a.volume_m3).then(a.id.cmp(&b.id)));
+        let mislabelled: Vec<&NodeDetail> =
+            self.node_details.iter().filter(|d| d.verdict == NodeVerdict::Mislabelled).collect();
+        let spurious: Vec<&NodeDetail> =
+            self.node_details.iter().filter(|d| d.verdict == NodeVerdict::Spurious).collect();
+        let wrong_edges: Vec<&EdgeDetail> =
+            self.edge_details.iter().filter(|e| e.verdict == EdgeVerdict::Wrong).collect();
+        if duplicated.is_empty()
+            && merges.is_empty()
+            && missed.is_empty()
+            && mislabelled.is_empty()
+            && spurious.is_empty()
+            && wrong_edges.is_empty()
+        {
+            return writeln!(f, "failures: none");
+        }
+        writeln!(f, "failures:")?;
+        listed(f, "duplicated truth objects", &duplicated, |t| {
+            format!(
+                "truth {} {:?}: primary node {}, duplicates {}",
+                t.id,
+                t.label,
+                t.primary.map_or_else(|| "-".to_owned(), |p| p.0.to_string()),
+                ids(&t.duplicates)
+            )
+        })?;
+        listed(f, "wrong merges", &merges, |d| {
+            let covers = d
+                .covers
+                .iter()
+                .map(|c| format!("truth {} {:.0}%", c.truth, 100.0 * c.share))
+                .collect::<Vec<_>>()
+                .join(", ");
+            format!("node {} {:?}: {covers}", d.node.0, d.label)
+        })?;
+        listed(f, "missed truth objects, largest first", &missed, |t| {
+            let why = match t.status {
+                TruthStatus::Merged => format!(" in wrong merge {}", ids(&t.merged_into)),
+                TruthStatus::Mislabelled => format!(" under mislabelled {}", ids(&t.mislabelled)),
+                _ => String::new(),
+            };
+            format!("truth {} {:?} ({:.3} m^3): {}{why}", t.id, t.label, t.volume_m3, t.status.as_str())
+        })?;
+        listed(f, "mislabelled nodes", &mislabelled, |d| {
+            format!(
+                "node {} {:?} on truth {} {:?} ({:.0}%){}",
+                d.node.0,
+                d.label,
+                d.truth.map_or_else(|| "-".to_owned(), |t| t.to_string()),
+                d.truth_label.as_deref().unwrap_or(""),
+                100.0 * d.overlap.unwrap_or(0.0),
+                if d.vote_compatible { ", a losing vote names it" } else { "" }
+            )
+        })?;
+        listed(f, "spurious nodes", &spurious, |d| {
+            let best = d
+                .covers
+                .first()
+                .map_or_else(String::new, |c| format!(" (best: truth {} {:.0}%)", c.truth, 100.0 * c.share));
+            format!("node {} {:?}{best}", d.node.0, d.label)
+        })?;
+        listed(f, "wrong edges", &wrong_edges, |e| {
+            format!(
+                "node {} {:?} {} node {} {:?} (truth {} -> {})",
+                e.subject.0,
+                node_label(e.subject),
+                e.predicate,
+                e.object.0,
+                node_label(e.object),
+                e.subject_truth.map_or_else(|| "-".to_owned(), |t| t.to_string()),
+                e.object_truth.map_or_else(|| "-".to_owned(), |t| t.to_string())
+            )
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fixtures::{empty_graph, eval, exact_graph, kitchen};
+
+    #[test]
+    fn empty_graph_has_zero_recall_and_undefined_precision() {
+        let truth = kitchen();
+        let r = eval(&empty_graph(), &truth);
+        assert_eq!((r.recall, r.node_precision, r.edge_precision), (Some(0.0), None, None));
+        assert_eq!((r.centroid_error_median_m, r.box_iou_median, r.room_precision), (None, None, None));
+        assert_eq!((r.missed, r.nodes), (4, 0));
+        let json = serde_json::to_string(&r).expect("serializes");
+        assert!(!json.contains("NaN") && json.contains(r#""node_precision":null"#), "{json}");
+        let text = r.to_string();
+        assert!(text.contains("missed truth objects, largest first (4)"), "{text}");
+        // Largest first: the table, then the lamp.
+        let table_at = text.find("\"dining table\"").expect("listed");
+        let lamp_at = text.find("\"floor lamp\"").expect("listed");
+        assert!(table_at < lamp_at);
+    }
+
+    #[test]
+    fn report_serializes_with_the_documented_keys_and_round_trips() {
+        let truth = kitchen();
+        let (g, _) = exact_graph(&truth);
+        let mut r = eval(&g, &truth);
+        r.sim_chunk_precision = Some(0.9);
+        let json = serde_json::to_value(&r).expect("serializes");
+        for key in [
+            "node_precision",
+            "recall",
+            "duplicates",
+            "wrong_merges",
+            "object_count_ratio",
+            "room_precision",
+            "edge_precision",
+            "edges_unjudged",
+            "centroid_error_median_m",
+            "centroid_error_p90_m",
+            "box_iou_median",
+            "nodes",
+            "truth_objects",
+            "truth_objects_seen",
+            "matched",
+            "missed",
+            "spurious",
+            "edges_judged",
+            "edges_correct",
+            "sim_chunk_precision",
+            "node_details",
+            "truth_details",
+            "edge_details",
+        ] {
+            assert!(json.get(key).is_some(), "missing {key}");
+        }
+        assert_eq!(json["node_details"][0]["verdict"], "correct");
+        let back: TruthReport = serde_json::from_value(json).expect("deserializes");
+        assert_eq!(back, r);
+    }
+
+    #[test]
+    fn table_has_paper_columns_and_a_mean_row() {
+        let truth = kitchen();
+        let (g, _) = exact_graph(&truth);
+        let exact = eval(&g, &truth);
+        let empty = eval(&empty_graph(), &truth);
+        let table = truth_table(&[("seed 1".to_owned(), &exact), ("seed 2".to_owned(), &empty)]);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines.len(), 5, "{table}");
+        for col in ["Scene", "Nodes", "Node prec.", "Duplicates", "Edge prec.", "Recall", "Wrong merges"] {
+            assert!(lines[0].contains(col), "{col}");
+        }
+        assert!(lines[1].starts_with("| ---"));
+        assert!(lines[3].contains(" - "), "undefined precision shows as -: {}", lines[3]);
+        // Mean recall over the two scenes: (1 + 0) / 2; node precision only where defined: 1.
+        assert!(lines[4].starts_with("| mean") && lines[4].contains("0.500") && lines[4].contains("1.000"));
+        assert!(lines.iter().all(|l| l.chars().count() == lines[0].chars().count()));
+        let one = exact.to_string();
+        assert!(one.contains("| seed 7") && one.contains("failures: none"), "{one}");
+    }
+}
