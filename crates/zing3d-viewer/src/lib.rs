@@ -29,10 +29,10 @@
 //!
 //! # Implementation
 //! `model.rs` builds the view model, `page.rs` fills `assets/viewer.html` with the style sheet, the app
-//! (`assets/viewer.js`, an ES module), three.js and the model (and, for a live page, the live panel
-//! `assets/viewer-live.html` and `data-live` attributes on `<body>`). An ES module cannot be loaded from
-//! `file://` with `src=`, so three.js sits in a `type="text/plain"` script and the app imports it from a
-//! blob URL.
+//! (the files of `assets/app/` joined in a fixed order into one ES module), three.js and the model (and,
+//! for a live page, the live panel `assets/viewer-live.html` and `data-live` attributes on `<body>`). An
+//! ES module cannot be loaded from `file://` with `src=`, so three.js sits in a `type="text/plain"`
+//! script and the app imports it from a blob URL.
 //!
 //! ```
 //! use nalgebra::Point3;

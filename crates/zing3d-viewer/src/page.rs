@@ -13,8 +13,23 @@
 const TEMPLATE: &str = include_str!("../assets/viewer.html");
 /// The page's style sheet.
 pub(crate) const STYLE: &str = include_str!("../assets/viewer.css");
-/// The page's app, an ES module that imports three.js from a blob URL.
-pub(crate) const APP: &str = include_str!("../assets/viewer.js");
+/// The page's app, an ES module that imports three.js from a blob URL: the files of `assets/app/`
+/// joined in this fixed order (with line breaks between) into one inline script, as a module cannot be
+/// loaded from `file://` with `src=`. They share one module scope, so functions are called across files;
+/// top-level state is set up in this order, and `main.js`, last, starts the page.
+pub(crate) const APP: &str = concat!(
+    include_str!("../assets/app/common.js"),
+    "\n",
+    include_str!("../assets/app/panel.js"),
+    "\n",
+    include_str!("../assets/app/scene.js"),
+    "\n",
+    include_str!("../assets/app/view.js"),
+    "\n",
+    include_str!("../assets/app/live.js"),
+    "\n",
+    include_str!("../assets/app/main.js"),
+);
 /// The live panel (session status, progress, the query box), inserted into live pages only.
 const LIVE_PANEL: &str = include_str!("../assets/viewer-live.html");
 /// three.js and its OrbitControls, one minified ES module (see `assets/README.md`).

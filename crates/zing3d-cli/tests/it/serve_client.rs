@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use zing3d_graph::{SaveOptions, SceneGraph};
-use zing3d_testdata::chromium_or_skip;
+use zing3d_testdata::{chromium_or_skip, headless_chromium};
 
 use super::{assert_same_text, data_dir, ok, zing3d};
 
@@ -27,6 +27,8 @@ const CLIENT_TIMEOUT: Duration = Duration::from_secs(600);
 const CHROMIUM_TIMEOUT: Duration = Duration::from_secs(120);
 /// Read timeout of one HTTP request.
 const HTTP_TIMEOUT: Duration = Duration::from_secs(60);
+/// Chromium's window, pixels.
+const WINDOW_PX: (u32, u32) = (1400, 900);
 /// Virtual time the page gets before Chromium dumps its DOM, milliseconds.
 const VIRTUAL_TIME_BUDGET_MS: u32 = 10_000;
 /// The stride of the living-room runs (as the other end-to-end tests use).
@@ -310,25 +312,9 @@ fn the_live_viewer_page_shows_a_served_graph_and_answers_a_query() {
 
     let query = format!("go near the {label}");
     let url = format!("http://{}/#token={token}&query={}", server.addr, percent_encode(&query));
-    let mut cmd = Command::new(&chromium);
-    cmd.args([
-        "--headless=new",
-        "--no-sandbox",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--disable-dev-shm-usage",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--disable-extensions",
-        "--no-first-run",
-        "--no-default-browser-check",
-        "--window-size=1400,900",
-    ])
-    .arg(format!("--user-data-dir={}", tmp.path().join("profile").display()))
-    .arg(format!("--virtual-time-budget={VIRTUAL_TIME_BUDGET_MS}"))
-    .arg("--dump-dom")
-    .arg(&url);
+    let mut cmd =
+        headless_chromium(&chromium, &tmp.path().join("profile"), WINDOW_PX, VIRTUAL_TIME_BUDGET_MS);
+    cmd.arg("--dump-dom").arg(&url);
     let (status, dom, stderr) = run_with_timeout(cmd, tmp.path(), "chromium", CHROMIUM_TIMEOUT);
     assert!(status.success(), "chromium failed ({status}) on {url}; stderr:\n{stderr}");
 

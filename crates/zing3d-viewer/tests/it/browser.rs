@@ -6,12 +6,12 @@
 //! names another binary; `ZING3D_VIEWER_SHOT_DIR` keeps the screenshots there for a look.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use zing3d_graph::{SaveOptions, SceneGraph};
-use zing3d_testdata::chromium_or_skip;
+use zing3d_testdata::{chromium_or_skip, headless_chromium};
 use zing3d_viewer::{ViewerOptions, viewer_html};
 
 use crate::fixture::{HOSTILE_LABEL, Up, flat, flat_with};
@@ -19,7 +19,7 @@ use crate::fixture::{HOSTILE_LABEL, Up, flat, flat_with};
 const WINDOW_PX: (u32, u32) = (1200, 800);
 /// Width of the side panel (`#panel` in viewer.css); the 3D canvas is right of it.
 const PANEL_WIDTH_PX: u32 = 330;
-/// The renderer's clear colour (`CLEAR_COLOR` in viewer.js).
+/// The renderer's clear colour (`CLEAR_COLOR` in assets/app/common.js).
 const CLEAR_RGB: [u8; 3] = [0x14, 0x17, 0x1d];
 /// The side panel's background (`--panel` in viewer.css): a few levels lighter than the clear colour.
 const PANEL_RGB: [u8; 3] = [0x18, 0x1b, 0x21];
@@ -38,26 +38,8 @@ enum Capture<'a> {
 fn run_chromium(bin: &Path, work: &Path, url: &str, capture: Capture<'_>, extra: &[&str]) -> String {
     static RUN: AtomicUsize = AtomicUsize::new(0);
     let profile = work.join(format!("profile-{}", RUN.fetch_add(1, Ordering::Relaxed)));
-    let mut cmd = Command::new(bin);
-    cmd.args([
-        "--headless=new",
-        "--no-sandbox",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--disable-dev-shm-usage",
-        "--disable-background-networking",
-        "--disable-component-update",
-        "--disable-sync",
-        "--disable-extensions",
-        "--no-first-run",
-        "--no-default-browser-check",
-        "--hide-scrollbars",
-        "--mute-audio",
-    ])
-    .arg(format!("--user-data-dir={}", profile.display()))
-    .arg(format!("--window-size={},{}", WINDOW_PX.0, WINDOW_PX.1))
-    .arg(format!("--virtual-time-budget={VIRTUAL_TIME_BUDGET_MS}"))
-    .args(extra);
+    let mut cmd = headless_chromium(bin, &profile, WINDOW_PX, VIRTUAL_TIME_BUDGET_MS);
+    cmd.args(extra);
     match capture {
         Capture::Screenshot(p) => cmd.arg(format!("--screenshot={}", p.display())),
         Capture::Dom => cmd.arg("--dump-dom"),

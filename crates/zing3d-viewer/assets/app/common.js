@@ -1,0 +1,125 @@
+// zing3d viewer: shows a view model (format "zing3d-viewer-model", version 1) with three.js.
+//
+// The side panel (hierarchy, search, details) is plain DOM and works without WebGL. The 3D view is built
+// after three.js is imported from a blob URL: an ES module cannot be loaded from file:// with src=, so the
+// library sits in a type="text/plain" script. State for tests: #object-count holds the number of objects
+// listed, body[data-ready] becomes "1" after the first frame (or once the page knows it cannot draw),
+// body[data-webgl] is "1" or "0". URL hash options: #search=TEXT, #select=OBJECT_ID, #overlays=0.
+//
+// Two modes. Static: the model is embedded in the page. Live (body[data-live="1"], made by
+// live_viewer_html): the page starts from an empty model, loads a session's model from the zing3d server
+// at body[data-live-api], follows its event stream and updates the scene in place, and asks queries
+// (see live.js; #token=T authenticates).
+//
+// The app is six files joined in this order into the page's one inline module (src/page.rs), so they
+// share one scope: common.js (the model, its lookups, the UI state, DOM and text helpers), panel.js (the
+// side panel: hierarchy, search, inspector, legend, layer toggles), scene.js (what three.js draws from
+// the model, and its styles), view.js (renderer, camera, render loop, picking and hover, the viewport's
+// message, starting the 3D view), live.js (live mode against the server), main.js (a new model or query,
+// and the wiring). The others only declare functions and set up their state; main.js starts the page.
+
+let model = JSON.parse(document.getElementById('zing3d-model').textContent);
+const $ = (id) => document.getElementById(id);
+const LIVE = document.body.dataset.live === '1';
+
+// A query's path and target: a colour no relation status uses.
+const QUERY_COLOR = '#ff5fd2';
+const STATUS_COLORS = {
+  consistent: '#5cc98a',
+  unchecked: '#8fa3bf',
+  indeterminate: '#e5b454',
+  contradicted: '#e06464',
+};
+const CLEAR_COLOR = 0x14171d;
+const DEFAULT_TITLE = 'zing3d scene graph';
+
+// Lookups over the model, rebuilt by indexModel whenever the model is replaced.
+let objects = [];
+let objectById = new Map();
+let roomById = new Map();
+let relationsByObject = new Map();
+function indexModel() {
+  objects = model.objects;
+  objectById = new Map(objects.map((o) => [o.id, o]));
+  roomById = new Map(model.rooms.map((r) => [r.id, r]));
+  relationsByObject = new Map();
+  model.relations.forEach((r, i) => {
+    r.index = i;
+    for (const id of [r.source, r.target]) {
+      if (!relationsByObject.has(id)) relationsByObject.set(id, []);
+      relationsByObject.get(id).push(r);
+    }
+  });
+}
+indexModel();
+
+const state = {
+  query: '',
+  selected: null, // { kind: 'object' | 'room' | 'relation' | 'building', id }
+  hovered: null,
+  collapsed: new Set(),
+  show: {
+    labels: true, boxes: true, relations: true, contradicted: false, rooms: true, cloud: true,
+    cloudByRoom: false, grid: true,
+  },
+};
+let view = null; // the 3D view, once built
+
+// ---------------------------------------------------------------------------------------------------
+// Small helpers. Text from the graph only ever goes through textContent / text nodes.
+
+function h(tag, props, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(props || {})) {
+    if (v == null || v === false) continue;
+    if (k === 'class') e.className = v;
+    else if (k === 'style') e.style.cssText = v;
+    else if (k === 'dataset') Object.assign(e.dataset, v);
+    else if (k.startsWith('on')) e.addEventListener(k.slice(2), v);
+    else e.setAttribute(k, v === true ? '' : v);
+  }
+  for (const c of children.flat(Infinity)) {
+    if (c != null && c !== false) e.append(c instanceof Node ? c : String(c));
+  }
+  return e;
+}
+const fmt = (v, digits = 2, unit = '') =>
+  v == null || !Number.isFinite(v) ? '—' : v.toFixed(digits) + unit;
+const fmtVec = (v, digits = 2) => (v ? v.map((x) => x.toFixed(digits)).join(', ') : '—');
+const plural = (n, one, many) => `${n} ${n === 1 ? one : many || one + 's'}`;
+const roomName = (id) => (id == null ? 'no room' : roomById.get(id)?.name ?? `room ${id}`);
+const objectName = (id) => objectById.get(id)?.label || `object ${id}`;
+const queryTerms = () => state.query.toLowerCase().split(/\s+/).filter(Boolean);
+
+function matches(o, terms) {
+  if (!terms.length) return true;
+  const hay = `${o.label} ${o.category}`.toLowerCase();
+  return terms.every((t) => hay.includes(t));
+}
+
+/** `text` with the first occurrence of each query term wrapped in <mark>. */
+function highlighted(text, terms) {
+  if (!terms.length || !text) return [text];
+  const lower = text.toLowerCase();
+  const spans = [];
+  for (const t of terms) {
+    const i = lower.indexOf(t);
+    if (i >= 0) spans.push([i, i + t.length]);
+  }
+  spans.sort((a, b) => a[0] - b[0]);
+  const out = [];
+  let at = 0;
+  for (const [s, e] of spans) {
+    if (s < at) continue;
+    out.push(text.slice(at, s), h('mark', {}, text.slice(s, e)));
+    at = e;
+  }
+  out.push(text.slice(at));
+  return out;
+}
+
+const link = (text, onclick) =>
+  h('span', { class: 'link', role: 'link', tabindex: '0', onclick, onkeydown: (e) => e.key === 'Enter' && onclick() }, text);
+const objectLink = (id) => link(objectName(id), () => select({ kind: 'object', id }, { focus: true }));
+const statusTag = (status) => h('span', { class: `status ${status}` }, status);
+

@@ -1,0 +1,316 @@
+// The side panel: stats, hierarchy and search, the selection and its inspector card, the legend, and the
+// layer toggles. Plain DOM: it works without WebGL; the 3D view (`view`) follows when there is one.
+
+function renderStats() {
+  $('room-count').textContent = String(model.rooms.length);
+  const rel = $('relation-count');
+  rel.textContent = String(model.stats.live_relations);
+  const hidden = model.stats.relations - model.stats.live_relations;
+  if (hidden) rel.parentElement.title = `${hidden} more with only contradicted predicates`;
+  else rel.parentElement.removeAttribute('title');
+}
+
+function groups() {
+  const out = model.rooms.map((r) => ({
+    key: `room:${r.id}`,
+    room: r,
+    members: r.objects.map((id) => objectById.get(id)).filter(Boolean),
+  }));
+  const unassigned = objects.filter((o) => o.room == null || !roomById.has(o.room));
+  if (unassigned.length) out.push({ key: 'none', room: null, members: unassigned });
+  return out;
+}
+
+function toggleCollapsed(key) {
+  if (state.collapsed.has(key)) state.collapsed.delete(key);
+  else state.collapsed.add(key);
+  renderTree();
+}
+
+function renderTree() {
+  const terms = queryTerms();
+  const sel = state.selected;
+  const isSel = (kind, id) => sel && sel.kind === kind && sel.id === id;
+  let listed = 0;
+  const roomsUl = h('ul');
+  for (const g of groups()) {
+    const shown = g.members.filter((o) => matches(o, terms));
+    listed += shown.length;
+    if (terms.length && !shown.length) continue;
+    const collapsed = state.collapsed.has(g.key) && !terms.length;
+    const color = g.room ? g.room.color : model.unassigned_color;
+    const roomRow = h(
+      'div',
+      {
+        class: `row room${g.room && isSel('room', g.room.id) ? ' selected' : ''}`,
+        dataset: { key: g.key },
+        title: g.room ? `${g.room.name} (${g.room.room_type})` : 'objects in no room',
+        onclick: () => (g.room ? select({ kind: 'room', id: g.room.id }, { focus: true }) : toggleCollapsed(g.key)),
+      },
+      h('span', { class: 'caret', onclick: (e) => { e.stopPropagation(); toggleCollapsed(g.key); } }, collapsed ? '▸' : '▾'),
+      h('span', { class: 'swatch', style: `background:${color}` }),
+      h('span', { class: 'name' }, g.room ? g.room.name : 'Unassigned'),
+      h('span', { class: 'badge' }, terms.length ? `${shown.length}/${g.members.length}` : String(g.members.length)),
+    );
+    const inner = h('ul');
+    for (const o of shown) {
+      inner.append(
+        h('li', {}, h(
+          'div',
+          {
+            class: `row object${isSel('object', o.id) ? ' selected' : ''}`,
+            dataset: { key: `object:${o.id}` },
+            title: `${o.label} (object ${o.id})`,
+            onclick: () => select({ kind: 'object', id: o.id }, { focus: true }),
+          },
+          h('span', { class: 'dot', style: `background:${o.color}` }),
+          h('span', { class: 'name' }, highlighted(o.label || `object ${o.id}`, terms)),
+          o.category ? h('span', { class: 'meta' }, highlighted(o.category, terms)) : null,
+        )),
+      );
+    }
+    if (!shown.length) inner.append(h('li', {}, h('div', { class: 'row empty' }, 'no objects')));
+    roomsUl.append(h('li', { class: collapsed ? 'collapsed' : '' }, roomRow, inner));
+  }
+  const buildingCollapsed = state.collapsed.has('building') && !terms.length;
+  const tree = h('ul', {}, h(
+    'li',
+    { class: buildingCollapsed ? 'collapsed' : '' },
+    h(
+      'div',
+      {
+        class: `row building${isSel('building', 0) ? ' selected' : ''}`,
+        dataset: { key: 'building' },
+        onclick: () => select({ kind: 'building', id: 0 }, { focus: true }),
+      },
+      h('span', { class: 'caret', onclick: (e) => { e.stopPropagation(); toggleCollapsed('building'); } }, buildingCollapsed ? '▸' : '▾'),
+      h('span', { class: 'name' }, model.building || 'Building'),
+      h('span', { class: 'badge' }, String(objects.length)),
+    ),
+    roomsUl,
+  ));
+  if (terms.length && !listed) tree.append(h('li', {}, h('div', { class: 'row empty' }, 'No object matches the filter.')));
+  $('tree').replaceChildren(tree);
+  $('object-count').textContent = String(listed);
+  $('object-total').textContent = terms.length ? ` of ${objects.length}` : '';
+  document.body.dataset.objectCount = String(listed);
+}
+
+function setQuery(q) {
+  state.query = q;
+  if ($('search').value !== q) $('search').value = q;
+  renderTree();
+  view?.applyStyles();
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Selection and the inspector card.
+
+function select(sel, { focus = false } = {}) {
+  if (sel && sel.kind === 'object' && !objectById.has(sel.id)) sel = null;
+  state.selected = sel;
+  if (sel && sel.kind === 'object') {
+    const o = objectById.get(sel.id);
+    const key = o.room != null && roomById.has(o.room) ? `room:${o.room}` : 'none';
+    state.collapsed.delete(key);
+    state.collapsed.delete('building');
+  }
+  renderTree();
+  renderInspector();
+  const key = !sel ? null : sel.kind === 'building' ? 'building' : `${sel.kind}:${sel.id}`;
+  const row = key && document.querySelector(`#tree [data-key="${key}"]`);
+  if (row) row.scrollIntoView({ block: 'nearest' });
+  view?.applyStyles();
+  if (focus) view?.focusSelection();
+}
+
+function section(title, ...content) {
+  return [h('h3', {}, title), ...content.flat(Infinity)];
+}
+
+function relationRow(r) {
+  const preds = r.predicates.map(([p, support, status]) =>
+    h('span', { style: 'white-space:nowrap' }, h('b', {}, p), support > 1 ? ` ×${support}` : '', statusTag(status)));
+  return h(
+    'div',
+    { class: 'rel' },
+    objectLink(r.source), ' ', preds.flatMap((p, i) => (i ? [', ', p] : [p])), ' ', objectLink(r.target),
+    h('div', { class: 'muted' },
+      `centres ${fmt(r.distance_m, 2, ' m')} · closest points ${fmt(r.closest_m, 2, ' m')} · `,
+      link('details', () => select({ kind: 'relation', id: r.index }, { focus: true }))),
+  );
+}
+
+function objectCard(o) {
+  const rels = relationsByObject.get(o.id) || [];
+  const obs = o.observations;
+  const conf = o.confidence;
+  const out = [
+    h('div', { class: 'kind' }, `object ${o.id}`),
+    h('h2', {}, o.label || '(no label)'),
+    h('dl', {},
+      h('dt', {}, 'Category'), h('dd', {}, o.category || '—'),
+      h('dt', {}, 'Room'), h('dd', {}, o.room != null && roomById.has(o.room)
+        ? link(roomName(o.room), () => select({ kind: 'room', id: o.room }, { focus: true }))
+        : 'none'),
+      h('dt', {}, 'Confidence'), h('dd', {}, conf == null ? '—' : `${Math.round(conf * 100)} %`,
+        conf == null ? null : h('div', { class: 'bar' }, h('div', { style: `width:${Math.round(conf * 100)}%` }))),
+      h('dt', {}, 'Centroid'), h('dd', {}, o.centroid ? `(${fmtVec(o.centroid)}) m` : '—'),
+      h('dt', {}, 'Box size'), h('dd', {},
+        o.size ? `${fmt(o.size[0])} × ${fmt(o.size[1])} × ${fmt(o.size[2])} m` : '—',
+        h('div', { class: 'muted' }, o.box_kind === 'gravity'
+          ? `gravity-aligned, yaw ${fmt(o.yaw_deg, 1)}°`
+          : 'axis-aligned (no gravity box)')),
+      h('dt', {}, 'Cloud'), h('dd', {}, plural(o.cloud_points, 'point')),
+      h('dt', {}, 'Observed'), h('dd', {}, `${plural(obs.count, 'frame')} in ${plural(obs.chunks, 'chunk')}`),
+    ),
+  ];
+  if (o.votes.length > 1 || (o.votes.length === 1 && o.votes[0][0] !== o.label)) {
+    out.push(...section('Label votes', h('div', { class: 'chips' },
+      o.votes.map(([l, c]) => h('span', { class: 'chip' }, `${l} · ${c}`)))));
+  }
+  if (o.descriptions.length) {
+    out.push(...section('Descriptions', h('ul', {}, o.descriptions.map((d) => h('li', {}, d)))));
+  }
+  if (o.sources.length) {
+    out.push(...section(`Sources (${o.sources.length})`, h('div', { class: 'chips' },
+      o.sources.map(([c, id]) => h('span', { class: 'chip', title: 'chunk, object id in that chunk' }, `chunk ${c} · #${id}`)))));
+  }
+  if (obs.count) {
+    const more = obs.count - obs.frames.length;
+    out.push(...section(`Frames (${obs.count})`, h('div', { class: 'chips' },
+      obs.frames.map(([c, i, name]) => h('span', { class: 'chip', title: `chunk ${c}, frame index ${i}` }, name || `#${i}`)),
+      more > 0 ? h('span', { class: 'chip muted' }, `+${more} more`) : null)));
+  }
+  out.push(...section(`Relations (${rels.length})`, rels.length ? rels.map(relationRow) : h('div', { class: 'muted' }, 'none')));
+  return out;
+}
+
+function roomCard(r) {
+  const out = [
+    h('div', { class: 'kind' }, `room ${r.id}`),
+    h('h2', {}, h('span', { class: 'swatch', style: `display:inline-block;margin-right:8px;background:${r.color}` }), r.name),
+    h('dl', {},
+      h('dt', {}, 'Type'), h('dd', {}, r.room_type || '—'),
+      h('dt', {}, 'Instance'), h('dd', {}, r.instance == null ? '—' : String(r.instance)),
+      h('dt', {}, 'Objects'), h('dd', {}, String(r.objects.length)),
+      h('dt', {}, 'Extent'), h('dd', {},
+        r.size ? `${fmt(r.size[0])} × ${fmt(r.size[1])} × ${fmt(r.size[2])} m` : '—',
+        r.extent_source === 'objects' ? h('div', { class: 'muted' }, 'from its objects’ boxes') : null),
+    ),
+  ];
+  if (r.adjacent.length) {
+    out.push(...section('Adjacent rooms', h('ul', {}, r.adjacent.map(([id, n]) => h('li', {},
+      link(roomName(id), () => select({ kind: 'room', id }, { focus: true })), h('span', { class: 'muted' }, ` · ${plural(n, 'traversal')}`))))));
+  }
+  out.push(...section('Objects', r.objects.length
+    ? h('ul', {}, r.objects.map((id) => h('li', {}, objectLink(id))))
+    : h('div', { class: 'muted' }, 'none')));
+  return out;
+}
+
+function relationCard(r) {
+  return [
+    h('div', { class: 'kind' }, 'relation'),
+    h('h2', {}, `${objectName(r.source)} → ${objectName(r.target)}`),
+    h('dl', {},
+      h('dt', {}, 'Subject'), h('dd', {}, objectLink(r.source), h('span', { class: 'muted' }, ` (object ${r.source})`)),
+      h('dt', {}, 'Object'), h('dd', {}, objectLink(r.target), h('span', { class: 'muted' }, ` (object ${r.target})`)),
+      h('dt', {}, 'Status'), h('dd', {}, statusTag(r.status)),
+      h('dt', {}, 'Centres'), h('dd', {}, fmt(r.distance_m, 3, ' m')),
+      h('dt', {}, 'Closest'), h('dd', {}, fmt(r.closest_m, 3, ' m')),
+    ),
+    ...section('Predicates', h('ul', {}, r.predicates.map(([p, support, status]) =>
+      h('li', {}, h('b', {}, p), ` · support ${support} `, statusTag(status))))),
+  ];
+}
+
+function buildingCard() {
+  const s = model.stats;
+  return [
+    h('div', { class: 'kind' }, 'building'),
+    h('h2', {}, model.building || 'Building'),
+    h('dl', {},
+      h('dt', {}, 'Rooms'), h('dd', {}, String(s.rooms)),
+      h('dt', {}, 'Objects'), h('dd', {}, String(s.objects)),
+      h('dt', {}, 'Relations'), h('dd', {}, `${s.live_relations}`, s.relations > s.live_relations
+        ? h('span', { class: 'muted' }, ` (+${s.relations - s.live_relations} contradicted)`) : null),
+      h('dt', {}, 'World up'), h('dd', {}, `(${fmtVec(model.world_up, 2)})`),
+      h('dt', {}, 'Cloud'), h('dd', {}, s.cloud_points_shown
+        ? `${s.cloud_points_shown.toLocaleString('en')} of ${s.cloud_points_total.toLocaleString('en')} points`
+        : s.cloud_points_total ? 'not included' : 'none in the file'),
+    ),
+  ];
+}
+
+function renderInspector() {
+  const box = $('inspector');
+  const sel = state.selected;
+  let content = null;
+  if (sel?.kind === 'object') content = objectCard(objectById.get(sel.id));
+  else if (sel?.kind === 'room' && roomById.has(sel.id)) content = roomCard(roomById.get(sel.id));
+  else if (sel?.kind === 'relation' && model.relations[sel.id]) content = relationCard(model.relations[sel.id]);
+  else if (sel?.kind === 'building') content = buildingCard();
+  if (!content) {
+    box.hidden = true;
+    box.replaceChildren();
+    return;
+  }
+  box.replaceChildren(h('button', { class: 'close', title: 'Close (Esc)', onclick: () => select(null) }, '×'), ...content);
+  box.hidden = false;
+  box.scrollTop = 0;
+}
+
+function renderLegend() {
+  const item = (status, label) => h('span', {}, h('i', {
+    class: status === 'contradicted' ? 'dashed' : '',
+    style: `border-top-color:${STATUS_COLORS[status]}`,
+  }), label);
+  $('legend').replaceChildren(
+    h('span', {}, 'Relations:'),
+    item('consistent', 'consistent'),
+    item('unchecked', 'unchecked'),
+    item('indeterminate', 'indeterminate'),
+    item('contradicted', 'contradicted'),
+    h('span', {}, 'Boxes coloured by room'),
+    ...(model.query
+      ? [h('span', {}, h('i', { style: `border-top-color:${QUERY_COLOR}` }),
+        `query "${model.query.query || ''}": path and target, goal and kept objects bright`)]
+      : []), // (replaceChildren would write a null as the text "null")
+  );
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Layer toggles.
+
+const TOGGLES = [
+  ['show-labels', 'labels'], ['show-boxes', 'boxes'], ['show-relations', 'relations'],
+  ['show-contradicted', 'contradicted'], ['show-rooms', 'rooms'], ['show-cloud', 'cloud'],
+  ['cloud-by-room', 'cloudByRoom'], ['show-grid', 'grid'],
+];
+const DEFAULT_SHOW = { ...state.show };
+
+function bindToggle(id, key) {
+  const input = $(id);
+  input.checked = state.show[key];
+  input.addEventListener('change', () => {
+    state.show[key] = input.checked;
+    view?.applyStyles();
+  });
+}
+
+/** A toggle that has nothing to show is off and greyed out; it comes back at its default. */
+function setToggleAvailable(id, key, available) {
+  const input = $(id);
+  if (input.disabled === !available) return;
+  input.disabled = !available;
+  input.parentElement.classList.toggle('disabled', !available);
+  state.show[key] = available ? DEFAULT_SHOW[key] : false;
+  input.checked = state.show[key];
+}
+
+function updateToggles() {
+  setToggleAvailable('show-contradicted', 'contradicted', model.stats.live_relations !== model.stats.relations);
+  setToggleAvailable('show-cloud', 'cloud', !!model.cloud);
+  setToggleAvailable('cloud-by-room', 'cloudByRoom', !!model.cloud);
+}

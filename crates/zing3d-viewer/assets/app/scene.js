@@ -1,0 +1,384 @@
+// What three.js draws from the model: bounds and floor, the fused cloud, the grid, rooms, objects, the
+// query, relations and their labels (buildContent), and how the filter, the selection, the hover, the
+// query and the layer toggles style them (applyStyles, updateLabels).
+//
+// The functions take the 3D view's state `sv` (made by buildView in view.js). Everything drawn from the
+// model sits in `sv.content`, rebuilt when the model changes (live mode); the renderer, the camera and the
+// controls stay, so the camera stays where the user put it.
+
+/** three.js, once start3d has imported it. */
+let THREE = null;
+
+const FACES = [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]];
+const EDGES = [0, 1, 1, 2, 2, 3, 3, 0, 4, 5, 5, 6, 6, 7, 7, 4, 0, 4, 1, 5, 2, 6, 3, 7];
+
+const vec = (p) => new THREE.Vector3(p[0], p[1], p[2]);
+const mean = (pts) => pts.reduce((a, p) => a.add(vec(p)), new THREE.Vector3()).multiplyScalar(1 / pts.length);
+
+function bytesFromBase64(s) {
+  const bin = atob(s);
+  const out = new Uint8Array(bin.length);
+  for (let i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
+  return out;
+}
+
+function hexahedron(corners) {
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.Float32BufferAttribute(corners.flat(), 3));
+  g.setIndex(FACES.flatMap(([a, b, c, d]) => [a, b, c, a, c, d]));
+  return g;
+}
+
+function edges(corners, pairs = EDGES) {
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.Float32BufferAttribute(pairs.flatMap((i) => corners[i]), 3));
+  return g;
+}
+
+function dispose(group) {
+  group.traverse((o) => {
+    o.geometry?.dispose();
+    for (const m of [o.material].flat()) m?.dispose();
+  });
+  group.clear();
+}
+
+/** The scene from the model. Returns whether the world's up changed. */
+function buildContent(sv) {
+  dispose(sv.content);
+  sv.labelLayer.replaceChildren();
+  sv.shownLabels.clear();
+  sv.queryGroup = null;
+  const upChanged = setUp(sv, model.world_up);
+  const extent = modelExtent(sv.up);
+  sv.cloud = buildCloud(sv, extent);
+  if (extent.bounds.isEmpty()) {
+    extent.bounds.set(new THREE.Vector3(-1, -1, -1), new THREE.Vector3(1, 1, 1));
+    extent.floor = -1;
+  }
+  sv.bounds = extent.bounds;
+  sv.sphere = sv.bounds.getBoundingSphere(new THREE.Sphere());
+  sv.radius = Math.max(sv.sphere.radius, 0.5);
+  sv.grid = buildGrid(sv, extent.floor);
+  sv.viewRooms = buildRooms(sv);
+  buildObjects(sv);
+  buildQuery(sv);
+  sv.viewRelations = buildRelations(sv);
+  buildLabels(sv);
+  return upChanged;
+}
+
+/** Bounds of the objects and rooms, and the floor height along `up`. */
+function modelExtent(up) {
+  const bounds = new THREE.Box3();
+  let floor = Infinity;
+  const extend = (p) => {
+    if (!p) return;
+    const v = vec(p);
+    bounds.expandByPoint(v);
+    floor = Math.min(floor, v.dot(up));
+  };
+  for (const o of objects) (o.corners || [o.centroid]).forEach(extend);
+  for (const r of model.rooms) (r.corners || []).forEach(extend);
+  return { bounds, floor };
+}
+
+/** The fused cloud (null when the model has none); it widens `extent`. */
+function buildCloud(sv, extent) {
+  if (!model.cloud) return null;
+  const positions = new Float32Array(bytesFromBase64(model.cloud.positions_f32_b64).buffer);
+  const rgb = bytesFromBase64(model.cloud.colors_u8_b64);
+  const lut = new Float32Array(256);
+  for (let i = 0; i < 256; i++) {
+    const c = i / 255;
+    lut[i] = c <= 0.04045 ? c / 12.92 : Math.pow((c + 0.055) / 1.055, 2.4);
+  }
+  const original = new Float32Array(rgb.length);
+  for (let i = 0; i < rgb.length; i++) original[i] = lut[rgb[i]];
+  const byRoom = new Float32Array(rgb.length);
+  const tmp = new THREE.Color();
+  for (const [id, start, count] of model.cloud.ranges) {
+    tmp.set(objectById.get(id)?.color || model.unassigned_color); // linear working space
+    for (let i = start; i < start + count; i++) byRoom.set([tmp.r, tmp.g, tmp.b], 3 * i);
+  }
+  const geometry = new THREE.BufferGeometry();
+  geometry.setAttribute('position', new THREE.BufferAttribute(positions, 3));
+  geometry.setAttribute('color', new THREE.BufferAttribute(original.slice(), 3));
+  geometry.computeBoundingBox();
+  if (!geometry.boundingBox.isEmpty()) {
+    extent.bounds.union(geometry.boundingBox);
+    const b = geometry.boundingBox;
+    for (const x of [b.min.x, b.max.x]) for (const y of [b.min.y, b.max.y]) for (const z of [b.min.z, b.max.z]) {
+      extent.floor = Math.min(extent.floor, new THREE.Vector3(x, y, z).dot(sv.up));
+    }
+  }
+  const points = new THREE.Points(geometry, new THREE.PointsMaterial({ size: 2.5, sizeAttenuation: false, vertexColors: true }));
+  sv.content.add(points);
+  return { points, original, byRoom, shownByRoom: false };
+}
+
+/** Grid on the floor, 1 m cells, lines on whole metres. */
+function buildGrid(sv, floor) {
+  const { bounds, sphere, up, h1, h2 } = sv;
+  const corners8 = [];
+  for (const x of [bounds.min.x, bounds.max.x]) for (const y of [bounds.min.y, bounds.max.y]) for (const z of [bounds.min.z, bounds.max.z]) {
+    corners8.push(new THREE.Vector3(x, y, z));
+  }
+  const spanAlong = (axis) => {
+    const d = corners8.map((c) => c.dot(axis));
+    return Math.max(...d) - Math.min(...d);
+  };
+  const half = Math.ceil(Math.max(spanAlong(h1), spanAlong(h2)) * 0.7 + 1);
+  const gridSize = Math.min(2 * half, 400);
+  const grid = new THREE.GridHelper(gridSize, gridSize, 0x3b4250, 0x262b34);
+  grid.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), up);
+  grid.position.copy(h1).multiplyScalar(Math.round(sphere.center.dot(h1)))
+    .addScaledVector(h2, Math.round(sphere.center.dot(h2)))
+    .addScaledVector(up, floor - 0.001);
+  grid.material.transparent = true;
+  grid.material.opacity = 0.85;
+  grid.material.depthWrite = false;
+  grid.renderOrder = -2;
+  sv.content.add(grid);
+  return grid;
+}
+
+/** Rooms: a translucent floor with its outline, and a faint wireframe of the extent. */
+function buildRooms(sv) {
+  const viewRooms = [];
+  for (const r of model.rooms) {
+    if (!r.corners) continue;
+    const lift = sv.up.clone().multiplyScalar(0.003);
+    const floorCorners = r.corners.slice(0, 4).map((p) => vec(p).add(lift).toArray());
+    const floorGeometry = new THREE.BufferGeometry();
+    floorGeometry.setAttribute('position', new THREE.Float32BufferAttribute(floorCorners.flat(), 3));
+    floorGeometry.setIndex([0, 1, 2, 0, 2, 3]);
+    const floorMesh = new THREE.Mesh(floorGeometry, new THREE.MeshBasicMaterial({
+      color: r.color, transparent: true, opacity: 0.1, side: THREE.DoubleSide, depthWrite: false,
+    }));
+    floorMesh.renderOrder = -1;
+    const outline = new THREE.LineSegments(edges(floorCorners, [0, 1, 1, 2, 2, 3, 3, 0]),
+      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.9 }));
+    const walls = new THREE.LineSegments(edges(r.corners, EDGES.slice(16)),
+      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.22 }));
+    const top = new THREE.LineSegments(edges(r.corners, EDGES.slice(8, 16)),
+      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.12 }));
+    const group = new THREE.Group();
+    group.add(floorMesh, outline, walls, top);
+    sv.content.add(group);
+    viewRooms.push({ r, group, floorMesh, anchor: mean(floorCorners), box: new THREE.Box3().setFromPoints(r.corners.map(vec)) });
+  }
+  return viewRooms;
+}
+
+/** Objects: a translucent box (what picking hits), its edges, and the centroid. */
+function buildObjects(sv) {
+  sv.viewObjects = new Map();
+  sv.pickables = [];
+  for (const o of objects) {
+    const vo = { o, match: true };
+    if (o.corners) {
+      vo.fill = new THREE.Mesh(hexahedron(o.corners), new THREE.MeshBasicMaterial({
+        color: o.color, transparent: true, opacity: 0.14, side: THREE.DoubleSide, depthWrite: false,
+      }));
+      vo.fill.userData.objectId = o.id;
+      vo.edges = new THREE.LineSegments(edges(o.corners), new THREE.LineBasicMaterial({ color: o.color, transparent: true, opacity: 0.95 }));
+      sv.content.add(vo.fill, vo.edges);
+      sv.pickables.push(vo.fill);
+      vo.box = new THREE.Box3().setFromPoints(o.corners.map(vec));
+      vo.volume = o.size ? Math.max(o.size[0] * o.size[1] * o.size[2], 1e-9) : 1;
+      vo.anchor = mean(o.corners.slice(4)).addScaledVector(sv.up, 0.02);
+    }
+    vo.center = o.centroid ? vec(o.centroid) : vo.box ? vo.box.getCenter(new THREE.Vector3()) : null;
+    if (!vo.anchor && vo.center) vo.anchor = vo.center.clone();
+    sv.viewObjects.set(o.id, vo);
+  }
+  const centroidList = objects.filter((o) => o.centroid);
+  if (centroidList.length) {
+    const g = new THREE.BufferGeometry();
+    g.setAttribute('position', new THREE.Float32BufferAttribute(centroidList.flatMap((o) => o.centroid), 3));
+    const c = new THREE.Color();
+    g.setAttribute('color', new THREE.Float32BufferAttribute(centroidList.flatMap((o) => c.set(o.color).toArray()), 3));
+    sv.content.add(new THREE.Points(g, new THREE.PointsMaterial({ size: 6, sizeAttenuation: false, vertexColors: true })));
+  }
+}
+
+// A query result (zing3d view --query, or the live page's query box): the path on the floor and the
+// target; applyStyles draws the goal and the kept objects brighter and dims everything else.
+function buildQuery(sv) {
+  if (sv.queryGroup) {
+    dispose(sv.queryGroup);
+    sv.content.remove(sv.queryGroup);
+  }
+  const queryGroup = new THREE.Group();
+  sv.queryGroup = queryGroup;
+  sv.content.add(queryGroup);
+  const q = model.query;
+  if (!q) return;
+  const lift = (p) => vec(p).addScaledVector(sv.up, 0.05);
+  if (Array.isArray(q.path) && q.path.length >= 2) {
+    const line = new THREE.Line(new THREE.BufferGeometry().setFromPoints(q.path.map(lift)),
+      new THREE.LineBasicMaterial({ color: QUERY_COLOR }));
+    queryGroup.add(line);
+  }
+  if (q.target?.position) {
+    const marker = new THREE.Mesh(new THREE.SphereGeometry(0.08, 16, 12), new THREE.MeshBasicMaterial({ color: QUERY_COLOR }));
+    marker.position.copy(lift(q.target.position));
+    queryGroup.add(marker);
+  }
+}
+
+/** Relations: a line between centroids (dashed when contradicted) with an arrowhead toward the object. */
+function buildRelations(sv) {
+  const { radius } = sv;
+  const viewRelations = [];
+  const yAxis = new THREE.Vector3(0, 1, 0);
+  for (const r of model.relations) {
+    const a = sv.viewObjects.get(r.source)?.center;
+    const b = sv.viewObjects.get(r.target)?.center;
+    if (!a || !b || a.distanceTo(b) < 1e-6) continue;
+    const color = STATUS_COLORS[r.status] || STATUS_COLORS.unchecked;
+    const geometry = new THREE.BufferGeometry().setFromPoints([a, b]);
+    const dashed = r.status === 'contradicted';
+    const material = dashed
+      ? new THREE.LineDashedMaterial({ color, dashSize: radius * 0.012, gapSize: radius * 0.008, transparent: true, opacity: 0.9 })
+      : new THREE.LineBasicMaterial({ color, transparent: true, opacity: 0.9 });
+    const line = new THREE.Line(geometry, material);
+    if (dashed) line.computeLineDistances();
+    const length = a.distanceTo(b);
+    const coneLength = Math.min(length * 0.2, THREE.MathUtils.clamp(radius * 0.012, 0.03, 0.12));
+    const cone = new THREE.Mesh(new THREE.ConeGeometry(coneLength * 0.32, coneLength, 12),
+      new THREE.MeshBasicMaterial({ color, transparent: true, opacity: 0.95 }));
+    const dir = b.clone().sub(a).normalize();
+    cone.quaternion.setFromUnitVectors(yAxis, dir);
+    cone.position.copy(a).lerp(b, 0.62);
+    const group = new THREE.Group();
+    group.add(line, cone);
+    sv.content.add(group);
+    viewRelations.push({ r, group, line, cone, a, b, mid: a.clone().lerp(b, 0.5) });
+  }
+  return viewRelations;
+}
+
+/** Labels: HTML overlays, measured once here and decluttered each frame by updateLabels. */
+function buildLabels(sv) {
+  const labels = [];
+  for (const vo of sv.viewObjects.values()) {
+    if (!vo.anchor) continue;
+    vo.label = h('div', { class: 'label', style: `border-left-color:${vo.o.color}` }, vo.o.label || `object ${vo.o.id}`);
+    sv.labelLayer.append(vo.label);
+    labels.push(vo.label);
+  }
+  for (const vr of sv.viewRooms) {
+    vr.label = h('div', { class: 'label room-label', style: `color:${vr.r.color}` }, vr.r.name);
+    sv.labelLayer.append(vr.label);
+    labels.push(vr.label);
+  }
+  for (const vr of sv.viewRelations) {
+    const shown = vr.r.predicates.filter(([, , s]) => s !== 'contradicted').map(([p]) => p);
+    vr.label = h('div', { class: 'label predicate' }, (shown.length ? shown : vr.r.predicates.map(([p]) => p)).join(', '));
+    sv.labelLayer.append(vr.label);
+    labels.push(vr.label);
+  }
+  sv.labelSizes = new Map(labels.map((el) => [el, { w: el.offsetWidth, h: el.offsetHeight }]));
+  for (const el of labels) el.style.display = 'none';
+}
+
+/** Shows the labels that fit: the selected and hovered first, then rooms, then the nearest objects. */
+function updateLabels(sv) {
+  const sel = state.selected;
+  const selObject = sel?.kind === 'object' ? sel.id : null;
+  const candidates = [];
+  const camPos = sv.camera.position;
+  for (const vo of sv.viewObjects.values()) {
+    if (!vo.label) continue;
+    const isSel = vo.o.id === selObject;
+    const isHover = state.hovered?.kind === 'object' && state.hovered.id === vo.o.id;
+    if (isSel || isHover) candidates.push({ el: vo.label, at: vo.anchor, priority: 0, selected: isSel });
+    else if (state.show.labels && vo.match && (state.show.boxes || !vo.fill)) {
+      candidates.push({ el: vo.label, at: vo.anchor, priority: 2, d: camPos.distanceToSquared(vo.anchor) });
+    }
+  }
+  if (state.show.labels && state.show.rooms) {
+    for (const vr of sv.viewRooms) candidates.push({ el: vr.label, at: vr.anchor, priority: 1 });
+  }
+  for (const vr of sv.viewRelations) {
+    const touches = selObject != null && (vr.r.source === selObject || vr.r.target === selObject);
+    const isSel = (sel?.kind === 'relation' && sel.id === vr.r.index) || (state.hovered?.kind === 'relation' && state.hovered.id === vr.r.index);
+    if (vr.group.visible && (touches || isSel)) candidates.push({ el: vr.label, at: vr.mid, priority: 0.5, center: true });
+  }
+  candidates.sort((a, b) => a.priority - b.priority || (a.d ?? 0) - (b.d ?? 0));
+  const placed = [];
+  const next = new Set();
+  const w = sv.canvas.clientWidth;
+  const hgt = sv.canvas.clientHeight;
+  for (const c of candidates.slice(0, 600)) {
+    const p = screenOf(sv, c.at);
+    if (!p || p.x < -50 || p.y < -20 || p.x > w + 50 || p.y > hgt + 20) continue;
+    const s = sv.labelSizes.get(c.el);
+    const rect = { x: p.x - s.w / 2, y: c.center ? p.y - s.h / 2 : p.y - s.h - 3, w: s.w, h: s.h };
+    if (c.priority > 0 && placed.some((q) => rect.x < q.x + q.w + 2 && q.x < rect.x + rect.w + 2 && rect.y < q.y + q.h + 1 && q.y < rect.y + rect.h + 1)) continue;
+    placed.push(rect);
+    c.el.style.transform = `translate(${Math.round(rect.x)}px, ${Math.round(rect.y)}px)`;
+    c.el.classList.toggle('selected', !!c.selected);
+    next.add(c.el);
+  }
+  for (const el of sv.shownLabels) if (!next.has(el)) el.style.display = 'none';
+  for (const el of next) el.style.display = '';
+  sv.shownLabels.clear();
+  for (const el of next) sv.shownLabels.add(el);
+}
+
+/** Styles from the filter, the selection, the hover, the query and the layer toggles. */
+function applyStyles(sv) {
+  const terms = queryTerms();
+  const sel = state.selected;
+  const hov = state.hovered;
+  const selObject = sel?.kind === 'object' ? sel.id : null;
+  const selRelation = sel?.kind === 'relation' ? model.relations[sel.id] : null;
+  const q = model.query;
+  const goal = q?.goal?.id;
+  const keep = q ? new Set([goal, ...(q.kept || []).map((k) => k.id)]) : null;
+  for (const vo of sv.viewObjects.values()) {
+    vo.match = matches(vo.o, terms);
+    if (!vo.fill) continue;
+    const id = vo.o.id;
+    const isSel = id === selObject || (selRelation && (selRelation.source === id || selRelation.target === id));
+    const isHover = hov?.kind === 'object' && hov.id === id;
+    vo.fill.visible = vo.edges.visible = state.show.boxes || isSel;
+    const rest = !keep ? 0.14 : id === goal ? 0.45 : keep.has(id) ? 0.25 : 0.05;
+    vo.fill.material.opacity = !vo.match ? 0.025 : isSel ? 0.42 : isHover ? 0.3 : rest;
+    vo.edges.material.opacity = !vo.match ? 0.1 : !keep ? 0.95 : keep.has(id) ? 1.0 : 0.25;
+    vo.edges.material.color.set(isSel ? '#ffffff' : vo.o.color);
+  }
+  for (const vr of sv.viewRelations) {
+    const r = vr.r;
+    const touches = selObject != null && (r.source === selObject || r.target === selObject);
+    const isSel = sel?.kind === 'relation' && sel.id === r.index;
+    const isHover = hov?.kind === 'relation' && hov.id === r.index;
+    const endsMatch = sv.viewObjects.get(r.source).match || sv.viewObjects.get(r.target).match;
+    const allowed = r.status !== 'contradicted' || state.show.contradicted || isSel;
+    vr.group.visible = allowed && ((state.show.relations && endsMatch) || touches || isSel);
+    const dim = (selObject != null && !touches) || (selRelation && !isSel);
+    const opacity = isSel || isHover ? 1 : dim ? 0.2 : 0.9;
+    vr.line.material.opacity = opacity;
+    vr.cone.material.opacity = opacity;
+  }
+  for (const vr of sv.viewRooms) {
+    vr.group.visible = state.show.rooms;
+    vr.floorMesh.material.opacity = sel?.kind === 'room' && sel.id === vr.r.id ? 0.26 : 0.1;
+  }
+  const { cloud } = sv;
+  if (cloud) {
+    cloud.points.visible = state.show.cloud;
+    if (cloud.shownByRoom !== state.show.cloudByRoom) {
+      const attr = cloud.points.geometry.getAttribute('color');
+      attr.array.set(state.show.cloudByRoom ? cloud.byRoom : cloud.original);
+      attr.needsUpdate = true;
+      cloud.shownByRoom = state.show.cloudByRoom;
+    }
+  }
+  sv.grid.visible = state.show.grid;
+  sv.canvas.style.cursor = hov ? 'pointer' : '';
+  requestRender(sv);
+}
