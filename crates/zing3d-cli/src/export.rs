@@ -1,6 +1,5 @@
 //! `zing3d export`: a built `graph.json` to GraphML, node-link JSON, DOT or PLY.
 
-use std::io::BufWriter;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -45,9 +44,8 @@ pub fn run(args: &ExportArgs) -> Result<()> {
         .with_context(|| format!("cannot read {}", args.graph.display()))?;
     let graph = SceneGraph::from_json_str(&text)
         .with_context(|| format!("{} is not a zing3d graph", args.graph.display()))?;
-    let file =
-        std::fs::File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
-    let out = BufWriter::new(file);
+    let mut bytes = Vec::new();
+    let out = &mut bytes;
     let options = ExportOptions { include_contradicted: args.include_contradicted };
     match args.to {
         ExportFormat::Graphml => graph.write_graphml(out, &options)?,
@@ -59,6 +57,8 @@ pub fn run(args: &ExportArgs) -> Result<()> {
             graph.write_ply(out, &PlyOptions { color_mode, ..PlyOptions::default() })?;
         }
     }
+    zing3d_io::write_atomic(&args.out, &bytes)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
     eprintln!(
         "{} objects, {} rooms, {} relations written to {}",
         graph.num_objects(),

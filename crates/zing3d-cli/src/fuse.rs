@@ -1,6 +1,5 @@
 //! `zing3d fuse`: every frame back-projected into one voxel-downsampled coloured cloud.
 
-use std::io::BufWriter;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
@@ -88,8 +87,6 @@ pub fn run(args: &FuseArgs) -> Result<()> {
         bail!("no valid depth in range {}..{} m in any frame", args.min_depth, args.max_depth);
     }
     let cloud = global.to_cloud();
-    let file =
-        std::fs::File::create(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let comment = format!(
         "zing3d fuse of {} ({} frames, {} m voxels)",
         dataset.root().display(),
@@ -97,8 +94,9 @@ pub fn run(args: &FuseArgs) -> Result<()> {
         args.voxel
     );
     let comment = comment.replace(['\n', '\r'], " ");
-    write_ply(BufWriter::new(file), &cloud, &[&comment])
-        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    let mut bytes = Vec::new();
+    write_ply(&mut bytes, &cloud, &[&comment]).context("cannot encode the cloud as PLY")?;
+    zing3d_io::write_atomic(&args.out, &bytes).with_context(|| format!("cannot write {}", args.out.display()))?;
     eprintln!(
         "fused {} frames ({} skipped): {} points -> {} voxels of {} m, written to {}",
         dataset.len() - skipped,

@@ -9,7 +9,6 @@
 //! <out>/truth.json           zing3d-scene-truth v1
 //! ```
 
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
@@ -108,10 +107,11 @@ pub struct SynthSummary {
 }
 
 fn png(path: &Path, bytes: &[u8], w: u32, h: u32, kind: ExtendedColorType) -> Result<()> {
-    let file = std::fs::File::create(path).map_err(|e| SynthError::io("create", path, e))?;
-    PngEncoder::new_with_quality(BufWriter::new(file), CompressionType::Fast, FilterType::Sub)
+    let mut encoded = Vec::new();
+    PngEncoder::new_with_quality(&mut encoded, CompressionType::Fast, FilterType::Sub)
         .write_image(bytes, w, h, kind)
-        .map_err(|e| SynthError::Image { path: path.into(), message: e.to_string() })
+        .map_err(|e| SynthError::Image { path: path.into(), message: e.to_string() })?;
+    write_file(path, &encoded)
 }
 
 fn u16_bytes(values: impl Iterator<Item = u16>) -> Vec<u8> {
@@ -243,5 +243,5 @@ pub fn write_dataset(
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    std::fs::write(path, bytes).map_err(|e| SynthError::io("write", path, e))
+    zing3d_io::write_atomic(path, bytes).map_err(|e| SynthError::io("write", path, e))
 }

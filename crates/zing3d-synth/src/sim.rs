@@ -716,7 +716,7 @@ pub fn write_reference_answers(
         let graph: SceneGraph2d = serde_json::from_str(&text)
             .map_err(|e| SynthError::Serialize { what: "sim answer", message: e.to_string() })?;
         let path = out_dir.join(format!("chunk_{ci:02}.json"));
-        std::fs::write(&path, &text).map_err(|e| SynthError::io("write", &path, e))?;
+        zing3d_io::write_atomic(&path, text.as_bytes()).map_err(|e| SynthError::io("write", &path, e))?;
         // Identity of each listed object: the truth object most of its box centres fall on.
         for o in &graph.objects {
             let gid = sim.identify(chunk, o).map_or_else(|| format!("H{ci}_{}", o.id), |t| format!("G{t}"));
@@ -733,7 +733,7 @@ pub fn write_reference_answers(
     let path = out_dir.join("inventory.json");
     let text = serde_json::to_string_pretty(&inventory)
         .map_err(|e| SynthError::Serialize { what: "inventory", message: e.to_string() })?;
-    std::fs::write(&path, text).map_err(|e| SynthError::io("write", &path, e))?;
+    zing3d_io::write_atomic(&path, text.as_bytes()).map_err(|e| SynthError::io("write", &path, e))?;
     Ok(out_dir.to_path_buf())
 }
 
