@@ -19,7 +19,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_geometry::{Frame, PointCloud, Pose, WorldUp};
-use zing3d_graph::{CheckStatus, ObjectId, SceneGraph};
+use zing3d_graph::{CheckStatus, GraphConfig, ObjectId, SceneGraph};
 use zing3d_scene2d::{ChunkGraph, ChunkObject, PredicateKind, normalize_predicate};
 
 use crate::association::{Associator, Rule};
@@ -64,6 +64,14 @@ impl ChunkWork {
                 (a != b).then_some((a, b, p))
             })
             .collect();
+    }
+}
+
+impl MappingConfig {
+    /// The configuration of the graph this engine builds: its object clouds at the lift's voxel size
+    /// (`lift.voxel_m`, the one voxel size), over the world's `up`.
+    pub fn graph_config(&self, world_up: WorldUp) -> GraphConfig {
+        GraphConfig { world_up, voxel_size_m: self.lift.voxel_m, ..GraphConfig::default() }
     }
 }
 
@@ -113,6 +121,14 @@ impl Mapper {
             return Err(MappingError::Config(format!(
                 "mapper state is {} v{}, expected {MAPPER_STATE_FORMAT} v{MAPPER_STATE_VERSION}",
                 state.format, state.version
+            )));
+        }
+        let graph_voxel_m = graph.config().voxel_size_m;
+        if graph_voxel_m != config.lift.voxel_m {
+            return Err(MappingError::Config(format!(
+                "lift.voxel_m ({} m) differs from the graph's voxel_size_m ({graph_voxel_m} m): the engine's \
+                 object clouds are the graph's, so both have one voxel size (MappingConfig::graph_config)",
+                config.lift.voxel_m
             )));
         }
         let grounder = grounder(config.grounding, config.depth_layer);
@@ -536,6 +552,18 @@ impl Mapper {
 mod tests {
     use super::*;
     use crate::association::ObjectUncertainty;
+
+    #[test]
+    fn the_engine_and_its_graph_have_one_voxel_size() {
+        let mut cfg = MappingConfig::default();
+        cfg.lift.voxel_m = 0.03;
+        let graph = SceneGraph::new(cfg.graph_config(WorldUp::z_up())).unwrap();
+        assert_eq!(graph.config().voxel_size_m, 0.03);
+        assert!(Mapper::new(graph, cfg.clone()).is_ok());
+        let other = SceneGraph::new(GraphConfig::default()).unwrap();
+        let err = Mapper::new(other, cfg).unwrap_err().to_string();
+        assert!(err.contains("lift.voxel_m") && err.contains("voxel_size_m"), "{err}");
+    }
     use zing3d_graph::GraphConfig;
     use zing3d_graph::{ObjectNode, Observation};
     use zing3d_scene2d::ChunkObject;

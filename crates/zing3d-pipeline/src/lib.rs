@@ -30,7 +30,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use zing3d_datasets::{DatasetFormat, Frame, ReadOptions};
-use zing3d_graph::{GraphConfig, SaveOptions, SceneGraph};
+use zing3d_graph::{SaveOptions, SceneGraph};
 use zing3d_mapping::{Mapper, MapperState, MappingConfig};
 use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
 
@@ -390,7 +390,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         if options.resume {
             tracing::warn!("--resume: no checkpoint in {}, starting afresh", options.out_dir.display());
         }
-        let config = GraphConfig { world_up: dataset.world_up(), ..GraphConfig::default() };
+        let config = options.mapping.graph_config(dataset.world_up());
         (Mapper::new(SceneGraph::new(config)?, options.mapping.clone())?, Vec::new())
     };
     let chunks: Vec<Vec<usize>> =
