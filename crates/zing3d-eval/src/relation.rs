@@ -4,7 +4,8 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use zing3d_graph::{CheckStatus, ObjectId, SceneGraph};
-use zing3d_scene2d::{SceneGraph2d, converse_predicate, normalize_predicate};
+use zing3d_scene2d::SceneGraph2d;
+use zing3d_vocab::{converse_predicate, normalize_predicate};
 
 use crate::inventory::Inventory;
 use crate::report::{InventoryReport, evaluate_inventory};

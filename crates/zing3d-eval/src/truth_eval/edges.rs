@@ -7,7 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use zing3d_graph::{ObjectId, SceneGraph};
-use zing3d_scene2d::{PredicateKind, converse_predicate, normalize_predicate};
+use zing3d_vocab::{PredicateKind, converse_predicate, normalize_predicate};
 
 use super::TruthEvalConfig;
 use super::matching::Prepared;

@@ -1,7 +1,7 @@
 //! Which names fit a truth object: labels compared by normalised form and head noun.
 //!
 //! Normalising, singularising and head nouns are the shared vocabulary's
-//! ([`zing3d_scene2d::vocab::labels`]), re-exported here as the evaluation has always offered them;
+//! ([`zing3d_vocab::labels`]), re-exported here as the evaluation has always offered them;
 //! the rule that two labels are compatible, and which of a node's votes count, are the evaluation's.
 
 use serde::{Deserialize, Serialize};
@@ -9,7 +9,7 @@ use zing3d_graph::ObjectNode;
 
 use crate::truth::TruthObject;
 
-pub use zing3d_scene2d::vocab::{head_noun, normalize_label, singular};
+pub use zing3d_vocab::{head_noun, normalize_label, singular};
 
 /// Which of a node's label votes decide whether its label fits a truth object.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
