@@ -5,6 +5,9 @@
 mod engine;
 mod resume;
 
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
 use zing3d_datasets::ReadOptions;
 use zing3d_eval::{
     Inventory, centroid_box_agreement, evaluate_inventory, load_reference_chunks, relation_check,
@@ -15,41 +18,54 @@ use zing3d_pipeline::{BuildOptions, Progress};
 
 use zing3d_testdata::data_dir;
 
-fn living_room_build(out: &std::path::Path) -> (SceneGraph, zing3d_pipeline::BuildSummary) {
-    let icl = data_dir().join("icl_livingroom1");
-    let overrides = zing3d_vlm::VlmOverrides {
-        backend: Some(format!("replay:{}", icl.join("reference_2dsg").display())),
-        no_cache: true,
-        ..Default::default()
-    };
-    let options = BuildOptions {
-        dataset: icl,
-        format: None,
-        read: ReadOptions { stride: 5, ..Default::default() },
-        chunk_size: 10,
-        out_dir: out.to_path_buf(),
-        resume: false,
-        mapping: MappingConfig::default(),
-        vlm: zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap(),
-        backend: None,
-        write_viewer: true,
-    };
-    let mut events = Vec::new();
-    let summary = zing3d_pipeline::build(&options, &mut |p| events.push(p)).unwrap();
-    assert_eq!(events.first(), Some(&Progress::Start { total: 5, done: 0 }));
-    assert_eq!(events.len(), 6);
-    let graph = SceneGraph::from_json_str(&std::fs::read_to_string(&summary.graph_path).unwrap()).unwrap();
-    (graph, summary)
+/// The living room built once per test binary: `zing3d build` of every 5th frame, chunks of 10,
+/// replayed reviewer answers, into a folder of the test target directory.
+struct LivingRoom {
+    graph: SceneGraph,
+    summary: zing3d_pipeline::BuildSummary,
+    out: PathBuf,
+}
+
+fn living_room() -> &'static LivingRoom {
+    static BUILT: OnceLock<LivingRoom> = OnceLock::new();
+    BUILT.get_or_init(|| {
+        let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pipeline-living-room");
+        let _ = std::fs::remove_dir_all(&out);
+        let icl = data_dir().join("icl_livingroom1");
+        let overrides = zing3d_vlm::VlmOverrides {
+            backend: Some(format!("replay:{}", icl.join("reference_2dsg").display())),
+            no_cache: true,
+            ..Default::default()
+        };
+        let options = BuildOptions {
+            dataset: icl,
+            format: None,
+            read: ReadOptions { stride: 5, ..Default::default() },
+            chunk_size: 10,
+            out_dir: out.clone(),
+            resume: false,
+            mapping: MappingConfig::default(),
+            vlm: zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap(),
+            backend: None,
+            write_viewer: true,
+        };
+        let mut events = Vec::new();
+        let summary = zing3d_pipeline::build(&options, &mut |p| events.push(p)).unwrap();
+        assert_eq!(events.first(), Some(&Progress::Start { total: 5, done: 0 }));
+        assert_eq!(events.len(), 6);
+        let graph =
+            SceneGraph::from_json_str(&std::fs::read_to_string(&summary.graph_path).unwrap()).unwrap();
+        LivingRoom { graph, summary, out }
+    })
 }
 
 #[test]
 fn living_room_matches_the_inventory_exactly() {
-    let dir = tempfile::tempdir().unwrap();
-    let (graph, summary) = living_room_build(dir.path());
+    let LivingRoom { graph, summary, .. } = living_room();
     assert_eq!((summary.chunks, summary.chunks_applied, summary.chunks_failed), (5, 5, 0));
     let icl = data_dir().join("icl_livingroom1");
     let inventory = Inventory::load(&icl.join("reference_2dsg/inventory.json")).unwrap();
-    let report = evaluate_inventory(&graph, &inventory);
+    let report = evaluate_inventory(graph, &inventory);
     eprintln!("{report}");
     assert!(report.is_exact(), "{report}");
     assert_eq!(report.num_graph_objects, 5);
@@ -60,7 +76,7 @@ fn living_room_matches_the_inventory_exactly() {
     let chunks = load_reference_chunks(&icl.join("reference_2dsg")).unwrap();
     let dataset = zing3d_datasets::open(&icl, &ReadOptions { stride: 5, ..Default::default() }).unwrap();
     let cameras = zing3d_eval::cameras_from_dataset(&dataset);
-    for a in centroid_box_agreement(&graph, &inventory, &chunks, &cameras, 0.10) {
+    for a in centroid_box_agreement(graph, &inventory, &chunks, &cameras, 0.10) {
         eprintln!("{a}");
         for t in a.tests.iter().filter(|t| t.outcome != zing3d_eval::BoxTestOutcome::Hit) {
             eprintln!("  miss {t:?}");
@@ -70,7 +86,7 @@ fn living_room_matches_the_inventory_exactly() {
     }
 
     // The vase is on top of the cabinet by the geometric check.
-    assert_eq!(relation_check(&graph, &inventory, "G5", "on top of", "G3"), Some(CheckStatus::Consistent));
+    assert_eq!(relation_check(graph, &inventory, "G5", "on top of", "G3"), Some(CheckStatus::Consistent));
 
     // The run report records stage timings and the prompt version.
     let report: serde_json::Value =
@@ -82,15 +98,13 @@ fn living_room_matches_the_inventory_exactly() {
 
 #[test]
 fn living_room_map_takes_the_robot_near_the_tv() {
-    let dir = tempfile::tempdir().unwrap();
-    let (graph, summary) = living_room_build(dir.path());
-    let yaml_path = summary.map_path.expect("a floor was seen: map.yaml written");
+    let LivingRoom { graph, summary, out } = living_room();
+    let yaml_path = summary.map_path.as_ref().expect("a floor was seen: map.yaml written");
     assert_eq!(graph.building().map.as_deref(), Some("map.yaml"), "graph.json names its map");
-    let yaml = std::fs::read_to_string(&yaml_path).unwrap();
+    let yaml = std::fs::read_to_string(yaml_path).unwrap();
     assert!(yaml.contains("resolution: 0.1") && yaml.contains("image: map.pgm"), "{yaml}");
     let map =
-        zing3d_query::OccupancyMap::read(&yaml, std::fs::File::open(dir.path().join("map.pgm")).unwrap())
-            .unwrap();
+        zing3d_query::OccupancyMap::read(&yaml, std::fs::File::open(out.join("map.pgm")).unwrap()).unwrap();
     assert!(map.free_share() > 0.2, "free share {}", map.free_share());
     // From where the camera started, on the floor below it.
     let icl = data_dir().join("icl_livingroom1");
@@ -101,7 +115,7 @@ fn living_room_map_takes_the_robot_near_the_tv() {
         cam - up.up().into_inner() * (up.height_of(&cam) - map.floor_m),
     );
     let r =
-        zing3d_query::answer(&graph, Some(&map), "go near the TV", Some(&pose), &Default::default()).unwrap();
+        zing3d_query::answer(graph, Some(&map), "go near the TV", Some(&pose), &Default::default()).unwrap();
     eprintln!("{}", r.summary());
     assert!(r.goal.label.to_lowercase().contains("tv"), "{:?}", r.goal);
     let t = r.target.expect("a target near the TV");
