@@ -582,25 +582,72 @@ mod tests {
         g
     }
 
+    /// The saved form of [`snapshot_graph`], pretty-printed (`src/snapshots/tiny_graph.json`).
+    const TINY_GRAPH_SNAPSHOT: &str = include_str!("snapshots/tiny_graph.json");
+
+    /// Fails with the first lines where `actual` and `expected` differ, numbered, with context: a
+    /// snapshot mismatch reads as a diff, not as two long strings.
+    fn assert_same_lines(actual: &str, expected: &str) {
+        let (a, e): (Vec<&str>, Vec<&str>) = (actual.lines().collect(), expected.lines().collect());
+        let Some(first) = (0..a.len().max(e.len())).find(|&i| a.get(i) != e.get(i)) else { return };
+        let mut diff = String::new();
+        for i in first.saturating_sub(3)..(first + 4).min(a.len().max(e.len())) {
+            match (e.get(i), a.get(i)) {
+                (Some(x), Some(y)) if x == y => diff += &format!("  {:4} {x}\n", i + 1),
+                (x, y) => {
+                    if let Some(x) = x {
+                        diff += &format!("- {:4} {x}\n", i + 1);
+                    }
+                    if let Some(y) = y {
+                        diff += &format!("+ {:4} {y}\n", i + 1);
+                    }
+                }
+            }
+        }
+        panic!("snapshot differs from line {} (- expected, + actual):\n{diff}", first + 1);
+    }
+
+    /// JSON text without the whitespace outside strings.
+    fn minified(json: &str) -> String {
+        let (mut out, mut in_string, mut escaped) = (String::new(), false, false);
+        for c in json.chars() {
+            if in_string {
+                in_string = escaped || c != '"';
+                escaped = !escaped && c == '\\';
+            } else if c.is_whitespace() {
+                continue;
+            } else {
+                in_string = c == '"';
+            }
+            out.push(c);
+        }
+        out
+    }
+
     #[test]
     fn snapshot_of_a_tiny_graph() {
-        let json = snapshot_graph().to_json_string(&SaveOptions::default()).expect("serializes");
-        let expected = concat!(
-            r#"{"format":"zing3d-scene-graph","version":1,"world_up":[0.0,0.0,1.0],"#,
-            r#""config":{"voxel_size_m":0.02,"max_points_per_object":4096,"max_descriptions":8,"max_observations":256,"spatial_cell_m":1.0},"#,
-            r#""building":{"name":"flat"},"next_object_id":2,"next_room_id":1,"#,
-            r#""rooms":[{"id":0,"room_type":"kitchen","instance":1,"name":"kitchen #1","extent":null,"objects":[0]}],"#,
-            r#""objects":[{"id":0,"label":"cup","category":"tableware","room_id":0,"centroid":[0.05,0.05,1.05],"#,
-            r#""bbox":{"min":[0.0,0.0,1.0],"max":[0.1,0.1,1.1]},"gravity_box":null,"confidence":0.75,"#,
-            r#""label_votes":{"cup":1},"descriptions":[],"sources":[[0,3]],"observations":[],"cloud":{"num_points":0,"points":[],"colors":[]}},"#,
-            r#"{"id":1,"label":"table","category":"","room_id":null,"centroid":[0.0,0.0,0.5],"#,
-            r#""bbox":{"min":[-0.5,-0.5,0.0],"max":[0.5,0.5,1.0]},"gravity_box":null,"confidence":1.0,"#,
-            r#""label_votes":{"table":1},"descriptions":[],"sources":[[0,1]],"observations":[],"cloud":{"num_points":0,"points":[],"colors":[]}}],"#,
-            r#""edges":[{"source":0,"target":1,"predicates":["on"],"distance_m":0.6,"closest_distance_m":null,"#,
-            r#""predicate_details":[{"predicate":"on","support":2,"status":"unchecked"}]}],"#,
-            r#""room_edges":[]}"#,
+        let g = snapshot_graph();
+        let pretty =
+            g.to_json_string(&SaveOptions { pretty: true, ..Default::default() }).expect("serializes");
+        assert_same_lines(&pretty, TINY_GRAPH_SNAPSHOT.trim_end());
+        // The compact form is the same document.
+        let compact = g.to_json_string(&SaveOptions::default()).expect("serializes");
+        assert_eq!(compact, minified(TINY_GRAPH_SNAPSHOT));
+    }
+
+    #[test]
+    fn a_snapshot_mismatch_names_the_line() {
+        let changed = TINY_GRAPH_SNAPSHOT.replacen("\"kitchen\"", "\"pantry\"", 1);
+        let message = std::panic::catch_unwind(|| assert_same_lines(&changed, TINY_GRAPH_SNAPSHOT))
+            .expect_err("differs")
+            .downcast::<String>()
+            .expect("a message");
+        assert!(message.contains("- ") && message.contains("\"pantry\""), "{message}");
+        assert!(message.contains("snapshot differs from line 24"), "{message}");
+        assert_eq!(
+            minified("{ \"a b\": [1, 2],\n \"c\\\" d\": \"e\" }"),
+            "{\"a b\":[1,2],\"c\\\" d\":\"e\"}"
         );
-        assert_eq!(json, expected);
     }
 
     #[test]
