@@ -28,10 +28,10 @@ pub struct QueryArgs {
     #[command(flatten)]
     pub vlm: VlmArgs,
     /// At most this many objects besides the goal.
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = QueryOptions::default().max_kept)]
     pub max: usize,
     /// The robot's radius, metres.
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = QueryOptions::default().robot_radius_m)]
     pub robot_radius: f64,
     /// With `--vlm sim`: the synthetic dataset whose truth the simulator answers from (default: the
     /// dataset named by run_report.json beside the graph).
@@ -140,4 +140,27 @@ pub fn run(args: &QueryArgs) -> Result<()> {
         print!("{}", result.summary());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        query: QueryArgs,
+    }
+
+    #[test]
+    fn flags_left_out_take_the_query_defaults() {
+        let a = Cli::try_parse_from(["query", "graph.json", "go near the sofa"]).expect("valid").query;
+        let d = QueryOptions::default();
+        assert_eq!((a.max, a.robot_radius), (d.max_kept, d.robot_radius_m));
+        let a = Cli::try_parse_from(["query", "g.json", "q", "--max", "3", "--robot-radius", "0.5"])
+            .expect("valid")
+            .query;
+        assert_eq!((a.max, a.robot_radius), (3, 0.5));
+    }
 }

@@ -17,15 +17,23 @@
 //! [`KdTree`]. Clouds store `f32` points; boxes and poses use `f64`.
 //!
 //! This crate does no file or network IO except encoding PLY to and from caller-provided streams.
+//!
+//! # Features
+//! - `rgbd` (default): [`Frame`], back-projection and projection with colour, and depth fused into
+//!   voxels, with the `image` crate's RGB buffers. Without it the crate has no image codec: clouds,
+//!   boxes, poses, intrinsics, voxel grids, neighbours, traversability and PLY, as the graph needs.
 #![deny(missing_docs)]
 
+#[cfg(feature = "rgbd")]
 mod backproject;
 mod boxes;
 mod centroid;
 mod cloud;
 mod error;
+#[cfg(feature = "rgbd")]
 mod frame;
 mod image;
+#[cfg(feature = "rgbd")]
 mod integrate;
 mod intrinsics;
 mod neighbors;
@@ -35,6 +43,7 @@ mod pose;
 mod traversability;
 mod voxel;
 
+#[cfg(feature = "rgbd")]
 pub use backproject::{
     BackProjectOptions, ColorSource, DepthRange, back_project, project_points, reprojection_residuals,
 };
@@ -44,8 +53,10 @@ pub use centroid::{
 };
 pub use cloud::PointCloud;
 pub use error::{GeometryError, Result};
+#[cfg(feature = "rgbd")]
 pub use frame::Frame;
 pub use image::{DepthImage, DepthStats, Mask, PixelRect};
+#[cfg(feature = "rgbd")]
 pub use integrate::{integrate_depth, integrate_depth_within};
 pub use intrinsics::PinholeIntrinsics;
 pub use neighbors::{KdTree, Neighbor, closest_points_distance};

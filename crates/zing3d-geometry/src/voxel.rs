@@ -30,9 +30,11 @@ const LOCAL_MASK: u64 = BLOCK_LOCAL | (BLOCK_LOCAL << AXIS_BITS) | (BLOCK_LOCAL 
 const NO_SLOT: u32 = u32::MAX;
 
 /// Voxel indices must lie in `[-VOXEL_AXIS_LIMIT, VOXEL_AXIS_LIMIT)` on every axis.
+#[cfg(feature = "rgbd")] // used by depth integration only
 pub(crate) const VOXEL_AXIS_LIMIT: i32 = 1 << (AXIS_BITS - 1);
 
 /// Packs a voxel index known to be in range into one `u64` key.
+#[cfg(feature = "rgbd")] // used by depth integration only
 #[inline(always)]
 pub(crate) fn pack_voxel_unchecked(i: i32, j: i32, k: i32) -> u64 {
     ((((i as i64) & AXIS_MASK) as u64) << (2 * AXIS_BITS))
@@ -211,6 +213,7 @@ impl VoxelGrid {
 
     /// Adds a run of points to an existing slot (from [`Self::slot_for`]).
     #[inline(always)]
+    #[cfg(feature = "rgbd")] // used by depth integration only
     pub(crate) fn add_to_slot(&mut self, slot: usize, offset_sum: [f32; 3], color_sum: [u32; 3], count: u32) {
         let acc = &mut self.accumulators[slot];
         for a in 0..3 {
@@ -220,14 +223,17 @@ impl VoxelGrid {
         acc.count += count;
     }
 
+    #[cfg(feature = "rgbd")] // used by depth integration only
     pub(crate) fn inv_voxel(&self) -> f32 {
         self.inv_voxel
     }
 
+    #[cfg(feature = "rgbd")] // used by depth integration only
     pub(crate) fn set_no_colors(&mut self) {
         self.with_colors = false;
     }
 
+    #[cfg(feature = "rgbd")] // used by depth integration only
     pub(crate) fn count_dropped(&mut self, n: usize) {
         self.dropped += n;
     }

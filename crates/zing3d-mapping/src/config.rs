@@ -1,5 +1,7 @@
 //! The engine's configuration: one struct per stage, each with defaults and a `validate()`.
 
+use std::fmt::Display;
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{MappingError, Result};
@@ -112,6 +114,48 @@ impl Default for AssociationConfig {
     }
 }
 
+impl AssociationConfig {
+    /// Checks ranges: label similarities and overlap thresholds are shares, `min_label <= weak_label
+    /// <= strong_label`, a related label needs at least the overlap a same label does, lengths and
+    /// factors are finite and not negative, sigmas positive, counts at least 1.
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
+    pub fn validate(&self) -> Result<(), String> {
+        non_negative("association.search_margin_m", self.search_margin_m)?;
+        positive("association.overlap_radius_voxels", self.overlap_radius_voxels)?;
+        at_least("association.overlap_samples", self.overlap_samples, 1)?;
+        share("association.strong_label", self.strong_label)?;
+        share("association.strong_label_overlap", self.strong_label_overlap)?;
+        share("association.weak_label", self.weak_label)?;
+        share("association.weak_label_overlap", self.weak_label_overlap)?;
+        share("association.point_overlap_alone", self.point_overlap_alone)?;
+        share("association.min_label", self.min_label)?;
+        at_most("association.min_label", self.min_label, "association.weak_label", self.weak_label)?;
+        at_most("association.weak_label", self.weak_label, "association.strong_label", self.strong_label)?;
+        at_most(
+            "association.strong_label_overlap",
+            self.strong_label_overlap,
+            "association.weak_label_overlap",
+            self.weak_label_overlap,
+        )?;
+        share("association.dedupe_extra_overlap", self.dedupe_extra_overlap)?;
+        non_negative("association.relative_gap", self.relative_gap)?;
+        share("association.seen_inside_min", self.seen_inside_min)?;
+        at_least("association.seen_inside_points", self.seen_inside_points, 1)?;
+        non_negative("association.adjacent_min_size_m", self.adjacent_min_size_m)?;
+        non_negative("association.tolerance_max_sizes", self.tolerance_max_sizes)?;
+        non_negative("association.tolerance_sigmas", self.tolerance_sigmas)?;
+        non_negative("association.max_tolerance_m", self.max_tolerance_m)?;
+        positive("association.sigma_base_m", self.sigma_base_m)?;
+        non_negative("association.sigma_depth_sq", self.sigma_depth_sq)?;
+        positive("association.sigma_default_m", self.sigma_default_m)?;
+        non_negative("association.crowd_radius_factor", self.crowd_radius_factor)?;
+        non_negative("association.same_surface_sizes", self.same_surface_sizes)?;
+        Ok(())
+    }
+}
+
 /// How an object's centroid is taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -143,6 +187,16 @@ impl Default for CentroidConfig {
     }
 }
 
+impl CentroidConfig {
+    /// Checks ranges: `trim` in `[0, 0.9]` (the trimmed mean keeps at least a tenth of the voxels).
+    ///
+    /// # Errors
+    /// The value out of range, named by its path in the settings file.
+    pub fn validate(&self) -> Result<(), String> {
+        within("centroid.trim", self.trim, 0.0, 0.9)
+    }
+}
+
 /// How rooms are told apart.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -158,6 +212,17 @@ pub struct RoomConfig {
 impl Default for RoomConfig {
     fn default() -> Self {
         Self { join_distance_m: 1.5, merge_overlap: 0.5 }
+    }
+}
+
+impl RoomConfig {
+    /// Checks ranges: `join_distance_m >= 0`, `merge_overlap > 0` (above 1: never join), both finite.
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
+    pub fn validate(&self) -> Result<(), String> {
+        non_negative("rooms.join_distance_m", self.join_distance_m)?;
+        positive("rooms.merge_overlap", self.merge_overlap)
     }
 }
 
@@ -221,29 +286,110 @@ impl MappingConfig {
     }
 
     /// Checks every stage's settings.
+    ///
+    /// # Errors
+    /// [`MappingError::Config`] naming the first value out of range by its path in the settings file
+    /// (`lift.voxel_m`), the range and the value.
     pub fn validate(&self) -> Result<()> {
         self.depth_layer.validate().map_err(MappingError::Config)?;
         self.lift.validate().map_err(MappingError::Config)?;
         self.structure.validate().map_err(MappingError::Config)?;
         self.multiview.validate().map_err(MappingError::Config)?;
-        let a = &self.association;
-        if !(a.search_margin_m >= 0.0
-            && a.overlap_radius_voxels > 0.0
-            && a.overlap_samples > 0
-            && a.sigma_base_m > 0.0
-            && a.sigma_depth_sq >= 0.0
-            && a.sigma_default_m > 0.0
-            && a.max_tolerance_m >= 0.0)
-        {
-            return Err(MappingError::Config(format!("bad association settings {a:?}")));
-        }
-        if self.rooms.join_distance_m < 0.0 {
-            return Err(MappingError::Config("rooms.join_distance_m must be >= 0".into()));
-        }
-        if self.rooms.merge_overlap.is_nan() || self.rooms.merge_overlap <= 0.0 {
-            return Err(MappingError::Config("rooms.merge_overlap must be > 0 (above 1: never join)".into()));
-        }
+        self.centroid.validate().map_err(MappingError::Config)?;
+        self.association.validate().map_err(MappingError::Config)?;
+        self.relations.validate().map_err(MappingError::Config)?;
+        self.rooms.validate().map_err(MappingError::Config)?;
         Ok(())
+    }
+}
+
+// Range checks shared by the stages' `validate()`. `field` is the value's path in the settings file
+// (`lift.voxel_m`); every message names it, the range and the value. NaN is outside every range.
+
+/// `field` is a finite number > 0.
+pub(crate) fn positive<T: Into<f64> + Display + Copy>(field: &str, v: T) -> Result<(), String> {
+    let x: f64 = v.into();
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{field} must be a finite number > 0, got {v}"))
+    }
+}
+
+/// `field` is a finite number >= 0.
+pub(crate) fn non_negative<T: Into<f64> + Display + Copy>(field: &str, v: T) -> Result<(), String> {
+    let x: f64 = v.into();
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{field} must be a finite number >= 0, got {v}"))
+    }
+}
+
+/// `field` is a share, in `[0, 1]`.
+pub(crate) fn share<T: Into<f64> + Display + Copy>(field: &str, v: T) -> Result<(), String> {
+    let x: f64 = v.into();
+    if (0.0..=1.0).contains(&x) { Ok(()) } else { Err(format!("{field} must be in [0, 1], got {v}")) }
+}
+
+/// `field` is in `[lo, hi]`.
+pub(crate) fn within<T: PartialOrd + Display>(field: &str, v: T, lo: T, hi: T) -> Result<(), String> {
+    if lo <= v && v <= hi { Ok(()) } else { Err(format!("{field} must be in [{lo}, {hi}], got {v}")) }
+}
+
+/// `field` is in `[lo, hi)`.
+pub(crate) fn within_below<T: PartialOrd + Display>(field: &str, v: T, lo: T, hi: T) -> Result<(), String> {
+    if lo <= v && v < hi { Ok(()) } else { Err(format!("{field} must be in [{lo}, {hi}), got {v}")) }
+}
+
+/// A count `field` is at least `min`.
+pub(crate) fn at_least<T: PartialOrd + Display>(field: &str, v: T, min: T) -> Result<(), String> {
+    if v >= min { Ok(()) } else { Err(format!("{field} must be >= {min}, got {v}")) }
+}
+
+/// `field` is at most `bound_field` (the upper of a pair).
+pub(crate) fn at_most<T: PartialOrd + Display>(
+    field: &str,
+    v: T,
+    bound_field: &str,
+    bound: T,
+) -> Result<(), String> {
+    if v <= bound { Ok(()) } else { Err(format!("{field} must be <= {bound_field} ({bound}), got {v}")) }
+}
+
+/// `field` is above `bound_field` (the lower of a pair).
+pub(crate) fn above<T: PartialOrd + Display>(
+    field: &str,
+    v: T,
+    bound_field: &str,
+    bound: T,
+) -> Result<(), String> {
+    if v > bound { Ok(()) } else { Err(format!("{field} must be > {bound_field} ({bound}), got {v}")) }
+}
+
+/// A field's path and a change that puts it out of range.
+#[cfg(test)]
+pub(crate) type BadValue<'a, C> = (&'a str, &'a dyn Fn(&mut C));
+
+/// Test support for the stages' `validate()`: the default passes, and each case (a field's path and a
+/// change that puts the field out of range) is refused with a message naming the path and the value.
+#[cfg(test)]
+pub(crate) fn assert_refuses<C: Default>(
+    validate: impl Fn(&C) -> Result<(), String>,
+    cases: &[BadValue<'_, C>],
+) {
+    if let Err(e) = validate(&C::default()) {
+        panic!("the default is refused: {e}");
+    }
+    for (field, set) in cases {
+        let mut bad = C::default();
+        set(&mut bad);
+        match validate(&bad) {
+            Ok(()) => panic!("{field}: a bad value is accepted"),
+            Err(e) => {
+                assert!(e.starts_with(&format!("{field} must be ")) && e.contains(", got "), "{field}: {e}")
+            }
+        }
     }
 }
 
@@ -251,6 +397,105 @@ impl MappingConfig {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_defaults_validate() {
+        MappingConfig::default().validate().unwrap();
+        MappingConfig::from_toml_str(&MappingConfig::default().to_toml_string()).unwrap();
+    }
+
+    #[test]
+    fn association_settings_out_of_range_are_refused_by_their_path() {
+        let e = AssociationConfig { strong_label: 1.5, ..Default::default() }.validate().unwrap_err();
+        assert_eq!(e, "association.strong_label must be in [0, 1], got 1.5");
+        let e = AssociationConfig { weak_label: 0.9, ..Default::default() }.validate().unwrap_err();
+        assert_eq!(e, "association.weak_label must be <= association.strong_label (0.8), got 0.9");
+        assert_refuses(
+            AssociationConfig::validate,
+            &[
+                ("association.strong_label", &|c| c.strong_label = f64::NAN),
+                ("association.min_label", &|c| c.min_label = 0.5),
+                ("association.strong_label_overlap", &|c| c.strong_label_overlap = 0.6),
+                ("association.point_overlap_alone", &|c| c.point_overlap_alone = -0.1),
+                ("association.overlap_samples", &|c| c.overlap_samples = 0),
+                ("association.overlap_radius_voxels", &|c| c.overlap_radius_voxels = f32::NAN),
+                ("association.search_margin_m", &|c| c.search_margin_m = -1.0),
+                ("association.max_tolerance_m", &|c| c.max_tolerance_m = f64::INFINITY),
+                ("association.sigma_base_m", &|c| c.sigma_base_m = 0.0),
+                ("association.seen_inside_points", &|c| c.seen_inside_points = 0),
+            ],
+        );
+    }
+
+    #[test]
+    fn centroid_and_room_settings_out_of_range_are_refused_by_their_path() {
+        assert_refuses(
+            CentroidConfig::validate,
+            &[
+                ("centroid.trim", &|c| c.trim = f64::NAN),
+                ("centroid.trim", &|c| c.trim = 0.95),
+                ("centroid.trim", &|c| c.trim = -0.1),
+            ],
+        );
+        assert_refuses(
+            RoomConfig::validate,
+            &[
+                ("rooms.join_distance_m", &|c| c.join_distance_m = -1.0),
+                ("rooms.join_distance_m", &|c| c.join_distance_m = f64::NAN),
+                ("rooms.merge_overlap", &|c| c.merge_overlap = 0.0),
+                ("rooms.merge_overlap", &|c| c.merge_overlap = f64::NAN),
+            ],
+        );
+        // Above 1 is the documented "never join".
+        RoomConfig { merge_overlap: 1.01, ..Default::default() }.validate().unwrap();
+    }
+
+    #[test]
+    fn a_bad_value_in_a_settings_text_is_named_by_its_path() {
+        for (text, field) in [
+            ("[multiview]\ncarve_ratio = nan\n", "multiview.carve_ratio"),
+            ("[relations]\nnear_m = -0.5\n", "relations.near_m"),
+            ("[centroid]\ntrim = 2.0\n", "centroid.trim"),
+            ("[association]\nstrong_label = 1.5\n", "association.strong_label"),
+            ("[depth_layer]\nmax_layers = 0\n", "depth_layer.max_layers"),
+        ] {
+            let e = MappingConfig::from_toml_str(text).unwrap_err();
+            assert!(matches!(&e, MappingError::Config(d) if d.starts_with(field)), "{text}: {e}");
+        }
+    }
+
+    /// Every engine settings file that ships in the repository (a `.toml` whose top-level keys include
+    /// one of [`MappingConfig`]'s; the workspace's tool files and the fuzz tree aside) still loads.
+    #[test]
+    fn every_engine_settings_file_in_the_repository_validates() {
+        fn toml_files(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+            for entry in std::fs::read_dir(dir).unwrap() {
+                let path = entry.unwrap().path();
+                let name = path.file_name().unwrap().to_string_lossy().into_owned();
+                if path.is_dir() {
+                    if !(name.starts_with('.') || ["target", "fuzz", "node_modules"].contains(&name.as_str()))
+                    {
+                        toml_files(&path, out);
+                    }
+                } else if name.ends_with(".toml")
+                    && !["Cargo.toml", "rustfmt.toml", "clippy.toml"].contains(&name.as_str())
+                {
+                    out.push(path);
+                }
+            }
+        }
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let engine_keys: toml::Table = toml::from_str(&MappingConfig::default().to_toml_string()).unwrap();
+        let mut files = Vec::new();
+        toml_files(&root, &mut files);
+        for path in files {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let Ok(table) = toml::from_str::<toml::Table>(&text) else { continue };
+            if table.keys().any(|k| engine_keys.contains_key(k)) {
+                MappingConfig::load(&path).unwrap();
+            }
+        }
+    }
 
     #[test]
     fn settings_round_trip_through_toml_and_a_partial_file_keeps_the_defaults() {

@@ -150,20 +150,23 @@ impl Default for DepthLayerConfig {
 }
 
 impl DepthLayerConfig {
-    /// Checks ranges.
+    /// Checks ranges: `center_margin` in `[0, 0.5)`, widths and the extent factor positive, the
+    /// relative discontinuity not negative, `pixel_stride` in `[1, 8]`, `max_layers` in `[1, 5]`,
+    /// `min_layer_share` in `[0, 1)`, `min_pixels` at least 1.
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
     pub fn validate(&self) -> Result<(), String> {
-        if !(0.0..0.5).contains(&self.center_margin) {
-            return Err(format!("center_margin {} must be in [0, 0.5)", self.center_margin));
-        }
-        if !(self.layer_width_m > 0.0 && self.discontinuity_abs_m > 0.0 && self.depth_extent_factor > 0.0) {
-            return Err("depth layer widths must be positive".into());
-        }
-        if !(1..=5).contains(&self.max_layers) || !(0.0..1.0).contains(&self.min_layer_share) {
-            return Err("max_layers must be in 1..=5 and min_layer_share in [0, 1)".into());
-        }
-        if !(1..=8).contains(&self.pixel_stride) {
-            return Err(format!("pixel_stride {} must be in 1..=8", self.pixel_stride));
-        }
+        use crate::config::{at_least, non_negative, positive, within, within_below};
+        within_below("depth_layer.center_margin", self.center_margin, 0.0, 0.5)?;
+        positive("depth_layer.layer_width_m", self.layer_width_m)?;
+        positive("depth_layer.discontinuity_abs_m", self.discontinuity_abs_m)?;
+        non_negative("depth_layer.discontinuity_rel", self.discontinuity_rel)?;
+        positive("depth_layer.depth_extent_factor", self.depth_extent_factor)?;
+        at_least("depth_layer.min_pixels", self.min_pixels, 1)?;
+        within("depth_layer.pixel_stride", self.pixel_stride, 1, 8)?;
+        within("depth_layer.max_layers", self.max_layers, 1, 5)?;
+        within_below("depth_layer.min_layer_share", self.min_layer_share, 0.0, 1.0)?;
         Ok(())
     }
 
@@ -615,5 +618,21 @@ mod tests {
         let mut f2 = frame();
         f2.depth = DepthImage::from_metres(100, 80, vec![0.0; 8000]).unwrap();
         assert!(BoxDepthGrounder::default().ground(&f2, &view(20.0, 10.0, 80.0, 70.0)).is_none());
+    }
+
+    #[test]
+    fn depth_layer_settings_out_of_range_are_refused_by_their_path() {
+        crate::config::assert_refuses(
+            DepthLayerConfig::validate,
+            &[
+                ("depth_layer.center_margin", &|c| c.center_margin = 0.5),
+                ("depth_layer.layer_width_m", &|c| c.layer_width_m = f32::NAN),
+                ("depth_layer.discontinuity_rel", &|c| c.discontinuity_rel = -0.1),
+                ("depth_layer.min_pixels", &|c| c.min_pixels = 0),
+                ("depth_layer.pixel_stride", &|c| c.pixel_stride = 9),
+                ("depth_layer.max_layers", &|c| c.max_layers = 0),
+                ("depth_layer.min_layer_share", &|c| c.min_layer_share = 1.0),
+            ],
+        );
     }
 }

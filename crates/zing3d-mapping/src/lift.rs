@@ -62,14 +62,20 @@ impl Default for LiftConfig {
 }
 
 impl LiftConfig {
-    /// Checks ranges.
+    /// Checks ranges: the voxel and cluster radius positive, `0 <= min_depth_m < max_depth_m`, the
+    /// outlier ratio not negative, `min_points` at least 1 (`outlier_neighbors` is any count, 0 off).
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.voxel_m > 0.0 && self.min_depth_m >= 0.0 && self.max_depth_m > self.min_depth_m) {
-            return Err(format!("bad lift settings {self:?}"));
-        }
-        if self.cluster_radius_voxels <= 0.0 {
-            return Err("cluster_radius_voxels must be positive".into());
-        }
+        use crate::config::{above, at_least, non_negative, positive};
+        positive("lift.voxel_m", self.voxel_m)?;
+        non_negative("lift.min_depth_m", self.min_depth_m)?;
+        positive("lift.max_depth_m", self.max_depth_m)?;
+        above("lift.max_depth_m", self.max_depth_m, "lift.min_depth_m", self.min_depth_m)?;
+        positive("lift.cluster_radius_voxels", self.cluster_radius_voxels)?;
+        non_negative("lift.outlier_std_ratio", self.outlier_std_ratio)?;
+        at_least("lift.min_points", self.min_points, 1)?;
         Ok(())
     }
 }
@@ -265,5 +271,29 @@ impl ObjectLifter<'_> {
             });
         }
         Ok(Some(LiftedObject { node, evidence, uncertainty, structural, carved }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lift_settings_out_of_range_are_refused_by_their_path() {
+        let e = LiftConfig { max_depth_m: 0.05, ..Default::default() }.validate().unwrap_err();
+        assert_eq!(e, "lift.max_depth_m must be > lift.min_depth_m (0.1), got 0.05");
+        crate::config::assert_refuses(
+            LiftConfig::validate,
+            &[
+                ("lift.voxel_m", &|c| c.voxel_m = f32::NAN),
+                ("lift.voxel_m", &|c| c.voxel_m = 0.0),
+                ("lift.min_depth_m", &|c| c.min_depth_m = -0.1),
+                ("lift.cluster_radius_voxels", &|c| c.cluster_radius_voxels = -1.0),
+                ("lift.outlier_std_ratio", &|c| c.outlier_std_ratio = f32::NAN),
+                ("lift.min_points", &|c| c.min_points = 0),
+            ],
+        );
+        // No outlier removal is a setting, not an error.
+        LiftConfig { outlier_neighbors: 0, ..Default::default() }.validate().unwrap();
     }
 }

@@ -90,17 +90,28 @@ impl Default for MultiViewConfig {
 }
 
 impl MultiViewConfig {
-    /// Checks ranges.
+    /// Checks ranges: margins, shares and weights in `[0, 1]`, pixel margins, the relative depth
+    /// tolerance, penalties and bonuses not negative, the absolute depth tolerance, `carve_ratio` and
+    /// `far_m` positive, `layer_samples` at least 1.
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.box_margin >= 0.0
-            && self.depth_tolerance_abs_m > 0.0
-            && self.carve_ratio > 0.0
-            && self.far_m > 0.0
-            && (0.0..=1.0).contains(&self.border_weight)
-            && (0.0..=1.0).contains(&self.carve_keep_share))
-        {
-            return Err(format!("bad multi-view settings {self:?}"));
-        }
+        use crate::config::{at_least, non_negative, positive, share};
+        share("multiview.box_margin", self.box_margin)?;
+        non_negative("multiview.box_margin_px", self.box_margin_px)?;
+        positive("multiview.depth_tolerance_abs_m", self.depth_tolerance_abs_m)?;
+        non_negative("multiview.depth_tolerance_rel", self.depth_tolerance_rel)?;
+        positive("multiview.carve_ratio", self.carve_ratio)?;
+        share("multiview.carve_keep_share", self.carve_keep_share)?;
+        at_least("multiview.layer_samples", self.layer_samples, 1)?;
+        non_negative("multiview.border_px", self.border_px)?;
+        share("multiview.border_weight", self.border_weight)?;
+        positive("multiview.far_m", self.far_m)?;
+        non_negative("multiview.structural_penalty", self.structural_penalty)?;
+        non_negative("multiview.density_prior", self.density_prior)?;
+        non_negative("multiview.continuation_penalty", self.continuation_penalty)?;
+        non_negative("multiview.coverage_bonus", self.coverage_bonus)?;
         Ok(())
     }
 }
@@ -518,5 +529,21 @@ mod tests {
         assert!(views.views[1].weight < 0.5 * views.views[0].weight);
         let flat = ObjectViews::new(&o, &f, MultiViewConfig { view_weighting: false, ..Default::default() });
         assert_eq!(flat.mean_weight(), 1.0);
+    }
+
+    #[test]
+    fn multiview_settings_out_of_range_are_refused_by_their_path() {
+        crate::config::assert_refuses(
+            MultiViewConfig::validate,
+            &[
+                ("multiview.carve_ratio", &|c| c.carve_ratio = f64::NAN),
+                ("multiview.carve_ratio", &|c| c.carve_ratio = 0.0),
+                ("multiview.carve_keep_share", &|c| c.carve_keep_share = 1.5),
+                ("multiview.border_weight", &|c| c.border_weight = -0.1),
+                ("multiview.depth_tolerance_abs_m", &|c| c.depth_tolerance_abs_m = f64::INFINITY),
+                ("multiview.layer_samples", &|c| c.layer_samples = 0),
+                ("multiview.far_m", &|c| c.far_m = -1.0),
+            ],
+        );
     }
 }

@@ -34,6 +34,23 @@ impl Default for RelationCheckConfig {
     }
 }
 
+impl RelationCheckConfig {
+    /// Checks ranges: every tolerance a finite number >= 0, `near_m <= far_m`.
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
+    pub fn validate(&self) -> Result<(), String> {
+        use crate::config::{at_most, non_negative};
+        non_negative("relations.support_gap_m", self.support_gap_m)?;
+        non_negative("relations.near_m", self.near_m)?;
+        non_negative("relations.far_m", self.far_m)?;
+        at_most("relations.near_m", self.near_m, "relations.far_m", self.far_m)?;
+        non_negative("relations.contact_m", self.contact_m)?;
+        non_negative("relations.direction_margin_m", self.direction_margin_m)?;
+        Ok(())
+    }
+}
+
 /// Heights (bottom, top) of an object along up, and its footprint, from its gravity box (or its AABB).
 fn vertical(o: &ObjectNode, up: &WorldUp) -> (f64, f64) {
     match o.gravity_box() {
@@ -225,5 +242,20 @@ mod tests {
             CheckStatus::Consistent
         );
         assert_eq!(PredicateKind::of("to the left of"), PredicateKind::LeftOf);
+    }
+
+    #[test]
+    fn relation_settings_out_of_range_are_refused_by_their_path() {
+        let e = RelationCheckConfig { near_m: 2.0, ..Default::default() }.validate().unwrap_err();
+        assert_eq!(e, "relations.near_m must be <= relations.far_m (1.5), got 2");
+        crate::config::assert_refuses(
+            RelationCheckConfig::validate,
+            &[
+                ("relations.near_m", &|c| c.near_m = f64::NAN),
+                ("relations.far_m", &|c| c.far_m = -1.0),
+                ("relations.contact_m", &|c| c.contact_m = -0.1),
+                ("relations.support_gap_m", &|c| c.support_gap_m = f64::INFINITY),
+            ],
+        );
     }
 }

@@ -113,15 +113,31 @@ impl Default for StructureConfig {
 }
 
 impl StructureConfig {
-    /// Checks ranges.
+    /// Checks ranges: cell, bin, segment, slab, depth and plane area positive, clearances, margins,
+    /// slack and wall heights not negative, shares in `[0, 1]`, `sample_stride` at least 1.
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.cell_m > 0.0 && self.bin_m > 0.0 && self.sample_stride >= 1 && self.min_plane_area_m2 > 0.0)
-        {
-            return Err(format!("bad structure settings {self:?}"));
-        }
-        if !(0.0..=1.0).contains(&self.keep_object_share) || !(0.0..=1.0).contains(&self.wall_fill) {
-            return Err("structure shares must be in [0, 1]".into());
-        }
+        use crate::config::{at_least, non_negative, positive, share};
+        positive("structure.cell_m", self.cell_m)?;
+        positive("structure.bin_m", self.bin_m)?;
+        at_least("structure.sample_stride", self.sample_stride, 1)?;
+        positive("structure.max_depth_m", self.max_depth_m)?;
+        positive("structure.min_plane_area_m2", self.min_plane_area_m2)?;
+        non_negative("structure.plane_clearance_m", self.plane_clearance_m)?;
+        non_negative("structure.camera_clearance_m", self.camera_clearance_m)?;
+        non_negative("structure.surface_margin_m", self.surface_margin_m)?;
+        non_negative("structure.wall_min_height_m", self.wall_min_height_m)?;
+        non_negative("structure.wall_end_slack_m", self.wall_end_slack_m)?;
+        non_negative("structure.wall_min_span_m", self.wall_min_span_m)?;
+        share("structure.wall_fill", self.wall_fill)?;
+        positive("structure.wall_segment_m", self.wall_segment_m)?;
+        share("structure.support_min_share", self.support_min_share)?;
+        positive("structure.support_slab_m", self.support_slab_m)?;
+        share("structure.support_above_share", self.support_above_share)?;
+        share("structure.support_footprint_ratio", self.support_footprint_ratio)?;
+        share("structure.keep_object_share", self.keep_object_share)?;
         Ok(())
     }
 }
@@ -530,5 +546,21 @@ mod tests {
         let again = Structure::new(s.config, WorldUp::z_up(), s.state());
         assert_eq!(again.state(), s.state());
         assert!(again.is_structural(&Point3::new(1.0, 1.0, 0.01)));
+    }
+
+    #[test]
+    fn structure_settings_out_of_range_are_refused_by_their_path() {
+        crate::config::assert_refuses(
+            StructureConfig::validate,
+            &[
+                ("structure.wall_fill", &|c| c.wall_fill = 1.5),
+                ("structure.wall_fill", &|c| c.wall_fill = f64::NAN),
+                ("structure.cell_m", &|c| c.cell_m = 0.0),
+                ("structure.sample_stride", &|c| c.sample_stride = 0),
+                ("structure.max_depth_m", &|c| c.max_depth_m = f32::NAN),
+                ("structure.surface_margin_m", &|c| c.surface_margin_m = -0.01),
+                ("structure.keep_object_share", &|c| c.keep_object_share = -0.5),
+            ],
+        );
     }
 }
