@@ -23,7 +23,35 @@ struct Boxes {
 struct LabelledObject {
     id: String,
     label: String,
+    /// The tolerances of the tests on this object, with their reason (`why` in the file).
+    expect: Expect,
     views: Vec<LabelledView>,
+}
+
+/// Tolerances tuned to the fixture live in the fixture, each object's with the reason for them; a
+/// field a test needs and the file lacks fails the test loudly.
+#[derive(Deserialize, Default)]
+#[serde(default)]
+struct Expect {
+    min_grounded_views: Option<usize>,
+    max_background_share: Option<f64>,
+    median_depth_tolerance_m: Option<f64>,
+    max_floor_share: Option<f64>,
+    floor_band_m: Option<f64>,
+    centroid_height_m: Option<[f64; 2]>,
+    densest_layer_behind_m: Option<f64>,
+    grounded_views: Option<usize>,
+    behind_margin_m: Option<f64>,
+    max_behind_share: Option<f64>,
+    clean_behind_share: Option<f64>,
+    min_clean_views: Option<usize>,
+    centroid_depth_m: Option<f64>,
+    centroid_depth_tolerance_m: Option<f64>,
+}
+
+/// A tolerance the fixture must give.
+fn given<T: Copy>(v: Option<T>, name: &str) -> T {
+    v.unwrap_or_else(|| panic!("tests/data/redkitchen_boxes.json: expect.{name} is missing"))
 }
 
 #[derive(Deserialize)]
@@ -121,7 +149,9 @@ fn the_slatted_chair_in_the_corner_is_grounded_on_the_chair_not_the_carpet() {
     let mapper = mapper_after(&d, &frames, MappingConfig::default());
     let floor = mapper.structure().floor_m().expect("the kitchen floor is seen");
     let preview = mapper.preview_object(&object, &frames).unwrap();
-    assert!(preview.groundings.len() >= 6, "{} of 8 views grounded", preview.groundings.len());
+    let e = &labelled.expect;
+    let min_views = given(e.min_grounded_views, "min_grounded_views");
+    assert!(preview.groundings.len() >= min_views, "{} of 8 views grounded", preview.groundings.len());
     for (i, g) in &preview.groundings {
         let v = labelled.views.iter().find(|v| v.frame == frames[*i].name).unwrap();
         let carpet = v.background_boxes.iter().map(|b| b.depth_m).fold(f64::INFINITY, f64::min);
@@ -134,15 +164,18 @@ fn the_slatted_chair_in_the_corner_is_grounded_on_the_chair_not_the_carpet() {
             g.pixels,
             100.0 * far
         );
-        assert!(far < 0.1, "{}: {:.0}% of the chair's pixels are carpet", v.frame, 100.0 * far);
-        assert!((median - v.core_depth_m).abs() < 0.3, "{}: median depth {median:.2}", v.frame);
+        let max_far = given(e.max_background_share, "max_background_share");
+        assert!(far < max_far, "{}: {:.0}% of the chair's pixels are carpet", v.frame, 100.0 * far);
+        let tolerance = given(e.median_depth_tolerance_m, "median_depth_tolerance_m");
+        assert!((median - v.core_depth_m).abs() < tolerance, "{}: median depth {median:.2}", v.frame);
     }
     // The lifted chair stands on the floor, it is not the floor.
     let up = d.world_up();
     let cloud = preview.cloud.expect("lifted");
     let heights: Vec<f64> =
         cloud.points.iter().map(|p| up.height_of(&p.cast::<f64>().coords) - floor).collect();
-    let on_floor = heights.iter().filter(|&&h| h < 0.05).count() as f64 / heights.len() as f64;
+    let band = given(e.floor_band_m, "floor_band_m");
+    let on_floor = heights.iter().filter(|&&h| h < band).count() as f64 / heights.len() as f64;
     let c = preview.centroid.unwrap();
     let centroid_height = up.height_of(&c.coords) - floor;
     eprintln!(
@@ -153,8 +186,10 @@ fn the_slatted_chair_in_the_corner_is_grounded_on_the_chair_not_the_carpet() {
         preview.structural_voxels,
         preview.carved_voxels
     );
-    assert!(on_floor < 0.05, "{:.0}% of the chair's points on the floor", 100.0 * on_floor);
-    assert!((0.2..1.1).contains(&centroid_height), "centroid {centroid_height:.2} m above the floor");
+    let max_on_floor = given(e.max_floor_share, "max_floor_share");
+    assert!(on_floor < max_on_floor, "{:.0}% of the chair's points on the floor", 100.0 * on_floor);
+    let [low, high] = given(e.centroid_height_m, "centroid_height_m");
+    assert!((low..high).contains(&centroid_height), "centroid {centroid_height:.2} m above the floor");
 }
 
 #[test]
@@ -175,7 +210,8 @@ fn with_the_new_evidence_off_the_densest_layer_is_the_carpet() {
     let (i, g) = preview.groundings.iter().find(|(i, _)| frames[*i].name == v.frame).unwrap();
     let (_, median) = depth_stats(&frames[*i], &g.mask, 0.0);
     eprintln!("{}: densest layer at {median:.2} m (chair {:.2} m)", v.frame, v.core_depth_m);
-    assert!(median > v.core_depth_m + 0.5, "the densest layer was the chair ({median:.2} m)");
+    let behind = given(labelled.expect.densest_layer_behind_m, "densest_layer_behind_m");
+    assert!(median > v.core_depth_m + behind, "the densest layer was the chair ({median:.2} m)");
 }
 
 #[test]
@@ -186,22 +222,31 @@ fn the_small_sign_across_the_room_is_grounded_in_front_of_the_wall() {
     let object = chunk_object(labelled, &frames);
     let mapper = mapper_after(&d, &frames, MappingConfig::default());
     let preview = mapper.preview_object(&object, &frames).unwrap();
-    assert_eq!(preview.groundings.len(), 3);
+    let e = &labelled.expect;
+    assert_eq!(preview.groundings.len(), given(e.grounded_views, "grounded_views"));
     let mut clean = 0;
     for (i, g) in &preview.groundings {
         let v = labelled.views.iter().find(|v| v.frame == frames[*i].name).unwrap();
         // The surface behind stands 0.15-0.2 m behind the sign.
-        let (far, median) = depth_stats(&frames[*i], &g.mask, v.core_depth_m + 0.1);
+        let (far, median) =
+            depth_stats(&frames[*i], &g.mask, v.core_depth_m + given(e.behind_margin_m, "behind_margin_m"));
         eprintln!("{}: {} px, median {median:.2} m, {:.0}% behind", v.frame, g.pixels, 100.0 * far);
-        assert!((median - v.core_depth_m).abs() < 0.08, "{}: median {median:.2}", v.frame);
+        let tolerance = given(e.median_depth_tolerance_m, "median_depth_tolerance_m");
+        assert!((median - v.core_depth_m).abs() < tolerance, "{}: median {median:.2}", v.frame);
         // Where the sign, tilted, runs in depth right up to the surface behind it (no valley in the
         // box's depths between them), the layer still spills onto it; elsewhere it must not.
-        assert!(far < 0.35, "{}: {:.0}% of the sign's pixels behind it", v.frame, 100.0 * far);
-        clean += usize::from(far < 0.1);
+        let max_far = given(e.max_behind_share, "max_behind_share");
+        assert!(far < max_far, "{}: {:.0}% of the sign's pixels behind it", v.frame, 100.0 * far);
+        clean += usize::from(far < given(e.clean_behind_share, "clean_behind_share"));
     }
-    assert!(clean >= 2, "only {clean} of 3 views kept off the surface behind the sign");
+    let min_clean = given(e.min_clean_views, "min_clean_views");
+    assert!(clean >= min_clean, "only {clean} of 3 views kept off the surface behind the sign");
     let c = preview.centroid.unwrap();
     let cam = frames[4].world_from_camera.inverse() * Point3::from(c.coords);
     eprintln!("sign centroid at {:.2} m depth from the middle view; sigma {:.2} m", cam.z, preview.sigma_m);
-    assert!((cam.z - 2.49).abs() < 0.12, "centroid depth {:.2}", cam.z);
+    let (depth, tolerance) = (
+        given(e.centroid_depth_m, "centroid_depth_m"),
+        given(e.centroid_depth_tolerance_m, "centroid_depth_tolerance_m"),
+    );
+    assert!((cam.z - depth).abs() < tolerance, "centroid depth {:.2}", cam.z);
 }
