@@ -55,6 +55,11 @@ const DONE_TIMEOUT: Duration = Duration::from_secs(120);
 /// How often the bench looks at the session's state (in process) while waiting for `done`.
 const DONE_POLL: Duration = Duration::from_millis(2);
 
+/// A session's summary as the API sends it.
+fn summary_json(session: &zing3d_server::Session) -> serde_json::Value {
+    serde_json::to_value(session.summary()).unwrap()
+}
+
 fn living_room() -> PathBuf {
     let dir = zing3d_testdata::dataset("icl_livingroom1");
     if !dir.join("reference_2dsg").is_dir() {
@@ -287,13 +292,13 @@ async fn stream_session(client: &Client, service: &Arc<Service>, inputs: &Inputs
     loop {
         match session.state() {
             SessionState::Done => break,
-            SessionState::Failed => panic!("session {id} failed: {}", session.summary()),
+            SessionState::Failed => panic!("session {id} failed: {}", summary_json(&session)),
             _ => {}
         }
         assert!(
             first.elapsed() < DONE_TIMEOUT,
             "session {id} not done after {DONE_TIMEOUT:?}: {}",
-            session.summary()
+            summary_json(&session)
         );
         tokio::time::sleep(DONE_POLL).await;
     }
@@ -308,7 +313,7 @@ async fn stream_session(client: &Client, service: &Arc<Service>, inputs: &Inputs
     }
     run.read_window = created.elapsed();
 
-    let summary = session.summary();
+    let summary = summary_json(&session);
     assert_eq!(summary["chunks_applied"], chunks, "{summary}");
     assert_eq!(summary["chunks_failed"], 0, "{summary}");
 

@@ -1,5 +1,5 @@
-//! Routes and handlers. Every answer is JSON (exports and metrics excepted); every error is an
-//! [`ApiError`].
+//! Routes and handlers. Every answer is JSON (exports and metrics excepted), one of the bodies of
+//! [`crate::body`]; every error is an [`ApiError`].
 //!
 //! | route | what |
 //! |---|---|
@@ -25,6 +25,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
+use axum::Json;
 use axum::Router;
 use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, Multipart, Path as UrlPath, Query, State};
@@ -34,17 +35,31 @@ use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
 use base64::Engine as _;
 use futures_util::Stream;
-use serde::Deserialize;
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::value::RawValue;
 use zing3d_geometry::PinholeIntrinsics;
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::{ExportOptions, PlyOptions, SceneGraph};
 use zing3d_query::{OccupancyMap, QueryOptions};
 
+use crate::body::{GraphBody, Health, MapBody, SessionList, ViewModelBody};
 use crate::error::ApiError;
 use crate::frames::FrameParts;
 use crate::session::{Event, Session, SessionSpec, SessionState, Source};
-use crate::{Service, guard};
+use crate::{Service, ServiceLimits, guard};
+
+/// Units per metre of 16-bit PNG depth when a session does not say (millimetres).
+pub const DEFAULT_DEPTH_UNITS_PER_METRE: f32 = 1000.0;
+/// At most this many objects besides the goal, when a query does not say.
+pub const DEFAULT_QUERY_OBJECTS: usize = 8;
+/// The robot's radius when a query does not give it, metres.
+pub const DEFAULT_ROBOT_RADIUS_M: f64 = 0.2;
+/// Characters of a client's name (a session id, a field) quoted back in an error message.
+const QUOTED_NAME_CHARS: usize = 64;
+/// Characters of a client's dataset path quoted back in an error message.
+const QUOTED_PATH_CHARS: usize = 128;
+/// Characters of a client's query value quoted back in an error message.
+const QUOTED_VALUE_CHARS: usize = 32;
 
 /// The router of a service.
 pub fn router(service: Arc<Service>) -> Router {
@@ -83,22 +98,23 @@ type ApiResult<T> = Result<T, ApiError>;
 
 /// Session ids are short and plain: anything else is not a session.
 fn session_of(service: &Service, id: &str) -> ApiResult<Arc<Session>> {
+    let max = service.config().limits.max_session_id_bytes;
     let plain =
-        !id.is_empty() && id.len() <= 64 && id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-');
+        !id.is_empty() && id.len() <= max && id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-');
     plain
         .then(|| service.session(id))
         .flatten()
-        .ok_or_else(|| ApiError::not_found(format!("no session {:?}", clip(id, 64))))
+        .ok_or_else(|| ApiError::not_found(format!("no session {:?}", clip(id, QUOTED_NAME_CHARS))))
 }
 
+/// A client's value, cut to `n` characters for an error message.
 fn clip(s: &str, n: usize) -> String {
     s.chars().take(n).collect()
 }
 
-fn json_response(status: StatusCode, text: String) -> Response {
-    let mut r = (status, text).into_response();
-    r.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static("application/json"));
-    r
+/// A JSON answer whose body text is already made (a graph's or the viewer's JSON).
+fn raw(text: String) -> ApiResult<Box<RawValue>> {
+    RawValue::from_string(text).map_err(|e| ApiError::internal(format!("the answer is not JSON: {e}")))
 }
 
 /// Runs blocking work (store, decoding, mapping) off the async threads.
@@ -115,10 +131,8 @@ async fn index() -> ApiResult<Html<String>> {
     zing3d_viewer::live_viewer_html(&options).map(Html).map_err(|e| ApiError::internal(e.to_string()))
 }
 
-async fn healthz(State(service): State<Arc<Service>>) -> Response {
-    let body =
-        json!({"status": "ok", "version": env!("CARGO_PKG_VERSION"), "sessions": service.sessions().len()});
-    json_response(StatusCode::OK, body.to_string())
+async fn healthz(State(service): State<Arc<Service>>) -> Json<Health> {
+    Json(Health { status: "ok", version: env!("CARGO_PKG_VERSION"), sessions: service.sessions().len() })
 }
 
 async fn metrics(State(service): State<Arc<Service>>) -> Response {
@@ -127,9 +141,8 @@ async fn metrics(State(service): State<Arc<Service>>) -> Response {
     r
 }
 
-async fn list_sessions(State(service): State<Arc<Service>>) -> Response {
-    let list: Vec<Value> = service.sessions().iter().map(|s| s.summary()).collect();
-    json_response(StatusCode::OK, json!({ "sessions": list }).to_string())
+async fn list_sessions(State(service): State<Arc<Service>>) -> Json<SessionList> {
+    Json(SessionList { sessions: service.sessions().iter().map(|s| s.summary()).collect() })
 }
 
 async fn get_session(
@@ -137,7 +150,7 @@ async fn get_session(
     UrlPath(id): UrlPath<String>,
 ) -> ApiResult<Response> {
     let s = session_of(&service, &id)?;
-    Ok(json_response(StatusCode::OK, s.summary().to_string()))
+    Ok(Json(s.summary()).into_response())
 }
 
 /// The camera of a session that is posted frames.
@@ -190,7 +203,7 @@ pub struct SessionRequest {
     pub end: Option<usize>,
     /// Dataset sessions: at most this many frames.
     pub max_frames: Option<usize>,
-    /// Units per metre of 16-bit PNG depth (default 1000, millimetres).
+    /// Units per metre of 16-bit PNG depth (default [`DEFAULT_DEPTH_UNITS_PER_METRE`], millimetres).
     pub depth_units_per_metre: Option<f32>,
     /// The world's up axis (default +Z for posted frames, the dataset's own for datasets).
     pub world_up: Option<[f64; 3]>,
@@ -210,24 +223,28 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
         return Err(bad(&format!("chunk_size must be 1 to {}", limits.max_chunk_size)));
     }
     let stride = r.stride.unwrap_or(1);
-    if stride == 0 || stride > 10_000 {
-        return Err(bad("stride must be 1 to 10000"));
+    if stride == 0 || stride > limits.max_stride {
+        return Err(bad(&format!("stride must be 1 to {}", limits.max_stride)));
     }
     let vlm = r.vlm.unwrap_or_default();
     let concurrency = vlm.concurrency.unwrap_or(service.config().vlm.settings.concurrency);
     if concurrency == 0 || concurrency > limits.max_concurrency {
         return Err(bad(&format!("vlm.concurrency must be 1 to {}", limits.max_concurrency)));
     }
+    let max_model = limits.max_model_name_bytes;
     if let Some(m) = &vlm.model
         && (m.is_empty()
-            || m.len() > 200
+            || m.len() > max_model
             || !m.bytes().all(|b| b.is_ascii_alphanumeric() || b"._:/-@".contains(&b)))
     {
-        return Err(bad("vlm.model must be 1 to 200 characters of letters, digits and ._:/-@"));
+        return Err(bad(&format!(
+            "vlm.model must be 1 to {max_model} characters of letters, digits and ._:/-@"
+        )));
     }
     let name = r.name.unwrap_or_default();
-    if name.chars().count() > 128 || name.chars().any(char::is_control) {
-        return Err(bad("name must be at most 128 printable characters"));
+    let max_name = limits.max_session_name_chars;
+    if name.chars().count() > max_name || name.chars().any(char::is_control) {
+        return Err(bad(&format!("name must be at most {max_name} printable characters")));
     }
     if let Some(up) = r.world_up
         && (up.iter().any(|v| !v.is_finite()) || up.iter().all(|v| *v == 0.0))
@@ -235,9 +252,9 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
         return Err(bad("world_up must be three finite numbers, not all zero"));
     }
     if let Some(rate) = r.rate_hz
-        && !(rate.is_finite() && rate > 0.0 && rate <= 1000.0)
+        && !(rate.is_finite() && rate > 0.0 && rate <= limits.max_rate_hz)
     {
-        return Err(bad("rate_hz must be in (0, 1000]"));
+        return Err(bad(&format!("rate_hz must be in (0, {}]", limits.max_rate_hz)));
     }
     let (source, world_up, stride) = match (r.intrinsics, r.dataset) {
         (Some(_), Some(_)) => {
@@ -264,7 +281,7 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
                 _ => return Err(bad("intrinsics: give fx, fy, cx, cy, or hfov_deg")),
             }
             .map_err(|e| bad(&format!("intrinsics: {e}")))?;
-            let units = r.depth_units_per_metre.unwrap_or(1000.0);
+            let units = r.depth_units_per_metre.unwrap_or(DEFAULT_DEPTH_UNITS_PER_METRE);
             if !(units.is_finite() && units > 0.0) {
                 return Err(bad("depth_units_per_metre must be a positive number"));
             }
@@ -278,7 +295,7 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
             if r.depth_units_per_metre.is_some() {
                 return Err(bad("depth_units_per_metre is for posted frames; a dataset knows its own"));
             }
-            let path = dataset_path(service.config().datasets_root.as_deref(), &rel)?;
+            let path = dataset_path(service.config().datasets_root.as_deref(), &rel, &limits)?;
             let read = zing3d_datasets::ReadOptions {
                 stride,
                 start: r.start.unwrap_or(0),
@@ -314,13 +331,13 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
 }
 
 /// A dataset path inside the root: relative, no `..`, and still inside after links are resolved.
-fn dataset_path(root: Option<&Path>, rel: &str) -> ApiResult<PathBuf> {
+fn dataset_path(root: Option<&Path>, rel: &str, limits: &ServiceLimits) -> ApiResult<PathBuf> {
     let root = root.ok_or_else(|| {
         ApiError::forbidden("this server maps no datasets from its disk (start it with --datasets DIR)")
     })?;
     let p = Path::new(rel);
     let plain = !rel.is_empty()
-        && rel.len() <= 1024
+        && rel.len() <= limits.max_dataset_path_bytes
         && !rel.contains('\0')
         && p.components().all(|c| matches!(c, std::path::Component::Normal(_)));
     if !plain {
@@ -334,7 +351,7 @@ fn dataset_path(root: Option<&Path>, rel: &str) -> ApiResult<PathBuf> {
     let full = root
         .join(p)
         .canonicalize()
-        .map_err(|_| ApiError::not_found(format!("no dataset {:?}", clip(rel, 128))))?;
+        .map_err(|_| ApiError::not_found(format!("no dataset {:?}", clip(rel, QUOTED_PATH_CHARS))))?;
     if !full.starts_with(&root) {
         return Err(ApiError::forbidden("dataset must stay inside the server's datasets folder"));
     }
@@ -344,7 +361,7 @@ fn dataset_path(root: Option<&Path>, rel: &str) -> ApiResult<PathBuf> {
 fn parse_json<T: serde::de::DeserializeOwned>(body: &[u8]) -> ApiResult<T> {
     serde_json::from_slice(body).map_err(|e| {
         let status = if e.is_data() { StatusCode::UNPROCESSABLE_ENTITY } else { StatusCode::BAD_REQUEST };
-        ApiError { status, message: format!("bad JSON body: {e}") }
+        ApiError::new(status, format!("bad JSON body: {e}"))
     })
 }
 
@@ -376,7 +393,8 @@ async fn create_session(
         let spec = spec_from_request(&svc, request)?;
         let id = new_session_id();
         let created_at = crate::now_rfc3339();
-        let spec_text = serde_json::to_string(&spec).map_err(|e| ApiError::internal(e.to_string()))?;
+        let spec_text = serde_json::to_string(&spec)
+            .map_err(|e| ApiError::internal(format!("cannot encode the session's settings: {e}")))?;
         store.create_session(&zing3d_store::NewSession {
             id: id.clone(),
             created_at: created_at.clone(),
@@ -389,7 +407,7 @@ async fn create_session(
         Ok(session)
     })
     .await?;
-    let mut r = json_response(StatusCode::CREATED, session.summary().to_string());
+    let mut r = (StatusCode::CREATED, Json(session.summary())).into_response();
     if let Ok(v) = HeaderValue::from_str(&format!("/api/v1/sessions/{}", session.id)) {
         r.headers_mut().insert(header::LOCATION, v);
     }
@@ -404,24 +422,23 @@ fn require_json(headers: &HeaderMap) -> ApiResult<()> {
     if ok {
         Ok(())
     } else {
-        Err(ApiError {
-            status: StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            message: "send JSON with `Content-Type: application/json`".into(),
-        })
+        Err(ApiError::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "send JSON with `Content-Type: application/json`",
+        ))
     }
 }
 
 /// Parts of a frame read from the multipart body.
-async fn read_parts(mut multipart: Multipart) -> ApiResult<FrameParts> {
+async fn read_parts(mut multipart: Multipart, max_fields: usize) -> ApiResult<FrameParts> {
     let mut parts = FrameParts::default();
     let mut fields = 0usize;
-    let err = |e: axum::extract::multipart::MultipartError| ApiError {
-        status: e.status(),
-        message: format!("multipart body: {}", e.body_text()),
+    let err = |e: axum::extract::multipart::MultipartError| {
+        ApiError::new(e.status(), format!("multipart body: {}", e.body_text()))
     };
     while let Some(field) = multipart.next_field().await.map_err(err)? {
         fields += 1;
-        if fields > 16 {
+        if fields > max_fields {
             return Err(ApiError::bad_request("too many multipart fields"));
         }
         let name = field.name().unwrap_or_default().to_owned();
@@ -444,7 +461,7 @@ async fn read_parts(mut multipart: Multipart) -> ApiResult<FrameParts> {
             other => {
                 return Err(ApiError::bad_request(format!(
                     "unknown field `{}`; a frame has color, depth, pose, timestamp, name, seq",
-                    clip(other, 64)
+                    clip(other, QUOTED_NAME_CHARS)
                 )));
             }
         }
@@ -461,14 +478,14 @@ async fn post_frame(
     let Source::Frames { intrinsics, depth_units_per_metre } = session.spec.source.clone() else {
         return Err(ApiError::conflict("this session takes no posted frames"));
     };
-    let parts = match read_parts(multipart).await {
+    let limits = service.config().limits;
+    let parts = match read_parts(multipart, limits.max_frame_fields).await {
         Ok(p) => p,
         Err(e) => {
             service.metrics().frames_rejected.fetch_add(1, Ordering::Relaxed);
             return Err(e);
         }
     };
-    let limits = service.config().limits.image;
     let svc = Arc::clone(&service);
     let reply = blocking(move || {
         let frame = crate::frames::validate(parts, &intrinsics, depth_units_per_metre, &limits);
@@ -482,20 +499,23 @@ async fn post_frame(
         session.ingest(frame)
     })
     .await?;
-    Ok(json_response(StatusCode::OK, reply.to_string()))
+    Ok(Json(reply).into_response())
 }
 
 async fn finish(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) -> ApiResult<Response> {
     let session = session_of(&service, &id)?;
     let summary = blocking(move || session.finish()).await?;
-    Ok(json_response(StatusCode::ACCEPTED, summary.to_string()))
+    Ok((StatusCode::ACCEPTED, Json(summary)).into_response())
 }
 
 fn flag(q: &HashMap<String, String>, key: &str) -> ApiResult<bool> {
     match q.get(key).map(String::as_str) {
         None | Some("false" | "0") => Ok(false),
         Some("true" | "1" | "") => Ok(true),
-        Some(v) => Err(ApiError::bad_request(format!("{key}={:?}: expected true or false", clip(v, 32)))),
+        Some(v) => Err(ApiError::bad_request(format!(
+            "{key}={:?}: expected true or false",
+            clip(v, QUOTED_VALUE_CHARS)
+        ))),
     }
 }
 
@@ -507,18 +527,18 @@ async fn get_graph(
     let session = session_of(&service, &id)?;
     let clouds = flag(&q, "clouds")?;
     let p = session.published();
-    let graph_json = if clouds {
+    let mut r = if clouds {
         let g = Arc::clone(&p.graph);
-        blocking(move || {
-            g.to_json_string(&zing3d_graph::SaveOptions { include_clouds: true, pretty: false })
-                .map_err(|e| ApiError::internal(e.to_string()))
+        let graph = blocking(move || {
+            raw(g
+                .to_json_string(&zing3d_graph::SaveOptions { include_clouds: true, pretty: false })
+                .map_err(|e| ApiError::internal(e.to_string()))?)
         })
-        .await?
+        .await?;
+        Json(GraphBody { version: p.version, graph: &graph }).into_response()
     } else {
-        p.graph_json.clone()
+        Json(GraphBody { version: p.version, graph: &p.graph_json }).into_response()
     };
-    let mut r =
-        json_response(StatusCode::OK, format!("{{\"version\":{},\"graph\":{graph_json}}}", p.version));
     if let Ok(v) = HeaderValue::from_str(&format!("\"{}\"", p.version)) {
         r.headers_mut().insert(header::ETAG, v);
     }
@@ -531,11 +551,9 @@ fn since_of(q: &HashMap<String, String>, headers: Option<&HeaderMap>) -> ApiResu
     });
     match text {
         None => Ok(None),
-        Some(t) => {
-            t.trim().parse::<u64>().map(Some).map_err(|_| {
-                ApiError::bad_request(format!("since={:?} is not a version number", clip(&t, 32)))
-            })
-        }
+        Some(t) => t.trim().parse::<u64>().map(Some).map_err(|_| {
+            ApiError::bad_request(format!("since={:?} is not a version number", clip(&t, QUOTED_VALUE_CHARS)))
+        }),
     }
 }
 
@@ -547,8 +565,8 @@ async fn get_changes(
     let session = session_of(&service, &id)?;
     let since = since_of(&q, None)?
         .ok_or_else(|| ApiError::bad_request("give since=V, the version you have (0: none)"))?;
-    let v = blocking(move || session.changes_since(since)).await?;
-    Ok(json_response(StatusCode::OK, v.to_string()))
+    let body = blocking(move || session.changes_since(since)).await?;
+    Ok(Json(body).into_response())
 }
 
 /// Counts a subscriber while its stream lives.
@@ -570,8 +588,20 @@ struct StreamState {
     _subscriber: Subscriber,
 }
 
-fn change_event(version: u64, payload: &Value) -> SseEvent {
-    SseEvent::default().event("change").id(version.to_string()).data(payload.to_string())
+/// An event whose data is `payload`'s JSON.
+fn sse_json(event: &str, payload: &impl Serialize) -> SseEvent {
+    let e = SseEvent::default().event(event);
+    match serde_json::to_string(payload) {
+        Ok(data) => e.data(data),
+        Err(err) => {
+            tracing::error!("cannot encode a {event} event: {err}");
+            e.comment("this event could not be encoded")
+        }
+    }
+}
+
+fn change_event(payload: &crate::body::ChangeEvent) -> SseEvent {
+    sse_json("change", payload).id(payload.version.to_string())
 }
 
 async fn events(
@@ -586,13 +616,12 @@ async fn events(
     let current = session.published().version;
     let since = since_of(&q, Some(&headers))?.unwrap_or(current).min(current);
     let s = Arc::clone(&session);
-    let backlog_events = blocking(move || s.change_events(since, current)).await?;
-    let mut backlog: VecDeque<SseEvent> =
-        VecDeque::from([SseEvent::default().event("progress").data(session.summary().to_string())]);
+    let backlog_events = blocking(move || Ok(s.change_events(since, current))).await?;
+    let mut backlog: VecDeque<SseEvent> = VecDeque::from([sse_json("progress", &session.summary())]);
     let mut last = since;
-    for (v, payload) in &backlog_events {
-        backlog.push_back(change_event(*v, payload));
-        last = *v;
+    for payload in &backlog_events {
+        backlog.push_back(change_event(payload));
+        last = payload.version;
     }
     service.metrics().event_clients.fetch_add(1, Ordering::Relaxed);
     let state =
@@ -605,22 +634,20 @@ async fn events(
             match st.rx.recv().await {
                 Ok(Event::Change(v, payload)) if v > st.last => {
                     st.last = v;
-                    return Some((Ok(change_event(v, &payload)), st));
+                    return Some((Ok(change_event(&payload)), st));
                 }
                 Ok(Event::Change(..)) => {}
-                Ok(Event::Progress(p)) => {
-                    return Some((Ok(SseEvent::default().event("progress").data(p.to_string())), st));
-                }
+                Ok(Event::Progress(p)) => return Some((Ok(sse_json("progress", &*p)), st)),
                 Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {
                     // Fell behind: catch up from the log, in order.
                     let current = st.session.published().version;
                     let s = Arc::clone(&st.session);
                     let since = st.last;
                     let caught = tokio::task::spawn_blocking(move || s.change_events(since, current)).await;
-                    if let Ok(Ok(list)) = caught {
-                        for (v, payload) in list {
-                            st.backlog.push_back(change_event(v, &payload));
-                            st.last = v;
+                    if let Ok(list) = caught {
+                        for payload in list {
+                            st.backlog.push_back(change_event(&payload));
+                            st.last = payload.version;
                         }
                     }
                 }
@@ -639,11 +666,11 @@ async fn view_model(
     let p = session.published();
     let g = Arc::clone(&p.graph);
     let model = blocking(move || {
-        zing3d_viewer::view_model_json(&g, &zing3d_viewer::ViewerOptions::default())
-            .map_err(|e| ApiError::internal(e.to_string()))
+        raw(zing3d_viewer::view_model_json(&g, &zing3d_viewer::ViewerOptions::default())
+            .map_err(|e| ApiError::internal(e.to_string()))?)
     })
     .await?;
-    Ok(json_response(StatusCode::OK, format!("{{\"version\":{},\"model\":{model}}}", p.version)))
+    Ok(Json(ViewModelBody { version: p.version, model: &model }).into_response())
 }
 
 /// `POST .../query`.
@@ -654,9 +681,9 @@ pub struct QueryRequest {
     pub query: String,
     /// The robot's position `[x, y, z]` in the world frame.
     pub pose: Option<[f64; 3]>,
-    /// At most this many objects besides the goal (default 8).
+    /// At most this many objects besides the goal (default [`DEFAULT_QUERY_OBJECTS`]).
     pub max: Option<usize>,
-    /// The robot's radius, metres (default 0.2).
+    /// The robot's radius, metres (default [`DEFAULT_ROBOT_RADIUS_M`]).
     pub robot_radius_m: Option<f64>,
     /// Let the server's VLM (Gemini or OpenAI-compatible) choose the goal and its relevant objects, as
     /// `zing3d query --vlm` does; default: the offline ranker. When the call or its answer fails, the
@@ -688,19 +715,20 @@ async fn query(
     require_json(&headers)?;
     let q: QueryRequest = parse_json(&body)?;
     let bad = |m: &str| ApiError::unprocessable(m);
-    if q.query.trim().is_empty() || q.query.chars().count() > 500 {
-        return Err(bad("query must be 1 to 500 characters"));
+    let limits = service.config().limits;
+    if q.query.trim().is_empty() || q.query.chars().count() > limits.max_query_chars {
+        return Err(bad(&format!("query must be 1 to {} characters", limits.max_query_chars)));
     }
     if q.pose.is_some_and(|p| p.iter().any(|v| !v.is_finite())) {
         return Err(bad("pose must be three finite numbers [x, y, z]"));
     }
-    let max = q.max.unwrap_or(8);
-    if max == 0 || max > 50 {
-        return Err(bad("max must be 1 to 50"));
+    let max = q.max.unwrap_or(DEFAULT_QUERY_OBJECTS);
+    if max == 0 || max > limits.max_query_objects {
+        return Err(bad(&format!("max must be 1 to {}", limits.max_query_objects)));
     }
-    let radius = q.robot_radius_m.unwrap_or(0.2);
-    if !(radius.is_finite() && (0.0..=5.0).contains(&radius)) {
-        return Err(bad("robot_radius_m must be 0 to 5"));
+    let radius = q.robot_radius_m.unwrap_or(DEFAULT_ROBOT_RADIUS_M);
+    if !(radius.is_finite() && (0.0..=limits.max_robot_radius_m).contains(&radius)) {
+        return Err(bad(&format!("robot_radius_m must be 0 to {}", limits.max_robot_radius_m)));
     }
     let backend = if q.vlm.unwrap_or(false) {
         let vlm = &service.config().vlm;
@@ -722,7 +750,7 @@ async fn query(
     let (tx, rx) = tokio::sync::oneshot::channel();
     // The VLM call runs its own runtime: on a plain thread, not one of the server's.
     let spawned = std::thread::Builder::new().name("zing3d-query".into()).spawn(move || {
-        let run = || -> ApiResult<String> {
+        let run = || -> ApiResult<zing3d_query::QueryResult> {
             let map = session_map(&svc, &session);
             let graph = session.published().graph.clone();
             let pose = q.pose.map(|p| Point3::new(p[0], p[1], p[2]));
@@ -739,13 +767,13 @@ async fn query(
                 ),
             }
             .map_err(|e| ApiError::unprocessable(e.to_string()))?;
-            serde_json::to_string(&r).map_err(|e| ApiError::internal(e.to_string()))
+            Ok(r)
         };
         let _ = tx.send(run());
     });
     spawned.map_err(|e| ApiError::unavailable(format!("cannot start the query: {e}")))?;
     let result = rx.await.map_err(|_| ApiError::internal("the query failed; see the server's log"))??;
-    Ok(json_response(StatusCode::OK, result))
+    Ok(Json(result).into_response())
 }
 
 async fn export(
@@ -783,7 +811,7 @@ async fn export(
             other => {
                 return Err(ApiError::not_found(format!(
                     "no export format {:?}; expected json, graphml, node-link, dot or ply",
-                    clip(other, 32)
+                    clip(other, QUOTED_VALUE_CHARS)
                 )));
             }
         };
@@ -804,15 +832,15 @@ async fn map(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) 
             .ok_or_else(|| ApiError::not_found("no traversability map yet: no floor seen"))?;
         let mut pgm = Vec::new();
         map.write_pgm(&mut pgm).map_err(|e| ApiError::internal(e.to_string()))?;
-        Ok(json!({
-            "version": version,
-            "resolution_m": map.resolution_m,
-            "yaml": map.yaml("map.pgm"),
-            "pgm_base64": base64::engine::general_purpose::STANDARD.encode(pgm),
-        }))
+        Ok(MapBody {
+            version,
+            resolution_m: map.resolution_m,
+            yaml: map.yaml("map.pgm"),
+            pgm_base64: base64::engine::general_purpose::STANDARD.encode(pgm),
+        })
     })
     .await?;
-    Ok(json_response(StatusCode::OK, body.to_string()))
+    Ok(Json(body).into_response())
 }
 
 /// The map a graph file names (or `map.yaml` beside it), if it reads.

@@ -1,213 +1,301 @@
-//! The change log: a chunk's [`GraphChanges`] as store rows, rows composed into the net change since a
-//! version, and the JSON a client receives (`GET .../changes`, the `change` events).
+//! The change log: a chunk's [`GraphChanges`] as store rows, rows composed back into the net
+//! [`GraphChanges`] since a version, and the body a client receives (`GET .../changes`, the `change`
+//! events).
 //!
-//! Items are named as in `graph.json`: objects and rooms by id, relations by `subject-object`, room
-//! adjacencies by `smaller-larger`. Composition keeps the rules of [`zing3d_graph::ChangeSet`]: added
-//! then updated is added, added then removed is nothing, removed then added again is updated; a merged
-//! object is also removed, and its target is followed to where it ended.
+//! The store keeps rows of text (it knows no graph types): `kind` (`object`, `room`, `relation`,
+//! `room_edge`, `building`), `item` (an id, or `subject-object` / `smaller-larger` for edges), `action`
+//! (`added`, `updated`, `removed`, `merged` with its `target`). Composition keeps the rules of
+//! [`zing3d_graph::ChangeSet`]: added then updated is added, added then removed is nothing, removed then
+//! added again is updated; a merged object is also removed, and its target is followed to where it
+//! ended. Items are sent as `graph.json` writes them, indexed once per published version ([`Items`]).
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 
-use serde_json::{Value, json};
-use zing3d_graph::{ChangeSet, GraphChanges};
+use serde::Deserialize;
+use serde_json::value::RawValue;
+use zing3d_graph::{ChangeSet, GraphChanges, ObjectId, RoomId};
 use zing3d_store::ChangeRow;
 
-fn rows_of<K: Ord + Copy>(
-    kind: &str,
-    set: &ChangeSet<K>,
-    name: impl Fn(K) -> String,
-    out: &mut Vec<ChangeRow>,
-) {
-    for (action, items) in [("added", &set.added), ("updated", &set.updated), ("removed", &set.removed)] {
-        for k in items {
-            out.push(ChangeRow {
-                version: 0,
-                kind: kind.into(),
-                item: name(*k),
-                action: action.into(),
-                target: None,
-            });
+use crate::body::{ItemChanges, Merge, NetChangeBody, ObjectChanges};
+
+/// The kinds of log rows, as the store spells them.
+const OBJECT: &str = "object";
+const ROOM: &str = "room";
+const RELATION: &str = "relation";
+const ROOM_EDGE: &str = "room_edge";
+const BUILDING: &str = "building";
+
+/// What happened to an item, as the store spells it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Action {
+    Added,
+    Updated,
+    Removed,
+    Merged,
+}
+
+impl Action {
+    const ALL: [Self; 4] = [Self::Added, Self::Updated, Self::Removed, Self::Merged];
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::Added => "added",
+            Self::Updated => "updated",
+            Self::Removed => "removed",
+            Self::Merged => "merged",
         }
+    }
+
+    fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|a| a.name() == s)
+    }
+}
+
+/// A key of the change log: how an item is named in a row.
+trait LogKey: Ord + Copy {
+    fn item(self) -> String;
+    fn parse(item: &str) -> Option<Self>;
+}
+
+impl LogKey for ObjectId {
+    fn item(self) -> String {
+        self.0.to_string()
+    }
+    fn parse(item: &str) -> Option<Self> {
+        item.parse().ok().map(Self)
+    }
+}
+
+impl LogKey for RoomId {
+    fn item(self) -> String {
+        self.0.to_string()
+    }
+    fn parse(item: &str) -> Option<Self> {
+        item.parse().ok().map(Self)
+    }
+}
+
+impl<K: LogKey> LogKey for (K, K) {
+    fn item(self) -> String {
+        format!("{}-{}", self.0.item(), self.1.item())
+    }
+    fn parse(item: &str) -> Option<Self> {
+        let (a, b) = item.split_once('-')?;
+        Some((K::parse(a)?, K::parse(b)?))
+    }
+}
+
+fn row(kind: &str, item: String, action: Action, target: Option<String>) -> ChangeRow {
+    ChangeRow { version: 0, kind: kind.into(), item, action: action.name().into(), target }
+}
+
+fn rows_of<K: LogKey>(kind: &str, set: &ChangeSet<K>, out: &mut Vec<ChangeRow>) {
+    for (action, items) in
+        [(Action::Added, &set.added), (Action::Updated, &set.updated), (Action::Removed, &set.removed)]
+    {
+        out.extend(items.iter().map(|k| row(kind, k.item(), action, None)));
     }
 }
 
 /// The log rows of one chunk's changes (version left 0: the store sets it).
 pub(crate) fn rows_from(changes: &GraphChanges) -> Vec<ChangeRow> {
     let mut out = Vec::new();
-    rows_of("object", &changes.objects, |k| k.0.to_string(), &mut out);
-    rows_of("room", &changes.rooms, |k| k.0.to_string(), &mut out);
-    rows_of("relation", &changes.edges, |(s, o)| format!("{}-{}", s.0, o.0), &mut out);
-    rows_of("room_edge", &changes.room_edges, |(a, b)| format!("{}-{}", a.0, b.0), &mut out);
+    rows_of(OBJECT, &changes.objects, &mut out);
+    rows_of(ROOM, &changes.rooms, &mut out);
+    rows_of(RELATION, &changes.edges, &mut out);
+    rows_of(ROOM_EDGE, &changes.room_edges, &mut out);
     for (gone, into) in &changes.merged {
-        out.push(ChangeRow {
-            version: 0,
-            kind: "object".into(),
-            item: gone.0.to_string(),
-            action: "merged".into(),
-            target: Some(into.0.to_string()),
-        });
+        out.push(row(OBJECT, gone.item(), Action::Merged, Some(into.item())));
     }
     if changes.building_updated {
-        out.push(ChangeRow {
-            version: 0,
-            kind: "building".into(),
-            item: "0".into(),
-            action: "updated".into(),
-            target: None,
-        });
+        out.push(row(BUILDING, "0".into(), Action::Updated, None));
     }
     out
 }
 
-/// Added, updated and removed items of one kind.
-pub(crate) type Sets = (BTreeSet<String>, BTreeSet<String>, BTreeSet<String>);
-
-/// The net change of a run of log rows, per kind.
-#[derive(Debug, Default, Clone, PartialEq, Eq)]
-pub(crate) struct NetChange {
-    /// kind -> (added, updated, removed).
-    pub sets: BTreeMap<String, Sets>,
-    /// Merged objects: absorbed -> kept.
-    pub merged: BTreeMap<String, String>,
-    /// Whether the building changed.
-    pub building: bool,
-}
-
-impl NetChange {
-    /// Composes rows in log order.
-    pub(crate) fn compose<'a>(rows: impl IntoIterator<Item = &'a ChangeRow>) -> Self {
-        let mut net = Self::default();
-        for r in rows {
-            if r.kind == "building" {
-                net.building = true;
-                continue;
-            }
-            if r.action == "merged" {
-                let Some(target) = &r.target else { continue };
-                for t in net.merged.values_mut() {
-                    if t == &r.item {
-                        t.clone_from(target);
-                    }
-                }
-                net.merged.insert(r.item.clone(), target.clone());
-                continue;
-            }
-            let (added, updated, removed) = net.sets.entry(r.kind.clone()).or_default();
-            let k = r.item.clone();
-            match r.action.as_str() {
-                "added" => {
-                    if removed.remove(&k) {
-                        updated.insert(k);
-                    } else {
-                        added.insert(k);
-                    }
-                }
-                "updated" if !added.contains(&k) => {
-                    updated.insert(k);
-                }
-                "removed" => {
-                    if added.remove(&k) {
-                        // Added and removed within the run: the client never saw it.
-                        net.merged.remove(&k);
-                    } else {
-                        updated.remove(&k);
-                        removed.insert(k);
-                    }
-                }
-                _ => {}
+/// Applies one row to a change set by [`ChangeSet`]'s rules (its own `mark_*` are private to the graph
+/// crate). Returns whether an added item was removed again (the client never saw it).
+fn mark<K: Ord + Copy>(set: &mut ChangeSet<K>, action: Action, k: K) -> bool {
+    match action {
+        Action::Added => {
+            if set.removed.remove(&k) {
+                set.updated.insert(k);
+            } else {
+                set.added.insert(k);
             }
         }
-        // A merge whose absorbed object was added within the run was never seen either.
-        let objects_removed = net.sets.get("object").map(|s| s.2.clone()).unwrap_or_default();
-        net.merged.retain(|k, _| objects_removed.contains(k));
-        net
+        Action::Updated => {
+            if !set.added.contains(&k) {
+                set.updated.insert(k);
+            }
+        }
+        Action::Removed => {
+            if set.added.remove(&k) {
+                return true;
+            }
+            set.updated.remove(&k);
+            set.removed.insert(k);
+        }
+        Action::Merged => {}
     }
+    false
 }
 
-/// Items of the current graph by kind and name, as `graph.json` writes them (clouds left out).
-#[derive(Debug, Default, Clone)]
+fn mark_row<K: LogKey>(set: &mut ChangeSet<K>, action: Action, item: &str) -> Option<K> {
+    let k = K::parse(item)?;
+    mark(set, action, k).then_some(k)
+}
+
+/// Composes log rows, in log order, into the net change they make. Rows this build cannot read (an
+/// unknown kind or action, an item that is not a key) are skipped.
+pub(crate) fn compose<'a>(rows: impl IntoIterator<Item = &'a ChangeRow>) -> GraphChanges {
+    let mut net = GraphChanges::default();
+    for r in rows {
+        let Some(action) = Action::from_name(&r.action) else { continue };
+        if r.kind == BUILDING {
+            net.building_updated = true;
+            continue;
+        }
+        if action == Action::Merged {
+            let (Some(gone), Some(into)) =
+                (ObjectId::parse(&r.item), r.target.as_deref().and_then(ObjectId::parse))
+            else {
+                continue;
+            };
+            for t in net.merged.values_mut() {
+                if *t == gone {
+                    *t = into;
+                }
+            }
+            net.merged.insert(gone, into);
+            continue;
+        }
+        match r.kind.as_str() {
+            OBJECT => {
+                if let Some(gone) = mark_row(&mut net.objects, action, &r.item) {
+                    net.merged.remove(&gone);
+                }
+            }
+            ROOM => {
+                mark_row(&mut net.rooms, action, &r.item);
+            }
+            RELATION => {
+                mark_row(&mut net.edges, action, &r.item);
+            }
+            ROOM_EDGE => {
+                mark_row(&mut net.room_edges, action, &r.item);
+            }
+            _ => {}
+        }
+    }
+    // A merge whose absorbed object was added within the run was never seen either.
+    let removed = &net.objects.removed;
+    net.merged.retain(|k, _| removed.contains(k));
+    net
+}
+
+/// Items of one published graph by key, as `graph.json` writes them (clouds left out).
+#[derive(Debug, Default)]
 pub(crate) struct Items {
-    pub by_kind: BTreeMap<&'static str, BTreeMap<String, Value>>,
+    objects: BTreeMap<ObjectId, Box<RawValue>>,
+    rooms: BTreeMap<RoomId, Box<RawValue>>,
+    edges: BTreeMap<(ObjectId, ObjectId), Box<RawValue>>,
+    room_edges: BTreeMap<(RoomId, RoomId), Box<RawValue>>,
+}
+
+/// The item lists of `graph.json`, each item left as written.
+#[derive(Deserialize)]
+struct GraphLists<'a> {
+    #[serde(borrow)]
+    objects: Vec<&'a RawValue>,
+    #[serde(borrow)]
+    rooms: Vec<&'a RawValue>,
+    #[serde(borrow)]
+    edges: Vec<&'a RawValue>,
+    #[serde(borrow)]
+    room_edges: Vec<&'a RawValue>,
+}
+
+/// A node's key in `graph.json`.
+#[derive(Deserialize)]
+struct NodeKey<K> {
+    id: K,
+}
+
+/// An edge's key in `graph.json`.
+#[derive(Deserialize)]
+struct EdgeKey<K> {
+    source: K,
+    target: K,
+}
+
+fn node_key<K: serde::de::DeserializeOwned>(item: &str) -> serde_json::Result<K> {
+    serde_json::from_str::<NodeKey<K>>(item).map(|k| k.id)
+}
+
+fn edge_key<K: serde::de::DeserializeOwned>(item: &str) -> serde_json::Result<(K, K)> {
+    serde_json::from_str::<EdgeKey<K>>(item).map(|k| (k.source, k.target))
+}
+
+fn index<K: Ord>(
+    items: &[&RawValue],
+    key: impl Fn(&str) -> serde_json::Result<K>,
+) -> serde_json::Result<BTreeMap<K, Box<RawValue>>> {
+    items.iter().map(|item| Ok((key(item.get())?, (*item).to_owned()))).collect()
 }
 
 impl Items {
-    /// Indexes a `graph.json` value.
-    pub(crate) fn from_graph_json(v: &Value) -> Self {
-        let mut by_kind: BTreeMap<&'static str, BTreeMap<String, Value>> = BTreeMap::new();
-        let id = |x: &Value| x.get("id").and_then(Value::as_u64).map(|i| i.to_string());
-        let pair = |x: &Value| {
-            Some(format!(
-                "{}-{}",
-                x.get("source").and_then(Value::as_u64)?,
-                x.get("target").and_then(Value::as_u64)?
-            ))
-        };
-        for (kind, key, by_pair) in [
-            ("object", "objects", false),
-            ("room", "rooms", false),
-            ("relation", "edges", true),
-            ("room_edge", "room_edges", true),
-        ] {
-            let map = by_kind.entry(kind).or_default();
-            for item in v.get(key).and_then(Value::as_array).into_iter().flatten() {
-                let name = if by_pair { pair(item) } else { id(item) };
-                if let Some(name) = name {
-                    map.insert(name, item.clone());
-                }
-            }
-        }
-        Self { by_kind }
-    }
-
-    fn get(&self, kind: &str, name: &str) -> Option<&Value> {
-        self.by_kind.get(kind).and_then(|m| m.get(name))
+    /// Indexes `graph.json` text.
+    pub(crate) fn from_graph_json(text: &str) -> serde_json::Result<Self> {
+        let lists: GraphLists<'_> = serde_json::from_str(text)?;
+        Ok(Self {
+            objects: index(&lists.objects, node_key)?,
+            rooms: index(&lists.rooms, node_key)?,
+            edges: index(&lists.edges, edge_key)?,
+            room_edges: index(&lists.room_edges, edge_key)?,
+        })
     }
 }
 
-fn item_ref(kind: &str, name: &str) -> Value {
-    if kind == "relation" || kind == "room_edge" {
-        let mut it = name.splitn(2, '-').map(|s| s.parse::<u64>().unwrap_or(0));
-        json!([it.next().unwrap_or(0), it.next().unwrap_or(0)])
-    } else {
-        json!(name.parse::<u64>().unwrap_or(0))
+fn full<K: Ord>(
+    keys: &std::collections::BTreeSet<K>,
+    items: &BTreeMap<K, Box<RawValue>>,
+) -> Vec<Box<RawValue>> {
+    keys.iter().filter_map(|k| items.get(k).cloned()).collect()
+}
+
+fn section<K: Ord + Copy>(set: &ChangeSet<K>, items: &BTreeMap<K, Box<RawValue>>) -> ItemChanges<K> {
+    ItemChanges {
+        added: full(&set.added, items),
+        updated: full(&set.updated, items),
+        removed: set.removed.iter().copied().collect(),
     }
 }
 
-/// The JSON of a net change: per kind `added` and `updated` with the items as in `graph.json` (from
-/// `items`, the graph at the change's last version), `removed` as ids (pairs for edges), and
-/// `objects.merged` as `{"from": id, "into": id}`.
-pub(crate) fn net_json(net: &NetChange, items: &Items) -> Value {
-    let mut out = serde_json::Map::new();
-    for (kind, key) in
-        [("object", "objects"), ("room", "rooms"), ("relation", "relations"), ("room_edge", "room_edges")]
-    {
-        let empty = (BTreeSet::new(), BTreeSet::new(), BTreeSet::new());
-        let (added, updated, removed) = net.sets.get(kind).unwrap_or(&empty);
-        let full = |names: &BTreeSet<String>| {
-            names.iter().filter_map(|n| items.get(kind, n).cloned()).collect::<Vec<_>>()
-        };
-        let mut section = json!({
-            "added": full(added),
-            "updated": full(updated),
-            "removed": removed.iter().map(|n| item_ref(kind, n)).collect::<Vec<_>>(),
-        });
-        if kind == "object" {
-            section["merged"] = net
-                .merged
-                .iter()
-                .map(|(from, into)| json!({"from": item_ref(kind, from), "into": item_ref(kind, into)}))
-                .collect::<Vec<_>>()
-                .into();
-        }
-        out.insert(key.into(), section);
+/// The body of a net change: added and updated items as in `graph.json` (from `items`, the graph at the
+/// change's last version), removed ones by key, and the merges.
+pub(crate) fn net_body(net: &GraphChanges, items: &Items) -> NetChangeBody {
+    NetChangeBody {
+        objects: ObjectChanges {
+            added: full(&net.objects.added, &items.objects),
+            updated: full(&net.objects.updated, &items.objects),
+            removed: net.objects.removed.iter().copied().collect(),
+            merged: net.merged.iter().map(|(&from, &into)| Merge { from, into }).collect(),
+        },
+        relations: section(&net.edges, &items.edges),
+        rooms: section(&net.rooms, &items.rooms),
+        room_edges: section(&net.room_edges, &items.room_edges),
+        building_updated: net.building_updated,
     }
-    out.insert("building_updated".into(), net.building.into());
-    Value::Object(out)
 }
 
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
+    use std::collections::BTreeSet;
+
+    use serde_json::{Value, json};
+
     use super::*;
 
     fn row(version: u64, kind: &str, item: &str, action: &str, target: Option<&str>) -> ChangeRow {
@@ -218,6 +306,10 @@ mod tests {
             action: action.into(),
             target: target.map(Into::into),
         }
+    }
+
+    fn ids(v: &[u32]) -> BTreeSet<ObjectId> {
+        v.iter().copied().map(ObjectId).collect()
     }
 
     #[test]
@@ -233,15 +325,13 @@ mod tests {
             row(3, "relation", "1-3", "removed", None),
             row(3, "relation", "1-3", "added", None),
         ];
-        let net = NetChange::compose(&rows);
-        let (a, u, r) = &net.sets["object"];
-        assert_eq!(a, &BTreeSet::from(["1".to_string()]));
-        assert!(u.is_empty());
-        assert_eq!(r, &BTreeSet::from(["5".to_string()]));
-        assert_eq!(net.merged, BTreeMap::from([("5".to_string(), "1".to_string())]));
-        let (a, u, r) = &net.sets["relation"];
-        assert!(a.is_empty() && r.is_empty());
-        assert_eq!(u, &BTreeSet::from(["1-3".to_string()]));
+        let net = compose(&rows);
+        assert_eq!(net.objects.added, ids(&[1]));
+        assert!(net.objects.updated.is_empty());
+        assert_eq!(net.objects.removed, ids(&[5]));
+        assert_eq!(net.merged, BTreeMap::from([(ObjectId(5), ObjectId(1))]));
+        assert!(net.edges.added.is_empty() && net.edges.removed.is_empty());
+        assert_eq!(net.edges.updated, BTreeSet::from([(ObjectId(1), ObjectId(3))]));
     }
 
     #[test]
@@ -252,25 +342,46 @@ mod tests {
             row(2, "object", "2", "removed", None),
             row(2, "object", "2", "merged", Some("1")),
         ];
-        let net = NetChange::compose(&rows);
-        assert_eq!(net.merged["3"], "1");
-        assert_eq!(net.merged["2"], "1");
+        let net = compose(&rows);
+        assert_eq!(net.merged[&ObjectId(3)], ObjectId(1));
+        assert_eq!(net.merged[&ObjectId(2)], ObjectId(1));
     }
 
     #[test]
-    fn the_json_carries_current_items_and_ids_of_removed_ones() {
-        let graph = json!({"objects": [{"id": 1, "label": "sofa"}], "edges": [{"source": 1, "target": 4, "predicates": ["next to"]}]});
-        let items = Items::from_graph_json(&graph);
+    fn rows_and_composition_round_trip_a_chunks_changes() {
+        let mut changes = GraphChanges::default();
+        changes.objects.added.insert(ObjectId(4));
+        changes.objects.removed.insert(ObjectId(2));
+        changes.merged.insert(ObjectId(2), ObjectId(1));
+        changes.rooms.updated.insert(RoomId(1));
+        changes.edges.added.insert((ObjectId(4), ObjectId(1)));
+        changes.room_edges.removed.insert((RoomId(1), RoomId(2)));
+        changes.building_updated = true;
+        let rows = rows_from(&changes);
+        assert!(rows.iter().any(|r| r.kind == "relation" && r.item == "4-1" && r.action == "added"));
+        assert!(rows.iter().any(|r| r.action == "merged" && r.target.as_deref() == Some("1")));
+        assert_eq!(compose(&rows), changes);
+    }
+
+    #[test]
+    fn the_body_carries_current_items_and_keys_of_removed_ones() {
+        let graph = json!({"objects": [{"id": 1, "label": "sofa"}], "rooms": [],
+            "edges": [{"source": 1, "target": 4, "predicates": ["next to"]}], "room_edges": []})
+        .to_string();
+        let items = Items::from_graph_json(&graph).unwrap();
         let rows = vec![
             row(1, "object", "1", "added", None),
             row(1, "object", "9", "removed", None),
             row(1, "relation", "1-4", "updated", None),
             row(1, "relation", "4-9", "removed", None),
         ];
-        let v = net_json(&NetChange::compose(&rows), &items);
+        let v: Value = serde_json::to_value(net_body(&compose(&rows), &items)).unwrap();
         assert_eq!(v["objects"]["added"][0]["label"], "sofa");
         assert_eq!(v["objects"]["removed"], json!([9]));
+        assert_eq!(v["objects"]["merged"], json!([]));
         assert_eq!(v["relations"]["updated"][0]["predicates"][0], "next to");
         assert_eq!(v["relations"]["removed"], json!([[4, 9]]));
+        assert_eq!(v["rooms"], json!({"added": [], "updated": [], "removed": []}));
+        assert_eq!(v["building_updated"], false);
     }
 }

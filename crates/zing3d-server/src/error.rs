@@ -4,6 +4,11 @@
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 
+use crate::body::{ErrorBody, ErrorDetail};
+
+/// Why a session's VLM backend could not be built (the error of a [`crate::BackendFactory`]).
+pub type BackendError = Box<dyn std::error::Error + Send + Sync>;
+
 /// Errors of the service.
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -13,13 +18,37 @@ pub enum ServerError {
     /// The store failed.
     #[error(transparent)]
     Store(#[from] zing3d_store::StoreError),
-    /// The read-only graph could not be loaded.
-    #[error("cannot load the graph {path}: {message}")]
-    Graph {
+    /// The read-only graph file could not be read.
+    #[error("cannot read the graph {path}: {source}")]
+    ReadGraph {
         /// Its file.
         path: std::path::PathBuf,
         /// Why.
-        message: String,
+        source: std::io::Error,
+    },
+    /// The read-only graph file could not be loaded.
+    #[error("cannot load the graph {path}: {source}")]
+    LoadGraph {
+        /// Its file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: zing3d_graph::GraphError,
+    },
+    /// A graph failed: a stored snapshot that does not load, a new graph, a graph that does not save.
+    #[error("{what}: {source}")]
+    Graph {
+        /// Which graph, doing what.
+        what: &'static str,
+        /// Why.
+        source: zing3d_graph::GraphError,
+    },
+    /// JSON the service keeps (settings, engine state, chunk records, answers) did not encode or decode.
+    #[error("{what}: {source}")]
+    Json {
+        /// Which JSON, doing what.
+        what: &'static str,
+        /// Why.
+        source: serde_json::Error,
     },
     /// The socket could not be bound or served.
     #[error("cannot serve on {addr}: {source}")]
@@ -29,18 +58,65 @@ pub enum ServerError {
         /// Why.
         source: std::io::Error,
     },
+    /// A thread of the service could not be started.
+    #[error("cannot start {what}: {source}")]
+    Thread {
+        /// Which thread.
+        what: &'static str,
+        /// Why.
+        source: std::io::Error,
+    },
     /// A session could not be restored from the store.
-    #[error("session {id}: {message}")]
+    #[error("session {id}: {source}")]
     Session {
         /// The session.
         id: String,
         /// Why.
-        message: String,
+        source: Box<ServerError>,
     },
+    /// This server serves a graph read-only: it has no store and maps no sessions.
+    #[error("this server serves a graph read-only")]
+    ReadOnly,
+    /// A session's `world_up` is not a direction.
+    #[error("world_up: {0}")]
+    WorldUp(#[source] zing3d_geometry::GeometryError),
+    /// A dataset on the server's disk could not be opened or read.
+    #[error(transparent)]
+    Dataset(#[from] zing3d_datasets::DatasetError),
+    /// The VLM settings or runner failed.
+    #[error(transparent)]
+    Vlm(#[from] zing3d_vlm::Error),
+    /// The session's VLM backend could not be built.
+    #[error("{0}")]
+    Backend(BackendError),
+    /// The engine could not be created or restored.
+    #[error(transparent)]
+    Mapping(#[from] zing3d_mapping::MappingError),
+    /// Applying a chunk's answer failed (not the chunk: the engine).
+    #[error(transparent)]
+    Pipeline(#[from] zing3d_pipeline::PipelineError),
+    /// Geometry that is not valid (a stored frame's depth values).
+    #[error(transparent)]
+    Geometry(#[from] zing3d_geometry::GeometryError),
+    /// A stored frame did not decode (the readers' decoders report a message).
+    #[error("{0}")]
+    Frame(String),
+}
+
+impl ServerError {
+    /// A [`ServerError::Json`] naming what was being encoded or decoded.
+    pub(crate) fn json(what: &'static str) -> impl FnOnce(serde_json::Error) -> Self {
+        move |source| Self::Json { what, source }
+    }
+
+    /// A [`ServerError::Graph`] naming the graph and what was done with it.
+    pub(crate) fn graph(what: &'static str) -> impl FnOnce(zing3d_graph::GraphError) -> Self {
+        move |source| Self::Graph { what, source }
+    }
 }
 
 /// The crate's result.
-pub type Result<T> = std::result::Result<T, ServerError>;
+pub type Result<T, E = ServerError> = std::result::Result<T, E>;
 
 /// One request's failure: sent as `{"error": {"status": 404, "code": "not_found", "message": "..."}}`.
 /// Messages name the field or the item; they never hold a stack trace, a path outside the request or a
@@ -54,43 +130,53 @@ pub struct ApiError {
 }
 
 impl ApiError {
+    /// An error of any status.
+    pub fn new(status: StatusCode, message: impl Into<String>) -> Self {
+        Self { status, message: message.into() }
+    }
     /// 400: the request is malformed.
     pub fn bad_request(message: impl Into<String>) -> Self {
-        Self { status: StatusCode::BAD_REQUEST, message: message.into() }
+        Self::new(StatusCode::BAD_REQUEST, message)
     }
     /// 404: no such session or resource.
     pub fn not_found(message: impl Into<String>) -> Self {
-        Self { status: StatusCode::NOT_FOUND, message: message.into() }
+        Self::new(StatusCode::NOT_FOUND, message)
     }
     /// 409: the request conflicts with the session's state (a frame out of order, a finished session).
     pub fn conflict(message: impl Into<String>) -> Self {
-        Self { status: StatusCode::CONFLICT, message: message.into() }
+        Self::new(StatusCode::CONFLICT, message)
     }
     /// 403: not allowed for this server (a dataset outside `--datasets`).
     pub fn forbidden(message: impl Into<String>) -> Self {
-        Self { status: StatusCode::FORBIDDEN, message: message.into() }
+        Self::new(StatusCode::FORBIDDEN, message)
     }
     /// 413: a body or an image over the limits.
     pub fn too_large(message: impl Into<String>) -> Self {
-        Self { status: StatusCode::PAYLOAD_TOO_LARGE, message: message.into() }
+        Self::new(StatusCode::PAYLOAD_TOO_LARGE, message)
     }
     /// 422: well-formed but invalid values (a NaN pose, images of the wrong size).
     pub fn unprocessable(message: impl Into<String>) -> Self {
-        Self { status: StatusCode::UNPROCESSABLE_ENTITY, message: message.into() }
+        Self::new(StatusCode::UNPROCESSABLE_ENTITY, message)
     }
     /// 500: the server failed; the message says what, not how.
     pub fn internal(message: impl Into<String>) -> Self {
-        Self { status: StatusCode::INTERNAL_SERVER_ERROR, message: message.into() }
+        Self::new(StatusCode::INTERNAL_SERVER_ERROR, message)
     }
     /// 503: the server cannot take it now (the store failed, the session stopped).
     pub fn unavailable(message: impl Into<String>) -> Self {
-        Self { status: StatusCode::SERVICE_UNAVAILABLE, message: message.into() }
+        Self::new(StatusCode::SERVICE_UNAVAILABLE, message)
     }
 
     /// The error's JSON body.
     #[must_use]
-    pub fn body(status: StatusCode, message: &str) -> serde_json::Value {
-        serde_json::json!({ "error": { "status": status.as_u16(), "code": code_of(status), "message": message } })
+    pub fn body(&self) -> ErrorBody<'_> {
+        ErrorBody {
+            error: ErrorDetail {
+                status: self.status.as_u16(),
+                code: code_of(self.status),
+                message: &self.message,
+            },
+        }
     }
 }
 
@@ -107,7 +193,7 @@ impl std::fmt::Display for ApiError {
 
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        (self.status, axum::Json(Self::body(self.status, &self.message))).into_response()
+        (self.status, axum::Json(self.body())).into_response()
     }
 }
 

@@ -20,7 +20,8 @@ use zing3d_datasets::{ColorEncoding, DepthEncoding, Frame, ImageLimits, decode_c
 use zing3d_geometry::{DepthImage, PinholeIntrinsics, pose_from_row_major};
 use zing3d_store::FrameRow;
 
-use crate::error::ApiError;
+use crate::ServiceLimits;
+use crate::error::{ApiError, Result, ServerError};
 
 /// How a frame's depth bytes are encoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,32 +79,31 @@ pub(crate) struct FrameParts {
     pub seq: Option<String>,
 }
 
-/// The longest frame name.
-pub(crate) const MAX_NAME_CHARS: usize = 128;
-
-/// Parses the 16 numbers of a pose given as a 4x4 or flat JSON array.
-pub(crate) fn parse_pose(text: &str) -> Result<Vec<f64>, String> {
-    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
+/// Parses the 16 numbers of a pose given as a 4x4 or flat JSON array (422 naming the field when they
+/// are not a rigid transform).
+pub(crate) fn parse_pose(text: &str) -> Result<Vec<f64>, ApiError> {
+    let bad = |m: &dyn std::fmt::Display| ApiError::unprocessable(format!("pose: {m}"));
+    let v: serde_json::Value = serde_json::from_str(text).map_err(|e| bad(&format!("not JSON: {e}")))?;
     let flat: Vec<&serde_json::Value> = match v.as_array() {
         Some(rows) if rows.len() == 4 && rows.iter().all(serde_json::Value::is_array) => {
             let mut out = Vec::new();
             for r in rows {
                 let r = r.as_array().map_or(&[][..], Vec::as_slice);
                 if r.len() != 4 {
-                    return Err("each of the 4 rows must hold 4 numbers".into());
+                    return Err(bad(&"each of the 4 rows must hold 4 numbers"));
                 }
                 out.extend(r.iter());
             }
             out
         }
         Some(values) if values.len() == 16 => values.iter().collect(),
-        _ => return Err("expected a 4x4 array (row-major) or 16 numbers".into()),
+        _ => return Err(bad(&"expected a 4x4 array (row-major) or 16 numbers")),
     };
     let values: Vec<f64> = flat
         .iter()
-        .map(|x| x.as_f64().ok_or_else(|| "every entry must be a number".to_string()))
+        .map(|x| x.as_f64().ok_or_else(|| bad(&"every entry must be a number")))
         .collect::<Result<_, _>>()?;
-    pose_from_row_major(&values).map_err(|e| e.to_string())?;
+    pose_from_row_major(&values).map_err(|e| bad(&e))?;
     Ok(values)
 }
 
@@ -113,7 +113,7 @@ pub(crate) fn validate(
     parts: FrameParts,
     intrinsics: &PinholeIntrinsics,
     depth_units_per_metre: f32,
-    limits: &ImageLimits,
+    limits: &ServiceLimits,
 ) -> Result<IncomingFrame, ApiError> {
     let bad = |m: &str| ApiError::unprocessable(m);
     let color =
@@ -124,7 +124,7 @@ pub(crate) fn validate(
     let pose_text = parts
         .pose
         .ok_or_else(|| ApiError::bad_request("the field `pose` (world_from_camera, 4x4) is missing"))?;
-    let pose = parse_pose(&pose_text).map_err(|e| bad(&format!("pose: {e}")))?;
+    let pose = parse_pose(&pose_text)?;
     let timestamp_s = match parts.timestamp {
         None => None,
         Some(t) => {
@@ -141,11 +141,13 @@ pub(crate) fn validate(
             Some(s.trim().parse::<u64>().map_err(|_| bad(&format!("seq {s:?} is not a whole number")))?)
         }
     };
+    let max_name = limits.max_frame_name_chars;
     if let Some(n) = &parts.name
-        && (n.is_empty() || n.chars().count() > MAX_NAME_CHARS || n.chars().any(char::is_control))
+        && (n.is_empty() || n.chars().count() > max_name || n.chars().any(char::is_control))
     {
-        return Err(bad(&format!("name must be 1 to {MAX_NAME_CHARS} printable characters")));
+        return Err(bad(&format!("name must be 1 to {max_name} printable characters")));
     }
+    let image_limits = &limits.image;
     let (w, h) = (intrinsics.width, intrinsics.height);
     // The header's size is checked before decoding: a few hundred bytes may claim a large image that
     // takes a second of CPU to decode.
@@ -154,8 +156,8 @@ pub(crate) fn validate(
     {
         return Err(bad(&format!("color is {cw}x{ch}, the session's camera is {w}x{h}")));
     }
-    let (rgb, damage) =
-        decode_color(&color, ColorEncoding::ImageFile, limits).map_err(|e| bad(&format!("color: {e}")))?;
+    let (rgb, damage) = decode_color(&color, ColorEncoding::ImageFile, image_limits)
+        .map_err(|e| bad(&format!("color: {e}")))?;
     if let Some(d) = damage {
         return Err(bad(&format!("color: {d}")));
     }
@@ -182,7 +184,7 @@ pub(crate) fn validate(
     {
         return Err(bad(&format!("depth is {dw}x{dh}, the session's camera is {w}x{h}")));
     }
-    let image = decode_depth_bytes(&depth, depth_format, w, h, depth_units_per_metre, limits)
+    let image = decode_depth_bytes(&depth, depth_format, w, h, depth_units_per_metre, image_limits)
         .map_err(|e| bad(&format!("depth: {e}")))?;
     if (image.width(), image.height()) != (w, h) {
         return Err(bad(&format!(
@@ -195,7 +197,7 @@ pub(crate) fn validate(
         seq,
         name: parts.name,
         timestamp_s,
-        pose_json: serde_json::to_string(&pose).map_err(|e| ApiError::internal(e.to_string()))?,
+        pose_json: serde_json::to_string(&pose).map_err(|e| ApiError::internal(format!("pose: {e}")))?,
         color_format: "image".into(),
         color,
         depth_format,
@@ -215,54 +217,59 @@ fn decode_depth_bytes(
     height: u32,
     units_per_metre: f32,
     limits: &ImageLimits,
-) -> Result<DepthImage, String> {
+) -> Result<DepthImage> {
     match format {
         DepthFormat::Png16 => {
             decode_depth(bytes, DepthEncoding::Integer { units_per_metre, invalid: None }, limits)
+                .map_err(ServerError::Frame)
         }
-        DepthFormat::Npy => decode_depth(bytes, DepthEncoding::Npy { units_per_metre: 1.0 }, limits),
+        DepthFormat::Npy => decode_depth(bytes, DepthEncoding::Npy { units_per_metre: 1.0 }, limits)
+            .map_err(ServerError::Frame),
         DepthFormat::F32 => {
             let expected = width as usize * height as usize * 4;
             if bytes.len() != expected {
-                return Err(format!(
+                return Err(ServerError::Frame(format!(
                     "raw float32 depth holds {} bytes, a {width}x{height} image needs {expected}",
                     bytes.len()
-                ));
+                )));
             }
             let metres: Vec<f32> =
                 bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
-            DepthImage::from_metres(width, height, metres).map_err(|e| e.to_string())
+            Ok(DepthImage::from_metres(width, height, metres)?)
         }
     }
 }
 
-/// Decodes a stored frame row into a [`Frame`] (its `index` is set by the caller).
+/// Decodes a stored frame row into a [`Frame`] (its `index` is set by the caller), within the limits its
+/// images were accepted under.
 pub(crate) fn decode_row(
     row: &FrameRow,
     session: &str,
     intrinsics: &PinholeIntrinsics,
     depth_units_per_metre: f32,
-) -> Result<Frame, String> {
-    let limits = ImageLimits::default();
-    let color = row.color.as_deref().ok_or("its colour image was released")?;
-    let depth = row.depth.as_deref().ok_or("its depth image was released")?;
-    let (rgb, _) = decode_color(color, ColorEncoding::ImageFile, &limits)?;
+    limits: &ImageLimits,
+) -> Result<Frame> {
+    let released = |what: &str| ServerError::Frame(format!("its {what} image was released"));
+    let color = row.color.as_deref().ok_or_else(|| released("colour"))?;
+    let depth = row.depth.as_deref().ok_or_else(|| released("depth"))?;
+    let (rgb, _) = decode_color(color, ColorEncoding::ImageFile, limits).map_err(ServerError::Frame)?;
     let format = row
         .depth_format
         .as_deref()
         .and_then(DepthFormat::from_name)
-        .ok_or_else(|| format!("unknown depth format {:?}", row.depth_format))?;
+        .ok_or_else(|| ServerError::Frame(format!("unknown depth format {:?}", row.depth_format)))?;
     let depth = decode_depth_bytes(
         depth,
         format,
         intrinsics.width,
         intrinsics.height,
         depth_units_per_metre,
-        &limits,
+        limits,
     )?;
     let values: Vec<f64> =
-        serde_json::from_str(&row.world_from_camera).map_err(|e| format!("stored pose: {e}"))?;
-    let world_from_camera = pose_from_row_major(&values).map_err(|e| e.to_string())?;
+        serde_json::from_str(&row.world_from_camera).map_err(ServerError::json("stored pose"))?;
+    let world_from_camera =
+        pose_from_row_major(&values).map_err(|e| ServerError::Frame(format!("stored pose: {e}")))?;
     Ok(Frame {
         index: 0,
         name: row.name.clone(),
@@ -289,11 +296,12 @@ mod tests {
         let id = "[[1,0,0,1],[0,1,0,2],[0,0,1,3],[0,0,0,1]]";
         assert_eq!(parse_pose(id).unwrap()[3], 1.0);
         assert_eq!(parse_pose("[1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]").unwrap().len(), 16);
-        assert!(parse_pose("[[1,0,0],[0,1,0],[0,0,1]]").unwrap_err().contains("4x4"));
-        assert!(parse_pose("[[1,0,0,\"x\"],[0,1,0,0],[0,0,1,0],[0,0,0,1]]").unwrap_err().contains("number"));
-        assert!(parse_pose("[[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]").unwrap_err().contains("orthonormal"));
-        assert!(parse_pose("[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]").unwrap_err().contains("last row"));
-        assert!(parse_pose("{").is_err());
+        let message = |text: &str| parse_pose(text).unwrap_err().message;
+        assert!(message("[[1,0,0],[0,1,0],[0,0,1]]").contains("4x4"));
+        assert!(message("[[1,0,0,\"x\"],[0,1,0,0],[0,0,1,0],[0,0,0,1]]").contains("number"));
+        assert!(message("[[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]").contains("orthonormal"));
+        assert!(message("[[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]").contains("last row"));
+        assert!(message("{").starts_with("pose: not JSON"));
     }
 
     fn png(img: &image::DynamicImage) -> Vec<u8> {
@@ -320,7 +328,7 @@ mod tests {
     #[test]
     fn a_frame_is_validated_against_the_camera_and_decodes_back() {
         let k = PinholeIntrinsics::new(8, 6, 5.0, 5.0, 4.0, 3.0).unwrap();
-        let f = validate(parts(8, 6), &k, 1000.0, &ImageLimits::default()).unwrap();
+        let f = validate(parts(8, 6), &k, 1000.0, &ServiceLimits::default()).unwrap();
         assert_eq!(f.depth_format, DepthFormat::Png16);
         let row = FrameRow {
             seq: 3,
@@ -331,20 +339,20 @@ mod tests {
             depth_format: Some(f.depth_format.name()),
             ..FrameRow::default()
         };
-        let frame = decode_row(&row, "s", &k, 1000.0).unwrap();
+        let frame = decode_row(&row, "s", &k, 1000.0, &ImageLimits::default()).unwrap();
         assert!((frame.depth.get(2, 2).unwrap() - 1.5).abs() < 1e-6);
         // A progressive JPEG header claiming 5704x2048 in 163 bytes is refused from its header.
         let mut p = parts(8, 6);
         p.color = Some(
             std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/claims_5704x2048.jpg")).unwrap(),
         );
-        let e = validate(p, &k, 1000.0, &ImageLimits::default()).unwrap_err();
+        let e = validate(p, &k, 1000.0, &ServiceLimits::default()).unwrap_err();
         assert!(e.message.contains("5704") || e.message.contains("2048"), "{e}");
-        let e = validate(parts(9, 6), &k, 1000.0, &ImageLimits::default()).unwrap_err();
+        let e = validate(parts(9, 6), &k, 1000.0, &ServiceLimits::default()).unwrap_err();
         assert!(e.message.contains("9x6") && e.status.as_u16() == 422, "{e}");
         let mut p = parts(8, 6);
         p.pose = Some("[[NaN]]".into());
-        assert!(validate(p, &k, 1000.0, &ImageLimits::default()).unwrap_err().message.starts_with("pose"));
+        assert!(validate(p, &k, 1000.0, &ServiceLimits::default()).unwrap_err().message.starts_with("pose"));
     }
 
     #[test]
@@ -353,10 +361,10 @@ mod tests {
         let mut p = parts(2, 2);
         let metres: Vec<u8> = [1.0f32, 2.0, f32::NAN, 0.5].iter().flat_map(|v| v.to_le_bytes()).collect();
         p.depth = Some((metres.clone(), Some("application/octet-stream".into()), None));
-        let f = validate(p, &k, 1000.0, &ImageLimits::default()).unwrap();
+        let f = validate(p, &k, 1000.0, &ServiceLimits::default()).unwrap();
         assert_eq!(f.depth_format, DepthFormat::F32);
         let mut p = parts(2, 2);
         p.depth = Some((metres[..12].to_vec(), Some("application/octet-stream".into()), None));
-        assert!(validate(p, &k, 1000.0, &ImageLimits::default()).unwrap_err().message.contains("needs 16"));
+        assert!(validate(p, &k, 1000.0, &ServiceLimits::default()).unwrap_err().message.contains("needs 16"));
     }
 }

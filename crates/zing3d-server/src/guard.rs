@@ -1,109 +1,72 @@
 //! The middleware every request passes: status metrics and JSON errors (outermost), CORS, the
 //! per-client rate limit, and bearer-token auth.
 
-use std::collections::HashMap;
 use std::net::{IpAddr, SocketAddr};
-use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::num::NonZeroU32;
+use std::sync::Arc;
+use std::time::Duration;
 
 use axum::body::Body;
 use axum::extract::{ConnectInfo, Request, State};
 use axum::http::{HeaderValue, Method, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
+use governor::clock::Clock;
+use governor::{DefaultKeyedRateLimiter, Quota};
+use subtle::ConstantTimeEq;
 
-use crate::Service;
 use crate::error::ApiError;
+use crate::{Service, ServiceLimits};
 
-/// A token bucket per client address.
+/// A token bucket per client address (`governor`'s GCRA, which is one), forgetting idle clients once it
+/// tracks too many.
 #[derive(Debug)]
 pub(crate) struct RateLimiter {
-    rate_per_s: f64,
-    burst: f64,
-    buckets: Mutex<HashMap<IpAddr, (f64, Instant)>>,
+    limiter: DefaultKeyedRateLimiter<IpAddr>,
+    max_clients: usize,
 }
 
-/// Clients remembered before idle ones are forgotten.
-const MAX_TRACKED_CLIENTS: usize = 10_000;
-
 impl RateLimiter {
-    pub(crate) fn new(rate_per_s: f64, burst: f64) -> Self {
-        Self { rate_per_s, burst, buckets: Mutex::new(HashMap::new()) }
+    /// A limiter of `limits.rate_per_s` sustained and `limits.rate_burst` at once per client (both
+    /// checked by [`crate::ServerConfig::validate`]: positive, a burst of at least 1).
+    pub(crate) fn new(limits: &ServiceLimits) -> Self {
+        // One token every 1/rate seconds, within the nanoseconds governor counts in.
+        let longest = Duration::from_nanos(u64::MAX);
+        let period = Duration::try_from_secs_f64(1.0 / limits.rate_per_s)
+            .unwrap_or(longest)
+            .clamp(Duration::from_nanos(1), longest);
+        let burst = NonZeroU32::new(limits.rate_burst.clamp(1.0, f64::from(u32::MAX)) as u32)
+            .unwrap_or(NonZeroU32::MIN);
+        let quota =
+            Quota::with_period(period).unwrap_or(Quota::per_second(NonZeroU32::MAX)).allow_burst(burst);
+        Self { limiter: DefaultKeyedRateLimiter::keyed(quota), max_clients: limits.max_tracked_clients }
     }
 
     /// Takes one token for `ip`; `Err(seconds until one is free)` when there is none.
     pub(crate) fn take(&self, ip: IpAddr) -> Result<(), f64> {
-        let now = Instant::now();
-        let mut map = self.buckets.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        if map.len() >= MAX_TRACKED_CLIENTS && !map.contains_key(&ip) {
-            let full = self.burst;
-            let rate = self.rate_per_s;
-            map.retain(|_, (tokens, t)| *tokens + now.duration_since(*t).as_secs_f64() * rate < full);
+        if self.limiter.len() >= self.max_clients {
+            // Clients whose bucket is full again are the same as new ones: forget them.
+            self.limiter.retain_recent();
         }
-        let (tokens, last) = map.entry(ip).or_insert((self.burst, now));
-        *tokens = (*tokens + now.duration_since(*last).as_secs_f64() * self.rate_per_s).min(self.burst);
-        *last = now;
-        if *tokens >= 1.0 {
-            *tokens -= 1.0;
-            Ok(())
-        } else {
-            Err((1.0 - *tokens) / self.rate_per_s)
-        }
+        self.limiter
+            .check_key(&ip)
+            .map_err(|not_until| not_until.wait_time_from(self.limiter.clock().now()).as_secs_f64())
     }
 }
 
-/// Compares in time independent of where the strings differ.
+/// Compares in time independent of where the strings differ (`subtle`; only the length shows).
 fn same_secret(a: &[u8], b: &[u8]) -> bool {
-    if a.len() != b.len() {
-        return false;
-    }
-    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+    a.ct_eq(b).into()
 }
 
 /// The token of a request: `Authorization: Bearer T`, or `access_token=T` in the query (for
-/// `EventSource`, which cannot send headers).
+/// `EventSource`, which cannot send headers), decoded as a form value (`%XX`, `+`).
 fn request_token(req: &Request) -> Option<String> {
     if let Some(v) = req.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok()) {
         return v.strip_prefix("Bearer ").map(|t| t.trim().to_owned());
     }
-    req.uri()
-        .query()
-        .and_then(|q| q.split('&').find_map(|kv| kv.strip_prefix("access_token=").map(percent_decode)))
-}
-
-/// Decodes `%XX` escapes and `+` (a query value).
-pub(crate) fn percent_decode(s: &str) -> String {
-    let bytes = s.as_bytes();
-    let mut out = Vec::with_capacity(bytes.len());
-    let mut i = 0;
-    while i < bytes.len() {
-        match bytes[i] {
-            b'%' if i + 2 < bytes.len() => {
-                let hex = std::str::from_utf8(&bytes[i + 1..i + 3])
-                    .ok()
-                    .and_then(|h| u8::from_str_radix(h, 16).ok());
-                match hex {
-                    Some(b) => {
-                        out.push(b);
-                        i += 3;
-                    }
-                    None => {
-                        out.push(b'%');
-                        i += 1;
-                    }
-                }
-            }
-            b'+' => {
-                out.push(b' ');
-                i += 1;
-            }
-            b => {
-                out.push(b);
-                i += 1;
-            }
-        }
-    }
-    String::from_utf8_lossy(&out).into_owned()
+    let query = req.uri().query()?;
+    form_urlencoded::parse(query.as_bytes()).find(|(k, _)| k == "access_token").map(|(_, v)| v.into_owned())
 }
 
 /// Auth: the API and the metrics need the token when the server has one; `/`, `/healthz` and the
@@ -114,10 +77,10 @@ pub(crate) async fn auth(State(service): State<Arc<Service>>, req: Request, next
     if let (true, Some(expected)) = (protected, service.config().token.as_deref()) {
         let ok = request_token(&req).is_some_and(|t| same_secret(t.as_bytes(), expected.as_bytes()));
         if !ok {
-            let mut r = ApiError {
-                status: StatusCode::UNAUTHORIZED,
-                message: "missing or wrong token: send `Authorization: Bearer <token>`".into(),
-            }
+            let mut r = ApiError::new(
+                StatusCode::UNAUTHORIZED,
+                "missing or wrong token: send `Authorization: Bearer <token>`",
+            )
             .into_response();
             r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
             return r;
@@ -137,13 +100,10 @@ pub(crate) async fn rate_limit(
         && let Err(wait_s) = service.limiter.take(peer.ip())
     {
         service.metrics().rate_limited.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let mut r = ApiError {
-            status: StatusCode::TOO_MANY_REQUESTS,
-            message: format!(
-                "rate limit of {} requests/s exceeded; retry later",
-                service.config().limits.rate_per_s
-            ),
-        }
+        let mut r = ApiError::new(
+            StatusCode::TOO_MANY_REQUESTS,
+            format!("rate limit of {} requests/s exceeded; retry later", service.config().limits.rate_per_s),
+        )
         .into_response();
         let secs = wait_s.ceil().max(1.0) as u64;
         if let Ok(v) = HeaderValue::from_str(&secs.to_string()) {
@@ -176,6 +136,10 @@ pub(crate) async fn early_limit(State(service): State<Arc<Service>>, req: Reques
 
 /// CORS for the one allowed origin; without one, no CORS headers (browsers then refuse cross-origin
 /// reads) and preflights are refused.
+///
+/// Kept by hand rather than `tower_http::cors::CorsLayer`: that layer answers every preflight itself
+/// (200, whatever the origin), while this service refuses a preflight from another origin with a JSON
+/// 403 and answers the allowed one 204, as `docs/serve.md` and the tests say.
 pub(crate) async fn cors(State(service): State<Arc<Service>>, req: Request, next: Next) -> Response {
     let origin = req.headers().get(header::ORIGIN).cloned();
     let allowed = service.config().cors_origin.as_deref();
@@ -185,11 +149,7 @@ pub(crate) async fn cors(State(service): State<Arc<Service>>, req: Request, next
     };
     if req.method() == Method::OPTIONS {
         if !matches {
-            return ApiError {
-                status: StatusCode::FORBIDDEN,
-                message: "cross-origin requests are not allowed".into(),
-            }
-            .into_response();
+            return ApiError::forbidden("cross-origin requests are not allowed").into_response();
         }
         let mut r = StatusCode::NO_CONTENT.into_response();
         let h = r.headers_mut();
@@ -230,7 +190,7 @@ pub(crate) async fn json_errors(State(service): State<Arc<Service>>, req: Reques
         return r;
     }
     let (parts, body) = r.into_parts();
-    let text = axum::body::to_bytes(body, 4096)
+    let text = axum::body::to_bytes(body, service.config().limits.max_rejection_text_bytes)
         .await
         .map(|b| String::from_utf8_lossy(&b).into_owned())
         .unwrap_or_default();
@@ -243,7 +203,8 @@ pub(crate) async fn json_errors(State(service): State<Arc<Service>>, req: Reques
         _ if text.is_empty() => status.canonical_reason().unwrap_or("error").to_owned(),
         _ => text,
     };
-    let mut out = Response::new(Body::from(ApiError::body(status, &message).to_string()));
+    let error = ApiError::new(status, message);
+    let mut out = Response::new(Body::from(serde_json::to_vec(&error.body()).unwrap_or_default()));
     *out.status_mut() = status;
     let mut headers = parts.headers;
     headers.insert(header::CONTENT_TYPE, HeaderValue::from_static("application/json"));
@@ -258,13 +219,30 @@ mod tests {
 
     #[test]
     fn the_bucket_refills_at_its_rate_and_caps_at_its_burst() {
-        let l = RateLimiter::new(10.0, 3.0);
+        let limits = ServiceLimits { rate_per_s: 10.0, rate_burst: 3.0, ..ServiceLimits::default() };
+        let l = RateLimiter::new(&limits);
         let ip: IpAddr = [127, 0, 0, 1].into();
         assert!(l.take(ip).is_ok() && l.take(ip).is_ok() && l.take(ip).is_ok());
         let wait = l.take(ip).unwrap_err();
         assert!(wait > 0.0 && wait <= 0.1 + 1e-9, "{wait}");
         let other: IpAddr = [10, 0, 0, 2].into();
         assert!(l.take(other).is_ok(), "clients have their own buckets");
+    }
+
+    #[test]
+    fn idle_clients_are_forgotten_once_too_many_are_tracked() {
+        // Buckets that refill within a nanosecond are full again by the next request.
+        let limits = ServiceLimits {
+            rate_per_s: 1e9,
+            rate_burst: 1.0,
+            max_tracked_clients: 2,
+            ..ServiceLimits::default()
+        };
+        let l = RateLimiter::new(&limits);
+        for i in 0..10u8 {
+            assert!(l.take([10, 0, 0, i].into()).is_ok());
+        }
+        assert!(l.limiter.len() <= 3, "{}", l.limiter.len());
     }
 
     #[test]
@@ -275,8 +253,10 @@ mod tests {
     }
 
     #[test]
-    fn query_values_are_percent_decoded() {
-        assert_eq!(percent_decode("a%20b+c%2F"), "a b c/");
-        assert_eq!(percent_decode("%zz%"), "%zz%");
+    fn the_query_token_is_decoded_as_a_form_value() {
+        let req = |uri: &str| Request::builder().uri(uri).body(Body::empty()).unwrap();
+        assert_eq!(request_token(&req("/e?x=1&access_token=a%20b+c%2F")).as_deref(), Some("a b c/"));
+        assert_eq!(request_token(&req("/e?access_token=%zz%")).as_deref(), Some("%zz%"));
+        assert_eq!(request_token(&req("/e?token=t")), None);
     }
 }

@@ -19,14 +19,16 @@
 //!   errors and 4xx codes; no CORS unless an origin is named. See `docs/serve.md`.
 //!
 //! # Implementation
-//! [`api`] holds the routes and handlers, [`guard`] the middleware (auth, rate limit, CORS, JSON
-//! errors, metrics), [`frames`] the multipart frame, [`changes`] the change log's composition,
-//! [`stored`] the stored answer, and [`metrics`] the Prometheus counters. Handlers never block the async
+//! [`api`] holds the routes and handlers, [`body`] the JSON bodies they answer, `guard` the middleware
+//! (auth, rate limit, CORS, JSON errors, metrics), [`frames`] the multipart frame, [`session`] the
+//! sessions (restore, ingest, VLM workers, applying chunks), `changes` the change log's composition,
+//! `stored` the stored answer, and [`metrics`] the Prometheus counters. Handlers never block the async
 //! threads: store writes, decoding and mapping run on blocking threads, and each session's VLM calls on
 //! its own worker threads.
 #![deny(missing_docs)]
 
 pub mod api;
+pub mod body;
 mod changes;
 mod error;
 pub mod frames;
@@ -45,7 +47,7 @@ use zing3d_mapping::MappingConfig;
 use zing3d_store::Store;
 use zing3d_vlm::{ResolvedVlmConfig, VlmBackend};
 
-pub use error::{ApiError, Result, ServerError};
+pub use error::{ApiError, BackendError, Result, ServerError};
 pub use session::{Session, SessionSpec, SessionState, Source};
 
 /// The id of the session that serves `--graph`.
@@ -63,9 +65,9 @@ pub struct BackendRequest<'a> {
 
 /// Builds a session's VLM backend (the CLI adds the simulated VLM this way).
 pub type BackendFactory =
-    Arc<dyn Fn(&BackendRequest<'_>) -> std::result::Result<Arc<dyn VlmBackend>, String> + Send + Sync>;
+    Arc<dyn Fn(&BackendRequest<'_>) -> std::result::Result<Arc<dyn VlmBackend>, BackendError> + Send + Sync>;
 
-/// The service's limits.
+/// The service's limits: every bound on what a client may send or make the service hold.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServiceLimits {
     /// Largest frame request (multipart body), bytes.
@@ -78,12 +80,40 @@ pub struct ServiceLimits {
     pub rate_per_s: f64,
     /// Requests one client may make in a burst.
     pub rate_burst: f64,
+    /// Clients the rate limit tracks before it forgets the idle ones.
+    pub max_tracked_clients: usize,
     /// Most sessions a store may hold.
     pub max_sessions: usize,
     /// Largest chunk a session may ask for.
     pub max_chunk_size: usize,
+    /// Largest stride a session may ask for.
+    pub max_stride: usize,
     /// Most VLM calls in flight a session may ask for.
     pub max_concurrency: usize,
+    /// Longest session name, characters.
+    pub max_session_name_chars: usize,
+    /// Longest VLM model name a session may choose, bytes.
+    pub max_model_name_bytes: usize,
+    /// Fastest pace a dataset session may be read at, frames per second.
+    pub max_rate_hz: f64,
+    /// Longest dataset path (relative to `--datasets`), bytes.
+    pub max_dataset_path_bytes: usize,
+    /// Most fields of a multipart frame.
+    pub max_frame_fields: usize,
+    /// Longest frame name, characters.
+    pub max_frame_name_chars: usize,
+    /// Longest session id looked up, bytes (longer ones are no session).
+    pub max_session_id_bytes: usize,
+    /// Longest navigation query, characters.
+    pub max_query_chars: usize,
+    /// Most objects a query may keep besides the goal.
+    pub max_query_objects: usize,
+    /// Largest robot radius a query may give, metres.
+    pub max_robot_radius_m: f64,
+    /// Events a session keeps for slow subscribers before they must catch up from the log.
+    pub event_buffer: usize,
+    /// Most bytes of a non-JSON error body (axum's rejections) read to turn it into a JSON error.
+    pub max_rejection_text_bytes: usize,
 }
 
 impl Default for ServiceLimits {
@@ -94,12 +124,29 @@ impl Default for ServiceLimits {
             image: ImageLimits::default(),
             rate_per_s: 100.0,
             rate_burst: 200.0,
+            max_tracked_clients: 10_000,
             max_sessions: 256,
             max_chunk_size: 100,
+            max_stride: 10_000,
             max_concurrency: 16,
+            max_session_name_chars: 128,
+            max_model_name_bytes: 200,
+            max_rate_hz: 1000.0,
+            max_dataset_path_bytes: 1024,
+            max_frame_fields: 16,
+            max_frame_name_chars: 128,
+            max_session_id_bytes: 64,
+            max_query_chars: 500,
+            max_query_objects: 50,
+            max_robot_radius_m: 5.0,
+            event_buffer: 256,
+            max_rejection_text_bytes: 4096,
         }
     }
 }
+
+/// Shortest bearer token accepted, characters.
+pub const MIN_TOKEN_CHARS: usize = 16;
 
 /// Default port.
 pub const DEFAULT_PORT: u16 = 8080;
@@ -172,12 +219,12 @@ impl ServerConfig {
     /// [`ServerError::Config`]: a non-loopback bind without a token, an empty token, zero limits.
     pub fn validate(&self) -> Result<()> {
         if let Some(t) = &self.token
-            && (t.len() < 16 || t.chars().any(|c| c.is_whitespace() || c.is_control()))
+            && (t.len() < MIN_TOKEN_CHARS || t.chars().any(|c| c.is_whitespace() || c.is_control()))
         {
-            return Err(ServerError::Config(
-                "the token must be at least 16 characters without spaces (e.g. `openssl rand -hex 32`)"
-                    .into(),
-            ));
+            return Err(ServerError::Config(format!(
+                "the token must be at least {MIN_TOKEN_CHARS} characters without spaces \
+                 (e.g. `openssl rand -hex 32`)"
+            )));
         }
         if !self.bind.is_loopback() && self.token.is_none() {
             return Err(ServerError::Config(format!(
@@ -186,9 +233,20 @@ impl ServerConfig {
             )));
         }
         let l = &self.limits;
-        if l.max_frame_bytes == 0 || l.max_json_bytes == 0 || l.max_chunk_size == 0 || l.max_concurrency == 0
-        {
-            return Err(ServerError::Config("body, chunk and concurrency limits must be at least 1".into()));
+        let counts = [
+            l.max_frame_bytes,
+            l.max_json_bytes,
+            l.max_chunk_size,
+            l.max_concurrency,
+            l.max_tracked_clients,
+            l.max_stride,
+            l.max_frame_fields,
+            l.event_buffer,
+        ];
+        if counts.contains(&0) {
+            return Err(ServerError::Config(
+                "body, chunk, stride, concurrency, field, client and event limits must be at least 1".into(),
+            ));
         }
         if !(l.rate_per_s > 0.0 && l.rate_burst >= 1.0) {
             return Err(ServerError::Config(
@@ -223,30 +281,10 @@ impl std::fmt::Debug for Service {
     }
 }
 
-/// Now, RFC 3339 UTC with milliseconds.
+/// Now, RFC 3339 UTC with milliseconds (`2026-12-17T10:00:00.123Z`).
 #[must_use]
 pub fn now_rfc3339() -> String {
-    let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
-    let secs = d.as_secs();
-    let (days, rem) = (secs / 86_400, secs % 86_400);
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let y = yoe + era * 400;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = if month <= 2 { y + 1 } else { y };
-    format!(
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}.{:03}Z",
-        rem / 3600,
-        (rem % 3600) / 60,
-        rem % 60,
-        d.subsec_millis()
-    )
+    humantime::format_rfc3339_millis(std::time::SystemTime::now()).to_string()
 }
 
 impl Service {
@@ -258,16 +296,20 @@ impl Service {
     pub fn open(config: ServerConfig) -> Result<Arc<Self>> {
         config.validate()?;
         let metrics = Arc::new(metrics::Metrics::default());
-        let limiter = guard::RateLimiter::new(config.limits.rate_per_s, config.limits.rate_burst);
+        let limiter = guard::RateLimiter::new(&config.limits);
         if let Some(path) = config.graph.clone() {
             let text = std::fs::read_to_string(&path)
-                .map_err(|e| ServerError::Graph { path: path.clone(), message: e.to_string() })?;
+                .map_err(|source| ServerError::ReadGraph { path: path.clone(), source })?;
             let graph = zing3d_graph::SceneGraph::from_json_str(&text)
-                .map_err(|e| ServerError::Graph { path: path.clone(), message: e.to_string() })?;
+                .map_err(|source| ServerError::LoadGraph { path: path.clone(), source })?;
             let read_only_map = api::load_map_beside(&path, &graph);
-            let session =
-                Session::read_only(READ_ONLY_SESSION.into(), path.clone(), graph, Arc::clone(&metrics))
-                    .map_err(|message| ServerError::Graph { path, message })?;
+            let session = Session::read_only(
+                READ_ONLY_SESSION.into(),
+                path,
+                graph,
+                Arc::clone(&metrics),
+                config.limits.event_buffer,
+            )?;
             let service = Self {
                 config,
                 store: None,
@@ -290,14 +332,14 @@ impl Service {
             read_only_map: None,
         });
         for row in store.sessions()? {
-            let spec: SessionSpec = serde_json::from_str(&row.spec).map_err(|e| ServerError::Session {
-                id: row.id.clone(),
-                message: format!("stored settings: {e}"),
-            })?;
-            // Finished sessions come back with their last snapshot; unfinished ones go on mapping.
-            let session = service
-                .start_session(row.id.clone(), row.created_at, spec, &row.state, row.finished)
-                .map_err(|message| ServerError::Session { id: row.id.clone(), message })?;
+            let restored = serde_json::from_str::<SessionSpec>(&row.spec)
+                .map_err(ServerError::json("stored settings"))
+                .and_then(|spec| {
+                    // Finished sessions come back with their last snapshot; unfinished ones go on mapping.
+                    service.start_session(row.id.clone(), row.created_at, spec, &row.state, row.finished)
+                });
+            let session = restored
+                .map_err(|source| ServerError::Session { id: row.id.clone(), source: Box::new(source) })?;
             tracing::info!(session = %row.id, state = %row.state, "restored");
             service.insert(session);
         }
@@ -317,15 +359,15 @@ impl Service {
         spec: SessionSpec,
         state: &str,
         finished: bool,
-    ) -> std::result::Result<Arc<Session>, String> {
-        let store = self.store.clone().ok_or("this server serves a graph read-only")?;
+    ) -> Result<Arc<Session>> {
+        let store = self.store.clone().ok_or(ServerError::ReadOnly)?;
         let dataset = match &spec.source {
             Source::Dataset { path, .. } => Some(path.as_path()),
             _ => None,
         };
         let request = BackendRequest { dataset, model: spec.vlm_model.as_deref() };
         let backend = match &self.config.backends {
-            Some(f) => f(&request)?,
+            Some(f) => f(&request).map_err(ServerError::Backend)?,
             None => default_backend(&self.config.vlm, &request)?,
         };
         Session::start(
@@ -340,6 +382,7 @@ impl Service {
                 vlm: self.config.vlm.clone(),
                 mapping: self.config.mapping.clone(),
                 metrics: Arc::clone(&self.metrics),
+                limits: self.config.limits,
             },
         )
     }
@@ -371,16 +414,14 @@ impl Service {
 /// The backend the VLM settings name, with the session's model when it chose one.
 ///
 /// # Errors
-/// The backend's message (a missing key, a replay folder that does not exist).
-pub fn default_backend(
-    vlm: &ResolvedVlmConfig,
-    request: &BackendRequest<'_>,
-) -> std::result::Result<Arc<dyn VlmBackend>, String> {
+/// [`ServerError::Vlm`]: the backend cannot be built (a missing key, a replay folder that does not
+/// exist).
+pub fn default_backend(vlm: &ResolvedVlmConfig, request: &BackendRequest<'_>) -> Result<Arc<dyn VlmBackend>> {
     let mut vlm = vlm.clone();
     if let Some(m) = request.model {
         vlm.model = m.to_owned();
     }
-    zing3d_vlm::build_backend(&vlm).map_err(|e| e.to_string())
+    Ok(zing3d_vlm::build_backend(&vlm)?)
 }
 
 /// A service listening on a socket.

@@ -252,6 +252,9 @@ async fn a_chunk_whose_answer_is_missing_is_recorded_as_failed_and_the_session_g
         "{summary}"
     );
     assert_eq!(summary["version"], 5, "a failed chunk makes a version with no change");
+    // A repeated finish answers the summary again.
+    let (status, v) = client.post_json(&format!("/api/v1/sessions/{id}/finish"), &json!({})).await;
+    assert_eq!((status, &v["state"]), (202, &json!("done")), "{v}");
     let failure = summary["failures"][0].as_str().unwrap();
     assert!(failure.starts_with("chunk 1:") && failure.contains("chunk_01.json"), "{failure}");
     let (_, v) = client.get(&format!("/api/v1/sessions/{id}/changes?since=1")).await;

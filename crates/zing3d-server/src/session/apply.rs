@@ -1,0 +1,204 @@
+//! Applying chunks in order: each outcome waits for the chunks before it, then the engine applies the
+//! answer, and the graph's changes, the chunk record, the engine snapshot and the release of the
+//! chunk's images commit as one version. The change log in memory answers `changes` and the events'
+//! catch-up without touching the store.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use zing3d_graph::SaveOptions;
+use zing3d_mapping::Mapper;
+use zing3d_pipeline::ChunkRecord;
+use zing3d_store::{ChangeRow, Snapshot, VersionCommit};
+
+use super::worker::Ready;
+use super::{Event, Live, Published, Session, SessionState, lock};
+use crate::body::{ChangeEvent, ChangesBody, EventOrigin};
+use crate::changes::{compose, net_body, rows_from};
+use crate::error::{ApiError, Result, ServerError};
+
+/// The engine and the order of application.
+pub(super) struct Engine {
+    pub mapper: Mapper,
+    /// The next chunk to apply.
+    pub next_apply: u64,
+    /// Chunks waiting for earlier ones.
+    pub ready: BTreeMap<u64, Ready>,
+    pub version: u64,
+}
+
+/// The change log in memory.
+#[derive(Debug, Default)]
+pub(super) struct Log {
+    pub rows: Vec<ChangeRow>,
+    /// (version, chunk) per version, in order.
+    pub versions: Vec<(u64, u64)>,
+}
+
+/// What readers of the summary need, apart from the engine so that they never wait for a chunk being
+/// applied.
+#[derive(Debug, Default)]
+pub(super) struct Progress {
+    pub next_apply: u64,
+    pub chunks_applied: u64,
+    pub chunks_failed: u64,
+    pub failures: Vec<String>,
+}
+
+impl Session {
+    /// Applies ready chunks in order.
+    pub(super) fn deliver(&self, ci: u64, ready: Ready) {
+        let Some(live) = &self.live else { return };
+        let mut engine = lock(&live.engine);
+        engine.ready.insert(ci, ready);
+        loop {
+            let next = engine.next_apply;
+            let Some(r) = engine.ready.remove(&next) else { break };
+            self.metrics.queue_depth.fetch_sub(1, Ordering::Relaxed);
+            if let Err(e) = self.apply(live, &mut engine, next, r) {
+                tracing::error!(session = %self.id, chunk = next, "the session stopped: {e}");
+                lock(&live.progress).failures.push(format!("chunk {next}: {e}"));
+                engine.ready.clear();
+                drop(engine);
+                self.set_state(SessionState::Failed);
+                lock(&live.jobs).take();
+                return;
+            }
+        }
+        drop(engine);
+        self.finish_if_done();
+    }
+
+    /// Applies one chunk and commits its version; an error stops the session (the engine failed, or the
+    /// store).
+    fn apply(&self, live: &Live, engine: &mut Engine, ci: u64, ready: Ready) -> Result<()> {
+        let Ready { frames, mut warnings, outcome } = ready;
+        let mut record = ChunkRecord {
+            chunk_index: usize::try_from(ci).unwrap_or(usize::MAX),
+            frames: frames.iter().map(|f| f.name.clone()).collect(),
+            load_s: 0.0,
+            vlm_s: outcome.calls.iter().map(|c| c.latency_ms).sum::<f64>() / 1000.0,
+            vlm_calls: outcome.calls.len(),
+            failed: outcome.failed.clone(),
+            mapping: None,
+            warnings: Vec::new(),
+        };
+        if let Some(answer) = &outcome.graph {
+            match zing3d_pipeline::apply_chunk_answer(&mut engine.mapper, &answer.0, &frames)? {
+                Ok((report, w)) => {
+                    warnings.extend(w);
+                    record.mapping = Some(report);
+                }
+                Err(reason) => record.failed = Some(reason),
+            }
+        }
+        record.warnings = warnings;
+        let changes = engine.mapper.graph_mut().drain_changes();
+        let rows = rows_from(&changes);
+        let version = engine.version + 1;
+        let snapshot = Snapshot {
+            version,
+            next_chunk: ci + 1,
+            graph: engine
+                .mapper
+                .graph()
+                .to_json_string(&SaveOptions { include_clouds: true, pretty: false })
+                .map_err(ServerError::graph("saving the snapshot"))?,
+            state: serde_json::to_string(engine.mapper.state())
+                .map_err(ServerError::json("encoding the engine state"))?,
+        };
+        let record_text =
+            serde_json::to_string(&record).map_err(ServerError::json("encoding the chunk record"))?;
+        let size = self.spec.chunk_size as u64;
+        live.store.commit_version(&VersionCommit {
+            session_id: &self.id,
+            version,
+            chunk_index: ci,
+            kept_frames: ci * size..(ci + 1) * size,
+            keep_images: self.spec.keep_images,
+            record: &record_text,
+            changes: &rows,
+            snapshot: &snapshot,
+        })?;
+        engine.version = version;
+        engine.next_apply = ci + 1;
+        {
+            let mut log = live.log.write().unwrap_or_else(std::sync::PoisonError::into_inner);
+            log.rows.extend(rows.iter().cloned().map(|mut r| {
+                r.version = version;
+                r
+            }));
+            log.versions.push((version, ci));
+        }
+        self.count_chunk(live, ci, record.failed.as_deref());
+        let published = Arc::new(Published::new(version, engine.mapper.graph().clone())?);
+        *self.published.write().unwrap_or_else(std::sync::PoisonError::into_inner) = Arc::clone(&published);
+        let event = ChangeEvent {
+            version,
+            chunk: ci,
+            origin: EventOrigin::Live { failed: record.failed },
+            change: net_body(&compose(&rows), &published.items),
+        };
+        let _ = self.events.send(Event::Change(version, Arc::new(event)));
+        Ok(())
+    }
+
+    /// Counts an applied (or failed) chunk for the summary and the metrics.
+    fn count_chunk(&self, live: &Live, ci: u64, failed: Option<&str>) {
+        let mut p = lock(&live.progress);
+        p.next_apply = ci + 1;
+        match failed {
+            Some(reason) => {
+                p.chunks_failed += 1;
+                p.failures.push(format!("chunk {ci}: {reason}"));
+                self.metrics.chunks_failed.fetch_add(1, Ordering::Relaxed);
+                tracing::warn!(session = %self.id, chunk = ci, "chunk failed: {reason}");
+            }
+            None => {
+                p.chunks_applied += 1;
+                self.metrics.chunks_applied.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// The change since `since` (a version), with the items as they are now.
+    pub fn changes_since(&self, since: u64) -> Result<ChangesBody, ApiError> {
+        let p = self.published();
+        if since > p.version {
+            return Err(ApiError::bad_request(format!(
+                "since={since} is after the current version {}",
+                p.version
+            )));
+        }
+        let net = match &self.live {
+            Some(live) => {
+                let log = live.log.read().unwrap_or_else(std::sync::PoisonError::into_inner);
+                compose(log.rows.iter().filter(|r| r.version > since && r.version <= p.version))
+            }
+            None => zing3d_graph::GraphChanges::default(),
+        };
+        Ok(ChangesBody { since, version: p.version, change: net_body(&net, &p.items) })
+    }
+
+    /// One event per version in `(since, upto]`, from the log, with the items as they are now (for a
+    /// subscriber that connected late or fell behind).
+    pub fn change_events(&self, since: u64, upto: u64) -> Vec<ChangeEvent> {
+        let Some(live) = &self.live else { return Vec::new() };
+        let p = self.published();
+        let log = live.log.read().unwrap_or_else(std::sync::PoisonError::into_inner);
+        log.versions
+            .iter()
+            .filter(|(v, _)| *v > since && *v <= upto)
+            .map(|&(version, chunk)| {
+                let mine = log.rows.iter().filter(|r| r.version == version);
+                ChangeEvent {
+                    version,
+                    chunk,
+                    origin: EventOrigin::Replayed { replayed: true },
+                    change: net_body(&compose(mine), &p.items),
+                }
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,205 @@
+//! Starting a session: a graph served read-only, a new live session, or a stored one restored from its
+//! snapshot, log and frame rows; then its VLM workers (and, for a dataset, its reader) start.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex, RwLock, mpsc};
+
+use tokio::sync::broadcast;
+use zing3d_geometry::WorldUp;
+use zing3d_graph::{GraphConfig, SceneGraph};
+use zing3d_mapping::{Mapper, MapperState};
+use zing3d_pipeline::ChunkRecord;
+use zing3d_store::Store;
+
+use super::apply::{Engine, Log, Progress};
+use super::ingest::Ingest;
+use super::{Live, LiveParts, Published, Session, SessionSpec, SessionState, Source, lock};
+use crate::error::{Result, ServerError};
+use crate::metrics::Metrics;
+
+impl Session {
+    /// A graph served read-only.
+    pub(crate) fn read_only(
+        id: String,
+        path: PathBuf,
+        graph: SceneGraph,
+        metrics: Arc<Metrics>,
+        event_buffer: usize,
+    ) -> Result<Self> {
+        let up = graph.config().world_up.up();
+        let spec = SessionSpec {
+            name: path.file_name().map_or_else(|| "graph".into(), |n| n.to_string_lossy().into_owned()),
+            source: Source::Graph { path },
+            chunk_size: 0,
+            stride: 1,
+            world_up: [up.x, up.y, up.z],
+            vlm_model: None,
+            concurrency: 1,
+            keep_images: false,
+            rate_hz: None,
+        };
+        Ok(Self {
+            id,
+            created_at: crate::now_rfc3339(),
+            spec,
+            state: Mutex::new(SessionState::ReadOnly),
+            published: RwLock::new(Arc::new(Published::new(0, graph)?)),
+            events: broadcast::channel(event_buffer).0,
+            live: None,
+            metrics,
+        })
+    }
+
+    /// Creates or restores a live session and starts its workers. `row_state` and `finished` come from
+    /// the store (a new session: streaming, not finished).
+    pub(crate) fn start(
+        id: String,
+        created_at: String,
+        spec: SessionSpec,
+        row_state: &str,
+        finished: bool,
+        parts: LiveParts,
+    ) -> Result<Arc<Self>> {
+        let store = parts.store;
+        let up = WorldUp::from_up(spec.world_up.into()).map_err(ServerError::WorldUp)?;
+        let dataset = match &spec.source {
+            Source::Dataset { path, stride, start, end, max_frames } => {
+                let read = zing3d_datasets::ReadOptions {
+                    stride: *stride,
+                    start: *start,
+                    end: *end,
+                    max_frames: *max_frames,
+                    ..zing3d_datasets::ReadOptions::default()
+                };
+                Some(Arc::new(zing3d_datasets::open(path, &read)?))
+            }
+            _ => None,
+        };
+        let mut vlm = parts.vlm;
+        vlm.settings.concurrency = spec.concurrency;
+        vlm.settings.validate()?;
+        let engine = restore_engine(&store, &id, up, &parts.mapping)?;
+        let (log, progress) = restore_log(&store, &id, engine.next_apply)?;
+        let ingest = Ingest {
+            next_seq: store.frame_count(&id)?,
+            kept: store.kept_count(&id)?,
+            dispatched: engine.next_apply,
+            finished,
+        };
+        let mut graph = engine.mapper.graph().clone();
+        graph.drain_changes();
+        let published = Published::new(engine.version, graph)?;
+        let state = match SessionState::from_name(row_state) {
+            SessionState::Failed => SessionState::Failed,
+            _ if finished => SessionState::Finishing,
+            _ => SessionState::Streaming,
+        };
+        let (tx, rx) = mpsc::channel::<u64>();
+        let session = Arc::new(Self {
+            id,
+            created_at,
+            spec,
+            state: Mutex::new(state),
+            published: RwLock::new(Arc::new(published)),
+            events: broadcast::channel(parts.limits.event_buffer).0,
+            live: Some(Live {
+                store,
+                runner: std::sync::OnceLock::new(),
+                backend: parts.backend,
+                vlm,
+                dataset,
+                mapping: parts.mapping,
+                image_limits: parts.limits.image,
+                ingest: Mutex::new(ingest),
+                engine: Mutex::new(engine),
+                progress: Mutex::new(progress),
+                log: RwLock::new(log),
+                jobs: Mutex::new(Some(tx)),
+            }),
+            metrics: parts.metrics,
+        });
+        session.metrics.sessions.fetch_add(1, Ordering::Relaxed);
+        session.start_threads(rx, state, finished)?;
+        Ok(session)
+    }
+
+    /// Starts the VLM workers, hands them the chunks that are due, and starts a dataset's reader.
+    fn start_threads(
+        self: &Arc<Self>,
+        rx: mpsc::Receiver<u64>,
+        state: SessionState,
+        finished: bool,
+    ) -> Result<()> {
+        let rx = Arc::new(Mutex::new(rx));
+        for w in 0..self.spec.concurrency.max(1) {
+            let s = Arc::clone(self);
+            let rx = Arc::clone(&rx);
+            std::thread::Builder::new()
+                .name(format!("zing3d-session-{w}"))
+                .spawn(move || s.worker(&rx))
+                .map_err(|source| ServerError::Thread { what: "a VLM worker", source })?;
+        }
+        if state == SessionState::Failed {
+            // Nothing more is mapped: the workers end.
+            if let Some(live) = &self.live {
+                lock(&live.jobs).take();
+            }
+        } else {
+            self.dispatch_ready();
+            self.finish_if_done();
+        }
+        if self.dataset().is_some() && !finished && state == SessionState::Streaming {
+            let s = Arc::clone(self);
+            std::thread::Builder::new()
+                .name("zing3d-dataset-feed".into())
+                .spawn(move || s.feed_dataset())
+                .map_err(|source| ServerError::Thread { what: "the dataset reader", source })?;
+        }
+        Ok(())
+    }
+}
+
+/// The engine from the session's latest snapshot, or a new one on an empty graph.
+fn restore_engine(
+    store: &Store,
+    id: &str,
+    up: WorldUp,
+    mapping: &zing3d_mapping::MappingConfig,
+) -> Result<Engine> {
+    let (mapper, next_apply, version) = match store.snapshot(id)? {
+        Some(s) => {
+            let graph = SceneGraph::from_json_str(&s.graph).map_err(ServerError::graph("stored graph"))?;
+            let state: MapperState =
+                serde_json::from_str(&s.state).map_err(ServerError::json("stored engine state"))?;
+            (Mapper::resume(graph, state, mapping.clone())?, s.next_chunk, s.version)
+        }
+        None => {
+            let config = GraphConfig { world_up: up, ..GraphConfig::default() };
+            let graph = SceneGraph::new(config).map_err(ServerError::graph("a new graph"))?;
+            (Mapper::new(graph, mapping.clone())?, 0, 0)
+        }
+    };
+    Ok(Engine { mapper, next_apply, ready: BTreeMap::new(), version })
+}
+
+/// The change log and the chunk counts from the session's stored versions.
+fn restore_log(store: &Store, id: &str, next_apply: u64) -> Result<(Log, Progress)> {
+    let versions = store.versions(id)?;
+    let mut progress = Progress { next_apply, ..Progress::default() };
+    for v in &versions {
+        match serde_json::from_str::<ChunkRecord>(&v.record).ok().and_then(|r| r.failed) {
+            Some(reason) => {
+                progress.chunks_failed += 1;
+                progress.failures.push(format!("chunk {}: {reason}", v.chunk_index));
+            }
+            None => progress.chunks_applied += 1,
+        }
+    }
+    let log = Log {
+        rows: store.changes_since(id, 0)?,
+        versions: versions.iter().map(|v| (v.version, v.chunk_index)).collect(),
+    };
+    Ok((log, progress))
+}

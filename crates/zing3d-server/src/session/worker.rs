@@ -1,0 +1,148 @@
+//! The VLM workers: each takes chunk indices, reads the chunk's frames back (from the store's bytes or
+//! the dataset), and gets its outcome: the stored answer, or a VLM call whose answer is stored before it
+//! is applied. Outcomes go to [`Session::deliver`], which applies them in chunk order.
+
+use std::sync::{Arc, Mutex, mpsc};
+
+use zing3d_datasets::Frame;
+use zing3d_vlm::{ChunkFrame, ChunkRequest, VlmRunner};
+
+use super::{Live, Session, SessionState, Source, lock};
+use crate::error::{Result, ServerError};
+use crate::frames::decode_row;
+use crate::stored::{StoredGraph, StoredOutcome};
+
+/// A chunk whose outcome is known, waiting for its turn.
+pub(super) struct Ready {
+    pub frames: Vec<Frame>,
+    pub warnings: Vec<String>,
+    pub outcome: StoredOutcome,
+}
+
+impl Ready {
+    fn failed(reason: impl Into<String>) -> Self {
+        Self { frames: Vec::new(), warnings: Vec::new(), outcome: StoredOutcome::failed(reason) }
+    }
+}
+
+impl Session {
+    /// A VLM worker: takes chunk indices until the session ends.
+    pub(super) fn worker(self: &Arc<Self>, rx: &Mutex<mpsc::Receiver<u64>>) {
+        loop {
+            let next = lock(rx).recv();
+            let Ok(ci) = next else { return };
+            if self.state() == SessionState::Failed {
+                continue;
+            }
+            let ready = self.prepare_chunk(ci);
+            self.deliver(ci, ready);
+        }
+    }
+
+    /// Reads a chunk's frames and gets its outcome: the stored answer, or a VLM call whose answer is
+    /// stored before it is applied.
+    fn prepare_chunk(&self, ci: u64) -> Ready {
+        let Some(live) = &self.live else { return Ready::failed("no engine") };
+        let size = self.spec.chunk_size as u64;
+        let (frames, warnings) = match self.load_frames(live, ci * size..(ci + 1) * size) {
+            Ok(f) => f,
+            Err(e) => return Ready::failed(e.to_string()),
+        };
+        let stored = live
+            .store
+            .answers_from(&self.id, ci)
+            .ok()
+            .and_then(|a| a.into_iter().find(|(c, _)| *c == ci))
+            .and_then(|(_, text)| serde_json::from_str::<StoredOutcome>(&text).ok());
+        if let Some(outcome) = stored {
+            return Ready { frames, warnings, outcome };
+        }
+        if frames.is_empty() {
+            return Ready {
+                frames,
+                warnings,
+                outcome: StoredOutcome::failed("no frame of the chunk could be read"),
+            };
+        }
+        let outcome = match self.ask_vlm(live, ci, &frames) {
+            Ok(outcome) => outcome,
+            Err(e) => StoredOutcome::failed(format!("the VLM cannot start: {e}")),
+        };
+        Ready { frames, warnings, outcome: self.store_answer(live, ci, outcome) }
+    }
+
+    /// One VLM call for the chunk (with the runner's retries).
+    fn ask_vlm<'a>(
+        &self,
+        live: &'a Live,
+        ci: u64,
+        frames: &[Frame],
+    ) -> Result<StoredOutcome, &'a zing3d_vlm::Error> {
+        let runner = live
+            .runner
+            .get_or_init(|| VlmRunner::with_backend(Arc::clone(&live.backend), &live.vlm).map(Arc::new))
+            .as_ref()?;
+        let request = ChunkRequest {
+            chunk_index: usize::try_from(ci).unwrap_or(usize::MAX),
+            frames: frames
+                .iter()
+                .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
+                .collect(),
+        };
+        let mut outcome = StoredOutcome::failed("the VLM runner gave no outcome");
+        let report = runner.run(std::iter::once(request), |o| {
+            let (graph, failed) = match &o.result {
+                Ok(g) => (Some(StoredGraph(g.clone())), None),
+                Err(f) => (None, Some(f.reason.clone())),
+            };
+            outcome = StoredOutcome { graph, failed, calls: o.calls.clone() };
+        });
+        for c in &report.calls {
+            self.metrics.record_call(c.latency_ms / 1000.0);
+        }
+        Ok(outcome)
+    }
+
+    /// Stores an answer before it is applied. Only answers are stored: a failed call is tried again
+    /// after a restart. An answer that cannot be encoded fails the chunk (it could not be replayed).
+    fn store_answer(&self, live: &Live, ci: u64, outcome: StoredOutcome) -> StoredOutcome {
+        if outcome.graph.is_none() {
+            return outcome;
+        }
+        match serde_json::to_string(&outcome) {
+            Ok(text) => {
+                if let Err(e) = live.store.put_answer(&self.id, ci, &text) {
+                    tracing::error!(session = %self.id, chunk = ci, "cannot store the answer: {e}");
+                }
+                outcome
+            }
+            Err(e) => StoredOutcome { graph: None, failed: Some(e.to_string()), calls: outcome.calls },
+        }
+    }
+
+    /// Decodes the kept frames of `range`: from the store's bytes, or from the dataset. Frames that do
+    /// not decode are skipped with a warning.
+    fn load_frames(&self, live: &Live, range: std::ops::Range<u64>) -> Result<(Vec<Frame>, Vec<String>)> {
+        let rows = live.store.kept_frames(&self.id, range)?;
+        let mut frames = Vec::with_capacity(rows.len());
+        let mut warnings = Vec::new();
+        for row in rows {
+            let kept = usize::try_from(row.kept_index.unwrap_or(0)).unwrap_or(usize::MAX);
+            let loaded = match (&live.dataset, &self.spec.source) {
+                (Some(d), _) => d.load(kept).map_err(ServerError::from),
+                (None, Source::Frames { intrinsics, depth_units_per_metre }) => {
+                    decode_row(&row, &self.id, intrinsics, *depth_units_per_metre, &live.image_limits)
+                }
+                _ => Err(ServerError::Frame("no frame source".into())),
+            };
+            match loaded {
+                Ok(mut f) => {
+                    f.index = kept;
+                    frames.push(f);
+                }
+                Err(e) => warnings.push(format!("frame {} ({}) skipped: {e}", row.seq, row.name)),
+            }
+        }
+        Ok((frames, warnings))
+    }
+}
