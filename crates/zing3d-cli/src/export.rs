@@ -20,6 +20,18 @@ pub enum ExportFormat {
     Ply,
 }
 
+impl ExportFormat {
+    /// The graph crate's format (the one switch over the writers).
+    fn format(self) -> zing3d_graph::ExportFormat {
+        match self {
+            Self::Graphml => zing3d_graph::ExportFormat::Graphml,
+            Self::NodeLink => zing3d_graph::ExportFormat::NodeLink,
+            Self::Dot => zing3d_graph::ExportFormat::Dot,
+            Self::Ply => zing3d_graph::ExportFormat::Ply,
+        }
+    }
+}
+
 /// Arguments of `zing3d export`.
 #[derive(Debug, Args)]
 pub struct ExportArgs {
@@ -47,16 +59,8 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     let mut bytes = Vec::new();
     let out = &mut bytes;
     let options = ExportOptions { include_contradicted: args.include_contradicted };
-    match args.to {
-        ExportFormat::Graphml => graph.write_graphml(out, &options)?,
-        ExportFormat::NodeLink => graph.write_node_link_json(out, &options)?,
-        ExportFormat::Dot => graph.write_dot(out, &options)?,
-        ExportFormat::Ply => {
-            let color_mode =
-                if args.original_colors { PlyColorMode::Original } else { PlyColorMode::PerObject };
-            graph.write_ply(out, &PlyOptions { color_mode, ..PlyOptions::default() })?;
-        }
-    }
+    let color_mode = if args.original_colors { PlyColorMode::Original } else { PlyColorMode::PerObject };
+    graph.export(args.to.format(), out, &options, &PlyOptions { color_mode, ..PlyOptions::default() })?;
     zing3d_io::write_atomic(&args.out, &bytes)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     eprintln!(

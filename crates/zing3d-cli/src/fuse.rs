@@ -96,7 +96,8 @@ pub fn run(args: &FuseArgs) -> Result<()> {
     let comment = comment.replace(['\n', '\r'], " ");
     let mut bytes = Vec::new();
     write_ply(&mut bytes, &cloud, &[&comment]).context("cannot encode the cloud as PLY")?;
-    zing3d_io::write_atomic(&args.out, &bytes).with_context(|| format!("cannot write {}", args.out.display()))?;
+    zing3d_io::write_atomic(&args.out, &bytes)
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
     eprintln!(
         "fused {} frames ({} skipped): {} points -> {} voxels of {} m, written to {}",
         dataset.len() - skipped,

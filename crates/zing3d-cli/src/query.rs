@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use zing3d_geometry::nalgebra::Point3;
-use zing3d_query::{OccupancyMap, QueryOptions};
+use zing3d_query::QueryOptions;
 
 use crate::args::VlmArgs;
 
@@ -54,19 +54,9 @@ pub fn run(args: &QueryArgs) -> Result<()> {
     let graph = zing3d_graph::SceneGraph::from_json_str(&text)
         .with_context(|| format!("bad graph {}", args.graph.display()))?;
     // --map, else the map the graph names (relative to it), else map.yaml beside it.
-    let named = graph.building().map.as_ref().map(|m| args.graph.with_file_name(m));
-    let yaml_path = args.map.clone().or(named).unwrap_or_else(|| args.graph.with_file_name("map.yaml"));
+    let yaml_path = args.map.clone().unwrap_or_else(|| zing3d_pipeline::map_path_beside(&args.graph, &graph));
     let map = if yaml_path.is_file() {
-        let yaml = std::fs::read_to_string(&yaml_path)
-            .with_context(|| format!("cannot read {}", yaml_path.display()))?;
-        let image = yaml
-            .lines()
-            .find_map(|l| l.strip_prefix("image:").map(|v| v.trim().to_string()))
-            .context("map.yaml names no image")?;
-        let pgm_path = yaml_path.with_file_name(image);
-        let pgm =
-            std::fs::File::open(&pgm_path).with_context(|| format!("cannot open {}", pgm_path.display()))?;
-        Some(OccupancyMap::read(&yaml, pgm).with_context(|| format!("bad map {}", yaml_path.display()))?)
+        Some(zing3d_pipeline::read_map(&yaml_path)?)
     } else {
         if args.map.is_some() {
             bail!("no map at {}", yaml_path.display());

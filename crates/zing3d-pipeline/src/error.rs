@@ -23,6 +23,14 @@ pub enum PipelineError {
     /// The viewer page could not be made.
     #[error(transparent)]
     Viewer(#[from] zing3d_viewer::ViewerError),
+    /// A traversability map that does not read.
+    #[error("map {path}: {message}")]
+    Map {
+        /// The map's YAML file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// A file could not be read or written.
     #[error("cannot {action} {path}: {source}")]
     Io {

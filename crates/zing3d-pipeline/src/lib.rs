@@ -453,49 +453,31 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             return;
         }
         let ci = outcome.chunk_index;
-        let ParkedChunk { frames, load_s, mut warnings } =
+        let ParkedChunk { frames, load_s, warnings } =
             parked.lock().ok().and_then(|mut m| m.remove(&ci)).unwrap_or_default();
-        let vlm_s = outcome.calls.iter().map(|c| c.latency_ms).sum::<f64>() / 1000.0;
-        let mut record = ChunkRecord {
-            chunk_index: ci,
-            frames: frames.iter().map(|f| f.name.clone()).collect(),
-            load_s,
-            vlm_s,
-            vlm_calls: outcome.calls.len(),
-            failed: None,
-            mapping: None,
-            warnings: Vec::new(),
+        let answer = outcome.result.as_ref().map_err(|f| f.reason.clone());
+        let record = match apply_chunk(&mut mapper, ci, &frames, answer, &outcome.calls, load_s, warnings) {
+            Ok(record) => record,
+            Err(e) => {
+                first_error = Some(e);
+                stop.store(true, Ordering::SeqCst);
+                // Frames decoded for chunks that will not be applied are freed now.
+                if let Ok(mut map) = parked.lock() {
+                    map.clear();
+                }
+                return;
+            }
         };
-        match &outcome.result {
-            Ok(graph) => match apply_chunk_answer(&mut mapper, graph, &frames) {
-                Ok(Ok((r, w))) => {
-                    warnings.extend(w);
-                    record.mapping = Some(r);
-                    applied += 1;
-                }
-                Ok(Err(reason)) => record.failed = Some(reason),
-                Err(e) => {
-                    first_error = Some(e);
-                    stop.store(true, Ordering::SeqCst);
-                    // Frames decoded for chunks that will not be applied are freed now.
-                    if let Ok(mut map) = parked.lock() {
-                        map.clear();
-                    }
-                    return;
-                }
-            },
-            Err(f) => record.failed = Some(f.reason.clone()),
-        }
+        applied += usize::from(record.mapping.is_some());
         if let Some(reason) = &record.failed {
             // Not marked done: a resumed run tries the chunk again.
             failed += 1;
             failures.push(format!("chunk {ci}: {reason}"));
         }
         let chunk_failed = record.failed.is_some();
-        for w in &warnings {
+        for w in &record.warnings {
             tracing::warn!("{w}");
         }
-        record.warnings = warnings;
         records.retain(|r| r.chunk_index != ci);
         records.push(record);
         if let Err(e) = save_checkpoint(&checkpoint_path, &run, &mapper, &records) {
@@ -535,14 +517,51 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     })
 }
 
-/// Applies a chunk's parsed answer to the engine, as `build` does: the engine's report and the chunk's
-/// warnings (the answer's, then the engine's), or, as `Ok(Err(reason))`, why the answer cannot be
-/// applied (no frame was read, or it covers other frames than were read). `zing3d serve` applies its
-/// chunks through this too.
+/// Applies one chunk to the engine and records it as the run report does, for `build` and `zing3d
+/// serve` alike: its frames, load time (`load_s`), VLM time and calls, the engine's report or why the
+/// chunk failed (`answer` is the parsed answer, or why there is none; an answer the frames do not
+/// match fails too), and its warnings (`warnings` from reading the frames, then the answer's, then
+/// the engine's).
 ///
 /// # Errors
 /// The engine's error; the graph may then hold part of the chunk, and the run must stop.
-pub fn apply_chunk_answer(
+pub fn apply_chunk(
+    mapper: &mut Mapper,
+    chunk_index: usize,
+    frames: &[Frame],
+    answer: std::result::Result<&zing3d_vlm::ChunkGraph, String>,
+    calls: &[zing3d_vlm::CallRecord],
+    load_s: f64,
+    mut warnings: Vec<String>,
+) -> Result<ChunkRecord> {
+    let mut record = ChunkRecord {
+        chunk_index,
+        frames: frames.iter().map(|f| f.name.clone()).collect(),
+        load_s,
+        vlm_s: calls.iter().map(|c| c.latency_ms).sum::<f64>() / 1000.0,
+        vlm_calls: calls.len(),
+        failed: None,
+        mapping: None,
+        warnings: Vec::new(),
+    };
+    match answer {
+        Ok(graph) => match apply_chunk_answer(mapper, graph, frames)? {
+            Ok((report, w)) => {
+                warnings.extend(w);
+                record.mapping = Some(report);
+            }
+            Err(reason) => record.failed = Some(reason),
+        },
+        Err(reason) => record.failed = Some(reason),
+    }
+    record.warnings = warnings;
+    Ok(record)
+}
+
+/// A chunk's parsed answer applied to the engine: the engine's report and the chunk's warnings (the
+/// answer's, then the engine's), or, as `Ok(Err(reason))`, why the answer cannot be applied (no frame
+/// was read, or it covers other frames than were read).
+fn apply_chunk_answer(
     mapper: &mut Mapper,
     graph: &zing3d_vlm::ChunkGraph,
     frames: &[Frame],
@@ -605,6 +624,30 @@ fn write_outputs(
 
 /// The traversability map's YAML file, beside graph.json (its image is `map.pgm`).
 pub const MAP_YAML: &str = "map.yaml";
+
+/// Where the traversability map of a graph file is: the map its building names (relative to the
+/// graph file, as `build` writes it), else [`MAP_YAML`] beside it.
+pub fn map_path_beside(graph_path: &Path, graph: &SceneGraph) -> PathBuf {
+    graph_path.with_file_name(graph.building().map.as_deref().unwrap_or(MAP_YAML))
+}
+
+/// Reads a traversability map: its YAML file (ROS `map_server`) and the image that file names,
+/// beside it.
+///
+/// # Errors
+/// [`PipelineError::Io`] when a file does not read; [`PipelineError::Map`] when the YAML names no
+/// image or the map is malformed.
+pub fn read_map(yaml_path: &Path) -> Result<zing3d_query::OccupancyMap> {
+    let yaml = std::fs::read_to_string(yaml_path).map_err(|e| PipelineError::io("read", yaml_path, e))?;
+    let map_error = |message: String| PipelineError::Map { path: yaml_path.to_path_buf(), message };
+    let image = yaml
+        .lines()
+        .find_map(|l| l.strip_prefix("image:").map(|v| v.trim().to_string()))
+        .ok_or_else(|| map_error("it names no image".into()))?;
+    let pgm_path = yaml_path.with_file_name(image);
+    let pgm = std::fs::File::open(&pgm_path).map_err(|e| PipelineError::io("open", &pgm_path, e))?;
+    zing3d_query::OccupancyMap::read(&yaml, pgm).map_err(|e| map_error(e.to_string()))
+}
 
 /// A step the robot drives over (a threshold, a rug's edge), metres above the floor.
 pub const MAP_STEP_M: f64 = 0.1;

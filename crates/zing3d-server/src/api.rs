@@ -39,7 +39,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::value::RawValue;
 use zing3d_geometry::PinholeIntrinsics;
 use zing3d_geometry::nalgebra::Point3;
-use zing3d_graph::{ExportOptions, PlyOptions, SceneGraph};
+use zing3d_graph::{ExportFormat, ExportOptions, PlyOptions, SceneGraph};
 use zing3d_query::{OccupancyMap, QueryOptions};
 
 use crate::body::{GraphBody, Health, MapBody, SessionList, ViewModelBody};
@@ -50,10 +50,6 @@ use crate::{Service, ServiceLimits, guard};
 
 /// Units per metre of 16-bit PNG depth when a session does not say (millimetres).
 pub const DEFAULT_DEPTH_UNITS_PER_METRE: f32 = 1000.0;
-/// At most this many objects besides the goal, when a query does not say.
-pub const DEFAULT_QUERY_OBJECTS: usize = 8;
-/// The robot's radius when a query does not give it, metres.
-pub const DEFAULT_ROBOT_RADIUS_M: f64 = 0.2;
 /// Characters of a client's name (a session id, a field) quoted back in an error message.
 const QUOTED_NAME_CHARS: usize = 64;
 /// Characters of a client's dataset path quoted back in an error message.
@@ -681,9 +677,9 @@ pub struct QueryRequest {
     pub query: String,
     /// The robot's position `[x, y, z]` in the world frame.
     pub pose: Option<[f64; 3]>,
-    /// At most this many objects besides the goal (default [`DEFAULT_QUERY_OBJECTS`]).
+    /// At most this many objects besides the goal (default `QueryOptions::default().max_kept`).
     pub max: Option<usize>,
-    /// The robot's radius, metres (default [`DEFAULT_ROBOT_RADIUS_M`]).
+    /// The robot's radius, metres (default `QueryOptions::default().robot_radius_m`).
     pub robot_radius_m: Option<f64>,
     /// Let the server's VLM (Gemini or OpenAI-compatible) choose the goal and its relevant objects, as
     /// `zing3d query --vlm` does; default: the offline ranker. When the call or its answer fails, the
@@ -722,11 +718,12 @@ async fn query(
     if q.pose.is_some_and(|p| p.iter().any(|v| !v.is_finite())) {
         return Err(bad("pose must be three finite numbers [x, y, z]"));
     }
-    let max = q.max.unwrap_or(DEFAULT_QUERY_OBJECTS);
+    let defaults = QueryOptions::default();
+    let max = q.max.unwrap_or(defaults.max_kept);
     if max == 0 || max > limits.max_query_objects {
         return Err(bad(&format!("max must be 1 to {}", limits.max_query_objects)));
     }
-    let radius = q.robot_radius_m.unwrap_or(DEFAULT_ROBOT_RADIUS_M);
+    let radius = q.robot_radius_m.unwrap_or(defaults.robot_radius_m);
     if !(radius.is_finite() && (0.0..=limits.max_robot_radius_m).contains(&radius)) {
         return Err(bad(&format!("robot_radius_m must be 0 to {}", limits.max_robot_radius_m)));
     }
@@ -754,7 +751,7 @@ async fn query(
             let map = session_map(&svc, &session);
             let graph = session.published().graph.clone();
             let pose = q.pose.map(|p| Point3::new(p[0], p[1], p[2]));
-            let options = QueryOptions { max_kept: max, robot_radius_m: radius, ..QueryOptions::default() };
+            let options = QueryOptions { max_kept: max, robot_radius_m: radius, ..defaults };
             let r = match &backend {
                 None => zing3d_query::answer(&graph, map.as_ref(), &q.query, pose.as_ref(), &options),
                 Some(b) => zing3d_query::answer_with_vlm(
@@ -782,40 +779,20 @@ async fn export(
 ) -> ApiResult<Response> {
     let session = session_of(&service, &id)?;
     let graph = session.published().graph.clone();
+    let Some(format) = ExportFormat::from_name(&format) else {
+        let names: Vec<&str> = ExportFormat::ALL.iter().map(|f| f.name()).collect();
+        return Err(ApiError::not_found(format!(
+            "no export format {:?}; expected one of {}",
+            clip(&format, QUOTED_VALUE_CHARS),
+            names.join(", ")
+        )));
+    };
     let (content_type, bytes) = blocking(move || {
         let mut out = Vec::new();
-        let fail = |e: zing3d_graph::GraphError| ApiError::internal(format!("export failed: {e}"));
-        let ct = match format.as_str() {
-            "json" => {
-                graph
-                    .save_json(&mut out, &zing3d_graph::SaveOptions { include_clouds: true, pretty: true })
-                    .map_err(fail)?;
-                "application/json"
-            }
-            "graphml" => {
-                graph.write_graphml(&mut out, &ExportOptions::default()).map_err(fail)?;
-                "application/graphml+xml"
-            }
-            "node-link" => {
-                graph.write_node_link_json(&mut out, &ExportOptions::default()).map_err(fail)?;
-                "application/json"
-            }
-            "dot" => {
-                graph.write_dot(&mut out, &ExportOptions::default()).map_err(fail)?;
-                "text/vnd.graphviz"
-            }
-            "ply" => {
-                graph.write_ply(&mut out, &PlyOptions::default()).map_err(fail)?;
-                "application/octet-stream"
-            }
-            other => {
-                return Err(ApiError::not_found(format!(
-                    "no export format {:?}; expected json, graphml, node-link, dot or ply",
-                    clip(other, QUOTED_VALUE_CHARS)
-                )));
-            }
-        };
-        Ok((ct, out))
+        graph
+            .export(format, &mut out, &ExportOptions::default(), &PlyOptions::default())
+            .map_err(|e| ApiError::internal(format!("export failed: {e}")))?;
+        Ok((format.content_type(), out))
     })
     .await?;
     let mut r = (StatusCode::OK, bytes).into_response();
@@ -843,15 +820,12 @@ async fn map(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) 
     Ok(Json(body).into_response())
 }
 
-/// The map a graph file names (or `map.yaml` beside it), if it reads.
+/// The map a graph file names (or `map.yaml` beside it), if it reads (a graph without a map is
+/// served without one; a map that is there but does not read is logged).
 pub(crate) fn load_map_beside(graph_path: &Path, graph: &SceneGraph) -> Option<OccupancyMap> {
-    let yaml_path = graph
-        .building()
-        .map
-        .as_ref()
-        .map_or_else(|| graph_path.with_file_name("map.yaml"), |m| graph_path.with_file_name(m));
-    let yaml = std::fs::read_to_string(&yaml_path).ok()?;
-    let image = yaml.lines().find_map(|l| l.strip_prefix("image:").map(|v| v.trim().to_string()))?;
-    let pgm = std::fs::File::open(yaml_path.with_file_name(image)).ok()?;
-    OccupancyMap::read(&yaml, pgm).ok()
+    let yaml_path = zing3d_pipeline::map_path_beside(graph_path, graph);
+    if !yaml_path.is_file() {
+        return None;
+    }
+    zing3d_pipeline::read_map(&yaml_path).map_err(|e| tracing::warn!("serving without a map: {e}")).ok()
 }

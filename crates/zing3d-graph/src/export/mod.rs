@@ -43,6 +43,78 @@ impl ExportOptions {
     }
 }
 
+/// An export format: the one switch over the exporters that the CLI (`zing3d export --to`) and the
+/// service (`GET .../export/{format}`) both use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExportFormat {
+    /// The graph's own versioned JSON ([`crate::SceneGraph::save_json`], with clouds, pretty), the one
+    /// that loads back.
+    Json,
+    /// GraphML, for networkx, yEd and Gephi.
+    Graphml,
+    /// networkx node-link JSON.
+    NodeLink,
+    /// Graphviz DOT.
+    Dot,
+    /// PLY: the objects' clouds and boxes.
+    Ply,
+}
+
+impl ExportFormat {
+    /// Every format, in the order their names are listed.
+    pub const ALL: [Self; 5] = [Self::Json, Self::Graphml, Self::NodeLink, Self::Dot, Self::Ply];
+
+    /// The format's name (`json`, `graphml`, `node-link`, `dot`, `ply`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Json => "json",
+            Self::Graphml => "graphml",
+            Self::NodeLink => "node-link",
+            Self::Dot => "dot",
+            Self::Ply => "ply",
+        }
+    }
+
+    /// The format of a name, as [`ExportFormat::name`] gives it.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.name() == name)
+    }
+
+    /// The media type of the format's bytes.
+    pub fn content_type(self) -> &'static str {
+        match self {
+            Self::Json | Self::NodeLink => "application/json",
+            Self::Graphml => "application/graphml+xml",
+            Self::Dot => "text/vnd.graphviz",
+            Self::Ply => "application/octet-stream",
+        }
+    }
+}
+
+impl SceneGraph {
+    /// Writes the graph in `format` to `out`: graph exports with `options`, PLY with `ply`.
+    ///
+    /// # Errors
+    /// What the format's writer returns.
+    pub fn export<W: std::io::Write>(
+        &self,
+        format: ExportFormat,
+        out: W,
+        options: &ExportOptions,
+        ply: &PlyOptions,
+    ) -> crate::Result<()> {
+        match format {
+            ExportFormat::Json => {
+                self.save_json(out, &crate::SaveOptions { include_clouds: true, pretty: true })
+            }
+            ExportFormat::Graphml => self.write_graphml(out, options),
+            ExportFormat::NodeLink => self.write_node_link_json(out, options),
+            ExportFormat::Dot => self.write_dot(out, options),
+            ExportFormat::Ply => self.write_ply(out, ply),
+        }
+    }
+}
+
 /// How PLY vertices are coloured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum PlyColorMode {

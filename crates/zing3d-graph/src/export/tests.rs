@@ -401,3 +401,27 @@ print("ok")
         .expect("runs python3");
     assert!(out.status.success(), "networkx check failed: {}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn every_export_format_is_named_once_and_writes_what_its_writer_writes() {
+    let (g, _) = tiny_graph();
+    let (options, ply) = (ExportOptions::default(), PlyOptions::default());
+    for format in ExportFormat::ALL {
+        assert_eq!(ExportFormat::from_name(format.name()), Some(format));
+        let mut via_export = Vec::new();
+        g.export(format, &mut via_export, &options, &ply).expect("exports");
+        let mut direct = Vec::new();
+        match format {
+            ExportFormat::Json => g
+                .save_json(&mut direct, &crate::SaveOptions { include_clouds: true, pretty: true })
+                .expect("saves"),
+            ExportFormat::Graphml => g.write_graphml(&mut direct, &options).expect("writes"),
+            ExportFormat::NodeLink => g.write_node_link_json(&mut direct, &options).expect("writes"),
+            ExportFormat::Dot => g.write_dot(&mut direct, &options).expect("writes"),
+            ExportFormat::Ply => g.write_ply(&mut direct, &ply).expect("writes"),
+        }
+        assert!(!via_export.is_empty() && via_export == direct, "{}", format.name());
+    }
+    assert_eq!(ExportFormat::from_name("svg"), None);
+    assert_eq!(ExportFormat::Graphml.content_type(), "application/graphml+xml");
+}

@@ -9,7 +9,6 @@ use std::sync::atomic::Ordering;
 
 use zing3d_graph::SaveOptions;
 use zing3d_mapping::Mapper;
-use zing3d_pipeline::ChunkRecord;
 use zing3d_store::{ChangeRow, Snapshot, VersionCommit};
 
 use super::worker::Ready;
@@ -73,27 +72,21 @@ impl Session {
     /// Applies one chunk and commits its version; an error stops the session (the engine failed, or the
     /// store).
     fn apply(&self, live: &Live, engine: &mut Engine, ci: u64, ready: Ready) -> Result<()> {
-        let Ready { frames, mut warnings, outcome } = ready;
-        let mut record = ChunkRecord {
-            chunk_index: usize::try_from(ci).unwrap_or(usize::MAX),
-            frames: frames.iter().map(|f| f.name.clone()).collect(),
-            load_s: 0.0,
-            vlm_s: outcome.calls.iter().map(|c| c.latency_ms).sum::<f64>() / 1000.0,
-            vlm_calls: outcome.calls.len(),
-            failed: outcome.failed.clone(),
-            mapping: None,
-            warnings: Vec::new(),
+        let Ready { frames, warnings, outcome } = ready;
+        let answer = match (&outcome.graph, &outcome.failed) {
+            (Some(answer), _) => Ok(&answer.0),
+            (None, failed) => Err(failed.clone().unwrap_or_else(|| "the chunk has no answer".into())),
         };
-        if let Some(answer) = &outcome.graph {
-            match zing3d_pipeline::apply_chunk_answer(&mut engine.mapper, &answer.0, &frames)? {
-                Ok((report, w)) => {
-                    warnings.extend(w);
-                    record.mapping = Some(report);
-                }
-                Err(reason) => record.failed = Some(reason),
-            }
-        }
-        record.warnings = warnings;
+        let chunk_index = usize::try_from(ci).unwrap_or(usize::MAX);
+        let record = zing3d_pipeline::apply_chunk(
+            &mut engine.mapper,
+            chunk_index,
+            &frames,
+            answer,
+            &outcome.calls,
+            0.0,
+            warnings,
+        )?;
         let changes = engine.mapper.graph_mut().drain_changes();
         let rows = rows_from(&changes);
         let version = engine.version + 1;

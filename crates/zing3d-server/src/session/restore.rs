@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex, RwLock, mpsc};
 
 use tokio::sync::broadcast;
 use zing3d_geometry::WorldUp;
-use zing3d_graph::{GraphConfig, SceneGraph};
+use zing3d_graph::SceneGraph;
 use zing3d_mapping::{Mapper, MapperState};
 use zing3d_pipeline::ChunkRecord;
 use zing3d_store::Store;
@@ -176,7 +176,7 @@ fn restore_engine(
             (Mapper::resume(graph, state, mapping.clone())?, s.next_chunk, s.version)
         }
         None => {
-            let config = GraphConfig { world_up: up, ..GraphConfig::default() };
+            let config = mapping.graph_config(up);
             let graph = SceneGraph::new(config).map_err(ServerError::graph("a new graph"))?;
             (Mapper::new(graph, mapping.clone())?, 0, 0)
         }
