@@ -181,30 +181,10 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
     let m = read_manifest(&path)?;
     let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     let c = &m.camera;
-    let intrinsics = match (c.fx, c.fy, c.hfov_deg) {
-        // A principal point not given is the image centre.
-        (Some(fx), fy, None) => {
-            PinholeIntrinsics::centred(c.width, c.height, fx, fy.unwrap_or(fx)).and_then(|k| {
-                PinholeIntrinsics::new(
-                    k.width,
-                    k.height,
-                    k.fx,
-                    k.fy,
-                    c.cx.unwrap_or(k.cx),
-                    c.cy.unwrap_or(k.cy),
-                )
-            })
-        }
-        (None, None, Some(h)) => PinholeIntrinsics::from_hfov(c.width, c.height, h.to_radians()),
-        _ => {
-            return Err(parse_err(
-                &path,
-                None,
-                "camera needs fx (and optionally fy, cx, cy) or hfov_deg, not both",
-            ));
-        }
-    }
-    .map_err(|e| parse_err(&path, None, e.to_string()))?;
+    // A principal point not given is the image centre.
+    let intrinsics =
+        PinholeIntrinsics::from_description(c.width, c.height, c.fx, c.fy, (c.cx, c.cy), c.hfov_deg)
+            .map_err(|e| parse_err(&path, None, format!("camera: {e}")))?;
     let world_up = match c.up {
         Some(u) => {
             Some(WorldUp::from_up(Vector3::from(u)).map_err(|e| parse_err(&path, None, e.to_string()))?)

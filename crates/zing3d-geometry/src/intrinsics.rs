@@ -90,6 +90,34 @@ impl PinholeIntrinsics {
         Self::centred(width, height, f, f)
     }
 
+    /// Intrinsics from what a camera description gives (a dataset manifest, a session request): `fx`
+    /// (with `fy` defaulting to `fx`, and the principal point to the image centre), or `hfov_deg`, a
+    /// horizontal field of view in degrees, but not both.
+    ///
+    /// # Errors
+    /// [`GeometryError::InvalidIntrinsics`] for neither or both, a principal point or `fy` with a
+    /// field of view, or values that describe no camera.
+    pub fn from_description(
+        width: u32,
+        height: u32,
+        fx: Option<f64>,
+        fy: Option<f64>,
+        principal_point: (Option<f64>, Option<f64>),
+        hfov_deg: Option<f64>,
+    ) -> Result<Self> {
+        let (cx, cy) = principal_point;
+        match (fx, fy, cx, cy, hfov_deg) {
+            (Some(fx), fy, cx, cy, None) => {
+                let k = Self::centred(width, height, fx, fy.unwrap_or(fx))?;
+                Self::new(width, height, k.fx, k.fy, cx.unwrap_or(k.cx), cy.unwrap_or(k.cy))
+            }
+            (None, None, None, None, Some(h)) => Self::from_hfov(width, height, h.to_radians()),
+            _ => Err(GeometryError::InvalidIntrinsics(
+                "give fx (and optionally fy, cx, cy) or hfov_deg, not both".into(),
+            )),
+        }
+    }
+
     /// Checks finiteness, positive focal lengths and a non-empty image.
     pub fn validate(&self) -> Result<()> {
         let finite = [self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite());
@@ -166,6 +194,32 @@ impl PinholeIntrinsics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_camera_description_gives_fx_or_a_field_of_view() {
+        let k = PinholeIntrinsics::from_description(640, 480, Some(525.0), None, (None, None), None).unwrap();
+        assert_eq!((k.fx, k.fy, k.cx, k.cy), (525.0, 525.0, 319.5, 239.5));
+        let k = PinholeIntrinsics::from_description(
+            640,
+            480,
+            Some(500.0),
+            Some(510.0),
+            (Some(300.0), None),
+            None,
+        )
+        .unwrap();
+        assert_eq!((k.fx, k.fy, k.cx, k.cy), (500.0, 510.0, 300.0, 239.5));
+        let h = PinholeIntrinsics::from_description(640, 480, None, None, (None, None), Some(90.0)).unwrap();
+        assert!((h.fx - 320.0).abs() < 1e-9);
+        for bad in [
+            PinholeIntrinsics::from_description(640, 480, None, None, (None, None), None),
+            PinholeIntrinsics::from_description(640, 480, Some(500.0), None, (None, None), Some(90.0)),
+            PinholeIntrinsics::from_description(640, 480, None, None, (Some(1.0), None), Some(90.0)),
+            PinholeIntrinsics::from_description(640, 480, Some(f64::NAN), None, (None, None), None),
+        ] {
+            assert!(matches!(bad, Err(GeometryError::InvalidIntrinsics(_))), "{bad:?}");
+        }
+    }
     use proptest::prelude::*;
 
     fn kinect() -> PinholeIntrinsics {

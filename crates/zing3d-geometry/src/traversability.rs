@@ -16,4 +16,3 @@ pub struct Traversability {
     /// `(i, j)` -> free (`true`) or obstacle (`false`); unknown cells are absent.
     pub cells: BTreeMap<(i32, i32), bool>,
 }
-

@@ -72,7 +72,8 @@ pub use changes::{ChangeSet, GraphChanges};
 pub use config::GraphConfig;
 pub use error::{GraphError, Result};
 pub use export::{
-    ExportFormat, ExportOptions, NODE_LINK_FORMAT, PlyColorMode, PlyEncoding, PlyOptions, golden_ratio_color, object_color,
+    ExportFormat, ExportOptions, NODE_LINK_FORMAT, PlyColorMode, PlyEncoding, PlyOptions, golden_ratio_color,
+    object_color,
 };
 pub use graph::SceneGraph;
 pub use ids::{Layer, NodeId, ObjectId, RoomId};

@@ -161,9 +161,9 @@ pub struct IntrinsicsRequest {
     pub fx: Option<f64>,
     /// Focal length y, pixels.
     pub fy: Option<f64>,
-    /// Principal point x, pixels.
+    /// Principal point x, pixels (default: the image centre, `(width - 1) / 2`).
     pub cx: Option<f64>,
-    /// Principal point y, pixels.
+    /// Principal point y, pixels (default: the image centre, `(height - 1) / 2`).
     pub cy: Option<f64>,
     /// Horizontal field of view, degrees (instead of fx, fy, cx, cy).
     pub hfov_deg: Option<f64>,
@@ -267,16 +267,10 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
             if k.width == 0 || k.height == 0 || k.width > max || k.height > max {
                 return Err(bad(&format!("intrinsics: width and height must be 1 to {max}")));
             }
-            let intrinsics = match (k.fx, k.fy, k.cx, k.cy, k.hfov_deg) {
-                (Some(fx), Some(fy), Some(cx), Some(cy), None) => {
-                    PinholeIntrinsics::new(k.width, k.height, fx, fy, cx, cy)
-                }
-                (None, None, None, None, Some(h)) => {
-                    PinholeIntrinsics::from_hfov(k.width, k.height, h.to_radians())
-                }
-                _ => return Err(bad("intrinsics: give fx, fy, cx, cy, or hfov_deg")),
-            }
-            .map_err(|e| bad(&format!("intrinsics: {e}")))?;
+            // As a dataset manifest describes its camera (zing3d-datasets' `ManifestCamera`).
+            let intrinsics =
+                PinholeIntrinsics::from_description(k.width, k.height, k.fx, k.fy, (k.cx, k.cy), k.hfov_deg)
+                    .map_err(|e| bad(&format!("intrinsics: {e}")))?;
             let units = r.depth_units_per_metre.unwrap_or(DEFAULT_DEPTH_UNITS_PER_METRE);
             if !(units.is_finite() && units > 0.0) {
                 return Err(bad("depth_units_per_metre must be a positive number"));
