@@ -170,7 +170,17 @@ fn run_with_timeout(
     (status, read(&out_path), read(&err_path))
 }
 
-/// `zing3d build` of the living room (every 5th frame, replayed answers) into `out`; its graph.json.
+/// `zing3d build` of the living room (every 5th frame, replayed answers), once per test binary, into a
+/// folder of the test target directory; its graph.json.
+fn built_living_room() -> &'static Path {
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    BUILT.get_or_init(|| {
+        let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-living-room");
+        let _ = std::fs::remove_dir_all(&out);
+        build_living_room(&out)
+    })
+}
+
 fn build_living_room(out: &Path) -> PathBuf {
     let icl = living_room();
     let replay = replay_vlm();
@@ -217,7 +227,7 @@ fn the_python_example_streams_the_living_room_to_the_graph_of_build() {
     require_python_requests();
     let tmp = tempfile::tempdir().unwrap();
     let icl = living_room();
-    let expected = canonical(&std::fs::read_to_string(build_living_room(&tmp.path().join("build"))).unwrap());
+    let expected = canonical(&std::fs::read_to_string(built_living_room()).unwrap());
     // The session must use the world up that zing3d's reader estimates for these frames.
     let inspect: Value = serde_json::from_str(&ok(&zing3d(
         &["inspect", icl.to_str().unwrap(), "--stride", STRIDE, "--json"],
@@ -301,7 +311,7 @@ fn the_live_viewer_page_shows_a_served_graph_and_answers_a_query() {
     let test = "the_live_viewer_page_shows_a_served_graph_and_answers_a_query";
     let Some(chromium) = chromium_or_skip(test) else { return };
     let tmp = tempfile::tempdir().unwrap();
-    let graph_path = build_living_room(&tmp.path().join("build"));
+    let graph_path = built_living_room();
     let graph = SceneGraph::from_json_str(&std::fs::read_to_string(&graph_path).unwrap()).unwrap();
     let ids: BTreeSet<String> = graph.objects().map(|(id, _)| id.0.to_string()).collect();
     let label = graph.objects().next().map(|(_, o)| o.label().to_string()).expect("the graph has objects");

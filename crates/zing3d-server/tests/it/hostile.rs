@@ -215,9 +215,9 @@ async fn binding_beyond_loopback_needs_a_token_and_cors_is_off_unless_an_origin_
 async fn a_graph_is_served_read_only_with_its_exports_and_events_accept_the_token_in_the_query() {
     let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
-    let graph = crate::built_graph(&tmp.path().join("build"));
+    let graph = crate::built_graph();
     let mut c = config(&tmp.path().join("unused"));
-    c.graph = Some(tmp.path().join("build/graph.json"));
+    c.graph = Some(crate::built_dir().join("graph.json"));
     c.token = Some(TOKEN.into());
     let server = start(c).await;
     let client = Client::new(server.addr, Some(TOKEN));
@@ -276,7 +276,7 @@ async fn openai_mock(content: String) -> std::net::SocketAddr {
 async fn a_query_with_vlm_true_lets_the_servers_vlm_choose_the_goal() {
     let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
-    let graph = crate::built_graph(&tmp.path().join("build"));
+    let graph = crate::built_graph();
     // The VLM picks the last object, whatever the words of the query.
     let goal = graph.objects().last().map(|(id, _)| u64::from(id.0)).unwrap();
     let mock = openai_mock(json!({"goal_object": goal, "relevant": []}).to_string()).await;
@@ -290,7 +290,7 @@ async fn a_query_with_vlm_true_lets_the_servers_vlm_choose_the_goal() {
         })
         .unwrap();
     let mut c = config(&tmp.path().join("unused"));
-    c.graph = Some(tmp.path().join("build/graph.json"));
+    c.graph = Some(crate::built_dir().join("graph.json"));
     c.vlm = vlm;
     let server = start(c).await;
     let client = Client::new(server.addr, None);

@@ -46,11 +46,23 @@ pub async fn start(config: ServerConfig) -> RunningServer {
     zing3d_server::start(config).await.unwrap()
 }
 
-/// `zing3d build` of the living room, every 5th frame, chunks of 10, replayed answers.
-pub fn built_graph(out: &Path) -> SceneGraph {
-    // The build runs its own async runtime: off the test's runtime threads.
-    let out = out.to_path_buf();
-    std::thread::spawn(move || build_on_this_thread(&out)).join().unwrap()
+/// Where [`built_graph`] builds (its `run_report.json`, `map.yaml`, ...).
+pub fn built_dir() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("server-living-room")
+}
+
+/// `zing3d build` of the living room, every 5th frame, chunks of 10, replayed answers: built once per
+/// test binary, into a folder of the test target directory.
+pub fn built_graph() -> SceneGraph {
+    static BUILT: std::sync::OnceLock<SceneGraph> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let out = built_dir();
+            let _ = std::fs::remove_dir_all(&out);
+            // The build runs its own async runtime: off the test's runtime threads.
+            std::thread::spawn(move || build_on_this_thread(&out)).join().unwrap()
+        })
+        .clone()
 }
 
 fn build_on_this_thread(out: &Path) -> SceneGraph {

@@ -24,7 +24,7 @@ fn object_ids(g: &SceneGraph) -> BTreeSet<u64> {
 async fn streaming_the_living_room_gives_the_graph_of_build_and_subscribers_see_every_change_in_order() {
     let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
-    let expected_graph = built_graph(&tmp.path().join("build"));
+    let expected_graph = built_graph();
     let expected = canonical(expected_graph.clone());
     let server = start(config(&tmp.path().join("store"))).await;
     let client = Client::new(server.addr, None);
@@ -86,9 +86,10 @@ async fn streaming_the_living_room_gives_the_graph_of_build_and_subscribers_see_
     }
     assert_eq!(seen, object_ids(&served));
     let report_merges: usize = {
-        let report: Value =
-            serde_json::from_str(&std::fs::read_to_string(tmp.path().join("build/run_report.json")).unwrap())
-                .unwrap();
+        let report: Value = serde_json::from_str(
+            &std::fs::read_to_string(crate::built_dir().join("run_report.json")).unwrap(),
+        )
+        .unwrap();
         report["chunks"]
             .as_array()
             .unwrap()
@@ -125,7 +126,7 @@ async fn streaming_the_living_room_gives_the_graph_of_build_and_subscribers_see_
     }
     let (status, _) = client.get(&format!("/api/v1/sessions/{id}/export/xlsx")).await;
     assert_eq!(status, 404);
-    let build_map = tmp.path().join("build/map.yaml");
+    let build_map = crate::built_dir().join("map.yaml");
     let (status, v) = client.get(&format!("/api/v1/sessions/{id}/map")).await;
     if build_map.is_file() {
         assert_eq!(status, 200, "{v}");
@@ -155,7 +156,7 @@ async fn streaming_the_living_room_gives_the_graph_of_build_and_subscribers_see_
 async fn a_dataset_on_the_servers_disk_maps_to_the_graph_of_build() {
     let _serial = crate::serial().await;
     let tmp = tempfile::tempdir().unwrap();
-    let expected = canonical(built_graph(&tmp.path().join("build")));
+    let expected = canonical(built_graph());
     let mut c = config(&tmp.path().join("store"));
     c.datasets_root = Some(crate::data_dir());
     let server = start(c).await;
