@@ -260,8 +260,14 @@ pub(crate) fn answer_inner(
     options: &QueryOptions,
     forced: Option<Chosen>,
 ) -> Result<QueryResult> {
-    if options.robot_radius_m < 0.0 || options.target_max_m <= 0.0 {
-        return Err(QueryError::InvalidArgument("robot radius and target distance must be positive".into()));
+    // Written so that NaN fails too (a NaN radius used to pass `< 0.0` and inflate nothing).
+    if !(options.robot_radius_m.is_finite() && options.robot_radius_m >= 0.0)
+        || !(options.target_max_m.is_finite() && options.target_max_m > 0.0)
+    {
+        return Err(QueryError::InvalidArgument(format!(
+            "robot_radius_m must be a finite number >= 0 (got {}) and target_max_m one > 0 (got {})",
+            options.robot_radius_m, options.target_max_m
+        )));
     }
     let room_types: Vec<String> = graph.rooms().map(|(_, r)| r.room_type.clone()).collect();
     let parsed = rank::parse(query, &room_types);
@@ -614,4 +620,25 @@ fn distance_to_rect(r: &[f64; 4], q: [f64; 2]) -> f64 {
 fn object_radius(o: &zing3d_graph::ObjectNode) -> f64 {
     let e = o.bbox().extent();
     0.5 * (e.x * e.x + e.y * e.y + e.z * e.z).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_nan_robot_radius_is_refused() {
+        let graph = zing3d_graph::SceneGraph::new(zing3d_graph::GraphConfig::default()).expect("graph");
+        for (radius, target) in
+            [(f64::NAN, 1.0), (-0.1, 1.0), (0.2, f64::NAN), (0.2, 0.0), (f64::INFINITY, 1.0)]
+        {
+            let options =
+                QueryOptions { robot_radius_m: radius, target_max_m: target, ..QueryOptions::default() };
+            let err = answer(&graph, None, "go near the sofa", None, &options).expect_err("refused");
+            assert!(
+                matches!(err, QueryError::InvalidArgument(ref m) if m.contains("robot_radius_m")),
+                "{err}"
+            );
+        }
+    }
 }
