@@ -261,9 +261,9 @@ pub(crate) fn answer_inner(
     forced: Option<Chosen>,
 ) -> Result<QueryResult> {
     // Written so that NaN fails too (a NaN radius used to pass `< 0.0` and inflate nothing).
-    if !(options.robot_radius_m.is_finite() && options.robot_radius_m >= 0.0)
-        || !(options.target_max_m.is_finite() && options.target_max_m > 0.0)
-    {
+    let radius_ok = options.robot_radius_m.is_finite() && options.robot_radius_m >= 0.0;
+    let target_ok = options.target_max_m.is_finite() && options.target_max_m > 0.0;
+    if !(radius_ok && target_ok) {
         return Err(QueryError::InvalidArgument(format!(
             "robot_radius_m must be a finite number >= 0 (got {}) and target_max_m one > 0 (got {})",
             options.robot_radius_m, options.target_max_m
