@@ -312,7 +312,7 @@ fn the_live_viewer_page_shows_a_served_graph_and_answers_a_query() {
     let Some(chromium) = chromium_or_skip(test) else { return };
     let tmp = tempfile::tempdir().unwrap();
     let graph_path = built_living_room();
-    let graph = SceneGraph::from_json_str(&std::fs::read_to_string(&graph_path).unwrap()).unwrap();
+    let graph = SceneGraph::from_json_str(&std::fs::read_to_string(graph_path).unwrap()).unwrap();
     let ids: BTreeSet<String> = graph.objects().map(|(id, _)| id.0.to_string()).collect();
     let label = graph.objects().next().map(|(_, o)| o.label().to_string()).expect("the graph has objects");
     let token = "serve-client-test-token-3f9a";
