@@ -526,43 +526,11 @@ fn seen_inside_share(views: &ObjectViews<'_>, cand: &ObjectNode, min_points: usi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use zing3d_geometry::WorldUp;
-    use zing3d_geometry::nalgebra::Point3;
     use zing3d_graph::{GraphConfig, Observation};
 
     use zing3d_vocab::HeadNounSimilarity;
 
-    /// A box-shaped surface sample: points on the faces selected by `faces` (x-, x+, y-, y+, z+).
-    fn shell(min: [f32; 3], max: [f32; 3], faces: [bool; 5]) -> PointCloud {
-        let mut pts = Vec::new();
-        let step = 0.02f32;
-        let n = |a: f32, b: f32| ((b - a) / step).round() as i32;
-        for i in 0..=n(min[0], max[0]) {
-            for j in 0..=n(min[1], max[1]) {
-                for k in 0..=n(min[2], max[2]) {
-                    let p = [min[0] + i as f32 * step, min[1] + j as f32 * step, min[2] + k as f32 * step];
-                    let on = [
-                        faces[0] && i == 0,
-                        faces[1] && i == n(min[0], max[0]),
-                        faces[2] && j == 0,
-                        faces[3] && j == n(min[1], max[1]),
-                        faces[4] && k == n(min[2], max[2]),
-                    ];
-                    if on.iter().any(|&b| b) {
-                        pts.push(Point3::new(p[0], p[1], p[2]));
-                    }
-                }
-            }
-        }
-        PointCloud::from_points(pts)
-    }
-
-    fn node(label: &str, cloud: PointCloud, chunk: u32) -> ObjectNode {
-        let mut n = ObjectNode::from_cloud(label, cloud, WorldUp::z_up()).unwrap();
-        n.category = "furniture".into();
-        n.sources.insert(zing3d_graph::ChunkSource { chunk, chunk_object: 1 });
-        n
-    }
+    use crate::test_frame::{node, shell};
 
     /// A graph of one object and what association reads beside it.
     struct Fixture {

@@ -552,6 +552,7 @@ impl Mapper {
 mod tests {
     use super::*;
     use crate::association::ObjectUncertainty;
+    use crate::test_frame::{node, shell};
 
     #[test]
     fn the_engine_and_its_graph_have_one_voxel_size() {
@@ -567,38 +568,6 @@ mod tests {
     use zing3d_graph::GraphConfig;
     use zing3d_graph::{ObjectNode, Observation};
     use zing3d_scene2d::ChunkObject;
-
-    /// A box-shaped surface sample: points on the faces selected by `faces` (x-, x+, y-, y+, z+).
-    fn shell(min: [f32; 3], max: [f32; 3], faces: [bool; 5]) -> PointCloud {
-        let mut pts = Vec::new();
-        let step = 0.02f32;
-        let n = |a: f32, b: f32| ((b - a) / step).round() as i32;
-        for i in 0..=n(min[0], max[0]) {
-            for j in 0..=n(min[1], max[1]) {
-                for k in 0..=n(min[2], max[2]) {
-                    let p = [min[0] + i as f32 * step, min[1] + j as f32 * step, min[2] + k as f32 * step];
-                    let on = [
-                        faces[0] && i == 0,
-                        faces[1] && i == n(min[0], max[0]),
-                        faces[2] && j == 0,
-                        faces[3] && j == n(min[1], max[1]),
-                        faces[4] && k == n(min[2], max[2]),
-                    ];
-                    if on.iter().any(|&b| b) {
-                        pts.push(Point3::new(p[0], p[1], p[2]));
-                    }
-                }
-            }
-        }
-        PointCloud::from_points(pts)
-    }
-
-    fn node(label: &str, cloud: PointCloud, chunk: u32) -> ObjectNode {
-        let mut n = ObjectNode::from_cloud(label, cloud, WorldUp::z_up()).unwrap();
-        n.category = "furniture".into();
-        n.sources.insert(zing3d_graph::ChunkSource { chunk, chunk_object: 1 });
-        n
-    }
 
     /// The outcome recorded for `--explain` is what happened: a mis-grounded object kept because the
     /// drop is off is a new object, not "dropped".
