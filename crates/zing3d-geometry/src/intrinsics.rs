@@ -91,12 +91,12 @@ impl PinholeIntrinsics {
     }
 
     /// Intrinsics from what a camera description gives (a dataset manifest, a session request): `fx`
-    /// (with `fy` defaulting to `fx`, and the principal point to the image centre), or `hfov_deg`, a
-    /// horizontal field of view in degrees, but not both.
+    /// (with `fy` defaulting to `fx`) or `hfov_deg`, a horizontal field of view in degrees, but not
+    /// both; the principal point is the image centre where it is not given.
     ///
     /// # Errors
-    /// [`GeometryError::InvalidIntrinsics`] for neither or both, a principal point or `fy` with a
-    /// field of view, or values that describe no camera.
+    /// [`GeometryError::InvalidIntrinsics`] for neither or both, `fy` with a field of view, or values
+    /// that describe no camera.
     pub fn from_description(
         width: u32,
         height: u32,
@@ -111,7 +111,10 @@ impl PinholeIntrinsics {
                 let k = Self::centred(width, height, fx, fy.unwrap_or(fx))?;
                 Self::new(width, height, k.fx, k.fy, cx.unwrap_or(k.cx), cy.unwrap_or(k.cy))
             }
-            (None, None, None, None, Some(h)) => Self::from_hfov(width, height, h.to_radians()),
+            (None, None, cx, cy, Some(h)) => {
+                let k = Self::from_hfov(width, height, h.to_radians())?;
+                Self::new(width, height, k.fx, k.fy, cx.unwrap_or(k.cx), cy.unwrap_or(k.cy))
+            }
             _ => Err(GeometryError::InvalidIntrinsics(
                 "give fx (and optionally fy, cx, cy) or hfov_deg, not both".into(),
             )),
@@ -214,7 +217,7 @@ mod tests {
         for bad in [
             PinholeIntrinsics::from_description(640, 480, None, None, (None, None), None),
             PinholeIntrinsics::from_description(640, 480, Some(500.0), None, (None, None), Some(90.0)),
-            PinholeIntrinsics::from_description(640, 480, None, None, (Some(1.0), None), Some(90.0)),
+            PinholeIntrinsics::from_description(640, 480, None, Some(500.0), (None, None), Some(90.0)),
             PinholeIntrinsics::from_description(640, 480, Some(f64::NAN), None, (None, None), None),
         ] {
             assert!(matches!(bad, Err(GeometryError::InvalidIntrinsics(_))), "{bad:?}");

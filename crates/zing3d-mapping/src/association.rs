@@ -97,6 +97,7 @@ impl ObjectUncertainty {
 
 /// The evidence about one candidate, and the verdict.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(from = "compat::EvidenceRecord")]
 pub struct Evidence {
     /// The graph object considered.
     pub candidate: u32,
@@ -126,7 +127,6 @@ pub struct Evidence {
     pub same_room: Option<bool>,
     /// Geometric overlap as the rules read it: the point overlap, or the box overlap a little
     /// discounted ([`BOX_OVERLAP_WEIGHT`]), whichever is larger.
-    #[serde(default)]
     pub overlap: f64,
     /// The rule that decided (the first of the ladder that applies).
     pub rule: Rule,
@@ -168,6 +168,90 @@ impl Evidence {
                 "too far: overlap {:.2}, gap {:.2} m, centroids {:.2} m (tolerance {:.2} m)",
                 self.overlap, self.gap_m, self.centroid_distance_m, self.tolerance_m
             ),
+        }
+    }
+}
+
+/// Reading records written before the rule was a value (`accepted`, `verdict` in words and
+/// `same_surface` instead of `rule`), as `--explain` checkpoints of earlier runs hold them.
+mod compat {
+    use serde::Deserialize;
+
+    use super::{Evidence, Rule};
+
+    /// [`Evidence`] as stored, old or new.
+    #[derive(Deserialize)]
+    pub(super) struct EvidenceRecord {
+        candidate: u32,
+        candidate_label: String,
+        label: f64,
+        description: f64,
+        point_overlap: f64,
+        box_overlap: f64,
+        gap_m: f64,
+        centroid_distance_m: f64,
+        size_m: f64,
+        tolerance_m: f64,
+        crowded: bool,
+        seen_inside: Option<f64>,
+        same_room: Option<bool>,
+        #[serde(default)]
+        overlap: Option<f64>,
+        #[serde(default)]
+        rule: Option<Rule>,
+        score: f64,
+        #[serde(default)]
+        verdict: Option<String>,
+        #[serde(default)]
+        same_surface: bool,
+    }
+
+    /// The rule an old record's words name (each rule's words began the same way).
+    fn rule_of_verdict(verdict: &str, same_surface: bool) -> Rule {
+        const PREFIXES: [(&str, Rule); 11] = [
+            ("one frame showed both", Rule::ShownTogether),
+            ("labels unrelated", Rule::LabelsUnrelated),
+            ("point overlap", Rule::PointOverlapAlone),
+            ("related label (", Rule::RelatedLabelTooLittleOverlap),
+            ("several of this kind", Rule::Crowded),
+            ("adjacent part", Rule::AdjacentPart),
+            ("centroids", Rule::WithinTolerance),
+            ("seen outside", Rule::SeenOutside),
+            ("too far", Rule::TooFar),
+            ("overlap", Rule::SameKindOverlap),
+            ("", Rule::TooFar),
+        ];
+        if same_surface {
+            return Rule::SameSurface;
+        }
+        if verdict.starts_with("overlap") && verdict.contains("related label") {
+            return Rule::RelatedLabelOverlap;
+        }
+        PREFIXES.iter().find(|(p, _)| verdict.starts_with(p)).map_or(Rule::TooFar, |(_, r)| *r)
+    }
+
+    impl From<EvidenceRecord> for Evidence {
+        fn from(r: EvidenceRecord) -> Self {
+            let rule =
+                r.rule.unwrap_or_else(|| rule_of_verdict(r.verdict.as_deref().unwrap_or(""), r.same_surface));
+            Evidence {
+                overlap: r.overlap.unwrap_or(r.point_overlap.max(super::BOX_OVERLAP_WEIGHT * r.box_overlap)),
+                candidate: r.candidate,
+                candidate_label: r.candidate_label,
+                label: r.label,
+                description: r.description,
+                point_overlap: r.point_overlap,
+                box_overlap: r.box_overlap,
+                gap_m: r.gap_m,
+                centroid_distance_m: r.centroid_distance_m,
+                size_m: r.size_m,
+                tolerance_m: r.tolerance_m,
+                crowded: r.crowded,
+                seen_inside: r.seen_inside,
+                same_room: r.same_room,
+                rule,
+                score: r.score,
+            }
         }
     }
 }
@@ -220,7 +304,7 @@ impl Rule {
 }
 
 /// Everything [`decide`] needs besides the two objects.
-pub struct Context<'a> {
+pub(crate) struct Context<'a> {
     /// Thresholds.
     pub config: &'a AssociationConfig,
     /// Voxel size of the graph's clouds, metres.
@@ -233,7 +317,7 @@ pub struct Context<'a> {
 
 /// The label similarity of two objects: the best over their [`TOP_LABELS`] voted labels, lowered by
 /// [`CATEGORY_CLASH_FACTOR`] when their (informative) categories differ.
-pub fn label_similarity(sim: &dyn LabelSimilarity, a: &ObjectNode, b: &ObjectNode) -> f64 {
+pub(crate) fn label_similarity(sim: &dyn LabelSimilarity, a: &ObjectNode, b: &ObjectNode) -> f64 {
     let top = |n: &ObjectNode| {
         let mut v: Vec<(&str, u32)> = n.label_votes().iter().collect();
         v.sort_by(|x, y| y.1.cmp(&x.1).then(x.0.cmp(y.0)));
@@ -254,7 +338,7 @@ pub fn label_similarity(sim: &dyn LabelSimilarity, a: &ObjectNode, b: &ObjectNod
 }
 
 /// Size of an object: its box's largest side, metres.
-pub fn object_size(n: &ObjectNode) -> f64 {
+pub(crate) fn object_size(n: &ObjectNode) -> f64 {
     let e = n.bbox().extent();
     e.x.max(e.y).max(e.z)
 }
@@ -262,7 +346,7 @@ pub fn object_size(n: &ObjectNode) -> f64 {
 /// What the caller measured of a pair before judging it (the cheap vetoes first: the expensive
 /// evidence is only gathered for plausible candidates).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Measured {
+pub(crate) struct Measured {
     /// [`label_similarity`] of the two.
     pub label: f64,
     /// [`shown_side_by_side`] of the two.
@@ -276,7 +360,7 @@ pub struct Measured {
 }
 
 /// Judges one candidate on what was measured of the pair.
-pub fn decide(
+pub(crate) fn decide(
     ctx: &Context<'_>,
     node: &ObjectNode,
     node_sigma_m: f64,
@@ -361,7 +445,7 @@ pub fn decide(
 
 /// Whether one frame of one chunk boxed both objects (the VLM told them apart there); with
 /// `whole_chunk`, whether any chunk listed both.
-pub fn shown_side_by_side(a: &ObjectNode, b: &ObjectNode, whole_chunk: bool) -> bool {
+pub(crate) fn shown_side_by_side(a: &ObjectNode, b: &ObjectNode, whole_chunk: bool) -> bool {
     let shared: Vec<u32> =
         a.sources.iter().filter(|s| b.sources.iter().any(|t| t.chunk == s.chunk)).map(|s| s.chunk).collect();
     if shared.is_empty() {

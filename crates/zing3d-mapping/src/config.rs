@@ -3,6 +3,8 @@
 use std::fmt::Display;
 
 use serde::{Deserialize, Serialize};
+use zing3d_geometry::WorldUp;
+use zing3d_graph::GraphConfig;
 
 use crate::error::{MappingError, Result};
 use crate::grounding::{DepthLayerConfig, GroundingKind};
@@ -250,6 +252,14 @@ pub struct MappingConfig {
     pub rooms: RoomConfig,
     /// Record every association decision with its evidence in the chunk reports.
     pub explain: bool,
+}
+
+impl MappingConfig {
+    /// The configuration of the graph this engine builds: its object clouds at the lift's voxel size
+    /// (`lift.voxel_m`, the one voxel size), over the world's `up`.
+    pub fn graph_config(&self, world_up: WorldUp) -> GraphConfig {
+        GraphConfig { world_up, voxel_size_m: self.lift.voxel_m, ..GraphConfig::default() }
+    }
 }
 
 impl MappingConfig {

@@ -39,6 +39,7 @@ pub use association::{
 };
 pub use config::{AssociationConfig, CentroidConfig, CentroidMethod, MappingConfig, RoomConfig};
 pub use error::{MappingError, Result};
+// The label similarity the engine compares labels with (`Mapper::with_similarity`), from the vocabulary.
 pub use grounding::{
     BoxDepthGrounder, DepthLayerConfig, Grounder, Grounding, GroundingKind, InstanceGrounder, MaskGrounder,
     grounder,
@@ -52,3 +53,4 @@ pub use report::{
     ObjectPreview, Outcome, Stage, StageTimings,
 };
 pub use structure::{Structure, StructureConfig, StructureState};
+pub use zing3d_vocab::{HeadNounSimilarity, LabelSimilarity};

@@ -170,6 +170,11 @@ pub fn clean(
     let removed = before - cloud.len();
     Ok(Lifted { cloud, support, view_points, removed })
 }
+/// An object's confidence grows with the views that grounded it, `1 - exp(-views / this)`: 0.28 for
+/// one view, 0.63 for three, 0.96 for ten (a whole chunk): an object seen once may be a
+/// hallucination, one seen across the chunk rarely is.
+const CONFIDENCE_VIEWS: f64 = 3.0;
+
 /// The lift step of the engine: a grounded chunk object becomes a graph node with its centroid
 /// evidence and position uncertainty.
 pub(crate) struct ObjectLifter<'a> {
@@ -257,7 +262,7 @@ impl ObjectLifter<'_> {
         node.category = object.category.clone();
         node.descriptions.push(object.description.clone());
         node.sources.insert(zing3d_graph::ChunkSource { chunk: ci as u32, chunk_object: object.id });
-        node.confidence = 1.0 - (-(groundings.len() as f64) / 3.0).exp();
+        node.confidence = 1.0 - (-(groundings.len() as f64) / CONFIDENCE_VIEWS).exp();
         for ((i, g), n) in groundings.iter().zip(&lifted.view_points) {
             let b = object.views.iter().find(|v| v.frame == *i).map(|v| v.box_px);
             node.observations.push(Observation {

@@ -19,7 +19,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_geometry::{Frame, PointCloud, Pose, WorldUp};
-use zing3d_graph::{CheckStatus, GraphConfig, ObjectId, SceneGraph};
+use zing3d_graph::{CheckStatus, ObjectId, SceneGraph};
 use zing3d_scene2d::{ChunkGraph, ChunkObject, PredicateKind, normalize_predicate};
 
 use crate::association::{Associator, Rule};
@@ -64,14 +64,6 @@ impl ChunkWork {
                 (a != b).then_some((a, b, p))
             })
             .collect();
-    }
-}
-
-impl MappingConfig {
-    /// The configuration of the graph this engine builds: its object clouds at the lift's voxel size
-    /// (`lift.voxel_m`, the one voxel size), over the world's `up`.
-    pub fn graph_config(&self, world_up: WorldUp) -> GraphConfig {
-        GraphConfig { world_up, voxel_size_m: self.lift.voxel_m, ..GraphConfig::default() }
     }
 }
 
@@ -356,9 +348,9 @@ impl Mapper {
         out
     }
 
-    /// Finds the graph object the lifted object is, merges it there or inserts it; returns its id
-    /// (`None` when it was dropped as mis-grounded on another object's surface), whether it was merged,
-    /// and the decision's record (with [`MappingConfig::explain`]).
+    /// Finds the graph object the lifted object is, merges it there or inserts it; returns where it
+    /// went ([`Placed`]: merged, new, or dropped as mis-grounded on another object's surface) and the
+    /// decision's record (with [`MappingConfig::explain`]).
     fn associate_and_merge(
         &mut self,
         lifted: LiftedObject,

@@ -12,7 +12,7 @@ use zing3d_graph::{ObjectId, RoomId};
 
 #[cfg(doc)]
 use crate::MappingConfig;
-use crate::association::{Evidence, ObjectUncertainty};
+use crate::association::{Evidence, ObjectUncertainty, Rule};
 use crate::grounding::Grounding;
 use crate::structure::StructureState;
 
@@ -175,6 +175,7 @@ impl Outcome {
 
 /// One association decision and its evidence (recorded when [`MappingConfig::explain`] is set).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(from = "AssociationRecordStored")]
 pub struct AssociationRecord {
     /// Which pass decided.
     pub stage: Stage,
@@ -190,6 +191,42 @@ pub struct AssociationRecord {
     pub merged_into: Option<u32>,
     /// Every candidate considered, with its evidence and verdict.
     pub candidates: Vec<Evidence>,
+}
+
+/// [`AssociationRecord`] as stored: records written before the outcome was a value lack `outcome`
+/// (and named the stage in words); theirs is what the old words said.
+#[derive(Deserialize)]
+struct AssociationRecordStored {
+    stage: Stage,
+    chunk_object: Option<u32>,
+    object: Option<u32>,
+    label: String,
+    #[serde(default)]
+    outcome: Option<Outcome>,
+    merged_into: Option<u32>,
+    candidates: Vec<Evidence>,
+}
+
+impl From<AssociationRecordStored> for AssociationRecord {
+    fn from(r: AssociationRecordStored) -> Self {
+        let outcome = r.outcome.unwrap_or(match (r.merged_into, r.stage) {
+            (Some(_), _) => Outcome::Merged,
+            (None, Stage::Heal) => Outcome::KeptApart,
+            (None, Stage::Associate) if r.candidates.iter().any(|e| e.rule == Rule::SameSurface) => {
+                Outcome::Dropped
+            }
+            (None, Stage::Associate) => Outcome::New,
+        });
+        Self {
+            stage: r.stage,
+            chunk_object: r.chunk_object,
+            object: r.object,
+            label: r.label,
+            outcome,
+            merged_into: r.merged_into,
+            candidates: r.candidates,
+        }
+    }
 }
 
 impl AssociationRecord {
@@ -282,4 +319,52 @@ pub struct ObjectPreview {
     pub carved_voxels: usize,
     /// Position uncertainty of this observation, metres.
     pub sigma_m: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A record as `--explain` checkpoints held it before the rule and outcome were values.
+    const OLD_RECORD: &str = r#"{"stage":"associate","chunk_object":2,"object":null,"label":"chair",
+        "merged_into":null,"candidates":[{"candidate":4,"candidate_label":"chair","label":1.0,
+        "description":0.0,"point_overlap":0.4,"box_overlap":0.9,"gap_m":0.0,"centroid_distance_m":0.1,
+        "size_m":0.5,"tolerance_m":0.1,"crowded":false,"seen_inside":null,"same_room":null,
+        "accepted":false,"verdict":"one frame showed both, yet they lie on one surface",
+        "score":2.0,"same_surface":true},{"candidate":5,"candidate_label":"sofa",
+        "label":0.1,"description":0.0,"point_overlap":0.0,"box_overlap":0.0,"gap_m":1.0,
+        "centroid_distance_m":2.0,"size_m":0.5,"tolerance_m":0.1,"crowded":false,"seen_inside":null,
+        "same_room":null,"accepted":false,"verdict":"labels unrelated (0.10 < 0.15)","score":0.1}]}"#;
+
+    #[test]
+    fn records_of_earlier_runs_read_with_their_rule_and_outcome() {
+        let old: AssociationRecord = serde_json::from_str(OLD_RECORD).unwrap();
+        let rules: Vec<Rule> = old.candidates.iter().map(|e| e.rule).collect();
+        assert_eq!(rules, [Rule::SameSurface, Rule::LabelsUnrelated]);
+        assert_eq!((old.stage, old.outcome), (Stage::Associate, Outcome::Dropped));
+        assert_eq!(old.candidates[0].overlap, 0.9 * 0.9);
+        // A record written now reads back as it was.
+        let text = serde_json::to_string(&old).unwrap();
+        assert!(
+            text.contains("\"rule\":\"same_surface\"") && text.contains("\"outcome\":\"dropped\""),
+            "{text}"
+        );
+        assert_eq!(serde_json::from_str::<AssociationRecord>(&text).unwrap(), old);
+        for (verdict, rule) in [
+            ("overlap 0.80 with the same kind of label", Rule::SameKindOverlap),
+            ("overlap 0.80 with a related label", Rule::RelatedLabelOverlap),
+            ("point overlap 0.90 alone", Rule::PointOverlapAlone),
+            ("related label (0.50) without enough overlap (0.10)", Rule::RelatedLabelTooLittleOverlap),
+            ("several of this kind close together: overlap needed", Rule::Crowded),
+            ("adjacent part (0.10 m gap), seen inside the boxes (0.90)", Rule::AdjacentPart),
+            ("centroids 0.10 m apart, within the tolerance 0.20 m", Rule::WithinTolerance),
+            ("seen outside the boxes (0.10)", Rule::SeenOutside),
+            ("too far: overlap 0.00, gap 1.00 m", Rule::TooFar),
+            ("one frame showed both", Rule::ShownTogether),
+        ] {
+            let text = OLD_RECORD.replace("labels unrelated (0.10 < 0.15)", verdict);
+            let r: AssociationRecord = serde_json::from_str(&text).unwrap();
+            assert_eq!(r.candidates[1].rule, rule, "{verdict}");
+        }
+    }
 }

@@ -56,8 +56,8 @@ fn living_room() -> (Vec<Vec<Frame>>, Vec<ChunkGraph>, WorldUp) {
 }
 
 fn new_mapper(up: WorldUp) -> Mapper {
-    let config = GraphConfig { world_up: up, ..GraphConfig::default() };
-    Mapper::new(SceneGraph::new(config).expect("graph"), MappingConfig::default()).expect("mapper")
+    let mapping = MappingConfig::default();
+    Mapper::new(SceneGraph::new(mapping.graph_config(up)).expect("graph"), mapping).expect("mapper")
 }
 
 /// A graph with `n` small synthetic objects on a grid around (and away from) the living room.

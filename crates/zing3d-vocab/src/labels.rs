@@ -138,7 +138,7 @@ pub fn normalize_label(label: &str) -> String {
 }
 
 /// Plurals that the suffix rules of [`singular`] get wrong.
-const IRREGULAR_PLURALS: [(&str, &str); 28] = [
+const IRREGULAR_PLURALS: [(&str, &str); 34] = [
     ("people", "person"),
     ("children", "child"),
     ("men", "man"),
@@ -167,6 +167,12 @@ const IRREGULAR_PLURALS: [(&str, &str); 28] = [
     ("ties", "tie"),
     ("pies", "pie"),
     ("hoodies", "hoodie"),
+    ("niches", "niche"),
+    ("caches", "cache"),
+    ("skis", "ski"),
+    ("taxis", "taxi"),
+    ("kiwis", "kiwi"),
+    ("radii", "radius"),
 ];
 
 /// Words ending in "s" that are not plurals (or have no singular).
@@ -374,6 +380,8 @@ mod tests {
             ("stoves", "stove"),
             ("shoes", "shoe"),
             ("people", "person"),
+            ("niches", "niche"),
+            ("skis", "ski"),
             ("glass", "glass"),
             ("cactus", "cactus"),
             ("lens", "lens"),

@@ -175,7 +175,8 @@ fn run_with_timeout(
 fn built_living_room() -> &'static Path {
     static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     BUILT.get_or_init(|| {
-        let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli-living-room");
+        let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("cli-living-room-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
         build_living_room(&out)
     })

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use serde::Deserialize;
 use zing3d_datasets::{Dataset, Frame, ReadOptions};
 use zing3d_geometry::nalgebra::Point3;
-use zing3d_graph::{GraphConfig, SceneGraph};
+use zing3d_graph::SceneGraph;
 use zing3d_mapping::{Mapper, MappingConfig};
 use zing3d_scene2d::{ChunkObject, ObjectView, PixelBox};
 
@@ -115,8 +115,7 @@ fn chunk_object(o: &LabelledObject, frames: &[Frame]) -> ChunkObject {
 /// A mapper whose structure model has seen the sequence up to and including `frames` (every 20th
 /// source frame before them, as a run would have seen them all).
 fn mapper_after(d: &Dataset, frames: &[Frame], config: MappingConfig) -> Mapper {
-    let graph_config = GraphConfig { world_up: d.world_up(), ..Default::default() };
-    let mut m = Mapper::new(SceneGraph::new(graph_config).unwrap(), config).unwrap();
+    let mut m = Mapper::new(SceneGraph::new(config.graph_config(d.world_up())).unwrap(), config).unwrap();
     let first: usize = frames[0].name.trim_start_matches("frame-").parse().unwrap();
     let earlier: Vec<Frame> =
         (0..first).step_by(20).map(|n| frame_named(d, &format!("frame-{n:06}"))).collect();

@@ -29,7 +29,8 @@ struct LivingRoom {
 fn living_room() -> &'static LivingRoom {
     static BUILT: OnceLock<LivingRoom> = OnceLock::new();
     BUILT.get_or_init(|| {
-        let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pipeline-living-room");
+        let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("pipeline-living-room-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
         let icl = data_dir().join("icl_livingroom1");
         let overrides = zing3d_vlm::VlmOverrides {

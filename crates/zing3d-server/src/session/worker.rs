@@ -53,7 +53,17 @@ impl Session {
             .answers_from(&self.id, ci)
             .ok()
             .and_then(|a| a.into_iter().find(|(c, _)| *c == ci))
-            .and_then(|(_, text)| serde_json::from_str::<StoredOutcome>(&text).ok());
+            .and_then(|(_, text)| {
+                serde_json::from_str::<StoredOutcome>(&text)
+                    .map_err(|e| {
+                        tracing::warn!(
+                            session = %self.id,
+                            chunk = ci,
+                            "the stored answer does not read ({e}): asking the VLM again"
+                        );
+                    })
+                    .ok()
+            });
         if let Some(outcome) = stored {
             return Ready { frames, warnings, outcome };
         }

@@ -48,7 +48,8 @@ pub async fn start(config: ServerConfig) -> RunningServer {
 
 /// Where [`built_graph`] builds (its `run_report.json`, `map.yaml`, ...).
 pub fn built_dir() -> std::path::PathBuf {
-    std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("server-living-room")
+    std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("server-living-room-{}", std::process::id()))
 }
 
 /// `zing3d build` of the living room, every 5th frame, chunks of 10, replayed answers: built once per
