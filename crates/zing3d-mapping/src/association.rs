@@ -40,6 +40,9 @@ use zing3d_vocab::{LabelSimilarity, description_similarity};
 /// furniture against "chair" as decor): a clash is evidence against, not a veto, since VLMs assign
 /// categories less reliably than labels.
 pub const CATEGORY_CLASH_FACTOR: f64 = 0.7;
+/// The category the VLM gives when none fits (zing3d_scene2d::CATEGORIES' catch-all): it says
+/// nothing about what an object is, so it never clashes.
+pub(crate) const UNINFORMATIVE_CATEGORY: &str = "other";
 /// Labels compared per object: the top voted ones (a node seen often carries the synonyms each chunk
 /// gave it; beyond the third they are rare misnamings).
 pub const TOP_LABELS: usize = 3;
@@ -330,7 +333,7 @@ pub(crate) fn label_similarity(sim: &dyn LabelSimilarity, a: &ObjectNode, b: &Ob
             best = best.max(sim.similarity(x, y));
         }
     }
-    let informative = |c: &str| !c.is_empty() && c != "other";
+    let informative = |c: &str| !c.is_empty() && c != UNINFORMATIVE_CATEGORY;
     if informative(&a.category) && informative(&b.category) && a.category != b.category {
         best *= CATEGORY_CLASH_FACTOR;
     }

@@ -16,6 +16,14 @@ const VALLEY_MIDDLE_SHARE: f32 = 0.6;
 /// middle still shows.
 const VALLEY_WINDOWS: usize = 4;
 
+/// The narrowest layer width the histogram bins, metres (a 0 or negative setting cannot make bins of
+/// no width).
+const MIN_LAYER_WIDTH_M: f32 = 1e-3;
+
+/// A peak's mass is counted this many bins either side of it (three bins, three quarters of a
+/// layer width, with [`BINS_PER_LAYER`] = 4).
+const PEAK_HALF_WINDOW_BINS: i64 = 1;
+
 /// Bins per layer width in the depth histogram of [`dominant_depths`].
 const BINS_PER_LAYER: i64 = 4;
 
@@ -35,7 +43,7 @@ pub(crate) fn dominant_depths(
         return Vec::new();
     }
     depths.sort_by(f32::total_cmp);
-    let delta = f64::from(width_at_1m.max(1e-3)) / BINS_PER_LAYER as f64;
+    let delta = f64::from(width_at_1m.max(MIN_LAYER_WIDTH_M)) / BINS_PER_LAYER as f64;
     let bin_of = |d: f32| (f64::from(d.max(NEAREST_LAYER_DEPTH_M)).ln() / delta).floor() as i64;
     let (first, last) = (bin_of(depths[0]), bin_of(depths[depths.len() - 1]));
     let n = (last - first + 1) as usize;
@@ -45,7 +53,7 @@ pub(crate) fn dominant_depths(
     }
     // Peaks of the mass within three bins (three quarters of a layer width): narrow enough that a
     // surface 1.2 layer widths behind another still makes its own peak.
-    let half = 1;
+    let half = PEAK_HALF_WINDOW_BINS;
     let mass = |b: i64| -> usize {
         (b - half..=b + half).filter(|&x| x >= 0 && x < n as i64).map(|x| counts[x as usize]).sum()
     };

@@ -237,7 +237,7 @@ fn grow_layer<F: Fn(u32, u32) -> bool>(
                 continue;
             }
             let nd = at(nu, nv);
-            if nd > 0.0 && (nd - d).abs() > 2.0 * step {
+            if nd > 0.0 && (nd - d).abs() > MIXED_PIXEL_JUMPS * step {
                 edge = true;
             }
             let outside = nu < x0 || nu >= x1 || nv < y0 || nv >= y1;
@@ -369,7 +369,8 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
     // The object is about as deep as its box is wide: bound a layer by the box's metric size.
     let bounds_of = |seed: f32| {
         let size_m = (view.box_px.width_px() / k.fx).max(view.box_px.height_px() / k.fy) as f32 * seed;
-        let max_offset = (cfg.depth_extent_factor * size_m).max(4.0 * cfg.discontinuity(seed));
+        let max_offset =
+            (cfg.depth_extent_factor * size_m).max(MIN_EXTENT_DISCONTINUITIES * cfg.discontinuity(seed));
         (seed - max_offset, seed + max_offset)
     };
     let grow = |seed: f32, region, bounds| {
@@ -416,6 +417,15 @@ fn depth_layers<F: Fn(u32, u32) -> bool>(
 
 /// Depth samples taken from a box for its histogram, at most (about).
 const MAX_SAMPLES: f64 = 6000.0;
+
+/// A pixel whose depth jumps from a grid neighbour's by more than this many growth steps (the
+/// discontinuity that stops growth) is a mixed pixel at a depth edge, half foreground, half
+/// background: it is grown through but not kept. Twice a step leaves a surface's own slope alone.
+const MIXED_PIXEL_JUMPS: f32 = 2.0;
+
+/// A layer reaches at least this many discontinuities in front of and behind its seed, however
+/// small its box: a small or thin object still spans its sensor's depth noise.
+const MIN_EXTENT_DISCONTINUITIES: f32 = 4.0;
 
 /// Fewer valid depth samples than this in the box's centre make no histogram: the whole box is
 /// sampled instead (a thin or ring-shaped object, a centre lost to depth holes).
