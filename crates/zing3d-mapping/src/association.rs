@@ -533,11 +533,11 @@ fn seen_inside_share(views: &ObjectViews<'_>, cand: &ObjectNode, min_points: usi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use zing3d_graph::{GraphConfig, Observation};
+    use zing3d_graph::GraphConfig;
 
     use zing3d_vocab::HeadNounSimilarity;
 
-    use crate::test_frame::{node, shell};
+    use crate::test_frame::{node, seen_in, shell};
 
     /// A graph of one object and what association reads beside it.
     struct Fixture {
@@ -610,17 +610,6 @@ mod tests {
     #[test]
     fn objects_one_frame_showed_side_by_side_are_never_merged() {
         let all = [true; 5];
-        let seen_in = |mut n: ObjectNode, frame: u32| {
-            n.observations.push(Observation {
-                chunk: 3,
-                frame_index: frame,
-                frame_name: format!("{frame}"),
-                bbox_px: [0.0; 4],
-                mask_pixels: 100,
-                num_points: 100,
-            });
-            n
-        };
         let m = mapper_with(seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 30));
         let same_frame = seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 30);
         assert_eq!(m.find_match(&same_frame, 0.04).0, None);

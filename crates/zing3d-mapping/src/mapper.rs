@@ -544,7 +544,7 @@ impl Mapper {
 mod tests {
     use super::*;
     use crate::association::ObjectUncertainty;
-    use crate::test_frame::{node, shell};
+    use crate::test_frame::{node, seen_in, shell};
 
     #[test]
     fn the_engine_and_its_graph_have_one_voxel_size() {
@@ -558,7 +558,7 @@ mod tests {
         assert!(err.contains("lift.voxel_m") && err.contains("voxel_size_m"), "{err}");
     }
     use zing3d_graph::GraphConfig;
-    use zing3d_graph::{ObjectNode, Observation};
+    use zing3d_graph::ObjectNode;
     use zing3d_scene2d::ChunkObject;
 
     /// The outcome recorded for `--explain` is what happened: a mis-grounded object kept because the
@@ -566,17 +566,6 @@ mod tests {
     #[test]
     fn the_recorded_outcome_is_what_happened_to_the_object() {
         let all = [true; 5];
-        let seen_in = |mut n: ObjectNode, frame: u32| {
-            n.observations.push(Observation {
-                chunk: 3,
-                frame_index: frame,
-                frame_name: format!("{frame}"),
-                bbox_px: [0.0; 4],
-                mask_pixels: 100,
-                num_points: 100,
-            });
-            n
-        };
         let chair = seen_in(node("chair", shell([0.0, 0.0, 0.0], [0.5, 0.5, 0.9], all), 3), 30);
         // The same frame's second chair grounded on the first one's back.
         let sliver = || seen_in(node("chair", shell([0.0, 0.5, 0.5], [0.5, 0.52, 0.9], all), 3), 30);

@@ -62,3 +62,16 @@ pub(crate) fn node(label: &str, cloud: PointCloud, chunk: u32) -> ObjectNode {
     n.sources.insert(zing3d_graph::ChunkSource { chunk, chunk_object: 1 });
     n
 }
+
+/// `n` with an observation in frame `frame` of chunk 3 (where the tests' nodes come from).
+pub(crate) fn seen_in(mut n: ObjectNode, frame: u32) -> ObjectNode {
+    n.observations.push(zing3d_graph::Observation {
+        chunk: 3,
+        frame_index: frame,
+        frame_name: format!("{frame}"),
+        bbox_px: [0.0; 4],
+        mask_pixels: 100,
+        num_points: 100,
+    });
+    n
+}
