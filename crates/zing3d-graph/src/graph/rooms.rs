@@ -1,0 +1,187 @@
+//! The room layer of [`SceneGraph`]: rooms, their objects, extents and adjacency (traversals).
+
+use zing3d_geometry::Aabb;
+
+use crate::error::{GraphError, Result};
+use crate::ids::{ObjectId, RoomId};
+use crate::room::RoomNode;
+
+use super::{SceneGraph, next_id};
+
+impl SceneGraph {
+    /// Adds a room and returns its new id (ids increase and are never reused).
+    ///
+    /// # Panics
+    /// When every room id has been handed out ([`GraphError::IdsExhausted`]), which only a loaded file
+    /// claiming `next_room_id: 4294967295` can lead to; [`SceneGraph::try_insert_room`] returns the error
+    /// instead.
+    pub fn insert_room(&mut self, room: RoomNode) -> RoomId {
+        match self.try_insert_room(room) {
+            Ok(id) => id,
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// [`SceneGraph::insert_room`], failing with [`GraphError::IdsExhausted`] (the graph unchanged) when
+    /// every room id has been handed out.
+    pub fn try_insert_room(&mut self, room: RoomNode) -> Result<RoomId> {
+        let id = RoomId(self.next_room);
+        self.next_room = next_id(self.next_room, "room")?;
+        self.rooms.insert(id, room);
+        self.changes.rooms.mark_added(id);
+        Ok(id)
+    }
+
+    /// The room with this id.
+    pub fn room(&self, id: RoomId) -> Option<&RoomNode> {
+        self.rooms.get(&id)
+    }
+
+    /// The room with this id, for editing (recorded as an update).
+    pub fn room_mut(&mut self, id: RoomId) -> Option<&mut RoomNode> {
+        let room = self.rooms.get_mut(&id)?;
+        self.changes.rooms.mark_updated(id);
+        Some(room)
+    }
+
+    /// Whether the graph holds this room.
+    pub fn contains_room(&self, id: RoomId) -> bool {
+        self.rooms.contains_key(&id)
+    }
+
+    /// Number of rooms.
+    pub fn num_rooms(&self) -> usize {
+        self.rooms.len()
+    }
+
+    /// Rooms in id order.
+    pub fn rooms(&self) -> impl Iterator<Item = (RoomId, &RoomNode)> {
+        self.rooms.iter().map(|(&id, r)| (id, r))
+    }
+
+    /// The objects in a room, in id order (none for an unknown room).
+    pub fn room_objects(&self, id: RoomId) -> impl Iterator<Item = ObjectId> + '_ {
+        self.room_members.get(&id).into_iter().flatten().copied()
+    }
+
+    /// Removes a room: its objects move to no room and its adjacencies go.
+    pub fn remove_room(&mut self, id: RoomId) -> Option<RoomNode> {
+        let room = self.rooms.remove(&id)?;
+        for obj in self.room_members.remove(&id).unwrap_or_default() {
+            if let Some(n) = self.objects.get_mut(&obj) {
+                n.room = None;
+                self.changes.objects.mark_updated(obj);
+            }
+        }
+        let keys: Vec<(RoomId, RoomId)> =
+            self.room_adjacency.keys().filter(|(a, b)| *a == id || *b == id).copied().collect();
+        for k in keys {
+            self.room_adjacency.remove(&k);
+            self.changes.room_edges.mark_removed(k);
+        }
+        self.changes.rooms.mark_removed(id);
+        Some(room)
+    }
+
+    /// Merges room `gone` into room `keep`, which are one room: `gone`'s objects move to `keep`, the
+    /// extents are joined, `gone`'s adjacencies to other rooms are added to `keep`'s (their one between
+    /// the two goes) and `gone` is removed. `keep` keeps its type and instance number.
+    pub fn merge_rooms(&mut self, keep: RoomId, gone: RoomId) -> Result<()> {
+        self.check_room_pair(keep, gone, "cannot be merged into itself")?;
+        let members: Vec<ObjectId> = self.room_objects(gone).collect();
+        for id in members {
+            self.set_object_room(id, Some(keep))?;
+        }
+        let moved: Vec<(RoomId, u32)> = self
+            .room_adjacency
+            .iter()
+            .filter_map(|(&(a, b), &c)| match (a == gone, b == gone) {
+                (true, _) if b != keep => Some((b, c)),
+                (_, true) if a != keep => Some((a, c)),
+                _ => None,
+            })
+            .collect();
+        for (other, count) in moved {
+            self.add_traversals(keep, other, count);
+        }
+        let extent = self.rooms.get(&gone).and_then(|r| r.extent);
+        if let Some(e) = extent
+            && let Some(room) = self.room_mut(keep)
+        {
+            room.extent = Some(room.extent.map_or(e, |k| k.union(&e)));
+        }
+        self.remove_room(gone);
+        Ok(())
+    }
+
+    /// Sets a room's extent to the union of its objects' boxes (those with finite coordinates) and
+    /// returns it; `None` (extent unchanged) when no member has a finite box.
+    pub fn fit_room_extent(&mut self, id: RoomId) -> Result<Option<Aabb>> {
+        if !self.rooms.contains_key(&id) {
+            return Err(GraphError::UnknownRoom(id));
+        }
+        let extent = self
+            .room_objects(id)
+            .filter_map(|o| self.objects.get(&o))
+            .map(|n| n.geometry.bbox)
+            .filter(|b| b.min.iter().chain(b.max.iter()).all(|v| v.is_finite()))
+            .reduce(|a, b| a.union(&b));
+        if let Some(e) = extent
+            && let Some(room) = self.room_mut(id)
+        {
+            room.extent = Some(e);
+        }
+        Ok(extent)
+    }
+
+    /// Records that the robot moved directly between two rooms (adds one traversal to their adjacency).
+    pub fn add_room_adjacency(&mut self, a: RoomId, b: RoomId) -> Result<()> {
+        self.check_room_pair(a, b, "cannot be adjacent to itself")?;
+        self.add_traversals(a, b, 1);
+        Ok(())
+    }
+
+    /// Both rooms exist and are two rooms; `to_itself` ends the error for a room given twice.
+    fn check_room_pair(&self, a: RoomId, b: RoomId, to_itself: &str) -> Result<()> {
+        for r in [a, b] {
+            if !self.rooms.contains_key(&r) {
+                return Err(GraphError::UnknownRoom(r));
+            }
+        }
+        if a == b {
+            return Err(GraphError::InvalidArgument(format!("{a} {to_itself}")));
+        }
+        Ok(())
+    }
+
+    /// Adds `count` traversals to the adjacency of two known, distinct rooms, recording the change.
+    fn add_traversals(&mut self, a: RoomId, b: RoomId, count: u32) {
+        let key = (a.min(b), a.max(b));
+        let traversals = self.room_adjacency.entry(key).or_insert(0);
+        let new = *traversals == 0;
+        *traversals = traversals.saturating_add(count);
+        if new {
+            self.changes.room_edges.mark_added(key);
+        } else {
+            self.changes.room_edges.mark_updated(key);
+        }
+    }
+
+    /// Traversals between two rooms (in either order), `None` if never adjacent.
+    pub fn room_adjacency(&self, a: RoomId, b: RoomId) -> Option<u32> {
+        self.room_adjacency.get(&(a.min(b), a.max(b))).copied()
+    }
+
+    /// Room adjacencies as `((smaller id, larger id), traversals)`, in key order.
+    pub fn room_adjacencies(&self) -> impl Iterator<Item = ((RoomId, RoomId), u32)> + '_ {
+        self.room_adjacency.iter().map(|(&k, &c)| (k, c))
+    }
+
+    /// Removes an adjacency, returning its traversal count.
+    pub fn remove_room_adjacency(&mut self, a: RoomId, b: RoomId) -> Option<u32> {
+        let key = (a.min(b), a.max(b));
+        let c = self.room_adjacency.remove(&key)?;
+        self.changes.room_edges.mark_removed(key);
+        Some(c)
+    }
+}
