@@ -11,7 +11,7 @@ use zing3d_vocab::{PredicateKind, converse_predicate, normalize_predicate};
 
 use super::TruthEvalConfig;
 use super::matching::Prepared;
-use super::report::{EdgeDetail, EdgeVerdict, NodeVerdict};
+use super::report::{EdgeDetail, EdgeVerdict};
 use crate::truth::SceneTruth;
 
 /// [`EdgeDetail::canonical`] of the viewpoint-dependent kinds, taken as one: the truth has no
@@ -76,12 +76,13 @@ fn truth_facts(truth: &SceneTruth) -> BTreeSet<(u32, Meaning, u32)> {
 
 /// Step 5 of [`super::evaluate_truth`]: every kept predicate of the graph's relations, in
 /// (subject, object, predicate) order, judged between the truth objects its ends stand for
-/// (`node_truth`: verdict and index into `prepared`).
+/// (`node_truth`: an index into `prepared` for every correctly labelled node, the others being
+/// unmatched ends).
 pub(super) fn judge_edges(
     graph: &SceneGraph,
     truth: &SceneTruth,
     prepared: &[Prepared<'_>],
-    node_truth: &BTreeMap<ObjectId, (NodeVerdict, Option<usize>)>,
+    node_truth: &BTreeMap<ObjectId, usize>,
     cfg: &TruthEvalConfig,
 ) -> Vec<EdgeDetail> {
     let facts = truth_facts(truth);
@@ -90,9 +91,7 @@ pub(super) fn judge_edges(
         .filter(|(_, m, _)| m.kind == PredicateKind::Semantic)
         .map(|(_, m, _)| m.text.clone())
         .collect();
-    let matched = |id: ObjectId| -> Option<usize> {
-        node_truth.get(&id).and_then(|(v, t)| if v.is_correct_object() { *t } else { None })
-    };
+    let matched = |id: ObjectId| -> Option<usize> { node_truth.get(&id).copied() };
     let mut out = Vec::new();
     for ((s, o), relation) in graph.relations() {
         for (predicate, _) in relation.live_predicates() {

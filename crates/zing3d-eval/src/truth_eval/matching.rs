@@ -10,7 +10,7 @@ use zing3d_graph::{ObjectId, ObjectNode, SceneGraph};
 
 use super::TruthEvalConfig;
 use super::labels::{LabelRule, node_accepts, normalize_label};
-use super::report::{NodeDetail, NodeVerdict, TruthDetail, TruthShare, TruthStatus};
+use super::report::{NodeDetail, NodeVerdict, TruthDetail, TruthShare, TruthStatus, is_correct_object};
 use crate::truth::{SceneTruth, TruthObject};
 
 /// Sides of the covered box ([`NodeDetail`] ranking) are floored at this, metres, so flat objects
@@ -158,6 +158,17 @@ fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
+/// The box's extents along x, y, z, metres.
+fn extent_m(b: &Aabb) -> [f64; 3] {
+    let e = b.extent();
+    [e.x, e.y, e.z]
+}
+
+/// [`extent_m`] when all three are finite.
+fn finite_extent(b: &Aabb) -> Option<[f64; 3]> {
+    Some(extent_m(b)).filter(|e| e.iter().all(|v| v.is_finite()))
+}
+
 /// The seen truth objects, in truth order, with their geometry prepared once (`margin_m` grows the
 /// pre-filter boxes).
 pub(super) fn prepare(truth: &SceneTruth, margin_m: f64) -> Vec<Prepared<'_>> {
@@ -176,15 +187,16 @@ pub(super) fn prepare(truth: &SceneTruth, margin_m: f64) -> Vec<Prepared<'_>> {
         .collect()
 }
 
-/// What matching found: the node and truth details of the report, and each node's verdict with the
-/// truth object it stands for (an index into the prepared list), which the edges are judged by.
+/// What matching found: the node and truth details of the report, and the truth object (an index
+/// into the prepared list) each correctly labelled node stands for, which the edges are judged by.
 pub(super) struct Matching {
     /// Per node, in id order.
     pub(super) node_details: Vec<NodeDetail>,
     /// Per truth object, in truth order.
     pub(super) truth_details: Vec<TruthDetail>,
-    /// Each node's verdict and chosen truth object.
-    pub(super) node_truth: BTreeMap<ObjectId, (NodeVerdict, Option<usize>)>,
+    /// The truth object of every node that is a real object correctly labelled (`correct`, or a
+    /// `duplicate` whose label fits).
+    pub(super) node_truth: BTreeMap<ObjectId, usize>,
     /// Seen truth objects with a primary match.
     pub(super) matched: usize,
 }
@@ -267,11 +279,20 @@ pub(super) fn match_nodes(
     // 4. Verdicts and node details.
     let room_of_truth = |t: &TruthObject| truth.room(t.room).map(|r| normalize_label(&r.room_type));
     let mut node_details = Vec::with_capacity(evals.len());
-    let mut node_truth: BTreeMap<ObjectId, (NodeVerdict, Option<usize>)> = BTreeMap::new();
+    let mut node_truth: BTreeMap<ObjectId, usize> = BTreeMap::new();
     for (ni, e) in evals.iter().enumerate() {
         let accepts = |o: &&Overlap| node_accepts(e.node, prepared[o.truth].object, cfg.label_rule);
         let primary = primary_of_node.get(&ni).copied();
+        // A candidate whose object fits the label; for a node that is not primary, that object has a
+        // primary (the greedy pass took another node for it).
         let duplicate_of = e.overlaps.iter().filter(|o| is_candidate(o)).find(accepts).copied();
+        // The object holding the largest share of the node (ties: truth order), when the pair is a
+        // candidate and the object has a primary: the node mostly lies on an object already found.
+        let mostly_on_matched = e
+            .overlaps
+            .first()
+            .filter(|o| is_candidate(o) && primary_of_truth.contains_key(&o.truth))
+            .copied();
         let mislabelled_in = e.overlaps.iter().find(|o| is_candidate(o)).copied();
         let (verdict, chosen) = if e.wrong_merge {
             (NodeVerdict::WrongMerge, primary.or_else(|| e.overlaps.first().copied()))
@@ -279,12 +300,17 @@ pub(super) fn match_nodes(
             (NodeVerdict::Correct, primary)
         } else if duplicate_of.is_some() {
             (NodeVerdict::Duplicate, duplicate_of)
+        } else if mostly_on_matched.is_some() {
+            // Its label does not fit (else `duplicate_of` would be this very overlap).
+            (NodeVerdict::Duplicate, mostly_on_matched)
         } else if mislabelled_in.is_some() {
             (NodeVerdict::Mislabelled, mislabelled_in)
         } else {
             (NodeVerdict::Spurious, None)
         };
         let t = chosen.map(|o| prepared[o.truth].object);
+        let label_fits = t.is_some_and(|t| node_accepts(e.node, t, cfg.label_rule));
+        let correct_object = is_correct_object(verdict, label_fits);
         let is_primary = primary.is_some();
         let (centroid_error_m, box_iou) = match (is_primary, t) {
             (true, Some(t)) => (
@@ -294,11 +320,13 @@ pub(super) fn match_nodes(
             _ => (None, None),
         };
         let room_type = e.node.room().and_then(|r| graph.room(r)).map(|r| r.room_type.clone());
-        let room_correct = match (verdict.is_correct_object(), &room_type, t) {
+        let room_correct = match (correct_object, &room_type, t) {
             (true, Some(rt), Some(t)) => Some(room_of_truth(t).is_some_and(|tr| tr == normalize_label(rt))),
             _ => None,
         };
-        node_truth.insert(e.id, (verdict, chosen.map(|o| o.truth)));
+        if let Some(o) = chosen.filter(|_| correct_object) {
+            node_truth.insert(e.id, o.truth);
+        }
         node_details.push(NodeDetail {
             node: e.id,
             label: e.node.label().to_owned(),
@@ -307,10 +335,12 @@ pub(super) fn match_nodes(
             truth_label: t.map(|t| t.label.clone()),
             overlap: chosen.map(|o| o.share),
             primary: is_primary,
+            label_fits,
             vote_compatible: t.is_some_and(|t| node_accepts(e.node, t, LabelRule::AnyVote)),
             from_cloud: e.from_cloud,
             centroid_error_m,
             box_iou,
+            box_extent_m: finite_extent(e.node.bbox()),
             room_type,
             room_correct,
             covers: e
@@ -327,10 +357,12 @@ pub(super) fn match_nodes(
     let mut truth_details = Vec::with_capacity(truth.objects.len());
     for object in &truth.objects {
         let idx = index_of.get(&object.id).copied();
-        let nodes_with = |v: NodeVerdict| -> Vec<ObjectId> {
+        // Non-primary nodes standing for this object with the verdict, and a label that fits or not.
+        let nodes_with = |v: NodeVerdict, label_fits: Option<bool>| -> Vec<ObjectId> {
             node_details
                 .iter()
                 .filter(|d| d.verdict == v && d.truth == Some(object.id) && !d.primary)
+                .filter(|d| label_fits.is_none_or(|fits| d.label_fits == fits))
                 .map(|d| d.node)
                 .collect()
         };
@@ -338,7 +370,7 @@ pub(super) fn match_nodes(
             evals.iter().filter(|e| idx.is_some_and(|i| e.merged.contains(&i))).map(|e| e.id).collect();
         let primary = idx.and_then(|i| primary_of_truth.get(&i));
         let primary_detail = primary.and_then(|(ni, _)| node_details.get(*ni));
-        let mislabelled = nodes_with(NodeVerdict::Mislabelled);
+        let mislabelled = nodes_with(NodeVerdict::Mislabelled, None);
         let status = if idx.is_none() {
             TruthStatus::Unseen
         } else if primary.is_some() {
@@ -355,12 +387,14 @@ pub(super) fn match_nodes(
             label: object.label.clone(),
             status,
             primary: primary_detail.map(|d| d.node),
-            duplicates: nodes_with(NodeVerdict::Duplicate),
+            duplicates: nodes_with(NodeVerdict::Duplicate, None),
+            duplicates_mislabelled: nodes_with(NodeVerdict::Duplicate, Some(false)),
             merged_into,
             mislabelled,
             overlap: primary.map(|(_, o)| o.share),
             centroid_error_m: primary_detail.and_then(|d| d.centroid_error_m),
             box_iou: primary_detail.and_then(|d| d.box_iou),
+            box_extent_m: extent_m(&object.aabb()),
             volume_m3: object.obb.volume_m3(),
         });
     }
@@ -372,6 +406,7 @@ pub(super) fn match_nodes(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::EdgeVerdict;
     use crate::fixtures::{
         box_cloud, cloud_of_truth, empty_graph, eval, exact_graph, kitchen, node_from, object, truth_of,
         verdict,
@@ -401,6 +436,125 @@ mod tests {
         assert_eq!(r.object_count_ratio, Some(1.25));
         let text = r.to_string();
         assert!(text.contains("duplicated truth objects (1)"), "{text}");
+        let line = format!(
+            "truth 1 \"dining table\": primary node {} \"table\"; duplicates {} \"coffee table\"\n",
+            big.0, small.0
+        );
+        assert!(text.contains(&line), "{text}");
+        assert!(r.node(small).expect("node").label_fits && r.duplicates_mislabelled == 0);
+    }
+
+    /// A sofa (accepting "couch") and three nodes on it, as the synthetic scenes show.
+    fn sofa_with_three_nodes() -> (SceneTruth, SceneGraph, [ObjectId; 3]) {
+        let sofa = object(1, "sofa", &["couch"], [0.0, 0.0, 0.4], [1.0, 0.45, 0.4]);
+        let truth = truth_of(vec![sofa.clone()], &[]);
+        let mut g = empty_graph();
+        let couch = g.insert_object(node_from("couch", cloud_of_truth(&sofa)));
+        let chair = g.insert_object(node_from("lounge chair", box_cloud([0.6, 0.0, 0.4], [0.3, 0.4, 0.35])));
+        let cushion = g.insert_object(node_from("cushion", box_cloud([-0.5, 0.0, 0.75], [0.25, 0.2, 0.05])));
+        (truth, g, [couch, chair, cushion])
+    }
+
+    #[test]
+    fn extra_nodes_on_a_matched_object_are_duplicates_whatever_their_label() {
+        let (truth, g, [couch, chair, cushion]) = sofa_with_three_nodes();
+        let r = eval(&g, &truth);
+        let d = |id| r.node(id).expect("node");
+        assert_eq!(
+            (d(couch).verdict, d(couch).primary, d(couch).label_fits),
+            (NodeVerdict::Correct, true, true)
+        );
+        for id in [chair, cushion] {
+            assert_eq!(
+                (d(id).verdict, d(id).truth, d(id).label_fits),
+                (NodeVerdict::Duplicate, Some(1), false)
+            );
+            assert!(!d(id).is_correct_object() && !d(id).primary, "{r}");
+        }
+        assert_eq!((r.correct, r.duplicates, r.duplicates_mislabelled, r.mislabelled), (1, 2, 2, 0), "{r}");
+        let sofa = r.truth(1).expect("sofa");
+        assert_eq!(sofa.status, TruthStatus::Matched);
+        assert_eq!(
+            (sofa.duplicates.clone(), sofa.duplicates_mislabelled.clone()),
+            (vec![chair, cushion], vec![chair, cushion])
+        );
+        assert!(sofa.mislabelled.is_empty());
+        // Node precision as under the earlier rule, which called both extra nodes mislabelled: only the
+        // couch is a real object correctly labelled. The distinct precision is the same here.
+        assert_eq!((r.node_precision, r.distinct_node_precision), (Some(1.0 / 3.0), Some(1.0 / 3.0)));
+        assert!(!r.is_exact());
+        let text = r.to_string();
+        let line = format!(
+            "truth 1 \"sofa\": primary node {} \"couch\"; duplicates {} \"lounge chair\" (label does not fit), \
+             {} \"cushion\" (label does not fit)\n",
+            couch.0, chair.0, cushion.0
+        );
+        assert!(text.contains(&line), "{text}");
+        assert!(text.contains("duplicates 2 (2 with a label that does not fit)"), "{text}");
+        assert!(!text.contains("mislabelled nodes"), "{text}");
+        let json = serde_json::to_value(&r).expect("serializes");
+        assert_eq!(json["duplicates_mislabelled"], 2);
+        assert_eq!(json["node_details"][1]["label_fits"], false);
+        assert_eq!(
+            json["truth_details"][0]["duplicates_mislabelled"],
+            serde_json::json!([chair.0, cushion.0])
+        );
+    }
+
+    #[test]
+    fn chairs_on_a_matched_table_are_its_duplicates_and_their_edges_stay_unjudged() {
+        let truth = kitchen();
+        let (mut g, ids) = exact_graph(&truth);
+        // Two "chair" nodes inside the table's box and a 4 cm slab of its top labelled table.
+        let left = g.insert_object(node_from("chair", box_cloud([-0.4, 0.0, 0.4], [0.1, 0.1, 0.3])));
+        let right = g.insert_object(node_from("chair", box_cloud([0.4, 0.0, 0.4], [0.1, 0.1, 0.3])));
+        let slab = g.insert_object(node_from("table", box_cloud([0.0, 0.0, 0.78], [0.5, 0.3, 0.02])));
+        // Would be wrong if judged: the lamp stands 3 m away.
+        g.add_relation(left, "next to", ids[3], 1).expect("objects exist");
+        let r = eval(&g, &truth);
+        for id in [left, right, slab] {
+            assert_eq!(verdict(&r, id), NodeVerdict::Duplicate, "{r}");
+        }
+        let table = r.truth(1).expect("table");
+        assert_eq!((table.primary, table.duplicates.clone()), (Some(ids[0]), vec![left, right, slab]));
+        assert_eq!(table.duplicates_mislabelled, [left, right]);
+        assert!(r.node(slab).expect("node").label_fits);
+        assert_eq!(
+            (r.nodes, r.correct, r.duplicates, r.duplicates_mislabelled, r.mislabelled),
+            (7, 4, 3, 2, 0)
+        );
+        // Under the earlier rule: 4 correct + the slab, the chairs mislabelled. The same value now.
+        assert_eq!(r.node_precision, Some(5.0 / 7.0));
+        assert_eq!(r.distinct_node_precision, Some(4.0 / 7.0));
+        // A node whose label does not fit is no end of a judged edge, as when it was mislabelled.
+        assert_eq!(r.edge_details.len(), 1);
+        assert_eq!(r.edge_details[0].verdict, EdgeVerdict::Unmatched, "{r}");
+        assert_eq!(r.edge_precision, None);
+    }
+
+    #[test]
+    fn a_wrong_label_on_an_object_without_primary_stays_mislabelled() {
+        // Most of the cushion node lies on the armchair, which no node matches; the rest on the sofa,
+        // which the couch matches. The armchair holds the largest share, so the node is mislabelled
+        // there, not a duplicate of the sofa.
+        let sofa = object(1, "sofa", &["couch"], [0.0, 0.0, 0.4], [1.0, 0.45, 0.4]);
+        let armchair = object(2, "armchair", &[], [2.0, 0.0, 0.4], [0.4, 0.4, 0.4]);
+        let truth = truth_of(vec![sofa.clone(), armchair], &[]);
+        let mut g = empty_graph();
+        let couch = g.insert_object(node_from("couch", cloud_of_truth(&sofa)));
+        // x from 0.6 to 2.2: 0.45 m on the sofa (to 1.05 with the margin), 0.65 m on the armchair.
+        let cushion = g.insert_object(node_from("cushion", box_cloud([1.4, 0.0, 0.4], [0.8, 0.2, 0.2])));
+        let r = eval(&g, &truth);
+        let d = r.node(cushion).expect("node");
+        assert_eq!(d.covers.iter().map(|c| c.truth).collect::<Vec<_>>(), [2, 1], "{d:?}");
+        assert!(d.covers.iter().all(|c| c.share >= 0.2), "both are candidates: {d:?}");
+        assert_eq!((d.verdict, d.truth, d.label_fits), (NodeVerdict::Mislabelled, Some(2), false), "{r}");
+        assert_eq!(verdict(&r, couch), NodeVerdict::Correct);
+        assert_eq!((r.duplicates, r.duplicates_mislabelled, r.mislabelled), (0, 0, 1));
+        assert_eq!(r.truth(2).map(|t| t.status), Some(TruthStatus::Mislabelled));
+        assert_eq!(r.truth(2).map(|t| t.mislabelled.clone()), Some(vec![cushion]));
+        assert!(r.truth(1).is_some_and(|t| t.duplicates.is_empty()));
+        assert_eq!(r.node_precision, Some(0.5));
     }
 
     #[test]
@@ -478,7 +632,7 @@ mod tests {
         let r = eval(&g, &truth);
         let d = r.node(mug).expect("node");
         assert_eq!((d.verdict, d.truth, d.vote_compatible), (NodeVerdict::Mislabelled, Some(2), true));
-        assert!(!d.verdict.is_correct_object());
+        assert!(!d.is_correct_object() && !d.label_fits);
         assert_eq!(r.truth(2).expect("mug").status, TruthStatus::Mislabelled);
         assert_eq!((r.mislabelled, r.matched, r.node_precision), (1, 3, Some(0.75)));
         assert!(r.to_string().contains("a losing vote names it"));

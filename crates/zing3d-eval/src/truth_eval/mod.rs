@@ -100,9 +100,12 @@ impl Default for TruthEvalConfig {
 ///    [`TruthObject::accepts_label`](crate::TruthObject::accepts_label)).
 ///    They are taken greedily by covered volume, then share, clean nodes before wrong merges, node id,
 ///    truth order; each node and each truth object is used once. The pair taken is the primary match.
-/// 4. **Verdicts.** Wrong merge, else correct (primary), else duplicate (a candidate whose object is
-///    taken), else mislabelled (share or centroid test passes with an object that rejects the label),
-///    else spurious.
+/// 4. **Verdicts.** Wrong merge, else correct (primary), else duplicate with a fitting label (a
+///    candidate whose object is taken), else duplicate whose label does not fit (the object holding
+///    the node's largest share is a candidate and has a primary: the node mostly lies on an object
+///    already found), else mislabelled (share or centroid test passes with an object that rejects
+///    the label), else spurious. [`NodeDetail::label_fits`] tells the two kinds of duplicate apart;
+///    `node_precision` counts only the first.
 /// 5. **Rooms, edges, errors** as the [`TruthReport`] fields say.
 ///
 /// ```
@@ -145,6 +148,8 @@ pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalCon
     let count = |v: NodeVerdict| node_details.iter().filter(|d| d.verdict == v).count();
     let correct = count(NodeVerdict::Correct);
     let duplicates = count(NodeVerdict::Duplicate);
+    let duplicates_mislabelled =
+        node_details.iter().filter(|d| d.verdict == NodeVerdict::Duplicate && !d.label_fits).count();
     let nodes = node_details.len();
     let seen = prepared.len();
     let rooms_judged = node_details.iter().filter(|d| d.room_correct.is_some()).count();
@@ -164,10 +169,12 @@ pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalCon
         missed: seen - matched,
         correct,
         duplicates,
+        duplicates_mislabelled,
         wrong_merges: count(NodeVerdict::WrongMerge),
         mislabelled: count(NodeVerdict::Mislabelled),
         spurious: count(NodeVerdict::Spurious),
-        node_precision: ratio(correct + duplicates, nodes),
+        // Correct nodes and duplicates whose label fits: a wrong name is not rewarded.
+        node_precision: ratio(correct + duplicates - duplicates_mislabelled, nodes),
         distinct_node_precision: ratio(correct, nodes),
         recall: ratio(matched, seen),
         object_count_ratio: ratio(nodes, seen),

@@ -11,6 +11,11 @@ use super::TruthEvalConfig;
 
 /// Most entries of each failure list that `Display` prints.
 const MAX_LISTED: usize = 10;
+/// Most entries of the worst-box-IoU failure list that `Display` prints.
+const MAX_LISTED_IOU: usize = 5;
+/// A primary match whose box IoU is under this is listed as a failure ("worst box IoU"): 0.5 is the
+/// usual least IoU for a detection to count (PASCAL VOC), and an exact graph lists none.
+pub(super) const POOR_BOX_IOU: f64 = 0.5;
 
 /// How one graph node fares against the truth.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -18,12 +23,15 @@ const MAX_LISTED: usize = 10;
 pub enum NodeVerdict {
     /// The primary match of a truth object, label compatible, not a wrong merge.
     Correct,
-    /// Label compatible with a truth object it lies in, whose primary match is another node.
+    /// An extra node on a truth object whose primary match is another node: a match candidate of
+    /// that object whose label fits it, or else a node whose largest share lies in it (whatever its
+    /// label; [`NodeDetail::label_fits`] tells the two apart).
     Duplicate,
     /// Covers two or more truth objects named by its label votes (see `docs/eval.md`), whether or not
     /// it is a primary match.
     WrongMerge,
-    /// Lies in a truth object (a match candidate by overlap) but no such object accepts its label.
+    /// Lies in a truth object (a match candidate by overlap) but no such object accepts its label, and
+    /// the object holding its largest share has no primary match (else it is a duplicate).
     Mislabelled,
     /// Lies in no truth object: most of it is background, or an unseen or absent object.
     Spurious,
@@ -41,10 +49,19 @@ impl NodeVerdict {
         }
     }
 
-    /// Whether the node is a real object correctly labelled (counts for [`TruthReport::node_precision`]).
-    pub fn is_correct_object(&self) -> bool {
+    /// Whether the node stands for a truth object it was matched to or duplicates (`correct` or
+    /// `duplicate`), whatever its label. Whether it is also *correctly labelled* is
+    /// [`NodeDetail::is_correct_object`].
+    pub fn is_found_object(&self) -> bool {
         matches!(self, Self::Correct | Self::Duplicate)
     }
+}
+
+/// Whether a node with this verdict and label fit is a real object correctly labelled: `correct`, or
+/// `duplicate` with a fitting label. Counts for [`TruthReport::node_precision`], room precision and
+/// the ends of judged edges.
+pub(super) fn is_correct_object(verdict: NodeVerdict, label_fits: bool) -> bool {
+    verdict.is_found_object() && label_fits
 }
 
 /// What became of one truth object.
@@ -95,8 +112,9 @@ pub struct NodeDetail {
     pub label: String,
     /// The verdict.
     pub verdict: NodeVerdict,
-    /// The truth object it stands for: its primary match, else the object it duplicates, else the one
-    /// holding most of it.
+    /// The truth object it stands for: its primary match, else the object it duplicates, else (a
+    /// mislabelled node) its first candidate by share, else (a wrong merge) the object holding most of
+    /// it; `None` for a spurious node.
     pub truth: Option<u32>,
     /// That truth object's label.
     pub truth_label: Option<String>,
@@ -104,6 +122,11 @@ pub struct NodeDetail {
     pub overlap: Option<f64>,
     /// Whether the node is the primary match of `truth`.
     pub primary: bool,
+    /// Whether `truth` accepts the node's label under the config's [`LabelRule`](super::LabelRule):
+    /// always for `correct` nodes, for a `duplicate` when its label fits the object it duplicates
+    /// (false when it is a duplicate only because most of it lies on a matched object), never for
+    /// `mislabelled` and `spurious` nodes; for a `wrong_merge`, whether its `truth` accepts its label.
+    pub label_fits: bool,
     /// Whether any of its label votes (winner or not) names `truth`.
     pub vote_compatible: bool,
     /// Whether the node's overlap was measured on its cloud (else on its box).
@@ -112,12 +135,23 @@ pub struct NodeDetail {
     pub centroid_error_m: Option<f64>,
     /// IoU of the node's and the truth's axis-aligned boxes (primary matches only).
     pub box_iou: Option<f64>,
+    /// Extents of the node's axis-aligned box along world x, y, z, metres (`None` when not finite).
+    pub box_extent_m: Option<[f64; 3]>,
     /// Room type of the room node it hangs under, if any.
     pub room_type: Option<String>,
-    /// Whether `room_type` is the truth object's room type (correct and duplicate nodes with a room).
+    /// Whether `room_type` is the truth object's room type (correct nodes and duplicates whose label
+    /// fits, with a room).
     pub room_correct: Option<bool>,
     /// The truth objects it overlaps, largest share first (at most 5).
     pub covers: Vec<TruthShare>,
+}
+
+impl NodeDetail {
+    /// Whether the node is a real object correctly labelled: `correct`, or a `duplicate` whose label
+    /// fits ([`Self::label_fits`]). These count for [`TruthReport::node_precision`].
+    pub fn is_correct_object(&self) -> bool {
+        is_correct_object(self.verdict, self.label_fits)
+    }
 }
 
 /// One truth object and the nodes on it.
@@ -131,11 +165,14 @@ pub struct TruthDetail {
     pub status: TruthStatus,
     /// Its primary match.
     pub primary: Option<ObjectId>,
-    /// Duplicate nodes on it.
+    /// Duplicate nodes on it, whatever their label.
     pub duplicates: Vec<ObjectId>,
+    /// Of `duplicates`, those whose label does not fit it ([`NodeDetail::label_fits`] false).
+    #[serde(default)]
+    pub duplicates_mislabelled: Vec<ObjectId>,
     /// Wrong-merge nodes covering it (primary included when it is one).
     pub merged_into: Vec<ObjectId>,
-    /// Mislabelled nodes lying in it.
+    /// Mislabelled nodes lying in it (verdict `mislabelled`; duplicates are not listed here).
     pub mislabelled: Vec<ObjectId>,
     /// The primary's share in it.
     pub overlap: Option<f64>,
@@ -143,6 +180,8 @@ pub struct TruthDetail {
     pub centroid_error_m: Option<f64>,
     /// The primary's box IoU.
     pub box_iou: Option<f64>,
+    /// Extents of its axis-aligned box (`aabb_min`, `aabb_max`) along world x, y, z, metres.
+    pub box_extent_m: [f64; 3],
     /// Volume of its oriented box, cubic metres.
     pub volume_m3: f64,
 }
@@ -159,7 +198,8 @@ pub enum EdgeVerdict {
     Directional,
     /// A predicate the truth does not model ("used with", ...): not judged.
     UnknownPredicate,
-    /// An end is not a correct or duplicate node, or both ends stand for one truth object: not judged.
+    /// An end is not a correct node or a duplicate whose label fits, or both ends stand for one truth
+    /// object: not judged.
     Unmatched,
 }
 
@@ -215,16 +255,21 @@ pub struct TruthReport {
     pub missed: usize,
     /// Nodes with verdict `correct`.
     pub correct: usize,
-    /// Nodes with verdict `duplicate`.
+    /// Nodes with verdict `duplicate`, whatever their label.
     pub duplicates: usize,
+    /// Of `duplicates`, those whose label does not fit the object they duplicate
+    /// ([`NodeDetail::label_fits`] false): extra nodes on an object already found, named otherwise.
+    #[serde(default)]
+    pub duplicates_mislabelled: usize,
     /// Nodes with verdict `wrong_merge`.
     pub wrong_merges: usize,
     /// Nodes with verdict `mislabelled`.
     pub mislabelled: usize,
     /// Nodes with verdict `spurious`.
     pub spurious: usize,
-    /// `(correct + duplicates) / nodes`: the paper's node precision (duplicates are real, correctly
-    /// labelled objects; they are counted in `duplicates` as well).
+    /// `(correct + duplicates - duplicates_mislabelled) / nodes`: the paper's node precision, a node
+    /// being right when it is a real object correctly labelled (duplicates whose label fits count;
+    /// they are counted in `duplicates` as well).
     pub node_precision: Option<f64>,
     /// `correct / nodes`: precision of distinct nodes (duplicates count as wrong).
     pub distinct_node_precision: Option<f64>,
@@ -232,7 +277,7 @@ pub struct TruthReport {
     pub recall: Option<f64>,
     /// `nodes / truth_objects_seen`.
     pub object_count_ratio: Option<f64>,
-    /// Correct and duplicate nodes with a room.
+    /// Correct nodes and duplicates whose label fits, with a room.
     pub rooms_judged: usize,
     /// Of those, nodes whose room type is their truth object's.
     pub rooms_correct: usize,
@@ -405,32 +450,49 @@ fn listed<T>(
     items: &[T],
     show: impl Fn(&T) -> String,
 ) -> fmt::Result {
+    listed_at_most(f, title, items, MAX_LISTED, show)
+}
+
+/// A failure list: its title and count, then at most `limit` entries.
+fn listed_at_most<T>(
+    f: &mut fmt::Formatter<'_>,
+    title: &str,
+    items: &[T],
+    limit: usize,
+    show: impl Fn(&T) -> String,
+) -> fmt::Result {
     if items.is_empty() {
         return Ok(());
     }
     writeln!(f, "  {title} ({}):", items.len())?;
-    for item in items.iter().take(MAX_LISTED) {
+    for item in items.iter().take(limit) {
         writeln!(f, "    {}", show(item))?;
     }
-    if items.len() > MAX_LISTED {
-        writeln!(f, "    ... and {} more", items.len() - MAX_LISTED)?;
+    if items.len() > limit {
+        writeln!(f, "    ... and {} more", items.len() - limit)?;
     }
     Ok(())
 }
 
+/// `1.69 x 0.54 x 1.28 m`.
+fn extent_text(e: &[f64; 3]) -> String {
+    format!("{:.2} x {:.2} x {:.2} m", e[0], e[1], e[2])
+}
+
 impl fmt::Display for TruthReport {
     /// The one-row table of [`truth_table`], the counts, and the failure cases that explain a
-    /// shortfall (duplicated objects, wrong merges, missed objects largest first, mislabelled and
-    /// spurious nodes, wrong edges).
+    /// shortfall (duplicated objects with every duplicate, wrong merges, missed objects largest first,
+    /// mislabelled and spurious nodes, primary matches with the worst box IoU, wrong edges).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&truth_table(&[(format!("seed {}", self.seed), self)]))?;
         writeln!(
             f,
-            "nodes {}: correct {}, duplicates {}, wrong merges {}, mislabelled {}, spurious {}; \
-             distinct node precision {}",
+            "nodes {}: correct {}, duplicates {} ({} with a label that does not fit), wrong merges {}, \
+             mislabelled {}, spurious {}; distinct node precision {}",
             self.nodes,
             self.correct,
             self.duplicates,
+            self.duplicates_mislabelled,
             self.wrong_merges,
             self.mislabelled,
             self.spurious,
@@ -457,6 +519,11 @@ impl fmt::Display for TruthReport {
             self.truth_rooms
         )?;
         let node_label = |id: ObjectId| self.node(id).map_or_else(String::new, |d| d.label.clone());
+        // `12 "couch"`, with `(label does not fit)` after a duplicate whose label does not fit.
+        let node_named = |id: ObjectId| {
+            let fit = if self.node(id).is_some_and(|d| !d.label_fits) { " (label does not fit)" } else { "" };
+            format!("{} {:?}{fit}", id.0, node_label(id))
+        };
         let duplicated: Vec<&TruthDetail> =
             self.truth_details.iter().filter(|t| !t.duplicates.is_empty()).collect();
         let merges: Vec<&NodeDetail> =
@@ -471,6 +538,13 @@ impl fmt::Display for TruthReport {
             self.node_details.iter().filter(|d| d.verdict == NodeVerdict::Mislabelled).collect();
         let spurious: Vec<&NodeDetail> =
             self.node_details.iter().filter(|d| d.verdict == NodeVerdict::Spurious).collect();
+        let mut poor_boxes: Vec<(&NodeDetail, f64)> = self
+            .node_details
+            .iter()
+            .filter(|d| d.primary)
+            .filter_map(|d| d.box_iou.filter(|iou| *iou < POOR_BOX_IOU).map(|iou| (d, iou)))
+            .collect();
+        poor_boxes.sort_by(|(a, ia), (b, ib)| ia.total_cmp(ib).then(a.node.cmp(&b.node)));
         let wrong_edges: Vec<&EdgeDetail> =
             self.edge_details.iter().filter(|e| e.verdict == EdgeVerdict::Wrong).collect();
         if duplicated.is_empty()
@@ -478,6 +552,7 @@ impl fmt::Display for TruthReport {
             && missed.is_empty()
             && mislabelled.is_empty()
             && spurious.is_empty()
+            && poor_boxes.is_empty()
             && wrong_edges.is_empty()
         {
             return writeln!(f, "failures: none");
@@ -485,11 +560,11 @@ impl fmt::Display for TruthReport {
         writeln!(f, "failures:")?;
         listed(f, "duplicated truth objects", &duplicated, |t| {
             format!(
-                "truth {} {:?}: primary node {}, duplicates {}",
+                "truth {} {:?}: primary node {}; duplicates {}",
                 t.id,
                 t.label,
-                t.primary.map_or_else(|| "-".to_owned(), |p| p.0.to_string()),
-                ids(&t.duplicates)
+                t.primary.map_or_else(|| "-".to_owned(), node_named),
+                t.duplicates.iter().map(|&id| node_named(id)).collect::<Vec<_>>().join(", ")
             )
         })?;
         listed(f, "wrong merges", &merges, |d| {
@@ -527,6 +602,19 @@ impl fmt::Display for TruthReport {
                 .map_or_else(String::new, |c| format!(" (best: truth {} {:.0}%)", c.truth, 100.0 * c.share));
             format!("node {} {:?}{best}", d.node.0, d.label)
         })?;
+        let poor_title = format!("worst box IoU, primary matches under {POOR_BOX_IOU}");
+        listed_at_most(f, &poor_title, &poor_boxes, MAX_LISTED_IOU, |(d, iou)| {
+            let truth = d.truth.and_then(|t| self.truth(t));
+            format!(
+                "truth {} {:?}: node {} {:?} box IoU {iou:.2}, node {} vs truth {}",
+                d.truth.map_or_else(|| "-".to_owned(), |t| t.to_string()),
+                d.truth_label.as_deref().unwrap_or(""),
+                d.node.0,
+                d.label,
+                d.box_extent_m.as_ref().map_or_else(|| "-".to_owned(), extent_text),
+                truth.map_or_else(|| "-".to_owned(), |t| extent_text(&t.box_extent_m))
+            )
+        })?;
         listed(f, "wrong edges", &wrong_edges, |e| {
             format!(
                 "node {} {:?} {} node {} {:?} (truth {} -> {})",
@@ -545,7 +633,10 @@ impl fmt::Display for TruthReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fixtures::{empty_graph, eval, exact_graph, kitchen};
+    use crate::fixtures::{box_cloud, empty_graph, eval, exact_graph, kitchen, node_from, object, truth_of};
+    use nalgebra::Point3;
+    use zing3d_geometry::Aabb;
+    use zing3d_graph::{ObjectGeometry, ObjectNode};
 
     #[test]
     fn empty_graph_has_zero_recall_and_undefined_precision() {
@@ -575,6 +666,7 @@ mod tests {
             "node_precision",
             "recall",
             "duplicates",
+            "duplicates_mislabelled",
             "wrong_merges",
             "object_count_ratio",
             "room_precision",
@@ -599,6 +691,11 @@ mod tests {
             assert!(json.get(key).is_some(), "missing {key}");
         }
         assert_eq!(json["node_details"][0]["verdict"], "correct");
+        assert_eq!(json["node_details"][0]["label_fits"], true);
+        assert!(json["node_details"][0]["box_extent_m"].is_array());
+        for key in ["duplicates", "duplicates_mislabelled", "box_extent_m"] {
+            assert!(json["truth_details"][0].get(key).is_some(), "truth_details lack {key}");
+        }
         let back: TruthReport = serde_json::from_value(json).expect("deserializes");
         assert_eq!(back, r);
     }
@@ -622,5 +719,71 @@ mod tests {
         assert!(lines.iter().all(|l| l.chars().count() == lines[0].chars().count()));
         let one = exact.to_string();
         assert!(one.contains("| seed 7") && one.contains("failures: none"), "{one}");
+    }
+
+    #[test]
+    fn worst_box_iou_lists_the_poorest_primary_boxes_with_their_extents() {
+        let truth = kitchen();
+        let (mut g, ids) = exact_graph(&truth);
+        // The lamp (0.4 x 0.4 x 1.6 m) found as a box 1 m wide: IoU 0.4.
+        g.remove_object(ids[3]);
+        let lamp = g.insert_object(node_from("lamp", box_cloud([3.0, 3.0, 0.8], [0.5, 0.2, 0.8])));
+        let r = eval(&g, &truth);
+        assert_eq!(r.node(lamp).map(|d| (d.verdict, d.primary)), Some((NodeVerdict::Correct, true)), "{r}");
+        let text = r.to_string();
+        let line = format!(
+            "truth 4 \"floor lamp\": node {} \"lamp\" box IoU 0.40, node 1.00 x 0.40 x 1.60 m vs truth \
+             0.40 x 0.40 x 1.60 m\n",
+            lamp.0
+        );
+        assert!(
+            text.contains("worst box IoU, primary matches under 0.5 (1):") && text.contains(&line),
+            "{text}"
+        );
+        // The other three fit their boxes: not listed.
+        assert_eq!(text.matches(" box IoU ").count(), 1, "{text}");
+    }
+
+    #[test]
+    fn worst_box_iou_shows_at_most_five_lowest_first() {
+        // Seven cubes 0.4 m wide, each found as a box `k` times as long in x (k = 9, 3, 8, 4, 7, 5,
+        // 6): IoU 1 / k. Nodes without clouds, so every box matches whatever its size.
+        let ks = [9.0, 3.0, 8.0, 4.0, 7.0, 5.0, 6.0];
+        let cubes: Vec<_> = (0..ks.len())
+            .map(|i| object(i as u32 + 1, "box", &[], [5.0 * i as f64, 0.0, 0.2], [0.2, 0.2, 0.2]))
+            .collect();
+        let truth = truth_of(cubes, &[]);
+        let mut g = empty_graph();
+        let nodes: Vec<ObjectId> = ks
+            .iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let x = 5.0 * i as f64;
+                let b = Aabb::new(Point3::new(x - 0.2 * k, -0.2, 0.0), Point3::new(x + 0.2 * k, 0.2, 0.4));
+                g.insert_object(ObjectNode::new("box", ObjectGeometry::from_aabb(b)))
+            })
+            .collect();
+        let r = eval(&g, &truth);
+        assert_eq!(r.matched, 7, "{r}");
+        let text = r.to_string();
+        assert!(text.contains("worst box IoU, primary matches under 0.5 (7):"), "{text}");
+        let listed: Vec<&str> = text.lines().filter(|l| l.contains(" box IoU ")).collect();
+        // Lowest first: k = 9, 8, 7, 6, 5; then the two others are counted, not shown.
+        let expected: Vec<String> = [(0, 9.0), (2, 8.0), (4, 7.0), (6, 6.0), (5, 5.0)]
+            .iter()
+            .map(|(i, k)| {
+                format!(
+                    "node {} \"box\" box IoU {:.2}, node {:.2} x 0.40 x 0.40 m",
+                    nodes[*i].0,
+                    1.0 / k,
+                    0.4 * k
+                )
+            })
+            .collect();
+        assert_eq!(listed.len(), 5, "{text}");
+        for (line, want) in listed.iter().zip(&expected) {
+            assert!(line.contains(want.as_str()), "{line} lacks {want}");
+        }
+        assert!(text.contains("    ... and 2 more\n"), "{text}");
     }
 }
