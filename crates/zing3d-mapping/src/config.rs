@@ -11,6 +11,7 @@ use crate::grounding::{DepthLayerConfig, GroundingKind};
 use crate::lift::LiftConfig;
 use crate::multiview::MultiViewConfig;
 use crate::relations::RelationCheckConfig;
+use crate::segments::SegmentConfig;
 use crate::structure::StructureConfig;
 
 /// When a lifted chunk object is the same physical object as one already in the graph.
@@ -236,6 +237,8 @@ pub struct MappingConfig {
     pub grounding: GroundingKind,
     /// Depth-layer settings of the grounders.
     pub depth_layer: DepthLayerConfig,
+    /// Segment grounding: the chunk's class-agnostic 3D segments and the boxes' vote on them.
+    pub segments: SegmentConfig,
     /// Floor, ceiling and walls.
     pub structure: StructureConfig,
     /// Evidence from all of an object's views: carving, layer choice, view weights.
@@ -303,6 +306,7 @@ impl MappingConfig {
     pub fn validate(&self) -> Result<()> {
         self.depth_layer.validate().map_err(MappingError::Config)?;
         self.lift.validate().map_err(MappingError::Config)?;
+        self.segments.validate().map_err(MappingError::Config)?;
         self.structure.validate().map_err(MappingError::Config)?;
         self.multiview.validate().map_err(MappingError::Config)?;
         self.centroid.validate().map_err(MappingError::Config)?;

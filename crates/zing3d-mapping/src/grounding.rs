@@ -67,16 +67,21 @@ pub enum GroundingKind {
     Mask,
     /// Dataset instance ids, box plus depth where there are none.
     Instance,
+    /// The chunk's class-agnostic 3D segments, which the boxes vote on (`segments` settings); a single
+    /// view without its chunk falls back to box plus depth.
+    Segments,
 }
 
 impl GroundingKind {
     /// Every grounder.
-    pub const ALL: [Self; 3] = [Self::BoxDepth, Self::Mask, Self::Instance];
+    pub const ALL: [Self; 4] = [Self::BoxDepth, Self::Segments, Self::Mask, Self::Instance];
 
-    /// The name in settings files and on the command line: `box-depth`, `mask`, `instance`.
+    /// The name in settings files and on the command line: `box-depth`, `segments`, `mask`,
+    /// `instance`.
     pub fn name(self) -> &'static str {
         match self {
             Self::BoxDepth => "box-depth",
+            Self::Segments => "segments",
             Self::Mask => "mask",
             Self::Instance => "instance",
         }
@@ -86,6 +91,7 @@ impl GroundingKind {
     pub fn aliases(self) -> &'static [&'static str] {
         match self {
             Self::BoxDepth => &["box"],
+            Self::Segments => &["segment"],
             Self::Mask | Self::Instance => &[],
         }
     }
@@ -94,6 +100,9 @@ impl GroundingKind {
     pub fn summary(self) -> &'static str {
         match self {
             Self::BoxDepth => "the VLM's box and the depth layer inside it, no model",
+            Self::Segments => {
+                "class-agnostic 3D segments of each chunk that the VLM's boxes vote on, no model"
+            }
             Self::Mask => "the VLM's masks, box and depth where there is none",
             Self::Instance => "the dataset's instance ids, box and depth where there are none",
         }
@@ -513,7 +522,7 @@ impl Grounder for InstanceGrounder {
 /// The grounder for a kind, with shared settings.
 pub fn grounder(kind: GroundingKind, config: DepthLayerConfig) -> Box<dyn Grounder> {
     match kind {
-        GroundingKind::BoxDepth => Box::new(BoxDepthGrounder { config }),
+        GroundingKind::BoxDepth | GroundingKind::Segments => Box::new(BoxDepthGrounder { config }),
         GroundingKind::Mask => Box::new(MaskGrounder { config }),
         GroundingKind::Instance => Box::new(InstanceGrounder { config }),
     }

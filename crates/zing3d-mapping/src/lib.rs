@@ -28,6 +28,7 @@ mod multiview;
 mod relations;
 mod report;
 mod rooms;
+mod segments;
 mod structure;
 #[cfg(test)]
 mod test_frame;
@@ -52,5 +53,6 @@ pub use report::{
     AssociationRecord, CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, MapperState,
     ObjectPreview, Outcome, Stage, StageTimings,
 };
+pub use segments::SegmentConfig;
 pub use structure::{Structure, StructureConfig, StructureState};
 pub use zing3d_vocab::{HeadNounSimilarity, LabelSimilarity};

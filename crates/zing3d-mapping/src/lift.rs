@@ -184,6 +184,9 @@ pub(crate) struct ObjectLifter<'a> {
     pub structure: &'a Structure,
     /// The world's up axis.
     pub up: WorldUp,
+    /// Carve points the object's other views see outside its boxes (box-depth grounding; segment
+    /// grounding has decided by the vote).
+    pub carve: bool,
 }
 
 /// A chunk object lifted to 3D, ready to associate.
@@ -227,7 +230,11 @@ impl ObjectLifter<'_> {
         let structural = raw.cloud.len() - keep.len();
         let cloud = raw.cloud.select(&keep);
         let counts: Vec<u32> = keep.iter().map(|&i| raw.counts[i]).collect();
-        let (keep, quality) = views.carve(&cloud.points);
+        let (keep, quality) = if self.carve {
+            views.carve(&cloud.points)
+        } else {
+            ((0..cloud.len()).collect(), vec![1.0; cloud.len()])
+        };
         let carved = cloud.len() - keep.len();
         let support: Vec<f32> = keep.iter().zip(&quality).map(|(&i, &q)| counts[i] as f32 * q).collect();
         let lifted: Lifted = clean(cloud.select(&keep), support, raw.view_points, &cfg.lift)?;

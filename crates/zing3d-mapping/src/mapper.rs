@@ -25,7 +25,7 @@ use zing3d_scene2d::{ChunkGraph, ChunkObject, PredicateKind, normalize_predicate
 use crate::association::{Associator, Rule};
 use crate::config::{CentroidMethod, MappingConfig};
 use crate::error::{MappingError, Result};
-use crate::grounding::{Grounder, Grounding, grounder, in_depth_pixels};
+use crate::grounding::{Grounder, Grounding, GroundingKind, grounder, in_depth_pixels};
 use crate::lift::{LiftedObject, ObjectLifter};
 use crate::multiview::ObjectViews;
 use crate::relations::check_predicate;
@@ -34,6 +34,8 @@ use crate::report::{
     ObjectPreview, Outcome, Stage, timed,
 };
 use crate::rooms::Rooms;
+use crate::segments::ChunkSegments;
+use crate::segments::votes::{Claim, Claims, vote};
 use crate::structure::Structure;
 use zing3d_vocab::{HeadNounSimilarity, LabelSimilarity};
 
@@ -172,7 +174,13 @@ impl Mapper {
         let object = &in_depth_pixels(object, frames);
         let views = ObjectViews::new(object, frames, self.config.multiview);
         let mut warnings = Vec::new();
-        let groundings = self.ground(object, frames, &views, &mut warnings);
+        let groundings = if self.config.grounding == GroundingKind::Segments {
+            let segments = self.segment(frames);
+            let claims = vote(&segments, &[object], &self.config.segments);
+            self.segment_groundings(&segments, &claims, 0, object, frames)
+        } else {
+            self.ground(object, frames, &views, &mut warnings)
+        };
         let lifted = if groundings.is_empty() {
             None
         } else {
@@ -208,7 +216,12 @@ impl Mapper {
 
     /// The lift step.
     fn lifter(&self) -> ObjectLifter<'_> {
-        ObjectLifter { config: &self.config, structure: &self.structure, up: self.graph.config().world_up }
+        ObjectLifter {
+            config: &self.config,
+            structure: &self.structure,
+            up: self.graph.config().world_up,
+            carve: self.config.grounding != GroundingKind::Segments,
+        }
     }
 
     /// The room layer of the graph.
@@ -247,12 +260,50 @@ impl Mapper {
         let chunk_room =
             timed(&mut tm.rooms_s, || self.rooms().place_chunk(&chunk.room_type, frames, previous_room))?;
         timed(&mut tm.structure_s, || self.structure.observe(frames));
-        for object in &chunk.objects {
-            let object = &in_depth_pixels(object, frames);
-            let views = ObjectViews::new(object, frames, self.config.multiview);
-            let groundings = timed(&mut report.timings.grounding_s, || {
-                self.ground(object, frames, &views, &mut report.warnings)
+        let objects: Vec<_> = chunk.objects.iter().map(|o| in_depth_pixels(o, frames)).collect();
+        let segmented = (self.config.grounding == GroundingKind::Segments).then(|| {
+            let segments = timed(&mut report.timings.segments_s, || self.segment(frames));
+            let claims = timed(&mut report.timings.grounding_s, || {
+                let plain: Vec<&ChunkObject> = objects.iter().map(|o| o.as_ref()).collect();
+                vote(&segments, &plain, &self.config.segments)
             });
+            report.segments = segments.len();
+            (segments, claims)
+        });
+        for (oi, object) in objects.iter().enumerate() {
+            let object = object.as_ref();
+            let views = ObjectViews::new(object, frames, self.config.multiview);
+            let groundings = match &segmented {
+                Some((segments, claims)) => {
+                    match &claims.claims[oi] {
+                        Claim::Ungrounded => {
+                            report.objects_ungrounded += 1;
+                            report.warnings.push(format!(
+                                "chunk {ci} object {} ({}): its boxes hold no segment of its own (only floor, \
+                                 wall or ceiling, or no depth): dropped as ungrounded",
+                                object.id, object.label
+                            ));
+                            continue;
+                        }
+                        Claim::Outvoted => {
+                            report.objects_outvoted += 1;
+                            report.warnings.push(format!(
+                                "chunk {ci} object {} ({}): other objects won every segment its boxes hold: \
+                                 dropped as mis-grounded",
+                                object.id, object.label
+                            ));
+                            continue;
+                        }
+                        Claim::Whole(_) | Claim::Partial(_) => {}
+                    }
+                    timed(&mut report.timings.grounding_s, || {
+                        self.segment_groundings(segments, claims, oi, object, frames)
+                    })
+                }
+                None => timed(&mut report.timings.grounding_s, || {
+                    self.ground(object, frames, &views, &mut report.warnings)
+                }),
+            };
             if groundings.is_empty() {
                 report.warnings.push(format!(
                     "chunk {ci} object {} ({}): no view could be grounded",
@@ -346,6 +397,29 @@ impl Mapper {
             }
         }
         out
+    }
+
+    /// The chunk's class-agnostic segments.
+    fn segment(&self, frames: &[Frame]) -> ChunkSegments {
+        let lift = &self.config.lift;
+        ChunkSegments::build(
+            frames,
+            &self.structure,
+            &self.config.segments,
+            (lift.min_depth_m, lift.max_depth_m),
+        )
+    }
+
+    /// The groundings of chunk object `oi` from the vote.
+    fn segment_groundings(
+        &self,
+        segments: &ChunkSegments,
+        claims: &Claims,
+        oi: usize,
+        object: &ChunkObject,
+        frames: &[Frame],
+    ) -> Vec<(usize, Grounding)> {
+        claims.groundings(segments, oi, object, frames, &self.config.segments, &self.config.depth_layer)
     }
 
     /// Finds the graph object the lifted object is, merges it there or inserts it; returns where it

@@ -92,8 +92,11 @@ pub struct StageTimings {
     /// Updating the floor, ceiling and wall model with the chunk's frames.
     #[serde(default)]
     pub structure_s: f64,
-    /// Grounding every view (layer candidates and their choice).
+    /// Grounding every view (layer candidates and their choice; with segment grounding, the vote).
     pub grounding_s: f64,
+    /// Segment grounding: fusing the chunk's views and segmenting them.
+    #[serde(default)]
+    pub segments_s: f64,
     /// Back-projection, structure removal, carving and cleaning.
     pub lifting_s: f64,
     /// Association, merging and healing.
@@ -108,6 +111,7 @@ impl StageTimings {
     /// Sum of the stages, seconds.
     pub fn total_s(&self) -> f64 {
         self.structure_s
+            + self.segments_s
             + self.grounding_s
             + self.lifting_s
             + self.merging_s
@@ -284,6 +288,17 @@ pub struct ChunkReport {
     pub objects_matched: usize,
     /// Duplicates merged by the healing pass.
     pub duplicates_merged: usize,
+    /// Segment grounding: chunk objects dropped because their boxes hold no segment of their own (a
+    /// hallucination on a wall or floor, or no depth).
+    #[serde(default)]
+    pub objects_ungrounded: usize,
+    /// Segment grounding: chunk objects dropped because other objects won every segment their boxes
+    /// hold (mis-grounded on another object's surface).
+    #[serde(default)]
+    pub objects_outvoted: usize,
+    /// Segments the chunk's views were cut into (segment grounding).
+    #[serde(default)]
+    pub segments: usize,
     /// Rooms of one type joined because they had grown into each other.
     #[serde(default)]
     pub rooms_merged: usize,

@@ -1,0 +1,422 @@
+//! Class-agnostic 3D segments of a chunk, which the VLM's boxes vote on (`docs/mapping.md`,
+//! "Grounding on segments").
+//!
+//! ```text
+//! fuse     <- every view's depth, sampled on a grid, back-projected into one voxel grid with the
+//!             mean normal and colour of each voxel; samples just behind depth edges (mixed pixels)
+//!             are left out
+//! segment  <- graph-based segmentation over 26-neighbour voxel adjacency, weights from the normal
+//!             angle (concave creases count fully, convex ones less) and the colour difference
+//! mark     <- segments lying mostly on the floor, ceiling or walls are structure
+//! see      <- each view sees exactly the voxels its own samples fell in (its visible set)
+//! vote     <- per object and view, a visible segment scores the share of its samples inside the box;
+//!             scores average over the object's views that see the segment ([`votes`])
+//! ```
+
+mod felzenszwalb;
+#[cfg(test)]
+mod test_scene;
+pub(crate) mod votes;
+
+use rustc_hash::{FxHashMap, FxHashSet};
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::Frame;
+use zing3d_geometry::nalgebra::{Point3, Vector3};
+
+use crate::structure::Structure;
+use felzenszwalb::Edge;
+
+/// No voxel (a sample without valid depth, or at a depth edge).
+pub(crate) const NO_VOXEL: u32 = u32::MAX;
+
+/// The 13 forward offsets of the 26-neighbourhood: each voxel pair once.
+const FORWARD: [[i32; 3]; 13] = [
+    [1, 0, 0],
+    [0, 1, 0],
+    [0, 0, 1],
+    [1, 1, 0],
+    [1, -1, 0],
+    [1, 0, 1],
+    [1, 0, -1],
+    [0, 1, 1],
+    [0, 1, -1],
+    [1, 1, 1],
+    [1, 1, -1],
+    [1, -1, 1],
+    [1, -1, -1],
+];
+
+/// Settings of segment grounding.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SegmentConfig {
+    /// Voxel size of the chunk's segmentation grid, metres. A few samples per voxel at the sampling
+    /// stride keep neighbouring voxels adjacent out to 4-5 m.
+    pub voxel_m: f32,
+    /// Sample every n-th pixel of each view in both directions. Object masks are then refined to the
+    /// lift's pixel grid (`depth_layer.pixel_stride`), so this sets the cost, not the resolution.
+    pub pixel_stride: u32,
+    /// A sample is on the far side of a depth edge (left out, likely a mixed pixel) when a
+    /// neighbouring sample is nearer by more than `edge_abs_m + edge_rel * depth * pixel_stride`,
+    /// metres.
+    pub edge_abs_m: f32,
+    /// Relative part of the depth-edge threshold, per pixel of stride.
+    pub edge_rel: f32,
+    /// Weight of the colour difference (0..1, the RGB distance over its largest value) against the
+    /// normal term (`1 - cos` of the normals' angle, 0..2).
+    pub colour_weight: f32,
+    /// Convex creases (normals turning away from each other, as a box's edges) weigh the normal term
+    /// times this: parts of one object meet in convex creases, an object meets what it stands on or
+    /// leans against in concave ones.
+    pub convex_factor: f32,
+    /// The segmentation's scale `k`: an edge joins two segments when its weight is within their
+    /// internal difference plus `k / size` (size in voxels). Larger: fewer, larger segments.
+    pub threshold: f32,
+    /// Segments smaller than this (voxels) join their most similar neighbour.
+    pub min_voxels: u32,
+    /// A segment is structure when at least this share of its voxels lies on the floor, ceiling or
+    /// walls of the structure model.
+    pub structural_share: f32,
+    /// A segment takes part in a view's vote when the view has at least this many samples on it.
+    pub min_visible_samples: u32,
+    /// Least vote score for an object to claim a whole segment: on average over the views that see
+    /// it, at least this share of the segment's samples lies inside the object's box.
+    pub min_score: f32,
+    /// Least score to claim a structural segment (a picture, a rug, a wall-mounted screen lies on
+    /// structure: claimed only when it lies within the boxes almost wholly).
+    pub structural_min_score: f32,
+    /// Candidates within this of the best score contest a segment by nesting: the one with the
+    /// smaller boxes wins (a mug on a table, a sink in a counter, a cushion on a sofa).
+    pub nesting_margin: f32,
+    /// An object that claims no whole segment takes the part inside its boxes of segments nobody
+    /// claims when it scores at least this on them (a row of identical cabinet doors fused into one
+    /// front): otherwise it is ungrounded.
+    pub partial_min_score: f32,
+}
+
+impl Default for SegmentConfig {
+    fn default() -> Self {
+        Self {
+            voxel_m: 0.03,
+            pixel_stride: 4,
+            edge_abs_m: 0.03,
+            edge_rel: 0.01,
+            colour_weight: 0.5,
+            convex_factor: 0.3,
+            threshold: 0.4,
+            min_voxels: 4,
+            structural_share: 0.6,
+            min_visible_samples: 2,
+            min_score: 0.5,
+            structural_min_score: 0.9,
+            nesting_margin: 0.15,
+            partial_min_score: 0.25,
+        }
+    }
+}
+
+impl SegmentConfig {
+    /// Checks ranges.
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
+    pub fn validate(&self) -> Result<(), String> {
+        use crate::config::{at_least, non_negative, positive, share};
+        positive("segments.voxel_m", self.voxel_m)?;
+        at_least("segments.pixel_stride", self.pixel_stride, 1)?;
+        non_negative("segments.edge_abs_m", self.edge_abs_m)?;
+        non_negative("segments.edge_rel", self.edge_rel)?;
+        non_negative("segments.colour_weight", self.colour_weight)?;
+        share("segments.convex_factor", self.convex_factor)?;
+        non_negative("segments.threshold", self.threshold)?;
+        at_least("segments.min_voxels", self.min_voxels, 1)?;
+        share("segments.structural_share", self.structural_share)?;
+        at_least("segments.min_visible_samples", self.min_visible_samples, 1)?;
+        share("segments.min_score", self.min_score)?;
+        share("segments.structural_min_score", self.structural_min_score)?;
+        share("segments.nesting_margin", self.nesting_margin)?;
+        share("segments.partial_min_score", self.partial_min_score)?;
+        Ok(())
+    }
+}
+
+/// One fused voxel.
+#[derive(Debug, Clone, Copy, Default)]
+struct Voxel {
+    position_sum: [f32; 3],
+    normal_sum: [f32; 3],
+    colour_sum: [f32; 3],
+    samples: u32,
+}
+
+impl Voxel {
+    fn mean(&self) -> Vector3<f32> {
+        let n = self.samples.max(1) as f32;
+        Vector3::new(self.position_sum[0] / n, self.position_sum[1] / n, self.position_sum[2] / n)
+    }
+
+    fn normal(&self) -> Vector3<f32> {
+        let v = Vector3::from(self.normal_sum);
+        let norm = v.norm();
+        if norm > 0.0 { v / norm } else { Vector3::zeros() }
+    }
+
+    fn colour(&self) -> Vector3<f32> {
+        Vector3::from(self.colour_sum) / self.samples.max(1) as f32
+    }
+}
+
+/// What one view sees: the voxel of each of its samples.
+#[derive(Debug, Clone)]
+pub(crate) struct ViewSamples {
+    /// Samples per row and rows.
+    pub cols: u32,
+    /// Rows of samples.
+    pub rows: u32,
+    /// Voxel of each sample, row-major; [`NO_VOXEL`] where none.
+    pub voxel: Vec<u32>,
+    /// Samples of the view on each segment, indexed by segment (filled by [`ChunkSegments::build`]).
+    pub visible: FxHashMap<u32, u32>,
+}
+
+/// One segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Segment {
+    /// Voxels in it.
+    pub voxels: u32,
+    /// Whether it lies on the floor, ceiling or walls.
+    pub structural: bool,
+}
+
+/// The chunk's class-agnostic segments and what each view sees of them.
+#[derive(Debug, Clone)]
+pub(crate) struct ChunkSegments {
+    /// The sampling stride, pixels.
+    pub stride: u32,
+    /// Segment of each voxel.
+    pub segment_of_voxel: Vec<u32>,
+    /// The segments.
+    pub segments: Vec<Segment>,
+    /// Per frame of the chunk, in chunk order.
+    pub views: Vec<ViewSamples>,
+}
+
+impl ChunkSegments {
+    /// Fuses and segments the chunk's frames (`min_depth_m..max_depth_m` accepted).
+    pub(crate) fn build(
+        frames: &[Frame],
+        structure: &Structure,
+        cfg: &SegmentConfig,
+        depth_range: (f32, f32),
+    ) -> Self {
+        let stride = cfg.pixel_stride.max(1);
+        let inv_voxel = 1.0 / cfg.voxel_m;
+        let mut index: FxHashMap<[i32; 3], u32> = FxHashMap::default();
+        let mut voxels: Vec<Voxel> = Vec::new();
+        let mut keys: Vec<[i32; 3]> = Vec::new();
+        let mut views = Vec::with_capacity(frames.len());
+        for frame in frames {
+            let samples = fuse_view(frame, cfg, depth_range, |p, n, c| {
+                let key = [
+                    (p.x * inv_voxel).floor() as i32,
+                    (p.y * inv_voxel).floor() as i32,
+                    (p.z * inv_voxel).floor() as i32,
+                ];
+                let i = *index.entry(key).or_insert_with(|| {
+                    voxels.push(Voxel::default());
+                    keys.push(key);
+                    (voxels.len() - 1) as u32
+                });
+                let v = &mut voxels[i as usize];
+                for a in 0..3 {
+                    v.position_sum[a] += p[a];
+                    v.normal_sum[a] += n[a];
+                    v.colour_sum[a] += c[a];
+                }
+                v.samples += 1;
+                i
+            });
+            views.push(samples);
+        }
+        let t_fused = std::time::Instant::now();
+        let mut edges = Vec::with_capacity(voxels.len() * 4);
+        for (i, key) in keys.iter().enumerate() {
+            for d in FORWARD {
+                let other = [key[0] + d[0], key[1] + d[1], key[2] + d[2]];
+                if let Some(&j) = index.get(&other) {
+                    let weight = edge_weight(&voxels[i], &voxels[j as usize], cfg);
+                    edges.push(Edge { weight, a: i as u32, b: j });
+                }
+            }
+        }
+        // Neighbouring samples of one view lie on one surface (depth edges were left out): where the
+        // sampling is sparser than the voxels (far surfaces), their voxels are not 26-neighbours,
+        // and the image grid connects them.
+        let mut grid_pairs: FxHashSet<(u32, u32)> = FxHashSet::default();
+        for view in &views {
+            for row in 0..view.rows {
+                for col in 0..view.cols {
+                    let a = view.voxel[(row * view.cols + col) as usize];
+                    if a == NO_VOXEL {
+                        continue;
+                    }
+                    for (c, r) in [(col + 1, row), (col, row + 1)] {
+                        if c >= view.cols || r >= view.rows {
+                            continue;
+                        }
+                        let b = view.voxel[(r * view.cols + c) as usize];
+                        if b == NO_VOXEL || b == a {
+                            continue;
+                        }
+                        let (ka, kb) = (keys[a as usize], keys[b as usize]);
+                        if (0..3).all(|i| (ka[i] - kb[i]).abs() <= 1) {
+                            continue;
+                        }
+                        grid_pairs.insert((a.min(b), a.max(b)));
+                    }
+                }
+            }
+        }
+        for (a, b) in grid_pairs {
+            let weight = edge_weight(&voxels[a as usize], &voxels[b as usize], cfg);
+            edges.push(Edge { weight, a, b });
+        }
+        let segment_of_voxel = felzenszwalb::segment(voxels.len(), &mut edges, cfg.threshold, cfg.min_voxels);
+        tracing::debug!(
+            voxels = voxels.len(),
+            edges = edges.len(),
+            edges_ms = t_fused.elapsed().as_secs_f64() * 1e3,
+            "segmented"
+        );
+        let count = segment_of_voxel.iter().max().map_or(0, |&m| m as usize + 1);
+        let mut sizes = vec![0u32; count];
+        let mut on_structure = vec![0u32; count];
+        for (v, &s) in voxels.iter().zip(&segment_of_voxel) {
+            sizes[s as usize] += 1;
+            if structure.is_structural(&Point3::from(v.mean().cast::<f64>())) {
+                on_structure[s as usize] += 1;
+            }
+        }
+        let segments = sizes
+            .iter()
+            .zip(&on_structure)
+            .map(|(&n, &on)| Segment { voxels: n, structural: on as f32 >= cfg.structural_share * n as f32 })
+            .collect();
+        for view in &mut views {
+            for &v in &view.voxel {
+                if v != NO_VOXEL {
+                    *view.visible.entry(segment_of_voxel[v as usize]).or_insert(0) += 1;
+                }
+            }
+        }
+        Self { stride, segment_of_voxel, segments, views }
+    }
+
+    /// Number of segments.
+    pub(crate) fn len(&self) -> usize {
+        self.segments.len()
+    }
+}
+
+/// Dissimilarity of two adjacent voxels.
+fn edge_weight(a: &Voxel, b: &Voxel, cfg: &SegmentConfig) -> f32 {
+    let (na, nb) = (a.normal(), b.normal());
+    let mut normal =
+        if na == Vector3::zeros() || nb == Vector3::zeros() { 0.5 } else { (1.0 - na.dot(&nb)).max(0.0) };
+    // Convex when the normals turn away from each other along the step from a to b.
+    let step = b.mean() - a.mean();
+    if (nb - na).dot(&step) > 0.0 {
+        normal *= cfg.convex_factor;
+    }
+    let colour = (a.colour() - b.colour()).norm() / (255.0 * 3f32.sqrt());
+    normal + cfg.colour_weight * colour
+}
+
+/// Samples one view on its grid, calling `add(world point, world normal, rgb)` for every sample with
+/// a valid depth that is not on the far side of a depth edge; returns the sample-to-voxel map (`add`'s results).
+fn fuse_view(
+    frame: &Frame,
+    cfg: &SegmentConfig,
+    (min_depth_m, max_depth_m): (f32, f32),
+    mut add: impl FnMut(Vector3<f32>, Vector3<f32>, [f32; 3]) -> u32,
+) -> ViewSamples {
+    let s = cfg.pixel_stride.max(1);
+    let (w, h) = (frame.depth.width(), frame.depth.height());
+    let (cols, rows) = (w.div_ceil(s), h.div_ceil(s));
+    let k = &frame.intrinsics;
+    let rotation = frame.world_from_camera.rotation.to_rotation_matrix().matrix().cast::<f32>();
+    let translation = frame.world_from_camera.translation.vector.cast::<f32>();
+    let depth = frame.depth.as_slice();
+    let at = |col: i64, row: i64| -> Option<f32> {
+        if col < 0 || row < 0 || col >= i64::from(cols) || row >= i64::from(rows) {
+            return None;
+        }
+        let d = depth[(row as u32 * s * w + col as u32 * s) as usize];
+        (d.is_finite() && d >= min_depth_m && d <= max_depth_m).then_some(d)
+    };
+    let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+    let camera_point = |col: i64, row: i64, d: f32| {
+        let (u, v) = ((col as u32 * s) as f32, (row as u32 * s) as f32);
+        Vector3::new((u - cx) / fx * d, (v - cy) / fy * d, d)
+    };
+    let (cw, ch) = (frame.color.width(), frame.color.height());
+    let mut voxel = vec![NO_VOXEL; (cols * rows) as usize];
+    for row in 0..i64::from(rows) {
+        for col in 0..i64::from(cols) {
+            let Some(d) = at(col, row) else { continue };
+            let limit = cfg.edge_abs_m + cfg.edge_rel * d * s as f32;
+            let near = |c: i64, r: i64| at(c, r).filter(|n| (n - d).abs() <= limit);
+            let neighbours = [near(col - 1, row), near(col + 1, row), near(col, row - 1), near(col, row + 1)];
+            // The far side of a depth edge: the background just beside a silhouette, where mixed
+            // (flying) pixels lie. The near side is the object's own silhouette and stays.
+            let behind_an_edge = [(col - 1, row), (col + 1, row), (col, row - 1), (col, row + 1)]
+                .iter()
+                .any(|&(c, r)| at(c, r).is_some_and(|n| n < d - limit));
+            if behind_an_edge {
+                continue;
+            }
+            let p = camera_point(col, row, d);
+            let side = |a: Option<f32>, ca: i64, ra: i64, b: Option<f32>, cb: i64, rb: i64| match (a, b) {
+                (Some(da), Some(db)) => Some(camera_point(cb, rb, db) - camera_point(ca, ra, da)),
+                (None, Some(db)) => Some(camera_point(cb, rb, db) - p),
+                (Some(da), None) => Some(p - camera_point(ca, ra, da)),
+                (None, None) => None,
+            };
+            let du = side(neighbours[0], col - 1, row, neighbours[1], col + 1, row);
+            let dv = side(neighbours[2], col, row - 1, neighbours[3], col, row + 1);
+            let normal_camera = match (du, dv) {
+                (Some(du), Some(dv)) => {
+                    let n = du.cross(&dv);
+                    let norm = n.norm();
+                    if norm > 0.0 {
+                        let n = n / norm;
+                        // Facing the camera.
+                        if n.dot(&p) > 0.0 { -n } else { n }
+                    } else {
+                        Vector3::zeros()
+                    }
+                }
+                _ => Vector3::zeros(),
+            };
+            let (u, v) = ((col as u32 * s), (row as u32 * s));
+            let (ucol, vcol) = if (cw, ch) == (w, h) {
+                (u, v)
+            } else {
+                (
+                    (u64::from(u) * u64::from(cw) / u64::from(w)) as u32,
+                    (u64::from(v) * u64::from(ch) / u64::from(h)) as u32,
+                )
+            };
+            let rgb = if ucol < cw && vcol < ch {
+                let c = frame.color.get_pixel(ucol, vcol).0;
+                [f32::from(c[0]), f32::from(c[1]), f32::from(c[2])]
+            } else {
+                [0.0; 3]
+            };
+            let world = rotation * p + translation;
+            let normal_world = rotation * normal_camera;
+            voxel[(row as u32 * cols + col as u32) as usize] = add(world, normal_world, rgb);
+        }
+    }
+    ViewSamples { cols, rows, voxel, visible: FxHashMap::default() }
+}

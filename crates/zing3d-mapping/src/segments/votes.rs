@@ -1,0 +1,449 @@
+//! The chunk objects' boxes vote on the chunk's segments, and each segment goes to one object.
+//!
+//! For an object and a segment, each of the object's views that sees the segment (at least
+//! [`SegmentConfig::min_visible_samples`] samples on it) scores the share of the segment's samples
+//! in that view that lie inside the object's box; the segment's score is the mean over those views.
+//! A carpet seen through a chair's slats lies inside the chair's box for a fraction of its samples,
+//! the slats for all of theirs. Candidates at or above [`SegmentConfig::min_score`]
+//! ([`SegmentConfig::structural_min_score`] for structure) contest the segment: the best score wins,
+//! except that candidates within [`SegmentConfig::nesting_margin`] of it go by nesting, the smaller
+//! boxes winning (a mug on a table lies inside both boxes in every view; it is the mug's).
+
+use rustc_hash::{FxHashMap, FxHashSet};
+use zing3d_geometry::{Frame, Mask, PixelRect};
+use zing3d_scene2d::{ChunkObject, PixelBox};
+
+use super::{ChunkSegments, NO_VOXEL, SegmentConfig};
+use crate::grounding::{DepthLayerConfig, Grounding};
+
+/// What the vote made of one chunk object.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Claim {
+    /// It won these segments whole.
+    Whole(Vec<u32>),
+    /// It won no segment whole, and takes the part inside its boxes of these segments nobody won.
+    Partial(Vec<u32>),
+    /// Its boxes hold segments, but other objects won them (mis-grounded: it is another object's
+    /// surface).
+    Outvoted,
+    /// Its boxes hold no segment it scores on, or only structure (floor, wall, ceiling): a
+    /// hallucination, or an object with no depth.
+    Ungrounded,
+}
+
+/// One object's score on one segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Candidate {
+    segment: u32,
+    score: f32,
+}
+
+/// The vote of a chunk: each object's claim.
+#[derive(Debug, Clone)]
+pub(crate) struct Claims {
+    /// Per chunk object, in the chunk's order.
+    pub claims: Vec<Claim>,
+}
+
+/// The sample cells `[c0, c1] x [r0, r1]` whose sample pixels lie in the box, if any.
+fn cells_in_box(b: &PixelBox, stride: u32, cols: u32, rows: u32) -> Option<(u32, u32, u32, u32)> {
+    if cols == 0
+        || rows == 0
+        || !(b.x_min.is_finite() && b.y_min.is_finite() && b.x_max.is_finite() && b.y_max.is_finite())
+    {
+        return None;
+    }
+    let s = f64::from(stride);
+    let c0 = (b.x_min.max(0.0) / s).ceil();
+    let r0 = (b.y_min.max(0.0) / s).ceil();
+    let c1 = (b.x_max / s).floor().min(f64::from(cols - 1));
+    let r1 = (b.y_max / s).floor().min(f64::from(rows - 1));
+    (c0 <= c1 && r0 <= r1).then_some((c0 as u32, c1 as u32, r0 as u32, r1 as u32))
+}
+
+/// The object's views inside the chunk: (frame position, box).
+fn views_of(object: &ChunkObject, frames: usize) -> impl Iterator<Item = (usize, PixelBox)> + '_ {
+    object.views.iter().filter(move |v| v.frame < frames).map(|v| (v.frame, v.box_px))
+}
+
+/// The objects' scores on the segments their boxes hold, and the median share of the image their
+/// boxes cover (for nesting).
+fn scores(segments: &ChunkSegments, object: &ChunkObject, cfg: &SegmentConfig) -> (Vec<Candidate>, f32) {
+    let stride = segments.stride;
+    let mut inside: Vec<(usize, FxHashMap<u32, u32>)> = Vec::new();
+    let mut areas = Vec::new();
+    for (f, b) in views_of(object, segments.views.len()) {
+        let view = &segments.views[f];
+        let mut counts: FxHashMap<u32, u32> = FxHashMap::default();
+        if let Some((c0, c1, r0, r1)) = cells_in_box(&b, stride, view.cols, view.rows) {
+            areas.push(((c1 - c0 + 1) * (r1 - r0 + 1)) as f32 / (view.cols * view.rows) as f32);
+            for row in r0..=r1 {
+                for col in c0..=c1 {
+                    let v = view.voxel[(row * view.cols + col) as usize];
+                    if v != NO_VOXEL {
+                        *counts.entry(segments.segment_of_voxel[v as usize]).or_insert(0) += 1;
+                    }
+                }
+            }
+        }
+        inside.push((f, counts));
+    }
+    let touched: FxHashSet<u32> = inside.iter().flat_map(|(_, c)| c.keys().copied()).collect();
+    let mut out = Vec::with_capacity(touched.len());
+    for segment in touched {
+        let (mut sum, mut n) = (0.0f32, 0u32);
+        for (f, counts) in &inside {
+            let visible = segments.views[*f].visible.get(&segment).copied().unwrap_or(0);
+            if visible >= cfg.min_visible_samples {
+                sum += counts.get(&segment).copied().unwrap_or(0) as f32 / visible as f32;
+                n += 1;
+            }
+        }
+        if n > 0 {
+            out.push(Candidate { segment, score: sum / n as f32 });
+        }
+    }
+    out.sort_by_key(|c| c.segment);
+    areas.sort_by(f32::total_cmp);
+    let area = areas.get(areas.len() / 2).copied().unwrap_or(1.0);
+    (out, area)
+}
+
+/// Share of a box's size by which an inner box may stick out of an outer one and still be nested
+/// in it (box jitter of the VLM).
+const NESTING_SLACK: f64 = 0.05;
+
+/// Whether `inner`'s boxes lie inside `outer`'s in at least half the views where both have one
+/// (each side may stick out by [`NESTING_SLACK`] of the outer box's size).
+fn nested(inner: &FxHashMap<usize, PixelBox>, outer: &FxHashMap<usize, PixelBox>) -> bool {
+    let (mut shared, mut inside) = (0usize, 0usize);
+    for (f, a) in inner {
+        let Some(b) = outer.get(f) else { continue };
+        shared += 1;
+        let (sx, sy) = (NESTING_SLACK * b.width_px(), NESTING_SLACK * b.height_px());
+        if a.x_min >= b.x_min - sx
+            && a.x_max <= b.x_max + sx
+            && a.y_min >= b.y_min - sy
+            && a.y_max <= b.y_max + sy
+        {
+            inside += 1;
+        }
+    }
+    shared > 0 && 2 * inside >= shared
+}
+
+/// Runs the vote of the chunk's objects over its segments.
+pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &SegmentConfig) -> Claims {
+    let scored: Vec<(Vec<Candidate>, f32)> = objects.iter().map(|o| scores(segments, o, cfg)).collect();
+    let structural = |segment: u32| segments.segments[segment as usize].structural;
+    let threshold = |segment: u32| if structural(segment) { cfg.structural_min_score } else { cfg.min_score };
+    let boxes: Vec<FxHashMap<usize, PixelBox>> =
+        objects.iter().map(|o| views_of(o, segments.views.len()).collect()).collect();
+    let mut owner: FxHashMap<u32, usize> = FxHashMap::default();
+    // Objects claim the segments off structure first; only an object left without any may claim
+    // structure (a picture or a screen on a wall, a rug on the floor), so that the wall or floor
+    // around an object stays out of it.
+    for pass_structure in [false, true] {
+        let mut contest: FxHashMap<u32, Vec<(usize, f32)>> = FxHashMap::default();
+        for (o, (candidates, _)) in scored.iter().enumerate() {
+            if pass_structure && owner.values().any(|&w| w == o) {
+                continue;
+            }
+            for c in candidates {
+                if structural(c.segment) == pass_structure && c.score >= threshold(c.segment) {
+                    contest.entry(c.segment).or_default().push((o, c.score));
+                }
+            }
+        }
+        for (segment, entrants) in &contest {
+            let Some(&(mut winner, best)) =
+                entrants.iter().max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+            else {
+                continue;
+            };
+            // Nesting: a close candidate whose boxes lie inside the winner's takes the segment (the
+            // innermost of a chain: a mug on a tray on a table).
+            while let Some(inner) = entrants
+                .iter()
+                .filter(|e| {
+                    e.0 != winner && e.1 >= best - cfg.nesting_margin && nested(&boxes[e.0], &boxes[winner])
+                })
+                .min_by(|a, b| scored[a.0].1.total_cmp(&scored[b.0].1).then(a.0.cmp(&b.0)))
+            {
+                winner = inner.0;
+            }
+            owner.insert(*segment, winner);
+        }
+    }
+    let claims = scored
+        .iter()
+        .enumerate()
+        .map(|(o, (candidates, _))| {
+            let mut whole: Vec<u32> =
+                candidates.iter().filter(|c| owner.get(&c.segment) == Some(&o)).map(|c| c.segment).collect();
+            if !whole.is_empty() {
+                whole.sort_unstable();
+                return Claim::Whole(whole);
+            }
+            let open = |c: &&Candidate| !segments.segments[c.segment as usize].structural;
+            let partial: Vec<u32> = candidates
+                .iter()
+                .filter(open)
+                .filter(|c| c.score >= cfg.partial_min_score && !owner.contains_key(&c.segment))
+                .map(|c| c.segment)
+                .collect();
+            if !partial.is_empty() {
+                return Claim::Partial(partial);
+            }
+            let lost = candidates.iter().any(|c| {
+                owner.contains_key(&c.segment)
+                    && (c.score >= threshold(c.segment) || (open(&c) && c.score >= cfg.partial_min_score))
+            });
+            if lost { Claim::Outvoted } else { Claim::Ungrounded }
+        })
+        .collect();
+    if tracing::enabled!(tracing::Level::DEBUG) {
+        for (o, ((candidates, area), claim)) in scored.iter().zip(&claims).enumerate() {
+            let mut top = candidates.clone();
+            top.sort_by(|a, b| b.score.total_cmp(&a.score));
+            let top: Vec<String> = top
+                .iter()
+                .take(6)
+                .map(|c| {
+                    let seg = &segments.segments[c.segment as usize];
+                    format!(
+                        "{}:{:.2}/{}v{}{}",
+                        c.segment,
+                        c.score,
+                        seg.voxels,
+                        if seg.structural { "/S" } else { "" },
+                        owner.get(&c.segment).map_or(String::new(), |w| format!("->{w}"))
+                    )
+                })
+                .collect();
+            tracing::debug!(
+                "object {o} {} ({} area {area:.3}): {claim:?}; top {}",
+                objects[o].id,
+                objects[o].label,
+                top.join(" ")
+            );
+        }
+    }
+    Claims { claims }
+}
+
+impl Claims {
+    /// The groundings of object `o` (its index in the chunk): per view with a box, the view's samples
+    /// on its segments (whole segments anywhere in the view, partial ones inside the box), refined to
+    /// the lift's pixel grid (`lift.pixel_stride`): a pixel of a sample's cell joins when its depth is
+    /// within the depth-edge threshold of the sample's. Views with fewer than `lift.min_pixels`
+    /// are left out.
+    pub(crate) fn groundings(
+        &self,
+        segments: &ChunkSegments,
+        o: usize,
+        object: &ChunkObject,
+        frames: &[Frame],
+        cfg: &SegmentConfig,
+        lift: &DepthLayerConfig,
+    ) -> Vec<(usize, Grounding)> {
+        let (lift_stride, min_pixels) = (lift.pixel_stride, lift.min_pixels);
+        let (wanted, in_box_only): (FxHashSet<u32>, bool) = match &self.claims[o] {
+            Claim::Whole(s) => (s.iter().copied().collect(), false),
+            Claim::Partial(s) => (s.iter().copied().collect(), true),
+            Claim::Outvoted | Claim::Ungrounded => return Vec::new(),
+        };
+        let mut out = Vec::new();
+        let s = segments.stride;
+        let ls = lift_stride.max(1);
+        for (f, b) in views_of(object, frames.len().min(segments.views.len())) {
+            let frame = &frames[f];
+            let view = &segments.views[f];
+            let (c0, c1, r0, r1) = if in_box_only {
+                match cells_in_box(&b, s, view.cols, view.rows) {
+                    Some(r) => r,
+                    None => continue,
+                }
+            } else {
+                (0, view.cols.saturating_sub(1), 0, view.rows.saturating_sub(1))
+            };
+            let (w, h) = (frame.depth.width(), frame.depth.height());
+            let depth = frame.depth.as_slice();
+            let mut mask = Mask::new(w, h);
+            let mut pixels = 0usize;
+            let mut seeds = Vec::new();
+            let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0u32, 0u32);
+            for row in r0..=r1 {
+                for col in c0..=c1 {
+                    let v = view.voxel[(row * view.cols + col) as usize];
+                    if v == NO_VOXEL || !wanted.contains(&segments.segment_of_voxel[v as usize]) {
+                        continue;
+                    }
+                    let (u0, v0) = (col * s, row * s);
+                    let d0 = depth[(v0 * w + u0) as usize];
+                    seeds.push(d0);
+                    let limit = cfg.edge_abs_m + cfg.edge_rel * d0 * s as f32;
+                    let first = |a: u32| a.div_ceil(ls) * ls;
+                    let mut y = first(v0);
+                    while y < (v0 + s).min(h) {
+                        let mut x = first(u0);
+                        while x < (u0 + s).min(w) {
+                            let d = depth[(y * w + x) as usize];
+                            if d > 0.0 && d.is_finite() && (d - d0).abs() <= limit {
+                                mask.set(x, y, true);
+                                pixels += 1;
+                                (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x + 1), y1.max(y + 1));
+                            }
+                            x += ls;
+                        }
+                        y += ls;
+                    }
+                }
+            }
+            if pixels < min_pixels.max(1) {
+                continue;
+            }
+            seeds.sort_by(f32::total_cmp);
+            let rect = PixelRect { x0, y0, x1, y1 };
+            let box_area = (b.width_px() * b.height_px()).max(1.0);
+            out.push((
+                f,
+                Grounding {
+                    mask,
+                    pixels,
+                    seed_depth_m: seeds[seeds.len() / 2],
+                    continuation: 0.0,
+                    coverage: ((rect.area() as f64) / box_area).min(1.0) as f32,
+                    mask_rect: Some(rect),
+                },
+            ));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segments::test_scene::{Scene, Solid};
+    use crate::structure::{Structure, StructureConfig, StructureState};
+    use zing3d_geometry::WorldUp;
+
+    /// A table with a mug on it, a chair of three slats in front of a carpet, a floor and a wall.
+    fn room() -> Scene {
+        Scene::new(vec![
+            Solid::new("floor", [-3.0, -1.0, -0.05], [3.0, 4.0, 0.0], [120, 120, 120]),
+            Solid::new("wall", [-3.0, 3.0, 0.0], [3.0, 3.05, 2.5], [200, 200, 190]),
+            Solid::new("table", [-1.0, 1.2, 0.0], [0.0, 1.8, 0.75], [140, 90, 40]),
+            Solid::new("mug", [-0.55, 1.45, 0.75], [-0.45, 1.55, 0.85], [200, 30, 30]),
+            Solid::new("carpet", [0.2, 0.4, 0.0], [1.6, 1.8, 0.02], [40, 60, 150]),
+            Solid::new("slat", [0.6, 1.0, 0.02], [0.64, 1.04, 0.9], [90, 60, 30]),
+            Solid::new("slat", [0.8, 1.0, 0.02], [0.84, 1.04, 0.9], [90, 60, 30]),
+            Solid::new("slat", [1.0, 1.0, 0.02], [1.04, 1.04, 0.9], [90, 60, 30]),
+        ])
+    }
+
+    fn segments_of(scene: &Scene, frames: &[Frame]) -> (ChunkSegments, SegmentConfig) {
+        let cfg = SegmentConfig { pixel_stride: 2, ..SegmentConfig::default() };
+        let structure = Structure::new(
+            StructureConfig { enabled: false, ..Default::default() },
+            WorldUp::z_up(),
+            StructureState::default(),
+        );
+        let _ = scene;
+        (ChunkSegments::build(frames, &structure, &cfg, (0.1, 8.0)), cfg)
+    }
+
+    /// Share of the object's grounded pixels (over all views) that show the solids named `names`,
+    /// and share of the pixels showing them, in the grounded views, that are grounded.
+    fn purity(
+        scene: &Scene,
+        frames: &[Frame],
+        groundings: &[(usize, Grounding)],
+        names: &[&str],
+    ) -> (f64, f64) {
+        let shown: usize = groundings
+            .iter()
+            .map(|(f, _)| {
+                let inst = frames[*f].instances.as_ref().unwrap();
+                inst.iter().filter(|&&id| names.contains(&scene.name_of(id))).count()
+            })
+            .sum();
+        let (mut on, mut all) = (0usize, 0usize);
+        for (f, g) in groundings {
+            for (i, &m) in g.mask.as_slice().iter().enumerate() {
+                if m {
+                    all += 1;
+                    let id = frames[*f].instances.as_ref().unwrap()[i];
+                    on += usize::from(names.contains(&scene.name_of(id)));
+                }
+            }
+        }
+        (on as f64 / all.max(1) as f64, on as f64 / shown.max(1) as f64)
+    }
+
+    #[test]
+    fn boxes_win_their_own_segments_and_leave_the_background() {
+        let scene = room();
+        let frames = scene.views();
+        let (segments, cfg) = segments_of(&scene, &frames);
+        assert!(segments.len() > 5, "{} segments", segments.len());
+        let objects = [
+            scene.object(1, "table", &frames, &["table"]),
+            scene.object(2, "mug", &frames, &["mug"]),
+            scene.object(3, "chair", &frames, &["slat"]),
+            scene.object(4, "carpet", &frames, &["carpet"]),
+        ];
+        let refs: Vec<&ChunkObject> = objects.iter().collect();
+        let claims = vote(&segments, &refs, &cfg);
+        let lift = DepthLayerConfig { pixel_stride: 1, min_pixels: 5, ..Default::default() };
+        for (i, (o, want)) in
+            objects.iter().zip([&["table"][..], &["mug"], &["slat"], &["carpet"]]).enumerate()
+        {
+            assert!(matches!(claims.claims[i], Claim::Whole(_)), "{}: {:?}", o.label, claims.claims[i]);
+            let g = claims.groundings(&segments, i, o, &frames, &cfg, &lift);
+            assert!(g.len() >= 3, "{}: {} views grounded", o.label, g.len());
+            let (on, found) = purity(&scene, &frames, &g, want);
+            // The mug is nested in the table's boxes and still keeps its own surface; the table keeps
+            // no mug; the slats keep none of the carpet seen between them. Where an object stands
+            // on something, the voxels of the crease hold samples of both and go with the object:
+            // a band one voxel (3 cm) high, a larger share of a 10 cm mug or of 4 cm slats.
+            let least = if matches!(o.label.as_str(), "mug" | "chair") { 0.75 } else { 0.9 };
+            assert!(on >= least, "{}: {on:.2} of its pixels on it", o.label);
+            assert!(found >= 0.8, "{}: {found:.2} of what shows it grounded", o.label);
+        }
+    }
+
+    #[test]
+    fn a_box_on_a_blank_wall_or_over_another_objects_surface_is_not_grounded() {
+        let scene = room();
+        let frames = scene.views();
+        let (segments, cfg) = segments_of(&scene, &frames);
+        let table = scene.object(1, "table", &frames, &["table"]);
+        // A painting the model made up, on the wall above the table, and a "book" on the middle of
+        // the table top where there is none.
+        let painting = scene.object_at(2, "painting", &frames, [-0.8, 2.99, 1.4], [-0.3, 2.99, 1.8]);
+        let book = scene.object_at(3, "book", &frames, [-0.35, 1.35, 0.75], [-0.2, 1.6, 0.76]);
+        let claims = vote(&segments, &[&table, &painting, &book], &cfg);
+        assert!(matches!(claims.claims[0], Claim::Whole(_)), "{:?}", claims.claims[0]);
+        assert_eq!(claims.claims[1], Claim::Ungrounded);
+        assert!(matches!(claims.claims[2], Claim::Outvoted | Claim::Ungrounded), "{:?}", claims.claims[2]);
+        let lift = DepthLayerConfig { pixel_stride: 1, ..Default::default() };
+        assert!(claims.groundings(&segments, 1, &painting, &frames, &cfg, &lift).is_empty());
+    }
+
+    #[test]
+    fn nesting_needs_the_inner_boxes_inside_the_outer_ones() {
+        let b = |x0: f64, y0: f64, x1: f64, y1: f64| PixelBox { x_min: x0, y_min: y0, x_max: x1, y_max: y1 };
+        let outer: FxHashMap<usize, PixelBox> =
+            [(0, b(0.0, 0.0, 100.0, 100.0)), (1, b(10.0, 10.0, 110.0, 110.0))].into_iter().collect();
+        let inner: FxHashMap<usize, PixelBox> =
+            [(0, b(40.0, 40.0, 60.0, 60.0)), (1, b(50.0, 50.0, 70.0, 70.0))].into_iter().collect();
+        let beside: FxHashMap<usize, PixelBox> =
+            [(0, b(80.0, 40.0, 160.0, 90.0)), (1, b(90.0, 50.0, 170.0, 99.0))].into_iter().collect();
+        assert!(nested(&inner, &outer));
+        assert!(!nested(&outer, &inner));
+        assert!(!nested(&beside, &outer));
+        assert!(!nested(&inner, &FxHashMap::default()));
+    }
+}
