@@ -195,7 +195,8 @@ pub enum Rule {
     SameKindOverlap,
     /// Rule 3: more overlap with a related label (accepted).
     RelatedLabelOverlap,
-    /// Rule 3: most points overlap, whatever the label (accepted).
+    /// Rule 3: most points overlap, whatever the label (accepted; before rule 2 with
+    /// [`AssociationConfig::overlap_over_labels`]).
     PointOverlapAlone,
     /// Rule 3 failed for a label that is only related: rules 4 and 5 need the same kind (refused).
     RelatedLabelTooLittleOverlap,
@@ -236,6 +237,8 @@ pub(crate) struct Context<'a> {
     pub extra_overlap: f64,
     /// Whether rule 4 may fire (the new object's views are at hand).
     pub adjacency: bool,
+    /// [`AssociationConfig::overlap_over_labels`], resolved for the grounding.
+    pub overlap_over_labels: bool,
 }
 
 /// The label similarity of two objects: the best over their [`TOP_LABELS`] voted labels, lowered by
@@ -335,6 +338,8 @@ pub(crate) fn decide(
         Rule::SameSurface
     } else if shared_chunk {
         Rule::ShownTogether
+    } else if ctx.overlap_over_labels && e.point_overlap >= cfg.point_overlap_alone + x {
+        Rule::PointOverlapAlone
     } else if e.label < cfg.min_label {
         Rule::LabelsUnrelated
     } else if e.label >= cfg.strong_label && geom >= cfg.strong_label_overlap + x {
@@ -404,6 +409,8 @@ pub(crate) struct Associator<'a> {
     pub similarity: &'a dyn LabelSimilarity,
     /// Position uncertainty of the graph's objects.
     pub uncertainty: &'a BTreeMap<ObjectId, ObjectUncertainty>,
+    /// [`AssociationConfig::overlap_over_labels`], resolved for the grounding.
+    pub overlap_over_labels: bool,
 }
 
 impl Associator<'_> {
@@ -425,7 +432,13 @@ impl Associator<'_> {
     ) -> (Option<ObjectId>, Vec<Evidence>) {
         let cfg = self.config;
         let voxel_m = self.graph.config().voxel_size_m;
-        let ctx = Context { config: cfg, voxel_m, extra_overlap: extra, adjacency: views.is_some() };
+        let ctx = Context {
+            config: cfg,
+            voxel_m,
+            extra_overlap: extra,
+            adjacency: views.is_some(),
+            overlap_over_labels: self.overlap_over_labels,
+        };
         let margin = if cfg.uncertainty_tolerance || cfg.proximity {
             cfg.search_margin_m.max(cfg.max_tolerance_m)
         } else {
@@ -442,7 +455,7 @@ impl Associator<'_> {
             let shared = shown_side_by_side(node, other, cfg.whole_chunk_veto);
             let label = label_similarity(self.similarity, node, other);
             let near = node.bbox().distance_to_box(other.bbox()) <= cfg.search_margin_m;
-            let overlap = if !shared && label >= cfg.min_label && near {
+            let overlap = if !shared && (label >= cfg.min_label || self.overlap_over_labels) && near {
                 overlap(node, other, cfg, voxel_m)
             } else {
                 (0.0, 0.0)
@@ -554,6 +567,7 @@ mod tests {
                 config: &self.config,
                 similarity: &HeadNounSimilarity,
                 uncertainty: &self.uncertainty,
+                overlap_over_labels: self.config.overlap_over_labels.unwrap_or(false),
             };
             a.find_match(node, sigma_m, None, 0.0)
         }
@@ -587,6 +601,23 @@ mod tests {
         // The same chair seen again (shifted 1 cm by pose noise) is found.
         let again = node("chair", shell([0.01, 0.0, 0.0], [0.51, 0.5, 0.9], all), 1);
         assert_eq!(m.find_match(&again, 0.04).0, Some(ObjectId(0)));
+    }
+
+    #[test]
+    fn one_surface_named_two_ways_is_one_object_when_overlap_outranks_labels() {
+        let all = [true; 5];
+        let mut m = mapper_with(node("remote control", shell([0.0, 0.0, 0.45], [0.18, 0.05, 0.47], all), 0));
+        let renamed = node("phone", shell([0.0, 0.0, 0.45], [0.18, 0.05, 0.47], all), 1);
+        // Unrelated labels refuse by default with box-and-depth clouds ...
+        let (found, evidence) = m.find_match(&renamed, 0.04);
+        assert_eq!((found, evidence[0].rule), (None, Rule::LabelsUnrelated));
+        // ... and merge on full overlap once overlap outranks labels (segment grounding).
+        m.config.overlap_over_labels = Some(true);
+        let (found, evidence) = m.find_match(&renamed, 0.04);
+        assert_eq!((found, evidence[0].rule), (Some(ObjectId(0)), Rule::PointOverlapAlone));
+        // A different object beside it stays apart: no overlap.
+        let beside = node("phone", shell([0.3, 0.0, 0.45], [0.45, 0.07, 0.46], all), 1);
+        assert_eq!(m.find_match(&beside, 0.04).0, None);
     }
 
     #[test]

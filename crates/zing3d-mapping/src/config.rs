@@ -34,6 +34,12 @@ pub struct AssociationConfig {
     pub weak_label_overlap: f64,
     /// Any label with at least `min_label` similarity merges when this share of points overlap.
     pub point_overlap_alone: f64,
+    /// That much point overlap merges whatever the labels, unrelated ones too: two observations on
+    /// one surface are one object even when the VLM named it differently in another chunk (a remote
+    /// called a phone once); the label vote then names it. Objects one frame showed side by side
+    /// stay apart. Unset: on with segment grounding, whose clouds hold the object alone; off with
+    /// the box-and-depth grounders, whose clouds bleed onto what an object stands on.
+    pub overlap_over_labels: Option<bool>,
     /// The smallest label similarity that can merge at all.
     pub min_label: f64,
     /// The healing pass raises the overlap thresholds by this.
@@ -94,6 +100,7 @@ impl Default for AssociationConfig {
             weak_label: 0.4,
             weak_label_overlap: 0.55,
             point_overlap_alone: 0.75,
+            overlap_over_labels: None,
             min_label: 0.15,
             dedupe_extra_overlap: 0.15,
             proximity: true,
@@ -164,13 +171,15 @@ impl AssociationConfig {
 #[serde(rename_all = "kebab-case")]
 pub enum CentroidMethod {
     /// Per chunk the support-weighted geometric median of its cloud (support: pixels times the quality
-    /// of the views that saw them), combined across chunks by support. The default: over the quality
-    /// benchmark's scenes its median centroid error is 0.5-0.8 cm lower than the trimmed mean's.
-    #[default]
+    /// of the views that saw them), combined across chunks by support: robust to the bleed of
+    /// box-and-depth grounding (with it, 0.5-0.8 cm lower median error than the trimmed mean).
     ChunkMedians,
-    /// The trimmed mean of the object's merged voxel cloud (each surface voxel once, the tenth
-    /// farthest from the median left out): the paper's average of the object's points, robust to
-    /// bleed, not pulled towards the parts seen most closely.
+    /// The trimmed mean of the object's merged voxel cloud (each surface voxel once, the `trim`
+    /// share farthest from the median left out): the paper's average of the object's points, not
+    /// pulled towards the parts seen most closely. The default: segment grounding leaves little
+    /// bleed, and over the quality benchmark's scenes the plain mean (`trim` 0) of its clouds is 2-4 cm
+    /// closer to the truth than the chunk medians.
+    #[default]
     VoxelTrimmedMean,
 }
 
@@ -186,7 +195,7 @@ pub struct CentroidConfig {
 
 impl Default for CentroidConfig {
     fn default() -> Self {
-        Self { method: CentroidMethod::default(), trim: 0.1 }
+        Self { method: CentroidMethod::default(), trim: 0.0 }
     }
 }
 

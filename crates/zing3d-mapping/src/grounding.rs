@@ -61,14 +61,14 @@ pub trait Grounder: Send + Sync {
 #[serde(rename_all = "kebab-case")]
 pub enum GroundingKind {
     /// Box plus depth layer, no model.
-    #[default]
     BoxDepth,
     /// The VLM's masks, box plus depth where there is none.
     Mask,
     /// Dataset instance ids, box plus depth where there are none.
     Instance,
-    /// The chunk's class-agnostic 3D segments, which the boxes vote on (`segments` settings); a single
-    /// view without its chunk falls back to box plus depth.
+    /// The chunk's class-agnostic 3D segments, which the boxes vote on (`segments` settings): the
+    /// default. A single view without its chunk ([`Grounder`]) falls back to box plus depth.
+    #[default]
     Segments,
 }
 

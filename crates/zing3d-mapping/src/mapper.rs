@@ -211,6 +211,11 @@ impl Mapper {
             config: &self.config.association,
             similarity: self.similarity.as_ref(),
             uncertainty: &self.state.uncertainty,
+            overlap_over_labels: self
+                .config
+                .association
+                .overlap_over_labels
+                .unwrap_or(self.config.grounding == GroundingKind::Segments),
         }
     }
 

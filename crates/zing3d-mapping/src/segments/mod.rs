@@ -85,6 +85,16 @@ pub struct SegmentConfig {
     /// Least score to claim a structural segment (a picture, a rug, a wall-mounted screen lies on
     /// structure: claimed only when it lies within the boxes almost wholly).
     pub structural_min_score: f32,
+    /// An object's segments lie within this many times its box's larger side (in metres, at the
+    /// depth of its front) behind its front surface in a view: a segment farther behind in most of
+    /// the views that hold it inside the box is background seen past the object (the carpet
+    /// through a chair's slats), not part of it.
+    pub depth_extent_factor: f32,
+    /// The least such depth extent, metres.
+    pub min_depth_extent_m: f32,
+    /// The object's front in a view is the nearest depth layer of its samples in the box holding at
+    /// least this share of them (thin things crossing the box in front hold less).
+    pub front_min_share: f32,
     /// Candidates within this of the best score contest a segment by nesting: the one with the
     /// smaller boxes wins (a mug on a table, a sink in a counter, a cushion on a sofa).
     pub nesting_margin: f32,
@@ -109,6 +119,9 @@ impl Default for SegmentConfig {
             min_visible_samples: 2,
             min_score: 0.5,
             structural_min_score: 0.9,
+            depth_extent_factor: 1.5,
+            min_depth_extent_m: 0.3,
+            front_min_share: 0.25,
             nesting_margin: 0.15,
             partial_min_score: 0.25,
         }
@@ -134,6 +147,9 @@ impl SegmentConfig {
         at_least("segments.min_visible_samples", self.min_visible_samples, 1)?;
         share("segments.min_score", self.min_score)?;
         share("segments.structural_min_score", self.structural_min_score)?;
+        positive("segments.depth_extent_factor", self.depth_extent_factor)?;
+        non_negative("segments.min_depth_extent_m", self.min_depth_extent_m)?;
+        share("segments.front_min_share", self.front_min_share)?;
         share("segments.nesting_margin", self.nesting_margin)?;
         share("segments.partial_min_score", self.partial_min_score)?;
         Ok(())
@@ -175,6 +191,10 @@ pub(crate) struct ViewSamples {
     pub rows: u32,
     /// Voxel of each sample, row-major; [`NO_VOXEL`] where none.
     pub voxel: Vec<u32>,
+    /// Depth of each sample, metres (0 where none).
+    pub depth: Vec<f32>,
+    /// Horizontal focal length of the view, pixels.
+    pub fx: f32,
     /// Samples of the view on each segment, indexed by segment (filled by [`ChunkSegments::build`]).
     pub visible: FxHashMap<u32, u32>,
 }
@@ -361,6 +381,7 @@ fn fuse_view(
     };
     let (cw, ch) = (frame.color.width(), frame.color.height());
     let mut voxel = vec![NO_VOXEL; (cols * rows) as usize];
+    let mut sample_depth = vec![0f32; (cols * rows) as usize];
     for row in 0..i64::from(rows) {
         for col in 0..i64::from(cols) {
             let Some(d) = at(col, row) else { continue };
@@ -415,8 +436,10 @@ fn fuse_view(
             };
             let world = rotation * p + translation;
             let normal_world = rotation * normal_camera;
-            voxel[(row as u32 * cols + col as u32) as usize] = add(world, normal_world, rgb);
+            let at = (row as u32 * cols + col as u32) as usize;
+            voxel[at] = add(world, normal_world, rgb);
+            sample_depth[at] = d;
         }
     }
-    ViewSamples { cols, rows, voxel, visible: FxHashMap::default() }
+    ViewSamples { cols, rows, voxel, depth: sample_depth, fx, visible: FxHashMap::default() }
 }

@@ -132,6 +132,100 @@ fn nested(inner: &FxHashMap<usize, PixelBox>, outer: &FxHashMap<usize, PixelBox>
     shared > 0 && 2 * inside >= shared
 }
 
+/// The depth of an object's front surface in a view from its won samples inside the box, sorted: the
+/// nearest of the depth layers (runs of samples without a gap over the depth-edge threshold) that
+/// holds at least [`SegmentConfig::front_min_share`] of them, so that a pole or a lamp crossing the
+/// box in front of the object does not count as its front.
+fn front_depth(sorted: &[f32], cfg: &SegmentConfig) -> f32 {
+    let least = (cfg.front_min_share * sorted.len() as f32).ceil() as usize;
+    let mut start = 0usize;
+    for i in 1..=sorted.len() {
+        let gap = i == sorted.len() || {
+            let d = sorted[i - 1];
+            sorted[i] - d > cfg.edge_abs_m + cfg.edge_rel * d * segments_gap_pixels(cfg)
+        };
+        if gap {
+            if i - start >= least.max(1) {
+                return sorted[start];
+            }
+            start = i;
+        }
+    }
+    sorted[0]
+}
+
+/// The depth-edge threshold between layers is that of neighbouring samples.
+fn segments_gap_pixels(cfg: &SegmentConfig) -> f32 {
+    cfg.pixel_stride as f32
+}
+
+/// The segments of `won` that lie behind the object's front surface by more than its depth extent
+/// ([`SegmentConfig::depth_extent_factor`]) in most of the object's views that hold them inside the
+/// box.
+fn behind_the_object(
+    segments: &ChunkSegments,
+    object: &ChunkObject,
+    won: &[u32],
+    cfg: &SegmentConfig,
+) -> Vec<u32> {
+    if won.len() < 2 {
+        return Vec::new();
+    }
+    let won_set: FxHashSet<u32> = won.iter().copied().collect();
+    // Per segment: views holding it inside the box, and views where it lay beyond the extent.
+    let mut tally: FxHashMap<u32, (u32, u32)> = FxHashMap::default();
+    for (f, b) in views_of(object, segments.views.len()) {
+        let view = &segments.views[f];
+        let Some((c0, c1, r0, r1)) = cells_in_box(&b, segments.stride, view.cols, view.rows) else {
+            continue;
+        };
+        let mut per_segment: FxHashMap<u32, Vec<f32>> = FxHashMap::default();
+        let mut all = Vec::new();
+        for row in r0..=r1 {
+            for col in c0..=c1 {
+                let i = (row * view.cols + col) as usize;
+                let v = view.voxel[i];
+                if v == NO_VOXEL {
+                    continue;
+                }
+                let s = segments.segment_of_voxel[v as usize];
+                if won_set.contains(&s) {
+                    per_segment.entry(s).or_default().push(view.depth[i]);
+                    all.push(view.depth[i]);
+                }
+            }
+        }
+        if all.is_empty() {
+            continue;
+        }
+        all.sort_by(f32::total_cmp);
+        let front = front_depth(&all, cfg);
+        let size_m = (b.width_px().max(b.height_px()) as f32) * front / view.fx.max(1.0);
+        let extent = (cfg.depth_extent_factor * size_m).max(cfg.min_depth_extent_m);
+        for (s, mut d) in per_segment {
+            d.sort_by(f32::total_cmp);
+            let t = tally.entry(s).or_insert((0, 0));
+            t.0 += 1;
+            if d[d.len() / 2] > front + extent {
+                t.1 += 1;
+            }
+        }
+    }
+    let mut out: Vec<u32> =
+        tally.into_iter().filter(|(_, (n, beyond))| 2 * beyond > *n).map(|(s, _)| s).collect();
+    out.sort_unstable();
+    if !out.is_empty() {
+        tracing::debug!(
+            "object {} ({}): {} of {} won segments lie behind it: {out:?}",
+            object.id,
+            object.label,
+            out.len(),
+            won.len()
+        );
+    }
+    out
+}
+
 /// Runs the vote of the chunk's objects over its segments.
 pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &SegmentConfig) -> Claims {
     let scored: Vec<(Vec<Candidate>, f32)> = objects.iter().map(|o| scores(segments, o, cfg)).collect();
@@ -173,6 +267,15 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
                 winner = inner.0;
             }
             owner.insert(*segment, winner);
+        }
+    }
+    let mut won: Vec<Vec<u32>> = vec![Vec::new(); objects.len()];
+    for (&segment, &o) in &owner {
+        won[o].push(segment);
+    }
+    for (o, segments_won) in won.iter().enumerate() {
+        for s in behind_the_object(segments, objects[o], segments_won, cfg) {
+            owner.remove(&s);
         }
     }
     let claims = scored

@@ -9,7 +9,7 @@ use serde::Deserialize;
 use zing3d_datasets::{Dataset, Frame, ReadOptions};
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::SceneGraph;
-use zing3d_mapping::{Mapper, MappingConfig};
+use zing3d_mapping::{GroundingKind, Mapper, MappingConfig};
 use zing3d_scene2d::{ChunkObject, ObjectView, PixelBox};
 
 use crate::data_dir;
@@ -141,11 +141,18 @@ fn depth_stats(frame: &Frame, mask: &zing3d_geometry::Mask, limit_m: f64) -> (f6
 
 #[test]
 fn the_slatted_chair_in_the_corner_is_grounded_on_the_chair_not_the_carpet() {
+    for grounding in [GroundingKind::Segments, GroundingKind::BoxDepth] {
+        eprintln!("grounding {}", grounding.name());
+        slatted_chair(MappingConfig { grounding, ..MappingConfig::default() });
+    }
+}
+
+fn slatted_chair(config: MappingConfig) {
     let d = kitchen();
     let labelled = &boxes()["chair_a"];
     let frames = chunk(&d, 750);
     let object = chunk_object(labelled, &frames);
-    let mapper = mapper_after(&d, &frames, MappingConfig::default());
+    let mapper = mapper_after(&d, &frames, config);
     let floor = mapper.structure().floor_m().expect("the kitchen floor is seen");
     let preview = mapper.preview_object(&object, &frames).unwrap();
     let e = &labelled.expect;
@@ -199,7 +206,7 @@ fn with_the_new_evidence_off_the_densest_layer_is_the_carpet() {
     let labelled = &boxes()["chair_a"];
     let frames = chunk(&d, 750);
     let object = chunk_object(labelled, &frames);
-    let mut off = MappingConfig::default();
+    let mut off = MappingConfig { grounding: GroundingKind::BoxDepth, ..MappingConfig::default() };
     off.structure.enabled = false;
     off.multiview.carving = false;
     off.multiview.layer_agreement = false;
@@ -215,11 +222,18 @@ fn with_the_new_evidence_off_the_densest_layer_is_the_carpet() {
 
 #[test]
 fn the_small_sign_across_the_room_is_grounded_in_front_of_the_wall() {
+    for grounding in [GroundingKind::Segments, GroundingKind::BoxDepth] {
+        eprintln!("grounding {}", grounding.name());
+        small_sign(MappingConfig { grounding, ..MappingConfig::default() });
+    }
+}
+
+fn small_sign(config: MappingConfig) {
     let d = kitchen();
     let labelled = &boxes()["shelf_sign_teal"];
     let frames = chunk(&d, 850);
     let object = chunk_object(labelled, &frames);
-    let mapper = mapper_after(&d, &frames, MappingConfig::default());
+    let mapper = mapper_after(&d, &frames, config);
     let preview = mapper.preview_object(&object, &frames).unwrap();
     let e = &labelled.expect;
     assert_eq!(preview.groundings.len(), given(e.grounded_views, "grounded_views"));
