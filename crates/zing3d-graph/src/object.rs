@@ -1,6 +1,7 @@
 //! Object nodes: what one physical object looks like, where it is, and the evidence behind it.
 
 use std::collections::{BTreeMap, BTreeSet};
+use zing3d_vocab::head_noun;
 
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
@@ -46,17 +47,43 @@ impl LabelVotes {
         self.counts.get(label.trim()).copied().unwrap_or(0)
     }
 
-    /// The winning label, `None` when there are no votes.
+    /// The winning label, `None` when there are no votes: the kind (head noun, "chair" for "oak
+    /// dining chair") with the most votes, then its most voted label. So {"dining chair", "oak dining
+    /// chair", "chair", "table" x2} is a chair: three observations called it a chair. Ties keep the
+    /// smallest kind, then the smallest label.
     pub fn winner(&self) -> Option<&str> {
+        let mut kinds: BTreeMap<String, u32> = BTreeMap::new();
+        for (label, &count) in &self.counts {
+            let k = kinds.entry(head_noun(label)).or_insert(0);
+            *k = k.saturating_add(count);
+        }
+        let mut kind: Option<(&str, u32)> = None;
+        for (k, &count) in &kinds {
+            if kind.is_none_or(|(_, c)| count > c) {
+                kind = Some((k, count));
+            }
+        }
+        let kind = kind?.0;
         let mut best: Option<(&str, u32)> = None;
         // BTreeMap iterates labels in ascending order; a strictly greater count is needed to replace, so
         // ties keep the smallest label.
-        for (label, &count) in &self.counts {
+        for (label, &count) in self.counts.iter().filter(|(l, _)| head_noun(l) == kind) {
             if best.is_none_or(|(_, c)| count > c) {
                 best = Some((label, count));
             }
         }
         best.map(|(l, _)| l)
+    }
+
+    /// Share of the votes for the winning kind (1 when there are none): how much the observations
+    /// agree on what the object is.
+    pub fn agreement(&self) -> f64 {
+        let total: u64 = self.counts.values().map(|&c| u64::from(c)).sum();
+        let Some(winner) = self.winner() else { return 1.0 };
+        let kind = head_noun(winner);
+        let agreeing: u64 =
+            self.counts.iter().filter(|(l, _)| head_noun(l) == kind).map(|(_, &c)| u64::from(c)).sum();
+        agreeing as f64 / total.max(1) as f64
     }
 
     /// `(label, votes)` in label order.
@@ -196,6 +223,11 @@ pub struct ObjectNode {
     pub confidence: f64,
 }
 
+/// Views over which confidence grows ([`ObjectNode::evidence_confidence`]).
+const CONFIDENCE_VIEWS: f64 = 3.0;
+/// Views an independent chunk counts as.
+const CHUNK_VIEWS: f64 = 3.0;
+
 impl ObjectNode {
     /// A node with one vote for `label` and the given geometry, no cloud, confidence 1.
     pub fn new(label: &str, geometry: ObjectGeometry) -> Self {
@@ -249,6 +281,17 @@ impl ObjectNode {
     pub fn with_observation(mut self, observation: Observation) -> Self {
         self.observations.push(observation);
         self
+    }
+
+    /// Confidence from the evidence, in `[0, 1]`: `agreement * (1 - exp(-(views + 3 (chunks - 1)) /
+    /// 3))`, with `views` the observations, `chunks` the distinct chunks among the sources (each
+    /// chunk after the first counts as three views: an independent look) and `agreement` the share
+    /// of label votes for the winning kind ([`LabelVotes::agreement`]). One view gives 0.28, a whole
+    /// chunk of ten 0.96, a label the observations disagree on 2:1 two thirds of that.
+    pub fn evidence_confidence(&self) -> f64 {
+        let chunks: BTreeSet<u32> = self.sources.iter().map(|s| s.chunk).collect();
+        let looks = self.observations.len() as f64 + CHUNK_VIEWS * (chunks.len().max(1) - 1) as f64;
+        self.label_votes.agreement() * (1.0 - (-looks / CONFIDENCE_VIEWS).exp())
     }
 
     /// Sets the confidence (builder style).
@@ -316,7 +359,8 @@ impl ObjectNode {
     /// (the graph re-points the edges, see [`crate::SceneGraph::merge_objects`]).
     ///
     /// Label votes add up (the winner is recomputed); descriptions, observations and sources are
-    /// unioned and bounded as on insert; confidence is the larger; the category is `self`'s unless
+    /// unioned and bounded as on insert; confidence is [`ObjectNode::evidence_confidence`] (the
+    /// larger of the two for nodes without observations); the category is `self`'s unless
     /// empty. The clouds are unioned, re-voxelized and capped; when both had points the geometry is
     /// recomputed from the union (robust centroid, tight box, gravity box), otherwise the boxes are
     /// unioned ([`ObjectGeometry::union`]). The room is left to the graph.
@@ -331,7 +375,11 @@ impl ObjectNode {
         self.descriptions.extend(gone.descriptions.iter().cloned());
         self.observations.extend(gone.observations.iter().cloned());
         self.sources.extend(gone.sources.iter().copied());
-        self.confidence = self.confidence.max(gone.confidence);
+        self.confidence = if self.observations.is_empty() {
+            self.confidence.max(gone.confidence)
+        } else {
+            self.evidence_confidence()
+        };
         let both_had_points = !self.cloud.is_empty() && !gone.cloud.is_empty();
         let mut cloud = std::mem::take(&mut self.cloud);
         cloud.extend(&gone.cloud);
@@ -382,6 +430,49 @@ mod tests {
         v.add("", 5);
         v.add("chair", 0);
         assert_eq!(v.len(), 2);
+    }
+
+    #[test]
+    fn the_kind_most_observations_name_wins_and_sets_the_agreement() {
+        let mut v = LabelVotes::new();
+        v.add("table", 2);
+        v.add("dining chair", 1);
+        v.add("oak dining chair", 1);
+        v.add("chair", 1);
+        // Three observations named a chair, two a table; the chair's label is its most voted one
+        // (a tie here, so the smallest).
+        assert_eq!(v.winner(), Some("chair"));
+        assert!((v.agreement() - 0.6).abs() < 1e-12, "{}", v.agreement());
+        v.add("oak dining chair", 1);
+        assert_eq!(v.winner(), Some("oak dining chair"));
+        assert_eq!(LabelVotes::new().agreement(), 1.0);
+    }
+
+    #[test]
+    fn confidence_grows_with_views_and_chunks_and_falls_with_disagreement() {
+        let obs = |chunk: u32, frame: u32| Observation {
+            chunk,
+            frame_index: frame,
+            frame_name: format!("f{frame}"),
+            bbox_px: [0.0; 4],
+            mask_pixels: 10,
+            num_points: 10,
+        };
+        let mut n =
+            ObjectNode::new("mug", ObjectGeometry::from_aabb(Aabb::new(Point3::origin(), Point3::origin())));
+        n.observations.push(obs(0, 1));
+        n.sources.insert(ChunkSource { chunk: 0, chunk_object: 1 });
+        let once = n.evidence_confidence();
+        assert!((once - (1.0 - (-1.0f64 / 3.0).exp())).abs() < 1e-12, "{once}");
+        n.observations.extend((2..10).map(|f| obs(0, f)));
+        let chunk = n.evidence_confidence();
+        n.sources.insert(ChunkSource { chunk: 4, chunk_object: 2 });
+        let two_chunks = n.evidence_confidence();
+        assert!(once < chunk && chunk < two_chunks && two_chunks < 1.0, "{once} {chunk} {two_chunks}");
+        n.vote_label("cup", 1);
+        n.vote_label("bowl", 2);
+        let disputed = n.evidence_confidence();
+        assert!(disputed < 0.6 * two_chunks, "{disputed}");
     }
 
     #[test]

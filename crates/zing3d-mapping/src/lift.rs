@@ -170,10 +170,6 @@ pub fn clean(
     let removed = before - cloud.len();
     Ok(Lifted { cloud, support, view_points, removed })
 }
-/// An object's confidence grows with the views that grounded it, `1 - exp(-views / this)`: 0.28 for
-/// one view, 0.63 for three, 0.96 for ten (a whole chunk): an object seen once may be a
-/// hallucination, one seen across the chunk rarely is.
-const CONFIDENCE_VIEWS: f64 = 3.0;
 
 /// The lift step of the engine: a grounded chunk object becomes a graph node with its centroid
 /// evidence and position uncertainty.
@@ -184,9 +180,9 @@ pub(crate) struct ObjectLifter<'a> {
     pub structure: &'a Structure,
     /// The world's up axis.
     pub up: WorldUp,
-    /// Carve points the object's other views see outside its boxes (box-depth grounding; segment
-    /// grounding has decided by the vote).
-    pub carve: bool,
+    /// The grounding was the segment vote: the views' boxes have decided what is the object, so no
+    /// carving, and segments hold no stray points for the outlier pass to remove.
+    pub voted: bool,
 }
 
 /// A chunk object lifted to 3D, ready to associate.
@@ -230,14 +226,15 @@ impl ObjectLifter<'_> {
         let structural = raw.cloud.len() - keep.len();
         let cloud = raw.cloud.select(&keep);
         let counts: Vec<u32> = keep.iter().map(|&i| raw.counts[i]).collect();
-        let (keep, quality) = if self.carve {
+        let (keep, quality) = if !self.voted {
             views.carve(&cloud.points)
         } else {
             ((0..cloud.len()).collect(), vec![1.0; cloud.len()])
         };
         let carved = cloud.len() - keep.len();
         let support: Vec<f32> = keep.iter().zip(&quality).map(|(&i, &q)| counts[i] as f32 * q).collect();
-        let lifted: Lifted = clean(cloud.select(&keep), support, raw.view_points, &cfg.lift)?;
+        let lift = if self.voted { LiftConfig { outlier_neighbors: 0, ..cfg.lift } } else { cfg.lift };
+        let lifted: Lifted = clean(cloud.select(&keep), support, raw.view_points, &lift)?;
         if lifted.cloud.len() < cfg.lift.min_points {
             warnings.push(format!(
                 "chunk {ci} object {} ({}): {} points after cleaning, fewer than {}: dropped",
@@ -269,7 +266,7 @@ impl ObjectLifter<'_> {
         node.category = object.category.clone();
         node.descriptions.push(object.description.clone());
         node.sources.insert(zing3d_graph::ChunkSource { chunk: ci as u32, chunk_object: object.id });
-        node.confidence = 1.0 - (-(groundings.len() as f64) / CONFIDENCE_VIEWS).exp();
+
         for ((i, g), n) in groundings.iter().zip(&lifted.view_points) {
             let b = object.views.iter().find(|v| v.frame == *i).map(|v| v.box_px);
             node.observations.push(Observation {
@@ -282,6 +279,7 @@ impl ObjectLifter<'_> {
                 num_points: *n as u32,
             });
         }
+        node.confidence = node.evidence_confidence();
         Ok(Some(LiftedObject { node, evidence, uncertainty, structural, carved }))
     }
 }

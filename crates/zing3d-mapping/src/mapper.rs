@@ -225,7 +225,7 @@ impl Mapper {
             config: &self.config,
             structure: &self.structure,
             up: self.graph.config().world_up,
-            carve: self.config.grounding != GroundingKind::Segments,
+            voted: self.config.grounding == GroundingKind::Segments,
         }
     }
 

@@ -53,12 +53,20 @@ impl Forest {
     }
 }
 
-/// Segments `n` elements connected by `edges` (sorted here by weight): returns each element's segment,
+/// Segments `n` elements connected by `edges` (sorted here by weight, ties in the given order): returns each element's segment,
 /// numbered `0..` in order of each segment's first element. `k` scales the threshold (larger: larger
 /// segments); components under `min_size` elements join the neighbour across their lightest edge
 /// (an element with no edges stays a segment of its own).
 pub(crate) fn segment(n: usize, edges: &mut [Edge], k: f32, min_size: u32) -> Vec<u32> {
-    edges.sort_unstable_by(|x, y| x.weight.total_cmp(&y.weight).then(x.a.cmp(&y.a)).then(x.b.cmp(&y.b)));
+    // Weights are not negative, so their bits sort as the weights do; ties keep the given order.
+    let mut order: Vec<u64> = edges
+        .iter()
+        .enumerate()
+        .map(|(i, e)| u64::from(e.weight.max(0.0).to_bits()) << 32 | i as u64)
+        .collect();
+    order.sort_unstable();
+    let sorted: Vec<Edge> = order.iter().map(|&k| edges[(k & u64::from(u32::MAX)) as usize]).collect();
+    edges.copy_from_slice(&sorted);
     let mut forest = Forest::new(n);
     for e in edges.iter() {
         let (ra, rb) = (forest.find(e.a), forest.find(e.b));

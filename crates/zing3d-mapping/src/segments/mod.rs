@@ -231,22 +231,29 @@ impl ChunkSegments {
     ) -> Self {
         let stride = cfg.pixel_stride.max(1);
         let inv_voxel = 1.0 / cfg.voxel_m;
-        let mut index: FxHashMap<[i32; 3], u32> = FxHashMap::default();
+        let mut index: FxHashMap<u64, u32> = FxHashMap::default();
         let mut voxels: Vec<Voxel> = Vec::new();
         let mut keys: Vec<[i32; 3]> = Vec::new();
         let mut views = Vec::with_capacity(frames.len());
         for frame in frames {
+            // Neighbouring samples mostly fall in one voxel: the last one is looked up first.
+            let mut last: Option<(u64, u32)> = None;
             let samples = fuse_view(frame, cfg, depth_range, |p, n, c| {
                 let key = [
                     (p.x * inv_voxel).floor() as i32,
                     (p.y * inv_voxel).floor() as i32,
                     (p.z * inv_voxel).floor() as i32,
                 ];
-                let i = *index.entry(key).or_insert_with(|| {
-                    voxels.push(Voxel::default());
-                    keys.push(key);
-                    (voxels.len() - 1) as u32
-                });
+                let packed = pack(key);
+                let i = match last {
+                    Some((k, i)) if k == packed => i,
+                    _ => *index.entry(packed).or_insert_with(|| {
+                        voxels.push(Voxel::default());
+                        keys.push(key);
+                        (voxels.len() - 1) as u32
+                    }),
+                };
+                last = Some((packed, i));
                 let v = &mut voxels[i as usize];
                 for a in 0..3 {
                     v.position_sum[a] += p[a];
@@ -259,20 +266,35 @@ impl ChunkSegments {
             views.push(samples);
         }
         let t_fused = std::time::Instant::now();
+        // The 26-neighbours by a merge of the sorted keys with themselves shifted by each forward
+        // offset (packed keys keep the order under a shift): sequential passes instead of hash
+        // probes scattered over the table.
+        let mut sorted: Vec<(u64, u32)> =
+            keys.iter().enumerate().map(|(i, k)| (pack(*k), i as u32)).collect();
+        sorted.sort_unstable();
         let mut edges = Vec::with_capacity(voxels.len() * 4);
-        for (i, key) in keys.iter().enumerate() {
-            for d in FORWARD {
-                let other = [key[0] + d[0], key[1] + d[1], key[2] + d[2]];
-                if let Some(&j) = index.get(&other) {
-                    let weight = edge_weight(&voxels[i], &voxels[j as usize], cfg);
-                    edges.push(Edge { weight, a: i as u32, b: j });
+        for d in FORWARD {
+            let shift = pack(d).wrapping_sub(pack([0, 0, 0]));
+            let mut j = 0usize;
+            for &(key, i) in &sorted {
+                let target = key.wrapping_add(shift);
+                while j < sorted.len() && sorted[j].0 < target {
+                    j += 1;
+                }
+                if j == sorted.len() {
+                    break;
+                }
+                if sorted[j].0 == target {
+                    let b = sorted[j].1;
+                    let weight = edge_weight(&voxels[i as usize], &voxels[b as usize], cfg);
+                    edges.push(Edge { weight, a: i, b });
                 }
             }
         }
         // Neighbouring samples of one view lie on one surface (depth edges were left out): where the
         // sampling is sparser than the voxels (far surfaces), their voxels are not 26-neighbours,
         // and the image grid connects them.
-        let mut grid_pairs: FxHashSet<(u32, u32)> = FxHashSet::default();
+        let mut grid_pairs: FxHashSet<u64> = FxHashSet::default();
         for view in &views {
             for row in 0..view.rows {
                 for col in 0..view.cols {
@@ -292,12 +314,13 @@ impl ChunkSegments {
                         if (0..3).all(|i| (ka[i] - kb[i]).abs() <= 1) {
                             continue;
                         }
-                        grid_pairs.insert((a.min(b), a.max(b)));
+                        grid_pairs.insert(u64::from(a.min(b)) << 32 | u64::from(a.max(b)));
                     }
                 }
             }
         }
-        for (a, b) in grid_pairs {
+        for pair in grid_pairs {
+            let (a, b) = ((pair >> 32) as u32, pair as u32);
             let weight = edge_weight(&voxels[a as usize], &voxels[b as usize], cfg);
             edges.push(Edge { weight, a, b });
         }
@@ -336,6 +359,14 @@ impl ChunkSegments {
     pub(crate) fn len(&self) -> usize {
         self.segments.len()
     }
+}
+
+/// A voxel key packed in 64 bits (21 bits per axis, offset to be positive: +-1 million voxels).
+fn pack(key: [i32; 3]) -> u64 {
+    const OFFSET: i64 = 1 << 20;
+    const MASK: u64 = (1 << 21) - 1;
+    let part = |v: i32| ((i64::from(v) + OFFSET) as u64) & MASK;
+    part(key[0]) << 42 | part(key[1]) << 21 | part(key[2])
 }
 
 /// Dissimilarity of two adjacent voxels.
@@ -442,4 +473,31 @@ fn fuse_view(
         }
     }
     ViewSamples { cols, rows, voxel, depth: sample_depth, fx, visible: FxHashMap::default() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packed_keys_keep_their_order_and_shift_to_their_neighbours() {
+        let keys = [[0, 0, 0], [-5, 7, -2], [300, -40, 12], [-1, -1, -1], [1000, 1000, -1000]];
+        for k in keys {
+            for d in FORWARD {
+                let shift = pack(d).wrapping_sub(pack([0, 0, 0]));
+                assert_eq!(
+                    pack(k).wrapping_add(shift),
+                    pack([k[0] + d[0], k[1] + d[1], k[2] + d[2]]),
+                    "{k:?} {d:?}"
+                );
+                assert!(
+                    pack(k) < pack([k[0] + d[0], k[1] + d[1], k[2] + d[2]]),
+                    "forward offsets sort after"
+                );
+            }
+        }
+        let mut sorted = keys;
+        sorted.sort();
+        assert!(sorted.windows(2).all(|w| pack(w[0]) < pack(w[1])), "packing keeps the lexicographic order");
+    }
 }
