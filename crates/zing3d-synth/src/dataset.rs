@@ -22,6 +22,7 @@ use crate::error::{Result, SynthError};
 use crate::layout::{LayoutConfig, generate};
 use crate::render::{RenderConfig, Renderer};
 use crate::scene::Scene;
+use crate::sensor::SensorModel;
 use crate::trajectory::trajectory;
 use crate::truth::{Seen, scene_truth};
 
@@ -47,7 +48,8 @@ pub struct SynthConfig {
     pub height: u32,
     /// Horizontal field of view, degrees.
     pub hfov_deg: f64,
-    /// Add sensor-like depth noise.
+    /// Pass depth through the default depth sensor model ([`SensorModel::default`]: noise, flying
+    /// pixels, holes, quantisation); false writes exact depth ([`SensorModel::ideal`]).
     pub depth_noise: bool,
 }
 
@@ -77,6 +79,12 @@ impl SynthConfig {
             return bad(format!("hfov must be 20 to 150 degrees, not {}", self.hfov_deg));
         }
         Ok(())
+    }
+
+    /// The depth sensor model the dataset is rendered with.
+    #[must_use]
+    pub fn sensor(&self) -> SensorModel {
+        if self.depth_noise { SensorModel::default() } else { SensorModel::ideal() }
     }
 
     /// The camera intrinsics (square pixels, centred principal point).
@@ -145,7 +153,7 @@ pub fn write_dataset(
     }
     let renderer = Renderer::new(
         &scene,
-        RenderConfig { seed: cfg.seed, depth_noise: cfg.depth_noise, ..RenderConfig::default() },
+        RenderConfig { seed: cfg.seed, sensor: cfg.sensor(), ..RenderConfig::default() },
     );
     let started = std::time::Instant::now();
     let mut seen = Seen::default();

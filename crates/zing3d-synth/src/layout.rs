@@ -1,7 +1,12 @@
 //! The procedural generator: a grid of rooms joined by doors, walls with windows, and furniture
 //! placed by room-type rules (a sofa, a TV and a coffee table in the living room; a bed and
-//! nightstands in the bedroom; four identical chairs around a dining table; small objects on tables,
+//! nightstands in the bedroom; identical chairs around a dining table; small objects on tables,
 //! counters and shelves).
+//!
+//! Identical objects side by side are placed on purpose, as the hard case for association: a row of
+//! copies of one built model ([`Builder::place_row`], [`Builder::place_row_on`]) gives twin armchairs
+//! in the living room, twin monitors on the office desk, twin single beds with twin nightstands in the
+//! first bedroom, and twin nightstands beside a double bed.
 //!
 //! Every room keeps a free disc at its centre and free corridors from the centre to its doors, so a
 //! camera can move through the rooms without passing through furniture.
@@ -98,6 +103,13 @@ pub struct LayoutConfig {
 /// The world footprint of a model placed at `(x, y)` with `yaw` (multiples of 90 degrees).
 fn footprint(model: &Model, x: f64, y: f64, yaw: f64) -> Rect {
     let (lo, hi) = model.extent();
+    world_rect([lo.x, lo.y], [hi.x, hi.y], x, y, yaw)
+}
+
+/// The world rectangle of a rectangle `lo..hi` of a model's frame, the model placed at `(x, y)` with
+/// `yaw` (multiples of 90 degrees).
+fn world_rect(lo: [f64; 2], hi: [f64; 2], x: f64, y: f64, yaw: f64) -> Rect {
+    let (lo, hi) = (Vector3::new(lo[0], lo[1], 0.0), Vector3::new(hi[0], hi[1], 0.0));
     let (s, c) = yaw.sin_cos();
     let mut r = Rect { min: [f64::INFINITY; 2], max: [f64::NEG_INFINITY; 2] };
     for (lx, ly) in [(lo.x, lo.y), (hi.x, lo.y), (lo.x, hi.y), (hi.x, hi.y)] {
@@ -106,6 +118,21 @@ fn footprint(model: &Model, x: f64, y: f64, yaw: f64) -> Rect {
         r.max = [r.max[0].max(wx), r.max[1].max(wy)];
     }
     r
+}
+
+/// Offsets along x of the origins of models laid side by side, `gap_m` apart, the row centred on 0.
+fn row_offsets(extents: &[(Vector3<f64>, Vector3<f64>)], gap_m: f64) -> Vec<f64> {
+    let width: f64 = extents.iter().map(|(lo, hi)| hi.x - lo.x).sum::<f64>()
+        + gap_m * extents.len().saturating_sub(1) as f64;
+    let mut x = -width / 2.0;
+    extents
+        .iter()
+        .map(|(lo, hi)| {
+            let origin = x - lo.x;
+            x += hi.x - lo.x + gap_m;
+            origin
+        })
+        .collect()
 }
 
 /// Builds scenes; holds the state of one generation.
@@ -432,16 +459,47 @@ impl Builder {
     }
 
     /// Places a model anywhere free on the floor of room `r`, axis-aligned.
-    fn place_free(&mut self, r: usize, model: Model, margin: f64) -> Option<(u32, Point3<f64>, f64)> {
+    /// Keeps `margin` free around it, along its own x and y (room for chairs).
+    fn place_free(&mut self, r: usize, model: Model, margin: [f64; 2]) -> Option<(u32, Point3<f64>, f64)> {
         let room = self.rooms[r].clone();
         for _ in 0..PLACE_TRIES {
-            let yaw = if self.rng.chance(0.5) { 0.0 } else { std::f64::consts::FRAC_PI_2 };
+            let turned = !self.rng.chance(0.5);
+            let yaw = if turned { std::f64::consts::FRAC_PI_2 } else { 0.0 };
+            let (mx, my) = if turned { (margin[1], margin[0]) } else { (margin[0], margin[1]) };
             let (x, y) = (self.rng.range(room.min[0], room.max[0]), self.rng.range(room.min[1], room.max[1]));
             let fp = footprint(&model, x, y, yaw);
-            let grown = Rect {
-                min: [fp.min[0] - margin, fp.min[1] - margin],
-                max: [fp.max[0] + margin, fp.max[1] + margin],
+            let grown = Rect { min: [fp.min[0] - mx, fp.min[1] - my], max: [fp.max[0] + mx, fp.max[1] + my] };
+            if self.is_free(r, &grown) {
+                self.occupied[r].push(grown);
+                let at = Point3::new(x, y, 0.0);
+                return Some((self.add(model, r, at, yaw, None), at, yaw));
+            }
+        }
+        None
+    }
+
+    /// Places a model with one end (its -x side) against a wall of room `r`, keeping `margin` free
+    /// around the rest of it (along its own x and y); as [`Builder::place_free`] otherwise.
+    fn place_end_to_wall(
+        &mut self,
+        r: usize,
+        model: Model,
+        margin: [f64; 2],
+    ) -> Option<(u32, Point3<f64>, f64)> {
+        let (lo, hi) = model.extent();
+        let room = self.rooms[r].clone();
+        for _ in 0..PLACE_TRIES {
+            let side = *self.rng.pick(&Side::ALL);
+            // The model's x points into the room.
+            let yaw = side.yaw() + std::f64::consts::FRAC_PI_2;
+            let back = -lo.x + 0.03;
+            let (x, y) = match side {
+                Side::South => (self.rng.range(room.min[0], room.max[0]), room.min[1] + back),
+                Side::North => (self.rng.range(room.min[0], room.max[0]), room.max[1] - back),
+                Side::West => (room.min[0] + back, self.rng.range(room.min[1], room.max[1])),
+                Side::East => (room.max[0] - back, self.rng.range(room.min[1], room.max[1])),
             };
+            let grown = world_rect([lo.x, lo.y - margin[1]], [hi.x + margin[0], hi.y + margin[1]], x, y, yaw);
             if self.is_free(r, &grown) {
                 self.occupied[r].push(grown);
                 let at = Point3::new(x, y, 0.0);
@@ -481,10 +539,12 @@ impl Builder {
         None
     }
 
-    /// Hangs a model on a wall of room `r` with its bottom at `z`.
+    /// Hangs a model on a wall of room `r` with its bottom at `z`. A model deeper than a picture (a
+    /// shelf) needs the floor below it free of furniture, and keeps it free.
     fn place_on_wall(&mut self, r: usize, kind: Kind, z: f64) -> Option<u32> {
         let model = models::build(kind, &mut self.rng, None);
         let (lo, hi) = model.extent();
+        let deep = hi.y - lo.y > 0.06;
         let w = hi.x - lo.x;
         let room = self.rooms[r].clone();
         for _ in 0..PLACE_TRIES {
@@ -515,6 +575,17 @@ impl Builder {
             }
             if self.window_behind(side, &room, u, w) {
                 continue;
+            }
+            if deep {
+                let fp = footprint(&model, x, y, side.yaw());
+                let grown = Rect {
+                    min: [fp.min[0] - 0.06, fp.min[1] - 0.06],
+                    max: [fp.max[0] + 0.06, fp.max[1] + 0.06],
+                };
+                if self.occupied[r].iter().any(|o| o.overlaps(&grown)) {
+                    continue;
+                }
+                self.occupied[r].push(fp);
             }
             self.wall_spans[r].push((side, u0, u1));
             return Some(self.add(model, r, Point3::new(x, y, z), side.yaw(), None));
@@ -556,8 +627,14 @@ impl Builder {
                 if let Some(stand) = self.place_wall(r, Kind::TvStand, None, None) {
                     self.place_on(stand, Kind::Tv, Some(0));
                 }
+                // Twin armchairs side by side (one when the pair does not fit).
+                let chair = models::build(Kind::Armchair, &mut self.rng, None);
+                let gap = self.rng.range(0.15, 0.35);
+                if self.place_row(r, vec![chair.clone(), chair], gap).is_none() {
+                    self.place_wall(r, Kind::Armchair, None, None);
+                }
                 let model = models::build(Kind::CoffeeTable, &mut self.rng, None);
-                let table = self.place_free(r, model, 0.25).map(|x| x.0);
+                let table = self.place_free(r, model, [0.25, 0.25]).map(|x| x.0);
                 if let Some(table) = table {
                     if p(self, 0.8) {
                         self.place_on(table, Kind::RemoteControl, None);
@@ -567,9 +644,17 @@ impl Builder {
                         self.place_on(table, Kind::Cup, None);
                     }
                 }
-                let _ = sofa;
-                if p(self, 0.7) {
-                    self.place_wall(r, Kind::Armchair, None, None);
+                if let Some(sofa) = sofa
+                    && p(self, 0.5)
+                {
+                    let o = self.objects[sofa as usize - 1].clone();
+                    let table = models::build(Kind::SideTable, &mut self.rng, None);
+                    let sx = if p(self, 0.5) { -1.0 } else { 1.0 };
+                    if let Some(t) = self.beside(r, &o, table, sx)
+                        && p(self, 0.5)
+                    {
+                        self.place_on(t, Kind::TableLamp, None);
+                    }
                 }
                 if p(self, 0.7) {
                     self.place_wall(r, Kind::FloorLamp, None, None);
@@ -585,6 +670,7 @@ impl Builder {
                 }
             }
             RoomType::Kitchen => {
+                let dining_room = self.rooms.iter().any(|x| x.room_type == RoomType::DiningRoom);
                 let counter = self.place_wall(r, Kind::Counter, None, None);
                 if let Some(c) = counter {
                     self.place_on(c, Kind::Sink, None);
@@ -601,6 +687,10 @@ impl Builder {
                         self.place_on(c, Kind::Bowl, None);
                     }
                 }
+                // With no dining room the kitchen has the table and chairs.
+                if !dining_room {
+                    self.dining_set(r, Kind::KitchenTable, 2);
+                }
                 self.place_wall(r, Kind::Fridge, None, None);
                 self.place_wall(r, Kind::Stove, None, None);
                 if p(self, 0.6) {
@@ -609,21 +699,27 @@ impl Builder {
                 if p(self, 0.4) {
                     self.place_wall(r, Kind::Plant, None, None);
                 }
+                if p(self, 0.3)
+                    && let Some(shelf) = self.place_on_wall(r, Kind::WallShelf, 1.1)
+                {
+                    let kind = *self.rng.pick(&[Kind::Bowl, Kind::Mug, Kind::Vase]);
+                    self.place_on(shelf, kind, None);
+                }
             }
             RoomType::Bedroom => {
-                if let Some(bed) = self.place_wall(r, Kind::Bed, None, None) {
+                // The first bedroom is a twin room when the row fits.
+                let first = !self.rooms[..r].iter().any(|x| x.room_type == RoomType::Bedroom);
+                let (beds, stands) = self.beds(r, first);
+                for &bed in &beds {
                     self.place_on(bed, Kind::Pillow, None);
-                    if p(self, 0.5) {
-                        self.place_on(bed, Kind::Pillow, None);
-                    }
-                    let o = self.objects[bed as usize - 1].clone();
-                    for (k, sx) in [(0, -1.0), (1, 1.0)] {
-                        if let Some(ns) = self.beside(r, &o, Kind::Nightstand, sx) {
-                            let small = if k == 0 { Kind::TableLamp } else { Kind::AlarmClock };
-                            if k == 0 || p(self, 0.6) {
-                                self.place_on(ns, small, None);
-                            }
-                        }
+                }
+                if beds.len() == 1 && p(self, 0.5) {
+                    self.place_on(beds[0], Kind::Pillow, None);
+                }
+                for (k, &ns) in stands.iter().enumerate() {
+                    let small = if k == 0 { Kind::TableLamp } else { Kind::AlarmClock };
+                    if k == 0 || p(self, 0.6) {
+                        self.place_on(ns, small, None);
                     }
                 }
                 self.place_wall(r, Kind::Wardrobe, None, None);
@@ -648,7 +744,12 @@ impl Builder {
             }
             RoomType::Office => {
                 if let Some(desk) = self.place_wall(r, Kind::Desk, None, None) {
-                    self.place_on(desk, Kind::Monitor, None);
+                    // Twin monitors side by side at the back of the desk.
+                    let monitor = models::build(Kind::Monitor, &mut self.rng, None);
+                    let gap = self.rng.range(0.02, 0.06);
+                    if self.place_row_on(desk, vec![monitor.clone(), monitor], gap).is_none() {
+                        self.place_on(desk, Kind::Monitor, None);
+                    }
                     self.place_on(desk, Kind::Keyboard, None);
                     self.place_on(desk, Kind::Mouse, None);
                     if p(self, 0.5) {
@@ -659,18 +760,27 @@ impl Builder {
                     }
                     let o = self.objects[desk as usize - 1].clone();
                     self.in_front(r, &o, Kind::OfficeChair, 0.55);
-                    self.beside(r, &o, Kind::ComputerTower, 1.0);
+                    let tower = models::build(Kind::ComputerTower, &mut self.rng, None);
+                    self.beside(r, &o, tower, 1.0);
                 }
                 self.bookshelf(r);
                 if p(self, 0.6) {
                     self.place_wall(r, Kind::FilingCabinet, None, None);
+                }
+                if p(self, 0.4)
+                    && let Some(shelf) = self.place_on_wall(r, Kind::WallShelf, 1.2)
+                {
+                    self.place_on(shelf, Kind::Books, None);
+                    if p(self, 0.5) {
+                        self.place_on(shelf, Kind::Vase, None);
+                    }
                 }
                 if p(self, 0.5) {
                     self.place_wall(r, Kind::Plant, None, None);
                 }
             }
             RoomType::DiningRoom => {
-                self.dining_set(r, 4);
+                self.dining_set(r, Kind::DiningTable, 6);
                 if let Some(sb) = self.place_wall(r, Kind::Sideboard, None, None)
                     && p(self, 0.6)
                 {
@@ -695,9 +805,6 @@ impl Builder {
                 }
             }
         }
-        if t == RoomType::Kitchen && self.rng.chance(0.4) {
-            self.dining_set(r, 2);
-        }
     }
 
     /// A bookshelf against a wall with books on some boards and a small object on another.
@@ -717,37 +824,168 @@ impl Builder {
         }
     }
 
-    /// A table with `chairs` identical chairs around it (two per long side).
-    fn dining_set(&mut self, r: usize, chairs: usize) {
-        let table = models::build(Kind::DiningTable, &mut self.rng, None);
+    /// A table (`kind`) with up to `chairs` identical chairs around it, on its two long sides: one a
+    /// side for 2, two for 4, three for 6 when the table is long enough (1.7 m).
+    fn dining_set(&mut self, r: usize, kind: Kind, chairs: usize) {
+        let table = models::build(kind, &mut self.rng, None);
         let (lo, hi) = table.extent();
-        let Some((id, at, yaw)) = self.place_free(r, table, 0.45) else { return };
+        // Chairs reach 0.44 m out from the long sides; a little room at the ends.
+        let placed = self
+            .place_free(r, table.clone(), [0.15, 0.45])
+            .or_else(|| self.place_end_to_wall(r, table, [0.15, 0.45]));
+        let Some((id, at, yaw)) = placed else { return };
         let palette = self.objects[id as usize - 1].colour.clone();
         let (s, c) = yaw.sin_cos();
-        let spots: Vec<(f64, f64, f64)> = if chairs >= 4 {
-            let dx = (hi.x - lo.x) / 4.0;
-            vec![
-                (-dx, lo.y - 0.12, 0.0),
-                (dx, lo.y - 0.12, 0.0),
-                (-dx, hi.y + 0.12, std::f64::consts::PI),
-                (dx, hi.y + 0.12, std::f64::consts::PI),
-            ]
-        } else {
-            vec![(0.0, lo.y - 0.12, 0.0), (0.0, hi.y + 0.12, std::f64::consts::PI)]
-        };
-        for (lx, ly, face) in spots.into_iter().take(chairs) {
-            let chair = models::build(Kind::DiningChair, &mut self.rng, Some(&palette));
-            // The chair's front (+y) faces the table: chairs on the -y side look +y.
-            let chair_yaw = yaw + face;
-            let off = if face == 0.0 { -0.1 } else { 0.1 };
-            let (x, y) = (at.x + c * lx - s * (ly + off), at.y + s * lx + c * (ly + off));
-            self.add(chair, r, Point3::new(x, y, 0.0), chair_yaw, None);
+        let length = hi.x - lo.x;
+        let per_side = (chairs / 2).clamp(1, if length >= 1.7 { 3 } else { 2 });
+        let chair = models::build(Kind::DiningChair, &mut self.rng, Some(&palette));
+        for (ly, face) in [(lo.y - 0.12, 0.0), (hi.y + 0.12, std::f64::consts::PI)] {
+            for k in 0..per_side {
+                // Evenly along the side: the centres of `per_side` equal slices of the length.
+                let lx = lo.x + length * (k as f64 + 0.5) / per_side as f64;
+                // The chair's front (+y) faces the table: chairs on the -y side look +y.
+                let off = if face == 0.0 { -0.1 } else { 0.1 };
+                let (x, y) = (at.x + c * lx - s * (ly + off), at.y + s * lx + c * (ly + off));
+                self.add(chair.clone(), r, Point3::new(x, y, 0.0), yaw + face, None);
+            }
         }
     }
 
-    /// Places `kind` against the same wall as `o`, beside it (`side` -1 left, +1 right in o's frame).
-    fn beside(&mut self, r: usize, o: &SceneObject, kind: Kind, side: f64) -> Option<u32> {
-        let model = models::build(kind, &mut self.rng, None);
+    /// The beds of a bedroom and the nightstands beside them: in a twin room (`twin`) two identical
+    /// single beds with a nightstand beside each, the nightstands identical too; otherwise (or when
+    /// that row does not fit) a double bed between two identical nightstands.
+    fn beds(&mut self, r: usize, twin: bool) -> (Vec<u32>, Vec<u32>) {
+        let stand = models::build(Kind::Nightstand, &mut self.rng, None);
+        if twin {
+            let bed = models::build(Kind::SingleBed, &mut self.rng, None);
+            let row = vec![bed.clone(), stand.clone(), bed, stand.clone()];
+            if let Some(ids) = self.place_row(r, row, 0.08) {
+                return (vec![ids[0], ids[2]], vec![ids[1], ids[3]]);
+            }
+        }
+        let bed = models::build(Kind::Bed, &mut self.rng, None);
+        if let Some(ids) = self.place_row(r, vec![stand.clone(), bed.clone(), stand.clone()], 0.08) {
+            return (vec![ids[1]], vec![ids[0], ids[2]]);
+        }
+        // The bed alone, and a nightstand wherever one fits beside it.
+        let Some(bed) = self.place_row(r, vec![bed], 0.0).and_then(|ids| ids.first().copied()) else {
+            return (Vec::new(), Vec::new());
+        };
+        let o = self.objects[bed as usize - 1].clone();
+        let stands = [-1.0, 1.0].into_iter().filter_map(|sx| self.beside(r, &o, stand.clone(), sx)).collect();
+        (vec![bed], stands)
+    }
+
+    /// Places `row` side by side against one wall of room `r`, left to right in the models' own frame
+    /// (x across), `gap_m` apart, each with its back to the wall; all of them or none. Returns their
+    /// ids in row order.
+    fn place_row(&mut self, r: usize, row: Vec<Model>, gap_m: f64) -> Option<Vec<u32>> {
+        let extents: Vec<_> = row.iter().map(Model::extent).collect();
+        let offsets = row_offsets(&extents, gap_m);
+        let half_width =
+            (extents.iter().map(|(lo, hi)| hi.x - lo.x).sum::<f64>() + gap_m * (row.len() - 1) as f64) / 2.0
+                + 0.03;
+        let room = self.rooms[r].clone();
+        for _ in 0..PLACE_TRIES {
+            let side = *self.rng.pick(&Side::ALL);
+            let yaw = side.yaw();
+            let (s, c) = yaw.sin_cos();
+            let (along, inward) = ([c, s], [-s, c]);
+            // The row's centre, drawn where the whole row lies along the wall.
+            let (a, b) = match side {
+                Side::South | Side::North => (room.min[0] + half_width, room.max[0] - half_width),
+                Side::West | Side::East => (room.min[1] + half_width, room.max[1] - half_width),
+            };
+            if a >= b {
+                continue;
+            }
+            let u = self.rng.range(a, b);
+            let wall = match side {
+                Side::South => [u, room.min[1]],
+                Side::North => [u, room.max[1]],
+                Side::West => [room.min[0], u],
+                Side::East => [room.max[0], u],
+            };
+            let spots: Vec<[f64; 2]> = extents
+                .iter()
+                .zip(&offsets)
+                .map(|((lo, _), &u)| {
+                    let back = -lo.y + 0.03;
+                    [wall[0] + along[0] * u + inward[0] * back, wall[1] + along[1] * u + inward[1] * back]
+                })
+                .collect();
+            let fps: Vec<Rect> = row.iter().zip(&spots).map(|(m, p)| footprint(m, p[0], p[1], yaw)).collect();
+            if fps.iter().all(|fp| self.is_free(r, fp)) {
+                self.occupied[r].extend(fps);
+                let ids = row
+                    .into_iter()
+                    .zip(spots)
+                    .map(|(m, p)| self.add(m, r, Point3::new(p[0], p[1], 0.0), yaw, None))
+                    .collect();
+                return Some(ids);
+            }
+        }
+        None
+    }
+
+    /// Places `row` side by side at the back of the first surface of object `parent`, along its width,
+    /// `gap_m` apart, facing the way it faces; all of them or none. Returns their ids in row order.
+    fn place_row_on(&mut self, parent: u32, row: Vec<Model>, gap_m: f64) -> Option<Vec<u32>> {
+        let p = parent as usize - 1;
+        let r = self.objects[p].room;
+        let yaw = self.objects[p].yaw_rad;
+        let (sf, _) = *self.surfaces[p].first()?;
+        let (s, c) = yaw.sin_cos();
+        let (along, front) = ([c, s], [-s, c]);
+        // Half sizes of the (world-aligned) surface along the parent's width and depth.
+        let half_along = along[0].abs() * sf.half[0] + along[1].abs() * sf.half[1];
+        let half_front = front[0].abs() * sf.half[0] + front[1].abs() * sf.half[1];
+        let extents: Vec<_> = row.iter().map(Model::extent).collect();
+        let offsets = row_offsets(&extents, gap_m);
+        let width: f64 =
+            extents.iter().map(|(lo, hi)| hi.x - lo.x).sum::<f64>() + gap_m * (row.len() - 1) as f64;
+        let slack = half_along + 0.06 - width / 2.0;
+        if slack < 0.0 {
+            return None;
+        }
+        let area = Rect {
+            min: [sf.centre[0] - sf.half[0] - 0.06, sf.centre[1] - sf.half[1] - 0.06],
+            max: [sf.centre[0] + sf.half[0] + 0.06, sf.centre[1] + sf.half[1] + 0.06],
+        };
+        let back = [sf.centre[0] - front[0] * half_front, sf.centre[1] - front[1] * half_front];
+        for _ in 0..PLACE_TRIES {
+            let t = self.rng.range(-slack, slack) * 0.5;
+            let spots: Vec<[f64; 2]> = extents
+                .iter()
+                .zip(&offsets)
+                .map(|((lo, _), &u)| {
+                    let d = -lo.y + 0.02;
+                    [back[0] + along[0] * (u + t) + front[0] * d, back[1] + along[1] * (u + t) + front[1] * d]
+                })
+                .collect();
+            let fps: Vec<Rect> = row.iter().zip(&spots).map(|(m, q)| footprint(m, q[0], q[1], yaw)).collect();
+            let free = fps.iter().all(|fp| {
+                let grown = Rect {
+                    min: [fp.min[0] - 0.03, fp.min[1] - 0.03],
+                    max: [fp.max[0] + 0.03, fp.max[1] + 0.03],
+                };
+                fp.inside(&area) && !self.surfaces[p][0].1.iter().any(|o| o.overlaps(&grown))
+            });
+            if free {
+                self.surfaces[p][0].1.extend(fps);
+                let ids = row
+                    .into_iter()
+                    .zip(spots)
+                    .map(|(m, q)| self.add(m, r, Point3::new(q[0], q[1], sf.z), yaw, Some(parent)))
+                    .collect();
+                return Some(ids);
+            }
+        }
+        None
+    }
+
+    /// Places `model` against the same wall as `o`, beside it (`side` -1 left, +1 right in o's frame).
+    fn beside(&mut self, r: usize, o: &SceneObject, model: Model, side: f64) -> Option<u32> {
         let (lo, hi) = model.extent();
         let (s, c) = o.yaw_rad.sin_cos();
         let lx = side * (o.half.x + (hi.x - lo.x) / 2.0 + 0.08);
@@ -780,5 +1018,185 @@ impl Builder {
             return Some(self.add(model, r, Point3::new(x, y, 0.0), yaw, None));
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use zing3d_eval::{SceneTruth, TruthObject};
+
+    use super::*;
+    use crate::truth::{Seen, scene_truth};
+
+    /// The truth of the default scene of `seed` (4 rooms), nothing seen.
+    fn truth(seed: u64) -> (Scene, SceneTruth) {
+        let s = generate(&LayoutConfig { seed, rooms: 4 });
+        let t = scene_truth(&s, &Seen::default());
+        (s, t)
+    }
+
+    /// Gap between two axis-aligned boxes, metres (0 when they touch or overlap).
+    fn gap(a: &TruthObject, b: &TruthObject) -> f64 {
+        (0..3)
+            .map(|i| (a.aabb_min[i] - b.aabb_max[i]).max(b.aabb_min[i] - a.aabb_max[i]).max(0.0).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    fn same_model(a: &TruthObject, b: &TruthObject) -> bool {
+        a.label == b.label
+            && a.room == b.room
+            && (0..3).all(|i| (a.obb.half_extents[i] - b.obb.half_extents[i]).abs() < 1e-9)
+    }
+
+    /// Pairs of distinct objects of one model in one room whose boxes are within `within_m`.
+    fn twins<'a>(t: &'a SceneTruth, label: &str, within_m: f64) -> Vec<(&'a TruthObject, &'a TruthObject)> {
+        let of: Vec<&TruthObject> =
+            t.objects.iter().filter(|o| label.is_empty() || o.label == label).collect();
+        let mut out = Vec::new();
+        for (i, a) in of.iter().enumerate() {
+            for b in &of[i + 1..] {
+                if same_model(a, b) && gap(a, b) <= within_m {
+                    out.push((*a, *b));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn default_scenes_hold_identical_objects_side_by_side_and_chairs_around_a_table() {
+        for seed in 1..=5 {
+            let (s, t) = truth(seed);
+            // Same ballpark as before the twins: 4 rooms, 30-45 objects.
+            assert_eq!(s.rooms.len(), 4);
+            assert!((30..=45).contains(&s.objects.len()), "seed {seed}: {} objects", s.objects.len());
+            // At least one pair of one model side by side, in its own truth objects, "next to" each other.
+            let pairs = twins(&t, "", 0.5);
+            let furniture: Vec<_> = pairs
+                .iter()
+                .filter(|(a, _)| a.category == "furniture" || a.category == "electronics")
+                .collect();
+            assert!(!furniture.is_empty(), "seed {seed}: no identical furniture side by side");
+            for (a, b) in &furniture {
+                assert_ne!(a.id, b.id);
+                if gap(a, b) <= crate::truth::NEXT_TO_M && a.resting_on == b.resting_on {
+                    assert!(
+                        t.relations.iter().any(|r| r.predicate == "next to"
+                            && ((r.subject, r.object) == (a.id, b.id)
+                                || (r.subject, r.object) == (b.id, a.id))),
+                        "seed {seed}: twins {} and {} not next to each other",
+                        a.id,
+                        b.id
+                    );
+                }
+            }
+            // A table with at least two identical chairs around it.
+            let around = t
+                .objects
+                .iter()
+                .filter(|o| o.label == "dining table" || o.label == "kitchen table")
+                .map(|table| {
+                    let chairs: Vec<_> = t
+                        .objects
+                        .iter()
+                        .filter(|c| c.label == "dining chair" && c.room == table.room && gap(c, table) < 0.3)
+                        .collect();
+                    assert!(chairs.iter().all(|c| same_model(c, chairs[0]) && c.colour == chairs[0].colour));
+                    chairs.len()
+                })
+                .max()
+                .unwrap_or(0);
+            assert!(around >= 2, "seed {seed}: no table with chairs around it");
+        }
+    }
+
+    #[test]
+    fn bedrooms_hold_twin_beds_or_a_double_bed_between_twin_nightstands() {
+        let (mut twin_rooms, mut double_rooms) = (Vec::new(), 0);
+        for (seed, rooms) in (1..=5).map(|s| (s, 4)).chain((1..=6).map(|s| (s, 8))) {
+            let s = generate(&LayoutConfig { seed, rooms });
+            let t = scene_truth(&s, &Seen::default());
+            for room in s.rooms.iter().filter(|r| r.room_type == RoomType::Bedroom) {
+                let id = room.index as u32 + 1;
+                let beds: Vec<_> = t.objects.iter().filter(|o| o.room == id && o.label == "bed").collect();
+                let stands: Vec<_> =
+                    t.objects.iter().filter(|o| o.room == id && o.label == "nightstand").collect();
+                assert!(stands.iter().all(|n| same_model(n, stands[0]) && n.colour == stands[0].colour));
+                if beds.len() == 2 {
+                    assert!(same_model(beds[0], beds[1]) && beds[0].colour == beds[1].colour);
+                    // Side by side against one wall, a nightstand between them.
+                    assert!((beds[0].obb.yaw_rad - beds[1].obb.yaw_rad).abs() < 1e-9);
+                    assert!(
+                        gap(beds[0], beds[1]) < 0.7,
+                        "seed {seed}: beds {:.2} m apart",
+                        gap(beds[0], beds[1])
+                    );
+                    assert_eq!(stands.len(), 2, "seed {seed}");
+                    twin_rooms.push((seed, rooms));
+                } else {
+                    assert!(beds.len() <= 1, "seed {seed}: {} beds", beds.len());
+                    double_rooms += usize::from(beds.len() == 1 && stands.len() == 2);
+                }
+            }
+        }
+        // The first bedroom is a twin room where the row fits: among the default scenes only seed 1 has a
+        // bedroom, and it is one.
+        println!("twin rooms (seed, rooms): {twin_rooms:?}; {double_rooms} double bedrooms");
+        assert!(twin_rooms.contains(&(1, 4)), "{twin_rooms:?}");
+        assert!(twin_rooms.len() >= 3, "{twin_rooms:?}");
+        assert!(double_rooms >= 2, "{double_rooms} double bedrooms with two nightstands");
+    }
+
+    #[test]
+    fn twin_monitors_stand_side_by_side_on_the_desk() {
+        let mut seen = 0;
+        for seed in 1..=12 {
+            let s = generate(&LayoutConfig { seed, rooms: 6 });
+            let t = scene_truth(&s, &Seen::default());
+            for (a, b) in twins(&t, "computer monitor", 0.1) {
+                let desk = a.resting_on.expect("a monitor stands on the desk");
+                assert_eq!(b.resting_on, Some(desk));
+                assert!(
+                    t.relations
+                        .iter()
+                        .any(|r| r.subject == a.id && r.object == desk && r.predicate == "on top of")
+                );
+                assert!((a.obb.yaw_rad - b.obb.yaw_rad).abs() < 1e-9);
+                seen += 1;
+            }
+        }
+        println!("{seen} desks with twin monitors");
+        assert!(seen >= 3, "{seen} desks with twin monitors");
+    }
+
+    #[test]
+    fn thin_furniture_appears_and_wall_shelves_hang_over_free_floor() {
+        let (mut side_tables, mut shelves) = (0, 0);
+        for seed in 1..=10 {
+            let s = generate(&LayoutConfig { seed, rooms: 5 });
+            let t = scene_truth(&s, &Seen::default());
+            side_tables += t.objects.iter().filter(|o| o.label == "side table").count();
+            for shelf in t.objects.iter().filter(|o| o.label == "wall shelf") {
+                shelves += 1;
+                assert!(shelf.aabb_min[2] > 1.0);
+                // Nothing standing on the floor reaches under it.
+                for o in t
+                    .objects
+                    .iter()
+                    .filter(|o| o.room == shelf.room && o.resting_on.is_none() && o.id != shelf.id)
+                {
+                    let overlap_xy = (0..2)
+                        .all(|i| o.aabb_min[i] < shelf.aabb_max[i] && shelf.aabb_min[i] < o.aabb_max[i]);
+                    assert!(
+                        !overlap_xy || o.aabb_max[2] < shelf.aabb_min[2] - 0.1 || o.label == "wall shelf",
+                        "seed {seed}: {} under the shelf",
+                        o.label
+                    );
+                }
+            }
+        }
+        println!("{side_tables} side tables, {shelves} wall shelves");
+        assert!(side_tables >= 2 && shelves >= 2, "{side_tables} side tables, {shelves} wall shelves");
     }
 }

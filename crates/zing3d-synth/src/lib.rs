@@ -4,13 +4,17 @@
 //! - A **scene** ([`Scene`]) is a one-floor layout of 2 to 8 rooms (kitchen, living room, bedroom,
 //!   bathroom, office, dining room, hallway) joined by doors, with walls, floors, ceilings and windows,
 //!   furnished by room-type rules ([`generate`]). Furniture is built of cuboids with thin parts and gaps
-//!   (slatted chair backs, legs, open shelves, lamp stands, foliage), so a box around it holds
-//!   background depth as in real frames; small objects rest on tables, counters and shelf boards;
-//!   dining rooms have four identical chairs; near-alike objects (a mug and a cup) share a table.
+//!   (slatted chair backs, legs, open shelves, thin-legged side tables, wall shelves, lamp stands,
+//!   foliage), so a box around it holds background depth as in real frames; small objects rest on
+//!   tables, counters and shelf boards; identical objects stand side by side (twin armchairs, twin
+//!   monitors, twin beds and nightstands, identical chairs around a table); near-alike objects (a mug
+//!   and a cup) share a table.
 //! - A **trajectory** ([`trajectory`]) moves a camera at robot height through every room, looks
 //!   around in each, and comes back through rooms already seen; views cut objects at the image border
 //!   and see them from across the room.
-//! - The **renderer** ([`Renderer`]) draws colour, planar depth in metres and instance ids on the CPU.
+//! - The **renderer** ([`Renderer`]) draws colour, planar depth in metres and instance ids on the CPU;
+//!   the depth goes through a sensor model ([`SensorModel`]: Kinect axial noise, flying pixels at depth
+//!   edges, holes on dark and glancing surfaces, disparity quantisation), the exact depth kept beside.
 //! - A **dataset** ([`write_dataset`]) is written in the documented `zing3d-manifest` layout (with
 //!   instance images) plus `truth.json` ([`zing3d_eval::SceneTruth`]): objects with labels, synonyms,
 //!   categories, rooms, boxes and seen-surface centroids; rooms with extents and adjacency; relations.
@@ -40,6 +44,7 @@ mod models;
 mod render;
 mod rng;
 mod scene;
+mod sensor;
 mod sim;
 mod sim_query;
 mod trajectory;
@@ -54,6 +59,7 @@ pub use models::{COLOURS, Kind, Model, Part, Semantics, Surface};
 pub use render::{RenderConfig, RenderedView, Renderer};
 pub use rng::Rng;
 pub use scene::{Cuboid, Door, Material, Room, RoomType, Scene, SceneObject, Texture};
+pub use sensor::{DepthQuantisation, SensorModel};
 pub use sim::{SIM_REPORT_FILE, SimProfile, SimReport, SimVlm, write_reference_answers};
 pub use sim_query::SimQueryVlm;
 pub use trajectory::{CAMERA_HEIGHT_M, camera_pose, trajectory};

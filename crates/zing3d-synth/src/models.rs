@@ -1,5 +1,6 @@
 //! Object models: furniture and small objects built of cuboids, with thin parts and gaps where real
-//! furniture has them (slatted chair backs, legs, open shelves, lamp stands, foliage).
+//! furniture has them (slatted chair backs, legs, open shelves, thin-legged side tables, wall shelves
+//! of one thin board, lamp stands, foliage).
 //!
 //! A model is built in its own frame: origin at the centre of its footprint on the floor (or on the
 //! surface it rests on), x across, y from back (-y, against a wall) to front (+y), z up.
@@ -110,6 +111,10 @@ pub enum Kind {
     ShoeRack,
     CoatRack,
     Bench,
+    SideTable,
+    WallShelf,
+    SingleBed,
+    KitchenTable,
 }
 
 /// The words for a kind: canonical label, synonyms, category and easily confused labels.
@@ -200,13 +205,30 @@ impl Kind {
             Self::ShoeRack => s("shoe rack", &["shoe shelf", "rack"], "furniture", &["bookshelf"]),
             Self::CoatRack => s("coat rack", &["coat stand", "hat stand"], "furniture", &["floor lamp"]),
             Self::Bench => s("bench", &["hallway bench", "wooden bench"], "furniture", &["coffee table"]),
+            Self::SideTable => s(
+                "side table",
+                &["end table", "small table", "table"],
+                "furniture",
+                &["nightstand", "coffee table"],
+            ),
+            Self::WallShelf => s(
+                "wall shelf",
+                &["shelf", "floating shelf", "wall-mounted shelf"],
+                "furniture",
+                &["bookshelf"],
+            ),
+            // The same label as a double bed: twin rooms hold two "bed"s.
+            Self::SingleBed => s("bed", &["single bed", "twin bed"], "furniture", &["sofa"]),
+            Self::KitchenTable => {
+                s("kitchen table", &["table", "small table", "dining table"], "furniture", &["desk"])
+            }
         }
     }
 
-    /// Whether it hangs on a wall (pictures, mirrors, towels).
+    /// Whether it hangs on a wall (pictures, mirrors, towels, wall shelves).
     #[must_use]
     pub fn on_wall(self) -> bool {
-        matches!(self, Self::PictureFrame | Self::Mirror | Self::Towel)
+        matches!(self, Self::PictureFrame | Self::Mirror | Self::Towel | Self::WallShelf)
     }
 }
 
@@ -297,14 +319,18 @@ pub fn build(kind: Kind, rng: &mut Rng, palette: Option<&str>) -> Model {
             surfaces.push(Surface { centre: [0.0, 0.0], half: [hx - 0.08, hy - 0.06], z: h });
             traits.push("wooden, on four legs".into());
         }
-        Kind::DiningTable | Kind::Desk => {
+        Kind::DiningTable | Kind::KitchenTable | Kind::Desk => {
             col = if kind == Kind::Desk {
                 pick_colour(rng, &["white", "black", "grey"])
             } else {
                 wood.0.into()
             };
             let top = if kind == Kind::Desk { Material::new(colour(&col), Texture::Plain) } else { wood_m };
-            let (hx, hy) = if kind == Kind::Desk { (0.7, 0.35) } else { (rng.range(0.75, 0.9), 0.45) };
+            let (hx, hy) = match kind {
+                Kind::Desk => (0.7, 0.35),
+                Kind::KitchenTable => (0.45, 0.4),
+                _ => (rng.range(0.75, 0.9), 0.45),
+            };
             p.legs(hx, hy, 0.03, 0.72, if kind == Kind::Desk { metal } else { wood_m });
             p.b(0.0, 0.0, 0.72, 0.76, hx, hy, top);
             surfaces.push(Surface { centre: [0.0, 0.0], half: [hx - 0.1, hy - 0.08], z: 0.76 });
@@ -316,7 +342,10 @@ pub fn build(kind: Kind, rng: &mut Rng, palette: Option<&str>) -> Model {
         }
         Kind::DiningChair => {
             col = palette.map_or_else(|| wood.0.to_string(), str::to_string);
-            let m = if palette.is_some() && COLOURS.iter().any(|c| c.0 == col) {
+            // The table's colour: a named colour, or its wood (so the colour word is the albedo's).
+            let m = if let Some(w) = WOODS.iter().find(|w| w.0 == col) {
+                Material::new(w.1, Texture::Wood)
+            } else if palette.is_some() && COLOURS.iter().any(|c| c.0 == col) {
                 Material::new(colour(&col), Texture::Wood)
             } else {
                 wood_m
@@ -595,16 +624,44 @@ pub fn build(kind: Kind, rng: &mut Rng, palette: Option<&str>) -> Model {
             }
             traits.push(if big { "large, leafy".into() } else { "small, leafy".into() });
         }
-        Kind::Bed => {
+        Kind::Bed | Kind::SingleBed => {
             col = pick_colour(rng, &["white", "blue", "grey", "beige"]);
             let sheet = Material::new(colour(&col), Texture::Fabric);
-            let (hx, hy) = (0.8, 0.95);
+            let (hx, hy) = if kind == Kind::Bed { (0.8, 0.95) } else { (0.45, 0.97) };
             p.legs(hx, hy, 0.04, 0.3, wood_m);
             p.b(0.0, 0.0, 0.25, 0.32, hx, hy, wood_m);
             p.b(0.0, 0.0, 0.32, 0.55, hx - 0.03, hy - 0.03, sheet);
             p.b(0.0, -hy + 0.03, 0.0, 1.1, hx, 0.03, wood_m);
-            surfaces.push(Surface { centre: [0.0, -hy + 0.35], half: [hx - 0.3, 0.1], z: 0.55 });
-            traits.push("double, with a wooden headboard".into());
+            // Room for a pillow across the head end.
+            surfaces.push(Surface { centre: [0.0, -hy + 0.35], half: [(hx - 0.3).max(0.25), 0.1], z: 0.55 });
+            traits.push(if kind == Kind::Bed {
+                "double, with a wooden headboard".into()
+            } else {
+                "single, with a wooden headboard".into()
+            });
+        }
+        Kind::SideTable => {
+            // A small table on four thin legs (2.4 cm) with a thin top and a thin lower board.
+            col = pick_colour(rng, &["black", "white", "brown"]);
+            let m = if col == "brown" { wood_m } else { Material::new(colour(&col), Texture::Plain) };
+            let (hx, hy, h) = (0.22, 0.22, 0.55);
+            p.legs(hx, hy, 0.012, h - 0.02, m);
+            p.b(0.0, 0.0, h - 0.02, h, hx, hy, m);
+            p.b(0.0, 0.0, 0.15, 0.165, hx - 0.012, hy - 0.012, m);
+            surfaces.push(Surface { centre: [0.0, 0.0], half: [hx - 0.07, hy - 0.07], z: h });
+            traits.push("on thin legs, with a lower board".into());
+        }
+        Kind::WallShelf => {
+            // One thin board (2.5 cm) on two thin brackets, hanging on a wall.
+            col = pick_colour(rng, &["white", "brown", "black"]);
+            let m = if col == "brown" { wood_m } else { Material::new(colour(&col), Texture::Plain) };
+            let (hx, hy) = (rng.range(0.35, 0.45), 0.11);
+            for sx in [-1.0, 1.0] {
+                p.b(sx * (hx - 0.1), -0.015, 0.0, 0.15, 0.008, hy - 0.015, metal);
+            }
+            p.b(0.0, 0.0, 0.15, 0.175, hx, hy, m);
+            surfaces.push(Surface { centre: [0.0, 0.0], half: [hx - 0.06, hy - 0.05], z: 0.175 });
+            traits.push("one thin board on brackets".into());
         }
         Kind::Pillow => {
             col = pick_colour(rng, &["white", "blue", "yellow", "grey"]);
@@ -658,7 +715,7 @@ pub fn confusable_of(label: &str) -> &'static [&'static str] {
 }
 
 /// Every kind.
-pub const ALL_KINDS: [Kind; 46] = [
+pub const ALL_KINDS: [Kind; 50] = [
     Kind::Sofa,
     Kind::Armchair,
     Kind::CoffeeTable,
@@ -705,4 +762,8 @@ pub const ALL_KINDS: [Kind; 46] = [
     Kind::ShoeRack,
     Kind::CoatRack,
     Kind::Bench,
+    Kind::SideTable,
+    Kind::WallShelf,
+    Kind::SingleBed,
+    Kind::KitchenTable,
 ];

@@ -5,12 +5,17 @@
 //! camera frame lands on pixel `u = fx * x / z + cx`, `v = fy * y / z + cy`, integer pixel
 //! coordinates being pixel centres. Faces are clipped at the near plane, so walls around the camera
 //! render correctly. Depth is interpolated as `1/z`, which is linear in screen space.
+//!
+//! The reported depth goes through the depth sensor model ([`SensorModel`]: axial noise, flying
+//! pixels at depth edges, holes, quantisation); the exact depth is kept beside it.
 
 use image::RgbImage;
 use zing3d_geometry::nalgebra::{Point3, Vector3};
 use zing3d_geometry::{PinholeIntrinsics, Pose};
 
+use crate::rng::hash_unit;
 use crate::scene::{Cuboid, Scene, Texture};
+use crate::sensor::{Samples, SensorModel};
 
 /// Renderer settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,15 +24,15 @@ pub struct RenderConfig {
     pub near_m: f64,
     /// Farthest depth the sensor reports, metres (beyond: 0, no depth).
     pub max_depth_m: f64,
-    /// Add depth noise of a structured-light sensor (sigma = 1.2 mm + 1.9 mm * (z - 0.4 m)^2).
-    pub depth_noise: bool,
-    /// Seed of the noise.
+    /// What the depth sensor does to the exact depth ([`SensorModel::ideal`]: nothing).
+    pub sensor: SensorModel,
+    /// Seed of the sensor's draws.
     pub seed: u64,
 }
 
 impl Default for RenderConfig {
     fn default() -> Self {
-        Self { near_m: 0.05, max_depth_m: 8.0, depth_noise: true, seed: 0 }
+        Self { near_m: 0.05, max_depth_m: 8.0, sensor: SensorModel::default(), seed: 0 }
     }
 }
 
@@ -36,9 +41,10 @@ impl Default for RenderConfig {
 pub struct RenderedView {
     /// Colour, sRGB.
     pub color: RgbImage,
-    /// Depth in metres as the sensor reports it (noise included), 0 = none, row-major.
+    /// Depth in metres as the sensor reports it (noise, flying pixels, holes, quantisation), 0 = none,
+    /// row-major.
     pub depth_m: Vec<f32>,
-    /// Exact depth in metres, before noise, 0 = none.
+    /// Exact depth in metres, before the sensor model, 0 = none (beyond `max_depth_m` or nothing).
     pub exact_depth_m: Vec<f32>,
     /// Instance id per pixel (0 = structure or nothing).
     pub instances: Vec<u32>,
@@ -62,13 +68,7 @@ const FACES: [([usize; 4], [f64; 3]); 6] = [
 ];
 
 fn hash2(a: i64, b: i64, seed: u64) -> f32 {
-    let mut h = (a as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (b as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-        ^ seed;
-    h ^= h >> 31;
-    h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    h ^= h >> 29;
-    (h >> 40) as f32 / (1u64 << 24) as f32
+    hash_unit(a as u64, b as u64, seed)
 }
 
 /// Brightness factor of a texture at a surface point, from two surface coordinates (metres).
@@ -95,10 +95,59 @@ fn texture(t: Texture, u: f64, v: f64, instance: u32) -> f32 {
     }
 }
 
-fn srgb(linear: f32) -> u8 {
+/// The sRGB encoding of a linear value, 8 bits.
+fn srgb_exact(linear: f32) -> u8 {
     let c = linear.clamp(0.0, 1.0);
     let s = if c <= 0.003_130_8 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
     (s * 255.0 + 0.5) as u8
+}
+
+/// Bins of the linear range in the table of [`srgb`].
+const SRGB_BINS: usize = 4096;
+
+/// The same as [`srgb_exact`] without a `powf` per channel (a sixth of the render time): the least
+/// linear value of each output level, found once by bisection on the `f32` values, and the level at
+/// the start of each of [`SRGB_BINS`] bins; a value's level is its bin's, stepped up past the levels
+/// that start inside the bin (at most two). Equal to [`srgb_exact`] for every input since that is
+/// monotonic.
+fn srgb(linear: f32) -> u8 {
+    struct Table {
+        levels: [f32; 255],
+        bin_start: Vec<u8>,
+    }
+    static TABLE: std::sync::OnceLock<Table> = std::sync::OnceLock::new();
+    let t = TABLE.get_or_init(|| {
+        let levels: [f32; 255] = std::array::from_fn(|k| {
+            // Least c in [0, 1] with srgb_exact(c) > k, bisecting on the bits of non-negative floats
+            // (ordered like the values).
+            let (mut lo, mut hi) = (0u32, 1f32.to_bits());
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if usize::from(srgb_exact(f32::from_bits(mid))) > k {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
+            }
+            f32::from_bits(lo)
+        });
+        let bin_start = (0..=SRGB_BINS)
+            .map(|b| levels.partition_point(|&l| l <= b as f32 / SRGB_BINS as f32) as u8)
+            .collect();
+        Table { levels, bin_start }
+    });
+    if linear.is_nan() || linear <= 0.0 {
+        return 0;
+    }
+    if linear >= 1.0 {
+        return 255;
+    }
+    let bin = (linear * SRGB_BINS as f32) as usize;
+    let mut level = t.bin_start[bin];
+    while level < 255 && t.levels[usize::from(level)] <= linear {
+        level += 1;
+    }
+    level
 }
 
 impl<'a> Renderer<'a> {
@@ -108,7 +157,7 @@ impl<'a> Renderer<'a> {
         Self { scene, cfg }
     }
 
-    /// Renders the view of a camera. `frame` seeds the depth noise.
+    /// Renders the view of a camera. `frame` seeds the sensor's draws.
     #[must_use]
     #[allow(clippy::too_many_lines)]
     pub fn render(&self, k: &PinholeIntrinsics, world_from_camera: &Pose, frame: u64) -> RenderedView {
@@ -156,10 +205,11 @@ impl<'a> Renderer<'a> {
             }
         }
         let mut color = RgbImage::new(k.width, k.height);
-        let mut depth_m = vec![0.0f32; w * h];
+        let mut incidence_cos = vec![1.0f32; w * h];
+        let mut luminance = vec![1.0f32; w * h];
         let mut exact_depth_m = vec![0.0f32; w * h];
         let mut instances = vec![0u32; w * h];
-        let rot = world_from_camera.rotation;
+        let rot = world_from_camera.rotation.to_rotation_matrix();
         let light = Vector3::new(0.35, 0.55, 0.76).normalize();
         let fill = Vector3::new(-0.5, -0.3, 0.4).normalize();
         for j in 0..h {
@@ -176,7 +226,8 @@ impl<'a> Renderer<'a> {
                 let (s, co) = c.yaw_rad.sin_cos();
                 let normal = Vector3::new(co * n[0] - s * n[1], s * n[0] + co * n[1], n[2]);
                 let ray = Vector3::new((i as f64 - k.cx) / k.fx, (j as f64 - k.cy) / k.fy, 1.0);
-                let p = cam_pos + rot * (ray * z);
+                let ray_w = rot * ray;
+                let p = cam_pos + ray_w * z;
                 let (u, v) = if n[2] != 0.0 {
                     (p.x, p.y)
                 } else if (normal.x).abs() > (normal.y).abs() {
@@ -195,23 +246,21 @@ impl<'a> Renderer<'a> {
                 );
                 if z <= self.cfg.max_depth_m {
                     exact_depth_m[px] = z as f32;
-                    let noisy = if self.cfg.depth_noise {
-                        let sigma = 0.0012 + 0.0019 * (z - 0.4).max(0.0).powi(2);
-                        // Sum of three uniforms: a cheap, bounded bell.
-                        let g = (hash2(px as i64, frame as i64, self.cfg.seed)
-                            + hash2(px as i64 + 7, frame as i64, self.cfg.seed ^ 1)
-                            + hash2(px as i64 + 13, frame as i64, self.cfg.seed ^ 2)
-                            - 1.5)
-                            * 2.0;
-                        z + sigma * f64::from(g)
-                    } else {
-                        z
-                    };
-                    depth_m[px] = noisy as f32;
+                    incidence_cos[px] = (normal.dot(&ray_w).abs() / ray.norm()) as f32;
+                    luminance[px] = (0.2126 * a[0] + 0.7152 * a[1] + 0.0722 * a[2]) * tex;
                 }
                 instances[px] = c.instance;
             }
         }
+        let samples = Samples {
+            width: w,
+            height: h,
+            depth_m: &exact_depth_m,
+            surface: &owner,
+            incidence_cos: &incidence_cos,
+            luminance: &luminance,
+        };
+        let depth_m = self.cfg.sensor.measure(&samples, self.cfg.seed, frame);
         RenderedView { color, depth_m, exact_depth_m, instances }
     }
 }
@@ -279,5 +328,197 @@ fn raster(
                 owner[i] = tag;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use zing3d_geometry::nalgebra::{Point3, Vector3};
+
+    use super::*;
+    use crate::scene::Material;
+    use crate::sensor::DepthQuantisation;
+    use crate::trajectory::camera_pose;
+
+    const W: u32 = 160;
+    const H: u32 = 120;
+
+    fn k() -> PinholeIntrinsics {
+        PinholeIntrinsics::from_hfov(W, H, 70f64.to_radians()).unwrap()
+    }
+
+    fn slab(centre: [f64; 3], half: [f64; 3], instance: u32, albedo: [f32; 3]) -> Cuboid {
+        Cuboid {
+            centre: Point3::from(centre),
+            half: Vector3::from(half),
+            yaw_rad: 0.0,
+            instance,
+            material: Material::new(albedo, Texture::Plain),
+        }
+    }
+
+    fn scene(cuboids: Vec<Cuboid>) -> Scene {
+        Scene { seed: 0, rooms: Vec::new(), doors: Vec::new(), objects: Vec::new(), cuboids }
+    }
+
+    /// A wall facing the camera, its face `d` metres ahead (the camera at 1.25 m looks along +x).
+    fn wall(d: f64, albedo: [f32; 3]) -> Cuboid {
+        slab([d + 0.05, 0.0, 1.25], [0.05, 20.0, 20.0], 0, albedo)
+    }
+
+    fn view(s: &Scene, sensor: SensorModel, frame: u64) -> RenderedView {
+        let pose = camera_pose(Point3::new(0.0, 0.0, 1.25), 0.0, 0.0);
+        Renderer::new(s, RenderConfig { sensor, seed: 7, ..RenderConfig::default() }).render(
+            &k(),
+            &pose,
+            frame,
+        )
+    }
+
+    const BRIGHT: [f32; 3] = [0.7, 0.7, 0.7];
+
+    #[test]
+    fn axial_noise_on_a_flat_wall_grows_with_the_square_of_depth() {
+        let sensor = SensorModel { quantisation: DepthQuantisation::None, ..SensorModel::default() };
+        let std_at = |d: f64| {
+            let v = view(&scene(vec![wall(d, BRIGHT)]), sensor, 0);
+            let e: Vec<f64> = v
+                .depth_m
+                .iter()
+                .zip(&v.exact_depth_m)
+                .filter(|&(&m, _)| m > 0.0)
+                .map(|(&m, &x)| f64::from(m) - f64::from(x))
+                .collect();
+            assert!(e.len() > 18_000, "{}", e.len());
+            let mean = e.iter().sum::<f64>() / e.len() as f64;
+            (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / e.len() as f64).sqrt()
+        };
+        for d in [1.0, 2.0, 3.0, 4.0] {
+            let (measured, model) = (std_at(d), sensor.axial_sigma_m(d, 0.0));
+            assert!((measured / model - 1.0).abs() < 0.06, "at {d} m: std {measured} vs sigma {model}");
+        }
+        // Quadratic, not linear: from 1 m to 4 m the excess over the base grows (3.6 / 0.6)^2 = 36 times.
+        let excess = |d| std_at(d) - 0.0012;
+        let ratio = excess(4.0) / excess(1.0);
+        assert!((30.0..42.0).contains(&ratio), "{ratio}");
+    }
+
+    #[test]
+    fn mixed_pixels_appear_only_at_depth_edges() {
+        // A pillar 1.5 m ahead in front of a wall at 3.5 m.
+        let s = scene(vec![wall(3.5, BRIGHT), slab([1.6, 0.0, 1.25], [0.1, 0.25, 2.0], 1, BRIGHT)]);
+        let v = view(&s, SensorModel::default(), 0);
+        let (w, h) = (W as usize, H as usize);
+        let x = &v.exact_depth_m;
+        let at_edge = |px: usize| {
+            let (i, j) = (px % w, px / w);
+            [
+                (i > 0, px.wrapping_sub(1)),
+                (i + 1 < w, px + 1),
+                (j > 0, px.wrapping_sub(w)),
+                (j + 1 < h, px + w),
+            ]
+            .iter()
+            .any(|&(ok, n)| ok && (x[n] - x[px]).abs() > 0.05)
+        };
+        let edges = (0..w * h).filter(|&px| at_edge(px)).count();
+        let mut mixed = 0;
+        for (px, (&m, &e)) in v.depth_m.iter().zip(x).enumerate() {
+            if m > 0.0 && (m - e).abs() > 0.15 {
+                assert!(at_edge(px), "pixel {px}: {m} for {e}, away from an edge");
+                assert!(m > 1.5 && m < 3.5, "a mixed depth lies between the sides: {m}");
+                mixed += 1;
+            }
+        }
+        let share = f64::from(mixed) / edges as f64;
+        assert!(edges > 100 && (0.2..0.5).contains(&share), "{mixed} mixed of {edges} edge pixels");
+    }
+
+    #[test]
+    fn a_dark_surface_has_holes_a_bright_one_almost_none_and_holes_are_depth_only() {
+        let holes = |albedo| {
+            let v = view(&scene(vec![wall(2.0, albedo)]), SensorModel::default(), 3);
+            v.depth_m.iter().filter(|&&d| d == 0.0).count() as f64 / v.depth_m.len() as f64
+        };
+        let (dark, bright) = (holes([0.05, 0.05, 0.06]), holes(BRIGHT));
+        assert!((0.3..0.7).contains(&dark), "dark {dark}");
+        assert!(bright < 0.01, "bright {bright}");
+        let s = scene(vec![wall(2.0, [0.05, 0.05, 0.06]), slab([1.0, 0.3, 1.0], [0.1, 0.1, 0.1], 4, BRIGHT)]);
+        let (a, b) = (view(&s, SensorModel::default(), 3), view(&s, SensorModel::ideal(), 3));
+        assert_eq!(a.color, b.color);
+        assert_eq!(a.instances, b.instances);
+        assert_eq!(a.exact_depth_m, b.exact_depth_m);
+    }
+
+    #[test]
+    fn glancing_floor_turns_into_holes_past_75_degrees() {
+        // Looking level over a floor 0.3 m below: incidence grows towards the horizon.
+        let v = view(
+            &scene(vec![slab([0.0, 0.0, 0.9], [30.0, 30.0, 0.05], 0, BRIGHT)]),
+            SensorModel::default(),
+            0,
+        );
+        let k = k();
+        let (mut low, mut high) = ((0, 0), (0, 0));
+        for (px, (&m, &e)) in v.depth_m.iter().zip(&v.exact_depth_m).enumerate() {
+            if e <= 0.0 {
+                continue;
+            }
+            let r = Vector3::new((px % W as usize) as f64 - k.cx, (px / W as usize) as f64 - k.cy, k.fx);
+            let r = Vector3::new(r.x / k.fx, r.y / k.fy, 1.0);
+            let theta = (r.y.abs() / r.norm()).acos().to_degrees();
+            let bin = if theta < 74.0 {
+                &mut low
+            } else if theta > 85.5 {
+                &mut high
+            } else {
+                continue;
+            };
+            bin.0 += 1;
+            bin.1 += usize::from(m == 0.0);
+        }
+        assert!(low.0 > 1000 && high.0 > 100, "{low:?} {high:?}");
+        assert!((low.1 as f64) < 0.01 * low.0 as f64, "holes below 75 degrees: {low:?}");
+        assert_eq!(high.1, high.0, "every pixel past 85 degrees is a hole");
+    }
+
+    #[test]
+    fn quantised_depth_lies_on_the_inverse_depth_grid() {
+        let s = scene(vec![wall(3.0, BRIGHT), slab([1.2, 0.0, 1.25], [0.1, 0.25, 2.0], 1, BRIGHT)]);
+        let v = view(&s, SensorModel::default(), 0);
+        let valid: Vec<f64> = v.depth_m.iter().filter(|&&d| d > 0.0).map(|&d| f64::from(d)).collect();
+        assert!(valid.len() > 15_000);
+        for d in valid {
+            let k = 1.0 / (0.001 * d);
+            assert!((k - k.round()).abs() < 0.01, "{d} is off the grid ({k})");
+        }
+        let mm = SensorModel { quantisation: DepthQuantisation::Millimetres, ..SensorModel::default() };
+        let v = view(&s, mm, 0);
+        assert!(
+            v.depth_m
+                .iter()
+                .all(|&d| ((f64::from(d) * 1000.0) - (f64::from(d) * 1000.0).round()).abs() < 1e-3)
+        );
+    }
+
+    #[test]
+    fn srgb_by_table_equals_the_formula() {
+        let mut x = 0.0f32;
+        while x < 1.01 {
+            assert_eq!(srgb(x), srgb_exact(x), "{x}");
+            x += 1.3e-5;
+        }
+        for x in [-1.0, 0.0, 0.003_130_8, 0.5, 1.0, 2.0, f32::NAN] {
+            assert_eq!(srgb(x), srgb_exact(x), "{x}");
+        }
+    }
+
+    #[test]
+    fn the_ideal_sensor_reports_exact_depth() {
+        let s =
+            scene(vec![wall(3.0, [0.05, 0.05, 0.05]), slab([1.2, 0.0, 1.25], [0.1, 0.25, 2.0], 1, BRIGHT)]);
+        let v = view(&s, SensorModel::ideal(), 2);
+        assert_eq!(v.depth_m, v.exact_depth_m);
+        assert!(v.depth_m.iter().all(|&d| d > 0.0));
     }
 }

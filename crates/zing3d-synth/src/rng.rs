@@ -76,6 +76,31 @@ impl Rng {
     }
 }
 
+/// A stateless hash of two integers and a key to a uniform value in `[0, 1)` (24 bits): per-pixel draws
+/// of the textures without a generator's state.
+pub(crate) fn hash_unit(a: u64, b: u64, key: u64) -> f32 {
+    let mut h = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ key;
+    h ^= h >> 31;
+    h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    h ^= h >> 29;
+    (h >> 40) as f32 / (1u64 << 24) as f32
+}
+
+/// A stateless hash of two integers and a key to 64 well-mixed bits (the SplitMix64 finalizer):
+/// per-pixel draws of the depth sensor.
+pub(crate) fn hash64(a: u64, b: u64, key: u64) -> u64 {
+    let mut z = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ key;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Four uniforms in `[0, 1)` of 16 bits each from 64 random bits.
+pub(crate) fn units4(bits: u64) -> [f32; 4] {
+    const SCALE: f32 = 1.0 / 65_536.0;
+    std::array::from_fn(|k| ((bits >> (16 * k)) & 0xFFFF) as u16 as f32 * SCALE)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
