@@ -4,14 +4,15 @@
 //!
 //! `cargo bench -p zing3d-synth --bench quality` (about 3 minutes on 2 cores)
 //!
-//! With `-- --ablation` it then builds the same scenes at default and 2x noise with each new piece of
-//! grounding and association switched off in turn (and all of them off), and prints what each buys:
-//! duplicates, wrong merges, node precision, object-count ratio and centroid error (about 12 minutes).
+//! With `-- --ablation` it then builds the same scenes at default and 2x noise with the box-and-depth
+//! grounding instead of segments, and each piece of grounding and association switched off in turn
+//! (and all of them off, on box-and-depth grounding), and prints what each buys: duplicates, wrong
+//! merges, node precision, recall, object-count ratio and centroid error (about 20 minutes).
 
 use std::sync::Arc;
 
 use zing3d_eval::{TruthEvalConfig, TruthReport, evaluate_truth, truth_table};
-use zing3d_mapping::MappingConfig;
+use zing3d_mapping::{GroundingKind, MappingConfig};
 use zing3d_pipeline::BuildOptions;
 use zing3d_synth::{SimProfile, SimVlm, SynthConfig, TRUTH_FILE, write_dataset};
 
@@ -30,6 +31,8 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
     // Everything this benchmark's ablation switches, off at once (vocabulary and the fixed thresholds
     // stay): the engine before these pieces.
     let none = with(&|c| {
+        c.grounding = GroundingKind::BoxDepth;
+        c.centroid.method = zing3d_mapping::CentroidMethod::ChunkMedians;
         c.structure.enabled = false;
         c.multiview.carving = false;
         c.multiview.layer_agreement = false;
@@ -40,20 +43,28 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         c.association.drop_same_surface = false;
     });
     vec![
-        ("full", full.clone()),
+        ("full (segment grounding)", full.clone()),
+        ("box-depth grounding", with(&|c| c.grounding = GroundingKind::BoxDepth)),
+        (
+            "box-depth, chunk-median centroid (was)",
+            with(&|c| {
+                c.grounding = GroundingKind::BoxDepth;
+                c.centroid.method = zing3d_mapping::CentroidMethod::ChunkMedians;
+            }),
+        ),
+        ("- nesting by boxes", with(&|c| c.segments.nesting_margin = 0.0)),
+        ("- background behind the front", with(&|c| c.segments.depth_extent_factor = 1.0e3)),
+        ("- overlap over labels", with(&|c| c.association.overlap_over_labels = Some(false))),
         ("- structure (floor, ceiling, walls)", with(&|c| c.structure.enabled = false)),
         ("- support-surface removal", with(&|c| c.structure.support_removal = false)),
-        ("- carving with boxes", with(&|c| c.multiview.carving = false)),
-        ("- layer by agreement", with(&|c| c.multiview.layer_agreement = false)),
-        ("- view weighting", with(&|c| c.multiview.view_weighting = false)),
         ("- adjacent-part rule", with(&|c| c.association.proximity = false)),
         ("- uncertainty tolerance", with(&|c| c.association.uncertainty_tolerance = false)),
         ("- healing pass", with(&|c| c.association.heal = false)),
         ("- mis-grounded drop", with(&|c| c.association.drop_same_surface = false)),
         ("- one-frame veto (whole chunk)", with(&|c| c.association.whole_chunk_veto = true)),
         (
-            "+ trimmed-mean centroid (not default)",
-            with(&|c| c.centroid.method = zing3d_mapping::CentroidMethod::VoxelTrimmedMean),
+            "+ chunk-median centroid (not default)",
+            with(&|c| c.centroid.method = zing3d_mapping::CentroidMethod::ChunkMedians),
         ),
         ("none of the above", none),
     ]
@@ -160,6 +171,14 @@ fn main() {
     check("median centroid error <= 0.05 m", ce <= 0.05, format!("{ce:.3} m"));
     let cr = mean(&|r| r.object_count_ratio);
     check("object-count ratio in 0.95..1.05", (0.95..=1.05).contains(&cr), format!("{cr:.2}"));
+    let rc = mean(&|r| r.recall);
+    check("recall >= 0.93", rc >= 0.93, format!("{rc:.3}"));
+    let double: Vec<&TruthReport> = rows.iter().filter(|r| r.0 == 2.0).map(|r| &r.2).collect();
+    let np2 = double.iter().filter_map(|r| r.node_precision).sum::<f64>() / double.len().max(1) as f64;
+    let dup2: Vec<usize> = double.iter().map(|r| r.duplicates).collect();
+    println!("targets at 2x noise:");
+    check("node precision >= 0.90", np2 >= 0.90, format!("{np2:.3}"));
+    check("duplicates <= 3 per scene", dup2.iter().all(|&d| d <= 3), format!("{dup2:?}"));
     if std::env::args().any(|a| a == "--ablation") {
         ablation(root.path());
     }
@@ -169,10 +188,22 @@ fn main() {
 fn ablation(root: &std::path::Path) {
     println!("\nablation over seeds {SEEDS:?} (sums of duplicates and wrong merges; means of the rest)");
     println!(
-        "{:<38} {:>5} {:>5} {:>6} {:>6} {:>7} | {:>5} {:>5} {:>6} {:>6} {:>7}",
-        "engine", "dup", "wrong", "prec", "count", "cent cm", "dup", "wrong", "prec", "count", "cent cm"
+        "{:<38} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} | {:>5} {:>5} {:>6} {:>6} {:>6} {:>7}",
+        "engine",
+        "dup",
+        "wrong",
+        "prec",
+        "recall",
+        "count",
+        "cent cm",
+        "dup",
+        "wrong",
+        "prec",
+        "recall",
+        "count",
+        "cent cm"
     );
-    println!("{:<38} {:^38} | {:^38}", "", "default noise", "2x noise");
+    println!("{:<38} {:^45} | {:^45}", "", "default noise", "2x noise");
     for (name, mapping) in variants() {
         let mut line = format!("{name:<38}");
         for noise in ABLATION_NOISES {
@@ -192,8 +223,9 @@ fn ablation(root: &std::path::Path) {
             let dup: usize = reports.iter().map(|r| r.duplicates).sum();
             let wrong: usize = reports.iter().map(|r| r.wrong_merges).sum();
             line += &format!(
-                " {dup:>5} {wrong:>5} {:>6.3} {:>6.2} {:>7.1}",
+                " {dup:>5} {wrong:>5} {:>6.3} {:>6.3} {:>6.2} {:>7.1}",
                 mean(&|r| r.node_precision),
+                mean(&|r| r.recall),
                 mean(&|r| r.object_count_ratio),
                 100.0 * mean(&|r| r.centroid_error_median_m)
             );
