@@ -108,15 +108,22 @@ pub struct StageTimings {
 }
 
 impl StageTimings {
+    /// Every stage with its name, in the engine's order, seconds.
+    pub fn named(&self) -> [(&'static str, f64); 7] {
+        [
+            ("structure", self.structure_s),
+            ("segments", self.segments_s),
+            ("grounding", self.grounding_s),
+            ("lifting", self.lifting_s),
+            ("merging", self.merging_s),
+            ("relations", self.relations_s),
+            ("rooms", self.rooms_s),
+        ]
+    }
+
     /// Sum of the stages, seconds.
     pub fn total_s(&self) -> f64 {
-        self.structure_s
-            + self.segments_s
-            + self.grounding_s
-            + self.lifting_s
-            + self.merging_s
-            + self.relations_s
-            + self.rooms_s
+        self.named().iter().map(|(_, s)| s).sum()
     }
 }
 

@@ -4,7 +4,7 @@
 //! 1. Engine time per frame (grounding + lifting + merging + relations + rooms; frames decoded before,
 //!    VLM answers replayed) over the ICL-NUIM living room, every 5th frame, chunks of 10.
 //! 2. Scale: one real chunk merged into a graph that already holds N synthetic objects (N = 50 and 5,000,
-//!    at the same density), which must cost at most 2x more at 5,000 (the spatial index at work).
+//!    at the same density), which must cost at most 1.2x more at 5,000 (the spatial index at work).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -95,23 +95,17 @@ fn main() {
 
     // 1. Per-frame engine time.
     let mut per_frame_ms = Vec::new();
-    let mut stage = [0.0f64; 6];
+    let mut stage = [0.0f64; 7];
+    let mut names = [""; 7];
     for _ in 0..REPETITIONS {
         let mut mapper = new_mapper(up);
         for (g, f) in graphs.iter().zip(&chunks) {
             let t = Instant::now();
             let r = mapper.process_chunk(g, f).expect("chunk");
             per_frame_ms.push(1000.0 * t.elapsed().as_secs_f64() / f.len() as f64);
-            let s = r.timings;
-            for (acc, v) in stage.iter_mut().zip([
-                s.structure_s,
-                s.grounding_s,
-                s.lifting_s,
-                s.merging_s,
-                s.relations_s,
-                s.rooms_s,
-            ]) {
+            for ((acc, name), (n, v)) in stage.iter_mut().zip(names.iter_mut()).zip(r.timings.named()) {
                 *acc += v;
+                *name = n;
             }
         }
         assert_eq!(mapper.graph().num_objects(), 5, "the replay must build the 5 objects");
@@ -122,7 +116,6 @@ fn main() {
         median(per_frame_ms.clone()),
         per_frame_ms.iter().copied().fold(0.0, f64::max)
     );
-    let names = ["structure", "grounding", "lifting", "merging", "relations", "rooms"];
     let shares: Vec<String> =
         names.iter().zip(stage).map(|(n, s)| format!("{n} {:.0}%", 100.0 * s / total)).collect();
     println!("  stage shares: {}", shares.join(", "));
@@ -143,5 +136,5 @@ fn main() {
         println!("merge one chunk into {n:>5} objects: {:.2} ms", 1000.0 * m);
         times.push(m);
     }
-    println!("ratio {} / {} objects: {:.2} (target <= 2)", SCALES[1], SCALES[0], times[1] / times[0]);
+    println!("ratio {} / {} objects: {:.2} (target <= 1.2)", SCALES[1], SCALES[0], times[1] / times[0]);
 }

@@ -466,6 +466,9 @@ fn fuse_view(
                 [0.0; 3]
             };
             let world = rotation * p + translation;
+            if !world.iter().all(|v| v.is_finite()) {
+                continue;
+            }
             let normal_world = rotation * normal_camera;
             let at = (row as u32 * cols + col as u32) as usize;
             voxel[at] = add(world, normal_world, rgb);

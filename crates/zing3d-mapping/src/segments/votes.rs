@@ -536,6 +536,52 @@ mod tests {
     }
 
     #[test]
+    fn frames_without_depth_boxes_off_the_image_and_broken_poses_ground_nothing() {
+        let scene = room();
+        let mut frames = scene.views();
+        let table = scene.object(1, "table", &frames, &["table"]);
+        let cfg = SegmentConfig::default();
+        let lift = DepthLayerConfig::default();
+        let structure = Structure::new(
+            StructureConfig { enabled: false, ..Default::default() },
+            WorldUp::z_up(),
+            StructureState::default(),
+        );
+        // No depth anywhere.
+        let mut empty = frames.clone();
+        for f in &mut empty {
+            f.depth = zing3d_geometry::DepthImage::from_metres(
+                f.depth.width(),
+                f.depth.height(),
+                vec![0.0; (f.depth.width() * f.depth.height()) as usize],
+            )
+            .unwrap();
+        }
+        let segments = ChunkSegments::build(&empty, &structure, &cfg, (0.1, 8.0));
+        assert_eq!(segments.len(), 0);
+        let claims = vote(&segments, &[&table], &cfg);
+        assert_eq!(claims.claims[0], Claim::Ungrounded);
+        assert!(claims.groundings(&segments, 0, &table, &empty, &cfg, &lift).is_empty());
+        // A pose that is not finite adds no voxel; the other views still ground the table.
+        frames[0].world_from_camera.translation.vector.x = f64::NAN;
+        let segments = ChunkSegments::build(&frames, &structure, &cfg, (0.1, 8.0));
+        assert!(segments.views[0].voxel.iter().all(|&v| v == NO_VOXEL));
+        // Boxes outside the image, inverted or not finite, and views of frames beyond the chunk.
+        let mut odd = table.clone();
+        odd.views[0].box_px = PixelBox { x_min: 5000.0, y_min: 5000.0, x_max: 6000.0, y_max: 6000.0 };
+        odd.views[1].box_px = PixelBox { x_min: 100.0, y_min: 100.0, x_max: 10.0, y_max: 10.0 };
+        odd.views[2].box_px = PixelBox { x_min: f64::NAN, y_min: 0.0, x_max: 10.0, y_max: f64::INFINITY };
+        odd.views[3].frame = 99;
+        let claims = vote(&segments, &[&odd], &cfg);
+        let g = claims.groundings(&segments, 0, &odd, &frames, &cfg, &lift);
+        assert!(
+            g.iter().all(|(f, _)| *f == 4),
+            "only the last view is usable: {:?}",
+            g.iter().map(|x| x.0).collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
     fn nesting_needs_the_inner_boxes_inside_the_outer_ones() {
         let b = |x0: f64, y0: f64, x1: f64, y1: f64| PixelBox { x_min: x0, y_min: y0, x_max: x1, y_max: y1 };
         let outer: FxHashMap<usize, PixelBox> =
