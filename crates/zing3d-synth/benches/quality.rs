@@ -5,9 +5,11 @@
 //! `cargo bench -p zing3d-synth --bench quality` (about 3 minutes on 2 cores)
 //!
 //! With `-- --ablation` it then builds the same scenes at default and 2x noise with the box-and-depth
-//! grounding instead of segments, and each piece of grounding and association switched off in turn
-//! (and all of them off, on box-and-depth grounding), and prints what each buys: duplicates, wrong
-//! merges, node precision, recall, object-count ratio and centroid error (about 20 minutes).
+//! grounding instead of segments, and each piece of segment grounding and association switched off in
+//! turn (and the box-and-depth era's pieces all off), and prints what each buys: duplicates, wrong
+//! merges, node precision, recall, object-count ratio and centroid error (about 15 minutes). The
+//! box-and-depth pieces (carving, layer choice, view weights, ...) were ablated in their own time; see
+//! `docs/mapping.md`.
 
 use std::sync::Arc;
 
@@ -55,17 +57,7 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         ("- nesting by boxes", with(&|c| c.segments.nesting_margin = 0.0)),
         ("- background behind the front", with(&|c| c.segments.depth_extent_factor = 1.0e3)),
         ("- overlap over labels", with(&|c| c.association.overlap_over_labels = Some(false))),
-        ("- structure (floor, ceiling, walls)", with(&|c| c.structure.enabled = false)),
-        ("- support-surface removal", with(&|c| c.structure.support_removal = false)),
-        ("- adjacent-part rule", with(&|c| c.association.proximity = false)),
-        ("- uncertainty tolerance", with(&|c| c.association.uncertainty_tolerance = false)),
         ("- healing pass", with(&|c| c.association.heal = false)),
-        ("- mis-grounded drop", with(&|c| c.association.drop_same_surface = false)),
-        ("- one-frame veto (whole chunk)", with(&|c| c.association.whole_chunk_veto = true)),
-        (
-            "+ chunk-median centroid (not default)",
-            with(&|c| c.centroid.method = zing3d_mapping::CentroidMethod::ChunkMedians),
-        ),
         ("none of the above", none),
     ]
 }
