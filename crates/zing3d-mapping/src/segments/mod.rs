@@ -98,6 +98,9 @@ pub struct SegmentConfig {
     /// Candidates within this of the best score contest a segment by nesting: the one with the
     /// smaller boxes wins (a mug on a table, a sink in a counter, a cushion on a sofa).
     pub nesting_margin: f32,
+    /// An object that won less than this share of the samples (inside its boxes) of the segments it
+    /// qualified for, the rest going to other objects, is outvoted: mis-grounded on what they are.
+    pub outvoted_share: f32,
     /// An object that claims no whole segment takes the part inside its boxes of segments nobody
     /// claims when it scores at least this on them (a row of identical cabinet doors fused into one
     /// front): otherwise it is ungrounded.
@@ -123,6 +126,7 @@ impl Default for SegmentConfig {
             min_depth_extent_m: 0.3,
             front_min_share: 0.25,
             nesting_margin: 0.15,
+            outvoted_share: 0.25,
             partial_min_score: 0.25,
         }
     }
@@ -151,6 +155,7 @@ impl SegmentConfig {
         non_negative("segments.min_depth_extent_m", self.min_depth_extent_m)?;
         share("segments.front_min_share", self.front_min_share)?;
         share("segments.nesting_margin", self.nesting_margin)?;
+        share("segments.outvoted_share", self.outvoted_share)?;
         share("segments.partial_min_score", self.partial_min_score)?;
         Ok(())
     }

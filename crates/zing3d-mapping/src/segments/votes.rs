@@ -23,8 +23,8 @@ pub(crate) enum Claim {
     Whole(Vec<u32>),
     /// It won no segment whole, and takes the part inside its boxes of these segments nobody won.
     Partial(Vec<u32>),
-    /// Its boxes hold segments, but other objects won them (mis-grounded: it is another object's
-    /// surface).
+    /// Its boxes hold segments, but other objects won them, or all but crumbs of them
+    /// ([`SegmentConfig::outvoted_share`]): mis-grounded, it is another object's surface.
     Outvoted,
     /// Its boxes hold no segment it scores on, or only structure (floor, wall, ceiling): a
     /// hallucination, or an object with no depth.
@@ -36,6 +36,8 @@ pub(crate) enum Claim {
 struct Candidate {
     segment: u32,
     score: f32,
+    /// The segment's samples inside the object's boxes, over its views.
+    inside: u32,
 }
 
 /// The vote of a chunk: each object's claim.
@@ -91,16 +93,18 @@ fn scores(segments: &ChunkSegments, object: &ChunkObject, cfg: &SegmentConfig) -
     let touched: FxHashSet<u32> = inside.iter().flat_map(|(_, c)| c.keys().copied()).collect();
     let mut out = Vec::with_capacity(touched.len());
     for segment in touched {
-        let (mut sum, mut n) = (0.0f32, 0u32);
+        let (mut sum, mut n, mut held) = (0.0f32, 0u32, 0u32);
         for (f, counts) in &inside {
             let visible = segments.views[*f].visible.get(&segment).copied().unwrap_or(0);
             if visible >= cfg.min_visible_samples {
-                sum += counts.get(&segment).copied().unwrap_or(0) as f32 / visible as f32;
+                let c = counts.get(&segment).copied().unwrap_or(0);
+                sum += c as f32 / visible as f32;
                 n += 1;
+                held += c;
             }
         }
         if n > 0 {
-            out.push(Candidate { segment, score: sum / n as f32 });
+            out.push(Candidate { segment, score: sum / n as f32, inside: held });
         }
     }
     out.sort_by_key(|c| c.segment);
@@ -285,6 +289,20 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
             let mut whole: Vec<u32> =
                 candidates.iter().filter(|c| owner.get(&c.segment) == Some(&o)).map(|c| c.segment).collect();
             if !whole.is_empty() {
+                // What it won against what it qualified for and others won: crumbs left beside
+                // segments another object claimed more strongly make a mis-grounded object (a second
+                // id the model gave one object, a box on another object's surface).
+                let (mut kept, mut lost) = (0u64, 0u64);
+                for c in candidates.iter().filter(|c| c.score >= threshold(c.segment)) {
+                    match owner.get(&c.segment) {
+                        Some(&w) if w == o => kept += u64::from(c.inside),
+                        Some(_) => lost += u64::from(c.inside),
+                        None => {}
+                    }
+                }
+                if (kept as f64) < f64::from(cfg.outvoted_share) * (kept + lost) as f64 {
+                    return Claim::Outvoted;
+                }
                 whole.sort_unstable();
                 return Claim::Whole(whole);
             }
@@ -579,6 +597,24 @@ mod tests {
             "only the last view is usable: {:?}",
             g.iter().map(|x| x.0).collect::<Vec<_>>()
         );
+    }
+
+    #[test]
+    fn a_second_box_over_an_object_already_won_keeps_no_crumbs() {
+        let scene = room();
+        let frames = scene.views();
+        let (segments, cfg) = segments_of(&scene, &frames);
+        // The model boxed the table twice, the second time loosely enough to take in the chair's
+        // slats beside it: the tight box wins the table by nesting, and the loose one is left the
+        // slats, a small share of what it scored on: mis-grounded, not a "table" of slats.
+        let table = scene.object(1, "table", &frames, &["table"]);
+        let loose = scene.object(2, "table", &frames, &["table", "slat"]);
+        let claims = vote(&segments, &[&table, &loose], &cfg);
+        assert!(matches!(claims.claims[0], Claim::Whole(_)), "{:?}", claims.claims[0]);
+        assert_eq!(claims.claims[1], Claim::Outvoted);
+        // With the crumbs rule off, it keeps the slats.
+        let off = SegmentConfig { outvoted_share: 0.0, ..cfg };
+        assert!(matches!(vote(&segments, &[&table, &loose], &off).claims[1], Claim::Whole(_)));
     }
 
     #[test]
