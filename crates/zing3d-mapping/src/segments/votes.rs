@@ -243,8 +243,9 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
     // around an object stays out of it.
     for pass_structure in [false, true] {
         let mut contest: FxHashMap<u32, Vec<(usize, f32)>> = FxHashMap::default();
+        let owners: FxHashSet<usize> = owner.values().copied().collect();
         for (o, (candidates, _)) in scored.iter().enumerate() {
-            if pass_structure && owner.values().any(|&w| w == o) {
+            if pass_structure && owners.contains(&o) {
                 continue;
             }
             for c in candidates {
@@ -259,12 +260,16 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
             else {
                 continue;
             };
-            // Nesting: a close candidate whose boxes lie inside the winner's takes the segment (the
-            // innermost of a chain: a mug on a tray on a table).
+            // Nesting: a close candidate whose boxes lie inside the winner's, and are smaller, takes
+            // the segment (the innermost of a chain: a mug on a tray on a table). The boxes shrink
+            // at every step, so the chain ends (two ids with one box do not swap for ever).
             while let Some(inner) = entrants
                 .iter()
                 .filter(|e| {
-                    e.0 != winner && e.1 >= best - cfg.nesting_margin && nested(&boxes[e.0], &boxes[winner])
+                    e.0 != winner
+                        && e.1 >= best - cfg.nesting_margin
+                        && scored[e.0].1 < scored[winner].1
+                        && nested(&boxes[e.0], &boxes[winner])
                 })
                 .min_by(|a, b| scored[a.0].1.total_cmp(&scored[b.0].1).then(a.0.cmp(&b.0)))
             {
@@ -615,6 +620,18 @@ mod tests {
         // With the crumbs rule off, it keeps the slats.
         let off = SegmentConfig { outvoted_share: 0.0, ..cfg };
         assert!(matches!(vote(&segments, &[&table, &loose], &off).claims[1], Claim::Whole(_)));
+    }
+
+    #[test]
+    fn two_ids_with_one_box_end_the_nesting_and_one_of_them_wins() {
+        let scene = room();
+        let frames = scene.views();
+        let (segments, cfg) = segments_of(&scene, &frames);
+        let a = scene.object(1, "table", &frames, &["table"]);
+        let b = scene.object(2, "wooden table", &frames, &["table"]);
+        let claims = vote(&segments, &[&a, &b], &cfg);
+        assert!(matches!(claims.claims[0], Claim::Whole(_)), "{:?}", claims.claims[0]);
+        assert_eq!(claims.claims[1], Claim::Outvoted);
     }
 
     #[test]
