@@ -4,9 +4,13 @@
 //! process_chunk(chunk 2D graph, chunk frames):
 //!   room      <- the chunk's room type, told apart from other rooms of that type by where the camera is
 //!   structure <- floor, ceiling and walls, updated with the chunk's frames
+//!   segments  <- the chunk's frames fused and cut into class-agnostic 3D segments; the objects' boxes
+//!                vote on them (ungrounded and outvoted objects are dropped here)
 //!   for each chunk object:
-//!     ground  <- per view, the candidate depth layer the object's other views agree with
-//!     lift    <- back-project, drop structural points, carve with the other views' boxes, cluster
+//!     ground  <- its segments' pixels in its views (or, with box-depth grounding, per view the
+//!                candidate depth layer the object's other views agree with)
+//!     lift    <- back-project, drop structural points, (box-depth: carve with the other views' boxes),
+//!                cluster
 //!     match   <- the graph object the evidence says it is (association rules), if any
 //!     merge into the match, or insert as a new object; hang it under its room
 //!   relate    <- the chunk's relations between the global objects
@@ -280,26 +284,8 @@ impl Mapper {
             let views = ObjectViews::new(object, frames, self.config.multiview);
             let groundings = match &segmented {
                 Some((segments, claims)) => {
-                    match &claims.claims[oi] {
-                        Claim::Ungrounded => {
-                            report.objects_ungrounded += 1;
-                            report.warnings.push(format!(
-                                "chunk {ci} object {} ({}): its boxes hold no segment of its own (only floor, \
-                                 wall or ceiling, or no depth): dropped as ungrounded",
-                                object.id, object.label
-                            ));
-                            continue;
-                        }
-                        Claim::Outvoted => {
-                            report.objects_outvoted += 1;
-                            report.warnings.push(format!(
-                                "chunk {ci} object {} ({}): other objects won every segment its boxes hold: \
-                                 dropped as mis-grounded",
-                                object.id, object.label
-                            ));
-                            continue;
-                        }
-                        Claim::Whole(_) | Claim::Partial(_) => {}
+                    if !Self::kept_by_vote(&claims.claims[oi], ci, object, &mut report) {
+                        continue;
                     }
                     timed(&mut report.timings.grounding_s, || {
                         self.segment_groundings(segments, claims, oi, object, frames)
@@ -402,6 +388,25 @@ impl Mapper {
             }
         }
         out
+    }
+
+    /// Whether the vote kept a chunk object; a dropped one is counted and warned about in the report.
+    fn kept_by_vote(claim: &Claim, ci: usize, object: &ChunkObject, report: &mut ChunkReport) -> bool {
+        let why = match claim {
+            Claim::Whole(_) | Claim::Partial(_) => return true,
+            Claim::Ungrounded => {
+                report.objects_ungrounded += 1;
+                "its boxes hold no segment of its own (only floor, wall or ceiling, or no depth): dropped as \
+                 ungrounded"
+            }
+            Claim::Outvoted => {
+                report.objects_outvoted += 1;
+                "other objects won the segments its boxes hold (all of them, or all but crumbs): dropped as \
+                 mis-grounded"
+            }
+        };
+        report.warnings.push(format!("chunk {ci} object {} ({}): {why}", object.id, object.label));
+        false
     }
 
     /// The chunk's class-agnostic segments.
