@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_geometry::WorldUp;
 use zing3d_graph::GraphConfig;
 
+use crate::confirm::ConfirmConfig;
 use crate::error::{MappingError, Result};
 use crate::grounding::{DepthLayerConfig, GroundingKind};
 use crate::lift::LiftConfig;
@@ -262,6 +263,8 @@ pub struct MappingConfig {
     pub relations: RelationCheckConfig,
     /// Room separation.
     pub rooms: RoomConfig,
+    /// Dropping objects later chunks showed without confirming them.
+    pub confirm: ConfirmConfig,
     /// Record every association decision with its evidence in the chunk reports.
     pub explain: bool,
 }
@@ -322,6 +325,7 @@ impl MappingConfig {
         self.association.validate().map_err(MappingError::Config)?;
         self.relations.validate().map_err(MappingError::Config)?;
         self.rooms.validate().map_err(MappingError::Config)?;
+        self.confirm.validate().map_err(MappingError::Config)?;
         Ok(())
     }
 }

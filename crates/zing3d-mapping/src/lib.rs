@@ -19,6 +19,7 @@
 
 mod association;
 mod config;
+mod confirm;
 mod depth_layers;
 mod error;
 mod grounding;
@@ -39,6 +40,7 @@ pub use association::{
     TOP_LABELS, WITHIN_BOX_MARGIN_VOXELS,
 };
 pub use config::{AssociationConfig, CentroidConfig, CentroidMethod, MappingConfig, RoomConfig};
+pub use confirm::ConfirmConfig;
 pub use error::{MappingError, Result};
 // The label similarity the engine compares labels with (`Mapper::with_similarity`), from the vocabulary.
 pub use grounding::{

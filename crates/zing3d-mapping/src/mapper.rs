@@ -338,6 +338,8 @@ impl Mapper {
             timed(&mut report.timings.relations_s, || self.relate(chunk, &mut work, &mut report.warnings))?;
         let healed = timed(&mut report.timings.merging_s, || self.heal(&mut work, &mut report.associations))?;
         report.duplicates_merged = healed;
+        report.objects_unconfirmed =
+            timed(&mut report.timings.merging_s, || self.confirm(ci, frames, &work, &mut report.warnings));
         let viewpoint = frames[frames.len() / 2].world_from_camera;
         let up = self.graph.config().world_up;
         timed(&mut report.timings.relations_s, || {
@@ -388,6 +390,56 @@ impl Mapper {
             }
         }
         out
+    }
+
+    /// Negative evidence: objects one earlier chunk saw that this chunk shows in plain sight without
+    /// any of its objects landing on them count a miss; at `confirm.misses` they are dropped. Returns
+    /// how many were.
+    fn confirm(
+        &mut self,
+        ci: usize,
+        frames: &[Frame],
+        work: &ChunkWork,
+        warnings: &mut Vec<String>,
+    ) -> usize {
+        let cfg = self.config.confirm;
+        if !cfg.enabled {
+            return 0;
+        }
+        let single: Vec<ObjectId> = self
+            .graph
+            .objects()
+            .filter(|(id, n)| {
+                !work.touched.contains(id) && {
+                    let chunks: BTreeSet<u32> = n.sources.iter().map(|s| s.chunk).collect();
+                    chunks.len() == 1 && !chunks.contains(&(ci as u32))
+                }
+            })
+            .map(|(id, _)| id)
+            .collect();
+        let mut dropped = 0usize;
+        for id in single {
+            let Some(node) = self.graph.object(id) else { continue };
+            if crate::confirm::frames_seeing(node, frames, &cfg) < cfg.min_frames {
+                continue;
+            }
+            let misses = self.state.unconfirmed.entry(id).or_insert(0);
+            *misses += 1;
+            if *misses >= cfg.misses {
+                let label = node.label().to_string();
+                self.graph.remove_object(id);
+                self.state.unconfirmed.remove(&id);
+                self.state.centroid_evidence.remove(&id);
+                self.state.uncertainty.remove(&id);
+                warnings.push(format!(
+                    "chunk {ci}: graph object {} ({label}), seen by one chunk only, was in plain sight of {} \
+                     later chunks without any object landing on it: dropped as unconfirmed",
+                    id.0, cfg.misses
+                ));
+                dropped += 1;
+            }
+        }
+        dropped
     }
 
     /// Whether the vote kept a chunk object; a dropped one is counted and warned about in the report.

@@ -41,6 +41,9 @@ pub struct MapperState {
     /// The structural-surface model.
     #[serde(default)]
     pub structure: StructureState,
+    /// Per object seen by one chunk only: later chunks that showed it without confirming it.
+    #[serde(default)]
+    pub unconfirmed: BTreeMap<ObjectId, u32>,
 }
 
 /// Evidence for an object's centroid: each chunk that saw it contributes its own robust centroid
@@ -82,6 +85,7 @@ impl Default for MapperState {
             centroid_evidence: BTreeMap::new(),
             uncertainty: BTreeMap::new(),
             structure: StructureState::default(),
+            unconfirmed: BTreeMap::new(),
         }
     }
 }
@@ -306,6 +310,10 @@ pub struct ChunkReport {
     /// Segments the chunk's views were cut into (segment grounding).
     #[serde(default)]
     pub segments: usize,
+    /// Graph objects one earlier chunk saw, dropped because this chunk and an earlier one showed them
+    /// in plain sight without confirming them (`confirm` settings).
+    #[serde(default)]
+    pub objects_unconfirmed: usize,
     /// Rooms of one type joined because they had grown into each other.
     #[serde(default)]
     pub rooms_merged: usize,

@@ -15,7 +15,7 @@
 
 mod felzenszwalb;
 #[cfg(test)]
-mod test_scene;
+pub(crate) mod test_scene;
 pub(crate) mod votes;
 
 use rustc_hash::{FxHashMap, FxHashSet};
