@@ -14,7 +14,7 @@ use zing3d_geometry::nalgebra::Point3;
 use zing3d_geometry::{PointCloud, WorldUp};
 use zing3d_graph::{GraphConfig, ObjectNode, SceneGraph};
 use zing3d_mapping::{Mapper, MappingConfig};
-use zing3d_vlm::{ChunkFrame, ChunkGraph, ChunkRequest, VlmBackend};
+use zing3d_vlm::{ChunkGraph, VlmBackend};
 
 const STRIDE: usize = 5;
 const CHUNK: usize = 10;
@@ -43,13 +43,7 @@ fn living_room() -> (Vec<Vec<Frame>>, Vec<ChunkGraph>, WorldUp) {
         .expect("replay"),
     );
     let runner = zing3d_vlm::VlmRunner::new(backend, zing3d_vlm::RunOptions::default()).expect("runner");
-    let requests = chunks.iter().enumerate().map(|(i, c)| ChunkRequest {
-        chunk_index: i,
-        frames: c
-            .iter()
-            .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
-            .collect(),
-    });
+    let requests = chunks.iter().enumerate().map(|(i, c)| zing3d_pipeline::chunk_request(i, c));
     let (outcomes, _) = runner.run_collect(requests);
     let graphs = outcomes.into_iter().map(|o| o.result.expect("replayed chunk")).collect();
     (chunks, graphs, dataset.world_up())

@@ -35,6 +35,17 @@ use zing3d_mapping::{Mapper, MapperState, MappingConfig};
 use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
 
 pub use error::{PipelineError, Result};
+
+/// The VLM request of chunk `chunk_index`: its frames' names and colour images.
+pub fn chunk_request(chunk_index: usize, frames: &[Frame]) -> ChunkRequest {
+    ChunkRequest {
+        chunk_index,
+        frames: frames
+            .iter()
+            .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
+            .collect(),
+    }
+}
 pub use report::{
     CHECKPOINT_FORMAT, CHECKPOINT_VERSION, ChunkRecord, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunReport,
 };
@@ -431,13 +442,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
                     }
                 }
             }
-            let request = ChunkRequest {
-                chunk_index: ci,
-                frames: frames
-                    .iter()
-                    .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
-                    .collect(),
-            };
+            let request = chunk_request(ci, &frames);
             if let Ok(mut map) = parked.lock() {
                 map.insert(ci, ParkedChunk { frames, load_s: t.elapsed().as_secs_f64(), warnings });
             }

@@ -31,10 +31,7 @@ use zing3d_geometry::WorldUp;
 use zing3d_graph::SceneGraph;
 use zing3d_mapping::{GroundingKind, Mapper, MappingConfig, StageTimings};
 use zing3d_synth::{SimProfile, SimVlm, SynthConfig, TRUTH_FILE, write_dataset};
-use zing3d_vlm::{
-    CATEGORIES, ChunkFrame, ChunkGraph, ChunkObject, ChunkRequest, ObjectView, PixelBox, VlmBackend,
-    VlmRunner,
-};
+use zing3d_vlm::{CATEGORIES, ChunkGraph, ChunkObject, ObjectView, PixelBox, VlmBackend, VlmRunner};
 
 /// The crowded synthetic scene: 5 rooms, seed 1, 150 frames at 640x480 (the rest as the default).
 fn synth_config() -> SynthConfig {
@@ -168,13 +165,7 @@ fn synthetic() -> Workload {
         })
         .expect("vlm config");
     let runner = VlmRunner::with_backend(sim as Arc<dyn VlmBackend>, &vlm).expect("runner");
-    let requests = chunks.iter().enumerate().map(|(i, c)| ChunkRequest {
-        chunk_index: i,
-        frames: c
-            .iter()
-            .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
-            .collect(),
-    });
+    let requests = chunks.iter().enumerate().map(|(i, c)| zing3d_pipeline::chunk_request(i, c));
     let (outcomes, _) = runner.run_collect(requests);
     let mut answers: BTreeMap<usize, ChunkGraph> = BTreeMap::new();
     for o in outcomes {

@@ -133,6 +133,12 @@ impl Default for SegmentConfig {
 }
 
 impl SegmentConfig {
+    /// The depth-edge threshold between neighbouring samples at `depth_m`, metres: `edge_abs_m +
+    /// edge_rel * depth * pixel_stride`.
+    pub(crate) fn edge_limit_m(&self, depth_m: f32) -> f32 {
+        self.edge_abs_m + self.edge_rel * depth_m * self.pixel_stride.max(1) as f32
+    }
+
     /// Checks ranges.
     ///
     /// # Errors
@@ -270,7 +276,6 @@ impl ChunkSegments {
             });
             views.push(samples);
         }
-        let t_fused = std::time::Instant::now();
         // The 26-neighbours by a merge of the sorted keys with themselves shifted by each forward
         // offset (packed keys keep the order under a shift): sequential passes instead of hash
         // probes scattered over the table.
@@ -330,12 +335,7 @@ impl ChunkSegments {
             edges.push(Edge { weight, a, b });
         }
         let segment_of_voxel = felzenszwalb::segment(voxels.len(), &mut edges, cfg.threshold, cfg.min_voxels);
-        tracing::debug!(
-            voxels = voxels.len(),
-            edges = edges.len(),
-            edges_ms = t_fused.elapsed().as_secs_f64() * 1e3,
-            "segmented"
-        );
+        tracing::debug!(voxels = voxels.len(), edges = edges.len(), "segmented");
         let count = segment_of_voxel.iter().max().map_or(0, |&m| m as usize + 1);
         let mut sizes = vec![0u32; count];
         let mut on_structure = vec![0u32; count];
@@ -421,7 +421,7 @@ fn fuse_view(
     for row in 0..i64::from(rows) {
         for col in 0..i64::from(cols) {
             let Some(d) = at(col, row) else { continue };
-            let limit = cfg.edge_abs_m + cfg.edge_rel * d * s as f32;
+            let limit = cfg.edge_limit_m(d);
             let near = |c: i64, r: i64| at(c, r).filter(|n| (n - d).abs() <= limit);
             let neighbours = [near(col - 1, row), near(col + 1, row), near(col, row - 1), near(col, row + 1)];
             // The far side of a depth edge: the background just beside a silhouette, where mixed

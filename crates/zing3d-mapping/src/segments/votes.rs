@@ -146,7 +146,7 @@ fn front_depth(sorted: &[f32], cfg: &SegmentConfig) -> f32 {
     for i in 1..=sorted.len() {
         let gap = i == sorted.len() || {
             let d = sorted[i - 1];
-            sorted[i] - d > cfg.edge_abs_m + cfg.edge_rel * d * segments_gap_pixels(cfg)
+            sorted[i] - d > cfg.edge_limit_m(d)
         };
         if gap {
             if i - start >= least.max(1) {
@@ -156,11 +156,6 @@ fn front_depth(sorted: &[f32], cfg: &SegmentConfig) -> f32 {
         }
     }
     sorted[0]
-}
-
-/// The depth-edge threshold between layers is that of neighbouring samples.
-fn segments_gap_pixels(cfg: &SegmentConfig) -> f32 {
-    cfg.pixel_stride as f32
 }
 
 /// The segments of `won` that lie behind the object's front surface by more than its depth extent
@@ -408,7 +403,7 @@ impl Claims {
                     let (u0, v0) = (col * s, row * s);
                     let d0 = depth[(v0 * w + u0) as usize];
                     seeds.push(d0);
-                    let limit = cfg.edge_abs_m + cfg.edge_rel * d0 * s as f32;
+                    let limit = cfg.edge_limit_m(d0);
                     let first = |a: u32| a.div_ceil(ls) * ls;
                     let mut y = first(v0);
                     while y < (v0 + s).min(h) {

@@ -5,7 +5,7 @@
 use std::sync::{Arc, Mutex, mpsc};
 
 use zing3d_datasets::Frame;
-use zing3d_vlm::{ChunkFrame, ChunkRequest, VlmRunner};
+use zing3d_vlm::VlmRunner;
 
 use super::{Live, Session, SessionState, Source, lock};
 use crate::error::{Result, ServerError};
@@ -92,13 +92,7 @@ impl Session {
             .runner
             .get_or_init(|| VlmRunner::with_backend(Arc::clone(&live.backend), &live.vlm).map(Arc::new))
             .as_ref()?;
-        let request = ChunkRequest {
-            chunk_index: usize::try_from(ci).unwrap_or(usize::MAX),
-            frames: frames
-                .iter()
-                .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
-                .collect(),
-        };
+        let request = zing3d_pipeline::chunk_request(usize::try_from(ci).unwrap_or(usize::MAX), frames);
         let mut outcome = StoredOutcome::failed("the VLM runner gave no outcome");
         let report = runner.run(std::iter::once(request), |o| {
             let (graph, failed) = match &o.result {
