@@ -60,7 +60,9 @@ pub use image::{DepthImage, DepthStats, Mask, PixelRect};
 pub use integrate::{integrate_depth, integrate_depth_within};
 pub use intrinsics::PinholeIntrinsics;
 pub use neighbors::{KdTree, Neighbor, closest_points_distance};
-pub use outliers::{euclidean_clusters, largest_cluster_indices, statistical_outlier_indices};
+pub use outliers::{
+    euclidean_clusters, largest_cluster_indices, major_cluster_indices, statistical_outlier_indices,
+};
 pub use ply::{PlyContent, PlyEncoding, read_ply, write_ply, write_ply_content};
 pub use pose::{
     CameraConvention, Pose, ROTATION_ORTHONORMALITY_TOLERANCE, WorldUp, interpolate_pose, pose_from_matrix,

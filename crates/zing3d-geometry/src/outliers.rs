@@ -49,6 +49,27 @@ pub fn statistical_outlier_indices(cloud: &PointCloud, k: usize, std_ratio: f32)
 /// Indices of the largest Euclidean cluster (points within `radius_m` are linked), in input order.
 pub fn largest_cluster_indices(cloud: &PointCloud, radius_m: f32) -> Result<Vec<usize>> {
     let labels = euclidean_clusters(cloud, radius_m)?;
+    let sizes = cluster_sizes(&labels);
+    let Some(best) = (0..sizes.len()).max_by_key(|&l| (sizes[l], std::cmp::Reverse(l))) else {
+        return Ok(Vec::new());
+    };
+    Ok((0..cloud.len()).filter(|&i| labels[i] == Some(best)).collect())
+}
+
+/// Indices of the Euclidean clusters (points within `radius_m` are linked) holding at least
+/// `min_share` of the largest one's points, in input order: the largest alone at 1.
+pub fn major_cluster_indices(cloud: &PointCloud, radius_m: f32, min_share: f32) -> Result<Vec<usize>> {
+    let labels = euclidean_clusters(cloud, radius_m)?;
+    let sizes = cluster_sizes(&labels);
+    let Some(&largest) = sizes.iter().max() else {
+        return Ok(Vec::new());
+    };
+    let least = (f64::from(min_share.clamp(0.0, 1.0)) * largest as f64).ceil().max(1.0) as usize;
+    Ok((0..cloud.len()).filter(|&i| labels[i].is_some_and(|l| sizes[l] >= least)).collect())
+}
+
+/// Points per cluster label.
+fn cluster_sizes(labels: &[Option<usize>]) -> Vec<usize> {
     let mut sizes: Vec<usize> = Vec::new();
     for &l in labels.iter().flatten() {
         if l >= sizes.len() {
@@ -56,10 +77,7 @@ pub fn largest_cluster_indices(cloud: &PointCloud, radius_m: f32) -> Result<Vec<
         }
         sizes[l] += 1;
     }
-    let Some(best) = (0..sizes.len()).max_by_key(|&l| (sizes[l], std::cmp::Reverse(l))) else {
-        return Ok(Vec::new());
-    };
-    Ok((0..cloud.len()).filter(|&i| labels[i] == Some(best)).collect())
+    sizes
 }
 
 /// Cluster label per point (`None` for non-finite points); labels are numbered in order of first point.
@@ -100,6 +118,32 @@ mod tests {
 
     fn blob(cx: f32, n: usize) -> Vec<Point3<f32>> {
         (0..n).map(|i| Point3::new(cx + (i % 10) as f32 * 0.01, (i / 10) as f32 * 0.01, 0.0)).collect()
+    }
+
+    #[test]
+    fn major_clusters_keep_the_parts_near_the_largest_size_and_drop_crumbs() {
+        // A pot of 27 points, its leaves of 12 apart above it, and a crumb of 2 farther off.
+        let mut points = Vec::new();
+        for i in 0..3 {
+            for j in 0..3 {
+                for k in 0..3 {
+                    points.push(Point3::new(i as f32 * 0.02, j as f32 * 0.02, k as f32 * 0.02));
+                }
+            }
+        }
+        for i in 0..12 {
+            points.push(Point3::new(i as f32 * 0.02, 0.0, 0.5));
+        }
+        points.push(Point3::new(2.0, 0.0, 0.0));
+        points.push(Point3::new(2.02, 0.0, 0.0));
+        let cloud = PointCloud::from_points(points);
+        assert_eq!(major_cluster_indices(&cloud, 0.05, 1.0).unwrap().len(), 27);
+        assert_eq!(major_cluster_indices(&cloud, 0.05, 0.25).unwrap().len(), 39);
+        assert_eq!(major_cluster_indices(&cloud, 0.05, 0.0).unwrap().len(), 41);
+        assert_eq!(
+            largest_cluster_indices(&cloud, 0.05).unwrap(),
+            major_cluster_indices(&cloud, 0.05, 1.0).unwrap()
+        );
     }
 
     #[test]

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::{
     BackProjectOptions, ColorSource, DepthRange, Frame, PointCloud, VoxelGrid, integrate_depth_within,
-    largest_cluster_indices, statistical_outlier_indices,
+    major_cluster_indices, statistical_outlier_indices,
 };
 
 use std::collections::BTreeSet;
@@ -39,6 +39,10 @@ pub struct LiftConfig {
     pub max_depth_m: f32,
     /// Points closer than this are one cluster, in voxels.
     pub cluster_radius_voxels: f32,
+    /// Clusters kept: those with at least this share of the largest one's points. At 1 only the
+    /// largest (mask bleed onto things apart from the object is dropped); the segment vote uses
+    /// [`crate::SegmentConfig::part_share`] instead, as an object's parts may stand apart.
+    pub cluster_keep_share: f32,
     /// Neighbours for statistical outlier removal (0 disables it).
     pub outlier_neighbors: usize,
     /// Standard deviations above the mean neighbour distance that count as outliers.
@@ -54,6 +58,7 @@ impl Default for LiftConfig {
             min_depth_m: 0.1,
             max_depth_m: 8.0,
             cluster_radius_voxels: 2.5,
+            cluster_keep_share: 1.0,
             outlier_neighbors: 8,
             outlier_std_ratio: 2.0,
             min_points: 30,
@@ -74,6 +79,7 @@ impl LiftConfig {
         positive("lift.max_depth_m", self.max_depth_m)?;
         above("lift.max_depth_m", self.max_depth_m, "lift.min_depth_m", self.min_depth_m)?;
         positive("lift.cluster_radius_voxels", self.cluster_radius_voxels)?;
+        crate::config::share("lift.cluster_keep_share", self.cluster_keep_share)?;
         non_negative("lift.outlier_std_ratio", self.outlier_std_ratio)?;
         at_least("lift.min_points", self.min_points, 1)?;
         Ok(())
@@ -148,7 +154,8 @@ pub fn integrate(views: &[LiftedView<'_>], cfg: &LiftConfig, pixel_stride: u32) 
 }
 
 /// Cleans a voxel cloud with its support (aligned with its points): keeps the largest Euclidean
-/// cluster, then drops statistical outliers.
+/// cluster (and those near its size, [`LiftConfig::cluster_keep_share`]), then drops statistical
+/// outliers.
 pub fn clean(
     raw: PointCloud,
     support: Vec<f32>,
@@ -159,7 +166,7 @@ pub fn clean(
     if raw.is_empty() {
         return Ok(Lifted { cloud: raw, support: Vec::new(), view_points, removed: 0 });
     }
-    let keep = largest_cluster_indices(&raw, cfg.cluster_radius_voxels * cfg.voxel_m)?;
+    let keep = major_cluster_indices(&raw, cfg.cluster_radius_voxels * cfg.voxel_m, cfg.cluster_keep_share)?;
     let mut cloud = raw.select(&keep);
     let mut support: Vec<f32> = keep.iter().map(|&i| support[i]).collect();
     if cfg.outlier_neighbors > 0 && cloud.len() > cfg.outlier_neighbors * 2 {
@@ -181,7 +188,8 @@ pub(crate) struct ObjectLifter<'a> {
     /// The world's up axis.
     pub up: WorldUp,
     /// The grounding was the segment vote: the views' boxes have decided what is the object, so no
-    /// carving, and segments hold no stray points for the outlier pass to remove.
+    /// carving, clusters kept down to [`crate::SegmentConfig::part_share`] of the largest (an
+    /// object's parts may stand apart), and segments hold no stray points for the outlier pass.
     pub voted: bool,
 }
 
@@ -233,7 +241,11 @@ impl ObjectLifter<'_> {
         };
         let carved = cloud.len() - keep.len();
         let support: Vec<f32> = keep.iter().zip(&quality).map(|(&i, &q)| counts[i] as f32 * q).collect();
-        let lift = if self.voted { LiftConfig { outlier_neighbors: 0, ..cfg.lift } } else { cfg.lift };
+        let lift = if self.voted {
+            LiftConfig { outlier_neighbors: 0, cluster_keep_share: cfg.segments.part_share, ..cfg.lift }
+        } else {
+            cfg.lift
+        };
         let lifted: Lifted = clean(cloud.select(&keep), support, raw.view_points, &lift)?;
         if lifted.cloud.len() < cfg.lift.min_points {
             warnings.push(format!(

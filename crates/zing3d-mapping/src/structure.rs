@@ -227,6 +227,11 @@ impl Structure {
         self.state.walls.len()
     }
 
+    /// The up axis in the world frame.
+    pub fn up_world(&self) -> Vector3<f64> {
+        self.gravity_from_world.inverse() * Vector3::z()
+    }
+
     fn gravity(&self, p: &Point3<f64>) -> Vector3<f64> {
         self.gravity_from_world * p.coords
     }

@@ -7,7 +7,9 @@
 //!             are left out
 //! segment  <- graph-based segmentation over 26-neighbour voxel adjacency, weights from the normal
 //!             angle (concave creases count fully, convex ones less) and the colour difference
-//! mark     <- segments lying mostly on the floor, ceiling or walls are structure
+//! mark     <- segments lying mostly on the floor, ceiling or walls are structure; so are the
+//!             segments lying in the plane of a structural wall segment (the wall behind a lamp or
+//!             beside a bookcase, where the structure model has not seen the wall from floor to top)
 //! see      <- each view sees exactly the voxels its own samples fell in (its visible set)
 //! vote     <- per object and view, a visible segment scores the share of its samples inside the box;
 //!             scores average over the object's views that see the segment ([`votes`])
@@ -21,7 +23,7 @@ pub(crate) mod votes;
 use rustc_hash::{FxHashMap, FxHashSet};
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::Frame;
-use zing3d_geometry::nalgebra::{Point3, Vector3};
+use zing3d_geometry::nalgebra::{Matrix3, Point3, Vector3};
 
 use crate::structure::Structure;
 use felzenszwalb::Edge;
@@ -74,6 +76,21 @@ pub struct SegmentConfig {
     pub threshold: f32,
     /// Segments smaller than this (voxels) join their most similar neighbour.
     pub min_voxels: u32,
+    /// Extend structure along wall planes: a segment lying in the plane of a structural wall
+    /// segment of the chunk is structure too.
+    pub wall_planes: bool,
+    /// A wall plane comes from a structural segment of at least this many voxels ...
+    pub wall_plane_min_voxels: u32,
+    /// ... that is vertical (the plane's normal within this of horizontal: `|normal . up|` at most
+    /// this) ...
+    pub wall_plane_max_tilt: f32,
+    /// ... and flat: its voxels lie within this RMS distance of their plane, metres (depth noise at
+    /// 3-4 m, over 3 cm voxels).
+    pub wall_plane_thickness_m: f32,
+    /// A segment whose voxels lie within this RMS distance of a wall plane is on the wall, metres:
+    /// less than furniture standing against a wall keeps of its front from it, more than a picture
+    /// stands out.
+    pub wall_plane_distance_m: f32,
     /// A segment is structure when at least this share of its voxels lies on the floor, ceiling or
     /// walls of the structure model.
     pub structural_share: f32,
@@ -105,6 +122,11 @@ pub struct SegmentConfig {
     /// claims when it scores at least this on them (a row of identical cabinet doors fused into one
     /// front): otherwise it is ungrounded.
     pub partial_min_score: f32,
+    /// The lifted object keeps each cluster of its points (apart from the others by more than
+    /// `lift.cluster_radius_voxels`) with at least this share of the largest one's points: a plant's
+    /// pot and its leaves, a chair's back and seat stand apart; crumbs of other things its segments
+    /// took in do not stay.
+    pub part_share: f32,
 }
 
 impl Default for SegmentConfig {
@@ -118,6 +140,11 @@ impl Default for SegmentConfig {
             convex_factor: 0.3,
             threshold: 0.4,
             min_voxels: 4,
+            wall_planes: true,
+            wall_plane_min_voxels: 50,
+            wall_plane_max_tilt: 0.2,
+            wall_plane_thickness_m: 0.03,
+            wall_plane_distance_m: 0.04,
             structural_share: 0.6,
             min_visible_samples: 2,
             min_score: 0.5,
@@ -128,6 +155,7 @@ impl Default for SegmentConfig {
             nesting_margin: 0.15,
             outvoted_share: 0.25,
             partial_min_score: 0.25,
+            part_share: 0.25,
         }
     }
 }
@@ -153,6 +181,10 @@ impl SegmentConfig {
         share("segments.convex_factor", self.convex_factor)?;
         non_negative("segments.threshold", self.threshold)?;
         at_least("segments.min_voxels", self.min_voxels, 1)?;
+        at_least("segments.wall_plane_min_voxels", self.wall_plane_min_voxels, 3)?;
+        share("segments.wall_plane_max_tilt", self.wall_plane_max_tilt)?;
+        non_negative("segments.wall_plane_thickness_m", self.wall_plane_thickness_m)?;
+        non_negative("segments.wall_plane_distance_m", self.wall_plane_distance_m)?;
         share("segments.structural_share", self.structural_share)?;
         at_least("segments.min_visible_samples", self.min_visible_samples, 1)?;
         share("segments.min_score", self.min_score)?;
@@ -163,6 +195,7 @@ impl SegmentConfig {
         share("segments.nesting_margin", self.nesting_margin)?;
         share("segments.outvoted_share", self.outvoted_share)?;
         share("segments.partial_min_score", self.partial_min_score)?;
+        share("segments.part_share", self.part_share)?;
         Ok(())
     }
 }
@@ -345,11 +378,19 @@ impl ChunkSegments {
                 on_structure[s as usize] += 1;
             }
         }
-        let segments = sizes
+        let mut segments: Vec<Segment> = sizes
             .iter()
             .zip(&on_structure)
             .map(|(&n, &on)| Segment { voxels: n, structural: on as f32 >= cfg.structural_share * n as f32 })
             .collect();
+        if cfg.wall_planes {
+            let mut moments = vec![Moments::default(); count];
+            for (v, &s) in voxels.iter().zip(&segment_of_voxel) {
+                moments[s as usize].add(&v.mean().cast::<f64>());
+            }
+            let extended = extend_wall_planes(&mut segments, &moments, &structure.up_world(), cfg);
+            tracing::debug!(extended, "segments on wall planes marked as structure");
+        }
         for view in &mut views {
             for &v in &view.voxel {
                 if v != NO_VOXEL {
@@ -364,6 +405,89 @@ impl ChunkSegments {
     pub(crate) fn len(&self) -> usize {
         self.segments.len()
     }
+}
+
+/// Sums of a segment's voxel positions, for its plane.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    n: f64,
+    sum: Vector3<f64>,
+    outer: Matrix3<f64>,
+}
+
+impl Moments {
+    fn add(&mut self, p: &Vector3<f64>) {
+        self.n += 1.0;
+        self.sum += p;
+        self.outer += p * p.transpose();
+    }
+
+    fn mean(&self) -> Vector3<f64> {
+        self.sum / self.n.max(1.0)
+    }
+
+    /// The plane through the points: unit normal, offset (`normal . p = offset` on it) and the RMS
+    /// distance of the points from it.
+    fn plane(&self) -> Option<(Vector3<f64>, f64, f64)> {
+        if self.n < 3.0 {
+            return None;
+        }
+        let mean = self.mean();
+        let covariance = self.outer / self.n - mean * mean.transpose();
+        let eigen = covariance.symmetric_eigen();
+        let (i, &smallest) = eigen.eigenvalues.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1))?;
+        let normal = eigen.eigenvectors.column(i).into_owned();
+        (normal.iter().all(|v| v.is_finite()) && smallest.is_finite())
+            .then(|| (normal, normal.dot(&mean), smallest.max(0.0).sqrt()))
+    }
+
+    /// RMS distance of the points from the plane `normal . p = offset`.
+    fn rms_distance(&self, normal: &Vector3<f64>, offset: f64) -> f64 {
+        let mean_square = (normal.transpose() * (self.outer / self.n.max(1.0)) * normal)[0]
+            - 2.0 * offset * normal.dot(&self.mean())
+            + offset * offset;
+        mean_square.max(0.0).sqrt()
+    }
+}
+
+/// Marks as structure the segments lying in the plane of a structural wall segment: wall planes come
+/// from structural segments of [`SegmentConfig::wall_plane_min_voxels`], vertical and flat; a
+/// segment off structure whose voxels lie within [`SegmentConfig::wall_plane_distance_m`] (RMS) of
+/// one is on that wall. The structure model learns a wall where it saw it from the floor to its top
+/// (or the ceiling); the parts of one wall seen only in pieces, behind a lamp or beside a bookcase,
+/// would otherwise be free to claim for the box in front of them. Returns how many were marked.
+fn extend_wall_planes(
+    segments: &mut [Segment],
+    moments: &[Moments],
+    up: &Vector3<f64>,
+    cfg: &SegmentConfig,
+) -> usize {
+    let planes: Vec<(Vector3<f64>, f64)> = segments
+        .iter()
+        .zip(moments)
+        .filter(|(s, _)| s.structural && s.voxels >= cfg.wall_plane_min_voxels)
+        .filter_map(|(_, m)| m.plane())
+        .filter(|(normal, _, rms)| {
+            normal.dot(up).abs() <= f64::from(cfg.wall_plane_max_tilt)
+                && *rms <= f64::from(cfg.wall_plane_thickness_m)
+        })
+        .map(|(normal, offset, _)| (normal, offset))
+        .collect();
+    if planes.is_empty() {
+        return 0;
+    }
+    let limit = f64::from(cfg.wall_plane_distance_m);
+    let mut marked = 0;
+    for (segment, m) in segments.iter_mut().zip(moments) {
+        if segment.structural {
+            continue;
+        }
+        if planes.iter().any(|(normal, offset)| m.rms_distance(normal, *offset) <= limit) {
+            segment.structural = true;
+            marked += 1;
+        }
+    }
+    marked
 }
 
 /// A voxel key packed in 64 bits (21 bits per axis, offset to be positive: +-1 million voxels).
@@ -486,6 +610,68 @@ fn fuse_view(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Moments of a grid of points `x(u, v)` over `u, v` in `0..n` (a surface, with a small ripple).
+    fn surface(n: usize, point: impl Fn(f64, f64) -> Vector3<f64>) -> Moments {
+        let mut m = Moments::default();
+        for i in 0..n {
+            for j in 0..n {
+                let (u, v) = (i as f64 / (n - 1) as f64, j as f64 / (n - 1) as f64);
+                let ripple = 0.005 * ((i * 7 + j * 3) % 5) as f64 / 4.0;
+                m.add(&(point(u, v) + Vector3::new(ripple, ripple, 0.0)));
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn segments_in_the_plane_of_a_structural_wall_are_structure_and_furniture_in_front_is_not() {
+        let cfg = SegmentConfig::default();
+        let segment = |structural: bool, m: &Moments| Segment { voxels: m.n as u32, structural };
+        // A wall at x = 3 the structure model learned, and pieces of its plane it did not: the
+        // wall behind a lamp, and a picture hanging on it.
+        let wall = surface(20, |u, v| Vector3::new(3.0, 2.0 * u, 2.5 * v));
+        let behind_lamp = surface(8, |u, v| Vector3::new(3.01, 2.5 + 0.5 * u, 1.8 * v));
+        let picture = surface(6, |u, v| Vector3::new(2.98, 1.0 + 0.4 * u, 1.2 + 0.3 * v));
+        // A cabinet's front 40 cm in front of the wall, its top, and the other wall of the corner
+        // (its own plane, not learned).
+        let cabinet_front = surface(10, |u, v| Vector3::new(2.6, 2.0 + u, 0.9 * v));
+        let cabinet_top = surface(10, |u, v| Vector3::new(2.6 + 0.4 * u, 2.0 + v, 0.9));
+        let other_wall = surface(10, |u, v| Vector3::new(1.0 + 2.0 * u, 3.5, 2.0 * v));
+        let moments = [wall, behind_lamp, picture, cabinet_front, cabinet_top, other_wall];
+        let mut segments: Vec<Segment> =
+            moments.iter().enumerate().map(|(i, m)| segment(i == 0, m)).collect();
+        let up = Vector3::z();
+        assert_eq!(extend_wall_planes(&mut segments, &moments, &up, &cfg), 2);
+        let structural: Vec<bool> = segments.iter().map(|s| s.structural).collect();
+        assert_eq!(structural, [true, true, true, false, false, false]);
+
+        // Only vertical, flat structural segments give planes: the floor does not make a rug or
+        // a table top structure, and a small or curved structural piece gives none.
+        let floor = surface(20, |u, v| Vector3::new(4.0 * u, 4.0 * v, 0.0));
+        let table_top = surface(10, |u, v| Vector3::new(1.0 + u, 1.0 + v, 0.02));
+        let bent =
+            surface(20, |u, v| Vector3::new(3.0 + 0.5 * (u * std::f64::consts::PI).sin(), 2.0 * u, 2.0 * v));
+        let near_bent = surface(8, |u, v| Vector3::new(3.0, 0.5 * u, 1.8 * v));
+        let moments = [floor, table_top, bent, near_bent];
+        let mut segments: Vec<Segment> =
+            moments.iter().enumerate().map(|(i, m)| segment(i == 0 || i == 2, m)).collect();
+        assert_eq!(extend_wall_planes(&mut segments, &moments, &up, &cfg), 0);
+        let off = SegmentConfig { wall_planes: false, ..cfg };
+        assert!(!off.wall_planes);
+    }
+
+    #[test]
+    fn a_plane_fit_reports_its_normal_offset_and_thickness() {
+        let m = surface(10, |u, v| Vector3::new(u, 2.0, v));
+        let (normal, offset, rms) = m.plane().unwrap();
+        assert!(normal.y.abs() > 0.999, "{normal:?}");
+        assert!((offset / normal.y - 2.0).abs() < 0.01, "{offset}");
+        assert!(rms < 0.01, "{rms}");
+        assert!((m.rms_distance(&Vector3::y(), 2.0)).abs() < 0.01);
+        assert!((m.rms_distance(&Vector3::y(), 2.5) - 0.5).abs() < 0.01);
+        assert!(Moments::default().plane().is_none());
+    }
 
     #[test]
     fn packed_keys_keep_their_order_and_shift_to_their_neighbours() {

@@ -233,15 +233,30 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
     let boxes: Vec<FxHashMap<usize, PixelBox>> =
         objects.iter().map(|o| views_of(o, segments.views.len()).collect()).collect();
     let mut owner: FxHashMap<u32, usize> = FxHashMap::default();
-    // Objects claim the segments off structure first; only an object left without any may claim
-    // structure (a picture or a screen on a wall, a rug on the floor), so that the wall or floor
-    // around an object stays out of it.
+    // Objects claim the segments off structure first; only an object that won nothing there, or
+    // crumbs ([`SegmentConfig::outvoted_share`]) beside what its boxes hold of structure it qualifies
+    // for, may claim structure (a picture or a towel on a wall, a rug on the floor), so that the
+    // wall or floor around an object stays out of it.
     for pass_structure in [false, true] {
         let mut contest: FxHashMap<u32, Vec<(usize, f32)>> = FxHashMap::default();
-        let owners: FxHashSet<usize> = owner.values().copied().collect();
+        let mut won_inside = vec![0u64; objects.len()];
         for (o, (candidates, _)) in scored.iter().enumerate() {
-            if pass_structure && owners.contains(&o) {
-                continue;
+            for c in candidates {
+                if owner.get(&c.segment) == Some(&o) {
+                    won_inside[o] += u64::from(c.inside);
+                }
+            }
+        }
+        for (o, (candidates, _)) in scored.iter().enumerate() {
+            if pass_structure {
+                let on_structure: u64 = candidates
+                    .iter()
+                    .filter(|c| structural(c.segment) && c.score >= cfg.structural_min_score)
+                    .map(|c| u64::from(c.inside))
+                    .sum();
+                if won_inside[o] as f64 >= (f64::from(cfg.outvoted_share) * on_structure as f64).max(1.0) {
+                    continue;
+                }
             }
             for c in candidates {
                 if structural(c.segment) == pass_structure && c.score >= threshold(c.segment) {
