@@ -58,6 +58,9 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         ("- background behind the front", with(&|c| c.segments.depth_extent_factor = 1.0e3)),
         ("- overlap over labels", with(&|c| c.association.overlap_over_labels = Some(false))),
         ("- healing pass", with(&|c| c.association.heal = false)),
+        ("- wall planes", with(&|c| c.segments.wall_planes = false)),
+        ("- parts apart (largest cluster only)", with(&|c| c.segments.part_share = 1.0)),
+        ("- confirmation", with(&|c| c.confirm.enabled = false)),
         ("none of the above", none),
     ]
 }
