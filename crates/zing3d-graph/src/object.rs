@@ -52,22 +52,11 @@ impl LabelVotes {
     /// chair", "chair", "table" x2} is a chair: three observations called it a chair. Ties keep the
     /// smallest kind, then the smallest label.
     pub fn winner(&self) -> Option<&str> {
-        let mut kinds: BTreeMap<String, u32> = BTreeMap::new();
-        for (label, &count) in &self.counts {
-            let k = kinds.entry(head_noun(label)).or_insert(0);
-            *k = k.saturating_add(count);
-        }
-        let mut kind: Option<(&str, u32)> = None;
-        for (k, &count) in &kinds {
-            if kind.is_none_or(|(_, c)| count > c) {
-                kind = Some((k, count));
-            }
-        }
-        let kind = kind?.0;
+        let (labels, _) = self.winning_kind()?;
         let mut best: Option<(&str, u32)> = None;
-        // BTreeMap iterates labels in ascending order; a strictly greater count is needed to replace, so
-        // ties keep the smallest label.
-        for (label, &count) in self.counts.iter().filter(|(l, _)| head_noun(l) == kind) {
+        // Labels come in ascending order; a strictly greater count is needed to replace, so ties
+        // keep the smallest label.
+        for (label, count) in labels {
             if best.is_none_or(|(_, c)| count > c) {
                 best = Some((label, count));
             }
@@ -78,12 +67,29 @@ impl LabelVotes {
     /// Share of the votes for the winning kind (1 when there are none): how much the observations
     /// agree on what the object is.
     pub fn agreement(&self) -> f64 {
+        let Some((_, agreeing)) = self.winning_kind() else { return 1.0 };
         let total: u64 = self.counts.values().map(|&c| u64::from(c)).sum();
-        let Some(winner) = self.winner() else { return 1.0 };
-        let kind = head_noun(winner);
-        let agreeing: u64 =
-            self.counts.iter().filter(|(l, _)| head_noun(l) == kind).map(|(_, &c)| u64::from(c)).sum();
         agreeing as f64 / total.max(1) as f64
+    }
+
+    /// The kind (head noun) with the most votes, ties the smallest: its labels with their votes, in
+    /// label order, and its votes.
+    fn winning_kind(&self) -> Option<(Vec<(&str, u32)>, u64)> {
+        // Per kind: its votes and its labels with theirs.
+        type Kind<'a> = (u64, Vec<(&'a str, u32)>);
+        let mut kinds: BTreeMap<String, Kind<'_>> = BTreeMap::new();
+        for (label, &count) in &self.counts {
+            let kind = kinds.entry(head_noun(label)).or_default();
+            kind.0 += u64::from(count);
+            kind.1.push((label, count));
+        }
+        let mut best: Option<Kind<'_>> = None;
+        for (votes, labels) in kinds.into_values() {
+            if best.as_ref().is_none_or(|(v, _)| votes > *v) {
+                best = Some((votes, labels));
+            }
+        }
+        best.map(|(votes, labels)| (labels, votes))
     }
 
     /// `(label, votes)` in label order.

@@ -73,13 +73,13 @@ impl LiftConfig {
     /// # Errors
     /// The first value out of range, named by its path in the settings file.
     pub fn validate(&self) -> Result<(), String> {
-        use crate::config::{above, at_least, non_negative, positive};
+        use crate::config::{above, at_least, non_negative, positive, share};
         positive("lift.voxel_m", self.voxel_m)?;
         non_negative("lift.min_depth_m", self.min_depth_m)?;
         positive("lift.max_depth_m", self.max_depth_m)?;
         above("lift.max_depth_m", self.max_depth_m, "lift.min_depth_m", self.min_depth_m)?;
         positive("lift.cluster_radius_voxels", self.cluster_radius_voxels)?;
-        crate::config::share("lift.cluster_keep_share", self.cluster_keep_share)?;
+        share("lift.cluster_keep_share", self.cluster_keep_share)?;
         non_negative("lift.outlier_std_ratio", self.outlier_std_ratio)?;
         at_least("lift.min_points", self.min_points, 1)?;
         Ok(())

@@ -428,9 +428,7 @@ impl Mapper {
             if *misses >= cfg.misses {
                 let label = node.label().to_string();
                 self.graph.remove_object(id);
-                self.state.unconfirmed.remove(&id);
-                self.state.centroid_evidence.remove(&id);
-                self.state.uncertainty.remove(&id);
+                self.state.forget(id);
                 warnings.push(format!(
                     "chunk {ci}: graph object {} ({label}), seen by one chunk only, was in plain sight of {} \
                      later chunks without any object landing on it: dropped as unconfirmed",
@@ -589,10 +587,11 @@ impl Mapper {
             let Some(other) = found else { continue };
             let (keep, gone) = if other < id { (other, id) } else { (id, other) };
             self.graph.merge_objects(keep, gone)?;
-            if let Some(e) = self.state.centroid_evidence.remove(&gone) {
+            let (evidence, uncertainty) = self.state.forget(gone);
+            if let Some(e) = evidence {
                 self.state.centroid_evidence.entry(keep).or_default().add(&e);
             }
-            if let Some(u) = self.state.uncertainty.remove(&gone) {
+            if let Some(u) = uncertainty {
                 self.state.uncertainty.entry(keep).or_default().add(&u);
             }
             self.apply_centroid(keep)?;

@@ -75,6 +75,15 @@ impl CentroidEvidence {
     }
 }
 
+impl MapperState {
+    /// Forgets object `id` (merged into another, or dropped): returns its centroid evidence and
+    /// uncertainty, for the object it went into.
+    pub(crate) fn forget(&mut self, id: ObjectId) -> (Option<CentroidEvidence>, Option<ObjectUncertainty>) {
+        self.unconfirmed.remove(&id);
+        (self.centroid_evidence.remove(&id), self.uncertainty.remove(&id))
+    }
+}
+
 impl Default for MapperState {
     fn default() -> Self {
         Self {

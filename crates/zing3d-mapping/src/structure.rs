@@ -193,6 +193,7 @@ pub struct StructureState {
 #[derive(Debug, Clone)]
 pub struct Structure {
     config: StructureConfig,
+    up: WorldUp,
     gravity_from_world: Rotation3<f64>,
     columns: BTreeMap<(i32, i32), Column>,
     state: StructureState,
@@ -202,7 +203,7 @@ impl Structure {
     /// A model over `up`, continuing from `state`.
     pub fn new(config: StructureConfig, up: WorldUp, state: StructureState) -> Self {
         let columns = state.columns.iter().copied().collect();
-        Self { config, gravity_from_world: up.gravity_from_world(), columns, state }
+        Self { config, up, gravity_from_world: up.gravity_from_world(), columns, state }
     }
 
     /// The state to save (columns included).
@@ -227,9 +228,9 @@ impl Structure {
         self.state.walls.len()
     }
 
-    /// The up axis in the world frame.
-    pub fn up_world(&self) -> Vector3<f64> {
-        self.gravity_from_world.inverse() * Vector3::z()
+    /// The up axis the model was built over.
+    pub fn up(&self) -> WorldUp {
+        self.up
     }
 
     fn gravity(&self, p: &Point3<f64>) -> Vector3<f64> {

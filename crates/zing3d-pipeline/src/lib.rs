@@ -35,17 +35,6 @@ use zing3d_mapping::{Mapper, MapperState, MappingConfig};
 use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
 
 pub use error::{PipelineError, Result};
-
-/// The VLM request of chunk `chunk_index`: its frames' names and colour images.
-pub fn chunk_request(chunk_index: usize, frames: &[Frame]) -> ChunkRequest {
-    ChunkRequest {
-        chunk_index,
-        frames: frames
-            .iter()
-            .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
-            .collect(),
-    }
-}
 pub use report::{
     CHECKPOINT_FORMAT, CHECKPOINT_VERSION, ChunkRecord, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunReport,
 };
@@ -359,6 +348,17 @@ fn save_checkpoint(path: &Path, run: &RunIdentity, mapper: &Mapper, chunks: &[Ch
     let bytes = serde_json::to_vec(&c)
         .map_err(|e| PipelineError::Checkpoint { path: path.to_path_buf(), message: e.to_string() })?;
     write_atomic(path, &bytes)
+}
+
+/// The VLM request of chunk `chunk_index`: its frames' names and colour images.
+pub fn chunk_request(chunk_index: usize, frames: &[Frame]) -> ChunkRequest {
+    ChunkRequest {
+        chunk_index,
+        frames: frames
+            .iter()
+            .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
+            .collect(),
+    }
 }
 
 /// Runs a build. `progress` is called from this thread.

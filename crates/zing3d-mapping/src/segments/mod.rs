@@ -372,10 +372,15 @@ impl ChunkSegments {
         let count = segment_of_voxel.iter().max().map_or(0, |&m| m as usize + 1);
         let mut sizes = vec![0u32; count];
         let mut on_structure = vec![0u32; count];
+        let mut moments = vec![Moments::default(); if cfg.wall_planes { count } else { 0 }];
         for (v, &s) in voxels.iter().zip(&segment_of_voxel) {
+            let mean = v.mean().cast::<f64>();
             sizes[s as usize] += 1;
-            if structure.is_structural(&Point3::from(v.mean().cast::<f64>())) {
+            if structure.is_structural(&Point3::from(mean)) {
                 on_structure[s as usize] += 1;
+            }
+            if let Some(m) = moments.get_mut(s as usize) {
+                m.add(&mean);
             }
         }
         let mut segments: Vec<Segment> = sizes
@@ -384,11 +389,8 @@ impl ChunkSegments {
             .map(|(&n, &on)| Segment { voxels: n, structural: on as f32 >= cfg.structural_share * n as f32 })
             .collect();
         if cfg.wall_planes {
-            let mut moments = vec![Moments::default(); count];
-            for (v, &s) in voxels.iter().zip(&segment_of_voxel) {
-                moments[s as usize].add(&v.mean().cast::<f64>());
-            }
-            let extended = extend_wall_planes(&mut segments, &moments, &structure.up_world(), cfg);
+            let extended =
+                extend_wall_planes(&mut segments, &moments, &structure.up().up().into_inner(), cfg);
             tracing::debug!(extended, "segments on wall planes marked as structure");
         }
         for view in &mut views {
@@ -657,8 +659,6 @@ mod tests {
         let mut segments: Vec<Segment> =
             moments.iter().enumerate().map(|(i, m)| segment(i == 0 || i == 2, m)).collect();
         assert_eq!(extend_wall_planes(&mut segments, &moments, &up, &cfg), 0);
-        let off = SegmentConfig { wall_planes: false, ..cfg };
-        assert!(!off.wall_planes);
     }
 
     #[test]

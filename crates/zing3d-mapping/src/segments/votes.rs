@@ -239,22 +239,14 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
     // wall or floor around an object stays out of it.
     for pass_structure in [false, true] {
         let mut contest: FxHashMap<u32, Vec<(usize, f32)>> = FxHashMap::default();
-        let mut won_inside = vec![0u64; objects.len()];
-        for (o, (candidates, _)) in scored.iter().enumerate() {
-            for c in candidates {
-                if owner.get(&c.segment) == Some(&o) {
-                    won_inside[o] += u64::from(c.inside);
-                }
-            }
-        }
         for (o, (candidates, _)) in scored.iter().enumerate() {
             if pass_structure {
-                let on_structure: u64 = candidates
-                    .iter()
-                    .filter(|c| structural(c.segment) && c.score >= cfg.structural_min_score)
-                    .map(|c| u64::from(c.inside))
-                    .sum();
-                if won_inside[o] as f64 >= (f64::from(cfg.outvoted_share) * on_structure as f64).max(1.0) {
+                let inside = |keep: &dyn Fn(&Candidate) -> bool| -> u64 {
+                    candidates.iter().filter(|c| keep(c)).map(|c| u64::from(c.inside)).sum()
+                };
+                let won = inside(&|c| owner.get(&c.segment) == Some(&o));
+                let on_structure = inside(&|c| structural(c.segment) && c.score >= cfg.structural_min_score);
+                if won as f64 >= (f64::from(cfg.outvoted_share) * on_structure as f64).max(1.0) {
                     continue;
                 }
             }
