@@ -223,6 +223,12 @@ impl Structure {
         self.state.ceiling_m
     }
 
+    /// The height along up above which a vertical surface is a wall rather than furniture: the floor
+    /// plus [`StructureConfig::wall_min_height_m`], once the floor was seen (and the model is on).
+    pub fn wall_top_m(&self) -> Option<f64> {
+        self.state.floor_m.filter(|_| self.config.enabled).map(|f| f + self.config.wall_min_height_m)
+    }
+
     /// Number of wall cells.
     pub fn wall_cells(&self) -> usize {
         self.state.walls.len()

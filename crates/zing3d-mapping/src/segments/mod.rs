@@ -91,11 +91,24 @@ pub struct SegmentConfig {
     /// less than furniture standing against a wall keeps of its front from it, more than a picture
     /// stands out.
     pub wall_plane_distance_m: f32,
+    /// A segment that rises higher than furniture is wall: vertical and flat as a wall plane is, of
+    /// at least [`SegmentConfig::wall_plane_min_voxels`], reaching above the structure model's
+    /// `structure.wall_min_height_m` over the floor and at least [`SegmentConfig::wall_min_width_m`]
+    /// wide. The structure model learns a wall column by column where it saw it run from the floor or
+    /// the ceiling; a wall seen above a sofa, or cut at its top by the view, is found here in one piece.
+    pub tall_walls: bool,
+    /// Least width of a tall wall segment along the wall, metres: wider than a door frame or the
+    /// side of a tall cabinet.
+    pub wall_min_width_m: f32,
     /// A segment is structure when at least this share of its voxels lies on the floor, ceiling or
     /// walls of the structure model.
     pub structural_share: f32,
     /// A segment takes part in a view's vote when the view has at least this many samples on it.
     pub min_visible_samples: u32,
+    /// An object whose own segments stand more than this in front of the structure its boxes hold
+    /// (median sample depths) does not claim that structure, metres: a lamp or a coat rack before a
+    /// wall stands 15 cm or more from it, a towel, a picture or a rug lies within a few centimetres.
+    pub structure_front_m: f32,
     /// Least vote score for an object to claim a whole segment: on average over the views that see
     /// it, at least this share of the segment's samples lies inside the object's box.
     pub min_score: f32,
@@ -145,8 +158,11 @@ impl Default for SegmentConfig {
             wall_plane_max_tilt: 0.2,
             wall_plane_thickness_m: 0.03,
             wall_plane_distance_m: 0.04,
+            tall_walls: true,
+            wall_min_width_m: 1.0,
             structural_share: 0.6,
             min_visible_samples: 2,
+            structure_front_m: 0.1,
             min_score: 0.5,
             structural_min_score: 0.9,
             depth_extent_factor: 1.5,
@@ -185,8 +201,10 @@ impl SegmentConfig {
         share("segments.wall_plane_max_tilt", self.wall_plane_max_tilt)?;
         non_negative("segments.wall_plane_thickness_m", self.wall_plane_thickness_m)?;
         non_negative("segments.wall_plane_distance_m", self.wall_plane_distance_m)?;
+        non_negative("segments.wall_min_width_m", self.wall_min_width_m)?;
         share("segments.structural_share", self.structural_share)?;
         at_least("segments.min_visible_samples", self.min_visible_samples, 1)?;
+        non_negative("segments.structure_front_m", self.structure_front_m)?;
         share("segments.min_score", self.min_score)?;
         share("segments.structural_min_score", self.structural_min_score)?;
         positive("segments.depth_extent_factor", self.depth_extent_factor)?;
@@ -223,6 +241,21 @@ impl Voxel {
 
     fn colour(&self) -> Vector3<f32> {
         Vector3::from(self.colour_sum) / self.samples.max(1) as f32
+    }
+}
+
+/// A fused voxel's means, computed once for the edges that read them (each voxel has up to 26).
+#[derive(Debug, Clone, Copy)]
+struct VoxelMeans {
+    position: Vector3<f32>,
+    /// Unit normal, or zero where the samples had none.
+    normal: Vector3<f32>,
+    colour: Vector3<f32>,
+}
+
+impl From<&Voxel> for VoxelMeans {
+    fn from(v: &Voxel) -> Self {
+        Self { position: v.mean(), normal: v.normal(), colour: v.colour() }
     }
 }
 
@@ -263,6 +296,10 @@ pub(crate) struct ChunkSegments {
     pub segments: Vec<Segment>,
     /// Per frame of the chunk, in chunk order.
     pub views: Vec<ViewSamples>,
+    /// Voxel of each packed voxel key ([`ChunkSegments::segment_at`]).
+    index: FxHashMap<u64, u32>,
+    /// One over the voxel size, per metre.
+    inv_voxel: f32,
 }
 
 impl ChunkSegments {
@@ -312,6 +349,7 @@ impl ChunkSegments {
         // The 26-neighbours by a merge of the sorted keys with themselves shifted by each forward
         // offset (packed keys keep the order under a shift): sequential passes instead of hash
         // probes scattered over the table.
+        let means: Vec<VoxelMeans> = voxels.iter().map(VoxelMeans::from).collect();
         let mut sorted: Vec<(u64, u32)> =
             keys.iter().enumerate().map(|(i, k)| (pack(*k), i as u32)).collect();
         sorted.sort_unstable();
@@ -329,7 +367,7 @@ impl ChunkSegments {
                 }
                 if sorted[j].0 == target {
                     let b = sorted[j].1;
-                    let weight = edge_weight(&voxels[i as usize], &voxels[b as usize], cfg);
+                    let weight = edge_weight(&means[i as usize], &means[b as usize], cfg);
                     edges.push(Edge { weight, a: i, b });
                 }
             }
@@ -364,7 +402,7 @@ impl ChunkSegments {
         }
         for pair in grid_pairs {
             let (a, b) = ((pair >> 32) as u32, pair as u32);
-            let weight = edge_weight(&voxels[a as usize], &voxels[b as usize], cfg);
+            let weight = edge_weight(&means[a as usize], &means[b as usize], cfg);
             edges.push(Edge { weight, a, b });
         }
         let segment_of_voxel = felzenszwalb::segment(voxels.len(), &mut edges, cfg.threshold, cfg.min_voxels);
@@ -372,15 +410,16 @@ impl ChunkSegments {
         let count = segment_of_voxel.iter().max().map_or(0, |&m| m as usize + 1);
         let mut sizes = vec![0u32; count];
         let mut on_structure = vec![0u32; count];
-        let mut moments = vec![Moments::default(); if cfg.wall_planes { count } else { 0 }];
-        for (v, &s) in voxels.iter().zip(&segment_of_voxel) {
-            let mean = v.mean().cast::<f64>();
+        let up = structure.up().up().into_inner();
+        let mut moments = vec![Moments::default(); if cfg.wall_planes || cfg.tall_walls { count } else { 0 }];
+        for (v, &s) in means.iter().zip(&segment_of_voxel) {
+            let mean = v.position.cast::<f64>();
             sizes[s as usize] += 1;
             if structure.is_structural(&Point3::from(mean)) {
                 on_structure[s as usize] += 1;
             }
             if let Some(m) = moments.get_mut(s as usize) {
-                m.add(&mean);
+                m.add(&mean, up.dot(&mean));
             }
         }
         let mut segments: Vec<Segment> = sizes
@@ -388,9 +427,12 @@ impl ChunkSegments {
             .zip(&on_structure)
             .map(|(&n, &on)| Segment { voxels: n, structural: on as f32 >= cfg.structural_share * n as f32 })
             .collect();
+        if let Some(top) = structure.wall_top_m().filter(|_| cfg.tall_walls) {
+            let tall = mark_tall_walls(&mut segments, &moments, &up, top, cfg);
+            tracing::debug!(tall, "segments rising above furniture marked as structure");
+        }
         if cfg.wall_planes {
-            let extended =
-                extend_wall_planes(&mut segments, &moments, &structure.up().up().into_inner(), cfg);
+            let extended = extend_wall_planes(&mut segments, &moments, &up, cfg);
             tracing::debug!(extended, "segments on wall planes marked as structure");
         }
         for view in &mut views {
@@ -400,7 +442,17 @@ impl ChunkSegments {
                 }
             }
         }
-        Self { stride, segment_of_voxel, segments, views }
+        Self { stride, segment_of_voxel, segments, views, index, inv_voxel }
+    }
+
+    /// The segment of the voxel that world point `p` falls in, if the chunk's samples fused one there.
+    pub(crate) fn segment_at(&self, p: &Vector3<f32>) -> Option<u32> {
+        let key = [
+            (p.x * self.inv_voxel).floor() as i32,
+            (p.y * self.inv_voxel).floor() as i32,
+            (p.z * self.inv_voxel).floor() as i32,
+        ];
+        self.index.get(&pack(key)).map(|&v| self.segment_of_voxel[v as usize])
     }
 
     /// Number of segments.
@@ -410,18 +462,35 @@ impl ChunkSegments {
 }
 
 /// Sums of a segment's voxel positions, for its plane.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 struct Moments {
     n: f64,
     sum: Vector3<f64>,
     outer: Matrix3<f64>,
+    /// Greatest height along up.
+    top: f64,
+}
+
+impl Default for Moments {
+    fn default() -> Self {
+        Self { n: 0.0, sum: Vector3::zeros(), outer: Matrix3::zeros(), top: f64::NEG_INFINITY }
+    }
 }
 
 impl Moments {
-    fn add(&mut self, p: &Vector3<f64>) {
+    fn add(&mut self, p: &Vector3<f64>, height: f64) {
         self.n += 1.0;
         self.sum += p;
         self.outer += p * p.transpose();
+        self.top = self.top.max(height);
+    }
+
+    /// Width of the points along horizontal direction `along` (unit), as a uniform strip of their
+    /// variance along it would be: `sqrt(12 var)`.
+    fn width_along(&self, along: &Vector3<f64>) -> f64 {
+        let mean = self.mean();
+        let covariance = self.outer / self.n.max(1.0) - mean * mean.transpose();
+        (12.0 * (along.transpose() * covariance * along)[0]).max(0.0).sqrt()
     }
 
     fn mean(&self) -> Vector3<f64> {
@@ -492,6 +561,36 @@ fn extend_wall_planes(
     marked
 }
 
+/// Marks as structure the segments off structure that rise above furniture
+/// ([`SegmentConfig::tall_walls`]): vertical and flat as a wall plane, reaching above `top_m` along up,
+/// at least [`SegmentConfig::wall_min_width_m`] wide. Returns how many were marked.
+fn mark_tall_walls(
+    segments: &mut [Segment],
+    moments: &[Moments],
+    up: &Vector3<f64>,
+    top_m: f64,
+    cfg: &SegmentConfig,
+) -> usize {
+    let mut marked = 0;
+    for (segment, m) in segments.iter_mut().zip(moments) {
+        if segment.structural || segment.voxels < cfg.wall_plane_min_voxels || m.top < top_m {
+            continue;
+        }
+        let Some((normal, _, rms)) = m.plane() else { continue };
+        if normal.dot(up).abs() > f64::from(cfg.wall_plane_max_tilt)
+            || rms > f64::from(cfg.wall_plane_thickness_m)
+        {
+            continue;
+        }
+        let along = normal.cross(up);
+        if along.norm() > 0.0 && m.width_along(&along.normalize()) >= f64::from(cfg.wall_min_width_m) {
+            segment.structural = true;
+            marked += 1;
+        }
+    }
+    marked
+}
+
 /// A voxel key packed in 64 bits (21 bits per axis, offset to be positive: +-1 million voxels).
 fn pack(key: [i32; 3]) -> u64 {
     const OFFSET: i64 = 1 << 20;
@@ -501,16 +600,16 @@ fn pack(key: [i32; 3]) -> u64 {
 }
 
 /// Dissimilarity of two adjacent voxels.
-fn edge_weight(a: &Voxel, b: &Voxel, cfg: &SegmentConfig) -> f32 {
-    let (na, nb) = (a.normal(), b.normal());
+fn edge_weight(a: &VoxelMeans, b: &VoxelMeans, cfg: &SegmentConfig) -> f32 {
+    let (na, nb) = (a.normal, b.normal);
     let mut normal =
         if na == Vector3::zeros() || nb == Vector3::zeros() { 0.5 } else { (1.0 - na.dot(&nb)).max(0.0) };
     // Convex when the normals turn away from each other along the step from a to b.
-    let step = b.mean() - a.mean();
+    let step = b.position - a.position;
     if (nb - na).dot(&step) > 0.0 {
         normal *= cfg.convex_factor;
     }
-    let colour = (a.colour() - b.colour()).norm() / (255.0 * 3f32.sqrt());
+    let colour = (a.colour - b.colour).norm() / (255.0 * 3f32.sqrt());
     normal + cfg.colour_weight * colour
 }
 
@@ -548,16 +647,13 @@ fn fuse_view(
         for col in 0..i64::from(cols) {
             let Some(d) = at(col, row) else { continue };
             let limit = cfg.edge_limit_m(d);
-            let near = |c: i64, r: i64| at(c, r).filter(|n| (n - d).abs() <= limit);
-            let neighbours = [near(col - 1, row), near(col + 1, row), near(col, row - 1), near(col, row + 1)];
+            let around = [at(col - 1, row), at(col + 1, row), at(col, row - 1), at(col, row + 1)];
             // The far side of a depth edge: the background just beside a silhouette, where mixed
             // (flying) pixels lie. The near side is the object's own silhouette and stays.
-            let behind_an_edge = [(col - 1, row), (col + 1, row), (col, row - 1), (col, row + 1)]
-                .iter()
-                .any(|&(c, r)| at(c, r).is_some_and(|n| n < d - limit));
-            if behind_an_edge {
+            if around.iter().flatten().any(|&n| n < d - limit) {
                 continue;
             }
+            let neighbours = around.map(|n| n.filter(|n| (n - d).abs() <= limit));
             let p = camera_point(col, row, d);
             let side = |a: Option<f32>, ca: i64, ra: i64, b: Option<f32>, cb: i64, rb: i64| match (a, b) {
                 (Some(da), Some(db)) => Some(camera_point(cb, rb, db) - camera_point(ca, ra, da)),
@@ -620,7 +716,8 @@ mod tests {
             for j in 0..n {
                 let (u, v) = (i as f64 / (n - 1) as f64, j as f64 / (n - 1) as f64);
                 let ripple = 0.005 * ((i * 7 + j * 3) % 5) as f64 / 4.0;
-                m.add(&(point(u, v) + Vector3::new(ripple, ripple, 0.0)));
+                let p = point(u, v) + Vector3::new(ripple, ripple, 0.0);
+                m.add(&p, p.z);
             }
         }
         m
@@ -659,6 +756,34 @@ mod tests {
         let mut segments: Vec<Segment> =
             moments.iter().enumerate().map(|(i, m)| segment(i == 0 || i == 2, m)).collect();
         assert_eq!(extend_wall_planes(&mut segments, &moments, &up, &cfg), 0);
+    }
+
+    #[test]
+    fn vertical_flat_segments_rising_above_furniture_and_wide_are_walls() {
+        let cfg = SegmentConfig::default();
+        let segment = |m: &Moments| Segment { voxels: m.n as u32, structural: false };
+        // The floor at 0: walls rise above 2.1 m. A wall seen from 0.9 m (above a sofa) to 2.3 m,
+        // 3 m wide; a wardrobe's front 2 m high; a door frame 2.3 m high, 10 cm wide; a wall cut
+        // at 1.9 m by the view; a table top, wide but flat along up; a bent sheet reaching high.
+        let wall = surface(20, |u, v| Vector3::new(3.0, 3.0 * u, 0.9 + 1.4 * v));
+        let wardrobe = surface(15, |u, v| Vector3::new(2.4, 1.0 + 1.5 * u, 2.0 * v));
+        let door_frame = surface(10, |u, v| Vector3::new(1.0 + 0.1 * u, 0.0, 2.3 * v));
+        let low_wall = surface(12, |u, v| Vector3::new(0.0, 3.0 * u, 0.5 + 1.4 * v));
+        let table_top = surface(12, |u, v| Vector3::new(1.0 + 2.0 * u, 1.0 + v, 2.2));
+        let bent = surface(
+            20,
+            |u, v| Vector3::new(3.0 + 0.6 * (u * std::f64::consts::PI).sin(), 2.0 * u, 2.4 * v),
+        );
+        let moments = [wall, wardrobe, door_frame, low_wall, table_top, bent];
+        let mut segments: Vec<Segment> = moments.iter().map(segment).collect();
+        assert_eq!(mark_tall_walls(&mut segments, &moments, &Vector3::z(), 2.1, &cfg), 1);
+        let structural: Vec<bool> = segments.iter().map(|s| s.structural).collect();
+        assert_eq!(structural, [true, false, false, false, false, false]);
+        // A wall the model already knows stays marked and is not counted again.
+        assert_eq!(mark_tall_walls(&mut segments, &moments, &Vector3::z(), 2.1, &cfg), 0);
+        // The width of a uniform strip, 3 m.
+        let w = moments[0].width_along(&Vector3::y());
+        assert!((w - 3.0).abs() < 0.35, "{w}");
     }
 
     #[test]

@@ -10,6 +10,7 @@
 //! boxes winning (a mug on a table lies inside both boxes in every view; it is the mug's).
 
 use rustc_hash::{FxHashMap, FxHashSet};
+use zing3d_geometry::nalgebra::Vector3;
 use zing3d_geometry::{Frame, Mask, PixelRect};
 use zing3d_scene2d::{ChunkObject, PixelBox};
 
@@ -225,6 +226,53 @@ fn behind_the_object(
     out
 }
 
+/// Whether the object's won segments stand in front of the structural segments its boxes hold by more
+/// than [`SegmentConfig::structure_front_m`]: medians of their sample depths inside the boxes, in
+/// most of the views that hold both.
+fn stands_in_front(
+    segments: &ChunkSegments,
+    object: &ChunkObject,
+    won: &FxHashSet<u32>,
+    structure: &FxHashSet<u32>,
+    cfg: &SegmentConfig,
+) -> bool {
+    let median = |d: &mut Vec<f32>| {
+        d.sort_by(f32::total_cmp);
+        d[d.len() / 2]
+    };
+    let (mut views, mut in_front) = (0u32, 0u32);
+    for (f, b) in views_of(object, segments.views.len()) {
+        let view = &segments.views[f];
+        let Some((c0, c1, r0, r1)) = cells_in_box(&b, segments.stride, view.cols, view.rows) else {
+            continue;
+        };
+        let (mut own, mut behind) = (Vec::new(), Vec::new());
+        for row in r0..=r1 {
+            for col in c0..=c1 {
+                let i = (row * view.cols + col) as usize;
+                let v = view.voxel[i];
+                if v == NO_VOXEL {
+                    continue;
+                }
+                let s = segments.segment_of_voxel[v as usize];
+                if won.contains(&s) {
+                    own.push(view.depth[i]);
+                } else if structure.contains(&s) {
+                    behind.push(view.depth[i]);
+                }
+            }
+        }
+        if own.is_empty() || behind.is_empty() {
+            continue;
+        }
+        views += 1;
+        if median(&mut own) < median(&mut behind) - cfg.structure_front_m {
+            in_front += 1;
+        }
+    }
+    2 * in_front > views
+}
+
 /// Runs the vote of the chunk's objects over its segments.
 pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &SegmentConfig) -> Claims {
     let scored: Vec<(Vec<Candidate>, f32)> = objects.iter().map(|o| scores(segments, o, cfg)).collect();
@@ -244,9 +292,19 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
                 let inside = |keep: &dyn Fn(&Candidate) -> bool| -> u64 {
                     candidates.iter().filter(|c| keep(c)).map(|c| u64::from(c.inside)).sum()
                 };
-                let won = inside(&|c| owner.get(&c.segment) == Some(&o));
-                let on_structure = inside(&|c| structural(c.segment) && c.score >= cfg.structural_min_score);
+                let is_won = |c: &Candidate| owner.get(&c.segment) == Some(&o);
+                let is_on = |c: &Candidate| structural(c.segment) && c.score >= cfg.structural_min_score;
+                let won = inside(&is_won);
+                let on_structure = inside(&is_on);
                 if won as f64 >= (f64::from(cfg.outvoted_share) * on_structure as f64).max(1.0) {
+                    continue;
+                }
+                // Crumbs it won standing well in front of that structure are its own surface (a
+                // lamp's pole before a wall): the structure is behind it, not it.
+                let of = |keep: &dyn Fn(&Candidate) -> bool| -> FxHashSet<u32> {
+                    candidates.iter().filter(|c| keep(c)).map(|c| c.segment).collect()
+                };
+                if won > 0 && stands_in_front(segments, objects[o], &of(&is_won), &of(&is_on), cfg) {
                     continue;
                 }
             }
@@ -397,6 +455,18 @@ impl Claims {
             };
             let (w, h) = (frame.depth.width(), frame.depth.height());
             let depth = frame.depth.as_slice();
+            let k = &frame.intrinsics;
+            let (fx, fy, cx, cy) = (k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32);
+            let rotation = frame.world_from_camera.rotation.to_rotation_matrix().matrix().cast::<f32>();
+            let translation = frame.world_from_camera.translation.vector.cast::<f32>();
+            // Past the last sample row or column there is no other sample to tell.
+            let wanted_at = |c: u32, r: u32| {
+                if c >= view.cols || r >= view.rows {
+                    return true;
+                }
+                let v = view.voxel[(r * view.cols + c) as usize];
+                v != NO_VOXEL && wanted.contains(&segments.segment_of_voxel[v as usize])
+            };
             let mut mask = Mask::new(w, h);
             let mut pixels = 0usize;
             let mut seeds = Vec::new();
@@ -411,13 +481,23 @@ impl Claims {
                     let d0 = depth[(v0 * w + u0) as usize];
                     seeds.push(d0);
                     let limit = cfg.edge_limit_m(d0);
+                    // A cell whose next samples right and below lie on the object too is inside it;
+                    // on its edge, a pixel that falls in a voxel of some other segment (the wall just
+                    // behind, within the depth threshold) is not the object's.
+                    let interior = wanted_at(col + 1, row) && wanted_at(col, row + 1) && wanted_at(col + 1, row + 1);
+                    let ours = |x: u32, y: u32, d: f32| {
+                        interior || {
+                            let p = Vector3::new((x as f32 - cx) / fx * d, (y as f32 - cy) / fy * d, d);
+                            segments.segment_at(&(rotation * p + translation)).is_none_or(|sg| wanted.contains(&sg))
+                        }
+                    };
                     let first = |a: u32| a.div_ceil(ls) * ls;
                     let mut y = first(v0);
                     while y < (v0 + s).min(h) {
                         let mut x = first(u0);
                         while x < (u0 + s).min(w) {
                             let d = depth[(y * w + x) as usize];
-                            if d > 0.0 && d.is_finite() && (d - d0).abs() <= limit {
+                            if d > 0.0 && d.is_finite() && (d - d0).abs() <= limit && ours(x, y, d) {
                                 mask.set(x, y, true);
                                 pixels += 1;
                                 (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x + 1), y1.max(y + 1));
