@@ -60,6 +60,7 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         ("- healing pass", with(&|c| c.association.heal = false)),
         ("- wall planes", with(&|c| c.segments.wall_planes = false)),
         ("- tall walls", with(&|c| c.segments.tall_walls = false)),
+        ("- wall lines", with(&|c| c.structure.wall_lines = false)),
         ("- structure behind thin things", with(&|c| c.segments.structure_front_m = 1.0e3)),
         ("- parts apart (largest cluster only)", with(&|c| c.segments.part_share = 1.0)),
         ("- confirmation", with(&|c| c.confirm.enabled = false)),

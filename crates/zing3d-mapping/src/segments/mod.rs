@@ -770,10 +770,8 @@ mod tests {
         let door_frame = surface(10, |u, v| Vector3::new(1.0 + 0.1 * u, 0.0, 2.3 * v));
         let low_wall = surface(12, |u, v| Vector3::new(0.0, 3.0 * u, 0.5 + 1.4 * v));
         let table_top = surface(12, |u, v| Vector3::new(1.0 + 2.0 * u, 1.0 + v, 2.2));
-        let bent = surface(
-            20,
-            |u, v| Vector3::new(3.0 + 0.6 * (u * std::f64::consts::PI).sin(), 2.0 * u, 2.4 * v),
-        );
+        let bent =
+            surface(20, |u, v| Vector3::new(3.0 + 0.6 * (u * std::f64::consts::PI).sin(), 2.0 * u, 2.4 * v));
         let moments = [wall, wardrobe, door_frame, low_wall, table_top, bent];
         let mut segments: Vec<Segment> = moments.iter().map(segment).collect();
         assert_eq!(mark_tall_walls(&mut segments, &moments, &Vector3::z(), 2.1, &cfg), 1);

@@ -484,11 +484,14 @@ impl Claims {
                     // A cell whose next samples right and below lie on the object too is inside it;
                     // on its edge, a pixel that falls in a voxel of some other segment (the wall just
                     // behind, within the depth threshold) is not the object's.
-                    let interior = wanted_at(col + 1, row) && wanted_at(col, row + 1) && wanted_at(col + 1, row + 1);
+                    let interior =
+                        wanted_at(col + 1, row) && wanted_at(col, row + 1) && wanted_at(col + 1, row + 1);
                     let ours = |x: u32, y: u32, d: f32| {
                         interior || {
                             let p = Vector3::new((x as f32 - cx) / fx * d, (y as f32 - cy) / fy * d, d);
-                            segments.segment_at(&(rotation * p + translation)).is_none_or(|sg| wanted.contains(&sg))
+                            segments
+                                .segment_at(&(rotation * p + translation))
+                                .is_none_or(|sg| wanted.contains(&sg))
                         }
                     };
                     let first = |a: u32| a.div_ceil(ls) * ls;

@@ -11,9 +11,16 @@
 //!   (the part of a wall behind furniture is never seen), or, where no ceiling was seen, from near the
 //!   floor to `wall_min_height_m` above it.
 //!
+//! - **wall lines** ([`wall_lines`]): straight runs through the cells whose columns rise like a wall
+//!   (reaching the top with `wall_line_fill` of the height segments, a looser test than the one
+//!   above), at least `wall_line_min_m` long; every cell on such a run with points above the floor
+//!   is wall too (a wall seen in pieces, behind a lamp or at a glancing angle).
+//!
 //! A world point is structural when it lies within `surface_margin_m` of the floor or ceiling, or in a
 //! wall cell. Grounding drops an object's structural points unless they are most of the object (a rug,
 //! a picture on a wall), see [`StructureConfig::keep_object_share`].
+
+mod wall_lines;
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -67,6 +74,18 @@ pub struct StructureConfig {
     /// Height segment of the wall test, metres: coarser than the bins, so that a sparse sample of a
     /// far wall still fills it.
     pub wall_segment_m: f64,
+    /// Join the pieces of straight walls: cells on a straight run of wall-like columns are walls.
+    pub wall_lines: bool,
+    /// A column is wall-like (a candidate of a wall line) when it reaches the wall's top and this share
+    /// of its height segments hold points: looser than `wall_fill`, as one column of a wall seen at a
+    /// glancing angle is holed, and a line needs many of them.
+    pub wall_line_fill: f64,
+    /// A wall line holds at least this length of wall-like cells, metres: longer than a wardrobe or a
+    /// bookcase is wide.
+    pub wall_line_min_m: f64,
+    /// A wall line is cut where its wall-like cells leave a gap over this, metres (a wall behind a
+    /// row of furniture is unseen for a few metres; collinear walls of rooms apart are not one).
+    pub wall_line_max_gap_m: f64,
     /// Drop the surface a small object rests on (a table top in a mug's box): see
     /// [`Structure::support_surface_indices`].
     pub support_removal: bool,
@@ -102,6 +121,10 @@ impl Default for StructureConfig {
             wall_min_span_m: 0.6,
             wall_fill: 0.7,
             wall_segment_m: 0.15,
+            wall_lines: true,
+            wall_line_fill: 0.35,
+            wall_line_min_m: 1.5,
+            wall_line_max_gap_m: 3.0,
             keep_object_share: 0.15,
             support_removal: true,
             support_min_share: 0.25,
@@ -133,6 +156,9 @@ impl StructureConfig {
         non_negative("structure.wall_min_span_m", self.wall_min_span_m)?;
         share("structure.wall_fill", self.wall_fill)?;
         positive("structure.wall_segment_m", self.wall_segment_m)?;
+        share("structure.wall_line_fill", self.wall_line_fill)?;
+        positive("structure.wall_line_min_m", self.wall_line_min_m)?;
+        non_negative("structure.wall_line_max_gap_m", self.wall_line_max_gap_m)?;
         share("structure.support_min_share", self.support_min_share)?;
         positive("structure.support_slab_m", self.support_slab_m)?;
         share("structure.support_above_share", self.support_above_share)?;
@@ -142,14 +168,38 @@ impl StructureConfig {
     }
 }
 
-/// One cell's column: height bins seen once and seen at least twice.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// One cell's column: height bins seen once and seen at least twice, and the mean horizontal position
+/// of its points above the cameras' feet (the wall's, where a wall rises there: furniture tops and the
+/// floor beside a wall lie lower).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 struct Column {
     once: [u64; WORDS],
     twice: [u64; WORDS],
+    /// Sum of the gravity-frame `x`, `y` of the points counted in `high`.
+    #[serde(default)]
+    high_sum: [f64; 2],
+    /// Its points higher than [`HIGH_BELOW_CAMERA_M`] below the camera that saw them.
+    #[serde(default)]
+    high: u32,
 }
 
+/// A point counts towards its column's mean position when it lies above the camera's height minus
+/// this, metres: above tables, counters and beds seen from a hand-held or robot camera.
+const HIGH_BELOW_CAMERA_M: f64 = 0.3;
+
 impl Column {
+    fn add_high(&mut self, x: f64, y: f64) {
+        self.high_sum[0] += x;
+        self.high_sum[1] += y;
+        self.high += 1;
+    }
+
+    /// The mean horizontal position of its high points, if any.
+    fn high_mean(&self) -> Option<[f64; 2]> {
+        (self.high > 0)
+            .then(|| [self.high_sum[0] / f64::from(self.high), self.high_sum[1] / f64::from(self.high)])
+    }
+
     fn add(&mut self, bin: usize) {
         let (w, b) = (bin / 64, 1u64 << (bin % 64));
         if self.once[w] & b != 0 {
@@ -187,6 +237,9 @@ pub struct StructureState {
     pub ceiling_m: Option<f64>,
     /// Wall cells.
     walls: BTreeSet<(i32, i32)>,
+    /// Straight runs of wall ([`StructureConfig::wall_lines`]).
+    #[serde(default)]
+    wall_lines: Vec<wall_lines::WallLine>,
 }
 
 /// The structural-surface model: its settings, the up axis and what it has learned.
@@ -284,7 +337,11 @@ impl Structure {
                     let Some(bin) = self.bin(g.z) else { continue };
                     if (0..BINS as i64).contains(&bin) {
                         let key = self.cell(&g);
-                        self.columns.entry(key).or_default().add(bin as usize);
+                        let col = self.columns.entry(key).or_default();
+                        col.add(bin as usize);
+                        if g.z >= cam - HIGH_BELOW_CAMERA_M {
+                            col.add_high(g.x, g.y);
+                        }
                     }
                 }
             }
@@ -322,6 +379,7 @@ impl Structure {
             .find(|&b| big(b) && self.height_of_bin(b as i64) >= hi_cam + c.camera_clearance_m)
             .map(|b| self.height_of_bin(best_near(b) as i64));
         self.state.walls.clear();
+        self.state.wall_lines.clear();
         let (Some(floor), Some(base)) = (self.state.floor_m, self.state.base_height_m) else { return };
         let to_bin = |h: f64| ((h - base) / c.bin_m).floor() as i64;
         // With a ceiling, a wall is what runs down from it: the part of a wall that furniture hides (a
@@ -341,14 +399,27 @@ impl Structure {
         let seg = ((c.wall_segment_m / c.bin_m).round() as i64).max(1);
         let segments: Vec<(i64, i64)> =
             (lo..=hi).step_by(seg as usize).map(|a| (a, (a + seg - 1).min(hi))).collect();
+        let mut wall_like = Vec::new();
         for (key, col) in &self.columns {
             let reaches_floor = col.any_once(start, lo);
             let reaches_top = col.any_once(hi, hi + (c.wall_end_slack_m / c.bin_m) as i64);
-            let filled = segments.iter().filter(|(a, b)| col.any_once(*a, *b)).count();
-            if reaches_floor && reaches_top && filled as f64 >= c.wall_fill * segments.len() as f64 {
+            let filled = segments.iter().filter(|(a, b)| col.any_once(*a, *b)).count() as f64;
+            if reaches_floor && reaches_top && filled >= c.wall_fill * segments.len() as f64 {
                 self.state.walls.insert(*key);
             }
+            if reaches_top
+                && filled >= c.wall_line_fill * segments.len() as f64
+                && let Some(mean) = col.high_mean()
+            {
+                wall_like.push(mean);
+            }
         }
+        self.state.wall_lines = if c.wall_lines {
+            let min_columns = (c.wall_line_min_m / c.cell_m).round() as usize;
+            wall_lines::wall_lines(&wall_like, c.cell_m, min_columns, c.wall_line_max_gap_m)
+        } else {
+            Vec::new()
+        };
     }
 
     /// Whether a world point lies on the floor, the ceiling or a wall.
@@ -361,6 +432,20 @@ impl Structure {
         self.state.floor_m.is_some_and(|f| g.z <= f + m)
             || self.state.ceiling_m.is_some_and(|c| g.z >= c - m)
             || self.state.walls.contains(&self.cell(&g))
+            || self.on_wall_line(&g)
+    }
+
+    /// Whether a gravity-frame point lies on a wall line: within `surface_margin_m` of it horizontally,
+    /// within half a cell of its extent, above the floor.
+    fn on_wall_line(&self, g: &Vector3<f64>) -> bool {
+        let (m, half) = (self.config.surface_margin_m, self.config.cell_m / 2.0);
+        self.state.floor_m.is_some_and(|f| g.z > f)
+            && self.state.wall_lines.iter().any(|l| l.holds([g.x, g.y], m, half))
+    }
+
+    /// Number of wall lines.
+    pub fn wall_lines(&self) -> usize {
+        self.state.wall_lines.len()
     }
 
     /// The traversability of every cell seen: `Some(true)` free floor, `Some(false)` an obstacle, per
@@ -558,6 +643,41 @@ mod tests {
         let again = Structure::new(s.config, WorldUp::z_up(), s.state());
         assert_eq!(again.state(), s.state());
         assert!(again.is_structural(&Point3::new(1.0, 1.0, 0.01)));
+    }
+
+    #[test]
+    fn the_four_walls_are_straight_lines_that_mark_the_wall_without_its_cells() {
+        let frames: Vec<Frame> =
+            (0..8).map(|i| room_frame(f64::from(i) * std::f64::consts::FRAC_PI_4, 0.0)).collect();
+        let mut s = Structure::new(
+            StructureConfig { sample_stride: 2, ..Default::default() },
+            WorldUp::z_up(),
+            StructureState::default(),
+        );
+        s.observe(&frames);
+        assert_eq!(s.wall_lines(), 4, "{:?}", s.state.wall_lines);
+        for l in &s.state.wall_lines {
+            // The room's walls lie at +-3 m along x or y.
+            let axis = if l.normal[0].abs() > l.normal[1].abs() { l.normal[0] } else { l.normal[1] };
+            assert!(((l.offset / axis).abs() - 3.0).abs() < 0.02, "{l:?}");
+        }
+        // Without the wall cells (a wall the column test missed), the lines still mark the wall
+        // 2 cm off it, not a point 10 cm in front of it, and nothing below the floor.
+        let mut state = s.state();
+        state.walls.clear();
+        let lines_only = Structure::new(s.config, WorldUp::z_up(), state.clone());
+        assert!(lines_only.is_structural(&Point3::new(2.98, 1.0, 1.0)));
+        assert!(lines_only.is_structural(&Point3::new(-1.5, -2.98, 0.4)));
+        assert!(!lines_only.is_structural(&Point3::new(2.9, 1.0, 1.0)));
+        assert!(!lines_only.is_structural(&Point3::new(0.0, 0.0, 1.0)));
+        // Switched off, there are none.
+        let mut off = Structure::new(
+            StructureConfig { wall_lines: false, sample_stride: 2, ..Default::default() },
+            WorldUp::z_up(),
+            StructureState::default(),
+        );
+        off.observe(&frames);
+        assert_eq!(off.wall_lines(), 0);
     }
 
     #[test]
