@@ -123,11 +123,8 @@ pub fn run(args: &BuildArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     eprintln!(
-        "built {} objects in {} rooms with {} relations from {} chunks ({} applied, {} failed) in {:.1} s",
-        summary.objects,
-        summary.rooms,
-        summary.relations,
-        summary.chunks,
+        "{} ({} applied, {} failed) in {:.1} s",
+        crate::built_line(&summary),
         summary.chunks_applied,
         summary.chunks_failed,
         summary.wall_time_s

@@ -43,9 +43,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         SynthConfig { seed: args.seed, rooms: args.rooms, frames: args.frames, ..SynthConfig::default() };
     let s = crate::synth::write(&cfg, &dataset)?;
     eprintln!(
-        "scene: {} rooms, {} objects ({} seen), {} frames at {}x{} -> {}",
-        s.rooms,
-        s.objects,
+        "scene: {}, {} ({} seen), {} frames at {}x{} -> {}",
+        crate::counted(s.rooms, "room"),
+        crate::counted(s.objects, "object"),
         s.objects_seen,
         s.frames,
         cfg.width,
@@ -81,11 +81,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let metrics = write("metrics.json", serde_json::to_string_pretty(&report)?)?;
     println!("{report}");
     eprintln!(
-        "built {} objects in {} rooms with {} relations from {} chunks ({} failed) in {:.1} s (total {:.1} s)",
-        summary.objects,
-        summary.rooms,
-        summary.relations,
-        summary.chunks,
+        "{} ({} failed) in {:.1} s (total {:.1} s)",
+        crate::built_line(&summary),
         summary.chunks_failed,
         summary.wall_time_s,
         started.elapsed().as_secs_f64()

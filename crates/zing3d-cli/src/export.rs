@@ -63,11 +63,13 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     graph.export(args.to.format(), out, &options, &PlyOptions { color_mode, ..PlyOptions::default() })?;
     zing3d_io::write_atomic(&args.out, &bytes)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
+    let relations =
+        if args.include_contradicted { graph.num_relations() } else { graph.num_live_relations() };
     eprintln!(
-        "{} objects, {} rooms, {} relations written to {}",
-        graph.num_objects(),
-        graph.num_rooms(),
-        graph.num_relations(),
+        "{}, {}, {} written to {}",
+        crate::counted(graph.num_objects(), "object"),
+        crate::counted(graph.num_rooms(), "room"),
+        crate::counted(relations, "relation"),
         args.out.display()
     );
     Ok(())

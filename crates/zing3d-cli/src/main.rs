@@ -67,6 +67,9 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     init_logging(cli.verbose);
+    if !matches!(cli.command, Command::Serve(_)) {
+        end_quietly_on_a_closed_pipe();
+    }
     let result = match cli.command {
         Command::Inspect(a) => inspect::run(&a),
         Command::Fuse(a) => fuse::run(&a),
@@ -93,6 +96,42 @@ fn main() -> std::process::ExitCode {
             }
         },
     }
+}
+
+/// A command whose output goes into a pipe that closes (`zing3d eval ... | head -1`) ends there,
+/// quietly, as `cat` or ripgrep do, instead of panicking in `println!`: the default action of
+/// `SIGPIPE` is restored (Rust ignores it so that writes fail with `EPIPE`). Not for `serve`, whose
+/// sockets close under it all the time.
+#[allow(unsafe_code)] // the one unsafe call of the workspace: there is no safe API for it in std
+fn end_quietly_on_a_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: `signal` with `SIG_DFL` only sets the disposition of SIGPIPE back to its default; it is
+    // called before this process starts any thread and touches no memory of the program.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+/// `n` and the noun, plural unless `n` is 1 ("1 room", "3 rooms"; nouns with a plain `-s` plural).
+pub(crate) fn counted(n: usize, noun: &str) -> String {
+    if n == 1 { format!("1 {noun}") } else { format!("{n} {noun}s") }
+}
+
+/// What a build made, in one line: objects, rooms, relations (those the exports hold; the contradicted
+/// ones, kept in graph.json, said apart).
+pub(crate) fn built_line(s: &zing3d_pipeline::BuildSummary) -> String {
+    let contradicted = if s.relations_contradicted > 0 {
+        format!(" (and {} contradicted, left out of the exports)", s.relations_contradicted)
+    } else {
+        String::new()
+    };
+    format!(
+        "built {} in {} with {}{contradicted} from {}",
+        counted(s.objects, "object"),
+        counted(s.rooms, "room"),
+        counted(s.relations, "relation"),
+        counted(s.chunks, "chunk")
+    )
 }
 
 /// Exit code of an error: nothing or not everything was done (no chunk applied, bad input, bad options).

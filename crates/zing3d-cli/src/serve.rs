@@ -91,6 +91,17 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     config.limits.rate_per_s = args.rate_limit;
     config.limits.rate_burst = args.rate_burst;
     config.validate()?;
+    // The VLM is built per session; say now, not at the first session, when it cannot be (a finished
+    // session and a served graph need none, so this does not refuse).
+    if config.graph.is_none()
+        && config.backends.is_none()
+        && let Err(e) = zing3d_vlm::build_backend(&config.vlm)
+    {
+        tracing::warn!("no usable VLM: {e}");
+        eprintln!(
+            "warning: no usable VLM: {e}\n         new sessions will be refused until it is fixed (`zing3d vlm-check` tells more); finished sessions are served"
+        );
+    }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .thread_name("zing3d-serve")

@@ -32,9 +32,9 @@ pub struct SynthArgs {
     /// into this folder, for `--vlm replay:<dir>` and `zing3d eval --inventory`.
     #[arg(long)]
     pub answers: Option<PathBuf>,
-    /// Frames per chunk of those answers.
-    #[arg(long, default_value_t = 10)]
-    pub chunk: usize,
+    /// Frames per chunk of those answers (at least 1).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    pub chunk: u64,
     /// Noise of the simulated answers (1 = the default profile).
     #[arg(long, default_value_t = 1.0)]
     pub sim_noise: f64,
@@ -83,10 +83,10 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     };
     let s = write(&cfg, &args.out)?;
     eprintln!(
-        "wrote {} frames of {} rooms with {} objects ({} seen) to {} in {:.1} s",
-        s.frames,
-        s.rooms,
-        s.objects,
+        "wrote {} of {} with {} ({} seen) to {} in {:.1} s",
+        crate::counted(s.frames, "frame"),
+        crate::counted(s.rooms, "room"),
+        crate::counted(s.objects, "object"),
         s.objects_seen,
         s.dir.display(),
         s.render_s
@@ -94,7 +94,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     if let Some(dir) = &args.answers {
         zing3d_synth::write_reference_answers(
             &args.out,
-            args.chunk,
+            usize::try_from(args.chunk).unwrap_or(usize::MAX),
             SimProfile::with_noise(args.sim_noise, args.sim_seed),
             dir,
         )?;

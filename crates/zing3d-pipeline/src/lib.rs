@@ -129,8 +129,11 @@ pub struct BuildSummary {
     pub objects: usize,
     /// Rooms in the final graph.
     pub rooms: usize,
-    /// Relations in the final graph.
+    /// Relations in the final graph with a predicate not contradicted (what the exports hold).
     pub relations: usize,
+    /// Relations whose every predicate the geometric check contradicted (kept in graph.json, left out
+    /// of the exports).
+    pub relations_contradicted: usize,
     /// Where the graph was written.
     pub graph_path: PathBuf,
     /// Where the run report was written.
@@ -513,7 +516,8 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         failures,
         objects: g.num_objects(),
         rooms: g.num_rooms(),
-        relations: g.num_relations(),
+        relations: g.num_live_relations(),
+        relations_contradicted: g.num_relations() - g.num_live_relations(),
         graph_path: outputs.graph,
         report_path: outputs.report,
         viewer_path: outputs.viewer,

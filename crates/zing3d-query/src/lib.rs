@@ -223,7 +223,8 @@ impl QueryResult {
                 u.error.as_ref().map(|e| format!(", failed: {e}")).unwrap_or_default()
             );
         }
-        s += &format!("kept {} objects:\n", self.kept.len());
+        let n = self.kept.len();
+        s += &format!("kept {n} {}:\n", if n == 1 { "object" } else { "objects" });
         for k in &self.kept {
             s += &format!("  #{} {:?}: {}\n", k.id, k.label, k.reason);
         }

@@ -509,14 +509,34 @@ fn flag(q: &HashMap<String, String>, key: &str) -> ApiResult<bool> {
     }
 }
 
+/// Whether an `If-None-Match` header names `etag` (or `*`): a list of entity tags, weak ones compared
+/// weakly (RFC 9110, 13.1.2).
+fn none_match(headers: &HeaderMap, etag: &str) -> bool {
+    headers
+        .get_all(header::IF_NONE_MATCH)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .any(|v| v.split(',').map(str::trim).any(|t| t == "*" || t.strip_prefix("W/").unwrap_or(t) == etag))
+}
+
 async fn get_graph(
     State(service): State<Arc<Service>>,
     UrlPath(id): UrlPath<String>,
     Query(q): Query<HashMap<String, String>>,
+    headers: HeaderMap,
 ) -> ApiResult<Response> {
     let session = session_of(&service, &id)?;
     let clouds = flag(&q, "clouds")?;
     let p = session.published();
+    // One tag per version and representation (with clouds or without).
+    let etag = if clouds { format!("\"{}-clouds\"", p.version) } else { format!("\"{}\"", p.version) };
+    if none_match(&headers, &etag) {
+        let mut r = StatusCode::NOT_MODIFIED.into_response();
+        if let Ok(v) = HeaderValue::from_str(&etag) {
+            r.headers_mut().insert(header::ETAG, v);
+        }
+        return Ok(r);
+    }
     let mut r = if clouds {
         let g = Arc::clone(&p.graph);
         let graph = blocking(move || {
@@ -529,7 +549,7 @@ async fn get_graph(
     } else {
         Json(GraphBody { version: p.version, graph: &p.graph_json }).into_response()
     };
-    if let Ok(v) = HeaderValue::from_str(&format!("\"{}\"", p.version)) {
+    if let Ok(v) = HeaderValue::from_str(&etag) {
         r.headers_mut().insert(header::ETAG, v);
     }
     Ok(r)

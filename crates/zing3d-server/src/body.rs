@@ -80,7 +80,8 @@ pub struct SessionSummary {
     pub objects: usize,
     /// Rooms in the graph.
     pub rooms: usize,
-    /// Object-object relations in the graph.
+    /// Object-object relations in the graph with a predicate not contradicted (what the exports and
+    /// the viewer count).
     pub relations: usize,
     /// Frames and chunks (absent for a graph served read-only).
     #[serde(flatten)]

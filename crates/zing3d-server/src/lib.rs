@@ -451,12 +451,14 @@ impl RunningServer {
 /// As [`Service::open`]; [`ServerError::Io`] when the address cannot be bound.
 pub async fn start(config: ServerConfig) -> Result<RunningServer> {
     let addr = SocketAddr::new(config.bind, config.port);
-    let service = tokio::task::spawn_blocking(move || Service::open(config))
-        .await
-        .map_err(|e| ServerError::Config(format!("opening the service failed: {e}")))??;
+    // Bind first: a server that cannot listen must not touch the store (restoring sessions starts
+    // their work).
     let listener = tokio::net::TcpListener::bind(addr)
         .await
         .map_err(|source| ServerError::Io { addr: addr.to_string(), source })?;
+    let service = tokio::task::spawn_blocking(move || Service::open(config))
+        .await
+        .map_err(|e| ServerError::Config(format!("opening the service failed: {e}")))??;
     let local = listener.local_addr().map_err(|source| ServerError::Io { addr: addr.to_string(), source })?;
     let app = api::router(Arc::clone(&service));
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();

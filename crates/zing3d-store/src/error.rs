@@ -23,6 +23,17 @@ pub enum StoreError {
         /// Why.
         source: std::io::Error,
     },
+    /// Another process owns the store (a second `zing3d serve` on one `--store`).
+    #[error(
+        "the store {dir} is in use by another zing3d process{}: a store has one owner; stop that one, or give this one another --store",
+        if holder.is_empty() { String::new() } else { format!(" (pid {holder})") }
+    )]
+    Locked {
+        /// The store folder.
+        dir: PathBuf,
+        /// What the lock file says of its holder (its process id), if anything.
+        holder: String,
+    },
     /// The file was written by a newer zing3d.
     #[error("store {path} has schema version {found}; this zing3d knows versions up to {known}")]
     NewerSchema {

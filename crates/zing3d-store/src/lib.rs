@@ -210,7 +210,12 @@ pub struct VersionCommit<'a> {
 pub struct Store {
     path: PathBuf,
     conn: Mutex<Connection>,
+    /// The store folder's lock file, held exclusively for the store's life (none in memory).
+    _owner: Option<std::fs::File>,
 }
+
+/// The lock file of a store folder: held by the one process that owns the store.
+pub const LOCK_FILE: &str = "zing3d.lock";
 
 fn to_i64(v: u64) -> i64 {
     i64::try_from(v).unwrap_or(i64::MAX)
@@ -227,13 +232,41 @@ impl Store {
     /// [`StoreError::Io`], [`StoreError::Sqlite`], [`StoreError::NewerSchema`].
     pub fn open(dir: &Path) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|source| StoreError::Io { path: dir.to_path_buf(), source })?;
+        let owner = Self::take_ownership(dir)?;
         let path = dir.join(DB_FILE);
         let conn = Connection::open(&path).map_err(|source| StoreError::Sqlite {
             path: path.clone(),
             action: "open",
             source,
         })?;
-        Self::init(path, conn)
+        Self::init(path, conn, Some(owner))
+    }
+
+    /// Locks the folder's [`LOCK_FILE`] exclusively (an advisory lock the OS drops with the process,
+    /// however it ends) and writes this process's id into it; refuses when another process holds it.
+    fn take_ownership(dir: &Path) -> Result<std::fs::File> {
+        use std::io::{Seek, Write};
+        let lock_path = dir.join(LOCK_FILE);
+        let io = |source| StoreError::Io { path: lock_path.clone(), source };
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .map_err(io)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let holder = std::fs::read_to_string(&lock_path).unwrap_or_default();
+                return Err(StoreError::Locked { dir: dir.to_path_buf(), holder: holder.trim().to_owned() });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+        }
+        file.set_len(0).map_err(io)?;
+        file.rewind().map_err(io)?;
+        writeln!(file, "{}", std::process::id()).map_err(io)?;
+        Ok(file)
     }
 
     /// An in-memory store (tests, read-only serving).
@@ -247,10 +280,10 @@ impl Store {
             action: "open",
             source,
         })?;
-        Self::init(path, conn)
+        Self::init(path, conn, None)
     }
 
-    fn init(path: PathBuf, conn: Connection) -> Result<Self> {
+    fn init(path: PathBuf, conn: Connection, owner: Option<std::fs::File>) -> Result<Self> {
         let err = |action: &'static str| {
             let path = path.clone();
             move |source| StoreError::Sqlite { path: path.clone(), action, source }
@@ -261,7 +294,7 @@ impl Store {
             conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0)).map_err(err("enable WAL"))?;
         conn.execute_batch("PRAGMA synchronous = FULL; PRAGMA foreign_keys = ON;")
             .map_err(err("set pragmas"))?;
-        let store = Self { path, conn: Mutex::new(conn) };
+        let store = Self { path, conn: Mutex::new(conn), _owner: owner };
         store.migrate()?;
         Ok(store)
     }
@@ -669,6 +702,23 @@ mod tests {
         drop(store);
         let store = Store::open(dir.path()).unwrap();
         assert_eq!(store.sessions().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn a_second_owner_of_one_store_is_refused_until_the_first_is_gone() {
+        // Issue 22, item 1: a second `zing3d serve` on one store resumed its sessions beside the first.
+        let dir = tempfile::tempdir().unwrap();
+        let first = Store::open(dir.path()).unwrap();
+        session(&first, "a");
+        let e = Store::open(dir.path()).unwrap_err();
+        assert!(
+            matches!(&e, StoreError::Locked { holder, .. } if *holder == std::process::id().to_string()),
+            "{e}"
+        );
+        assert!(e.to_string().contains("one owner") && e.to_string().contains("--store"), "{e}");
+        drop(first);
+        let again = Store::open(dir.path()).unwrap();
+        assert_eq!(again.sessions().unwrap().len(), 1);
     }
 
     #[test]

@@ -706,12 +706,15 @@ pub fn write_reference_answers(
     profile: SimProfile,
     out_dir: &Path,
 ) -> Result<PathBuf> {
+    if chunk_size == 0 {
+        return Err(SynthError::Config("the answers' chunk size must be at least 1 frame".into()));
+    }
     let sim = SimVlm::open(dataset_dir, SimProfile { malformed: 0.0, ..profile })?;
     let dataset = zing3d_datasets::open(dataset_dir, &ReadOptions::default())?;
     std::fs::create_dir_all(out_dir).map_err(|e| SynthError::io("create", out_dir, e))?;
     let names: Vec<String> = dataset.entries().iter().map(|e| e.name.clone()).collect();
     let mut members: BTreeMap<String, (String, Vec<[u32; 2]>)> = BTreeMap::new();
-    for (ci, chunk) in names.chunks(chunk_size.max(1)).enumerate() {
+    for (ci, chunk) in names.chunks(chunk_size).enumerate() {
         let text = sim.answer(ci, chunk, 0)?;
         let graph: SceneGraph2d = serde_json::from_str(&text)
             .map_err(|e| SynthError::Serialize { what: "sim answer", message: e.to_string() })?;

@@ -82,13 +82,15 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
             let centre = [(b.0[0] + b.1[0]) / 2.0, (b.0[1] + b.1[1]) / 2.0, (b.0[2] + b.1[2]) / 2.0];
             let centroid = match seen.voxels.get(&o.id) {
                 Some(v) if !v.is_empty() => {
-                    let mut s = [0.0; 3];
+                    // Integer sums of the voxel keys: exact in any order (the set's order changes from
+                    // run to run, and a float sum would follow it in its last digits).
+                    let mut s = [0i64; 3];
                     for k in v {
                         for a in 0..3 {
-                            s[a] += (f64::from(k[a]) + 0.5) * CENTROID_VOXEL_M;
+                            s[a] += i64::from(k[a]);
                         }
                     }
-                    s.map(|x| x / v.len() as f64)
+                    s.map(|x| (x as f64 / v.len() as f64 + 0.5) * CENTROID_VOXEL_M)
                 }
                 _ => centre,
             };

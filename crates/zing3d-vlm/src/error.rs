@@ -156,19 +156,71 @@ impl Error {
     }
 }
 
-/// Replaces every occurrence of each secret in `text` by `***`.
+/// A run of at least this many leading characters of a secret is redacted too (a provider or a proxy
+/// that echoes a cut key: "key sk-abcdefghij... is invalid").
+pub const SECRET_PREFIX_CHARS: usize = 8;
+
+/// Replaces every occurrence of each secret in `text` by `***`, and every run of its first
+/// [`SECRET_PREFIX_CHARS`] characters or more (a cut copy of it).
 ///
 /// Used on every string that may echo request data before it goes into an [`Error`], a log line or
-/// a cache file. Empty secrets are ignored.
+/// a cache file, and before it is cut to a length (a cut could leave a prefix no whole-key match
+/// finds). Empty secrets are ignored.
 #[must_use]
 pub fn redact(text: &str, secrets: &[&str]) -> String {
     let mut out = text.to_owned();
-    for secret in secrets {
-        if !secret.is_empty() {
-            out = out.replace(secret, "***");
+    for secret in secrets.iter().filter(|s| !s.is_empty()) {
+        out = out.replace(secret, "***");
+        let chars: Vec<char> = secret.chars().collect();
+        if chars.len() <= SECRET_PREFIX_CHARS {
+            continue;
         }
+        let head: String = chars[..SECRET_PREFIX_CHARS].iter().collect();
+        let mut cleaned = String::with_capacity(out.len());
+        let mut rest = out.as_str();
+        while let Some(at) = rest.find(&head) {
+            cleaned.push_str(&rest[..at]);
+            // The longest run of the secret's characters from here.
+            let run: usize =
+                rest[at..].chars().zip(&chars).take_while(|(a, b)| a == *b).map(|(a, _)| a.len_utf8()).sum();
+            cleaned.push_str("***");
+            rest = &rest[at + run..];
+        }
+        cleaned.push_str(rest);
+        out = cleaned;
     }
     out
+}
+
+impl Error {
+    /// The same error with every secret (and cut copy of one) redacted from its texts ([`redact`]):
+    /// for errors built from what a provider said (a block reason, a refusal, an answer).
+    #[must_use]
+    pub fn redacted(self, secrets: &[&str]) -> Self {
+        let r = |t: String| redact(&t, secrets);
+        match self {
+            Self::Config(t) => Self::Config(r(t)),
+            Self::Http { backend, status, body, requests } => {
+                Self::Http { backend, status, body: r(body), requests }
+            }
+            Self::Timeout { backend, detail, requests } => {
+                Self::Timeout { backend, detail: r(detail), requests }
+            }
+            Self::Unreachable { backend, detail, requests } => {
+                Self::Unreachable { backend, detail: r(detail), requests }
+            }
+            Self::BadResponse { backend, detail, requests } => {
+                Self::BadResponse { backend, detail: r(detail), requests }
+            }
+            Self::AnswerNotJson(t) => Self::AnswerNotJson(r(t)),
+            Self::AnswerInvalid(t) => Self::AnswerInvalid(r(t)),
+            Self::Image { context, detail } => Self::Image { context: r(context), detail: r(detail) },
+            Self::Document { path, detail } => Self::Document { path, detail: r(detail) },
+            Self::Prompt { version, detail } => Self::Prompt { version, detail: r(detail) },
+            Self::Runtime(t) => Self::Runtime(r(t)),
+            other @ (Self::MissingApiKey { .. } | Self::ReplayMissing { .. } | Self::Io { .. }) => other,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -180,6 +232,25 @@ mod tests {
     fn redact_removes_every_occurrence() {
         assert_eq!(redact("key=abc&k2=abc", &["abc"]), "key=***&k2=***");
         assert_eq!(redact("nothing", &[""]), "nothing");
+    }
+
+    #[test]
+    fn a_cut_copy_of_the_key_is_redacted_and_an_error_built_from_provider_text_too() {
+        // Issue 22, item 15: a key across the 500-character cut of an error body leaked its first
+        // characters; a block reason or refusal that echoes the key was kept whole.
+        let key = "sk-SECRETKEY0123456789abcdef";
+        assert_eq!(redact("bad key sk-SECRETKEY01 (cut)", &[key]), "bad key *** (cut)");
+        assert_eq!(redact(&format!("{key}{key}x"), &[key]), "******x");
+        assert_eq!(redact("sk-SECR is short of the prefix", &[key]), "sk-SECR is short of the prefix");
+        let e = Error::BadResponse {
+            backend: "gemini".into(),
+            detail: format!("no answer: blocked for {key}"),
+            requests: 1,
+        };
+        let text = e.redacted(&[key]).to_string();
+        assert!(!text.contains("SECRETKEY") && text.contains("blocked for ***"), "{text}");
+        let e = Error::AnswerInvalid(format!("at {}", &key[..12])).redacted(&[key]);
+        assert!(!e.to_string().contains("SECRETK"), "{e}");
     }
 
     #[test]

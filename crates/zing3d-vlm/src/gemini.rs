@@ -114,7 +114,10 @@ impl GeminiBackend {
         let request_bytes = body.len();
         let key = self.settings.api_key.expose();
         let resp = self.transport.post_json(&self.url, &[("x-goog-api-key", key)], body).await?;
-        let (text, tokens) = parse_response(&resp.body).map_err(|e| e.with_requests(resp.http_requests))?;
+        let (text, tokens) = parse_response(&resp.body)
+            .map_err(|e| self.transport.redact_error(e.with_requests(resp.http_requests)))?;
+        // What the provider says goes on into caches, reports and errors: no key in it.
+        let text = self.transport.redact(&text);
         Ok(VlmReply { text, tokens, http_requests: resp.http_requests, request_bytes })
     }
 }

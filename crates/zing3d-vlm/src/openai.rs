@@ -113,7 +113,10 @@ impl OpenAiBackend {
         let headers: Vec<(&str, &str)> =
             self.auth_header.as_deref().map(|h| ("authorization", h)).into_iter().collect();
         let resp = self.transport.post_json(&self.url, &headers, body).await?;
-        let (text, tokens) = parse_response(&resp.body).map_err(|e| e.with_requests(resp.http_requests))?;
+        let (text, tokens) = parse_response(&resp.body)
+            .map_err(|e| self.transport.redact_error(e.with_requests(resp.http_requests)))?;
+        // What the provider says goes on into caches, reports and errors: no key in it.
+        let text = self.transport.redact(&text);
         Ok(VlmReply { text, tokens, http_requests: resp.http_requests, request_bytes })
     }
 }

@@ -115,9 +115,17 @@ impl HttpTransport {
         })
     }
 
-    fn redact(&self, text: &str) -> String {
+    /// `text` with this client's secrets redacted ([`redact`]).
+    pub(crate) fn redact(&self, text: &str) -> String {
         let secrets: Vec<&str> = self.secrets.iter().map(String::as_str).collect();
         redact(text, &secrets)
+    }
+
+    /// `e` with this client's secrets redacted from its texts: for errors and answers built from what
+    /// the provider said (a block reason, a refusal, the answer itself).
+    pub(crate) fn redact_error(&self, e: Error) -> Error {
+        let secrets: Vec<&str> = self.secrets.iter().map(String::as_str).collect();
+        e.redacted(&secrets)
     }
 
     /// POSTs `body` (JSON bytes) to `url` with `headers`, retrying transient failures.
@@ -181,14 +189,10 @@ impl HttpTransport {
             .and_then(parse_retry_after);
         let text = self.read_body(resp).await.map_err(|e| (e, None))?;
         if !status.is_success() {
-            let body: String = text.chars().take(ERROR_BODY_CHARS).collect();
+            // Redacted before the cut: a cut through the key would leave a prefix of it.
+            let body: String = self.redact(&text).chars().take(ERROR_BODY_CHARS).collect();
             return Err((
-                Error::Http {
-                    backend: self.backend.clone(),
-                    status: status.as_u16(),
-                    body: self.redact(&body),
-                    requests: 1,
-                },
+                Error::Http { backend: self.backend.clone(), status: status.as_u16(), body, requests: 1 },
                 retry_after,
             ));
         }

@@ -50,6 +50,30 @@ fn inspect_json_has_the_documented_fields() {
 }
 
 #[test]
+fn output_into_a_closed_pipe_ends_quietly_not_in_a_panic() {
+    // Issue 22, item 7: `zing3d eval ... | head -1` panicked ("failed printing to stdout: Broken
+    // pipe", exit 101). The reading end is closed before the command writes anything.
+    let icl = data_dir().join("icl_livingroom1");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_zing3d"))
+        .args(["inspect", icl.to_str().unwrap(), "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked") && !stderr.contains("Broken pipe"), "{stderr}");
+    assert_ne!(out.status.code(), Some(101), "{stderr}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        // Ended by the pipe's signal, as `cat` would be (or done before it noticed).
+        assert!(out.status.success() || out.status.signal() == Some(13), "{:?}: {stderr}", out.status);
+    }
+}
+
+#[test]
 fn fuse_writes_a_ply_that_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("cloud.ply");

@@ -216,3 +216,37 @@ fn a_server_killed_while_streaming_restarts_on_its_store_and_ends_with_the_graph
         Some(zing3d_graph::SceneGraph::from_json_str(&expected).unwrap().num_objects() as u64)
     );
 }
+
+#[test]
+fn serve_without_a_usable_vlm_warns_at_start_naming_the_problem() {
+    // Issue 22, item 4: `serve` started with no usable VLM and failed only when a session was created.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_zing3d"))
+        .args([
+            "serve",
+            "--store",
+            tmp.path().join("store").to_str().unwrap(),
+            "--port",
+            "0",
+            "--vlm",
+            "gemini",
+        ])
+        .env_remove("GEMINI_API_KEY")
+        .env_remove("GOOGLE_API_KEY")
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let mut before_listening = Vec::new();
+    for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+        if line.contains("listening on") {
+            break;
+        }
+        before_listening.push(line);
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let text = before_listening.join("\n");
+    assert!(text.contains("warning: no usable VLM") && text.contains("key"), "{text}");
+}

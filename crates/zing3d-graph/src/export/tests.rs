@@ -100,6 +100,29 @@ fn graphml_parses_with_the_right_counts_and_escaping() {
 }
 
 #[test]
+fn relation_counts_agree_between_the_summary_and_every_export() {
+    // Issue 22, item 5: build printed "16 relations" where the GraphML and the viewer had 15 (a
+    // relation whose only predicate was contradicted is kept in graph.json, left out of exports).
+    let (g, _) = tiny_graph();
+    assert_eq!((g.num_relations(), g.num_live_relations()), (3, 2));
+    let object_edges = |p: &ParsedGraphml| {
+        p.edges.iter().filter(|(a, b)| a.starts_with("object:") && b.starts_with("object:")).count()
+    };
+    assert_eq!(object_edges(&parse_graphml(&graphml(&g, &ExportOptions::default()))), g.num_live_relations());
+    let all = ExportOptions { include_contradicted: true };
+    assert_eq!(object_edges(&parse_graphml(&graphml(&g, &all))), g.num_relations());
+    let links = g.node_link_json(&ExportOptions::default());
+    let objects = |v: &serde_json::Value| v.as_str().is_some_and(|s| s.starts_with("object:"));
+    let live_links = links["links"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|l| objects(&l["source"]) && objects(&l["target"]))
+        .count();
+    assert_eq!(live_links, g.num_live_relations());
+}
+
+#[test]
 fn xml_escaping_handles_control_characters() {
     assert_eq!(xml_escape("a\u{1}b\nc<&>\"'"), "a\u{FFFD}b&#10;c&lt;&amp;&gt;&quot;&apos;");
     assert_eq!(xml_double(f64::NAN), "NaN");

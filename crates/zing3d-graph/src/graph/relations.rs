@@ -76,6 +76,12 @@ impl SceneGraph {
         self.relations.len()
     }
 
+    /// Number of relations with a predicate that is not contradicted: the edges that the exports, the
+    /// viewer's counts and every "N relations" the tools print show.
+    pub fn num_live_relations(&self) -> usize {
+        self.relations.values().filter(|r| r.has_live_predicate()).count()
+    }
+
     /// Keys of the relations with `id` at either end, in key order.
     pub fn relation_keys_of(&self, id: ObjectId) -> Vec<(ObjectId, ObjectId)> {
         let mut keys = Vec::new();

@@ -180,6 +180,9 @@ impl Session {
                 let mut ingest = lock(&live.ingest);
                 if let Err(err) = live.store.insert_frame(&row) {
                     tracing::error!(session = %self.id, "cannot record a dataset frame: {err}");
+                    drop(ingest);
+                    lock(&live.progress).failures.push(format!("frame {i}: cannot record it: {err}"));
+                    self.set_state(SessionState::Failed);
                     return;
                 }
                 ingest.next_seq += 1;

@@ -292,7 +292,7 @@ impl Session {
             version: p.version,
             objects: g.num_objects(),
             rooms: g.num_rooms(),
-            relations: g.num_relations(),
+            relations: g.num_live_relations(),
             live: self.live.as_ref().map(|live| self.live_progress(live)),
         }
     }

@@ -151,6 +151,54 @@ fn same_seed_same_scene_and_other_seed_another() {
     panic!("no seed of 0..8 with 8 rooms placed a dining set with four chairs");
 }
 
+#[test]
+fn synth_writes_the_same_files_on_every_run_of_a_seed() {
+    // Issue 22, item 25: three runs of one seed gave three truth.json (centroids summed in a set's
+    // order differed in their last digits).
+    let cfg = SynthConfig { seed: 7, rooms: 2, frames: 12, width: 96, height: 72, ..SynthConfig::default() };
+    let files = |dir: &std::path::Path| -> Vec<(String, Vec<u8>)> {
+        let mut out = Vec::new();
+        for sub in ["", "rgb", "depth", "instance"] {
+            let mut names: Vec<_> = std::fs::read_dir(dir.join(sub))
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.is_file())
+                .collect();
+            names.sort();
+            out.extend(names.into_iter().map(|p| (p.display().to_string(), std::fs::read(&p).unwrap())));
+        }
+        out
+    };
+    let runs: Vec<Vec<(String, Vec<u8>)>> = (0..3)
+        .map(|_| {
+            let dir = tempfile::tempdir().unwrap();
+            write_dataset(&cfg, dir.path(), &mut |_, _| {}).unwrap();
+            files(dir.path())
+                .into_iter()
+                .map(|(p, b)| (p.replace(&dir.path().display().to_string(), ""), b))
+                .collect()
+        })
+        .collect();
+    assert!(runs[0].iter().any(|(p, _)| p.ends_with(TRUTH_FILE)));
+    for other in &runs[1..] {
+        assert_eq!(runs[0].len(), other.len());
+        for ((pa, a), (pb, b)) in runs[0].iter().zip(other) {
+            assert_eq!(pa, pb);
+            assert!(a == b, "{pa} differs between two runs of one seed");
+        }
+    }
+}
+
+#[test]
+fn reference_answers_of_chunks_of_no_frames_are_refused() {
+    // Issue 22, item 25: `synth --chunk 0 --answers` wrote one-frame chunks.
+    let out = tempfile::tempdir().unwrap();
+    let e =
+        zing3d_synth::write_reference_answers(dataset(), 0, SimProfile::default(), out.path()).unwrap_err();
+    assert!(e.to_string().contains("at least 1 frame"), "{e}");
+    assert_eq!(std::fs::read_dir(out.path()).unwrap().count(), 0, "nothing written");
+}
+
 fn parse(
     sim: &SimVlm,
     chunk: usize,

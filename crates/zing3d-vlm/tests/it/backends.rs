@@ -278,6 +278,58 @@ fn keys_never_appear_in_errors() {
 }
 
 #[test]
+fn provider_block_reasons_refusals_and_cut_bodies_that_echo_the_key_are_redacted() {
+    // Issue 22, item 15: Gemini's `promptFeedback.blockReason` and `finishReason`, and an OpenAI
+    // `refusal`, that echo the key landed in full in reports, checkpoints and logs; an error body is
+    // cut to 500 characters, and a key across the cut leaked its first characters.
+    let server = MockServer::start(ServerSpec::gemini(GEMINI_KEY), |r| {
+        let echoed = r.headers.get("x-goog-api-key").cloned().unwrap_or_default();
+        let body = match r.seq {
+            0 => serde_json::json!({"promptFeedback": {"blockReason": format!("blocked for {echoed}")}}),
+            _ => {
+                serde_json::json!({"candidates": [{"content": {"parts": [{"text": " "}]}, "finishReason": format!("KEY {echoed}")}]})
+            }
+        };
+        MockReply { status: 200, headers: Vec::new(), body: body.to_string(), delay: Duration::ZERO }
+    });
+    let (outcomes, report) = gemini_runner(&server, RunOptions::default())
+        .run_collect(vec![synthetic_chunk(0, 1, 32, 32), synthetic_chunk(1, 1, 32, 32)]);
+    let prefix = &GEMINI_KEY[..10];
+    for o in &outcomes {
+        let reason = &o.result.as_ref().unwrap_err().reason;
+        assert!(!reason.contains(prefix) && reason.contains("***"), "{reason}");
+    }
+    let report_json = serde_json::to_string(&report).unwrap();
+    assert!(!report_json.contains(prefix), "{report_json}");
+
+    let server = MockServer::start(ServerSpec::openai("m", Some(OPENAI_KEY)), |r| {
+        let echoed = r.headers.get("authorization").cloned().unwrap_or_default();
+        if r.seq == 0 {
+            let body = serde_json::json!({"choices": [{"index": 0, "message": {"role": "assistant", "content": null, "refusal": format!("not with {echoed}")}, "finish_reason": "stop"}]});
+            MockReply { status: 200, headers: Vec::new(), body: body.to_string(), delay: Duration::ZERO }
+        } else {
+            // The key straddles the 500th character of the body the error keeps.
+            let pad = "x".repeat(480);
+            MockReply {
+                status: 401,
+                headers: Vec::new(),
+                body: format!("{pad}{echoed} and more"),
+                delay: Duration::ZERO,
+            }
+        }
+    });
+    let cfg = resolve("openai", &server.base_url, Some("m"), &[("OPENAI_API_KEY", OPENAI_KEY)], |_| {});
+    let (outcomes, report) = runner(&cfg, RunOptions::default())
+        .run_collect(vec![synthetic_chunk(0, 1, 32, 32), synthetic_chunk(1, 1, 32, 32)]);
+    let prefix = &OPENAI_KEY[..8];
+    for o in &outcomes {
+        let reason = &o.result.as_ref().unwrap_err().reason;
+        assert!(!reason.contains(prefix), "{reason}");
+    }
+    assert!(!serde_json::to_string(&report).unwrap().contains(prefix));
+}
+
+#[test]
 fn openai_with_key_sends_bearer_and_json_schema() {
     let server = MockServer::start(ServerSpec::openai("gpt-4o-mini", Some(OPENAI_KEY)), |r| {
         MockReply::ok(Api::OpenAi, &answer(r.frame_names.len(), "oa"))

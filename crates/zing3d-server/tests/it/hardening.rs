@@ -1,0 +1,80 @@
+//! Regression tests of the second hardening round (issue 22), each named after the defect it covers.
+
+use serde_json::json;
+
+use crate::client::Client;
+use crate::{config, living_room, start};
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_second_server_on_one_store_is_refused_and_the_first_goes_on() {
+    // Item 1: a second `zing3d serve` on the same store resumed the first one's sessions, failed to
+    // bind, and left a session stuck for good.
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let store = tmp.path().join("store");
+    let first = start(config(&store)).await;
+    let client = Client::new(first.addr, None);
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(3), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    assert_eq!(client.post_frame(&id, &d.load(0).unwrap(), None).await.0, 200);
+
+    // On another port: the store is refused, naming its owner.
+    let e = zing3d_server::start(config(&store)).await.expect_err("a second owner is refused");
+    let text = e.to_string();
+    assert!(text.contains("in use by another zing3d process") && text.contains("one owner"), "{text}");
+    // On the first one's port: it cannot bind, and touches nothing before it tries.
+    let mut same_port = config(&store);
+    same_port.port = first.addr.port();
+    let e = zing3d_server::start(same_port).await.expect_err("the port is taken");
+    assert!(e.to_string().contains(&first.addr.port().to_string()), "{e}");
+
+    // The first server's session goes on.
+    let (status, v) = client.post_frame(&id, &d.load(1).unwrap(), None).await;
+    assert_eq!(status, 200, "{v}");
+    let (_, v) = client.get(&format!("/api/v1/sessions/{id}")).await;
+    assert_eq!((v["state"].as_str(), v["frames_received"].as_u64()), (Some("streaming"), Some(2)), "{v}");
+    assert_eq!(v["failures"], json!([]), "{v}");
+    first.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn graph_with_if_none_match_of_its_etag_answers_304() {
+    // Item 3: `GET .../graph` with `If-None-Match` equal to the ETag it sent answered 200.
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let server = start(config(&tmp.path().join("store"))).await;
+    let client = Client::new(server.addr, None);
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(1), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    let url = format!("{}/api/v1/sessions/{id}/graph", client.base);
+    let get = |tag: Option<&str>, clouds: bool| {
+        let mut r = client.http.get(if clouds { format!("{url}?clouds=true") } else { url.clone() });
+        if let Some(t) = tag {
+            r = r.header("if-none-match", t);
+        }
+        r.send()
+    };
+    let first = get(None, false).await.unwrap();
+    assert_eq!(first.status(), 200);
+    let etag = first.headers()["etag"].to_str().unwrap().to_owned();
+    let again = get(Some(&etag), false).await.unwrap();
+    assert_eq!(again.status(), 304);
+    assert_eq!(again.headers()["etag"].to_str().unwrap(), etag);
+    assert!(again.bytes().await.unwrap().is_empty());
+    // A list holding it, a weak form of it, and `*` match; another version does not.
+    for tag in [format!("\"x\", {etag}"), format!("W/{etag}"), "*".to_string()] {
+        assert_eq!(get(Some(&tag), false).await.unwrap().status(), 304, "{tag}");
+    }
+    assert_eq!(get(Some("\"999\""), false).await.unwrap().status(), 200);
+    // The graph with clouds is another representation, with its own tag.
+    let with_clouds = get(Some(&etag), true).await.unwrap();
+    assert_eq!(with_clouds.status(), 200);
+    let clouds_tag = with_clouds.headers()["etag"].to_str().unwrap().to_owned();
+    assert_ne!(clouds_tag, etag);
+    assert_eq!(get(Some(&clouds_tag), true).await.unwrap().status(), 304);
+    server.stop().await;
+}
