@@ -52,6 +52,10 @@ pub struct ServeArgs {
     /// The one browser origin allowed to call the API cross-origin (default: none).
     #[arg(long)]
     pub cors_origin: Option<String>,
+    /// A host name the server answers to besides loopback names and the bound address, when it has
+    /// no token (repeatable): e.g. a name in /etc/hosts for this machine.
+    #[arg(long = "allow-host", value_name = "NAME")]
+    pub allow_hosts: Vec<String>,
     /// With `--vlm sim`: noise of the simulated answers (dataset sessions of synthetic scenes).
     #[arg(long, default_value_t = 1.0)]
     pub sim_noise: f64,
@@ -86,6 +90,7 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     config.mapping = mapping;
     config.datasets_root = args.datasets.clone();
     config.cors_origin = args.cors_origin.clone();
+    config.allowed_hosts = args.allow_hosts.clone();
     config.limits.max_frame_bytes = args.max_frame_mb.saturating_mul(1 << 20);
     config.limits.image.max_dimension = args.max_image_dimension;
     config.limits.rate_per_s = args.rate_limit;

@@ -85,6 +85,7 @@ pub fn router(service: Arc<Service>) -> Router {
         .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::early_limit))
         .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::auth))
         .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::rate_limit))
+        .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::same_site))
         .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::cors))
         .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::json_errors))
         .with_state(service)

@@ -89,6 +89,68 @@ pub(crate) async fn auth(State(service): State<Arc<Service>>, req: Request, next
     next.run(req).await
 }
 
+/// The host part of a `Host` header value (`name:port`, `[v6]:port`, `name`), lower case.
+fn host_name(host: &str) -> String {
+    let host = host.trim();
+    let name =
+        if let Some(rest) = host.strip_prefix('[') {
+            rest.split(']').next().unwrap_or_default()
+        } else {
+            host.rsplit_once(':').map_or(host, |(name, port)| {
+                if port.chars().all(|c| c.is_ascii_digit()) { name } else { host }
+            })
+        };
+    name.to_ascii_lowercase()
+}
+
+/// Whether a server with no token answers to `Host: host`: loopback names and addresses, the bound
+/// address, and the configured [`crate::ServerConfig::allowed_hosts`]. Anything else is a page of
+/// another site reaching this server through a name it resolved to loopback (DNS rebinding).
+fn host_allowed(host: &str, config: &crate::ServerConfig) -> bool {
+    let name = host_name(host);
+    let loopback = name == "localhost"
+        || name.ends_with(".localhost")
+        || name.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback());
+    loopback
+        || name.parse::<IpAddr>().is_ok_and(|ip| ip == config.bind)
+        || config.allowed_hosts.iter().any(|h| h.eq_ignore_ascii_case(&name))
+}
+
+/// Refuses what another site's page could do with this server: without a token, requests whose `Host`
+/// is not this server's (403); and writes (any method but GET, HEAD, OPTIONS) whose `Origin` is
+/// neither this server's own (`http://` + the request's `Host`) nor the allowed CORS origin (403), a
+/// `text/plain` form post from a foreign page among them.
+pub(crate) async fn same_site(State(service): State<Arc<Service>>, req: Request, next: Next) -> Response {
+    let config = service.config();
+    let host = req.headers().get(header::HOST).and_then(|v| v.to_str().ok()).map(str::to_owned);
+    if config.token.is_none()
+        && let Some(h) = &host
+        && !host_allowed(h, config)
+    {
+        return ApiError::forbidden(format!(
+            "this server does not answer to the host name {:?} (without a token it answers to loopback names and its address; see --allow-host)",
+            host_name(h)
+        ))
+        .into_response();
+    }
+    let write = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
+    if write && let Some(origin) = req.headers().get(header::ORIGIN) {
+        let origin = origin.to_str().unwrap_or("null");
+        let own = host.as_deref().is_some_and(|h| {
+            origin.eq_ignore_ascii_case(&format!("http://{h}"))
+                || origin.eq_ignore_ascii_case(&format!("https://{h}"))
+        });
+        let allowed = config.cors_origin.as_deref().is_some_and(|a| a == origin);
+        if !(own || allowed) {
+            return ApiError::forbidden(format!(
+                "a write from the page of another origin ({origin}) is refused (see --cors-origin)"
+            ))
+            .into_response();
+        }
+    }
+    next.run(req).await
+}
+
 /// The per-client rate limit (`/healthz` is exempt, so probes never fail because of load).
 pub(crate) async fn rate_limit(
     State(service): State<Arc<Service>>,
@@ -216,6 +278,32 @@ pub(crate) async fn json_errors(State(service): State<Arc<Service>>, req: Reques
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn loopback_names_the_bound_address_and_allowed_hosts_are_this_servers_and_others_are_not() {
+        let vlm = zing3d_vlm::VlmConfig::default()
+            .resolve(&zing3d_vlm::VlmOverrides { backend: Some("sim".into()), ..Default::default() })
+            .unwrap();
+        let mut c = crate::ServerConfig::new(vlm);
+        for h in ["127.0.0.1:8080", "localhost", "LOCALHOST:1", "[::1]:8080", "127.1.2.3", "app.localhost:9"]
+        {
+            assert!(host_allowed(h, &c), "{h}");
+        }
+        for h in [
+            "attacker.example",
+            "attacker.example:8080",
+            "10.0.0.5:8080",
+            "localhost.attacker.example",
+            "[::2]:80",
+        ] {
+            assert!(!host_allowed(h, &c), "{h}");
+        }
+        c.bind = "10.0.0.5".parse().unwrap();
+        c.allowed_hosts = vec!["Robot.lan".into()];
+        assert!(host_allowed("10.0.0.5:8080", &c) && host_allowed("robot.lan:8080", &c));
+        assert_eq!(host_name("[::1]:80"), "::1");
+        assert_eq!(host_name("Example.COM"), "example.com");
+    }
 
     #[test]
     fn the_bucket_refills_at_its_rate_and_caps_at_its_burst() {

@@ -176,6 +176,9 @@ pub struct ServerConfig {
     pub limits: ServiceLimits,
     /// The one origin allowed to call the API from a browser page of another origin (none: no CORS).
     pub cors_origin: Option<String>,
+    /// Host names (the `Host` header's, without the port) served besides loopback ones and the bound
+    /// address, when the server has no token (see `docs/serve.md`, DNS rebinding).
+    pub allowed_hosts: Vec<String>,
 }
 
 impl std::fmt::Debug for ServerConfig {
@@ -190,6 +193,7 @@ impl std::fmt::Debug for ServerConfig {
             .field("datasets_root", &self.datasets_root)
             .field("limits", &self.limits)
             .field("cors_origin", &self.cors_origin)
+            .field("allowed_hosts", &self.allowed_hosts)
             .finish_non_exhaustive()
     }
 }
@@ -210,6 +214,7 @@ impl ServerConfig {
             datasets_root: None,
             limits: ServiceLimits::default(),
             cors_origin: None,
+            allowed_hosts: Vec::new(),
         }
     }
 

@@ -78,3 +78,48 @@ async fn graph_with_if_none_match_of_its_etag_answers_304() {
     assert_eq!(get(Some(&clouds_tag), true).await.unwrap().status(), 304);
     server.stop().await;
 }
+
+/// One raw HTTP/1.1 request; the status.
+fn raw_status(addr: std::net::SocketAddr, request: &str) -> u16 {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(std::time::Duration::from_secs(10))).unwrap();
+    s.write_all(request.as_bytes()).unwrap();
+    let mut buf = Vec::new();
+    let _ = s.read_to_end(&mut buf);
+    String::from_utf8_lossy(&buf).split_whitespace().nth(1).and_then(|c| c.parse().ok()).unwrap_or(0)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_foreign_host_and_a_cross_site_write_are_refused() {
+    // Item 17: on the default (loopback, no token), `Host: attacker.example` was served (DNS
+    // rebinding), and a cross-site `text/plain` POST to `finish` with a foreign Origin was accepted.
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let server = start(config(&tmp.path().join("store"))).await;
+    let addr = server.addr;
+    let client = Client::new(addr, None);
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(1), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    let status = tokio::task::spawn_blocking(move || {
+        let get = |host: &str| raw_status(addr, &format!("GET /api/v1/sessions HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"));
+        let finish = |origin: &str| {
+            raw_status(addr, &format!(
+                "POST /api/v1/sessions/{id}/finish HTTP/1.1\r\nHost: {addr}\r\nOrigin: {origin}\r\nContent-Type: text/plain\r\nContent-Length: 2\r\nConnection: close\r\n\r\nhi"
+            ))
+        };
+        (get("attacker.example"), get("attacker.example:8080"), get(&addr.to_string()), get("localhost"),
+         finish("http://attacker.example"), finish("null"), finish(&format!("http://{addr}")))
+    })
+    .await
+    .unwrap();
+    assert_eq!(status.0, 403, "a foreign host name");
+    assert_eq!(status.1, 403, "a foreign host name with a port");
+    assert_eq!((status.2, status.3), (200, 200), "this server's address and a loopback name");
+    assert_eq!((status.4, status.5), (403, 403), "cross-site writes");
+    // The page the server itself serves writes from its own origin.
+    assert!(status.6 == 202 || status.6 == 200, "a write from the server's own page: {}", status.6);
+    server.stop().await;
+}
