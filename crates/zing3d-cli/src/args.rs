@@ -104,6 +104,10 @@ pub struct VlmArgs {
     /// Largest HTTP response body read, bytes (config `transport.max_response_bytes`, default 32 MiB).
     #[arg(long)]
     pub max_response_bytes: Option<u64>,
+    /// Accept answers that name none of the chunk's frames (recorded for other frames), reading their
+    /// boxes by position (config `limits.accept_foreign_frames`; refused by default).
+    #[arg(long)]
+    pub accept_foreign_answers: bool,
 }
 
 impl VlmArgs {
@@ -133,6 +137,9 @@ impl VlmArgs {
         }
         if let Some(n) = self.max_response_bytes {
             file.transport.max_response_bytes = n;
+        }
+        if self.accept_foreign_answers {
+            file.limits.accept_foreign_frames = true;
         }
         Ok(file.resolve(&overrides)?)
     }

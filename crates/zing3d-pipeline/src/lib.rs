@@ -286,20 +286,75 @@ pub struct Checkpoint {
 /// does not load.
 pub fn parse_checkpoint_at(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
     let bad = |message: String| PipelineError::Checkpoint { path: path.to_path_buf(), message };
+    let checked = verify_checksum(bytes).map_err(bad)?;
     let c: CheckpointFile = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
     if c.format != CHECKPOINT_FORMAT {
         return Err(bad(format!("format {:?}, expected {CHECKPOINT_FORMAT:?}", c.format)));
     }
-    if c.version != CHECKPOINT_VERSION {
+    let readable = c.version == CHECKPOINT_VERSION || c.version == UNCHECKED_CHECKPOINT_VERSION;
+    if !readable {
         return Err(bad(format!(
-            "format version {}, this zing3d reads version {CHECKPOINT_VERSION}: it cannot be resumed; \
+            "format version {}, this zing3d reads versions {UNCHECKED_CHECKPOINT_VERSION} and {CHECKPOINT_VERSION}: it cannot be resumed; \
              run without --resume (or in another --out) to start afresh",
             c.version
         )));
     }
+    if c.version == CHECKPOINT_VERSION && !checked {
+        return Err(bad(format!(
+            "it has no checksum ({CHECKSUM_KEY}), which version {CHECKPOINT_VERSION} ends with: it was cut or edited"
+        )));
+    }
     let run = c.run.ok_or_else(|| bad("no run settings recorded".into()))?;
-    let graph = SceneGraph::from_json_str(&c.graph.to_string())?;
+    let graph =
+        SceneGraph::from_json_str(&c.graph.to_string()).map_err(|e| bad(format!("its graph: {e}")))?;
     Ok(Checkpoint { run, graph, state: c.state, chunks: c.chunks })
+}
+
+/// The last key of a checkpoint: `"crc32:XXXXXXXX"`, the CRC-32 of the file's bytes before
+/// `,"checksum":` with the closing `}` (the checkpoint without it). A flipped bit or a hand edit
+/// anywhere shows.
+pub const CHECKSUM_KEY: &str = "checksum";
+
+/// The checkpoint version written before checksums, still resumed.
+const UNCHECKED_CHECKPOINT_VERSION: u32 = 2;
+
+fn checksum_of(body: &[u8]) -> String {
+    format!("crc32:{:08x}", crc32fast::hash(body))
+}
+
+/// Appends the checksum of a serialized JSON object as its last key.
+fn with_checksum(mut body: Vec<u8>) -> Vec<u8> {
+    let sum = checksum_of(&body);
+    if body.last() == Some(&b'}') {
+        body.pop();
+        body.extend_from_slice(format!(",\"{CHECKSUM_KEY}\":\"{sum}\"}}").as_bytes());
+    }
+    body
+}
+
+/// Whether the bytes end with a checksum (`Ok(false)`: none), and that it matches.
+fn verify_checksum(bytes: &[u8]) -> std::result::Result<bool, String> {
+    let marker = format!(",\"{CHECKSUM_KEY}\":\"");
+    let tail_len = marker.len() + "crc32:".len() + 8 + 2;
+    if bytes.len() < tail_len || !bytes.ends_with(b"\"}") {
+        return Ok(false);
+    }
+    let at = bytes.len() - tail_len;
+    if !bytes[at..].starts_with(marker.as_bytes()) {
+        return Ok(false);
+    }
+    let stored = String::from_utf8_lossy(&bytes[at + marker.len()..bytes.len() - 2]).into_owned();
+    let mut body = bytes[..at].to_vec();
+    body.push(b'}');
+    let computed = checksum_of(&body);
+    if stored == computed {
+        Ok(true)
+    } else {
+        Err(format!(
+            "its checksum does not match its content ({stored} recorded, {computed} computed): the file was damaged or edited; \
+             run without --resume (or in another --out) to start afresh"
+        ))
+    }
 }
 
 /// Reads a checkpoint's bytes, as [`parse_checkpoint_at`] with the name `checkpoint.json`.
@@ -350,7 +405,7 @@ fn save_checkpoint(path: &Path, run: &RunIdentity, mapper: &Mapper, chunks: &[Ch
     };
     let bytes = serde_json::to_vec(&c)
         .map_err(|e| PipelineError::Checkpoint { path: path.to_path_buf(), message: e.to_string() })?;
-    write_atomic(path, &bytes)
+    write_atomic(path, &with_checksum(bytes))
 }
 
 /// The VLM request of chunk `chunk_index`: its frames' names and colour images.

@@ -12,8 +12,9 @@ pub const RUN_REPORT_FORMAT: &str = "zing3d-run-report";
 pub const RUN_REPORT_VERSION: u32 = 1;
 /// Format name of `checkpoint.json`.
 pub const CHECKPOINT_FORMAT: &str = "zing3d-checkpoint";
-/// Version of `checkpoint.json`: 2 records the run's settings ([`crate::RunIdentity`]).
-pub const CHECKPOINT_VERSION: u32 = 2;
+/// Version of `checkpoint.json`: 2 records the run's settings ([`crate::RunIdentity`]); 3 ends with a
+/// checksum of everything before it ([`crate::CHECKSUM_KEY`]). Version 2 checkpoints still resume.
+pub const CHECKPOINT_VERSION: u32 = 3;
 
 /// One chunk of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -39,6 +39,11 @@ pub use error::{QueryError, Result};
 pub use map::{Cell, OccupancyMap};
 pub use vlm::{answer_with_vlm, answer_with_vlm_cached, graph_text};
 
+/// The largest robot radius a query takes, metres (a robot of a room's size plans nothing).
+pub const MAX_ROBOT_RADIUS_M: f64 = 5.0;
+/// The largest search distance a query takes (target from the goal, start from the pose), metres.
+pub const MAX_DISTANCE_M: f64 = 100.0;
+
 /// Settings of a query.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -262,12 +267,13 @@ pub(crate) fn answer_inner(
     forced: Option<Chosen>,
 ) -> Result<QueryResult> {
     // Written so that NaN fails too (a NaN radius used to pass `< 0.0` and inflate nothing).
-    let radius_ok = options.robot_radius_m.is_finite() && options.robot_radius_m >= 0.0;
-    let target_ok = options.target_max_m.is_finite() && options.target_max_m > 0.0;
-    if !(radius_ok && target_ok) {
+    let radius_ok = (0.0..=MAX_ROBOT_RADIUS_M).contains(&options.robot_radius_m);
+    let target_ok = options.target_max_m > 0.0 && options.target_max_m <= MAX_DISTANCE_M;
+    let search_ok = (0.0..=MAX_DISTANCE_M).contains(&options.start_search_m);
+    if !(radius_ok && target_ok && search_ok) {
         return Err(QueryError::InvalidArgument(format!(
-            "robot_radius_m must be a finite number >= 0 (got {}) and target_max_m one > 0 (got {})",
-            options.robot_radius_m, options.target_max_m
+            "robot_radius_m must be 0 to {MAX_ROBOT_RADIUS_M} m (got {}), target_max_m above 0 and at most {MAX_DISTANCE_M} m (got {}), start_search_m 0 to {MAX_DISTANCE_M} m (got {})",
+            options.robot_radius_m, options.target_max_m, options.start_search_m
         )));
     }
     let room_types: Vec<String> = graph.rooms().map(|(_, r)| r.room_type.clone()).collect();
@@ -630,9 +636,15 @@ mod tests {
     #[test]
     fn a_nan_robot_radius_is_refused() {
         let graph = zing3d_graph::SceneGraph::new(zing3d_graph::GraphConfig::default()).expect("graph");
-        for (radius, target) in
-            [(f64::NAN, 1.0), (-0.1, 1.0), (0.2, f64::NAN), (0.2, 0.0), (f64::INFINITY, 1.0)]
-        {
+        for (radius, target) in [
+            (f64::NAN, 1.0),
+            (-0.1, 1.0),
+            (0.2, f64::NAN),
+            (0.2, 0.0),
+            (f64::INFINITY, 1.0),
+            (1e9, 1.0),
+            (0.2, 1e9),
+        ] {
             let options =
                 QueryOptions { robot_radius_m: radius, target_max_m: target, ..QueryOptions::default() };
             let err = answer(&graph, None, "go near the sofa", None, &options).expect_err("refused");

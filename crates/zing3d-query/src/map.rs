@@ -145,30 +145,14 @@ impl OccupancyMap {
     /// The map with every free cell within `radius_m` of an obstacle made an obstacle: where a robot of
     /// that radius can stand.
     pub fn inflated(&self, radius_m: f64) -> Self {
-        let r = (radius_m / self.resolution_m).ceil() as i64;
         let mut out = self.clone();
-        for j in 0..self.height as i64 {
-            for i in 0..self.width as i64 {
-                if self.cells[j as usize * self.width + i as usize] != Cell::Free {
-                    continue;
-                }
-                let blocked = (-r..=r).any(|dj| {
-                    (-r..=r).any(|di| {
-                        (di * di + dj * dj) as f64 * self.resolution_m * self.resolution_m
-                            <= radius_m * radius_m
-                            && {
-                                let (x, y) = (i + di, j + dj);
-                                x >= 0
-                                    && y >= 0
-                                    && (x as usize) < self.width
-                                    && (y as usize) < self.height
-                                    && self.cells[y as usize * self.width + x as usize] == Cell::Occupied
-                            }
-                    })
-                });
-                if blocked {
-                    out.cells[j as usize * self.width + i as usize] = Cell::Occupied;
-                }
+        // Squared distances (cells) to the nearest occupied cell, by the exact Euclidean distance
+        // transform: linear in the cells whatever the radius (a window per cell would not be).
+        let d2 = squared_distances(self.width, self.height, |i| self.cells[i] == Cell::Occupied);
+        let limit = (radius_m / self.resolution_m).powi(2);
+        for (i, c) in out.cells.iter_mut().enumerate() {
+            if *c == Cell::Free && d2[i] <= limit {
+                *c = Cell::Occupied;
             }
         }
         out
@@ -176,7 +160,8 @@ impl OccupancyMap {
 
     /// The free cell nearest `cell` (itself if free), searching up to `max_m` away.
     pub fn nearest_free(&self, cell: CellIndex, max_m: f64) -> Option<CellIndex> {
-        let r = (max_m / self.resolution_m).ceil() as i64;
+        // No farther than across the map (w + h is more than its diagonal), so that r * r fits.
+        let r = (max_m / self.resolution_m).ceil().clamp(0.0, (self.width + self.height) as f64) as i64;
         let mut best: Option<(i64, CellIndex)> = None;
         for (c, d) in self.cells_around(cell, r) {
             if self.get(c) == Cell::Free && d <= r * r && best.is_none_or(|(bd, _)| d < bd) {
@@ -189,6 +174,8 @@ impl OccupancyMap {
     /// The map's cells within `k` cells of `centre` along both axes (a square), row by row, each with
     /// its squared offset in cells.
     pub fn cells_around(&self, centre: CellIndex, k: i64) -> impl Iterator<Item = (CellIndex, i64)> + '_ {
+        // Beyond the map there is nothing to find: a radius wider than it visits it once.
+        let k = k.min(self.width.max(self.height) as i64);
         (-k..=k).flat_map(move |dj| {
             (-k..=k).filter_map(move |di| {
                 let (x, y) = (centre.0 as i64 + di, centre.1 as i64 + dj);
@@ -356,15 +343,30 @@ impl OccupancyMap {
         };
         let resolution_m: f64 = field("resolution")
             .and_then(|v| v.parse().ok())
-            .filter(|r: &f64| r.is_finite() && *r > 0.0)
-            .ok_or_else(|| bad("yaml", "no positive resolution".into()))?;
+            .filter(|r: &f64| (MIN_RESOLUTION_M..=MAX_RESOLUTION_M).contains(r))
+            .ok_or_else(|| {
+                bad("yaml", format!("no resolution of {MIN_RESOLUTION_M} to {MAX_RESOLUTION_M} m per cell"))
+            })?;
         let origin = field("origin").map(|v| numbers(&v)).unwrap_or_default();
         if origin.len() < 2 {
             return Err(bad("yaml", "origin needs [x, y, yaw]".into()));
         }
+        if !origin.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORDINATE_M) {
+            return Err(bad("yaml", format!("origin {origin:?} is not finite within {MAX_COORDINATE_M} m")));
+        }
         let up =
             field("zing3d_up").map(|v| numbers(&v)).filter(|u| u.len() == 3).unwrap_or(vec![0.0, 0.0, 1.0]);
-        let floor_m = field("zing3d_floor_m").and_then(|v| v.parse().ok()).unwrap_or(0.0);
+        let up_norm = up.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(up_norm.is_finite() && up_norm > 0.0) {
+            return Err(bad("yaml", format!("zing3d_up {up:?} is not a direction")));
+        }
+        let floor_m: f64 = field("zing3d_floor_m").and_then(|v| v.parse().ok()).unwrap_or(0.0);
+        if !(floor_m.is_finite() && floor_m.abs() <= MAX_COORDINATE_M) {
+            return Err(bad(
+                "yaml",
+                format!("zing3d_floor_m {floor_m} is not finite within {MAX_COORDINATE_M} m"),
+            ));
+        }
         let mut bytes = Vec::new();
         pgm.take(MAX_CELLS as u64 + 1024).read_to_end(&mut bytes)?;
         let (width, height, data) = parse_pgm(&bytes).map_err(|m| bad("pgm", m))?;
@@ -398,6 +400,77 @@ pub const UNKNOWN_COST: u64 = 2;
 
 /// The largest map read or built, cells (100 x 100 m at 5 cm).
 const MAX_CELLS: usize = 4_000_000;
+/// The finest map resolution read, metres per cell.
+pub const MIN_RESOLUTION_M: f64 = 0.001;
+/// The coarsest map resolution read, metres per cell.
+pub const MAX_RESOLUTION_M: f64 = 100.0;
+/// Map coordinates (origin, floor height) beyond this are refused, metres.
+pub const MAX_COORDINATE_M: f64 = 1.0e6;
+
+/// Squared Euclidean distances, in cells, from every cell of a `width x height` grid to the nearest
+/// cell where `site` holds (infinite where there is none): the two-pass exact transform of
+/// Felzenszwalb and Huttenlocher (2012), linear in the cells.
+fn squared_distances(width: usize, height: usize, site: impl Fn(usize) -> bool) -> Vec<f64> {
+    let mut d: Vec<f64> = (0..width * height).map(|i| if site(i) { 0.0 } else { f64::INFINITY }).collect();
+    let mut line = Vec::new();
+    let mut out = Vec::new();
+    for x in 0..width {
+        line.clear();
+        line.extend((0..height).map(|y| d[y * width + x]));
+        lower_envelope(&line, &mut out);
+        for y in 0..height {
+            d[y * width + x] = out[y];
+        }
+    }
+    for y in 0..height {
+        line.clear();
+        line.extend_from_slice(&d[y * width..(y + 1) * width]);
+        lower_envelope(&line, &mut out);
+        d[y * width..(y + 1) * width].copy_from_slice(&out);
+    }
+    d
+}
+
+/// One dimension of [`squared_distances`]: `out[q] = min_p (q - p)^2 + f[p]`.
+fn lower_envelope(f: &[f64], out: &mut Vec<f64>) {
+    let n = f.len();
+    out.clear();
+    out.resize(n, f64::INFINITY);
+    // Parabolas of the finite samples, and where each starts to be the lowest.
+    let mut v: Vec<usize> = Vec::with_capacity(n);
+    let mut z: Vec<f64> = Vec::with_capacity(n + 1);
+    for q in (0..n).filter(|&q| f[q].is_finite()) {
+        let fq = f[q] + (q * q) as f64;
+        loop {
+            let Some(&p) = v.last() else {
+                v.push(q);
+                z.push(f64::NEG_INFINITY);
+                break;
+            };
+            let s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+            if s <= *z.last().unwrap_or(&f64::NEG_INFINITY) {
+                v.pop();
+                z.pop();
+            } else {
+                v.push(q);
+                z.push(s);
+                break;
+            }
+        }
+    }
+    if v.is_empty() {
+        return;
+    }
+    let mut k = 0;
+    for (q, o) in out.iter_mut().enumerate() {
+        while k + 1 < v.len() && z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let p = v[k];
+        let dq = q as f64 - p as f64;
+        *o = dq * dq + f[p];
+    }
+}
 
 /// Width, height and pixels of an 8-bit binary PGM (comments allowed in the header).
 fn parse_pgm(bytes: &[u8]) -> std::result::Result<(usize, usize, &[u8]), String> {
@@ -508,5 +581,66 @@ mod tests {
         assert!(OccupancyMap::read(&yaml, &pgm[..pgm.len() - 5]).is_err());
         assert!(OccupancyMap::read("resolution: -1\norigin: [0, 0, 0]", &pgm[..]).is_err());
         assert!(OccupancyMap::read(&yaml, &b"P2\n1 1\n255\n0"[..]).is_err());
+    }
+
+    #[test]
+    fn inflation_by_the_distance_transform_is_the_disk_of_the_radius() {
+        // The window test the distance transform replaced, on a room with a wall and scattered cells.
+        let mut m = room();
+        for k in 0..40usize {
+            let (i, j) = ((k * 17) % m.width, (k * 11) % m.height);
+            m.cells[j * m.width + i] = if k % 3 == 0 { Cell::Unknown } else { Cell::Occupied };
+        }
+        for radius in [0.0, 0.05, 0.1, 0.15, 0.26, 0.4, 1.0] {
+            let fast = m.inflated(radius);
+            let r = (radius / m.resolution_m).ceil() as i64;
+            for j in 0..m.height as i64 {
+                for i in 0..m.width as i64 {
+                    let c = m.cells[j as usize * m.width + i as usize];
+                    let near = (-r..=r).any(|dj| {
+                        (-r..=r).any(|di| {
+                            let (x, y) = (i + di, j + dj);
+                            (di * di + dj * dj) as f64 * m.resolution_m * m.resolution_m <= radius * radius
+                                && x >= 0
+                                && y >= 0
+                                && (x as usize) < m.width
+                                && (y as usize) < m.height
+                                && m.cells[y as usize * m.width + x as usize] == Cell::Occupied
+                        })
+                    });
+                    let expected = if c == Cell::Free && near { Cell::Occupied } else { c };
+                    assert_eq!(
+                        fast.cells[j as usize * m.width + i as usize],
+                        expected,
+                        "radius {radius} at {i},{j}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_huge_radius_or_a_tiny_resolution_is_refused_or_bounded_not_hung() {
+        // Issue 22, item 21: `--robot-radius=1e9` and `resolution: 1e-300` never returned; a NaN
+        // origin was accepted.
+        let m = room();
+        let started = std::time::Instant::now();
+        let all = m.inflated(1e9);
+        assert!(all.cells.iter().all(|c| *c != Cell::Free), "nothing is free for a robot that large");
+        assert_eq!(m.cells_around((5, 5), i64::MAX / 4).count(), m.width * m.height);
+        assert!(m.nearest_free((0, 0), 1e12).is_some());
+        assert!(started.elapsed().as_secs() < 5, "{:?}", started.elapsed());
+        let mut pgm = Vec::new();
+        m.write_pgm(&mut pgm).unwrap();
+        for (yaml, says) in [
+            ("resolution: 1e-300\norigin: [0, 0, 0]", "resolution"),
+            ("resolution: 0.1\norigin: [NaN, 0.6, 0.0]", "origin"),
+            ("resolution: 0.1\norigin: [0, 1e300, 0.0]", "origin"),
+            ("resolution: 0.1\norigin: [0, 0, 0]\nzing3d_up: [0, 0, 0]", "zing3d_up"),
+            ("resolution: 0.1\norigin: [0, 0, 0]\nzing3d_floor_m: inf", "zing3d_floor_m"),
+        ] {
+            let e = OccupancyMap::read(yaml, &pgm[..]).unwrap_err().to_string();
+            assert!(e.contains(says), "{yaml}: {e}");
+        }
     }
 }

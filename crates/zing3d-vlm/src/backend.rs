@@ -129,6 +129,14 @@ pub trait VlmBackend: Send + Sync + fmt::Debug {
         false
     }
 
+    /// Whether its answers were recorded for frames named in them (a replay), rather than made for
+    /// this request: one that names none of the request's frames is then refused unless
+    /// [`crate::AnswerLimits::accept_foreign_frames`]. A live model's frame names are labels it may
+    /// garble, and its boxes are read by position with a warning.
+    fn replays_recordings(&self) -> bool {
+        false
+    }
+
     /// Makes the call.
     fn call<'a>(&'a self, call: &'a VlmCall) -> BoxFuture<'a, Result<VlmReply>>;
 }

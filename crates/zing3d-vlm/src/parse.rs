@@ -45,6 +45,11 @@ pub struct AnswerLimits {
     pub max_label_chars: usize,
     /// Longest description, category or room type, characters (longer ones are cut).
     pub max_text_chars: usize,
+    /// Read the boxes of a replayed answer that names none of the request's frames by position (with
+    /// a warning). Off by default: such an answer was recorded for other frames (a replay of another
+    /// sequence, or of other frames of this one), and is refused. A live model's answers are always
+    /// read by position when their frame names do not match ([`crate::VlmBackend::replays_recordings`]).
+    pub accept_foreign_frames: bool,
 }
 
 impl Default for AnswerLimits {
@@ -58,6 +63,7 @@ impl Default for AnswerLimits {
             max_relations: 2000,
             max_label_chars: 120,
             max_text_chars: 1000,
+            accept_foreign_frames: false,
         }
     }
 }
@@ -255,11 +261,16 @@ pub fn parse_chunk_answer(text: &str, ctx: &ParseContext<'_>) -> Result<ChunkGra
                     }
                 ));
                 frame_map = Some(map);
-            } else {
+            } else if ctx.limits.accept_foreign_frames {
                 warnings.push(format!(
                     "answer lists frames {given:?}, none of which the request had ({:?}); boxes read by position",
                     ctx.frame_names
                 ));
+            } else {
+                return Err(Error::AnswerInvalid(format!(
+                    "the answer is for frames {given:?}, none of which this chunk has ({:?}): an answer recorded for other frames is refused (`--accept-foreign-answers`, or `limits.accept_foreign_frames`, reads its boxes by position)",
+                    ctx.frame_names
+                )));
             }
         }
     }
@@ -751,6 +762,20 @@ mod tests {
         // The table was only on 00001: no box left, dropped.
         assert!(g.objects.iter().all(|o| o.label != "table"));
         assert!(g.warnings.iter().any(|w| w.contains("matched by frame name")), "{:?}", g.warnings);
+    }
+
+    #[test]
+    fn answers_recorded_for_other_frames_are_an_error_unless_accepted() {
+        // Issue 22, items 6 and 18: answers of another sequence (or of chunk 0 replayed on frames 100
+        // on) were read by position with one warning among many, and the build exited 0.
+        let request = vec!["00100".to_string(), "00101".to_string(), "00102".to_string()];
+        let e = parse_with(GOOD, &request, AnswerLimits::default()).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("recorded for other frames") && text.contains("00100"), "{text}");
+        let accepted = AnswerLimits { accept_foreign_frames: true, ..AnswerLimits::default() };
+        let g = parse_with(GOOD, &request, accepted).unwrap();
+        assert!(!g.objects.is_empty());
+        assert!(g.warnings.iter().any(|w| w.contains("by position")), "{:?}", g.warnings);
     }
 
     #[test]

@@ -73,6 +73,10 @@ impl VlmBackend for ReplayBackend {
         false
     }
 
+    fn replays_recordings(&self) -> bool {
+        true
+    }
+
     fn call<'a>(&'a self, call: &'a VlmCall) -> BoxFuture<'a, Result<VlmReply>> {
         let result = self.answer_text(call.chunk_index).map(|text| VlmReply {
             text,

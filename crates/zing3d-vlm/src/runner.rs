@@ -400,13 +400,12 @@ async fn process_inner(
         response_schema: opts.structured_output.then(|| response_schema(backend.wants_masks())),
         feedback: None,
     };
-    let ctx = ParseContext {
-        chunk_index,
-        frame_names: &frame_names,
-        sizes: &sizes,
-        convention,
-        limits: opts.limits,
+    // Only a recording can be for other frames; a live model answered this request.
+    let limits = AnswerLimits {
+        accept_foreign_frames: opts.limits.accept_foreign_frames || !backend.replays_recordings(),
+        ..opts.limits
     };
+    let ctx = ParseContext { chunk_index, frame_names: &frame_names, sizes: &sizes, convention, limits };
     let cache = opts.cache.as_ref().filter(|_| backend.cacheable());
     let key = cache.map(|_| AnswerCache::key(backend, CHUNK_2DSG_PROMPT.version, &call));
     if let (Some(cache), Some(key)) = (cache, key.as_deref())

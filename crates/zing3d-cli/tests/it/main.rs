@@ -74,6 +74,26 @@ fn output_into_a_closed_pipe_ends_quietly_not_in_a_panic() {
 }
 
 #[test]
+fn replayed_answers_for_other_frames_are_an_error_unless_accepted() {
+    // Issue 22, items 6 and 18: `--start 100` replayed chunk 0's answer (recorded for frames 0 on) on
+    // other frames by position and exited 0.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["--start", "100", "--end", "149"];
+        args.extend_from_slice(extra);
+        build(&out, &args, &[])
+    };
+    let refused = run(&[]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("recorded for other frames"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&out);
+    let accepted = run(&["--accept-foreign-answers"]);
+    ok(&accepted);
+}
+
+#[test]
 fn fuse_writes_a_ply_that_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("cloud.ply");

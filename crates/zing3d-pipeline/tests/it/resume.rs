@@ -137,6 +137,49 @@ fn a_checkpoint_without_a_version_is_refused_with_a_clear_message() {
 }
 
 #[test]
+fn a_flipped_bit_in_the_checkpoint_is_refused_not_resumed() {
+    // Issue 22, item 20: `chunks_done` [0,1] -> [0,3] resumed silently (chunk 3 skipped, chunk 1
+    // applied twice), and a flipped digit of a cloud was accepted.
+    let dir = tempfile::tempdir().unwrap();
+    let icl = data_dir().join("icl_livingroom1");
+    let mut first = options(&icl, dir.path(), 10);
+    first.read.max_frames = Some(100);
+    zing3d_pipeline::build(&first, &mut |_| {}).unwrap();
+    let path = dir.path().join("checkpoint.json");
+    let good = std::fs::read(&path).unwrap();
+    let text = String::from_utf8(good.clone()).unwrap();
+    assert!(text.ends_with("\"}") && text.contains(",\"checksum\":\"crc32:"), "{}", &text[text.len() - 60..]);
+    let mut resume = options(&icl, dir.path(), 10);
+    resume.read.max_frames = Some(100);
+    resume.resume = true;
+    let done = text.find("\"chunks_done\":[0,1").expect("chunks_done in the state");
+    for (what, damaged) in [
+        ("chunks_done", text.replacen("\"chunks_done\":[0,1", "\"chunks_done\":[0,3", 1)),
+        ("a digit", {
+            let mut b = text.clone().into_bytes();
+            let i = (done + 200..b.len()).find(|&i| b[i].is_ascii_digit() && b[i] != b'7').unwrap();
+            b[i] = b'7';
+            String::from_utf8(b).unwrap()
+        }),
+    ] {
+        std::fs::write(&path, &damaged).unwrap();
+        let err = zing3d_pipeline::build(&resume, &mut |_| {}).unwrap_err().to_string();
+        assert!(err.contains("checksum does not match") && err.contains("checkpoint.json"), "{what}: {err}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), damaged, "{what}: nothing written over it");
+    }
+    // A checkpoint of version 2 (before checksums) still resumes.
+    let tail = text.rfind(",\"checksum\":").unwrap();
+    let v2 = format!("{}}}", &text[..tail]).replacen("\"version\":3", "\"version\":2", 1);
+    std::fs::write(&path, v2).unwrap();
+    let s = zing3d_pipeline::build(&resume, &mut |_| {}).unwrap();
+    assert_eq!(s.chunks_applied, 0);
+    // One without its checksum at version 3 was cut or edited.
+    std::fs::write(&path, format!("{}}}", &text[..tail])).unwrap();
+    let err = zing3d_pipeline::build(&resume, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains("no checksum"), "{err}");
+}
+
+#[test]
 fn failed_chunks_are_not_marked_done_and_are_retried_on_resume() {
     let dir = tempfile::tempdir().unwrap();
     let icl = data_dir().join("icl_livingroom1");
@@ -215,12 +258,14 @@ fn after_a_mapping_error_no_further_chunk_is_sent_to_the_vlm() {
     let dir = tempfile::tempdir().unwrap();
     let icl = data_dir().join("icl_livingroom1");
     let flaky = Flaky::failing_chunk(0);
-    // Every frame: 22 chunks. The reference answers the first 5 (boxes matched by frame name), chunk 0
-    // fails at first, and the 17 without an answer fail: 18 are left for a resume.
+    // Every frame: 22 chunks. The reference answers (recorded every 5th frame) answer the first 5, read
+    // by position as knowingly accepted, chunk 0 fails at first, and the 17 without an answer fail:
+    // 18 are left for a resume.
     let with_backend = |resume: bool| {
         let mut o = options(&icl, dir.path(), 10);
         o.read.stride = 1;
         o.vlm.settings.concurrency = 1;
+        o.vlm.settings.limits.accept_foreign_frames = true;
         o.resume = resume;
         o.backend = Some(Arc::clone(&flaky) as Arc<dyn VlmBackend>);
         o
@@ -232,6 +277,9 @@ fn after_a_mapping_error_no_further_chunk_is_sent_to_the_vlm() {
     let path = dir.path().join("checkpoint.json");
     let mut c: serde_json::Value = serde_json::from_str(&read(&path)).unwrap();
     c["graph"]["next_object_id"] = serde_json::json!(u32::MAX);
+    // An edit on purpose: written as a version 2 checkpoint, which has no checksum to break.
+    c["version"] = serde_json::json!(2);
+    c.as_object_mut().unwrap().remove("checksum");
     std::fs::write(&path, c.to_string()).unwrap();
     flaky.failing.store(false, Ordering::SeqCst);
     let before = flaky.calls.load(Ordering::SeqCst);
