@@ -95,7 +95,16 @@ pub fn run(args: &InspectArgs) -> Result<()> {
         if report.has_instances { ", instance ids" } else { "" }
     );
     println!("trajectory   {:.3} m", report.path_length_m);
-    println!("world up     [{:.3}, {:.3}, {:.3}]", up.x, up.y, up.z);
+    // `+ 0.0` turns -0 into 0, and a component that rounds to zero prints without its sign.
+    let fixed = |v: f64| {
+        let t = format!("{:.3}", v + 0.0);
+        if t.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+            t.trim_start_matches('-').to_owned()
+        } else {
+            t
+        }
+    };
+    println!("world up     [{}, {}, {}]", fixed(up.x), fixed(up.y), fixed(up.z));
     for w in &report.warnings {
         println!("warning      {w}");
     }

@@ -18,8 +18,8 @@ pub struct QueryArgs {
     pub query: String,
     /// The robot's position `x,y,z` in the graph's world frame (a fourth value, the yaw, is accepted
     /// and ignored: the path does not depend on it).
-    #[arg(long)]
-    pub pose: Option<String>,
+    #[arg(long, value_parser = parse_pose, allow_hyphen_values = true)]
+    pub pose: Option<Point3<f64>>,
     /// The traversability map (map.yaml, beside its map.pgm); default: the map graph.json names.
     #[arg(long)]
     pub map: Option<PathBuf>,
@@ -63,20 +63,7 @@ pub fn run(args: &QueryArgs) -> Result<()> {
         }
         None
     };
-    let pose = match &args.pose {
-        Some(p) => {
-            let v: Vec<f64> = p
-                .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<std::result::Result<_, _>>()
-                .with_context(|| format!("--pose {p:?}: expected x,y,z[,yaw_deg]"))?;
-            if !(3..=4).contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
-                bail!("--pose {p:?}: expected three or four finite numbers x,y,z[,yaw_deg]");
-            }
-            Some(Point3::new(v[0], v[1], v[2]))
-        }
-        None => None,
-    };
+    let pose = args.pose;
     let options =
         QueryOptions { max_kept: args.max, robot_radius_m: args.robot_radius, ..Default::default() };
     let offline = || zing3d_query::answer(&graph, map.as_ref(), &args.query, pose.as_ref(), &options);
@@ -130,6 +117,19 @@ pub fn run(args: &QueryArgs) -> Result<()> {
         print!("{}", result.summary());
     }
     Ok(())
+}
+
+/// `--pose x,y,z[,yaw_deg]`: three or four finite numbers (a malformed one is a usage error, exit 2).
+fn parse_pose(p: &str) -> std::result::Result<Point3<f64>, String> {
+    let v: Vec<f64> = p
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| format!("expected x,y,z[,yaw_deg]: {e}"))?;
+    if !(3..=4).contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("expected three or four finite numbers x,y,z[,yaw_deg], got {}", v.len()));
+    }
+    Ok(Point3::new(v[0], v[1], v[2]))
 }
 
 #[cfg(test)]

@@ -316,13 +316,13 @@ impl OccupancyMap {
         format!(
             "image: {image}\nmode: trinary\nresolution: {}\norigin: [{}, {}, 0.0]\nnegate: 0\n\
              occupied_thresh: 0.65\nfree_thresh: 0.196\nzing3d_up: [{}, {}, {}]\nzing3d_floor_m: {}\n",
-            self.resolution_m,
-            self.origin[0],
-            self.origin[1],
-            self.up[0],
-            self.up[1],
-            self.up[2],
-            self.floor_m
+            clean(self.resolution_m),
+            clean(self.origin[0]),
+            clean(self.origin[1]),
+            clean(self.up[0]),
+            clean(self.up[1]),
+            clean(self.up[2]),
+            clean(self.floor_m)
         )
     }
 
@@ -400,6 +400,13 @@ pub const UNKNOWN_COST: u64 = 2;
 
 /// The largest map read or built, cells (100 x 100 m at 5 cm).
 const MAX_CELLS: usize = 4_000_000;
+/// A number as map.yaml writes it: rounded to a nanometre (a sum of cells prints as
+/// `-1.7000000000000002` otherwise) and never `-0`.
+fn clean(x: f64) -> f64 {
+    let r = (x * 1e9).round() / 1e9;
+    if r.is_finite() { r + 0.0 } else { x }
+}
+
 /// The finest map resolution read, metres per cell.
 pub const MIN_RESOLUTION_M: f64 = 0.001;
 /// The coarsest map resolution read, metres per cell.
@@ -581,6 +588,19 @@ mod tests {
         assert!(OccupancyMap::read(&yaml, &pgm[..pgm.len() - 5]).is_err());
         assert!(OccupancyMap::read("resolution: -1\norigin: [0, 0, 0]", &pgm[..]).is_err());
         assert!(OccupancyMap::read(&yaml, &b"P2\n1 1\n255\n0"[..]).is_err());
+    }
+
+    #[test]
+    fn map_yaml_has_no_float_noise_or_negative_zero() {
+        // Issue 22, item 11: `origin: [-1.7000000000000002, 0.6000000000000001, 0.0]` and
+        // `zing3d_up: [-0, -1, -0]`.
+        let mut m = room();
+        m.origin = [-17.0 * 0.1, 6.0 * 0.1 + 1e-17];
+        m.up = [-0.0, -1.0, -0.0];
+        m.floor_m = -0.405_000_000_000_000_25;
+        let yaml = m.yaml("map.pgm");
+        assert!(yaml.contains("origin: [-1.7, 0.6, 0.0]"), "{yaml}");
+        assert!(yaml.contains("zing3d_up: [0, -1, 0]") && yaml.contains("zing3d_floor_m: -0.405"), "{yaml}");
     }
 
     #[test]

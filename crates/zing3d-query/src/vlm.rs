@@ -85,6 +85,15 @@ pub fn answer_with_vlm_cached(
     cache: Option<&zing3d_vlm::AnswerCache>,
 ) -> Result<QueryResult> {
     let objects = preselect(graph, query, options.max_prompt_objects);
+    if objects.is_empty() {
+        // Nothing to choose from: no call (and no tokens) for an answer that can only be "none".
+        let mut r = answer_inner(graph, map, query, pose, options, None)?;
+        r.warnings.push(format!(
+            "the graph has no objects to choose from: the VLM ({}) was not asked",
+            backend.name()
+        ));
+        return Ok(r);
+    }
     let text = graph_text(graph, &objects);
     let pose_text =
         pose.map_or_else(|| "unknown".to_string(), |p| format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z));
@@ -113,7 +122,10 @@ pub fn answer_with_vlm_cached(
             (usage.tokens, usage.cached) = (hit.tokens, true);
             return Ok((parsed, warnings, hit.tokens.input_tokens));
         }
-        let (reply, ms) = zing3d_vlm::call_text(backend, &prompt)?;
+        let (reply, ms) = zing3d_vlm::call_text(backend, &prompt).inspect_err(|e| {
+            // A failed call still made its requests (retries included).
+            usage.http_requests = e.http_requests();
+        })?;
         usage.tokens = reply.tokens;
         usage.latency_ms = ms;
         usage.http_requests = reply.http_requests;
@@ -138,7 +150,11 @@ pub fn answer_with_vlm_cached(
         Ok((parsed, warnings, tokens)) => {
             let chosen = Chosen {
                 goal: ObjectId(parsed.goal_object as u32),
-                relevant: parsed.relevant.iter().map(|r| (ObjectId(r.id as u32), r.reason.clone())).collect(),
+                relevant: parsed
+                    .relevant
+                    .iter()
+                    .map(|r| (ObjectId(r.id as u32), cut_reason(&r.reason)))
+                    .collect(),
                 ranker: backend.name().to_string(),
             };
             let mut r = answer_inner(graph, map, query, pose, options, Some(chosen))?;
@@ -156,6 +172,18 @@ pub fn answer_with_vlm_cached(
             Ok(r)
         }
     }
+}
+
+/// The longest reason kept from a VLM's answer, characters (a runaway answer's reason is cut).
+pub const MAX_REASON_CHARS: usize = 200;
+
+fn cut_reason(reason: &str) -> String {
+    if reason.chars().count() <= MAX_REASON_CHARS {
+        return reason.to_owned();
+    }
+    let mut cut: String = reason.chars().take(MAX_REASON_CHARS).collect();
+    cut.push_str("...");
+    cut
 }
 
 #[cfg(test)]
@@ -198,6 +226,64 @@ mod tests {
             g.insert_object(zing3d_graph::ObjectNode::new(label, zing3d_graph::ObjectGeometry::from_aabb(b)));
         }
         g
+    }
+
+    /// A backend whose every call fails after `requests` HTTP requests.
+    #[derive(Debug)]
+    struct Failing(u32, std::sync::atomic::AtomicUsize);
+
+    impl VlmBackend for Failing {
+        fn name(&self) -> &str {
+            "failing"
+        }
+        fn model(&self) -> &str {
+            "failing-1"
+        }
+        fn box_convention(&self) -> BoxConvention {
+            BoxConvention::GeminiYxyx1000
+        }
+        fn call<'a>(&'a self, _: &'a VlmCall) -> zing3d_vlm::BoxFuture<'a, zing3d_vlm::Result<VlmReply>> {
+            self.1.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            let requests = self.0;
+            Box::pin(async move {
+                Err(zing3d_vlm::Error::Http {
+                    backend: "failing".into(),
+                    status: 503,
+                    body: "down".into(),
+                    requests,
+                })
+            })
+        }
+    }
+
+    #[test]
+    fn a_failed_call_counts_its_requests_a_long_reason_is_cut_and_an_empty_graph_asks_nothing() {
+        // Issue 22, item 21: a failed VLM call reported `http_requests: 0`; a 3 MB reason was printed
+        // whole; the VLM was called on an empty graph.
+        let g = graph();
+        let down = Failing(3, Default::default());
+        let r = answer_with_vlm(&g, None, "the lamp", None, &QueryOptions::default(), &down).unwrap();
+        let usage = r.vlm.as_ref().expect("usage");
+        assert_eq!(usage.http_requests, 3);
+        assert!(usage.error.as_deref().is_some_and(|e| e.contains("503")), "{usage:?}");
+        let long = "x".repeat(3 << 20);
+        let vlm = Canned(
+            format!(r#"{{"goal_object": 1, "relevant": [{{"id": 2, "reason": "{long}"}}]}}"#),
+            Default::default(),
+        );
+        let r = answer_with_vlm(&g, None, "the tv", None, &QueryOptions::default(), &vlm).unwrap();
+        assert_eq!(r.kept[0].id, 2);
+        assert!(
+            r.kept[0].reason.chars().count() <= MAX_REASON_CHARS + 100,
+            "{} chars",
+            r.kept[0].reason.len()
+        );
+        let empty = SceneGraph::new(zing3d_graph::GraphConfig::default()).unwrap();
+        let counted = Failing(1, Default::default());
+        let e =
+            answer_with_vlm(&empty, None, "the lamp", None, &QueryOptions::default(), &counted).unwrap_err();
+        assert!(matches!(e, crate::QueryError::NoGoal(_)), "{e}");
+        assert_eq!(counted.1.load(std::sync::atomic::Ordering::SeqCst), 0, "no call");
     }
 
     #[test]

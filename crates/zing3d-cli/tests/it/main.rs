@@ -94,6 +94,17 @@ fn replayed_answers_for_other_frames_are_an_error_unless_accepted() {
 }
 
 #[test]
+fn a_malformed_pose_is_a_usage_error_exit_2() {
+    // Issue 22, item 11: `query --pose 1,2` exited 1, as a failure of the query, not of its usage.
+    for pose in ["1,2", "1,2,x", "1,2,3,4,5", "nan,0,0"] {
+        let out = zing3d(&["query", "/nonexistent/graph.json", "go near the sofa", "--pose", pose], &[]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{pose}: {stderr}");
+        assert!(stderr.contains("--pose"), "{pose}: {stderr}");
+    }
+}
+
+#[test]
 fn fuse_writes_a_ply_that_reads_back() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("cloud.ply");
