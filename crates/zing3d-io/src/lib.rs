@@ -6,6 +6,9 @@
 //! once the call returns: the bytes go to a temporary file in the same folder (unique per process and
 //! call), which is flushed to disk (`fsync`), renamed over the target, and the folder itself is flushed so
 //! the rename is durable. On error the temporary file is removed and the target is untouched.
+//!
+//! [`OwnerLock`] is the other write: a lock file held exclusively by the one process that owns a
+//! folder (the service's store), with that process's id in it.
 #![deny(missing_docs)]
 
 use std::io::Write as _;
@@ -59,10 +62,72 @@ fn sync_parent(path: &Path) -> std::io::Result<()> {
     }
 }
 
+/// An exclusive, advisory lock on a file (`flock`), held until dropped; the OS drops it with the
+/// process however that ends.
+#[derive(Debug)]
+pub struct OwnerLock {
+    _file: std::fs::File,
+}
+
+/// Why [`OwnerLock::take`] did not get the lock.
+#[derive(Debug)]
+pub enum LockError {
+    /// Another process (or another lock in this one) holds it; what the file says of its holder.
+    Held(String),
+    /// The file could not be opened, locked or written.
+    Io(std::io::Error),
+}
+
+impl OwnerLock {
+    /// Creates or opens `path`, locks it exclusively without waiting, and writes this process's id
+    /// into it.
+    ///
+    /// # Errors
+    /// [`LockError::Held`] when it is locked already, with the file's text (the holder's process id);
+    /// [`LockError::Io`] when it cannot be opened, locked or written.
+    pub fn take(path: &Path) -> Result<Self, LockError> {
+        use std::io::Seek as _;
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .map_err(LockError::Io)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let holder = std::fs::read_to_string(path).unwrap_or_default();
+                return Err(LockError::Held(holder.trim().to_owned()));
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(LockError::Io(e)),
+        }
+        file.set_len(0).map_err(LockError::Io)?;
+        file.rewind().map_err(LockError::Io)?;
+        writeln!(file, "{}", std::process::id()).map_err(LockError::Io)?;
+        file.flush().map_err(LockError::Io)?;
+        Ok(Self { _file: file })
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_owner_lock_is_held_once_names_its_holder_and_is_free_again_when_dropped() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("owner.lock");
+        let first = OwnerLock::take(&path).unwrap();
+        match OwnerLock::take(&path) {
+            Err(LockError::Held(holder)) => assert_eq!(holder, std::process::id().to_string()),
+            other => panic!("a second lock was not refused: {other:?}"),
+        }
+        drop(first);
+        assert!(OwnerLock::take(&path).is_ok());
+        assert!(matches!(OwnerLock::take(&dir.path().join("no/such/dir/owner.lock")), Err(LockError::Io(_))));
+    }
 
     #[test]
     fn replaces_the_file_and_leaves_no_temporary_behind() {

@@ -211,7 +211,7 @@ pub struct Store {
     path: PathBuf,
     conn: Mutex<Connection>,
     /// The store folder's lock file, held exclusively for the store's life (none in memory).
-    _owner: Option<std::fs::File>,
+    _owner: Option<zing3d_io::OwnerLock>,
 }
 
 /// The lock file of a store folder: held by the one process that owns the store.
@@ -226,9 +226,11 @@ fn to_u64(v: i64) -> u64 {
 }
 
 impl Store {
-    /// Opens (or creates) the store in `dir`, migrating its schema.
+    /// Opens (or creates) the store in `dir`, migrating its schema, and holds its [`LOCK_FILE`] for
+    /// the store's life: a store has one owner.
     ///
     /// # Errors
+    /// [`StoreError::Locked`] when another process (or another open store) holds it;
     /// [`StoreError::Io`], [`StoreError::Sqlite`], [`StoreError::NewerSchema`].
     pub fn open(dir: &Path) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|source| StoreError::Io { path: dir.to_path_buf(), source })?;
@@ -244,29 +246,12 @@ impl Store {
 
     /// Locks the folder's [`LOCK_FILE`] exclusively (an advisory lock the OS drops with the process,
     /// however it ends) and writes this process's id into it; refuses when another process holds it.
-    fn take_ownership(dir: &Path) -> Result<std::fs::File> {
-        use std::io::{Seek, Write};
+    fn take_ownership(dir: &Path) -> Result<zing3d_io::OwnerLock> {
         let lock_path = dir.join(LOCK_FILE);
-        let io = |source| StoreError::Io { path: lock_path.clone(), source };
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&lock_path)
-            .map_err(io)?;
-        match file.try_lock() {
-            Ok(()) => {}
-            Err(std::fs::TryLockError::WouldBlock) => {
-                let holder = std::fs::read_to_string(&lock_path).unwrap_or_default();
-                return Err(StoreError::Locked { dir: dir.to_path_buf(), holder: holder.trim().to_owned() });
-            }
-            Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
-        }
-        file.set_len(0).map_err(io)?;
-        file.rewind().map_err(io)?;
-        writeln!(file, "{}", std::process::id()).map_err(io)?;
-        Ok(file)
+        zing3d_io::OwnerLock::take(&lock_path).map_err(|e| match e {
+            zing3d_io::LockError::Held(holder) => StoreError::Locked { dir: dir.to_path_buf(), holder },
+            zing3d_io::LockError::Io(source) => StoreError::Io { path: lock_path.clone(), source },
+        })
     }
 
     /// An in-memory store (tests, read-only serving).
@@ -283,7 +268,7 @@ impl Store {
         Self::init(path, conn, None)
     }
 
-    fn init(path: PathBuf, conn: Connection, owner: Option<std::fs::File>) -> Result<Self> {
+    fn init(path: PathBuf, conn: Connection, owner: Option<zing3d_io::OwnerLock>) -> Result<Self> {
         let err = |action: &'static str| {
             let path = path.clone();
             move |source| StoreError::Sqlite { path: path.clone(), action, source }
