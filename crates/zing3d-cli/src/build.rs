@@ -135,6 +135,8 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     }
     if let Some(map) = &summary.map_path {
         eprintln!("map: {} (ROS map_server; `zing3d query` reads it)", map.display());
+    } else if let Some(why) = &summary.no_map {
+        eprintln!("map: none: {why}");
     }
     if args.explain {
         let path = args.out.join(EXPLAIN_FILE);

@@ -142,6 +142,8 @@ pub struct BuildSummary {
     pub viewer_path: Option<PathBuf>,
     /// Where the traversability map (`map.yaml` beside `map.pgm`) was written, once a floor was seen.
     pub map_path: Option<PathBuf>,
+    /// Why no map was written (also a warning of run_report.json).
+    pub no_map: Option<String>,
     /// Wall time, seconds.
     pub wall_time_s: f64,
 }
@@ -577,6 +579,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         report_path: outputs.report,
         viewer_path: outputs.viewer,
         map_path: outputs.map,
+        no_map: outputs.no_map,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
 }
@@ -652,6 +655,7 @@ struct Outputs {
     report: PathBuf,
     viewer: Option<PathBuf>,
     map: Option<PathBuf>,
+    no_map: Option<String>,
 }
 
 fn write_outputs(
@@ -662,7 +666,10 @@ fn write_outputs(
     vlm_report: zing3d_vlm::RunReport,
     started: Instant,
 ) -> Result<Outputs> {
-    let map = write_map(mapper, &options.out_dir)?;
+    let (map, no_map) = match write_map(mapper, &options.out_dir)? {
+        Ok(path) => (Some(path), None),
+        Err(why) => (None, Some(why)),
+    };
     if map.is_some() {
         mapper.graph_mut().building_mut().map = Some(MAP_YAML.into());
     }
@@ -678,12 +685,15 @@ fn write_outputs(
     } else {
         None
     };
-    let report = RunReport::new(options, dataset, records, vlm_report, started.elapsed().as_secs_f64());
+    let mut report = RunReport::new(options, dataset, records, vlm_report, started.elapsed().as_secs_f64());
+    if let Some(why) = &no_map {
+        report.warnings.push(format!("no map: {why}"));
+    }
     let report_path = options.out_dir.join("run_report.json");
     let report_text = serde_json::to_string_pretty(&report)
         .map_err(|e| PipelineError::Checkpoint { path: report_path.clone(), message: e.to_string() })?;
     write_atomic(&report_path, report_text.as_bytes())?;
-    Ok(Outputs { graph, report: report_path, viewer, map })
+    Ok(Outputs { graph, report: report_path, viewer, map, no_map })
 }
 
 /// The traversability map's YAML file, beside graph.json (its image is `map.pgm`).
@@ -719,15 +729,19 @@ pub const MAP_STEP_M: f64 = 0.1;
 /// mast; a table top at 0.75 m blocks it, a lamp's shade at 1.6 m does not.
 pub const MAP_ROBOT_HEIGHT_M: f64 = 1.2;
 
-/// Writes `map.pgm` + `map.yaml` (ROS `map_server`) from the engine's structure model; `None` when no
-/// floor was seen.
-fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<Option<PathBuf>> {
+/// Writes `map.pgm` + `map.yaml` (ROS `map_server`) from the engine's structure model; `Ok(Err(why))`
+/// when there is none to write (no floor was seen).
+fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<std::result::Result<PathBuf, String>> {
     let Some(t) = mapper.structure().traversability(MAP_STEP_M, MAP_ROBOT_HEIGHT_M) else {
-        return Ok(None);
+        return Ok(Err(
+            "no floor was seen (the structure model found no horizontal surface of 3 m^2 below every camera): \
+             `zing3d query` chooses goals without navigation targets or paths"
+                .into(),
+        ));
     };
-    let Ok(map) = zing3d_query::OccupancyMap::from_traversability(&t, mapper.graph().config().world_up)
-    else {
-        return Ok(None);
+    let map = match zing3d_query::OccupancyMap::from_traversability(&t, mapper.graph().config().world_up) {
+        Ok(map) => map,
+        Err(e) => return Ok(Err(format!("the floor seen gives no map: {e}"))),
     };
     let mut pgm = Vec::new();
     map.write_pgm(&mut pgm)
@@ -735,5 +749,5 @@ fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<Option<PathBuf>> {
     write_atomic(&out_dir.join("map.pgm"), &pgm)?;
     let yaml_path = out_dir.join(MAP_YAML);
     write_atomic(&yaml_path, map.yaml("map.pgm").as_bytes())?;
-    Ok(Some(yaml_path))
+    Ok(Ok(yaml_path))
 }

@@ -213,7 +213,7 @@ impl QueryResult {
                 }
                 s += "\n";
             }
-            None => s += "target: none (no map, or no free cell near the goal)\n",
+            None => s += "target: none (see the warnings)\n",
         }
         if let Some(u) = &self.vlm {
             s += &format!(
@@ -458,6 +458,12 @@ pub(crate) fn answer_inner(
         } else {
             warnings.push("the goal lies outside the map".into());
         }
+    } else {
+        warnings.push(
+            "no map: no navigation target or path (a build writes map.yaml once it sees a floor; \
+             its run_report.json says why it did not)"
+                .into(),
+        );
     }
 
     // The pruned set: related to the goal, named in the query, near the goal; within the path budget.

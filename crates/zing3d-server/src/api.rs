@@ -642,6 +642,14 @@ async fn events(
             if let Some(e) = st.backlog.pop_front() {
                 return Some((Ok(e), st));
             }
+            // A session that is over changes no more: its stream ends once its backlog is sent (its
+            // last progress event says so), rather than staying open for ever.
+            if matches!(
+                st.session.state(),
+                SessionState::Done | SessionState::Failed | SessionState::ReadOnly
+            ) {
+                return None;
+            }
             match st.rx.recv().await {
                 Ok(Event::Change(v, payload)) if v > st.last => {
                     st.last = v;

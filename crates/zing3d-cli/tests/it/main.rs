@@ -94,6 +94,29 @@ fn replayed_answers_for_other_frames_are_an_error_unless_accepted() {
 }
 
 #[test]
+fn a_build_without_a_floor_says_why_there_is_no_map_and_query_repeats_it() {
+    // Issue 22, item 8: a build that saw no floor wrote no map and said nothing; query answered
+    // "target: none (no map, or no free cell near the goal)".
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let built = build(&out, &["--start", "100", "--end", "149", "--accept-foreign-answers"], &[]);
+    ok(&built);
+    let stderr = String::from_utf8_lossy(&built.stderr);
+    assert!(!out.join("map.yaml").exists(), "this stretch of the living room shows no floor");
+    assert!(stderr.contains("map: none: no floor was seen"), "{stderr}");
+    let report = std::fs::read_to_string(out.join("run_report.json")).unwrap();
+    assert!(report.contains("no map: no floor was seen"), "the reason is in run_report.json");
+    let graph = out.join("graph.json");
+    let g: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&graph).unwrap()).unwrap();
+    let label = g["objects"][0]["label"].as_str().expect("an object").to_owned();
+    let answer = ok(&zing3d(&["query", graph.to_str().unwrap(), &format!("the {label}")], &[]));
+    assert!(
+        answer.contains("no map: no navigation target") && !answer.contains("no free cell near"),
+        "{answer}"
+    );
+}
+
+#[test]
 fn a_malformed_pose_is_a_usage_error_exit_2() {
     // Issue 22, item 11: `query --pose 1,2` exited 1, as a failure of the query, not of its usage.
     for pose in ["1,2", "1,2,x", "1,2,3,4,5", "nan,0,0"] {

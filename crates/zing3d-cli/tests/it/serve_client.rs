@@ -346,3 +346,24 @@ fn the_live_viewer_page_shows_a_served_graph_and_answers_a_query() {
     let goal = attr(body, "data-query-goal").unwrap_or_else(|| panic!("no query goal drawn: {body}"));
     assert!(ids.contains(goal), "the goal {goal} is not an object of the graph ({ids:?})");
 }
+
+#[test]
+fn the_live_page_of_a_session_that_is_over_named_in_the_url_ends_its_stream() {
+    // Issue 22, item 2: with `?session=ID` of a session already over, the page opened an event stream
+    // that never ended, so a headless `--dump-dom` never finished.
+    let test = "the_live_page_of_a_session_that_is_over_named_in_the_url_ends_its_stream";
+    let Some(chromium) = chromium_or_skip(test) else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let graph_path = built_living_room();
+    let server = Server::start(&["--graph", graph_path.to_str().unwrap()]);
+    let url = format!("http://{}/?session={}", server.addr, zing3d_server::READ_ONLY_SESSION);
+    let mut cmd =
+        headless_chromium(&chromium, &tmp.path().join("profile"), WINDOW_PX, VIRTUAL_TIME_BUDGET_MS);
+    cmd.arg("--dump-dom").arg(&url);
+    let (status, dom, stderr) = run_with_timeout(cmd, tmp.path(), "chromium", Duration::from_secs(60));
+    assert!(status.success(), "chromium failed ({status}) on {url}; stderr:\n{stderr}");
+    let start = dom.find("<body").unwrap_or_else(|| panic!("no <body> in the dumped DOM:\n{dom}"));
+    let body = &dom[start..start + dom[start..].find('>').expect("the body tag ends")];
+    assert_eq!(attr(body, "data-live-state"), Some("read-only"), "{body}");
+    assert_eq!(attr(body, "data-live-stream"), Some("ended"), "{body}");
+}

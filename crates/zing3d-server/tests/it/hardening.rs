@@ -123,3 +123,31 @@ async fn a_foreign_host_and_a_cross_site_write_are_refused() {
     assert!(status.6 == 202 || status.6 == 200, "a write from the server's own page: {}", status.6);
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_event_stream_of_a_session_that_is_over_ends_after_its_last_progress() {
+    // Item 2: the live page's stream of a session already done never ended (a headless
+    // `--dump-dom` of `?session=ID` never finished).
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let server = start(config(&tmp.path().join("store"))).await;
+    let client = Client::new(server.addr, None);
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(2), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    for i in 0..2 {
+        assert_eq!(client.post_frame(&id, &d.load(i).unwrap(), None).await.0, 200);
+    }
+    let (status, v) = client.post_json(&format!("/api/v1/sessions/{id}/finish"), &json!({})).await;
+    assert!(status == 200 || status == 202, "{status} {v}");
+    client.wait_state(&id, "done", 120).await;
+    let url = format!("{}/api/v1/sessions/{id}/events?since=0", client.base);
+    let body = tokio::time::timeout(std::time::Duration::from_secs(20), async {
+        client.http.get(&url).send().await.unwrap().text().await.unwrap()
+    })
+    .await
+    .expect("the stream of a session that is over ends");
+    assert!(body.contains("event: progress") && body.contains("\"done\""), "{body}");
+    server.stop().await;
+}

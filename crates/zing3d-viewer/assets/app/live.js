@@ -153,7 +153,16 @@ function showProgress(p) {
 /** The session to show: ?session=ID, else the newest on the server (waiting for one). */
 async function pickSession() {
   const named = new URLSearchParams(location.search).get('session');
-  if (named) return named;
+  if (named) {
+    // Its summary first: a session that is over is shown without a stream to follow.
+    try {
+      showProgress(await api(`/sessions/${encodeURIComponent(named)}`));
+      clearLiveError();
+    } catch (e) {
+      // The view model's refresh shows what is wrong with it.
+    }
+    return named;
+  }
   let retryMs = SESSION_POLL_MS;
   for (;;) {
     try {
