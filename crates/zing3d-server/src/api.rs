@@ -42,7 +42,7 @@ use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::{ExportFormat, ExportOptions, PlyOptions, SceneGraph};
 use zing3d_query::{OccupancyMap, QueryOptions};
 
-use crate::body::{GraphBody, Health, MapBody, SessionList, ViewModelBody};
+use crate::body::{GraphBody, Health, MapBody, RetryBody, SessionList, ViewModelBody};
 use crate::error::ApiError;
 use crate::frames::FrameParts;
 use crate::session::{Event, Session, SessionSpec, SessionState, Source};
@@ -68,8 +68,9 @@ pub fn router(service: Arc<Service>) -> Router {
         .route("/healthz", get(healthz))
         .route("/metrics", get(metrics))
         .route("/api/v1/sessions", get(list_sessions).post(create_session))
-        .route("/api/v1/sessions/{id}", get(get_session))
+        .route("/api/v1/sessions/{id}", get(get_session).delete(delete_session))
         .route("/api/v1/sessions/{id}/finish", post(finish))
+        .route("/api/v1/sessions/{id}/retry", post(retry))
         .route("/api/v1/sessions/{id}/graph", get(get_graph))
         .route("/api/v1/sessions/{id}/changes", get(get_changes))
         .route("/api/v1/sessions/{id}/events", get(events))
@@ -148,6 +149,16 @@ async fn get_session(
 ) -> ApiResult<Response> {
     let s = session_of(&service, &id)?;
     Ok(Json(s.summary()).into_response())
+}
+
+async fn delete_session(
+    State(service): State<Arc<Service>>,
+    UrlPath(id): UrlPath<String>,
+) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let svc = Arc::clone(&service);
+    blocking(move || svc.delete_session(&session)).await?;
+    Ok(StatusCode::NO_CONTENT.into_response())
 }
 
 /// The camera of a session that is posted frames.
@@ -392,7 +403,7 @@ async fn create_session(
             spec: spec_text,
         })?;
         let session = svc
-            .start_session(id, created_at, spec, SessionState::Streaming.name(), false)
+            .start_session(id, created_at, spec, SessionState::Streaming.name(), false, crate::Build::Now)
             .map_err(|e| ApiError::unprocessable(format!("the session cannot start: {e}")))?;
         svc.insert(Arc::clone(&session));
         Ok(session)
@@ -496,6 +507,16 @@ async fn post_frame(
 async fn finish(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) -> ApiResult<Response> {
     let session = session_of(&service, &id)?;
     let summary = blocking(move || session.finish()).await?;
+    Ok((StatusCode::ACCEPTED, Json(summary)).into_response())
+}
+
+async fn retry(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) -> ApiResult<Response> {
+    let session = session_of(&service, &id)?;
+    let summary = blocking(move || {
+        let retried = session.retry_failed()?;
+        Ok(RetryBody { retrying: retried, session: session.summary() })
+    })
+    .await?;
     Ok((StatusCode::ACCEPTED, Json(summary)).into_response())
 }
 
@@ -644,10 +665,12 @@ async fn events(
             }
             // A session that is over changes no more: its stream ends once its backlog is sent (its
             // last progress event says so), rather than staying open for ever.
-            if matches!(
-                st.session.state(),
-                SessionState::Done | SessionState::Failed | SessionState::ReadOnly
-            ) {
+            if st.session.is_deleted()
+                || matches!(
+                    st.session.state(),
+                    SessionState::Done | SessionState::Failed | SessionState::ReadOnly
+                )
+            {
                 return None;
             }
             match st.rx.recv().await {

@@ -54,6 +54,8 @@ pub enum SourceKind {
     Dataset,
     /// A graph file served read-only.
     Graph,
+    /// Stored settings that no longer read.
+    Unreadable,
 }
 
 /// `GET /api/v1/sessions/{id}`, the `progress` event, the answer of `POST .../sessions` and
@@ -83,9 +85,23 @@ pub struct SessionSummary {
     /// Object-object relations in the graph with a predicate not contradicted (what the exports and
     /// the viewer count).
     pub relations: usize,
+    /// Why the session could not be restored when the server started (it is then `failed`, maps
+    /// nothing, and can be deleted); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     /// Frames and chunks (absent for a graph served read-only).
     #[serde(flatten)]
     pub live: Option<LiveProgress>,
+}
+
+/// The answer of `POST .../retry`: the failed chunks handed to the VLM workers again, and the
+/// session's progress.
+#[derive(Debug, Clone, Serialize)]
+pub struct RetryBody {
+    /// Chunks tried again (failed chunks already being tried are not listed).
+    pub retrying: Vec<u64>,
+    /// The session's progress.
+    pub session: SessionSummary,
 }
 
 /// The frames and chunks of a session that maps.
@@ -101,8 +117,11 @@ pub struct LiveProgress {
     pub chunks_dispatched: u64,
     /// Chunks applied to the graph.
     pub chunks_applied: u64,
-    /// Chunks that failed (each made a version with no change).
+    /// Chunks whose latest try failed (each failure made a version with no change); their images are
+    /// kept, and `POST .../retry` (or a restart) tries them again.
     pub chunks_failed: u64,
+    /// Failed chunks being tried again (`POST .../retry`, or on a restart).
+    pub chunks_retrying: u64,
     /// Chunks handed to the workers and not applied yet.
     pub chunks_pending: u64,
     /// All chunks, once the session is finished (`null` before).

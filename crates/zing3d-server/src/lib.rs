@@ -337,18 +337,67 @@ impl Service {
             read_only_map: None,
         });
         for row in store.sessions()? {
+            let spec = serde_json::from_str::<SessionSpec>(&row.spec).ok();
+            // Finished sessions come back with their last snapshot; unfinished ones go on mapping.
             let restored = serde_json::from_str::<SessionSpec>(&row.spec)
                 .map_err(ServerError::json("stored settings"))
                 .and_then(|spec| {
-                    // Finished sessions come back with their last snapshot; unfinished ones go on mapping.
-                    service.start_session(row.id.clone(), row.created_at, spec, &row.state, row.finished)
+                    let (id, at) = (row.id.clone(), row.created_at.clone());
+                    service.start_session(id, at, spec, &row.state, row.finished, Build::Lazy)
                 });
-            let session = restored
-                .map_err(|source| ServerError::Session { id: row.id.clone(), source: Box::new(source) })?;
-            tracing::info!(session = %row.id, state = %row.state, "restored");
+            let session = match restored {
+                Ok(s) => {
+                    tracing::info!(session = %row.id, state = %row.state, "restored");
+                    s
+                }
+                // One session that cannot be restored must not keep the others from being served.
+                Err(e) => {
+                    let reason = format!("it could not be restored: {e}");
+                    tracing::error!(
+                        session = %row.id,
+                        "{reason}; it is served as failed (fix the cause and restart, or DELETE it)"
+                    );
+                    Arc::new(service.broken_session(&store, &row, spec, reason)?)
+                }
+            };
             service.insert(session);
         }
         Ok(service)
+    }
+
+    /// A session that could not be restored, with the graph of its last snapshot when that reads.
+    fn broken_session(
+        &self,
+        store: &Store,
+        row: &zing3d_store::SessionRow,
+        spec: Option<SessionSpec>,
+        reason: String,
+    ) -> Result<Session> {
+        let stored = store
+            .snapshot(&row.id)
+            .ok()
+            .flatten()
+            .and_then(|s| zing3d_graph::SceneGraph::from_json_str(&s.graph).ok());
+        let graph = match stored {
+            Some(g) => g,
+            None => {
+                let up = spec
+                    .as_ref()
+                    .and_then(|s| zing3d_geometry::WorldUp::from_up(s.world_up.into()).ok())
+                    .unwrap_or_default();
+                zing3d_graph::SceneGraph::new(self.config.mapping.graph_config(up))
+                    .map_err(ServerError::graph("a new graph"))?
+            }
+        };
+        Session::broken(
+            row.id.clone(),
+            row.created_at.clone(),
+            spec,
+            graph,
+            reason,
+            Arc::clone(&self.metrics),
+            self.config.limits.event_buffer,
+        )
     }
 
     fn insert(&self, session: Arc<Session>) {
@@ -364,16 +413,30 @@ impl Service {
         spec: SessionSpec,
         state: &str,
         finished: bool,
+        build: Build,
     ) -> Result<Arc<Session>> {
         let store = self.store.clone().ok_or(ServerError::ReadOnly)?;
         let dataset = match &spec.source {
-            Source::Dataset { path, .. } => Some(path.as_path()),
+            Source::Dataset { path, .. } => Some(path.clone()),
             _ => None,
         };
-        let request = BackendRequest { dataset, model: spec.vlm_model.as_deref() };
-        let backend = match &self.config.backends {
-            Some(f) => f(&request).map_err(ServerError::Backend)?,
-            None => default_backend(&self.config.vlm, &request)?,
+        let model = spec.vlm_model.clone();
+        let factory = self.config.backends.clone();
+        let vlm = self.config.vlm.clone();
+        let make = move || -> Result<Arc<dyn VlmBackend>> {
+            let request = BackendRequest { dataset: dataset.as_deref(), model: model.as_deref() };
+            match &factory {
+                Some(f) => f(&request).map_err(ServerError::Backend),
+                None => default_backend(&vlm, &request),
+            }
+        };
+        let backend: session::MakeBackend = match build {
+            // A new session: a VLM that cannot be built refuses it at once.
+            Build::Now => {
+                let built = make()?;
+                Box::new(move || Ok(Arc::clone(&built)))
+            }
+            Build::Lazy => Box::new(move || make().map_err(|e| e.to_string())),
         };
         Session::start(
             id,
@@ -390,6 +453,30 @@ impl Service {
                 limits: self.config.limits,
             },
         )
+    }
+
+    /// Deletes a session: its work stops (a chunk being applied is waited for), it leaves the list,
+    /// and its rows leave the store.
+    ///
+    /// # Errors
+    /// [`ApiError`] 409 for the graph served read-only; the store's error.
+    pub(crate) fn delete_session(&self, session: &Arc<Session>) -> std::result::Result<(), ApiError> {
+        let Some(store) = &self.store else {
+            return Err(ApiError::conflict(
+                "this server serves a graph read-only (--graph); it deletes nothing",
+            ));
+        };
+        session.stop_for_deletion();
+        self.sessions.write().unwrap_or_else(std::sync::PoisonError::into_inner).remove(&session.id);
+        self.order.write().unwrap_or_else(std::sync::PoisonError::into_inner).retain(|i| *i != session.id);
+        match store.delete_session(&session.id) {
+            // Deleted twice at once: the other request removed the rows.
+            Ok(()) | Err(zing3d_store::StoreError::NotFound(_)) => {
+                tracing::info!(session = %session.id, "deleted");
+                Ok(())
+            }
+            Err(e) => Err(e.into()),
+        }
     }
 
     /// A session by id.
@@ -429,6 +516,16 @@ pub fn default_backend(vlm: &ResolvedVlmConfig, request: &BackendRequest<'_>) ->
     Ok(zing3d_vlm::build_backend(&vlm)?)
 }
 
+/// When a session's VLM backend is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Build {
+    /// Before the session starts (a new session: a VLM that cannot be built refuses it).
+    Now,
+    /// When a chunk first needs a VLM call (a restored session: a finished one, or one whose chunks
+    /// have stored answers, needs none, and one that does fails those chunks with the reason).
+    Lazy,
+}
+
 /// A service listening on a socket.
 #[derive(Debug)]
 pub struct RunningServer {
@@ -441,12 +538,16 @@ pub struct RunningServer {
 }
 
 impl RunningServer {
-    /// Stops accepting connections and waits for the server task.
+    /// Stops accepting connections, waits for the server task, and stops the sessions' work (each
+    /// worker ends after its chunk; what is recorded resumes on the next start).
     pub async fn stop(mut self) {
         if let Some(tx) = self.shutdown.take() {
             let _ = tx.send(());
         }
         let _ = (&mut self.task).await;
+        for s in self.service.sessions() {
+            s.stop_work();
+        }
     }
 }
 

@@ -369,6 +369,26 @@ impl Store {
         rows.collect::<std::result::Result<Vec<_>, _>>().map_err(self.err("list sessions"))
     }
 
+    /// Deletes a session and every row it owns (frames and their images, answers, versions, changes,
+    /// the snapshot), in one transaction.
+    ///
+    /// # Errors
+    /// [`StoreError::NotFound`], [`StoreError::Sqlite`].
+    pub fn delete_session(&self, id: &str) -> Result<()> {
+        let mut conn = self.lock();
+        let tx = conn.transaction().map_err(self.err("begin a deletion"))?;
+        for table in ["changes", "versions", "chunk_answers", "snapshots", "frames"] {
+            tx.execute(&format!("DELETE FROM {table} WHERE session_id = ?1"), [id])
+                .map_err(self.err("delete a session's rows"))?;
+        }
+        let n =
+            tx.execute("DELETE FROM sessions WHERE id = ?1", [id]).map_err(self.err("delete a session"))?;
+        if n == 0 {
+            return Err(StoreError::NotFound(format!("no session {id}")));
+        }
+        tx.commit().map_err(self.err("commit a deletion"))
+    }
+
     /// Sets a session's state and whether it is finished.
     ///
     /// # Errors
@@ -774,6 +794,27 @@ mod tests {
         assert_eq!(log[0].version, 1);
         assert!(store.changes_since("a", 1).unwrap().is_empty());
         assert_eq!(store.versions("a").unwrap().len(), 1);
+    }
+
+    #[test]
+    fn a_deleted_session_leaves_no_row_behind_and_others_keep_theirs() {
+        let store = Store::open_in_memory().unwrap();
+        session(&store, "a");
+        session(&store, "b");
+        for id in ["a", "b"] {
+            store.insert_frame(&frame(id, 0, Some(0))).unwrap();
+            store.put_answer(id, 0, "{}").unwrap();
+        }
+        store.delete_session("a").unwrap();
+        let ids: Vec<_> = store.sessions().unwrap().into_iter().map(|r| r.id).collect();
+        assert_eq!(ids, ["b"]);
+        assert_eq!(store.frame_count("a").unwrap(), 0);
+        assert!(store.answers_from("a", 0).unwrap().is_empty());
+        assert_eq!(store.frame_count("b").unwrap(), 1);
+        assert_eq!(store.answers_from("b", 0).unwrap().len(), 1);
+        assert!(matches!(store.delete_session("a"), Err(StoreError::NotFound(_))));
+        // The id can be used again.
+        session(&store, "a");
     }
 
     #[test]

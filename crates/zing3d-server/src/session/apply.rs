@@ -3,7 +3,7 @@
 //! chunk's images commit as one version. The change log in memory answers `changes` and the events'
 //! catch-up without touching the store.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
@@ -40,9 +40,31 @@ pub(super) struct Log {
 #[derive(Debug, Default)]
 pub(super) struct Progress {
     pub next_apply: u64,
+    /// Chunks applied (a retried chunk counts once, where its answer was applied).
     pub chunks_applied: u64,
-    pub chunks_failed: u64,
+    /// Chunks whose latest try failed, with the reason: their images are kept to try them again.
+    pub failed_chunks: BTreeMap<u64, String>,
+    /// Failed chunks handed to the workers to try again.
+    pub retrying: BTreeSet<u64>,
+    /// Why the session stopped (the engine or the store failed, a frame could not be recorded).
     pub failures: Vec<String>,
+}
+
+impl Progress {
+    /// Every failure for the summary: the failed chunks in order, then the session's own.
+    pub fn failure_lines(&self) -> Vec<String> {
+        let chunks = self.failed_chunks.iter().map(|(ci, reason)| format!("chunk {ci}: {reason}"));
+        chunks.chain(self.failures.iter().cloned()).collect()
+    }
+}
+
+/// How a chunk's version is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Turn {
+    /// In chunk order: the next chunk to apply moves on.
+    InOrder,
+    /// A failed chunk tried again, applied when its answer came.
+    Retry,
 }
 
 impl Session {
@@ -50,12 +72,18 @@ impl Session {
     pub(super) fn deliver(&self, ci: u64, ready: Ready) {
         let Some(live) = &self.live else { return };
         let mut engine = lock(&live.engine);
+        if self.is_deleted() {
+            return;
+        }
         engine.ready.insert(ci, ready);
         loop {
+            if self.is_deleted() {
+                return;
+            }
             let next = engine.next_apply;
             let Some(r) = engine.ready.remove(&next) else { break };
             self.metrics.queue_depth.fetch_sub(1, Ordering::Relaxed);
-            if let Err(e) = self.apply(live, &mut engine, next, r) {
+            if let Err(e) = self.apply(live, &mut engine, next, r, Turn::InOrder) {
                 tracing::error!(session = %self.id, chunk = next, "the session stopped: {e}");
                 lock(&live.progress).failures.push(format!("chunk {next}: {e}"));
                 engine.ready.clear();
@@ -69,9 +97,41 @@ impl Session {
         self.finish_if_done();
     }
 
+    /// Applies a failed chunk tried again, when its answer comes: a version of its own (the chunks
+    /// applied since stay as they are). A try that fails again makes no version; the chunk stays
+    /// failed with the new reason.
+    pub(super) fn deliver_retry(&self, ci: u64, ready: Ready) {
+        let Some(live) = &self.live else { return };
+        let mut engine = lock(&live.engine);
+        if self.is_deleted() {
+            return;
+        }
+        let outcome = match &ready.outcome.failed {
+            Some(reason) if ready.outcome.graph.is_none() => {
+                tracing::warn!(session = %self.id, chunk = ci, "the retried chunk failed again: {reason}");
+                lock(&live.progress).failed_chunks.insert(ci, reason.clone());
+                Ok(())
+            }
+            _ => self.apply(live, &mut engine, ci, ready, Turn::Retry),
+        };
+        lock(&live.progress).retrying.remove(&ci);
+        if let Err(e) = outcome {
+            tracing::error!(session = %self.id, chunk = ci, "the session stopped: {e}");
+            lock(&live.progress).failures.push(format!("chunk {ci}: {e}"));
+            engine.ready.clear();
+            drop(engine);
+            self.set_state(SessionState::Failed);
+            lock(&live.jobs).take();
+            return;
+        }
+        drop(engine);
+        self.broadcast_progress();
+        self.finish_if_done();
+    }
+
     /// Applies one chunk and commits its version; an error stops the session (the engine failed, or the
     /// store).
-    fn apply(&self, live: &Live, engine: &mut Engine, ci: u64, ready: Ready) -> Result<()> {
+    fn apply(&self, live: &Live, engine: &mut Engine, ci: u64, ready: Ready, turn: Turn) -> Result<()> {
         let Ready { frames, warnings, outcome } = ready;
         let answer = match (&outcome.graph, &outcome.failed) {
             (Some(answer), _) => Ok(&answer.0),
@@ -90,9 +150,13 @@ impl Session {
         let changes = engine.mapper.graph_mut().drain_changes();
         let rows = rows_from(&changes);
         let version = engine.version + 1;
+        let next_apply = match turn {
+            Turn::InOrder => ci + 1,
+            Turn::Retry => engine.next_apply,
+        };
         let snapshot = Snapshot {
             version,
-            next_chunk: ci + 1,
+            next_chunk: next_apply,
             graph: engine
                 .mapper
                 .graph()
@@ -109,13 +173,14 @@ impl Session {
             version,
             chunk_index: ci,
             kept_frames: ci * size..(ci + 1) * size,
-            keep_images: self.spec.keep_images,
+            // A failed chunk keeps its images, to be tried again.
+            keep_images: self.spec.keep_images || record.failed.is_some(),
             record: &record_text,
             changes: &rows,
             snapshot: &snapshot,
         })?;
         engine.version = version;
-        engine.next_apply = ci + 1;
+        engine.next_apply = next_apply;
         {
             let mut log = live.log.write().unwrap_or_else(std::sync::PoisonError::into_inner);
             log.rows.extend(rows.iter().cloned().map(|mut r| {
@@ -124,7 +189,7 @@ impl Session {
             }));
             log.versions.push((version, ci));
         }
-        self.count_chunk(live, ci, record.failed.as_deref());
+        self.count_chunk(live, ci, next_apply, record.failed.as_deref());
         let published = Arc::new(Published::new(version, engine.mapper.graph().clone())?);
         *self.published.write().unwrap_or_else(std::sync::PoisonError::into_inner) = Arc::clone(&published);
         let event = ChangeEvent {
@@ -138,18 +203,20 @@ impl Session {
     }
 
     /// Counts an applied (or failed) chunk for the summary and the metrics.
-    fn count_chunk(&self, live: &Live, ci: u64, failed: Option<&str>) {
+    fn count_chunk(&self, live: &Live, ci: u64, next_apply: u64, failed: Option<&str>) {
         let mut p = lock(&live.progress);
-        p.next_apply = ci + 1;
+        p.next_apply = next_apply;
         match failed {
             Some(reason) => {
-                p.chunks_failed += 1;
-                p.failures.push(format!("chunk {ci}: {reason}"));
+                p.failed_chunks.insert(ci, reason.to_owned());
                 self.metrics.chunks_failed.fetch_add(1, Ordering::Relaxed);
                 tracing::warn!(session = %self.id, chunk = ci, "chunk failed: {reason}");
             }
             None => {
                 p.chunks_applied += 1;
+                if p.failed_chunks.remove(&ci).is_some() {
+                    tracing::info!(session = %self.id, chunk = ci, "the retried chunk was applied");
+                }
                 self.metrics.chunks_applied.fetch_add(1, Ordering::Relaxed);
             }
         }

@@ -7,7 +7,7 @@ use std::sync::atomic::Ordering;
 
 use zing3d_store::FrameRow;
 
-use super::{Session, SessionState, lock};
+use super::{Job, Session, SessionState, lock};
 use crate::body::{FrameReply, SessionSummary};
 use crate::error::ApiError;
 use crate::frames::IncomingFrame;
@@ -43,6 +43,9 @@ impl Session {
         }
         let reply = {
             let mut ingest = lock(&live.ingest);
+            if self.is_deleted() {
+                return Err(ApiError::not_found(format!("session {} was deleted", self.id)));
+            }
             if ingest.finished {
                 return Err(ApiError::conflict(format!(
                     "session {} is finished: it takes no more frames",
@@ -123,7 +126,7 @@ impl Session {
             if !(full || partial) {
                 break;
             }
-            let sent = lock(&live.jobs).as_ref().is_some_and(|tx| tx.send(c).is_ok());
+            let sent = lock(&live.jobs).as_ref().is_some_and(|tx| tx.send(Job::Chunk(c)).is_ok());
             if !sent {
                 break;
             }
@@ -139,9 +142,13 @@ impl Session {
             let i = lock(&live.ingest);
             (i.finished, i.kept.div_ceil(self.spec.chunk_size as u64))
         };
-        let applied_all = lock(&live.progress).next_apply >= total;
+        let (applied_all, retrying) = {
+            let p = lock(&live.progress);
+            (p.next_apply >= total, !p.retrying.is_empty())
+        };
         if finished
             && applied_all
+            && !retrying
             && matches!(self.state(), SessionState::Streaming | SessionState::Finishing)
         {
             self.set_state(SessionState::Done);
@@ -158,7 +165,7 @@ impl Session {
             self.spec.rate_hz.filter(|r| *r > 0.0).map(|r| std::time::Duration::from_secs_f64(1.0 / r));
         let start = lock(&live.ingest).next_seq;
         for i in usize::try_from(start).unwrap_or(usize::MAX)..dataset.len() {
-            if self.state() != SessionState::Streaming {
+            if self.state() != SessionState::Streaming || self.is_deleted() || self.is_stopping() {
                 return;
             }
             let t = std::time::Instant::now();
@@ -178,6 +185,9 @@ impl Session {
             };
             {
                 let mut ingest = lock(&live.ingest);
+                if self.is_deleted() {
+                    return;
+                }
                 if let Err(err) = live.store.insert_frame(&row) {
                     tracing::error!(session = %self.id, "cannot record a dataset frame: {err}");
                     drop(ingest);

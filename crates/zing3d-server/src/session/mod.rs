@@ -12,7 +12,8 @@
 //!    store already has the answer, and stores the answer before it is applied (`worker.rs`).
 //! 4. Answers are applied in chunk order under the engine lock: the graph's changes, the chunk record,
 //!    the new engine snapshot and the release of the chunk's images are one store transaction (one
-//!    graph version per chunk, failed chunks included, so every run takes the same path). Then the new
+//!    graph version per chunk, failed chunks included, so every run takes the same path; a failed
+//!    chunk keeps its images, to be tried again as a version of its own: `Job::Retry`). Then the new
 //!    graph is published and the change is broadcast to event subscribers (`apply.rs`).
 //!
 //! # Restart
@@ -78,6 +79,8 @@ pub enum Source {
         /// The file.
         path: PathBuf,
     },
+    /// Stored settings that no longer read (a session that could not be restored).
+    Unreadable,
 }
 
 impl Source {
@@ -88,6 +91,7 @@ impl Source {
             Self::Frames { .. } => SourceKind::Frames,
             Self::Dataset { .. } => SourceKind::Dataset,
             Self::Graph { .. } => SourceKind::Graph,
+            Self::Unreadable => SourceKind::Unreadable,
         }
     }
 }
@@ -188,12 +192,16 @@ pub enum Event {
     Progress(Arc<SessionSummary>),
 }
 
+/// Builds a session's VLM backend when its first chunk needs the VLM.
+pub(crate) type MakeBackend = Box<dyn Fn() -> std::result::Result<Arc<dyn VlmBackend>, String> + Send + Sync>;
+
 /// What a live session needs besides the published graph.
 struct Live {
     store: Arc<Store>,
-    /// Started on the first chunk that needs the VLM (a restored, finished session never does).
-    runner: std::sync::OnceLock<std::result::Result<Arc<VlmRunner>, zing3d_vlm::Error>>,
-    backend: Arc<dyn VlmBackend>,
+    /// Started on the first chunk that needs the VLM (a restored, finished session never does, nor
+    /// one whose chunks all have stored answers): its backend is built then.
+    runner: std::sync::OnceLock<std::result::Result<Arc<VlmRunner>, String>>,
+    backend: MakeBackend,
     vlm: zing3d_vlm::ResolvedVlmConfig,
     dataset: Option<Arc<Dataset>>,
     mapping: MappingConfig,
@@ -204,7 +212,16 @@ struct Live {
     progress: Mutex<Progress>,
     /// The change log and each version's chunk, as in the store: readers never wait for a write.
     log: RwLock<Log>,
-    jobs: Mutex<Option<mpsc::Sender<u64>>>,
+    jobs: Mutex<Option<mpsc::Sender<Job>>>,
+}
+
+/// Work for a session's VLM workers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Job {
+    /// A chunk, applied in chunk order.
+    Chunk(u64),
+    /// A chunk that failed, tried again: applied when its answer comes, as a version of its own.
+    Retry(u64),
 }
 
 /// A session.
@@ -220,6 +237,13 @@ pub struct Session {
     events: broadcast::Sender<Event>,
     live: Option<Live>,
     metrics: Arc<Metrics>,
+    /// Why the session could not be restored (it is then failed and maps nothing).
+    broken: Option<String>,
+    /// Set by `DELETE`: nothing more is mapped, recorded or stored.
+    deleted: std::sync::atomic::AtomicBool,
+    /// Set when the server stops: the workers take no more chunks and a dataset's reader stops (what
+    /// was recorded is resumed on the next start).
+    stopping: std::sync::atomic::AtomicBool,
 }
 
 impl std::fmt::Debug for Session {
@@ -235,7 +259,7 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 /// Everything needed to start a live session.
 pub(crate) struct LiveParts {
     pub store: Arc<Store>,
-    pub backend: Arc<dyn VlmBackend>,
+    pub backend: MakeBackend,
     pub vlm: zing3d_vlm::ResolvedVlmConfig,
     pub mapping: MappingConfig,
     pub metrics: Arc<Metrics>,
@@ -244,7 +268,42 @@ pub(crate) struct LiveParts {
 
 impl Session {
     fn live(&self) -> std::result::Result<&Live, ApiError> {
+        if let Some(why) = &self.broken {
+            return Err(ApiError::conflict(format!("this session could not be restored: {why}")));
+        }
         self.live.as_ref().ok_or_else(|| ApiError::conflict("this session serves a graph read-only"))
+    }
+
+    /// Stops the session for good before its rows are deleted: no more frames, chunks or writes. Waits
+    /// for a frame being recorded and a chunk being applied; subscribers get a last progress event and
+    /// their streams end.
+    pub(crate) fn stop_for_deletion(&self) {
+        self.deleted.store(true, Ordering::Release);
+        if let Some(live) = &self.live {
+            lock(&live.jobs).take();
+            drop(lock(&live.ingest));
+            drop(lock(&live.engine));
+        }
+        self.broadcast_progress();
+    }
+
+    /// The server stops: the workers end after the chunk each is on (its answer is stored and applied),
+    /// and a dataset's reader stops; the session's threads then let it go.
+    pub(crate) fn stop_work(&self) {
+        self.stopping.store(true, Ordering::Release);
+        if let Some(live) = &self.live {
+            lock(&live.jobs).take();
+        }
+    }
+
+    /// Whether the server is stopping.
+    pub(crate) fn is_stopping(&self) -> bool {
+        self.stopping.load(Ordering::Acquire)
+    }
+
+    /// Whether `DELETE` removed the session (its threads stop at their next step).
+    pub(crate) fn is_deleted(&self) -> bool {
+        self.deleted.load(Ordering::Acquire)
     }
 
     fn dataset(&self) -> Option<&Arc<Dataset>> {
@@ -258,7 +317,7 @@ impl Session {
 
     fn set_state(&self, state: SessionState) {
         *lock(&self.state) = state;
-        if let Some(live) = &self.live {
+        if let Some(live) = self.live.as_ref().filter(|_| !self.is_deleted()) {
             let finished = lock(&live.ingest).finished;
             if let Err(e) = live.store.set_session_state(&self.id, state.name(), finished) {
                 tracing::error!(session = %self.id, "cannot record the state: {e}");
@@ -293,6 +352,7 @@ impl Session {
             objects: g.num_objects(),
             rooms: g.num_rooms(),
             relations: g.num_live_relations(),
+            error: self.broken.clone(),
             live: self.live.as_ref().map(|live| self.live_progress(live)),
         }
     }
@@ -309,11 +369,12 @@ impl Session {
             next_seq,
             chunks_dispatched: dispatched,
             chunks_applied: p.chunks_applied,
-            chunks_failed: p.chunks_failed,
+            chunks_failed: p.failed_chunks.len() as u64,
+            chunks_retrying: p.retrying.len() as u64,
             chunks_pending: dispatched.saturating_sub(p.next_apply),
             chunks_total: finished.then(|| kept.div_ceil(self.spec.chunk_size as u64)),
             finished,
-            failures: p.failures.clone(),
+            failures: p.failure_lines(),
             dataset_frames: live.dataset.as_ref().map(|d| d.len()),
         }
     }

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
-use std::sync::{Arc, Mutex, RwLock, mpsc};
+use std::sync::{Arc, Mutex, RwLock};
 
 use tokio::sync::broadcast;
 use zing3d_geometry::WorldUp;
@@ -15,7 +15,7 @@ use zing3d_store::Store;
 
 use super::apply::{Engine, Log, Progress};
 use super::ingest::Ingest;
-use super::{Live, LiveParts, Published, Session, SessionSpec, SessionState, Source, lock};
+use super::{Live, LiveParts, Published, Session, SessionSpec, SessionState, Source};
 use crate::error::{Result, ServerError};
 use crate::metrics::Metrics;
 
@@ -49,6 +49,50 @@ impl Session {
             events: broadcast::channel(event_buffer).0,
             live: None,
             metrics,
+            broken: None,
+            deleted: std::sync::atomic::AtomicBool::new(false),
+            stopping: std::sync::atomic::AtomicBool::new(false),
+        })
+    }
+
+    /// A stored session that could not be restored: failed with `reason`, serving the graph of its
+    /// last snapshot when that still reads (`graph`), mapping nothing. The store is left as it is, so
+    /// a restart after its cause is fixed (a dataset put back, a key given) restores it.
+    pub(crate) fn broken(
+        id: String,
+        created_at: String,
+        spec: Option<SessionSpec>,
+        graph: SceneGraph,
+        reason: String,
+        metrics: Arc<Metrics>,
+        event_buffer: usize,
+    ) -> Result<Self> {
+        let spec = spec.unwrap_or_else(|| {
+            let up = graph.config().world_up.up();
+            SessionSpec {
+                name: id.clone(),
+                source: Source::Unreadable,
+                chunk_size: 0,
+                stride: 1,
+                world_up: [up.x, up.y, up.z],
+                vlm_model: None,
+                concurrency: 1,
+                keep_images: false,
+                rate_hz: None,
+            }
+        });
+        Ok(Self {
+            id,
+            created_at,
+            spec,
+            state: Mutex::new(SessionState::Failed),
+            published: RwLock::new(Arc::new(Published::new(0, graph)?)),
+            events: broadcast::channel(event_buffer).0,
+            live: None,
+            metrics,
+            broken: Some(reason),
+            deleted: std::sync::atomic::AtomicBool::new(false),
+            stopping: std::sync::atomic::AtomicBool::new(false),
         })
     }
 
@@ -73,7 +117,18 @@ impl Session {
                     max_frames: *max_frames,
                     ..zing3d_datasets::ReadOptions::default()
                 };
-                Some(Arc::new(zing3d_datasets::open(path, &read)?))
+                match zing3d_datasets::open(path, &read) {
+                    Ok(d) => Some(Arc::new(d)),
+                    // A session that is done reads no more frames: it serves its graph without them.
+                    Err(e) if row_state == SessionState::Done.name() => {
+                        tracing::warn!(
+                            session = %id,
+                            "its dataset does not open ({e}): the finished graph is served without it"
+                        );
+                        None
+                    }
+                    Err(e) => return Err(e.into()),
+                }
             }
             _ => None,
         };
@@ -96,7 +151,6 @@ impl Session {
             _ if finished => SessionState::Finishing,
             _ => SessionState::Streaming,
         };
-        let (tx, rx) = mpsc::channel::<u64>();
         let session = Arc::new(Self {
             id,
             created_at,
@@ -116,37 +170,29 @@ impl Session {
                 engine: Mutex::new(engine),
                 progress: Mutex::new(progress),
                 log: RwLock::new(log),
-                jobs: Mutex::new(Some(tx)),
+                jobs: Mutex::new(None),
             }),
             metrics: parts.metrics,
+            broken: None,
+            deleted: std::sync::atomic::AtomicBool::new(false),
+            stopping: std::sync::atomic::AtomicBool::new(false),
         });
         session.metrics.sessions.fetch_add(1, Ordering::Relaxed);
-        session.start_threads(rx, state, finished)?;
+        session.start_threads(state, finished)?;
         Ok(session)
     }
 
-    /// Starts the VLM workers, hands them the chunks that are due, and starts a dataset's reader.
-    fn start_threads(
-        self: &Arc<Self>,
-        rx: mpsc::Receiver<u64>,
-        state: SessionState,
-        finished: bool,
-    ) -> Result<()> {
-        let rx = Arc::new(Mutex::new(rx));
-        for w in 0..self.spec.concurrency.max(1) {
-            let s = Arc::clone(self);
-            let rx = Arc::clone(&rx);
-            std::thread::Builder::new()
-                .name(format!("zing3d-session-{w}"))
-                .spawn(move || s.worker(&rx))
-                .map_err(|source| ServerError::Thread { what: "a VLM worker", source })?;
-        }
-        if state == SessionState::Failed {
-            // Nothing more is mapped: the workers end.
-            if let Some(live) = &self.live {
-                lock(&live.jobs).take();
+    /// Starts the VLM workers, hands them the chunks that are due and the failed chunks to try again,
+    /// and starts a dataset's reader.
+    fn start_threads(self: &Arc<Self>, state: SessionState, finished: bool) -> Result<()> {
+        // Nothing more is mapped in a session that stopped: it gets no workers.
+        if state != SessionState::Failed
+            && let Some(live) = &self.live
+        {
+            self.spawn_workers(live)?;
+            if let Err(e) = self.retry_failed() {
+                tracing::warn!(session = %self.id, "its failed chunks are not tried again: {e}");
             }
-        } else {
             self.dispatch_ready();
             self.finish_if_done();
         }
@@ -188,13 +234,16 @@ fn restore_engine(
 fn restore_log(store: &Store, id: &str, next_apply: u64) -> Result<(Log, Progress)> {
     let versions = store.versions(id)?;
     let mut progress = Progress { next_apply, ..Progress::default() };
+    // A chunk's latest version says how it ended: a retried chunk failed first, then was applied.
     for v in &versions {
         match serde_json::from_str::<ChunkRecord>(&v.record).ok().and_then(|r| r.failed) {
             Some(reason) => {
-                progress.chunks_failed += 1;
-                progress.failures.push(format!("chunk {}: {reason}", v.chunk_index));
+                progress.failed_chunks.insert(v.chunk_index, reason);
             }
-            None => progress.chunks_applied += 1,
+            None => {
+                progress.failed_chunks.remove(&v.chunk_index);
+                progress.chunks_applied += 1;
+            }
         }
     }
     let log = Log {

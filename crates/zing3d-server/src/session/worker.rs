@@ -7,8 +7,8 @@ use std::sync::{Arc, Mutex, mpsc};
 use zing3d_datasets::Frame;
 use zing3d_vlm::VlmRunner;
 
-use super::{Live, Session, SessionState, Source, lock};
-use crate::error::{Result, ServerError};
+use super::{Job, Live, Session, SessionState, Source, lock};
+use crate::error::{ApiError, Result, ServerError};
 use crate::frames::decode_row;
 use crate::stored::{StoredGraph, StoredOutcome};
 
@@ -27,16 +27,90 @@ impl Ready {
 
 impl Session {
     /// A VLM worker: takes chunk indices until the session ends.
-    pub(super) fn worker(self: &Arc<Self>, rx: &Mutex<mpsc::Receiver<u64>>) {
+    pub(super) fn worker(self: &Arc<Self>, rx: &Mutex<mpsc::Receiver<Job>>) {
         loop {
             let next = lock(rx).recv();
-            let Ok(ci) = next else { return };
-            if self.state() == SessionState::Failed {
+            let Ok(job) = next else { return };
+            if self.state() == SessionState::Failed || self.is_deleted() || self.is_stopping() {
                 continue;
             }
-            let ready = self.prepare_chunk(ci);
-            self.deliver(ci, ready);
+            match job {
+                Job::Chunk(ci) => {
+                    let ready = self.prepare_chunk(ci);
+                    self.deliver(ci, ready);
+                }
+                Job::Retry(ci) => {
+                    let ready = self.prepare_chunk(ci);
+                    self.deliver_retry(ci, ready);
+                }
+            }
         }
+    }
+
+    /// Starts `concurrency` VLM workers on a new job queue, which becomes the session's.
+    pub(super) fn spawn_workers(self: &Arc<Self>, live: &Live) -> Result<()> {
+        let (tx, rx) = mpsc::channel::<Job>();
+        let rx = Arc::new(Mutex::new(rx));
+        for w in 0..self.spec.concurrency.max(1) {
+            let s = Arc::clone(self);
+            let rx = Arc::clone(&rx);
+            std::thread::Builder::new()
+                .name(format!("zing3d-session-{w}"))
+                .spawn(move || s.worker(&rx))
+                .map_err(|source| ServerError::Thread { what: "a VLM worker", source })?;
+        }
+        *lock(&live.jobs) = Some(tx);
+        Ok(())
+    }
+
+    /// Tries every failed chunk again (their images were kept): each is applied as a version of its
+    /// own when its answer comes. Returns the chunks handed to the workers (none already being tried).
+    pub(crate) fn retry_failed(self: &Arc<Self>) -> Result<Vec<u64>, ApiError> {
+        let live = self.live()?;
+        match self.state() {
+            SessionState::Failed => {
+                return Err(ApiError::conflict(format!(
+                    "session {} stopped (see its failures): its chunks are not tried again",
+                    self.id
+                )));
+            }
+            SessionState::ReadOnly => {
+                return Err(ApiError::conflict("this session serves a graph read-only"));
+            }
+            SessionState::Streaming | SessionState::Finishing | SessionState::Done => {}
+        }
+        let due: Vec<u64> = {
+            let p = lock(&live.progress);
+            p.failed_chunks.keys().filter(|ci| !p.retrying.contains(ci)).copied().collect()
+        };
+        if due.is_empty() {
+            return Ok(due);
+        }
+        if self.is_stopping() {
+            return Err(ApiError::unavailable("the server is stopping"));
+        }
+        if lock(&live.jobs).is_none() {
+            // A session that is done let its workers go: new ones take the retries.
+            self.spawn_workers(live).map_err(|e| ApiError::unavailable(e.to_string()))?;
+        }
+        let mut sent = Vec::new();
+        for ci in due {
+            // Marked before it is sent: a worker may be done with it before this goes on.
+            lock(&live.progress).retrying.insert(ci);
+            let ok = lock(&live.jobs).as_ref().is_some_and(|tx| tx.send(Job::Retry(ci)).is_ok());
+            if !ok {
+                lock(&live.progress).retrying.remove(&ci);
+                break;
+            }
+            sent.push(ci);
+        }
+        if self.state() == SessionState::Done && !sent.is_empty() {
+            self.set_state(SessionState::Finishing);
+        } else {
+            self.broadcast_progress();
+        }
+        tracing::info!(session = %self.id, chunks = ?sent, "trying failed chunks again");
+        Ok(sent)
     }
 
     /// Reads a chunk's frames and gets its outcome: the stored answer, or a VLM call whose answer is
@@ -82,16 +156,15 @@ impl Session {
     }
 
     /// One VLM call for the chunk (with the runner's retries).
-    fn ask_vlm<'a>(
-        &self,
-        live: &'a Live,
-        ci: u64,
-        frames: &[Frame],
-    ) -> Result<StoredOutcome, &'a zing3d_vlm::Error> {
+    fn ask_vlm<'a>(&self, live: &'a Live, ci: u64, frames: &[Frame]) -> Result<StoredOutcome, &'a str> {
         let runner = live
             .runner
-            .get_or_init(|| VlmRunner::with_backend(Arc::clone(&live.backend), &live.vlm).map(Arc::new))
-            .as_ref()?;
+            .get_or_init(|| {
+                let backend = (live.backend)()?;
+                VlmRunner::with_backend(backend, &live.vlm).map(Arc::new).map_err(|e| e.to_string())
+            })
+            .as_ref()
+            .map_err(String::as_str)?;
         let request = zing3d_pipeline::chunk_request(usize::try_from(ci).unwrap_or(usize::MAX), frames);
         let mut outcome = StoredOutcome::failed("the VLM runner gave no outcome");
         let report = runner.run(std::iter::once(request), |o| {
@@ -110,7 +183,7 @@ impl Session {
     /// Stores an answer before it is applied. Only answers are stored: a failed call is tried again
     /// after a restart. An answer that cannot be encoded fails the chunk (it could not be replayed).
     fn store_answer(&self, live: &Live, ci: u64, outcome: StoredOutcome) -> StoredOutcome {
-        if outcome.graph.is_none() {
+        if outcome.graph.is_none() || self.is_deleted() {
             return outcome;
         }
         match serde_json::to_string(&outcome) {

@@ -151,3 +151,261 @@ async fn the_event_stream_of_a_session_that_is_over_ends_after_its_last_progress
     assert!(body.contains("event: progress") && body.contains("\"done\""), "{body}");
     server.stop().await;
 }
+
+/// A frames session of the living room's first `n` frames, finished and mapped.
+async fn done_session(client: &Client, d: &zing3d_datasets::Dataset, n: usize) -> String {
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    for i in 0..n {
+        assert_eq!(client.post_frame(&id, &d.load(i).unwrap(), None).await.0, 200);
+    }
+    let (status, v) = client.post_json(&format!("/api/v1/sessions/{id}/finish"), &json!({})).await;
+    assert!(status == 200 || status == 202, "{status} {v}");
+    client.wait_state(&id, "done", 120).await;
+    id
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_session_that_cannot_be_restored_is_failed_and_the_others_are_served() {
+    // Item 14: a corrupted snapshot row, unreadable settings, or a VLM that cannot be built kept the
+    // whole server from starting. Finished sessions need no VLM; a broken one is failed with its
+    // reason, the rest serve, and the API deletes a session.
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let store = tmp.path().join("store");
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(2), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let server = start(config(&store)).await;
+    let client = Client::new(server.addr, None);
+    let good = done_session(&client, &d, 2).await;
+    let bad_snapshot = done_session(&client, &d, 1).await;
+    let bad_spec = done_session(&client, &d, 1).await;
+    let (_, before) = client.get(&format!("/api/v1/sessions/{good}/graph")).await;
+    server.stop().await;
+    // Wait for the first server's store to be released (its sessions' threads end).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while zing3d_store::Store::open(&store).is_err() {
+        assert!(std::time::Instant::now() < deadline, "the store stays locked");
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    {
+        let db = rusqlite::Connection::open(store.join(zing3d_store::DB_FILE)).unwrap();
+        db.execute("UPDATE snapshots SET graph = '{\"broken' WHERE session_id = ?1", [&bad_snapshot])
+            .unwrap();
+        db.execute("UPDATE sessions SET spec = 'not json' WHERE id = ?1", [&bad_spec]).unwrap();
+    }
+    // Restarted with a VLM that cannot be built (Gemini without a key): finished sessions need none.
+    let mut c = config(&store);
+    c.vlm = zing3d_vlm::VlmConfig::default()
+        .resolve(&zing3d_vlm::VlmOverrides { backend: Some("gemini".into()), ..Default::default() })
+        .unwrap();
+    c.vlm.api_key = None;
+    let server =
+        zing3d_server::start(c).await.expect("a broken session does not keep the server from starting");
+    let client = Client::new(server.addr, None);
+    let (status, list) = client.get("/api/v1/sessions").await;
+    assert_eq!(status, 200, "{list}");
+    let state_of = |id: &str| {
+        list["sessions"].as_array().unwrap().iter().find(|s| s["id"] == id).cloned().unwrap_or_default()
+    };
+    assert_eq!(state_of(&good)["state"], "done", "{list}");
+    assert!(state_of(&good).get("error").is_none(), "{list}");
+    for id in [&bad_snapshot, &bad_spec] {
+        let s = state_of(id);
+        assert_eq!(s["state"], "failed", "{list}");
+        assert!(s["error"].as_str().is_some_and(|e| e.contains("could not be restored")), "{s}");
+    }
+    assert_eq!(state_of(&bad_spec)["source"], "unreadable", "{list}");
+    // The good session serves the graph it had.
+    let (_, after) = client.get(&format!("/api/v1/sessions/{good}/graph")).await;
+    assert_eq!(after["objects"], before["objects"]);
+    // A broken session takes no frames and says why.
+    let (status, v) = client.post_frame(&bad_snapshot, &d.load(0).unwrap(), None).await;
+    assert_eq!(status, 409, "{v}");
+    assert!(v.to_string().contains("could not be restored"), "{v}");
+
+    // DELETE removes a session, from the list and the store; a second DELETE finds none.
+    let url = |id: &str| format!("{}/api/v1/sessions/{id}", client.base);
+    for id in [&bad_snapshot, &bad_spec, &good] {
+        assert_eq!(client.http.delete(url(id)).send().await.unwrap().status(), 204, "{id}");
+        assert_eq!(client.http.delete(url(id)).send().await.unwrap().status(), 404, "{id}");
+    }
+    let (_, list) = client.get("/api/v1/sessions").await;
+    assert_eq!(list["sessions"], json!([]), "{list}");
+    server.stop().await;
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    let reopened = loop {
+        match zing3d_store::Store::open(&store) {
+            Ok(s) => break s,
+            Err(_) if std::time::Instant::now() < deadline => {
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+            }
+            Err(e) => panic!("{e}"),
+        }
+    };
+    assert!(reopened.sessions().unwrap().is_empty());
+    assert_eq!(reopened.frame_count(&good).unwrap(), 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_deleted_while_it_streams_stops_and_its_stream_ends() {
+    // Item 14: the API can delete a session, also one still taking frames.
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let server = start(config(&tmp.path().join("store"))).await;
+    let client = Client::new(server.addr, None);
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(3), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 2, 1).await;
+    for i in 0..3 {
+        assert_eq!(client.post_frame(&id, &d.load(i).unwrap(), None).await.0, 200);
+    }
+    let events = client.http.get(format!("{}/api/v1/sessions/{id}/events", client.base)).send();
+    let events = tokio::spawn(async move { events.await.unwrap().text().await.unwrap() });
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    let url = format!("{}/api/v1/sessions/{id}", client.base);
+    assert_eq!(client.http.delete(&url).send().await.unwrap().status(), 204);
+    let body = tokio::time::timeout(std::time::Duration::from_secs(20), events)
+        .await
+        .expect("the stream of a deleted session ends")
+        .unwrap();
+    assert!(body.contains("event: progress"), "{body}");
+    assert_eq!(client.get(&format!("/api/v1/sessions/{id}")).await.0, 404);
+    assert_eq!(client.post_frame(&id, &d.load(0).unwrap(), None).await.0, 404);
+    server.stop().await;
+}
+
+/// A VLM that is down while its switch is on (a 503 on every call), and otherwise the replayed answers.
+#[derive(Debug)]
+struct Flaky {
+    inner: std::sync::Arc<dyn zing3d_vlm::VlmBackend>,
+    down: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl zing3d_vlm::VlmBackend for Flaky {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn model(&self) -> &str {
+        self.inner.model()
+    }
+    fn box_convention(&self) -> zing3d_vlm::BoxConvention {
+        self.inner.box_convention()
+    }
+    fn wants_images(&self) -> bool {
+        self.inner.wants_images()
+    }
+    fn cacheable(&self) -> bool {
+        false
+    }
+    fn replays_recordings(&self) -> bool {
+        self.inner.replays_recordings()
+    }
+    fn call<'a>(
+        &'a self,
+        call: &'a zing3d_vlm::VlmCall,
+    ) -> zing3d_vlm::BoxFuture<'a, zing3d_vlm::Result<zing3d_vlm::VlmReply>> {
+        if self.down.load(std::sync::atomic::Ordering::SeqCst) {
+            return Box::pin(async {
+                Err(zing3d_vlm::Error::Http {
+                    backend: "flaky".into(),
+                    status: 503,
+                    body: "the model is overloaded".into(),
+                    requests: 1,
+                })
+            });
+        }
+        self.inner.call(call)
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_chunk_whose_vlm_call_failed_keeps_its_images_and_is_retried_by_the_api_and_on_restart() {
+    // Item 16: in `serve`, a chunk whose VLM call failed was dropped for good and its images deleted;
+    // after the VLM recovered and the server restarted, it was still failed.
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let store = tmp.path().join("store");
+    let down = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let flaky_config = |down: &std::sync::Arc<std::sync::atomic::AtomicBool>| {
+        let mut c = config(&store);
+        let (vlm, down) = (c.vlm.clone(), std::sync::Arc::clone(down));
+        c.backends = Some(std::sync::Arc::new(move |r: &zing3d_server::BackendRequest<'_>| {
+            let inner = zing3d_server::default_backend(&vlm, r).map_err(|e| e.to_string())?;
+            Ok(std::sync::Arc::new(Flaky { inner, down: std::sync::Arc::clone(&down) })
+                as std::sync::Arc<dyn zing3d_vlm::VlmBackend>)
+        }));
+        c
+    };
+    let read = zing3d_datasets::ReadOptions { stride: 5, max_frames: Some(20), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let server = start(flaky_config(&down)).await;
+    let client = Client::new(server.addr, None);
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    // Chunk 0 fails (the VLM is down), chunk 1 is applied.
+    for i in 0..10 {
+        assert_eq!(client.post_frame(&id, &d.load(i).unwrap(), None).await.0, 200);
+    }
+    let v = wait_for(&client, &id, |v| v["chunks_failed"] == 1).await;
+    assert!(v["failures"][0].as_str().unwrap().contains("503"), "{v}");
+    down.store(false, std::sync::atomic::Ordering::SeqCst);
+    for i in 10..20 {
+        assert_eq!(client.post_frame(&id, &d.load(i).unwrap(), None).await.0, 200);
+    }
+    let v = wait_for(&client, &id, |v| v["chunks_applied"] == 1).await;
+    assert_eq!(v["chunks_failed"], 1, "{v}");
+    let objects_one_chunk = v["objects"].as_u64().unwrap();
+    // Tried again by the API, while the VLM is back: applied as a version of its own.
+    let (status, r) = client.post_json(&format!("/api/v1/sessions/{id}/retry"), &json!({})).await;
+    assert_eq!(status, 202, "{r}");
+    assert_eq!(r["retrying"], json!([0]), "{r}");
+    let v = wait_for(&client, &id, |v| v["chunks_applied"] == 2 && v["chunks_retrying"] == 0).await;
+    assert_eq!((v["chunks_failed"].as_u64(), v["version"].as_u64()), (Some(0), Some(3)), "{v}");
+    assert_eq!(v["failures"], json!([]), "{v}");
+    assert!(v["objects"].as_u64().unwrap() >= objects_one_chunk, "{v}");
+    // Nothing is left to try.
+    let (status, r) = client.post_json(&format!("/api/v1/sessions/{id}/retry"), &json!({})).await;
+    assert_eq!((status, r["retrying"].clone()), (202, json!([])), "{r}");
+
+    // A second session whose chunk fails, then the server restarts with the VLM back: it is retried.
+    down.store(true, std::sync::atomic::Ordering::SeqCst);
+    let id2 = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    for i in 0..10 {
+        assert_eq!(client.post_frame(&id2, &d.load(i).unwrap(), None).await.0, 200);
+    }
+    client.post_json(&format!("/api/v1/sessions/{id2}/finish"), &json!({})).await;
+    let v = client.wait_state(&id2, "done", 120).await;
+    assert_eq!(v["chunks_failed"], 1, "{v}");
+    server.stop().await;
+    down.store(false, std::sync::atomic::Ordering::SeqCst);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    let server = loop {
+        match zing3d_server::start(flaky_config(&down)).await {
+            Ok(s) => break s,
+            Err(_) if std::time::Instant::now() < deadline => {
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+            }
+            Err(e) => panic!("{e}"),
+        }
+    };
+    let client = Client::new(server.addr, None);
+    let v = wait_for(&client, &id2, |v| v["chunks_applied"] == 1 && v["state"] == "done").await;
+    assert_eq!((v["chunks_failed"].as_u64(), v["version"].as_u64()), (Some(0), Some(2)), "{v}");
+    assert!(v["objects"].as_u64().unwrap() > 0, "{v}");
+    server.stop().await;
+}
+
+/// Polls a session's summary until `ok` holds (at most a minute).
+async fn wait_for(client: &Client, id: &str, ok: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let (_, v) = client.get(&format!("/api/v1/sessions/{id}")).await;
+        if ok(&v) {
+            return v;
+        }
+        assert!(std::time::Instant::now() < deadline, "timed out: {v}");
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+}
