@@ -49,6 +49,24 @@ pub struct ServeArgs {
     /// Requests one client may make in a burst.
     #[arg(long, default_value_t = 200.0)]
     pub rate_burst: f64,
+    /// Connections open at once (more wait in the listen queue).
+    #[arg(long, default_value_t = 512)]
+    pub max_connections: usize,
+    /// Longest wait for a request's headers (and an idle connection's next request), seconds.
+    #[arg(long, default_value_t = 10.0)]
+    pub header_timeout_s: f64,
+    /// Longest wait for a request's whole body, seconds (a slower upload gets 408).
+    #[arg(long, default_value_t = 60.0)]
+    pub body_timeout_s: f64,
+    /// Request bodies held at once across all clients, MiB (more get 503 with Retry-After).
+    #[arg(long, default_value_t = 256)]
+    pub max_upload_mb: usize,
+    /// Event-stream subscribers at once.
+    #[arg(long, default_value_t = 256)]
+    pub max_event_clients: usize,
+    /// Queries with `vlm: true` in flight at once.
+    #[arg(long, default_value_t = 4)]
+    pub max_vlm_queries: usize,
     /// The one browser origin allowed to call the API cross-origin (default: none).
     #[arg(long)]
     pub cors_origin: Option<String>,
@@ -95,6 +113,12 @@ pub fn run(args: &ServeArgs) -> Result<()> {
     config.limits.image.max_dimension = args.max_image_dimension;
     config.limits.rate_per_s = args.rate_limit;
     config.limits.rate_burst = args.rate_burst;
+    config.limits.max_connections = args.max_connections;
+    config.limits.header_read_timeout_s = args.header_timeout_s;
+    config.limits.body_read_timeout_s = args.body_timeout_s;
+    config.limits.max_body_bytes_in_flight = args.max_upload_mb.saturating_mul(1 << 20);
+    config.limits.max_event_clients = args.max_event_clients;
+    config.limits.max_vlm_queries = args.max_vlm_queries;
     config.validate()?;
     // The VLM is built per session; say now, not at the first session, when it cannot be (a finished
     // session and a served graph need none, so this does not refuse).

@@ -83,6 +83,7 @@ pub fn router(service: Arc<Service>) -> Router {
         .fallback(|| async {
             ApiError::not_found("no such route; the API is under /api/v1 (see docs/serve.md)")
         })
+        .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::read_body))
         .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::early_limit))
         .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::auth))
         .layer(axum::middleware::from_fn_with_state(Arc::clone(&service), guard::rate_limit))
@@ -643,6 +644,13 @@ async fn events(
     headers: HeaderMap,
 ) -> ApiResult<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>> {
     let session = session_of(&service, &id)?;
+    let max_clients = service.config().limits.max_event_clients;
+    if service.metrics().event_clients.load(Ordering::Relaxed) >= max_clients as i64 {
+        service.metrics().overloaded.fetch_add(1, Ordering::Relaxed);
+        return Err(ApiError::unavailable(format!(
+            "the server has its most event subscribers ({max_clients}); poll .../changes?since=V instead"
+        )));
+    }
     // Subscribe first, then read the log: no version falls between the two.
     let rx = session.subscribe();
     let current = session.published().version;
@@ -790,32 +798,46 @@ async fn query(
         None
     };
     let svc = Arc::clone(&service);
-    let (tx, rx) = tokio::sync::oneshot::channel();
-    // The VLM call runs its own runtime: on a plain thread, not one of the server's.
-    let spawned = std::thread::Builder::new().name("zing3d-query".into()).spawn(move || {
-        let run = || -> ApiResult<zing3d_query::QueryResult> {
-            let map = session_map(&svc, &session);
-            let graph = session.published().graph.clone();
-            let pose = q.pose.map(|p| Point3::new(p[0], p[1], p[2]));
-            let options = QueryOptions { max_kept: max, robot_radius_m: radius, ..defaults };
-            let r = match &backend {
-                None => zing3d_query::answer(&graph, map.as_ref(), &q.query, pose.as_ref(), &options),
-                Some(b) => zing3d_query::answer_with_vlm(
-                    &graph,
-                    map.as_ref(),
-                    &q.query,
-                    pose.as_ref(),
-                    &options,
-                    b.as_ref(),
-                ),
-            }
-            .map_err(|e| ApiError::unprocessable(e.to_string()))?;
-            Ok(r)
+    let asks_vlm = backend.is_some();
+    let run = move || -> ApiResult<zing3d_query::QueryResult> {
+        let map = session_map(&svc, &session);
+        let graph = session.published().graph.clone();
+        let pose = q.pose.map(|p| Point3::new(p[0], p[1], p[2]));
+        let options = QueryOptions { max_kept: max, robot_radius_m: radius, ..defaults };
+        let r = match &backend {
+            None => zing3d_query::answer(&graph, map.as_ref(), &q.query, pose.as_ref(), &options),
+            Some(b) => zing3d_query::answer_with_vlm(
+                &graph,
+                map.as_ref(),
+                &q.query,
+                pose.as_ref(),
+                &options,
+                b.as_ref(),
+            ),
+        }
+        .map_err(|e| ApiError::unprocessable(e.to_string()))?;
+        Ok(r)
+    };
+    let result = if asks_vlm {
+        // The VLM call runs its own runtime: on a plain thread, not one of the server's, and a bounded
+        // number of them.
+        let Ok(permit) = Arc::clone(&service.vlm_queries).try_acquire_owned() else {
+            service.metrics().overloaded.fetch_add(1, Ordering::Relaxed);
+            return Err(ApiError::unavailable(format!(
+                "{} queries with a VLM are in flight, the most this server runs; try again shortly",
+                limits.max_vlm_queries
+            )));
         };
-        let _ = tx.send(run());
-    });
-    spawned.map_err(|e| ApiError::unavailable(format!("cannot start the query: {e}")))?;
-    let result = rx.await.map_err(|_| ApiError::internal("the query failed; see the server's log"))??;
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        let spawned = std::thread::Builder::new().name("zing3d-query".into()).spawn(move || {
+            let _permit = permit;
+            let _ = tx.send(run());
+        });
+        spawned.map_err(|e| ApiError::unavailable(format!("cannot start the query: {e}")))?;
+        rx.await.map_err(|_| ApiError::internal("the query failed; see the server's log"))??
+    } else {
+        blocking(run).await?
+    };
     Ok(Json(result).into_response())
 }
 

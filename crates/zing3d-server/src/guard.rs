@@ -4,6 +4,7 @@
 use std::net::{IpAddr, SocketAddr};
 use std::num::NonZeroU32;
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use axum::body::Body;
@@ -194,6 +195,63 @@ pub(crate) async fn early_limit(State(service): State<Arc<Service>>, req: Reques
         return r;
     }
     next.run(req).await
+}
+
+/// Bytes per permit of the body budget (a semaphore counts at most `u32::MAX` permits).
+const BUDGET_UNIT_BYTES: usize = 1024;
+
+/// The semaphore of request-body bytes held at once.
+pub(crate) fn body_budget(limits: &ServiceLimits) -> Arc<tokio::sync::Semaphore> {
+    Arc::new(tokio::sync::Semaphore::new(limits.max_body_bytes_in_flight.div_ceil(BUDGET_UNIT_BYTES)))
+}
+
+/// Reads a request's whole body before the handler runs: within `body_read_timeout_s` (a client
+/// that trickles its body gets 408 and the connection closes), holding its size (its
+/// `Content-Length`, or the route's limit when it gives none) of the bytes-in-flight budget until the
+/// answer is made (503 with `Retry-After` when the budget is spent).
+pub(crate) async fn read_body(State(service): State<Arc<Service>>, req: Request, next: Next) -> Response {
+    if matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS | Method::DELETE) {
+        return next.run(req).await;
+    }
+    let limits = service.config().limits;
+    let limit =
+        if req.uri().path().ends_with("/frames") { limits.max_frame_bytes } else { limits.max_json_bytes };
+    let length = req
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse::<usize>().ok())
+        .unwrap_or(limit)
+        .min(limit);
+    let units = u32::try_from(length.div_ceil(BUDGET_UNIT_BYTES).max(1)).unwrap_or(u32::MAX);
+    let Ok(_held) = Arc::clone(&service.body_budget).try_acquire_many_owned(units) else {
+        service.metrics().overloaded.fetch_add(1, Ordering::Relaxed);
+        let mut r = ApiError::unavailable("too many uploads in flight; try again shortly").into_response();
+        r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+        return r;
+    };
+    let (parts, body) = req.into_parts();
+    let deadline = std::time::Duration::from_secs_f64(limits.body_read_timeout_s);
+    let bytes = match tokio::time::timeout(deadline, axum::body::to_bytes(body, limit)).await {
+        Ok(Ok(b)) => b,
+        Ok(Err(_)) => {
+            let mut r =
+                ApiError::too_large(format!("the body is over the limit of {limit} bytes")).into_response();
+            r.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
+            return r;
+        }
+        Err(_) => {
+            service.metrics().overloaded.fetch_add(1, Ordering::Relaxed);
+            let mut r = ApiError::new(
+                StatusCode::REQUEST_TIMEOUT,
+                format!("the body did not arrive within {} s", limits.body_read_timeout_s),
+            )
+            .into_response();
+            r.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
+            return r;
+        }
+    };
+    next.run(Request::from_parts(parts, axum::body::Body::from(bytes))).await
 }
 
 /// CORS for the one allowed origin; without one, no CORS headers (browsers then refuse cross-origin

@@ -27,6 +27,7 @@
 //! its own worker threads.
 #![deny(missing_docs)]
 
+mod accept;
 pub mod api;
 pub mod body;
 mod changes;
@@ -114,6 +115,21 @@ pub struct ServiceLimits {
     pub event_buffer: usize,
     /// Most bytes of a non-JSON error body (axum's rejections) read to turn it into a JSON error.
     pub max_rejection_text_bytes: usize,
+    /// Connections open at once; further clients wait in the listen queue (no descriptor is spent on
+    /// them) until one closes.
+    pub max_connections: usize,
+    /// Longest wait for a request's headers (also an idle keep-alive connection's next request),
+    /// seconds: a client that trickles its headers is cut off.
+    pub header_read_timeout_s: f64,
+    /// Longest wait for a request's whole body, seconds: a client that trickles its upload gets 408.
+    pub body_read_timeout_s: f64,
+    /// Most request-body bytes held at once across all requests (uploads beyond it get 503 with
+    /// `Retry-After`).
+    pub max_body_bytes_in_flight: usize,
+    /// Event-stream subscribers at once (more get 503).
+    pub max_event_clients: usize,
+    /// Queries with `vlm: true` in flight at once, each on a thread of its own (more get 503).
+    pub max_vlm_queries: usize,
 }
 
 impl Default for ServiceLimits {
@@ -141,6 +157,12 @@ impl Default for ServiceLimits {
             max_robot_radius_m: 5.0,
             event_buffer: 256,
             max_rejection_text_bytes: 4096,
+            max_connections: 512,
+            header_read_timeout_s: 10.0,
+            body_read_timeout_s: 60.0,
+            max_body_bytes_in_flight: 256 << 20,
+            max_event_clients: 256,
+            max_vlm_queries: 4,
         }
     }
 }
@@ -247,10 +269,26 @@ impl ServerConfig {
             l.max_stride,
             l.max_frame_fields,
             l.event_buffer,
+            l.max_connections,
+            l.max_event_clients,
+            l.max_vlm_queries,
         ];
         if counts.contains(&0) {
             return Err(ServerError::Config(
-                "body, chunk, stride, concurrency, field, client and event limits must be at least 1".into(),
+                "body, chunk, stride, concurrency, field, client, connection, event and query limits must be \
+                 at least 1"
+                    .into(),
+            ));
+        }
+        let timeouts = [l.header_read_timeout_s, l.body_read_timeout_s];
+        if timeouts.iter().any(|t| !(t.is_finite() && *t > 0.0 && *t <= 3600.0)) {
+            return Err(ServerError::Config("read timeouts must be above 0 and at most 3600 s".into()));
+        }
+        if l.max_body_bytes_in_flight < l.max_frame_bytes.max(l.max_json_bytes) {
+            return Err(ServerError::Config(
+                "the request bytes held at once (--max-upload-mb) must hold one request of the largest size \
+                 (--max-frame-mb)"
+                    .into(),
             ));
         }
         if !(l.rate_per_s > 0.0 && l.rate_burst >= 1.0) {
@@ -276,6 +314,10 @@ pub struct Service {
     order: RwLock<Vec<String>>,
     metrics: Arc<metrics::Metrics>,
     limiter: guard::RateLimiter,
+    /// Request-body bytes that may be held at once, in KiB permits.
+    pub(crate) body_budget: Arc<tokio::sync::Semaphore>,
+    /// Queries with a VLM call in flight.
+    pub(crate) vlm_queries: Arc<tokio::sync::Semaphore>,
     /// The map beside a read-only graph.
     read_only_map: Option<zing3d_query::OccupancyMap>,
 }
@@ -302,6 +344,7 @@ impl Service {
         config.validate()?;
         let metrics = Arc::new(metrics::Metrics::default());
         let limiter = guard::RateLimiter::new(&config.limits);
+        let limits = config.limits;
         if let Some(path) = config.graph.clone() {
             let text = std::fs::read_to_string(&path)
                 .map_err(|source| ServerError::ReadGraph { path: path.clone(), source })?;
@@ -322,6 +365,8 @@ impl Service {
                 order: RwLock::new(vec![READ_ONLY_SESSION.into()]),
                 metrics,
                 limiter,
+                body_budget: guard::body_budget(&limits),
+                vlm_queries: Arc::new(tokio::sync::Semaphore::new(limits.max_vlm_queries)),
                 read_only_map,
             };
             return Ok(Arc::new(service));
@@ -334,6 +379,8 @@ impl Service {
             order: RwLock::new(Vec::new()),
             metrics,
             limiter,
+            body_budget: guard::body_budget(&limits),
+            vlm_queries: Arc::new(tokio::sync::Semaphore::new(limits.max_vlm_queries)),
             read_only_map: None,
         });
         for row in store.sessions()? {
@@ -568,13 +615,9 @@ pub async fn start(config: ServerConfig) -> Result<RunningServer> {
     let local = listener.local_addr().map_err(|source| ServerError::Io { addr: addr.to_string(), source })?;
     let app = api::router(Arc::clone(&service));
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
-    let task = tokio::spawn(async move {
-        axum::serve(listener, app.into_make_service_with_connect_info::<SocketAddr>())
-            .with_graceful_shutdown(async move {
-                let _ = rx.await;
-            })
-            .await
-    });
+    let limits = service.config().limits;
+    let task =
+        tokio::spawn(accept::serve_connections(listener, app, limits, Arc::clone(&service.metrics), rx));
     Ok(RunningServer { addr: local, service, shutdown: Some(tx), task })
 }
 

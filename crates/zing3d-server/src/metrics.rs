@@ -30,6 +30,11 @@ pub struct Metrics {
     pub responses: [AtomicU64; 5],
     /// Requests refused by the rate limit.
     pub rate_limited: AtomicU64,
+    /// Open connections.
+    pub connections: AtomicI64,
+    /// Requests refused because a bound was reached (bytes in flight, subscribers, VLM queries) or
+    /// their body came too slowly.
+    pub overloaded: AtomicU64,
     vlm: Mutex<Latency>,
 }
 
@@ -96,6 +101,11 @@ impl Metrics {
             "Requests refused by the rate limit.",
             self.rate_limited.load(Ordering::Relaxed),
         );
+        counter(
+            "zing3d_overloaded_total",
+            "Requests refused at a bound (bytes in flight, subscribers, VLM queries) or cut off reading a slow body.",
+            self.overloaded.load(Ordering::Relaxed),
+        );
         let mut gauge = |name: &str, help: &str, v: i64| {
             let _ = write!(s, "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {v}\n");
         };
@@ -105,6 +115,7 @@ impl Metrics {
             self.queue_depth.load(Ordering::Relaxed),
         );
         gauge("zing3d_sessions", "Live sessions.", self.sessions.load(Ordering::Relaxed));
+        gauge("zing3d_connections", "Open connections.", self.connections.load(Ordering::Relaxed));
         gauge(
             "zing3d_event_clients",
             "Event-stream subscribers.",

@@ -409,3 +409,196 @@ async fn wait_for(client: &Client, id: &str, ok: impl Fn(&serde_json::Value) -> 
         tokio::time::sleep(std::time::Duration::from_millis(50)).await;
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connections_with_unfinished_headers_or_trickled_bodies_are_cut_and_do_not_starve_healthz() {
+    // Item 13: 400 connections with unfinished headers stayed open 40 s, uploads trickling 25 bytes/s
+    // likewise, and with few descriptors `/healthz` stopped answering; all before auth.
+    use std::io::{Read, Write};
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let mut c = config(&tmp.path().join("store"));
+    c.limits.max_connections = 8;
+    c.limits.header_read_timeout_s = 1.0;
+    c.limits.body_read_timeout_s = 1.0;
+    let server = start(c).await;
+    let addr = server.addr;
+    let outcome = tokio::task::spawn_blocking(move || {
+        // Eight connections that never finish their headers take every slot.
+        let mut slow: Vec<std::net::TcpStream> = (0..8)
+            .map(|_| {
+                let mut s = std::net::TcpStream::connect(addr).unwrap();
+                s.write_all(b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ").unwrap();
+                s
+            })
+            .collect();
+        let t = std::time::Instant::now();
+        // `/healthz` waits in the listen queue until the header timeout cuts the slow ones.
+        let healthz =
+            raw_status(addr, "GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n");
+        let waited = t.elapsed();
+        // The slow connections were closed by the server.
+        let closed = slow
+            .iter_mut()
+            .map(|s| {
+                s.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
+                let mut buf = [0u8; 256];
+                // Either an answer (408) and then the end, or the end at once.
+                loop {
+                    match s.read(&mut buf) {
+                        Ok(0) => break true,
+                        Ok(_) => {}
+                        Err(_) => break false,
+                    }
+                }
+            })
+            .filter(|closed| *closed)
+            .count();
+        // A body that trickles gets 408 within the body timeout.
+        let mut s = std::net::TcpStream::connect(addr).unwrap();
+        s.write_all(
+            b"POST /api/v1/sessions HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n\
+              Content-Length: 1000\r\n\r\n{",
+        )
+        .unwrap();
+        let t = std::time::Instant::now();
+        let mut status = String::new();
+        s.set_read_timeout(Some(std::time::Duration::from_millis(100))).unwrap();
+        let mut buf = [0u8; 512];
+        while t.elapsed() < std::time::Duration::from_secs(10) {
+            let _ = s.write_all(b" ");
+            match s.read(&mut buf) {
+                Ok(n) if n > 0 => {
+                    status = String::from_utf8_lossy(&buf[..n]).into_owned();
+                    break;
+                }
+                Ok(_) => break,
+                Err(_) => {}
+            }
+        }
+        (healthz, waited, closed, status, t.elapsed())
+    })
+    .await
+    .unwrap();
+    let (healthz, waited, closed, trickle, trickle_time) = outcome;
+    assert_eq!(healthz, 200);
+    assert!(waited < std::time::Duration::from_secs(8), "healthz waited {waited:?}");
+    assert_eq!(closed, 8, "the slow connections are closed");
+    assert!(trickle.starts_with("HTTP/1.1 408"), "{trickle}");
+    assert!(trickle_time < std::time::Duration::from_secs(8), "{trickle_time:?}");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn uploads_beyond_the_bytes_in_flight_and_subscribers_beyond_the_cap_get_503() {
+    // Item 13: no cap on total upload memory (10 concurrent 60 MiB uploads held 588 MB) nor on SSE
+    // subscribers (1,000 took 1,000 descriptors).
+    use std::io::Write;
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let mut c = config(&tmp.path().join("store"));
+    c.limits.max_frame_bytes = 8 << 20;
+    c.limits.max_body_bytes_in_flight = 8 << 20;
+    c.limits.max_event_clients = 2;
+    let server = start(c).await;
+    let client = Client::new(server.addr, None);
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(1), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    // One upload of the whole budget, still arriving.
+    let mut held = std::net::TcpStream::connect(server.addr).unwrap();
+    write!(
+        held,
+        "POST /api/v1/sessions/{id}/frames HTTP/1.1\r\nHost: 127.0.0.1\r\n\
+         Content-Type: multipart/form-data; boundary=b\r\nContent-Length: {}\r\n\r\n--b\r\n",
+        8 << 20
+    )
+    .unwrap();
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    let (status, v) = client.post_frame(&id, &d.load(0).unwrap(), None).await;
+    assert_eq!(status, 503, "{v}");
+    assert!(v.to_string().contains("uploads in flight"), "{v}");
+    drop(held);
+    // Its bytes are given back when it ends.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    loop {
+        let (status, v) = client.post_frame(&id, &d.load(0).unwrap(), None).await;
+        if status == 200 {
+            break;
+        }
+        assert!(std::time::Instant::now() < deadline, "{status} {v}");
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    // Two subscribers; a third is refused.
+    let url = format!("{}/api/v1/sessions/{id}/events", client.base);
+    let a = client.http.get(&url).send().await.unwrap();
+    let b = client.http.get(&url).send().await.unwrap();
+    assert_eq!((a.status().as_u16(), b.status().as_u16()), (200, 200));
+    let third = client.http.get(&url).send().await.unwrap();
+    assert_eq!(third.status(), 503);
+    drop((a, b));
+    let (_, metrics) = (0, client.http.get(format!("{}/metrics", client.base)).send().await.unwrap());
+    let text = metrics.text().await.unwrap();
+    assert!(text.contains("zing3d_overloaded_total 2"), "{text}");
+    server.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn queries_with_a_vlm_beyond_the_cap_get_503_rather_than_a_thread_each() {
+    // Item 21: `serve` started one OS thread per `vlm: true` query with no limit (300 queries, 308
+    // threads). A VLM that never answers holds the one slot.
+    let _serial = crate::serial().await;
+    let silent = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let vlm_addr = silent.local_addr().unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut c = config(&tmp.path().join("store"));
+    c.vlm = zing3d_vlm::VlmConfig::default()
+        .resolve(&zing3d_vlm::VlmOverrides {
+            backend: Some("openai".into()),
+            base_url: Some(format!("http://{vlm_addr}/v1")),
+            model: Some("qwen2.5-vl".into()),
+            no_cache: true,
+            ..Default::default()
+        })
+        .unwrap();
+    c.limits.max_vlm_queries = 1;
+    // The session maps with replayed answers; only queries use the silent VLM.
+    let replay = crate::replay_vlm();
+    c.backends = Some(std::sync::Arc::new(move |r: &zing3d_server::BackendRequest<'_>| {
+        zing3d_server::default_backend(&replay, r).map_err(Into::into)
+    }));
+    let server = start(c).await;
+    let client = Client::new(server.addr, None);
+    let read = zing3d_datasets::ReadOptions { stride: 5, max_frames: Some(10), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    for i in 0..10 {
+        assert_eq!(client.post_frame(&id, &d.load(i).unwrap(), None).await.0, 200);
+    }
+    client.post_json(&format!("/api/v1/sessions/{id}/finish"), &json!({})).await;
+    client.wait_state(&id, "done", 120).await;
+    let path = format!("/api/v1/sessions/{id}/query");
+    let body = json!({"query": "go near the sofa", "vlm": true});
+    // The first query waits on the silent VLM (its client gives up; the server's call goes on); the
+    // next finds the slot taken.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    let (status, v) = loop {
+        let sent =
+            tokio::time::timeout(std::time::Duration::from_secs(1), client.post_json(&path, &body)).await;
+        match sent {
+            Ok((status, v)) if status == 503 || std::time::Instant::now() > deadline => break (status, v),
+            Ok(_) | Err(_) => assert!(std::time::Instant::now() < deadline, "no query was refused"),
+        }
+    };
+    assert_eq!(status, 503, "{v}");
+    assert!(v.to_string().contains("queries with a VLM are in flight"), "{v}");
+    // A query without the VLM still answers.
+    let (_, g) = client.get(&format!("/api/v1/sessions/{id}/graph")).await;
+    let label = g["graph"]["objects"][0]["label"].as_str().unwrap().to_owned();
+    let (status, v) = client.post_json(&path, &json!({"query": format!("go near the {label}")})).await;
+    assert_eq!(status, 200, "{v}");
+    server.stop().await;
+    drop(silent);
+}
