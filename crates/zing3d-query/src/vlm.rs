@@ -110,10 +110,12 @@ pub fn answer_with_vlm_cached(
         cached: false,
         error: None,
     };
+    // Structured output: a JSON answer of the pruning schema (strict servers refuse a free-form call).
+    let schema = zing3d_vlm::prune_response_schema();
     let attempt = zing3d_vlm::task_prune_prompt(query, &pose_text, &text).and_then(|prompt| {
         let key = cache
             .filter(|_| backend.cacheable())
-            .map(|_| zing3d_vlm::text_call_key(backend, version, &prompt));
+            .map(|_| zing3d_vlm::text_call_key(backend, version, &prompt, Some(&schema)));
         if let (Some(c), Some(k)) = (cache, &key)
             && let Some(hit) = c.get(k)
             && let Ok((parsed, mut warnings)) = zing3d_vlm::parse_prune_answer(&hit.answer, &ids)
@@ -122,7 +124,7 @@ pub fn answer_with_vlm_cached(
             (usage.tokens, usage.cached) = (hit.tokens, true);
             return Ok((parsed, warnings, hit.tokens.input_tokens));
         }
-        let (reply, ms) = zing3d_vlm::call_text(backend, &prompt).inspect_err(|e| {
+        let (reply, ms) = zing3d_vlm::call_text(backend, &prompt, Some(&schema)).inspect_err(|e| {
             // A failed call still made its requests (retries included).
             usage.http_requests = e.http_requests();
         })?;

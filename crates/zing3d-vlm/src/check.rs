@@ -199,24 +199,33 @@ fn diagnose(e: &Error, cfg: &ResolvedVlmConfig) -> Diagnosis {
 ///
 /// # Errors
 /// [`Error::Runtime`] when the async runtime cannot start; the backend's error otherwise.
-pub fn call_text(backend: &dyn VlmBackend, prompt: &str) -> Result<(VlmReply, f64)> {
-    let call = text_call(prompt);
+pub fn call_text(
+    backend: &dyn VlmBackend,
+    prompt: &str,
+    schema: Option<&serde_json::Value>,
+) -> Result<(VlmReply, f64)> {
+    let call = text_call(prompt, schema);
     let (reply, ms) = crate::exec::block_on(crate::transport_config::timed(backend.call(&call)))?;
     Ok((reply?, ms))
 }
 
-fn text_call(prompt: &str) -> VlmCall {
+fn text_call(prompt: &str, schema: Option<&serde_json::Value>) -> VlmCall {
     VlmCall {
         chunk_index: 0,
         frame_names: Vec::new(),
         prompt: prompt.to_string(),
         images: Vec::new(),
-        response_schema: None,
+        response_schema: schema.cloned(),
         feedback: None,
     }
 }
 
 /// The [`crate::AnswerCache`] key of a text-only call, as [`call_text`] makes it.
-pub fn text_call_key(backend: &dyn VlmBackend, prompt_version: &str, prompt: &str) -> String {
-    crate::AnswerCache::key(backend, prompt_version, &text_call(prompt))
+pub fn text_call_key(
+    backend: &dyn VlmBackend,
+    prompt_version: &str,
+    prompt: &str,
+    schema: Option<&serde_json::Value>,
+) -> String {
+    crate::AnswerCache::key(backend, prompt_version, &text_call(prompt, schema))
 }

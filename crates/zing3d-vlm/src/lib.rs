@@ -105,7 +105,7 @@ pub use prompt::{
     CHUNK_2DSG_PROMPT, MAX_RELEVANT_OBJECTS, PromptTemplate, RETRY_FEEDBACK_PROMPT, TASK_PRUNE_PROMPT,
     chunk_prompt, retry_feedback_prompt, task_prune_prompt,
 };
-pub use prune::{PruneAnswer, RelevantObject, parse_prune_answer};
+pub use prune::{PruneAnswer, RelevantObject, parse_prune_answer, prune_response_schema};
 pub use repair::{DEFAULT_MAX_DEPTH, RepairActions, RepairError, repair_json, repair_json_within};
 pub use replay::ReplayBackend;
 #[cfg(feature = "http")]

@@ -95,9 +95,11 @@ impl OpenAiBackend {
         };
         body[length_key] = json!(self.settings.max_output_tokens);
         if let Some(schema) = call.response_schema.as_ref().filter(|_| self.settings.structured_output) {
+            // The schema's title names it (a chunk's answer has none: `scene_graph_2d`).
+            let name = schema.get("title").and_then(serde_json::Value::as_str).unwrap_or("scene_graph_2d");
             body["response_format"] = json!({
                 "type": "json_schema",
-                "json_schema": {"name": "scene_graph_2d", "schema": schema, "strict": true}
+                "json_schema": {"name": name, "schema": schema, "strict": true}
             });
         }
         body

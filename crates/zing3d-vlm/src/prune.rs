@@ -26,6 +26,35 @@ pub struct PruneAnswer {
     pub relevant: Vec<RelevantObject>,
 }
 
+/// The JSON Schema of a pruning answer, sent as the call's structured output (Gemini's
+/// `responseJsonSchema`, OpenAI's `response_format` named by its `title`): strict-mode ready (every
+/// property required, no others).
+#[must_use]
+pub fn prune_response_schema() -> serde_json::Value {
+    serde_json::json!({
+        "title": "task_prune",
+        "type": "object",
+        "properties": {
+            "goal_object": {"type": "integer", "description": "id of the object the task is about"},
+            "relevant": {
+                "type": "array",
+                "maxItems": MAX_RELEVANT_OBJECTS,
+                "items": {
+                    "type": "object",
+                    "properties": {
+                        "id": {"type": "integer"},
+                        "reason": {"type": "string"}
+                    },
+                    "required": ["id", "reason"],
+                    "additionalProperties": false
+                }
+            }
+        },
+        "required": ["goal_object", "relevant"],
+        "additionalProperties": false
+    })
+}
+
 /// Parses a pruning answer leniently, then keeps only ids in `known_ids`, drops duplicates and
 /// the goal from `relevant`, and truncates to [`MAX_RELEVANT_OBJECTS`]. Returns warnings.
 ///
@@ -62,6 +91,21 @@ pub fn parse_prune_answer(text: &str, known_ids: &[u64]) -> Result<(PruneAnswer,
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_prune_schema_requires_the_goal_and_accepts_a_valid_answer_shape() {
+        let schema = prune_response_schema();
+        assert_eq!(schema["title"], "task_prune");
+        assert_eq!(schema["required"], serde_json::json!(["goal_object", "relevant"]));
+        assert_eq!(schema["additionalProperties"], false);
+        assert_eq!(schema["properties"]["relevant"]["maxItems"], MAX_RELEVANT_OBJECTS);
+        let (a, _) = parse_prune_answer(
+            r#"{"goal_object": 1, "relevant": [{"id": 2, "reason": "beside it"}]}"#,
+            &[1, 2],
+        )
+        .unwrap();
+        assert_eq!((a.goal_object, a.relevant.len()), (1, 1));
+    }
 
     #[test]
     fn prune_answer_is_validated() {

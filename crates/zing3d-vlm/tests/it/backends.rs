@@ -459,20 +459,27 @@ fn gemini_masks_are_requested_decoded_and_pasted() {
 
 #[test]
 fn a_text_call_sends_the_prompt_without_images_to_either_api() {
-    // Task-pruning queries are text only: one user turn with the prompt, no image parts.
+    // Task-pruning queries are text only: one user turn with the prompt, no image parts, and the
+    // pruning schema as structured output (item 21 of the second hardening round: without it the
+    // strict servers refused the call, so a VLM could never choose the goal).
+    let schema = zing3d_vlm::prune_response_schema();
+    let schema = Some(&schema);
     let prompt = "Task: go near the sofa\n0 | sofa | living room | 1.00, 2.00, 0.40 | grey";
     let answer_text = r#"{"goal_object": 0, "relevant": []}"#;
     let server =
         MockServer::start(ServerSpec::gemini(GEMINI_KEY), |_| MockReply::ok(Api::Gemini, answer_text));
     let cfg = resolve("gemini", &server.base_url, None, &[("GEMINI_API_KEY", GEMINI_KEY)], |_| {});
     let backend = zing3d_vlm::build_backend(&cfg).unwrap();
-    let (reply, _ms) = zing3d_vlm::call_text(backend.as_ref(), prompt).unwrap();
+    let (reply, _ms) = zing3d_vlm::call_text(backend.as_ref(), prompt, schema).unwrap();
     server.assert_no_violations();
     assert_eq!(reply.text, answer_text);
     assert_eq!(reply.tokens.input_tokens, 1000);
     let req = &server.requests()[0];
     assert!(req.text.contains("go near the sofa") && req.frame_names.is_empty());
     assert!(!req.body.to_string().contains("inlineData"), "no image parts: {}", req.body);
+    let gc = &req.body["generationConfig"];
+    assert_eq!(gc["responseMimeType"], "application/json", "{}", req.body);
+    assert_eq!(gc["responseJsonSchema"]["required"][0], "goal_object", "{}", req.body);
 
     let server = MockServer::start(ServerSpec::openai("qwen2.5-vl", Some(OPENAI_KEY)), |_| {
         MockReply::ok(Api::OpenAi, answer_text)
@@ -480,10 +487,16 @@ fn a_text_call_sends_the_prompt_without_images_to_either_api() {
     let cfg =
         resolve("openai", &server.base_url, Some("qwen2.5-vl"), &[("OPENAI_API_KEY", OPENAI_KEY)], |_| {});
     let backend = zing3d_vlm::build_backend(&cfg).unwrap();
-    let (reply, _ms) = zing3d_vlm::call_text(backend.as_ref(), prompt).unwrap();
+    let (reply, _ms) = zing3d_vlm::call_text(backend.as_ref(), prompt, schema).unwrap();
     server.assert_no_violations();
     assert_eq!((reply.text.as_str(), reply.tokens.input_tokens), (answer_text, 900));
     assert!(!server.requests()[0].body.to_string().contains("image_url"), "no image parts");
+    let rf = &server.requests()[0].body["response_format"];
+    assert_eq!(
+        (rf["type"].as_str(), rf["json_schema"]["name"].as_str()),
+        (Some("json_schema"), Some("task_prune"))
+    );
+    assert_eq!(rf["json_schema"]["schema"]["properties"]["goal_object"]["type"], "integer");
     // A server error surfaces as an error (the query falls back to its ranker on it).
     let server = MockServer::start(ServerSpec::openai("qwen2.5-vl", Some(OPENAI_KEY)), |_| {
         MockReply::status(400, r#"{"error": {"message": "bad request"}}"#)
@@ -491,7 +504,7 @@ fn a_text_call_sends_the_prompt_without_images_to_either_api() {
     let cfg =
         resolve("openai", &server.base_url, Some("qwen2.5-vl"), &[("OPENAI_API_KEY", OPENAI_KEY)], |_| {});
     let backend = zing3d_vlm::build_backend(&cfg).unwrap();
-    assert!(zing3d_vlm::call_text(backend.as_ref(), prompt).is_err());
+    assert!(zing3d_vlm::call_text(backend.as_ref(), prompt, schema).is_err());
 }
 
 /// The retry waits the transport decided on, read from its `"transient failure; retrying"` warnings

@@ -348,7 +348,7 @@ fn check_gemini(
         }
     }
     let gc = &body["generationConfig"];
-    if st.expect_schema && images > 0 {
+    if st.expect_schema {
         if gc["responseMimeType"] != "application/json" {
             v.push("generationConfig.responseMimeType is not application/json".into());
         }
@@ -427,7 +427,7 @@ fn check_openai(
             other => v.push(format!("messages[{mi}].content is {other}")),
         }
     }
-    if st.expect_schema && images > 0 {
+    if st.expect_schema {
         let rf = &body["response_format"];
         if rf["type"] != "json_schema"
             || !rf["json_schema"]["schema"].is_object()
