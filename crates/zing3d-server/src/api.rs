@@ -140,8 +140,14 @@ async fn metrics(State(service): State<Arc<Service>>) -> Response {
     r
 }
 
-async fn list_sessions(State(service): State<Arc<Service>>) -> Json<SessionList> {
-    Json(SessionList { sessions: service.sessions().iter().map(|s| s.summary()).collect() })
+// A summary reads the frame counters, whose lock a frame's store write holds (an fsync): summaries
+// are made on the blocking threads, never on the async ones.
+async fn list_sessions(State(service): State<Arc<Service>>) -> ApiResult<Json<SessionList>> {
+    let list = blocking(move || {
+        Ok(SessionList { sessions: service.sessions().iter().map(|s| s.summary()).collect() })
+    })
+    .await?;
+    Ok(Json(list))
 }
 
 async fn get_session(
@@ -149,7 +155,8 @@ async fn get_session(
     UrlPath(id): UrlPath<String>,
 ) -> ApiResult<Response> {
     let s = session_of(&service, &id)?;
-    Ok(Json(s.summary()).into_response())
+    let summary = blocking(move || Ok(s.summary())).await?;
+    Ok(Json(summary).into_response())
 }
 
 async fn delete_session(
@@ -407,11 +414,12 @@ async fn create_session(
             .start_session(id, created_at, spec, SessionState::Streaming.name(), false, crate::Build::Now)
             .map_err(|e| ApiError::unprocessable(format!("the session cannot start: {e}")))?;
         svc.insert(Arc::clone(&session));
-        Ok(session)
+        Ok((session.summary(), session.id.clone()))
     })
     .await?;
-    let mut r = (StatusCode::CREATED, Json(session.summary())).into_response();
-    if let Ok(v) = HeaderValue::from_str(&format!("/api/v1/sessions/{}", session.id)) {
+    let (summary, id) = session;
+    let mut r = (StatusCode::CREATED, Json(summary)).into_response();
+    if let Ok(v) = HeaderValue::from_str(&format!("/api/v1/sessions/{id}")) {
         r.headers_mut().insert(header::LOCATION, v);
     }
     Ok(r)
@@ -656,8 +664,9 @@ async fn events(
     let current = session.published().version;
     let since = since_of(&q, Some(&headers))?.unwrap_or(current).min(current);
     let s = Arc::clone(&session);
-    let backlog_events = blocking(move || Ok(s.change_events(since, current))).await?;
-    let mut backlog: VecDeque<SseEvent> = VecDeque::from([sse_json("progress", &session.summary())]);
+    let (summary, backlog_events) =
+        blocking(move || Ok((s.summary(), s.change_events(since, current)))).await?;
+    let mut backlog: VecDeque<SseEvent> = VecDeque::from([sse_json("progress", &summary)]);
     let mut last = since;
     for payload in &backlog_events {
         backlog.push_back(change_event(payload));
