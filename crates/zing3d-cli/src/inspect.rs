@@ -65,7 +65,12 @@ pub fn run(args: &InspectArgs) -> Result<()> {
         path_length_m: dataset.path_length_m(),
         world_up: [up.x, up.y, up.z],
         has_instances: first.instances.is_some(),
-        warnings: dataset.warnings().to_vec(),
+        warnings: dataset
+            .warnings()
+            .iter()
+            .cloned()
+            .chain(dataset.skipped().map(|f| format!("skipped {f}")))
+            .collect(),
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -250,10 +250,50 @@ pub struct DatasetIndex {
     pub warnings: Vec<String>,
 }
 
+/// A selected frame the index could not use (a missing colour or depth file, a non-finite or
+/// non-rigid pose), skipped because the dataset is read leniently. It keeps its place in the
+/// selection ([`Dataset::selection`]), so it leaves a gap in its chunk instead of shifting the
+/// frames after it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkippedFrame {
+    /// The frame's name, as the dataset writes it.
+    pub name: String,
+    /// Index in the dataset's own numbering.
+    pub source_index: usize,
+    /// The file the reason concerns (the depth file when it is the pose).
+    pub path: PathBuf,
+    /// Why the frame cannot be used.
+    pub reason: String,
+}
+
+impl std::fmt::Display for SkippedFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "frame {} ({}): {}", self.source_index, self.path.display(), self.reason)
+    }
+}
+
+/// One place of the selection (the frames the read options chose, in order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SelectedFrame<'a> {
+    /// A frame of the index: the argument of [`Dataset::load`].
+    Indexed(usize),
+    /// A frame skipped while indexing (lenient reading): a gap.
+    Skipped(&'a SkippedFrame),
+}
+
+/// A place of the selection, as the dataset keeps it.
+#[derive(Debug, Clone)]
+enum Slot {
+    Indexed(usize),
+    Skipped(SkippedFrame),
+}
+
 /// An opened dataset: an index of frames, loaded on demand.
 #[derive(Debug, Clone)]
 pub struct Dataset {
     index: DatasetIndex,
+    /// The selection in order: indexed frames and the gaps lenient skips left.
+    selection: Vec<Slot>,
     world_up: WorldUp,
     lenient: bool,
     limits: ImageLimits,
@@ -275,22 +315,35 @@ impl Dataset {
             .map(|(_, e)| e)
             .collect();
         let mut kept = Vec::with_capacity(selected.len());
+        let mut selection = Vec::with_capacity(selected.len());
         for e in selected.drain(..) {
             if let Err(reason) = &e.pose {
-                let message = format!("frame {} ({}): {reason}", e.source_index, e.depth_path.display());
-                if index.skip_bad_poses || options.lenient {
-                    tracing::warn!("skipping {message}");
-                    index.warnings.push(format!("skipped {message}"));
+                let skipped = SkippedFrame {
+                    name: e.name.clone(),
+                    source_index: e.source_index,
+                    path: e.depth_path.clone(),
+                    reason: reason.clone(),
+                };
+                if index.skip_bad_poses {
+                    // Lost tracking, as the format marks it: not a frame of the sequence (no gap).
+                    tracing::warn!("skipping {skipped}");
+                    index.warnings.push(format!("skipped {skipped}"));
                     continue;
                 }
-                return Err(DatasetError::BadFrame {
-                    frame: e.source_index,
-                    path: e.depth_path.clone(),
-                    message: reason.clone(),
-                });
+                if !options.lenient {
+                    return Err(DatasetError::BadFrame {
+                        frame: e.source_index,
+                        path: e.depth_path.clone(),
+                        message: reason.clone(),
+                    });
+                }
+                tracing::warn!("skipping {skipped}");
+                selection.push(Slot::Skipped(skipped));
+            } else {
+                selection.push(Slot::Indexed(kept.len()));
+                kept.push(e);
             }
-            kept.push(e);
-            if options.max_frames.is_some_and(|m| kept.len() >= m) {
+            if options.max_frames.is_some_and(|m| selection.len() >= m) {
                 break;
             }
         }
@@ -312,7 +365,7 @@ impl Dataset {
                 estimate_world_up(&poses)
             }
         };
-        Ok(Self { index, world_up, lenient: options.lenient, limits: options.limits })
+        Ok(Self { index, selection, world_up, lenient: options.lenient, limits: options.limits })
     }
 
     /// The layout.
@@ -323,7 +376,7 @@ impl Dataset {
     pub fn root(&self) -> &Path {
         &self.index.root
     }
-    /// Number of frames (after the read options).
+    /// Number of frames to load (after the read options; frames skipped while indexing not counted).
     pub fn len(&self) -> usize {
         self.index.entries.len()
     }
@@ -343,9 +396,28 @@ impl Dataset {
     pub fn world_up(&self) -> WorldUp {
         self.world_up
     }
-    /// Warnings raised while opening (skipped frames, guessed settings).
+    /// Warnings raised while opening (guessed settings, frames the format marks as lost tracking).
+    /// Frames skipped because of lenient reading are in [`Dataset::skipped`].
     pub fn warnings(&self) -> &[String] {
         &self.index.warnings
+    }
+    /// The selected frames in order, the gaps of frames skipped while indexing included: what a
+    /// build cuts into chunks, so that a skipped frame leaves a gap in its chunk.
+    pub fn selection(&self) -> Vec<SelectedFrame<'_>> {
+        self.selection
+            .iter()
+            .map(|s| match s {
+                Slot::Indexed(i) => SelectedFrame::Indexed(*i),
+                Slot::Skipped(f) => SelectedFrame::Skipped(f),
+            })
+            .collect()
+    }
+    /// The frames skipped while indexing (lenient reading), in order.
+    pub fn skipped(&self) -> impl Iterator<Item = &SkippedFrame> + '_ {
+        self.selection.iter().filter_map(|s| match s {
+            Slot::Skipped(f) => Some(f),
+            Slot::Indexed(_) => None,
+        })
     }
     /// The index entries (names, files, poses) without decoding any image.
     pub fn entries(&self) -> &[FrameEntry] {

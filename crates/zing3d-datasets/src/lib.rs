@@ -31,8 +31,8 @@ use std::path::Path;
 
 pub use dataset::{
     ColorEncoding, DEFAULT_MAX_IMAGE_DIMENSION, Dataset, DatasetFormat, DatasetIndex, DepthEncoding, Frame,
-    FrameEntry, ImageLimits, ReadOptions, decode_color, decode_depth, estimate_world_up, load_color,
-    load_depth, load_instances,
+    FrameEntry, ImageLimits, ReadOptions, SelectedFrame, SkippedFrame, decode_color, decode_depth,
+    estimate_world_up, load_color, load_depth, load_instances,
 };
 pub use error::{DatasetError, Result};
 pub use habitat::{DEFAULT_HFOV_DEG, SENSOR_HEIGHT_M};

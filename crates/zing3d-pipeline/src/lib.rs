@@ -29,7 +29,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use zing3d_datasets::{DatasetFormat, Frame, ReadOptions};
+use zing3d_datasets::{DatasetFormat, Frame, ReadOptions, SelectedFrame};
 use zing3d_graph::{SaveOptions, SceneGraph};
 use zing3d_mapping::{Mapper, MapperState, MappingConfig};
 use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
@@ -464,8 +464,10 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         let config = options.mapping.graph_config(dataset.world_up());
         (Mapper::new(SceneGraph::new(config)?, options.mapping.clone())?, Vec::new())
     };
-    let chunks: Vec<Vec<usize>> =
-        (0..dataset.len()).collect::<Vec<_>>().chunks(options.chunk_size).map(<[usize]>::to_vec).collect();
+    // Chunks cut from the selection, so that a frame skipped while indexing leaves a gap in its
+    // chunk rather than moving every later frame into the chunk before.
+    let chunks: Vec<Vec<SelectedFrame<'_>>> =
+        dataset.selection().chunks(options.chunk_size).map(<[SelectedFrame<'_>]>::to_vec).collect();
     // Chunks not applied yet, failed ones of an earlier invocation included: they are tried again.
     let todo: Vec<usize> = (0..chunks.len()).filter(|c| !mapper.is_done(*c)).collect();
     progress(Progress::Start { total: chunks.len(), done: chunks.len() - todo.len() });
@@ -487,7 +489,14 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             let t = Instant::now();
             let mut frames = Vec::with_capacity(chunks[ci].len());
             let mut warnings = Vec::new();
-            for &i in &chunks[ci] {
+            for &slot in &chunks[ci] {
+                let i = match slot {
+                    SelectedFrame::Indexed(i) => i,
+                    SelectedFrame::Skipped(skipped) => {
+                        warnings.push(format!("chunk {ci}: frame skipped: {skipped}"));
+                        continue;
+                    }
+                };
                 match dataset.load(i) {
                     Ok(f) => frames.push(f),
                     Err(e) if dataset.is_lenient() => {

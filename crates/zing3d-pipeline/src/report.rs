@@ -70,7 +70,8 @@ pub struct RunReport {
     pub vlm: zing3d_vlm::RunReport,
     /// Wall time of this invocation, seconds.
     pub wall_time_s: f64,
-    /// All warnings, in chunk order.
+    /// All warnings: the dataset's (`dataset: ...`, raised while opening it), then the chunks' in chunk
+    /// order (frames skipped, the answer's, the engine's).
     pub warnings: Vec<String>,
 }
 
@@ -102,7 +103,12 @@ impl RunReport {
             failed_chunks: chunks.iter().filter(|c| c.failed.is_some()).map(|c| c.chunk_index).collect(),
             engine_s: chunks.iter().filter_map(|c| c.mapping.as_ref().map(|m| m.timings.total_s())).sum(),
             engine_ms_per_frame_median: per_frame.get(per_frame.len() / 2).copied().unwrap_or(0.0),
-            warnings: chunks.iter().flat_map(|c| c.warnings.iter().cloned()).collect(),
+            warnings: dataset
+                .warnings()
+                .iter()
+                .map(|w| format!("dataset: {w}"))
+                .chain(chunks.iter().flat_map(|c| c.warnings.iter().cloned()))
+                .collect(),
             chunks: chunks.to_vec(),
             vlm,
             wall_time_s,

@@ -30,7 +30,35 @@ fn nan_pose_is_an_error_naming_the_frame_or_skipped_when_lenient() {
     let lenient =
         zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() }).unwrap();
     assert_eq!(lenient.len(), 2);
-    assert!(lenient.warnings().iter().any(|w| w.contains("frame 5")), "{:?}", lenient.warnings());
+    let skipped: Vec<String> = lenient.skipped().map(ToString::to_string).collect();
+    assert!(skipped.len() == 1 && skipped[0].contains("frame 5"), "{skipped:?}");
+}
+
+#[test]
+fn a_lenient_skip_while_indexing_keeps_its_place_in_the_selection() {
+    use zing3d_datasets::SelectedFrame;
+    let dir = tempfile::tempdir().unwrap();
+    small_seven_scenes(dir.path(), &["000000", "000005", "000010", "000015"]);
+    std::fs::write(dir.path().join("frame-000005.pose.txt"), "1e3 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n")
+        .unwrap();
+    std::fs::remove_file(dir.path().join("frame-000010.depth.png")).unwrap();
+    let options = ReadOptions { lenient: true, ..Default::default() };
+    let d = zing3d_datasets::open(dir.path(), &options).unwrap();
+    // Frame 5's pose is not rigid; frame 10's depth file is missing (7-Scenes pairs files by name,
+    // so the missing file surfaces when the frame is read, a gap in its chunk too).
+    let places: Vec<String> = d
+        .selection()
+        .into_iter()
+        .map(|s| match s {
+            SelectedFrame::Indexed(i) => d.entries()[i].name.clone(),
+            SelectedFrame::Skipped(f) => format!("gap {}", f.name),
+        })
+        .collect();
+    assert_eq!(places, ["frame-000000", "gap frame-000005", "frame-000010", "frame-000015"]);
+    assert_eq!(d.len(), 3);
+    // max_frames counts places of the selection, gaps included: the chunking does not depend on skips.
+    let d = zing3d_datasets::open(dir.path(), &ReadOptions { max_frames: Some(2), ..options }).unwrap();
+    assert_eq!((d.selection().len(), d.len()), (2, 1));
 }
 
 #[test]

@@ -290,3 +290,37 @@ fn after_a_mapping_error_no_further_chunk_is_sent_to_the_vlm() {
     // The chunk that failed and at most the ones already in flight, not the other 17.
     assert!(sent <= 3, "{sent} chunks were sent to the VLM after the engine failed");
 }
+
+#[test]
+fn a_lenient_skip_while_indexing_leaves_a_gap_in_its_chunk_and_is_reported() {
+    let data = tempfile::tempdir().unwrap();
+    let icl = data.path().join("icl");
+    copy_dir(&data_dir().join("icl_livingroom1"), &icl);
+    // Frame 105's depth file is missing: the index pairs it by number and cannot use it. It belongs
+    // to chunk 2 (frames 100..145 at stride 5); chunk 3 must still start at frame 150.
+    std::fs::remove_file(icl.join("depth/00105.png")).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let mut o = options(&icl, out.path(), 10);
+    o.read.lenient = true;
+    let s = zing3d_pipeline::build(&o, &mut |_| {}).unwrap();
+    assert_eq!((s.chunks, s.chunks_applied, s.chunks_failed), (5, 5, 0));
+    let report: serde_json::Value = serde_json::from_str(&read(&s.report_path)).unwrap();
+    let frames = |c: usize| -> Vec<String> {
+        report["chunks"][c]["frames"].as_array().unwrap().iter().map(|f| f.as_str().unwrap().into()).collect()
+    };
+    let chunk2 = frames(2);
+    assert_eq!(chunk2.len(), 9, "{chunk2:?}");
+    assert!(!chunk2.contains(&"00105".to_string()) && chunk2[0] == "00100", "{chunk2:?}");
+    assert_eq!(frames(2).last().map(String::as_str), Some("00145"));
+    assert_eq!(frames(3).first().map(String::as_str), Some("00150"));
+    // The skip is a warning of its chunk and of the run.
+    let chunk_warnings = report["chunks"][2]["warnings"].to_string();
+    assert!(chunk_warnings.contains("frame skipped") && chunk_warnings.contains("00105"), "{chunk_warnings}");
+    let run_warnings: Vec<&str> =
+        report["warnings"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
+    assert_eq!(
+        run_warnings.iter().filter(|w| w.contains("frame skipped") && w.contains("00105")).count(),
+        1,
+        "{run_warnings:?}"
+    );
+}
