@@ -119,7 +119,9 @@ pub fn run(args: &QueryArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--pose x,y,z[,yaw_deg]`: three or four finite numbers (a malformed one is a usage error, exit 2).
+/// `--pose x,y,z[,yaw_deg]`: three or four finite numbers, the position within
+/// [`zing3d_geometry::MAX_TRANSLATION_M`] of the origin as every pose is (a malformed one is a usage
+/// error, exit 2).
 fn parse_pose(p: &str) -> std::result::Result<Point3<f64>, String> {
     let v: Vec<f64> = p
         .split(',')
@@ -129,7 +131,12 @@ fn parse_pose(p: &str) -> std::result::Result<Point3<f64>, String> {
     if !(3..=4).contains(&v.len()) || v.iter().any(|x| !x.is_finite()) {
         return Err(format!("expected three or four finite numbers x,y,z[,yaw_deg], got {}", v.len()));
     }
-    Ok(Point3::new(v[0], v[1], v[2]))
+    let position = Point3::new(v[0], v[1], v[2]);
+    let max = zing3d_geometry::MAX_TRANSLATION_M;
+    if position.coords.norm() > max {
+        return Err(format!("the position is more than {max:e} m from the origin (the bound on every pose)"));
+    }
+    Ok(position)
 }
 
 #[cfg(test)]
@@ -141,6 +148,14 @@ mod tests {
     struct Cli {
         #[command(flatten)]
         query: QueryArgs,
+    }
+
+    #[test]
+    fn a_pose_of_1e308_is_a_usage_error() {
+        let err = Cli::try_parse_from(["query", "g.json", "q", "--pose", "1e308,0,0"]).expect_err("refused");
+        assert_eq!(err.kind(), clap::error::ErrorKind::ValueValidation, "{err}");
+        assert!(err.to_string().contains("from the origin"), "{err}");
+        assert!(Cli::try_parse_from(["query", "g.json", "q", "--pose", "1e5,0,0"]).is_ok());
     }
 
     #[test]

@@ -18,6 +18,21 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{GeometryError, Result};
 
+/// Largest focal length accepted, in multiples of the image's larger side (pixels per pixel): 100 is
+/// a field of view of about 0.6 degrees across that side, narrower than any RGB-D or robot camera.
+/// Larger values are taken for corrupt calibrations.
+pub const MAX_FOCAL_LENGTH_PER_SIDE: f64 = 100.0;
+
+/// Smallest focal length accepted, as a fraction of the image side it spans (`fx` of the width, `fy`
+/// of the height): 0.01 is a field of view of about 178.9 degrees, the edge of what a pinhole model
+/// can describe at all.
+pub const MIN_FOCAL_LENGTH_PER_SIDE: f64 = 0.01;
+
+/// How far the principal point may lie outside the image, in image sides: `cx` in `[-W, 2W]`, `cy`
+/// in `[-H, 2H]`. Off-centre crops keep it within; a principal point further out is a corrupt
+/// calibration (and would put every back-projected point far to one side).
+pub const PRINCIPAL_POINT_MARGIN_SIDES: f64 = 1.0;
+
 /// Pinhole intrinsics of one image, without lens distortion.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PinholeIntrinsics {
@@ -121,11 +136,36 @@ impl PinholeIntrinsics {
         }
     }
 
-    /// Checks finiteness, positive focal lengths and a non-empty image.
+    /// Checks that the intrinsics describe a camera: a non-empty image, finite values, focal lengths
+    /// from [`MIN_FOCAL_LENGTH_PER_SIDE`] of the side they span to [`MAX_FOCAL_LENGTH_PER_SIDE`] times
+    /// the larger side, and a principal point within [`PRINCIPAL_POINT_MARGIN_SIDES`] of the image.
     pub fn validate(&self) -> Result<()> {
         let finite = [self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite());
         if !finite || self.fx <= 0.0 || self.fy <= 0.0 || self.width == 0 || self.height == 0 {
             return Err(GeometryError::InvalidIntrinsics(format!("{self:?}")));
+        }
+        let (w, h) = (f64::from(self.width), f64::from(self.height));
+        let max_f = MAX_FOCAL_LENGTH_PER_SIDE * w.max(h);
+        for (name, f, side) in [("fx", self.fx, w), ("fy", self.fy, h)] {
+            let min_f = MIN_FOCAL_LENGTH_PER_SIDE * side;
+            if !(min_f..=max_f).contains(&f) {
+                return Err(GeometryError::InvalidIntrinsics(format!(
+                    "{name} = {f} px is outside {min_f} to {max_f} px ({MIN_FOCAL_LENGTH_PER_SIDE} of the image side \
+                     to {MAX_FOCAL_LENGTH_PER_SIDE} times the larger side of {}x{})",
+                    self.width, self.height
+                )));
+            }
+        }
+        let m = PRINCIPAL_POINT_MARGIN_SIDES;
+        for (name, c, side) in [("cx", self.cx, w), ("cy", self.cy, h)] {
+            let (lo, hi) = (-m * side, (1.0 + m) * side);
+            if !(lo..=hi).contains(&c) {
+                return Err(GeometryError::InvalidIntrinsics(format!(
+                    "{name} = {c} px is outside {lo} to {hi} px (the principal point must lie within the \
+                     image or at most one image side beyond it, {}x{})",
+                    self.width, self.height
+                )));
+            }
         }
         Ok(())
     }
@@ -221,6 +261,26 @@ mod tests {
             PinholeIntrinsics::from_description(640, 480, Some(f64::NAN), None, (None, None), None),
         ] {
             assert!(matches!(bad, Err(GeometryError::InvalidIntrinsics(_))), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn absurd_but_finite_intrinsics_are_refused() {
+        for (fx, fy, cx, cy) in [
+            (525.0, 525.0, 1e308, 239.5),
+            (525.0, 525.0, 319.5, -1e308),
+            (525.0, 525.0, -641.0, 239.5),
+            (525.0, 525.0, 319.5, 961.0),
+            (1e308, 525.0, 319.5, 239.5),
+            (525.0, 64_001.0, 319.5, 239.5),
+            (1e-300, 525.0, 319.5, 239.5),
+        ] {
+            let err = PinholeIntrinsics::new(640, 480, fx, fy, cx, cy).unwrap_err().to_string();
+            assert!(err.contains("outside"), "{fx} {fy} {cx} {cy}: {err}");
+        }
+        // The edges of the documented ranges are accepted.
+        for (fx, fy, cx, cy) in [(64_000.0, 4.8, -640.0, 960.0), (6.4, 64_000.0, 1280.0, -480.0)] {
+            assert!(PinholeIntrinsics::new(640, 480, fx, fy, cx, cy).is_ok(), "{fx} {fy} {cx} {cy}");
         }
     }
     use proptest::prelude::*;

@@ -58,15 +58,17 @@ pub use frame::Frame;
 pub use image::{DepthImage, DepthStats, Mask, PixelRect};
 #[cfg(feature = "rgbd")]
 pub use integrate::{integrate_depth, integrate_depth_within};
-pub use intrinsics::PinholeIntrinsics;
+pub use intrinsics::{
+    MAX_FOCAL_LENGTH_PER_SIDE, MIN_FOCAL_LENGTH_PER_SIDE, PRINCIPAL_POINT_MARGIN_SIDES, PinholeIntrinsics,
+};
 pub use neighbors::{KdTree, Neighbor, closest_points_distance};
 pub use outliers::{
     euclidean_clusters, largest_cluster_indices, major_cluster_indices, statistical_outlier_indices,
 };
 pub use ply::{PlyContent, PlyEncoding, read_ply, write_ply, write_ply_content};
 pub use pose::{
-    CameraConvention, Pose, ROTATION_ORTHONORMALITY_TOLERANCE, WorldUp, interpolate_pose, pose_from_matrix,
-    pose_from_row_major, pose_from_translation_quaternion, world_from_camera_cv,
+    CameraConvention, MAX_TRANSLATION_M, Pose, ROTATION_ORTHONORMALITY_TOLERANCE, WorldUp, interpolate_pose,
+    pose_from_matrix, pose_from_row_major, pose_from_translation_quaternion, world_from_camera_cv,
 };
 pub use traversability::Traversability;
 pub use voxel::{VoxelGrid, voxel_downsample, voxel_downsample_capped};

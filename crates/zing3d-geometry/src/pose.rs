@@ -22,6 +22,23 @@ pub type Pose = Isometry3<f64>;
 /// Real trajectories (3DMatch, SUN3D) are stored with a few 1e-3 of drift; they are re-orthonormalised.
 pub const ROTATION_ORTHONORMALITY_TOLERANCE: f64 = 2e-2;
 
+/// Largest camera translation accepted, metres: `|t| <= 1e5` (100 km), beyond any building, campus
+/// or city-block map. A larger translation is a corrupt pose (a finite but absurd value, `1e308`,
+/// would otherwise found rooms of that extent and overflow the map).
+pub const MAX_TRANSLATION_M: f64 = 1e5;
+
+/// Rejects a translation longer than [`MAX_TRANSLATION_M`].
+fn check_translation(t: &Vector3<f64>) -> Result<()> {
+    let norm = t.norm();
+    if !norm.is_finite() || norm > MAX_TRANSLATION_M {
+        return Err(GeometryError::InvalidPose(format!(
+            "translation [{} {} {}] is {norm:e} m from the origin, more than the {MAX_TRANSLATION_M:e} m accepted",
+            t.x, t.y, t.z
+        )));
+    }
+    Ok(())
+}
+
 /// Camera axis conventions found in datasets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -88,13 +105,14 @@ pub fn world_from_camera_cv(world_from_camera: &Matrix4<f64>, convention: Camera
 
 /// A rigid pose from a 4x4 homogeneous matrix.
 ///
-/// Rejects non-finite entries, a last row other than `[0 0 0 1]`, and rotation blocks that are not
-/// (within [`ROTATION_ORTHONORMALITY_TOLERANCE`]) proper rotations. Slightly drifted rotations are
-/// projected onto the nearest rotation.
+/// Rejects non-finite entries, a translation longer than [`MAX_TRANSLATION_M`], a last row other than
+/// `[0 0 0 1]`, and rotation blocks that are not (within [`ROTATION_ORTHONORMALITY_TOLERANCE`]) proper
+/// rotations. Slightly drifted rotations are projected onto the nearest rotation.
 pub fn pose_from_matrix(m: &Matrix4<f64>) -> Result<Pose> {
     if m.iter().any(|v| !v.is_finite()) {
         return Err(GeometryError::InvalidPose("matrix has non-finite entries".into()));
     }
+    check_translation(&Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]))?;
     let last = m.row(3);
     if (last[0].abs() + last[1].abs() + last[2].abs() + (last[3] - 1.0).abs()) > 1e-6 {
         return Err(GeometryError::InvalidPose(format!(
@@ -129,11 +147,13 @@ pub fn pose_from_row_major(values: &[f64]) -> Result<Pose> {
 
 /// A rigid pose from a translation (metres) and a quaternion given as `[qx, qy, qz, qw]`.
 ///
-/// The quaternion is normalised; a zero or non-finite one is rejected.
+/// The quaternion is normalised; a zero or non-finite one is rejected, and so is a translation longer
+/// than [`MAX_TRANSLATION_M`].
 pub fn pose_from_translation_quaternion(translation: [f64; 3], xyzw: [f64; 4]) -> Result<Pose> {
     if translation.iter().chain(xyzw.iter()).any(|v| !v.is_finite()) {
         return Err(GeometryError::InvalidPose("non-finite translation or quaternion".into()));
     }
+    check_translation(&Vector3::from(translation))?;
     let q = Quaternion::new(xyzw[3], xyzw[0], xyzw[1], xyzw[2]);
     let norm = q.norm();
     if norm < 1e-9 {
@@ -209,6 +229,24 @@ mod tests {
     use super::*;
     use nalgebra::Point3;
     use proptest::prelude::*;
+
+    #[test]
+    fn a_translation_of_1e308_is_refused_by_every_pose_constructor() {
+        let mut m = [1.0, 0.0, 0.0, 1e308, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+        let err = pose_from_row_major(&m).unwrap_err().to_string();
+        assert!(err.contains("translation"), "{err}");
+        assert!(pose_from_translation_quaternion([0.0, 1e308, 0.0], [0.0, 0.0, 0.0, 1.0]).is_err());
+        let gl = Matrix4::from_row_slice(&m);
+        assert!(world_from_camera_cv(&gl, CameraConvention::OpenGl).is_err());
+        // Just beyond the bound is refused, the bound itself accepted.
+        m[3] = MAX_TRANSLATION_M * (1.0 + 1e-9);
+        assert!(pose_from_row_major(&m).is_err());
+        m[3] = MAX_TRANSLATION_M;
+        assert!(pose_from_row_major(&m).is_ok());
+        assert!(
+            pose_from_translation_quaternion([0.0, 0.0, -MAX_TRANSLATION_M], [0.0, 0.0, 0.0, 1.0]).is_ok()
+        );
+    }
 
     #[test]
     fn an_up_vector_with_a_huge_component_normalises_instead_of_vanishing() {

@@ -279,3 +279,24 @@ fn tum_samples_with_a_timestamp_out_of_range_are_left_out() {
     let samples = zing3d_datasets::parse_tum_groundtruth(text).unwrap();
     assert_eq!(samples.iter().map(|(t, _)| *t).collect::<Vec<_>>(), [1.0, 2.0]);
 }
+
+#[test]
+fn absurd_but_finite_poses_and_intrinsics_are_refused_and_a_pose_is_skipped_when_lenient() {
+    let dir = tempfile::tempdir().unwrap();
+    small_seven_scenes(dir.path(), &["000000", "000005", "000010"]);
+    std::fs::write(dir.path().join("frame-000005.pose.txt"), "1 0 0 1e308\n0 1 0 0\n0 0 1 0\n0 0 0 1\n")
+        .unwrap();
+    let err = zing3d_datasets::open(dir.path(), &ReadOptions::default()).unwrap_err();
+    assert!(matches!(err, DatasetError::BadFrame { frame: 5, .. }), "{err}");
+    assert!(err.to_string().contains("translation"), "{err}");
+    let lenient =
+        zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() }).unwrap();
+    assert_eq!((lenient.len(), lenient.selection().len()), (2, 3));
+    assert!(lenient.skipped().all(|f| f.source_index == 5 && f.reason.contains("translation")));
+    // A principal point of 1e308 is no camera: the calibration file is named.
+    std::fs::write(dir.path().join("camera-intrinsics.txt"), "585 0 1e308\n0 585 240\n0 0 1\n").unwrap();
+    let err = zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() })
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("camera-intrinsics.txt") && err.contains("cx") && err.contains("outside"), "{err}");
+}

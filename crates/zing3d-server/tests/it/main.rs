@@ -2,6 +2,7 @@
 //! `zing3d build`, subscribers get every change in order, hostile requests get 4xx, limits and auth hold.
 #![allow(clippy::unwrap_used)]
 
+mod bounds;
 mod client;
 mod hardening;
 mod hostile;
