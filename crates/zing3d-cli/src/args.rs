@@ -51,6 +51,7 @@ impl DatasetArgs {
                 max_dimension: self.max_image_dimension,
                 ..zing3d_datasets::ImageLimits::default()
             },
+            confine_to: None,
         }
     }
 

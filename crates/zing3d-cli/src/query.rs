@@ -53,15 +53,12 @@ pub fn run(args: &QueryArgs) -> Result<()> {
         .with_context(|| format!("cannot read {}", args.graph.display()))?;
     let graph = zing3d_graph::SceneGraph::from_json_str(&text)
         .with_context(|| format!("bad graph {}", args.graph.display()))?;
-    // --map, else the map the graph names (relative to it), else map.yaml beside it.
-    let yaml_path = args.map.clone().unwrap_or_else(|| zing3d_pipeline::map_path_beside(&args.graph, &graph));
-    let map = if yaml_path.is_file() {
-        Some(zing3d_pipeline::read_map(&yaml_path)?)
-    } else {
-        if args.map.is_some() {
-            bail!("no map at {}", yaml_path.display());
-        }
-        None
+    // --map, else the map the graph names (relative to it, and kept inside its folder), else
+    // map.yaml beside it.
+    let map = match &args.map {
+        Some(yaml_path) if yaml_path.is_file() => Some(zing3d_pipeline::read_map(yaml_path)?),
+        Some(yaml_path) => bail!("no map at {}", yaml_path.display()),
+        None => zing3d_pipeline::read_map_beside(&args.graph, &graph)?,
     };
     let pose = args.pose;
     let options =

@@ -103,6 +103,11 @@ pub struct ReadOptions {
     pub lenient: bool,
     /// Largest image accepted; bigger ones are rejected before their pixels are allocated.
     pub limits: ImageLimits,
+    /// A folder every file the dataset reads must lie in once links and `..` are resolved (a
+    /// manifest's frames, a linked image, a calibration file); a file outside it is refused
+    /// ([`DatasetError::Outside`]). `zing3d serve --datasets ROOT` sets `ROOT`. `None`: files are
+    /// read wherever they are.
+    pub confine_to: Option<PathBuf>,
 }
 
 impl Default for ReadOptions {
@@ -114,6 +119,7 @@ impl Default for ReadOptions {
             max_frames: None,
             lenient: false,
             limits: ImageLimits::default(),
+            confine_to: None,
         }
     }
 }
@@ -297,12 +303,15 @@ pub struct Dataset {
     world_up: WorldUp,
     lenient: bool,
     limits: ImageLimits,
+    /// The canonical folder frames are read from ([`ReadOptions::confine_to`]).
+    confine_to: Option<PathBuf>,
 }
 
 impl Dataset {
     /// Applies the read options to an index and checks poses.
     pub fn from_index(mut index: DatasetIndex, options: &ReadOptions) -> Result<Self> {
         options.validate()?;
+        let confine_to = options.confine_to.as_deref().map(crate::confine::canonical_root).transpose()?;
         let total = index.entries.len();
         let end = options.end.unwrap_or(total).min(total);
         let mut selected: Vec<FrameEntry> = index
@@ -357,6 +366,16 @@ impl Dataset {
                 },
             });
         }
+        if let Some(root) = &confine_to {
+            // Every file a selected frame names, before any is read: a dataset that reaches out of its
+            // folder is refused whole, lenient or not.
+            for e in &kept {
+                let files = [Some(&e.color_path), Some(&e.depth_path), e.instance_path.as_ref()];
+                for path in files.into_iter().flatten() {
+                    crate::confine::inside(root, path)?;
+                }
+            }
+        }
         index.entries = kept;
         let world_up = match index.world_up {
             Some(up) => up,
@@ -365,7 +384,7 @@ impl Dataset {
                 estimate_world_up(&poses)
             }
         };
-        Ok(Self { index, selection, world_up, lenient: options.lenient, limits: options.limits })
+        Ok(Self { index, selection, world_up, lenient: options.lenient, limits: options.limits, confine_to })
     }
 
     /// The layout.
@@ -432,8 +451,12 @@ impl Dataset {
         self.poses().windows(2).map(|w| (w[1].translation.vector - w[0].translation.vector).norm()).sum()
     }
 
-    /// Loads and checks frame `i`.
+    /// Loads and checks frame `i` (its files read inside [`ReadOptions::confine_to`], when set).
     pub fn load(&self, i: usize) -> Result<Frame> {
+        crate::confine::within(self.confine_to.as_deref(), || self.load_unscoped(i))
+    }
+
+    fn load_unscoped(&self, i: usize) -> Result<Frame> {
         let e = self.index.entries.get(i).ok_or_else(|| {
             DatasetError::Options(format!("frame {i} requested but the dataset has {}", self.len()))
         })?;
@@ -546,7 +569,7 @@ fn decode_image_unguarded(
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(io_err(path))
+    std::fs::read(crate::confine::checked(path)?).map_err(io_err(path))
 }
 
 /// Decodes depth bytes into metres (16-bit single-channel image, or `.npy`), within `limits`; the error is
@@ -766,7 +789,7 @@ pub fn estimate_world_up(poses: &[Pose]) -> WorldUp {
 /// Lists the files of a directory whose names satisfy `keep`, sorted by name.
 pub(crate) fn list_files(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir).map_err(io_err(dir))? {
+    for entry in crate::confine::read_dir(dir)? {
         let entry = entry.map_err(io_err(dir))?;
         let name = entry.file_name();
         let Some(name) = name.to_str() else { continue };
@@ -780,7 +803,7 @@ pub(crate) fn list_files(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<
 
 /// Reads a whole text file.
 pub(crate) fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(io_err(path))
+    std::fs::read_to_string(crate::confine::checked(path)?).map_err(io_err(path))
 }
 
 /// Parses whitespace-separated floats of a line.
@@ -820,7 +843,7 @@ pub(crate) fn read_k_matrix(path: &Path) -> Result<zing3d_geometry::nalgebra::Ma
 
 /// Reads a 4x4 pose matrix (row-major, one row per line) from a text file.
 pub(crate) fn read_pose_file(path: &Path) -> std::result::Result<Pose, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = read_text(path).map_err(|e| e.to_string())?;
     let values: Vec<f64> = text
         .split_whitespace()
         .map(|t| match t.to_ascii_lowercase().as_str() {

@@ -65,6 +65,15 @@ pub enum DatasetError {
         /// Why, when known.
         reason: String,
     },
+    /// A file outside the folder the dataset's reads are confined to (`ReadOptions::confine_to`),
+    /// through `..` or a link.
+    #[error("{path}: outside {root}, the folder this dataset may read (a `..` or a link leads out of it)")]
+    Outside {
+        /// The file as the dataset names it.
+        path: PathBuf,
+        /// The folder reads are confined to.
+        root: PathBuf,
+    },
     /// Read options that make no sense (stride 0, start after end).
     #[error("invalid read options: {0}")]
     Options(String),

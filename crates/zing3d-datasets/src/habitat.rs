@@ -41,7 +41,7 @@ pub(crate) fn detect(root: &Path) -> bool {
 }
 
 fn sensor_pose(state_path: &Path) -> std::result::Result<zing3d_geometry::Pose, String> {
-    let text = std::fs::read_to_string(state_path).map_err(|e| format!("{}: {e}", state_path.display()))?;
+    let text = crate::dataset::read_text(state_path).map_err(|e| e.to_string())?;
     let s: AgentState = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", state_path.display()))?;
     let pos = [s.pos[0], s.pos[1] + SENSOR_HEIGHT_M, s.pos[2]];
     let world_from_camera_gl = pose_from_translation_quaternion(pos, s.rot).map_err(|e| e.to_string())?;

@@ -16,6 +16,7 @@
 //! `dataset.rs`. Errors name the file and frame; nothing panics on bad input.
 #![deny(missing_docs)]
 
+mod confine;
 mod dataset;
 mod error;
 mod habitat;
@@ -76,19 +77,31 @@ pub fn index(path: &Path, format: DatasetFormat) -> Result<DatasetIndex> {
     }
 }
 
-/// Opens a dataset, detecting its layout.
+/// Opens a dataset, detecting its layout (every file read inside [`ReadOptions::confine_to`], when
+/// set).
 pub fn open(path: &Path, options: &ReadOptions) -> Result<Dataset> {
     if !path.exists() {
         return Err(DatasetError::Missing { path: path.into(), what: "dataset".into() });
     }
-    let format = detect(path).ok_or_else(|| DatasetError::NotDetected {
-        path: path.into(),
-        tried: DatasetFormat::ALL.iter().map(|f| f.name()).collect::<Vec<_>>().join(", "),
+    let format = confined(options, || confine::checked(path).map(|p| detect(&p)))?.ok_or_else(|| {
+        DatasetError::NotDetected {
+            path: path.into(),
+            tried: DatasetFormat::ALL.iter().map(|f| f.name()).collect::<Vec<_>>().join(", "),
+        }
     })?;
     open_as(path, format, options)
 }
 
-/// Opens a dataset of a given format.
+/// Opens a dataset of a given format (every file read inside [`ReadOptions::confine_to`], when set).
 pub fn open_as(path: &Path, format: DatasetFormat, options: &ReadOptions) -> Result<Dataset> {
-    Dataset::from_index(index(path, format)?, options)
+    confined(options, || {
+        let index = index(&confine::checked(path)?, format)?;
+        Dataset::from_index(index, options)
+    })
+}
+
+/// Runs `f` with this thread's reads confined as `options` say.
+fn confined<T>(options: &ReadOptions, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    let root = options.confine_to.as_deref().map(confine::canonical_root).transpose()?;
+    confine::within(root.as_deref(), f)
 }

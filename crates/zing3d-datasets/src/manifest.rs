@@ -120,7 +120,8 @@ fn manifest_path(root: &Path) -> Option<PathBuf> {
 }
 
 pub(crate) fn detect(root: &Path) -> bool {
-    manifest_path(root).is_some_and(|p| std::fs::read_to_string(p).is_ok_and(|t| t.contains(MANIFEST_FORMAT)))
+    manifest_path(root)
+        .is_some_and(|p| crate::dataset::read_text(&p).is_ok_and(|t| t.contains(MANIFEST_FORMAT)))
 }
 
 /// Parses a manifest file (TOML, or JSON when the name ends in `.json`).

@@ -37,7 +37,7 @@ pub struct NpyArray {
 
 /// Reads and decodes an `.npy` file.
 pub fn read_npy(path: &Path) -> Result<NpyArray> {
-    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    let bytes = std::fs::read(crate::confine::checked(path)?).map_err(io_err(path))?;
     parse_npy(&bytes).map_err(|m| parse_err(path, None, m))
 }
 

@@ -41,7 +41,7 @@ fn trajectory(root: &Path) -> Option<PathBuf> {
     if direct.is_file() {
         return Some(direct);
     }
-    let mut subs: Vec<PathBuf> = std::fs::read_dir(root)
+    let mut subs: Vec<PathBuf> = crate::confine::read_dir(root)
         .ok()?
         .filter_map(|e| e.ok().map(|e| e.path().join("trajectory.log")))
         .filter(|p| p.is_file())
@@ -161,7 +161,7 @@ struct CameraJson {
 }
 
 fn camera_file(root: &Path) -> Option<PathBuf> {
-    let mut c: Vec<PathBuf> = std::fs::read_dir(root)
+    let mut c: Vec<PathBuf> = crate::confine::read_dir(root)
         .ok()?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
@@ -206,8 +206,7 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
                 path: depth_dir.clone(),
                 reason: "no depth images".into(),
             })?;
-            let (w, h) = image::image_dimensions(&first)
-                .map_err(|e| DatasetError::Image { path: first.clone(), message: e.to_string() })?;
+            let (w, h) = crate::confine::image_dimensions(&first)?;
             warnings.push(
                 "no camera JSON: using Open3D's PrimeSense default intrinsics 525/525/319.5/239.5"
                     .to_string(),

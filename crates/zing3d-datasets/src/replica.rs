@@ -40,7 +40,7 @@ fn scene_dir(root: &Path) -> Option<PathBuf> {
     if root.join("results").is_dir() && root.join("traj.txt").is_file() {
         return Some(root.to_path_buf());
     }
-    let mut found: Vec<PathBuf> = std::fs::read_dir(root)
+    let mut found: Vec<PathBuf> = crate::confine::read_dir(root)
         .ok()?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.join("results").is_dir() && p.join("traj.txt").is_file())

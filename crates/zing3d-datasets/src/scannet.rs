@@ -28,8 +28,7 @@ fn numeric_stem(p: &Path) -> Option<usize> {
 }
 
 fn intrinsics_from(path: &Path, sample: &Path) -> Result<PinholeIntrinsics> {
-    let (w, h) = image::image_dimensions(sample)
-        .map_err(|e| DatasetError::Image { path: sample.to_path_buf(), message: e.to_string() })?;
+    let (w, h) = crate::confine::image_dimensions(sample)?;
     PinholeIntrinsics::from_k_matrix(&read_k_matrix(path)?, w, h)
         .map_err(|e| parse_err(path, None, e.to_string()))
 }

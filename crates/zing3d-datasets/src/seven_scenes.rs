@@ -43,7 +43,7 @@ fn frame_dirs(root: &Path) -> Vec<PathBuf> {
     if has_frames(root) {
         dirs.push(root.to_path_buf());
     }
-    if let Ok(rd) = std::fs::read_dir(root) {
+    if let Ok(rd) = crate::confine::read_dir(root) {
         let mut subs: Vec<PathBuf> =
             rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
         subs.sort();
@@ -94,8 +94,7 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         path: root.into(),
         reason: "no frame-*.color.* files".into(),
     })?;
-    let (w, h) = image::image_dimensions(&first.depth_path)
-        .map_err(|e| DatasetError::Image { path: first.depth_path.clone(), message: e.to_string() })?;
+    let (w, h) = crate::confine::image_dimensions(&first.depth_path)?;
     let mut warnings = Vec::new();
     let intrinsics = match find_up(root, "camera-intrinsics.txt") {
         Some(p) => PinholeIntrinsics::from_k_matrix(&read_k_matrix(&p)?, w, h)

@@ -152,8 +152,7 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         path: root.into(),
         reason: "no associated colour/depth pairs".into(),
     })?;
-    let (w, h) = image::image_dimensions(&first.depth_path)
-        .map_err(|e| DatasetError::Image { path: first.depth_path.clone(), message: e.to_string() })?;
+    let (w, h) = crate::confine::image_dimensions(&first.depth_path)?;
     Ok(DatasetIndex {
         format: DatasetFormat::Tum,
         root: root.to_path_buf(),

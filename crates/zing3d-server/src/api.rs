@@ -292,6 +292,7 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
                 start: r.start.unwrap_or(0),
                 end: r.end,
                 max_frames: r.max_frames,
+                confine_to: service.config().datasets_root.clone(),
                 ..zing3d_datasets::ReadOptions::default()
             };
             let dataset =
@@ -844,11 +845,11 @@ async fn map(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) 
 }
 
 /// The map a graph file names (or `map.yaml` beside it), if it reads (a graph without a map is
-/// served without one; a map that is there but does not read is logged).
+/// served without one; a map that is there but does not read, or whose files lie outside the graph's
+/// folder, is logged and not served).
 pub(crate) fn load_map_beside(graph_path: &Path, graph: &SceneGraph) -> Option<OccupancyMap> {
-    let yaml_path = zing3d_pipeline::map_path_beside(graph_path, graph);
-    if !yaml_path.is_file() {
-        return None;
-    }
-    zing3d_pipeline::read_map(&yaml_path).map_err(|e| tracing::warn!("serving without a map: {e}")).ok()
+    zing3d_pipeline::read_map_beside(graph_path, graph)
+        .map_err(|e| tracing::warn!("serving without a map: {e}"))
+        .ok()
+        .flatten()
 }

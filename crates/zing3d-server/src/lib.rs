@@ -388,6 +388,7 @@ impl Service {
                 mapping: self.config.mapping.clone(),
                 metrics: Arc::clone(&self.metrics),
                 limits: self.config.limits,
+                datasets_root: self.config.datasets_root.clone(),
             },
         )
     }

@@ -300,3 +300,50 @@ fn absurd_but_finite_poses_and_intrinsics_are_refused_and_a_pose_is_skipped_when
         .to_string();
     assert!(err.contains("camera-intrinsics.txt") && err.contains("cx") && err.contains("outside"), "{err}");
 }
+
+#[test]
+fn a_confined_dataset_refuses_a_manifest_path_and_links_that_lead_out_of_its_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (root, outside) = (tmp.path().join("root"), tmp.path().join("outside"));
+    let ds = root.join("ds");
+    std::fs::create_dir_all(&ds).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    let src = data_dir().join("7scenes_redkitchen/frames");
+    std::fs::copy(src.join("frame-000000.color.jpg"), outside.join("secret.jpg")).unwrap();
+    std::fs::copy(src.join("frame-000000.color.jpg"), ds.join("rgb.jpg")).unwrap();
+    std::fs::copy(src.join("frame-000000.depth.png"), ds.join("depth.png")).unwrap();
+    let manifest = |color: &str| {
+        format!(
+            "format = \"zing3d-manifest\"\nversion = 1\n[camera]\nwidth = 640\nheight = 480\nfx = 585.0\n\
+             [[frames]]\ncolor = \"{color}\"\ndepth = \"depth.png\"\n\
+             world_from_camera = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]\n"
+        )
+    };
+    let confined = ReadOptions { confine_to: Some(root.clone()), ..Default::default() };
+    // A manifest naming a file beyond the folder: read unconfined, refused confined.
+    std::fs::write(ds.join("zing3d.toml"), manifest("../../outside/secret.jpg")).unwrap();
+    assert!(zing3d_datasets::open(&ds, &ReadOptions::default()).unwrap().load(0).is_ok());
+    let err = zing3d_datasets::open(&ds, &confined).unwrap_err();
+    assert!(matches!(err, DatasetError::Outside { .. }), "{err}");
+    assert!(err.to_string().contains("secret.jpg"), "{err}");
+    // `..` that stays inside is fine.
+    std::fs::write(ds.join("zing3d.toml"), manifest("../ds/rgb.jpg")).unwrap();
+    let d = zing3d_datasets::open(&ds, &confined).unwrap();
+    assert!(d.load(0).is_ok());
+    // A link to a file outside, there when the dataset opens or made after: refused either way.
+    #[cfg(unix)]
+    {
+        std::fs::remove_file(ds.join("rgb.jpg")).unwrap();
+        std::os::unix::fs::symlink(outside.join("secret.jpg"), ds.join("rgb.jpg")).unwrap();
+        let err = d.load(0).unwrap_err();
+        assert!(matches!(err, DatasetError::Outside { .. }), "{err}");
+        let err = zing3d_datasets::open(&ds, &confined).unwrap_err();
+        assert!(matches!(err, DatasetError::Outside { .. }), "{err}");
+        // A linked manifest (or any file read while indexing) is refused too.
+        std::fs::write(outside.join("m.toml"), manifest("rgb.jpg")).unwrap();
+        std::fs::remove_file(ds.join("zing3d.toml")).unwrap();
+        std::os::unix::fs::symlink(outside.join("m.toml"), ds.join("zing3d.toml")).unwrap();
+        let err = zing3d_datasets::open(&ds, &confined).unwrap_err();
+        assert!(matches!(err, DatasetError::Outside { .. } | DatasetError::NotDetected { .. }), "{err}");
+    }
+}

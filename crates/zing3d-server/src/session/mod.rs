@@ -240,6 +240,8 @@ pub(crate) struct LiveParts {
     pub mapping: MappingConfig,
     pub metrics: Arc<Metrics>,
     pub limits: ServiceLimits,
+    /// `--datasets`: the folder a dataset session's files must lie in.
+    pub datasets_root: Option<std::path::PathBuf>,
 }
 
 impl Session {

@@ -71,6 +71,7 @@ impl Session {
                     start: *start,
                     end: *end,
                     max_frames: *max_frames,
+                    confine_to: parts.datasets_root.clone(),
                     ..zing3d_datasets::ReadOptions::default()
                 };
                 Some(Arc::new(zing3d_datasets::open(path, &read)?))

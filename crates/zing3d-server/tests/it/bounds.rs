@@ -43,3 +43,92 @@ async fn a_session_with_a_principal_point_of_1e308_is_refused() {
     }
     server.stop().await;
 }
+
+/// Serves `graph.json` of `folder` read-only and answers its map's status.
+async fn map_status(folder: &std::path::Path) -> u16 {
+    let mut c = config(&folder.join("unused-store"));
+    c.graph = Some(folder.join("graph.json"));
+    let server = start(c).await;
+    let status = Client::new(server.addr, None).get("/api/v1/sessions/graph/map").await.0;
+    server.stop().await;
+    status
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_served_graph_naming_a_map_outside_its_folder_or_an_image_outside_the_maps_is_served_without_it() {
+    let _serial = crate::serial().await;
+    let mut graph = crate::built_graph();
+    let built = crate::built_dir();
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("served");
+    std::fs::create_dir_all(&folder).unwrap();
+    let write_graph = |graph: &zing3d_graph::SceneGraph| {
+        let opts = zing3d_graph::SaveOptions { include_clouds: true, pretty: false };
+        std::fs::write(folder.join("graph.json"), graph.to_json_string(&opts).unwrap()).unwrap();
+    };
+    let yaml = std::fs::read_to_string(built.join("map.yaml")).unwrap();
+    std::fs::copy(built.join("map.pgm"), folder.join("map.pgm")).unwrap();
+    // The control: the map beside the graph is served.
+    std::fs::write(folder.join("map.yaml"), &yaml).unwrap();
+    graph.building_mut().map = Some("map.yaml".into());
+    write_graph(&graph);
+    assert_eq!(map_status(&folder).await, 200);
+    // `building.map: ../elsewhere.yaml`, whose image is an absolute path: not served.
+    let absolute = yaml.replace("image: map.pgm", &format!("image: {}", built.join("map.pgm").display()));
+    assert_ne!(absolute, yaml);
+    std::fs::write(tmp.path().join("elsewhere.yaml"), &absolute).unwrap();
+    graph.building_mut().map = Some("../elsewhere.yaml".into());
+    write_graph(&graph);
+    assert_eq!(map_status(&folder).await, 404);
+    // The map inside the folder, its image outside it: not served either.
+    std::fs::write(folder.join("map.yaml"), &absolute).unwrap();
+    graph.building_mut().map = Some("map.yaml".into());
+    write_graph(&graph);
+    assert_eq!(map_status(&folder).await, 404);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_dataset_under_datasets_naming_files_outside_the_root_or_linking_out_of_it_is_refused() {
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let (root, outside) = (tmp.path().join("root"), tmp.path().join("outside"));
+    let ds = root.join("ds");
+    std::fs::create_dir_all(&ds).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    let icl = living_room();
+    std::fs::copy(icl.join("image/00000.jpg"), outside.join("secret.jpg")).unwrap();
+    std::fs::copy(icl.join("image/00000.jpg"), ds.join("rgb.jpg")).unwrap();
+    std::fs::copy(icl.join("depth/00000.png"), ds.join("depth.png")).unwrap();
+    let manifest = |color: &str| {
+        format!(
+            "format = \"zing3d-manifest\"\nversion = 1\n[camera]\nwidth = 640\nheight = 480\nfx = 525.0\n\
+             [[frames]]\ncolor = \"{color}\"\ndepth = \"depth.png\"\n\
+             world_from_camera = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]\n"
+        )
+    };
+    let mut c = config(&tmp.path().join("store"));
+    c.datasets_root = Some(root.clone());
+    let server = start(c).await;
+    let client = Client::new(server.addr, None);
+    let body = json!({"dataset": "ds", "chunk_size": 10});
+    let create = || client.post_json("/api/v1/sessions", &body);
+    std::fs::write(ds.join("zing3d.toml"), manifest("../../outside/secret.jpg")).unwrap();
+    let (status, v) = create().await;
+    assert_eq!(status, 422, "{v}");
+    assert!(v.to_string().contains("outside"), "{v}");
+    #[cfg(unix)]
+    {
+        std::fs::write(ds.join("zing3d.toml"), manifest("rgb.jpg")).unwrap();
+        std::fs::remove_file(ds.join("rgb.jpg")).unwrap();
+        std::os::unix::fs::symlink(outside.join("secret.jpg"), ds.join("rgb.jpg")).unwrap();
+        let (status, v) = create().await;
+        assert_eq!(status, 422, "{v}");
+        assert!(v.to_string().contains("outside"), "{v}");
+        // The control: the same dataset with its own image is mapped.
+        std::fs::remove_file(ds.join("rgb.jpg")).unwrap();
+        std::fs::copy(icl.join("image/00000.jpg"), ds.join("rgb.jpg")).unwrap();
+        let (status, v) = create().await;
+        assert_eq!(status, 201, "{v}");
+    }
+    server.stop().await;
+}
