@@ -103,6 +103,11 @@ pub struct ReadOptions {
     pub lenient: bool,
     /// Largest image accepted; bigger ones are rejected before their pixels are allocated.
     pub limits: ImageLimits,
+    /// A folder every file the dataset reads must lie in once links and `..` are resolved (a
+    /// manifest's frames, a linked image, a calibration file); a file outside it is refused
+    /// ([`DatasetError::Outside`]). `zing3d serve --datasets ROOT` sets `ROOT`. `None`: files are
+    /// read wherever they are.
+    pub confine_to: Option<PathBuf>,
 }
 
 impl Default for ReadOptions {
@@ -114,6 +119,7 @@ impl Default for ReadOptions {
             max_frames: None,
             lenient: false,
             limits: ImageLimits::default(),
+            confine_to: None,
         }
     }
 }
@@ -250,19 +256,62 @@ pub struct DatasetIndex {
     pub warnings: Vec<String>,
 }
 
+/// A selected frame the index could not use (a missing colour or depth file, a non-finite or
+/// non-rigid pose), skipped because the dataset is read leniently. It keeps its place in the
+/// selection ([`Dataset::selection`]), so it leaves a gap in its chunk instead of shifting the
+/// frames after it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SkippedFrame {
+    /// The frame's name, as the dataset writes it.
+    pub name: String,
+    /// Index in the dataset's own numbering.
+    pub source_index: usize,
+    /// The file the reason concerns (the depth file when it is the pose).
+    pub path: PathBuf,
+    /// Why the frame cannot be used.
+    pub reason: String,
+}
+
+impl std::fmt::Display for SkippedFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "frame {} ({}): {}", self.source_index, self.path.display(), self.reason)
+    }
+}
+
+/// One place of the selection (the frames the read options chose, in order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SelectedFrame<'a> {
+    /// A frame of the index: the argument of [`Dataset::load`].
+    Indexed(usize),
+    /// A frame skipped while indexing (lenient reading): a gap.
+    Skipped(&'a SkippedFrame),
+}
+
+/// A place of the selection, as the dataset keeps it.
+#[derive(Debug, Clone)]
+enum Slot {
+    Indexed(usize),
+    Skipped(SkippedFrame),
+}
+
 /// An opened dataset: an index of frames, loaded on demand.
 #[derive(Debug, Clone)]
 pub struct Dataset {
     index: DatasetIndex,
+    /// The selection in order: indexed frames and the gaps lenient skips left.
+    selection: Vec<Slot>,
     world_up: WorldUp,
     lenient: bool,
     limits: ImageLimits,
+    /// The canonical folder frames are read from ([`ReadOptions::confine_to`]).
+    confine_to: Option<PathBuf>,
 }
 
 impl Dataset {
     /// Applies the read options to an index and checks poses.
     pub fn from_index(mut index: DatasetIndex, options: &ReadOptions) -> Result<Self> {
         options.validate()?;
+        let confine_to = options.confine_to.as_deref().map(crate::confine::canonical_root).transpose()?;
         let total = index.entries.len();
         let end = options.end.unwrap_or(total).min(total);
         let mut selected: Vec<FrameEntry> = index
@@ -275,22 +324,35 @@ impl Dataset {
             .map(|(_, e)| e)
             .collect();
         let mut kept = Vec::with_capacity(selected.len());
+        let mut selection = Vec::with_capacity(selected.len());
         for e in selected.drain(..) {
             if let Err(reason) = &e.pose {
-                let message = format!("frame {} ({}): {reason}", e.source_index, e.depth_path.display());
-                if index.skip_bad_poses || options.lenient {
-                    tracing::warn!("skipping {message}");
-                    index.warnings.push(format!("skipped {message}"));
+                let skipped = SkippedFrame {
+                    name: e.name.clone(),
+                    source_index: e.source_index,
+                    path: e.depth_path.clone(),
+                    reason: reason.clone(),
+                };
+                if index.skip_bad_poses {
+                    // Lost tracking, as the format marks it: not a frame of the sequence (no gap).
+                    tracing::warn!("skipping {skipped}");
+                    index.warnings.push(format!("skipped {skipped}"));
                     continue;
                 }
-                return Err(DatasetError::BadFrame {
-                    frame: e.source_index,
-                    path: e.depth_path.clone(),
-                    message: reason.clone(),
-                });
+                if !options.lenient {
+                    return Err(DatasetError::BadFrame {
+                        frame: e.source_index,
+                        path: e.depth_path.clone(),
+                        message: reason.clone(),
+                    });
+                }
+                tracing::warn!("skipping {skipped}");
+                selection.push(Slot::Skipped(skipped));
+            } else {
+                selection.push(Slot::Indexed(kept.len()));
+                kept.push(e);
             }
-            kept.push(e);
-            if options.max_frames.is_some_and(|m| kept.len() >= m) {
+            if options.max_frames.is_some_and(|m| selection.len() >= m) {
                 break;
             }
         }
@@ -304,6 +366,16 @@ impl Dataset {
                 },
             });
         }
+        if let Some(root) = &confine_to {
+            // Every file a selected frame names, before any is read: a dataset that reaches out of its
+            // folder is refused whole, lenient or not.
+            for e in &kept {
+                let files = [Some(&e.color_path), Some(&e.depth_path), e.instance_path.as_ref()];
+                for path in files.into_iter().flatten() {
+                    crate::confine::inside(root, path)?;
+                }
+            }
+        }
         index.entries = kept;
         let world_up = match index.world_up {
             Some(up) => up,
@@ -312,7 +384,7 @@ impl Dataset {
                 estimate_world_up(&poses)
             }
         };
-        Ok(Self { index, world_up, lenient: options.lenient, limits: options.limits })
+        Ok(Self { index, selection, world_up, lenient: options.lenient, limits: options.limits, confine_to })
     }
 
     /// The layout.
@@ -323,7 +395,7 @@ impl Dataset {
     pub fn root(&self) -> &Path {
         &self.index.root
     }
-    /// Number of frames (after the read options).
+    /// Number of frames to load (after the read options; frames skipped while indexing not counted).
     pub fn len(&self) -> usize {
         self.index.entries.len()
     }
@@ -343,9 +415,28 @@ impl Dataset {
     pub fn world_up(&self) -> WorldUp {
         self.world_up
     }
-    /// Warnings raised while opening (skipped frames, guessed settings).
+    /// Warnings raised while opening (guessed settings, frames the format marks as lost tracking).
+    /// Frames skipped because of lenient reading are in [`Dataset::skipped`].
     pub fn warnings(&self) -> &[String] {
         &self.index.warnings
+    }
+    /// The selected frames in order, the gaps of frames skipped while indexing included: what a
+    /// build cuts into chunks, so that a skipped frame leaves a gap in its chunk.
+    pub fn selection(&self) -> Vec<SelectedFrame<'_>> {
+        self.selection
+            .iter()
+            .map(|s| match s {
+                Slot::Indexed(i) => SelectedFrame::Indexed(*i),
+                Slot::Skipped(f) => SelectedFrame::Skipped(f),
+            })
+            .collect()
+    }
+    /// The frames skipped while indexing (lenient reading), in order.
+    pub fn skipped(&self) -> impl Iterator<Item = &SkippedFrame> + '_ {
+        self.selection.iter().filter_map(|s| match s {
+            Slot::Skipped(f) => Some(f),
+            Slot::Indexed(_) => None,
+        })
     }
     /// The index entries (names, files, poses) without decoding any image.
     pub fn entries(&self) -> &[FrameEntry] {
@@ -360,8 +451,12 @@ impl Dataset {
         self.poses().windows(2).map(|w| (w[1].translation.vector - w[0].translation.vector).norm()).sum()
     }
 
-    /// Loads and checks frame `i`.
+    /// Loads and checks frame `i` (its files read inside [`ReadOptions::confine_to`], when set).
     pub fn load(&self, i: usize) -> Result<Frame> {
+        crate::confine::within(self.confine_to.as_deref(), || self.load_unscoped(i))
+    }
+
+    fn load_unscoped(&self, i: usize) -> Result<Frame> {
         let e = self.index.entries.get(i).ok_or_else(|| {
             DatasetError::Options(format!("frame {i} requested but the dataset has {}", self.len()))
         })?;
@@ -474,7 +569,7 @@ fn decode_image_unguarded(
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(io_err(path))
+    std::fs::read(crate::confine::checked(path)?).map_err(io_err(path))
 }
 
 /// Decodes depth bytes into metres (16-bit single-channel image, or `.npy`), within `limits`; the error is
@@ -694,7 +789,7 @@ pub fn estimate_world_up(poses: &[Pose]) -> WorldUp {
 /// Lists the files of a directory whose names satisfy `keep`, sorted by name.
 pub(crate) fn list_files(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir).map_err(io_err(dir))? {
+    for entry in crate::confine::read_dir(dir)? {
         let entry = entry.map_err(io_err(dir))?;
         let name = entry.file_name();
         let Some(name) = name.to_str() else { continue };
@@ -708,7 +803,7 @@ pub(crate) fn list_files(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<
 
 /// Reads a whole text file.
 pub(crate) fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(io_err(path))
+    std::fs::read_to_string(crate::confine::checked(path)?).map_err(io_err(path))
 }
 
 /// Parses whitespace-separated floats of a line.
@@ -748,7 +843,7 @@ pub(crate) fn read_k_matrix(path: &Path) -> Result<zing3d_geometry::nalgebra::Ma
 
 /// Reads a 4x4 pose matrix (row-major, one row per line) from a text file.
 pub(crate) fn read_pose_file(path: &Path) -> std::result::Result<Pose, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = read_text(path).map_err(|e| e.to_string())?;
     let values: Vec<f64> = text
         .split_whitespace()
         .map(|t| match t.to_ascii_lowercase().as_str() {

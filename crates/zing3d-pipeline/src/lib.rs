@@ -29,7 +29,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use zing3d_datasets::{DatasetFormat, Frame, ReadOptions};
+use zing3d_datasets::{DatasetFormat, Frame, ReadOptions, SelectedFrame};
 use zing3d_graph::{SaveOptions, SceneGraph};
 use zing3d_mapping::{Mapper, MapperState, MappingConfig};
 use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
@@ -464,8 +464,10 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         let config = options.mapping.graph_config(dataset.world_up());
         (Mapper::new(SceneGraph::new(config)?, options.mapping.clone())?, Vec::new())
     };
-    let chunks: Vec<Vec<usize>> =
-        (0..dataset.len()).collect::<Vec<_>>().chunks(options.chunk_size).map(<[usize]>::to_vec).collect();
+    // Chunks cut from the selection, so that a frame skipped while indexing leaves a gap in its
+    // chunk rather than moving every later frame into the chunk before.
+    let chunks: Vec<Vec<SelectedFrame<'_>>> =
+        dataset.selection().chunks(options.chunk_size).map(<[SelectedFrame<'_>]>::to_vec).collect();
     // Chunks not applied yet, failed ones of an earlier invocation included: they are tried again.
     let todo: Vec<usize> = (0..chunks.len()).filter(|c| !mapper.is_done(*c)).collect();
     progress(Progress::Start { total: chunks.len(), done: chunks.len() - todo.len() });
@@ -487,7 +489,14 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             let t = Instant::now();
             let mut frames = Vec::with_capacity(chunks[ci].len());
             let mut warnings = Vec::new();
-            for &i in &chunks[ci] {
+            for &slot in &chunks[ci] {
+                let i = match slot {
+                    SelectedFrame::Indexed(i) => i,
+                    SelectedFrame::Skipped(skipped) => {
+                        warnings.push(format!("chunk {ci}: frame skipped: {skipped}"));
+                        continue;
+                    }
+                };
                 match dataset.load(i) {
                     Ok(f) => frames.push(f),
                     Err(e) if dataset.is_lenient() => {
@@ -712,13 +721,60 @@ pub fn map_path_beside(graph_path: &Path, graph: &SceneGraph) -> PathBuf {
 /// [`PipelineError::Io`] when a file does not read; [`PipelineError::Map`] when the YAML names no
 /// image or the map is malformed.
 pub fn read_map(yaml_path: &Path) -> Result<zing3d_query::OccupancyMap> {
+    read_map_files(yaml_path, false)
+}
+
+/// Reads the traversability map of a graph file ([`map_path_beside`]) with its files kept beside
+/// the graph: the YAML must resolve (links followed, `..` removed) inside the graph file's folder,
+/// and the image it names inside the YAML's folder. `Ok(None)` when there is no map file.
+///
+/// # Errors
+/// As [`read_map`], and [`PipelineError::Map`] for a file outside its folder.
+pub fn read_map_beside(graph_path: &Path, graph: &SceneGraph) -> Result<Option<zing3d_query::OccupancyMap>> {
+    let yaml_path = map_path_beside(graph_path, graph);
+    if !yaml_path.is_file() {
+        return Ok(None);
+    }
+    let folder = folder_of(graph_path);
+    let yaml_path = resolve_inside(&yaml_path, &folder, "the graph file's")?;
+    read_map_files(&yaml_path, true).map(Some)
+}
+
+/// The folder a file is in (`.` for a bare file name).
+fn folder_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// `path` resolved, which must lie inside `folder` resolved (`whose` names the folder in the error).
+fn resolve_inside(path: &Path, folder: &Path, whose: &str) -> Result<PathBuf> {
+    let outside = |message: String| PipelineError::Map { path: path.to_path_buf(), message };
+    let folder = folder.canonicalize().map_err(|e| PipelineError::io("resolve", folder, e))?;
+    let resolved = path.canonicalize().map_err(|e| PipelineError::io("resolve", path, e))?;
+    if !resolved.starts_with(&folder) {
+        return Err(outside(format!(
+            "it resolves to {}, outside {whose} folder {} (a `..`, an absolute path or a link leads out of it)",
+            resolved.display(),
+            folder.display()
+        )));
+    }
+    Ok(resolved)
+}
+
+/// Reads a map's YAML and its image; with `confined` the image must lie inside the YAML's folder.
+fn read_map_files(yaml_path: &Path, confined: bool) -> Result<zing3d_query::OccupancyMap> {
     let yaml = std::fs::read_to_string(yaml_path).map_err(|e| PipelineError::io("read", yaml_path, e))?;
     let map_error = |message: String| PipelineError::Map { path: yaml_path.to_path_buf(), message };
     let image = yaml
         .lines()
         .find_map(|l| l.strip_prefix("image:").map(|v| v.trim().to_string()))
         .ok_or_else(|| map_error("it names no image".into()))?;
-    let pgm_path = yaml_path.with_file_name(image);
+    let mut pgm_path = yaml_path.with_file_name(image);
+    if confined {
+        pgm_path = resolve_inside(&pgm_path, &folder_of(yaml_path), "the map file's")?;
+    }
     let pgm = std::fs::File::open(&pgm_path).map_err(|e| PipelineError::io("open", &pgm_path, e))?;
     zing3d_query::OccupancyMap::read(&yaml, pgm).map_err(|e| map_error(e.to_string()))
 }

@@ -30,7 +30,35 @@ fn nan_pose_is_an_error_naming_the_frame_or_skipped_when_lenient() {
     let lenient =
         zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() }).unwrap();
     assert_eq!(lenient.len(), 2);
-    assert!(lenient.warnings().iter().any(|w| w.contains("frame 5")), "{:?}", lenient.warnings());
+    let skipped: Vec<String> = lenient.skipped().map(ToString::to_string).collect();
+    assert!(skipped.len() == 1 && skipped[0].contains("frame 5"), "{skipped:?}");
+}
+
+#[test]
+fn a_lenient_skip_while_indexing_keeps_its_place_in_the_selection() {
+    use zing3d_datasets::SelectedFrame;
+    let dir = tempfile::tempdir().unwrap();
+    small_seven_scenes(dir.path(), &["000000", "000005", "000010", "000015"]);
+    std::fs::write(dir.path().join("frame-000005.pose.txt"), "1e3 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n")
+        .unwrap();
+    std::fs::remove_file(dir.path().join("frame-000010.depth.png")).unwrap();
+    let options = ReadOptions { lenient: true, ..Default::default() };
+    let d = zing3d_datasets::open(dir.path(), &options).unwrap();
+    // Frame 5's pose is not rigid; frame 10's depth file is missing (7-Scenes pairs files by name,
+    // so the missing file surfaces when the frame is read, a gap in its chunk too).
+    let places: Vec<String> = d
+        .selection()
+        .into_iter()
+        .map(|s| match s {
+            SelectedFrame::Indexed(i) => d.entries()[i].name.clone(),
+            SelectedFrame::Skipped(f) => format!("gap {}", f.name),
+        })
+        .collect();
+    assert_eq!(places, ["frame-000000", "gap frame-000005", "frame-000010", "frame-000015"]);
+    assert_eq!(d.len(), 3);
+    // max_frames counts places of the selection, gaps included: the chunking does not depend on skips.
+    let d = zing3d_datasets::open(dir.path(), &ReadOptions { max_frames: Some(2), ..options }).unwrap();
+    assert_eq!((d.selection().len(), d.len()), (2, 1));
 }
 
 #[test]
@@ -250,4 +278,72 @@ fn tum_samples_with_a_timestamp_out_of_range_are_left_out() {
     let text = "# ground truth\n1.0 0 0 0 0 0 0 1\n1e309 1 1 1 0 0 0 1\n2.0 0 0 1 0 0 0 1\n";
     let samples = zing3d_datasets::parse_tum_groundtruth(text).unwrap();
     assert_eq!(samples.iter().map(|(t, _)| *t).collect::<Vec<_>>(), [1.0, 2.0]);
+}
+
+#[test]
+fn absurd_but_finite_poses_and_intrinsics_are_refused_and_a_pose_is_skipped_when_lenient() {
+    let dir = tempfile::tempdir().unwrap();
+    small_seven_scenes(dir.path(), &["000000", "000005", "000010"]);
+    std::fs::write(dir.path().join("frame-000005.pose.txt"), "1 0 0 1e308\n0 1 0 0\n0 0 1 0\n0 0 0 1\n")
+        .unwrap();
+    let err = zing3d_datasets::open(dir.path(), &ReadOptions::default()).unwrap_err();
+    assert!(matches!(err, DatasetError::BadFrame { frame: 5, .. }), "{err}");
+    assert!(err.to_string().contains("translation"), "{err}");
+    let lenient =
+        zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() }).unwrap();
+    assert_eq!((lenient.len(), lenient.selection().len()), (2, 3));
+    assert!(lenient.skipped().all(|f| f.source_index == 5 && f.reason.contains("translation")));
+    // A principal point of 1e308 is no camera: the calibration file is named.
+    std::fs::write(dir.path().join("camera-intrinsics.txt"), "585 0 1e308\n0 585 240\n0 0 1\n").unwrap();
+    let err = zing3d_datasets::open(dir.path(), &ReadOptions { lenient: true, ..Default::default() })
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("camera-intrinsics.txt") && err.contains("cx") && err.contains("outside"), "{err}");
+}
+
+#[test]
+fn a_confined_dataset_refuses_a_manifest_path_and_links_that_lead_out_of_its_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (root, outside) = (tmp.path().join("root"), tmp.path().join("outside"));
+    let ds = root.join("ds");
+    std::fs::create_dir_all(&ds).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    let src = data_dir().join("7scenes_redkitchen/frames");
+    std::fs::copy(src.join("frame-000000.color.jpg"), outside.join("secret.jpg")).unwrap();
+    std::fs::copy(src.join("frame-000000.color.jpg"), ds.join("rgb.jpg")).unwrap();
+    std::fs::copy(src.join("frame-000000.depth.png"), ds.join("depth.png")).unwrap();
+    let manifest = |color: &str| {
+        format!(
+            "format = \"zing3d-manifest\"\nversion = 1\n[camera]\nwidth = 640\nheight = 480\nfx = 585.0\n\
+             [[frames]]\ncolor = \"{color}\"\ndepth = \"depth.png\"\n\
+             world_from_camera = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]\n"
+        )
+    };
+    let confined = ReadOptions { confine_to: Some(root.clone()), ..Default::default() };
+    // A manifest naming a file beyond the folder: read unconfined, refused confined.
+    std::fs::write(ds.join("zing3d.toml"), manifest("../../outside/secret.jpg")).unwrap();
+    assert!(zing3d_datasets::open(&ds, &ReadOptions::default()).unwrap().load(0).is_ok());
+    let err = zing3d_datasets::open(&ds, &confined).unwrap_err();
+    assert!(matches!(err, DatasetError::Outside { .. }), "{err}");
+    assert!(err.to_string().contains("secret.jpg"), "{err}");
+    // `..` that stays inside is fine.
+    std::fs::write(ds.join("zing3d.toml"), manifest("../ds/rgb.jpg")).unwrap();
+    let d = zing3d_datasets::open(&ds, &confined).unwrap();
+    assert!(d.load(0).is_ok());
+    // A link to a file outside, there when the dataset opens or made after: refused either way.
+    #[cfg(unix)]
+    {
+        std::fs::remove_file(ds.join("rgb.jpg")).unwrap();
+        std::os::unix::fs::symlink(outside.join("secret.jpg"), ds.join("rgb.jpg")).unwrap();
+        let err = d.load(0).unwrap_err();
+        assert!(matches!(err, DatasetError::Outside { .. }), "{err}");
+        let err = zing3d_datasets::open(&ds, &confined).unwrap_err();
+        assert!(matches!(err, DatasetError::Outside { .. }), "{err}");
+        // A linked manifest (or any file read while indexing) is refused too.
+        std::fs::write(outside.join("m.toml"), manifest("rgb.jpg")).unwrap();
+        std::fs::remove_file(ds.join("zing3d.toml")).unwrap();
+        std::os::unix::fs::symlink(outside.join("m.toml"), ds.join("zing3d.toml")).unwrap();
+        let err = zing3d_datasets::open(&ds, &confined).unwrap_err();
+        assert!(matches!(err, DatasetError::Outside { .. } | DatasetError::NotDetected { .. }), "{err}");
+    }
 }
