@@ -779,8 +779,11 @@ async fn query(
     if q.query.trim().is_empty() || q.query.chars().count() > limits.max_query_chars {
         return Err(bad(&format!("query must be 1 to {} characters", limits.max_query_chars)));
     }
-    if q.pose.is_some_and(|p| p.iter().any(|v| !v.is_finite())) {
-        return Err(bad("pose must be three finite numbers [x, y, z]"));
+    let far = zing3d_geometry::MAX_TRANSLATION_M;
+    if q.pose.is_some_and(|p| p.iter().any(|v| !(v.is_finite() && v.abs() <= far))) {
+        return Err(bad(&format!(
+            "pose must be three finite numbers [x, y, z] within {far} m of the origin"
+        )));
     }
     let defaults = QueryOptions::default();
     let max = q.max.unwrap_or(defaults.max_kept);

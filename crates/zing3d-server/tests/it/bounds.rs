@@ -132,3 +132,21 @@ async fn a_dataset_under_datasets_naming_files_outside_the_root_or_linking_out_o
     }
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_query_pose_of_1e308_is_refused() {
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let server = start(config(&tmp.path().join("store"))).await;
+    let client = Client::new(server.addr, None);
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(1), ..Default::default() };
+    let d = zing3d_datasets::open(&living_room(), &read).unwrap();
+    let up = d.world_up().up();
+    let id = client.frames_session(&d.load(0).unwrap(), [up.x, up.y, up.z], 10, 1).await;
+    let path = format!("/api/v1/sessions/{id}/query");
+    let (status, v) =
+        client.post_json(&path, &json!({"query": "go near the sofa", "pose": [1e308, 0.0, 0.0]})).await;
+    assert_eq!(status, 422, "{v}");
+    assert!(v.to_string().contains("within"), "{v}");
+    server.stop().await;
+}
