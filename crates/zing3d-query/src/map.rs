@@ -4,11 +4,19 @@
 //! `y` index the map). A cell is free floor, an obstacle at robot height, or unknown (never seen).
 //! [`OccupancyMap::write_pgm`] and [`OccupancyMap::yaml`] give `map.pgm` + `map.yaml` as `map_server`
 //! loads them: 254 free, 0 occupied, 205 unknown; the first image row is the map's top (largest `y`);
-//! `origin` is the pose of the lower-left cell's corner. The up axis is kept in an extra `zing3d_up`
-//! key so the map can be tied back to world coordinates.
+//! `origin` is the pose of the lower-left cell's corner in the map frame.
 //!
-//! Paths: 8-connected Dijkstra over free cells of the map inflated by the robot's radius
-//! ([`OccupancyMap::distances_from`]); unknown cells are not traversed.
+//! The map frame: its `x`, `y` are the gravity frame's, its +Z is the world's up and `z = 0` is the
+//! floor, so a map point `(x, y, 0)` is a world point on the floor ([`OccupancyMap::world_from_map`]).
+//! Extra keys (`map_server` ignores keys it does not know) tie it to world coordinates when the world
+//! is not Z-up (ICL-NUIM is -Y up, 7-Scenes tilted): `zing3d_up` and `zing3d_floor_m`, and the whole
+//! transform as `zing3d_world_from_map` (a 4x4 matrix, row-major) and as
+//! `zing3d_world_from_map_translation` + `zing3d_world_from_map_quaternion_xyzw`.
+//!
+//! Paths: 8-connected Dijkstra over the map inflated by the robot's radius. Through free cells only
+//! ([`OccupancyMap::distances_from`]), or also through unknown cells at [`UNKNOWN_COST`] times the
+//! cost ([`OccupancyMap::distances_through`]), which is what a query does by default
+//! (`QueryOptions::allow_unknown`).
 
 use std::collections::HashMap;
 use std::io::{Read, Write};
@@ -16,7 +24,7 @@ use std::io::{Read, Write};
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::Traversability;
 use zing3d_geometry::WorldUp;
-use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
+use zing3d_geometry::nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::error::{QueryError, Result};
 
@@ -101,6 +109,26 @@ impl OccupancyMap {
             .gravity_from_world()
     }
 
+    /// The map frame in world coordinates: a map point `(x, y, z)` (the `x`, `y` that `origin` and the
+    /// cells are in, `z` up from the floor) is the world point `world_from_map * (x, y, z)`.
+    pub fn world_from_map(&self) -> Isometry3<f64> {
+        let world_from_gravity = self.gravity_from_world().inverse();
+        let floor_in_world = world_from_gravity * Vector3::new(0.0, 0.0, self.floor_m);
+        Isometry3::from_parts(
+            Translation3::from(floor_in_world),
+            UnitQuaternion::from_rotation_matrix(&world_from_gravity),
+        )
+    }
+
+    /// The map-frame point (`z = 0`, on the floor) at a cell's centre.
+    pub fn centre_in_map(&self, (i, j): CellIndex) -> Point3<f64> {
+        Point3::new(
+            self.origin[0] + (i as f64 + 0.5) * self.resolution_m,
+            self.origin[1] + (j as f64 + 0.5) * self.resolution_m,
+            0.0,
+        )
+    }
+
     /// The cell holding a world point, if inside the map.
     pub fn cell_of(&self, point_in_world: &Point3<f64>) -> Option<CellIndex> {
         let g = self.gravity_from_world() * point_in_world.coords;
@@ -121,13 +149,8 @@ impl OccupancyMap {
     }
 
     /// The world point at a cell's centre, on the floor.
-    pub fn centre_of(&self, (i, j): CellIndex) -> Point3<f64> {
-        let g = Vector3::new(
-            self.origin[0] + (i as f64 + 0.5) * self.resolution_m,
-            self.origin[1] + (j as f64 + 0.5) * self.resolution_m,
-            self.floor_m,
-        );
-        Point3::from(self.gravity_from_world().inverse() * g)
+    pub fn centre_of(&self, cell: CellIndex) -> Point3<f64> {
+        self.world_from_map() * self.centre_in_map(cell)
     }
 
     /// A cell's state (unknown outside the map).
@@ -311,18 +334,30 @@ impl OccupancyMap {
         Ok(())
     }
 
-    /// The `map.yaml` text for an image file name.
+    /// The `map.yaml` text for an image file name: the `map_server` keys, then the extra keys that tie
+    /// the map frame to the world ([`OccupancyMap::world_from_map`]).
     pub fn yaml(&self, image: &str) -> String {
+        let list = |v: &[f64]| v.iter().map(|x| clean(*x).to_string()).collect::<Vec<_>>().join(", ");
+        let world_from_map = self.world_from_map();
+        let matrix = world_from_map.to_homogeneous();
+        let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| matrix[(r, c)])).collect();
+        let t = world_from_map.translation.vector;
+        let q = world_from_map.rotation.coords;
+        // The quaternion with w >= 0 (q and -q are the same rotation).
+        let q = if q.w < 0.0 { -q } else { q };
         format!(
             "image: {image}\nmode: trinary\nresolution: {}\norigin: [{}, {}, 0.0]\nnegate: 0\n\
-             occupied_thresh: 0.65\nfree_thresh: 0.196\nzing3d_up: [{}, {}, {}]\nzing3d_floor_m: {}\n",
+             occupied_thresh: 0.65\nfree_thresh: 0.196\nzing3d_up: [{}]\nzing3d_floor_m: {}\n\
+             zing3d_world_from_map: [{}]\nzing3d_world_from_map_translation: [{}]\n\
+             zing3d_world_from_map_quaternion_xyzw: [{}]\n",
             clean(self.resolution_m),
             clean(self.origin[0]),
             clean(self.origin[1]),
-            clean(self.up[0]),
-            clean(self.up[1]),
-            clean(self.up[2]),
-            clean(self.floor_m)
+            list(&self.up),
+            clean(self.floor_m),
+            list(&rows),
+            list(&[t.x, t.y, t.z]),
+            list(&[q.x, q.y, q.z, q.w]),
         )
     }
 
@@ -601,6 +636,74 @@ mod tests {
         let yaml = m.yaml("map.pgm");
         assert!(yaml.contains("origin: [-1.7, 0.6, 0.0]"), "{yaml}");
         assert!(yaml.contains("zing3d_up: [0, -1, 0]") && yaml.contains("zing3d_floor_m: -0.405"), "{yaml}");
+    }
+
+    /// The numbers of a `key: [a, b, ...]` line of a map.yaml text.
+    fn yaml_numbers(yaml: &str, key: &str) -> Vec<f64> {
+        let line =
+            yaml.lines().find(|l| l.starts_with(&format!("{key}:"))).unwrap_or_else(|| panic!("{key}"));
+        let (_, v) = line.split_once(':').unwrap();
+        v.trim().trim_matches(['[', ']']).split(',').map(|x| x.trim().parse().unwrap()).collect()
+    }
+
+    #[test]
+    fn map_yaml_says_how_map_coordinates_relate_to_a_world_that_is_not_z_up() {
+        // Hardening issue, item 9: map.yaml gave `origin` in the gravity frame and only `zing3d_up`,
+        // so on ICL-NUIM (-Y up) nobody reading it could say where a cell is in the world.
+        let up = WorldUp::minus_y_up();
+        let gravity_from_world = up.gravity_from_world();
+        // A floor 1.2 m below the world origin (world y = +1.2), seen at these world points.
+        let floor_points_in_world =
+            [Point3::new(0.35, 1.2, 2.05), Point3::new(-1.45, 1.2, 0.65), Point3::new(2.05, 1.2, -1.25)];
+        let cell_m = 0.1;
+        let mut cells = std::collections::BTreeMap::new();
+        for p in &floor_points_in_world {
+            let g = gravity_from_world * p.coords;
+            cells.insert(((g.x / cell_m).floor() as i32, (g.y / cell_m).floor() as i32), true);
+        }
+        let t = Traversability {
+            cell_m,
+            floor_m: up.height_of(&floor_points_in_world[0].coords),
+            gravity_from_world,
+            cells,
+        };
+        let built = OccupancyMap::from_traversability(&t, up).unwrap();
+        let mut pgm = Vec::new();
+        built.write_pgm(&mut pgm).unwrap();
+        let yaml = built.yaml("map.pgm");
+        let map = OccupancyMap::read(&yaml, &pgm[..]).unwrap();
+        // What a ROS user has: resolution, origin, and the written transform.
+        let resolution = yaml_numbers(&yaml, "resolution")[0];
+        let origin = yaml_numbers(&yaml, "origin");
+        let m = yaml_numbers(&yaml, "zing3d_world_from_map");
+        assert_eq!(m.len(), 16, "{yaml}");
+        assert_eq!(&m[12..], &[0.0, 0.0, 0.0, 1.0], "{yaml}");
+        // The map's +Z (column 2) is the world's up, -Y.
+        assert_eq!([m[2], m[6], m[10]], [0.0, -1.0, 0.0], "{yaml}");
+        let translation = yaml_numbers(&yaml, "zing3d_world_from_map_translation");
+        let q = yaml_numbers(&yaml, "zing3d_world_from_map_quaternion_xyzw");
+        let rotation = UnitQuaternion::from_quaternion(zing3d_geometry::nalgebra::Quaternion::new(
+            q[3], q[0], q[1], q[2],
+        ));
+        for p in &floor_points_in_world {
+            let (i, j) = map.cell_of(p).expect("a seen point is in the map");
+            assert_eq!(map.get((i, j)), Cell::Free);
+            // The cell's centre in the map frame (on the map plane, z = 0), as map_server reads it.
+            let x = origin[0] + (i as f64 + 0.5) * resolution;
+            let y = origin[1] + (j as f64 + 0.5) * resolution;
+            let by_matrix = Vector3::new(
+                m[0] * x + m[1] * y + m[3],
+                m[4] * x + m[5] * y + m[7],
+                m[8] * x + m[9] * y + m[11],
+            );
+            let by_quaternion = rotation * Vector3::new(x, y, 0.0) + Vector3::from_column_slice(&translation);
+            for world in [by_matrix, by_quaternion] {
+                // On the floor (world y = 1.2), within half a cell's diagonal of the point seen.
+                assert!((world.y - 1.2).abs() < 1e-9, "{world:?} is not on the floor");
+                assert!((world - p.coords).norm() <= cell_m * 0.5f64.sqrt() + 1e-9, "{world:?} for {p:?}");
+            }
+            assert!((map.centre_of((i, j)).coords - by_matrix).norm() < 1e-9);
+        }
     }
 
     #[test]

@@ -133,6 +133,28 @@ fn living_room_map_takes_the_robot_near_the_tv() {
     let pose = zing3d_geometry::nalgebra::Point3::from(
         cam - up.up().into_inner() * (up.height_of(&cam) - map.floor_m),
     );
+    // map.yaml says where its frame is in this -Y-up world: a free cell, through the written
+    // `zing3d_world_from_map`, is a world point on the floor inside that cell.
+    let world_from_map: Vec<f64> = yaml
+        .lines()
+        .find_map(|l| l.strip_prefix("zing3d_world_from_map:"))
+        .expect("map.yaml has zing3d_world_from_map")
+        .trim()
+        .trim_matches(['[', ']'])
+        .split(',')
+        .map(|v| v.trim().parse().unwrap())
+        .collect();
+    assert_eq!([world_from_map[2], world_from_map[6], world_from_map[10]], [0.0, -1.0, 0.0], "{yaml}");
+    let free = map.cells.iter().position(|c| *c == zing3d_query::Cell::Free).expect("a free cell");
+    let cell = (free % map.width, free / map.width);
+    let centre_in_map = map.centre_in_map(cell);
+    let centre_in_world =
+        zing3d_geometry::nalgebra::Point3::from(zing3d_geometry::nalgebra::Vector3::from_fn(|r, _| {
+            let m = &world_from_map[4 * r..4 * r + 4];
+            m[0] * centre_in_map.x + m[1] * centre_in_map.y + m[2] * centre_in_map.z + m[3]
+        }));
+    assert_eq!(map.cell_of(&centre_in_world), Some(cell), "{centre_in_world:?}");
+    assert!((up.height_of(&centre_in_world.coords) - map.floor_m).abs() < 1e-6, "{centre_in_world:?}");
     let r =
         zing3d_query::answer(graph, Some(&map), "go near the TV", Some(&pose), &Default::default()).unwrap();
     eprintln!("{}", r.summary());
