@@ -439,6 +439,10 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     };
     std::fs::create_dir_all(&options.out_dir)
         .map_err(|e| PipelineError::io("create", &options.out_dir, e))?;
+    let views = independent_views_warning(dataset.format(), dataset.entries());
+    if let Some(w) = &views {
+        tracing::warn!("{w}");
+    }
     let runner = match &options.backend {
         Some(backend) => VlmRunner::with_backend(Arc::clone(backend), &options.vlm)?,
         None => VlmRunner::from_config(&options.vlm)?,
@@ -560,7 +564,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         return Err(e);
     }
     records.sort_by_key(|r| r.chunk_index);
-    let outputs = write_outputs(options, &dataset, &mut mapper, &records, vlm_report, started)?;
+    let outputs = write_outputs(options, &dataset, &mut mapper, &records, vlm_report, views, started)?;
     if let Some(e) = frame_error.lock().ok().and_then(|mut slot| slot.take()) {
         return Err(e);
     }
@@ -664,6 +668,7 @@ fn write_outputs(
     mapper: &mut Mapper,
     records: &[ChunkRecord],
     vlm_report: zing3d_vlm::RunReport,
+    views: Option<String>,
     started: Instant,
 ) -> Result<Outputs> {
     let (map, no_map) = match write_map(mapper, &options.out_dir)? {
@@ -686,6 +691,8 @@ fn write_outputs(
         None
     };
     let mut report = RunReport::new(options, dataset, records, vlm_report, started.elapsed().as_secs_f64());
+    // Run-wide warnings first: they qualify everything the chunks say.
+    report.warnings.splice(0..0, views);
     if let Some(why) = &no_map {
         report.warnings.push(format!("no map: {why}"));
     }
@@ -694,6 +701,57 @@ fn write_outputs(
         .map_err(|e| PipelineError::Checkpoint { path: report_path.clone(), message: e.to_string() })?;
     write_atomic(&report_path, report_text.as_bytes())?;
     Ok(Outputs { graph, report: report_path, viewer, map, no_map })
+}
+
+/// Consecutive cameras (of the frames read) farther apart than this are not one trajectory, metres: a
+/// hand-held or robot camera moves at most about 1.5 m/s, so this is two seconds between frames read.
+pub const MAX_TRAJECTORY_STEP_M: f64 = 3.0;
+
+/// The warning a build records when its frames cannot be one trajectory, so that fusing them into one
+/// graph is fusing unrelated scenes: the layout says its frames are independent views (habitat-sim
+/// dumps, each possibly of its own scene), or consecutive cameras are more than
+/// [`MAX_TRAJECTORY_STEP_M`] apart. `None` for a plausible trajectory (and for one frame).
+pub fn independent_views_warning(
+    format: DatasetFormat,
+    entries: &[zing3d_datasets::FrameEntry],
+) -> Option<String> {
+    if entries.len() < 2 {
+        return None;
+    }
+    let mut jumps = 0usize;
+    let mut largest: Option<(f64, &str, &str)> = None;
+    for w in entries.windows(2) {
+        let (Ok(a), Ok(b)) = (&w[0].pose, &w[1].pose) else { continue };
+        let step_m = (b.translation.vector - a.translation.vector).norm();
+        if step_m > MAX_TRAJECTORY_STEP_M {
+            jumps += 1;
+            if largest.is_none_or(|(m, _, _)| step_m > m) {
+                largest = Some((step_m, &w[0].name, &w[1].name));
+            }
+        }
+    }
+    let jumped = largest.map(|(m, a, b)| {
+        format!(
+            "{jumps} of {} steps between consecutive frames are more than {MAX_TRAJECTORY_STEP_M} m (the \
+             largest {m:.1} m, {a} to {b})",
+            entries.len() - 1
+        )
+    });
+    let why = match (format, jumped) {
+        (DatasetFormat::Habitat, Some(j)) => {
+            format!("{format} dumps are independent single views, each possibly of its own scene; {j}")
+        }
+        (DatasetFormat::Habitat, None) => {
+            format!("{format} dumps are independent single views, each possibly of its own scene")
+        }
+        (_, Some(j)) => j,
+        (_, None) => return None,
+    };
+    Some(format!(
+        "the {} frames are not one trajectory ({why}): they are fused into one graph as if they showed one \
+         scene",
+        entries.len()
+    ))
 }
 
 /// The traversability map's YAML file, beside graph.json (its image is `map.pgm`).
@@ -750,4 +808,48 @@ fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<std::result::Result<Path
     let yaml_path = out_dir.join(MAP_YAML);
     write_atomic(&yaml_path, map.yaml("map.pgm").as_bytes())?;
     Ok(Ok(yaml_path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zing3d_datasets::FrameEntry;
+    use zing3d_geometry::nalgebra::Isometry3;
+
+    fn entries(positions: &[[f64; 3]]) -> Vec<FrameEntry> {
+        positions
+            .iter()
+            .enumerate()
+            .map(|(i, p)| FrameEntry {
+                name: format!("{i:05}"),
+                source_index: i,
+                timestamp_s: None,
+                color_path: PathBuf::from(format!("{i}.jpg")),
+                depth_path: PathBuf::from(format!("{i}.png")),
+                instance_path: None,
+                pose: Ok(Isometry3::translation(p[0], p[1], p[2])),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn unrelated_single_views_are_not_fused_without_a_warning() {
+        // Hardening issue, item 10: four habitat-sim views of four scenes fused into one graph
+        // with no word of it.
+        let views = entries(&[[0.7, 1.6, -2.9], [-1.4, 5.8, 12.0], [3.9, 1.7, 10.0], [3.2, 1.7, -0.2]]);
+        let w = independent_views_warning(DatasetFormat::Habitat, &views).expect("a warning");
+        assert!(w.contains("not one trajectory") && w.contains("fused into one graph as if"), "{w}");
+        assert!(w.contains("independent single views") && w.contains("3 of 3 steps"), "{w}");
+        // The layout alone says so, however close the views.
+        let close = entries(&[[0.0, 1.5, 0.0], [0.1, 1.5, 0.0]]);
+        assert!(independent_views_warning(DatasetFormat::Habitat, &close).is_some());
+        // Any layout: a camera that jumps farther than a trajectory can between frames.
+        let jumpy = entries(&[[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [9.0, 0.0, 0.0], [9.1, 0.0, 0.0]]);
+        let w = independent_views_warning(DatasetFormat::SevenScenes, &jumpy).expect("a warning");
+        assert!(w.contains("1 of 3 steps") && w.contains("8.8 m, 00001 to 00002"), "{w}");
+        // A trajectory, and a single frame, say nothing.
+        let walk: Vec<[f64; 3]> = (0..50).map(|i| [0.05 * f64::from(i), 0.0, 0.0]).collect();
+        assert_eq!(independent_views_warning(DatasetFormat::SevenScenes, &entries(&walk)), None);
+        assert_eq!(independent_views_warning(DatasetFormat::Habitat, &entries(&[[0.0; 3]])), None);
+    }
 }

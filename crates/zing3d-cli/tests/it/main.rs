@@ -501,3 +501,46 @@ fn answer_limit_flags_reach_the_parser() {
         "{bad:?}"
     );
 }
+
+#[test]
+fn unrelated_single_views_fused_into_one_graph_are_warned_about() {
+    // Hardening issue, item 10: the four habitat views (four scenes) built into one graph with no
+    // warning at all.
+    let dir = tempfile::tempdir().unwrap();
+    let views = data_dir().join("habitat_views");
+    let answers = dir.path().join("answers");
+    std::fs::create_dir_all(&answers).unwrap();
+    let answer = serde_json::json!({
+        "frames": ["17DRP5sb8fy", "1LXtFkjw3qL", "skokloster-castle", "van-gogh-room"],
+        "room_type": "living room",
+        "objects": [{
+            "id": 1, "label": "chair", "description": "a chair", "category": "furniture",
+            "room_type": "living room", "boxes": [{"frame": 0, "box_2d": [400, 400, 700, 600]}]
+        }],
+        "relations": []
+    });
+    std::fs::write(answers.join("chunk_00.json"), answer.to_string()).unwrap();
+    let out = dir.path().join("out");
+    let replay = format!("replay:{}", answers.display());
+    let built = zing3d(
+        &["build", views.to_str().unwrap(), "--vlm", &replay, "--out", out.to_str().unwrap(), "--no-viewer"],
+        &[],
+    );
+    ok(&built);
+    let stderr = String::from_utf8_lossy(&built.stderr);
+    let says = |text: &str| {
+        text.contains("the 4 frames are not one trajectory")
+            && text.contains("independent single views")
+            && text.contains("fused into one graph as if they showed one scene")
+    };
+    assert!(says(&stderr), "{stderr}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run_report.json")).unwrap()).unwrap();
+    let warnings: Vec<&str> =
+        report["warnings"].as_array().unwrap().iter().filter_map(|w| w.as_str()).collect();
+    assert!(warnings.first().is_some_and(|w| says(w)), "{warnings:?}");
+    // A trajectory (the living room's) says nothing of the kind.
+    let trajectory = build(&dir.path().join("icl"), &["--max-frames", "10"], &[]);
+    ok(&trajectory);
+    assert!(!String::from_utf8_lossy(&trajectory.stderr).contains("not one trajectory"));
+}
