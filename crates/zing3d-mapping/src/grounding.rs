@@ -475,11 +475,11 @@ impl Grounder for MaskGrounder {
         "mask"
     }
     fn ground(&self, frame: &Frame, view: &ObjectView) -> Option<Grounding> {
-        match &view.mask {
-            Some(m) if m.dimensions() == (frame.depth.width(), frame.depth.height()) => {
-                depth_layer(frame, view, &self.config, &|u, v| m.get_pixel(u, v).0[0] > MASK_THRESHOLD)
-            }
-            _ => depth_layer(frame, view, &self.config, &|_, _| true),
+        // The mask is in colour pixels, as the box is: usable where depth has the colour's size.
+        if view.mask.is_some() && frame.color.dimensions() == (frame.depth.width(), frame.depth.height()) {
+            depth_layer(frame, view, &self.config, &|u, v| view.mask_at(u, v) > MASK_THRESHOLD)
+        } else {
+            depth_layer(frame, view, &self.config, &|_, _| true)
         }
     }
 }
@@ -617,6 +617,27 @@ mod tests {
         f.instances = Some(ids);
         let g = InstanceGrounder::default().ground(&f, &view(25.0, 15.0, 75.0, 65.0)).unwrap();
         assert!(!g.mask.get(31, 40) && g.mask.get(50, 40));
+    }
+
+    #[test]
+    fn a_box_sized_mask_grounds_the_pixels_it_marks() {
+        // Hardening issue, item 19: masks are kept at their box's size, not the frame's; the mask
+        // grounder reads them in frame pixels through the box.
+        let f = frame();
+        // The box 20..80 x 10..70; its mask marks the object's right half only (x 50..70).
+        let mut v = view(20.0, 10.0, 80.0, 70.0);
+        let mut m = image::GrayImage::new(60, 60);
+        for y in 10..50 {
+            for x in 30..50 {
+                m.put_pixel(x, y, image::Luma([255]));
+            }
+        }
+        v.mask = Some(m);
+        let config = DepthLayerConfig { pixel_stride: 1, ..Default::default() };
+        let g = MaskGrounder { config }.ground(&f, &v).unwrap();
+        assert!(g.mask.get(60, 40) && !g.mask.get(40, 40), "only the marked half");
+        let whole = BoxDepthGrounder { config }.ground(&f, &view(20.0, 10.0, 80.0, 70.0)).unwrap();
+        assert!(g.pixels < whole.pixels * 2 / 3, "{} of {}", g.pixels, whole.pixels);
     }
 
     #[test]

@@ -439,14 +439,26 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     };
     std::fs::create_dir_all(&options.out_dir)
         .map_err(|e| PipelineError::io("create", &options.out_dir, e))?;
-    let views = independent_views_warning(dataset.format(), dataset.entries());
-    if let Some(w) = &views {
-        tracing::warn!("{w}");
-    }
     let runner = match &options.backend {
         Some(backend) => VlmRunner::with_backend(Arc::clone(backend), &options.vlm)?,
         None => VlmRunner::from_config(&options.vlm)?,
     };
+    // Run-wide warnings: on stderr now, first among run_report.json's.
+    let mut run_warnings: Vec<String> =
+        independent_views_warning(dataset.format(), dataset.entries()).into_iter().collect();
+    if options.mapping.grounding == zing3d_mapping::GroundingKind::Mask
+        && !runner.options().masks
+        && !runner.backend().wants_masks()
+    {
+        run_warnings.push(
+            "grounding `mask` without masks: answers' masks are not decoded (`masks = false` in the VLM \
+             settings), so every view is grounded on its box"
+                .into(),
+        );
+    }
+    for w in &run_warnings {
+        tracing::warn!("{w}");
+    }
     let run = RunIdentity::new(options, &dataset, &runner)?;
     let checkpoint_path = options.out_dir.join(CHECKPOINT_FILE);
     let (mut mapper, mut records) = if options.resume && checkpoint_path.is_file() {
@@ -564,7 +576,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         return Err(e);
     }
     records.sort_by_key(|r| r.chunk_index);
-    let outputs = write_outputs(options, &dataset, &mut mapper, &records, vlm_report, views, started)?;
+    let outputs = write_outputs(options, &dataset, &mut mapper, &records, vlm_report, run_warnings, started)?;
     if let Some(e) = frame_error.lock().ok().and_then(|mut slot| slot.take()) {
         return Err(e);
     }
@@ -668,7 +680,7 @@ fn write_outputs(
     mapper: &mut Mapper,
     records: &[ChunkRecord],
     vlm_report: zing3d_vlm::RunReport,
-    views: Option<String>,
+    run_warnings: Vec<String>,
     started: Instant,
 ) -> Result<Outputs> {
     let (map, no_map) = match write_map(mapper, &options.out_dir)? {
@@ -692,7 +704,7 @@ fn write_outputs(
     };
     let mut report = RunReport::new(options, dataset, records, vlm_report, started.elapsed().as_secs_f64());
     // Run-wide warnings first: they qualify everything the chunks say.
-    report.warnings.splice(0..0, views);
+    report.warnings.splice(0..0, run_warnings);
     if let Some(why) = &no_map {
         report.warnings.push(format!("no map: {why}"));
     }

@@ -127,6 +127,19 @@ impl PixelBox {
     pub fn area_px2(&self) -> f64 {
         self.width_px().max(0.0) * self.height_px().max(0.0)
     }
+
+    /// The whole pixels the box touches, `[x0, x1) x [y0, y1)` as `(x0, y0, x1, y1)`: its edges rounded
+    /// outwards (`floor` of the minimum, `ceil` of the maximum), never below 0. A view's mask covers
+    /// exactly these pixels.
+    #[must_use]
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    pub fn covering_pixels(&self) -> (u32, u32, u32, u32) {
+        // `as` saturates: NaN gives 0, a huge edge u32::MAX.
+        let lo = |v: f64| v.floor().max(0.0) as u32;
+        let hi = |v: f64| v.ceil().max(0.0) as u32;
+        let (x0, y0) = (lo(self.x_min), lo(self.y_min));
+        (x0, y0, hi(self.x_max).max(x0), hi(self.y_max).max(y0))
+    }
 }
 
 /// Probability (0..255) above which a mask pixel belongs to the object (Gemini's cookbook uses 127).
@@ -141,8 +154,31 @@ pub struct ObjectView {
     pub box_2d: [f64; 4],
     /// Box in pixels of the original frame, clipped to the image.
     pub box_px: PixelBox,
-    /// Full-frame probability map (0..255, 0 outside the box) when the model gave a mask.
+    /// The model's mask, when it gave one and masks are used: a probability map (0..255) of the box's
+    /// pixels only ([`PixelBox::covering_pixels`] of `box_px`: as wide and high as they are, its
+    /// top-left pixel at their top-left corner), so it costs the box's area, not the frame's. Read it
+    /// through [`ObjectView::mask_at`].
     pub mask: Option<GrayImage>,
+}
+
+impl ObjectView {
+    /// The mask's probability (0..255) at frame pixel `(u, v)`: 0 outside the box, or without a mask.
+    /// A mask of another size than the box's pixels is read as a full-frame map (as answers stored
+    /// before masks were kept at their box's size hold them).
+    #[must_use]
+    pub fn mask_at(&self, u: u32, v: u32) -> u8 {
+        let Some(m) = &self.mask else { return 0 };
+        let (x0, y0, x1, y1) = self.box_px.covering_pixels();
+        let (x, y) = if m.dimensions() == (x1 - x0, y1 - y0) {
+            if u < x0 || v < y0 {
+                return 0;
+            }
+            (u - x0, v - y0)
+        } else {
+            (u, v)
+        };
+        m.get_pixel_checked(x, y).map_or(0, |p| p.0[0])
+    }
 }
 
 /// An object of a parsed chunk.

@@ -86,6 +86,19 @@ pub enum Error {
         /// File that would hold it.
         path: PathBuf,
     },
+    /// A replay answer file is larger than an answer may be: refused by its size, unread.
+    #[error(
+        "replay answer {path} is {bytes} bytes, over the limit of {limit} (limits.max_answer_bytes): refused \
+         unread"
+    )]
+    ReplayTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size, bytes.
+        bytes: u64,
+        /// The largest answer, bytes.
+        limit: usize,
+    },
     /// A file could not be read or written.
     #[error("{action} {path}: {source}")]
     Io {
@@ -218,7 +231,10 @@ impl Error {
             Self::Document { path, detail } => Self::Document { path, detail: r(detail) },
             Self::Prompt { version, detail } => Self::Prompt { version, detail: r(detail) },
             Self::Runtime(t) => Self::Runtime(r(t)),
-            other @ (Self::MissingApiKey { .. } | Self::ReplayMissing { .. } | Self::Io { .. }) => other,
+            other @ (Self::MissingApiKey { .. }
+            | Self::ReplayMissing { .. }
+            | Self::ReplayTooLarge { .. }
+            | Self::Io { .. }) => other,
         }
     }
 }

@@ -94,7 +94,7 @@ pub use encode::{
 pub use error::{Error, Result, redact};
 #[cfg(feature = "http")]
 pub use gemini::{GeminiBackend, GeminiSettings};
-pub use mask::{MAX_MASK_SIDE_PX, decode_mask_png, mask_area_px, paste_mask_into_frame};
+pub use mask::{MAX_MASK_SIDE_PX, decode_mask_png, fit_mask_to_box, mask_area_px};
 #[cfg(feature = "http")]
 pub use openai::{OpenAiBackend, OpenAiSettings};
 pub use parse::{
@@ -170,7 +170,10 @@ pub fn build_backend(cfg: &ResolvedVlmConfig) -> Result<Arc<dyn VlmBackend>> {
                 cfg.backend.name()
             )));
         }
-        BackendKind::Replay(dir) => Arc::new(ReplayBackend::new(dir, cfg.box_convention)?),
+        BackendKind::Replay(dir) => Arc::new(
+            ReplayBackend::new(dir, cfg.box_convention)?
+                .with_max_answer_bytes(cfg.settings.limits.max_answer_bytes),
+        ),
         BackendKind::Sim => {
             return Err(Error::Config(
                 "the sim backend answers a synthetic dataset: build it with zing3d-synth's SimVlm and pass it \

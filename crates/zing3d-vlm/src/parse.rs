@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::error::{Error, Result};
-use crate::mask::{decode_mask_png, paste_mask_into_frame};
+use crate::mask::{decode_mask_png, fit_mask_to_box};
 use crate::repair::{DEFAULT_MAX_DEPTH, RepairError, repair_json_within};
 use zing3d_scene2d::{BoxConvention, BoxOutcome, ImageSizes, pixel_box_from_model, unclipped_pixel_box};
 use zing3d_scene2d::{ChunkGraph, ChunkObject, Object2d, ObjectView, Relation2d, is_structural_label};
@@ -201,6 +201,10 @@ pub struct ParseContext<'a> {
     pub convention: BoxConvention,
     /// Bounds on the answer.
     pub limits: AnswerLimits,
+    /// Decode the masks an answer carries (masks are used: the configuration's `masks`, or a backend
+    /// that asks for them). Otherwise a mask is skipped undecoded, with one warning per chunk, and
+    /// costs no memory.
+    pub masks: bool,
 }
 
 /// Parses and validates a chunk answer into a [`ChunkGraph`] (see the module docs).
@@ -315,6 +319,8 @@ pub fn parse_chunk_answer(text: &str, ctx: &ParseContext<'_>) -> Result<ChunkGra
         warnings.push(format!("dropped malformed object {m}"));
     }
 
+    let parsed_masks: Vec<usize> =
+        parsed.iter().map(|o| o.boxes.iter().filter(|b| b.mask.is_some()).count()).collect();
     for obj in parsed {
         if obj.label.trim().is_empty() {
             warnings.push(format!("dropped object {}: empty label", obj.id));
@@ -370,6 +376,13 @@ pub fn parse_chunk_answer(text: &str, ctx: &ParseContext<'_>) -> Result<ChunkGra
         });
     }
 
+    let skipped_masks: usize = if ctx.masks { 0 } else { parsed_masks.iter().sum() };
+    if skipped_masks > 0 {
+        warnings.push(format!(
+            "{skipped_masks} mask(s) in the answer not decoded: masks are not used (`masks = false`); \
+             their boxes stand in"
+        ));
+    }
     let relations = relations_of(top.remove("relations"), &kept_ids, &ctx.limits, &mut warnings);
     Ok(ChunkGraph {
         chunk_index: ctx.chunk_index,
@@ -410,20 +423,21 @@ fn views_of(obj: &Object2d, id: u32, ctx: &ParseContext<'_>, warnings: &mut Vec<
                 continue;
             }
         };
-        let mask = fb.mask.as_deref().and_then(|text| {
+        let mask = fb.mask.as_deref().filter(|_| ctx.masks).and_then(|text| {
             let unclipped = unclipped_pixel_box(fb.box_2d, ctx.convention, sizes)?;
             match decode_mask_png(text) {
                 Ok(m) => {
-                    let pasted = paste_mask_into_frame(
+                    let fitted = fit_mask_to_box(
                         &m,
                         unclipped,
+                        box_px,
                         sizes.original_width_px,
                         sizes.original_height_px,
                     );
-                    if pasted.is_none() {
+                    if fitted.is_none() {
                         warnings.push(format!("object {id} frame {}: mask covers no pixel", fb.frame));
                     }
-                    pasted
+                    fitted
                 }
                 Err(e) => {
                     warnings.push(format!("object {id} frame {}: mask dropped: {e}", fb.frame));
@@ -563,6 +577,7 @@ mod tests {
                 sizes: &sizes,
                 convention: BoxConvention::GeminiYxyx1000,
                 limits: AnswerLimits::default(),
+                masks: true,
             },
         )
     }
@@ -671,10 +686,44 @@ mod tests {
         );
         let g = parse(&text).unwrap();
         let m = g.objects[0].views[0].mask.as_ref().unwrap();
-        assert_eq!(m.dimensions(), (640, 480));
+        assert_eq!(m.dimensions(), (320, 240), "the box's size");
         assert_eq!(crate::mask::mask_area_px(m), 320 * 240);
         assert!(g.objects[0].views[1].mask.is_none());
         assert!(g.warnings.iter().any(|w| w.contains("mask dropped")));
+    }
+
+    #[test]
+    fn masks_are_not_decoded_when_masks_are_not_used() {
+        // Hardening issue, item 19: with `masks = false` every mask of an answer was still decoded
+        // into a full-frame map (2.4 GB for 300 objects x 10 boxes on 1920x1080 frames).
+        let mask = crate::mask::encode_mask_png(&image::GrayImage::from_pixel(1, 1, image::Luma([255])));
+        let boxes: Vec<String> =
+            (0..3).map(|f| format!(r#"{{"frame":{f},"box_2d":[0,0,500,500],"mask":"{mask}"}}"#)).collect();
+        let text = format!(
+            r#"{{"room_type":"k","objects":[{{"id":1,"label":"cup","boxes":[{}]}}]}}"#,
+            boxes.join(",")
+        );
+        let frames = names(3);
+        let sizes = vec![ImageSizes::unscaled(1920, 1080); 3];
+        let ctx = ParseContext {
+            chunk_index: 0,
+            frame_names: &frames,
+            sizes: &sizes,
+            convention: BoxConvention::GeminiYxyx1000,
+            limits: AnswerLimits::default(),
+            masks: false,
+        };
+        let g = parse_chunk_answer(&text, &ctx).unwrap();
+        assert_eq!(g.objects[0].views.len(), 3, "the boxes stay");
+        assert!(g.objects[0].views.iter().all(|v| v.mask.is_none()), "no mask decoded");
+        assert!(
+            g.warnings.iter().any(|w| w.contains("3 mask(s) in the answer not decoded")),
+            "{:?}",
+            g.warnings
+        );
+        // Used, each is kept at its box's size (960 x 540), not the frame's.
+        let g = parse_chunk_answer(&text, &ParseContext { masks: true, ..ctx }).unwrap();
+        assert!(g.objects[0].views.iter().all(|v| v.mask.as_ref().unwrap().dimensions() == (960, 540)));
     }
 
     proptest::proptest! {
@@ -700,6 +749,7 @@ mod tests {
                 sizes: &sizes,
                 convention: BoxConvention::GeminiYxyx1000,
                 limits,
+                masks: true,
             },
         )
     }

@@ -64,6 +64,9 @@ pub struct RunOptions {
     pub cache: Option<AnswerCache>,
     /// Bounds on an answer (bytes, depth, objects, relations, text lengths).
     pub limits: AnswerLimits,
+    /// Decode the masks answers carry (the configuration's `masks`; a backend that asks for masks
+    /// has them decoded whatever this says). Off, masks cost nothing.
+    pub masks: bool,
 }
 
 impl Default for RunOptions {
@@ -75,6 +78,7 @@ impl Default for RunOptions {
             image: ImageEncodeConfig::default(),
             cache: None,
             limits: AnswerLimits::default(),
+            masks: false,
         }
     }
 }
@@ -197,6 +201,7 @@ impl VlmRunner {
                 image: cfg.settings.image.clone(),
                 cache,
                 limits: cfg.settings.limits,
+                masks: cfg.settings.masks,
             },
         )
     }
@@ -405,7 +410,9 @@ async fn process_inner(
         accept_foreign_frames: opts.limits.accept_foreign_frames || !backend.replays_recordings(),
         ..opts.limits
     };
-    let ctx = ParseContext { chunk_index, frame_names: &frame_names, sizes: &sizes, convention, limits };
+    let masks = opts.masks || backend.wants_masks();
+    let ctx =
+        ParseContext { chunk_index, frame_names: &frame_names, sizes: &sizes, convention, limits, masks };
     let cache = opts.cache.as_ref().filter(|_| backend.cacheable());
     let key = cache.map(|_| AnswerCache::key(backend, CHUNK_2DSG_PROMPT.version, &call));
     if let (Some(cache), Some(key)) = (cache, key.as_deref())

@@ -215,6 +215,7 @@ fn parse(
             sizes: &sizes,
             convention: BoxConvention::GeminiYxyx1000,
             limits: zing3d_vlm::AnswerLimits::default(),
+            masks: false,
         },
     )
 }

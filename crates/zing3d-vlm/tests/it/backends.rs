@@ -448,11 +448,11 @@ fn gemini_masks_are_requested_decoded_and_pasted() {
     );
     let view = &outcomes[0].result.as_ref().unwrap().objects[0].views[0];
     let m = view.mask.as_ref().unwrap();
-    assert_eq!(m.dimensions(), (64, 48));
-    // Box 32x24 px at the origin; its left half (16 px wide) is set.
-    assert!(m.get_pixel(4, 10).0[0] > zing3d_vlm::MASK_THRESHOLD);
-    assert!(m.get_pixel(28, 10).0[0] <= zing3d_vlm::MASK_THRESHOLD);
-    assert_eq!(m.get_pixel(40, 10).0[0], 0);
+    // Box 32x24 px at the origin, the mask kept at its size; its left half (16 px wide) is set.
+    assert_eq!(m.dimensions(), (32, 24));
+    assert!(view.mask_at(4, 10) > zing3d_vlm::MASK_THRESHOLD);
+    assert!(view.mask_at(28, 10) <= zing3d_vlm::MASK_THRESHOLD);
+    assert_eq!(view.mask_at(40, 10), 0);
     let area = zing3d_vlm::mask_area_px(m);
     assert!((14 * 24..=18 * 24).contains(&area), "{area}");
 }
