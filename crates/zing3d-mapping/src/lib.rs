@@ -52,8 +52,8 @@ pub use mapper::Mapper;
 pub use multiview::{LayerScore, MultiViewConfig, ObjectViews, Votes};
 pub use relations::{RelationCheckConfig, check_predicate};
 pub use report::{
-    AssociationRecord, CentroidEvidence, ChunkReport, MAPPER_STATE_FORMAT, MAPPER_STATE_VERSION, MapperState,
-    ObjectPreview, Outcome, Stage, StageTimings,
+    AssociationRecord, CentroidEvidence, ChunkReport, EXPLAIN_MAX_CANDIDATES, MAPPER_STATE_FORMAT,
+    MAPPER_STATE_VERSION, MapperState, ObjectPreview, Outcome, Stage, StageTimings,
 };
 pub use segments::SegmentConfig;
 pub use structure::{Structure, StructureConfig, StructureState};

@@ -492,19 +492,20 @@ impl Mapper {
     ) -> Result<(Placed, Option<AssociationRecord>)> {
         let sigma = lifted.uncertainty.sigma_m(self.config.association.sigma_default_m);
         let (found, candidates) = self.associator().find_match(&lifted.node, sigma, Some(views), 0.0);
-        let mut record = self.config.explain.then(|| AssociationRecord {
-            stage: Stage::Associate,
-            chunk_object: lifted.node.sources.iter().next().map(|s| s.chunk_object),
-            object: None,
-            label: lifted.node.label().to_string(),
-            outcome: Outcome::New,
-            merged_into: found.map(|f| f.0),
-            candidates: Vec::new(),
-        });
         let mis_grounded = candidates.iter().any(|e| e.rule == Rule::SameSurface);
-        if let Some(r) = &mut record {
-            r.candidates = candidates;
-        }
+        let mut record = self.config.explain.then(|| {
+            AssociationRecord {
+                stage: Stage::Associate,
+                chunk_object: lifted.node.sources.iter().next().map(|s| s.chunk_object),
+                object: None,
+                label: lifted.node.label().to_string(),
+                outcome: Outcome::New,
+                merged_into: found.map(|f| f.0),
+                candidates: Vec::new(),
+                candidates_left_out: 0,
+            }
+            .with_candidates(candidates)
+        });
         let (placed, id) = match found {
             None if mis_grounded && self.config.association.drop_same_surface => {
                 if let Some(r) = &mut record {
@@ -574,15 +575,19 @@ impl Mapper {
             let extra = self.config.association.dedupe_extra_overlap;
             let (found, candidates) = associator.find_match(node, sigma, None, extra);
             if self.config.explain && !candidates.is_empty() {
-                records.push(AssociationRecord {
-                    stage: Stage::Heal,
-                    chunk_object: None,
-                    object: Some(id.0),
-                    label: node.label().to_string(),
-                    outcome: if found.is_some() { Outcome::Merged } else { Outcome::KeptApart },
-                    merged_into: found.map(|f| f.0),
-                    candidates,
-                });
+                records.push(
+                    AssociationRecord {
+                        stage: Stage::Heal,
+                        chunk_object: None,
+                        object: Some(id.0),
+                        label: node.label().to_string(),
+                        outcome: if found.is_some() { Outcome::Merged } else { Outcome::KeptApart },
+                        merged_into: found.map(|f| f.0),
+                        candidates: Vec::new(),
+                        candidates_left_out: 0,
+                    }
+                    .with_candidates(candidates),
+                );
             }
             let Some(other) = found else { continue };
             let (keep, gone) = if other < id { (other, id) } else { (id, other) };
@@ -748,6 +753,55 @@ mod tests {
             );
             assert_eq!(record.stage, Stage::Associate);
         }
+    }
+
+    #[test]
+    fn an_explain_record_of_many_overlapping_objects_stays_linear_in_size() {
+        // Hardening issue, item 25: every object's record listed every overlapping object (a
+        // 300-object chunk gave a 93 MB run_report.json and a 21 MB explain.txt).
+        let object = ChunkObject {
+            id: 1,
+            label: "lamp".into(),
+            description: String::new(),
+            category: "furniture".into(),
+            room_type: String::new(),
+            views: Vec::new(),
+        };
+        let views = ObjectViews::new(&object, &[], crate::MultiViewConfig::default());
+        let record_of = |others: usize| {
+            let mut g = SceneGraph::new(GraphConfig::default()).unwrap();
+            // Objects of one place, each of its own kind (one of them the new object's), all seen together.
+            for i in 0..others {
+                let label = if i == others / 2 { "lamp".to_string() } else { format!("gadget{i}") };
+                let d = 0.002 * i as f32;
+                g.insert_object(seen_in(
+                    node(&label, shell([d, 0.0, 0.0], [0.3 + d, 0.3, 0.6], [true; 5]), 3),
+                    30,
+                ));
+            }
+            let mut m = Mapper::new(g, MappingConfig { explain: true, ..MappingConfig::default() }).unwrap();
+            let lamp = seen_in(node("lamp", shell([0.0, 0.0, 0.0], [0.3, 0.3, 0.6], [true; 5]), 4), 40);
+            let lifted = LiftedObject {
+                node: lamp,
+                evidence: None,
+                uncertainty: ObjectUncertainty::default(),
+                structural: 0,
+                carved: 0,
+            };
+            m.associate_and_merge(lifted, &views).unwrap().1.unwrap()
+        };
+        let (few, many) = (record_of(6), record_of(120));
+        assert_eq!((few.candidates.len(), few.candidates_left_out), (6, 0));
+        assert_eq!(many.candidates.len(), crate::EXPLAIN_MAX_CANDIDATES);
+        assert_eq!(many.candidates.len() + many.candidates_left_out, 120, "every candidate is counted");
+        // The one it merged into is always listed.
+        let merged = many.merged_into.expect("the lamp is one of them");
+        assert!(many.candidates.iter().any(|e| e.candidate == merged), "{}", many.describe());
+        assert!(many.describe().contains("and 112 more candidates, not listed"), "{}", many.describe());
+        // A record's size is bounded, so a chunk's records grow with its objects, not their pairs.
+        let size = |r: &AssociationRecord| serde_json::to_string(r).unwrap().len();
+        assert!(size(&many) < 2 * size(&few), "{} vs {}", size(&many), size(&few));
+        assert!(many.describe().len() < 2 * few.describe().len());
     }
 
     #[test]

@@ -213,8 +213,23 @@ pub struct AssociationRecord {
     pub outcome: Outcome,
     /// The graph object it was merged into, if any.
     pub merged_into: Option<u32>,
-    /// Every candidate considered, with its evidence and verdict.
+    /// The candidates that mattered most, with their evidence and verdicts: at most
+    /// [`EXPLAIN_MAX_CANDIDATES`] of those considered (see [`AssociationRecord::with_candidates`]), in
+    /// the order they were considered.
     pub candidates: Vec<Evidence>,
+    /// Candidates considered but not listed (beyond [`EXPLAIN_MAX_CANDIDATES`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub candidates_left_out: usize,
+}
+
+/// An explain record lists at most this many candidates: without a bound, a chunk of many
+/// overlapping objects records every pair (a 300-object chunk gave a 93 MB run report), with it the
+/// explanation grows linearly with the objects. The rest are counted
+/// ([`AssociationRecord::candidates_left_out`]).
+pub const EXPLAIN_MAX_CANDIDATES: usize = 8;
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// [`AssociationRecord`] as stored: records written before the outcome was a value lack `outcome`
@@ -229,6 +244,8 @@ struct AssociationRecordStored {
     outcome: Option<Outcome>,
     merged_into: Option<u32>,
     candidates: Vec<Evidence>,
+    #[serde(default)]
+    candidates_left_out: usize,
 }
 
 impl From<AssociationRecordStored> for AssociationRecord {
@@ -249,11 +266,42 @@ impl From<AssociationRecordStored> for AssociationRecord {
             outcome,
             merged_into: r.merged_into,
             candidates: r.candidates,
+            candidates_left_out: r.candidates_left_out,
         }
     }
 }
 
 impl AssociationRecord {
+    /// The record with the [`EXPLAIN_MAX_CANDIDATES`] candidates that mattered most, the others counted
+    /// in [`AssociationRecord::candidates_left_out`]. First the one merged into, then the accepted ones
+    /// by score, a mis-grounding (same surface), then the refused ones by label similarity, overlap
+    /// and nearness: those nearest to being merged. Listed in the order they were considered.
+    #[must_use]
+    pub fn with_candidates(mut self, candidates: Vec<Evidence>) -> Self {
+        let total = candidates.len();
+        let mut ranked: Vec<(usize, Evidence)> = candidates.into_iter().enumerate().collect();
+        if total > EXPLAIN_MAX_CANDIDATES {
+            let merged_into = self.merged_into;
+            ranked.sort_by(|(ia, a), (ib, b)| {
+                let key = |e: &Evidence| {
+                    (Some(e.candidate) == merged_into, e.accepted(), e.rule == crate::Rule::SameSurface)
+                };
+                key(b)
+                    .cmp(&key(a))
+                    .then(b.score.total_cmp(&a.score))
+                    .then(b.label.total_cmp(&a.label))
+                    .then(b.overlap.total_cmp(&a.overlap))
+                    .then(a.centroid_distance_m.total_cmp(&b.centroid_distance_m))
+                    .then(ia.cmp(ib))
+            });
+            ranked.truncate(EXPLAIN_MAX_CANDIDATES);
+            ranked.sort_by_key(|(i, _)| *i);
+        }
+        self.candidates = ranked.into_iter().map(|(_, e)| e).collect();
+        self.candidates_left_out = total - self.candidates.len();
+        self
+    }
+
     /// The decision in words, rendered from [`AssociationRecord::outcome`] and each candidate's
     /// [`crate::Rule`]: one line for the object, one per candidate with the evidence that decided it.
     pub fn describe(&self) -> String {
@@ -287,6 +335,13 @@ impl AssociationRecord {
                 e.tolerance_m,
                 if e.crowded { ", crowded" } else { "" },
                 e.seen_inside.map(|s| format!(", seen inside {s:.2}")).unwrap_or_default()
+            );
+        }
+        if self.candidates_left_out > 0 {
+            let _ = writeln!(
+                out,
+                "    ... and {} more candidates, not listed (at most {EXPLAIN_MAX_CANDIDATES} are)",
+                self.candidates_left_out
             );
         }
         out
