@@ -162,6 +162,11 @@ fn living_room_map_takes_the_robot_near_the_tv() {
     let t = r.target.expect("a target near the TV");
     assert!(t.distance_to_goal_m <= 1.0, "{t:?}");
     let length = r.path_length_m.expect("a path from the start");
+    // docs/query.md quotes these figures (hardening issue, item 11: it said 0.9 m along 1.4 m).
+    let docs = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/query.md"))
+        .unwrap();
+    let quoted = format!("{:.2} m from the TV along a {length:.2} m path", t.distance_to_goal_m);
+    assert!(docs.contains(&quoted), "docs/query.md does not say \"{quoted}\"");
     let tv = graph.object(zing3d_graph::ObjectId(r.goal.id)).unwrap();
     let straight = (tv.centroid() - pose).norm();
     assert!(

@@ -76,8 +76,8 @@ function buildView(viewport) {
   bindPointer(sv);
 
   buildContent(sv);
+  resize(sv); // first: the fit below reads the viewport's aspect
   resetCamera(sv, true);
-  resize(sv);
   applyStyles(sv);
   return {
     applyStyles: () => applyStyles(sv),
@@ -100,7 +100,7 @@ function rebuildScene(sv, { wasEmpty = false } = {}) {
   hideTooltip(sv);
   const upChanged = buildContent(sv);
   if (upChanged || (!sv.cameraTouched && wasEmpty)) resetCamera(sv, true);
-  else if (!sv.cameraTouched) flyTo(sv, sv.bounds, sv.radius, 0.8);
+  else if (!sv.cameraTouched) flyTo(sv, sv.bounds, sv.radius, 1);
   else clip(sv);
   applyStyles(sv);
 }
@@ -140,7 +140,26 @@ function setUp(sv, worldUp) {
   return true;
 }
 
-const fitDistance = (sv, r) => r / Math.sin(THREE.MathUtils.degToRad(sv.camera.fov / 2)) * 1.05;
+/** How far from its centre the camera sees all of a sphere of radius r, with 5 % to spare: the narrower of
+ * the vertical and the horizontal field of view decides (a tall, narrow viewport sees less across). */
+function fitDistance(sv, r) {
+  const vertical = THREE.MathUtils.degToRad(sv.camera.fov / 2);
+  const horizontal = Math.atan(Math.tan(vertical) * sv.camera.aspect);
+  return r / Math.sin(Math.min(vertical, horizontal)) * 1.05;
+}
+
+/** How many of the corners of the scene's bounds (every object and room) the camera sees, as "k/8":
+ * body[data-framed], for tests. */
+function markFramed(sv) {
+  const { bounds, camera } = sv;
+  camera.updateMatrixWorld();
+  let inside = 0;
+  for (const x of [bounds.min.x, bounds.max.x]) for (const y of [bounds.min.y, bounds.max.y]) for (const z of [bounds.min.z, bounds.max.z]) {
+    const p = new THREE.Vector3(x, y, z).project(camera);
+    if (Math.abs(p.x) <= 1 && Math.abs(p.y) <= 1 && p.z >= -1 && p.z <= 1) inside++;
+  }
+  document.body.dataset.framed = `${inside}/8`;
+}
 
 function clip(sv) {
   const { camera } = sv;
@@ -172,14 +191,16 @@ function flyTo(sv, box, minRadius = 0.6, margin = 1.8) {
   requestRender(sv);
 }
 
+/** Frames the whole scene (the bounds of every object and room, and the cloud) from the default
+ * direction. */
 function resetCamera(sv, instant) {
   const { sphere } = sv;
   if (instant) {
-    place(sv, sphere.center, sphere.center.clone().addScaledVector(sv.defaultDir, fitDistance(sv, sv.radius) * 0.8));
+    place(sv, sphere.center, sphere.center.clone().addScaledVector(sv.defaultDir, fitDistance(sv, sv.radius)));
     requestRender(sv);
   } else {
     sv.camera.position.copy(sv.controls.target).addScaledVector(sv.defaultDir, 1);
-    flyTo(sv, sv.bounds, sv.radius, 0.8);
+    flyTo(sv, sv.bounds, sv.radius, 1);
   }
 }
 
@@ -239,6 +260,7 @@ function frame(sv, now) {
     else sv.tween = null;
   }
   sv.renderer.render(sv.scene, sv.camera);
+  markFramed(sv);
   updateLabels(sv);
   if (sv.firstFrame) {
     sv.firstFrame = false;
@@ -252,6 +274,8 @@ function resize(sv) {
   sv.renderer.setSize(w, hgt);
   sv.camera.aspect = w / hgt;
   sv.camera.updateProjectionMatrix();
+  // Untouched, the camera keeps framing the whole scene in the new shape.
+  if (sv.controls && !sv.cameraTouched && !sv.tween) resetCamera(sv, true);
   requestRender(sv);
 }
 

@@ -258,3 +258,32 @@ fn a_query_result_is_drawn_over_the_graph() {
     assert!(body.contains(&format!("data-query-goal=\"{}\"", goal.0)), "{body}");
     assert!(body.contains("data-query=\"go to it\""), "{body}");
 }
+
+#[test]
+fn the_initial_camera_frames_every_object_and_room_of_the_building() {
+    // Hardening issue, item 11: the first view stood too close (0.8 of the distance that fits the
+    // scene, with the aspect of a viewport not yet sized), so a long building was cut at its ends.
+    let Some(bin) = chromium_or_skip("the_initial_camera_frames_every_object_and_room_of_the_building")
+    else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut long = flat();
+    // A garage 25 m down the road: the building is long and low.
+    long.insert_room(zing3d_graph::RoomNode::new("garage").with_extent(zing3d_geometry::Aabb::new(
+        zing3d_geometry::nalgebra::Point3::new(30.0, 0.0, 0.0),
+        zing3d_geometry::nalgebra::Point3::new(34.0, 4.0, 2.6),
+    )));
+    for (name, graph) in [("flat", flat()), ("long", long)] {
+        let page = dir.path().join(name);
+        std::fs::create_dir_all(&page).expect("page dir");
+        let url = write_page(&graph, &page, &ViewerOptions::default());
+        let dom = run_chromium(&bin, &page, &url, Capture::Dom, &[]);
+        let body = body_tag(&dom);
+        assert!(body.contains("data-ready=\"1\"") && body.contains("data-webgl=\"1\""), "{name}: {body}");
+        assert!(
+            body.contains("data-framed=\"8/8\""),
+            "{name}: not every corner of the scene is in view: {body}"
+        );
+    }
+}
