@@ -310,7 +310,6 @@ fn check_gemini(
         v.push("content-type is not application/json".into());
     }
     let mut text = String::new();
-    let mut images = 0;
     let Some(contents) = body["contents"].as_array() else {
         v.push("no contents array".into());
         return (text, Vec::new());
@@ -332,7 +331,6 @@ fn check_gemini(
                 text.push_str(t);
                 text.push('\n');
             } else if let Some(d) = p.get("inline_data") {
-                images += 1;
                 if d["mime_type"] != "image/jpeg" {
                     v.push(format!("contents[{ci}].parts[{pi}].inline_data.mime_type {}", d["mime_type"]));
                 }
@@ -383,7 +381,6 @@ fn check_openai(
         v.push(format!("model {}, expected {}", body["model"], st.model));
     }
     let mut text = String::new();
-    let mut images = 0;
     let Some(messages) = body["messages"].as_array() else {
         v.push("no messages array".into());
         return (text, Vec::new());
@@ -406,7 +403,6 @@ fn check_openai(
                             text.push('\n');
                         }
                         Some("image_url") => {
-                            images += 1;
                             let url = p["image_url"]["url"].as_str().unwrap_or("");
                             match url.strip_prefix("data:image/jpeg;base64,") {
                                 Some(b64) => check_jpeg(
