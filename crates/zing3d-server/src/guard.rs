@@ -224,14 +224,17 @@ pub(crate) async fn read_body(State(service): State<Arc<Service>>, req: Request,
         .unwrap_or(limit)
         .min(limit);
     let units = u32::try_from(length.div_ceil(BUDGET_UNIT_BYTES).max(1)).unwrap_or(u32::MAX);
+    let deadline = std::time::Duration::from_secs_f64(limits.body_read_timeout_s);
     let Ok(_held) = Arc::clone(&service.body_budget).try_acquire_many_owned(units) else {
         service.metrics().overloaded.fetch_add(1, Ordering::Relaxed);
+        // The body is read and dropped as it comes (nothing held), within the deadline, so that the
+        // client reads the answer rather than a connection reset in the middle of its upload.
+        let _ = tokio::time::timeout(deadline, drain(req.into_body(), limit)).await;
         let mut r = ApiError::unavailable("too many uploads in flight; try again shortly").into_response();
         r.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
         return r;
     };
     let (parts, body) = req.into_parts();
-    let deadline = std::time::Duration::from_secs_f64(limits.body_read_timeout_s);
     let bytes = match tokio::time::timeout(deadline, axum::body::to_bytes(body, limit)).await {
         Ok(Ok(b)) => b,
         Ok(Err(_)) => {
@@ -252,6 +255,19 @@ pub(crate) async fn read_body(State(service): State<Arc<Service>>, req: Request,
         }
     };
     next.run(Request::from_parts(parts, axum::body::Body::from(bytes))).await
+}
+
+/// Reads a body to its end (at most `limit` bytes), keeping none of it.
+async fn drain(body: Body, limit: usize) {
+    use futures_util::StreamExt as _;
+    let mut stream = body.into_data_stream();
+    let mut seen = 0usize;
+    while let Some(Ok(chunk)) = stream.next().await {
+        seen += chunk.len();
+        if seen > limit {
+            return;
+        }
+    }
 }
 
 /// CORS for the one allowed origin; without one, no CORS headers (browsers then refuse cross-origin
