@@ -32,7 +32,9 @@ fuzz_target!(init: zing3d_fuzz::init(), |data: &[u8]| {
         ImageSizes::unscaled(640, 480),
     ];
     let limits = AnswerLimits::default();
-    let ctx = ParseContext { chunk_index: 0, frame_names: &frame_names, sizes: &sizes, convention, limits };
+    // Masks decoded: the parser's widest path.
+    let ctx =
+        ParseContext { chunk_index: 0, frame_names: &frame_names, sizes: &sizes, convention, limits, masks: true };
     let parsed = zing3d_vlm::parse_chunk_answer(&text, &ctx);
     zing3d_fuzz::report("parse_chunk_answer", &parsed);
     if let Ok(graph) = parsed {
