@@ -179,3 +179,16 @@ fn init_logging(verbose: u8) {
         .with_target(false)
         .init();
 }
+
+#[cfg(test)]
+mod tests {
+    use super::counted;
+
+    #[test]
+    fn counts_of_one_are_singular_and_the_rest_plural_not_1_rooms() {
+        assert_eq!(counted(1, "room"), "1 room");
+        assert_eq!(counted(1, "object"), "1 object");
+        assert_eq!(counted(0, "object"), "0 objects");
+        assert_eq!(counted(16, "relation"), "16 relations");
+    }
+}
