@@ -19,12 +19,13 @@
 //!   errors and 4xx codes; no CORS unless an origin is named. See `docs/serve.md`.
 //!
 //! # Implementation
-//! [`api`] holds the routes and handlers, [`body`] the JSON bodies they answer, `guard` the middleware
-//! (auth, rate limit, CORS, JSON errors, metrics), [`frames`] the multipart frame, [`session`] the
-//! sessions (restore, ingest, VLM workers, applying chunks), `changes` the change log's composition,
-//! `stored` the stored answer, and [`metrics`] the Prometheus counters. Handlers never block the async
-//! threads: store writes, decoding and mapping run on blocking threads, and each session's VLM calls on
-//! its own worker threads.
+//! `accept` holds the accept loop (connection cap, header timeout, graceful shutdown), [`api`] the
+//! routes and handlers, [`body`] the JSON bodies they answer, `guard` the middleware (auth, rate
+//! limit, body deadline and budget, CORS, JSON errors, metrics), [`frames`] the multipart frame,
+//! [`session`] the sessions (restore, ingest, VLM workers, applying chunks), `changes` the change
+//! log's composition, `stored` the stored answer, and [`metrics`] the Prometheus counters. Handlers
+//! never block the async threads: store writes, summaries, decoding and mapping run on blocking
+//! threads, and each session's VLM calls on its own worker threads.
 #![deny(missing_docs)]
 
 mod accept;
