@@ -19,8 +19,7 @@
 //! | `GET /api/v1/sessions/{id}/export/{format}` | `json`, `graphml`, `node-link`, `dot`, `ply` |
 //! | `GET /api/v1/sessions/{id}/map` | the traversability map (ROS `map_server` YAML + PGM) |
 
-use std::collections::{HashMap, VecDeque};
-use std::convert::Infallible;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -30,12 +29,10 @@ use axum::Router;
 use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, Multipart, Path as UrlPath, Query, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
-use axum::response::sse::{Event as SseEvent, KeepAlive, Sse};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::{get, post};
 use base64::Engine as _;
-use futures_util::Stream;
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use serde_json::value::RawValue;
 use zing3d_geometry::PinholeIntrinsics;
 use zing3d_geometry::nalgebra::Point3;
@@ -45,7 +42,7 @@ use zing3d_query::{OccupancyMap, QueryOptions};
 use crate::body::{GraphBody, Health, MapBody, RetryBody, SessionList, ViewModelBody};
 use crate::error::ApiError;
 use crate::frames::FrameParts;
-use crate::session::{Event, Session, SessionSpec, SessionState, Source};
+use crate::session::{Session, SessionSpec, SessionState, Source};
 use crate::{Service, ServiceLimits, guard};
 
 /// Units per metre of 16-bit PNG depth when a session does not say (millimetres).
@@ -73,7 +70,7 @@ pub fn router(service: Arc<Service>) -> Router {
         .route("/api/v1/sessions/{id}/retry", post(retry))
         .route("/api/v1/sessions/{id}/graph", get(get_graph))
         .route("/api/v1/sessions/{id}/changes", get(get_changes))
-        .route("/api/v1/sessions/{id}/events", get(events))
+        .route("/api/v1/sessions/{id}/events", get(crate::events::events))
         .route("/api/v1/sessions/{id}/view-model", get(view_model))
         .route("/api/v1/sessions/{id}/query", post(query))
         .route("/api/v1/sessions/{id}/export/{format}", get(export))
@@ -96,7 +93,7 @@ pub fn router(service: Arc<Service>) -> Router {
 type ApiResult<T> = Result<T, ApiError>;
 
 /// Session ids are short and plain: anything else is not a session.
-fn session_of(service: &Service, id: &str) -> ApiResult<Arc<Session>> {
+pub(crate) fn session_of(service: &Service, id: &str) -> ApiResult<Arc<Session>> {
     let max = service.config().limits.max_session_id_bytes;
     let plain =
         !id.is_empty() && id.len() <= max && id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-');
@@ -117,7 +114,9 @@ fn raw(text: String) -> ApiResult<Box<RawValue>> {
 }
 
 /// Runs blocking work (store, decoding, mapping) off the async threads.
-async fn blocking<T: Send + 'static>(f: impl FnOnce() -> ApiResult<T> + Send + 'static) -> ApiResult<T> {
+pub(crate) async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> ApiResult<T> + Send + 'static,
+) -> ApiResult<T> {
     tokio::task::spawn_blocking(f).await.map_err(|e| {
         tracing::error!("a request's work failed: {e}");
         ApiError::internal("the request's work failed; see the server's log")
@@ -587,7 +586,7 @@ async fn get_graph(
     Ok(r)
 }
 
-fn since_of(q: &HashMap<String, String>, headers: Option<&HeaderMap>) -> ApiResult<Option<u64>> {
+pub(crate) fn since_of(q: &HashMap<String, String>, headers: Option<&HeaderMap>) -> ApiResult<Option<u64>> {
     let text = q.get("since").cloned().or_else(|| {
         headers.and_then(|h| h.get("last-event-id")).and_then(|v| v.to_str().ok()).map(str::to_owned)
     });
@@ -609,113 +608,6 @@ async fn get_changes(
         .ok_or_else(|| ApiError::bad_request("give since=V, the version you have (0: none)"))?;
     let body = blocking(move || session.changes_since(since)).await?;
     Ok(Json(body).into_response())
-}
-
-/// Counts a subscriber while its stream lives.
-struct Subscriber {
-    service: Arc<Service>,
-}
-
-impl Drop for Subscriber {
-    fn drop(&mut self) {
-        self.service.metrics().event_clients.fetch_sub(1, Ordering::Relaxed);
-    }
-}
-
-struct StreamState {
-    session: Arc<Session>,
-    rx: tokio::sync::broadcast::Receiver<Event>,
-    backlog: VecDeque<SseEvent>,
-    last: u64,
-    _subscriber: Subscriber,
-}
-
-/// An event whose data is `payload`'s JSON.
-fn sse_json(event: &str, payload: &impl Serialize) -> SseEvent {
-    let e = SseEvent::default().event(event);
-    match serde_json::to_string(payload) {
-        Ok(data) => e.data(data),
-        Err(err) => {
-            tracing::error!("cannot encode a {event} event: {err}");
-            e.comment("this event could not be encoded")
-        }
-    }
-}
-
-fn change_event(payload: &crate::body::ChangeEvent) -> SseEvent {
-    sse_json("change", payload).id(payload.version.to_string())
-}
-
-async fn events(
-    State(service): State<Arc<Service>>,
-    UrlPath(id): UrlPath<String>,
-    Query(q): Query<HashMap<String, String>>,
-    headers: HeaderMap,
-) -> ApiResult<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>> {
-    let session = session_of(&service, &id)?;
-    let max_clients = service.config().limits.max_event_clients;
-    if service.metrics().event_clients.load(Ordering::Relaxed) >= max_clients as i64 {
-        service.metrics().overloaded.fetch_add(1, Ordering::Relaxed);
-        return Err(ApiError::unavailable(format!(
-            "the server has its most event subscribers ({max_clients}); poll .../changes?since=V instead"
-        )));
-    }
-    // Subscribe first, then read the log: no version falls between the two.
-    let rx = session.subscribe();
-    let current = session.published().version;
-    let since = since_of(&q, Some(&headers))?.unwrap_or(current).min(current);
-    let s = Arc::clone(&session);
-    let (summary, backlog_events) =
-        blocking(move || Ok((s.summary(), s.change_events(since, current)))).await?;
-    let mut backlog: VecDeque<SseEvent> = VecDeque::from([sse_json("progress", &summary)]);
-    let mut last = since;
-    for payload in &backlog_events {
-        backlog.push_back(change_event(payload));
-        last = payload.version;
-    }
-    service.metrics().event_clients.fetch_add(1, Ordering::Relaxed);
-    let state =
-        StreamState { session, rx, backlog, last, _subscriber: Subscriber { service: Arc::clone(&service) } };
-    let stream = futures_util::stream::unfold(state, |mut st| async move {
-        loop {
-            if let Some(e) = st.backlog.pop_front() {
-                return Some((Ok(e), st));
-            }
-            // A session that is over changes no more: its stream ends once its backlog is sent (its
-            // last progress event says so), rather than staying open for ever.
-            if st.session.is_deleted()
-                || matches!(
-                    st.session.state(),
-                    SessionState::Done | SessionState::Failed | SessionState::ReadOnly
-                )
-            {
-                return None;
-            }
-            match st.rx.recv().await {
-                Ok(Event::Change(v, payload)) if v > st.last => {
-                    st.last = v;
-                    return Some((Ok(change_event(&payload)), st));
-                }
-                Ok(Event::Change(..)) => {}
-                Ok(Event::Progress(p)) => return Some((Ok(sse_json("progress", &*p)), st)),
-                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {
-                    // Fell behind: catch up from the log, in order.
-                    let current = st.session.published().version;
-                    let s = Arc::clone(&st.session);
-                    let since = st.last;
-                    let caught = tokio::task::spawn_blocking(move || s.change_events(since, current)).await;
-                    if let Ok(list) = caught {
-                        for payload in list {
-                            st.backlog.push_back(change_event(&payload));
-                            st.last = payload.version;
-                        }
-                    }
-                }
-                Err(tokio::sync::broadcast::error::RecvError::Closed) => return None,
-            }
-        }
-    });
-    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
 }
 
 async fn view_model(

@@ -180,21 +180,30 @@ pub(crate) async fn rate_limit(
 /// Refuses a body whose `Content-Length` is over the route's limit before reading any of it (the body
 /// limit layers catch bodies without a length while they are read).
 pub(crate) async fn early_limit(State(service): State<Arc<Service>>, req: Request, next: Next) -> Response {
-    let limits = service.config().limits;
-    let limit =
-        if req.uri().path().ends_with("/frames") { limits.max_frame_bytes } else { limits.max_json_bytes };
-    let length = req
-        .headers()
-        .get(header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.trim().parse::<u64>().ok());
-    if length.is_some_and(|n| n > limit as u64) {
-        let mut r =
-            ApiError::too_large(format!("the body is over the limit of {limit} bytes")).into_response();
-        r.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
-        return r;
+    let limit = body_limit(&service.config().limits, &req);
+    if content_length(&req).is_some_and(|n| n > limit) {
+        return too_large(limit);
     }
     next.run(req).await
+}
+
+/// The route's body limit: a frame's, or a JSON body's.
+fn body_limit(limits: &ServiceLimits, req: &Request) -> usize {
+    if req.uri().path().ends_with("/frames") { limits.max_frame_bytes } else { limits.max_json_bytes }
+}
+
+/// The request's `Content-Length`, when it gives one that reads.
+fn content_length(req: &Request) -> Option<usize> {
+    let v = req.headers().get(header::CONTENT_LENGTH)?.to_str().ok()?;
+    // A length beyond the address space is over every limit.
+    v.trim().parse::<u64>().ok().map(|n| usize::try_from(n).unwrap_or(usize::MAX))
+}
+
+/// 413 for a body over `limit`, closing the connection (its rest is not read).
+fn too_large(limit: usize) -> Response {
+    let mut r = ApiError::too_large(format!("the body is over the limit of {limit} bytes")).into_response();
+    r.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
+    r
 }
 
 /// Bytes per permit of the body budget (a semaphore counts at most `u32::MAX` permits).
@@ -214,15 +223,8 @@ pub(crate) async fn read_body(State(service): State<Arc<Service>>, req: Request,
         return next.run(req).await;
     }
     let limits = service.config().limits;
-    let limit =
-        if req.uri().path().ends_with("/frames") { limits.max_frame_bytes } else { limits.max_json_bytes };
-    let length = req
-        .headers()
-        .get(header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.trim().parse::<usize>().ok())
-        .unwrap_or(limit)
-        .min(limit);
+    let limit = body_limit(&limits, &req);
+    let length = content_length(&req).unwrap_or(limit).min(limit);
     let units = u32::try_from(length.div_ceil(BUDGET_UNIT_BYTES).max(1)).unwrap_or(u32::MAX);
     let deadline = std::time::Duration::from_secs_f64(limits.body_read_timeout_s);
     let Ok(_held) = Arc::clone(&service.body_budget).try_acquire_many_owned(units) else {
@@ -237,12 +239,7 @@ pub(crate) async fn read_body(State(service): State<Arc<Service>>, req: Request,
     let (parts, body) = req.into_parts();
     let bytes = match tokio::time::timeout(deadline, axum::body::to_bytes(body, limit)).await {
         Ok(Ok(b)) => b,
-        Ok(Err(_)) => {
-            let mut r =
-                ApiError::too_large(format!("the body is over the limit of {limit} bytes")).into_response();
-            r.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
-            return r;
-        }
+        Ok(Err(_)) => return too_large(limit),
         Err(_) => {
             service.metrics().overloaded.fetch_add(1, Ordering::Relaxed);
             let mut r = ApiError::new(

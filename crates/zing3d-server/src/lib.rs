@@ -33,6 +33,7 @@ pub mod api;
 pub mod body;
 mod changes;
 mod error;
+mod events;
 pub mod frames;
 mod guard;
 pub mod metrics;

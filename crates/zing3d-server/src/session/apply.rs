@@ -84,12 +84,7 @@ impl Session {
             let Some(r) = engine.ready.remove(&next) else { break };
             self.metrics.queue_depth.fetch_sub(1, Ordering::Relaxed);
             if let Err(e) = self.apply(live, &mut engine, next, r, Turn::InOrder) {
-                tracing::error!(session = %self.id, chunk = next, "the session stopped: {e}");
-                lock(&live.progress).failures.push(format!("chunk {next}: {e}"));
-                engine.ready.clear();
-                drop(engine);
-                self.set_state(SessionState::Failed);
-                lock(&live.jobs).take();
+                self.stop_on(live, engine, next, &e);
                 return;
             }
         }
@@ -116,17 +111,23 @@ impl Session {
         };
         lock(&live.progress).retrying.remove(&ci);
         if let Err(e) = outcome {
-            tracing::error!(session = %self.id, chunk = ci, "the session stopped: {e}");
-            lock(&live.progress).failures.push(format!("chunk {ci}: {e}"));
-            engine.ready.clear();
-            drop(engine);
-            self.set_state(SessionState::Failed);
-            lock(&live.jobs).take();
+            self.stop_on(live, engine, ci, &e);
             return;
         }
         drop(engine);
         self.broadcast_progress();
         self.finish_if_done();
+    }
+
+    /// The engine or the store failed applying chunk `ci`: the session stops (`failed`, with the
+    /// reason), and nothing more is mapped.
+    fn stop_on(&self, live: &Live, mut engine: std::sync::MutexGuard<'_, Engine>, ci: u64, e: &ServerError) {
+        tracing::error!(session = %self.id, chunk = ci, "the session stopped: {e}");
+        lock(&live.progress).failures.push(format!("chunk {ci}: {e}"));
+        engine.ready.clear();
+        drop(engine);
+        self.set_state(SessionState::Failed);
+        lock(&live.jobs).take();
     }
 
     /// Applies one chunk and commits its version; an error stops the session (the engine failed, or the

@@ -28,31 +28,10 @@ impl Session {
         metrics: Arc<Metrics>,
         event_buffer: usize,
     ) -> Result<Self> {
-        let up = graph.config().world_up.up();
-        let spec = SessionSpec {
-            name: path.file_name().map_or_else(|| "graph".into(), |n| n.to_string_lossy().into_owned()),
-            source: Source::Graph { path },
-            chunk_size: 0,
-            stride: 1,
-            world_up: [up.x, up.y, up.z],
-            vlm_model: None,
-            concurrency: 1,
-            keep_images: false,
-            rate_hz: None,
-        };
-        Ok(Self {
-            id,
-            created_at: crate::now_rfc3339(),
-            spec,
-            state: Mutex::new(SessionState::ReadOnly),
-            published: RwLock::new(Arc::new(Published::new(0, graph)?)),
-            events: broadcast::channel(event_buffer).0,
-            live: None,
-            metrics,
-            broken: None,
-            deleted: std::sync::atomic::AtomicBool::new(false),
-            stopping: std::sync::atomic::AtomicBool::new(false),
-        })
+        let name = path.file_name().map_or_else(|| "graph".into(), |n| n.to_string_lossy().into_owned());
+        let spec = spec_without_engine(name, Source::Graph { path }, &graph);
+        let at = crate::now_rfc3339();
+        Self::without_engine(id, at, spec, SessionState::ReadOnly, graph, metrics, event_buffer)
     }
 
     /// A stored session that could not be restored: failed with `reason`, serving the graph of its
@@ -67,30 +46,33 @@ impl Session {
         metrics: Arc<Metrics>,
         event_buffer: usize,
     ) -> Result<Self> {
-        let spec = spec.unwrap_or_else(|| {
-            let up = graph.config().world_up.up();
-            SessionSpec {
-                name: id.clone(),
-                source: Source::Unreadable,
-                chunk_size: 0,
-                stride: 1,
-                world_up: [up.x, up.y, up.z],
-                vlm_model: None,
-                concurrency: 1,
-                keep_images: false,
-                rate_hz: None,
-            }
-        });
+        let spec = spec.unwrap_or_else(|| spec_without_engine(id.clone(), Source::Unreadable, &graph));
+        let mut session =
+            Self::without_engine(id, created_at, spec, SessionState::Failed, graph, metrics, event_buffer)?;
+        session.broken = Some(reason);
+        Ok(session)
+    }
+
+    /// A session that serves `graph` and maps nothing.
+    fn without_engine(
+        id: String,
+        created_at: String,
+        spec: SessionSpec,
+        state: SessionState,
+        graph: SceneGraph,
+        metrics: Arc<Metrics>,
+        event_buffer: usize,
+    ) -> Result<Self> {
         Ok(Self {
             id,
             created_at,
             spec,
-            state: Mutex::new(SessionState::Failed),
+            state: Mutex::new(state),
             published: RwLock::new(Arc::new(Published::new(0, graph)?)),
             events: broadcast::channel(event_buffer).0,
             live: None,
             metrics,
-            broken: Some(reason),
+            broken: None,
             deleted: std::sync::atomic::AtomicBool::new(false),
             stopping: std::sync::atomic::AtomicBool::new(false),
         })
@@ -205,6 +187,22 @@ impl Session {
                 .map_err(|source| ServerError::Thread { what: "the dataset reader", source })?;
         }
         Ok(())
+    }
+}
+
+/// The settings of a session that maps nothing: its name, its source, the graph's up axis.
+fn spec_without_engine(name: String, source: Source, graph: &SceneGraph) -> SessionSpec {
+    let up = graph.config().world_up.up();
+    SessionSpec {
+        name,
+        source,
+        chunk_size: 0,
+        stride: 1,
+        world_up: [up.x, up.y, up.z],
+        vlm_model: None,
+        concurrency: 1,
+        keep_images: false,
+        rate_hz: None,
     }
 }
 

@@ -1,0 +1,113 @@
+//! The traversability map beside a graph: where it is (`map.yaml` or the one the building names),
+//! reading it with its files confined to their folders, and writing it from the engine's structure.
+
+use std::path::{Path, PathBuf};
+
+use zing3d_graph::SceneGraph;
+use zing3d_mapping::Mapper;
+
+use crate::error::{PipelineError, Result};
+use crate::write_atomic;
+
+/// The traversability map's YAML file, beside graph.json (its image is `map.pgm`).
+pub const MAP_YAML: &str = "map.yaml";
+
+/// Where the traversability map of a graph file is: the map its building names (relative to the
+/// graph file, as `build` writes it), else [`MAP_YAML`] beside it.
+pub fn map_path_beside(graph_path: &Path, graph: &SceneGraph) -> PathBuf {
+    graph_path.with_file_name(graph.building().map.as_deref().unwrap_or(MAP_YAML))
+}
+
+/// Reads a traversability map: its YAML file (ROS `map_server`) and the image that file names,
+/// beside it.
+///
+/// # Errors
+/// [`PipelineError::Io`] when a file does not read; [`PipelineError::Map`] when the YAML names no
+/// image or the map is malformed.
+pub fn read_map(yaml_path: &Path) -> Result<zing3d_query::OccupancyMap> {
+    read_map_files(yaml_path, false)
+}
+
+/// Reads the traversability map of a graph file ([`map_path_beside`]) with its files kept beside
+/// the graph: the YAML must resolve (links followed, `..` removed) inside the graph file's folder,
+/// and the image it names inside the YAML's folder. `Ok(None)` when there is no map file.
+///
+/// # Errors
+/// As [`read_map`], and [`PipelineError::Map`] for a file outside its folder.
+pub fn read_map_beside(graph_path: &Path, graph: &SceneGraph) -> Result<Option<zing3d_query::OccupancyMap>> {
+    let yaml_path = map_path_beside(graph_path, graph);
+    if !yaml_path.is_file() {
+        return Ok(None);
+    }
+    let folder = folder_of(graph_path);
+    let yaml_path = resolve_inside(&yaml_path, &folder, "the graph file's")?;
+    read_map_files(&yaml_path, true).map(Some)
+}
+
+/// The folder a file is in (`.` for a bare file name).
+fn folder_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// `path` resolved, which must lie inside `folder` resolved (`whose` names the folder in the error).
+fn resolve_inside(path: &Path, folder: &Path, whose: &str) -> Result<PathBuf> {
+    let outside = |message: String| PipelineError::Map { path: path.to_path_buf(), message };
+    let folder = folder.canonicalize().map_err(|e| PipelineError::io("resolve", folder, e))?;
+    let resolved = path.canonicalize().map_err(|e| PipelineError::io("resolve", path, e))?;
+    if !resolved.starts_with(&folder) {
+        return Err(outside(format!(
+            "it resolves to {}, outside {whose} folder {} (a `..`, an absolute path or a link leads out of it)",
+            resolved.display(),
+            folder.display()
+        )));
+    }
+    Ok(resolved)
+}
+
+/// Reads a map's YAML and its image; with `confined` the image must lie inside the YAML's folder.
+fn read_map_files(yaml_path: &Path, confined: bool) -> Result<zing3d_query::OccupancyMap> {
+    let yaml = std::fs::read_to_string(yaml_path).map_err(|e| PipelineError::io("read", yaml_path, e))?;
+    let map_error = |message: String| PipelineError::Map { path: yaml_path.to_path_buf(), message };
+    let image = yaml
+        .lines()
+        .find_map(|l| l.strip_prefix("image:").map(|v| v.trim().to_string()))
+        .ok_or_else(|| map_error("it names no image".into()))?;
+    let mut pgm_path = yaml_path.with_file_name(image);
+    if confined {
+        pgm_path = resolve_inside(&pgm_path, &folder_of(yaml_path), "the map file's")?;
+    }
+    let pgm = std::fs::File::open(&pgm_path).map_err(|e| PipelineError::io("open", &pgm_path, e))?;
+    zing3d_query::OccupancyMap::read(&yaml, pgm).map_err(|e| map_error(e.to_string()))
+}
+
+/// A step the robot drives over (a threshold, a rug's edge), metres above the floor.
+pub const MAP_STEP_M: f64 = 0.1;
+/// What is at most this high above the floor blocks the robot, metres: a mobile base with a sensor
+/// mast; a table top at 0.75 m blocks it, a lamp's shade at 1.6 m does not.
+pub const MAP_ROBOT_HEIGHT_M: f64 = 1.2;
+
+/// Writes `map.pgm` + `map.yaml` (ROS `map_server`) from the engine's structure model; `Ok(Err(why))`
+/// when there is none to write (no floor was seen).
+pub(crate) fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<std::result::Result<PathBuf, String>> {
+    let Some(t) = mapper.structure().traversability(MAP_STEP_M, MAP_ROBOT_HEIGHT_M) else {
+        return Ok(Err(
+            "no floor was seen (the structure model found no horizontal surface of 3 m^2 below every camera): \
+             `zing3d query` chooses goals without navigation targets or paths"
+                .into(),
+        ));
+    };
+    let map = match zing3d_query::OccupancyMap::from_traversability(&t, mapper.graph().config().world_up) {
+        Ok(map) => map,
+        Err(e) => return Ok(Err(format!("the floor seen gives no map: {e}"))),
+    };
+    let mut pgm = Vec::new();
+    map.write_pgm(&mut pgm)
+        .map_err(|e| PipelineError::Checkpoint { path: out_dir.join("map.pgm"), message: e.to_string() })?;
+    write_atomic(&out_dir.join("map.pgm"), &pgm)?;
+    let yaml_path = out_dir.join(MAP_YAML);
+    write_atomic(&yaml_path, map.yaml("map.pgm").as_bytes())?;
+    Ok(Ok(yaml_path))
+}
