@@ -39,6 +39,7 @@ LAYERS = [
     "zing3d-synth",
     "zing3d-server",
     "zing3d-cli",
+    "zing3d-python",
 ]
 
 # Crates that may touch files (None: any of their source files; else only these files).
@@ -53,6 +54,7 @@ TOUCH_FILES = {
     "zing3d-mapping": ["src/config.rs"],  # its settings file
     "zing3d-server": ["src/lib.rs", "src/api.rs"],  # `--graph` and its map, once at start
     "zing3d-cli": None,
+    "zing3d-python": None,  # the Python API's files: what the CLI's commands read and write
     "zing3d-testdata": None,
 }
 

@@ -438,6 +438,11 @@ impl Dataset {
             Slot::Indexed(_) => None,
         })
     }
+    /// How the depth files store depth (units per metre, sentinels), for callers that decode them
+    /// themselves.
+    pub fn depth_encoding(&self) -> DepthEncoding {
+        self.index.depth
+    }
     /// The index entries (names, files, poses) without decoding any image.
     pub fn entries(&self) -> &[FrameEntry] {
         &self.index.entries

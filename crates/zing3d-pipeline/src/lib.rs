@@ -37,7 +37,7 @@ use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmB
 
 pub use error::{PipelineError, Result};
 use map::write_map;
-pub use map::{MAP_ROBOT_HEIGHT_M, MAP_STEP_M, MAP_YAML, map_path_beside, read_map, read_map_beside};
+pub use map::{MAP_ROBOT_HEIGHT_M, MAP_STEP_M, MAP_YAML, map_of, map_path_beside, read_map, read_map_beside};
 pub use report::{
     CHECKPOINT_FORMAT, CHECKPOINT_VERSION, ChunkRecord, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunReport,
 };

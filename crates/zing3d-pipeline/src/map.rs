@@ -89,19 +89,27 @@ pub const MAP_STEP_M: f64 = 0.1;
 /// mast; a table top at 0.75 m blocks it, a lamp's shade at 1.6 m does not.
 pub const MAP_ROBOT_HEIGHT_M: f64 = 1.2;
 
-/// Writes `map.pgm` + `map.yaml` (ROS `map_server`) from the engine's structure model; `Ok(Err(why))`
-/// when there is none to write (no floor was seen).
-pub(crate) fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<std::result::Result<PathBuf, String>> {
+/// The traversability map of the engine's structure model, as `build` writes it (cells of
+/// [`MAP_STEP_M`], obstacles up to [`MAP_ROBOT_HEIGHT_M`]); `Err(why)` when there is none (no floor was
+/// seen, or the floor seen gives no map).
+pub fn map_of(mapper: &Mapper) -> std::result::Result<zing3d_query::OccupancyMap, String> {
     let Some(t) = mapper.structure().traversability(MAP_STEP_M, MAP_ROBOT_HEIGHT_M) else {
-        return Ok(Err(
+        return Err(
             "no floor was seen (the structure model found no horizontal surface of 3 m^2 below every camera): \
              `zing3d query` chooses goals without navigation targets or paths"
                 .into(),
-        ));
+        );
     };
-    let map = match zing3d_query::OccupancyMap::from_traversability(&t, mapper.graph().config().world_up) {
+    zing3d_query::OccupancyMap::from_traversability(&t, mapper.graph().config().world_up)
+        .map_err(|e| format!("the floor seen gives no map: {e}"))
+}
+
+/// Writes `map.pgm` + `map.yaml` (ROS `map_server`) from the engine's structure model; `Ok(Err(why))`
+/// when there is none to write (no floor was seen).
+pub(crate) fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<std::result::Result<PathBuf, String>> {
+    let map = match map_of(mapper) {
         Ok(map) => map,
-        Err(e) => return Ok(Err(format!("the floor seen gives no map: {e}"))),
+        Err(why) => return Ok(Err(why)),
     };
     let mut pgm = Vec::new();
     map.write_pgm(&mut pgm)
