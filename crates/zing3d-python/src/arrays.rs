@@ -13,11 +13,19 @@ fn describe(obj: &Bound<'_, PyAny>) -> String {
     match obj.cast::<PyUntypedArray>() {
         Ok(a) => {
             let dtype = a.dtype().str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
-            format!("an array of dtype {} and shape {:?}", dtype_name(&dtype), a.shape())
+            format!("an array of dtype {} and shape {}", dtype_name(&dtype), python_shape(a.shape()))
         }
         Err(_) => {
             format!("a {}", obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into()))
         }
+    }
+}
+
+/// A shape as Python writes it: `(480, 640)`, `(5,)`.
+fn python_shape(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!("({})", shape.iter().map(ToString::to_string).collect::<Vec<_>>().join(", ")),
     }
 }
 

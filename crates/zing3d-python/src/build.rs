@@ -132,7 +132,17 @@ pub fn build(
     if let Some(e) = callback_error {
         return Err(e);
     }
-    let summary = summary.or_raise(Kind::Build)?;
+    let summary = summary.map_err(|e| {
+        let kind = match &e {
+            zing3d_pipeline::PipelineError::Dataset(_) | zing3d_pipeline::PipelineError::Frame { .. } => {
+                Kind::Dataset
+            }
+            zing3d_pipeline::PipelineError::Vlm(_) => Kind::Vlm,
+            zing3d_pipeline::PipelineError::Mapping(_) => Kind::Engine,
+            _ => Kind::Build,
+        };
+        error(kind, crate::errors::chain(&e))
+    })?;
     if let Some(sim) = sim {
         let path = out.join(zing3d_synth::SIM_REPORT_FILE);
         let text = serde_json::to_string_pretty(&sim.report()).or_raise(Kind::Build)?;

@@ -1,0 +1,118 @@
+"""zing3d.build gives the CLI's graph; load/save/export round trips; evaluation as `zing3d eval`."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import zing3d
+
+from conftest import ICL, ICL_ANSWERS, data_dir, run_cli
+
+
+def test_the_icl_living_room_built_from_python_is_the_graph_the_cli_builds(tmp_path):
+    data_dir()
+    cli_out = tmp_path / "cli"
+    run_cli("build", str(ICL), "--stride", "5", "--vlm", f"replay:{ICL_ANSWERS}", "--out", str(cli_out))
+    graph = zing3d.build(ICL, vlm=f"replay:{ICL_ANSWERS}", stride=5, out=tmp_path / "py", progress=False)
+    cli = json.loads((cli_out / "graph.json").read_text())
+    ours = json.loads((tmp_path / "py" / "graph.json").read_text())
+    assert ours == cli
+    assert json.loads(graph.to_json(clouds=True)) == cli
+    assert [o.label for o in graph.objects] == [o["label"] for o in cli["objects"]]
+    assert len(graph.objects) == 5 and len(graph.rooms) == 1
+    assert graph.summary["chunks_done"] == graph.summary["chunks"] == 5
+    for f in ("graph.json", "run_report.json", "index.html", "map.yaml"):
+        assert (tmp_path / "py" / f).is_file(), f
+    assert graph.has_map
+
+
+def test_objects_carry_numpy_geometry_and_clouds(scene):
+    _, graph = scene
+    assert len(graph.objects) >= 15
+    for o in graph.objects:
+        assert o.centroid.shape == (3,) and o.centroid.dtype == np.float64
+        assert o.bbox.shape == (2, 3) and np.all(o.bbox[0] <= o.bbox[1])
+        assert 0.0 <= o.confidence <= 1.0
+        points = graph.points(o.id)
+        assert points.dtype == np.float32 and points.ndim == 2 and points.shape[1] == 3
+        assert points.flags["C_CONTIGUOUS"] and len(points) > 0
+        # The cloud lies in the box (up to a voxel).
+        assert np.all(points >= o.bbox[0] - 0.03) and np.all(points <= o.bbox[1] + 0.03)
+        colors = graph.colors(o.id)
+        assert colors is not None and colors.shape == points.shape and colors.dtype == np.uint8
+        if o.room_id is not None:
+            assert o.room == next(r.name for r in graph.rooms if r.id == o.room_id)
+    with pytest.raises(KeyError):
+        graph.points(10_000)
+
+
+def test_save_and_load_round_trip_and_exports(scene, tmp_path):
+    _, graph = scene
+    path = tmp_path / "g.json"
+    graph.save(path)
+    back = zing3d.load(path)
+    assert json.loads(back.to_json()) == json.loads(graph.to_json())
+    assert np.array_equal(back.points(graph.objects[0].id), graph.points(graph.objects[0].id))
+    for fmt, name in [("graphml", "g.graphml"), ("node-link", "g.nl.json"), ("dot", "g.dot"), ("ply", "g.ply"), ("html", "g.html"), ("json", "g2.json")]:
+        graph.export(fmt, tmp_path / name)
+        assert (tmp_path / name).stat().st_size > 100, fmt
+    assert (tmp_path / "g.html").read_text().lstrip().lower().startswith("<!doctype html")
+    assert json.loads((tmp_path / "g2.json").read_text())["format"] == "zing3d-scene-graph"
+    with pytest.raises(zing3d.ArgumentError, match="unknown export format"):
+        graph.export("xlsx", tmp_path / "g.xlsx")
+
+
+def test_to_networkx_holds_every_node_and_relation(scene):
+    nx = pytest.importorskip("networkx")
+    _, graph = scene
+    g = graph.to_networkx()
+    assert isinstance(g, nx.DiGraph)
+    objects = {n for n, d in g.nodes(data=True) if d["layer"] == "object"}
+    assert objects == {f"object:{o.id}" for o in graph.objects}
+    assert {n for n, d in g.nodes(data=True) if d["layer"] == "room"} == {f"room:{r.id}" for r in graph.rooms}
+    for o in graph.objects:
+        d = g.nodes[f"object:{o.id}"]
+        assert d["label"] == o.label
+        assert np.allclose(d["centroid"], o.centroid)
+        if o.room_id is not None:
+            assert g.edges[f"room:{o.room_id}", f"object:{o.id}"]["kind"] == "contains"
+    relation_links = [(a, b) for a, b, d in g.edges(data=True) if d["kind"] == "relation"]
+    assert sorted(relation_links) == sorted((f"object:{r.source}", f"object:{r.target}") for r in graph.relations)
+    # networkx's own writer and reader agree with it.
+    h = nx.node_link_graph(nx.node_link_data(g, edges="links"), edges="links")
+    assert set(h.nodes) == set(g.nodes) and set(h.edges) == set(g.edges)
+
+
+def test_evaluate_gives_the_keys_of_zing3d_eval_json(scene):
+    s, graph = scene
+    ours = zing3d.evaluate(graph, truth=s.truth)
+    cli = json.loads(run_cli("eval", str(graph.out_dir) + "/graph.json", "--truth", s.truth, "--json").stdout)
+    assert set(ours) == set(cli)
+    for k in ("node_precision", "recall", "duplicates", "edge_precision", "room_precision", "object_count_ratio"):
+        assert ours[k] == cli[k], k
+    assert 0.8 <= ours["node_precision"] <= 1.0 and ours["sim_chunk_precision"] is not None
+    with pytest.raises(zing3d.ArgumentError):
+        zing3d.evaluate(graph)
+
+
+def test_bad_inputs_raise_zing3d_errors(tmp_path):
+    with pytest.raises(zing3d.DatasetError) as e:
+        zing3d.build(tmp_path / "nothing-here", vlm=f"replay:{ICL_ANSWERS}", out=tmp_path / "o", progress=False)
+    assert isinstance(e.value, zing3d.Error) and "nothing-here" in str(e.value)
+    with pytest.raises(zing3d.VlmError, match="sim"):
+        zing3d.build(ICL, vlm="sim", out=tmp_path / "o", progress=False)
+    not_a_graph = tmp_path / "bad.json"
+    not_a_graph.write_text('{"format": "something else"}')
+    with pytest.raises(zing3d.GraphError, match="not a zing3d graph"):
+        zing3d.load(not_a_graph)
+    with pytest.raises(zing3d.DatasetError):
+        zing3d.Dataset(tmp_path)
+    with pytest.raises(zing3d.ArgumentError, match="unknown grounding"):
+        zing3d.build(ICL, vlm=f"replay:{ICL_ANSWERS}", grounding="magic", out=tmp_path / "g", progress=False)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        zing3d.build(ICL, vlm="sim", temperature=0.3)
+    with pytest.raises(zing3d.ArgumentError, match="rooms"):
+        zing3d.synth(tmp_path / "s", rooms=1, progress=False)
