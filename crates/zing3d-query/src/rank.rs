@@ -162,12 +162,16 @@ pub struct Scored {
 /// Scores every object of the graph for a parsed query, best first.
 pub fn rank(graph: &SceneGraph, q: &ParsedQuery) -> Vec<Scored> {
     let sim = HeadNounSimilarity;
+    // The node's label, or its label votes as they were cast: a label one view of several gave (a
+    // chair once called a sofa) counts for its share of the votes, not as much as the label.
     let label_sim = |phrase: &str, o: &ObjectNode| {
-        let mut best = sim.similarity(phrase, o.label());
-        for (l, _) in o.label_votes().iter() {
-            best = best.max(sim.similarity(phrase, l));
+        let (mut weighted, mut votes) = (0.0, 0.0);
+        for (l, count) in o.label_votes().iter() {
+            weighted += f64::from(count) * sim.similarity(phrase, l);
+            votes += f64::from(count);
         }
-        best
+        let voted = if votes > 0.0 { weighted / votes } else { 0.0 };
+        sim.similarity(phrase, o.label()).max(voted)
     };
     let anchors: Vec<ObjectId> = match &q.anchor {
         Some((a, _)) => graph.objects().filter(|(_, o)| label_sim(a, o) >= MATCH).map(|(id, _)| id).collect(),
@@ -226,6 +230,35 @@ pub fn rank(graph: &SceneGraph, q: &ParsedQuery) -> Vec<Scored> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A node of `votes` (label, count), a unit box at `x`.
+    fn node(votes: &[(&str, u32)], x: f64) -> ObjectNode {
+        use zing3d_geometry::nalgebra::Point3;
+        let b = zing3d_geometry::Aabb::new(Point3::new(x, 0.0, 0.0), Point3::new(x + 1.0, 1.0, 1.0));
+        let mut n = ObjectNode::new(votes[0].0, zing3d_graph::ObjectGeometry::from_aabb(b));
+        n.vote_label(votes[0].0, votes[0].1 - 1);
+        for (label, count) in &votes[1..] {
+            n.vote_label(label, *count);
+        }
+        n
+    }
+
+    #[test]
+    fn a_label_one_view_of_several_gave_counts_for_its_share_of_the_votes() {
+        let mut g = SceneGraph::new(zing3d_graph::GraphConfig::default()).expect("graph");
+        // An armchair the VLM once called a sofa, and a sofa under three names.
+        let chair = g.insert_object(node(&[("easy chair", 1), ("lounge chair", 1), ("sofa", 1)], 0.0));
+        let sofa = g.insert_object(node(&[("fabric sofa", 1), ("brown couch", 1), ("sofa", 1)], 3.0));
+        let ranked = rank(&g, &parse("go near the sofa", &[]));
+        assert_eq!(ranked[0].id, sofa, "{ranked:?}");
+        let chair_score = ranked.iter().find(|s| s.id == chair).expect("scored");
+        assert!(chair_score.label < MATCH, "{chair_score:?}");
+        // A label voted by most views still matches.
+        let mut g = SceneGraph::new(zing3d_graph::GraphConfig::default()).expect("graph");
+        let couch = g.insert_object(node(&[("couch", 3), ("armchair", 1)], 0.0));
+        let ranked = rank(&g, &parse("go near the sofa", &[]));
+        assert!(ranked[0].id == couch && ranked[0].label >= MATCH, "{ranked:?}");
+    }
 
     #[test]
     fn queries_come_apart() {
