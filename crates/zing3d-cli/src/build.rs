@@ -115,6 +115,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         vlm,
         backend: sim.clone().map(|s| s as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: !args.no_viewer,
+        cancel: None,
     };
     let summary = build_with_progress(&options)?;
     if let Some(sim) = sim {

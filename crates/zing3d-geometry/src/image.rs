@@ -60,6 +60,10 @@ impl DepthImage {
     pub fn as_slice(&self) -> &[f32] {
         &self.depth_m
     }
+    /// The row-major metres, taking the image apart (to reuse its buffer).
+    pub fn into_metres(self) -> Vec<f32> {
+        self.depth_m
+    }
     /// Depth at pixel `(u, v)` in metres (`0.0` if invalid); `None` outside the image.
     #[inline]
     pub fn get(&self, u: u32, v: u32) -> Option<f32> {

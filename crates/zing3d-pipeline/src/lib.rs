@@ -69,6 +69,10 @@ pub struct BuildOptions {
     pub backend: Option<Arc<dyn VlmBackend>>,
     /// Also write the viewer page `index.html` beside `graph.json`.
     pub write_viewer: bool,
+    /// Set by the caller to stop early (Ctrl-C in Python): no further chunk is decoded or sent, the
+    /// chunks in flight are applied, the outputs are written for the chunks done, and the summary says
+    /// `cancelled`; a resume goes on from the checkpoint.
+    pub cancel: Option<Arc<AtomicBool>>,
 }
 
 impl BuildOptions {
@@ -87,6 +91,7 @@ impl BuildOptions {
             vlm,
             backend: None,
             write_viewer: true,
+            cancel: None,
         }
     }
 }
@@ -149,6 +154,9 @@ pub struct BuildSummary {
     pub no_map: Option<String>,
     /// Wall time, seconds.
     pub wall_time_s: f64,
+    /// The caller stopped the run early ([`BuildOptions::cancel`]); chunks not sent are not done.
+    #[serde(default)]
+    pub cancelled: bool,
 }
 
 /// Everything that shapes a build's result. A checkpoint records it; a resume must match it exactly, or
@@ -501,8 +509,9 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         let frame_error = Arc::clone(&frame_error);
         let dataset = &dataset;
         let chunks = &chunks;
+        let cancel = options.cancel.clone();
         todo.clone().into_iter().map_while(move |ci| {
-            if stop.load(Ordering::SeqCst) {
+            if stop.load(Ordering::SeqCst) || cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst)) {
                 return None;
             }
             let t = Instant::now();
@@ -609,6 +618,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         map_path: outputs.map,
         no_map: outputs.no_map,
         wall_time_s: started.elapsed().as_secs_f64(),
+        cancelled: options.cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst)),
     })
 }
 

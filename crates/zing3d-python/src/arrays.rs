@@ -53,8 +53,43 @@ fn array_error(message: String) -> PyErr {
 const NOT_CONTIGUOUS: &str =
     "is not C-contiguous (a slice, a transpose or a view with strides); pass np.ascontiguousarray(...) of it";
 
+/// Buffers of frames the engine is done with, reused for the next frames' pixels: writing into
+/// memory already touched saves the page faults of fresh allocations, most of the cost of a frame.
+#[derive(Debug, Default)]
+pub struct BufferPool {
+    bytes: Vec<Vec<u8>>,
+    floats: Vec<Vec<f32>>,
+}
+
+/// Buffers kept of each kind, at most.
+const POOL_BUFFERS: usize = 64;
+
+impl BufferPool {
+    /// A frame's buffers back into the pool.
+    pub fn recycle(&mut self, frame: zing3d_geometry::Frame) {
+        if self.bytes.len() < POOL_BUFFERS {
+            self.bytes.push(frame.color.into_raw());
+        }
+        if self.floats.len() < POOL_BUFFERS {
+            self.floats.push(frame.depth.into_metres());
+        }
+    }
+
+    fn bytes(&mut self) -> Vec<u8> {
+        let mut v = self.bytes.pop().unwrap_or_default();
+        v.clear();
+        v
+    }
+
+    fn floats(&mut self) -> Vec<f32> {
+        let mut v = self.floats.pop().unwrap_or_default();
+        v.clear();
+        v
+    }
+}
+
 /// An `H x W x 3` (or `x 4`, alpha dropped) `uint8` array as an RGB image.
-pub fn color_image(obj: &Bound<'_, PyAny>) -> PyResult<image::RgbImage> {
+pub fn color_image(obj: &Bound<'_, PyAny>, pool: &mut BufferPool) -> PyResult<image::RgbImage> {
     let expected = "color: expected a numpy array of dtype uint8 and shape (H, W, 3) (or (H, W, 4), RGBA)";
     let array = obj
         .cast::<PyArrayDyn<u8>>()
@@ -66,25 +101,32 @@ pub fn color_image(obj: &Bound<'_, PyAny>) -> PyResult<image::RgbImage> {
     }
     let pixels = view.as_slice().map_err(|_| array_error(format!("color {NOT_CONTIGUOUS}")))?;
     let (width, height) = dims(shape[1], shape[0], "color")?;
-    let rgb = if shape[2] == 3 {
-        pixels.to_vec()
+    let mut rgb = pool.bytes();
+    if shape[2] == 3 {
+        rgb.extend_from_slice(pixels);
     } else {
-        pixels.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
-    };
+        rgb.extend(pixels.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]));
+    }
     image::RgbImage::from_raw(width, height, rgb)
         .ok_or_else(|| array_error(format!("color: {width}x{height} pixels do not fill the array")))
 }
 
 /// An `H x W` depth array: `float32` metres, or `uint16` divided by `depth_scale` (units per metre,
 /// e.g. 1000 for millimetres). Non-finite and non-positive values are holes.
-pub fn depth_image(obj: &Bound<'_, PyAny>, depth_scale: Option<f32>) -> PyResult<DepthImage> {
+pub fn depth_image(
+    obj: &Bound<'_, PyAny>,
+    depth_scale: Option<f32>,
+    pool: &mut BufferPool,
+) -> PyResult<DepthImage> {
     let expected = "depth: expected a numpy array of shape (H, W), dtype float32 (metres) or uint16 (with \
                     depth_scale, units per metre)";
     if let Ok(array) = obj.cast::<PyArrayDyn<f32>>() {
         let view = array.readonly();
         let (width, height) = depth_dims(view.shape(), expected, obj)?;
         let metres = view.as_slice().map_err(|_| array_error(format!("depth {NOT_CONTIGUOUS}")))?;
-        return DepthImage::from_metres(width, height, metres.to_vec()).or_raise(Kind::Array);
+        let mut buffer = pool.floats();
+        buffer.extend_from_slice(metres);
+        return DepthImage::from_metres(width, height, buffer).or_raise(Kind::Array);
     }
     if let Ok(array) = obj.cast::<PyArrayDyn<u16>>() {
         let view = array.readonly();
@@ -96,7 +138,16 @@ pub fn depth_image(obj: &Bound<'_, PyAny>, depth_scale: Option<f32>) -> PyResult
                 "depth is uint16: give depth_scale, its units per metre (1000 for millimetres, 5000 for TUM)",
             ));
         };
-        return DepthImage::from_raw_u16(width, height, raw, scale, None).or_raise(Kind::Argument);
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(error(
+                Kind::Argument,
+                format!("depth scale {scale} units per metre must be positive"),
+            ));
+        }
+        // Raw 0 is no depth; `from_metres` makes it (and nothing else) a hole.
+        let mut buffer = pool.floats();
+        buffer.extend(raw.iter().map(|&r| f32::from(r) / scale));
+        return DepthImage::from_metres(width, height, buffer).or_raise(Kind::Argument);
     }
     Err(array_error(format!("{expected}, got {}", describe(obj))))
 }

@@ -98,6 +98,7 @@ pub fn build(
     };
     let resolved = vlm_options.resolve()?;
     let sim = vlm_options.sim_backend(&resolved, &dataset)?;
+    let cancel = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let options = BuildOptions {
         dataset,
         format: self::format(format.as_deref())?,
@@ -109,20 +110,26 @@ pub fn build(
         vlm: resolved,
         backend: sim.clone().map(|s| s as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: viewer,
+        cancel: Some(Arc::clone(&cancel)),
     };
-    // The callback's first error (a KeyboardInterrupt, say) is raised when the build returns.
+    // The callback's first error, or a KeyboardInterrupt seen after a chunk, stops the build (the
+    // chunks in flight are applied and the outputs written, so `resume=True` goes on) and is raised
+    // when it returns.
     let mut callback_error: Option<PyErr> = None;
     let summary = py.detach(|| {
         let mut on_progress = |p: Progress| {
-            let Some(callback) = &progress else { return };
             Python::attach(|py| {
-                let call = match p {
-                    Progress::Start { total, done } => callback.call1(py, ("start", total, done, false)),
-                    Progress::Chunk { index, objects, failed } => {
+                let call = match (&progress, p) {
+                    (None, _) => Ok(py.None()),
+                    (Some(callback), Progress::Start { total, done }) => {
+                        callback.call1(py, ("start", total, done, false))
+                    }
+                    (Some(callback), Progress::Chunk { index, objects, failed }) => {
                         callback.call1(py, ("chunk", index, objects, failed))
                     }
                 };
                 if let Err(e) = call.and_then(|_| py.check_signals()) {
+                    cancel.store(true, std::sync::atomic::Ordering::SeqCst);
                     callback_error.get_or_insert(e);
                 }
             });

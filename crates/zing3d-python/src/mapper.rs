@@ -35,6 +35,8 @@ struct State {
     finished: usize,
     /// The engine error that stopped the stream.
     error: Option<String>,
+    /// Buffers of applied frames, for the next frames' pixels.
+    pool: crate::arrays::BufferPool,
     /// Set when the caller is gone: queued chunks are dropped.
     closed: bool,
 }
@@ -65,16 +67,18 @@ impl Worker {
                 let s = self.shared.lock();
                 s.closed || s.error.is_some()
             };
-            if !skip {
-                self.chunk(job);
-            }
+            let frames = if skip { job.frames } else { self.chunk(job) };
             let mut s = self.shared.lock();
+            for f in frames {
+                s.pool.recycle(f);
+            }
             s.finished += 1;
             self.shared.changed.notify_all();
         }
     }
 
-    fn chunk(&self, job: Job) {
+    /// Maps one chunk; gives its frames back (for their buffers).
+    fn chunk(&self, job: Job) -> Vec<Frame> {
         let request = zing3d_pipeline::chunk_request(job.index, &job.frames);
         let mut answer: Result<zing3d_vlm::ChunkGraph, String> = Err("the VLM runner gave no outcome".into());
         let mut calls = Vec::new();
@@ -95,11 +99,11 @@ impl Worker {
                 Ok(m) => s.mapper = Some(m),
                 Err(e) => {
                     s.error = Some(format!("the engine could not start: {e}"));
-                    return;
+                    return job.frames;
                 }
             }
         }
-        let Some(mapper) = s.mapper.as_mut() else { return };
+        let Some(mapper) = s.mapper.as_mut() else { return job.frames };
         let applied = zing3d_pipeline::apply_chunk(
             mapper,
             job.index,
@@ -116,6 +120,7 @@ impl Worker {
             }
             Err(e) => s.error = Some(format!("chunk {}: {}", job.index, crate::errors::chain(&e))),
         }
+        job.frames
     }
 }
 
@@ -262,8 +267,11 @@ impl NativeMapper {
         if self.jobs.is_none() {
             return Err(error(Kind::Engine, "the mapper is finished: make a new one"));
         }
-        let color = crate::arrays::color_image(color)?;
-        let depth = crate::arrays::depth_image(depth, depth_scale)?;
+        let (color, depth) = {
+            let mut s = self.shared.lock();
+            let color = crate::arrays::color_image(color, &mut s.pool)?;
+            (color, crate::arrays::depth_image(depth, depth_scale, &mut s.pool)?)
+        };
         let pose = crate::arrays::pose(world_from_camera, "world_from_camera")?;
         let k = &self.intrinsics;
         if (depth.width(), depth.height()) != (k.width, k.height) {

@@ -116,3 +116,21 @@ def test_bad_inputs_raise_zing3d_errors(tmp_path):
         zing3d.build(ICL, vlm="sim", temperature=0.3)
     with pytest.raises(zing3d.ArgumentError, match="rooms"):
         zing3d.synth(tmp_path / "s", rooms=1, progress=False)
+
+
+def test_an_exception_in_the_progress_callback_stops_the_build_and_resume_finishes_it(tmp_path):
+    """Ctrl-C (or any error) seen after a chunk stops sending chunks; the chunks done are written, and
+    `resume=True` goes on to the graph of a whole build."""
+    data_dir()
+    full = zing3d.build(ICL, vlm=f"replay:{ICL_ANSWERS}", stride=5, out=tmp_path / "full", progress=False)
+
+    def interrupt(kind, a, b, failed):
+        if kind == "chunk":
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        zing3d._native.build(str(ICL), str(tmp_path / "cut"), vlm=f"replay:{ICL_ANSWERS}", stride=5, concurrency=1, progress=interrupt)
+    report = json.loads((tmp_path / "cut" / "run_report.json").read_text())
+    assert 1 <= len([c for c in report["chunks"] if c.get("mapping")]) < 5
+    resumed = zing3d.build(ICL, vlm=f"replay:{ICL_ANSWERS}", stride=5, out=tmp_path / "cut", resume=True, progress=False, concurrency=1)
+    assert json.loads(resumed.to_json(clouds=True)) == json.loads(full.to_json(clouds=True))

@@ -85,6 +85,7 @@ fn build(
     let options = BuildOptions {
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: false,
+        cancel: None,
         mapping: mapping.clone(),
         ..BuildOptions::new(dataset.to_path_buf(), out.to_path_buf(), vlm)
     };

@@ -66,6 +66,7 @@ fn main() {
         let build = BuildOptions {
             backend: Some(sim as Arc<dyn zing3d_vlm::VlmBackend>),
             write_viewer: false,
+            cancel: None,
             ..BuildOptions::new(dataset.clone(), out.clone(), vlm)
         };
         let summary = zing3d_pipeline::build(&build, &mut |_| {}).expect("build");

@@ -49,6 +49,7 @@ fn living_room() -> &'static LivingRoom {
             vlm: zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap(),
             backend: None,
             write_viewer: true,
+            cancel: None,
         };
         let mut events = Vec::new();
         let summary = zing3d_pipeline::build(&options, &mut |p| events.push(p)).unwrap();

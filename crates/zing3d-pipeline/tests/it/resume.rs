@@ -118,6 +118,32 @@ fn resume_with_other_options_refuses_and_names_them() {
 }
 
 #[test]
+fn a_cancelled_build_stops_sending_chunks_writes_what_it_has_and_resumes_to_the_full_graph() {
+    let icl = data_dir().join("icl_livingroom1");
+    let full_dir = tempfile::tempdir().unwrap();
+    let full = zing3d_pipeline::build(&options(&icl, full_dir.path(), 10), &mut |_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let cancel = Arc::new(AtomicBool::new(false));
+    let mut o = options(&icl, dir.path(), 10);
+    // One call in flight, so that the chunks after the first are not sent before it is applied.
+    o.vlm.settings.concurrency = 1;
+    o.cancel = Some(Arc::clone(&cancel));
+    let s = zing3d_pipeline::build(&o, &mut |p| {
+        if matches!(p, zing3d_pipeline::Progress::Chunk { .. }) {
+            cancel.store(true, Ordering::SeqCst);
+        }
+    })
+    .unwrap();
+    assert!(s.cancelled && s.chunks_done >= 1 && s.chunks_done < s.chunks, "{s:?}");
+    assert!(s.graph_path.is_file() && dir.path().join("checkpoint.json").is_file());
+    let mut again = options(&icl, dir.path(), 10);
+    again.resume = true;
+    let r = zing3d_pipeline::build(&again, &mut |_| {}).unwrap();
+    assert!(!r.cancelled && r.chunks_done == r.chunks && r.chunks == full.chunks, "{r:?}");
+    assert_eq!(read(&r.graph_path), read(&full.graph_path));
+}
+
+#[test]
 fn a_checkpoint_without_a_version_is_refused_with_a_clear_message() {
     let dir = tempfile::tempdir().unwrap();
     let icl = data_dir().join("icl_livingroom1");
