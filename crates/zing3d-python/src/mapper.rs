@@ -128,6 +128,8 @@ impl Worker {
 #[pyclass(name = "Mapper", module = "zing3d._native")]
 pub struct NativeMapper {
     intrinsics: PinholeIntrinsics,
+    /// The world's up direction as given (`None`: estimated from the first chunk).
+    world_up: Option<WorldUp>,
     chunk: usize,
     pending: Vec<Frame>,
     frames_added: usize,
@@ -242,6 +244,7 @@ impl NativeMapper {
             .map_err(|e| error(Kind::Engine, format!("cannot start the mapper's worker: {e}")))?;
         Ok(Self {
             intrinsics,
+            world_up,
             chunk,
             pending: Vec::new(),
             frames_added: 0,
@@ -354,7 +357,7 @@ impl NativeMapper {
                     Ok(NativeGraph { graph: m.graph().clone(), map, no_map })
                 }
                 None => {
-                    let config = MappingConfig::default().graph_config(WorldUp::default());
+                    let config = MappingConfig::default().graph_config(self.world_up.unwrap_or_default());
                     zing3d_graph::SceneGraph::new(config)
                         .map(|graph| NativeGraph {
                             graph,
