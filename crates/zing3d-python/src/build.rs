@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use zing3d_datasets::{DatasetFormat, DepthEncoding, ReadOptions};
@@ -293,9 +293,7 @@ impl NativeDataset {
         let color = PyArray1::from_slice(py, frame.color.as_raw()).reshape([h, w, 3])?;
         let (dw, dh) = (frame.depth.width() as usize, frame.depth.height() as usize);
         let depth = PyArray1::from_slice(py, frame.depth.as_slice()).reshape([dh, dw])?;
-        let m = frame.world_from_camera.to_homogeneous();
-        let rows: Vec<Vec<f64>> = (0..4).map(|r| (0..4).map(|c| m[(r, c)]).collect()).collect();
-        let pose = PyArray2::from_vec2(py, &rows).map_err(|e| error(Kind::Dataset, e.to_string()))?;
+        let pose = PyArray1::from_vec(py, row_major(&frame.world_from_camera)).reshape([4, 4])?;
         let d = PyDict::new(py);
         d.set_item("name", &frame.name)?;
         d.set_item("timestamp", frame.timestamp_s)?;

@@ -21,6 +21,7 @@ from typing import Any, Dict, Iterator, Optional, Union
 
 from . import _native, habitat
 from ._graph import Object, QueryResult, Relation, Room, SceneGraph
+from ._mapper import _VLM_OPTIONS as _MAPPER_VLM_OPTIONS
 from ._mapper import Intrinsics, Mapper
 from ._progress import Bar
 from .errors import (
@@ -69,7 +70,8 @@ __all__ = [
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-_VLM_OPTIONS = ("base_url", "model", "concurrency", "no_cache", "vlm_config", "sim_noise", "sim_seed")
+# build() takes the Mapper's VLM options but sim_dataset (the dataset it builds is the simulator's).
+_VLM_OPTIONS = tuple(o for o in _MAPPER_VLM_OPTIONS if o != "sim_dataset")
 
 
 def build(
