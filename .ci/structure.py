@@ -27,6 +27,7 @@ LAYERS = [
     "zing3d-testdata",
     "zing3d-store",
     "zing3d-geometry",
+    "zing3d-ros",
     "zing3d-scene2d",
     "zing3d-datasets",
     "zing3d-graph",

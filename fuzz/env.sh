@@ -25,7 +25,7 @@ FUZZ_RUSTFLAGS="-C passes=sancov-module \
 FUZZ_BIN_DIR="$CARGO_TARGET_DIR/$FUZZ_TRIPLE/release"
 
 # All targets, in the order run.sh runs them.
-FUZZ_ALL_TARGETS="vlm_answer prune_answer graph_json ply npy depth_image color_image trajectory checkpoint"
+FUZZ_ALL_TARGETS="vlm_answer prune_answer graph_json ply npy depth_image color_image trajectory checkpoint rosbag ros_message"
 
 # Builds the given targets (binary names); extra cargo arguments in FUZZ_CARGO_ARGS.
 fuzz_build() {

@@ -2,8 +2,8 @@
 # The tests, on any machine: installs what the tests need and is missing (Debian's chromium for the
 # page tests, networkx for the export cross-check, requests for the example client), then runs the
 # whole workspace's tests, then builds the Python package into a virtual environment and runs its
-# pytest suite. README.md's test command; .ci/run runs it too. Extra arguments go to
-# `cargo test` (e.g. `scripts/test.sh -p zing3d-mapping`).
+# pytest suite and the ROS 2 bag tests (crates/zing3d-ros/tests/bags). README.md's test command;
+# .ci/run runs it too. Extra arguments go to `cargo test` (e.g. `scripts/test.sh -p zing3d-mapping`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -56,8 +56,9 @@ cargo test --locked "$@"
 
 # The Python package (crates/zing3d-python): installed with pip into its own virtual environment (a dev
 # build, which reuses the workspace's compiled crates; users' `pip install ./crates/zing3d-python` builds
-# release), then its pytest suite, which compares with the CLI binary the cargo tests just built. Only
-# on a whole run (no arguments).
+# release), then its pytest suite, which compares with the CLI binary the cargo tests just built, and the
+# ROS 2 bag tests, which write rosbag2 MCAP files from the sample data with mcap-ros2-support and read
+# them with the package and the CLI. Only on a whole run (no arguments).
 if [ "${python_tests:-0}" = 1 ]; then
   target="${CARGO_TARGET_DIR:-$PWD/target}"
   venv="${ZING3D_PYTHON_VENV:-$target/python-venv}"
@@ -68,9 +69,10 @@ if [ "${python_tests:-0}" = 1 ]; then
       exit 1
     }
   fi
-  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "maturin>=1.9,<2" numpy pytest pillow matplotlib networkx tqdm
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "maturin>=1.9,<2" numpy pytest pillow matplotlib networkx tqdm \
+    mcap mcap-ros2-support zstandard lz4
   echo "building and installing the zing3d Python package into $venv"
   MATURIN_PEP517_ARGS="--profile dev" CARGO_TARGET_DIR="$target" \
     "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./crates/zing3d-python
-  ZING3D_BIN="$target/debug/zing3d" MPLBACKEND=Agg "$venv/bin/python" -m pytest -q crates/zing3d-python/tests
+  ZING3D_BIN="$target/debug/zing3d" MPLBACKEND=Agg "$venv/bin/python" -m pytest -q crates/zing3d-python/tests crates/zing3d-ros/tests/bags
 fi

@@ -36,6 +36,66 @@ pub struct DatasetArgs {
     /// Largest image side accepted, pixels; bigger images are refused before they are decoded.
     #[arg(long, default_value_t = zing3d_datasets::DEFAULT_MAX_IMAGE_DIMENSION)]
     pub max_image_dimension: u32,
+    #[command(flatten)]
+    pub bag: BagArgs,
+}
+
+/// How a ROS 2 bag becomes frames; each flag is needed only when the bag has no obvious choice.
+#[derive(Debug, Clone, Args)]
+#[command(next_help_heading = "ROS 2 bags")]
+pub struct BagArgs {
+    /// Colour topic (sensor_msgs/Image or CompressedImage).
+    #[arg(long)]
+    pub color_topic: Option<String>,
+    /// Depth topic (16UC1 millimetres, 32FC1 metres, or compressedDepth).
+    #[arg(long)]
+    pub depth_topic: Option<String>,
+    /// The depth camera's sensor_msgs/CameraInfo topic.
+    #[arg(long)]
+    pub camera_info_topic: Option<String>,
+    /// The TF frame poses are given in (default: map, else odom, else the root of the camera's tree).
+    #[arg(long)]
+    pub world_frame: Option<String>,
+    /// The camera's TF frame (default: the depth images' frame_id).
+    #[arg(long)]
+    pub camera_frame: Option<String>,
+    /// A nav_msgs/Odometry or geometry_msgs/PoseStamped topic of poses, joined to TF.
+    #[arg(long)]
+    pub pose_topic: Option<String>,
+    /// Colour and depth stamps this far apart still make one frame, milliseconds.
+    #[arg(long, default_value_t = 20.0)]
+    pub sync_tolerance_ms: f64,
+    /// Axes of the camera frame: optical (x right, y down, z forward) or body (x forward, z up).
+    #[arg(long, value_enum, default_value = "optical")]
+    pub camera_axes: CameraAxesArg,
+}
+
+/// `--camera-axes`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CameraAxesArg {
+    /// ROS optical frames (`*_optical_frame`).
+    Optical,
+    /// Body frames (`camera_link`).
+    Body,
+}
+
+impl BagArgs {
+    /// The readers' bag options.
+    pub fn options(&self) -> zing3d_datasets::BagOptions {
+        zing3d_datasets::BagOptions {
+            color_topic: self.color_topic.clone(),
+            depth_topic: self.depth_topic.clone(),
+            camera_info_topic: self.camera_info_topic.clone(),
+            world_frame: self.world_frame.clone(),
+            camera_frame: self.camera_frame.clone(),
+            pose_topic: self.pose_topic.clone(),
+            sync_tolerance_ms: self.sync_tolerance_ms,
+            camera_axes: match self.camera_axes {
+                CameraAxesArg::Optical => zing3d_datasets::CameraAxes::Optical,
+                CameraAxesArg::Body => zing3d_datasets::CameraAxes::Body,
+            },
+        }
+    }
 }
 
 impl DatasetArgs {
@@ -52,6 +112,7 @@ impl DatasetArgs {
                 ..zing3d_datasets::ImageLimits::default()
             },
             confine_to: None,
+            bag: self.bag.options(),
         }
     }
 

@@ -1,4 +1,4 @@
-//! `zing3d export`: a built `graph.json` to GraphML, node-link JSON, DOT or PLY.
+//! `zing3d export`: a built `graph.json` to GraphML, node-link JSON, DOT, PLY, or ROS 2 markers in MCAP.
 
 use std::path::PathBuf;
 
@@ -18,17 +18,21 @@ pub enum ExportFormat {
     Dot,
     /// PLY: the objects' clouds and boxes.
     Ply,
+    /// MCAP of ROS 2 visualization_msgs/MarkerArray (boxes, labels, relations, rooms, a query's path)
+    /// and the graph as JSON, for Foxglove and RViz.
+    Mcap,
 }
 
 impl ExportFormat {
-    /// The graph crate's format (the one switch over the writers).
-    fn format(self) -> zing3d_graph::ExportFormat {
-        match self {
+    /// The graph crate's format (the one switch over the writers); `None` for the markers.
+    fn format(self) -> Option<zing3d_graph::ExportFormat> {
+        Some(match self {
             Self::Graphml => zing3d_graph::ExportFormat::Graphml,
             Self::NodeLink => zing3d_graph::ExportFormat::NodeLink,
             Self::Dot => zing3d_graph::ExportFormat::Dot,
             Self::Ply => zing3d_graph::ExportFormat::Ply,
-        }
+            Self::Mcap => return None,
+        })
     }
 }
 
@@ -49,6 +53,15 @@ pub struct ExportArgs {
     /// PLY: colour points with their own colours instead of one colour per object.
     #[arg(long)]
     pub original_colors: bool,
+    /// MCAP: the TF frame the graph's coordinates are in (the build's world frame).
+    #[arg(long, default_value = "map")]
+    pub frame_id: String,
+    /// MCAP: the markers' stamp, seconds on the bag's clock (0: the clock's start).
+    #[arg(long, default_value_t = 0.0)]
+    pub stamp: f64,
+    /// MCAP: a query result (`zing3d query --json` output) whose path and goal are drawn.
+    #[arg(long)]
+    pub query_result: Option<PathBuf>,
 }
 
 pub fn run(args: &ExportArgs) -> Result<()> {
@@ -57,10 +70,20 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     let graph = SceneGraph::from_json_str(&text)
         .with_context(|| format!("{} is not a zing3d graph", args.graph.display()))?;
     let mut bytes = Vec::new();
-    let out = &mut bytes;
-    let options = ExportOptions { include_contradicted: args.include_contradicted };
-    let color_mode = if args.original_colors { PlyColorMode::Original } else { PlyColorMode::PerObject };
-    graph.export(args.to.format(), out, &options, &PlyOptions { color_mode, ..PlyOptions::default() })?;
+    match args.to.format() {
+        Some(format) => {
+            let options = ExportOptions { include_contradicted: args.include_contradicted };
+            let color_mode =
+                if args.original_colors { PlyColorMode::Original } else { PlyColorMode::PerObject };
+            graph.export(
+                format,
+                &mut bytes,
+                &options,
+                &PlyOptions { color_mode, ..PlyOptions::default() },
+            )?;
+        }
+        None => bytes = markers(args, &text)?,
+    }
     zing3d_io::write_atomic(&args.out, &bytes)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     let relations =
@@ -73,4 +96,27 @@ pub fn run(args: &ExportArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The MCAP of markers.
+fn markers(args: &ExportArgs, graph_json: &str) -> Result<Vec<u8>> {
+    let query = match &args.query_result {
+        Some(path) => {
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            Some(serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?)
+        }
+        None => None,
+    };
+    anyhow::ensure!(
+        args.stamp.is_finite() && (0.0..=2.0e9).contains(&args.stamp),
+        "--stamp {} must be seconds between 0 and 2e9",
+        args.stamp
+    );
+    let options = zing3d_viewer::MarkerOptions {
+        frame_id: args.frame_id.clone(),
+        stamp_ns: (args.stamp * 1e9) as i64,
+        query,
+    };
+    Ok(zing3d_viewer::ros_markers(graph_json, &options)?)
 }

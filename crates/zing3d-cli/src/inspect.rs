@@ -41,6 +41,11 @@ struct Report {
 }
 
 pub fn run(args: &InspectArgs) -> Result<()> {
+    let path = &args.dataset.path;
+    let format = args.dataset.format().or_else(|| zing3d_datasets::detect(path));
+    if format == Some(zing3d_datasets::DatasetFormat::Rosbag) {
+        return bag(args);
+    }
     let dataset = args.dataset.open()?;
     let first = dataset.load(0).context("cannot read the first frame")?;
     let k = dataset.intrinsics();
@@ -114,4 +119,75 @@ pub fn run(args: &InspectArgs) -> Result<()> {
         println!("warning      {w}");
     }
     Ok(())
+}
+
+/// `inspect` of a ROS 2 bag: its topics with their roles, and what a build would choose from them.
+fn bag(args: &InspectArgs) -> Result<()> {
+    let path = &args.dataset.path;
+    let report = zing3d_datasets::inspect_bag(path, &args.dataset.bag.options())
+        .with_context(|| format!("cannot read bag {}", path.display()))?;
+    if args.json {
+        let mut value = serde_json::to_value(&report)?;
+        if let Some(selection) = &report.selection {
+            // The counts at the top level too, where a script looks first.
+            value["unmatched_color"] = selection.unmatched_color.into();
+            value["unmatched_depth"] = selection.unmatched_depth.into();
+            value["no_pose"] = selection.no_pose.into();
+        }
+        println!("{}", serde_json::to_string_pretty(&value)?);
+        return refused(&report);
+    }
+    println!("bag          {}", report.path.display());
+    println!("format       {} ({} files, {} messages)", report.format, report.files.len(), report.messages);
+    let width = report.topics.iter().map(|t| t.topic.len()).max().unwrap_or(5).max(5);
+    println!("\n{:width$}  {:40}  {:>7}  {:>8}  role", "topic", "type", "count", "rate");
+    for t in &report.topics {
+        let rate = t.rate_hz.map_or("-".into(), |r| format!("{r:.1} Hz"));
+        let role = t.role.map_or("-".into(), |r| {
+            serde_json::to_value(r).map(|v| v.as_str().unwrap_or("").to_owned()).unwrap_or_default()
+        });
+        let detail = match (&t.encoding, t.width, t.height) {
+            (Some(e), Some(w), Some(h)) => format!("  ({e}, {w}x{h})"),
+            (Some(e), _, _) => format!("  ({e})"),
+            (None, Some(w), Some(h)) => format!("  ({w}x{h})"),
+            _ => String::new(),
+        };
+        println!("{:width$}  {:40}  {:>7}  {:>8}  {role}{detail}", t.topic, t.type_name, t.count, rate);
+    }
+    println!();
+    match (&report.selection, &report.selection_error) {
+        (Some(s), _) => {
+            println!("colour       {}", s.color_topic);
+            println!("depth        {}", s.depth_topic);
+            println!(
+                "camera info  {}{}",
+                s.depth_info_topic,
+                s.color_info_topic.as_ref().map(|c| format!(" (colour: {c})")).unwrap_or_default()
+            );
+            println!(
+                "poses        {} -> {} through TF{}",
+                s.world_frame,
+                s.camera_frame,
+                s.pose_topic.as_ref().map(|p| format!(" and {p}")).unwrap_or_default()
+            );
+            println!(
+                "frames       {} over {:.1} s ({} colour and {} depth unmatched, {} without a pose)",
+                report.frames, report.duration_s, s.unmatched_color, s.unmatched_depth, s.no_pose
+            );
+        }
+        (None, Some(e)) => println!("frames       none: {e}"),
+        (None, None) => {}
+    }
+    for w in &report.warnings {
+        println!("warning      {w}");
+    }
+    refused(&report)
+}
+
+/// A bag that gives no frames is an error of `inspect` too (after its report), so that scripts can ask.
+fn refused(report: &zing3d_datasets::BagInspection) -> Result<()> {
+    match &report.selection_error {
+        Some(e) => anyhow::bail!("{}: {e}", report.path.display()),
+        None => Ok(()),
+    }
 }

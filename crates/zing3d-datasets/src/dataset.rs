@@ -14,6 +14,7 @@ use zing3d_geometry::{DepthImage, PinholeIntrinsics, Pose, WorldUp};
 
 use crate::error::{DatasetError, Result, io_err};
 use crate::npy::{NpyData, parse_npy, read_npy};
+pub(crate) use crate::text::{list_files, parse_floats, read_k_matrix, read_pose_file, read_text};
 
 /// The dataset layouts zing3d reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -33,11 +34,14 @@ pub enum DatasetFormat {
     Habitat,
     /// zing3d's documented generic manifest (JSON or TOML).
     Manifest,
+    /// A ROS 2 bag: one rosbag2 MCAP file, or a rosbag2 folder (`metadata.yaml` and its `.mcap` files).
+    Rosbag,
 }
 
 impl DatasetFormat {
     /// Every format, in the order auto-detection tries them.
-    pub const ALL: [DatasetFormat; 7] = [
+    pub const ALL: [DatasetFormat; 8] = [
+        Self::Rosbag,
         Self::Manifest,
         Self::Replica,
         Self::Scannet,
@@ -57,6 +61,7 @@ impl DatasetFormat {
             Self::Scannet => "scannet",
             Self::Habitat => "habitat",
             Self::Manifest => "manifest",
+            Self::Rosbag => "rosbag",
         }
     }
 
@@ -70,6 +75,7 @@ impl DatasetFormat {
             Self::Scannet => &[],
             Self::Habitat => &["habitat-sim"],
             Self::Manifest => &[],
+            Self::Rosbag => &["mcap", "rosbag2", "ros2"],
         }
     }
 
@@ -108,6 +114,8 @@ pub struct ReadOptions {
     /// ([`DatasetError::Outside`]). `zing3d serve --datasets ROOT` sets `ROOT`. `None`: files are
     /// read wherever they are.
     pub confine_to: Option<PathBuf>,
+    /// How a ROS 2 bag becomes frames (topics, frames, synchronisation); other layouts ignore it.
+    pub bag: zing3d_ros::BagOptions,
 }
 
 impl Default for ReadOptions {
@@ -120,6 +128,7 @@ impl Default for ReadOptions {
             lenient: false,
             limits: ImageLimits::default(),
             confine_to: None,
+            bag: zing3d_ros::BagOptions::default(),
         }
     }
 }
@@ -145,7 +154,7 @@ impl Default for ImageLimits {
 }
 
 impl ImageLimits {
-    fn check(&self, width: usize, height: usize) -> std::result::Result<(), String> {
+    pub(crate) fn check(&self, width: usize, height: usize) -> std::result::Result<(), String> {
         let max = self.max_dimension as usize;
         if width > max || height > max {
             return Err(format!(
@@ -254,6 +263,8 @@ pub struct DatasetIndex {
     pub skip_bad_poses: bool,
     /// Warnings raised while indexing.
     pub warnings: Vec<String>,
+    /// Where frames' images come from when they are not files of their own (a bag's messages).
+    pub store: Option<std::sync::Arc<dyn crate::rosbag::FrameStore>>,
 }
 
 /// A selected frame the index could not use (a missing colour or depth file, a non-finite or
@@ -447,6 +458,11 @@ impl Dataset {
     pub fn entries(&self) -> &[FrameEntry] {
         &self.index.entries
     }
+    /// What a bag's reader chose and dropped (topics, frames, unmatched colour and depth, pairs without
+    /// a pose); `None` for layouts of image files.
+    pub fn source_report(&self) -> Option<serde_json::Value> {
+        self.index.store.as_ref().map(|s| s.report())
+    }
     /// Every frame's pose, in order.
     pub fn poses(&self) -> Vec<Pose> {
         self.index.entries.iter().filter_map(|e| e.pose.clone().ok()).collect()
@@ -471,7 +487,13 @@ impl Dataset {
             message,
         })?;
         let k = self.index.intrinsics;
-        let depth = load_depth_limited(&e.depth_path, self.index.depth, &self.limits)?;
+        let (depth, (color, suspicious)) = match &self.index.store {
+            Some(store) => store.load(e, &self.limits)?,
+            None => (
+                load_depth_limited(&e.depth_path, self.index.depth, &self.limits)?,
+                load_color_limited(&e.color_path, self.index.color, &self.limits)?,
+            ),
+        };
         if (depth.width(), depth.height()) != (k.width, k.height) {
             return Err(DatasetError::BadFrame {
                 frame: e.source_index,
@@ -485,7 +507,6 @@ impl Dataset {
                 ),
             });
         }
-        let (color, suspicious) = load_color_limited(&e.color_path, self.index.color, &self.limits)?;
         if let Some(message) = suspicious {
             // A damaged image decodes to made-up pixels (a truncated JPEG's lower part is grey): the VLM
             // would describe them, so the frame counts as corrupt (skipped when lenient).
@@ -554,7 +575,7 @@ impl Dataset {
 /// The decoders are third-party code and not all of them are panic-free on malformed data (zune-jpeg
 /// 0.5.15 unwraps inside its AVX2 IDCT on a crafted JPEG, found by the `color_image` fuzz target): a
 /// panic while decoding is this file's error, not the end of the run.
-fn decode_image_bytes(
+pub(crate) fn decode_image_bytes(
     bytes: &[u8],
     limits: &ImageLimits,
 ) -> std::result::Result<image::DynamicImage, String> {
@@ -789,76 +810,6 @@ pub fn estimate_world_up(poses: &[Pose]) -> WorldUp {
         }
     }
     WorldUp::from_up(up).unwrap_or_default()
-}
-
-/// Lists the files of a directory whose names satisfy `keep`, sorted by name.
-pub(crate) fn list_files(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for entry in crate::confine::read_dir(dir)? {
-        let entry = entry.map_err(io_err(dir))?;
-        let name = entry.file_name();
-        let Some(name) = name.to_str() else { continue };
-        if keep(name) && entry.path().is_file() {
-            out.push(entry.path());
-        }
-    }
-    out.sort();
-    Ok(out)
-}
-
-/// Reads a whole text file.
-pub(crate) fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(crate::confine::checked(path)?).map_err(io_err(path))
-}
-
-/// Parses whitespace-separated floats of a line.
-pub(crate) fn parse_floats(path: &Path, line_no: usize, line: &str) -> Result<Vec<f64>> {
-    line.split_whitespace()
-        .map(|t| {
-            t.parse::<f64>()
-                .map_err(|_| crate::error::parse_err(path, Some(line_no), format!("not a number: {t:?}")))
-        })
-        .collect()
-}
-
-/// Reads a 3x3 (or 4x4, upper-left used) matrix of numbers from a text file.
-pub(crate) fn read_k_matrix(path: &Path) -> Result<zing3d_geometry::nalgebra::Matrix3<f64>> {
-    let text = read_text(path)?;
-    let mut values = Vec::new();
-    let mut rows = 0usize;
-    for (i, line) in text.lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let v = parse_floats(path, i + 1, line)?;
-        if v.len() != 3 && v.len() != 4 {
-            return Err(crate::error::parse_err(path, Some(i + 1), "expected 3 or 4 numbers per row"));
-        }
-        values.extend_from_slice(&v[..3]);
-        rows += 1;
-        if rows == 3 {
-            break;
-        }
-    }
-    if rows < 3 {
-        return Err(crate::error::parse_err(path, None, "expected a 3x3 or 4x4 matrix"));
-    }
-    Ok(zing3d_geometry::nalgebra::Matrix3::from_row_slice(&values))
-}
-
-/// Reads a 4x4 pose matrix (row-major, one row per line) from a text file.
-pub(crate) fn read_pose_file(path: &Path) -> std::result::Result<Pose, String> {
-    let text = read_text(path).map_err(|e| e.to_string())?;
-    let values: Vec<f64> = text
-        .split_whitespace()
-        .map(|t| match t.to_ascii_lowercase().as_str() {
-            "-inf" | "-infinity" => Ok(f64::NEG_INFINITY),
-            "inf" | "infinity" => Ok(f64::INFINITY),
-            "nan" | "-nan" => Ok(f64::NAN),
-            _ => t.parse::<f64>().map_err(|_| format!("not a number: {t:?}")),
-        })
-        .collect::<std::result::Result<_, _>>()?;
-    zing3d_geometry::pose_from_row_major(&values).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

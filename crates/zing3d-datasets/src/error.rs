@@ -74,6 +74,14 @@ pub enum DatasetError {
         /// The folder reads are confined to.
         root: PathBuf,
     },
+    /// A ROS 2 bag that cannot give frames (not MCAP, no usable topics, no poses).
+    #[error("{path}: {message}")]
+    Bag {
+        /// The bag.
+        path: PathBuf,
+        /// What is wrong, with the candidates where a choice failed.
+        message: String,
+    },
     /// Read options that make no sense (stride 0, start after end).
     #[error("invalid read options: {0}")]
     Options(String),

@@ -89,5 +89,6 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         world_up: Some(WorldUp::y_up()),
         skip_bad_poses: false,
         warnings: Vec::new(),
+        store: None,
     })
 }

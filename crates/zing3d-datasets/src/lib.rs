@@ -8,7 +8,7 @@
 //! `world_from_camera` pose in OpenCV camera axes, and the frame's file names for messages.
 //!
 //! Formats (one module each): Replica (NICE-SLAM), 7-Scenes/3DMatch, Open3D/Redwood/ICL-NUIM, TUM RGB-D,
-//! ScanNet, habitat-sim dumps, and zing3d's manifest. Axis conventions and units are converted here, at
+//! ScanNet, habitat-sim dumps, ROS 2 bags (rosbag2 MCAP), and zing3d's manifest. Axis conventions and units are converted here, at
 //! the edge, so everything downstream sees one convention.
 //!
 //! # Implementation
@@ -24,8 +24,10 @@ mod manifest;
 mod npy;
 mod open3d;
 mod replica;
+mod rosbag;
 mod scannet;
 mod seven_scenes;
+mod text;
 mod tum;
 
 use std::path::Path;
@@ -42,7 +44,9 @@ pub use manifest::{
 };
 pub use npy::{NpyArray, NpyData, parse_npy, read_npy};
 pub use open3d::{parse_trajectory_log, parse_trajectory_log_text};
+pub use rosbag::{BagInspection, FrameStore, inspect_bag};
 pub use tum::{MAX_ASSOCIATION_GAP_S, parse_tum_groundtruth, pose_at};
+pub use zing3d_ros::{BagOptions, CameraAxes};
 
 /// Detects a folder's layout; `None` if no reader recognises it.
 pub fn detect(path: &Path) -> Option<DatasetFormat> {
@@ -58,6 +62,7 @@ fn detects(format: DatasetFormat, path: &Path) -> bool {
         DatasetFormat::Scannet => scannet::detect(path),
         DatasetFormat::Habitat => habitat::detect(path),
         DatasetFormat::Manifest => manifest::detect(path),
+        DatasetFormat::Rosbag => rosbag::detect(path),
     }
 }
 
@@ -74,6 +79,7 @@ pub fn index(path: &Path, format: DatasetFormat) -> Result<DatasetIndex> {
         DatasetFormat::Scannet => scannet::index(path),
         DatasetFormat::Habitat => habitat::index(path),
         DatasetFormat::Manifest => manifest::index(path),
+        DatasetFormat::Rosbag => rosbag::index(path, &BagOptions::default()),
     }
 }
 
@@ -95,7 +101,11 @@ pub fn open(path: &Path, options: &ReadOptions) -> Result<Dataset> {
 /// Opens a dataset of a given format (every file read inside [`ReadOptions::confine_to`], when set).
 pub fn open_as(path: &Path, format: DatasetFormat, options: &ReadOptions) -> Result<Dataset> {
     confined(options, || {
-        let index = index(&confine::checked(path)?, format)?;
+        let path = confine::checked(path)?;
+        let index = match format {
+            DatasetFormat::Rosbag => rosbag::index(&path, &options.bag)?,
+            _ => index(&path, format)?,
+        };
         Dataset::from_index(index, options)
     })
 }

@@ -222,5 +222,6 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         world_up,
         skip_bad_poses: false,
         warnings: Vec::new(),
+        store: None,
     })
 }

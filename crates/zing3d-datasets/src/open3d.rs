@@ -263,5 +263,6 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         world_up: None,
         skip_bad_poses: false,
         warnings,
+        store: None,
     })
 }

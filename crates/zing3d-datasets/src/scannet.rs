@@ -76,5 +76,6 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         world_up: Some(WorldUp::z_up()),
         skip_bad_poses: true,
         warnings: Vec::new(),
+        store: None,
     })
 }

@@ -157,5 +157,6 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         world_up,
         skip_bad_poses: false,
         warnings,
+        store: None,
     })
 }

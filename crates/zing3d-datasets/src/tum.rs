@@ -164,5 +164,6 @@ pub(crate) fn index(root: &Path) -> Result<DatasetIndex> {
         world_up: None,
         skip_bad_poses: true,
         warnings,
+        store: None,
     })
 }

@@ -50,6 +50,10 @@ pub struct RunReport {
     pub dataset_format: String,
     /// Frames read.
     pub frames: usize,
+    /// What a ROS 2 bag's reader chose and dropped: topics, world and camera frames, colour and depth
+    /// messages left unmatched, pairs without a pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<serde_json::Value>,
     /// Frame stride.
     pub stride: usize,
     /// Frames per chunk.
@@ -96,6 +100,7 @@ impl RunReport {
             dataset: dataset.root().display().to_string(),
             dataset_format: dataset.format().to_string(),
             frames: dataset.len(),
+            source: dataset.source_report(),
             stride: options.read.stride,
             chunk_size: options.chunk_size,
             prompt_version: vlm.prompt_version.clone(),

@@ -56,6 +56,7 @@
 #![deny(missing_docs)]
 
 mod error;
+mod markers;
 mod model;
 mod page;
 
@@ -63,6 +64,7 @@ mod page;
 mod fixtures;
 
 pub use error::{Result, ViewerError};
+pub use markers::{MarkerOptions, marker_scene, ros_markers};
 pub use model::{MAX_LISTED_OBSERVATIONS, VIEW_MODEL_FORMAT, VIEW_MODEL_VERSION};
 use zing3d_graph::SceneGraph;
 

@@ -51,6 +51,7 @@ fn main() -> Res<()> {
     color_image(&mut c)?;
     trajectory(&mut c)?;
     checkpoint(&mut c)?;
+    ros(&mut c)?;
     println!("wrote {} seed files ({} bytes) under {}", c.written, c.bytes, c.root.display());
     Ok(())
 }
@@ -549,5 +550,84 @@ fn checkpoint(c: &mut Corpus) -> Res<()> {
     let old =
         json!({"format": CHECKPOINT_FORMAT, "state": fresh["state"], "chunks": [], "graph": empty_graph});
     c.put(T, "version1.json", old.to_string())?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// ROS 2 bags and messages
+
+fn ros_header(w: &mut zing3d_ros::cdr::CdrWriter, stamp_s: i32, frame: &str) {
+    w.i32(stamp_s);
+    w.u32(0);
+    w.string(frame);
+}
+
+fn ros_image(stamp_s: i32, encoding: &str, bytes_per_px: u32) -> Vec<u8> {
+    let mut w = zing3d_ros::cdr::CdrWriter::new();
+    ros_header(&mut w, stamp_s, "camera_color_optical_frame");
+    w.u32(3);
+    w.u32(4);
+    w.string(encoding);
+    w.u8(0);
+    w.u32(4 * bytes_per_px);
+    w.bytes(&vec![7u8; (12 * bytes_per_px) as usize]);
+    w.finish()
+}
+
+fn ros_camera_info() -> Vec<u8> {
+    let mut w = zing3d_ros::cdr::CdrWriter::new();
+    ros_header(&mut w, 1, "camera_color_optical_frame");
+    w.u32(3);
+    w.u32(4);
+    w.string("plumb_bob");
+    w.count(0);
+    for v in [4.0, 0.0, 2.0, 0.0, 4.0, 1.5, 0.0, 0.0, 1.0].iter().chain([0.0; 21].iter()) {
+        w.f64(*v);
+    }
+    for _ in 0..6 {
+        w.u32(0);
+    }
+    w.bool(false);
+    w.finish()
+}
+
+fn ros_tf(stamp_s: i32, parent: &str, child: &str) -> Vec<u8> {
+    let mut w = zing3d_ros::cdr::CdrWriter::new();
+    w.count(1);
+    ros_header(&mut w, stamp_s, parent);
+    w.string(child);
+    for v in [0.1, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] {
+        w.f64(v);
+    }
+    w.finish()
+}
+
+fn ros(c: &mut Corpus) -> Res<()> {
+    let (color, depth, info, tf) = (ros_image(1, "rgb8", 3), ros_image(1, "16UC1", 2), ros_camera_info(), ros_tf(1, "map", "camera_color_optical_frame"));
+    for (i, payload) in [&color, &depth].into_iter().enumerate() {
+        c.put("ros_message", &format!("0_image_{i}"), [[0u8].as_slice(), payload].concat())?;
+    }
+    c.put("ros_message", "2_camera_info", [[2u8].as_slice(), &info].concat())?;
+    c.put("ros_message", "3_tf", [[3u8].as_slice(), &tf].concat())?;
+    for (name, compression) in [("zstd", Some(mcap::Compression::Zstd)), ("lz4", Some(mcap::Compression::Lz4)), ("plain", None)] {
+        let options = mcap::WriteOptions::new().profile("ros2").compression(compression).chunk_size(Some(256));
+        let mut w = options.create(std::io::Cursor::new(Vec::new()))?;
+        let channel = |w: &mut mcap::Writer<std::io::Cursor<Vec<u8>>>, topic: &str, ty: &str| -> Res<u16> {
+            let schema = w.add_schema(ty, "ros2msg", b"")?;
+            Ok(w.add_channel(schema, topic, "cdr", &std::collections::BTreeMap::new())?)
+        };
+        let ids = [
+            channel(&mut w, "/camera/color/image_raw", "sensor_msgs/msg/Image")?,
+            channel(&mut w, "/camera/depth/image_raw", "sensor_msgs/msg/Image")?,
+            channel(&mut w, "/camera/depth/camera_info", "sensor_msgs/msg/CameraInfo")?,
+            channel(&mut w, "/tf_static", "tf2_msgs/msg/TFMessage")?,
+        ];
+        for (seq, (id, payload)) in ids.iter().zip([&color, &depth, &info, &tf]).enumerate() {
+            let header = mcap::records::MessageHeader { channel_id: *id, sequence: seq as u32, log_time: 1_000_000_000, publish_time: 1_000_000_000 };
+            w.write_to_known_channel(&header, payload)?;
+        }
+        w.finish()?;
+        c.put("rosbag", &format!("bag_{name}.mcap"), w.into_inner().into_inner())?;
+    }
     Ok(())
 }

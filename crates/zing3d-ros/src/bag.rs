@@ -1,0 +1,1065 @@
+//! A bag as posed RGB-D frames: one pass over its files finds the topics and keeps what a frame
+//! needs (image headers, camera infos, every transform); then colour, depth and pose are chosen,
+//! matched by their sensor stamps, and each frame's `world_from_camera` looked up in the TF tree.
+
+use std::collections::BTreeMap;
+use std::io::{Read, Seek};
+use std::sync::Mutex;
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::{PinholeIntrinsics, Pose};
+
+use crate::container::{Channel, MessageReader, MessageRef, ScanSummary, scan};
+use crate::error::{Result, RosError};
+use crate::image::{
+    ColorPixels, DepthPixels, color_from_image, color_of_compressed, depth_from_compressed, depth_from_image,
+};
+use crate::msgs::{self, CameraInfo, MessageKind, PoseMessage};
+use crate::tf::TfBuffer;
+
+/// How a bag becomes frames. Every field has a default that picks the obvious choice, and fails with
+/// the candidates when there is none.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BagOptions {
+    /// The colour topic (`sensor_msgs/Image` or `CompressedImage`).
+    pub color_topic: Option<String>,
+    /// The depth topic (`16UC1` millimetres, `32FC1` metres, or `compressedDepth`).
+    pub depth_topic: Option<String>,
+    /// The depth camera's `sensor_msgs/CameraInfo` topic.
+    pub camera_info_topic: Option<String>,
+    /// The frame poses are given in (default `map`, else `odom`, else the root of the camera's tree).
+    pub world_frame: Option<String>,
+    /// The camera's frame (default: the depth images' `frame_id`).
+    pub camera_frame: Option<String>,
+    /// A `nav_msgs/Odometry` or `geometry_msgs/PoseStamped` topic giving poses instead of (or joined
+    /// to) TF; used by default when TF does not reach the camera and the bag has one such topic.
+    pub pose_topic: Option<String>,
+    /// How far apart colour and depth stamps may be to make one frame, milliseconds.
+    pub sync_tolerance_ms: f64,
+    /// The axes of the camera frame: ROS optical (x right, y down, z forward) or body (x forward,
+    /// y left, z up).
+    pub camera_axes: CameraAxes,
+}
+
+impl Default for BagOptions {
+    fn default() -> Self {
+        Self {
+            color_topic: None,
+            depth_topic: None,
+            camera_info_topic: None,
+            world_frame: None,
+            camera_frame: None,
+            pose_topic: None,
+            sync_tolerance_ms: 20.0,
+            camera_axes: CameraAxes::Optical,
+        }
+    }
+}
+
+/// The axes of the camera frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraAxes {
+    /// REP 103 optical frames (`*_optical_frame`): x right, y down, z forward, as OpenCV.
+    Optical,
+    /// A body frame: x forward, y left, z up (a `camera_link`).
+    Body,
+}
+
+/// What a topic is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Colour images.
+    Color,
+    /// Depth images.
+    Depth,
+    /// Camera calibration.
+    CameraInfo,
+    /// Dynamic transforms.
+    Tf,
+    /// Static transforms.
+    TfStatic,
+    /// Odometry.
+    Odometry,
+    /// Stamped poses.
+    Pose,
+}
+
+/// One topic, as `zing3d inspect` lists it.
+#[derive(Debug, Clone, Serialize)]
+pub struct TopicInfo {
+    /// The topic.
+    pub topic: String,
+    /// Its message type.
+    #[serde(rename = "type")]
+    pub type_name: String,
+    /// Messages recorded.
+    pub count: u64,
+    /// Messages per second over the topic's span (none for fewer than two).
+    pub rate_hz: Option<f64>,
+    /// What zing3d would use it for; none for types it does not read.
+    pub role: Option<Role>,
+    /// Images: the first message's encoding or format.
+    pub encoding: Option<String>,
+    /// Raw images and camera infos: the first message's size.
+    pub width: Option<u32>,
+    /// Height, with `width`.
+    pub height: Option<u32>,
+    /// The first message's `frame_id`.
+    pub frame_id: Option<String>,
+}
+
+/// A message in one of the bag's files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Msg {
+    /// Which file.
+    pub file: usize,
+    /// Where in it.
+    pub at: MessageRef,
+}
+
+#[derive(Debug, Clone)]
+struct Stamped {
+    stamp_ns: i64,
+    msg: Msg,
+}
+
+/// What a channel's messages gave during the scan.
+#[derive(Debug, Clone, Default)]
+struct ChannelData {
+    channel: Option<Channel>,
+    kind: Option<MessageKind>,
+    count: u64,
+    first_log_ns: u64,
+    last_log_ns: u64,
+    first_header: Option<msgs::Header>,
+    encoding: Option<String>,
+    size: Option<(u32, u32)>,
+    images: Vec<Stamped>,
+    camera_info: Option<CameraInfo>,
+    camera_info_changes: usize,
+    poses: Vec<PoseMessage>,
+    zero_stamps: u64,
+    decode_errors: u64,
+    first_decode_error: Option<String>,
+}
+
+/// A bag after its one pass: topics, images by stamp, calibration, transforms.
+#[derive(Debug)]
+pub struct ScannedBag {
+    /// Per file and channel id.
+    channels: BTreeMap<(usize, u16), ChannelData>,
+    tf: TfBuffer,
+    /// Container warnings (a cut, damaged chunks).
+    pub warnings: Vec<String>,
+    /// Whether a file ended before its footer.
+    pub truncated: bool,
+    /// Messages in all files.
+    pub messages: u64,
+}
+
+/// A frame of the bag: matched colour and depth messages and the camera's pose.
+#[derive(Debug, Clone)]
+pub struct BagFrame {
+    /// The depth image's stamp, nanoseconds (the pose's time).
+    pub stamp_ns: i64,
+    /// The colour image's stamp.
+    pub color_stamp_ns: i64,
+    /// The colour message.
+    pub color: Msg,
+    /// The depth message.
+    pub depth: Msg,
+    /// The camera's pose, OpenCV axes.
+    pub world_from_camera: Pose,
+}
+
+/// What was chosen, and what it gave.
+#[derive(Debug, Clone, Serialize)]
+pub struct Selection {
+    /// The colour topic.
+    pub color_topic: String,
+    /// The depth topic.
+    pub depth_topic: String,
+    /// The depth camera's calibration topic.
+    pub depth_info_topic: String,
+    /// The colour camera's calibration topic, when the colour images have their own.
+    pub color_info_topic: Option<String>,
+    /// Poses come from TF, or TF joined by this topic.
+    pub pose_topic: Option<String>,
+    /// The world frame.
+    pub world_frame: String,
+    /// The camera frame.
+    pub camera_frame: String,
+    /// Colour messages with no depth within the tolerance.
+    pub unmatched_color: usize,
+    /// Depth messages no colour message took.
+    pub unmatched_depth: usize,
+    /// Matched pairs dropped for want of a pose.
+    pub no_pose: usize,
+    /// Why the first of them had none.
+    pub first_no_pose: Option<String>,
+}
+
+/// A bag as frames, ready to load.
+#[derive(Debug)]
+pub struct BagFrames {
+    /// The frames in time order.
+    pub frames: Vec<BagFrame>,
+    /// Depth intrinsics.
+    pub intrinsics: PinholeIntrinsics,
+    /// Colour intrinsics when the colour images differ from the depth images.
+    pub color_intrinsics: Option<PinholeIntrinsics>,
+    /// What was chosen and dropped.
+    pub selection: Selection,
+    /// Warnings: guesses, distortion ignored, container problems.
+    pub warnings: Vec<String>,
+    color_kind: MessageKind,
+    depth_kind: MessageKind,
+    color_topic: String,
+    depth_topic: String,
+}
+
+fn kind_of(channel: &Channel) -> Option<MessageKind> {
+    if !channel.message_encoding.eq_ignore_ascii_case("cdr") {
+        return None;
+    }
+    MessageKind::of(&channel.type_name)
+}
+
+/// Scans every file once.
+///
+/// # Errors
+/// When a file is not MCAP or cannot be read.
+pub fn scan_bag<R: Read + Seek>(files: Vec<R>) -> Result<ScannedBag> {
+    let mut channels: BTreeMap<(usize, u16), ChannelData> = BTreeMap::new();
+    let mut tf = TfBuffer::default();
+    let mut warnings = Vec::new();
+    let (mut truncated, mut messages) = (false, 0);
+    for (file, reader) in files.into_iter().enumerate() {
+        let summary: ScanSummary = scan(reader, |channel, at, payload| {
+            let data = channels.entry((file, channel.id)).or_insert_with(|| ChannelData {
+                channel: Some(channel.clone()),
+                kind: kind_of(channel),
+                first_log_ns: at.log_time_ns,
+                ..ChannelData::default()
+            });
+            data.count += 1;
+            data.first_log_ns = data.first_log_ns.min(at.log_time_ns);
+            data.last_log_ns = data.last_log_ns.max(at.log_time_ns);
+            if let Err(e) = take(data, &mut tf, &channel.topic, Msg { file, at }, payload) {
+                data.decode_errors += 1;
+                data.first_decode_error.get_or_insert(e);
+            }
+        })?;
+        truncated |= summary.truncated;
+        messages += summary.messages;
+        warnings.extend(summary.warnings);
+        for channel in summary.channels.into_values() {
+            channels.entry((file, channel.id)).or_insert_with(|| ChannelData {
+                kind: kind_of(&channel),
+                channel: Some(channel),
+                ..ChannelData::default()
+            });
+        }
+    }
+    for data in channels.values() {
+        if let (Some(c), Some(e)) = (&data.channel, &data.first_decode_error) {
+            warnings.push(format!(
+                "{} of {} messages on {} ({}) did not decode: {e}",
+                data.decode_errors, data.count, c.topic, c.type_name
+            ));
+        }
+    }
+    if let Some(first) = &tf.first_rejection {
+        warnings.push(format!("{} transforms were refused, the first: {first}", tf.rejected));
+    }
+    tf.finish();
+    Ok(ScannedBag { channels, tf, warnings, truncated, messages })
+}
+
+/// Keeps what a message gives its channel.
+fn take(
+    data: &mut ChannelData,
+    tf: &mut TfBuffer,
+    topic: &str,
+    msg: Msg,
+    payload: &[u8],
+) -> std::result::Result<(), String> {
+    let Some(kind) = data.kind else { return Ok(()) };
+    match kind {
+        MessageKind::Image | MessageKind::CompressedImage => {
+            let header = if kind == MessageKind::Image {
+                let img = msgs::decode_image(payload)?;
+                if data.encoding.is_none() {
+                    data.encoding = Some(img.encoding.clone());
+                    data.size = Some((img.width, img.height));
+                }
+                img.header
+            } else {
+                let img = msgs::decode_compressed_image(payload)?;
+                if data.encoding.is_none() {
+                    data.encoding = Some(img.format.clone());
+                }
+                img.header
+            };
+            let stamp_ns = if header.stamp_ns == 0 {
+                data.zero_stamps += 1;
+                i64::try_from(msg.at.log_time_ns).unwrap_or(i64::MAX)
+            } else {
+                header.stamp_ns
+            };
+            data.first_header.get_or_insert(header);
+            data.images.push(Stamped { stamp_ns, msg });
+        }
+        MessageKind::CameraInfo => {
+            let info = msgs::decode_camera_info(payload)?;
+            match &data.camera_info {
+                None => {
+                    data.first_header = Some(info.header.clone());
+                    data.size = Some((info.width, info.height));
+                    data.camera_info = Some(info);
+                }
+                Some(first)
+                    if first.k != info.k || (first.width, first.height) != (info.width, info.height) =>
+                {
+                    data.camera_info_changes += 1;
+                }
+                Some(_) => {}
+            }
+        }
+        MessageKind::Tf => {
+            let is_static = topic.ends_with("tf_static");
+            for t in msgs::decode_tf(payload)? {
+                data.first_header.get_or_insert_with(|| t.header.clone());
+                tf.insert(&t.header.frame_id, &t.child_frame_id, t.header.stamp_ns, &t.transform, is_static);
+            }
+        }
+        MessageKind::Odometry | MessageKind::PoseStamped | MessageKind::PoseWithCovarianceStamped => {
+            let pose = msgs::decode_pose(kind, payload)?;
+            data.first_header.get_or_insert_with(|| pose.header.clone());
+            data.poses.push(pose);
+        }
+    }
+    Ok(())
+}
+
+/// A topic's namespace: its path without the last name (and without an image transport's suffix).
+fn namespace(topic: &str) -> &str {
+    let base = ["/compressedDepth", "/compressed", "/theora", "/zstd"]
+        .iter()
+        .find_map(|s| topic.strip_suffix(s))
+        .unwrap_or(topic);
+    base.rsplit_once('/').map_or("", |(ns, _)| ns)
+}
+
+/// The topic without an image transport's suffix.
+fn base_topic(topic: &str) -> &str {
+    ["/compressedDepth", "/compressed"].iter().find_map(|s| topic.strip_suffix(s)).unwrap_or(topic)
+}
+
+fn is_depth_like(data: &ChannelData) -> bool {
+    let topic = data.channel.as_ref().map_or("", |c| c.topic.as_str()).to_ascii_lowercase();
+    let enc = data.encoding.as_deref().unwrap_or("").to_ascii_lowercase();
+    topic.contains("depth")
+        || enc.contains("compresseddepth")
+        || ["16uc1", "32fc1", "mono16"].contains(&enc.as_str())
+}
+
+impl ScannedBag {
+    fn role(data: &ChannelData) -> Option<Role> {
+        let topic = data.channel.as_ref().map_or("", |c| c.topic.as_str());
+        Some(match data.kind? {
+            MessageKind::Image | MessageKind::CompressedImage if is_depth_like(data) => Role::Depth,
+            MessageKind::Image | MessageKind::CompressedImage => Role::Color,
+            MessageKind::CameraInfo => Role::CameraInfo,
+            MessageKind::Tf if topic.ends_with("tf_static") => Role::TfStatic,
+            MessageKind::Tf => Role::Tf,
+            MessageKind::Odometry => Role::Odometry,
+            MessageKind::PoseStamped | MessageKind::PoseWithCovarianceStamped => Role::Pose,
+        })
+    }
+
+    /// Every topic, merged over the files, sorted by name.
+    pub fn topics(&self) -> Vec<TopicInfo> {
+        let mut by_topic: BTreeMap<String, TopicInfo> = BTreeMap::new();
+        let mut spans: BTreeMap<String, (u64, u64)> = BTreeMap::new();
+        for data in self.channels.values() {
+            let Some(c) = &data.channel else { continue };
+            let info = by_topic.entry(c.topic.clone()).or_insert_with(|| TopicInfo {
+                topic: c.topic.clone(),
+                type_name: c.type_name.clone(),
+                count: 0,
+                rate_hz: None,
+                role: Self::role(data),
+                encoding: data.encoding.clone(),
+                width: data.size.map(|s| s.0),
+                height: data.size.map(|s| s.1),
+                frame_id: data.first_header.as_ref().map(|h| h.frame_id.clone()),
+            });
+            info.count += data.count;
+            if data.count > 0 {
+                let span = spans.entry(c.topic.clone()).or_insert((u64::MAX, 0));
+                *span = (span.0.min(data.first_log_ns), span.1.max(data.last_log_ns));
+            }
+        }
+        for (topic, (first, last)) in spans {
+            if let Some(info) = by_topic.get_mut(&topic)
+                && info.count > 1
+                && last > first
+            {
+                info.rate_hz = Some((info.count - 1) as f64 / ((last - first) as f64 / 1e9));
+            }
+        }
+        by_topic.into_values().collect()
+    }
+
+    /// The channels of a topic (one per file that has it).
+    fn of_topic(&self, topic: &str) -> Vec<&ChannelData> {
+        self.channels.values().filter(|d| d.channel.as_ref().is_some_and(|c| c.topic == topic)).collect()
+    }
+
+    fn topics_with(&self, role: Role) -> Vec<String> {
+        self.topics().into_iter().filter(|t| t.role == Some(role)).map(|t| t.topic).collect()
+    }
+
+    fn describe(&self, topics: &[String]) -> String {
+        let infos = self.topics();
+        let words: Vec<String> = topics
+            .iter()
+            .map(|t| {
+                let info = infos.iter().find(|i| &i.topic == t);
+                let enc = info.and_then(|i| i.encoding.clone()).map(|e| format!(", {e}")).unwrap_or_default();
+                format!("{t} ({}{enc})", info.map_or("?", |i| i.type_name.as_str()))
+            })
+            .collect();
+        if words.is_empty() { "none".into() } else { words.join(", ") }
+    }
+
+    fn unreadable(&self) -> String {
+        let odd: Vec<String> = self
+            .topics()
+            .into_iter()
+            .filter(|t| t.role.is_none())
+            .map(|t| {
+                format!(
+                    "{} carries {}",
+                    t.topic,
+                    if t.type_name.is_empty() { "no schema" } else { &t.type_name }
+                )
+            })
+            .collect();
+        if odd.is_empty() {
+            String::new()
+        } else {
+            format!("; topics of types zing3d does not read (unknown schema): {}", odd.join(", "))
+        }
+    }
+
+    /// Picks a topic of `role`: the flag's (checked), or the one obvious candidate.
+    fn choose(
+        &self,
+        role: Role,
+        flag: Option<&str>,
+        what: &str,
+        flag_name: &str,
+        prefer: impl Fn(&[String]) -> Vec<String>,
+    ) -> Result<String> {
+        let candidates = self.topics_with(role);
+        if let Some(topic) = flag {
+            if candidates.iter().any(|c| c == topic) {
+                return Ok(topic.to_owned());
+            }
+            let exists = self.topics().into_iter().find(|t| t.topic == topic);
+            return Err(RosError::Content(match exists {
+                Some(t) => format!(
+                    "{flag_name} {topic} carries {}, not {what}; {what} topics: {}",
+                    t.type_name,
+                    self.describe(&candidates)
+                ),
+                None => format!(
+                    "{flag_name} {topic} is not in the bag; {what} topics: {}",
+                    self.describe(&candidates)
+                ),
+            }));
+        }
+        let preferred = if candidates.len() > 1 { prefer(&candidates) } else { candidates.clone() };
+        match preferred.as_slice() {
+            [one] => Ok(one.clone()),
+            [] => Err(RosError::Content(format!(
+                "the bag has no {what} topic (sensor_msgs/msg/Image or CompressedImage){}",
+                self.unreadable()
+            ))),
+            several => Err(RosError::Content(format!(
+                "the bag has several {what} topics: {}; choose one with {flag_name}",
+                self.describe(several)
+            ))),
+        }
+    }
+
+    fn images(&self, topic: &str) -> Vec<Stamped> {
+        let mut out: Vec<Stamped> =
+            self.of_topic(topic).into_iter().flat_map(|d| d.images.iter().cloned()).collect();
+        out.sort_by_key(|s| s.stamp_ns);
+        out
+    }
+
+    fn first<'a, T>(&'a self, topic: &str, f: impl Fn(&'a ChannelData) -> Option<T>) -> Option<T> {
+        self.of_topic(topic).into_iter().find_map(f)
+    }
+
+    /// The camera-info topic for images on `image_topic`: the one in its namespace.
+    fn info_beside(&self, image_topic: &str) -> Option<String> {
+        let ns = namespace(image_topic);
+        self.topics_with(Role::CameraInfo).into_iter().find(|t| namespace(t) == ns)
+    }
+
+    /// Chooses topics and frames, matches colour to depth, and poses every matched pair.
+    ///
+    /// # Errors
+    /// [`RosError::Content`] naming the candidates when a choice is ambiguous or impossible, and when no
+    /// frame has a pose.
+    pub fn frames(&mut self, options: &BagOptions) -> Result<BagFrames> {
+        let mut warnings = self.warnings.clone();
+        let color_topic =
+            self.choose(Role::Color, options.color_topic.as_deref(), "colour", "--color-topic", |c| {
+                // The same images raw and compressed: the raw ones.
+                let bases: std::collections::BTreeSet<&str> = c.iter().map(|t| base_topic(t)).collect();
+                if bases.len() == 1 {
+                    c.iter().filter(|t| base_topic(t) == t.as_str()).cloned().collect()
+                } else {
+                    c.to_vec()
+                }
+            })?;
+        let color_frame = self
+            .first(&color_topic, |d| d.first_header.as_ref().map(|h| h.frame_id.clone()))
+            .unwrap_or_default();
+        let depth_topic =
+            self.choose(Role::Depth, options.depth_topic.as_deref(), "depth", "--depth-topic", |c| {
+                let bases: std::collections::BTreeSet<&str> = c.iter().map(|t| base_topic(t)).collect();
+                if bases.len() == 1 {
+                    return c.iter().filter(|t| base_topic(t) == t.as_str()).cloned().collect();
+                }
+                // Depth registered to the colour camera (`aligned_depth_to_color`) over the raw sensor's.
+                c.iter()
+                    .filter(|t| {
+                        self.first(t, |d| d.first_header.as_ref().map(|h| h.frame_id == color_frame))
+                            .unwrap_or(false)
+                    })
+                    .cloned()
+                    .collect()
+            })?;
+        let depth_kind = self.first(&depth_topic, |d| d.kind).unwrap_or(MessageKind::Image);
+        let color_kind = self.first(&color_topic, |d| d.kind).unwrap_or(MessageKind::Image);
+        for topic in [&color_topic, &depth_topic] {
+            let zeros: u64 = self.of_topic(topic).iter().map(|d| d.zero_stamps).sum();
+            if zeros > 0 {
+                warnings.push(format!(
+                    "{zeros} messages on {topic} have a zero header stamp; their recording times are used"
+                ));
+            }
+        }
+
+        // Calibration.
+        let depth_info_topic = match &options.camera_info_topic {
+            Some(t) => {
+                self.choose(Role::CameraInfo, Some(t), "camera_info", "--camera-info-topic", |c| c.to_vec())?
+            }
+            None => {
+                let infos = self.topics_with(Role::CameraInfo);
+                self.info_beside(&depth_topic)
+                    .or_else(|| self.info_beside(&color_topic))
+                    .or_else(|| (infos.len() == 1).then(|| infos[0].clone()))
+                    .ok_or_else(|| {
+                        RosError::Content(format!(
+                            "no camera_info for the depth images on {depth_topic}: zing3d needs their intrinsics (K); camera_info topics: {}; name one with --camera-info-topic",
+                            self.describe(&infos)
+                        ))
+                    })?
+            }
+        };
+        let depth_info = self.first(&depth_info_topic, |d| d.camera_info.clone()).ok_or_else(|| {
+            RosError::Content(format!("camera_info topic {depth_info_topic} has no message that decodes"))
+        })?;
+        let color_info_topic = self.info_beside(&color_topic).filter(|t| *t != depth_info_topic);
+        let color_info = color_info_topic.as_ref().and_then(|t| self.first(t, |d| d.camera_info.clone()));
+        for (topic, info) in
+            [(Some(&depth_info_topic), Some(&depth_info)), (color_info_topic.as_ref(), color_info.as_ref())]
+        {
+            let (Some(topic), Some(info)) = (topic, info) else { continue };
+            if info.d.iter().any(|v| v.abs() > 1e-9) {
+                warnings.push(format!(
+                    "camera_info {topic} has {} distortion ({:?}); zing3d uses the pinhole K only, so record rectified images (image_rect) for exact geometry",
+                    info.distortion_model, info.d
+                ));
+            }
+            let changes: usize = self.of_topic(topic).iter().map(|d| d.camera_info_changes).sum();
+            if changes > 0 {
+                warnings.push(format!("camera_info {topic} changes {changes} times; the first is used"));
+            }
+        }
+        let intrinsics = intrinsics_of(&depth_info, &depth_info_topic)?;
+        let depth_size = self.first(&depth_topic, |d| d.size);
+        if let Some((w, h)) = depth_size
+            && (w, h) != (intrinsics.width, intrinsics.height)
+        {
+            return Err(RosError::Content(format!(
+                "depth images on {depth_topic} are {w}x{h}, camera_info {depth_info_topic} is for {}x{}",
+                intrinsics.width, intrinsics.height
+            )));
+        }
+        let color_size = self.first(&color_topic, |d| d.size);
+        let color_intrinsics = match (&color_info, color_size) {
+            (Some(info), _) => {
+                let k = intrinsics_of(info, color_info_topic.as_deref().unwrap_or(""))?;
+                ((k.width, k.height) != (intrinsics.width, intrinsics.height) || k != intrinsics).then_some(k)
+            }
+            (None, Some((w, h))) if (w, h) != (intrinsics.width, intrinsics.height) => {
+                return Err(RosError::Content(format!(
+                    "colour images on {color_topic} are {w}x{h} and depth images {}x{}, and no camera_info gives the colour camera's intrinsics (camera_info topics: {})",
+                    intrinsics.width,
+                    intrinsics.height,
+                    self.describe(&self.topics_with(Role::CameraInfo))
+                )));
+            }
+            _ => None,
+        };
+
+        // Matching colour and depth.
+        let tolerance_ns = (options.sync_tolerance_ms.max(0.0) * 1e6) as i64;
+        let colors = self.images(&color_topic);
+        let depths = self.images(&depth_topic);
+        let pairs = match_stamps(&colors, &depths, tolerance_ns);
+        let unmatched_color = colors.len() - pairs.len();
+        let unmatched_depth = depths.len() - pairs.len();
+
+        // Poses.
+        let depth_frame = self
+            .first(&depth_topic, |d| d.first_header.as_ref().map(|h| h.frame_id.clone()))
+            .unwrap_or_default();
+        let camera_frame = options.camera_frame.clone().unwrap_or(depth_frame.clone());
+        if options.camera_frame.is_none() && !color_frame.is_empty() && color_frame != depth_frame {
+            warnings.push(format!(
+                "colour is in frame {color_frame:?} and depth in {depth_frame:?}: zing3d takes them as registered; record depth aligned to colour for exact boxes"
+            ));
+        }
+        if camera_frame.is_empty() {
+            return Err(RosError::Content(format!(
+                "depth images on {depth_topic} name no frame_id; pass --camera-frame"
+            )));
+        }
+        if options.camera_axes == CameraAxes::Optical && !camera_frame.contains("optical") {
+            warnings.push(format!(
+                "camera frame {camera_frame:?} is not named as an optical frame; its axes are taken as optical (x right, y down, z forward); pass --camera-axes body if it is x forward, z up"
+            ));
+        }
+        let pose_topic = self.pose_topic(
+            options,
+            &camera_frame,
+            pairs.first().map(|p| depths[p.1].stamp_ns),
+            tolerance_ns,
+        )?;
+        let world_frame = match &options.world_frame {
+            Some(w) if self.tf.has_frame(w) => w.clone(),
+            Some(w) => {
+                return Err(RosError::Content(format!(
+                    "--world-frame {w} is not in the TF tree; its frames: {}",
+                    self.frame_list()
+                )));
+            }
+            None => ["map", "odom", "world"]
+                .into_iter()
+                .find(|f| self.tf.has_frame(f))
+                .map_or_else(|| self.tf.root_of(&camera_frame), str::to_owned),
+        };
+        // The camera frame's pose times this is the optical frame's.
+        let frame_from_optical = match options.camera_axes {
+            CameraAxes::Optical => Pose::identity(),
+            CameraAxes::Body => body_from_optical(),
+        };
+        let mut frames = Vec::with_capacity(pairs.len());
+        let (mut no_pose, mut first_no_pose) = (0, None);
+        for (c, d) in pairs {
+            let (color, depth) = (&colors[c], &depths[d]);
+            match self.tf.lookup(&world_frame, &camera_frame, depth.stamp_ns, tolerance_ns) {
+                Ok(world_from_frame) => frames.push(BagFrame {
+                    stamp_ns: depth.stamp_ns,
+                    color_stamp_ns: color.stamp_ns,
+                    color: color.msg,
+                    depth: depth.msg,
+                    world_from_camera: world_from_frame * frame_from_optical,
+                }),
+                Err(e) => {
+                    no_pose += 1;
+                    first_no_pose
+                        .get_or_insert_with(|| format!("at {:.3} s: {e}", depth.stamp_ns as f64 / 1e9));
+                }
+            }
+        }
+        let selection = Selection {
+            color_topic: color_topic.clone(),
+            depth_topic: depth_topic.clone(),
+            depth_info_topic,
+            color_info_topic,
+            pose_topic,
+            world_frame,
+            camera_frame,
+            unmatched_color,
+            unmatched_depth,
+            no_pose,
+            first_no_pose,
+        };
+        if frames.is_empty() {
+            let why = match (&selection.first_no_pose, colors.len(), depths.len()) {
+                (Some(reason), _, _) => format!(
+                    "no frame has a pose: {reason} (TF frames: {}; pose topics: {}); check --world-frame, --camera-frame or --pose-topic",
+                    self.frame_list(),
+                    self.describe(&self.pose_topics())
+                ),
+                (None, 0, _) | (None, _, 0) => format!("{color_topic} or {depth_topic} has no message"),
+                (None, _, _) => format!(
+                    "no colour image on {color_topic} lies within {} ms of a depth image on {depth_topic}; raise --sync-tolerance-ms",
+                    options.sync_tolerance_ms
+                ),
+            };
+            return Err(RosError::Content(why));
+        }
+        if selection.unmatched_color + selection.unmatched_depth + selection.no_pose > 0 {
+            warnings.push(format!(
+                "{} frames: {} colour and {} depth messages unmatched within {} ms, {} pairs without a pose{}",
+                frames.len(),
+                selection.unmatched_color,
+                selection.unmatched_depth,
+                options.sync_tolerance_ms,
+                selection.no_pose,
+                selection.first_no_pose.as_ref().map(|r| format!(" (the first {r})")).unwrap_or_default()
+            ));
+        }
+        Ok(BagFrames {
+            frames,
+            intrinsics,
+            color_intrinsics,
+            selection,
+            warnings,
+            color_kind,
+            depth_kind,
+            color_topic,
+            depth_topic,
+        })
+    }
+
+    fn frame_list(&self) -> String {
+        let frames: Vec<String> = self.tf.frames().into_iter().collect();
+        if frames.is_empty() {
+            "none: the bag has no /tf, /tf_static or pose messages".into()
+        } else {
+            frames.join(", ")
+        }
+    }
+
+    fn pose_topics(&self) -> Vec<String> {
+        let mut out = self.topics_with(Role::Odometry);
+        out.extend(self.topics_with(Role::Pose));
+        out
+    }
+
+    /// Joins a pose topic's messages to the TF tree when asked, or when TF alone does not reach the
+    /// camera and the bag has exactly one pose topic.
+    fn pose_topic(
+        &mut self,
+        options: &BagOptions,
+        camera_frame: &str,
+        first_stamp: Option<i64>,
+        tolerance_ns: i64,
+    ) -> Result<Option<String>> {
+        let topic = match &options.pose_topic {
+            Some(t) => {
+                let candidates = self.pose_topics();
+                if !candidates.contains(t) {
+                    return Err(RosError::Content(format!(
+                        "--pose-topic {t} is not an odometry or pose topic of the bag; pose topics: {}",
+                        self.describe(&candidates)
+                    )));
+                }
+                t.clone()
+            }
+            None => {
+                // TF alone serves when it reaches the world frame asked for, or a world-like one.
+                let world = options.world_frame.clone().or_else(|| {
+                    ["map", "odom", "world"].into_iter().find(|f| self.tf.has_frame(f)).map(str::to_owned)
+                });
+                let reaches = match (first_stamp, world) {
+                    (Some(t), Some(world)) => self.tf.lookup(&world, camera_frame, t, tolerance_ns).is_ok(),
+                    _ => false,
+                };
+                match self.pose_topics().as_slice() {
+                    [one] if !reaches => one.clone(),
+                    _ => return Ok(None),
+                }
+            }
+        };
+        let poses: Vec<PoseMessage> =
+            self.of_topic(&topic).into_iter().flat_map(|d| d.poses.iter().cloned()).collect();
+        for p in poses {
+            let child = p.child_frame_id.as_deref().unwrap_or(camera_frame);
+            self.tf.insert(&p.header.frame_id, child, p.header.stamp_ns, &p.transform, false);
+        }
+        self.tf.finish();
+        Ok(Some(topic))
+    }
+}
+
+/// `body_from_optical`: a body frame's (x forward, y left, z up) pose times this is the pose of an optical
+/// frame at the same place.
+fn body_from_optical() -> Pose {
+    // Columns: the optical x (right) is body -y, optical y (down) is body -z, optical z is body x.
+    let m = Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0);
+    Pose::from_parts(
+        nalgebra::Translation3::identity(),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m)),
+    )
+}
+
+fn intrinsics_of(info: &CameraInfo, topic: &str) -> Result<PinholeIntrinsics> {
+    let k = info.k;
+    PinholeIntrinsics::new(info.width, info.height, k[0], k[4], k[2], k[5])
+        .map_err(|e| RosError::Content(format!("camera_info {topic} is unusable: {e}")))
+}
+
+/// Pairs colour and depth by nearest stamp within the tolerance, each message used once, in time order.
+fn match_stamps(colors: &[Stamped], depths: &[Stamped], tolerance_ns: i64) -> Vec<(usize, usize)> {
+    let mut used = vec![false; depths.len()];
+    let mut pairs = Vec::new();
+    for (c, color) in colors.iter().enumerate() {
+        let at = depths.partition_point(|d| d.stamp_ns < color.stamp_ns);
+        let best = [at.checked_sub(1), Some(at), Some(at + 1)]
+            .into_iter()
+            .flatten()
+            .filter(|&d| d < depths.len() && !used[d])
+            .map(|d| (d, (depths[d].stamp_ns - color.stamp_ns).abs()))
+            .filter(|(_, gap)| *gap <= tolerance_ns)
+            .min_by_key(|(_, gap)| *gap);
+        if let Some((d, _)) = best {
+            used[d] = true;
+            pairs.push((c, d));
+        }
+    }
+    pairs
+}
+
+/// Reads frames' images from the bag's files.
+#[derive(Debug)]
+pub struct BagReader<R> {
+    files: Vec<Mutex<MessageReader<R>>>,
+}
+
+impl<R: Read + Seek> BagReader<R> {
+    /// Reads from the files [`scan_bag`] was given, in the same order.
+    ///
+    /// # Errors
+    /// When a file's length cannot be found.
+    pub fn new(files: Vec<R>) -> Result<Self> {
+        Ok(Self {
+            files: files.into_iter().map(|f| MessageReader::new(f).map(Mutex::new)).collect::<Result<_>>()?,
+        })
+    }
+
+    fn payload(&self, msg: Msg) -> Result<Vec<u8>> {
+        let file =
+            self.files.get(msg.file).ok_or_else(|| RosError::Frame(format!("no file {}", msg.file)))?;
+        let mut reader =
+            file.lock().map_err(|_| RosError::Frame("a reader of the bag failed earlier".into()))?;
+        reader.payload(msg.at.location)
+    }
+
+    /// A frame's colour: pixels, or the encoded file to decode.
+    ///
+    /// # Errors
+    /// When the message cannot be read or does not decode.
+    pub fn color(&self, bag: &BagFrames, frame: &BagFrame) -> Result<ColorPixels> {
+        let payload = self.payload(frame.color)?;
+        let err = |message: String| {
+            RosError::Frame(format!(
+                "colour on {} at {:.3} s: {message}",
+                bag.color_topic,
+                frame.color_stamp_ns as f64 / 1e9
+            ))
+        };
+        match bag.color_kind {
+            MessageKind::CompressedImage => {
+                color_of_compressed(&msgs::decode_compressed_image(&payload).map_err(err)?).map_err(err)
+            }
+            _ => Ok(ColorPixels::Rgb(
+                color_from_image(&msgs::decode_image(&payload).map_err(err)?).map_err(err)?,
+            )),
+        }
+    }
+
+    /// A frame's depth: metres, or the PNG to decode.
+    ///
+    /// # Errors
+    /// When the message cannot be read or does not decode.
+    pub fn depth(&self, bag: &BagFrames, frame: &BagFrame) -> Result<DepthPixels> {
+        let payload = self.payload(frame.depth)?;
+        let err = |message: String| {
+            RosError::Frame(format!(
+                "depth on {} at {:.3} s: {message}",
+                bag.depth_topic,
+                frame.stamp_ns as f64 / 1e9
+            ))
+        };
+        match bag.depth_kind {
+            MessageKind::CompressedImage => {
+                depth_from_compressed(&msgs::decode_compressed_image(&payload).map_err(err)?).map_err(err)
+            }
+            _ => Ok(DepthPixels::Metres(
+                depth_from_image(&msgs::decode_image(&payload).map_err(err)?).map_err(err)?,
+            )),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::container::tests::bag;
+    use crate::msgs::Transform;
+    use crate::msgs::tests::{camera_info_payload, image_payload, tf_payload};
+    use std::io::Cursor;
+
+    const S: i64 = 1_000_000_000;
+    const T0: i64 = 1_700_000_000 * S;
+    const K: [f64; 9] = [4.0, 0.0, 2.0, 0.0, 4.0, 1.5, 0.0, 0.0, 1.0];
+    const STILL: Transform = Transform { translation: [0.0; 3], rotation_xyzw: [0.0, 0.0, 0.0, 1.0] };
+
+    fn at(x: f64) -> Transform {
+        Transform { translation: [x, 0.0, 0.0], rotation_xyzw: [0.0, 0.0, 0.0, 1.0] }
+    }
+
+    /// Ten frames 0.1 s apart: colour, depth 8 ms later, camera infos, TF map -> odom (static) ->
+    /// base_link (moving 1 m/s along x, sampled every 50 ms) -> camera_color_optical_frame (static);
+    /// the colour of frame 3 and the depth of frame 6 dropped; a second colour topic when `twin`.
+    fn frames_bag(twin: bool, with_tf: bool) -> Vec<u8> {
+        let mut channels = vec![
+            ("/camera/color/image_raw", "sensor_msgs/msg/Image"),
+            ("/camera/aligned_depth_to_color/image_raw", "sensor_msgs/msg/Image"),
+            ("/camera/aligned_depth_to_color/camera_info", "sensor_msgs/msg/CameraInfo"),
+            ("/tf", "tf2_msgs/msg/TFMessage"),
+            ("/tf_static", "tf2_msgs/msg/TFMessage"),
+        ];
+        if twin {
+            channels.push(("/rear/color/image_raw", "sensor_msgs/msg/Image"));
+        }
+        let mut messages = Vec::new();
+        let log = |t: i64| u64::try_from(t).expect("positive");
+        if with_tf {
+            messages.push((
+                4,
+                log(T0),
+                tf_payload(&[
+                    (T0, "map", "odom", STILL),
+                    (T0, "base_link", "camera_color_optical_frame", STILL),
+                ]),
+            ));
+            for i in 0..=22 {
+                let t = T0 + i * S / 20;
+                messages.push((3, log(t), tf_payload(&[(t, "odom", "base_link", at(i as f64 * 0.05))])));
+            }
+        }
+        for i in 0..10 {
+            let t = T0 + i * S / 10;
+            if i != 3 {
+                messages.push((0, log(t), image_payload(t, 4, 3, "rgb8", &[i as u8; 36])));
+                if twin {
+                    messages.push((5, log(t), image_payload(t, 4, 3, "rgb8", &[0; 36])));
+                }
+            }
+            if i != 6 {
+                let mm: Vec<u8> = (0..12).flat_map(|_| 1000u16.to_le_bytes()).collect();
+                messages.push((1, log(t + 8_000_000), image_payload(t + 8_000_000, 4, 3, "16UC1", &mm)));
+            }
+            messages.push((2, log(t), camera_info_payload(t, 4, 3, K, &[0.0; 5])));
+        }
+        bag(&channels, &messages, Some(4096))
+    }
+
+    fn frames_of(bytes: Vec<u8>, options: &BagOptions) -> Result<BagFrames> {
+        scan_bag(vec![Cursor::new(bytes)])?.frames(options)
+    }
+
+    #[test]
+    fn colour_depth_and_pose_are_matched_by_stamp_and_drops_are_counted() {
+        let bytes = frames_bag(false, true);
+        let mut scanned = scan_bag(vec![Cursor::new(bytes.clone())]).expect("scan");
+        let topics = scanned.topics();
+        let role = |t: &str| topics.iter().find(|i| i.topic == t).and_then(|i| i.role);
+        assert_eq!(role("/camera/color/image_raw"), Some(Role::Color));
+        assert_eq!(role("/camera/aligned_depth_to_color/image_raw"), Some(Role::Depth));
+        assert_eq!(role("/tf_static"), Some(Role::TfStatic));
+        let rate = topics.iter().find(|i| i.topic == "/tf").and_then(|i| i.rate_hz).expect("rate");
+        assert!((rate - 20.0).abs() < 1e-6, "{rate}");
+        let bag = scanned.frames(&BagOptions::default()).expect("frames");
+        assert_eq!(bag.frames.len(), 8);
+        assert_eq!(
+            (bag.selection.unmatched_color, bag.selection.unmatched_depth, bag.selection.no_pose),
+            (1, 1, 0)
+        );
+        assert_eq!(
+            (bag.selection.world_frame.as_str(), bag.selection.camera_frame.as_str()),
+            ("map", "camera_color_optical_frame")
+        );
+        assert_eq!((bag.intrinsics.width, bag.intrinsics.fx, bag.intrinsics.cy), (4, 4.0, 1.5));
+        // Frame 5 (the fifth kept): depth at 0.508 s, the base at x = 0.508 interpolated between samples.
+        let f = &bag.frames[4];
+        assert_eq!(f.stamp_ns - T0, 508_000_000);
+        assert!(
+            (f.world_from_camera.translation.x - 0.508).abs() < 1e-9,
+            "{}",
+            f.world_from_camera.translation.x
+        );
+        let reader = BagReader::new(vec![Cursor::new(bytes)]).expect("reader");
+        let ColorPixels::Rgb(rgb) = reader.color(&bag, f).expect("colour") else { panic!("raw colour") };
+        assert_eq!(rgb.as_raw()[0], 5, "frame 5's colour");
+        let DepthPixels::Metres(depth) = reader.depth(&bag, f).expect("depth") else { panic!("raw depth") };
+        assert!((depth.as_slice()[0] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn ambiguous_or_missing_topics_and_poses_fail_naming_the_candidates() {
+        let err = frames_of(frames_bag(true, true), &BagOptions::default())
+            .expect_err("two colour topics")
+            .to_string();
+        assert!(
+            err.contains("/camera/color/image_raw")
+                && err.contains("/rear/color/image_raw")
+                && err.contains("--color-topic"),
+            "{err}"
+        );
+        let chosen =
+            BagOptions { color_topic: Some("/rear/color/image_raw".into()), ..BagOptions::default() };
+        assert_eq!(frames_of(frames_bag(true, true), &chosen).expect("chosen").frames.len(), 8);
+        let wrong = BagOptions { depth_topic: Some("/nope".into()), ..BagOptions::default() };
+        let err = frames_of(frames_bag(false, true), &wrong).expect_err("no such topic").to_string();
+        assert!(err.contains("/nope") && err.contains("/camera/aligned_depth_to_color/image_raw"), "{err}");
+        let err = frames_of(frames_bag(false, false), &BagOptions::default()).expect_err("no TF").to_string();
+        assert!(err.contains("no frame has a pose") && err.contains("no /tf"), "{err}");
+        let world = BagOptions { world_frame: Some("earth".into()), ..BagOptions::default() };
+        let err = frames_of(frames_bag(false, true), &world).expect_err("no such frame").to_string();
+        assert!(err.contains("earth") && err.contains("odom"), "{err}");
+        let tight = BagOptions { sync_tolerance_ms: 5.0, ..BagOptions::default() };
+        let err = frames_of(frames_bag(false, true), &tight).expect_err("8 ms apart").to_string();
+        assert!(err.contains("--sync-tolerance-ms"), "{err}");
+    }
+
+    #[test]
+    fn a_body_frame_camera_is_turned_into_optical_axes() {
+        let options = BagOptions { camera_axes: CameraAxes::Body, ..BagOptions::default() };
+        let bag = frames_of(frames_bag(false, true), &options).expect("frames");
+        let forward = bag.frames[0].world_from_camera.rotation * nalgebra::Vector3::z();
+        assert!((forward - nalgebra::Vector3::x()).norm() < 1e-12, "the optical z looks along the body's x");
+        assert_eq!(namespace("/camera/color/image_raw/compressed"), "/camera/color");
+        assert_eq!(base_topic("/camera/depth/image_raw/compressedDepth"), "/camera/depth/image_raw");
+    }
+}
