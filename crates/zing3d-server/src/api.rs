@@ -16,7 +16,7 @@
 //! | `GET /api/v1/sessions/{id}/events` | Server-Sent Events: `change` and `progress` |
 //! | `GET /api/v1/sessions/{id}/view-model` | what the viewer page draws |
 //! | `POST /api/v1/sessions/{id}/query` | a navigation query ([`QueryRequest`]) |
-//! | `GET /api/v1/sessions/{id}/export/{format}` | `json`, `graphml`, `node-link`, `dot`, `ply` |
+//! | `GET /api/v1/sessions/{id}/export/{format}` | `json`, `graphml`, `node-link`, `dot`, `ply`, `mcap` (ROS 2 markers; `?frame_id=`) |
 //! | `GET /api/v1/sessions/{id}/map` | the traversability map (ROS `map_server` YAML + PGM) |
 
 use std::collections::HashMap;
@@ -228,6 +228,10 @@ pub struct SessionRequest {
     pub keep_images: Option<bool>,
     /// Dataset sessions: frames per second to read at (default: as fast as the VLM takes them).
     pub rate_hz: Option<f64>,
+    /// Dataset sessions of a ROS 2 bag: its topics, frames and synchronisation (each field optional,
+    /// as `zing3d build`'s flags: `color_topic`, `depth_topic`, `camera_info_topic`, `world_frame`,
+    /// `camera_frame`, `pose_topic`, `sync_tolerance_ms`, `camera_axes`).
+    pub bag: Option<zing3d_datasets::BagOptions>,
 }
 
 fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionSpec> {
@@ -279,8 +283,13 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
             return Err(bad("give intrinsics (for frames you post) or dataset (a folder under --datasets)"));
         }
         (Some(k), None) => {
-            if r.start.is_some() || r.end.is_some() || r.max_frames.is_some() || r.rate_hz.is_some() {
-                return Err(bad("start, end, max_frames and rate_hz are for dataset sessions"));
+            if r.start.is_some()
+                || r.end.is_some()
+                || r.max_frames.is_some()
+                || r.rate_hz.is_some()
+                || r.bag.is_some()
+            {
+                return Err(bad("start, end, max_frames, rate_hz and bag are for dataset sessions"));
             }
             let max = limits.image.max_dimension;
             if k.width == 0 || k.height == 0 || k.width > max || k.height > max {
@@ -311,6 +320,7 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
                 end: r.end,
                 max_frames: r.max_frames,
                 confine_to: service.config().datasets_root.clone(),
+                bag: r.bag.clone().unwrap_or_default(),
                 ..zing3d_datasets::ReadOptions::default()
             };
             let dataset =
@@ -322,6 +332,7 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
                 start: read.start,
                 end: read.end,
                 max_frames: read.max_frames,
+                bag: read.bag.clone(),
             };
             // The dataset applies the stride when it is read.
             (source, r.world_up.unwrap_or([up.x, up.y, up.z]), 1)
@@ -749,13 +760,35 @@ async fn query(
 async fn export(
     State(service): State<Arc<Service>>,
     UrlPath((id, format)): UrlPath<(String, String)>,
+    Query(q): Query<HashMap<String, String>>,
 ) -> ApiResult<Response> {
     let session = session_of(&service, &id)?;
     let graph = session.published().graph.clone();
+    if format == "mcap" {
+        // The graph as ROS 2 markers, as `zing3d export --to mcap` writes them: a snapshot to open in
+        // Foxglove beside the bag (not a live stream).
+        let frame_id = q.get("frame_id").cloned().unwrap_or_else(|| "map".into());
+        if frame_id.is_empty() || frame_id.len() > 256 {
+            return Err(ApiError::unprocessable("frame_id must be 1 to 256 characters"));
+        }
+        let bytes = blocking(move || {
+            let json = graph
+                .to_json_string(&zing3d_graph::SaveOptions { include_clouds: false, pretty: false })
+                .map_err(|e| ApiError::internal(format!("export failed: {e}")))?;
+            let options =
+                zing3d_viewer::MarkerOptions { frame_id, ..zing3d_viewer::MarkerOptions::default() };
+            zing3d_viewer::ros_markers(&json, &options)
+                .map_err(|e| ApiError::internal(format!("export failed: {e}")))
+        })
+        .await?;
+        let mut r = (StatusCode::OK, bytes).into_response();
+        r.headers_mut().insert(header::CONTENT_TYPE, HeaderValue::from_static("application/octet-stream"));
+        return Ok(r);
+    }
     let Some(format) = ExportFormat::from_name(&format) else {
         let names: Vec<&str> = ExportFormat::ALL.iter().map(|f| f.name()).collect();
         return Err(ApiError::not_found(format!(
-            "no export format {:?}; expected one of {}",
+            "no export format {:?}; expected one of {}, mcap",
             clip(&format, QUOTED_VALUE_CHARS),
             names.join(", ")
         )));

@@ -18,6 +18,10 @@ import re
 import shutil
 import struct
 import subprocess
+import threading
+import time
+import urllib.error
+import urllib.request
 from typing import Any, Dict, Iterator, List, Optional, Tuple
 
 import numpy as np
@@ -548,3 +552,62 @@ def test_the_marker_export_takes_a_frame_id_and_draws_a_query_path(bag_build, tm
     assert line.type == 4
     drawn = np.array([[p.x, p.y, p.z] for p in line.points])
     assert drawn.shape == (len(path), 3) and np.abs(drawn - np.array(path)).max() < 1e-6
+
+
+# --- A served session of a bag ---
+
+
+@pytest.fixture()
+def server(bags: Dict[str, pathlib.Path], tmp_path: pathlib.Path) -> Iterator[str]:
+    """`zing3d serve` over the bags' folder with the reviewer answers; yields its base URL."""
+    proc = subprocess.Popen(
+        [*zing3d_cli(), "serve", "--port", "0", "--store", str(tmp_path / "store"), "--datasets", str(bags["icl_raw"].parent),
+         "--vlm", f"replay:{ICL_ANSWERS}", "--accept-foreign-answers"],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "ZING3D_CACHE_DIR": str(tmp_path / "cache")},
+    )
+    try:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            if "listening on http://" in line:
+                address = line.split("listening on http://", 1)[1].split("/", 1)[0].strip()
+                break
+        else:
+            raise AssertionError("zing3d serve printed no address")
+        # Keep reading its log so that it never blocks on a full pipe.
+        threading.Thread(target=lambda: [None for _ in proc.stderr], daemon=True).start()  # type: ignore[union-attr]
+        yield f"http://{address}"
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+
+
+def http(method: str, url: str, body: Optional[Dict[str, Any]] = None) -> Tuple[int, Any]:
+    """A JSON request: the status and the decoded body."""
+    data = json.dumps(body).encode() if body is not None else None
+    request = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(request, timeout=60) as response:
+            return response.status, json.loads(response.read() or b"null")
+    except urllib.error.HTTPError as e:
+        return e.code, json.loads(e.read() or b"null")
+
+
+def test_a_served_session_of_a_bag_maps_its_frames_as_a_build_does(server, bag_build):
+    status, refused = http("POST", f"{server}/api/v1/sessions", {"dataset": "icl_raw.mcap", "bag": {"depth_topic": "/nope"}})
+    assert status == 422 and "/nope" in json.dumps(refused) and DEPTH_TOPIC in json.dumps(refused), refused
+    status, session = http("POST", f"{server}/api/v1/sessions", {"dataset": "icl_raw.mcap", "bag": {"sync_tolerance_ms": 20}})
+    assert status == 201, session
+    url = f"{server}/api/v1/sessions/{session['id']}"
+    deadline = time.monotonic() + 300
+    summary: Dict[str, Any] = {}
+    while time.monotonic() < deadline:
+        _, summary = http("GET", url)
+        if summary["state"] in ("done", "failed"):
+            break
+        time.sleep(0.5)
+    assert summary["state"] == "done" and summary["frames_kept"] == 43, summary
+    _, served = http("GET", f"{url}/graph")
+    built = json.loads((bag_build / "graph.json").read_text())
+    labels = lambda g: sorted((o["id"], o["label"]) for o in g["objects"])  # noqa: E731
+    assert labels(served["graph"]) == labels(built)

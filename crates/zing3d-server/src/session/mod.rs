@@ -73,6 +73,10 @@ pub enum Source {
         end: Option<usize>,
         /// At most this many frames.
         max_frames: Option<usize>,
+        /// How a ROS 2 bag becomes frames (the defaults for other layouts, and for sessions stored
+        /// before bags were read).
+        #[serde(default)]
+        bag: zing3d_datasets::BagOptions,
     },
     /// A graph file served read-only.
     Graph {

@@ -91,13 +91,14 @@ impl Session {
         let store = parts.store;
         let up = WorldUp::from_up(spec.world_up.into()).map_err(ServerError::WorldUp)?;
         let dataset = match &spec.source {
-            Source::Dataset { path, stride, start, end, max_frames } => {
+            Source::Dataset { path, stride, start, end, max_frames, bag } => {
                 let read = zing3d_datasets::ReadOptions {
                     stride: *stride,
                     start: *start,
                     end: *end,
                     max_frames: *max_frames,
                     confine_to: parts.datasets_root.clone(),
+                    bag: bag.clone(),
                     ..zing3d_datasets::ReadOptions::default()
                 };
                 match zing3d_datasets::open(path, &read) {

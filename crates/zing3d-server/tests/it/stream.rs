@@ -126,6 +126,18 @@ async fn streaming_the_living_room_gives_the_graph_of_build_and_subscribers_see_
     }
     let (status, _) = client.get(&format!("/api/v1/sessions/{id}/export/xlsx")).await;
     assert_eq!(status, 404);
+    // The markers of the current version, in the frame asked for.
+    let r = reqwest::get(format!("{}/api/v1/sessions/{id}/export/mcap?frame_id=odom", client.base))
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 200);
+    let mcap = r.bytes().await.unwrap();
+    assert!(mcap.starts_with(b"\x89MCAP0\r\n"), "an MCAP file");
+    assert!(mcap.windows(b"/zing3d/markers".len()).any(|w| w == b"/zing3d/markers"));
+    assert!(
+        mcap.windows(b"visualization_msgs/msg/MarkerArray".len())
+            .any(|w| w == b"visualization_msgs/msg/MarkerArray")
+    );
     let build_map = crate::built_dir().join("map.yaml");
     let (status, v) = client.get(&format!("/api/v1/sessions/{id}/map")).await;
     if build_map.is_file() {
