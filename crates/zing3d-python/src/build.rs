@@ -15,15 +15,23 @@ use crate::errors::{Kind, OrRaise, error};
 use crate::graph::NativeGraph;
 use crate::vlm::VlmOptions;
 
-/// The frames a dataset is read with.
+/// The frames a dataset is read with; `bag` is the JSON of a ROS 2 bag's options (topics, frames,
+/// synchronisation), as the CLI's bag flags give them.
 pub fn read_options(
     stride: usize,
     start: usize,
     end: Option<usize>,
     max_frames: Option<usize>,
     lenient: bool,
-) -> ReadOptions {
-    ReadOptions { stride, start, end, max_frames, lenient, ..ReadOptions::default() }
+    bag: Option<&str>,
+) -> PyResult<ReadOptions> {
+    let bag = match bag {
+        Some(json) => {
+            serde_json::from_str(json).map_err(|e| error(Kind::Argument, format!("bag options: {e}")))?
+        }
+        None => zing3d_datasets::BagOptions::default(),
+    };
+    Ok(ReadOptions { stride, start, end, max_frames, lenient, bag, ..ReadOptions::default() })
 }
 
 /// A layout by name (`None`: detected).
@@ -59,7 +67,7 @@ pub fn mapping_config(file: Option<&Path>, grounding: Option<&str>) -> PyResult<
     dataset, out, vlm = None, chunk = 10, stride = 1, start = 0, end = None, max_frames = None,
     lenient = false, format = None, grounding = None, mapping_config = None, resume = false,
     viewer = true, base_url = None, model = None, concurrency = None, no_cache = false,
-    vlm_config = None, sim_noise = 1.0, sim_seed = 0, progress = None
+    vlm_config = None, sim_noise = 1.0, sim_seed = 0, progress = None, bag = None
 ))]
 pub fn build(
     py: Python<'_>,
@@ -85,6 +93,7 @@ pub fn build(
     sim_noise: f64,
     sim_seed: u64,
     progress: Option<Py<PyAny>>,
+    bag: Option<String>,
 ) -> PyResult<(NativeGraph, String)> {
     let vlm_options = VlmOptions {
         backend: vlm,
@@ -102,7 +111,7 @@ pub fn build(
     let options = BuildOptions {
         dataset,
         format: self::format(format.as_deref())?,
-        read: read_options(stride, start, end, max_frames, lenient),
+        read: read_options(stride, start, end, max_frames, lenient, bag.as_deref())?,
         chunk_size: chunk,
         out_dir: out.clone(),
         resume,
@@ -216,7 +225,8 @@ pub struct NativeDataset {
 #[pymethods]
 impl NativeDataset {
     #[new]
-    #[pyo3(signature = (path, format = None, stride = 1, start = 0, end = None, max_frames = None, lenient = false))]
+    #[pyo3(signature = (path, format = None, stride = 1, start = 0, end = None, max_frames = None, lenient = false, bag = None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         path: PathBuf,
         format: Option<String>,
@@ -225,8 +235,9 @@ impl NativeDataset {
         end: Option<usize>,
         max_frames: Option<usize>,
         lenient: bool,
+        bag: Option<String>,
     ) -> PyResult<Self> {
-        let options = read_options(stride, start, end, max_frames, lenient);
+        let options = read_options(stride, start, end, max_frames, lenient, bag.as_deref())?;
         let dataset = match self::format(format.as_deref())? {
             Some(f) => zing3d_datasets::open_as(&path, f, &options),
             None => zing3d_datasets::open(&path, &options),

@@ -91,6 +91,7 @@ def build(
     mapping_config: Optional[PathLike] = None,
     resume: bool = False,
     viewer: bool = True,
+    bag: Optional[Dict[str, Any]] = None,
     **vlm_options: Any,
 ) -> SceneGraph:
     """Builds the 3D scene graph of a dataset folder, as ``zing3d build`` does: the same engine,
@@ -100,7 +101,9 @@ def build(
     ``vlm``: ``"sim"`` (a synthetic dataset's simulated VLM), ``"replay:DIR"`` (recorded answers),
     ``"gemini"`` or ``"openai"`` (keys from the environment or ``vlm_config``). ``vlm_options``:
     ``base_url``, ``model``, ``concurrency``, ``no_cache``, ``vlm_config`` (a TOML file),
-    ``sim_noise``, ``sim_seed``. Chunks whose VLM call failed are left out with a warning; a build
+    ``sim_noise``, ``sim_seed``. ``bag``: for a ROS 2 bag, the options ``zing3d build``'s bag flags
+    give (``color_topic``, ``depth_topic``, ``camera_info_topic``, ``world_frame``, ``camera_frame``,
+    ``pose_topic``, ``sync_tolerance_ms``, ``camera_axes``). Chunks whose VLM call failed are left out with a warning; a build
     where none could be applied raises :class:`BuildError`. The GIL is released while it runs.
     """
     unknown = sorted(set(vlm_options) - set(_VLM_OPTIONS))
@@ -137,6 +140,7 @@ def build(
             resume=resume,
             viewer=viewer,
             progress=on_progress if progress else None,
+            bag=None if bag is None else json.dumps(bag),
             **opts,
         )
     finally:
@@ -236,7 +240,8 @@ def evaluate(graph: Union[SceneGraph, PathLike], truth: Optional[PathLike] = Non
 
 class Dataset:
     """A dataset folder opened by zing3d's readers (Replica, 7-Scenes, 3DMatch, ICL/Redwood, TUM,
-    ScanNet, Habitat dumps, the manifest): its index without decoding, and frames as numpy arrays.
+    ScanNet, Habitat dumps, the manifest, ROS 2 bags): its index without decoding, and frames as numpy
+    arrays. ``bag`` takes a ROS 2 bag's options, as :func:`build`.
 
     ``info`` holds the layout, ``intrinsics``, ``world_up``, the depth storage and per frame its
     ``name``, ``timestamp``, files and ``world_from_camera`` (4x4, OpenCV camera axes)."""
@@ -250,10 +255,20 @@ class Dataset:
         end: Optional[int] = None,
         max_frames: Optional[int] = None,
         lenient: bool = False,
+        bag: Optional[Dict[str, Any]] = None,
     ) -> None:
         import numpy as np
 
-        self._native = _native.Dataset(os.fspath(path), format=format, stride=stride, start=start, end=end, max_frames=max_frames, lenient=lenient)
+        self._native = _native.Dataset(
+            os.fspath(path),
+            format=format,
+            stride=stride,
+            start=start,
+            end=end,
+            max_frames=max_frames,
+            lenient=lenient,
+            bag=None if bag is None else json.dumps(bag),
+        )
         self.info: Dict[str, Any] = json.loads(self._native.info())
         for f in self.info["frames"]:
             if f["world_from_camera"] is not None:

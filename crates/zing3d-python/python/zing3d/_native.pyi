@@ -30,6 +30,7 @@ def build(
     sim_noise: float = 1.0,
     sim_seed: int = 0,
     progress: Optional[Callable[[str, int, int, bool], None]] = None,
+    bag: Optional[str] = None,
 ) -> Tuple[Graph, str]: ...
 def synth(
     out: str,
@@ -128,6 +129,7 @@ class Dataset:
         end: Optional[int] = None,
         max_frames: Optional[int] = None,
         lenient: bool = False,
+        bag: Optional[str] = None,
     ) -> None: ...
     def __len__(self) -> int: ...
     def info(self) -> str: ...

@@ -611,3 +611,21 @@ def test_a_served_session_of_a_bag_maps_its_frames_as_a_build_does(server, bag_b
     built = json.loads((bag_build / "graph.json").read_text())
     labels = lambda g: sorted((o["id"], o["label"]) for o in g["objects"])  # noqa: E731
     assert labels(served["graph"]) == labels(built)
+
+
+def test_python_takes_a_bags_options_as_the_cli_does(bags):
+    import zing3d
+
+    with pytest.raises(zing3d.DatasetError) as refused:
+        zing3d.Dataset(bags["icl_raw"], bag={"depth_topic": "/nope"})
+    assert "/nope" in str(refused.value) and DEPTH_TOPIC in str(refused.value)
+    # Depth 8 ms after colour: a 5 ms tolerance pairs nothing, and says which flag to raise.
+    with pytest.raises(zing3d.DatasetError) as apart:
+        zing3d.Dataset(bags["kitchen_offset_dropped"], bag={"sync_tolerance_ms": 5})
+    assert "sync-tolerance" in str(apart.value)
+    assert len(zing3d.Dataset(bags["kitchen_offset_dropped"], bag={"sync_tolerance_ms": 10})) == 27
+    with pytest.raises(zing3d.ArgumentError):
+        zing3d.Dataset(bags["icl_raw"], bag={"sync_tolerance_ms": "soon"})
+    with pytest.raises(zing3d.ArgumentError) as typo:
+        zing3d.Dataset(bags["icl_raw"], bag={"depht_topic": "/camera/depth"})
+    assert "depht_topic" in str(typo.value)
