@@ -18,8 +18,8 @@ fuzz_target!(init: zing3d_fuzz::init(), |data: &[u8]| {
     let Ok(bag) = frames else { return };
     let Ok(reader) = BagReader::new(vec![Cursor::new(data)]) else { return };
     for frame in bag.frames.iter().take(4) {
-        let _ = reader.color(&bag, frame);
-        if let Ok(zing3d_ros::DepthPixels::Metres(depth)) = reader.depth(&bag, frame) {
+        let _ = reader.color(&bag, frame, 8192);
+        if let Ok(zing3d_ros::DepthPixels::Metres(depth)) = reader.depth(&bag, frame, 8192) {
             assert_eq!(depth.as_slice().len(), depth.width() as usize * depth.height() as usize);
         }
         assert!(frame.world_from_camera.translation.vector.iter().all(|v| v.is_finite()));

@@ -53,7 +53,8 @@ pub struct BagArgs {
     /// The depth camera's sensor_msgs/CameraInfo topic.
     #[arg(long)]
     pub camera_info_topic: Option<String>,
-    /// The TF frame poses are given in (default: map, else odom, else the root of the camera's tree).
+    /// The TF frame poses are given in (default: the first of map, odom, world the camera connects to,
+    /// else the root of the camera's tree).
     #[arg(long)]
     pub world_frame: Option<String>,
     /// The camera's TF frame (default: the depth images' frame_id).

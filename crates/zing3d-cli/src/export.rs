@@ -53,9 +53,10 @@ pub struct ExportArgs {
     /// PLY: colour points with their own colours instead of one colour per object.
     #[arg(long)]
     pub original_colors: bool,
-    /// MCAP: the TF frame the graph's coordinates are in (the build's world frame).
-    #[arg(long, default_value = "map")]
-    pub frame_id: String,
+    /// MCAP: the TF frame the graph's coordinates are in (default: the world frame of the bag the graph
+    /// was built from, as run_report.json beside it says, else map).
+    #[arg(long)]
+    pub frame_id: Option<String>,
     /// MCAP: the markers' stamp, seconds on the bag's clock (0: the clock's start).
     #[arg(long, default_value_t = 0.0)]
     pub stamp: f64,
@@ -113,10 +114,17 @@ fn markers(args: &ExportArgs, graph_json: &str) -> Result<Vec<u8>> {
         "--stamp {} must be seconds between 0 and 2e9",
         args.stamp
     );
-    let options = zing3d_viewer::MarkerOptions {
-        frame_id: args.frame_id.clone(),
-        stamp_ns: (args.stamp * 1e9) as i64,
-        query,
-    };
+    let frame_id = args
+        .frame_id
+        .clone()
+        .unwrap_or_else(|| built_world_frame(&args.graph).unwrap_or_else(|| "map".into()));
+    let options = zing3d_viewer::MarkerOptions { frame_id, stamp_ns: (args.stamp * 1e9) as i64, query };
     Ok(zing3d_viewer::ros_markers(graph_json, &options)?)
+}
+
+/// The world frame a bag's build used, from the `run_report.json` beside the graph.
+fn built_world_frame(graph: &std::path::Path) -> Option<String> {
+    let text = std::fs::read_to_string(graph.with_file_name("run_report.json")).ok()?;
+    let report: serde_json::Value = serde_json::from_str(&text).ok()?;
+    report["source"]["world_frame"].as_str().filter(|f| !f.is_empty()).map(str::to_owned)
 }

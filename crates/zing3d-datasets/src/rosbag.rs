@@ -35,23 +35,56 @@ pub trait FrameStore: Send + Sync + std::fmt::Debug {
     fn report(&self) -> serde_json::Value;
 }
 
-/// Whether `path` is a bag: a file that starts with the MCAP magic, or a folder with `metadata.yaml`
-/// and `.mcap` files.
+/// Whether `path` is a bag: a file that starts with the MCAP magic, or a rosbag2 folder
+/// (`metadata.yaml`). A ROS 1 bag and a rosbag2 SQLite file are detected too, to be refused with the
+/// conversion command rather than as an unknown layout.
 pub(crate) fn detect(path: &Path) -> bool {
     if path.is_dir() {
-        return path.join("metadata.yaml").is_file() && bag_files(path).is_ok_and(|f| !f.is_empty());
+        return path.join("metadata.yaml").is_file();
     }
-    let mut head = [0u8; 8];
-    crate::confine::checked(path)
-        .ok()
-        .and_then(|p| File::open(p).ok())
-        .is_some_and(|mut f| f.read_exact(&mut head).is_ok() && zing3d_ros::is_mcap(&head))
+    let mut head = [0u8; 16];
+    crate::confine::checked(path).ok().and_then(|p| File::open(p).ok()).is_some_and(|mut f| {
+        f.read_exact(&mut head).is_ok()
+            && (zing3d_ros::is_mcap(&head) || head.starts_with(ROS1_MAGIC) || head.starts_with(SQLITE_MAGIC))
+    })
 }
 
-/// The bag's files: the file itself, or a folder's `.mcap` files in name order (the order rosbag2
-/// splits them in).
+/// The first bytes of a ROS 1 bag.
+const ROS1_MAGIC: &[u8] = b"#ROSBAG";
+/// The first bytes of an SQLite file (rosbag2's `.db3` storage).
+const SQLITE_MAGIC: &[u8] = b"SQLite format 3\0";
+/// What to do with a bag that is not rosbag2 MCAP.
+const CONVERT: &str =
+    "zing3d reads rosbag2 MCAP: convert with `ros2 bag convert` (rosbag2 SQLite) or `mcap convert` (ROS 1)";
+
+/// The bag's files: the file itself, or a folder's `.mcap` files in the order rosbag2 splits them
+/// (`name_0.mcap`, `name_1.mcap`, ..., `name_10.mcap`: by the number before the extension).
 fn bag_files(path: &Path) -> Result<Vec<PathBuf>> {
-    if path.is_dir() { list_files(path, |n| n.ends_with(".mcap")) } else { Ok(vec![path.to_path_buf()]) }
+    if !path.is_dir() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let mut files = list_files(path, |n| n.ends_with(".mcap"))?;
+    let split = |p: &PathBuf| {
+        let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+        let digits = stem.len() - stem.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+        (stem[stem.len() - digits..].parse::<u64>().unwrap_or(0), p.clone())
+    };
+    files.sort_by_key(split);
+    Ok(files)
+}
+
+/// The bag's files, or why a rosbag2 folder has none zing3d reads.
+fn readable_files(path: &Path) -> Result<Vec<PathBuf>> {
+    let files = bag_files(path)?;
+    if files.is_empty() {
+        let sqlite = list_files(path, |n| n.ends_with(".db3")).is_ok_and(|f| !f.is_empty());
+        let what = if sqlite { "stores SQLite (.db3), not MCAP" } else { "has no .mcap file" };
+        return Err(DatasetError::Bag {
+            path: path.into(),
+            message: format!("the rosbag2 folder {what}; {CONVERT}"),
+        });
+    }
+    Ok(files)
 }
 
 fn open_files(files: &[PathBuf]) -> Result<Vec<BufReader<File>>> {
@@ -63,13 +96,7 @@ fn open_files(files: &[PathBuf]) -> Result<Vec<BufReader<File>>> {
 
 /// Indexes a bag with `options`.
 pub(crate) fn index(path: &Path, options: &BagOptions) -> Result<DatasetIndex> {
-    let files = bag_files(path)?;
-    if files.is_empty() {
-        return Err(DatasetError::Missing {
-            path: path.into(),
-            what: "an .mcap file of the rosbag2 folder".into(),
-        });
-    }
+    let files = readable_files(path)?;
     let bag_err = |e: zing3d_ros::RosError| DatasetError::Bag { path: path.into(), message: e.to_string() };
     let mut scanned = zing3d_ros::scan_bag(open_files(&files)?).map_err(bag_err)?;
     let frames = scanned.frames(options).map_err(bag_err)?;
@@ -131,7 +158,7 @@ impl FrameStore for BagStore {
             .ok_or_else(|| bad(&entry.depth_path, "no such frame in the bag".into()))?;
         let depth = match self
             .reader
-            .depth(&self.frames, frame)
+            .depth(&self.frames, frame, limits.max_dimension)
             .map_err(|e| bad(&entry.depth_path, e.to_string()))?
         {
             DepthPixels::Metres(d) => d,
@@ -155,7 +182,7 @@ impl FrameStore for BagStore {
             .map_err(|m| bad(&entry.depth_path, m))?;
         let color = match self
             .reader
-            .color(&self.frames, frame)
+            .color(&self.frames, frame, limits.max_dimension)
             .map_err(|e| bad(&entry.color_path, e.to_string()))?
         {
             ColorPixels::Rgb(rgb) => {
@@ -207,7 +234,7 @@ pub struct BagInspection {
 /// # Errors
 /// When the bag cannot be read at all.
 pub fn inspect_bag(path: &Path, options: &BagOptions) -> Result<BagInspection> {
-    let files = bag_files(path)?;
+    let files = readable_files(path)?;
     let bag_err = |e: zing3d_ros::RosError| DatasetError::Bag { path: path.into(), message: e.to_string() };
     let mut scanned = zing3d_ros::scan_bag(open_files(&files)?).map_err(bag_err)?;
     let topics = scanned.topics();
@@ -216,7 +243,7 @@ pub fn inspect_bag(path: &Path, options: &BagOptions) -> Result<BagInspection> {
         Ok(f) => {
             warnings = f.warnings.clone();
             let span = match (f.frames.first(), f.frames.last()) {
-                (Some(a), Some(b)) => (b.stamp_ns - a.stamp_ns) as f64 / 1e9,
+                (Some(a), Some(b)) => b.stamp_ns.saturating_sub(a.stamp_ns) as f64 / 1e9,
                 _ => 0.0,
             };
             (Some(f.selection), None, f.frames.len(), span)

@@ -104,7 +104,7 @@ fn checked_magic<R: Read>(r: &mut R) -> Result<()> {
     r.read_exact(&mut magic).map_err(|_| RosError::Container("shorter than the MCAP magic".into()))?;
     if magic != mcap::MAGIC {
         return Err(RosError::Container(
-            "the file does not start with the MCAP magic (is it a ROS 1 .bag or a rosbag2 SQLite .db3? zing3d reads rosbag2 MCAP; convert with `ros2 bag convert`)".into(),
+            "the file does not start with the MCAP magic (is it a ROS 1 .bag or a rosbag2 SQLite .db3? zing3d reads rosbag2 MCAP: convert with `ros2 bag convert` (rosbag2 SQLite) or `mcap convert` (ROS 1))".into(),
         ));
     }
     Ok(())
@@ -432,9 +432,12 @@ impl<R: Read + Seek> MessageReader<R> {
                 };
                 let records = unpack_chunk(&chunk).map_err(RosError::Container)?;
                 let mut messages = Vec::new();
+                // As the scan: the messages before a damaged record, none after it.
                 for record in ChunkRecords::new(&records) {
-                    if let Rec::Message { data, .. } = record.map_err(RosError::Container)? {
-                        messages.push(data.to_vec());
+                    match record {
+                        Ok(Rec::Message { data, .. }) => messages.push(data.to_vec()),
+                        Ok(_) => {}
+                        Err(_) => break,
                     }
                 }
                 let payload = messages.get(index as usize).cloned().ok_or_else(missing)?;

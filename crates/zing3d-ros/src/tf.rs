@@ -27,6 +27,8 @@ pub struct TfBuffer {
     pub rejected: usize,
     /// The first refusal, for the run report.
     pub first_rejection: Option<String>,
+    /// The latest refusal.
+    pub last_rejection: Option<String>,
 }
 
 /// Why a lookup failed.
@@ -103,7 +105,8 @@ impl TfBuffer {
 
     fn reject(&mut self, message: String) {
         self.rejected += 1;
-        self.first_rejection.get_or_insert(message);
+        self.first_rejection.get_or_insert_with(|| message.clone());
+        self.last_rejection = Some(message);
     }
 
     /// Sorts the samples; call once everything is inserted (lookups do it when needed).
@@ -158,12 +161,12 @@ impl TfBuffer {
         }
         match (after.checked_sub(1).map(|i| s[i]), s.get(after)) {
             (Some((t0, a)), Some(&(t1, b))) => {
-                let w = (stamp_ns - t0) as f64 / (t1 - t0) as f64;
+                let w = stamp_ns.abs_diff(t0) as f64 / t1.abs_diff(t0) as f64;
                 Ok(interpolate_pose(&a, &b, w))
             }
             (Some((t, p)), None) | (None, Some(&(t, p))) => {
-                let gap = (stamp_ns - t).abs();
-                if gap <= tolerance_ns {
+                let gap = stamp_ns.abs_diff(t);
+                if gap <= tolerance_ns.unsigned_abs() {
                     Ok(p)
                 } else {
                     Err(LookupError::Extrapolation { edge: name(), gap_ms: gap as f64 / 1e6 })

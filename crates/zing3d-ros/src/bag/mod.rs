@@ -22,6 +22,10 @@ use crate::error::{Result, RosError};
 use crate::msgs::{self, CameraInfo, MessageKind, PoseMessage};
 use crate::tf::TfBuffer;
 
+/// The latest stamp a header can hold (`int32` seconds): recording times used in place of a zero stamp
+/// are clamped to it, so that differences of stamps never overflow.
+const MAX_STAMP_NS: i64 = i32::MAX as i64 * 1_000_000_000 + 999_999_999;
+
 fn kind_of(channel: &Channel) -> Option<MessageKind> {
     if !channel.message_encoding.eq_ignore_ascii_case("cdr") {
         return None;
@@ -107,7 +111,7 @@ fn take(
             };
             let stamp_ns = if header.stamp_ns == 0 {
                 data.zero_stamps += 1;
-                i64::try_from(msg.at.log_time_ns).unwrap_or(i64::MAX)
+                i64::try_from(msg.at.log_time_ns).unwrap_or(i64::MAX).min(MAX_STAMP_NS)
             } else {
                 header.stamp_ns
             };
@@ -286,6 +290,8 @@ impl ScannedBag {
             }));
         }
         let preferred = if candidates.len() > 1 { prefer(&candidates) } else { candidates.clone() };
+        // A preference that keeps none (two cameras, neither registered): all, for the error that asks.
+        let preferred = if preferred.is_empty() { candidates.clone() } else { preferred };
         match preferred.as_slice() {
             [one] => Ok(one.clone()),
             [] => Err(RosError::Content(format!(
@@ -460,6 +466,7 @@ impl ScannedBag {
             &camera_frame,
             pairs.first().map(|p| depths[p.1].stamp_ns),
             tolerance_ns,
+            &mut warnings,
         )?;
         let world_frame = match &options.world_frame {
             Some(w) if self.tf.has_frame(w) => w.clone(),
@@ -469,10 +476,14 @@ impl ScannedBag {
                     self.frame_list()
                 )));
             }
-            None => ["map", "odom", "world"]
-                .into_iter()
-                .find(|f| self.tf.has_frame(f))
-                .map_or_else(|| self.tf.root_of(&camera_frame), str::to_owned),
+            // The first world-like frame the camera connects to at the first pair's stamp.
+            None => {
+                let at = pairs.first().map_or(0, |p| depths[p.1].stamp_ns);
+                let connected = ["map", "odom", "world"].into_iter().find(|f| {
+                    self.tf.has_frame(f) && self.tf.lookup(f, &camera_frame, at, tolerance_ns).is_ok()
+                });
+                connected.map_or_else(|| self.tf.root_of(&camera_frame), str::to_owned)
+            }
         };
         // The camera frame's pose times this is the optical frame's.
         let frame_from_optical = match options.camera_axes {
@@ -573,6 +584,7 @@ impl ScannedBag {
         camera_frame: &str,
         first_stamp: Option<i64>,
         tolerance_ns: i64,
+        warnings: &mut Vec<String>,
     ) -> Result<Option<String>> {
         let topic = match &options.pose_topic {
             Some(t) => {
@@ -602,9 +614,21 @@ impl ScannedBag {
         };
         let poses: Vec<PoseMessage> =
             self.of_topic(&topic).into_iter().flat_map(|d| d.poses.iter().cloned()).collect();
-        for p in poses {
-            let child = p.child_frame_id.as_deref().unwrap_or(camera_frame);
+        // A stamped pose names no child: it is the pose of the camera's tree (its root, a base frame
+        // when static TF hangs the camera under one; the camera itself without TF).
+        let root = self.tf.root_of(camera_frame);
+        let refused_before = self.tf.rejected;
+        for p in &poses {
+            let child = p.child_frame_id.as_deref().unwrap_or(&root);
             self.tf.insert(&p.header.frame_id, child, p.header.stamp_ns, &p.transform, false);
+        }
+        let refused = self.tf.rejected - refused_before;
+        if refused > 0 {
+            warnings.push(format!(
+                "{refused} of the {} poses on {topic} were refused by the TF tree (a frame with a second parent, or a bad value): {}",
+                poses.len(),
+                self.tf.last_rejection.as_deref().unwrap_or("")
+            ));
         }
         self.tf.finish();
         Ok(Some(topic))
@@ -623,29 +647,48 @@ fn body_from_optical() -> Pose {
 }
 
 fn intrinsics_of(info: &CameraInfo, topic: &str) -> Result<PinholeIntrinsics> {
+    // Binning: the images are the calibrated size divided by it, and so is K (0 and 1 mean none).
+    let (bx, by) = (f64::from(info.binning_x.max(1)), f64::from(info.binning_y.max(1)));
     let k = info.k;
-    PinholeIntrinsics::new(info.width, info.height, k[0], k[4], k[2], k[5])
-        .map_err(|e| RosError::Content(format!("camera_info {topic} is unusable: {e}")))
+    PinholeIntrinsics::new(
+        info.width / info.binning_x.max(1),
+        info.height / info.binning_y.max(1),
+        k[0] / bx,
+        k[4] / by,
+        k[2] / bx,
+        k[5] / by,
+    )
+    .map_err(|e| RosError::Content(format!("camera_info {topic} is unusable: {e}")))
 }
 
-/// Pairs colour and depth by nearest stamp within the tolerance, each message used once, in time order.
+/// Pairs colour and depth within the tolerance, closest pairs first, each message used once; the pairs
+/// in colour order.
 fn match_stamps(colors: &[Stamped], depths: &[Stamped], tolerance_ns: i64) -> Vec<(usize, usize)> {
-    let mut used = vec![false; depths.len()];
-    let mut pairs = Vec::new();
+    let tolerance = tolerance_ns.unsigned_abs();
+    let mut candidates: Vec<(u64, usize, usize)> = Vec::new();
     for (c, color) in colors.iter().enumerate() {
-        let at = depths.partition_point(|d| d.stamp_ns < color.stamp_ns);
-        let best = [at.checked_sub(1), Some(at), Some(at + 1)]
-            .into_iter()
-            .flatten()
-            .filter(|&d| d < depths.len() && !used[d])
-            .map(|d| (d, (depths[d].stamp_ns - color.stamp_ns).abs()))
-            .filter(|(_, gap)| *gap <= tolerance_ns)
-            .min_by_key(|(_, gap)| *gap);
-        if let Some((d, _)) = best {
-            used[d] = true;
+        let first = depths.partition_point(|d| d.stamp_ns < color.stamp_ns.saturating_sub(tolerance_ns));
+        for (d, depth) in depths.iter().enumerate().skip(first) {
+            let gap = depth.stamp_ns.abs_diff(color.stamp_ns);
+            if depth.stamp_ns > color.stamp_ns && gap > tolerance {
+                break;
+            }
+            if gap <= tolerance {
+                candidates.push((gap, c, d));
+            }
+        }
+    }
+    candidates.sort_unstable();
+    let (mut color_used, mut depth_used) = (vec![false; colors.len()], vec![false; depths.len()]);
+    let mut pairs = Vec::new();
+    for (_, c, d) in candidates {
+        if !color_used[c] && !depth_used[d] {
+            color_used[c] = true;
+            depth_used[d] = true;
             pairs.push((c, d));
         }
     }
+    pairs.sort_unstable();
     pairs
 }
 

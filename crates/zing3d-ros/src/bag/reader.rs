@@ -36,11 +36,12 @@ impl<R: Read + Seek> BagReader<R> {
         reader.payload(msg.at.location)
     }
 
-    /// A frame's colour: pixels, or the encoded file to decode.
+    /// A frame's colour: pixels, or the encoded file to decode; a raw image larger than `max_side_px`
+    /// a side is refused before its pixels are converted.
     ///
     /// # Errors
     /// When the message cannot be read or does not decode.
-    pub fn color(&self, bag: &BagFrames, frame: &BagFrame) -> Result<ColorPixels> {
+    pub fn color(&self, bag: &BagFrames, frame: &BagFrame, max_side_px: u32) -> Result<ColorPixels> {
         let payload = self.payload(frame.color)?;
         let err = |message: String| {
             RosError::Frame(format!(
@@ -53,17 +54,20 @@ impl<R: Read + Seek> BagReader<R> {
             MessageKind::CompressedImage => {
                 color_of_compressed(&msgs::decode_compressed_image(&payload).map_err(err)?).map_err(err)
             }
-            _ => Ok(ColorPixels::Rgb(
-                color_from_image(&msgs::decode_image(&payload).map_err(err)?).map_err(err)?,
-            )),
+            _ => {
+                let img = msgs::decode_image(&payload).map_err(err)?;
+                within(img.width, img.height, max_side_px).map_err(err)?;
+                Ok(ColorPixels::Rgb(color_from_image(&img).map_err(err)?))
+            }
         }
     }
 
-    /// A frame's depth: metres, or the PNG to decode.
+    /// A frame's depth: metres, or the PNG to decode; a raw image larger than `max_side_px` a side is
+    /// refused before its values are converted.
     ///
     /// # Errors
     /// When the message cannot be read or does not decode.
-    pub fn depth(&self, bag: &BagFrames, frame: &BagFrame) -> Result<DepthPixels> {
+    pub fn depth(&self, bag: &BagFrames, frame: &BagFrame, max_side_px: u32) -> Result<DepthPixels> {
         let payload = self.payload(frame.depth)?;
         let err = |message: String| {
             RosError::Frame(format!(
@@ -76,9 +80,21 @@ impl<R: Read + Seek> BagReader<R> {
             MessageKind::CompressedImage => {
                 depth_from_compressed(&msgs::decode_compressed_image(&payload).map_err(err)?).map_err(err)
             }
-            _ => Ok(DepthPixels::Metres(
-                depth_from_image(&msgs::decode_image(&payload).map_err(err)?).map_err(err)?,
-            )),
+            _ => {
+                let img = msgs::decode_image(&payload).map_err(err)?;
+                within(img.width, img.height, max_side_px).map_err(err)?;
+                Ok(DepthPixels::Metres(depth_from_image(&img).map_err(err)?))
+            }
         }
     }
+}
+
+/// Whether a raw image's sides are within the limit.
+fn within(width: u32, height: u32, max_side_px: u32) -> std::result::Result<(), String> {
+    if width > max_side_px || height > max_side_px {
+        return Err(format!(
+            "image is {width}x{height}, larger than the limit of {max_side_px} px a side (--max-image-dimension)"
+        ));
+    }
+    Ok(())
 }

@@ -94,9 +94,9 @@ fn colour_depth_and_pose_are_matched_by_stamp_and_drops_are_counted() {
         f.world_from_camera.translation.x
     );
     let reader = BagReader::new(vec![Cursor::new(bytes)]).expect("reader");
-    let ColorPixels::Rgb(rgb) = reader.color(&bag, f).expect("colour") else { panic!("raw colour") };
+    let ColorPixels::Rgb(rgb) = reader.color(&bag, f, 8192).expect("colour") else { panic!("raw colour") };
     assert_eq!(rgb.as_raw()[0], 5, "frame 5's colour");
-    let DepthPixels::Metres(depth) = reader.depth(&bag, f).expect("depth") else { panic!("raw depth") };
+    let DepthPixels::Metres(depth) = reader.depth(&bag, f, 8192).expect("depth") else { panic!("raw depth") };
     assert!((depth.as_slice()[0] - 1.0).abs() < 1e-6);
 }
 
@@ -133,4 +133,147 @@ fn a_body_frame_camera_is_turned_into_optical_axes() {
     assert!((forward - nalgebra::Vector3::x()).norm() < 1e-12, "the optical z looks along the body's x");
     assert_eq!(namespace("/camera/color/image_raw/compressed"), "/camera/color");
     assert_eq!(base_topic("/camera/depth/image_raw/compressedDepth"), "/camera/depth/image_raw");
+}
+
+fn stamped(stamps_ms: &[i64]) -> Vec<Stamped> {
+    let msg = Msg {
+        file: 0,
+        at: crate::container::MessageRef {
+            channel_id: 0,
+            log_time_ns: 0,
+            location: crate::container::Location::Direct(0),
+        },
+    };
+    stamps_ms.iter().map(|t| Stamped { stamp_ns: t * 1_000_000, msg }).collect()
+}
+
+#[test]
+fn the_closest_pairs_are_matched_first_and_no_free_message_is_left_within_the_tolerance() {
+    // Colour 33 is closer to depth 18 than colour 0 is.
+    assert_eq!(match_stamps(&stamped(&[0, 33]), &stamped(&[18]), 20_000_000), vec![(1, 0)]);
+    // Colour 9 takes depth 10; colour 11 still finds depth 0, 11 ms away.
+    assert_eq!(match_stamps(&stamped(&[9, 11]), &stamped(&[0, 10]), 20_000_000), vec![(0, 1), (1, 0)]);
+    assert!(match_stamps(&stamped(&[0]), &stamped(&[30]), 20_000_000).is_empty());
+}
+
+/// A 4x3 camera (colour and depth on `frame`), one frame at `t`, with the given extra messages.
+fn one_frame(
+    extra_channels: &[(&str, &str)],
+    extra: Vec<(usize, u64, Vec<u8>)>,
+    frame_info: (u32, u32),
+) -> Vec<u8> {
+    let mut channels = vec![
+        ("/camera/color/image_raw", "sensor_msgs/msg/Image"),
+        ("/camera/depth/image_raw", "sensor_msgs/msg/Image"),
+        ("/camera/depth/camera_info", "sensor_msgs/msg/CameraInfo"),
+    ];
+    channels.extend_from_slice(extra_channels);
+    let mm: Vec<u8> = (0..12).flat_map(|_| 1000u16.to_le_bytes()).collect();
+    let mut info = camera_info_payload(T0, frame_info.0, frame_info.1, K, &[0.0; 5]);
+    if frame_info != (4, 3) {
+        // binning_x and binning_y, just before the region of interest (5 fields, 17 bytes at the end).
+        let at = info.len() - 17 - 8;
+        info[at..at + 4].copy_from_slice(&2u32.to_le_bytes());
+        info[at + 4..at + 8].copy_from_slice(&2u32.to_le_bytes());
+    }
+    let mut messages = vec![
+        (0, T0 as u64, image_payload(T0, 4, 3, "rgb8", &[1; 36])),
+        (1, T0 as u64, image_payload(T0, 4, 3, "16UC1", &mm)),
+        (2, T0 as u64, info),
+    ];
+    messages.extend(extra);
+    bag(&channels, &messages, None)
+}
+
+#[test]
+fn binning_scales_the_calibration_to_the_binned_images() {
+    let bytes = one_frame(
+        &[("/tf_static", "tf2_msgs/msg/TFMessage")],
+        vec![(3, T0 as u64, tf_payload(&[(T0, "map", "camera_color_optical_frame", STILL)]))],
+        (8, 6),
+    );
+    let bag = frames_of(bytes, &BagOptions::default()).expect("binned calibration");
+    assert_eq!((bag.intrinsics.width, bag.intrinsics.fx, bag.intrinsics.cx), (4, 2.0, 1.0));
+}
+
+#[test]
+fn the_world_frame_is_one_the_camera_connects_to_and_a_stamped_pose_is_its_trees() {
+    // map holds only a tag; the camera's tree is odom's.
+    let bytes = one_frame(
+        &[("/tf_static", "tf2_msgs/msg/TFMessage")],
+        vec![(
+            3,
+            T0 as u64,
+            tf_payload(&[(T0, "map", "tag0", STILL), (T0, "odom", "camera_color_optical_frame", at(1.0))]),
+        )],
+        (4, 3),
+    );
+    let bag = frames_of(bytes, &BagOptions::default()).expect("odom reaches the camera");
+    assert_eq!(bag.selection.world_frame, "odom");
+    // A PoseStamped in map is the pose of base_link, the root static TF hangs the camera under.
+    let mut pose = crate::cdr::CdrWriter::new();
+    crate::msgs::tests::write_header(&mut pose, T0, "map");
+    for v in [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0] {
+        pose.f64(v);
+    }
+    let bytes = one_frame(
+        &[("/tf_static", "tf2_msgs/msg/TFMessage"), ("/mocap/pose", "geometry_msgs/msg/PoseStamped")],
+        vec![
+            (3, T0 as u64, tf_payload(&[(T0, "base_link", "camera_color_optical_frame", at(0.5))])),
+            (4, T0 as u64, pose.finish()),
+        ],
+        (4, 3),
+    );
+    let bag = frames_of(bytes, &BagOptions::default()).expect("the pose topic joins");
+    assert_eq!(bag.selection.pose_topic.as_deref(), Some("/mocap/pose"));
+    assert_eq!(bag.selection.world_frame, "map");
+    assert!((bag.frames[0].world_from_camera.translation.x - 2.5).abs() < 1e-12);
+}
+
+#[test]
+fn two_unregistered_depth_cameras_ask_to_choose_and_extreme_stamps_do_not_overflow() {
+    let mm: Vec<u8> = (0..12).flat_map(|_| 1000u16.to_le_bytes()).collect();
+    // The frame_id's first letter (the string's bytes start at 16: header, stamp, length).
+    let renamed = |mut p: Vec<u8>, c: u8| {
+        p[16] = c;
+        p
+    };
+    let channels = [
+        ("/camera/color/image_raw", "sensor_msgs/msg/Image"),
+        ("/front/depth/image_raw", "sensor_msgs/msg/Image"),
+        ("/rear/depth/image_raw", "sensor_msgs/msg/Image"),
+        ("/front/depth/camera_info", "sensor_msgs/msg/CameraInfo"),
+    ];
+    let messages = |colour_frame: u8| {
+        vec![
+            (0, T0 as u64, renamed(image_payload(T0, 4, 3, "rgb8", &[1; 36]), colour_frame)),
+            (1, T0 as u64, renamed(image_payload(T0, 4, 3, "16UC1", &mm), b'f')),
+            (2, T0 as u64, renamed(image_payload(T0, 4, 3, "16UC1", &mm), b'r')),
+            (3, T0 as u64, camera_info_payload(T0, 4, 3, K, &[0.0; 5])),
+        ]
+    };
+    let err = frames_of(bag(&channels, &messages(b'x'), None), &BagOptions::default())
+        .expect_err("two")
+        .to_string();
+    assert!(err.contains("several depth topics") && err.contains("--depth-topic"), "{err}");
+    // With the colour in the front camera's frame, its depth is the one registered to it.
+    let err = frames_of(bag(&channels, &messages(b'f'), None), &BagOptions::default())
+        .expect_err("no TF")
+        .to_string();
+    assert!(err.contains("no frame has a pose"), "the front depth was chosen: {err}");
+    // Zero stamps with the latest recording time, and a transform at a negative second.
+    let channels = [
+        ("/camera/color/image_raw", "sensor_msgs/msg/Image"),
+        ("/camera/depth/image_raw", "sensor_msgs/msg/Image"),
+        ("/camera/depth/camera_info", "sensor_msgs/msg/CameraInfo"),
+        ("/tf", "tf2_msgs/msg/TFMessage"),
+    ];
+    let messages = vec![
+        (0, u64::MAX, image_payload(0, 4, 3, "rgb8", &[1; 36])),
+        (1, u64::MAX, image_payload(0, 4, 3, "16UC1", &mm)),
+        (2, 0, camera_info_payload(0, 4, 3, K, &[0.0; 5])),
+        (3, 0, tf_payload(&[(-S, "map", "camera_color_optical_frame", STILL)])),
+    ];
+    let result = frames_of(bag(&channels, &messages, None), &BagOptions::default());
+    assert!(result.is_err(), "the transform lies 2e18 ns before the images: no pose, and no overflow");
 }

@@ -20,7 +20,8 @@ pub struct BagOptions {
     pub depth_topic: Option<String>,
     /// The depth camera's `sensor_msgs/CameraInfo` topic.
     pub camera_info_topic: Option<String>,
-    /// The frame poses are given in (default `map`, else `odom`, else the root of the camera's tree).
+    /// The frame poses are given in (default: the first of `map`, `odom`, `world` that the camera connects
+    /// to, else the root of the camera's tree).
     pub world_frame: Option<String>,
     /// The camera's frame (default: the depth images' `frame_id`).
     pub camera_frame: Option<String>,

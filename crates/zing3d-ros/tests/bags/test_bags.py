@@ -629,3 +629,15 @@ def test_python_takes_a_bags_options_as_the_cli_does(bags):
     with pytest.raises(zing3d.ArgumentError) as typo:
         zing3d.Dataset(bags["icl_raw"], bag={"depht_topic": "/camera/depth"})
     assert "depht_topic" in str(typo.value)
+
+
+def test_ros1_bags_and_sqlite_rosbag2_folders_are_refused_with_the_conversion(tmp_path):
+    (tmp_path / "old.bag").write_bytes(b"#ROSBAG V2.0\n" + bytes(64))
+    sqlite = tmp_path / "rosbag2_sqlite"
+    sqlite.mkdir()
+    (sqlite / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  storage_identifier: sqlite3\n")
+    (sqlite / "rosbag2_sqlite_0.db3").write_bytes(b"SQLite format 3\x00" + bytes(64))
+    for path in (tmp_path / "old.bag", sqlite):
+        out = cli("inspect", str(path))
+        assert out.returncode != 0 and "convert" in out.stderr, out.stderr
+    assert "SQLite" in cli("build", str(sqlite), "--vlm", f"replay:{ICL_ANSWERS}", "--out", str(tmp_path / "o")).stderr
