@@ -16,15 +16,19 @@ pub struct CdrReader<'a> {
 pub type CdrResult<T> = std::result::Result<T, String>;
 
 impl<'a> CdrReader<'a> {
-    /// Starts reading a payload: checks its encapsulation header (CDR or PL_CDR, either endianness).
+    /// Starts reading a payload: checks its encapsulation header (plain CDR, either endianness).
     pub fn new(payload: &'a [u8]) -> CdrResult<Self> {
         if payload.len() < 4 {
             return Err(format!("{} bytes, shorter than the 4-byte CDR header", payload.len()));
         }
         let little = match (payload[0], payload[1]) {
-            (0x00, 0x00) | (0x00, 0x02) => false,
-            (0x00, 0x01) | (0x00, 0x03) => true,
-            (a, b) => return Err(format!("unsupported CDR encapsulation 0x{a:02x}{b:02x} (expected CDR)")),
+            (0x00, 0x00) => false,
+            (0x00, 0x01) => true,
+            (a, b) => {
+                return Err(format!(
+                    "unsupported CDR encapsulation 0x{a:02x}{b:02x} (plain CDR, 0x0000 or 0x0001, is what ROS 2 writes)"
+                ));
+            }
         };
         Ok(Self { body: &payload[4..], pos: 0, little })
     }
@@ -249,5 +253,6 @@ mod tests {
         assert!(CdrReader::new(&payload).expect("header").f64_seq().is_err());
         assert!(CdrReader::new(&[0, 1]).is_err());
         assert!(CdrReader::new(&[9, 9, 0, 0]).is_err());
+        assert!(CdrReader::new(&[0, 3, 0, 0]).is_err(), "a parameter list is not read as plain CDR");
     }
 }

@@ -767,7 +767,9 @@ async fn export(
     if format == "mcap" {
         // The graph as ROS 2 markers, as `zing3d export --to mcap` writes them: a snapshot to open in
         // Foxglove beside the bag (not a live stream).
-        let frame_id = q.get("frame_id").cloned().unwrap_or_else(|| "map".into());
+        // Default: the world frame of the session's bag, else `map`.
+        let frame_id =
+            q.get("frame_id").cloned().or_else(|| session.world_frame()).unwrap_or_else(|| "map".into());
         if frame_id.is_empty() || frame_id.len() > 256 {
             return Err(ApiError::unprocessable("frame_id must be 1 to 256 characters"));
         }

@@ -593,7 +593,7 @@ def http(method: str, url: str, body: Optional[Dict[str, Any]] = None) -> Tuple[
         return e.code, json.loads(e.read() or b"null")
 
 
-def test_a_served_session_of_a_bag_maps_its_frames_as_a_build_does(server, bag_build):
+def test_a_served_session_of_a_bag_maps_its_frames_as_a_build_does(server, bag_build, tmp_path):
     status, refused = http("POST", f"{server}/api/v1/sessions", {"dataset": "icl_raw.mcap", "bag": {"depth_topic": "/nope"}})
     assert status == 422 and "/nope" in json.dumps(refused) and DEPTH_TOPIC in json.dumps(refused), refused
     status, session = http("POST", f"{server}/api/v1/sessions", {"dataset": "icl_raw.mcap", "bag": {"sync_tolerance_ms": 20}})
@@ -611,6 +611,13 @@ def test_a_served_session_of_a_bag_maps_its_frames_as_a_build_does(server, bag_b
     built = json.loads((bag_build / "graph.json").read_text())
     labels = lambda g: sorted((o["id"], o["label"]) for o in g["objects"])  # noqa: E731
     assert labels(served["graph"]) == labels(built)
+    # The version's markers, in the bag's world frame unless another is asked for.
+    for query, frame in (("", "map"), ("?frame_id=odom", "odom")):
+        with urllib.request.urlopen(f"{url}/export/mcap{query}", timeout=60) as response:
+            (tmp_path / "served.mcap").write_bytes(response.read())
+        found, holds = markers(tmp_path / "served.mcap")
+        assert {m.header.frame_id for m in found} == {frame}
+        assert len(in_ns(found, "objects")) == len(built["objects"]) == len(holds["objects"])
 
 
 def test_python_takes_a_bags_options_as_the_cli_does(bags):

@@ -316,6 +316,12 @@ impl Session {
         self.live.as_ref().and_then(|l| l.dataset.as_ref())
     }
 
+    /// The world frame a ROS 2 bag's poses were read in (none for other sources).
+    pub(crate) fn world_frame(&self) -> Option<String> {
+        let report = self.dataset()?.source_report()?;
+        report["world_frame"].as_str().map(str::to_owned)
+    }
+
     /// The session's state.
     pub fn state(&self) -> SessionState {
         *lock(&self.state)
