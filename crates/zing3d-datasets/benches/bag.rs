@@ -14,26 +14,20 @@ use std::path::Path;
 use std::time::Instant;
 
 use zing3d_datasets::{Dataset, ReadOptions};
-use zing3d_ros::cdr::CdrWriter;
+use zing3d_ros::msgs;
 
 const T0_S: i32 = 1_700_000_000;
 
-fn header(w: &mut CdrWriter, i: usize, frame: &str) {
-    w.i32(T0_S + (i / 10) as i32);
-    w.u32((i % 10) as u32 * 100_000_000);
-    w.string(frame);
-}
-
-fn write_bag(folder: &Dataset, out: &Path, compressed: bool) -> u64 {
-    let compression = if compressed { mcap::Compression::Lz4 } else { mcap::Compression::Zstd };
+fn write_bag(folder: &Dataset, out: &Path, compressed_bag: bool) -> u64 {
+    let compression = if compressed_bag { mcap::Compression::Lz4 } else { mcap::Compression::Zstd };
     let options = mcap::WriteOptions::new().profile("ros2").compression(Some(compression));
     let mut writer = options.create(Cursor::new(Vec::new())).expect("writer");
     let mut channel = |topic: &str, ty: &str| {
         let schema = writer.add_schema(ty, "ros2msg", b"").expect("schema");
         writer.add_channel(schema, topic, "cdr", &BTreeMap::new()).expect("channel")
     };
-    let image = if compressed { "sensor_msgs/msg/CompressedImage" } else { "sensor_msgs/msg/Image" };
-    let (color, depth) = if compressed {
+    let image = if compressed_bag { "sensor_msgs/msg/CompressedImage" } else { "sensor_msgs/msg/Image" };
+    let (color, depth) = if compressed_bag {
         ("/camera/color/image_raw/compressed", "/camera/aligned_depth_to_color/image_raw/compressedDepth")
     } else {
         ("/camera/color/image_raw", "/camera/aligned_depth_to_color/image_raw")
@@ -47,61 +41,61 @@ fn write_bag(folder: &Dataset, out: &Path, compressed: bool) -> u64 {
     let k = folder.intrinsics();
     for i in 0..folder.len() {
         let frame = folder.load(i).expect("folder frame");
-        let mut messages: Vec<Vec<u8>> = Vec::new();
-        let mut w = CdrWriter::new();
-        header(&mut w, i, "camera_color_optical_frame");
-        if compressed {
-            w.string("jpeg");
-            w.bytes(&std::fs::read(&frame.color_path).expect("colour file"));
-        } else {
-            w.u32(k.height);
-            w.u32(k.width);
-            w.string("rgb8");
-            w.u8(0);
-            w.u32(k.width * 3);
-            w.bytes(frame.color.as_raw());
-        }
-        messages.push(w.finish());
-        let mut w = CdrWriter::new();
-        header(&mut w, i, "camera_color_optical_frame");
-        let mm: Vec<u16> = frame.depth.as_slice().iter().map(|d| (d * 1000.0).round() as u16).collect();
-        if compressed {
-            w.string("16UC1; compressedDepth png");
+        let stamp_ns = i64::from(T0_S) * 1_000_000_000 + i as i64 * 100_000_000;
+        let header = |frame_id: &str| msgs::Header { stamp_ns, frame_id: frame_id.into() };
+        let camera = header("camera_color_optical_frame");
+        let (color_file, depth_file) = (std::fs::read(&frame.color_path).expect("colour"), {
             let mut png = vec![1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0];
-            png.extend(std::fs::read(&frame.depth_path).expect("depth file"));
-            w.bytes(&png);
+            png.extend(std::fs::read(&frame.depth_path).expect("depth"));
+            png
+        });
+        let mm: Vec<u8> =
+            frame.depth.as_slice().iter().flat_map(|d| ((d * 1000.0).round() as u16).to_le_bytes()).collect();
+        let raw = |encoding: &str, step: u32, data: &[u8]| {
+            msgs::encode_image(&msgs::Image {
+                header: camera.clone(),
+                height: k.height,
+                width: k.width,
+                encoding: encoding.into(),
+                is_bigendian: false,
+                step,
+                data,
+            })
+        };
+        let compressed = |format: &str, data: &[u8]| {
+            msgs::encode_compressed_image(&msgs::CompressedImage {
+                header: camera.clone(),
+                format: format.into(),
+                data,
+            })
+        };
+        let (color_msg, depth_msg) = if compressed_bag {
+            (compressed("jpeg", &color_file), compressed("16UC1; compressedDepth png", &depth_file))
         } else {
-            w.u32(k.height);
-            w.u32(k.width);
-            w.string("16UC1");
-            w.u8(0);
-            w.u32(k.width * 2);
-            w.bytes(&mm.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>());
-        }
-        messages.push(w.finish());
-        let mut w = CdrWriter::new();
-        header(&mut w, i, "camera_color_optical_frame");
-        w.u32(k.height);
-        w.u32(k.width);
-        w.string("plumb_bob");
-        w.count(0);
-        for v in [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0].iter().chain([0.0; 21].iter()) {
-            w.f64(*v);
-        }
-        (0..6).for_each(|_| w.u32(0));
-        w.bool(false);
-        messages.push(w.finish());
-        let mut w = CdrWriter::new();
-        w.count(1);
-        header(&mut w, i, "map");
-        w.string("camera_color_optical_frame");
+            (raw("rgb8", k.width * 3, frame.color.as_raw()), raw("16UC1", k.width * 2, &mm))
+        };
+        let info = msgs::encode_camera_info(&msgs::CameraInfo {
+            header: camera.clone(),
+            height: k.height,
+            width: k.width,
+            distortion_model: "plumb_bob".into(),
+            d: Vec::new(),
+            k: [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+            binning_x: 0,
+            binning_y: 0,
+        });
         let p = frame.world_from_camera;
         let q = p.rotation;
-        for v in [p.translation.x, p.translation.y, p.translation.z, q.i, q.j, q.k, q.w] {
-            w.f64(v);
-        }
-        messages.push(w.finish());
-        let time = (i64::from(T0_S) * 1_000_000_000 + i as i64 * 100_000_000) as u64;
+        let tf = msgs::encode_tf(&[msgs::TransformStamped {
+            header: header("map"),
+            child_frame_id: "camera_color_optical_frame".into(),
+            transform: msgs::Transform {
+                translation: [p.translation.x, p.translation.y, p.translation.z],
+                rotation_xyzw: [q.i, q.j, q.k, q.w],
+            },
+        }]);
+        let messages = [color_msg, depth_msg, info, tf];
+        let time = stamp_ns as u64;
         for (seq, (id, payload)) in ids.iter().zip(&messages).enumerate() {
             let head = mcap::records::MessageHeader {
                 channel_id: *id,

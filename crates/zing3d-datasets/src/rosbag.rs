@@ -237,7 +237,7 @@ pub fn inspect_bag(path: &Path, options: &BagOptions) -> Result<BagInspection> {
     let files = readable_files(path)?;
     let bag_err = |e: zing3d_ros::RosError| DatasetError::Bag { path: path.into(), message: e.to_string() };
     let mut scanned = zing3d_ros::scan_bag(open_files(&files)?).map_err(bag_err)?;
-    let topics = scanned.topics();
+    let topics = scanned.topics().to_vec();
     let (mut warnings, messages, truncated) = (scanned.warnings.clone(), scanned.messages, scanned.truncated);
     let (selection, selection_error, frames, duration_s) = match scanned.frames(options) {
         Ok(f) => {

@@ -3,7 +3,7 @@
 //! Their layouts are the same in every ROS 2 distribution since Foxy, so each is decoded by a fixed
 //! reader; a type zing3d does not know is named in the error, never guessed at.
 
-use crate::cdr::{CdrReader, CdrResult};
+use crate::cdr::{CdrReader, CdrResult, CdrWriter};
 
 /// The kinds of message a bag's topics carry, as far as zing3d is concerned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
@@ -230,43 +230,101 @@ pub fn decode_pose(kind: MessageKind, payload: &[u8]) -> CdrResult<PoseMessage> 
     Ok(PoseMessage { header, child_frame_id, transform: transform(&mut r)? })
 }
 
+/// Writes a header.
+fn write_header(w: &mut CdrWriter, header: &Header) {
+    w.i32(i32::try_from(header.stamp_ns.div_euclid(1_000_000_000)).unwrap_or(i32::MAX));
+    w.u32(u32::try_from(header.stamp_ns.rem_euclid(1_000_000_000)).unwrap_or(0));
+    w.string(&header.frame_id);
+}
+
+/// Encodes a `sensor_msgs/Image` (the inverse of [`decode_image`]).
+pub fn encode_image(img: &Image<'_>) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    write_header(&mut w, &img.header);
+    w.u32(img.height);
+    w.u32(img.width);
+    w.string(&img.encoding);
+    w.u8(u8::from(img.is_bigendian));
+    w.u32(img.step);
+    w.bytes(img.data);
+    w.finish()
+}
+
+/// Encodes a `sensor_msgs/CompressedImage`.
+pub fn encode_compressed_image(img: &CompressedImage<'_>) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    write_header(&mut w, &img.header);
+    w.string(&img.format);
+    w.bytes(img.data);
+    w.finish()
+}
+
+/// Encodes a `sensor_msgs/CameraInfo`: R identity, P = [K | 0], no region of interest.
+pub fn encode_camera_info(info: &CameraInfo) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    write_header(&mut w, &info.header);
+    w.u32(info.height);
+    w.u32(info.width);
+    w.string(&info.distortion_model);
+    w.count(info.d.len());
+    info.d.iter().for_each(|v| w.f64(*v));
+    let k = info.k;
+    let r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    let p = [k[0], k[1], k[2], 0.0, k[3], k[4], k[5], 0.0, k[6], k[7], k[8], 0.0];
+    k.iter().chain(r.iter()).chain(p.iter()).for_each(|v| w.f64(*v));
+    w.u32(info.binning_x);
+    w.u32(info.binning_y);
+    (0..4).for_each(|_| w.u32(0));
+    w.bool(false);
+    w.finish()
+}
+
+/// Encodes a `tf2_msgs/TFMessage`.
+pub fn encode_tf(transforms: &[TransformStamped]) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    w.count(transforms.len());
+    for t in transforms {
+        write_header(&mut w, &t.header);
+        w.string(&t.child_frame_id);
+        t.transform.translation.iter().chain(t.transform.rotation_xyzw.iter()).for_each(|v| w.f64(*v));
+    }
+    w.finish()
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::cdr::CdrWriter;
+
+    pub(crate) fn header_at(stamp_ns: i64, frame: &str) -> Header {
+        Header { stamp_ns, frame_id: frame.to_owned() }
+    }
 
     pub(crate) fn write_header(w: &mut CdrWriter, stamp_ns: i64, frame: &str) {
-        w.i32((stamp_ns.div_euclid(1_000_000_000)) as i32);
-        w.u32(stamp_ns.rem_euclid(1_000_000_000) as u32);
-        w.string(frame);
+        super::write_header(w, &header_at(stamp_ns, frame));
     }
 
     pub(crate) fn image_payload(stamp_ns: i64, w_px: u32, h_px: u32, encoding: &str, data: &[u8]) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        write_header(&mut w, stamp_ns, "camera_color_optical_frame");
-        w.u32(h_px);
-        w.u32(w_px);
-        w.string(encoding);
-        w.u8(0);
-        w.u32((data.len() as u32).checked_div(h_px).unwrap_or(0));
-        w.bytes(data);
-        w.finish()
+        encode_image(&Image {
+            header: header_at(stamp_ns, "camera_color_optical_frame"),
+            height: h_px,
+            width: w_px,
+            encoding: encoding.to_owned(),
+            is_bigendian: false,
+            step: (data.len() as u32).checked_div(h_px).unwrap_or(0),
+            data,
+        })
     }
 
     pub(crate) fn tf_payload(transforms: &[(i64, &str, &str, Transform)]) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        w.count(transforms.len());
-        for (stamp, parent, child, t) in transforms {
-            write_header(&mut w, *stamp, parent);
-            w.string(child);
-            for v in t.translation {
-                w.f64(v);
-            }
-            for v in t.rotation_xyzw {
-                w.f64(v);
-            }
-        }
-        w.finish()
+        let all: Vec<TransformStamped> = transforms
+            .iter()
+            .map(|(stamp, parent, child, t)| TransformStamped {
+                header: header_at(*stamp, parent),
+                child_frame_id: (*child).to_owned(),
+                transform: *t,
+            })
+            .collect();
+        encode_tf(&all)
     }
 
     pub(crate) fn camera_info_payload(
@@ -276,25 +334,16 @@ pub(crate) mod tests {
         k: [f64; 9],
         d: &[f64],
     ) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        write_header(&mut w, stamp_ns, "camera_color_optical_frame");
-        w.u32(h_px);
-        w.u32(w_px);
-        w.string("plumb_bob");
-        w.count(d.len());
-        for v in d {
-            w.f64(*v);
-        }
-        for v in k.iter().chain([1.0, 0., 0., 0., 1., 0., 0., 0., 1.].iter()).chain([0.0; 12].iter()) {
-            w.f64(*v);
-        }
-        w.u32(0);
-        w.u32(0);
-        for _ in 0..4 {
-            w.u32(0);
-        }
-        w.bool(false);
-        w.finish()
+        encode_camera_info(&CameraInfo {
+            header: header_at(stamp_ns, "camera_color_optical_frame"),
+            height: h_px,
+            width: w_px,
+            distortion_model: "plumb_bob".into(),
+            d: d.to_vec(),
+            k,
+            binning_x: 0,
+            binning_y: 0,
+        })
     }
 
     #[test]

@@ -556,54 +556,46 @@ fn checkpoint(c: &mut Corpus) -> Res<()> {
 // ---------------------------------------------------------------------------------------------
 // ROS 2 bags and messages
 
-fn ros_header(w: &mut zing3d_ros::cdr::CdrWriter, stamp_s: i32, frame: &str) {
-    w.i32(stamp_s);
-    w.u32(0);
-    w.string(frame);
+fn ros_header(frame: &str) -> zing3d_ros::msgs::Header {
+    zing3d_ros::msgs::Header { stamp_ns: 1_000_000_000, frame_id: frame.into() }
 }
 
-fn ros_image(stamp_s: i32, encoding: &str, bytes_per_px: u32) -> Vec<u8> {
-    let mut w = zing3d_ros::cdr::CdrWriter::new();
-    ros_header(&mut w, stamp_s, "camera_color_optical_frame");
-    w.u32(3);
-    w.u32(4);
-    w.string(encoding);
-    w.u8(0);
-    w.u32(4 * bytes_per_px);
-    w.bytes(&vec![7u8; (12 * bytes_per_px) as usize]);
-    w.finish()
+fn ros_image(encoding: &str, bytes_per_px: u32) -> Vec<u8> {
+    let data = vec![7u8; (12 * bytes_per_px) as usize];
+    zing3d_ros::msgs::encode_image(&zing3d_ros::msgs::Image {
+        header: ros_header("camera_color_optical_frame"),
+        height: 3,
+        width: 4,
+        encoding: encoding.into(),
+        is_bigendian: false,
+        step: 4 * bytes_per_px,
+        data: &data,
+    })
 }
 
 fn ros_camera_info() -> Vec<u8> {
-    let mut w = zing3d_ros::cdr::CdrWriter::new();
-    ros_header(&mut w, 1, "camera_color_optical_frame");
-    w.u32(3);
-    w.u32(4);
-    w.string("plumb_bob");
-    w.count(0);
-    for v in [4.0, 0.0, 2.0, 0.0, 4.0, 1.5, 0.0, 0.0, 1.0].iter().chain([0.0; 21].iter()) {
-        w.f64(*v);
-    }
-    for _ in 0..6 {
-        w.u32(0);
-    }
-    w.bool(false);
-    w.finish()
+    zing3d_ros::msgs::encode_camera_info(&zing3d_ros::msgs::CameraInfo {
+        header: ros_header("camera_color_optical_frame"),
+        height: 3,
+        width: 4,
+        distortion_model: "plumb_bob".into(),
+        d: Vec::new(),
+        k: [4.0, 0.0, 2.0, 0.0, 4.0, 1.5, 0.0, 0.0, 1.0],
+        binning_x: 0,
+        binning_y: 0,
+    })
 }
 
-fn ros_tf(stamp_s: i32, parent: &str, child: &str) -> Vec<u8> {
-    let mut w = zing3d_ros::cdr::CdrWriter::new();
-    w.count(1);
-    ros_header(&mut w, stamp_s, parent);
-    w.string(child);
-    for v in [0.1, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0] {
-        w.f64(v);
-    }
-    w.finish()
+fn ros_tf(parent: &str, child: &str) -> Vec<u8> {
+    zing3d_ros::msgs::encode_tf(&[zing3d_ros::msgs::TransformStamped {
+        header: ros_header(parent),
+        child_frame_id: child.into(),
+        transform: zing3d_ros::msgs::Transform { translation: [0.1, 0.0, 1.0], rotation_xyzw: [0.0, 0.0, 0.0, 1.0] },
+    }])
 }
 
 fn ros(c: &mut Corpus) -> Res<()> {
-    let (color, depth, info, tf) = (ros_image(1, "rgb8", 3), ros_image(1, "16UC1", 2), ros_camera_info(), ros_tf(1, "map", "camera_color_optical_frame"));
+    let (color, depth, info, tf) = (ros_image("rgb8", 3), ros_image("16UC1", 2), ros_camera_info(), ros_tf("map", "camera_color_optical_frame"));
     for (i, payload) in [&color, &depth].into_iter().enumerate() {
         c.put("ros_message", &format!("0_image_{i}"), [[0u8].as_slice(), payload].concat())?;
     }

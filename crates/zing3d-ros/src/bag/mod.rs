@@ -81,7 +81,8 @@ pub fn scan_bag<R: Read + Seek>(files: Vec<R>) -> Result<ScannedBag> {
         warnings.push(format!("{} transforms were refused, the first: {first}", tf.rejected));
     }
     tf.finish();
-    Ok(ScannedBag { channels, tf, warnings, truncated, messages })
+    let topics = list_topics(&channels);
+    Ok(ScannedBag { channels, topics, tf, warnings, truncated, messages })
 }
 
 /// Keeps what a message gives its channel.
@@ -150,6 +151,40 @@ fn take(
     Ok(())
 }
 
+/// Every topic, merged over the files, sorted by name.
+fn list_topics(channels: &BTreeMap<(usize, u16), ChannelData>) -> Vec<TopicInfo> {
+    let mut by_topic: BTreeMap<String, TopicInfo> = BTreeMap::new();
+    let mut spans: BTreeMap<String, (u64, u64)> = BTreeMap::new();
+    for data in channels.values() {
+        let Some(c) = &data.channel else { continue };
+        let info = by_topic.entry(c.topic.clone()).or_insert_with(|| TopicInfo {
+            topic: c.topic.clone(),
+            type_name: c.type_name.clone(),
+            count: 0,
+            rate_hz: None,
+            role: ScannedBag::role(data),
+            encoding: data.encoding.clone(),
+            width: data.size.map(|s| s.0),
+            height: data.size.map(|s| s.1),
+            frame_id: data.first_header.as_ref().map(|h| h.frame_id.clone()),
+        });
+        info.count += data.count;
+        if data.count > 0 {
+            let span = spans.entry(c.topic.clone()).or_insert((u64::MAX, 0));
+            *span = (span.0.min(data.first_log_ns), span.1.max(data.last_log_ns));
+        }
+    }
+    for (topic, (first, last)) in spans {
+        if let Some(info) = by_topic.get_mut(&topic)
+            && info.count > 1
+            && last > first
+        {
+            info.rate_hz = Some((info.count - 1) as f64 / ((last - first) as f64 / 1e9));
+        }
+    }
+    by_topic.into_values().collect()
+}
+
 /// A topic's namespace: its path without the last name (and without an image transport's suffix).
 fn namespace(topic: &str) -> &str {
     let base = ["/compressedDepth", "/compressed", "/theora", "/zstd"]
@@ -157,6 +192,13 @@ fn namespace(topic: &str) -> &str {
         .find_map(|s| topic.strip_suffix(s))
         .unwrap_or(topic);
     base.rsplit_once('/').map_or("", |(ns, _)| ns)
+}
+
+/// The same images raw and through image transports (one base topic): the raw topic; `None` for
+/// topics of different bases.
+fn raw_of_one(topics: &[String]) -> Option<Vec<String>> {
+    let bases: std::collections::BTreeSet<&str> = topics.iter().map(|t| base_topic(t)).collect();
+    (bases.len() == 1).then(|| topics.iter().filter(|t| base_topic(t) == t.as_str()).cloned().collect())
 }
 
 /// The topic without an image transport's suffix.
@@ -187,37 +229,17 @@ impl ScannedBag {
     }
 
     /// Every topic, merged over the files, sorted by name.
-    pub fn topics(&self) -> Vec<TopicInfo> {
-        let mut by_topic: BTreeMap<String, TopicInfo> = BTreeMap::new();
-        let mut spans: BTreeMap<String, (u64, u64)> = BTreeMap::new();
-        for data in self.channels.values() {
-            let Some(c) = &data.channel else { continue };
-            let info = by_topic.entry(c.topic.clone()).or_insert_with(|| TopicInfo {
-                topic: c.topic.clone(),
-                type_name: c.type_name.clone(),
-                count: 0,
-                rate_hz: None,
-                role: Self::role(data),
-                encoding: data.encoding.clone(),
-                width: data.size.map(|s| s.0),
-                height: data.size.map(|s| s.1),
-                frame_id: data.first_header.as_ref().map(|h| h.frame_id.clone()),
-            });
-            info.count += data.count;
-            if data.count > 0 {
-                let span = spans.entry(c.topic.clone()).or_insert((u64::MAX, 0));
-                *span = (span.0.min(data.first_log_ns), span.1.max(data.last_log_ns));
-            }
-        }
-        for (topic, (first, last)) in spans {
-            if let Some(info) = by_topic.get_mut(&topic)
-                && info.count > 1
-                && last > first
-            {
-                info.rate_hz = Some((info.count - 1) as f64 / ((last - first) as f64 / 1e9));
-            }
-        }
-        by_topic.into_values().collect()
+    pub fn topics(&self) -> &[TopicInfo] {
+        &self.topics
+    }
+
+    fn topic(&self, name: &str) -> Option<&TopicInfo> {
+        self.topics.iter().find(|t| t.topic == name)
+    }
+
+    /// The `frame_id` of a topic's first message (empty when it names none).
+    fn frame_of(&self, topic: &str) -> String {
+        self.topic(topic).and_then(|t| t.frame_id.clone()).unwrap_or_default()
     }
 
     /// The channels of a topic (one per file that has it).
@@ -226,15 +248,14 @@ impl ScannedBag {
     }
 
     fn topics_with(&self, role: Role) -> Vec<String> {
-        self.topics().into_iter().filter(|t| t.role == Some(role)).map(|t| t.topic).collect()
+        self.topics.iter().filter(|t| t.role == Some(role)).map(|t| t.topic.clone()).collect()
     }
 
     fn describe(&self, topics: &[String]) -> String {
-        let infos = self.topics();
         let words: Vec<String> = topics
             .iter()
             .map(|t| {
-                let info = infos.iter().find(|i| &i.topic == t);
+                let info = self.topic(t);
                 let enc = info.and_then(|i| i.encoding.clone()).map(|e| format!(", {e}")).unwrap_or_default();
                 format!("{t} ({}{enc})", info.map_or("?", |i| i.type_name.as_str()))
             })
@@ -244,8 +265,8 @@ impl ScannedBag {
 
     fn unreadable(&self) -> String {
         let odd: Vec<String> = self
-            .topics()
-            .into_iter()
+            .topics
+            .iter()
             .filter(|t| t.role.is_none())
             .map(|t| {
                 format!(
@@ -276,7 +297,7 @@ impl ScannedBag {
             if candidates.iter().any(|c| c == topic) {
                 return Ok(topic.to_owned());
             }
-            let exists = self.topics().into_iter().find(|t| t.topic == topic);
+            let exists = self.topic(topic);
             return Err(RosError::Content(match exists {
                 Some(t) => format!(
                     "{flag_name} {topic} carries {}, not {what}; {what} topics: {}",
@@ -331,31 +352,15 @@ impl ScannedBag {
         let mut warnings = self.warnings.clone();
         let color_topic =
             self.choose(Role::Color, options.color_topic.as_deref(), "colour", "--color-topic", |c| {
-                // The same images raw and compressed: the raw ones.
-                let bases: std::collections::BTreeSet<&str> = c.iter().map(|t| base_topic(t)).collect();
-                if bases.len() == 1 {
-                    c.iter().filter(|t| base_topic(t) == t.as_str()).cloned().collect()
-                } else {
-                    c.to_vec()
-                }
+                raw_of_one(c).unwrap_or_else(|| c.to_vec())
             })?;
-        let color_frame = self
-            .first(&color_topic, |d| d.first_header.as_ref().map(|h| h.frame_id.clone()))
-            .unwrap_or_default();
+        let color_frame = self.frame_of(&color_topic);
         let depth_topic =
             self.choose(Role::Depth, options.depth_topic.as_deref(), "depth", "--depth-topic", |c| {
-                let bases: std::collections::BTreeSet<&str> = c.iter().map(|t| base_topic(t)).collect();
-                if bases.len() == 1 {
-                    return c.iter().filter(|t| base_topic(t) == t.as_str()).cloned().collect();
-                }
-                // Depth registered to the colour camera (`aligned_depth_to_color`) over the raw sensor's.
-                c.iter()
-                    .filter(|t| {
-                        self.first(t, |d| d.first_header.as_ref().map(|h| h.frame_id == color_frame))
-                            .unwrap_or(false)
-                    })
-                    .cloned()
-                    .collect()
+                // Else depth registered to the colour camera (`aligned_depth_to_color`) over the sensor's.
+                raw_of_one(c).unwrap_or_else(|| {
+                    c.iter().filter(|t| self.frame_of(t) == color_frame).cloned().collect()
+                })
             })?;
         let depth_kind = self.first(&depth_topic, |d| d.kind).unwrap_or(MessageKind::Image);
         let color_kind = self.first(&color_topic, |d| d.kind).unwrap_or(MessageKind::Image);
@@ -442,9 +447,7 @@ impl ScannedBag {
         let unmatched_depth = depths.len() - pairs.len();
 
         // Poses.
-        let depth_frame = self
-            .first(&depth_topic, |d| d.first_header.as_ref().map(|h| h.frame_id.clone()))
-            .unwrap_or_default();
+        let depth_frame = self.frame_of(&depth_topic);
         let camera_frame = options.camera_frame.clone().unwrap_or(depth_frame.clone());
         if options.camera_frame.is_none() && !color_frame.is_empty() && color_frame != depth_frame {
             warnings.push(format!(

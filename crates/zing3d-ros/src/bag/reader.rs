@@ -9,7 +9,7 @@ use crate::error::{Result, RosError};
 use crate::image::{
     ColorPixels, DepthPixels, color_from_image, color_of_compressed, depth_from_compressed, depth_from_image,
 };
-use crate::msgs::{self, MessageKind};
+use crate::msgs::{self, CompressedImage, Image, MessageKind};
 
 /// Reads frames' images from the bag's files.
 #[derive(Debug)]
@@ -42,24 +42,10 @@ impl<R: Read + Seek> BagReader<R> {
     /// # Errors
     /// When the message cannot be read or does not decode.
     pub fn color(&self, bag: &BagFrames, frame: &BagFrame, max_side_px: u32) -> Result<ColorPixels> {
-        let payload = self.payload(frame.color)?;
-        let err = |message: String| {
-            RosError::Frame(format!(
-                "colour on {} at {:.3} s: {message}",
-                bag.color_topic,
-                frame.color_stamp_ns as f64 / 1e9
-            ))
-        };
-        match bag.color_kind {
-            MessageKind::CompressedImage => {
-                color_of_compressed(&msgs::decode_compressed_image(&payload).map_err(err)?).map_err(err)
-            }
-            _ => {
-                let img = msgs::decode_image(&payload).map_err(err)?;
-                within(img.width, img.height, max_side_px).map_err(err)?;
-                Ok(ColorPixels::Rgb(color_from_image(&img).map_err(err)?))
-            }
-        }
+        let what = ("colour", bag.color_topic.as_str(), frame.color_stamp_ns);
+        self.image(frame.color, bag.color_kind, what, max_side_px, color_of_compressed, |img| {
+            color_from_image(img).map(ColorPixels::Rgb)
+        })
     }
 
     /// A frame's depth: metres, or the PNG to decode; a raw image larger than `max_side_px` a side is
@@ -68,24 +54,37 @@ impl<R: Read + Seek> BagReader<R> {
     /// # Errors
     /// When the message cannot be read or does not decode.
     pub fn depth(&self, bag: &BagFrames, frame: &BagFrame, max_side_px: u32) -> Result<DepthPixels> {
-        let payload = self.payload(frame.depth)?;
-        let err = |message: String| {
-            RosError::Frame(format!(
-                "depth on {} at {:.3} s: {message}",
-                bag.depth_topic,
-                frame.stamp_ns as f64 / 1e9
-            ))
-        };
-        match bag.depth_kind {
+        let what = ("depth", bag.depth_topic.as_str(), frame.stamp_ns);
+        self.image(frame.depth, bag.depth_kind, what, max_side_px, depth_from_compressed, |img| {
+            depth_from_image(img).map(DepthPixels::Metres)
+        })
+    }
+
+    /// An image message decoded by `compressed` or (raw, once its size is checked) by `raw`; errors
+    /// name `what`: (the image's kind, its topic, its stamp).
+    fn image<T>(
+        &self,
+        msg: Msg,
+        kind: MessageKind,
+        what: (&str, &str, i64),
+        max_side_px: u32,
+        compressed: impl Fn(&CompressedImage<'_>) -> std::result::Result<T, String>,
+        raw: impl Fn(&Image<'_>) -> std::result::Result<T, String>,
+    ) -> Result<T> {
+        let payload = self.payload(msg)?;
+        let decoded = match kind {
             MessageKind::CompressedImage => {
-                depth_from_compressed(&msgs::decode_compressed_image(&payload).map_err(err)?).map_err(err)
+                msgs::decode_compressed_image(&payload).and_then(|img| compressed(&img))
             }
-            _ => {
-                let img = msgs::decode_image(&payload).map_err(err)?;
-                within(img.width, img.height, max_side_px).map_err(err)?;
-                Ok(DepthPixels::Metres(depth_from_image(&img).map_err(err)?))
-            }
-        }
+            _ => msgs::decode_image(&payload).and_then(|img| {
+                within(img.width, img.height, max_side_px)?;
+                raw(&img)
+            }),
+        };
+        let (image, topic, stamp_ns) = what;
+        decoded.map_err(|m| {
+            RosError::Frame(format!("{image} on {topic} at {:.3} s: {m}", stamp_ns as f64 / 1e9))
+        })
     }
 }
 

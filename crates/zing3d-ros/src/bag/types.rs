@@ -144,6 +144,8 @@ pub(super) struct ChannelData {
 pub struct ScannedBag {
     /// Per file and channel id.
     pub(super) channels: BTreeMap<(usize, u16), ChannelData>,
+    /// The topics, listed once after the scan.
+    pub(super) topics: Vec<TopicInfo>,
     pub(super) tf: TfBuffer,
     /// Container warnings (a cut, damaged chunks).
     pub warnings: Vec<String>,
