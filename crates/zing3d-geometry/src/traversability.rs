@@ -16,3 +16,68 @@ pub struct Traversability {
     /// `(i, j)` -> free (`true`) or obstacle (`false`); unknown cells are absent.
     pub cells: BTreeMap<(i32, i32), bool>,
 }
+
+/// Squared Euclidean distances, in cells, from every cell of a `width x height` grid to the nearest
+/// cell where `site` holds (infinite where there is none): the two-pass exact transform of
+/// Felzenszwalb and Huttenlocher (2012), linear in the cells.
+pub fn squared_distance_transform(width: usize, height: usize, site: impl Fn(usize) -> bool) -> Vec<f64> {
+    let mut d: Vec<f64> = (0..width * height).map(|i| if site(i) { 0.0 } else { f64::INFINITY }).collect();
+    let mut line = Vec::new();
+    let mut out = Vec::new();
+    for x in 0..width {
+        line.clear();
+        line.extend((0..height).map(|y| d[y * width + x]));
+        lower_envelope(&line, &mut out);
+        for y in 0..height {
+            d[y * width + x] = out[y];
+        }
+    }
+    for y in 0..height {
+        line.clear();
+        line.extend_from_slice(&d[y * width..(y + 1) * width]);
+        lower_envelope(&line, &mut out);
+        d[y * width..(y + 1) * width].copy_from_slice(&out);
+    }
+    d
+}
+
+/// One dimension of [`squared_distance_transform`]: `out[q] = min_p (q - p)^2 + f[p]`.
+fn lower_envelope(f: &[f64], out: &mut Vec<f64>) {
+    let n = f.len();
+    out.clear();
+    out.resize(n, f64::INFINITY);
+    // Parabolas of the finite samples, and where each starts to be the lowest.
+    let mut v: Vec<usize> = Vec::with_capacity(n);
+    let mut z: Vec<f64> = Vec::with_capacity(n + 1);
+    for q in (0..n).filter(|&q| f[q].is_finite()) {
+        let fq = f[q] + (q * q) as f64;
+        loop {
+            let Some(&p) = v.last() else {
+                v.push(q);
+                z.push(f64::NEG_INFINITY);
+                break;
+            };
+            let s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+            if s <= *z.last().unwrap_or(&f64::NEG_INFINITY) {
+                v.pop();
+                z.pop();
+            } else {
+                v.push(q);
+                z.push(s);
+                break;
+            }
+        }
+    }
+    if v.is_empty() {
+        return;
+    }
+    let mut k = 0;
+    for (q, o) in out.iter_mut().enumerate() {
+        while k + 1 < v.len() && z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let p = v[k];
+        let dq = q as f64 - p as f64;
+        *o = dq * dq + f[p];
+    }
+}

@@ -17,7 +17,7 @@ use crate::graph::{GraphParts, SceneGraph};
 use crate::ids::{ObjectId, RoomId};
 use crate::object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
 use crate::relation::{CheckStatus, PredicateSupport, Relation};
-use crate::room::{BuildingNode, RoomNode};
+use crate::room::{BuildingNode, Doorway, RoomNode, RoomRegion};
 
 /// The `format` field of a scene-graph file.
 pub const FORMAT_NAME: &str = "zing3d-scene-graph";
@@ -158,8 +158,22 @@ struct FileRoom {
     instance: Option<u32>,
     name: String,
     extent: Option<FileAabb>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    region: Option<FileRegion>,
     #[serde(default)]
     objects: Vec<ObjectId>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct FileRegion {
+    polygon: Vec<[F64; 3]>,
+    area_m2: F64,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct FileDoorway {
+    position: [F64; 3],
+    width_m: F64,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -218,6 +232,8 @@ struct FileRoomEdge {
     source: RoomId,
     target: RoomId,
     traversals: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    doorway: Option<FileDoorway>,
 }
 
 fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
@@ -231,6 +247,10 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
             instance: r.instance,
             name: r.name(),
             extent: r.extent.as_ref().map(FileAabb::from),
+            region: r.region.as_ref().map(|reg| FileRegion {
+                polygon: reg.polygon_in_world.iter().map(xyz).collect(),
+                area_m2: F64(reg.area_m2),
+            }),
             objects: g.room_objects(id).collect(),
         })
         .collect();
@@ -288,7 +308,14 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
         .collect();
     let room_edges = g
         .room_adjacencies()
-        .map(|((source, target), traversals)| FileRoomEdge { source, target, traversals })
+        .map(|((source, target), traversals)| FileRoomEdge {
+            source,
+            target,
+            traversals,
+            doorway: g
+                .doorway(source, target)
+                .map(|d| FileDoorway { position: xyz(&d.position_in_world), width_m: F64(d.width_m) }),
+        })
         .collect();
     FileV1 {
         format: FORMAT_NAME.to_owned(),
@@ -348,6 +375,10 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
             room_type: r.room_type,
             instance: r.instance,
             extent: r.extent.as_ref().map(Aabb::from),
+            region: match r.region {
+                Some(reg) => Some(region_from_file(&reg).map_err(|m| invalid(format!("room {}: {m}", r.id.0)))?),
+                None => None,
+            },
         };
         if rooms.insert(r.id, room).is_some() {
             return Err(invalid(format!("duplicate room id {}", r.id.0)));
@@ -446,6 +477,7 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         }
     }
     let mut room_adjacency = BTreeMap::new();
+    let mut doorways = BTreeMap::new();
     for e in f.room_edges {
         for id in [e.source, e.target] {
             if !rooms.contains_key(&id) {
@@ -459,6 +491,16 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         if room_adjacency.insert(key, e.traversals).is_some() {
             return Err(invalid(format!("duplicate room edge {} - {}", key.0.0, key.1.0)));
         }
+        if let Some(d) = e.doorway {
+            let position_in_world = point(&d.position);
+            if !position_in_world.iter().all(|v| v.is_finite()) || !(d.width_m.0.is_finite() && d.width_m.0 > 0.0) {
+                return Err(invalid(format!(
+                    "room edge {} - {}: doorway needs a finite position and a positive width",
+                    key.0.0, key.1.0
+                )));
+            }
+            doorways.insert(key, Doorway { position_in_world, width_m: d.width_m.0 });
+        }
     }
     check_next_id("object", objects.keys().next_back().map(|id| id.0), f.next_object_id)?;
     check_next_id("room", rooms.keys().next_back().map(|id| id.0), f.next_room_id)?;
@@ -471,7 +513,20 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         objects,
         relations,
         room_adjacency,
+        doorways,
     }))
+}
+
+/// A room's region from its file form: at least three finite outline points and a finite area.
+fn region_from_file(r: &FileRegion) -> std::result::Result<RoomRegion, String> {
+    let polygon_in_world: Vec<Point3<f64>> = r.polygon.iter().map(point).collect();
+    if polygon_in_world.len() < 3 || !polygon_in_world.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+        return Err("a region needs at least three finite outline points".into());
+    }
+    if !(r.area_m2.0.is_finite() && r.area_m2.0 >= 0.0) {
+        return Err(format!("region area {} is not a finite non-negative number", r.area_m2.0));
+    }
+    Ok(RoomRegion { polygon_in_world, area_m2: r.area_m2.0 })
 }
 
 /// Checks that a file's `next_<layer>_id` is above its largest `<layer>` id, so that no id is handed out

@@ -80,5 +80,5 @@ pub use ids::{Layer, NodeId, ObjectId, RoomId};
 pub use json::{FORMAT_NAME, FORMAT_VERSION, SaveOptions};
 pub use object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
 pub use relation::{CheckStatus, PredicateSupport, Relation};
-pub use room::{BuildingNode, RoomNode};
+pub use room::{BuildingNode, Doorway, RoomNode, RoomRegion};
 pub use spatial::{MAX_CELLS_PER_OBJECT, boxes_overlap};

@@ -1,6 +1,7 @@
 //! Room and building nodes.
 
 use zing3d_geometry::Aabb;
+use zing3d_geometry::nalgebra::Point3;
 
 /// A room node. Its member objects are not stored here: they are derived from the objects' rooms (see
 /// [`crate::SceneGraph::room_objects`]).
@@ -12,12 +13,34 @@ pub struct RoomNode {
     pub instance: Option<u32>,
     /// Spatial extent in the world, metres, when known (see [`crate::SceneGraph::fit_room_extent`]).
     pub extent: Option<Aabb>,
+    /// The room's region of floor, when the rooms come from the map's free space (the mapping
+    /// engine's room segmentation); `None` for a room known only from the VLM's room types.
+    pub region: Option<RoomRegion>,
+}
+
+/// A room's region of floor: an outline on the floor plane and its area.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoomRegion {
+    /// The outline, world frame, metres, at floor height, counter-clockwise seen from above (no
+    /// repeated first point); the floor the robot can reach in the room and what stands on it.
+    pub polygon_in_world: Vec<Point3<f64>>,
+    /// Floor area of the region, square metres (its cells, not the outline's simplified area).
+    pub area_m2: f64,
+}
+
+/// A doorway between two rooms: the narrow passage of free floor the room segmentation split them at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Doorway {
+    /// The middle of the passage, world frame, metres, at floor height.
+    pub position_in_world: Point3<f64>,
+    /// Width of the passage, metres.
+    pub width_m: f64,
 }
 
 impl RoomNode {
     /// A room of the given type with no instance number and no extent.
     pub fn new(room_type: &str) -> Self {
-        Self { room_type: room_type.to_owned(), instance: None, extent: None }
+        Self { room_type: room_type.to_owned(), instance: None, extent: None, region: None }
     }
 
     /// Sets the instance number (builder style).

@@ -171,7 +171,7 @@ impl OccupancyMap {
         let mut out = self.clone();
         // Squared distances (cells) to the nearest occupied cell, by the exact Euclidean distance
         // transform: linear in the cells whatever the radius (a window per cell would not be).
-        let d2 = squared_distances(self.width, self.height, |i| self.cells[i] == Cell::Occupied);
+        let d2 = zing3d_geometry::squared_distance_transform(self.width, self.height, |i| self.cells[i] == Cell::Occupied);
         let limit = (radius_m / self.resolution_m).powi(2);
         for (i, c) in out.cells.iter_mut().enumerate() {
             if *c == Cell::Free && d2[i] <= limit {
@@ -449,70 +449,6 @@ pub const MAX_RESOLUTION_M: f64 = 100.0;
 /// Map coordinates (origin, floor height) beyond this are refused, metres.
 pub const MAX_COORDINATE_M: f64 = 1.0e6;
 
-/// Squared Euclidean distances, in cells, from every cell of a `width x height` grid to the nearest
-/// cell where `site` holds (infinite where there is none): the two-pass exact transform of
-/// Felzenszwalb and Huttenlocher (2012), linear in the cells.
-fn squared_distances(width: usize, height: usize, site: impl Fn(usize) -> bool) -> Vec<f64> {
-    let mut d: Vec<f64> = (0..width * height).map(|i| if site(i) { 0.0 } else { f64::INFINITY }).collect();
-    let mut line = Vec::new();
-    let mut out = Vec::new();
-    for x in 0..width {
-        line.clear();
-        line.extend((0..height).map(|y| d[y * width + x]));
-        lower_envelope(&line, &mut out);
-        for y in 0..height {
-            d[y * width + x] = out[y];
-        }
-    }
-    for y in 0..height {
-        line.clear();
-        line.extend_from_slice(&d[y * width..(y + 1) * width]);
-        lower_envelope(&line, &mut out);
-        d[y * width..(y + 1) * width].copy_from_slice(&out);
-    }
-    d
-}
-
-/// One dimension of [`squared_distances`]: `out[q] = min_p (q - p)^2 + f[p]`.
-fn lower_envelope(f: &[f64], out: &mut Vec<f64>) {
-    let n = f.len();
-    out.clear();
-    out.resize(n, f64::INFINITY);
-    // Parabolas of the finite samples, and where each starts to be the lowest.
-    let mut v: Vec<usize> = Vec::with_capacity(n);
-    let mut z: Vec<f64> = Vec::with_capacity(n + 1);
-    for q in (0..n).filter(|&q| f[q].is_finite()) {
-        let fq = f[q] + (q * q) as f64;
-        loop {
-            let Some(&p) = v.last() else {
-                v.push(q);
-                z.push(f64::NEG_INFINITY);
-                break;
-            };
-            let s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
-            if s <= *z.last().unwrap_or(&f64::NEG_INFINITY) {
-                v.pop();
-                z.pop();
-            } else {
-                v.push(q);
-                z.push(s);
-                break;
-            }
-        }
-    }
-    if v.is_empty() {
-        return;
-    }
-    let mut k = 0;
-    for (q, o) in out.iter_mut().enumerate() {
-        while k + 1 < v.len() && z[k + 1] < q as f64 {
-            k += 1;
-        }
-        let p = v[k];
-        let dq = q as f64 - p as f64;
-        *o = dq * dq + f[p];
-    }
-}
 
 /// Width, height and pixels of an 8-bit binary PGM (comments allowed in the header).
 fn parse_pgm(bytes: &[u8]) -> std::result::Result<(usize, usize, &[u8]), String> {

@@ -10,7 +10,7 @@ use crate::error::{GraphError, Result};
 use crate::ids::{ObjectId, RoomId};
 use crate::object::{ObjectGeometry, ObjectNode};
 use crate::relation::Relation;
-use crate::room::{BuildingNode, RoomNode};
+use crate::room::{BuildingNode, Doorway, RoomNode};
 use crate::spatial::SpatialIndex;
 
 mod relations;
@@ -30,6 +30,8 @@ pub struct SceneGraph {
     neighbors: BTreeMap<ObjectId, BTreeSet<ObjectId>>,
     room_members: BTreeMap<RoomId, BTreeSet<ObjectId>>,
     room_adjacency: BTreeMap<(RoomId, RoomId), u32>,
+    /// The doorway of a room adjacency, keyed as the adjacency is.
+    doorways: BTreeMap<(RoomId, RoomId), Doorway>,
     next_object: u32,
     next_room: u32,
     index: SpatialIndex,
@@ -60,6 +62,7 @@ impl SceneGraph {
             neighbors: BTreeMap::new(),
             room_members: BTreeMap::new(),
             room_adjacency: BTreeMap::new(),
+            doorways: BTreeMap::new(),
             next_object: 0,
             next_room: 0,
             index,
@@ -354,6 +357,7 @@ impl SceneGraph {
             g.insert_relation_unchecked(key, r);
         }
         g.room_adjacency = parts.room_adjacency;
+        g.doorways = parts.doorways;
         g.changes = GraphChanges::default();
         g
     }
@@ -376,6 +380,7 @@ pub(crate) struct GraphParts {
     pub objects: BTreeMap<ObjectId, ObjectNode>,
     pub relations: BTreeMap<(ObjectId, ObjectId), Relation>,
     pub room_adjacency: BTreeMap<(RoomId, RoomId), u32>,
+    pub doorways: BTreeMap<(RoomId, RoomId), Doorway>,
 }
 
 #[cfg(test)]

@@ -4,7 +4,7 @@ use zing3d_geometry::Aabb;
 
 use crate::error::{GraphError, Result};
 use crate::ids::{ObjectId, RoomId};
-use crate::room::RoomNode;
+use crate::room::{Doorway, RoomNode};
 
 use super::{SceneGraph, next_id};
 
@@ -77,6 +77,7 @@ impl SceneGraph {
             self.room_adjacency.keys().filter(|(a, b)| *a == id || *b == id).copied().collect();
         for k in keys {
             self.room_adjacency.remove(&k);
+            self.doorways.remove(&k);
             self.changes.room_edges.mark_removed(k);
         }
         self.changes.rooms.mark_removed(id);
@@ -103,6 +104,10 @@ impl SceneGraph {
             .collect();
         for (other, count) in moved {
             self.add_traversals(keep, other, count);
+            let door = self.doorways.get(&(gone.min(other), gone.max(other))).copied();
+            if let Some(d) = door {
+                self.doorways.entry((keep.min(other), keep.max(other))).or_insert(d);
+            }
         }
         let extent = self.rooms.get(&gone).and_then(|r| r.extent);
         if let Some(e) = extent
@@ -177,11 +182,45 @@ impl SceneGraph {
         self.room_adjacency.iter().map(|(&k, &c)| (k, c))
     }
 
-    /// Removes an adjacency, returning its traversal count.
+    /// Removes an adjacency (and its doorway), returning its traversal count.
     pub fn remove_room_adjacency(&mut self, a: RoomId, b: RoomId) -> Option<u32> {
         let key = (a.min(b), a.max(b));
         let c = self.room_adjacency.remove(&key)?;
+        self.doorways.remove(&key);
         self.changes.room_edges.mark_removed(key);
         Some(c)
+    }
+
+    /// Sets the adjacency of two known, distinct rooms exactly: its traversals and its doorway (rooms
+    /// adjacent through a doorway the robot never crossed have 0 traversals). The change is recorded
+    /// only when something differs.
+    pub fn set_room_edge(&mut self, a: RoomId, b: RoomId, traversals: u32, doorway: Option<Doorway>) -> Result<()> {
+        self.check_room_pair(a, b, "cannot be adjacent to itself")?;
+        let key = (a.min(b), a.max(b));
+        let before = (self.room_adjacency.get(&key).copied(), self.doorways.get(&key).copied());
+        if before == (Some(traversals), doorway) {
+            return Ok(());
+        }
+        self.room_adjacency.insert(key, traversals);
+        match doorway {
+            Some(d) => self.doorways.insert(key, d),
+            None => self.doorways.remove(&key),
+        };
+        if before.0.is_none() {
+            self.changes.room_edges.mark_added(key);
+        } else {
+            self.changes.room_edges.mark_updated(key);
+        }
+        Ok(())
+    }
+
+    /// The doorway between two rooms (in either order), if their adjacency has one.
+    pub fn doorway(&self, a: RoomId, b: RoomId) -> Option<&Doorway> {
+        self.doorways.get(&(a.min(b), a.max(b)))
+    }
+
+    /// Doorways as `((smaller id, larger id), doorway)`, in key order.
+    pub fn doorways(&self) -> impl Iterator<Item = ((RoomId, RoomId), &Doorway)> + '_ {
+        self.doorways.iter().map(|(&k, d)| (k, d))
     }
 }
