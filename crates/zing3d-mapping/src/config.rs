@@ -220,22 +220,60 @@ pub struct RoomConfig {
     /// Two rooms of one type are joined when at least this share of the smaller one's footprint lies
     /// in the other's (they have grown into each other); above 1, rooms are never joined.
     pub merge_overlap: f64,
+    /// Rooms from the map: once the structure model has a floor, the rooms are the regions of its
+    /// floor plan (free floor and what stands on it, parted by walls), split at doorways; the VLM's
+    /// room types only name them. Off, rooms come from the VLM's room types and camera positions alone.
+    pub from_map: bool,
+    /// A passage between two regions at most this wide is a doorway (they stay two rooms); wider, an
+    /// opening that joins them (an open-plan space stays one room), metres.
+    pub door_max_width_m: f64,
+    /// A passage is a doorway only when its half width is at most this share of the half width of the
+    /// narrower region's widest point (a corridor's own width is no doorway).
+    pub door_share: f64,
+    /// Regions whose widest points differ from the passage between them by less than this are one
+    /// region (the floor's ripples, not a constriction), metres.
+    pub ripple_m: f64,
+    /// A region smaller than this joins the neighbour it meets across the widest passage (a closet
+    /// behind a door stays part of its room; a patch of floor seen through a gap is no room), m^2.
+    pub min_room_area_m2: f64,
+    /// Holes in the floor plan up to this area (a pillar, a patch of floor never seen) are floor, m^2.
+    pub max_hole_m2: f64,
+    /// Weight of a frame's camera standing in a region, against 1 for an object in it, in the vote on
+    /// the region's room type.
+    pub camera_vote: f64,
 }
 
 impl Default for RoomConfig {
     fn default() -> Self {
-        Self { join_distance_m: 1.5, merge_overlap: 0.5 }
+        Self {
+            join_distance_m: 1.5,
+            merge_overlap: 0.5,
+            from_map: true,
+            door_max_width_m: 1.3,
+            door_share: 0.8,
+            ripple_m: 0.15,
+            min_room_area_m2: 2.5,
+            max_hole_m2: 0.25,
+            camera_vote: 0.1,
+        }
     }
 }
 
 impl RoomConfig {
-    /// Checks ranges: `join_distance_m >= 0`, `merge_overlap > 0` (above 1: never join), both finite.
+    /// Checks ranges: `join_distance_m >= 0`, `merge_overlap > 0` (above 1: never join),
+    /// `door_max_width_m > 0`, `door_share` in `[0, 1]`, the rest `>= 0`, all finite.
     ///
     /// # Errors
     /// The first value out of range, named by its path in the settings file.
     pub fn validate(&self) -> Result<(), String> {
         non_negative("rooms.join_distance_m", self.join_distance_m)?;
-        positive("rooms.merge_overlap", self.merge_overlap)
+        positive("rooms.merge_overlap", self.merge_overlap)?;
+        positive("rooms.door_max_width_m", self.door_max_width_m)?;
+        share("rooms.door_share", self.door_share)?;
+        non_negative("rooms.ripple_m", self.ripple_m)?;
+        non_negative("rooms.min_room_area_m2", self.min_room_area_m2)?;
+        non_negative("rooms.max_hole_m2", self.max_hole_m2)?;
+        non_negative("rooms.camera_vote", self.camera_vote)
     }
 }
 

@@ -55,6 +55,7 @@ pub use report::{
     AssociationRecord, CentroidEvidence, ChunkReport, EXPLAIN_MAX_CANDIDATES, MAPPER_STATE_FORMAT,
     MAPPER_STATE_VERSION, MapperState, ObjectPreview, Outcome, Stage, StageTimings,
 };
+pub use rooms::layout::{CameraVote, RoomVotes, UNKNOWN_ROOM_TYPE};
 pub use segments::SegmentConfig;
 pub use structure::{Structure, StructureConfig, StructureState};
 pub use zing3d_vocab::{HeadNounSimilarity, LabelSimilarity};

@@ -24,7 +24,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_geometry::{Frame, PointCloud, Pose, WorldUp};
 use zing3d_graph::{CheckStatus, ObjectId, SceneGraph};
-use zing3d_scene2d::{ChunkGraph, ChunkObject, PredicateKind, normalize_predicate};
+use zing3d_scene2d::{ChunkGraph, ChunkObject, PredicateKind, normalize_predicate, normalize_room_type};
 
 use crate::association::{Associator, Rule};
 use crate::config::{CentroidMethod, MappingConfig};
@@ -38,6 +38,7 @@ use crate::report::{
     ObjectPreview, Outcome, Stage, timed,
 };
 use crate::rooms::Rooms;
+use crate::rooms::layout::{CameraVote, Laid, ROOM_OBSTACLE_HEIGHT_M, ROOM_STEP_M, lay_out_rooms};
 use crate::segments::ChunkSegments;
 use crate::segments::votes::{Claim, Claims, vote};
 use crate::structure::Structure;
@@ -238,6 +239,13 @@ impl Mapper {
         Rooms { graph: &mut self.graph, config: &self.config.rooms }
     }
 
+    /// The rooms from the map: the structure model's floor plan cut into rooms at its doorways and
+    /// made the graph's room layer; `None` (the graph unchanged) while there is no floor plan.
+    fn lay_out_rooms(&mut self) -> Result<Option<Laid>> {
+        let Some(floor) = self.structure.room_floor(ROOM_STEP_M, ROOM_OBSTACLE_HEIGHT_M) else { return Ok(None) };
+        lay_out_rooms(&mut self.graph, &floor, self.structure.ceiling_m(), &self.state.room_votes, &self.config.rooms)
+    }
+
     /// Consumes the engine, returning the graph.
     pub fn into_graph(self) -> SceneGraph {
         self.graph
@@ -266,8 +274,18 @@ impl Mapper {
         let mut work = ChunkWork::default();
         let tm = &mut report.timings;
         let previous_room = self.state.last_room;
-        let chunk_room =
-            timed(&mut tm.rooms_s, || self.rooms().place_chunk(&chunk.room_type, frames, previous_room))?;
+        // Rooms from the map, once there is one: the chunk's room types are only votes.
+        let from_map = self.config.rooms.from_map && self.state.rooms_from_map;
+        let chunk_room = if from_map {
+            None
+        } else {
+            Some(timed(&mut tm.rooms_s, || self.rooms().place_chunk(&chunk.room_type, frames, previous_room))?)
+        };
+        let chunk_room_type = normalize_room_type(&chunk.room_type);
+        self.state.room_votes.cameras.extend(frames.iter().map(|f| CameraVote {
+            position: f.world_from_camera.translation.vector.into(),
+            room_type: chunk_room_type.clone(),
+        }));
         timed(&mut tm.structure_s, || self.structure.observe(frames));
         let objects: Vec<_> = chunk.objects.iter().map(|o| in_depth_pixels(o, frames)).collect();
         let segmented = (self.config.grounding == GroundingKind::Segments).then(|| {
@@ -330,9 +348,13 @@ impl Mapper {
             report.objects_lifted += 1;
             work.assigned.insert(object.id, id);
             work.touched.insert(id);
-            timed(&mut report.timings.rooms_s, || {
-                self.rooms().place_object(id, &object.room_type, &chunk.room_type, &chunk_room)
-            })?;
+            let own = if object.room_type.trim().is_empty() { &chunk.room_type } else { &object.room_type };
+            self.state.room_votes.vote_object(id, own);
+            if let Some(chunk_room) = &chunk_room {
+                timed(&mut report.timings.rooms_s, || {
+                    self.rooms().place_object(id, &object.room_type, &chunk.room_type, chunk_room)
+                })?;
+            }
         }
         report.relations_added =
             timed(&mut report.timings.relations_s, || self.relate(chunk, &mut work, &mut report.warnings))?;
@@ -345,15 +367,32 @@ impl Mapper {
         timed(&mut report.timings.relations_s, || {
             self.check_relations(&work.touched, &work.stated, &viewpoint, &up)
         })?;
-        let tidied = timed(&mut report.timings.rooms_s, || {
-            let mut rooms = self.rooms();
-            rooms.grow_with_objects(&work.touched);
-            rooms.tidy(&chunk_room, previous_room, &work.touched)
-        })?;
-        report.rooms_merged = tidied.merged;
-        report.rooms_dropped = tidied.dropped;
+        if let Some(chunk_room) = &chunk_room {
+            let tidied = timed(&mut report.timings.rooms_s, || {
+                let mut rooms = self.rooms();
+                rooms.grow_with_objects(&work.touched);
+                rooms.tidy(chunk_room, previous_room, &work.touched)
+            })?;
+            report.rooms_merged = tidied.merged;
+            report.rooms_dropped = tidied.dropped;
+            self.state.last_room = Some(tidied.chunk_room);
+        }
+        if self.config.rooms.from_map {
+            let laid = timed(&mut report.timings.rooms_s, || self.lay_out_rooms())?;
+            match laid {
+                Some(laid) => {
+                    self.state.rooms_from_map = true;
+                    report.room_regions = laid.rooms;
+                    report.doorways = laid.doorways;
+                    report.rooms_dropped += laid.removed;
+                }
+                None if from_map => report.warnings.push(format!(
+                    "chunk {ci}: the floor plan gave no room region; this chunk's new objects hang under no room"
+                )),
+                None => {}
+            }
+        }
         report.assignments = work.assigned.iter().map(|(k, v)| (*k, v.0)).collect();
-        self.state.last_room = Some(tidied.chunk_room);
         self.state.chunks_done.insert(ci);
         self.state.structure = self.structure.state();
         Ok(report)
@@ -592,6 +631,7 @@ impl Mapper {
             let Some(other) = found else { continue };
             let (keep, gone) = if other < id { (other, id) } else { (id, other) };
             self.graph.merge_objects(keep, gone)?;
+            self.state.room_votes.merge_objects(keep, gone);
             let (evidence, uncertainty) = self.state.forget(gone);
             if let Some(e) = evidence {
                 self.state.centroid_evidence.entry(keep).or_default().add(&e);

@@ -14,6 +14,7 @@ use zing3d_graph::{ObjectId, RoomId};
 use crate::MappingConfig;
 use crate::association::{Evidence, ObjectUncertainty, Rule};
 use crate::grounding::Grounding;
+use crate::rooms::layout::RoomVotes;
 use crate::structure::StructureState;
 
 /// The format name of a saved [`MapperState`].
@@ -44,6 +45,12 @@ pub struct MapperState {
     /// Per object seen by one chunk only: later chunks that showed it without confirming it.
     #[serde(default)]
     pub unconfirmed: BTreeMap<ObjectId, u32>,
+    /// The votes on room types (objects' and cameras'), for the rooms from the map.
+    #[serde(default)]
+    pub room_votes: RoomVotes,
+    /// Whether the rooms are the floor plan's regions (from the first chunk that had a floor plan).
+    #[serde(default)]
+    pub rooms_from_map: bool,
 }
 
 /// Evidence for an object's centroid: each chunk that saw it contributes its own robust centroid
@@ -80,6 +87,7 @@ impl MapperState {
     /// uncertainty, for the object it went into.
     pub(crate) fn forget(&mut self, id: ObjectId) -> (Option<CentroidEvidence>, Option<ObjectUncertainty>) {
         self.unconfirmed.remove(&id);
+        self.room_votes.objects.remove(&id);
         (self.centroid_evidence.remove(&id), self.uncertainty.remove(&id))
     }
 }
@@ -95,6 +103,8 @@ impl Default for MapperState {
             uncertainty: BTreeMap::new(),
             structure: StructureState::default(),
             unconfirmed: BTreeMap::new(),
+            room_votes: RoomVotes::default(),
+            rooms_from_map: false,
         }
     }
 }
@@ -384,6 +394,13 @@ pub struct ChunkReport {
     /// Rooms dropped because nothing was left in them (see `docs/mapping.md`).
     #[serde(default)]
     pub rooms_dropped: usize,
+    /// Rooms from the map: the floor plan's regions after the chunk (0 while the rooms come from the
+    /// VLM's room types).
+    #[serde(default)]
+    pub room_regions: usize,
+    /// Doorways between the floor plan's regions after the chunk.
+    #[serde(default)]
+    pub doorways: usize,
     /// Relations added (support increments).
     pub relations_added: usize,
     /// Chunk object id -> graph object id.

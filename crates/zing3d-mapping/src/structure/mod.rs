@@ -475,6 +475,29 @@ impl Structure {
         })
     }
 
+    /// The floor plan for the room segmentation, on the cells of [`Self::traversability`]: `true` for
+    /// a room's floor (free floor, or floor under what stands on it: furniture parts no rooms),
+    /// `false` for a wall (a wall column or a cell on a wall line). Cells never seen are absent. `None`
+    /// before a floor was seen.
+    pub fn room_floor(&self, step_m: f64, robot_height_m: f64) -> Option<Traversability> {
+        let mut plan = self.traversability(step_m, robot_height_m)?;
+        let floor = plan.floor_m;
+        let half = self.config.cell_m / 2.0;
+        for (key, cell) in &mut plan.cells {
+            let centre = Vector3::new(
+                (f64::from(key.0) + 0.5) * self.config.cell_m,
+                (f64::from(key.1) + 0.5) * self.config.cell_m,
+                floor + 1.0,
+            );
+            let on_line = self.state.wall_lines.iter().any(|l| l.holds([centre.x, centre.y], half, half));
+            *cell = !(self.state.walls.contains(key) || on_line);
+        }
+        for key in &self.state.walls {
+            plan.cells.insert(*key, false);
+        }
+        Some(plan)
+    }
+
     /// Indices of an object cloud's points that lie on the surface it rests on, to drop: the lowest
     /// height slab that holds [`StructureConfig::support_min_share`] of the points, when at least
     /// [`StructureConfig::support_above_share`] stand above it, spanning much less than the slab. A mug's box holds the table top around it; a chair's seat or a sofa's seat is not such a

@@ -1,6 +1,11 @@
 //! The room layer: which room a chunk and each of its objects hang under, how rooms grow, join and
 //! are tidied. Every room rule of the engine is here (docs/mapping.md, step 1).
 //!
+//! Once the structure model has a floor (and `rooms.from_map` is on, the default), the rooms are the
+//! regions of the floor plan ([`regions`]: the segmentation, [`layout`]: regions made rooms, with
+//! doorways and votes on their types). Before that, and with it off, the rules below make rooms
+//! from the VLM's room types and the camera positions:
+//!
 //! - **Placing a chunk**: the chunk's room type names the room; a chunk joins the room of that type
 //!   whose extent lies within `rooms.join_distance_m` of its mean camera position, or founds a new one.
 //!   Consecutive chunks in different rooms make the rooms adjacent (a traversal).
@@ -12,6 +17,9 @@
 //!   never stood in are dropped; instance numbers are made consecutive again.
 
 use std::collections::BTreeSet;
+
+pub(crate) mod layout;
+pub(crate) mod regions;
 
 use zing3d_geometry::nalgebra::{Point3, Vector3};
 use zing3d_geometry::{Aabb, Frame, GravityBox, WorldUp};

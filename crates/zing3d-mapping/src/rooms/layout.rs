@@ -1,0 +1,394 @@
+//! Rooms from the map: the regions of the room segmentation ([`super::regions`]) made the graph's
+//! room layer (docs/mapping.md, "Rooms from the map").
+//!
+//! - **A room per region.** Each region of the floor plan is a room with its outline, area and
+//!   extent (the outline from the floor up to the ceiling, or 2.5 m).
+//! - **Ids survive growth.** A region keeps the id of the room that held most of its cells before
+//!   (its old outline, or for a room known only from the VLM, its extent), when that is at least
+//!   [`KEEP_ID_SHARE`] of the region; each old room goes to one region at most. Old rooms no region
+//!   kept are removed.
+//! - **Objects** hang under the region that holds most of their footprint's floor cells, or, over no
+//!   floor cell (a picture on a wall), the region nearest their centroid.
+//! - **Room types** are the votes of the objects in a region (each object's room types from the VLM,
+//!   one vote in all per object) and of the cameras that stood in it ([`RoomConfig::camera_vote`]
+//!   per frame); a region without votes is `unknown`.
+//! - **Adjacency** is the doorways: two rooms are adjacent where the segmentation found a doorway
+//!   between them, with the traversals the cameras made from one to the other.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
+use zing3d_geometry::{Aabb, Traversability};
+use zing3d_graph::{Doorway, ObjectId, RoomId, RoomNode, RoomRegion, SceneGraph};
+use zing3d_scene2d::normalize_room_type;
+
+use super::regions::{FloorPlan, Segmentation, nearest_labels, outline, segment};
+use crate::config::RoomConfig;
+use crate::error::Result;
+
+/// A region keeps an old room's id when at least this share of its cells lay in that room.
+pub const KEEP_ID_SHARE: f64 = 0.25;
+/// The largest floor plan segmented, cells (a 300 m x 300 m floor at 0.1 m).
+const MAX_PLAN_CELLS: usize = 9_000_000;
+/// Height of a room's extent when no ceiling was seen, metres.
+const DEFAULT_ROOM_HEIGHT_M: f64 = 2.5;
+/// An object's footprint is read on at most this many cells per side (a coarser step beyond).
+const MAX_FOOTPRINT_SIDE_CELLS: i64 = 64;
+/// Outlines are simplified to within this many cells.
+const OUTLINE_TOLERANCE_CELLS: f64 = 1.0;
+/// The floor plan's cells are those the structure model saw floor in or something standing on the
+/// floor between this height above it ...
+pub(crate) const ROOM_STEP_M: f64 = 0.1;
+/// ... and this one, metres: a wardrobe's cells are floor of its room.
+pub(crate) const ROOM_OBSTACLE_HEIGHT_M: f64 = 2.0;
+/// The room type of a region nobody voted on.
+pub const UNKNOWN_ROOM_TYPE: &str = "unknown";
+
+/// The evidence the room types are voted from, kept across chunks (in the engine's checkpoint).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RoomVotes {
+    /// Per object, the room types the VLM gave it (the chunk's, or its own), with their counts.
+    pub objects: BTreeMap<ObjectId, BTreeMap<String, f64>>,
+    /// Per frame, in order: where the camera stood (world frame) and the chunk's room type.
+    pub cameras: Vec<CameraVote>,
+}
+
+/// A frame's camera position and its chunk's room type.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraVote {
+    /// Camera centre, world frame, metres.
+    pub position: [f64; 3],
+    /// The chunk's room type, normalised.
+    pub room_type: String,
+}
+
+impl RoomVotes {
+    /// One vote of `room_type` for an object (an empty type is no vote).
+    pub(crate) fn vote_object(&mut self, id: ObjectId, room_type: &str) {
+        let t = normalize_room_type(room_type);
+        if !t.is_empty() {
+            *self.objects.entry(id).or_default().entry(t).or_default() += 1.0;
+        }
+    }
+
+    /// Moves the votes of `gone` to `keep` (merged objects).
+    pub(crate) fn merge_objects(&mut self, keep: ObjectId, gone: ObjectId) {
+        if let Some(v) = self.objects.remove(&gone) {
+            let k = self.objects.entry(keep).or_default();
+            for (t, c) in v {
+                *k.entry(t).or_default() += c;
+            }
+        }
+    }
+}
+
+/// What laying out the rooms did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct Laid {
+    /// Rooms after.
+    pub rooms: usize,
+    /// Doorways after.
+    pub doorways: usize,
+    /// Rooms new this time.
+    pub added: usize,
+    /// Rooms removed (no region kept them).
+    pub removed: usize,
+}
+
+/// The floor plan's frame: cells to world points.
+struct PlanFrame {
+    world_from_gravity: Rotation3<f64>,
+    gravity_from_world: Rotation3<f64>,
+    floor_m: f64,
+    cell_m: f64,
+}
+
+impl PlanFrame {
+    /// A gravity-frame horizontal point at floor height, in the world.
+    fn world(&self, x: f64, y: f64) -> Point3<f64> {
+        Point3::from(self.world_from_gravity * Vector3::new(x, y, self.floor_m))
+    }
+
+    /// The gravity-frame horizontal coordinates of a world point.
+    fn horizontal(&self, p: &Point3<f64>) -> [f64; 2] {
+        let g = self.gravity_from_world * p.coords;
+        [g.x, g.y]
+    }
+
+    /// The grid cell under a horizontal point.
+    fn cell(&self, [x, y]: [f64; 2]) -> (i32, i32) {
+        ((x / self.cell_m).floor() as i32, (y / self.cell_m).floor() as i32)
+    }
+
+    /// The centre of a grid cell.
+    fn centre(&self, (i, j): (i32, i32)) -> [f64; 2] {
+        [(f64::from(i) + 0.5) * self.cell_m, (f64::from(j) + 0.5) * self.cell_m]
+    }
+}
+
+/// Makes the regions of `floor` (the structure model's room floor plan) the graph's rooms. Returns
+/// `None` (the graph unchanged) when the plan has no region.
+pub(crate) fn lay_out_rooms(
+    graph: &mut SceneGraph,
+    floor: &Traversability,
+    ceiling_m: Option<f64>,
+    votes: &RoomVotes,
+    config: &RoomConfig,
+) -> Result<Option<Laid>> {
+    let Some(plan) = FloorPlan::from_cells(&floor.cells, floor.cell_m, MAX_PLAN_CELLS) else { return Ok(None) };
+    let seg = segment(plan, config);
+    if seg.regions.is_empty() {
+        return Ok(None);
+    }
+    let frame = PlanFrame {
+        world_from_gravity: floor.gravity_from_world.inverse(),
+        gravity_from_world: floor.gravity_from_world,
+        floor_m: floor.floor_m,
+        cell_m: floor.cell_m,
+    };
+    let near = nearest_labels(&seg.plan, &seg.labels);
+    let label_at = |p: &Point3<f64>| -> Option<usize> {
+        let (i, j) = frame.cell(frame.horizontal(p));
+        let (i, j) = clamp_into(&seg.plan, (i, j));
+        seg.plan.index_of((i, j)).and_then(|c| near[c])
+    };
+    let kept = keep_ids(graph, &seg, &frame);
+    // Objects to regions.
+    let object_region: BTreeMap<ObjectId, usize> = graph
+        .objects()
+        .filter_map(|(id, o)| footprint_region(&seg, &frame, o.bbox()).or_else(|| label_at(&o.centroid())).map(|r| (id, r)))
+        .collect();
+    // Room types by votes.
+    let mut tallies: Vec<BTreeMap<String, f64>> = vec![BTreeMap::new(); seg.regions.len()];
+    for (id, &r) in &object_region {
+        if let Some(v) = votes.objects.get(id) {
+            let total: f64 = v.values().sum();
+            if total > 0.0 {
+                for (t, c) in v {
+                    *tallies[r].entry(t.clone()).or_default() += c / total;
+                }
+            }
+        }
+    }
+    let camera_regions: Vec<Option<usize>> =
+        votes.cameras.iter().map(|c| label_at(&Point3::from(c.position))).collect();
+    for (c, r) in votes.cameras.iter().zip(&camera_regions) {
+        if let Some(r) = r
+            && !c.room_type.is_empty()
+        {
+            *tallies[*r].entry(c.room_type.clone()).or_default() += config.camera_vote;
+        }
+    }
+    let types: Vec<String> = tallies
+        .iter()
+        .map(|t| {
+            t.iter()
+                .filter(|(_, v)| **v > 0.0)
+                .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(a.0)))
+                .map_or_else(|| UNKNOWN_ROOM_TYPE.to_owned(), |(k, _)| k.clone())
+        })
+        .collect();
+    // Rooms: kept ids updated, new ones inserted.
+    let height = ceiling_m.map_or(DEFAULT_ROOM_HEIGHT_M, |c| (c - floor.floor_m).max(0.5));
+    let up = graph.config().world_up.up();
+    let mut laid = Laid::default();
+    let mut ids: Vec<RoomId> = Vec::with_capacity(seg.regions.len());
+    for (r, region) in seg.regions.iter().enumerate() {
+        let ring = outline(&seg.plan, &seg.labels, r, OUTLINE_TOLERANCE_CELLS);
+        let polygon_in_world: Vec<Point3<f64>> = ring
+            .iter()
+            .map(|&[x, y]| {
+                let (i, j) = (f64::from(seg.plan.origin.0) + x, f64::from(seg.plan.origin.1) + y);
+                frame.world(i * frame.cell_m, j * frame.cell_m)
+            })
+            .collect();
+        let extent = polygon_in_world
+            .iter()
+            .flat_map(|p| [*p, p + up.into_inner() * height])
+            .map(|p| Aabb::new(p, p))
+            .reduce(|a, b| a.union(&b));
+        let new_region = RoomRegion { polygon_in_world, area_m2: region.area_m2 };
+        let id = match kept.get(&r) {
+            Some(&id) => {
+                let differs = graph.room(id).is_some_and(|room| {
+                    room.room_type != types[r] || room.region.as_ref() != Some(&new_region) || room.extent != extent
+                });
+                if differs && let Some(room) = graph.room_mut(id) {
+                    room.room_type.clone_from(&types[r]);
+                    room.region = Some(new_region);
+                    room.extent = extent;
+                }
+                id
+            }
+            None => {
+                let mut node = RoomNode::new(&types[r]);
+                node.region = Some(new_region);
+                node.extent = extent;
+                laid.added += 1;
+                graph.try_insert_room(node)?
+            }
+        };
+        ids.push(id);
+    }
+    for (&o, &r) in &object_region {
+        if graph.object(o).and_then(|n| n.room()) != Some(ids[r]) {
+            graph.set_object_room(o, Some(ids[r]))?;
+        }
+    }
+    let keep: BTreeSet<RoomId> = ids.iter().copied().collect();
+    let gone: Vec<RoomId> = graph.rooms().map(|(id, _)| id).filter(|id| !keep.contains(id)).collect();
+    for id in gone {
+        graph.remove_room(id);
+        laid.removed += 1;
+    }
+    number_instances(graph);
+    // Adjacency: the doorways, with the cameras' traversals.
+    let mut traversals: BTreeMap<(usize, usize), u32> = BTreeMap::new();
+    for w in camera_regions.windows(2) {
+        if let [Some(a), Some(b)] = w
+            && a != b
+        {
+            *traversals.entry(((*a).min(*b), (*a).max(*b))).or_default() += 1;
+        }
+    }
+    let mut edges: BTreeMap<(RoomId, RoomId), (u32, Doorway)> = BTreeMap::new();
+    for d in &seg.doors {
+        let (i, j) = seg.plan.coords_of(d.cell);
+        let [x, y] = frame.centre((i, j));
+        let doorway = Doorway { position_in_world: frame.world(x, y), width_m: d.width_m };
+        let (a, b) = (ids[d.regions.0], ids[d.regions.1]);
+        edges.insert((a.min(b), a.max(b)), (traversals.get(&d.regions).copied().unwrap_or(0), doorway));
+    }
+    let stale: Vec<(RoomId, RoomId)> =
+        graph.room_adjacencies().map(|(k, _)| k).filter(|k| !edges.contains_key(k)).collect();
+    for (a, b) in stale {
+        graph.remove_room_adjacency(a, b);
+    }
+    for (&(a, b), &(count, doorway)) in &edges {
+        graph.set_room_edge(a, b, count, Some(doorway))?;
+    }
+    laid.rooms = graph.num_rooms();
+    laid.doorways = edges.len();
+    Ok(Some(laid))
+}
+
+/// Grid coordinates clamped into the plan.
+fn clamp_into(plan: &FloorPlan, (i, j): (i32, i32)) -> (i32, i32) {
+    let (w, h) = (plan.width as i32, plan.height as i32);
+    (i.clamp(plan.origin.0, plan.origin.0 + w - 1), j.clamp(plan.origin.1, plan.origin.1 + h - 1))
+}
+
+/// The region holding most floor cells of a box's footprint, `None` over no floor cell.
+fn footprint_region(seg: &Segmentation, frame: &PlanFrame, bbox: &Aabb) -> Option<usize> {
+    if !bbox.min.iter().chain(bbox.max.iter()).all(|v| v.is_finite()) {
+        return None;
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for c in bbox.corners() {
+        let h = frame.horizontal(&c);
+        lo = [lo[0].min(h[0]), lo[1].min(h[1])];
+        hi = [hi[0].max(h[0]), hi[1].max(h[1])];
+    }
+    let (a, b) = (frame.cell(lo), frame.cell(hi));
+    let span = i64::from(b.0 - a.0).max(i64::from(b.1 - a.1)).max(1);
+    let step = (span / MAX_FOOTPRINT_SIDE_CELLS + 1) as usize;
+    let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
+    for i in (a.0..=b.0).step_by(step) {
+        for j in (a.1..=b.1).step_by(step) {
+            if let Some(r) = seg.plan.index_of((i, j)).and_then(|c| seg.labels[c]) {
+                *counts.entry(r).or_default() += 1;
+            }
+        }
+    }
+    counts.into_iter().max_by(|x, y| x.1.cmp(&y.1).then(y.0.cmp(&x.0))).map(|(r, _)| r)
+}
+
+/// For each region, the old room whose id it keeps (see the module docs).
+fn keep_ids(graph: &SceneGraph, seg: &Segmentation, frame: &PlanFrame) -> BTreeMap<usize, RoomId> {
+    // Each old room as a test on a horizontal point.
+    let shapes: Vec<(RoomId, Shape)> = graph
+        .rooms()
+        .filter_map(|(id, room)| {
+            if let Some(region) = &room.region {
+                let ring: Vec<[f64; 2]> = region.polygon_in_world.iter().map(|p| frame.horizontal(p)).collect();
+                return Some((id, Shape::Polygon(ring)));
+            }
+            let e = room.extent?;
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for c in e.corners() {
+                let h = frame.horizontal(&c);
+                lo = [lo[0].min(h[0]), lo[1].min(h[1])];
+                hi = [hi[0].max(h[0]), hi[1].max(h[1])];
+            }
+            Some((id, Shape::Rect(lo, hi)))
+        })
+        .collect();
+    let mut overlaps: Vec<(usize, usize, RoomId)> = Vec::new();
+    for (r, region) in seg.regions.iter().enumerate() {
+        for (id, shape) in &shapes {
+            let n = region.cells.iter().filter(|&&c| shape.holds(frame.centre(seg.plan.coords_of(c)))).count();
+            if n as f64 >= KEEP_ID_SHARE * region.cells.len() as f64 && n > 0 {
+                overlaps.push((n, r, *id));
+            }
+        }
+    }
+    overlaps.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut kept = BTreeMap::new();
+    let mut used = BTreeSet::new();
+    for (_, r, id) in overlaps {
+        if !kept.contains_key(&r) && used.insert(id) {
+            kept.insert(r, id);
+        }
+    }
+    kept
+}
+
+/// An old room's footprint in the plan's horizontal frame.
+enum Shape {
+    Polygon(Vec<[f64; 2]>),
+    Rect([f64; 2], [f64; 2]),
+}
+
+impl Shape {
+    fn holds(&self, p: [f64; 2]) -> bool {
+        match self {
+            Self::Rect(lo, hi) => p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1],
+            Self::Polygon(ring) => point_in_polygon(ring, p),
+        }
+    }
+}
+
+/// Whether a point lies inside a polygon (even-odd rule).
+pub(crate) fn point_in_polygon(ring: &[[f64; 2]], p: [f64; 2]) -> bool {
+    let mut inside = false;
+    let n = ring.len();
+    for k in 0..n {
+        let (a, b) = (ring[k], ring[(k + n - 1) % n]);
+        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0] {
+            inside = !inside;
+        }
+    }
+    inside
+}
+
+/// Numbers the rooms of each type 1, 2, ... in id order (only rooms whose number changes are
+/// touched).
+pub(crate) fn number_instances(graph: &mut SceneGraph) {
+    let mut next: BTreeMap<String, u32> = BTreeMap::new();
+    let plan: Vec<(RoomId, u32)> = graph
+        .rooms()
+        .map(|(id, r)| {
+            let n = next.entry(r.room_type.clone()).or_insert(0);
+            *n += 1;
+            (id, *n)
+        })
+        .collect();
+    for (id, n) in plan {
+        if graph.room(id).is_some_and(|r| r.instance != Some(n))
+            && let Some(r) = graph.room_mut(id)
+        {
+            r.instance = Some(n);
+        }
+    }
+}
