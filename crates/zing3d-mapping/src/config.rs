@@ -224,6 +224,12 @@ pub struct RoomConfig {
     /// floor plan (free floor and what stands on it, parted by walls), split at doorways; the VLM's
     /// room types only name them. Off, rooms come from the VLM's room types and camera positions alone.
     pub from_map: bool,
+    /// A floor cell with points between `wall_from_m` and `wall_to_m` above the floor parts rooms
+    /// (a wall; tall furniture at a room's edge); the band lies above most furniture and below a
+    /// door's lintel, metres.
+    pub wall_from_m: f64,
+    /// See `wall_from_m`, metres.
+    pub wall_to_m: f64,
     /// A passage between two regions at most this wide is a doorway (they stay two rooms); wider, an
     /// opening that joins them (an open-plan space stays one room), metres.
     pub door_max_width_m: f64,
@@ -249,6 +255,8 @@ impl Default for RoomConfig {
             join_distance_m: 1.5,
             merge_overlap: 0.5,
             from_map: true,
+            wall_from_m: 1.4,
+            wall_to_m: 1.9,
             door_max_width_m: 1.3,
             door_share: 0.8,
             ripple_m: 0.15,
@@ -268,6 +276,10 @@ impl RoomConfig {
     pub fn validate(&self) -> Result<(), String> {
         non_negative("rooms.join_distance_m", self.join_distance_m)?;
         positive("rooms.merge_overlap", self.merge_overlap)?;
+        positive("rooms.wall_from_m", self.wall_from_m)?;
+        if !(self.wall_to_m.is_finite() && self.wall_to_m > self.wall_from_m) {
+            return Err(format!("rooms.wall_to_m must be above rooms.wall_from_m, got {}", self.wall_to_m));
+        }
         positive("rooms.door_max_width_m", self.door_max_width_m)?;
         share("rooms.door_share", self.door_share)?;
         non_negative("rooms.ripple_m", self.ripple_m)?;

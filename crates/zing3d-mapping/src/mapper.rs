@@ -38,7 +38,7 @@ use crate::report::{
     ObjectPreview, Outcome, Stage, timed,
 };
 use crate::rooms::Rooms;
-use crate::rooms::layout::{CameraVote, Laid, ROOM_OBSTACLE_HEIGHT_M, ROOM_STEP_M, lay_out_rooms};
+use crate::rooms::layout::{CameraVote, Laid, lay_out_rooms};
 use crate::segments::ChunkSegments;
 use crate::segments::votes::{Claim, Claims, vote};
 use crate::structure::Structure;
@@ -242,7 +242,8 @@ impl Mapper {
     /// The rooms from the map: the structure model's floor plan cut into rooms at its doorways and
     /// made the graph's room layer; `None` (the graph unchanged) while there is no floor plan.
     fn lay_out_rooms(&mut self) -> Result<Option<Laid>> {
-        let Some(floor) = self.structure.room_floor(ROOM_STEP_M, ROOM_OBSTACLE_HEIGHT_M) else { return Ok(None) };
+        let rooms = &self.config.rooms;
+        let Some(floor) = self.structure.room_floor(rooms.wall_from_m, rooms.wall_to_m) else { return Ok(None) };
         lay_out_rooms(&mut self.graph, &floor, self.structure.ceiling_m(), &self.state.room_votes, &self.config.rooms)
     }
 

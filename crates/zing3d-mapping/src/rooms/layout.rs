@@ -37,11 +37,6 @@ const DEFAULT_ROOM_HEIGHT_M: f64 = 2.5;
 const MAX_FOOTPRINT_SIDE_CELLS: i64 = 64;
 /// Outlines are simplified to within this many cells.
 const OUTLINE_TOLERANCE_CELLS: f64 = 1.0;
-/// The floor plan's cells are those the structure model saw floor in or something standing on the
-/// floor between this height above it ...
-pub(crate) const ROOM_STEP_M: f64 = 0.1;
-/// ... and this one, metres: a wardrobe's cells are floor of its room.
-pub(crate) const ROOM_OBSTACLE_HEIGHT_M: f64 = 2.0;
 /// The room type of a region nobody voted on.
 pub const UNKNOWN_ROOM_TYPE: &str = "unknown";
 

@@ -222,6 +222,10 @@ impl Column {
     }
 }
 
+/// What stands lower than this above the floor does not keep a cell out of the room floor plan
+/// (a threshold, a rug), metres.
+const ROOM_FLOOR_STEP_M: f64 = 0.1;
+
 /// What the model knows of the scene's structural surfaces (saved with the mapper's state).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct StructureState {
@@ -475,25 +479,24 @@ impl Structure {
         })
     }
 
-    /// The floor plan for the room segmentation, on the cells of [`Self::traversability`]: `true` for
-    /// a room's floor (free floor, or floor under what stands on it: furniture parts no rooms),
-    /// `false` for a wall (a wall column or a cell on a wall line). Cells never seen are absent. `None`
-    /// before a floor was seen.
-    pub fn room_floor(&self, step_m: f64, robot_height_m: f64) -> Option<Traversability> {
-        let mut plan = self.traversability(step_m, robot_height_m)?;
-        let floor = plan.floor_m;
-        let half = self.config.cell_m / 2.0;
-        for (key, cell) in &mut plan.cells {
-            let centre = Vector3::new(
-                (f64::from(key.0) + 0.5) * self.config.cell_m,
-                (f64::from(key.1) + 0.5) * self.config.cell_m,
-                floor + 1.0,
-            );
-            let on_line = self.state.wall_lines.iter().any(|l| l.holds([centre.x, centre.y], half, half));
-            *cell = !(self.state.walls.contains(key) || on_line);
-        }
-        for key in &self.state.walls {
-            plan.cells.insert(*key, false);
+    /// The floor plan for the room segmentation, on the cells of [`Self::traversability`] (obstacles
+    /// up to `wall_from_m`): `true` for a room's floor (free floor, or floor under furniture:
+    /// furniture parts no rooms), `false` for a wall: a cell with points between `wall_from_m` and
+    /// `wall_to_m` above the floor. That band lies above most furniture and below a door's lintel
+    /// (about 2 m), so a door stays open and a wall is closed even where furniture hides its foot;
+    /// tall furniture in it (a wardrobe, a fridge) stands at a room's edge. Cells never seen are absent.
+    /// `None` before a floor was seen.
+    pub fn room_floor(&self, wall_from_m: f64, wall_to_m: f64) -> Option<Traversability> {
+        let (floor, base) = (self.state.floor_m?, self.state.base_height_m?);
+        let mut plan = self.traversability(ROOM_FLOOR_STEP_M, wall_from_m)?;
+        let to_bin = |h: f64| ((h - base) / self.config.bin_m).floor() as i64;
+        let (lo, hi) = (to_bin(floor + wall_from_m), to_bin(floor + wall_to_m));
+        for (key, col) in &self.columns {
+            if col.any_once(lo, hi) {
+                plan.cells.insert(*key, false);
+            } else if let Some(cell) = plan.cells.get_mut(key) {
+                *cell = true;
+            }
         }
         Some(plan)
     }
