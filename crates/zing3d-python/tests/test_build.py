@@ -134,3 +134,19 @@ def test_an_exception_in_the_progress_callback_stops_the_build_and_resume_finish
     assert 1 <= len([c for c in report["chunks"] if c.get("mapping")]) < 5
     resumed = zing3d.build(ICL, vlm=f"replay:{ICL_ANSWERS}", stride=5, out=tmp_path / "cut", resume=True, progress=False, concurrency=1)
     assert json.loads(resumed.to_json(clouds=True)) == json.loads(full.to_json(clouds=True))
+
+
+def test_rooms_from_the_map_carry_outlines_and_doorways(scene):
+    _, graph = scene
+    regions = [r for r in graph.rooms if r.polygon is not None]
+    assert regions, "the synthetic scene's floor gives rooms from the map"
+    for r in regions:
+        assert r.polygon.ndim == 2 and r.polygon.shape[1] == 3 and len(r.polygon) >= 3
+        assert r.area_m2 is not None and r.area_m2 > 1.0
+        # At floor height: every outline point at one height along up.
+        heights = r.polygon @ graph.world_up
+        assert np.ptp(heights) < 1e-6
+    ids = {r.id for r in graph.rooms}
+    for d in graph.doorways:
+        assert set(d.rooms) <= ids and d.rooms[0] < d.rooms[1]
+        assert d.position.shape == (3,) and 0.3 < d.width_m < 1.5

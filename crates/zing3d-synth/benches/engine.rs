@@ -80,6 +80,9 @@ struct Run {
     /// Per chunk: the engine's milliseconds per frame (`timings.total_s()` over the chunk's frames).
     chunk_ms_per_frame: Vec<f64>,
     nodes: usize,
+    /// The rooms at the end: (name, floor area in m^2 when it has a region, objects in it).
+    rooms: Vec<(String, Option<f64>, usize)>,
+    doorways: usize,
 }
 
 fn stages(t: &StageTimings) -> [f64; 7] {
@@ -103,7 +106,8 @@ fn run(w: &Workload, grounding: GroundingKind) -> Run {
     let config = MappingConfig { grounding, ..MappingConfig::default() };
     let graph = SceneGraph::new(config.graph_config(w.up)).expect("graph");
     let mut mapper = Mapper::new(graph, config).expect("mapper");
-    let mut out = Run { stage_s: [0.0; 7], wall_s: 0.0, chunk_ms_per_frame: Vec::new(), nodes: 0 };
+    let mut out =
+        Run { stage_s: [0.0; 7], wall_s: 0.0, chunk_ms_per_frame: Vec::new(), nodes: 0, rooms: Vec::new(), doorways: 0 };
     for c in &w.chunks {
         if !c.warmup.is_empty() {
             mapper.observe_structure(&c.warmup);
@@ -117,6 +121,12 @@ fn run(w: &Workload, grounding: GroundingKind) -> Run {
         out.chunk_ms_per_frame.push(1000.0 * report.timings.total_s() / c.frames.len().max(1) as f64);
     }
     out.nodes = mapper.graph().num_objects();
+    let g = mapper.graph();
+    out.rooms = g
+        .rooms()
+        .map(|(id, r)| (r.name(), r.region.as_ref().map(|x| x.area_m2), g.room_objects(id).count()))
+        .collect();
+    out.doorways = g.doorways().count();
     out
 }
 
@@ -308,6 +318,8 @@ struct Row {
     stage_ms: [f64; 7],
     wall_ms: f64,
     median_ms: f64,
+    rooms: Vec<(String, Option<f64>, usize)>,
+    doorways: usize,
 }
 
 fn measure(w: &Workload, grounding: GroundingKind) -> Row {
@@ -329,6 +341,8 @@ fn measure(w: &Workload, grounding: GroundingKind) -> Row {
         stage_ms,
         wall_ms: median(runs.iter().map(|r| per_frame_ms(r.wall_s)).collect()),
         median_ms: median(runs.iter().map(|r| engine_ms_per_frame_median(&r.chunk_ms_per_frame)).collect()),
+        rooms: runs[0].rooms.clone(),
+        doorways: runs[0].doorways,
     }
 }
 
@@ -378,6 +392,15 @@ fn main() {
         }
     }
     print_table(&rows);
+    println!("\nrooms at the end (segment grounding): name, floor area of its region, objects in it");
+    for r in rows.iter().filter(|r| r.grounding == GroundingKind::Segments) {
+        let rooms: Vec<String> = r
+            .rooms
+            .iter()
+            .map(|(n, a, k)| format!("{n} ({}, {k} objects)", a.map_or("no region".into(), |a| format!("{a:.1} m^2"))))
+            .collect();
+        println!("- {}: {} rooms, {} doorways: {}", r.scene, r.rooms.len(), r.doorways, rooms.join("; "));
+    }
     println!();
     for w in &workloads {
         let r = rows

@@ -387,3 +387,105 @@ pub(crate) fn number_instances(graph: &mut SceneGraph) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use zing3d_geometry::PointCloud;
+    use zing3d_graph::{GraphConfig, ObjectNode};
+
+    /// Two 4 m x 4 m rooms side by side along x at 0.1 m, a 0.9 m door in the wall between them;
+    /// `east_seen` says whether the east room was seen yet.
+    fn floor(east_seen: bool) -> Traversability {
+        let mut cells = BTreeMap::new();
+        for j in -1..=40 {
+            for i in -1..=81 {
+                let wall = i == -1 || i == 81 || j == -1 || j == 40 || (i == 40 && !(15..24).contains(&j));
+                if i > 40 && !east_seen {
+                    continue;
+                }
+                cells.insert((i, j), !wall);
+            }
+        }
+        Traversability { cell_m: 0.1, floor_m: 0.0, gravity_from_world: Rotation3::identity(), cells }
+    }
+
+    fn object(g: &mut SceneGraph, label: &str, x: f32, y: f32) -> ObjectId {
+        let up = g.config().world_up;
+        let cloud = PointCloud::from_points(
+            (0..20u8).map(|k| Point3::new(x + f32::from(k) * 0.01, y, 0.5)).collect(),
+        );
+        g.insert_object(ObjectNode::from_cloud(label, cloud, up).unwrap())
+    }
+
+    #[test]
+    fn regions_become_rooms_whose_ids_survive_growth() {
+        let cfg = RoomConfig::default();
+        let mut g = SceneGraph::new(GraphConfig::default()).unwrap();
+        let mut votes = RoomVotes::default();
+        let sofa = object(&mut g, "sofa", 2.0, 2.0);
+        votes.vote_object(sofa, "Living room");
+        votes.cameras.push(CameraVote { position: [1.0, 1.0, 1.2], room_type: "living room".into() });
+        let first = lay_out_rooms(&mut g, &floor(false), Some(2.6), &votes, &cfg).unwrap().unwrap();
+        assert_eq!((first.rooms, first.doorways, first.added), (1, 0, 1));
+        let (living, room) = g.rooms().next().map(|(id, r)| (id, r.clone())).unwrap();
+        assert_eq!(room.name(), "living room #1");
+        let region = room.region.unwrap();
+        assert!((region.area_m2 - 16.0).abs() < 1.0, "area {}", region.area_m2);
+        assert_eq!(g.object(sofa).unwrap().room(), Some(living));
+
+        // The east room comes into view with a bed in it; the cameras walk over.
+        let bed = object(&mut g, "bed", 6.0, 2.0);
+        votes.vote_object(bed, "bedroom");
+        votes.cameras.push(CameraVote { position: [6.0, 1.0, 1.2], room_type: "bedroom".into() });
+        let second = lay_out_rooms(&mut g, &floor(true), Some(2.6), &votes, &cfg).unwrap().unwrap();
+        assert_eq!((second.rooms, second.doorways, second.added, second.removed), (2, 1, 1, 0));
+        assert_eq!(g.object(sofa).unwrap().room(), Some(living), "the living room keeps its id");
+        let bedroom = g.object(bed).unwrap().room().unwrap();
+        assert_ne!(bedroom, living);
+        assert_eq!(g.room(bedroom).unwrap().name(), "bedroom #1");
+        let door = g.doorway(living, bedroom).copied().unwrap();
+        assert!((door.position_in_world.x - 4.05).abs() < 0.2 && (door.position_in_world.y - 1.95).abs() < 0.3);
+        assert!((door.width_m - 1.0).abs() < 0.2, "width {}", door.width_m);
+        assert_eq!(g.room_adjacency(living, bedroom), Some(1));
+
+        // The same map again changes nothing.
+        let _ = g.drain_changes();
+        lay_out_rooms(&mut g, &floor(true), Some(2.6), &votes, &cfg).unwrap().unwrap();
+        assert!(g.drain_changes().is_empty());
+    }
+
+    #[test]
+    fn a_region_without_votes_is_unknown_and_the_vlm_rooms_give_way() {
+        let cfg = RoomConfig::default();
+        let mut g = SceneGraph::new(GraphConfig::default()).unwrap();
+        // Rooms the VLM rules made before the floor was seen: one overlaps the west room.
+        let hall = g.insert_room(RoomNode::new("hallway").with_instance(1).with_extent(Aabb::new(
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(3.0, 3.0, 2.0),
+        )));
+        let far = g.insert_room(RoomNode::new("office").with_instance(1));
+        let lay = lay_out_rooms(&mut g, &floor(true), None, &RoomVotes::default(), &cfg).unwrap().unwrap();
+        assert_eq!((lay.rooms, lay.removed), (2, 1));
+        assert!(g.contains_room(hall) && !g.contains_room(far));
+        assert!(g.rooms().all(|(_, r)| r.room_type == UNKNOWN_ROOM_TYPE));
+        let names: Vec<String> = g.rooms().map(|(_, r)| r.name()).collect();
+        assert_eq!(names, ["unknown #1", "unknown #2"]);
+        // An empty plan lays out nothing.
+        let empty = Traversability {
+            cell_m: 0.1,
+            floor_m: 0.0,
+            gravity_from_world: Rotation3::identity(),
+            cells: BTreeMap::new(),
+        };
+        assert!(lay_out_rooms(&mut g, &empty, None, &RoomVotes::default(), &cfg).unwrap().is_none());
+    }
+
+    #[test]
+    fn points_in_polygons() {
+        let l = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]];
+        assert!(point_in_polygon(&l, [0.5, 1.5]));
+        assert!(!point_in_polygon(&l, [1.5, 1.5]));
+        assert!(!point_in_polygon(&l, [3.0, 0.5]));
+    }
+}

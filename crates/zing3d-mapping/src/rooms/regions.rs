@@ -144,7 +144,8 @@ pub(crate) struct RegionDoor {
     pub regions: (usize, usize),
     /// The saddle cell (index into the plan).
     pub cell: usize,
-    /// Width of the passage, metres.
+    /// Width of the passage, metres: twice the saddle's clearance (the free cells across it and
+    /// one cell more, since a wall's edge lies on average in the middle of its cells).
     pub width_m: f64,
 }
 
@@ -318,7 +319,7 @@ pub(crate) fn segment(mut plan: FloorPlan, config: &RoomConfig) -> Segmentation 
             continue;
         }
         let key = (ra.min(rb), ra.max(rb));
-        doors.entry(key).or_insert(RegionDoor { regions: key, cell, width_m: (2.0 * s - cell_m).max(cell_m) });
+        doors.entry(key).or_insert(RegionDoor { regions: key, cell, width_m: 2.0 * s });
     }
     Segmentation { plan, labels, regions, doors: doors.into_values().collect() }
 }
@@ -510,7 +511,7 @@ mod tests {
         }
         assert_eq!(s.doors.len(), 1);
         let d = s.doors[0];
-        assert!((d.width_m - 0.9).abs() <= 0.15, "width {}", d.width_m);
+        assert!((d.width_m - 1.0).abs() <= 0.15, "width {}", d.width_m);
         let (i, j) = s.plan.coords_of(d.cell);
         // The door is in the wall's column, x = 41, on rows 10..19 counted from the north wall's
         // row (42 rows: grid row j is text row 41 - j).

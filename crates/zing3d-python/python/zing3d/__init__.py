@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Dict, Iterator, Optional, Union
 
 from . import _native, habitat
-from ._graph import Object, QueryResult, Relation, Room, SceneGraph
+from ._graph import Doorway, Object, QueryResult, Relation, Room, SceneGraph
 from ._mapper import _VLM_OPTIONS as _MAPPER_VLM_OPTIONS
 from ._mapper import Intrinsics, Mapper
 from ._progress import Bar
@@ -50,6 +50,7 @@ __all__ = [
     "SceneGraph",
     "Object",
     "Room",
+    "Doorway",
     "Relation",
     "QueryResult",
     "Mapper",

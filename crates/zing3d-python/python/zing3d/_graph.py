@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -48,13 +48,28 @@ class Object:
 @dataclass(frozen=True)
 class Room:
     """A room node: its type (``kitchen``), its name (``kitchen #1``), its extent as a ``2 x 3`` array
-    ``[min, max]`` (``None`` before it has one) and the ids of its objects."""
+    ``[min, max]`` (``None`` before it has one), the ids of its objects, and, for a room from the
+    map's floor plan, its floor outline (``N x 3``, world frame, at floor height, counter-clockwise
+    seen from above) and floor area in square metres (``None`` for a room known only from the VLM)."""
 
     id: int
     name: str
     room_type: str
     extent: Optional[np.ndarray]
     objects: List[int]
+    polygon: Optional[np.ndarray] = None
+    area_m2: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class Doorway:
+    """A doorway between two rooms (ids, smaller first): its middle (world frame, at floor height),
+    its width in metres, and how often the cameras went through from one room to the other."""
+
+    rooms: Tuple[int, int]
+    position: np.ndarray
+    width_m: float
+    traversals: int
 
 
 @dataclass(frozen=True)
@@ -164,8 +179,24 @@ class SceneGraph:
                 room_type=r.get("room_type") or "",
                 extent=_box(r.get("extent")),
                 objects=[int(o) for o in r.get("objects") or []],
+                polygon=(
+                    np.asarray(r["region"]["polygon"], dtype=np.float64).reshape(-1, 3)
+                    if r.get("region")
+                    else None
+                ),
+                area_m2=_finite(r["region"].get("area_m2")) if r.get("region") else None,
             )
             for r in data.get("rooms") or []
+        ]
+        doorways = [
+            Doorway(
+                rooms=(int(e["source"]), int(e["target"])),
+                position=np.asarray(e["doorway"]["position"], dtype=np.float64),
+                width_m=float(e["doorway"]["width_m"]),
+                traversals=int(e.get("traversals") or 0),
+            )
+            for e in data.get("room_edges") or []
+            if e.get("doorway")
         ]
         room_names = {r.id: r.name for r in rooms}
         objects = []
@@ -204,6 +235,8 @@ class SceneGraph:
             )
         #: Rooms, in id order.
         self.rooms: List[Room] = rooms
+        #: Doorways between rooms from the map's floor plan, in room order.
+        self.doorways: List[Doorway] = doorways
         #: Objects, in id order.
         self.objects: List[Object] = objects
         #: Every relation, those the geometric check contradicted included (``Relation.contradicted``).
