@@ -87,6 +87,8 @@ pub(crate) fn truth_of(objects: Vec<TruthObject>, relations: &[(u32, &str, u32)]
                 extent_min: [-5.0, -5.0, 0.0],
                 extent_max: [5.0, 5.0, 2.5],
                 adjacent: vec![2],
+                polygon: Vec::new(),
+                floor: 0,
             },
             TruthRoom {
                 id: 2,
@@ -94,6 +96,8 @@ pub(crate) fn truth_of(objects: Vec<TruthObject>, relations: &[(u32, &str, u32)]
                 extent_min: [5.0, -5.0, 0.0],
                 extent_max: [10.0, 5.0, 2.5],
                 adjacent: vec![1],
+                polygon: Vec::new(),
+                floor: 0,
             },
         ],
         objects,
@@ -101,6 +105,8 @@ pub(crate) fn truth_of(objects: Vec<TruthObject>, relations: &[(u32, &str, u32)]
             .iter()
             .map(|&(subject, p, object)| TruthRelation { subject, predicate: p.into(), object })
             .collect(),
+        doorways: Vec::new(),
+        floors: Vec::new(),
     }
 }
 

@@ -24,7 +24,9 @@
 //!   compatible label ([`labels_compatible`]: same head noun or name, synonyms included), and returns a
 //!   [`TruthReport`]: node precision, duplicates, wrong merges, recall, room precision, edge precision
 //!   judged against the truth's relations and boxes, centroid errors and box IoU, with a verdict per
-//!   node, truth object and edge. [`truth_table`] prints scenes as the paper's Table I.
+//!   node, truth object and edge. Rooms are scored as a layer too: graph rooms matched to truth rooms
+//!   one-to-one by the polygon IoU of their floor outlines, doorways by position, objects in their
+//!   rooms, room types and storeys. [`truth_table`] prints scenes as the paper's Table I.
 //!
 //! `docs/eval.md` defines every metric precisely.
 //!
@@ -81,11 +83,13 @@ pub use inventory::{Inventory, InventoryObject};
 pub use relation::{EdgeCheck, reference_edge_checks, relation_check};
 pub use report::{GidMatch, InventoryReport, ObjectMatch, ObjectVerdict, evaluate_inventory};
 pub use truth::{
-    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthObject, TruthRelation, TruthRoom,
+    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthDoorway, TruthFloor, TruthObject,
+    TruthRelation, TruthRoom,
 };
 pub use truth_eval::{
-    DEFAULT_BOX_MARGIN_M, DEFAULT_CONTACT_MAX_M, DEFAULT_MIN_MATCH_SHARE, DEFAULT_NEAR_MAX_M,
-    DEFAULT_VERTICAL_TOLERANCE_M, DEFAULT_WRONG_MERGE_SHARE, EdgeDetail, EdgeVerdict, LabelRule, NodeDetail,
-    NodeVerdict, TruthDetail, TruthEvalConfig, TruthReport, TruthShare, TruthStatus, evaluate_truth,
-    head_noun, labels_compatible, normalize_label, singular, truth_table,
+    DEFAULT_BOX_MARGIN_M, DEFAULT_CONTACT_MAX_M, DEFAULT_DOORWAY_MAX_M, DEFAULT_MIN_MATCH_SHARE,
+    DEFAULT_NEAR_MAX_M, DEFAULT_STOREY_GAP_M, DEFAULT_VERTICAL_TOLERANCE_M, DEFAULT_WRONG_MERGE_SHARE,
+    EdgeDetail, EdgeVerdict, LabelRule, NodeDetail, NodeVerdict, RoomDetail, TruthDetail, TruthEvalConfig,
+    TruthReport, TruthShare, TruthStatus, evaluate_truth, head_noun, labels_compatible, normalize_label,
+    singular, truth_table,
 };

@@ -5,6 +5,10 @@
 //!
 //! Object ids are the instance ids of the dataset's instance images (0 = no object: walls, floors,
 //! ceilings, background). Room ids are their own numbering.
+//!
+//! Room outlines ([`TruthRoom::polygon`], [`TruthRoom::floor`]), [`SceneTruth::doorways`] and
+//! [`SceneTruth::floors`] were added within version 1: each has a serde default, so a file written
+//! before them still loads (no outline: the room's extent stands for it; no floors: one storey).
 
 use std::path::Path;
 
@@ -181,6 +185,55 @@ pub struct TruthRoom {
     pub extent_max: [f64; 3],
     /// Rooms joined to this one by a door.
     pub adjacent: Vec<u32>,
+    /// The floor outline, world frame, metres, at floor height, counter-clockwise seen from above
+    /// (from the tip of `world_up`), no repeated first point. Empty in files written before outlines:
+    /// the rectangle of the extent across up stands for it then ([`Self::extent`]).
+    #[serde(default)]
+    pub polygon: Vec<[f64; 3]>,
+    /// Storey index ([`TruthFloor::index`]); 0 in files written before storeys.
+    #[serde(default)]
+    pub floor: u32,
+}
+
+impl TruthRoom {
+    /// The extent (`extent_min`, `extent_max`) as a box, world frame.
+    #[must_use]
+    pub fn extent(&self) -> Aabb {
+        Aabb::new(Point3::from(self.extent_min), Point3::from(self.extent_max))
+    }
+
+    /// The outline's points, world frame, metres (empty when the file has no outline).
+    pub fn polygon_points(&self) -> impl Iterator<Item = Point3<f64>> + '_ {
+        self.polygon.iter().map(|p| Point3::from(*p))
+    }
+}
+
+/// A doorway: an opening in the wall between two rooms.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthDoorway {
+    /// Centre of the opening at floor height, world frame, metres.
+    pub position: [f64; 3],
+    /// Width of the opening, metres.
+    pub width_m: f64,
+    /// The two rooms it joins ([`TruthRoom::id`]), smaller id first.
+    pub rooms: [u32; 2],
+}
+
+impl TruthDoorway {
+    /// The centre as a point, world frame, metres.
+    #[must_use]
+    pub fn position_point(&self) -> Point3<f64> {
+        Point3::from(self.position)
+    }
+}
+
+/// A storey of the building.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthFloor {
+    /// Storey index, 0 for the lowest ([`TruthRoom::floor`] names it).
+    pub index: u32,
+    /// Height of its floor along `world_up` (the up coordinate of a point on it), metres.
+    pub floor_height_m: f64,
 }
 
 /// A relation that holds in the scene's geometry, with a canonical predicate ("on top of",
@@ -212,6 +265,13 @@ pub struct SceneTruth {
     pub objects: Vec<TruthObject>,
     /// Relations that hold.
     pub relations: Vec<TruthRelation>,
+    /// Doorways between rooms (empty in files written before doorways).
+    #[serde(default)]
+    pub doorways: Vec<TruthDoorway>,
+    /// Storeys, lowest first (empty in files written before storeys: one storey when there are rooms,
+    /// [`Self::num_floors`]).
+    #[serde(default)]
+    pub floors: Vec<TruthFloor>,
 }
 
 impl SceneTruth {
@@ -252,7 +312,8 @@ impl SceneTruth {
             .map_err(|source| EvalError::Json { path: "<string>".into(), source })
     }
 
-    /// Checks the header and the references between objects and rooms.
+    /// Checks the header, the references between objects, rooms, doorways and storeys, and the room
+    /// outlines (none, or at least three finite points).
     ///
     /// # Errors
     /// [`EvalError::InvalidTruth`].
@@ -288,7 +349,51 @@ impl SceneTruth {
                 )));
             }
         }
+        for r in &self.rooms {
+            if !r.polygon.is_empty() && r.polygon.len() < 3 {
+                return Err(EvalError::InvalidTruth(format!(
+                    "room {} has an outline of {} points (at least 3, or none)",
+                    r.id,
+                    r.polygon.len()
+                )));
+            }
+            if r.polygon.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(EvalError::InvalidTruth(format!("room {} has a non-finite outline", r.id)));
+            }
+            if !self.floors.is_empty() && !self.floors.iter().any(|f| f.index == r.floor) {
+                return Err(EvalError::InvalidTruth(format!(
+                    "room {} names unknown floor {}",
+                    r.id, r.floor
+                )));
+            }
+        }
+        for (i, f) in self.floors.iter().enumerate() {
+            if self.floors[..i].iter().any(|g| g.index == f.index) {
+                return Err(EvalError::InvalidTruth(format!("floor {} is listed twice", f.index)));
+            }
+        }
+        for d in &self.doorways {
+            let [a, b] = d.rooms;
+            if a == b || self.room(a).is_none() || self.room(b).is_none() {
+                return Err(EvalError::InvalidTruth(format!(
+                    "doorway at {:?} joins rooms {a} and {b}: two distinct known rooms expected",
+                    d.position
+                )));
+            }
+            if d.position.iter().any(|v| !v.is_finite()) {
+                return Err(EvalError::InvalidTruth(format!(
+                    "doorway between rooms {a} and {b} is not finite"
+                )));
+            }
+        }
         Ok(())
+    }
+
+    /// Storeys of the building: the length of [`Self::floors`], or 1 when the file lists none but has
+    /// rooms (files written before storeys), else 0.
+    #[must_use]
+    pub fn num_floors(&self) -> usize {
+        if self.floors.is_empty() { usize::from(!self.rooms.is_empty()) } else { self.floors.len() }
     }
 
     /// The object with this id.
@@ -340,5 +445,60 @@ mod tests {
         let probe = |p: [f64; 3]| truth.objects[0].obb.contains_point(&Point3::from(p), yup, 0.0);
         assert!(probe([1.0, 0.55, 2.0]), "0.25 up of the centre is inside (half extent up is 0.3)");
         assert!(!probe([1.0, 0.3, 2.25]), "0.25 along world z is outside");
+    }
+
+    /// A truth file written before room outlines, doorways and storeys (version 1 as first released).
+    const OLD_TRUTH: &str = r#"{"format": "zing3d-scene-truth", "version": 1, "seed": 3, "world_up": [0, 0, 1],
+        "rooms": [{"id": 1, "room_type": "kitchen", "extent_min": [0, 0, 0], "extent_max": [4, 3, 2.5],
+                   "adjacent": [2]},
+                  {"id": 2, "room_type": "hallway", "extent_min": [4, 0, 0], "extent_max": [6, 3, 2.5],
+                   "adjacent": [1]}],
+        "objects": [], "relations": []}"#;
+
+    #[test]
+    fn old_truth_loads_and_new_keys_round_trip() {
+        let old = SceneTruth::from_json_str(OLD_TRUTH).expect("a file without the new keys loads");
+        assert!(old.doorways.is_empty() && old.floors.is_empty());
+        assert!(old.rooms.iter().all(|r| r.polygon.is_empty() && r.floor == 0));
+        assert_eq!(old.num_floors(), 1, "rooms but no storeys listed: one storey");
+        assert_eq!(old.rooms[0].extent().max, Point3::new(4.0, 3.0, 2.5));
+
+        let mut new = old.clone();
+        new.rooms[0].polygon = vec![[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [4.0, 3.0, 0.0], [0.0, 3.0, 0.0]];
+        new.doorways = vec![TruthDoorway { position: [4.0, 1.5, 0.0], width_m: 0.9, rooms: [1, 2] }];
+        new.floors = vec![TruthFloor { index: 0, floor_height_m: 0.0 }];
+        let text = new.to_json_string().expect("finite");
+        for key in ["\"polygon\"", "\"floor\": 0", "\"doorways\"", "\"width_m\": 0.9", "\"floor_height_m\""] {
+            assert!(text.contains(key), "{key} missing from {text}");
+        }
+        let back = SceneTruth::from_json_str(&text).expect("round trip");
+        assert_eq!(back, new);
+        assert_eq!(back.doorways[0].position_point(), Point3::new(4.0, 1.5, 0.0));
+        assert_eq!(back.num_floors(), 1);
+        assert_eq!(SceneTruth { rooms: Vec::new(), ..old.clone() }.num_floors(), 0);
+    }
+
+    #[test]
+    fn bad_outlines_doorways_and_floors_are_refused() {
+        let old = SceneTruth::from_json_str(OLD_TRUTH).expect("valid");
+        let refused = |t: &SceneTruth, what: &str| {
+            let e = t.validate().expect_err(what).to_string();
+            assert!(e.contains(what), "{e} lacks {what}");
+        };
+        let mut t = old.clone();
+        t.rooms[0].polygon = vec![[0.0; 3], [1.0, 0.0, 0.0]];
+        refused(&t, "outline of 2 points");
+        t.rooms[0].polygon = vec![[0.0; 3], [1.0, 0.0, 0.0], [f64::NAN, 1.0, 0.0]];
+        refused(&t, "non-finite outline");
+        let mut t = old.clone();
+        t.doorways = vec![TruthDoorway { position: [4.0, 1.5, 0.0], width_m: 0.9, rooms: [1, 3] }];
+        refused(&t, "joins rooms 1 and 3");
+        t.doorways[0].rooms = [2, 2];
+        refused(&t, "joins rooms 2 and 2");
+        let mut t = old.clone();
+        t.floors = vec![TruthFloor { index: 1, floor_height_m: 3.0 }];
+        refused(&t, "names unknown floor 0");
+        t.floors = vec![TruthFloor { index: 0, floor_height_m: 0.0 }; 2];
+        refused(&t, "floor 0 is listed twice");
     }
 }

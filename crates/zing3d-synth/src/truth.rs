@@ -1,14 +1,17 @@
 //! The scene's exact truth (`truth.json`): objects with their boxes and the centroid of their seen
-//! surface, rooms with extents and doors, and the viewpoint-free relations that hold in the geometry.
+//! surface, rooms with extents, floor outlines and doors, the doorways and the storey, and the
+//! viewpoint-free relations that hold in the geometry.
 
 use std::collections::{HashMap, HashSet};
 
 use zing3d_eval::{
-    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthObject, TruthRelation, TruthRoom,
+    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthDoorway, TruthFloor, TruthObject,
+    TruthRelation, TruthRoom,
 };
 use zing3d_scene2d::PredicateKind;
 
-use crate::scene::Scene;
+use crate::layout::DOOR_WIDTH_M;
+use crate::scene::{Room, Scene};
 
 /// The text the truth and the simulated answers write for a predicate kind: its canonical form in the
 /// shared vocabulary.
@@ -68,6 +71,13 @@ fn aabb(scene: &Scene, id: u32) -> ([f64; 3], [f64; 3]) {
 
 fn box_gap(a: &([f64; 3], [f64; 3]), b: &([f64; 3], [f64; 3])) -> f64 {
     (0..3).map(|i| (a.0[i] - b.1[i]).max(b.0[i] - a.1[i]).max(0.0)).map(|d| d * d).sum::<f64>().sqrt()
+}
+
+/// A room's floor outline: the corners of its inner floor rectangle at floor height (z = 0),
+/// counter-clockwise seen from above (+z).
+fn floor_outline(r: &Room) -> Vec<[f64; 3]> {
+    let ([x0, y0], [x1, y1]) = (r.min, r.max);
+    vec![[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]
 }
 
 /// Builds the truth of a scene from what the sequence saw.
@@ -166,6 +176,21 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
                 extent_min: [r.min[0], r.min[1], 0.0],
                 extent_max: [r.max[0], r.max[1], r.height_m],
                 adjacent,
+                polygon: floor_outline(r),
+                // One storey: every room is on the ground floor.
+                floor: 0,
+            }
+        })
+        .collect();
+    let doorways = scene
+        .doors
+        .iter()
+        .map(|d| {
+            let (a, b) = (d.rooms.0 as u32 + 1, d.rooms.1 as u32 + 1);
+            TruthDoorway {
+                position: [d.centre.x, d.centre.y, d.centre.z],
+                width_m: DOOR_WIDTH_M,
+                rooms: [a.min(b), a.max(b)],
             }
         })
         .collect();
@@ -177,5 +202,48 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
         rooms,
         objects,
         relations,
+        doorways,
+        floors: vec![TruthFloor { index: 0, floor_height_m: 0.0 }],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::layout::{LayoutConfig, generate};
+
+    #[test]
+    fn rooms_have_counter_clockwise_outlines_and_doors_are_doorways() {
+        let scene = generate(&LayoutConfig { seed: 11, rooms: 4 });
+        let truth = scene_truth(&scene, &Seen::default());
+        assert_eq!(truth.rooms.len(), scene.rooms.len());
+        for (t, r) in truth.rooms.iter().zip(&scene.rooms) {
+            assert_eq!((t.polygon.len(), t.floor), (4, 0));
+            // Shoelace area: positive (counter-clockwise from +z) and the rectangle's.
+            let p = &t.polygon;
+            let twice: f64 = (0..4).map(|i| p[i][0] * p[(i + 1) % 4][1] - p[(i + 1) % 4][0] * p[i][1]).sum();
+            let area = (r.max[0] - r.min[0]) * (r.max[1] - r.min[1]);
+            assert!((twice / 2.0 - area).abs() < 1e-9 && area > 0.0, "room {}: {twice} vs {area}", t.id);
+            assert!(p.iter().all(|q| q[2] == 0.0 && r.contains_xy(q[0], q[1])));
+        }
+        assert_eq!(truth.doorways.len(), scene.doors.len());
+        assert!(!truth.doorways.is_empty(), "four rooms have doors");
+        for (d, door) in truth.doorways.iter().zip(&scene.doors) {
+            let [a, b] = d.rooms;
+            assert!(a < b && truth.room(a).is_some_and(|r| r.adjacent.contains(&b)), "{d:?}");
+            assert_eq!(d.position, [door.centre.x, door.centre.y, door.centre.z]);
+            assert_eq!(d.width_m, DOOR_WIDTH_M);
+            // The opening lies on the wall between its two rooms: within a wall's thickness of both.
+            for id in [a, b] {
+                let r = &scene.rooms[id as usize - 1];
+                let out = |v: f64, lo: f64, hi: f64| (lo - v).max(v - hi).max(0.0);
+                let gap =
+                    out(d.position[0], r.min[0], r.max[0]).hypot(out(d.position[1], r.min[1], r.max[1]));
+                assert!(gap <= crate::layout::WALL_THICKNESS_M, "doorway {d:?} is {gap} m off room {id}");
+            }
+        }
+        assert_eq!(truth.num_floors(), 1);
+        let text = truth.to_json_string().expect("finite");
+        assert_eq!(SceneTruth::from_json_str(&text).expect("valid"), truth);
     }
 }

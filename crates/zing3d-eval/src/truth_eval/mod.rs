@@ -3,14 +3,16 @@
 //!
 //! The rules are defined in `docs/eval.md` ("Scene truth"); the doc comments here say the same in
 //! brief. One module per job: [`labels`] (which names fit a truth object), [`matching`] (graph
-//! nodes to truth objects, verdicts), [`edges`] (relations judged against the truth), [`report`]
-//! (the report's types, its text and the Table-I table). This module holds the thresholds and
+//! nodes to truth objects, verdicts), [`edges`] (relations judged against the truth), [`rooms`]
+//! (rooms, doorways and storeys against the truth's), [`report`] (the report's types, its text and
+//! the Table-I table). This module holds the thresholds and
 //! [`evaluate_truth`], which runs the jobs in order and counts the metrics.
 
 mod edges;
 mod labels;
 mod matching;
 mod report;
+mod rooms;
 
 use serde::{Deserialize, Serialize};
 use zing3d_graph::SceneGraph;
@@ -22,6 +24,7 @@ pub use report::{
     EdgeDetail, EdgeVerdict, NodeDetail, NodeVerdict, TruthDetail, TruthReport, TruthShare, TruthStatus,
     truth_table,
 };
+pub use rooms::RoomDetail;
 
 /// Default [`TruthEvalConfig::box_margin_m`]: a point within 5 cm of a truth box belongs to it
 /// (depth noise and voxelisation put surface points a little outside tight boxes).
@@ -44,6 +47,14 @@ pub const DEFAULT_CONTACT_MAX_M: f64 = 0.05;
 /// Default [`TruthEvalConfig::vertical_tolerance_m`]: "above" holds when the subject's bottom is at
 /// most 5 cm below the object's top (and their footprints overlap).
 pub const DEFAULT_VERTICAL_TOLERANCE_M: f64 = 0.05;
+
+/// Default [`TruthEvalConfig::doorway_max_m`]: a graph doorway finds a truth doorway at most 0.5 m
+/// away across up (about half a door's width: the segmentation's narrowest passage lies within the
+/// opening).
+pub const DEFAULT_DOORWAY_MAX_M: f64 = 0.5;
+/// Default [`TruthEvalConfig::storey_gap_m`]: room floors more than 1.5 m apart along up are on two
+/// storeys (a storey is 2.5 m or more; split levels and steps are less).
+pub const DEFAULT_STOREY_GAP_M: f64 = 1.5;
 
 /// Thresholds of [`evaluate_truth`]. Every field has a documented default (`DEFAULT_*`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -70,6 +81,12 @@ pub struct TruthEvalConfig {
     pub vertical_tolerance_m: f64,
     /// Which label votes count. Default [`LabelRule::Winner`].
     pub label_rule: LabelRule,
+    /// A graph doorway matches a truth doorway at most this far away across up, metres.
+    /// Default [`DEFAULT_DOORWAY_MAX_M`].
+    pub doorway_max_m: f64,
+    /// Room floors further apart than this along up are on different storeys (graph storeys are
+    /// counted so, and rooms on two storeys do not overlap), metres. Default [`DEFAULT_STOREY_GAP_M`].
+    pub storey_gap_m: f64,
 }
 
 impl Default for TruthEvalConfig {
@@ -82,6 +99,8 @@ impl Default for TruthEvalConfig {
             contact_max_m: DEFAULT_CONTACT_MAX_M,
             vertical_tolerance_m: DEFAULT_VERTICAL_TOLERANCE_M,
             label_rule: LabelRule::Winner,
+            doorway_max_m: DEFAULT_DOORWAY_MAX_M,
+            storey_gap_m: DEFAULT_STOREY_GAP_M,
         }
     }
 }
@@ -107,6 +126,9 @@ impl Default for TruthEvalConfig {
 ///    the label), else spurious. [`NodeDetail::label_fits`] tells the two kinds of duplicate apart;
 ///    `node_precision` counts only the first.
 /// 5. **Rooms, edges, errors** as the [`TruthReport`] fields say.
+/// 6. **Room layer.** Graph rooms and truth rooms matched one-to-one by polygon IoU of their footprints
+///    across up (an optimal assignment); doorways matched within `doorway_max_m`; objects in their
+///    rooms, room types and storeys ([`TruthReport::room_iou_median`] and the fields after it).
 ///
 /// ```
 /// use nalgebra::Point3;
@@ -144,6 +166,9 @@ pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalCon
 
     // 5. Edges.
     let edge_details = edges::judge_edges(graph, truth, &prepared, &node_truth, cfg);
+
+    // 6. Rooms, doorways, storeys.
+    let rooms = rooms::score_rooms(graph, truth, &node_details, cfg);
 
     let count = |v: NodeVerdict| node_details.iter().filter(|d| d.verdict == v).count();
     let correct = count(NodeVerdict::Correct);
@@ -193,10 +218,25 @@ pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalCon
         centroid_error_median_m: median(&errors),
         centroid_error_p90_m: nearest_rank(&errors, 0.9),
         box_iou_median: median(&ious),
+        room_count: rooms.room_count,
+        truth_room_count: rooms.truth_room_count,
+        rooms_matched: rooms.rooms_matched,
+        room_iou_median: rooms.room_iou_median,
+        room_type_precision: rooms.room_type_precision,
+        object_in_room_accuracy: rooms.object_in_room_accuracy,
+        doorway_count: rooms.doorway_count,
+        truth_doorway_count: rooms.truth_doorway_count,
+        doorways_matched: rooms.doorways_matched,
+        doorway_precision: rooms.doorway_precision,
+        doorway_recall: rooms.doorway_recall,
+        doorway_rooms_correct: rooms.doorway_rooms_correct,
+        floors: rooms.floors,
+        truth_floors: rooms.truth_floors,
         sim_chunk_precision: None,
         node_details,
         truth_details,
         edge_details,
+        room_details: rooms.room_details,
     }
 }
 

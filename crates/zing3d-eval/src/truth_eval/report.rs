@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_graph::ObjectId;
 
 use super::TruthEvalConfig;
+use super::rooms::RoomDetail;
 
 /// Most entries of each failure list that `Display` prints.
 const MAX_LISTED: usize = 10;
@@ -310,6 +311,52 @@ pub struct TruthReport {
     pub centroid_error_p90_m: Option<f64>,
     /// Median axis-aligned box IoU of primary matches.
     pub box_iou_median: Option<f64>,
+    /// Rooms in the graph (with a region, an extent or neither; as `room_nodes`).
+    #[serde(default)]
+    pub room_count: usize,
+    /// Rooms in the truth (as `truth_rooms`).
+    #[serde(default)]
+    pub truth_room_count: usize,
+    /// Truth rooms matched to a graph room (polygon IoU above 0 in the optimal one-to-one assignment).
+    #[serde(default)]
+    pub rooms_matched: usize,
+    /// Median over truth rooms of the polygon IoU of the footprint of the graph room matched to each
+    /// (0 for a truth room left unmatched); `None` when no graph room has a footprint (a region or an
+    /// extent) or the truth has no rooms.
+    #[serde(default)]
+    pub room_iou_median: Option<f64>,
+    /// Share of matched rooms whose room types agree (`normalize_room_type`).
+    #[serde(default)]
+    pub room_type_precision: Option<f64>,
+    /// Share of primary matches whose graph room is the room matched to their truth object's room;
+    /// `None` without primary matches or when `room_iou_median` is.
+    #[serde(default)]
+    pub object_in_room_accuracy: Option<f64>,
+    /// Doorways in the graph.
+    #[serde(default)]
+    pub doorway_count: usize,
+    /// Doorways in the truth.
+    #[serde(default)]
+    pub truth_doorway_count: usize,
+    /// Graph doorways matched one-to-one to truth doorways within `doorway_max_m` across up.
+    #[serde(default)]
+    pub doorways_matched: usize,
+    /// `doorways_matched / doorway_count`.
+    #[serde(default)]
+    pub doorway_precision: Option<f64>,
+    /// `doorways_matched / truth_doorway_count`.
+    #[serde(default)]
+    pub doorway_recall: Option<f64>,
+    /// Share of matched doorways that join the graph rooms matched to the truth doorway's two rooms.
+    #[serde(default)]
+    pub doorway_rooms_correct: Option<f64>,
+    /// Storeys in the graph: the floor heights of its room regions along up, clustered within
+    /// `storey_gap_m` (0 without regions).
+    #[serde(default)]
+    pub floors: usize,
+    /// Storeys in the truth ([`SceneTruth::num_floors`](crate::SceneTruth::num_floors)).
+    #[serde(default)]
+    pub truth_floors: usize,
     /// The simulator's own chunk precision (`sim_report.json`), set by the caller.
     pub sim_chunk_precision: Option<f64>,
     /// Per node, in id order.
@@ -318,6 +365,9 @@ pub struct TruthReport {
     pub truth_details: Vec<TruthDetail>,
     /// Per kept edge predicate, in (subject, object, predicate) order.
     pub edge_details: Vec<EdgeDetail>,
+    /// Per truth room, in truth order: the graph room matched to it.
+    #[serde(default)]
+    pub room_details: Vec<RoomDetail>,
 }
 
 impl TruthReport {
@@ -479,6 +529,36 @@ fn extent_text(e: &[f64; 3]) -> String {
     format!("{:.2} x {:.2} x {:.2} m", e[0], e[1], e[2])
 }
 
+impl TruthReport {
+    /// The "Rooms" block of `Display`: rooms, doorways, storeys.
+    fn fmt_rooms(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "rooms: {} in the graph for {} true, {} matched: IoU median {}, room type precision {}, \
+             objects in their room {}",
+            self.room_count,
+            self.truth_room_count,
+            self.rooms_matched,
+            opt3(self.room_iou_median),
+            opt3(self.room_type_precision),
+            opt3(self.object_in_room_accuracy)
+        )?;
+        writeln!(
+            f,
+            "doorways: {} in the graph for {} true, {} matched within {:.2} m: precision {}, recall {}, \
+             joining the matched rooms {}",
+            self.doorway_count,
+            self.truth_doorway_count,
+            self.doorways_matched,
+            self.config.doorway_max_m,
+            opt3(self.doorway_precision),
+            opt3(self.doorway_recall),
+            opt3(self.doorway_rooms_correct)
+        )?;
+        writeln!(f, "floors: {} in the graph for {} true", self.floors, self.truth_floors)
+    }
+}
+
 impl fmt::Display for TruthReport {
     /// The one-row table of [`truth_table`], the counts, and the failure cases that explain a
     /// shortfall (duplicated objects with every duplicate, wrong merges, missed objects largest first,
@@ -518,6 +598,7 @@ impl fmt::Display for TruthReport {
             self.empty_room_nodes,
             self.truth_rooms
         )?;
+        self.fmt_rooms(f)?;
         let node_label = |id: ObjectId| self.node(id).map_or_else(String::new, |d| d.label.clone());
         // `12 "couch"`, with `(label does not fit)` after a duplicate whose label does not fit.
         let node_named = |id: ObjectId| {
@@ -687,6 +768,21 @@ mod tests {
             "node_details",
             "truth_details",
             "edge_details",
+            "room_count",
+            "truth_room_count",
+            "rooms_matched",
+            "room_iou_median",
+            "room_type_precision",
+            "object_in_room_accuracy",
+            "doorway_count",
+            "truth_doorway_count",
+            "doorways_matched",
+            "doorway_precision",
+            "doorway_recall",
+            "doorway_rooms_correct",
+            "floors",
+            "truth_floors",
+            "room_details",
         ] {
             assert!(json.get(key).is_some(), "missing {key}");
         }
@@ -696,8 +792,17 @@ mod tests {
         for key in ["duplicates", "duplicates_mislabelled", "box_extent_m"] {
             assert!(json["truth_details"][0].get(key).is_some(), "truth_details lack {key}");
         }
-        let back: TruthReport = serde_json::from_value(json).expect("deserializes");
+        assert_eq!(json["room_details"][0]["truth"], 1);
+        assert!(json["room_iou_median"].is_null(), "an exact object graph without rooms: {json}");
+        let back: TruthReport = serde_json::from_value(json.clone()).expect("deserializes");
         assert_eq!(back, r);
+        // A report written before the room layer still reads, its room keys at their defaults.
+        let mut old = json;
+        for key in ["room_count", "room_iou_median", "doorway_precision", "floors", "room_details"] {
+            old.as_object_mut().expect("object").remove(key);
+        }
+        let back: TruthReport = serde_json::from_value(old).expect("deserializes without room keys");
+        assert_eq!((back.room_count, back.room_iou_median, back.floors), (0, None, 0));
     }
 
     #[test]
