@@ -3,6 +3,8 @@
 //! through the real parser with the documented noise.
 #![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
+mod rooms;
+
 use std::sync::OnceLock;
 
 use zing3d_datasets::ReadOptions;
