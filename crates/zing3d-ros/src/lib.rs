@@ -36,7 +36,7 @@ pub use image::{
     depth_from_png_values,
 };
 pub use markers::{
-    GRAPH_TOPIC, MARKERS_TOPIC, MarkerBox, MarkerLine, MarkerRoom, MarkerScene, write_markers,
+    GRAPH_TOPIC, MARKERS_TOPIC, MarkerBox, MarkerDoorway, MarkerLine, MarkerRoom, MarkerScene, write_markers,
 };
 pub use tf::{LookupError, TfBuffer};
 

@@ -58,6 +58,21 @@ pub struct MarkerRoom {
     pub color: [f32; 4],
 }
 
+/// A doorway between two rooms: a bar across the opening, and its label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerDoorway {
+    /// The marker id (the doorway's index).
+    pub id: i32,
+    /// The text shown ("doorway 0.8 m: kitchen #1 - hallway #1").
+    pub label: String,
+    /// The two ends of the bar, world frame (the opening's width apart).
+    pub ends: [[f64; 3]; 2],
+    /// Where the label goes.
+    pub label_at: [f64; 3],
+    /// RGBA, 0..1.
+    pub color: [f32; 4],
+}
+
 /// Everything the markers show.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MarkerScene {
@@ -71,6 +86,8 @@ pub struct MarkerScene {
     pub relations: Vec<MarkerLine>,
     /// Rooms.
     pub rooms: Vec<MarkerRoom>,
+    /// Doorways between rooms.
+    pub doorways: Vec<MarkerDoorway>,
     /// A planned path, in order (empty: none).
     pub path: Vec<[f64; 3]>,
     /// A query's goal point.
@@ -244,6 +261,21 @@ fn markers(scene: &MarkerScene) -> Vec<Marker<'_>> {
             ..Marker::new("room_labels", r.id, kind::TEXT_VIEW_FACING)
         });
     }
+    for d in scene.doorways.iter().filter(|d| d.ends.iter().all(|p| finite(p)) && finite(&d.label_at)) {
+        out.push(Marker {
+            scale: [0.08, 0.0, 0.0],
+            color: d.color,
+            points: d.ends.to_vec(),
+            ..Marker::new("doorways", d.id, kind::LINE_STRIP)
+        });
+        out.push(Marker {
+            position: d.label_at,
+            scale: [0.12; 3],
+            color: d.color,
+            text: &d.label,
+            ..Marker::new("doorway_labels", d.id, kind::TEXT_VIEW_FACING)
+        });
+    }
     if scene.path.len() >= 2 && scene.path.iter().all(|p| finite(p)) {
         out.push(Marker {
             scale: [0.04, 0.0, 0.0],
@@ -335,6 +367,13 @@ mod tests {
                 label_at: [2.0, 2.0, 0.0],
                 color: [1.0, 0.5, 0.0, 1.0],
             }],
+            doorways: vec![MarkerDoorway {
+                id: 0,
+                label: "doorway 0.8 m: living room - hall".into(),
+                ends: [[4.0, 1.6, 0.02], [4.0, 2.4, 0.02]],
+                label_at: [4.0, 2.0, 0.3],
+                color: [0.95, 0.93, 0.88, 1.0],
+            }],
             path: vec![[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]],
             goal: Some([1.0, 1.0, 0.0]),
             graph_json: "{\"objects\":[]}".into(),
@@ -392,6 +431,8 @@ mod tests {
                 ("relation_labels", 9),
                 ("rooms", 4),
                 ("room_labels", 9),
+                ("doorways", 4),
+                ("doorway_labels", 9),
                 ("path", 4),
                 ("goal", 2)
             ]
@@ -400,6 +441,8 @@ mod tests {
         assert_eq!(markers[2].5, "sofa");
         assert_eq!(markers[3].4, 2, "a line list holds two points per relation");
         assert_eq!(markers[5].4, 4, "the room's outline is closed");
+        assert_eq!((markers[7].3[0], markers[7].4), (0.08, 2), "a doorway is a bar of its two ends");
+        assert_eq!(markers[8].5, "doorway 0.8 m: living room - hall");
         let graph = reader.payload(found[1].2.location).expect("graph");
         assert_eq!(CdrReader::new(&graph).expect("cdr").string().as_deref(), Ok("{\"objects\":[]}"));
         assert!(marker_array_schema().contains("MSG: visualization_msgs/Marker\nint32 ARROW=0"));
@@ -410,7 +453,9 @@ mod tests {
         let mut s = scene();
         s.boxes[0].centre[0] = f64::NAN;
         s.path[1][2] = f64::INFINITY;
+        s.doorways[0].ends[1][0] = f64::NAN;
         let kinds: Vec<&str> = markers(&s).iter().map(|m| m.ns).collect();
         assert!(!kinds.contains(&"objects") && !kinds.contains(&"path"), "{kinds:?}");
+        assert!(!kinds.contains(&"doorways") && !kinds.contains(&"doorway_labels"), "{kinds:?}");
     }
 }

@@ -2,7 +2,10 @@
 
 use nalgebra::Point3;
 use zing3d_geometry::{Aabb, PointCloud};
-use zing3d_graph::{CheckStatus, GraphConfig, ObjectGeometry, ObjectNode, Observation, RoomNode, SceneGraph};
+use zing3d_graph::{
+    CheckStatus, Doorway, GraphConfig, ObjectGeometry, ObjectNode, Observation, RoomNode, RoomRegion,
+    SceneGraph,
+};
 
 /// A grid of `n^3` points spaced 5 cm apart, its min corner at `min`, coloured when `rgb` is given.
 pub(crate) fn grid_cloud(min: [f32; 3], n: usize, rgb: Option<[u8; 3]>) -> PointCloud {
@@ -25,8 +28,9 @@ fn aabb(min: [f64; 3], max: [f64; 3]) -> ObjectGeometry {
     ObjectGeometry::from_aabb(Aabb::new(Point3::from(min), Point3::from(max)))
 }
 
-/// Two rooms (the kitchen with an extent, the living room without), six objects (four with clouds, two
-/// box-only), one of them with a label full of HTML, relations of every status, one room adjacency.
+/// Two rooms (the kitchen with an extent and an L-shaped region of floor, the living room with neither),
+/// six objects (four with clouds, two box-only), one of them with a label full of HTML, relations of
+/// every status, one room adjacency through a doorway 0.9 m wide in the kitchen's east side (x = 3).
 pub(crate) fn fixture_graph() -> SceneGraph {
     let mut g = SceneGraph::new(GraphConfig::default()).expect("default config");
     g.building_mut().name = "test flat".into();
@@ -76,6 +80,14 @@ pub(crate) fn fixture_graph() -> SceneGraph {
     for id in [table, sofa] {
         g.refresh_relation_distances(id).expect("known object");
     }
-    g.add_room_adjacency(kitchen, living).expect("known rooms");
+    g.room_mut(kitchen).expect("kitchen").region = Some(RoomRegion {
+        polygon_in_world: [[0.0, 0.0], [3.0, 0.0], [3.0, 3.0], [1.0, 3.0], [1.0, 2.0], [0.0, 2.0]]
+            .iter()
+            .map(|p| Point3::new(p[0], p[1], 0.0))
+            .collect(),
+        area_m2: 8.0,
+    });
+    let doorway = Doorway { position_in_world: Point3::new(3.0, 1.0, 0.0), width_m: 0.9 };
+    g.set_room_edge(kitchen, living, 1, Some(doorway)).expect("known rooms");
     g
 }

@@ -6,14 +6,16 @@
 //!   text ([`viewer_html`]), or a [`SceneGraph`] already in memory ([`viewer_html_from_graph`]). Text is
 //!   loaded with [`SceneGraph::from_json_str`], so the format header and every reference are checked;
 //!   anything else is a [`ViewerError::NotASceneGraph`].
-//! - **View model.** What the page needs, extracted in Rust: rooms (colour, extent corners, members,
-//!   adjacency), objects (label, category, room, descriptions, votes, sources, observations, confidence,
+//! - **View model.** What the page needs, extracted in Rust: rooms (colour, extent corners, region of
+//!   floor with its centroid, members, adjacency), doorways (the two rooms, position, width, the bar
+//!   across the opening, a label), objects (label, category, room, descriptions, votes, sources, observations, confidence,
 //!   centroid, box corners and size: the gravity box when there is one, else the axis-aligned box),
 //!   relations (predicates with support and check status, distances), and optionally the objects' clouds
 //!   fused and subsampled to [`ViewerOptions::max_cloud_points`] (deterministically: evenly spaced
 //!   indices). It is embedded as JSON in the page, escaped so that no label can close the script.
 //! - **Page.** three.js 0.187.0 ([`THREE_VERSION`], MIT, vendored with its licence) draws the scene with
-//!   the world's up axis from the graph; a side panel lists building -> rooms -> objects with counts and
+//!   the world's up axis from the graph (rooms as their regions of floor, else their extents; doorways
+//!   as bars across the opening); a side panel lists building -> rooms -> objects with counts and
 //!   a search box; clicking shows an object's details. The page exposes its state for tests:
 //!   `<span id="object-count">` holds the number of objects listed, and `document.body.dataset.ready`
 //!   becomes `"1"` once the first frame is drawn (`data-webgl` says whether WebGL was available; without

@@ -1,10 +1,10 @@
 //! The graph as ROS 2 markers (`visualization_msgs/MarkerArray` in MCAP), for Foxglove and RViz over
-//! the bag it was built from: the page's view model (boxes, colours, room footprints, live relations)
-//! turned into `zing3d-ros`'s marker scene.
+//! the bag it was built from: the page's view model (boxes, colours, room outlines, doorways, live
+//! relations) turned into `zing3d-ros`'s marker scene.
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use zing3d_graph::SceneGraph;
-use zing3d_ros::{MarkerBox, MarkerLine, MarkerRoom, MarkerScene};
+use zing3d_ros::{MarkerBox, MarkerDoorway, MarkerLine, MarkerRoom, MarkerScene};
 
 use crate::error::{Result, ViewerError};
 use crate::model::{ModelOptions, build_view_model};
@@ -25,6 +25,13 @@ impl Default for MarkerOptions {
         Self { frame_id: "map".into(), stamp_ns: 0, query: None }
     }
 }
+
+/// How far above the floor room outlines and doorway bars are drawn, metres.
+const ROOM_OUTLINE_LIFT_M: f64 = 0.02;
+/// How far above the floor a doorway's label is, metres.
+const DOORWAY_LABEL_HEIGHT_M: f64 = 0.4;
+/// The doorways' colour (the page's `DOORWAY_COLOR`).
+const DOORWAY_COLOR: &str = "#f2ede2";
 
 fn rgba(hex: &str, alpha: f32) -> [f32; 4] {
     let v = u32::from_str_radix(hex.trim_start_matches('#'), 16).unwrap_or(0x00ff_ffff);
@@ -99,13 +106,20 @@ pub fn marker_scene(graph: &SceneGraph, graph_json: &str, options: &MarkerOption
             Some(MarkerLine { from, to, label: live.join(", ") })
         })
         .collect();
+    // A room's outline: its region of floor (a little above the floor, so the floor does not hide it),
+    // else its extent's footprint; the writer closes it.
     let rooms = model
         .rooms
         .iter()
         .filter_map(|r| {
-            let outline: Vec<[f64; 3]> = r.corners.as_ref()?.iter().take(4).copied().collect();
-            let n = outline.len().max(1) as f64;
-            let mid = [0, 1, 2].map(|k| outline.iter().map(|p| p[k]).sum::<f64>() / n);
+            let (outline, mid): (Vec<[f64; 3]>, [f64; 3]) = match &r.region {
+                Some(g) => (g.polygon.iter().map(|p| raise(*p, ROOM_OUTLINE_LIFT_M)).collect(), g.centroid),
+                None => {
+                    let outline: Vec<[f64; 3]> = r.corners.as_ref()?.iter().take(4).copied().collect();
+                    let n = outline.len().max(1) as f64;
+                    (outline.clone(), [0, 1, 2].map(|k| outline.iter().map(|p| p[k]).sum::<f64>() / n))
+                }
+            };
             Some(MarkerRoom {
                 id: i32::try_from(r.id).unwrap_or(i32::MAX),
                 name: r.name.clone(),
@@ -113,6 +127,18 @@ pub fn marker_scene(graph: &SceneGraph, graph_json: &str, options: &MarkerOption
                 label_at: raise(mid, 0.05),
                 color: rgba(&r.color, 1.0),
             })
+        })
+        .collect();
+    let doorways = model
+        .doorways
+        .iter()
+        .enumerate()
+        .map(|(i, d)| MarkerDoorway {
+            id: i32::try_from(i).unwrap_or(i32::MAX),
+            label: d.label.clone(),
+            ends: d.ends.map(|e| raise(e, ROOM_OUTLINE_LIFT_M)),
+            label_at: raise(d.position, DOORWAY_LABEL_HEIGHT_M),
+            color: rgba(DOORWAY_COLOR, 1.0),
         })
         .collect();
     let (path, goal) = match &options.query {
@@ -138,6 +164,7 @@ pub fn marker_scene(graph: &SceneGraph, graph_json: &str, options: &MarkerOption
         boxes,
         relations,
         rooms,
+        doorways,
         path,
         goal,
         graph_json: graph_json.to_owned(),
@@ -183,7 +210,17 @@ mod tests {
             );
         }
         assert_eq!(scene.relations.len(), graph.num_live_relations());
-        assert!(!scene.rooms.is_empty() && scene.rooms.iter().all(|r| r.outline.len() == 4));
+        // The kitchen's outline is its region (six corners, lifted off the floor), the living room's
+        // the footprint of its extent.
+        let outlines: Vec<usize> = scene.rooms.iter().map(|r| r.outline.len()).collect();
+        assert_eq!(outlines, [6, 4]);
+        assert_eq!(scene.rooms[0].outline[1], [3.0, 0.0, ROOM_OUTLINE_LIFT_M]);
+        assert_eq!(scene.rooms[0].label_at, [1.625, 1.375, 0.05]);
+        assert_eq!(scene.rooms[0].color, rgba("#4e79a7", 1.0), "in the room's colour");
+        assert_eq!(scene.doorways.len(), 1);
+        let d = &scene.doorways[0];
+        assert_eq!(d.ends, [[3.0, 0.55, ROOM_OUTLINE_LIFT_M], [3.0, 1.45, ROOM_OUTLINE_LIFT_M]]);
+        assert_eq!(d.label, "doorway 0.9 m: kitchen #1 - living room");
         assert!(scene.path.is_empty() && scene.goal.is_none());
     }
 

@@ -3,14 +3,15 @@
 //! kept, per-observation pixel boxes are not).
 //!
 //! Geometry is pre-computed here so the page needs no geometry code of its own: every box is eight
-//! world corners (bottom four, then top four with respect to the world's up), whatever the up axis.
+//! world corners (bottom four, then top four with respect to the world's up), whatever the up axis; a
+//! room's region is its outline with its centroid, and a doorway the two ends of a bar across it.
 //! Coordinates are rounded to 0.1 mm; non-finite numbers become `null` and the page skips them.
 
 use base64::Engine as _;
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 use zing3d_geometry::{Aabb, WorldUp};
-use zing3d_graph::{CheckStatus, ObjectNode, Relation, RoomId, SceneGraph};
+use zing3d_graph::{CheckStatus, Doorway, ObjectNode, Relation, RoomId, RoomRegion, SceneGraph};
 
 /// The `format` field of the embedded view model.
 pub const VIEW_MODEL_FORMAT: &str = "zing3d-viewer-model";
@@ -57,6 +58,8 @@ pub(crate) struct ViewModel {
     pub unassigned_color: String,
     pub stats: Stats,
     pub rooms: Vec<ViewRoom>,
+    /// Doorways between rooms, in the order of their room pairs.
+    pub doorways: Vec<ViewDoorway>,
     pub objects: Vec<ViewObject>,
     pub relations: Vec<ViewRelation>,
     pub cloud: Option<ViewCloud>,
@@ -69,6 +72,7 @@ pub(crate) struct ViewModel {
 pub(crate) struct Stats {
     pub objects: usize,
     pub rooms: usize,
+    pub doorways: usize,
     pub relations: usize,
     /// Relations with at least one predicate that is not contradicted.
     pub live_relations: usize,
@@ -101,9 +105,39 @@ pub(crate) struct ViewRoom {
     pub corners: Option<Vec<[f64; 3]>>,
     /// Footprint sides and height, metres.
     pub size: Option<[f64; 3]>,
+    /// The room's region of floor (from the map's floor plan), when the graph has one; the page draws
+    /// it instead of the extent's footprint.
+    pub region: Option<ViewRegion>,
     pub objects: Vec<u32>,
     /// `[room id, traversals]`.
     pub adjacent: Vec<[u32; 2]>,
+}
+
+/// A room's region of floor.
+#[derive(Debug, Serialize)]
+pub(crate) struct ViewRegion {
+    /// The outline, world frame, at floor height, counter-clockwise seen from above, first point not
+    /// repeated (at least three points).
+    pub polygon: Vec<[f64; 3]>,
+    /// Floor area, square metres.
+    pub area_m2: Option<f64>,
+    /// The outline's centroid (where the room's name goes).
+    pub centroid: [f64; 3],
+}
+
+/// A doorway between two rooms.
+#[derive(Debug, Serialize)]
+pub(crate) struct ViewDoorway {
+    /// The two rooms, smaller id first.
+    pub rooms: [u32; 2],
+    /// The middle of the opening, world frame, at floor height.
+    pub position: [f64; 3],
+    /// Width of the opening, metres.
+    pub width_m: f64,
+    /// The two ends of a bar across the opening: horizontal, `width_m` apart, centred on `position`.
+    pub ends: [[f64; 3]; 2],
+    /// What the page and the markers show, e.g. "doorway 0.8 m: kitchen #1 - hallway #1".
+    pub label: String,
 }
 
 #[derive(Debug, Serialize)]
@@ -291,6 +325,123 @@ fn view_object(node: &ObjectNode, id: u32, color: [u8; 3], up: &WorldUp) -> View
     }
 }
 
+/// The component of `v` across `up` (its horizontal part).
+fn horizontal(v: Vector3<f64>, up: &Vector3<f64>) -> Vector3<f64> {
+    v - up * v.dot(up)
+}
+
+/// The area centroid of a planar polygon (its triangles from the first point, weighted by their area
+/// seen along `up`); the mean of the points when the area is nil.
+fn polygon_centroid(points: &[Point3<f64>], up: &Vector3<f64>) -> Point3<f64> {
+    let mean = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / points.len().max(1) as f64;
+    let (mut weighted, mut total) = (Vector3::zeros(), 0.0);
+    for w in points.windows(2).skip(1) {
+        let (a, b, c) = (points[0], w[0], w[1]);
+        let area = (b - a).cross(&(c - a)).dot(up) / 2.0;
+        weighted += (a.coords + b.coords + c.coords) / 3.0 * area;
+        total += area;
+    }
+    if total.abs() > 1e-9 { Point3::from(weighted / total) } else { Point3::from(mean) }
+}
+
+/// The view of a region; `None` when it has fewer than three points or a non-finite one (the page then
+/// draws the extent).
+fn view_region(region: &RoomRegion, up: &Vector3<f64>) -> Option<ViewRegion> {
+    let points = &region.polygon_in_world;
+    if points.len() < 3 || !points.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+        return None;
+    }
+    let polygon = points.iter().map(|p| round3([p.x, p.y, p.z])).collect::<Option<Vec<_>>>()?;
+    let c = polygon_centroid(points, up);
+    Some(ViewRegion { polygon, area_m2: round(region.area_m2), centroid: round3([c.x, c.y, c.z])? })
+}
+
+/// Distance from `p` to the segment `a`-`b`, across `up`.
+fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>, up: &Vector3<f64>) -> f64 {
+    let (ab, ap) = (horizontal(b - a, up), horizontal(p - a, up));
+    let t = if ab.norm_squared() > 0.0 { (ap.dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
+    (ap - ab * t).norm()
+}
+
+/// The horizontal direction across a doorway (along its width). The room segmentation cuts the floor
+/// at the doorway, so the rooms' outlines run across the opening there: the outline edge nearest the
+/// doorway, when it passes within a quarter of the width (nearer than the passage's sides), gives the
+/// direction. Otherwise the direction is across the line between the rooms' centres, else any
+/// horizontal one.
+fn across_doorway(
+    d: &Doorway,
+    outlines: [Option<&[Point3<f64>]>; 2],
+    centres: [Option<Point3<f64>>; 2],
+    up: &Vector3<f64>,
+) -> Vector3<f64> {
+    let p = &d.position_in_world;
+    let mut nearest: Option<(f64, Vector3<f64>)> = None;
+    for outline in outlines.into_iter().flatten() {
+        for (i, a) in outline.iter().enumerate() {
+            let b = &outline[(i + 1) % outline.len()];
+            let Some(dir) = horizontal(b - a, up).try_normalize(1e-9) else { continue };
+            let dist = distance_to_segment(p, a, b, up);
+            if nearest.is_none_or(|(best, _)| dist < best) {
+                nearest = Some((dist, dir));
+            }
+        }
+    }
+    if let Some((dist, dir)) = nearest
+        && dist <= d.width_m / 4.0
+    {
+        return dir;
+    }
+    if let [Some(a), Some(b)] = centres
+        && let Some(dir) = up.cross(&horizontal(b - a, up)).try_normalize(1e-9)
+    {
+        return dir;
+    }
+    let reference = if up.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    horizontal(reference, up).try_normalize(1e-9).unwrap_or_else(Vector3::x)
+}
+
+/// `v` in metres for a label: at most two decimals, trailing zeros dropped ("0.8 m").
+fn metres_label(v: f64) -> String {
+    let s = format!("{v:.2}");
+    let s = if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.') } else { &s };
+    format!("{s} m")
+}
+
+/// The doorways of `graph` as the page and the markers draw them; doorways with a non-finite position
+/// or width are left out.
+fn view_doorways(graph: &SceneGraph, up: &Vector3<f64>) -> Vec<ViewDoorway> {
+    let outline =
+        |id: RoomId| graph.room(id).and_then(|r| r.region.as_ref()).map(|g| g.polygon_in_world.as_slice());
+    let centre = |id: RoomId| {
+        let room = graph.room(id)?;
+        match &room.region {
+            Some(g) if !g.polygon_in_world.is_empty() => Some(polygon_centroid(&g.polygon_in_world, up)),
+            _ => room_extent(graph, id).map(|(e, _)| e.center()),
+        }
+        .filter(|c| c.iter().all(|v| v.is_finite()))
+    };
+    let name = |id: RoomId| graph.room(id).map_or_else(|| format!("room {}", id.0), |r| r.name());
+    graph
+        .doorways()
+        .filter_map(|((a, b), d)| {
+            let p = d.position_in_world;
+            if !p.iter().all(|v| v.is_finite()) || !d.width_m.is_finite() || d.width_m < 0.0 {
+                return None;
+            }
+            let across = across_doorway(d, [outline(a), outline(b)], [centre(a), centre(b)], up);
+            let half = across * (d.width_m / 2.0);
+            let (e0, e1) = (p - half, p + half);
+            Some(ViewDoorway {
+                rooms: [a.0, b.0],
+                position: round3([p.x, p.y, p.z])?,
+                width_m: round(d.width_m)?,
+                ends: [round3([e0.x, e0.y, e0.z])?, round3([e1.x, e1.y, e1.z])?],
+                label: format!("doorway {}: {} - {}", metres_label(d.width_m), name(a), name(b)),
+            })
+        })
+        .collect()
+}
+
 /// The room extent to draw: the room's own, else the union of its objects' boxes.
 fn room_extent(graph: &SceneGraph, id: RoomId) -> Option<(Aabb, &'static str)> {
     if let Some(e) = graph.room(id).and_then(|r| r.extent) {
@@ -365,6 +516,7 @@ pub(crate) fn build_view_model(graph: &SceneGraph, options: &ModelOptions) -> Vi
         adjacent.entry(a).or_default().push([b.0, traversals]);
         adjacent.entry(b).or_default().push([a.0, traversals]);
     }
+    let up_vector: Vector3<f64> = up.up().into_inner();
     let rooms = graph
         .rooms()
         .map(|(id, r)| {
@@ -378,6 +530,7 @@ pub(crate) fn build_view_model(graph: &SceneGraph, options: &ModelOptions) -> Vi
                 extent_source: extent.map(|(_, s)| s),
                 corners: extent.and_then(|(e, _)| corners_of(&aabb_corners(&e, &up))),
                 size: extent.and_then(|(e, _)| round3(aabb_size(&e, &up))),
+                region: r.region.as_ref().and_then(|g| view_region(g, &up_vector)),
                 objects: graph.room_objects(id).map(|o| o.0).collect(),
                 adjacent: adjacent.remove(&id).unwrap_or_default(),
             }
@@ -398,7 +551,8 @@ pub(crate) fn build_view_model(graph: &SceneGraph, options: &ModelOptions) -> Vi
     let cloud = (options.include_clouds && options.max_cloud_points > 0)
         .then(|| fused_cloud(graph, &color_of, options.max_cloud_points))
         .filter(|c| c.num_points > 0);
-    let u: Vector3<f64> = up.up().into_inner();
+    let doorways = view_doorways(graph, &up_vector);
+    let u = up_vector;
     ViewModel {
         format: VIEW_MODEL_FORMAT,
         version: VIEW_MODEL_VERSION,
@@ -408,12 +562,14 @@ pub(crate) fn build_view_model(graph: &SceneGraph, options: &ModelOptions) -> Vi
         stats: Stats {
             objects: graph.num_objects(),
             rooms: graph.num_rooms(),
+            doorways: doorways.len(),
             relations: relations.len(),
             live_relations: relations.iter().filter(|r| r.status != "contradicted").count(),
             cloud_points_total: graph.objects().map(|(_, n)| n.cloud().len()).sum(),
             cloud_points_shown: cloud.as_ref().map_or(0, |c| c.num_points),
         },
         rooms,
+        doorways,
         objects,
         relations,
         cloud,
@@ -500,6 +656,66 @@ mod tests {
         assert_eq!(m.rooms[0].adjacent, [[m.rooms[1].id, 1]]);
         assert!(m.objects.iter().any(|o| o.box_kind == BoxKind::Gravity));
         assert!(m.objects.iter().any(|o| o.box_kind == BoxKind::Aabb));
+    }
+
+    #[test]
+    fn rooms_carry_their_regions_and_the_doorways_their_bars() {
+        let g = fixture_graph();
+        let m = build_view_model(&g, &options(10));
+        let kitchen = &m.rooms[0];
+        let region = kitchen.region.as_ref().expect("the kitchen has a region");
+        assert_eq!(region.polygon.len(), 6);
+        assert_eq!(region.polygon[3], [1.0, 3.0, 0.0]);
+        assert_eq!(region.area_m2, Some(8.0));
+        // The L's centroid: the 3 x 3 square's less the 1 x 1 notch's, by area.
+        assert_eq!(region.centroid, [1.625, 1.375, 0.0]);
+        assert_eq!(kitchen.extent_source, Some("graph"), "the extent stays beside the region");
+        assert!(m.rooms[1].region.is_none(), "the living room has no region: the page draws its extent");
+        assert_eq!(m.stats.doorways, 1);
+        let d = &m.doorways[0];
+        assert_eq!(d.rooms, [kitchen.id, m.rooms[1].id]);
+        assert_eq!((d.position, d.width_m), ([3.0, 1.0, 0.0], 0.9));
+        // Across the opening: along the kitchen's east side, which the doorway sits on.
+        assert_eq!(d.ends, [[3.0, 0.55, 0.0], [3.0, 1.45, 0.0]]);
+        assert_eq!(d.label, "doorway 0.9 m: kitchen #1 - living room");
+        let json = serde_json::to_value(&m).expect("serializes");
+        assert_eq!(json["rooms"][0]["region"]["polygon"][1], serde_json::json!([3.0, 0.0, 0.0]));
+        assert!(json["rooms"][1]["region"].is_null());
+        assert_eq!(json["doorways"][0]["width_m"], 0.9);
+    }
+
+    #[test]
+    fn a_doorway_far_from_any_outline_lies_across_the_line_between_the_rooms() {
+        // Y-up: the floor is the x-z plane. Two rooms known only by their extents, side by side along x.
+        let config = GraphConfig { world_up: WorldUp::y_up(), ..GraphConfig::default() };
+        let mut g = SceneGraph::new(config).expect("valid config");
+        let extent = |x: f64| Aabb::new(Point3::new(x, 0.0, 0.0), Point3::new(x + 2.0, 2.5, 3.0));
+        let a = g.insert_room(RoomNode::new("hall").with_extent(extent(0.0)));
+        let b = g.insert_room(RoomNode::new("study").with_extent(extent(2.0)));
+        let doorway = Doorway { position_in_world: Point3::new(2.0, 0.0, 1.5), width_m: 0.8 };
+        g.set_room_edge(a, b, 0, Some(doorway)).expect("known rooms");
+        let m = build_view_model(&g, &options(0));
+        let d = &m.doorways[0];
+        assert_eq!(d.ends.map(|e| e[1]), [0.0, 0.0], "horizontal: no change along up");
+        assert!((d.ends[0][0] - 2.0).abs() < 1e-9 && (d.ends[1][0] - 2.0).abs() < 1e-9, "{:?}", d.ends);
+        assert!(((d.ends[0][2] - d.ends[1][2]).abs() - 0.8).abs() < 1e-9, "width apart: {:?}", d.ends);
+        assert_eq!(d.label, "doorway 0.8 m: hall - study");
+        // A region that is not a polygon is left out, and the extent is drawn instead.
+        let bad =
+            RoomRegion { polygon_in_world: vec![Point3::origin(), Point3::new(1.0, 0.0, 0.0)], area_m2: 1.0 };
+        assert!(view_region(&bad, &Vector3::y()).is_none());
+        let nan = RoomRegion {
+            polygon_in_world: vec![
+                Point3::origin(),
+                Point3::new(f64::NAN, 0.0, 0.0),
+                Point3::new(0.0, 0.0, 1.0),
+            ],
+            area_m2: 1.0,
+        };
+        assert!(view_region(&nan, &Vector3::y()).is_none());
+        assert_eq!(metres_label(0.6000000000000001), "0.6 m");
+        assert_eq!(metres_label(1.0), "1 m");
+        assert_eq!(metres_label(0.866), "0.87 m");
     }
 
     #[test]

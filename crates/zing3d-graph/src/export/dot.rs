@@ -48,10 +48,18 @@ pub(super) fn dot_escape(s: &str) -> String {
     out
 }
 
+/// `v` with at most `decimals` decimals, trailing zeros dropped (`0.80` is `"0.8"`, `2.0` is `"2"`).
+pub(super) fn short_number(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_owned() } else { s }
+}
+
 impl SceneGraph {
     /// Writes the graph as Graphviz DOT: one cluster per room holding the room and its objects
     /// (membership is shown by the cluster, not by edges), relations labelled with their predicates,
-    /// dashed undirected edges for room adjacency, dotted edges from the building to its rooms.
+    /// dashed undirected edges for room adjacency (labelled with the traversals, and the doorway's width
+    /// when there is one), dotted edges from the building to its rooms; a room with a region shows its
+    /// floor area under its name.
     ///
     /// Names, labels and predicates are written as Graphviz reads them: control characters other than
     /// newlines become U+FFFD, and strings longer than 4096 bytes once escaped are cut and end with `…`
@@ -71,12 +79,12 @@ impl SceneGraph {
         for (id, r) in self.rooms() {
             let _ = writeln!(s, "  subgraph \"cluster_room_{}\" {{", id.0);
             let _ = writeln!(s, "    label=\"{}\";", dot_escape(&r.name()));
-            let _ = writeln!(
-                s,
-                "    \"{}\" [label=\"{}\", shape=folder];",
-                NodeId::Room(id),
-                dot_escape(&r.name())
-            );
+            let label = match &r.region {
+                Some(region) => format!("{}\n{} m²", r.name(), short_number(region.area_m2, 1)),
+                None => r.name(),
+            };
+            let _ =
+                writeln!(s, "    \"{}\" [label=\"{}\", shape=folder];", NodeId::Room(id), dot_escape(&label));
             for o in self.room_objects(id) {
                 if let Some(n) = self.object(o) {
                     let _ = writeln!(s, "    {}", object_line(o, n));
@@ -101,9 +109,13 @@ impl SceneGraph {
             );
         }
         for ((a, b), count) in self.room_adjacencies() {
+            let label = match self.doorway(a, b) {
+                Some(d) => format!("{count}, doorway {} m", short_number(d.width_m, 2)),
+                None => count.to_string(),
+            };
             let _ = writeln!(
                 s,
-                "  \"{}\" -> \"{}\" [dir=none, style=dashed, label=\"{count}\"];",
+                "  \"{}\" -> \"{}\" [dir=none, style=dashed, label=\"{label}\"];",
                 NodeId::Room(a),
                 NodeId::Room(b)
             );

@@ -55,12 +55,18 @@ const GRAPHML_KEYS: &[(&str, &str, &str)] = &[
     ("node", "num_points", "long"),
     ("node", "room_type", "string"),
     ("node", "instance", "long"),
+    ("node", "area_m2", "double"),
+    ("node", "polygon", "string"),
     ("edge", "kind", "string"),
     ("edge", "predicates", "string"),
     ("edge", "support", "long"),
     ("edge", "distance_m", "double"),
     ("edge", "closest_distance_m", "double"),
     ("edge", "traversals", "long"),
+    ("edge", "doorway_x", "double"),
+    ("edge", "doorway_y", "double"),
+    ("edge", "doorway_z", "double"),
+    ("edge", "doorway_width_m", "double"),
 ];
 
 fn data(out: &mut String, key: &str, value: &str) {
@@ -81,9 +87,18 @@ fn position_data(out: &mut String, center: &nalgebra::Point3<f64>, size: &nalgeb
     }
 }
 
+/// A room's outline as the text of a JSON array of `[x, y, z]` points (non-finite numbers `null`), so
+/// that `json.loads` reads it back.
+fn polygon_json(polygon: &[nalgebra::Point3<f64>]) -> String {
+    let points: Vec<[f64; 3]> = polygon.iter().map(|p| [p.x, p.y, p.z]).collect();
+    serde_json::to_string(&points).unwrap_or_else(|_| "[]".into())
+}
+
 impl SceneGraph {
     /// Writes the graph as GraphML (directed; keys declared with `attr.type`; networkx's `read_graphml`
-    /// reads it). Predicates of a relation are joined with `"; "`; `support` is their total.
+    /// reads it). Predicates of a relation are joined with `"; "`; `support` is their total. A room with a
+    /// region carries `area_m2` and `polygon` (its outline as a JSON array of `[x, y, z]`, world frame);
+    /// an adjacency with a doorway carries `doorway_x`, `doorway_y`, `doorway_z` and `doorway_width_m`.
     pub fn write_graphml<W: Write>(&self, mut writer: W, options: &ExportOptions) -> Result<()> {
         let mut s = String::new();
         s.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
@@ -120,6 +135,10 @@ impl SceneGraph {
             }
             if let Some(e) = &r.extent {
                 position_data(&mut s, &e.center(), &e.extent());
+            }
+            if let Some(region) = &r.region {
+                data(&mut s, "n_area_m2", &xml_double(region.area_m2));
+                data(&mut s, "n_polygon", &polygon_json(&region.polygon_in_world));
             }
             s.push_str("</node>\n");
         }
@@ -165,6 +184,12 @@ impl SceneGraph {
         for ((a, b), count) in self.room_adjacencies() {
             edge(&mut s, NodeId::Room(a), NodeId::Room(b), "adjacent");
             data(&mut s, "e_traversals", &count.to_string());
+            if let Some(d) = self.doorway(a, b) {
+                let p = &d.position_in_world;
+                for (k, v) in [("x", p.x), ("y", p.y), ("z", p.z), ("width_m", d.width_m)] {
+                    data(&mut s, &format!("e_doorway_{k}"), &xml_double(v));
+                }
+            }
             s.push_str("</edge>\n");
         }
         s.push_str("</graph>\n</graphml>\n");

@@ -12,6 +12,8 @@ use crate::ids::NodeId;
 impl SceneGraph {
     /// The graph in networkx's node-link format (`networkx.node_link_graph(data, edges="links")`):
     /// `{"directed": true, "multigraph": false, "graph": {...}, "nodes": [...], "links": [...]}`.
+    /// Room nodes carry `area_m2` and `polygon` (the region's outline, `[[x, y, z], ...]`, world frame),
+    /// adjacency links `doorway_position` and `doorway_width_m`; each `null` when the graph has none.
     /// Non-finite numbers are `null`.
     pub fn node_link_json(&self, options: &ExportOptions) -> Value {
         let xyz = |p: &nalgebra::Point3<f64>| json!([p.x, p.y, p.z]);
@@ -24,6 +26,8 @@ impl SceneGraph {
                 "room_type": r.room_type,
                 "instance": r.instance,
                 "extent": r.extent.map(|e| json!({"min": xyz(&e.min), "max": xyz(&e.max)})),
+                "area_m2": r.region.as_ref().map(|g| g.area_m2),
+                "polygon": r.region.as_ref().map(|g| g.polygon_in_world.iter().map(xyz).collect::<Vec<_>>()),
             }));
         }
         for (id, n) in self.objects() {
@@ -71,11 +75,14 @@ impl SceneGraph {
             }));
         }
         for ((a, b), count) in self.room_adjacencies() {
+            let doorway = self.doorway(a, b);
             links.push(json!({
                 "source": NodeId::Room(a).to_string(),
                 "target": NodeId::Room(b).to_string(),
                 "kind": "adjacent",
                 "traversals": count,
+                "doorway_position": doorway.map(|d| xyz(&d.position_in_world)),
+                "doorway_width_m": doorway.map(|d| d.width_m),
             }));
         }
         let up = self.config().world_up.up();

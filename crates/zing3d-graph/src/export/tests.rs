@@ -6,6 +6,7 @@ use super::dot::{DOT_ELLIPSIS, MAX_DOT_STRING_BYTES, dot_escape};
 use super::graphml::{xml_double, xml_escape};
 use super::*;
 use crate::fixtures::tiny_graph;
+use crate::ids::NodeId;
 use quick_xml::Reader;
 use quick_xml::events::Event;
 
@@ -70,6 +71,26 @@ fn parse_graphml(xml: &str) -> ParsedGraphml {
     out
 }
 
+/// [`tiny_graph`] with the rooms' regions of floor (the living room an L, the bedroom a rectangle) and a
+/// doorway 0.8 m wide between them, as the engine's room segmentation sets them.
+fn tiny_graph_with_regions() -> (SceneGraph, crate::fixtures::TinyIds) {
+    use crate::{Doorway, RoomRegion};
+    use nalgebra::Point3;
+    let (mut g, t) = tiny_graph();
+    let outline = |pts: &[[f64; 2]]| pts.iter().map(|p| Point3::new(p[0], p[1], 0.0)).collect::<Vec<_>>();
+    g.room_mut(t.living).expect("room").region = Some(RoomRegion {
+        polygon_in_world: outline(&[[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, 2.0], [2.0, 4.0], [0.0, 4.0]]),
+        area_m2: 12.0,
+    });
+    g.room_mut(t.bedroom).expect("room").region = Some(RoomRegion {
+        polygon_in_world: outline(&[[4.0, 0.0], [7.0, 0.0], [7.0, 6.0], [4.0, 6.0]]),
+        area_m2: 18.24,
+    });
+    let doorway = Doorway { position_in_world: Point3::new(4.0, 1.0, 0.0), width_m: 0.8 };
+    g.set_room_edge(t.living, t.bedroom, 2, Some(doorway)).expect("known rooms");
+    (g, t)
+}
+
 fn graphml(g: &SceneGraph, options: &ExportOptions) -> String {
     let mut buf = Vec::new();
     g.write_graphml(&mut buf, options).expect("writes");
@@ -97,6 +118,85 @@ fn graphml_parses_with_the_right_counts_and_escaping() {
     let predicates: Vec<&str> =
         all.data.iter().filter(|(k, _)| k == "e_predicates").map(|(_, v)| v.as_str()).collect();
     assert_eq!(predicates, ["next to", "inside; on", "on"]);
+}
+
+#[test]
+fn graphml_carries_room_regions_and_doorways() {
+    let (g, _) = tiny_graph_with_regions();
+    let p = parse_graphml(&graphml(&g, &ExportOptions::default()));
+    for (name, ty) in [("area_m2", "double"), ("polygon", "string"), ("doorway_width_m", "double")] {
+        assert!(p.keys.contains(&(name.into(), ty.into())), "key {name}: {:?}", p.keys);
+    }
+    let values = |key: &str| -> Vec<&str> {
+        p.data.iter().filter(|(k, _)| k == key).map(|(_, v)| v.as_str()).collect()
+    };
+    assert_eq!(values("n_area_m2"), ["12", "18.24"]);
+    let polygons: Vec<Vec<[f64; 3]>> = values("n_polygon")
+        .iter()
+        .map(|t| serde_json::from_str(t).expect("a JSON array of points"))
+        .collect();
+    assert_eq!(polygons.len(), 2);
+    assert_eq!(polygons[0].len(), 6);
+    assert_eq!(polygons[0][2], [4.0, 2.0, 0.0]);
+    assert_eq!(polygons[1], [[4.0, 0.0, 0.0], [7.0, 0.0, 0.0], [7.0, 6.0, 0.0], [4.0, 6.0, 0.0]]);
+    assert_eq!(values("e_doorway_x"), ["4"]);
+    assert_eq!(values("e_doorway_y"), ["1"]);
+    assert_eq!(values("e_doorway_z"), ["0"]);
+    assert_eq!(values("e_doorway_width_m"), ["0.8"]);
+    // A graph without regions or doorways writes neither (the keys are declared all the same).
+    let (plain, _) = tiny_graph();
+    let p = parse_graphml(&graphml(&plain, &ExportOptions::default()));
+    assert!(
+        !p.data.iter().any(|(k, _)| k.contains("polygon") || k.contains("area") || k.contains("doorway"))
+    );
+}
+
+#[test]
+fn node_link_json_carries_room_regions_and_doorways() {
+    let (g, t) = tiny_graph_with_regions();
+    let v = g.node_link_json(&ExportOptions::default());
+    let node =
+        |id: String| v["nodes"].as_array().expect("nodes").iter().find(|n| n["id"] == id).expect("node");
+    let living = node(format!("{}", NodeId::Room(t.living)));
+    assert_eq!(living["area_m2"], 12.0);
+    assert_eq!(living["polygon"].as_array().map(Vec::len), Some(6));
+    assert_eq!(living["polygon"][3], json!([2.0, 2.0, 0.0]));
+    assert_eq!(node(format!("{}", NodeId::Room(t.bedroom)))["area_m2"], 18.24);
+    let adjacent: Vec<&Value> =
+        v["links"].as_array().expect("links").iter().filter(|l| l["kind"] == "adjacent").collect();
+    assert_eq!(adjacent.len(), 1);
+    assert_eq!(adjacent[0]["traversals"], 2);
+    assert_eq!(adjacent[0]["doorway_position"], json!([4.0, 1.0, 0.0]));
+    assert_eq!(adjacent[0]["doorway_width_m"], 0.8);
+    // Without them: null, as other missing room attributes are.
+    let (plain, t) = tiny_graph();
+    let v = plain.node_link_json(&ExportOptions::default());
+    let living = v["nodes"]
+        .as_array()
+        .expect("nodes")
+        .iter()
+        .find(|n| n["id"] == format!("{}", NodeId::Room(t.living)));
+    let living = living.expect("living room");
+    assert!(living["area_m2"].is_null() && living["polygon"].is_null());
+    let link =
+        v["links"].as_array().expect("links").iter().find(|l| l["kind"] == "adjacent").expect("adjacency");
+    assert!(link["doorway_position"].is_null() && link["doorway_width_m"].is_null());
+}
+
+#[test]
+fn dot_labels_doorways_and_room_areas() {
+    let (g, _) = tiny_graph_with_regions();
+    let dot = dot(&g);
+    assert!(
+        dot.contains(r#""room:0" -> "room:1" [dir=none, style=dashed, label="2, doorway 0.8 m"];"#),
+        "{dot}"
+    );
+    assert!(dot.contains(r#""room:0" [label="living room\n12 m²", shape=folder];"#), "{dot}");
+    assert!(dot.contains(r#""room:1" [label="bedroom #2\n18.2 m²", shape=folder];"#), "{dot}");
+    assert_eq!(super::dot::short_number(0.80, 2), "0.8");
+    assert_eq!(super::dot::short_number(2.0, 2), "2");
+    assert_eq!(super::dot::short_number(0.866, 2), "0.87");
+    assert_eq!(super::dot::short_number(12.0, 0), "12");
 }
 
 #[test]
@@ -383,7 +483,7 @@ fn networkx_reads_the_exports() {
          `python3 -m pip install networkx`\n{}",
         String::from_utf8_lossy(&probe.stderr)
     );
-    let (mut g, _) = tiny_graph();
+    let (mut g, _) = tiny_graph_with_regions();
     g.building_mut().name = NASTY.into();
     let dir = tempfile::tempdir().expect("temp dir");
     let (gml, nl) = (dir.path().join("g.graphml"), dir.path().join("g.json"));
@@ -405,6 +505,9 @@ assert g.nodes["building"]["label"] == names["graphml"], repr(g.nodes["building"
 assert isinstance(g.nodes["object:0"]["confidence"], float)
 assert g.edges["object:2", "object:1"]["predicates"] == "on"
 assert g.edges["room:0", "room:1"]["traversals"] == 2
+assert g.edges["room:0", "room:1"]["doorway_width_m"] == 0.8
+assert g.nodes["room:1"]["area_m2"] == 18.24
+assert json.loads(g.nodes["room:0"]["polygon"])[2] == [4.0, 2.0, 0.0]
 data = json.load(open(sys.argv[2]))
 try:
     h = nx.node_link_graph(data, edges="links")
@@ -413,6 +516,8 @@ except TypeError:
 assert (h.number_of_nodes(), h.number_of_edges()) == (7, 9)
 assert h.nodes["object:3"]["label"] == 'lamp "A&B" <tall>'
 assert h.nodes["building"]["label"] == names["node_link"], repr(h.nodes["building"]["label"])
+assert h.nodes["room:0"]["polygon"][2] == [4.0, 2.0, 0.0]
+assert h.edges["room:0", "room:1"]["doorway_position"] == [4.0, 1.0, 0.0]
 print("ok")
 "#;
     let out = std::process::Command::new("python3")

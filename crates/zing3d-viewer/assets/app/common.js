@@ -4,7 +4,9 @@
 // after three.js is imported from a blob URL: an ES module cannot be loaded from file:// with src=, so the
 // library sits in a type="text/plain" script. State for tests: #object-count holds the number of objects
 // listed, body[data-ready] becomes "1" after the first frame (or once the page knows it cannot draw),
-// body[data-webgl] is "1" or "0". URL hash options: #search=TEXT, #select=OBJECT_ID, #overlays=0.
+// body[data-webgl] is "1" or "0", body[data-room-regions] lists the rooms drawn as regions of floor
+// ("id:triangles ..."), body[data-room-extents] counts those drawn as extents, body[data-doorways] the
+// doorways drawn. URL hash options: #search=TEXT, #select=OBJECT_ID, #floor=N, #overlays=0.
 //
 // Two modes. Static: the model is embedded in the page. Live (body[data-live="1"], made by
 // live_viewer_html): the page starts from an empty model, loads a session's model from the zing3d server
@@ -55,6 +57,7 @@ indexModel();
 
 const state = {
   query: '',
+  floor: null, // the floor shown (a room's `floor`), null for all; see floorsOf
   selected: null, // { kind: 'object' | 'room' | 'relation' | 'building', id }
   hovered: null,
   collapsed: new Set(),
@@ -90,6 +93,22 @@ const plural = (n, one, many) => `${n} ${n === 1 ? one : many || one + 's'}`;
 const roomName = (id) => (id == null ? 'no room' : roomById.get(id)?.name ?? `room ${id}`);
 const objectName = (id) => objectById.get(id)?.label || `object ${id}`;
 const queryTerms = () => state.query.toLowerCase().split(/\s+/).filter(Boolean);
+
+// Floors. A room may carry a floor index (`rooms[].floor`, an integer) once the graph has a floor layer;
+// with rooms on two floors or more the panel offers a floor selector, and the scene and the list show
+// the floor chosen (objects in no room, and rooms with no floor, on every floor).
+
+/** The distinct floors of the model's rooms, ascending. */
+function floorsOf() {
+  return [...new Set(model.rooms.map((r) => r.floor).filter(Number.isInteger))].sort((a, b) => a - b);
+}
+
+/** Whether the room with this id (or no room: null) is on the floor shown. */
+function roomOnFloor(id) {
+  if (state.floor == null || id == null) return true;
+  const floor = roomById.get(id)?.floor;
+  return !Number.isInteger(floor) || floor === state.floor;
+}
 
 function matches(o, terms) {
   if (!terms.length) return true;

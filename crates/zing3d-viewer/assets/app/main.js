@@ -26,11 +26,15 @@ function setModel(next) {
   const wasEmpty = !objects.length;
   const sel = state.selected;
   const selRelation = sel?.kind === 'relation' ? model.relations[sel.id] : null;
+  const selDoorway = sel?.kind === 'doorway' ? model.doorways?.[sel.id] : null;
   model = next;
   indexModel();
   if (sel?.kind === 'object' && !objectById.has(sel.id)) state.selected = null;
   else if (sel?.kind === 'room' && !roomById.has(sel.id)) state.selected = null;
-  else if (sel?.kind === 'relation') {
+  else if (sel?.kind === 'doorway') {
+    const d = selDoorway && (model.doorways || []).findIndex((x) => x.rooms[0] === selDoorway.rooms[0] && x.rooms[1] === selDoorway.rooms[1]);
+    state.selected = d >= 0 ? { kind: 'doorway', id: d } : null;
+  } else if (sel?.kind === 'relation') {
     const r = selRelation && model.relations.find((x) => x.source === selRelation.source && x.target === selRelation.target);
     state.selected = r ? { kind: 'relation', id: r.index } : null;
   }
@@ -43,6 +47,7 @@ function setModel(next) {
   renderStats();
   renderLegend();
   updateToggles();
+  renderFloors();
   renderTree();
   renderInspector();
   updateEmptyMessage();
@@ -83,6 +88,9 @@ function main() {
   });
   state.query = params.get('search') || '';
   search.value = state.query;
+  renderFloors();
+  $('floor-select').addEventListener('change', (e) => setFloor(e.target.value === '' ? null : Number(e.target.value)));
+  if (params.has('floor')) setFloor(Number.parseInt(params.get('floor'), 10));
   renderTree();
   const selected = Number.parseInt(params.get('select') ?? '', 10);
   if (Number.isFinite(selected)) {

@@ -11,7 +11,7 @@ function renderStats() {
 }
 
 function groups() {
-  const out = model.rooms.map((r) => ({
+  const out = model.rooms.filter((r) => roomOnFloor(r.id)).map((r) => ({
     key: `room:${r.id}`,
     room: r,
     members: r.objects.map((id) => objectById.get(id)).filter(Boolean),
@@ -194,14 +194,25 @@ function roomCard(r) {
       h('dt', {}, 'Type'), h('dd', {}, r.room_type || '—'),
       h('dt', {}, 'Instance'), h('dd', {}, r.instance == null ? '—' : String(r.instance)),
       h('dt', {}, 'Objects'), h('dd', {}, String(r.objects.length)),
+      Number.isInteger(r.floor) ? [h('dt', {}, 'Floor'), h('dd', {}, String(r.floor))] : null,
+      h('dt', {}, 'Floor area'), h('dd', {}, r.region
+        ? [fmt(r.region.area_m2, 1, ' m²'), h('div', { class: 'muted' }, `region of the floor plan, ${plural(r.region.polygon.length, 'corner')}`)]
+        : '—'),
       h('dt', {}, 'Extent'), h('dd', {},
         r.size ? `${fmt(r.size[0])} × ${fmt(r.size[1])} × ${fmt(r.size[2])} m` : '—',
         r.extent_source === 'objects' ? h('div', { class: 'muted' }, 'from its objects’ boxes') : null),
     ),
   ];
   if (r.adjacent.length) {
-    out.push(...section('Adjacent rooms', h('ul', {}, r.adjacent.map(([id, n]) => h('li', {},
-      link(roomName(id), () => select({ kind: 'room', id }, { focus: true })), h('span', { class: 'muted' }, ` · ${plural(n, 'traversal')}`))))));
+    const doorTo = (id) => (model.doorways || []).findIndex((d) => d.rooms.includes(r.id) && d.rooms.includes(id));
+    out.push(...section('Adjacent rooms', h('ul', {}, r.adjacent.map(([id, n]) => {
+      const door = doorTo(id);
+      return h('li', {},
+        link(roomName(id), () => select({ kind: 'room', id }, { focus: true })),
+        h('span', { class: 'muted' }, ` · ${plural(n, 'traversal')}`),
+        door >= 0 ? [h('span', { class: 'muted' }, ' · '),
+          link(`doorway ${fmt(model.doorways[door].width_m, 2, ' m')}`, () => select({ kind: 'doorway', id: door }, { focus: true }))] : null);
+    }))));
   }
   out.push(...section('Objects', r.objects.length
     ? h('ul', {}, r.objects.map((id) => h('li', {}, objectLink(id))))
@@ -225,6 +236,21 @@ function relationCard(r) {
   ];
 }
 
+function doorwayCard(d) {
+  const [a, b] = d.rooms;
+  return [
+    h('div', { class: 'kind' }, 'doorway'),
+    h('h2', {}, `${roomName(a)} – ${roomName(b)}`),
+    h('dl', {},
+      h('dt', {}, 'Width'), h('dd', {}, fmt(d.width_m, 2, ' m')),
+      h('dt', {}, 'Position'), h('dd', {}, `(${fmtVec(d.position)}) m`),
+      h('dt', {}, 'Rooms'), h('dd', {},
+        link(roomName(a), () => select({ kind: 'room', id: a }, { focus: true })), ', ',
+        link(roomName(b), () => select({ kind: 'room', id: b }, { focus: true }))),
+    ),
+  ];
+}
+
 function buildingCard() {
   const s = model.stats;
   return [
@@ -232,6 +258,7 @@ function buildingCard() {
     h('h2', {}, model.building || 'Building'),
     h('dl', {},
       h('dt', {}, 'Rooms'), h('dd', {}, String(s.rooms)),
+      h('dt', {}, 'Doorways'), h('dd', {}, String(s.doorways ?? 0)),
       h('dt', {}, 'Objects'), h('dd', {}, String(s.objects)),
       h('dt', {}, 'Relations'), h('dd', {}, `${s.live_relations}`, s.relations > s.live_relations
         ? h('span', { class: 'muted' }, ` (+${s.relations - s.live_relations} contradicted)`) : null),
@@ -250,6 +277,7 @@ function renderInspector() {
   if (sel?.kind === 'object') content = objectCard(objectById.get(sel.id));
   else if (sel?.kind === 'room' && roomById.has(sel.id)) content = roomCard(roomById.get(sel.id));
   else if (sel?.kind === 'relation' && model.relations[sel.id]) content = relationCard(model.relations[sel.id]);
+  else if (sel?.kind === 'doorway' && model.doorways?.[sel.id]) content = doorwayCard(model.doorways[sel.id]);
   else if (sel?.kind === 'building') content = buildingCard();
   if (!content) {
     box.hidden = true;
@@ -273,11 +301,43 @@ function renderLegend() {
     item('indeterminate', 'indeterminate'),
     item('contradicted', 'contradicted'),
     h('span', {}, 'Boxes coloured by room'),
+    ...(model.rooms.some((r) => r.region) ? [h('span', {}, h('i', { class: 'area' }), 'room floor areas')] : []),
+    ...(model.doorways?.length ? [h('span', {}, h('i', { class: 'door', style: `border-top-color:${DOORWAY_COLOR}` }), 'doorways')] : []),
     ...(model.query
       ? [h('span', {}, h('i', { style: `border-top-color:${QUERY_COLOR}` }),
         `query "${model.query.query || ''}": path and target, goal and kept objects bright`)]
       : []), // (replaceChildren would write a null as the text "null")
   );
+}
+
+// ---------------------------------------------------------------------------------------------------
+// The floor selector: shown when the rooms are on two floors or more (see floorsOf).
+
+function renderFloors() {
+  const floors = floorsOf();
+  const row = $('floor-row');
+  const select = $('floor-select');
+  if (state.floor != null && !floors.includes(state.floor)) state.floor = null;
+  row.hidden = floors.length < 2;
+  document.body.dataset.floors = String(floors.length); // for tests
+  if (row.hidden) {
+    state.floor = null;
+    select.replaceChildren();
+    return;
+  }
+  select.replaceChildren(
+    h('option', { value: '' }, 'All floors'),
+    ...floors.map((f) => h('option', { value: String(f) }, `Floor ${f}`)),
+  );
+  select.value = state.floor == null ? '' : String(state.floor);
+}
+
+function setFloor(floor) {
+  state.floor = Number.isInteger(floor) && floorsOf().includes(floor) ? floor : null;
+  $('floor-select').value = state.floor == null ? '' : String(state.floor);
+  document.body.dataset.floor = state.floor == null ? '' : String(state.floor);
+  renderTree();
+  view?.applyStyles();
 }
 
 // ---------------------------------------------------------------------------------------------------

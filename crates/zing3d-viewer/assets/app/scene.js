@@ -1,6 +1,7 @@
-// What three.js draws from the model: bounds and floor, the fused cloud, the grid, rooms, objects, the
-// query, relations and their labels (buildContent), and how the filter, the selection, the hover, the
-// query and the layer toggles style them (applyStyles, updateLabels).
+// What three.js draws from the model: bounds and floor, the fused cloud, the grid, rooms (regions of
+// floor, else extents), doorways, objects, the query, relations and their labels (buildContent), and how
+// the filter, the floor shown, the selection, the hover, the query and the layer toggles style them
+// (applyStyles, updateLabels).
 //
 // The functions take the 3D view's state `sv` (made by buildView in view.js). Everything drawn from the
 // model sits in `sv.content`, rebuilt when the model changes (live mode); the renderer, the camera and the
@@ -61,6 +62,7 @@ function buildContent(sv) {
   sv.radius = Math.max(sv.sphere.radius, 0.5);
   sv.grid = buildGrid(sv, extent.floor);
   sv.viewRooms = buildRooms(sv);
+  sv.viewDoorways = buildDoorways(sv);
   buildObjects(sv);
   buildQuery(sv);
   sv.viewRelations = buildRelations(sv);
@@ -79,7 +81,7 @@ function modelExtent(up) {
     floor = Math.min(floor, v.dot(up));
   };
   for (const o of objects) (o.corners || [o.centroid]).forEach(extend);
-  for (const r of model.rooms) (r.corners || []).forEach(extend);
+  for (const r of model.rooms) [...(r.corners || []), ...(r.region?.polygon || [])].forEach(extend);
   return { bounds, floor };
 }
 
@@ -143,32 +145,125 @@ function buildGrid(sv, floor) {
   return grid;
 }
 
-/** Rooms: a translucent floor with its outline, and a faint wireframe of the extent. */
+// Rooms. A room with a region of floor (from the map's floor plan) is that region: a translucent area in
+// the room's colour just above the floor, and its outline. A room without one keeps its extent: a
+// translucent floor rectangle with its outline and a faint wireframe of the box.
+
+/** How far above the floor room floors and outlines are drawn, metres (the grid lies just below it). */
+const ROOM_FLOOR_LIFT_M = 0.004;
+/** Floor opacity of a region, and of an extent's footprint (fainter: it is only a box). */
+const REGION_OPACITY = 0.2;
+const EXTENT_OPACITY = 0.1;
+
 function buildRooms(sv) {
   const viewRooms = [];
   for (const r of model.rooms) {
-    if (!r.corners) continue;
-    const lift = sv.up.clone().multiplyScalar(0.003);
-    const floorCorners = r.corners.slice(0, 4).map((p) => vec(p).add(lift).toArray());
-    const floorGeometry = new THREE.BufferGeometry();
-    floorGeometry.setAttribute('position', new THREE.Float32BufferAttribute(floorCorners.flat(), 3));
-    floorGeometry.setIndex([0, 1, 2, 0, 2, 3]);
-    const floorMesh = new THREE.Mesh(floorGeometry, new THREE.MeshBasicMaterial({
-      color: r.color, transparent: true, opacity: 0.1, side: THREE.DoubleSide, depthWrite: false,
-    }));
-    floorMesh.renderOrder = -1;
-    const outline = new THREE.LineSegments(edges(floorCorners, [0, 1, 1, 2, 2, 3, 3, 0]),
-      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.9 }));
-    const walls = new THREE.LineSegments(edges(r.corners, EDGES.slice(16)),
-      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.22 }));
-    const top = new THREE.LineSegments(edges(r.corners, EDGES.slice(8, 16)),
-      new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.12 }));
-    const group = new THREE.Group();
-    group.add(floorMesh, outline, walls, top);
-    sv.content.add(group);
-    viewRooms.push({ r, group, floorMesh, anchor: mean(floorCorners), box: new THREE.Box3().setFromPoints(r.corners.map(vec)) });
+    const vr = r.region?.polygon?.length >= 3 ? regionRoom(sv, r) : r.corners ? extentRoom(sv, r) : null;
+    if (!vr) continue;
+    sv.content.add(vr.group);
+    viewRooms.push(vr);
   }
+  // For tests: what each room is drawn as, and the triangles of each region ("id:triangles").
+  const regions = viewRooms.filter((vr) => vr.region);
+  document.body.dataset.roomRegions = regions.map((vr) => `${vr.r.id}:${vr.triangles}`).join(' ');
+  document.body.dataset.roomExtents = String(viewRooms.length - regions.length);
   return viewRooms;
+}
+
+function floorMaterial(color, opacity) {
+  return new THREE.MeshBasicMaterial({ color, transparent: true, opacity, side: THREE.DoubleSide, depthWrite: false });
+}
+
+/** A region: its outline triangulated (three.js ShapeGeometry: ear clipping, any simple polygon) in the
+ * horizontal plane of (h1, h2), then placed at the floor's height along up. */
+function regionRoom(sv, r) {
+  const { up, h1, h2 } = sv;
+  const points = r.region.polygon.map(vec);
+  const height = points.reduce((a, p) => a + p.dot(up), 0) / points.length;
+  const shape = new THREE.Shape(points.map((p) => new THREE.Vector2(p.dot(h1), p.dot(h2))));
+  const floorGeometry = new THREE.ShapeGeometry(shape);
+  // (h1, h2, up) is right-handed, so the plane's counter-clockwise is the world's seen from above.
+  floorGeometry.applyMatrix4(new THREE.Matrix4().makeBasis(h1, h2, up)
+    .setPosition(up.clone().multiplyScalar(height + ROOM_FLOOR_LIFT_M)));
+  const floorMesh = new THREE.Mesh(floorGeometry, floorMaterial(r.color, REGION_OPACITY));
+  floorMesh.renderOrder = -1;
+  const lifted = points.map((p) => p.clone().addScaledVector(up, ROOM_FLOOR_LIFT_M * 2));
+  const outline = new THREE.LineLoop(new THREE.BufferGeometry().setFromPoints(lifted),
+    new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.95 }));
+  const group = new THREE.Group();
+  group.add(floorMesh, outline);
+  const box = new THREE.Box3().setFromPoints(points);
+  if (r.corners) box.union(new THREE.Box3().setFromPoints(r.corners.map(vec)));
+  const anchor = vec(r.region.centroid || mean(r.region.polygon)).addScaledVector(up, ROOM_FLOOR_LIFT_M);
+  const triangles = floorGeometry.index ? floorGeometry.index.count / 3 : floorGeometry.getAttribute('position').count / 3;
+  return { r, group, floorMesh, anchor, box, region: true, triangles, opacity: REGION_OPACITY };
+}
+
+/** An extent: its footprint, outline and wireframe. */
+function extentRoom(sv, r) {
+  const lift = sv.up.clone().multiplyScalar(ROOM_FLOOR_LIFT_M);
+  const floorCorners = r.corners.slice(0, 4).map((p) => vec(p).add(lift).toArray());
+  const floorGeometry = new THREE.BufferGeometry();
+  floorGeometry.setAttribute('position', new THREE.Float32BufferAttribute(floorCorners.flat(), 3));
+  floorGeometry.setIndex([0, 1, 2, 0, 2, 3]);
+  const floorMesh = new THREE.Mesh(floorGeometry, floorMaterial(r.color, EXTENT_OPACITY));
+  floorMesh.renderOrder = -1;
+  const outline = new THREE.LineSegments(edges(floorCorners, [0, 1, 1, 2, 2, 3, 3, 0]),
+    new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.9 }));
+  const walls = new THREE.LineSegments(edges(r.corners, EDGES.slice(16)),
+    new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.22 }));
+  const top = new THREE.LineSegments(edges(r.corners, EDGES.slice(8, 16)),
+    new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.12 }));
+  const group = new THREE.Group();
+  group.add(floorMesh, outline, walls, top);
+  return {
+    r, group, floorMesh, anchor: mean(floorCorners), box: new THREE.Box3().setFromPoints(r.corners.map(vec)),
+    region: false, opacity: EXTENT_OPACITY,
+  };
+}
+
+// Doorways: a bar across the opening, its width long, lying on the floor, with a short post at each end
+// (the door's jambs), and a label ("doorway 0.8 m: kitchen #1 - hallway #1").
+
+const DOORWAY_COLOR = '#f2ede2';
+const DOORWAY_BAR_M = [0.07, 0.03]; // depth along the passage, height
+const DOORWAY_POST_M = [0.05, 0.45]; // side, height
+
+function buildDoorways(sv) {
+  const { up } = sv;
+  const viewDoorways = [];
+  (model.doorways || []).forEach((d, index) => {
+    if (!d.ends) return;
+    const a = vec(d.ends[0]);
+    const b = vec(d.ends[1]);
+    const across = b.clone().sub(a);
+    const length = across.length();
+    if (!(length > 1e-6)) return;
+    across.normalize();
+    const along = new THREE.Vector3().crossVectors(up, across); // (across, along, up) is right-handed
+    const rotation = new THREE.Matrix4().makeBasis(across, along, up);
+    const material = new THREE.MeshBasicMaterial({ color: DOORWAY_COLOR, transparent: true, opacity: 0.95 });
+    const part = (size, at) => {
+      const mesh = new THREE.Mesh(new THREE.BoxGeometry(...size), material);
+      mesh.quaternion.setFromRotationMatrix(rotation);
+      mesh.position.copy(at);
+      return mesh;
+    };
+    const mid = a.clone().lerp(b, 0.5);
+    const group = new THREE.Group();
+    group.add(part([length, DOORWAY_BAR_M[0], DOORWAY_BAR_M[1]], mid.clone().addScaledVector(up, DOORWAY_BAR_M[1] / 2 + 0.006)));
+    for (const end of [a, b]) {
+      const [side, height] = DOORWAY_POST_M;
+      group.add(part([side, side, height], end.clone().addScaledVector(up, height / 2)));
+    }
+    sv.content.add(group);
+    viewDoorways.push({
+      d, index, group, a: a.clone().addScaledVector(up, 0.02), b: b.clone().addScaledVector(up, 0.02),
+      anchor: mid.clone().addScaledVector(up, DOORWAY_POST_M[1]),
+    });
+  });
+  document.body.dataset.doorways = String(viewDoorways.length); // for tests
+  return viewDoorways;
 }
 
 /** Objects: a translucent box (what picking hits), its edges, and the centroid. */
@@ -274,6 +369,11 @@ function buildLabels(sv) {
     sv.labelLayer.append(vr.label);
     labels.push(vr.label);
   }
+  for (const vd of sv.viewDoorways) {
+    vd.label = h('div', { class: 'label doorway-label' }, vd.d.label);
+    sv.labelLayer.append(vd.label);
+    labels.push(vd.label);
+  }
   for (const vr of sv.viewRelations) {
     const shown = vr.r.predicates.filter(([, , s]) => s !== 'contradicted').map(([p]) => p);
     vr.label = h('div', { class: 'label predicate' }, (shown.length ? shown : vr.r.predicates.map(([p]) => p)).join(', '));
@@ -295,12 +395,19 @@ function updateLabels(sv) {
     const isSel = vo.o.id === selObject;
     const isHover = state.hovered?.kind === 'object' && state.hovered.id === vo.o.id;
     if (isSel || isHover) candidates.push({ el: vo.label, at: vo.anchor, priority: 0, selected: isSel });
-    else if (state.show.labels && vo.match && (state.show.boxes || !vo.fill)) {
+    else if (state.show.labels && vo.match && vo.onFloor !== false && (state.show.boxes || !vo.fill)) {
       candidates.push({ el: vo.label, at: vo.anchor, priority: 2, d: camPos.distanceToSquared(vo.anchor) });
     }
   }
   if (state.show.labels && state.show.rooms) {
-    for (const vr of sv.viewRooms) candidates.push({ el: vr.label, at: vr.anchor, priority: 1 });
+    for (const vr of sv.viewRooms) if (vr.group.visible) candidates.push({ el: vr.label, at: vr.anchor, priority: 1 });
+  }
+  for (const vd of sv.viewDoorways) {
+    if (!vd.group.visible) continue;
+    const isSel = (sel?.kind === 'doorway' && sel.id === vd.index) || (state.hovered?.kind === 'doorway' && state.hovered.id === vd.index);
+    const touches = sel?.kind === 'room' && vd.d.rooms.includes(sel.id);
+    if (isSel || touches) candidates.push({ el: vd.label, at: vd.anchor, priority: isSel ? 0 : 0.7, selected: isSel });
+    else if (state.show.labels) candidates.push({ el: vd.label, at: vd.anchor, priority: 1.5 });
   }
   for (const vr of sv.viewRelations) {
     const touches = selObject != null && (vr.r.source === selObject || vr.r.target === selObject);
@@ -341,11 +448,12 @@ function applyStyles(sv) {
   const keep = q ? new Set([goal, ...(q.kept || []).map((k) => k.id)]) : null;
   for (const vo of sv.viewObjects.values()) {
     vo.match = matches(vo.o, terms);
+    vo.onFloor = roomOnFloor(vo.o.room);
     if (!vo.fill) continue;
     const id = vo.o.id;
     const isSel = id === selObject || (selRelation && (selRelation.source === id || selRelation.target === id));
     const isHover = hov?.kind === 'object' && hov.id === id;
-    vo.fill.visible = vo.edges.visible = state.show.boxes || isSel;
+    vo.fill.visible = vo.edges.visible = vo.onFloor && (state.show.boxes || isSel);
     const rest = !keep ? 0.14 : id === goal ? 0.45 : keep.has(id) ? 0.25 : 0.05;
     vo.fill.material.opacity = !vo.match ? 0.025 : isSel ? 0.42 : isHover ? 0.3 : rest;
     vo.edges.material.opacity = !vo.match ? 0.1 : !keep ? 0.95 : keep.has(id) ? 1.0 : 0.25;
@@ -358,15 +466,23 @@ function applyStyles(sv) {
     const isHover = hov?.kind === 'relation' && hov.id === r.index;
     const endsMatch = sv.viewObjects.get(r.source).match || sv.viewObjects.get(r.target).match;
     const allowed = r.status !== 'contradicted' || state.show.contradicted || isSel;
-    vr.group.visible = allowed && ((state.show.relations && endsMatch) || touches || isSel);
+    const onFloor = sv.viewObjects.get(r.source).onFloor && sv.viewObjects.get(r.target).onFloor;
+    vr.group.visible = allowed && onFloor && ((state.show.relations && endsMatch) || touches || isSel);
     const dim = (selObject != null && !touches) || (selRelation && !isSel);
     const opacity = isSel || isHover ? 1 : dim ? 0.2 : 0.9;
     vr.line.material.opacity = opacity;
     vr.cone.material.opacity = opacity;
   }
   for (const vr of sv.viewRooms) {
-    vr.group.visible = state.show.rooms;
-    vr.floorMesh.material.opacity = sel?.kind === 'room' && sel.id === vr.r.id ? 0.26 : 0.1;
+    vr.group.visible = state.show.rooms && roomOnFloor(vr.r.id);
+    vr.floorMesh.material.opacity = sel?.kind === 'room' && sel.id === vr.r.id ? Math.max(0.26, vr.opacity * 1.8) : vr.opacity;
+  }
+  for (const vd of sv.viewDoorways) {
+    const [a, b] = vd.d.rooms;
+    vd.group.visible = state.show.rooms && (roomOnFloor(a) || roomOnFloor(b));
+    const lit = (sel?.kind === 'doorway' && sel.id === vd.index) || (hov?.kind === 'doorway' && hov.id === vd.index);
+    vd.group.children.forEach((m) => m.material.color.set(lit ? '#ffffff' : DOORWAY_COLOR));
+    vd.group.children[0].material.opacity = lit ? 1 : 0.95;
   }
   const { cloud } = sv;
   if (cloud) {

@@ -66,7 +66,7 @@ function buildView(viewport) {
     tween: null, // a camera flight in progress (flyTo)
     // What is drawn from the model (buildContent in scene.js).
     bounds: new THREE.Box3(), sphere: new THREE.Sphere(), radius: 1, grid: null, cloud: null,
-    viewRooms: [], viewObjects: new Map(), pickables: [], viewRelations: [], queryGroup: null,
+    viewRooms: [], viewDoorways: [], viewObjects: new Map(), pickables: [], viewRelations: [], queryGroup: null,
     labelSizes: new Map(), shownLabels: new Set(),
     // Rendering on demand.
     frameRequested: false, firstFrame: true,
@@ -221,6 +221,9 @@ function focusSelection(sv) {
   } else if (sel.kind === 'room') {
     const vr = sv.viewRooms.find((x) => x.r.id === sel.id);
     if (vr) flyTo(sv, vr.box, 1, 1.1);
+  } else if (sel.kind === 'doorway') {
+    const vd = sv.viewDoorways.find((x) => x.index === sel.id);
+    if (vd) flyTo(sv, new THREE.Box3().setFromPoints([vd.a, vd.b, vd.anchor]), 1.5, 1.6);
   } else if (sel.kind === 'relation') {
     const r = model.relations[sel.id];
     const box = new THREE.Box3();
@@ -280,8 +283,23 @@ function resize(sv) {
 }
 
 // ---------------------------------------------------------------------------------------------------
-// Hover and picking: relations in screen space (away from their ends), then boxes by ray; among the
-// boxes a ray crosses, the smallest wins (a cup inside a shelf's box is still pickable).
+// Hover and picking: relations (away from their ends) and doorway bars in screen space, then boxes by
+// ray; among the boxes a ray crosses, the smallest wins (a cup inside a shelf's box is still pickable).
+
+/** Distance in CSS pixels from (x, y) to the screen segment of world points a-b, between the shares
+ * `from` and `to` of its length; null when it is off screen or too short. */
+function screenDistance(sv, a, b, x, y, from = 0, to = 1) {
+  const pa = screenOf(sv, a);
+  const pb = screenOf(sv, b);
+  if (!pa || !pb) return null;
+  const dx = pb.x - pa.x;
+  const dy = pb.y - pa.y;
+  const len2 = dx * dx + dy * dy;
+  if (len2 < 1) return null;
+  const t = ((x - pa.x) * dx + (y - pa.y) * dy) / len2;
+  if (t < from || t > to) return null;
+  return Math.hypot(pa.x + t * dx - x, pa.y + t * dy - y);
+}
 
 function pick(sv, clientX, clientY) {
   const rect = sv.canvas.getBoundingClientRect();
@@ -291,19 +309,18 @@ function pick(sv, clientX, clientY) {
   let bestD = 6;
   for (const vr of sv.viewRelations) {
     if (!vr.group.visible) continue;
-    const pa = screenOf(sv, vr.a);
-    const pb = screenOf(sv, vr.b);
-    if (!pa || !pb) continue;
-    const dx = pb.x - pa.x;
-    const dy = pb.y - pa.y;
-    const len2 = dx * dx + dy * dy;
-    if (len2 < 1) continue;
-    const t = ((x - pa.x) * dx + (y - pa.y) * dy) / len2;
-    if (t < 0.12 || t > 0.88) continue;
-    const d = Math.hypot(pa.x + t * dx - x, pa.y + t * dy - y);
-    if (d < bestD) {
+    const d = screenDistance(sv, vr.a, vr.b, x, y, 0.12, 0.88);
+    if (d != null && d < bestD) {
       bestD = d;
       best = { kind: 'relation', id: vr.r.index };
+    }
+  }
+  for (const vd of sv.viewDoorways) {
+    if (!vd.group.visible) continue;
+    const d = screenDistance(sv, vd.a, vd.b, x, y);
+    if (d != null && d < bestD) {
+      bestD = d;
+      best = { kind: 'doorway', id: vd.index };
     }
   }
   if (best) return best;
@@ -331,6 +348,13 @@ function showTooltip(sv, target, clientX, clientY) {
     content = [
       h('div', { class: 't-title' }, o.label || `object ${o.id}`),
       h('div', { class: 't-sub' }, [o.category, roomName(o.room)].filter(Boolean).join(' · ')),
+    ];
+  } else if (target.kind === 'doorway') {
+    const d = model.doorways?.[target.id];
+    if (!d) return hideTooltip(sv);
+    content = [
+      h('div', { class: 't-title' }, d.label),
+      h('div', { class: 't-sub' }, `at (${fmtVec(d.position)}) m`),
     ];
   } else {
     const r = model.relations[target.id];

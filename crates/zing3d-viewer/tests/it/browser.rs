@@ -287,3 +287,122 @@ fn the_initial_camera_frames_every_object_and_room_of_the_building() {
         );
     }
 }
+
+/// The value of the attribute `name` of the `<body>` tag of dumped HTML.
+fn body_attribute<'a>(dom: &'a str, name: &str) -> Option<&'a str> {
+    let body = body_tag(dom);
+    let start = body.find(&format!(" {name}=\""))? + name.len() + 3;
+    Some(&body[start..start + body[start..].find('"')?])
+}
+
+#[test]
+fn room_regions_are_drawn_as_floor_areas_and_doorways_as_bars() {
+    let Some(bin) = chromium_or_skip("room_regions_are_drawn_as_floor_areas_and_doorways_as_bars") else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    // A building whose garage has only an extent (no region): it keeps the extent box.
+    let mut with_garage = flat();
+    with_garage.insert_room(zing3d_graph::RoomNode::new("garage").with_extent(zing3d_geometry::Aabb::new(
+        zing3d_geometry::nalgebra::Point3::new(10.0, 0.0, 0.0),
+        zing3d_geometry::nalgebra::Point3::new(14.0, 4.0, 2.6),
+    )));
+    for (name, graph, extents) in
+        [("z-up", flat(), "0"), ("y-up", flat_with(Up::Y), "0"), ("garage", with_garage, "1")]
+    {
+        let page = dir.path().join(name);
+        std::fs::create_dir_all(&page).expect("page dir");
+        let url = write_page(&graph, &page, &ViewerOptions::default());
+        let dom = run_chromium(&bin, &page, &url, Capture::Dom, &[]);
+        let body = body_tag(&dom);
+        assert!(body.contains("data-ready=\"1\"") && body.contains("data-webgl=\"1\""), "{name}: {body}");
+        assert!(!body.contains("data-error"), "{name}: the page raised: {body}");
+        // Each six-cornered region (the kitchen's cut rectangle, the living room's L) is triangulated
+        // into four triangles: a simple polygon of n corners has n - 2.
+        assert_eq!(body_attribute(&dom, "data-room-regions"), Some("0:4 1:4"), "{name}: {body}");
+        assert_eq!(body_attribute(&dom, "data-room-extents"), Some(extents), "{name}: {body}");
+        assert_eq!(body_attribute(&dom, "data-doorways"), Some("1"), "{name}: {body}");
+        assert!(dom.contains("doorway 0.9 m: kitchen - living room"), "{name}: the doorway's label");
+        assert!(body.contains("data-framed=\"8/8\""), "{name}: the first view frames it all: {body}");
+        if name == "y-up" {
+            let shot = page.join("regions.png");
+            run_chromium(&bin, &page, &format!("{url}#overlays=0"), Capture::Screenshot(&shot), &[]);
+            keep_screenshot(&shot, "viewer-regions-y-up.png");
+        }
+    }
+}
+
+/// The page of `graph` with `floor` set on each room of the embedded model (rooms in id order), as a
+/// floor layer will set it.
+fn page_with_floors(graph: &SceneGraph, floors: &[u32]) -> String {
+    let json = graph.to_json_string(&SaveOptions::default()).expect("serializes");
+    let html = viewer_html(&json, &ViewerOptions::default()).expect("page");
+    let open = r#"<script type="application/json" id="zing3d-model">"#;
+    let start = html.find(open).expect("model script") + open.len();
+    let end = start + html[start..].find("</script>").expect("model ends");
+    let mut model: serde_json::Value = serde_json::from_str(&html[start..end]).expect("model JSON");
+    for (room, floor) in model["rooms"].as_array_mut().expect("rooms").iter_mut().zip(floors) {
+        room["floor"] = (*floor).into();
+    }
+    let text = serde_json::to_string(&model).expect("JSON").replace('<', "\\u003c").replace('>', "\\u003e");
+    format!("{}{text}{}", &html[..start], &html[end..])
+}
+
+#[test]
+fn a_floor_selector_shows_one_floor_when_rooms_carry_floors() {
+    let Some(bin) = chromium_or_skip("a_floor_selector_shows_one_floor_when_rooms_carry_floors") else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let graph = flat();
+    // Without floors in the model there is no selector.
+    let url = write_page(&graph, dir.path(), &ViewerOptions::default());
+    let dom = run_chromium(&bin, dir.path(), &url, Capture::Dom, &[]);
+    assert_eq!(body_attribute(&dom, "data-floors"), Some("0"));
+    assert!(dom.contains(r#"<div id="floor-row" hidden="">"#), "the selector is hidden");
+    // The kitchen on floor 0, the living room on floor 1.
+    let path = dir.path().join("floors.html");
+    std::fs::write(&path, page_with_floors(&graph, &[0, 1])).expect("page written");
+    let url = format!("file://{}", path.display());
+    let dom = run_chromium(&bin, dir.path(), &url, Capture::Dom, &[]);
+    assert_eq!(body_attribute(&dom, "data-floors"), Some("2"), "{}", body_tag(&dom));
+    assert!(dom.contains(r#"<div id="floor-row">"#), "the selector is shown");
+    assert!(dom.contains(">Floor 1</option>"));
+    assert_eq!(listed_objects(&dom), graph.num_objects(), "all floors at first");
+    let dom = run_chromium(&bin, dir.path(), &format!("{url}#floor=1"), Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert!(body.contains("data-ready=\"1\"") && !body.contains("data-error"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-floor"), Some("1"));
+    // The living room's four objects and the box in no room (on every floor).
+    assert_eq!(listed_objects(&dom), 5);
+}
+
+#[test]
+fn a_doorway_and_a_room_show_their_cards_when_selected() {
+    let Some(bin) = chromium_or_skip("a_doorway_and_a_room_show_their_cards_when_selected") else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let json = flat().to_json_string(&SaveOptions::default()).expect("serializes");
+    let html = viewer_html(&json, &ViewerOptions::default()).expect("page");
+    // Once the page is ready, select through its test hook (`window.zing3dViewer`) and keep the
+    // inspector's text on <body>.
+    let probe = r#"<script type="module">
+(async () => {
+  while (document.body.dataset.ready !== '1') await new Promise((r) => setTimeout(r, 100));
+  const v = window.zing3dViewer;
+  v.select({ kind: 'doorway', id: 0 }, { focus: true });
+  document.body.dataset.doorwayCard = document.getElementById('inspector').textContent;
+  v.select({ kind: 'room', id: 1 });
+  document.body.dataset.roomCard = document.getElementById('inspector').textContent;
+})().catch((e) => { document.body.dataset.probeError = String(e); });
+</script></body>"#;
+    let path = dir.path().join("index.html");
+    std::fs::write(&path, html.replacen("</body>", probe, 1)).expect("page written");
+    let dom = run_chromium(&bin, dir.path(), &format!("file://{}", path.display()), Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert!(!body.contains("data-probe-error") && !body.contains("data-error"), "{body}");
+    let doorway = body_attribute(&dom, "data-doorway-card").expect("the doorway's card");
+    assert!(doorway.contains("kitchen – living room") && doorway.contains("Width0.90 m"), "{doorway}");
+    let room = body_attribute(&dom, "data-room-card").expect("the room's card");
+    assert!(room.contains("Floor area20.4 m²") && room.contains("6 corners"), "{room}");
+    assert!(room.contains("kitchen · 1 traversal · doorway 0.90 m"), "{room}");
+}

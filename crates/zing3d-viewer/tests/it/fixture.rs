@@ -4,7 +4,10 @@
 
 use nalgebra::{Point3, Rotation3, Vector3};
 use zing3d_geometry::{Aabb, PointCloud, WorldUp};
-use zing3d_graph::{CheckStatus, GraphConfig, ObjectGeometry, ObjectNode, Observation, RoomNode, SceneGraph};
+use zing3d_graph::{
+    CheckStatus, Doorway, GraphConfig, ObjectGeometry, ObjectNode, Observation, RoomNode, RoomRegion,
+    SceneGraph,
+};
 
 /// Points on the surface of a box of `size` (metres) centred at `center`, turned by `yaw_deg` about +Z,
 /// spaced about `step_m`.
@@ -69,6 +72,11 @@ impl Up {
         c
     }
 
+    fn region(self, outline: &[[f64; 2]], area_m2: f64) -> RoomRegion {
+        let polygon_in_world = outline.iter().map(|p| Point3::from(self.point([p[0], p[1], 0.0]))).collect();
+        RoomRegion { polygon_in_world, area_m2 }
+    }
+
     fn world_up(self) -> WorldUp {
         match self {
             Up::Z => WorldUp::z_up(),
@@ -92,7 +100,9 @@ fn observation(chunk: u32, frame: u32) -> Observation {
 pub const HOSTILE_LABEL: &str = "spice jar </script><!-- & \"x\"";
 
 /// The flat. Objects: table, 2 chairs, fridge, cup, spice jar (kitchen); sofa (yawed), tv, lamp, rug
-/// (living room); a box in no room.
+/// (living room); a box in no room. Both rooms have regions of floor, as the engine's room segmentation
+/// gives them: the kitchen's a rectangle with a corner cut off (6 corners), the living room's an L
+/// (6 corners); a doorway 0.9 m wide joins them at x = 4.
 pub fn flat() -> SceneGraph {
     flat_with(Up::Z)
 }
@@ -172,7 +182,14 @@ pub fn flat_with(axis: Up) -> SceneGraph {
     for id in [table, sofa, fridge] {
         g.refresh_relation_distances(id).expect("known object");
     }
-    g.add_room_adjacency(kitchen, living).expect("known rooms");
+    g.room_mut(kitchen).expect("kitchen").region = Some(
+        axis.region(&[[0.05, 0.05], [3.95, 0.05], [3.95, 2.8], [3.0, 2.8], [3.0, 3.45], [0.05, 3.45]], 12.64),
+    );
+    g.room_mut(living).expect("living room").region = Some(
+        axis.region(&[[4.05, 0.05], [8.95, 0.05], [8.95, 3.2], [8.0, 3.2], [8.0, 4.45], [4.05, 4.45]], 20.37),
+    );
+    let door = Doorway { position_in_world: Point3::from(axis.point([4.0, 1.4, 0.0])), width_m: 0.9 };
+    g.set_room_edge(kitchen, living, 1, Some(door)).expect("known rooms");
     g
 }
 
