@@ -144,6 +144,19 @@ fn main() {
             per_seed(|r| r.empty_room_nodes),
             per_seed(|r| r.truth_rooms)
         );
+        let per_seed_f = |f: fn(&TruthReport) -> Option<f64>| {
+            reports.iter().map(|r| f(r).map_or("-".into(), |v| format!("{v:.2}"))).collect::<Vec<_>>().join("/")
+        };
+        println!(
+            "rooms from the map: count {} for {}, IoU median {}, types {}, doorways P {} R {}, objects in the right room {}",
+            per_seed(|r| r.room_count),
+            per_seed(|r| r.truth_room_count),
+            per_seed_f(|r| r.room_iou_median),
+            per_seed_f(|r| r.room_type_precision),
+            per_seed_f(|r| r.doorway_precision),
+            per_seed_f(|r| r.doorway_recall),
+            per_seed_f(|r| r.object_in_room_accuracy),
+        );
     }
     let default: Vec<&TruthReport> = rows.iter().filter(|r| r.0 == 1.0).map(|r| &r.2).collect();
     let mean = |f: &dyn Fn(&TruthReport) -> Option<f64>| {
@@ -172,6 +185,16 @@ fn main() {
     check("object-count ratio in 0.95..1.05", (0.95..=1.05).contains(&cr), format!("{cr:.2}"));
     let rc = mean(&|r| r.recall);
     check("recall >= 0.93", rc >= 0.93, format!("{rc:.3}"));
+    let iou = mean(&|r| r.room_iou_median);
+    check("room polygon IoU median >= 0.8", iou >= 0.8, format!("{iou:.3}"));
+    let exact = default.iter().filter(|r| r.room_count == r.truth_room_count).count();
+    check("room count exact in >= 4 of 5", exact >= 4, format!("{exact} of {}", default.len()));
+    let (dp, dr) = (mean(&|r| r.doorway_precision), mean(&|r| r.doorway_recall));
+    check("doorway precision and recall >= 0.9", dp >= 0.9 && dr >= 0.9, format!("{dp:.3} / {dr:.3}"));
+    let oir = mean(&|r| r.object_in_room_accuracy);
+    check("object-in-room accuracy >= 0.97", oir >= 0.97, format!("{oir:.3}"));
+    let tp = mean(&|r| r.room_type_precision);
+    check("room type precision >= 0.95", tp >= 0.95, format!("{tp:.3}"));
     let double: Vec<&TruthReport> = rows.iter().filter(|r| r.0 == 2.0).map(|r| &r.2).collect();
     let np2 = double.iter().filter_map(|r| r.node_precision).sum::<f64>() / double.len().max(1) as f64;
     let dup2: Vec<usize> = double.iter().map(|r| r.duplicates).collect();
