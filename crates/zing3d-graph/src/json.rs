@@ -376,7 +376,9 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
             instance: r.instance,
             extent: r.extent.as_ref().map(Aabb::from),
             region: match r.region {
-                Some(reg) => Some(region_from_file(&reg).map_err(|m| invalid(format!("room {}: {m}", r.id.0)))?),
+                Some(reg) => {
+                    Some(region_from_file(&reg).map_err(|m| invalid(format!("room {}: {m}", r.id.0)))?)
+                }
                 None => None,
             },
         };
@@ -493,7 +495,9 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         }
         if let Some(d) = e.doorway {
             let position_in_world = point(&d.position);
-            if !position_in_world.iter().all(|v| v.is_finite()) || !(d.width_m.0.is_finite() && d.width_m.0 > 0.0) {
+            if !position_in_world.iter().all(|v| v.is_finite())
+                || !(d.width_m.0.is_finite() && d.width_m.0 > 0.0)
+            {
                 return Err(invalid(format!(
                     "room edge {} - {}: doorway needs a finite position and a positive width",
                     key.0.0, key.1.0

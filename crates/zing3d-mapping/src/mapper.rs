@@ -239,12 +239,40 @@ impl Mapper {
         Rooms { graph: &mut self.graph, config: &self.config.rooms }
     }
 
+    /// Hangs each of `objects` that is in no room under the room whose extent lies nearest its
+    /// centroid (when the floor plan could not be laid out); returns how many were placed.
+    fn place_in_nearest_room(&mut self, objects: &BTreeSet<ObjectId>) -> Result<usize> {
+        let mut placed = 0usize;
+        for &id in objects {
+            let Some(o) = self.graph.object(id).filter(|o| o.room().is_none()) else { continue };
+            let c = o.centroid();
+            let nearest = self
+                .graph
+                .rooms()
+                .filter_map(|(r, room)| room.extent.map(|e| (e.distance_to_point(&c), r)))
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            if let Some((_, room)) = nearest {
+                self.graph.set_object_room(id, Some(room))?;
+                placed += 1;
+            }
+        }
+        Ok(placed)
+    }
+
     /// The rooms from the map: the structure model's floor plan cut into rooms at its doorways and
     /// made the graph's room layer; `None` (the graph unchanged) while there is no floor plan.
     fn lay_out_rooms(&mut self) -> Result<Option<Laid>> {
         let rooms = &self.config.rooms;
-        let Some(floor) = self.structure.room_floor(rooms.wall_from_m, rooms.wall_to_m) else { return Ok(None) };
-        lay_out_rooms(&mut self.graph, &floor, self.structure.ceiling_m(), &self.state.room_votes, &self.config.rooms)
+        let Some(floor) = self.structure.room_floor(rooms.wall_from_m, rooms.wall_to_m) else {
+            return Ok(None);
+        };
+        lay_out_rooms(
+            &mut self.graph,
+            &floor,
+            self.structure.ceiling_m(),
+            &self.state.room_votes,
+            &self.config.rooms,
+        )
     }
 
     /// Consumes the engine, returning the graph.
@@ -280,7 +308,9 @@ impl Mapper {
         let chunk_room = if from_map {
             None
         } else {
-            Some(timed(&mut tm.rooms_s, || self.rooms().place_chunk(&chunk.room_type, frames, previous_room))?)
+            Some(timed(&mut tm.rooms_s, || {
+                self.rooms().place_chunk(&chunk.room_type, frames, previous_room)
+            })?)
         };
         let chunk_room_type = normalize_room_type(&chunk.room_type);
         self.state.room_votes.cameras.extend(frames.iter().map(|f| CameraVote {
@@ -387,9 +417,13 @@ impl Mapper {
                     report.doorways = laid.doorways;
                     report.rooms_dropped += laid.removed;
                 }
-                None if from_map => report.warnings.push(format!(
-                    "chunk {ci}: the floor plan gave no room region; this chunk's new objects hang under no room"
-                )),
+                None if from_map => {
+                    let placed = self.place_in_nearest_room(&work.touched)?;
+                    report.warnings.push(format!(
+                        "chunk {ci}: the floor plan gave no room region (too large, or its floor was lost); \
+                         {placed} new objects hang under the nearest room, the rooms keep their regions"
+                    ));
+                }
                 None => {}
             }
         }

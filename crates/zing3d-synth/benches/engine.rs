@@ -106,8 +106,14 @@ fn run(w: &Workload, grounding: GroundingKind) -> Run {
     let config = MappingConfig { grounding, ..MappingConfig::default() };
     let graph = SceneGraph::new(config.graph_config(w.up)).expect("graph");
     let mut mapper = Mapper::new(graph, config).expect("mapper");
-    let mut out =
-        Run { stage_s: [0.0; 7], wall_s: 0.0, chunk_ms_per_frame: Vec::new(), nodes: 0, rooms: Vec::new(), doorways: 0 };
+    let mut out = Run {
+        stage_s: [0.0; 7],
+        wall_s: 0.0,
+        chunk_ms_per_frame: Vec::new(),
+        nodes: 0,
+        rooms: Vec::new(),
+        doorways: 0,
+    };
     for c in &w.chunks {
         if !c.warmup.is_empty() {
             mapper.observe_structure(&c.warmup);
@@ -397,7 +403,9 @@ fn main() {
         let rooms: Vec<String> = r
             .rooms
             .iter()
-            .map(|(n, a, k)| format!("{n} ({}, {k} objects)", a.map_or("no region".into(), |a| format!("{a:.1} m^2"))))
+            .map(|(n, a, k)| {
+                format!("{n} ({}, {k} objects)", a.map_or("no region".into(), |a| format!("{a:.1} m^2")))
+            })
             .collect();
         println!("- {}: {} rooms, {} doorways: {}", r.scene, r.rooms.len(), r.doorways, rooms.join("; "));
     }

@@ -145,7 +145,11 @@ fn main() {
             per_seed(|r| r.truth_rooms)
         );
         let per_seed_f = |f: fn(&TruthReport) -> Option<f64>| {
-            reports.iter().map(|r| f(r).map_or("-".into(), |v| format!("{v:.2}"))).collect::<Vec<_>>().join("/")
+            reports
+                .iter()
+                .map(|r| f(r).map_or("-".into(), |v| format!("{v:.2}")))
+                .collect::<Vec<_>>()
+                .join("/")
         };
         println!(
             "rooms from the map: count {} for {}, IoU median {}, types {}, doorways P {} R {}, objects in the right room {}",

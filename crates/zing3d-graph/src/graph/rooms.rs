@@ -194,7 +194,13 @@ impl SceneGraph {
     /// Sets the adjacency of two known, distinct rooms exactly: its traversals and its doorway (rooms
     /// adjacent through a doorway the robot never crossed have 0 traversals). The change is recorded
     /// only when something differs.
-    pub fn set_room_edge(&mut self, a: RoomId, b: RoomId, traversals: u32, doorway: Option<Doorway>) -> Result<()> {
+    pub fn set_room_edge(
+        &mut self,
+        a: RoomId,
+        b: RoomId,
+        traversals: u32,
+        doorway: Option<Doorway>,
+    ) -> Result<()> {
         self.check_room_pair(a, b, "cannot be adjacent to itself")?;
         let key = (a.min(b), a.max(b));
         let before = (self.room_adjacency.get(&key).copied(), self.doorways.get(&key).copied());

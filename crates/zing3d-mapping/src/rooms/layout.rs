@@ -131,7 +131,9 @@ pub(crate) fn lay_out_rooms(
     votes: &RoomVotes,
     config: &RoomConfig,
 ) -> Result<Option<Laid>> {
-    let Some(plan) = FloorPlan::from_cells(&floor.cells, floor.cell_m, MAX_PLAN_CELLS) else { return Ok(None) };
+    let Some(plan) = FloorPlan::from_cells(&floor.cells, floor.cell_m, MAX_PLAN_CELLS) else {
+        return Ok(None);
+    };
     let seg = segment(plan, config);
     if seg.regions.is_empty() {
         return Ok(None);
@@ -152,7 +154,9 @@ pub(crate) fn lay_out_rooms(
     // Objects to regions.
     let object_region: BTreeMap<ObjectId, usize> = graph
         .objects()
-        .filter_map(|(id, o)| footprint_region(&seg, &frame, o.bbox()).or_else(|| label_at(&o.centroid())).map(|r| (id, r)))
+        .filter_map(|(id, o)| {
+            footprint_region(&seg, &frame, o.bbox()).or_else(|| label_at(&o.centroid())).map(|r| (id, r))
+        })
         .collect();
     // Room types by votes.
     let mut tallies: Vec<BTreeMap<String, f64>> = vec![BTreeMap::new(); seg.regions.len()];
@@ -175,13 +179,18 @@ pub(crate) fn lay_out_rooms(
             *tallies[*r].entry(c.room_type.clone()).or_default() += config.camera_vote;
         }
     }
+    // No vote: the type the kept room had (a state restored from before the votes were kept), else
+    // unknown.
     let types: Vec<String> = tallies
         .iter()
-        .map(|t| {
+        .enumerate()
+        .map(|(r, t)| {
             t.iter()
                 .filter(|(_, v)| **v > 0.0)
                 .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(a.0)))
-                .map_or_else(|| UNKNOWN_ROOM_TYPE.to_owned(), |(k, _)| k.clone())
+                .map(|(k, _)| k.clone())
+                .or_else(|| kept.get(&r).and_then(|id| graph.room(*id)).map(|room| room.room_type.clone()))
+                .unwrap_or_else(|| UNKNOWN_ROOM_TYPE.to_owned())
         })
         .collect();
     // Rooms: kept ids updated, new ones inserted.
@@ -190,7 +199,7 @@ pub(crate) fn lay_out_rooms(
     let mut laid = Laid::default();
     let mut ids: Vec<RoomId> = Vec::with_capacity(seg.regions.len());
     for (r, region) in seg.regions.iter().enumerate() {
-        let ring = outline(&seg.plan, &seg.labels, r, OUTLINE_TOLERANCE_CELLS);
+        let ring = outline(&seg.plan, &seg.labels, r, &region.cells, OUTLINE_TOLERANCE_CELLS);
         let polygon_in_world: Vec<Point3<f64>> = ring
             .iter()
             .map(|&[x, y]| {
@@ -207,7 +216,9 @@ pub(crate) fn lay_out_rooms(
         let id = match kept.get(&r) {
             Some(&id) => {
                 let differs = graph.room(id).is_some_and(|room| {
-                    room.room_type != types[r] || room.region.as_ref() != Some(&new_region) || room.extent != extent
+                    room.room_type != types[r]
+                        || room.region.as_ref() != Some(&new_region)
+                        || room.extent != extent
                 });
                 if differs && let Some(room) = graph.room_mut(id) {
                     room.room_type.clone_from(&types[r]);
@@ -285,8 +296,8 @@ fn footprint_region(seg: &Segmentation, frame: &PlanFrame, bbox: &Aabb) -> Optio
         lo = [lo[0].min(h[0]), lo[1].min(h[1])];
         hi = [hi[0].max(h[0]), hi[1].max(h[1])];
     }
-    let (a, b) = (frame.cell(lo), frame.cell(hi));
-    let span = i64::from(b.0 - a.0).max(i64::from(b.1 - a.1)).max(1);
+    let (a, b) = (clamp_into(&seg.plan, frame.cell(lo)), clamp_into(&seg.plan, frame.cell(hi)));
+    let span = (i64::from(b.0) - i64::from(a.0)).max(i64::from(b.1) - i64::from(a.1)).max(1);
     let step = (span / MAX_FOOTPRINT_SIDE_CELLS + 1) as usize;
     let mut counts: BTreeMap<usize, usize> = BTreeMap::new();
     for i in (a.0..=b.0).step_by(step) {
@@ -306,7 +317,8 @@ fn keep_ids(graph: &SceneGraph, seg: &Segmentation, frame: &PlanFrame) -> BTreeM
         .rooms()
         .filter_map(|(id, room)| {
             if let Some(region) = &room.region {
-                let ring: Vec<[f64; 2]> = region.polygon_in_world.iter().map(|p| frame.horizontal(p)).collect();
+                let ring: Vec<[f64; 2]> =
+                    region.polygon_in_world.iter().map(|p| frame.horizontal(p)).collect();
                 return Some((id, Shape::Polygon(ring)));
             }
             let e = room.extent?;
@@ -320,9 +332,20 @@ fn keep_ids(graph: &SceneGraph, seg: &Segmentation, frame: &PlanFrame) -> BTreeM
         })
         .collect();
     let mut overlaps: Vec<(usize, usize, RoomId)> = Vec::new();
+    let bounds: Vec<([f64; 2], [f64; 2])> = shapes.iter().map(|(_, s)| s.bounds()).collect();
     for (r, region) in seg.regions.iter().enumerate() {
-        for (id, shape) in &shapes {
-            let n = region.cells.iter().filter(|&&c| shape.holds(frame.centre(seg.plan.coords_of(c)))).count();
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for &c in &region.cells {
+            let p = frame.centre(seg.plan.coords_of(c));
+            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+        }
+        for ((id, shape), (slo, shi)) in shapes.iter().zip(&bounds) {
+            if slo[0] > hi[0] || slo[1] > hi[1] || shi[0] < lo[0] || shi[1] < lo[1] {
+                continue;
+            }
+            let n =
+                region.cells.iter().filter(|&&c| shape.holds(frame.centre(seg.plan.coords_of(c)))).count();
             if n as f64 >= KEEP_ID_SHARE * region.cells.len() as f64 && n > 0 {
                 overlaps.push((n, r, *id));
             }
@@ -346,6 +369,18 @@ enum Shape {
 }
 
 impl Shape {
+    /// The bounding rectangle.
+    fn bounds(&self) -> ([f64; 2], [f64; 2]) {
+        match self {
+            Self::Rect(lo, hi) => (*lo, *hi),
+            Self::Polygon(ring) => {
+                ring.iter().fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), p| {
+                    ([lo[0].min(p[0]), lo[1].min(p[1])], [hi[0].max(p[0]), hi[1].max(p[1])])
+                })
+            }
+        }
+    }
+
     fn holds(&self, p: [f64; 2]) -> bool {
         match self {
             Self::Rect(lo, hi) => p[0] >= lo[0] && p[0] <= hi[0] && p[1] >= lo[1] && p[1] <= hi[1],
@@ -445,7 +480,9 @@ mod tests {
         assert_ne!(bedroom, living);
         assert_eq!(g.room(bedroom).unwrap().name(), "bedroom #1");
         let door = g.doorway(living, bedroom).copied().unwrap();
-        assert!((door.position_in_world.x - 4.05).abs() < 0.2 && (door.position_in_world.y - 1.95).abs() < 0.3);
+        assert!(
+            (door.position_in_world.x - 4.05).abs() < 0.2 && (door.position_in_world.y - 1.95).abs() < 0.3
+        );
         assert!((door.width_m - 1.0).abs() < 0.2, "width {}", door.width_m);
         assert_eq!(g.room_adjacency(living, bedroom), Some(1));
 
@@ -456,21 +493,24 @@ mod tests {
     }
 
     #[test]
-    fn a_region_without_votes_is_unknown_and_the_vlm_rooms_give_way() {
+    fn a_region_without_votes_keeps_its_type_or_is_unknown_and_the_vlm_rooms_give_way() {
         let cfg = RoomConfig::default();
         let mut g = SceneGraph::new(GraphConfig::default()).unwrap();
         // Rooms the VLM rules made before the floor was seen: one overlaps the west room.
-        let hall = g.insert_room(RoomNode::new("hallway").with_instance(1).with_extent(Aabb::new(
-            Point3::new(0.0, 0.0, 0.0),
-            Point3::new(3.0, 3.0, 2.0),
-        )));
+        let hall = g.insert_room(
+            RoomNode::new("hallway")
+                .with_instance(1)
+                .with_extent(Aabb::new(Point3::new(0.0, 0.0, 0.0), Point3::new(3.0, 3.0, 2.0))),
+        );
         let far = g.insert_room(RoomNode::new("office").with_instance(1));
         let lay = lay_out_rooms(&mut g, &floor(true), None, &RoomVotes::default(), &cfg).unwrap().unwrap();
         assert_eq!((lay.rooms, lay.removed), (2, 1));
         assert!(g.contains_room(hall) && !g.contains_room(far));
-        assert!(g.rooms().all(|(_, r)| r.room_type == UNKNOWN_ROOM_TYPE));
+        // Without votes the kept room keeps its type (a state from before votes were kept); the new
+        // one is unknown.
         let names: Vec<String> = g.rooms().map(|(_, r)| r.name()).collect();
-        assert_eq!(names, ["unknown #1", "unknown #2"]);
+        assert_eq!(names, ["hallway #1", "unknown #1"]);
+        assert_eq!(g.room(hall).unwrap().room_type, "hallway");
         // An empty plan lays out nothing.
         let empty = Traversability {
             cell_m: 0.1,

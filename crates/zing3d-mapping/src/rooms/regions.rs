@@ -41,6 +41,8 @@ pub(crate) struct FloorPlan {
     pub cell_m: f64,
     /// `true` for a floor cell, row-major (`y * width + x`).
     pub floor: Vec<bool>,
+    /// `true` for a wall cell (seen; neither floor nor wall is unknown), row-major.
+    pub wall: Vec<bool>,
 }
 
 impl FloorPlan {
@@ -59,13 +61,21 @@ impl FloorPlan {
         if width.checked_mul(height)? > max_cells {
             return None;
         }
-        let origin = (i0 - 1, j0 - 1);
+        let origin = (i0.checked_sub(1)?, j0.checked_sub(1)?);
+        i1.checked_add(1)?;
+        j1.checked_add(1)?;
         let mut floor = vec![false; width * height];
-        for (i, j) in floor_keys() {
-            let (x, y) = ((i - origin.0) as usize, (j - origin.1) as usize);
-            floor[y * width + x] = true;
+        let mut wall = vec![false; width * height];
+        for (&(i, j), &is_floor) in cells {
+            let (x, y) = (i64::from(i) - i64::from(origin.0), i64::from(j) - i64::from(origin.1));
+            if x < 0 || y < 0 || x as usize >= width || y as usize >= height {
+                continue;
+            }
+            let c = y as usize * width + x as usize;
+            floor[c] = is_floor;
+            wall[c] = !is_floor;
         }
-        Some(Self { origin, width, height, cell_m, floor })
+        Some(Self { origin, width, height, cell_m, floor, wall })
     }
 
     /// The cell index of grid coordinates, if inside.
@@ -85,7 +95,11 @@ impl FloorPlan {
         let (x, y) = ((index % self.width) as i64, (index / self.width) as i64);
         (-1..=1i64).flat_map(move |dy| (-1..=1i64).map(move |dx| (dx, dy))).filter_map(move |(dx, dy)| {
             let (nx, ny) = (x + dx, y + dy);
-            ((dx, dy) != (0, 0) && nx >= 0 && ny >= 0 && (nx as usize) < self.width && (ny as usize) < self.height)
+            ((dx, dy) != (0, 0)
+                && nx >= 0
+                && ny >= 0
+                && (nx as usize) < self.width
+                && (ny as usize) < self.height)
                 .then(|| ny as usize * self.width + nx as usize)
         })
     }
@@ -103,8 +117,8 @@ impl FloorPlan {
         .flatten()
     }
 
-    /// Fills the holes of the plan (4-connected non-floor components touching no edge of the grid) of
-    /// at most `max_cells` cells.
+    /// Fills the holes of the plan: 4-connected components of cells never seen, touching no edge of
+    /// the grid and no wall, of at most `max_cells` cells (a wall stub between two doors stays).
     fn fill_holes(&mut self, max_cells: usize) {
         let n = self.floor.len();
         let mut seen = vec![false; n];
@@ -128,7 +142,7 @@ impl FloorPlan {
                     }
                 }
             }
-            if !edge && component.len() <= max_cells {
+            if !edge && component.len() <= max_cells && component.iter().all(|&c| !self.wall[c]) {
                 for &c in &component {
                     self.floor[c] = true;
                 }
@@ -246,7 +260,8 @@ pub(crate) fn segment(mut plan: FloorPlan, config: &RoomConfig) -> Segmentation 
     let mut groups = Groups { parent: (0..peaks.len()).collect(), peak: peaks.clone() };
     let mut passages: Vec<((usize, usize), (f64, usize))> = saddles.into_iter().collect();
     passages.sort_by(|a, b| b.1.0.total_cmp(&a.1.0).then(a.0.cmp(&b.0)));
-    let door_half = (config.door_max_width_m + cell_m) / 2.0;
+    // A passage's width is twice its clearance (as reported for doorways).
+    let door_half = config.door_max_width_m / 2.0;
     for &((a, b), (s, _)) in &passages {
         let (ra, rb) = (groups.find(a), groups.find(b));
         if ra == rb {
@@ -264,8 +279,7 @@ pub(crate) fn segment(mut plan: FloorPlan, config: &RoomConfig) -> Segmentation 
         for b in basin.iter().flatten() {
             *size.entry(groups.find(*b)).or_default() += 1;
         }
-        let Some((&small, _)) =
-            size.iter().filter(|(_, s)| **s < min_cells).min_by_key(|(g, s)| (**s, **g))
+        let Some((&small, _)) = size.iter().filter(|(_, s)| **s < min_cells).min_by_key(|(g, s)| (**s, **g))
         else {
             break;
         };
@@ -327,7 +341,13 @@ pub(crate) fn segment(mut plan: FloorPlan, config: &RoomConfig) -> Segmentation 
 /// The outline of a region: the boundary of its cells (the loop enclosing the most area, holes and
 /// detached bits left out) in grid units (cell corners, x to the east, y to the north),
 /// counter-clockwise, simplified to within `tolerance_cells`.
-pub(crate) fn outline(plan: &FloorPlan, labels: &[Option<usize>], region: usize, tolerance_cells: f64) -> Vec<[f64; 2]> {
+pub(crate) fn outline(
+    plan: &FloorPlan,
+    labels: &[Option<usize>],
+    region: usize,
+    cells: &[usize],
+    tolerance_cells: f64,
+) -> Vec<[f64; 2]> {
     let inside = |x: i64, y: i64| {
         x >= 0
             && y >= 0
@@ -337,8 +357,9 @@ pub(crate) fn outline(plan: &FloorPlan, labels: &[Option<usize>], region: usize,
     };
     // Directed boundary edges with the region on their left, keyed by their start corner.
     let mut edges: BTreeMap<(i64, i64), Vec<(i64, i64)>> = BTreeMap::new();
-    for y in 0..plan.height as i64 {
-        for x in 0..plan.width as i64 {
+    for &c in cells {
+        let (x, y) = ((c % plan.width) as i64, (c / plan.width) as i64);
+        {
             if !inside(x, y) {
                 continue;
             }
@@ -553,20 +574,25 @@ mod tests {
     #[test]
     fn small_holes_are_floor_and_unknown_outside_is_wall() {
         let mut rows = two_rooms(40, 40, 9, 10);
-        // A pillar of 3 x 3 cells in the west room.
-        for row in rows.iter_mut().skip(20).take(3) {
-            row.replace_range(20..23, "###");
+        // A patch of 4 x 4 cells never seen in the west room, a pillar of 3 x 3 in the east one.
+        for row in rows.iter_mut().skip(20).take(4) {
+            row.replace_range(20..24, "    ");
+            row.replace_range(60..63, "###");
         }
         let s = segment_rows(&rows, 0.1);
         assert_eq!(s.regions.len(), 2);
-        assert!(s.regions.iter().all(|r| (r.area_m2 - 16.0).abs() < 0.8));
+        let areas: Vec<f64> = s.regions.iter().map(|r| r.area_m2).collect();
+        // The patch is floor; the pillar is not.
+        assert!((areas[0] - areas[1] - 0.12).abs() < 0.3, "{areas:?}");
+        assert!(s.plan.floor[s.plan.index_of((21, 41 - 21)).unwrap()]);
+        assert!(!s.plan.floor[s.plan.index_of((61, 41 - 21)).unwrap()]);
     }
 
     #[test]
     fn outlines_are_counter_clockwise_and_simplified() {
         let s = segment_rows(&two_rooms(40, 40, 9, 10), 0.1);
         for r in 0..s.regions.len() {
-            let ring = outline(&s.plan, &s.labels, r, 1.0);
+            let ring = outline(&s.plan, &s.labels, r, &s.regions[r].cells, 1.0);
             assert!(ring.len() >= 4 && ring.len() <= 10, "{} points: {ring:?}", ring.len());
             let twice: f64 = (0..ring.len())
                 .map(|k| {

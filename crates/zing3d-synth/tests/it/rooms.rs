@@ -9,14 +9,23 @@ use zing3d_pipeline::BuildOptions;
 use zing3d_synth::{SimProfile, SimVlm, SynthConfig, TRUTH_FILE, write_dataset};
 
 /// Renders a house and builds it with `mapping`; returns the score and the graph.
-fn built(seed: u64, rooms: usize, frames: usize, mapping: MappingConfig) -> (TruthReport, zing3d_graph::SceneGraph) {
+fn built(
+    seed: u64,
+    rooms: usize,
+    frames: usize,
+    mapping: MappingConfig,
+) -> (TruthReport, zing3d_graph::SceneGraph) {
     let root = tempfile::tempdir().unwrap();
     let dataset = root.path().join("dataset");
     let cfg = SynthConfig { seed, rooms, frames, width: 320, height: 240, ..SynthConfig::default() };
     write_dataset(&cfg, &dataset, &mut |_, _| {}).unwrap();
     let sim = Arc::new(SimVlm::open(&dataset, SimProfile::with_noise(1.0, 0)).unwrap());
     let vlm = zing3d_vlm::VlmConfig::default()
-        .resolve(&zing3d_vlm::VlmOverrides { backend: Some("sim".into()), no_cache: true, ..Default::default() })
+        .resolve(&zing3d_vlm::VlmOverrides {
+            backend: Some("sim".into()),
+            no_cache: true,
+            ..Default::default()
+        })
         .unwrap();
     let options = BuildOptions {
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
@@ -27,7 +36,8 @@ fn built(seed: u64, rooms: usize, frames: usize, mapping: MappingConfig) -> (Tru
     };
     let summary = zing3d_pipeline::build(&options, &mut |_| {}).unwrap();
     let graph =
-        zing3d_graph::SceneGraph::from_json_str(&std::fs::read_to_string(&summary.graph_path).unwrap()).unwrap();
+        zing3d_graph::SceneGraph::from_json_str(&std::fs::read_to_string(&summary.graph_path).unwrap())
+            .unwrap();
     let truth = SceneTruth::load(&dataset.join(TRUTH_FILE)).unwrap();
     (evaluate_truth(&graph, &truth, &TruthEvalConfig::default()), graph)
 }
