@@ -495,9 +495,8 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         }
         if let Some(d) = e.doorway {
             let position_in_world = point(&d.position);
-            if !position_in_world.iter().all(|v| v.is_finite())
-                || !(d.width_m.0.is_finite() && d.width_m.0 > 0.0)
-            {
+            let finite = position_in_world.iter().all(|v| v.is_finite());
+            if !(finite && d.width_m.0.is_finite() && d.width_m.0 > 0.0) {
                 return Err(invalid(format!(
                     "room edge {} - {}: doorway needs a finite position and a positive width",
                     key.0.0, key.1.0

@@ -384,11 +384,7 @@ pub(crate) fn outline(
         let mut ring = vec![start];
         let mut at = start;
         let mut heading = (0i64, 0i64);
-        loop {
-            let Some(outs) = edges.get_mut(&at) else { break };
-            if outs.is_empty() {
-                break;
-            }
+        while let Some(outs) = edges.get_mut(&at).filter(|o| !o.is_empty()) {
             // Where two boundaries touch at a corner, turn left first: the region's cells meeting
             // only at a corner are two loops.
             let pick = (0..outs.len())
