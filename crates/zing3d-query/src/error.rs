@@ -14,6 +14,14 @@ pub enum QueryError {
     /// The query names nothing in the graph.
     #[error("no object in the graph matches {0:?}")]
     NoGoal(String),
+    /// The query's goal is a room the graph does not have.
+    #[error("the graph has no {room} (its rooms: {})", if known.is_empty() { "none".to_string() } else { known.join(", ") })]
+    NoRoom {
+        /// The room asked for.
+        room: String,
+        /// The graph's rooms.
+        known: Vec<String>,
+    },
     /// An argument is out of range.
     #[error("{0}")]
     InvalidArgument(String),

@@ -2,16 +2,27 @@
 //! query means, the few objects relevant to it, and a reachable place to go to.
 //!
 //! # Concepts
-//! - [`rank`]: the offline goal ranker (labels, synonyms, descriptions, colours, rooms, relations,
-//!   functions); the default with no VLM, and the fallback when a VLM call fails.
+//! - [`parse`]: the query language: scaffolding of orders, questions and wishes ("where can I sit?",
+//!   "I want to cook", "is there a mug?") stripped, functions mapped to the kinds that serve them, a
+//!   room alone read as a room goal ("go to the kitchen"), room and relation constraints split off,
+//!   negated ones too ("not the one in the bedroom").
+//! - [`constraint`]: what a constraint means on the graph ("in the kitchen": the room whose region
+//!   holds the object; "next to": within 1.5 m closest distance; "on", "under", "inside": an edge
+//!   or the geometry). Constraints filter the goal's candidates; when none meets them all, the best
+//!   partial match is the goal and a warning says so.
+//! - [`region`]: rooms on the floor (their regions, else their extents' footprints) and the rooms a
+//!   path passes through.
+//! - [`rank`]: the offline goal ranker (labels, synonyms, descriptions, colours, functions, the
+//!   constraints); the default with no VLM, and the fallback when a VLM call fails.
 //! - [`map`]: the 2D traversability map of the explored space ([`OccupancyMap`], ROS `map_server`
 //!   files) and path distances on it: an object behind a wall is not near.
 //! - [`vlm`]: the goal chosen by a VLM from a compact text of the graph (candidates pre-selected by the
 //!   ranker to keep the prompt small), falling back to the ranker when the call or its answer fails.
-//! - [`answer`]: the whole query: goal, navigation target (a free cell with the robot's clearance from
-//!   which the goal is visible, within `target_max_m` of it), path length from the pose, the pruned
-//!   set of at most `max_kept` other objects with the reason each was kept, their relations, and the
-//!   rooms the path passes through.
+//! - [`answer`]: the whole query: goal (an object, or a room), navigation target (a free cell with
+//!   the robot's clearance from which the goal is visible, within `target_max_m` of it; for a room, a
+//!   cell inside it a little past the doorway the path comes through), path length from the pose,
+//!   the pruned set of at most `max_kept` other objects with the reason each was kept, their
+//!   relations, the rooms the path passes through, and the query's constraints, met or not.
 //!
 //! # Example
 //! ```no_run
@@ -26,15 +37,21 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod constraint;
 mod error;
 pub mod map;
+mod nav;
+pub mod parse;
 pub mod rank;
+pub mod region;
+mod room_goal;
 pub mod vlm;
 
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::{ObjectId, SceneGraph};
 
+pub use constraint::ConstraintCheck;
 pub use error::{QueryError, Result};
 pub use map::{Cell, OccupancyMap};
 pub use vlm::{answer_with_vlm, answer_with_vlm_cached, graph_text};
@@ -83,16 +100,30 @@ impl Default for QueryOptions {
     }
 }
 
-/// The goal object.
+/// What a goal is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalKind {
+    /// An object of the graph.
+    #[default]
+    Object,
+    /// A room of the graph ("go to the kitchen").
+    Room,
+}
+
+/// The goal: an object, or a room.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Goal {
-    /// Its id.
+    /// An object or a room (`object` when absent: results written before rooms were goals).
+    #[serde(default)]
+    pub kind: GoalKind,
+    /// Its id: an object id, or a room id when `kind` is `room`.
     pub id: u32,
-    /// Its label.
+    /// Its label (a room's name: "bedroom #2").
     pub label: String,
-    /// Its room's name.
+    /// Its room's name (the room itself for a room).
     pub room: Option<String>,
-    /// Its centroid, world frame.
+    /// Its centroid, world frame (a room's: the middle of its region or extent, at floor height).
     pub centroid: [f64; 3],
     /// Its ranking score and what counted.
     pub score: f64,
@@ -179,23 +210,34 @@ pub struct QueryResult {
     pub kept: Vec<Kept>,
     /// Relations among the goal and the kept objects.
     pub relations: Vec<KeptRelation>,
+    /// The query's constraints ("in the kitchen", "next to the sofa"), each met by the goal or not;
+    /// when one is not, no object meets them all and `warnings` says so.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub constraints: Vec<ConstraintCheck>,
     /// Prompt tokens spent choosing the goal (0 offline).
     pub prompt_tokens: u64,
     /// The VLM call that chose the goal, for accounting (none offline).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vlm: Option<VlmUsage>,
     /// What was doubtful.
+    #[serde(default)]
     pub warnings: Vec<String>,
 }
 
 impl QueryResult {
     /// A few lines for people.
     pub fn summary(&self) -> String {
+        let kind = if self.goal.kind == GoalKind::Room { "room " } else { "" };
         let mut s = format!(
-            "goal: #{} {:?}{} (score {:.2}: {})\n",
+            "goal: {kind}#{} {:?}{} (score {:.2}: {})\n",
             self.goal.id,
             self.goal.label,
-            self.goal.room.as_ref().map(|r| format!(" in {r}")).unwrap_or_default(),
+            self.goal
+                .room
+                .as_ref()
+                .filter(|_| kind.is_empty())
+                .map(|r| format!(" in {r}"))
+                .unwrap_or_default(),
             self.goal.score,
             self.goal.why.join(", ")
         );
@@ -232,6 +274,9 @@ impl QueryResult {
         s += &format!("kept {n} {}:\n", if n == 1 { "object" } else { "objects" });
         for k in &self.kept {
             s += &format!("  #{} {:?}: {}\n", k.id, k.label, k.reason);
+        }
+        for c in &self.constraints {
+            s += &format!("{} {}: {}\n", if c.met { "met:" } else { "unmet:" }, c.constraint, c.detail);
         }
         for w in &self.warnings {
             s += &format!("warning: {w}\n");
@@ -276,92 +321,63 @@ pub(crate) fn answer_inner(
             options.robot_radius_m, options.target_max_m, options.start_search_m
         )));
     }
-    let room_types: Vec<String> = graph.rooms().map(|(_, r)| r.room_type.clone()).collect();
-    let parsed = rank::parse(query, &room_types);
-    let ranked = rank::rank(graph, &parsed);
+    let parsed = parse::parse(query, &room_types(graph));
+    let scene = constraint::Scene::new(graph, &parsed);
     let mut warnings = Vec::new();
-    let free = map.map(|m| m.inflated(options.robot_radius_m));
-    // The floor under a camera is rarely seen by it: the path starts at the free cell nearest the pose.
-    let mut start_offset_m = 0.0;
-    let plane = free.as_ref().map(Plane::new);
-    let planar = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
-    let start = match (&free, &plane, pose) {
-        (Some(m), Some(pl), Some(p)) => {
-            let c = m
-                .nearest_free(m.nearest_cell(p), options.start_search_m)
-                .filter(|c| planar(pl.cell_xy(*c), pl.xy(p)) <= options.start_search_m);
-            match c {
-                None => warnings.push(format!(
-                    "no free cell of the map within {:.1} m of the pose: no path",
-                    options.start_search_m
-                )),
-                Some(c) => {
-                    start_offset_m = planar(pl.cell_xy(c), pl.xy(p));
-                    if start_offset_m > m.resolution_m {
-                        warnings.push(format!(
-                            "the path starts at the free cell {start_offset_m:.2} m from the pose"
-                        ));
-                    }
-                }
-            }
-            c
-        }
-        _ => None,
-    };
-    let reached = match (&free, start) {
-        (Some(m), Some(s)) => Some(m.distances_through(s, options.allow_unknown)),
-        _ => None,
-    };
-    // Path distance from the pose to an object: to the nearest reached cell within reach of its box.
-    let path_distance = |id: ObjectId| -> Option<f64> {
-        let (m, r) = (free.as_ref()?, reached.as_ref()?);
-        let o = graph.object(id)?;
-        let c = m.cell_of(&o.centroid())?;
-        let reach = (object_radius(o) + options.target_max_m) / m.resolution_m;
-        let k = reach.ceil() as i64;
-        let mut best: Option<f64> = None;
-        for (cell, d2) in m.cells_around(c, k) {
-            if (d2 as f64) <= reach * reach
-                && let Some(&(_, d)) = r.get(&cell)
-            {
-                best = Some(best.map_or(d, |b: f64| b.min(d)));
-            }
-        }
-        best
-    };
+    let nav = nav::Nav::new(map, pose, options, &mut warnings);
+    if let (Some(room), None) = (&parsed.room_goal, &forced) {
+        return room_goal::answer_room(&scene, &nav, &parsed, room, query, options, warnings);
+    }
+    let ranked = rank::rank_in(&scene, &parsed);
     let best = ranked.first().ok_or_else(|| QueryError::NoGoal(query.to_string()))?;
-    let matching: Vec<&rank::Scored> = ranked.iter().filter(|s| s.label >= rank::MATCH).collect();
-    let forced_scored = forced.as_ref().map(|f| match ranked.iter().find(|s| s.id == f.goal) {
-        Some(s) => rank::Scored { why: vec![format!("chosen by {}", f.ranker)], ..s.clone() },
-        None => {
-            rank::Scored { id: f.goal, score: 1.0, label: 1.0, why: vec![format!("chosen by {}", f.ranker)] }
+    let forced_scored = forced.as_ref().map(|f| {
+        let why = vec![format!("chosen by {}", f.ranker)];
+        match ranked.iter().find(|s| s.id == f.goal) {
+            Some(s) => rank::Scored { why, ..s.clone() },
+            None => rank::Scored {
+                id: f.goal,
+                score: 1.0,
+                label: 1.0,
+                why,
+                base: 1.0,
+                of_kind: true,
+                checks: scene.verdicts(f.goal).into_iter().map(|v| v.check).collect(),
+                shortfall: 0.0,
+            },
         }
     });
     let chosen = if let Some(f) = &forced_scored {
         f
-    } else if parsed.nearest && reached.is_some() && !matching.is_empty() {
-        matching
-            .iter()
-            .filter_map(|s| path_distance(s.id).map(|d| (d, *s)))
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .map_or(best, |(_, s)| s)
     } else {
-        best
+        let (chosen, warning) =
+            choose(graph, &ranked, best, &parsed, |id| nav.path_distance(graph, id, options));
+        warnings.extend(warning);
+        chosen
     };
+    if let Some(f) = &forced {
+        for c in chosen.checks.iter().filter(|c| !c.met) {
+            warnings.push(format!(
+                "{}'s goal #{} does not meet {:?}: {}",
+                f.ranker, chosen.id.0, c.constraint, c.detail
+            ));
+        }
+    }
     if forced.is_none() && chosen.label < rank::MATCH && parsed.function_kinds.is_empty() {
         warnings.push(format!("no object's label matches {:?} well; the best guess is kept", parsed.object));
     }
-    if forced.is_none() && chosen.score <= 0.0 {
-        return Err(QueryError::NoGoal(query.to_string()));
+    if forced.is_none() && chosen.base <= 0.0 {
+        // Name what matched nothing: the object phrase ("tv"), not the question around it.
+        let named = parsed.function.is_some() || !parsed.object.is_empty();
+        let what = if named { parsed.subject() } else { query.to_string() };
+        return Err(QueryError::NoGoal(what));
     }
     let goal_node = graph.object(chosen.id).ok_or_else(|| QueryError::NoGoal(query.to_string()))?;
-    let room_name =
-        |id: ObjectId| graph.object(id).and_then(|o| o.room()).and_then(|r| graph.room(r)).map(|r| r.name());
     let c = goal_node.centroid();
     let goal = Goal {
+        kind: GoalKind::Object,
         id: chosen.id.0,
         label: goal_node.label().to_string(),
-        room: room_name(chosen.id),
+        room: scene.room_name(chosen.id),
         centroid: [c.x, c.y, c.z],
         score: chosen.score,
         why: chosen.why.clone(),
@@ -373,9 +389,10 @@ pub(crate) fn answer_inner(
     let mut path = Vec::new();
     let mut path_length_m = None;
     let mut rooms_on_path = Vec::new();
-    if let (Some(m), Some(pl)) = (&free, &plane) {
+    let planar = nav::planar;
+    if let (Some(m), Some(pl)) = (&nav.free, &nav.plane) {
         if let Some(gc) = m.cell_of(&c) {
-            let reach = (object_radius(goal_node) + options.target_max_m) / m.resolution_m;
+            let reach = (nav::object_radius(goal_node) + options.target_max_m) / m.resolution_m;
             let k = reach.ceil() as i64;
             // Objects whose top is below the goal's bottom do not hide it (a cabinet under a TV).
             let (gb, _) = pl.vertical_span(goal_node);
@@ -400,25 +417,27 @@ pub(crate) fn answer_inner(
                 let to_goal = goal_points.iter().map(|g| planar(*g, q)).fold(f64::INFINITY, f64::min);
                 // The line ends where it reaches the goal or what it rests on (the counter under a
                 // sink, the shelf board under a box): the last `SUPPORT_MARGIN_M`.
-                let is_goal =
-                    |c| distance_to_rect(&goal_rect, pl.cell_xy(c)) <= SUPPORT_MARGIN_M.max(m.resolution_m);
+                let is_goal = |c| {
+                    nav::distance_to_rect(&goal_rect, pl.cell_xy(c))
+                        <= nav::SUPPORT_MARGIN_M.max(m.resolution_m)
+                };
                 let is_low = |c| {
                     let q = pl.cell_xy(c);
-                    low.iter().any(|r| distance_to_rect(r, q) <= m.resolution_m)
+                    low.iter().any(|r| nav::distance_to_rect(r, q) <= m.resolution_m)
                 };
                 if to_goal > options.target_max_m || !m.line_of_sight_over(cell, gc, is_goal, is_low) {
                     continue;
                 }
                 // Near the goal matters more than a short path: a metre of path buys half a metre
                 // of closeness.
-                let path = match &reached {
+                let path = match &nav.reached {
                     Some(r) => match r.get(&cell) {
                         Some(&(_, d)) => d,
                         None => continue,
                     },
                     None => 0.0,
                 };
-                let cost = path + CLOSENESS_WEIGHT * to_goal;
+                let cost = path + nav::CLOSENESS_WEIGHT * to_goal;
                 if best_cell.is_none_or(|(bc, _, _, _)| cost < bc) {
                     best_cell = Some((cost, cell, to_goal, path));
                 }
@@ -432,38 +451,23 @@ pub(crate) fn answer_inner(
                     };
                     target =
                         Some(Target { position: [p.x, p.y, p.z], yaw_deg: yaw, distance_to_goal_m: to_goal });
-                    if let Some(r) = &reached {
-                        path_length_m = Some(cost + start_offset_m);
-                        let cells = OccupancyMap::path_to(r, cell);
-                        path = cells.iter().map(|c| m.centre_of(*c)).map(|p| [p.x, p.y, p.z]).collect();
-                        for p in &path {
-                            let pt = Point3::new(p[0], p[1], p[2]);
-                            if let Some((_, room)) = graph.rooms().find(|(_, r)| {
-                                r.extent.is_some_and(|e| e.inflated(0.05).distance_to_point(&pt) <= 0.3)
-                            }) {
-                                let name = room.name();
-                                if rooms_on_path.last() != Some(&name) {
-                                    rooms_on_path.push(name);
-                                }
-                            }
-                        }
+                    if nav.reached.is_some() {
+                        path_length_m = Some(cost + nav.start_offset_m);
+                        path = nav.path_to(cell);
+                        rooms_on_path = region::rooms_on_path(&scene.areas, graph, &path, m.resolution_m);
                     }
                 }
                 None => warnings.push(format!(
                     "no free cell within {:.1} m of the goal sees it{}",
                     options.target_max_m,
-                    if reached.is_some() { " and is reachable from the pose" } else { "" }
+                    if nav.reached.is_some() { " and is reachable from the pose" } else { "" }
                 )),
             }
         } else {
             warnings.push("the goal lies outside the map".into());
         }
     } else {
-        warnings.push(
-            "no map: no navigation target or path (a build writes map.yaml once it sees a floor; \
-             its run_report.json says why it did not)"
-                .into(),
-        );
+        warnings.push(NO_MAP.into());
     }
 
     // The pruned set: related to the goal, named in the query, near the goal; within the path budget.
@@ -484,11 +488,10 @@ pub(crate) fn answer_inner(
         let preds: Vec<&str> = rel.predicates().map(|(p, _)| p).collect();
         candidates.push((3.0, other, format!("related to the goal ({})", preds.join(", "))));
     }
-    if let Some((anchor, rel)) = &parsed.anchor {
-        for s in rank::rank(graph, &rank::ParsedQuery { object: anchor.clone(), ..Default::default() }) {
-            if s.label >= rank::MATCH && s.id != chosen.id {
-                candidates.push((2.5 + s.score, s.id, format!("named in the query ({rel} {anchor})")));
-            }
+    for (id, phrase) in scene.anchors() {
+        if id != chosen.id {
+            let near = graph.object(id).map_or(0.0, |o| -o.bbox().distance_to_box(goal_node.bbox()) / 100.0);
+            candidates.push((2.5 + near, id, format!("named in the query ({phrase})")));
         }
     }
     for (id, o) in graph.objects() {
@@ -500,34 +503,8 @@ pub(crate) fn answer_inner(
             candidates.push((1.0 + (options.neighbour_m - d), id, format!("{d:.2} m from the goal")));
         }
     }
-    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-    let mut kept: Vec<Kept> = Vec::new();
-    for (_, id, reason) in candidates {
-        if kept.len() >= options.max_kept || kept.iter().any(|k| k.id == id.0) {
-            continue;
-        }
-        let d = path_distance(id);
-        if reached.is_some() {
-            match d {
-                Some(d) if d <= options.path_budget_m => {}
-                Some(_) => continue,
-                None => continue,
-            }
-        }
-        let Some(o) = graph.object(id) else { continue };
-        kept.push(Kept { id: id.0, label: o.label().to_string(), reason, path_distance_m: d });
-    }
-    let ids: Vec<u32> = std::iter::once(chosen.id.0).chain(kept.iter().map(|k| k.id)).collect();
-    let mut relations = Vec::new();
-    for ((s, o), rel) in graph.relations() {
-        if ids.contains(&s.0) && ids.contains(&o.0) {
-            for (p, sup) in rel.predicates() {
-                if sup.status != zing3d_graph::CheckStatus::Contradicted {
-                    relations.push(KeptRelation { subject: s.0, predicate: p.to_string(), object: o.0 });
-                }
-            }
-        }
-    }
+    let kept = keep(graph, &nav, candidates, options);
+    let relations = relations_among(graph, chosen.id.0, &kept);
     Ok(QueryResult {
         query: query.to_string(),
         ranker: forced.as_ref().map_or_else(|| "offline".to_string(), |f| f.ranker.clone()),
@@ -538,106 +515,265 @@ pub(crate) fn answer_inner(
         rooms_on_path,
         kept,
         relations,
+        constraints: chosen.checks.clone(),
         prompt_tokens: 0,
         vlm: None,
         warnings,
     })
 }
 
-/// A line of sight to the goal ends this close to its box, metres: what stands there is what the goal
-/// rests on or leans against, seen over from a robot's height.
-const SUPPORT_MARGIN_M: f64 = 0.3;
+/// The warning of a query without a map.
+pub(crate) const NO_MAP: &str = "no map: no navigation target or path (a build writes map.yaml once it sees a \
+     floor; its run_report.json says why it did not)";
 
-/// Weight of the distance to the goal against path length when choosing the target.
-const CLOSENESS_WEIGHT: f64 = 2.0;
-
-/// The map's horizontal frame, with its rotation computed once per query.
-struct Plane {
-    gravity_from_world: zing3d_geometry::nalgebra::Rotation3<f64>,
-    origin: [f64; 2],
-    resolution_m: f64,
+/// The graph's room types.
+pub(crate) fn room_types(graph: &SceneGraph) -> Vec<String> {
+    graph.rooms().map(|(_, r)| r.room_type.clone()).collect()
 }
 
-impl Plane {
-    fn new(m: &OccupancyMap) -> Self {
-        Self { gravity_from_world: m.gravity_from_world(), origin: m.origin, resolution_m: m.resolution_m }
+/// The goal among the ranked objects: of the objects of the kind asked for (the best match's tier,
+/// [`rank::kind_floor`], those naming the phrase's kind, those serving the function asked for; the
+/// best guess when none matches), the best that meets every constraint; "nearest", or a function,
+/// the one with the shortest path. When none meets them all, the best partial match (fewest unmet,
+/// least short of them, best score), with a warning naming what it does not meet (and an object of
+/// a kindred kind that does, if any).
+fn choose<'a>(
+    graph: &SceneGraph,
+    ranked: &'a [rank::Scored],
+    best: &'a rank::Scored,
+    parsed: &parse::ParsedQuery,
+    path_distance: impl Fn(ObjectId) -> Option<f64>,
+) -> (&'a rank::Scored, Option<String>) {
+    // The kind asked for: the objects whose label matches, of the best match's tier or naming its
+    // kind ([`rank::kind_floor`], [`rank::Scored::of_kind`]): "the nearest armchair" is no dining
+    // chair, and a floor lamp meeting "the table lamp, not the one in the bedroom" is only a hint.
+    let floor = rank::kind_floor(ranked.iter().map(|s| s.label));
+    let matching: Vec<&rank::Scored> = ranked.iter().filter(|s| s.label >= rank::MATCH).collect();
+    let kind: Vec<&rank::Scored> =
+        matching.iter().copied().filter(|s| s.of_kind || s.label >= floor).collect();
+    let nearest_of = |set: &[&'a rank::Scored]| -> Option<&'a rank::Scored> {
+        let first = *set.first()?;
+        // A function ("where can I sit?") is served by any of its kinds: the nearest, with a pose.
+        if !(parsed.nearest || parsed.function.is_some()) {
+            return Some(first);
+        }
+        let nearest = set
+            .iter()
+            .filter_map(|s| path_distance(s.id).map(|d| (d, *s)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map_or(first, |(_, s)| s);
+        Some(nearest)
+    };
+    if parsed.constraints.is_empty() {
+        return (nearest_of(&kind).unwrap_or(best), None);
     }
-
-    fn map_frame(&self, p: &Point3<f64>) -> zing3d_geometry::nalgebra::Vector3<f64> {
-        self.gravity_from_world * p.coords
+    let pool = if kind.is_empty() { vec![best] } else { kind };
+    let satisfying: Vec<&rank::Scored> = pool.iter().copied().filter(|s| s.unmet() == 0).collect();
+    if let Some(chosen) = nearest_of(&satisfying) {
+        return (chosen, None);
     }
+    let partial = pool
+        .iter()
+        .copied()
+        .min_by(|a, b| {
+            a.unmet()
+                .cmp(&b.unmet())
+                .then(a.shortfall.total_cmp(&b.shortfall))
+                .then(b.score.total_cmp(&a.score))
+                .then(a.id.cmp(&b.id))
+        })
+        .unwrap_or(best);
+    let label_of = |id: ObjectId| graph.object(id).map(|o| o.label().to_string()).unwrap_or_default();
+    let kindred = matching
+        .iter()
+        .find(|s| s.unmet() == 0)
+        .map(|s| format!("; #{} {:?}, of a kindred kind, meets it", s.id.0, label_of(s.id)))
+        .unwrap_or_default();
+    let asked: Vec<String> = partial.checks.iter().map(|c| c.constraint.clone()).collect();
+    let unmet: Vec<&str> = partial.checks.iter().filter(|c| !c.met).map(|c| c.detail.as_str()).collect();
+    let warning = format!(
+        "nothing meets \"{} {}\"; the best partial match is #{} {:?} ({}){kindred}",
+        parsed.subject(),
+        asked.join(" and "),
+        partial.id.0,
+        label_of(partial.id),
+        unmet.join("; ")
+    );
+    (partial, Some(warning))
+}
 
-    fn xy(&self, p: &Point3<f64>) -> [f64; 2] {
-        let g = self.map_frame(p);
-        [g.x, g.y]
+/// The kept set from scored candidates: best first, each once, at most `max_kept`, within the path
+/// budget of the pose (with a pose and a map).
+pub(crate) fn keep(
+    graph: &SceneGraph,
+    nav: &nav::Nav,
+    mut candidates: Vec<(f64, ObjectId, String)>,
+    options: &QueryOptions,
+) -> Vec<Kept> {
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut kept: Vec<Kept> = Vec::new();
+    for (_, id, reason) in candidates {
+        if kept.len() >= options.max_kept || kept.iter().any(|k| k.id == id.0) {
+            continue;
+        }
+        let d = nav.path_distance(graph, id, options);
+        if nav.reached.is_some() && !d.is_some_and(|d| d <= options.path_budget_m) {
+            continue;
+        }
+        let Some(o) = graph.object(id) else { continue };
+        kept.push(Kept { id: id.0, label: o.label().to_string(), reason, path_distance_m: d });
     }
+    kept
+}
 
-    /// The centre of a cell, map frame.
-    fn cell_xy(&self, (i, j): (usize, usize)) -> [f64; 2] {
-        [
-            self.origin[0] + (i as f64 + 0.5) * self.resolution_m,
-            self.origin[1] + (j as f64 + 0.5) * self.resolution_m,
-        ]
-    }
-
-    /// An object's box seen from above: `[x0, y0, x1, y1]` in the map frame.
-    fn footprint(&self, o: &zing3d_graph::ObjectNode) -> [f64; 4] {
-        let b = o.bbox();
-        let mut r = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-        for x in [b.min.x, b.max.x] {
-            for y in [b.min.y, b.max.y] {
-                for z in [b.min.z, b.max.z] {
-                    let [u, v] = self.xy(&Point3::new(x, y, z));
-                    r = [r[0].min(u), r[1].min(v), r[2].max(u), r[3].max(v)];
+/// The relations among the goal object (if any) and the kept objects, contradicted ones left out.
+pub(crate) fn relations_among(graph: &SceneGraph, goal: u32, kept: &[Kept]) -> Vec<KeptRelation> {
+    let ids: Vec<u32> = std::iter::once(goal).chain(kept.iter().map(|k| k.id)).collect();
+    let mut relations = Vec::new();
+    for ((s, o), rel) in graph.relations() {
+        if ids.contains(&s.0) && ids.contains(&o.0) {
+            for (p, sup) in rel.predicates() {
+                if sup.status != zing3d_graph::CheckStatus::Contradicted {
+                    relations.push(KeptRelation { subject: s.0, predicate: p.to_string(), object: o.0 });
                 }
             }
         }
-        r
     }
-
-    /// The low and high heights of an object: the 5th and 95th percentiles of its points (bleed onto a
-    /// taller neighbour does not raise a table), its box corners without a cloud.
-    fn vertical_span(&self, o: &zing3d_graph::ObjectNode) -> (f64, f64) {
-        let pts = &o.cloud().points;
-        if pts.len() >= 20 {
-            let step = (pts.len() / 500).max(1);
-            let mut h: Vec<f64> =
-                pts.iter().step_by(step).map(|p| self.map_frame(&p.cast::<f64>()).z).collect();
-            h.sort_by(f64::total_cmp);
-            let at = |q: f64| h[((h.len() - 1) as f64 * q).round() as usize];
-            return (at(0.05), at(0.95));
-        }
-        let b = o.bbox();
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for x in [b.min.x, b.max.x] {
-            for y in [b.min.y, b.max.y] {
-                for z in [b.min.z, b.max.z] {
-                    let h = self.map_frame(&Point3::new(x, y, z)).z;
-                    lo = lo.min(h);
-                    hi = hi.max(h);
-                }
-            }
-        }
-        (lo, hi)
-    }
-}
-
-/// Distance from a point to a rectangle `[x0, y0, x1, y1]` (0 inside).
-fn distance_to_rect(r: &[f64; 4], q: [f64; 2]) -> f64 {
-    let dx = (r[0] - q[0]).max(0.0).max(q[0] - r[2]);
-    let dy = (r[1] - q[1]).max(0.0).max(q[1] - r[3]);
-    dx.hypot(dy)
-}
-
-/// Half the object's box diagonal, metres.
-fn object_radius(o: &zing3d_graph::ObjectNode) -> f64 {
-    let e = o.bbox().extent();
-    0.5 * (e.x * e.x + e.y * e.y + e.z * e.z).sqrt()
+    relations
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use zing3d_geometry::Aabb;
+    use zing3d_graph::{GraphConfig, ObjectGeometry, ObjectNode, RoomNode, RoomRegion};
+
+    /// A living room (x 0-5 m) and a kitchen (x 5-10 m), each 4 m deep, as regions.
+    fn flat() -> (SceneGraph, zing3d_graph::RoomId, zing3d_graph::RoomId) {
+        let mut g = SceneGraph::new(GraphConfig::default()).expect("graph");
+        let rect = |x0: f64, x1: f64| {
+            let p = |x, y| Point3::new(x, y, 0.0);
+            RoomRegion {
+                polygon_in_world: vec![p(x0, 0.0), p(x1, 0.0), p(x1, 4.0), p(x0, 4.0)],
+                area_m2: 20.0,
+            }
+        };
+        let mut lounge = RoomNode::new("living room");
+        lounge.region = Some(rect(0.0, 5.0));
+        let mut kitchen = RoomNode::new("kitchen");
+        kitchen.region = Some(rect(5.0, 10.0));
+        let mut bedroom = RoomNode::new("bedroom");
+        bedroom.region = Some(rect(10.0, 14.0));
+        let (l, k) = (g.insert_room(lounge), g.insert_room(kitchen));
+        g.insert_room(bedroom);
+        (g, l, k)
+    }
+
+    fn put(g: &mut SceneGraph, label: &str, x: f64, y: f64, size: [f64; 3]) -> ObjectId {
+        let b = Aabb::new(Point3::new(x, y, 0.0), Point3::new(x + size[0], y + size[1], size[2]));
+        g.insert_object(ObjectNode::new(label, ObjectGeometry::from_aabb(b)))
+    }
+
+    fn ask(g: &SceneGraph, q: &str) -> QueryResult {
+        answer(g, None, q, None, &QueryOptions::default()).unwrap_or_else(|e| panic!("{q}: {e}"))
+    }
+
+    /// The warnings that say no object meets the query's constraints.
+    fn unmet(r: &QueryResult) -> Vec<&String> {
+        r.warnings.iter().filter(|w| w.contains("best partial match")).collect()
+    }
+
+    #[test]
+    fn the_plant_next_to_the_sofa_is_the_one_next_to_it_or_a_warning() {
+        // Issue 25: "the plant next to the sofa" returned a plant 4.2 m from the sofa, with no warning.
+        let (mut g, _, _) = flat();
+        put(&mut g, "sofa", 0.5, 0.5, [2.0, 0.9, 0.8]);
+        let far = put(&mut g, "plant", 6.7, 0.5, [0.4, 0.4, 1.0]);
+        let r = ask(&g, "the plant next to the sofa");
+        println!("{}", r.summary());
+        assert_eq!(r.goal.id, far.0);
+        let w = unmet(&r);
+        assert!(w.len() == 1 && w[0].contains("4.20 m") && w[0].contains(&format!("#{}", far.0)), "{w:?}");
+        assert!(r.constraints.len() == 1 && !r.constraints[0].met, "{:?}", r.constraints);
+        let near = put(&mut g, "plant", 2.8, 0.5, [0.4, 0.4, 1.0]);
+        let r = ask(&g, "the plant next to the sofa");
+        assert_eq!(r.goal.id, near.0, "{}", r.summary());
+        assert!(unmet(&r).is_empty() && r.constraints[0].met, "{}", r.summary());
+        // The far one is what "away from the sofa" asks for.
+        assert_eq!(ask(&g, "a plant away from the sofa").goal.id, far.0);
+    }
+
+    #[test]
+    fn the_tv_in_the_kitchen_is_in_the_kitchen_or_a_warning() {
+        // Issue 25: "go near the tv in the kitchen" returned the living-room TV, with no warning.
+        let (mut g, lounge, kitchen) = flat();
+        let tv = put(&mut g, "tv", 1.0, 3.5, [1.0, 0.2, 1.2]);
+        // The graph's placement says kitchen; the living room's region holds it.
+        g.set_object_room(tv, Some(kitchen)).expect("room");
+        let r = ask(&g, "go near the tv in the kitchen");
+        assert_eq!(r.goal.id, tv.0);
+        assert_eq!(r.goal.room.as_deref(), Some("living room"));
+        let w = unmet(&r);
+        assert!(w.len() == 1 && w[0].contains("in the kitchen") && w[0].contains("living room"), "{w:?}");
+        let kitchen_tv = put(&mut g, "television", 7.0, 3.5, [1.0, 0.2, 1.2]);
+        g.set_object_room(kitchen_tv, Some(lounge)).expect("room");
+        let r = ask(&g, "go near the tv in the kitchen");
+        assert_eq!(r.goal.id, kitchen_tv.0, "{}", r.summary());
+        assert!(unmet(&r).is_empty(), "{:?}", r.warnings);
+        // A room the graph lacks: the TV, and a warning naming it.
+        let r = ask(&g, "the tv in the garage");
+        assert!(unmet(&r).iter().any(|w| w.contains("has no garage")), "{:?}", r.warnings);
+    }
+
+    #[test]
+    fn question_and_function_forms_find_what_serves_them() {
+        // Issue 25: "where can I sit?" failed with no object matching "where can I sit".
+        let (mut g, _, _) = flat();
+        let chair = put(&mut g, "dining chair", 6.0, 1.0, [0.5, 0.5, 0.9]);
+        let bed = put(&mut g, "double bed", 11.0, 1.0, [2.0, 1.6, 0.6]);
+        let stove = put(&mut g, "stove", 9.0, 3.0, [0.6, 0.6, 0.9]);
+        let sink = put(&mut g, "kitchen sink", 8.0, 3.4, [0.6, 0.5, 0.9]);
+        let fridge = put(&mut g, "fridge", 5.2, 3.2, [0.7, 0.7, 1.8]);
+        let lamp_bed = put(&mut g, "lamp", 13.0, 3.0, [0.3, 0.3, 0.5]);
+        let lamp = put(&mut g, "floor lamp", 0.3, 3.3, [0.3, 0.3, 1.6]);
+        for (q, want) in [
+            ("where can I sit?", chair),
+            ("Where can I sleep", bed),
+            ("I want to cook dinner", stove),
+            ("i'd like to wash my hands", sink),
+            ("is there a refrigerator?", fridge),
+            ("find me a bed", bed),
+            ("where's the fridge", fridge),
+            ("the lamp, not the one in the bedroom", lamp),
+            ("the lamp in the bedroom", lamp_bed),
+            ("where can I sit in the kitchen", chair),
+        ] {
+            let r = ask(&g, q);
+            assert_eq!(r.goal.id, want.0, "{q}: {}", r.summary());
+            assert!(unmet(&r).is_empty(), "{q}: {:?}", r.warnings);
+        }
+        // Nothing to sit on in the bedroom: the chair, with a warning.
+        let r = ask(&g, "where can I sit in the bedroom");
+        println!("{}", r.summary());
+        assert_eq!(r.goal.id, chair.0);
+        let w = unmet(&r);
+        assert!(w.len() == 1 && w[0].contains("a place to sit"), "{w:?}");
+        // The table lamps are all in the bedroom: a floor lamp is no table lamp, only a hint.
+        let table_lamp = put(&mut g, "table lamp", 12.5, 3.0, [0.3, 0.3, 0.5]);
+        let r = ask(&g, "the table lamp, not the one in the bedroom");
+        assert_eq!(r.goal.id, table_lamp.0, "{}", r.summary());
+        let w = unmet(&r);
+        assert!(
+            w.len() == 1 && w[0].contains(&format!("#{} \"floor lamp\", of a kindred kind", lamp.0)),
+            "{w:?}"
+        );
+        // Every bed is in the bedroom: the bed, with a warning.
+        let r = ask(&g, "a bed, not the one in the bedroom");
+        println!("{}", r.summary());
+        assert_eq!(r.goal.id, bed.0);
+        assert!(unmet(&r).len() == 1 && !r.constraints[0].met, "{:?}", r.warnings);
+    }
 
     #[test]
     fn a_nan_robot_radius_is_refused() {

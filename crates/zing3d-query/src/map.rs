@@ -171,7 +171,9 @@ impl OccupancyMap {
         let mut out = self.clone();
         // Squared distances (cells) to the nearest occupied cell, by the exact Euclidean distance
         // transform: linear in the cells whatever the radius (a window per cell would not be).
-        let d2 = zing3d_geometry::squared_distance_transform(self.width, self.height, |i| self.cells[i] == Cell::Occupied);
+        let d2 = zing3d_geometry::squared_distance_transform(self.width, self.height, |i| {
+            self.cells[i] == Cell::Occupied
+        });
         let limit = (radius_m / self.resolution_m).powi(2);
         for (i, c) in out.cells.iter_mut().enumerate() {
             if *c == Cell::Free && d2[i] <= limit {
@@ -448,7 +450,6 @@ pub const MIN_RESOLUTION_M: f64 = 0.001;
 pub const MAX_RESOLUTION_M: f64 = 100.0;
 /// Map coordinates (origin, floor height) beyond this are refused, metres.
 pub const MAX_COORDINATE_M: f64 = 1.0e6;
-
 
 /// Width, height and pixels of an 8-bit binary PGM (comments allowed in the header).
 fn parse_pgm(bytes: &[u8]) -> std::result::Result<(usize, usize, &[u8]), String> {

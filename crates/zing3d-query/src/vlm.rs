@@ -45,8 +45,7 @@ fn preselect(graph: &SceneGraph, query: &str, max: usize) -> Vec<ObjectId> {
     if graph.num_objects() <= max {
         return graph.object_ids().collect();
     }
-    let rooms: Vec<String> = graph.rooms().map(|(_, r)| r.room_type.clone()).collect();
-    let ranked = rank::rank(graph, &rank::parse(query, &rooms));
+    let ranked = rank::rank(graph, &rank::parse(query, &crate::room_types(graph)));
     let mut out: BTreeSet<ObjectId> = ranked.iter().take(max).map(|s| s.id).collect();
     let top: Vec<ObjectId> = out.iter().copied().collect();
     for id in top {
@@ -84,6 +83,12 @@ pub fn answer_with_vlm_cached(
     backend: &dyn VlmBackend,
     cache: Option<&zing3d_vlm::AnswerCache>,
 ) -> Result<QueryResult> {
+    if crate::parse::parse(query, &crate::room_types(graph)).room_goal.is_some() {
+        // A room is the goal: the prompt chooses objects, so the room is found without it.
+        let mut r = answer_inner(graph, map, query, pose, options, None)?;
+        r.warnings.push(format!("the query names a room: the VLM ({}) was not asked", backend.name()));
+        return Ok(r);
+    }
     let objects = preselect(graph, query, options.max_prompt_objects);
     if objects.is_empty() {
         // Nothing to choose from: no call (and no tokens) for an answer that can only be "none".
@@ -286,6 +291,31 @@ mod tests {
             answer_with_vlm(&empty, None, "the lamp", None, &QueryOptions::default(), &counted).unwrap_err();
         assert!(matches!(e, crate::QueryError::NoGoal(_)), "{e}");
         assert_eq!(counted.1.load(std::sync::atomic::Ordering::SeqCst), 0, "no call");
+    }
+
+    #[test]
+    fn a_vlm_goal_that_misses_the_query_s_constraints_is_warned() {
+        // The sofa at x 0-0.5, the TV at x 3-3.5: 2.5 m apart.
+        let g = graph();
+        let vlm = Canned(r#"{"goal_object": 1, "relevant": []}"#.into(), Default::default());
+        let r = answer_with_vlm(&g, None, "the tv next to the sofa", None, &QueryOptions::default(), &vlm)
+            .unwrap();
+        assert_eq!((r.goal.id, r.ranker.as_str()), (1, "canned"));
+        assert!(
+            r.warnings
+                .iter()
+                .any(|w| w.contains("canned's goal #1 does not meet \"next to the sofa\": 2.50 m")),
+            "{:?}",
+            r.warnings
+        );
+        assert!(!r.constraints[0].met);
+        // A room is no object: the VLM is not asked.
+        let mut g = graph();
+        g.insert_room(zing3d_graph::RoomNode::new("kitchen"));
+        let vlm = Canned(r#"{"goal_object": 1, "relevant": []}"#.into(), Default::default());
+        let r = answer_with_vlm(&g, None, "go to the kitchen", None, &QueryOptions::default(), &vlm).unwrap();
+        assert_eq!((r.goal.kind, r.ranker.as_str()), (crate::GoalKind::Room, "offline"));
+        assert!(vlm.1.lock().unwrap().is_empty(), "no call");
     }
 
     #[test]

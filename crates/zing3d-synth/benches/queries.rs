@@ -3,17 +3,26 @@
 //! often the goal is kept, mean objects kept, the share of goals given a reachable target, the share of
 //! targets within 1 m of the true object, and latency.
 //!
-//! `cargo bench -p zing3d-synth --bench queries` (about a minute on 2 cores)
+//! Templates: object phrases (label + room, colour, "on", functions, "nearest"), room goals ("go to the
+//! kitchen": top-1 is the room of the type, "within 1 m" a target inside the true room), constraints
+//! that discriminate (a room where the label is in several, a negated room, "next to"), question and
+//! function forms ("where can I sit?", "is there a mug?"), and unsatisfiable constraints, whose
+//! expected answer is a warning (top-1 there is the share warned; "partial ok" the share whose best
+//! partial match is of the kind asked for). "false warn" counts constraint warnings on satisfiable
+//! queries; "rooms ok" the share of paths whose `rooms_on_path` names only room types the path truly
+//! enters.
+//!
+//! `cargo bench -p zing3d-synth --bench queries` (a few minutes on 2 cores: it builds three scenes)
 #![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 use std::time::Instant;
 
-use zing3d_eval::{SceneTruth, TruthEvalConfig, evaluate_truth};
+use zing3d_eval::{SceneTruth, TruthEvalConfig, TruthObject, TruthRoom, evaluate_truth};
 use zing3d_geometry::nalgebra::Point3;
 use zing3d_pipeline::BuildOptions;
-use zing3d_query::{OccupancyMap, QueryOptions, QueryResult, answer, answer_with_vlm};
+use zing3d_query::{GoalKind, OccupancyMap, QueryOptions, QueryResult, answer, answer_with_vlm};
 use zing3d_synth::{SimProfile, SimQueryVlm, SimVlm, SynthConfig, TRUTH_FILE, write_dataset};
 
 const SEEDS: [u64; 3] = [1, 2, 3];
@@ -21,19 +30,55 @@ const SEEDS: [u64; 3] = [1, 2, 3];
 /// Kinds that serve the function queries (truth labels).
 const SIT: &[&str] = &["sofa", "armchair", "dining chair", "office chair", "bench", "stool"];
 const DRINK: &[&str] = &["mug", "cup"];
+/// Question and wish forms of functions, with the truth labels that answer them.
+const FUNCTION_FORMS: &[(&str, &[&str])] = &[
+    ("where can I sit?", SIT),
+    ("where can I sleep", &["bed"]),
+    ("I want to cook", &["stove"]),
+    ("where can I wash my hands?", &["sink", "bathroom sink"]),
+    ("I'd like to watch tv", &["tv"]),
+    ("where can I throw this away", &["trash can"]),
+];
+/// Question and request forms around an object's label (`{}`).
+const OBJECT_FORMS: &[&str] = &[
+    "is there a {}?",
+    "find me a {}",
+    "where is the {}?",
+    "I'm looking for a {}",
+    "can you take me to the {} please",
+];
+/// Room goal phrasings (`{}` the room type).
+const ROOM_FORMS: &[&str] = &["go to the {}", "take me to the {}", "where is the {}?"];
+/// "next to" cases: an answer within this of an anchor (box gap), every other object of the label
+/// beyond `FAR_M` of every anchor, metres (the query's reading is 1.5 m).
+const NEAR_M: f64 = 1.0;
+const FAR_M: f64 = 2.5;
+/// An unsatisfiable "next to": no object of the label within this of any anchor, metres.
+const UNSAT_NEAR_M: f64 = 3.0;
+
+/// What a query should be answered with.
+enum Expect {
+    /// One of these truth objects.
+    Object(BTreeSet<u32>),
+    /// A room of this type, the target inside it.
+    Room(String),
+    /// A warning that no object meets the constraints, the best partial match of this truth label.
+    Warning(String),
+}
 
 struct Case {
     template: &'static str,
     query: String,
     pose: Option<Point3<f64>>,
-    /// Truth ids that answer it.
-    answers: BTreeSet<u32>,
+    expect: Expect,
 }
 
 #[derive(Default)]
 struct Tally {
     n: usize,
     top1: usize,
+    partial_ok: usize,
+    false_warnings: usize,
     kept: usize,
     over_max: usize,
     with_pose: usize,
@@ -41,6 +86,9 @@ struct Tally {
     reachable_of_truth: usize,
     reachable: usize,
     within_1m: usize,
+    paths: usize,
+    rooms_ok: usize,
+    errors: usize,
     ms: Vec<f64>,
 }
 
@@ -80,91 +128,9 @@ fn main() {
         // Node -> the truth object it stands for.
         let truth_of: BTreeMap<u32, u32> =
             report.node_details.iter().filter_map(|d| d.truth.map(|t| (d.node.0, t))).collect();
-        let room_type: BTreeMap<u32, String> =
-            truth.rooms.iter().map(|r| (r.id, r.room_type.clone())).collect();
-        let centre = |r: &zing3d_eval::TruthRoom| {
-            Point3::new(
-                (r.extent_min[0] + r.extent_max[0]) / 2.0,
-                (r.extent_min[1] + r.extent_max[1]) / 2.0,
-                0.0,
-            )
-        };
-        let pose = truth.rooms.first().map(centre);
-        let seen: Vec<&zing3d_eval::TruthObject> =
-            truth.objects.iter().filter(|o| truth_of.values().any(|t| *t == o.id)).collect();
-        let mut cases = Vec::new();
-        for o in &seen {
-            let room = room_type.get(&o.room).cloned().unwrap_or_default();
-            let same = |f: &dyn Fn(&zing3d_eval::TruthObject) -> bool| -> BTreeSet<u32> {
-                truth.objects.iter().filter(|t| f(t)).map(|t| t.id).collect()
-            };
-            cases.push(Case {
-                template: "label + room",
-                query: format!("go to the {} in the {room}", o.label),
-                pose,
-                answers: same(&|t| t.label == o.label && t.room == o.room),
-            });
-            cases.push(Case {
-                template: "attribute",
-                query: format!("the {} {}", o.colour, o.label),
-                pose,
-                answers: same(&|t| t.label == o.label && t.colour == o.colour),
-            });
-        }
-        for r in truth.relations.iter().filter(|r| r.predicate == "on top of") {
-            let (Some(s), Some(o)) = (
-                truth.objects.iter().find(|t| t.id == r.subject),
-                truth.objects.iter().find(|t| t.id == r.object),
-            ) else {
-                continue;
-            };
-            if !seen.iter().any(|x| x.id == s.id) {
-                continue;
-            }
-            let answers: BTreeSet<u32> = truth
-                .relations
-                .iter()
-                .filter(|x| x.predicate == r.predicate)
-                .filter(|x| {
-                    truth.objects.iter().any(|t| t.id == x.subject && t.label == s.label)
-                        && truth.objects.iter().any(|t| t.id == x.object && t.label == o.label)
-                })
-                .map(|x| x.subject)
-                .collect();
-            cases.push(Case {
-                template: "relation",
-                query: format!("the {} on the {}", s.label, o.label),
-                pose,
-                answers,
-            });
-        }
-        for (q, kinds) in [("somewhere to sit", SIT), ("something to drink from", DRINK)] {
-            let answers: BTreeSet<u32> =
-                truth.objects.iter().filter(|t| kinds.contains(&t.label.as_str())).map(|t| t.id).collect();
-            if seen.iter().any(|o| answers.contains(&o.id)) {
-                cases.push(Case { template: "function", query: q.into(), pose, answers });
-            }
-        }
-        for r in &truth.rooms {
-            let p = centre(r);
-            let mut by_label: BTreeMap<&str, Vec<&zing3d_eval::TruthObject>> = BTreeMap::new();
-            for o in &seen {
-                by_label.entry(o.label.as_str()).or_default().push(o);
-            }
-            for (label, objs) in by_label.iter().filter(|(_, v)| v.len() >= 2) {
-                let d = |o: &zing3d_eval::TruthObject| {
-                    (Point3::new(o.centroid[0], o.centroid[1], 0.0) - p).norm()
-                };
-                let nearest = objs.iter().min_by(|a, b| d(a).total_cmp(&d(b))).map(|o| o.id).unwrap_or(0);
-                cases.push(Case {
-                    template: "nearest with a pose",
-                    query: format!("the nearest {label}"),
-                    pose: Some(p),
-                    answers: [nearest].into(),
-                });
-            }
-        }
+        let cases = cases_of(&truth, &truth_of);
         let sim_query = SimQueryVlm::open(&dataset, 1.0, seed).expect("sim query");
+        let ctx = Ctx { graph: &graph, truth: &truth, truth_of: &truth_of, max_kept: options.max_kept };
         for c in &cases {
             let t = Instant::now();
             let result = answer_with_vlm(&graph, Some(&map), &c.query, c.pose.as_ref(), &options, &sim_query);
@@ -172,31 +138,27 @@ fn main() {
             let tally = sim_tallies.entry(c.template).or_default();
             tally.n += 1;
             tally.ms.push(ms);
-            let Ok(r) = result else { continue };
+            let Ok(r) = result else {
+                tally.errors += 1;
+                continue;
+            };
             sim_tokens.push(r.prompt_tokens);
-            score(tally, &r, c, &truth_of, &truth, options.max_kept);
-            if c.pose.is_some()
-                && c.answers.iter().any(|a| truth_reachable(&truth, *a, options.robot_radius_m))
-            {
-                tally.truth_reachable += 1;
-                tally.reachable_of_truth += usize::from(r.target.is_some() && r.path_length_m.is_some());
-            }
+            score(tally, &r, c, &ctx, options.robot_radius_m, "sim");
         }
-        for c in cases {
+        for c in &cases {
             let t = Instant::now();
             let result = answer(&graph, Some(&map), &c.query, c.pose.as_ref(), &options);
             let ms = 1000.0 * t.elapsed().as_secs_f64();
             let tally = tallies.entry(c.template).or_default();
             tally.n += 1;
             tally.ms.push(ms);
-            let Ok(r) = result else { continue };
-            score(tally, &r, &c, &truth_of, &truth, options.max_kept);
-            // Of the goals the truth says a robot can stand near, how many got a reachable target.
-            if c.pose.is_some()
-                && c.answers.iter().any(|a| truth_reachable(&truth, *a, options.robot_radius_m))
-            {
-                tally.truth_reachable += 1;
-                tally.reachable_of_truth += usize::from(r.target.is_some() && r.path_length_m.is_some());
+            match result {
+                Ok(r) => score(tally, &r, c, &ctx, options.robot_radius_m, "offline"),
+                Err(_) if std::env::var_os("QUERIES_VERBOSE").is_none() => tally.errors += 1,
+                Err(e) => {
+                    tally.errors += 1;
+                    println!("seed {seed} [{}] {:?}: {e}", c.template, c.query);
+                }
             }
         }
     }
@@ -209,28 +171,243 @@ fn main() {
         sim_tokens.last().copied().unwrap_or(0)
     );
     println!("offline ranker: 0 prompt tokens; the goal is always among the kept set (it heads it)");
+    println!("room goals skip the VLM (the prompt chooses objects): both tables answer them offline");
+}
+
+/// The queries of a scene, generated from its truth (objects the graph holds only).
+#[allow(clippy::too_many_lines)]
+fn cases_of(truth: &SceneTruth, truth_of: &BTreeMap<u32, u32>) -> Vec<Case> {
+    let room_type: BTreeMap<u32, String> = truth.rooms.iter().map(|r| (r.id, r.room_type.clone())).collect();
+    let type_of = |o: &TruthObject| room_type.get(&o.room).cloned().unwrap_or_default();
+    let pose = truth.rooms.first().map(centre);
+    let seen: Vec<&TruthObject> =
+        truth.objects.iter().filter(|o| truth_of.values().any(|t| *t == o.id)).collect();
+    let ids = |f: &dyn Fn(&TruthObject) -> bool| -> BTreeSet<u32> {
+        truth.objects.iter().filter(|t| f(t)).map(|t| t.id).collect()
+    };
+    let mut cases = Vec::new();
+    let object = |template, query: String, pose, answers| Case {
+        template,
+        query,
+        pose,
+        expect: Expect::Object(answers),
+    };
+    for o in &seen {
+        let room = type_of(o);
+        cases.push(object(
+            "label + room",
+            format!("go to the {} in the {room}", o.label),
+            pose,
+            ids(&|t| t.label == o.label && t.room == o.room),
+        ));
+        cases.push(object(
+            "attribute",
+            format!("the {} {}", o.colour, o.label),
+            pose,
+            ids(&|t| t.label == o.label && t.colour == o.colour),
+        ));
+    }
+    for r in truth.relations.iter().filter(|r| r.predicate == "on top of") {
+        let (Some(s), Some(o)) = (
+            truth.objects.iter().find(|t| t.id == r.subject),
+            truth.objects.iter().find(|t| t.id == r.object),
+        ) else {
+            continue;
+        };
+        if !seen.iter().any(|x| x.id == s.id) {
+            continue;
+        }
+        let answers: BTreeSet<u32> = truth
+            .relations
+            .iter()
+            .filter(|x| x.predicate == r.predicate)
+            .filter(|x| {
+                truth.objects.iter().any(|t| t.id == x.subject && t.label == s.label)
+                    && truth.objects.iter().any(|t| t.id == x.object && t.label == o.label)
+            })
+            .map(|x| x.subject)
+            .collect();
+        cases.push(object("relation", format!("the {} on the {}", s.label, o.label), pose, answers));
+    }
+    let of_kinds = |kinds: &[&str]| ids(&|t| kinds.contains(&t.label.as_str()));
+    for (q, kinds) in [("somewhere to sit", SIT), ("something to drink from", DRINK)] {
+        let answers = of_kinds(kinds);
+        if seen.iter().any(|o| answers.contains(&o.id)) {
+            cases.push(object("function", q.into(), pose, answers));
+        }
+    }
+    let mut by_label: BTreeMap<&str, Vec<&TruthObject>> = BTreeMap::new();
+    for o in &seen {
+        by_label.entry(o.label.as_str()).or_default().push(o);
+    }
+    for r in &truth.rooms {
+        let p = centre(r);
+        for (label, objs) in by_label.iter().filter(|(_, v)| v.len() >= 2) {
+            let d = |o: &TruthObject| (Point3::new(o.centroid[0], o.centroid[1], 0.0) - p).norm();
+            let nearest = objs.iter().min_by(|a, b| d(a).total_cmp(&d(b))).map(|o| o.id).unwrap_or(0);
+            cases.push(object(
+                "nearest with a pose",
+                format!("the nearest {label}"),
+                Some(p),
+                [nearest].into(),
+            ));
+        }
+    }
+
+    // Room goals, from a room of another type.
+    let types: BTreeSet<&str> = truth.rooms.iter().map(|r| r.room_type.as_str()).collect();
+    for (k, t) in types.iter().enumerate() {
+        let from = truth.rooms.iter().find(|r| r.room_type != *t).map(centre).or(pose);
+        let query = ROOM_FORMS[k % ROOM_FORMS.len()].replace("{}", t);
+        cases.push(Case { template: "room goal", query, pose: from, expect: Expect::Room((*t).to_string()) });
+    }
+    // Constraints that discriminate: a label whose kind is in rooms of several types. The kind of a
+    // label is every label naming it (`kin`: "sink" takes "bathroom sink"), as the query reads it.
+    let kin_ids = |label: &str, f: &dyn Fn(&TruthObject) -> bool| ids(&|t| kin(label, &t.label) && f(t));
+    let rooms_of = |label: &str| -> BTreeSet<String> {
+        truth.objects.iter().filter(|t| kin(label, &t.label)).map(type_of).collect()
+    };
+    // Labels whose kind no other label names ("sink" and "bathroom sink" are left out: which one "the
+    // bathroom sink in the kitchen" means is a matter of taste).
+    let plain = |label: &str| truth.objects.iter().all(|t| t.label == label || !kin(label, &t.label));
+    for label in by_label.keys().filter(|l| plain(l)) {
+        let rooms = rooms_of(label);
+        if rooms.len() < 2 {
+            continue;
+        }
+        for room in &rooms {
+            let query = format!("the {label} in the {room}");
+            cases.push(object("room constraint", query, pose, kin_ids(label, &|t| type_of(t) == *room)));
+            let query = format!("the {label}, not the one in the {room}");
+            cases.push(object("negation", query, pose, kin_ids(label, &|t| type_of(t) != *room)));
+        }
+    }
+    // "next to": some of the kind close to an anchor, the others far from every anchor.
+    let labels: Vec<&str> = by_label.keys().copied().collect();
+    let of_kin = |label: &str| -> Vec<&TruthObject> {
+        truth.objects.iter().filter(|t| kin(label, &t.label)).collect()
+    };
+    for label in labels.iter().filter(|l| plain(l)) {
+        let of_label = of_kin(label);
+        for anchor in labels.iter().filter(|a| !kin(label, a) && plain(a)) {
+            let anchors = of_kin(anchor);
+            let gap = |o: &TruthObject| anchors.iter().map(|a| box_gap(o, a)).fold(f64::INFINITY, f64::min);
+            let near: BTreeSet<u32> = of_label.iter().filter(|o| gap(o) <= NEAR_M).map(|o| o.id).collect();
+            let rest_far = of_label.iter().all(|o| near.contains(&o.id) || gap(o) > FAR_M);
+            let seen_near = seen.iter().any(|o| near.contains(&o.id));
+            if !near.is_empty() && near.len() < of_label.len() && rest_far && seen_near {
+                cases.push(object("relation near", format!("the {label} next to the {anchor}"), pose, near));
+            }
+        }
+    }
+    // Question and wish forms.
+    for (q, kinds) in FUNCTION_FORMS {
+        let answers = of_kinds(kinds);
+        if seen.iter().any(|o| answers.contains(&o.id)) {
+            cases.push(object("question (function)", (*q).into(), pose, answers));
+        }
+    }
+    for (k, label) in labels.iter().enumerate() {
+        let query = OBJECT_FORMS[k % OBJECT_FORMS.len()].replace("{}", label);
+        cases.push(object("question (object)", query, pose, kin_ids(label, &|_| true)));
+    }
+
+    // Unsatisfiable constraints: a warning is the answer, the best partial match of the label.
+    let warn = |template, query: String, label: &str| Case {
+        template,
+        query,
+        pose,
+        expect: Expect::Warning(label.to_string()),
+    };
+    for label in &labels {
+        let rooms = rooms_of(label);
+        if let Some(t) = types.iter().find(|t| !rooms.contains(**t)) {
+            cases.push(warn("unsat: room", format!("the {label} in the {t}"), label));
+        }
+        if rooms.len() == 1
+            && let Some(t) = rooms.first()
+        {
+            cases.push(warn("unsat: negation", format!("the {label}, not the one in the {t}"), label));
+        }
+        let of_label = of_kin(label);
+        let far_anchor = labels
+            .iter()
+            .filter(|a| !kin(label, a))
+            .find(|a| of_kin(a).iter().all(|a| of_label.iter().all(|o| box_gap(o, a) > UNSAT_NEAR_M)));
+        if let Some(a) = far_anchor {
+            cases.push(warn("unsat: relation", format!("the {label} next to the {a}"), label));
+        }
+    }
+    cases
+}
+
+/// Whether truth label `b` names the kind label `a` names, as the query reads a kind with
+/// constraints (the vocabulary's words, synonyms and hypernyms: "sink" takes "bathroom sink", "cup"
+/// takes "mug"; "table lamp" does not take "floor lamp").
+fn kin(a: &str, b: &str) -> bool {
+    a == b || zing3d_query::rank::label_names_kind(a, b)
+}
+
+/// The middle of a truth room's floor.
+fn centre(r: &TruthRoom) -> Point3<f64> {
+    Point3::new((r.extent_min[0] + r.extent_max[0]) / 2.0, (r.extent_min[1] + r.extent_max[1]) / 2.0, 0.0)
+}
+
+/// The gap between two truth objects' boxes, metres.
+fn box_gap(a: &TruthObject, b: &TruthObject) -> f64 {
+    (0..3)
+        .map(|k| (a.aabb_min[k] - b.aabb_max[k]).max(b.aabb_min[k] - a.aabb_max[k]).max(0.0))
+        .map(|d| d * d)
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Whether a truth room's floor holds a point (x, y), grown by `margin_m`.
+fn in_room(r: &TruthRoom, p: [f64; 3], margin_m: f64) -> bool {
+    p[0] >= r.extent_min[0] - margin_m
+        && p[0] <= r.extent_max[0] + margin_m
+        && p[1] >= r.extent_min[1] - margin_m
+        && p[1] <= r.extent_max[1] + margin_m
 }
 
 fn print_table(title: &str, tallies: &BTreeMap<&'static str, Tally>) {
     println!("\n{title}");
     println!(
-        "{:<22} {:>5} {:>7} {:>8} {:>11} {:>16} {:>11} {:>8} {:>9}",
-        "template", "n", "top-1", "kept", "reachable", "of truth-reach.", "within 1 m", "> max", "ms (med)"
+        "{:<20} {:>4} {:>6} {:>7} {:>5} {:>6} {:>12} {:>7} {:>6} {:>6} {:>5} {:>4} {:>8}",
+        "template",
+        "n",
+        "top-1",
+        "partial",
+        "kept",
+        "reach",
+        "of truth-r.",
+        "in 1 m",
+        "rooms",
+        "f.warn",
+        ">max",
+        "err",
+        "ms (med)"
     );
     for (name, t) in tallies {
         let share = |k: usize, n: usize| if n == 0 { f64::NAN } else { k as f64 / n as f64 };
         let mut ms = t.ms.clone();
         ms.sort_by(f64::total_cmp);
+        let partial =
+            if name.starts_with("unsat") { format!("{:.2}", share(t.partial_ok, t.n)) } else { "-".into() };
         println!(
-            "{name:<22} {:>5} {:>7.2} {:>8.1} {:>11.2} {:>9.2} of {:>3} {:>11.2} {:>8} {:>9.2}",
+            "{name:<20} {:>4} {:>6.2} {:>7} {:>5.1} {:>6.2} {:>5.2} of {:>3} {:>7.2} {:>6.2} {:>6} {:>5} {:>4} {:>8.2}",
             t.n,
             share(t.top1, t.n),
+            partial,
             t.kept as f64 / t.n.max(1) as f64,
             share(t.reachable, t.with_pose),
             share(t.reachable_of_truth, t.truth_reachable),
             t.truth_reachable,
             share(t.within_1m, t.reachable),
+            share(t.rooms_ok, t.paths),
+            t.false_warnings,
             t.over_max,
+            t.errors,
             ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN)
         );
     }
@@ -240,7 +417,7 @@ fn print_table(title: &str, tallies: &BTreeMap<&'static str, Tally>) {
 /// room, clear of every object box standing between 0.1 m and 1.2 m by the radius, and of the walls.
 fn truth_reachable(truth: &SceneTruth, id: u32, radius_m: f64) -> bool {
     let Some(o) = truth.objects.iter().find(|o| o.id == id) else { return false };
-    let blocks: Vec<&zing3d_eval::TruthObject> =
+    let blocks: Vec<&TruthObject> =
         truth.objects.iter().filter(|t| t.aabb_min[2] < 1.2 && t.aabb_max[2] > 0.1).collect();
     let step = 0.05;
     let n = (1.0 / step) as i32;
@@ -250,7 +427,7 @@ fn truth_reachable(truth: &SceneTruth, id: u32, radius_m: f64) -> bool {
                 + f64::from(di) * step * ((o.aabb_max[0] - o.aabb_min[0]) / 2.0 + 1.0);
             let y = (o.aabb_min[1] + o.aabb_max[1]) / 2.0
                 + f64::from(dj) * step * ((o.aabb_max[1] - o.aabb_min[1]) / 2.0 + 1.0);
-            let dist = |t: &zing3d_eval::TruthObject| {
+            let dist = |t: &TruthObject| {
                 let dx = (t.aabb_min[0] - x).max(0.0).max(x - t.aabb_max[0]);
                 let dy = (t.aabb_min[1] - y).max(0.0).max(y - t.aabb_max[1]);
                 dx.hypot(dy)
@@ -258,12 +435,7 @@ fn truth_reachable(truth: &SceneTruth, id: u32, radius_m: f64) -> bool {
             if dist(o) > 1.0 {
                 continue;
             }
-            let in_room = truth.rooms.iter().any(|r| {
-                x >= r.extent_min[0] + radius_m + 0.1
-                    && x <= r.extent_max[0] - radius_m - 0.1
-                    && y >= r.extent_min[1] + radius_m + 0.1
-                    && y <= r.extent_max[1] - radius_m - 0.1
-            });
+            let in_room = truth.rooms.iter().any(|r| in_room(r, [x, y, 0.0], -(radius_m + 0.1)));
             if in_room && blocks.iter().all(|t| dist(t) > radius_m) {
                 return true;
             }
@@ -272,33 +444,94 @@ fn truth_reachable(truth: &SceneTruth, id: u32, radius_m: f64) -> bool {
     false
 }
 
-fn score(
-    t: &mut Tally,
-    r: &QueryResult,
-    c: &Case,
-    truth_of: &BTreeMap<u32, u32>,
-    truth: &SceneTruth,
+/// What scoring needs of a scene.
+struct Ctx<'a> {
+    graph: &'a zing3d_graph::SceneGraph,
+    truth: &'a SceneTruth,
+    truth_of: &'a BTreeMap<u32, u32>,
     max_kept: usize,
-) {
-    let goal_truth = truth_of.get(&r.goal.id);
-    if goal_truth.is_some_and(|g| c.answers.contains(g)) {
-        t.top1 += 1;
+}
+
+/// A room name's type: "bedroom #2" -> "bedroom".
+fn type_of_name(name: &str) -> &str {
+    name.split(" #").next().unwrap_or(name)
+}
+
+fn score(t: &mut Tally, r: &QueryResult, c: &Case, ctx: &Ctx<'_>, radius_m: f64, ranker: &str) {
+    let truth = ctx.truth;
+    // A constraint the goal does not meet, and a warning that names it (the ranker's "nothing meets
+    // ...; the best partial match is ...", a VLM's "sim's goal #3 is not in the kitchen").
+    let warned = r
+        .constraints
+        .iter()
+        .filter(|c| !c.met)
+        .any(|c| r.warnings.iter().any(|w| w.contains(c.constraint.as_str())));
+    let goal_truth = (r.goal.kind == GoalKind::Object).then(|| ctx.truth_of.get(&r.goal.id)).flatten();
+    let goal_object = goal_truth.and_then(|g| truth.objects.iter().find(|o| o.id == *g));
+    let hit = match &c.expect {
+        Expect::Object(answers) => {
+            t.false_warnings += usize::from(warned);
+            goal_truth.is_some_and(|g| answers.contains(g))
+        }
+        Expect::Room(room_type) => r.goal.kind == GoalKind::Room && type_of_name(&r.goal.label) == room_type,
+        Expect::Warning(label) => {
+            t.partial_ok += usize::from(warned && goal_object.is_some_and(|o| kin(label, &o.label)));
+            warned
+        }
+    };
+    t.top1 += usize::from(hit);
+    if !hit && std::env::var_os("QUERIES_VERBOSE").is_some() {
+        let got = goal_object.map_or_else(
+            || format!("{:?}", r.goal.label),
+            |o| format!("truth #{} {:?} in room {}", o.id, o.label, o.room),
+        );
+        let node = (r.goal.kind == GoalKind::Object)
+            .then(|| ctx.graph.object(zing3d_graph::ObjectId(r.goal.id)))
+            .flatten();
+        let votes = node
+            .map(|o| {
+                format!(
+                    "{:?} conf {:.2}",
+                    o.label_votes().iter().collect::<Vec<_>>(),
+                    o.evidence_confidence()
+                )
+            })
+            .unwrap_or_default();
+        println!("miss {ranker} [{}] {:?}: {got} ({votes}); {:?}", c.template, c.query, r.warnings);
     }
     t.kept += r.kept.len();
-    t.over_max += usize::from(r.kept.len() > max_kept);
-    if c.pose.is_some() {
-        t.with_pose += 1;
-        if let (Some(target), Some(_)) = (&r.target, r.path_length_m) {
-            t.reachable += 1;
-            // Within 1 m (horizontally) of the box of the true object the goal stands for.
-            if let Some(o) = goal_truth.and_then(|g| truth.objects.iter().find(|o| o.id == *g)) {
-                let p = target.position;
-                let dx = (o.aabb_min[0] - p[0]).max(0.0).max(p[0] - o.aabb_max[0]);
-                let dy = (o.aabb_min[1] - p[1]).max(0.0).max(p[1] - o.aabb_max[1]);
-                if dx.hypot(dy) <= 1.0 {
-                    t.within_1m += 1;
-                }
-            }
-        }
+    t.over_max += usize::from(r.kept.len() > ctx.max_kept);
+    let Some(_) = c.pose else { return };
+    t.with_pose += 1;
+    if let Expect::Object(answers) = &c.expect
+        && answers.iter().any(|a| truth_reachable(truth, *a, radius_m))
+    {
+        // Of the goals the truth says a robot can stand near, how many got a reachable target.
+        t.truth_reachable += 1;
+        t.reachable_of_truth += usize::from(r.target.is_some() && r.path_length_m.is_some());
     }
+    let (Some(target), Some(_)) = (&r.target, r.path_length_m) else { return };
+    t.reachable += 1;
+    let p = target.position;
+    let within = match &c.expect {
+        // Inside a true room of the type asked for.
+        Expect::Room(room_type) => {
+            truth.rooms.iter().any(|x| x.room_type == *room_type && in_room(x, p, 0.0))
+        }
+        // Within 1 m (horizontally) of the box of the true object the goal stands for.
+        _ => goal_object.is_some_and(|o| {
+            let dx = (o.aabb_min[0] - p[0]).max(0.0).max(p[0] - o.aabb_max[0]);
+            let dy = (o.aabb_min[1] - p[1]).max(0.0).max(p[1] - o.aabb_max[1]);
+            dx.hypot(dy) <= 1.0
+        }),
+    };
+    t.within_1m += usize::from(within);
+    // The rooms the path names are room types it truly enters (doorways: 0.15 m of slack).
+    t.paths += 1;
+    let entered: BTreeSet<&str> = r
+        .path
+        .iter()
+        .flat_map(|p| truth.rooms.iter().filter(|x| in_room(x, *p, 0.15)).map(|x| x.room_type.as_str()))
+        .collect();
+    t.rooms_ok += usize::from(r.rooms_on_path.iter().all(|n| entered.contains(type_of_name(n))));
 }

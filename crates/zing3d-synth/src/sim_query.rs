@@ -1,8 +1,11 @@
 //! The simulated VLM for task-pruning queries (`zing3d query --vlm sim`): it reads the query and the
 //! graph text of the `task_prune.v1` prompt, finds the object the query means in the scene's truth
-//! (label or synonym, colour, room, the functions "sit" and "drink", "nearest" from the robot pose),
-//! answers with the graph object nearest that truth object, and the objects near it as relevant. With
-//! seeded noise it sometimes picks another object, as a real model sometimes does.
+//! (label or synonym, colour, room, a room not wanted after "not", an anchor it rests on or stands
+//! next to, the functions of `FUNCTIONS`, "nearest" from the robot pose), answers with the graph
+//! object nearest that truth object, and the objects near it as relevant. With seeded noise it
+//! sometimes picks another object, as a real model sometimes does. Asked for what the scene does not
+//! have ("the tv in the garage"), it answers the best it finds, as a model would; the query layer
+//! warns that the answer misses the constraint.
 
 use std::path::Path;
 
@@ -18,6 +21,19 @@ const WRONG_GOAL: f64 = 0.05;
 const RELEVANT_M: f64 = 1.5;
 /// A graph object stands for a truth object within this of its centroid, metres.
 const MATCH_M: f64 = 1.0;
+/// "next to": the boxes' gap is at most this, metres.
+const NEXT_TO_M: f64 = 1.5;
+
+/// The function words the simulator understands and the truth labels that serve them.
+const FUNCTIONS: &[(&str, &[&str])] = &[
+    ("sit", &["sofa", "armchair", "dining chair", "office chair", "bench", "stool"]),
+    ("drink", &["mug", "cup"]),
+    ("sleep", &["bed"]),
+    ("cook", &["stove"]),
+    ("wash", &["sink", "bathroom sink"]),
+    ("watch", &["tv"]),
+    ("throw", &["trash can"]),
+];
 
 /// The simulated task-pruning VLM.
 #[derive(Debug)]
@@ -115,19 +131,28 @@ impl SimQueryVlm {
                 break;
             }
         }
-        let (head, anchor) = [" on top of ", " next to ", " on ", " near ", " by ", " beside ", " under "]
-            .iter()
-            .find_map(|r| query.split_once(r))
-            .map_or((query, ""), |(h, a)| (h, a));
+        // "the lamp, not the one in the bedroom": the rooms after "not" are not wanted.
+        let (query, unwanted) = query.split_once(" not ").map_or((query, ""), |(q, n)| (q, n));
+        let (head, anchor, near) =
+            [" on top of ", " next to ", " on ", " near ", " by ", " beside ", " under "]
+                .iter()
+                .find_map(|r| {
+                    query
+                        .split_once(r)
+                        .map(|(h, a)| (h, a, *r != " on " && *r != " on top of " && *r != " under "))
+                })
+                .map_or((query, "", false), |x| x);
         let query = head;
-        let kinds: &[&str] = if query.contains("sit") {
-            &["sofa", "armchair", "dining chair", "office chair", "bench", "stool"]
-        } else if query.contains("drink") {
-            &["mug", "cup"]
-        } else {
-            &[]
-        };
+        let kinds: &[&str] = FUNCTIONS
+            .iter()
+            .find(|(verb, _)| query.split(|c: char| !c.is_alphanumeric()).any(|w| w.starts_with(verb)))
+            .map_or(&[], |(_, kinds)| kinds);
         let rooms: Vec<(u32, &str)> = self.truth.rooms.iter().map(|r| (r.id, r.room_type.as_str())).collect();
+        let anchors: Vec<&TruthObject> = if anchor.is_empty() {
+            Vec::new()
+        } else {
+            self.truth.objects.iter().filter(|x| x.names().any(|n| contains_words(anchor, n))).collect()
+        };
         let score = |o: &TruthObject| -> f64 {
             let names = std::iter::once(o.label.as_str()).chain(o.synonyms.iter().map(String::as_str));
             let mut s =
@@ -144,8 +169,14 @@ impl SimQueryVlm {
             if rooms.iter().any(|(id, t)| *id == o.room && contains_words(query, t)) {
                 s += 5.0;
             }
+            if rooms.iter().any(|(id, t)| *id == o.room && contains_words(unwanted, t)) {
+                s *= 0.5;
+            }
             let support = o.resting_on.and_then(|r| self.truth.objects.iter().find(|x| x.id == r));
             if support.is_some_and(|x| !anchor.is_empty() && contains_words(anchor, &x.label)) {
+                s += 5.0;
+            }
+            if near && anchors.iter().any(|a| a.id != o.id && box_gap(a, o) <= NEXT_TO_M) {
                 s += 5.0;
             }
             s
@@ -194,6 +225,15 @@ impl VlmBackend for SimQueryVlm {
         };
         Box::pin(std::future::ready(Ok(reply)))
     }
+}
+
+/// The gap between two truth objects' boxes, metres.
+fn box_gap(a: &TruthObject, b: &TruthObject) -> f64 {
+    (0..3)
+        .map(|k| (a.aabb_min[k] - b.aabb_max[k]).max(b.aabb_min[k] - a.aabb_max[k]).max(0.0))
+        .map(|d| d * d)
+        .sum::<f64>()
+        .sqrt()
 }
 
 fn numbers(s: &str) -> Option<[f64; 3]> {
