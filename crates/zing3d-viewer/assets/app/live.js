@@ -324,7 +324,7 @@ function renderQueryResult(r) {
       h('span', { class: 'q-text' }, `“${r.query ?? ''}”`),
       h('button', { class: 'q-clear', type: 'button', title: 'Clear the query', onclick: clearQueryByUser }, '×')),
     h('dl', {},
-      h('dt', {}, 'Goal'), h('dd', {}, name(g.id, g.label), ` #${g.id}`, g.room ? h('span', { class: 'muted' }, ` in ${g.room}`) : null,
+      h('dt', {}, 'Goal'), h('dd', {}, g.kind === 'room' ? `room ${g.label || ''}` : name(g.id, g.label), ` #${g.id}`, g.room && g.kind !== 'room' ? h('span', { class: 'muted' }, ` in ${g.room}`) : null,
         Number.isFinite(g.score) ? h('div', { class: 'muted' }, `score ${fmt(g.score)}${why}`) : null),
       h('dt', {}, 'Target'), h('dd', {}, t && Array.isArray(t.position)
         ? [`(${fmtVec(t.position)}) m`, h('div', { class: 'muted' }, `${fmt(t.distance_to_goal_m, 2, ' m')} from the goal, facing ${fmt(t.yaw_deg, 0)}°`)]

@@ -444,7 +444,8 @@ function applyStyles(sv) {
   const selObject = sel?.kind === 'object' ? sel.id : null;
   const selRelation = sel?.kind === 'relation' ? model.relations[sel.id] : null;
   const q = model.query;
-  const goal = q?.goal?.id;
+  // A room goal's id is a room id, not an object's.
+  const goal = q?.goal?.kind === 'room' ? null : q?.goal?.id;
   const keep = q ? new Set([goal, ...(q.kept || []).map((k) => k.id)]) : null;
   for (const vo of sv.viewObjects.values()) {
     vo.match = matches(vo.o, terms);
