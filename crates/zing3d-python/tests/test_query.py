@@ -47,3 +47,28 @@ def test_bad_query_arguments_are_refused(scene):
         graph.query("go near the sofa", robot_radius=-1.0)
     with pytest.raises(zing3d.QueryError, match="sim_dataset"):
         graph.query("go near the sofa", vlm="sim")
+
+
+def test_a_room_is_a_goal_and_an_unmet_room_constraint_is_warned(scene):
+    _, graph = scene
+    room = graph.rooms[0]
+    answer = graph.query(f"go to the {room.room_type}", pose=[1.0, 1.0, 1.2])
+    assert answer.goal_kind == "room"
+    assert answer.goal_id in {r.id for r in graph.rooms}
+    assert "goal: room" in str(answer)
+    # An object asked for in a room of another type that holds none of its kind.
+    labels = [o.label for o in graph.objects]
+    types = {r.id: r.room_type for r in graph.rooms}
+    for o in graph.objects:
+        others = [
+            r
+            for r in graph.rooms
+            if r.room_type != types.get(o.room_id) and all(graph.object(m).label != o.label for m in r.objects)
+        ]
+        if labels.count(o.label) == 1 and others:
+            answer = graph.query(f"the {o.label} in the {others[0].room_type}")
+            assert answer.warnings, answer
+            assert any(not c["met"] for c in answer.constraints), answer.constraints
+            break
+    else:
+        raise AssertionError("the 2-room scene has an object with a unique label and a room of another type")

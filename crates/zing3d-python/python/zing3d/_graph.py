@@ -89,9 +89,11 @@ class Relation:
 
 @dataclass(frozen=True)
 class QueryResult:
-    """The answer to a navigation query: the goal object, where to go (a free floor point facing it,
-    when a map is known), the path there from the pose (``N x 3``, world frame), the objects kept
-    besides the goal (at most ``max``) and the relations among them."""
+    """The answer to a navigation query: the goal (an object, or a room for "go to the kitchen":
+    ``goal_kind``), where to go (a free floor point facing it, when a map is known), the path there
+    from the pose (``N x 3``, world frame), the objects kept besides the goal (at most ``max``), the
+    relations among them, and the query's room and relation constraints with whether the goal meets
+    them (``warnings`` says so when nothing does)."""
 
     query: str
     ranker: str
@@ -104,11 +106,18 @@ class QueryResult:
     relations: List[Dict[str, Any]]
     prompt_tokens: int
     warnings: List[str]
+    constraints: List[Dict[str, Any]] = field(default_factory=list)
     raw: Dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
     def goal_id(self) -> int:
+        """The goal's id: an object id, or a room id when ``goal_kind`` is ``"room"``."""
         return int(self.goal["id"])
+
+    @property
+    def goal_kind(self) -> str:
+        """``"object"`` or ``"room"``."""
+        return str(self.goal.get("kind") or "object")
 
     @property
     def kept_ids(self) -> List[int]:
@@ -130,13 +139,16 @@ class QueryResult:
             relations=list(d.get("relations") or []),
             prompt_tokens=int(d.get("prompt_tokens") or 0),
             warnings=list(d.get("warnings") or []),
+            constraints=list(d.get("constraints") or []),
             raw=d,
         )
 
     def __str__(self) -> str:
         g = self.goal
         room = f" in {g['room']}" if g.get("room") else ""
-        lines = [f"goal: #{g['id']} {g['label']!r}{room} (score {g['score']:.2f})"]
+        kind = "room " if self.goal_kind == "room" else ""
+        room = "" if kind else room
+        lines = [f"goal: {kind}#{g['id']} {g['label']!r}{room} (score {g['score']:.2f})"]
         if self.target:
             x, y, z = self.target["position"]
             lines.append(f"target: ({x:.2f}, {y:.2f}, {z:.2f}), {self.target['distance_to_goal_m']:.2f} m from the goal")
