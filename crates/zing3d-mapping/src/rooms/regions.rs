@@ -41,8 +41,6 @@ pub(crate) struct FloorPlan {
     pub cell_m: f64,
     /// `true` for a floor cell, row-major (`y * width + x`).
     pub floor: Vec<bool>,
-    /// `true` for a wall cell (seen; neither floor nor wall is unknown), row-major.
-    pub wall: Vec<bool>,
 }
 
 impl FloorPlan {
@@ -65,7 +63,6 @@ impl FloorPlan {
         i1.checked_add(1)?;
         j1.checked_add(1)?;
         let mut floor = vec![false; width * height];
-        let mut wall = vec![false; width * height];
         for (&(i, j), &is_floor) in cells {
             let (x, y) = (i64::from(i) - i64::from(origin.0), i64::from(j) - i64::from(origin.1));
             if x < 0 || y < 0 || x as usize >= width || y as usize >= height {
@@ -73,9 +70,8 @@ impl FloorPlan {
             }
             let c = y as usize * width + x as usize;
             floor[c] = is_floor;
-            wall[c] = !is_floor;
         }
-        Some(Self { origin, width, height, cell_m, floor, wall })
+        Some(Self { origin, width, height, cell_m, floor })
     }
 
     /// The cell index of grid coordinates, if inside.
@@ -117,8 +113,9 @@ impl FloorPlan {
         .flatten()
     }
 
-    /// Fills the holes of the plan: 4-connected components of cells never seen, touching no edge of
-    /// the grid and no wall, of at most `max_cells` cells (a wall stub between two doors stays).
+    /// Fills the holes of the plan: 4-connected non-floor components touching no edge of the grid, of
+    /// at most `max_cells` cells (a patch never seen, a pillar, a lamp's shade or a wardrobe's top in
+    /// the wall band: measured, leaving walled holes apart split rooms at the gaps around them).
     fn fill_holes(&mut self, max_cells: usize) {
         let n = self.floor.len();
         let mut seen = vec![false; n];
@@ -142,7 +139,7 @@ impl FloorPlan {
                     }
                 }
             }
-            if !edge && component.len() <= max_cells && component.iter().all(|&c| !self.wall[c]) {
+            if !edge && component.len() <= max_cells {
                 for &c in &component {
                     self.floor[c] = true;
                 }
@@ -577,11 +574,10 @@ mod tests {
         }
         let s = segment_rows(&rows, 0.1);
         assert_eq!(s.regions.len(), 2);
-        let areas: Vec<f64> = s.regions.iter().map(|r| r.area_m2).collect();
-        // The patch is floor; the pillar is not.
-        assert!((areas[0] - areas[1] - 0.12).abs() < 0.3, "{areas:?}");
+        // Both are floor.
+        assert!(s.regions.iter().all(|r| (r.area_m2 - 16.0).abs() < 0.8));
         assert!(s.plan.floor[s.plan.index_of((21, 41 - 21)).unwrap()]);
-        assert!(!s.plan.floor[s.plan.index_of((61, 41 - 21)).unwrap()]);
+        assert!(s.plan.floor[s.plan.index_of((61, 41 - 21)).unwrap()]);
     }
 
     #[test]
