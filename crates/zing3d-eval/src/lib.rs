@@ -83,7 +83,7 @@ pub use inventory::{Inventory, InventoryObject};
 pub use relation::{EdgeCheck, reference_edge_checks, relation_check};
 pub use report::{GidMatch, InventoryReport, ObjectMatch, ObjectVerdict, evaluate_inventory};
 pub use truth::{
-    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthDoorway, TruthFloor, TruthObject,
+    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, box_gap_m, TruthDoorway, TruthFloor, TruthObject,
     TruthRelation, TruthRoom,
 };
 pub use truth_eval::{

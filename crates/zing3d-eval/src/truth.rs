@@ -23,6 +23,13 @@ pub const SCENE_TRUTH_FORMAT: &str = "zing3d-scene-truth";
 /// Format version of `truth.json`.
 pub const SCENE_TRUTH_VERSION: u32 = 1;
 
+/// The gap between two axis-aligned boxes given as (min, max) corners, metres (0 where they touch or
+/// overlap).
+#[must_use]
+pub fn box_gap_m(a: (&[f64; 3], &[f64; 3]), b: (&[f64; 3], &[f64; 3])) -> f64 {
+    (0..3).map(|k| (a.0[k] - b.1[k]).max(b.0[k] - a.1[k]).max(0.0)).map(|d| d * d).sum::<f64>().sqrt()
+}
+
 /// A box turned about the up axis: centre, half extents along its own axes, and yaw.
 ///
 /// The box's local x and y axes are the world's horizontal axes turned by `yaw_rad` about up;
@@ -141,6 +148,13 @@ pub struct TruthObject {
 }
 
 impl TruthObject {
+    /// The gap between this object's axis-aligned box and another's, metres (0 where they touch or
+    /// overlap).
+    #[must_use]
+    pub fn box_gap_m(&self, other: &TruthObject) -> f64 {
+        box_gap_m((&self.aabb_min, &self.aabb_max), (&other.aabb_min, &other.aabb_max))
+    }
+
     /// Whether the sequence ever shows it.
     #[must_use]
     pub fn is_seen(&self) -> bool {

@@ -17,6 +17,26 @@ pub struct Traversability {
     pub cells: BTreeMap<(i32, i32), bool>,
 }
 
+/// Whether `q` lies inside the polygon `p` (even-odd rule, either orientation; fewer than three
+/// points hold nothing). Polygons and the point in one horizontal frame, e.g. a room's outline in the
+/// gravity frame.
+pub fn point_in_polygon(p: &[[f64; 2]], q: [f64; 2]) -> bool {
+    let n = p.len();
+    if n < 3 {
+        return false;
+    }
+    let mut inside = false;
+    let mut j = n - 1;
+    for i in 0..n {
+        let (a, b) = (p[i], p[j]);
+        if (a[1] > q[1]) != (b[1] > q[1]) && q[0] < (b[0] - a[0]) * (q[1] - a[1]) / (b[1] - a[1]) + a[0] {
+            inside = !inside;
+        }
+        j = i;
+    }
+    inside
+}
+
 /// Squared Euclidean distances, in cells, from every cell of a `width x height` grid to the nearest
 /// cell where `site` holds (infinite where there is none): the two-pass exact transform of
 /// Felzenszwalb and Huttenlocher (2012), linear in the cells.
@@ -79,5 +99,19 @@ fn lower_envelope(f: &[f64], out: &mut Vec<f64>) {
         let p = v[k];
         let dq = q as f64 - p as f64;
         *o = dq * dq + f[p];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_in_polygons() {
+        let l = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]];
+        assert!(point_in_polygon(&l, [0.5, 1.5]));
+        assert!(!point_in_polygon(&l, [1.5, 1.5]));
+        assert!(!point_in_polygon(&l, [3.0, 0.5]));
+        assert!(!point_in_polygon(&l[..2], [0.5, 0.0]), "two points hold nothing");
     }
 }

@@ -3,6 +3,7 @@
 //! `WorldUp::gravity_from_world`). The one point-in-polygon test of the query layer is here.
 
 use zing3d_geometry::nalgebra::{Point3, Rotation3};
+pub use zing3d_geometry::point_in_polygon;
 use zing3d_graph::{ObjectId, RoomId, RoomNode, SceneGraph};
 
 /// A room's floor seen from above, gravity frame, metres.
@@ -73,24 +74,6 @@ impl Area {
     pub fn is_region(&self) -> bool {
         matches!(self, Self::Region(_))
     }
-}
-
-/// Whether `q` lies inside the polygon `p` (even-odd rule; either orientation).
-pub fn point_in_polygon(p: &[[f64; 2]], q: [f64; 2]) -> bool {
-    let n = p.len();
-    if n < 3 {
-        return false;
-    }
-    let mut inside = false;
-    let mut j = n - 1;
-    for i in 0..n {
-        let (a, b) = (p[i], p[j]);
-        if (a[1] > q[1]) != (b[1] > q[1]) && q[0] < (b[0] - a[0]) * (q[1] - a[1]) / (b[1] - a[1]) + a[0] {
-            inside = !inside;
-        }
-        j = i;
-    }
-    inside
 }
 
 fn distance_to_segment(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {

@@ -291,7 +291,7 @@ fn cases_of(truth: &SceneTruth, truth_of: &BTreeMap<u32, u32>) -> Vec<Case> {
         let of_label = of_kin(label);
         for anchor in labels.iter().filter(|a| !kin(label, a) && plain(a)) {
             let anchors = of_kin(anchor);
-            let gap = |o: &TruthObject| anchors.iter().map(|a| box_gap(o, a)).fold(f64::INFINITY, f64::min);
+            let gap = |o: &TruthObject| anchors.iter().map(|a| o.box_gap_m(a)).fold(f64::INFINITY, f64::min);
             let near: BTreeSet<u32> = of_label.iter().filter(|o| gap(o) <= NEAR_M).map(|o| o.id).collect();
             let rest_far = of_label.iter().all(|o| near.contains(&o.id) || gap(o) > FAR_M);
             let seen_near = seen.iter().any(|o| near.contains(&o.id));
@@ -333,7 +333,7 @@ fn cases_of(truth: &SceneTruth, truth_of: &BTreeMap<u32, u32>) -> Vec<Case> {
         let far_anchor = labels
             .iter()
             .filter(|a| !kin(label, a))
-            .find(|a| of_kin(a).iter().all(|a| of_label.iter().all(|o| box_gap(o, a) > UNSAT_NEAR_M)));
+            .find(|a| of_kin(a).iter().all(|a| of_label.iter().all(|o| o.box_gap_m(a) > UNSAT_NEAR_M)));
         if let Some(a) = far_anchor {
             cases.push(warn("unsat: relation", format!("the {label} next to the {a}"), label));
         }
@@ -351,15 +351,6 @@ fn kin(a: &str, b: &str) -> bool {
 /// The middle of a truth room's floor.
 fn centre(r: &TruthRoom) -> Point3<f64> {
     Point3::new((r.extent_min[0] + r.extent_max[0]) / 2.0, (r.extent_min[1] + r.extent_max[1]) / 2.0, 0.0)
-}
-
-/// The gap between two truth objects' boxes, metres.
-fn box_gap(a: &TruthObject, b: &TruthObject) -> f64 {
-    (0..3)
-        .map(|k| (a.aabb_min[k] - b.aabb_max[k]).max(b.aabb_min[k] - a.aabb_max[k]).max(0.0))
-        .map(|d| d * d)
-        .sum::<f64>()
-        .sqrt()
 }
 
 /// Whether a truth room's floor holds a point (x, y), grown by `margin_m`.

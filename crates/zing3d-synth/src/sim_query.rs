@@ -176,7 +176,7 @@ impl SimQueryVlm {
             if support.is_some_and(|x| !anchor.is_empty() && contains_words(anchor, &x.label)) {
                 s += 5.0;
             }
-            if near && anchors.iter().any(|a| a.id != o.id && box_gap(a, o) <= NEXT_TO_M) {
+            if near && anchors.iter().any(|a| a.id != o.id && a.box_gap_m(o) <= NEXT_TO_M) {
                 s += 5.0;
             }
             s
@@ -225,15 +225,6 @@ impl VlmBackend for SimQueryVlm {
         };
         Box::pin(std::future::ready(Ok(reply)))
     }
-}
-
-/// The gap between two truth objects' boxes, metres.
-fn box_gap(a: &TruthObject, b: &TruthObject) -> f64 {
-    (0..3)
-        .map(|k| (a.aabb_min[k] - b.aabb_max[k]).max(b.aabb_min[k] - a.aabb_max[k]).max(0.0))
-        .map(|d| d * d)
-        .sum::<f64>()
-        .sqrt()
 }
 
 fn numbers(s: &str) -> Option<[f64; 3]> {

@@ -69,10 +69,6 @@ fn aabb(scene: &Scene, id: u32) -> ([f64; 3], [f64; 3]) {
     (lo, hi)
 }
 
-fn box_gap(a: &([f64; 3], [f64; 3]), b: &([f64; 3], [f64; 3])) -> f64 {
-    (0..3).map(|i| (a.0[i] - b.1[i]).max(b.0[i] - a.1[i]).max(0.0)).map(|d| d * d).sum::<f64>().sqrt()
-}
-
 /// A room's floor outline: the corners of its inner floor rectangle at floor height (z = 0),
 /// counter-clockwise seen from above (+z).
 fn floor_outline(r: &Room) -> Vec<[f64; 3]> {
@@ -142,7 +138,7 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
             if a.resting_on == Some(b.id) || b.resting_on == Some(a.id) || a.resting_on != b.resting_on {
                 continue;
             }
-            if box_gap(&boxes[i], &boxes[j]) <= NEXT_TO_M {
+            if zing3d_eval::box_gap_m((&boxes[i].0, &boxes[i].1), (&boxes[j].0, &boxes[j].1)) <= NEXT_TO_M {
                 relations.push(TruthRelation {
                     subject: a.id,
                     predicate: stated(PredicateKind::Near),

@@ -19,7 +19,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
-use zing3d_geometry::{Aabb, Traversability};
+use zing3d_geometry::{Aabb, Traversability, point_in_polygon};
 use zing3d_graph::{Doorway, ObjectId, RoomId, RoomNode, RoomRegion, SceneGraph};
 use zing3d_scene2d::normalize_room_type;
 
@@ -109,6 +109,16 @@ impl PlanFrame {
     fn horizontal(&self, p: &Point3<f64>) -> [f64; 2] {
         let g = self.gravity_from_world * p.coords;
         [g.x, g.y]
+    }
+
+    /// The horizontal bounding rectangle of a box's footprint.
+    fn footprint(&self, b: &Aabb) -> ([f64; 2], [f64; 2]) {
+        b.corners()
+            .iter()
+            .map(|c| self.horizontal(c))
+            .fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(lo, hi), h| {
+                ([lo[0].min(h[0]), lo[1].min(h[1])], [hi[0].max(h[0]), hi[1].max(h[1])])
+            })
     }
 
     /// The grid cell under a horizontal point.
@@ -290,12 +300,7 @@ fn footprint_region(seg: &Segmentation, frame: &PlanFrame, bbox: &Aabb) -> Optio
     if !bbox.min.iter().chain(bbox.max.iter()).all(|v| v.is_finite()) {
         return None;
     }
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for c in bbox.corners() {
-        let h = frame.horizontal(&c);
-        lo = [lo[0].min(h[0]), lo[1].min(h[1])];
-        hi = [hi[0].max(h[0]), hi[1].max(h[1])];
-    }
+    let (lo, hi) = frame.footprint(bbox);
     let (a, b) = (clamp_into(&seg.plan, frame.cell(lo)), clamp_into(&seg.plan, frame.cell(hi)));
     let span = (i64::from(b.0) - i64::from(a.0)).max(i64::from(b.1) - i64::from(a.1)).max(1);
     let step = (span / MAX_FOOTPRINT_SIDE_CELLS + 1) as usize;
@@ -321,13 +326,7 @@ fn keep_ids(graph: &SceneGraph, seg: &Segmentation, frame: &PlanFrame) -> BTreeM
                     region.polygon_in_world.iter().map(|p| frame.horizontal(p)).collect();
                 return Some((id, Shape::Polygon(ring)));
             }
-            let e = room.extent?;
-            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-            for c in e.corners() {
-                let h = frame.horizontal(&c);
-                lo = [lo[0].min(h[0]), lo[1].min(h[1])];
-                hi = [hi[0].max(h[0]), hi[1].max(h[1])];
-            }
+            let (lo, hi) = frame.footprint(&room.extent?);
             Some((id, Shape::Rect(lo, hi)))
         })
         .collect();
@@ -387,19 +386,6 @@ impl Shape {
             Self::Polygon(ring) => point_in_polygon(ring, p),
         }
     }
-}
-
-/// Whether a point lies inside a polygon (even-odd rule).
-pub(crate) fn point_in_polygon(ring: &[[f64; 2]], p: [f64; 2]) -> bool {
-    let mut inside = false;
-    let n = ring.len();
-    for k in 0..n {
-        let (a, b) = (ring[k], ring[(k + n - 1) % n]);
-        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0] {
-            inside = !inside;
-        }
-    }
-    inside
 }
 
 /// Numbers the rooms of each type 1, 2, ... in id order (only rooms whose number changes are
@@ -519,13 +505,5 @@ mod tests {
             cells: BTreeMap::new(),
         };
         assert!(lay_out_rooms(&mut g, &empty, None, &RoomVotes::default(), &cfg).unwrap().is_none());
-    }
-
-    #[test]
-    fn points_in_polygons() {
-        let l = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]];
-        assert!(point_in_polygon(&l, [0.5, 1.5]));
-        assert!(!point_in_polygon(&l, [1.5, 1.5]));
-        assert!(!point_in_polygon(&l, [3.0, 0.5]));
     }
 }
