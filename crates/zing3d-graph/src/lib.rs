@@ -2,9 +2,10 @@
 //! caller-provided readers, writers and strings.
 //!
 //! # Concepts
-//! - **Layers.** A [`SceneGraph`] has one building ([`BuildingNode`]), rooms ([`RoomNode`]) and objects
-//!   ([`ObjectNode`]), ordered by hierarchy ([`Layer`]). Each object is in at most one room; a room's
-//!   members are derived from its objects. A floors layer would slot in between building and rooms.
+//! - **Layers.** A [`SceneGraph`] has one building ([`BuildingNode`]) with its storeys ([`FloorNode`]) and
+//!   the stairs between them ([`Stair`]), rooms ([`RoomNode`], each on at most one storey) and objects
+//!   ([`ObjectNode`]), ordered by hierarchy ([`Layer`]): building -> floor -> room -> object. Each object
+//!   is in at most one room; a room's members are derived from its objects.
 //! - **Typed ids.** [`ObjectId`] and [`RoomId`] are assigned by the graph, increase monotonically and are
 //!   never reused, not even after removal or a save/load round trip. Everything iterates in id (or key)
 //!   order, so dumps and exports are deterministic.
@@ -80,5 +81,5 @@ pub use ids::{Layer, NodeId, ObjectId, RoomId};
 pub use json::{FORMAT_NAME, FORMAT_VERSION, SaveOptions};
 pub use object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
 pub use relation::{CheckStatus, PredicateSupport, Relation};
-pub use room::{BuildingNode, Doorway, RoomNode, RoomRegion};
+pub use room::{BuildingNode, Doorway, FloorNode, RoomNode, RoomRegion, Stair};
 pub use spatial::{MAX_CELLS_PER_OBJECT, boxes_overlap};

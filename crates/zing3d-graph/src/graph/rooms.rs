@@ -4,7 +4,7 @@ use zing3d_geometry::Aabb;
 
 use crate::error::{GraphError, Result};
 use crate::ids::{ObjectId, RoomId};
-use crate::room::{Doorway, RoomNode};
+use crate::room::{Doorway, FloorNode, RoomNode, Stair};
 
 use super::{SceneGraph, next_id};
 
@@ -228,5 +228,60 @@ impl SceneGraph {
     /// Doorways as `((smaller id, larger id), doorway)`, in key order.
     pub fn doorways(&self) -> impl Iterator<Item = ((RoomId, RoomId), &Doorway)> + '_ {
         self.doorways.iter().map(|(&k, d)| (k, d))
+    }
+
+    /// The storeys, lowest first (empty without a floor layer).
+    pub fn floors(&self) -> &[FloorNode] {
+        &self.building.floors
+    }
+
+    /// The stairs between storeys.
+    pub fn stairs(&self) -> &[Stair] {
+        &self.building.stairs
+    }
+
+    /// The storey a room is on, when it has one.
+    pub fn room_floor(&self, id: RoomId) -> Option<&FloorNode> {
+        let k = self.rooms.get(&id)?.floor?;
+        self.building.floors.get(k as usize)
+    }
+
+    /// Replaces the floor layer: the storeys (numbered `0, 1, ...` in order, heights finite and
+    /// rising) and the stairs (between listed storeys, the lower first, finite ends). Rooms keep their
+    /// `floor`; one naming a storey no longer listed loses it. Recorded as a building change when
+    /// something differs.
+    pub fn set_floor_layer(&mut self, floors: Vec<FloorNode>, stairs: Vec<Stair>) -> Result<()> {
+        for (k, f) in floors.iter().enumerate() {
+            let finite = f.height_m.is_finite() && f.ceiling_m.is_none_or(f64::is_finite);
+            if f.index as usize != k || !finite || (k > 0 && floors[k - 1].height_m >= f.height_m) {
+                return Err(GraphError::InvalidArgument(format!(
+                    "floor {} (at position {k}): storeys are numbered in order with finite, rising heights",
+                    f.index
+                )));
+            }
+        }
+        for s in &stairs {
+            let finite = s.bottom_in_world.iter().chain(s.top_in_world.iter()).all(|v| v.is_finite());
+            if s.lower >= s.upper || s.upper as usize >= floors.len() || !finite {
+                return Err(GraphError::InvalidArgument(format!(
+                    "stairs {} - {}: need two listed storeys, the lower first, and finite ends",
+                    s.lower, s.upper
+                )));
+            }
+        }
+        if self.building.floors == floors && self.building.stairs == stairs {
+            return Ok(());
+        }
+        let n = floors.len();
+        for (id, r) in &mut self.rooms {
+            if r.floor.is_some_and(|k| k as usize >= n) {
+                r.floor = None;
+                self.changes.rooms.mark_updated(*id);
+            }
+        }
+        self.building.floors = floors;
+        self.building.stairs = stairs;
+        self.changes.building_updated = true;
+        Ok(())
     }
 }

@@ -17,7 +17,7 @@ use crate::graph::{GraphParts, SceneGraph};
 use crate::ids::{ObjectId, RoomId};
 use crate::object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
 use crate::relation::{CheckStatus, PredicateSupport, Relation};
-use crate::room::{BuildingNode, Doorway, RoomNode, RoomRegion};
+use crate::room::{BuildingNode, Doorway, FloorNode, RoomNode, RoomRegion, Stair};
 
 /// The `format` field of a scene-graph file.
 pub const FORMAT_NAME: &str = "zing3d-scene-graph";
@@ -92,6 +92,31 @@ struct FileV1 {
     objects: Vec<FileObject>,
     edges: Vec<FileEdge>,
     room_edges: Vec<FileRoomEdge>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    floors: Vec<FileFloor>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    stairs: Vec<FileStair>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct FileFloor {
+    index: u32,
+    name: String,
+    height_m: F64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    ceiling_m: Option<F64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    map: Option<String>,
+    #[serde(default)]
+    rooms: Vec<RoomId>,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct FileStair {
+    floors: [u32; 2],
+    bottom: [F64; 3],
+    top: [F64; 3],
+    traversals: u32,
 }
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -160,6 +185,8 @@ struct FileRoom {
     extent: Option<FileAabb>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     region: Option<FileRegion>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    floor: Option<u32>,
     #[serde(default)]
     objects: Vec<ObjectId>,
 }
@@ -251,6 +278,7 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
                 polygon: reg.polygon_in_world.iter().map(xyz).collect(),
                 area_m2: F64(reg.area_m2),
             }),
+            floor: r.floor,
             objects: g.room_objects(id).collect(),
         })
         .collect();
@@ -335,6 +363,30 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
         objects,
         edges,
         room_edges,
+        floors: g
+            .building()
+            .floors
+            .iter()
+            .map(|f| FileFloor {
+                index: f.index,
+                name: f.name(),
+                height_m: F64(f.height_m),
+                ceiling_m: f.ceiling_m.map(F64),
+                map: f.map.clone(),
+                rooms: g.rooms().filter(|(_, r)| r.floor == Some(f.index)).map(|(id, _)| id).collect(),
+            })
+            .collect(),
+        stairs: g
+            .building()
+            .stairs
+            .iter()
+            .map(|s| FileStair {
+                floors: [s.lower, s.upper],
+                bottom: xyz(&s.bottom_in_world),
+                top: xyz(&s.top_in_world),
+                traversals: s.traversals,
+            })
+            .collect(),
     }
 }
 
@@ -381,6 +433,7 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
                 }
                 None => None,
             },
+            floor: r.floor,
         };
         if rooms.insert(r.id, room).is_some() {
             return Err(invalid(format!("duplicate room id {}", r.id.0)));
@@ -505,11 +558,12 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
             doorways.insert(key, Doorway { position_in_world, width_m: d.width_m.0 });
         }
     }
+    let (floors, stairs) = floors_from_file(f.floors, f.stairs, &rooms)?;
     check_next_id("object", objects.keys().next_back().map(|id| id.0), f.next_object_id)?;
     check_next_id("room", rooms.keys().next_back().map(|id| id.0), f.next_room_id)?;
     Ok(SceneGraph::from_parts(GraphParts {
         config,
-        building: BuildingNode { name: f.building.name, map: f.building.map },
+        building: BuildingNode { name: f.building.name, map: f.building.map, floors, stairs },
         next_object: f.next_object_id,
         next_room: f.next_room_id,
         rooms,
@@ -518,6 +572,56 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         room_adjacency,
         doorways,
     }))
+}
+
+/// The storeys and stairs from their file form: storeys numbered 0, 1, ... in order with finite
+/// heights rising, rooms naming listed storeys, stairs joining listed storeys at finite points.
+fn floors_from_file(
+    files: Vec<FileFloor>,
+    stairs: Vec<FileStair>,
+    rooms: &BTreeMap<RoomId, RoomNode>,
+) -> Result<(Vec<FloorNode>, Vec<Stair>)> {
+    let mut floors: Vec<FloorNode> = Vec::with_capacity(files.len());
+    for f in files {
+        if f.index as usize != floors.len() {
+            return Err(invalid(format!("floor {} listed where floor {} belongs", f.index, floors.len())));
+        }
+        let finite = f.height_m.0.is_finite() && f.ceiling_m.is_none_or(|c| c.0.is_finite());
+        if !finite || floors.last().is_some_and(|p| p.height_m >= f.height_m.0) {
+            return Err(invalid(format!(
+                "floor {}: heights must be finite and rise floor by floor",
+                f.index
+            )));
+        }
+        floors.push(FloorNode {
+            index: f.index,
+            height_m: f.height_m.0,
+            ceiling_m: f.ceiling_m.map(|c| c.0),
+            map: f.map,
+        });
+    }
+    for (id, r) in rooms {
+        if let Some(k) = r.floor
+            && k as usize >= floors.len()
+        {
+            return Err(invalid(format!("room {} names floor {k}, which is not listed", id.0)));
+        }
+    }
+    let stairs = stairs
+        .into_iter()
+        .map(|s| {
+            let [lower, upper] = s.floors;
+            let (bottom_in_world, top_in_world) = (point(&s.bottom), point(&s.top));
+            let finite = bottom_in_world.iter().chain(top_in_world.iter()).all(|v| v.is_finite());
+            if lower >= upper || upper as usize >= floors.len() || !finite {
+                return Err(invalid(format!(
+                    "stairs {lower} - {upper}: need two listed floors, the lower first, and finite ends"
+                )));
+            }
+            Ok(Stair { lower, upper, bottom_in_world, top_in_world, traversals: s.traversals })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((floors, stairs))
 }
 
 /// A room's region from its file form: at least three finite outline points and a finite area.

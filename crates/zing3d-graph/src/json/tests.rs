@@ -317,3 +317,56 @@ fn load_of_hostile_numbers_does_not_panic() {
     let text = g.to_json_string(&SaveOptions::default()).expect("saves");
     SceneGraph::from_json_str(&text).expect("loads back");
 }
+
+#[test]
+fn storeys_stairs_and_rooms_on_them_round_trip_and_bad_ones_are_refused() {
+    let (mut g, t) = tiny_graph();
+    let floors = vec![
+        FloorNode { index: 0, height_m: 0.0, ceiling_m: Some(2.6), map: Some("map_0.yaml".into()) },
+        FloorNode { index: 1, height_m: 2.8, ceiling_m: None, map: None },
+    ];
+    let stair = Stair {
+        lower: 0,
+        upper: 1,
+        bottom_in_world: Point3::new(1.0, 5.0, 0.0),
+        top_in_world: Point3::new(1.0, 1.0, 2.8),
+        traversals: 1,
+    };
+    g.set_floor_layer(floors.clone(), vec![stair]).expect("valid");
+    g.room_mut(t.living).expect("x").floor = Some(0);
+    g.room_mut(t.bedroom).expect("x").floor = Some(1);
+    let json = g.to_json_string(&SaveOptions::default()).expect("saves");
+    let back = SceneGraph::from_json_str(&json).expect("loads");
+    assert_eq!(back.floors(), floors.as_slice());
+    assert_eq!(back.stairs(), &[stair]);
+    assert_eq!(back.room_floor(t.bedroom).map(|f| f.index), Some(1));
+    assert!((back.stairs()[0].length_m() - (16.0f64 + 2.8 * 2.8).sqrt()).abs() < 1e-12);
+    let v: serde_json::Value = serde_json::from_str(&json).expect("json");
+    assert_eq!(v["floors"][1]["name"], "floor 1");
+    assert_eq!(v["floors"][1]["rooms"], serde_json::json!([t.bedroom.0]));
+    assert_eq!(v["stairs"][0]["floors"], serde_json::json!([0, 1]));
+    // A graph without storeys writes neither key, and an older file without them loads with none.
+    let (plain, _) = tiny_graph();
+    let plain_json = plain.to_json_string(&SaveOptions::default()).expect("saves");
+    assert!(!plain_json.contains("\"floors\"") && !plain_json.contains("\"stairs\""));
+    assert!(SceneGraph::from_json_str(&plain_json).expect("loads").floors().is_empty());
+    // Bad layers are refused, in memory and on load.
+    let mut bad = floors.clone();
+    bad[1].height_m = -1.0;
+    assert!(g.clone().set_floor_layer(bad, Vec::new()).is_err(), "heights must rise");
+    let up_to_two = Stair { upper: 2, ..stair };
+    assert!(g.clone().set_floor_layer(floors.clone(), vec![up_to_two]).is_err(), "unknown storey");
+    for (from, to) in [
+        ("\"index\":1", "\"index\":3"),
+        ("\"floors\":[0,1]", "\"floors\":[1,0]"),
+        ("\"floor\":1", "\"floor\":7"),
+    ] {
+        assert!(json.contains(from), "{from}");
+        let err = SceneGraph::from_json_str(&json.replacen(from, to, 1)).expect_err(to);
+        assert!(matches!(err, GraphError::InvalidFile(_)), "{to}: {err}");
+    }
+    // Dropping the upper storey clears the floor of the room on it.
+    g.set_floor_layer(floors[..1].to_vec(), Vec::new()).expect("valid");
+    assert_eq!(g.room(t.bedroom).expect("x").floor, None);
+    assert_eq!(g.room(t.living).expect("x").floor, Some(0));
+}
