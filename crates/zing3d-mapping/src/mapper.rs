@@ -39,6 +39,7 @@ use crate::report::{
 };
 use crate::rooms::Rooms;
 use crate::rooms::layout::{CameraVote, Laid, lay_out_rooms};
+use crate::rooms::storeys::{floor_layer, storey_plans};
 use crate::segments::ChunkSegments;
 use crate::segments::votes::{Claim, Claims, vote};
 use crate::structure::Structure;
@@ -262,17 +263,17 @@ impl Mapper {
     /// The rooms from the map: the structure model's floor plan cut into rooms at its doorways and
     /// made the graph's room layer; `None` (the graph unchanged) while there is no floor plan.
     fn lay_out_rooms(&mut self) -> Result<Option<Laid>> {
-        let rooms = &self.config.rooms;
-        let Some(floor) = self.structure.room_floor(rooms.wall_from_m, rooms.wall_to_m) else {
+        let (plans, stairs) = storey_plans(&self.structure, &self.config.rooms);
+        if plans.is_empty() {
             return Ok(None);
-        };
-        lay_out_rooms(
-            &mut self.graph,
-            &floor,
-            self.structure.ceiling_m(),
-            &self.state.room_votes,
-            &self.config.rooms,
-        )
+        }
+        lay_out_rooms(&mut self.graph, &plans, &stairs, &self.state.room_votes, &self.config.rooms)
+    }
+
+    /// The graph's floor layer from the structure model's storeys and stairs.
+    fn set_floor_layer(&mut self) -> Result<()> {
+        let (floors, stairs) = floor_layer(&self.structure, self.graph.floors());
+        Ok(self.graph.set_floor_layer(floors, stairs)?)
     }
 
     /// Consumes the engine, returning the graph.
@@ -408,6 +409,7 @@ impl Mapper {
             report.rooms_dropped = tidied.dropped;
             self.state.last_room = Some(tidied.chunk_room);
         }
+        self.set_floor_layer()?;
         if self.config.rooms.from_map {
             let laid = timed(&mut report.timings.rooms_s, || self.lay_out_rooms())?;
             match laid {

@@ -132,45 +132,183 @@ impl PlanFrame {
     }
 }
 
-/// Makes the regions of `floor` (the structure model's room floor plan) the graph's rooms. Returns
-/// `None` (the graph unchanged) when the plan has no region.
+/// One storey's room floor plan ([`crate::structure::Structure::room_floor_on`]) and ceiling.
+pub(crate) struct StoreyPlan {
+    /// The floor plan, at the storey's floor height.
+    pub floor: Traversability,
+    /// The storey's ceiling height along up, when seen.
+    pub ceiling_m: Option<f64>,
+}
+
+/// An object belongs to the highest storey whose floor lies at most this far above the bottom of
+/// its box, metres (a box's bottom dips under its floor by depth noise; a ceiling lamp hangs far
+/// above the floor below the next storey).
+const OBJECT_UNDER_FLOOR_M: f64 = 0.3;
+/// A camera stands on the highest storey whose floor lies at least this far below it, metres.
+const CAMERA_ABOVE_FLOOR_M: f64 = 0.3;
+
+/// The storey of a height along up, on floors `floors` (ascending): the highest whose floor lies at
+/// most `-lift_m` above it (a negative lift: below), else the lowest.
+fn storey_of(floors: &[f64], height_m: f64, lift_m: f64) -> usize {
+    floors.iter().rposition(|f| height_m >= f + lift_m).unwrap_or(0)
+}
+
+/// A storey's regions and their frame.
+struct StoreySeg {
+    seg: Segmentation,
+    frame: PlanFrame,
+    ceiling_m: Option<f64>,
+}
+
+/// Makes the regions of every storey's room floor plan (lowest first) the graph's rooms, each room
+/// on its storey; rooms at the two ends of a stair (`stairs`: storeys and world points of its foot
+/// and head) are adjacent with no doorway. Returns `None` (the graph unchanged) when no plan has a
+/// region.
 pub(crate) fn lay_out_rooms(
     graph: &mut SceneGraph,
-    floor: &Traversability,
-    ceiling_m: Option<f64>,
+    storeys: &[StoreyPlan],
+    stairs: &[super::storeys::StairEnds],
     votes: &RoomVotes,
     config: &RoomConfig,
 ) -> Result<Option<Laid>> {
-    let Some(plan) = FloorPlan::from_cells(&floor.cells, floor.cell_m, MAX_PLAN_CELLS) else {
-        return Ok(None);
-    };
-    let seg = segment(plan, config);
-    if seg.regions.is_empty() {
+    let mut segs: Vec<Option<StoreySeg>> = Vec::with_capacity(storeys.len());
+    for s in storeys {
+        let floor = &s.floor;
+        let seg =
+            FloorPlan::from_cells(&floor.cells, floor.cell_m, MAX_PLAN_CELLS).map(|p| segment(p, config));
+        segs.push(seg.filter(|seg| !seg.regions.is_empty()).map(|seg| StoreySeg {
+            seg,
+            frame: PlanFrame {
+                world_from_gravity: floor.gravity_from_world.inverse(),
+                gravity_from_world: floor.gravity_from_world,
+                floor_m: floor.floor_m,
+                cell_m: floor.cell_m,
+            },
+            ceiling_m: s.ceiling_m,
+        }));
+    }
+    if segs.iter().all(Option::is_none) {
         return Ok(None);
     }
-    let frame = PlanFrame {
-        world_from_gravity: floor.gravity_from_world.inverse(),
-        gravity_from_world: floor.gravity_from_world,
-        floor_m: floor.floor_m,
-        cell_m: floor.cell_m,
-    };
-    let near = nearest_labels(&seg.plan, &seg.labels);
-    let label_at = |p: &Point3<f64>| -> Option<usize> {
-        let (i, j) = frame.cell(frame.horizontal(p));
-        let (i, j) = clamp_into(&seg.plan, (i, j));
-        seg.plan.index_of((i, j)).and_then(|c| near[c])
-    };
-    let kept = keep_ids(graph, &seg, &frame);
-    // Objects to regions.
-    let object_region: BTreeMap<ObjectId, usize> = graph
+    let floors: Vec<f64> = storeys.iter().map(|s| s.floor.floor_m).collect();
+    let g_from_w = graph.config().world_up.gravity_from_world();
+    let height = |p: &Point3<f64>| (g_from_w * p.coords).z;
+    let object_storey: BTreeMap<ObjectId, usize> = graph
         .objects()
-        .filter_map(|(id, o)| {
-            footprint_region(&seg, &frame, o.bbox()).or_else(|| label_at(&o.centroid())).map(|r| (id, r))
+        .map(|(id, o)| {
+            let bottom = o.bbox().corners().iter().map(|c| height(c)).fold(f64::INFINITY, f64::min);
+            (id, storey_of(&floors, bottom, -OBJECT_UNDER_FLOOR_M))
         })
         .collect();
-    // Room types by votes.
+    let camera_storey: Vec<usize> = votes
+        .cameras
+        .iter()
+        .map(|c| storey_of(&floors, height(&Point3::from(c.position)), CAMERA_ABOVE_FLOOR_M))
+        .collect();
+    let mut laid = Laid::default();
+    let mut ids: Vec<Vec<RoomId>> = vec![Vec::new(); storeys.len()];
+    let mut object_room: BTreeMap<ObjectId, RoomId> = BTreeMap::new();
+    let mut edges: BTreeMap<(RoomId, RoomId), (u32, Option<Doorway>)> = BTreeMap::new();
+    let mut region_at: Vec<Box<dyn Fn(&Point3<f64>) -> Option<usize> + '_>> = Vec::new();
+    for (k, s) in segs.iter().enumerate() {
+        let Some(s) = s else {
+            region_at.push(Box::new(|_| None));
+            continue;
+        };
+        let on_storey = |room: &RoomNode| room.floor.map_or(k == 0, |f| f as usize == k);
+        let kept = keep_ids(graph, &s.seg, &s.frame, on_storey);
+        let near = nearest_labels(&s.seg.plan, &s.seg.labels);
+        let label_at = move |p: &Point3<f64>| -> Option<usize> {
+            let (i, j) = clamp_into(&s.seg.plan, s.frame.cell(s.frame.horizontal(p)));
+            s.seg.plan.index_of((i, j)).and_then(|c| near[c])
+        };
+        let object_region: BTreeMap<ObjectId, usize> = graph
+            .objects()
+            .filter(|(id, _)| object_storey.get(id) == Some(&k))
+            .filter_map(|(id, o)| {
+                footprint_region(&s.seg, &s.frame, o.bbox())
+                    .or_else(|| label_at(&o.centroid()))
+                    .map(|r| (id, r))
+            })
+            .collect();
+        let camera_regions: Vec<Option<usize>> = votes
+            .cameras
+            .iter()
+            .zip(&camera_storey)
+            .map(|(c, &ck)| if ck == k { label_at(&Point3::from(c.position)) } else { None })
+            .collect();
+        let types = room_types(graph, &s.seg, &kept, &object_region, votes, &camera_regions, config);
+        let storey_ids = upsert_rooms(graph, s, k, &kept, &types, &mut laid)?;
+        for (&o, &r) in &object_region {
+            object_room.insert(o, storey_ids[r]);
+        }
+        // Adjacency on the storey: the doorways, with the cameras' traversals.
+        let mut traversals: BTreeMap<(usize, usize), u32> = BTreeMap::new();
+        for w in camera_regions.windows(2) {
+            if let [Some(a), Some(b)] = w
+                && a != b
+            {
+                *traversals.entry(((*a).min(*b), (*a).max(*b))).or_default() += 1;
+            }
+        }
+        for d in &s.seg.doors {
+            let [x, y] = s.frame.centre(s.seg.plan.coords_of(d.cell));
+            let doorway = Doorway { position_in_world: s.frame.world(x, y), width_m: d.width_m };
+            let (a, b) = (storey_ids[d.regions.0], storey_ids[d.regions.1]);
+            let count = traversals.get(&d.regions).copied().unwrap_or(0);
+            edges.insert((a.min(b), a.max(b)), (count, Some(doorway)));
+        }
+        ids[k] = storey_ids;
+        region_at.push(Box::new(label_at));
+    }
+    // Stairs join the rooms at their ends.
+    for &(lower, upper, bottom, top, traversals) in stairs {
+        let room = |k: usize, p: &Point3<f64>| region_at.get(k).and_then(|f| f(p)).map(|r| ids[k][r]);
+        if let (Some(a), Some(b)) = (room(lower, &bottom), room(upper, &top))
+            && a != b
+        {
+            edges.entry((a.min(b), a.max(b))).or_insert((traversals, None));
+        }
+    }
+    drop(region_at);
+    for (&o, &r) in &object_room {
+        if graph.object(o).and_then(|n| n.room()) != Some(r) {
+            graph.set_object_room(o, Some(r))?;
+        }
+    }
+    let keep: BTreeSet<RoomId> = ids.iter().flatten().copied().collect();
+    let gone: Vec<RoomId> = graph.rooms().map(|(id, _)| id).filter(|id| !keep.contains(id)).collect();
+    for id in gone {
+        graph.remove_room(id);
+        laid.removed += 1;
+    }
+    number_instances(graph);
+    let stale: Vec<(RoomId, RoomId)> =
+        graph.room_adjacencies().map(|(k, _)| k).filter(|k| !edges.contains_key(k)).collect();
+    for (a, b) in stale {
+        graph.remove_room_adjacency(a, b);
+    }
+    for (&(a, b), &(count, doorway)) in &edges {
+        graph.set_room_edge(a, b, count, doorway)?;
+    }
+    laid.rooms = graph.num_rooms();
+    laid.doorways = edges.values().filter(|(_, d)| d.is_some()).count();
+    Ok(Some(laid))
+}
+
+/// Each region's room type: the votes of its objects and cameras; no vote, the type the kept room
+/// had (a state restored from before the votes were kept), else unknown.
+fn room_types(
+    graph: &SceneGraph,
+    seg: &Segmentation,
+    kept: &BTreeMap<usize, RoomId>,
+    object_region: &BTreeMap<ObjectId, usize>,
+    votes: &RoomVotes,
+    camera_regions: &[Option<usize>],
+    config: &RoomConfig,
+) -> Vec<String> {
     let mut tallies: Vec<BTreeMap<String, f64>> = vec![BTreeMap::new(); seg.regions.len()];
-    for (id, &r) in &object_region {
+    for (id, &r) in object_region {
         if let Some(v) = votes.objects.get(id) {
             let total: f64 = v.values().sum();
             if total > 0.0 {
@@ -180,18 +318,14 @@ pub(crate) fn lay_out_rooms(
             }
         }
     }
-    let camera_regions: Vec<Option<usize>> =
-        votes.cameras.iter().map(|c| label_at(&Point3::from(c.position))).collect();
-    for (c, r) in votes.cameras.iter().zip(&camera_regions) {
+    for (c, r) in votes.cameras.iter().zip(camera_regions) {
         if let Some(r) = r
             && !c.room_type.is_empty()
         {
             *tallies[*r].entry(c.room_type.clone()).or_default() += config.camera_vote;
         }
     }
-    // No vote: the type the kept room had (a state restored from before the votes were kept), else
-    // unknown.
-    let types: Vec<String> = tallies
+    tallies
         .iter()
         .enumerate()
         .map(|(r, t)| {
@@ -202,11 +336,22 @@ pub(crate) fn lay_out_rooms(
                 .or_else(|| kept.get(&r).and_then(|id| graph.room(*id)).map(|room| room.room_type.clone()))
                 .unwrap_or_else(|| UNKNOWN_ROOM_TYPE.to_owned())
         })
-        .collect();
-    // Rooms: kept ids updated, new ones inserted.
-    let height = ceiling_m.map_or(DEFAULT_ROOM_HEIGHT_M, |c| (c - floor.floor_m).max(0.5));
+        .collect()
+}
+
+/// The rooms of storey `k`'s regions: kept ids updated, new ones inserted; their ids by region.
+fn upsert_rooms(
+    graph: &mut SceneGraph,
+    s: &StoreySeg,
+    k: usize,
+    kept: &BTreeMap<usize, RoomId>,
+    types: &[String],
+    laid: &mut Laid,
+) -> Result<Vec<RoomId>> {
+    let (seg, frame) = (&s.seg, &s.frame);
+    let height = s.ceiling_m.map_or(DEFAULT_ROOM_HEIGHT_M, |c| (c - frame.floor_m).max(0.5));
     let up = graph.config().world_up.up();
-    let mut laid = Laid::default();
+    let floor = u32::try_from(k).ok();
     let mut ids: Vec<RoomId> = Vec::with_capacity(seg.regions.len());
     for (r, region) in seg.regions.iter().enumerate() {
         let ring = outline(&seg.plan, &seg.labels, r, &region.cells, OUTLINE_TOLERANCE_CELLS);
@@ -229,11 +374,13 @@ pub(crate) fn lay_out_rooms(
                     room.room_type != types[r]
                         || room.region.as_ref() != Some(&new_region)
                         || room.extent != extent
+                        || room.floor != floor
                 });
                 if differs && let Some(room) = graph.room_mut(id) {
                     room.room_type.clone_from(&types[r]);
                     room.region = Some(new_region);
                     room.extent = extent;
+                    room.floor = floor;
                 }
                 id
             }
@@ -241,52 +388,14 @@ pub(crate) fn lay_out_rooms(
                 let mut node = RoomNode::new(&types[r]);
                 node.region = Some(new_region);
                 node.extent = extent;
+                node.floor = floor;
                 laid.added += 1;
                 graph.try_insert_room(node)?
             }
         };
         ids.push(id);
     }
-    for (&o, &r) in &object_region {
-        if graph.object(o).and_then(|n| n.room()) != Some(ids[r]) {
-            graph.set_object_room(o, Some(ids[r]))?;
-        }
-    }
-    let keep: BTreeSet<RoomId> = ids.iter().copied().collect();
-    let gone: Vec<RoomId> = graph.rooms().map(|(id, _)| id).filter(|id| !keep.contains(id)).collect();
-    for id in gone {
-        graph.remove_room(id);
-        laid.removed += 1;
-    }
-    number_instances(graph);
-    // Adjacency: the doorways, with the cameras' traversals.
-    let mut traversals: BTreeMap<(usize, usize), u32> = BTreeMap::new();
-    for w in camera_regions.windows(2) {
-        if let [Some(a), Some(b)] = w
-            && a != b
-        {
-            *traversals.entry(((*a).min(*b), (*a).max(*b))).or_default() += 1;
-        }
-    }
-    let mut edges: BTreeMap<(RoomId, RoomId), (u32, Doorway)> = BTreeMap::new();
-    for d in &seg.doors {
-        let (i, j) = seg.plan.coords_of(d.cell);
-        let [x, y] = frame.centre((i, j));
-        let doorway = Doorway { position_in_world: frame.world(x, y), width_m: d.width_m };
-        let (a, b) = (ids[d.regions.0], ids[d.regions.1]);
-        edges.insert((a.min(b), a.max(b)), (traversals.get(&d.regions).copied().unwrap_or(0), doorway));
-    }
-    let stale: Vec<(RoomId, RoomId)> =
-        graph.room_adjacencies().map(|(k, _)| k).filter(|k| !edges.contains_key(k)).collect();
-    for (a, b) in stale {
-        graph.remove_room_adjacency(a, b);
-    }
-    for (&(a, b), &(count, doorway)) in &edges {
-        graph.set_room_edge(a, b, count, Some(doorway))?;
-    }
-    laid.rooms = graph.num_rooms();
-    laid.doorways = edges.len();
-    Ok(Some(laid))
+    Ok(ids)
 }
 
 /// Grid coordinates clamped into the plan.
@@ -316,10 +425,16 @@ fn footprint_region(seg: &Segmentation, frame: &PlanFrame, bbox: &Aabb) -> Optio
 }
 
 /// For each region, the old room whose id it keeps (see the module docs).
-fn keep_ids(graph: &SceneGraph, seg: &Segmentation, frame: &PlanFrame) -> BTreeMap<usize, RoomId> {
-    // Each old room as a test on a horizontal point.
+fn keep_ids(
+    graph: &SceneGraph,
+    seg: &Segmentation,
+    frame: &PlanFrame,
+    on_storey: impl Fn(&RoomNode) -> bool,
+) -> BTreeMap<usize, RoomId> {
+    // Each old room of the storey as a test on a horizontal point.
     let shapes: Vec<(RoomId, Shape)> = graph
         .rooms()
+        .filter(|(_, room)| on_storey(room))
         .filter_map(|(id, room)| {
             if let Some(region) = &room.region {
                 let ring: Vec<[f64; 2]> =
@@ -415,6 +530,11 @@ mod tests {
     use zing3d_geometry::PointCloud;
     use zing3d_graph::{GraphConfig, ObjectNode};
 
+    /// The plan of a single storey.
+    fn one(floor: Traversability, ceiling_m: Option<f64>) -> Vec<StoreyPlan> {
+        vec![StoreyPlan { floor, ceiling_m }]
+    }
+
     /// Two 4 m x 4 m rooms side by side along x at 0.1 m, a 0.9 m door in the wall between them;
     /// `east_seen` says whether the east room was seen yet.
     fn floor(east_seen: bool) -> Traversability {
@@ -447,7 +567,7 @@ mod tests {
         let sofa = object(&mut g, "sofa", 2.0, 2.0);
         votes.vote_object(sofa, "Living room");
         votes.cameras.push(CameraVote { position: [1.0, 1.0, 1.2], room_type: "living room".into() });
-        let first = lay_out_rooms(&mut g, &floor(false), Some(2.6), &votes, &cfg).unwrap().unwrap();
+        let first = lay_out_rooms(&mut g, &one(floor(false), Some(2.6)), &[], &votes, &cfg).unwrap().unwrap();
         assert_eq!((first.rooms, first.doorways, first.added), (1, 0, 1));
         let (living, room) = g.rooms().next().map(|(id, r)| (id, r.clone())).unwrap();
         assert_eq!(room.name(), "living room #1");
@@ -459,7 +579,7 @@ mod tests {
         let bed = object(&mut g, "bed", 6.0, 2.0);
         votes.vote_object(bed, "bedroom");
         votes.cameras.push(CameraVote { position: [6.0, 1.0, 1.2], room_type: "bedroom".into() });
-        let second = lay_out_rooms(&mut g, &floor(true), Some(2.6), &votes, &cfg).unwrap().unwrap();
+        let second = lay_out_rooms(&mut g, &one(floor(true), Some(2.6)), &[], &votes, &cfg).unwrap().unwrap();
         assert_eq!((second.rooms, second.doorways, second.added, second.removed), (2, 1, 1, 0));
         assert_eq!(g.object(sofa).unwrap().room(), Some(living), "the living room keeps its id");
         let bedroom = g.object(bed).unwrap().room().unwrap();
@@ -474,7 +594,7 @@ mod tests {
 
         // The same map again changes nothing.
         let _ = g.drain_changes();
-        lay_out_rooms(&mut g, &floor(true), Some(2.6), &votes, &cfg).unwrap().unwrap();
+        lay_out_rooms(&mut g, &one(floor(true), Some(2.6)), &[], &votes, &cfg).unwrap().unwrap();
         assert!(g.drain_changes().is_empty());
     }
 
@@ -489,7 +609,9 @@ mod tests {
                 .with_extent(Aabb::new(Point3::new(0.0, 0.0, 0.0), Point3::new(3.0, 3.0, 2.0))),
         );
         let far = g.insert_room(RoomNode::new("office").with_instance(1));
-        let lay = lay_out_rooms(&mut g, &floor(true), None, &RoomVotes::default(), &cfg).unwrap().unwrap();
+        let lay = lay_out_rooms(&mut g, &one(floor(true), None), &[], &RoomVotes::default(), &cfg)
+            .unwrap()
+            .unwrap();
         assert_eq!((lay.rooms, lay.removed), (2, 1));
         assert!(g.contains_room(hall) && !g.contains_room(far));
         // Without votes the kept room keeps its type (a state from before votes were kept); the new
@@ -504,6 +626,8 @@ mod tests {
             gravity_from_world: Rotation3::identity(),
             cells: BTreeMap::new(),
         };
-        assert!(lay_out_rooms(&mut g, &empty, None, &RoomVotes::default(), &cfg).unwrap().is_none());
+        assert!(
+            lay_out_rooms(&mut g, &one(empty, None), &[], &RoomVotes::default(), &cfg).unwrap().is_none()
+        );
     }
 }

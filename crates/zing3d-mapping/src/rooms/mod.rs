@@ -20,6 +20,7 @@ use std::collections::BTreeSet;
 
 pub(crate) mod layout;
 pub(crate) mod regions;
+pub(crate) mod storeys;
 
 use zing3d_geometry::nalgebra::{Point3, Vector3};
 use zing3d_geometry::{Aabb, Frame, GravityBox, WorldUp};

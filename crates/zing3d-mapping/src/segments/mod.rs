@@ -427,8 +427,8 @@ impl ChunkSegments {
             .zip(&on_structure)
             .map(|(&n, &on)| Segment { voxels: n, structural: on as f32 >= cfg.structural_share * n as f32 })
             .collect();
-        if let Some(top) = structure.wall_top_m().filter(|_| cfg.tall_walls) {
-            let tall = mark_tall_walls(&mut segments, &moments, &up, top, cfg);
+        if cfg.tall_walls && structure.wall_top_m().is_some() {
+            let tall = mark_tall_walls(&mut segments, &moments, &up, |h| structure.wall_top_at(h), cfg);
             tracing::debug!(tall, "segments rising above furniture marked as structure");
         }
         if cfg.wall_planes {
@@ -568,13 +568,18 @@ fn mark_tall_walls(
     segments: &mut [Segment],
     moments: &[Moments],
     up: &Vector3<f64>,
-    top_m: f64,
+    top_at: impl Fn(f64) -> Option<f64>,
     cfg: &SegmentConfig,
 ) -> usize {
     let mut marked = 0;
     for (segment, m) in segments.iter_mut().zip(moments) {
-        if segment.structural || segment.voxels < cfg.wall_plane_min_voxels || m.top < top_m {
+        if segment.structural || segment.voxels < cfg.wall_plane_min_voxels || m.n == 0.0 {
             continue;
+        }
+        // The wall top of the storey the segment stands on (its mean height's).
+        match top_at(up.dot(&m.mean())) {
+            Some(top_m) if m.top >= top_m => {}
+            _ => continue,
         }
         let Some((normal, _, rms)) = m.plane() else { continue };
         if normal.dot(up).abs() > f64::from(cfg.wall_plane_max_tilt)
@@ -774,11 +779,11 @@ mod tests {
             surface(20, |u, v| Vector3::new(3.0 + 0.6 * (u * std::f64::consts::PI).sin(), 2.0 * u, 2.4 * v));
         let moments = [wall, wardrobe, door_frame, low_wall, table_top, bent];
         let mut segments: Vec<Segment> = moments.iter().map(segment).collect();
-        assert_eq!(mark_tall_walls(&mut segments, &moments, &Vector3::z(), 2.1, &cfg), 1);
+        assert_eq!(mark_tall_walls(&mut segments, &moments, &Vector3::z(), |_| Some(2.1), &cfg), 1);
         let structural: Vec<bool> = segments.iter().map(|s| s.structural).collect();
         assert_eq!(structural, [true, false, false, false, false, false]);
         // A wall the model already knows stays marked and is not counted again.
-        assert_eq!(mark_tall_walls(&mut segments, &moments, &Vector3::z(), 2.1, &cfg), 0);
+        assert_eq!(mark_tall_walls(&mut segments, &moments, &Vector3::z(), |_| Some(2.1), &cfg), 0);
         // The width of a uniform strip, 3 m.
         let w = moments[0].width_along(&Vector3::y());
         assert!((w - 3.0).abs() < 0.35, "{w}");

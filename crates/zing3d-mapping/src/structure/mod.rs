@@ -16,11 +16,18 @@
 //!   above), at least `wall_line_min_m` long; every cell on such a run with points above the floor
 //!   is wall too (a wall seen in pieces, behind a lamp or at a glancing angle).
 //!
-//! A world point is structural when it lies within `surface_margin_m` of the floor or ceiling, or in a
-//! wall cell. Grounding drops an object's structural points unless they are most of the object (a rug,
+//! - **storeys** ([`storeys`]): the floors above the lowest (a large surface seen from above with
+//!   cameras standing over it), each storey with its own ceiling, walls and wall lines, and the stairs
+//!   the cameras' path took between them.
+//!
+//! A world point is structural when it lies within `surface_margin_m` of its storey's floor or ceiling,
+//! or in a wall cell of its storey. Grounding drops an object's structural points unless they are most of the object (a rug,
 //! a picture on a wall), see [`StructureConfig::keep_object_share`].
 
+mod storeys;
 mod wall_lines;
+
+pub use storeys::{StairSpan, Storey};
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -29,8 +36,8 @@ use zing3d_geometry::Traversability;
 use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
 use zing3d_geometry::{Frame, WorldUp};
 
-/// Height bins per cell column.
-const BINS: usize = 256;
+/// Height bins per cell column (15.4 m at 3 cm: storeys above and below the first camera).
+const BINS: usize = 512;
 const WORDS: usize = BINS / 64;
 
 /// Settings of the structural-surface model.
@@ -39,6 +46,22 @@ const WORDS: usize = BINS / 64;
 pub struct StructureConfig {
     /// Learn and remove structural surfaces at all.
     pub enabled: bool,
+    /// Look for storeys above the lowest ([`storeys`]).
+    pub storeys: bool,
+    /// An upper storey's floor lies at least this far above the floor below, metres: above a bed, a
+    /// table or a counter, below any storey's height.
+    pub min_storey_height_m: f64,
+    /// A camera stands on a floor when it is between `camera_clearance_m` and this far above it,
+    /// metres (a robot's camera, or a camera held by a person).
+    pub max_camera_above_floor_m: f64,
+    /// An upper storey has at least this many points of the cameras' path standing over it (one per
+    /// 0.1 m moved): a camera walked there.
+    pub storey_min_cameras: u32,
+    /// Below an upper storey, a storey's ceiling lies at least this far above its floor, metres.
+    pub storey_ceiling_min_m: f64,
+    /// A camera is level on a storey within this of the camera height usual there, metres; the
+    /// stairs are where the path leaves one level and reaches another.
+    pub stair_level_tolerance_m: f64,
     /// Horizontal cell size, metres. 10 cm keeps a wall's band of cells narrow while a room of 10 x 10 m
     /// is only 10,000 cells.
     pub cell_m: f64,
@@ -108,6 +131,12 @@ impl Default for StructureConfig {
     fn default() -> Self {
         Self {
             enabled: true,
+            storeys: true,
+            min_storey_height_m: 2.0,
+            max_camera_above_floor_m: 2.2,
+            storey_min_cameras: 5,
+            storey_ceiling_min_m: 1.8,
+            stair_level_tolerance_m: 0.2,
             cell_m: 0.1,
             bin_m: 0.03,
             sample_stride: 8,
@@ -164,6 +193,10 @@ impl StructureConfig {
         share("structure.support_above_share", self.support_above_share)?;
         share("structure.support_footprint_ratio", self.support_footprint_ratio)?;
         share("structure.keep_object_share", self.keep_object_share)?;
+        positive("structure.min_storey_height_m", self.min_storey_height_m)?;
+        positive("structure.max_camera_above_floor_m", self.max_camera_above_floor_m)?;
+        positive("structure.storey_ceiling_min_m", self.storey_ceiling_min_m)?;
+        non_negative("structure.stair_level_tolerance_m", self.stair_level_tolerance_m)?;
         Ok(())
     }
 }
@@ -173,14 +206,35 @@ impl StructureConfig {
 /// floor beside a wall lie lower).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 struct Column {
+    #[serde(deserialize_with = "words")]
     once: [u64; WORDS],
+    #[serde(deserialize_with = "words")]
     twice: [u64; WORDS],
+    /// Bins hit by a point lower than the camera that saw it (by more than [`ABOVE_CAMERA_M`]): a
+    /// surface seen from above, a floor rather than the ceiling under it.
+    #[serde(default, deserialize_with = "words")]
+    above: [u64; WORDS],
     /// Sum of the gravity-frame `x`, `y` of the points counted in `high`.
     #[serde(default)]
     high_sum: [f64; 2],
     /// Its points higher than [`HIGH_BELOW_CAMERA_M`] below the camera that saw them.
     #[serde(default)]
     high: u32,
+}
+
+/// A point is seen from above when it lies this far below its camera, metres.
+const ABOVE_CAMERA_M: f64 = 0.3;
+
+/// A column's bit words as saved: fewer than [`WORDS`] (a state saved with fewer bins) are padded
+/// with empty bins above, more are refused.
+fn words<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[u64; WORDS], D::Error> {
+    let v: Vec<u64> = Vec::deserialize(d)?;
+    if v.len() > WORDS {
+        return Err(serde::de::Error::invalid_length(v.len(), &"at most 8 words of height bins"));
+    }
+    let mut out = [0u64; WORDS];
+    out[..v.len()].copy_from_slice(&v);
+    Ok(out)
 }
 
 /// A point counts towards its column's mean position when it lies above the camera's height minus
@@ -200,12 +254,35 @@ impl Column {
             .then(|| [self.high_sum[0] / f64::from(self.high), self.high_sum[1] / f64::from(self.high)])
     }
 
-    fn add(&mut self, bin: usize) {
+    fn add(&mut self, bin: usize, from_above: bool) {
         let (w, b) = (bin / 64, 1u64 << (bin % 64));
         if self.once[w] & b != 0 {
             self.twice[w] |= b;
         }
         self.once[w] |= b;
+        if from_above {
+            self.above[w] |= b;
+        }
+    }
+
+    /// The bins seen at least twice, ascending.
+    fn twice_bins(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..WORDS).flat_map(move |w| {
+            let mut x = self.twice[w];
+            std::iter::from_fn(move || {
+                (x != 0).then(|| {
+                    let t = x.trailing_zeros() as usize;
+                    x &= x - 1;
+                    w * 64 + t
+                })
+            })
+        })
+    }
+
+    /// Whether a bin within one of `bin` was hit from above.
+    fn above_near(&self, bin: usize) -> bool {
+        (bin.saturating_sub(1)..=(bin + 1).min(BINS - 1))
+            .any(|b| self.above[b / 64] & (1u64 << (b % 64)) != 0)
     }
 
     fn has(&self, bin: i64) -> bool {
@@ -244,6 +321,15 @@ pub struct StructureState {
     /// Straight runs of wall ([`StructureConfig::wall_lines`]).
     #[serde(default)]
     wall_lines: Vec<wall_lines::WallLine>,
+    /// The storeys above the lowest ([`storeys`]); the fields above are the lowest's.
+    #[serde(default)]
+    upper: Vec<storeys::UpperStorey>,
+    /// The cameras' path, gravity frame, a point per [`storeys::TRACK_STEP_M`] moved.
+    #[serde(default)]
+    camera_track: Vec<[f64; 3]>,
+    /// Stairs the path took between storeys.
+    #[serde(default)]
+    stairs: Vec<StairSpan>,
 }
 
 /// The structural-surface model: its settings, the up axis and what it has learned.
@@ -309,10 +395,6 @@ impl Structure {
         Some(((height - base) / self.config.bin_m).floor() as i64)
     }
 
-    fn height_of_bin(&self, bin: i64) -> f64 {
-        self.state.base_height_m.unwrap_or(0.0) + (bin as f64 + 0.5) * self.config.bin_m
-    }
-
     /// Adds a sparse sample of the frames' depth, then re-derives floor, ceiling and walls.
     pub fn observe(&mut self, frames: &[Frame]) {
         if !self.config.enabled {
@@ -321,9 +403,11 @@ impl Structure {
         for f in frames {
             let cam = self.gravity(&Point3::from(f.world_from_camera.translation.vector)).z;
             if self.state.base_height_m.is_none() {
-                // Bins span from 3 m below the first camera to 4.7 m above it.
-                self.state.base_height_m = Some(cam - 3.0);
+                // Bins span from 6 m below the first camera to 9.4 m above it: two storeys down,
+                // three up.
+                self.state.base_height_m = Some(cam - 6.0);
             }
+            self.track(self.gravity(&Point3::from(f.world_from_camera.translation.vector)));
             let r = self.state.camera_range_m.get_or_insert([cam, cam]);
             r[0] = r[0].min(cam);
             r[1] = r[1].max(cam);
@@ -342,7 +426,7 @@ impl Structure {
                     if (0..BINS as i64).contains(&bin) {
                         let key = self.cell(&g);
                         let col = self.columns.entry(key).or_default();
-                        col.add(bin as usize);
+                        col.add(bin as usize, g.z < cam - ABOVE_CAMERA_M);
                         if g.z >= cam - HIGH_BELOW_CAMERA_M {
                             col.add_high(g.x, g.y);
                         }
@@ -353,43 +437,121 @@ impl Structure {
         self.derive();
     }
 
+    /// Adds a camera position (gravity frame) to the path, when it moved far enough from the last.
+    fn track(&mut self, g: Vector3<f64>) {
+        let t = &mut self.state.camera_track;
+        if t.last().is_some_and(|l| (Vector3::from(*l) - g).norm() < storeys::TRACK_STEP_M) {
+            return;
+        }
+        if t.len() >= storeys::MAX_TRACK_POINTS {
+            let mut i = 0;
+            t.retain(|_| {
+                i += 1;
+                i % 2 == 1
+            });
+        }
+        t.push([g.x, g.y, g.z]);
+    }
+
     fn derive(&mut self) {
-        let c = &self.config;
+        let c = self.config;
         let clear = (c.plane_clearance_m / c.bin_m).round().max(1.0) as i64;
         let cell_area = c.cell_m * c.cell_m;
-        // Horizontal area at each bin: cells occupied within one bin, empty `clear` bins above and below.
+        // Horizontal area at each bin: cells occupied within one bin, empty `clear` bins above and
+        // below; and the part of it seen from above.
         let mut area = vec![0usize; BINS];
+        let mut area_up = vec![0usize; BINS];
         for col in self.columns.values() {
-            for b in 0..BINS as i64 {
-                if col.has(b) && !col.any(b + clear, b + clear + 1) && !col.any(b - clear - 1, b - clear) {
-                    area[b as usize] += 1;
+            for b in col.twice_bins() {
+                let bi = b as i64;
+                if !col.any(bi + clear, bi + clear + 1) && !col.any(bi - clear - 1, bi - clear) {
+                    area[b] += 1;
+                    if col.above_near(b) {
+                        area_up[b] += 1;
+                    }
                 }
             }
         }
-        let slab = |b: usize| area[b.saturating_sub(1)..(b + 2).min(BINS)].iter().sum::<usize>();
-        let big = |b: usize| slab(b) as f64 * cell_area >= c.min_plane_area_m2;
+        let slab = |a: &[usize], b: usize| a[b.saturating_sub(1)..(b + 2).min(BINS)].iter().sum::<usize>();
+        let big = |b: usize| slab(&area, b) as f64 * cell_area >= c.min_plane_area_m2;
+        let big_up = |b: usize| slab(&area_up, b) as f64 * cell_area >= c.min_plane_area_m2;
         let [lo_cam, hi_cam] = self.state.camera_range_m.unwrap_or([f64::NAN; 2]);
-        let best_near = |b: usize| {
+        let best_in = |a: &[usize], b: usize| {
             // The bin of the slab's densest row, so the height is the surface's, not its edge's.
             (b.saturating_sub(1)..(b + 2).min(BINS))
-                .max_by_key(|&x| (area[x], std::cmp::Reverse(x)))
+                .max_by_key(|&x| (a[x], std::cmp::Reverse(x)))
                 .unwrap_or(b)
         };
+        let base = self.state.base_height_m.unwrap_or(0.0);
+        let height = |b: usize| base + (b as f64 + 0.5) * c.bin_m;
         self.state.floor_m = (0..BINS)
-            .find(|&b| big(b) && self.height_of_bin(b as i64) <= lo_cam - c.camera_clearance_m)
-            .map(|b| self.height_of_bin(best_near(b) as i64));
-        self.state.ceiling_m = (0..BINS)
+            .find(|&b| big(b) && height(b) <= lo_cam - c.camera_clearance_m)
+            .map(|b| height(best_in(&area, b)));
+        let upper_floors = match self.state.floor_m {
+            Some(floor) if c.storeys => {
+                storeys::upper_floors(floor, &self.state.camera_track, &c, BINS, height, big_up, |b| {
+                    best_in(&area_up, b)
+                })
+            }
+            _ => Vec::new(),
+        };
+        // The top storey's ceiling: the highest large surface above every camera; a lower storey's:
+        // the highest between headroom above its floor and the next floor.
+        let top_ceiling = (0..BINS)
             .rev()
-            .find(|&b| big(b) && self.height_of_bin(b as i64) >= hi_cam + c.camera_clearance_m)
-            .map(|b| self.height_of_bin(best_near(b) as i64));
+            .find(|&b| big(b) && height(b) >= hi_cam + c.camera_clearance_m)
+            .map(|b| height(best_in(&area, b)));
+        let ceiling_below = |floor: f64, next: f64| {
+            (0..BINS)
+                .rev()
+                .find(|&b| {
+                    let h = height(b);
+                    big(b) && h >= floor + c.storey_ceiling_min_m && h < next - c.surface_margin_m
+                })
+                .map(|b| height(best_in(&area, b)))
+        };
+        let floors: Vec<f64> = self.state.floor_m.into_iter().chain(upper_floors.iter().copied()).collect();
+        let ceilings: Vec<Option<f64>> = (0..floors.len())
+            .map(|k| match floors.get(k + 1) {
+                Some(&next) => ceiling_below(floors[k], next),
+                None => top_ceiling,
+            })
+            .collect();
+        self.state.ceiling_m = if floors.is_empty() { top_ceiling } else { ceilings[0] };
         self.state.walls.clear();
         self.state.wall_lines.clear();
-        let (Some(floor), Some(base)) = (self.state.floor_m, self.state.base_height_m) else { return };
+        self.state.upper.clear();
+        self.state.stairs = storeys::stairs_from_track(&self.state.camera_track, &floors, &c);
+        for (k, &floor) in floors.iter().enumerate() {
+            let (walls, wall_lines) = self.walls_of(floor, ceilings[k]);
+            if k == 0 {
+                self.state.walls = walls;
+                self.state.wall_lines = wall_lines;
+            } else {
+                self.state.upper.push(storeys::UpperStorey {
+                    floor_m: floor,
+                    ceiling_m: ceilings[k],
+                    walls,
+                    wall_lines,
+                });
+            }
+        }
+    }
+
+    /// The wall cells and wall lines of the storey with this floor and ceiling.
+    fn walls_of(
+        &self,
+        floor: f64,
+        ceiling: Option<f64>,
+    ) -> (BTreeSet<(i32, i32)>, Vec<wall_lines::WallLine>) {
+        let c = &self.config;
+        let mut walls = BTreeSet::new();
+        let Some(base) = self.state.base_height_m else { return (walls, Vec::new()) };
         let to_bin = |h: f64| ((h - base) / c.bin_m).floor() as i64;
         // With a ceiling, a wall is what runs down from it: the part of a wall that furniture hides (a
         // fridge, a wardrobe against it) is never seen, so a wall need not reach the floor. Without
         // one, a wall runs from the floor to above any furniture.
-        let (bottom, top) = match self.state.ceiling_m {
+        let (bottom, top) = match ceiling {
             Some(ceil) => {
                 ((ceil - c.wall_min_span_m).max(floor + c.wall_end_slack_m), ceil - c.wall_end_slack_m)
             }
@@ -397,9 +559,9 @@ impl Structure {
         };
         let (lo, hi) = (to_bin(bottom), to_bin(top));
         if hi <= lo {
-            return;
+            return (walls, Vec::new());
         }
-        let start = if self.state.ceiling_m.is_some() { lo } else { to_bin(floor + c.surface_margin_m) };
+        let start = if ceiling.is_some() { lo } else { to_bin(floor + c.surface_margin_m) };
         let seg = ((c.wall_segment_m / c.bin_m).round() as i64).max(1);
         let segments: Vec<(i64, i64)> =
             (lo..=hi).step_by(seg as usize).map(|a| (a, (a + seg - 1).min(hi))).collect();
@@ -409,7 +571,7 @@ impl Structure {
             let reaches_top = col.any_once(hi, hi + (c.wall_end_slack_m / c.bin_m) as i64);
             let filled = segments.iter().filter(|(a, b)| col.any_once(*a, *b)).count() as f64;
             if reaches_floor && reaches_top && filled >= c.wall_fill * segments.len() as f64 {
-                self.state.walls.insert(*key);
+                walls.insert(*key);
             }
             if reaches_top
                 && filled >= c.wall_line_fill * segments.len() as f64
@@ -418,12 +580,58 @@ impl Structure {
                 wall_like.push(mean);
             }
         }
-        self.state.wall_lines = if c.wall_lines {
+        let lines = if c.wall_lines {
             let min_columns = (c.wall_line_min_m / c.cell_m).round() as usize;
             wall_lines::wall_lines(&wall_like, c.cell_m, min_columns, c.wall_line_max_gap_m)
         } else {
             Vec::new()
         };
+        (walls, lines)
+    }
+
+    /// The storeys, lowest first (empty before a floor was seen).
+    pub fn storeys(&self) -> Vec<Storey> {
+        let Some(floor_m) = self.state.floor_m else { return Vec::new() };
+        std::iter::once(Storey { floor_m, ceiling_m: self.state.ceiling_m })
+            .chain(self.state.upper.iter().map(|u| Storey { floor_m: u.floor_m, ceiling_m: u.ceiling_m }))
+            .collect()
+    }
+
+    /// The stairs the cameras took between storeys, gravity frame (see [`Self::world_from_gravity`]).
+    pub fn stairs(&self) -> &[StairSpan] {
+        &self.state.stairs
+    }
+
+    /// The rotation from the gravity frame the model works in (`z` along up) to the world.
+    pub fn world_from_gravity(&self) -> Rotation3<f64> {
+        self.gravity_from_world.inverse()
+    }
+
+    /// The storey a height along up belongs to: the highest whose floor lies below it (within
+    /// `surface_margin_m`), else the lowest.
+    pub fn storey_at(&self, height_m: f64) -> usize {
+        let m = self.config.surface_margin_m;
+        self.state.upper.iter().rposition(|u| height_m >= u.floor_m - m).map_or(0, |k| k + 1)
+    }
+
+    /// Floor, ceiling, wall cells and wall lines of storey `k` (the lowest for `k` beyond the last).
+    #[allow(clippy::type_complexity)]
+    fn storey_parts(
+        &self,
+        k: usize,
+    ) -> (Option<f64>, Option<f64>, &BTreeSet<(i32, i32)>, &[wall_lines::WallLine]) {
+        match k.checked_sub(1).and_then(|i| self.state.upper.get(i)) {
+            Some(u) => (Some(u.floor_m), u.ceiling_m, &u.walls, &u.wall_lines),
+            None => (self.state.floor_m, self.state.ceiling_m, &self.state.walls, &self.state.wall_lines),
+        }
+    }
+
+    /// The height above which a vertical surface is a wall rather than furniture, for a surface at
+    /// `height_m` along up: its storey's floor plus [`StructureConfig::wall_min_height_m`] (see
+    /// [`Self::wall_top_m`]).
+    pub fn wall_top_at(&self, height_m: f64) -> Option<f64> {
+        let (floor, ..) = self.storey_parts(self.storey_at(height_m));
+        floor.filter(|_| self.config.enabled).map(|f| f + self.config.wall_min_height_m)
     }
 
     /// Whether a world point lies on the floor, the ceiling or a wall.
@@ -433,23 +641,28 @@ impl Structure {
         }
         let g = self.gravity(p);
         let m = self.config.surface_margin_m;
-        self.state.floor_m.is_some_and(|f| g.z <= f + m)
-            || self.state.ceiling_m.is_some_and(|c| g.z >= c - m)
-            || self.state.walls.contains(&self.cell(&g))
-            || self.on_wall_line(&g)
+        let (floor, ceiling, walls, lines) = self.storey_parts(self.storey_at(g.z));
+        floor.is_some_and(|f| g.z <= f + m)
+            || ceiling.is_some_and(|c| g.z >= c - m)
+            || walls.contains(&self.cell(&g))
+            || Self::on_wall_line(&g, floor, lines, m, self.config.cell_m / 2.0)
     }
 
-    /// Whether a gravity-frame point lies on a wall line: within `surface_margin_m` of it horizontally,
-    /// within half a cell of its extent, above the floor.
-    fn on_wall_line(&self, g: &Vector3<f64>) -> bool {
-        let (m, half) = (self.config.surface_margin_m, self.config.cell_m / 2.0);
-        self.state.floor_m.is_some_and(|f| g.z > f)
-            && self.state.wall_lines.iter().any(|l| l.holds([g.x, g.y], m, half))
+    /// Whether a gravity-frame point lies on one of its storey's wall lines: within `margin_m` of it
+    /// horizontally, within `half_m` (half a cell) of its extent, above the floor.
+    fn on_wall_line(
+        g: &Vector3<f64>,
+        floor: Option<f64>,
+        lines: &[wall_lines::WallLine],
+        margin_m: f64,
+        half_m: f64,
+    ) -> bool {
+        floor.is_some_and(|f| g.z > f) && lines.iter().any(|l| l.holds([g.x, g.y], margin_m, half_m))
     }
 
-    /// Number of wall lines.
+    /// Number of wall lines (of every storey).
     pub fn wall_lines(&self) -> usize {
-        self.state.wall_lines.len()
+        self.state.wall_lines.len() + self.state.upper.iter().map(|u| u.wall_lines.len()).sum::<usize>()
     }
 
     /// The traversability of every cell seen: `Some(true)` free floor, `Some(false)` an obstacle, per
@@ -458,7 +671,14 @@ impl Structure {
     /// floor was seen and nothing stands there; cells never seen are absent. `None` before a floor was
     /// seen.
     pub fn traversability(&self, step_m: f64, robot_height_m: f64) -> Option<Traversability> {
-        let (floor, base) = (self.state.floor_m?, self.state.base_height_m?);
+        self.traversability_on(0, step_m, robot_height_m)
+    }
+
+    /// [`Self::traversability`] of storey `k` (0 the lowest, see [`Self::storeys`]): its floor's cells,
+    /// obstacles from `step_m` to `robot_height_m` above that floor. `None` for a storey not seen.
+    pub fn traversability_on(&self, k: usize, step_m: f64, robot_height_m: f64) -> Option<Traversability> {
+        let floor = self.storeys().get(k)?.floor_m;
+        let base = self.state.base_height_m?;
         let c = &self.config;
         let to_bin = |h: f64| ((h - base) / c.bin_m).floor() as i64;
         let (f0, f1) = (to_bin(floor - c.surface_margin_m), to_bin(floor + c.surface_margin_m));
@@ -487,8 +707,14 @@ impl Structure {
     /// tall furniture in it (a wardrobe, a fridge) stands at a room's edge. Cells never seen are absent.
     /// `None` before a floor was seen.
     pub fn room_floor(&self, wall_from_m: f64, wall_to_m: f64) -> Option<Traversability> {
-        let (floor, base) = (self.state.floor_m?, self.state.base_height_m?);
-        let mut plan = self.traversability(ROOM_FLOOR_STEP_M, wall_from_m)?;
+        self.room_floor_on(0, wall_from_m, wall_to_m)
+    }
+
+    /// [`Self::room_floor`] of storey `k`. `None` for a storey not seen.
+    pub fn room_floor_on(&self, k: usize, wall_from_m: f64, wall_to_m: f64) -> Option<Traversability> {
+        let floor = self.storeys().get(k)?.floor_m;
+        let base = self.state.base_height_m?;
+        let mut plan = self.traversability_on(k, ROOM_FLOOR_STEP_M, wall_from_m)?;
         let to_bin = |h: f64| ((h - base) / self.config.bin_m).floor() as i64;
         let (lo, hi) = (to_bin(floor + wall_from_m), to_bin(floor + wall_to_m));
         for (key, col) in &self.columns {
@@ -560,165 +786,4 @@ impl Structure {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use zing3d_geometry::nalgebra::{Translation3, UnitQuaternion};
-    use zing3d_geometry::{PinholeIntrinsics, Pose};
-
-    /// A z-up box room 6 x 6 x 2.6 m seen by a camera at 1.4 m, by ray casting (planar depth).
-    fn room_frame(yaw: f64, pitch: f64) -> Frame {
-        let (w, h) = (160u32, 120u32);
-        let k = PinholeIntrinsics::new(w, h, 100.0, 100.0, 79.5, 59.5).unwrap();
-        // Camera looking along +x (yaw about z), pitched down; OpenCV axes: x right, y down, z forward.
-        let base = Rotation3::from_matrix_unchecked(zing3d_geometry::nalgebra::Matrix3::new(
-            0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
-        ));
-        let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw)
-            * base
-            * Rotation3::from_axis_angle(&Vector3::x_axis(), -pitch);
-        let pose =
-            Pose::from_parts(Translation3::new(0.0, 0.0, 1.4), UnitQuaternion::from_rotation_matrix(&rot));
-        let mut d = vec![0f32; (w * h) as usize];
-        for v in 0..h {
-            for u in 0..w {
-                let ray_c = k.unproject(f64::from(u), f64::from(v), 1.0).coords;
-                let ray = pose.rotation * ray_c;
-                let o = pose.translation.vector;
-                let mut t = f64::INFINITY;
-                for (axis, lo, hi) in [(0usize, -3.0, 3.0), (1, -3.0, 3.0), (2, 0.0, 2.6)] {
-                    for plane in [lo, hi] {
-                        if ray[axis].abs() > 1e-9 {
-                            let s = (plane - o[axis]) / ray[axis];
-                            if s > 0.0 {
-                                t = t.min(s);
-                            }
-                        }
-                    }
-                }
-                // A 0.8 m table top (1 x 1 m) in front of the camera.
-                if ray.z < 0.0 {
-                    let s = (0.8 - o.z) / ray.z;
-                    let p = o + ray * s;
-                    if (1.0..2.0).contains(&p.x) && (-0.5..0.5).contains(&p.y) {
-                        t = t.min(s);
-                    }
-                }
-                d[(v * w + u) as usize] = t as f32;
-            }
-        }
-        crate::test_frame::test_frame(0, d, k, pose)
-    }
-
-    #[test]
-    fn learns_floor_ceiling_and_walls_of_a_room_but_not_a_table() {
-        let frames: Vec<Frame> = (0..8)
-            .flat_map(|i| {
-                let yaw = f64::from(i) * std::f64::consts::FRAC_PI_4;
-                [room_frame(yaw, 0.5), room_frame(yaw, -0.4)]
-            })
-            .collect();
-        let mut s = Structure::new(
-            StructureConfig { sample_stride: 1, ..Default::default() },
-            WorldUp::z_up(),
-            StructureState::default(),
-        );
-        s.observe(&frames);
-        let floor = s.floor_m().expect("floor");
-        let ceiling = s.ceiling_m().expect("ceiling");
-        assert!(floor.abs() < 0.04, "floor {floor}");
-        assert!((ceiling - 2.6).abs() < 0.04, "ceiling {ceiling}");
-        assert!(s.wall_cells() > 100, "{} wall cells", s.wall_cells());
-        assert!(s.is_structural(&Point3::new(1.0, 1.0, 0.01)));
-        // A wall point (away from the part of the wall that the table hides from the camera).
-        assert!(s.is_structural(&Point3::new(2.97, 2.0, 1.2)));
-        assert!(s.is_structural(&Point3::new(-2.97, -1.0, 0.5)));
-        // The table top and a point in mid-air are not structure.
-        assert!(!s.is_structural(&Point3::new(1.5, 0.0, 0.8)));
-        assert!(!s.is_structural(&Point3::new(0.5, 0.5, 1.2)));
-        // An object lying mostly on the floor (a rug) keeps its points.
-        let rug: Vec<Point3<f32>> = (0..50).map(|i| Point3::new(0.5 + i as f32 * 0.01, 0.0, 0.01)).collect();
-        assert_eq!(s.keep_indices(&rug).0.len(), 50);
-        let mut chair = rug.clone();
-        chair.extend((0..100).map(|i| Point3::new(0.5, 0.0, 0.1 + i as f32 * 0.008)));
-        assert_eq!(s.keep_indices(&chair).0.len(), 100);
-        // A mug on a table top: the top's points around it are the support; a chair's seat is not.
-        let mut mug: Vec<Point3<f32>> = Vec::new();
-        for i in 0..20 {
-            for j in 0..20 {
-                mug.push(Point3::new(1.2 + i as f32 * 0.02, -0.2 + j as f32 * 0.02, 0.8));
-            }
-        }
-        let top = mug.len();
-        for k in 0..8 {
-            for a in 0..24 {
-                let t = a as f32 / 24.0 * std::f32::consts::TAU;
-                mug.push(Point3::new(1.4 + 0.04 * t.cos(), 0.0 + 0.04 * t.sin(), 0.82 + k as f32 * 0.012));
-            }
-        }
-        let drop = s.support_surface_indices(&mug);
-        assert!(drop.len() >= top * 9 / 10 && drop.iter().all(|&i| i < top + 24), "{} of {top}", drop.len());
-        let mut chair: Vec<Point3<f32>> = Vec::new();
-        for i in 0..25 {
-            for j in 0..25 {
-                chair.push(Point3::new(i as f32 * 0.02, j as f32 * 0.02, 0.45));
-                chair.push(Point3::new(i as f32 * 0.02, 0.5, 0.47 + j as f32 * 0.02));
-            }
-        }
-        assert!(s.support_surface_indices(&chair).is_empty());
-        // The state round-trips.
-        let again = Structure::new(s.config, WorldUp::z_up(), s.state());
-        assert_eq!(again.state(), s.state());
-        assert!(again.is_structural(&Point3::new(1.0, 1.0, 0.01)));
-    }
-
-    #[test]
-    fn the_four_walls_are_straight_lines_that_mark_the_wall_without_its_cells() {
-        let frames: Vec<Frame> =
-            (0..8).map(|i| room_frame(f64::from(i) * std::f64::consts::FRAC_PI_4, 0.0)).collect();
-        let mut s = Structure::new(
-            StructureConfig { sample_stride: 2, ..Default::default() },
-            WorldUp::z_up(),
-            StructureState::default(),
-        );
-        s.observe(&frames);
-        assert_eq!(s.wall_lines(), 4, "{:?}", s.state.wall_lines);
-        for l in &s.state.wall_lines {
-            // The room's walls lie at +-3 m along x or y.
-            let axis = if l.normal[0].abs() > l.normal[1].abs() { l.normal[0] } else { l.normal[1] };
-            assert!(((l.offset / axis).abs() - 3.0).abs() < 0.02, "{l:?}");
-        }
-        // Without the wall cells (a wall the column test missed), the lines still mark the wall
-        // 2 cm off it, not a point 10 cm in front of it, and nothing below the floor.
-        let mut state = s.state();
-        state.walls.clear();
-        let lines_only = Structure::new(s.config, WorldUp::z_up(), state.clone());
-        assert!(lines_only.is_structural(&Point3::new(2.98, 1.0, 1.0)));
-        assert!(lines_only.is_structural(&Point3::new(-1.5, -2.98, 0.4)));
-        assert!(!lines_only.is_structural(&Point3::new(2.9, 1.0, 1.0)));
-        assert!(!lines_only.is_structural(&Point3::new(0.0, 0.0, 1.0)));
-        // Switched off, there are none.
-        let mut off = Structure::new(
-            StructureConfig { wall_lines: false, sample_stride: 2, ..Default::default() },
-            WorldUp::z_up(),
-            StructureState::default(),
-        );
-        off.observe(&frames);
-        assert_eq!(off.wall_lines(), 0);
-    }
-
-    #[test]
-    fn structure_settings_out_of_range_are_refused_by_their_path() {
-        crate::config::assert_refuses(
-            StructureConfig::validate,
-            &[
-                ("structure.wall_fill", &|c| c.wall_fill = 1.5),
-                ("structure.wall_fill", &|c| c.wall_fill = f64::NAN),
-                ("structure.cell_m", &|c| c.cell_m = 0.0),
-                ("structure.sample_stride", &|c| c.sample_stride = 0),
-                ("structure.max_depth_m", &|c| c.max_depth_m = f32::NAN),
-                ("structure.surface_margin_m", &|c| c.surface_margin_m = -0.01),
-                ("structure.keep_object_share", &|c| c.keep_object_share = -0.5),
-            ],
-        );
-    }
-}
+mod tests;
