@@ -39,6 +39,7 @@
 
 pub mod constraint;
 mod error;
+pub mod floors;
 pub mod map;
 mod nav;
 pub mod parse;
@@ -53,6 +54,7 @@ use zing3d_graph::{ObjectId, SceneGraph};
 
 pub use constraint::ConstraintCheck;
 pub use error::{QueryError, Result};
+pub use floors::{FloorMaps, StairOnPath};
 pub use map::{Cell, OccupancyMap};
 pub use vlm::{answer_with_vlm, answer_with_vlm_cached, graph_text};
 
@@ -204,8 +206,14 @@ pub struct QueryResult {
     pub path_length_m: Option<f64>,
     /// The path, world frame, a point per cell (with a pose and a map).
     pub path: Vec<[f64; 3]>,
-    /// Rooms the path passes through, in order.
+    /// Rooms the path passes through, in order (of every storey it crosses).
     pub rooms_on_path: Vec<String>,
+    /// The storeys the path crosses, in order, when it changes storey over stairs (empty otherwise).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub floors_on_path: Vec<u32>,
+    /// The flights of stairs the path takes, in order (empty when it stays on one storey).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stairs_on_path: Vec<StairOnPath>,
     /// Objects kept besides the goal (at most `max_kept`).
     pub kept: Vec<Kept>,
     /// Relations among the goal and the kept objects.
@@ -253,6 +261,10 @@ impl QueryResult {
                 if !self.rooms_on_path.is_empty() {
                     s += &format!(" through {}", self.rooms_on_path.join(" -> "));
                 }
+                if !self.floors_on_path.is_empty() {
+                    let f: Vec<String> = self.floors_on_path.iter().map(|k| format!("floor {k}")).collect();
+                    s += &format!(" over the stairs: {}", f.join(" -> "));
+                }
                 s += "\n";
             }
             None => s += "target: none (see the warnings)\n",
@@ -286,14 +298,17 @@ impl QueryResult {
 }
 
 /// Answers a query with the offline ranker: goal, target, path, pruned set.
-pub fn answer(
+///
+/// `maps`: no map (`None`), one (`Some(&map)`), or one per storey (`&maps[..]`, see [`FloorMaps`]):
+/// the path then crosses storeys over the graph's stairs ([`floors`]).
+pub fn answer<'m>(
     graph: &SceneGraph,
-    map: Option<&OccupancyMap>,
+    maps: impl Into<FloorMaps<'m>>,
     query: &str,
     pose: Option<&Point3<f64>>,
     options: &QueryOptions,
 ) -> Result<QueryResult> {
-    answer_inner(graph, map, query, pose, options, None)
+    answer_inner(graph, &maps.into(), query, pose, options, None)
 }
 
 /// A goal and relevant objects chosen elsewhere (by a VLM), with the chooser's name.
@@ -305,7 +320,7 @@ pub(crate) struct Chosen {
 
 pub(crate) fn answer_inner(
     graph: &SceneGraph,
-    map: Option<&OccupancyMap>,
+    maps: &FloorMaps<'_>,
     query: &str,
     pose: Option<&Point3<f64>>,
     options: &QueryOptions,
@@ -324,9 +339,9 @@ pub(crate) fn answer_inner(
     let parsed = parse::parse(query, &room_types(graph));
     let scene = constraint::Scene::new(graph, &parsed);
     let mut warnings = Vec::new();
-    let nav = nav::Nav::new(map, pose, options, &mut warnings);
+    let planner = floors::Planner::new(graph, maps.clone(), pose, options, &mut warnings);
     if let (Some(room), None) = (&parsed.room_goal, &forced) {
-        return room_goal::answer_room(&scene, &nav, &parsed, room, query, options, warnings);
+        return room_goal::answer_room(&scene, &planner, &parsed, room, query, options, warnings);
     }
     let ranked = rank::rank_in(&scene, &parsed);
     let best = ranked.first().ok_or_else(|| QueryError::NoGoal(query.to_string()))?;
@@ -350,7 +365,7 @@ pub(crate) fn answer_inner(
         f
     } else {
         let (chosen, warning) =
-            choose(graph, &ranked, best, &parsed, |id| nav.path_distance(graph, id, options));
+            choose(graph, &ranked, best, &parsed, |id| planner.path_distance(graph, id, options));
         warnings.extend(warning);
         chosen
     };
@@ -372,6 +387,9 @@ pub(crate) fn answer_inner(
         return Err(QueryError::NoGoal(what));
     }
     let goal_node = graph.object(chosen.id).ok_or_else(|| QueryError::NoGoal(query.to_string()))?;
+    // The goal's storey: planned from the pose there, over the stairs from another storey.
+    let (nav, notes) = planner.storey(floors::object_storey(graph, chosen.id));
+    warnings.extend(notes.iter().cloned());
     let c = goal_node.centroid();
     let goal = Goal {
         kind: GoalKind::Object,
@@ -503,8 +521,10 @@ pub(crate) fn answer_inner(
             candidates.push((1.0 + (options.neighbour_m - d), id, format!("{d:.2} m from the goal")));
         }
     }
-    let kept = keep(graph, &nav, candidates, options);
+    let kept = keep(graph, &planner, candidates, options);
     let relations = relations_among(graph, chosen.id.0, &kept);
+    let (floors_on_path, stairs_on_path) =
+        if path.is_empty() { Default::default() } else { nav.floors_on_path() };
     Ok(QueryResult {
         query: query.to_string(),
         ranker: forced.as_ref().map_or_else(|| "offline".to_string(), |f| f.ranker.clone()),
@@ -513,6 +533,8 @@ pub(crate) fn answer_inner(
         path_length_m,
         path,
         rooms_on_path,
+        floors_on_path,
+        stairs_on_path,
         kept,
         relations,
         constraints: chosen.checks.clone(),
@@ -603,10 +625,10 @@ fn choose<'a>(
 }
 
 /// The kept set from scored candidates: best first, each once, at most `max_kept`, within the path
-/// budget of the pose (with a pose and a map).
+/// budget of the pose (with a pose and a map; over the stairs for an object on another storey).
 pub(crate) fn keep(
     graph: &SceneGraph,
-    nav: &nav::Nav,
+    planner: &floors::Planner<'_>,
     mut candidates: Vec<(f64, ObjectId, String)>,
     options: &QueryOptions,
 ) -> Vec<Kept> {
@@ -616,6 +638,7 @@ pub(crate) fn keep(
         if kept.len() >= options.max_kept || kept.iter().any(|k| k.id == id.0) {
             continue;
         }
+        let nav = planner.object_nav(id);
         let d = nav.path_distance(graph, id, options);
         if nav.reached.is_some() && !d.is_some_and(|d| d <= options.path_budget_m) {
             continue;

@@ -18,8 +18,11 @@ pub(crate) struct Nav {
     pub(crate) plane: Option<Plane>,
     /// Path distances (and predecessors) from the start cell, with a pose and a map.
     pub(crate) reached: Option<HashMap<CellIndex, (CellIndex, f64)>>,
-    /// How far the start cell is from the pose, metres.
+    /// How far the start cell is from the pose, metres (along the way over the stairs on another
+    /// storey than the pose's).
     pub(crate) start_offset_m: f64,
+    /// On another storey than the pose's: the way there (the start is where it arrives).
+    pub(crate) route: Option<crate::floors::Route>,
 }
 
 impl Nav {
@@ -61,10 +64,11 @@ impl Nav {
             (Some(m), Some(s)) => Some(m.distances_through(s, options.allow_unknown)),
             _ => None,
         };
-        Self { free, plane, reached, start_offset_m }
+        Self { free, plane, reached, start_offset_m, route: None }
     }
 
-    /// Path distance from the pose to an object: to the nearest reached cell within reach of its box.
+    /// Path distance from the pose to an object: to the nearest reached cell within reach of its box
+    /// (over the stairs on another storey than the pose's).
     pub(crate) fn path_distance(
         &self,
         graph: &SceneGraph,
@@ -84,13 +88,22 @@ impl Nav {
                 best = Some(best.map_or(d, |b: f64| b.min(d)));
             }
         }
-        best
+        let before = if self.route.is_some() { self.start_offset_m } else { 0.0 };
+        best.map(|d| d + before)
     }
 
-    /// The path from the start to a reached cell, world frame, a point per cell.
+    /// The path from the start to a reached cell, world frame, a point per cell (after the way over
+    /// the stairs on another storey than the pose's).
     pub(crate) fn path_to(&self, cell: CellIndex) -> Vec<[f64; 3]> {
         let (Some(m), Some(r)) = (&self.free, &self.reached) else { return Vec::new() };
-        OccupancyMap::path_to(r, cell).iter().map(|c| m.centre_of(*c)).map(|p| [p.x, p.y, p.z]).collect()
+        let mut path = self.route.as_ref().map(|r| r.points.clone()).unwrap_or_default();
+        path.extend(OccupancyMap::path_to(r, cell).iter().map(|c| m.centre_of(*c)).map(|p| [p.x, p.y, p.z]));
+        path
+    }
+
+    /// The storeys of the path when it changes storey, and the flights it takes.
+    pub(crate) fn floors_on_path(&self) -> (Vec<u32>, Vec<crate::floors::StairOnPath>) {
+        self.route.as_ref().map(|r| (r.floors.clone(), r.stairs.clone())).unwrap_or_default()
     }
 }
 

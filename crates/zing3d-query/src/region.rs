@@ -1,6 +1,11 @@
 //! Where rooms are on the floor: a room's region (its floor outline) when the graph has one, its
 //! extent's footprint otherwise, in the gravity frame of the graph (`x`, `y` of
 //! `WorldUp::gravity_from_world`). The one point-in-polygon test of the query layer is here.
+//!
+//! With a floor layer a point's room is one of its storey's rooms (storeys' regions overlap seen from
+//! above): a point's storey is the highest floor at most [`crate::floors::ON_FLOOR_M`] above it, an
+//! object's its room's or the one under its box ([`crate::floors`]); a room of no known storey is on
+//! every storey.
 
 use zing3d_geometry::nalgebra::{Point3, Rotation3};
 pub use zing3d_geometry::point_in_polygon;
@@ -89,6 +94,10 @@ pub struct RoomAreas {
     gravity_from_world: Rotation3<f64>,
     /// Each room with an area, in id order.
     pub rooms: Vec<(RoomId, Area)>,
+    /// The graph's storeys (none without a floor layer).
+    floors: Vec<zing3d_graph::FloorNode>,
+    /// Each room's storey, where known, as `rooms`.
+    storeys: Vec<Option<u32>>,
 }
 
 impl RoomAreas {
@@ -119,8 +128,9 @@ impl RoomAreas {
                 };
                 Some((id, area))
             })
-            .collect();
-        Self { gravity_from_world, rooms }
+            .collect::<Vec<_>>();
+        let storeys = rooms.iter().map(|(id, _)| crate::floors::room_storey(graph, *id)).collect();
+        Self { gravity_from_world, rooms, floors: graph.floors().to_vec(), storeys }
     }
 
     /// A world point in the gravity frame, seen from above.
@@ -134,6 +144,13 @@ impl RoomAreas {
         self.rooms.iter().find(|(r, _)| *r == id).map(|(_, a)| a)
     }
 
+    /// Whether two rooms may share a storey (one of them has none known, or they have the same).
+    pub(crate) fn same_storey(&self, a: RoomId, b: RoomId) -> bool {
+        let of = |id| self.rooms.iter().position(|(r, _)| *r == id).and_then(|k| self.storeys[k]);
+        let (x, y) = (of(a), of(b));
+        x.is_none() || y.is_none() || x == y
+    }
+
     /// Whether any room has a region.
     pub fn has_regions(&self) -> bool {
         self.rooms.iter().any(|(_, a)| a.is_region())
@@ -141,16 +158,25 @@ impl RoomAreas {
 
     /// The room holding a point: the room whose region holds it; with `extents`, also a room whose
     /// extent holds it (the one it lies deepest in: extents overlap).
+    /// With a floor layer, of the point's storey.
     pub fn room_at(&self, point_in_world: &Point3<f64>, extents: bool) -> Option<RoomId> {
+        let up = (self.gravity_from_world * point_in_world.coords).z;
+        let storey = crate::floors::storey_below(&self.floors, up, -crate::floors::ON_FLOOR_M);
+        self.room_on(point_in_world, extents, storey)
+    }
+
+    /// [`RoomAreas::room_at`] among the rooms of a storey (all without one).
+    fn room_on(&self, point_in_world: &Point3<f64>, extents: bool, storey: Option<u32>) -> Option<RoomId> {
         let q = self.xy(point_in_world);
-        if let Some((id, _)) = self.rooms.iter().find(|(_, a)| a.is_region() && a.contains(q)) {
+        let on = |k: usize| storey.is_none() || self.storeys[k].is_none() || self.storeys[k] == storey;
+        let rooms = || self.rooms.iter().enumerate().filter(|(k, _)| on(*k)).map(|(_, r)| r);
+        if let Some((id, _)) = rooms().find(|(_, a)| a.is_region() && a.contains(q)) {
             return Some(*id);
         }
         if !extents {
             return None;
         }
-        self.rooms
-            .iter()
+        rooms()
             .filter(|(_, a)| !a.is_region() && a.contains(q))
             .max_by(|a, b| a.1.depth(q).total_cmp(&b.1.depth(q)))
             .map(|(id, _)| *id)
@@ -159,7 +185,8 @@ impl RoomAreas {
     /// An object's room: the room whose region holds its centroid, else the room the graph places it in.
     pub fn object_room(&self, graph: &SceneGraph, id: ObjectId) -> Option<RoomId> {
         let o = graph.object(id)?;
-        self.room_at(&o.centroid(), false).or_else(|| o.room())
+        let storey = crate::floors::object_storey(graph, id);
+        self.room_on(&o.centroid(), false, storey).or_else(|| o.room())
     }
 }
 

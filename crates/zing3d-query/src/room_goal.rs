@@ -12,6 +12,7 @@ use zing3d_geometry::nalgebra::{Point3, Vector3};
 use zing3d_graph::{ObjectId, RoomId};
 
 use crate::constraint::Scene;
+use crate::floors::Planner;
 use crate::map::CellIndex;
 use crate::nav::Nav;
 use crate::parse::{ParsedQuery, RoomRef};
@@ -36,7 +37,7 @@ struct Candidate {
 /// The answer to a query whose goal is a room.
 pub(crate) fn answer_room(
     scene: &Scene<'_>,
-    nav: &Nav,
+    planner: &Planner<'_>,
     parsed: &ParsedQuery,
     room: &RoomRef,
     query: &str,
@@ -54,23 +55,30 @@ pub(crate) fn answer_room(
         let c: Vec<String> = parsed.constraints.iter().map(|c| c.phrase()).collect();
         warnings.push(format!("a room is the goal: {:?} is not applied to it", c.join(" and ")));
     }
-    // Each room with its best cell; the nearest by path with a pose, else the first with a cell.
-    let mut best: Option<(RoomId, Option<Candidate>)> = None;
+    // Each room with its best cell (on its storey, over the stairs from another); the nearest by
+    // path with a pose, else the first with a cell.
+    let mut best: Option<(RoomId, Option<Candidate>, &Nav, &[String])> = None;
+    // The path before the room's storey's start cell, metres (0 on the pose's storey).
+    let before = |nav: &Nav| if nav.route.is_some() { nav.start_offset_m } else { 0.0 };
     for &id in &rooms {
+        let (nav, notes) = planner.storey(crate::floors::room_storey(graph, id));
         let cell = scene.areas.area(id).and_then(|a| target_cell(scene, nav, id, a));
         let better = match (&best, &cell) {
             (None, _) => true,
-            (Some((_, None)), Some(_)) => true,
-            (Some((_, Some(b))), Some(c)) => c.path_m.unwrap_or(0.0) < b.path_m.unwrap_or(0.0),
+            (Some((_, None, _, _)), Some(_)) => true,
+            (Some((_, Some(b), bn, _)), Some(c)) => {
+                c.path_m.map_or(0.0, |d| d + before(nav)) < b.path_m.map_or(0.0, |d| d + before(bn))
+            }
             _ => false,
         };
         if better {
-            best = Some((id, cell));
+            best = Some((id, cell, nav, notes));
         }
     }
-    let Some((id, cell)) = best else {
+    let Some((id, cell, nav, notes)) = best else {
         return Err(QueryError::NoRoom { room: room.name(), known: Vec::new() });
     };
+    warnings.extend(notes.iter().cloned());
     let node = graph.room(id).ok_or_else(|| QueryError::NoRoom { room: room.name(), known: Vec::new() })?;
     let name = node.name();
     let area = scene.areas.area(id);
@@ -136,7 +144,9 @@ pub(crate) fn answer_room(
             (-d, oid, format!("in the {name}, {d:.2} m from the target"))
         })
         .collect();
-    let kept = keep(graph, nav, candidates, options);
+    let kept = keep(graph, planner, candidates, options);
+    let (floors_on_path, stairs_on_path) =
+        if path.is_empty() { Default::default() } else { nav.floors_on_path() };
     // Relations among the kept objects only (the goal is no object).
     let relations = match kept.first() {
         Some(k) => relations_among(graph, k.id, &kept),
@@ -150,6 +160,8 @@ pub(crate) fn answer_room(
         path_length_m,
         path,
         rooms_on_path,
+        floors_on_path,
+        stairs_on_path,
         kept,
         relations,
         constraints: Vec::new(),
@@ -185,7 +197,12 @@ fn target_cell(scene: &Scene<'_>, nav: &Nav, id: RoomId, area: &Area) -> Option<
             // An extent's depth is to the boundary of the part no other extent covers.
             let (mut depth_m, mut exclusive) = (area.depth(q), true);
             if !area.is_region() {
-                for (_, a) in scene.areas.rooms.iter().filter(|(o, a)| *o != id && !a.is_region()) {
+                for (_, a) in scene
+                    .areas
+                    .rooms
+                    .iter()
+                    .filter(|(o, a)| *o != id && !a.is_region() && scene.areas.same_storey(*o, id))
+                {
                     let d = a.depth(q);
                     exclusive &= d < 0.0;
                     depth_m = depth_m.min(-d);

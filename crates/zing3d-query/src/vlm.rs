@@ -13,7 +13,7 @@ use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::{ObjectId, SceneGraph};
 use zing3d_vlm::VlmBackend;
 
-use crate::{Chosen, OccupancyMap, QueryOptions, QueryResult, Result, VlmUsage, answer_inner, rank};
+use crate::{Chosen, FloorMaps, QueryOptions, QueryResult, Result, VlmUsage, answer_inner, rank};
 
 /// The graph as the prompt's text: one object per line `id | label | room | x, y, z | description`,
 /// then the relations among them as `subject predicate object`.
@@ -61,9 +61,9 @@ fn preselect(graph: &SceneGraph, query: &str, max: usize) -> Vec<ObjectId> {
 
 /// Answers a query with a VLM choosing the goal and its relevant objects; the offline ranker (with a
 /// warning saying why) when the call or its answer fails.
-pub fn answer_with_vlm(
+pub fn answer_with_vlm<'m>(
     graph: &SceneGraph,
-    map: Option<&OccupancyMap>,
+    map: impl Into<FloorMaps<'m>>,
     query: &str,
     pose: Option<&Point3<f64>>,
     options: &QueryOptions,
@@ -74,15 +74,16 @@ pub fn answer_with_vlm(
 
 /// [`answer_with_vlm`] with the VLM layer's on-disk answer cache: a valid answer to the same prompt
 /// from the same backend and model is reused (its tokens are reported as the original call's).
-pub fn answer_with_vlm_cached(
+pub fn answer_with_vlm_cached<'m>(
     graph: &SceneGraph,
-    map: Option<&OccupancyMap>,
+    map: impl Into<FloorMaps<'m>>,
     query: &str,
     pose: Option<&Point3<f64>>,
     options: &QueryOptions,
     backend: &dyn VlmBackend,
     cache: Option<&zing3d_vlm::AnswerCache>,
 ) -> Result<QueryResult> {
+    let map = &map.into();
     if crate::parse::parse(query, &crate::room_types(graph)).room_goal.is_some() {
         // A room is the goal: the prompt chooses objects, so the room is found without it.
         let mut r = answer_inner(graph, map, query, pose, options, None)?;
