@@ -476,3 +476,6 @@ impl<'a> Planner<'a> {
         Ok((route, nav))
     }
 }
+
+#[cfg(test)]
+mod tests;
