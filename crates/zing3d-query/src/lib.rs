@@ -16,6 +16,8 @@
 //!   constraints); the default with no VLM, and the fallback when a VLM call fails.
 //! - [`map`]: the 2D traversability map of the explored space ([`OccupancyMap`], ROS `map_server`
 //!   files) and path distances on it: an object behind a wall is not near.
+//! - [`floors`]: storeys: one map per storey ([`FloorMaps`]), the robot's and the goal's storey,
+//!   the path over the stairs between them (`floors_on_path`, `stairs_on_path`).
 //! - [`vlm`]: the goal chosen by a VLM from a compact text of the graph (candidates pre-selected by the
 //!   ranker to keep the prompt small), falling back to the ranker when the call or its answer fails.
 //! - [`answer`]: the whole query: goal (an object, or a room), navigation target (a free cell with
