@@ -53,17 +53,17 @@ pub fn run(args: &QueryArgs) -> Result<()> {
         .with_context(|| format!("cannot read {}", args.graph.display()))?;
     let graph = zing3d_graph::SceneGraph::from_json_str(&text)
         .with_context(|| format!("bad graph {}", args.graph.display()))?;
-    // --map, else the map the graph names (relative to it, and kept inside its folder), else
-    // map.yaml beside it.
-    let map = match &args.map {
-        Some(yaml_path) if yaml_path.is_file() => Some(zing3d_pipeline::read_map(yaml_path)?),
+    // --map, else the maps the graph's storeys name, else the map the graph names (relative to it,
+    // and kept inside its folder), else map.yaml beside it.
+    let maps = match &args.map {
+        Some(yaml_path) if yaml_path.is_file() => vec![zing3d_pipeline::read_map(yaml_path)?],
         Some(yaml_path) => bail!("no map at {}", yaml_path.display()),
-        None => zing3d_pipeline::read_map_beside(&args.graph, &graph)?,
+        None => zing3d_pipeline::read_maps_beside(&args.graph, &graph)?,
     };
     let pose = args.pose;
     let options =
         QueryOptions { max_kept: args.max, robot_radius_m: args.robot_radius, ..Default::default() };
-    let offline = || zing3d_query::answer(&graph, map.as_ref(), &args.query, pose.as_ref(), &options);
+    let offline = || zing3d_query::answer(&graph, &maps[..], &args.query, pose.as_ref(), &options);
     let result = match args.vlm.vlm.as_deref() {
         None | Some("offline") => offline()?,
         Some("sim") => {
@@ -83,7 +83,7 @@ pub fn run(args: &QueryArgs) -> Result<()> {
             };
             let sim = zing3d_synth::SimQueryVlm::open(&dataset, args.sim_noise, args.sim_seed)
                 .context("--vlm sim")?;
-            zing3d_query::answer_with_vlm(&graph, map.as_ref(), &args.query, pose.as_ref(), &options, &sim)?
+            zing3d_query::answer_with_vlm(&graph, &maps[..], &args.query, pose.as_ref(), &options, &sim)?
         }
         Some(_) => {
             let config = args.vlm.resolve()?;
@@ -92,7 +92,7 @@ pub fn run(args: &QueryArgs) -> Result<()> {
                     let cache = config.cache_dir.as_ref().and_then(|d| zing3d_vlm::AnswerCache::open(d).ok());
                     zing3d_query::answer_with_vlm_cached(
                         &graph,
-                        map.as_ref(),
+                        &maps[..],
                         &args.query,
                         pose.as_ref(),
                         &options,

@@ -37,7 +37,10 @@ use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmB
 
 pub use error::{PipelineError, Result};
 use map::write_map;
-pub use map::{MAP_ROBOT_HEIGHT_M, MAP_STEP_M, MAP_YAML, map_of, map_path_beside, read_map, read_map_beside};
+pub use map::{
+    MAP_ROBOT_HEIGHT_M, MAP_STEP_M, MAP_YAML, map_of, map_path_beside, maps_of, read_map, read_map_beside,
+    read_maps_beside,
+};
 pub use report::{
     CHECKPOINT_FORMAT, CHECKPOINT_VERSION, ChunkRecord, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunReport,
 };
@@ -709,9 +712,6 @@ fn write_outputs(
         Ok(path) => (Some(path), None),
         Err(why) => (None, Some(why)),
     };
-    if map.is_some() {
-        mapper.graph_mut().building_mut().map = Some(MAP_YAML.into());
-    }
     let graph = options.out_dir.join("graph.json");
     let graph_text = mapper.graph().to_json_string(&SaveOptions { include_clouds: true, pretty: true })?;
     write_atomic(&graph, graph_text.as_bytes())?;

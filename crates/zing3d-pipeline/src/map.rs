@@ -1,5 +1,7 @@
 //! The traversability map beside a graph: where it is (`map.yaml` or the one the building names),
 //! reading it with its files confined to their folders, and writing it from the engine's structure.
+//! A building of several storeys has a map per storey (`map_<floor>.yaml`, named by its floor node)
+//! besides `map.yaml` (the lowest storey's, for readers of one map).
 
 use std::path::{Path, PathBuf};
 
@@ -83,6 +85,27 @@ fn read_map_files(yaml_path: &Path, confined: bool) -> Result<zing3d_query::Occu
     zing3d_query::OccupancyMap::read(&yaml, pgm).map_err(|e| map_error(e.to_string()))
 }
 
+/// The maps of every storey of a graph file: the map each floor names (relative to the graph file,
+/// kept inside its folder), in floor order; with no floor naming one, the one map of
+/// [`read_map_beside`] (or none).
+///
+/// # Errors
+/// As [`read_map_beside`], for any storey's map.
+pub fn read_maps_beside(graph_path: &Path, graph: &SceneGraph) -> Result<Vec<zing3d_query::OccupancyMap>> {
+    let named: Vec<&str> = graph.floors().iter().filter_map(|f| f.map.as_deref()).collect();
+    if named.len() < 2 {
+        return Ok(read_map_beside(graph_path, graph)?.into_iter().collect());
+    }
+    let folder = folder_of(graph_path);
+    named
+        .into_iter()
+        .map(|name| {
+            let yaml_path = resolve_inside(&graph_path.with_file_name(name), &folder, "the graph file's")?;
+            read_map_files(&yaml_path, true)
+        })
+        .collect()
+}
+
 /// A step the robot drives over (a threshold, a rug's edge), metres above the floor.
 pub const MAP_STEP_M: f64 = 0.1;
 /// What is at most this high above the floor blocks the robot, metres: a mobile base with a sensor
@@ -93,7 +116,26 @@ pub const MAP_ROBOT_HEIGHT_M: f64 = 1.2;
 /// [`MAP_STEP_M`], obstacles up to [`MAP_ROBOT_HEIGHT_M`]); `Err(why)` when there is none (no floor was
 /// seen, or the floor seen gives no map).
 pub fn map_of(mapper: &Mapper) -> std::result::Result<zing3d_query::OccupancyMap, String> {
-    let Some(t) = mapper.structure().traversability(MAP_STEP_M, MAP_ROBOT_HEIGHT_M) else {
+    map_on(mapper, 0)
+}
+
+/// The traversability map of every storey the engine's structure model knows, lowest first (one
+/// for a building of one storey); `Err(why)` as [`map_of`] when the lowest has none. A storey above
+/// it without a map ends the list.
+pub fn maps_of(mapper: &Mapper) -> std::result::Result<Vec<zing3d_query::OccupancyMap>, String> {
+    let mut maps = vec![map_of(mapper)?];
+    for k in 1..mapper.structure().storeys().len() {
+        match map_on(mapper, k) {
+            Ok(map) => maps.push(map),
+            Err(_) => break,
+        }
+    }
+    Ok(maps)
+}
+
+/// The map of storey `k`.
+fn map_on(mapper: &Mapper, k: usize) -> std::result::Result<zing3d_query::OccupancyMap, String> {
+    let Some(t) = mapper.structure().traversability_on(k, MAP_STEP_M, MAP_ROBOT_HEIGHT_M) else {
         return Err(
             "no floor was seen (the structure model found no horizontal surface of 3 m^2 below every camera): \
              `zing3d query` chooses goals without navigation targets or paths"
@@ -104,18 +146,38 @@ pub fn map_of(mapper: &Mapper) -> std::result::Result<zing3d_query::OccupancyMap
         .map_err(|e| format!("the floor seen gives no map: {e}"))
 }
 
-/// Writes `map.pgm` + `map.yaml` (ROS `map_server`) from the engine's structure model; `Ok(Err(why))`
-/// when there is none to write (no floor was seen).
-pub(crate) fn write_map(mapper: &Mapper, out_dir: &Path) -> Result<std::result::Result<PathBuf, String>> {
-    let map = match map_of(mapper) {
-        Ok(map) => map,
+/// Writes `map.pgm` + `map.yaml` (ROS `map_server`) from the engine's structure model, and with
+/// several storeys `map_<floor>.pgm` + `map_<floor>.yaml` for each; names each storey's map on its
+/// floor node and the lowest's on the building. `Ok(Err(why))` when there is none to write (no floor
+/// was seen).
+pub(crate) fn write_map(mapper: &mut Mapper, out_dir: &Path) -> Result<std::result::Result<PathBuf, String>> {
+    let maps = match maps_of(mapper) {
+        Ok(maps) => maps,
         Err(why) => return Ok(Err(why)),
     };
-    let mut pgm = Vec::new();
-    map.write_pgm(&mut pgm)
-        .map_err(|e| PipelineError::Checkpoint { path: out_dir.join("map.pgm"), message: e.to_string() })?;
-    write_atomic(&out_dir.join("map.pgm"), &pgm)?;
-    let yaml_path = out_dir.join(MAP_YAML);
-    write_atomic(&yaml_path, map.yaml("map.pgm").as_bytes())?;
-    Ok(Ok(yaml_path))
+    let write = |map: &zing3d_query::OccupancyMap, stem: &str| -> Result<String> {
+        let (pgm_name, yaml_name) = (format!("{stem}.pgm"), format!("{stem}.yaml"));
+        let mut pgm = Vec::new();
+        map.write_pgm(&mut pgm).map_err(|e| PipelineError::Checkpoint {
+            path: out_dir.join(&pgm_name),
+            message: e.to_string(),
+        })?;
+        write_atomic(&out_dir.join(&pgm_name), &pgm)?;
+        write_atomic(&out_dir.join(&yaml_name), map.yaml(&pgm_name).as_bytes())?;
+        Ok(yaml_name)
+    };
+    let lowest = write(&maps[0], "map")?;
+    let mut names = vec![lowest.clone()];
+    if maps.len() > 1 {
+        names = maps.iter().enumerate().map(|(k, m)| write(m, &format!("map_{k}"))).collect::<Result<_>>()?;
+    }
+    let graph = mapper.graph_mut();
+    graph.building_mut().map = Some(lowest);
+    let mut floors = graph.floors().to_vec();
+    for (f, name) in floors.iter_mut().zip(names) {
+        f.map = Some(name);
+    }
+    let stairs = graph.stairs().to_vec();
+    graph.set_floor_layer(floors, stairs)?;
+    Ok(Ok(out_dir.join(MAP_YAML)))
 }

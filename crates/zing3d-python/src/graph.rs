@@ -13,29 +13,30 @@ use zing3d_query::{OccupancyMap, QueryOptions};
 use crate::errors::{Kind, OrRaise, error};
 use crate::vlm::VlmChoice;
 
-/// A scene graph, with the traversability map beside it when one is known.
+/// A scene graph, with the traversability maps beside it (one per storey) when they are known.
 #[pyclass(name = "Graph", module = "zing3d._native", frozen)]
 #[derive(Debug)]
 pub struct NativeGraph {
     pub(crate) graph: SceneGraph,
-    pub(crate) map: Option<OccupancyMap>,
+    pub(crate) maps: Vec<OccupancyMap>,
     /// Why there is no map, when there is none.
     pub(crate) no_map: Option<String>,
 }
 
 impl NativeGraph {
-    /// A graph read from `graph.json` at `path`, with the map it names (or `map.yaml` beside it).
+    /// A graph read from `graph.json` at `path`, with the maps its storeys name (or the one map it
+    /// names, or `map.yaml` beside it).
     pub(crate) fn read(path: &std::path::Path) -> PyResult<Self> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| error(Kind::Graph, format!("cannot read {}: {e}", path.display())))?;
         let graph = SceneGraph::from_json_str(&text)
             .map_err(|e| error(Kind::Graph, format!("{} is not a zing3d graph: {e}", path.display())))?;
-        let (map, no_map) = match zing3d_pipeline::read_map_beside(path, &graph) {
-            Ok(Some(map)) => (Some(map), None),
-            Ok(None) => (None, Some(format!("no map beside {}", path.display()))),
-            Err(e) => (None, Some(crate::errors::chain(&e))),
+        let (maps, no_map) = match zing3d_pipeline::read_maps_beside(path, &graph) {
+            Ok(maps) if !maps.is_empty() => (maps, None),
+            Ok(_) => (Vec::new(), Some(format!("no map beside {}", path.display()))),
+            Err(e) => (Vec::new(), Some(crate::errors::chain(&e))),
         };
-        Ok(Self { graph, map, no_map })
+        Ok(Self { graph, maps, no_map })
     }
 
     fn object(&self, id: u64) -> PyResult<&zing3d_graph::ObjectNode> {
@@ -82,7 +83,7 @@ impl NativeGraph {
     #[staticmethod]
     fn from_json(text: &str) -> PyResult<Self> {
         let graph = SceneGraph::from_json_str(text).or_raise(Kind::Graph)?;
-        Ok(Self { graph, map: None, no_map: Some("the graph was read from text".into()) })
+        Ok(Self { graph, maps: Vec::new(), no_map: Some("the graph was read from text".into()) })
     }
 
     /// The graph's versioned JSON; without clouds unless `clouds`.
@@ -175,7 +176,7 @@ impl NativeGraph {
     /// Whether a traversability map is known (queries then give targets and paths).
     #[getter]
     fn has_map(&self) -> bool {
-        self.map.is_some()
+        !self.maps.is_empty()
     }
 
     /// Why there is no map, when there is none.
@@ -219,9 +220,9 @@ impl NativeGraph {
             }
             options.robot_radius_m = r;
         }
-        let map = self.map.as_ref();
+        let maps = &self.maps[..];
         let choice = VlmChoice::for_query(vlm.as_deref(), sim_dataset, sim_noise, sim_seed)?;
-        let result = py.detach(|| choice.answer(&self.graph, map, text, pose.as_ref(), &options))?;
+        let result = py.detach(|| choice.answer(&self.graph, maps, text, pose.as_ref(), &options))?;
         serde_json::to_string(&result).or_raise(Kind::Query)
     }
 

@@ -350,18 +350,18 @@ impl NativeMapper {
             let s = self.shared.lock();
             match &s.mapper {
                 Some(m) => {
-                    let (map, no_map) = match zing3d_pipeline::map_of(m) {
-                        Ok(map) => (Some(map), None),
-                        Err(why) => (None, Some(why)),
+                    let (maps, no_map) = match zing3d_pipeline::maps_of(m) {
+                        Ok(maps) => (maps, None),
+                        Err(why) => (Vec::new(), Some(why)),
                     };
-                    Ok(NativeGraph { graph: m.graph().clone(), map, no_map })
+                    Ok(NativeGraph { graph: m.graph().clone(), maps, no_map })
                 }
                 None => {
                     let config = MappingConfig::default().graph_config(self.world_up.unwrap_or_default());
                     zing3d_graph::SceneGraph::new(config)
                         .map(|graph| NativeGraph {
                             graph,
-                            map: None,
+                            maps: Vec::new(),
                             no_map: Some("no chunk is applied yet".into()),
                         })
                         .or_raise(Kind::Engine)

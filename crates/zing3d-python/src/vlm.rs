@@ -140,20 +140,20 @@ impl VlmChoice {
     pub fn answer(
         &self,
         graph: &SceneGraph,
-        map: Option<&OccupancyMap>,
+        maps: &[OccupancyMap],
         text: &str,
         pose: Option<&Point3<f64>>,
         options: &QueryOptions,
     ) -> PyResult<QueryResult> {
-        let offline = || zing3d_query::answer(graph, map, text, pose, options).or_raise(Kind::Query);
+        let offline = || zing3d_query::answer(graph, maps, text, pose, options).or_raise(Kind::Query);
         match self {
             Self::Offline => offline(),
             Self::Sim(sim) => {
-                zing3d_query::answer_with_vlm(graph, map, text, pose, options, sim).or_raise(Kind::Query)
+                zing3d_query::answer_with_vlm(graph, maps, text, pose, options, sim).or_raise(Kind::Query)
             }
             Self::Backend(Ok((backend, cache))) => zing3d_query::answer_with_vlm_cached(
                 graph,
-                map,
+                maps,
                 text,
                 pose,
                 options,

@@ -654,18 +654,17 @@ pub struct QueryRequest {
     pub vlm: Option<bool>,
 }
 
+/// The session's map of its lowest storey, if a floor was seen.
 fn session_map(service: &Service, session: &Session) -> Option<OccupancyMap> {
+    session_maps(service, session).into_iter().next()
+}
+
+/// The session's maps, one per storey, lowest first (none before a floor was seen).
+fn session_maps(service: &Service, session: &Session) -> Vec<OccupancyMap> {
     if session.state() == SessionState::ReadOnly {
-        return service.read_only_map.clone();
+        return service.read_only_maps.clone();
     }
-    session
-        .with_mapper(|m| {
-            let t = m
-                .structure()
-                .traversability(zing3d_pipeline::MAP_STEP_M, zing3d_pipeline::MAP_ROBOT_HEIGHT_M)?;
-            OccupancyMap::from_traversability(&t, m.graph().config().world_up).ok()
-        })
-        .flatten()
+    session.with_mapper(|m| zing3d_pipeline::maps_of(m).ok()).flatten().unwrap_or_default()
 }
 
 async fn query(
@@ -716,15 +715,15 @@ async fn query(
     let svc = Arc::clone(&service);
     let asks_vlm = backend.is_some();
     let run = move || -> ApiResult<zing3d_query::QueryResult> {
-        let map = session_map(&svc, &session);
+        let maps = session_maps(&svc, &session);
         let graph = session.published().graph.clone();
         let pose = q.pose.map(|p| Point3::new(p[0], p[1], p[2]));
         let options = QueryOptions { max_kept: max, robot_radius_m: radius, ..defaults };
         let r = match &backend {
-            None => zing3d_query::answer(&graph, map.as_ref(), &q.query, pose.as_ref(), &options),
+            None => zing3d_query::answer(&graph, &maps[..], &q.query, pose.as_ref(), &options),
             Some(b) => zing3d_query::answer_with_vlm(
                 &graph,
-                map.as_ref(),
+                &maps[..],
                 &q.query,
                 pose.as_ref(),
                 &options,
@@ -828,12 +827,11 @@ async fn map(State(service): State<Arc<Service>>, UrlPath(id): UrlPath<String>) 
     Ok(Json(body).into_response())
 }
 
-/// The map a graph file names (or `map.yaml` beside it), if it reads (a graph without a map is
-/// served without one; a map that is there but does not read, or whose files lie outside the graph's
-/// folder, is logged and not served).
-pub(crate) fn load_map_beside(graph_path: &Path, graph: &SceneGraph) -> Option<OccupancyMap> {
-    zing3d_pipeline::read_map_beside(graph_path, graph)
+/// The maps a graph file's storeys name (or the one its building names, or `map.yaml` beside it), if
+/// they read (a graph without a map is served without one; a map that is there but does not read, or
+/// whose files lie outside the graph's folder, is logged and not served).
+pub(crate) fn load_maps_beside(graph_path: &Path, graph: &SceneGraph) -> Vec<OccupancyMap> {
+    zing3d_pipeline::read_maps_beside(graph_path, graph)
         .map_err(|e| tracing::warn!("serving without a map: {e}"))
-        .ok()
-        .flatten()
+        .unwrap_or_default()
 }

@@ -320,8 +320,8 @@ pub struct Service {
     pub(crate) body_budget: Arc<tokio::sync::Semaphore>,
     /// Queries with a VLM call in flight.
     pub(crate) vlm_queries: Arc<tokio::sync::Semaphore>,
-    /// The map beside a read-only graph.
-    read_only_map: Option<zing3d_query::OccupancyMap>,
+    /// The maps beside a read-only graph, one per storey.
+    read_only_maps: Vec<zing3d_query::OccupancyMap>,
 }
 
 impl std::fmt::Debug for Service {
@@ -352,7 +352,7 @@ impl Service {
                 .map_err(|source| ServerError::ReadGraph { path: path.clone(), source })?;
             let graph = zing3d_graph::SceneGraph::from_json_str(&text)
                 .map_err(|source| ServerError::LoadGraph { path: path.clone(), source })?;
-            let read_only_map = api::load_map_beside(&path, &graph);
+            let read_only_maps = api::load_maps_beside(&path, &graph);
             let session = Session::read_only(
                 READ_ONLY_SESSION.into(),
                 path,
@@ -369,7 +369,7 @@ impl Service {
                 limiter,
                 body_budget: guard::body_budget(&limits),
                 vlm_queries: Arc::new(tokio::sync::Semaphore::new(limits.max_vlm_queries)),
-                read_only_map,
+                read_only_maps,
             };
             return Ok(Arc::new(service));
         }
@@ -383,7 +383,7 @@ impl Service {
             limiter,
             body_budget: guard::body_budget(&limits),
             vlm_queries: Arc::new(tokio::sync::Semaphore::new(limits.max_vlm_queries)),
-            read_only_map: None,
+            read_only_maps: Vec::new(),
         });
         for row in store.sessions()? {
             let spec = serde_json::from_str::<SessionSpec>(&row.spec).ok();
