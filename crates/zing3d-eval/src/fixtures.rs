@@ -107,6 +107,7 @@ pub(crate) fn truth_of(objects: Vec<TruthObject>, relations: &[(u32, &str, u32)]
             .collect(),
         doorways: Vec::new(),
         floors: Vec::new(),
+        stairs: Vec::new(),
     }
 }
 

@@ -6,9 +6,10 @@
 //! Object ids are the instance ids of the dataset's instance images (0 = no object: walls, floors,
 //! ceilings, background). Room ids are their own numbering.
 //!
-//! Room outlines ([`TruthRoom::polygon`], [`TruthRoom::floor`]), [`SceneTruth::doorways`] and
-//! [`SceneTruth::floors`] were added within version 1: each has a serde default, so a file written
-//! before them still loads (no outline: the room's extent stands for it; no floors: one storey).
+//! Room outlines ([`TruthRoom::polygon`], [`TruthRoom::floor`]), [`SceneTruth::doorways`],
+//! [`SceneTruth::floors`] and [`SceneTruth::stairs`] were added within version 1: each has a serde
+//! default, so a file written before them still loads (no outline: the room's extent stands for it;
+//! no floors: one storey; no stairs: none). A file with no stairs does not write the key.
 
 use std::path::Path;
 
@@ -250,6 +251,35 @@ pub struct TruthFloor {
     pub floor_height_m: f64,
 }
 
+/// A staircase between two storeys: a straight flight with a landing at each end.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TruthStair {
+    /// The storey at its bottom ([`TruthFloor::index`]).
+    pub lower_floor: u32,
+    /// The storey at its top.
+    pub upper_floor: u32,
+    /// Centre of the bottom landing at its floor height, world frame, metres.
+    pub bottom: [f64; 3],
+    /// Centre of the top landing at its floor height, world frame, metres.
+    pub top: [f64; 3],
+    /// Clear width of the flight, metres.
+    pub width_m: f64,
+}
+
+impl TruthStair {
+    /// The bottom landing's centre as a point, world frame, metres.
+    #[must_use]
+    pub fn bottom_point(&self) -> Point3<f64> {
+        Point3::from(self.bottom)
+    }
+
+    /// The top landing's centre as a point, world frame, metres.
+    #[must_use]
+    pub fn top_point(&self) -> Point3<f64> {
+        Point3::from(self.top)
+    }
+}
+
 /// A relation that holds in the scene's geometry, with a canonical predicate ("on top of",
 /// "next to", ...). Only viewpoint-free predicates are listed.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -286,6 +316,10 @@ pub struct SceneTruth {
     /// [`Self::num_floors`]).
     #[serde(default)]
     pub floors: Vec<TruthFloor>,
+    /// Staircases between storeys (empty in a one-storey house, and in files written before stairs;
+    /// not written when empty).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stairs: Vec<TruthStair>,
 }
 
 impl SceneTruth {
@@ -326,8 +360,9 @@ impl SceneTruth {
             .map_err(|source| EvalError::Json { path: "<string>".into(), source })
     }
 
-    /// Checks the header, the references between objects, rooms, doorways and storeys, and the room
-    /// outlines (none, or at least three finite points).
+    /// Checks the header, the references between objects, rooms, doorways, storeys and stairs, the
+    /// room outlines (none, or at least three finite points) and the stairs (between two distinct
+    /// listed storeys, finite, of positive width).
     ///
     /// # Errors
     /// [`EvalError::InvalidTruth`].
@@ -398,6 +433,25 @@ impl SceneTruth {
                 return Err(EvalError::InvalidTruth(format!(
                     "doorway between rooms {a} and {b} is not finite"
                 )));
+            }
+        }
+        for (i, s) in self.stairs.iter().enumerate() {
+            for f in [s.lower_floor, s.upper_floor] {
+                if !self.floors.iter().any(|g| g.index == f) {
+                    return Err(EvalError::InvalidTruth(format!("stair {i} names unknown floor {f}")));
+                }
+            }
+            if s.lower_floor == s.upper_floor {
+                return Err(EvalError::InvalidTruth(format!(
+                    "stair {i} joins floor {} to itself",
+                    s.lower_floor
+                )));
+            }
+            if s.bottom.iter().chain(&s.top).any(|v| !v.is_finite()) {
+                return Err(EvalError::InvalidTruth(format!("stair {i} is not finite")));
+            }
+            if !(s.width_m.is_finite() && s.width_m > 0.0) {
+                return Err(EvalError::InvalidTruth(format!("stair {i} has width {} m", s.width_m)));
             }
         }
         Ok(())
@@ -472,7 +526,7 @@ mod tests {
     #[test]
     fn old_truth_loads_and_new_keys_round_trip() {
         let old = SceneTruth::from_json_str(OLD_TRUTH).expect("a file without the new keys loads");
-        assert!(old.doorways.is_empty() && old.floors.is_empty());
+        assert!(old.doorways.is_empty() && old.floors.is_empty() && old.stairs.is_empty());
         assert!(old.rooms.iter().all(|r| r.polygon.is_empty() && r.floor == 0));
         assert_eq!(old.num_floors(), 1, "rooms but no storeys listed: one storey");
         assert_eq!(old.rooms[0].extent().max, Point3::new(4.0, 3.0, 2.5));
@@ -482,6 +536,7 @@ mod tests {
         new.doorways = vec![TruthDoorway { position: [4.0, 1.5, 0.0], width_m: 0.9, rooms: [1, 2] }];
         new.floors = vec![TruthFloor { index: 0, floor_height_m: 0.0 }];
         let text = new.to_json_string().expect("finite");
+        assert!(!text.contains("\"stairs\""), "no stairs, no key: {text}");
         for key in ["\"polygon\"", "\"floor\": 0", "\"doorways\"", "\"width_m\": 0.9", "\"floor_height_m\""] {
             assert!(text.contains(key), "{key} missing from {text}");
         }
@@ -514,5 +569,52 @@ mod tests {
         refused(&t, "names unknown floor 0");
         t.floors = vec![TruthFloor { index: 0, floor_height_m: 0.0 }; 2];
         refused(&t, "floor 0 is listed twice");
+        let (mut t, _) = two_storeys();
+        t.stairs[0].upper_floor = 2;
+        refused(&t, "stair 0 names unknown floor 2");
+        t.stairs[0].upper_floor = 0;
+        refused(&t, "stair 0 joins floor 0 to itself");
+        t.stairs[0].upper_floor = 1;
+        t.stairs[0].top[2] = f64::INFINITY;
+        refused(&t, "stair 0 is not finite");
+        t.stairs[0].top[2] = 2.8;
+        t.stairs[0].width_m = 0.0;
+        refused(&t, "stair 0 has width 0 m");
+        t.stairs[0].width_m = 1.0;
+        t.floors.pop();
+        refused(&t, "names unknown floor 1");
+    }
+
+    /// The old file's two rooms on two storeys, joined by a stair; and its JSON text.
+    fn two_storeys() -> (SceneTruth, String) {
+        let mut t = SceneTruth::from_json_str(OLD_TRUTH).expect("valid");
+        t.floors =
+            vec![TruthFloor { index: 0, floor_height_m: 0.0 }, TruthFloor { index: 1, floor_height_m: 2.8 }];
+        t.rooms[1].floor = 1;
+        t.rooms[1].extent_min[2] = 2.8;
+        t.rooms[1].extent_max[2] = 5.4;
+        t.rooms[1].polygon = vec![[4.0, 0.0, 2.8], [6.0, 0.0, 2.8], [6.0, 3.0, 2.8], [4.0, 3.0, 2.8]];
+        t.stairs = vec![TruthStair {
+            lower_floor: 0,
+            upper_floor: 1,
+            bottom: [0.5, -0.55, 0.0],
+            top: [5.42, -0.55, 2.8],
+            width_m: 1.0,
+        }];
+        let text = t.to_json_string().expect("finite");
+        (t, text)
+    }
+
+    #[test]
+    fn a_two_storey_truth_with_a_stair_round_trips() {
+        let (t, text) = two_storeys();
+        for key in ["\"stairs\"", "\"lower_floor\": 0", "\"upper_floor\": 1", "\"floor\": 1"] {
+            assert!(text.contains(key), "{key} missing from {text}");
+        }
+        let back = SceneTruth::from_json_str(&text).expect("round trip");
+        assert_eq!(back, t);
+        assert_eq!(back.num_floors(), 2);
+        assert_eq!(back.stairs[0].top_point(), Point3::new(5.42, -0.55, 2.8));
+        assert_eq!(back.stairs[0].bottom_point().z, 0.0);
     }
 }

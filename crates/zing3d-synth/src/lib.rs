@@ -1,9 +1,11 @@
 //! Synthetic indoor scenes with exact truth, for zing3d's offline demo, tests and benchmarks.
 //!
 //! # Concepts
-//! - A **scene** ([`Scene`]) is a one-floor layout of 2 to 8 rooms (kitchen, living room, bedroom,
+//! - A **scene** ([`Scene`]) is a layout of 2 to 8 rooms (kitchen, living room, bedroom,
 //!   bathroom, office, dining room, hallway) joined by doors, with walls, floors, ceilings and windows,
-//!   furnished by room-type rules ([`generate`]). Furniture is built of cuboids with thin parts and gaps
+//!   furnished by room-type rules ([`generate`]); one storey, or two ([`LayoutConfig::floors`]) on one
+//!   footprint, the upper at [`STOREY_M`], joined by a straight flight of stairs ([`Stair`]) in a
+//!   stairwell outside the house. Furniture is built of cuboids with thin parts and gaps
 //!   (slatted chair backs, legs, open shelves, thin-legged side tables, wall shelves, lamp stands,
 //!   foliage), so a box around it holds background depth as in real frames; small objects rest on
 //!   tables, counters and shelf boards; identical objects stand side by side (twin armchairs, twin
@@ -11,7 +13,8 @@
 //!   and a cup) share a table.
 //! - A **trajectory** ([`trajectory`]) moves a camera at robot height through every room, looks
 //!   around in each, and comes back through rooms already seen; views cut objects at the image border
-//!   and see them from across the room.
+//!   and see them from across the room. In a two-storey house it tours the ground floor, climbs the
+//!   stairs and tours the upper storey.
 //! - The **renderer** ([`Renderer`]) draws colour, planar depth in metres and instance ids on the CPU;
 //!   the depth goes through a sensor model ([`SensorModel`]: Kinect axial noise, flying pixels at depth
 //!   edges, holes on dark and glancing surfaces, disparity quantisation), the exact depth kept beside.
@@ -25,7 +28,7 @@
 //! Everything is deterministic for a seed (the crate's own [`Rng`], independent of dependency versions).
 //!
 //! # Implementation
-//! World frame: z up, metres, floor at z = 0; poses are `world_from_camera` with OpenCV camera axes.
+//! World frame: z up, metres, ground floor at z = 0; poses are `world_from_camera` with OpenCV camera axes.
 //!
 //! ```
 //! use zing3d_synth::{SynthConfig, scene_and_trajectory};
@@ -41,6 +44,8 @@ mod dataset;
 mod error;
 mod layout;
 mod models;
+#[cfg(test)]
+mod regression;
 mod render;
 mod rng;
 mod scene;
@@ -49,16 +54,22 @@ mod sim;
 mod sim_query;
 mod trajectory;
 mod truth;
+#[cfg(test)]
+mod two_storeys;
 
 pub use dataset::{
-    MANIFEST_FILE, SynthConfig, SynthSummary, TRUTH_FILE, scene_and_trajectory, write_dataset,
+    FRAMES_PER_STOREY, MANIFEST_FILE, SynthConfig, SynthSummary, TRUTH_FILE, scene_and_trajectory,
+    write_dataset,
 };
 pub use error::{Result, SynthError};
-pub use layout::{CEILING_M, DOOR_WIDTH_M, LayoutConfig, WALL_THICKNESS_M, generate};
+pub use layout::{
+    CEILING_M, DOOR_WIDTH_M, LANDING_M, LayoutConfig, STAIR_RISERS, STAIR_TREAD_M, STAIR_WIDTH_M, STOREY_M,
+    WALL_THICKNESS_M, generate,
+};
 pub use models::{COLOURS, Kind, Model, Part, Semantics, Surface};
 pub use render::{RenderConfig, RenderedView, Renderer};
 pub use rng::Rng;
-pub use scene::{Cuboid, Door, Material, Room, RoomType, Scene, SceneObject, Texture};
+pub use scene::{Cuboid, Door, Material, Room, RoomType, Scene, SceneObject, Stair, Texture};
 pub use sensor::{DepthQuantisation, SensorModel};
 pub use sim::{SIM_REPORT_FILE, SimProfile, SimReport, SimVlm, write_reference_answers};
 pub use sim_query::SimQueryVlm;

@@ -358,7 +358,14 @@ mod tests {
     }
 
     fn scene(cuboids: Vec<Cuboid>) -> Scene {
-        Scene { seed: 0, rooms: Vec::new(), doors: Vec::new(), objects: Vec::new(), cuboids }
+        Scene {
+            seed: 0,
+            rooms: Vec::new(),
+            doors: Vec::new(),
+            objects: Vec::new(),
+            cuboids,
+            stairs: Vec::new(),
+        }
     }
 
     /// A wall facing the camera, its face `d` metres ahead (the camera at 1.25 m looks along +x).

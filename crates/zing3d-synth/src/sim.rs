@@ -490,6 +490,8 @@ impl SimVlm {
                     && t.x <= r.extent_max[0]
                     && t.y >= r.extent_min[1]
                     && t.y <= r.extent_max[1]
+                    && t.z >= r.extent_min[2]
+                    && t.z <= r.extent_max[2]
             }) {
                 *votes.entry(r.id).or_default() += 1;
             }

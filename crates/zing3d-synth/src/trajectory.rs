@@ -2,8 +2,14 @@
 //! on the first visit (views across the room, objects cut by the image border), and back through rooms
 //! already seen to the start.
 //!
+//! In a two-storey house the camera tours the ground floor, ending at the room that opens onto the
+//! stairwell, walks through its door onto the bottom landing, up the flight (heading up it, tilted
+//! down, its height rising smoothly with the flight), across the top landing and through its door, and
+//! tours the upper storey, where it ends.
+//!
 //! The path is a list of key poses (position, heading, tilt); frames are sampled evenly along a cost
-//! that adds metres travelled and radians turned, so motion is smooth whatever the frame budget.
+//! that adds metres travelled (vertical ones too) and radians turned, so motion is smooth whatever the
+//! frame budget.
 
 use std::collections::VecDeque;
 
@@ -11,7 +17,7 @@ use zing3d_geometry::Pose;
 use zing3d_geometry::nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::rng::Rng;
-use crate::scene::Scene;
+use crate::scene::{Scene, Stair};
 
 /// Camera height above the floor, metres (a camera on a mobile robot).
 pub const CAMERA_HEIGHT_M: f64 = 1.25;
@@ -24,6 +30,8 @@ const COST_PER_RAD: f64 = 1.0 / 0.25;
 struct Key {
     x: f64,
     y: f64,
+    /// Height of the walking surface under the camera (floor, landing or the flight's line).
+    z: f64,
     /// Heading in the horizontal plane, radians (0 = +x), unwrapped.
     yaw: f64,
     /// Tilt down, radians.
@@ -41,10 +49,12 @@ pub fn camera_pose(position: Point3<f64>, yaw: f64, pitch: f64) -> Pose {
     Pose::from_parts(Translation3::from(position.coords), UnitQuaternion::from_rotation_matrix(&r))
 }
 
-/// Rooms in visiting order: a depth-first tour of the door graph from room 0 (walking back through
-/// rooms on the way to the next branch), then the way back to room 0.
-fn tour(scene: &Scene) -> Vec<usize> {
+/// Rooms in visiting order: a depth-first tour of the door graph from room `start` over the rooms of
+/// its storey (walking back through rooms on the way to the next branch), then the way to room `end`
+/// (none: the tour ends where it ends).
+fn tour(scene: &Scene, start: usize, end: Option<usize>) -> Vec<usize> {
     let n = scene.rooms.len();
+    let floor = scene.rooms[start].floor;
     let adj = |r: usize| -> Vec<usize> {
         let mut v: Vec<usize> = scene
             .doors
@@ -62,10 +72,10 @@ fn tour(scene: &Scene) -> Vec<usize> {
         v.sort_unstable();
         v
     };
-    let mut seen = vec![false; n];
-    let mut order = vec![0];
-    seen[0] = true;
-    let mut stack = vec![0usize];
+    let mut seen: Vec<bool> = scene.rooms.iter().map(|r| r.floor != floor).collect();
+    let mut order = vec![start];
+    seen[start] = true;
+    let mut stack = vec![start];
     while let Some(&top) = stack.last() {
         if let Some(next) = adj(top).into_iter().find(|&r| !seen[r]) {
             seen[next] = true;
@@ -81,8 +91,9 @@ fn tour(scene: &Scene) -> Vec<usize> {
             }
         }
     }
+    let Some(end) = end else { return order };
     // The way home (breadth-first shortest path).
-    let last = *order.last().unwrap_or(&0);
+    let last = *order.last().unwrap_or(&start);
     let mut prev = vec![usize::MAX; n];
     let mut q = VecDeque::from([last]);
     prev[last] = last;
@@ -95,7 +106,7 @@ fn tour(scene: &Scene) -> Vec<usize> {
         }
     }
     let mut home = Vec::new();
-    let mut r = 0;
+    let mut r = end;
     while r != last && prev[r] != usize::MAX {
         home.push(r);
         r = prev[r];
@@ -120,18 +131,60 @@ fn unwrap_to(reference: f64, angle: f64) -> f64 {
 #[must_use]
 pub fn trajectory(scene: &Scene, frames: usize, seed: u64) -> Vec<Pose> {
     let mut rng = Rng::derive(seed, "trajectory", 0);
-    let order = tour(scene);
+    let stair = scene.stairs.first();
+    let order = tour(scene, 0, Some(stair.map_or(0, |s| s.lower_room)));
     let mut keys: Vec<Key> = Vec::new();
     let mut scanned = vec![false; scene.rooms.len()];
     let start = scene.rooms[0].centre();
-    keys.push(Key { x: start.x, y: start.y, yaw: rng.range(0.0, std::f64::consts::TAU), pitch: 0.3 });
-    let push_turn_and_move = |keys: &mut Vec<Key>, x: f64, y: f64, pitch: f64| {
-        let last = *keys.last().unwrap_or(&Key { x, y, yaw: 0.0, pitch });
-        let heading = (y - last.y).atan2(x - last.x);
-        let yaw = unwrap_to(last.yaw, heading);
-        keys.push(Key { yaw, pitch, ..last });
-        keys.push(Key { x, y, yaw, pitch });
+    keys.push(Key {
+        x: start.x,
+        y: start.y,
+        z: start.z,
+        yaw: rng.range(0.0, std::f64::consts::TAU),
+        pitch: 0.3,
+    });
+    visit(scene, &order, &mut keys, &mut scanned, &mut rng);
+    if let Some(s) = stair {
+        climb(s, &mut keys);
+        let upper = tour(scene, s.upper_room, None);
+        visit(scene, &upper, &mut keys, &mut scanned, &mut rng);
+    }
+    sample(&keys, frames, &mut rng)
+}
+
+/// Turns towards `(x, y)` on the spot, then moves there (to surface height `z`).
+fn push_turn_and_move(keys: &mut Vec<Key>, x: f64, y: f64, z: f64, pitch: f64) {
+    let last = *keys.last().unwrap_or(&Key { x, y, z, yaw: 0.0, pitch });
+    let heading = (y - last.y).atan2(x - last.x);
+    let yaw = unwrap_to(last.yaw, heading);
+    keys.push(Key { yaw, pitch, ..last });
+    keys.push(Key { x, y, z, yaw, pitch });
+}
+
+/// From the centre of the room the stair opens into: through the door onto the bottom landing, up the
+/// flight, across the top landing and through its door, to the centre of the upper room.
+fn climb(s: &Stair, keys: &mut Vec<Key>) {
+    let (lo, hi) = (s.lower_door, s.upper_door);
+    // Square-on through each door: half a metre on either side of it.
+    let into = |door: Point3<f64>, landing: Point3<f64>| {
+        let d = Vector3::new(landing.x - door.x, landing.y - door.y, 0.0).normalize();
+        (door - d * 0.5, door + d * 0.5)
     };
+    let (a, _) = into(lo, s.bottom);
+    push_turn_and_move(keys, a.x, a.y, lo.z, 0.22);
+    push_turn_and_move(keys, s.bottom.x, s.bottom.y, s.bottom.z, 0.22);
+    // Up the flight, heading up it and looking a little down at the steps.
+    push_turn_and_move(keys, s.flight_start.x, s.flight_start.y, s.flight_start.z, 0.35);
+    push_turn_and_move(keys, s.flight_end.x, s.flight_end.y, s.flight_end.z, 0.35);
+    push_turn_and_move(keys, s.top.x, s.top.y, s.top.z, 0.25);
+    let (beyond, _) = into(hi, s.top);
+    push_turn_and_move(keys, hi.x, hi.y, hi.z, 0.22);
+    push_turn_and_move(keys, beyond.x, beyond.y, hi.z, 0.22);
+}
+
+/// Walks the rooms of `order` (consecutive rooms share a door), looking around in each on its first
+/// visit.
+fn visit(scene: &Scene, order: &[usize], keys: &mut Vec<Key>, scanned: &mut [bool], rng: &mut Rng) {
     for (step, &r) in order.iter().enumerate() {
         let c = scene.rooms[r].centre();
         if step > 0 {
@@ -145,15 +198,18 @@ pub fn trajectory(scene: &Scene, frames: usize, seed: u64) -> Vec<Pose> {
                     let s = (c.y - d.centre.y).signum();
                     (d.centre.x, d.centre.y - 0.5 * s, d.centre.x, d.centre.y + 0.5 * s)
                 };
-                push_turn_and_move(&mut keys, ax, ay, 0.22);
-                push_turn_and_move(&mut keys, bx, by, 0.22);
+                push_turn_and_move(keys, ax, ay, c.z, 0.22);
+                push_turn_and_move(keys, bx, by, c.z, 0.22);
             }
-            push_turn_and_move(&mut keys, c.x, c.y, 0.25);
+            push_turn_and_move(keys, c.x, c.y, c.z, 0.25);
+        } else if keys.last().is_some_and(|k| (k.x - c.x).hypot(k.y - c.y) > 1e-9 || k.z != c.z) {
+            // Arriving from the stairs: head for the centre.
+            push_turn_and_move(keys, c.x, c.y, c.z, 0.25);
         }
         if !scanned[r] {
             scanned[r] = true;
             // Look around once, on a small circle so views have parallax, tilting up and down.
-            let last = *keys.last().unwrap_or(&Key { x: c.x, y: c.y, yaw: 0.0, pitch: 0.3 });
+            let last = *keys.last().unwrap_or(&Key { x: c.x, y: c.y, z: c.z, yaw: 0.0, pitch: 0.3 });
             let dir = if rng.chance(0.5) { 1.0 } else { -1.0 };
             let radius = rng.range(0.2, 0.4);
             let steps = 24;
@@ -166,17 +222,16 @@ pub fn trajectory(scene: &Scene, frames: usize, seed: u64) -> Vec<Pose> {
                     c.x + radius * t.min(1.0 - t).min(0.25) * 4.0 * off.cos(),
                     c.y + radius * t.min(1.0 - t).min(0.25) * 4.0 * off.sin(),
                 );
-                keys.push(Key { x, y, yaw, pitch });
+                keys.push(Key { x, y, z: c.z, yaw, pitch });
             }
         }
     }
-    sample(&keys, frames, &mut rng)
 }
 
 /// Samples `frames` poses evenly by cost along the key poses.
 fn sample(keys: &[Key], frames: usize, rng: &mut Rng) -> Vec<Pose> {
     let cost = |a: &Key, b: &Key| {
-        (b.x - a.x).hypot(b.y - a.y) * COST_PER_M
+        (b.x - a.x).hypot(b.y - a.y).hypot(b.z - a.z) * COST_PER_M
             + ((b.yaw - a.yaw).abs() + (b.pitch - a.pitch).abs()) * COST_PER_RAD
     };
     let mut acc = vec![0.0];
@@ -193,7 +248,7 @@ fn sample(keys: &[Key], frames: usize, rng: &mut Rng) -> Vec<Pose> {
             let span = acc.get(i + 1).copied().unwrap_or(total) - acc[i];
             let t = if span > 0.0 { ((s - acc[i]) / span).clamp(0.0, 1.0) } else { 0.0 };
             let lerp = |p: f64, q: f64| p + (q - p) * t;
-            let z = CAMERA_HEIGHT_M + 0.02 * (f as f64 * 0.7 + bob_phase).sin();
+            let z = lerp(a.z, b.z) + CAMERA_HEIGHT_M + 0.02 * (f as f64 * 0.7 + bob_phase).sin();
             camera_pose(
                 Point3::new(lerp(a.x, b.x), lerp(a.y, b.y), z),
                 lerp(a.yaw, b.yaw),
@@ -223,8 +278,8 @@ mod tests {
     #[test]
     fn the_tour_visits_every_room_and_returns() {
         for seed in 0..6 {
-            let scene = generate(&LayoutConfig { seed, rooms: 2 + seed as usize });
-            let order = tour(&scene);
+            let scene = generate(&LayoutConfig { seed, rooms: 2 + seed as usize, floors: 1 });
+            let order = tour(&scene, 0, Some(0));
             assert_eq!(order.first(), Some(&0));
             assert_eq!(order.last(), Some(&0), "seed {seed}: {order:?}");
             for r in 0..scene.rooms.len() {
@@ -240,7 +295,7 @@ mod tests {
 
     #[test]
     fn poses_move_smoothly_at_robot_height() {
-        let scene = generate(&LayoutConfig { seed: 3, rooms: 4 });
+        let scene = generate(&LayoutConfig { seed: 3, rooms: 4, floors: 1 });
         let poses = trajectory(&scene, 150, 3);
         assert_eq!(poses.len(), 150);
         for w in poses.windows(2) {

@@ -1,16 +1,16 @@
 //! The scene's exact truth (`truth.json`): objects with their boxes and the centroid of their seen
-//! surface, rooms with extents, floor outlines and doors, the doorways and the storey, and the
-//! viewpoint-free relations that hold in the geometry.
+//! surface, rooms with extents, floor outlines and doors, the doorways, the storeys and the stairs
+//! between them, and the viewpoint-free relations that hold in the geometry.
 
 use std::collections::{HashMap, HashSet};
 
 use zing3d_eval::{
     SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthDoorway, TruthFloor, TruthObject,
-    TruthRelation, TruthRoom,
+    TruthRelation, TruthRoom, TruthStair,
 };
 use zing3d_scene2d::PredicateKind;
 
-use crate::layout::DOOR_WIDTH_M;
+use crate::layout::{DOOR_WIDTH_M, STOREY_M};
 use crate::scene::{Room, Scene};
 
 /// The text the truth and the simulated answers write for a predicate kind: its canonical form in the
@@ -69,11 +69,11 @@ fn aabb(scene: &Scene, id: u32) -> ([f64; 3], [f64; 3]) {
     (lo, hi)
 }
 
-/// A room's floor outline: the corners of its inner floor rectangle at floor height (z = 0),
+/// A room's floor outline: the corners of its inner floor rectangle at its floor height,
 /// counter-clockwise seen from above (+z).
 fn floor_outline(r: &Room) -> Vec<[f64; 3]> {
-    let ([x0, y0], [x1, y1]) = (r.min, r.max);
-    vec![[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]
+    let ([x0, y0], [x1, y1], z) = (r.min, r.max, r.floor_height_m);
+    vec![[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]]
 }
 
 /// Builds the truth of a scene from what the sequence saw.
@@ -169,12 +169,11 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
             TruthRoom {
                 id: r.index as u32 + 1,
                 room_type: r.room_type.name().into(),
-                extent_min: [r.min[0], r.min[1], 0.0],
-                extent_max: [r.max[0], r.max[1], r.height_m],
+                extent_min: [r.min[0], r.min[1], r.floor_height_m],
+                extent_max: [r.max[0], r.max[1], r.floor_height_m + r.height_m],
                 adjacent,
                 polygon: floor_outline(r),
-                // One storey: every room is on the ground floor.
-                floor: 0,
+                floor: r.floor,
             }
         })
         .collect();
@@ -199,7 +198,20 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
         objects,
         relations,
         doorways,
-        floors: vec![TruthFloor { index: 0, floor_height_m: 0.0 }],
+        floors: (0..scene.floors() as u32)
+            .map(|index| TruthFloor { index, floor_height_m: f64::from(index) * STOREY_M })
+            .collect(),
+        stairs: scene
+            .stairs
+            .iter()
+            .map(|s| TruthStair {
+                lower_floor: s.lower_floor,
+                upper_floor: s.upper_floor,
+                bottom: [s.bottom.x, s.bottom.y, s.bottom.z],
+                top: [s.top.x, s.top.y, s.top.z],
+                width_m: s.width_m,
+            })
+            .collect(),
     }
 }
 
@@ -210,7 +222,7 @@ mod tests {
 
     #[test]
     fn rooms_have_counter_clockwise_outlines_and_doors_are_doorways() {
-        let scene = generate(&LayoutConfig { seed: 11, rooms: 4 });
+        let scene = generate(&LayoutConfig { seed: 11, rooms: 4, floors: 1 });
         let truth = scene_truth(&scene, &Seen::default());
         assert_eq!(truth.rooms.len(), scene.rooms.len());
         for (t, r) in truth.rooms.iter().zip(&scene.rooms) {

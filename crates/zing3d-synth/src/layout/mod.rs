@@ -8,6 +8,10 @@
 //! in the living room, twin monitors on the office desk, twin single beds with twin nightstands in the
 //! first bedroom, and twin nightstands beside a double bed.
 //!
+//! A two-storey house ([`LayoutConfig::floors`] = 2) puts a second grid of rooms on the same
+//! footprint at [`STOREY_M`], joined to the ground floor by a staircase in a stairwell outside the
+//! house ([`stairs`]); the ground floor draws its rooms as a one-storey house does.
+//!
 //! Every room keeps a free disc at its centre and free corridors from the centre to its doors, so a
 //! camera can move through the rooms without passing through furniture.
 
@@ -18,6 +22,9 @@ use crate::rng::Rng;
 use crate::scene::{Cuboid, Door, Material, Room, RoomType, Scene, SceneObject, Texture};
 
 mod furnish;
+mod stairs;
+
+pub use stairs::{LANDING_M, STAIR_RISERS, STAIR_TREAD_M, STAIR_WIDTH_M, STOREY_M};
 
 /// Wall thickness, metres.
 pub const WALL_THICKNESS_M: f64 = 0.1;
@@ -98,8 +105,16 @@ impl Side {
 pub struct LayoutConfig {
     /// Seed.
     pub seed: u64,
-    /// Number of rooms, 2 to 8.
+    /// Number of rooms, 2 to 8 (per storey).
     pub rooms: usize,
+    /// Storeys, 1 or 2 (values above 2 are read as 2); with 2 a staircase joins them.
+    pub floors: usize,
+}
+
+impl Default for LayoutConfig {
+    fn default() -> Self {
+        Self { seed: 1, rooms: 4, floors: 1 }
+    }
 }
 
 /// The world footprint of a model placed at `(x, y)` with `yaw` (multiples of 90 degrees).
@@ -150,27 +165,126 @@ struct Builder {
     wall_spans: Vec<Vec<(Side, f64, f64)>>,
     /// Per object: its model's surfaces and the rectangles used on them.
     surfaces: Vec<Vec<(Surface, Vec<Rect>)>>,
+    /// The storey being built (0 or 1; built at z = 0 and raised afterwards).
+    storey: u32,
+    /// Grid lines (x, y) to build on instead of drawing them (the upper storey takes the ground's).
+    grid: Option<(Vec<f64>, Vec<f64>)>,
+    /// Seed, for the staircase's own draws.
+    seed: u64,
+    /// Whether the house has a staircase (to plan on the ground storey, or planned already).
+    two_storeys: bool,
+    /// Where the stairwell stands, once planned.
+    stair: Option<stairs::StairPlan>,
+    /// Doors to the stairwell: (room, centre of the opening at floor height). Kept free like doors.
+    portals: Vec<(usize, Point3<f64>)>,
+}
+
+impl Builder {
+    fn new(rng: Rng, seed: u64, storey: u32, two_storeys: bool) -> Self {
+        Self {
+            rng,
+            rooms: Vec::new(),
+            doors: Vec::new(),
+            objects: Vec::new(),
+            cuboids: Vec::new(),
+            occupied: Vec::new(),
+            wall_spans: Vec::new(),
+            surfaces: Vec::new(),
+            storey,
+            grid: None,
+            seed,
+            two_storeys,
+            stair: None,
+            portals: Vec::new(),
+        }
+    }
 }
 
 /// Generates a scene.
 #[must_use]
 pub fn generate(cfg: &LayoutConfig) -> Scene {
     let n = cfg.rooms.clamp(2, 8);
-    let mut b = Builder {
-        rng: Rng::derive(cfg.seed, "layout", 0),
-        rooms: Vec::new(),
-        doors: Vec::new(),
-        objects: Vec::new(),
-        cuboids: Vec::new(),
-        occupied: Vec::new(),
-        wall_spans: Vec::new(),
-        surfaces: Vec::new(),
-    };
-    b.rooms_and_walls(n);
+    let two = cfg.floors >= 2;
+    let mut b = Builder::new(Rng::derive(cfg.seed, "layout", 0), cfg.seed, 0, two);
+    let grid = b.rooms_and_walls(n);
     for r in 0..b.rooms.len() {
         b.furnish(r);
     }
-    Scene { seed: cfg.seed, rooms: b.rooms, doors: b.doors, objects: b.objects, cuboids: b.cuboids }
+    if !two {
+        return Scene {
+            seed: cfg.seed,
+            rooms: b.rooms,
+            doors: b.doors,
+            objects: b.objects,
+            cuboids: b.cuboids,
+            stairs: Vec::new(),
+        };
+    }
+    let mut up = Builder::new(Rng::derive(cfg.seed, "upper", 0), cfg.seed, 1, true);
+    up.grid = Some(grid.clone());
+    up.stair = b.stair;
+    up.rooms_and_walls(n);
+    for r in 0..up.rooms.len() {
+        up.furnish(r);
+    }
+    stack(cfg.seed, b, up, &grid)
+}
+
+/// Puts the upper storey `up` (built at z = 0) on the ground storey `ground` at [`STOREY_M`], with
+/// the slab between them and the stairwell; the upper rooms and objects are numbered after the
+/// ground's.
+fn stack(seed: u64, ground: Builder, up: Builder, grid: &(Vec<f64>, Vec<f64>)) -> Scene {
+    let (n, first_id) = (ground.rooms.len(), ground.objects.len() as u32);
+    let lift = Vector3::new(0.0, 0.0, STOREY_M);
+    let raise = |c: &Cuboid| Cuboid {
+        centre: c.centre + lift,
+        instance: if c.instance == 0 { 0 } else { c.instance + first_id },
+        ..*c
+    };
+    let (g_structure, g_parts): (Vec<Cuboid>, Vec<Cuboid>) =
+        ground.cuboids.iter().partition(|c| c.instance == 0);
+    let (u_structure, u_parts): (Vec<Cuboid>, Vec<Cuboid>) = up.cuboids.iter().partition(|c| c.instance == 0);
+    let mut cuboids = g_structure;
+    cuboids.extend(u_structure.iter().map(raise));
+    // The slab over the whole footprint, outer wall faces included.
+    let half_t = WALL_THICKNESS_M / 2.0;
+    let (w, h) = (grid.0.last().copied().unwrap_or(0.0), grid.1.last().copied().unwrap_or(0.0));
+    cuboids.push(Cuboid {
+        centre: Point3::new(w / 2.0, h / 2.0, (CEILING_M + STOREY_M) / 2.0),
+        half: Vector3::new(w / 2.0 + half_t, h / 2.0 + half_t, (STOREY_M - CEILING_M) / 2.0),
+        yaw_rad: 0.0,
+        instance: 0,
+        material: Material::new([0.9, 0.9, 0.88], Texture::Plain),
+    });
+    let plan = ground.stair.unwrap_or(stairs::StairPlan { x0: 0.3 });
+    let lower_room = ground.portals.first().map_or(0, |p| p.0);
+    let upper_room = up.portals.first().map_or(0, |p| p.0) + n;
+    let (well, stair) = stairs::stairwell(&plan, lower_room, upper_room);
+    cuboids.extend(well);
+    cuboids.extend(g_parts);
+    cuboids.extend(u_parts.iter().map(raise));
+    let mut rooms = ground.rooms;
+    rooms.extend(up.rooms.into_iter().map(|r| Room {
+        index: r.index + n,
+        floor: 1,
+        floor_height_m: STOREY_M,
+        ..r
+    }));
+    let mut doors = ground.doors;
+    doors.extend(up.doors.into_iter().map(|d| Door {
+        rooms: (d.rooms.0 + n, d.rooms.1 + n),
+        centre: d.centre + lift,
+        ..d
+    }));
+    let mut objects = ground.objects;
+    objects.extend(up.objects.into_iter().map(|o| SceneObject {
+        id: o.id + first_id,
+        room: o.room + n,
+        resting_on: o.resting_on.map(|p| p + first_id),
+        centre: o.centre + lift,
+        ..o
+    }));
+    Scene { seed, rooms, doors, objects, cuboids, stairs: vec![stair] }
 }
 
 /// Room types for `n` rooms: a living room and a kitchen, then others without repeats where possible.
@@ -192,7 +306,8 @@ fn room_types(rng: &mut Rng, n: usize) -> Vec<RoomType> {
 }
 
 impl Builder {
-    fn rooms_and_walls(&mut self, n: usize) {
+    /// Builds the rooms, their walls, floors and ceilings; returns the grid lines (x, y).
+    fn rooms_and_walls(&mut self, n: usize) -> (Vec<f64>, Vec<f64>) {
         let cols = if n <= 2 {
             n
         } else if n <= 4 {
@@ -207,21 +322,10 @@ impl Builder {
             .take(n)
             .collect();
         let types = room_types(&mut self.rng, n);
-        let big = |t: RoomType| matches!(t, RoomType::DiningRoom | RoomType::LivingRoom | RoomType::Bedroom);
-        let col_w: Vec<f64> = (0..cols)
-            .map(|c| {
-                let needs_big = cells.iter().zip(&types).any(|(&(_, cc), &t)| cc == c && big(t));
-                if needs_big { self.rng.range(5.0, 5.8) } else { self.rng.range(3.8, 5.0) }
-            })
-            .collect();
-        let row_h: Vec<f64> = (0..rows)
-            .map(|r| {
-                let needs_big = cells.iter().zip(&types).any(|(&(rr, _), &t)| rr == r && big(t));
-                if needs_big { self.rng.range(4.8, 5.6) } else { self.rng.range(3.8, 4.8) }
-            })
-            .collect();
-        let x0: Vec<f64> = (0..=cols).map(|c| col_w[..c].iter().sum()).collect();
-        let y0: Vec<f64> = (0..=rows).map(|r| row_h[..r].iter().sum()).collect();
+        let (x0, y0) = match self.grid.clone() {
+            Some(grid) => grid,
+            None => self.grid_lines(&cells, &types, cols, rows),
+        };
         let half_t = WALL_THICKNESS_M / 2.0;
         for (i, (&(r, c), &t)) in cells.iter().zip(&types).enumerate() {
             self.rooms.push(Room {
@@ -230,9 +334,22 @@ impl Builder {
                 min: [x0[c] + half_t, y0[r] + half_t],
                 max: [x0[c + 1] - half_t, y0[r + 1] - half_t],
                 height_m: CEILING_M,
+                floor: self.storey,
+                floor_height_m: 0.0,
             });
             self.occupied.push(Vec::new());
             self.wall_spans.push(Vec::new());
+        }
+        // The stairwell, planned on the ground storey with draws of its own; its door on this storey
+        // opens into the first-row room behind it.
+        if self.two_storeys && self.stair.is_none() {
+            self.stair = Some(stairs::plan(&x0, &mut Rng::derive(self.seed, "stairs", 0)));
+        }
+        if let Some(p) = self.stair {
+            let x = p.door_x(self.storey);
+            if let Some(i) = cells.iter().position(|&(r, c)| r == 0 && x > x0[c] && x < x0[c + 1]) {
+                self.portals.push((i, Point3::new(x, y0[0], 0.0)));
+            }
         }
         // Doors: consecutive cells (a spanning chain) and, sometimes, one more between neighbours.
         let cell_of = |rc: (usize, usize)| cells.iter().position(|&x| x == rc);
@@ -283,6 +400,14 @@ impl Builder {
                 let u = self.rng.range(u0 + 0.5, u1 - 0.5 - w);
                 openings.push((u, u + w, 0.95, 2.05));
             }
+            // The south wall in front of the stairwell: no windows, and the door to its landing.
+            if let Some(p) = self.stair.filter(|_| !along_y && between.is_none() && at == y0[0]) {
+                openings.retain(|o| !p.covers(o.0, o.1));
+                let x = p.door_x(self.storey);
+                if x > u0 && x < u1 {
+                    openings.push((x - DOOR_WIDTH_M / 2.0, x + DOOR_WIDTH_M / 2.0, 0.0, DOOR_HEIGHT_M));
+                }
+            }
             self.wall(along_y, at, u0 - WALL_THICKNESS_M / 2.0, u1 + WALL_THICKNESS_M / 2.0, &openings, wall);
         }
         for r in 0..n {
@@ -304,6 +429,34 @@ impl Builder {
                 Material::new([0.9, 0.9, 0.88], Texture::Plain),
             );
         }
+        (x0, y0)
+    }
+
+    /// Draws the column widths and row depths of the grid (wider for big rooms); returns the grid
+    /// lines (x, y) from 0.
+    fn grid_lines(
+        &mut self,
+        cells: &[(usize, usize)],
+        types: &[RoomType],
+        cols: usize,
+        rows: usize,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let big = |t: RoomType| matches!(t, RoomType::DiningRoom | RoomType::LivingRoom | RoomType::Bedroom);
+        let col_w: Vec<f64> = (0..cols)
+            .map(|c| {
+                let needs_big = cells.iter().zip(types).any(|(&(_, cc), &t)| cc == c && big(t));
+                if needs_big { self.rng.range(5.0, 5.8) } else { self.rng.range(3.8, 5.0) }
+            })
+            .collect();
+        let row_h: Vec<f64> = (0..rows)
+            .map(|r| {
+                let needs_big = cells.iter().zip(types).any(|(&(rr, _), &t)| rr == r && big(t));
+                if needs_big { self.rng.range(4.8, 5.6) } else { self.rng.range(3.8, 4.8) }
+            })
+            .collect();
+        let x0: Vec<f64> = (0..=cols).map(|c| col_w[..c].iter().sum()).collect();
+        let y0: Vec<f64> = (0..=rows).map(|r| row_h[..r].iter().sum()).collect();
+        (x0, y0)
     }
 
     fn wall_material(&mut self, owner: usize) -> Material {
@@ -374,9 +527,11 @@ impl Builder {
         if fp.distance_to(c.x, c.y) < FREE_DISC_M {
             return false;
         }
-        self.doors.iter().filter(|d| d.rooms.0 == r || d.rooms.1 == r).all(|d| {
-            fp.distance_to_segment([c.x, c.y], [d.centre.x, d.centre.y]) >= CORRIDOR_HALF_M
-                && fp.distance_to(d.centre.x, d.centre.y) >= DOOR_WIDTH_M
+        let doors = self.doors.iter().filter(|d| d.rooms.0 == r || d.rooms.1 == r).map(|d| d.centre);
+        let portals = self.portals.iter().filter(|p| p.0 == r).map(|p| p.1);
+        doors.chain(portals).all(|d| {
+            fp.distance_to_segment([c.x, c.y], [d.x, d.y]) >= CORRIDOR_HALF_M
+                && fp.distance_to(d.x, d.y) >= DOOR_WIDTH_M
         })
     }
 
@@ -571,7 +726,9 @@ impl Builder {
             if self
                 .doors
                 .iter()
-                .any(|d| (d.centre.x - x).hypot(d.centre.y - y) < 0.5 + w / 2.0 + DOOR_WIDTH_M / 2.0)
+                .map(|d| d.centre)
+                .chain(self.portals.iter().map(|p| p.1))
+                .any(|d| (d.x - x).hypot(d.y - y) < 0.5 + w / 2.0 + DOOR_WIDTH_M / 2.0)
             {
                 continue;
             }
@@ -620,181 +777,4 @@ impl Builder {
 }
 
 #[cfg(test)]
-mod tests {
-    use zing3d_eval::{SceneTruth, TruthObject};
-
-    use super::*;
-    use crate::truth::{Seen, scene_truth};
-
-    /// The truth of the default scene of `seed` (4 rooms), nothing seen.
-    fn truth(seed: u64) -> (Scene, SceneTruth) {
-        let s = generate(&LayoutConfig { seed, rooms: 4 });
-        let t = scene_truth(&s, &Seen::default());
-        (s, t)
-    }
-
-    /// Gap between two axis-aligned boxes, metres (0 when they touch or overlap).
-    fn gap(a: &TruthObject, b: &TruthObject) -> f64 {
-        (0..3)
-            .map(|i| (a.aabb_min[i] - b.aabb_max[i]).max(b.aabb_min[i] - a.aabb_max[i]).max(0.0).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    }
-
-    fn same_model(a: &TruthObject, b: &TruthObject) -> bool {
-        a.label == b.label
-            && a.room == b.room
-            && (0..3).all(|i| (a.obb.half_extents[i] - b.obb.half_extents[i]).abs() < 1e-9)
-    }
-
-    /// Pairs of distinct objects of one model in one room whose boxes are within `within_m`.
-    fn twins<'a>(t: &'a SceneTruth, label: &str, within_m: f64) -> Vec<(&'a TruthObject, &'a TruthObject)> {
-        let of: Vec<&TruthObject> =
-            t.objects.iter().filter(|o| label.is_empty() || o.label == label).collect();
-        let mut out = Vec::new();
-        for (i, a) in of.iter().enumerate() {
-            for b in &of[i + 1..] {
-                if same_model(a, b) && gap(a, b) <= within_m {
-                    out.push((*a, *b));
-                }
-            }
-        }
-        out
-    }
-
-    #[test]
-    fn default_scenes_hold_identical_objects_side_by_side_and_chairs_around_a_table() {
-        for seed in 1..=5 {
-            let (s, t) = truth(seed);
-            // Same ballpark as before the twins: 4 rooms, 30-45 objects.
-            assert_eq!(s.rooms.len(), 4);
-            assert!((30..=45).contains(&s.objects.len()), "seed {seed}: {} objects", s.objects.len());
-            // At least one pair of one model side by side, in its own truth objects, "next to" each other.
-            let pairs = twins(&t, "", 0.5);
-            let furniture: Vec<_> = pairs
-                .iter()
-                .filter(|(a, _)| a.category == "furniture" || a.category == "electronics")
-                .collect();
-            assert!(!furniture.is_empty(), "seed {seed}: no identical furniture side by side");
-            for (a, b) in &furniture {
-                assert_ne!(a.id, b.id);
-                if gap(a, b) <= crate::truth::NEXT_TO_M && a.resting_on == b.resting_on {
-                    assert!(
-                        t.relations.iter().any(|r| r.predicate == "next to"
-                            && ((r.subject, r.object) == (a.id, b.id)
-                                || (r.subject, r.object) == (b.id, a.id))),
-                        "seed {seed}: twins {} and {} not next to each other",
-                        a.id,
-                        b.id
-                    );
-                }
-            }
-            // A table with at least two identical chairs around it.
-            let around = t
-                .objects
-                .iter()
-                .filter(|o| o.label == "dining table" || o.label == "kitchen table")
-                .map(|table| {
-                    let chairs: Vec<_> = t
-                        .objects
-                        .iter()
-                        .filter(|c| c.label == "dining chair" && c.room == table.room && gap(c, table) < 0.3)
-                        .collect();
-                    assert!(chairs.iter().all(|c| same_model(c, chairs[0]) && c.colour == chairs[0].colour));
-                    chairs.len()
-                })
-                .max()
-                .unwrap_or(0);
-            assert!(around >= 2, "seed {seed}: no table with chairs around it");
-        }
-    }
-
-    #[test]
-    fn bedrooms_hold_twin_beds_or_a_double_bed_between_twin_nightstands() {
-        let (mut twin_rooms, mut double_rooms) = (Vec::new(), 0);
-        for (seed, rooms) in (1..=5).map(|s| (s, 4)).chain((1..=6).map(|s| (s, 8))) {
-            let s = generate(&LayoutConfig { seed, rooms });
-            let t = scene_truth(&s, &Seen::default());
-            for room in s.rooms.iter().filter(|r| r.room_type == RoomType::Bedroom) {
-                let id = room.index as u32 + 1;
-                let beds: Vec<_> = t.objects.iter().filter(|o| o.room == id && o.label == "bed").collect();
-                let stands: Vec<_> =
-                    t.objects.iter().filter(|o| o.room == id && o.label == "nightstand").collect();
-                assert!(stands.iter().all(|n| same_model(n, stands[0]) && n.colour == stands[0].colour));
-                if beds.len() == 2 {
-                    assert!(same_model(beds[0], beds[1]) && beds[0].colour == beds[1].colour);
-                    // Side by side against one wall, a nightstand between them.
-                    assert!((beds[0].obb.yaw_rad - beds[1].obb.yaw_rad).abs() < 1e-9);
-                    assert!(
-                        gap(beds[0], beds[1]) < 0.7,
-                        "seed {seed}: beds {:.2} m apart",
-                        gap(beds[0], beds[1])
-                    );
-                    assert_eq!(stands.len(), 2, "seed {seed}");
-                    twin_rooms.push((seed, rooms));
-                } else {
-                    assert!(beds.len() <= 1, "seed {seed}: {} beds", beds.len());
-                    double_rooms += usize::from(beds.len() == 1 && stands.len() == 2);
-                }
-            }
-        }
-        // The first bedroom is a twin room where the row fits: among the default scenes only seed 1 has a
-        // bedroom, and it is one.
-        println!("twin rooms (seed, rooms): {twin_rooms:?}; {double_rooms} double bedrooms");
-        assert!(twin_rooms.contains(&(1, 4)), "{twin_rooms:?}");
-        assert!(twin_rooms.len() >= 3, "{twin_rooms:?}");
-        assert!(double_rooms >= 2, "{double_rooms} double bedrooms with two nightstands");
-    }
-
-    #[test]
-    fn twin_monitors_stand_side_by_side_on_the_desk() {
-        let mut seen = 0;
-        for seed in 1..=12 {
-            let s = generate(&LayoutConfig { seed, rooms: 6 });
-            let t = scene_truth(&s, &Seen::default());
-            for (a, b) in twins(&t, "computer monitor", 0.1) {
-                let desk = a.resting_on.expect("a monitor stands on the desk");
-                assert_eq!(b.resting_on, Some(desk));
-                assert!(
-                    t.relations
-                        .iter()
-                        .any(|r| r.subject == a.id && r.object == desk && r.predicate == "on top of")
-                );
-                assert!((a.obb.yaw_rad - b.obb.yaw_rad).abs() < 1e-9);
-                seen += 1;
-            }
-        }
-        println!("{seen} desks with twin monitors");
-        assert!(seen >= 3, "{seen} desks with twin monitors");
-    }
-
-    #[test]
-    fn thin_furniture_appears_and_wall_shelves_hang_over_free_floor() {
-        let (mut side_tables, mut shelves) = (0, 0);
-        for seed in 1..=10 {
-            let s = generate(&LayoutConfig { seed, rooms: 5 });
-            let t = scene_truth(&s, &Seen::default());
-            side_tables += t.objects.iter().filter(|o| o.label == "side table").count();
-            for shelf in t.objects.iter().filter(|o| o.label == "wall shelf") {
-                shelves += 1;
-                assert!(shelf.aabb_min[2] > 1.0);
-                // Nothing standing on the floor reaches under it.
-                for o in t
-                    .objects
-                    .iter()
-                    .filter(|o| o.room == shelf.room && o.resting_on.is_none() && o.id != shelf.id)
-                {
-                    let overlap_xy = (0..2)
-                        .all(|i| o.aabb_min[i] < shelf.aabb_max[i] && shelf.aabb_min[i] < o.aabb_max[i]);
-                    assert!(
-                        !overlap_xy || o.aabb_max[2] < shelf.aabb_min[2] - 0.1 || o.label == "wall shelf",
-                        "seed {seed}: {} under the shelf",
-                        o.label
-                    );
-                }
-            }
-        }
-        println!("{side_tables} side tables, {shelves} wall shelves");
-        assert!(side_tables >= 2 && shelves >= 2, "{side_tables} side tables, {shelves} wall shelves");
-    }
-}
+mod tests;
