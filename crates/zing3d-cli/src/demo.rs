@@ -19,12 +19,15 @@ pub struct DemoArgs {
     /// Scene seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Rooms.
+    /// Rooms (on each storey).
     #[arg(long, default_value_t = 4)]
     pub rooms: usize,
-    /// Frames.
-    #[arg(long, default_value_t = 150)]
-    pub frames: usize,
+    /// Storeys, 1 or 2; with 2 a staircase joins them.
+    #[arg(long, default_value_t = 1, value_parser = crate::synth::parse_floors)]
+    pub floors: usize,
+    /// Frames [default: 150 per storey].
+    #[arg(long)]
+    pub frames: Option<usize>,
     /// Noise of the simulated VLM (1 = the default profile).
     #[arg(long, default_value_t = 1.0)]
     pub sim_noise: f64,
@@ -39,12 +42,18 @@ pub struct DemoArgs {
 pub fn run(args: &DemoArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let dataset = args.out.join("dataset");
-    let cfg =
-        SynthConfig { seed: args.seed, rooms: args.rooms, frames: args.frames, ..SynthConfig::default() };
+    let cfg = SynthConfig {
+        seed: args.seed,
+        rooms: args.rooms,
+        floors: args.floors,
+        frames: crate::synth::frames_for(args.frames, args.floors),
+        ..SynthConfig::default()
+    };
     let s = crate::synth::write(&cfg, &dataset)?;
     eprintln!(
-        "scene: {}, {} ({} seen), {} frames at {}x{} -> {}",
+        "scene: {}{}, {} ({} seen), {} frames at {}x{} -> {}",
         crate::counted(s.rooms, "room"),
+        if cfg.floors > 1 { format!(" on {} storeys", cfg.floors) } else { String::new() },
         crate::counted(s.objects, "object"),
         s.objects_seen,
         s.frames,

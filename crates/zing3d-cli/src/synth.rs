@@ -13,12 +13,15 @@ pub struct SynthArgs {
     /// Seed: the same seed gives the same scene, frames and truth.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Rooms (2 to 8).
+    /// Rooms (2 to 8; on each storey).
     #[arg(long, default_value_t = 4)]
     pub rooms: usize,
-    /// Frames along the trajectory.
-    #[arg(long, default_value_t = 150)]
-    pub frames: usize,
+    /// Storeys, 1 or 2; with 2 a staircase joins them.
+    #[arg(long, default_value_t = 1, value_parser = parse_floors)]
+    pub floors: usize,
+    /// Frames along the trajectory [default: 150 per storey].
+    #[arg(long)]
+    pub frames: Option<usize>,
     /// Image size, WxH.
     #[arg(long, default_value = "640x480")]
     pub size: String,
@@ -44,6 +47,19 @@ pub struct SynthArgs {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// Parses `--floors`: 1 or 2.
+pub fn parse_floors(text: &str) -> std::result::Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(n @ 1..=2) => Ok(n),
+        _ => Err(format!("storeys must be 1 or 2 (with 2 a staircase joins them), not {text:?}")),
+    }
+}
+
+/// The frame count: the one asked for, or [`zing3d_synth::FRAMES_PER_STOREY`] per storey.
+pub fn frames_for(frames: Option<usize>, floors: usize) -> usize {
+    frames.unwrap_or(zing3d_synth::FRAMES_PER_STOREY * floors)
 }
 
 /// Parses `WxH`.
@@ -75,15 +91,17 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     let cfg = SynthConfig {
         seed: args.seed,
         rooms: args.rooms,
-        frames: args.frames,
+        floors: args.floors,
+        frames: frames_for(args.frames, args.floors),
         width,
         height,
         hfov_deg: args.hfov,
         depth_noise: !args.exact_depth,
     };
     let s = write(&cfg, &args.out)?;
+    let storeys = if cfg.floors > 1 { format!(" on {} storeys", cfg.floors) } else { String::new() };
     eprintln!(
-        "wrote {} of {} with {} ({} seen) to {} in {:.1} s",
+        "wrote {} of {}{storeys} with {} ({} seen) to {} in {:.1} s",
         crate::counted(s.frames, "frame"),
         crate::counted(s.rooms, "room"),
         crate::counted(s.objects, "object"),
