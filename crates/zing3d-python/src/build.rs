@@ -195,7 +195,8 @@ pub fn synth(
     depth_noise: bool,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<String> {
-    let config = zing3d_synth::SynthConfig { seed, rooms, frames, width, height, hfov_deg, depth_noise };
+    let config =
+        zing3d_synth::SynthConfig { seed, rooms, floors: 1, frames, width, height, hfov_deg, depth_noise };
     config.validate().or_raise(Kind::Argument)?;
     let mut callback_error: Option<PyErr> = None;
     let summary = py.detach(|| {
