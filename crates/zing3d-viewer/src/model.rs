@@ -60,6 +60,9 @@ pub(crate) struct ViewModel {
     pub rooms: Vec<ViewRoom>,
     /// Doorways between rooms, in the order of their room pairs.
     pub doorways: Vec<ViewDoorway>,
+    /// Stairs between storeys.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub stairs: Vec<ViewStair>,
     pub objects: Vec<ViewObject>,
     pub relations: Vec<ViewRelation>,
     pub cloud: Option<ViewCloud>,
@@ -108,6 +111,9 @@ pub(crate) struct ViewRoom {
     /// The room's region of floor (from the map's floor plan), when the graph has one; the page draws
     /// it instead of the extent's footprint.
     pub region: Option<ViewRegion>,
+    /// The storey the room is on, when the graph has a floor layer (the page's floor selector).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub floor: Option<u32>,
     pub objects: Vec<u32>,
     /// `[room id, traversals]`.
     pub adjacent: Vec<[u32; 2]>,
@@ -123,6 +129,19 @@ pub(crate) struct ViewRegion {
     pub area_m2: Option<f64>,
     /// The outline's centroid (where the room's name goes).
     pub centroid: [f64; 3],
+}
+
+/// A flight of stairs between two storeys.
+#[derive(Debug, Serialize)]
+pub(crate) struct ViewStair {
+    /// The lower and the upper storey.
+    pub floors: [u32; 2],
+    /// Its foot, on the lower floor, world frame.
+    pub bottom: [f64; 3],
+    /// Its head, on the upper floor, world frame.
+    pub top: [f64; 3],
+    /// What the page shows, e.g. "stairs: floor 0 - floor 1".
+    pub label: String,
 }
 
 /// A doorway between two rooms.
@@ -531,6 +550,7 @@ pub(crate) fn build_view_model(graph: &SceneGraph, options: &ModelOptions) -> Vi
                 corners: extent.and_then(|(e, _)| corners_of(&aabb_corners(&e, &up))),
                 size: extent.and_then(|(e, _)| round3(aabb_size(&e, &up))),
                 region: r.region.as_ref().and_then(|g| view_region(g, &up_vector)),
+                floor: r.floor,
                 objects: graph.room_objects(id).map(|o| o.0).collect(),
                 adjacent: adjacent.remove(&id).unwrap_or_default(),
             }
@@ -552,6 +572,18 @@ pub(crate) fn build_view_model(graph: &SceneGraph, options: &ModelOptions) -> Vi
         .then(|| fused_cloud(graph, &color_of, options.max_cloud_points))
         .filter(|c| c.num_points > 0);
     let doorways = view_doorways(graph, &up_vector);
+    let stairs = graph
+        .stairs()
+        .iter()
+        .filter(|s| s.bottom_in_world.iter().chain(s.top_in_world.iter()).all(|v| v.is_finite()))
+        .map(|s| ViewStair {
+            floors: [s.lower, s.upper],
+            bottom: [s.bottom_in_world.x, s.bottom_in_world.y, s.bottom_in_world.z]
+                .map(|v| round(v).unwrap_or_default()),
+            top: [s.top_in_world.x, s.top_in_world.y, s.top_in_world.z].map(|v| round(v).unwrap_or_default()),
+            label: format!("stairs: floor {} - floor {}", s.lower, s.upper),
+        })
+        .collect();
     let u = up_vector;
     ViewModel {
         format: VIEW_MODEL_FORMAT,
@@ -570,6 +602,7 @@ pub(crate) fn build_view_model(graph: &SceneGraph, options: &ModelOptions) -> Vi
         },
         rooms,
         doorways,
+        stairs,
         objects,
         relations,
         cloud,

@@ -63,6 +63,7 @@ function buildContent(sv) {
   sv.grid = buildGrid(sv, extent.floor);
   sv.viewRooms = buildRooms(sv);
   sv.viewDoorways = buildDoorways(sv);
+  sv.viewStairs = buildStairs(sv);
   buildObjects(sv);
   buildQuery(sv);
   sv.viewRelations = buildRelations(sv);
@@ -266,6 +267,31 @@ function buildDoorways(sv) {
   return viewDoorways;
 }
 
+// Stairs: a ramp line from the foot on the lower floor to the head on the upper one, with a label
+// ("stairs: floor 0 - floor 1"); shown with either storey.
+
+const STAIR_COLOR = '#ffd27a';
+
+function buildStairs(sv) {
+  const { up } = sv;
+  const viewStairs = (model.stairs || []).map((s, index) => {
+    const a = vec(s.bottom).addScaledVector(up, 0.05);
+    const b = vec(s.top).addScaledVector(up, 0.05);
+    const group = new THREE.Group();
+    const material = new THREE.LineBasicMaterial({ color: STAIR_COLOR, transparent: true, opacity: 0.95 });
+    group.add(new THREE.Line(new THREE.BufferGeometry().setFromPoints([a, b]), material));
+    for (const end of [a, b]) {
+      const post = new THREE.Mesh(new THREE.BoxGeometry(0.08, 0.08, 0.08), new THREE.MeshBasicMaterial({ color: STAIR_COLOR }));
+      post.position.copy(end);
+      group.add(post);
+    }
+    sv.content.add(group);
+    return { s, index, group, anchor: a.clone().lerp(b, 0.5).addScaledVector(up, 0.3) };
+  });
+  document.body.dataset.stairs = String(viewStairs.length); // for tests
+  return viewStairs;
+}
+
 /** Objects: a translucent box (what picking hits), its edges, and the centroid. */
 function buildObjects(sv) {
   sv.viewObjects = new Map();
@@ -374,6 +400,11 @@ function buildLabels(sv) {
     sv.labelLayer.append(vd.label);
     labels.push(vd.label);
   }
+  for (const vs of sv.viewStairs) {
+    vs.label = h('div', { class: 'label doorway-label' }, vs.s.label);
+    sv.labelLayer.append(vs.label);
+    labels.push(vs.label);
+  }
   for (const vr of sv.viewRelations) {
     const shown = vr.r.predicates.filter(([, , s]) => s !== 'contradicted').map(([p]) => p);
     vr.label = h('div', { class: 'label predicate' }, (shown.length ? shown : vr.r.predicates.map(([p]) => p)).join(', '));
@@ -408,6 +439,9 @@ function updateLabels(sv) {
     const touches = sel?.kind === 'room' && vd.d.rooms.includes(sel.id);
     if (isSel || touches) candidates.push({ el: vd.label, at: vd.anchor, priority: isSel ? 0 : 0.7, selected: isSel });
     else if (state.show.labels) candidates.push({ el: vd.label, at: vd.anchor, priority: 1.5 });
+  }
+  for (const vs of sv.viewStairs) {
+    if (vs.group.visible && state.show.labels) candidates.push({ el: vs.label, at: vs.anchor, priority: 1.5 });
   }
   for (const vr of sv.viewRelations) {
     const touches = selObject != null && (vr.r.source === selObject || vr.r.target === selObject);
@@ -477,6 +511,9 @@ function applyStyles(sv) {
   for (const vr of sv.viewRooms) {
     vr.group.visible = state.show.rooms && roomOnFloor(vr.r.id);
     vr.floorMesh.material.opacity = sel?.kind === 'room' && sel.id === vr.r.id ? Math.max(0.26, vr.opacity * 1.8) : vr.opacity;
+  }
+  for (const vs of sv.viewStairs) {
+    vs.group.visible = state.show.rooms && (state.floor == null || vs.s.floors.includes(state.floor));
   }
   for (const vd of sv.viewDoorways) {
     const [a, b] = vd.d.rooms;
