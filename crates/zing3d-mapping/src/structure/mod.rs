@@ -293,11 +293,24 @@ impl Column {
         (lo..=hi).any(|b| self.has(b))
     }
 
+    /// How many bins in `lo..=hi` were hit at all.
+    fn count_once(&self, lo: i64, hi: i64) -> u32 {
+        (lo.max(0)..=hi.min(BINS as i64 - 1))
+            .filter(|&b| self.once[b as usize / 64] & (1u64 << (b % 64)) != 0)
+            .count() as u32
+    }
+
     /// Whether any bin in `lo..=hi` was hit at all (sparse samples of a wall hit a bin once).
     fn any_once(&self, lo: i64, hi: i64) -> bool {
         (lo.max(0)..=hi.min(BINS as i64 - 1)).any(|b| self.once[b as usize / 64] & (1u64 << (b % 64)) != 0)
     }
 }
+
+/// A room floor plan's wall holds points in at least this many height bins of its band: a wall is
+/// seen at many heights (a sparse sample of a wall 3 m away is a point every 5 cm up it), while a
+/// flying pixel between a door's jamb and the room behind (the sensor's mixed pixels at depth edges,
+/// strewn along the rays through the door) hits a cell at one height.
+const ROOM_WALL_MIN_BINS: u32 = 3;
 
 /// What stands lower than this above the floor does not keep a cell out of the room floor plan
 /// (a threshold, a rug), metres.
@@ -701,7 +714,7 @@ impl Structure {
 
     /// The floor plan for the room segmentation, on the cells of [`Self::traversability`] (obstacles
     /// up to `wall_from_m`): `true` for a room's floor (free floor, or floor under furniture:
-    /// furniture parts no rooms), `false` for a wall: a cell with points between `wall_from_m` and
+    /// furniture parts no rooms), `false` for a wall: a cell with points in at least three height bins between `wall_from_m` and
     /// `wall_to_m` above the floor. That band lies above most furniture and below a door's lintel
     /// (about 2 m), so a door stays open and a wall is closed even where furniture hides its foot;
     /// tall furniture in it (a wardrobe, a fridge) stands at a room's edge. Cells never seen are absent.
@@ -718,7 +731,7 @@ impl Structure {
         let to_bin = |h: f64| ((h - base) / self.config.bin_m).floor() as i64;
         let (lo, hi) = (to_bin(floor + wall_from_m), to_bin(floor + wall_to_m));
         for (key, col) in &self.columns {
-            if col.any_once(lo, hi) {
+            if col.count_once(lo, hi) >= ROOM_WALL_MIN_BINS {
                 plan.cells.insert(*key, false);
             } else if let Some(cell) = plan.cells.get_mut(key) {
                 *cell = true;
