@@ -357,6 +357,16 @@ pub struct TruthReport {
     /// Storeys in the truth ([`SceneTruth::num_floors`](crate::SceneTruth::num_floors)).
     #[serde(default)]
     pub truth_floors: usize,
+    /// Stairs in the graph's floor layer.
+    #[serde(default)]
+    pub stairs: usize,
+    /// Stairs in the truth.
+    #[serde(default)]
+    pub truth_stairs: usize,
+    /// Graph stairs matched one to one to truth stairs between the same storeys, foot and head each
+    /// within 1 m of the truth's landings.
+    #[serde(default)]
+    pub stairs_matched: usize,
     /// The simulator's own chunk precision (`sim_report.json`), set by the caller.
     pub sim_chunk_precision: Option<f64>,
     /// Per node, in id order.
@@ -555,7 +565,11 @@ impl TruthReport {
             opt3(self.doorway_recall),
             opt3(self.doorway_rooms_correct)
         )?;
-        writeln!(f, "floors: {} in the graph for {} true", self.floors, self.truth_floors)
+        writeln!(
+            f,
+            "floors: {} in the graph for {} true; stairs: {} in the graph for {} true, {} matched",
+            self.floors, self.truth_floors, self.stairs, self.truth_stairs, self.stairs_matched
+        )
     }
 }
 
@@ -782,6 +796,9 @@ mod tests {
             "doorway_rooms_correct",
             "floors",
             "truth_floors",
+            "stairs",
+            "truth_stairs",
+            "stairs_matched",
             "room_details",
         ] {
             assert!(json.get(key).is_some(), "missing {key}");

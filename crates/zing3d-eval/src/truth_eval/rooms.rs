@@ -311,7 +311,49 @@ pub(super) struct RoomScores {
     pub(super) doorway_rooms_correct: Option<f64>,
     pub(super) floors: usize,
     pub(super) truth_floors: usize,
+    pub(super) stairs: usize,
+    pub(super) truth_stairs: usize,
+    pub(super) stairs_matched: usize,
     pub(super) room_details: Vec<RoomDetail>,
+}
+
+/// A graph stair matches a truth stair between the same storeys when its foot and its head each lie
+/// within this of the truth's landings, horizontally, metres (a landing is about 1 m across; the
+/// cameras' path marks where they stood on it).
+pub const STAIR_MATCH_M: f64 = 1.0;
+
+/// Graph stairs matched one to one to truth stairs ([`STAIR_MATCH_M`]), nearest first.
+fn match_stairs(graph: &SceneGraph, truth: &SceneTruth) -> usize {
+    let g_from_w = graph.config().world_up.gravity_from_world();
+    let flat = |p: [f64; 3]| {
+        let g = g_from_w * zing3d_geometry::nalgebra::Vector3::from(p);
+        [g.x, g.y]
+    };
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (i, s) in graph.stairs().iter().enumerate() {
+        for (j, t) in truth.stairs.iter().enumerate() {
+            if (s.lower, s.upper) != (t.lower_floor, t.upper_floor) {
+                continue;
+            }
+            let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+            let (foot, head) = (
+                d(flat(s.bottom_in_world.coords.into()), flat(t.bottom)),
+                d(flat(s.top_in_world.coords.into()), flat(t.top)),
+            );
+            if foot <= STAIR_MATCH_M && head <= STAIR_MATCH_M {
+                pairs.push((foot.max(head), i, j));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (mut used_g, mut used_t) = (Vec::new(), Vec::new());
+    for (_, i, j) in pairs {
+        if !used_g.contains(&i) && !used_t.contains(&j) {
+            used_g.push(i);
+            used_t.push(j);
+        }
+    }
+    used_g.len()
 }
 
 /// Rooms, doorways and storeys of the graph against the truth. `node_details` are the node matching's
@@ -440,6 +482,9 @@ pub(super) fn score_rooms(
         doorway_rooms_correct: super::ratio(rooms_right, doorway_pairs.len()),
         floors: count_storeys(&heights, cfg.storey_gap_m),
         truth_floors: truth.num_floors(),
+        stairs: graph.stairs().len(),
+        truth_stairs: truth.stairs.len(),
+        stairs_matched: match_stairs(graph, truth),
         room_details,
     }
 }
@@ -562,6 +607,38 @@ mod tests {
             polygon_in_world: points.iter().map(|p| Point3::new(p[0], p[1], 0.0)).collect(),
             area_m2: 0.0,
         }
+    }
+
+    #[test]
+    fn stairs_match_when_both_ends_lie_near_the_truth_landings_between_the_same_storeys() {
+        use zing3d_graph::{FloorNode, Stair};
+        let mut truth = two_rooms();
+        truth.floors.push(crate::truth::TruthFloor { index: 1, floor_height_m: 2.8 });
+        truth.stairs = vec![crate::truth::TruthStair {
+            lower_floor: 0,
+            upper_floor: 1,
+            bottom: [1.0, -0.5, 0.0],
+            top: [5.0, -0.5, 2.8],
+            width_m: 1.0,
+        }];
+        let mut g = empty_graph();
+        let floor = |index: u32, height_m: f64| FloorNode { index, height_m, ceiling_m: None, map: None };
+        let stair = |bottom: [f64; 3], top: [f64; 3]| Stair {
+            lower: 0,
+            upper: 1,
+            bottom_in_world: Point3::from(bottom),
+            top_in_world: Point3::from(top),
+            traversals: 1,
+        };
+        // One stair 0.6 m and 0.4 m off the landings, one whose head is 1.5 m off.
+        let near = stair([1.6, -0.5, 0.0], [4.6, -0.4, 2.8]);
+        let far = stair([1.0, -0.5, 0.0], [6.5, -0.5, 2.8]);
+        g.set_floor_layer(vec![floor(0, 0.0), floor(1, 2.8)], vec![near, far]).expect("valid");
+        let r = eval(&g, &truth);
+        assert_eq!((r.stairs, r.truth_stairs, r.stairs_matched), (2, 1, 1), "{r}");
+        assert!(r.to_string().contains("stairs: 2 in the graph for 1 true, 1 matched"), "{r}");
+        g.set_floor_layer(vec![floor(0, 0.0), floor(1, 2.8)], vec![far]).expect("valid");
+        assert_eq!(eval(&g, &truth).stairs_matched, 0);
     }
 
     fn room_with(room_type: &str, points: &[[f64; 2]]) -> RoomNode {
