@@ -153,6 +153,9 @@ fn storey_of(floors: &[f64], height_m: f64, lift_m: f64) -> usize {
     floors.iter().rposition(|f| height_m >= f + lift_m).unwrap_or(0)
 }
 
+/// The region of a storey under a world point, if any.
+type RegionAt<'a> = Box<dyn Fn(&Point3<f64>) -> Option<usize> + 'a>;
+
 /// A storey's regions and their frame.
 struct StoreySeg {
     seg: Segmentation,
@@ -196,7 +199,7 @@ pub(crate) fn lay_out_rooms(
     let object_storey: BTreeMap<ObjectId, usize> = graph
         .objects()
         .map(|(id, o)| {
-            let bottom = o.bbox().corners().iter().map(|c| height(c)).fold(f64::INFINITY, f64::min);
+            let bottom = o.bbox().corners().iter().map(&height).fold(f64::INFINITY, f64::min);
             (id, storey_of(&floors, bottom, -OBJECT_UNDER_FLOOR_M))
         })
         .collect();
@@ -209,7 +212,7 @@ pub(crate) fn lay_out_rooms(
     let mut ids: Vec<Vec<RoomId>> = vec![Vec::new(); storeys.len()];
     let mut object_room: BTreeMap<ObjectId, RoomId> = BTreeMap::new();
     let mut edges: BTreeMap<(RoomId, RoomId), (u32, Option<Doorway>)> = BTreeMap::new();
-    let mut region_at: Vec<Box<dyn Fn(&Point3<f64>) -> Option<usize> + '_>> = Vec::new();
+    let mut region_at: Vec<RegionAt<'_>> = Vec::new();
     for (k, s) in segs.iter().enumerate() {
         let Some(s) = s else {
             region_at.push(Box::new(|_| None));
