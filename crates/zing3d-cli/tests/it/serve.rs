@@ -126,6 +126,9 @@ fn wait_done(addr: SocketAddr, id: &str) -> Value {
 fn canonical(text: &str) -> String {
     let mut g = zing3d_graph::SceneGraph::from_json_str(text).unwrap();
     g.building_mut().map = None;
+    let floors = g.floors().iter().map(|f| zing3d_graph::FloorNode { map: None, ..f.clone() }).collect();
+    let stairs = g.stairs().to_vec();
+    g.set_floor_layer(floors, stairs).unwrap();
     g.to_json_string(&zing3d_graph::SaveOptions { include_clouds: true, pretty: true }).unwrap()
 }
 

@@ -201,11 +201,14 @@ fn build_living_room(out: &Path) -> PathBuf {
     out.join("graph.json")
 }
 
-/// A graph's JSON with clouds, the map reference left out (a build names its map file, a session serves
-/// its map at `/map`).
+/// A graph's JSON with clouds, the map references left out (a build names its map files, a session
+/// serves its map at `/map`).
 fn canonical(text: &str) -> String {
     let mut g = SceneGraph::from_json_str(text).unwrap();
     g.building_mut().map = None;
+    let floors = g.floors().iter().map(|f| zing3d_graph::FloorNode { map: None, ..f.clone() }).collect();
+    let stairs = g.stairs().to_vec();
+    g.set_floor_layer(floors, stairs).unwrap();
     g.to_json_string(&SaveOptions { include_clouds: true, pretty: true }).unwrap()
 }
 
