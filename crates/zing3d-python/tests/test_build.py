@@ -150,3 +150,8 @@ def test_rooms_from_the_map_carry_outlines_and_doorways(scene):
     for d in graph.doorways:
         assert set(d.rooms) <= ids and d.rooms[0] < d.rooms[1]
         assert d.position.shape == (3,) and 0.3 < d.width_m < 1.5
+    # One storey: its floor at the outlines' height, every room from the map on it, no stairs.
+    assert [f.index for f in graph.floors] == [0] and graph.stairs == []
+    floor = graph.floors[0]
+    assert abs(float(regions[0].polygon[0] @ graph.world_up) - floor.height_m) < 0.05
+    assert all(r.floor == 0 for r in regions) and sorted(floor.rooms) == sorted(r.id for r in regions)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any, Dict, Iterator, Optional, Union
 
 from . import _native, habitat
-from ._graph import Doorway, Object, QueryResult, Relation, Room, SceneGraph
+from ._graph import Doorway, Floor, Object, QueryResult, Relation, Room, SceneGraph, Stair
 from ._mapper import _VLM_OPTIONS as _MAPPER_VLM_OPTIONS
 from ._mapper import Intrinsics, Mapper
 from ._progress import Bar
@@ -51,6 +51,8 @@ __all__ = [
     "Object",
     "Room",
     "Doorway",
+    "Floor",
+    "Stair",
     "Relation",
     "QueryResult",
     "Mapper",

@@ -50,7 +50,8 @@ class Room:
     """A room node: its type (``kitchen``), its name (``kitchen #1``), its extent as a ``2 x 3`` array
     ``[min, max]`` (``None`` before it has one), the ids of its objects, and, for a room from the
     map's floor plan, its floor outline (``N x 3``, world frame, at floor height, counter-clockwise
-    seen from above) and floor area in square metres (``None`` for a room known only from the VLM)."""
+    seen from above) and floor area in square metres (``None`` for a room known only from the VLM),
+    and the storey it is on (``floor``: 0 the lowest; ``None`` without a floor layer)."""
 
     id: int
     name: str
@@ -59,6 +60,31 @@ class Room:
     objects: List[int]
     polygon: Optional[np.ndarray] = None
     area_m2: Optional[float] = None
+    floor: Optional[int] = None
+
+
+@dataclass(frozen=True)
+class Floor:
+    """A storey: its index (0 the lowest), its floor's height along the world's up axis, its ceiling's
+    (``None`` when not seen), its traversability map file (relative to graph.json, ``None`` when none
+    was written) and the ids of its rooms."""
+
+    index: int
+    height_m: float
+    ceiling_m: Optional[float]
+    map: Optional[str]
+    rooms: List[int]
+
+
+@dataclass(frozen=True)
+class Stair:
+    """A flight of stairs the cameras took between two storeys (``floors``: lower, upper): its foot on
+    the lower floor and its head on the upper one (world frame), and how often it was climbed."""
+
+    floors: Tuple[int, int]
+    bottom: np.ndarray
+    top: np.ndarray
+    traversals: int
 
 
 @dataclass(frozen=True)
@@ -107,6 +133,8 @@ class QueryResult:
     prompt_tokens: int
     warnings: List[str]
     constraints: List[Dict[str, Any]] = field(default_factory=list)
+    #: The storeys the path goes through, in order, when it changes storey over the stairs.
+    floors_on_path: List[int] = field(default_factory=list)
     raw: Dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -140,6 +168,7 @@ class QueryResult:
             prompt_tokens=int(d.get("prompt_tokens") or 0),
             warnings=list(d.get("warnings") or []),
             constraints=list(d.get("constraints") or []),
+            floors_on_path=[int(k) for k in d.get("floors_on_path") or []],
             raw=d,
         )
 
@@ -197,6 +226,7 @@ class SceneGraph:
                     else None
                 ),
                 area_m2=_finite(r["region"].get("area_m2")) if r.get("region") else None,
+                floor=None if r.get("floor") is None else int(r["floor"]),
             )
             for r in data.get("rooms") or []
         ]
@@ -209,6 +239,25 @@ class SceneGraph:
             )
             for e in data.get("room_edges") or []
             if e.get("doorway")
+        ]
+        floors = [
+            Floor(
+                index=int(f["index"]),
+                height_m=float(f["height_m"]),
+                ceiling_m=_finite(f.get("ceiling_m")),
+                map=f.get("map"),
+                rooms=[int(r) for r in f.get("rooms") or []],
+            )
+            for f in data.get("floors") or []
+        ]
+        stairs = [
+            Stair(
+                floors=(int(s["floors"][0]), int(s["floors"][1])),
+                bottom=np.asarray(s["bottom"], dtype=np.float64),
+                top=np.asarray(s["top"], dtype=np.float64),
+                traversals=int(s.get("traversals") or 0),
+            )
+            for s in data.get("stairs") or []
         ]
         room_names = {r.id: r.name for r in rooms}
         objects = []
@@ -249,6 +298,10 @@ class SceneGraph:
         self.rooms: List[Room] = rooms
         #: Doorways between rooms from the map's floor plan, in room order.
         self.doorways: List[Doorway] = doorways
+        #: The storeys, lowest first (empty without a floor layer).
+        self.floors: List[Floor] = floors
+        #: Stairs between storeys.
+        self.stairs: List[Stair] = stairs
         #: Objects, in id order.
         self.objects: List[Object] = objects
         #: Every relation, those the geometric check contradicted included (``Relation.contradicted``).

@@ -76,10 +76,13 @@ fn build_on_this_thread(out: &Path) -> SceneGraph {
     SceneGraph::from_json_str(&std::fs::read_to_string(out.join("graph.json")).unwrap()).unwrap()
 }
 
-/// A graph's JSON with clouds, the map reference left out (a build names its map file, a session
+/// A graph's JSON with clouds, the map references left out (a build names its map files, a session
 /// serves its map at `/map`).
 pub fn canonical(mut g: SceneGraph) -> String {
     g.building_mut().map = None;
+    let floors = g.floors().iter().map(|f| zing3d_graph::FloorNode { map: None, ..f.clone() }).collect();
+    let stairs = g.stairs().to_vec();
+    g.set_floor_layer(floors, stairs).unwrap();
     g.to_json_string(&SaveOptions { include_clouds: true, pretty: true }).unwrap()
 }
 
