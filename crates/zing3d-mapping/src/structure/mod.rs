@@ -307,10 +307,10 @@ impl Column {
 }
 
 /// A room floor plan's wall holds points in at least this many height bins of its band: a wall is
-/// seen at many heights (a sparse sample of a wall 3 m away is a point every 5 cm up it), while a
-/// flying pixel between a door's jamb and the room behind (the sensor's mixed pixels at depth edges,
-/// strewn along the rays through the door) hits a cell at one height.
-const ROOM_WALL_MIN_BINS: u32 = 3;
+/// seen at several heights, while a stray point behind a door's jamb (a mixed pixel at the depth
+/// edge) hits a cell at one. Three walled off fewer such strips but opened the walls beside a door
+/// that 40 frames of a two-room house see only in passing.
+const ROOM_WALL_MIN_BINS: u32 = 2;
 
 /// What stands lower than this above the floor does not keep a cell out of the room floor plan
 /// (a threshold, a rug), metres.
@@ -714,7 +714,7 @@ impl Structure {
 
     /// The floor plan for the room segmentation, on the cells of [`Self::traversability`] (obstacles
     /// up to `wall_from_m`): `true` for a room's floor (free floor, or floor under furniture:
-    /// furniture parts no rooms), `false` for a wall: a cell with points in at least three height bins between `wall_from_m` and
+    /// furniture parts no rooms), `false` for a wall: a cell with points in at least two height bins between `wall_from_m` and
     /// `wall_to_m` above the floor. That band lies above most furniture and below a door's lintel
     /// (about 2 m), so a door stays open and a wall is closed even where furniture hides its foot;
     /// tall furniture in it (a wardrobe, a fridge) stands at a room's edge. Cells never seen are absent.
