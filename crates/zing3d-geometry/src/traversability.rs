@@ -17,6 +17,14 @@ pub struct Traversability {
     pub cells: BTreeMap<(i32, i32), bool>,
 }
 
+/// The storey a height along up belongs to, on storeys whose floor heights are `floors_m` (lowest
+/// first): the highest whose floor lies at least `clearance_m` below the height (a negative clearance:
+/// at most that far above it), else the lowest (0). A camera stands on the floor 0.3 m below it or
+/// lower; an object's box bottom lies on its floor or a little under it (depth noise).
+pub fn storey_of_height(floors_m: &[f64], height_m: f64, clearance_m: f64) -> usize {
+    floors_m.iter().rposition(|f| height_m >= f + clearance_m).unwrap_or(0)
+}
+
 /// Whether `q` lies inside the polygon `p` (even-odd rule, either orientation; fewer than three
 /// points hold nothing). Polygons and the point in one horizontal frame, e.g. a room's outline in the
 /// gravity frame.
@@ -105,6 +113,19 @@ fn lower_envelope(f: &[f64], out: &mut Vec<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_height_is_on_the_highest_storey_far_enough_below_it() {
+        let floors = [0.0, 2.8];
+        assert_eq!(storey_of_height(&floors, 1.25, 0.3), 0);
+        assert_eq!(storey_of_height(&floors, 4.05, 0.3), 1);
+        // A camera on the stairs 0.2 m above the upper floor is still below its band.
+        assert_eq!(storey_of_height(&floors, 3.0, 0.3), 0);
+        // A box dipping 0.1 m under the upper floor is on it; below every floor is the lowest.
+        assert_eq!(storey_of_height(&floors, 2.7, -0.3), 1);
+        assert_eq!(storey_of_height(&floors, -1.0, 0.0), 0);
+        assert_eq!(storey_of_height(&[], 1.0, 0.0), 0);
+    }
 
     #[test]
     fn points_in_polygons() {

@@ -121,8 +121,9 @@ fn up_of(graph: &SceneGraph, p: &Point3<f64>) -> f64 {
 
 /// The highest storey at most `up - above_m` high; the lowest when none is (none without a layer).
 pub(crate) fn storey_below(floors: &[FloorNode], up: f64, above_m: f64) -> Option<u32> {
-    let first = floors.first()?;
-    Some(floors.iter().rev().find(|f| f.height_m <= up - above_m).unwrap_or(first).index)
+    let heights: Vec<f64> = floors.iter().map(|f| f.height_m).collect();
+    let k = zing3d_geometry::storey_of_height(&heights, up, above_m);
+    floors.get(k).map(|f| f.index)
 }
 
 /// The storey nearest a height, within [`MAP_MATCH_M`].

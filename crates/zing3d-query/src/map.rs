@@ -492,32 +492,37 @@ fn parse_pgm(bytes: &[u8]) -> std::result::Result<(usize, usize, &[u8]), String>
     Ok((w, h, &data[..w * h]))
 }
 
+/// A `w x h` map of 10 cm cells at the origin, z up, floor at 0: free inside an occupied border,
+/// with the cells where `wall(i, j)` holds occupied too (for tests).
+#[cfg(test)]
+pub(crate) fn walled_map(w: usize, h: usize, wall: impl Fn(usize, usize) -> bool) -> OccupancyMap {
+    let mut cells = vec![Cell::Free; w * h];
+    for j in 0..h {
+        for i in 0..w {
+            let border = i == 0 || j == 0 || i == w - 1 || j == h - 1;
+            if border || wall(i, j) {
+                cells[j * w + i] = Cell::Occupied;
+            }
+        }
+    }
+    OccupancyMap {
+        resolution_m: 0.1,
+        origin: [0.0, 0.0],
+        width: w,
+        height: h,
+        cells,
+        up: [0.0, 0.0, 1.0],
+        floor_m: 0.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// A 4 x 3 m room (10 cm cells) with a wall across the middle that has a door at the top.
     fn room() -> OccupancyMap {
-        let (w, h) = (40usize, 30usize);
-        let mut cells = vec![Cell::Free; w * h];
-        for j in 0..h {
-            for i in 0..w {
-                let border = i == 0 || j == 0 || i == w - 1 || j == h - 1;
-                let wall = i == 20 && j < 22;
-                if border || wall {
-                    cells[j * w + i] = Cell::Occupied;
-                }
-            }
-        }
-        OccupancyMap {
-            resolution_m: 0.1,
-            origin: [0.0, 0.0],
-            width: w,
-            height: h,
-            cells,
-            up: [0.0, 0.0, 1.0],
-            floor_m: 0.0,
-        }
+        walled_map(40, 30, |i, j| i == 20 && j < 22)
     }
 
     #[test]

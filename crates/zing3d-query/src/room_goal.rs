@@ -266,26 +266,7 @@ mod tests {
     /// the kitchen on the right. Rooms with regions, or with extents overlapping by 0.6 m (the engine's
     /// inflated boxes), and a bedroom box that reaches into the living room's corner where the path starts.
     fn house(regions: bool) -> (SceneGraph, OccupancyMap) {
-        let (w, h) = (80usize, 30usize);
-        let mut cells = vec![Cell::Free; w * h];
-        for j in 0..h {
-            for i in 0..w {
-                let border = i == 0 || j == 0 || i == w - 1 || j == h - 1;
-                let wall = i == 40 && !(10..20).contains(&j);
-                if border || wall {
-                    cells[j * w + i] = Cell::Occupied;
-                }
-            }
-        }
-        let map = OccupancyMap {
-            resolution_m: 0.1,
-            origin: [0.0, 0.0],
-            width: w,
-            height: h,
-            cells,
-            up: [0.0, 0.0, 1.0],
-            floor_m: 0.0,
-        };
+        let map = crate::map::walled_map(80, 30, |i, j| i == 40 && !(10..20).contains(&j));
         let mut g = SceneGraph::new(GraphConfig::default()).expect("graph");
         let rect = |x0: f64, x1: f64| {
             vec![

@@ -19,7 +19,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use serde::{Deserialize, Serialize};
 use zing3d_geometry::nalgebra::{Point3, Rotation3, Vector3};
-use zing3d_geometry::{Aabb, Traversability, point_in_polygon};
+use zing3d_geometry::{Aabb, Traversability, point_in_polygon, storey_of_height};
 use zing3d_graph::{Doorway, ObjectId, RoomId, RoomNode, RoomRegion, SceneGraph};
 use zing3d_scene2d::normalize_room_type;
 
@@ -147,12 +147,6 @@ const OBJECT_UNDER_FLOOR_M: f64 = 0.3;
 /// A camera stands on the highest storey whose floor lies at least this far below it, metres.
 const CAMERA_ABOVE_FLOOR_M: f64 = 0.3;
 
-/// The storey of a height along up, on floors `floors` (ascending): the highest whose floor lies at
-/// most `-lift_m` above it (a negative lift: below), else the lowest.
-fn storey_of(floors: &[f64], height_m: f64, lift_m: f64) -> usize {
-    floors.iter().rposition(|f| height_m >= f + lift_m).unwrap_or(0)
-}
-
 /// The region of a storey under a world point, if any.
 type RegionAt<'a> = Box<dyn Fn(&Point3<f64>) -> Option<usize> + 'a>;
 
@@ -200,13 +194,13 @@ pub(crate) fn lay_out_rooms(
         .objects()
         .map(|(id, o)| {
             let bottom = o.bbox().corners().iter().map(&height).fold(f64::INFINITY, f64::min);
-            (id, storey_of(&floors, bottom, -OBJECT_UNDER_FLOOR_M))
+            (id, storey_of_height(&floors, bottom, -OBJECT_UNDER_FLOOR_M))
         })
         .collect();
     let camera_storey: Vec<usize> = votes
         .cameras
         .iter()
-        .map(|c| storey_of(&floors, height(&Point3::from(c.position)), CAMERA_ABOVE_FLOOR_M))
+        .map(|c| storey_of_height(&floors, height(&Point3::from(c.position)), CAMERA_ABOVE_FLOOR_M))
         .collect();
     let mut laid = Laid::default();
     let mut ids: Vec<Vec<RoomId>> = vec![Vec::new(); storeys.len()];

@@ -427,7 +427,7 @@ impl ChunkSegments {
             .zip(&on_structure)
             .map(|(&n, &on)| Segment { voxels: n, structural: on as f32 >= cfg.structural_share * n as f32 })
             .collect();
-        if cfg.tall_walls && structure.wall_top_m().is_some() {
+        if cfg.tall_walls {
             let tall = mark_tall_walls(&mut segments, &moments, &up, |h| structure.wall_top_at(h), cfg);
             tracing::debug!(tall, "segments rising above furniture marked as structure");
         }

@@ -353,13 +353,21 @@ pub struct Structure {
     gravity_from_world: Rotation3<f64>,
     columns: BTreeMap<(i32, i32), Column>,
     state: StructureState,
+    /// The storeys' floor heights, lowest first (derived from the state).
+    floors_m: Vec<f64>,
+}
+
+/// The storeys' floor heights of a state, lowest first.
+fn floor_heights(state: &StructureState) -> Vec<f64> {
+    state.floor_m.into_iter().chain(state.upper.iter().map(|u| u.floor_m)).collect()
 }
 
 impl Structure {
     /// A model over `up`, continuing from `state`.
     pub fn new(config: StructureConfig, up: WorldUp, state: StructureState) -> Self {
         let columns = state.columns.iter().copied().collect();
-        Self { config, up, gravity_from_world: up.gravity_from_world(), columns, state }
+        let floors_m = floor_heights(&state);
+        Self { config, up, gravity_from_world: up.gravity_from_world(), columns, state, floors_m }
     }
 
     /// The state to save (columns included).
@@ -377,12 +385,6 @@ impl Structure {
     /// Ceiling height along up, if seen.
     pub fn ceiling_m(&self) -> Option<f64> {
         self.state.ceiling_m
-    }
-
-    /// The height along up above which a vertical surface is a wall rather than furniture: the floor
-    /// plus [`StructureConfig::wall_min_height_m`], once the floor was seen (and the model is on).
-    pub fn wall_top_m(&self) -> Option<f64> {
-        self.state.floor_m.filter(|_| self.config.enabled).map(|f| f + self.config.wall_min_height_m)
     }
 
     /// Number of wall cells.
@@ -549,6 +551,7 @@ impl Structure {
                 });
             }
         }
+        self.floors_m = floors;
     }
 
     /// The wall cells and wall lines of the storey with this floor and ceiling.
@@ -623,8 +626,7 @@ impl Structure {
     /// The storey a height along up belongs to: the highest whose floor lies below it (within
     /// `surface_margin_m`), else the lowest.
     pub fn storey_at(&self, height_m: f64) -> usize {
-        let m = self.config.surface_margin_m;
-        self.state.upper.iter().rposition(|u| height_m >= u.floor_m - m).map_or(0, |k| k + 1)
+        zing3d_geometry::storey_of_height(&self.floors_m, height_m, -self.config.surface_margin_m)
     }
 
     /// Floor, ceiling, wall cells and wall lines of storey `k` (the lowest for `k` beyond the last).
@@ -640,8 +642,8 @@ impl Structure {
     }
 
     /// The height above which a vertical surface is a wall rather than furniture, for a surface at
-    /// `height_m` along up: its storey's floor plus [`StructureConfig::wall_min_height_m`] (see
-    /// [`Self::wall_top_m`]).
+    /// `height_m` along up: its storey's floor plus [`StructureConfig::wall_min_height_m`], once a
+    /// floor was seen (and the model is on).
     pub fn wall_top_at(&self, height_m: f64) -> Option<f64> {
         let (floor, ..) = self.storey_parts(self.storey_at(height_m));
         floor.filter(|_| self.config.enabled).map(|f| f + self.config.wall_min_height_m)
