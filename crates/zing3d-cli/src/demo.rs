@@ -25,6 +25,12 @@ pub struct DemoArgs {
     /// Storeys, 1 or 2; with 2 a staircase joins them.
     #[arg(long, default_value_t = 1, value_parser = crate::synth::parse_floors)]
     pub floors: usize,
+    /// Door widths, metres: one width or a range MIN-MAX each door's is drawn from (0.6 to 1.2).
+    #[arg(long, default_value = "0.9", value_parser = crate::synth::parse_door_widths)]
+    pub door_widths: crate::synth::DoorWidths,
+    /// Make one pair of rooms on each storey an open-plan space (see `zing3d synth --open-plan`).
+    #[arg(long)]
+    pub open_plan: bool,
     /// Frames [default: 150 per storey].
     #[arg(long)]
     pub frames: Option<usize>,
@@ -46,6 +52,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         seed: args.seed,
         rooms: args.rooms,
         floors: args.floors,
+        door_width_m: args.door_widths.0,
+        open_plan: args.open_plan,
         frames: crate::synth::frames_for(args.frames, args.floors),
         ..SynthConfig::default()
     };

@@ -19,6 +19,14 @@ pub struct SynthArgs {
     /// Storeys, 1 or 2; with 2 a staircase joins them.
     #[arg(long, default_value_t = 1, value_parser = parse_floors)]
     pub floors: usize,
+    /// Door widths, metres: one width (0.9) or a range MIN-MAX (0.8-1.0) each door's width is drawn
+    /// from (0.6 to 1.2).
+    #[arg(long, default_value = "0.9", value_parser = parse_door_widths)]
+    pub door_widths: DoorWidths,
+    /// Make one pair of rooms on each storey an open-plan space (a living room open to the kitchen
+    /// where they are side by side): the wall between them removed but for 0.3 m at each end.
+    #[arg(long)]
+    pub open_plan: bool,
     /// Frames along the trajectory [default: 150 per storey].
     #[arg(long)]
     pub frames: Option<usize>,
@@ -57,6 +65,22 @@ pub fn parse_floors(text: &str) -> std::result::Result<usize, String> {
     }
 }
 
+/// Door widths from the command line, metres: `[min, max]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DoorWidths(pub [f64; 2]);
+
+/// Parses `--door-widths`: `W` or `MIN-MAX`, metres, 0.6 to 1.2.
+pub fn parse_door_widths(text: &str) -> std::result::Result<DoorWidths, String> {
+    let bad =
+        || format!("door widths: expected W or MIN-MAX in metres, 0.6 to 1.2 (e.g. 0.8-1.0), not {text:?}");
+    let (a, b) = text.split_once('-').unwrap_or((text, text));
+    let (a, b): (f64, f64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    if !(a.is_finite() && b.is_finite() && (0.6..=1.2).contains(&a) && (a..=1.2).contains(&b)) {
+        return Err(bad());
+    }
+    Ok(DoorWidths([a, b]))
+}
+
 /// The frame count: the one asked for, or [`zing3d_synth::FRAMES_PER_STOREY`] per storey.
 pub fn frames_for(frames: Option<usize>, floors: usize) -> usize {
     frames.unwrap_or(zing3d_synth::FRAMES_PER_STOREY * floors)
@@ -92,6 +116,8 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         seed: args.seed,
         rooms: args.rooms,
         floors: args.floors,
+        door_width_m: args.door_widths.0,
+        open_plan: args.open_plan,
         frames: frames_for(args.frames, args.floors),
         width,
         height,

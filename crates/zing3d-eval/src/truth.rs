@@ -232,6 +232,11 @@ pub struct TruthDoorway {
     pub width_m: f64,
     /// The two rooms it joins ([`TruthRoom::id`]), smaller id first.
     pub rooms: [u32; 2],
+    /// An open-plan opening rather than a door: the wall between the two rooms is (nearly) gone, so
+    /// they are one space that may be read as one room or as two (`docs/eval.md`). Absent (false) in
+    /// files written before open plans.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub open: bool,
 }
 
 impl TruthDoorway {
@@ -533,7 +538,8 @@ mod tests {
 
         let mut new = old.clone();
         new.rooms[0].polygon = vec![[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [4.0, 3.0, 0.0], [0.0, 3.0, 0.0]];
-        new.doorways = vec![TruthDoorway { position: [4.0, 1.5, 0.0], width_m: 0.9, rooms: [1, 2] }];
+        new.doorways =
+            vec![TruthDoorway { position: [4.0, 1.5, 0.0], width_m: 0.9, rooms: [1, 2], open: false }];
         new.floors = vec![TruthFloor { index: 0, floor_height_m: 0.0 }];
         let text = new.to_json_string().expect("finite");
         assert!(!text.contains("\"stairs\""), "no stairs, no key: {text}");
@@ -560,7 +566,8 @@ mod tests {
         t.rooms[0].polygon = vec![[0.0; 3], [1.0, 0.0, 0.0], [f64::NAN, 1.0, 0.0]];
         refused(&t, "non-finite outline");
         let mut t = old.clone();
-        t.doorways = vec![TruthDoorway { position: [4.0, 1.5, 0.0], width_m: 0.9, rooms: [1, 3] }];
+        t.doorways =
+            vec![TruthDoorway { position: [4.0, 1.5, 0.0], width_m: 0.9, rooms: [1, 3], open: false }];
         refused(&t, "joins rooms 1 and 3");
         t.doorways[0].rooms = [2, 2];
         refused(&t, "joins rooms 2 and 2");

@@ -3,7 +3,8 @@
 //! often the goal is kept, mean objects kept, the share of goals given a reachable target, the share of
 //! targets within 1 m of the true object, and latency.
 //!
-//! Templates: object phrases (label + room, colour, "on", functions, "nearest"), room goals ("go to the
+//! Templates: object phrases (label + room, colour, "on", functions, "nearest" from a pose: nearest
+//! by the truth's own shortest path, ties within 0.3 m all right), room goals ("go to the
 //! kitchen": top-1 is the room of the type, "within 1 m" a target inside the true room), constraints
 //! that discriminate (a room where the label is in several, a negated room, "next to"), question and
 //! function forms ("where can I sit?", "is there a mug?"), and unsatisfiable constraints, whose
@@ -55,6 +56,12 @@ const NEAR_M: f64 = 1.0;
 const FAR_M: f64 = 2.5;
 /// An unsatisfiable "next to": no object of the label within this of any anchor, metres.
 const UNSAT_NEAR_M: f64 = 3.0;
+/// "the nearest ...": every object whose truth path is within this of the shortest is right, metres.
+const NEAREST_TIE_M: f64 = 0.3;
+/// Cell of the truth's path grid, metres.
+const TRUTH_CELL_M: f64 = 0.05;
+/// A robot reaches an object from a free cell within this of its box, metres (the query's reach).
+const REACH_M: f64 = 1.0;
 
 /// What a query should be answered with.
 enum Expect {
@@ -128,7 +135,7 @@ fn main() {
         // Node -> the truth object it stands for.
         let truth_of: BTreeMap<u32, u32> =
             report.node_details.iter().filter_map(|d| d.truth.map(|t| (d.node.0, t))).collect();
-        let cases = cases_of(&truth, &truth_of);
+        let cases = cases_of(&truth, &truth_of, options.robot_radius_m);
         let sim_query = SimQueryVlm::open(&dataset, 1.0, seed).expect("sim query");
         let ctx = Ctx { graph: &graph, truth: &truth, truth_of: &truth_of, max_kept: options.max_kept };
         for c in &cases {
@@ -176,7 +183,7 @@ fn main() {
 
 /// The queries of a scene, generated from its truth (objects the graph holds only).
 #[allow(clippy::too_many_lines)]
-fn cases_of(truth: &SceneTruth, truth_of: &BTreeMap<u32, u32>) -> Vec<Case> {
+fn cases_of(truth: &SceneTruth, truth_of: &BTreeMap<u32, u32>, radius_m: f64) -> Vec<Case> {
     let room_type: BTreeMap<u32, String> = truth.rooms.iter().map(|r| (r.id, r.room_type.clone())).collect();
     let type_of = |o: &TruthObject| room_type.get(&o.room).cloned().unwrap_or_default();
     let pose = truth.rooms.first().map(centre);
@@ -240,17 +247,25 @@ fn cases_of(truth: &SceneTruth, truth_of: &BTreeMap<u32, u32>) -> Vec<Case> {
     for o in &seen {
         by_label.entry(o.label.as_str()).or_default().push(o);
     }
+    // "nearest" is nearest by path (docs/query.md): the truth's own paths from the pose, on a grid of
+    // its rooms and doorways clear of its furniture. Objects within `NEAREST_TIE_M` of the shortest
+    // path are all right (the map's cells and the graph's centroids are a few centimetres off; two
+    // chairs of one table a hand apart are no test of the query).
     for r in &truth.rooms {
         let p = centre(r);
+        let paths = TruthPaths::from(truth, p, radius_m);
         for (label, objs) in by_label.iter().filter(|(_, v)| v.len() >= 2) {
-            let d = |o: &TruthObject| (Point3::new(o.centroid[0], o.centroid[1], 0.0) - p).norm();
-            let nearest = objs.iter().min_by(|a, b| d(a).total_cmp(&d(b))).map(|o| o.id).unwrap_or(0);
-            cases.push(object(
-                "nearest with a pose",
-                format!("the nearest {label}"),
-                Some(p),
-                [nearest].into(),
-            ));
+            let by_path: Vec<(f64, u32)> =
+                objs.iter().filter_map(|o| paths.to_object(o).map(|d| (d, o.id))).collect();
+            let answers: BTreeSet<u32> = match by_path.iter().map(|x| x.0).min_by(f64::total_cmp) {
+                Some(best) => by_path.iter().filter(|x| x.0 <= best + NEAREST_TIE_M).map(|x| x.1).collect(),
+                None => {
+                    // Nothing reachable: the nearest in a straight line.
+                    let d = |o: &TruthObject| (Point3::new(o.centroid[0], o.centroid[1], 0.0) - p).norm();
+                    objs.iter().min_by(|a, b| d(a).total_cmp(&d(b))).map(|o| o.id).into_iter().collect()
+                }
+            };
+            cases.push(object("nearest with a pose", format!("the nearest {label}"), Some(p), answers));
         }
     }
 
@@ -433,6 +448,140 @@ fn truth_reachable(truth: &SceneTruth, id: u32, radius_m: f64) -> bool {
         }
     }
     false
+}
+
+/// Shortest paths on the truth's floor from one pose: a grid of [`TRUTH_CELL_M`] over the rooms,
+/// free where a robot of the radius fits (inside a room, or through a doorway's opening) clear of
+/// every object box standing between 0.1 m and 1.2 m; 8-connected Dijkstra.
+struct TruthPaths {
+    origin: [f64; 2],
+    width: usize,
+    height: usize,
+    /// Path length from the pose per cell (infinite where unreachable or blocked).
+    dist: Vec<f64>,
+}
+
+impl TruthPaths {
+    fn from(truth: &SceneTruth, pose: Point3<f64>, radius_m: f64) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for r in &truth.rooms {
+            for a in 0..2 {
+                lo[a] = lo[a].min(r.extent_min[a] - 0.5);
+                hi[a] = hi[a].max(r.extent_max[a] + 0.5);
+            }
+        }
+        let width = ((hi[0] - lo[0]) / TRUTH_CELL_M).ceil().max(1.0) as usize;
+        let height = ((hi[1] - lo[1]) / TRUTH_CELL_M).ceil().max(1.0) as usize;
+        let at = |c: usize| {
+            [
+                lo[0] + ((c % width) as f64 + 0.5) * TRUTH_CELL_M,
+                lo[1] + ((c / width) as f64 + 0.5) * TRUTH_CELL_M,
+            ]
+        };
+        let blocks: Vec<&TruthObject> =
+            truth.objects.iter().filter(|t| t.aabb_min[2] < 1.2 && t.aabb_max[2] > 0.1).collect();
+        // A doorway's opening: along its wall, the width less the radius each side; across, the
+        // wall's thickness and the radius.
+        let openings: Vec<([f64; 2], [f64; 2])> = truth
+            .doorways
+            .iter()
+            .filter_map(|d| {
+                let room = |id: u32| truth.rooms.iter().find(|r| r.id == id);
+                let (a, b) = (room(d.rooms[0])?, room(d.rooms[1])?);
+                let gap =
+                    |k: usize| (a.extent_min[k] - b.extent_max[k]).max(b.extent_min[k] - a.extent_max[k]);
+                // The wall runs along y where the rooms lie side by side along x.
+                let along_y = gap(0) > gap(1);
+                let (along, across) = ((d.width_m / 2.0 - radius_m).max(0.0), 0.1 + radius_m);
+                let half = if along_y { [across, along] } else { [along, across] };
+                Some(([d.position[0], d.position[1]], half))
+            })
+            .collect();
+        let free = |p: [f64; 2]| {
+            let in_room = truth.rooms.iter().any(|r| in_room(r, [p[0], p[1], 0.0], -radius_m));
+            let in_door =
+                openings.iter().any(|(c, h)| (p[0] - c[0]).abs() <= h[0] && (p[1] - c[1]).abs() <= h[1]);
+            let clear = blocks.iter().all(|t| {
+                let dx = (t.aabb_min[0] - p[0]).max(0.0).max(p[0] - t.aabb_max[0]);
+                let dy = (t.aabb_min[1] - p[1]).max(0.0).max(p[1] - t.aabb_max[1]);
+                dx.hypot(dy) > radius_m
+            });
+            (in_room || in_door) && clear
+        };
+        let open: Vec<bool> = (0..width * height).map(|c| free(at(c))).collect();
+        let mut dist = vec![f64::INFINITY; width * height];
+        let cell_of = |p: [f64; 2]| {
+            let (i, j) = (((p[0] - lo[0]) / TRUTH_CELL_M).floor(), ((p[1] - lo[1]) / TRUTH_CELL_M).floor());
+            (i >= 0.0 && j >= 0.0 && (i as usize) < width && (j as usize) < height)
+                .then(|| j as usize * width + i as usize)
+        };
+        // Start at the free cell nearest the pose (within 0.5 m).
+        let start = cell_of([pose.x, pose.y]).and_then(|s| {
+            let (si, sj) = ((s % width) as i64, (s / width) as i64);
+            let k = (0.5 / TRUTH_CELL_M) as i64;
+            (-k..=k)
+                .flat_map(|dj| (-k..=k).map(move |di| (si + di, sj + dj)))
+                .filter(|&(i, j)| i >= 0 && j >= 0 && (i as usize) < width && (j as usize) < height)
+                .map(|(i, j)| j as usize * width + i as usize)
+                .filter(|&c| open[c])
+                .min_by_key(|&c| {
+                    let (i, j) = ((c % width) as i64 - si, (c / width) as i64 - sj);
+                    i * i + j * j
+                })
+        });
+        if let Some(s) = start {
+            let mut heap = std::collections::BinaryHeap::new();
+            dist[s] = 0.0;
+            heap.push(std::cmp::Reverse((0u64, s)));
+            while let Some(std::cmp::Reverse((d_mm, c))) = heap.pop() {
+                let d = d_mm as f64 / 1e6;
+                if d > dist[c] {
+                    continue;
+                }
+                let (i, j) = ((c % width) as i64, (c / width) as i64);
+                for (di, dj) in [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)] {
+                    let (ni, nj) = (i + di, j + dj);
+                    if ni < 0 || nj < 0 || ni as usize >= width || nj as usize >= height {
+                        continue;
+                    }
+                    let n = nj as usize * width + ni as usize;
+                    let step = if di != 0 && dj != 0 { std::f64::consts::SQRT_2 } else { 1.0 } * TRUTH_CELL_M;
+                    if open[n] && d + step < dist[n] {
+                        dist[n] = d + step;
+                        heap.push(std::cmp::Reverse(((dist[n] * 1e6) as u64, n)));
+                    }
+                }
+            }
+        }
+        Self { origin: lo, width, height, dist }
+    }
+
+    /// The shortest path to a free cell within [`REACH_M`] of the object's box, metres.
+    fn to_object(&self, o: &TruthObject) -> Option<f64> {
+        let cell = |x: f64, y: f64| {
+            (
+                ((x - self.origin[0]) / TRUTH_CELL_M).floor() as i64,
+                ((y - self.origin[1]) / TRUTH_CELL_M).floor() as i64,
+            )
+        };
+        let (i0, j0) = cell(o.aabb_min[0] - REACH_M, o.aabb_min[1] - REACH_M);
+        let (i1, j1) = cell(o.aabb_max[0] + REACH_M, o.aabb_max[1] + REACH_M);
+        let mut best = f64::INFINITY;
+        for j in j0.max(0)..=j1.min(self.height as i64 - 1) {
+            for i in i0.max(0)..=i1.min(self.width as i64 - 1) {
+                let (x, y) = (
+                    self.origin[0] + (i as f64 + 0.5) * TRUTH_CELL_M,
+                    self.origin[1] + (j as f64 + 0.5) * TRUTH_CELL_M,
+                );
+                let dx = (o.aabb_min[0] - x).max(0.0).max(x - o.aabb_max[0]);
+                let dy = (o.aabb_min[1] - y).max(0.0).max(y - o.aabb_max[1]);
+                if dx.hypot(dy) <= REACH_M {
+                    best = best.min(self.dist[j as usize * self.width + i as usize]);
+                }
+            }
+        }
+        best.is_finite().then_some(best)
+    }
 }
 
 /// What scoring needs of a scene.

@@ -46,6 +46,10 @@ pub struct SynthConfig {
     /// Storeys, 1 or 2; with 2 a staircase joins them (and a tour of both wants about twice the
     /// frames).
     pub floors: usize,
+    /// Door widths, metres: each door's drawn from `[min, max]` ([`LayoutConfig::door_width_m`]).
+    pub door_width_m: [f64; 2],
+    /// One open-plan space per storey ([`LayoutConfig::open_plan`]).
+    pub open_plan: bool,
     /// Frames along the trajectory.
     pub frames: usize,
     /// Image width, pixels.
@@ -65,6 +69,8 @@ impl Default for SynthConfig {
             seed: 1,
             rooms: 4,
             floors: 1,
+            door_width_m: [crate::DOOR_WIDTH_M; 2],
+            open_plan: false,
             frames: FRAMES_PER_STOREY,
             width: 640,
             height: 480,
@@ -86,6 +92,10 @@ impl SynthConfig {
         }
         if !(1..=2).contains(&self.floors) {
             return bad(format!("floors (storeys) must be 1 or 2, not {}", self.floors));
+        }
+        let [lo, hi] = self.door_width_m;
+        if !(lo.is_finite() && hi.is_finite() && (0.6..=1.2).contains(&lo) && (lo..=1.2).contains(&hi)) {
+            return bad(format!("door widths must be 0.6 to 1.2 m, min <= max, not {lo}-{hi}"));
         }
         if self.frames == 0 || self.frames > 100_000 {
             return bad(format!("frames must be 1 to 100000, not {}", self.frames));
@@ -147,7 +157,13 @@ fn u16_bytes(values: impl Iterator<Item = u16>) -> Vec<u8> {
 /// Generates the scene and trajectory of `cfg` (no files).
 #[must_use]
 pub fn scene_and_trajectory(cfg: &SynthConfig) -> (Scene, Vec<Pose>) {
-    let scene = generate(&LayoutConfig { seed: cfg.seed, rooms: cfg.rooms, floors: cfg.floors });
+    let scene = generate(&LayoutConfig {
+        seed: cfg.seed,
+        rooms: cfg.rooms,
+        floors: cfg.floors,
+        door_width_m: cfg.door_width_m,
+        open_plan: cfg.open_plan,
+    });
     let poses = trajectory(&scene, cfg.frames, cfg.seed);
     (scene, poses)
 }

@@ -63,8 +63,8 @@ pub use dataset::{
 };
 pub use error::{Result, SynthError};
 pub use layout::{
-    CEILING_M, DOOR_WIDTH_M, LANDING_M, LayoutConfig, STAIR_RISERS, STAIR_TREAD_M, STAIR_WIDTH_M, STOREY_M,
-    WALL_THICKNESS_M, generate,
+    CEILING_M, DOOR_WIDTH_M, LANDING_M, LayoutConfig, OPEN_PLAN_STUB_M, STAIR_RISERS, STAIR_TREAD_M,
+    STAIR_WIDTH_M, STOREY_M, WALL_THICKNESS_M, generate,
 };
 pub use models::{COLOURS, Kind, Model, Part, Semantics, Surface};
 pub use render::{RenderConfig, RenderedView, Renderer};

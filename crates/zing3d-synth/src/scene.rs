@@ -132,6 +132,11 @@ pub struct Door {
     pub centre: Point3<f64>,
     /// Whether the wall runs along y (the door is crossed along x).
     pub crossed_along_x: bool,
+    /// Width of the opening, metres.
+    pub width_m: f64,
+    /// An open-plan opening: the wall between the two rooms is gone but for short stubs at its ends
+    /// ([`crate::LayoutConfig::open_plan`]), so the two rooms are one space.
+    pub open: bool,
 }
 
 /// A room: a rectangle of floor with walls.

@@ -278,7 +278,7 @@ mod tests {
     #[test]
     fn the_tour_visits_every_room_and_returns() {
         for seed in 0..6 {
-            let scene = generate(&LayoutConfig { seed, rooms: 2 + seed as usize, floors: 1 });
+            let scene = generate(&LayoutConfig { seed, rooms: 2 + seed as usize, ..LayoutConfig::default() });
             let order = tour(&scene, 0, Some(0));
             assert_eq!(order.first(), Some(&0));
             assert_eq!(order.last(), Some(&0), "seed {seed}: {order:?}");
@@ -295,7 +295,7 @@ mod tests {
 
     #[test]
     fn poses_move_smoothly_at_robot_height() {
-        let scene = generate(&LayoutConfig { seed: 3, rooms: 4, floors: 1 });
+        let scene = generate(&LayoutConfig { seed: 3, rooms: 4, ..LayoutConfig::default() });
         let poses = trajectory(&scene, 150, 3);
         assert_eq!(poses.len(), 150);
         for w in poses.windows(2) {

@@ -10,7 +10,7 @@ use zing3d_eval::{
 };
 use zing3d_scene2d::PredicateKind;
 
-use crate::layout::{DOOR_WIDTH_M, STOREY_M};
+use crate::layout::STOREY_M;
 use crate::scene::{Room, Scene};
 
 /// The text the truth and the simulated answers write for a predicate kind: its canonical form in the
@@ -184,8 +184,9 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
             let (a, b) = (d.rooms.0 as u32 + 1, d.rooms.1 as u32 + 1);
             TruthDoorway {
                 position: [d.centre.x, d.centre.y, d.centre.z],
-                width_m: DOOR_WIDTH_M,
+                width_m: d.width_m,
                 rooms: [a.min(b), a.max(b)],
+                open: d.open,
             }
         })
         .collect();
@@ -222,7 +223,7 @@ mod tests {
 
     #[test]
     fn rooms_have_counter_clockwise_outlines_and_doors_are_doorways() {
-        let scene = generate(&LayoutConfig { seed: 11, rooms: 4, floors: 1 });
+        let scene = generate(&LayoutConfig { seed: 11, rooms: 4, ..LayoutConfig::default() });
         let truth = scene_truth(&scene, &Seen::default());
         assert_eq!(truth.rooms.len(), scene.rooms.len());
         for (t, r) in truth.rooms.iter().zip(&scene.rooms) {
@@ -240,7 +241,8 @@ mod tests {
             let [a, b] = d.rooms;
             assert!(a < b && truth.room(a).is_some_and(|r| r.adjacent.contains(&b)), "{d:?}");
             assert_eq!(d.position, [door.centre.x, door.centre.y, door.centre.z]);
-            assert_eq!(d.width_m, DOOR_WIDTH_M);
+            assert_eq!(d.width_m, crate::DOOR_WIDTH_M);
+            assert!(!d.open);
             // The opening lies on the wall between its two rooms: within a wall's thickness of both.
             for id in [a, b] {
                 let r = &scene.rooms[id as usize - 1];

@@ -11,7 +11,7 @@ use crate::trajectory::{CAMERA_HEIGHT_M, camera_pose, trajectory};
 use crate::truth::{Seen, scene_truth};
 
 fn house(seed: u64, rooms: usize) -> Scene {
-    generate(&LayoutConfig { seed, rooms, floors: 2 })
+    generate(&LayoutConfig { seed, rooms, floors: 2, ..LayoutConfig::default() })
 }
 
 /// The height of the highest structure surface under a point (floors, slab, landings, treads).

@@ -235,6 +235,7 @@ pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalCon
         stairs: rooms.stairs,
         truth_stairs: rooms.truth_stairs,
         stairs_matched: rooms.stairs_matched,
+        open_plan_joined: rooms.open_plan_joined,
         sim_chunk_precision: None,
         node_details,
         truth_details,

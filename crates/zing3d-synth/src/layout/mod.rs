@@ -32,6 +32,8 @@ pub const WALL_THICKNESS_M: f64 = 0.1;
 pub const CEILING_M: f64 = 2.6;
 /// Door opening: width and height, metres.
 pub const DOOR_WIDTH_M: f64 = 0.9;
+/// The range door widths are clamped to, metres.
+const DOOR_WIDTH_RANGE_M: (f64, f64) = (0.6, 1.2);
 const DOOR_HEIGHT_M: f64 = 2.1;
 /// Radius of the free disc at each room's centre, metres.
 pub const FREE_DISC_M: f64 = 0.55;
@@ -101,7 +103,7 @@ impl Side {
 }
 
 /// What the generator is asked for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LayoutConfig {
     /// Seed.
     pub seed: u64,
@@ -109,13 +111,24 @@ pub struct LayoutConfig {
     pub rooms: usize,
     /// Storeys, 1 or 2 (values above 2 are read as 2); with 2 a staircase joins them.
     pub floors: usize,
+    /// Door widths between rooms, metres: each door's width is drawn uniformly from
+    /// `[min, max]` (clamped to 0.6..1.2 m) with draws of its own, so the rest of the house does not
+    /// change with it. Default `[0.9, 0.9]` ([`DOOR_WIDTH_M`]).
+    pub door_width_m: [f64; 2],
+    /// Make one pair of rooms on each storey an open-plan space: the wall between them is removed
+    /// but for [`OPEN_PLAN_STUB_M`] at each end (a living room open to the kitchen or dining room
+    /// where the grid puts them side by side, else the first pair of the door chain). Default false.
+    pub open_plan: bool,
 }
 
 impl Default for LayoutConfig {
     fn default() -> Self {
-        Self { seed: 1, rooms: 4, floors: 1 }
+        Self { seed: 1, rooms: 4, floors: 1, door_width_m: [DOOR_WIDTH_M; 2], open_plan: false }
     }
 }
+
+/// What is left of the wall at each end of an open-plan opening, metres.
+pub const OPEN_PLAN_STUB_M: f64 = 0.3;
 
 /// The world footprint of a model placed at `(x, y)` with `yaw` (multiples of 90 degrees).
 fn footprint(model: &Model, x: f64, y: f64, yaw: f64) -> Rect {
@@ -177,10 +190,14 @@ struct Builder {
     stair: Option<stairs::StairPlan>,
     /// Doors to the stairwell: (room, centre of the opening at floor height). Kept free like doors.
     portals: Vec<(usize, Point3<f64>)>,
+    /// Door widths and open plan, as asked.
+    door_width_m: [f64; 2],
+    open_plan: bool,
 }
 
 impl Builder {
-    fn new(rng: Rng, seed: u64, storey: u32, two_storeys: bool) -> Self {
+    fn new(rng: Rng, cfg: &LayoutConfig, storey: u32) -> Self {
+        let (seed, two_storeys) = (cfg.seed, cfg.floors >= 2);
         Self {
             rng,
             rooms: Vec::new(),
@@ -196,7 +213,20 @@ impl Builder {
             two_storeys,
             stair: None,
             portals: Vec::new(),
+            door_width_m: cfg.door_width_m,
+            open_plan: cfg.open_plan,
         }
+    }
+
+    /// The width of door `k` of this storey: drawn from the asked range with a draw of its own.
+    fn door_width(&self, k: usize) -> f64 {
+        let (lo, hi) = DOOR_WIDTH_RANGE_M;
+        let [a, b] = self.door_width_m.map(|w| if w.is_finite() { w.clamp(lo, hi) } else { DOOR_WIDTH_M });
+        let (a, b) = (a.min(b), a.max(b));
+        if b - a < 1e-9 {
+            return a;
+        }
+        Rng::derive(self.seed, "door", u64::from(self.storey) * 1000 + k as u64).range(a, b)
     }
 }
 
@@ -205,7 +235,7 @@ impl Builder {
 pub fn generate(cfg: &LayoutConfig) -> Scene {
     let n = cfg.rooms.clamp(2, 8);
     let two = cfg.floors >= 2;
-    let mut b = Builder::new(Rng::derive(cfg.seed, "layout", 0), cfg.seed, 0, two);
+    let mut b = Builder::new(Rng::derive(cfg.seed, "layout", 0), cfg, 0);
     let grid = b.rooms_and_walls(n);
     for r in 0..b.rooms.len() {
         b.furnish(r);
@@ -220,7 +250,7 @@ pub fn generate(cfg: &LayoutConfig) -> Scene {
             stairs: Vec::new(),
         };
     }
-    let mut up = Builder::new(Rng::derive(cfg.seed, "upper", 0), cfg.seed, 1, true);
+    let mut up = Builder::new(Rng::derive(cfg.seed, "upper", 0), cfg, 1);
     up.grid = Some(grid.clone());
     up.stair = b.stair;
     up.rooms_and_walls(n);
@@ -285,6 +315,25 @@ fn stack(seed: u64, ground: Builder, up: Builder, grid: &(Vec<f64>, Vec<f64>)) -
         ..o
     }));
     Scene { seed, rooms, doors, objects, cuboids, stairs: vec![stair] }
+}
+
+/// The pair of rooms of the door chain `pairs` made one open-plan space: a living room with a
+/// kitchen or dining room, else a kitchen with a dining room, else any pair with a living room or
+/// kitchen, else the first.
+fn open_plan_pair(pairs: &[(usize, usize)], types: &[RoomType]) -> Option<(usize, usize)> {
+    use RoomType::{DiningRoom, Kitchen, LivingRoom};
+    let is = |p: &(usize, usize), a: RoomType, b: RoomType| {
+        let (x, y) = (types[p.0], types[p.1]);
+        (x == a && y == b) || (x == b && y == a)
+    };
+    let either = |p: &(usize, usize), a: RoomType| types[p.0] == a || types[p.1] == a;
+    let preferred = [(LivingRoom, Kitchen), (LivingRoom, DiningRoom), (Kitchen, DiningRoom)];
+    preferred
+        .iter()
+        .find_map(|&(a, b)| pairs.iter().find(|p| is(p, a, b)))
+        .or_else(|| pairs.iter().find(|p| either(p, LivingRoom) || either(p, Kitchen)))
+        .or_else(|| pairs.first())
+        .copied()
 }
 
 /// Room types for `n` rooms: a living room and a kitchen, then others without repeats where possible.
@@ -368,6 +417,7 @@ impl Builder {
         if !extra.is_empty() && self.rng.chance(0.5) {
             pairs.push(*self.rng.pick(&extra));
         }
+        let open_pair = self.open_plan.then(|| open_plan_pair(&pairs, &types)).flatten();
         // Walls: every grid line segment between two cells or a cell and the outside.
         // (runs along y, grid coordinate, from, to, the two rooms it parts, the room that owns it)
         type WallLine = (bool, f64, f64, f64, Option<(usize, usize)>, usize);
@@ -390,11 +440,20 @@ impl Builder {
             let door = between.filter(|p| pairs.contains(p));
             let mut openings: Vec<(f64, f64, f64, f64)> = Vec::new();
             if let Some(p) = door {
+                // The position is drawn for a door of the default width whatever its own, so the
+                // layout's draws do not depend on the widths.
                 let u = self.rng.range(u0 + 0.8, u1 - 0.8 - DOOR_WIDTH_M);
-                openings.push((u, u + DOOR_WIDTH_M, 0.0, DOOR_HEIGHT_M));
-                let mid = u + DOOR_WIDTH_M / 2.0;
+                let open = open_pair == Some(p);
+                let (a, width_m) = if open {
+                    (u0 + OPEN_PLAN_STUB_M, u1 - u0 - 2.0 * OPEN_PLAN_STUB_M)
+                } else {
+                    let w = self.door_width(self.doors.len());
+                    (u + (DOOR_WIDTH_M - w) / 2.0, w)
+                };
+                openings.push((a, a + width_m, 0.0, if open { CEILING_M + 0.1 } else { DOOR_HEIGHT_M }));
+                let mid = a + width_m / 2.0;
                 let centre = if along_y { Point3::new(at, mid, 0.0) } else { Point3::new(mid, at, 0.0) };
-                self.doors.push(Door { rooms: p, centre, crossed_along_x: along_y });
+                self.doors.push(Door { rooms: p, centre, crossed_along_x: along_y, width_m, open });
             } else if between.is_none() && self.rng.chance(0.6) {
                 let w = self.rng.range(0.8, 1.4);
                 let u = self.rng.range(u0 + 0.5, u1 - 0.5 - w);
@@ -527,11 +586,16 @@ impl Builder {
         if fp.distance_to(c.x, c.y) < FREE_DISC_M {
             return false;
         }
-        let doors = self.doors.iter().filter(|d| d.rooms.0 == r || d.rooms.1 == r).map(|d| d.centre);
-        let portals = self.portals.iter().filter(|p| p.0 == r).map(|p| p.1);
-        doors.chain(portals).all(|d| {
+        // Around a door, room to pass (an open-plan opening is kept clear on its corridor only).
+        let doors = self
+            .doors
+            .iter()
+            .filter(|d| d.rooms.0 == r || d.rooms.1 == r)
+            .map(|d| (d.centre, if d.open { DOOR_WIDTH_M } else { d.width_m }));
+        let portals = self.portals.iter().filter(|p| p.0 == r).map(|p| (p.1, DOOR_WIDTH_M));
+        doors.chain(portals).all(|(d, w)| {
             fp.distance_to_segment([c.x, c.y], [d.x, d.y]) >= CORRIDOR_HALF_M
-                && fp.distance_to(d.x, d.y) >= DOOR_WIDTH_M
+                && fp.distance_to(d.x, d.y) >= DOOR_WIDTH_M.max(w / 2.0 + 0.45)
         })
     }
 
@@ -726,9 +790,9 @@ impl Builder {
             if self
                 .doors
                 .iter()
-                .map(|d| d.centre)
-                .chain(self.portals.iter().map(|p| p.1))
-                .any(|d| (d.x - x).hypot(d.y - y) < 0.5 + w / 2.0 + DOOR_WIDTH_M / 2.0)
+                .map(|d| (d.centre, d.width_m))
+                .chain(self.portals.iter().map(|p| (p.1, DOOR_WIDTH_M)))
+                .any(|(d, dw)| (d.x - x).hypot(d.y - y) < 0.5 + w / 2.0 + dw / 2.0)
             {
                 continue;
             }

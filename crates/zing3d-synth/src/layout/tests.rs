@@ -7,7 +7,7 @@ use crate::truth::{Seen, scene_truth};
 
 /// The truth of the default scene of `seed` (4 rooms), nothing seen.
 fn truth(seed: u64) -> (Scene, SceneTruth) {
-    let s = generate(&LayoutConfig { seed, rooms: 4, floors: 1 });
+    let s = generate(&LayoutConfig { seed, rooms: 4, ..LayoutConfig::default() });
     let t = scene_truth(&s, &Seen::default());
     (s, t)
 }
@@ -88,7 +88,7 @@ fn default_scenes_hold_identical_objects_side_by_side_and_chairs_around_a_table(
 fn bedrooms_hold_twin_beds_or_a_double_bed_between_twin_nightstands() {
     let (mut twin_rooms, mut double_rooms) = (Vec::new(), 0);
     for (seed, rooms) in (1..=5).map(|s| (s, 4)).chain((1..=6).map(|s| (s, 8))) {
-        let s = generate(&LayoutConfig { seed, rooms, floors: 1 });
+        let s = generate(&LayoutConfig { seed, rooms, ..LayoutConfig::default() });
         let t = scene_truth(&s, &Seen::default());
         for room in s.rooms.iter().filter(|r| r.room_type == RoomType::Bedroom) {
             let id = room.index as u32 + 1;
@@ -125,7 +125,7 @@ fn bedrooms_hold_twin_beds_or_a_double_bed_between_twin_nightstands() {
 fn twin_monitors_stand_side_by_side_on_the_desk() {
     let mut seen = 0;
     for seed in 1..=12 {
-        let s = generate(&LayoutConfig { seed, rooms: 6, floors: 1 });
+        let s = generate(&LayoutConfig { seed, rooms: 6, ..LayoutConfig::default() });
         let t = scene_truth(&s, &Seen::default());
         for (a, b) in twins(&t, "computer monitor", 0.1) {
             let desk = a.resting_on.expect("a monitor stands on the desk");
@@ -147,7 +147,7 @@ fn twin_monitors_stand_side_by_side_on_the_desk() {
 fn thin_furniture_appears_and_wall_shelves_hang_over_free_floor() {
     let (mut side_tables, mut shelves) = (0, 0);
     for seed in 1..=10 {
-        let s = generate(&LayoutConfig { seed, rooms: 5, floors: 1 });
+        let s = generate(&LayoutConfig { seed, rooms: 5, ..LayoutConfig::default() });
         let t = scene_truth(&s, &Seen::default());
         side_tables += t.objects.iter().filter(|o| o.label == "side table").count();
         for shelf in t.objects.iter().filter(|o| o.label == "wall shelf") {
@@ -171,4 +171,104 @@ fn thin_furniture_appears_and_wall_shelves_hang_over_free_floor() {
     }
     println!("{side_tables} side tables, {shelves} wall shelves");
     assert!(side_tables >= 2 && shelves >= 2, "{side_tables} side tables, {shelves} wall shelves");
+}
+
+/// Whether a point lies inside the house's structure (walls, floors, ceilings: axis-aligned boxes).
+fn structure_at(s: &Scene, p: &Point3<f64>) -> bool {
+    s.cuboids
+        .iter()
+        .filter(|c| c.instance == 0)
+        .any(|c| (0..3).all(|i| (p[i] - c.centre[i]).abs() <= c.half[i]))
+}
+
+#[test]
+fn door_widths_are_drawn_in_the_range_asked_and_leave_the_rooms_and_doors_in_place() {
+    for seed in 1..=5 {
+        let plain = generate(&LayoutConfig { seed, rooms: 5, ..LayoutConfig::default() });
+        let varied =
+            generate(&LayoutConfig { seed, rooms: 5, door_width_m: [0.8, 1.0], ..LayoutConfig::default() });
+        assert!(plain.doors.iter().all(|d| d.width_m == DOOR_WIDTH_M && !d.open));
+        assert_eq!(plain.rooms, varied.rooms, "seed {seed}: the rooms do not move with the widths");
+        assert_eq!(plain.doors.len(), varied.doors.len());
+        for (a, b) in plain.doors.iter().zip(&varied.doors) {
+            assert_eq!(a.rooms, b.rooms);
+            assert!((a.centre - b.centre).norm() < 1e-9, "seed {seed}: a door moved: {a:?} -> {b:?}");
+            assert!((0.8..=1.0).contains(&b.width_m), "seed {seed}: {b:?}");
+        }
+        let widths: Vec<f64> = varied.doors.iter().map(|d| d.width_m).collect();
+        assert!(widths.windows(2).any(|w| (w[0] - w[1]).abs() > 1e-3), "seed {seed}: widths {widths:?}");
+        // The wall leaves exactly the door's width open at floor level, at its centre.
+        for d in &varied.doors {
+            let half = d.width_m / 2.0;
+            let blocked = |u: f64| {
+                let p = if d.crossed_along_x {
+                    Point3::new(d.centre.x, d.centre.y + u, 1.0)
+                } else {
+                    Point3::new(d.centre.x + u, d.centre.y, 1.0)
+                };
+                structure_at(&varied, &p)
+            };
+            assert!(!blocked(0.0) && !blocked(half - 0.02) && !blocked(-(half - 0.02)), "seed {seed}: {d:?}");
+            assert!(blocked(half + 0.03) && blocked(-(half + 0.03)), "seed {seed}: {d:?} is wider");
+        }
+    }
+}
+
+#[test]
+fn an_open_plan_joins_a_living_room_to_its_kitchen_with_the_wall_gone_but_for_stubs() {
+    let mut living_kitchen = 0;
+    for seed in 1..=8 {
+        for floors in [1, 2] {
+            let s = generate(&LayoutConfig {
+                seed,
+                rooms: 4,
+                floors,
+                open_plan: true,
+                ..LayoutConfig::default()
+            });
+            let open: Vec<&Door> = s.doors.iter().filter(|d| d.open).collect();
+            assert_eq!(open.len(), floors, "seed {seed}: one open plan per storey: {open:?}");
+            for d in open {
+                let (a, b) = (&s.rooms[d.rooms.0], &s.rooms[d.rooms.1]);
+                assert_eq!(a.floor, b.floor);
+                let types = [a.room_type, b.room_type];
+                living_kitchen +=
+                    usize::from(types.contains(&RoomType::LivingRoom) && types.contains(&RoomType::Kitchen));
+                // The shared wall's length, less a stub at each end.
+                let shared = if d.crossed_along_x {
+                    a.max[1].min(b.max[1]) - a.min[1].max(b.min[1])
+                } else {
+                    a.max[0].min(b.max[0]) - a.min[0].max(b.min[0])
+                };
+                let expected = shared + WALL_THICKNESS_M - 2.0 * OPEN_PLAN_STUB_M;
+                assert!((d.width_m - expected).abs() < 1e-6, "seed {seed}: {d:?}, shared {shared}");
+                // Open from floor to ceiling across its width; the stubs stand.
+                for (u, z) in [(0.0, 0.3), (d.width_m / 2.0 - 0.05, 2.4), (-(d.width_m / 2.0 - 0.05), 1.0)] {
+                    let p = if d.crossed_along_x {
+                        Point3::new(d.centre.x, d.centre.y + u, a.floor_height_m + z)
+                    } else {
+                        Point3::new(d.centre.x + u, d.centre.y, a.floor_height_m + z)
+                    };
+                    assert!(!structure_at(&s, &p), "seed {seed}: wall at {p:?} in {d:?}");
+                }
+                // Nothing hangs on the wall that is gone.
+                let along =
+                    |p: &Point3<f64>| if d.crossed_along_x { p.y - d.centre.y } else { p.x - d.centre.x };
+                let across =
+                    |p: &Point3<f64>| if d.crossed_along_x { p.x - d.centre.x } else { p.y - d.centre.y };
+                for o in s.objects.iter().filter(|o| o.room == d.rooms.0 || o.room == d.rooms.1) {
+                    if o.on_wall && across(&o.centre).abs() < 0.3 {
+                        assert!(
+                            along(&o.centre).abs() > d.width_m / 2.0,
+                            "seed {seed}: {o:?} hangs in {d:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        living_kitchen >= 4,
+        "living room and kitchen open to each other where side by side: {living_kitchen}"
+    );
 }

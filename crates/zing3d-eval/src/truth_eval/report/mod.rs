@@ -367,6 +367,11 @@ pub struct TruthReport {
     /// within 1 m of the truth's landings.
     #[serde(default)]
     pub stairs_matched: usize,
+    /// How the truth's open-plan spaces (rooms joined by an open opening) were scored: `None` when
+    /// it has none; `Some(true)` when each was read as one room (the graph mapped it as one), `Some(false)`
+    /// when as its rooms: the reading with the higher mean room IoU.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub open_plan_joined: Option<bool>,
     /// The simulator's own chunk precision (`sim_report.json`), set by the caller.
     pub sim_chunk_precision: Option<f64>,
     /// Per node, in id order.
@@ -565,6 +570,10 @@ impl TruthReport {
             opt3(self.doorway_recall),
             opt3(self.doorway_rooms_correct)
         )?;
+        if let Some(joined) = self.open_plan_joined {
+            let reading = if joined { "one room each" } else { "their rooms" };
+            writeln!(f, "open-plan spaces scored as {reading} (the better reading of the graph)")?;
+        }
         writeln!(
             f,
             "floors: {} in the graph for {} true; stairs: {} in the graph for {} true, {} matched",

@@ -76,13 +76,53 @@ fn truth_place(room: &TruthRoom, g_from_w: &Rotation3<f64>) -> Option<Placed> {
     outline_of(room.polygon_points(), g_from_w).or_else(|| rectangle_of(&room.extent(), g_from_w))
 }
 
-/// Polygon IoU of two rooms' footprints; 0 when their floors are more than `storey_gap_m` apart
-/// along up (rooms on two storeys do not overlap, whatever their outlines across up).
-fn room_iou(a: &Placed, b: &Placed, storey_gap_m: f64) -> f64 {
-    if (a.floor_m - b.floor_m).abs() > storey_gap_m {
+/// Polygon IoU of a truth unit's footprints (one room, or the rooms of an open-plan space) and a
+/// graph room's; 0 when their floors are more than `storey_gap_m` apart along up (rooms on two
+/// storeys do not overlap, whatever their outlines across up).
+fn room_iou(unit: &[&Placed], b: &Placed, storey_gap_m: f64) -> f64 {
+    if unit.is_empty() || unit.iter().any(|a| (a.floor_m - b.floor_m).abs() > storey_gap_m) {
         return 0.0;
     }
-    polygon_iou(&a.footprint, &b.footprint)
+    let a: Vec<&[[f64; 2]]> = unit.iter().map(|a| a.footprint.as_slice()).collect();
+    union_iou(&a, &[b.footprint.as_slice()])
+}
+
+/// The truth's rooms as units to match: each room its own, or (`join_open`) the rooms joined by
+/// open-plan openings ([`crate::truth::TruthDoorway::open`]) as one; indices into `truth.rooms`, in
+/// the order of their first room.
+fn truth_units(truth: &SceneTruth, join_open: bool) -> Vec<Vec<usize>> {
+    let n = truth.rooms.len();
+    let mut unit_of: Vec<usize> = (0..n).collect();
+    let index = |id: u32| truth.rooms.iter().position(|r| r.id == id);
+    if join_open {
+        // Union-find over the open openings.
+        fn root(u: &mut [usize], mut i: usize) -> usize {
+            while u[i] != i {
+                u[i] = u[u[i]];
+                i = u[i];
+            }
+            i
+        }
+        for d in truth.doorways.iter().filter(|d| d.open) {
+            if let (Some(a), Some(b)) = (index(d.rooms[0]), index(d.rooms[1])) {
+                let (ra, rb) = (root(&mut unit_of, a), root(&mut unit_of, b));
+                unit_of[ra.max(rb)] = ra.min(rb);
+            }
+        }
+        for i in 0..n {
+            unit_of[i] = root(&mut unit_of, i);
+        }
+    }
+    let mut units: Vec<Vec<usize>> = Vec::new();
+    let mut slot: BTreeMap<usize, usize> = BTreeMap::new();
+    for (i, u) in unit_of.iter().enumerate() {
+        let k = *slot.entry(*u).or_insert_with(|| {
+            units.push(Vec::new());
+            units.len() - 1
+        });
+        units[k].push(i);
+    }
+    units
 }
 
 /// The stretches of the row at height `y` inside `poly` (even-odd rule), sorted, disjoint.
@@ -130,23 +170,58 @@ fn y_range(poly: &[[f64; 2]]) -> (f64, f64) {
 /// [`SCANLINE_STEP_M`] apart (rows at the centres of a grid of that step, each row's coverage exact):
 /// general (non-convex outlines, either orientation, even-odd rule), exact for edges along rows or on
 /// the grid, and identical polygons give exactly 1. 0 when the union is empty.
+#[cfg(test)]
 pub(super) fn polygon_iou(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
-    if a.len() < 3 || b.len() < 3 {
+    union_iou(&[a], &[b])
+}
+
+/// The stretches of the row at height `y` inside any of `polys`, sorted, disjoint (overlapping
+/// stretches of two polygons merged).
+fn union_row_intervals(polys: &[&[[f64; 2]]], y: f64, one: &mut Vec<(f64, f64)>, out: &mut Vec<(f64, f64)>) {
+    out.clear();
+    for p in polys {
+        row_intervals(p, y, one);
+        out.extend_from_slice(one);
+    }
+    if polys.len() < 2 {
+        return;
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut merged: Vec<(f64, f64)> = Vec::with_capacity(out.len());
+    for &(a, b) in out.iter() {
+        match merged.last_mut() {
+            Some(last) if a <= last.1 => last.1 = last.1.max(b),
+            _ => merged.push((a, b)),
+        }
+    }
+    *out = merged;
+}
+
+/// [`polygon_iou`] of two unions of polygons (an open-plan space read as one room is the union of its
+/// rooms' outlines).
+pub(super) fn union_iou(a: &[&[[f64; 2]]], b: &[&[[f64; 2]]]) -> f64 {
+    if a.is_empty() || b.is_empty() || a.iter().chain(b).any(|p| p.len() < 3) {
         return 0.0;
     }
-    let (ya, yb) = (y_range(a), y_range(b));
+    let range = |polys: &[&[[f64; 2]]]| {
+        polys
+            .iter()
+            .map(|p| y_range(p))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |r, q| (r.0.min(q.0), r.1.max(q.1)))
+    };
+    let (ya, yb) = (range(a), range(b));
     let (lo, hi) = (ya.0.min(yb.0), ya.1.max(yb.1));
     if !(hi - lo).is_finite() {
         return 0.0;
     }
     let step = SCANLINE_STEP_M.max((hi - lo) / MAX_SCANLINES);
     let (first, last) = ((lo / step).floor() as i64, (hi / step).ceil() as i64);
-    let (mut ra, mut rb) = (Vec::new(), Vec::new());
+    let (mut ra, mut rb, mut one) = (Vec::new(), Vec::new(), Vec::new());
     let (mut area_a, mut area_b, mut inter) = (0.0, 0.0, 0.0);
     for k in first..last {
         let y = (k as f64 + 0.5) * step;
-        row_intervals(a, y, &mut ra);
-        row_intervals(b, y, &mut rb);
+        union_row_intervals(a, y, &mut one, &mut ra);
+        union_row_intervals(b, y, &mut one, &mut rb);
         area_a += covered(&ra);
         area_b += covered(&rb);
         inter += overlap(&ra, &rb);
@@ -291,8 +366,13 @@ pub struct RoomDetail {
     pub iou: f64,
     /// Whether the graph room's footprint is its region's outline (else its extent's rectangle).
     pub from_region: Option<bool>,
-    /// Whether the two room types agree after `normalize_room_type` (matched rooms only).
+    /// Whether the two room types agree after `normalize_room_type` (matched rooms only; for an
+    /// open-plan space read as one room, whether the graph's type is one of its rooms').
     pub type_correct: Option<bool>,
+    /// The other truth rooms scored with this one as one open-plan space (ids; empty when the room
+    /// was scored on its own).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joined: Vec<u32>,
 }
 
 /// What [`score_rooms`] measures; `docs/eval.md` defines each ([`super::TruthReport`] holds them).
@@ -315,6 +395,9 @@ pub(super) struct RoomScores {
     pub(super) truth_stairs: usize,
     pub(super) stairs_matched: usize,
     pub(super) room_details: Vec<RoomDetail>,
+    /// How the truth's open-plan spaces were read: `None` without any, else `Some(true)` when as
+    /// one room each (the reading with the higher mean IoU).
+    pub(super) open_plan_joined: Option<bool>,
 }
 
 /// A graph stair matches a truth stair between the same storeys when its foot and its head each lie
@@ -358,11 +441,40 @@ fn match_stairs(graph: &SceneGraph, truth: &SceneTruth) -> usize {
 
 /// Rooms, doorways and storeys of the graph against the truth. `node_details` are the node matching's
 /// (its primary matches place objects in rooms).
+///
+/// An open-plan space of the truth (rooms joined by an open opening) may be mapped as one room or
+/// as its rooms: both readings are scored and the one with the higher mean IoU over its units is
+/// reported ([`RoomScores::open_plan_joined`]). Read as one, the space is one truth room (the union
+/// of its outlines, typed right when the graph's type is any of its rooms'), and its openings are no
+/// doorways to find.
 pub(super) fn score_rooms(
     graph: &SceneGraph,
     truth: &SceneTruth,
     node_details: &[NodeDetail],
     cfg: &TruthEvalConfig,
+) -> RoomScores {
+    let apart = score_reading(graph, truth, node_details, cfg, &truth_units(truth, false), false);
+    if !truth.doorways.iter().any(|d| d.open) {
+        return apart;
+    }
+    let joined = score_reading(graph, truth, node_details, cfg, &truth_units(truth, true), true);
+    let mean_iou = |s: &RoomScores| {
+        s.room_details.iter().map(|d| d.iou).sum::<f64>() / s.room_details.len().max(1) as f64
+    };
+    let mut best = if mean_iou(&joined) > mean_iou(&apart) { joined } else { apart };
+    best.open_plan_joined = Some(best.room_details.iter().any(|d| !d.joined.is_empty()));
+    best
+}
+
+/// [`score_rooms`] for one reading of the truth: `units` of its rooms (indices), and whether open
+/// openings are left out of the doorways (`joined`).
+fn score_reading(
+    graph: &SceneGraph,
+    truth: &SceneTruth,
+    node_details: &[NodeDetail],
+    cfg: &TruthEvalConfig,
+    units: &[Vec<usize>],
+    joined: bool,
 ) -> RoomScores {
     let g_from_w = truth.up().gravity_from_world();
 
@@ -370,24 +482,25 @@ pub(super) fn score_rooms(
     let graph_rooms: Vec<(RoomId, &RoomNode, Placed)> =
         graph.rooms().filter_map(|(id, r)| graph_place(r, &g_from_w).map(|p| (id, r, p))).collect();
     let truth_rooms: Vec<Option<Placed>> = truth.rooms.iter().map(|r| truth_place(r, &g_from_w)).collect();
-    let ious: Vec<Vec<f64>> = truth_rooms
+    let ious: Vec<Vec<f64>> = units
         .iter()
-        .map(|t| {
+        .map(|u| {
+            let placed: Option<Vec<&Placed>> = u.iter().map(|&i| truth_rooms[i].as_ref()).collect();
             graph_rooms
                 .iter()
-                .map(|(_, _, g)| t.as_ref().map_or(0.0, |t| room_iou(t, g, cfg.storey_gap_m)))
+                .map(|(_, _, g)| placed.as_ref().map_or(0.0, |p| room_iou(p, g, cfg.storey_gap_m)))
                 .collect()
         })
         .collect();
     let cost: Vec<Vec<f64>> = ious.iter().map(|row| row.iter().map(|iou| 1.0 - iou).collect()).collect();
     let assigned = min_cost_assignment(&cost);
-    let room_details: Vec<RoomDetail> = truth
-        .rooms
+    let room_details: Vec<RoomDetail> = units
         .iter()
         .zip(&assigned)
         .enumerate()
-        .map(|(ti, (t, j))| {
-            let matched = j.filter(|&j| ious[ti][j] > 0.0).map(|j| (&graph_rooms[j], ious[ti][j]));
+        .map(|(ui, (u, j))| {
+            let t = &truth.rooms[u[0]];
+            let matched = j.filter(|&j| ious[ui][j] > 0.0).map(|j| (&graph_rooms[j], ious[ui][j]));
             RoomDetail {
                 truth: t.id,
                 truth_room_type: t.room_type.clone(),
@@ -396,14 +509,21 @@ pub(super) fn score_rooms(
                 iou: matched.map_or(0.0, |(_, iou)| iou),
                 from_region: matched.map(|((_, r, _), _)| r.region.is_some()),
                 type_correct: matched.map(|((_, r, _), _)| {
-                    normalize_room_type(&r.room_type) == normalize_room_type(&t.room_type)
+                    u.iter().any(|&i| {
+                        normalize_room_type(&r.room_type) == normalize_room_type(&truth.rooms[i].room_type)
+                    })
                 }),
+                joined: u[1..].iter().map(|&i| truth.rooms[i].id).collect(),
             }
         })
         .collect();
-    let room_of_truth: BTreeMap<u32, RoomId> =
-        room_details.iter().filter_map(|d| d.room.map(|r| (d.truth, r))).collect();
-    let rooms_matched = room_of_truth.len();
+    // Every truth room of a unit is in the unit's graph room.
+    let room_of_truth: BTreeMap<u32, RoomId> = room_details
+        .iter()
+        .filter_map(|d| d.room.map(|r| (d, r)))
+        .flat_map(|(d, r)| std::iter::once(d.truth).chain(d.joined.iter().copied()).map(move |t| (t, r)))
+        .collect();
+    let rooms_matched = room_details.iter().filter(|d| d.room.is_some()).count();
     let matching_defined = !graph_rooms.is_empty() && !truth.rooms.is_empty();
     let room_iou_median = if matching_defined {
         super::median(&room_details.iter().map(|d| d.iou).collect::<Vec<_>>())
@@ -436,7 +556,9 @@ pub(super) fn score_rooms(
     };
     let graph_doors: Vec<((RoomId, RoomId), [f64; 2])> =
         graph.doorways().map(|(rooms, d)| (rooms, across(&d.position_in_world))).collect();
-    let truth_doors: Vec<[f64; 2]> = truth.doorways.iter().map(|d| across(&d.position_point())).collect();
+    let doorways: Vec<&crate::truth::TruthDoorway> =
+        truth.doorways.iter().filter(|d| !(joined && d.open)).collect();
+    let truth_doors: Vec<[f64; 2]> = doorways.iter().map(|d| across(&d.position_point())).collect();
     let doorway_pairs = match_points_within(
         &graph_doors.iter().map(|(_, p)| *p).collect::<Vec<_>>(),
         &truth_doors,
@@ -448,7 +570,7 @@ pub(super) fn score_rooms(
         .iter()
         .filter(|&&(gi, ti)| {
             let (a, b) = graph_doors[gi].0;
-            let [ta, tb] = truth.doorways[ti].rooms;
+            let [ta, tb] = doorways[ti].rooms;
             match (room_of_truth.get(&ta), room_of_truth.get(&tb)) {
                 (Some(&ra), Some(&rb)) => (ra.min(rb), ra.max(rb)) == (a.min(b), a.max(b)),
                 _ => false,
@@ -469,7 +591,7 @@ pub(super) fn score_rooms(
 
     RoomScores {
         room_count: graph.num_rooms(),
-        truth_room_count: truth.rooms.len(),
+        truth_room_count: units.len(),
         rooms_matched,
         room_iou_median,
         room_type_precision: super::ratio(types_correct, rooms_matched),
@@ -486,281 +608,9 @@ pub(super) fn score_rooms(
         truth_stairs: truth.stairs.len(),
         stairs_matched: match_stairs(graph, truth),
         room_details,
+        open_plan_joined: None,
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::fixtures::{box_cloud, empty_graph, eval, kitchen, node_from};
-    use crate::truth::TruthDoorway;
-    use zing3d_graph::{Doorway, RoomRegion};
-
-    fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Footprint {
-        vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
-    }
-
-    /// An L: the square [0, 2] x [0, 2] without its top-right quarter (area 3), counter-clockwise.
-    fn l_shape() -> Footprint {
-        vec![[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]]
-    }
-
-    #[test]
-    fn polygon_iou_identical_disjoint_half_and_l_shape() {
-        let a = rect(0.0, 0.0, 2.0, 2.0);
-        assert_eq!(polygon_iou(&a, &a), 1.0);
-        assert_eq!(polygon_iou(&a, &rect(3.0, 0.0, 5.0, 2.0)), 0.0);
-        // Touching along an edge: no area in common.
-        assert_eq!(polygon_iou(&a, &rect(2.0, 0.0, 4.0, 2.0)), 0.0);
-        // Half of each overlaps: 2 / 6.
-        assert!((polygon_iou(&a, &rect(1.0, 0.0, 3.0, 2.0)) - 1.0 / 3.0).abs() < 1e-9);
-        // The L inside its bounding square: 3 / 4, either way round and either orientation.
-        let l = l_shape();
-        assert!((polygon_iou(&l, &a) - 0.75).abs() < 1e-9);
-        assert!((polygon_iou(&a, &l) - 0.75).abs() < 1e-9);
-        let clockwise: Footprint = l.iter().rev().copied().collect();
-        assert!((polygon_iou(&clockwise, &a) - 0.75).abs() < 1e-9);
-        // The L against the missing quarter: disjoint; against the bottom half: 2 / 3.
-        assert_eq!(polygon_iou(&l, &rect(1.0, 1.0, 2.0, 2.0)), 0.0);
-        assert!((polygon_iou(&l, &rect(0.0, 0.0, 2.0, 1.0)) - 2.0 / 3.0).abs() < 1e-9);
-        // Off the scanline grid and slanted: a triangle of area 0.5 in the unit square.
-        let tri = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
-        assert!((polygon_iou(&tri, &rect(0.0, 0.0, 1.0, 1.0)) - 0.5).abs() < 1e-3);
-        assert_eq!(polygon_iou(&a, &[[0.0, 0.0], [1.0, 1.0]]), 0.0, "no area");
-    }
-
-    #[test]
-    fn hungarian_finds_the_optimum_greedy_misses() {
-        // Greedy takes (0, 0) at 1 and is left with (1, 1) at 10; the optimum is 2 + 2.
-        let cost = vec![vec![1.0, 2.0], vec![2.0, 10.0]];
-        assert_eq!(min_cost_assignment(&cost), vec![Some(1), Some(0)]);
-        // More rows than columns: the cheapest row per column, the rest left out.
-        let tall = vec![vec![5.0], vec![1.0], vec![3.0]];
-        assert_eq!(min_cost_assignment(&tall), vec![None, Some(0), None]);
-        // More columns than rows.
-        let wide = vec![vec![4.0, 1.0, 3.0], vec![2.0, 0.0, 5.0]];
-        assert_eq!(min_cost_assignment(&wide), vec![Some(1), Some(0)]);
-        // A 4 x 4 with a known optimum of 13 (rows to columns 1, 0, 2, 3 cost 2 + 6 + 1 + 4).
-        let c = vec![
-            vec![9.0, 2.0, 7.0, 8.0],
-            vec![6.0, 4.0, 3.0, 7.0],
-            vec![5.0, 8.0, 1.0, 8.0],
-            vec![7.0, 6.0, 9.0, 4.0],
-        ];
-        let a = min_cost_assignment(&c);
-        let total: f64 = a.iter().enumerate().map(|(i, j)| c[i][j.expect("square")]).sum();
-        assert_eq!(total, 13.0, "{a:?}");
-        assert!(min_cost_assignment(&[]).is_empty());
-        assert_eq!(min_cost_assignment(&[vec![f64::NAN, 1.0]]), vec![Some(1)]);
-    }
-
-    #[test]
-    fn doorways_match_one_to_one_within_reach() {
-        let graph = [[0.0, 0.0], [0.3, 0.0], [5.0, 5.0]];
-        let truth = [[0.1, 0.0], [0.45, 0.0], [9.0, 9.0]];
-        // Nearest-first would give graph 0 the truth at 0.1 and leave graph 1 with 0.15: both match
-        // either way, graph 2 and truth 2 are out of reach.
-        let pairs = match_points_within(&graph, &truth, 0.5);
-        assert_eq!(pairs, vec![(0, 0), (1, 1)]);
-        // Two graph doorways near one truth doorway: one matches.
-        assert_eq!(match_points_within(&[[0.0, 0.0], [0.2, 0.0]], &[[0.1, 0.0]], 0.5).len(), 1);
-        // The most pairs win over the least distance: nearest first would pair graph 0 with truth 0
-        // (0.1 m) and leave graph 1 with nothing in reach; graph 0 takes truth 1 (0.3 m) instead.
-        let pairs = match_points_within(&[[0.0, 0.0], [0.0, 0.55]], &[[0.0, 0.1], [0.0, -0.3]], 0.5);
-        assert_eq!(pairs, vec![(0, 1), (1, 0)]);
-        assert!(match_points_within(&[[0.0, 0.0]], &[[0.6, 0.0]], 0.5).is_empty());
-    }
-
-    #[test]
-    fn storeys_cluster_within_the_gap() {
-        assert_eq!(count_storeys(&[], 1.5), 0);
-        assert_eq!(count_storeys(&[0.0, 0.2, -0.1], 1.5), 1);
-        assert_eq!(count_storeys(&[0.0, 3.0, 0.1, 3.2, 6.1], 1.5), 3);
-    }
-
-    /// Truth rooms 1 (kitchen, [0, 4] x [0, 4]) and 2 (bedroom, [4, 8] x [0, 4]) with outlines, a
-    /// doorway between them at (4, 2), one storey; the kitchen fixture's objects moved 1 m along x and
-    /// y into the kitchen, the lamp kept at (3, 3).
-    fn two_rooms() -> SceneTruth {
-        let mut t = kitchen();
-        for (r, x0) in t.rooms.iter_mut().zip([0.0, 4.0]) {
-            r.polygon = vec![[x0, 0.0, 0.0], [x0 + 4.0, 0.0, 0.0], [x0 + 4.0, 4.0, 0.0], [x0, 4.0, 0.0]];
-            r.extent_min = [x0, 0.0, 0.0];
-            r.extent_max = [x0 + 4.0, 4.0, 2.5];
-        }
-        t.doorways = vec![TruthDoorway { position: [4.0, 2.0, 0.0], width_m: 0.9, rooms: [1, 2] }];
-        t.floors = vec![crate::truth::TruthFloor { index: 0, floor_height_m: 0.0 }];
-        for o in t.objects.iter_mut().filter(|o| o.label != "floor lamp") {
-            for a in 0..2 {
-                o.obb.centre[a] += 1.0;
-                o.centroid[a] += 1.0;
-                o.aabb_min[a] += 1.0;
-                o.aabb_max[a] += 1.0;
-            }
-        }
-        t.validate().expect("valid");
-        t
-    }
-
-    fn region(points: &[[f64; 2]]) -> RoomRegion {
-        RoomRegion {
-            polygon_in_world: points.iter().map(|p| Point3::new(p[0], p[1], 0.0)).collect(),
-            area_m2: 0.0,
-        }
-    }
-
-    #[test]
-    fn stairs_match_when_both_ends_lie_near_the_truth_landings_between_the_same_storeys() {
-        use zing3d_graph::{FloorNode, Stair};
-        let mut truth = two_rooms();
-        truth.floors.push(crate::truth::TruthFloor { index: 1, floor_height_m: 2.8 });
-        truth.stairs = vec![crate::truth::TruthStair {
-            lower_floor: 0,
-            upper_floor: 1,
-            bottom: [1.0, -0.5, 0.0],
-            top: [5.0, -0.5, 2.8],
-            width_m: 1.0,
-        }];
-        let mut g = empty_graph();
-        let floor = |index: u32, height_m: f64| FloorNode { index, height_m, ceiling_m: None, map: None };
-        let stair = |bottom: [f64; 3], top: [f64; 3]| Stair {
-            lower: 0,
-            upper: 1,
-            bottom_in_world: Point3::from(bottom),
-            top_in_world: Point3::from(top),
-            traversals: 1,
-        };
-        // One stair 0.6 m and 0.4 m off the landings, one whose head is 1.5 m off.
-        let near = stair([1.6, -0.5, 0.0], [4.6, -0.4, 2.8]);
-        let far = stair([1.0, -0.5, 0.0], [6.5, -0.5, 2.8]);
-        g.set_floor_layer(vec![floor(0, 0.0), floor(1, 2.8)], vec![near, far]).expect("valid");
-        let r = eval(&g, &truth);
-        assert_eq!((r.stairs, r.truth_stairs, r.stairs_matched), (2, 1, 1), "{r}");
-        assert!(r.to_string().contains("stairs: 2 in the graph for 1 true, 1 matched"), "{r}");
-        g.set_floor_layer(vec![floor(0, 0.0), floor(1, 2.8)], vec![far]).expect("valid");
-        assert_eq!(eval(&g, &truth).stairs_matched, 0);
-    }
-
-    fn room_with(room_type: &str, points: &[[f64; 2]]) -> RoomNode {
-        let mut r = RoomNode::new(room_type);
-        r.region = Some(region(points));
-        r
-    }
-
-    #[test]
-    fn rooms_doorways_objects_and_floors_of_a_segmented_graph() {
-        let truth = two_rooms();
-        let mut g = empty_graph();
-        let ids: Vec<_> = truth
-            .objects
-            .iter()
-            .map(|t| g.insert_object(node_from(&t.label, box_cloud(t.obb.centre, t.obb.half_extents))))
-            .collect();
-        // The kitchen found as an L (3/4 of it), typed right; the bedroom found whole, typed "office".
-        let kitchen_room = g.insert_room(room_with(
-            "Kitchen",
-            &[[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, 2.0], [2.0, 4.0], [0.0, 4.0]],
-        ));
-        let bedroom = g.insert_room(room_with("office", &rect(4.0, 0.0, 8.0, 4.0)));
-        // A third, VLM-only room without region or extent: counted, never matched.
-        g.insert_room(RoomNode::new("hallway"));
-        for &id in &ids[..3] {
-            g.set_object_room(id, Some(kitchen_room)).expect("exists");
-        }
-        g.set_object_room(ids[3], Some(bedroom)).expect("exists");
-        let door = Doorway { position_in_world: Point3::new(4.1, 2.3, 0.0), width_m: 0.8 };
-        g.set_room_edge(kitchen_room, bedroom, 0, Some(door)).expect("rooms exist");
-        let r = eval(&g, &truth);
-        assert_eq!((r.room_count, r.truth_room_count, r.rooms_matched), (3, 2, 2), "{r}");
-        // IoUs 0.75 and 1: median 0.875.
-        assert!((r.room_iou_median.expect("defined") - 0.875).abs() < 1e-9, "{r:?}");
-        assert_eq!(r.room_type_precision, Some(0.5));
-        // Three objects in the kitchen, the lamp placed in the bedroom: 3 / 4.
-        assert_eq!(r.matched, 4);
-        assert_eq!(r.object_in_room_accuracy, Some(0.75));
-        assert_eq!((r.doorway_count, r.truth_doorway_count, r.doorways_matched), (1, 1, 1));
-        assert_eq!(
-            (r.doorway_precision, r.doorway_recall, r.doorway_rooms_correct),
-            (Some(1.0), Some(1.0), Some(1.0))
-        );
-        assert_eq!((r.floors, r.truth_floors), (1, 1));
-        assert_eq!(r.room_details[1].room, Some(bedroom));
-        assert_eq!(r.room_details[1].type_correct, Some(false));
-        let text = r.to_string();
-        assert!(text.contains("rooms: 3 in the graph for 2 true, 2 matched: IoU median 0.875"), "{text}");
-        assert!(text.contains("doorways: 1 in the graph for 1 true, 1 matched within 0.50 m"), "{text}");
-        assert!(text.contains("floors: 1 in the graph for 1 true"), "{text}");
-
-        // The doorway 0.6 m from the truth's: no match.
-        let far = Doorway { position_in_world: Point3::new(4.1, 2.6, 0.0), width_m: 0.8 };
-        g.set_room_edge(kitchen_room, bedroom, 0, Some(far)).expect("rooms exist");
-        let r = eval(&g, &truth);
-        assert_eq!(
-            (r.doorway_precision, r.doorway_recall, r.doorway_rooms_correct),
-            (Some(0.0), Some(0.0), None)
-        );
-    }
-
-    #[test]
-    fn doorway_joining_other_rooms_and_a_second_storey() {
-        let truth = two_rooms();
-        let mut g = empty_graph();
-        // The kitchen found short of its north wall: IoU 0.875.
-        let a = g.insert_room(room_with("kitchen", &rect(0.0, 0.0, 4.0, 3.5)));
-        let b = g.insert_room(room_with("bedroom", &rect(4.0, 0.0, 8.0, 4.0)));
-        // A room upstairs, 3 m up, over the kitchen: the kitchen's very outline across up (IoU 1
-        // there), but another storey, so no overlap and no match.
-        let mut up = room_with("bedroom", &rect(0.0, 0.0, 4.0, 4.0));
-        for p in &mut up.region.as_mut().expect("region").polygon_in_world {
-            p.z = 3.0;
-        }
-        let c = g.insert_room(up);
-        g.set_room_edge(
-            a,
-            c,
-            0,
-            Some(Doorway { position_in_world: Point3::new(4.0, 2.0, 0.0), width_m: 0.9 }),
-        )
-        .expect("rooms exist");
-        let r = eval(&g, &truth);
-        assert_eq!(r.room_details.iter().map(|d| d.room).collect::<Vec<_>>(), vec![Some(a), Some(b)]);
-        assert_eq!(
-            (r.doorways_matched, r.doorway_rooms_correct),
-            (1, Some(0.0)),
-            "joins a and c, not a and b"
-        );
-        assert_eq!((r.floors, r.truth_floors), (2, 1));
-        assert_eq!((r.room_details[0].iou, r.room_iou_median), (0.875, Some(0.9375)));
-        assert_eq!(r.room_type_precision, Some(1.0));
-        assert_eq!(r.object_in_room_accuracy, None, "the graph has no objects: no primary matches");
-    }
-
-    #[test]
-    fn vlm_rooms_score_by_their_extent_and_no_rooms_is_null() {
-        let truth = two_rooms();
-        let r = eval(&empty_graph(), &truth);
-        assert_eq!((r.room_count, r.truth_room_count, r.floors, r.truth_floors), (0, 2, 0, 1));
-        assert_eq!((r.room_iou_median, r.room_type_precision, r.object_in_room_accuracy), (None, None, None));
-        assert_eq!((r.doorway_precision, r.doorway_recall), (None, Some(0.0)));
-        // An old graph: one room with an extent only, half of the kitchen.
-        let mut g = empty_graph();
-        g.insert_room(
-            RoomNode::new("kitchen")
-                .with_extent(Aabb::new(Point3::new(0.0, 0.0, 0.0), Point3::new(2.0, 4.0, 2.5))),
-        );
-        let r = eval(&g, &truth);
-        // IoUs 0.5 (kitchen) and 0 (bedroom, unmatched): median 0.25.
-        assert!((r.room_iou_median.expect("defined") - 0.25).abs() < 1e-9, "{r:?}");
-        assert_eq!(r.room_details[0].from_region, Some(false));
-        assert_eq!(r.room_details[1].room, None);
-        assert_eq!(r.floors, 0, "no regions: no storeys known");
-        // Old truth without outlines: the extents stand for them, the same scores.
-        let mut old = two_rooms();
-        for room in &mut old.rooms {
-            room.polygon.clear();
-        }
-        old.floors.clear();
-        let r_old = eval(&g, &old);
-        assert_eq!((r_old.room_iou_median, r_old.truth_floors), (r.room_iou_median, 1));
-    }
-}
+mod tests;
