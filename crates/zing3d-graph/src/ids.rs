@@ -29,24 +29,26 @@ impl fmt::Display for RoomId {
 }
 
 /// The layers of the graph, ordered by hierarchy (top first).
-///
-/// A floors layer would sit between [`Layer::Building`] and [`Layer::Room`]; it is not modelled yet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Layer {
     /// The single root node.
     Building,
-    /// Rooms of the building.
+    /// Storeys of the building ([`crate::FloorNode`]), when the graph has a floor layer.
+    Floor,
+    /// Rooms of the building, each on at most one storey.
     Room,
     /// Objects, each in at most one room.
     Object,
 }
 
-/// Any node of the graph, as used by exports (`"building"`, `"room:1"`, `"object:3"`).
+/// Any node of the graph, as used by exports (`"building"`, `"floor:0"`, `"room:1"`, `"object:3"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum NodeId {
     /// The building (root) node.
     Building,
+    /// A storey, by its index ([`crate::FloorNode::index`], 0 the lowest).
+    Floor(u32),
     /// A room.
     Room(RoomId),
     /// An object.
@@ -58,6 +60,7 @@ impl NodeId {
     pub fn layer(&self) -> Layer {
         match self {
             NodeId::Building => Layer::Building,
+            NodeId::Floor(_) => Layer::Floor,
             NodeId::Room(_) => Layer::Room,
             NodeId::Object(_) => Layer::Object,
         }
@@ -68,6 +71,7 @@ impl fmt::Display for NodeId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             NodeId::Building => f.write_str("building"),
+            NodeId::Floor(k) => write!(f, "floor:{k}"),
             NodeId::Room(r) => r.fmt(f),
             NodeId::Object(o) => o.fmt(f),
         }

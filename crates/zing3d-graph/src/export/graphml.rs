@@ -39,7 +39,7 @@ pub(super) fn xml_double(v: f64) -> String {
     }
 }
 
-const GRAPHML_KEYS: &[(&str, &str, &str)] = &[
+pub(super) const GRAPHML_KEYS: &[(&str, &str, &str)] = &[
     // (for, attr.name, attr.type); the key id is the attr.name prefixed with "n_" or "e_".
     ("node", "layer", "string"),
     ("node", "label", "string"),
@@ -67,6 +67,22 @@ const GRAPHML_KEYS: &[(&str, &str, &str)] = &[
     ("edge", "doorway_y", "double"),
     ("edge", "doorway_z", "double"),
     ("edge", "doorway_width_m", "double"),
+];
+
+/// Keys of the floor layer, declared after [`GRAPHML_KEYS`] only when the graph has storeys (so that a
+/// graph without them writes what it wrote before the floor layer). A stairs edge's traversals use the
+/// `traversals` key of the adjacencies.
+const GRAPHML_FLOOR_KEYS: &[(&str, &str, &str)] = &[
+    ("node", "index", "long"),
+    ("node", "height_m", "double"),
+    ("node", "ceiling_m", "double"),
+    ("node", "map", "string"),
+    ("edge", "bottom_x", "double"),
+    ("edge", "bottom_y", "double"),
+    ("edge", "bottom_z", "double"),
+    ("edge", "top_x", "double"),
+    ("edge", "top_y", "double"),
+    ("edge", "top_z", "double"),
 ];
 
 fn data(out: &mut String, key: &str, value: &str) {
@@ -99,6 +115,12 @@ impl SceneGraph {
     /// reads it). Predicates of a relation are joined with `"; "`; `support` is their total. A room with a
     /// region carries `area_m2` and `polygon` (its outline as a JSON array of `[x, y, z]`, world frame);
     /// an adjacency with a doorway carries `doorway_x`, `doorway_y`, `doorway_z` and `doorway_width_m`.
+    ///
+    /// With a floor layer, storeys are nodes `floor:<index>` (layer `floor`, with `index`, `height_m`,
+    /// and `ceiling_m` and `map` when known) between the building and their rooms, and each flight of
+    /// stairs is an edge of kind `stairs` from the lower storey to the upper one with `bottom_x` ..
+    /// `bottom_z`, `top_x` .. `top_z` (world frame, metres) and `traversals`; those keys are declared
+    /// only then.
     pub fn write_graphml<W: Write>(&self, mut writer: W, options: &ExportOptions) -> Result<()> {
         let mut s = String::new();
         s.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
@@ -110,7 +132,8 @@ impl SceneGraph {
         );
         s.push_str("<key id=\"g_format\" for=\"graph\" attr.name=\"format\" attr.type=\"string\"/>\n");
         s.push_str("<key id=\"g_version\" for=\"graph\" attr.name=\"version\" attr.type=\"long\"/>\n");
-        for (domain, name, ty) in GRAPHML_KEYS {
+        let floor_keys = if self.floors().is_empty() { &[][..] } else { GRAPHML_FLOOR_KEYS };
+        for (domain, name, ty) in GRAPHML_KEYS.iter().chain(floor_keys) {
             let prefix = if *domain == "node" { "n" } else { "e" };
             let _ = writeln!(
                 s,
@@ -125,6 +148,20 @@ impl SceneGraph {
         data(&mut s, "n_layer", "building");
         data(&mut s, "n_label", &self.building().name);
         s.push_str("</node>\n");
+        for f in self.floors() {
+            let _ = write!(s, "<node id=\"{}\">", NodeId::Floor(f.index));
+            data(&mut s, "n_layer", "floor");
+            data(&mut s, "n_label", &f.name());
+            data(&mut s, "n_index", &f.index.to_string());
+            data(&mut s, "n_height_m", &xml_double(f.height_m));
+            if let Some(c) = f.ceiling_m {
+                data(&mut s, "n_ceiling_m", &xml_double(c));
+            }
+            if let Some(m) = &f.map {
+                data(&mut s, "n_map", m);
+            }
+            s.push_str("</node>\n");
+        }
         for (id, r) in self.rooms() {
             let _ = write!(s, "<node id=\"{}\">", NodeId::Room(id));
             data(&mut s, "n_layer", "room");
@@ -161,8 +198,12 @@ impl SceneGraph {
             edge_no += 1;
             data(s, "e_kind", kind);
         };
+        for f in self.floors() {
+            edge(&mut s, NodeId::Building, NodeId::Floor(f.index), "contains");
+            s.push_str("</edge>\n");
+        }
         for (id, _) in self.rooms() {
-            edge(&mut s, NodeId::Building, NodeId::Room(id), "contains");
+            edge(&mut s, self.room_parent(id), NodeId::Room(id), "contains");
             s.push_str("</edge>\n");
         }
         for (id, n) in self.objects() {
@@ -188,6 +229,16 @@ impl SceneGraph {
                 let p = &d.position_in_world;
                 for (k, v) in [("x", p.x), ("y", p.y), ("z", p.z), ("width_m", d.width_m)] {
                     data(&mut s, &format!("e_doorway_{k}"), &xml_double(v));
+                }
+            }
+            s.push_str("</edge>\n");
+        }
+        for st in self.stairs() {
+            edge(&mut s, NodeId::Floor(st.lower), NodeId::Floor(st.upper), "stairs");
+            data(&mut s, "e_traversals", &st.traversals.to_string());
+            for (end, p) in [("bottom", &st.bottom_in_world), ("top", &st.top_in_world)] {
+                for (axis, v) in [("x", p.x), ("y", p.y), ("z", p.z)] {
+                    data(&mut s, &format!("e_{end}_{axis}"), &xml_double(v));
                 }
             }
             s.push_str("</edge>\n");

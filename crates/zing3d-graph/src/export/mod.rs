@@ -2,10 +2,14 @@
 //! None of them can be read back; the JSON format of [`crate::SceneGraph::save_json`] is the one to load.
 //!
 //! By default exports leave out contradicted predicates and relations left with no predicate
-//! ([`ExportOptions::include_contradicted`] keeps them). Node ids are `"building"`, `"room:<id>"` and
-//! `"object:<id>"`. Hierarchy edges point from parent to child (`building -> room:1 -> object:3`, kind
-//! `contains`); room adjacency is one edge from the smaller to the larger room id (kind `adjacent`).
-
+//! ([`ExportOptions::include_contradicted`] keeps them). Node ids are `"building"`, `"floor:<index>"`
+//! (only when the graph has a floor layer), `"room:<id>"` and `"object:<id>"`. Hierarchy edges point
+//! from parent to child (kind `contains`): `building -> room:1 -> object:3` without floors, and
+//! `building -> floor:0 -> room:1 -> object:3` with them (a room on no storey stays under the
+//! building). Room adjacency is one edge from the smaller to the larger room id (kind `adjacent`); a
+//! flight of stairs is one edge from the lower storey to the upper one (kind `stairs`) with its foot
+//! and head (world frame, metres) and its traversals. A graph without floors exports as it did before
+//! the floor layer, byte for byte.
 //!
 //! One module per format: `graphml.rs`, `node_link.rs`, `dot.rs`, `ply.rs` (through the geometry
 //! crate's PLY writer). This one holds what they share: the options, the colours, the relations an
@@ -21,7 +25,7 @@ mod tests;
 pub use zing3d_geometry::PlyEncoding;
 
 use crate::graph::SceneGraph;
-use crate::ids::ObjectId;
+use crate::ids::{NodeId, ObjectId, RoomId};
 use crate::relation::{CheckStatus, PredicateSupport, Relation};
 
 /// The `format` of the node-link JSON's `graph` attributes.
@@ -171,6 +175,15 @@ pub fn golden_ratio_color(index: u64, saturation: f64, value: f64) -> [u8; 3] {
 }
 
 impl SceneGraph {
+    /// The node a room hangs under in exports: its storey when it is on one of the graph's storeys,
+    /// else the building.
+    fn room_parent(&self, id: RoomId) -> NodeId {
+        match self.room_floor(id) {
+            Some(f) => NodeId::Floor(f.index),
+            None => NodeId::Building,
+        }
+    }
+
     /// The object-object relations an export includes, with their exported predicates, in key order.
     fn exported_relations<'a>(
         &'a self,

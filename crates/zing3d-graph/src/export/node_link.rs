@@ -15,9 +15,25 @@ impl SceneGraph {
     /// Room nodes carry `area_m2` and `polygon` (the region's outline, `[[x, y, z], ...]`, world frame),
     /// adjacency links `doorway_position` and `doorway_width_m`; each `null` when the graph has none.
     /// Non-finite numbers are `null`.
+    ///
+    /// With a floor layer, storeys are nodes `floor:<index>` (`layer` `floor`, `index`, `height_m`,
+    /// `ceiling_m` and `map`, `null` when unknown) between the building and their rooms, and each flight
+    /// of stairs is a link of `kind` `stairs` from the lower storey to the upper one with `bottom` and
+    /// `top` (`[x, y, z]`, world frame, metres) and `traversals`.
     pub fn node_link_json(&self, options: &ExportOptions) -> Value {
         let xyz = |p: &nalgebra::Point3<f64>| json!([p.x, p.y, p.z]);
         let mut nodes = vec![json!({"id": "building", "layer": "building", "label": self.building().name})];
+        for f in self.floors() {
+            nodes.push(json!({
+                "id": NodeId::Floor(f.index).to_string(),
+                "layer": "floor",
+                "label": f.name(),
+                "index": f.index,
+                "height_m": f.height_m,
+                "ceiling_m": f.ceiling_m,
+                "map": f.map,
+            }));
+        }
         for (id, r) in self.rooms() {
             nodes.push(json!({
                 "id": NodeId::Room(id).to_string(),
@@ -46,10 +62,19 @@ impl SceneGraph {
             }));
         }
         let mut links = Vec::new();
+        for f in self.floors() {
+            links.push(json!({
+                "source": "building",
+                "target": NodeId::Floor(f.index).to_string(),
+                "kind": "contains",
+            }));
+        }
         for (id, _) in self.rooms() {
-            links.push(
-                json!({"source": "building", "target": NodeId::Room(id).to_string(), "kind": "contains"}),
-            );
+            links.push(json!({
+                "source": self.room_parent(id).to_string(),
+                "target": NodeId::Room(id).to_string(),
+                "kind": "contains",
+            }));
         }
         for (id, n) in self.objects() {
             if let Some(r) = n.room() {
@@ -83,6 +108,16 @@ impl SceneGraph {
                 "traversals": count,
                 "doorway_position": doorway.map(|d| xyz(&d.position_in_world)),
                 "doorway_width_m": doorway.map(|d| d.width_m),
+            }));
+        }
+        for st in self.stairs() {
+            links.push(json!({
+                "source": NodeId::Floor(st.lower).to_string(),
+                "target": NodeId::Floor(st.upper).to_string(),
+                "kind": "stairs",
+                "bottom": xyz(&st.bottom_in_world),
+                "top": xyz(&st.top_in_world),
+                "traversals": st.traversals,
             }));
         }
         let up = self.config().world_up.up();

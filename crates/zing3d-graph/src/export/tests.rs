@@ -3,10 +3,10 @@
 use serde_json::{Value, json};
 
 use super::dot::{DOT_ELLIPSIS, MAX_DOT_STRING_BYTES, dot_escape};
-use super::graphml::{xml_double, xml_escape};
+use super::graphml::{GRAPHML_KEYS, xml_double, xml_escape};
 use super::*;
 use crate::fixtures::tiny_graph;
-use crate::ids::NodeId;
+use crate::ids::{Layer, NodeId, RoomId};
 use quick_xml::Reader;
 use quick_xml::events::Event;
 
@@ -19,6 +19,16 @@ struct ParsedGraphml {
     keys: Vec<(String, String)>,
     /// Text of every `<data>` element, entities resolved.
     data: Vec<(String, String)>,
+    /// The same, with what it belongs to: a node's id, `"<source>-><target>"` for an edge, `""` for
+    /// the graph.
+    owned_data: Vec<(String, String, String)>,
+}
+
+impl ParsedGraphml {
+    /// The value of `key` on `owner` (a node id, or `"<source>-><target>"`).
+    fn value(&self, owner: &str, key: &str) -> Option<&str> {
+        self.owned_data.iter().find(|(o, k, _)| o == owner && k == key).map(|(_, _, v)| v.as_str())
+    }
 }
 
 fn attr(e: &quick_xml::events::BytesStart<'_>, name: &[u8]) -> Option<String> {
@@ -32,14 +42,19 @@ fn parse_graphml(xml: &str) -> ParsedGraphml {
     let mut reader = Reader::from_str(xml);
     let mut out = ParsedGraphml::default();
     let mut current_key: Option<String> = None;
+    let mut owner = String::new();
     let mut text = String::new();
     loop {
         match reader.read_event().expect("well-formed XML") {
             Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"node" => {
                 out.nodes.push(attr(&e, b"id").expect("node id"));
+                owner = attr(&e, b"id").expect("node id");
             }
             Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"edge" => {
-                out.edges.push((attr(&e, b"source").expect("source"), attr(&e, b"target").expect("target")));
+                let (source, target) =
+                    (attr(&e, b"source").expect("source"), attr(&e, b"target").expect("target"));
+                owner = format!("{source}->{target}");
+                out.edges.push((source, target));
             }
             Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"key" => {
                 out.keys.push((attr(&e, b"attr.name").expect("name"), attr(&e, b"attr.type").expect("type")));
@@ -61,6 +76,7 @@ fn parse_graphml(xml: &str) -> ParsedGraphml {
             }
             Event::End(e) if e.name().as_ref() == b"data" => {
                 if let Some(k) = current_key.take() {
+                    out.owned_data.push((owner.clone(), k.clone(), text.clone()));
                     out.data.push((k, std::mem::take(&mut text)));
                 }
             }
@@ -89,6 +105,31 @@ fn tiny_graph_with_regions() -> (SceneGraph, crate::fixtures::TinyIds) {
     let doorway = Doorway { position_in_world: Point3::new(4.0, 1.0, 0.0), width_m: 0.8 };
     g.set_room_edge(t.living, t.bedroom, 2, Some(doorway)).expect("known rooms");
     (g, t)
+}
+
+/// [`tiny_graph`] on two storeys, as the engine's floor layer sets them: the living room on floor 0
+/// (at 0 m, ceiling 2.6 m, its map named), the bedroom on floor 1 (at 2.8 m, nothing else known), a
+/// hallway (room 2) on neither, and stairs climbed three times from (1, 5, 0) to (1, 1, 2.8).
+fn tiny_graph_with_floors() -> (SceneGraph, crate::fixtures::TinyIds, RoomId) {
+    use crate::{FloorNode, RoomNode, Stair};
+    use nalgebra::Point3;
+    let (mut g, t) = tiny_graph();
+    let hallway = g.insert_room(RoomNode::new("hallway"));
+    let floors = vec![
+        FloorNode { index: 0, height_m: 0.0, ceiling_m: Some(2.6), map: Some("map_0.yaml".into()) },
+        FloorNode { index: 1, height_m: 2.8, ceiling_m: None, map: None },
+    ];
+    let stair = Stair {
+        lower: 0,
+        upper: 1,
+        bottom_in_world: Point3::new(1.0, 5.0, 0.0),
+        top_in_world: Point3::new(1.0, 1.0, 2.8),
+        traversals: 3,
+    };
+    g.set_floor_layer(floors, vec![stair]).expect("a valid floor layer");
+    g.room_mut(t.living).expect("room").floor = Some(0);
+    g.room_mut(t.bedroom).expect("room").floor = Some(1);
+    (g, t, hallway)
 }
 
 fn graphml(g: &SceneGraph, options: &ExportOptions) -> String {
@@ -197,6 +238,145 @@ fn dot_labels_doorways_and_room_areas() {
     assert_eq!(super::dot::short_number(2.0, 2), "2");
     assert_eq!(super::dot::short_number(0.866, 2), "0.87");
     assert_eq!(super::dot::short_number(12.0, 0), "12");
+}
+
+#[test]
+fn graphml_hangs_rooms_under_their_floors_and_carries_the_stairs() {
+    let (g, t, hallway) = tiny_graph_with_floors();
+    let p = parse_graphml(&graphml(&g, &ExportOptions::default()));
+    assert_eq!(p.nodes[..5], ["building", "floor:0", "floor:1", "room:0", "room:1"]);
+    for (name, ty) in
+        [("height_m", "double"), ("ceiling_m", "double"), ("bottom_z", "double"), ("top_x", "double")]
+    {
+        assert!(p.keys.contains(&(name.into(), ty.into())), "key {name}: {:?}", p.keys);
+    }
+    assert_eq!(p.keys.iter().filter(|(n, _)| n == "traversals").count(), 1, "one traversals key, a long");
+    assert_eq!(p.value("floor:0", "n_layer"), Some("floor"));
+    assert_eq!(p.value("floor:0", "n_label"), Some("floor 0"));
+    assert_eq!(p.value("floor:0", "n_height_m"), Some("0"));
+    assert_eq!(p.value("floor:0", "n_ceiling_m"), Some("2.6"));
+    assert_eq!(p.value("floor:0", "n_map"), Some("map_0.yaml"));
+    assert_eq!(p.value("floor:1", "n_index"), Some("1"));
+    assert_eq!(p.value("floor:1", "n_height_m"), Some("2.8"));
+    assert_eq!((p.value("floor:1", "n_ceiling_m"), p.value("floor:1", "n_map")), (None, None));
+    // building -> floor -> room; the hallway, on no storey, stays under the building.
+    let contains = |a: String, b: String| p.value(&format!("{a}->{b}"), "e_kind") == Some("contains");
+    let (living, bedroom) = (NodeId::Room(t.living).to_string(), NodeId::Room(t.bedroom).to_string());
+    assert!(contains("building".into(), "floor:0".into()) && contains("building".into(), "floor:1".into()));
+    assert!(contains("floor:0".into(), living.clone()) && contains("floor:1".into(), bedroom.clone()));
+    assert!(contains("building".into(), NodeId::Room(hallway).to_string()));
+    assert!(
+        !p.edges.contains(&("building".into(), living)) && !p.edges.contains(&("building".into(), bedroom))
+    );
+    // 2 building->floor, 3 ->room, 4 room->object, 2 relations, 1 adjacency, 1 stairs.
+    assert_eq!(p.edges.len(), 2 + 3 + 4 + 2 + 1 + 1);
+    let stairs = "floor:0->floor:1";
+    assert_eq!(p.value(stairs, "e_kind"), Some("stairs"));
+    assert_eq!(p.value(stairs, "e_traversals"), Some("3"));
+    let ends: Vec<Option<&str>> = ["bottom_x", "bottom_y", "bottom_z", "top_x", "top_y", "top_z"]
+        .iter()
+        .map(|k| p.value(stairs, &format!("e_{k}")))
+        .collect();
+    assert_eq!(ends, [Some("1"), Some("5"), Some("0"), Some("1"), Some("1"), Some("2.8")]);
+}
+
+#[test]
+fn node_link_json_hangs_rooms_under_their_floors_and_carries_the_stairs() {
+    let (g, t, hallway) = tiny_graph_with_floors();
+    let v = g.node_link_json(&ExportOptions::default());
+    let nodes = v["nodes"].as_array().expect("nodes");
+    let node = |id: &str| nodes.iter().find(|n| n["id"] == id).unwrap_or_else(|| panic!("node {id}"));
+    assert_eq!(
+        node("floor:0").clone(),
+        json!({"id": "floor:0", "layer": "floor", "label": "floor 0", "index": 0, "height_m": 0.0,
+               "ceiling_m": 2.6, "map": "map_0.yaml"})
+    );
+    assert_eq!(node("floor:1")["height_m"], 2.8);
+    assert!(node("floor:1")["ceiling_m"].is_null() && node("floor:1")["map"].is_null());
+    let links = v["links"].as_array().expect("links");
+    let parents = |id: RoomId| -> Vec<&Value> {
+        let id = NodeId::Room(id).to_string();
+        links.iter().filter(|l| l["kind"] == "contains" && l["target"] == id).map(|l| &l["source"]).collect()
+    };
+    assert_eq!(parents(t.living), [&json!("floor:0")]);
+    assert_eq!(parents(t.bedroom), [&json!("floor:1")]);
+    assert_eq!(parents(hallway), [&json!("building")]);
+    let floor_parents: Vec<&Value> =
+        links.iter().filter(|l| l["target"].as_str().is_some_and(|s| s.starts_with("floor:"))).collect();
+    assert_eq!(floor_parents.len(), 3, "two contains links and the stairs: {floor_parents:?}");
+    let stairs: Vec<&Value> = links.iter().filter(|l| l["kind"] == "stairs").collect();
+    assert_eq!(
+        stairs,
+        [&json!({"source": "floor:0", "target": "floor:1", "kind": "stairs", "bottom": [1.0, 5.0, 0.0],
+                 "top": [1.0, 1.0, 2.8], "traversals": 3})]
+    );
+}
+
+#[test]
+fn dot_clusters_rooms_in_their_floors_and_labels_the_stairs() {
+    let (g, _, _) = tiny_graph_with_floors();
+    let dot = dot(&g);
+    // The storey's cluster, up to its closing line, holds its node and its room's cluster.
+    let cluster = |k: u32| -> &str {
+        let start = dot.find(&format!("  subgraph \"cluster_floor_{k}\" {{\n")).expect("floor cluster");
+        let len = dot[start..].find("\n  }\n").expect("cluster closed");
+        &dot[start..start + len]
+    };
+    let (floor0, floor1) = (cluster(0), cluster(1));
+    assert!(floor0.contains("    \"floor:0\" [label=\"floor 0\\n0 to 2.6 m\", shape=tab];"), "{dot}");
+    assert!(floor0.contains("    subgraph \"cluster_room_0\" {\n      label=\"living room\";"), "{dot}");
+    assert!(floor0.contains("      \"object:0\" [label=\"sofa\"];"), "{dot}");
+    assert!(!floor0.contains("cluster_room_1") && !floor0.contains("cluster_room_2"), "{dot}");
+    assert!(floor1.contains("    \"floor:1\" [label=\"floor 1\\n2.8 m\", shape=tab];"), "{dot}");
+    assert!(floor1.contains("    subgraph \"cluster_room_1\" {"), "{dot}");
+    assert!(
+        dot.contains("\n  subgraph \"cluster_room_2\" {\n    label=\"hallway\";"),
+        "hallway at the top: {dot}"
+    );
+    for edge in [
+        r#""building" -> "floor:0" [style=dotted];"#,
+        r#""building" -> "floor:1" [style=dotted];"#,
+        r#""floor:0" -> "room:0" [style=dotted];"#,
+        r#""floor:1" -> "room:1" [style=dotted];"#,
+        r#""building" -> "room:2" [style=dotted];"#,
+        r#""floor:0" -> "floor:1" [style=bold, label="stairs, 3 traversals"];"#,
+    ] {
+        assert!(dot.contains(&format!("\n  {edge}\n")), "{edge}: {dot}");
+    }
+    assert!(!dot.contains(r#""building" -> "room:0""#), "{dot}");
+    assert_eq!(dot.matches('{').count(), dot.matches('}').count());
+    assert_eq!(super::dot::counted(1, "traversal"), "1 traversal");
+}
+
+#[test]
+fn a_graph_without_floors_exports_no_floor_nodes_keys_or_stairs() {
+    let (g, _) = tiny_graph_with_regions();
+    let options = ExportOptions::default();
+    let xml = graphml(&g, &options);
+    let p = parse_graphml(&xml);
+    assert_eq!(
+        p.keys.len(),
+        2 + GRAPHML_KEYS.len(),
+        "graph keys and the keys declared before floors: {:?}",
+        p.keys
+    );
+    assert!(
+        !p.keys
+            .iter()
+            .any(|(n, _)| ["height_m", "ceiling_m", "map", "bottom_x", "top_z"].contains(&n.as_str()))
+    );
+    assert!(p.nodes.iter().all(|n| !n.starts_with("floor:")), "{:?}", p.nodes);
+    assert_eq!(p.edges.iter().filter(|(a, _)| a == "building").count(), 2, "the building holds the rooms");
+    let v = g.node_link_json(&options);
+    assert!(v["nodes"].as_array().expect("nodes").iter().all(|n| n["layer"] != "floor"));
+    assert!(v["links"].as_array().expect("links").iter().all(|l| l["kind"] != "stairs"));
+    let dot = dot(&g);
+    assert!(!dot.contains("floor") && !dot.contains("stairs"), "{dot}");
+    assert!(dot.contains("\n  \"building\" -> \"room:0\" [style=dotted];\n"), "{dot}");
+    // The ids and layer the exports use for storeys.
+    assert_eq!(NodeId::Floor(2).to_string(), "floor:2");
+    assert_eq!(NodeId::Floor(0).layer(), Layer::Floor);
+    assert!(Layer::Building < Layer::Floor && Layer::Floor < Layer::Room);
 }
 
 #[test]
@@ -464,10 +644,8 @@ fn ply_export_refuses_object_ids_beyond_int_instead_of_wrapping() {
     assert!(buf.is_empty(), "nothing written");
 }
 
-/// Cross-check with networkx. Needs python3 with networkx (`python3 -m pip install networkx`) and
-/// fails, saying so, without them.
-#[test]
-fn networkx_reads_the_exports() {
+/// Panics, saying how to install them, unless python3 and networkx can be run.
+fn require_networkx() {
     let probe = std::process::Command::new("python3")
         .args(["-c", "import networkx; print(networkx.__version__)"])
         .output()
@@ -483,6 +661,13 @@ fn networkx_reads_the_exports() {
          `python3 -m pip install networkx`\n{}",
         String::from_utf8_lossy(&probe.stderr)
     );
+}
+
+/// Cross-check with networkx. Needs python3 with networkx (`python3 -m pip install networkx`) and
+/// fails, saying so, without them.
+#[test]
+fn networkx_reads_the_exports() {
+    require_networkx();
     let (mut g, _) = tiny_graph_with_regions();
     g.building_mut().name = NASTY.into();
     let dir = tempfile::tempdir().expect("temp dir");
@@ -552,4 +737,47 @@ fn every_export_format_is_named_once_and_writes_what_its_writer_writes() {
     }
     assert_eq!(ExportFormat::from_name("svg"), None);
     assert_eq!(ExportFormat::Graphml.content_type(), "application/graphml+xml");
+}
+
+/// Cross-check of the floor layer with networkx (as [`networkx_reads_the_exports`], python3 and
+/// networkx needed): storeys and stairs read back with their types.
+#[test]
+fn networkx_reads_the_floors_and_stairs() {
+    require_networkx();
+    let (g, _, _) = tiny_graph_with_floors();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (gml, nl) = (dir.path().join("g.graphml"), dir.path().join("g.json"));
+    let opts = ExportOptions::default();
+    g.write_graphml(std::fs::File::create(&gml).expect("create"), &opts).expect("writes");
+    g.write_node_link_json(std::fs::File::create(&nl).expect("create"), &opts).expect("writes");
+    let script = r#"
+import json, sys, networkx as nx
+g = nx.read_graphml(sys.argv[1])
+data = json.load(open(sys.argv[2]))
+try:
+    h = nx.node_link_graph(data, edges="links")
+except TypeError:
+    h = nx.node_link_graph(data)
+for x in (g, h):
+    assert (x.number_of_nodes(), x.number_of_edges()) == (10, 13), (x.number_of_nodes(), x.number_of_edges())
+    assert x.nodes["floor:1"]["layer"] == "floor" and x.nodes["floor:1"]["height_m"] == 2.8
+    assert x.nodes["floor:0"]["ceiling_m"] == 2.6 and x.nodes["floor:0"]["map"] == "map_0.yaml"
+    parents = lambda n: [p for p in x.predecessors(n) if x.edges[p, n]["kind"] == "contains"]
+    assert (parents("room:0"), parents("room:1"), parents("room:2")) == (["floor:0"], ["floor:1"], ["building"])
+    assert x.edges["floor:0", "floor:1"]["kind"] == "stairs"
+    assert x.edges["floor:0", "floor:1"]["traversals"] == 3
+e = g.edges["floor:0", "floor:1"]
+assert isinstance(e["traversals"], int) and isinstance(e["top_z"], float)
+assert [e[k] for k in ("bottom_x", "bottom_y", "bottom_z", "top_x", "top_y", "top_z")] == [1, 5, 0, 1, 1, 2.8]
+assert h.edges["floor:0", "floor:1"]["bottom"] == [1.0, 5.0, 0.0]
+assert h.edges["floor:0", "floor:1"]["top"] == [1.0, 1.0, 2.8]
+print("ok")
+"#;
+    let out = std::process::Command::new("python3")
+        .args(["-c", script])
+        .arg(&gml)
+        .arg(&nl)
+        .output()
+        .expect("runs python3");
+    assert!(out.status.success(), "networkx check failed: {}", String::from_utf8_lossy(&out.stderr));
 }

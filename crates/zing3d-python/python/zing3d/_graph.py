@@ -372,9 +372,10 @@ class SceneGraph:
 
     # -- networkx -------------------------------------------------------------------------------
     def to_networkx(self, include_contradicted: bool = False) -> "networkx.DiGraph":
-        """The graph as a ``networkx.DiGraph``: nodes ``building``, ``room:N`` and ``object:N`` with
-        their attributes; ``contains`` links down the hierarchy and relation links between objects
-        (``predicates``, ``distance_m``). Needs ``networkx``."""
+        """The graph as a ``networkx.DiGraph``: nodes ``building``, ``floor:N`` (with a floor layer),
+        ``room:N`` and ``object:N`` with their attributes; ``contains`` links down the hierarchy,
+        relation links between objects (``predicates``, ``distance_m``) and ``stairs`` links between
+        storeys (``bottom``, ``top``, ``traversals``). Needs ``networkx``."""
         try:
             import networkx as nx
         except ImportError as e:  # pragma: no cover - depends on the environment
