@@ -544,3 +544,27 @@ fn unrelated_single_views_fused_into_one_graph_are_warned_about() {
     ok(&trajectory);
     assert!(!String::from_utf8_lossy(&trajectory.stderr).contains("not one trajectory"));
 }
+
+#[test]
+fn synth_draws_door_widths_and_an_open_plan_into_the_truth_and_refuses_bad_widths() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("open");
+    let d = data.to_str().unwrap();
+    let args = ["synth", "--seed", "3", "--rooms", "4", "--frames", "2", "--size", "64x48"];
+    ok(&zing3d(&[&args[..], &["--door-widths", "0.8-1.0", "--open-plan", "--out", d]].concat(), &[]));
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("truth.json")).unwrap()).unwrap();
+    let doorways = truth["doorways"].as_array().unwrap();
+    let open: Vec<&serde_json::Value> = doorways.iter().filter(|d| d["open"] == true).collect();
+    assert_eq!(open.len(), 1, "one open plan on one storey: {doorways:?}");
+    assert!(open[0]["width_m"].as_f64().unwrap() > 3.0, "{open:?}");
+    for door in doorways.iter().filter(|d| d.get("open").is_none()) {
+        let w = door["width_m"].as_f64().unwrap();
+        assert!((0.8..=1.0).contains(&w), "{door}");
+    }
+    for bad in ["1.0-0.8", "0.2", "wide"] {
+        let out = zing3d(&[&args[..], &["--door-widths", bad, "--out", d]].concat(), &[]);
+        assert_eq!(out.status.code(), Some(2), "--door-widths {bad}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("door widths"), "{out:?}");
+    }
+}
