@@ -26,6 +26,8 @@ const LIVE = document.body.dataset.live === '1';
 
 // A query's path and target: a colour no relation status uses.
 const QUERY_COLOR = '#ff5fd2';
+// The pose a query starts from (the live page's "from"): another such colour.
+const POSE_COLOR = '#4fd1ff';
 const STATUS_COLORS = {
   consistent: '#5cc98a',
   unchecked: '#8fa3bf',
@@ -60,6 +62,9 @@ const state = {
   floor: null, // the floor shown (a room's `floor`), null for all; see floorsOf
   selected: null, // { kind: 'object' | 'room' | 'relation' | 'building', id }
   hovered: null,
+  // Where the live page's queries start: the robot's position [x, y, z], world frame, metres, or null
+  // (live.js: #pose=, or picked on the floor); the scene marks it.
+  pose: null,
   collapsed: new Set(),
   show: {
     labels: true, boxes: true, relations: true, contradicted: false, rooms: true, cloud: true,

@@ -3,21 +3,31 @@
 //   GET  {api}/sessions                      -> {"sessions": [{id, state, ...}]}, newest last
 //   GET  {api}/sessions/{id}/view-model      -> {"version": V, "model": <view model>}
 //   GET  {api}/sessions/{id}/events?since=V  -> Server-Sent Events `change` (id = version) and `progress`
-//   POST {api}/sessions/{id}/query           <- {"query": text}  -> the QueryResult of `zing3d query --json`
+//   POST {api}/sessions/{id}/query           <- {"query": text, "pose": [x, y, z] when one is set}
+//                                            -> the QueryResult of `zing3d query --json`
 //
 // `?session=ID` picks the session, else the newest one (polled every 2 s until there is one). `#token=T`
 // is sent as `Authorization: Bearer T`, and as `access_token=T` on the event stream (an EventSource
 // cannot send headers). Errors are `{"error": {"status", "code", "message"}}`.
 //
-// Hash options besides the static page's: #token=T, and #query=TEXT (asked once the session's model is
-// loaded, as if typed into the query box).
+// Hash options besides the static page's: #token=T, #query=TEXT (asked once the session's model is
+// loaded, as if typed into the query box), and #pose=X,Y,Z (the robot's position the queries start
+// from, world frame, metres, as if picked; before #query= is asked).
+//
+// "From": the pose a query starts from (state.pose; its path starts there). "Pick on floor", then a
+// click in the 3D view, sets it on the floor under the click (view.js: the floor of the room under it on
+// the storey shown, else the lowest floor), PICKED_POSE_ABOVE_FLOOR_M above it; × clears it. It stays
+// for every query until cleared, so asking again from a new pose is picking it and pressing Query. The
+// view model carries no camera poses, so there is no "from the camera".
 //
 // Markers for tests: body[data-live-session]; body[data-live-version] and #live-version, the model
 // version shown; body[data-live-state] and #live-progress[data-state], the session's state ("waiting"
 // before there is a session, "error" while the server cannot be reached); #live-progress's
 // data-frames-received, -frames-kept, -chunks-applied, -chunks-failed and -chunks-pending;
 // body[data-live-stream] ("connecting", "open", "retrying", "ended"); body[data-query-state] ("pending",
-// "ok", "error") and, once the answer is drawn, body[data-query-goal].
+// "ok", "error") and, once the answer is drawn, body[data-query-goal]; body[data-query-pose], the pose set
+// ("x,y,z", as sent), body[data-pose-picking] ("1" while a pick is armed) and body[data-pose-marker]
+// (scene.js).
 
 const REFRESH_DEBOUNCE_MS = 300;
 const SESSION_POLL_MS = 2000;
@@ -28,6 +38,10 @@ const STREAM_HEALTHY_MS = 10000;
 /** Session states after which nothing changes any more: no stream is opened for them, and a dropped one
  * is not reopened. */
 const TERMINAL_STATES = new Set(['done', 'failed', 'read-only']);
+/** A pose picked on the floor is this far above it, metres: the query places a pose on the highest
+ * storey at least 0.2 m below it (zing3d_query::POSE_ABOVE_FLOOR_M), so one on the floor itself would
+ * count as on the storey beneath. */
+const PICKED_POSE_ABOVE_FLOOR_M = 0.3;
 
 const live = {
   api: (document.body.dataset.liveApi ?? '/api/v1').replace(/\/+$/, ''),
@@ -43,6 +57,7 @@ const live = {
   streamTimer: null,
   streamRetryMs: RETRY_MIN_MS,
   query: null, // the query result shown, kept across model updates
+  queryPose: null, // the pose that query was asked from
   queryAsked: 0, // number of the last query sent: answers to older ones are dropped
   pendingSelect: null, // #select=ID, applied once that object is loaded
 };
@@ -326,6 +341,7 @@ function renderQueryResult(r) {
     h('dl', {},
       h('dt', {}, 'Goal'), h('dd', {}, g.kind === 'room' ? `room ${g.label || ''}` : name(g.id, g.label), ` #${g.id}`, g.room && g.kind !== 'room' ? h('span', { class: 'muted' }, ` in ${g.room}`) : null,
         Number.isFinite(g.score) ? h('div', { class: 'muted' }, `score ${fmt(g.score)}${why}`) : null),
+      h('dt', {}, 'From'), h('dd', {}, live.queryPose ? `(${fmtVec(live.queryPose)}) m` : 'no pose (no path)'),
       h('dt', {}, 'Target'), h('dd', {}, t && Array.isArray(t.position)
         ? [`(${fmtVec(t.position)}) m`, h('div', { class: 'muted' }, `${fmt(t.distance_to_goal_m, 2, ' m')} from the goal, facing ${fmt(t.yaw_deg, 0)}°`)]
         : 'none (no map, or no free cell near the goal)'),
@@ -364,10 +380,13 @@ async function askQuery(text) {
   box.hidden = false;
   try {
     if (!live.session) throw new ApiError(0, 'no_session', 'there is no session to ask yet');
-    const result = await api(`${sessionPath()}/query`, { method: 'POST', body: { query: text } });
+    const pose = state.pose;
+    const body = pose ? { query: text, pose } : { query: text };
+    const result = await api(`${sessionPath()}/query`, { method: 'POST', body });
     if (asked !== live.queryAsked) return;
     if (!Number.isFinite(result?.goal?.id)) throw new ApiError(0, 'bad_response', 'the answer has no goal id (is it a zing3d query result?)');
     live.query = result;
+    live.queryPose = pose;
     model.query = result;
     renderQueryResult(result);
     queryChanged();
@@ -381,6 +400,60 @@ async function askQuery(text) {
     box.hidden = false;
     setQueryState('error');
   }
+}
+
+// The pose queries start from ("from").
+
+/** Sets the pose ([x, y, z], world frame, metres; null clears it), its text and its marker. */
+function setPose(pose) {
+  state.pose = pose;
+  const text = $('query-pose');
+  text.className = pose ? 'set' : '';
+  text.textContent = pose ? `from (${fmtVec(pose)})` : 'from: no pose (no path)';
+  text.title = pose ? 'the robot\'s position, world frame, metres: queries start here' : '';
+  $('pose-clear').hidden = !pose;
+  if (pose) document.body.dataset.queryPose = pose.join(',');
+  else delete document.body.dataset.queryPose;
+  renderLegend();
+  view?.poseChanged();
+}
+
+/** Says what is wrong with a pick or #pose=; the pose set (if any) stays. */
+function showPoseProblem(message) {
+  const text = $('query-pose');
+  text.className = 'bad';
+  text.textContent = state.pose ? `${message} · still from (${fmtVec(state.pose)})` : message;
+}
+
+function setPosePicking(on) {
+  $('pose-pick').setAttribute('aria-pressed', String(on));
+  $('pose-pick').textContent = on ? 'Click the floor…' : 'Pick on floor';
+  if (on) document.body.dataset.posePicking = '1';
+  else delete document.body.dataset.posePicking;
+}
+
+/** "Pick on floor": the next click in the 3D view sets the pose above the floor under it; pressed
+ * again (or Esc), it is called off. */
+function togglePosePick() {
+  if (!view) return showPoseProblem('picking needs the 3D view (WebGL)');
+  if (document.body.dataset.posePicking) {
+    view.cancelFloorPick();
+    return setPosePicking(false);
+  }
+  setPosePicking(true);
+  view.pickFloor((floor, up) => {
+    setPosePicking(false);
+    if (!floor) return showPoseProblem('no floor under that click: pick again');
+    const pose = floor.clone().addScaledVector(up, PICKED_POSE_ABOVE_FLOOR_M).toArray();
+    setPose(pose.map((v) => Math.round(v * 1000) / 1000));
+  });
+}
+
+/** `#pose=X,Y,Z`: three finite numbers, else null. */
+function poseFromText(text) {
+  const parts = text.split(',').map((v) => v.trim());
+  const pose = parts.map(Number);
+  return parts.length === 3 && parts.every(Boolean) && pose.every(Number.isFinite) ? pose : null;
 }
 
 /** `#token=T` from the URL fragment, taken verbatim (a `+` stays a `+`). */
@@ -407,6 +480,20 @@ async function startLive() {
     if (text) askQuery(text);
     else clearQueryByUser();
   });
+  $('pose-pick').addEventListener('click', togglePosePick);
+  $('pose-clear').addEventListener('click', () => setPose(null));
+  window.addEventListener('keydown', (e) => {
+    if (e.key === 'Escape' && document.body.dataset.posePicking) {
+      view?.cancelFloorPick();
+      setPosePicking(false);
+    }
+  });
+  const hash = new URLSearchParams(location.hash.slice(1));
+  if (hash.has('pose')) {
+    const pose = poseFromText(hash.get('pose'));
+    if (pose) setPose(pose);
+    else showPoseProblem(`#pose=${hash.get('pose')} is not X,Y,Z (three numbers, metres)`);
+  }
   live.session = await pickSession();
   document.body.dataset.liveSession = live.session;
   $('live-session').textContent = live.session;
@@ -416,7 +503,7 @@ async function startLive() {
   // A session that is over (done, failed, a read-only graph) changes no more: no stream to follow.
   if (TERMINAL_STATES.has(live.state)) setStream('ended');
   else connectStream();
-  const asked = new URLSearchParams(location.hash.slice(1)).get('query');
+  const asked = hash.get('query');
   if (asked && asked.trim()) {
     $('query-input').value = asked.trim();
     askQuery(asked.trim());

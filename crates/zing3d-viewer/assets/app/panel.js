@@ -307,6 +307,7 @@ function renderLegend() {
       ? [h('span', {}, h('i', { style: `border-top-color:${QUERY_COLOR}` }),
         `query "${model.query.query || ''}": path and target, goal and kept objects bright`)]
       : []), // (replaceChildren would write a null as the text "null")
+    ...(state.pose ? [h('span', {}, h('i', { style: `border-top-color:${POSE_COLOR}` }), 'the pose queries start from')] : []),
   );
 }
 

@@ -1,5 +1,6 @@
 // What three.js draws from the model: bounds and floor, the fused cloud, the grid, rooms (regions of
-// floor, else extents), doorways, objects, the query, relations and their labels (buildContent), and how
+// floor, else extents), doorways, objects, the query and the pose it starts from, relations and their
+// labels (buildContent), and how
 // the filter, the floor shown, the selection, the hover, the query and the layer toggles style them
 // (applyStyles, updateLabels).
 //
@@ -50,6 +51,7 @@ function buildContent(sv) {
   sv.labelLayer.replaceChildren();
   sv.shownLabels.clear();
   sv.queryGroup = null;
+  sv.poseGroup = null;
   const upChanged = setUp(sv, model.world_up);
   const extent = modelExtent(sv.up);
   sv.cloud = buildCloud(sv, extent);
@@ -66,6 +68,7 @@ function buildContent(sv) {
   sv.viewStairs = buildStairs(sv);
   buildObjects(sv);
   buildQuery(sv);
+  buildPose(sv);
   sv.viewRelations = buildRelations(sv);
   buildLabels(sv);
   return upChanged;
@@ -148,7 +151,9 @@ function buildGrid(sv, floor) {
 
 // Rooms. A room with a region of floor (from the map's floor plan) is that region: a translucent area in
 // the room's colour just above the floor, and its outline. A room without one keeps its extent: a
-// translucent floor rectangle with its outline and a faint wireframe of the box.
+// translucent floor rectangle with its outline and a faint wireframe of the box. Each view room keeps
+// its floor's `height` along up and its `footprint` in the horizontal plane (h1, h2): where a click on
+// the floor lands (floorAlong in view.js).
 
 /** How far above the floor room floors and outlines are drawn, metres (the grid lies just below it). */
 const ROOM_FLOOR_LIFT_M = 0.004;
@@ -197,7 +202,8 @@ function regionRoom(sv, r) {
   if (r.corners) box.union(new THREE.Box3().setFromPoints(r.corners.map(vec)));
   const anchor = vec(r.region.centroid || mean(r.region.polygon)).addScaledVector(up, ROOM_FLOOR_LIFT_M);
   const triangles = floorGeometry.index ? floorGeometry.index.count / 3 : floorGeometry.getAttribute('position').count / 3;
-  return { r, group, floorMesh, anchor, box, region: true, triangles, opacity: REGION_OPACITY };
+  const footprint = points.map((p) => [p.dot(h1), p.dot(h2)]);
+  return { r, group, floorMesh, anchor, box, region: true, triangles, opacity: REGION_OPACITY, height, footprint };
 }
 
 /** An extent: its footprint, outline and wireframe. */
@@ -217,9 +223,11 @@ function extentRoom(sv, r) {
     new THREE.LineBasicMaterial({ color: r.color, transparent: true, opacity: 0.12 }));
   const group = new THREE.Group();
   group.add(floorMesh, outline, walls, top);
+  const bottom = r.corners.slice(0, 4).map(vec);
   return {
     r, group, floorMesh, anchor: mean(floorCorners), box: new THREE.Box3().setFromPoints(r.corners.map(vec)),
     region: false, opacity: EXTENT_OPACITY,
+    height: Math.min(...bottom.map((p) => p.dot(sv.up))), footprint: bottom.map((p) => [p.dot(sv.h1), p.dot(sv.h2)]),
   };
 }
 
@@ -347,6 +355,48 @@ function buildQuery(sv) {
     marker.position.copy(lift(q.target.position));
     queryGroup.add(marker);
   }
+}
+
+// The pose the live page's queries start from (state.pose): a disc on the floor under it and a pin
+// standing on the disc, pointing down at it. body[data-pose-marker] is the disc's centre, "x,y,z" in
+// centimetres' precision, for tests.
+
+/** The pose marker's disc radius and pin height, metres. */
+const POSE_DISC_M = 0.25;
+const POSE_PIN_M = 0.45;
+
+function buildPose(sv) {
+  if (sv.poseGroup) {
+    dispose(sv.poseGroup);
+    sv.content.remove(sv.poseGroup);
+  }
+  const poseGroup = new THREE.Group();
+  sv.poseGroup = poseGroup;
+  sv.content.add(poseGroup);
+  const { up } = sv;
+  if (!state.pose) {
+    delete document.body.dataset.poseMarker;
+    return;
+  }
+  const pose = vec(state.pose);
+  // The floor under the pose on any storey (a pose picked on the floor lies a little above it), else
+  // the pose itself.
+  const down = up.clone().negate();
+  const floor = floorAlong(sv, pose.clone().addScaledVector(up, 0.05), down, { everyStorey: true })?.point ?? pose;
+  const material = (opacity) => new THREE.MeshBasicMaterial({
+    color: POSE_COLOR, transparent: true, opacity, side: THREE.DoubleSide, depthWrite: false,
+  });
+  const disc = new THREE.Mesh(new THREE.CircleGeometry(POSE_DISC_M, 32), material(0.45));
+  disc.quaternion.setFromUnitVectors(new THREE.Vector3(0, 0, 1), up);
+  disc.position.copy(floor).addScaledVector(up, ROOM_FLOOR_LIFT_M * 3);
+  const ring = new THREE.Mesh(new THREE.RingGeometry(POSE_DISC_M * 0.85, POSE_DISC_M, 32), material(0.95));
+  ring.quaternion.copy(disc.quaternion);
+  ring.position.copy(disc.position).addScaledVector(up, ROOM_FLOOR_LIFT_M);
+  const pin = new THREE.Mesh(new THREE.ConeGeometry(POSE_DISC_M * 0.4, POSE_PIN_M, 16), material(0.95));
+  pin.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), up.clone().negate()); // the tip down
+  pin.position.copy(floor).addScaledVector(up, 0.02 + POSE_PIN_M / 2);
+  poseGroup.add(disc, ring, pin);
+  document.body.dataset.poseMarker = floor.toArray().map((v) => v.toFixed(2)).join(',');
 }
 
 /** Relations: a line between centroids (dashed when contradicted) with an arrowhead toward the object. */
@@ -533,6 +583,6 @@ function applyStyles(sv) {
     }
   }
   sv.grid.visible = state.show.grid;
-  sv.canvas.style.cursor = hov ? 'pointer' : '';
+  sv.canvas.style.cursor = sv.floorPick ? 'crosshair' : hov ? 'pointer' : '';
   requestRender(sv);
 }

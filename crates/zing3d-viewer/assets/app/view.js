@@ -1,5 +1,5 @@
-// The 3D view: the renderer, the camera and its controls, rendering on demand, picking and hover, the
-// viewport's message, and start3d, which imports three.js and builds the view. buildView returns the
+// The 3D view: the renderer, the camera and its controls, rendering on demand, picking and hover, a
+// click on the floor (the live page's "from"), the viewport's message, and start3d, which imports three.js and builds the view. buildView returns the
 // view's API (the global `view`); its state `sv` is shared with scene.js, which draws the model.
 
 function markReady() {
@@ -67,6 +67,8 @@ function buildView(viewport) {
     // What is drawn from the model (buildContent in scene.js).
     bounds: new THREE.Box3(), sphere: new THREE.Sphere(), radius: 1, grid: null, cloud: null,
     viewRooms: [], viewDoorways: [], viewObjects: new Map(), pickables: [], viewRelations: [], queryGroup: null,
+    poseGroup: null,
+    floorPick: null, // while armed (pickFloor), what the next click on the canvas gives its floor point to
     labelSizes: new Map(), shownLabels: new Set(),
     // Rendering on demand.
     frameRequested: false, firstFrame: true,
@@ -86,6 +88,25 @@ function buildView(viewport) {
     requestRender: () => requestRender(sv),
     modelChanged: (options) => rebuildScene(sv, options),
     queryChanged: () => redrawQuery(sv),
+    poseChanged: () => redrawPose(sv),
+    /** The next click on the canvas calls `done(floorPoint, up)` (Vector3s; the point null when no floor
+     * is under it) instead of selecting. */
+    pickFloor: (done) => {
+      sv.floorPick = done;
+      applyStyles(sv);
+    },
+    cancelFloorPick: () => {
+      sv.floorPick = null;
+      applyStyles(sv);
+    },
+    /** For tests: the floor point under a point of the window ([x, y, z]), as a click there picks it. */
+    floorPointAt: (clientX, clientY) => floorPointAt(sv, clientX, clientY)?.toArray() ?? null,
+    /** For tests: where a world point [x, y, z] is in the window, {x, y} in CSS pixels (null: behind). */
+    clientPointOf: (p) => {
+      const at = screenOf(sv, vec(p));
+      const rect = sv.canvas.getBoundingClientRect();
+      return at && { x: at.x + rect.left, y: at.y + rect.top };
+    },
     /** Where the camera is and looks at (for tests: model updates must not move it once the user has). */
     cameraState: () => ({
       position: sv.camera.position.toArray(), target: sv.controls.target.toArray(), touched: sv.cameraTouched,
@@ -109,6 +130,12 @@ function rebuildScene(sv, { wasEmpty = false } = {}) {
 function redrawQuery(sv) {
   buildQuery(sv);
   applyStyles(sv);
+}
+
+/** The pose changed: its marker is redrawn. */
+function redrawPose(sv) {
+  buildPose(sv);
+  requestRender(sv);
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -335,6 +362,57 @@ function pick(sv, clientX, clientY) {
   return hit ? { kind: 'object', id: hit.o.id } : null;
 }
 
+// The floor under a click. The rooms' floors (their regions, else their extents' footprints, at their
+// heights; scene.js) of the storey shown are where a ray can land: the first the ray crosses wins. A ray
+// that crosses none lands on the plane of the lowest of them (of any room's floor when the storey shown
+// has none; height 0 when the model has no rooms).
+
+/** How far along a ray (origin, unit dir) it meets the height `height` along up; null when it runs
+ * level or away from it. */
+function rayToHeight(up, origin, dir, height) {
+  const rate = dir.dot(up);
+  if (Math.abs(rate) < 1e-9) return null;
+  const t = (height - origin.dot(up)) / rate;
+  return t > 0 ? t : null;
+}
+
+/** Whether the 2D point q lies in polygon p (even-odd rule, either orientation). */
+function insidePolygon(p, q) {
+  let inside = false;
+  for (let i = 0, j = p.length - 1; i < p.length; j = i++) {
+    const [a, b] = [p[i], p[j]];
+    if ((a[1] > q[1]) !== (b[1] > q[1]) && q[0] < a[0] + (q[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0])) inside = !inside;
+  }
+  return inside;
+}
+
+/** Where a ray first meets the floor: {t, point, room} (room null on the fallback plane), or null.
+ * `everyStorey`: the floors of every room, not only those of the storey shown. */
+function floorAlong(sv, origin, dir, { everyStorey = false } = {}) {
+  const { up, h1, h2 } = sv;
+  const shown = sv.viewRooms.filter((vr) => everyStorey || roomOnFloor(vr.r.id));
+  let best = null;
+  for (const vr of shown) {
+    const t = rayToHeight(up, origin, dir, vr.height);
+    if (t == null || (best && t >= best.t)) continue;
+    const point = origin.clone().addScaledVector(dir, t);
+    if (insidePolygon(vr.footprint, [point.dot(h1), point.dot(h2)])) best = { t, point, room: vr.r.id };
+  }
+  if (best) return best;
+  const heights = (shown.length ? shown : sv.viewRooms).map((vr) => vr.height);
+  const t = rayToHeight(up, origin, dir, heights.length ? Math.min(...heights) : 0);
+  return t == null ? null : { t, point: origin.clone().addScaledVector(dir, t), room: null };
+}
+
+/** The floor point under a point of the window (a Vector3), or null. */
+function floorPointAt(sv, clientX, clientY) {
+  const rect = sv.canvas.getBoundingClientRect();
+  sv.ndc.set(((clientX - rect.left) / rect.width) * 2 - 1, -((clientY - rect.top) / rect.height) * 2 + 1);
+  sv.raycaster.setFromCamera(sv.ndc, sv.camera);
+  const { origin, direction } = sv.raycaster.ray;
+  return floorAlong(sv, origin, direction)?.point ?? null;
+}
+
 function hideTooltip(sv) {
   sv.tooltip.hidden = true;
 }
@@ -374,13 +452,14 @@ function showTooltip(sv, target, clientX, clientY) {
   tooltip.style.top = `${Math.max(y, 4)}px`;
 }
 
-/** Hover (once a frame), click to select, double-click to select and focus. */
+/** Hover (once a frame), click to select (or, while a floor pick is armed, to pick the floor),
+ * double-click to select and focus. */
 function bindPointer(sv) {
   const { canvas } = sv;
   let pointer = null;
   let hoverQueued = null;
   canvas.addEventListener('pointermove', (e) => {
-    if (e.buttons) return;
+    if (e.buttons || sv.floorPick) return;
     if (!hoverQueued) requestAnimationFrame(() => {
       const { clientX, clientY } = hoverQueued;
       hoverQueued = null;
@@ -407,6 +486,13 @@ function bindPointer(sv) {
     const down = pointer;
     pointer = null;
     if (!down || down.button !== 0 || Math.hypot(e.clientX - down.x, e.clientY - down.y) > 4) return;
+    if (sv.floorPick) {
+      const done = sv.floorPick;
+      sv.floorPick = null;
+      applyStyles(sv);
+      done(floorPointAt(sv, e.clientX, e.clientY), sv.up.clone());
+      return;
+    }
     select(pick(sv, e.clientX, e.clientY));
   });
   canvas.addEventListener('dblclick', (e) => {

@@ -29,13 +29,19 @@ const VIRTUAL_TIME_BUDGET_MS: u32 = 8000;
 const CHROMIUM_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// What Chromium is asked to capture.
-enum Capture<'a> {
+pub(crate) enum Capture<'a> {
     Screenshot(&'a Path),
     Dom,
 }
 
 /// Runs headless Chromium on `url`; returns stdout (the DOM for [`Capture::Dom`]).
-fn run_chromium(bin: &Path, work: &Path, url: &str, capture: Capture<'_>, extra: &[&str]) -> String {
+pub(crate) fn run_chromium(
+    bin: &Path,
+    work: &Path,
+    url: &str,
+    capture: Capture<'_>,
+    extra: &[&str],
+) -> String {
     static RUN: AtomicUsize = AtomicUsize::new(0);
     let profile = work.join(format!("profile-{}", RUN.fetch_add(1, Ordering::Relaxed)));
     let mut cmd = headless_chromium(bin, &profile, WINDOW_PX, VIRTUAL_TIME_BUDGET_MS);
@@ -94,13 +100,13 @@ fn element_text<'a>(dom: &'a str, tag: &str, id: &str) -> Option<&'a str> {
 }
 
 /// The `<body ...>` start tag of dumped HTML.
-fn body_tag(dom: &str) -> &str {
+pub(crate) fn body_tag(dom: &str) -> &str {
     let start = dom.find("<body").expect("a body");
     &dom[start..start + dom[start..].find('>').expect("tag ends")]
 }
 
 /// Copies a screenshot (or the page) to `$ZING3D_VIEWER_SHOT_DIR` when it is set.
-fn keep_screenshot(path: &Path, name: &str) {
+pub(crate) fn keep_screenshot(path: &Path, name: &str) {
     if let Some(dir) = std::env::var_os("ZING3D_VIEWER_SHOT_DIR") {
         let dir = PathBuf::from(dir);
         std::fs::create_dir_all(&dir).expect("shot dir");
@@ -289,7 +295,7 @@ fn the_initial_camera_frames_every_object_and_room_of_the_building() {
 }
 
 /// The value of the attribute `name` of the `<body>` tag of dumped HTML.
-fn body_attribute<'a>(dom: &'a str, name: &str) -> Option<&'a str> {
+pub(crate) fn body_attribute<'a>(dom: &'a str, name: &str) -> Option<&'a str> {
     let body = body_tag(dom);
     let start = body.find(&format!(" {name}=\""))? + name.len() + 3;
     Some(&body[start..start + body[start..].find('"')?])
