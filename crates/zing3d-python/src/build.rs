@@ -182,7 +182,8 @@ pub fn build(
 
 /// Writes a synthetic scene (frames, `truth.json`, the manifest) to `out`: its summary as JSON.
 #[pyfunction]
-#[pyo3(signature = (out, seed = 1, rooms = 4, frames = 150, width = 640, height = 480, hfov_deg = 70.0, depth_noise = true, progress = None))]
+#[pyo3(signature = (out, seed = 1, rooms = 4, frames = 150, width = 640, height = 480, hfov_deg = 70.0, depth_noise = true, progress = None, floors = 1, door_widths = (0.9, 0.9), open_plan = false))]
+#[allow(clippy::too_many_arguments)] // the keyword arguments of `zing3d.synth`
 pub fn synth(
     py: Python<'_>,
     out: PathBuf,
@@ -194,9 +195,22 @@ pub fn synth(
     hfov_deg: f64,
     depth_noise: bool,
     progress: Option<Py<PyAny>>,
+    floors: usize,
+    door_widths: (f64, f64),
+    open_plan: bool,
 ) -> PyResult<String> {
-    let config =
-        zing3d_synth::SynthConfig { seed, rooms, floors: 1, frames, width, height, hfov_deg, depth_noise };
+    let config = zing3d_synth::SynthConfig {
+        seed,
+        rooms,
+        floors,
+        door_width_m: [door_widths.0, door_widths.1],
+        open_plan,
+        frames,
+        width,
+        height,
+        hfov_deg,
+        depth_noise,
+    };
     config.validate().or_raise(Kind::Argument)?;
     let mut callback_error: Option<PyErr> = None;
     let summary = py.detach(|| {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -116,6 +117,24 @@ def test_bad_inputs_raise_zing3d_errors(tmp_path):
         zing3d.build(ICL, vlm="sim", temperature=0.3)
     with pytest.raises(zing3d.ArgumentError, match="rooms"):
         zing3d.synth(tmp_path / "s", rooms=1, progress=False)
+    with pytest.raises(zing3d.ArgumentError, match="door widths"):
+        zing3d.synth(tmp_path / "s", door_widths=(1.0, 0.8), progress=False)
+    with pytest.raises(zing3d.ArgumentError, match="storeys"):
+        zing3d.synth(tmp_path / "s", floors=3, progress=False)
+
+
+def test_synth_makes_two_storeys_varied_doors_and_an_open_plan(tmp_path):
+    """The house options of `zing3d synth` reach the truth: two storeys with a stair, doors drawn from
+    the range, one open-plan opening per storey."""
+    s = zing3d.synth(tmp_path / "s", seed=2, rooms=3, floors=2, frames=4, width=64, height=48,
+                     door_widths=(0.8, 1.0), open_plan=True, progress=False)
+    truth = json.loads((Path(s.path) / "truth.json").read_text())
+    assert [f["index"] for f in truth["floors"]] == [0, 1]
+    assert len(truth["stairs"]) == 1
+    opened = [d for d in truth["doorways"] if d.get("open")]
+    assert len(opened) == 2, truth["doorways"]
+    assert all(0.8 <= d["width_m"] <= 1.0 for d in truth["doorways"] if not d.get("open"))
+    assert s.frames == 4
 
 
 def test_an_exception_in_the_progress_callback_stops_the_build_and_resume_finishes_it(tmp_path):

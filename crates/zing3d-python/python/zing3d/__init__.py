@@ -17,7 +17,7 @@ import os
 import tempfile
 import warnings
 from dataclasses import dataclass
-from typing import Any, Dict, Iterator, Optional, Union
+from typing import Any, Dict, Iterator, Optional, Tuple, Union
 
 from . import _native, habitat
 from ._graph import Doorway, Floor, Object, QueryResult, Relation, Room, SceneGraph, Stair
@@ -185,16 +185,26 @@ def synth(
     out: Optional[PathLike] = None,
     seed: int = 1,
     rooms: int = 4,
-    frames: int = 150,
+    frames: Optional[int] = None,
     width: int = 640,
     height: int = 480,
     hfov_deg: float = 70.0,
     depth_noise: bool = True,
     progress: bool = True,
+    floors: int = 1,
+    door_widths: Union[float, Tuple[float, float]] = 0.9,
+    open_plan: bool = False,
 ) -> SyntheticScene:
     """Renders a synthetic multi-room scene (as ``zing3d synth``): RGB-D frames along a trajectory,
     instance images and exact truth, into ``out`` (default: a new temporary folder). Build it with
-    ``vlm="sim"``; score the graph with :func:`evaluate` against ``scene.truth``."""
+    ``vlm="sim"``; score the graph with :func:`evaluate` against ``scene.truth``.
+
+    ``floors`` is 1 or 2 (two storeys joined by a staircase); ``frames`` defaults to 150 per storey.
+    ``door_widths`` is one width or a ``(min, max)`` range in metres (0.6 to 1.2) each door's width is
+    drawn from; ``open_plan`` makes one pair of rooms per storey one open space (``zing3d synth
+    --open-plan``)."""
+    lo, hi = (door_widths, door_widths) if isinstance(door_widths, (int, float)) else door_widths
+    frames = 150 * int(floors) if frames is None else frames
     out_dir = os.fspath(out) if out is not None else tempfile.mkdtemp(prefix="zing3d-synth-")
     bar = Bar("rendering", "frames") if progress else None
     started = [False]
@@ -212,6 +222,7 @@ def synth(
             _native.synth(
                 out_dir, seed=int(seed), rooms=int(rooms), frames=int(frames), width=int(width), height=int(height),
                 hfov_deg=float(hfov_deg), depth_noise=bool(depth_noise), progress=on_progress if progress else None,
+                floors=int(floors), door_widths=(float(lo), float(hi)), open_plan=bool(open_plan),
             )
         )
     finally:

@@ -42,6 +42,9 @@ def synth(
     hfov_deg: float = 70.0,
     depth_noise: bool = True,
     progress: Optional[Callable[[int, int], None]] = None,
+    floors: int = 1,
+    door_widths: Tuple[float, float] = (0.9, 0.9),
+    open_plan: bool = False,
 ) -> str: ...
 
 class Graph:
