@@ -132,6 +132,10 @@ pub struct LiveProgress {
     pub failures: Vec<String>,
     /// Frames of the dataset a dataset session reads (`null` for posted frames).
     pub dataset_frames: Option<usize>,
+    /// The newest frame's camera position, world frame, metres (the translation of its
+    /// `world_from_camera`); absent before any frame with a pose.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera_in_world: Option<[f64; 3]>,
 }
 
 /// `POST .../frames`: the frame's row is committed.

@@ -467,6 +467,21 @@ impl Store {
         Ok(n.map_or(0, to_u64))
     }
 
+    /// The `world_from_camera` (JSON, as stored) of the session's newest frame; `None` before any.
+    ///
+    /// # Errors
+    /// [`StoreError::Sqlite`].
+    pub fn last_pose(&self, session_id: &str) -> Result<Option<String>> {
+        self.lock()
+            .query_row(
+                "SELECT world_from_camera FROM frames WHERE session_id = ?1 ORDER BY seq DESC LIMIT 1",
+                [session_id],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(self.err("read frames"))
+    }
+
     /// The kept frames with `kept_index` in `range`, in order, with their image bytes.
     ///
     /// # Errors

@@ -23,6 +23,16 @@ pub(super) struct Ingest {
     pub dispatched: u64,
     /// No more frames come.
     pub finished: bool,
+    /// The newest frame's camera position, world frame (the translation of its `world_from_camera`);
+    /// `None` before any frame with a pose.
+    pub camera_in_world: Option<[f64; 3]>,
+}
+
+/// The camera position of a stored pose (`world_from_camera`, a 4x4 row-major array or 16 numbers);
+/// `None` for a frame without one (`null`) or a pose that cannot be read.
+pub(super) fn camera_position(pose_json: &str) -> Option<[f64; 3]> {
+    let m = crate::frames::parse_pose(pose_json).ok()?;
+    Some([m[3], m[7], m[11]])
 }
 
 impl Session {
@@ -80,6 +90,7 @@ impl Session {
             };
             live.store.insert_frame(&row)?;
             ingest.next_seq += 1;
+            ingest.camera_in_world = camera_position(&row.world_from_camera);
             if keep {
                 ingest.kept += 1;
                 self.metrics.frames_kept.fetch_add(1, Ordering::Relaxed);
@@ -197,6 +208,7 @@ impl Session {
                 }
                 ingest.next_seq += 1;
                 ingest.kept += 1;
+                ingest.camera_in_world = camera_position(&row.world_from_camera).or(ingest.camera_in_world);
             }
             self.metrics.frames_received.fetch_add(1, Ordering::Relaxed);
             self.metrics.frames_kept.fetch_add(1, Ordering::Relaxed);

@@ -370,9 +370,9 @@ impl Session {
     }
 
     fn live_progress(&self, live: &Live) -> LiveProgress {
-        let (next_seq, kept, dispatched, finished) = {
+        let (next_seq, kept, dispatched, finished, camera_in_world) = {
             let i = lock(&live.ingest);
-            (i.next_seq, i.kept, i.dispatched, i.finished)
+            (i.next_seq, i.kept, i.dispatched, i.finished, i.camera_in_world)
         };
         let p = lock(&live.progress);
         LiveProgress {
@@ -388,6 +388,7 @@ impl Session {
             finished,
             failures: p.failure_lines(),
             dataset_frames: live.dataset.as_ref().map(|d| d.len()),
+            camera_in_world,
         }
     }
 

@@ -14,7 +14,7 @@ use zing3d_pipeline::ChunkRecord;
 use zing3d_store::Store;
 
 use super::apply::{Engine, Log, Progress};
-use super::ingest::Ingest;
+use super::ingest::{Ingest, camera_position};
 use super::{Live, LiveParts, Published, Session, SessionSpec, SessionState, Source};
 use crate::error::{Result, ServerError};
 use crate::metrics::Metrics;
@@ -126,6 +126,7 @@ impl Session {
             kept: store.kept_count(&id)?,
             dispatched: engine.next_apply,
             finished,
+            camera_in_world: store.last_pose(&id)?.as_deref().and_then(camera_position),
         };
         let mut graph = engine.mapper.graph().clone();
         graph.drain_changes();

@@ -202,11 +202,18 @@ async fn the_stride_keeps_every_nth_frame_and_chunks_follow_it() {
     let up = d.world_up().up();
     let f0 = d.load(0).unwrap();
     let id = client.frames_session(&f0, [up.x, up.y, up.z], 2, 3).await;
+    let (_, v) = client.get(&format!("/api/v1/sessions/{id}")).await;
+    assert!(v.get("camera_in_world").is_none(), "no camera before a frame: {v}");
     let mut kept = Vec::new();
     for i in 0..7 {
-        let (status, v) = client.post_frame(&id, &d.load(i).unwrap(), None).await;
+        let frame = d.load(i).unwrap();
+        let (status, v) = client.post_frame(&id, &frame, None).await;
         assert_eq!(status, 200, "{v}");
         kept.push((v["kept"].as_bool().unwrap(), v["chunk"].clone()));
+        // The newest frame's camera position, kept by the stride or not.
+        let t = frame.world_from_camera.translation.vector;
+        let (_, v) = client.get(&format!("/api/v1/sessions/{id}")).await;
+        assert_eq!(v["camera_in_world"], json!([t.x, t.y, t.z]), "frame {i}: {v}");
     }
     assert_eq!(
         kept,
@@ -226,6 +233,23 @@ async fn the_stride_keeps_every_nth_frame_and_chunks_follow_it() {
     let (status, v) = client.post_frame(&id, &f0, Some(9)).await;
     assert_eq!(status, 409);
     assert!(v["error"]["message"].as_str().unwrap().contains("expects 7"), "{v}");
+    server.stop().await;
+
+    // After a restart the summary still has the newest frame's camera (from the store).
+    let t = d.load(6).unwrap().world_from_camera.translation.vector;
+    // The old sessions let go of the store shortly after `stop`.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    let server = loop {
+        match zing3d_server::start(config(&tmp.path().join("store"))).await {
+            Ok(s) => break s,
+            Err(_) if std::time::Instant::now() < deadline => {
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+            }
+            Err(e) => panic!("{e}"),
+        }
+    };
+    let (_, v) = Client::new(server.addr, None).get(&format!("/api/v1/sessions/{id}")).await;
+    assert_eq!(v["camera_in_world"], json!([t.x, t.y, t.z]), "restored: {v}");
     server.stop().await;
 }
 

@@ -12,18 +12,23 @@
 //
 // Hash options besides the static page's: #token=T, #query=TEXT (asked once the session's model is
 // loaded, as if typed into the query box), and #pose=X,Y,Z (the robot's position the queries start
-// from, world frame, metres, as if picked; before #query= is asked).
+// from, world frame, metres, as if picked; before #query= is asked; #pose=camera: the camera position,
+// once a summary has one).
 //
 // "From": the pose a query starts from (state.pose; its path starts there). "Pick on floor", then a
 // click in the 3D view, sets it on the floor under the click (view.js: the floor of the room under it on
 // the storey shown, else the lowest floor), PICKED_POSE_ABOVE_FLOOR_M above it; × clears it. It stays
-// for every query until cleared, so asking again from a new pose is picking it and pressing Query. The
-// view model carries no camera poses, so there is no "from the camera".
+// for every query until cleared, so asking again from a new pose is picking it and pressing Query.
+// "Camera" sets it to the robot's camera position: the session summary's `camera_in_world` ([x, y, z],
+// the newest frame's world_from_camera translation; absent before a frame), kept as is (a camera 1-2 m
+// above its floor is on that storey for the query); disabled while no summary has one. The pose is
+// taken when pressed and does not follow the camera.
 //
 // Markers for tests: body[data-live-session]; body[data-live-version] and #live-version, the model
 // version shown; body[data-live-state] and #live-progress[data-state], the session's state ("waiting"
 // before there is a session, "error" while the server cannot be reached); #live-progress's
-// data-frames-received, -frames-kept, -chunks-applied, -chunks-failed and -chunks-pending;
+// data-frames-received, -frames-kept, -chunks-applied, -chunks-failed and -chunks-pending, and
+// data-camera ("x,y,z", the summary's camera_in_world; absent without one);
 // body[data-live-stream] ("connecting", "open", "retrying", "ended"); body[data-query-state] ("pending",
 // "ok", "error") and, once the answer is drawn, body[data-query-goal]; body[data-query-pose], the pose set
 // ("x,y,z", as sent), body[data-pose-picking] ("1" while a pick is armed) and body[data-pose-marker]
@@ -60,6 +65,8 @@ const live = {
   queryPose: null, // the pose that query was asked from
   queryAsked: 0, // number of the last query sent: answers to older ones are dropped
   pendingSelect: null, // #select=ID, applied once that object is loaded
+  camera: null, // the robot's camera position [x, y, z] from the last summary, null before one has it
+  poseFromCamera: false, // #pose=camera, set once the camera position is known
 };
 
 class ApiError extends Error {
@@ -150,6 +157,8 @@ function showProgress(p) {
     if (Number.isFinite(v)) el.dataset[k] = String(v);
     else delete el.dataset[k];
   }
+  const c = p.camera_in_world;
+  setCamera(Array.isArray(c) && c.length === 3 && c.every(Number.isFinite) ? c : null);
   const graph = [
     Number.isFinite(p.objects) ? plural(p.objects, 'object') : null,
     Number.isFinite(p.rooms) ? plural(p.rooms, 'room') : null,
@@ -404,18 +413,44 @@ async function askQuery(text) {
 
 // The pose queries start from ("from").
 
-/** Sets the pose ([x, y, z], world frame, metres; null clears it), its text and its marker. */
-function setPose(pose) {
+/** Sets the pose ([x, y, z], world frame, metres; null clears it), its text and its marker; `source`
+ * ("camera") is named in the text. */
+function setPose(pose, source = '') {
+  live.poseFromCamera = false; // a pose set or cleared replaces a pending #pose=camera
   state.pose = pose;
   const text = $('query-pose');
   text.className = pose ? 'set' : '';
-  text.textContent = pose ? `from (${fmtVec(pose)})` : 'from: no pose (no path)';
+  text.textContent = pose ? `from ${source ? source + ' ' : ''}(${fmtVec(pose)})` : 'from: no pose (no path)';
   text.title = pose ? 'the robot\'s position, world frame, metres: queries start here' : '';
   $('pose-clear').hidden = !pose;
   if (pose) document.body.dataset.queryPose = pose.join(',');
   else delete document.body.dataset.queryPose;
   renderLegend();
   view?.poseChanged();
+}
+
+/** The robot's camera position (null: none known): the "Camera" button, and a pending #pose=camera. */
+function setCamera(c) {
+  live.camera = c;
+  const el = $('live-progress');
+  if (c) el.dataset.camera = c.join(',');
+  else delete el.dataset.camera;
+  const button = $('pose-camera');
+  button.disabled = !c;
+  button.title = c
+    ? `Queries start from the robot's camera, (${fmtVec(c)}): the newest frame's position`
+    : 'No camera position yet: the session has no frame with a pose';
+  if (c && live.poseFromCamera) poseFromCamera();
+}
+
+/** "Camera": the pose is the robot's camera position, as it is now. */
+function poseFromCamera() {
+  if (!live.camera) return showPoseProblem('no camera position yet (no frame with a pose)');
+  if (document.body.dataset.posePicking) {
+    view?.cancelFloorPick();
+    setPosePicking(false);
+  }
+  setPose([...live.camera], 'camera');
 }
 
 /** Says what is wrong with a pick or #pose=; the pose set (if any) stays. */
@@ -481,6 +516,7 @@ async function startLive() {
     else clearQueryByUser();
   });
   $('pose-pick').addEventListener('click', togglePosePick);
+  $('pose-camera').addEventListener('click', poseFromCamera);
   $('pose-clear').addEventListener('click', () => setPose(null));
   window.addEventListener('keydown', (e) => {
     if (e.key === 'Escape' && document.body.dataset.posePicking) {
@@ -489,7 +525,11 @@ async function startLive() {
     }
   });
   const hash = new URLSearchParams(location.hash.slice(1));
-  if (hash.has('pose')) {
+  setCamera(null);
+  if (hash.get('pose') === 'camera') {
+    live.poseFromCamera = true;
+    $('query-pose').textContent = 'from the camera, once its position is known';
+  } else if (hash.has('pose')) {
     const pose = poseFromText(hash.get('pose'));
     if (pose) setPose(pose);
     else showPoseProblem(`#pose=${hash.get('pose')} is not X,Y,Z (three numbers, metres)`);

@@ -1,6 +1,7 @@
 //! The live page in headless Chromium against a fake of the server's API (a few lines of HTTP on a
 //! loopback port, recording the query requests): the query box's pose ("from"), set by `#pose=` or by a
-//! click on the floor, reaches the query request, is marked in the scene, and stays until cleared.
+//! click on the floor, reaches the query request, is marked in the scene, and stays until cleared; the
+//! "Camera" button (and `#pose=camera`) takes the summary's `camera_in_world`, and is disabled without one.
 //! `ZING3D_VIEWER_SHOT_DIR` keeps a screenshot of the page with a pose and its path there.
 
 use std::io::{Read, Write};
@@ -22,8 +23,9 @@ const QUERY: &str = "go near the sofa";
 /// Read timeout of one request to the fake.
 const REQUEST_TIMEOUT: Duration = Duration::from_secs(20);
 
-/// A fake of the zing3d server's API for the live page: the session list and summary, the view model,
-/// and queries, whose request bodies it keeps. It answers a query with a path from the pose when the
+/// A fake of the zing3d server's API for the live page: the session list and summary (with
+/// `camera_in_world` when it has a camera position), the view model, and queries, whose request bodies
+/// it keeps. It answers a query with a path from the pose when the
 /// request has one, as the server does.
 struct FakeApi {
     /// `127.0.0.1:PORT`.
@@ -36,12 +38,18 @@ struct Served {
     page: String,
     model: Value,
     goal: u64,
+    camera: Option<[f64; 3]>,
     queries: Arc<Mutex<Vec<Value>>>,
 }
 
 impl FakeApi {
     /// Serves `page` at `/` and `model` as the session's view model (version 1); a thread a connection.
     fn start(page: String, model: Value) -> Self {
+        Self::with_camera(page, model, None)
+    }
+
+    /// As [`FakeApi::start`], the summaries carrying `camera` as `camera_in_world` when given.
+    fn with_camera(page: String, model: Value, camera: Option<[f64; 3]>) -> Self {
         let goal = model["objects"]
             .as_array()
             .and_then(|objects| objects.iter().find(|o| o["label"] == "sofa"))
@@ -50,7 +58,7 @@ impl FakeApi {
         let listener = TcpListener::bind("127.0.0.1:0").expect("a loopback port");
         let addr = listener.local_addr().expect("its address").to_string();
         let queries = Arc::new(Mutex::new(Vec::new()));
-        let served = Arc::new(Served { page, model, goal, queries: Arc::clone(&queries) });
+        let served = Arc::new(Served { page, model, goal, camera, queries: Arc::clone(&queries) });
         std::thread::spawn(move || {
             for stream in listener.incoming().flatten() {
                 let served = Arc::clone(&served);
@@ -70,7 +78,10 @@ impl Served {
     fn answer(&self, mut stream: TcpStream) {
         stream.set_read_timeout(Some(REQUEST_TIMEOUT)).ok();
         let Some((method, path, body)) = read_request(&mut stream) else { return };
-        let summary = json!({"id": SESSION, "state": "done", "version": 1, "objects": 11, "rooms": 2});
+        let mut summary = json!({"id": SESSION, "state": "done", "version": 1, "objects": 11, "rooms": 2});
+        if let Some(camera) = self.camera {
+            summary["camera_in_world"] = json!(camera);
+        }
         let (status, kind, text) = match (method.as_str(), path.split('?').next().unwrap_or_default()) {
             ("GET", "/") => (200, "text/html; charset=utf-8", self.page.clone()),
             ("GET", "/api/v1/sessions") => {
@@ -323,4 +334,84 @@ fn picking_the_floor_sets_the_pose_on_the_floor_of_the_storey_shown() {
 
 fn join(values: &[f64]) -> String {
     values.iter().map(f64::to_string).collect::<Vec<_>>().join(",")
+}
+
+/// Waits for the model, then presses "Camera" and asks the query, keeping on <body> (data-probe-*)
+/// whether the button was disabled, its title, the pose after the press and the pose's text.
+const CAMERA_PROBE: &str = r#"
+(async () => {
+  const b = document.body.dataset;
+  const wait = async (ok, what) => {
+    for (let i = 0; i < 400 && !ok(); i++) await new Promise((r) => setTimeout(r, 25));
+    if (!ok()) throw new Error(`timed out waiting for ${what}`);
+  };
+  await wait(() => b.liveVersion === '1', 'the model');
+  const button = document.getElementById('pose-camera');
+  b.probeDisabled = String(button.disabled);
+  b.probeTitle = button.title;
+  button.click();
+  b.probePose = b.queryPose ?? 'none';
+  document.getElementById('query-input').value = 'go near the sofa';
+  document.getElementById('query-form').requestSubmit();
+  await wait(() => b.queryState === 'ok', 'the answer');
+  b.probeText = document.getElementById('query-pose').textContent;
+  b.probeDone = '1';
+})().catch((e) => { document.body.dataset.probeError = String(e && e.stack ? e.stack : e); });
+"#;
+
+#[test]
+fn the_camera_button_sets_the_pose_to_the_camera_position_and_is_disabled_without_one() {
+    let test = "the_camera_button_sets_the_pose_to_the_camera_position_and_is_disabled_without_one";
+    let Some(bin) = zing3d_testdata::chromium_or_skip(test) else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    // A camera 1.45 m above the kitchen floor.
+    let camera = [1.2, 0.6, 1.45];
+    let query = QUERY.replace(' ', "%20");
+
+    // "Camera": the next query carries exactly the camera position, kept as is.
+    let api = FakeApi::with_camera(live_page(Some(CAMERA_PROBE)), flat_model(), Some(camera));
+    let dom = run_chromium(&bin, dir.path(), &format!("http://{}/", api.addr), Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert!(!body.contains("data-probe-error") && !body.contains("data-error"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-probe-done"), Some("1"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-probe-disabled"), Some("false"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-probe-pose"), Some("1.2,0.6,1.45"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-probe-text"), Some("from camera (1.20, 0.60, 1.45)"), "{body}");
+    assert_eq!(
+        body_attribute(&dom, "data-pose-marker"),
+        Some("1.20,0.60,0.00"),
+        "on the kitchen floor: {body}"
+    );
+    assert!(dom.contains(r#"data-camera="1.2,0.6,1.45""#), "the progress carries the camera");
+    assert_eq!(api.take_queries(), [json!({"query": QUERY, "pose": camera})]);
+
+    // `#pose=camera`: the pose is the camera's once the summary has it, before `#query=` is asked.
+    let api = FakeApi::with_camera(live_page(None), flat_model(), Some(camera));
+    let url = format!("http://{}/#pose=camera&query={query}", api.addr);
+    let dom = run_chromium(&bin, dir.path(), &url, Capture::Dom, &[]);
+    assert_eq!(body_attribute(&dom, "data-query-state"), Some("ok"), "{}", body_tag(&dom));
+    assert!(dom.contains("from camera (1.20, 0.60, 1.45)"), "the pose is shown as the camera's");
+    assert_eq!(api.take_queries(), [json!({"query": QUERY, "pose": camera})]);
+
+    // No camera position in the summary: the button is disabled and says why, pressing it sets nothing,
+    // and the queries go without a pose.
+    let api = FakeApi::start(live_page(Some(CAMERA_PROBE)), flat_model());
+    let dom = run_chromium(&bin, dir.path(), &format!("http://{}/", api.addr), Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert_eq!(body_attribute(&dom, "data-probe-done"), Some("1"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-probe-disabled"), Some("true"), "{body}");
+    assert!(
+        body_attribute(&dom, "data-probe-title").is_some_and(|t| t.contains("No camera position")),
+        "{body}"
+    );
+    assert_eq!(body_attribute(&dom, "data-probe-pose"), Some("none"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-query-pose"), None, "{body}");
+    assert!(!dom.contains("data-camera="), "no camera in the progress");
+    assert_eq!(api.take_queries(), [json!({"query": QUERY})]);
+    let api = FakeApi::start(live_page(None), flat_model());
+    let url = format!("http://{}/#pose=camera&query={query}", api.addr);
+    let dom = run_chromium(&bin, dir.path(), &url, Capture::Dom, &[]);
+    assert_eq!(body_attribute(&dom, "data-query-state"), Some("ok"), "{}", body_tag(&dom));
+    assert!(dom.contains("from the camera, once its position is known"), "{}", body_tag(&dom));
+    assert_eq!(api.take_queries(), [json!({"query": QUERY})]);
 }
