@@ -6,7 +6,8 @@
 // listed, body[data-ready] becomes "1" after the first frame (or once the page knows it cannot draw),
 // body[data-webgl] is "1" or "0", body[data-room-regions] lists the rooms drawn as regions of floor
 // ("id:triangles ..."), body[data-room-extents] counts those drawn as extents, body[data-doorways] the
-// doorways drawn. URL hash options: #search=TEXT, #select=OBJECT_ID, #floor=N, #overlays=0.
+// doorways drawn, body[data-cloud-points] the fused cloud's points drawn (those of the objects on the
+// floor shown). URL hash options: #search=TEXT, #select=OBJECT_ID, #floor=N, #overlays=0.
 //
 // Two modes. Static: the model is embedded in the page. Live (body[data-live="1"], made by
 // live_viewer_html): the page starts from an empty model, loads a session's model from the zing3d server

@@ -120,7 +120,33 @@ function buildCloud(sv, extent) {
   }
   const points = new THREE.Points(geometry, new THREE.PointsMaterial({ size: 2.5, sizeAttenuation: false, vertexColors: true }));
   sv.content.add(points);
-  return { points, original, byRoom, shownByRoom: false };
+  document.body.dataset.cloudPoints = String(positions.length / 3);
+  return { points, positions, original, byRoom, shown: 'all|false' };
+}
+
+/** The cloud's points of the objects on the floor shown (every point when all floors are; points of
+ * objects in no room on every floor), coloured as chosen; sets body[data-cloud-points] for tests. */
+function showCloud(cloud) {
+  const colors = state.show.cloudByRoom ? cloud.byRoom : cloud.original;
+  const geometry = cloud.points.geometry;
+  let positions = cloud.positions;
+  let shownColors = colors;
+  if (state.floor != null) {
+    const kept = model.cloud.ranges.filter(([id]) => roomOnFloor(objectById.get(id)?.room ?? null));
+    const n = kept.reduce((sum, [, , count]) => sum + count, 0);
+    positions = new Float32Array(3 * n);
+    shownColors = new Float32Array(3 * n);
+    let at = 0;
+    for (const [, start, count] of kept) {
+      positions.set(cloud.positions.subarray(3 * start, 3 * (start + count)), 3 * at);
+      shownColors.set(colors.subarray(3 * start, 3 * (start + count)), 3 * at);
+      at += count;
+    }
+  }
+  geometry.setAttribute('position', new THREE.BufferAttribute(positions, 3));
+  geometry.setAttribute('color', new THREE.BufferAttribute(shownColors.slice(), 3));
+  geometry.computeBoundingSphere();
+  document.body.dataset.cloudPoints = String(positions.length / 3);
 }
 
 /** Grid on the floor, 1 m cells, lines on whole metres. */
@@ -575,11 +601,10 @@ function applyStyles(sv) {
   const { cloud } = sv;
   if (cloud) {
     cloud.points.visible = state.show.cloud;
-    if (cloud.shownByRoom !== state.show.cloudByRoom) {
-      const attr = cloud.points.geometry.getAttribute('color');
-      attr.array.set(state.show.cloudByRoom ? cloud.byRoom : cloud.original);
-      attr.needsUpdate = true;
-      cloud.shownByRoom = state.show.cloudByRoom;
+    const shown = `${state.floor ?? 'all'}|${state.show.cloudByRoom}`;
+    if (cloud.shown !== shown) {
+      showCloud(cloud);
+      cloud.shown = shown;
     }
   }
   sv.grid.visible = state.show.grid;

@@ -375,12 +375,26 @@ fn a_floor_selector_shows_one_floor_when_rooms_carry_floors() {
     assert!(dom.contains(r#"<div id="floor-row">"#), "the selector is shown");
     assert!(dom.contains(">Floor 1</option>"));
     assert_eq!(listed_objects(&dom), graph.num_objects(), "all floors at first");
+    let points = |dom: &str| -> usize {
+        body_attribute(dom, "data-cloud-points").and_then(|n| n.parse().ok()).expect("cloud points counted")
+    };
+    let all = points(&dom);
     let dom = run_chromium(&bin, dir.path(), &format!("{url}#floor=1"), Capture::Dom, &[]);
     let body = body_tag(&dom);
     assert!(body.contains("data-ready=\"1\"") && !body.contains("data-error"), "{body}");
     assert_eq!(body_attribute(&dom, "data-floor"), Some("1"));
     // The living room's four objects and the box in no room (on every floor).
     assert_eq!(listed_objects(&dom), 5);
+    // The cloud shows the points of the floor's objects only: each floor fewer than all, and the two
+    // together all of them (an object in no room, on both, would count twice).
+    let upstairs = points(&dom);
+    let dom = run_chromium(&bin, dir.path(), &format!("{url}#floor=0"), Capture::Dom, &[]);
+    let downstairs = points(&dom);
+    assert!(
+        upstairs > 0 && downstairs > 0 && upstairs < all && downstairs < all,
+        "{upstairs} {downstairs} {all}"
+    );
+    assert!(upstairs + downstairs >= all, "{upstairs} {downstairs} {all}");
 }
 
 #[test]
