@@ -88,6 +88,10 @@ pub struct MarkerScene {
     pub rooms: Vec<MarkerRoom>,
     /// Doorways between rooms.
     pub doorways: Vec<MarkerDoorway>,
+    /// Stairs between storeys: the same shape as a doorway, a line from the foot (`ends[0]`, on the
+    /// lower floor) to the head (`ends[1]`, on the upper one) and its label ("stairs: floor 0 -
+    /// floor 1"); namespaces `stairs` and `stair_labels`.
+    pub stairs: Vec<MarkerDoorway>,
     /// A planned path, in order (empty: none).
     pub path: Vec<[f64; 3]>,
     /// A query's goal point.
@@ -276,6 +280,21 @@ fn markers(scene: &MarkerScene) -> Vec<Marker<'_>> {
             ..Marker::new("doorway_labels", d.id, kind::TEXT_VIEW_FACING)
         });
     }
+    for d in scene.stairs.iter().filter(|d| d.ends.iter().all(|p| finite(p)) && finite(&d.label_at)) {
+        out.push(Marker {
+            scale: [0.12, 0.0, 0.0],
+            color: d.color,
+            points: d.ends.to_vec(),
+            ..Marker::new("stairs", d.id, kind::LINE_STRIP)
+        });
+        out.push(Marker {
+            position: d.label_at,
+            scale: [0.15; 3],
+            color: d.color,
+            text: &d.label,
+            ..Marker::new("stair_labels", d.id, kind::TEXT_VIEW_FACING)
+        });
+    }
     if scene.path.len() >= 2 && scene.path.iter().all(|p| finite(p)) {
         out.push(Marker {
             scale: [0.04, 0.0, 0.0],
@@ -374,6 +393,13 @@ mod tests {
                 label_at: [4.0, 2.0, 0.3],
                 color: [0.95, 0.93, 0.88, 1.0],
             }],
+            stairs: vec![MarkerDoorway {
+                id: 0,
+                label: "stairs: floor 0 - floor 1".into(),
+                ends: [[5.0, -0.5, 0.0], [9.0, -0.5, 2.8]],
+                label_at: [7.0, -0.5, 1.9],
+                color: [0.95, 0.93, 0.88, 1.0],
+            }],
             path: vec![[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]],
             goal: Some([1.0, 1.0, 0.0]),
             graph_json: "{\"objects\":[]}".into(),
@@ -433,6 +459,8 @@ mod tests {
                 ("room_labels", 9),
                 ("doorways", 4),
                 ("doorway_labels", 9),
+                ("stairs", 4),
+                ("stair_labels", 9),
                 ("path", 4),
                 ("goal", 2)
             ]
@@ -443,6 +471,8 @@ mod tests {
         assert_eq!(markers[5].4, 4, "the room's outline is closed");
         assert_eq!((markers[7].3[0], markers[7].4), (0.08, 2), "a doorway is a bar of its two ends");
         assert_eq!(markers[8].5, "doorway 0.8 m: living room - hall");
+        assert_eq!((markers[9].3[0], markers[9].4), (0.12, 2), "stairs are a line from foot to head");
+        assert_eq!(markers[10].5, "stairs: floor 0 - floor 1");
         let graph = reader.payload(found[1].2.location).expect("graph");
         assert_eq!(CdrReader::new(&graph).expect("cdr").string().as_deref(), Ok("{\"objects\":[]}"));
         assert!(marker_array_schema().contains("MSG: visualization_msgs/Marker\nint32 ARROW=0"));
@@ -454,7 +484,9 @@ mod tests {
         s.boxes[0].centre[0] = f64::NAN;
         s.path[1][2] = f64::INFINITY;
         s.doorways[0].ends[1][0] = f64::NAN;
+        s.stairs[0].label_at[2] = f64::NAN;
         let kinds: Vec<&str> = markers(&s).iter().map(|m| m.ns).collect();
+        assert!(!kinds.contains(&"stairs") && !kinds.contains(&"stair_labels"), "{kinds:?}");
         assert!(!kinds.contains(&"objects") && !kinds.contains(&"path"), "{kinds:?}");
         assert!(!kinds.contains(&"doorways") && !kinds.contains(&"doorway_labels"), "{kinds:?}");
     }

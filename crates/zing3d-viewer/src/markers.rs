@@ -141,6 +141,21 @@ pub fn marker_scene(graph: &SceneGraph, graph_json: &str, options: &MarkerOption
             color: rgba(DOORWAY_COLOR, 1.0),
         })
         .collect();
+    let stairs = model
+        .stairs
+        .iter()
+        .enumerate()
+        .map(|(i, st)| {
+            let mid = [0, 1, 2].map(|a| (st.bottom[a] + st.top[a]) / 2.0);
+            MarkerDoorway {
+                id: i32::try_from(i).unwrap_or(i32::MAX),
+                label: st.label.clone(),
+                ends: [raise(st.bottom, ROOM_OUTLINE_LIFT_M), raise(st.top, ROOM_OUTLINE_LIFT_M)],
+                label_at: raise(mid, DOORWAY_LABEL_HEIGHT_M),
+                color: rgba(DOORWAY_COLOR, 1.0),
+            }
+        })
+        .collect();
     let (path, goal) = match &options.query {
         None => (Vec::new(), None),
         Some(q) => {
@@ -165,6 +180,7 @@ pub fn marker_scene(graph: &SceneGraph, graph_json: &str, options: &MarkerOption
         relations,
         rooms,
         doorways,
+        stairs,
         path,
         goal,
         graph_json: graph_json.to_owned(),
@@ -222,6 +238,30 @@ mod tests {
         assert_eq!(d.ends, [[3.0, 0.55, ROOM_OUTLINE_LIFT_M], [3.0, 1.45, ROOM_OUTLINE_LIFT_M]]);
         assert_eq!(d.label, "doorway 0.9 m: kitchen #1 - living room");
         assert!(scene.path.is_empty() && scene.goal.is_none());
+        assert!(scene.stairs.is_empty(), "one storey, no stairs");
+    }
+
+    #[test]
+    fn stairs_are_a_line_from_foot_to_head_with_their_label() {
+        use zing3d_geometry::nalgebra::Point3;
+        use zing3d_graph::{FloorNode, Stair};
+        let mut graph = fixture_graph();
+        let floor = |index: u32, height_m: f64| FloorNode { index, height_m, ceiling_m: None, map: None };
+        let stair = Stair {
+            lower: 0,
+            upper: 1,
+            bottom_in_world: Point3::new(1.0, -0.5, 0.0),
+            top_in_world: Point3::new(5.0, -0.5, 2.8),
+            traversals: 2,
+        };
+        graph.set_floor_layer(vec![floor(0, 0.0), floor(1, 2.8)], vec![stair]).expect("valid layer");
+        let json = graph.to_json_string(&zing3d_graph::SaveOptions::default()).expect("json");
+        let scene = marker_scene(&graph, &json, &MarkerOptions::default()).expect("scene");
+        assert_eq!(scene.stairs.len(), 1);
+        let st = &scene.stairs[0];
+        assert_eq!(st.ends, [[1.0, -0.5, ROOM_OUTLINE_LIFT_M], [5.0, -0.5, 2.8 + ROOM_OUTLINE_LIFT_M]]);
+        assert_eq!(st.label, "stairs: floor 0 - floor 1");
+        assert_eq!(st.label_at, [3.0, -0.5, 1.4 + DOORWAY_LABEL_HEIGHT_M]);
     }
 
     #[test]
