@@ -21,6 +21,11 @@ pub struct BuildArgs {
     /// Frames per chunk sent to the VLM.
     #[arg(long, default_value_t = zing3d_pipeline::DEFAULT_CHUNK_SIZE)]
     pub chunk: usize,
+    /// How many of a chunk's frames the VLM is sent, chosen by the surface they cover, or `all`; the
+    /// others still serve the engine.
+    /// [default: the token curve's choice; every frame for a replay]
+    #[arg(long, value_parser = crate::args::parse_frames_per_call)]
+    pub frames_per_call: Option<zing3d_pipeline::FramesPerCall>,
     /// Output folder (graph.json, run_report.json, checkpoint.json).
     #[arg(long)]
     pub out: PathBuf,
@@ -109,6 +114,8 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         format: args.dataset.format(),
         read: args.dataset.read_options(),
         chunk_size: args.chunk,
+        frames_per_call: args.frames_per_call,
+        frame_select: zing3d_pipeline::FrameSelectConfig::default(),
         out_dir: args.out.clone(),
         resume: args.resume,
         mapping,

@@ -43,6 +43,12 @@ pub struct DemoArgs {
     /// Frames per chunk.
     #[arg(long, default_value_t = zing3d_pipeline::DEFAULT_CHUNK_SIZE)]
     pub chunk: usize,
+    /// How many of a chunk's frames the simulated VLM is sent (see `zing3d build --frames-per-call`).
+    #[arg(long, value_parser = crate::args::parse_frames_per_call)]
+    pub frames_per_call: Option<zing3d_pipeline::FramesPerCall>,
+    /// Longest side of the images sent, pixels, or `full` (see `zing3d build --max-image-side`).
+    #[arg(long, value_parser = crate::args::parse_image_side)]
+    pub max_image_side: Option<u32>,
 }
 
 pub fn run(args: &DemoArgs) -> Result<()> {
@@ -70,13 +76,18 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         dataset.display()
     );
     let sim = Arc::new(SimVlm::open(&dataset, SimProfile::with_noise(args.sim_noise, args.sim_seed))?);
-    let vlm = zing3d_vlm::VlmConfig::default().resolve(&zing3d_vlm::VlmOverrides {
+    let mut file = zing3d_vlm::VlmConfig::default();
+    if let Some(px) = args.max_image_side {
+        file.image.max_long_side_px = px;
+    }
+    let vlm = file.resolve(&zing3d_vlm::VlmOverrides {
         backend: Some("sim".into()),
         no_cache: true,
         ..zing3d_vlm::VlmOverrides::default()
     })?;
     let options = BuildOptions {
         chunk_size: args.chunk,
+        frames_per_call: args.frames_per_call,
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         ..BuildOptions::new(dataset.clone(), args.out.clone(), vlm)
     };

@@ -22,6 +22,7 @@
 mod error;
 mod map;
 mod report;
+mod select;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -44,6 +45,8 @@ pub use map::{
 pub use report::{
     CHECKPOINT_FORMAT, CHECKPOINT_VERSION, ChunkRecord, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunReport,
 };
+pub use select::{DEFAULT_FRAMES_PER_CALL, FrameSelectConfig, FramesPerCall, select_frames};
+use select::{chunk_request_of, frames_per_call_of};
 
 /// Debugging hook for tests: abort the process (no cleanup, like a kill) after this many chunks.
 pub const ABORT_AFTER_CHUNKS_ENV: &str = "ZING3D_ABORT_AFTER_CHUNKS";
@@ -59,6 +62,13 @@ pub struct BuildOptions {
     pub read: ReadOptions,
     /// Frames per chunk (the paper uses 10).
     pub chunk_size: usize,
+    /// How many of a chunk's frames the VLM is sent, chosen by coverage ([`select_frames`]); the
+    /// others still serve the engine. `None`: [`DEFAULT_FRAMES_PER_CALL`], or every frame for a replay
+    /// (its answers were recorded for whole chunks; a budget given explicitly reads them as a reduced
+    /// request would be answered, boxes on frames not sent dropped).
+    pub frames_per_call: Option<FramesPerCall>,
+    /// How the frames sent are chosen.
+    pub frame_select: FrameSelectConfig,
     /// Output folder.
     pub out_dir: PathBuf,
     /// Continue from `out_dir/checkpoint.json`.
@@ -88,6 +98,8 @@ impl BuildOptions {
             format: None,
             read: ReadOptions::default(),
             chunk_size: DEFAULT_CHUNK_SIZE,
+            frames_per_call: None,
+            frame_select: FrameSelectConfig::default(),
             out_dir,
             resume: false,
             mapping: MappingConfig::default(),
@@ -181,6 +193,12 @@ pub struct RunIdentity {
     pub frames_selected: FrameSelection,
     /// Frames per chunk.
     pub chunk_size: usize,
+    /// Frames of a chunk sent to the VLM (`all` or a budget); a checkpoint without it sent all.
+    #[serde(default = "all_frames")]
+    pub frames_per_call: String,
+    /// Longest image side sent, pixels (0: as read); a checkpoint without it sent 1024.
+    #[serde(default = "default_image_side")]
+    pub max_image_side: u32,
     /// The chunk prompt's version.
     pub prompt_version: String,
     /// The VLM backend.
@@ -229,7 +247,9 @@ impl RunIdentity {
                 max_frames: options.read.max_frames,
             },
             chunk_size: options.chunk_size,
-            prompt_version: zing3d_vlm::CHUNK_2DSG_PROMPT.version.into(),
+            frames_per_call: frames_per_call_of(options, runner).key(),
+            max_image_side: runner.options().image.max_long_side_px,
+            prompt_version: runner.options().chunk_prompt.version.into(),
             vlm_backend: runner.backend().name().into(),
             vlm_model: runner.backend().model().into(),
             answer_limits: runner.options().limits,
@@ -276,6 +296,14 @@ struct CheckpointFile {
     state: MapperState,
     chunks: Vec<ChunkRecord>,
     graph: serde_json::Value,
+}
+
+fn all_frames() -> String {
+    "all".into()
+}
+
+fn default_image_side() -> u32 {
+    zing3d_vlm::ImageEncodeConfig::default().max_long_side_px
 }
 
 fn first_version() -> u32 {
@@ -388,6 +416,8 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.json";
 #[derive(Debug, Default)]
 struct ParkedChunk {
     frames: Vec<Frame>,
+    /// Positions (into `frames`) of the frames the VLM was sent.
+    sent: Vec<usize>,
     /// Seconds the frames took to load and decode.
     load_s: f64,
     /// What loading them warned about.
@@ -513,6 +543,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         let dataset = &dataset;
         let chunks = &chunks;
         let cancel = options.cancel.clone();
+        let (frames_per_call, frame_select) = (frames_per_call_of(options, &runner), options.frame_select);
         todo.clone().into_iter().map_while(move |ci| {
             if stop.load(Ordering::SeqCst) || cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst)) {
                 return None;
@@ -542,9 +573,12 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
                     }
                 }
             }
-            let request = chunk_request(ci, &frames);
+            // A replay's answers were recorded for whole chunks: it is sent every frame unless a
+            // budget was asked for (which then reads the recording as a reduced request would be answered).
+            let sent = select_frames(&frames, frames_per_call, &frame_select);
+            let request = chunk_request_of(ci, &frames, &sent);
             if let Ok(mut map) = parked.lock() {
-                map.insert(ci, ParkedChunk { frames, load_s: t.elapsed().as_secs_f64(), warnings });
+                map.insert(ci, ParkedChunk { frames, sent, load_s: t.elapsed().as_secs_f64(), warnings });
             }
             Some(request)
         })
@@ -558,9 +592,18 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
             return;
         }
         let ci = outcome.chunk_index;
-        let ParkedChunk { frames, load_s, warnings } =
+        let ParkedChunk { frames, sent, load_s, warnings } =
             parked.lock().ok().and_then(|mut m| m.remove(&ci)).unwrap_or_default();
-        let answer = outcome.result.as_ref().map_err(|f| f.reason.clone());
+        let partial = sent.len() < frames.len();
+        // An answer for some of the frames is spread onto all of them: the others serve the engine.
+        let spread = outcome.result.as_ref().ok().filter(|_| partial).map(|g| {
+            let names: Vec<String> = frames.iter().map(|f| f.name.clone()).collect();
+            g.spread_onto(&sent, &names)
+        });
+        let answer = match &spread {
+            Some(g) => Ok(g),
+            None => outcome.result.as_ref().map_err(|f| f.reason.clone()),
+        };
         let record = match apply_chunk(&mut mapper, ci, &frames, answer, &outcome.calls, load_s, warnings) {
             Ok(record) => record,
             Err(e) => {
@@ -582,6 +625,11 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         let chunk_failed = record.failed.is_some();
         for w in &record.warnings {
             tracing::warn!("{w}");
+        }
+        let mut record = record;
+        if partial {
+            record.frames_sent =
+                Some(sent.iter().filter_map(|&i| frames.get(i)).map(|f| f.name.clone()).collect());
         }
         records.retain(|r| r.chunk_index != ci);
         records.push(record);
@@ -648,6 +696,7 @@ pub fn apply_chunk(
         load_s,
         vlm_s: calls.iter().map(|c| c.latency_ms).sum::<f64>() / 1000.0,
         vlm_calls: calls.len(),
+        frames_sent: None,
         failed: None,
         mapping: None,
         warnings: Vec::new(),

@@ -29,6 +29,9 @@ pub struct ChunkRecord {
     pub vlm_s: f64,
     /// VLM calls made (retries included; a cache hit counts one).
     pub vlm_calls: usize,
+    /// The frames the VLM was sent, when not all of them (`--frames-per-call`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames_sent: Option<Vec<String>>,
     /// Why the chunk was skipped, when it was.
     pub failed: Option<String>,
     /// What the engine did (stage timings included).

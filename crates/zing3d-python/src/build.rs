@@ -61,13 +61,40 @@ pub fn mapping_config(file: Option<&Path>, grounding: Option<&str>) -> PyResult<
     Ok(config)
 }
 
+/// `frames_per_call`: a positive count or `"all"`.
+fn parse_frames_per_call(v: &Bound<'_, PyAny>) -> PyResult<zing3d_pipeline::FramesPerCall> {
+    let text = match v.extract::<i64>() {
+        Ok(n) => n.to_string(),
+        Err(_) => v
+            .extract::<String>()
+            .map_err(|_| error(Kind::Argument, "frames_per_call: a positive count or \"all\"".to_string()))?,
+    };
+    zing3d_pipeline::FramesPerCall::parse(&text).map_err(|e| error(Kind::Argument, e))
+}
+
+/// `max_image_side`: pixels, or `"full"` for the frames' own size.
+fn parse_image_side(v: &Bound<'_, PyAny>) -> PyResult<u32> {
+    if let Ok(px) = v.extract::<u32>() {
+        if px >= zing3d_vlm::MIN_LONG_SIDE_PX {
+            return Ok(px);
+        }
+    } else if v.extract::<String>().is_ok_and(|s| s == "full") {
+        return Ok(0);
+    }
+    Err(error(
+        Kind::Argument,
+        format!("max_image_side: pixels (at least {}) or \"full\"", zing3d_vlm::MIN_LONG_SIDE_PX),
+    ))
+}
+
 /// Builds `dataset` into `out`: the graph (with its map) and the build's summary as JSON.
 #[pyfunction]
 #[pyo3(signature = (
     dataset, out, vlm = None, chunk = 10, stride = 1, start = 0, end = None, max_frames = None,
     lenient = false, format = None, grounding = None, mapping_config = None, resume = false,
     viewer = true, base_url = None, model = None, concurrency = None, no_cache = false,
-    vlm_config = None, sim_noise = 1.0, sim_seed = 0, progress = None, bag = None
+    vlm_config = None, sim_noise = 1.0, sim_seed = 0, progress = None, bag = None, frames_per_call = None,
+    max_image_side = None
 ))]
 pub fn build(
     py: Python<'_>,
@@ -94,6 +121,8 @@ pub fn build(
     sim_seed: u64,
     progress: Option<Py<PyAny>>,
     bag: Option<String>,
+    frames_per_call: Option<Bound<'_, PyAny>>,
+    max_image_side: Option<Bound<'_, PyAny>>,
 ) -> PyResult<(NativeGraph, String)> {
     let vlm_options = VlmOptions {
         backend: vlm,
@@ -105,7 +134,10 @@ pub fn build(
         sim_noise,
         sim_seed,
     };
-    let resolved = vlm_options.resolve()?;
+    let mut resolved = vlm_options.resolve()?;
+    if let Some(side) = &max_image_side {
+        resolved.settings.image.max_long_side_px = parse_image_side(side)?;
+    }
     let sim = vlm_options.sim_backend(&resolved, &dataset)?;
     let cancel = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let options = BuildOptions {
@@ -113,6 +145,8 @@ pub fn build(
         format: self::format(format.as_deref())?,
         read: read_options(stride, start, end, max_frames, lenient, bag.as_deref())?,
         chunk_size: chunk,
+        frames_per_call: frames_per_call.as_ref().map(parse_frames_per_call).transpose()?,
+        frame_select: zing3d_pipeline::FrameSelectConfig::default(),
         out_dir: out.clone(),
         resume,
         mapping: self::mapping_config(mapping_config.as_deref(), grounding.as_deref())?,

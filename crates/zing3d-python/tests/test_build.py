@@ -123,6 +123,25 @@ def test_bad_inputs_raise_zing3d_errors(tmp_path):
         zing3d.synth(tmp_path / "s", floors=3, progress=False)
 
 
+def test_a_frame_budget_and_a_smaller_side_cut_the_tokens_the_run_report_counts(tmp_path):
+    """`frames_per_call` and `max_image_side` reach the requests as `zing3d build`'s flags do."""
+    s = zing3d.synth(tmp_path / "s", seed=2, rooms=2, frames=20, width=160, height=120, progress=False)
+    full = zing3d.build(s.path, vlm="sim", out=tmp_path / "full", progress=False, viewer=False)
+    cut = zing3d.build(s.path, vlm="sim", out=tmp_path / "cut", progress=False, viewer=False,
+                       frames_per_call=3, max_image_side=128)
+    reports = [json.loads((Path(g.out_dir) / "run_report.json").read_text()) for g in (full, cut)]
+    full_totals, cut_totals = (r["vlm"]["totals"] for r in reports)
+    assert full_totals["images"] == 20 and cut_totals["images"] <= 6
+    assert cut_totals["input_image_tokens"] < full_totals["input_image_tokens"] / 3
+    assert all(len(c["frames_sent"]) <= 3 for c in reports[1]["chunks"])
+    assert "frames_sent" not in reports[0]["chunks"][0]
+    assert full_totals["tokens_estimated"] is True
+    with pytest.raises(zing3d.ArgumentError, match="frames per call"):
+        zing3d.build(s.path, vlm="sim", out=tmp_path / "bad", progress=False, frames_per_call=0)
+    with pytest.raises(zing3d.ArgumentError, match="max_image_side"):
+        zing3d.build(s.path, vlm="sim", out=tmp_path / "bad", progress=False, max_image_side="huge")
+
+
 def test_synth_makes_two_storeys_varied_doors_and_an_open_plan(tmp_path):
     """The house options of `zing3d synth` reach the truth: two storeys with a stair, doors drawn from
     the range, one open-plan opening per storey."""

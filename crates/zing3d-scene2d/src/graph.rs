@@ -221,6 +221,27 @@ impl ChunkGraph {
     pub fn object(&self, id: u32) -> Option<&ChunkObject> {
         self.objects.iter().find(|o| o.id == id)
     }
+
+    /// The graph of a request that carried only some of a chunk's frames, spread onto all of them:
+    /// `sent[i]` is the position in `all` of the request's frame `i`. Views move to their frame's
+    /// position in `all` (a view on a frame the request did not have is dropped); frames that were not
+    /// sent have no views. Objects, relations and warnings are kept.
+    #[must_use]
+    pub fn spread_onto(&self, sent: &[usize], all: &[String]) -> Self {
+        let mut g = self.clone();
+        g.frames = all.to_vec();
+        for o in &mut g.objects {
+            o.views.retain_mut(|v| match sent.get(v.frame).copied().filter(|&to| to < all.len()) {
+                Some(to) => {
+                    v.frame = to;
+                    true
+                }
+                None => false,
+            });
+            o.views.sort_by_key(|v| v.frame);
+        }
+        g
+    }
 }
 
 /// JSON Schema (draft 2020-12) of [`SceneGraph2d`], as committed in `docs/schema/`.
@@ -248,22 +269,45 @@ pub fn scene_graph_2d_schema() -> serde_json::Value {
 pub fn response_schema(masks: bool) -> serde_json::Value {
     let full = serde_json::to_value(schemars::schema_for!(SceneGraph2d)).unwrap_or_default();
     let defs = full.get("$defs").cloned().unwrap_or_default();
-    simplify_schema(&full, &defs, masks, 0)
+    simplify_schema(&full, &defs, SchemaForm { masks, compact: false }, 0)
+}
+
+/// [`response_schema`] for the compact prompt: the fields' descriptions left out (the prompt says what
+/// each field is) and no `frames` echo; about a third of the size.
+#[must_use]
+pub fn compact_response_schema(masks: bool) -> serde_json::Value {
+    let full = serde_json::to_value(schemars::schema_for!(SceneGraph2d)).unwrap_or_default();
+    let defs = full.get("$defs").cloned().unwrap_or_default();
+    let mut schema = simplify_schema(&full, &defs, SchemaForm { masks, compact: true }, 0);
+    if let Some(props) = schema.get_mut("properties").and_then(serde_json::Value::as_object_mut) {
+        props.remove("frames");
+    }
+    if let Some(required) = schema.get_mut("required").and_then(serde_json::Value::as_array_mut) {
+        required.retain(|r| r.as_str() != Some("frames"));
+    }
+    schema
+}
+
+#[derive(Clone, Copy)]
+struct SchemaForm {
+    masks: bool,
+    compact: bool,
 }
 
 fn simplify_schema(
     node: &serde_json::Value,
     defs: &serde_json::Value,
-    masks: bool,
+    form: SchemaForm,
     depth: usize,
 ) -> serde_json::Value {
+    let masks = form.masks;
     use serde_json::{Map, Value};
     const MAX_DEPTH: usize = 32;
     match node {
         Value::Object(map) if depth < MAX_DEPTH => {
             if let Some(Value::String(r)) = map.get("$ref") {
                 let name = r.rsplit('/').next().unwrap_or_default();
-                return defs.get(name).map_or(Value::Null, |d| simplify_schema(d, defs, masks, depth + 1));
+                return defs.get(name).map_or(Value::Null, |d| simplify_schema(d, defs, form, depth + 1));
             }
             let mut out = Map::new();
             for (k, v) in map {
@@ -287,7 +331,7 @@ fn simplify_schema(
                                 if name == "mask" && !masks {
                                     continue;
                                 }
-                                props.insert(name.clone(), simplify_schema(schema, defs, masks, depth + 1));
+                                props.insert(name.clone(), simplify_schema(schema, defs, form, depth + 1));
                             }
                         }
                         let required: Vec<Value> = props
@@ -300,15 +344,17 @@ fn simplify_schema(
                         out.insert(k.clone(), Value::Object(props));
                     }
                     "required" | "additionalProperties" | "default" => {}
+                    // A field's documentation (a property named `description` is in `properties`).
+                    "description" if form.compact && v.is_string() => {}
                     _ => {
-                        out.insert(k.clone(), simplify_schema(v, defs, masks, depth + 1));
+                        out.insert(k.clone(), simplify_schema(v, defs, form, depth + 1));
                     }
                 }
             }
             Value::Object(out)
         }
         Value::Array(items) if depth < MAX_DEPTH => {
-            Value::Array(items.iter().map(|i| simplify_schema(i, defs, masks, depth + 1)).collect())
+            Value::Array(items.iter().map(|i| simplify_schema(i, defs, form, depth + 1)).collect())
         }
         other => other.clone(),
     }
@@ -358,10 +404,51 @@ mod tests {
     }
 
     #[test]
+    fn the_compact_schema_is_the_same_shape_without_documentation() {
+        let full = response_schema(false);
+        let compact = compact_response_schema(false);
+        let (f, c) = (full.to_string(), compact.to_string());
+        assert!(c.len() * 2 < f.len(), "{} vs {}", c.len(), f.len());
+        let obj = &compact["properties"]["objects"]["items"];
+        assert_eq!(obj["properties"]["description"]["type"], "string", "the description field stays");
+        assert!(obj.get("description").is_none());
+        assert!(compact["properties"].get("frames").is_none());
+        assert!(!compact["required"].as_array().unwrap().iter().any(|r| r == "frames"));
+        assert_eq!(obj["required"], full["properties"]["objects"]["items"]["required"]);
+    }
+
+    #[test]
     fn pixel_box_measures() {
         let b = PixelBox { x_min: 10.0, y_min: 20.0, x_max: 30.0, y_max: 60.0 };
         assert_eq!(b.width_px(), 20.0);
         assert_eq!(b.height_px(), 40.0);
         assert_eq!(b.area_px2(), 800.0);
+    }
+
+    #[test]
+    fn a_partial_answer_spreads_onto_the_whole_chunk() {
+        let b = PixelBox { x_min: 1.0, y_min: 2.0, x_max: 3.0, y_max: 4.0 };
+        let view = |frame| ObjectView { frame, box_2d: [0.0; 4], box_px: b, mask: None };
+        let g = ChunkGraph {
+            chunk_index: 3,
+            frames: vec!["b".into(), "d".into()],
+            room_type: "kitchen".into(),
+            objects: vec![ChunkObject {
+                id: 1,
+                label: "cup".into(),
+                description: String::new(),
+                category: String::new(),
+                room_type: String::new(),
+                views: vec![view(0), view(1), view(7)],
+            }],
+            relations: Vec::new(),
+            warnings: vec!["w".into()],
+        };
+        let all: Vec<String> = ["a", "b", "c", "d"].iter().map(|s| (*s).to_string()).collect();
+        let spread = g.spread_onto(&[1, 3], &all);
+        assert_eq!(spread.frames, all);
+        let frames: Vec<usize> = spread.objects[0].views.iter().map(|v| v.frame).collect();
+        assert_eq!(frames, vec![1, 3], "views follow their frames; one on no sent frame is dropped");
+        assert_eq!((spread.chunk_index, spread.warnings.len()), (3, 1));
     }
 }

@@ -31,8 +31,8 @@ pub use boxes::{
 };
 pub use graph::{
     CATEGORIES, ChunkGraph, ChunkObject, FrameBox, MASK_THRESHOLD, Object2d, ObjectView, PixelBox,
-    Relation2d, SCENE_GRAPH_2D_FORMAT, SCENE_GRAPH_2D_VERSION, SceneGraph2d, response_schema,
-    scene_graph_2d_schema,
+    Relation2d, SCENE_GRAPH_2D_FORMAT, SCENE_GRAPH_2D_VERSION, SceneGraph2d, compact_response_schema,
+    response_schema, scene_graph_2d_schema,
 };
 /// The one vocabulary (structural labels, predicates, room types, labels), from `zing3d-vocab`.
 pub use zing3d_vocab as vocab;

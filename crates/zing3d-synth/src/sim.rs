@@ -8,9 +8,11 @@
 //!
 //! # The default profile ([`SimProfile::default`], `--sim-noise 1`)
 //! Chosen to resemble what Gemini-class models do on indoor frames, not to flatten the engine:
-//! - **Visibility.** A view lists an object when at least 0.08% of the image (and 25 pixels) shows it.
+//! - **Visibility.** A view lists an object when at least 0.08% of the image (and 25 pixels) shows it,
+//!   and at least 64 pixels of the image as sent (the call's `image_sizes`): a downscaled image loses
+//!   small objects.
 //! - **Misses**, per object and chunk: 2% base, up to +25% when small in every view (under 0.4% of the
-//!   image), +12% when far (beyond 3 m, full at 6 m), +12% when mostly hidden (visible pixels under half
+//!   image, or under 1229 pixels of the image as sent), +12% when far (beyond 3 m, full at 6 m), +12% when mostly hidden (visible pixels under half
 //!   of its projected box) and +8% when cut by the image border in every view; about 10% overall.
 //!   A listed object also loses single views with 10% probability.
 //! - **Hallucinations**: 12% of chunks add an object that is not there (a few per scene), with boxes in
@@ -67,6 +69,12 @@ pub struct SimProfile {
     pub miss_small: f64,
     /// "Small": share of the image.
     pub small_fraction: f64,
+    /// Fewest pixels of the image *as sent* an object must cover in a view to be listed there: a
+    /// model sees the pixels it is sent, so a downscaled image loses small objects.
+    pub min_sent_px: f64,
+    /// "Small" also below this many pixels of the image as sent (0.4% of a 640 x 480 image, so that at
+    /// that size it is the `small_fraction` rule).
+    pub small_sent_px: f64,
     /// Added miss probability of a far object (3 m, full at 6 m).
     pub miss_far: f64,
     /// Added miss probability of a mostly hidden object.
@@ -108,6 +116,8 @@ impl Default for SimProfile {
             miss_base: 0.02,
             miss_small: 0.25,
             small_fraction: 0.004,
+            min_sent_px: 64.0,
+            small_sent_px: 0.004 * 640.0 * 480.0,
             miss_far: 0.12,
             miss_occluded: 0.12,
             miss_border: 0.08,
@@ -285,10 +295,30 @@ impl SimVlm {
     /// # Errors
     /// Unknown frame names or unreadable instance images.
     pub fn answer(&self, chunk_index: usize, frame_names: &[String], attempt: u64) -> Result<String> {
+        self.answer_sent(chunk_index, frame_names, attempt, None, false)
+    }
+
+    /// [`Self::answer`] for images sent at `sent` = (width, height) pixels (`None`: at their own size),
+    /// written as the compact prompt asks when `compact` (descriptions cut to their first words, an
+    /// object's room type left empty where it is the chunk's, no frame list, no indentation). The
+    /// objects, boxes and relations do not depend on `compact`.
+    ///
+    /// # Errors
+    /// As [`Self::answer`].
+    pub fn answer_sent(
+        &self,
+        chunk_index: usize,
+        frame_names: &[String],
+        attempt: u64,
+        sent: Option<(u32, u32)>,
+        compact: bool,
+    ) -> Result<String> {
         let prof = &self.profile;
         let mut rng = Rng::derive(prof.seed, "sim-chunk", chunk_index as u64 * 16 + attempt);
         let (w, h) = (f64::from(self.intrinsics.width), f64::from(self.intrinsics.height));
         let min_px = (prof.min_visible_fraction * w * h).max(25.0) as usize;
+        // Pixels of the image as sent per pixel of the frame.
+        let sent_scale = sent.map_or(1.0, |(sw, sh)| (f64::from(sw) * f64::from(sh) / (w * h)).min(1.0));
         // Per truth object: its views (frame index, stat) and best visible ratio / distance.
         let mut views: BTreeMap<u32, Vec<(usize, ViewStat)>> = BTreeMap::new();
         let mut poses: Vec<Pose> = Vec::new();
@@ -312,7 +342,7 @@ impl SimVlm {
                 e.1 = [e.1[0].min(x), e.1[1].min(y), e.1[2].max(x), e.1[3].max(y)];
             }
             for (id, (n, b)) in acc {
-                if n < min_px {
+                if n < min_px || (n as f64) * sent_scale < prof.min_sent_px {
                     continue;
                 }
                 let border = b[0] == 0 || b[1] == 0 || b[2] + 1 >= iw || b[3] + 1 >= ih;
@@ -346,7 +376,9 @@ impl SimVlm {
                     if area > 0.0 { (v.1.pixels as f64 / area).min(1.0) } else { 1.0 }
                 })
                 .fold(0.0, f64::max);
-            let small = (1.0 - best_frac / prof.small_fraction).clamp(0.0, 1.0);
+            let small = (1.0 - best_frac / prof.small_fraction)
+                .max(1.0 - best_frac * w * h * sent_scale / prof.small_sent_px)
+                .clamp(0.0, 1.0);
             let far = ((dist - 3.0) / 3.0).clamp(0.0, 1.0);
             let occluded = (1.0 - hidden / 0.5).clamp(0.0, 1.0);
             let border = if vs.iter().all(|v| v.1.border) { 1.0 } else { 0.0 };
@@ -455,9 +487,21 @@ impl SimVlm {
         } else {
             chunk_room
         };
-        let graph = SceneGraph2d { frames: frame_names.to_vec(), room_type, objects, relations };
-        let mut text = serde_json::to_string_pretty(&graph)
-            .map_err(|e| SynthError::Serialize { what: "sim answer", message: e.to_string() })?;
+        let mut graph = SceneGraph2d { frames: frame_names.to_vec(), room_type, objects, relations };
+        let text = if compact {
+            graph.frames.clear();
+            for o in &mut graph.objects {
+                if o.room_type == graph.room_type {
+                    o.room_type.clear();
+                }
+                o.description = o.description.split_whitespace().take(8).collect::<Vec<_>>().join(" ");
+            }
+            serde_json::to_string(&graph)
+        } else {
+            serde_json::to_string_pretty(&graph)
+        };
+        let mut text =
+            text.map_err(|e| SynthError::Serialize { what: "sim answer", message: e.to_string() })?;
         if attempt == 0 && rng.chance(prof.p(prof.malformed)) {
             stats.malformed += 1;
             let cut = (text.len() as f64 * rng.range(0.3, 0.9)) as usize;
@@ -664,13 +708,17 @@ impl VlmBackend for SimVlm {
     fn call<'a>(&'a self, call: &'a VlmCall) -> BoxFuture<'a, zing3d_vlm::Result<VlmReply>> {
         let attempt = u64::from(call.feedback.is_some());
         let result = self
-            .answer(call.chunk_index, &call.frame_names, attempt)
+            .answer_sent(
+                call.chunk_index,
+                &call.frame_names,
+                attempt,
+                call.image_sizes.first().map(|s| (s.sent_width_px, s.sent_height_px)),
+                call.prompt.contains(zing3d_vlm::COMPACT_ANSWER_RULE),
+            )
             .map(|text| VlmReply {
-                tokens: TokenUsage {
-                    input_tokens: 0,
-                    output_tokens: (text.len() / 4) as u64,
-                    thinking_tokens: 0,
-                },
+                // A simulator has no tokenizer: the runner estimates every count, as for a server that
+                // reports none, from the images and text the call carries.
+                tokens: TokenUsage::default(),
                 text,
                 http_requests: 0,
                 request_bytes: 0,

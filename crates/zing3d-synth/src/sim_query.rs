@@ -215,9 +215,11 @@ impl VlmBackend for SimQueryVlm {
         let text = self.answer(&call.prompt);
         let reply = VlmReply {
             tokens: TokenUsage {
-                input_tokens: (call.prompt.len() / 4) as u64,
-                output_tokens: (text.len() / 4) as u64,
-                thinking_tokens: 0,
+                input_tokens: zing3d_vlm::text_tokens(&call.prompt),
+                input_text_tokens: zing3d_vlm::text_tokens(&call.prompt),
+                output_tokens: zing3d_vlm::text_tokens(&text),
+                estimated: true,
+                ..TokenUsage::default()
             },
             text,
             http_requests: 0,

@@ -73,6 +73,9 @@ pub struct VlmCall {
     pub prompt: String,
     /// Images, in order, sent after the prompt.
     pub images: Vec<EncodedImage>,
+    /// Sizes of the chunk's images as sent, in order; also for a backend that takes no images (a
+    /// simulator, a replay), as they would be sent: token estimates and resolution models read them.
+    pub image_sizes: Vec<ImageSizes>,
     /// JSON Schema the answer must follow (structured output), if any.
     pub response_schema: Option<serde_json::Value>,
     /// Set on the validation retry: the previous answer and the error, sent as further turns.

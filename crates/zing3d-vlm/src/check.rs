@@ -145,6 +145,7 @@ pub fn vlm_check(cfg: &ResolvedVlmConfig) -> CheckReport {
         chunk_index: 0,
         frame_names: vec!["check".into()],
         prompt: "What colour is this image? Answer in one word.".into(),
+        image_sizes: images.iter().map(|i| i.sizes).collect(),
         images,
         response_schema: None,
         feedback: None,
@@ -215,6 +216,7 @@ fn text_call(prompt: &str, schema: Option<&serde_json::Value>) -> VlmCall {
         frame_names: Vec::new(),
         prompt: prompt.to_string(),
         images: Vec::new(),
+        image_sizes: Vec::new(),
         response_schema: schema.cloned(),
         feedback: None,
     }

@@ -16,6 +16,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use crate::encode::ImageEncodeConfig;
 use crate::error::{Error, Result};
 use crate::parse::AnswerLimits;
+use crate::tokens::PriceTable;
 use crate::transport_config::TransportConfig;
 use zing3d_scene2d::{BoxConvention, ModelResize, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS};
 
@@ -181,6 +182,13 @@ pub struct VlmConfig {
     pub transport: TransportConfig,
     /// Bounds on an answer.
     pub limits: AnswerLimits,
+    /// How image tokens are estimated where the server reports none: `auto` (by backend and model),
+    /// `gemini-tiles`, `openai-tiles`, `qwen-patches` or `fixed:N` (see [`crate::ImageTokenRule`]).
+    pub image_token_rule: String,
+    /// Prices per million tokens by model name, for the run report's cost; none built in.
+    pub prices: PriceTable,
+    /// The chunk prompt: `chunk_2dsg.v2` (compact answers, the default) or `chunk_2dsg.v1` (the first).
+    pub chunk_prompt: String,
 }
 
 impl fmt::Debug for VlmConfig {
@@ -205,6 +213,9 @@ impl fmt::Debug for VlmConfig {
             .field("image", &self.image)
             .field("transport", &self.transport)
             .field("limits", &self.limits)
+            .field("image_token_rule", &self.image_token_rule)
+            .field("prices", &self.prices)
+            .field("chunk_prompt", &self.chunk_prompt)
             .finish()
     }
 }
@@ -231,6 +242,9 @@ impl Default for VlmConfig {
             image: ImageEncodeConfig::default(),
             transport: TransportConfig::default(),
             limits: AnswerLimits::default(),
+            image_token_rule: "auto".into(),
+            prices: PriceTable::new(),
+            chunk_prompt: crate::prompt::CHUNK_2DSG_PROMPT.version.into(),
         }
     }
 }
@@ -327,6 +341,11 @@ impl VlmConfig {
         }
         self.image.validate()?;
         self.limits.validate()?;
+        crate::ImageTokenRule::parse(&self.image_token_rule, self.qwen_min_pixels, self.qwen_max_pixels)?;
+        crate::prompt::chunk_prompt_template(&self.chunk_prompt)?;
+        for (model, price) in &self.prices {
+            price.validate(model)?;
+        }
         self.transport.validate()
     }
 

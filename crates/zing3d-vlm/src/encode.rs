@@ -97,19 +97,43 @@ pub fn encode_frames(frames: &[ChunkFrame], cfg: &ImageEncodeConfig) -> Result<V
     }
 }
 
+/// The size a `width_px` x `height_px` frame is sent at when its long side is limited to
+/// `max_long_side_px` (0: no limit): scaled with its aspect, each side rounded, at least 1.
+#[must_use]
+pub fn sent_size(width_px: u32, height_px: u32, max_long_side_px: u32) -> (u32, u32) {
+    let long = width_px.max(height_px);
+    if max_long_side_px == 0 || long <= max_long_side_px {
+        return (width_px, height_px);
+    }
+    let scale = f64::from(max_long_side_px) / f64::from(long);
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let side = |v: u32| ((f64::from(v) * scale).round() as u32).max(1);
+    (side(width_px), side(height_px))
+}
+
+/// The sizes frames are sent at under `cfg`'s long-side limit, without encoding them (for backends
+/// that take no images: their token estimates and resolution models). The further downscale that
+/// fits a request's byte limit needs the JPEGs, and is not applied.
+#[must_use]
+pub fn planned_sizes(frames: &[ChunkFrame], cfg: &ImageEncodeConfig) -> Vec<ImageSizes> {
+    frames
+        .iter()
+        .map(|f| {
+            let (w, h) = f.image.dimensions();
+            let (sent_width_px, sent_height_px) = sent_size(w, h, cfg.max_long_side_px);
+            ImageSizes { original_width_px: w, original_height_px: h, sent_width_px, sent_height_px }
+        })
+        .collect()
+}
+
 fn encode_one(frame: &ChunkFrame, max_long_side_px: u32, quality: u8) -> Result<EncodedImage> {
     let (w, h) = frame.image.dimensions();
     if w == 0 || h == 0 {
         return Err(Error::Image { context: frame.name.clone(), detail: "empty image".into() });
     }
-    let long = w.max(h);
-    let resized: Option<RgbImage> = (long > max_long_side_px && max_long_side_px > 0).then(|| {
-        let scale = f64::from(max_long_side_px) / f64::from(long);
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let (nw, nh) =
-            (((f64::from(w) * scale).round() as u32).max(1), ((f64::from(h) * scale).round() as u32).max(1));
-        imageops::resize(frame.image.as_ref(), nw, nh, FilterType::Triangle)
-    });
+    let (nw, nh) = sent_size(w, h, max_long_side_px);
+    let resized: Option<RgbImage> =
+        ((nw, nh) != (w, h)).then(|| imageops::resize(frame.image.as_ref(), nw, nh, FilterType::Triangle));
     let img: &RgbImage = resized.as_ref().unwrap_or(frame.image.as_ref());
     let too_large = || Error::Image {
         context: frame.name.clone(),
@@ -178,6 +202,19 @@ mod tests {
             ..ImageEncodeConfig::default()
         };
         assert!(encode_frames(&frames, &tiny).is_err());
+    }
+
+    #[test]
+    fn planned_sizes_match_the_encoded_ones() {
+        let frames = vec![noisy_frame("a", 640, 480), noisy_frame("b", 2000, 999)];
+        for long in [0, 320, 640, 1000] {
+            let cfg = ImageEncodeConfig { max_long_side_px: long, ..ImageEncodeConfig::default() };
+            let enc: Vec<ImageSizes> =
+                encode_frames(&frames, &cfg).unwrap().iter().map(|e| e.sizes).collect();
+            assert_eq!(planned_sizes(&frames, &cfg), enc, "long side {long}");
+        }
+        assert_eq!(sent_size(640, 480, 320), (320, 240));
+        assert_eq!(sent_size(640, 480, 0), (640, 480));
     }
 
     #[test]

@@ -9,7 +9,7 @@
 //!
 //! Response: the answer is the concatenated `text` of `candidates[0].content.parts` (thought parts
 //! skipped); tokens come from `usageMetadata` (`promptTokenCount`, `candidatesTokenCount`,
-//! `thoughtsTokenCount`).
+//! `thoughtsTokenCount`, and the per-modality `promptTokensDetails`).
 
 use base64::Engine as _;
 use serde_json::{Value, json};
@@ -129,10 +129,23 @@ impl GeminiBackend {
 pub fn parse_response(body: &Value) -> Result<(String, TokenUsage)> {
     let bad = |detail: String| Error::BadResponse { backend: "gemini".into(), detail, requests: 1 };
     let usage = &body["usageMetadata"];
+    // `promptTokensDetails`: the prompt's tokens per modality (`TEXT`, `IMAGE`, ...).
+    let modality = |name: &str| -> u64 {
+        usage["promptTokensDetails"].as_array().map_or(0, |details| {
+            details
+                .iter()
+                .filter(|d| d["modality"].as_str() == Some(name))
+                .filter_map(|d| d["tokenCount"].as_u64())
+                .sum()
+        })
+    };
     let tokens = TokenUsage {
         input_tokens: usage["promptTokenCount"].as_u64().unwrap_or(0),
         output_tokens: usage["candidatesTokenCount"].as_u64().unwrap_or(0),
         thinking_tokens: usage["thoughtsTokenCount"].as_u64().unwrap_or(0),
+        input_image_tokens: modality("IMAGE"),
+        input_text_tokens: modality("TEXT"),
+        estimated: false,
     };
     let Some(candidate) = body["candidates"].get(0) else {
         let reason =
@@ -210,6 +223,18 @@ mod tests {
         assert_eq!(usage.input_tokens, 1200);
         assert_eq!(usage.output_tokens, 80);
         assert_eq!(usage.thinking_tokens, 5);
+        assert_eq!((usage.input_image_tokens, usage.input_text_tokens), (0, 0));
+        let with_details = json!({
+            "candidates": [{"content": {"parts": [{"text": "{}"}]}}],
+            "usageMetadata": {"promptTokenCount": 1400, "candidatesTokenCount": 9, "promptTokensDetails": [
+                {"modality": "TEXT", "tokenCount": 110}, {"modality": "IMAGE", "tokenCount": 1290}]}
+        });
+        let (_, usage) = parse_response(&with_details).unwrap();
+        assert_eq!(
+            (usage.input_tokens, usage.input_image_tokens, usage.input_text_tokens),
+            (1400, 1290, 110)
+        );
+        assert!(!usage.estimated);
         let blocked = json!({"promptFeedback": {"blockReason": "SAFETY"}});
         assert!(parse_response(&blocked).unwrap_err().to_string().contains("SAFETY"));
     }

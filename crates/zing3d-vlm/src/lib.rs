@@ -27,7 +27,8 @@
 //!
 //! # Implementation
 //! - [`encode_frames`] JPEG-encodes frames, downscaling to fit the 20 MB inline request limit.
-//! - [`chunk_prompt`] renders the versioned template `prompts/chunk_2dsg.v1.txt`.
+//! - [`chunk_prompt`] renders the versioned template `prompts/chunk_2dsg.v2.txt` (the compact prompt;
+//!   `chunk_2dsg.v1` stays selectable), and [`ImageTokenRule`] estimates what a provider does not report.
 //! - [`HttpTransport`] does timeouts, retries with backoff and jitter on 429/5xx honouring
 //!   `Retry-After`, and a requests-per-minute limit.
 //! - [`parse_chunk_answer`] repairs JSON leniently, then validates strictly, returning warnings.
@@ -70,6 +71,7 @@ mod repair;
 mod replay;
 #[cfg(feature = "http")]
 mod runner;
+mod tokens;
 #[cfg(feature = "http")]
 mod transport;
 mod transport_config;
@@ -89,7 +91,7 @@ pub use config::{
 };
 pub use encode::{
     GEMINI_INLINE_LIMIT_BYTES, ImageEncodeConfig, MIN_LONG_SIDE_PX, REQUEST_OVERHEAD_BYTES, base64_len,
-    encode_frames,
+    encode_frames, planned_sizes, sent_size,
 };
 pub use error::{Error, Result, redact};
 #[cfg(feature = "http")]
@@ -102,8 +104,9 @@ pub use parse::{
     parse_json_lenient_within,
 };
 pub use prompt::{
-    CHUNK_2DSG_PROMPT, MAX_RELEVANT_OBJECTS, PromptTemplate, RETRY_FEEDBACK_PROMPT, TASK_PRUNE_PROMPT,
-    chunk_prompt, retry_feedback_prompt, task_prune_prompt,
+    CHUNK_2DSG_PROMPT, CHUNK_2DSG_PROMPT_V1, COMPACT_ANSWER_RULE, MAX_RELEVANT_OBJECTS, PromptTemplate,
+    RETRY_FEEDBACK_PROMPT, TASK_PRUNE_PROMPT, chunk_prompt, chunk_prompt_template, chunk_prompt_with,
+    is_compact, retry_feedback_prompt, task_prune_prompt,
 };
 pub use prune::{PruneAnswer, RelevantObject, parse_prune_answer, prune_response_schema};
 pub use repair::{DEFAULT_MAX_DEPTH, RepairActions, RepairError, repair_json, repair_json_within};
@@ -113,6 +116,10 @@ pub use runner::{
     ChunkFailure, ChunkOutcome, FailedChunk, RUN_REPORT_FORMAT, RUN_REPORT_VERSION, RunOptions, RunReport,
     VlmRunner,
 };
+pub use tokens::{
+    CHARS_PER_TOKEN, GEMINI_SMALL_IMAGE_PX, GEMINI_TILE_PX, GEMINI_TOKENS_PER_TILE, GEMINI3_TOKENS_PER_IMAGE,
+    ImageTokenRule, ModelPrice, PriceTable, RunCost, text_tokens,
+};
 #[cfg(feature = "http")]
 pub use transport::{HttpTransport, JsonResponse, install_crypto_provider};
 pub use transport_config::{DEFAULT_MAX_RESPONSE_BYTES, TransportConfig, parse_retry_after};
@@ -121,8 +128,9 @@ pub use usage::{CallRecord, CallStatus, TokenUsage, UsageTotals};
 pub use zing3d_scene2d::{
     BoxConvention, BoxOutcome, CATEGORIES, ChunkGraph, ChunkObject, FrameBox, ImageSizes, MASK_THRESHOLD,
     ModelResize, Object2d, ObjectView, PixelBox, QWEN_FACTOR, QWEN25_MAX_PIXELS, QWEN25_MIN_PIXELS,
-    Relation2d, SCENE_GRAPH_2D_FORMAT, SCENE_GRAPH_2D_VERSION, SceneGraph2d, is_structural_label,
-    pixel_box_from_model, qwen_smart_resize, response_schema, scene_graph_2d_schema, unclipped_pixel_box,
+    Relation2d, SCENE_GRAPH_2D_FORMAT, SCENE_GRAPH_2D_VERSION, SceneGraph2d, compact_response_schema,
+    is_structural_label, pixel_box_from_model, qwen_smart_resize, response_schema, scene_graph_2d_schema,
+    unclipped_pixel_box,
 };
 
 /// Builds the backend a resolved configuration names.

@@ -133,6 +133,8 @@ pub fn parse_response(body: &Value) -> Result<(String, TokenUsage)> {
         input_tokens: usage["prompt_tokens"].as_u64().unwrap_or(0),
         output_tokens: usage["completion_tokens"].as_u64().unwrap_or(0),
         thinking_tokens: usage["completion_tokens_details"]["reasoning_tokens"].as_u64().unwrap_or(0),
+        // Chat completions report no per-modality split: the runner estimates it.
+        ..TokenUsage::default()
     };
     let message = &body["choices"][0]["message"];
     match message["content"].as_str() {

@@ -19,9 +19,40 @@ pub struct PromptTemplate {
     pub text: &'static str,
 }
 
-/// The chunk 2D scene graph prompt (also tells the model to leave out structural classes).
-pub const CHUNK_2DSG_PROMPT: PromptTemplate =
+/// The first chunk prompt: full sentences, every field for every object, the frames echoed, an answer
+/// of any layout (sent with the response schema and its field descriptions).
+pub const CHUNK_2DSG_PROMPT_V1: PromptTemplate =
     PromptTemplate { version: "chunk_2dsg.v1", text: include_str!("../../../prompts/chunk_2dsg.v1.txt") };
+
+/// The chunk 2D scene graph prompt (also tells the model to leave out structural classes): the
+/// compact one, asking for what the engine keeps and no more (descriptions of at most 8 words, an
+/// object's room type only where it differs from the chunk's, no frame list echoed, compact JSON), and
+/// sent with the schema's field descriptions left out ([`crate::compact_response_schema`]).
+pub const CHUNK_2DSG_PROMPT: PromptTemplate =
+    PromptTemplate { version: "chunk_2dsg.v2", text: include_str!("../../../prompts/chunk_2dsg.v2.txt") };
+
+/// Words of the compact prompt that a simulated model reads as "answer compactly".
+pub const COMPACT_ANSWER_RULE: &str = "Write compact JSON";
+
+/// The chunk prompt of a version (`chunk_2dsg.v1`, `chunk_2dsg.v2`; `v1`, `v2` for short).
+///
+/// # Errors
+/// [`Error::Config`] for an unknown version.
+pub fn chunk_prompt_template(version: &str) -> Result<PromptTemplate> {
+    match version.trim() {
+        "chunk_2dsg.v1" | "v1" => Ok(CHUNK_2DSG_PROMPT_V1),
+        "chunk_2dsg.v2" | "v2" => Ok(CHUNK_2DSG_PROMPT),
+        other => {
+            Err(Error::Config(format!("chunk_prompt must be chunk_2dsg.v1 or chunk_2dsg.v2, got `{other}`")))
+        }
+    }
+}
+
+/// Whether a chunk prompt asks for compact answers (and goes with the compact schema).
+#[must_use]
+pub fn is_compact(template: &PromptTemplate) -> bool {
+    template.text.contains(COMPACT_ANSWER_RULE)
+}
 
 /// Sent after an invalid answer, with the validation error.
 pub const RETRY_FEEDBACK_PROMPT: PromptTemplate = PromptTemplate {
@@ -80,6 +111,20 @@ pub fn chunk_prompt(
     sent_size_px: (u32, u32),
     masks: bool,
 ) -> Result<String> {
+    chunk_prompt_with(&CHUNK_2DSG_PROMPT, frame_names, convention, sent_size_px, masks)
+}
+
+/// [`chunk_prompt`] of a given template ([`chunk_prompt_template`]).
+///
+/// # Errors
+/// [`Error::Prompt`] if the template and the code disagree (a bug, caught by the tests).
+pub fn chunk_prompt_with(
+    template: &PromptTemplate,
+    frame_names: &[String],
+    convention: BoxConvention,
+    sent_size_px: (u32, u32),
+    masks: bool,
+) -> Result<String> {
     let n = frame_names.len();
     let frame_list = frame_names
         .iter()
@@ -99,15 +144,22 @@ pub fn chunk_prompt(
     } else {
         ""
     };
-    CHUNK_2DSG_PROMPT.render(&[
-        ("num_frames", &n.to_string()),
+    let n_text = n.to_string();
+    let last = n.saturating_sub(1).to_string();
+    let box_format = convention.prompt_description(sent_size_px.0, sent_size_px.1);
+    let mut vars: Vec<(&str, &str)> = vec![
+        ("num_frames", &n_text),
         ("frame_list", &frame_list),
-        ("last_frame", &n.saturating_sub(1).to_string()),
+        ("last_frame", &last),
         ("categories", &categories),
-        ("box_format", &convention.prompt_description(sent_size_px.0, sent_size_px.1)),
+        ("box_format", &box_format),
         ("mask_instruction", mask_instruction),
-        ("frame_names_json", &frame_names_json),
-    ])
+    ];
+    // The compact prompt does not ask for the frames to be echoed.
+    if !is_compact(template) {
+        vars.push(("frame_names_json", &frame_names_json));
+    }
+    template.render(&vars)
 }
 
 /// Renders the feedback sent with the validation retry.
@@ -150,16 +202,47 @@ mod tests {
     #[test]
     fn chunk_prompt_names_frames_and_convention() {
         let frames: Vec<String> = vec!["00000".into(), "00005".into()];
-        let p = chunk_prompt(&frames, BoxConvention::GeminiYxyx1000, (640, 480), false).unwrap();
+        let p = chunk_prompt_with(
+            &CHUNK_2DSG_PROMPT_V1,
+            &frames,
+            BoxConvention::GeminiYxyx1000,
+            (640, 480),
+            false,
+        )
+        .unwrap();
         assert!(p.contains("0 = 00000, 1 = 00005"));
         assert!(p.contains("[ymin, xmin, ymax, xmax]"));
-        assert!(p.contains("\"00000\", \"00005\""));
+        assert!(p.contains("\"00000\", \"00005\""), "v1 asks for the frames to be echoed");
         assert!(!p.contains("{{"));
         assert!(!p.contains("segmentation mask"));
         let p = chunk_prompt(&frames, BoxConvention::default_for_model("qwen2.5-vl-7b"), (640, 480), true)
             .unwrap();
         assert!(p.contains("644x476"), "{p}");
         assert!(p.contains("segmentation mask"));
+    }
+
+    #[test]
+    fn both_chunk_prompts_render_and_only_v2_is_compact() {
+        let frames: Vec<String> = vec!["00000".into(), "00005".into()];
+        let v1 = chunk_prompt_template("v1").unwrap();
+        let v2 = chunk_prompt_template("chunk_2dsg.v2").unwrap();
+        assert_eq!(v2, CHUNK_2DSG_PROMPT);
+        assert!(!is_compact(&v1) && is_compact(&v2));
+        let long = chunk_prompt_with(&v1, &frames, BoxConvention::GeminiYxyx1000, (640, 480), false).unwrap();
+        let short =
+            chunk_prompt_with(&v2, &frames, BoxConvention::GeminiYxyx1000, (640, 480), false).unwrap();
+        for p in [&long, &short] {
+            assert!(p.contains("0 = 00000, 1 = 00005") && p.contains("[ymin, xmin, ymax, xmax]"), "{p}");
+            assert!(!p.contains("{{"));
+        }
+        assert!(
+            short.len() * 4 < long.len() * 3,
+            "v2 is at least a quarter shorter: {} vs {}",
+            short.len(),
+            long.len()
+        );
+        assert!(short.contains("when it is the chunk's") && !short.contains("\"00000\", \"00005\""));
+        assert!(chunk_prompt_template("v3").is_err());
     }
 
     #[test]

@@ -22,14 +22,18 @@ use tokio::sync::Semaphore;
 use crate::backend::{ChunkRequest, EncodedImage, Feedback, VlmBackend, VlmCall, VlmReply};
 use crate::cache::{AnswerCache, CACHE_FORMAT, CACHE_VERSION, CacheEntry};
 use crate::config::ResolvedVlmConfig;
-use crate::encode::{ImageEncodeConfig, encode_frames};
+use crate::encode::{ImageEncodeConfig, encode_frames, planned_sizes};
 use crate::error::{Error, Result};
 use crate::parse::{AnswerLimits, ParseContext, parse_chunk_answer};
-use crate::prompt::{CHUNK_2DSG_PROMPT, chunk_prompt, retry_feedback_prompt};
+use crate::prompt::{
+    CHUNK_2DSG_PROMPT, PromptTemplate, chunk_prompt_template, chunk_prompt_with, is_compact,
+    retry_feedback_prompt,
+};
+use crate::tokens::{ImageTokenRule, PriceTable, RunCost, text_tokens};
 use crate::transport_config::timed;
 use crate::usage::{CallRecord, CallStatus, UsageTotals};
 use zing3d_scene2d::ImageSizes;
-use zing3d_scene2d::{ChunkGraph, response_schema};
+use zing3d_scene2d::{ChunkGraph, compact_response_schema, response_schema};
 
 /// Chunks prepared ahead per call slot (encoding overlaps calls in flight).
 const PREFETCH_FACTOR: usize = 2;
@@ -67,6 +71,14 @@ pub struct RunOptions {
     /// Decode the masks answers carry (the configuration's `masks`; a backend that asks for masks
     /// has them decoded whatever this says). Off, masks cost nothing.
     pub masks: bool,
+    /// How image tokens are estimated where the server does not report them; `None` picks by backend
+    /// and model ([`ImageTokenRule::for_model`]).
+    pub image_token_rule: Option<ImageTokenRule>,
+    /// Prices by model, for the run's cost.
+    pub prices: PriceTable,
+    /// The chunk prompt (the compact [`CHUNK_2DSG_PROMPT`] by default); a compact one goes with the
+    /// compact response schema.
+    pub chunk_prompt: PromptTemplate,
 }
 
 impl Default for RunOptions {
@@ -79,6 +91,9 @@ impl Default for RunOptions {
             cache: None,
             limits: AnswerLimits::default(),
             masks: false,
+            image_token_rule: None,
+            prices: PriceTable::new(),
+            chunk_prompt: CHUNK_2DSG_PROMPT,
         }
     }
 }
@@ -139,6 +154,12 @@ pub struct RunReport {
     pub warnings: Vec<String>,
     /// Totals over the calls.
     pub totals: UsageTotals,
+    /// How image tokens were estimated where the server reported none (`gemini-tiles`, ...).
+    #[serde(default)]
+    pub image_token_rule: String,
+    /// What the run cost, when the model has a price in the configuration (`[prices."<model>"]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cost: Option<RunCost>,
     /// Every call.
     pub calls: Vec<CallRecord>,
     /// Wall time of the run, in seconds.
@@ -202,6 +223,13 @@ impl VlmRunner {
                 cache,
                 limits: cfg.settings.limits,
                 masks: cfg.settings.masks,
+                image_token_rule: ImageTokenRule::parse(
+                    &cfg.settings.image_token_rule,
+                    cfg.settings.qwen_min_pixels,
+                    cfg.settings.qwen_max_pixels,
+                )?,
+                prices: cfg.settings.prices.clone(),
+                chunk_prompt: chunk_prompt_template(&cfg.settings.chunk_prompt)?,
             },
         )
     }
@@ -320,17 +348,27 @@ impl VlmRunner {
                 }
             }
         });
+        let totals = UsageTotals::from_records(&calls);
+        let cost = self.opts.prices.get(self.backend.model()).map(|p| {
+            p.cost(
+                totals.input_tokens,
+                totals.output_tokens + totals.thinking_tokens,
+                totals.tokens_estimated,
+            )
+        });
         RunReport {
             format: RUN_REPORT_FORMAT.into(),
             version: RUN_REPORT_VERSION,
             backend: self.backend.name().to_owned(),
             model: self.backend.model().to_owned(),
-            prompt_version: CHUNK_2DSG_PROMPT.version.to_owned(),
+            prompt_version: self.opts.chunk_prompt.version.to_owned(),
             box_convention: self.backend.box_convention().key(),
             concurrency: self.opts.concurrency,
             chunks,
             chunks_ok: chunks - failed.len(),
-            totals: UsageTotals::from_records(&calls),
+            totals,
+            image_token_rule: token_rule(self.backend.as_ref(), &self.opts).key(),
+            cost,
             failed,
             warnings,
             calls,
@@ -375,6 +413,7 @@ async fn process_inner(
     if frame_names.is_empty() {
         return Err(fail("chunk has no frames".into()));
     }
+    let planned = planned_sizes(&req.frames, &opts.image);
     let (images, sizes): (Vec<EncodedImage>, Vec<ImageSizes>) = if backend.wants_images() {
         let frames = req.frames;
         let image_cfg = opts.image.clone();
@@ -391,20 +430,32 @@ async fn process_inner(
             req.frames.iter().map(|f| ImageSizes::unscaled(f.image.width(), f.image.height())).collect();
         (Vec::new(), sizes)
     };
+    // What is (or, for a backend that takes no images, would be) sent: for estimates and simulators.
+    let image_sizes = if backend.wants_images() { sizes.clone() } else { planned };
     let convention = backend.box_convention();
     let sent = sizes.first().map_or((0, 0), |s| (s.sent_width_px, s.sent_height_px));
-    let prompt = chunk_prompt(&frame_names, convention, sent, backend.wants_masks())
+    let template = opts.chunk_prompt;
+    let prompt = chunk_prompt_with(&template, &frame_names, convention, sent, backend.wants_masks())
         .map_err(|e| fail(e.to_string()))?;
     let image_bytes: usize = images.iter().map(|i| i.jpeg.len()).sum();
-    let n_images = images.len();
+    // Images of the call: those sent, or, for a backend that takes none, the frames it is handed.
+    let n_images = image_sizes.len();
     let mut call = VlmCall {
         chunk_index,
         frame_names: frame_names.clone(),
         prompt,
         images,
-        response_schema: opts.structured_output.then(|| response_schema(backend.wants_masks())),
+        image_sizes,
+        response_schema: opts.structured_output.then(|| {
+            if is_compact(&template) {
+                compact_response_schema(backend.wants_masks())
+            } else {
+                response_schema(backend.wants_masks())
+            }
+        }),
         feedback: None,
     };
+    let rule = token_rule(backend, opts);
     // Only a recording can be for other frames; a live model answered this request.
     let limits = AnswerLimits {
         accept_foreign_frames: opts.limits.accept_foreign_frames || !backend.replays_recordings(),
@@ -414,7 +465,7 @@ async fn process_inner(
     let ctx =
         ParseContext { chunk_index, frame_names: &frame_names, sizes: &sizes, convention, limits, masks };
     let cache = opts.cache.as_ref().filter(|_| backend.cacheable());
-    let key = cache.map(|_| AnswerCache::key(backend, CHUNK_2DSG_PROMPT.version, &call));
+    let key = cache.map(|_| AnswerCache::key(backend, template.version, &call));
     if let (Some(cache), Some(key)) = (cache, key.as_deref())
         && let Some(entry) = cache.get(key)
     {
@@ -474,11 +525,13 @@ async fn process_inner(
             }
         };
         record.http_requests = reply.http_requests;
-        record.tokens = reply.tokens;
+        record.tokens =
+            reply.tokens.completed(rule.images_tokens(&call.image_sizes), text_tokens_of(&call), &reply.text);
         record.request_bytes = reply.request_bytes;
         match parse_chunk_answer(&reply.text, &ctx) {
             Ok(graph) => {
                 record.status = CallStatus::Ok;
+                let record_tokens = record.tokens;
                 calls.push(record);
                 if let (Some(cache), Some(key)) = (cache, key.as_deref()) {
                     let entry = CacheEntry {
@@ -486,9 +539,9 @@ async fn process_inner(
                         version: CACHE_VERSION,
                         backend: backend.name().to_owned(),
                         model: backend.model().to_owned(),
-                        prompt_version: CHUNK_2DSG_PROMPT.version.to_owned(),
+                        prompt_version: template.version.to_owned(),
                         answer: reply.text,
-                        tokens: reply.tokens,
+                        tokens: record_tokens,
                     };
                     if let Err(e) = cache.put(key, &entry) {
                         tracing::warn!(chunk_index, error = %e, "cannot write cache entry");
@@ -515,4 +568,28 @@ async fn process_inner(
         reason: format!("invalid answer after {} attempts: {last_error}", opts.validation_retries + 1),
         last_answer,
     })
+}
+
+/// The image-token rule of a run: the configured one, else the backend's and model's.
+fn token_rule(backend: &dyn VlmBackend, opts: &RunOptions) -> ImageTokenRule {
+    opts.image_token_rule.unwrap_or_else(|| {
+        let (lo, hi) = match backend.box_convention() {
+            zing3d_scene2d::BoxConvention::XyxyAbsolute {
+                resize: zing3d_scene2d::ModelResize::QwenSmartResize { min_pixels, max_pixels, .. },
+            } => (min_pixels, max_pixels),
+            _ => (zing3d_scene2d::QWEN25_MIN_PIXELS, zing3d_scene2d::QWEN25_MAX_PIXELS),
+        };
+        ImageTokenRule::for_model(backend.name(), backend.model(), lo, hi)
+    })
+}
+
+/// Estimated text tokens of a call: the prompt, one caption per frame (`Frame i (name):`, as the
+/// network backends write them), the response schema, and the retry's turns.
+fn text_tokens_of(call: &VlmCall) -> u64 {
+    let captions: u64 =
+        call.frame_names.iter().enumerate().map(|(i, n)| text_tokens(&format!("Frame {i} ({n}):"))).sum();
+    let schema = call.response_schema.as_ref().map_or(0, |s| text_tokens(&s.to_string()));
+    let feedback =
+        call.feedback.as_ref().map_or(0, |f| text_tokens(&f.previous_answer) + text_tokens(&f.message));
+    text_tokens(&call.prompt) + captions + schema + feedback
 }

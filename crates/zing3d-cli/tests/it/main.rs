@@ -181,7 +181,7 @@ fn a_killed_build_resumes_to_the_same_graph() {
         5,
         "the report covers the chunks of both invocations"
     );
-    assert_eq!(report["prompt_version"], "chunk_2dsg.v1");
+    assert_eq!(report["prompt_version"], "chunk_2dsg.v2");
 }
 
 #[test]
@@ -566,5 +566,56 @@ fn synth_draws_door_widths_and_an_open_plan_into_the_truth_and_refuses_bad_width
         let out = zing3d(&[&args[..], &["--door-widths", bad, "--out", d]].concat(), &[]);
         assert_eq!(out.status.code(), Some(2), "--door-widths {bad}");
         assert!(String::from_utf8_lossy(&out.stderr).contains("door widths"), "{out:?}");
+    }
+}
+
+#[test]
+fn build_sends_a_frame_budget_at_a_smaller_side_and_reports_the_tokens() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("scene");
+    let d = data.to_str().unwrap();
+    ok(&zing3d(
+        &["synth", "--seed", "2", "--rooms", "2", "--frames", "20", "--size", "160x120", "--out", d],
+        &[],
+    ));
+    let out = tmp.path().join("out");
+    let o = out.to_str().unwrap();
+    let built = zing3d(
+        &[
+            "build",
+            d,
+            "--vlm",
+            "sim",
+            "--frames-per-call",
+            "3",
+            "--max-image-side",
+            "128",
+            "--no-viewer",
+            "--out",
+            o,
+        ],
+        &[],
+    );
+    ok(&built);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run_report.json")).unwrap()).unwrap();
+    for chunk in report["chunks"].as_array().unwrap() {
+        let sent = chunk["frames_sent"].as_array().unwrap();
+        assert!((1..=3).contains(&sent.len()) && chunk["frames"].as_array().unwrap().len() == 10, "{chunk}");
+    }
+    let totals = &report["vlm"]["totals"];
+    let images = totals["images"].as_u64().unwrap();
+    assert!(images <= 6, "{totals}");
+    // 128 x 96 is one Gemini tile (258 tokens) per image, estimated for the simulator.
+    assert_eq!(totals["input_image_tokens"].as_u64().unwrap(), 258 * images);
+    assert!(
+        totals["input_text_tokens"].as_u64().unwrap() > 0 && totals["output_tokens"].as_u64().unwrap() > 0
+    );
+    assert_eq!(totals["tokens_estimated"], true);
+    assert_eq!(report["vlm"]["image_token_rule"], "gemini-tiles");
+    for (flag, bad) in [("--frames-per-call", "0"), ("--frames-per-call", "some"), ("--max-image-side", "12")]
+    {
+        let refused = zing3d(&["build", d, "--vlm", "sim", flag, bad, "--out", o], &[]);
+        assert_eq!(refused.status.code(), Some(2), "{flag} {bad}");
     }
 }

@@ -43,6 +43,8 @@ fn living_room() -> &'static LivingRoom {
             format: None,
             read: ReadOptions { stride: 5, ..Default::default() },
             chunk_size: 10,
+            frames_per_call: None,
+            frame_select: zing3d_pipeline::FrameSelectConfig::default(),
             out_dir: out.clone(),
             resume: false,
             mapping: MappingConfig::default(),
@@ -111,7 +113,7 @@ fn living_room_matches_the_inventory_exactly() {
     // The run report records stage timings and the prompt version.
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&summary.report_path).unwrap()).unwrap();
-    assert_eq!(report["prompt_version"], "chunk_2dsg.v1");
+    assert_eq!(report["prompt_version"], "chunk_2dsg.v2");
     let timings = &report["chunks"][0]["mapping"]["timings"];
     assert!(timings["grounding_s"].as_f64().unwrap() > 0.0 && timings["lifting_s"].as_f64().unwrap() > 0.0);
 }

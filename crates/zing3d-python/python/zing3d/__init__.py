@@ -95,6 +95,8 @@ def build(
     resume: bool = False,
     viewer: bool = True,
     bag: Optional[Dict[str, Any]] = None,
+    frames_per_call: Union[int, str, None] = None,
+    max_image_side: Union[int, str, None] = None,
     **vlm_options: Any,
 ) -> SceneGraph:
     """Builds the 3D scene graph of a dataset folder, as ``zing3d build`` does: the same engine,
@@ -106,7 +108,10 @@ def build(
     ``base_url``, ``model``, ``concurrency``, ``no_cache``, ``vlm_config`` (a TOML file),
     ``sim_noise``, ``sim_seed``. ``bag``: for a ROS 2 bag, the options ``zing3d build``'s bag flags
     give (``color_topic``, ``depth_topic``, ``camera_info_topic``, ``world_frame``, ``camera_frame``,
-    ``pose_topic``, ``sync_tolerance_ms``, ``camera_axes``). Chunks whose VLM call failed are left out with a warning; a build
+    ``pose_topic``, ``sync_tolerance_ms``, ``camera_axes``). ``frames_per_call``: how many of a chunk's
+    frames the VLM is sent, chosen by the surface they cover, or ``"all"`` (default: the token curve's
+    choice, every frame for a replay); ``max_image_side``: the longest side of the images sent, pixels,
+    or ``"full"`` (default 1024), as ``zing3d build``'s flags (docs/vlm.md, "Tokens"). Chunks whose VLM call failed are left out with a warning; a build
     where none could be applied raises :class:`BuildError`. The GIL is released while it runs.
     """
     unknown = sorted(set(vlm_options) - set(_VLM_OPTIONS))
@@ -144,6 +149,8 @@ def build(
             viewer=viewer,
             progress=on_progress if progress else None,
             bag=None if bag is None else json.dumps(bag),
+            frames_per_call=frames_per_call,
+            max_image_side=max_image_side,
             **opts,
         )
     finally:

@@ -1,6 +1,6 @@
 # Type stubs of the extension module zing3d._native (the Rust half of the package). Users call the
 # Python API in zing3d/__init__.py, which wraps these.
-from typing import Callable, List, Optional, Sequence, Tuple
+from typing import Union, Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -31,6 +31,8 @@ def build(
     sim_seed: int = 0,
     progress: Optional[Callable[[str, int, int, bool], None]] = None,
     bag: Optional[str] = None,
+    frames_per_call: Optional[Union[int, str]] = None,
+    max_image_side: Optional[Union[int, str]] = None,
 ) -> Tuple[Graph, str]: ...
 def synth(
     out: str,

@@ -4,6 +4,7 @@
 #![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
 mod rooms;
+mod tokens;
 
 use std::sync::OnceLock;
 

@@ -42,7 +42,7 @@ fn gemini_success_checks_the_request_and_accounts_usage() {
     assert_eq!(report.totals.output_tokens, 200);
     assert_eq!(report.totals.images, 3);
     assert!(report.totals.image_bytes > 0 && report.totals.request_bytes > report.totals.image_bytes);
-    assert_eq!(report.prompt_version, "chunk_2dsg.v1");
+    assert_eq!(report.prompt_version, "chunk_2dsg.v2");
     assert_eq!(report.calls[0].http_requests, 1);
     assert!(report.calls[0].latency_ms > 0.0);
 }

@@ -9,6 +9,7 @@ mod limits;
 mod replay;
 mod runner;
 mod server;
+mod tokens;
 
 use std::sync::Arc;
 

@@ -89,7 +89,13 @@ fn replay_loads_all_reference_chunks_and_normalises_boxes() {
             }
         }
     }
-    assert_eq!(report.totals.input_tokens, 0);
+    // A replay sends nothing: its tokens are what the recorded request would cost by the Gemini rule
+    // (258 per 640 x 480 frame), marked as estimates.
+    let frames: usize = graphs.iter().map(|g| g.frames.len()).sum();
+    assert_eq!(report.totals.input_image_tokens, 258 * frames as u64);
+    assert!(report.totals.input_text_tokens > 500 * graphs.len() as u64, "{:?}", report.totals);
+    assert!(report.totals.output_tokens > 0 && report.totals.tokens_estimated);
+    assert_eq!(report.image_token_rule, "gemini-tiles");
     assert_eq!(report.totals.http_requests, 0);
 }
 

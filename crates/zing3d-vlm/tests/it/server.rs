@@ -29,6 +29,8 @@ pub struct Recorded {
     pub text: String,
     /// Frame names found in the "Frame i (name):" labels.
     pub frame_names: Vec<String>,
+    /// Width and height of each image the request carries, as decoded from its JPEG.
+    pub image_sizes: Vec<(u32, u32)>,
     /// 0-based number of this request on the server.
     pub seq: usize,
 }
@@ -241,7 +243,8 @@ async fn handle(st: Arc<State>, uri: Uri, headers: HeaderMap, body: Bytes) -> Re
         Api::OpenAi => check_openai(&st, uri.path(), &headers, &body, &mut violations),
     };
     st.violations.lock().unwrap().extend(violations.into_iter().map(|v| format!("request {seq}: {v}")));
-    let rec = Recorded { path: uri.path().to_owned(), headers, body, text, frame_names, seq };
+    let image_sizes = image_sizes_of(st.api, &body);
+    let rec = Recorded { path: uri.path().to_owned(), headers, body, text, frame_names, image_sizes, seq };
     st.requests.lock().unwrap().push(rec.clone());
     let reply = (st.responder)(&rec);
     if !reply.delay.is_zero() {
@@ -271,6 +274,32 @@ fn check_jpeg(decode: bool, b64: &str, what: &str, violations: &mut Vec<String>)
         }
         Err(e) => violations.push(format!("{what}: not base64: {e}")),
     }
+}
+
+/// The sizes of the request's images, in order (images that do not decode are left out: the checks
+/// report them).
+fn image_sizes_of(api: Api, body: &Value) -> Vec<(u32, u32)> {
+    let b64s: Vec<&str> = match api {
+        Api::Gemini => body["contents"][0]["parts"]
+            .as_array()
+            .map(|parts| parts.iter().filter_map(|p| p["inline_data"]["data"].as_str()).collect())
+            .unwrap_or_default(),
+        Api::OpenAi => body["messages"][0]["content"]
+            .as_array()
+            .map(|parts| {
+                parts
+                    .iter()
+                    .filter_map(|p| p["image_url"]["url"].as_str())
+                    .filter_map(|u| u.split_once("base64,").map(|(_, d)| d))
+                    .collect()
+            })
+            .unwrap_or_default(),
+    };
+    b64s.iter()
+        .filter_map(|d| base64::engine::general_purpose::STANDARD.decode(d).ok())
+        .filter_map(|bytes| image::load_from_memory(&bytes).ok())
+        .map(|img| (img.width(), img.height()))
+        .collect()
 }
 
 fn frame_names_of(text: &str) -> Vec<String> {
