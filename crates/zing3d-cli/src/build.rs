@@ -21,6 +21,10 @@ pub struct BuildArgs {
     /// Frames per chunk sent to the VLM.
     #[arg(long, default_value_t = zing3d_pipeline::DEFAULT_CHUNK_SIZE)]
     pub chunk: usize,
+    /// Where chunks are cut: `fixed` (every --chunk frames) or `motion[:OVERLAP]` (when the view overlaps
+    /// the chunk's first by less than OVERLAP, default 0.5; --chunk frames at most).
+    #[arg(long, default_value = "fixed", value_parser = zing3d_pipeline::Chunking::parse)]
+    pub chunking: zing3d_pipeline::Chunking,
     /// How many of a chunk's frames the VLM is sent, chosen by the surface they cover, or `all`; the
     /// others still serve the engine.
     /// [default: the token curve's choice; every frame for a replay]
@@ -114,6 +118,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         format: args.dataset.format(),
         read: args.dataset.read_options(),
         chunk_size: args.chunk,
+        chunking: args.chunking,
         frames_per_call: args.frames_per_call,
         frame_select: zing3d_pipeline::FrameSelectConfig::default(),
         out_dir: args.out.clone(),

@@ -43,6 +43,9 @@ pub struct DemoArgs {
     /// Frames per chunk.
     #[arg(long, default_value_t = zing3d_pipeline::DEFAULT_CHUNK_SIZE)]
     pub chunk: usize,
+    /// Where chunks are cut: `fixed` or `motion[:OVERLAP]` (see `zing3d build --chunking`).
+    #[arg(long, default_value = "fixed", value_parser = zing3d_pipeline::Chunking::parse)]
+    pub chunking: zing3d_pipeline::Chunking,
     /// How many of a chunk's frames the simulated VLM is sent (see `zing3d build --frames-per-call`).
     #[arg(long, value_parser = crate::args::parse_frames_per_call)]
     pub frames_per_call: Option<zing3d_pipeline::FramesPerCall>,
@@ -87,6 +90,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     })?;
     let options = BuildOptions {
         chunk_size: args.chunk,
+        chunking: args.chunking,
         frames_per_call: args.frames_per_call,
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         ..BuildOptions::new(dataset.clone(), args.out.clone(), vlm)

@@ -19,6 +19,7 @@
 //! (depth and all) in a map until the chunk's answer arrives, so each frame is decoded once.
 #![deny(missing_docs)]
 
+mod chunking;
 mod error;
 mod map;
 mod report;
@@ -36,6 +37,7 @@ use zing3d_graph::{SaveOptions, SceneGraph};
 use zing3d_mapping::{Mapper, MapperState, MappingConfig};
 use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
 
+pub use chunking::{Chunking, NOMINAL_DEPTH_M, cut_chunks, view_overlap};
 pub use error::{PipelineError, Result};
 use map::write_map;
 pub use map::{
@@ -60,8 +62,10 @@ pub struct BuildOptions {
     pub format: Option<DatasetFormat>,
     /// Which frames.
     pub read: ReadOptions,
-    /// Frames per chunk (the paper uses 10).
+    /// Frames per chunk (the paper uses 10); with [`Chunking::Motion`], the most.
     pub chunk_size: usize,
+    /// Where chunks are cut: every `chunk_size` frames, or when the view has moved on.
+    pub chunking: Chunking,
     /// How many of a chunk's frames the VLM is sent, chosen by coverage ([`select_frames`]); the
     /// others still serve the engine. `None`: [`DEFAULT_FRAMES_PER_CALL`], or every frame for a replay
     /// (its answers were recorded for whole chunks; a budget given explicitly reads them as a reduced
@@ -98,6 +102,7 @@ impl BuildOptions {
             format: None,
             read: ReadOptions::default(),
             chunk_size: DEFAULT_CHUNK_SIZE,
+            chunking: Chunking::Fixed,
             frames_per_call: None,
             frame_select: FrameSelectConfig::default(),
             out_dir,
@@ -193,6 +198,9 @@ pub struct RunIdentity {
     pub frames_selected: FrameSelection,
     /// Frames per chunk.
     pub chunk_size: usize,
+    /// Where chunks were cut (`fixed`, `motion:OVERLAP`); a checkpoint without it cut them fixed.
+    #[serde(default = "fixed_chunking")]
+    pub chunking: String,
     /// Frames of a chunk sent to the VLM (`all` or a budget); a checkpoint without it sent all.
     #[serde(default = "all_frames")]
     pub frames_per_call: String,
@@ -247,6 +255,7 @@ impl RunIdentity {
                 max_frames: options.read.max_frames,
             },
             chunk_size: options.chunk_size,
+            chunking: options.chunking.key(),
             frames_per_call: frames_per_call_of(options, runner).key(),
             max_image_side: runner.options().image.max_long_side_px,
             prompt_version: runner.options().chunk_prompt.version.into(),
@@ -296,6 +305,10 @@ struct CheckpointFile {
     state: MapperState,
     chunks: Vec<ChunkRecord>,
     graph: serde_json::Value,
+}
+
+fn fixed_chunking() -> String {
+    "fixed".into()
 }
 
 fn all_frames() -> String {
@@ -526,8 +539,13 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
     };
     // Chunks cut from the selection, so that a frame skipped while indexing leaves a gap in its
     // chunk rather than moving every later frame into the chunk before.
-    let chunks: Vec<Vec<SelectedFrame<'_>>> =
-        dataset.selection().chunks(options.chunk_size).map(<[SelectedFrame<'_>]>::to_vec).collect();
+    let chunks: Vec<Vec<SelectedFrame<'_>>> = cut_chunks(
+        &dataset.selection(),
+        dataset.entries(),
+        dataset.intrinsics(),
+        options.chunk_size,
+        options.chunking,
+    );
     // Chunks not applied yet, failed ones of an earlier invocation included: they are tried again.
     let todo: Vec<usize> = (0..chunks.len()).filter(|c| !mapper.is_done(*c)).collect();
     progress(Progress::Start { total: chunks.len(), done: chunks.len() - todo.len() });

@@ -145,6 +145,7 @@ pub fn build(
         format: self::format(format.as_deref())?,
         read: read_options(stride, start, end, max_frames, lenient, bag.as_deref())?,
         chunk_size: chunk,
+        chunking: zing3d_pipeline::Chunking::Fixed,
         frames_per_call: frames_per_call.as_ref().map(parse_frames_per_call).transpose()?,
         frame_select: zing3d_pipeline::FrameSelectConfig::default(),
         out_dir: out.clone(),

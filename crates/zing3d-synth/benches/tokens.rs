@@ -23,8 +23,10 @@ const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 #[derive(Debug, Clone, Copy)]
 struct Setting {
     prompt: &'static str,
-    /// Frames per chunk.
+    /// Frames per chunk (the most, by motion).
     chunk: usize,
+    /// Chunks cut by motion (view overlap under a half) rather than every `chunk` frames.
+    motion: bool,
     frames: FramesPerCall,
     /// Longest image side sent (0: as rendered).
     side: u32,
@@ -33,13 +35,17 @@ struct Setting {
 impl Setting {
     fn name(&self) -> String {
         let side = if self.side == 0 { "full".to_string() } else { self.side.to_string() };
-        let chunk = if self.chunk == 10 { String::new() } else { format!("chunk {} ", self.chunk) };
+        let chunk = match (self.motion, self.chunk) {
+            (true, n) => format!("motion {n} "),
+            (false, 10) => String::new(),
+            (false, n) => format!("chunk {n} "),
+        };
         format!("{} {chunk}frames {} side {side}", self.prompt, self.frames.key())
     }
 }
 
 fn settings() -> Vec<Setting> {
-    let s = |prompt, chunk, frames, side| Setting { prompt, chunk, frames, side };
+    let s = |prompt, chunk, frames, side| Setting { prompt, chunk, motion: false, frames, side };
     let mut out = vec![
         s("v1", 10, FramesPerCall::All, 1024),
         s("v2", 10, FramesPerCall::All, 1024),
@@ -55,6 +61,8 @@ fn settings() -> Vec<Setting> {
     out.push(s("v2", 20, FramesPerCall::Budget(10), 1024));
     out.push(s("v2", 20, FramesPerCall::Budget(8), 1024));
     out.push(s("v2", 30, FramesPerCall::Budget(10), 1024));
+    // Chunks cut where the view moves on (the synthetic trajectory moves on within a few frames).
+    out.push(Setting { motion: true, ..s("v2", 30, FramesPerCall::All, 1024) });
     out
 }
 
@@ -99,6 +107,11 @@ fn build(
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: false,
         chunk_size: s.chunk,
+        chunking: if s.motion {
+            zing3d_pipeline::Chunking::Motion { min_overlap: zing3d_pipeline::Chunking::DEFAULT_MIN_OVERLAP }
+        } else {
+            zing3d_pipeline::Chunking::Fixed
+        },
         frames_per_call: Some(s.frames),
         ..BuildOptions::new(dataset.to_path_buf(), out.to_path_buf(), vlm)
     };

@@ -43,6 +43,7 @@ fn living_room() -> &'static LivingRoom {
             format: None,
             read: ReadOptions { stride: 5, ..Default::default() },
             chunk_size: 10,
+            chunking: zing3d_pipeline::Chunking::Fixed,
             frames_per_call: None,
             frame_select: zing3d_pipeline::FrameSelectConfig::default(),
             out_dir: out.clone(),
