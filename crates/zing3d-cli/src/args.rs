@@ -173,27 +173,8 @@ pub struct VlmArgs {
     pub accept_foreign_answers: bool,
     /// Longest side of the images sent to the VLM, pixels, or `full` for the frames' own size (config
     /// `image.max_long_side_px`, default 1024); boxes map back to the full frame exactly.
-    #[arg(long, value_parser = parse_image_side)]
+    #[arg(long, value_parser = zing3d_vlm::parse_image_side)]
     pub max_image_side: Option<u32>,
-}
-
-/// `--max-image-side`: `full` (0: no limit) or pixels.
-pub fn parse_image_side(s: &str) -> std::result::Result<u32, String> {
-    match s.trim() {
-        "full" => Ok(0),
-        n => match n.parse::<u32>() {
-            Ok(px) if px >= zing3d_vlm::MIN_LONG_SIDE_PX => Ok(px),
-            _ => Err(format!(
-                "`{s}`: give `full` or a side of at least {} pixels",
-                zing3d_vlm::MIN_LONG_SIDE_PX
-            )),
-        },
-    }
-}
-
-/// `--frames-per-call`: `all` or a count.
-pub fn parse_frames_per_call(s: &str) -> std::result::Result<zing3d_pipeline::FramesPerCall, String> {
-    zing3d_pipeline::FramesPerCall::parse(s)
 }
 
 impl VlmArgs {

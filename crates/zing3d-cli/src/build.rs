@@ -28,7 +28,7 @@ pub struct BuildArgs {
     /// How many of a chunk's frames the VLM is sent, chosen by the surface they cover, or `all`; the
     /// others still serve the engine.
     /// [default: the token curve's choice; every frame for a replay]
-    #[arg(long, value_parser = crate::args::parse_frames_per_call)]
+    #[arg(long, value_parser = zing3d_pipeline::FramesPerCall::parse)]
     pub frames_per_call: Option<zing3d_pipeline::FramesPerCall>,
     /// Output folder (graph.json, run_report.json, checkpoint.json).
     #[arg(long)]

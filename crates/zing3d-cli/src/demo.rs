@@ -47,10 +47,10 @@ pub struct DemoArgs {
     #[arg(long, default_value = "fixed", value_parser = zing3d_pipeline::Chunking::parse)]
     pub chunking: zing3d_pipeline::Chunking,
     /// How many of a chunk's frames the simulated VLM is sent (see `zing3d build --frames-per-call`).
-    #[arg(long, value_parser = crate::args::parse_frames_per_call)]
+    #[arg(long, value_parser = zing3d_pipeline::FramesPerCall::parse)]
     pub frames_per_call: Option<zing3d_pipeline::FramesPerCall>,
     /// Longest side of the images sent, pixels, or `full` (see `zing3d build --max-image-side`).
-    #[arg(long, value_parser = crate::args::parse_image_side)]
+    #[arg(long, value_parser = zing3d_vlm::parse_image_side)]
     pub max_image_side: Option<u32>,
 }
 
@@ -83,11 +83,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     if let Some(px) = args.max_image_side {
         file.image.max_long_side_px = px;
     }
-    let vlm = file.resolve(&zing3d_vlm::VlmOverrides {
-        backend: Some("sim".into()),
-        no_cache: true,
-        ..zing3d_vlm::VlmOverrides::default()
-    })?;
+    let vlm = file.resolve_sim()?;
     let options = BuildOptions {
         chunk_size: args.chunk,
         chunking: args.chunking,

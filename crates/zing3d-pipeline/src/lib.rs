@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_datasets::{DatasetFormat, Frame, ReadOptions, SelectedFrame};
 use zing3d_graph::{SaveOptions, SceneGraph};
 use zing3d_mapping::{Mapper, MapperState, MappingConfig};
-use zing3d_vlm::{ChunkFrame, ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
+use zing3d_vlm::{ChunkOutcome, ChunkRequest, ResolvedVlmConfig, VlmBackend, VlmRunner};
 
 pub use chunking::{Chunking, NOMINAL_DEPTH_M, cut_chunks, view_overlap};
 pub use error::{PipelineError, Result};
@@ -469,13 +469,7 @@ fn save_checkpoint(path: &Path, run: &RunIdentity, mapper: &Mapper, chunks: &[Ch
 
 /// The VLM request of chunk `chunk_index`: its frames' names and colour images.
 pub fn chunk_request(chunk_index: usize, frames: &[Frame]) -> ChunkRequest {
-    ChunkRequest {
-        chunk_index,
-        frames: frames
-            .iter()
-            .map(|f| ChunkFrame { name: f.name.clone(), image: Arc::new(f.color.clone()) })
-            .collect(),
-    }
+    chunk_request_of(chunk_index, frames, &(0..frames.len()).collect::<Vec<_>>())
 }
 
 /// Runs a build. `progress` is called from this thread.

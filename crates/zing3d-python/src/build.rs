@@ -61,30 +61,23 @@ pub fn mapping_config(file: Option<&Path>, grounding: Option<&str>) -> PyResult<
     Ok(config)
 }
 
+/// A number or a word given from Python, as the text the CLI's parsers read (anything else: its repr).
+fn count_or_word(v: &Bound<'_, PyAny>) -> String {
+    v.extract::<i64>()
+        .map(|n| n.to_string())
+        .or_else(|_| v.extract::<String>())
+        .unwrap_or_else(|_| v.repr().map(|r| r.to_string()).unwrap_or_default())
+}
+
 /// `frames_per_call`: a positive count or `"all"`.
 fn parse_frames_per_call(v: &Bound<'_, PyAny>) -> PyResult<zing3d_pipeline::FramesPerCall> {
-    let text = match v.extract::<i64>() {
-        Ok(n) => n.to_string(),
-        Err(_) => v
-            .extract::<String>()
-            .map_err(|_| error(Kind::Argument, "frames_per_call: a positive count or \"all\"".to_string()))?,
-    };
-    zing3d_pipeline::FramesPerCall::parse(&text).map_err(|e| error(Kind::Argument, e))
+    zing3d_pipeline::FramesPerCall::parse(&count_or_word(v)).map_err(|e| error(Kind::Argument, e))
 }
 
 /// `max_image_side`: pixels, or `"full"` for the frames' own size.
 fn parse_image_side(v: &Bound<'_, PyAny>) -> PyResult<u32> {
-    if let Ok(px) = v.extract::<u32>() {
-        if px >= zing3d_vlm::MIN_LONG_SIDE_PX {
-            return Ok(px);
-        }
-    } else if v.extract::<String>().is_ok_and(|s| s == "full") {
-        return Ok(0);
-    }
-    Err(error(
-        Kind::Argument,
-        format!("max_image_side: pixels (at least {}) or \"full\"", zing3d_vlm::MIN_LONG_SIDE_PX),
-    ))
+    zing3d_vlm::parse_image_side(&count_or_word(v))
+        .map_err(|e| error(Kind::Argument, format!("max_image_side: {e}")))
 }
 
 /// Builds `dataset` into `out`: the graph (with its map) and the build's summary as JSON.

@@ -211,6 +211,32 @@ fn finite(v: &[f64]) -> bool {
 }
 
 /// The scene's markers, in the order they are written.
+/// A line with its label per doorway or stair (skipping any with a non-finite point): the lines in
+/// namespace `ns.0`, `width` m wide, the labels in `ns.1`, `text` m high.
+fn labelled_lines<'a>(
+    out: &mut Vec<Marker<'a>>,
+    lines: &'a [MarkerDoorway],
+    ns: (&'static str, &'static str),
+    width: f64,
+    text: f64,
+) {
+    for d in lines.iter().filter(|d| d.ends.iter().all(|p| finite(p)) && finite(&d.label_at)) {
+        out.push(Marker {
+            scale: [width, 0.0, 0.0],
+            color: d.color,
+            points: d.ends.to_vec(),
+            ..Marker::new(ns.0, d.id, kind::LINE_STRIP)
+        });
+        out.push(Marker {
+            position: d.label_at,
+            scale: [text; 3],
+            color: d.color,
+            text: &d.label,
+            ..Marker::new(ns.1, d.id, kind::TEXT_VIEW_FACING)
+        });
+    }
+}
+
 fn markers(scene: &MarkerScene) -> Vec<Marker<'_>> {
     let mut out = vec![Marker { action: kind::DELETEALL, ..Marker::new("", 0, 0) }];
     for b in scene.boxes.iter().filter(|b| finite(&b.centre) && finite(&b.size) && finite(&b.rotation_xyzw)) {
@@ -265,36 +291,8 @@ fn markers(scene: &MarkerScene) -> Vec<Marker<'_>> {
             ..Marker::new("room_labels", r.id, kind::TEXT_VIEW_FACING)
         });
     }
-    for d in scene.doorways.iter().filter(|d| d.ends.iter().all(|p| finite(p)) && finite(&d.label_at)) {
-        out.push(Marker {
-            scale: [0.08, 0.0, 0.0],
-            color: d.color,
-            points: d.ends.to_vec(),
-            ..Marker::new("doorways", d.id, kind::LINE_STRIP)
-        });
-        out.push(Marker {
-            position: d.label_at,
-            scale: [0.12; 3],
-            color: d.color,
-            text: &d.label,
-            ..Marker::new("doorway_labels", d.id, kind::TEXT_VIEW_FACING)
-        });
-    }
-    for d in scene.stairs.iter().filter(|d| d.ends.iter().all(|p| finite(p)) && finite(&d.label_at)) {
-        out.push(Marker {
-            scale: [0.12, 0.0, 0.0],
-            color: d.color,
-            points: d.ends.to_vec(),
-            ..Marker::new("stairs", d.id, kind::LINE_STRIP)
-        });
-        out.push(Marker {
-            position: d.label_at,
-            scale: [0.15; 3],
-            color: d.color,
-            text: &d.label,
-            ..Marker::new("stair_labels", d.id, kind::TEXT_VIEW_FACING)
-        });
-    }
+    labelled_lines(&mut out, &scene.doorways, ("doorways", "doorway_labels"), 0.08, 0.12);
+    labelled_lines(&mut out, &scene.stairs, ("stairs", "stair_labels"), 0.12, 0.15);
     if scene.path.len() >= 2 && scene.path.iter().all(|p| finite(p)) {
         out.push(Marker {
             scale: [0.04, 0.0, 0.0],

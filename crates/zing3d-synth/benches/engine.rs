@@ -173,13 +173,7 @@ fn synthetic() -> Workload {
     let chunks: Vec<Vec<Frame>> = frames.chunks(CHUNK).map(<[Frame]>::to_vec).collect();
     // The answers go through the runner and parser a build uses with `--vlm sim` (retries included).
     let sim = Arc::new(SimVlm::open(&dir, SimProfile::with_noise(SIM_NOISE, SIM_SEED)).expect("sim"));
-    let vlm = zing3d_vlm::VlmConfig::default()
-        .resolve(&zing3d_vlm::VlmOverrides {
-            backend: Some("sim".into()),
-            no_cache: true,
-            ..Default::default()
-        })
-        .expect("vlm config");
+    let vlm = zing3d_vlm::VlmConfig::default().resolve_sim().expect("vlm config");
     let runner = VlmRunner::with_backend(sim as Arc<dyn VlmBackend>, &vlm).expect("runner");
     let requests = chunks.iter().enumerate().map(|(i, c)| zing3d_pipeline::chunk_request(i, c));
     let (outcomes, _) = runner.run_collect(requests);

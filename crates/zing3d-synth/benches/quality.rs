@@ -75,13 +75,7 @@ fn build(
     mapping: &MappingConfig,
 ) -> (TruthReport, zing3d_synth::SimReport, f64) {
     let sim = Arc::new(SimVlm::open(dataset, SimProfile::with_noise(noise, 0)).expect("sim"));
-    let vlm = zing3d_vlm::VlmConfig::default()
-        .resolve(&zing3d_vlm::VlmOverrides {
-            backend: Some("sim".into()),
-            no_cache: true,
-            ..Default::default()
-        })
-        .expect("config");
+    let vlm = zing3d_vlm::VlmConfig::default().resolve_sim().expect("config");
     let options = BuildOptions {
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: false,

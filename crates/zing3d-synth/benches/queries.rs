@@ -111,13 +111,7 @@ fn main() {
             .expect("synth");
         let out = root.path().join(format!("out{seed}"));
         let sim = Arc::new(SimVlm::open(&dataset, SimProfile::with_noise(1.0, 0)).expect("sim"));
-        let vlm = zing3d_vlm::VlmConfig::default()
-            .resolve(&zing3d_vlm::VlmOverrides {
-                backend: Some("sim".into()),
-                no_cache: true,
-                ..Default::default()
-            })
-            .expect("config");
+        let vlm = zing3d_vlm::VlmConfig::default().resolve_sim().expect("config");
         let build = BuildOptions {
             backend: Some(sim as Arc<dyn zing3d_vlm::VlmBackend>),
             write_viewer: false,

@@ -96,13 +96,7 @@ fn build(
     let sim = Arc::new(SimVlm::open(dataset, SimProfile::with_noise(1.0, sim_seed)).expect("sim"));
     let mut file = zing3d_vlm::VlmConfig { chunk_prompt: s.prompt.into(), ..Default::default() };
     file.image.max_long_side_px = s.side;
-    let vlm = file
-        .resolve(&zing3d_vlm::VlmOverrides {
-            backend: Some("sim".into()),
-            no_cache: true,
-            ..Default::default()
-        })
-        .expect("config");
+    let vlm = file.resolve_sim().expect("config");
     let options = BuildOptions {
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: false,

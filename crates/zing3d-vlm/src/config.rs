@@ -357,6 +357,15 @@ impl VlmConfig {
         self.resolve_with_env(overrides, &|name| std::env::var(name).ok())
     }
 
+    /// The settings of a run with the simulated VLM (`--vlm sim`, built by the caller with
+    /// zing3d-synth's `SimVlm`): this configuration's run settings, backend `sim`, no cache.
+    ///
+    /// # Errors
+    /// [`Error::Config`] when the result is invalid.
+    pub fn resolve_sim(&self) -> Result<ResolvedVlmConfig> {
+        self.resolve(&VlmOverrides { backend: Some("sim".into()), no_cache: true, ..VlmOverrides::default() })
+    }
+
     /// [`Self::resolve`] with an explicit environment lookup (for tests).
     ///
     /// # Errors

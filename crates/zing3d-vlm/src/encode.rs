@@ -97,6 +97,21 @@ pub fn encode_frames(frames: &[ChunkFrame], cfg: &ImageEncodeConfig) -> Result<V
     }
 }
 
+/// Parses a longest image side to send: `full` (0: the frame's own size) or pixels, at least
+/// [`MIN_LONG_SIDE_PX`].
+///
+/// # Errors
+/// A message for anything else.
+pub fn parse_image_side(s: &str) -> std::result::Result<u32, String> {
+    match s.trim() {
+        "full" => Ok(0),
+        n => match n.parse::<u32>() {
+            Ok(px) if px >= MIN_LONG_SIDE_PX => Ok(px),
+            _ => Err(format!("`{s}`: give `full` or a side of at least {MIN_LONG_SIDE_PX} pixels")),
+        },
+    }
+}
+
 /// The size a `width_px` x `height_px` frame is sent at when its long side is limited to
 /// `max_long_side_px` (0: no limit): scaled with its aspect, each side rounded, at least 1.
 #[must_use]

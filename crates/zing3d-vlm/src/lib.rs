@@ -91,7 +91,7 @@ pub use config::{
 };
 pub use encode::{
     GEMINI_INLINE_LIMIT_BYTES, ImageEncodeConfig, MIN_LONG_SIDE_PX, REQUEST_OVERHEAD_BYTES, base64_len,
-    encode_frames, planned_sizes, sent_size,
+    encode_frames, parse_image_side, planned_sizes, sent_size,
 };
 pub use error::{Error, Result, redact};
 #[cfg(feature = "http")]

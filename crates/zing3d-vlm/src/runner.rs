@@ -413,8 +413,10 @@ async fn process_inner(
     if frame_names.is_empty() {
         return Err(fail("chunk has no frames".into()));
     }
-    let planned = planned_sizes(&req.frames, &opts.image);
-    let (images, sizes): (Vec<EncodedImage>, Vec<ImageSizes>) = if backend.wants_images() {
+    // `sizes` are what answers are read against; `image_sizes` what is (or, for a backend that takes
+    // no images, would be) sent: for estimates and simulators.
+    type Sizes = Vec<ImageSizes>;
+    let (images, sizes, image_sizes): (Vec<EncodedImage>, Sizes, Sizes) = if backend.wants_images() {
         let frames = req.frames;
         let image_cfg = opts.image.clone();
         let _encoder =
@@ -423,15 +425,13 @@ async fn process_inner(
             .await
             .map_err(|e| fail(format!("image encoding task failed: {e}")))?
             .map_err(|e| fail(e.to_string()))?;
-        let sizes = images.iter().map(|i| i.sizes).collect();
-        (images, sizes)
+        let sizes: Sizes = images.iter().map(|i| i.sizes).collect();
+        (images, sizes.clone(), sizes)
     } else {
         let sizes =
             req.frames.iter().map(|f| ImageSizes::unscaled(f.image.width(), f.image.height())).collect();
-        (Vec::new(), sizes)
+        (Vec::new(), sizes, planned_sizes(&req.frames, &opts.image))
     };
-    // What is (or, for a backend that takes no images, would be) sent: for estimates and simulators.
-    let image_sizes = if backend.wants_images() { sizes.clone() } else { planned };
     let convention = backend.box_convention();
     let sent = sizes.first().map_or((0, 0), |s| (s.sent_width_px, s.sent_height_px));
     let template = opts.chunk_prompt;

@@ -30,13 +30,7 @@ fn built_in(
     let dataset = root.join("dataset");
     write_dataset(cfg, &dataset, &mut |_, _| {}).unwrap();
     let sim = Arc::new(SimVlm::open(&dataset, SimProfile::with_noise(1.0, 0)).unwrap());
-    let vlm = zing3d_vlm::VlmConfig::default()
-        .resolve(&zing3d_vlm::VlmOverrides {
-            backend: Some("sim".into()),
-            no_cache: true,
-            ..Default::default()
-        })
-        .unwrap();
+    let vlm = zing3d_vlm::VlmConfig::default().resolve_sim().unwrap();
     let options = BuildOptions {
         backend: Some(Arc::clone(&sim) as Arc<dyn zing3d_vlm::VlmBackend>),
         write_viewer: false,

@@ -53,13 +53,7 @@ fn build(
     });
     let mut file = zing3d_vlm::VlmConfig::default();
     file.image.max_long_side_px = side;
-    let vlm = file
-        .resolve(&zing3d_vlm::VlmOverrides {
-            backend: Some("sim".into()),
-            no_cache: true,
-            ..Default::default()
-        })
-        .unwrap();
+    let vlm = file.resolve_sim().unwrap();
     let options = BuildOptions {
         backend: Some(Arc::clone(&backend) as Arc<dyn VlmBackend>),
         write_viewer: false,

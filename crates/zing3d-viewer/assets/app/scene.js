@@ -358,16 +358,22 @@ function buildObjects(sv) {
   }
 }
 
+// A new, empty group kept in sv[key] under sv.content; the one it replaces is disposed.
+function freshGroup(sv, key) {
+  if (sv[key]) {
+    dispose(sv[key]);
+    sv.content.remove(sv[key]);
+  }
+  const group = new THREE.Group();
+  sv[key] = group;
+  sv.content.add(group);
+  return group;
+}
+
 // A query result (zing3d view --query, or the live page's query box): the path on the floor and the
 // target; applyStyles draws the goal and the kept objects brighter and dims everything else.
 function buildQuery(sv) {
-  if (sv.queryGroup) {
-    dispose(sv.queryGroup);
-    sv.content.remove(sv.queryGroup);
-  }
-  const queryGroup = new THREE.Group();
-  sv.queryGroup = queryGroup;
-  sv.content.add(queryGroup);
+  const queryGroup = freshGroup(sv, 'queryGroup');
   const q = model.query;
   if (!q) return;
   const lift = (p) => vec(p).addScaledVector(sv.up, 0.05);
@@ -392,13 +398,7 @@ const POSE_DISC_M = 0.25;
 const POSE_PIN_M = 0.45;
 
 function buildPose(sv) {
-  if (sv.poseGroup) {
-    dispose(sv.poseGroup);
-    sv.content.remove(sv.poseGroup);
-  }
-  const poseGroup = new THREE.Group();
-  sv.poseGroup = poseGroup;
-  sv.content.add(poseGroup);
+  const poseGroup = freshGroup(sv, 'poseGroup');
   const { up } = sv;
   if (!state.pose) {
     delete document.body.dataset.poseMarker;
