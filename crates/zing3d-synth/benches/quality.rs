@@ -43,6 +43,7 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         c.association.uncertainty_tolerance = false;
         c.association.whole_chunk_veto = true;
         c.association.drop_same_surface = false;
+        c.segments.support_surfaces = false;
     });
     vec![
         ("full (segment grounding)", full.clone()),
@@ -63,6 +64,7 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         ("- wall lines", with(&|c| c.structure.wall_lines = false)),
         ("- structure behind thin things", with(&|c| c.segments.structure_front_m = 1.0e3)),
         ("- parts apart (largest cluster only)", with(&|c| c.segments.part_share = 1.0)),
+        ("- support surfaces", with(&|c| c.segments.support_surfaces = false)),
         ("- confirmation", with(&|c| c.confirm.enabled = false)),
         ("none of the above", none),
     ]

@@ -16,6 +16,7 @@
 //! ```
 
 mod felzenszwalb;
+mod support;
 #[cfg(test)]
 pub(crate) mod test_scene;
 pub(crate) mod votes;
@@ -27,6 +28,7 @@ use zing3d_geometry::nalgebra::{Matrix3, Point3, Vector3};
 
 use crate::structure::Structure;
 use felzenszwalb::Edge;
+pub(crate) use support::Support;
 
 /// No voxel (a sample without valid depth, or at a depth edge).
 pub(crate) const NO_VOXEL: u32 = u32::MAX;
@@ -140,6 +142,15 @@ pub struct SegmentConfig {
     /// pot and its leaves, a chair's back and seat stand apart; crumbs of other things its segments
     /// took in do not stay.
     pub part_share: f32,
+    /// Join the level, flat segments of one support surface (a table top, a counter, a shelf, a
+    /// mattress that colour, noise or what stands on it cut apart) into one surface for the vote: an
+    /// object that holds little of the whole surface inside its boxes does not win a piece of it
+    /// from an object that holds most of it (the counter around a sink, the table top under a mug).
+    pub support_surfaces: bool,
+    /// A segment is level when its voxels' heights spread by at most this (RMS along up), metres.
+    pub support_thickness_m: f32,
+    /// Adjacent level segments whose mean heights differ by at most this lie on one surface, metres.
+    pub support_step_m: f32,
 }
 
 impl Default for SegmentConfig {
@@ -172,6 +183,9 @@ impl Default for SegmentConfig {
             outvoted_share: 0.25,
             partial_min_score: 0.25,
             part_share: 0.25,
+            support_surfaces: true,
+            support_thickness_m: 0.02,
+            support_step_m: 0.02,
         }
     }
 }
@@ -214,6 +228,8 @@ impl SegmentConfig {
         share("segments.outvoted_share", self.outvoted_share)?;
         share("segments.partial_min_score", self.partial_min_score)?;
         share("segments.part_share", self.part_share)?;
+        non_negative("segments.support_thickness_m", self.support_thickness_m)?;
+        non_negative("segments.support_step_m", self.support_step_m)?;
         Ok(())
     }
 }
@@ -274,6 +290,9 @@ pub(crate) struct ViewSamples {
     pub fx: f32,
     /// Samples of the view on each segment, indexed by segment (filled by [`ChunkSegments::build`]).
     pub visible: FxHashMap<u32, u32>,
+    /// Samples of the view on each support surface of more than one segment, by its group
+    /// ([`Support::group_of`]).
+    pub visible_support: FxHashMap<u32, u32>,
 }
 
 /// One segment.
@@ -294,6 +313,8 @@ pub(crate) struct ChunkSegments {
     pub segment_of_voxel: Vec<u32>,
     /// The segments.
     pub segments: Vec<Segment>,
+    /// The support surfaces the segments form.
+    pub support: Support,
     /// Per frame of the chunk, in chunk order.
     pub views: Vec<ViewSamples>,
     /// Voxel of each packed voxel key ([`ChunkSegments::segment_at`]).
@@ -411,7 +432,8 @@ impl ChunkSegments {
         let mut sizes = vec![0u32; count];
         let mut on_structure = vec![0u32; count];
         let up = structure.up().up().into_inner();
-        let mut moments = vec![Moments::default(); if cfg.wall_planes || cfg.tall_walls { count } else { 0 }];
+        let with_moments = cfg.wall_planes || cfg.tall_walls || cfg.support_surfaces;
+        let mut moments = vec![Moments::default(); if with_moments { count } else { 0 }];
         for (v, &s) in means.iter().zip(&segment_of_voxel) {
             let mean = v.position.cast::<f64>();
             sizes[s as usize] += 1;
@@ -435,14 +457,25 @@ impl ChunkSegments {
             let extended = extend_wall_planes(&mut segments, &moments, &up, cfg);
             tracing::debug!(extended, "segments on wall planes marked as structure");
         }
+        let support = if cfg.support_surfaces {
+            let mut support = Support::find(&segments, &moments, &up, &edges, &segment_of_voxel, cfg);
+            support.floors_m = structure.storeys().iter().map(|s| s.floor_m as f32).collect();
+            support
+        } else {
+            Support::alone(segments.len())
+        };
         for view in &mut views {
             for &v in &view.voxel {
                 if v != NO_VOXEL {
-                    *view.visible.entry(segment_of_voxel[v as usize]).or_insert(0) += 1;
+                    let s = segment_of_voxel[v as usize];
+                    *view.visible.entry(s).or_insert(0) += 1;
+                    if support.is_shared(s) {
+                        *view.visible_support.entry(support.group_of[s as usize]).or_insert(0) += 1;
+                    }
                 }
             }
         }
-        Self { stride, segment_of_voxel, segments, views, index, inv_voxel }
+        Self { stride, segment_of_voxel, segments, support, views, index, inv_voxel }
     }
 
     /// The segment of the voxel that world point `p` falls in, if the chunk's samples fused one there.
@@ -495,6 +528,13 @@ impl Moments {
 
     fn mean(&self) -> Vector3<f64> {
         self.sum / self.n.max(1.0)
+    }
+
+    /// RMS spread of the points along direction `along` (unit) about their mean.
+    fn rms_along(&self, along: &Vector3<f64>) -> f64 {
+        let mean = self.mean();
+        let covariance = self.outer / self.n.max(1.0) - mean * mean.transpose();
+        (along.transpose() * covariance * along)[0].max(0.0).sqrt()
     }
 
     /// The plane through the points: unit normal, offset (`normal . p = offset` on it) and the RMS
@@ -707,7 +747,15 @@ fn fuse_view(
             sample_depth[at] = d;
         }
     }
-    ViewSamples { cols, rows, voxel, depth: sample_depth, fx, visible: FxHashMap::default() }
+    ViewSamples {
+        cols,
+        rows,
+        voxel,
+        depth: sample_depth,
+        fx,
+        visible: FxHashMap::default(),
+        visible_support: FxHashMap::default(),
+    }
 }
 
 #[cfg(test)]

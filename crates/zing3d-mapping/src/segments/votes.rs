@@ -39,6 +39,9 @@ struct Candidate {
     score: f32,
     /// The segment's samples inside the object's boxes, over its views.
     inside: u32,
+    /// The same score over the support surface the segment lies on ([`super::Support`]): `score`
+    /// for a segment alone.
+    support: f32,
 }
 
 /// The vote of a chunk: each object's claim.
@@ -92,6 +95,7 @@ fn scores(segments: &ChunkSegments, object: &ChunkObject, cfg: &SegmentConfig) -
         inside.push((f, counts));
     }
     let touched: FxHashSet<u32> = inside.iter().flat_map(|(_, c)| c.keys().copied()).collect();
+    let support = support_scores(segments, &inside, cfg);
     let mut out = Vec::with_capacity(touched.len());
     for segment in touched {
         let (mut sum, mut n, mut held) = (0.0f32, 0u32, 0u32);
@@ -105,13 +109,56 @@ fn scores(segments: &ChunkSegments, object: &ChunkObject, cfg: &SegmentConfig) -
             }
         }
         if n > 0 {
-            out.push(Candidate { segment, score: sum / n as f32, inside: held });
+            let score = sum / n as f32;
+            let group = segments.support.group_of[segment as usize];
+            let support = if segments.support.is_shared(segment) {
+                support.get(&group).copied().unwrap_or(0.0)
+            } else {
+                score
+            };
+            out.push(Candidate { segment, score, inside: held, support });
         }
     }
     out.sort_by_key(|c| c.segment);
     areas.sort_by(f32::total_cmp);
     let area = areas.get(areas.len() / 2).copied().unwrap_or(1.0);
     (out, area)
+}
+
+/// An object's scores on the support surfaces of more than one segment its boxes hold, by surface:
+/// as a segment's score, the share of the surface's samples inside the boxes, averaged over the
+/// views that see the surface.
+fn support_scores(
+    segments: &ChunkSegments,
+    inside: &[(usize, FxHashMap<u32, u32>)],
+    cfg: &SegmentConfig,
+) -> FxHashMap<u32, f32> {
+    let support = &segments.support;
+    let mut per_view: Vec<(usize, FxHashMap<u32, u32>)> = Vec::with_capacity(inside.len());
+    for (f, counts) in inside {
+        let mut held: FxHashMap<u32, u32> = FxHashMap::default();
+        for (&s, &c) in counts {
+            if support.is_shared(s) {
+                *held.entry(support.group_of[s as usize]).or_insert(0) += c;
+            }
+        }
+        per_view.push((*f, held));
+    }
+    let groups: FxHashSet<u32> = per_view.iter().flat_map(|(_, h)| h.keys().copied()).collect();
+    groups
+        .into_iter()
+        .filter_map(|g| {
+            let (mut sum, mut n) = (0.0f32, 0u32);
+            for (f, held) in &per_view {
+                let visible = segments.views[*f].visible_support.get(&g).copied().unwrap_or(0);
+                if visible >= cfg.min_visible_samples {
+                    sum += held.get(&g).copied().unwrap_or(0) as f32 / visible as f32;
+                    n += 1;
+                }
+            }
+            (n > 0).then(|| (g, sum / n as f32))
+        })
+        .collect()
 }
 
 /// Share of a box's size by which an inner box may stick out of an outer one and still be nested
@@ -226,6 +273,63 @@ fn behind_the_object(
     out
 }
 
+/// The level segments of `won` at the foot of the object's upright parts: what it stands on (the
+/// counter top around a sink, the table top under a mug, the mattress under a pillow), won because
+/// its boxes hold them wholly when the object under it was not named. The foot is the lowest bottom
+/// of its segments that are not level (mean height less `sqrt(3)` times the RMS spread of their
+/// heights, the bottom of a uniform upright strip); a level segment within
+/// [`SegmentConfig::support_step_m`] of the foot, or below it, is left out, unless it lies on a
+/// storey's floor. An object of level segments only (a book lying flat, a table top seen from
+/// above) keeps them.
+fn stood_on(segments: &ChunkSegments, won: &[u32], cfg: &SegmentConfig) -> Vec<u32> {
+    let thickness = cfg.support_thickness_m;
+    let height = |s: u32| segments.support.heights.get(s as usize).copied().flatten();
+    let foot = won
+        .iter()
+        .filter_map(|&s| height(s).filter(|(_, rms)| *rms > thickness))
+        .map(|(h, rms)| h - 3f32.sqrt() * rms)
+        .fold(f32::INFINITY, f32::min);
+    let top = won
+        .iter()
+        .filter_map(|&s| height(s).filter(|(_, rms)| *rms > thickness))
+        .map(|(h, rms)| h + 3f32.sqrt() * rms)
+        .fold(f32::NEG_INFINITY, f32::max);
+    if !foot.is_finite() {
+        return Vec::new();
+    }
+    // What lies on the floor (a rug, a mat) is an object, not what another stands on.
+    let on_floor = |h: f32| segments.support.floors_m.iter().any(|f| (h - f).abs() <= FLOOR_BAND_M);
+    won.iter()
+        .copied()
+        .filter(|&s| {
+            !segments.segments[s as usize].structural
+                && height(s).is_some_and(|(h, rms)| {
+                    rms <= thickness && h <= foot + cfg.support_step_m && top >= h + RISE_M && !on_floor(h)
+                })
+        })
+        .collect()
+}
+
+/// An object stands on a surface when its upright parts rise at least this above it, metres: more
+/// than a remote, a phone or a book lying flat.
+const RISE_M: f32 = 0.05;
+
+/// The top of the upright segments (not level: heights spread over
+/// [`SegmentConfig::support_thickness_m`]) an object scores at least `min_score` on: mean height
+/// plus `sqrt(3)` times the spread; minus infinity for none.
+fn upright_top(segments: &ChunkSegments, candidates: &[Candidate], cfg: &SegmentConfig) -> f32 {
+    candidates
+        .iter()
+        .filter(|c| c.score >= cfg.min_score && !segments.segments[c.segment as usize].structural)
+        .filter_map(|c| segments.support.heights.get(c.segment as usize).copied().flatten())
+        .filter(|(_, rms)| *rms > cfg.support_thickness_m)
+        .map(|(h, rms)| h + 3f32.sqrt() * rms)
+        .fold(f32::NEG_INFINITY, f32::max)
+}
+
+/// Level segments within this of a storey's floor lie on the floor, metres (a rug, a mat).
+const FLOOR_BAND_M: f32 = 0.05;
+
 /// Whether the object's won segments stand in front of the structural segments its boxes hold by more
 /// than [`SegmentConfig::structure_front_m`]: medians of their sample depths inside the boxes, in
 /// most of the views that hold both.
@@ -280,13 +384,18 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
     let threshold = |segment: u32| if structural(segment) { cfg.structural_min_score } else { cfg.min_score };
     let boxes: Vec<FxHashMap<usize, PixelBox>> =
         objects.iter().map(|o| views_of(o, segments.views.len()).collect()).collect();
+    // Per object, the top of the upright segments it qualifies for: only an object rising above a
+    // surface stands on it (a thin thing lying on a table, a remote or a book, is its top).
+    let tops: Vec<f32> =
+        scored.iter().map(|(candidates, _)| upright_top(segments, candidates, cfg)).collect();
     let mut owner: FxHashMap<u32, usize> = FxHashMap::default();
     // Objects claim the segments off structure first; only an object that won nothing there, or
     // crumbs ([`SegmentConfig::outvoted_share`]) beside what its boxes hold of structure it qualifies
     // for, may claim structure (a picture or a towel on a wall, a rug on the floor), so that the
     // wall or floor around an object stays out of it.
     for pass_structure in [false, true] {
-        let mut contest: FxHashMap<u32, Vec<(usize, f32)>> = FxHashMap::default();
+        // Per segment its entrants: (object, score, score on its support surface).
+        let mut contest: FxHashMap<u32, Vec<(usize, f32, f32)>> = FxHashMap::default();
         for (o, (candidates, _)) in scored.iter().enumerate() {
             if pass_structure {
                 let inside = |keep: &dyn Fn(&Candidate) -> bool| -> u64 {
@@ -310,12 +419,12 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
             }
             for c in candidates {
                 if structural(c.segment) == pass_structure && c.score >= threshold(c.segment) {
-                    contest.entry(c.segment).or_default().push((o, c.score));
+                    contest.entry(c.segment).or_default().push((o, c.score, c.support));
                 }
             }
         }
         for (segment, entrants) in &contest {
-            let Some(&(mut winner, best)) =
+            let Some(&(mut winner, best, _)) =
                 entrants.iter().max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
             else {
                 continue;
@@ -335,6 +444,22 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
             {
                 winner = inner.0;
             }
+            // A piece of a support surface goes to an object holding the surface, not to one
+            // standing on it whose boxes hold a small share of it (the counter around a sink).
+            let holds = |o: usize| entrants.iter().find(|e| e.0 == o).map_or(0.0, |e| e.2);
+            let rises = |o: usize| {
+                let level = segments.support.heights.get(*segment as usize).copied().flatten();
+                level.is_some_and(|(h, _)| tops[o] >= h + RISE_M)
+            };
+            if holds(winner) < cfg.min_score
+                && rises(winner)
+                && let Some(holder) = entrants
+                    .iter()
+                    .filter(|e| e.2 >= cfg.min_score)
+                    .max_by(|a, b| a.2.total_cmp(&b.2).then(b.0.cmp(&a.0)))
+            {
+                winner = holder.0;
+            }
             owner.insert(*segment, winner);
         }
     }
@@ -345,6 +470,11 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
     for (o, segments_won) in won.iter().enumerate() {
         for s in behind_the_object(segments, objects[o], segments_won, cfg) {
             owner.remove(&s);
+        }
+        if cfg.support_surfaces {
+            for s in stood_on(segments, segments_won, cfg) {
+                owner.remove(&s);
+            }
         }
     }
     let claims = scored
@@ -357,12 +487,14 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
                 // What it won against what it qualified for and others won: crumbs left beside
                 // segments another object claimed more strongly make a mis-grounded object (a second
                 // id the model gave one object, a box on another object's surface).
+                // Pieces of a support surface it holds little of (the counter around a sink) were
+                // never its to lose.
                 let (mut kept, mut lost) = (0u64, 0u64);
                 for c in candidates.iter().filter(|c| c.score >= threshold(c.segment)) {
                     match owner.get(&c.segment) {
                         Some(&w) if w == o => kept += u64::from(c.inside),
-                        Some(_) => lost += u64::from(c.inside),
-                        None => {}
+                        Some(_) if c.support >= cfg.min_score => lost += u64::from(c.inside),
+                        _ => {}
                     }
                 }
                 if (kept as f64) < f64::from(cfg.outvoted_share) * (kept + lost) as f64 {
@@ -394,14 +526,17 @@ pub(crate) fn vote(segments: &ChunkSegments, objects: &[&ChunkObject], cfg: &Seg
             top.sort_by(|a, b| b.score.total_cmp(&a.score));
             let top: Vec<String> = top
                 .iter()
-                .take(6)
+                .take(12)
                 .map(|c| {
                     let seg = &segments.segments[c.segment as usize];
+                    let h = segments.support.heights.get(c.segment as usize).copied().flatten();
                     format!(
-                        "{}:{:.2}/{}v{}{}",
+                        "{}:{:.2}({:.2})/{}v@{}{}{}",
                         c.segment,
                         c.score,
+                        c.support,
                         seg.voxels,
+                        h.map_or(String::from("-"), |(h, rms)| format!("{h:.2}~{rms:.3}")),
                         if seg.structural { "/S" } else { "" },
                         owner.get(&c.segment).map_or(String::new(), |w| format!("->{w}"))
                     )
@@ -554,15 +689,19 @@ mod tests {
         ])
     }
 
-    fn segments_of(scene: &Scene, frames: &[Frame]) -> (ChunkSegments, SegmentConfig) {
-        let cfg = SegmentConfig { pixel_stride: 2, ..SegmentConfig::default() };
-        let structure = Structure::new(
+    /// A structure model that knows nothing (the segments alone decide).
+    fn segments_structure() -> Structure {
+        Structure::new(
             StructureConfig { enabled: false, ..Default::default() },
             WorldUp::z_up(),
             StructureState::default(),
-        );
+        )
+    }
+
+    fn segments_of(scene: &Scene, frames: &[Frame]) -> (ChunkSegments, SegmentConfig) {
+        let cfg = SegmentConfig { pixel_stride: 2, ..SegmentConfig::default() };
         let _ = scene;
-        (ChunkSegments::build(frames, &structure, &cfg, (0.1, 8.0)), cfg)
+        (ChunkSegments::build(frames, &segments_structure(), &cfg, (0.1, 8.0)), cfg)
     }
 
     /// Share of the object's grounded pixels (over all views) that show the solids named `names`,
@@ -623,6 +762,53 @@ mod tests {
             assert!(on >= least, "{}: {on:.2} of its pixels on it", o.label);
             assert!(found >= 0.8, "{}: {found:.2} of what shows it grounded", o.label);
         }
+    }
+
+    /// A table top in two pieces, a pale inlay under a mug, and the mug boxed loosely enough to
+    /// hold the whole inlay: nesting alone hands the inlay to the mug; as a piece of the table's
+    /// surface, of which the mug's boxes hold a small share, it stays the table's. A remote lying
+    /// flat on the table keeps its top either way.
+    #[test]
+    fn a_piece_of_a_table_top_under_a_mug_stays_the_tables() {
+        let scene = Scene::new(vec![
+            Solid::new("floor", [-3.0, -1.0, -0.05], [3.0, 4.0, 0.0], [120, 120, 120]),
+            Solid::new("wall", [-3.0, 3.0, 0.0], [3.0, 3.05, 2.5], [200, 200, 190]),
+            Solid::new("table", [-1.0, 1.2, 0.0], [0.0, 1.8, 0.75], [140, 90, 40]),
+            Solid::new("inlay", [-0.62, 1.38, 0.75], [-0.38, 1.62, 0.752], [235, 235, 225]),
+            Solid::new("mug", [-0.55, 1.45, 0.752], [-0.45, 1.55, 0.85], [200, 30, 30]),
+            Solid::new("remote", [-0.3, 1.3, 0.75], [-0.1, 1.36, 0.765], [25, 25, 30]),
+        ]);
+        let frames = scene.views();
+        let (segments, on) = segments_of(&scene, &frames);
+        let table = scene.object(1, "table", &frames, &["table", "inlay"]);
+        let mug = scene.object_at(2, "mug", &frames, [-0.62, 1.38, 0.75], [-0.38, 1.62, 0.85]);
+        // Lying flat, 1.5 cm proud of the top: its top is all there is of it, and it keeps it.
+        let remote = scene.object(3, "remote", &frames, &["remote"]);
+        let lift = DepthLayerConfig { pixel_stride: 1, min_pixels: 5, ..Default::default() };
+        let off = SegmentConfig { support_surfaces: false, ..on };
+        let segments_off = ChunkSegments::build(&frames, &segments_structure(), &off, (0.1, 8.0));
+        let mut mug_purity = Vec::new();
+        for (segments, cfg) in [(&segments_off, &off), (&segments, &on)] {
+            let claims = vote(segments, &[&table, &mug, &remote], cfg);
+            for (i, o) in [&table, &mug, &remote].into_iter().enumerate() {
+                assert!(matches!(claims.claims[i], Claim::Whole(_)), "{}: {:?}", o.label, claims.claims[i]);
+            }
+            let remote_g = claims.groundings(segments, 2, &remote, &frames, cfg, &lift);
+            let (on_remote, remote_found) = purity(&scene, &frames, &remote_g, &["remote"]);
+            assert!(on_remote >= 0.6 && remote_found >= 0.6, "remote: {on_remote:.2} / {remote_found:.2}");
+            let mug_g = claims.groundings(segments, 1, &mug, &frames, cfg, &lift);
+            mug_purity.push(purity(&scene, &frames, &mug_g, &["mug"]).0);
+            let table_g = claims.groundings(segments, 0, &table, &frames, cfg, &lift);
+            let inlay_found = purity(&scene, &frames, &table_g, &["inlay"]).1;
+            if cfg.support_surfaces {
+                // The inlay's band at the mug's foot shares voxels with the mug (the crease).
+                assert!(inlay_found >= 0.6, "the table keeps {inlay_found:.2} of the inlay");
+            } else {
+                assert!(inlay_found < 0.2, "without surfaces the inlay is the mug's: {inlay_found:.2}");
+            }
+        }
+        assert!(mug_purity[0] < 0.7, "without surfaces the mug holds much inlay: {mug_purity:?}");
+        assert!(mug_purity[1] >= 0.85, "the mug keeps its own surface: {mug_purity:?}");
     }
 
     #[test]
