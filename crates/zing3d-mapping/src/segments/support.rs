@@ -16,7 +16,7 @@
 use zing3d_geometry::nalgebra::Vector3;
 
 use super::felzenszwalb::Edge;
-use super::{Moments, Segment, SegmentConfig};
+use super::{ChunkSegments, Moments, Segment, SegmentConfig};
 
 /// The support surfaces of a chunk's segments.
 #[derive(Debug, Clone, Default)]
@@ -105,6 +105,50 @@ impl Support {
         out
     }
 }
+
+/// The level segments of `won` at the foot of the object's upright parts: what it stands on (the
+/// counter top around a sink, the table top under a mug, the mattress under a pillow), won because
+/// its boxes hold them wholly when the object under it was not named. The foot is the lowest bottom
+/// of its segments that are not level (mean height less `sqrt(3)` times the RMS spread of their
+/// heights, the bottom of a uniform upright strip); a level segment within
+/// [`SegmentConfig::support_step_m`] of the foot, or below it, is left out, unless it lies on a
+/// storey's floor. An object of level segments only (a book lying flat, a table top seen from
+/// above) keeps them.
+pub(super) fn stood_on(segments: &ChunkSegments, won: &[u32], cfg: &SegmentConfig) -> Vec<u32> {
+    let thickness = cfg.support_thickness_m;
+    let height = |s: u32| segments.support.heights.get(s as usize).copied().flatten();
+    let foot = won
+        .iter()
+        .filter_map(|&s| height(s).filter(|(_, rms)| *rms > thickness))
+        .map(|(h, rms)| h - 3f32.sqrt() * rms)
+        .fold(f32::INFINITY, f32::min);
+    let top = won
+        .iter()
+        .filter_map(|&s| height(s).filter(|(_, rms)| *rms > thickness))
+        .map(|(h, rms)| h + 3f32.sqrt() * rms)
+        .fold(f32::NEG_INFINITY, f32::max);
+    if !foot.is_finite() {
+        return Vec::new();
+    }
+    // What lies on the floor (a rug, a mat) is an object, not what another stands on.
+    let on_floor = |h: f32| segments.support.floors_m.iter().any(|f| (h - f).abs() <= FLOOR_BAND_M);
+    won.iter()
+        .copied()
+        .filter(|&s| {
+            !segments.segments[s as usize].structural
+                && height(s).is_some_and(|(h, rms)| {
+                    rms <= thickness && h <= foot + cfg.support_step_m && top >= h + RISE_M && !on_floor(h)
+                })
+        })
+        .collect()
+}
+
+/// An object stands on a surface when its upright parts rise at least this above it, metres: more
+/// than a remote, a phone or a book lying flat.
+pub(super) const RISE_M: f32 = 0.05;
+
+/// Level segments within this of a storey's floor lie on the floor, metres (a rug, a mat).
+const FLOOR_BAND_M: f32 = 0.05;
 
 /// The root of `s` in the union-find forest `parent`, halving the path on the way.
 fn root(parent: &mut [u32], mut s: u32) -> u32 {
