@@ -52,6 +52,12 @@ pub struct SynthArgs {
     /// Seed of the simulated answers.
     #[arg(long, default_value_t = 0)]
     pub sim_seed: u64,
+    /// Render two visits of the house with K realistic changes between them (a chair pushed about
+    /// a metre, a small object carried to another table, a lamp taken away, a box brought in, and
+    /// round again), into OUT/visit1 and OUT/visit2, each a dataset with its own truth.json (the
+    /// second lists the changes). One storey only.
+    #[arg(long, value_name = "K")]
+    pub revisit: Option<usize>,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -124,6 +130,14 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         hfov_deg: args.hfov,
         depth_noise: !args.exact_depth,
     };
+    if let Some(k) = args.revisit {
+        if args.answers.is_some() {
+            bail!(
+                "--answers is written for one visit; run `zing3d synth --answers` on OUT/visit1 or OUT/visit2 instead"
+            );
+        }
+        return revisit(&cfg, k, &args.out);
+    }
     let s = write(&cfg, &args.out)?;
     let storeys = if cfg.floors > 1 { format!(" on {} storeys", cfg.floors) } else { String::new() };
     eprintln!(
@@ -143,6 +157,45 @@ pub fn run(args: &SynthArgs) -> Result<()> {
             dir,
         )?;
         eprintln!("simulated answers: {}", dir.display());
+    }
+    Ok(())
+}
+
+/// Writes the two visits of `--revisit` with a progress bar and says what changed.
+fn revisit(cfg: &SynthConfig, k: usize, out: &std::path::Path) -> Result<()> {
+    let bar = ProgressBar::new(2 * cfg.frames as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} rendering two visits [{bar:40}] {pos}/{len} frames eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let s = zing3d_synth::write_revisit(cfg, k, out, &mut |done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    for v in [&s.first, &s.second] {
+        eprintln!(
+            "wrote {} of {} with {} ({} seen) to {} in {:.1} s",
+            crate::counted(v.frames, "frame"),
+            crate::counted(v.rooms, "room"),
+            crate::counted(v.objects, "object"),
+            v.objects_seen,
+            v.dir.display(),
+            v.render_s
+        );
+    }
+    if s.changes.len() < k {
+        eprintln!("warning: {} of the {k} changes asked for were made (no candidate left)", s.changes.len());
+    }
+    for c in &s.changes {
+        let at = |p: Option<[f64; 3]>| {
+            p.map_or(String::from("-"), |p| format!("({:.2}, {:.2}, {:.2})", p[0], p[1], p[2]))
+        };
+        let kind = serde_json::to_value(c.change)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default();
+        eprintln!("  {kind:<8} #{} {}: {} -> {}", c.id, c.label, at(c.from), at(c.to));
     }
     Ok(())
 }

@@ -108,6 +108,8 @@ pub(crate) fn truth_of(objects: Vec<TruthObject>, relations: &[(u32, &str, u32)]
         doorways: Vec::new(),
         floors: Vec::new(),
         stairs: Vec::new(),
+        visit: None,
+        changes: Vec::new(),
     }
 }
 

@@ -83,8 +83,8 @@ pub use inventory::{Inventory, InventoryObject};
 pub use relation::{EdgeCheck, reference_edge_checks, relation_check};
 pub use report::{GidMatch, InventoryReport, ObjectMatch, ObjectVerdict, evaluate_inventory};
 pub use truth::{
-    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthDoorway, TruthFloor, TruthObject,
-    TruthRelation, TruthRoom, TruthStair, box_gap_m,
+    SCENE_TRUTH_FORMAT, SCENE_TRUTH_VERSION, SceneTruth, TruthBox, TruthChange, TruthChangeKind,
+    TruthDoorway, TruthFloor, TruthObject, TruthRelation, TruthRoom, TruthStair, box_gap_m,
 };
 pub use truth_eval::{
     DEFAULT_BOX_MARGIN_M, DEFAULT_CONTACT_MAX_M, DEFAULT_DOORWAY_MAX_M, DEFAULT_MIN_MATCH_SHARE,

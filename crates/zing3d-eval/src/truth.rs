@@ -297,6 +297,36 @@ pub struct TruthRelation {
     pub object: u32,
 }
 
+/// What happened to an object between two visits of a scene (`zing3d synth --revisit`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TruthChangeKind {
+    /// The object stands elsewhere now (pushed across the room, carried to another table).
+    Moved,
+    /// The object is gone.
+    Removed,
+    /// The object is new.
+    Added,
+}
+
+/// One change between the previous visit and this one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthChange {
+    /// What happened.
+    pub change: TruthChangeKind,
+    /// The object's id (the same in both visits' truths; a removed object's is in the previous one's
+    /// only, an added object's in this one's only).
+    pub id: u32,
+    /// Its canonical label.
+    pub label: String,
+    /// Centre of its box before, world frame, metres (moved and removed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<[f64; 3]>,
+    /// Centre of its box now (moved and added).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to: Option<[f64; 3]>,
+}
+
 /// The whole truth of a scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SceneTruth {
@@ -325,6 +355,12 @@ pub struct SceneTruth {
     /// not written when empty).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub stairs: Vec<TruthStair>,
+    /// Which visit of the scene this truth is of, 1 for the first (absent: a single visit).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub visit: Option<u32>,
+    /// What changed since the previous visit (empty for a first or single visit; not written then).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub changes: Vec<TruthChange>,
 }
 
 impl SceneTruth {

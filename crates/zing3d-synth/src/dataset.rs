@@ -16,11 +16,14 @@ use image::{ExtendedColorType, ImageEncoder};
 use rayon::prelude::*;
 use serde::Serialize;
 use zing3d_datasets::{MANIFEST_FORMAT, MANIFEST_VERSION, Manifest, ManifestCamera, ManifestFrame};
+use zing3d_eval::{SceneTruth, TruthChange, TruthChangeKind};
+use zing3d_geometry::nalgebra::Point3;
 use zing3d_geometry::{CameraConvention, PinholeIntrinsics, Pose};
 
 use crate::error::{Result, SynthError};
-use crate::layout::{LayoutConfig, generate};
+use crate::layout::{Change, ChangeKind, LayoutConfig, generate, generate_revisit};
 use crate::render::{RenderConfig, Renderer};
+use crate::rng::Rng;
 use crate::scene::Scene;
 use crate::sensor::SensorModel;
 use crate::trajectory::trajectory;
@@ -134,7 +137,7 @@ pub struct SynthSummary {
     pub frames: usize,
     /// Rooms.
     pub rooms: usize,
-    /// Objects in the scene.
+    /// Objects in the scene (its truth's: not those a revisit removed).
     pub objects: usize,
     /// Objects seen in at least one frame.
     pub objects_seen: usize,
@@ -179,14 +182,119 @@ pub fn write_dataset(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<SynthSummary> {
     cfg.validate()?;
-    let k = cfg.intrinsics()?;
     let (scene, poses) = scene_and_trajectory(cfg);
+    write_scene(cfg, &scene, &poses, dir, progress, |_| {})
+}
+
+/// The folders of the two visits [`write_revisit`] writes, in visit order.
+pub const VISIT_DIRS: [&str; 2] = ["visit1", "visit2"];
+
+/// What [`write_revisit`] wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct RevisitSummary {
+    /// The first visit's dataset (`DIR/visit1`).
+    pub first: SynthSummary,
+    /// The second visit's dataset (`DIR/visit2`).
+    pub second: SynthSummary,
+    /// What changed between them, as the second visit's truth lists it.
+    pub changes: Vec<TruthChange>,
+}
+
+/// Generates a one-storey house, renders a first visit, makes `changes` realistic changes
+/// ([`generate_revisit`]: a chair pushed about a metre, a small object carried to another surface,
+/// a lamp taken away, a box brought in, and round again) and renders a second visit along another
+/// path, into `dir/visit1` and `dir/visit2`, each a dataset with its own `truth.json` (`visit` 1 and
+/// 2; the second lists the `changes`, and holds neither the removed objects nor their relations).
+/// Both share one world frame. `progress(done, total)` counts the frames of both visits.
+///
+/// # Errors
+/// As [`write_dataset`]; [`SynthError::Config`] for a two-storey house.
+pub fn write_revisit(
+    cfg: &SynthConfig,
+    changes: usize,
+    dir: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RevisitSummary> {
+    cfg.validate()?;
+    if cfg.floors > 1 {
+        return Err(SynthError::Config("a revisit is made of a one-storey house (--floors 1)".into()));
+    }
+    let revisit = generate_revisit(
+        &LayoutConfig {
+            seed: cfg.seed,
+            rooms: cfg.rooms,
+            floors: 1,
+            door_width_m: cfg.door_width_m,
+            open_plan: cfg.open_plan,
+        },
+        changes,
+    );
+    let first_poses = trajectory(&revisit.first, cfg.frames, cfg.seed);
+    // Another walk through the house, from draws of its own.
+    let second_poses =
+        trajectory(&revisit.second, cfg.frames, Rng::derive(cfg.seed, "second visit", 0).next_u64());
+    let total = first_poses.len() + second_poses.len();
+    let first = write_scene(
+        cfg,
+        &revisit.first,
+        &first_poses,
+        &dir.join(VISIT_DIRS[0]),
+        &mut |d, _| progress(d, total),
+        |t| {
+            t.visit = Some(1);
+        },
+    )?;
+    let removed = revisit.removed();
+    let listed: Vec<TruthChange> = revisit.changes.iter().map(truth_change).collect();
+    let offset = first_poses.len();
+    let second = write_scene(
+        cfg,
+        &revisit.second,
+        &second_poses,
+        &dir.join(VISIT_DIRS[1]),
+        &mut |d, _| progress(offset + d, total),
+        |t| {
+            t.visit = Some(2);
+            t.objects.retain(|o| !removed.contains(&o.id));
+            t.relations.retain(|r| !removed.contains(&r.subject) && !removed.contains(&r.object));
+            t.changes.clone_from(&listed);
+        },
+    )?;
+    Ok(RevisitSummary { first, second, changes: listed })
+}
+
+fn truth_change(c: &Change) -> TruthChange {
+    let at = |p: Option<Point3<f64>>| p.map(|p| [p.x, p.y, p.z]);
+    TruthChange {
+        change: match c.kind {
+            ChangeKind::Moved => TruthChangeKind::Moved,
+            ChangeKind::Removed => TruthChangeKind::Removed,
+            ChangeKind::Added => TruthChangeKind::Added,
+        },
+        id: c.id,
+        label: c.label.clone(),
+        from: at(c.from),
+        to: at(c.to),
+    }
+}
+
+/// Renders `poses` of `scene` and writes them into `dir` with the manifest and the truth (`finish`
+/// completes the truth before it is written).
+fn write_scene(
+    cfg: &SynthConfig,
+    scene: &Scene,
+    poses: &[Pose],
+    dir: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+    finish: impl FnOnce(&mut SceneTruth),
+) -> Result<SynthSummary> {
+    let k = cfg.intrinsics()?;
     for sub in ["rgb", "depth", "instance"] {
         let p = dir.join(sub);
         std::fs::create_dir_all(&p).map_err(|e| SynthError::io("create", &p, e))?;
     }
     let renderer = Renderer::new(
-        &scene,
+        scene,
         RenderConfig { seed: cfg.seed, sensor: cfg.sensor(), ..RenderConfig::default() },
     );
     let started = std::time::Instant::now();
@@ -277,13 +385,14 @@ pub fn write_dataset(
         cfg.seed, cfg.frames, w, h, cfg.hfov_deg
     );
     write_file(&dir.join(MANIFEST_FILE), format!("{header}{text}").as_bytes())?;
-    let truth = scene_truth(&scene, &seen);
+    let mut truth = scene_truth(scene, &seen);
+    finish(&mut truth);
     write_file(&dir.join(TRUTH_FILE), truth.to_json_string()?.as_bytes())?;
     Ok(SynthSummary {
         dir: dir.to_path_buf(),
         frames: poses.len(),
         rooms: scene.rooms.len(),
-        objects: scene.objects.len(),
+        objects: truth.objects.len(),
         objects_seen: truth.objects.iter().filter(|o| o.is_seen()).count(),
         render_s,
     })

@@ -58,13 +58,13 @@ mod truth;
 mod two_storeys;
 
 pub use dataset::{
-    FRAMES_PER_STOREY, MANIFEST_FILE, SynthConfig, SynthSummary, TRUTH_FILE, scene_and_trajectory,
-    write_dataset,
+    FRAMES_PER_STOREY, MANIFEST_FILE, RevisitSummary, SynthConfig, SynthSummary, TRUTH_FILE, VISIT_DIRS,
+    scene_and_trajectory, write_dataset, write_revisit,
 };
 pub use error::{Result, SynthError};
 pub use layout::{
-    CEILING_M, DOOR_WIDTH_M, LANDING_M, LayoutConfig, OPEN_PLAN_STUB_M, STAIR_RISERS, STAIR_TREAD_M,
-    STAIR_WIDTH_M, STOREY_M, WALL_THICKNESS_M, generate,
+    CEILING_M, Change, ChangeKind, DOOR_WIDTH_M, LANDING_M, LayoutConfig, OPEN_PLAN_STUB_M, Revisit,
+    STAIR_RISERS, STAIR_TREAD_M, STAIR_WIDTH_M, STOREY_M, WALL_THICKNESS_M, generate, generate_revisit,
 };
 pub use models::{COLOURS, Kind, Model, Part, Semantics, Surface};
 pub use render::{RenderConfig, RenderedView, Renderer};

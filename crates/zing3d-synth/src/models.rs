@@ -115,6 +115,8 @@ pub enum Kind {
     WallShelf,
     SingleBed,
     KitchenTable,
+    /// Placed only by a revisit (`zing3d synth --revisit`), as the object added between visits.
+    CardboardBox,
 }
 
 /// The words for a kind: canonical label, synonyms, category and easily confused labels.
@@ -180,6 +182,9 @@ impl Kind {
             Self::Towel => s("towel", &["bath towel", "hand towel"], "textile", &["curtain"]),
             Self::Mirror => s("mirror", &["wall mirror"], "decor", &["picture frame"]),
             Self::TrashCan => s("trash can", &["bin", "wastebasket", "trash bin"], "container", &["bucket"]),
+            Self::CardboardBox => {
+                s("cardboard box", &["box", "moving box", "carton"], "container", &["crate"])
+            }
             Self::Desk => {
                 s("desk", &["office desk", "table", "writing desk"], "furniture", &["dining table"])
             }
@@ -699,6 +704,12 @@ pub fn build(kind: Kind, rng: &mut Rng, palette: Option<&str>) -> Model {
             p.b(0.0, 0.0, 0.0, 0.35, 0.12, 0.12, m);
             traits.push("plastic".into());
         }
+        Kind::CardboardBox => {
+            col = "brown".into();
+            let (hx, hy, h) = (rng.range(0.17, 0.25), rng.range(0.15, 0.22), rng.range(0.3, 0.45));
+            p.b(0.0, 0.0, 0.0, h, hx, hy, Material::new([0.55, 0.4, 0.25], Texture::Plain));
+            traits.push("taped".into());
+        }
         Kind::Keyboard => {
             col = pick_colour(rng, &["black", "white", "grey"]);
             p.b(0.0, 0.0, 0.0, 0.025, 0.22, 0.07, Material::new(colour(&col), Texture::Tiles));
@@ -715,7 +726,7 @@ pub fn confusable_of(label: &str) -> &'static [&'static str] {
 }
 
 /// Every kind.
-pub const ALL_KINDS: [Kind; 50] = [
+pub const ALL_KINDS: [Kind; 51] = [
     Kind::Sofa,
     Kind::Armchair,
     Kind::CoffeeTable,
@@ -766,4 +777,5 @@ pub const ALL_KINDS: [Kind; 50] = [
     Kind::WallShelf,
     Kind::SingleBed,
     Kind::KitchenTable,
+    Kind::CardboardBox,
 ];

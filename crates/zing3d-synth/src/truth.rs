@@ -213,6 +213,8 @@ pub fn scene_truth(scene: &Scene, seen: &Seen) -> SceneTruth {
                 width_m: s.width_m,
             })
             .collect(),
+        visit: None,
+        changes: Vec::new(),
     }
 }
 

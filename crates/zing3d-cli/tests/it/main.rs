@@ -570,6 +570,33 @@ fn synth_draws_door_widths_and_an_open_plan_into_the_truth_and_refuses_bad_width
 }
 
 #[test]
+fn synth_revisit_writes_two_visits_and_says_what_changed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("house");
+    let d = data.to_str().unwrap();
+    let args = ["synth", "--seed", "4", "--rooms", "3", "--frames", "4", "--size", "64x48", "--revisit", "4"];
+    let out = zing3d(&[&args[..], &["--out", d]].concat(), &[]);
+    ok(&out);
+    let said = String::from_utf8_lossy(&out.stderr);
+    for word in ["visit1", "visit2", "moved", "removed", "added", "cardboard box"] {
+        assert!(said.contains(word), "{word}: {said}");
+    }
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("visit2").join("truth.json")).unwrap())
+            .unwrap();
+    assert_eq!(truth["visit"], 2);
+    assert_eq!(truth["changes"].as_array().unwrap().len(), 4, "{}", truth["changes"]);
+    assert!(data.join("visit1").join("zing3d.toml").is_file());
+    // A revisit of a two-storey house, or with answers for one visit, is refused with a reason.
+    for extra in [&["--floors", "2"][..], &["--answers", d]] {
+        let out = zing3d(&[&args[..], extra, &["--out", d]].concat(), &[]);
+        assert!(!out.status.success(), "{extra:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("one-storey") || err.contains("--answers"), "{err}");
+    }
+}
+
+#[test]
 fn build_sends_a_frame_budget_at_a_smaller_side_and_reports_the_tokens() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("scene");

@@ -22,8 +22,10 @@ use crate::rng::Rng;
 use crate::scene::{Cuboid, Door, Material, Room, RoomType, Scene, SceneObject, Texture};
 
 mod furnish;
+mod revisit;
 mod stairs;
 
+pub use revisit::{Change, ChangeKind, Revisit, generate_revisit};
 pub use stairs::{LANDING_M, STAIR_RISERS, STAIR_TREAD_M, STAIR_WIDTH_M, STOREY_M};
 
 /// Wall thickness, metres.

@@ -3,6 +3,7 @@
 //! through the real parser with the documented noise.
 #![allow(clippy::unwrap_used)] // a test or bench fails loudly on a broken fixture
 
+mod revisit;
 mod rooms;
 mod tokens;
 

@@ -1,0 +1,74 @@
+//! Two visits of one house (`write_revisit`): each a dataset with its truth, one world frame, and the
+//! changes the second visit's truth lists are what its frames show.
+
+use std::collections::HashSet;
+
+use zing3d_datasets::ReadOptions;
+use zing3d_eval::{SceneTruth, TruthChangeKind};
+use zing3d_synth::{SynthConfig, TRUTH_FILE, VISIT_DIRS, write_revisit};
+
+#[test]
+fn a_revisit_writes_two_datasets_whose_truths_and_frames_show_the_changes() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg =
+        SynthConfig { seed: 2, rooms: 3, frames: 60, width: 160, height: 120, ..SynthConfig::default() };
+    let mut last = (0, 0);
+    let s = write_revisit(&cfg, 4, dir.path(), &mut |done, total| last = (done, total)).unwrap();
+    assert_eq!(last, (120, 120), "progress counts both visits' frames");
+    assert_eq!((s.first.frames, s.second.frames), (60, 60));
+    let truth = |k: usize| SceneTruth::load(&dir.path().join(VISIT_DIRS[k]).join(TRUTH_FILE)).unwrap();
+    let (first, second) = (truth(0), truth(1));
+    assert_eq!((first.visit, second.visit), (Some(1), Some(2)));
+    assert!(first.changes.is_empty());
+    assert_eq!(second.changes, s.changes);
+    assert_eq!(second.changes.len(), 4, "{:?}", second.changes);
+    // One house, one world frame: the same rooms.
+    assert_eq!(first.rooms, second.rooms);
+    let ids = |t: &SceneTruth| t.objects.iter().map(|o| o.id).collect::<HashSet<u32>>();
+    let (before, after) = (ids(&first), ids(&second));
+    for c in &second.changes {
+        match c.change {
+            TruthChangeKind::Removed => {
+                assert!(before.contains(&c.id) && !after.contains(&c.id), "{c:?}");
+                assert!(second.relations.iter().all(|r| r.subject != c.id && r.object != c.id));
+            }
+            TruthChangeKind::Added => assert!(!before.contains(&c.id) && after.contains(&c.id), "{c:?}"),
+            TruthChangeKind::Moved => {
+                let (a, b) = (c.from.unwrap(), c.to.unwrap());
+                let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+                assert!(d >= 0.3, "{c:?}");
+                let o = second.objects.iter().find(|o| o.id == c.id).unwrap();
+                let centre = o.obb.centre;
+                assert!((0..3).all(|i| (centre[i] - b[i]).abs() < 0.05), "{c:?} vs {centre:?}");
+            }
+        }
+    }
+    // Unchanged objects keep their boxes.
+    let changed: HashSet<u32> = second.changes.iter().map(|c| c.id).collect();
+    for o in first.objects.iter().filter(|o| !changed.contains(&o.id)) {
+        let again = second.objects.iter().find(|x| x.id == o.id).unwrap();
+        assert_eq!(again.obb, o.obb, "{}", o.label);
+    }
+    // The removed object shows in no frame of the second visit; the added one in some.
+    let shown = |k: usize| -> HashSet<u32> {
+        let ds = zing3d_datasets::open(&dir.path().join(VISIT_DIRS[k]), &ReadOptions::default()).unwrap();
+        let mut ids = HashSet::new();
+        for i in 0..ds.len() {
+            let frame = ds.load(i).unwrap();
+            ids.extend(frame.instances.unwrap().iter().copied().filter(|&i| i > 0));
+        }
+        ids
+    };
+    let (seen_before, seen_after) = (shown(0), shown(1));
+    for c in &second.changes {
+        match c.change {
+            TruthChangeKind::Removed => assert!(!seen_after.contains(&c.id), "{c:?} still shows"),
+            TruthChangeKind::Added => assert!(!seen_before.contains(&c.id), "{c:?} showed before"),
+            TruthChangeKind::Moved => {}
+        }
+    }
+    // A two-storey house is refused.
+    let two = SynthConfig { floors: 2, ..cfg };
+    let err = write_revisit(&two, 2, dir.path(), &mut |_, _| {}).unwrap_err().to_string();
+    assert!(err.contains("one-storey"), "{err}");
+}
