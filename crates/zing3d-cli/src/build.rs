@@ -36,6 +36,11 @@ pub struct BuildArgs {
     /// Continue an interrupted run from its checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// Continue the graph of an earlier build (its graph.json, or its output folder) with this
+    /// dataset as the next visit of the same scene, in the same world frame; with that build's
+    /// checkpoint.json beside it, its engine state goes on too.
+    #[arg(long, value_name = "GRAPH")]
+    pub from: Option<PathBuf>,
     /// Exit 0 even when some chunks failed (their VLM call or answer), rather than 3; a run where no
     /// chunk could be applied still fails.
     #[arg(long)]
@@ -123,6 +128,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         frame_select: zing3d_pipeline::FrameSelectConfig::default(),
         out_dir: args.out.clone(),
         resume: args.resume,
+        from: args.from.clone(),
         mapping,
         vlm,
         backend: sim.clone().map(|s| s as Arc<dyn zing3d_vlm::VlmBackend>),

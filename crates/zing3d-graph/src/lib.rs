@@ -79,7 +79,7 @@ pub use export::{
 pub use graph::SceneGraph;
 pub use ids::{Layer, NodeId, ObjectId, RoomId};
 pub use json::{FORMAT_NAME, FORMAT_VERSION, SaveOptions};
-pub use object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
+pub use object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation, Sighting};
 pub use relation::{CheckStatus, PredicateSupport, Relation};
 pub use room::{BuildingNode, Doorway, FloorNode, RoomNode, RoomRegion, Stair};
 pub use spatial::{MAX_CELLS_PER_OBJECT, boxes_overlap};

@@ -155,6 +155,27 @@ impl Observation {
     }
 }
 
+/// When an object was seen: the visit (the sequence of a build, 1 for the first; a build continuing
+/// a graph with `--from` is the next visit) and the frame, with its timestamp where the dataset has
+/// one.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Sighting {
+    /// The visit, from 1.
+    pub visit: u32,
+    /// The frame's index in its dataset.
+    pub frame_index: u32,
+    /// The frame's timestamp, seconds, where the dataset has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestamp_s: Option<f64>,
+}
+
+impl Sighting {
+    /// Order in time: visit, then frame.
+    fn key(&self) -> (u32, u32) {
+        (self.visit, self.frame_index)
+    }
+}
+
 /// Where an object is: the summary geometry of its cloud.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObjectGeometry {
@@ -227,6 +248,10 @@ pub struct ObjectNode {
     pub sources: BTreeSet<ChunkSource>,
     /// Confidence that the object exists as described, in `[0, 1]` (clamped on insert and merge).
     pub confidence: f64,
+    /// Its earliest sighting ([`ObjectNode::note_seen`]; kept over merges and the observation cap).
+    pub first_seen: Option<Sighting>,
+    /// Its latest sighting.
+    pub last_seen: Option<Sighting>,
 }
 
 /// Views over which confidence grows ([`ObjectNode::evidence_confidence`]).
@@ -235,6 +260,17 @@ const CONFIDENCE_VIEWS: f64 = 3.0;
 const CHUNK_VIEWS: f64 = 3.0;
 
 impl ObjectNode {
+    /// Counts a sighting: it becomes the first or the last one when earlier or later (by visit,
+    /// then frame) than those held.
+    pub fn note_seen(&mut self, s: Sighting) {
+        if self.first_seen.is_none_or(|f| s.key() < f.key()) {
+            self.first_seen = Some(s);
+        }
+        if self.last_seen.is_none_or(|l| s.key() > l.key()) {
+            self.last_seen = Some(s);
+        }
+    }
+
     /// A node with one vote for `label` and the given geometry, no cloud, confidence 1.
     pub fn new(label: &str, geometry: ObjectGeometry) -> Self {
         let mut label_votes = LabelVotes::new();
@@ -250,6 +286,8 @@ impl ObjectNode {
             observations: Vec::new(),
             sources: BTreeSet::new(),
             confidence: 1.0,
+            first_seen: None,
+            last_seen: None,
         }
     }
 
@@ -380,6 +418,9 @@ impl ObjectNode {
         }
         self.descriptions.extend(gone.descriptions.iter().cloned());
         self.observations.extend(gone.observations.iter().cloned());
+        for s in [gone.first_seen, gone.last_seen].into_iter().flatten() {
+            self.note_seen(s);
+        }
         self.sources.extend(gone.sources.iter().copied());
         self.confidence = if self.observations.is_empty() {
             self.confidence.max(gone.confidence)

@@ -191,6 +191,8 @@ pub(crate) struct ObjectLifter<'a> {
     /// carving, clusters kept down to [`crate::SegmentConfig::part_share`] of the largest (an
     /// object's parts may stand apart), and segments hold no stray points for the outlier pass.
     pub voted: bool,
+    /// The visit its sightings belong to.
+    pub visit: u32,
 }
 
 /// A chunk object lifted to 3D, ready to associate.
@@ -289,6 +291,11 @@ impl ObjectLifter<'_> {
                     .map_or([0.0; 4], |b| [b.x_min as f32, b.y_min as f32, b.x_max as f32, b.y_max as f32]),
                 mask_pixels: g.pixels as u32,
                 num_points: *n as u32,
+            });
+            node.note_seen(zing3d_graph::Sighting {
+                visit: self.visit,
+                frame_index: frames[*i].index as u32,
+                timestamp_s: frames[*i].timestamp_s.filter(|t| t.is_finite()),
             });
         }
         node.confidence = node.evidence_confidence();

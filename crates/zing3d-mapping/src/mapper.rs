@@ -232,6 +232,7 @@ impl Mapper {
             structure: &self.structure,
             up: self.graph.config().world_up,
             voted: self.config.grounding == GroundingKind::Segments,
+            visit: self.state.visit,
         }
     }
 
@@ -281,22 +282,46 @@ impl Mapper {
         self.graph
     }
 
-    /// Whether chunk `index` was already applied.
+    /// Starts the next visit: a new sequence of the same scene, in the same world frame, continues the
+    /// graph. Its chunks, numbered from 0 again by the caller, are told apart from the earlier visits'
+    /// (they follow the last chunk done), and the objects' sightings record the new visit.
+    pub fn next_visit(&mut self) {
+        // A graph read without its engine state still tells its visits and chunks.
+        let (mut visit, mut next_chunk) =
+            (self.state.visit, self.state.chunks_done.iter().next_back().map_or(0, |c| c + 1));
+        for (_, o) in self.graph.objects() {
+            visit = visit.max(o.last_seen.map_or(0, |s| s.visit));
+            next_chunk = next_chunk.max(o.sources.iter().map(|s| s.chunk as usize + 1).max().unwrap_or(0));
+        }
+        self.state.visit = visit + 1;
+        self.state.chunk_offset = next_chunk;
+    }
+
+    /// The visit now being mapped (1 for a build's first sequence).
+    pub fn visit(&self) -> u32 {
+        self.state.visit
+    }
+
+    /// Whether chunk `chunk_index` of this visit was already applied.
     pub fn is_done(&self, chunk_index: usize) -> bool {
-        self.state.chunks_done.contains(&chunk_index)
+        self.state.chunks_done.contains(&(chunk_index + self.state.chunk_offset))
     }
 
     /// Applies one chunk: its 2D scene graph and its frames (in the chunk's order).
     pub fn process_chunk(&mut self, chunk: &ChunkGraph, frames: &[Frame]) -> Result<ChunkReport> {
-        let ci = chunk.chunk_index;
+        // This visit's chunks follow the earlier visits' (see `next_visit`).
+        let ci = chunk.chunk_index + self.state.chunk_offset;
         if frames.len() != chunk.frames.len() {
             return Err(MappingError::Chunk {
                 chunk: ci,
                 message: format!("{} frames given for a chunk of {}", frames.len(), chunk.frames.len()),
             });
         }
-        let mut report =
-            ChunkReport { chunk_index: ci, objects_in: chunk.objects.len(), ..Default::default() };
+        let mut report = ChunkReport {
+            chunk_index: chunk.chunk_index,
+            objects_in: chunk.objects.len(),
+            ..Default::default()
+        };
         if frames.is_empty() {
             self.state.chunks_done.insert(ci);
             return Ok(report);

@@ -51,6 +51,18 @@ pub struct MapperState {
     /// Whether the rooms are the floor plan's regions (from the first chunk that had a floor plan).
     #[serde(default)]
     pub rooms_from_map: bool,
+    /// The visit the chunks now applied belong to (1 for the first sequence; a build continuing a
+    /// graph is the next), recorded on the objects' sightings.
+    #[serde(default = "first_visit")]
+    pub visit: u32,
+    /// Added to the chunk indices of this visit, so that they follow the chunks of earlier visits
+    /// (the engine's rules tell chunks apart by index).
+    #[serde(default)]
+    pub chunk_offset: usize,
+}
+
+fn first_visit() -> u32 {
+    1
 }
 
 /// Evidence for an object's centroid: each chunk that saw it contributes its own robust centroid
@@ -105,6 +117,8 @@ impl Default for MapperState {
             unconfirmed: BTreeMap::new(),
             room_votes: RoomVotes::default(),
             rooms_from_map: false,
+            visit: 1,
+            chunk_offset: 0,
         }
     }
 }

@@ -77,6 +77,11 @@ pub struct BuildOptions {
     pub out_dir: PathBuf,
     /// Continue from `out_dir/checkpoint.json`.
     pub resume: bool,
+    /// Continue the graph of an earlier build (its `graph.json`, or its output folder) with this
+    /// dataset as the next visit of the same scene, in the same world frame
+    /// ([`zing3d_mapping::Mapper::next_visit`]). With that build's `checkpoint.json` beside it, its
+    /// engine state (structure model, rooms, evidence) goes on too; otherwise it is learned afresh.
+    pub from: Option<PathBuf>,
     /// The engine's settings.
     pub mapping: MappingConfig,
     /// The VLM backend and its settings.
@@ -107,6 +112,7 @@ impl BuildOptions {
             frame_select: FrameSelectConfig::default(),
             out_dir,
             resume: false,
+            from: None,
             mapping: MappingConfig::default(),
             vlm,
             backend: None,
@@ -217,6 +223,9 @@ pub struct RunIdentity {
     pub answer_limits: zing3d_vlm::AnswerLimits,
     /// The engine's settings (`explain`, which only records, left out).
     pub mapping: serde_json::Value,
+    /// The graph it continues (`--from`), as given; absent for a first visit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<String>,
 }
 
 /// The read options that choose frames.
@@ -263,6 +272,7 @@ impl RunIdentity {
             vlm_model: runner.backend().model().into(),
             answer_limits: runner.options().limits,
             mapping,
+            from: options.from.as_ref().map(|p| p.display().to_string()),
         })
     }
 
@@ -528,8 +538,13 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         if options.resume {
             tracing::warn!("--resume: no checkpoint in {}, starting afresh", options.out_dir.display());
         }
-        let config = options.mapping.graph_config(dataset.world_up());
-        (Mapper::new(SceneGraph::new(config)?, options.mapping.clone())?, Vec::new())
+        match &options.from {
+            Some(from) => (continue_from(from, &options.mapping, &dataset)?, Vec::new()),
+            None => {
+                let config = options.mapping.graph_config(dataset.world_up());
+                (Mapper::new(SceneGraph::new(config)?, options.mapping.clone())?, Vec::new())
+            }
+        }
     };
     // Chunks cut from the selection, so that a frame skipped while indexing leaves a gap in its
     // chunk rather than moving every later frame into the chunk before.
@@ -725,6 +740,47 @@ pub fn apply_chunk(
     }
     record.warnings = warnings;
     Ok(record)
+}
+
+/// The engine continuing the graph of an earlier build (`--from`: its `graph.json` or its output
+/// folder) for the next visit: with the `checkpoint.json` beside it, that build's graph and engine
+/// state; else the graph alone. The dataset must share the graph's up axis.
+fn continue_from(from: &Path, mapping: &MappingConfig, dataset: &zing3d_datasets::Dataset) -> Result<Mapper> {
+    let (graph_path, dir) = if from.is_dir() {
+        (from.join("graph.json"), from.to_path_buf())
+    } else {
+        (from.to_path_buf(), from.parent().map_or_else(PathBuf::new, Path::to_path_buf))
+    };
+    let checkpoint = dir.join(CHECKPOINT_FILE);
+    let mut mapper = if checkpoint.is_file() {
+        let c = load_checkpoint(&checkpoint)?;
+        tracing::info!(
+            "continuing {} with its engine state ({})",
+            graph_path.display(),
+            checkpoint.display()
+        );
+        Mapper::resume(c.graph, c.state, mapping.clone())?
+    } else {
+        let text =
+            std::fs::read_to_string(&graph_path).map_err(|e| PipelineError::io("read", &graph_path, e))?;
+        let graph = SceneGraph::from_json_str(&text)?;
+        tracing::info!(
+            "continuing {} (no checkpoint beside it: the engine state is learned afresh)",
+            graph_path.display()
+        );
+        Mapper::new(graph, mapping.clone())?
+    };
+    let (then, now) = (mapper.graph().config().world_up, dataset.world_up());
+    if then.up().dot(&now.up()) < 0.999 {
+        return Err(PipelineError::Options(format!(
+            "--from {}: the graph's up axis {:?} is not this dataset's {:?}; both sequences must share one world frame",
+            graph_path.display(),
+            then.up().into_inner(),
+            now.up().into_inner()
+        )));
+    }
+    mapper.next_visit();
+    Ok(mapper)
 }
 
 /// A chunk's parsed answer applied to the engine: the engine's report and the chunk's warnings (the

@@ -87,7 +87,7 @@ fn parse_image_side(v: &Bound<'_, PyAny>) -> PyResult<u32> {
     lenient = false, format = None, grounding = None, mapping_config = None, resume = false,
     viewer = true, base_url = None, model = None, concurrency = None, no_cache = false,
     vlm_config = None, sim_noise = 1.0, sim_seed = 0, progress = None, bag = None, frames_per_call = None,
-    max_image_side = None
+    max_image_side = None, from_graph = None
 ))]
 pub fn build(
     py: Python<'_>,
@@ -116,6 +116,7 @@ pub fn build(
     bag: Option<String>,
     frames_per_call: Option<Bound<'_, PyAny>>,
     max_image_side: Option<Bound<'_, PyAny>>,
+    from_graph: Option<PathBuf>,
 ) -> PyResult<(NativeGraph, String)> {
     let vlm_options = VlmOptions {
         backend: vlm,
@@ -143,6 +144,7 @@ pub fn build(
         frame_select: zing3d_pipeline::FrameSelectConfig::default(),
         out_dir: out.clone(),
         resume,
+        from: from_graph,
         mapping: self::mapping_config(mapping_config.as_deref(), grounding.as_deref())?,
         vlm: resolved,
         backend: sim.clone().map(|s| s as Arc<dyn zing3d_vlm::VlmBackend>),

@@ -96,7 +96,7 @@ pub enum VlmChoice {
     /// The offline ranker.
     Offline,
     /// The simulated query VLM over a synthetic dataset's truth.
-    Sim(zing3d_synth::SimQueryVlm),
+    Sim(Box<zing3d_synth::SimQueryVlm>),
     /// A VLM backend, or why it could not be built (the ranker then answers and says so).
     Backend(Result<(Arc<dyn VlmBackend>, Option<zing3d_vlm::AnswerCache>), String>),
 }
@@ -118,7 +118,9 @@ impl VlmChoice {
                         "vlm=\"sim\" answers from a synthetic dataset: give sim_dataset",
                     ));
                 };
-                Self::Sim(zing3d_synth::SimQueryVlm::open(&dataset, noise, seed).or_raise(Kind::Query)?)
+                Self::Sim(Box::new(
+                    zing3d_synth::SimQueryVlm::open(&dataset, noise, seed).or_raise(Kind::Query)?,
+                ))
             }
             Some(name) => {
                 let options = VlmOptions {
@@ -148,9 +150,8 @@ impl VlmChoice {
         let offline = || zing3d_query::answer(graph, maps, text, pose, options).or_raise(Kind::Query);
         match self {
             Self::Offline => offline(),
-            Self::Sim(sim) => {
-                zing3d_query::answer_with_vlm(graph, maps, text, pose, options, sim).or_raise(Kind::Query)
-            }
+            Self::Sim(sim) => zing3d_query::answer_with_vlm(graph, maps, text, pose, options, sim.as_ref())
+                .or_raise(Kind::Query),
             Self::Backend(Ok((backend, cache))) => zing3d_query::answer_with_vlm_cached(
                 graph,
                 maps,

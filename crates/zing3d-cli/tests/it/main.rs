@@ -574,7 +574,8 @@ fn synth_revisit_writes_two_visits_and_says_what_changed() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("house");
     let d = data.to_str().unwrap();
-    let args = ["synth", "--seed", "4", "--rooms", "3", "--frames", "4", "--size", "64x48", "--revisit", "4"];
+    let args =
+        ["synth", "--seed", "4", "--rooms", "3", "--frames", "20", "--size", "160x120", "--revisit", "4"];
     let out = zing3d(&[&args[..], &["--out", d]].concat(), &[]);
     ok(&out);
     let said = String::from_utf8_lossy(&out.stderr);
@@ -587,6 +588,28 @@ fn synth_revisit_writes_two_visits_and_says_what_changed() {
     assert_eq!(truth["visit"], 2);
     assert_eq!(truth["changes"].as_array().unwrap().len(), 4, "{}", truth["changes"]);
     assert!(data.join("visit1").join("zing3d.toml").is_file());
+    // The second visit continues the first's graph; a graph that is not there is named.
+    let (o1, o2) = (tmp.path().join("out1"), tmp.path().join("out2"));
+    let visit = |k: &str| data.join(k).to_str().unwrap().to_owned();
+    let build = |dataset: &str, out: &std::path::Path, from: &[&str]| {
+        let base = ["build", dataset, "--vlm", "sim", "--no-viewer", "--out", out.to_str().unwrap()];
+        zing3d(&[&base[..], from].concat(), &[])
+    };
+    ok(&build(&visit("visit1"), &o1, &[]));
+    ok(&build(&visit("visit2"), &o2, &["--from", o1.to_str().unwrap()]));
+    let graph: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(o2.join("graph.json")).unwrap()).unwrap();
+    let visits: Vec<u64> = graph["objects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|o| o["last_seen"]["visit"].as_u64())
+        .collect();
+    assert!(visits.contains(&2), "{visits:?}");
+    let missing = tmp.path().join("nothing-here");
+    let out = build(&visit("visit2"), &tmp.path().join("out3"), &["--from", missing.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nothing-here"), "{out:?}");
     // A revisit of a two-storey house, or with answers for one visit, is refused with a reason.
     for extra in [&["--floors", "2"][..], &["--answers", d]] {
         let out = zing3d(&[&args[..], extra, &["--out", d]].concat(), &[]);

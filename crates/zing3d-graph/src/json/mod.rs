@@ -15,7 +15,7 @@ use crate::config::GraphConfig;
 use crate::error::{GraphError, Result};
 use crate::graph::{GraphParts, SceneGraph};
 use crate::ids::{ObjectId, RoomId};
-use crate::object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation};
+use crate::object::{ChunkSource, LabelVotes, ObjectGeometry, ObjectNode, Observation, Sighting};
 use crate::relation::{CheckStatus, PredicateSupport, Relation};
 use crate::room::{BuildingNode, Doorway, FloorNode, RoomNode, RoomRegion, Stair};
 
@@ -234,6 +234,10 @@ struct FileObject {
     descriptions: Vec<String>,
     sources: Vec<ChunkSource>,
     observations: Vec<FileObservation>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    first_seen: Option<Sighting>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    last_seen: Option<Sighting>,
     cloud: Option<FileCloud>,
 }
 
@@ -313,6 +317,8 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
                     num_points: o.num_points,
                 })
                 .collect(),
+            first_seen: n.first_seen,
+            last_seen: n.last_seen,
             cloud: options.include_clouds.then(|| FileCloud {
                 num_points: n.cloud().len(),
                 points: n.cloud().points.iter().flat_map(|p| [F32(p.x), F32(p.y), F32(p.z)]).collect(),
@@ -471,6 +477,8 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         node.room = o.room_id;
         node.sources = o.sources.into_iter().collect::<BTreeSet<_>>();
         node.confidence = o.confidence.0;
+        node.first_seen = o.first_seen;
+        node.last_seen = o.last_seen;
         node.observations = o
             .observations
             .into_iter()

@@ -370,3 +370,29 @@ fn storeys_stairs_and_rooms_on_them_round_trip_and_bad_ones_are_refused() {
     assert_eq!(g.room(t.bedroom).expect("x").floor, None);
     assert_eq!(g.room(t.living).expect("x").floor, Some(0));
 }
+
+#[test]
+fn sightings_round_trip_and_a_merge_keeps_the_first_and_the_last() {
+    let mut g = snapshot_graph();
+    let ids: Vec<ObjectId> = g.objects().map(|(id, _)| id).collect();
+    let s = |visit, frame_index, timestamp_s| Sighting { visit, frame_index, timestamp_s };
+    g.object_mut(ids[0]).expect("x").note_seen(s(1, 40, Some(4.0)));
+    g.object_mut(ids[0]).expect("x").note_seen(s(1, 10, Some(1.0)));
+    g.object_mut(ids[0]).expect("x").note_seen(s(1, 20, Some(2.0)));
+    g.object_mut(ids[1]).expect("x").note_seen(s(2, 3, None));
+    let o = g.object(ids[0]).expect("x").clone();
+    assert_eq!((o.first_seen, o.last_seen), (Some(s(1, 10, Some(1.0))), Some(s(1, 40, Some(4.0)))));
+    let text = g.to_json_string(&SaveOptions::default()).expect("saved");
+    let back = SceneGraph::from_json_str(&text).expect("loaded");
+    let b = back.object(ids[0]).expect("x");
+    assert_eq!((b.first_seen, b.last_seen), (o.first_seen, o.last_seen));
+    assert_eq!(back.object(ids[1]).expect("x").first_seen, Some(s(2, 3, None)));
+    // A later visit's frame 3 comes after the first visit's frame 40.
+    g.merge_objects(ids[0], ids[1]).expect("merged");
+    let m = g.object(ids[0]).expect("x");
+    assert_eq!((m.first_seen, m.last_seen), (Some(s(1, 10, Some(1.0))), Some(s(2, 3, None))));
+    // Files written before sightings load without them, and a node never seen writes none.
+    let old = SceneGraph::from_json_str(TINY_GRAPH_SNAPSHOT).expect("old file");
+    assert!(old.objects().all(|(_, o)| o.first_seen.is_none() && o.last_seen.is_none()));
+    assert!(!snapshot_graph().to_json_string(&SaveOptions::default()).expect("saved").contains("first_seen"));
+}

@@ -48,6 +48,7 @@ fn living_room() -> &'static LivingRoom {
             frame_select: zing3d_pipeline::FrameSelectConfig::default(),
             out_dir: out.clone(),
             resume: false,
+            from: None,
             mapping: MappingConfig::default(),
             vlm: zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap(),
             backend: None,

@@ -97,6 +97,7 @@ def build(
     bag: Optional[Dict[str, Any]] = None,
     frames_per_call: Union[int, str, None] = None,
     max_image_side: Union[int, str, None] = None,
+    from_graph: Optional[PathLike] = None,
     **vlm_options: Any,
 ) -> SceneGraph:
     """Builds the 3D scene graph of a dataset folder, as ``zing3d build`` does: the same engine,
@@ -111,7 +112,9 @@ def build(
     ``pose_topic``, ``sync_tolerance_ms``, ``camera_axes``). ``frames_per_call``: how many of a chunk's
     frames the VLM is sent, chosen by the surface they cover, or ``"all"`` (default: the token curve's
     choice, every frame for a replay); ``max_image_side``: the longest side of the images sent, pixels,
-    or ``"full"`` (default 1024), as ``zing3d build``'s flags (docs/vlm.md, "Tokens"). Chunks whose VLM call failed are left out with a warning; a build
+    or ``"full"`` (default 1024), as ``zing3d build``'s flags (docs/vlm.md, "Tokens"). ``from_graph``:
+    an earlier build's output folder (or its ``graph.json``) this dataset continues as the next visit
+    of the same scene, as ``zing3d build --from`` (docs/mapping.md). Chunks whose VLM call failed are left out with a warning; a build
     where none could be applied raises :class:`BuildError`. The GIL is released while it runs.
     """
     unknown = sorted(set(vlm_options) - set(_VLM_OPTIONS))
@@ -151,6 +154,7 @@ def build(
             bag=None if bag is None else json.dumps(bag),
             frames_per_call=frames_per_call,
             max_image_side=max_image_side,
+            from_graph=None if from_graph is None else os.fspath(from_graph),
             **opts,
         )
     finally:

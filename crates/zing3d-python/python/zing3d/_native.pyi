@@ -33,6 +33,7 @@ def build(
     bag: Optional[str] = None,
     frames_per_call: Optional[Union[int, str]] = None,
     max_image_side: Optional[Union[int, str]] = None,
+    from_graph: Optional[str] = None,
 ) -> Tuple[Graph, str]: ...
 def synth(
     out: str,

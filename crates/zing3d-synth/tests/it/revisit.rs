@@ -72,3 +72,78 @@ fn a_revisit_writes_two_datasets_whose_truths_and_frames_show_the_changes() {
     let err = write_revisit(&two, 2, dir.path(), &mut |_, _| {}).unwrap_err().to_string();
     assert!(err.contains("one-storey"), "{err}");
 }
+
+/// Builds `dataset` with the simulated VLM into `out`, continuing `from` when given.
+fn build(
+    dataset: &std::path::Path,
+    out: &std::path::Path,
+    from: Option<&std::path::Path>,
+) -> zing3d_graph::SceneGraph {
+    let sim = zing3d_synth::SimVlm::open(dataset, zing3d_synth::SimProfile::with_noise(1.0, 0)).unwrap();
+    let options = zing3d_pipeline::BuildOptions {
+        backend: Some(std::sync::Arc::new(sim) as std::sync::Arc<dyn zing3d_vlm::VlmBackend>),
+        write_viewer: false,
+        from: from.map(std::path::Path::to_path_buf),
+        ..zing3d_pipeline::BuildOptions::new(
+            dataset.to_path_buf(),
+            out.to_path_buf(),
+            zing3d_vlm::VlmConfig::default().resolve_sim().unwrap(),
+        )
+    };
+    let summary = zing3d_pipeline::build(&options, &mut |_| {}).unwrap();
+    zing3d_graph::SceneGraph::from_json_str(&std::fs::read_to_string(&summary.graph_path).unwrap()).unwrap()
+}
+
+/// The second visit continues the first visit's graph (`--from`): the objects keep their ids, the
+/// sightings say which visit saw them last, and what was taken away was last seen in the first.
+#[test]
+fn a_second_visit_continues_the_graph_and_each_object_knows_when_it_was_seen() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg =
+        SynthConfig { seed: 1, rooms: 3, frames: 90, width: 320, height: 240, ..SynthConfig::default() };
+    let s = write_revisit(&cfg, 4, dir.path(), &mut |_, _| {}).unwrap();
+    let (out1, out2) = (dir.path().join("out1"), dir.path().join("out2"));
+    let first = build(&dir.path().join(VISIT_DIRS[0]), &out1, None);
+    let second = build(&dir.path().join(VISIT_DIRS[1]), &out2, Some(&out1));
+    let chunks_before = first.objects().flat_map(|(_, o)| o.sources.iter().map(|c| c.chunk)).max().unwrap();
+    let mut seen_again = 0;
+    for (id, o) in first.objects() {
+        let (f, l) = (o.first_seen.unwrap(), o.last_seen.unwrap());
+        assert_eq!((f.visit, l.visit), (1, 1), "{id:?} {}", o.label());
+        assert!(f.frame_index <= l.frame_index && f.timestamp_s.is_some());
+        // Kept under its id (unless merged into another), with its first sighting.
+        if let Some(again) = second.object(id) {
+            assert_eq!(again.first_seen, o.first_seen, "{}", o.label());
+            seen_again += usize::from(again.last_seen.unwrap().visit == 2);
+        }
+    }
+    assert!(2 * seen_again >= first.num_objects(), "{seen_again} of {} seen again", first.num_objects());
+    for (_, o) in second.objects() {
+        let (f, l) = (o.first_seen.unwrap(), o.last_seen.unwrap());
+        assert!((f.visit, f.frame_index) <= (l.visit, l.frame_index));
+        if f.visit == 2 {
+            // A visit-2 object's chunks follow the first visit's.
+            assert!(o.sources.iter().all(|c| c.chunk > chunks_before), "{}: {:?}", o.label(), o.sources);
+        }
+    }
+    // What was taken away is not seen in the second visit.
+    let removed = s.changes.iter().find(|c| c.change == TruthChangeKind::Removed).unwrap();
+    let at = removed.from.unwrap();
+    let near = |o: &zing3d_graph::ObjectNode| {
+        let c = o.centroid();
+        ((c.x - at[0]).powi(2) + (c.y - at[1]).powi(2)).sqrt() < 0.5
+    };
+    for (_, o) in second.objects().filter(|(_, o)| near(o) && o.last_seen.unwrap().visit == 2) {
+        assert!(
+            !o.label().contains("lamp"),
+            "the removed {} was seen in visit 2: {}",
+            removed.label,
+            o.label()
+        );
+    }
+    assert!(
+        first.objects().any(|(_, o)| near(o)),
+        "the first visit mapped the {} that was then removed",
+        removed.label
+    );
+}
