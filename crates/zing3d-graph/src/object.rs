@@ -252,6 +252,9 @@ pub struct ObjectNode {
     pub first_seen: Option<Sighting>,
     /// Its latest sighting.
     pub last_seen: Option<Sighting>,
+    /// Set when later views saw through where it was (evidence of absence): the view that decided
+    /// it. It stays in the graph with its history; seen again in place, it is present again (`None`).
+    pub removed: Option<Sighting>,
 }
 
 /// Views over which confidence grows ([`ObjectNode::evidence_confidence`]).
@@ -288,6 +291,7 @@ impl ObjectNode {
             confidence: 1.0,
             first_seen: None,
             last_seen: None,
+            removed: None,
         }
     }
 

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_geometry::WorldUp;
 use zing3d_graph::GraphConfig;
 
+use crate::absence::AbsenceConfig;
 use crate::confirm::ConfirmConfig;
 use crate::error::{MappingError, Result};
 use crate::grounding::{DepthLayerConfig, GroundingKind};
@@ -315,6 +316,8 @@ pub struct MappingConfig {
     pub rooms: RoomConfig,
     /// Dropping objects later chunks showed without confirming them.
     pub confirm: ConfirmConfig,
+    /// Marking objects removed that later views see through (a changed scene, a second visit).
+    pub absence: AbsenceConfig,
     /// Record every association decision with its evidence in the chunk reports.
     pub explain: bool,
 }
@@ -376,6 +379,7 @@ impl MappingConfig {
         self.relations.validate().map_err(MappingError::Config)?;
         self.rooms.validate().map_err(MappingError::Config)?;
         self.confirm.validate().map_err(MappingError::Config)?;
+        self.absence.validate().map_err(MappingError::Config)?;
         Ok(())
     }
 }

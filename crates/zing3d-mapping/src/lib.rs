@@ -17,6 +17,7 @@
 //! ([`MapperState`]) is small and serializable, so checkpoints resume exactly.
 #![deny(missing_docs)]
 
+mod absence;
 mod association;
 mod config;
 mod confirm;
@@ -34,6 +35,7 @@ mod structure;
 #[cfg(test)]
 mod test_frame;
 
+pub use absence::AbsenceConfig;
 pub use association::{
     BOX_OVERLAP_WEIGHT, CATEGORY_CLASH_FACTOR, DESCRIPTION_WEIGHT, DISTANCE_PENALTY,
     DISTANCE_PENALTY_MAX_SIZES, Evidence, ObjectUncertainty, RECENT_DESCRIPTIONS, Rule, SEEN_INSIDE_SAMPLES,

@@ -419,6 +419,8 @@ impl Mapper {
         report.duplicates_merged = healed;
         report.objects_unconfirmed =
             timed(&mut report.timings.merging_s, || self.confirm(ci, frames, &work, &mut report.warnings));
+        report.objects_removed =
+            timed(&mut report.timings.merging_s, || self.absence(ci, frames, &work, &mut report.warnings));
         let viewpoint = frames[frames.len() / 2].world_from_camera;
         let up = self.graph.config().world_up;
         timed(&mut report.timings.relations_s, || {
@@ -539,6 +541,73 @@ impl Mapper {
             }
         }
         dropped
+    }
+
+    /// Evidence of absence (`absence.rs`): each view of the chunk that sees through an object it did
+    /// not associate counts for its removal, a view that sees it in place (or the chunk associating
+    /// it) undoes that; at `absence.views` the object is marked removed, and seen in place again it is
+    /// present again. Returns how many were marked removed.
+    fn absence(
+        &mut self,
+        ci: usize,
+        frames: &[Frame],
+        work: &ChunkWork,
+        warnings: &mut Vec<String>,
+    ) -> usize {
+        let cfg = self.config.absence;
+        if !cfg.enabled {
+            return 0;
+        }
+        let voxel_m = f64::from(self.config.lift.voxel_m);
+        let visit = self.state.visit;
+        let ids: Vec<ObjectId> = self.graph.objects().map(|(id, _)| id).collect();
+        let mut marked = 0usize;
+        for id in ids {
+            let (mut count, mut deciding, mut in_place) =
+                (self.state.absent_views.get(&id).copied().unwrap_or(0), None, work.touched.contains(&id));
+            if !in_place {
+                let Some(node) = self.graph.object(id) else { continue };
+                for f in frames {
+                    match crate::absence::sight(node, f, &cfg, voxel_m) {
+                        crate::absence::Sight::Through => {
+                            count += 1;
+                            deciding = Some(f);
+                        }
+                        crate::absence::Sight::InPlace => {
+                            count = 0;
+                            deciding = None;
+                            in_place = true;
+                        }
+                        crate::absence::Sight::Silent => {}
+                    }
+                }
+            }
+            let Some(node) = self.graph.object_mut(id) else { continue };
+            if in_place && count == 0 {
+                node.removed = None;
+            }
+            if count >= cfg.views && node.removed.is_none() {
+                let f = deciding.or(frames.last());
+                node.removed = f.map(|f| zing3d_graph::Sighting {
+                    visit,
+                    frame_index: f.index as u32,
+                    timestamp_s: f.timestamp_s.filter(|t| t.is_finite()),
+                });
+                warnings.push(format!(
+                    "chunk {ci}: graph object {} ({}) seen through by {count} views since it was last seen in \
+                     place: marked removed",
+                    id.0,
+                    node.label()
+                ));
+                marked += 1;
+            }
+            if count == 0 {
+                self.state.absent_views.remove(&id);
+            } else {
+                self.state.absent_views.insert(id, count);
+            }
+        }
+        marked
     }
 
     /// Whether the vote kept a chunk object; a dropped one is counted and warned about in the report.

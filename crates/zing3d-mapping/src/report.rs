@@ -59,6 +59,9 @@ pub struct MapperState {
     /// (the engine's rules tell chunks apart by index).
     #[serde(default)]
     pub chunk_offset: usize,
+    /// Per object, the views that saw through it since a view last saw it in place (absence.rs).
+    #[serde(default)]
+    pub absent_views: BTreeMap<ObjectId, u32>,
 }
 
 fn first_visit() -> u32 {
@@ -119,6 +122,7 @@ impl Default for MapperState {
             rooms_from_map: false,
             visit: 1,
             chunk_offset: 0,
+            absent_views: BTreeMap::new(),
         }
     }
 }
@@ -402,6 +406,9 @@ pub struct ChunkReport {
     /// in plain sight without confirming them (`confirm` settings).
     #[serde(default)]
     pub objects_unconfirmed: usize,
+    /// Graph objects this chunk's views saw through often enough to mark them removed (`absence`).
+    #[serde(default)]
+    pub objects_removed: usize,
     /// Rooms of one type joined because they had grown into each other.
     #[serde(default)]
     pub rooms_merged: usize,

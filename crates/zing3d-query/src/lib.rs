@@ -310,7 +310,43 @@ pub fn answer<'m>(
     pose: Option<&Point3<f64>>,
     options: &QueryOptions,
 ) -> Result<QueryResult> {
-    answer_inner(graph, &maps.into(), query, pose, options, None)
+    let present = without_removed(graph);
+    let mut r =
+        answer_inner(present.as_ref().map_or(graph, |(g, _)| g), &maps.into(), query, pose, options, None)?;
+    note_removed(&mut r, present.as_ref());
+    Ok(r)
+}
+
+/// The graph without the objects marked removed (evidence of absence: they are history, not goals
+/// or neighbours), and a sentence naming them; `None` when none is.
+pub(crate) fn without_removed(graph: &SceneGraph) -> Option<(SceneGraph, String)> {
+    let gone: Vec<(zing3d_graph::ObjectId, String)> = graph
+        .objects()
+        .filter(|(_, o)| o.removed.is_some())
+        .map(|(id, o)| (id, o.label().to_owned()))
+        .collect();
+    if gone.is_empty() {
+        return None;
+    }
+    let mut g = graph.clone();
+    for (id, _) in &gone {
+        g.remove_object(*id);
+    }
+    let names: Vec<String> = gone.iter().map(|(id, l)| format!("#{} {l:?}", id.0)).collect();
+    let sentence = format!(
+        "{} marked removed (later views saw through where {} stood) left out: {}",
+        if gone.len() == 1 { "1 object".to_string() } else { format!("{} objects", gone.len()) },
+        if gone.len() == 1 { "it" } else { "they" },
+        names.join(", ")
+    );
+    Some((g, sentence))
+}
+
+/// Adds the sentence of [`without_removed`] to a result's warnings.
+pub(crate) fn note_removed(r: &mut QueryResult, present: Option<&(SceneGraph, String)>) {
+    if let Some((_, sentence)) = present {
+        r.warnings.push(sentence.clone());
+    }
 }
 
 /// A goal and relevant objects chosen elsewhere (by a VLM), with the chooser's name.
@@ -707,6 +743,26 @@ mod tests {
     /// The warnings that say no object meets the query's constraints.
     fn unmet(r: &QueryResult) -> Vec<&String> {
         r.warnings.iter().filter(|w| w.contains("best partial match")).collect()
+    }
+
+    #[test]
+    fn objects_marked_removed_are_neither_goals_nor_neighbours_and_the_answer_says_so() {
+        let (mut g, _, _) = flat();
+        let gone = put(&mut g, "armchair", 0.5, 0.5, [0.8, 0.8, 0.9]);
+        let here = put(&mut g, "armchair", 3.5, 2.5, [0.8, 0.8, 0.9]);
+        put(&mut g, "sofa", 0.5, 2.0, [2.0, 0.9, 0.8]);
+        // Without removals the nearer armchair to the sofa is chosen.
+        assert_eq!(ask(&g, "the armchair next to the sofa").goal.id, gone.0);
+        g.object_mut(gone).expect("x").removed =
+            Some(zing3d_graph::Sighting { visit: 2, frame_index: 4, timestamp_s: None });
+        let r = ask(&g, "the armchair next to the sofa");
+        assert_eq!(r.goal.id, here.0);
+        assert!(r.kept.iter().all(|o| o.id != gone.0), "{:?}", r.kept);
+        let said = r.warnings.iter().find(|w| w.contains("marked removed")).expect("a warning");
+        assert!(said.contains(&format!("#{} \"armchair\"", gone.0)), "{said}");
+        // The only armchair gone: no armchair, and the error is the usual one.
+        g.object_mut(here).expect("x").removed = g.object(gone).expect("x").removed;
+        assert!(answer(&g, None, "go to the armchair", None, &QueryOptions::default()).is_err());
     }
 
     #[test]

@@ -83,7 +83,24 @@ pub fn answer_with_vlm_cached<'m>(
     backend: &dyn VlmBackend,
     cache: Option<&zing3d_vlm::AnswerCache>,
 ) -> Result<QueryResult> {
-    let map = &map.into();
+    let present = crate::without_removed(graph);
+    let graph = present.as_ref().map_or(graph, |(g, _)| g);
+    let mut r = answer_present(graph, map.into(), query, pose, options, backend, cache)?;
+    crate::note_removed(&mut r, present.as_ref());
+    Ok(r)
+}
+
+/// [`answer_with_vlm_cached`] over a graph of present objects.
+fn answer_present(
+    graph: &SceneGraph,
+    map: FloorMaps<'_>,
+    query: &str,
+    pose: Option<&Point3<f64>>,
+    options: &QueryOptions,
+    backend: &dyn VlmBackend,
+    cache: Option<&zing3d_vlm::AnswerCache>,
+) -> Result<QueryResult> {
+    let map = &map;
     if crate::parse::parse(query, &crate::room_types(graph)).room_goal.is_some() {
         // A room is the goal: the prompt chooses objects, so the room is found without it.
         let mut r = answer_inner(graph, map, query, pose, options, None)?;

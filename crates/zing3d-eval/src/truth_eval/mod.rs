@@ -8,6 +8,7 @@
 //! the Table-I table). This module holds the thresholds and
 //! [`evaluate_truth`], which runs the jobs in order and counts the metrics.
 
+mod changes;
 mod edges;
 mod labels;
 mod matching;
@@ -159,6 +160,21 @@ impl Default for TruthEvalConfig {
 pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalConfig) -> TruthReport {
     let margin_m = cfg.box_margin_m.max(0.0);
     let prepared = matching::prepare(truth, margin_m);
+    // 0. Objects marked removed are scored as changes, not as objects of the scene (queries skip
+    // them too).
+    let change_scores = changes::score_changes(graph, truth, margin_m);
+    let present;
+    let graph = if change_scores.removed_nodes > 0 {
+        let mut g = graph.clone();
+        let gone: Vec<_> = g.objects().filter(|(_, o)| o.removed.is_some()).map(|(id, _)| id).collect();
+        for id in gone {
+            g.remove_object(id);
+        }
+        present = g;
+        &present
+    } else {
+        graph
+    };
 
     // 1-4. Overlaps, wrong merges, assignment, verdicts.
     let matching::Matching { node_details, truth_details, node_truth, matched } =
@@ -236,6 +252,15 @@ pub fn evaluate_truth(graph: &SceneGraph, truth: &SceneTruth, cfg: &TruthEvalCon
         truth_stairs: rooms.truth_stairs,
         stairs_matched: rooms.stairs_matched,
         open_plan_joined: rooms.open_plan_joined,
+        removed_nodes: change_scores.removed_nodes,
+        removed_precision: change_scores.removed_precision,
+        removed_recall: change_scores.removed_recall,
+        vacated_moved: change_scores.vacated_moved,
+        false_removals: change_scores.false_removals,
+        moved_precision: None,
+        moved_recall: None,
+        added_precision: None,
+        added_recall: None,
         sim_chunk_precision: None,
         node_details,
         truth_details,

@@ -238,6 +238,8 @@ struct FileObject {
     first_seen: Option<Sighting>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     last_seen: Option<Sighting>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    removed: Option<Sighting>,
     cloud: Option<FileCloud>,
 }
 
@@ -319,6 +321,7 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
                 .collect(),
             first_seen: n.first_seen,
             last_seen: n.last_seen,
+            removed: n.removed,
             cloud: options.include_clouds.then(|| FileCloud {
                 num_points: n.cloud().len(),
                 points: n.cloud().points.iter().flat_map(|p| [F32(p.x), F32(p.y), F32(p.z)]).collect(),
@@ -479,6 +482,7 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         node.confidence = o.confidence.0;
         node.first_seen = o.first_seen;
         node.last_seen = o.last_seen;
+        node.removed = o.removed;
         node.observations = o
             .observations
             .into_iter()

@@ -146,4 +146,16 @@ fn a_second_visit_continues_the_graph_and_each_object_knows_when_it_was_seen() {
         "the first visit mapped the {} that was then removed",
         removed.label
     );
+    // Evidence of absence: one visit alone marks nothing removed; the second marks removed only
+    // objects that stood where something was taken away or moved from.
+    assert!(first.objects().all(|(_, o)| o.removed.is_none()));
+    let marked: Vec<&zing3d_graph::ObjectNode> =
+        second.objects().filter(|(_, o)| o.removed.is_some()).map(|(_, o)| o).collect();
+    assert!(!marked.is_empty(), "nothing marked removed");
+    for o in &marked {
+        let c = o.centroid();
+        let vacated = s.changes.iter().filter_map(|ch| ch.from).any(|f| (c.x - f[0]).hypot(c.y - f[1]) < 0.5);
+        assert!(vacated, "{} marked removed where nothing changed", o.label());
+        assert_eq!(o.removed.unwrap().visit, 2);
+    }
 }

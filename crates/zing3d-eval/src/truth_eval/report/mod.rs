@@ -372,6 +372,36 @@ pub struct TruthReport {
     /// when as its rooms: the reading with the higher mean room IoU.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub open_plan_joined: Option<bool>,
+    /// Graph objects marked removed (evidence of absence); the other metrics score the graph
+    /// without them.
+    #[serde(default)]
+    pub removed_nodes: usize,
+    /// Of the removed nodes that vacate no moved object's old place, the share that stood where the
+    /// truth's `changes` took an object away (within 0.5 m of its former centre); `None` without any.
+    #[serde(default)]
+    pub removed_precision: Option<f64>,
+    /// Of the truth's removed objects, the share whose former place holds a removed node; `None`
+    /// when the truth removed none.
+    #[serde(default)]
+    pub removed_recall: Option<f64>,
+    /// Removed nodes at a moved object's old place (right as absence; not yet linked as moves).
+    #[serde(default)]
+    pub vacated_moved: usize,
+    /// Removed nodes lying on an object the truth still has, unchanged, in place.
+    #[serde(default)]
+    pub false_removals: usize,
+    /// Moves linked between visits: not measured yet (`None`).
+    #[serde(default)]
+    pub moved_precision: Option<f64>,
+    /// Moves found among the truth's: not measured yet (`None`).
+    #[serde(default)]
+    pub moved_recall: Option<f64>,
+    /// New objects marked added: not measured yet (`None`).
+    #[serde(default)]
+    pub added_precision: Option<f64>,
+    /// Added objects found: not measured yet (`None`).
+    #[serde(default)]
+    pub added_recall: Option<f64>,
     /// The simulator's own chunk precision (`sim_report.json`), set by the caller.
     pub sim_chunk_precision: Option<f64>,
     /// Per node, in id order.
@@ -578,7 +608,20 @@ impl TruthReport {
             f,
             "floors: {} in the graph for {} true; stairs: {} in the graph for {} true, {} matched",
             self.floors, self.truth_floors, self.stairs, self.truth_stairs, self.stairs_matched
-        )
+        )?;
+        if self.removed_nodes > 0 || self.removed_recall.is_some() {
+            writeln!(
+                f,
+                "changes: {} nodes marked removed ({} at a moved object's old place), removed precision {}, \
+                 recall {}, false removals {}",
+                self.removed_nodes,
+                self.vacated_moved,
+                opt3(self.removed_precision),
+                opt3(self.removed_recall),
+                self.false_removals
+            )?;
+        }
+        Ok(())
     }
 }
 

@@ -1,0 +1,191 @@
+//! Evidence of absence: an object of the graph that a chunk's views look at and see through (the
+//! depth they measure lies clearly beyond the object's surface, unhidden by anything nearer) is not
+//! there any more. Past [`AbsenceConfig::views`] such views, never undone by a view that sees the
+//! object in place, it is marked removed (`ObjectNode::removed`, kept in the graph with its last
+//! sighting); seen again in place, by the engine's association or by depth, it is present again.
+//! A revisit moves, removes and adds objects (`zing3d synth --revisit`); the map should notice.
+
+use serde::{Deserialize, Serialize};
+use zing3d_geometry::Frame;
+use zing3d_graph::ObjectNode;
+
+/// Settings of the evidence of absence.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AbsenceConfig {
+    /// Mark objects removed at all.
+    pub enabled: bool,
+    /// Views that see through an object (none seeing it in place since) to mark it removed. Several:
+    /// never one noisy frame.
+    pub views: u32,
+    /// A view decides only on at least this many of the object's sampled points in its image,
+    /// unhidden, within its depth range.
+    pub min_points: usize,
+    /// A view sees through the object when at least this share of the points it decides on lie
+    /// before the measured depth by more than the tolerance ...
+    pub through_share: f64,
+    /// ... and sees it in place when at least this share lie on the measured depth (within it).
+    pub in_place_share: f64,
+    /// Depth tolerance, metres: this, plus [`AbsenceConfig::tolerance_per_m2`] times the square of
+    /// the depth (the sensor's axial noise grows so, Nguyen et al. 2012), plus the graph's voxel size.
+    pub tolerance_m: f64,
+    /// The part of the tolerance that grows with the square of the depth, metres per square metre.
+    pub tolerance_per_m2: f64,
+    /// Only points between this and [`AbsenceConfig::max_depth_m`] from the camera decide, metres.
+    pub min_depth_m: f64,
+    /// The farthest deciding depth, metres.
+    pub max_depth_m: f64,
+}
+
+impl Default for AbsenceConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            views: 4,
+            min_points: 20,
+            through_share: 0.7,
+            in_place_share: 0.4,
+            tolerance_m: 0.05,
+            tolerance_per_m2: 0.01,
+            min_depth_m: 0.3,
+            max_depth_m: 4.5,
+        }
+    }
+}
+
+impl AbsenceConfig {
+    /// Checks ranges.
+    ///
+    /// # Errors
+    /// The first value out of range, named by its path in the settings file.
+    pub fn validate(&self) -> Result<(), String> {
+        use crate::config::{at_least, non_negative, share};
+        at_least("absence.views", self.views, 1)?;
+        at_least("absence.min_points", self.min_points, 1)?;
+        share("absence.through_share", self.through_share)?;
+        share("absence.in_place_share", self.in_place_share)?;
+        non_negative("absence.tolerance_m", self.tolerance_m)?;
+        non_negative("absence.tolerance_per_m2", self.tolerance_per_m2)?;
+        non_negative("absence.min_depth_m", self.min_depth_m)?;
+        // NaN fails too.
+        if self.max_depth_m.partial_cmp(&self.min_depth_m) != Some(std::cmp::Ordering::Greater) {
+            return Err(format!(
+                "absence.max_depth_m must exceed absence.min_depth_m ({}), not {}",
+                self.min_depth_m, self.max_depth_m
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What one view says of an object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Sight {
+    /// Its surface is where the view measures depth.
+    InPlace,
+    /// The view sees through where it was.
+    Through,
+    /// Out of view, hidden, too far, or unclear.
+    Silent,
+}
+
+/// Most points of an object's cloud tested per view.
+const SAMPLED_POINTS: usize = 256;
+
+/// What `frame` says of `node`, from up to [`SAMPLED_POINTS`] points of its cloud.
+pub(crate) fn sight(node: &ObjectNode, frame: &Frame, cfg: &AbsenceConfig, voxel_m: f64) -> Sight {
+    let points = &node.cloud().points;
+    if points.is_empty() {
+        return Sight::Silent;
+    }
+    let step = points.len().div_ceil(SAMPLED_POINTS).max(1);
+    let camera_from_world = frame.world_from_camera.inverse();
+    let (mut through, mut in_place, mut decided) = (0usize, 0usize, 0usize);
+    for p in points.iter().step_by(step).filter(|p| p.iter().all(|v| v.is_finite())) {
+        let pc = camera_from_world * p.cast::<f64>();
+        if !(cfg.min_depth_m..=cfg.max_depth_m).contains(&pc.z) {
+            continue;
+        }
+        let Some(px) = frame.intrinsics.project(&pc) else { continue };
+        let Some((u, v)) = frame.intrinsics.pixel_index(&px) else { continue };
+        let Some(d) = frame.depth.get(u, v).filter(|d| *d > 0.0 && d.is_finite()) else { continue };
+        let (d, z) = (f64::from(d), pc.z);
+        let tol = cfg.tolerance_m + cfg.tolerance_per_m2 * z * z + voxel_m;
+        if d < z - tol {
+            // Something nearer hides the point: no evidence either way.
+            continue;
+        }
+        decided += 1;
+        if d > z + tol {
+            through += 1;
+        } else {
+            in_place += 1;
+        }
+    }
+    if decided < cfg.min_points {
+        return Sight::Silent;
+    }
+    let n = decided as f64;
+    if through as f64 >= cfg.through_share * n {
+        Sight::Through
+    } else if in_place as f64 >= cfg.in_place_share * n {
+        Sight::InPlace
+    } else {
+        Sight::Silent
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segments::test_scene::{Scene, Solid};
+    use zing3d_geometry::nalgebra::Point3;
+    use zing3d_geometry::{PointCloud, WorldUp};
+
+    fn node_at(points: Vec<Point3<f32>>) -> ObjectNode {
+        ObjectNode::from_cloud("thing", PointCloud::from_points(points), WorldUp::z_up()).unwrap()
+    }
+
+    /// Points on the faces of a box facing the cameras (its top and its front at `y0`), 2 cm apart.
+    fn shell(min: [f32; 3], max: [f32; 3]) -> Vec<Point3<f32>> {
+        let mut out = Vec::new();
+        let steps = |a: f32, b: f32| (0..=((b - a) / 0.02) as usize).map(move |i| a + 0.02 * i as f32);
+        for x in steps(min[0], max[0]) {
+            for y in steps(min[1], max[1]) {
+                out.push(Point3::new(x, y, max[2]));
+            }
+            for z in steps(min[2], max[2]) {
+                out.push(Point3::new(x, min[1], z));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_view_sees_an_object_in_place_sees_through_where_it_was_and_is_silent_where_it_is_hidden() {
+        let scene = Scene::new(vec![
+            Solid::new("floor", [-3.0, -1.0, -0.05], [3.0, 4.0, 0.0], [120, 120, 120]),
+            Solid::new("wall", [-3.0, 3.0, 0.0], [3.0, 3.05, 2.5], [200, 200, 190]),
+            Solid::new("table", [-1.0, 1.2, 0.0], [0.0, 1.8, 0.75], [140, 90, 40]),
+        ]);
+        let frames = scene.views();
+        let cfg = AbsenceConfig::default();
+        let sights = |n: &ObjectNode| frames.iter().map(|f| sight(n, f, &cfg, 0.02)).collect::<Vec<_>>();
+        // The table stands where it was mapped.
+        let table = node_at(shell([-0.95, 1.25, 0.05], [-0.05, 1.75, 0.75]));
+        assert!(sights(&table).iter().all(|s| *s == Sight::InPlace), "{:?}", sights(&table));
+        // A chair mapped beside it is gone: the views see the floor and the wall through it.
+        let chair = node_at(shell([0.5, 1.0, 0.0], [0.9, 1.4, 0.9]));
+        assert!(sights(&chair).iter().all(|s| *s == Sight::Through), "{:?}", sights(&chair));
+        // Behind the wall: hidden, no evidence either way; so is a node with no points.
+        let hidden = node_at(shell([-0.5, 3.5, 0.0], [0.5, 3.9, 0.5]));
+        assert!(sights(&hidden).iter().all(|s| *s == Sight::Silent), "{:?}", sights(&hidden));
+        // A few points are not enough to decide.
+        let few = AbsenceConfig { min_points: 100_000, ..cfg };
+        assert!(frames.iter().all(|f| sight(&chair, f, &few, 0.02) == Sight::Silent));
+        assert!(AbsenceConfig::default().validate().is_ok());
+        assert!(
+            AbsenceConfig { max_depth_m: 0.1, ..cfg }.validate().unwrap_err().contains("absence.max_depth_m")
+        );
+    }
+}
