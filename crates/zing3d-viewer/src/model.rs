@@ -182,6 +182,14 @@ pub(crate) struct ViewObject {
     pub observations: ViewObservations,
     /// Points in the object's stored cloud.
     pub cloud_points: usize,
+    /// `[visit, frame]` of its first and last sightings, when known.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub first_seen: Option<[u32; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub last_seen: Option<[u32; 2]>,
+    /// `[visit, frame]` of the view that saw through it, when it is marked removed (drawn as a ghost).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub removed: Option<[u32; 2]>,
 }
 
 #[derive(Debug, Serialize)]
@@ -341,6 +349,9 @@ fn view_object(node: &ObjectNode, id: u32, color: [u8; 3], up: &WorldUp) -> View
                 .collect(),
         },
         cloud_points: node.cloud().len(),
+        first_seen: node.first_seen.map(|v| [v.visit, v.frame_index]),
+        last_seen: node.last_seen.map(|v| [v.visit, v.frame_index]),
+        removed: node.removed.map(|v| [v.visit, v.frame_index]),
     }
 }
 

@@ -69,7 +69,7 @@ const state = {
   collapsed: new Set(),
   show: {
     labels: true, boxes: true, relations: true, contradicted: false, rooms: true, cloud: true,
-    cloudByRoom: false, grid: true,
+    cloudByRoom: false, grid: true, history: true,
   },
 };
 let view = null; // the 3D view, once built

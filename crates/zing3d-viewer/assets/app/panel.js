@@ -58,14 +58,15 @@ function renderTree() {
         h('li', {}, h(
           'div',
           {
-            class: `row object${isSel('object', o.id) ? ' selected' : ''}`,
+            class: `row object${isSel('object', o.id) ? ' selected' : ''}${o.removed != null ? ' removed' : ''}`,
             dataset: { key: `object:${o.id}` },
-            title: `${o.label} (object ${o.id})`,
+            title: `${o.label} (object ${o.id}${o.removed != null ? ', removed' : ''})`,
             onclick: () => select({ kind: 'object', id: o.id }, { focus: true }),
           },
           h('span', { class: 'dot', style: `background:${o.color}` }),
           h('span', { class: 'name' }, highlighted(o.label || `object ${o.id}`, terms)),
-          o.category ? h('span', { class: 'meta' }, highlighted(o.category, terms)) : null,
+          o.removed != null ? h('span', { class: 'meta' }, 'removed')
+            : o.category ? h('span', { class: 'meta' }, highlighted(o.category, terms)) : null,
         )),
       );
     }
@@ -155,6 +156,12 @@ function objectCard(o) {
         : 'none'),
       h('dt', {}, 'Confidence'), h('dd', {}, conf == null ? '—' : `${Math.round(conf * 100)} %`,
         conf == null ? null : h('div', { class: 'bar' }, h('div', { style: `width:${Math.round(conf * 100)}%` }))),
+      h('dt', {}, 'State'), h('dd', {}, o.removed
+        ? `removed: seen through in visit ${o.removed[0]}, frame ${o.removed[1]}`
+        : 'present'),
+      h('dt', {}, 'Seen'), h('dd', {}, o.first_seen && o.last_seen
+        ? `visit ${o.first_seen[0]} frame ${o.first_seen[1]} to visit ${o.last_seen[0]} frame ${o.last_seen[1]}`
+        : '—'),
       h('dt', {}, 'Centroid'), h('dd', {}, o.centroid ? `(${fmtVec(o.centroid)}) m` : '—'),
       h('dt', {}, 'Box size'), h('dd', {},
         o.size ? `${fmt(o.size[0])} × ${fmt(o.size[1])} × ${fmt(o.size[2])} m` : '—',
@@ -347,7 +354,7 @@ function setFloor(floor) {
 const TOGGLES = [
   ['show-labels', 'labels'], ['show-boxes', 'boxes'], ['show-relations', 'relations'],
   ['show-contradicted', 'contradicted'], ['show-rooms', 'rooms'], ['show-cloud', 'cloud'],
-  ['cloud-by-room', 'cloudByRoom'], ['show-grid', 'grid'],
+  ['cloud-by-room', 'cloudByRoom'], ['show-grid', 'grid'], ['show-history', 'history'],
 ];
 const DEFAULT_SHOW = { ...state.show };
 
@@ -374,4 +381,5 @@ function updateToggles() {
   setToggleAvailable('show-contradicted', 'contradicted', model.stats.live_relations !== model.stats.relations);
   setToggleAvailable('show-cloud', 'cloud', !!model.cloud);
   setToggleAvailable('cloud-by-room', 'cloudByRoom', !!model.cloud);
+  setToggleAvailable('show-history', 'history', model.objects.some((o) => o.removed != null));
 }

@@ -348,6 +348,7 @@ function buildObjects(sv) {
     if (!vo.anchor && vo.center) vo.anchor = vo.center.clone();
     sv.viewObjects.set(o.id, vo);
   }
+  document.body.dataset.removedObjects = String(objects.filter((o) => o.removed != null).length); // for tests
   const centroidList = objects.filter((o) => o.centroid);
   if (centroidList.length) {
     const g = new THREE.BufferGeometry();
@@ -502,7 +503,8 @@ function updateLabels(sv) {
     const isSel = vo.o.id === selObject;
     const isHover = state.hovered?.kind === 'object' && state.hovered.id === vo.o.id;
     if (isSel || isHover) candidates.push({ el: vo.label, at: vo.anchor, priority: 0, selected: isSel });
-    else if (state.show.labels && vo.match && vo.onFloor !== false && (state.show.boxes || !vo.fill)) {
+    else if (state.show.labels && vo.match && vo.onFloor !== false && (state.show.boxes || !vo.fill)
+      && (vo.o.removed == null || state.show.history)) {
       candidates.push({ el: vo.label, at: vo.anchor, priority: 2, d: camPos.distanceToSquared(vo.anchor) });
     }
   }
@@ -564,10 +566,12 @@ function applyStyles(sv) {
     const id = vo.o.id;
     const isSel = id === selObject || (selRelation && (selRelation.source === id || selRelation.target === id));
     const isHover = hov?.kind === 'object' && hov.id === id;
-    vo.fill.visible = vo.edges.visible = vo.onFloor && (state.show.boxes || isSel);
+    // A removed object is history: a ghost, hidden with the History toggle (unless selected).
+    const ghost = vo.o.removed != null;
+    vo.fill.visible = vo.edges.visible = vo.onFloor && (state.show.boxes || isSel) && (!ghost || state.show.history || isSel);
     const rest = !keep ? 0.14 : id === goal ? 0.45 : keep.has(id) ? 0.25 : 0.05;
-    vo.fill.material.opacity = !vo.match ? 0.025 : isSel ? 0.42 : isHover ? 0.3 : rest;
-    vo.edges.material.opacity = !vo.match ? 0.1 : !keep ? 0.95 : keep.has(id) ? 1.0 : 0.25;
+    vo.fill.material.opacity = !vo.match ? 0.025 : isSel ? 0.42 : isHover ? 0.3 : ghost ? 0.03 : rest;
+    vo.edges.material.opacity = !vo.match ? 0.1 : ghost && !isSel ? 0.3 : !keep ? 0.95 : keep.has(id) ? 1.0 : 0.25;
     vo.edges.material.color.set(isSel ? '#ffffff' : vo.o.color);
   }
   for (const vr of sv.viewRelations) {

@@ -426,3 +426,42 @@ fn a_doorway_and_a_room_show_their_cards_when_selected() {
     assert!(room.contains("Floor area20.4 m²") && room.contains("6 corners"), "{room}");
     assert!(room.contains("kitchen · 1 traversal · doorway 0.90 m"), "{room}");
 }
+
+#[test]
+fn an_object_marked_removed_is_a_ghost_with_its_state_in_its_card() {
+    let Some(bin) = chromium_or_skip("an_object_marked_removed_is_a_ghost_with_its_state_in_its_card") else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut g = flat();
+    let (id, _) = g.objects().next().expect("an object");
+    let seen = |visit, frame_index| zing3d_graph::Sighting { visit, frame_index, timestamp_s: None };
+    let node = g.object_mut(id).expect("x");
+    node.note_seen(seen(1, 12));
+    node.removed = Some(seen(2, 40));
+    let json = g.to_json_string(&SaveOptions::default()).expect("serializes");
+    let html = viewer_html(&json, &ViewerOptions::default()).expect("page");
+    let probe = format!(
+        r#"<script type="module">
+(async () => {{
+  while (document.body.dataset.ready !== '1') await new Promise((r) => setTimeout(r, 100));
+  window.zing3dViewer.select({{ kind: 'object', id: {} }});
+  document.body.dataset.objectCard = document.getElementById('inspector').textContent;
+  document.body.dataset.historyEnabled = String(!document.getElementById('show-history').disabled);
+}})().catch((e) => {{ document.body.dataset.probeError = String(e); }});
+</script></body>"#,
+        id.0
+    );
+    let path = dir.path().join("index.html");
+    std::fs::write(&path, html.replacen("</body>", &probe, 1)).expect("page written");
+    let dom = run_chromium(&bin, dir.path(), &format!("file://{}", path.display()), Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert!(!body.contains("data-probe-error") && !body.contains("data-error"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-removed-objects"), Some("1"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-history-enabled"), Some("true"), "{body}");
+    let card = body_attribute(&dom, "data-object-card").expect("the object's card");
+    assert!(card.contains("removed: seen through in visit 2, frame 40"), "{card}");
+    assert!(card.contains("visit 1 frame 12 to visit 1 frame 12"), "{card}");
+    // The object tree strikes it through.
+    assert!(dom.contains(" removed\""), "no removed row in the tree");
+}
