@@ -290,11 +290,16 @@ impl Mapper {
         let (mut visit, mut next_chunk) =
             (self.state.visit, self.state.chunks_done.iter().next_back().map_or(0, |c| c + 1));
         for (_, o) in self.graph.objects() {
-            visit = visit.max(o.last_seen.map_or(0, |s| s.visit));
+            visit = visit.max(o.last_seen.map_or(0, |s| s.visit)).max(o.removed.map_or(0, |s| s.visit));
             next_chunk = next_chunk.max(o.sources.iter().map(|s| s.chunk as usize + 1).max().unwrap_or(0));
         }
         self.state.visit = visit + 1;
         self.state.chunk_offset = next_chunk;
+    }
+
+    /// Chunks of this visit applied (earlier visits' chunks not counted).
+    pub fn chunks_done_this_visit(&self) -> usize {
+        self.state.chunks_done.range(self.state.chunk_offset..).count()
     }
 
     /// The visit now being mapped (1 for a build's first sequence).
@@ -513,7 +518,10 @@ impl Mapper {
             .graph
             .objects()
             .filter(|(id, n)| {
-                !work.touched.contains(id) && {
+                // An earlier visit's object (or one marked removed) is a matter for the evidence of
+                // absence, not for confirmation: it keeps its history.
+                let earlier = n.removed.is_some() || n.last_seen.is_some_and(|s| s.visit < self.state.visit);
+                !work.touched.contains(id) && !earlier && {
                     let chunks: BTreeSet<u32> = n.sources.iter().map(|s| s.chunk).collect();
                     chunks.len() == 1 && !chunks.contains(&(ci as u32))
                 }
@@ -563,8 +571,11 @@ impl Mapper {
         let ids: Vec<ObjectId> = self.graph.objects().map(|(id, _)| id).collect();
         let mut marked = 0usize;
         for id in ids {
-            let (mut count, mut deciding, mut in_place) =
-                (self.state.absent_views.get(&id).copied().unwrap_or(0), None, work.touched.contains(&id));
+            // Associated by this chunk: seen in place, whatever views saw through it before.
+            let in_place_now = work.touched.contains(&id);
+            let before =
+                if in_place_now { 0 } else { self.state.absent_views.get(&id).copied().unwrap_or(0) };
+            let (mut count, mut deciding, mut in_place) = (before, None, in_place_now);
             if !in_place {
                 let Some(node) = self.graph.object(id) else { continue };
                 for f in frames {

@@ -531,7 +531,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         tracing::info!(
             "resuming from {} ({} chunks done)",
             checkpoint_path.display(),
-            c.state.chunks_done.len()
+            c.state.chunks_done.range(c.state.chunk_offset..).count()
         );
         (Mapper::resume(c.graph, c.state, options.mapping.clone())?, c.chunks)
     } else {
@@ -684,7 +684,7 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         chunks: chunks.len(),
         chunks_applied: applied,
         chunks_failed: failed,
-        chunks_done: mapper.state().chunks_done.len(),
+        chunks_done: mapper.chunks_done_this_visit(),
         failures,
         objects: g.num_objects(),
         rooms: g.num_rooms(),
@@ -752,7 +752,10 @@ fn continue_from(from: &Path, mapping: &MappingConfig, dataset: &zing3d_datasets
         (from.to_path_buf(), from.parent().map_or_else(PathBuf::new, Path::to_path_buf))
     };
     let checkpoint = dir.join(CHECKPOINT_FILE);
-    let mut mapper = if checkpoint.is_file() {
+    // The checkpoint holds the graph of its folder's graph.json, not of another file beside it.
+    let with_state =
+        checkpoint.is_file() && graph_path.file_name() == Some(std::ffi::OsStr::new("graph.json"));
+    let mut mapper = if with_state {
         let c = load_checkpoint(&checkpoint)?;
         tracing::info!(
             "continuing {} with its engine state ({})",

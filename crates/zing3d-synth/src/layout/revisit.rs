@@ -134,6 +134,17 @@ impl Builder {
             c.centre += delta;
         }
         self.objects[id as usize - 1].centre += delta;
+        // Its surfaces, and what stands on them, go with it.
+        for (sf, used) in &mut self.surfaces[id as usize - 1] {
+            sf.centre = [sf.centre[0] + delta.x, sf.centre[1] + delta.y];
+            sf.z += delta.z;
+            for r in used {
+                *r = Rect {
+                    min: [r.min[0] + delta.x, r.min[1] + delta.y],
+                    max: [r.max[0] + delta.x, r.max[1] + delta.y],
+                };
+            }
+        }
     }
 
     /// Makes one change of kind `step` to an object not changed before, if there is a candidate.

@@ -158,4 +158,13 @@ fn a_second_visit_continues_the_graph_and_each_object_knows_when_it_was_seen() {
         assert!(vacated, "{} marked removed where nothing changed", o.label());
         assert_eq!(o.removed.unwrap().visit, 2);
     }
+    // A third visit sees the house as the first did (every change undone): what was marked removed
+    // is present again.
+    let third = build(&dir.path().join(VISIT_DIRS[0]), &dir.path().join("out3"), Some(&out2));
+    for (id, o) in second.objects().filter(|(_, o)| o.removed.is_some()) {
+        if let Some(again) = third.object(id) {
+            assert!(again.removed.is_none(), "{} stays removed though it is back", o.label());
+            assert_eq!(again.last_seen.unwrap().visit, 3, "{}", o.label());
+        }
+    }
 }

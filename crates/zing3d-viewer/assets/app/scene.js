@@ -582,7 +582,9 @@ function applyStyles(sv) {
     const endsMatch = sv.viewObjects.get(r.source).match || sv.viewObjects.get(r.target).match;
     const allowed = r.status !== 'contradicted' || state.show.contradicted || isSel;
     const onFloor = sv.viewObjects.get(r.source).onFloor && sv.viewObjects.get(r.target).onFloor;
-    vr.group.visible = allowed && onFloor && ((state.show.relations && endsMatch) || touches || isSel);
+    const ghostly = sv.viewObjects.get(r.source).o.removed != null || sv.viewObjects.get(r.target).o.removed != null;
+    vr.group.visible = allowed && onFloor && (!ghostly || state.show.history || isSel)
+      && ((state.show.relations && endsMatch) || touches || isSel);
     const dim = (selObject != null && !touches) || (selRelation && !isSel);
     const opacity = isSel || isHover ? 1 : dim ? 0.2 : 0.9;
     vr.line.material.opacity = opacity;
