@@ -518,10 +518,11 @@ impl Mapper {
             .graph
             .objects()
             .filter(|(id, n)| {
-                // An earlier visit's object (or one marked removed) is a matter for the evidence of
-                // absence, not for confirmation: it keeps its history.
-                let earlier = n.removed.is_some() || n.last_seen.is_some_and(|s| s.visit < self.state.visit);
-                !work.touched.contains(id) && !earlier && {
+                // One marked removed keeps its history (it was confirmed before it went). An earlier
+                // visit's object seen by one chunk only is still tried: a hallucination of that visit
+                // is dropped as before (measured: node precision of seed 1's second visit 0.971 with,
+                // 0.943 without).
+                !work.touched.contains(id) && n.removed.is_none() && {
                     let chunks: BTreeSet<u32> = n.sources.iter().map(|s| s.chunk).collect();
                     chunks.len() == 1 && !chunks.contains(&(ci as u32))
                 }
