@@ -103,14 +103,22 @@ pub fn parse_size(text: &str) -> Result<(u32, u32)> {
     }
 }
 
+/// A progress bar over `frames` frames, headed `what`.
+fn render_bar(frames: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(frames as u64);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{{spinner}} {what} [{{bar:40}}] {{pos}}/{{len}} frames eta {{eta}}"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar
+}
+
 /// Writes the dataset with a progress bar; returns the summary.
 pub fn write(cfg: &SynthConfig, out: &std::path::Path) -> Result<zing3d_synth::SynthSummary> {
-    let bar = ProgressBar::new(cfg.frames as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} rendering [{bar:40}] {pos}/{len} frames eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
+    let bar = render_bar(cfg.frames, "rendering");
     let summary = zing3d_synth::write_dataset(cfg, out, &mut |done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     Ok(summary)
@@ -163,14 +171,7 @@ pub fn run(args: &SynthArgs) -> Result<()> {
 
 /// Writes the two visits of `--revisit` with a progress bar and says what changed.
 fn revisit(cfg: &SynthConfig, k: usize, out: &std::path::Path) -> Result<()> {
-    let bar = ProgressBar::new(2 * cfg.frames as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} rendering two visits [{bar:40}] {pos}/{len} frames eta {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
+    let bar = render_bar(2 * cfg.frames, "rendering two visits");
     let s = zing3d_synth::write_revisit(cfg, k, out, &mut |done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     for v in [&s.first, &s.second] {

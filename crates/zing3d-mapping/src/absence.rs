@@ -92,14 +92,26 @@ pub(crate) enum Sight {
 /// Most points of an object's cloud tested per view.
 const SAMPLED_POINTS: usize = 256;
 
-/// What `frame` says of `node`, from up to [`SAMPLED_POINTS`] points of its cloud.
-pub(crate) fn sight(node: &ObjectNode, frame: &Frame, cfg: &AbsenceConfig, voxel_m: f64) -> Sight {
+/// A view of the chunk with its pose inverted once for every object it is asked about.
+pub(crate) struct View<'a> {
+    frame: &'a Frame,
+    camera_from_world: zing3d_geometry::Pose,
+}
+
+impl<'a> View<'a> {
+    pub(crate) fn new(frame: &'a Frame) -> Self {
+        Self { frame, camera_from_world: frame.world_from_camera.inverse() }
+    }
+}
+
+/// What `view` says of `node`, from up to [`SAMPLED_POINTS`] points of its cloud.
+pub(crate) fn sight(node: &ObjectNode, view: &View<'_>, cfg: &AbsenceConfig, voxel_m: f64) -> Sight {
     let points = &node.cloud().points;
     if points.is_empty() {
         return Sight::Silent;
     }
     let step = points.len().div_ceil(SAMPLED_POINTS).max(1);
-    let camera_from_world = frame.world_from_camera.inverse();
+    let (frame, camera_from_world) = (view.frame, &view.camera_from_world);
     let (mut through, mut in_place, mut decided) = (0usize, 0usize, 0usize);
     for p in points.iter().step_by(step).filter(|p| p.iter().all(|v| v.is_finite())) {
         let pc = camera_from_world * p.cast::<f64>();
@@ -170,7 +182,8 @@ mod tests {
         ]);
         let frames = scene.views();
         let cfg = AbsenceConfig::default();
-        let sights = |n: &ObjectNode| frames.iter().map(|f| sight(n, f, &cfg, 0.02)).collect::<Vec<_>>();
+        let sights =
+            |n: &ObjectNode| frames.iter().map(|f| sight(n, &View::new(f), &cfg, 0.02)).collect::<Vec<_>>();
         // The table stands where it was mapped.
         let table = node_at(shell([-0.95, 1.25, 0.05], [-0.05, 1.75, 0.75]));
         assert!(sights(&table).iter().all(|s| *s == Sight::InPlace), "{:?}", sights(&table));
@@ -182,7 +195,7 @@ mod tests {
         assert!(sights(&hidden).iter().all(|s| *s == Sight::Silent), "{:?}", sights(&hidden));
         // A few points are not enough to decide.
         let few = AbsenceConfig { min_points: 100_000, ..cfg };
-        assert!(frames.iter().all(|f| sight(&chair, f, &few, 0.02) == Sight::Silent));
+        assert!(frames.iter().all(|f| sight(&chair, &View::new(f), &few, 0.02) == Sight::Silent));
         assert!(AbsenceConfig::default().validate().is_ok());
         assert!(
             AbsenceConfig { max_depth_m: 0.1, ..cfg }.validate().unwrap_err().contains("absence.max_depth_m")

@@ -1,0 +1,159 @@
+//! The engine's evidence across chunks and visits: confirmation of one-chunk objects, evidence of
+//! absence, and the start of the next visit.
+
+use std::collections::BTreeSet;
+
+use zing3d_geometry::Frame;
+use zing3d_graph::ObjectId;
+
+use super::{ChunkWork, Mapper};
+
+impl Mapper {
+    /// Starts the next visit: a new sequence of the same scene, in the same world frame, continues the
+    /// graph. Its chunks, numbered from 0 again by the caller, are told apart from the earlier visits'
+    /// (they follow the last chunk done), and the objects' sightings record the new visit.
+    pub fn next_visit(&mut self) {
+        // A graph read without its engine state still tells its visits and chunks.
+        let (mut visit, mut next_chunk) =
+            (self.state.visit, self.state.chunks_done.iter().next_back().map_or(0, |c| c + 1));
+        for (_, o) in self.graph.objects() {
+            visit = visit.max(o.last_seen.map_or(0, |s| s.visit)).max(o.removed.map_or(0, |s| s.visit));
+            next_chunk = next_chunk.max(o.sources.iter().map(|s| s.chunk as usize + 1).max().unwrap_or(0));
+        }
+        self.state.visit = visit + 1;
+        self.state.chunk_offset = next_chunk;
+    }
+
+    /// Chunks of this visit applied (earlier visits' chunks not counted).
+    pub fn chunks_done_this_visit(&self) -> usize {
+        self.state.chunks_done.range(self.state.chunk_offset..).count()
+    }
+
+    /// The visit now being mapped (1 for a build's first sequence).
+    pub fn visit(&self) -> u32 {
+        self.state.visit
+    }
+
+    /// Negative evidence: objects one earlier chunk saw that this chunk shows in plain sight without
+    /// any of its objects landing on them count a miss; at `confirm.misses` they are dropped. Returns
+    /// how many were.
+    pub(super) fn confirm(
+        &mut self,
+        ci: usize,
+        frames: &[Frame],
+        work: &ChunkWork,
+        warnings: &mut Vec<String>,
+    ) -> usize {
+        let cfg = self.config.confirm;
+        if !cfg.enabled {
+            return 0;
+        }
+        let single: Vec<ObjectId> = self
+            .graph
+            .objects()
+            .filter(|(id, n)| {
+                // One marked removed keeps its history (it was confirmed before it went). An earlier
+                // visit's object seen by one chunk only is still tried: a hallucination of that visit
+                // is dropped as before (measured: node precision of seed 1's second visit 0.971 with,
+                // 0.943 without).
+                !work.touched.contains(id) && n.removed.is_none() && {
+                    let chunks: BTreeSet<u32> = n.sources.iter().map(|s| s.chunk).collect();
+                    chunks.len() == 1 && !chunks.contains(&(ci as u32))
+                }
+            })
+            .map(|(id, _)| id)
+            .collect();
+        let mut dropped = 0usize;
+        for id in single {
+            let Some(node) = self.graph.object(id) else { continue };
+            if crate::confirm::frames_seeing(node, frames, &cfg) < cfg.min_frames {
+                continue;
+            }
+            let misses = self.state.unconfirmed.entry(id).or_insert(0);
+            *misses += 1;
+            if *misses >= cfg.misses {
+                let label = node.label().to_string();
+                self.graph.remove_object(id);
+                self.state.forget(id);
+                warnings.push(format!(
+                    "chunk {ci}: graph object {} ({label}), seen by one chunk only, was in plain sight of {} \
+                     later chunks without any object landing on it: dropped as unconfirmed",
+                    id.0, cfg.misses
+                ));
+                dropped += 1;
+            }
+        }
+        dropped
+    }
+
+    /// Evidence of absence (`absence.rs`): each view of the chunk that sees through an object it did
+    /// not associate counts for its removal, a view that sees it in place (or the chunk associating
+    /// it) undoes that; at `absence.views` the object is marked removed, and seen in place again it is
+    /// present again. Returns how many were marked removed.
+    pub(super) fn absence(
+        &mut self,
+        ci: usize,
+        frames: &[Frame],
+        work: &ChunkWork,
+        warnings: &mut Vec<String>,
+    ) -> usize {
+        let cfg = self.config.absence;
+        if !cfg.enabled {
+            return 0;
+        }
+        let voxel_m = f64::from(self.config.lift.voxel_m);
+        let views: Vec<crate::absence::View<'_>> = frames.iter().map(crate::absence::View::new).collect();
+        let visit = self.state.visit;
+        let ids: Vec<ObjectId> = self.graph.objects().map(|(id, _)| id).collect();
+        let mut marked = 0usize;
+        for id in ids {
+            // Associated by this chunk: seen in place, whatever views saw through it before.
+            let in_place_now = work.touched.contains(&id);
+            let before =
+                if in_place_now { 0 } else { self.state.absent_views.get(&id).copied().unwrap_or(0) };
+            let (mut count, mut deciding, mut in_place) = (before, None, in_place_now);
+            if !in_place {
+                let Some(node) = self.graph.object(id) else { continue };
+                for (f, view) in frames.iter().zip(&views) {
+                    match crate::absence::sight(node, view, &cfg, voxel_m) {
+                        crate::absence::Sight::Through => {
+                            count += 1;
+                            deciding = Some(f);
+                        }
+                        crate::absence::Sight::InPlace => {
+                            count = 0;
+                            deciding = None;
+                            in_place = true;
+                        }
+                        crate::absence::Sight::Silent => {}
+                    }
+                }
+            }
+            let Some(node) = self.graph.object_mut(id) else { continue };
+            if in_place && count == 0 {
+                node.removed = None;
+            }
+            if count >= cfg.views && node.removed.is_none() {
+                let f = deciding.or(frames.last());
+                node.removed = f.map(|f| zing3d_graph::Sighting {
+                    visit,
+                    frame_index: f.index as u32,
+                    timestamp_s: f.timestamp_s.filter(|t| t.is_finite()),
+                });
+                warnings.push(format!(
+                    "chunk {ci}: graph object {} ({}) seen through by {count} views since it was last seen in \
+                     place: marked removed",
+                    id.0,
+                    node.label()
+                ));
+                marked += 1;
+            }
+            if count == 0 {
+                self.state.absent_views.remove(&id);
+            } else {
+                self.state.absent_views.insert(id, count);
+            }
+        }
+        marked
+    }
+}
