@@ -72,6 +72,53 @@ pub struct GraphChanges {
     /// seen twice. Only objects that existed at the last drain are listed, and chains are followed (an
     /// object merged into one that was merged again points at the last).
     pub merged: std::collections::BTreeMap<ObjectId, ObjectId>,
+    /// What changed in the scene itself (objects that went, came back, moved or appeared between
+    /// visits), as opposed to the graph's bookkeeping above. Such an object is also an updated one.
+    pub scene: SceneChanges,
+}
+
+/// Changes of the scene since the last drain, net: an object marked removed and then present again is
+/// neither; a move linked and then undone is none.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SceneChanges {
+    /// Objects marked removed (evidence of absence).
+    pub removed: BTreeSet<ObjectId>,
+    /// Objects marked removed before the last drain and seen in place again since.
+    pub present_again: BTreeSet<ObjectId>,
+    /// Moves linked: the node at the old place -> the node at the new one.
+    pub moved: std::collections::BTreeMap<ObjectId, ObjectId>,
+    /// Objects marked as having appeared between visits.
+    pub added: BTreeSet<ObjectId>,
+}
+
+impl SceneChanges {
+    /// Whether nothing changed.
+    pub fn is_empty(&self) -> bool {
+        self.removed.is_empty()
+            && self.present_again.is_empty()
+            && self.moved.is_empty()
+            && self.added.is_empty()
+    }
+
+    pub(crate) fn mark_removed(&mut self, id: ObjectId) {
+        if !self.present_again.remove(&id) {
+            self.removed.insert(id);
+        }
+    }
+
+    pub(crate) fn mark_present(&mut self, id: ObjectId) {
+        if !self.removed.remove(&id) {
+            self.present_again.insert(id);
+        }
+    }
+
+    /// The object is gone from the graph: nothing of it is left to report.
+    pub(crate) fn forget(&mut self, id: ObjectId) {
+        self.removed.remove(&id);
+        self.present_again.remove(&id);
+        self.added.remove(&id);
+        self.moved.retain(|a, b| *a != id && *b != id);
+    }
 }
 
 impl GraphChanges {
@@ -83,6 +130,7 @@ impl GraphChanges {
             && self.room_edges.is_empty()
             && !self.building_updated
             && self.merged.is_empty()
+            && self.scene.is_empty()
     }
 }
 

@@ -69,7 +69,7 @@ mod spatial;
 #[cfg(test)]
 mod fixtures;
 
-pub use changes::{ChangeSet, GraphChanges};
+pub use changes::{ChangeSet, GraphChanges, SceneChanges};
 pub use config::GraphConfig;
 pub use error::{GraphError, Result};
 pub use export::{

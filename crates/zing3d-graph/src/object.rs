@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use zing3d_geometry::{Aabb, GravityBox, PointCloud, WorldUp, robust_centroid, voxel_downsample_capped};
 
 use crate::config::GraphConfig;
-use crate::ids::RoomId;
+use crate::ids::{ObjectId, RoomId};
 
 /// Votes for an object's label: every label seen, with how many times.
 ///
@@ -255,6 +255,14 @@ pub struct ObjectNode {
     /// Set when later views saw through where it was (evidence of absence): the view that decided
     /// it. It stays in the graph with its history; seen again in place, it is present again (`None`).
     pub removed: Option<Sighting>,
+    /// The node of the same object at its earlier place, when it was found to have moved here
+    /// ([`crate::SceneGraph::link_move`]); that node is removed and points back with `moved_to`.
+    pub moved_from: Option<ObjectId>,
+    /// The node of the same object at its new place, when it moved away.
+    pub moved_to: Option<ObjectId>,
+    /// Set when it appeared between visits: where it stands an earlier visit saw free floor. The
+    /// sighting that decided it.
+    pub added: Option<Sighting>,
 }
 
 /// Views over which confidence grows ([`ObjectNode::evidence_confidence`]).
@@ -292,6 +300,9 @@ impl ObjectNode {
             first_seen: None,
             last_seen: None,
             removed: None,
+            moved_from: None,
+            moved_to: None,
+            added: None,
         }
     }
 
@@ -425,6 +436,11 @@ impl ObjectNode {
         for s in [gone.first_seen, gone.last_seen].into_iter().flatten() {
             self.note_seen(s);
         }
+        // Appeared in a visit only if no part of it was seen before, and not moved here.
+        self.added = self
+            .added
+            .or(gone.added)
+            .filter(|a| self.moved_from.is_none() && self.first_seen.is_none_or(|f| f.visit >= a.visit));
         self.sources.extend(gone.sources.iter().copied());
         self.confidence = if self.observations.is_empty() {
             self.confidence.max(gone.confidence)

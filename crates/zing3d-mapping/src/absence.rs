@@ -35,6 +35,27 @@ pub struct AbsenceConfig {
     pub min_depth_m: f64,
     /// The farthest deciding depth, metres.
     pub max_depth_m: f64,
+    /// Link moves: a node of an earlier visit that vanished (marked removed, or seen through by
+    /// [`AbsenceConfig::move_views`] views) and a new node like it are one object, moved.
+    pub moves: bool,
+    /// Views that see through a vanished node to link it to a new node like it: fewer than
+    /// [`AbsenceConfig::views`], since the new node explains the absence.
+    pub move_views: u32,
+    /// A move within this (horizontally, metres) is linked whenever the labels and sizes agree; a
+    /// farther one only when the two are the only vanished and new objects of their kind.
+    pub move_near_m: f64,
+    /// Nearer than this (metres) it is the same place, not a move.
+    pub move_min_m: f64,
+    /// A new node takes part in moves and additions once this many chunks saw it (one chunk's
+    /// object may be a hallucination that confirmation drops).
+    pub change_min_chunks: usize,
+    /// Mark new nodes as added where at least this share of their footprint cells were free floor
+    /// in the earlier visits (`0` never marks).
+    pub added_free_share: f64,
+    /// Free floor for additions: nothing stood there between this ...
+    pub added_step_m: f64,
+    /// ... and this height above the floor, metres.
+    pub added_height_m: f64,
 }
 
 impl Default for AbsenceConfig {
@@ -49,6 +70,14 @@ impl Default for AbsenceConfig {
             tolerance_per_m2: 0.01,
             min_depth_m: 0.3,
             max_depth_m: 4.5,
+            moves: true,
+            move_views: 2,
+            move_near_m: 3.0,
+            move_min_m: 0.3,
+            change_min_chunks: 1,
+            added_free_share: 0.6,
+            added_step_m: 0.08,
+            added_height_m: 1.8,
         }
     }
 }
@@ -67,6 +96,18 @@ impl AbsenceConfig {
         non_negative("absence.tolerance_m", self.tolerance_m)?;
         non_negative("absence.tolerance_per_m2", self.tolerance_per_m2)?;
         non_negative("absence.min_depth_m", self.min_depth_m)?;
+        at_least("absence.move_views", self.move_views, 1)?;
+        non_negative("absence.move_near_m", self.move_near_m)?;
+        non_negative("absence.move_min_m", self.move_min_m)?;
+        at_least("absence.change_min_chunks", self.change_min_chunks, 1)?;
+        share("absence.added_free_share", self.added_free_share)?;
+        non_negative("absence.added_step_m", self.added_step_m)?;
+        if self.added_height_m.partial_cmp(&self.added_step_m) != Some(std::cmp::Ordering::Greater) {
+            return Err(format!(
+                "absence.added_height_m must exceed absence.added_step_m ({}), not {}",
+                self.added_step_m, self.added_height_m
+            ));
+        }
         // NaN fails too.
         if self.max_depth_m.partial_cmp(&self.min_depth_m) != Some(std::cmp::Ordering::Greater) {
             return Err(format!(

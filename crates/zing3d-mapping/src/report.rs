@@ -62,6 +62,15 @@ pub struct MapperState {
     /// Per object, the views that saw through it since a view last saw it in place (absence.rs).
     #[serde(default)]
     pub absent_views: BTreeMap<ObjectId, u32>,
+    /// The free floor of the earlier visits (cells of the structure model, gravity frame) where
+    /// nothing stood then: a new object standing there appeared between visits. Set by
+    /// [`crate::Mapper::next_visit`].
+    #[serde(default, skip_serializing_if = "BTreeSet::is_empty")]
+    pub free_before: BTreeSet<(i32, i32)>,
+    /// Per object, the last visit in which a view saw it in place by depth (absence.rs) or a chunk
+    /// associated it.
+    #[serde(default)]
+    pub in_place_visit: BTreeMap<ObjectId, u32>,
 }
 
 fn first_visit() -> u32 {
@@ -103,6 +112,8 @@ impl MapperState {
     pub(crate) fn forget(&mut self, id: ObjectId) -> (Option<CentroidEvidence>, Option<ObjectUncertainty>) {
         self.unconfirmed.remove(&id);
         self.room_votes.objects.remove(&id);
+        self.absent_views.remove(&id);
+        self.in_place_visit.remove(&id);
         (self.centroid_evidence.remove(&id), self.uncertainty.remove(&id))
     }
 }
@@ -123,6 +134,8 @@ impl Default for MapperState {
             visit: 1,
             chunk_offset: 0,
             absent_views: BTreeMap::new(),
+            free_before: BTreeSet::new(),
+            in_place_visit: BTreeMap::new(),
         }
     }
 }
@@ -409,6 +422,16 @@ pub struct ChunkReport {
     /// Graph objects this chunk's views saw through often enough to mark them removed (`absence`).
     #[serde(default)]
     pub objects_removed: usize,
+    /// Moves linked by this chunk: a node of an earlier visit that vanished, and a new node like it
+    /// (`absence` settings, `docs/mapping.md`).
+    #[serde(default)]
+    pub objects_moved: usize,
+    /// New nodes marked as having appeared between visits (an earlier visit saw free floor there).
+    #[serde(default)]
+    pub objects_added: usize,
+    /// Relations retired because an end was marked removed.
+    #[serde(default)]
+    pub relations_retired: usize,
     /// Rooms of one type joined because they had grown into each other.
     #[serde(default)]
     pub rooms_merged: usize,

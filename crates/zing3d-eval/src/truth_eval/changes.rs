@@ -7,6 +7,10 @@
 //! place (right as absence; a move is scored by the move metrics once moves are linked); otherwise it
 //! is a wrong removal. Among the wrong ones, a **false removal** is a node whose centroid lies inside
 //! (grown by the box margin) an object this visit's truth still has, unchanged, in place.
+//!
+//! A **move** the graph linked (`moved_to`) is right when one `moved` change has its former centre
+//! within [`VACATED_M`] of the old node and its new centre (`to`) within [`VACATED_M`] of the new
+//! node. A node marked **added** is right within [`VACATED_M`] of an `added` change's centre.
 
 use zing3d_graph::SceneGraph;
 
@@ -23,6 +27,12 @@ pub(super) struct ChangeScores {
     pub removed_recall: Option<f64>,
     pub vacated_moved: usize,
     pub false_removals: usize,
+    pub moved_links: usize,
+    pub moved_precision: Option<f64>,
+    pub moved_recall: Option<f64>,
+    pub added_nodes: usize,
+    pub added_precision: Option<f64>,
+    pub added_recall: Option<f64>,
 }
 
 pub(super) fn score_changes(graph: &SceneGraph, truth: &SceneTruth, margin_m: f64) -> ChangeScores {
@@ -60,12 +70,37 @@ pub(super) fn score_changes(graph: &SceneGraph, truth: &SceneTruth, margin_m: f6
         .collect();
     let found = gone.iter().filter(|f| removed.iter().any(|c| near(c, f))).count();
     let ratio = |a: usize, b: usize| (b > 0).then(|| a as f64 / b as f64);
+    let moves: Vec<_> = truth.changes.iter().filter(|c| c.change == TruthChangeKind::Moved).collect();
+    let links: Vec<_> = graph
+        .moves()
+        .filter_map(|(a, b)| Some((graph.object(a)?.centroid(), graph.object(b)?.centroid())))
+        .collect();
+    let link_right = |(a, b): &(_, _), c: &crate::truth::TruthChange| {
+        c.from.is_some_and(|f| near(a, &f)) && c.to.is_some_and(|t| near(b, &t))
+    };
+    let moved_right = links.iter().filter(|l| moves.iter().any(|c| link_right(l, c))).count();
+    let moved_found = moves.iter().filter(|c| links.iter().any(|l| link_right(l, c))).count();
+    let added: Vec<_> = graph
+        .objects()
+        .filter(|(_, o)| o.added.is_some() && o.removed.is_none())
+        .map(|(_, o)| o.centroid())
+        .collect();
+    let appeared: Vec<[f64; 3]> =
+        truth.changes.iter().filter(|c| c.change == TruthChangeKind::Added).filter_map(|c| c.to).collect();
+    let added_right = added.iter().filter(|c| appeared.iter().any(|t| near(c, t))).count();
+    let added_found = appeared.iter().filter(|t| added.iter().any(|c| near(c, t))).count();
     ChangeScores {
         removed_nodes: removed.len(),
         removed_precision: ratio(right, right + wrong),
         removed_recall: ratio(found, gone.len()),
         vacated_moved: moved,
         false_removals,
+        moved_links: links.len(),
+        moved_precision: ratio(moved_right, links.len()),
+        moved_recall: ratio(moved_found, moves.len()),
+        added_nodes: added.len(),
+        added_precision: ratio(added_right, added.len()),
+        added_recall: ratio(added_found, appeared.len()),
     }
 }
 
@@ -122,5 +157,54 @@ mod tests {
         truth.changes.clear();
         let plain = eval(&empty_graph(), &truth);
         assert_eq!((plain.removed_nodes, plain.removed_precision, plain.removed_recall), (0, None, None));
+    }
+
+    #[test]
+    fn linked_moves_and_added_nodes_are_right_where_the_truth_moved_and_added() {
+        // Two chairs moved 1 m; a box was brought in.
+        let mut truth = truth_of(
+            vec![
+                object(1, "chair", &[], [1.0, 0.0, 0.45], [0.25, 0.25, 0.45]),
+                object(2, "chair", &[], [4.0, 0.0, 0.45], [0.25, 0.25, 0.45]),
+                object(3, "box", &[], [2.0, 3.0, 0.2], [0.2, 0.2, 0.2]),
+            ],
+            &[],
+        );
+        let change = |change, id, from: Option<[f64; 3]>, to: Option<[f64; 3]>| TruthChange {
+            change,
+            id,
+            label: "x".into(),
+            from,
+            to,
+        };
+        truth.changes = vec![
+            change(TruthChangeKind::Moved, 1, Some([0.0, 0.0, 0.45]), Some([1.0, 0.0, 0.45])),
+            change(TruthChangeKind::Moved, 2, Some([3.0, 0.0, 0.45]), Some([4.0, 0.0, 0.45])),
+            change(TruthChangeKind::Added, 3, None, Some([2.0, 3.0, 0.2])),
+        ];
+        let mut g = empty_graph();
+        let mut add = |label: &str, centre: [f64; 3], half: [f64; 3]| {
+            g.insert_object(node_from(label, box_cloud(centre, half)))
+        };
+        let chair = [0.25, 0.25, 0.45];
+        let (old1, new1) = (add("chair", [0.0, 0.0, 0.45], chair), add("chair", [1.0, 0.0, 0.45], chair));
+        let (old2, new2) = (add("chair", [3.0, 0.0, 0.45], chair), add("chair", [4.0, 0.0, 0.45], chair));
+        let boxed = add("box", [2.0, 3.0, 0.2], [0.2, 0.2, 0.2]);
+        let at = Sighting { visit: 2, frame_index: 9, timestamp_s: None };
+        // One move right; the other crossed (the first chair's old place to the second's new one).
+        g.link_move(old1, new1, at).unwrap();
+        g.link_move(old2, new2, at).unwrap();
+        let r = eval(&g, &truth);
+        assert_eq!((r.moved_links, r.moved_precision, r.moved_recall), (2, Some(1.0), Some(1.0)), "{r}");
+        assert_eq!((r.added_nodes, r.added_precision, r.added_recall), (0, None, Some(0.0)));
+        g.unlink_move(old1);
+        g.unlink_move(old2);
+        g.link_move(old1, new2, at).unwrap();
+        g.set_added(boxed, Some(at)).unwrap();
+        g.set_added(new1, Some(at)).unwrap(); // a moved chair marked added: wrong
+        let r = eval(&g, &truth);
+        assert_eq!((r.moved_links, r.moved_precision, r.moved_recall), (1, Some(0.0), Some(0.0)), "{r}");
+        assert_eq!((r.added_nodes, r.added_precision, r.added_recall), (2, Some(0.5), Some(1.0)), "{r}");
+        assert!(r.to_string().contains("1 moves linked, precision 0.000"), "{r}");
     }
 }

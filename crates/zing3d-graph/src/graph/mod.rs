@@ -13,6 +13,7 @@ use crate::relation::Relation;
 use crate::room::{BuildingNode, Doorway, RoomNode};
 use crate::spatial::SpatialIndex;
 
+mod history;
 mod relations;
 mod rooms;
 
@@ -175,6 +176,7 @@ impl SceneGraph {
         }
         self.index.remove(id);
         self.changes.objects.mark_removed(id);
+        self.forget_history(id, &node);
         Some(node)
     }
 
@@ -298,6 +300,7 @@ impl SceneGraph {
                 }
             }
         }
+        self.repoint_history(keep, absorb);
         let node = self.objects.get_mut(&keep).ok_or(GraphError::UnknownObject(keep))?;
         node.absorb(&gone, &self.config);
         let (bbox, keep_room) = (node.geometry.bbox, node.room);

@@ -240,6 +240,15 @@ struct FileObject {
     last_seen: Option<Sighting>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     removed: Option<Sighting>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    moved_from: Option<ObjectId>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    moved_to: Option<ObjectId>,
+    /// The first node of its chain of moves; written for moved objects, derived again on reading.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    identity: Option<ObjectId>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    added: Option<Sighting>,
     cloud: Option<FileCloud>,
 }
 
@@ -322,6 +331,10 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
             first_seen: n.first_seen,
             last_seen: n.last_seen,
             removed: n.removed,
+            moved_from: n.moved_from,
+            moved_to: n.moved_to,
+            identity: (n.moved_from.is_some() || n.moved_to.is_some()).then(|| g.identity(id)),
+            added: n.added,
             cloud: options.include_clouds.then(|| FileCloud {
                 num_points: n.cloud().len(),
                 points: n.cloud().points.iter().flat_map(|p| [F32(p.x), F32(p.y), F32(p.z)]).collect(),
@@ -401,6 +414,29 @@ fn file_from_graph(g: &SceneGraph, options: &SaveOptions) -> FileV1 {
 
 fn invalid(msg: String) -> GraphError {
     GraphError::InvalidFile(msg)
+}
+
+/// Moves link two existing, distinct nodes both ways.
+fn check_moves(objects: &BTreeMap<ObjectId, ObjectNode>) -> Result<()> {
+    for (id, n) in objects {
+        if let Some(to) = n.moved_to
+            && objects.get(&to).and_then(|m| m.moved_from) != Some(*id)
+        {
+            return Err(invalid(format!(
+                "object {} moved_to {}, which does not name it as moved_from",
+                id.0, to.0
+            )));
+        }
+        if let Some(from) = n.moved_from
+            && objects.get(&from).and_then(|m| m.moved_to) != Some(*id)
+        {
+            return Err(invalid(format!(
+                "object {} moved_from {}, which does not name it as moved_to",
+                id.0, from.0
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn check_header(v: &serde_json::Value) -> Result<()> {
@@ -483,6 +519,7 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
         node.first_seen = o.first_seen;
         node.last_seen = o.last_seen;
         node.removed = o.removed;
+        (node.moved_from, node.moved_to, node.added) = (o.moved_from, o.moved_to, o.added);
         node.observations = o
             .observations
             .into_iter()
@@ -507,6 +544,7 @@ fn graph_from_file(f: FileV1) -> Result<SceneGraph> {
             return Err(invalid(format!("duplicate object id {}", id.0)));
         }
     }
+    check_moves(&objects)?;
     let mut relations = BTreeMap::new();
     for e in f.edges {
         let key = (e.source, e.target);

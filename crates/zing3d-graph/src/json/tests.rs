@@ -396,3 +396,32 @@ fn sightings_round_trip_and_a_merge_keeps_the_first_and_the_last() {
     assert!(old.objects().all(|(_, o)| o.first_seen.is_none() && o.last_seen.is_none()));
     assert!(!snapshot_graph().to_json_string(&SaveOptions::default()).expect("saved").contains("first_seen"));
 }
+
+#[test]
+fn moves_and_added_objects_round_trip_and_a_one_way_link_is_refused() {
+    let mut g = snapshot_graph();
+    let ids: Vec<ObjectId> = g.objects().map(|(id, _)| id).collect();
+    let at = Sighting { visit: 2, frame_index: 5, timestamp_s: Some(0.5) };
+    g.link_move(ids[0], ids[1], at).expect("linked");
+    let third = g.insert_object(ObjectNode::new(
+        "box",
+        ObjectGeometry::from_aabb(Aabb::new(Point3::new(2.0, 0.0, 0.0), Point3::new(2.4, 0.4, 0.4))),
+    ));
+    g.set_added(third, Some(at)).expect("added");
+    let text = g.to_json_string(&SaveOptions::default()).expect("saved");
+    let v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let node = |i: usize| &v["objects"][i];
+    let (a, b) = (u64::from(ids[0].0), u64::from(ids[1].0));
+    assert_eq!((node(0)["moved_to"].as_u64(), node(1)["moved_from"].as_u64()), (Some(b), Some(a)));
+    assert_eq!(node(1)["identity"].as_u64(), Some(a), "one identity across the move");
+    assert!(node(2).get("identity").is_none() && node(2)["added"]["visit"] == 2);
+    let back = SceneGraph::from_json_str(&text).expect("loaded");
+    assert_eq!(back.moves().collect::<Vec<_>>(), vec![(ids[0], ids[1])]);
+    assert_eq!(back.object(ids[0]).expect("x").removed, Some(at));
+    assert_eq!(back.object(third).expect("x").added, Some(at));
+    // A link the other end does not name is a corrupt file.
+    let broken = text.replacen(&format!("\"moved_from\":{a}"), &format!("\"moved_from\":{}", third.0), 1);
+    assert_ne!(broken, text);
+    let err = SceneGraph::from_json_str(&broken).expect_err("refused").to_string();
+    assert!(err.contains("moved"), "{err}");
+}

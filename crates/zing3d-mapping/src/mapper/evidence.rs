@@ -22,6 +22,7 @@ impl Mapper {
         }
         self.state.visit = visit + 1;
         self.state.chunk_offset = next_chunk;
+        self.remember_free_floor();
     }
 
     /// Chunks of this visit applied (earlier visits' chunks not counted).
@@ -96,6 +97,7 @@ impl Mapper {
         frames: &[Frame],
         work: &ChunkWork,
         warnings: &mut Vec<String>,
+        retired: &mut usize,
     ) -> usize {
         let cfg = self.config.absence;
         if !cfg.enabled {
@@ -129,22 +131,22 @@ impl Mapper {
                     }
                 }
             }
-            let Some(node) = self.graph.object_mut(id) else { continue };
-            if in_place && count == 0 {
-                node.removed = None;
+            if in_place {
+                self.state.in_place_visit.insert(id, visit);
             }
-            if count >= cfg.views && node.removed.is_none() {
-                let f = deciding.or(frames.last());
-                node.removed = f.map(|f| zing3d_graph::Sighting {
-                    visit,
-                    frame_index: f.index as u32,
-                    timestamp_s: f.timestamp_s.filter(|t| t.is_finite()),
-                });
+            let Some(node) = self.graph.object(id) else { continue };
+            let (label, was_removed) = (node.label().to_string(), node.removed.is_some());
+            if in_place && count == 0 && was_removed {
+                // The id exists: setting its state cannot fail.
+                self.graph.set_removed(id, None).unwrap_or_default();
+            }
+            if count >= cfg.views && !was_removed {
+                let at = deciding.or(frames.last()).map(|f| sighting(visit, f));
+                *retired += self.graph.set_removed(id, at).unwrap_or_default();
                 warnings.push(format!(
-                    "chunk {ci}: graph object {} ({}) seen through by {count} views since it was last seen in \
+                    "chunk {ci}: graph object {} ({label}) seen through by {count} views since it was last seen in \
                      place: marked removed",
-                    id.0,
-                    node.label()
+                    id.0
                 ));
                 marked += 1;
             }
@@ -155,5 +157,14 @@ impl Mapper {
             }
         }
         marked
+    }
+}
+
+/// The sighting of frame `f` in `visit`.
+pub(super) fn sighting(visit: u32, f: &Frame) -> zing3d_graph::Sighting {
+    zing3d_graph::Sighting {
+        visit,
+        frame_index: f.index as u32,
+        timestamp_s: f.timestamp_s.filter(|t| t.is_finite()),
     }
 }

@@ -20,6 +20,7 @@
 //! ```
 
 mod evidence;
+mod revisit;
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -401,8 +402,15 @@ impl Mapper {
         report.duplicates_merged = healed;
         report.objects_unconfirmed =
             timed(&mut report.timings.merging_s, || self.confirm(ci, frames, &work, &mut report.warnings));
-        report.objects_removed =
-            timed(&mut report.timings.merging_s, || self.absence(ci, frames, &work, &mut report.warnings));
+        let mut retired = 0usize;
+        report.objects_removed = timed(&mut report.timings.merging_s, || {
+            self.absence(ci, frames, &work, &mut report.warnings, &mut retired)
+        });
+        let (moved, added, retired_by_moves) = timed(&mut report.timings.merging_s, || {
+            self.moves_and_additions(ci, frames, &mut report.warnings)
+        });
+        (report.objects_moved, report.objects_added) = (moved, added);
+        report.relations_retired = retired + retired_by_moves;
         let viewpoint = frames[frames.len() / 2].world_from_camera;
         let up = self.graph.config().world_up;
         timed(&mut report.timings.relations_s, || {

@@ -159,12 +159,53 @@ fn a_second_visit_continues_the_graph_and_each_object_knows_when_it_was_seen() {
         assert_eq!(o.removed.unwrap().visit, 2);
     }
     // A third visit sees the house as the first did (every change undone): what was marked removed
-    // is present again.
+    // is present again, and did not move.
     let third = build(&dir.path().join(VISIT_DIRS[0]), &dir.path().join("out3"), Some(&out2));
     for (id, o) in second.objects().filter(|(_, o)| o.removed.is_some()) {
         if let Some(again) = third.object(id) {
             assert!(again.removed.is_none(), "{} stays removed though it is back", o.label());
             assert_eq!(again.last_seen.unwrap().visit, 3, "{}", o.label());
+            assert_eq!(again.moved_to, None, "{} is back, it did not move", o.label());
         }
     }
+}
+
+/// Moves and additions (another house, where the first visit mapped the chairs that are pushed): a
+/// linked move joins a vanished node and a new one like it, at one moved object's former and new
+/// places; an added node stands where something appeared.
+#[test]
+fn a_second_visit_links_moves_and_marks_what_appeared() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg =
+        SynthConfig { seed: 5, rooms: 3, frames: 90, width: 320, height: 240, ..SynthConfig::default() };
+    let s = write_revisit(&cfg, 4, dir.path(), &mut |_, _| {}).unwrap();
+    let out1 = dir.path().join("out1");
+    build(&dir.path().join(VISIT_DIRS[0]), &out1, None);
+    let second = build(&dir.path().join(VISIT_DIRS[1]), &dir.path().join("out2"), Some(&out1));
+    // Moves: a vanished node and a new one like it, each at one moved object's former and new place;
+    // an added node stands where something appeared (or, its old node unknown, a moved one went).
+    let within = |o: &zing3d_graph::ObjectNode, p: Option<[f64; 3]>| {
+        let c = o.centroid();
+        p.is_some_and(|p| (c.x - p[0]).hypot(c.y - p[1]) < 0.5)
+    };
+    let moves: Vec<_> = second.moves().collect();
+    assert!(!moves.is_empty(), "no move linked");
+    for &(from, to) in &moves {
+        let (a, b) = (second.object(from).unwrap(), second.object(to).unwrap());
+        assert!(a.removed.is_some() && b.moved_from == Some(from) && second.identity(to) == from);
+        let right = s
+            .changes
+            .iter()
+            .any(|c| c.change == TruthChangeKind::Moved && within(a, c.from) && within(b, c.to));
+        assert!(right, "{} -> {} linked where nothing moved", a.label(), b.label());
+    }
+    for (_, o) in second.objects().filter(|(_, o)| o.added.is_some()) {
+        assert!(
+            s.changes.iter().any(|c| within(o, c.to)),
+            "{} marked added where nothing appeared",
+            o.label()
+        );
+        assert_eq!(o.first_seen.unwrap().visit, 2);
+    }
+    assert!(second.objects().any(|(_, o)| o.added.is_some()), "the box brought in is not marked added");
 }

@@ -384,22 +384,29 @@ pub struct TruthReport {
     /// when the truth removed none.
     #[serde(default)]
     pub removed_recall: Option<f64>,
-    /// Removed nodes at a moved object's old place (right as absence; not yet linked as moves).
+    /// Removed nodes at a moved object's old place (right as absence; scored as moves when linked).
     #[serde(default)]
     pub vacated_moved: usize,
     /// Removed nodes lying on an object the truth still has, unchanged, in place.
     #[serde(default)]
     pub false_removals: usize,
-    /// Moves linked between visits: not measured yet (`None`).
+    /// Moves the graph linked (`moved_to`).
+    #[serde(default)]
+    pub moved_links: usize,
+    /// Of the linked moves, the share whose old and new nodes lie within 0.5 m of one moved
+    /// object's former and new centres; `None` without links.
     #[serde(default)]
     pub moved_precision: Option<f64>,
-    /// Moves found among the truth's: not measured yet (`None`).
+    /// Of the truth's moved objects, the share with a right link; `None` when none moved.
     #[serde(default)]
     pub moved_recall: Option<f64>,
-    /// New objects marked added: not measured yet (`None`).
+    /// Nodes marked added (appeared between visits).
+    #[serde(default)]
+    pub added_nodes: usize,
+    /// Of the nodes marked added, the share within 0.5 m of an added object; `None` without any.
     #[serde(default)]
     pub added_precision: Option<f64>,
-    /// Added objects found: not measured yet (`None`).
+    /// Of the truth's added objects, the share with a node marked added; `None` when none was.
     #[serde(default)]
     pub added_recall: Option<f64>,
     /// The simulator's own chunk precision (`sim_report.json`), set by the caller.
@@ -609,16 +616,23 @@ impl TruthReport {
             "floors: {} in the graph for {} true; stairs: {} in the graph for {} true, {} matched",
             self.floors, self.truth_floors, self.stairs, self.truth_stairs, self.stairs_matched
         )?;
-        if self.removed_nodes > 0 || self.removed_recall.is_some() {
+        if self.removed_nodes > 0 || self.removed_recall.is_some() || self.moved_recall.is_some() {
             writeln!(
                 f,
                 "changes: {} nodes marked removed ({} at a moved object's old place), removed precision {}, \
-                 recall {}, false removals {}",
+                 recall {}, false removals {}; {} moves linked, precision {}, recall {}; {} nodes marked \
+                 added, precision {}, recall {}",
                 self.removed_nodes,
                 self.vacated_moved,
                 opt3(self.removed_precision),
                 opt3(self.removed_recall),
-                self.false_removals
+                self.false_removals,
+                self.moved_links,
+                opt3(self.moved_precision),
+                opt3(self.moved_recall),
+                self.added_nodes,
+                opt3(self.added_precision),
+                opt3(self.added_recall)
             )?;
         }
         Ok(())

@@ -1,0 +1,253 @@
+//! The scene's history in the graph: objects marked removed and present again, moves between
+//! visits (`moved_to` / `moved_from`, one identity across them), objects that appeared. Each change
+//! is recorded in [`crate::SceneChanges`] (and the object counts as updated); merging and removing
+//! nodes keep the links pointing at nodes that exist.
+
+use crate::error::{GraphError, Result};
+use crate::ids::ObjectId;
+use crate::object::{ObjectNode, Sighting};
+
+use super::SceneGraph;
+
+impl SceneGraph {
+    /// Marks an object removed (`Some`: the sighting that decided it) or present (`None`).
+    ///
+    /// Marked removed, its relations are retired (they held of an object no longer there): returns
+    /// how many. Present again, a move away from it is undone (it did not move).
+    pub fn set_removed(&mut self, id: ObjectId, removed: Option<Sighting>) -> Result<usize> {
+        let node = self.objects.get_mut(&id).ok_or(GraphError::UnknownObject(id))?;
+        let was = node.removed.is_some();
+        let changed = node.removed != removed;
+        node.removed = removed;
+        if changed {
+            self.changes.objects.mark_updated(id);
+        }
+        match (was, removed.is_some()) {
+            (false, true) => {
+                self.changes.scene.mark_removed(id);
+                Ok(self.retire_relations(id))
+            }
+            (true, false) => {
+                self.changes.scene.mark_present(id);
+                self.unlink_move(id);
+                Ok(0)
+            }
+            _ => Ok(0),
+        }
+    }
+
+    fn retire_relations(&mut self, id: ObjectId) -> usize {
+        let keys = self.relation_keys_of(id);
+        for (s, o) in &keys {
+            self.remove_relation(*s, *o);
+        }
+        keys.len()
+    }
+
+    /// Links a move: `from`, the object's node at its old place, is marked removed (at `at`, unless
+    /// it already is) and points at `to`, its node at the new place, which points back and is not an
+    /// added object. Returns the relations retired. Refused when the two are one node, either is
+    /// unknown or either end is linked already, or `to` is itself marked removed.
+    pub fn link_move(&mut self, from: ObjectId, to: ObjectId, at: Sighting) -> Result<usize> {
+        if from == to {
+            return Err(GraphError::InvalidArgument(format!("{from} cannot move to itself")));
+        }
+        let (a, b) = (
+            self.objects.get(&from).ok_or(GraphError::UnknownObject(from))?,
+            self.objects.get(&to).ok_or(GraphError::UnknownObject(to))?,
+        );
+        if a.moved_to.is_some() || b.moved_from.is_some() {
+            return Err(GraphError::InvalidArgument(format!("{from} -> {to}: a move is linked already")));
+        }
+        if b.removed.is_some() {
+            return Err(GraphError::InvalidArgument(format!("{to} is marked removed: nothing moved there")));
+        }
+        let retired = if a.removed.is_none() { self.set_removed(from, Some(at))? } else { 0 };
+        if let Some(n) = self.objects.get_mut(&from) {
+            n.moved_to = Some(to);
+        }
+        if let Some(n) = self.objects.get_mut(&to) {
+            n.moved_from = Some(from);
+            n.added = None;
+        }
+        self.changes.scene.added.remove(&to);
+        self.changes.scene.moved.insert(from, to);
+        self.changes.objects.mark_updated(from);
+        self.changes.objects.mark_updated(to);
+        Ok(retired)
+    }
+
+    /// Undoes the move away from `from`, if any; returns where it pointed. `from` keeps its state.
+    pub fn unlink_move(&mut self, from: ObjectId) -> Option<ObjectId> {
+        let to = self.objects.get_mut(&from)?.moved_to.take()?;
+        if let Some(n) = self.objects.get_mut(&to)
+            && n.moved_from == Some(from)
+        {
+            n.moved_from = None;
+            self.changes.objects.mark_updated(to);
+        }
+        // Linked before the last drain, the undoing shows as the two nodes updated (and the old one
+        // present again, when it is).
+        self.changes.scene.moved.remove(&from);
+        self.changes.objects.mark_updated(from);
+        Some(to)
+    }
+
+    /// Marks an object as having appeared between visits (`Some`: the sighting that decided it), or
+    /// not (`None`). An object that moved here is not an added one: refused for it.
+    pub fn set_added(&mut self, id: ObjectId, added: Option<Sighting>) -> Result<()> {
+        let node = self.objects.get_mut(&id).ok_or(GraphError::UnknownObject(id))?;
+        if added.is_some() && node.moved_from.is_some() {
+            return Err(GraphError::InvalidArgument(format!("{id} moved here: it is not an added object")));
+        }
+        let was = node.added.is_some();
+        if node.added != added {
+            node.added = added;
+            self.changes.objects.mark_updated(id);
+        }
+        match (was, added.is_some()) {
+            (false, true) => {
+                self.changes.scene.added.insert(id);
+            }
+            (true, false) => {
+                self.changes.scene.added.remove(&id);
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// The object's identity across visits: the first node of its chain of moves (its own id when it
+    /// never moved).
+    pub fn identity(&self, id: ObjectId) -> ObjectId {
+        let mut at = id;
+        // A chain never revisits a node; the bound only guards against a corrupt file.
+        for _ in 0..=self.objects.len() {
+            match self.objects.get(&at).and_then(|n| n.moved_from) {
+                Some(prev) if prev != id => at = prev,
+                _ => break,
+            }
+        }
+        at
+    }
+
+    /// The moves linked: (node at the old place, node at the new one), by old id.
+    pub fn moves(&self) -> impl Iterator<Item = (ObjectId, ObjectId)> + '_ {
+        self.objects.iter().filter_map(|(&id, n)| n.moved_to.map(|to| (id, to)))
+    }
+
+    /// Before `absorb` is merged into `keep`: links to `absorb` point at `keep`, which takes
+    /// `absorb`'s links when it has none; a move between the two is undone (one object, one place).
+    pub(super) fn repoint_history(&mut self, keep: ObjectId, absorb: ObjectId) {
+        let Some(gone) = self.objects.get(&absorb) else { return };
+        let (gone_from, gone_to) = (gone.moved_from, gone.moved_to);
+        for (_, n) in self.objects.iter_mut() {
+            if n.moved_to == Some(absorb) {
+                n.moved_to = Some(keep);
+            }
+            if n.moved_from == Some(absorb) {
+                n.moved_from = Some(keep);
+            }
+        }
+        if let Some(n) = self.objects.get_mut(&keep) {
+            n.moved_from = n.moved_from.or(gone_from);
+            n.moved_to = n.moved_to.or(gone_to);
+            if n.moved_from == Some(keep) {
+                n.moved_from = None;
+            }
+            if n.moved_to == Some(keep) {
+                n.moved_to = None;
+            }
+        }
+        if let Some(n) = self.objects.get_mut(&absorb) {
+            (n.moved_from, n.moved_to) = (None, None);
+        }
+        let moved = std::mem::take(&mut self.changes.scene.moved);
+        let at = |x: ObjectId| if x == absorb { keep } else { x };
+        self.changes.scene.moved =
+            moved.into_iter().map(|(a, b)| (at(a), at(b))).filter(|(a, b)| a != b).collect();
+    }
+
+    /// `node`, just removed from the graph: its partners forget it.
+    pub(super) fn forget_history(&mut self, id: ObjectId, node: &ObjectNode) {
+        if let Some(to) = node.moved_to
+            && let Some(n) = self.objects.get_mut(&to)
+            && n.moved_from == Some(id)
+        {
+            n.moved_from = None;
+            self.changes.objects.mark_updated(to);
+        }
+        if let Some(from) = node.moved_from
+            && let Some(n) = self.objects.get_mut(&from)
+            && n.moved_to == Some(id)
+        {
+            n.moved_to = None;
+            self.changes.objects.mark_updated(from);
+        }
+        self.changes.scene.forget(id);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use crate::fixtures::tiny_graph as living_room;
+    use crate::object::Sighting;
+
+    fn at(frame: u32) -> Sighting {
+        Sighting { visit: 2, frame_index: frame, timestamp_s: None }
+    }
+
+    #[test]
+    fn a_removed_object_retires_its_relations_and_present_again_undoes_its_move() {
+        let (mut g, t) = living_room();
+        g.drain_changes();
+        let before = g.relation_keys_of(t.cup).len();
+        assert!(before > 0);
+        assert_eq!(g.set_removed(t.cup, Some(at(3))).unwrap(), before);
+        assert!(g.relation_keys_of(t.cup).is_empty());
+        let ch = g.drain_changes();
+        assert!(ch.scene.removed.contains(&t.cup) && ch.objects.updated.contains(&t.cup));
+        // Removed and present again within one drain is nothing for the scene.
+        g.set_removed(t.lamp, Some(at(4))).unwrap();
+        g.set_removed(t.lamp, None).unwrap();
+        assert!(g.pending_changes().scene.is_empty());
+        g.drain_changes();
+        // The cup went to where the lamp is... a move links both ways, one identity.
+        g.set_removed(t.cup, None).unwrap();
+        g.link_move(t.cup, t.lamp, at(5)).unwrap();
+        assert_eq!(g.object(t.cup).unwrap().moved_to, Some(t.lamp));
+        assert_eq!(g.object(t.lamp).unwrap().moved_from, Some(t.cup));
+        assert!(g.object(t.cup).unwrap().removed.is_some(), "the old place is marked removed");
+        assert_eq!(g.identity(t.lamp), t.cup);
+        assert_eq!(g.moves().collect::<Vec<_>>(), vec![(t.cup, t.lamp)]);
+        assert!(g.link_move(t.table, t.lamp, at(5)).is_err(), "one move into a node");
+        assert!(g.set_added(t.lamp, Some(at(5))).is_err(), "a moved object is not an added one");
+        // Seen in place again: it did not move.
+        g.set_removed(t.cup, None).unwrap();
+        assert_eq!((g.object(t.cup).unwrap().moved_to, g.object(t.lamp).unwrap().moved_from), (None, None));
+        assert_eq!(g.identity(t.lamp), t.lamp);
+    }
+
+    #[test]
+    fn merging_and_removing_nodes_keep_the_links_on_nodes_that_exist() {
+        let (mut g, t) = living_room();
+        g.link_move(t.cup, t.lamp, at(1)).unwrap();
+        // The new place's node is merged into another: the link follows it.
+        g.merge_objects(t.table, t.lamp).unwrap();
+        assert_eq!(g.object(t.cup).unwrap().moved_to, Some(t.table));
+        assert_eq!(g.object(t.table).unwrap().moved_from, Some(t.cup));
+        assert_eq!(g.pending_changes().scene.moved.get(&t.cup), Some(&t.table));
+        // The old and the new node merged: one object, one place, no move.
+        g.merge_objects(t.table, t.cup).unwrap();
+        assert_eq!(g.object(t.table).unwrap().moved_from, None);
+        assert!(g.moves().next().is_none() && g.pending_changes().scene.moved.is_empty());
+        // A removed node's partner forgets it.
+        let (mut g, t) = living_room();
+        g.link_move(t.cup, t.lamp, at(1)).unwrap();
+        g.remove_object(t.lamp);
+        assert_eq!(g.object(t.cup).unwrap().moved_to, None);
+        assert!(g.pending_changes().scene.moved.is_empty());
+    }
+}
