@@ -250,6 +250,31 @@ pub struct NetChangeBody {
     pub room_edges: ItemChanges<(RoomId, RoomId)>,
     /// Whether the building node changed.
     pub building_updated: bool,
+    /// What changed in the scene itself between visits (the objects named are also in
+    /// `objects.updated` or `objects.added`, with their state).
+    pub scene: SceneBody,
+}
+
+/// Changes of the scene itself: objects that went, came back, moved or appeared.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct SceneBody {
+    /// Objects marked removed (later views saw through where they were).
+    pub removed: Vec<ObjectId>,
+    /// Objects marked removed before and seen in place again.
+    pub present_again: Vec<ObjectId>,
+    /// Moves linked: the node at the old place and the node at the new one.
+    pub moved: Vec<Move>,
+    /// Objects that appeared where an earlier visit saw free floor.
+    pub added: Vec<ObjectId>,
+}
+
+/// One object found at a new place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Move {
+    /// Its node at the old place (marked removed).
+    pub from: ObjectId,
+    /// Its node at the new place.
+    pub to: ObjectId,
 }
 
 /// `GET .../changes?since=V`: the net change from version `since` to `version`.

@@ -8,6 +8,11 @@
 //! [`zing3d_graph::ChangeSet`]: added then updated is added, added then removed is nothing, removed then
 //! added again is updated; a merged object is also removed, and its target is followed to where it
 //! ended. Items are sent as `graph.json` writes them, indexed once per published version ([`Items`]).
+//!
+//! Changes of the scene itself ([`zing3d_graph::SceneChanges`]: objects marked removed, present again,
+//! moved, added between visits) are rows of kind `scene` with the action `removed`,
+//! `present_again`, `moved` (its `target` the node at the new place) or `added`; removed then present
+//! again within the composed versions is nothing.
 
 use std::collections::BTreeMap;
 
@@ -16,7 +21,7 @@ use serde_json::value::RawValue;
 use zing3d_graph::{ChangeSet, GraphChanges, ObjectId, RoomId};
 use zing3d_store::ChangeRow;
 
-use crate::body::{ItemChanges, Merge, NetChangeBody, ObjectChanges};
+use crate::body::{ItemChanges, Merge, Move, NetChangeBody, ObjectChanges, SceneBody};
 
 /// The kinds of log rows, as the store spells them.
 const OBJECT: &str = "object";
@@ -24,6 +29,7 @@ const ROOM: &str = "room";
 const RELATION: &str = "relation";
 const ROOM_EDGE: &str = "room_edge";
 const BUILDING: &str = "building";
+const SCENE: &str = "scene";
 
 /// What happened to an item, as the store spells it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -110,7 +116,47 @@ pub(crate) fn rows_from(changes: &GraphChanges) -> Vec<ChangeRow> {
     if changes.building_updated {
         out.push(row(BUILDING, "0".into(), Action::Updated, None));
     }
+    let scene = |item: &ObjectId, action: &str, target: Option<String>| ChangeRow {
+        version: 0,
+        kind: SCENE.into(),
+        item: item.item(),
+        action: action.into(),
+        target,
+    };
+    let sc = &changes.scene;
+    out.extend(sc.removed.iter().map(|id| scene(id, "removed", None)));
+    out.extend(sc.present_again.iter().map(|id| scene(id, "present_again", None)));
+    out.extend(sc.moved.iter().map(|(from, to)| scene(from, "moved", Some(to.item()))));
+    out.extend(sc.added.iter().map(|id| scene(id, "added", None)));
     out
+}
+
+/// Applies one `scene` row; unreadable rows are skipped.
+fn mark_scene(net: &mut zing3d_graph::SceneChanges, r: &ChangeRow) {
+    let Some(id) = ObjectId::parse(&r.item) else { return };
+    match r.action.as_str() {
+        "removed" => {
+            if !net.present_again.remove(&id) {
+                net.removed.insert(id);
+            }
+        }
+        "present_again" => {
+            if !net.removed.remove(&id) {
+                net.present_again.insert(id);
+            }
+            // Back in place: it did not move.
+            net.moved.remove(&id);
+        }
+        "moved" => {
+            if let Some(to) = r.target.as_deref().and_then(ObjectId::parse) {
+                net.moved.insert(id, to);
+            }
+        }
+        "added" => {
+            net.added.insert(id);
+        }
+        _ => {}
+    }
 }
 
 /// Applies one row to a change set by [`ChangeSet`]'s rules (its own `mark_*` are private to the graph
@@ -151,6 +197,10 @@ fn mark_row<K: LogKey>(set: &mut ChangeSet<K>, action: Action, item: &str) -> Op
 pub(crate) fn compose<'a>(rows: impl IntoIterator<Item = &'a ChangeRow>) -> GraphChanges {
     let mut net = GraphChanges::default();
     for r in rows {
+        if r.kind == SCENE {
+            mark_scene(&mut net.scene, r);
+            continue;
+        }
         let Some(action) = Action::from_name(&r.action) else { continue };
         if r.kind == BUILDING {
             net.building_updated = true;
@@ -191,6 +241,12 @@ pub(crate) fn compose<'a>(rows: impl IntoIterator<Item = &'a ChangeRow>) -> Grap
     // A merge whose absorbed object was added within the run was never seen either.
     let removed = &net.objects.removed;
     net.merged.retain(|k, _| removed.contains(k));
+    // Nodes gone from the graph take their scene changes with them.
+    let gone = &net.objects.removed;
+    net.scene.removed.retain(|k| !gone.contains(k));
+    net.scene.present_again.retain(|k| !gone.contains(k));
+    net.scene.added.retain(|k| !gone.contains(k));
+    net.scene.moved.retain(|a, b| !gone.contains(a) && !gone.contains(b));
     net
 }
 
@@ -286,6 +342,12 @@ pub(crate) fn net_body(net: &GraphChanges, items: &Items) -> NetChangeBody {
         rooms: section(&net.rooms, &items.rooms),
         room_edges: section(&net.room_edges, &items.room_edges),
         building_updated: net.building_updated,
+        scene: SceneBody {
+            removed: net.scene.removed.iter().copied().collect(),
+            present_again: net.scene.present_again.iter().copied().collect(),
+            moved: net.scene.moved.iter().map(|(&from, &to)| Move { from, to }).collect(),
+            added: net.scene.added.iter().copied().collect(),
+        },
     }
 }
 
@@ -357,7 +419,13 @@ mod tests {
         changes.edges.added.insert((ObjectId(4), ObjectId(1)));
         changes.room_edges.removed.insert((RoomId(1), RoomId(2)));
         changes.building_updated = true;
+        changes.scene.removed.insert(ObjectId(1));
+        changes.scene.moved.insert(ObjectId(1), ObjectId(4));
+        changes.scene.added.insert(ObjectId(5));
         let rows = rows_from(&changes);
+        assert!(
+            rows.iter().any(|r| r.kind == "scene" && r.action == "moved" && r.target.as_deref() == Some("4"))
+        );
         assert!(rows.iter().any(|r| r.kind == "relation" && r.item == "4-1" && r.action == "added"));
         assert!(rows.iter().any(|r| r.action == "merged" && r.target.as_deref() == Some("1")));
         assert_eq!(compose(&rows), changes);
@@ -383,5 +451,38 @@ mod tests {
         assert_eq!(v["relations"]["removed"], json!([[4, 9]]));
         assert_eq!(v["rooms"], json!({"added": [], "updated": [], "removed": []}));
         assert_eq!(v["building_updated"], false);
+    }
+
+    #[test]
+    fn scene_changes_compose_removed_then_back_as_nothing_and_reach_the_body() {
+        let rows = vec![
+            row(1, "scene", "3", "removed", None),
+            row(1, "object", "3", "updated", None),
+            row(2, "scene", "7", "removed", None),
+            row(2, "scene", "7", "moved", Some("12")),
+            row(2, "object", "12", "added", None),
+            row(3, "scene", "3", "present_again", None),
+            row(3, "scene", "13", "added", None),
+            row(3, "scene", "x", "removed", None),
+        ];
+        let net = compose(&rows);
+        assert!(!net.scene.removed.contains(&ObjectId(3)) && net.scene.present_again.is_empty());
+        assert_eq!(net.scene.removed, BTreeSet::from([ObjectId(7)]));
+        let graph = json!({"objects": [], "rooms": [], "edges": [], "room_edges": []}).to_string();
+        let v: Value =
+            serde_json::to_value(net_body(&net, &Items::from_graph_json(&graph).unwrap())).unwrap();
+        assert_eq!(v["scene"]["moved"], json!([{"from": 7, "to": 12}]));
+        assert_eq!((v["scene"]["removed"].clone(), v["scene"]["added"].clone()), (json!([7]), json!([13])));
+        // Seen again in place since version 1: back, and not moved.
+        let later = compose(
+            &[row(4, "scene", "7", "present_again", None)]
+                .iter()
+                .chain(&rows[2..5])
+                .cloned()
+                .collect::<Vec<_>>(),
+        );
+        assert!(later.scene.moved.contains_key(&ObjectId(7)), "log order: the move came after");
+        let back = compose(rows[2..5].iter().chain(&[row(4, "scene", "7", "present_again", None)]));
+        assert!(back.scene.moved.is_empty() && back.scene.removed.is_empty());
     }
 }
