@@ -39,7 +39,7 @@ use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::{ExportFormat, ExportOptions, PlyOptions, SceneGraph};
 use zing3d_query::{OccupancyMap, QueryOptions};
 
-use crate::body::{GraphBody, Health, MapBody, RetryBody, SessionList, ViewModelBody};
+use crate::body::{GraphBody, Health, MapBody, RetryBody, SessionList, SourceKind, ViewModelBody};
 use crate::error::ApiError;
 use crate::frames::FrameParts;
 use crate::session::{Session, SessionSpec, SessionState, Source};
@@ -232,6 +232,9 @@ pub struct SessionRequest {
     /// as `zing3d build`'s flags: `color_topic`, `depth_topic`, `camera_info_topic`, `world_frame`,
     /// `camera_frame`, `pose_topic`, `sync_tolerance_ms`, `camera_axes`).
     pub bag: Option<zing3d_datasets::BagOptions>,
+    /// The id of a finished session whose graph this one continues as its next visit: both
+    /// sequences in one world frame (`zing3d build --from`).
+    pub continues: Option<String>,
 }
 
 fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionSpec> {
@@ -348,7 +351,37 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
         concurrency,
         keep_images: r.keep_images.unwrap_or(false),
         rate_hz: r.rate_hz,
+        continues: continued(service, r.continues.as_deref(), world_up)?,
     })
+}
+
+/// The session a new one continues: it exists, maps no more (done, or failed with the chunks before
+/// the failure), and has the same up axis.
+fn continued(service: &Service, id: Option<&str>, world_up: [f64; 3]) -> ApiResult<Option<String>> {
+    let Some(id) = id else { return Ok(None) };
+    let other = service.session(id).ok_or_else(|| {
+        ApiError::not_found(format!("no session {:?} to continue", clip(id, QUOTED_PATH_CHARS)))
+    })?;
+    if !matches!(other.state(), SessionState::Done | SessionState::Failed)
+        || !matches!(other.spec.source.kind(), SourceKind::Frames | SourceKind::Dataset)
+    {
+        return Err(ApiError::conflict(format!(
+            "session {id} is {}: a session continues one that is done mapping",
+            other.state().name()
+        )));
+    }
+    let (a, b) = (other.spec.world_up, world_up);
+    let norm = |v: [f64; 3]| {
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|x| x / n)
+    };
+    let (a, b) = (norm(a), norm(b));
+    if (0..3).any(|k| (a[k] - b[k]).abs() > 1e-6) {
+        return Err(ApiError::unprocessable(format!(
+            "world_up {b:?} differs from the continued session's {a:?}: both visits must share one world frame"
+        )));
+    }
+    Ok(Some(id.to_owned()))
 }
 
 /// A dataset path inside the root: relative, no `..`, and still inside after links are resolved.

@@ -89,6 +89,9 @@ pub struct SessionSummary {
     /// nothing, and can be deleted); absent otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
+    /// The session whose graph this one continues (its next visit).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub continues: Option<String>,
     /// Frames and chunks (absent for a graph served read-only).
     #[serde(flatten)]
     pub live: Option<LiveProgress>,

@@ -121,6 +121,10 @@ pub struct SessionSpec {
     pub keep_images: bool,
     /// Frames per second a dataset session is read at (none: as fast as the VLM takes them).
     pub rate_hz: Option<f64>,
+    /// The session whose graph this one continues as its next visit (same world frame): its latest
+    /// graph and engine state are where this session starts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continues: Option<String>,
 }
 
 /// A session's state.
@@ -365,6 +369,7 @@ impl Session {
             rooms: g.num_rooms(),
             relations: g.num_live_relations(),
             error: self.broken.clone(),
+            continues: self.spec.continues.clone(),
             live: self.live.as_ref().map(|live| self.live_progress(live)),
         }
     }

@@ -119,7 +119,7 @@ impl Session {
         let mut vlm = parts.vlm;
         vlm.settings.concurrency = spec.concurrency;
         vlm.settings.validate()?;
-        let engine = restore_engine(&store, &id, up, &parts.mapping)?;
+        let engine = restore_engine(&store, &id, spec.continues.as_deref(), up, &parts.mapping)?;
         let (log, progress) = restore_log(&store, &id, engine.next_apply)?;
         let ingest = Ingest {
             next_seq: store.frame_count(&id)?,
@@ -205,24 +205,43 @@ fn spec_without_engine(name: String, source: Source, graph: &SceneGraph) -> Sess
         concurrency: 1,
         keep_images: false,
         rate_hz: None,
+        continues: None,
     }
 }
 
-/// The engine from the session's latest snapshot, or a new one on an empty graph.
+/// The engine from the session's latest snapshot; before its first, from the latest snapshot of the
+/// session it continues (as that graph's next visit), else a new one on an empty graph.
 fn restore_engine(
     store: &Store,
     id: &str,
+    continues: Option<&str>,
     up: WorldUp,
     mapping: &zing3d_mapping::MappingConfig,
 ) -> Result<Engine> {
-    let (mapper, next_apply, version) = match store.snapshot(id)? {
-        Some(s) => {
-            let graph = SceneGraph::from_json_str(&s.graph).map_err(ServerError::graph("stored graph"))?;
-            let state: MapperState =
-                serde_json::from_str(&s.state).map_err(ServerError::json("stored engine state"))?;
-            (Mapper::resume(graph, state, mapping.clone())?, s.next_chunk, s.version)
+    let resume = |s: &zing3d_store::Snapshot| -> Result<Mapper> {
+        let graph = SceneGraph::from_json_str(&s.graph).map_err(ServerError::graph("stored graph"))?;
+        let state: MapperState =
+            serde_json::from_str(&s.state).map_err(ServerError::json("stored engine state"))?;
+        Ok(Mapper::resume(graph, state, mapping.clone())?)
+    };
+    let earlier = match (store.snapshot(id)?, continues) {
+        (None, Some(other)) => {
+            let s = store.snapshot(other)?;
+            if s.is_none() {
+                tracing::warn!(session = %id, "the session it continues ({other}) has no graph: it starts empty");
+            }
+            s
         }
-        None => {
+        _ => None,
+    };
+    let (mapper, next_apply, version) = match (store.snapshot(id)?, earlier) {
+        (Some(s), _) => (resume(&s)?, s.next_chunk, s.version),
+        (None, Some(s)) => {
+            let mut mapper = resume(&s)?;
+            mapper.next_visit();
+            (mapper, 0, 0)
+        }
+        (None, None) => {
             let config = mapping.graph_config(up);
             let graph = SceneGraph::new(config).map_err(ServerError::graph("a new graph"))?;
             (Mapper::new(graph, mapping.clone())?, 0, 0)

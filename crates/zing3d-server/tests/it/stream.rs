@@ -303,3 +303,59 @@ async fn a_chunk_whose_answer_is_missing_is_recorded_as_failed_and_the_session_g
     assert!(text.contains("zing3d_chunks_applied_total 4\n"), "{text}");
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_continues_a_finished_one_as_its_next_visit() {
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let mut c = config(&tmp.path().join("store"));
+    c.datasets_root = Some(crate::data_dir());
+    let server = start(c).await;
+    let client = Client::new(server.addr, None);
+    let body = json!({"dataset": "icl_livingroom1", "stride": 5, "chunk_size": 10});
+    let (status, v) = client.post_json("/api/v1/sessions", &body).await;
+    assert_eq!(status, 201, "{v}");
+    let first = v["id"].as_str().unwrap().to_owned();
+    let mut again = body.clone();
+    again["continues"] = json!(first);
+    // Not one still taking frames.
+    let read = zing3d_datasets::ReadOptions { max_frames: Some(1), ..Default::default() };
+    let f0 = zing3d_datasets::open(&living_room(), &read).unwrap().load(0).unwrap();
+    let streaming = client.frames_session(&f0, [0.0, 1.0, 0.0], 10, 1).await;
+    let mut early = body.clone();
+    early["continues"] = json!(streaming);
+    let (status, v) = client.post_json("/api/v1/sessions", &early).await;
+    assert_eq!(status, 409, "{v}");
+    assert!(v["error"]["message"].as_str().unwrap().contains("streaming"), "{v}");
+    client.wait_state(&first, "done", 180).await;
+    let (_, v) = client.get(&format!("/api/v1/sessions/{first}/graph")).await;
+    let before = SceneGraph::from_json_str(&v["graph"].to_string()).unwrap();
+    let (status, v) = client.post_json("/api/v1/sessions", &again).await;
+    assert_eq!(status, 201, "{v}");
+    assert_eq!(v["continues"], json!(first));
+    let second = v["id"].as_str().unwrap().to_owned();
+    client.wait_state(&second, "done", 180).await;
+    let (_, v) = client.get(&format!("/api/v1/sessions/{second}/graph")).await;
+    let after = SceneGraph::from_json_str(&v["graph"].to_string()).unwrap();
+    // The same frames again: the objects keep their ids and first sightings, and were seen again in
+    // visit 2.
+    let mut kept = 0;
+    for (id, o) in before.objects() {
+        if let Some(a) = after.object(id) {
+            kept += 1;
+            assert_eq!(a.first_seen.map(|s| s.visit), Some(1), "{}", o.label());
+        }
+    }
+    assert!(2 * kept >= before.num_objects(), "{kept} of {} kept", before.num_objects());
+    assert!(after.objects().any(|(_, o)| o.last_seen.is_some_and(|s| s.visit == 2)));
+    assert!(after.objects().all(|(_, o)| o.removed.is_none()), "nothing was taken away");
+    // Unknown, or another up axis: refused.
+    let mut unknown = body.clone();
+    unknown["continues"] = json!("s0000000000000000");
+    assert_eq!(client.post_json("/api/v1/sessions", &unknown).await.0, 404);
+    let mut tilted = again.clone();
+    tilted["world_up"] = json!([1.0, 0.0, 0.0]);
+    let (status, v) = client.post_json("/api/v1/sessions", &tilted).await;
+    assert_eq!(status, 422, "{v}");
+    server.stop().await;
+}
