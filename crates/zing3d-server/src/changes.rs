@@ -134,16 +134,17 @@ pub(crate) fn rows_from(changes: &GraphChanges) -> Vec<ChangeRow> {
 /// Applies one `scene` row; unreadable rows are skipped.
 fn mark_scene(net: &mut zing3d_graph::SceneChanges, r: &ChangeRow) {
     let Some(id) = ObjectId::parse(&r.item) else { return };
-    match r.action.as_str() {
-        "removed" => {
-            if !net.present_again.remove(&id) {
-                net.removed.insert(id);
-            }
+    // One undoes the other: removed then present again is nothing.
+    let undo_or_mark = |undo: &mut std::collections::BTreeSet<ObjectId>,
+                        mark: &mut std::collections::BTreeSet<ObjectId>| {
+        if !undo.remove(&id) {
+            mark.insert(id);
         }
+    };
+    match r.action.as_str() {
+        "removed" => undo_or_mark(&mut net.present_again, &mut net.removed),
         "present_again" => {
-            if !net.removed.remove(&id) {
-                net.present_again.insert(id);
-            }
+            undo_or_mark(&mut net.removed, &mut net.present_again);
             // Back in place: it did not move.
             net.moved.remove(&id);
         }
