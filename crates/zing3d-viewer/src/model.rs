@@ -190,6 +190,15 @@ pub(crate) struct ViewObject {
     /// `[visit, frame]` of the view that saw through it, when it is marked removed (drawn as a ghost).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub removed: Option<[u32; 2]>,
+    /// The node of the same object at its new place, when it moved away (drawn as an arrow there).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub moved_to: Option<u32>,
+    /// The node of the same object at its old place, when it moved here.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub moved_from: Option<u32>,
+    /// `[visit, frame]` of the view that found it new where an earlier visit saw free floor.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub added: Option<[u32; 2]>,
 }
 
 #[derive(Debug, Serialize)]
@@ -352,6 +361,9 @@ fn view_object(node: &ObjectNode, id: u32, color: [u8; 3], up: &WorldUp) -> View
         first_seen: node.first_seen.map(|v| [v.visit, v.frame_index]),
         last_seen: node.last_seen.map(|v| [v.visit, v.frame_index]),
         removed: node.removed.map(|v| [v.visit, v.frame_index]),
+        moved_to: node.moved_to.map(|id| id.0),
+        moved_from: node.moved_from.map(|id| id.0),
+        added: node.added.map(|v| [v.visit, v.frame_index]),
     }
 }
 

@@ -158,7 +158,13 @@ function objectCard(o) {
         conf == null ? null : h('div', { class: 'bar' }, h('div', { style: `width:${Math.round(conf * 100)}%` }))),
       h('dt', {}, 'State'), h('dd', {}, o.removed
         ? `removed: seen through in visit ${o.removed[0]}, frame ${o.removed[1]}`
-        : 'present'),
+        : o.added ? `added: new in visit ${o.added[0]} where the floor was free` : 'present',
+        o.moved_to != null
+          ? h('div', {}, 'moved to ', link(`object ${o.moved_to}`, () => select({ kind: 'object', id: o.moved_to }, { focus: true })))
+          : null,
+        o.moved_from != null
+          ? h('div', {}, 'moved here from ', link(`object ${o.moved_from}`, () => select({ kind: 'object', id: o.moved_from }, { focus: true })))
+          : null),
       h('dt', {}, 'Seen'), h('dd', {}, o.first_seen && o.last_seen
         ? `visit ${o.first_seen[0]} frame ${o.first_seen[1]} to visit ${o.last_seen[0]} frame ${o.last_seen[1]}`
         : '—'),

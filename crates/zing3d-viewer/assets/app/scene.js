@@ -70,6 +70,7 @@ function buildContent(sv) {
   buildQuery(sv);
   buildPose(sv);
   sv.viewRelations = buildRelations(sv);
+  sv.viewMoves = buildMoves(sv);
   buildLabels(sv);
   return upChanged;
 }
@@ -458,6 +459,44 @@ function buildRelations(sv) {
   return viewRelations;
 }
 
+// Moves between visits: an arrow on the floor from the object's old place (a ghost) to its new one,
+// history like the ghost (hidden with the History toggle unless one end is selected).
+
+const MOVE_COLOR = '#ff9f43';
+
+function buildMoves(sv) {
+  const { up, radius } = sv;
+  const yAxis = new THREE.Vector3(0, 1, 0);
+  const moves = [];
+  for (const o of objects) {
+    if (o.moved_to == null) continue;
+    const from = sv.viewObjects.get(o.id);
+    const to = sv.viewObjects.get(o.moved_to);
+    if (!from?.center || !to?.center) continue;
+    // Along the floor under both centroids (the lower one's height), a little above it.
+    const low = Math.min(from.center.dot(up), to.center.dot(up));
+    const onFloor = (p) => p.clone().addScaledVector(up, low - p.dot(up) + 0.04);
+    const a = onFloor(from.center);
+    const b = onFloor(to.center);
+    const length = a.distanceTo(b);
+    if (length < 1e-6) continue;
+    const line = new THREE.Line(new THREE.BufferGeometry().setFromPoints([a, b]),
+      new THREE.LineDashedMaterial({ color: MOVE_COLOR, dashSize: radius * 0.01, gapSize: radius * 0.006, transparent: true, opacity: 0.95 }));
+    line.computeLineDistances();
+    const coneLength = Math.min(length * 0.25, THREE.MathUtils.clamp(radius * 0.02, 0.06, 0.2));
+    const cone = new THREE.Mesh(new THREE.ConeGeometry(coneLength * 0.4, coneLength, 12),
+      new THREE.MeshBasicMaterial({ color: MOVE_COLOR, transparent: true, opacity: 0.95 }));
+    cone.quaternion.setFromUnitVectors(yAxis, b.clone().sub(a).normalize());
+    cone.position.copy(b).addScaledVector(b.clone().sub(a).normalize(), -coneLength / 2);
+    const group = new THREE.Group();
+    group.add(line, cone);
+    sv.content.add(group);
+    moves.push({ from: o.id, to: o.moved_to, group });
+  }
+  document.body.dataset.moves = String(moves.length); // for tests
+  return moves;
+}
+
 /** Labels: HTML overlays, measured once here and decluttered each frame by updateLabels. */
 function buildLabels(sv) {
   const labels = [];
@@ -589,6 +628,11 @@ function applyStyles(sv) {
     const opacity = isSel || isHover ? 1 : dim ? 0.2 : 0.9;
     vr.line.material.opacity = opacity;
     vr.cone.material.opacity = opacity;
+  }
+  for (const vm of sv.viewMoves) {
+    const touches = selObject === vm.from || selObject === vm.to;
+    const shown = sv.viewObjects.get(vm.from).onFloor || sv.viewObjects.get(vm.to).onFloor;
+    vm.group.visible = shown && (state.show.history || touches);
   }
   for (const vr of sv.viewRooms) {
     vr.group.visible = state.show.rooms && roomOnFloor(vr.r.id);

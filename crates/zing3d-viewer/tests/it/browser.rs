@@ -436,9 +436,11 @@ fn an_object_marked_removed_is_a_ghost_with_its_state_in_its_card() {
     let mut g = flat();
     let (id, _) = g.objects().next().expect("an object");
     let seen = |visit, frame_index| zing3d_graph::Sighting { visit, frame_index, timestamp_s: None };
-    let node = g.object_mut(id).expect("x");
-    node.note_seen(seen(1, 12));
-    node.removed = Some(seen(2, 40));
+    g.object_mut(id).expect("x").note_seen(seen(1, 12));
+    g.set_removed(id, Some(seen(2, 40))).expect("known");
+    // It moved: another node is it at its new place (an arrow from the ghost to it).
+    let there = g.objects().map(|(o, _)| o).find(|&o| o != id).expect("a second object");
+    g.link_move(id, there, seen(2, 40)).expect("linked");
     let json = g.to_json_string(&SaveOptions::default()).expect("serializes");
     let html = viewer_html(&json, &ViewerOptions::default()).expect("page");
     let probe = format!(
@@ -448,9 +450,11 @@ fn an_object_marked_removed_is_a_ghost_with_its_state_in_its_card() {
   window.zing3dViewer.select({{ kind: 'object', id: {} }});
   document.body.dataset.objectCard = document.getElementById('inspector').textContent;
   document.body.dataset.historyEnabled = String(!document.getElementById('show-history').disabled);
+  window.zing3dViewer.select({{ kind: 'object', id: {} }});
+  document.body.dataset.movedCard = document.getElementById('inspector').textContent;
 }})().catch((e) => {{ document.body.dataset.probeError = String(e); }});
 </script></body>"#,
-        id.0
+        id.0, there.0
     );
     let path = dir.path().join("index.html");
     std::fs::write(&path, html.replacen("</body>", &probe, 1)).expect("page written");
@@ -458,9 +462,13 @@ fn an_object_marked_removed_is_a_ghost_with_its_state_in_its_card() {
     let body = body_tag(&dom);
     assert!(!body.contains("data-probe-error") && !body.contains("data-error"), "{body}");
     assert_eq!(body_attribute(&dom, "data-removed-objects"), Some("1"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-moves"), Some("1"), "one move arrow: {body}");
+    let moved = body_attribute(&dom, "data-moved-card").expect("the new place's card");
+    assert!(moved.contains(&format!("moved here from object {}", id.0)), "{moved}");
     assert_eq!(body_attribute(&dom, "data-history-enabled"), Some("true"), "{body}");
     let card = body_attribute(&dom, "data-object-card").expect("the object's card");
     assert!(card.contains("removed: seen through in visit 2, frame 40"), "{card}");
+    assert!(card.contains(&format!("moved to object {}", there.0)), "{card}");
     assert!(card.contains("visit 1 frame 12 to visit 1 frame 12"), "{card}");
     // The object tree strikes it through.
     assert!(dom.contains(" removed\""), "no removed row in the tree");
