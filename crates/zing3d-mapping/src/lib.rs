@@ -55,7 +55,7 @@ pub use multiview::{LayerScore, MultiViewConfig, ObjectViews, Votes};
 pub use relations::{RelationCheckConfig, check_predicate};
 pub use report::{
     AssociationRecord, CentroidEvidence, ChunkReport, EXPLAIN_MAX_CANDIDATES, MAPPER_STATE_FORMAT,
-    MAPPER_STATE_VERSION, MapperState, ObjectPreview, Outcome, Stage, StageTimings,
+    MAPPER_STATE_VERSION, MapperState, ObjectPreview, Outcome, Stage, StageTimings, VisitAgreement,
 };
 pub use rooms::layout::{CameraVote, RoomVotes, UNKNOWN_ROOM_TYPE};
 pub use segments::SegmentConfig;

@@ -71,6 +71,20 @@ pub struct MapperState {
     /// associated it.
     #[serde(default)]
     pub in_place_visit: BTreeMap<ObjectId, u32>,
+    /// How this visit's views judged the earlier visits' objects (checked once, when there are enough).
+    #[serde(default)]
+    pub visit_agreement: VisitAgreement,
+}
+
+/// A later visit's judgements of the earlier map's objects (see `Mapper::next_visit`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct VisitAgreement {
+    /// Views that saw an earlier object in place, and chunks that associated one.
+    pub in_place: u32,
+    /// Views that saw through one.
+    pub through: u32,
+    /// Whether the check was made (once per visit).
+    pub checked: bool,
 }
 
 fn first_visit() -> u32 {
@@ -136,6 +150,7 @@ impl Default for MapperState {
             absent_views: BTreeMap::new(),
             free_before: BTreeSet::new(),
             in_place_visit: BTreeMap::new(),
+            visit_agreement: VisitAgreement::default(),
         }
     }
 }

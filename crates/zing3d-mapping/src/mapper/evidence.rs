@@ -22,6 +22,7 @@ impl Mapper {
         }
         self.state.visit = visit + 1;
         self.state.chunk_offset = next_chunk;
+        self.state.visit_agreement = crate::report::VisitAgreement::default();
         self.remember_free_floor();
     }
 
@@ -114,6 +115,11 @@ impl Mapper {
             let before =
                 if in_place_now { 0 } else { self.state.absent_views.get(&id).copied().unwrap_or(0) };
             let (mut count, mut deciding, mut in_place) = (before, None, in_place_now);
+            let earlier =
+                self.graph.object(id).is_some_and(|n| n.first_seen.is_some_and(|f| f.visit < visit));
+            if in_place_now && earlier {
+                self.state.visit_agreement.in_place += 1;
+            }
             if !in_place {
                 let Some(node) = self.graph.object(id) else { continue };
                 for (f, view) in frames.iter().zip(&views) {
@@ -121,11 +127,13 @@ impl Mapper {
                         crate::absence::Sight::Through => {
                             count += 1;
                             deciding = Some(f);
+                            self.state.visit_agreement.through += u32::from(earlier);
                         }
                         crate::absence::Sight::InPlace => {
                             count = 0;
                             deciding = None;
                             in_place = true;
+                            self.state.visit_agreement.in_place += u32::from(earlier);
                         }
                         crate::absence::Sight::Silent => {}
                     }
@@ -156,9 +164,41 @@ impl Mapper {
                 self.state.absent_views.insert(id, count);
             }
         }
+        self.check_visit_agreement(ci, warnings);
         marked
     }
+
+    /// Once a later visit's views have judged enough objects of the earlier map, says whether they
+    /// agree with it: a sequence in another world frame sees through most of the old objects and
+    /// finds few in place. A warning, once per visit; the engine goes on (the scene may have changed
+    /// that much).
+    fn check_visit_agreement(&mut self, ci: usize, warnings: &mut Vec<String>) {
+        let a = &mut self.state.visit_agreement;
+        let total = a.in_place + a.through;
+        if self.state.visit < 2 || a.checked || total < AGREEMENT_VIEWS {
+            return;
+        }
+        a.checked = true;
+        let share = f64::from(a.in_place) / f64::from(total);
+        if share < AGREEMENT_SHARE {
+            warnings.push(format!(
+                "chunk {ci}: visit {}'s views disagree with the earlier map: of {total} judgements of its \
+                 objects, {} see them in place and {} see through them ({:.0}% in place). Do both sequences \
+                 share one world frame (the same origin and axes)? Objects seen through will be marked removed",
+                self.state.visit,
+                a.in_place,
+                a.through,
+                100.0 * share
+            ));
+        }
+    }
 }
+
+/// Judgements (a view that sees an earlier visit's object in place or through it, a chunk that
+/// associates one) before a visit's agreement with the earlier map is checked.
+const AGREEMENT_VIEWS: u32 = 30;
+/// Below this share of judgements in place, the visit disagrees with the earlier map.
+const AGREEMENT_SHARE: f64 = 0.5;
 
 /// The sighting of frame `f` in `visit`.
 pub(super) fn sighting(visit: u32, f: &Frame) -> zing3d_graph::Sighting {

@@ -209,3 +209,47 @@ fn a_second_visit_links_moves_and_marks_what_appeared() {
     }
     assert!(second.objects().any(|(_, o)| o.added.is_some()), "the box brought in is not marked added");
 }
+
+/// A second visit whose poses are in another world frame (the same frames, shifted 1.3 m) is warned
+/// about: its views see through most of the earlier map's objects; registered, it is not.
+#[test]
+fn a_second_visit_in_another_world_frame_is_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg =
+        SynthConfig { seed: 5, rooms: 3, frames: 90, width: 320, height: 240, ..SynthConfig::default() };
+    write_revisit(&cfg, 0, dir.path(), &mut |_, _| {}).unwrap();
+    let out1 = dir.path().join("out1");
+    build(&dir.path().join(VISIT_DIRS[0]), &out1, None);
+    let warned = |out: &std::path::Path| {
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run_report.json")).unwrap()).unwrap();
+        report["chunks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|c| c["warnings"].as_array().cloned().unwrap_or_default())
+            .any(|w| w.as_str().is_some_and(|w| w.contains("disagree with the earlier map")))
+    };
+    let registered = dir.path().join("registered");
+    build(&dir.path().join(VISIT_DIRS[1]), &registered, Some(&out1));
+    assert!(!warned(&registered), "the same world frame was warned about");
+    // Shift every pose: x += 1.0 m, y += 0.8 m.
+    let manifest = dir.path().join(VISIT_DIRS[1]).join("zing3d.toml");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let shifted: Vec<String> = text
+        .lines()
+        .map(|line| match line.strip_prefix("world_from_camera = [").and_then(|l| l.strip_suffix(']')) {
+            Some(values) => {
+                let mut v: Vec<f64> = values.split(',').map(|x| x.trim().parse().unwrap()).collect();
+                v[3] += 1.0;
+                v[7] += 0.8;
+                format!("world_from_camera = {v:?}")
+            }
+            None => line.to_owned(),
+        })
+        .collect();
+    std::fs::write(&manifest, shifted.join("\n")).unwrap();
+    let moved = dir.path().join("moved");
+    build(&dir.path().join(VISIT_DIRS[1]), &moved, Some(&out1));
+    assert!(warned(&moved), "a sequence in another world frame went unnoticed");
+}
