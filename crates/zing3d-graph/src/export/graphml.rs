@@ -69,6 +69,11 @@ pub(super) const GRAPHML_KEYS: &[(&str, &str, &str)] = &[
     ("edge", "doorway_width_m", "double"),
 ];
 
+/// Keys of the scene's history (an object's `state`, `removed` or `added`, and its `identity` across
+/// moves), declared only when the graph has any.
+const GRAPHML_HISTORY_KEYS: &[(&str, &str, &str)] =
+    &[("node", "state", "string"), ("node", "identity", "string")];
+
 /// Keys of the floor layer, declared after [`GRAPHML_KEYS`] only when the graph has storeys (so that a
 /// graph without them writes what it wrote before the floor layer). A stairs edge's traversals use the
 /// `traversals` key of the adjacencies.
@@ -121,6 +126,10 @@ impl SceneGraph {
     /// stairs is an edge of kind `stairs` from the lower storey to the upper one with `bottom_x` ..
     /// `bottom_z`, `top_x` .. `top_z` (world frame, metres) and `traversals`; those keys are declared
     /// only then.
+    ///
+    /// With a history (revisits), an object marked removed or added has `state` `removed` / `added`,
+    /// a moved one its `identity` (the first node of its moves), and each move is an edge of kind
+    /// `moved_to` from the old place's node to the new one's; those keys are declared only then.
     pub fn write_graphml<W: Write>(&self, mut writer: W, options: &ExportOptions) -> Result<()> {
         let mut s = String::new();
         s.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
@@ -133,7 +142,11 @@ impl SceneGraph {
         s.push_str("<key id=\"g_format\" for=\"graph\" attr.name=\"format\" attr.type=\"string\"/>\n");
         s.push_str("<key id=\"g_version\" for=\"graph\" attr.name=\"version\" attr.type=\"long\"/>\n");
         let floor_keys = if self.floors().is_empty() { &[][..] } else { GRAPHML_FLOOR_KEYS };
-        for (domain, name, ty) in GRAPHML_KEYS.iter().chain(floor_keys) {
+        let history = self.objects().any(|(_, n)| {
+            n.removed.is_some() || n.added.is_some() || n.moved_from.is_some() || n.moved_to.is_some()
+        });
+        let history_keys = if history { GRAPHML_HISTORY_KEYS } else { &[][..] };
+        for (domain, name, ty) in GRAPHML_KEYS.iter().chain(floor_keys).chain(history_keys) {
             let prefix = if *domain == "node" { "n" } else { "e" };
             let _ = writeln!(
                 s,
@@ -190,6 +203,14 @@ impl SceneGraph {
             data(&mut s, "n_confidence", &xml_double(n.confidence));
             position_data(&mut s, &n.centroid(), &n.bbox().extent());
             data(&mut s, "n_num_points", &n.cloud().len().to_string());
+            if n.removed.is_some() {
+                data(&mut s, "n_state", "removed");
+            } else if n.added.is_some() {
+                data(&mut s, "n_state", "added");
+            }
+            if n.moved_from.is_some() || n.moved_to.is_some() {
+                data(&mut s, "n_identity", &NodeId::Object(self.identity(id)).to_string());
+            }
             s.push_str("</node>\n");
         }
         let mut edge_no = 0usize;
@@ -220,6 +241,10 @@ impl SceneGraph {
             data(&mut s, "e_support", &support.to_string());
             data(&mut s, "e_distance_m", &xml_double(r.distance_m));
             data(&mut s, "e_closest_distance_m", &xml_double(r.closest_distance_m));
+            s.push_str("</edge>\n");
+        }
+        for (from, to) in self.moves() {
+            edge(&mut s, NodeId::Object(from), NodeId::Object(to), "moved_to");
             s.push_str("</edge>\n");
         }
         for ((a, b), count) in self.room_adjacencies() {

@@ -20,6 +20,10 @@ impl SceneGraph {
     /// `ceiling_m` and `map`, `null` when unknown) between the building and their rooms, and each flight
     /// of stairs is a link of `kind` `stairs` from the lower storey to the upper one with `bottom` and
     /// `top` (`[x, y, z]`, world frame, metres) and `traversals`.
+    ///
+    /// With a history (revisits), object nodes carry `removed` / `added` (`{"visit", "frame_index"}`)
+    /// and, when moved, `identity` (the first node of its moves); each move is a link of `kind`
+    /// `moved_to` from the old place's node to the new one's.
     pub fn node_link_json(&self, options: &ExportOptions) -> Value {
         let xyz = |p: &nalgebra::Point3<f64>| json!([p.x, p.y, p.z]);
         let mut nodes = vec![json!({"id": "building", "layer": "building", "label": self.building().name})];
@@ -47,7 +51,7 @@ impl SceneGraph {
             }));
         }
         for (id, n) in self.objects() {
-            nodes.push(json!({
+            let mut node = json!({
                 "id": NodeId::Object(id).to_string(),
                 "layer": "object",
                 "label": n.label(),
@@ -59,7 +63,19 @@ impl SceneGraph {
                 "descriptions": n.descriptions,
                 "sources": n.sources.iter().map(|s| [s.chunk, s.chunk_object]).collect::<Vec<_>>(),
                 "num_points": n.cloud().len(),
-            }));
+            });
+            // The scene's history, only where there is some (earlier files stay as they were).
+            let sighting = |s: &crate::Sighting| json!({"visit": s.visit, "frame_index": s.frame_index});
+            if let Some(r) = &n.removed {
+                node["removed"] = sighting(r);
+            }
+            if let Some(a) = &n.added {
+                node["added"] = sighting(a);
+            }
+            if n.moved_from.is_some() || n.moved_to.is_some() {
+                node["identity"] = json!(NodeId::Object(self.identity(id)).to_string());
+            }
+            nodes.push(node);
         }
         let mut links = Vec::new();
         for f in self.floors() {
@@ -97,6 +113,13 @@ impl SceneGraph {
                     .collect::<Vec<_>>(),
                 "distance_m": r.distance_m,
                 "closest_distance_m": r.closest_distance_m,
+            }));
+        }
+        for (from, to) in self.moves() {
+            links.push(json!({
+                "source": NodeId::Object(from).to_string(),
+                "target": NodeId::Object(to).to_string(),
+                "kind": "moved_to",
             }));
         }
         for ((a, b), count) in self.room_adjacencies() {

@@ -781,3 +781,39 @@ print("ok")
         .expect("runs python3");
     assert!(out.status.success(), "networkx check failed: {}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn exports_carry_moves_and_states_only_when_the_graph_has_a_history() {
+    let (mut g, t) = tiny_graph();
+    let plain_graphml = graphml(&g, &ExportOptions::default());
+    assert!(!plain_graphml.contains("moved_to") && !plain_graphml.contains("n_state"));
+    let plain = g.node_link_json(&ExportOptions::default());
+    assert!(plain["nodes"].as_array().expect("nodes").iter().all(|n| n.get("identity").is_none()));
+    let at = crate::Sighting { visit: 2, frame_index: 3, timestamp_s: None };
+    g.link_move(t.cup, t.lamp, at).expect("linked");
+    g.set_added(t.sofa, Some(at)).expect("known");
+    let (cup, lamp, sofa) = (
+        NodeId::Object(t.cup).to_string(),
+        NodeId::Object(t.lamp).to_string(),
+        NodeId::Object(t.sofa).to_string(),
+    );
+    let v = g.node_link_json(&ExportOptions::default());
+    let moves: Vec<&Value> =
+        v["links"].as_array().expect("links").iter().filter(|l| l["kind"] == "moved_to").collect();
+    assert_eq!(moves, [&json!({"source": cup, "target": lamp, "kind": "moved_to"})]);
+    let node = |id: &str| {
+        v["nodes"].as_array().expect("nodes").iter().find(|n| n["id"] == id).cloned().expect("node")
+    };
+    assert_eq!(node(&cup)["removed"], json!({"visit": 2, "frame_index": 3}));
+    assert_eq!(node(&lamp)["identity"], json!(cup));
+    assert_eq!(node(&sofa)["added"]["visit"], 2);
+    let p = parse_graphml(&graphml(&g, &ExportOptions::default()));
+    assert!(
+        p.keys.contains(&("state".into(), "string".into()))
+            && p.keys.contains(&("identity".into(), "string".into()))
+    );
+    assert_eq!(p.value(&cup, "n_state"), Some("removed"));
+    assert_eq!(p.value(&sofa, "n_state"), Some("added"));
+    assert_eq!(p.value(&lamp, "n_identity"), Some(cup.as_str()));
+    assert_eq!(p.value(&format!("{cup}->{lamp}"), "e_kind"), Some("moved_to"));
+}
