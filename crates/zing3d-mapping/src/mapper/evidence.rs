@@ -75,6 +75,24 @@ impl Mapper {
             *misses += 1;
             if *misses >= cfg.misses {
                 let label = node.label().to_string();
+                // An earlier visit's object whose place is empty now (no view of this visit saw it in
+                // place), with a like object new nearby: it moved, most likely. It vanished (marked removed, for the moves to link), it was
+                // no hallucination.
+                let visit = self.state.visit;
+                let earlier = node.first_seen.is_some_and(|f| f.visit < visit)
+                    && self.state.in_place_visit.get(&id) != Some(&visit);
+                if earlier && self.like_new_nearby(id) {
+                    let at = frames.last().map(|f| super::evidence::sighting(self.state.visit, f));
+                    self.graph.set_removed(id, at).unwrap_or_default();
+                    self.state.unconfirmed.remove(&id);
+                    warnings.push(format!(
+                        "chunk {ci}: graph object {} ({label}) of an earlier visit was in plain sight of {} \
+                         later chunks without any object landing on it, and a like object is new nearby: \
+                         marked removed (vanished)",
+                        id.0, cfg.misses
+                    ));
+                    continue;
+                }
                 self.graph.remove_object(id);
                 self.state.forget(id);
                 warnings.push(format!(

@@ -180,6 +180,25 @@ impl Mapper {
         })
     }
 
+    /// Whether a node new this visit (not moved here) is like `id`'s node within `move_near_m`: a
+    /// partner for a move.
+    pub(super) fn like_new_nearby(&self, id: ObjectId) -> bool {
+        let (cfg, visit, up) = (self.config.absence, self.state.visit, self.graph.config().world_up);
+        let Some(n) = self.graph.object(id) else { return false };
+        if !cfg.enabled || !cfg.moves || visit < 2 {
+            return false;
+        }
+        self.graph.objects_near(n.bbox(), cfg.move_near_m).into_iter().filter(|&o| o != id).any(|o| {
+            self.graph.object(o).is_some_and(|m| {
+                m.removed.is_none()
+                    && m.moved_from.is_none()
+                    && m.first_seen.is_some_and(|f| f.visit == visit)
+                    && (cfg.move_min_m..=cfg.move_near_m).contains(&horizontal(n, m, up))
+                    && self.alike(n, m)
+            })
+        })
+    }
+
     /// Marks new nodes (not moved here) whose footprint was free floor in the earlier visits.
     fn mark_added(
         &mut self,
