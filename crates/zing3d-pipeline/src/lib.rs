@@ -216,6 +216,12 @@ pub fn chunk_request(chunk_index: usize, frames: &[Frame]) -> ChunkRequest {
     chunk_request_of(chunk_index, frames, &(0..frames.len()).collect::<Vec<_>>())
 }
 
+/// The VLM request of chunk `chunk_index` carrying only the frames at positions `sent` (from
+/// [`select_frames`]); spread the answer onto every frame with `ChunkGraph::spread_onto`.
+pub fn chunk_request_sent(chunk_index: usize, frames: &[Frame], sent: &[usize]) -> ChunkRequest {
+    chunk_request_of(chunk_index, frames, sent)
+}
+
 /// Runs a build. `progress` is called from this thread.
 ///
 /// # Errors

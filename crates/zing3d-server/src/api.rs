@@ -235,6 +235,9 @@ pub struct SessionRequest {
     /// The id of a finished session whose graph this one continues as its next visit: both
     /// sequences in one world frame (`zing3d build --from`).
     pub continues: Option<String>,
+    /// Frames of each chunk sent to the VLM: a positive count (chosen by coverage) or `"all"` (the
+    /// default), as `zing3d build --frames-per-call`.
+    pub frames_per_call: Option<serde_json::Value>,
 }
 
 fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionSpec> {
@@ -352,7 +355,34 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
         keep_images: r.keep_images.unwrap_or(false),
         rate_hz: r.rate_hz,
         continues: continued(service, r.continues.as_deref(), world_up)?,
+        frames_per_call: match &r.frames_per_call {
+            None => None,
+            Some(v) => Some(frames_per_call(v, chunk_size).map_err(|m| bad(&m))?),
+        },
     })
+}
+
+/// `frames_per_call`: `"all"` or a count from 1 to the chunk size.
+fn frames_per_call(
+    v: &serde_json::Value,
+    chunk_size: usize,
+) -> Result<zing3d_pipeline::FramesPerCall, String> {
+    let parsed = match v {
+        serde_json::Value::String(s) => zing3d_pipeline::FramesPerCall::parse(s),
+        serde_json::Value::Number(n) => n
+            .as_u64()
+            .and_then(|k| usize::try_from(k).ok())
+            .filter(|&k| k > 0)
+            .map(zing3d_pipeline::FramesPerCall::Budget)
+            .ok_or_else(|| format!("frames_per_call must be \"all\" or a positive count, not {n}")),
+        other => Err(format!("frames_per_call must be \"all\" or a positive count, not {other}")),
+    }?;
+    match parsed {
+        zing3d_pipeline::FramesPerCall::Budget(k) if k > chunk_size => {
+            Err(format!("frames_per_call {k} exceeds chunk_size {chunk_size}"))
+        }
+        p => Ok(p),
+    }
 }
 
 /// The session a new one continues: it exists, maps no more (done, or failed with the chunks before

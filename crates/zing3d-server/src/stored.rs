@@ -21,12 +21,15 @@ pub(crate) struct StoredOutcome {
     pub failed: Option<String>,
     /// Calls made.
     pub calls: Vec<zing3d_vlm::CallRecord>,
+    /// The frames sent when a budget left some out (the answer is spread onto all of them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames_sent: Option<Vec<String>>,
 }
 
 impl StoredOutcome {
     /// An outcome without an answer.
     pub(crate) fn failed(reason: impl Into<String>) -> Self {
-        Self { graph: None, failed: Some(reason.into()), calls: Vec::new() }
+        Self { graph: None, failed: Some(reason.into()), calls: Vec::new(), frames_sent: None }
     }
 }
 

@@ -139,7 +139,7 @@ impl Session {
             (None, failed) => Err(failed.clone().unwrap_or_else(|| "the chunk has no answer".into())),
         };
         let chunk_index = usize::try_from(ci).unwrap_or(usize::MAX);
-        let record = zing3d_pipeline::apply_chunk(
+        let mut record = zing3d_pipeline::apply_chunk(
             &mut engine.mapper,
             chunk_index,
             &frames,
@@ -148,6 +148,7 @@ impl Session {
             0.0,
             warnings,
         )?;
+        record.frames_sent.clone_from(&outcome.frames_sent);
         let changes = engine.mapper.graph_mut().drain_changes();
         let rows = rows_from(&changes);
         let version = engine.version + 1;

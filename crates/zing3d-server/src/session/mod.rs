@@ -125,6 +125,10 @@ pub struct SessionSpec {
     /// graph and engine state are where this session starts.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continues: Option<String>,
+    /// Frames of a chunk sent to the VLM, chosen by coverage (`zing3d build --frames-per-call`);
+    /// none: every frame. The answer is spread onto the chunk's other frames for the engine.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames_per_call: Option<zing3d_pipeline::FramesPerCall>,
 }
 
 /// A session's state.

@@ -206,6 +206,7 @@ fn spec_without_engine(name: String, source: Source, graph: &SceneGraph) -> Sess
         keep_images: false,
         rate_hz: None,
         continues: None,
+        frames_per_call: None,
     }
 }
 

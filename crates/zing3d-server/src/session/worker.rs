@@ -165,14 +165,24 @@ impl Session {
             })
             .as_ref()
             .map_err(String::as_str)?;
-        let request = zing3d_pipeline::chunk_request(usize::try_from(ci).unwrap_or(usize::MAX), frames);
+        // The frames sent (all, or the budget chosen by coverage); the answer is spread onto the
+        // others, and stored spread, so that a restart replays what was applied.
+        let budget = self.spec.frames_per_call.unwrap_or(zing3d_pipeline::FramesPerCall::All);
+        let sent =
+            zing3d_pipeline::select_frames(frames, budget, &zing3d_pipeline::FrameSelectConfig::default());
+        let index = usize::try_from(ci).unwrap_or(usize::MAX);
+        let request = zing3d_pipeline::chunk_request_sent(index, frames, &sent);
+        let names: Vec<String> = frames.iter().map(|f| f.name.clone()).collect();
+        let partial = sent.len() < frames.len();
         let mut outcome = StoredOutcome::failed("the VLM runner gave no outcome");
         let report = runner.run(std::iter::once(request), |o| {
             let (graph, failed) = match &o.result {
+                Ok(g) if partial => (Some(StoredGraph(g.spread_onto(&sent, &names))), None),
                 Ok(g) => (Some(StoredGraph(g.clone())), None),
                 Err(f) => (None, Some(f.reason.clone())),
             };
-            outcome = StoredOutcome { graph, failed, calls: o.calls.clone() };
+            let frames_sent = partial.then(|| sent.iter().filter_map(|&i| names.get(i).cloned()).collect());
+            outcome = StoredOutcome { graph, failed, calls: o.calls.clone(), frames_sent };
         });
         for c in &report.calls {
             self.metrics.record_call(c.latency_ms / 1000.0);
@@ -193,7 +203,12 @@ impl Session {
                 }
                 outcome
             }
-            Err(e) => StoredOutcome { graph: None, failed: Some(e.to_string()), calls: outcome.calls },
+            Err(e) => StoredOutcome {
+                graph: None,
+                failed: Some(e.to_string()),
+                calls: outcome.calls,
+                frames_sent: outcome.frames_sent,
+            },
         }
     }
 

@@ -359,3 +359,58 @@ async fn a_session_continues_a_finished_one_as_its_next_visit() {
     assert_eq!(status, 422, "{v}");
     server.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_sends_the_vlm_a_budget_of_frames_and_spreads_the_answer() {
+    let _serial = crate::serial().await;
+    let tmp = tempfile::tempdir().unwrap();
+    let store_dir = tmp.path().join("store");
+    let mut c = config(&store_dir);
+    c.datasets_root = Some(crate::data_dir());
+    let server = start(c).await;
+    let client = Client::new(server.addr, None);
+    let body = json!({"dataset": "icl_livingroom1", "stride": 5, "chunk_size": 10, "frames_per_call": 3});
+    let (status, v) = client.post_json("/api/v1/sessions", &body).await;
+    assert_eq!(status, 201, "{v}");
+    let id = v["id"].as_str().unwrap().to_owned();
+    client.wait_state(&id, "done", 180).await;
+    let (_, v) = client.get(&format!("/api/v1/sessions/{id}/graph")).await;
+    assert!(SceneGraph::from_json_str(&v["graph"].to_string()).unwrap().num_objects() > 0);
+    // A budget is a positive count no larger than a chunk, or "all".
+    for bad in [json!(0), json!(11), json!("some"), json!(true)] {
+        let mut b = body.clone();
+        b["frames_per_call"] = bad.clone();
+        let (status, v) = client.post_json("/api/v1/sessions", &b).await;
+        assert_eq!(status, 422, "{bad}: {v}");
+    }
+    server.stop().await;
+    // The stored answers: each call sent at most 3 images, and the answer covers the chunk's frames.
+    // The server lets go of the store shortly after `stop`.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    let store = loop {
+        match zing3d_store::Store::open(&store_dir) {
+            Ok(s) => break s,
+            Err(_) if std::time::Instant::now() < deadline => {
+                tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+            }
+            Err(e) => panic!("{e}"),
+        }
+    };
+    let versions = store.versions(&id).unwrap();
+    assert_eq!(versions.len(), 5, "43 frames, 5 chunks");
+    for v in &versions {
+        let r: Value = serde_json::from_str(&v.record).unwrap();
+        let chunk = r["frames"].as_array().unwrap().len();
+        let sent = r["frames_sent"].as_array().map_or(chunk, Vec::len);
+        assert!(
+            sent <= 3 && (sent < chunk || chunk <= 3),
+            "chunk {}: {sent} of {chunk} sent: {r}",
+            v.chunk_index
+        );
+        assert!(
+            r["mapping"]["objects_lifted"].as_u64().unwrap_or(0) > 0,
+            "chunk {}: nothing mapped",
+            v.chunk_index
+        );
+    }
+}
