@@ -70,7 +70,7 @@ fn count_or_word(v: &Bound<'_, PyAny>) -> String {
 }
 
 /// `frames_per_call`: a positive count or `"all"`.
-fn parse_frames_per_call(v: &Bound<'_, PyAny>) -> PyResult<zing3d_pipeline::FramesPerCall> {
+pub(crate) fn parse_frames_per_call(v: &Bound<'_, PyAny>) -> PyResult<zing3d_pipeline::FramesPerCall> {
     zing3d_pipeline::FramesPerCall::parse(&count_or_word(v)).map_err(|e| error(Kind::Argument, e))
 }
 

@@ -55,6 +55,8 @@ impl Shared {
 /// The worker: VLM call, then the engine, one chunk at a time in order.
 struct Worker {
     runner: VlmRunner,
+    /// Frames of each chunk sent to the VLM (chosen by coverage); the answer is spread onto all.
+    frames_per_call: zing3d_pipeline::FramesPerCall,
     config: MappingConfig,
     world_up: Option<WorldUp>,
     shared: Arc<Shared>,
@@ -79,11 +81,22 @@ impl Worker {
 
     /// Maps one chunk; gives its frames back (for their buffers).
     fn chunk(&self, job: Job) -> Vec<Frame> {
-        let request = zing3d_pipeline::chunk_request(job.index, &job.frames);
+        let sent = zing3d_pipeline::select_frames(
+            &job.frames,
+            self.frames_per_call,
+            &zing3d_pipeline::FrameSelectConfig::default(),
+        );
+        let partial = sent.len() < job.frames.len();
+        let names: Vec<String> = job.frames.iter().map(|f| f.name.clone()).collect();
+        let request = zing3d_pipeline::chunk_request_sent(job.index, &job.frames, &sent);
         let mut answer: Result<zing3d_vlm::ChunkGraph, String> = Err("the VLM runner gave no outcome".into());
         let mut calls = Vec::new();
         self.runner.run(std::iter::once(request), |o| {
-            answer = o.result.clone().map_err(|f| f.reason.clone());
+            answer = o
+                .result
+                .as_ref()
+                .map(|g| if partial { g.spread_onto(&sent, &names) } else { g.clone() })
+                .map_err(|f| f.reason.clone());
             calls.clone_from(&o.calls);
         });
         let mut s = self.shared.lock();
@@ -114,7 +127,10 @@ impl Worker {
             Vec::new(),
         );
         match applied {
-            Ok(record) => {
+            Ok(mut record) => {
+                if partial {
+                    record.frames_sent = Some(sent.iter().filter_map(|&i| names.get(i).cloned()).collect());
+                }
                 s.records.push(record.clone());
                 s.unreported.push(record);
             }
@@ -190,7 +206,8 @@ impl NativeMapper {
     #[pyo3(signature = (
         fx, fy, cx, cy, width, height, world_up = None, vlm = None, chunk = 10, grounding = None,
         mapping_config = None, sim_dataset = None, sim_noise = 1.0, sim_seed = 0, base_url = None,
-        model = None, concurrency = None, no_cache = false, vlm_config = None, max_queued_chunks = 2
+        model = None, concurrency = None, no_cache = false, vlm_config = None, max_queued_chunks = 2,
+        frames_per_call = None
     ))]
     fn new(
         fx: f64,
@@ -213,6 +230,7 @@ impl NativeMapper {
         no_cache: bool,
         vlm_config: Option<PathBuf>,
         max_queued_chunks: usize,
+        frames_per_call: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         if chunk == 0 {
             return Err(error(Kind::Argument, "chunk: at least 1 frame per chunk"));
@@ -237,7 +255,12 @@ impl NativeMapper {
         let runner = options.runner(&resolved, sim_dataset.as_deref())?;
         let shared = Arc::new(Shared { state: Mutex::new(State::default()), changed: Condvar::new() });
         let (tx, rx) = sync_channel::<Job>(max_queued_chunks.max(1));
-        let worker = Worker { runner, config, world_up, shared: Arc::clone(&shared) };
+        let frames_per_call = frames_per_call
+            .as_ref()
+            .map(crate::build::parse_frames_per_call)
+            .transpose()?
+            .unwrap_or(zing3d_pipeline::DEFAULT_FRAMES_PER_CALL);
+        let worker = Worker { runner, frames_per_call, config, world_up, shared: Arc::clone(&shared) };
         std::thread::Builder::new()
             .name("zing3d-mapper".into())
             .spawn(move || worker.run(&rx))

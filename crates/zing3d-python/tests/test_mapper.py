@@ -197,3 +197,24 @@ def test_the_gil_is_released_while_a_chunk_is_mapped(scene):
     during = [x for x in ticks if started <= x <= started + took]
     # With the GIL held for the whole chunk the thread would not tick at all.
     assert took < 0.05 or len(during) >= 0.25 * took / 0.002, (len(during), took)
+
+
+def test_a_budget_of_frames_per_call_sends_the_chosen_frames_and_maps_every_chunk(scene):
+    """`frames_per_call` as `zing3d.build`'s: each call gets at most that many frames (chosen by
+    coverage), the record lists them, and the answer is spread onto the chunk's other frames."""
+    s, built = scene
+    ds = zing3d.Dataset(s.path, max_frames=30)
+    mapper = zing3d.Mapper(ds.intrinsics, vlm="sim", sim_dataset=s.path, world_up="z", frames_per_call=3)
+    reported = []
+    for i in range(len(ds)):
+        f = ds[i]
+        reported += mapper.add_frame(f["color"], f["depth"], f["world_from_camera"], name=f["name"])
+    reported += mapper.finish()
+    assert len(reported) == 3 and not any(r["failed"] for r in reported)
+    for r in reported:
+        assert len(r["frames"]) == 10
+        assert len(r["frames_sent"]) == 3 and set(r["frames_sent"]) <= set(r["frames"]), r["frames_sent"]
+        assert r["mapping"]["objects_lifted"] > 0
+    assert len(mapper.graph().objects) > 0
+    with pytest.raises(zing3d.ArgumentError):
+        zing3d.Mapper(ds.intrinsics, vlm="sim", sim_dataset=s.path, frames_per_call=0)

@@ -88,7 +88,9 @@ class Mapper:
     ``sim_dataset``; frame names must be the dataset's), ``"replay:DIR"`` (recorded answers, by
     chunk), ``"gemini"`` or ``"openai"`` (keys from ``GEMINI_API_KEY`` / ``OPENAI_API_KEY`` or
     ``vlm_config``). ``world_up`` is the world's up direction (``"z"``, ``"y"`` or a vector);
-    ``None`` estimates it from the first chunk's camera poses.
+    ``None`` estimates it from the first chunk's camera poses. ``frames_per_call`` sends each chunk's
+    VLM call that many of its frames, chosen by coverage (``"all"`` or ``None``: every frame); the
+    answer is spread onto the chunk's other frames, and each record lists ``frames_sent``.
     """
 
     def __init__(
@@ -100,6 +102,7 @@ class Mapper:
         grounding: Optional[str] = None,
         mapping_config: Optional[PathLike] = None,
         max_queued_chunks: int = 2,
+        frames_per_call: Union[int, str, None] = None,
         **vlm_options: Any,
     ) -> None:
         unknown = sorted(set(vlm_options) - set(_VLM_OPTIONS))
@@ -119,6 +122,7 @@ class Mapper:
             grounding=grounding,
             mapping_config=None if mapping_config is None else os.fspath(mapping_config),
             max_queued_chunks=int(max_queued_chunks),
+            frames_per_call=frames_per_call,
             **opts,
         )
         #: Every finished chunk's record (frames, VLM seconds, the engine's report or why it failed).

@@ -104,6 +104,7 @@ class Mapper:
         no_cache: bool = False,
         vlm_config: Optional[str] = None,
         max_queued_chunks: int = 2,
+        frames_per_call: Union[int, str, None] = None,
     ) -> None: ...
     def add_frame(
         self,
