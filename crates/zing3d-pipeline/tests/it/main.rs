@@ -4,6 +4,7 @@
 
 mod engine;
 mod resume;
+mod revisit;
 
 use std::path::PathBuf;
 use std::sync::OnceLock;
