@@ -155,6 +155,10 @@ impl Evidence {
             Rule::SameKindOverlap => format!("overlap {:.2} with the same kind of label", self.overlap),
             Rule::RelatedLabelOverlap => format!("overlap {:.2} with a related label", self.overlap),
             Rule::PointOverlapAlone => format!("point overlap {:.2} alone", self.point_overlap),
+            Rule::OutvotedLabel => format!(
+                "outvoted label: one chunk named this surface otherwise, {} chunks agree (point overlap {:.2})",
+                OUTVOTING_CHUNKS, self.point_overlap
+            ),
             Rule::RelatedLabelTooLittleOverlap => {
                 format!("related label ({:.2}) without enough overlap ({:.2})", self.label, self.overlap)
             }
@@ -198,6 +202,11 @@ pub enum Rule {
     /// Rule 3: most points overlap, whatever the label (accepted; before rule 2 with
     /// [`AssociationConfig::overlap_over_labels`]).
     PointOverlapAlone,
+    /// Rule 2's exception: labels unrelated, but an object one chunk saw, most of whose points lie on
+    /// an object of its size, category and place that at least [`OUTVOTING_CHUNKS`] chunks saw: the
+    /// one chunk's label is the VLM's confusion, outvoted (accepted; its label becomes a minority
+    /// vote).
+    OutvotedLabel,
     /// Rule 3 failed for a label that is only related: rules 4 and 5 need the same kind (refused).
     RelatedLabelTooLittleOverlap,
     /// Several objects of the kind stand close together: only overlap can merge (refused).
@@ -221,6 +230,7 @@ impl Rule {
             Rule::SameKindOverlap
                 | Rule::RelatedLabelOverlap
                 | Rule::PointOverlapAlone
+                | Rule::OutvotedLabel
                 | Rule::AdjacentPart
                 | Rule::WithinTolerance
         )
@@ -262,6 +272,36 @@ pub(crate) fn label_similarity(sim: &dyn LabelSimilarity, a: &ObjectNode, b: &Ob
     }
     best
 }
+
+/// Chunks that outvote one chunk's label for a surface ([`Rule::OutvotedLabel`]).
+pub const OUTVOTING_CHUNKS: usize = 3;
+/// Share of the one-chunk object's points on the other for [`Rule::OutvotedLabel`] (the healing
+/// pass adds nothing to it: the chunks' agreement is the stricter evidence).
+const OUTVOTED_OVERLAP: f64 = 0.6;
+
+/// Whether the two are one surface named two ways, one name outvoted: one was seen by one chunk and
+/// the other by at least [`OUTVOTING_CHUNKS`], their categories are one (both informative and equal),
+/// their sizes (largest box sides) within [`OUTVOTED_SIZE_RATIO`] and their centroids within
+/// [`OUTVOTED_CENTROID_SIZES`] of the larger size. A chair before a counter, or a box beside a bin,
+/// is another object, not another name.
+fn outvoted(a: &ObjectNode, b: &ObjectNode) -> bool {
+    let chunks =
+        |n: &ObjectNode| n.sources.iter().map(|s| s.chunk).collect::<std::collections::BTreeSet<_>>().len();
+    let (ca, cb) = (chunks(a), chunks(b));
+    let informative = |c: &str| !c.is_empty() && c != UNINFORMATIVE_CATEGORY;
+    let (sa, sb) = (object_size(a), object_size(b));
+    let larger = sa.max(sb);
+    informative(&a.category)
+        && a.category == b.category
+        && ((ca == 1 && cb >= OUTVOTING_CHUNKS) || (cb == 1 && ca >= OUTVOTING_CHUNKS))
+        && larger <= OUTVOTED_SIZE_RATIO * sa.min(sb)
+        && (a.centroid() - b.centroid()).norm() <= OUTVOTED_CENTROID_SIZES * larger
+}
+
+/// [`Rule::OutvotedLabel`]: the two sizes differ by at most this factor ...
+const OUTVOTED_SIZE_RATIO: f64 = 1.5;
+/// ... and the centroids by at most this share of the larger size.
+const OUTVOTED_CENTROID_SIZES: f64 = 0.3;
 
 /// Size of an object: its box's largest side, metres.
 pub(crate) fn object_size(n: &ObjectNode) -> f64 {
@@ -341,7 +381,11 @@ pub(crate) fn decide(
     } else if ctx.overlap_over_labels && e.point_overlap >= cfg.point_overlap_alone + x {
         Rule::PointOverlapAlone
     } else if e.label < cfg.min_label {
-        Rule::LabelsUnrelated
+        if ctx.overlap_over_labels && e.point_overlap >= OUTVOTED_OVERLAP && outvoted(node, cand) {
+            Rule::OutvotedLabel
+        } else {
+            Rule::LabelsUnrelated
+        }
     } else if e.label >= cfg.strong_label && geom >= cfg.strong_label_overlap + x {
         Rule::SameKindOverlap
     } else if e.label >= cfg.weak_label && geom >= cfg.weak_label_overlap + x {
@@ -618,6 +662,32 @@ mod tests {
         // A different object beside it stays apart: no overlap.
         let beside = node("phone", shell([0.3, 0.0, 0.45], [0.45, 0.07, 0.46], all), 1);
         assert_eq!(m.find_match(&beside, 0.04).0, None);
+    }
+
+    #[test]
+    fn a_label_one_chunk_gave_a_surface_three_chunks_name_otherwise_is_outvoted() {
+        // Three chunks saw a toilet; one chunk called most of it a sink (a confusion of the VLM).
+        let all = [true; 5];
+        let mut toilet =
+            node("toilet", shell([0.0, 0.0, 0.0], [0.5, 0.7, 0.8], all), 0).with_category("fixture");
+        toilet.sources.extend([
+            zing3d_graph::ChunkSource { chunk: 3, chunk_object: 1 },
+            zing3d_graph::ChunkSource { chunk: 5, chunk_object: 2 },
+        ]);
+        let mut m = mapper_with(toilet);
+        m.config.overlap_over_labels = Some(true);
+        let sink =
+            || node("sink", shell([0.0, 0.05, 0.0], [0.5, 0.85, 0.8], all), 7).with_category("fixture");
+        let (found, evidence) = m.find_match(&sink(), 0.04);
+        assert!(evidence[0].point_overlap < 0.75, "below overlap-alone: {:?}", evidence[0]);
+        assert_eq!((found, evidence[0].rule), (Some(ObjectId(0)), Rule::OutvotedLabel));
+        // Another category, or a toilet seen by fewer chunks, is not outvoted.
+        assert_eq!(m.find_match(&sink().with_category("appliance"), 0.04).0, None);
+        let mut few = mapper_with(
+            node("toilet", shell([0.0, 0.0, 0.0], [0.5, 0.7, 0.8], all), 0).with_category("fixture"),
+        );
+        few.config.overlap_over_labels = Some(true);
+        assert_eq!(few.find_match(&sink(), 0.04).0, None);
     }
 
     #[test]

@@ -34,7 +34,8 @@ pub(super) struct EvidenceRecord {
 
 /// The rule an old record's words name (each rule's words began the same way).
 fn rule_of_verdict(verdict: &str, same_surface: bool) -> Rule {
-    const PREFIXES: [(&str, Rule); 11] = [
+    const PREFIXES: [(&str, Rule); 12] = [
+        ("outvoted label", Rule::OutvotedLabel),
         ("one frame showed both", Rule::ShownTogether),
         ("labels unrelated", Rule::LabelsUnrelated),
         ("point overlap", Rule::PointOverlapAlone),
