@@ -4,7 +4,7 @@
 //! A node marked removed (`ObjectNode::removed`) **vacates** a change when its centroid lies within
 //! [`VACATED_M`] (horizontally) of the changed object's former box centre (`from`). It is a correct
 //! removal when it vacates a `removed` change; it vacates a `moved` change when it is the object's old
-//! place (right as absence; a move is scored by the move metrics once moves are linked); otherwise it
+//! place (right as absence; the move itself is scored below); otherwise it
 //! is a wrong removal. Among the wrong ones, a **false removal** is a node whose centroid lies inside
 //! (grown by the box margin) an object this visit's truth still has, unchanged, in place.
 //!
