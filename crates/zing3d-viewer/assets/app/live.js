@@ -65,6 +65,7 @@ const live = {
   queryPose: null, // the pose that query was asked from
   queryAsked: 0, // number of the last query sent: answers to older ones are dropped
   pendingSelect: null, // #select=ID, applied once that object is loaded
+  pendingFloor: null, // #floor=N, applied once the graph has that floor
   camera: null, // the robot's camera position [x, y, z] from the last summary, null before one has it
   poseFromCamera: false, // #pose=camera, set once the camera position is known
 };
@@ -260,6 +261,10 @@ function showLiveModel(version, next) {
   if (live.query) renderQueryResult(live.query);
   $('live-version').textContent = String(version);
   document.body.dataset.liveVersion = String(version);
+  if (live.pendingFloor != null && floorsOf().includes(live.pendingFloor)) {
+    setFloor(live.pendingFloor);
+    live.pendingFloor = null;
+  }
   if (live.pendingSelect != null && objectById.has(live.pendingSelect)) {
     select({ kind: 'object', id: live.pendingSelect }, { focus: true });
     live.pendingSelect = null;

@@ -90,7 +90,12 @@ function main() {
   search.value = state.query;
   renderFloors();
   $('floor-select').addEventListener('change', (e) => setFloor(e.target.value === '' ? null : Number(e.target.value)));
-  if (params.has('floor')) setFloor(Number.parseInt(params.get('floor'), 10));
+  if (params.has('floor')) {
+    const floor = Number.parseInt(params.get('floor'), 10);
+    // Live, the graph arrives later: the floor is shown once it has that floor.
+    if (LIVE && Number.isInteger(floor) && !floorsOf().includes(floor)) live.pendingFloor = floor;
+    else setFloor(floor);
+  }
   renderTree();
   const selected = Number.parseInt(params.get('select') ?? '', 10);
   if (Number.isFinite(selected)) {

@@ -274,12 +274,9 @@ const PICK_PROBE: &str = r#"
 })().catch((e) => { document.body.dataset.probeError = String(e && e.stack ? e.stack : e); });
 "#;
 
-#[test]
-fn picking_the_floor_sets_the_pose_on_the_floor_of_the_storey_shown() {
-    let test = "picking_the_floor_sets_the_pose_on_the_floor_of_the_storey_shown";
-    let Some(bin) = zing3d_testdata::chromium_or_skip(test) else { return };
-    let dir = tempfile::tempdir().expect("tempdir");
-    // Two storeys: the kitchen on floor 0 (z = 0), the living room on floor 1, its floor 3 m up.
+/// The fixture flat on two storeys: the kitchen on floor 0 (z = 0), the living room on floor 1, its
+/// floor 3 m up.
+fn two_storey_model() -> Value {
     let mut model = flat_model();
     let raise = |points: &mut Value| {
         for p in points.as_array_mut().expect("points") {
@@ -295,6 +292,33 @@ fn picking_the_floor_sets_the_pose_on_the_floor_of_the_storey_shown() {
             room["region"]["centroid"][2] = 3.0.into();
         }
     }
+    model
+}
+
+#[test]
+fn a_floor_in_the_hash_is_shown_once_the_live_graph_has_it() {
+    let test = "a_floor_in_the_hash_is_shown_once_the_live_graph_has_it";
+    let Some(bin) = zing3d_testdata::chromium_or_skip(test) else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let api = FakeApi::start(live_page(None), two_storey_model());
+    // The page starts empty; the model with its two floors arrives from the API afterwards.
+    let dom = run_chromium(&bin, dir.path(), &format!("http://{}/#floor=1", api.addr), Capture::Dom, &[]);
+    let body = body_tag(&dom);
+    assert!(!body.contains("data-error"), "the page raised: {body}");
+    assert_eq!(body_attribute(&dom, "data-live-version"), Some("1"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-floors"), Some("2"), "{body}");
+    assert_eq!(body_attribute(&dom, "data-floor"), Some("1"), "the hash's floor is shown: {body}");
+    // A floor the graph does not have shows every floor.
+    let dom = run_chromium(&bin, dir.path(), &format!("http://{}/#floor=7", api.addr), Capture::Dom, &[]);
+    assert_eq!(body_attribute(&dom, "data-floor").unwrap_or(""), "", "{}", body_tag(&dom));
+}
+
+#[test]
+fn picking_the_floor_sets_the_pose_on_the_floor_of_the_storey_shown() {
+    let test = "picking_the_floor_sets_the_pose_on_the_floor_of_the_storey_shown";
+    let Some(bin) = zing3d_testdata::chromium_or_skip(test) else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let model = two_storey_model();
     let centroid = |name: &str| -> [f64; 3] {
         let room = model["rooms"].as_array().unwrap().iter().find(|r| r["name"] == name).expect("the room");
         let c = &room["region"]["centroid"];
