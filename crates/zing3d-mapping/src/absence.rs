@@ -146,7 +146,21 @@ impl<'a> View<'a> {
 }
 
 /// What `view` says of `node`, from up to [`SAMPLED_POINTS`] points of its cloud.
-pub(crate) fn sight(node: &ObjectNode, view: &View<'_>, cfg: &AbsenceConfig, voxel_m: f64) -> Sight {
+///
+/// A point is seen through only where what the view measures behind it is explained: `explained`
+/// says so of the measured world point (the floor, a wall, another object of the map), or it lies
+/// beyond the object by more than the object's size. Seeing an unmapped surface just behind the
+/// object's points is no evidence: those points may float before the object itself (mask bleed of a
+/// node grounded short of its object), which is still there.
+pub(crate) fn sight(
+    node: &ObjectNode,
+    view: &View<'_>,
+    cfg: &AbsenceConfig,
+    voxel_m: f64,
+    explained: &dyn Fn(&zing3d_geometry::nalgebra::Point3<f64>) -> bool,
+) -> Sight {
+    let extent = node.bbox().extent();
+    let size_m = extent.x.max(extent.y).max(extent.z);
     let points = &node.cloud().points;
     if points.is_empty() {
         return Sight::Silent;
@@ -168,10 +182,15 @@ pub(crate) fn sight(node: &ObjectNode, view: &View<'_>, cfg: &AbsenceConfig, vox
             // Something nearer hides the point: no evidence either way.
             continue;
         }
-        decided += 1;
         if d > z + tol {
-            through += 1;
+            let measured =
+                frame.world_from_camera * frame.intrinsics.unproject(f64::from(u), f64::from(v), d);
+            if d > z + tol + size_m || explained(&measured) {
+                decided += 1;
+                through += 1;
+            }
         } else {
+            decided += 1;
             in_place += 1;
         }
     }
@@ -223,8 +242,9 @@ mod tests {
         ]);
         let frames = scene.views();
         let cfg = AbsenceConfig::default();
-        let sights =
-            |n: &ObjectNode| frames.iter().map(|f| sight(n, &View::new(f), &cfg, 0.02)).collect::<Vec<_>>();
+        let sights = |n: &ObjectNode| {
+            frames.iter().map(|f| sight(n, &View::new(f), &cfg, 0.02, &|_| true)).collect::<Vec<_>>()
+        };
         // The table stands where it was mapped.
         let table = node_at(shell([-0.95, 1.25, 0.05], [-0.05, 1.75, 0.75]));
         assert!(sights(&table).iter().all(|s| *s == Sight::InPlace), "{:?}", sights(&table));
@@ -236,10 +256,34 @@ mod tests {
         assert!(sights(&hidden).iter().all(|s| *s == Sight::Silent), "{:?}", sights(&hidden));
         // A few points are not enough to decide.
         let few = AbsenceConfig { min_points: 100_000, ..cfg };
-        assert!(frames.iter().all(|f| sight(&chair, &View::new(f), &few, 0.02) == Sight::Silent));
+        assert!(frames.iter().all(|f| sight(&chair, &View::new(f), &few, 0.02, &|_| true) == Sight::Silent));
         assert!(AbsenceConfig::default().validate().is_ok());
         assert!(
             AbsenceConfig { max_depth_m: 0.1, ..cfg }.validate().unwrap_err().contains("absence.max_depth_m")
         );
+    }
+
+    #[test]
+    fn a_node_floating_just_before_an_unmapped_surface_is_not_seen_through() {
+        // A table the map does not know (its node was grounded short of it): a node of points 20 cm in
+        // front of its front face. The views see the table just behind those points.
+        let scene = Scene::new(vec![
+            Solid::new("floor", [-3.0, -1.0, -0.05], [3.0, 4.0, 0.0], [120, 120, 120]),
+            Solid::new("wall", [-3.0, 3.0, 0.0], [3.0, 3.05, 2.5], [200, 200, 190]),
+            Solid::new("table", [-1.0, 1.2, 0.0], [0.0, 1.8, 0.75], [140, 90, 40]),
+        ]);
+        let frames = scene.views();
+        let cfg = AbsenceConfig::default();
+        let front = node_at(shell([-0.95, 0.95, 0.05], [-0.05, 1.0, 0.7]));
+        let sights = |explained: &dyn Fn(&Point3<f64>) -> bool| {
+            frames.iter().map(|f| sight(&front, &View::new(f), &cfg, 0.02, explained)).collect::<Vec<_>>()
+        };
+        // What lies behind is unexplained (no structure, no object of the map), and nearer than the
+        // node's size: no view sees through it.
+        let unexplained = sights(&|_| false);
+        assert!(!unexplained.contains(&Sight::Through), "{unexplained:?}");
+        // Were the table a mapped object, the same views would see through the floating points.
+        let explained = sights(&|_| true);
+        assert!(explained.contains(&Sight::Through), "{explained:?}");
     }
 }

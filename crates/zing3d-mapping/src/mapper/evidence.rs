@@ -140,8 +140,16 @@ impl Mapper {
             }
             if !in_place {
                 let Some(node) = self.graph.object(id) else { continue };
+                // What a view sees behind the object is explained by the structure model or by
+                // another object of the map (its box grown by two voxels).
+                let explained = |p: &zing3d_geometry::nalgebra::Point3<f64>| {
+                    self.structure.is_structural(p) || {
+                        let probe = zing3d_geometry::Aabb::new(*p, *p);
+                        self.graph.objects_near(&probe, 2.0 * voxel_m).into_iter().any(|o| o != id)
+                    }
+                };
                 for (f, view) in frames.iter().zip(&views) {
-                    match crate::absence::sight(node, view, &cfg, voxel_m) {
+                    match crate::absence::sight(node, view, &cfg, voxel_m, &explained) {
                         crate::absence::Sight::Through => {
                             count += 1;
                             deciding = Some(f);
