@@ -1,7 +1,7 @@
 //! Changes between visits beyond absence: **moves** (a node of an earlier visit that vanished and a
 //! new node like it are one object that moved) and **additions** (a new node standing where an
-//! earlier visit saw free floor appeared between the visits). `docs/mapping.md`, "Moves and
-//! additions", states the rules.
+//! earlier visit saw free floor appeared between the visits). `docs/mapping.md` ("Moves",
+//! "Additions") states the rules.
 
 use zing3d_geometry::Frame;
 use zing3d_geometry::nalgebra::{Point3, Rotation3};
