@@ -6,6 +6,7 @@ use std::process::{Command, Output};
 
 mod serve;
 mod serve_client;
+mod serve_revisit;
 
 use zing3d_testdata::data_dir;
 

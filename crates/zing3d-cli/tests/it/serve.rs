@@ -83,7 +83,7 @@ fn http(addr: SocketAddr, method: &str, path: &str, content_type: &str, body: &[
     (status, raw[split + 4..].to_vec())
 }
 
-fn json_of(addr: SocketAddr, method: &str, path: &str, body: &Value) -> (u16, Value) {
+pub(crate) fn json_of(addr: SocketAddr, method: &str, path: &str, body: &Value) -> (u16, Value) {
     let (status, bytes) = http(addr, method, path, "application/json", body.to_string().as_bytes());
     (status, serde_json::from_slice(&bytes).unwrap_or(Value::Null))
 }
@@ -111,7 +111,7 @@ fn frame_body(f: &zing3d_datasets::Frame, seq: u64) -> Vec<u8> {
     b
 }
 
-fn wait_done(addr: SocketAddr, id: &str) -> Value {
+pub(crate) fn wait_done(addr: SocketAddr, id: &str) -> Value {
     let deadline = Instant::now() + Duration::from_secs(180);
     loop {
         let (_, v) = json_of(addr, "GET", &format!("/api/v1/sessions/{id}"), &Value::Null);

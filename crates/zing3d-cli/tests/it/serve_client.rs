@@ -57,17 +57,17 @@ impl Drop for KillOnDrop {
 }
 
 /// A running `zing3d serve` on a free loopback port.
-struct Server {
+pub(crate) struct Server {
     _child: KillOnDrop,
     /// `127.0.0.1:PORT`.
-    addr: String,
+    pub(crate) addr: String,
     /// Everything it wrote to stderr so far.
     log: Arc<Mutex<String>>,
 }
 
 impl Server {
     /// Starts `zing3d serve --port 0 ARGS` and waits for the address it prints.
-    fn start(args: &[&str]) -> Self {
+    pub(crate) fn start(args: &[&str]) -> Self {
         let mut child = Command::new(env!("CARGO_BIN_EXE_zing3d"))
             .arg("serve")
             .args(["--port", "0"])
@@ -106,7 +106,7 @@ impl Server {
         Self { _child: child, addr, log }
     }
 
-    fn log(&self) -> String {
+    pub(crate) fn log(&self) -> String {
         self.log.lock().unwrap().clone()
     }
 
@@ -131,7 +131,7 @@ impl Server {
         (status, String::from_utf8(body.to_vec()).expect("a UTF-8 body"))
     }
 
-    fn get_json(&self, path: &str, token: Option<&str>) -> Value {
+    pub(crate) fn get_json(&self, path: &str, token: Option<&str>) -> Value {
         let (status, body) = self.get(path, token);
         assert_eq!(status, 200, "GET {path}: {body}\nserver log:\n{}", self.log());
         serde_json::from_str(&body).unwrap_or_else(|e| panic!("GET {path}: not JSON ({e}): {body}"))
