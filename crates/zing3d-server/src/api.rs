@@ -392,9 +392,12 @@ fn continued(service: &Service, id: Option<&str>, world_up: [f64; 3]) -> ApiResu
     let other = service.session(id).ok_or_else(|| {
         ApiError::not_found(format!("no session {:?} to continue", clip(id, QUOTED_PATH_CHARS)))
     })?;
-    if !matches!(other.state(), SessionState::Done | SessionState::Failed)
-        || !matches!(other.spec.source.kind(), SourceKind::Frames | SourceKind::Dataset)
-    {
+    if !matches!(other.spec.source.kind(), SourceKind::Frames | SourceKind::Dataset) {
+        return Err(ApiError::conflict(format!(
+            "session {id} maps no frames: a session continues a mapped one"
+        )));
+    }
+    if !matches!(other.state(), SessionState::Done | SessionState::Failed) {
         return Err(ApiError::conflict(format!(
             "session {id} is {}: a session continues one that is done mapping",
             other.state().name()

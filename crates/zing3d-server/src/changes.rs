@@ -242,7 +242,15 @@ pub(crate) fn compose<'a>(rows: impl IntoIterator<Item = &'a ChangeRow>) -> Grap
     // A merge whose absorbed object was added within the run was never seen either.
     let removed = &net.objects.removed;
     net.merged.retain(|k, _| removed.contains(k));
-    // Nodes gone from the graph take their scene changes with them.
+    // A scene change of a node merged since names the node it is part of now; nodes gone from the
+    // graph otherwise take their scene changes with them.
+    let follow = |id: ObjectId| net.merged.get(&id).copied().unwrap_or(id);
+    let moved = std::mem::take(&mut net.scene.moved);
+    net.scene.moved =
+        moved.into_iter().map(|(a, b)| (follow(a), follow(b))).filter(|(a, b)| a != b).collect();
+    for set in [&mut net.scene.removed, &mut net.scene.present_again, &mut net.scene.added] {
+        *set = std::mem::take(set).into_iter().map(follow).collect();
+    }
     let gone = &net.objects.removed;
     net.scene.removed.retain(|k| !gone.contains(k));
     net.scene.present_again.retain(|k| !gone.contains(k));

@@ -141,31 +141,49 @@ impl SceneGraph {
     pub(super) fn repoint_history(&mut self, keep: ObjectId, absorb: ObjectId) {
         let Some(gone) = self.objects.get(&absorb) else { return };
         let (gone_from, gone_to) = (gone.moved_from, gone.moved_to);
-        for (_, n) in self.objects.iter_mut() {
-            if n.moved_to == Some(absorb) {
-                n.moved_to = Some(keep);
-            }
-            if n.moved_from == Some(absorb) {
-                n.moved_from = Some(keep);
-            }
-        }
-        if let Some(n) = self.objects.get_mut(&keep) {
-            n.moved_from = n.moved_from.or(gone_from);
-            n.moved_to = n.moved_to.or(gone_to);
-            if n.moved_from == Some(keep) {
-                n.moved_from = None;
-            }
-            if n.moved_to == Some(keep) {
-                n.moved_to = None;
-            }
-        }
+        let (keep_from, keep_to) =
+            self.objects.get(&keep).map_or((None, None), |n| (n.moved_from, n.moved_to));
         if let Some(n) = self.objects.get_mut(&absorb) {
             (n.moved_from, n.moved_to) = (None, None);
         }
-        let moved = std::mem::take(&mut self.changes.scene.moved);
-        let at = |x: ObjectId| if x == absorb { keep } else { x };
-        self.changes.scene.moved =
-            moved.into_iter().map(|(a, b)| (at(a), at(b))).filter(|(a, b)| a != b).collect();
+        self.changes.scene.moved.retain(|a, b| *a != absorb && *b != absorb);
+        // A node that moved to `absorb`: now to `keep`, unless `keep` came from elsewhere already (or
+        // is that node: one object, one place); then its move is undone. Either way both ends agree.
+        if let Some(from) = gone_from {
+            let relink = keep_from.is_none() && from != keep;
+            if let Some(n) = self.objects.get_mut(&from) {
+                n.moved_to = relink.then_some(keep);
+            }
+            if relink {
+                if let Some(n) = self.objects.get_mut(&keep) {
+                    n.moved_from = Some(from);
+                }
+                self.changes.scene.moved.insert(from, keep);
+            } else if from == keep
+                && let Some(n) = self.objects.get_mut(&keep)
+            {
+                n.moved_to = None;
+            }
+            self.changes.objects.mark_updated(from);
+        }
+        // A node `absorb` moved to: now `keep`'s, unless `keep` went elsewhere already (or is it).
+        if let Some(to) = gone_to {
+            let relink = keep_to.is_none() && to != keep;
+            if let Some(n) = self.objects.get_mut(&to) {
+                n.moved_from = relink.then_some(keep);
+            }
+            if relink {
+                if let Some(n) = self.objects.get_mut(&keep) {
+                    n.moved_to = Some(to);
+                }
+                self.changes.scene.moved.insert(keep, to);
+            } else if to == keep
+                && let Some(n) = self.objects.get_mut(&keep)
+            {
+                n.moved_from = None;
+            }
+            self.changes.objects.mark_updated(to);
+        }
     }
 
     /// `node`, just removed from the graph: its partners forget it.
@@ -249,5 +267,34 @@ mod tests {
         g.remove_object(t.lamp);
         assert_eq!(g.object(t.cup).unwrap().moved_to, None);
         assert!(g.pending_changes().scene.moved.is_empty());
+    }
+
+    #[test]
+    fn merging_two_moves_targets_keeps_one_move_linked_both_ways() {
+        // Cup -> lamp and table -> sofa; then the lamp and the sofa are found to be one node.
+        let (mut g, t) = living_room();
+        g.link_move(t.cup, t.lamp, at(1)).unwrap();
+        g.link_move(t.table, t.sofa, at(1)).unwrap();
+        g.merge_objects(t.lamp, t.sofa).unwrap();
+        let moves: Vec<_> = g.moves().collect();
+        assert_eq!(moves, vec![(t.cup, t.lamp)], "the kept node's own move stays");
+        assert_eq!(g.object(t.lamp).unwrap().moved_from, Some(t.cup));
+        assert_eq!(g.object(t.table).unwrap().moved_to, None, "the other move is undone, both ends");
+        assert_eq!(g.pending_changes().scene.moved.len(), 1);
+        // Every link names its partner back.
+        for (from, to) in g.moves() {
+            assert_eq!(g.object(to).unwrap().moved_from, Some(from));
+        }
+    }
+
+    #[test]
+    fn a_removed_node_merged_with_its_new_place_is_present_with_no_move() {
+        let (mut g, t) = living_room();
+        g.link_move(t.cup, t.lamp, at(1)).unwrap();
+        assert!(g.object(t.cup).unwrap().removed.is_some());
+        g.merge_objects(t.cup, t.lamp).unwrap();
+        let cup = g.object(t.cup).unwrap();
+        assert_eq!((cup.removed, cup.moved_to, cup.moved_from), (None, None, None));
+        assert!(g.moves().next().is_none());
     }
 }

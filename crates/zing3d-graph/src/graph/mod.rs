@@ -302,7 +302,18 @@ impl SceneGraph {
         }
         self.repoint_history(keep, absorb);
         let node = self.objects.get_mut(&keep).ok_or(GraphError::UnknownObject(keep))?;
+        let was_added = node.added.is_some();
         node.absorb(&gone, &self.config);
+        let (now_added, back) = (node.added.is_some(), node.removed.is_some() && gone.removed.is_none());
+        match (was_added, now_added) {
+            (false, true) => {
+                self.changes.scene.added.insert(keep);
+            }
+            (true, false) => {
+                self.changes.scene.added.remove(&keep);
+            }
+            _ => {}
+        }
         let (bbox, keep_room) = (node.geometry.bbox, node.room);
         self.index.insert(keep, bbox);
         self.changes.objects.mark_updated(keep);
@@ -319,6 +330,10 @@ impl SceneGraph {
         }
         if keep_room.is_none() && gone.room.is_some() {
             self.set_object_room(keep, gone.room)?;
+        }
+        if back {
+            // A removed node merged with one seen in place: the object is there.
+            self.set_removed(keep, None)?;
         }
         Ok(())
     }
