@@ -282,6 +282,13 @@ impl ObjectNode {
         }
     }
 
+    /// Distinct chunks whose objects were merged into this one.
+    pub fn num_chunks(&self) -> usize {
+        let mut chunks: Vec<u32> = self.sources.iter().map(|s| s.chunk).collect();
+        chunks.dedup(); // sources are sorted by chunk first
+        chunks.len()
+    }
+
     /// A node with one vote for `label` and the given geometry, no cloud, confidence 1.
     pub fn new(label: &str, geometry: ObjectGeometry) -> Self {
         let mut label_votes = LabelVotes::new();

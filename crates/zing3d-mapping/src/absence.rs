@@ -233,13 +233,18 @@ mod tests {
         out
     }
 
-    #[test]
-    fn a_view_sees_an_object_in_place_sees_through_where_it_was_and_is_silent_where_it_is_hidden() {
-        let scene = Scene::new(vec![
+    /// A floor, a wall and a table, seen by the fixture's views.
+    fn room() -> Scene {
+        Scene::new(vec![
             Solid::new("floor", [-3.0, -1.0, -0.05], [3.0, 4.0, 0.0], [120, 120, 120]),
             Solid::new("wall", [-3.0, 3.0, 0.0], [3.0, 3.05, 2.5], [200, 200, 190]),
             Solid::new("table", [-1.0, 1.2, 0.0], [0.0, 1.8, 0.75], [140, 90, 40]),
-        ]);
+        ])
+    }
+
+    #[test]
+    fn a_view_sees_an_object_in_place_sees_through_where_it_was_and_is_silent_where_it_is_hidden() {
+        let scene = room();
         let frames = scene.views();
         let cfg = AbsenceConfig::default();
         let sights = |n: &ObjectNode| {
@@ -267,11 +272,7 @@ mod tests {
     fn a_node_floating_just_before_an_unmapped_surface_is_not_seen_through() {
         // A table the map does not know (its node was grounded short of it): a node of points 20 cm in
         // front of its front face. The views see the table just behind those points.
-        let scene = Scene::new(vec![
-            Solid::new("floor", [-3.0, -1.0, -0.05], [3.0, 4.0, 0.0], [120, 120, 120]),
-            Solid::new("wall", [-3.0, 3.0, 0.0], [3.0, 3.05, 2.5], [200, 200, 190]),
-            Solid::new("table", [-1.0, 1.2, 0.0], [0.0, 1.8, 0.75], [140, 90, 40]),
-        ]);
+        let scene = room();
         let frames = scene.views();
         let cfg = AbsenceConfig::default();
         let front = node_at(shell([-0.95, 0.95, 0.05], [-0.05, 1.0, 0.7]));

@@ -266,8 +266,7 @@ pub(crate) fn label_similarity(sim: &dyn LabelSimilarity, a: &ObjectNode, b: &Ob
             best = best.max(sim.similarity(x, y));
         }
     }
-    let informative = |c: &str| !c.is_empty() && c != UNINFORMATIVE_CATEGORY;
-    if informative(&a.category) && informative(&b.category) && a.category != b.category {
+    if categories_clash(a, b) {
         best *= CATEGORY_CLASH_FACTOR;
     }
     best
@@ -285,13 +284,10 @@ const OUTVOTED_OVERLAP: f64 = 0.6;
 /// [`OUTVOTED_CENTROID_SIZES`] of the larger size. A chair before a counter, or a box beside a bin,
 /// is another object, not another name.
 fn outvoted(a: &ObjectNode, b: &ObjectNode) -> bool {
-    let chunks =
-        |n: &ObjectNode| n.sources.iter().map(|s| s.chunk).collect::<std::collections::BTreeSet<_>>().len();
-    let (ca, cb) = (chunks(a), chunks(b));
-    let informative = |c: &str| !c.is_empty() && c != UNINFORMATIVE_CATEGORY;
+    let (ca, cb) = (a.num_chunks(), b.num_chunks());
     let (sa, sb) = (object_size(a), object_size(b));
     let larger = sa.max(sb);
-    informative(&a.category)
+    informative_category(&a.category)
         && a.category == b.category
         && ((ca == 1 && cb >= OUTVOTING_CHUNKS) || (cb == 1 && ca >= OUTVOTING_CHUNKS))
         && larger <= OUTVOTED_SIZE_RATIO * sa.min(sb)
@@ -302,6 +298,16 @@ fn outvoted(a: &ObjectNode, b: &ObjectNode) -> bool {
 const OUTVOTED_SIZE_RATIO: f64 = 1.5;
 /// ... and the centroids by at most this share of the larger size.
 const OUTVOTED_CENTROID_SIZES: f64 = 0.3;
+
+/// Whether a category says something (not empty, not [`UNINFORMATIVE_CATEGORY`]).
+pub(crate) fn informative_category(c: &str) -> bool {
+    !c.is_empty() && c != UNINFORMATIVE_CATEGORY
+}
+
+/// Whether both categories say something and differ.
+pub(crate) fn categories_clash(a: &ObjectNode, b: &ObjectNode) -> bool {
+    informative_category(&a.category) && informative_category(&b.category) && a.category != b.category
+}
 
 /// Size of an object: its box's largest side, metres.
 pub(crate) fn object_size(n: &ObjectNode) -> f64 {

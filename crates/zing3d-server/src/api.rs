@@ -39,7 +39,7 @@ use zing3d_geometry::nalgebra::Point3;
 use zing3d_graph::{ExportFormat, ExportOptions, PlyOptions, SceneGraph};
 use zing3d_query::{OccupancyMap, QueryOptions};
 
-use crate::body::{GraphBody, Health, MapBody, RetryBody, SessionList, SourceKind, ViewModelBody};
+use crate::body::{GraphBody, Health, MapBody, RetryBody, SessionList, ViewModelBody};
 use crate::error::ApiError;
 use crate::frames::FrameParts;
 use crate::session::{Session, SessionSpec, SessionState, Source};
@@ -50,7 +50,7 @@ pub const DEFAULT_DEPTH_UNITS_PER_METRE: f32 = 1000.0;
 /// Characters of a client's name (a session id, a field) quoted back in an error message.
 const QUOTED_NAME_CHARS: usize = 64;
 /// Characters of a client's dataset path quoted back in an error message.
-const QUOTED_PATH_CHARS: usize = 128;
+pub(crate) const QUOTED_PATH_CHARS: usize = 128;
 /// Characters of a client's query value quoted back in an error message.
 const QUOTED_VALUE_CHARS: usize = 32;
 
@@ -90,7 +90,7 @@ pub fn router(service: Arc<Service>) -> Router {
         .with_state(service)
 }
 
-type ApiResult<T> = Result<T, ApiError>;
+pub(crate) type ApiResult<T> = Result<T, ApiError>;
 
 /// Session ids are short and plain: anything else is not a session.
 pub(crate) fn session_of(service: &Service, id: &str) -> ApiResult<Arc<Session>> {
@@ -104,7 +104,7 @@ pub(crate) fn session_of(service: &Service, id: &str) -> ApiResult<Arc<Session>>
 }
 
 /// A client's value, cut to `n` characters for an error message.
-fn clip(s: &str, n: usize) -> String {
+pub(crate) fn clip(s: &str, n: usize) -> String {
     s.chars().take(n).collect()
 }
 
@@ -354,67 +354,12 @@ fn spec_from_request(service: &Service, r: SessionRequest) -> ApiResult<SessionS
         concurrency,
         keep_images: r.keep_images.unwrap_or(false),
         rate_hz: r.rate_hz,
-        continues: continued(service, r.continues.as_deref(), world_up)?,
+        continues: crate::request::continued(service, r.continues.as_deref(), world_up)?,
         frames_per_call: match &r.frames_per_call {
             None => None,
-            Some(v) => Some(frames_per_call(v, chunk_size).map_err(|m| bad(&m))?),
+            Some(v) => Some(crate::request::frames_per_call(v, chunk_size).map_err(|m| bad(&m))?),
         },
     })
-}
-
-/// `frames_per_call`: `"all"` or a count from 1 to the chunk size.
-fn frames_per_call(
-    v: &serde_json::Value,
-    chunk_size: usize,
-) -> Result<zing3d_pipeline::FramesPerCall, String> {
-    let parsed = match v {
-        serde_json::Value::String(s) => zing3d_pipeline::FramesPerCall::parse(s),
-        serde_json::Value::Number(n) => n
-            .as_u64()
-            .and_then(|k| usize::try_from(k).ok())
-            .filter(|&k| k > 0)
-            .map(zing3d_pipeline::FramesPerCall::Budget)
-            .ok_or_else(|| format!("frames_per_call must be \"all\" or a positive count, not {n}")),
-        other => Err(format!("frames_per_call must be \"all\" or a positive count, not {other}")),
-    }?;
-    match parsed {
-        zing3d_pipeline::FramesPerCall::Budget(k) if k > chunk_size => {
-            Err(format!("frames_per_call {k} exceeds chunk_size {chunk_size}"))
-        }
-        p => Ok(p),
-    }
-}
-
-/// The session a new one continues: it exists, maps no more (done, or failed with the chunks before
-/// the failure), and has the same up axis.
-fn continued(service: &Service, id: Option<&str>, world_up: [f64; 3]) -> ApiResult<Option<String>> {
-    let Some(id) = id else { return Ok(None) };
-    let other = service.session(id).ok_or_else(|| {
-        ApiError::not_found(format!("no session {:?} to continue", clip(id, QUOTED_PATH_CHARS)))
-    })?;
-    if !matches!(other.spec.source.kind(), SourceKind::Frames | SourceKind::Dataset) {
-        return Err(ApiError::conflict(format!(
-            "session {id} maps no frames: a session continues a mapped one"
-        )));
-    }
-    if !matches!(other.state(), SessionState::Done | SessionState::Failed) {
-        return Err(ApiError::conflict(format!(
-            "session {id} is {}: a session continues one that is done mapping",
-            other.state().name()
-        )));
-    }
-    let (a, b) = (other.spec.world_up, world_up);
-    let norm = |v: [f64; 3]| {
-        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        v.map(|x| x / n)
-    };
-    let (a, b) = (norm(a), norm(b));
-    if (0..3).any(|k| (a[k] - b[k]).abs() > 1e-6) {
-        return Err(ApiError::unprocessable(format!(
-            "world_up {b:?} differs from the continued session's {a:?}: both visits must share one world frame"
-        )));
-    }
-    Ok(Some(id.to_owned()))
 }
 
 /// A dataset path inside the root: relative, no `..`, and still inside after links are resolved.

@@ -37,6 +37,7 @@ mod events;
 pub mod frames;
 mod guard;
 pub mod metrics;
+mod request;
 pub mod session;
 mod stored;
 

@@ -54,7 +54,7 @@ impl Mapper {
             .filter(|(_, n)| {
                 n.removed.is_none()
                     && n.first_seen.is_some_and(|f| f.visit == visit)
-                    && chunks_of(n) >= cfg.change_min_chunks
+                    && n.num_chunks() >= cfg.change_min_chunks
             })
             .map(|(id, _)| id)
             .collect();
@@ -147,8 +147,7 @@ impl Mapper {
     /// One kind (the two winning labels, categories that do not clash), one size (the largest side
     /// of the middle 80% of their points: bleed and strays do not count) and about one height.
     fn alike(&self, a: &ObjectNode, b: &ObjectNode) -> bool {
-        let informative = |c: &str| !c.is_empty() && c != crate::association::UNINFORMATIVE_CATEGORY;
-        if informative(&a.category) && informative(&b.category) && a.category != b.category {
+        if crate::association::categories_clash(a, b) {
             return false;
         }
         if self.similarity.similarity(a.label(), b.label()) < SAME_KIND {
@@ -257,11 +256,14 @@ fn robust_size(n: &ObjectNode) -> f64 {
     (0..3)
         .map(|k| {
             let mut v: Vec<f32> = pts.iter().map(|p| p[k]).filter(|x| x.is_finite()).collect();
-            v.sort_by(f32::total_cmp);
             if v.is_empty() {
                 return 0.0;
             }
-            let at = |q: f64| f64::from(v[((v.len() - 1) as f64 * q).round() as usize]);
+            // Two order statistics, each found in linear time (no full sort per pair compared).
+            let mut at = |q: f64| {
+                let i = ((v.len() - 1) as f64 * q).round() as usize;
+                f64::from(*v.select_nth_unstable_by(i, f32::total_cmp).1)
+            };
             at(0.9) - at(0.1)
         })
         .fold(0.0, f64::max)
@@ -272,11 +274,6 @@ fn horizontal(a: &ObjectNode, b: &ObjectNode, up: zing3d_geometry::WorldUp) -> f
     let d = b.centroid() - a.centroid();
     let along = d.dot(&up.up().into_inner());
     (d.norm_squared() - along * along).max(0.0).sqrt()
-}
-
-/// Distinct chunks whose objects were merged into the node.
-fn chunks_of(n: &ObjectNode) -> usize {
-    n.sources.iter().map(|s| s.chunk).collect::<std::collections::BTreeSet<_>>().len()
 }
 
 /// Whether the node stands on the floor: its lowest point within [`STANDS_WITHIN_M`] of it, its

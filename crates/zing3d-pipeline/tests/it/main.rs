@@ -19,6 +19,17 @@ use zing3d_pipeline::{BuildOptions, Progress};
 
 use zing3d_testdata::data_dir;
 
+/// The living room's reviewer answers, replayed (no cache).
+fn replay_vlm() -> zing3d_vlm::ResolvedVlmConfig {
+    let answers = data_dir().join("icl_livingroom1/reference_2dsg");
+    let overrides = zing3d_vlm::VlmOverrides {
+        backend: Some(format!("replay:{}", answers.display())),
+        no_cache: true,
+        ..Default::default()
+    };
+    zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap()
+}
+
 /// The living room built once per test binary: `zing3d build` of every 5th frame, chunks of 10,
 /// replayed reviewer answers, into a folder of the test target directory.
 struct LivingRoom {
@@ -34,11 +45,6 @@ fn living_room() -> &'static LivingRoom {
             .join(format!("pipeline-living-room-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
         let icl = data_dir().join("icl_livingroom1");
-        let overrides = zing3d_vlm::VlmOverrides {
-            backend: Some(format!("replay:{}", icl.join("reference_2dsg").display())),
-            no_cache: true,
-            ..Default::default()
-        };
         let options = BuildOptions {
             dataset: icl,
             format: None,
@@ -51,7 +57,7 @@ fn living_room() -> &'static LivingRoom {
             resume: false,
             from: None,
             mapping: MappingConfig::default(),
-            vlm: zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap(),
+            vlm: replay_vlm(),
             backend: None,
             write_viewer: true,
             cancel: None,

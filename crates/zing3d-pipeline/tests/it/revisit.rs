@@ -8,7 +8,7 @@ use zing3d_datasets::ReadOptions;
 use zing3d_graph::SceneGraph;
 use zing3d_pipeline::BuildOptions;
 
-use crate::{LivingRoom, data_dir, living_room};
+use crate::{LivingRoom, data_dir, living_room, replay_vlm};
 
 #[test]
 fn the_living_room_seen_again_changes_nothing() {
@@ -16,17 +16,11 @@ fn the_living_room_seen_again_changes_nothing() {
     let again = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("pipeline-living-room-again-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&again);
-    let icl = data_dir().join("icl_livingroom1");
-    let overrides = zing3d_vlm::VlmOverrides {
-        backend: Some(format!("replay:{}", icl.join("reference_2dsg").display())),
-        no_cache: true,
-        ..Default::default()
-    };
     let options = BuildOptions {
         read: ReadOptions { stride: 5, ..Default::default() },
         from: Some(out.clone()),
         write_viewer: false,
-        ..BuildOptions::new(icl, again.clone(), zing3d_vlm::VlmConfig::default().resolve(&overrides).unwrap())
+        ..BuildOptions::new(data_dir().join("icl_livingroom1"), again.clone(), replay_vlm())
     };
     let summary = zing3d_pipeline::build(&options, &mut |_| {}).unwrap();
     assert_eq!((summary.chunks_applied, summary.chunks_failed), (5, 0));
