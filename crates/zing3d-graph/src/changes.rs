@@ -89,6 +89,11 @@ pub struct SceneChanges {
     pub moved: std::collections::BTreeMap<ObjectId, ObjectId>,
     /// Objects marked as having appeared between visits.
     pub added: BTreeSet<ObjectId>,
+    /// Old places whose move, linked before the last drain, was undone since (a nearer like node
+    /// took the move, or the new node turned out to be another object): the old node points nowhere.
+    pub moves_undone: BTreeSet<ObjectId>,
+    /// Objects marked added before the last drain that are no longer (one moved here after all).
+    pub added_withdrawn: BTreeSet<ObjectId>,
 }
 
 impl SceneChanges {
@@ -98,6 +103,8 @@ impl SceneChanges {
             && self.present_again.is_empty()
             && self.moved.is_empty()
             && self.added.is_empty()
+            && self.moves_undone.is_empty()
+            && self.added_withdrawn.is_empty()
     }
 
     pub(crate) fn mark_removed(&mut self, id: ObjectId) {
@@ -118,6 +125,31 @@ impl SceneChanges {
         self.present_again.remove(&id);
         self.added.remove(&id);
         self.moved.retain(|a, b| *a != id && *b != id);
+        self.moves_undone.remove(&id);
+        self.added_withdrawn.remove(&id);
+    }
+
+    /// A move away from `from` is linked (again): it is no longer an undone one.
+    pub(crate) fn mark_moved(&mut self, from: ObjectId, to: ObjectId) {
+        self.moves_undone.remove(&from);
+        self.moved.insert(from, to);
+    }
+
+    /// The move away from `from` is undone: nothing, when it was linked since the last drain.
+    pub(crate) fn mark_move_undone(&mut self, from: ObjectId) {
+        if self.moved.remove(&from).is_none() {
+            self.moves_undone.insert(from);
+        }
+    }
+
+    /// `id` is marked added (`true`) or no longer (`false`).
+    pub(crate) fn mark_added(&mut self, id: ObjectId, added: bool) {
+        if added {
+            self.added_withdrawn.remove(&id);
+            self.added.insert(id);
+        } else if !self.added.remove(&id) {
+            self.added_withdrawn.insert(id);
+        }
     }
 }
 

@@ -269,6 +269,10 @@ pub struct SceneBody {
     pub moved: Vec<Move>,
     /// Objects that appeared where an earlier visit saw free floor.
     pub added: Vec<ObjectId>,
+    /// Old places whose move, reported before these versions, was undone (the node points nowhere).
+    pub moves_undone: Vec<ObjectId>,
+    /// Objects reported added before these versions that are not any more (one moved there).
+    pub added_withdrawn: Vec<ObjectId>,
 }
 
 /// One object found at a new place.

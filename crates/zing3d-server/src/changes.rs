@@ -128,6 +128,8 @@ pub(crate) fn rows_from(changes: &GraphChanges) -> Vec<ChangeRow> {
     out.extend(sc.present_again.iter().map(|id| scene(id, "present_again", None)));
     out.extend(sc.moved.iter().map(|(from, to)| scene(from, "moved", Some(to.item()))));
     out.extend(sc.added.iter().map(|id| scene(id, "added", None)));
+    out.extend(sc.moves_undone.iter().map(|id| scene(id, "move_undone", None)));
+    out.extend(sc.added_withdrawn.iter().map(|id| scene(id, "added_withdrawn", None)));
     out
 }
 
@@ -150,11 +152,25 @@ fn mark_scene(net: &mut zing3d_graph::SceneChanges, r: &ChangeRow) {
         }
         "moved" => {
             if let Some(to) = r.target.as_deref().and_then(ObjectId::parse) {
+                net.moves_undone.remove(&id);
                 net.moved.insert(id, to);
             }
         }
         "added" => {
+            net.added_withdrawn.remove(&id);
             net.added.insert(id);
+        }
+        // An undoing cancels what the composed versions reported, or is reported itself (what it
+        // undoes came before them).
+        "move_undone" => {
+            if net.moved.remove(&id).is_none() {
+                net.moves_undone.insert(id);
+            }
+        }
+        "added_withdrawn" => {
+            if !net.added.remove(&id) {
+                net.added_withdrawn.insert(id);
+            }
         }
         _ => {}
     }
@@ -248,13 +264,18 @@ pub(crate) fn compose<'a>(rows: impl IntoIterator<Item = &'a ChangeRow>) -> Grap
     let moved = std::mem::take(&mut net.scene.moved);
     net.scene.moved =
         moved.into_iter().map(|(a, b)| (follow(a), follow(b))).filter(|(a, b)| a != b).collect();
-    for set in [&mut net.scene.removed, &mut net.scene.present_again, &mut net.scene.added] {
+    let sc = &mut net.scene;
+    for set in
+        [&mut sc.removed, &mut sc.present_again, &mut sc.added, &mut sc.moves_undone, &mut sc.added_withdrawn]
+    {
         *set = std::mem::take(set).into_iter().map(follow).collect();
     }
     let gone = &net.objects.removed;
-    net.scene.removed.retain(|k| !gone.contains(k));
-    net.scene.present_again.retain(|k| !gone.contains(k));
-    net.scene.added.retain(|k| !gone.contains(k));
+    for set in
+        [&mut sc.removed, &mut sc.present_again, &mut sc.added, &mut sc.moves_undone, &mut sc.added_withdrawn]
+    {
+        set.retain(|k| !gone.contains(k));
+    }
     net.scene.moved.retain(|a, b| !gone.contains(a) && !gone.contains(b));
     net
 }
@@ -356,6 +377,8 @@ pub(crate) fn net_body(net: &GraphChanges, items: &Items) -> NetChangeBody {
             present_again: net.scene.present_again.iter().copied().collect(),
             moved: net.scene.moved.iter().map(|(&from, &to)| Move { from, to }).collect(),
             added: net.scene.added.iter().copied().collect(),
+            moves_undone: net.scene.moves_undone.iter().copied().collect(),
+            added_withdrawn: net.scene.added_withdrawn.iter().copied().collect(),
         },
     }
 }
@@ -493,5 +516,41 @@ mod tests {
         assert!(later.scene.moved.contains_key(&ObjectId(7)), "log order: the move came after");
         let back = compose(rows[2..5].iter().chain(&[row(4, "scene", "7", "present_again", None)]));
         assert!(back.scene.moved.is_empty() && back.scene.removed.is_empty());
+    }
+
+    #[test]
+    fn an_undone_move_or_addition_cancels_it_or_is_reported_when_it_came_before() {
+        let rows = vec![
+            row(1, "scene", "7", "moved", Some("12")),
+            row(1, "scene", "13", "added", None),
+            row(2, "scene", "7", "move_undone", None),
+            row(2, "scene", "13", "added_withdrawn", None),
+            row(3, "scene", "7", "moved", Some("14")),
+        ];
+        // Over all three versions: the move to 14 stands, the addition is nothing.
+        let all = compose(&rows);
+        assert_eq!(all.scene.moved.get(&ObjectId(7)), Some(&ObjectId(14)));
+        assert!(all.scene.added.is_empty() && all.scene.moves_undone.is_empty());
+        assert!(all.scene.added_withdrawn.is_empty());
+        // Since version 1 (the client has the move to 12 and the addition): both undone, then a move.
+        let since_one = compose(&rows[2..4]);
+        assert!(since_one.scene.moves_undone.contains(&ObjectId(7)));
+        assert!(since_one.scene.added_withdrawn.contains(&ObjectId(13)));
+        let graph = json!({"objects": [], "rooms": [], "edges": [], "room_edges": []}).to_string();
+        let v: Value =
+            serde_json::to_value(net_body(&since_one, &Items::from_graph_json(&graph).unwrap())).unwrap();
+        assert_eq!(
+            (v["scene"]["moves_undone"].clone(), v["scene"]["added_withdrawn"].clone()),
+            (json!([7]), json!([13]))
+        );
+        let relinked = compose(&rows[2..]);
+        assert_eq!(relinked.scene.moved.get(&ObjectId(7)), Some(&ObjectId(14)));
+        assert!(relinked.scene.moves_undone.is_empty(), "linked again: a move");
+        // The rows of a chunk's changes carry them.
+        let mut changes = GraphChanges::default();
+        changes.scene.moves_undone.insert(ObjectId(7));
+        changes.scene.added_withdrawn.insert(ObjectId(13));
+        let back = compose(&rows_from(&changes));
+        assert_eq!(back.scene, changes.scene);
     }
 }

@@ -62,6 +62,7 @@ impl SceneGraph {
         if b.removed.is_some() {
             return Err(GraphError::InvalidArgument(format!("{to} is marked removed: nothing moved there")));
         }
+        let was_added = b.added.is_some();
         let retired = if a.removed.is_none() { self.set_removed(from, Some(at))? } else { 0 };
         if let Some(n) = self.objects.get_mut(&from) {
             n.moved_to = Some(to);
@@ -70,8 +71,10 @@ impl SceneGraph {
             n.moved_from = Some(from);
             n.added = None;
         }
-        self.changes.scene.added.remove(&to);
-        self.changes.scene.moved.insert(from, to);
+        if was_added {
+            self.changes.scene.mark_added(to, false);
+        }
+        self.changes.scene.mark_moved(from, to);
         self.changes.objects.mark_updated(from);
         self.changes.objects.mark_updated(to);
         Ok(retired)
@@ -86,9 +89,9 @@ impl SceneGraph {
             n.moved_from = None;
             self.changes.objects.mark_updated(to);
         }
-        // Linked before the last drain, the undoing shows as the two nodes updated (and the old one
-        // present again, when it is).
-        self.changes.scene.moved.remove(&from);
+        // Linked before the last drain, the undoing is a change of its own (`moves_undone`), and the
+        // two nodes are updated.
+        self.changes.scene.mark_move_undone(from);
         self.changes.objects.mark_updated(from);
         Some(to)
     }
@@ -105,14 +108,8 @@ impl SceneGraph {
             node.added = added;
             self.changes.objects.mark_updated(id);
         }
-        match (was, added.is_some()) {
-            (false, true) => {
-                self.changes.scene.added.insert(id);
-            }
-            (true, false) => {
-                self.changes.scene.added.remove(&id);
-            }
-            _ => {}
+        if was != added.is_some() {
+            self.changes.scene.mark_added(id, added.is_some());
         }
         Ok(())
     }
@@ -158,7 +155,9 @@ impl SceneGraph {
                 if let Some(n) = self.objects.get_mut(&keep) {
                     n.moved_from = Some(from);
                 }
-                self.changes.scene.moved.insert(from, keep);
+                self.changes.scene.mark_moved(from, keep);
+            } else if from != keep {
+                self.changes.scene.mark_move_undone(from);
             } else if from == keep
                 && let Some(n) = self.objects.get_mut(&keep)
             {
@@ -176,7 +175,7 @@ impl SceneGraph {
                 if let Some(n) = self.objects.get_mut(&keep) {
                     n.moved_to = Some(to);
                 }
-                self.changes.scene.moved.insert(keep, to);
+                self.changes.scene.mark_moved(keep, to);
             } else if to == keep
                 && let Some(n) = self.objects.get_mut(&keep)
             {
@@ -285,6 +284,41 @@ mod tests {
         for (from, to) in g.moves() {
             assert_eq!(g.object(to).unwrap().moved_from, Some(from));
         }
+    }
+
+    #[test]
+    fn undoing_a_move_or_an_addition_reported_before_is_a_change_of_its_own() {
+        let (mut g, t) = living_room();
+        g.link_move(t.cup, t.lamp, at(1)).unwrap();
+        g.set_added(t.sofa, Some(at(1))).unwrap();
+        let first = g.drain_changes().scene;
+        assert_eq!((first.moved.len(), first.added.len()), (1, 1));
+        assert!(first.moves_undone.is_empty() && first.added_withdrawn.is_empty());
+        // Undone after the drain: the next drain says so.
+        assert_eq!(g.unlink_move(t.cup), Some(t.lamp));
+        g.set_added(t.sofa, None).unwrap();
+        let second = g.drain_changes().scene;
+        assert!(second.moved.is_empty() && second.added.is_empty());
+        assert!(second.moves_undone.contains(&t.cup) && second.added_withdrawn.contains(&t.sofa));
+        // Linked and undone within one drain: nothing at all.
+        g.link_move(t.cup, t.table, at(2)).unwrap();
+        g.unlink_move(t.cup);
+        assert!(g.pending_changes().scene.is_empty(), "{:?}", g.pending_changes().scene);
+        // Undone, then linked again before the drain: a move, not an undone one.
+        g.link_move(t.cup, t.table, at(2)).unwrap();
+        g.drain_changes();
+        g.unlink_move(t.cup);
+        g.link_move(t.cup, t.lamp, at(3)).unwrap();
+        let third = g.drain_changes().scene;
+        assert_eq!(third.moved.get(&t.cup), Some(&t.lamp));
+        assert!(third.moves_undone.is_empty());
+        // An added node a move later ends at is withdrawn as added.
+        g.set_added(t.sofa, Some(at(3))).unwrap();
+        g.drain_changes();
+        g.unlink_move(t.cup);
+        g.link_move(t.cup, t.sofa, at(4)).unwrap();
+        let fourth = g.drain_changes().scene;
+        assert!(fourth.added_withdrawn.contains(&t.sofa) && fourth.moved.get(&t.cup) == Some(&t.sofa));
     }
 
     #[test]

@@ -305,14 +305,8 @@ impl SceneGraph {
         let was_added = node.added.is_some();
         node.absorb(&gone, &self.config);
         let (now_added, back) = (node.added.is_some(), node.removed.is_some() && gone.removed.is_none());
-        match (was_added, now_added) {
-            (false, true) => {
-                self.changes.scene.added.insert(keep);
-            }
-            (true, false) => {
-                self.changes.scene.added.remove(&keep);
-            }
-            _ => {}
+        if was_added != now_added {
+            self.changes.scene.mark_added(keep, now_added);
         }
         let (bbox, keep_room) = (node.geometry.bbox, node.room);
         self.index.insert(keep, bbox);

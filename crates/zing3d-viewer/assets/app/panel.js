@@ -321,6 +321,10 @@ function renderLegend() {
         `query "${model.query.query || ''}": path and target, goal and kept objects bright`)]
       : []), // (replaceChildren would write a null as the text "null")
     ...(state.pose ? [h('span', {}, h('i', { style: `border-top-color:${POSE_COLOR}` }), 'the pose queries start from')] : []),
+    ...(model.objects.some((o) => o.removed != null) ? [h('span', {}, 'removed objects ghosted (history)')] : []),
+    ...(model.objects.some((o) => o.moved_to != null)
+      ? [h('span', {}, h('i', { class: 'dashed', style: `border-top-color:${MOVE_COLOR}` }), 'moved: old place to new')]
+      : []),
   );
 }
 

@@ -452,6 +452,7 @@ fn an_object_marked_removed_is_a_ghost_with_its_state_in_its_card() {
   document.body.dataset.historyEnabled = String(!document.getElementById('show-history').disabled);
   window.zing3dViewer.select({{ kind: 'object', id: {} }});
   document.body.dataset.movedCard = document.getElementById('inspector').textContent;
+  document.body.dataset.legend = document.getElementById('legend').textContent;
 }})().catch((e) => {{ document.body.dataset.probeError = String(e); }});
 </script></body>"#,
         id.0, there.0
@@ -466,6 +467,11 @@ fn an_object_marked_removed_is_a_ghost_with_its_state_in_its_card() {
     let moved = body_attribute(&dom, "data-moved-card").expect("the new place's card");
     assert!(moved.contains(&format!("moved here from object {}", id.0)), "{moved}");
     assert_eq!(body_attribute(&dom, "data-history-enabled"), Some("true"), "{body}");
+    let legend = body_attribute(&dom, "data-legend").expect("the legend");
+    assert!(
+        legend.contains("moved: old place to new") && legend.contains("removed objects ghosted"),
+        "{legend}"
+    );
     let card = body_attribute(&dom, "data-object-card").expect("the object's card");
     assert!(card.contains("removed: seen through in visit 2, frame 40"), "{card}");
     assert!(card.contains(&format!("moved to object {}", there.0)), "{card}");
