@@ -11,7 +11,8 @@
 //! 4. **Adjacent part, seen so**: same kind of large object (`adjacent_min_size_m`), boxes within
 //!    `relative_gap` of the smaller object's size, and the new object's views, where they see the
 //!    candidate's points, see them inside the new object's boxes (a large object seen from one end,
-//!    then the other).
+//!    then the other). A part of any size stacked above or below a like object, within its footprint
+//!    and touching it, seen so, is one too ([`Rule::StackedPart`]: a lamp's shade seen alone).
 //! 5. **Within uncertainty**: same kind, centroids within a tolerance that grows with both objects'
 //!    position uncertainty (few views, far views, border-cut views; [`ObjectUncertainty`]) and stays
 //!    within one object size, unless the views see the candidate outside the new object's boxes.
@@ -29,7 +30,7 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
-use zing3d_geometry::{KdTree, PointCloud};
+use zing3d_geometry::{Aabb, KdTree, PointCloud};
 use zing3d_graph::{ObjectId, ObjectNode, SceneGraph};
 
 use crate::config::AssociationConfig;
@@ -166,6 +167,12 @@ impl Evidence {
             Rule::AdjacentPart => {
                 format!("adjacent part ({:.2} m gap), seen inside the boxes ({seen:.2})", self.gap_m)
             }
+            Rule::StackedPart => {
+                format!(
+                    "a part above or below it ({:.2} m gap), seen inside the boxes ({seen:.2})",
+                    self.gap_m
+                )
+            }
             Rule::WithinTolerance => format!(
                 "centroids {:.2} m apart, within the tolerance {:.2} m",
                 self.centroid_distance_m, self.tolerance_m
@@ -213,6 +220,10 @@ pub enum Rule {
     Crowded,
     /// Rule 4: an adjacent part of a large object, seen inside the new object's boxes (accepted).
     AdjacentPart,
+    /// Rule 4 for a part above or below a like object, within its footprint, that the new object's
+    /// views see inside its boxes, whatever its size: a floor lamp's shade that one chunk saw alone
+    /// (accepted; two like objects side by side are not stacked, and a box on a box is boxed apart).
+    StackedPart,
     /// Rule 5: centroids within the uncertainty tolerance (accepted).
     WithinTolerance,
     /// The new object's views see the candidate outside its boxes (refused).
@@ -232,6 +243,7 @@ impl Rule {
                 | Rule::PointOverlapAlone
                 | Rule::OutvotedLabel
                 | Rule::AdjacentPart
+                | Rule::StackedPart
                 | Rule::WithinTolerance
         )
     }
@@ -249,6 +261,8 @@ pub(crate) struct Context<'a> {
     pub adjacency: bool,
     /// [`AssociationConfig::overlap_over_labels`], resolved for the grounding.
     pub overlap_over_labels: bool,
+    /// The world axis up is along (x 0, y 1, z 2), when up is one (the stacked-part rule needs it).
+    pub up_axis: Option<usize>,
 }
 
 /// The label similarity of two objects: the best over their [`TOP_LABELS`] voted labels, lowered by
@@ -307,6 +321,35 @@ pub(crate) fn informative_category(c: &str) -> bool {
 /// Whether both categories say something and differ.
 pub(crate) fn categories_clash(a: &ObjectNode, b: &ObjectNode) -> bool {
     informative_category(&a.category) && informative_category(&b.category) && a.category != b.category
+}
+
+/// The world axis `up` is along, when it is one of them (within about 8 degrees).
+pub(crate) fn up_axis(up: &zing3d_geometry::nalgebra::Vector3<f64>) -> Option<usize> {
+    (0..3).find(|&k| up[k].abs() >= 0.99)
+}
+
+/// A footprint share of [`stacked`]: at least this much of the smaller box's footprint lies in the
+/// larger's ...
+const STACKED_FOOTPRINT_SHARE: f64 = 0.8;
+/// ... and it stands out of the larger box, up or down, by at least this share of its height.
+const STACKED_OUT_SHARE: f64 = 0.5;
+
+/// Whether box `small` sits on top of or under box `large` along axis `up` (a part above or below
+/// it): most of its footprint within the larger's (inflated by two voxels), and at least half its
+/// height out of the larger's height range. Beside it is not stacked.
+pub(crate) fn stacked(small: &Aabb, large: &Aabb, up: usize, voxel_m: f64) -> bool {
+    let m = 2.0 * voxel_m;
+    let (i, j) = ((up + 1) % 3, (up + 2) % 3);
+    let within = |a: usize| {
+        let lo = small.min[a].max(large.min[a] - m);
+        let hi = small.max[a].min(large.max[a] + m);
+        (hi - lo).max(0.0)
+    };
+    let side = |a: usize| (small.max[a] - small.min[a]).max(voxel_m);
+    let footprint = within(i).min(side(i)) * within(j).min(side(j)) / (side(i) * side(j));
+    let height = side(up);
+    let out = (large.min[up] - small.min[up]).max(0.0) + (small.max[up] - large.max[up]).max(0.0);
+    footprint >= STACKED_FOOTPRINT_SHARE && out.min(height) >= STACKED_OUT_SHARE * height
 }
 
 /// Size of an object: its box's largest side, metres.
@@ -400,6 +443,13 @@ pub(crate) fn decide(
         Rule::PointOverlapAlone
     } else if e.label < cfg.strong_label {
         Rule::RelatedLabelTooLittleOverlap
+    } else if cfg.proximity
+        && ctx.adjacency
+        && touching
+        && seen_inside.is_some_and(|s| s >= cfg.seen_inside_min)
+        && ctx.up_axis.is_some_and(|k| stacked(small.bbox(), large.bbox(), k, f64::from(ctx.voxel_m)))
+    {
+        Rule::StackedPart
     } else if crowded && (cfg.proximity || cfg.uncertainty_tolerance) {
         Rule::Crowded
     } else if cfg.proximity
@@ -488,6 +538,7 @@ impl Associator<'_> {
             extra_overlap: extra,
             adjacency: views.is_some(),
             overlap_over_labels: self.overlap_over_labels,
+            up_axis: up_axis(&self.graph.config().world_up.up()),
         };
         let margin = if cfg.uncertainty_tolerance || cfg.proximity {
             cfg.search_margin_m.max(cfg.max_tolerance_m)
@@ -694,6 +745,58 @@ mod tests {
         );
         few.config.overlap_over_labels = Some(true);
         assert_eq!(few.find_match(&sink(), 0.04).0, None);
+    }
+
+    #[test]
+    fn a_lamp_shade_one_chunk_saw_alone_joins_the_lamp_the_next_chunk_boxes_whole() {
+        // A floor lamp's stem and base (0.4 x 0.4 x 1.5 m) and its shade above (0.3 x 0.3 x 0.3 m,
+        // 0.4 m between the centroids of the two: beyond the tolerance), touching; the new chunk's
+        // views see the shade inside the lamp's boxes.
+        let all = [true; 5];
+        let shade = node("floor lamp", shell([0.05, 0.05, 1.5], [0.35, 0.35, 1.8], all), 0);
+        let lamp = node("lamp", shell([0.0, 0.0, 0.0], [0.4, 0.4, 1.5], all), 1);
+        let cfg = AssociationConfig::default();
+        let ctx = |adjacency| Context {
+            config: &cfg,
+            voxel_m: 0.02,
+            extra_overlap: 0.0,
+            adjacency,
+            overlap_over_labels: true,
+            up_axis: Some(2),
+        };
+        let measured = |seen_inside| Measured {
+            label: 1.0,
+            shown_together: false,
+            overlap: (0.05, 0.0),
+            seen_inside,
+            crowded: false,
+        };
+        let judge = |node: &ObjectNode, cand: &ObjectNode, adjacency, seen| {
+            decide(&ctx(adjacency), node, 0.02, ObjectId(0), cand, 0.02, measured(seen)).rule
+        };
+        assert_eq!(judge(&lamp, &shade, true, Some(0.9)), Rule::StackedPart);
+        // Not seen inside the new boxes, or no views at hand (healing): no.
+        assert_ne!(judge(&lamp, &shade, true, Some(0.3)), Rule::StackedPart);
+        assert_ne!(judge(&lamp, &shade, false, Some(0.9)), Rule::StackedPart);
+        // A like lamp beside it (touching, seen inside a loose box) is not stacked.
+        let beside = node("floor lamp", shell([0.42, 0.0, 0.0], [0.82, 0.4, 1.5], all), 0);
+        assert_ne!(judge(&lamp, &beside, true, Some(0.9)), Rule::StackedPart);
+        // The geometry alone: above, below, beside, inside.
+        let b = |lo: [f64; 3], hi: [f64; 3]| Aabb { min: lo.into(), max: hi.into() };
+        let stem = b([0.0, 0.0, 0.0], [0.4, 0.4, 1.5]);
+        assert!(stacked(&b([0.05, 0.05, 1.5], [0.35, 0.35, 1.8]), &stem, 2, 0.02));
+        assert!(stacked(&b([0.0, 0.0, -0.3], [0.4, 0.4, 0.0]), &stem, 2, 0.02));
+        assert!(!stacked(&b([0.42, 0.0, 0.0], [0.82, 0.4, 1.5]), &stem, 2, 0.02));
+        assert!(!stacked(&b([0.1, 0.1, 0.5], [0.3, 0.3, 0.9]), &stem, 2, 0.02));
+        // y-up worlds: the same shade stands out along y.
+        assert!(stacked(
+            &b([0.05, 1.5, 0.05], [0.35, 1.8, 0.35]),
+            &b([0.0, 0.0, 0.0], [0.4, 1.5, 0.4]),
+            1,
+            0.02
+        ));
+        assert_eq!(up_axis(&zing3d_geometry::nalgebra::Vector3::new(0.0, -1.0, 0.0)), Some(1));
+        assert_eq!(up_axis(&zing3d_geometry::nalgebra::Vector3::new(0.6, 0.0, 0.8)), None);
     }
 
     #[test]

@@ -162,15 +162,11 @@ fn mark_scene(net: &mut zing3d_graph::SceneChanges, r: &ChangeRow) {
         }
         // An undoing cancels what the composed versions reported, or is reported itself (what it
         // undoes came before them).
-        "move_undone" => {
-            if net.moved.remove(&id).is_none() {
-                net.moves_undone.insert(id);
-            }
+        "move_undone" if net.moved.remove(&id).is_none() => {
+            net.moves_undone.insert(id);
         }
-        "added_withdrawn" => {
-            if !net.added.remove(&id) {
-                net.added_withdrawn.insert(id);
-            }
+        "added_withdrawn" if !net.added.remove(&id) => {
+            net.added_withdrawn.insert(id);
         }
         _ => {}
     }
