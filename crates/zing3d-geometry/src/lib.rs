@@ -68,7 +68,8 @@ pub use outliers::{
 pub use ply::{PlyContent, PlyEncoding, read_ply, write_ply, write_ply_content};
 pub use pose::{
     CameraConvention, MAX_TRANSLATION_M, Pose, ROTATION_ORTHONORMALITY_TOLERANCE, WorldUp, interpolate_pose,
-    pose_from_matrix, pose_from_row_major, pose_from_translation_quaternion, world_from_camera_cv,
+    nearest_rotation, pose_from_matrix, pose_from_row_major, pose_from_translation_quaternion,
+    world_from_camera_cv,
 };
 pub use traversability::{Traversability, point_in_polygon, squared_distance_transform, storey_of_height};
 pub use voxel::{VoxelGrid, voxel_downsample, voxel_downsample_capped};

@@ -132,9 +132,19 @@ pub fn pose_from_matrix(m: &Matrix4<f64>) -> Result<Pose> {
             "rotation block has a negative determinant (a mirrored frame); convert its axes first".into(),
         ));
     }
-    let rotation = Rotation3::from_matrix_eps(&r, 1e-12, 100, Rotation3::identity());
     let t = Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
-    Ok(Isometry3::from_parts(t, UnitQuaternion::from_rotation_matrix(&rotation)))
+    Ok(Isometry3::from_parts(t, UnitQuaternion::from_rotation_matrix(&nearest_rotation(&r))))
+}
+
+/// The rotation nearest to an almost-orthonormal matrix with a positive determinant: the
+/// quaternion of the matrix itself (Shepperd's method, stable at every angle, 180 degrees included),
+/// refined by the iteration of Mueller et al. from there. Started from the identity, that iteration
+/// stalls on turns near 180 degrees (a camera facing back along an axis of the world) and returns
+/// another rotation.
+pub fn nearest_rotation(r: &Matrix3<f64>) -> Rotation3<f64> {
+    let guess =
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r)).to_rotation_matrix();
+    Rotation3::from_matrix_eps(r, 1e-12, 100, guess)
 }
 
 /// A rigid pose from 16 numbers in row-major order (the layout of Replica `traj.txt` and `.pose.txt`).
@@ -263,6 +273,46 @@ mod tests {
             Translation3::new(t[0], t[1], t[2]),
             UnitQuaternion::from_euler_angles(rx, ry, rz),
         )
+    }
+
+    #[test]
+    fn half_turns_and_near_half_turns_keep_their_rotation() {
+        // A camera facing back along -x, pitched down (a half turn about an axis in the y-z plane),
+        // as a synthetic trajectory's row-major pose writes it, and turns near and at 180 degrees
+        // about other axes, slightly drifted from orthonormal.
+        let facing_back = [
+            -1.0,
+            0.0,
+            -1.8e-16,
+            1.46,
+            1.8e-16,
+            0.218_229_6,
+            -0.975_897_4,
+            4.74,
+            0.0,
+            -0.975_897_4,
+            -0.218_229_6,
+            1.255,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        ];
+        let p = pose_from_row_major(&facing_back).unwrap();
+        let m = p.to_homogeneous();
+        for (k, v) in facing_back.iter().enumerate().take(12) {
+            assert!((m[(k / 4, k % 4)] - v).abs() < 1e-6, "entry {k}: {} for {v}", m[(k / 4, k % 4)]);
+        }
+        for axis in [Vector3::x(), Vector3::new(0.3, -0.5, 0.8), Vector3::new(0.0, 0.7, 0.7)] {
+            for angle in [3.0, 3.1, 3.14, std::f64::consts::PI] {
+                let r = *Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle).matrix();
+                let drifted = r + Matrix3::from_element(1e-9);
+                let mut h = Matrix4::identity();
+                h.fixed_view_mut::<3, 3>(0, 0).copy_from(&drifted);
+                let got = pose_from_matrix(&h).unwrap().rotation.to_rotation_matrix();
+                assert!((got.matrix() - r).abs().max() < 1e-6, "{angle} rad: {got} for {r}");
+            }
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! the bag it was built from: the page's view model (boxes, colours, room outlines, doorways, live
 //! relations) turned into `zing3d-ros`'s marker scene.
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use zing3d_graph::SceneGraph;
 use zing3d_ros::{MarkerBox, MarkerDoorway, MarkerLine, MarkerRoom, MarkerScene};
 
@@ -56,7 +56,9 @@ fn box_of(corners: &[[f64; 3]]) -> Option<([f64; 3], [f64; 3], [f64; 4])> {
         return Some(([centre.x, centre.y, centre.z], size, [0.0, 0.0, 0.0, 1.0]));
     };
     let rotation =
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&Matrix3::from_columns(&[x, y, z])));
+        UnitQuaternion::from_rotation_matrix(&zing3d_geometry::nearest_rotation(&Matrix3::from_columns(&[
+            x, y, z,
+        ])));
     Some(([centre.x, centre.y, centre.z], size, [rotation.i, rotation.j, rotation.k, rotation.w]))
 }
 
