@@ -24,7 +24,8 @@ pub struct AbsenceConfig {
     /// A view sees through the object when at least this share of the points it decides on lie
     /// before the measured depth by more than the tolerance ...
     pub through_share: f64,
-    /// ... and sees it in place when at least this share lie on the measured depth (within it).
+    /// ... and sees it in place when at least this share lie on the measured depth (within it), and
+    /// no fewer than it sees through.
     pub in_place_share: f64,
     /// Depth tolerance, metres: this, plus [`AbsenceConfig::tolerance_per_m2`] times the square of
     /// the depth (the sensor's axial noise grows so, Nguyen et al. 2012), plus the graph's voxel size.
@@ -200,7 +201,9 @@ pub(crate) fn sight(
     let n = decided as f64;
     if through as f64 >= cfg.through_share * n {
         Sight::Through
-    } else if in_place as f64 >= cfg.in_place_share * n {
+    } else if in_place as f64 >= cfg.in_place_share * n && in_place >= through {
+        // More of it seen through than in place is no sight of it in place: a mug taken off a
+        // table shows the table top just behind its lower points, within the tolerance.
         Sight::InPlace
     } else {
         Sight::Silent
@@ -266,6 +269,31 @@ mod tests {
         assert!(
             AbsenceConfig { max_depth_m: 0.1, ..cfg }.validate().unwrap_err().contains("absence.max_depth_m")
         );
+    }
+
+    #[test]
+    fn a_view_that_sees_through_most_of_an_object_does_not_see_it_in_place() {
+        // A mug's node (its points grown onto the table before it by 5 cm) whose mug was carried
+        // away: the views see the table top just behind its lower points (within the tolerance) and
+        // past the rest. Mostly seen through is no sight of it in place.
+        let cfg = AbsenceConfig::default();
+        let mut points = shell([-0.55, 1.45, 0.75], [-0.45, 1.55, 0.87]);
+        points.extend(shell([-0.6, 1.4, 0.75], [-0.4, 1.44, 0.76]));
+        let mug = node_at(points);
+        let judge = |scene: &Scene| {
+            scene
+                .views()
+                .iter()
+                .map(|f| sight(&mug, &View::new(f), &cfg, 0.02, &|_| true))
+                .collect::<Vec<_>>()
+        };
+        let gone = judge(&room());
+        assert!(!gone.contains(&Sight::InPlace), "{gone:?}");
+        // Still there, it is in place.
+        let mut solids = room().solids;
+        solids.push(Solid::new("mug", [-0.55, 1.45, 0.75], [-0.45, 1.55, 0.87], [30, 60, 160]));
+        let there = judge(&Scene::new(solids));
+        assert!(there.iter().all(|s| *s == Sight::InPlace), "{there:?}");
     }
 
     #[test]

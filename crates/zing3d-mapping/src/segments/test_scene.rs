@@ -43,7 +43,7 @@ impl Solid {
 
 /// The scene; instance id `i + 1` is solid `i`.
 pub(crate) struct Scene {
-    solids: Vec<Solid>,
+    pub(crate) solids: Vec<Solid>,
     k: PinholeIntrinsics,
 }
 
