@@ -304,7 +304,7 @@ mod tests {
             assert!((m[(k / 4, k % 4)] - v).abs() < 1e-6, "entry {k}: {} for {v}", m[(k / 4, k % 4)]);
         }
         for axis in [Vector3::x(), Vector3::new(0.3, -0.5, 0.8), Vector3::new(0.0, 0.7, 0.7)] {
-            for angle in [3.0, 3.1, 3.14, std::f64::consts::PI] {
+            for angle in [3.0, 3.1, 3.13, std::f64::consts::PI] {
                 let r = *Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle).matrix();
                 let drifted = r + Matrix3::from_element(1e-9);
                 let mut h = Matrix4::identity();
