@@ -136,15 +136,26 @@ pub fn pose_from_matrix(m: &Matrix4<f64>) -> Result<Pose> {
     Ok(Isometry3::from_parts(t, UnitQuaternion::from_rotation_matrix(&nearest_rotation(&r))))
 }
 
-/// The rotation nearest to an almost-orthonormal matrix with a positive determinant: the
-/// quaternion of the matrix itself (Shepperd's method, stable at every angle, 180 degrees included),
-/// refined by the iteration of Mueller et al. from there. Started from the identity, that iteration
-/// stalls on turns near 180 degrees (a camera facing back along an axis of the world) and returns
-/// another rotation.
+/// The rotation nearest to an almost-orthonormal matrix with a positive determinant, by the
+/// iteration of Mueller et al. started from the identity; where that lands farther from the matrix
+/// than the same iteration started from the matrix's own quaternion (Shepperd's method, stable at
+/// every angle) by more than [`ROTATION_ORTHONORMALITY_TOLERANCE`], the latter. From the identity the iteration stalls on half turns (a camera facing
+/// back along an axis of the world) and returns another rotation; elsewhere both agree, and the
+/// identity start keeps a pose read, written and read again the same to the last bit (near half
+/// turns, to about 1e-12).
 pub fn nearest_rotation(r: &Matrix3<f64>) -> Rotation3<f64> {
-    let guess =
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r)).to_rotation_matrix();
-    Rotation3::from_matrix_eps(r, 1e-12, 100, guess)
+    let from_identity = Rotation3::from_matrix_eps(r, 1e-12, 100, Rotation3::identity());
+    let off = |q: &Rotation3<f64>| (q.matrix() - r).abs().max();
+    // Of a matrix that is not quite orthonormal, the quaternion is not quite unit: normalised.
+    let shepperd = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
+    let guess = UnitQuaternion::new_normalize(*shepperd.quaternion()).to_rotation_matrix();
+    let from_guess = Rotation3::from_matrix_eps(r, 1e-12, 100, guess);
+    // Within the drift a loaded matrix may have, the identity start stands (a stall is off by ~1).
+    if off(&from_identity) <= off(&from_guess) + ROTATION_ORTHONORMALITY_TOLERANCE {
+        from_identity
+    } else {
+        from_guess
+    }
 }
 
 /// A rigid pose from 16 numbers in row-major order (the layout of Replica `traj.txt` and `.pose.txt`).
@@ -303,6 +314,10 @@ mod tests {
         for (k, v) in facing_back.iter().enumerate().take(12) {
             assert!((m[(k / 4, k % 4)] - v).abs() < 1e-6, "entry {k}: {} for {v}", m[(k / 4, k % 4)]);
         }
+        // Written out and read again, the pose stays (a served session replays the frames it stored;
+        // to the last bit where the identity start converges, as the serve tests check on ICL).
+        let again = pose_from_matrix(&p.to_homogeneous()).unwrap();
+        assert!((again.to_homogeneous() - p.to_homogeneous()).abs().max() < 1e-9);
         for axis in [Vector3::x(), Vector3::new(0.3, -0.5, 0.8), Vector3::new(0.0, 0.7, 0.7)] {
             for angle in [3.0, 3.1, 3.13, std::f64::consts::PI] {
                 let r = *Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle).matrix();
