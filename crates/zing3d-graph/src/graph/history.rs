@@ -143,6 +143,8 @@ impl SceneGraph {
         if let Some(n) = self.objects.get_mut(&absorb) {
             (n.moved_from, n.moved_to) = (None, None);
         }
+        // A move into `absorb` linked since the last drain was never reported: undone, it is nothing.
+        let unreported = gone_from.is_some_and(|f| self.changes.scene.moved.get(&f) == Some(&absorb));
         self.changes.scene.moved.retain(|a, b| *a != absorb && *b != absorb);
         // A node that moved to `absorb`: now to `keep`, unless `keep` came from elsewhere already (or
         // is that node: one object, one place); then its move is undone. Either way both ends agree.
@@ -157,7 +159,9 @@ impl SceneGraph {
                 }
                 self.changes.scene.mark_moved(from, keep);
             } else if from != keep {
-                self.changes.scene.mark_move_undone(from);
+                if !unreported {
+                    self.changes.scene.mark_move_undone(from);
+                }
             } else if from == keep
                 && let Some(n) = self.objects.get_mut(&keep)
             {
@@ -280,10 +284,25 @@ mod tests {
         assert_eq!(g.object(t.lamp).unwrap().moved_from, Some(t.cup));
         assert_eq!(g.object(t.table).unwrap().moved_to, None, "the other move is undone, both ends");
         assert_eq!(g.pending_changes().scene.moved.len(), 1);
+        // Linked and undone within one drain: no undoing to report.
+        assert!(g.pending_changes().scene.moves_undone.is_empty());
         // Every link names its partner back.
         for (from, to) in g.moves() {
             assert_eq!(g.object(to).unwrap().moved_from, Some(from));
         }
+    }
+
+    #[test]
+    fn a_reported_move_undone_by_a_merge_is_reported_undone() {
+        // Cup -> lamp and table -> sofa, reported; then the lamp and the sofa are one node: the
+        // table's move is undone, and the next drain says so.
+        let (mut g, t) = living_room();
+        g.link_move(t.cup, t.lamp, at(1)).unwrap();
+        g.link_move(t.table, t.sofa, at(1)).unwrap();
+        g.drain_changes();
+        g.merge_objects(t.lamp, t.sofa).unwrap();
+        let scene = g.drain_changes().scene;
+        assert!(scene.moves_undone.contains(&t.table) && !scene.moves_undone.contains(&t.cup), "{scene:?}");
     }
 
     #[test]
