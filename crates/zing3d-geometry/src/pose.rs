@@ -139,13 +139,18 @@ pub fn pose_from_matrix(m: &Matrix4<f64>) -> Result<Pose> {
 /// The rotation nearest to an almost-orthonormal matrix with a positive determinant, by the
 /// iteration of Mueller et al. started from the identity; where that lands farther from the matrix
 /// than the same iteration started from the matrix's own quaternion (Shepperd's method, stable at
-/// every angle) by more than [`ROTATION_ORTHONORMALITY_TOLERANCE`], the latter. From the identity the iteration stalls on half turns (a camera facing
+/// every angle) by more than [`ROTATION_ORTHONORMALITY_TOLERANCE`], the latter. From the identity
+/// the iteration stalls on half turns (a camera facing
 /// back along an axis of the world) and returns another rotation; elsewhere both agree, and the
 /// identity start keeps a pose read, written and read again the same to the last bit (near half
 /// turns, to about 1e-12).
 pub fn nearest_rotation(r: &Matrix3<f64>) -> Rotation3<f64> {
     let from_identity = Rotation3::from_matrix_eps(r, 1e-12, 100, Rotation3::identity());
     let off = |q: &Rotation3<f64>| (q.matrix() - r).abs().max();
+    if off(&from_identity) <= ROTATION_ORTHONORMALITY_TOLERANCE {
+        // The rule below keeps it whatever the other start gives: no need to try it.
+        return from_identity;
+    }
     // Of a matrix that is not quite orthonormal, the quaternion is not quite unit: normalised.
     let shepperd = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r));
     let guess = UnitQuaternion::new_normalize(*shepperd.quaternion()).to_rotation_matrix();

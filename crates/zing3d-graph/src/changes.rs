@@ -107,13 +107,17 @@ impl SceneChanges {
             && self.added_withdrawn.is_empty()
     }
 
-    pub(crate) fn mark_removed(&mut self, id: ObjectId) {
+    // The rules of the net change, shared with whoever composes logged changes (`zing3d serve`).
+
+    /// `id` is marked removed: nothing, when it was present again since the last drain.
+    pub fn mark_removed(&mut self, id: ObjectId) {
         if !self.present_again.remove(&id) {
             self.removed.insert(id);
         }
     }
 
-    pub(crate) fn mark_present(&mut self, id: ObjectId) {
+    /// `id` is present again: nothing, when it was marked removed since the last drain.
+    pub fn mark_present(&mut self, id: ObjectId) {
         if !self.removed.remove(&id) {
             self.present_again.insert(id);
         }
@@ -130,20 +134,20 @@ impl SceneChanges {
     }
 
     /// A move away from `from` is linked (again): it is no longer an undone one.
-    pub(crate) fn mark_moved(&mut self, from: ObjectId, to: ObjectId) {
+    pub fn mark_moved(&mut self, from: ObjectId, to: ObjectId) {
         self.moves_undone.remove(&from);
         self.moved.insert(from, to);
     }
 
     /// The move away from `from` is undone: nothing, when it was linked since the last drain.
-    pub(crate) fn mark_move_undone(&mut self, from: ObjectId) {
+    pub fn mark_move_undone(&mut self, from: ObjectId) {
         if self.moved.remove(&from).is_none() {
             self.moves_undone.insert(from);
         }
     }
 
     /// `id` is marked added (`true`) or no longer (`false`).
-    pub(crate) fn mark_added(&mut self, id: ObjectId, added: bool) {
+    pub fn mark_added(&mut self, id: ObjectId, added: bool) {
         if added {
             self.added_withdrawn.remove(&id);
             self.added.insert(id);

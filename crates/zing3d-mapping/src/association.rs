@@ -30,7 +30,8 @@
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
-use zing3d_geometry::{Aabb, KdTree, PointCloud};
+use zing3d_geometry::nalgebra::Vector3;
+use zing3d_geometry::{GravityBox, KdTree, PointCloud};
 use zing3d_graph::{ObjectId, ObjectNode, SceneGraph};
 
 use crate::config::AssociationConfig;
@@ -261,8 +262,6 @@ pub(crate) struct Context<'a> {
     pub adjacency: bool,
     /// [`AssociationConfig::overlap_over_labels`], resolved for the grounding.
     pub overlap_over_labels: bool,
-    /// The world axis up is along (x 0, y 1, z 2), when up is one (the stacked-part rule needs it).
-    pub up_axis: Option<usize>,
 }
 
 /// The label similarity of two objects: the best over their [`TOP_LABELS`] voted labels, lowered by
@@ -323,32 +322,25 @@ pub(crate) fn categories_clash(a: &ObjectNode, b: &ObjectNode) -> bool {
     informative_category(&a.category) && informative_category(&b.category) && a.category != b.category
 }
 
-/// The world axis `up` is along, when it is one of them (within about 8 degrees).
-pub(crate) fn up_axis(up: &zing3d_geometry::nalgebra::Vector3<f64>) -> Option<usize> {
-    (0..3).find(|&k| up[k].abs() >= 0.99)
-}
-
 /// A footprint share of [`stacked`]: at least this much of the smaller box's footprint lies in the
 /// larger's ...
 const STACKED_FOOTPRINT_SHARE: f64 = 0.8;
 /// ... and it stands out of the larger box, up or down, by at least this share of its height.
 const STACKED_OUT_SHARE: f64 = 0.5;
 
-/// Whether box `small` sits on top of or under box `large` along axis `up` (a part above or below
-/// it): most of its footprint within the larger's (inflated by two voxels), and at least half its
+/// Whether upright box `small` sits on top of or under upright box `large` (a part above or below
+/// it): most of its footprint within the larger's (grown by two voxels), and at least half its
 /// height out of the larger's height range. Beside it is not stacked.
-pub(crate) fn stacked(small: &Aabb, large: &Aabb, up: usize, voxel_m: f64) -> bool {
-    let m = 2.0 * voxel_m;
-    let (i, j) = ((up + 1) % 3, (up + 2) % 3);
-    let within = |a: usize| {
-        let lo = small.min[a].max(large.min[a] - m);
-        let hi = small.max[a].min(large.max[a] + m);
-        (hi - lo).max(0.0)
+pub(crate) fn stacked(small: &GravityBox, large: &GravityBox, voxel_m: f64) -> bool {
+    let grown = GravityBox {
+        half_extents: large.half_extents + Vector3::new(2.0 * voxel_m, 2.0 * voxel_m, 0.0),
+        ..*large
     };
-    let side = |a: usize| (small.max[a] - small.min[a]).max(voxel_m);
-    let footprint = within(i).min(side(i)) * within(j).min(side(j)) / (side(i) * side(j));
-    let height = side(up);
-    let out = (large.min[up] - small.min[up]).max(0.0) + (small.max[up] - large.max[up]).max(0.0);
+    let (hx, hy) = (small.half_extents.x.max(voxel_m / 2.0), small.half_extents.y.max(voxel_m / 2.0));
+    let footprint = small.footprint_overlap_area(&grown) / (4.0 * hx * hy);
+    let ((s0, s1), (l0, l1)) = (small.vertical_interval(), large.vertical_interval());
+    let height = (s1 - s0).max(voxel_m);
+    let out = (l0 - s0).max(0.0) + (s1 - l1).max(0.0);
     footprint >= STACKED_FOOTPRINT_SHARE && out.min(height) >= STACKED_OUT_SHARE * height
 }
 
@@ -447,7 +439,10 @@ pub(crate) fn decide(
         && ctx.adjacency
         && touching
         && seen_inside.is_some_and(|s| s >= cfg.seen_inside_min)
-        && ctx.up_axis.is_some_and(|k| stacked(small.bbox(), large.bbox(), k, f64::from(ctx.voxel_m)))
+        && small
+            .gravity_box()
+            .zip(large.gravity_box())
+            .is_some_and(|(s, l)| stacked(s, l, f64::from(ctx.voxel_m)))
     {
         Rule::StackedPart
     } else if crowded && (cfg.proximity || cfg.uncertainty_tolerance) {
@@ -538,7 +533,6 @@ impl Associator<'_> {
             extra_overlap: extra,
             adjacency: views.is_some(),
             overlap_over_labels: self.overlap_over_labels,
-            up_axis: up_axis(&self.graph.config().world_up.up()),
         };
         let margin = if cfg.uncertainty_tolerance || cfg.proximity {
             cfg.search_margin_m.max(cfg.max_tolerance_m)
@@ -749,6 +743,8 @@ mod tests {
 
     #[test]
     fn a_lamp_shade_one_chunk_saw_alone_joins_the_lamp_the_next_chunk_boxes_whole() {
+        use zing3d_geometry::WorldUp;
+        use zing3d_geometry::nalgebra::{self, Point3};
         // A floor lamp's stem and base (0.4 x 0.4 x 1.5 m) and its shade above (0.3 x 0.3 x 0.3 m,
         // 0.4 m between the centroids of the two: beyond the tolerance), touching; the new chunk's
         // views see the shade inside the lamp's boxes.
@@ -762,7 +758,6 @@ mod tests {
             extra_overlap: 0.0,
             adjacency,
             overlap_over_labels: true,
-            up_axis: Some(2),
         };
         let measured = |seen_inside| Measured {
             label: 1.0,
@@ -782,21 +777,26 @@ mod tests {
         let beside = node("floor lamp", shell([0.42, 0.0, 0.0], [0.82, 0.4, 1.5], all), 0);
         assert_ne!(judge(&lamp, &beside, true, Some(0.9)), Rule::StackedPart);
         // The geometry alone: above, below, beside, inside.
-        let b = |lo: [f64; 3], hi: [f64; 3]| Aabb { min: lo.into(), max: hi.into() };
-        let stem = b([0.0, 0.0, 0.0], [0.4, 0.4, 1.5]);
-        assert!(stacked(&b([0.05, 0.05, 1.5], [0.35, 0.35, 1.8]), &stem, 2, 0.02));
-        assert!(stacked(&b([0.0, 0.0, -0.3], [0.4, 0.4, 0.0]), &stem, 2, 0.02));
-        assert!(!stacked(&b([0.42, 0.0, 0.0], [0.82, 0.4, 1.5]), &stem, 2, 0.02));
-        assert!(!stacked(&b([0.1, 0.1, 0.5], [0.3, 0.3, 0.9]), &stem, 2, 0.02));
+        let b = |lo: [f64; 3], hi: [f64; 3], up: WorldUp| {
+            let (lo, hi) = (Point3::from(lo), Point3::from(hi));
+            let g = up.gravity_from_world();
+            let (a, c) = (g * lo, g * hi);
+            let half = (c - a).abs() / 2.0;
+            GravityBox { center: nalgebra::center(&lo, &hi), half_extents: half, yaw_rad: 0.0, up }
+        };
+        let z = WorldUp::z_up();
+        let stem = b([0.0, 0.0, 0.0], [0.4, 0.4, 1.5], z);
+        assert!(stacked(&b([0.05, 0.05, 1.5], [0.35, 0.35, 1.8], z), &stem, 0.02));
+        assert!(stacked(&b([0.0, 0.0, -0.3], [0.4, 0.4, 0.0], z), &stem, 0.02));
+        assert!(!stacked(&b([0.42, 0.0, 0.0], [0.82, 0.4, 1.5], z), &stem, 0.02));
+        assert!(!stacked(&b([0.1, 0.1, 0.5], [0.3, 0.3, 0.9], z), &stem, 0.02));
         // y-up worlds: the same shade stands out along y.
+        let y = WorldUp::y_up();
         assert!(stacked(
-            &b([0.05, 1.5, 0.05], [0.35, 1.8, 0.35]),
-            &b([0.0, 0.0, 0.0], [0.4, 1.5, 0.4]),
-            1,
+            &b([0.05, 1.5, 0.05], [0.35, 1.8, 0.35], y),
+            &b([0.0, 0.0, 0.0], [0.4, 1.5, 0.4], y),
             0.02
         ));
-        assert_eq!(up_axis(&zing3d_geometry::nalgebra::Vector3::new(0.0, -1.0, 0.0)), Some(1));
-        assert_eq!(up_axis(&zing3d_geometry::nalgebra::Vector3::new(0.6, 0.0, 0.8)), None);
     }
 
     #[test]

@@ -133,41 +133,26 @@ pub(crate) fn rows_from(changes: &GraphChanges) -> Vec<ChangeRow> {
     out
 }
 
-/// Applies one `scene` row; unreadable rows are skipped.
+/// Applies one `scene` row by [`zing3d_graph::SceneChanges`]' own rules (removed then present again
+/// is nothing, an undoing cancels what the composed versions reported or is reported itself);
+/// unreadable rows are skipped.
 fn mark_scene(net: &mut zing3d_graph::SceneChanges, r: &ChangeRow) {
     let Some(id) = ObjectId::parse(&r.item) else { return };
-    // One undoes the other: removed then present again is nothing.
-    let undo_or_mark = |undo: &mut std::collections::BTreeSet<ObjectId>,
-                        mark: &mut std::collections::BTreeSet<ObjectId>| {
-        if !undo.remove(&id) {
-            mark.insert(id);
-        }
-    };
     match r.action.as_str() {
-        "removed" => undo_or_mark(&mut net.present_again, &mut net.removed),
+        "removed" => net.mark_removed(id),
         "present_again" => {
-            undo_or_mark(&mut net.removed, &mut net.present_again);
+            net.mark_present(id);
             // Back in place: it did not move.
             net.moved.remove(&id);
         }
         "moved" => {
             if let Some(to) = r.target.as_deref().and_then(ObjectId::parse) {
-                net.moves_undone.remove(&id);
-                net.moved.insert(id, to);
+                net.mark_moved(id, to);
             }
         }
-        "added" => {
-            net.added_withdrawn.remove(&id);
-            net.added.insert(id);
-        }
-        // An undoing cancels what the composed versions reported, or is reported itself (what it
-        // undoes came before them).
-        "move_undone" if net.moved.remove(&id).is_none() => {
-            net.moves_undone.insert(id);
-        }
-        "added_withdrawn" if !net.added.remove(&id) => {
-            net.added_withdrawn.insert(id);
-        }
+        "added" => net.mark_added(id, true),
+        "move_undone" => net.mark_move_undone(id),
+        "added_withdrawn" => net.mark_added(id, false),
         _ => {}
     }
 }
@@ -257,22 +242,17 @@ pub(crate) fn compose<'a>(rows: impl IntoIterator<Item = &'a ChangeRow>) -> Grap
     // A scene change of a node merged since names the node it is part of now; nodes gone from the
     // graph otherwise take their scene changes with them.
     let follow = |id: ObjectId| net.merged.get(&id).copied().unwrap_or(id);
-    let moved = std::mem::take(&mut net.scene.moved);
-    net.scene.moved =
-        moved.into_iter().map(|(a, b)| (follow(a), follow(b))).filter(|(a, b)| a != b).collect();
-    let sc = &mut net.scene;
+    let (sc, gone) = (&mut net.scene, &net.objects.removed);
+    sc.moved = std::mem::take(&mut sc.moved)
+        .into_iter()
+        .map(|(a, b)| (follow(a), follow(b)))
+        .filter(|(a, b)| a != b && !gone.contains(a) && !gone.contains(b))
+        .collect();
     for set in
         [&mut sc.removed, &mut sc.present_again, &mut sc.added, &mut sc.moves_undone, &mut sc.added_withdrawn]
     {
-        *set = std::mem::take(set).into_iter().map(follow).collect();
+        *set = std::mem::take(set).into_iter().map(follow).filter(|k| !gone.contains(k)).collect();
     }
-    let gone = &net.objects.removed;
-    for set in
-        [&mut sc.removed, &mut sc.present_again, &mut sc.added, &mut sc.moves_undone, &mut sc.added_withdrawn]
-    {
-        set.retain(|k| !gone.contains(k));
-    }
-    net.scene.moved.retain(|a, b| !gone.contains(a) && !gone.contains(b));
     net
 }
 

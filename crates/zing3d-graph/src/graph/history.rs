@@ -153,19 +153,14 @@ impl SceneGraph {
             if let Some(n) = self.objects.get_mut(&from) {
                 n.moved_to = relink.then_some(keep);
             }
+            // (`from` == `keep`: its move to itself was cleared just above.)
             if relink {
                 if let Some(n) = self.objects.get_mut(&keep) {
                     n.moved_from = Some(from);
                 }
                 self.changes.scene.mark_moved(from, keep);
-            } else if from != keep {
-                if !unreported {
-                    self.changes.scene.mark_move_undone(from);
-                }
-            } else if from == keep
-                && let Some(n) = self.objects.get_mut(&keep)
-            {
-                n.moved_to = None;
+            } else if from != keep && !unreported {
+                self.changes.scene.mark_move_undone(from);
             }
             self.changes.objects.mark_updated(from);
         }
@@ -180,10 +175,6 @@ impl SceneGraph {
                     n.moved_to = Some(to);
                 }
                 self.changes.scene.mark_moved(keep, to);
-            } else if to == keep
-                && let Some(n) = self.objects.get_mut(&keep)
-            {
-                n.moved_from = None;
             }
             self.changes.objects.mark_updated(to);
         }
