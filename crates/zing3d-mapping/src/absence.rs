@@ -146,7 +146,34 @@ impl<'a> View<'a> {
     }
 }
 
-/// What `view` says of `node`, from up to [`SAMPLED_POINTS`] points of its cloud.
+/// The points of a node that views judge: up to [`SAMPLED_POINTS`] of its cloud, without those on
+/// another kind of object's surface (`shared`): a chair's node grown onto the table beside it sees
+/// the table top in place wherever the chair went, and that says nothing of the chair. (Points on a
+/// like object's surface are judged: the two nodes may be one object.)
+pub(crate) struct Judged {
+    points: Vec<zing3d_geometry::nalgebra::Point3<f32>>,
+    size_m: f64,
+}
+
+impl Judged {
+    pub(crate) fn new(
+        node: &ObjectNode,
+        shared: &mut dyn FnMut(&zing3d_geometry::nalgebra::Point3<f32>) -> bool,
+    ) -> Self {
+        let extent = node.bbox().extent();
+        let cloud = &node.cloud().points;
+        let step = cloud.len().div_ceil(SAMPLED_POINTS).max(1);
+        let points = cloud
+            .iter()
+            .step_by(step)
+            .filter(|p| p.iter().all(|v| v.is_finite()) && !shared(p))
+            .copied()
+            .collect();
+        Self { points, size_m: extent.x.max(extent.y).max(extent.z) }
+    }
+}
+
+/// What `view` says of a node, from its [`Judged`] points.
 ///
 /// A point is seen through only where what the view measures behind it is explained: `explained`
 /// says so of the measured world point (the floor, a wall, another object of the map), or it lies
@@ -154,22 +181,16 @@ impl<'a> View<'a> {
 /// object's points is no evidence: those points may float before the object itself (mask bleed of a
 /// node grounded short of its object), which is still there.
 pub(crate) fn sight(
-    node: &ObjectNode,
+    judged: &Judged,
     view: &View<'_>,
     cfg: &AbsenceConfig,
     voxel_m: f64,
     explained: &dyn Fn(&zing3d_geometry::nalgebra::Point3<f64>) -> bool,
 ) -> Sight {
-    let extent = node.bbox().extent();
-    let size_m = extent.x.max(extent.y).max(extent.z);
-    let points = &node.cloud().points;
-    if points.is_empty() {
-        return Sight::Silent;
-    }
-    let step = points.len().div_ceil(SAMPLED_POINTS).max(1);
+    let size_m = judged.size_m;
     let (frame, camera_from_world) = (view.frame, &view.camera_from_world);
     let (mut through, mut in_place, mut decided) = (0usize, 0usize, 0usize);
-    for p in points.iter().step_by(step).filter(|p| p.iter().all(|v| v.is_finite())) {
+    for p in &judged.points {
         let pc = camera_from_world * p.cast::<f64>();
         if !(cfg.min_depth_m..=cfg.max_depth_m).contains(&pc.z) {
             continue;
@@ -251,7 +272,10 @@ mod tests {
         let frames = scene.views();
         let cfg = AbsenceConfig::default();
         let sights = |n: &ObjectNode| {
-            frames.iter().map(|f| sight(n, &View::new(f), &cfg, 0.02, &|_| true)).collect::<Vec<_>>()
+            frames
+                .iter()
+                .map(|f| sight(&Judged::new(n, &mut |_| false), &View::new(f), &cfg, 0.02, &|_| true))
+                .collect::<Vec<_>>()
         };
         // The table stands where it was mapped.
         let table = node_at(shell([-0.95, 1.25, 0.05], [-0.05, 1.75, 0.75]));
@@ -264,7 +288,13 @@ mod tests {
         assert!(sights(&hidden).iter().all(|s| *s == Sight::Silent), "{:?}", sights(&hidden));
         // A few points are not enough to decide.
         let few = AbsenceConfig { min_points: 100_000, ..cfg };
-        assert!(frames.iter().all(|f| sight(&chair, &View::new(f), &few, 0.02, &|_| true) == Sight::Silent));
+        assert!(frames.iter().all(|f| sight(
+            &Judged::new(&chair, &mut |_| false),
+            &View::new(f),
+            &few,
+            0.02,
+            &|_| true
+        ) == Sight::Silent));
         assert!(AbsenceConfig::default().validate().is_ok());
         assert!(
             AbsenceConfig { max_depth_m: 0.1, ..cfg }.validate().unwrap_err().contains("absence.max_depth_m")
@@ -284,7 +314,7 @@ mod tests {
             scene
                 .views()
                 .iter()
-                .map(|f| sight(&mug, &View::new(f), &cfg, 0.02, &|_| true))
+                .map(|f| sight(&Judged::new(&mug, &mut |_| false), &View::new(f), &cfg, 0.02, &|_| true))
                 .collect::<Vec<_>>()
         };
         let gone = judge(&room());
@@ -297,6 +327,30 @@ mod tests {
     }
 
     #[test]
+    fn points_on_another_objects_surface_say_nothing_of_a_node() {
+        // A chair's node grown onto the table beside it (a third of its points on the table top),
+        // and the chair taken away: the views see the table top in place under those points and
+        // through the rest. Judged on all of them the chair is not seen through; on its own points
+        // (those off the table's surface) it is.
+        let cfg = AbsenceConfig::default();
+        let mut points = shell([0.05, 1.3, 0.0], [0.45, 1.7, 0.9]);
+        let on_table = shell([-0.45, 1.3, 0.74], [-0.05, 1.7, 0.75]);
+        points.extend(on_table.iter().copied().cycle().take(points.len() / 2));
+        let chair = node_at(points);
+        let on_table_top = |p: &Point3<f32>| p.x < 0.0 && (p.z - 0.75).abs() < 0.03;
+        let frames = room().views();
+        let judge = |shared: &mut dyn FnMut(&Point3<f32>) -> bool| {
+            let judged = Judged::new(&chair, shared);
+            frames.iter().map(|f| sight(&judged, &View::new(f), &cfg, 0.02, &|_| true)).collect::<Vec<_>>()
+        };
+        let all = judge(&mut |_| false);
+        assert!(!all.contains(&Sight::Through), "{all:?}");
+        let own = judge(&mut |p| on_table_top(p));
+        assert!(own.iter().filter(|s| **s == Sight::Through).count() >= 2, "{own:?}");
+        assert!(!own.contains(&Sight::InPlace), "{own:?}");
+    }
+
+    #[test]
     fn a_node_floating_just_before_an_unmapped_surface_is_not_seen_through() {
         // A table the map does not know (its node was grounded short of it): a node of points 20 cm in
         // front of its front face. The views see the table just behind those points.
@@ -305,7 +359,10 @@ mod tests {
         let cfg = AbsenceConfig::default();
         let front = node_at(shell([-0.95, 0.95, 0.05], [-0.05, 1.0, 0.7]));
         let sights = |explained: &dyn Fn(&Point3<f64>) -> bool| {
-            frames.iter().map(|f| sight(&front, &View::new(f), &cfg, 0.02, explained)).collect::<Vec<_>>()
+            frames
+                .iter()
+                .map(|f| sight(&Judged::new(&front, &mut |_| false), &View::new(f), &cfg, 0.02, explained))
+                .collect::<Vec<_>>()
         };
         // What lies behind is unexplained (no structure, no object of the map), and nearer than the
         // node's size: no view sees through it.

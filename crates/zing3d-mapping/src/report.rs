@@ -74,6 +74,13 @@ pub struct MapperState {
     /// How this visit's views judged the earlier visits' objects (checked once, when there are enough).
     #[serde(default)]
     pub visit_agreement: VisitAgreement,
+    /// Objects of an earlier visit seen by one chunk there, that this visit showed in plain sight
+    /// without confirming them: marked removed (vanished) until the visit ends, when those not
+    /// linked as moved by then are dropped as unconfirmed ([`crate::Mapper::end_visit`]). A
+    /// hallucination of that visit and an object taken away since look alike until a like object
+    /// turns up elsewhere.
+    #[serde(default, skip_serializing_if = "BTreeSet::is_empty")]
+    pub vanished_unconfirmed: BTreeSet<ObjectId>,
 }
 
 /// A later visit's judgements of the earlier map's objects (see `Mapper::next_visit`).
@@ -128,6 +135,7 @@ impl MapperState {
         self.room_votes.objects.remove(&id);
         self.absent_views.remove(&id);
         self.in_place_visit.remove(&id);
+        self.vanished_unconfirmed.remove(&id);
         (self.centroid_evidence.remove(&id), self.uncertainty.remove(&id))
     }
 }
@@ -151,6 +159,7 @@ impl Default for MapperState {
             free_before: BTreeSet::new(),
             in_place_visit: BTreeMap::new(),
             visit_agreement: VisitAgreement::default(),
+            vanished_unconfirmed: BTreeSet::new(),
         }
     }
 }

@@ -415,6 +415,14 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         return Err(e);
     }
     records.sort_by_key(|r| r.chunk_index);
+    if !options.cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst)) {
+        let mut ended = Vec::new();
+        mapper.end_visit(&mut ended);
+        for w in &ended {
+            tracing::warn!("{w}");
+        }
+        run_warnings.extend(ended);
+    }
     let outputs = write_outputs(options, &dataset, &mut mapper, &records, vlm_report, run_warnings, started)?;
     if let Some(e) = frame_error.lock().ok().and_then(|mut slot| slot.take()) {
         return Err(e);

@@ -13,6 +13,12 @@ impl Mapper {
     /// graph. Its chunks, numbered from 0 again by the caller, are told apart from the earlier visits'
     /// (they follow the last chunk done), and the objects' sightings record the new visit.
     pub fn next_visit(&mut self) {
+        // A visit left unfinished (a build stopped early) ends before the next begins.
+        let mut warnings = Vec::new();
+        self.end_visit(&mut warnings);
+        for w in warnings {
+            tracing::warn!("{w}");
+        }
         // A graph read without its engine state still tells its visits and chunks.
         let (mut visit, mut next_chunk) =
             (self.state.visit, self.state.chunks_done.iter().next_back().map_or(0, |c| c + 1));
@@ -24,6 +30,36 @@ impl Mapper {
         self.state.chunk_offset = next_chunk;
         self.state.visit_agreement = crate::report::VisitAgreement::default();
         self.remember_free_floor();
+    }
+
+    /// Ends the visit now being mapped: the earlier visits' unconfirmed objects it marked vanished
+    /// ([`crate::MapperState::vanished_unconfirmed`]) and did not link as moved, nor see in place
+    /// again, are dropped as unconfirmed (with a warning each in `warnings`). Returns how many. A
+    /// build calls it once its sequence is mapped, `serve` once a session is finished and every chunk
+    /// applied; calling it again drops nothing more.
+    pub fn end_visit(&mut self, warnings: &mut Vec<String>) -> usize {
+        let pending = std::mem::take(&mut self.state.vanished_unconfirmed);
+        let mut dropped = 0usize;
+        for id in pending {
+            let Some(node) = self.graph.object(id) else { continue };
+            // Found moved, or named by a chunk of this visit since: confirmed. (Seen in place by
+            // depth alone it is as unconfirmed as before.)
+            let offset = self.state.chunk_offset as u32;
+            if node.moved_to.is_some() || node.sources.iter().any(|s| s.chunk >= offset) {
+                continue;
+            }
+            warnings.push(format!(
+                "end of visit {}: graph object {} ({}) of an earlier visit, seen by one chunk there and \
+                 unconfirmed by this visit, was not found moved: dropped as unconfirmed",
+                self.state.visit,
+                id.0,
+                node.label()
+            ));
+            self.graph.remove_object(id);
+            self.state.forget(id);
+            dropped += 1;
+        }
+        dropped
     }
 
     /// Chunks of this visit applied (earlier visits' chunks not counted).
@@ -93,6 +129,20 @@ impl Mapper {
                     ));
                     continue;
                 }
+                if earlier && self.config.absence.enabled && self.config.absence.moves {
+                    // Its like may turn up farther away, later in the visit: vanished until then.
+                    let at = frames.last().map(|f| super::evidence::sighting(self.state.visit, f));
+                    self.graph.set_removed(id, at).unwrap_or_default();
+                    self.state.unconfirmed.remove(&id);
+                    self.state.vanished_unconfirmed.insert(id);
+                    warnings.push(format!(
+                        "chunk {ci}: graph object {} ({label}) of an earlier visit, seen by one chunk there, was in \
+                         plain sight of {} later chunks without any object landing on it: marked removed \
+                         (vanished) until the visit ends, dropped then unless found moved",
+                        id.0, cfg.misses
+                    ));
+                    continue;
+                }
                 self.graph.remove_object(id);
                 self.state.forget(id);
                 warnings.push(format!(
@@ -126,6 +176,7 @@ impl Mapper {
         let views: Vec<crate::absence::View<'_>> = frames.iter().map(crate::absence::View::new).collect();
         let visit = self.state.visit;
         let ids: Vec<ObjectId> = self.graph.objects().map(|(id, _)| id).collect();
+        let surfaces = Surfaces::of(&self.graph, voxel_m);
         let mut marked = 0usize;
         for id in ids {
             // Associated by this chunk: seen in place, whatever views saw through it before.
@@ -148,8 +199,19 @@ impl Mapper {
                         self.graph.objects_near(&probe, 2.0 * voxel_m).into_iter().any(|o| o != id)
                     }
                 };
+                let like = |o: ObjectId| {
+                    self.graph.object(o).is_some_and(|m| {
+                        self.similarity.similarity(node.label(), m.label()) >= super::revisit::SAME_KIND
+                    })
+                };
+                let mut kinds: std::collections::BTreeMap<ObjectId, bool> = std::collections::BTreeMap::new();
+                let mut other_kind = |o: ObjectId| o != id && !*kinds.entry(o).or_insert_with(|| like(o));
+                let structure = &self.structure;
+                let judged = crate::absence::Judged::new(node, &mut |p| {
+                    structure.is_structural(&p.cast::<f64>()) || surfaces.any_owner(p, &mut other_kind)
+                });
                 for (f, view) in frames.iter().zip(&views) {
-                    match crate::absence::sight(node, view, &cfg, voxel_m, &explained) {
+                    match crate::absence::sight(&judged, view, &cfg, voxel_m, &explained) {
                         crate::absence::Sight::Through => {
                             count += 1;
                             deciding = Some(f);
@@ -232,5 +294,122 @@ pub(super) fn sighting(visit: u32, f: &Frame) -> zing3d_graph::Sighting {
         visit,
         frame_index: f.index as u32,
         timestamp_s: f.timestamp_s.filter(|t| t.is_finite()),
+    }
+}
+
+/// Which present objects' surfaces (their clouds, voxel by voxel) lie where.
+struct Surfaces {
+    voxel_m: f64,
+    owners: std::collections::HashMap<[i32; 3], Vec<ObjectId>>,
+}
+
+impl Surfaces {
+    fn of(graph: &zing3d_graph::SceneGraph, voxel_m: f64) -> Self {
+        let mut owners: std::collections::HashMap<[i32; 3], Vec<ObjectId>> = std::collections::HashMap::new();
+        for (id, n) in graph.objects().filter(|(_, n)| n.removed.is_none()) {
+            for p in &n.cloud().points {
+                let Some(k) = voxel_key(p, voxel_m) else { continue };
+                let o = owners.entry(k).or_default();
+                if !o.contains(&id) {
+                    o.push(id);
+                }
+            }
+        }
+        Self { voxel_m, owners }
+    }
+
+    /// Whether an object whose surface lies within a voxel of `p` satisfies `pred`.
+    fn any_owner(
+        &self,
+        p: &zing3d_geometry::nalgebra::Point3<f32>,
+        pred: &mut dyn FnMut(ObjectId) -> bool,
+    ) -> bool {
+        let Some(k) = voxel_key(p, self.voxel_m) else { return false };
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(os) = self.owners.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+                        if os.iter().any(|&o| pred(o)) {
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+/// The voxel holding `p`; `None` off the grid's range.
+fn voxel_key(p: &zing3d_geometry::nalgebra::Point3<f32>, voxel_m: f64) -> Option<[i32; 3]> {
+    let k = |v: f32| {
+        let x = (f64::from(v) / voxel_m).floor();
+        (x.is_finite() && x.abs() < f64::from(i32::MAX - 1)).then_some(x as i32)
+    };
+    Some([k(p.x)?, k(p.y)?, k(p.z)?])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{MapperState, MappingConfig};
+    use zing3d_geometry::nalgebra::Point3;
+    use zing3d_geometry::{PointCloud, WorldUp};
+    use zing3d_graph::{ObjectNode, SceneGraph, Sighting};
+
+    fn seen(visit: u32, frame_index: u32) -> Sighting {
+        Sighting { visit, frame_index, timestamp_s: None }
+    }
+
+    /// An object of visit 1 seen by chunk `chunk` only, a 0.4 m cube's top at `x`.
+    fn object(label: &str, x: f32, chunk: u32) -> ObjectNode {
+        let points = (0..20)
+            .flat_map(|i| (0..20).map(move |j| Point3::new(x + 0.02 * i as f32, 0.02 * j as f32, 0.4)))
+            .collect();
+        let mut n = ObjectNode::from_cloud(label, PointCloud::from_points(points), WorldUp::z_up()).unwrap();
+        n.sources.insert((chunk, 1).into());
+        n.first_seen = Some(seen(1, 3));
+        n.last_seen = Some(seen(1, 3));
+        n
+    }
+
+    #[test]
+    fn the_end_of_a_visit_drops_the_unconfirmed_earlier_objects_not_found_moved() {
+        let cfg = MappingConfig::default();
+        let mut graph = SceneGraph::new(cfg.graph_config(WorldUp::z_up())).unwrap();
+        // Three objects of visit 1 that visit 2 showed without confirming: marked vanished.
+        let (mug, lamp, vase) = (
+            graph.insert_object(object("mug", 0.0, 0)),
+            graph.insert_object(object("lamp", 2.0, 1)),
+            graph.insert_object(object("vase", 4.0, 2)),
+        );
+        // A mug new in visit 2, 6 m away: the vanished mug moved there.
+        let mut there = object("mug", 6.0, 20);
+        there.first_seen = Some(seen(2, 50));
+        let moved = graph.insert_object(there);
+        for id in [mug, lamp, vase] {
+            graph.set_removed(id, Some(seen(2, 10))).unwrap();
+        }
+        graph.link_move(mug, moved, seen(2, 50)).unwrap();
+        // The vase was named by a chunk of visit 2 after all.
+        graph.object_mut(vase).unwrap().sources.insert((16, 2).into());
+        let state = MapperState {
+            visit: 2,
+            chunk_offset: 15,
+            vanished_unconfirmed: [mug, lamp, vase].into_iter().collect(),
+            ..MapperState::default()
+        };
+        let mut mapper = Mapper::resume(graph, state, cfg).unwrap();
+        let mut warnings = Vec::new();
+        assert_eq!(mapper.end_visit(&mut warnings), 1);
+        // The lamp, neither found moved nor named again, is dropped as unconfirmed; the moved mug
+        // keeps its history, the vase its place.
+        assert!(mapper.graph().object(lamp).is_none());
+        assert!(mapper.graph().object(mug).is_some_and(|n| n.moved_to == Some(moved)));
+        assert!(mapper.graph().object(vase).is_some());
+        assert!(warnings.len() == 1 && warnings[0].contains("lamp"), "{warnings:?}");
+        // Once ended, a visit ends again without dropping anything.
+        assert_eq!(mapper.end_visit(&mut warnings), 0);
+        assert!(mapper.state().vanished_unconfirmed.is_empty());
     }
 }

@@ -13,7 +13,7 @@ use crate::association::object_size;
 
 /// Labels at least this similar name one kind of object (a hypernym pair still is:
 /// `zing3d_vocab::HYPERNYM`).
-const SAME_KIND: f64 = 0.8;
+pub(super) const SAME_KIND: f64 = 0.8;
 /// Two nodes of one object differ in size by at most this factor (largest box side; partial views
 /// shrink a box).
 const SIZE_RATIO: f64 = 2.5;
