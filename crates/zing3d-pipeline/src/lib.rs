@@ -415,15 +415,16 @@ pub fn build(options: &BuildOptions, progress: &mut dyn FnMut(Progress)) -> Resu
         return Err(e);
     }
     records.sort_by_key(|r| r.chunk_index);
+    // The sequence is mapped: the visit ends (a cancelled run's goes on when it is resumed).
+    let mut ended = Vec::new();
     if !options.cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst)) {
-        let mut ended = Vec::new();
         mapper.end_visit(&mut ended);
         for w in &ended {
             tracing::warn!("{w}");
         }
-        run_warnings.extend(ended);
     }
-    let outputs = write_outputs(options, &dataset, &mut mapper, &records, vlm_report, run_warnings, started)?;
+    let warnings = (run_warnings, ended);
+    let outputs = write_outputs(options, &dataset, &mut mapper, &records, vlm_report, warnings, started)?;
     if let Some(e) = frame_error.lock().ok().and_then(|mut slot| slot.take()) {
         return Err(e);
     }
@@ -529,7 +530,7 @@ fn write_outputs(
     mapper: &mut Mapper,
     records: &[ChunkRecord],
     vlm_report: zing3d_vlm::RunReport,
-    run_warnings: Vec<String>,
+    (run_warnings, end_warnings): (Vec<String>, Vec<String>),
     started: Instant,
 ) -> Result<Outputs> {
     let (map, no_map) = match write_map(mapper, &options.out_dir)? {
@@ -551,6 +552,8 @@ fn write_outputs(
     let mut report = RunReport::new(options, dataset, records, vlm_report, started.elapsed().as_secs_f64());
     // Run-wide warnings first: they qualify everything the chunks say.
     report.warnings.splice(0..0, run_warnings);
+    // The end of the visit's, after the chunks'.
+    report.warnings.extend(end_warnings);
     if let Some(why) = &no_map {
         report.warnings.push(format!("no map: {why}"));
     }
