@@ -158,17 +158,18 @@ pub(crate) struct Judged {
 impl Judged {
     pub(crate) fn new(
         node: &ObjectNode,
+        min_points: usize,
         shared: &mut dyn FnMut(&zing3d_geometry::nalgebra::Point3<f32>) -> bool,
     ) -> Self {
         let extent = node.bbox().extent();
         let cloud = &node.cloud().points;
         let step = cloud.len().div_ceil(SAMPLED_POINTS).max(1);
-        let points = cloud
-            .iter()
-            .step_by(step)
-            .filter(|p| p.iter().all(|v| v.is_finite()) && !shared(p))
-            .copied()
-            .collect();
+        let sampled: Vec<_> =
+            cloud.iter().step_by(step).filter(|p| p.iter().all(|v| v.is_finite())).copied().collect();
+        let own: Vec<_> = sampled.iter().filter(|p| !shared(p)).copied().collect();
+        // Too little of its own for any view to decide on (a cup whose table's node took in its
+        // surface): judged on all of it, as if nothing were shared.
+        let points = if own.len() >= min_points { own } else { sampled };
         Self { points, size_m: extent.x.max(extent.y).max(extent.z) }
     }
 }
@@ -274,7 +275,11 @@ mod tests {
         let sights = |n: &ObjectNode| {
             frames
                 .iter()
-                .map(|f| sight(&Judged::new(n, &mut |_| false), &View::new(f), &cfg, 0.02, &|_| true))
+                .map(|f| {
+                    sight(&Judged::new(n, cfg.min_points, &mut |_| false), &View::new(f), &cfg, 0.02, &|_| {
+                        true
+                    })
+                })
                 .collect::<Vec<_>>()
         };
         // The table stands where it was mapped.
@@ -289,7 +294,7 @@ mod tests {
         // A few points are not enough to decide.
         let few = AbsenceConfig { min_points: 100_000, ..cfg };
         assert!(frames.iter().all(|f| sight(
-            &Judged::new(&chair, &mut |_| false),
+            &Judged::new(&chair, cfg.min_points, &mut |_| false),
             &View::new(f),
             &few,
             0.02,
@@ -314,7 +319,15 @@ mod tests {
             scene
                 .views()
                 .iter()
-                .map(|f| sight(&Judged::new(&mug, &mut |_| false), &View::new(f), &cfg, 0.02, &|_| true))
+                .map(|f| {
+                    sight(
+                        &Judged::new(&mug, cfg.min_points, &mut |_| false),
+                        &View::new(f),
+                        &cfg,
+                        0.02,
+                        &|_| true,
+                    )
+                })
                 .collect::<Vec<_>>()
         };
         let gone = judge(&room());
@@ -340,11 +353,13 @@ mod tests {
         let on_table_top = |p: &Point3<f32>| p.x < 0.0 && (p.z - 0.75).abs() < 0.03;
         let frames = room().views();
         let judge = |shared: &mut dyn FnMut(&Point3<f32>) -> bool| {
-            let judged = Judged::new(&chair, shared);
+            let judged = Judged::new(&chair, cfg.min_points, shared);
             frames.iter().map(|f| sight(&judged, &View::new(f), &cfg, 0.02, &|_| true)).collect::<Vec<_>>()
         };
         let all = judge(&mut |_| false);
         assert!(!all.contains(&Sight::Through), "{all:?}");
+        // Too few points of its own to decide on: judged on all of them.
+        assert_eq!(judge(&mut |_| true), all);
         let own = judge(&mut |p| on_table_top(p));
         assert!(own.iter().filter(|s| **s == Sight::Through).count() >= 2, "{own:?}");
         assert!(!own.contains(&Sight::InPlace), "{own:?}");
@@ -361,7 +376,15 @@ mod tests {
         let sights = |explained: &dyn Fn(&Point3<f64>) -> bool| {
             frames
                 .iter()
-                .map(|f| sight(&Judged::new(&front, &mut |_| false), &View::new(f), &cfg, 0.02, explained))
+                .map(|f| {
+                    sight(
+                        &Judged::new(&front, cfg.min_points, &mut |_| false),
+                        &View::new(f),
+                        &cfg,
+                        0.02,
+                        explained,
+                    )
+                })
                 .collect::<Vec<_>>()
         };
         // What lies behind is unexplained (no structure, no object of the map), and nearer than the

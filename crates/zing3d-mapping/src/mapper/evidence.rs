@@ -207,7 +207,7 @@ impl Mapper {
                 let mut kinds: std::collections::BTreeMap<ObjectId, bool> = std::collections::BTreeMap::new();
                 let mut other_kind = |o: ObjectId| o != id && !*kinds.entry(o).or_insert_with(|| like(o));
                 let structure = &self.structure;
-                let judged = crate::absence::Judged::new(node, &mut |p| {
+                let judged = crate::absence::Judged::new(node, cfg.min_points, &mut |p| {
                     structure.is_structural(&p.cast::<f64>()) || surfaces.any_owner(p, &mut other_kind)
                 });
                 for (f, view) in frames.iter().zip(&views) {
