@@ -609,8 +609,15 @@ fn choose<'a>(
     // chair, and a floor lamp meeting "the table lamp, not the one in the bedroom" is only a hint.
     let floor = rank::kind_floor(ranked.iter().map(|s| s.label));
     let matching: Vec<&rank::Scored> = ranked.iter().filter(|s| s.label >= rank::MATCH).collect();
-    let kind: Vec<&rank::Scored> =
-        matching.iter().copied().filter(|s| s.of_kind || s.label >= floor).collect();
+    // Where some object names the kind itself, another kind of its head ("bedside lamp" for "floor
+    // lamp") is not of it, however close its label.
+    let named = matching.iter().any(|s| s.of_kind);
+    let another = |id: ObjectId| graph.object(id).is_some_and(|o| rank::of_another_kind(&parsed.object, o));
+    let kind: Vec<&rank::Scored> = matching
+        .iter()
+        .copied()
+        .filter(|s| s.of_kind || (s.label >= floor && !(named && another(s.id))))
+        .collect();
     let nearest_of = |set: &[&'a rank::Scored]| -> Option<&'a rank::Scored> {
         let first = *set.first()?;
         // A function ("where can I sit?") is served by any of its kinds: the nearest, with a pose.

@@ -27,8 +27,43 @@ pub fn kind_floor(similarities: impl Iterator<Item = f64>) -> f64 {
 }
 
 /// Whether an object's label names the kind the phrase names ([`label_names_kind`]).
+///
+/// A label more general than the phrase ("lamp" for "table lamp") names its kind only when no label
+/// vote of the node names another kind of it without one naming this one: a node voted "lamp" twice
+/// and "beige floor lamp" once is no table lamp.
 pub(crate) fn names_a_kind_of(phrase: &str, o: &ObjectNode) -> bool {
-    label_names_kind(phrase, o.label())
+    if !label_names_kind(phrase, o.label()) {
+        return false;
+    }
+    let votes: Vec<&str> = o.label_votes().iter().map(|(l, _)| l).collect();
+    let another = votes.iter().any(|v| names_another_kind(phrase, v));
+    !another || votes.iter().any(|v| label_names_kind(phrase, v) && !less_specific(v, phrase))
+}
+
+/// Whether an object is of another kind of the phrase's head: its label names one
+/// ([`names_another_kind`]), or its label is more general and its votes name one
+/// ([`names_a_kind_of`]).
+pub(crate) fn of_another_kind(phrase: &str, o: &ObjectNode) -> bool {
+    names_another_kind(phrase, o.label())
+        || (label_names_kind(phrase, o.label()) && !names_a_kind_of(phrase, o))
+}
+
+/// Whether `label` names another kind of the phrase's head: the same head noun, and neither's
+/// modifiers (colours aside) within the other's ("bedside lamp" for "floor lamp").
+fn names_another_kind(phrase: &str, label: &str) -> bool {
+    let (p, l) = (zing3d_vocab::LabelWords::new(phrase), zing3d_vocab::LabelWords::new(label));
+    p.head().is_some() && p.head() == l.head() && !label_names_kind(phrase, label)
+}
+
+/// Whether `label` has fewer of the phrase's modifiers than the phrase (colours aside): "lamp" for
+/// "table lamp".
+fn less_specific(label: &str, phrase: &str) -> bool {
+    let (p, l) = (zing3d_vocab::LabelWords::new(phrase), zing3d_vocab::LabelWords::new(label));
+    let modifiers = |w: &[String]| -> Vec<String> {
+        w[..w.len().saturating_sub(1)].iter().filter(|x| !is_colour(x)).cloned().collect()
+    };
+    let (pm, lm) = (modifiers(&p.words), modifiers(&l.words));
+    pm.iter().any(|w| !lm.contains(w))
 }
 
 /// Whether a label names the kind the phrase names, in other words or at another level of detail
@@ -194,6 +229,16 @@ mod tests {
             assert!(!names_a_kind_of(phrase, &o(label)), "{phrase:?} does not name {label:?}");
         }
         assert!(is_colour("green") && is_colour("red") && !is_colour("potted") && !is_colour("table"));
+        // A node called "lamp" that one view called a floor lamp is no table lamp, but may be a lamp
+        // or a floor lamp; another kind of the head, by its label or by its votes.
+        let lamp = node(&[("lamp", 2), ("beige floor lamp", 1)], 0.0);
+        assert!(!names_a_kind_of("table lamp", &lamp) && of_another_kind("table lamp", &lamp));
+        assert!(names_a_kind_of("floor lamp", &lamp) && names_a_kind_of("lamp", &lamp));
+        assert!(!of_another_kind("floor lamp", &lamp) && !of_another_kind("lamp", &lamp));
+        assert!(
+            of_another_kind("floor lamp", &o("bedside lamp")) && !of_another_kind("floor lamp", &o("sofa"))
+        );
+        assert!(names_a_kind_of("table lamp", &node(&[("lamp", 2), ("table lamp", 1)], 0.0)));
     }
 
     #[test]
