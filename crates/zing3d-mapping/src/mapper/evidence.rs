@@ -328,10 +328,10 @@ impl Surfaces {
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    if let Some(os) = self.owners.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
-                        if os.iter().any(|&o| pred(o)) {
-                            return true;
-                        }
+                    if let Some(os) = self.owners.get(&[k[0] + dx, k[1] + dy, k[2] + dz])
+                        && os.iter().any(|&o| pred(o))
+                    {
+                        return true;
                     }
                 }
             }
