@@ -176,7 +176,6 @@ impl Mapper {
         let views: Vec<crate::absence::View<'_>> = frames.iter().map(crate::absence::View::new).collect();
         let visit = self.state.visit;
         let ids: Vec<ObjectId> = self.graph.objects().map(|(id, _)| id).collect();
-        let surfaces = Surfaces::of(&self.graph, voxel_m);
         let mut marked = 0usize;
         for id in ids {
             // Associated by this chunk: seen in place, whatever views saw through it before.
@@ -199,16 +198,10 @@ impl Mapper {
                         self.graph.objects_near(&probe, 2.0 * voxel_m).into_iter().any(|o| o != id)
                     }
                 };
-                let like = |o: ObjectId| {
-                    self.graph.object(o).is_some_and(|m| {
-                        self.similarity.similarity(node.label(), m.label()) >= super::revisit::SAME_KIND
-                    })
-                };
-                let mut kinds: std::collections::BTreeMap<ObjectId, bool> = std::collections::BTreeMap::new();
-                let mut other_kind = |o: ObjectId| o != id && !*kinds.entry(o).or_insert_with(|| like(o));
+                let surfaces = self.other_surfaces(id, node, voxel_m);
                 let structure = &self.structure;
                 let judged = crate::absence::Judged::new(node, cfg.min_points, &mut |p| {
-                    structure.is_structural(&p.cast::<f64>()) || surfaces.any_owner(p, &mut other_kind)
+                    structure.is_structural(&p.cast::<f64>()) || surfaces.holds(p)
                 });
                 for (f, view) in frames.iter().zip(&views) {
                     match crate::absence::sight(&judged, view, &cfg, voxel_m, &explained) {
@@ -297,46 +290,41 @@ pub(super) fn sighting(visit: u32, f: &Frame) -> zing3d_graph::Sighting {
     }
 }
 
-/// Which present objects' surfaces (their clouds, voxel by voxel) lie where.
+/// The voxels of other objects' surfaces near an object.
 struct Surfaces {
     voxel_m: f64,
-    owners: std::collections::HashMap<[i32; 3], Vec<ObjectId>>,
+    voxels: std::collections::HashSet<[i32; 3]>,
 }
 
 impl Surfaces {
-    fn of(graph: &zing3d_graph::SceneGraph, voxel_m: f64) -> Self {
-        let mut owners: std::collections::HashMap<[i32; 3], Vec<ObjectId>> = std::collections::HashMap::new();
-        for (id, n) in graph.objects().filter(|(_, n)| n.removed.is_none()) {
-            for p in &n.cloud().points {
-                let Some(k) = voxel_key(p, voxel_m) else { continue };
-                let o = owners.entry(k).or_default();
-                if !o.contains(&id) {
-                    o.push(id);
-                }
-            }
-        }
-        Self { voxel_m, owners }
-    }
-
-    /// Whether an object whose surface lies within a voxel of `p` satisfies `pred`.
-    fn any_owner(
-        &self,
-        p: &zing3d_geometry::nalgebra::Point3<f32>,
-        pred: &mut dyn FnMut(ObjectId) -> bool,
-    ) -> bool {
+    /// Whether `p` lies within a voxel of one of the surfaces.
+    fn holds(&self, p: &zing3d_geometry::nalgebra::Point3<f32>) -> bool {
         let Some(k) = voxel_key(p, self.voxel_m) else { return false };
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    if let Some(os) = self.owners.get(&[k[0] + dx, k[1] + dy, k[2] + dz])
-                        && os.iter().any(|&o| pred(o))
-                    {
-                        return true;
-                    }
+        !self.voxels.is_empty()
+            && (-1..=1).any(|dx| {
+                (-1..=1).any(|dy| (-1..=1).any(|dz| self.voxels.contains(&[k[0] + dx, k[1] + dy, k[2] + dz])))
+            })
+    }
+}
+
+impl Mapper {
+    /// The surfaces (clouds) of the present objects of another kind than `node` (label similarity
+    /// under one kind's) that touch its box, within it grown by two voxels.
+    fn other_surfaces(&self, id: ObjectId, node: &zing3d_graph::ObjectNode, voxel_m: f64) -> Surfaces {
+        let reach = node.bbox().inflated(2.0 * voxel_m);
+        let mut voxels = std::collections::HashSet::new();
+        for o in self.graph.objects_near(node.bbox(), 2.0 * voxel_m) {
+            let Some(m) = self.graph.object(o).filter(|m| o != id && m.removed.is_none()) else { continue };
+            if self.similarity.similarity(node.label(), m.label()) >= super::revisit::SAME_KIND {
+                continue;
+            }
+            for p in m.cloud().points.iter().filter(|p| reach.contains(&p.cast::<f64>())) {
+                if let Some(k) = voxel_key(p, voxel_m) {
+                    voxels.insert(k);
                 }
             }
         }
-        false
+        Surfaces { voxel_m, voxels }
     }
 }
 
