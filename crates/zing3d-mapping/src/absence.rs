@@ -239,6 +239,11 @@ mod tests {
     use zing3d_geometry::nalgebra::Point3;
     use zing3d_geometry::{PointCloud, WorldUp};
 
+    /// Every sampled point of a node judged (nothing shared).
+    fn whole(n: &ObjectNode) -> Judged {
+        Judged::new(n, AbsenceConfig::default().min_points, &mut |_| false)
+    }
+
     fn node_at(points: Vec<Point3<f32>>) -> ObjectNode {
         ObjectNode::from_cloud("thing", PointCloud::from_points(points), WorldUp::z_up()).unwrap()
     }
@@ -273,14 +278,7 @@ mod tests {
         let frames = scene.views();
         let cfg = AbsenceConfig::default();
         let sights = |n: &ObjectNode| {
-            frames
-                .iter()
-                .map(|f| {
-                    sight(&Judged::new(n, cfg.min_points, &mut |_| false), &View::new(f), &cfg, 0.02, &|_| {
-                        true
-                    })
-                })
-                .collect::<Vec<_>>()
+            frames.iter().map(|f| sight(&whole(n), &View::new(f), &cfg, 0.02, &|_| true)).collect::<Vec<_>>()
         };
         // The table stands where it was mapped.
         let table = node_at(shell([-0.95, 1.25, 0.05], [-0.05, 1.75, 0.75]));
@@ -293,13 +291,11 @@ mod tests {
         assert!(sights(&hidden).iter().all(|s| *s == Sight::Silent), "{:?}", sights(&hidden));
         // A few points are not enough to decide.
         let few = AbsenceConfig { min_points: 100_000, ..cfg };
-        assert!(frames.iter().all(|f| sight(
-            &Judged::new(&chair, cfg.min_points, &mut |_| false),
-            &View::new(f),
-            &few,
-            0.02,
-            &|_| true
-        ) == Sight::Silent));
+        assert!(
+            frames
+                .iter()
+                .all(|f| sight(&whole(&chair), &View::new(f), &few, 0.02, &|_| true) == Sight::Silent)
+        );
         assert!(AbsenceConfig::default().validate().is_ok());
         assert!(
             AbsenceConfig { max_depth_m: 0.1, ..cfg }.validate().unwrap_err().contains("absence.max_depth_m")
@@ -319,15 +315,7 @@ mod tests {
             scene
                 .views()
                 .iter()
-                .map(|f| {
-                    sight(
-                        &Judged::new(&mug, cfg.min_points, &mut |_| false),
-                        &View::new(f),
-                        &cfg,
-                        0.02,
-                        &|_| true,
-                    )
-                })
+                .map(|f| sight(&whole(&mug), &View::new(f), &cfg, 0.02, &|_| true))
                 .collect::<Vec<_>>()
         };
         let gone = judge(&room());
@@ -376,15 +364,7 @@ mod tests {
         let sights = |explained: &dyn Fn(&Point3<f64>) -> bool| {
             frames
                 .iter()
-                .map(|f| {
-                    sight(
-                        &Judged::new(&front, cfg.min_points, &mut |_| false),
-                        &View::new(f),
-                        &cfg,
-                        0.02,
-                        explained,
-                    )
-                })
+                .map(|f| sight(&whole(&front), &View::new(f), &cfg, 0.02, explained))
                 .collect::<Vec<_>>()
         };
         // What lies behind is unexplained (no structure, no object of the map), and nearer than the
