@@ -33,18 +33,19 @@ impl Mapper {
     }
 
     /// Ends the visit now being mapped: the earlier visits' unconfirmed objects it marked vanished
-    /// ([`crate::MapperState::vanished_unconfirmed`]) and did not link as moved, nor see in place
-    /// again, are dropped as unconfirmed (with a warning each in `warnings`). Returns how many. A
-    /// build calls it once its sequence is mapped, `serve` once a session is finished and every chunk
-    /// applied; calling it again drops nothing more.
+    /// ([`crate::MapperState::vanished_unconfirmed`]), neither linked as moved nor named by a chunk
+    /// of the visit since, are dropped as unconfirmed (with a warning each in `warnings`). Returns
+    /// how many. A build calls it once its sequence is mapped, and [`Mapper::next_visit`] before the
+    /// next visit begins (a `serve` session's visit ends so, when another session continues it);
+    /// calling it again drops nothing more.
     pub fn end_visit(&mut self, warnings: &mut Vec<String>) -> usize {
         let pending = std::mem::take(&mut self.state.vanished_unconfirmed);
+        let offset = u32::try_from(self.state.chunk_offset).unwrap_or(u32::MAX);
         let mut dropped = 0usize;
         for id in pending {
             let Some(node) = self.graph.object(id) else { continue };
             // Found moved, or named by a chunk of this visit since: confirmed. (Seen in place by
             // depth alone it is as unconfirmed as before.)
-            let offset = self.state.chunk_offset as u32;
             if node.moved_to.is_some() || node.sources.iter().any(|s| s.chunk >= offset) {
                 continue;
             }
