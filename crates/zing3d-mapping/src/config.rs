@@ -79,6 +79,9 @@ pub struct AssociationConfig {
     pub crowd_radius_factor: f64,
     /// Re-check nearby pairs after every chunk (healing early splits).
     pub heal: bool,
+    /// Join two touching graph objects of a like label that one chunk object was accepted by, when no
+    /// chunk listed them together (one box held both parts of one object).
+    pub join_held_whole: bool,
     /// A new object kept apart by rule 1 from a touching candidate of its kind whose centroid is within
     /// this many sizes of its own (or inside the larger one's box) lies on the candidate's surface and
     /// is dropped as mis-grounded: two distinct objects that touch stand about a size apart.
@@ -119,6 +122,7 @@ impl Default for AssociationConfig {
             sigma_default_m: 0.04,
             crowd_radius_factor: 1.5,
             heal: true,
+            join_held_whole: true,
             whole_chunk_veto: false,
             same_surface_sizes: 0.5,
             drop_same_surface: true,

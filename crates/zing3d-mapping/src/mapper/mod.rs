@@ -20,6 +20,7 @@
 //! ```
 
 mod evidence;
+mod heal;
 mod revisit;
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -55,6 +56,9 @@ struct ChunkWork {
     touched: BTreeSet<ObjectId>,
     assigned: BTreeMap<u32, ObjectId>,
     stated: BTreeSet<(ObjectId, ObjectId, String)>,
+    /// (object, part): a chunk object merged into the first held the second whole in its boxes
+    /// ([`Mapper::held_whole`]); joined at the start of healing.
+    held_whole: Vec<(ObjectId, ObjectId)>,
 }
 
 impl ChunkWork {
@@ -62,6 +66,13 @@ impl ChunkWork {
     fn absorbed(&mut self, keep: ObjectId, gone: ObjectId) {
         self.touched.remove(&gone);
         self.touched.insert(keep);
+        for (a, b) in &mut self.held_whole {
+            for x in [a, b] {
+                if *x == gone {
+                    *x = keep;
+                }
+            }
+        }
         for v in self.assigned.values_mut() {
             if *v == gone {
                 *v = keep;
@@ -364,7 +375,7 @@ impl Mapper {
                 self.lifter().lift(object, ci, frames, &groundings, &views, &mut report.warnings)
             })?;
             let Some(lifted) = lifted else { continue };
-            let (placed, record) =
+            let (placed, record, held) =
                 timed(&mut report.timings.merging_s, || self.associate_and_merge(lifted, &views))?;
             report.associations.extend(record);
             let id = match placed {
@@ -386,6 +397,7 @@ impl Mapper {
                 }
             };
             report.objects_lifted += 1;
+            work.held_whole.extend(held.into_iter().map(|part| (id, part)));
             work.assigned.insert(object.id, id);
             work.touched.insert(id);
             let own = if object.room_type.trim().is_empty() { &chunk.room_type } else { &object.room_type };
@@ -534,10 +546,11 @@ impl Mapper {
         &mut self,
         lifted: LiftedObject,
         views: &ObjectViews<'_>,
-    ) -> Result<(Placed, Option<AssociationRecord>)> {
+    ) -> Result<(Placed, Option<AssociationRecord>, Vec<ObjectId>)> {
         let sigma = lifted.uncertainty.sigma_m(self.config.association.sigma_default_m);
         let (found, candidates) = self.associator().find_match(&lifted.node, sigma, Some(views), 0.0);
         let mis_grounded = candidates.iter().any(|e| e.rule == Rule::SameSurface);
+        let held = found.map(|f| self.held_whole(f, &candidates)).unwrap_or_default();
         let mut record = self.config.explain.then(|| {
             AssociationRecord {
                 stage: Stage::Associate,
@@ -556,7 +569,7 @@ impl Mapper {
                 if let Some(r) = &mut record {
                     r.outcome = Outcome::Dropped;
                 }
-                return Ok((Placed::Dropped, record));
+                return Ok((Placed::Dropped, record, Vec::new()));
             }
             Some(existing) => {
                 let new_id = self.graph.try_insert_object(lifted.node)?;
@@ -576,7 +589,7 @@ impl Mapper {
         }
         self.state.uncertainty.entry(id).or_default().add(&lifted.uncertainty);
         self.apply_centroid(id)?;
-        Ok((placed, record))
+        Ok((placed, record, held))
     }
 
     /// Adds the chunk's relations between its global objects; returns how many.
@@ -603,55 +616,6 @@ impl Mapper {
             added += 1;
         }
         Ok(added)
-    }
-
-    /// Healing: re-checks the touched objects against their neighbours (their geometry has grown) and
-    /// merges the pairs now clearly one object. Returns how many merges it made.
-    fn heal(&mut self, work: &mut ChunkWork, records: &mut Vec<AssociationRecord>) -> Result<usize> {
-        if !self.config.association.heal {
-            return Ok(0);
-        }
-        let mut merged = 0usize;
-        let mut queue: Vec<ObjectId> = work.touched.iter().copied().collect();
-        while let Some(id) = queue.pop() {
-            let Some(node) = self.graph.object(id) else { continue };
-            let associator = self.associator();
-            let sigma = associator.sigma_of(id);
-            let extra = self.config.association.dedupe_extra_overlap;
-            let (found, candidates) = associator.find_match(node, sigma, None, extra);
-            if self.config.explain && !candidates.is_empty() {
-                records.push(
-                    AssociationRecord {
-                        stage: Stage::Heal,
-                        chunk_object: None,
-                        object: Some(id.0),
-                        label: node.label().to_string(),
-                        outcome: if found.is_some() { Outcome::Merged } else { Outcome::KeptApart },
-                        merged_into: found.map(|f| f.0),
-                        candidates: Vec::new(),
-                        candidates_left_out: 0,
-                    }
-                    .with_candidates(candidates),
-                );
-            }
-            let Some(other) = found else { continue };
-            let (keep, gone) = if other < id { (other, id) } else { (id, other) };
-            self.graph.merge_objects(keep, gone)?;
-            self.state.room_votes.merge_objects(keep, gone);
-            let (evidence, uncertainty) = self.state.forget(gone);
-            if let Some(e) = evidence {
-                self.state.centroid_evidence.entry(keep).or_default().add(&e);
-            }
-            if let Some(u) = uncertainty {
-                self.state.uncertainty.entry(keep).or_default().add(&u);
-            }
-            self.apply_centroid(keep)?;
-            work.absorbed(keep, gone);
-            merged += 1;
-            queue.retain(|x| *x != gone);
-            queue.push(keep);
-        }
-        Ok(merged)
     }
 
     /// Sets an object's centroid from its cloud or its evidence (its boxes stay as fitted to its cloud).
@@ -778,7 +742,7 @@ mod tests {
             let mut g = SceneGraph::new(GraphConfig::default()).unwrap();
             let first = g.insert_object(chair.clone());
             let mut m = Mapper::new(g, cfg).unwrap();
-            let (placed, record) = m.associate_and_merge(lifted(sliver()), &views).unwrap();
+            let (placed, record, _) = m.associate_and_merge(lifted(sliver()), &views).unwrap();
             let record = record.unwrap();
             assert_eq!(record.candidates[0].rule, Rule::SameSurface);
             if drop {
@@ -791,7 +755,7 @@ mod tests {
                 assert!(!record.describe().contains("dropped"), "{}", record.describe());
                 assert_eq!(m.graph().num_objects(), 2);
             }
-            let (placed, record) = m.associate_and_merge(lifted(again()), &views).unwrap();
+            let (placed, record, _) = m.associate_and_merge(lifted(again()), &views).unwrap();
             let record = record.unwrap();
             assert_eq!(
                 (placed, record.outcome, record.merged_into),
