@@ -59,6 +59,7 @@ fn variants() -> Vec<(&'static str, MappingConfig)> {
         ("- background behind the front", with(&|c| c.segments.depth_extent_factor = 1.0e3)),
         ("- overlap over labels", with(&|c| c.association.overlap_over_labels = Some(false))),
         ("- healing pass", with(&|c| c.association.heal = false)),
+        ("- parts one box held whole joined", with(&|c| c.association.join_held_whole = false)),
         ("- wall planes", with(&|c| c.segments.wall_planes = false)),
         ("- tall walls", with(&|c| c.segments.tall_walls = false)),
         ("- wall lines", with(&|c| c.structure.wall_lines = false)),
