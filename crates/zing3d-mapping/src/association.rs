@@ -178,6 +178,9 @@ impl Evidence {
                 "centroids {:.2} m apart, within the tolerance {:.2} m",
                 self.centroid_distance_m, self.tolerance_m
             ),
+            Rule::HeldWhole => {
+                format!("one box held both, touching ({:.2} m gap), never listed together", self.gap_m)
+            }
             Rule::SeenOutside => format!("seen outside the boxes ({seen:.2})"),
             Rule::TooFar => format!(
                 "too far: overlap {:.2}, gap {:.2} m, centroids {:.2} m (tolerance {:.2} m)",
@@ -227,6 +230,10 @@ pub enum Rule {
     StackedPart,
     /// Rule 5: centroids within the uncertainty tolerance (accepted).
     WithinTolerance,
+    /// Healing: one chunk object was accepted by both, two touching objects of a like label that no
+    /// chunk listed together: one box held both parts of one object (accepted;
+    /// [`AssociationConfig::join_held_whole`]).
+    HeldWhole,
     /// The new object's views see the candidate outside its boxes (refused).
     SeenOutside,
     /// No rule joins them (refused).
@@ -246,6 +253,7 @@ impl Rule {
                 | Rule::AdjacentPart
                 | Rule::StackedPart
                 | Rule::WithinTolerance
+                | Rule::HeldWhole
         )
     }
 }

@@ -5,7 +5,7 @@ use zing3d_graph::ObjectId;
 
 use super::{ChunkWork, Mapper};
 use crate::Result;
-use crate::association::Evidence;
+use crate::association::{Evidence, Rule};
 use crate::report::{AssociationRecord, Outcome, Stage};
 
 impl Mapper {
@@ -23,15 +23,25 @@ impl Mapper {
                 continue;
             }
             let (keep, gone) = if a < b { (a, b) } else { (b, a) };
-            if self.config.explain {
+            if self.config.explain
+                && let (Some(g), Some(k)) = (self.graph.object(gone), self.graph.object(keep))
+            {
+                let evidence = Evidence {
+                    candidate: keep.0,
+                    candidate_label: k.label().to_string(),
+                    label: self.similarity.similarity(g.label(), k.label()),
+                    gap_m: g.bbox().distance_to_box(k.bbox()),
+                    rule: Rule::HeldWhole,
+                    ..Default::default()
+                };
                 records.push(AssociationRecord {
                     stage: Stage::Heal,
                     chunk_object: None,
                     object: Some(gone.0),
-                    label: self.graph.object(gone).map(|o| o.label().to_string()).unwrap_or_default(),
+                    label: g.label().to_string(),
                     outcome: Outcome::Merged,
                     merged_into: Some(keep.0),
-                    candidates: Vec::new(),
+                    candidates: vec![evidence],
                     candidates_left_out: 0,
                 });
             }
@@ -124,7 +134,6 @@ impl Mapper {
 mod tests {
     use super::*;
     use crate::MappingConfig;
-    use crate::association::Rule;
     use zing3d_geometry::nalgebra::Point3;
     use zing3d_geometry::{PointCloud, WorldUp};
     use zing3d_graph::{ObjectNode, SceneGraph};
