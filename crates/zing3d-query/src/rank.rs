@@ -59,11 +59,14 @@ fn names_another_kind(phrase: &str, label: &str) -> bool {
 /// "table lamp".
 fn less_specific(label: &str, phrase: &str) -> bool {
     let (p, l) = (zing3d_vocab::LabelWords::new(phrase), zing3d_vocab::LabelWords::new(label));
-    let modifiers = |w: &[String]| -> Vec<String> {
-        w[..w.len().saturating_sub(1)].iter().filter(|x| !is_colour(x)).cloned().collect()
-    };
-    let (pm, lm) = (modifiers(&p.words), modifiers(&l.words));
+    let (pm, lm) = (kind_modifiers(&p.words), kind_modifiers(&l.words));
     pm.iter().any(|w| !lm.contains(w))
+}
+
+/// The words before a label's head noun that name a kind: colours are attributes, not kinds (a
+/// "green plant" may be the "potted plant").
+fn kind_modifiers(words: &[String]) -> Vec<String> {
+    words[..words.len().saturating_sub(1)].iter().filter(|x| !is_colour(x)).cloned().collect()
 }
 
 /// Whether a label names the kind the phrase names, in other words or at another level of detail
@@ -74,11 +77,7 @@ fn less_specific(label: &str, phrase: &str) -> bool {
 pub fn label_names_kind(phrase: &str, label: &str) -> bool {
     let (p, l) = (zing3d_vocab::LabelWords::new(phrase), zing3d_vocab::LabelWords::new(label));
     let (Some(ph), Some(lh)) = (p.head(), l.head()) else { return false };
-    // Colours are attributes, not kinds (a "green plant" may be the "potted plant").
-    let modifiers = |w: &[String]| -> Vec<String> {
-        w[..w.len() - 1].iter().filter(|x| !is_colour(x)).cloned().collect()
-    };
-    let (pm, lm) = (modifiers(&p.words), modifiers(&l.words));
+    let (pm, lm) = (kind_modifiers(&p.words), kind_modifiers(&l.words));
     let within = |a: &[String], b: &[String]| a.iter().all(|w| b.contains(w));
     if ph == lh {
         within(&pm, &lm) || within(&lm, &pm)

@@ -113,33 +113,27 @@ impl Mapper {
             if *misses >= cfg.misses {
                 let label = node.label().to_string();
                 // An earlier visit's object whose place is empty now (no view of this visit saw it in
-                // place), with a like object new nearby: it moved, most likely. It vanished (marked removed, for the moves to link), it was
-                // no hallucination.
+                // place) vanished: it is marked removed, for the moves to link, not dropped as a
+                // hallucination. With a like object new nearby it moved, most likely; otherwise its
+                // like may turn up farther away, later in the visit, and it waits for the visit's end
+                // (`end_visit`).
                 let visit = self.state.visit;
                 let earlier = node.first_seen.is_some_and(|f| f.visit < visit)
                     && self.state.in_place_visit.get(&id) != Some(&visit);
-                if earlier && self.like_new_nearby(id) {
-                    let at = frames.last().map(|f| super::evidence::sighting(self.state.visit, f));
-                    self.graph.set_removed(id, at).unwrap_or_default();
-                    self.state.unconfirmed.remove(&id);
-                    warnings.push(format!(
-                        "chunk {ci}: graph object {} ({label}) of an earlier visit was in plain sight of {} \
-                         later chunks without any object landing on it, and a like object is new nearby: \
-                         marked removed (vanished)",
-                        id.0, cfg.misses
-                    ));
-                    continue;
-                }
                 if earlier && self.config.absence.enabled && self.config.absence.moves {
-                    // Its like may turn up farther away, later in the visit: vanished until then.
-                    let at = frames.last().map(|f| super::evidence::sighting(self.state.visit, f));
+                    let moved_nearby = self.like_new_nearby(id);
+                    let at = frames.last().map(|f| super::evidence::sighting(visit, f));
                     self.graph.set_removed(id, at).unwrap_or_default();
                     self.state.unconfirmed.remove(&id);
-                    self.state.vanished_unconfirmed.insert(id);
+                    let then = if moved_nearby {
+                        "and a like object is new nearby: marked removed (vanished)"
+                    } else {
+                        self.state.vanished_unconfirmed.insert(id);
+                        "marked removed (vanished) until the visit ends, dropped then unless found moved"
+                    };
                     warnings.push(format!(
-                        "chunk {ci}: graph object {} ({label}) of an earlier visit, seen by one chunk there, was in \
-                         plain sight of {} later chunks without any object landing on it: marked removed \
-                         (vanished) until the visit ends, dropped then unless found moved",
+                        "chunk {ci}: graph object {} ({label}) of an earlier visit, seen by one chunk there, was \
+                         in plain sight of {} later chunks without any object landing on it, {then}",
                         id.0, cfg.misses
                     ));
                     continue;
