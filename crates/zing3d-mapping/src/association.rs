@@ -157,6 +157,10 @@ impl Evidence {
             Rule::SameKindOverlap => format!("overlap {:.2} with the same kind of label", self.overlap),
             Rule::RelatedLabelOverlap => format!("overlap {:.2} with a related label", self.overlap),
             Rule::PointOverlapAlone => format!("point overlap {:.2} alone", self.point_overlap),
+            Rule::OnItsSurface => format!(
+                "point overlap {:.2}, yet seen outside the boxes ({seen:.2}): on its surface, not a view of it",
+                self.point_overlap
+            ),
             Rule::OutvotedLabel => format!(
                 "outvoted label: one chunk named this surface otherwise, {} chunks agree (point overlap {:.2})",
                 OUTVOTING_CHUNKS, self.point_overlap
@@ -213,6 +217,10 @@ pub enum Rule {
     /// Rule 3: most points overlap, whatever the label (accepted; before rule 2 with
     /// [`AssociationConfig::overlap_over_labels`]).
     PointOverlapAlone,
+    /// Rule 3's point overlap without a label of the same kind, but the new object's views see the
+    /// candidate mostly outside its boxes: the new object lies on the candidate's surface (a remote
+    /// or a mug on a table), it is not a view of it (refused).
+    OnItsSurface,
     /// Rule 2's exception: labels unrelated, but an object one chunk saw, most of whose points lie on
     /// an object of its size, category and place that at least [`OUTVOTING_CHUNKS`] chunks saw: the
     /// one chunk's label is the VLM's confusion, outvoted (accepted; its label becomes a minority
@@ -427,6 +435,12 @@ pub(crate) fn decide(
         Rule::SameSurface
     } else if shared_chunk {
         Rule::ShownTogether
+    } else if ctx.overlap_over_labels
+        && e.point_overlap >= cfg.point_overlap_alone + x
+        && e.label < cfg.strong_label
+        && seen_apart
+    {
+        Rule::OnItsSurface
     } else if ctx.overlap_over_labels && e.point_overlap >= cfg.point_overlap_alone + x {
         Rule::PointOverlapAlone
     } else if e.label < cfg.min_label {
@@ -564,8 +578,11 @@ impl Associator<'_> {
                 (0.0, 0.0)
             };
             let strong = !shared && label >= cfg.strong_label;
+            // Where the points alone would merge, the boxes tell a view of it from a thing on it.
+            let by_points =
+                !shared && self.overlap_over_labels && overlap.0 >= cfg.point_overlap_alone + extra;
             let seen_inside = match views {
-                Some(v) if strong => seen_inside_share(v, other, cfg.seen_inside_points),
+                Some(v) if strong || by_points => seen_inside_share(v, other, cfg.seen_inside_points),
                 _ => None,
             };
             let crowded = strong && self.crowded(node, cand, other, node_sigma_m);
@@ -721,6 +738,64 @@ mod tests {
         // A different object beside it stays apart: no overlap.
         let beside = node("phone", shell([0.3, 0.0, 0.45], [0.45, 0.07, 0.46], all), 1);
         assert_eq!(m.find_match(&beside, 0.04).0, None);
+    }
+
+    #[test]
+    fn a_thing_lying_on_a_surface_is_not_a_view_of_it_whatever_the_overlap() {
+        use crate::multiview::{MultiViewConfig, ObjectViews};
+        use zing3d_geometry::PinholeIntrinsics;
+        use zing3d_scene2d::{ChunkObject, ObjectView, PixelBox};
+        // A table top 2 m before the camera (1 x 0.6 m, seen face on), a remote lying on it: every
+        // point of the remote lies within a voxel of the table's.
+        let k = PinholeIntrinsics::new(120, 90, 100.0, 100.0, 59.5, 44.5).unwrap();
+        let depth = (0..90u32)
+            .flat_map(|v| (0..120u32).map(move |u| (u, v)))
+            .map(|(u, v)| {
+                let (x, y) = ((f64::from(u) - 59.5) / 50.0, (f64::from(v) - 44.5) / 50.0);
+                if x.abs() <= 0.5 && y.abs() <= 0.3 { 2.0 } else { 4.0 }
+            })
+            .collect();
+        let frames = [crate::test_frame::test_frame(0, depth, k, zing3d_geometry::Pose::identity())];
+        let all = [true; 5];
+        let mut m = mapper_with(node("table", shell([-0.5, -0.3, 2.0], [0.5, 0.3, 2.0], all), 0));
+        m.config.overlap_over_labels = Some(true);
+        let (remote, view_of_table) = (
+            node("remote control", shell([-0.08, -0.02, 1.99], [0.08, 0.02, 1.99], all), 3),
+            node("cabinet", shell([-0.5, -0.3, 2.0], [0.5, 0.3, 2.0], all), 3),
+        );
+        // The box in the view (pixels), and what association reads of the new object's views.
+        let boxed = |b: PixelBox| ChunkObject {
+            id: 1,
+            label: String::new(),
+            description: String::new(),
+            category: String::new(),
+            room_type: String::new(),
+            views: vec![ObjectView { frame: 0, box_2d: [0.0; 4], box_px: b, mask: None }],
+        };
+        let judge = |n: &ObjectNode, b: PixelBox| {
+            let object = boxed(b);
+            let views = ObjectViews::new(&object, &frames, MultiViewConfig::default());
+            let a = Associator {
+                graph: &m.graph,
+                config: &m.config,
+                similarity: &HeadNounSimilarity,
+                uncertainty: &m.uncertainty,
+                overlap_over_labels: true,
+            };
+            let (found, evidence) = a.find_match(n, 0.04, Some(&views), 0.0);
+            (found, evidence[0].rule, evidence[0].point_overlap)
+        };
+        // The remote's box holds a sliver of the table: it lies on the table, it is not a view of it.
+        let small = PixelBox { x_min: 54.0, y_min: 42.0, x_max: 65.0, y_max: 47.0 };
+        let (found, rule, overlap) = judge(&remote, small);
+        assert!(overlap > 0.9, "{overlap}");
+        assert_eq!((found, rule), (None, Rule::OnItsSurface));
+        // A box holding the whole table is a view of it, named otherwise: merged on the points.
+        let whole = PixelBox { x_min: 32.0, y_min: 27.0, x_max: 87.0, y_max: 62.0 };
+        assert_eq!(judge(&view_of_table, whole).0, Some(ObjectId(0)));
+        assert_eq!(judge(&view_of_table, whole).1, Rule::PointOverlapAlone);
+        // Without views (healing) the points alone decide, as before.
+        assert_eq!(m.find_match(&remote, 0.04).1[0].rule, Rule::PointOverlapAlone);
     }
 
     #[test]

@@ -81,6 +81,11 @@ pub struct MapperState {
     /// turns up elsewhere.
     #[serde(default, skip_serializing_if = "BTreeSet::is_empty")]
     pub vanished_unconfirmed: BTreeSet<ObjectId>,
+    /// Objects of an earlier visit that confirmation marked removed (vanished): chunks did not name
+    /// them while they were in plain sight. Only a chunk naming one again brings it back; a view
+    /// finding its place occupied by depth may see what stood behind it (absence.rs).
+    #[serde(default, skip_serializing_if = "BTreeSet::is_empty")]
+    pub vanished: BTreeSet<ObjectId>,
 }
 
 /// A later visit's judgements of the earlier map's objects (see `Mapper::next_visit`).
@@ -136,6 +141,7 @@ impl MapperState {
         self.absent_views.remove(&id);
         self.in_place_visit.remove(&id);
         self.vanished_unconfirmed.remove(&id);
+        self.vanished.remove(&id);
         (self.centroid_evidence.remove(&id), self.uncertainty.remove(&id))
     }
 }
@@ -160,6 +166,7 @@ impl Default for MapperState {
             in_place_visit: BTreeMap::new(),
             visit_agreement: VisitAgreement::default(),
             vanished_unconfirmed: BTreeSet::new(),
+            vanished: BTreeSet::new(),
         }
     }
 }

@@ -116,15 +116,19 @@ impl Mapper {
                 // place) vanished: it is marked removed, for the moves to link, not dropped as a
                 // hallucination. With a like object new nearby it moved, most likely; otherwise its
                 // like may turn up farther away, later in the visit, and it waits for the visit's end
-                // (`end_visit`).
+                // (`end_visit`). A view that found its place occupied says less than a like object
+                // new nearby that the chunks named instead: the depth there may be what stood behind
+                // it (the wall behind a chair's back), so it moved all the same.
                 let visit = self.state.visit;
+                let moves = self.config.absence.enabled && self.config.absence.moves;
+                let moved_nearby = moves && self.like_new_nearby(id);
                 let earlier = node.first_seen.is_some_and(|f| f.visit < visit)
-                    && self.state.in_place_visit.get(&id) != Some(&visit);
-                if earlier && self.config.absence.enabled && self.config.absence.moves {
-                    let moved_nearby = self.like_new_nearby(id);
+                    && (self.state.in_place_visit.get(&id) != Some(&visit) || moved_nearby);
+                if earlier && moves {
                     let at = frames.last().map(|f| super::evidence::sighting(visit, f));
                     self.graph.set_removed(id, at).unwrap_or_default();
                     self.state.unconfirmed.remove(&id);
+                    self.state.vanished.insert(id);
                     let then = if moved_nearby {
                         "and a like object is new nearby: marked removed (vanished)"
                     } else {
@@ -220,9 +224,11 @@ impl Mapper {
             }
             let Some(node) = self.graph.object(id) else { continue };
             let (label, was_removed) = (node.label().to_string(), node.removed.is_some());
-            if in_place && count == 0 && was_removed {
+            // Vanished by the chunks' word, it comes back only by a chunk's (`MapperState::vanished`).
+            if in_place && count == 0 && was_removed && (in_place_now || !self.state.vanished.contains(&id)) {
                 // The id exists: setting its state cannot fail.
                 self.graph.set_removed(id, None).unwrap_or_default();
+                self.state.vanished.remove(&id);
             }
             if count >= cfg.views && !was_removed {
                 let at = deciding.or(frames.last()).map(|f| sighting(visit, f));
@@ -354,6 +360,71 @@ mod tests {
         n.first_seen = Some(seen(1, 3));
         n.last_seen = Some(seen(1, 3));
         n
+    }
+
+    /// Three frames looking straight down from 2 m above a cube top at height 0.4 (centred at
+    /// `(x, y)`), the depth they measure `depth_m` everywhere.
+    fn frames_above(x: f64, y: f64, depth_m: f32) -> Vec<Frame> {
+        use zing3d_geometry::PinholeIntrinsics;
+        use zing3d_geometry::nalgebra::{Translation3, UnitQuaternion, Vector3};
+        let k = PinholeIntrinsics::new(80, 60, 60.0, 60.0, 39.5, 29.5).unwrap();
+        (0..3)
+            .map(|i| {
+                let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+                let pose = zing3d_geometry::Pose::from_parts(
+                    Translation3::new(x + 0.01 * f64::from(i), y, 2.4),
+                    down,
+                );
+                crate::test_frame::test_frame(i as usize, vec![depth_m; 80 * 60], k, pose)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn an_unconfirmed_object_with_a_like_one_new_nearby_vanished_whatever_depth_says_in_place() {
+        let cfg = MappingConfig::default();
+        let build = |like_nearby: bool| {
+            let mut graph = SceneGraph::new(cfg.graph_config(WorldUp::z_up())).unwrap();
+            // A chair of visit 1 that one chunk saw; visit 2's chunks do not name it, while its
+            // views find its place occupied (the wall that stood behind its back, say).
+            let chair = graph.insert_object(object("chair", 0.0, 2));
+            if like_nearby {
+                let mut new = object("chair", 0.9, 16);
+                new.first_seen = Some(seen(2, 5));
+                new.last_seen = Some(seen(2, 5));
+                graph.insert_object(new);
+            }
+            let state = MapperState {
+                visit: 2,
+                chunk_offset: 15,
+                unconfirmed: [(chair, 1)].into_iter().collect(),
+                in_place_visit: [(chair, 2)].into_iter().collect(),
+                ..MapperState::default()
+            };
+            (Mapper::resume(graph, state, cfg.clone()).unwrap(), chair)
+        };
+        let in_place = frames_above(0.19, 0.19, 2.0);
+        let mut warnings = Vec::new();
+        // No like object new nearby: the depth-only sighting leaves it a hallucination of visit 1.
+        let (mut alone, chair) = build(false);
+        assert_eq!(alone.confirm(17, &in_place, &ChunkWork::default(), &mut warnings), 1);
+        assert!(alone.graph().object(chair).is_none(), "{warnings:?}");
+        // A like chair new 0.9 m away, that the chunks named instead: it vanished (for the moves
+        // to link), and stays so however many views find its place occupied by depth.
+        let (mut mapper, chair) = build(true);
+        warnings.clear();
+        assert_eq!(mapper.confirm(17, &in_place, &ChunkWork::default(), &mut warnings), 0);
+        assert!(mapper.graph().object(chair).is_some_and(|n| n.removed.is_some()), "{warnings:?}");
+        assert!(warnings[0].contains("a like object is new nearby"), "{warnings:?}");
+        assert!(mapper.state().vanished.contains(&chair));
+        let mut retired = 0;
+        mapper.absence(18, &in_place, &ChunkWork::default(), &mut warnings, &mut retired);
+        assert!(mapper.graph().object(chair).is_some_and(|n| n.removed.is_some()));
+        // A chunk naming it again brings it back.
+        let work = ChunkWork { touched: [chair].into_iter().collect(), ..ChunkWork::default() };
+        mapper.absence(19, &in_place, &work, &mut warnings, &mut retired);
+        assert!(mapper.graph().object(chair).is_some_and(|n| n.removed.is_none()));
+        assert!(!mapper.state().vanished.contains(&chair));
     }
 
     #[test]
