@@ -36,6 +36,12 @@ pub struct AbsenceConfig {
     pub min_depth_m: f64,
     /// The farthest deciding depth, metres.
     pub max_depth_m: f64,
+    /// Structure's band for the judging, metres: an object's points within this of the floor, the
+    /// ceiling or a wall line say nothing of it (they may be the wall its node took in, or the wall
+    /// behind it), and a measured depth there explains a view seeing through it. Wider than the
+    /// structure model's own margin: sensor noise at 3-5 m scatters a wall's points by several
+    /// centimetres either side of its face.
+    pub structure_band_m: f64,
     /// Link moves: a node of an earlier visit that vanished (marked removed, or seen through by
     /// [`AbsenceConfig::move_views`] views) and a new node like it are one object, moved.
     pub moves: bool,
@@ -71,6 +77,7 @@ impl Default for AbsenceConfig {
             tolerance_per_m2: 0.01,
             min_depth_m: 0.3,
             max_depth_m: 4.5,
+            structure_band_m: 0.1,
             moves: true,
             move_views: 2,
             move_near_m: 3.0,
@@ -97,6 +104,7 @@ impl AbsenceConfig {
         non_negative("absence.tolerance_m", self.tolerance_m)?;
         non_negative("absence.tolerance_per_m2", self.tolerance_per_m2)?;
         non_negative("absence.min_depth_m", self.min_depth_m)?;
+        non_negative("absence.structure_band_m", self.structure_band_m)?;
         at_least("absence.move_views", self.move_views, 1)?;
         non_negative("absence.move_near_m", self.move_near_m)?;
         non_negative("absence.move_min_m", self.move_min_m)?;

@@ -192,7 +192,7 @@ impl Mapper {
                 // What a view sees behind the object is explained by the structure model or by
                 // another object of the map (its box grown by two voxels).
                 let explained = |p: &zing3d_geometry::nalgebra::Point3<f64>| {
-                    self.structure.is_structural(p) || {
+                    self.structure.is_structural_within(p, cfg.structure_band_m) || {
                         let probe = zing3d_geometry::Aabb::new(*p, *p);
                         self.graph.objects_near(&probe, 2.0 * voxel_m).into_iter().any(|o| o != id)
                     }
@@ -200,7 +200,8 @@ impl Mapper {
                 let surfaces = self.other_surfaces(id, node, voxel_m);
                 let structure = &self.structure;
                 let judged = crate::absence::Judged::new(node, cfg.min_points, &mut |p| {
-                    structure.is_structural(&p.cast::<f64>()) || surfaces.holds(p)
+                    structure.is_structural_within(&p.cast::<f64>(), cfg.structure_band_m)
+                        || surfaces.holds(p)
                 });
                 for (f, view) in frames.iter().zip(&views) {
                     match crate::absence::sight(&judged, view, &cfg, voxel_m, &explained) {

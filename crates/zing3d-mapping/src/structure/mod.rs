@@ -651,11 +651,18 @@ impl Structure {
 
     /// Whether a world point lies on the floor, the ceiling or a wall.
     pub fn is_structural(&self, p: &Point3<f64>) -> bool {
+        self.is_structural_within(p, self.config.surface_margin_m)
+    }
+
+    /// Whether a world point lies within `margin_m` of the floor, the ceiling or a wall line, or in a
+    /// wall cell: [`Structure::is_structural`] with a margin of the caller's (the depth noise of a
+    /// far view exceeds [`StructureConfig::surface_margin_m`]).
+    pub fn is_structural_within(&self, p: &Point3<f64>, margin_m: f64) -> bool {
         if !self.config.enabled {
             return false;
         }
         let g = self.gravity(p);
-        let m = self.config.surface_margin_m;
+        let m = margin_m;
         let (floor, ceiling, walls, lines) = self.storey_parts(self.storey_at(g.z));
         floor.is_some_and(|f| g.z <= f + m)
             || ceiling.is_some_and(|c| g.z >= c - m)

@@ -149,6 +149,11 @@ fn learns_floor_ceiling_and_walls_of_a_room_but_not_a_table() {
     // The table top and a point in mid-air are not structure.
     assert!(!s.is_structural(&Point3::new(1.5, 0.0, 0.8)));
     assert!(!s.is_structural(&Point3::new(0.5, 0.5, 1.2)));
+    // 8 cm above the floor is off it at the model's margin, on it within a wider band (absence's);
+    // the table top is off it either way.
+    assert!(!s.is_structural(&Point3::new(1.0, 1.0, 0.08)));
+    assert!(s.is_structural_within(&Point3::new(1.0, 1.0, 0.08), 0.1));
+    assert!(!s.is_structural_within(&Point3::new(1.5, 0.0, 0.8), 0.1));
     // An object lying mostly on the floor (a rug) keeps its points.
     let rug: Vec<Point3<f32>> = (0..50).map(|i| Point3::new(0.5 + i as f32 * 0.01, 0.0, 0.01)).collect();
     assert_eq!(s.keep_indices(&rug).0.len(), 50);
