@@ -153,6 +153,11 @@ impl Evidence {
                 "one frame showed both, yet they lie on one surface: the new one is mis-grounded".into()
             }
             Rule::ShownTogether => "one frame showed both".into(),
+            Rule::SecondId => format!(
+                "its chunk listed this one too, seen inside the boxes ({seen:.2}), yet the points lie {:.2} m \
+                 beyond it: a second id, mis-grounded",
+                self.gap_m
+            ),
             Rule::LabelsUnrelated => format!("labels unrelated ({:.2})", self.label),
             Rule::SameKindOverlap => format!("overlap {:.2} with the same kind of label", self.overlap),
             Rule::RelatedLabelOverlap => format!("overlap {:.2} with a related label", self.overlap),
@@ -208,6 +213,11 @@ pub enum Rule {
     SameSurface,
     /// Rule 1: one frame of one chunk showed both (refused).
     ShownTogether,
+    /// A second id of the candidate: the new object's chunk listed the candidate too (in other
+    /// frames), the labels are of one kind and the new views see the candidate inside their boxes,
+    /// yet the new object's points lie beyond it, apart: grounded on what stands behind it (refused;
+    /// the chunk drops it when [`AssociationConfig::drop_same_surface`] is on).
+    SecondId,
     /// Rule 2: labels unrelated (refused).
     LabelsUnrelated,
     /// Rule 3: enough overlap with the same kind of label (accepted).
@@ -250,6 +260,11 @@ pub enum Rule {
 }
 
 impl Rule {
+    /// Whether the rule says the new object is mis-grounded (dropped, when the chunk drops those).
+    pub fn mis_grounds(self) -> bool {
+        matches!(self, Rule::SameSurface | Rule::SecondId)
+    }
+
     /// Whether the rule merges the pair.
     pub fn accepts(self) -> bool {
         matches!(
@@ -374,6 +389,8 @@ pub(crate) struct Measured {
     pub label: f64,
     /// [`shown_side_by_side`] of the two.
     pub shown_together: bool,
+    /// The new object's chunk listed the candidate too (in other frames).
+    pub same_chunk: bool,
     /// (point overlap, box overlap).
     pub overlap: (f64, f64),
     /// Where the new object's views see the candidate's points: the share inside its boxes.
@@ -392,7 +409,7 @@ pub(crate) fn decide(
     cand_sigma_m: f64,
     m: Measured,
 ) -> Evidence {
-    let Measured { label, shown_together: shared_chunk, overlap, seen_inside, crowded } = m;
+    let Measured { label, shown_together: shared_chunk, same_chunk, overlap, seen_inside, crowded } = m;
     let cfg = ctx.config;
     let size_m = object_size(node).min(object_size(cand)).max(f64::from(ctx.voxel_m));
     let centroid_distance_m = (node.centroid() - cand.centroid()).norm();
@@ -478,6 +495,12 @@ pub(crate) fn decide(
         Rule::AdjacentPart
     } else if cfg.uncertainty_tolerance && centroid_distance_m <= tolerance_m && !seen_apart {
         Rule::WithinTolerance
+    } else if same_chunk
+        && e.label >= cfg.strong_label
+        && !touching
+        && seen_inside.is_some_and(|s| s >= cfg.seen_inside_min)
+    {
+        Rule::SecondId
     } else if seen_apart {
         Rule::SeenOutside
     } else {
@@ -586,7 +609,9 @@ impl Associator<'_> {
                 _ => None,
             };
             let crowded = strong && self.crowded(node, cand, other, node_sigma_m);
-            let measured = Measured { label, shown_together: shared, overlap, seen_inside, crowded };
+            let same_chunk = !shared && shown_side_by_side(node, other, true);
+            let measured =
+                Measured { label, shown_together: shared, same_chunk, overlap, seen_inside, crowded };
             let e = decide(&ctx, node, node_sigma_m, cand, other, self.sigma_of(cand), measured);
             if e.accepted() && best.is_none_or(|(s, _)| e.score > s) {
                 best = Some((e.score, cand));
@@ -799,6 +824,51 @@ mod tests {
     }
 
     #[test]
+    fn a_second_id_of_an_object_its_chunk_listed_grounded_beyond_it_is_mis_grounded() {
+        // A TV, and a second id the VLM gave it in other frames of the same chunk, whose box holds
+        // the TV but whose points landed on the corner of the room 1.1 m behind.
+        let all = [true; 5];
+        let tv = node("tv", shell([0.0, 0.0, 0.6], [1.0, 0.1, 1.2], all), 5);
+        let corner = node("tv", shell([1.1, 1.0, 0.5], [1.3, 1.2, 1.4], all), 5);
+        let cfg = AssociationConfig::default();
+        let ctx = Context {
+            config: &cfg,
+            voxel_m: 0.02,
+            extra_overlap: 0.0,
+            adjacency: true,
+            overlap_over_labels: true,
+        };
+        let judge = |same_chunk, label, seen_inside| {
+            let m = Measured {
+                label,
+                shown_together: false,
+                same_chunk,
+                overlap: (0.0, 0.0),
+                seen_inside,
+                crowded: false,
+            };
+            decide(&ctx, &corner, 0.04, ObjectId(0), &tv, 0.04, m).rule
+        };
+        assert_eq!(judge(true, 1.0, Some(0.98)), Rule::SecondId);
+        assert!(Rule::SecondId.mis_grounds() && !Rule::SecondId.accepts());
+        // Another chunk's like object, another kind, or one the boxes do not hold: plainly too far.
+        assert_eq!(judge(false, 1.0, Some(0.98)), Rule::TooFar);
+        assert_eq!(judge(true, 0.5, Some(0.98)), Rule::RelatedLabelTooLittleOverlap);
+        assert_eq!(judge(true, 1.0, Some(0.2)), Rule::SeenOutside);
+        // Touching, it may be a part of it: not this rule.
+        let beside = node("tv", shell([1.02, 0.0, 0.6], [1.3, 0.1, 1.2], all), 5);
+        let m = Measured {
+            label: 1.0,
+            shown_together: false,
+            same_chunk: true,
+            overlap: (0.0, 0.0),
+            seen_inside: Some(0.98),
+            crowded: false,
+        };
+        assert_ne!(decide(&ctx, &beside, 0.04, ObjectId(0), &tv, 0.04, m).rule, Rule::SecondId);
+    }
+
+    #[test]
     fn a_label_one_chunk_gave_a_surface_three_chunks_name_otherwise_is_outvoted() {
         // Three chunks saw a toilet; one chunk called most of it a sink (a confusion of the VLM).
         let all = [true; 5];
@@ -845,6 +915,7 @@ mod tests {
         let measured = |seen_inside| Measured {
             label: 1.0,
             shown_together: false,
+            same_chunk: false,
             overlap: (0.05, 0.0),
             seen_inside,
             crowded: false,

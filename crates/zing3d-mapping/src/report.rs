@@ -355,9 +355,8 @@ impl AssociationRecord {
         if total > EXPLAIN_MAX_CANDIDATES {
             let merged_into = self.merged_into;
             ranked.sort_by(|(ia, a), (ib, b)| {
-                let key = |e: &Evidence| {
-                    (Some(e.candidate) == merged_into, e.accepted(), e.rule == crate::Rule::SameSurface)
-                };
+                let key =
+                    |e: &Evidence| (Some(e.candidate) == merged_into, e.accepted(), e.rule.mis_grounds());
                 key(b)
                     .cmp(&key(a))
                     .then(b.score.total_cmp(&a.score))

@@ -96,8 +96,8 @@ enum Placed {
     Merged(ObjectId),
     /// Inserted as this new graph object.
     New(ObjectId),
-    /// Dropped as mis-grounded on another object's surface.
-    Dropped,
+    /// Dropped as mis-grounded, by this rule ([`Rule::mis_grounds`]).
+    Dropped(Rule),
 }
 
 /// The incremental 3D scene-graph engine.
@@ -387,12 +387,15 @@ impl Mapper {
                     report.objects_new += 1;
                     id
                 }
-                Placed::Dropped => {
-                    report.warnings.push(format!(
-                        "chunk {ci} object {} ({}): grounded on the surface of an object the same frame \
-                         showed apart (occluded behind it?): dropped",
-                        object.id, object.label
-                    ));
+                Placed::Dropped(why) => {
+                    let how = if why == Rule::SecondId {
+                        "a second id of a like object its chunk listed, grounded beyond it"
+                    } else {
+                        "grounded on the surface of an object the same frame showed apart (occluded behind it?)"
+                    };
+                    report
+                        .warnings
+                        .push(format!("chunk {ci} object {} ({}): {how}: dropped", object.id, object.label));
                     continue;
                 }
             };
@@ -549,7 +552,7 @@ impl Mapper {
     ) -> Result<(Placed, Option<AssociationRecord>, Vec<ObjectId>)> {
         let sigma = lifted.uncertainty.sigma_m(self.config.association.sigma_default_m);
         let (found, candidates) = self.associator().find_match(&lifted.node, sigma, Some(views), 0.0);
-        let mis_grounded = candidates.iter().any(|e| e.rule == Rule::SameSurface);
+        let mis_grounded = candidates.iter().find(|e| e.rule.mis_grounds()).map(|e| e.rule);
         let held = found.map(|f| self.held_whole(f, &candidates)).unwrap_or_default();
         let mut record = self.config.explain.then(|| {
             AssociationRecord {
@@ -565,11 +568,12 @@ impl Mapper {
             .with_candidates(candidates)
         });
         let (placed, id) = match found {
-            None if mis_grounded && self.config.association.drop_same_surface => {
+            None if mis_grounded.is_some() && self.config.association.drop_same_surface => {
                 if let Some(r) = &mut record {
                     r.outcome = Outcome::Dropped;
                 }
-                return Ok((Placed::Dropped, record, Vec::new()));
+                let why = mis_grounded.unwrap_or_default();
+                return Ok((Placed::Dropped(why), record, Vec::new()));
             }
             Some(existing) => {
                 let new_id = self.graph.try_insert_object(lifted.node)?;
@@ -746,7 +750,7 @@ mod tests {
             let record = record.unwrap();
             assert_eq!(record.candidates[0].rule, Rule::SameSurface);
             if drop {
-                assert_eq!((placed, record.outcome), (Placed::Dropped, Outcome::Dropped));
+                assert_eq!((placed, record.outcome), (Placed::Dropped(Rule::SameSurface), Outcome::Dropped));
                 assert!(record.describe().contains("dropped (mis-grounded)"), "{}", record.describe());
                 assert_eq!(m.graph().num_objects(), 1);
             } else {
