@@ -50,6 +50,9 @@ fn settings() -> Vec<Setting> {
         s("v1", 10, FramesPerCall::All, 1024),
         s("v2", 10, FramesPerCall::All, 1024),
         s("v2", 10, FramesPerCall::All, 448),
+        // Between 448 and 320: where a model paying per 28 px patch (Qwen2.5-VL) halves its tokens.
+        s("v2", 10, FramesPerCall::All, 416),
+        s("v2", 10, FramesPerCall::All, 384),
         s("v2", 10, FramesPerCall::All, 320),
     ];
     for k in [6, 5, 4, 3] {
@@ -258,6 +261,10 @@ fn main() {
     let path = std::env::var("ZING3D_TOKENS_CSV").unwrap_or_else(|_| {
         concat!(env!("CARGO_MANIFEST_DIR"), "/../../target/tokens_curve.csv").to_string()
     });
+    // The folder may not exist yet (a build with another CARGO_TARGET_DIR).
+    if let Some(parent) = std::path::Path::new(&path).parent() {
+        let _ = std::fs::create_dir_all(parent);
+    }
     match std::fs::write(&path, csv) {
         Ok(()) => println!("\nCSV: {path}"),
         Err(e) => eprintln!("cannot write {path}: {e}"),
