@@ -61,6 +61,8 @@ fn settings() -> Vec<Setting> {
         }
     }
     // Longer chunks with a budget: fewer calls (less prompt text), each seeing more of the scene.
+    out.push(s("v2", 15, FramesPerCall::Budget(9), 1024));
+    out.push(s("v2", 15, FramesPerCall::Budget(8), 1024));
     out.push(s("v2", 20, FramesPerCall::Budget(10), 1024));
     out.push(s("v2", 20, FramesPerCall::Budget(8), 1024));
     out.push(s("v2", 30, FramesPerCall::Budget(10), 1024));
