@@ -121,9 +121,10 @@ impl Mapper {
                 // it (the wall behind a chair's back), so it moved all the same.
                 let visit = self.state.visit;
                 let moves = self.config.absence.enabled && self.config.absence.moves;
-                let moved_nearby = moves && self.like_new_nearby(id);
-                let earlier = node.first_seen.is_some_and(|f| f.visit < visit)
-                    && (self.state.in_place_visit.get(&id) != Some(&visit) || moved_nearby);
+                let of_earlier_visit = node.first_seen.is_some_and(|f| f.visit < visit);
+                let moved_nearby = of_earlier_visit && moves && self.like_new_nearby(id);
+                let earlier =
+                    of_earlier_visit && (self.state.in_place_visit.get(&id) != Some(&visit) || moved_nearby);
                 if earlier && moves {
                     let at = frames.last().map(|f| super::evidence::sighting(visit, f));
                     self.graph.set_removed(id, at).unwrap_or_default();

@@ -388,11 +388,7 @@ impl Mapper {
                     id
                 }
                 Placed::Dropped(why) => {
-                    let how = if why == Rule::SecondId {
-                        "a second id of a like object its chunk listed, grounded beyond it"
-                    } else {
-                        "grounded on the surface of an object the same frame showed apart (occluded behind it?)"
-                    };
+                    let how = why.mis_grounding().unwrap_or("mis-grounded");
                     report
                         .warnings
                         .push(format!("chunk {ci} object {} ({}): {how}: dropped", object.id, object.label));
